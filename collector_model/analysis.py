@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .errors import InfeasibleRequestError, InputError
-from .simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
 
 
 def parse_range(text, name="range"):

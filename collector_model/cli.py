@@ -11,20 +11,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from . import analysis, datasets, governor, studies
-from .asabe import ASABE_EQUATIONS, ASABE_SOURCE
-from .calibration import Calibration, calibrate
-from .crossval import cross_validate_by_field
-from .duty_cycle import evaluate_log_duty_cycle, evaluate_segments
-from .errors import InputError
-from .export import neutralise_formulas
-from .fieldwork import field_economics
-from .logs_cli import add_logs_parser
-from .scenarios import load_scenario
-from .simulation import Scenario
-from .spec import MachineSpec
-from .uncertainty import fuel_map_band, monte_carlo_calibration
-from .validation import QUANTITIES, validate
+from collector_model import analysis, datasets, governor, studies
+from collector_model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
+from collector_model.calibration import Calibration, calibrate
+from collector_model.crossval import cross_validate_by_field
+from collector_model.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
+from collector_model.errors import InputError
+from collector_model.export import neutralise_formulas
+from collector_model.fieldwork import field_economics
+from collector_model.logs_cli import add_logs_parser
+from collector_model.scenarios import load_scenario
+from collector_model.simulation import Scenario
+from collector_model.spec import MachineSpec
+from collector_model.uncertainty import fuel_map_band, monte_carlo_calibration
+from collector_model.validation import QUANTITIES, validate
 
 MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min", "hydraulic_power_kw",
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]
@@ -200,7 +200,7 @@ def cmd_map(args):
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
     _emit(frame[columns], args.out)
     if args.png:
-        from . import export, figures
+        from collector_model import export, figures
 
         key = next(k for k, spec in figures.MAP_QUANTITIES.items() if spec[0] == args.quantity)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
@@ -255,7 +255,7 @@ def cmd_duty_cycle(args):
     if (args.segments is None) == (args.log is None):
         raise InputError("give either a segments CSV or --log LOG.csv", expected="exactly one of the two")
     if args.log:
-        from . import logs
+        from collector_model import logs
 
         filtered = logs.filter_log(logs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
         result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pandas as pd
 
-from .calibration import calibrate
-from .validation import QUANTITIES, validate, validation_metrics
+from collector_model.calibration import calibrate
+from collector_model.validation import QUANTITIES, validate, validation_metrics
 
 
 def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
@@ -25,7 +25,7 @@ def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
         Per-field metrics (one row per held-out field and quantity), pooled metrics over all
         held-out predictions (quantity -> metrics), and the held-out pairs.
     """
-    from .errors import InputError
+    from collector_model.errors import InputError
 
     f = datasets.field
     fields = pd.unique(f["field"])

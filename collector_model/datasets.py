@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .errors import InputError
-from .spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
+from collector_model.errors import InputError
+from collector_model.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
 DEFAULT_FUEL_DENSITY_KG_PER_L = 0.835
@@ -398,8 +398,8 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=191.0, **kwar
 
     Extra keyword arguments go to :func:`load_dataset`.
     """
-    from .driving import driving_power, sprocket_speed_from_travel_speed
-    from .hydraulics import hydraulic_power
+    from collector_model.driving import driving_power, sprocket_speed_from_travel_speed
+    from collector_model.hydraulics import hydraulic_power
 
     df = load_dataset(source, FIELD_TESTS, name, **kwargs)
     if "field" not in df:
@@ -415,7 +415,7 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=191.0, **kwar
 
 def load_hydraulic_tests(source, name=None, **kwargs):
     """Hydraulic-only tests (Table 6 layout); derives hydraulic power from pressure and flow when absent."""
-    from .hydraulics import hydraulic_power
+    from collector_model.hydraulics import hydraulic_power
 
     df = load_dataset(source, HYDRAULIC_TESTS, name, **kwargs)
     if "hydraulic_power_kw" not in df:

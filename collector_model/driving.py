@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .errors import InputError
+from collector_model.errors import InputError
 
 STANDARD_GRAVITY_M_PER_S2 = 9.80665
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .errors import InputError
+from collector_model.errors import InputError
 
 #: Lower heating value of diesel fuel [MJ/kg] used for the implied efficiency of a Willans slope.
 DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG = 42.7

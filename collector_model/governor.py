@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .simulation import simulate, simulate_at_travel_speed
+from collector_model.errors import InputError
+from collector_model.simulation import simulate, simulate_at_travel_speed
 
 
 @dataclass(frozen=True)
@@ -109,7 +109,7 @@ def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=No
     Parameters as :func:`~collector_model.analysis.fuel_optimal_operation`, with lever settings
     [rpm] in place of actual engine speeds; the result gains ``set_engine_speed_rpm``.
     """
-    from .analysis import check_engine_speed_range, optimum_table
+    from collector_model.analysis import check_engine_speed_range, optimum_table
 
     check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
     settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from collector_model.errors import InputError
 
 #: Range of a gear pump's volumetric efficiency [-]: above 1 is impossible; far below it, the flows do not belong
 #: to this pump and pulley (reading "Engine : Pump = 30 : 21" the other way round gives 0.49).

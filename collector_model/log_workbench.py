@@ -18,10 +18,10 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 import pandas as pd
 
-from . import logs, workbench
-from .datasets import LOADERS
-from .duty_cycle import evaluate_log_duty_cycle
-from .spec import DATA_DIR
+from collector_model import logs, workbench
+from collector_model.datasets import LOADERS
+from collector_model.duty_cycle import evaluate_log_duty_cycle
+from collector_model.spec import DATA_DIR
 
 #: Marks the shipped example logs everywhere they are shown: they are made by the model, not measured.
 SYNTHETIC = "SYNTHETIC"

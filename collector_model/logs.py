@@ -56,9 +56,9 @@ import pyarrow.csv as pacsv
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage, signal
 
-from . import driving, engine, hydraulics
-from .datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, decode_text, normalise_header, sniff_format
-from .errors import InputError, is_finite_number
+from collector_model import driving, engine, hydraulics
+from collector_model.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, decode_text, normalise_header, sniff_format
+from collector_model.errors import InputError, is_finite_number
 
 # ---------------------------------------------------------------------------------------------
 # Channels, synonyms and units
@@ -1336,7 +1336,7 @@ _STD_COLUMNS = ("engine_speed_rpm", "travel_speed_m_per_s", "sprocket_speed_left
 
 @functools.lru_cache(maxsize=1)
 def _default_calibration():
-    from .calibration import default_calibration
+    from collector_model.calibration import default_calibration
 
     return default_calibration()
 
@@ -1814,7 +1814,7 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
     -------
     SyntheticLog
     """
-    from .simulation import Scenario, simulate, simulate_at_travel_speed
+    from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
 
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 1]))
     cal = calibration if calibration is not None else _default_calibration()

@@ -12,10 +12,10 @@ import json
 import sys
 from pathlib import Path
 
-from . import logs
-from .datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
-from .errors import InputError
-from .export import neutralise_formulas
+from collector_model import logs
+from collector_model.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
+from collector_model.errors import InputError
+from collector_model.export import neutralise_formulas
 
 
 def _pairs(items, option):
@@ -57,7 +57,7 @@ def cmd_logs_summarize(args):
     """Summarise logs into field-condition rows (CSV, or JSON with --json)."""
     calibration = None
     if args.calibration:
-        from .calibration import Calibration
+        from collector_model.calibration import Calibration
 
         calibration = Calibration.load(args.calibration)
     summary = logs.summarize_logs(

@@ -30,8 +30,8 @@ from pathlib import Path
 
 import tomli_w
 
-from .errors import InputError
-from .simulation import Scenario
+from collector_model.errors import InputError
+from collector_model.simulation import Scenario
 
 #: (table, key) in the TOML file -> Scenario field.
 SCENARIO_KEYS = {

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import tomli_w
 
-from .errors import InputError, is_finite_number
+from collector_model.errors import InputError, is_finite_number
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 #: The study's machine, in ``DATA_DIR``.

@@ -14,17 +14,17 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from . import analysis, governor
-from .crossval import cross_validate_by_field
-from .duty_cycle import SEGMENT_COLUMNS, evaluate_segments
-from .errors import InputError
-from .scenarios import load_scenario, scenario_to_toml
-from .simulation import Scenario, simulate, simulate_at_travel_speed
-from .spec import DATA_DIR, MachineSpec
-from .studies import asabe_baseline, compare_scenarios
-from .uncertainty import fuel_map_band, monte_carlo_calibration
-from .validation import QUANTITIES, validate
-from .workbench import MapBundle, MapRequest, regression_or_none
+from collector_model import analysis, governor
+from collector_model.crossval import cross_validate_by_field
+from collector_model.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
+from collector_model.errors import InputError
+from collector_model.scenarios import load_scenario, scenario_to_toml
+from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.spec import DATA_DIR, MachineSpec
+from collector_model.studies import asabe_baseline, compare_scenarios
+from collector_model.uncertainty import fuel_map_band, monte_carlo_calibration
+from collector_model.validation import QUANTITIES, validate
+from collector_model.workbench import MapBundle, MapRequest, regression_or_none
 
 EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
 
@@ -168,7 +168,7 @@ def example_scenarios():
 
 def scenario_file_name(scenario):
     """A portable TOML file name for a scenario."""
-    from .export import safe_filename
+    from collector_model.export import safe_filename
 
     return safe_filename(f"scenario_{scenario.name}") + ".toml"
 

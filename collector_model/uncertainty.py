@@ -14,11 +14,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from . import driving, engine, hydraulics
-from .calibration import field_engine_power
-from .errors import InputError
-from .simulation import simulate, simulate_at_travel_speed
-from .validation import QUANTITIES
+from collector_model import driving, engine, hydraulics
+from collector_model.calibration import field_engine_power
+from collector_model.errors import InputError
+from collector_model.simulation import simulate, simulate_at_travel_speed
+from collector_model.validation import QUANTITIES
 
 
 @dataclass(frozen=True)

@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from .calibration import field_engine_power
-from .errors import InputError
-from .simulation import Scenario, simulate_at_travel_speed
+from collector_model.calibration import field_engine_power
+from collector_model.errors import InputError
+from collector_model.simulation import Scenario, simulate_at_travel_speed
 
 #: Validated quantities: key -> (measured column, simulated column, label with unit).
 QUANTITIES = {

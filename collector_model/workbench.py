@@ -16,9 +16,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from . import analysis, engine, validation
-from .calibration import OVERRIDABLE, Calibration, CalibrationReport, calibrate, willans_flags, with_overrides
-from .datasets import (
+from collector_model import analysis, engine, validation
+from collector_model.calibration import OVERRIDABLE, Calibration, CalibrationReport, calibrate, willans_flags, with_overrides
+from collector_model.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
     LOADERS,
@@ -28,9 +28,9 @@ from .datasets import (
     match_columns,
     read_csv_text,
 )
-from .errors import InputError
-from .simulation import Scenario
-from .spec import MACHINE_UNITS, MachineSpec
+from collector_model.errors import InputError
+from collector_model.simulation import Scenario
+from collector_model.spec import MACHINE_UNITS, MachineSpec
 
 #: Choices of :func:`~collector_model.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
