@@ -9,7 +9,7 @@ import pandas as pd
 from scipy import stats
 
 from collector_model.errors import InfeasibleRequestError, InputError
-from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
 
 def parse_range(text, name="range"):

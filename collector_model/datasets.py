@@ -398,8 +398,8 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=191.0, **kwar
 
     Extra keyword arguments go to :func:`load_dataset`.
     """
-    from collector_model.driving import driving_power, sprocket_speed_from_travel_speed
-    from collector_model.hydraulics import hydraulic_power
+    from collector_model.model.driving import driving_power, sprocket_speed_from_travel_speed
+    from collector_model.model.hydraulics import hydraulic_power
 
     df = load_dataset(source, FIELD_TESTS, name, **kwargs)
     if "field" not in df:
@@ -415,7 +415,7 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=191.0, **kwar
 
 def load_hydraulic_tests(source, name=None, **kwargs):
     """Hydraulic-only tests (Table 6 layout); derives hydraulic power from pressure and flow when absent."""
-    from collector_model.hydraulics import hydraulic_power
+    from collector_model.model.hydraulics import hydraulic_power
 
     df = load_dataset(source, HYDRAULIC_TESTS, name, **kwargs)
     if "hydraulic_power_kw" not in df:

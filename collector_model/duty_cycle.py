@@ -9,7 +9,7 @@ import pandas as pd
 from scipy.integrate import trapezoid
 
 from collector_model.errors import InputError
-from collector_model.simulation import simulate_at_travel_speed
+from collector_model.model.simulation import simulate_at_travel_speed
 
 SEGMENT_COLUMNS = ("engine_speed_rpm", "travel_speed_m_per_s", "duration_s")
 

@@ -12,10 +12,10 @@ import plotly.graph_objects as go
 from plotly.colors import qualitative
 from plotly.subplots import make_subplots
 
-from collector_model import engine
 from collector_model.errors import InputError
 from collector_model.logs import decimation_indices
-from collector_model.simulation import REASON_LABELS
+from collector_model.model import engine
+from collector_model.model.simulation import REASON_LABELS
 from collector_model.validation import QUANTITIES
 from collector_model.workbench import MAP_AXES
 
@@ -1088,7 +1088,7 @@ def fuel_band_figure(bundle, band):
 
 def droop_figure(hydraulic_tests, droop):
     """Actual engine speed against engine power of the hydraulic tests per lever setting, with the fitted droop lines."""
-    from collector_model.governor import droop_slope
+    from collector_model.model.governor import droop_slope
 
     h = hydraulic_tests
     power_col = "engine_power_used_kw" if "engine_power_used_kw" in h else "engine_power_kw"

@@ -56,9 +56,9 @@ import pyarrow.csv as pacsv
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage, signal
 
-from collector_model import driving, engine, hydraulics
 from collector_model.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, decode_text, normalise_header, sniff_format
 from collector_model.errors import InputError, is_finite_number
+from collector_model.model import driving, engine, hydraulics
 
 # ---------------------------------------------------------------------------------------------
 # Channels, synonyms and units
@@ -1780,7 +1780,7 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
     the conveyors engage and the HST lever ramps the displacement up; the engine speed dips under
     the load (mechanical governor: second-order response, damping 0.45, 1.5 rad/s) and settles at
     ``set - droop * P_e``; after the steady part the machine stops. True powers and fuel come from
-    :func:`collector_model.simulation.simulate_at_travel_speed` at the settled engine speed.
+    :func:`collector_model.model.simulation.simulate_at_travel_speed` at the settled engine speed.
     Sensors: photodetector engine speed updated once per revolution with jitter, 3600 pulse/rev
     encoders counted per sample (speed quantisation), strain-gauge torque with noise and
     track-link ripple, pressure 0.5 % of 250 bar, flow 0.4 %, fuel flowmeters 0.75 % of 4 L/min
@@ -1814,7 +1814,7 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
     -------
     SyntheticLog
     """
-    from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
+    from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 1]))
     cal = calibration if calibration is not None else _default_calibration()

@@ -31,7 +31,7 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError
-from collector_model.simulation import Scenario
+from collector_model.model.simulation import Scenario
 
 #: (table, key) in the TOML file -> Scenario field.
 SCENARIO_KEYS = {

@@ -6,9 +6,9 @@ import numpy as np
 import pandas as pd
 
 from collector_model.analysis import fuel_optimal_operation
-from collector_model.asabe import asabe_fuel_rate
-from collector_model.fieldwork import field_economics
-from collector_model.simulation import simulate_at_travel_speed
+from collector_model.model.asabe import asabe_fuel_rate
+from collector_model.model.fieldwork import field_economics
+from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.validation import validation_metrics
 
 

@@ -14,12 +14,13 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import analysis, governor
+from collector_model import analysis
 from collector_model.crossval import cross_validate_by_field
 from collector_model.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
 from collector_model.errors import InputError
+from collector_model.model import governor
+from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.scenarios import load_scenario, scenario_to_toml
-from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.spec import DATA_DIR, MachineSpec
 from collector_model.studies import asabe_baseline, compare_scenarios
 from collector_model.uncertainty import fuel_map_band, monte_carlo_calibration
@@ -29,7 +30,7 @@ from collector_model.workbench import MapBundle, MapRequest, regression_or_none
 EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
 
 #: Numeric Scenario fields in the editor: field -> (label with unit, min, max, step, format, help).
-#: Bounds follow :class:`~collector_model.simulation.Scenario` (exclusive lower bounds nudged inside).
+#: Bounds follow :class:`~collector_model.model.simulation.Scenario` (exclusive lower bounds nudged inside).
 SCENARIO_NUMBERS = {
     "pump_flow_scale": ("Fixed pump: flow scale [-]", 0.0, 10.0, 0.05, "%.3f",
                         "Multiplies the fixed pump's flow (used when the pump is fixed)."),

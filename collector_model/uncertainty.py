@@ -14,10 +14,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import driving, engine, hydraulics
 from collector_model.calibration import field_engine_power
 from collector_model.errors import InputError
-from collector_model.simulation import simulate, simulate_at_travel_speed
+from collector_model.model import driving, engine, hydraulics
+from collector_model.model.simulation import simulate, simulate_at_travel_speed
 from collector_model.validation import QUANTITIES
 
 

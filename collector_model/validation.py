@@ -10,7 +10,7 @@ from scipy import stats
 
 from collector_model.calibration import field_engine_power
 from collector_model.errors import InputError
-from collector_model.simulation import Scenario, simulate_at_travel_speed
+from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 
 #: Validated quantities: key -> (measured column, simulated column, label with unit).
 QUANTITIES = {

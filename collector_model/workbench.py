@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import analysis, engine, validation
+from collector_model import analysis, validation
 from collector_model.calibration import OVERRIDABLE, Calibration, CalibrationReport, calibrate, willans_flags, with_overrides
 from collector_model.datasets import (
     DATASET_TYPES,
@@ -29,7 +29,8 @@ from collector_model.datasets import (
     read_csv_text,
 )
 from collector_model.errors import InputError
-from collector_model.simulation import Scenario
+from collector_model.model import engine
+from collector_model.model.simulation import Scenario
 from collector_model.spec import MACHINE_UNITS, MachineSpec
 
 #: Choices of :func:`~collector_model.calibration.calibrate` offered to the user.

@@ -10,7 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy.linalg import null_space
 
-from collector_model import driving, engine
+from collector_model.model import driving, engine
 
 HERE = Path(__file__).parent
 

@@ -7,10 +7,11 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy import stats
 
-from collector_model import analysis, simulation
+from collector_model import analysis
 from collector_model.calibration import calibrate
 from collector_model.errors import InfeasibleRequestError, InputError
-from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.model import simulation
+from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
 
 @pytest.fixture(scope="module")

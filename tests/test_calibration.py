@@ -8,10 +8,11 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model import calibration, datasets, driving, engine
+from collector_model import calibration, datasets
 from collector_model.calibration import Calibration, calibrate, with_overrides
 from collector_model.errors import InputError
-from collector_model.simulation import QUANTITIES, simulate
+from collector_model.model import driving, engine
+from collector_model.model.simulation import QUANTITIES, simulate
 
 # parameters of a synthetic machine the calibration must recover
 ETA_H, ETA_V, HST_FACTOR = 0.70, 0.96, 0.88
@@ -110,7 +111,7 @@ def test_engine_curves_route_recovers_synthetic_parameters(default):
 
 def test_calibrated_model_reproduces_synthetic_field(default):
     # fit -> model -> data: the simulation at each condition, with that condition's own pressure and torque
-    from collector_model.simulation import Scenario, simulate_at_travel_speed
+    from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 
     ds, _ = synthetic_datasets(default)
     c = calibrate(ds).calibration

@@ -378,7 +378,7 @@ def test_compare_two_scenario_files(capsys, tmp_path):
 
 
 def test_duty_cycle(capsys, tmp_path, cal):
-    from collector_model.simulation import simulate_at_travel_speed
+    from collector_model.model.simulation import simulate_at_travel_speed
 
     seg = tmp_path / "segments.csv"
     seg.write_text("engine_speed_rpm,travel_speed_m_per_s,duration_s\n2000,0.3,600\n2600,0.45,1200\n", encoding="utf-8")

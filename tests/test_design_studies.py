@@ -17,15 +17,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from collector_model import datasets, engine, governor
-from collector_model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
+from collector_model import datasets
 from collector_model.calibration import calibrate
 from collector_model.crossval import cross_validate_by_field
 from collector_model.duty_cycle import evaluate_duty_cycle, evaluate_segments
 from collector_model.errors import InputError
-from collector_model.fieldwork import field_capacity, field_economics, fuel_per_hectare
+from collector_model.model import engine, governor
+from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
+from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
+from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
-from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies import asabe_baseline, compare_scenarios
 from collector_model.uncertainty import (
     PARAMETERS,

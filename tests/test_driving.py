@@ -1,4 +1,4 @@
-"""Tests of collector_model.driving: HST kinematics, sprocket power, HST efficiency curve and its fit."""
+"""Tests of collector_model.model.driving: HST kinematics, sprocket power, HST efficiency curve and its fit."""
 
 import csv
 import math
@@ -9,8 +9,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from collector_model import driving
 from collector_model.errors import InputError
+from collector_model.model import driving
 from collector_model.spec import DATA_DIR
 
 

@@ -1,4 +1,4 @@
-"""Tests of collector_model.engine: Willans line, no-load line, full-load curve."""
+"""Tests of collector_model.model.engine: Willans line, no-load line, full-load curve."""
 
 import math
 
@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from collector_model import engine
 from collector_model.errors import InputError
+from collector_model.model import engine
 
 # A synthetic Willans line with round coefficients (polynomials in N / 1000 rpm).
 A0, A1 = 0.42, 0.49  # no-load fuel [kg/h] and its slope [kg/h per krpm]

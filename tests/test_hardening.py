@@ -16,8 +16,8 @@ from collector_model.analysis import simulate_map
 from collector_model.calibration import Calibration, calibrate, default_calibration
 from collector_model.datasets import LOADERS, default_datasets
 from collector_model.errors import InputError
+from collector_model.model.simulation import Scenario
 from collector_model.scenarios import load_scenario
-from collector_model.simulation import Scenario
 
 CAL = default_calibration()
 

@@ -1,4 +1,4 @@
-"""Tests of collector_model.hydraulics: hydraulic power, gear pump flow, hydraulic efficiency."""
+"""Tests of collector_model.model.hydraulics: hydraulic power, gear pump flow, hydraulic efficiency."""
 
 import csv
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model import engine, hydraulics
 from collector_model.errors import InputError
+from collector_model.model import engine, hydraulics
 from collector_model.spec import DATA_DIR
 
 

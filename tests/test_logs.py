@@ -20,12 +20,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector_model import engine, logs
+from collector_model import logs
 from collector_model.calibration import calibrate, default_calibration
 from collector_model.datasets import default_datasets, load_field_tests
 from collector_model.errors import InputError
 from collector_model.logs_cli import add_logs_parser
-from collector_model.simulation import Scenario, simulate_at_travel_speed
+from collector_model.model import engine
+from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 from collector_model.validation import validate
 
 DATA = Path(__file__).resolve().parent.parent / "data"

@@ -11,9 +11,9 @@ import csv
 import numpy as np
 import pytest
 
-from collector_model import engine
 from collector_model.calibration import calibrate
 from collector_model.datasets import default_datasets
+from collector_model.model import engine
 from collector_model.spec import DATA_DIR
 from collector_model.validation import validate
 

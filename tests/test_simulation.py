@@ -1,4 +1,4 @@
-"""Tests of collector_model.simulation: power balance, fuel, feasibility, scenarios, broadcasting."""
+"""Tests of collector_model.model.simulation: power balance, fuel, feasibility, scenarios, broadcasting."""
 
 import math
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model import simulation
 from collector_model.calibration import calibrate
 from collector_model.errors import InputError
-from collector_model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.model import simulation
+from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
 
 @pytest.fixture(scope="module")

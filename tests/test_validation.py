@@ -10,7 +10,7 @@ from collector_model import validation
 from collector_model.calibration import calibrate
 from collector_model.datasets import default_datasets
 from collector_model.errors import InputError
-from collector_model.simulation import simulate_at_travel_speed
+from collector_model.model.simulation import simulate_at_travel_speed
 
 MEASURED = np.array([1.0, 2.0, 3.0, 4.0])
 SIMULATED = np.array([1.1, 1.9, 3.2, 3.8])
@@ -110,7 +110,7 @@ def test_validate_pairs_are_measured_and_simulated(cal, field):
 
 
 def test_validate_without_engine_power_column_uses_willans(cal, field):
-    from collector_model import engine
+    from collector_model.model import engine
 
     res = validation.validate(cal, field.drop(columns=["engine_power_kw"]))
     expected = engine.engine_power_from_fuel(field["engine_speed_rpm"], field["fuel_rate_kg_per_h"], cal.willans)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector_model.errors import InputError
-from collector_model.simulation import simulate, simulate_at_travel_speed
+from collector_model.model.simulation import simulate, simulate_at_travel_speed
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from functools import cached_property
 import numpy as np
 import pandas as pd
 
-from collector_model import driving, engine, hydraulics
 from collector_model.errors import InputError, is_finite_number
+from collector_model.model import driving, engine, hydraulics
 
 #: Reason codes of :attr:`SimulationResult.infeasible_reason` (simulate relies on FEASIBLE = 0, OVER_FULL_LOAD = 1).
 FEASIBLE, OVER_FULL_LOAD, OUTSIDE_SPEED_RANGE, OUTSIDE_DISPLACEMENT_RANGE, NO_OUTPUT_POWER = range(5)
