@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from collector_model import logs  # noqa: E402
-from collector_model.calibration import default_calibration  # noqa: E402
+from collector_model.identify.calibration import default_calibration  # noqa: E402
 
 ROWS = 1_080_000  # 1 h at 300 Hz
 TARGET_S = 3.0

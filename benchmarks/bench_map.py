@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import numpy as np  # noqa: E402
 
 from collector_model.analysis import simulate_map  # noqa: E402
-from collector_model.calibration import calibrate  # noqa: E402
+from collector_model.identify.calibration import calibrate  # noqa: E402
 from collector_model.model import simulation  # noqa: E402
 
 MAP_TARGET_S = 0.030

@@ -12,11 +12,13 @@ import numpy as np
 import pandas as pd
 
 from collector_model import analysis, datasets, studies
-from collector_model.calibration import Calibration, calibrate
-from collector_model.crossval import cross_validate_by_field
 from collector_model.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
+from collector_model.identify.calibration import Calibration, calibrate
+from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
+from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.logs_cli import add_logs_parser
 from collector_model.model import governor
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
@@ -24,8 +26,6 @@ from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import Scenario
 from collector_model.scenarios import load_scenario
 from collector_model.spec import MachineSpec
-from collector_model.uncertainty import fuel_map_band, monte_carlo_calibration
-from collector_model.validation import QUANTITIES, validate
 
 MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min", "hydraulic_power_kw",
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]

@@ -13,10 +13,10 @@ from plotly.colors import qualitative
 from plotly.subplots import make_subplots
 
 from collector_model.errors import InputError
+from collector_model.identify.validation import QUANTITIES
 from collector_model.logs import decimation_indices
 from collector_model.model import engine
 from collector_model.model.simulation import REASON_LABELS
-from collector_model.validation import QUANTITIES
 from collector_model.workbench import MAP_AXES
 
 #: Resolution multiplier of exported PNGs (modebar and server side).

@@ -6,7 +6,7 @@ from the fuel supply flow, net fuel is supply minus return flow, and each condit
 once the engine speed has settled after its load-induced drop. This module does the same for any
 log an engineer brings, and produces one row per steady window in the layout of the field-test
 dataset (:data:`collector_model.datasets.FIELD_TESTS`), ready for
-:func:`~collector_model.calibration.calibrate` and :func:`~collector_model.validation.validate`.
+:func:`~collector_model.identify.calibration.calibrate` and :func:`~collector_model.identify.validation.validate`.
 
 Log format
 ----------
@@ -1336,7 +1336,7 @@ _STD_COLUMNS = ("engine_speed_rpm", "travel_speed_m_per_s", "sprocket_speed_left
 
 @functools.lru_cache(maxsize=1)
 def _default_calibration():
-    from collector_model.calibration import default_calibration
+    from collector_model.identify.calibration import default_calibration
 
     return default_calibration()
 
@@ -1369,7 +1369,7 @@ def summarize_windows(filtered, windows, calibration=None, field=None):
     windows : pandas.DataFrame
         From :func:`find_steady_windows`.
     calibration : Calibration, optional
-        Supplies the Willans line; ``collector_model.calibration.default_calibration()`` when omitted.
+        Supplies the Willans line; ``collector_model.identify.calibration.default_calibration()`` when omitted.
     field : str, optional
         Field label of every row; else the log's ``field`` channel (most frequent value in the
         window), else the file name without extension.

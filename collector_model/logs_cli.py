@@ -57,7 +57,7 @@ def cmd_logs_summarize(args):
     """Summarise logs into field-condition rows (CSV, or JSON with --json)."""
     calibration = None
     if args.calibration:
-        from collector_model.calibration import Calibration
+        from collector_model.identify.calibration import Calibration
 
         calibration = Calibration.load(args.calibration)
     summary = logs.summarize_logs(

@@ -15,16 +15,16 @@ import numpy as np
 import pandas as pd
 
 from collector_model import analysis
-from collector_model.crossval import cross_validate_by_field
 from collector_model.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
 from collector_model.errors import InputError
+from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
+from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.scenarios import load_scenario, scenario_to_toml
 from collector_model.spec import DATA_DIR, MachineSpec
 from collector_model.studies import asabe_baseline, compare_scenarios
-from collector_model.uncertainty import fuel_map_band, monte_carlo_calibration
-from collector_model.validation import QUANTITIES, validate
 from collector_model.workbench import MapBundle, MapRequest, regression_or_none
 
 EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
@@ -392,7 +392,7 @@ class MonteCarloRequest:
 
 
 def monte_carlo_study(datasets, calibration, request, hydraulic_engine_power="given", progress=None):
-    """:func:`~collector_model.uncertainty.monte_carlo_calibration` for a :class:`MonteCarloRequest`."""
+    """:func:`~collector_model.identify.uncertainty.monte_carlo_calibration` for a :class:`MonteCarloRequest`."""
     try:
         return monte_carlo_calibration(datasets, calibration, request.n_draws, request.seed, progress=progress,
                                        hydraulic_engine_power=hydraulic_engine_power)

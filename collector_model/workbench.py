@@ -16,8 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import analysis, validation
-from collector_model.calibration import OVERRIDABLE, Calibration, CalibrationReport, calibrate, willans_flags, with_overrides
+from collector_model import analysis
 from collector_model.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
@@ -29,11 +28,20 @@ from collector_model.datasets import (
     read_csv_text,
 )
 from collector_model.errors import InputError
+from collector_model.identify import validation
+from collector_model.identify.calibration import (
+    OVERRIDABLE,
+    Calibration,
+    CalibrationReport,
+    calibrate,
+    willans_flags,
+    with_overrides,
+)
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.spec import MACHINE_UNITS, MachineSpec
 
-#: Choices of :func:`~collector_model.calibration.calibrate` offered to the user.
+#: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
     "auto": "automatic (field samples when the field table has engine power)",
     "samples": "least squares on field samples (speed, engine power, fuel)",
@@ -135,7 +143,7 @@ def initial_workbench():
 
 
 def parameter_value(calibration, name):
-    """Current value of an overridable parameter (see :data:`~collector_model.calibration.OVERRIDABLE`)."""
+    """Current value of an overridable parameter (see :data:`~collector_model.identify.calibration.OVERRIDABLE`)."""
     if name == "hst_correction_factor":
         return float(calibration.hst.correction_factor)
     if name.startswith("no_load_"):
@@ -338,7 +346,7 @@ def engine_table(cal):
 
 
 def validation_result(cal, field_tests):
-    """:func:`~collector_model.validation.validate` of the calibration on the field table."""
+    """:func:`~collector_model.identify.validation.validate` of the calibration on the field table."""
     return validation.validate(cal, field_tests)
 
 

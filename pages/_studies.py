@@ -11,7 +11,7 @@ import streamlit as st
 
 from collector_model import figures, workbench
 from collector_model import study_workbench as SW
-from collector_model.calibration import Calibration
+from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
 
 SCENARIOS_KEY = "study_scenarios"

@@ -3,8 +3,8 @@
 import streamlit as st
 
 from collector_model import figures, workbench
-from collector_model.calibration import OVERRIDABLE
 from collector_model.errors import InputError
+from collector_model.identify.calibration import OVERRIDABLE
 from pages import _shared as S
 
 S.page_header(

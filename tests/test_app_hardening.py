@@ -9,7 +9,7 @@ import pytest
 from bad_inputs import CALIBRATION_CASES, CASES, FIELD
 from test_app import downloads, new_app, open_page, state  # noqa: F401  (downloads is a fixture)
 
-from collector_model.calibration import default_calibration
+from collector_model.identify.calibration import default_calibration
 
 
 @pytest.fixture(scope="module")

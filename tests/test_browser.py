@@ -26,7 +26,7 @@ import pandas as pd
 import pytest
 
 from collector_model import workbench
-from collector_model.calibration import Calibration
+from collector_model.identify.calibration import Calibration
 
 pytestmark = pytest.mark.browser
 

@@ -1,4 +1,4 @@
-"""Tests of collector_model.calibration: identification round trips, routes, overrides, JSON persistence."""
+"""Tests of collector_model.identify.calibration: identification round trips, routes, overrides, JSON persistence."""
 
 import json
 from dataclasses import fields, replace
@@ -8,9 +8,10 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model import calibration, datasets
-from collector_model.calibration import Calibration, calibrate, with_overrides
+from collector_model import datasets
 from collector_model.errors import InputError
+from collector_model.identify import calibration
+from collector_model.identify.calibration import Calibration, calibrate, with_overrides
 from collector_model.model import driving, engine
 from collector_model.model.simulation import QUANTITIES, simulate
 

@@ -18,8 +18,8 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model.calibration import calibrate
 from collector_model.cli import PNG_QUANTITIES, build_parser, main
+from collector_model.identify.calibration import calibrate
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent

@@ -18,24 +18,24 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from collector_model import datasets
-from collector_model.calibration import calibrate
-from collector_model.crossval import cross_validate_by_field
 from collector_model.duty_cycle import evaluate_duty_cycle, evaluate_segments
 from collector_model.errors import InputError
-from collector_model.model import engine, governor
-from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
-from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
-from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
-from collector_model.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
-from collector_model.studies import asabe_baseline, compare_scenarios
-from collector_model.uncertainty import (
+from collector_model.identify.calibration import calibrate
+from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.uncertainty import (
     PARAMETERS,
     SensorAccuracy,
     deterministic_parameters,
     fuel_map_band,
     monte_carlo_calibration,
 )
-from collector_model.validation import QUANTITIES, validate, validation_metrics
+from collector_model.identify.validation import QUANTITIES, validate, validation_metrics
+from collector_model.model import engine, governor
+from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
+from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
+from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
+from collector_model.studies import asabe_baseline, compare_scenarios
 
 DATA = Path(__file__).parent / "data"
 N_OP, X_OP = 2600.0, 0.5  # the operating point of the knob tests

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from collector_model import cli, logs
-from collector_model.calibration import default_calibration
 from collector_model.duty_cycle import block_means, evaluate_log_duty_cycle
 from collector_model.errors import InputError
+from collector_model.identify.calibration import default_calibration
 from collector_model.spec import DATA_DIR
 
 

@@ -177,8 +177,8 @@ def test_sfc_colour_scale_is_clipped_but_values_are_kept(maps):
 
 
 def test_validation_figure_with_a_constant_quantity(wb):
+    from collector_model.identify.validation import validate
     from collector_model.model.simulation import Scenario
-    from collector_model.validation import validate
 
     result = validate(wb.calibration, wb.datasets.field, Scenario(driving_only=True))
     fig = figures.validation_figure(result)

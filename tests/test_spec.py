@@ -3,9 +3,9 @@
 import pytest
 
 from collector_model import cli, workbench
-from collector_model.calibration import calibrate
 from collector_model.datasets import default_datasets
 from collector_model.errors import InputError
+from collector_model.identify.calibration import calibrate
 from collector_model.spec import DATA_DIR, MachineSpec
 
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pandas as pd
 
-from collector_model.calibration import calibrate
-from collector_model.validation import QUANTITIES, validate, validation_metrics
+from collector_model.identify.calibration import calibrate
+from collector_model.identify.validation import QUANTITIES, validate, validation_metrics
 
 
 def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
@@ -17,7 +17,7 @@ def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
         Its field table needs a ``field`` column with two or more fields.
     scenario : Scenario, optional
     **calibrate_kwargs
-        Passed to :func:`~collector_model.calibration.calibrate`.
+        Passed to :func:`~collector_model.identify.calibration.calibrate`.
 
     Returns
     -------

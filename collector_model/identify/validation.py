@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from collector_model.calibration import field_engine_power
 from collector_model.errors import InputError
+from collector_model.identify.calibration import field_engine_power
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 
 #: Validated quantities: key -> (measured column, simulated column, label with unit).

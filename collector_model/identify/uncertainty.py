@@ -14,11 +14,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.calibration import field_engine_power
 from collector_model.errors import InputError
+from collector_model.identify.calibration import field_engine_power
+from collector_model.identify.validation import QUANTITIES
 from collector_model.model import driving, engine, hydraulics
 from collector_model.model.simulation import simulate, simulate_at_travel_speed
-from collector_model.validation import QUANTITIES
 
 
 @dataclass(frozen=True)
@@ -142,7 +142,7 @@ def monte_carlo_calibration(datasets, calibration, n_draws=500, seed=0, sensors=
     progress : callable, optional
         ``progress(fraction, message)``.
     hydraulic_engine_power : {"given", "fuel"}
-        As in :func:`~collector_model.calibration.calibrate`: the hydraulic tests' engine power column,
+        As in :func:`~collector_model.identify.calibration.calibrate`: the hydraulic tests' engine power column,
         or engine power from their fuel with each draw's Willans line.
 
     Returns

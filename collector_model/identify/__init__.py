@@ -1,0 +1,1 @@
+"""Identification and checks: calibration from field data, validation metrics, cross-validation, Monte Carlo."""
