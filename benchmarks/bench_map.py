@@ -1,7 +1,7 @@
 """Benchmark: the vectorised engine-speed x displacement map against a scalar per-point loop.
 
 Run with ``python benchmarks/bench_map.py``. Prints the median time of
-``collector_model.analysis.simulate_map`` on 1001 x 1001 and 201 x 201 grids, of ``calibrate()`` on
+``collector_model.studies.analysis.simulate_map`` on 1001 x 1001 and 201 x 201 grids, of ``calibrate()`` on
 the embedded default dataset, and the per-point cost of a plain Python implementation of the same
 model (``math`` only, built from the calibration's parameters) on a random sample of the grid's
 points, after checking that it agrees with the vectorised result on every sampled point.
@@ -24,9 +24,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 
-from collector_model.analysis import simulate_map  # noqa: E402
 from collector_model.identify.calibration import calibrate  # noqa: E402
 from collector_model.model import simulation  # noqa: E402
+from collector_model.studies.analysis import simulate_map  # noqa: E402
 
 MAP_TARGET_S = 0.030
 SPEED_RATIO_TARGET = 300.0

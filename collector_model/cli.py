@@ -11,8 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model import analysis, datasets, studies
-from collector_model.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
+from collector_model import datasets
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
@@ -26,6 +25,9 @@ from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import Scenario
 from collector_model.scenarios import load_scenario
 from collector_model.spec import MachineSpec
+from collector_model.studies import analysis
+from collector_model.studies import comparison as studies
+from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
 
 MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min", "hydraulic_power_kw",
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]

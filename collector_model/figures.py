@@ -487,7 +487,7 @@ def single_map_figure(result, quantity="fuel_rate", title="", optimal=None, axis
         Key of :data:`MAP_QUANTITIES`.
     title : str
     optimal : pandas.DataFrame, optional
-        From :func:`collector_model.analysis.fuel_optimal_operation`.
+        From :func:`collector_model.studies.analysis.fuel_optimal_operation`.
     axis : {"displacement", "travel_speed"}
     style : {"heatmap", "contour"}
     """
@@ -684,7 +684,7 @@ def log_duty_cycle_figure(result, name="", synthetic=False):
     Parameters
     ----------
     result : DutyCycleResult
-        From :func:`collector_model.duty_cycle.evaluate_log_duty_cycle` (block means of the log).
+        From :func:`collector_model.studies.duty_cycle.evaluate_log_duty_cycle` (block means of the log).
     name : str
         Log file name for the title.
     synthetic : bool
@@ -863,7 +863,7 @@ def asabe_map_figure(bundle, asabe_fuel_kg_per_h):
     bundle : MapBundle
         From :func:`collector_model.workbench.compute_maps`.
     asabe_fuel_kg_per_h : ndarray
-        :func:`collector_model.studies.asabe_fuel_map` of ``bundle.full`` [kg/h].
+        :func:`collector_model.studies.comparison.asabe_fuel_map` of ``bundle.full`` [kg/h].
     """
     result, axis = bundle.full, bundle.request.axis
     x, y = _axes(result, axis)

@@ -20,8 +20,8 @@ import pandas as pd
 
 from collector_model import logs, workbench
 from collector_model.datasets import LOADERS
-from collector_model.duty_cycle import evaluate_log_duty_cycle
 from collector_model.spec import DATA_DIR
+from collector_model.studies.duty_cycle import evaluate_log_duty_cycle
 
 #: Marks the shipped example logs everywhere they are shown: they are made by the model, not measured.
 SYNTHETIC = "SYNTHETIC"
@@ -330,7 +330,7 @@ def in_use(wb, summary, source, rtol=1e-6):
 
 
 def duty_cycle(filtered_log, calibration, step_s):
-    """:func:`~collector_model.duty_cycle.evaluate_log_duty_cycle` of a processed log; raises InputError."""
+    """:func:`~collector_model.studies.duty_cycle.evaluate_log_duty_cycle` of a processed log; raises InputError."""
     return evaluate_log_duty_cycle(filtered_log, calibration, None, float(step_s))
 
 

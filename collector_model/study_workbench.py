@@ -14,8 +14,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import analysis
-from collector_model.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
 from collector_model.errors import InputError
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
@@ -24,7 +22,9 @@ from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.scenarios import load_scenario, scenario_to_toml
 from collector_model.spec import DATA_DIR, MachineSpec
-from collector_model.studies import asabe_baseline, compare_scenarios
+from collector_model.studies import analysis
+from collector_model.studies.comparison import asabe_baseline, compare_scenarios
+from collector_model.studies.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
 from collector_model.workbench import MapBundle, MapRequest, regression_or_none
 
 EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
@@ -211,7 +211,7 @@ class ScenarioMaps:
     results : (SimulationResult, SimulationResult)
         Grids of shape ``(resolution, resolution)``.
     optimal : (pandas.DataFrame, pandas.DataFrame)
-        :func:`~collector_model.analysis.fuel_optimal_operation` of each, with the load reserve,
+        :func:`~collector_model.studies.analysis.fuel_optimal_operation` of each, with the load reserve,
         relief-event power and stall risk at the optimum (:func:`optimum_relief`).
     """
 
@@ -297,7 +297,7 @@ def travel_speeds(start, stop, step):
 
 def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=(1700.0, 2600.0),
                      engine_speed_step_rpm=1.0):
-    """:func:`~collector_model.studies.compare_scenarios` with displacement in %, and relief events at each optimum.
+    """:func:`~collector_model.studies.comparison.compare_scenarios` with displacement in %, and relief events at each optimum.
 
     Returns one row per travel speed and scenario (the first scenario is the reference of the savings).
     """
@@ -599,7 +599,7 @@ def segments_from_editor(frame):
 
 
 def evaluate_segment_table(frame, calibration, scenario=None):
-    """Evaluate an edited segment table (:func:`~collector_model.duty_cycle.evaluate_segments`).
+    """Evaluate an edited segment table (:func:`~collector_model.studies.duty_cycle.evaluate_segments`).
 
     Blank ``pump_pressure_bar`` cells take the scenario's working pressure (the calibrated one
     when it keeps it). Errors name the row as numbered in the editor.

@@ -16,7 +16,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import analysis
 from collector_model.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
@@ -40,6 +39,7 @@ from collector_model.identify.calibration import (
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.spec import MACHINE_UNITS, MachineSpec
+from collector_model.studies import analysis
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
@@ -401,9 +401,9 @@ class MapBundle:
     full, driving_only : SimulationResult
         Grids of shape ``(resolution, resolution)`` (engine speed x second axis).
     optimal_full, optimal_driving : pandas.DataFrame
-        :func:`~collector_model.analysis.fuel_optimal_operation` over the travel speeds of the map.
+        :func:`~collector_model.studies.analysis.fuel_optimal_operation` over the travel speeds of the map.
     regression_full, regression_driving : RegressionSummary or None
-        :func:`~collector_model.analysis.map_regression_summary` (None when too few feasible points).
+        :func:`~collector_model.studies.analysis.map_regression_summary` (None when too few feasible points).
     """
 
     request: MapRequest
@@ -416,7 +416,7 @@ class MapBundle:
 
 
 def regression_or_none(result):
-    """:func:`~collector_model.analysis.map_regression_summary`, or None when the map has too few feasible points."""
+    """:func:`~collector_model.studies.analysis.map_regression_summary`, or None when the map has too few feasible points."""
     try:
         return analysis.map_regression_summary(result)
     except InputError:

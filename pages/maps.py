@@ -5,7 +5,7 @@ import streamlit as st
 from collector_model import figures, workbench
 from collector_model import study_workbench as SW
 from collector_model.errors import InputError
-from collector_model.studies import asabe_fuel_map
+from collector_model.studies.comparison import asabe_fuel_map
 from pages import _shared as S
 from pages import _studies as T
 

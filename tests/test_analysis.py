@@ -1,4 +1,4 @@
-"""Tests of collector_model.analysis: ranges, maps, fuel-optimal operation, regression summary."""
+"""Tests of collector_model.studies.analysis: ranges, maps, fuel-optimal operation, regression summary."""
 
 from types import SimpleNamespace
 
@@ -7,11 +7,11 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy import stats
 
-from collector_model import analysis
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.model import simulation
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies import analysis
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,6 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from collector_model import datasets
-from collector_model.duty_cycle import evaluate_duty_cycle, evaluate_segments
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field
@@ -35,7 +34,8 @@ from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fue
 from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
-from collector_model.studies import asabe_baseline, compare_scenarios
+from collector_model.studies.comparison import asabe_baseline, compare_scenarios
+from collector_model.studies.duty_cycle import evaluate_duty_cycle, evaluate_segments
 
 DATA = Path(__file__).parent / "data"
 N_OP, X_OP = 2600.0, 0.5  # the operating point of the knob tests
@@ -796,8 +796,8 @@ def test_duty_cycle_time_must_increase(cal):
 
 
 def test_asabe_fuel_map_by_hand_and_masked_where_infeasible(cal):
-    from collector_model.analysis import simulate_map
-    from collector_model.studies import asabe_fuel_map
+    from collector_model.studies.analysis import simulate_map
+    from collector_model.studies.comparison import asabe_fuel_map
 
     r = simulate_map(np.array([2000.0, 2600.0, 2900.0]), np.array([0.5, 1.2]), cal)
     fuel = asabe_fuel_map(r, 25.4, 2600.0, 0.835)

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from collector_model import cli, logs
-from collector_model.duty_cycle import block_means, evaluate_log_duty_cycle
 from collector_model.errors import InputError
 from collector_model.identify.calibration import default_calibration
 from collector_model.spec import DATA_DIR
+from collector_model.studies.duty_cycle import block_means, evaluate_log_duty_cycle
 
 
 def test_block_means_by_hand():

@@ -106,10 +106,10 @@ def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=No
                            set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=1.0):
     """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
 
-    Parameters as :func:`~collector_model.analysis.fuel_optimal_operation`, with lever settings
+    Parameters as :func:`~collector_model.studies.analysis.fuel_optimal_operation`, with lever settings
     [rpm] in place of actual engine speeds; the result gains ``set_engine_speed_rpm``.
     """
-    from collector_model.analysis import check_engine_speed_range, optimum_table
+    from collector_model.studies.analysis import check_engine_speed_range, optimum_table
 
     check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
     settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from collector_model.analysis import fuel_optimal_operation
 from collector_model.identify.validation import validation_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import simulate_at_travel_speed
+from collector_model.studies.analysis import fuel_optimal_operation
 
 
 def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=(1700.0, 2600.0),

@@ -1,0 +1,1 @@
+"""Analyses on the calibrated model: maps, fuel-optimal operation, regression, scenario comparison, duty cycles."""
