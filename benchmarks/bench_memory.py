@@ -32,7 +32,7 @@ import resource, sys
 sys.path.insert(0, {root!r}); sys.path.insert(0, {tests!r})
 from bad_inputs import million_row_field_csv
 from collector_model.identify.calibration import calibrate
-from collector_model.datasets import LOADERS, default_datasets
+from collector_model.inputs.datasets import LOADERS, default_datasets
 data = million_row_field_csv()
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 if {work}:

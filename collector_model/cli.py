@@ -11,20 +11,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model import datasets
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
+from collector_model.inputs import datasets
+from collector_model.inputs.scenarios import load_scenario
+from collector_model.inputs.spec import MachineSpec
 from collector_model.logs_cli import add_logs_parser
 from collector_model.model import governor
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
 from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import Scenario
-from collector_model.scenarios import load_scenario
-from collector_model.spec import MachineSpec
 from collector_model.studies import analysis
 from collector_model.studies import comparison as studies
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments

@@ -19,8 +19,8 @@ import numpy as np
 import pandas as pd
 
 from collector_model import logs, workbench
-from collector_model.datasets import LOADERS
-from collector_model.spec import DATA_DIR
+from collector_model.inputs.datasets import LOADERS
+from collector_model.inputs.spec import DATA_DIR
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle
 
 #: Marks the shipped example logs everywhere they are shown: they are made by the model, not measured.

@@ -5,7 +5,7 @@ rotational speeds are smoothed with a moving average, a Hampel filter removes ca
 from the fuel supply flow, net fuel is supply minus return flow, and each condition is averaged
 once the engine speed has settled after its load-induced drop. This module does the same for any
 log an engineer brings, and produces one row per steady window in the layout of the field-test
-dataset (:data:`collector_model.datasets.FIELD_TESTS`), ready for
+dataset (:data:`collector_model.inputs.datasets.FIELD_TESTS`), ready for
 :func:`~collector_model.identify.calibration.calibrate` and :func:`~collector_model.identify.validation.validate`.
 
 Log format
@@ -17,7 +17,7 @@ per line) with a time column and channels. Canonical names (units in the names):
     sprocket_torque_left_nm, sprocket_torque_right_nm, pump_pressure_bar, pump_flow_l_per_min,
     fuel_supply_l_per_min, fuel_return_l_per_min, travel_speed_m_per_s [, field, label]
 
-Headers are matched after :func:`~collector_model.datasets.normalise_header`: the canonical name, a
+Headers are matched after :func:`~collector_model.inputs.datasets.normalise_header`: the canonical name, a
 synonym stem (``Engine speed``, ``GPS speed``, ``Fuel in`` ...) alone or followed by a unit
 (``Fuel supply (L/h)``, ``Time [ms]``, ``Engine speed [1/min]``); recognised units are converted.
 ``column_map={canonical: header}`` and ``units={canonical: unit}`` override the matching.
@@ -56,8 +56,8 @@ import pyarrow.csv as pacsv
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage, signal
 
-from collector_model.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, decode_text, normalise_header, sniff_format
 from collector_model.errors import InputError, is_finite_number
+from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, decode_text, normalise_header, sniff_format
 from collector_model.model import driving, engine, hydraulics
 
 # ---------------------------------------------------------------------------------------------

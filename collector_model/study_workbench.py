@@ -18,10 +18,10 @@ from collector_model.errors import InputError
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
+from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
+from collector_model.inputs.spec import DATA_DIR, MachineSpec
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
-from collector_model.scenarios import load_scenario, scenario_to_toml
-from collector_model.spec import DATA_DIR, MachineSpec
 from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import SEGMENT_COLUMNS, evaluate_segments

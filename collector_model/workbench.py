@@ -16,16 +16,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.datasets import (
-    DATASET_TYPES,
-    DEFAULT_FUEL_DENSITY_KG_PER_L,
-    LOADERS,
-    UNIT_CHOICES,
-    Datasets,
-    default_datasets,
-    match_columns,
-    read_csv_text,
-)
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.identify.calibration import (
@@ -36,9 +26,19 @@ from collector_model.identify.calibration import (
     willans_flags,
     with_overrides,
 )
+from collector_model.inputs.datasets import (
+    DATASET_TYPES,
+    DEFAULT_FUEL_DENSITY_KG_PER_L,
+    LOADERS,
+    UNIT_CHOICES,
+    Datasets,
+    default_datasets,
+    match_columns,
+    read_csv_text,
+)
+from collector_model.inputs.spec import MACHINE_UNITS, MachineSpec
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
-from collector_model.spec import MACHINE_UNITS, MachineSpec
 from collector_model.studies import analysis
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.

@@ -10,7 +10,7 @@ import io
 import zipfile
 from dataclasses import dataclass
 
-from collector_model.spec import DATA_DIR
+from collector_model.inputs.spec import DATA_DIR
 
 FIELD = (DATA_DIR / "field_tests.csv").read_text(encoding="utf-8")
 HEADER, *ROWS = FIELD.strip().splitlines()

@@ -272,7 +272,7 @@ def test_pages_survive_unusual_but_valid_tables(key, text):
 
 
 def test_machine_specification_upload_recalibrates_and_bad_file_keeps_state():
-    from collector_model.spec import MachineSpec
+    from collector_model.inputs.spec import MachineSpec
 
     at = open_page(new_app(), "data")
     before = state(at)

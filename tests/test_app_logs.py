@@ -248,7 +248,7 @@ def test_duty_cycle_step_and_downloads(synthetic):
 
 def test_summary_csv_round_trips_through_the_data_page_loader(synthetic):
     """The downloaded summary is a field table the Data page accepts."""
-    from collector_model.datasets import load_field_tests
+    from collector_model.inputs.datasets import load_field_tests
 
     _syn, data = synthetic
     at = upload(open_page(new_app(), "logs"), ("small_log.csv", data))

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 from test_app import downloads, new_app, open_page  # noqa: F401  (downloads is a fixture)
 
+from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
 from collector_model.model.simulation import Scenario
-from collector_model.scenarios import load_scenario, scenario_to_toml
 
 NEW_PAGES = {"scenarios": "Scenarios", "duty_cycle": "Duty cycle"}
 

@@ -8,10 +8,10 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model import datasets
 from collector_model.errors import InputError
 from collector_model.identify import calibration
 from collector_model.identify.calibration import Calibration, calibrate, with_overrides
+from collector_model.inputs import datasets
 from collector_model.model import driving, engine
 from collector_model.model.simulation import QUANTITIES, simulate
 

@@ -1,4 +1,4 @@
-"""Tests of collector_model.datasets: the embedded default files, tolerant CSV reading, units, bad inputs."""
+"""Tests of collector_model.inputs.datasets: the embedded default files, tolerant CSV reading, units, bad inputs."""
 
 import csv
 
@@ -8,9 +8,9 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.interpolate import PchipInterpolator
 
-from collector_model import datasets
 from collector_model.errors import InputError
-from collector_model.spec import DATA_DIR
+from collector_model.inputs import datasets
+from collector_model.inputs.spec import DATA_DIR
 
 FIELD_CSV = (DATA_DIR / "field_tests.csv").read_bytes()
 FIELD_HEADER = FIELD_CSV.decode().splitlines()[0]

@@ -17,7 +17,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from collector_model import datasets
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field
@@ -29,11 +28,12 @@ from collector_model.identify.uncertainty import (
     monte_carlo_calibration,
 )
 from collector_model.identify.validation import QUANTITIES, validate, validation_metrics
+from collector_model.inputs import datasets
+from collector_model.inputs.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
 from collector_model.model import engine, governor
 from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
 from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
-from collector_model.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import evaluate_duty_cycle, evaluate_segments
 

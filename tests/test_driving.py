@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 from collector_model.errors import InputError
+from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import driving
-from collector_model.spec import DATA_DIR
 
 
 @pytest.fixture(scope="module")

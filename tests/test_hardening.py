@@ -12,11 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from collector_model import cli
-from collector_model.datasets import LOADERS, default_datasets
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration, calibrate, default_calibration
+from collector_model.inputs.datasets import LOADERS, default_datasets
+from collector_model.inputs.scenarios import load_scenario
 from collector_model.model.simulation import Scenario
-from collector_model.scenarios import load_scenario
 from collector_model.studies.analysis import simulate_map
 
 CAL = default_calibration()

@@ -7,8 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from collector_model.errors import InputError
+from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import engine, hydraulics
-from collector_model.spec import DATA_DIR
 
 
 def read_csv(name):

@@ -21,10 +21,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from collector_model import logs
-from collector_model.datasets import default_datasets, load_field_tests
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate, default_calibration
 from collector_model.identify.validation import validate
+from collector_model.inputs.datasets import default_datasets, load_field_tests
 from collector_model.logs_cli import add_logs_parser
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed

@@ -11,11 +11,11 @@ import csv
 import numpy as np
 import pytest
 
-from collector_model.datasets import default_datasets
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.validation import validate
+from collector_model.inputs.datasets import default_datasets
+from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import engine
-from collector_model.spec import DATA_DIR
 
 PUBLISHED = {  # quantity: (R2, MAPE %)
     "hydraulic_power": (0.935, 2.69),

@@ -3,10 +3,10 @@
 import pytest
 
 from collector_model import cli, workbench
-from collector_model.datasets import default_datasets
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
-from collector_model.spec import DATA_DIR, MachineSpec
+from collector_model.inputs.datasets import default_datasets
+from collector_model.inputs.spec import DATA_DIR, MachineSpec
 
 
 def test_default_file_is_the_study_machine():

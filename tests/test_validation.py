@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model.datasets import default_datasets
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.identify.calibration import calibrate
+from collector_model.inputs.datasets import default_datasets
 from collector_model.model.simulation import simulate_at_travel_speed
 
 MEASURED = np.array([1.0, 2.0, 3.0, 4.0])

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model.datasets import Datasets, default_datasets
 from collector_model.errors import InputError, is_finite_number
+from collector_model.inputs.datasets import Datasets, default_datasets
 from collector_model.model import driving, engine, hydraulics
 
 SCHEMA_VERSION = 1

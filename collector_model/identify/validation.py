@@ -138,7 +138,7 @@ def validate(calibration, field_tests, scenario=None):
     ----------
     calibration : Calibration
     field_tests : pandas.DataFrame
-        Field condition summaries (:func:`~collector_model.datasets.load_field_tests`).
+        Field condition summaries (:func:`~collector_model.inputs.datasets.load_field_tests`).
     scenario : Scenario, optional
     """
     f = field_tests

@@ -29,7 +29,7 @@ class Scenario:
     """Changes to the calibrated baseline machine, and the field it works in.
 
     ``None`` means "as calibrated". Scenario files (TOML) map onto these fields, see
-    :mod:`collector_model.scenarios`.
+    :mod:`collector_model.inputs.scenarios`.
 
     Attributes
     ----------

@@ -11,7 +11,7 @@ import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 #: The study's machine, in ``DATA_DIR``.
 MACHINE_SPEC_FILE = "machine_spec.toml"
 

@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import InputError
-from collector_model.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
+from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
 DEFAULT_FUEL_DENSITY_KG_PER_L = 0.835

@@ -1,0 +1,1 @@
+"""Reading inputs: field and test tables (CSV), the machine specification, scenario TOML."""
