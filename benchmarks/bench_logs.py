@@ -1,7 +1,7 @@
 """Benchmark of raw field-log processing (plain script; prints figures, asserts nothing).
 
 1. A 1-hour SYNTHETIC log at 300 Hz (1 080 000 rows x 11 channels + field/label) is written to a
-   temporary CSV, then loaded, filtered and summarised with ``collector_model.logs.summarize_log``;
+   temporary CSV, then loaded, filtered and summarised with ``collector_model.fieldlogs.logs.summarize_log``;
    the median of a few repeats is compared with the 3 s target.
 2. The vectorised Hampel filter is timed against a naive pandas ``rolling(...).apply(...)`` version
    on a slice of the same fuel signal, in the same run.
@@ -23,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from collector_model import logs  # noqa: E402
+from collector_model.fieldlogs import logs  # noqa: E402
 from collector_model.identify.calibration import default_calibration  # noqa: E402
 
 ROWS = 1_080_000  # 1 h at 300 Hz

@@ -203,7 +203,8 @@ def cmd_map(args):
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
     _emit(frame[columns], args.out)
     if args.png:
-        from collector_model import export, figures
+        from collector_model import export
+        from collector_model.plots import figures
 
         key = next(k for k, spec in figures.MAP_QUANTITIES.items() if spec[0] == args.quantity)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
@@ -258,7 +259,7 @@ def cmd_duty_cycle(args):
     if (args.segments is None) == (args.log is None):
         raise InputError("give either a segments CSV or --log LOG.csv", expected="exactly one of the two")
     if args.log:
-        from collector_model import logs
+        from collector_model.fieldlogs import logs
 
         filtered = logs.filter_log(logs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
         result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)

@@ -12,9 +12,9 @@ import json
 import sys
 from pathlib import Path
 
-from collector_model import logs
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
+from collector_model.fieldlogs import logs
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 
 

@@ -11,10 +11,12 @@ from pathlib import Path
 
 import streamlit as st
 
-from collector_model import export, figures, workbench
+from collector_model import export
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES
+from collector_model.plots import figures
 
 STATE_KEY = "workbench"
 FLASH_KEY = "flash_messages"

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import streamlit as st
 
-from collector_model import figures, workbench
-from collector_model import study_workbench as SW
+from collector_model.dashboard import study_workbench as SW
+from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
+from collector_model.plots import figures
 
 SCENARIOS_KEY = "study_scenarios"
 MONTE_CARLO_KEY = "monte_carlo_runs"

@@ -2,7 +2,7 @@
 
 import streamlit as st
 
-from collector_model import workbench
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from pages import _shared as S
 

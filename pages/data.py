@@ -3,7 +3,7 @@
 import pandas as pd
 import streamlit as st
 
-from collector_model import workbench
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_FUEL_DENSITY_KG_PER_L, UNIT_CHOICES, template_csv
 from pages import _shared as S

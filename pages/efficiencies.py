@@ -2,9 +2,10 @@
 
 import streamlit as st
 
-from collector_model import figures, workbench
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import OVERRIDABLE
+from collector_model.plots import figures
 from pages import _shared as S
 
 S.page_header(

@@ -2,7 +2,8 @@
 
 import streamlit as st
 
-from collector_model import figures, workbench
+from collector_model.dashboard import workbench
+from collector_model.plots import figures
 from pages import _shared as S
 
 S.page_header(

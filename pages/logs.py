@@ -4,10 +4,10 @@ import contextlib
 
 import streamlit as st
 
-from collector_model import figures
-from collector_model import log_workbench as LW
+from collector_model.dashboard import log_workbench as LW
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
+from collector_model.plots import figures
 from pages import _shared as S
 
 NOT_IN_FILE = "(not in the file)"

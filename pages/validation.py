@@ -2,10 +2,11 @@
 
 import streamlit as st
 
-from collector_model import figures, workbench
-from collector_model import study_workbench as SW
+from collector_model.dashboard import study_workbench as SW
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
+from collector_model.plots import figures
 from pages import _shared as S
 from pages import _studies as T
 

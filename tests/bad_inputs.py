@@ -122,7 +122,7 @@ def million_row_field_csv(n_rows=1_000_000):
 
 def log_cases():
     """Bad raw logs (built from a small synthetic log): name, file name, bytes, message."""
-    from collector_model import logs
+    from collector_model.fieldlogs import logs
 
     text = logs.write_log_csv(logs.synthetic_log(seed=1, n_conditions=2, sampling_rate_hz=50.0).log).decode()
     header, *rows = text.splitlines()

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from test_app import button, new_app, open_page, state
 
-from collector_model import logs
+from collector_model.fieldlogs import logs
 
 LOG_CONDITIONS = 2
 SUMMARY_COLUMNS = set(logs.SUMMARY_COLUMNS)

@@ -25,7 +25,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from collector_model import workbench
+from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 
 pytestmark = pytest.mark.browser

@@ -486,7 +486,7 @@ def test_map_png(tmp_path, capsys):
 
 
 def test_png_quantities_are_map_quantities():
-    from collector_model import figures
+    from collector_model.plots import figures
 
     attributes = {spec[0] for spec in figures.MAP_QUANTITIES.values()}
     assert set(PNG_QUANTITIES) <= attributes

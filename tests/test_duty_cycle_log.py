@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from collector_model import cli, logs
+from collector_model import cli
 from collector_model.errors import InputError
+from collector_model.fieldlogs import logs
 from collector_model.identify.calibration import default_calibration
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.studies.duty_cycle import block_means, evaluate_log_duty_cycle

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from collector_model import figures, workbench
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
+from collector_model.plots import figures
 
 
 @pytest.fixture(scope="module")
@@ -160,11 +161,11 @@ def test_hydraulic_and_hst_figures_show_identified_values(wb):
 
 
 def test_figures_do_not_import_streamlit():
+    import collector_model.dashboard.workbench
     import collector_model.export
-    import collector_model.figures
-    import collector_model.workbench
+    import collector_model.plots.figures
 
-    for module in (collector_model.figures, collector_model.export, collector_model.workbench):
+    for module in (collector_model.plots.figures, collector_model.export, collector_model.dashboard.workbench):
         assert "streamlit" not in open(module.__file__).read()
 
 

@@ -169,7 +169,7 @@ LOG_CASES = log_cases()
 
 @pytest.mark.parametrize("case", LOG_CASES, ids=lambda c: c.name)
 def test_bad_logs_through_loader_and_cli(case, tmp_path, capsys):
-    from collector_model import logs
+    from collector_model.fieldlogs import logs
 
     with pytest.raises(InputError, match=case.message):
         logs.summarize_log(case.content, name=case.filename)
@@ -179,7 +179,7 @@ def test_bad_logs_through_loader_and_cli(case, tmp_path, capsys):
 
 
 def test_log_at_another_sampling_rate_is_rejected_when_a_rate_is_expected(tmp_path, capsys):
-    from collector_model import logs
+    from collector_model.fieldlogs import logs
 
     path = tmp_path / "rate.csv"
     path.write_bytes(logs.write_log_csv(logs.synthetic_log(seed=2, n_conditions=2, sampling_rate_hz=100.0).log))

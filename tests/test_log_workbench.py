@@ -7,9 +7,11 @@ import time
 import numpy as np
 import pytest
 
-from collector_model import figures, logs, workbench
-from collector_model import log_workbench as LW
+from collector_model.dashboard import log_workbench as LW
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
+from collector_model.fieldlogs import logs
+from collector_model.plots import figures
 
 
 @pytest.fixture(scope="module")

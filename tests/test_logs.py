@@ -1,7 +1,7 @@
 """Raw field logs: loading, filters, fuel, steady windows, summaries, synthetic logs and CLI.
 
 Every synthetic log here is built from the calibrated model with known truth per condition
-(``collector_model.logs.synthetic_log``). Tolerances on recovered means are 5 standard errors
+(``collector_model.fieldlogs.logs.synthetic_log``). Tolerances on recovered means are 5 standard errors
 computed from the synthetic sensor noise (``SYNTHETIC_NOISE``) and the window length, plus a
 small allowance for the systematic residual of the settling transient, which the noise-free
 test bounds on its own. No timing assertions.
@@ -20,8 +20,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from collector_model import logs
 from collector_model.errors import InputError
+from collector_model.fieldlogs import logs
 from collector_model.identify.calibration import calibrate, default_calibration
 from collector_model.identify.validation import validate
 from collector_model.inputs.datasets import default_datasets, load_field_tests

@@ -2,7 +2,8 @@
 
 import pytest
 
-from collector_model import cli, workbench
+from collector_model import cli
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.inputs.datasets import default_datasets

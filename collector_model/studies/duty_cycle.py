@@ -152,8 +152,8 @@ def evaluate_log_duty_cycle(filtered, calibration, scenario=None, step_s=1.0):
 
     Parameters
     ----------
-    filtered : collector_model.logs.FilteredLog
-        From :func:`collector_model.logs.filter_log`.
+    filtered : collector_model.fieldlogs.logs.FilteredLog
+        From :func:`collector_model.fieldlogs.logs.filter_log`.
     calibration : Calibration
     scenario : Scenario, optional
     step_s : float, default 1

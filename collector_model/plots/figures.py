@@ -12,12 +12,12 @@ import plotly.graph_objects as go
 from plotly.colors import qualitative
 from plotly.subplots import make_subplots
 
+from collector_model.dashboard.workbench import MAP_AXES
 from collector_model.errors import InputError
+from collector_model.fieldlogs.logs import decimation_indices
 from collector_model.identify.validation import QUANTITIES
-from collector_model.logs import decimation_indices
 from collector_model.model import engine
 from collector_model.model.simulation import REASON_LABELS
-from collector_model.workbench import MAP_AXES
 
 #: Resolution multiplier of exported PNGs (modebar and server side).
 EXPORT_SCALE = 3
@@ -512,7 +512,7 @@ def map_figure(bundle, quantity="fuel_rate", style="heatmap"):
     Parameters
     ----------
     bundle : MapBundle
-        From :func:`collector_model.workbench.compute_maps`.
+        From :func:`collector_model.dashboard.workbench.compute_maps`.
     quantity : str
         Key of :data:`MAP_QUANTITIES`.
     style : {"heatmap", "contour"}
@@ -588,7 +588,7 @@ MAX_WINDOW_LABELS = 30
 
 
 def decimated(time_s, values, max_points):
-    """``(time, values)`` min/max-decimated for display (see :func:`collector_model.logs.decimation_indices`)."""
+    """``(time, values)`` min/max-decimated for display (see :func:`collector_model.fieldlogs.logs.decimation_indices`)."""
     y = np.asarray(values, dtype=float)
     idx = decimation_indices(y, max_points)
     return np.asarray(time_s, dtype=float)[idx], y[idx]
@@ -610,9 +610,9 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
     Parameters
     ----------
     filtered : FilteredLog
-        From :func:`collector_model.logs.filter_log`.
+        From :func:`collector_model.fieldlogs.logs.filter_log`.
     windows : pandas.DataFrame
-        Steady windows (:func:`collector_model.logs.find_steady_windows`).
+        Steady windows (:func:`collector_model.fieldlogs.logs.find_steady_windows`).
     removed : collection of int
         Window numbers left out by the user (shaded grey, labelled).
     max_points : int, default 4000
@@ -784,7 +784,7 @@ def scenario_pair_figure(maps, quantity="fuel_rate", style="heatmap", show_stall
     Parameters
     ----------
     maps : ScenarioMaps
-        From :func:`collector_model.study_workbench.compute_scenario_maps`.
+        From :func:`collector_model.dashboard.study_workbench.compute_scenario_maps`.
     quantity : str
         Key of :data:`MAP_QUANTITIES`.
     style : {"heatmap", "contour"}
@@ -861,7 +861,7 @@ def asabe_map_figure(bundle, asabe_fuel_kg_per_h):
     Parameters
     ----------
     bundle : MapBundle
-        From :func:`collector_model.workbench.compute_maps`.
+        From :func:`collector_model.dashboard.workbench.compute_maps`.
     asabe_fuel_kg_per_h : ndarray
         :func:`collector_model.studies.comparison.asabe_fuel_map` of ``bundle.full`` [kg/h].
     """
@@ -900,7 +900,7 @@ def scenario_comparison_figure(table):
     Parameters
     ----------
     table : pandas.DataFrame
-        From :func:`collector_model.study_workbench.comparison_table`.
+        From :func:`collector_model.dashboard.study_workbench.comparison_table`.
     """
     names = list(dict.fromkeys(table["scenario"]))
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08, row_heights=[0.62, 0.38])
@@ -941,7 +941,7 @@ def asabe_figure(table, metrics):
     Parameters
     ----------
     table, metrics : pandas.DataFrame
-        From :func:`collector_model.study_workbench.asabe_study`.
+        From :func:`collector_model.dashboard.study_workbench.asabe_study`.
     """
     meas = table["measured_fuel_rate_kg_per_h"].to_numpy(float)
     series = (("calibrated Willans line", "calibrated_fuel_rate_kg_per_h", FIELD_COLOURS[0], "circle"),
@@ -1008,9 +1008,9 @@ def monte_carlo_figure(parameters, metrics, n_draws=None):
     Parameters
     ----------
     parameters : pandas.DataFrame
-        From :func:`collector_model.study_workbench.monte_carlo_parameter_table`.
+        From :func:`collector_model.dashboard.study_workbench.monte_carlo_parameter_table`.
     metrics : pandas.DataFrame
-        From :func:`collector_model.study_workbench.monte_carlo_metric_table`.
+        From :func:`collector_model.dashboard.study_workbench.monte_carlo_metric_table`.
     n_draws : int, optional
         Shown in the title.
     """
@@ -1054,7 +1054,7 @@ def fuel_band_figure(bundle, band):
     bundle : MapBundle
         The map the band was computed on (its full system).
     band : dict
-        From :func:`collector_model.study_workbench.fuel_band`.
+        From :func:`collector_model.dashboard.study_workbench.fuel_band`.
     """
     axis = bundle.request.axis
     res = bundle.full
@@ -1120,7 +1120,7 @@ def duty_cycle_figure(result):
     Parameters
     ----------
     result : DutyCycleResult
-        From :func:`collector_model.study_workbench.evaluate_segment_table` (segments with ``start_s``).
+        From :func:`collector_model.dashboard.study_workbench.evaluate_segment_table` (segments with ``start_s``).
     """
     s = result.samples
     start = s["start_s"].to_numpy(float)

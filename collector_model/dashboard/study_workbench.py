@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from collector_model.dashboard.workbench import MapBundle, MapRequest, regression_or_none
 from collector_model.errors import InputError
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
@@ -25,7 +26,6 @@ from collector_model.model.simulation import Scenario, simulate, simulate_at_tra
 from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
-from collector_model.workbench import MapBundle, MapRequest, regression_or_none
 
 EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
 
@@ -471,7 +471,7 @@ def droop_table(droop):
 
 @dataclass(frozen=True)
 class SetSpeedMapBundle(MapBundle):
-    """A :class:`~collector_model.workbench.MapBundle` over lever settings: rows are set engine speeds.
+    """A :class:`~collector_model.dashboard.workbench.MapBundle` over lever settings: rows are set engine speeds.
 
     The results hold the actual (drooped) engine speeds; ``optimal_*`` gain ``set_engine_speed_rpm``.
     """

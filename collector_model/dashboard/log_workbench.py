@@ -1,6 +1,6 @@
 """Actions and tables behind the dashboard's Logs page, free of any user-interface library.
 
-A raw log goes through the core of :mod:`collector_model.logs` in three steps that a page can cache
+A raw log goes through the core of :mod:`collector_model.fieldlogs.logs` in three steps that a page can cache
 separately: :func:`read` (parse and check the file, the slow part), :func:`filtered` (moving
 averages, Hampel filter, net fuel) and :func:`log_summary` (steady windows and their means). Windows
 the user leaves out are dropped from the summary by :func:`leave_out`; :func:`use_as_field_dataset`
@@ -18,7 +18,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import logs, workbench
+from collector_model.dashboard import workbench
+from collector_model.fieldlogs import logs
 from collector_model.inputs.datasets import LOADERS
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle
@@ -90,7 +91,7 @@ def channels():
 
 @dataclass(frozen=True)
 class SettingField:
-    """How one numeric :class:`~collector_model.logs.LogSettings` field is offered for editing."""
+    """How one numeric :class:`~collector_model.fieldlogs.logs.LogSettings` field is offered for editing."""
 
     name: str
     label: str
@@ -179,7 +180,7 @@ def settings_items(settings, group=None):
 
 
 def read(file, column_map, units, settings, progress=None):
-    """Read and check a log file (:func:`collector_model.logs.read_log`); raises InputError.
+    """Read and check a log file (:func:`collector_model.fieldlogs.logs.read_log`); raises InputError.
 
     ``column_map`` gives a header (or "" to leave the channel out) for every channel the user
     decided on; ``units`` gives a unit label for channels recorded in another unit.
@@ -189,7 +190,7 @@ def read(file, column_map, units, settings, progress=None):
 
 
 def filtered(log, settings, fuel_density_kg_per_l, sprocket_pitch_diameter_mm):
-    """:func:`collector_model.logs.filter_log` of a read log; raises InputError."""
+    """:func:`collector_model.fieldlogs.logs.filter_log` of a read log; raises InputError."""
     return logs.filter_log(log, settings, fuel_density_kg_per_l=fuel_density_kg_per_l,
                            sprocket_pitch_diameter_mm=sprocket_pitch_diameter_mm)
 
@@ -197,7 +198,7 @@ def filtered(log, settings, fuel_density_kg_per_l, sprocket_pitch_diameter_mm):
 def log_summary(filtered_log, settings, calibration):
     """Steady windows of a processed log and their summary, without the bulky signals (cacheable).
 
-    Returns a :class:`~collector_model.logs.LogSummary` whose ``windows`` holds the detected
+    Returns a :class:`~collector_model.fieldlogs.logs.LogSummary` whose ``windows`` holds the detected
     windows and whose ``logs`` is empty.
     """
     windows = logs.find_steady_windows(filtered_log, settings)

@@ -1,0 +1,1 @@
+"""The dashboard state and actions, without Streamlit: what the pages call."""

@@ -1,0 +1,1 @@
+"""Raw field logs: reading, channels, filters, steady windows, summaries, synthetic logs."""

@@ -1,0 +1,1 @@
+"""Every plotly figure of the workbench, built from model results."""
