@@ -1,5 +1,5 @@
 import sys
 
-from collector_model.cli import main
+from collector_model.cli.main import main
 
 sys.exit(main())

@@ -1,6 +1,6 @@
 """Tests of the command line, ``python -m collector_model``: every command, its outputs and its error contract.
 
-Commands run in-process through ``collector_model.cli.main`` (output captured with capsys); two runs go through
+Commands run in-process through ``collector_model.cli.main.main`` (output captured with capsys); two runs go through
 a real ``python -m collector_model`` subprocess to prove the module entry point works.
 """
 
@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model.cli import PNG_QUANTITIES, build_parser, main
+from collector_model.cli.main import PNG_QUANTITIES, build_parser, main
 from collector_model.identify.calibration import calibrate
 
 TESTS = Path(__file__).resolve().parent

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from collector_model import cli
+from collector_model.cli import main as cli
 from collector_model.errors import InputError
 from collector_model.fieldlogs import logs
 from collector_model.identify.calibration import default_calibration

@@ -11,7 +11,7 @@ from bad_inputs import CALIBRATION_CASES, CASES, log_cases, million_row_field_cs
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from collector_model import cli
+from collector_model.cli import main as cli
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration, calibrate, default_calibration
 from collector_model.inputs.datasets import LOADERS, default_datasets

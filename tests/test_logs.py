@@ -20,12 +20,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.fieldlogs import logs
 from collector_model.identify.calibration import calibrate, default_calibration
 from collector_model.identify.validation import validate
 from collector_model.inputs.datasets import default_datasets, load_field_tests
-from collector_model.logs_cli import add_logs_parser
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 
@@ -631,7 +631,7 @@ def test_cli_lets_input_error_propagate_and_main_prints_one_line(tmp_path, capsy
         _run(["logs", "summarize", str(bad)])
     with pytest.raises(InputError, match="CANONICAL=VALUE"):
         _run(["logs", "summarize", str(bad), "--map", "nonsense"])
-    from collector_model.cli import main
+    from collector_model.cli.main import main
 
     assert main(["logs", "summarize", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -2,7 +2,7 @@
 
 import pytest
 
-from collector_model import cli
+from collector_model.cli import main as cli
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate

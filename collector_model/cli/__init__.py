@@ -1,0 +1,1 @@
+"""The command line: python -m collector_model COMMAND."""
