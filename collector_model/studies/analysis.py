@@ -10,6 +10,7 @@ from scipy import stats
 
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies.limits import allowed_points
 
 
 def parse_range(text, name="range"):
@@ -43,7 +44,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
 
 
 def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=(1700.0, 2600.0),
-                           engine_speed_step_rpm=1.0):
+                           engine_speed_step_rpm=1.0, limits=None):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
     Every engine speed of the range (at ``engine_speed_step_rpm``) is simulated at once; for each
@@ -60,18 +61,21 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         Engine speeds searched [rpm].
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
+    limits : OperatingLimits, optional
+        Only points meeting these limits (minimum flow, load margin, no stall risk) are candidates.
 
     Returns
     -------
     pandas.DataFrame
         One row per travel speed; ``feasible`` is False (and values NaN) where no engine speed in the
-        range can reach the travel speed within full load.
+        range can reach the travel speed within full load (and the limits).
     """
     check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm)
     lo, hi = engine_speed_range_rpm
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v)
+    sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
+    return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits))
 
 
 def map_travel_speeds(result, n_points=101):
@@ -99,7 +103,7 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
 
 
-def optimum_table(sim, travel_speed_m_per_s, extra=None):
+def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):
     """Lowest-fuel feasible point of each row of a (travel speed x engine speed) simulation.
 
     Parameters
@@ -110,9 +114,11 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None):
         The travel speed of each row [m/s].
     extra : dict, optional
         Further ``name: array`` of the simulation's shape to report at the optimum.
+    allowed : ndarray of bool, optional
+        Candidate points (default: the feasible ones).
     """
     v = travel_speed_m_per_s
-    fuel = np.where(sim.feasible, sim.fuel_rate_kg_per_h, np.inf)
+    fuel = np.where(sim.feasible if allowed is None else allowed, sim.fuel_rate_kg_per_h, np.inf)
     best = np.argmin(fuel, axis=1)
     rows = np.arange(v.size)
     ok = np.isfinite(fuel[rows, best])

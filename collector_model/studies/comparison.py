@@ -13,7 +13,7 @@ from collector_model.studies.analysis import fuel_optimal_operation
 
 
 def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=(1700.0, 2600.0),
-                      engine_speed_step_rpm=1.0):
+                      engine_speed_step_rpm=1.0, limits=None):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
     Parameters
@@ -25,6 +25,8 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     calibration : Calibration
     engine_speed_range_rpm : (float, float)
     engine_speed_step_rpm : float
+    limits : OperatingLimits, optional
+        Limits every operating point must meet (see :func:`~collector_model.studies.analysis.fuel_optimal_operation`).
 
     Returns
     -------
@@ -34,7 +36,8 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     """
     frames = []
     for order, sc in enumerate(scenarios):
-        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm)
+        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm,
+                                     limits)
         frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.

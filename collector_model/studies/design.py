@@ -1,0 +1,473 @@
+"""Design optimiser: the scenario values that minimise fuel per hectare over a work profile, under limits.
+
+A design is a scenario (:class:`~collector_model.model.simulation.Scenario`) whose chosen keys
+(the decision variables) take values within bounds. At every travel speed of the work profile the
+operating point is the lowest-fuel engine speed (and the displacement it needs) among the points
+that meet the :class:`~collector_model.studies.limits.OperatingLimits`, exactly as
+:func:`~collector_model.studies.analysis.fuel_optimal_operation` picks it with those limits, so
+``compare`` with the same limits reproduces a design's figures. Fuel per hectare over the profile
+is total fuel over total area::
+
+    fuel_l_per_ha = sum(w_i F_i) / (density sum(w_i C_i))
+
+with ``w_i`` the time shares, ``F_i`` the fuel rates [kg/h] and ``C_i`` the field capacities [ha/h].
+A design is feasible when every profile speed has an operating point meeting every limit; an
+infeasible design names the limit that fails first (order of
+:data:`~collector_model.studies.limits.CONSTRAINTS`) and at which speeds.
+
+The search is :func:`scipy.optimize.differential_evolution` over the unit box of the variables
+(Latin hypercube start seeded, the baseline's values among the first members when inside the
+bounds, infeasible designs penalised by how far they miss), then a bounded Nelder-Mead polish.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import differential_evolution, minimize
+from scipy.stats import qmc
+
+from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.inputs.scenarios import SCENARIO_KEYS
+from collector_model.model.fieldwork import field_capacity
+from collector_model.model.simulation import Scenario, simulate_at_travel_speed
+from collector_model.studies.analysis import check_engine_speed_range
+from collector_model.studies.limits import CONSTRAINTS, OperatingLimits, limit_violations, peak_load_factor
+
+#: Added to the objective of an infeasible design, so that any feasible design ranks before it [L/ha].
+PENALTY_L_PER_HA = 1e3
+#: A limit binds when the schedule comes within this share of it (the engine-speed grid is 1 rpm) [-].
+BINDING_TOLERANCE = 0.005
+#: Scenario fields that cannot be decision variables (not numbers, or not a design choice).
+NOT_VARIABLES = ("name", "pump", "driving_only")
+
+
+@dataclass(frozen=True)
+class DesignVariable:
+    """One decision variable: a numeric scenario key and its bounds.
+
+    Attributes
+    ----------
+    key : str
+        As written in a scenario file, e.g. ``driving.max_travel_speed_m_per_s``.
+    field : str
+        The Scenario field it sets.
+    low, high : float
+        Bounds, in the key's unit.
+    """
+
+    key: str
+    field: str
+    low: float
+    high: float
+
+    def value(self, u):
+        """Value at position ``u`` [0-1] of the bounds."""
+        return self.low + (self.high - self.low) * float(u)
+
+
+def design_variable(key, low, high):
+    """A DesignVariable from a scenario key (``table.key`` or the Scenario field name) and bounds.
+
+    Raises InputError for an unknown or non-numeric key, ``low >= high`` or a bound the scenario refuses.
+    """
+    fields = {f"{t}.{k}" if t else k: f for (t, k), f in SCENARIO_KEYS.items() if f not in NOT_VARIABLES}
+    name = next((k for k, f in fields.items() if key in (k, f)), None)
+    if name is None:
+        raise InputError(f"'{key}' is not a numeric scenario key", column=key, expected="one of " + ", ".join(fields))
+    if not (np.isfinite([low, high]).all() and low < high):
+        raise InputError(f"bounds {low}:{high} of {name}", column=name, expected="finite LO < HI")
+    for bound in (low, high):
+        try:
+            Scenario(**{fields[name]: float(bound)})
+        except InputError as exc:
+            raise InputError(f"bound {bound:g} of {name}: {exc.message}", column=name, expected=exc.expected) from None
+    return DesignVariable(name, fields[name], float(low), float(high))
+
+
+def parse_vary(text):
+    """A DesignVariable from ``KEY=LO:HI`` (command line ``--vary``)."""
+    key, sep, bounds = str(text).partition("=")
+    parts = bounds.split(":")
+    try:
+        low, high = (float(p) for p in parts)
+    except ValueError:
+        raise InputError(f"--vary '{text}' is not KEY=LO:HI",
+                         expected="e.g. driving.max_travel_speed_m_per_s=0.6:1.4") from None
+    if not sep:
+        raise InputError(f"--vary '{text}' is not KEY=LO:HI", expected="e.g. hydraulics.flow_scale=0.6:1.0")
+    return design_variable(key.strip(), low, high)
+
+
+def scenario_value(scenario, field_name, calibration):
+    """A scenario field's value, the calibrated one where the scenario keeps it (None)."""
+    value = getattr(scenario, field_name)
+    return float(getattr(calibration, field_name)) if value is None else value
+
+
+@dataclass(frozen=True, eq=False)
+class DesignEvaluation:
+    """One design evaluated over the work profile.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    schedule : pandas.DataFrame
+        Per profile speed: ``time_share``, the operating point (``engine_speed_rpm``, ``displacement_pct``,
+        ``pump_flow_l_per_min``, ``engine_power_kw``, ``fuel_rate_kg_per_h``, ``load_factor``,
+        ``peak_load_factor`` with relief events), ``field_capacity_ha_per_h``, ``fuel_l_per_ha``,
+        ``feasible``, ``failing_constraint`` (where infeasible) and ``limited_by`` (the limit that moved the
+        point away from the lowest-fuel point within full load, where one did).
+    fuel_l_per_h, fuel_l_per_ha, co2_kg_per_ha : float
+        Over the profile (NaN when infeasible); L/h while collecting.
+    cost_per_ha : float or None
+        None when the scenario has no fuel price.
+    failing : dict
+        Failing limit -> travel speeds [m/s] where it fails (empty when feasible).
+    violation : float
+        Time-weighted distance from meeting the limits (0 when feasible) [-].
+    """
+
+    scenario: Scenario
+    schedule: pd.DataFrame
+    fuel_l_per_h: float
+    fuel_l_per_ha: float
+    co2_kg_per_ha: float
+    cost_per_ha: float | None
+    failing: dict
+    violation: float
+
+    @property
+    def feasible(self):
+        return not self.failing
+
+    def failure_text(self):
+        """``limit at 0.1, 0.2 m/s; ...`` for an infeasible design."""
+        return "; ".join(f"{name} ({CONSTRAINTS[name]}) fails at {', '.join(f'{v:g}' for v in speeds)} m/s"
+                         for name, speeds in self.failing.items())
+
+
+@dataclass(frozen=True, eq=False)
+class DesignProblem:
+    """A base scenario, decision variables, a work profile, limits and the engine speeds searched.
+
+    Attributes
+    ----------
+    base : Scenario
+        The baseline design; the variables change it.
+    variables : tuple of DesignVariable
+    profile : WorkProfile
+    calibration : Calibration
+    limits : OperatingLimits
+    engine_speed_range_rpm : (float, float)
+    engine_speed_step_rpm : float
+    pump : {"fixed", "variable"} or None
+        Pump of the designs (None: the base scenario's).
+    """
+
+    base: Scenario
+    variables: tuple
+    profile: object
+    calibration: object
+    limits: OperatingLimits = field(default_factory=OperatingLimits)
+    engine_speed_range_rpm: tuple = (1700.0, 2600.0)
+    engine_speed_step_rpm: float = 1.0
+    pump: str | None = None
+
+    def __post_init__(self):
+        if not self.variables:
+            raise InputError("no decision variable", expected="at least one --vary KEY=LO:HI")
+        keys = [v.key for v in self.variables]
+        if len(set(keys)) < len(keys):
+            raise InputError(f"a decision variable is given twice: {', '.join(keys)}", expected="each key once")
+        check_engine_speed_range(self.engine_speed_range_rpm, self.engine_speed_step_rpm)
+        pump = self.pump or self.base.pump
+        for v in self.variables:
+            if v.field == "variable_flow_l_per_min" and pump != "variable":
+                raise InputError(f"{v.key} only acts on a variable pump", column=v.key,
+                                 expected='hydraulics.pump = "variable" in the scenario (or --pump variable)')
+            if v.field == "pump_flow_scale" and pump != "fixed":
+                raise InputError(f"{v.key} only acts on a fixed pump", column=v.key,
+                                 expected='hydraulics.pump = "fixed", or vary hydraulics.flow_l_per_min')
+
+    @property
+    def speeds_rpm(self):
+        lo, hi = self.engine_speed_range_rpm
+        return np.arange(lo, hi + 1e-9, self.engine_speed_step_rpm)
+
+    def scenario_at(self, values, name=None):
+        """The design with ``values`` (one per variable) in the base scenario."""
+        changes = {v.field: float(x) for v, x in zip(self.variables, values, strict=True)}
+        if self.pump:
+            changes["pump"] = self.pump
+        return replace(self.base, name=name or f"{self.base.name}, optimised", **changes)
+
+    def base_values(self):
+        """The base scenario's value of each variable."""
+        return np.array([scenario_value(self.base, v.field, self.calibration) for v in self.variables])
+
+    def _arrays(self, scenario):
+        """Operating point per profile speed and the limits' state, numpy only (the optimiser's inner loop)."""
+        v = self.profile.travel_speed_m_per_s
+        sim = simulate_at_travel_speed(self.speeds_rpm[None, :], v[:, None], self.calibration, scenario)
+        fails = limit_violations(sim, self.limits)
+        rows = np.arange(v.size)
+        # Diagnose each speed by intersecting the limits in order: the first that leaves no point fails.
+        candidates = np.ones(sim.engine_power_kw.shape, bool)
+        failing = np.full(v.size, "", dtype=object)
+        for name, bad in fails.items():
+            candidates = candidates & ~bad
+            failing[(failing == "") & ~candidates.any(axis=1)] = name
+        fuel = np.asarray(sim.fuel_rate_kg_per_h)
+        best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
+        free = np.argmin(np.where(np.asarray(sim.feasible), fuel, np.inf), axis=1)
+        # How far each speed misses: displacement beyond full, flow short of the minimum, load beyond the margin.
+        lf = peak_load_factor(sim)
+        miss = (np.maximum(np.asarray(sim.displacement_ratio) - 1.0, 0.0)
+                + np.maximum(self.limits.min_flow_l_per_min - np.asarray(sim.pump_flow_l_per_min), 0.0)
+                / max(self.limits.min_flow_l_per_min, 1.0)
+                + np.maximum(lf - self.limits.max_load_factor, 0.0))
+        miss = np.where(np.isfinite(miss), miss, 10.0).min(axis=1) + 1e-3
+        ok = failing == ""
+        return {"sim": sim, "rows": rows, "best": best, "free": free, "ok": ok, "failing": failing, "fails": fails,
+                "violation": float(np.sum(self.profile.time_share * np.where(ok, 0.0, miss))),
+                "fuel": fuel[rows, best], "lf": lf}
+
+    def _totals(self, scenario, fuel_kg_per_h):
+        w = self.profile.time_share
+        capacity = field_capacity(self.profile.travel_speed_m_per_s, scenario.working_width_m, scenario.field_efficiency)
+        fuel_l_per_h = float(np.sum(w * fuel_kg_per_h)) / scenario.fuel_density_kg_per_l
+        return fuel_l_per_h, fuel_l_per_h / float(np.sum(w * capacity)), capacity
+
+    def objective(self, values):
+        """Fuel per hectare over the profile [L/ha]; an infeasible design ranks after every feasible one."""
+        fuel, _failing, violation = self.fuel_per_hectare(values)
+        return PENALTY_L_PER_HA * (1.0 + violation) if np.isnan(fuel) else fuel
+
+    def fuel_per_hectare(self, values):
+        """``(fuel_l_per_ha, failing limits, violation)`` of the design with ``values``; NaN fuel when infeasible."""
+        scenario = self.scenario_at(values)
+        a = self._arrays(scenario)
+        if not a["ok"].all():
+            return np.nan, [n for n in CONSTRAINTS if (a["failing"] == n).any()], a["violation"]
+        return self._totals(scenario, a["fuel"])[1], [], 0.0
+
+    def evaluate(self, scenario):
+        """A :class:`DesignEvaluation` of a scenario over the profile."""
+        a = self._arrays(scenario)
+        sim, rows, best, ok = a["sim"], a["rows"], a["best"], a["ok"]
+        pick = lambda q: np.where(ok, np.broadcast_to(q, sim.engine_power_kw.shape)[rows, best], np.nan)  # noqa: E731
+        fuel = pick(sim.fuel_rate_kg_per_h)
+        fuel_l_per_h, fuel_l_per_ha, capacity = self._totals(scenario, fuel)
+        moved = ok & (best != a["free"])
+        limited_by = np.full(rows.size, "", dtype=object)
+        for name in reversed(list(CONSTRAINTS)[1:]):  # the first limit the free optimum breaks
+            limited_by[moved & a["fails"][name][rows, a["free"]]] = name
+        schedule = pd.DataFrame({
+            "travel_speed_m_per_s": self.profile.travel_speed_m_per_s, "time_share": self.profile.time_share,
+            "engine_speed_rpm": pick(sim.engine_speed_rpm), "displacement_pct": 100 * pick(sim.displacement_ratio),
+            "pump_flow_l_per_min": pick(sim.pump_flow_l_per_min), "engine_power_kw": pick(sim.engine_power_kw),
+            "fuel_rate_kg_per_h": fuel, "load_factor": pick(sim.load_factor), "peak_load_factor": pick(a["lf"]),
+            "field_capacity_ha_per_h": capacity,
+            "fuel_l_per_ha": fuel / (scenario.fuel_density_kg_per_l * capacity),
+            "feasible": ok, "failing_constraint": a["failing"], "limited_by": limited_by})
+        failing = {name: self.profile.travel_speed_m_per_s[a["failing"] == name].tolist()
+                   for name in CONSTRAINTS if (a["failing"] == name).any()}
+        if failing:
+            fuel_l_per_h = fuel_l_per_ha = np.nan
+        price = scenario.fuel_price_per_l
+        return DesignEvaluation(scenario, schedule, fuel_l_per_h, fuel_l_per_ha, fuel_l_per_ha * scenario.co2_kg_per_l,
+                                fuel_l_per_ha * price if price > 0 else None, failing, a["violation"])
+
+    def binding_constraints(self, evaluation):
+        """Limits the schedule comes within :data:`BINDING_TOLERANCE` of, and variables at a bound."""
+        s = evaluation.schedule
+        binding = []
+        top = float(self.profile.travel_speed_m_per_s.max())
+        sc = evaluation.scenario
+        v_max = scenario_value(sc, "max_travel_speed_m_per_s", self.calibration)
+        reach = v_max * self.engine_speed_range_rpm[1] / self.calibration.reference_engine_speed_rpm
+        if top >= reach * (1 - BINDING_TOLERANCE):
+            binding.append("reachable")
+        qmin = self.limits.min_flow_l_per_min
+        if qmin > 0 and s["pump_flow_l_per_min"].min() <= qmin * (1 + BINDING_TOLERANCE):
+            binding.append("min_working_flow")
+        # Relief pressure is at least the working pressure: the peak load factor is the relief event's.
+        if s["peak_load_factor"].max() >= 1 - BINDING_TOLERANCE:
+            binding.append("no_stall_risk")
+        if s["peak_load_factor"].max() >= self.limits.max_load_factor * (1 - BINDING_TOLERANCE):
+            binding.append("max_load_factor")
+        for var in self.variables:
+            value, span = getattr(sc, var.field), var.high - var.low
+            if value <= var.low + 1e-3 * span:
+                binding.append(f"{var.key} at lower bound {var.low:g}")
+            elif value >= var.high - 1e-3 * span:
+                binding.append(f"{var.key} at upper bound {var.high:g}")
+        return binding
+
+
+@dataclass(frozen=True, eq=False)
+class DesignResult:
+    """The best design found and the baseline.
+
+    Attributes
+    ----------
+    problem : DesignProblem
+    values : dict
+        Variable key -> best value.
+    best, baseline : DesignEvaluation
+    binding_constraints : list of str
+    n_evaluations : int
+        Designs evaluated by the search.
+    """
+
+    problem: DesignProblem
+    values: dict
+    best: DesignEvaluation
+    baseline: DesignEvaluation
+    binding_constraints: list
+    n_evaluations: int
+
+    @property
+    def saving_l_per_ha(self):
+        return self.baseline.fuel_l_per_ha - self.best.fuel_l_per_ha
+
+    @property
+    def saving_pct(self):
+        return 100 * self.saving_l_per_ha / self.baseline.fuel_l_per_ha
+
+    def summary(self):
+        """Best against baseline: fuel L/h and L/ha, CO2/ha, cost/ha (one row each)."""
+        rows = []
+        for label, e in (("baseline", self.baseline), ("best design", self.best)):
+            rows.append({"design": label, "scenario": e.scenario.name, "feasible": e.feasible,
+                         "fuel_l_per_h": e.fuel_l_per_h, "fuel_l_per_ha": e.fuel_l_per_ha,
+                         "co2_kg_per_ha": e.co2_kg_per_ha, "cost_per_ha": e.cost_per_ha,
+                         "failing_constraints": e.failure_text()})
+        return pd.DataFrame(rows)
+
+    def to_dict(self):
+        """The JSON document of ``optimise-design --json``."""
+        return {"best": self.values, "feasible": self.best.feasible, "fuel_l_per_ha": self.best.fuel_l_per_ha,
+                "fuel_l_per_h": self.best.fuel_l_per_h, "co2_kg_per_ha": self.best.co2_kg_per_ha,
+                "cost_per_ha": self.best.cost_per_ha, "baseline_fuel_l_per_ha": self.baseline.fuel_l_per_ha,
+                "baseline_feasible": self.baseline.feasible, "baseline_failing": self.baseline.failure_text() or None,
+                "saving_l_per_ha": self.saving_l_per_ha, "saving_pct": self.saving_pct,
+                "binding_constraints": self.binding_constraints,
+                "limits": {"min_flow_l_per_min": self.problem.limits.min_flow_l_per_min,
+                           "max_load_factor": self.problem.limits.max_load_factor},
+                "schedule": self.best.schedule.drop(columns=["feasible", "failing_constraint"]).to_dict("records"),
+                "n_evaluations": self.n_evaluations}
+
+
+def optimise_design(problem, seed=0, popsize=10, maxiter=40):
+    """Search the variables' bounds for the design of lowest fuel per hectare meeting every limit.
+
+    Parameters
+    ----------
+    problem : DesignProblem
+    seed : int, default 0
+        Seed of the start population and of the evolution (the same seed gives the same result).
+    popsize, maxiter : int
+        Population per variable and generations of the differential evolution.
+
+    Returns
+    -------
+    DesignResult
+
+    Raises
+    ------
+    InfeasibleRequestError
+        When no design within the bounds meets the limits; the message names the limit that fails.
+    """
+    lo = np.array([v.low for v in problem.variables])
+    span = np.array([v.high - v.low for v in problem.variables])
+    cache = {}
+
+    def f(u):
+        key = tuple(np.round(np.clip(u, 0.0, 1.0), 12))
+        if key not in cache:
+            cache[key] = problem.objective(lo + span * np.asarray(key))
+        return cache[key]
+
+    k = len(problem.variables)
+    init = qmc.LatinHypercube(d=k, seed=seed).random(max(popsize * k, 5))
+    base_u = (problem.base_values() - lo) / span
+    if np.all((base_u >= 0) & (base_u <= 1)):
+        init[0] = base_u
+    de = differential_evolution(f, [(0.0, 1.0)] * k, init=init, seed=seed, maxiter=maxiter, tol=1e-8, polish=False)
+    u = de.x
+    if de.fun < PENALTY_L_PER_HA:
+        polish = minimize(f, u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
+                          options={"xatol": 1e-5, "fatol": 1e-9, "maxfev": 150 * k, "initial_simplex": _simplex(u)})
+        if polish.fun < f(u):
+            u = polish.x
+    values = lo + span * np.clip(u, 0, 1)
+    best = problem.evaluate(problem.scenario_at(values))
+    if not best.feasible:
+        raise InfeasibleRequestError(f"no design within the bounds meets the limits; the closest: {best.failure_text()}",
+                                     expected="wider bounds, a lower minimum flow or a higher load-factor margin")
+    baseline = problem.evaluate(problem.base)
+    return DesignResult(problem, {v.key: float(x) for v, x in zip(problem.variables, values, strict=True)}, best, baseline,
+                        problem.binding_constraints(best), len(cache))
+
+
+def _simplex(u, step=0.05):
+    """Nelder-Mead start simplex around ``u`` inside the unit box."""
+    points = [u]
+    for i in range(u.size):
+        p = u.copy()
+        p[i] = p[i] + step if p[i] + step <= 1 else p[i] - step
+        points.append(p)
+    return np.array(points)
+
+
+def sensitivity_lines(result, n_points=41):
+    """Fuel per hectare against each variable over its bounds, the others at the best design.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``variable``, ``value``, ``fuel_l_per_ha`` (NaN where infeasible), ``feasible``, ``failing_constraint``.
+    """
+    p = result.problem
+    best = np.array([result.values[v.key] for v in p.variables])
+    rows = []
+    for i, var in enumerate(p.variables):
+        for x in np.linspace(var.low, var.high, n_points):
+            values = best.copy()
+            values[i] = x
+            fuel, failing, _ = p.fuel_per_hectare(values)
+            rows.append({"variable": var.key, "value": x, "fuel_l_per_ha": fuel, "feasible": not failing,
+                         "failing_constraint": ", ".join(failing)})
+    return pd.DataFrame(rows)
+
+
+def sensitivity_map(result, keys=None, n_points=21):
+    """Fuel per hectare over two variables (the first two unless ``keys`` names them), the others at the best.
+
+    Returns
+    -------
+    (str, str, ndarray, ndarray, ndarray)
+        The two keys, their values (``n_points`` each) and fuel per hectare of shape
+        ``(n_points, n_points)`` indexed ``[second, first]`` (NaN where infeasible).
+    """
+    p = result.problem
+    by_key = {v.key: i for i, v in enumerate(p.variables)}
+    keys = tuple(keys or [v.key for v in p.variables[:2]])
+    if len(keys) != 2 or any(k not in by_key for k in keys) or keys[0] == keys[1]:
+        raise InputError(f"a sensitivity map needs two different decision variables, got {', '.join(keys) or 'none'}",
+                         expected="two of " + ", ".join(by_key))
+    (ia, ib) = (by_key[k] for k in keys)
+    va = np.linspace(p.variables[ia].low, p.variables[ia].high, n_points)
+    vb = np.linspace(p.variables[ib].low, p.variables[ib].high, n_points)
+    best = np.array([result.values[v.key] for v in p.variables])
+    z = np.full((n_points, n_points), np.nan)
+    for j, b in enumerate(vb):
+        for i, a in enumerate(va):
+            values = best.copy()
+            values[ia], values[ib] = a, b
+            z[j, i] = p.fuel_per_hectare(values)[0]
+    return keys[0], keys[1], va, vb, z

@@ -1,0 +1,68 @@
+"""Limits an operating point must meet besides full load: conveyor flow, a load margin, no stall at relief."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from collector_model.errors import InputError, is_finite_number
+
+#: Constraint names, in the order a failing profile speed is diagnosed, with what each requires.
+CONSTRAINTS = {
+    "reachable": "the travel speed is reachable within full load, full displacement and the engine-speed range",
+    "min_working_flow": "pump flow at least the working system's minimum",
+    "no_stall_risk": "a relief event would not demand more than full-load power",
+    "max_load_factor": "load factor, relief events included, at most the margin",
+}
+
+
+@dataclass(frozen=True)
+class OperatingLimits:
+    """Limits on every operating point.
+
+    Attributes
+    ----------
+    min_flow_l_per_min : float
+        Pump flow the conveyors need [L/min]; 0 for none.
+    max_load_factor : float
+        Largest engine power over full-load power [-], during relief events too (the engine power a relief
+        event demands counts, not only the time-averaged one).
+    """
+
+    min_flow_l_per_min: float = 0.0
+    max_load_factor: float = 1.0
+
+    def __post_init__(self):
+        if not (is_finite_number(self.min_flow_l_per_min) and 0 <= self.min_flow_l_per_min <= 200):
+            raise InputError(f"minimum working flow {self.min_flow_l_per_min!r} L/min", column="min_flow_l_per_min",
+                             expected="a number from 0 to 200 L/min")
+        if not (is_finite_number(self.max_load_factor) and 0 < self.max_load_factor <= 1):
+            raise InputError(f"load-factor margin {self.max_load_factor!r}", column="max_load_factor",
+                             expected="a number above 0 and at most 1")
+
+
+def peak_load_factor(sim):
+    """Engine power over full-load power [-] at the higher of working and relief pressure."""
+    return np.maximum(sim.engine_power_kw, sim.relief_engine_power_kw) / sim.full_load_power_kw
+
+
+def limit_violations(sim, limits):
+    """Boolean arrays of the simulation's shape: where each limit of :data:`CONSTRAINTS` fails.
+
+    ``reachable`` is the simulation's own feasibility; the others are tested everywhere (read them
+    where ``reachable`` holds).
+    """
+    return {
+        "reachable": ~np.asarray(sim.feasible),
+        "min_working_flow": np.asarray(sim.pump_flow_l_per_min) < limits.min_flow_l_per_min * (1 - 1e-12),
+        "no_stall_risk": np.asarray(sim.stall_risk),
+        "max_load_factor": peak_load_factor(sim) > limits.max_load_factor,
+    }
+
+
+def allowed_points(sim, limits=None):
+    """Where the machine can run and, with ``limits``, meets all of them (bool array of the simulation's shape)."""
+    if limits is None:
+        return np.asarray(sim.feasible)
+    return ~np.logical_or.reduce(list(np.broadcast_arrays(*limit_violations(sim, limits).values())))
