@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
@@ -244,7 +245,8 @@ def cmd_compare(args):
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
-    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step)
+    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step,
+                                      limits_from_args(args))
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -378,6 +380,7 @@ def build_parser():
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
     p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP", help="engine speeds searched [rpm]")
+    add_limit_options(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
@@ -401,6 +404,7 @@ def build_parser():
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_regression)
 
+    add_design_parser(sub)
     add_logs_parser(sub)
     return parser
 

@@ -1,0 +1,109 @@
+"""Command line of the design optimiser: ``python -m collector_model optimise-design --help``.
+
+:func:`add_design_parser` adds the command to the main parser's sub-parsers. InputError
+propagates to the main command line, which prints it as one line (exit code 2).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from collector_model.inputs.scenarios import scenario_to_toml
+from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
+from collector_model.studies import analysis
+from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
+from collector_model.studies.limits import OperatingLimits
+
+DEFAULT_MAX_LOAD_FACTOR = 0.85
+
+
+def best_toml(result, profile_name=""):
+    """The best design as a scenario file, with what it achieves and how to reproduce it in comments."""
+    lim = result.problem.limits
+    header = [
+        f"# optimise-design: {result.best.fuel_l_per_ha:.3f} L/ha over the work profile {profile_name}".rstrip(),
+        f"# (baseline {result.baseline.fuel_l_per_ha:.3f} L/ha, saving {result.saving_pct:.2f} %), with operating points",
+        f"# limited to pump flow >= {lim.min_flow_l_per_min:g} L/min and load factor <= {lim.max_load_factor:g}:",
+        f"# `compare` reproduces it with --min-flow-l-per-min {lim.min_flow_l_per_min:g} "
+        f"--max-load-factor {lim.max_load_factor:g}.",
+    ]
+    return "\n".join(header) + "\n" + scenario_to_toml(result.best.scenario)
+
+
+def cmd_optimise_design(args):
+    from collector_model.cli import main as cli
+
+    ds = cli._datasets(args)
+    cal = cli._calibration(args, ds)
+    base = cli._scenario(args)
+    profile = read_work_profile(args.profile)
+    min_flow = default_min_flow_l_per_min(ds.field) if args.min_flow_l_per_min is None else args.min_flow_l_per_min
+    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
+    step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
+    problem = DesignProblem(base, tuple(parse_vary(v) for v in args.vary), profile, cal,
+                            OperatingLimits(min_flow, args.max_load_factor), (float(speeds[0]), float(speeds[-1])), step,
+                            args.pump)
+    result = optimise_design(problem, seed=args.seed)
+    if args.out:
+        Path(args.out).write_text(best_toml(result, Path(str(args.profile)).name), encoding="utf-8")
+    if args.json:
+        cli._print_json(result.to_dict())
+        return 0
+    print("best: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.values.items()))
+    print(f"fuel {result.best.fuel_l_per_ha:.3f} L/ha ({result.best.fuel_l_per_h:.3f} L/h, "
+          f"{result.best.co2_kg_per_ha:.2f} kg CO2/ha); baseline {result.baseline.fuel_l_per_ha:.3f} L/ha"
+          f"{'' if result.baseline.feasible else ' (baseline breaks the limits: ' + result.baseline.failure_text() + ')'}; "
+          f"saving {result.saving_l_per_ha:.3f} L/ha ({result.saving_pct:.2f} %)")
+    print("binding: " + (", ".join(result.binding_constraints) or "none"))
+    for note in profile.notes:
+        print(f"note: {note}")
+    shown = ["travel_speed_m_per_s", "time_share", "engine_speed_rpm", "displacement_pct", "pump_flow_l_per_min",
+             "fuel_rate_kg_per_h", "fuel_l_per_ha", "peak_load_factor", "limited_by"]
+    print(result.best.schedule[shown].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    return 0
+
+
+def add_design_parser(subparsers):
+    """Add ``optimise-design`` to an argparse sub-parser set (the main command line's)."""
+    from collector_model.cli import main as cli
+
+    p = subparsers.add_parser(
+        "optimise-design", help="scenario values minimising fuel per hectare over a work profile, under limits",
+        description="Search the bounds of the decision variables (scenario keys) for the design of lowest fuel per "
+                    "hectare over a work profile. At each profile speed the operating point is the lowest-fuel one "
+                    "meeting the limits: pump flow at least the minimum, load factor (relief events included) at most "
+                    "the margin, no stall risk, the speed reachable.")
+    cli._add_dataset_options(p)
+    cli._add_scenario_options(p)
+    p.add_argument("--vary", action="append", required=True, metavar="KEY=LO:HI",
+                   help="a decision variable and its bounds, e.g. driving.max_travel_speed_m_per_s=0.6:1.4 (repeatable)")
+    p.add_argument("--profile", default=str(EXAMPLE_PROFILE), metavar="PROFILE.csv",
+                   help="travel_speed_m_per_s, time_share (or duration_s: duty-cycle segments, a log summary); "
+                        "default: the example profile in data/")
+    p.add_argument("--pump", choices=["fixed", "variable"], help="pump of the designs (default: the scenario's)")
+    p.add_argument("--min-flow-l-per-min", type=float, metavar="F",
+                   help="working system's minimum flow [L/min] (default: the lowest pump flow of the field tests)")
+    p.add_argument("--max-load-factor", type=float, default=DEFAULT_MAX_LOAD_FACTOR, metavar="M",
+                   help=f"largest load factor, relief events included [-] (default {DEFAULT_MAX_LOAD_FACTOR})")
+    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP",
+                   help="engine speeds searched at each profile speed [rpm] (default 1700:2600:1)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    p.add_argument("--out", metavar="BEST.toml", help="write the best design as a scenario file")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=cmd_optimise_design)
+    return p
+
+
+def add_limit_options(p):
+    """``--min-flow-l-per-min`` and ``--max-load-factor`` for commands that pick fuel-optimal points."""
+    p.add_argument("--min-flow-l-per-min", type=float, metavar="F",
+                   help="only operating points with at least this pump flow [L/min]")
+    p.add_argument("--max-load-factor", type=float, metavar="M",
+                   help="only operating points with load factor, relief events included, at most M [-] (and no stall risk)")
+
+
+def limits_from_args(args):
+    """OperatingLimits of :func:`add_limit_options`, or None when neither is given (plain fuel optimum)."""
+    if args.min_flow_l_per_min is None and args.max_load_factor is None:
+        return None
+    return OperatingLimits(args.min_flow_l_per_min or 0.0, 1.0 if args.max_load_factor is None else args.max_load_factor)
