@@ -25,6 +25,7 @@ KNOWN_PAGES = {
     "maps": ("Maps", ":material/grid_on:"),
     "scenarios": ("Scenarios", ":material/compare_arrows:"),
     "duty_cycle": ("Duty cycle", ":material/timeline:"),
+    "design": ("Design", ":material/architecture:"),
     "calibration": ("Calibration", ":material/tune:"),
 }
 

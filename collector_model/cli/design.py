@@ -8,26 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from collector_model.inputs.scenarios import scenario_to_toml
 from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
 from collector_model.studies import analysis
 from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
-from collector_model.studies.limits import OperatingLimits
-
-DEFAULT_MAX_LOAD_FACTOR = 0.85
-
-
-def best_toml(result, profile_name=""):
-    """The best design as a scenario file, with what it achieves and how to reproduce it in comments."""
-    lim = result.problem.limits
-    header = [
-        f"# optimise-design: {result.best.fuel_l_per_ha:.3f} L/ha over the work profile {profile_name}".rstrip(),
-        f"# (baseline {result.baseline.fuel_l_per_ha:.3f} L/ha, saving {result.saving_pct:.2f} %), with operating points",
-        f"# limited to pump flow >= {lim.min_flow_l_per_min:g} L/min and load factor <= {lim.max_load_factor:g}:",
-        f"# `compare` reproduces it with --min-flow-l-per-min {lim.min_flow_l_per_min:g} "
-        f"--max-load-factor {lim.max_load_factor:g}.",
-    ]
-    return "\n".join(header) + "\n" + scenario_to_toml(result.best.scenario)
+from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR, OperatingLimits
 
 
 def cmd_optimise_design(args):
@@ -45,7 +29,7 @@ def cmd_optimise_design(args):
                             args.pump)
     result = optimise_design(problem, seed=args.seed)
     if args.out:
-        Path(args.out).write_text(best_toml(result, Path(str(args.profile)).name), encoding="utf-8")
+        Path(args.out).write_text(result.to_toml(Path(str(args.profile)).name), encoding="utf-8")
     if args.json:
         cli._print_json(result.to_dict())
         return 0

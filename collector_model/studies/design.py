@@ -30,7 +30,7 @@ from scipy.optimize import differential_evolution, minimize
 from scipy.stats import qmc
 
 from collector_model.errors import InfeasibleRequestError, InputError
-from collector_model.inputs.scenarios import SCENARIO_KEYS
+from collector_model.inputs.scenarios import SCENARIO_KEYS, scenario_to_toml
 from collector_model.model.fieldwork import field_capacity
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 from collector_model.studies.analysis import check_engine_speed_range
@@ -347,6 +347,18 @@ class DesignResult:
                          "co2_kg_per_ha": e.co2_kg_per_ha, "cost_per_ha": e.cost_per_ha,
                          "failing_constraints": e.failure_text()})
         return pd.DataFrame(rows)
+
+    def to_toml(self, profile_name=""):
+        """The best design as a scenario file, with what it achieves and how ``compare`` reproduces it in comments."""
+        lim = self.problem.limits
+        header = [
+            f"# optimise-design: {self.best.fuel_l_per_ha:.3f} L/ha over the work profile {profile_name}".rstrip(),
+            f"# (baseline {self.baseline.fuel_l_per_ha:.3f} L/ha, saving {self.saving_pct:.2f} %), with operating points",
+            f"# limited to pump flow >= {lim.min_flow_l_per_min:g} L/min and load factor <= {lim.max_load_factor:g}:",
+            f"# `compare` reproduces it with --min-flow-l-per-min {lim.min_flow_l_per_min:g} "
+            f"--max-load-factor {lim.max_load_factor:g}.",
+        ]
+        return "\n".join(header) + "\n" + scenario_to_toml(self.best.scenario)
 
     def to_dict(self):
         """The JSON document of ``optimise-design --json``."""

@@ -8,6 +8,8 @@ import numpy as np
 
 from collector_model.errors import InputError, is_finite_number
 
+#: Default largest load factor of the design optimiser [-]: a reserve for slopes, crop surges and relief events.
+DEFAULT_MAX_LOAD_FACTOR = 0.85
 #: Constraint names, in the order a failing profile speed is diagnosed, with what each requires.
 CONSTRAINTS = {
     "reachable": "the travel speed is reachable within full load, full displacement and the engine-speed range",

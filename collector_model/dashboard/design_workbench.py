@@ -1,0 +1,161 @@
+"""The Design page's actions and tables, free of any user-interface library.
+
+Decision variables offered with default bounds, the work profile as an editable table, the
+optimisation with its sensitivity lines and map, and the tables and files the page downloads.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import pandas as pd
+
+from collector_model.dashboard.study_workbench import SCENARIO_NUMBERS, add_scenario, baseline_value, unique_name
+from collector_model.errors import InputError
+from collector_model.inputs.scenarios import SCENARIO_KEYS, load_scenario, scenario_to_toml
+from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
+from collector_model.studies.design import DesignProblem, design_variable, optimise_design, sensitivity_lines, sensitivity_map
+from collector_model.studies.limits import OperatingLimits
+
+#: Decision variables the page offers first, with their bounds (the article's design questions).
+SUGGESTED_BOUNDS = {"max_travel_speed_m_per_s": (0.6, 1.4), "pump_flow_scale": (0.6, 1.2),
+                    "variable_flow_l_per_min": (12.0, 22.0)}
+#: Other variables get the baseline value times these factors as bounds (within the editor's limits).
+DEFAULT_SPAN = (0.7, 1.3)
+
+
+def variable_choices():
+    """Scenario key -> label of every numeric scenario field that can be a decision variable."""
+    keys = {f: f"{t}.{k}" for (t, k), f in SCENARIO_KEYS.items() if t}
+    return {keys[f]: SCENARIO_NUMBERS[f][0] for f in SCENARIO_NUMBERS if f in keys}
+
+
+def default_bounds(key, calibration):
+    """Bounds the page proposes for a variable: the suggested ones, else +/- 30 % of the baseline value."""
+    field = _field(key)
+    if field in SUGGESTED_BOUNDS:
+        return SUGGESTED_BOUNDS[field]
+    _label, low, high, *_ = SCENARIO_NUMBERS[field]
+    value = baseline_value(field, calibration)
+    if value == 0:
+        return (low, min(high, low + 1.0))
+    return (max(low, value * DEFAULT_SPAN[0]), min(high, value * DEFAULT_SPAN[1]))
+
+
+def _field(key):
+    return next(f for (t, k), f in SCENARIO_KEYS.items() if f"{t}.{k}" == key)
+
+
+def example_profile_table():
+    return read_work_profile().to_frame()
+
+
+def profile_from_table(table, name="work profile table"):
+    """A WorkProfile from the page's table (or an uploaded CSV's frame); rows left blank are ignored."""
+    frame = pd.DataFrame(table).dropna(how="all")
+    return work_profile(frame, name)
+
+
+@dataclass(frozen=True)
+class DesignRequest:
+    """What the page asks for, in plain values (a cache key).
+
+    Attributes
+    ----------
+    scenario_toml : str
+        The base scenario as TOML.
+    variables : tuple of (str, float, float)
+        Key, low and high bound of each decision variable.
+    profile : tuple of (float, float)
+        Travel speed [m/s] and time share of each profile row.
+    min_flow_l_per_min, max_load_factor : float
+    pump : str or None
+        Pump of the designs (None: the scenario's).
+    seed : int
+    """
+
+    scenario_toml: str
+    variables: tuple
+    profile: tuple
+    min_flow_l_per_min: float
+    max_load_factor: float
+    pump: str | None = None
+    seed: int = 0
+
+
+def design_request(scenario, variables, profile, min_flow_l_per_min, max_load_factor, pump=None, seed=0):
+    """A DesignRequest from the page's values (``variables``: key -> (low, high)); InputError for a bad one."""
+    chosen = tuple((k, float(lo), float(hi)) for k, (lo, hi) in variables.items())
+    for key, lo, hi in chosen:
+        design_variable(key, lo, hi)
+    rows = tuple(zip(profile.travel_speed_m_per_s.tolist(), profile.time_share.tolist(), strict=True))
+    return DesignRequest(scenario_to_toml(scenario), chosen, rows, float(min_flow_l_per_min), float(max_load_factor),
+                         pump, int(seed))
+
+
+@dataclass(frozen=True, eq=False)
+class DesignBundle:
+    """An optimisation and what the page shows of it.
+
+    Attributes
+    ----------
+    result : DesignResult
+    lines : pandas.DataFrame
+        Sensitivity lines.
+    map : tuple or None
+        Sensitivity map over the first two variables (None with one variable).
+    """
+
+    result: object
+    lines: pd.DataFrame
+    map: tuple | None
+
+
+def run_design(calibration, request, line_points=31, map_points=21):
+    """Optimise the request's design and compute its sensitivity; InputError when it cannot be solved."""
+    if not request.variables:
+        raise InputError("choose at least one decision variable", expected="one or more scenario keys with bounds")
+    speeds, shares = zip(*request.profile, strict=True) if request.profile else ((), ())
+    profile = work_profile(pd.DataFrame({"travel_speed_m_per_s": speeds, "time_share": shares}), "work profile table")
+    problem = DesignProblem(load_scenario(request.scenario_toml, "base scenario"),
+                            tuple(design_variable(*v) for v in request.variables), profile, calibration,
+                            OperatingLimits(request.min_flow_l_per_min, request.max_load_factor), pump=request.pump)
+    result = optimise_design(problem, seed=request.seed)
+    smap = sensitivity_map(result, n_points=map_points) if len(problem.variables) >= 2 else None
+    return DesignBundle(result, sensitivity_lines(result, line_points), smap)
+
+
+def schedule_table(result):
+    """Baseline and best schedules one under the other, with a ``design`` column."""
+    return pd.concat([result.baseline.schedule.assign(design="baseline"), result.best.schedule.assign(design="best design")],
+                     ignore_index=True)
+
+
+def best_values_table(result):
+    """Each decision variable: bounds, baseline value and best value."""
+    base = result.problem.base_values()
+    return pd.DataFrame([{"variable": v.key, "low": v.low, "high": v.high, "baseline": b, "best": result.values[v.key]}
+                         for v, b in zip(result.problem.variables, base, strict=True)])
+
+
+def map_table(smap):
+    """Sensitivity map in long format: one row per grid point."""
+    key_a, key_b, va, vb, z = smap
+    rows = [{key_a: a, key_b: b, "fuel_l_per_ha": z[j, i]} for j, b in enumerate(vb) for i, a in enumerate(va)]
+    return pd.DataFrame(rows)
+
+
+def default_min_flow(datasets):
+    """Minimum working flow the page proposes [L/min]: the lowest pump flow of the field tests in use."""
+    return default_min_flow_l_per_min(datasets.field)
+
+
+def profile_from_upload(data, name):
+    """A WorkProfile from an uploaded CSV (profile, duty-cycle segments or a log summary)."""
+    return read_work_profile(data, name)
+
+
+def add_best_design(scenarios, result):
+    """The scenario list with the best design appended (renamed when its name is taken)."""
+    best = result.best.scenario
+    return add_scenario(scenarios, replace(best, name=unique_name(best.name, [s.name for s in scenarios])))
