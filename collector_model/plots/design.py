@@ -54,6 +54,7 @@ def design_sensitivity_figure(lines, result):
     base = dict(zip(keys, result.problem.base_values(), strict=True))
     feasible = lines.loc[lines["feasible"], "fuel_l_per_ha"]
     floor = float(feasible.min()) if len(feasible) else result.best.fuel_l_per_ha
+    bad_shown = False
     for col, key in enumerate(keys, start=1):
         line = lines[lines["variable"] == key]
         ok = line["feasible"].to_numpy(bool)
@@ -66,9 +67,10 @@ def design_sensitivity_figure(lines, result):
             fig.add_trace(go.Scatter(x=bad["value"], y=np.full(len(bad), floor), mode="markers",
                                      marker={"symbol": "x", "size": 8, "color": INFEASIBLE_COLOUR},
                                      name="infeasible (limit that fails in the hover)", legendgroup="bad",
-                                     showlegend=col == 1, customdata=bad["failing_constraint"],
+                                     showlegend=not bad_shown, customdata=bad["failing_constraint"],
                                      hovertemplate=f"{key} = %{{x:.4g}}<br>infeasible: %{{customdata}}<extra></extra>"),
                           row=1, col=col)
+            bad_shown = True
         fig.add_trace(go.Scatter(x=[result.values[key]], y=[result.best.fuel_l_per_ha], mode="markers", marker=BEST_MARKER,
                                  name="optimum", legendgroup="best", showlegend=col == 1,
                                  hovertemplate=f"optimum {key} = %{{x:.4g}}<br>%{{y:.3f}} L/ha<extra></extra>"),

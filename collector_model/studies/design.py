@@ -222,18 +222,21 @@ class DesignProblem:
             failing[(failing == "") & ~candidates.any(axis=1)] = name
         fuel = np.asarray(sim.fuel_rate_kg_per_h)
         best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
-        free = np.argmin(np.where(np.asarray(sim.feasible), fuel, np.inf), axis=1)
-        # How far each speed misses: displacement beyond full, flow short of the minimum, load beyond the margin.
-        lf = peak_load_factor(sim)
-        miss = (np.maximum(np.asarray(sim.displacement_ratio) - 1.0, 0.0)
-                + np.maximum(self.limits.min_flow_l_per_min - np.asarray(sim.pump_flow_l_per_min), 0.0)
-                / max(self.limits.min_flow_l_per_min, 1.0)
-                + np.maximum(lf - self.limits.max_load_factor, 0.0))
-        miss = np.where(np.isfinite(miss), miss, 10.0).min(axis=1) + 1e-3
+        free = np.argmin(np.where(~fails["reachable"], fuel, np.inf), axis=1)
         ok = failing == ""
+        violation = 0.0
+        if not ok.all():
+            # How far each failing speed misses: displacement beyond full, flow short of the minimum, load beyond
+            # the margin, at its closest engine speed; the search is steered by it towards feasible designs.
+            miss = (np.maximum(np.asarray(sim.displacement_ratio) - 1.0, 0.0)
+                    + np.maximum(self.limits.min_flow_l_per_min - np.asarray(sim.pump_flow_l_per_min), 0.0)
+                    / max(self.limits.min_flow_l_per_min, 1.0)
+                    + np.maximum(peak_load_factor(sim) - self.limits.max_load_factor, 0.0))
+            miss = np.where(np.isfinite(miss), miss, 10.0).min(axis=1) + 1e-3
+            violation = float(np.sum(self.profile.time_share * np.where(ok, 0.0, miss)))
         return {"sim": sim, "rows": rows, "best": best, "free": free, "ok": ok, "failing": failing, "fails": fails,
-                "violation": float(np.sum(self.profile.time_share * np.where(ok, 0.0, miss))),
-                "fuel": fuel[rows, best], "lf": lf}
+                "violation": violation,
+                "fuel": fuel[rows, best]}
 
     def _totals(self, scenario, fuel_kg_per_h):
         w = self.profile.time_share
@@ -269,7 +272,7 @@ class DesignProblem:
             "travel_speed_m_per_s": self.profile.travel_speed_m_per_s, "time_share": self.profile.time_share,
             "engine_speed_rpm": pick(sim.engine_speed_rpm), "displacement_pct": 100 * pick(sim.displacement_ratio),
             "pump_flow_l_per_min": pick(sim.pump_flow_l_per_min), "engine_power_kw": pick(sim.engine_power_kw),
-            "fuel_rate_kg_per_h": fuel, "load_factor": pick(sim.load_factor), "peak_load_factor": pick(a["lf"]),
+            "fuel_rate_kg_per_h": fuel, "load_factor": pick(sim.load_factor), "peak_load_factor": pick(peak_load_factor(sim)),
             "field_capacity_ha_per_h": capacity,
             "fuel_l_per_ha": fuel / (scenario.fuel_density_kg_per_l * capacity),
             "feasible": ok, "failing_constraint": a["failing"], "limited_by": limited_by})
