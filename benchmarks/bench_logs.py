@@ -1,7 +1,7 @@
 """Benchmark of raw field-log processing (plain script; prints figures, asserts nothing).
 
 1. A 1-hour SYNTHETIC log at 300 Hz (1 080 000 rows x 11 channels + field/label) is written to a
-   temporary CSV, then loaded, filtered and summarised with ``collector_model.fieldlogs.logs.summarize_log``;
+   temporary CSV, then loaded, filtered and summarised with ``collector_model.fieldlogs.summarize_log``;
    the median of a few repeats is compared with the 3 s target.
 2. The vectorised Hampel filter is timed against a naive pandas ``rolling(...).apply(...)`` version
    on a slice of the same fuel signal, in the same run.
@@ -23,7 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from collector_model.fieldlogs import logs  # noqa: E402
+from collector_model import fieldlogs  # noqa: E402
 from collector_model.identify.calibration import default_calibration  # noqa: E402
 
 ROWS = 1_080_000  # 1 h at 300 Hz
@@ -47,7 +47,7 @@ def main(argv=None):
     t_cal, cal = timed(default_calibration)
     print(f"default calibration (once, not in the timings): {t_cal:.2f} s")
 
-    t_gen, syn = timed(logs.synthetic_log, 2024, 80, sampling_rate_hz=300.0, calibration=cal, field="bench")
+    t_gen, syn = timed(fieldlogs.synthetic_log, 2024, 80, sampling_rate_hz=300.0, calibration=cal, field="bench")
     frame = syn.log.iloc[:ROWS].reset_index(drop=True)
     n_windows_true = int((syn.truth["load_off_s"] <= frame["time_s"].iloc[-1]).sum())
     print(f"synthetic log: {len(frame):,} rows x {frame.shape[1] - 2} columns (time_s + 10 channels) + field/label, "
@@ -55,23 +55,23 @@ def main(argv=None):
 
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "bench_log_synthetic.csv"
-        t_write, _ = timed(logs.write_log_csv, frame, path)
+        t_write, _ = timed(fieldlogs.write_log_csv, frame, path)
         size_mb = path.stat().st_size / 1e6
         print(f"temporary CSV: {size_mb:.1f} MB (written in {t_write:.2f} s)")
 
         # Stage breakdown of one run.
-        s = logs.LogSettings()
-        t_read, log = timed(logs.read_log, path, settings=s)
-        t_filter, filt = timed(logs.filter_log, log, s, sprocket_pitch_diameter_mm=cal.sprocket_pitch_diameter_mm)
-        t_win, windows = timed(logs.find_steady_windows, filt, s)
-        t_sum, table = timed(logs.summarize_windows, filt, windows, cal)
+        s = fieldlogs.LogSettings()
+        t_read, log = timed(fieldlogs.read_log, path, settings=s)
+        t_filter, filt = timed(fieldlogs.filter_log, log, s, sprocket_pitch_diameter_mm=cal.sprocket_pitch_diameter_mm)
+        t_win, windows = timed(fieldlogs.find_steady_windows, filt, s)
+        t_sum, table = timed(fieldlogs.summarize_windows, filt, windows, cal)
         print(f"stages: read {t_read:.3f} s, filter {t_filter:.3f} s, windows {t_win:.3f} s, summary {t_sum:.3f} s "
               f"-> {len(table)} windows")
 
         runs = []
         calls = []
         for _ in range(args.repeats):
-            t, summary = timed(logs.summarize_log, path, calibration=cal,
+            t, summary = timed(fieldlogs.summarize_log, path, calibration=cal,
                                progress=lambda f, m: calls.append(f))  # noqa: B023
             runs.append(t)
         med = statistics.median(runs)
@@ -83,15 +83,15 @@ def main(argv=None):
 
     # Hampel: vectorised vs naive pandas rolling.apply on the same fuel supply signal.
     fuel = frame["fuel_supply_l_per_min"].to_numpy()
-    w = logs.window_samples(s.hampel_window_s, 300.0)
+    w = fieldlogs.window_samples(s.hampel_window_s, 300.0)
     full = []
     for _ in range(3):
-        t, filtered_full = timed(logs.hampel_filter, fuel, w)
+        t, filtered_full = timed(fieldlogs.hampel_filter, fuel, w)
         full.append(t)
     t_full = statistics.median(full)
     part = fuel[:args.slice]
-    t_naive, ref = timed(logs.hampel_filter_reference, part, w)
-    t_vec_slice, vec = timed(logs.hampel_filter, part, w)
+    t_naive, ref = timed(fieldlogs.hampel_filter_reference, part, w)
+    t_vec_slice, vec = timed(fieldlogs.hampel_filter, part, w)
     same = np.array_equal(ref, vec)
     per_naive = t_naive / part.size
     per_vec = t_full / fuel.size

@@ -122,9 +122,9 @@ def million_row_field_csv(n_rows=1_000_000):
 
 def log_cases():
     """Bad raw logs (built from a small synthetic log): name, file name, bytes, message."""
-    from collector_model.fieldlogs import logs
+    from collector_model import fieldlogs
 
-    text = logs.write_log_csv(logs.synthetic_log(seed=1, n_conditions=2, sampling_rate_hz=50.0).log).decode()
+    text = fieldlogs.write_log_csv(fieldlogs.synthetic_log(seed=1, n_conditions=2, sampling_rate_hz=50.0).log).decode()
     header, *rows = text.splitlines()
     join = lambda lines: ("\n".join(lines) + "\n").encode()  # noqa: E731
     time_of = lambda row: row.split(",", 1)[0]  # noqa: E731

@@ -8,16 +8,16 @@ import pandas as pd
 import pytest
 from test_app import button, new_app, open_page, state
 
-from collector_model.fieldlogs import logs
+from collector_model import fieldlogs
 
 LOG_CONDITIONS = 2
-SUMMARY_COLUMNS = set(logs.SUMMARY_COLUMNS)
+SUMMARY_COLUMNS = set(fieldlogs.SUMMARY_COLUMNS)
 
 
 @pytest.fixture(scope="module")
 def synthetic():
     """A small SYNTHETIC log (2 conditions at 40 Hz, about 4000 samples) and its CSV bytes."""
-    syn = logs.synthetic_log(seed=11, n_conditions=LOG_CONDITIONS, sampling_rate_hz=40.0, field="T1")
+    syn = fieldlogs.synthetic_log(seed=11, n_conditions=LOG_CONDITIONS, sampling_rate_hz=40.0, field="T1")
     return syn, syn.to_csv()
 
 
@@ -86,7 +86,7 @@ def test_uploaded_log_shows_windows_and_a_summary(synthetic):
 
 def test_two_uploads_are_summarised_together(synthetic):
     _syn, data = synthetic
-    other = logs.synthetic_log(seed=12, n_conditions=3, sampling_rate_hz=40.0, field="T2").to_csv()
+    other = fieldlogs.synthetic_log(seed=12, n_conditions=3, sampling_rate_hz=40.0, field="T2").to_csv()
     at = upload(open_page(new_app(), "logs"), ("a.csv", data), ("b.csv", other))
     table = summary_table(at)
     assert list(table["source"]) == ["a.csv"] * LOG_CONDITIONS + ["b.csv"] * 3
@@ -138,7 +138,7 @@ def test_summary_the_model_cannot_be_calibrated_on_shows_error_and_keeps_data(sy
 
 
 def write(frame):
-    return logs.write_log_csv(frame)
+    return fieldlogs.write_log_csv(frame)
 
 
 def unsorted(frame):

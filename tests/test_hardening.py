@@ -169,20 +169,20 @@ LOG_CASES = log_cases()
 
 @pytest.mark.parametrize("case", LOG_CASES, ids=lambda c: c.name)
 def test_bad_logs_through_loader_and_cli(case, tmp_path, capsys):
-    from collector_model.fieldlogs import logs
+    from collector_model import fieldlogs
 
     with pytest.raises(InputError, match=case.message):
-        logs.summarize_log(case.content, name=case.filename)
+        fieldlogs.summarize_log(case.content, name=case.filename)
     path = tmp_path / case.filename
     path.write_bytes(case.content)
     _one_line_error(capsys, ["logs", "summarize", str(path)], case.message)
 
 
 def test_log_at_another_sampling_rate_is_rejected_when_a_rate_is_expected(tmp_path, capsys):
-    from collector_model.fieldlogs import logs
+    from collector_model import fieldlogs
 
     path = tmp_path / "rate.csv"
-    path.write_bytes(logs.write_log_csv(logs.synthetic_log(seed=2, n_conditions=2, sampling_rate_hz=100.0).log))
+    path.write_bytes(fieldlogs.write_log_csv(fieldlogs.synthetic_log(seed=2, n_conditions=2, sampling_rate_hz=100.0).log))
     assert cli.main(["logs", "summarize", str(path)]) == 0  # the rate is detected, not assumed
     capsys.readouterr()
     _one_line_error(capsys, ["logs", "summarize", str(path), "--expected-rate-hz", "300"], r"100 Hz|sampling rate")

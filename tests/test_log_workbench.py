@@ -7,18 +7,18 @@ import time
 import numpy as np
 import pytest
 
+from collector_model import fieldlogs
 from collector_model.dashboard import log_workbench as LW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
-from collector_model.fieldlogs import logs
 from collector_model.plots import figures
 
 
 @pytest.fixture(scope="module")
 def processed():
-    syn = logs.synthetic_log(seed=21, n_conditions=6, sampling_rate_hz=50.0, field="U")
+    syn = fieldlogs.synthetic_log(seed=21, n_conditions=6, sampling_rate_hz=50.0, field="U")
     file = LW.log_file("u.csv", syn.to_csv())
-    settings = logs.LogSettings()
+    settings = fieldlogs.LogSettings()
     mapping, _units = LW.auto_mapping(LW.header(file))
     filtered = LW.filtered(LW.read(file, mapping, {}, settings), settings, 0.835, 191.0)
     cal = workbench.initial_workbench().calibration
@@ -30,20 +30,20 @@ def test_decimation_keeps_extremes_ends_and_order():
     y = rng.normal(size=1_000_003)
     y[123_457], y[999_000] = 40.0, -35.0
     start = time.perf_counter()
-    idx = logs.decimation_indices(y, 4000)
+    idx = fieldlogs.decimation_indices(y, 4000)
     assert time.perf_counter() - start < 0.5
     assert idx.size <= 4000
     assert idx[0] == 0 and idx[-1] == y.size - 1
     assert np.all(np.diff(idx) > 0)
     assert y[idx].max() == 40.0 and y[idx].min() == -35.0  # a single-sample spike survives
-    np.testing.assert_array_equal(logs.decimation_indices(y[:100], 4000), np.arange(100))
+    np.testing.assert_array_equal(fieldlogs.decimation_indices(y[:100], 4000), np.arange(100))
     with pytest.raises(InputError, match="at least 4 points"):
-        logs.decimation_indices(y, 3)
+        fieldlogs.decimation_indices(y, 3)
 
 
 def test_decimation_takes_each_bucket_min_and_max():
     y = np.array([0, 5, 1, 2, 9, 3, 4, 8, 7, 6], dtype=float)
-    idx = logs.decimation_indices(y, 6)  # 2 buckets of 5 samples
+    idx = fieldlogs.decimation_indices(y, 6)  # 2 buckets of 5 samples
     assert list(idx) == [0, 4, 5, 7, 9]  # ends, then min and max of [0 5 1 2 9] and [3 4 8 7 6]
     t, v = figures.decimated(np.arange(10) * 0.1, y, 6)
     np.testing.assert_allclose(t, idx * 0.1)
@@ -55,7 +55,7 @@ def test_auto_mapping_without_required_columns_does_not_raise():
     assert mapping == {"time_s": "Zeit [ms]", "fuel_supply_l_per_min": "Fuel in (L/h)"}
     assert units == {"time_s": "ms", "fuel_supply_l_per_min": "L/h"}
     with pytest.raises(InputError, match="no engine speed column"):
-        logs.match_log_columns(["time_s", "x"])
+        fieldlogs.match_log_columns(["time_s", "x"])
 
 
 def test_header_errors_name_the_file():
@@ -66,7 +66,7 @@ def test_header_errors_name_the_file():
 
 
 def test_settings_round_trip_and_groups():
-    default = logs.LogSettings()
+    default = fieldlogs.LogSettings()
     assert LW.settings_from_values(LW.default_settings()) == default
     items = [LW.settings_items(default, g) for g in LW.SETTING_GROUPS]
     assert sum(len(i) for i in items) == len(LW.settings_items(default))
@@ -97,14 +97,14 @@ def test_summary_as_field_dataset_is_a_fixed_point_of_recalibration(processed):
     new = LW.use_as_field_dataset(wb, merged, source)
     assert new.datasets.sources["field"] == source and len(new.datasets.field) == 6
     assert wb.datasets.sources["field"].startswith("default:"), "the old workbench is untouched"
-    again = LW.leave_out([LW.log_summary(filtered, logs.LogSettings(), new.calibration)], [])
+    again = LW.leave_out([LW.log_summary(filtered, fieldlogs.LogSettings(), new.calibration)], [])
     assert LW.in_use(new, again, source)
     assert not LW.in_use(wb, again, source)
 
 
 def test_examples_are_labelled_synthetic():
     files = LW.example_log_files()
-    assert [f.name for f in files] == [name for name, *_ in logs.EXAMPLE_LOGS]
+    assert [f.name for f in files] == [name for name, *_ in fieldlogs.EXAMPLE_LOGS]
     assert all(f.synthetic for f in files)
     assert "SYNTHETIC" in LW.summary_source(files)
     assert "includes SYNTHETIC" in LW.summary_source([*files, LW.log_file("x.csv", b"t")])

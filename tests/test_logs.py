@@ -1,7 +1,7 @@
 """Raw field logs: loading, filters, fuel, steady windows, summaries, synthetic logs and CLI.
 
 Every synthetic log here is built from the calibrated model with known truth per condition
-(``collector_model.fieldlogs.logs.synthetic_log``). Tolerances on recovered means are 5 standard errors
+(``collector_model.fieldlogs.synthetic_log``). Tolerances on recovered means are 5 standard errors
 computed from the synthetic sensor noise (``SYNTHETIC_NOISE``) and the window length, plus a
 small allowance for the systematic residual of the settling transient, which the noise-free
 test bounds on its own. No timing assertions.
@@ -20,9 +20,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from collector_model import fieldlogs
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
-from collector_model.fieldlogs import logs
 from collector_model.identify.calibration import calibrate, default_calibration
 from collector_model.identify.validation import validate
 from collector_model.inputs.datasets import default_datasets, load_field_tests
@@ -43,21 +43,21 @@ def cal():
 @pytest.fixture(scope="module")
 def noisy(cal):
     """300 Hz synthetic log with sensor noise and cavitation spikes, read back from its CSV."""
-    syn = logs.synthetic_log(7, 6, calibration=cal, field="T1")
-    return syn, logs.summarize_log(syn.to_csv(), name="noisy_synthetic.csv", calibration=cal)
+    syn = fieldlogs.synthetic_log(7, 6, calibration=cal, field="T1")
+    return syn, fieldlogs.summarize_log(syn.to_csv(), name="noisy_synthetic.csv", calibration=cal)
 
 
 @pytest.fixture(scope="module")
 def clean(cal):
     """300 Hz synthetic log without any sensor effect, given as a DataFrame (no CSV rounding)."""
-    syn = logs.synthetic_log(7, 6, calibration=cal, field="T1", noise=False)
-    return syn, logs.summarize_log(syn.log, name="clean_synthetic", calibration=cal)
+    syn = fieldlogs.synthetic_log(7, 6, calibration=cal, field="T1", noise=False)
+    return syn, fieldlogs.summarize_log(syn.log, name="clean_synthetic", calibration=cal)
 
 
 @pytest.fixture(scope="module")
 def small(cal):
     """Short 100 Hz noisy log (3 conditions) for the time-base and input tests."""
-    return logs.synthetic_log(3, 3, sampling_rate_hz=100.0, calibration=cal, field="T3")
+    return fieldlogs.synthetic_log(3, 3, sampling_rate_hz=100.0, calibration=cal, field="T3")
 
 
 def _match(summary, syn):
@@ -69,7 +69,7 @@ def _match(summary, syn):
 
 def _standard_errors(row, truth, cal, rate):
     """Standard error of each recovered mean from the synthetic sensor noise [unit of the quantity]."""
-    nz = logs.SYNTHETIC_NOISE
+    nz = fieldlogs.SYNTHETIC_NOISE
     n, dur = row["n_samples"], row["duration_s"]
     revs = dur * truth["engine_speed_rpm"] / 60.0
     se = {
@@ -172,8 +172,8 @@ def test_window_metadata_and_spreads(noisy):
 
 
 def test_different_sampling_rate_is_detected_and_handled(cal):
-    syn = logs.synthetic_log(8, 4, sampling_rate_hz=100.0, calibration=cal)
-    summary = logs.summarize_log(syn.to_csv(), name="rate100.csv", calibration=cal)
+    syn = fieldlogs.synthetic_log(8, 4, sampling_rate_hz=100.0, calibration=cal)
+    summary = fieldlogs.summarize_log(syn.to_csv(), name="rate100.csv", calibration=cal)
     assert summary.logs[0].log.sampling_rate_hz == pytest.approx(100.0)
     table, truth = _match(summary, syn)
     for i in range(len(table)):
@@ -184,29 +184,29 @@ def test_different_sampling_rate_is_detected_and_handled(cal):
 
 def test_expected_sampling_rate_rejects_another_rate(small):
     with pytest.raises(InputError, match=r"sampling rate is 100 Hz .* not the expected 300 Hz"):
-        logs.read_log(small.to_csv(), name="x.csv", settings=logs.LogSettings(expected_sampling_rate_hz=300))
-    log = logs.read_log(small.to_csv(), name="x.csv", settings=logs.LogSettings(expected_sampling_rate_hz=100))
+        fieldlogs.read_log(small.to_csv(), name="x.csv", settings=fieldlogs.LogSettings(expected_sampling_rate_hz=300))
+    log = fieldlogs.read_log(small.to_csv(), name="x.csv", settings=fieldlogs.LogSettings(expected_sampling_rate_hz=100))
     assert log.sampling_rate_hz == pytest.approx(100.0)
 
 
 def test_rate_of_time_stamps_rounded_to_milliseconds(cal):
-    syn = logs.synthetic_log(9, 2, calibration=cal)
+    syn = fieldlogs.synthetic_log(9, 2, calibration=cal)
     frame = syn.log.rename(columns={"time_s": "time_ms"})
     frame["time_ms"] = np.round(frame["time_ms"] * 1000)  # 3 or 4 ms steps at 300 Hz
-    summary = logs.summarize_log(frame, name="ms.csv", calibration=cal)
+    summary = fieldlogs.summarize_log(frame, name="ms.csv", calibration=cal)
     assert summary.logs[0].log.sampling_rate_hz == pytest.approx(300.0, rel=1e-4)
     assert list(summary.table["label"]) == list(syn.truth["label"])
 
 
 def test_min_duration_and_stationary_windows_are_settings(clean, cal):
     syn, _ = clean
-    strict = logs.summarize_log(syn.log, calibration=cal, settings=logs.LogSettings(min_duration_s=60.0))
+    strict = fieldlogs.summarize_log(syn.log, calibration=cal, settings=fieldlogs.LogSettings(min_duration_s=60.0))
     assert strict.table.empty
     assert any("no steady window" in n for n in strict.notes)
     with pytest.raises(InputError, match="no steady window"):
         strict.field_table()
     # keeping stationary stretches adds the no-load pauses only if they are long enough: they are not
-    loose = logs.summarize_log(syn.log, calibration=cal, settings=logs.LogSettings(min_travel_speed_m_per_s=None))
+    loose = fieldlogs.summarize_log(syn.log, calibration=cal, settings=fieldlogs.LogSettings(min_travel_speed_m_per_s=None))
     assert len(loose.table) == len(syn.truth)
 
 
@@ -217,21 +217,21 @@ def test_min_duration_and_stationary_windows_are_settings(clean, cal):
 
 def test_moving_average_hand_checked():
     x = np.array([1.0, 2.0, 3.0, 4.0, 10.0])
-    np.testing.assert_allclose(logs.moving_average(x, 3), [1.5, 2.0, 3.0, 17 / 3, 7.0])
-    np.testing.assert_allclose(logs.moving_average(x, 5), [2.0, 2.5, 4.0, 4.75, 17 / 3])
-    np.testing.assert_allclose(logs.moving_average(x, 4), logs.moving_average(x, 5))  # even -> widened
-    np.testing.assert_array_equal(logs.moving_average(x, 1), x)
+    np.testing.assert_allclose(fieldlogs.moving_average(x, 3), [1.5, 2.0, 3.0, 17 / 3, 7.0])
+    np.testing.assert_allclose(fieldlogs.moving_average(x, 5), [2.0, 2.5, 4.0, 4.75, 17 / 3])
+    np.testing.assert_allclose(fieldlogs.moving_average(x, 4), fieldlogs.moving_average(x, 5))  # even -> widened
+    np.testing.assert_array_equal(fieldlogs.moving_average(x, 1), x)
     # window in seconds: 0.02 s at 100 Hz is 3 samples
-    np.testing.assert_allclose(logs.moving_average(x, window_s=0.02, sampling_rate_hz=100.0), [1.5, 2.0, 3.0, 17 / 3, 7.0])
-    assert logs.window_samples(0.5, 300.0) == 151
+    np.testing.assert_allclose(fieldlogs.moving_average(x, window_s=0.02, sampling_rate_hz=100.0), [1.5, 2.0, 3.0, 17 / 3, 7.0])
+    assert fieldlogs.window_samples(0.5, 300.0) == 151
     with pytest.raises(InputError):
-        logs.moving_average(x)
+        fieldlogs.moving_average(x)
 
 
 def test_moving_average_equals_pandas_centred_rolling_mean():
     x = np.random.default_rng(1).normal(2000, 30, 5000)
     ref = pd.Series(x).rolling(151, center=True, min_periods=1).mean().to_numpy()
-    np.testing.assert_allclose(logs.moving_average(x, 151), ref, rtol=1e-12)
+    np.testing.assert_allclose(fieldlogs.moving_average(x, 151), ref, rtol=1e-12)
 
 
 def test_hampel_removes_injected_spikes():
@@ -242,7 +242,7 @@ def test_hampel_removes_injected_spikes():
     starts = rng.choice(np.arange(20, t.size - 20), 60, replace=False)
     idx = np.unique(np.concatenate([s + np.arange(rng.integers(1, 5)) for s in starts]))
     spiky[idx] += rng.uniform(0.3, 1.5, idx.size)
-    out, mask = logs.hampel_filter(spiky, window_s=0.1, sampling_rate_hz=300.0, return_outliers=True)
+    out, mask = fieldlogs.hampel_filter(spiky, window_s=0.1, sampling_rate_hz=300.0, return_outliers=True)
     assert mask[idx].all()
     assert np.abs(out[idx] - clean[idx]).max() < 0.02  # replaced by the local median, near the clean signal
     assert np.abs(out - clean).max() < 0.02
@@ -252,16 +252,16 @@ def test_hampel_removes_injected_spikes():
 def test_hampel_leaves_a_clean_signal_unchanged():
     t = np.arange(6000) / 300.0
     smooth = 2000 + 50 * np.sin(2 * np.pi * 0.2 * t) + 3 * t + np.where(t > 10, 40.0, 0.0)  # with a step
-    np.testing.assert_array_equal(logs.hampel_filter(smooth, 31), smooth)
+    np.testing.assert_array_equal(fieldlogs.hampel_filter(smooth, 31), smooth)
     bounded = smooth + np.random.default_rng(3).uniform(-2, 2, t.size)  # noise inside the threshold
-    out, mask = logs.hampel_filter(bounded, 31, return_outliers=True)
+    out, mask = fieldlogs.hampel_filter(bounded, 31, return_outliers=True)
     assert not mask.any()
     np.testing.assert_array_equal(out, bounded)
 
 
 def test_hampel_on_gaussian_noise_changes_few_samples_and_not_the_mean():
     x = np.random.default_rng(4).normal(0.25, 0.03, 30000)
-    out, mask = logs.hampel_filter(x, 31, return_outliers=True)
+    out, mask = fieldlogs.hampel_filter(x, 31, return_outliers=True)
     assert mask.mean() < 0.03
     assert abs(out.mean() - x.mean()) < 1e-4
 
@@ -271,7 +271,7 @@ def test_hampel_matches_the_naive_pandas_reference_exactly():
     x = rng.normal(0, 1, 3000)
     x[rng.choice(3000, 50, replace=False)] += 8
     for w in (1, 3, 11, 31):
-        np.testing.assert_array_equal(logs.hampel_filter(x, w), logs.hampel_filter_reference(x, w))
+        np.testing.assert_array_equal(fieldlogs.hampel_filter(x, w), fieldlogs.hampel_filter_reference(x, w))
 
 
 @settings(max_examples=60, deadline=None)
@@ -280,22 +280,22 @@ def test_hampel_matches_the_naive_pandas_reference_exactly():
 def test_hampel_and_rolling_median_equal_reference_on_any_signal(values, h, n_sigmas):
     x = np.asarray(values)
     w = 2 * h + 1
-    np.testing.assert_array_equal(logs.rolling_median(x, w),
+    np.testing.assert_array_equal(fieldlogs.rolling_median(x, w),
                                   pd.Series(x).rolling(w, center=True, min_periods=1).median().to_numpy())
-    np.testing.assert_array_equal(logs.hampel_filter(x, w, n_sigmas=n_sigmas),
-                                  logs.hampel_filter_reference(x, w, n_sigmas=n_sigmas))
+    np.testing.assert_array_equal(fieldlogs.hampel_filter(x, w, n_sigmas=n_sigmas),
+                                  fieldlogs.hampel_filter_reference(x, w, n_sigmas=n_sigmas))
 
 
 def test_fuel_mass_rate_and_density():
-    assert logs.fuel_mass_rate(0.25, 0.18) == pytest.approx(0.07 * 60 * 0.835)
-    assert logs.fuel_mass_rate(0.25, 0.18, 0.85) == pytest.approx(0.07 * 60 * 0.85)
+    assert fieldlogs.fuel_mass_rate(0.25, 0.18) == pytest.approx(0.07 * 60 * 0.835)
+    assert fieldlogs.fuel_mass_rate(0.25, 0.18, 0.85) == pytest.approx(0.07 * 60 * 0.85)
     with pytest.raises(InputError, match="fuel density"):
-        logs.fuel_mass_rate(0.25, 0.18, 2.0)
+        fieldlogs.fuel_mass_rate(0.25, 0.18, 2.0)
 
 
 def test_fuel_density_scales_the_summary(small, cal):
-    a = logs.summarize_log(small.log, calibration=cal).table
-    b = logs.summarize_log(small.log, calibration=cal, fuel_density_kg_per_l=0.85).table
+    a = fieldlogs.summarize_log(small.log, calibration=cal).table
+    b = fieldlogs.summarize_log(small.log, calibration=cal, fuel_density_kg_per_l=0.85).table
     np.testing.assert_allclose(b["fuel_rate_kg_per_h"], a["fuel_rate_kg_per_h"] * 0.85 / 0.835)
     assert (b["engine_power_kw"] > a["engine_power_kw"]).all()
 
@@ -311,19 +311,19 @@ def test_gap_splits_windows_with_a_note_or_is_rejected(noisy, cal):
     t_gap = tr.steady_from_s + 25.0
     t = syn.log["time_s"]
     holed = syn.log[(t < t_gap) | (t > t_gap + 0.5)].reset_index(drop=True)
-    summary = logs.summarize_log(holed, name="gap.csv", calibration=cal)
+    summary = fieldlogs.summarize_log(holed, name="gap.csv", calibration=cal)
     assert any("1 gap(s) in time" in n and "0.5" in n for n in summary.notes)
     for row in summary.table.itertuples():
         assert not (row.start_s < t_gap < row.end_s)  # no window spans the gap
     assert "T1-3" in set(summary.table["label"])  # the 25 s before the gap still qualify
     with pytest.raises(InputError, match=r"gap\(s\) in time .* longest is 0.50\d* s"):
-        logs.read_log(holed, name="gap.csv", settings=logs.LogSettings(on_gap="reject"))
+        fieldlogs.read_log(holed, name="gap.csv", settings=fieldlogs.LogSettings(on_gap="reject"))
 
 
 def test_exact_duplicate_rows_are_dropped_with_a_note(small, cal):
-    base = logs.summarize_log(small.log, calibration=cal).table
+    base = fieldlogs.summarize_log(small.log, calibration=cal).table
     doubled = pd.concat([small.log, small.log.iloc[[100, 2000, 2001]]]).sort_index(kind="stable").reset_index(drop=True)
-    summary = logs.summarize_log(doubled, calibration=cal)
+    summary = fieldlogs.summarize_log(doubled, calibration=cal)
     assert any("3 exactly repeated row(s) dropped" in n for n in summary.notes)
     pd.testing.assert_frame_equal(summary.table[QUANTITIES], base[QUANTITIES])
 
@@ -332,7 +332,7 @@ def test_duplicated_time_stamp_with_other_values_is_rejected(small):
     frame = small.log.copy()
     frame.loc[101, "time_s"] = frame.loc[100, "time_s"]
     with pytest.raises(InputError, match=r"row 102: duplicated time stamp 1 s with different values"):
-        logs.read_log(frame.to_csv(index=False).encode(), name="dup.csv")
+        fieldlogs.read_log(frame.to_csv(index=False).encode(), name="dup.csv")
 
 
 def test_unsorted_time_is_rejected_or_sorted_on_request(small, cal):
@@ -340,11 +340,11 @@ def test_unsorted_time_is_rejected_or_sorted_on_request(small, cal):
     frame.iloc[[300, 301]] = frame.iloc[[301, 300]].to_numpy()
     data = frame.to_csv(index=False).encode()
     with pytest.raises(InputError, match=r"row 302: time goes backwards \(3.01 s then 3 s"):
-        logs.read_log(data, name="unsorted.csv")
-    summary = logs.summarize_log(data, name="unsorted.csv", calibration=cal,
-                                 settings=logs.LogSettings(time_order="sort"))
+        fieldlogs.read_log(data, name="unsorted.csv")
+    summary = fieldlogs.summarize_log(data, name="unsorted.csv", calibration=cal,
+                                 settings=fieldlogs.LogSettings(time_order="sort"))
     assert any("rows sorted by time" in n for n in summary.notes)
-    base = logs.summarize_log(small.log.to_csv(index=False).encode(), calibration=cal).table
+    base = fieldlogs.summarize_log(small.log.to_csv(index=False).encode(), calibration=cal).table
     pd.testing.assert_frame_equal(summary.table[QUANTITIES], base[QUANTITIES])
 
 
@@ -378,30 +378,30 @@ def _tiny_csv(rows=50, drop=(), **replace):
 ])
 def test_bad_logs_raise_input_error_naming_the_problem(data, pattern):
     with pytest.raises(InputError, match=pattern) as err:
-        logs.read_log(data, name="bad.csv")
+        fieldlogs.read_log(data, name="bad.csv")
     assert isinstance(err.value, ValueError)
     assert "bad.csv" in str(err.value)
 
 
 def test_bad_options_raise_input_error():
     with pytest.raises(InputError, match="mapped column 'Flow!' is not in the file"):
-        logs.read_log(_tiny_csv(), column_map={"pump_flow_l_per_min": "Flow!"})
+        fieldlogs.read_log(_tiny_csv(), column_map={"pump_flow_l_per_min": "Flow!"})
     with pytest.raises(InputError, match="unknown log channel 'flux'"):
-        logs.read_log(_tiny_csv(), column_map={"flux": "time_s"})
+        fieldlogs.read_log(_tiny_csv(), column_map={"flux": "time_s"})
     with pytest.raises(InputError, match="unknown unit 'gpm'"):
-        logs.read_log(_tiny_csv(), units={"pump_flow_l_per_min": "gpm"})
+        fieldlogs.read_log(_tiny_csv(), units={"pump_flow_l_per_min": "gpm"})
     with pytest.raises(InputError, match="time_order"):
-        logs.LogSettings(time_order="shuffle")
+        fieldlogs.LogSettings(time_order="shuffle")
     with pytest.raises(InputError, match="min_duration_s"):
-        logs.LogSettings(min_duration_s=-1)
+        fieldlogs.LogSettings(min_duration_s=-1)
     with pytest.raises(InputError, match="cannot read the file"):
-        logs.read_log("/nonexistent/log.csv")
+        fieldlogs.read_log("/nonexistent/log.csv")
 
 
 def test_semicolon_and_decimal_comma(small, cal):
     frame = small.log.iloc[:3000]
-    a = logs.read_log(frame.to_csv(index=False, sep=";", decimal=",").encode())
-    b = logs.read_log(frame.to_csv(index=False).encode())
+    a = fieldlogs.read_log(frame.to_csv(index=False, sep=";", decimal=",").encode())
+    b = fieldlogs.read_log(frame.to_csv(index=False).encode())
     pd.testing.assert_frame_equal(a.data, b.data)
 
 
@@ -409,7 +409,7 @@ def test_iso_date_time_stamps_are_read_as_seconds(small):
     frame = small.log.iloc[:2000].copy()
     frame["time_s"] = (pd.Timestamp("2025-06-01 10:00") + pd.to_timedelta(frame["time_s"], unit="s")).dt.strftime(
         "%Y-%m-%d %H:%M:%S.%f")
-    log = logs.read_log(frame.rename(columns={"time_s": "Timestamp"}).to_csv(index=False).encode())
+    log = fieldlogs.read_log(frame.rename(columns={"time_s": "Timestamp"}).to_csv(index=False).encode())
     np.testing.assert_allclose(log.data["time_s"], small.log["time_s"].iloc[:2000], atol=1e-6)
     assert any("read as date-times" in n for n in log.notes)
 
@@ -430,19 +430,19 @@ def test_headers_with_units_and_synonyms_are_matched_and_converted(small, cal):
     renamed["GPS speed km/h"] *= 3.6
     renamed["Pressure (MPa)"] /= 10
     renamed["Left sprocket (kNm)"] /= 1000
-    log = logs.read_log(renamed.to_csv(index=False).encode(), name="renamed.csv")
+    log = fieldlogs.read_log(renamed.to_csv(index=False).encode(), name="renamed.csv")
     assert log.mapping["fuel_supply_l_per_min"] == "Fuel in [L/h]"
-    assert log.units == {**{c: logs.LOG_CHANNELS[c].unit for c in log.units}, "time_s": "ms", "fuel_supply_l_per_min": "L/h",
+    assert log.units == {**{c: fieldlogs.LOG_CHANNELS[c].unit for c in log.units}, "time_s": "ms", "fuel_supply_l_per_min": "L/h",
                          "travel_speed_m_per_s": "km/h", "pump_pressure_bar": "MPa", "sprocket_torque_left_nm": "kN m"}
     assert any("converted from L/h" in n for n in log.notes)
-    base = logs.read_log(frame.to_csv(index=False).encode())
+    base = fieldlogs.read_log(frame.to_csv(index=False).encode())
     pd.testing.assert_frame_equal(log.data[base.data.columns], base.data, check_exact=False, rtol=1e-9)
 
 
 def test_column_map_and_units_override_matching(small):
     frame = small.log.iloc[:3000].rename(columns={"engine_speed_rpm": "Motor", "travel_speed_m_per_s": "V_GPS"})
     frame["V_GPS"] *= 3.6
-    log = logs.read_log(frame, name="mapped", column_map={"engine_speed_rpm": "Motor", "travel_speed_m_per_s": "V_GPS",
+    log = fieldlogs.read_log(frame, name="mapped", column_map={"engine_speed_rpm": "Motor", "travel_speed_m_per_s": "V_GPS",
                                                           "label": None},
                         units={"travel_speed_m_per_s": "km/h"})
     np.testing.assert_allclose(log.data["travel_speed_m_per_s"], small.log["travel_speed_m_per_s"].iloc[:3000])
@@ -450,9 +450,9 @@ def test_column_map_and_units_override_matching(small):
 
 
 def test_result_availability():
-    full = [c for c in logs.LOG_CHANNELS]
-    assert all(v is None for v in logs.result_availability(full).values())
-    got = logs.result_availability(["time_s", "engine_speed_rpm", "sprocket_torque_left_nm", "fuel_supply_l_per_min"])
+    full = [c for c in fieldlogs.LOG_CHANNELS]
+    assert all(v is None for v in fieldlogs.result_availability(full).values())
+    got = fieldlogs.result_availability(["time_s", "engine_speed_rpm", "sprocket_torque_left_nm", "fuel_supply_l_per_min"])
     assert "both sprocket_torque_left_nm and sprocket_torque_right_nm" in got["driving_power_kw"]
     assert "fuel_return_l_per_min" in got["fuel_rate_kg_per_h"] and got["engine_power_kw"]
     assert got["travel_speed_m_per_s"] and got["hydraulic_power_kw"]
@@ -461,7 +461,7 @@ def test_result_availability():
 
 def test_missing_channels_are_reported_and_their_results_unavailable(small, cal):
     frame = small.log.drop(columns=["sprocket_torque_right_nm", "fuel_return_l_per_min"])
-    summary = logs.summarize_log(frame, name="partial", calibration=cal)
+    summary = fieldlogs.summarize_log(frame, name="partial", calibration=cal)
     assert set(summary.unavailable) == {"sprocket_torque_nm", "driving_power_kw", "fuel_rate_kg_per_h", "engine_power_kw"}
     assert any("driving_power_kw unavailable: needs both" in n for n in summary.notes)
     t = summary.table
@@ -473,14 +473,14 @@ def test_missing_channels_are_reported_and_their_results_unavailable(small, cal)
 
 
 def test_travel_and_sprocket_speed_are_derived_from_each_other(small, cal):
-    no_gps = logs.summarize_log(small.log.drop(columns=["travel_speed_m_per_s"]), calibration=cal)
+    no_gps = fieldlogs.summarize_log(small.log.drop(columns=["travel_speed_m_per_s"]), calibration=cal)
     assert any("travel speed derived from sprocket speed" in n for n in no_gps.notes)
     np.testing.assert_allclose(no_gps.table["travel_speed_m_per_s"], small.truth["travel_speed_m_per_s"], rtol=5e-3)
-    no_enc = logs.summarize_log(small.log.drop(columns=["sprocket_speed_left_rpm", "sprocket_speed_right_rpm"]),
+    no_enc = fieldlogs.summarize_log(small.log.drop(columns=["sprocket_speed_left_rpm", "sprocket_speed_right_rpm"]),
                                 calibration=cal)
     assert any("sprocket speed derived from travel speed" in n for n in no_enc.notes)
     np.testing.assert_allclose(no_enc.table["sprocket_speed_rpm"], small.truth["sprocket_speed_rpm"], rtol=2e-2)
-    one = logs.summarize_log(small.log.drop(columns=["sprocket_speed_right_rpm"]), calibration=cal)
+    one = fieldlogs.summarize_log(small.log.drop(columns=["sprocket_speed_right_rpm"]), calibration=cal)
     assert any("only sprocket_speed_left_rpm logged" in n for n in one.notes)
     assert not no_gps.unavailable and not no_enc.unavailable
 
@@ -494,17 +494,17 @@ def test_path_bytes_file_objects_and_frames_give_the_same_log(small, tmp_path):
     data = small.to_csv()
     path = tmp_path / "log.csv"
     path.write_bytes(data)
-    ref = logs.read_log(path).data
-    assert logs.read_log(str(path)).name == "log.csv"
+    ref = fieldlogs.read_log(path).data
+    assert fieldlogs.read_log(str(path)).name == "log.csv"
     for src in (data, io.BytesIO(data), io.StringIO(data.decode()), pd.read_csv(io.BytesIO(data))):
-        got = logs.read_log(src).data
+        got = fieldlogs.read_log(src).data
         pd.testing.assert_frame_equal(got[QUANTITIES[:1]], ref[QUANTITIES[:1]])
         np.testing.assert_allclose(got["fuel_supply_l_per_min"], ref["fuel_supply_l_per_min"])
 
 
 def test_progress_is_reported_from_0_to_1(small, cal):
     calls = []
-    logs.summarize_logs([small.log, small.to_csv()], calibration=cal, progress=lambda f, m: calls.append((f, m)))
+    fieldlogs.summarize_logs([small.log, small.to_csv()], calibration=cal, progress=lambda f, m: calls.append((f, m)))
     fractions = [f for f, _ in calls]
     assert fractions[0] == 0.0 and fractions[-1] == 1.0
     assert all(b >= a for a, b in zip(fractions, fractions[1:], strict=False))
@@ -515,10 +515,10 @@ def test_progress_is_reported_from_0_to_1(small, cal):
 def test_summary_feeds_calibrate_and_validate_directly(cal, tmp_path):
     paths = []
     for seed, fld in ((21, "A"), (22, "B")):
-        syn = logs.synthetic_log(seed, 5, calibration=cal, field=fld)
+        syn = fieldlogs.synthetic_log(seed, 5, calibration=cal, field=fld)
         paths.append(tmp_path / f"log_{fld}.csv")
         syn.to_csv(paths[-1])
-    summary = logs.summarize_logs(paths, calibration=cal)
+    summary = fieldlogs.summarize_logs(paths, calibration=cal)
     table = summary.table
     assert len(table) == 10 and not summary.unavailable
     assert list(table["field"].unique()) == ["A", "B"]
@@ -533,7 +533,7 @@ def test_summary_feeds_calibrate_and_validate_directly(cal, tmp_path):
     # the CSV the CLI writes loads as a field-test dataset
     loaded = load_field_tests(io.StringIO(table.to_csv(index=False)), name="summary.csv")
     np.testing.assert_allclose(loaded["fuel_rate_kg_per_h"], table["fuel_rate_kg_per_h"])
-    pd.testing.assert_frame_equal(summary.field_table(), table[list(logs.SUMMARY_COLUMNS)])
+    pd.testing.assert_frame_equal(summary.field_table(), table[list(fieldlogs.SUMMARY_COLUMNS)])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -542,11 +542,11 @@ def test_summary_feeds_calibrate_and_validate_directly(cal, tmp_path):
 
 
 def test_synthetic_log_is_seeded_and_has_the_sensor_effects(cal, small):
-    again = logs.synthetic_log(3, 3, sampling_rate_hz=100.0, calibration=cal, field="T3")
+    again = fieldlogs.synthetic_log(3, 3, sampling_rate_hz=100.0, calibration=cal, field="T3")
     pd.testing.assert_frame_equal(again.log, small.log)
-    other = logs.synthetic_log(4, 3, sampling_rate_hz=100.0, calibration=cal, field="T3")
+    other = fieldlogs.synthetic_log(4, 3, sampling_rate_hz=100.0, calibration=cal, field="T3")
     assert not other.log["engine_speed_rpm"].equals(small.log["engine_speed_rpm"])
-    syn = logs.synthetic_log(5, 2, calibration=cal)
+    syn = fieldlogs.synthetic_log(5, 2, calibration=cal)
     log = syn.log
     dur = log["time_s"].iloc[-1]
     assert np.count_nonzero(np.diff(log["travel_speed_m_per_s"])) <= 8 * dur + 1  # GPS steps at 8 Hz
@@ -559,7 +559,7 @@ def test_synthetic_log_is_seeded_and_has_the_sensor_effects(cal, small):
 
 
 def test_synthetic_truth_comes_from_the_model(cal):
-    syn = logs.synthetic_log(6, 3, calibration=cal)
+    syn = fieldlogs.synthetic_log(6, 3, calibration=cal)
     for tr in syn.truth.itertuples():
         sim = simulate_at_travel_speed(tr.engine_speed_rpm, tr.travel_speed_m_per_s, cal,
                                        Scenario(pump_pressure_bar=tr.pump_pressure_bar,
@@ -571,13 +571,13 @@ def test_synthetic_truth_comes_from_the_model(cal):
         assert tr.set_engine_speed_rpm - tr.engine_speed_rpm == pytest.approx(12.0 * tr.engine_power_kw, rel=1e-6)
 
 
-@pytest.mark.parametrize("file_name", [e[0] for e in logs.EXAMPLE_LOGS])
+@pytest.mark.parametrize("file_name", [e[0] for e in fieldlogs.EXAMPLE_LOGS])
 def test_shipped_example_logs_are_synthetic_small_and_summarise_to_their_truth(file_name, cal):
     path = DATA / file_name
     assert "synthetic" in path.name and path.stat().st_size < 5e6
     truth = pd.read_csv(DATA / "example_log_truth_synthetic.csv")
     truth = truth[truth["source"] == file_name]
-    summary = logs.summarize_log(path, calibration=cal)
+    summary = fieldlogs.summarize_log(path, calibration=cal)
     assert list(summary.table["label"]) == list(truth["label"])
     np.testing.assert_allclose(summary.table["engine_speed_rpm"], truth["engine_speed_rpm"], rtol=1e-3)
     np.testing.assert_allclose(summary.table["fuel_rate_kg_per_h"], truth["fuel_rate_kg_per_h"], rtol=0.05)
@@ -610,8 +610,8 @@ def test_every_logs_command_has_help(argv, capsys):
 def test_cli_synth_then_summarize_to_csv_and_json(tmp_path, capsys):
     assert _run(["logs", "synth", "--out", str(tmp_path), "--seed", "3"]) == 0
     written = capsys.readouterr().out.split()
-    assert [Path(p).name for p in written] == [e[0] for e in logs.EXAMPLE_LOGS] + ["example_log_truth_synthetic.csv"]
-    logs_in = [str(tmp_path / e[0]) for e in logs.EXAMPLE_LOGS]
+    assert [Path(p).name for p in written] == [e[0] for e in fieldlogs.EXAMPLE_LOGS] + ["example_log_truth_synthetic.csv"]
+    logs_in = [str(tmp_path / e[0]) for e in fieldlogs.EXAMPLE_LOGS]
     out = tmp_path / "summary.csv"
     assert _run(["logs", "summarize", *logs_in, "--out", str(out), "--fuel-density-kg-per-l", "0.84"]) == 0
     field = load_field_tests(out)
@@ -620,7 +620,7 @@ def test_cli_synth_then_summarize_to_csv_and_json(tmp_path, capsys):
     capsys.readouterr()
     assert _run(["logs", "summarize", logs_in[0], "--json"]) == 0
     doc = json.loads(capsys.readouterr().out)
-    assert len(doc["conditions"]) == (truth["source"] == logs.EXAMPLE_LOGS[0][0]).sum()
+    assert len(doc["conditions"]) == (truth["source"] == fieldlogs.EXAMPLE_LOGS[0][0]).sum()
     assert doc["unavailable"] == {} and isinstance(doc["notes"], list)
 
 

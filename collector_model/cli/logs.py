@@ -12,9 +12,9 @@ import json
 import sys
 from pathlib import Path
 
+from collector_model import fieldlogs
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
-from collector_model.fieldlogs import logs
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 
 
@@ -31,7 +31,7 @@ def _pairs(items, option):
 
 
 def _settings(args):
-    return logs.LogSettings(
+    return fieldlogs.LogSettings(
         time_order="sort" if args.sort_time else "strict",
         on_gap="reject" if args.reject_gaps else "split",
         expected_sampling_rate_hz=args.expected_rate_hz,
@@ -60,7 +60,7 @@ def cmd_logs_summarize(args):
         from collector_model.identify.calibration import Calibration
 
         calibration = Calibration.load(args.calibration)
-    summary = logs.summarize_logs(
+    summary = fieldlogs.summarize_logs(
         args.logs, column_map=_pairs(args.map, "--map"), units=_pairs(args.unit, "--unit"), settings=_settings(args),
         fuel_density_kg_per_l=args.fuel_density_kg_per_l, calibration=calibration, field=args.field,
         progress=_progress_printer() if args.progress else None)
@@ -83,7 +83,7 @@ def cmd_logs_summarize(args):
 
 def cmd_logs_synth(args):
     """Write the two SYNTHETIC example logs and their ground truth."""
-    written = logs.write_example_logs(args.out, seed=args.seed)
+    written = fieldlogs.write_example_logs(args.out, seed=args.seed)
     for path in written:
         print(path)
     return 0

@@ -259,9 +259,9 @@ def cmd_duty_cycle(args):
     if (args.segments is None) == (args.log is None):
         raise InputError("give either a segments CSV or --log LOG.csv", expected="exactly one of the two")
     if args.log:
-        from collector_model.fieldlogs import logs
+        from collector_model import fieldlogs
 
-        filtered = logs.filter_log(logs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
+        filtered = fieldlogs.filter_log(fieldlogs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
         result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)
         shown = ["time_s", "engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "measured_fuel_rate_kg_per_h",
                  "feasible"]

@@ -1,6 +1,6 @@
 """Actions and tables behind the dashboard's Logs page, free of any user-interface library.
 
-A raw log goes through the core of :mod:`collector_model.fieldlogs.logs` in three steps that a page can cache
+A raw log goes through the core of :mod:`collector_model.fieldlogs` in three steps that a page can cache
 separately: :func:`read` (parse and check the file, the slow part), :func:`filtered` (moving
 averages, Hampel filter, net fuel) and :func:`log_summary` (steady windows and their means). Windows
 the user leaves out are dropped from the summary by :func:`leave_out`; :func:`use_as_field_dataset`
@@ -18,8 +18,8 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 import pandas as pd
 
+from collector_model import fieldlogs
 from collector_model.dashboard import workbench
-from collector_model.fieldlogs import logs
 from collector_model.inputs.datasets import LOADERS
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle
@@ -55,12 +55,12 @@ def log_file(name, data, synthetic=False):
 @functools.lru_cache(maxsize=1)
 def example_log_files():
     """The SYNTHETIC example logs shipped in ``data/`` (see ``data/README.md``)."""
-    return tuple(log_file(name, (DATA_DIR / name).read_bytes(), synthetic=True) for name, *_ in logs.EXAMPLE_LOGS)
+    return tuple(log_file(name, (DATA_DIR / name).read_bytes(), synthetic=True) for name, *_ in fieldlogs.EXAMPLE_LOGS)
 
 
 def example_log_description():
     """One line per shipped example log: file, conditions, sampling rate, field."""
-    return [f"{name}: {k} conditions at {rate:g} Hz, field {fld}" for name, _seed, k, rate, fld in logs.EXAMPLE_LOGS]
+    return [f"{name}: {k} conditions at {rate:g} Hz, field {fld}" for name, _seed, k, rate, fld in fieldlogs.EXAMPLE_LOGS]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -70,18 +70,19 @@ def example_log_description():
 
 def header(file):
     """Header cells of a log file as written (raises InputError for an empty, binary or header-less file)."""
-    return logs.read_log_header(file.data, file.name)
+    return fieldlogs.read_log_header(file.data, file.name)
 
 
 def auto_mapping(headers):
     """Automatic ``{canonical: header}`` and ``{canonical: unit}`` of a log's headers (required ones may be absent)."""
-    mapping, units, _notes = logs.match_log_columns(list(headers), require=False)
+    mapping, units, _notes = fieldlogs.match_log_columns(list(headers), require=False)
     return {c: headers[i] for c, i in mapping.items()}, {c: units.get(c) for c in mapping}
 
 
 def channels():
     """``{canonical: (description, required, unit labels)}`` of every log channel, in file order."""
-    return {c.name: (c.description, c.name in logs.REQUIRED_CHANNELS, tuple(c.units)) for c in logs.LOG_CHANNELS.values()}
+    return {c.name: (c.description, c.name in fieldlogs.REQUIRED_CHANNELS, tuple(c.units))
+            for c in fieldlogs.LOG_CHANNELS.values()}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -91,7 +92,7 @@ def channels():
 
 @dataclass(frozen=True)
 class SettingField:
-    """How one numeric :class:`~collector_model.fieldlogs.logs.LogSettings` field is offered for editing."""
+    """How one numeric :class:`~collector_model.fieldlogs.LogSettings` field is offered for editing."""
 
     name: str
     label: str
@@ -154,7 +155,7 @@ _GROUP_OF = {**{f.name: f.group for f in SETTING_FIELDS}, "time_order": "read", 
 
 def default_settings():
     """``{field: value}`` of the default LogSettings."""
-    return dict(settings_items(logs.LogSettings()))
+    return dict(settings_items(fieldlogs.LogSettings()))
 
 
 def settings_from_values(values):
@@ -165,7 +166,7 @@ def settings_from_values(values):
             clean[name] = value
         else:
             clean[name] = float(value)
-    return logs.LogSettings(**clean)
+    return fieldlogs.LogSettings(**clean)
 
 
 def settings_items(settings, group=None):
@@ -180,29 +181,29 @@ def settings_items(settings, group=None):
 
 
 def read(file, column_map, units, settings, progress=None):
-    """Read and check a log file (:func:`collector_model.fieldlogs.logs.read_log`); raises InputError.
+    """Read and check a log file (:func:`collector_model.fieldlogs.read_log`); raises InputError.
 
     ``column_map`` gives a header (or "" to leave the channel out) for every channel the user
     decided on; ``units`` gives a unit label for channels recorded in another unit.
     """
-    return logs.read_log(file.data, name=file.name, column_map=column_map, units=units, settings=settings,
+    return fieldlogs.read_log(file.data, name=file.name, column_map=column_map, units=units, settings=settings,
                          progress=progress)
 
 
 def filtered(log, settings, fuel_density_kg_per_l, sprocket_pitch_diameter_mm):
-    """:func:`collector_model.fieldlogs.logs.filter_log` of a read log; raises InputError."""
-    return logs.filter_log(log, settings, fuel_density_kg_per_l=fuel_density_kg_per_l,
+    """:func:`collector_model.fieldlogs.filter_log` of a read log; raises InputError."""
+    return fieldlogs.filter_log(log, settings, fuel_density_kg_per_l=fuel_density_kg_per_l,
                            sprocket_pitch_diameter_mm=sprocket_pitch_diameter_mm)
 
 
 def log_summary(filtered_log, settings, calibration):
     """Steady windows of a processed log and their summary, without the bulky signals (cacheable).
 
-    Returns a :class:`~collector_model.fieldlogs.logs.LogSummary` whose ``windows`` holds the detected
+    Returns a :class:`~collector_model.fieldlogs.LogSummary` whose ``windows`` holds the detected
     windows and whose ``logs`` is empty.
     """
-    windows = logs.find_steady_windows(filtered_log, settings)
-    return replace(logs.summary_from_windows(filtered_log, windows, calibration), logs=())
+    windows = fieldlogs.find_steady_windows(filtered_log, settings)
+    return replace(fieldlogs.summary_from_windows(filtered_log, windows, calibration), logs=())
 
 
 def window_key(log_index, window):
@@ -243,7 +244,7 @@ def leave_out(summaries, removed):
         kept = table[~drop].reset_index(drop=True)
         kept.attrs = dict(table.attrs)
         parts.append(replace(summary, table=kept, notes=(*summary.notes, *notes)))
-    return logs.merge_summaries(parts)
+    return fieldlogs.merge_summaries(parts)
 
 
 def windows_table(summaries, removed):
@@ -318,8 +319,8 @@ def in_use(wb, summary, source, rtol=1e-6):
     if wb.datasets.sources.get("field") != source or summary.table.empty:
         return False
     current = wb.datasets.field
-    cols = [c for c in logs.FIELD_REQUIRED if c in current]
-    if len(current) != len(summary.table) or len(cols) != len(logs.FIELD_REQUIRED):
+    cols = [c for c in fieldlogs.FIELD_REQUIRED if c in current]
+    if len(current) != len(summary.table) or len(cols) != len(fieldlogs.FIELD_REQUIRED):
         return False
     return bool(np.allclose(current[cols].to_numpy(float), summary.table[cols].to_numpy(float), rtol=rtol,
                             equal_nan=True))

@@ -1,1 +1,66 @@
-"""Raw field logs: reading, channels, filters, steady windows, summaries, synthetic logs."""
+"""Raw field logs: channels, settings, reading, filters, steady windows, condition summaries, synthetic logs.
+
+In the study (article sections 2.4-2.6) every operating condition is a stretch of a 300 Hz log:
+rotational speeds are smoothed with a moving average, a Hampel filter removes cavitation spikes
+from the fuel supply flow, net fuel is supply minus return flow, and each condition is averaged
+once the engine speed has settled after its load-induced drop. This package does the same for any
+log an engineer brings, and produces one row per steady window in the layout of the field-test
+dataset (:data:`collector_model.inputs.datasets.FIELD_TESTS`), ready for
+:func:`~collector_model.identify.calibration.calibrate` and :func:`~collector_model.identify.validation.validate`.
+
+Modules: :mod:`.channels` (channel definitions, synonyms, units, result availability),
+:mod:`.settings` (:class:`LogSettings`), :mod:`.reading` (:func:`read_log`, log format, time base),
+:mod:`.filters` (moving average, Hampel filter, net fuel, :func:`filter_log`, display decimation),
+:mod:`.windows` (:func:`find_steady_windows`), :mod:`.summary` (window means, :class:`LogSummary`,
+merging) and :mod:`.synthetic` (SYNTHETIC logs and the shipped examples).
+"""
+
+from collector_model.fieldlogs.channels import (
+    FIELD_REQUIRED,
+    LOG_CHANNELS,
+    REQUIRED_CHANNELS,
+    SUMMARY_COLUMNS,
+    LogChannel,
+    result_availability,
+)
+from collector_model.fieldlogs.filters import (
+    FilteredLog,
+    decimation_indices,
+    filter_log,
+    fuel_mass_rate,
+    hampel_filter,
+    hampel_filter_reference,
+    moving_average,
+    rolling_median,
+    window_samples,
+)
+from collector_model.fieldlogs.reading import FieldLog, match_log_columns, read_log, read_log_header
+from collector_model.fieldlogs.settings import LogSettings
+from collector_model.fieldlogs.summary import (
+    LogSummary,
+    merge_summaries,
+    summarize_log,
+    summarize_logs,
+    summarize_windows,
+    summary_from_windows,
+)
+from collector_model.fieldlogs.synthetic import (
+    EXAMPLE_LOGS,
+    SYNTHETIC_NOISE,
+    SyntheticLog,
+    synthetic_conditions,
+    synthetic_log,
+    write_example_logs,
+    write_log_csv,
+)
+from collector_model.fieldlogs.windows import find_steady_windows
+
+__all__ = [
+    "EXAMPLE_LOGS", "FIELD_REQUIRED", "LOG_CHANNELS", "REQUIRED_CHANNELS", "SUMMARY_COLUMNS", "SYNTHETIC_NOISE",
+    "FieldLog", "FilteredLog", "LogChannel", "LogSettings", "LogSummary", "SyntheticLog",
+    "decimation_indices", "filter_log", "find_steady_windows", "fuel_mass_rate", "hampel_filter",
+    "hampel_filter_reference", "match_log_columns", "merge_summaries", "moving_average", "read_log", "read_log_header",
+    "result_availability", "rolling_median", "summarize_log", "summarize_logs", "summarize_windows",
+    "summary_from_windows", "synthetic_conditions", "synthetic_log", "window_samples", "write_example_logs",
+    "write_log_csv",
+]

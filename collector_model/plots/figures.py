@@ -14,7 +14,7 @@ from plotly.subplots import make_subplots
 
 from collector_model.dashboard.workbench import MAP_AXES
 from collector_model.errors import InputError
-from collector_model.fieldlogs.logs import decimation_indices
+from collector_model.fieldlogs import decimation_indices
 from collector_model.identify.validation import QUANTITIES
 from collector_model.model import engine
 from collector_model.model.simulation import REASON_LABELS

@@ -1,0 +1,138 @@
+"""Channels of a raw field log: canonical names, header synonyms, units, and which results each enables."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+_TIME_UNITS = {"s": (1.0, ("s", "sec", "secs", "second", "seconds")), "ms": (1e-3, ("ms", "msec")),
+               "min": (60.0, ("min",))}
+_SPEED_UNITS = {"rpm": (1.0, ("rpm", "1_min", "min_1", "r_min", "rev_min", "u_min")),
+                "rad/s": (60.0 / (2.0 * np.pi), ("rad_s", "rad_per_s")),
+                "Hz": (60.0, ("hz", "rps", "rev_s", "1_s"))}
+_TORQUE_UNITS = {"N m": (1.0, ("nm", "n_m")), "kN m": (1000.0, ("knm", "kn_m"))}
+_PRESSURE_UNITS = {"bar": (1.0, ("bar",)), "MPa": (10.0, ("mpa",)), "kPa": (0.01, ("kpa",)),
+                   "psi": (0.0689475729, ("psi",))}
+_FLOW_UNITS = {"L/min": (1.0, ("l_per_min", "l_min", "lpm", "lmin")), "L/h": (1.0 / 60.0, ("l_per_h", "l_h", "lph")),
+               "mL/min": (1e-3, ("ml_min", "ml_per_min"))}
+_TRAVEL_UNITS = {"m/s": (1.0, ("m_per_s", "m_s", "mps")), "km/h": (1.0 / 3.6, ("km_h", "kmh", "kph", "km_per_h"))}
+
+
+@dataclass(frozen=True)
+class LogChannel:
+    """One channel of a raw log.
+
+    Attributes
+    ----------
+    name : str
+        Canonical name, unit in the name.
+    description : str
+        What it holds, with its unit.
+    stems : tuple of str
+        Normalised header stems that match, alone or followed by a unit of ``units``.
+    units : dict
+        ``{unit label: (multiplier to the canonical unit, normalised header suffixes)}``; the
+        first entry is the canonical unit.
+    numeric : bool
+        False for the text channels ``field`` and ``label``.
+    """
+
+    name: str
+    description: str
+    stems: tuple
+    units: dict = field(default_factory=dict)
+    numeric: bool = True
+
+    @property
+    def unit(self):
+        """Canonical unit label ('' for text)."""
+        return next(iter(self.units), "")
+
+
+LOG_CHANNELS = {c.name: c for c in (
+    LogChannel("time_s", "time [s]", ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit"), _TIME_UNITS),
+    LogChannel("engine_speed_rpm", "engine speed (photodetector) [rpm]",
+               ("engine_speed", "engine_rpm", "engine_revolutions", "n_engine", "n_e", "rpm_engine"), _SPEED_UNITS),
+    LogChannel("sprocket_speed_left_rpm", "left sprocket speed (encoder) [rpm]",
+               ("sprocket_speed_left", "left_sprocket_speed", "sprocket_speed_l", "left_sprocket", "n_sprocket_left",
+                "encoder_left"), _SPEED_UNITS),
+    LogChannel("sprocket_speed_right_rpm", "right sprocket speed (encoder) [rpm]",
+               ("sprocket_speed_right", "right_sprocket_speed", "sprocket_speed_r", "right_sprocket", "n_sprocket_right",
+                "encoder_right"), _SPEED_UNITS),
+    LogChannel("sprocket_torque_left_nm", "left sprocket torque [N m]",
+               ("sprocket_torque_left", "left_sprocket_torque", "sprocket_torque_l", "left_sprocket", "torque_left",
+                "left_torque"), _TORQUE_UNITS),
+    LogChannel("sprocket_torque_right_nm", "right sprocket torque [N m]",
+               ("sprocket_torque_right", "right_sprocket_torque", "sprocket_torque_r", "right_sprocket", "torque_right",
+                "right_torque"), _TORQUE_UNITS),
+    LogChannel("pump_pressure_bar", "pump (supply line) pressure [bar]",
+               ("pump_pressure", "pressure", "p_pump", "hydraulic_pressure", "supply_pressure"), _PRESSURE_UNITS),
+    LogChannel("pump_flow_l_per_min", "pump flow [L/min]",
+               ("pump_flow", "pump_flow_rate", "flow", "flow_rate", "hydraulic_flow", "q_pump"), _FLOW_UNITS),
+    LogChannel("fuel_supply_l_per_min", "fuel flow in the supply line to the injection pump [L/min]",
+               ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel"), _FLOW_UNITS),
+    LogChannel("fuel_return_l_per_min", "fuel flow in the return line from the injectors [L/min]",
+               ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel"), _FLOW_UNITS),
+    LogChannel("travel_speed_m_per_s", "travel speed (GPS) [m/s]",
+               ("travel_speed", "gps_speed", "ground_speed", "vehicle_speed", "speed", "v"), _TRAVEL_UNITS),
+    LogChannel("field", "field or site label (text)", ("field", "site", "field_id"), numeric=False),
+    LogChannel("label", "condition label or marker (text)", ("label", "condition", "marker", "comment"), numeric=False),
+)}
+
+#: Channels a log must have.
+REQUIRED_CHANNELS = ("time_s", "engine_speed_rpm")
+
+#: Columns of a log summary shared with the field-test dataset, in its order.
+SUMMARY_COLUMNS = ("field", "engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "pump_flow_l_per_min",
+                   "sprocket_torque_nm", "sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw",
+                   "fuel_rate_kg_per_h", "engine_power_kw")
+
+#: Summary columns the field-test dataset requires (calibration and validation need them all).
+FIELD_REQUIRED = ("engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "pump_flow_l_per_min",
+                  "sprocket_torque_nm", "sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw",
+                  "fuel_rate_kg_per_h", "engine_power_kw")
+
+
+def result_availability(channels):
+    """Which summary results a set of log channels supports, and why not.
+
+    Parameters
+    ----------
+    channels : iterable of str
+        Canonical channel names present in a log.
+
+    Returns
+    -------
+    dict
+        ``{result column: None}`` when available, else ``{result column: reason text}``.
+        Travel speed is derived from the sprocket speeds when there is no GPS channel and the
+        sprocket speed from the travel speed when there is no encoder (track slip ignored).
+    """
+    c = set(channels)
+    speed_l, speed_r = "sprocket_speed_left_rpm" in c, "sprocket_speed_right_rpm" in c
+    has_v = "travel_speed_m_per_s" in c or speed_l or speed_r
+    has_nd = speed_l or speed_r or "travel_speed_m_per_s" in c
+    torque = {"sprocket_torque_left_nm", "sprocket_torque_right_nm"} <= c
+    fuel = {"fuel_supply_l_per_min", "fuel_return_l_per_min"} <= c
+
+    def need(ok, text):
+        return None if ok else text
+
+    no_torque = ("needs both sprocket_torque_left_nm and sprocket_torque_right_nm (the total is the sum of the sides)"
+                 if torque is False else None)
+    missing_fuel = [n for n in ("fuel_supply_l_per_min", "fuel_return_l_per_min") if n not in c]
+    no_fuel = f"needs {' and '.join(missing_fuel)} (net fuel = supply - return)" if missing_fuel else None
+    return {
+        "engine_speed_rpm": need("engine_speed_rpm" in c, "needs engine_speed_rpm"),
+        "travel_speed_m_per_s": need(has_v, "needs travel_speed_m_per_s or a sprocket speed"),
+        "pump_pressure_bar": need("pump_pressure_bar" in c, "needs pump_pressure_bar"),
+        "pump_flow_l_per_min": need("pump_flow_l_per_min" in c, "needs pump_flow_l_per_min"),
+        "sprocket_torque_nm": no_torque,
+        "sprocket_speed_rpm": need(has_nd, "needs a sprocket speed or travel_speed_m_per_s"),
+        "hydraulic_power_kw": need({"pump_pressure_bar", "pump_flow_l_per_min"} <= c,
+                                   "needs pump_pressure_bar and pump_flow_l_per_min"),
+        "driving_power_kw": need(torque and has_nd, no_torque or "needs a sprocket speed or travel_speed_m_per_s"),
+        "fuel_rate_kg_per_h": need(fuel, no_fuel),
+        "engine_power_kw": need(fuel, (no_fuel or "") + " (engine power comes from fuel via the Willans line)"),
+    }

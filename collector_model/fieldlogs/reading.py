@@ -1,0 +1,619 @@
+"""Reading raw field logs: format, header matching, the pyarrow CSV engine and the time-base checks.
+
+Log format
+----------
+A CSV file (``,``, ``;`` or tab separated, ``.`` or ``,`` decimals, one header row, one record
+per line) with a time column and channels. Canonical names (units in the names)::
+
+    time_s, engine_speed_rpm, sprocket_speed_left_rpm, sprocket_speed_right_rpm,
+    sprocket_torque_left_nm, sprocket_torque_right_nm, pump_pressure_bar, pump_flow_l_per_min,
+    fuel_supply_l_per_min, fuel_return_l_per_min, travel_speed_m_per_s [, field, label]
+
+Headers are matched after :func:`~collector_model.inputs.datasets.normalise_header`: the canonical name, a
+synonym stem (``Engine speed``, ``GPS speed``, ``Fuel in`` ...) alone or followed by a unit
+(``Fuel supply (L/h)``, ``Time [ms]``, ``Engine speed [1/min]``); recognised units are converted.
+``column_map={canonical: header}`` and ``units={canonical: unit}`` override the matching.
+Only ``time_s`` and ``engine_speed_rpm`` are required; :func:`result_availability` says which
+results a missing channel makes unavailable.
+
+Time-base policy (documented decisions)
+---------------------------------------
+* The sampling rate is detected from the median time step (then refined as the mean of the
+  steps that are not gaps, which is exact for time stamps rounded to, say, whole milliseconds);
+  nothing assumes 300 Hz. Filter windows are given in seconds and converted with that rate.
+* Time going backwards is rejected by default (it usually means two recordings were pasted
+  together); ``LogSettings(time_order="sort")`` sorts by time instead, with a note.
+* Rows repeated exactly (same time stamp, same values) are dropped with a note. The same time
+  stamp with different values is always rejected: which sample is right cannot be decided.
+* A time step longer than ``gap_factor`` times the median step is a gap. By default
+  (``on_gap="split"``) the log is kept, no steady window spans a gap and samples within a filter
+  half-width of a gap are not averaged; ``on_gap="reject"`` raises instead.
+
+Every problem with the input raises :class:`~collector_model.errors.InputError` naming the file,
+column and (1-based data) row. Nothing here loops over samples in Python.
+"""
+
+from __future__ import annotations
+
+import csv
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.csv as pacsv
+
+from collector_model.errors import InputError
+from collector_model.fieldlogs.channels import LOG_CHANNELS, REQUIRED_CHANNELS, result_availability
+from collector_model.fieldlogs.settings import LogSettings
+from collector_model.inputs.datasets import decode_text, normalise_header, sniff_format
+
+
+@dataclass(frozen=True)
+class FieldLog:
+    """A raw log read and checked, in canonical columns and units.
+
+    Attributes
+    ----------
+    data : pandas.DataFrame
+        ``time_s`` and the channels present (float, canonical units), text channels ``field`` /
+        ``label`` as categoricals, sorted by time, exact duplicate rows removed.
+    name : str
+        File name used in messages.
+    sampling_rate_hz : float
+        Detected from the median time step [Hz].
+    mapping : dict
+        ``{canonical: header in the file}``.
+    units : dict
+        ``{canonical: unit the file used}``.
+    rows : numpy.ndarray of int
+        1-based data row in the file of each sample.
+    gaps : numpy.ndarray of int
+        Indices ``i`` (into ``data``) where a gap lies between sample ``i - 1`` and ``i``.
+    notes : tuple of str
+        What was assumed, converted, dropped or ignored.
+    """
+
+    data: pd.DataFrame
+    name: str
+    sampling_rate_hz: float
+    mapping: dict
+    units: dict
+    rows: np.ndarray
+    gaps: np.ndarray
+    notes: tuple = ()
+
+    @property
+    def channels(self):
+        """Canonical channels present (numeric and text)."""
+        return tuple(c for c in LOG_CHANNELS if c in self.data.columns)
+
+    @property
+    def missing(self):
+        """Canonical channels absent."""
+        return tuple(c for c in LOG_CHANNELS if c not in self.data.columns)
+
+    @property
+    def unavailable(self):
+        """``{result: reason}`` for summary results this log cannot give."""
+        return {k: v for k, v in result_availability(self.channels).items() if v}
+
+    @property
+    def duration_s(self):
+        """Time from first to last sample [s]."""
+        t = self.data["time_s"].to_numpy()
+        return float(t[-1] - t[0])
+
+
+def _source_bytes(source):
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return bytes(source)
+    if hasattr(source, "read"):
+        data = source.read()
+        return data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    try:
+        return Path(source).read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(source)).name) from None
+
+
+def _source_name(source, name):
+    if name:
+        return Path(str(name)).name
+    if isinstance(source, (str, Path)):
+        return Path(str(source)).name
+    return Path(str(getattr(source, "name", "") or "upload")).name
+
+
+def _header(data, name):
+    """Header cells, delimiter, decimal mark, and the byte offset where data rows start."""
+    sample = decode_text(data[:65536], name)  # empty / Excel / binary checks; text of the start
+    delimiter, decimal = sniff_format(sample)
+    end = data.find(b"\n", 0, 1 << 20)
+    if end < 0:
+        if len(data) >= 1 << 20:
+            raise InputError("the header line is too long to be a CSV header", file=name, row=0,
+                             expected="one header row naming the columns")
+        end = len(data)
+    line = sample.splitlines()[0] if sample.strip() else ""
+    header = [h.strip() for h in next(csv.reader([line], delimiter=delimiter), [])]
+    return header, delimiter, decimal, end + 1
+
+
+def read_log_header(source, name=None):
+    """Header cells of a log (path, bytes or file object) as written, without reading the data rows.
+
+    Raises InputError for an empty, binary or Excel file or one without a header row.
+    """
+    name = _source_name(source, name)
+    data = _source_bytes(source)
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        data = data[:1 << 20].decode("utf-16", errors="ignore").encode("utf-8")
+    if data[:3] == b"\xef\xbb\xbf":
+        data = data[3:]
+    header = _header(data, name)[0]
+    if not any(header):
+        raise InputError("the file has no header row", file=name, row=0, expected="a header row naming the columns")
+    return header
+
+
+def _unit_of(normalised, channel):
+    for label, (_factor, suffixes) in channel.units.items():
+        for suffix in suffixes:
+            if normalised == suffix or normalised.endswith("_" + suffix):
+                return label
+    return None
+
+
+def match_log_columns(headers, column_map=None, units=None, name=None, require=True):
+    """Map canonical log channels to header positions, with the unit of each.
+
+    Parameters
+    ----------
+    headers : sequence of str
+        Header cells as written in the file.
+    column_map : dict, optional
+        ``{canonical: header}`` overriding the matching; a header of ``None`` or ``""`` leaves
+        that channel out.
+    units : dict, optional
+        ``{canonical: unit label}`` for channels recorded in another unit (labels as in
+        ``LOG_CHANNELS[name].units``, e.g. ``"L/h"``, ``"km/h"``, ``"ms"``, ``"MPa"``).
+    name : str, optional
+        File name used in messages.
+    require : bool, default True
+        Raise when no time or engine speed column is matched; False returns what was matched
+        (for a mapping a user completes by hand).
+
+    Returns
+    -------
+    mapping : dict
+        ``{canonical: column index}``.
+    found_units : dict
+        ``{canonical: unit label}``.
+    notes : list of str
+    """
+    norm = [normalise_header(h) for h in headers]
+    mapping, found_units, notes, taken, excluded = {}, {}, [], set(), set()
+    shown = ", ".join(repr(h) for h in headers)
+    for canonical, header in (column_map or {}).items():
+        if canonical not in LOG_CHANNELS:
+            raise InputError(f"unknown log channel '{canonical}' in the column map", file=name, column=canonical,
+                             expected=f"one of {', '.join(LOG_CHANNELS)}")
+        if header in (None, ""):
+            excluded.add(canonical)
+            continue
+        hits = [i for i, h in enumerate(headers) if h == str(header).strip()]
+        hits = hits or [i for i, h in enumerate(norm) if h == normalise_header(header)]
+        if not hits:
+            raise InputError(f"mapped column '{header}' is not in the file", file=name, column=canonical,
+                             expected=f"one of {shown}")
+        mapping[canonical] = hits[0]
+        taken.add(hits[0])
+        found_units[canonical] = _unit_of(norm[hits[0]], LOG_CHANNELS[canonical])
+    for ch in LOG_CHANNELS.values():
+        if ch.name in mapping or ch.name in excluded:
+            continue
+        for stem in ch.stems:
+            hit = None
+            for i, h in enumerate(norm):
+                if i in taken or not h.startswith(stem):
+                    continue
+                if h == stem:
+                    hit = (i, None)
+                elif ch.units and h[len(stem):len(stem) + 1] == "_":
+                    rest = h[len(stem) + 1:]
+                    label = next((lab for lab, (_f, sfx) in ch.units.items() if rest in sfx), None)
+                    if label is not None:
+                        hit = (i, label)
+                if hit:
+                    break
+            if hit:
+                mapping[ch.name], found_units[ch.name] = hit
+                taken.add(hit[0])
+                break
+    for canonical, unit in (units or {}).items():
+        if canonical not in LOG_CHANNELS:
+            raise InputError(f"unknown log channel '{canonical}' in the units", file=name, column=canonical,
+                             expected=f"one of {', '.join(LOG_CHANNELS)}")
+        ch = LOG_CHANNELS[canonical]
+        if unit not in ch.units:
+            raise InputError(f"unknown unit '{unit}'", file=name, column=canonical,
+                             expected=f"one of {', '.join(ch.units) or 'no unit (text)'}")
+        found_units[canonical] = unit
+    for canonical, i in mapping.items():
+        ch = LOG_CHANNELS[canonical]
+        if not ch.numeric:
+            found_units.pop(canonical, None)
+            continue
+        if found_units.get(canonical) is None:
+            found_units[canonical] = ch.unit
+            if norm[i] != normalise_header(canonical):
+                notes.append(f"column '{headers[i]}' read as {canonical}; no unit in its header, {ch.unit} assumed")
+        elif found_units[canonical] != ch.unit:
+            notes.append(f"column '{headers[i]}' read as {canonical}, converted from {found_units[canonical]}")
+    missing = [c for c in REQUIRED_CHANNELS if c not in mapping]
+    if missing and require:
+        what = " and no ".join("time column" if c == "time_s" else "engine speed column" for c in missing)
+        raise InputError(f"no {what} found", file=name, column=missing[0],
+                         expected=f"a header such as {' and '.join(missing)}, or a column_map entry; "
+                                  f"found {shown}")
+    ignored = [headers[i] for i in range(len(headers)) if i not in taken and headers[i]]
+    if ignored:
+        notes.append(f"ignored column(s): {', '.join(ignored)}")
+    return mapping, found_units, notes
+
+
+def _pieces(data, start, piece_bytes):
+    """Byte ranges of about ``piece_bytes`` ending at line ends."""
+    out, n = [], len(data)
+    while start < n:
+        end = min(start + piece_bytes, n)
+        if end < n:
+            nl = data.find(b"\n", end)
+            end = n if nl < 0 else nl + 1
+        out.append((start, end))
+        start = end
+    return out
+
+
+def _bad_lines(chunk, delimiter, expected_cells):
+    """0-based line numbers in ``chunk`` whose cell count differs from ``expected_cells`` (no quoting)."""
+    b = np.frombuffer(chunk, dtype=np.uint8)
+    ends = np.flatnonzero(b == 10)
+    if ends.size == 0 or ends[-1] != b.size - 1:
+        ends = np.append(ends, b.size)
+    delim = np.concatenate(([0], np.cumsum(b == ord(delimiter))))
+    starts = np.concatenate(([0], ends[:-1] + 1))
+    counts = delim[np.minimum(ends, b.size)] - delim[starts]
+    blank = (ends - starts) <= 1
+    return np.flatnonzero((counts != expected_cells - 1) & ~blank)
+
+
+def _read_table(data, start, header, mapping, delimiter, decimal, name, progress):
+    """Parse the data rows with the pyarrow CSV engine in pieces (progress after each)."""
+    names = [f"c{i}" for i in range(len(header))]
+    selected = {canonical: names[i] for canonical, i in mapping.items()}
+    numeric = {c: n for c, n in selected.items() if LOG_CHANNELS[c].numeric}
+    text = {c: n for c, n in selected.items() if not LOG_CHANNELS[c].numeric}
+    parse = pacsv.ParseOptions(delimiter=delimiter)
+    read = pacsv.ReadOptions(column_names=names, use_threads=True)
+    null_values = ["", "NA", "NaN", "nan", "null", "NULL", "-", "N/A", "#N/A"]
+    time_type = pa.float64()
+    piece_bytes = max(8 << 20, (len(data) - start) // 50)
+    pieces = _pieces(data, start, piece_bytes)
+    columns = {c: [] for c in selected}
+    row0 = 0
+    total = max(len(data) - start, 1)
+    for k, (a, b) in enumerate(pieces):
+        chunk = memoryview(data)[a:b]
+        for attempt in range(2):
+            types = {n: pa.float64() for n in numeric.values()}
+            types[numeric["time_s"]] = time_type
+            types.update({n: pa.dictionary(pa.int32(), pa.binary()) for n in text.values()})
+            convert = pacsv.ConvertOptions(column_types=types, include_columns=list(selected.values()),
+                                           null_values=null_values, strings_can_be_null=True,
+                                           decimal_point=decimal)
+            try:
+                table = pacsv.read_csv(pa.py_buffer(chunk), read_options=read, parse_options=parse,
+                                       convert_options=convert)
+                break
+            except pa.ArrowInvalid as exc:
+                message = str(exc)
+                col = re.search(r"column #(\d+)", message)
+                if col and names[int(col.group(1))] == numeric["time_s"] and time_type == pa.float64() and k == 0 \
+                        and attempt == 0 and _looks_like_datetimes(chunk, read, parse, numeric["time_s"]):
+                    time_type = pa.timestamp("ns")
+                    continue
+                _raise_parse_error(exc, chunk, row0, header, names, selected, delimiter, decimal, name, read, parse,
+                                   null_values, time_type)
+        for c, n in selected.items():
+            columns[c].append(table.column(n))
+        row0 += table.num_rows
+        if progress:
+            progress((b - start) / total, f"reading {name}: {(b - start) / 1e6:.0f} of {total / 1e6:.0f} MB")
+    return columns, row0, time_type
+
+
+def _looks_like_datetimes(chunk, read, parse, time_name):
+    try:
+        t = pacsv.read_csv(pa.py_buffer(chunk), read_options=read, parse_options=parse,
+                           convert_options=pacsv.ConvertOptions(include_columns=[time_name],
+                                                                column_types={time_name: pa.timestamp("ns")}))
+    except pa.ArrowInvalid:
+        return False
+    return t.num_rows > 0
+
+
+def _raise_parse_error(exc, chunk, row0, header, names, selected, delimiter, decimal, name, read, parse, null_values,
+                       time_type):
+    message = str(exc)
+    if "Expected" in message and "columns" in message:
+        bad = _bad_lines(bytes(chunk), delimiter, len(header))
+        raise InputError("the file is not a regular table: a row has a different number of cells than the header",
+                         file=name, row=(bad + row0 + 1).tolist() if bad.size else None,
+                         expected=f"{len(header)} '{delimiter}'-separated cells on every row") from None
+    col = re.search(r"column #(\d+)", message)
+    by_name = {n: c for c, n in selected.items()}
+    if col and names[int(col.group(1))] in by_name:
+        n = names[int(col.group(1))]
+        canonical = by_name[n]
+        raw = pacsv.read_csv(pa.py_buffer(chunk), read_options=read, parse_options=parse,
+                             convert_options=pacsv.ConvertOptions(include_columns=[n], column_types={n: pa.string()},
+                                                                  null_values=null_values,
+                                                                  strings_can_be_null=True)).column(n).to_pandas()
+        cells = raw.astype("string").str.strip()
+        if decimal == ",":
+            cells = cells.str.replace(",", ".", regex=False)
+        values = pd.to_numeric(cells, errors="coerce")
+        bad = np.flatnonzero(values.isna().to_numpy() & raw.notna().to_numpy())
+        sample = str(raw.iloc[bad[0]])[:40] if bad.size else message
+        header_name = header[int(col.group(1))]
+        if canonical == "time_s" and time_type != pa.float64():
+            what = f"'{sample}' is not a time (number of seconds or ISO date-time)"
+        else:
+            what = f"text '{sample}' where a number belongs"
+        raise InputError(f"{what} in column '{header_name}'", file=name, column=canonical,
+                         row=(bad + row0 + 1).tolist() if bad.size else None,
+                         expected=LOG_CHANNELS[canonical].description) from None
+    raise InputError(f"the file cannot be read as CSV: {message.strip()}", file=name,
+                     expected="a CSV table with one header row") from None
+
+
+def _to_numpy(chunks):
+    """Float array of a column read piece by piece; (values, was_datetime)."""
+    arrays = [a for chunk in chunks for a in chunk.chunks]
+    is_time = bool(arrays) and pa.types.is_timestamp(arrays[0].type)
+    if is_time:
+        arrays = [a.cast(pa.int64()) for a in arrays]
+    parts = [a.to_numpy(zero_copy_only=False) for a in arrays]
+    values = np.concatenate(parts).astype(float, copy=False) if parts else np.zeros(0)
+    return (values * 1e-9 if is_time else values), is_time
+
+
+def _to_categorical(chunks):
+    codes, lookup = [], {}
+    for chunk in chunks:
+        for piece in (chunk.chunks if isinstance(chunk, pa.ChunkedArray) else [chunk]):
+            values = [b.decode("utf-8", errors="replace").strip() if isinstance(b, bytes) else ""
+                      for b in piece.dictionary.to_pylist()]
+            local = np.array([lookup.setdefault(v, len(lookup)) for v in values] + [lookup.setdefault("", len(lookup))],
+                             dtype=np.int64)
+            idx = piece.indices.fill_null(len(values)).to_numpy(zero_copy_only=False)
+            codes.append(local[idx])
+    all_codes = np.concatenate(codes) if codes else np.zeros(0, dtype=np.int64)
+    cat = pd.Categorical.from_codes(all_codes, categories=list(lookup))
+    return cat.reorder_categories(sorted(cat.categories))  # same order as pd.Categorical of the values
+
+
+def read_log(source, *, name=None, column_map=None, units=None, settings=None, progress=None):
+    """Read and check a raw field log (CSV) with the pyarrow CSV engine.
+
+    Parameters
+    ----------
+    source : path, bytes, file object or pandas.DataFrame
+        The CSV log (a DataFrame is taken as already parsed cells, headers as columns).
+    name : str, optional
+        File name used in messages (default: the path's name, or ``upload``).
+    column_map : dict, optional
+        ``{canonical: header}`` overriding the automatic header matching.
+    units : dict, optional
+        ``{canonical: unit label}`` for channels recorded in another unit.
+    settings : LogSettings, optional
+        Time-base policy (``time_order``, ``on_gap``, ``gap_factor``, expected rate).
+    progress : callable, optional
+        ``progress(fraction, message)``, called from the calling thread as the file is parsed
+        (fraction 0 to 1).
+
+    Returns
+    -------
+    FieldLog
+
+    Raises
+    ------
+    InputError
+        Empty file, no time or engine speed column, non-numeric or blank cells, time stamps that
+        are duplicated with different values, go backwards (unless sorting), contain gaps (when
+        rejecting gaps) or a sampling rate other than the expected one.
+    """
+    s = settings or LogSettings()
+    if isinstance(source, pd.DataFrame):
+        return _read_frame(source, name or source.attrs.get("source") or "DataFrame", column_map, units, s, progress)
+    name = _source_name(source, name)
+    data = _source_bytes(source)
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
+        data = data.decode("utf-16").encode("utf-8")
+    if data[:3] == b"\xef\xbb\xbf":
+        data = data[3:]
+    header, delimiter, decimal, start = _header(data, name)
+    if not any(header):
+        raise InputError("the file has no header row", file=name, row=0, expected="a header row naming the columns")
+    mapping, found_units, notes = _match_checked(header, column_map, units, name)
+    if progress:
+        progress(0.0, f"reading {name}")
+    columns, n_rows, _ = _read_table(data, start, header, mapping, delimiter, decimal, name, progress)
+    if n_rows == 0:
+        raise InputError("the file has a header but no data rows", file=name, expected="data rows below the header")
+    out = {}
+    for canonical, chunks in columns.items():
+        if LOG_CHANNELS[canonical].numeric:
+            out[canonical] = _to_numpy(chunks)
+        else:
+            out[canonical] = _to_categorical(chunks)
+    return _finish_log(out, header, mapping, found_units, notes, name, s)
+
+
+def _match_checked(header, column_map, units, name):
+    norm = [normalise_header(h) for h in header]
+    mapping, found_units, notes = match_log_columns(header, column_map, units, name)
+    dupes = sorted({header[i] for i in mapping.values() if norm.count(norm[i]) > 1})
+    if dupes:
+        raise InputError(f"duplicated column name(s): {', '.join(dupes)}", file=name, row=0,
+                         expected="each column named once")
+    return mapping, found_units, notes
+
+
+def _read_frame(frame, name, column_map, units, s, progress):
+    """A log given as a DataFrame of cells (same checks as a CSV)."""
+    name = Path(str(name)).name
+    header = [str(c).strip() for c in frame.columns]
+    if frame.empty:
+        raise InputError("the table has no data rows", file=name, expected="data rows")
+    mapping, found_units, notes = _match_checked(header, column_map, units, name)
+    if progress:
+        progress(0.0, f"reading {name}")
+    out = {}
+    for canonical, i in mapping.items():
+        raw = frame.iloc[:, i]
+        if not LOG_CHANNELS[canonical].numeric:
+            out[canonical] = pd.Categorical(raw.astype("string").fillna("").str.strip().to_numpy(dtype=object))
+            continue
+        if canonical == "time_s" and pd.api.types.is_datetime64_any_dtype(raw):
+            out[canonical] = (raw.to_numpy(dtype="datetime64[ns]").astype(np.int64) * 1e-9, True)
+            continue
+        values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
+        text = np.isnan(values) & raw.notna().to_numpy()
+        if text.any():
+            sample = str(raw[text].iloc[0])[:40]
+            raise InputError(f"text '{sample}' where a number belongs in column '{header[i]}'", file=name,
+                             column=canonical, row=(np.flatnonzero(text) + 1).tolist(),
+                             expected=LOG_CHANNELS[canonical].description)
+        out[canonical] = (values, False)
+    if progress:
+        progress(1.0, f"read {name}")
+    return _finish_log(out, header, mapping, found_units, notes, name, s)
+
+
+def _finish_log(out, header, mapping, found_units, notes, name, s):
+    """Check values, convert units, check the time base; ``out`` holds (values, was_datetime) or categoricals."""
+    columns = {}
+    for canonical, item in out.items():
+        ch = LOG_CHANNELS[canonical]
+        if not ch.numeric:
+            columns[canonical] = item
+            continue
+        values, was_datetime = item
+        bad = ~np.isfinite(values)
+        if bad.any():
+            raise InputError("blank, NaN or infinite cell", file=name, column=canonical,
+                             row=(np.flatnonzero(bad) + 1).tolist(), expected=ch.description)
+        if was_datetime:
+            values = values - values[0]
+            notes.append(f"time column '{header[mapping['time_s']]}' read as date-times; time_s counts seconds "
+                         "from the first sample")
+            found_units["time_s"] = "s"
+        factor = ch.units[found_units.get(canonical, ch.unit)][0]
+        columns[canonical] = values * factor if factor != 1.0 else values
+    n_rows = len(columns["time_s"])
+    if n_rows < 10:
+        raise InputError(f"the log has only {n_rows} data row(s)", file=name,
+                         expected="at least 10 samples to detect the sampling rate")
+    frame = pd.DataFrame(columns, copy=False)
+    rows, frame, gaps, rate, time_notes = _check_time(frame, s, name, header[mapping["time_s"]])
+    notes.extend(time_notes)
+    notes.extend(_plausibility_notes(frame))
+    frame.attrs["source"] = name
+    return FieldLog(frame, name, rate, {c: header[i] for c, i in mapping.items()},
+                    {c: u for c, u in found_units.items() if c in mapping}, rows, gaps, tuple(notes))
+
+
+def _check_time(frame, s, name, time_header):
+    notes = []
+    t = frame["time_s"].to_numpy()
+    rows = np.arange(1, t.size + 1)
+    dt = np.diff(t)
+    back = np.flatnonzero(dt < 0)
+    if back.size:
+        if s.time_order == "strict":
+            k = back[0]
+            raise InputError(f"time goes backwards ({t[k]:.6g} s then {t[k + 1]:.6g} s in column '{time_header}'); "
+                             "two recordings pasted together? Sort or split the file, or read it with "
+                             "time_order='sort'", file=name, column="time_s", row=(back + 2).tolist(),
+                             expected="time stamps increasing from row to row")
+        order = np.argsort(t, kind="stable")
+        frame = frame.iloc[order].reset_index(drop=True)
+        rows = rows[order]
+        t = frame["time_s"].to_numpy()
+        dt = np.diff(t)
+        notes.append(f"{back.size} time step(s) went backwards; rows sorted by time (time_order='sort')")
+    dup = np.flatnonzero(dt == 0)
+    if dup.size:
+        values = frame.drop(columns="time_s")
+        same = np.ones(dup.size, dtype=bool)
+        for col in values.columns:
+            v = values[col]
+            v = v.cat.codes.to_numpy() if isinstance(v.dtype, pd.CategoricalDtype) else v.to_numpy()
+            same &= v[dup] == v[dup + 1]
+        differ = dup[~same]
+        if differ.size:
+            raise InputError(f"duplicated time stamp {t[differ[0]]:.6g} s with different values (in column "
+                             f"'{time_header}'); if the time is rounded, export it with more decimals",
+                             file=name, column="time_s", row=rows[differ + 1].tolist(),
+                             expected="one sample per time stamp")
+        keep = np.ones(t.size, dtype=bool)
+        keep[dup + 1] = False
+        frame = frame[keep].reset_index(drop=True)
+        rows = rows[keep]
+        t = frame["time_s"].to_numpy()
+        dt = np.diff(t)
+        notes.append(f"{dup.size} exactly repeated row(s) dropped (same time stamp and values)")
+    if t.size < 10:
+        raise InputError(f"the log has only {t.size} distinct time stamps", file=name, column="time_s",
+                         expected="at least 10 samples")
+    median_step = float(np.median(dt))
+    gap_idx = np.flatnonzero(dt > s.gap_factor * median_step)
+    regular = np.ones(dt.size, dtype=bool)
+    regular[gap_idx] = False
+    step = float(np.mean(dt[regular]))  # equals the median for even sampling; exact for rounded time stamps
+    rate = 1.0 / step
+    if s.expected_sampling_rate_hz is not None and abs(rate / s.expected_sampling_rate_hz - 1) > s.rate_tolerance:
+        raise InputError(f"the sampling rate is {rate:.4g} Hz (median time step {step:.4g} s), not the expected "
+                         f"{s.expected_sampling_rate_hz:g} Hz", file=name, column="time_s",
+                         expected=f"{s.expected_sampling_rate_hz:g} Hz +/- {100 * s.rate_tolerance:g} %, or "
+                                  "expected_sampling_rate_hz=None to accept the detected rate")
+    if gap_idx.size:
+        longest = gap_idx[np.argmax(dt[gap_idx])]
+        text = (f"{gap_idx.size} gap(s) in time (a step over {s.gap_factor:g} x the median {median_step:.4g} s); the "
+                f"longest is "
+                f"{dt[longest]:.4g} s after {t[longest]:.6g} s")
+        if s.on_gap == "reject":
+            raise InputError(text, file=name, column="time_s", row=rows[gap_idx + 1].tolist(),
+                             expected="evenly spaced time stamps, or on_gap='split' to keep the log and split windows at gaps")
+        notes.append(text + "; no steady window spans a gap")
+    small = np.count_nonzero(dt < 0.5 * median_step)
+    if small > 0.01 * dt.size:
+        notes.append(f"{small} time step(s) shorter than half the median step: irregular time stamps")
+    return rows, frame, gap_idx + 1, rate, notes
+
+
+def _plausibility_notes(frame):
+    notes = []
+    n = float(np.median(frame["engine_speed_rpm"].to_numpy()))
+    if not 300 <= n <= 5000:
+        notes.append(f"median engine speed {n:.4g} rpm is implausible for a diesel: check the unit (units=...)")
+    if "travel_speed_m_per_s" in frame:
+        v = float(np.max(frame["travel_speed_m_per_s"].to_numpy()))
+        if v > 5:
+            notes.append(f"travel speed reaches {v:.4g} m/s: is it in km/h? (units={{'travel_speed_m_per_s': 'km/h'}})")
+    return notes
