@@ -10,6 +10,7 @@ from scipy.interpolate import PchipInterpolator
 
 from collector_model.errors import InputError
 from collector_model.inputs import datasets
+from collector_model.inputs.columns import normalise_header
 from collector_model.inputs.spec import DATA_DIR
 
 FIELD_CSV = (DATA_DIR / "field_tests.csv").read_bytes()
@@ -119,9 +120,9 @@ def test_hst_reference_scaled_passes_through_field_points(hst_pchip):
 
 
 def test_normalise_header():
-    assert datasets.normalise_header("Fuel rate (kg/h)") == "fuel_rate_kg_h"
-    assert datasets.normalise_header("\ufeff Engine Speed [rpm] ") == "engine_speed_rpm"
-    assert datasets.normalise_header("Displacement (%)") == "displacement_pct"
+    assert normalise_header("Fuel rate (kg/h)") == "fuel_rate_kg_h"
+    assert normalise_header("\ufeff Engine Speed [rpm] ") == "engine_speed_rpm"
+    assert normalise_header("Displacement (%)") == "displacement_pct"
 
 
 def test_synonym_headers_are_matched():
@@ -190,8 +191,8 @@ def test_canonical_unit_is_a_no_op():
 
 
 def test_unknown_unit_and_implausible_density_rejected():
-    with pytest.raises(InputError, match=r"column 'pump_pressure_bar': unknown unit 'psi' \(expected one of bar, MPa\)"):
-        datasets.load_field_tests(MINIMAL.encode(), name="m.csv", units={"pump_pressure_bar": "psi"})
+    with pytest.raises(InputError, match=r"column 'pump_pressure_bar': unknown unit 'atm' \(expected one of bar, MPa, kPa, psi"):
+        datasets.load_field_tests(MINIMAL.encode(), name="m.csv", units={"pump_pressure_bar": "atm"})
     with pytest.raises(InputError, match=r"column 'fuel_rate_kg_per_h': fuel density 1.5 kg/L is implausible"):
         datasets.load_field_tests(MINIMAL.encode(), units={"fuel_rate_kg_per_h": "L/h"}, fuel_density_kg_per_l=1.5)
 

@@ -2,21 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
-import numpy as np
-
-_TIME_UNITS = {"s": (1.0, ("s", "sec", "secs", "second", "seconds")), "ms": (1e-3, ("ms", "msec")),
-               "min": (60.0, ("min",))}
-_SPEED_UNITS = {"rpm": (1.0, ("rpm", "1_min", "min_1", "r_min", "rev_min", "u_min")),
-                "rad/s": (60.0 / (2.0 * np.pi), ("rad_s", "rad_per_s")),
-                "Hz": (60.0, ("hz", "rps", "rev_s", "1_s"))}
-_TORQUE_UNITS = {"N m": (1.0, ("nm", "n_m")), "kN m": (1000.0, ("knm", "kn_m"))}
-_PRESSURE_UNITS = {"bar": (1.0, ("bar",)), "MPa": (10.0, ("mpa",)), "kPa": (0.01, ("kpa",)),
-                   "psi": (0.0689475729, ("psi",))}
-_FLOW_UNITS = {"L/min": (1.0, ("l_per_min", "l_min", "lpm", "lmin")), "L/h": (1.0 / 60.0, ("l_per_h", "l_h", "lph")),
-               "mL/min": (1e-3, ("ml_min", "ml_per_min"))}
-_TRAVEL_UNITS = {"m/s": (1.0, ("m_per_s", "m_s", "mps")), "km/h": (1.0 / 3.6, ("km_h", "kmh", "kph", "km_per_h"))}
+from collector_model.inputs.units import column_units
 
 
 @dataclass(frozen=True)
@@ -31,9 +19,6 @@ class LogChannel:
         What it holds, with its unit.
     stems : tuple of str
         Normalised header stems that match, alone or followed by a unit of ``units``.
-    units : dict
-        ``{unit label: (multiplier to the canonical unit, normalised header suffixes)}``; the
-        first entry is the canonical unit.
     numeric : bool
         False for the text channels ``field`` and ``label``.
     """
@@ -41,8 +26,12 @@ class LogChannel:
     name: str
     description: str
     stems: tuple
-    units: dict = field(default_factory=dict)
     numeric: bool = True
+
+    @property
+    def units(self):
+        """``{unit label: Unit}`` of the channel's quantity (from the unit in its name), canonical first."""
+        return column_units(self.name)
 
     @property
     def unit(self):
@@ -51,31 +40,31 @@ class LogChannel:
 
 
 LOG_CHANNELS = {c.name: c for c in (
-    LogChannel("time_s", "time [s]", ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit"), _TIME_UNITS),
+    LogChannel("time_s", "time [s]", ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit")),
     LogChannel("engine_speed_rpm", "engine speed (photodetector) [rpm]",
-               ("engine_speed", "engine_rpm", "engine_revolutions", "n_engine", "n_e", "rpm_engine"), _SPEED_UNITS),
+               ("engine_speed", "engine_rpm", "engine_revolutions", "n_engine", "n_e", "rpm_engine")),
     LogChannel("sprocket_speed_left_rpm", "left sprocket speed (encoder) [rpm]",
                ("sprocket_speed_left", "left_sprocket_speed", "sprocket_speed_l", "left_sprocket", "n_sprocket_left",
-                "encoder_left"), _SPEED_UNITS),
+                "encoder_left")),
     LogChannel("sprocket_speed_right_rpm", "right sprocket speed (encoder) [rpm]",
                ("sprocket_speed_right", "right_sprocket_speed", "sprocket_speed_r", "right_sprocket", "n_sprocket_right",
-                "encoder_right"), _SPEED_UNITS),
+                "encoder_right")),
     LogChannel("sprocket_torque_left_nm", "left sprocket torque [N m]",
                ("sprocket_torque_left", "left_sprocket_torque", "sprocket_torque_l", "left_sprocket", "torque_left",
-                "left_torque"), _TORQUE_UNITS),
+                "left_torque")),
     LogChannel("sprocket_torque_right_nm", "right sprocket torque [N m]",
                ("sprocket_torque_right", "right_sprocket_torque", "sprocket_torque_r", "right_sprocket", "torque_right",
-                "right_torque"), _TORQUE_UNITS),
+                "right_torque")),
     LogChannel("pump_pressure_bar", "pump (supply line) pressure [bar]",
-               ("pump_pressure", "pressure", "p_pump", "hydraulic_pressure", "supply_pressure"), _PRESSURE_UNITS),
+               ("pump_pressure", "pressure", "p_pump", "hydraulic_pressure", "supply_pressure")),
     LogChannel("pump_flow_l_per_min", "pump flow [L/min]",
-               ("pump_flow", "pump_flow_rate", "flow", "flow_rate", "hydraulic_flow", "q_pump"), _FLOW_UNITS),
+               ("pump_flow", "pump_flow_rate", "flow", "flow_rate", "hydraulic_flow", "q_pump")),
     LogChannel("fuel_supply_l_per_min", "fuel flow in the supply line to the injection pump [L/min]",
-               ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel"), _FLOW_UNITS),
+               ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel")),
     LogChannel("fuel_return_l_per_min", "fuel flow in the return line from the injectors [L/min]",
-               ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel"), _FLOW_UNITS),
+               ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel")),
     LogChannel("travel_speed_m_per_s", "travel speed (GPS) [m/s]",
-               ("travel_speed", "gps_speed", "ground_speed", "vehicle_speed", "speed", "v"), _TRAVEL_UNITS),
+               ("travel_speed", "gps_speed", "ground_speed", "vehicle_speed", "speed", "v")),
     LogChannel("field", "field or site label (text)", ("field", "site", "field_id"), numeric=False),
     LogChannel("label", "condition label or marker (text)", ("label", "condition", "marker", "comment"), numeric=False),
 )}

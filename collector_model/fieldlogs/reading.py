@@ -9,7 +9,7 @@ per line) with a time column and channels. Canonical names (units in the names):
     sprocket_torque_left_nm, sprocket_torque_right_nm, pump_pressure_bar, pump_flow_l_per_min,
     fuel_supply_l_per_min, fuel_return_l_per_min, travel_speed_m_per_s [, field, label]
 
-Headers are matched after :func:`~collector_model.inputs.datasets.normalise_header`: the canonical name, a
+Headers are matched by :func:`~collector_model.inputs.columns.match_headers`: the canonical name, a
 synonym stem (``Engine speed``, ``GPS speed``, ``Fuel in`` ...) alone or followed by a unit
 (``Fuel supply (L/h)``, ``Time [ms]``, ``Engine speed [1/min]``); recognised units are converted.
 ``column_map={canonical: header}`` and ``units={canonical: unit}`` override the matching.
@@ -35,7 +35,6 @@ column and (1-based data) row. Nothing here loops over samples in Python.
 
 from __future__ import annotations
 
-import csv
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,7 +47,17 @@ import pyarrow.csv as pacsv
 from collector_model.errors import InputError
 from collector_model.fieldlogs.channels import LOG_CHANNELS, REQUIRED_CHANNELS, result_availability
 from collector_model.fieldlogs.settings import LogSettings
-from collector_model.inputs.datasets import decode_text, normalise_header, sniff_format
+from collector_model.inputs.columns import match_headers, normalise_header
+from collector_model.inputs.text import (
+    NULL_VALUES,
+    decode_text,
+    header_cells,
+    sniff_format,
+    source_bytes,
+    source_name,
+    utf8_bytes,
+)
+from collector_model.inputs.units import quantity_of, unit_aliases, unit_from_header
 
 
 @dataclass(frozen=True)
@@ -107,26 +116,6 @@ class FieldLog:
         return float(t[-1] - t[0])
 
 
-def _source_bytes(source):
-    if isinstance(source, (bytes, bytearray, memoryview)):
-        return bytes(source)
-    if hasattr(source, "read"):
-        data = source.read()
-        return data.encode("utf-8") if isinstance(data, str) else bytes(data)
-    try:
-        return Path(source).read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(source)).name) from None
-
-
-def _source_name(source, name):
-    if name:
-        return Path(str(name)).name
-    if isinstance(source, (str, Path)):
-        return Path(str(source)).name
-    return Path(str(getattr(source, "name", "") or "upload")).name
-
-
 def _header(data, name):
     """Header cells, delimiter, decimal mark, and the byte offset where data rows start."""
     sample = decode_text(data[:65536], name)  # empty / Excel / binary checks; text of the start
@@ -137,8 +126,7 @@ def _header(data, name):
             raise InputError("the header line is too long to be a CSV header", file=name, row=0,
                              expected="one header row naming the columns")
         end = len(data)
-    line = sample.splitlines()[0] if sample.strip() else ""
-    header = [h.strip() for h in next(csv.reader([line], delimiter=delimiter), [])]
+    header = header_cells(sample.splitlines()[0] if sample.strip() else "", delimiter)
     return header, delimiter, decimal, end + 1
 
 
@@ -147,24 +135,11 @@ def read_log_header(source, name=None):
 
     Raises InputError for an empty, binary or Excel file or one without a header row.
     """
-    name = _source_name(source, name)
-    data = _source_bytes(source)
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        data = data[:1 << 20].decode("utf-16", errors="ignore").encode("utf-8")
-    if data[:3] == b"\xef\xbb\xbf":
-        data = data[3:]
-    header = _header(data, name)[0]
+    name = source_name(source, name)
+    header = _header(utf8_bytes(source_bytes(source), limit=1 << 20), name)[0]
     if not any(header):
         raise InputError("the file has no header row", file=name, row=0, expected="a header row naming the columns")
     return header
-
-
-def _unit_of(normalised, channel):
-    for label, (_factor, suffixes) in channel.units.items():
-        for suffix in suffixes:
-            if normalised == suffix or normalised.endswith("_" + suffix):
-                return label
-    return None
 
 
 def match_log_columns(headers, column_map=None, units=None, name=None, require=True):
@@ -211,28 +186,12 @@ def match_log_columns(headers, column_map=None, units=None, name=None, require=T
                              expected=f"one of {shown}")
         mapping[canonical] = hits[0]
         taken.add(hits[0])
-        found_units[canonical] = _unit_of(norm[hits[0]], LOG_CHANNELS[canonical])
-    for ch in LOG_CHANNELS.values():
-        if ch.name in mapping or ch.name in excluded:
-            continue
-        for stem in ch.stems:
-            hit = None
-            for i, h in enumerate(norm):
-                if i in taken or not h.startswith(stem):
-                    continue
-                if h == stem:
-                    hit = (i, None)
-                elif ch.units and h[len(stem):len(stem) + 1] == "_":
-                    rest = h[len(stem) + 1:]
-                    label = next((lab for lab, (_f, sfx) in ch.units.items() if rest in sfx), None)
-                    if label is not None:
-                        hit = (i, label)
-                if hit:
-                    break
-            if hit:
-                mapping[ch.name], found_units[ch.name] = hit
-                taken.add(hit[0])
-                break
+        found_units[canonical] = unit_from_header(headers[hits[0]], quantity_of(canonical))[1]
+    free = {c: ch.stems for c, ch in LOG_CHANNELS.items() if c not in mapping and c not in excluded}
+    units_of = {c: unit_aliases(quantity_of(c)) for c in free}
+    for canonical, (i, unit) in match_headers(headers, free, units=units_of, taken=taken).items():
+        mapping[canonical], found_units[canonical] = i, unit
+        taken.add(i)
     for canonical, unit in (units or {}).items():
         if canonical not in LOG_CHANNELS:
             raise InputError(f"unknown log channel '{canonical}' in the units", file=name, column=canonical,
@@ -299,7 +258,7 @@ def _read_table(data, start, header, mapping, delimiter, decimal, name, progress
     text = {c: n for c, n in selected.items() if not LOG_CHANNELS[c].numeric}
     parse = pacsv.ParseOptions(delimiter=delimiter)
     read = pacsv.ReadOptions(column_names=names, use_threads=True)
-    null_values = ["", "NA", "NaN", "nan", "null", "NULL", "-", "N/A", "#N/A"]
+    null_values = list(NULL_VALUES)
     time_type = pa.float64()
     piece_bytes = max(8 << 20, (len(data) - start) // 50)
     pieces = _pieces(data, start, piece_bytes)
@@ -440,12 +399,8 @@ def read_log(source, *, name=None, column_map=None, units=None, settings=None, p
     s = settings or LogSettings()
     if isinstance(source, pd.DataFrame):
         return _read_frame(source, name or source.attrs.get("source") or "DataFrame", column_map, units, s, progress)
-    name = _source_name(source, name)
-    data = _source_bytes(source)
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        data = data.decode("utf-16").encode("utf-8")
-    if data[:3] == b"\xef\xbb\xbf":
-        data = data[3:]
+    name = source_name(source, name)
+    data = utf8_bytes(source_bytes(source))
     header, delimiter, decimal, start = _header(data, name)
     if not any(header):
         raise InputError("the file has no header row", file=name, row=0, expected="a header row naming the columns")
@@ -523,7 +478,7 @@ def _finish_log(out, header, mapping, found_units, notes, name, s):
             notes.append(f"time column '{header[mapping['time_s']]}' read as date-times; time_s counts seconds "
                          "from the first sample")
             found_units["time_s"] = "s"
-        factor = ch.units[found_units.get(canonical, ch.unit)][0]
+        factor = ch.units[found_units.get(canonical, ch.unit)].factor
         columns[canonical] = values * factor if factor != 1.0 else values
     n_rows = len(columns["time_s"])
     if n_rows < 10:

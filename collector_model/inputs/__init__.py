@@ -1,1 +1,1 @@
-"""Reading inputs: field and test tables (CSV), the machine specification, scenario TOML."""
+"""Reading inputs: text decoding and sniffing, column matching, units, field and test tables, machine spec, scenario TOML."""

@@ -1,4 +1,8 @@
-"""CSV datasets: schemas, tolerant reading, column matching, unit conversion and validation.
+"""CSV datasets: schemas, reading, column matching, unit conversion and validation.
+
+Decoding and sniffing come from :mod:`collector_model.inputs.text`, header matching from
+:mod:`collector_model.inputs.columns` and units from :mod:`collector_model.inputs.units`, the same
+as for raw logs.
 
 Every problem with an input file raises :class:`~collector_model.errors.InputError` naming the
 file, column and row. Nothing here modifies its input.
@@ -6,28 +10,25 @@ file, column and row. Nothing here modifies its input.
 
 from __future__ import annotations
 
-import csv
 import io
 import re
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from collector_model.errors import InputError
+from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
+from collector_model.inputs.text import NULL_VALUES, decode_text, header_cells, sniff_format, source_bytes, source_name
+from collector_model.inputs.units import column_units
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
 DEFAULT_FUEL_DENSITY_KG_PER_L = 0.835
 
-# Unit choices: canonical column -> {unit label: multiplier to the canonical unit}. Fuel in L/h
-# is multiplied by the fuel density instead (see _convert_units).
-UNIT_CHOICES = {
-    "fuel_rate_kg_per_h": {"kg/h": 1.0, "L/h": None},
-    "pump_pressure_bar": {"bar": 1.0, "MPa": 10.0},
-    "travel_speed_m_per_s": {"m/s": 1.0, "km/h": 1 / 3.6},
-}
+#: Columns whose unit the Data page offers to choose, with their unit labels (canonical first). Every
+#: column with a unit in its name accepts every unit of its quantity (:func:`~collector_model.inputs.units.column_units`).
+UNIT_CHOICES = {c: tuple(column_units(c)) for c in ("fuel_rate_kg_per_h", "pump_pressure_bar", "travel_speed_m_per_s")}
 
 
 @dataclass(frozen=True)
@@ -181,87 +182,33 @@ HST_REFERENCE = DatasetType(
 DATASET_TYPES = {t.key: t for t in (FIELD_TESTS, HYDRAULIC_TESTS, NO_LOAD_FUEL, FULL_LOAD_CURVE, HST_REFERENCE)}
 
 
-def normalise_header(text):
-    """Lower-case a header and reduce units and punctuation to underscores ("Fuel rate (kg/h)" -> "fuel_rate_kg_h")."""
-    text = str(text).replace("\ufeff", "").strip().lower()
-    text = text.replace("/", "_").replace("%", "pct")
-    return re.sub(r"[^0-9a-z]+", "_", text).strip("_")
-
-
-def _read_bytes(source):
-    if isinstance(source, (bytes, bytearray)):
-        return bytes(source)
-    if hasattr(source, "read"):
-        data = source.read()
-        return data.encode("utf-8") if isinstance(data, str) else data
-    try:
-        return Path(source).read_bytes()
-    except OSError as exc:
-        raise InputError(f"cannot read the file: {exc.strerror or exc}", file=str(source)) from None
-
-
-def decode_text(data, name):
-    """Decode CSV bytes: UTF-8 (with or without BOM), UTF-16 with BOM, else Latin-1; refuse binaries."""
-    if not data.strip():
-        raise InputError("the file is empty", file=name, expected="a CSV file with a header row and data rows")
-    if data[:4] == b"PK\x03\x04" or data[:8] == b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1":
-        raise InputError("this is an Excel workbook, not a CSV file", file=name,
-                         expected="the sheet saved as CSV (File > Save As > CSV)")
-    if data[:2] in (b"\xff\xfe", b"\xfe\xff"):
-        text = data.decode("utf-16")
-    else:
-        try:
-            text = data.decode("utf-8-sig")
-        except UnicodeDecodeError:
-            text = data.decode("latin-1")
-    sample = text[:65536]
-    control = sum(ch < " " and ch not in "\r\n\t" for ch in sample)
-    if "\x00" in sample or control > len(sample) / 100:
-        raise InputError("the file is binary, not text", file=name, expected="a CSV text file")
-    return text
-
-
-def sniff_format(text):
-    """Delimiter and decimal mark of a CSV text: ``,``/``;``/tab, and ``,`` decimals with ``;``."""
-    head = [ln for ln in text[:65536].splitlines() if ln.strip()][:20]
-    first = head[0] if head else ""
-    delimiter = max([",", ";", "\t"], key=first.count)
-    if first.count(delimiter) == 0:
-        delimiter = ","
-    decimal = "."
-    if delimiter != "," and any(re.search(r"\d,\d", ln) for ln in head[1:]):
-        decimal = ","
-    return delimiter, decimal
-
-
 def read_csv_text(source, name=None):
     """Read a CSV file, path, bytes or file object into a DataFrame of raw cells.
 
     Returns the frame (numeric columns already numbers) and its header names as written.
     """
-    name = name or (str(getattr(source, "name", "")) or (source if isinstance(source, (str, Path)) else "upload"))
-    name = Path(str(name)).name
-    text = decode_text(_read_bytes(source), name)
+    name = source_name(source, name)
+    text = decode_text(source_bytes(source), name)
     delimiter, decimal = sniff_format(text)
     header_line = text.lstrip("\ufeff").splitlines()[0] if text.strip() else ""
     if len(header_line) > 100_000:
         raise InputError("the header line is too long to be a CSV header", file=name,
                          expected="one header row naming the columns")
-    header = next(csv.reader([header_line], delimiter=delimiter), [])
+    header = header_cells(header_line, delimiter)
     if len(header) > 500:
         raise InputError(f"the header names {len(header)} columns", file=name, expected="at most 500 columns")
     seen, dupes = set(), []
     for h in header:
         key = normalise_header(h)
         if key in seen and key:
-            dupes.append(h.strip())
+            dupes.append(h)
         seen.add(key)
     if dupes:
         raise InputError(f"duplicated column name(s) in the header: {', '.join(dupes)}", file=name,
                          expected="each column named once")
     try:
         frame = pd.read_csv(io.StringIO(text), sep=delimiter, decimal=decimal, skipinitialspace=True,
-                            na_values=["", "NA", "NaN", "nan", "null", "-"], keep_default_na=False,
+                            na_values=list(NULL_VALUES), keep_default_na=False,
                             low_memory=False)
     except pd.errors.EmptyDataError:
         raise InputError("the file has no header row", file=name, expected="a header row naming the columns") from None
@@ -281,15 +228,9 @@ def match_columns(headers, dataset_type):
     canonical unit (``Fuel rate (kg/h)`` -> ``fuel_rate_kg_h``) matches: the canonical name itself,
     then its synonyms. Returns ``{canonical: header}`` for the columns found.
     """
-    normal = {normalise_header(h).replace("_per_", "_"): h for h in headers}
-    found = {}
-    for col in dataset_type.columns:
-        for cand in (col.name, *col.synonyms):
-            key = normalise_header(cand).replace("_per_", "_")
-            if key in normal and normal[key] not in found.values():
-                found[col.name] = normal[key]
-                break
-    return found
+    headers = list(headers)
+    found = match_headers(headers, {c.name: (c.name, *c.synonyms) for c in dataset_type.columns})
+    return {c: headers[i] for c, (i, _unit) in found.items()}
 
 
 def _row_numbers(mask):
@@ -297,18 +238,19 @@ def _row_numbers(mask):
 
 
 def _convert_units(values, canonical, unit, fuel_density_kg_per_l, name):
-    choices = UNIT_CHOICES.get(canonical, {})
+    choices = column_units(canonical)
     if unit is None or (choices and unit == next(iter(choices))):
         return values
     if unit not in choices:
         raise InputError(f"unknown unit '{unit}'", file=name, column=canonical,
                          expected=f"one of {', '.join(choices) or 'the canonical unit'}")
-    if canonical == "fuel_rate_kg_per_h":
+    factor = choices[unit].factor
+    if factor is None:  # volumetric fuel rate
         if not fuel_density_kg_per_l or not 0.5 < fuel_density_kg_per_l < 1.2:
             raise InputError(f"fuel density {fuel_density_kg_per_l} kg/L is implausible", file=name,
                              column=canonical, expected="a density between 0.5 and 1.2 kg/L (diesel: about 0.835)")
         return values * fuel_density_kg_per_l
-    return values * choices[unit]
+    return values * factor
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
@@ -326,7 +268,8 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     column_map : dict, optional
         ``{canonical: header}`` overriding the automatic matching.
     units : dict, optional
-        ``{canonical: unit}`` for columns recorded in another unit (see ``UNIT_CHOICES``).
+        ``{canonical: unit label}`` for columns recorded in another unit (any unit of the column's
+        quantity in :data:`collector_model.inputs.units.QUANTITIES`).
     fuel_density_kg_per_l : float, default 0.835
         Used when fuel is given in L/h [kg/L].
 

@@ -1,0 +1,91 @@
+"""Bytes to text for every CSV input: sources and names, decoding and byte-order marks, delimiter sniffing, null cells."""
+
+from __future__ import annotations
+
+import csv
+import re
+from pathlib import Path
+
+from collector_model.errors import InputError
+
+#: Cells read as missing by every CSV reader (a missing number is then an error naming its row).
+NULL_VALUES = ("", "NA", "NaN", "nan", "null", "NULL", "-", "N/A", "#N/A")
+
+_UTF16_BOMS = (b"\xff\xfe", b"\xfe\xff")
+_UTF8_BOM = b"\xef\xbb\xbf"
+
+
+def source_name(source, name=None):
+    """File name shown in messages: ``name``, else the path's or file object's name, else ``upload``."""
+    if name:
+        return Path(str(name)).name
+    if isinstance(source, (str, Path)):
+        return Path(str(source)).name
+    return Path(str(getattr(source, "name", "") or "upload")).name
+
+
+def source_bytes(source):
+    """Bytes of a path, bytes-like object or file object (text file objects are encoded as UTF-8)."""
+    if isinstance(source, (bytes, bytearray, memoryview)):
+        return bytes(source)
+    if hasattr(source, "read"):
+        data = source.read()
+        return data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    try:
+        return Path(source).read_bytes()
+    except OSError as exc:
+        raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(source)).name) from None
+
+
+def decode_text(data, name):
+    """Decode CSV bytes: UTF-8 (with or without BOM), UTF-16 with BOM, else Latin-1; refuse empty files and binaries."""
+    if not data.strip():
+        raise InputError("the file is empty", file=name, expected="a CSV file with a header row and data rows")
+    if data[:4] == b"PK\x03\x04" or data[:8] == b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1":
+        raise InputError("this is an Excel workbook, not a CSV file", file=name,
+                         expected="the sheet saved as CSV (File > Save As > CSV)")
+    if data[:2] in _UTF16_BOMS:
+        text = data.decode("utf-16")
+    else:
+        try:
+            text = data.decode("utf-8-sig")
+        except UnicodeDecodeError:
+            text = data.decode("latin-1")
+    sample = text[:65536]
+    control = sum(ch < " " and ch not in "\r\n\t" for ch in sample)
+    if "\x00" in sample or control > len(sample) / 100:
+        raise InputError("the file is binary, not text", file=name, expected="a CSV text file")
+    return text
+
+
+def utf8_bytes(data, limit=None):
+    """The bytes as UTF-8 without a byte-order mark (UTF-16 re-encoded), for byte-level CSV parsers.
+
+    Parameters
+    ----------
+    data : bytes
+    limit : int, optional
+        Only the first ``limit`` bytes of a UTF-16 file are converted (enough for a header) [bytes].
+    """
+    if data[:2] in _UTF16_BOMS:
+        part = data if limit is None else data[:limit]
+        return part.decode("utf-16", errors="ignore" if limit else "strict").encode("utf-8")
+    return data[3:] if data[:3] == _UTF8_BOM else data
+
+
+def sniff_format(text):
+    """Delimiter and decimal mark of a CSV text: ``,``/``;``/tab, and ``,`` decimals with ``;``."""
+    head = [ln for ln in text[:65536].splitlines() if ln.strip()][:20]
+    first = head[0] if head else ""
+    delimiter = max([",", ";", "\t"], key=first.count)
+    if first.count(delimiter) == 0:
+        delimiter = ","
+    decimal = "."
+    if delimiter != "," and any(re.search(r"\d,\d", ln) for ln in head[1:]):
+        decimal = ","
+    return delimiter, decimal
+
+
+def header_cells(line, delimiter):
+    """Cells of a header line, stripped (quoted cells unquoted)."""
+    return [h.strip() for h in next(csv.reader([line.lstrip("\ufeff")], delimiter=delimiter), [])]

@@ -1,0 +1,151 @@
+"""One reading layer: the units table, header units, text decoding and sniffing, shared by field tables and raw logs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from numpy.testing import assert_allclose
+
+from collector_model import fieldlogs
+from collector_model.errors import InputError
+from collector_model.inputs import datasets
+from collector_model.inputs.columns import header_key, match_headers
+from collector_model.inputs.text import NULL_VALUES, decode_text, sniff_format, utf8_bytes
+from collector_model.inputs.units import QUANTITIES, column_units, quantity_of, unit_from_header
+
+# Factors to the canonical unit, written out by hand (independent of the table under test).
+EXPECTED_FACTORS = {
+    "rotational_speed": {"rpm": 1.0, "rad/s": 60.0 / (2.0 * np.pi), "Hz": 60.0},
+    "torque": {"N m": 1.0, "kN m": 1000.0},
+    "pressure": {"bar": 1.0, "MPa": 10.0, "kPa": 0.01, "psi": 6894.75729 / 1e5},
+    "volume_flow": {"L/min": 1.0, "L/h": 1.0 / 60.0, "mL/min": 0.001},
+    "travel_speed": {"m/s": 1.0, "km/h": 1000.0 / 3600.0},
+    "time": {"s": 1.0, "ms": 0.001, "min": 60.0},
+}
+
+# For each quantity shared by both readers: (field-table column, raw-log channel).
+SHARED = {
+    "rotational_speed": ("engine_speed_rpm", "engine_speed_rpm"),
+    "torque": ("sprocket_torque_nm", "sprocket_torque_left_nm"),
+    "pressure": ("pump_pressure_bar", "pump_pressure_bar"),
+    "volume_flow": ("pump_flow_l_per_min", "pump_flow_l_per_min"),
+    "travel_speed": ("travel_speed_m_per_s", "travel_speed_m_per_s"),
+}
+
+FIELD = pd.DataFrame({
+    "engine_speed_rpm": [1831.0, 1812.0], "travel_speed_m_per_s": [0.116, 0.197], "pump_pressure_bar": [145.0, 146.0],
+    "pump_flow_l_per_min": [17.7, 17.5], "sprocket_torque_nm": [711.0, 706.0], "fuel_rate_kg_per_h": [3.37, 3.50],
+})
+
+
+@pytest.fixture(scope="module")
+def log_frame():
+    return fieldlogs.synthetic_log(seed=4, n_conditions=1, sampling_rate_hz=20.0, noise=False).log.iloc[:400]
+
+
+def test_table_factors_match_hand_values():
+    for quantity, expected in EXPECTED_FACTORS.items():
+        assert list(QUANTITIES[quantity]) == list(expected)
+        for label, f in expected.items():
+            assert QUANTITIES[quantity][label].factor == pytest.approx(f, rel=1e-12)
+
+
+@pytest.mark.parametrize("quantity,unit", [(q, u) for q in SHARED for u in EXPECTED_FACTORS[q]])
+def test_every_unit_works_in_a_field_table_and_a_raw_log(quantity, unit, log_frame):
+    factor = EXPECTED_FACTORS[quantity][unit]
+    column, channel = SHARED[quantity]
+    table = FIELD.assign(**{column: FIELD[column] / factor}).to_csv(index=False).encode()
+    df = datasets.load_field_tests(table, units={column: unit})
+    assert_allclose(df[column], FIELD[column], rtol=1e-12)
+    raw = log_frame.assign(**{channel: log_frame[channel] / factor})
+    log = fieldlogs.read_log(raw, name="units.csv", units={channel: unit})
+    assert_allclose(log.data[channel], log_frame[channel], rtol=1e-12)
+    assert log.units[channel] == unit
+
+
+@pytest.mark.parametrize("unit", list(EXPECTED_FACTORS["time"]))
+def test_time_units_of_a_raw_log(unit, log_frame):
+    raw = log_frame.assign(time_s=log_frame["time_s"] / EXPECTED_FACTORS["time"][unit])
+    log = fieldlogs.read_log(raw, units={"time_s": unit})
+    assert log.sampling_rate_hz == pytest.approx(20.0, rel=1e-9)
+
+
+def test_fuel_in_litres_per_hour_uses_the_density():
+    table = FIELD.assign(fuel_rate_kg_per_h=FIELD["fuel_rate_kg_per_h"] / 0.84).to_csv(index=False).encode()
+    df = datasets.load_field_tests(table, units={"fuel_rate_kg_per_h": "L/h"}, fuel_density_kg_per_l=0.84)
+    assert_allclose(df["fuel_rate_kg_per_h"], FIELD["fuel_rate_kg_per_h"], rtol=1e-12)
+
+
+def test_quantity_of_a_canonical_name():
+    assert quantity_of("pump_pressure_bar") == "pressure"
+    assert quantity_of("travel_speed_m_per_s") == "travel_speed"  # not time, though it ends in _s
+    assert quantity_of("fuel_supply_l_per_min") == "volume_flow"
+    assert quantity_of("fuel_rate_kg_per_h") == "fuel_mass_rate"
+    assert quantity_of("time_s") == "time"
+    assert quantity_of("displacement_ratio") is None and column_units("field") == {}
+
+
+@pytest.mark.parametrize("header,expected", [
+    ("Pressure (MPa)", ("pressure", "MPa")),
+    ("Engine speed [1/min]", ("engine_speed", "rpm")),
+    ("Fuel in (L/h)", ("fuel_in", "L/h")),
+    ("Flow (L/min)", ("flow", "L/min")),
+    ("GPS speed km/h", ("gps_speed", "km/h")),
+    ("Time [ms]", ("time", "ms")),
+    ("Torque L+R (kNm)", ("torque_l_r", "kN m")),
+    ("pump_pressure_bar", ("pump_pressure", "bar")),
+    ("Comment", ("comment", None)),
+])
+def test_unit_from_header(header, expected):
+    assert unit_from_header(header) == expected
+
+
+def test_unit_from_header_restricted_to_a_quantity():
+    assert unit_from_header("Speed (m/s)", "rotational_speed") == ("speed_m_s", None)
+    assert unit_from_header("Speed (m/s)", "travel_speed") == ("speed", "m/s")
+
+
+def test_one_matcher_for_tables_and_logs():
+    headers = ["Fuel rate (kg/h)", "Engine speed (L/h)", "engine_speed", "fuel_in_l_per_h"]
+    assert header_key("Fuel rate (kg/h)") == header_key("fuel_rate_kg_per_h") == "fuel_rate_kg_h"
+    found = match_headers(headers, {"fuel_rate_kg_per_h": ("fuel_rate_kg_per_h",), "engine_speed_rpm": ("engine_speed",),
+                                    "fuel_supply_l_per_min": ("fuel_in",)},
+                          units={"fuel_supply_l_per_min": {"l_h": "L/h"}})
+    # "Engine speed (L/h)" is no engine speed (L/h is no unit of it); the plain header is
+    assert found == {"fuel_rate_kg_per_h": (0, None), "engine_speed_rpm": (2, None), "fuel_supply_l_per_min": (3, "L/h")}
+    assert match_headers(headers, {"x": ("fuel_rate_kg_per_h",)}, taken=[0]) == {}
+
+
+def test_same_null_cells_in_tables_and_logs(log_frame):
+    for cell in NULL_VALUES:
+        table = FIELD.astype(object)
+        table.loc[1, "pump_flow_l_per_min"] = cell
+        with pytest.raises(InputError, match=r"column 'pump_flow_l_per_min', row 2: blank or NaN cell"):
+            datasets.load_field_tests(table.to_csv(index=False).encode(), name="nulls.csv")
+        text = log_frame.to_csv(index=False).splitlines()
+        cells = text[5].split(",")
+        cells[text[0].split(",").index("pump_flow_l_per_min")] = cell
+        text[5] = ",".join(cells)
+        with pytest.raises(InputError, match=r"column 'pump_flow_l_per_min', row 5: blank, NaN or infinite cell"):
+            fieldlogs.read_log(("\n".join(text) + "\n").encode(), name="nulls.csv")
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "utf-8-sig", "utf-16"])
+def test_both_readers_take_the_same_encodings(encoding, log_frame):
+    df = datasets.load_field_tests(FIELD.to_csv(index=False).encode(encoding))
+    assert_allclose(df["engine_speed_rpm"], FIELD["engine_speed_rpm"])
+    log = fieldlogs.read_log(log_frame.to_csv(index=False).encode(encoding))
+    assert_allclose(log.data["engine_speed_rpm"], log_frame["engine_speed_rpm"])
+
+
+def test_decoding_and_sniffing():
+    assert decode_text("a;b\n1,5;2\n".encode("latin-1"), "x.csv") == "a;b\n1,5;2\n"
+    assert decode_text("é;b\n".encode("latin-1"), "x.csv") == "é;b\n"  # not UTF-8: Latin-1
+    assert sniff_format("a;b\n1,5;2\n") == (";", ",")
+    assert sniff_format("a\tb\n1.5\t2\n") == ("\t", ".")
+    assert sniff_format("a,b\n1.5,2\n") == (",", ".")
+    assert utf8_bytes("\ufeffa,b\n".encode("utf-8")) == b"a,b\n"
+    assert utf8_bytes("a,b\n".encode("utf-16")) == b"a,b\n"
+    with pytest.raises(InputError, match="Excel workbook"):
+        decode_text(b"PK\x03\x04rest", "book.xlsx")
