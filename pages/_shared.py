@@ -11,12 +11,11 @@ from pathlib import Path
 
 import streamlit as st
 
-from collector_model import export
+from collector_model import export, plots
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES
-from collector_model.plots import figures
 
 STATE_KEY = "workbench"
 FLASH_KEY = "flash_messages"
@@ -137,7 +136,7 @@ def png_button(fig, key):
     if problem:
         st.info(f"Download PNG is unavailable on this server. {problem}", icon=":material/image_not_supported:")
         return
-    name = export.safe_filename(figures.export_name(fig)) + ".png"
+    name = export.safe_filename(plots.export_name(fig)) + ".png"
     st.download_button("Download PNG", data=lambda: _png_from_json(fig.to_json(), export.PNG_SCALE), file_name=name,
                        mime="image/png", key=f"png_{key}", on_click="ignore", icon=":material/image:",
                        help=f"High-resolution PNG ({export.PNG_SCALE}x) rendered on the server")
@@ -145,7 +144,7 @@ def png_button(fig, key):
 
 def show_figure(fig, key):
     """A figure with modebar PNG export and a server-side PNG download button."""
-    st.plotly_chart(fig, config=figures.plotly_config(fig), key=f"fig_{key}", width="stretch")
+    st.plotly_chart(fig, config=plots.plotly_config(fig), key=f"fig_{key}", width="stretch")
     png_button(fig, key)
 
 
@@ -187,4 +186,4 @@ def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, reso
                       pump_pressure_bar, sprocket_torque_nm, quantity, style):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
                          pump_pressure_bar, sprocket_torque_nm)
-    return figures.map_figure(bundle, quantity, style)
+    return plots.map_figure(bundle, quantity, style)

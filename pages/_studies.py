@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
-from collector_model.plots import figures
 
 SCENARIOS_KEY = "study_scenarios"
 MONTE_CARLO_KEY = "monte_carlo_runs"
@@ -67,8 +67,8 @@ def cached_scenario_figures(cal_json, key_a, key_b, axis, engine_speed_range_rpm
                             optimal_speed_range_rpm, quantity, style, show_stall):
     maps = cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
                                 optimal_speed_range_rpm)
-    return (figures.scenario_pair_figure(maps, quantity, style, show_stall),
-            figures.scenario_difference_figure(maps, quantity, show_stall))
+    return (plots.scenario_pair_figure(maps, quantity, style, show_stall),
+            plots.scenario_difference_figure(maps, quantity, show_stall))
 
 
 @st.cache_data(show_spinner=False, max_entries=8)
@@ -97,7 +97,7 @@ def cached_set_speed_map_figure(cal_json, droop_key, axis, engine_speed_range_rp
                                 optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, quantity, style):
     bundle = cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
                                    optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm)
-    return figures.map_figure(bundle, quantity, style)
+    return plots.map_figure(bundle, quantity, style)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -2,9 +2,9 @@
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
-from collector_model.plots import figures
 from pages import _shared as S
 from pages import _studies as T
 
@@ -54,7 +54,7 @@ if result.infeasible_time_s:
     st.warning(f"{result.infeasible_time_s:.0f} s of the cycle are at infeasible operating points "
                "(see `feasible` and `infeasible_reason` below); read their fuel with care.")
 
-S.show_figure(figures.duty_cycle_figure(result), "duty_cycle")
+S.show_figure(plots.duty_cycle_figure(result), "duty_cycle")
 
 st.subheader("Totals")
 S.table(SW.duty_cycle_summary(result, scenario), "duty_cycle_totals.csv", "duty_totals")

@@ -2,10 +2,10 @@
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import OVERRIDABLE
-from collector_model.plots import figures
 from pages import _shared as S
 
 S.page_header(
@@ -30,7 +30,7 @@ c1.metric("Mean eta_h [-]" + (" (overridden)" if "hydraulic_efficiency" in cal.o
 c2.metric("Spread (1 std) [-]", f"{cal.hydraulic_efficiency_std:.4f}")
 c3.metric("Tests", len(report.hydraulic_tests))
 st.caption(f"eta_h: {cal.provenance.get('hydraulic_efficiency', 'n/a')}")
-S.show_figure(figures.hydraulic_tests_figure(report.hydraulic_tests, cal.hydraulic_efficiency,
+S.show_figure(plots.hydraulic_tests_figure(report.hydraulic_tests, cal.hydraulic_efficiency,
                                              cal.hydraulic_efficiency_std), "hydraulic")
 S.table(report.hydraulic_tests, "hydraulic_tests_efficiency.csv", "hydraulic")
 
@@ -40,7 +40,7 @@ c1.metric("Correction factor [-]" + (" (overridden)" if "hst_correction_factor" 
           f"{cal.hst.correction_factor:.4f}")
 c2.metric("R² of scaled curve [-]", "n/a" if cal.hst_fit_r2 is None else f"{cal.hst_fit_r2:.3f}")
 c3.metric("RMSE [-]", "n/a" if cal.hst_fit_rmse is None else f"{cal.hst_fit_rmse:.4f}")
-S.show_figure(figures.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
+S.show_figure(plots.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
 
 st.header("Manual overrides")

@@ -2,8 +2,8 @@
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import workbench
-from collector_model.plots import figures
 from pages import _shared as S
 
 S.page_header(
@@ -37,17 +37,17 @@ st.caption(f"Willans line: {cal.provenance.get('willans', 'n/a')}")
 
 left, right = st.columns(2)
 with left:
-    S.show_figure(figures.no_load_figure(ds.no_load, cal, ds.sources.get("no_load", "")), "no_load")
+    S.show_figure(plots.no_load_figure(ds.no_load, cal, ds.sources.get("no_load", "")), "no_load")
     S.csv_button(ds.no_load, "no_load_fuel_samples.csv", "no_load", "Download no-load samples (CSV)")
 with right:
-    S.show_figure(figures.full_load_figure(cal, source=ds.sources.get("full_load", "")), "full_load")
+    S.show_figure(plots.full_load_figure(cal, source=ds.sources.get("full_load", "")), "full_load")
     S.csv_button(ds.full_load, "engine_full_load_curve.csv", "full_load", "Download full-load table (CSV)")
 
 left, right = st.columns(2)
 with left:
-    S.show_figure(figures.willans_slope_figure(cal), "willans_slope")
+    S.show_figure(plots.willans_slope_figure(cal), "willans_slope")
 with right:
-    S.show_figure(figures.willans_family_figure(cal, field=ds.field), "willans_family")
+    S.show_figure(plots.willans_family_figure(cal, field=ds.field), "willans_family")
 
 st.subheader("Engine model at the full-load table speeds")
 S.table(workbench.engine_table(cal), "engine_model_table.csv", "engine_table")

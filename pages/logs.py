@@ -4,10 +4,10 @@ import contextlib
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import log_workbench as LW
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
-from collector_model.plots import figures
 from pages import _shared as S
 
 NOT_IN_FILE = "(not in the file)"
@@ -103,7 +103,7 @@ def cached_summary(key, window_items, cal_json, _data, _calibration):
 def cached_log_figure(key, window_items, removed, max_points, synthetic, cal_json, _data, _calibration):
     filtered = cached_filtered(*key, _data=_data)
     windows = cached_summary(key, window_items, cal_json, _data=_data, _calibration=_calibration).value.windows[0]
-    return figures.log_channels_figure(filtered.value, windows, removed=removed, max_points=max_points,
+    return plots.log_channels_figure(filtered.value, windows, removed=removed, max_points=max_points,
                                        synthetic=synthetic)
 
 
@@ -314,6 +314,6 @@ else:
     if res.infeasible_time_s:
         st.warning(f"{res.infeasible_time_s:.0f} s of the log are at points the model finds infeasible; their fuel is "
                    "integrated at the model's value.")
-    S.show_figure(figures.log_duty_cycle_figure(res, file.name, file.synthetic), "log_duty_cycle")
+    S.show_figure(plots.log_duty_cycle_figure(res, file.name, file.synthetic), "log_duty_cycle")
     S.table(LW.duty_cycle_totals(res), "log_duty_cycle_totals.csv", "log_duty_totals", label="Download totals (CSV)")
     S.csv_button(lambda: res.samples, "log_duty_cycle_samples.csv", "log_duty_samples", label="Download samples (CSV)")

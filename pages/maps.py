@@ -2,10 +2,10 @@
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
-from collector_model.plots import figures
 from collector_model.studies.comparison import asabe_fuel_map
 from pages import _shared as S
 from pages import _studies as T
@@ -22,7 +22,7 @@ cal = wb.calibration
 n_lo, n_hi = float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
 v_top = workbench.travel_speed_limit(cal, n_hi)
 v_ref = workbench.travel_speed_limit(cal, min(cal.reference_engine_speed_rpm, n_hi))
-labels = {k: f"{v[1]} [{v[2]}]" for k, v in figures.MAP_QUANTITIES.items()}
+labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 
 c1, c2, c3 = st.columns([2, 2, 1])
 with c1:
@@ -89,7 +89,7 @@ if droop is not None:
                    "The map's rows are lever settings; hover values and the grid CSV hold the actual speeds too.")
         d1, d2 = st.columns([3, 2])
         with d1:
-            S.show_figure(figures.droop_figure(wb.report.hydraulic_tests, droop), "droop")
+            S.show_figure(plots.droop_figure(wb.report.hydraulic_tests, droop), "droop")
         with d2:
             S.table(SW.droop_table(droop), "governor_droop.csv", "droop")
 
@@ -103,7 +103,7 @@ else:
 
 left, right = st.columns([3, 2])
 with left:
-    S.show_figure(figures.optimal_operation_figure(bundle), "optimal")
+    S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
 with right:
     st.subheader("Fuel-optimal operation")
     S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
@@ -129,7 +129,7 @@ rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=f
 density = a3.number_input("Fuel density [kg/L]", min_value=0.5, max_value=1.2, value=0.835, step=0.005, format="%.3f",
                           key="map_asabe_density", help="Converts the standard's L/h to kg/h")
 asabe_fuel = asabe_fuel_map(bundle.full, float(rated_power), float(rated_speed), float(density))
-S.show_figure(figures.asabe_map_figure(bundle, asabe_fuel), "asabe_map")
+S.show_figure(plots.asabe_map_figure(bundle, asabe_fuel), "asabe_map")
 
 st.subheader("Uncertainty of the fuel map (Monte Carlo)")
 st.caption("The fuel rate of the full-system map over Monte Carlo draws of the calibration (sensor accuracy and fit "
@@ -150,7 +150,7 @@ if band is None:
     st.caption("Set the number of draws and the seed, then run (draws x grid points up to "
                f"{SW.MAX_BAND_VALUES:,}).")
 else:
-    S.show_figure(figures.fuel_band_figure(bundle, band), "fuel_band")
+    S.show_figure(plots.fuel_band_figure(bundle, band), "fuel_band")
     S.table(SW.band_summary(band), "fuel_band_summary.csv", "band_summary")
     S.csv_button(lambda: SW.fuel_band_table(bundle.full, band, getattr(bundle, "set_engine_speed_rpm", None)),
                  f"fuel_band_{axis}_{resolution}x{resolution}.csv", "band_grid", "Download the band at every point (CSV)")

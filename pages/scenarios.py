@@ -2,10 +2,10 @@
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
-from collector_model.plots import figures
 from pages import _shared as S
 from pages import _studies as T
 
@@ -146,7 +146,7 @@ st.caption("Scenario B beside scenario A on one colour scale, and B - A. Magenta
            "more than full-load power, so the governor could not hold the speed (stall risk). Choose *Engine load "
            "reserve* or *Engine power during a relief event* as the quantity to see the margins themselves.")
 n_lo, n_hi = float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
-labels = {k: f"{v[1]} [{v[2]}]" for k, v in figures.MAP_QUANTITIES.items()}
+labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 m1, m2, m3 = st.columns([2, 2, 1])
 with m1:
     name_a = st.selectbox("Scenario A", names, index=0, key=f"pair_a_{version}")
@@ -225,7 +225,7 @@ else:
     except InputError as exc:
         st.error(str(exc))
     else:
-        S.show_figure(figures.scenario_comparison_figure(comparison), "scenario_comparison")
+        S.show_figure(plots.scenario_comparison_figure(comparison), "scenario_comparison")
         st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "
                    "SFC [g/kWh], load factor [-], field capacity [ha/h], fuel [L/ha], CO2 [kg/ha], cost [per ha], "
                    "saving [L/ha and %], load reserve and relief-event engine power [kW].")

@@ -2,11 +2,11 @@
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
-from collector_model.plots import figures
 from pages import _shared as S
 from pages import _studies as T
 
@@ -35,7 +35,7 @@ infeasible = int((~result.pairs["feasible"]).sum())
 if infeasible:
     st.warning(f"{infeasible} field condition(s) are infeasible for the model (see the `feasible` column).")
 
-S.show_figure(figures.validation_figure(result), "validation")
+S.show_figure(plots.validation_figure(result), "validation")
 
 st.subheader("Metrics")
 st.caption("n, R² (squared correlation) and R² as coefficient of determination, MAPE [%], RMSE and bias "
@@ -69,7 +69,7 @@ try:
 except InputError as exc:
     st.error(str(exc))
 else:
-    S.show_figure(figures.asabe_figure(asabe_table, asabe_metrics), "asabe")
+    S.show_figure(plots.asabe_figure(asabe_table, asabe_metrics), "asabe")
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
                "determination, MAPE [%], RMSE and bias (predicted - measured) [kg/h].")
     S.table(asabe_metrics, "asabe_baseline_metrics.csv", "asabe_metrics")
@@ -88,7 +88,7 @@ try:
 except InputError as exc:
     st.info(f"Cross-validation is not available on these data: {exc}")
 else:
-    S.show_figure(figures.crossval_figure(cv_pairs, cv_pooled), "crossval")
+    S.show_figure(plots.crossval_figure(cv_pairs, cv_pooled), "crossval")
     st.subheader("Pooled over the held-out fields")
     S.table(cv_pooled, "cross_validation_pooled.csv", "cv_pooled")
     st.subheader("Per held-out field")
@@ -117,7 +117,7 @@ if mc is None:
 else:
     mc_params = SW.monte_carlo_parameter_table(mc)
     mc_metrics = SW.monte_carlo_metric_table(mc, wb.datasets.field)
-    S.show_figure(figures.monte_carlo_figure(mc_params, mc_metrics, mc.n_draws), "monte_carlo")
+    S.show_figure(plots.monte_carlo_figure(mc_params, mc_metrics, mc.n_draws), "monte_carlo")
     st.subheader("Validation metrics")
     st.caption("Deterministic R², MAPE [%] and RMSE (in `unit`) beside their 5, 50 and 95 % values over the draws.")
     S.table(mc_metrics, "monte_carlo_metric_bands.csv", "mc_metrics")

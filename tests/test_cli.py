@@ -486,9 +486,9 @@ def test_map_png(tmp_path, capsys):
 
 
 def test_png_quantities_are_map_quantities():
-    from collector_model.plots import figures
+    from collector_model import plots
 
-    attributes = {spec[0] for spec in figures.MAP_QUANTITIES.values()}
+    attributes = {spec[0] for spec in plots.MAP_QUANTITIES.values()}
     assert set(PNG_QUANTITIES) <= attributes
 
 

@@ -7,11 +7,11 @@ import time
 import numpy as np
 import pytest
 
+from collector_model import plots
 from collector_model.dashboard import log_workbench as LW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.fieldlogs import logs
-from collector_model.plots import figures
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_decimation_takes_each_bucket_min_and_max():
     y = np.array([0, 5, 1, 2, 9, 3, 4, 8, 7, 6], dtype=float)
     idx = logs.decimation_indices(y, 6)  # 2 buckets of 5 samples
     assert list(idx) == [0, 4, 5, 7, 9]  # ends, then min and max of [0 5 1 2 9] and [3 4 8 7 6]
-    t, v = figures.decimated(np.arange(10) * 0.1, y, 6)
+    t, v = plots.decimated(np.arange(10) * 0.1, y, 6)
     np.testing.assert_allclose(t, idx * 0.1)
     np.testing.assert_allclose(v, y[idx])
 
@@ -112,17 +112,17 @@ def test_examples_are_labelled_synthetic():
 
 def test_log_figures(processed):
     _syn, file, filtered, summary = processed
-    fig = figures.log_channels_figure(filtered, summary.windows[0], removed=(2,), max_points=500)
+    fig = plots.log_channels_figure(filtered, summary.windows[0], removed=(2,), max_points=500)
     names = [t.name for t in fig.data]
     assert any(n.startswith("Fuel supply: Hampel") for n in names)
     assert all(len(t.x) <= 500 for t in fig.data if t.x is not None and t.name and "Spikes" not in t.name)
     assert sum(s.type == "rect" for s in fig.layout.shapes) == 6
     assert any("W2 (left out)" in a.text for a in fig.layout.annotations)
-    assert figures.export_name(fig) == "log_u_channels"
+    assert plots.export_name(fig) == "log_u_channels"
     for axis in ("yaxis", "yaxis2", "yaxis3", "yaxis4", "yaxis5"):
         assert "[" in fig.layout[axis].title.text
     result = LW.duty_cycle(filtered, workbench.initial_workbench().calibration, 2.0)
-    duty = figures.log_duty_cycle_figure(result, file.name)
-    assert "logged" in duty.layout.title.text and figures.export_name(duty) == "log_duty_cycle_u"
+    duty = plots.log_duty_cycle_figure(result, file.name)
+    assert "logged" in duty.layout.title.text and plots.export_name(duty) == "log_duty_cycle_u"
     totals = LW.duty_cycle_totals(result)
     assert abs(totals.set_index("quantity").loc["Simulated - logged fuel", "value"]) < 5

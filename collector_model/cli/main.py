@@ -33,7 +33,7 @@ MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]
 
 
-#: Quantities a map PNG can show (SimulationResult attributes; figures.MAP_QUANTITIES knows each).
+#: Quantities a map PNG can show (SimulationResult attributes; plots.MAP_QUANTITIES knows each).
 PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "load_factor", "travel_speed_m_per_s",
                   "hydraulic_share", "load_reserve_kw", "relief_engine_power_kw"]
 
@@ -203,13 +203,12 @@ def cmd_map(args):
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
     _emit(frame[columns], args.out)
     if args.png:
-        from collector_model import export
-        from collector_model.plots import figures
+        from collector_model import export, plots
 
-        key = next(k for k, spec in figures.MAP_QUANTITIES.items() if spec[0] == args.quantity)
+        key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == args.quantity)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
                                                                          (float(speeds[0]), float(speeds[-1])))
-        fig = figures.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
+        fig = plots.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
         Path(args.png).write_bytes(export.figure_png_bytes(fig))
     return 0
 

@@ -40,6 +40,7 @@ from collector_model.inputs.spec import MACHINE_UNITS, MachineSpec
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
+from collector_model.studies.analysis import MAP_AXES
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
@@ -361,9 +362,6 @@ def metrics_table(result):
 
 
 #: Second axis of a map: key -> label.
-MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
-
-
 @dataclass(frozen=True)
 class MapRequest:
     """A map grid: engine speed [rpm] range x second axis range, ``resolution`` points each way.

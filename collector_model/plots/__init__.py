@@ -1,1 +1,95 @@
-"""Every plotly figure of the workbench, built from model results."""
+"""Plotly figures of the workbench built from model results, split by topic; every public name is exported here."""
+
+from collector_model.plots.common import (
+    EXPORT_SCALE,
+    FIELD_COLOURS,
+    INFEASIBLE_COLOURS,
+    LEGEND_BELOW,
+    MAP_QUANTITIES,
+    SCENARIO_COLOURS,
+    SFC_COLOUR_PERCENTILE,
+    STALL_COLOUR,
+    TEMPLATE,
+    export_name,
+    plotly_config,
+)
+from collector_model.plots.engine import (
+    full_load_figure,
+    hst_figure,
+    hydraulic_tests_figure,
+    no_load_figure,
+    willans_family_figure,
+    willans_slope_figure,
+)
+from collector_model.plots.logs import (
+    LOG_PANELS,
+    MAX_WINDOW_LABELS,
+    REMOVED_WINDOW_COLOUR,
+    SPIKE_COLOUR,
+    WINDOW_COLOUR,
+    decimated,
+    log_channels_figure,
+    log_duty_cycle_figure,
+)
+from collector_model.plots.maps import (
+    asabe_map_figure,
+    fuel_band_figure,
+    map_figure,
+    optimal_operation_figure,
+    single_map_figure,
+)
+from collector_model.plots.studies import (
+    droop_figure,
+    duty_cycle_figure,
+    scenario_comparison_figure,
+    scenario_difference_figure,
+    scenario_pair_figure,
+)
+from collector_model.plots.validation import (
+    asabe_figure,
+    crossval_figure,
+    monte_carlo_figure,
+    validation_figure,
+)
+
+__all__ = [
+    "EXPORT_SCALE",
+    "FIELD_COLOURS",
+    "INFEASIBLE_COLOURS",
+    "LEGEND_BELOW",
+    "LOG_PANELS",
+    "MAP_QUANTITIES",
+    "MAX_WINDOW_LABELS",
+    "REMOVED_WINDOW_COLOUR",
+    "SCENARIO_COLOURS",
+    "SFC_COLOUR_PERCENTILE",
+    "SPIKE_COLOUR",
+    "STALL_COLOUR",
+    "TEMPLATE",
+    "WINDOW_COLOUR",
+    "asabe_figure",
+    "asabe_map_figure",
+    "crossval_figure",
+    "decimated",
+    "droop_figure",
+    "duty_cycle_figure",
+    "export_name",
+    "fuel_band_figure",
+    "full_load_figure",
+    "hst_figure",
+    "hydraulic_tests_figure",
+    "log_channels_figure",
+    "log_duty_cycle_figure",
+    "map_figure",
+    "monte_carlo_figure",
+    "no_load_figure",
+    "optimal_operation_figure",
+    "plotly_config",
+    "scenario_comparison_figure",
+    "scenario_difference_figure",
+    "scenario_pair_figure",
+    "single_map_figure",
+    "validation_figure",
+    "willans_family_figure",
+    "willans_slope_figure",
+]

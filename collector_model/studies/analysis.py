@@ -11,6 +11,8 @@ from scipy import stats
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
+#: Second axis of a map (the first is engine speed): key -> axis title with unit.
+MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
 
 def parse_range(text, name="range"):
     """Parse ``START:STOP:STEP`` (inclusive of STOP when it falls on a step) into an array."""
@@ -188,5 +190,5 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
     return RegressionSummary(pd.DataFrame(coef_rows), pd.DataFrame(model_rows))
 
 
-__all__ = ["Scenario", "fuel_optimal_operation", "map_regression_summary", "parse_range", "simulate_map",
+__all__ = ["MAP_AXES", "Scenario", "fuel_optimal_operation", "map_regression_summary", "parse_range", "simulate_map",
            "simulate_travel_speed_map"]

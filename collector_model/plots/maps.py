@@ -1,0 +1,289 @@
+"""Operating maps: map panels, full system beside driving only, fuel-optimal operation, ASABE and band maps."""
+
+from __future__ import annotations
+
+import numpy as np
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from collector_model.errors import InputError
+from collector_model.model.simulation import REASON_LABELS
+from collector_model.plots.common import (
+    FIELD_COLOURS,
+    INFEASIBLE_COLOURS,
+    MAP_QUANTITIES,
+    STALL_COLOUR,
+    _axes,
+    _colour_range,
+    _finish,
+    _nice_step,
+)
+from collector_model.studies.analysis import MAP_AXES
+
+
+def _add_map_panel(fig, result, optimal, quantity, axis, col, shown, style="heatmap", min_label_share=0.02,
+                   set_speed=None):
+    """Add one map panel; ``shown`` collects legend groups already in the legend (each appears once).
+
+    ``set_speed``: the lever settings [rpm] of the rows of a map simulated at set speeds (x axis).
+    """
+
+    def first(group):
+        new = group not in shown
+        shown.add(group)
+        return new
+
+    attr, qlabel, unit, scale, fmt = MAP_QUANTITIES[quantity]
+    x, y = _axes(result, axis)
+    speed = "N"
+    if set_speed is not None:
+        x, speed = np.asarray(set_speed, dtype=float), "N_set"
+    ylabel = MAP_AXES[axis]
+    values = np.asarray(getattr(result, attr), dtype=float) * scale
+    z = np.where(result.feasible, values, np.nan).T.astype(np.float32)
+    hover = (f"{speed} = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>{qlabel} = %{{z:{fmt}}} {unit}"
+             "<extra></extra>")
+    if style == "contour":
+        fig.add_trace(go.Contour(z=z, x=x, y=y, coloraxis="coloraxis", connectgaps=False, hovertemplate=hover,
+                                 contours={"showlabels": True}, name=qlabel, showlegend=False), row=1, col=col)
+    else:
+        fig.add_trace(go.Heatmap(z=z, x=x, y=y, coloraxis="coloraxis", hovertemplate=hover, name=qlabel,
+                                 showlegend=False), row=1, col=col)
+    reasons = np.asarray(result.infeasible_reason)
+    for code in sorted(int(c) for c in np.unique(reasons) if c != 0):
+        mask = reasons == code
+        label = REASON_LABELS.get(code, f"code {code}")
+        colour = INFEASIBLE_COLOURS.get(code, "#999999")
+        fig.add_trace(go.Heatmap(
+            z=np.where(mask, 1.0, np.nan).T.astype(np.float32), x=x, y=y, showscale=False,
+            colorscale=[[0, colour], [1, colour]], zmin=0, zmax=1, name=f"Infeasible: {label}",
+            legendgroup=f"infeasible-{code}", showlegend=first(f"infeasible-{code}"),
+            hovertemplate=f"{speed} = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>infeasible: {label}"
+                          "<extra></extra>"), row=1, col=col)
+        if mask.mean() >= min_label_share:
+            ii, jj = np.nonzero(mask)
+            ci, cj = ii.mean(), jj.mean()
+            k = int(np.argmin((ii - ci) ** 2 + (jj - cj) ** 2))
+            fig.add_annotation(x=float(x[ii[k]]), y=float(y[jj[k]]), text=f"infeasible:<br>{label}", showarrow=False,
+                               font={"color": "white", "size": 11}, bgcolor="rgba(60,60,60,0.6)", row=1, col=col)
+    if axis == "displacement":
+        iso = np.asarray(result.travel_speed_m_per_s, dtype=float).T
+        iso_name, iso_hover = "Iso travel speed [m/s]", "V = %{z:.2f} m/s"
+    else:
+        iso = 100.0 * np.asarray(result.displacement_ratio, dtype=float).T
+        iso = np.where(iso <= 100.0, iso, np.nan)
+        iso_name, iso_hover = "Iso HST displacement [%]", "x = %{z:.0f} %"
+    finite = iso[np.isfinite(iso)]
+    if finite.size:
+        step = _nice_step(float(finite.max() - finite.min()))
+        fig.add_trace(go.Contour(
+            z=iso.astype(np.float32), x=x, y=y, showscale=False, contours_coloring="lines",
+            contours={"showlabels": True, "start": step, "end": float(finite.max()), "size": step,
+                      "labelfont": {"color": "white", "size": 10}},
+            line={"color": "white", "width": 1}, colorscale=[[0, "white"], [1, "white"]], name=iso_name,
+            legendgroup="iso", showlegend=first("iso"), hovertemplate=iso_hover + "<extra></extra>"), row=1, col=col)
+    if optimal is not None and bool(optimal["feasible"].any()):
+        ok = optimal[optimal["feasible"]]
+        oy = 100.0 * ok["displacement_ratio"] if axis == "displacement" else ok["travel_speed_m_per_s"]
+        fig.add_trace(go.Scatter(
+            x=ok["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], y=oy, mode="lines",
+            line={"color": "magenta", "width": 3},
+            name="Fuel-optimal operation", legendgroup="opt", showlegend=first("opt"),
+            customdata=np.column_stack([ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"]]),
+            hovertemplate="optimal at V = %{customdata[0]:.3f} m/s<br>" + speed + " = %{x:.0f} rpm<br>"
+                          "fuel = %{customdata[1]:.3f} kg/h<extra></extra>"), row=1, col=col)
+    xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
+    fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])], row=1, col=col)
+    fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])], row=1, col=col)
+    return values[np.asarray(result.feasible)]
+
+
+def single_map_figure(result, quantity="fuel_rate", title="", optimal=None, axis="displacement", style="heatmap"):
+    """One map panel of a quantity (infeasible points masked and labelled, iso lines, optional optimum curve).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A grid of shape (n_speed, n_second_axis).
+    quantity : str
+        Key of :data:`MAP_QUANTITIES`.
+    title : str
+    optimal : pandas.DataFrame, optional
+        From :func:`collector_model.studies.analysis.fuel_optimal_operation`.
+    axis : {"displacement", "travel_speed"}
+    style : {"heatmap", "contour"}
+    """
+    if quantity not in MAP_QUANTITIES:
+        raise InputError(f"unknown map quantity '{quantity}'", expected=f"one of {', '.join(MAP_QUANTITIES)}")
+    _attr, qlabel, unit, _scale, _fmt = MAP_QUANTITIES[quantity]
+    fig = make_subplots(rows=1, cols=1)
+    values = _add_map_panel(fig, result, optimal, quantity, axis, 1, set(), style=style)
+    cmin, cmax, suffix = _colour_range([values], quantity)
+    fig.update_layout(coloraxis={"colorscale": "Viridis", "cmin": cmin, "cmax": cmax,
+                                 "colorbar": {"title": {"text": f"{qlabel} [{unit}]{suffix}", "side": "right"}}})
+    return _finish(fig, title or f"{qlabel} [{unit}]", f"map_{quantity}", height=620)
+
+
+def map_figure(bundle, quantity="fuel_rate", style="heatmap"):
+    """Full system beside driving-only for a map quantity, sharing one colour scale.
+
+    Infeasible points are masked in grey and labelled with their reason; white lines are iso
+    travel speeds (displacement axis) or iso displacements (travel-speed axis); the magenta line
+    is the fuel-optimal engine speed at each travel speed.
+
+    Parameters
+    ----------
+    bundle : MapBundle
+        From :func:`collector_model.dashboard.workbench.compute_maps`.
+    quantity : str
+        Key of :data:`MAP_QUANTITIES`.
+    style : {"heatmap", "contour"}
+    """
+    if quantity not in MAP_QUANTITIES:
+        raise InputError(f"unknown map quantity '{quantity}'", expected=f"one of {', '.join(MAP_QUANTITIES)}")
+    axis = bundle.request.axis
+    _attr, qlabel, unit, _scale, _fmt = MAP_QUANTITIES[quantity]
+    fig = make_subplots(rows=1, cols=2, shared_yaxes=False, horizontal_spacing=0.1,
+                        subplot_titles=("Full system (hydraulics + driving)", "Driving unit only (hydraulics off)"))
+    shown = set()
+    set_speed = getattr(bundle, "set_engine_speed_rpm", None)  # a map over governor lever settings
+    v1 = _add_map_panel(fig, bundle.full, bundle.optimal_full, quantity, axis, 1, shown, style=style, set_speed=set_speed)
+    v2 = _add_map_panel(fig, bundle.driving_only, bundle.optimal_driving, quantity, axis, 2, shown, style=style,
+                        set_speed=set_speed)
+    cmin, cmax, suffix = _colour_range([v1, v2], quantity)
+    colour_title = f"{qlabel} [{unit}]{suffix}"
+    fig.update_layout(coloraxis={"colorscale": "Viridis", "cmin": cmin, "cmax": cmax,
+                                 "colorbar": {"title": {"text": colour_title, "side": "right"}}})
+    axis_name = "displacement" if axis == "displacement" else "travel_speed"
+    speed_name = "engine speed" if set_speed is None else "lever setting"
+    return _finish(fig, f"{qlabel} [{unit}] over {speed_name} × {MAP_AXES[axis].split(' [')[0]}",
+                   f"map_{quantity}_vs_{speed_name.replace(' ', '_')}_and_{axis_name}", height=620)
+
+
+def optimal_operation_figure(bundle):
+    """Fuel-optimal engine speed and fuel rate against travel speed, full system and driving only."""
+    fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08)
+    for name, df, colour in (("Full system", bundle.optimal_full, FIELD_COLOURS[0]),
+                             ("Driving unit only", bundle.optimal_driving, FIELD_COLOURS[1])):
+        fig.add_trace(go.Scatter(x=df["travel_speed_m_per_s"], y=df["engine_speed_rpm"], mode="lines",
+                                 line={"color": colour}, name=name, legendgroup=name,
+                                 hovertemplate="V = %{x:.3f} m/s<br>N = %{y:.0f} rpm<extra>" + name + "</extra>"),
+                      row=1, col=1)
+        fig.add_trace(go.Scatter(x=df["travel_speed_m_per_s"], y=df["fuel_rate_kg_per_h"], mode="lines",
+                                 line={"color": colour}, showlegend=False, legendgroup=name,
+                                 hovertemplate="V = %{x:.3f} m/s<br>fuel = %{y:.3f} kg/h<extra>" + name + "</extra>"),
+                      row=2, col=1)
+    lo, hi = bundle.request.optimal_speed_range_rpm
+    fig.update_yaxes(title_text="Optimal engine speed [rpm]", row=1, col=1)
+    fig.update_yaxes(title_text="Minimum fuel rate [kg/h]", row=2, col=1)
+    fig.update_xaxes(title_text="Travel speed [m/s]", row=2, col=1)
+    return _finish(fig, f"Fuel-optimal operation (engine speed searched {lo:.0f}-{hi:.0f} rpm)",
+                   "fuel_optimal_operation", height=560)
+
+
+
+def _add_stall_overlay(fig, result, axis, col, shown, set_speed=None):
+    """Red hatch-like overlay and dashed outline where a relief event would overload the engine (feasible points)."""
+    risk = np.asarray(result.feasible) & np.asarray(result.stall_risk)
+    if not risk.any():
+        return False
+    x, y = _axes(result, axis)
+    if set_speed is not None:
+        x = np.asarray(set_speed, dtype=float)
+    cd = np.dstack([np.asarray(result.relief_engine_power_kw, dtype=float).T,
+                    np.asarray(result.full_load_power_kw * np.ones_like(result.engine_power_kw), dtype=float).T])
+    first = "stall" not in shown
+    shown.add("stall")
+    fig.add_trace(go.Heatmap(
+        z=np.where(risk, 1.0, np.nan).T.astype(np.float32), x=x, y=y, showscale=False, zmin=0, zmax=1,
+        colorscale=[[0, "rgba(214,39,40,0.38)"], [1, "rgba(214,39,40,0.38)"]], customdata=cd,
+        name="Relief event would overload the engine (stall risk)", legendgroup="stall", showlegend=first,
+        hovertemplate="stall risk: at relief pressure the engine needs %{customdata[0]:.2f} kW<br>"
+                      "of %{customdata[1]:.2f} kW full load<extra></extra>"), row=1, col=col)
+    fig.add_trace(go.Contour(
+        z=risk.T.astype(np.float32), x=x, y=y, showscale=False, contours={"start": 0.5, "end": 0.5, "size": 1,
+                                                                            "coloring": "lines"},
+        line={"color": STALL_COLOUR, "width": 2, "dash": "dash"}, colorscale=[[0, STALL_COLOUR], [1, STALL_COLOUR]],
+        hoverinfo="skip", legendgroup="stall", showlegend=False), row=1, col=col)
+    return True
+
+
+
+def asabe_map_figure(bundle, asabe_fuel_kg_per_h):
+    """The full-system map's fuel rate by ASABE D497.7 beside calibrated minus ASABE.
+
+    Parameters
+    ----------
+    bundle : MapBundle
+        From :func:`collector_model.dashboard.workbench.compute_maps`.
+    asabe_fuel_kg_per_h : ndarray
+        :func:`collector_model.studies.comparison.asabe_fuel_map` of ``bundle.full`` [kg/h].
+    """
+    result, axis = bundle.full, bundle.request.axis
+    x, y = _axes(result, axis)
+    set_speed = getattr(bundle, "set_engine_speed_rpm", None)
+    if set_speed is not None:
+        x = np.asarray(set_speed, dtype=float)
+    calibrated = np.where(result.feasible, result.fuel_rate_kg_per_h, np.nan)
+    diff = calibrated - asabe_fuel_kg_per_h
+    finite = diff[np.isfinite(diff)]
+    top = float(np.max(np.abs(finite))) if finite.size else 1.0
+    ylabel = MAP_AXES[axis]
+    hover = f"N = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>"
+    fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.16,
+                        subplot_titles=("ASABE D497.7 fuel rate [kg/h]", "Calibrated minus ASABE [kg/h]"))
+    fig.add_trace(go.Heatmap(z=asabe_fuel_kg_per_h.T.astype(np.float32), x=x, y=y, colorscale="Viridis",
+                             colorbar={"title": {"text": "ASABE [kg/h]", "side": "right"}, "x": 0.42},
+                             hovertemplate=hover + "ASABE fuel = %{z:.3f} kg/h<extra></extra>", name="ASABE"),
+                  row=1, col=1)
+    fig.add_trace(go.Heatmap(z=diff.T.astype(np.float32), x=x, y=y, zmin=-(top or 1.0), zmax=top or 1.0, zmid=0,
+                             colorscale="RdBu_r", colorbar={"title": {"text": "Δ fuel [kg/h]", "side": "right"}},
+                             hovertemplate=hover + "calibrated - ASABE = %{z:+.3f} kg/h<extra></extra>",
+                             name="calibrated - ASABE"), row=1, col=2)
+    xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
+    for col in (1, 2):
+        fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])], row=1, col=col)
+        fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])], row=1, col=col)
+    return _finish(fig, "ASABE D497.7 general fuel model on the full-system map (same engine power); blank where "
+                        "infeasible", "asabe_fuel_map", height=560)
+
+
+
+def fuel_band_figure(bundle, band):
+    """Width of the Monte Carlo 5-95 % fuel-rate band over the full-system map, with the fuel-optimal curve.
+
+    Parameters
+    ----------
+    bundle : MapBundle
+        The map the band was computed on (its full system).
+    band : dict
+        From :func:`collector_model.dashboard.study_workbench.fuel_band`.
+    """
+    axis = bundle.request.axis
+    res = bundle.full
+    set_speed = getattr(bundle, "set_engine_speed_rpm", None)
+    x, y = _axes(res, axis)
+    speed = "N"
+    if set_speed is not None:
+        x, speed = np.asarray(set_speed, dtype=float), "N_set"
+    ylabel = MAP_AXES[axis]
+    cd = np.dstack([band["p5"].T, band["p50"].T, band["p95"].T, band["relative_width_pct"].T])
+    fig = go.Figure()
+    fig.add_trace(go.Heatmap(
+        z=np.asarray(band["width"], dtype=float).T.astype(np.float32), x=x, y=y, colorscale="Magma", customdata=cd,
+        colorbar={"title": {"text": "5-95 % band width [kg/h]", "side": "right"}}, name="band width",
+        hovertemplate=(f"{speed} = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>"
+                       "fuel 5 / 50 / 95 %: %{customdata[0]:.3f} / %{customdata[1]:.3f} / %{customdata[2]:.3f} kg/h<br>"
+                       "width = %{z:.3f} kg/h (%{customdata[3]:.2f} % of median)<extra></extra>")))
+    opt = bundle.optimal_full
+    ok = opt[opt["feasible"]]
+    if len(ok):
+        oy = 100.0 * ok["displacement_ratio"] if axis == "displacement" else ok["travel_speed_m_per_s"]
+        fig.add_trace(go.Scatter(x=ok["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], y=oy,
+                                 mode="lines", line={"color": "cyan", "width": 3}, name="Fuel-optimal operation",
+                                 hoverinfo="skip"))
+    xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
+    fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])])
+    fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])])
+    return _finish(fig, "Monte Carlo 5-95 % band of the fuel rate, full system (blank: infeasible)",
+                   "map_fuel_rate_band_width", height=560)
