@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy.linalg import null_space
 
+from collector_model.inputs.spec import MachineSpec
 from collector_model.model import driving, engine
 
 HERE = Path(__file__).parent
@@ -47,7 +48,9 @@ pd.DataFrame({
 # 2.5 % lower at 80 % (section 3.1.3), divided by the published factor 0.923; beyond 80 % it keeps
 # falling gradually at the same 2.5 % of peak per 10 % of displacement.
 eta_h = float(np.mean(hyd["hydraulic_power_kw"] / hyd["engine_power_kw"]))
-x = driving.displacement_ratio_from_travel_speed(field["travel_speed_m_per_s"], speed)
+spec = MachineSpec.from_toml(HERE / "machine_spec.toml")
+x = driving.displacement_ratio_from_travel_speed(field["travel_speed_m_per_s"], speed, spec.max_travel_speed_m_per_s,
+                                                 spec.reference_engine_speed_rpm)
 eta_field = driving.field_hst_efficiency(field["driving_power_kw"], field["engine_power_kw"],
                                          field["hydraulic_power_kw"], eta_h)
 

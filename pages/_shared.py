@@ -12,10 +12,12 @@ from pathlib import Path
 import streamlit as st
 
 from collector_model import export
+from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES
+from collector_model.model.simulation import Scenario
 from collector_model.plots import figures
 
 STATE_KEY = "workbench"
@@ -119,6 +121,15 @@ def sidebar_status():
                        f"hydraulic engine power: {wb.hydraulic_engine_power})")
         if wb.calibration.overridden:
             st.warning("Overridden by hand: " + ", ".join(wb.calibration.overridden))
+
+
+def scenario_number(container, name, value=None, **kwargs):
+    """A number input for a Scenario field: label, bounds, step and format from its metadata and widget format;
+    ``value`` defaults to the baseline scenario's."""
+    label, lo, hi, step, fmt, _help = SW.SCENARIO_NUMBERS[name]
+    value = getattr(Scenario(), name) if value is None else value
+    return container.number_input(label, min_value=lo, max_value=hi, value=min(max(float(value), lo), hi), step=step,
+                                  format=fmt, **kwargs)
 
 
 # ---------------------------------------------------------------------------------------------

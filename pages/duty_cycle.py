@@ -24,7 +24,7 @@ scenario = T.scenario_by_name(name)
 
 st.subheader("Segments")
 edited = st.data_editor(
-    SW.default_segments(), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
+    SW.default_segments(wb.calibration), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
     column_config={
         "segment": st.column_config.TextColumn("segment", help="A label for the segment (optional)"),
         "engine_speed_rpm": st.column_config.NumberColumn("engine_speed_rpm [rpm]", min_value=0.0, format="%.0f",

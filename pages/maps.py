@@ -19,7 +19,8 @@ S.page_header(
 
 wb = S.get_workbench()
 cal = wb.calibration
-n_lo, n_hi = float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
+n_lo, n_hi = workbench.engine_speed_span(cal)
+search = workbench.default_search_range(cal)
 v_top = workbench.travel_speed_limit(cal, n_hi)
 v_ref = workbench.travel_speed_limit(cal, min(cal.reference_engine_speed_rpm, n_hi))
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in figures.MAP_QUANTITIES.items()}
@@ -40,7 +41,7 @@ if set_speed:
         st.warning(f"No governor droop: {exc}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
-    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0,
+    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0,
                             key="map_speed_range")
     if axis == "displacement":
         second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0,
@@ -55,13 +56,13 @@ with c3:
 
 with st.expander("Operating conditions and optimum search"):
     o1, o2, o3 = st.columns(3)
-    pressure = o1.number_input("Pump pressure [bar]", min_value=0.0, max_value=300.0, value=float(cal.pump_pressure_bar),
-                               step=1.0, key="map_pressure", help="Calibration value: field mean")
+    pressure = S.scenario_number(o1, "pump_pressure_bar", float(cal.pump_pressure_bar), key="map_pressure",
+                                 help="Calibration value: field mean")
     torque = o2.number_input("Total sprocket torque [N m]", min_value=0.0, max_value=5000.0,
                              value=float(cal.sprocket_torque_nm), step=10.0, key="map_torque",
                              help="Calibration value: field mean")
     optimal_range = o3.slider(f"{speed_word}s searched for the optimum [rpm]", n_lo, n_hi,
-                              (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0, key="map_optimal_range")
+                              search, step=10.0, key="map_optimal_range")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -126,8 +127,7 @@ rated_power = a1.number_input("Rated power [kW]", min_value=0.1, value=float(wb.
                               key="map_asabe_rated_power", help="Stands in for the standard's rated PTO power")
 rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=float(wb.datasets.machine.rated_speed_rpm),
                               step=10.0, key="map_asabe_rated_speed")
-density = a3.number_input("Fuel density [kg/L]", min_value=0.5, max_value=1.2, value=0.835, step=0.005, format="%.3f",
-                          key="map_asabe_density", help="Converts the standard's L/h to kg/h")
+density = S.scenario_number(a3, "fuel_density_kg_per_l", key="map_asabe_density", help="Converts the standard's L/h to kg/h")
 asabe_fuel = asabe_fuel_map(bundle.full, float(rated_power), float(rated_speed), float(density))
 S.show_figure(figures.asabe_map_figure(bundle, asabe_fuel), "asabe_map")
 

@@ -67,6 +67,8 @@ with u1:
         if attempt["error"]:
             st.error(attempt["error"])
             st.caption("The scenario list is unchanged.")
+    with st.expander("Keys of a scenario file"):
+        S.table(SW.scenario_key_table(), "scenario_file_keys.csv", "scenario_keys")
 with u2:
     st.write("")
     if st.button("Add the example scenarios (data/scenarios)", icon=":material/library_add:", key="add_examples"):
@@ -145,7 +147,8 @@ st.caption("Scenario B beside scenario A on one colour scale, and B - A. Magenta
            "Red, dashed and shaded: operating points where a relief event (pump at the relief pressure) would demand "
            "more than full-load power, so the governor could not hold the speed (stall risk). Choose *Engine load "
            "reserve* or *Engine power during a relief event* as the quantity to see the margins themselves.")
-n_lo, n_hi = float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
+n_lo, n_hi = workbench.engine_speed_span(cal)
+search_default = workbench.default_search_range(cal)
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in figures.MAP_QUANTITIES.items()}
 m1, m2, m3 = st.columns([2, 2, 1])
 with m1:
@@ -155,7 +158,7 @@ with m1:
 with m2:
     axis = st.radio("Second axis", list(workbench.MAP_AXES), format_func=workbench.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
-    speed_range = st.slider("Engine speed range [rpm]", n_lo, n_hi, (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0,
+    speed_range = st.slider("Engine speed range [rpm]", n_lo, n_hi, search_default, step=10.0,
                             key="pair_speed_range")
     if axis == "displacement":
         second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0, key="pair_disp_range")
@@ -168,7 +171,7 @@ with m3:
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
     show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
 optimal_range = st.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
-                          (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0, key="pair_optimal_range")
+                          search_default, step=10.0, key="pair_optimal_range")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -210,7 +213,7 @@ with k2:
     v_step = st.number_input("Travel speed step [m/s]", min_value=0.01, max_value=1.0, value=0.05, step=0.01,
                              format="%.2f", key="compare_step")
 with k3:
-    search = st.slider("Engine speeds searched [rpm]", n_lo, n_hi, (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0,
+    search = st.slider("Engine speeds searched [rpm]", n_lo, n_hi, search_default, step=10.0,
                        key="compare_search")
     n_step = st.select_slider("Search step [rpm]", [1.0, 2.0, 5.0, 10.0], value=1.0, key="compare_search_step")
 

@@ -56,12 +56,11 @@ st.caption(f"Source: {ASABE_SOURCE}")
 a1, a2, a3 = st.columns(3)
 rated_power = a1.number_input("Rated power P_rated [kW]", min_value=0.1, max_value=500.0,
                               value=float(wb.datasets.machine.rated_power_kw), step=0.1, key="asabe_rated_power",
-                              help="Machine specification: 25.4 kW")
+                              help=f"Machine specification: {wb.datasets.machine.rated_power_kw:g} kW")
 rated_speed = a2.number_input("Rated engine speed N_rated [rpm]", min_value=100.0, max_value=6000.0,
                               value=float(wb.datasets.machine.rated_speed_rpm), step=10.0, key="asabe_rated_speed",
-                              help="Machine specification: 2600 rpm")
-density = a3.number_input("Fuel density [kg/L]", min_value=0.6, max_value=1.2, value=0.835, step=0.005, format="%.3f",
-                          key="asabe_density", help="Converts the standard's L/h to kg/h")
+                              help=f"Machine specification: {wb.datasets.machine.rated_speed_rpm:g} rpm")
+density = S.scenario_number(a3, "fuel_density_kg_per_l", key="asabe_density", help="Converts the standard's L/h to kg/h")
 try:
     with st.spinner("Computing the ASABE baseline..."):
         asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, float(rated_power), float(rated_speed),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from dataclasses import replace
 from pathlib import Path
 
 import pandas as pd
@@ -280,7 +281,7 @@ def test_machine_specification_upload_recalibrates_and_bad_file_keeps_state():
     at.run()
     assert any("file 'bad.toml'" in e.value and "lacks or mistypes" in e.value for e in at.error)
     assert state(at).token == before.token
-    spec = MachineSpec(pump_displacement_cc_per_rev=15.0)
+    spec = replace(MachineSpec.from_toml(), pump_displacement_cc_per_rev=15.0)
     at.file_uploader(key="upload_machine").set_value(("mine.toml", spec.to_toml().encode(), "application/toml"))
     at.run()
     assert not at.exception and not at.error

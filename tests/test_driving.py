@@ -34,28 +34,28 @@ def test_max_travel_speed_hand_computed():
 
 def test_displacement_ratio_hand_computed():
     # Table A1 row 1: x = 0.116 / (0.9 * 1831 / 2600) = 0.183 (NOTES.md: "18 % displacement")
-    x = driving.displacement_ratio_from_travel_speed(0.116, 1831.0)
+    x = driving.displacement_ratio_from_travel_speed(0.116, 1831.0, 0.9, 2600.0)
     assert x == pytest.approx(0.116 / (0.9 * 1831 / 2600))
     assert x == pytest.approx(0.18, abs=0.005)
-    assert driving.travel_speed_from_displacement_ratio(1.0, 2600.0) == pytest.approx(0.9)
+    assert driving.travel_speed_from_displacement_ratio(1.0, 2600.0, 0.9, 2600.0) == pytest.approx(0.9)
     assert driving.travel_speed_from_displacement_ratio(0.5, 2000.0, 1.5, 2500.0) == pytest.approx(0.5 * 1.5 * 2000 / 2500)
 
 
 @given(st.floats(0, 1), st.floats(1000, 2800))
 def test_displacement_and_travel_speed_are_inverse(x, n):
-    v = driving.travel_speed_from_displacement_ratio(x, n)
-    assert driving.displacement_ratio_from_travel_speed(v, n) == pytest.approx(x, abs=1e-12)
+    v = driving.travel_speed_from_displacement_ratio(x, n, 0.9, 2600.0)
+    assert driving.displacement_ratio_from_travel_speed(v, n, 0.9, 2600.0) == pytest.approx(x, abs=1e-12)
 
 
 def test_kinematics_broadcast():
     n = np.array([1700.0, 2200.0, 2600.0])
     x = np.linspace(0, 1, 5)
-    grid = driving.travel_speed_from_displacement_ratio(x[None, :], n[:, None])
+    grid = driving.travel_speed_from_displacement_ratio(x[None, :], n[:, None], 0.9, 2600.0)
     assert grid.shape == (3, 5)
     for i in range(3):
-        assert_allclose(grid[i], driving.travel_speed_from_displacement_ratio(x, n[i]), rtol=0, atol=0)
+        assert_allclose(grid[i], driving.travel_speed_from_displacement_ratio(x, n[i], 0.9, 2600.0), rtol=0, atol=0)
         for j in range(5):
-            assert driving.travel_speed_from_displacement_ratio(float(x[j]), float(n[i])) == grid[i, j]
+            assert driving.travel_speed_from_displacement_ratio(float(x[j]), float(n[i]), 0.9, 2600.0) == grid[i, j]
 
 
 def test_sprocket_speed_hand_computed():

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
@@ -318,6 +319,13 @@ def _add_scenario_options(p):
     p.add_argument("--sprocket-torque-nm", type=float, metavar="T", help="representative sprocket torque [N m]")
 
 
+def _add_search_option(p):
+    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
+    p.add_argument("--engine-speed", default=f"{lo:g}:{hi:g}:1", metavar="START:STOP:STEP",
+                   help=f"engine speeds searched [rpm] (default {lo:g}:{hi:g}:1, the study engine's maximum-torque "
+                        "speed to its rated speed)")
+
+
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
     p.add_argument("--monte-carlo", type=int, metavar="N", help=text)
     p.add_argument("--seed", type=int, default=0, help="random seed of the Monte Carlo draws (default 0)")
@@ -365,8 +373,7 @@ def build_parser():
     _add_dataset_options(p)
     _add_scenario_options(p)
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP",
-                   help="engine speeds searched [rpm] (default 1700:2600:1)")
+    _add_search_option(p)
     p.add_argument("--out", metavar="optimum.csv")
     p.add_argument("--json", action="store_true")
     p.add_argument("--set-speed", action="store_true", help="search governor lever settings instead of actual speeds")
@@ -377,7 +384,7 @@ def build_parser():
     p.add_argument("scenarios", nargs="+", metavar="S.toml", help="scenario files; the first is the reference")
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP", help="engine speeds searched [rpm]")
+    _add_search_option(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)

@@ -14,43 +14,45 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.dashboard.workbench import MapBundle, MapRequest, regression_or_none
+from collector_model import defaults as D
+from collector_model.dashboard.workbench import MapBundle, MapRequest, default_search_range, regression_or_none
 from collector_model.errors import InputError
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
-from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
-from collector_model.inputs.spec import DATA_DIR, MachineSpec
+from collector_model.inputs.scenarios import load_scenario, scenario_key_reference, scenario_to_toml
+from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.parameters import parameters
 from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
 
 EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
 
+#: Editor widgets of the numeric Scenario fields: field -> (step, format). Labels, units, bounds and help
+#: come from the fields' metadata (:class:`~collector_model.model.simulation.Scenario`).
+SCENARIO_WIDGETS = {
+    "pump_flow_scale": (0.05, "%.3f"), "variable_flow_l_per_min": (0.5, "%.2f"), "pump_pressure_bar": (1.0, "%.2f"),
+    "hydraulic_efficiency": (0.005, "%.4f"), "relief_time_fraction": (0.005, "%.3f"), "relief_pressure_bar": (5.0, "%.1f"),
+    "sprocket_torque_nm": (10.0, "%.1f"), "max_travel_speed_m_per_s": (0.01, "%.3f"), "working_width_m": (0.01, "%.2f"),
+    "field_efficiency": (0.01, "%.3f"), "fuel_density_kg_per_l": (0.005, "%.3f"), "co2_kg_per_l": (0.01, "%.3f"),
+    "fuel_price_per_l": (0.05, "%.3f"),
+}
+
+
+def widget_bounds(p, step):
+    """``(min, max)`` of a number widget for a parameter: an exclusive lower bound is nudged inside by a step's fraction."""
+    low, high, inclusive = p.bounds
+    return (float(low) if inclusive else float(low) + min(step, 0.01)), float(high)
+
+
 #: Numeric Scenario fields in the editor: field -> (label with unit, min, max, step, format, help).
-#: Bounds follow :class:`~collector_model.model.simulation.Scenario` (exclusive lower bounds nudged inside).
 SCENARIO_NUMBERS = {
-    "pump_flow_scale": ("Fixed pump: flow scale [-]", 0.0, 10.0, 0.05, "%.3f",
-                        "Multiplies the fixed pump's flow (used when the pump is fixed)."),
-    "variable_flow_l_per_min": ("Variable pump: flow [L/min]", 0.0, 70.0, 0.5, "%.2f",
-                                "Flow held whatever the engine speed (used when the pump is variable)."),
-    "pump_pressure_bar": ("Working pressure [bar]", 0.0, 400.0, 1.0, "%.2f", "Representative pump pressure."),
-    "hydraulic_efficiency": ("Net hydraulic efficiency [-]", 0.01, 1.0, 0.005, "%.4f",
-                             "A variable pump is assumed to keep it at part flow (optimistic)."),
-    "relief_time_fraction": ("Share of time at relief pressure [-]", 0.0, 1.0, 0.005, "%.3f",
-                             "Stones, jams: raises the time-averaged pressure."),
-    "relief_pressure_bar": ("Relief valve setting [bar]", 1.0, 400.0, 5.0, "%.1f",
-                            "Must be at or above the working pressure."),
-    "sprocket_torque_nm": ("Total sprocket torque [N m]", 0.0, 10000.0, 10.0, "%.1f", "Soil and crop load."),
-    "max_travel_speed_m_per_s": ("Travel speed at full displacement and reference speed [m/s]", 0.01, 5.0, 0.01, "%.3f",
-                                 "Sub-transmission / final ratio."),
-    "working_width_m": ("Working width [m]", 0.01, 20.0, 0.01, "%.2f", None),
-    "field_efficiency": ("Field efficiency (share of time collecting) [-]", 0.01, 1.0, 0.01, "%.3f", None),
-    "fuel_density_kg_per_l": ("Fuel density [kg/L]", 0.501, 1.2, 0.005, "%.3f", None),
-    "co2_kg_per_l": ("CO2 per litre of fuel [kg/L]", 0.0, 10.0, 0.01, "%.3f", None),
-    "fuel_price_per_l": ("Fuel price [per L]", 0.0, 1e6, 0.05, "%.3f", "Any currency; 0 leaves cost out."),
+    name: (p.labelled, *widget_bounds(p, step), step, fmt, p.help or None)
+    for name, p in parameters(Scenario).items() if name in SCENARIO_WIDGETS
+    for step, fmt in [SCENARIO_WIDGETS[name]]
 }
 #: Scenario fields that default to the calibration (None in a Scenario): field -> Calibration attribute.
 CALIBRATED_FIELDS = {"pump_pressure_bar": "pump_pressure_bar", "hydraulic_efficiency": "hydraulic_efficiency",
@@ -103,6 +105,11 @@ def scenario_from_values(values, calibration, rel_tol=1e-6):
     sc = Scenario(name=name, driving_only=not bool(values.get("hydraulics_enabled", True)),
                   pump=values.get("pump", "fixed"), **kwargs)
     return check_scenario(sc, calibration)
+
+
+def scenario_key_table():
+    """Every key a scenario file may hold, with its unit, accepted values and meaning."""
+    return pd.DataFrame(scenario_key_reference())
 
 
 def scenario_names(scenarios):
@@ -295,7 +302,7 @@ def travel_speeds(start, stop, step):
     return analysis.parse_range(f"{float(start)}:{float(stop)}:{float(step)}", "travel speeds")
 
 
-def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=(1700.0, 2600.0),
+def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
                      engine_speed_step_rpm=1.0):
     """:func:`~collector_model.studies.comparison.compare_scenarios` with displacement in %, and relief events at each optimum.
 
@@ -330,11 +337,9 @@ PARAMETER_UNITS = {
     "pump_pressure_bar": "bar", "sprocket_torque_nm": "N m",
 }
 METRIC_COLUMNS = ["n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]
-DEFAULT_SPEC = MachineSpec()
 
 
-def asabe_study(calibration, field_tests, rated_power_kw=DEFAULT_SPEC.rated_power_kw,
-                rated_speed_rpm=DEFAULT_SPEC.rated_speed_rpm, fuel_density_kg_per_l=0.835):
+def asabe_study(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L):
     """Fuel by ASABE D497.7 and by the calibrated Willans line against measured, per condition and as metrics.
 
     Returns ``(conditions, metrics)``; ``metrics`` has one row per fuel model (RMSE and bias in kg/h).
@@ -576,14 +581,23 @@ def band_summary(band):
 SEGMENT_EDITOR_COLUMNS = (*SEGMENT_COLUMNS, "pump_pressure_bar")
 
 
-def default_segments():
-    """A small example pass: collecting, a heavy patch, a headland turn, transport to the trailer."""
+def default_segments(calibration, scenario=None):
+    """A small example pass: collecting, a heavy patch, a headland turn, transport to the trailer.
+
+    Engine speeds are placed in the default optimum search range, travel speeds as shares of the
+    travel speed at full displacement and reference speed, and the heavy patch a third of the way
+    from the working pressure to the relief setting, so the example suits the machine calibrated.
+    """
+    lo, hi = default_search_range(calibration)
+    v_max = calibration.max_travel_speed_m_per_s
+    p = calibration.pump_pressure_bar
+    heavy = p + ((scenario or Scenario()).relief_pressure_bar - p) / 3
     return pd.DataFrame({
         "segment": ["collecting", "heavy patch", "headland turn", "collecting", "to the trailer"],
-        "engine_speed_rpm": [2300.0, 2300.0, 2000.0, 2300.0, 2600.0],
-        "travel_speed_m_per_s": [0.30, 0.20, 0.10, 0.30, 0.60],
+        "engine_speed_rpm": [round(lo + (hi - lo) * share, -1) for share in (2 / 3, 2 / 3, 1 / 3, 2 / 3, 1.0)],
+        "travel_speed_m_per_s": [round(v_max * share, 2) for share in (1 / 3, 2 / 9, 1 / 9, 1 / 3, 2 / 3)],
         "duration_s": [300.0, 60.0, 30.0, 300.0, 120.0],
-        "pump_pressure_bar": [146.0, 170.0, None, 146.0, None],
+        "pump_pressure_bar": [round(p), round(heavy), None, round(p), None],
     })
 
 
@@ -652,9 +666,9 @@ def duty_cycle_summary(result, scenario=None):
 
 
 __all__ = [
-    "CALIBRATED_FIELDS", "MonteCarloRequest", "SCENARIO_NUMBERS", "ScenarioMaps", "SetSpeedMapBundle", "add_scenario",
-    "asabe_study", "band_scenario", "comparison_table", "compute_scenario_maps", "compute_set_speed_maps",
+    "CALIBRATED_FIELDS", "MonteCarloRequest", "SCENARIO_NUMBERS", "SCENARIO_WIDGETS", "ScenarioMaps", "SetSpeedMapBundle",
+    "add_scenario", "asabe_study", "band_scenario", "comparison_table", "compute_scenario_maps", "compute_set_speed_maps",
     "cross_validation_study", "default_segments", "droop_table", "duty_cycle_summary", "evaluate_segment_table",
     "example_scenarios", "fit_droop", "fuel_band", "monte_carlo_study", "relief_summary", "remove_scenario",
-    "scenario_from_upload", "scenario_from_values", "scenario_table", "update_scenario",
+    "scenario_from_upload", "scenario_from_values", "scenario_key_table", "scenario_table", "update_scenario",
 ]

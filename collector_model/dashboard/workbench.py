@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.identify.calibration import (
@@ -36,9 +37,10 @@ from collector_model.inputs.datasets import (
     match_columns,
     read_csv_text,
 )
-from collector_model.inputs.spec import MACHINE_UNITS, MachineSpec
+from collector_model.inputs.spec import MachineSpec
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
+from collector_model.parameters import parameters
 from collector_model.studies import analysis
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
@@ -279,8 +281,8 @@ def parameter_table(wb):
 
 def machine_table(machine):
     """The machine constants the model uses, one row each with its unit."""
-    return pd.DataFrame([{"constant": name, "value": float(getattr(machine, name)), "unit": unit}
-                         for name, unit in MACHINE_UNITS.items()])
+    return pd.DataFrame([{"constant": name, "description": p.label, "value": float(getattr(machine, name)), "unit": p.unit}
+                         for name, p in parameters(MachineSpec).items()])
 
 
 def calibration_summary(cal):
@@ -373,10 +375,10 @@ class MapRequest:
     """
 
     axis: str = "displacement"
-    engine_speed_range_rpm: tuple = (1700.0, 2600.0)
+    engine_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
     second_range: tuple = (0.0, 100.0)
     resolution: int = 101
-    optimal_speed_range_rpm: tuple = (1700.0, 2600.0)
+    optimal_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
     pump_pressure_bar: float | None = None
     sprocket_torque_nm: float | None = None
 
@@ -463,6 +465,18 @@ def optimal_table(bundle):
     """Fuel-optimal operation of both systems in one table."""
     return pd.concat([bundle.optimal_full.assign(system="full system"),
                       bundle.optimal_driving.assign(system="driving only")], ignore_index=True)
+
+
+def engine_speed_span(cal):
+    """``(lowest, highest)`` engine speed of the calibration's full-load curve [rpm]: the bounds of every speed slider."""
+    return float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
+
+
+def default_search_range(cal):
+    """Engine speeds searched for the optimum unless the user says otherwise [rpm], within the full-load curve."""
+    n_lo, n_hi = engine_speed_span(cal)
+    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
+    return max(n_lo, lo), min(n_hi, hi)
 
 
 def travel_speed_limit(cal, engine_speed_rpm):

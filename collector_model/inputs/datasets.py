@@ -15,11 +15,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
-DEFAULT_FUEL_DENSITY_KG_PER_L = 0.835
+DEFAULT_FUEL_DENSITY_KG_PER_L = D.FUEL_DENSITY_KG_PER_L
 
 # Unit choices: canonical column -> {unit label: multiplier to the canonical unit}. Fuel in L/h
 # is multiplied by the fuel density instead (see _convert_units).
@@ -85,6 +86,7 @@ class DatasetType:
 
 
 _SPEED = (0.0, 5000.0, False)
+_PRESSURE_MAX, _FLOW_MAX = D.PRESSURE_SENSOR_RANGE_BAR[1], D.HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN[1]
 FIELD_TESTS = DatasetType(
     "field", "Field condition summaries",
     (
@@ -95,9 +97,9 @@ FIELD_TESTS = DatasetType(
                ("travel_speed", "travel_speed_mps", "speed_m_per_s", "vehicle_speed", "ground_speed"),
                bounds=(0.0, 3.0, False)),
         Column("pump_pressure_bar", "pump pressure [bar]", True,
-               ("pump_pressure", "pressure_bar", "pressure", "p_bar"), bounds=(0.0, 250.0, False)),
+               ("pump_pressure", "pressure_bar", "pressure", "p_bar"), bounds=(0.0, _PRESSURE_MAX, False)),
         Column("pump_flow_l_per_min", "pump flow [L/min]", True,
-               ("pump_flow", "pump_flow_lpm", "flow_l_per_min", "flow_lpm", "flow"), bounds=(0.0, 70.0, False)),
+               ("pump_flow", "pump_flow_lpm", "flow_l_per_min", "flow_lpm", "flow"), bounds=(0.0, _FLOW_MAX, False)),
         Column("sprocket_torque_nm", "total (left + right) sprocket torque [N m]", True,
                ("sprocket_torque", "torque_nm", "total_sprocket_torque_nm", "torque"), bounds=(0.0, 5000.0, False)),
         Column("sprocket_speed_rpm", "mean sprocket speed [rpm]; derived from travel speed when absent", False,
@@ -127,9 +129,9 @@ HYDRAULIC_TESTS = DatasetType(
         Column("hydraulic_power_kw", "required hydraulic power [kW]", False, ("hydraulic_power", "p_h_kw"),
                bounds=(0.0, 200.0, False)),
         Column("pump_pressure_bar", "pump pressure [bar] (with flow, instead of hydraulic power)", False,
-               ("pump_pressure", "pressure_bar", "pressure"), bounds=(0.0, 250.0, False)),
+               ("pump_pressure", "pressure_bar", "pressure"), bounds=(0.0, _PRESSURE_MAX, False)),
         Column("pump_flow_l_per_min", "pump flow [L/min] (with pressure, instead of hydraulic power)", False,
-               ("pump_flow", "pump_flow_lpm", "flow_lpm"), bounds=(0.0, 70.0, False)),
+               ("pump_flow", "pump_flow_lpm", "flow_lpm"), bounds=(0.0, _FLOW_MAX, False)),
         Column("engine_power_kw", "net engine power [kW]", False, ("engine_power", "p_th_kw"),
                bounds=(0.0, 500.0, False)),
         Column("fuel_rate_kg_per_h", "fuel rate [kg/h] (engine power is then computed with the Willans line)",
@@ -304,9 +306,10 @@ def _convert_units(values, canonical, unit, fuel_density_kg_per_l, name):
         raise InputError(f"unknown unit '{unit}'", file=name, column=canonical,
                          expected=f"one of {', '.join(choices) or 'the canonical unit'}")
     if canonical == "fuel_rate_kg_per_h":
-        if not fuel_density_kg_per_l or not 0.5 < fuel_density_kg_per_l < 1.2:
-            raise InputError(f"fuel density {fuel_density_kg_per_l} kg/L is implausible", file=name,
-                             column=canonical, expected="a density between 0.5 and 1.2 kg/L (diesel: about 0.835)")
+        low, high = D.FUEL_DENSITY_RANGE_KG_PER_L
+        if not fuel_density_kg_per_l or not low < fuel_density_kg_per_l < high:
+            raise InputError(f"fuel density {fuel_density_kg_per_l} kg/L is implausible", file=name, column=canonical,
+                             expected=f"a density between {low:g} and {high:g} kg/L (diesel: about {D.FUEL_DENSITY_KG_PER_L:g})")
         return values * fuel_density_kg_per_l
     return values * choices[unit]
 
@@ -327,7 +330,7 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         ``{canonical: header}`` overriding the automatic matching.
     units : dict, optional
         ``{canonical: unit}`` for columns recorded in another unit (see ``UNIT_CHOICES``).
-    fuel_density_kg_per_l : float, default 0.835
+    fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Used when fuel is given in L/h [kg/L].
 
     Returns
@@ -393,8 +396,13 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     return result
 
 
-def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=191.0, **kwargs):
+def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=None, **kwargs):
     """Field condition summaries (Table A1 layout); derives missing sprocket speed and powers.
+
+    Parameters
+    ----------
+    sprocket_pitch_diameter_mm : float, optional
+        Sprocket of the machine [mm] to derive a missing sprocket speed with; the study machine's when omitted.
 
     Extra keyword arguments go to :func:`load_dataset`.
     """
@@ -405,7 +413,8 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=191.0, **kwar
     if "field" not in df:
         df.insert(0, "field", "all")
     if "sprocket_speed_rpm" not in df:
-        df["sprocket_speed_rpm"] = sprocket_speed_from_travel_speed(df["travel_speed_m_per_s"], sprocket_pitch_diameter_mm)
+        diameter = sprocket_pitch_diameter_mm or MachineSpec.from_toml().sprocket_pitch_diameter_mm
+        df["sprocket_speed_rpm"] = sprocket_speed_from_travel_speed(df["travel_speed_m_per_s"], diameter)
     if "hydraulic_power_kw" not in df:
         df["hydraulic_power_kw"] = hydraulic_power(df["pump_pressure_bar"], df["pump_flow_l_per_min"])
     if "driving_power_kw" not in df:
@@ -471,7 +480,7 @@ class Datasets:
     full_load: pd.DataFrame
     hst_reference: pd.DataFrame
     sources: dict = field(default_factory=dict)
-    machine: MachineSpec = field(default_factory=MachineSpec)
+    machine: MachineSpec = field(default_factory=MachineSpec.from_toml)
 
     def with_table(self, key, frame, source):
         """A copy with one table (or, with key ``"machine"``, the machine specification) replaced."""

@@ -1,26 +1,8 @@
 """Scenario files: small TOML documents that change the baseline machine and the field it works in.
 
-Layout (every key optional; units in the names)::
-
-    name = "variable pump, 20 % less flow"
-    [hydraulics]
-    enabled = true                 # false: driving unit only
-    pump = "fixed"                 # or "variable": flow held at flow_l_per_min whatever the engine speed
-    flow_l_per_min = 18.0          # used when pump = "variable"
-    flow_scale = 1.0               # scales the fixed pump's flow
-    pressure_bar = 146.0           # representative working pressure (default: calibrated field mean)
-    efficiency = 0.72              # net hydraulic efficiency (default: calibrated)
-    relief_time_fraction = 0.0     # share of time at relief pressure (stones, jams)
-    relief_pressure_bar = 220.0
-    [driving]
-    sprocket_torque_nm = 709.0     # soil and crop load (default: calibrated field mean)
-    max_travel_speed_m_per_s = 0.9 # at 2600 rpm and full displacement: sub-transmission / final ratio
-    [field]
-    working_width_m = 1.24
-    field_efficiency = 0.75
-    fuel_density_kg_per_l = 0.835
-    co2_kg_per_l = 2.68
-    fuel_price_per_l = 0.0
+Every key is optional. Keys, tables, units and bounds are those declared on the fields of
+:class:`~collector_model.model.simulation.Scenario` (:func:`scenario_key_reference` lists them);
+the README's "Design studies" section shows a complete file, checked against them by the tests.
 """
 
 from __future__ import annotations
@@ -32,25 +14,10 @@ import tomli_w
 
 from collector_model.errors import InputError
 from collector_model.model.simulation import Scenario
+from collector_model.parameters import parameters
 
-#: (table, key) in the TOML file -> Scenario field.
-SCENARIO_KEYS = {
-    (None, "name"): "name",
-    ("hydraulics", "pump"): "pump",
-    ("hydraulics", "flow_l_per_min"): "variable_flow_l_per_min",
-    ("hydraulics", "flow_scale"): "pump_flow_scale",
-    ("hydraulics", "pressure_bar"): "pump_pressure_bar",
-    ("hydraulics", "efficiency"): "hydraulic_efficiency",
-    ("hydraulics", "relief_time_fraction"): "relief_time_fraction",
-    ("hydraulics", "relief_pressure_bar"): "relief_pressure_bar",
-    ("driving", "sprocket_torque_nm"): "sprocket_torque_nm",
-    ("driving", "max_travel_speed_m_per_s"): "max_travel_speed_m_per_s",
-    ("field", "working_width_m"): "working_width_m",
-    ("field", "field_efficiency"): "field_efficiency",
-    ("field", "fuel_density_kg_per_l"): "fuel_density_kg_per_l",
-    ("field", "co2_kg_per_l"): "co2_kg_per_l",
-    ("field", "fuel_price_per_l"): "fuel_price_per_l",
-}
+#: (table, key) in the TOML file -> Scenario field, from the fields' metadata.
+SCENARIO_KEYS = {p.key: name for name, p in parameters(Scenario).items()}
 _TABLES = ("hydraulics", "driving", "field")
 
 
@@ -92,6 +59,17 @@ def scenario_from_dict(doc, name="scenario.toml"):
     except InputError as exc:
         raise InputError(exc.message.replace(exc.column or "", _toml_key(exc.column)), file=name,
                          column=_toml_key(exc.column), expected=exc.expected) from None
+
+
+def scenario_key_reference():
+    """One row per scenario file key: ``table.key``, Scenario field, unit, bounds as text, label and help."""
+    rows = [{"key": "hydraulics.enabled", "field": "driving_only", "unit": "", "accepted": "true or false",
+             "label": "Hydraulic working system on (false: driving unit only)", "help": ""}]
+    for name, p in parameters(Scenario).items():
+        table, key = p.key
+        rows.append({"key": f"{table}.{key}" if table else key, "field": name, "unit": p.unit,
+                     "accepted": p.expected if p.bounds else "", "label": p.label, "help": p.help})
+    return rows
 
 
 def _toml_key(field_name):

@@ -10,6 +10,7 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.parameters import parameter, parameters
 
 DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 #: The study's machine, in ``DATA_DIR``.
@@ -19,6 +20,9 @@ MACHINE_SPEC_FILE = "machine_spec.toml"
 @dataclass(frozen=True)
 class MachineSpec:
     """Published machine constants the model uses.
+
+    Each field's label, unit, bounds and place in the TOML file are declared once in its metadata
+    (:func:`collector_model.parameters.parameters`); :meth:`from_toml` checks them.
 
     Attributes
     ----------
@@ -48,18 +52,37 @@ class MachineSpec:
         [rpm]
     """
 
-    pump_displacement_cc_per_rev: float = 14.0
-    pump_speed_ratio: float = 21.0 / 30.0
-    max_travel_speed_m_per_s: float = 0.9
-    reference_engine_speed_rpm: float = 2600.0
-    sprocket_pitch_diameter_mm: float = 191.0
-    static_mass_kg: float = 3320.0
-    rear_wheel_radius_mm: float = 95.5
-    coulomb_friction_coefficient: float = 0.228
-    rated_power_kw: float = 25.4
-    rated_speed_rpm: float = 2600.0
-    idle_speed_rpm: float = 1000.0
-    max_speed_rpm: float = 2800.0
+    pump_displacement_cc_per_rev: float = parameter(
+        label="Pump displacement", unit="cm3/rev", bounds=(0, 1000, False),
+        key=("hydraulic_working_system", "pump_displacement_cc_per_rev"))
+    pump_speed_ratio: float = parameter(
+        label="Pump speed / engine speed", unit="-", bounds=(0, 10, False),
+        key=("hydraulic_working_system", "engine_to_pump_pulley"),
+        help="Written in the file as the pulley [engine, pump], e.g. [30, 21].")
+    max_travel_speed_m_per_s: float = parameter(
+        label="Travel speed at full HST displacement and reference speed", unit="m/s", bounds=(0, 10, False),
+        key=("hst", "max_travel_speed_low_range_mps"))
+    reference_engine_speed_rpm: float = parameter(
+        label="Engine speed of that travel speed", unit="rpm", bounds=(0, 10000, False),
+        key=("hst", "reference_engine_speed_rpm"))
+    sprocket_pitch_diameter_mm: float = parameter(
+        label="Sprocket pitch diameter", unit="mm", bounds=(0, 2000, False),
+        key=("driving_unit", "sprocket_pitch_diameter_mm"))
+    static_mass_kg: float = parameter(
+        label="Mass with operators", unit="kg", bounds=(0, 100000, False), key=("collector", "static_mass_kg"))
+    rear_wheel_radius_mm: float = parameter(
+        label="Rear wheel radius", unit="mm", bounds=(0, 2000, False), key=("driving_unit", "rear_wheel_radius_mm"))
+    coulomb_friction_coefficient: float = parameter(
+        label="Coulomb friction coefficient", unit="-", bounds=(0, 5, False),
+        key=("driving_unit", "coulomb_friction_coefficient"))
+    rated_power_kw: float = parameter(
+        label="Rated engine power", unit="kW", bounds=(0, 1000, False), key=("engine", "rated_power_kw"))
+    rated_speed_rpm: float = parameter(
+        label="Rated engine speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "rated_speed_rpm"))
+    idle_speed_rpm: float = parameter(
+        label="Idle speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "idle_speed_rpm"))
+    max_speed_rpm: float = parameter(
+        label="Maximum engine speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "max_speed_rpm"))
 
     @classmethod
     def from_toml(cls, source=DATA_DIR / MACHINE_SPEC_FILE, name=None):
@@ -81,7 +104,8 @@ class MachineSpec:
             raise InputError(f"cannot read machine specification: {exc}", file=name,
                              expected="a TOML file in the layout of data/machine_spec.toml") from None
         values = {}
-        for field_name, (table, key) in TOML_KEYS.items():
+        for field_name, p in parameters(cls).items():
+            table, key = p.key
             try:
                 v = doc[table][key]
                 if field_name == "pump_speed_ratio":
@@ -94,6 +118,9 @@ class MachineSpec:
                                  ) from None
             if not is_finite_number(v) or not v > 0:
                 raise InputError(f"[{table}] {key} = {v!r} must be a positive number", file=name, column=f"{table}.{key}")
+            if not p.accepts(v):
+                raise InputError(f"[{table}] {key} = {v!r} is implausible", file=name, column=f"{table}.{key}",
+                                 expected=f"{p.expected} {p.unit}")
             values[field_name] = float(v)
         return cls(**values)
 
@@ -101,7 +128,7 @@ class MachineSpec:
         """TOML text of the keys the model reads; :meth:`from_toml` reads it back to an equal MachineSpec."""
         tables = {}
         for f in fields(self):
-            table, key = TOML_KEYS[f.name]
+            table, key = f.metadata["parameter"].key
             value = getattr(self, f.name)
             if f.name == "pump_speed_ratio":
                 # engine : pump pulley as integers where the ratio allows, else as (1, ratio)
@@ -112,25 +139,4 @@ class MachineSpec:
 
 
 #: Unit of each MachineSpec field.
-MACHINE_UNITS = {
-    "pump_displacement_cc_per_rev": "cm3/rev", "pump_speed_ratio": "-", "max_travel_speed_m_per_s": "m/s",
-    "reference_engine_speed_rpm": "rpm", "sprocket_pitch_diameter_mm": "mm", "static_mass_kg": "kg",
-    "rear_wheel_radius_mm": "mm", "coulomb_friction_coefficient": "-", "rated_power_kw": "kW", "rated_speed_rpm": "rpm",
-    "idle_speed_rpm": "rpm", "max_speed_rpm": "rpm",
-}
-
-#: Where each MachineSpec field stands in the specification TOML: (table, key).
-TOML_KEYS = {
-    "pump_displacement_cc_per_rev": ("hydraulic_working_system", "pump_displacement_cc_per_rev"),
-    "pump_speed_ratio": ("hydraulic_working_system", "engine_to_pump_pulley"),
-    "max_travel_speed_m_per_s": ("hst", "max_travel_speed_low_range_mps"),
-    "reference_engine_speed_rpm": ("hst", "reference_engine_speed_rpm"),
-    "sprocket_pitch_diameter_mm": ("driving_unit", "sprocket_pitch_diameter_mm"),
-    "static_mass_kg": ("collector", "static_mass_kg"),
-    "rear_wheel_radius_mm": ("driving_unit", "rear_wheel_radius_mm"),
-    "coulomb_friction_coefficient": ("driving_unit", "coulomb_friction_coefficient"),
-    "rated_power_kw": ("engine", "rated_power_kw"),
-    "rated_speed_rpm": ("engine", "rated_speed_rpm"),
-    "idle_speed_rpm": ("engine", "idle_speed_rpm"),
-    "max_speed_rpm": ("engine", "max_speed_rpm"),
-}
+MACHINE_UNITS = {name: p.unit for name, p in parameters(MachineSpec).items()}

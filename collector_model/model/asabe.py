@@ -7,12 +7,14 @@ Grisso et al. (2004, Applied Engineering in Agriculture 20(5): 553-561):
 - reduced throttle: multiply by ``1 - (N / N_rated - 1) (0.45 X - 0.877)``.
 
 The standard is written for rated PTO power of tractors; the collector's rated engine power
-(25.4 kW) stands in for it here.
+stands in for it here.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from collector_model import defaults as D
 
 ASABE_EQUATIONS = (
     "Q_full_throttle = (0.22 X + 0.096) P_rated  [L/h],  X = P / P_rated",
@@ -48,7 +50,8 @@ def asabe_reduced_throttle_multiplier(load_ratio, engine_speed_ratio):
     return 1 - (np.asarray(engine_speed_ratio, dtype=float) - 1) * (0.45 * np.asarray(load_ratio, dtype=float) - 0.877)
 
 
-def asabe_fuel_rate(engine_speed_rpm, engine_power_kw, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=0.835):
+def asabe_fuel_rate(engine_speed_rpm, engine_power_kw, rated_power_kw, rated_speed_rpm,
+                    fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L):
     """ASABE D497.7 fuel rate with the reduced-throttle correction, as mass flow [kg/h].
 
     Parameters
@@ -61,7 +64,7 @@ def asabe_fuel_rate(engine_speed_rpm, engine_power_kw, rated_power_kw, rated_spe
         [kW]
     rated_speed_rpm : float
         [rpm]
-    fuel_density_kg_per_l : float, default 0.835
+    fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         [kg/L]
     """
     x = np.asarray(engine_power_kw, dtype=float) / rated_power_kw

@@ -17,8 +17,8 @@ def max_travel_speed(engine_speed_rpm, max_travel_speed_m_per_s, reference_engin
     return max_travel_speed_m_per_s * np.asarray(engine_speed_rpm, dtype=float) / reference_engine_speed_rpm
 
 
-def displacement_ratio_from_travel_speed(travel_speed_m_per_s, engine_speed_rpm,
-                                         max_travel_speed_m_per_s=0.9, reference_engine_speed_rpm=2600.0):
+def displacement_ratio_from_travel_speed(travel_speed_m_per_s, engine_speed_rpm, max_travel_speed_m_per_s,
+                                         reference_engine_speed_rpm):
     """HST displacement ratio ``x = V / (V_max N / N_ref)`` [-] (article Eq. 5).
 
     Parameters
@@ -27,17 +27,17 @@ def displacement_ratio_from_travel_speed(travel_speed_m_per_s, engine_speed_rpm,
         Travel speed [m/s].
     engine_speed_rpm : array_like
         Engine speed [rpm].
-    max_travel_speed_m_per_s : float, default 0.9
+    max_travel_speed_m_per_s : float
         Travel speed at full displacement and the reference engine speed [m/s] (low range).
-    reference_engine_speed_rpm : float, default 2600
+    reference_engine_speed_rpm : float
         Engine speed at which ``max_travel_speed_m_per_s`` holds [rpm].
     """
     v_max = max_travel_speed(engine_speed_rpm, max_travel_speed_m_per_s, reference_engine_speed_rpm)
     return np.asarray(travel_speed_m_per_s, dtype=float) / v_max
 
 
-def travel_speed_from_displacement_ratio(displacement_ratio, engine_speed_rpm,
-                                         max_travel_speed_m_per_s=0.9, reference_engine_speed_rpm=2600.0):
+def travel_speed_from_displacement_ratio(displacement_ratio, engine_speed_rpm, max_travel_speed_m_per_s,
+                                         reference_engine_speed_rpm):
     """Travel speed ``V = V_max (N / N_ref) x`` [m/s] (article Eq. 5 inverted).
 
     Parameters
@@ -46,9 +46,9 @@ def travel_speed_from_displacement_ratio(displacement_ratio, engine_speed_rpm,
         HST displacement ratio [-], 0 to 1.
     engine_speed_rpm : array_like
         Engine speed [rpm].
-    max_travel_speed_m_per_s : float, default 0.9
-        [m/s]
-    reference_engine_speed_rpm : float, default 2600
+    max_travel_speed_m_per_s : float
+        Travel speed at full displacement and the reference engine speed [m/s].
+    reference_engine_speed_rpm : float
         [rpm]
     """
     v_max = max_travel_speed(engine_speed_rpm, max_travel_speed_m_per_s, reference_engine_speed_rpm)

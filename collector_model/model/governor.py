@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.model.simulation import simulate, simulate_at_travel_speed
 
@@ -103,7 +104,7 @@ def simulate_at_set_speed_and_travel_speed(set_engine_speed_rpm, travel_speed_m_
 
 
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
-                           set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=1.0):
+                           set_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, set_speed_step_rpm=1.0):
     """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
 
     Parameters as :func:`~collector_model.studies.analysis.fuel_optimal_operation`, with lever settings

@@ -8,8 +8,10 @@ from functools import cached_property
 import numpy as np
 import pandas as pd
 
-from collector_model.errors import InputError, is_finite_number
+from collector_model import defaults as D
+from collector_model.errors import InputError
 from collector_model.model import driving, engine, hydraulics
+from collector_model.parameters import check_bounds, parameter
 
 #: Reason codes of :attr:`SimulationResult.infeasible_reason` (simulate relies on FEASIBLE = 0, OVER_FULL_LOAD = 1).
 FEASIBLE, OVER_FULL_LOAD, OUTSIDE_SPEED_RANGE, OUTSIDE_DISPLACEMENT_RANGE, NO_OUTPUT_POWER = range(5)
@@ -29,7 +31,9 @@ class Scenario:
     """Changes to the calibrated baseline machine, and the field it works in.
 
     ``None`` means "as calibrated". Scenario files (TOML) map onto these fields, see
-    :mod:`collector_model.inputs.scenarios`.
+    :mod:`collector_model.inputs.scenarios`. Each field's label, unit, bounds, help and file key are
+    declared once in its metadata (:func:`collector_model.parameters.parameters`); ``__post_init__``
+    refuses values outside the bounds.
 
     Attributes
     ----------
@@ -68,43 +72,53 @@ class Scenario:
         Price per litre (any currency); 0 leaves cost out.
     """
 
-    name: str = "baseline"
+    name: str = parameter("baseline", label="Name", unit="", key=(None, "name"))
     driving_only: bool = False
-    pump: str = "fixed"
-    pump_flow_scale: float = 1.0
-    variable_flow_l_per_min: float = 18.0
-    pump_pressure_bar: float | None = None
-    hydraulic_efficiency: float | None = None
-    relief_time_fraction: float = 0.0
-    relief_pressure_bar: float = 220.0
-    sprocket_torque_nm: float | None = None
-    max_travel_speed_m_per_s: float | None = None
-    working_width_m: float = 1.24
-    field_efficiency: float = 0.75
-    fuel_density_kg_per_l: float = 0.835
-    co2_kg_per_l: float = 2.68
-    fuel_price_per_l: float = 0.0
+    pump: str = parameter("fixed", label="Pump", unit="", key=("hydraulics", "pump"),
+                          help='"fixed": flow follows engine speed; "variable": flow held at flow_l_per_min')
+    pump_flow_scale: float = parameter(
+        1.0, label="Fixed pump: flow scale", unit="-", bounds=(0, 10, True), key=("hydraulics", "flow_scale"),
+        help="Multiplies the fixed pump's flow (used when the pump is fixed).")
+    variable_flow_l_per_min: float = parameter(
+        18.0, label="Variable pump: flow", unit="L/min", bounds=(0, D.HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN[1], True),
+        key=("hydraulics", "flow_l_per_min"), help="Flow held whatever the engine speed (used when the pump is variable).")
+    pump_pressure_bar: float | None = parameter(
+        None, label="Working pressure", unit="bar", bounds=(0, D.MAX_HYDRAULIC_PRESSURE_BAR, True),
+        key=("hydraulics", "pressure_bar"), help="Representative pump pressure (default: calibrated field mean).")
+    hydraulic_efficiency: float | None = parameter(
+        None, label="Net hydraulic efficiency", unit="-", bounds=(0, 1, False), key=("hydraulics", "efficiency"),
+        help="Default: calibrated. A variable pump is assumed to keep it at part flow (optimistic).")
+    relief_time_fraction: float = parameter(
+        0.0, label="Share of time at relief pressure", unit="-", bounds=(0, 1, True),
+        key=("hydraulics", "relief_time_fraction"), help="Stones, jams: raises the time-averaged pressure.")
+    relief_pressure_bar: float = parameter(
+        D.RELIEF_PRESSURE_BAR, label="Relief valve setting", unit="bar", bounds=(0, D.MAX_HYDRAULIC_PRESSURE_BAR, False),
+        key=("hydraulics", "relief_pressure_bar"), help="Must be at or above the working pressure.")
+    sprocket_torque_nm: float | None = parameter(
+        None, label="Total sprocket torque", unit="N m", bounds=(0, 10000, True), key=("driving", "sprocket_torque_nm"),
+        help="Soil and crop load (default: calibrated field mean).")
+    max_travel_speed_m_per_s: float | None = parameter(
+        None, label="Travel speed at full displacement and reference speed", unit="m/s", bounds=(0, 5, False),
+        key=("driving", "max_travel_speed_m_per_s"), help="Sub-transmission / final ratio (default: the machine's).")
+    working_width_m: float = parameter(
+        D.WORKING_WIDTH_M, label="Working width", unit="m", bounds=(0, 20, False), key=("field", "working_width_m"))
+    field_efficiency: float = parameter(
+        0.75, label="Field efficiency (share of time collecting)", unit="-", bounds=(0, 1, False),
+        key=("field", "field_efficiency"))
+    fuel_density_kg_per_l: float = parameter(
+        D.FUEL_DENSITY_KG_PER_L, label="Fuel density", unit="kg/L", bounds=(*D.FUEL_DENSITY_RANGE_KG_PER_L, False),
+        key=("field", "fuel_density_kg_per_l"))
+    co2_kg_per_l: float = parameter(
+        2.68, label="CO2 per litre of fuel", unit="kg/L", bounds=(0, 10, True), key=("field", "co2_kg_per_l"),
+        help="CO2 emitted per litre of diesel burnt.")
+    fuel_price_per_l: float = parameter(
+        0.0, label="Fuel price", unit="per L", bounds=(0, 1e6, True), key=("field", "fuel_price_per_l"),
+        help="Any currency; 0 leaves cost out.")
 
     def __post_init__(self):
         if self.pump not in ("fixed", "variable"):
             raise InputError(f"scenario pump = {self.pump!r}", column="pump", expected='"fixed" or "variable"')
-        limits = {  # name: (low, high, low inclusive)
-            "pump_flow_scale": (0, 10, True), "variable_flow_l_per_min": (0, 70, True),
-            "pump_pressure_bar": (0, 400, True), "hydraulic_efficiency": (0, 1, False),
-            "relief_time_fraction": (0, 1, True), "relief_pressure_bar": (0, 400, False),
-            "sprocket_torque_nm": (0, 10000, True), "max_travel_speed_m_per_s": (0, 5, False),
-            "working_width_m": (0, 20, False), "field_efficiency": (0, 1, False),
-            "fuel_density_kg_per_l": (0.5, 1.2, False), "co2_kg_per_l": (0, 10, True), "fuel_price_per_l": (0, 1e6, True),
-        }
-        for name, (low, high, inclusive) in limits.items():
-            v = getattr(self, name)
-            if v is None:
-                continue
-            ok = is_finite_number(v)
-            ok = ok and (v >= low if inclusive else v > low) and v <= high
-            if not ok:
-                raise InputError(f"scenario {name} = {v!r} is impossible", column=name,
-                                 expected=f"a number {'>=' if inclusive else '>'} {low} and <= {high}")
+        check_bounds(self, "scenario")
 
 
 #: Every quantity of a SimulationResult, in table order.

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
@@ -18,7 +19,7 @@ def parse_range(text, name="range"):
         start, stop, step = (float(v) for v in str(text).split(":"))
     except ValueError:
         raise InputError(f"{name} '{text}' is not START:STOP:STEP",
-                         expected="three numbers separated by colons, e.g. 1700:2600:10") from None
+                         expected="three numbers separated by colons, e.g. 0:100:5") from None
     if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
         raise InputError(f"{name} '{text}' needs STOP >= START and STEP > 0")
     count = int(np.floor((stop - start) / step + 1e-9)) + 1
@@ -42,7 +43,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
     return simulate_at_travel_speed(n, v, calibration, scenario)
 
 
-def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=(1700.0, 2600.0),
+def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
                            engine_speed_step_rpm=1.0):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
@@ -56,7 +57,7 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     calibration : Calibration
     scenario : Scenario, optional
         ``Scenario(driving_only=True)`` for the driving unit alone.
-    engine_speed_range_rpm : (float, float), default (1700, 2600)
+    engine_speed_range_rpm : (float, float), default :data:`collector_model.defaults.ENGINE_SPEED_SEARCH_RPM`
         Engine speeds searched [rpm].
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
@@ -86,7 +87,7 @@ def map_travel_speeds(result, n_points=101):
     return np.linspace(max(float(np.nanmin(v)), v_max / 200.0), v_max, n_points)
 
 
-def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=(1700.0, 2600.0), n_points=101):
+def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, n_points=101):
     """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map."""
     return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm)
 

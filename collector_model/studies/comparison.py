@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
 from collector_model.identify.validation import validation_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
@@ -12,7 +13,7 @@ from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_operation
 
 
-def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=(1700.0, 2600.0),
+def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
                       engine_speed_step_rpm=1.0):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
@@ -48,7 +49,7 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     return table.sort_values(["request", "scenario_order"], kind="stable")[cols].reset_index(drop=True)
 
 
-def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=0.835,
+def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L,
                    scenario=None):
     """Fuel of each field condition by ASABE D497.7 and by the calibrated Willans line, against measured.
 
@@ -74,7 +75,7 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     return table, metrics
 
 
-def asabe_fuel_map(result, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=0.835):
+def asabe_fuel_map(result, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L):
     """ASABE D497.7 fuel rate [kg/h] at every point of a simulated map, from its engine speed and power.
 
     NaN where the map point is infeasible, so the baseline is compared only where the machine can run.

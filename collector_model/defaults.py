@@ -1,0 +1,26 @@
+"""The study's numbers the tool falls back on where neither the user nor the machine specification gives one.
+
+Source: Min et al., Actuators 2026, 15(1), 8 (see data/README.md). The study's machine itself is
+``data/machine_spec.toml``; this module holds the few of its numbers that act as defaults elsewhere,
+each named once so that no study literal is scattered through the code.
+"""
+
+#: Engine speeds searched for the fuel-optimal operating point [rpm]: the study engine's maximum-torque
+#: speed to its rated speed (Table 5), the band in which the study operated the collector.
+ENGINE_SPEED_SEARCH_RPM = (1700.0, 2600.0)
+
+#: Density of diesel fuel [kg/L], converting volumetric fuel rates and litres per hectare.
+FUEL_DENSITY_KG_PER_L = 0.835
+#: Plausible fuel densities [kg/L]: above the first, at most the second.
+FUEL_DENSITY_RANGE_KG_PER_L = (0.5, 1.2)
+
+#: Range of the study's pump pressure sensor [bar] (Table 3); measured pressures above it are refused.
+PRESSURE_SENSOR_RANGE_BAR = (0.0, 250.0)
+#: Range of the study's hydraulic flowmeter [L/min] (Table 3); measured flows above it are refused.
+HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN = (0.7, 70.0)
+#: Highest working or relief pressure a scenario or a map may ask for [bar] (gear pumps' rating).
+MAX_HYDRAULIC_PRESSURE_BAR = 400.0
+
+#: The study machine's relief valve setting [bar] (Table 2) and working width [m] (Table 1).
+RELIEF_PRESSURE_BAR = 220.0
+WORKING_WIDTH_M = 1.24
