@@ -69,8 +69,7 @@ def add_design_parser(subparsers):
                    help="working system's minimum flow [L/min] (default: the lowest pump flow of the field tests)")
     p.add_argument("--max-load-factor", type=float, default=DEFAULT_MAX_LOAD_FACTOR, metavar="M",
                    help=f"largest load factor, relief events included [-] (default {DEFAULT_MAX_LOAD_FACTOR})")
-    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP",
-                   help="engine speeds searched at each profile speed [rpm] (default 1700:2600:1)")
+    cli._add_search_option(p)
     p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
     p.add_argument("--out", metavar="BEST.toml", help="write the best design as a scenario file")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

@@ -29,6 +29,7 @@ import pandas as pd
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import qmc
 
+from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, scenario_to_toml
 from collector_model.model.fieldwork import field_capacity
@@ -172,7 +173,7 @@ class DesignProblem:
     profile: object
     calibration: object
     limits: OperatingLimits = field(default_factory=OperatingLimits)
-    engine_speed_range_rpm: tuple = (1700.0, 2600.0)
+    engine_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
     engine_speed_step_rpm: float = 1.0
     pump: str | None = None
 
