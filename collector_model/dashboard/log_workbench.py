@@ -104,53 +104,38 @@ class SettingField:
     help: str = ""
 
 
-#: Groups of settings, in the order shown; the read group is applied when the file is parsed.
+#: Groups of settings (the processing stages of LogSettings), in the order shown; the read group is applied
+#: when the file is parsed.
 SETTING_GROUPS = {"read": "Time base", "filter": "Filters", "windows": "Steady windows"}
 
-#: Choices of the text settings: field -> {value: description}.
-SETTING_CHOICES = {
-    "time_order": {"strict": "refuse time going backwards", "sort": "sort the rows by time (noted)"},
-    "on_gap": {"split": "keep the log; no window spans a gap", "reject": "refuse logs with gaps"},
+#: Display format and step of each numeric setting; label, unit, help and bounds come from LogSettings.
+SETTING_FORMATS = {
+    "gap_factor": ("%.2f", 0.1), "expected_sampling_rate_hz": ("%.3f", 1.0), "rate_tolerance": ("%.4f", 0.01),
+    "speed_smoothing_s": ("%.3f", 0.1), "travel_smoothing_s": ("%.3f", 0.1), "hampel_window_s": ("%.3f", 0.01),
+    "hampel_n_sigmas": ("%.2f", 0.5), "hampel_scale": ("%.4f", 0.01), "engine_speed_tolerance_rpm": ("%.1f", 5.0),
+    "travel_speed_tolerance_m_per_s": ("%.3f", 0.005), "min_duration_s": ("%.1f", 1.0),
+    "min_travel_speed_m_per_s": ("%.3f", 0.01), "settle_engine_speed_rpm": ("%.1f", 1.0),
+    "settle_travel_speed_m_per_s": ("%.4f", 0.005), "settle_persistence_s": ("%.3f", 0.1), "edge_guard_s": ("%.2f", 0.1),
 }
 
-#: Numeric settings; lower bounds follow LogSettings (exclusive bounds nudged inside).
-SETTING_FIELDS = (
-    SettingField("gap_factor", "Gap: a time step longer than", "median steps", "read", 1.01, 0.1, "%.2f",
-                 "A longer step is a gap: no steady window spans it."),
-    SettingField("expected_sampling_rate_hz", "Expected sampling rate (empty: not checked)", "Hz", "read", 0.001, 1.0,
-                 "%.3f", "A log whose detected rate differs by more than the tolerance is refused."),
-    SettingField("rate_tolerance", "Sampling rate tolerance", "-", "read", 0.0001, 0.01, "%.4f",
-                 "Relative tolerance on the expected sampling rate."),
-    SettingField("speed_smoothing_s", "Engine and sprocket speed moving average", "s", "filter", 0.0, 0.1, "%.3f",
-                 "Centred moving-average window (0: no smoothing)."),
-    SettingField("travel_smoothing_s", "Travel speed moving average", "s", "filter", 0.0, 0.1, "%.3f",
-                 "Smooths the GPS update steps (0: no smoothing)."),
-    SettingField("hampel_window_s", "Hampel window (fuel supply)", "s", "filter", 0.001, 0.01, "%.3f",
-                 "Full window of the Hampel filter; spikes shorter than half of it are removed."),
-    SettingField("hampel_n_sigmas", "Hampel threshold", "scaled MADs", "filter", 0.01, 0.5, "%.2f",
-                 "A sample further than this many scaled MADs from its rolling median is replaced by the median."),
-    SettingField("hampel_scale", "Hampel MAD scale", "-", "filter", 0.0001, 0.01, "%.4f",
-                 "MAD-to-standard-deviation factor (1.4826 for Gaussian noise)."),
-    SettingField("engine_speed_tolerance_rpm", "Engine speed tolerance ±", "rpm", "windows", 0.1, 5.0, "%.1f",
-                 "Steady: the smoothed engine speed stays within ± this for the minimum duration."),
-    SettingField("travel_speed_tolerance_m_per_s", "Travel speed tolerance ±", "m/s", "windows", 0.001, 0.005, "%.3f",
-                 "Steady: the smoothed travel speed stays within ± this."),
-    SettingField("min_duration_s", "Minimum window duration", "s", "windows", 0.1, 1.0, "%.1f",
-                 "Shortest steady window kept, after settling is removed."),
-    SettingField("min_travel_speed_m_per_s", "Minimum travel speed (0: keep stationary windows)", "m/s", "windows",
-                 0.0, 0.01, "%.3f", "Windows must be moving at least this fast."),
-    SettingField("settle_engine_speed_rpm", "Settling band, engine speed ±", "rpm", "windows", 0.1, 1.0, "%.1f",
-                 "A window starts once the engine speed has entered and stays in this band around its settled value "
-                 "(or 4 standard deviations, if wider)."),
-    SettingField("settle_travel_speed_m_per_s", "Settling band, travel speed ±", "m/s", "windows", 0.0001, 0.005,
-                 "%.4f", "The same band for travel speed."),
-    SettingField("settle_persistence_s", "Settling: departures lasting at least", "s", "windows", 0.001, 0.1, "%.3f",
-                 "Shorter departures from the settling band are noise of the smoothed signal."),
-    SettingField("edge_guard_s", "Edge guard trimmed off each end", "s", "windows", 0.0, 0.1, "%.2f",
-                 "A gradual change crosses the settling band only some time after it began."),
-)
 
-_GROUP_OF = {**{f.name: f.group for f in SETTING_FIELDS}, "time_order": "read", "on_gap": "read"}
+def _setting_field(f):
+    m = f.metadata
+    fmt, step = SETTING_FORMATS[f.name]
+    # an exclusive lower bound is nudged inside by the last digit shown
+    nudge = 0.0 if m["low_inclusive"] else 10.0 ** -int(fmt[2:-1])
+    return SettingField(f.name, m["label"], m["unit"], m["stage"], m["low"] + nudge, step, fmt, m["help"])
+
+
+_LOG_SETTINGS = fields(fieldlogs.LogSettings)
+
+#: Choices of the text settings: field -> {value: description}.
+SETTING_CHOICES = {f.name: dict(f.metadata["choices"]) for f in _LOG_SETTINGS if "choices" in f.metadata}
+
+#: Numeric settings, from the LogSettings field metadata.
+SETTING_FIELDS = tuple(_setting_field(f) for f in _LOG_SETTINGS if "choices" not in f.metadata)
+
+_GROUP_OF = {f.name: f.metadata["stage"] for f in _LOG_SETTINGS}
 
 
 def default_settings():

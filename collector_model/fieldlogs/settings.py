@@ -1,97 +1,125 @@
-"""LogSettings: every adjustable parameter of log loading, filtering and steady-window detection."""
+"""LogSettings: every adjustable parameter of log loading, filtering and steady-window detection, with its metadata.
+
+Each field declares its label, unit, help, lower bound and processing stage once, in its
+``dataclasses.field(metadata=...)``; :meth:`LogSettings.__post_init__` validates against those
+bounds, the dashboard builds its setting widgets from them
+(:data:`collector_model.dashboard.log_workbench.SETTING_FIELDS`) and the class docstring's
+attribute list is written from them.
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 from collector_model.errors import InputError, is_finite_number
+
+#: Processing stage that uses a setting: reading the file, filtering the signals, finding steady windows.
+STAGES = ("read", "filter", "windows")
+
+
+def _number(default, label, unit, stage, help, *, low=0.0, low_inclusive=False, optional=False):
+    """A numeric setting: finite, above ``low`` (or at it when ``low_inclusive``); None allowed when ``optional``."""
+    return field(default=default, metadata={"label": label, "unit": unit, "stage": stage, "help": help, "low": low,
+                                            "low_inclusive": low_inclusive, "optional": optional})
+
+
+def _choice(default, label, stage, help, choices):
+    """A text setting taking one of ``choices`` (``{value: description}``)."""
+    return field(default=default, metadata={"label": label, "unit": "", "stage": stage, "help": help,
+                                            "choices": choices})
 
 
 @dataclass(frozen=True)
 class LogSettings:
-    """Every adjustable parameter of log loading, filtering and steady-window detection.
+    # The docstring is written from the field metadata below (see _attributes_doc).
 
-    Attributes
-    ----------
-    time_order : {"strict", "sort"}
-        ``strict`` rejects time stamps that go backwards; ``sort`` sorts rows by time (note).
-    on_gap : {"split", "reject"}
-        ``split`` keeps a log with gaps (no window spans one); ``reject`` raises.
-    gap_factor : float, default 1.5
-        A time step longer than this many median steps is a gap [-].
-    expected_sampling_rate_hz : float or None
-        When given, a log whose detected rate differs by more than ``rate_tolerance`` is rejected [Hz].
-    rate_tolerance : float, default 0.02
-        Relative tolerance on ``expected_sampling_rate_hz`` [-].
-    speed_smoothing_s : float, default 0.5
-        Centred moving-average window of engine and sprocket speeds [s].
-    travel_smoothing_s : float, default 1.0
-        Centred moving-average window of travel speed; smooths the GPS update steps [s].
-    hampel_window_s : float, default 0.1
-        Full window of the Hampel filter on the fuel supply flow [s] (31 samples at 300 Hz);
-        spikes shorter than half of it are removed.
-    hampel_n_sigmas : float, default 3.0
-        Hampel threshold in scaled MADs [-].
-    hampel_scale : float, default 1.4826
-        MAD-to-standard-deviation factor of the Hampel filter (Gaussian consistency) [-].
-    engine_speed_tolerance_rpm : float, default 30
-        Steady: smoothed engine speed stays within +/- this of its mid-range for ``min_duration_s`` [rpm].
-    travel_speed_tolerance_m_per_s : float, default 0.03
-        Steady: smoothed travel speed stays within +/- this [m/s].
-    min_duration_s : float, default 20
-        Shortest steady window kept, after the settling transient is removed [s].
-    min_travel_speed_m_per_s : float or None, default 0.03
-        Windows must be moving at least this fast (stationary stretches are no field
-        condition); None keeps stationary windows [m/s].
-    settle_engine_speed_rpm : float, default 10
-        Settling band: a window starts once the smoothed engine speed has entered, and stays in,
-        +/- max(this, 4 standard deviations) around the window's settled (median) value, and ends
-        where it first leaves it again [rpm].
-    settle_travel_speed_m_per_s : float, default 0.01
-        The same band for travel speed [m/s].
-    settle_persistence_s : float, default 1.0
-        Only departures from the settling band lasting at least this long count (shorter ones
-        are noise of the smoothed signal) [s].
-    edge_guard_s : float, default 0.5
-        Trimmed off both ends of a window after the settling band: a gradual change (the lever
-        moved back at the end) crosses the band only some time after it began [s].
-    """
-
-    time_order: str = "strict"
-    on_gap: str = "split"
-    gap_factor: float = 1.5
-    expected_sampling_rate_hz: float | None = None
-    rate_tolerance: float = 0.02
-    speed_smoothing_s: float = 0.5
-    travel_smoothing_s: float = 1.0
-    hampel_window_s: float = 0.1
-    hampel_n_sigmas: float = 3.0
-    hampel_scale: float = 1.4826
-    engine_speed_tolerance_rpm: float = 30.0
-    travel_speed_tolerance_m_per_s: float = 0.03
-    min_duration_s: float = 20.0
-    min_travel_speed_m_per_s: float | None = 0.03
-    settle_engine_speed_rpm: float = 10.0
-    settle_travel_speed_m_per_s: float = 0.01
-    settle_persistence_s: float = 1.0
-    edge_guard_s: float = 0.5
+    time_order: str = _choice("strict", "Time order", "read", "What to do with time stamps that go backwards.",
+                              {"strict": "refuse time going backwards", "sort": "sort the rows by time (noted)"})
+    on_gap: str = _choice("split", "On gap", "read", "What to do with a log that has gaps in time.",
+                          {"split": "keep the log; no window spans a gap", "reject": "refuse logs with gaps"})
+    gap_factor: float = _number(1.5, "Gap: a time step longer than", "median steps", "read",
+                                "A time step longer than this many median steps is a gap: no steady window spans it.",
+                                low=1.0)
+    expected_sampling_rate_hz: float | None = _number(
+        None, "Expected sampling rate (empty: not checked)", "Hz", "read",
+        "When given, a log whose detected rate differs by more than the tolerance is refused.", optional=True)
+    rate_tolerance: float = _number(0.02, "Sampling rate tolerance", "-", "read",
+                                    "Relative tolerance on the expected sampling rate.")
+    speed_smoothing_s: float = _number(0.5, "Engine and sprocket speed moving average", "s", "filter",
+                                       "Centred moving-average window of engine and sprocket speeds (0: no smoothing).",
+                                       low_inclusive=True)
+    travel_smoothing_s: float = _number(1.0, "Travel speed moving average", "s", "filter",
+                                        "Centred moving-average window of travel speed; smooths the GPS update steps "
+                                        "(0: no smoothing).", low_inclusive=True)
+    hampel_window_s: float = _number(0.1, "Hampel window (fuel supply)", "s", "filter",
+                                     "Full window of the Hampel filter on the fuel supply flow (31 samples at 300 Hz); "
+                                     "spikes shorter than half of it are removed.")
+    hampel_n_sigmas: float = _number(3.0, "Hampel threshold", "scaled MADs", "filter",
+                                     "A sample further than this many scaled MADs from its rolling median is replaced "
+                                     "by the median.")
+    hampel_scale: float = _number(1.4826, "Hampel MAD scale", "-", "filter",
+                                  "MAD-to-standard-deviation factor of the Hampel filter (1.4826 for Gaussian noise).")
+    engine_speed_tolerance_rpm: float = _number(30.0, "Engine speed tolerance ±", "rpm", "windows",
+                                                "Steady: the smoothed engine speed stays within ± this of its mid-range "
+                                                "for the minimum duration.")
+    travel_speed_tolerance_m_per_s: float = _number(0.03, "Travel speed tolerance ±", "m/s", "windows",
+                                                    "Steady: the smoothed travel speed stays within ± this.")
+    min_duration_s: float = _number(20.0, "Minimum window duration", "s", "windows",
+                                    "Shortest steady window kept, after the settling transient is removed.")
+    min_travel_speed_m_per_s: float | None = _number(
+        0.03, "Minimum travel speed (0: keep stationary windows)", "m/s", "windows",
+        "Windows must be moving at least this fast (stationary stretches are no field condition); "
+        "0 or None keeps stationary windows.", low_inclusive=True, optional=True)
+    settle_engine_speed_rpm: float = _number(10.0, "Settling band, engine speed ±", "rpm", "windows",
+                                             "A window starts once the smoothed engine speed has entered, and stays in, "
+                                             "± max(this, 4 standard deviations) around the window's settled (median) "
+                                             "value, and ends where it first leaves it again.")
+    settle_travel_speed_m_per_s: float = _number(0.01, "Settling band, travel speed ±", "m/s", "windows",
+                                                 "The same band for travel speed.")
+    settle_persistence_s: float = _number(1.0, "Settling: departures lasting at least", "s", "windows",
+                                          "Only departures from the settling band lasting at least this long count; "
+                                          "shorter ones are noise of the smoothed signal.")
+    edge_guard_s: float = _number(0.5, "Edge guard trimmed off each end", "s", "windows",
+                                  "Trimmed off both ends of a window after the settling band: a gradual change (the "
+                                  "lever moved back at the end) crosses the band only some time after it began.",
+                                  low_inclusive=True)
 
     def __post_init__(self):
-        if self.time_order not in ("strict", "sort"):
-            raise InputError(f"time_order = {self.time_order!r}", column="time_order", expected='"strict" or "sort"')
-        if self.on_gap not in ("split", "reject"):
-            raise InputError(f"on_gap = {self.on_gap!r}", column="on_gap", expected='"split" or "reject"')
         for f in fields(self):
-            if f.name in ("time_order", "on_gap"):
+            m, v = f.metadata, getattr(self, f.name)
+            if "choices" in m:
+                if v not in m["choices"]:
+                    raise InputError(f"{f.name} = {v!r}", column=f.name,
+                                     expected=" or ".join(f'"{c}"' for c in m["choices"]))
                 continue
-            v = getattr(self, f.name)
-            if v is None and f.name in ("expected_sampling_rate_hz", "min_travel_speed_m_per_s"):
+            if v is None and m["optional"]:
                 continue
-            ok = is_finite_number(v)
-            ok = ok and (v >= 0 if f.name in ("speed_smoothing_s", "travel_smoothing_s", "min_travel_speed_m_per_s",
-                                              "edge_guard_s") else v > 0)
-            if f.name == "gap_factor":
-                ok = ok and v > 1
-            if not ok:
+            low = m["low"]
+            if not (is_finite_number(v) and (v >= low if m["low_inclusive"] else v > low)):
                 raise InputError(f"log setting {f.name} = {v!r} is not allowed", column=f.name,
-                                 expected="a positive finite number" + (" above 1" if f.name == "gap_factor" else ""))
+                                 expected=_bound_text(m))
+
+
+def _bound_text(m):
+    if m["low_inclusive"]:
+        return f"a finite number >= {m['low']:g}"
+    return "a positive finite number" if m["low"] == 0 else f"a finite number above {m['low']:g}"
+
+
+def _attributes_doc(cls):
+    """Numpydoc attribute list of a settings dataclass from its field metadata."""
+    lines = []
+    for f in fields(cls):
+        m = f.metadata
+        if "choices" in m:
+            lines += [f"{f.name} : {{{', '.join(repr(c) for c in m['choices'])}}}, default {f.default!r}",
+                      f"    {m['help']} " + "; ".join(f"``{c}``: {text}" for c, text in m["choices"].items()) + "."]
+            continue
+        kind = "float or None" if m["optional"] else "float"
+        lines += [f"{f.name} : {kind}, default {f.default!r}",
+                  f"    {m['help']} Must be {_bound_text(m)}{' or None' if m['optional'] else ''} [{m['unit']}]."]
+    return "\n".join(lines)
+
+
+LogSettings.__doc__ = ("Every adjustable parameter of log loading, filtering and steady-window detection.\n\n"
+                       "Attributes\n----------\n" + _attributes_doc(LogSettings))
