@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
@@ -33,7 +34,7 @@ MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]
 
 
-#: Quantities a map PNG can show (SimulationResult attributes; figures.MAP_QUANTITIES knows each).
+#: Quantities a map PNG can show (SimulationResult attributes; plots.MAP_QUANTITIES knows each).
 PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "load_factor", "travel_speed_m_per_s",
                   "hydraulic_share", "load_reserve_kw", "relief_engine_power_kw"]
 
@@ -203,13 +204,12 @@ def cmd_map(args):
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
     _emit(frame[columns], args.out)
     if args.png:
-        from collector_model import export
-        from collector_model.plots import figures
+        from collector_model import export, plots
 
-        key = next(k for k, spec in figures.MAP_QUANTITIES.items() if spec[0] == args.quantity)
+        key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == args.quantity)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
                                                                          (float(speeds[0]), float(speeds[-1])))
-        fig = figures.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
+        fig = plots.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
         Path(args.png).write_bytes(export.figure_png_bytes(fig))
     return 0
 
@@ -318,6 +318,13 @@ def _add_scenario_options(p):
     p.add_argument("--sprocket-torque-nm", type=float, metavar="T", help="representative sprocket torque [N m]")
 
 
+def _add_search_option(p):
+    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
+    p.add_argument("--engine-speed", default=f"{lo:g}:{hi:g}:1", metavar="START:STOP:STEP",
+                   help=f"engine speeds searched [rpm] (default {lo:g}:{hi:g}:1, the study engine's maximum-torque "
+                        "speed to its rated speed)")
+
+
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
     p.add_argument("--monte-carlo", type=int, metavar="N", help=text)
     p.add_argument("--seed", type=int, default=0, help="random seed of the Monte Carlo draws (default 0)")
@@ -365,8 +372,7 @@ def build_parser():
     _add_dataset_options(p)
     _add_scenario_options(p)
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP",
-                   help="engine speeds searched [rpm] (default 1700:2600:1)")
+    _add_search_option(p)
     p.add_argument("--out", metavar="optimum.csv")
     p.add_argument("--json", action="store_true")
     p.add_argument("--set-speed", action="store_true", help="search governor lever settings instead of actual speeds")
@@ -377,7 +383,7 @@ def build_parser():
     p.add_argument("scenarios", nargs="+", metavar="S.toml", help="scenario files; the first is the reference")
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP", help="engine speeds searched [rpm]")
+    _add_search_option(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
