@@ -9,10 +9,11 @@ import pandas as pd
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage
 
+from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.errors import InputError
 from collector_model.fieldlogs.reading import FieldLog
 from collector_model.fieldlogs.settings import LogSettings
-from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
+from collector_model.inputs.units import check_fuel_density
 from collector_model.model import driving
 
 
@@ -215,18 +216,12 @@ def fuel_mass_rate(fuel_supply_l_per_min, fuel_return_l_per_min, fuel_density_kg
         Flow in the supply line to the injection pump [L/min].
     fuel_return_l_per_min : array_like
         Flow in the return line from the injectors [L/min].
-    fuel_density_kg_per_l : float, default 0.835
+    fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Fuel density [kg/L].
     """
-    _check_density(fuel_density_kg_per_l)
+    check_fuel_density(fuel_density_kg_per_l)
     net = np.asarray(fuel_supply_l_per_min, dtype=float) - np.asarray(fuel_return_l_per_min, dtype=float)
     return net * 60.0 * fuel_density_kg_per_l
-
-
-def _check_density(rho, name=None):
-    if isinstance(rho, bool) or not isinstance(rho, (int, float, np.floating)) or not 0.5 < rho < 1.2:
-        raise InputError(f"fuel density {rho!r} kg/L is implausible", file=name, column="fuel_density_kg_per_l",
-                         expected="a density between 0.5 and 1.2 kg/L (diesel: about 0.835)")
 
 
 @dataclass(frozen=True)
@@ -272,7 +267,7 @@ def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY
         From :func:`read_log`.
     settings : LogSettings, optional
         Filter windows (seconds) and Hampel threshold.
-    fuel_density_kg_per_l : float, default 0.835
+    fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Fuel density [kg/L].
     sprocket_pitch_diameter_mm : float, default 191
         Converts between sprocket speed and travel speed when one of them is missing [mm].
@@ -282,7 +277,7 @@ def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY
     FilteredLog
     """
     s = settings or LogSettings()
-    _check_density(fuel_density_kg_per_l, log.name)
+    check_fuel_density(fuel_density_kg_per_l, log.name)
     d, rate, notes = log.data, log.sampling_rate_hz, []
     n = len(d)
     w_speed = window_samples(s.speed_smoothing_s, rate)

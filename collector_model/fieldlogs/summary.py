@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.errors import InputError
 from collector_model.fieldlogs.channels import FIELD_REQUIRED, SUMMARY_COLUMNS
 from collector_model.fieldlogs.filters import filter_log
 from collector_model.fieldlogs.reading import FieldLog, read_log
 from collector_model.fieldlogs.settings import LogSettings
 from collector_model.fieldlogs.windows import find_steady_windows
-from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.model import driving, engine, hydraulics
 
 _STD_COLUMNS = ("engine_speed_rpm", "travel_speed_m_per_s", "sprocket_speed_left_rpm", "sprocket_speed_right_rpm",
@@ -181,7 +181,7 @@ def summarize_log(source, *, name=None, column_map=None, units=None, settings=No
         ``{canonical: unit label}`` (see :func:`read_log`).
     settings : LogSettings, optional
         All parameters; defaults when omitted.
-    fuel_density_kg_per_l : float, default 0.835
+    fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Fuel density for L/min -> kg/h [kg/L].
     calibration : Calibration, optional
         Willans line for engine power and sprocket diameter; the default calibration when omitted.

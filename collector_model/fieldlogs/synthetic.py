@@ -11,13 +11,14 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 from scipy import signal
 
+from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
+from collector_model.defaults import PRESSURE_SENSOR_RANGE_BAR
 from collector_model.fieldlogs.summary import _default_calibration
-from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.model import engine
 
 #: Noise of the synthetic sensors (1 standard deviation), from article Table 3 and data/machine_spec.toml.
 SYNTHETIC_NOISE = {
-    "pump_pressure_bar": 0.005 * 250.0,       # 0.5 % of the 250 bar range (+/- 1.25 bar)
+    "pump_pressure_bar": 0.005 * PRESSURE_SENSOR_RANGE_BAR[1],  # 0.5 % of the 250 bar range (+/- 1.25 bar)
     "pump_flow_l_per_min": 0.3,               # 0.4 % (+/- 0.3 L/min)
     "fuel_l_per_min": 0.0075 * 4.0,           # 0.75 % of the 4 L/min range (+/- 0.03 L/min), each line
     "encoder_pulses_per_rev": 3600,           # sprocket speed: pulse counting per sample

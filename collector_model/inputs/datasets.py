@@ -22,7 +22,7 @@ from collector_model.errors import InputError
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
 from collector_model.inputs.text import NULL_VALUES, decode_text, header_cells, sniff_format, source_bytes, source_name
-from collector_model.inputs.units import column_units
+from collector_model.inputs.units import check_fuel_density, column_units
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
 DEFAULT_FUEL_DENSITY_KG_PER_L = D.FUEL_DENSITY_KG_PER_L
@@ -248,10 +248,7 @@ def _convert_units(values, canonical, unit, fuel_density_kg_per_l, name):
                          expected=f"one of {', '.join(choices) or 'the canonical unit'}")
     factor = choices[unit].factor
     if factor is None:  # volumetric fuel rate
-        low, high = D.FUEL_DENSITY_RANGE_KG_PER_L
-        if not fuel_density_kg_per_l or not low < fuel_density_kg_per_l < high:
-            raise InputError(f"fuel density {fuel_density_kg_per_l} kg/L is implausible", file=name, column=canonical,
-                             expected=f"a density between {low:g} and {high:g} kg/L (diesel: about {D.FUEL_DENSITY_KG_PER_L:g})")
+        check_fuel_density(fuel_density_kg_per_l, name, canonical)
         return values * fuel_density_kg_per_l
     return values * factor
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from collector_model import defaults as D
+from collector_model.errors import InputError
 from collector_model.inputs.columns import header_key
 
 
@@ -122,3 +124,21 @@ def column_units(column):
 def factor(column, unit):
     """Multiplier from ``unit`` to the canonical unit of ``column`` (None: volumetric fuel, needs a density)."""
     return column_units(column)[unit].factor
+
+
+def check_fuel_density(rho, name=None, column="fuel_density_kg_per_l"):
+    """Raise InputError unless ``rho`` is a plausible fuel density (:data:`collector_model.defaults.FUEL_DENSITY_RANGE_KG_PER_L`).
+
+    Parameters
+    ----------
+    rho : float
+        Fuel density [kg/L].
+    name : str, optional
+        File name for the message.
+    column : str
+        Column (or setting) named in the message.
+    """
+    low, high = D.FUEL_DENSITY_RANGE_KG_PER_L
+    if isinstance(rho, bool) or not isinstance(rho, (int, float, np.floating)) or not low < rho < high:
+        raise InputError(f"fuel density {rho} kg/L is implausible", file=name, column=column,
+                         expected=f"a density between {low:g} and {high:g} kg/L (diesel: about {D.FUEL_DENSITY_KG_PER_L:g})")
