@@ -10,8 +10,8 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.inputs.embedded import DATA_DIR
 
-DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 #: The study's machine, in ``DATA_DIR``.
 MACHINE_SPEC_FILE = "machine_spec.toml"
 

@@ -1,0 +1,54 @@
+"""The package installs from the checkout with its data and declares what requirements*.txt install."""
+
+import json
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+from packaging.requirements import Requirement
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _names(lines):
+    return {Requirement(line).name.lower() for line in lines}
+
+
+def _requirements_file(name):
+    lines = (ROOT / name).read_text(encoding="utf-8").splitlines()
+    return [line.split("#")[0].strip() for line in lines if line.split("#")[0].strip() and not line.startswith("-r")]
+
+
+def test_requirements_files_match_pyproject():
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    extras = project["optional-dependencies"]
+    declared = _names(project["dependencies"]) | _names(extras["dashboard"])
+    assert _names(_requirements_file("requirements.txt")) == declared, (
+        "requirements.txt and pyproject.toml differ: declare each runtime package in [project] dependencies "
+        "(core) or the dashboard extra, and list the same packages in requirements.txt")
+    dev = _names(r for r in extras["dev"] if not r.startswith("collector-model"))
+    assert _names(_requirements_file("requirements-dev.txt")) == dev
+
+
+@pytest.mark.slow
+def test_installed_wheel_validates_like_the_checkout(tmp_path):
+    venv = tmp_path / "venv"
+    # No network: the venv sees the installed dependencies and build backend, and pip builds without isolation.
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True)
+    python = venv / "bin" / "python"
+    subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
+                    "--disable-pip-version-check", "--no-index", str(ROOT)], check=True, cwd=tmp_path)
+    run = lambda *args, cwd: subprocess.run([*args], check=True, cwd=cwd, capture_output=True, text=True).stdout  # noqa: E731
+    where = json.loads(run(str(python), "-c", "import json, collector_model.inputs.spec as s, "
+                           "collector_model.dashboard.study_workbench as w; "
+                           "print(json.dumps([str(s.DATA_DIR), sorted(p.name for p in w.EXAMPLE_SCENARIOS_DIR.glob('*.toml'))]))",
+                           cwd=tmp_path))
+    data_dir = Path(where[0])
+    assert data_dir.is_relative_to(venv) and data_dir.parts[-2:] == ("collector_model", "data")
+    assert where[1] == sorted(p.name for p in (ROOT / "data" / "scenarios").glob("*.toml"))
+    assert {p.name for p in data_dir.glob("*.csv")} == {p.name for p in (ROOT / "data").glob("*.csv")}
+    installed = json.loads(run(str(python), "-m", "collector_model", "validate", "--json", cwd=tmp_path))
+    checkout = json.loads(run(sys.executable, "-m", "collector_model", "validate", "--json", cwd=ROOT))
+    assert installed == checkout and installed["fuel_rate"]["n"] == 36
