@@ -8,16 +8,9 @@ from numpy.testing import assert_allclose
 from scipy import stats
 
 from collector_model.errors import InfeasibleRequestError, InputError
-from collector_model.identify.calibration import calibrate
 from collector_model.model import simulation
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies import analysis
-
-
-@pytest.fixture(scope="module")
-def cal():
-    return calibrate().calibration
-
 
 # --- ranges --------------------------------------------------------------------------------------------
 

@@ -9,8 +9,6 @@ import pytest
 from bad_inputs import CALIBRATION_CASES, CASES, FIELD
 from test_app import downloads, new_app, open_page, state  # noqa: F401  (downloads is a fixture)
 
-from collector_model.identify.calibration import default_calibration
-
 
 @pytest.fixture(scope="module")
 def data_page():
@@ -51,16 +49,15 @@ def test_awkward_but_valid_files_are_taken(case):
     assert state(at).datasets.sources[case.dataset] == case.filename
 
 
-GOOD = default_calibration().to_json()
-
-
-@pytest.mark.parametrize("text,pattern", [
-    (GOOD.replace('"schema_version": 1', '"schema_version": 7'), r"schema version 7 is newer"),
-    (GOOD[:200], r"not valid JSON"),
-    (json.dumps({**json.loads(GOOD), "hydraulic_efficiency": [0.7]}), r"'hydraulic_efficiency' must be a finite number"),
-    ("\x00\x01binary", r"not valid JSON"),
+@pytest.mark.parametrize("spoil,pattern", [  # each spoils the default calibration's JSON text
+    (lambda good: good.replace('"schema_version": 1', '"schema_version": 7'), r"schema version 7 is newer"),
+    (lambda good: good[:200], r"not valid JSON"),
+    (lambda good: json.dumps({**json.loads(good), "hydraulic_efficiency": [0.7]}),
+     r"'hydraulic_efficiency' must be a finite number"),
+    (lambda good: "\x00\x01binary", r"not valid JSON"),
 ])
-def test_bad_calibration_upload_keeps_state(text, pattern):
+def test_bad_calibration_upload_keeps_state(spoil, pattern, cal):
+    text = spoil(cal.to_json())
     at = open_page(new_app(), "calibration")
     before = state(at)
     errors = upload(at, "upload_calibration", "cal.json", text.encode(), "application/json")

@@ -20,22 +20,7 @@ ETA_H, ETA_V, HST_FACTOR = 0.70, 0.96, 0.88
 A0, A1, B_COEFFS = 0.45, 0.50, (0.44, -0.18, 0.044)
 
 
-@pytest.fixture(scope="module")
-def default():
-    return datasets.default_datasets()
-
-
-@pytest.fixture(scope="module")
-def report():
-    return calibrate()
-
-
-@pytest.fixture(scope="module")
-def cal(report):
-    return report.calibration
-
-
-def synthetic_datasets(default, with_engine_power=True):
+def synthetic_datasets(base, with_engine_power=True):
     """Field, hydraulic, no-load and full-load tables generated exactly from known parameters."""
     rng = np.random.default_rng(7)
     m = 30
@@ -48,8 +33,8 @@ def synthetic_datasets(default, with_engine_power=True):
     n_d = 60 * v / (np.pi * 0.191)
     p_d = 2 * np.pi * torque * n_d / 60000
     x = v / (0.9 * n / 2600)
-    ref = driving.HstEfficiencyCurve(tuple(default.hst_reference["displacement_ratio"]),
-                                     tuple(default.hst_reference["efficiency"]))
+    ref = driving.HstEfficiencyCurve(tuple(base.hst_reference["displacement_ratio"]),
+                                     tuple(base.hst_reference["efficiency"]))
     p_e = p_h / ETA_H + p_d / (HST_FACTOR * ref.reference(x))
     k = n / 1000
     fuel = A0 + A1 * k + p_e * (B_COEFFS[0] + B_COEFFS[1] * k + B_COEFFS[2] * k**2)
@@ -70,16 +55,16 @@ def synthetic_datasets(default, with_engine_power=True):
     nl_speeds = np.linspace(1000, 2800, 7)
     no_load = pd.DataFrame({"engine_speed_rpm": nl_speeds, "fuel_rate_kg_per_h": A0 + A1 * nl_speeds / 1000})
     truth = dict(p=p, torque=torque)
-    return datasets.Datasets(field, hydraulic, no_load, full_load, default.hst_reference,
+    return datasets.Datasets(field, hydraulic, no_load, full_load, base.hst_reference,
                              {"field": "synthetic field", "hydraulic": "synthetic hydraulic"}), truth
 
 
 # --- identification ------------------------------------------------------------------------------------
 
 
-def test_calibration_recovers_synthetic_parameters(default):
-    ds, truth = synthetic_datasets(default)
-    rep = calibrate(ds)
+def test_calibration_recovers_synthetic_parameters(ds):
+    synth, truth = synthetic_datasets(ds)
+    rep = calibrate(synth)
     c = rep.calibration
     assert c.hydraulic_efficiency == pytest.approx(ETA_H, rel=1e-12)
     assert c.hydraulic_efficiency_std == pytest.approx(0.0, abs=1e-12)
@@ -96,27 +81,27 @@ def test_calibration_recovers_synthetic_parameters(default):
     assert_allclose(rep.hst_points["residual"], 0.0, atol=1e-10)
 
 
-def test_engine_curves_route_recovers_synthetic_parameters(default):
-    ds, _ = synthetic_datasets(default, with_engine_power=False)
+def test_engine_curves_route_recovers_synthetic_parameters(ds):
+    synth, _ = synthetic_datasets(ds, with_engine_power=False)
     # no engine power column: "auto" takes the engine-curve route, field engine power comes from fuel
     for source in ("auto", "engine-curves"):
-        c = calibrate(ds, willans_source=source).calibration
+        c = calibrate(synth, willans_source=source).calibration
         assert c.willans.source == "full-load curve"
         assert c.willans.no_load.r2 == pytest.approx(1.0)
         assert_allclose(c.willans.slope_coeffs_kg_per_kwh, B_COEFFS, atol=1e-9)
         assert c.hst.correction_factor == pytest.approx(HST_FACTOR, rel=1e-8)
     with pytest.raises(InputError, match=r"file 'synthetic field', column 'engine_power_kw': the Willans line from "
                                          r"samples needs an engine power column"):
-        calibrate(ds, willans_source="samples")
+        calibrate(synth, willans_source="samples")
 
 
-def test_calibrated_model_reproduces_synthetic_field(default):
+def test_calibrated_model_reproduces_synthetic_field(ds):
     # fit -> model -> data: the simulation at each condition, with that condition's own pressure and torque
     from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 
-    ds, _ = synthetic_datasets(default)
-    c = calibrate(ds).calibration
-    f = ds.field
+    synth, _ = synthetic_datasets(ds)
+    c = calibrate(synth).calibration
+    f = synth.field
     for i in range(0, len(f), 7):
         row = f.iloc[i]
         sim = simulate_at_travel_speed(row["engine_speed_rpm"], row["travel_speed_m_per_s"], c,
@@ -126,17 +111,17 @@ def test_calibrated_model_reproduces_synthetic_field(default):
         assert float(sim.fuel_rate_kg_per_h) == pytest.approx(row["fuel_rate_kg_per_h"], rel=1e-9)
 
 
-def test_default_calibration_report_tables(report, default):
+def test_default_calibration_report_tables(report, ds):
     c = report.calibration
     h = report.hydraulic_tests
-    assert_allclose(h["engine_power_used_kw"], default.hydraulic["engine_power_kw"], rtol=0, atol=0)
-    assert_allclose(h["hydraulic_efficiency"], default.hydraulic["hydraulic_power_kw"] / default.hydraulic["engine_power_kw"])
+    assert_allclose(h["engine_power_used_kw"], ds.hydraulic["engine_power_kw"], rtol=0, atol=0)
+    assert_allclose(h["hydraulic_efficiency"], ds.hydraulic["hydraulic_power_kw"] / ds.hydraulic["engine_power_kw"])
     assert c.hydraulic_efficiency == pytest.approx(h["hydraulic_efficiency"].mean())
     assert c.hydraulic_efficiency_std == pytest.approx(h["hydraulic_efficiency"].std(ddof=1))
     pts = report.hst_points
     assert len(pts) == 36
     assert_allclose(pts["residual"], pts["field_efficiency"] - pts["scaled_curve_efficiency"], atol=1e-12)
-    x = default.field["travel_speed_m_per_s"] / (0.9 * default.field["engine_speed_rpm"] / 2600)
+    x = ds.field["travel_speed_m_per_s"] / (0.9 * ds.field["engine_speed_rpm"] / 2600)
     assert_allclose(pts["displacement_ratio"], x)
     assert report.willans_flags == []
     assert c.willans.source == "samples"
@@ -163,18 +148,18 @@ def test_unknown_options_rejected():
         calibrate(hydraulic_engine_power="guess")
 
 
-def test_hydraulic_tests_without_power_or_fuel_rejected(default):
-    hyd = default.hydraulic.drop(columns=["engine_power_kw", "fuel_rate_kg_per_h"])
+def test_hydraulic_tests_without_power_or_fuel_rejected(ds):
+    hyd = ds.hydraulic.drop(columns=["engine_power_kw", "fuel_rate_kg_per_h"])
     with pytest.raises(InputError, match=r"column 'fuel_rate_kg_per_h': hydraulic tests need a fuel rate column"):
-        calibrate(default.with_table("hydraulic", hyd, "h.csv"))
+        calibrate(ds.with_table("hydraulic", hyd, "h.csv"))
 
 
-def test_field_power_leaving_nothing_for_the_drive_rejected(default):
-    f = default.field.copy()
+def test_field_power_leaving_nothing_for_the_drive_rejected(ds):
+    f = ds.field.copy()
     f.loc[2, "engine_power_kw"] = 5.0  # below P_h / eta_h = 4.22 / 0.72 + driving power
     with pytest.raises(InputError, match=r"file 'bad.csv', column 'engine_power_kw', row 3: field engine power leaves no "
                                          r"plausible power for the drive"):
-        calibrate(default.with_table("field", f, "bad.csv"))
+        calibrate(ds.with_table("field", f, "bad.csv"))
 
 
 def test_willans_flags_for_implausible_slope():
@@ -330,8 +315,8 @@ def test_to_json_writes_reprs_and_lists(cal):
     assert replace(cal, provenance={}).to_dict()["provenance"] == {}
 
 
-def test_calibration_of_a_one_row_field_table_can_be_saved(default):
-    one = default.field.drop(columns=["engine_power_kw"]).head(1)
-    c = calibrate(default.with_table("field", one, "one.csv")).calibration
+def test_calibration_of_a_one_row_field_table_can_be_saved(ds):
+    one = ds.field.drop(columns=["engine_power_kw"]).head(1)
+    c = calibrate(ds.with_table("field", one, "one.csv")).calibration
     back = Calibration.from_json(c.to_json())
     assert back.hst.correction_factor == c.hst.correction_factor

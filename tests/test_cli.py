@@ -19,7 +19,6 @@ import pytest
 from numpy.testing import assert_allclose
 
 from collector_model.cli.main import PNG_QUANTITIES, build_parser, main
-from collector_model.identify.calibration import calibrate
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -51,11 +50,6 @@ def run_json(capsys, *argv):
 
 def read_csv(text):
     return pd.read_csv(io.StringIO(text))
-
-
-@pytest.fixture(scope="module")
-def cal():
-    return calibrate().calibration
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -411,8 +405,8 @@ def _bad_field_csv(tmp):
     return path
 
 
-def _future_calibration(tmp):
-    doc = calibrate().calibration.to_dict()
+def _future_calibration(tmp, cal):
+    doc = cal.to_dict()
     doc["schema_version"] = 99
     path = tmp / "future.json"
     path.write_text(json.dumps(doc), encoding="utf-8")
@@ -426,34 +420,35 @@ def _bad_segments(tmp):
 
 
 ERROR_CASES = {
-    "missing field file": (lambda t: ["validate", "--field", t / "nope.csv"],
+    "missing field file": (lambda t, cal: ["validate", "--field", t / "nope.csv"],
                            r"error: file '[^']*nope\.csv': cannot read the file: No such file"),
-    "missing calibration file": (lambda t: ["validate", "--calibration", t / "nope.json"],
+    "missing calibration file": (lambda t, cal: ["validate", "--calibration", t / "nope.json"],
                                  r"error: file 'nope\.json': cannot read the file"),
-    "missing segments file": (lambda t: ["duty-cycle", t / "nope.csv"], r"error: file '[^']*nope\.csv': cannot read the file"),
-    "malformed range": (lambda t: ["map", "--engine-speed", "1700:2600", "--displacement", "0:100:50"],
+    "missing segments file": (lambda t, cal: ["duty-cycle", t / "nope.csv"],
+                              r"error: file '[^']*nope\.csv': cannot read the file"),
+    "malformed range": (lambda t, cal: ["map", "--engine-speed", "1700:2600", "--displacement", "0:100:50"],
                         r"error: --engine-speed '1700:2600' is not START:STOP:STEP"),
-    "reversed range": (lambda t: ["optimum", "--travel-speed", "0.5:0.1:0.1"],
+    "reversed range": (lambda t, cal: ["optimum", "--travel-speed", "0.5:0.1:0.1"],
                        r"error: --travel-speed '0\.5:0\.1:0\.1' needs STOP >= START and STEP > 0"),
-    "bad CSV column": (lambda t: ["validate", "--field", _bad_field_csv(t)],
+    "bad CSV column": (lambda t, cal: ["validate", "--field", _bad_field_csv(t)],
                        r"error: file 'bad_field\.csv': missing required column\(s\) fuel_rate_kg_per_h"),
-    "scenario unknown key": (lambda t: ["map", "--engine-speed", "1700:2600:450", "--displacement", "0:100:50",
+    "scenario unknown key": (lambda t, cal: ["map", "--engine-speed", "1700:2600:450", "--displacement", "0:100:50",
                                         "--scenario", SCENARIOS / "unknown_key.toml"],
                              r"error: file 'unknown_key\.toml', column 'hydraulics\.flow_scal': unknown key"),
-    "compare unknown key": (lambda t: ["compare", SCENARIOS / "baseline.toml", SCENARIOS / "unknown_key.toml",
+    "compare unknown key": (lambda t, cal: ["compare", SCENARIOS / "baseline.toml", SCENARIOS / "unknown_key.toml",
                                        "--travel-speed", "0.3:0.3:0.1"],
                             r"error: file 'unknown_key\.toml', column 'hydraulics\.flow_scal'"),
-    "future calibration": (lambda t: ["validate", "--calibration", _future_calibration(t)],
+    "future calibration": (lambda t, cal: ["validate", "--calibration", _future_calibration(t, cal)],
                            r"error: file 'future\.json', column 'schema_version': schema version 99 is newer"),
-    "negative segment duration": (lambda t: ["duty-cycle", _bad_segments(t)],
+    "negative segment duration": (lambda t, cal: ["duty-cycle", _bad_segments(t)],
                                   r"error: column 'duration_s', row 2: segment value is not a positive number"),
 }
 
 
 @pytest.mark.parametrize("case", list(ERROR_CASES))
-def test_errors_print_one_line_and_exit_2(capsys, tmp_path, case):
+def test_errors_print_one_line_and_exit_2(capsys, tmp_path, cal, case):
     build, pattern = ERROR_CASES[case]
-    rc, out, err = run(capsys, *build(tmp_path))
+    rc, out, err = run(capsys, *build(tmp_path, cal))
     assert rc == 2
     assert out == ""
     assert "Traceback" not in err

@@ -28,32 +28,27 @@ def raw_rows(name):
         return list(csv.DictReader(fh))
 
 
-@pytest.fixture(scope="module")
-def default():
-    return datasets.default_datasets()
+# --- the embedded ds dataset -------------------------------------------------------------------
 
 
-# --- the embedded default dataset -------------------------------------------------------------------
-
-
-def test_default_datasets_load(default):
-    assert len(default.field) == 36
-    assert len(default.hydraulic) == 9
-    assert len(default.no_load) == 21
-    assert len(default.full_load) == 11
-    assert len(default.hst_reference) == 21
-    assert sorted(default.field["field"].unique()) == ["A", "B", "C", "D"]
-    for key, frame in [("field", default.field), ("hydraulic", default.hydraulic)]:
-        assert default.sources[key] == f"default: data/{datasets.DATASET_TYPES[key].default_file}"
+def test_default_datasets_load(ds):
+    assert len(ds.field) == 36
+    assert len(ds.hydraulic) == 9
+    assert len(ds.no_load) == 21
+    assert len(ds.full_load) == 11
+    assert len(ds.hst_reference) == 21
+    assert sorted(ds.field["field"].unique()) == ["A", "B", "C", "D"]
+    for key, frame in [("field", ds.field), ("hydraulic", ds.hydraulic)]:
+        assert ds.sources[key] == f"default: data/{datasets.DATASET_TYPES[key].default_file}"
         assert frame.attrs["source"] == datasets.DATASET_TYPES[key].default_file
 
 
-def test_default_field_table_equals_the_csv(default):
+def test_default_field_table_equals_the_csv(ds):
     rows = raw_rows("field_tests.csv")
     for column in ("engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "engine_power_kw"):
-        assert_allclose(default.field[column], [float(r[column]) for r in rows], rtol=0, atol=0)
+        assert_allclose(ds.field[column], [float(r[column]) for r in rows], rtol=0, atol=0)
     # Table A1 first and last rows as printed in the article
-    first, last = default.field.iloc[0], default.field.iloc[-1]
+    first, last = ds.field.iloc[0], ds.field.iloc[-1]
     assert (first["engine_speed_rpm"], first["fuel_rate_kg_per_h"], first["engine_power_kw"]) == (1831.0, 3.37, 7.87)
     assert (last["engine_speed_rpm"], last["fuel_rate_kg_per_h"], last["engine_power_kw"]) == (2402.0, 5.05, 13.02)
 
@@ -63,8 +58,8 @@ def test_reconstructed_files_are_labelled_reconstructed():
         assert "reconstructed" in datasets.DATASET_TYPES[key].default_file
 
 
-def test_default_full_load_curve_published_points(default):
-    fl = default.full_load.set_index("engine_speed_rpm")
+def test_default_full_load_curve_published_points(ds):
+    fl = ds.full_load.set_index("engine_speed_rpm")
     # Table 2: maximum torque 105 N m at 1700 rpm; rated 25.4 kW at 2600 rpm; idle 1000, maximum 2800 rpm
     assert fl.loc[1700.0, "torque_nm"] == 105.0
     assert fl["torque_nm"].max() == 105.0
@@ -252,25 +247,25 @@ def test_ragged_row_rejected():
         datasets.load_field_tests(text.encode(), name="ragged.csv")
 
 
-def test_semicolon_delimiter_with_decimal_commas_accepted(default):
+def test_semicolon_delimiter_with_decimal_commas_accepted(ds):
     lines = FIELD_CSV.decode().splitlines()
     text = "\n".join([lines[0].replace(",", ";")] + [ln.replace(",", ";").replace(".", ",") for ln in lines[1:]])
     df = datasets.load_field_tests(text.encode(), name="semicolon.csv")
-    pd.testing.assert_frame_equal(df, default.field, check_like=True, check_exact=False, rtol=1e-15,
+    pd.testing.assert_frame_equal(df, ds.field, check_like=True, check_exact=False, rtol=1e-15,
                                   check_dtype=False)
 
 
-def test_tab_delimiter_accepted(default):
+def test_tab_delimiter_accepted(ds):
     text = FIELD_CSV.decode().replace(",", "\t")
     df = datasets.load_field_tests(text.encode(), name="tabs.tsv")
-    assert_allclose(df["fuel_rate_kg_per_h"], default.field["fuel_rate_kg_per_h"])
+    assert_allclose(df["fuel_rate_kg_per_h"], ds.field["fuel_rate_kg_per_h"])
 
 
-def test_utf8_bom_and_utf16_accepted(default):
+def test_utf8_bom_and_utf16_accepted(ds):
     for data in (b"\xef\xbb\xbf" + FIELD_CSV, FIELD_CSV.decode().encode("utf-16")):
         df = datasets.load_field_tests(data, name="bom.csv")
         assert df.columns[1] == "engine_speed_rpm"
-        assert_allclose(df["engine_speed_rpm"], default.field["engine_speed_rpm"])
+        assert_allclose(df["engine_speed_rpm"], ds.field["engine_speed_rpm"])
 
 
 def test_excel_and_binary_files_rejected():
@@ -289,7 +284,7 @@ def test_unreadable_path_rejected(tmp_path):
         datasets.load_field_tests(tmp_path / "absent.csv")
 
 
-def test_file_object_and_path_sources(tmp_path, default):
+def test_file_object_and_path_sources(tmp_path, ds):
     path = tmp_path / "copy.csv"
     path.write_bytes(FIELD_CSV)
     from_path = datasets.load_field_tests(path)
@@ -297,7 +292,7 @@ def test_file_object_and_path_sources(tmp_path, default):
     with open(path, "rb") as fh:
         from_file = datasets.load_field_tests(fh)
     pd.testing.assert_frame_equal(from_path, from_file)
-    pd.testing.assert_frame_equal(from_path, default.field)
+    pd.testing.assert_frame_equal(from_path, ds.field)
 
 
 def test_full_load_speeds_must_increase():
@@ -326,11 +321,11 @@ def test_hydraulic_tests_from_pressure_and_flow():
         datasets.load_hydraulic_tests(text.encode(), name="h.csv")
 
 
-def test_with_table_leaves_original_untouched(default):
-    other = default.field.head(3)
-    changed = default.with_table("field", other, "upload: three.csv")
+def test_with_table_leaves_original_untouched(ds):
+    other = ds.field.head(3)
+    changed = ds.with_table("field", other, "upload: three.csv")
     assert len(changed.field) == 3 and changed.sources["field"] == "upload: three.csv"
-    assert len(default.field) == 36 and default.sources["field"].startswith("default:")
+    assert len(ds.field) == 36 and ds.sources["field"].startswith("default:")
 
 
 def test_template_csv_round_trips():

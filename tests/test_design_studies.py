@@ -28,7 +28,6 @@ from collector_model.identify.uncertainty import (
     monte_carlo_calibration,
 )
 from collector_model.identify.validation import QUANTITIES, validate, validation_metrics
-from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
 from collector_model.model import engine, governor
 from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
@@ -41,16 +40,6 @@ DATA = Path(__file__).parent / "data"
 N_OP, X_OP = 2600.0, 0.5  # the operating point of the knob tests
 V_OP = 0.9 * (N_OP / 2600) * X_OP  # 0.45 m/s (Eq. 5)
 D_SPROCKET_M = 0.191
-
-
-@pytest.fixture(scope="module")
-def ds():
-    return datasets.default_datasets()
-
-
-@pytest.fixture(scope="module")
-def cal(ds):
-    return calibrate(ds).calibration
 
 
 @pytest.fixture(scope="module")

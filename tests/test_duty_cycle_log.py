@@ -6,7 +6,6 @@ import pytest
 from collector_model.cli import main as cli
 from collector_model.errors import InputError
 from collector_model.fieldlogs import logs
-from collector_model.identify.calibration import default_calibration
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.studies.duty_cycle import block_means, evaluate_log_duty_cycle
 
@@ -20,8 +19,7 @@ def test_block_means_by_hand():
         block_means(t, {}, 0)
 
 
-def test_log_duty_cycle_matches_logged_fuel_of_a_synthetic_log():
-    cal = default_calibration()
+def test_log_duty_cycle_matches_logged_fuel_of_a_synthetic_log(cal):
     synth = logs.synthetic_log(seed=3, n_conditions=3, sampling_rate_hz=100.0, calibration=cal)
     filtered = logs.filter_log(logs.read_log(synth.log))
     result = evaluate_log_duty_cycle(filtered, cal, step_s=1.0)

@@ -13,13 +13,11 @@ from hypothesis import strategies as st
 
 from collector_model.cli import main as cli
 from collector_model.errors import InputError
-from collector_model.identify.calibration import Calibration, calibrate, default_calibration
-from collector_model.inputs.datasets import LOADERS, default_datasets
+from collector_model.identify.calibration import Calibration, calibrate
+from collector_model.inputs.datasets import LOADERS
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.model.simulation import Scenario
 from collector_model.studies.analysis import simulate_map
-
-CAL = default_calibration()
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
@@ -34,9 +32,9 @@ def test_loader_answers_every_file(case):
         assert case.filename in str(info.value)
 
 
-def test_awkward_encodings_load_the_same_numbers():
+def test_awkward_encodings_load_the_same_numbers(ds):
     by_name = {c.name: LOADERS["field"](c.content, name=c.filename) for c in CASES if c.message is None}
-    reference = default_datasets().field
+    reference = ds.field
     for name, frame in by_name.items():
         numbers = frame.drop(columns="field")
         pd.testing.assert_frame_equal(numbers, reference.drop(columns="field"), check_dtype=False, obj=name)
@@ -48,11 +46,10 @@ def test_latin1_text_is_decoded():
 
 
 @pytest.mark.parametrize("case", CALIBRATION_CASES, ids=[c.name for c in CALIBRATION_CASES])
-def test_unidentifiable_data_is_refused_by_calibration(case):
+def test_unidentifiable_data_is_refused_by_calibration(case, ds):
     frame = LOADERS[case.dataset](case.content, name=case.filename)
-    ds = default_datasets().with_table(case.dataset, frame, case.filename)
     with pytest.raises(InputError, match=case.message):
-        calibrate(ds)
+        calibrate(ds.with_table(case.dataset, frame, case.filename))
 
 
 def _one_line_error(capsys, argv, pattern):
@@ -78,24 +75,28 @@ def test_million_row_field_file_loads(tmp_path):
     assert frame["hydraulic_power_kw"].sum() > 0
 
 
-# Calibration JSON
-GOOD = CAL.to_json()
+# Calibration JSON: each case spoils the default calibration's JSON text
+def _changed(**keys):
+    return lambda good: json.dumps({**json.loads(good), **keys})
 
 
-@pytest.mark.parametrize("text,pattern", [
-    (GOOD.replace('"schema_version": 1', '"schema_version": 99'), r"schema version 99 is newer than this tool reads"),
-    (GOOD[: len(GOOD) // 2], r"not valid JSON"),
-    ("", r"not valid JSON"),
-    ("[1, 2]", r"top level is not an object"),
-    (GOOD.replace('"hydraulic_efficiency": 0.', '"hydraulic_efficiency": "0.'), r"not valid JSON|must be a finite number"),
-    (json.dumps({**json.loads(GOOD), "hydraulic_efficiency": "high"}), r"'hydraulic_efficiency' must be a finite number"),
-    (json.dumps({**json.loads(GOOD), "pump_pressure_bar": None}), r"'pump_pressure_bar' must be a finite number"),
-    (json.dumps({**json.loads(GOOD), "willans": {"no_load": 1}}), r"malformed calibration"),
-    (json.dumps({**json.loads(GOOD), "extra": 1}), r"unknown keys extra"),
-    (json.dumps({k: v for k, v in json.loads(GOOD).items() if k != "hst"}), r"lacks hst"),
-    (json.dumps({**json.loads(GOOD), "schema_version": "1"}), r"schema_version is missing or not an integer"),
+@pytest.mark.parametrize("spoil,pattern", [
+    (lambda good: good.replace('"schema_version": 1', '"schema_version": 99'),
+     r"schema version 99 is newer than this tool reads"),
+    (lambda good: good[: len(good) // 2], r"not valid JSON"),
+    (lambda good: "", r"not valid JSON"),
+    (lambda good: "[1, 2]", r"top level is not an object"),
+    (lambda good: good.replace('"hydraulic_efficiency": 0.', '"hydraulic_efficiency": "0.'),
+     r"not valid JSON|must be a finite number"),
+    (_changed(hydraulic_efficiency="high"), r"'hydraulic_efficiency' must be a finite number"),
+    (_changed(pump_pressure_bar=None), r"'pump_pressure_bar' must be a finite number"),
+    (_changed(willans={"no_load": 1}), r"malformed calibration"),
+    (_changed(extra=1), r"unknown keys extra"),
+    (lambda good: json.dumps({k: v for k, v in json.loads(good).items() if k != "hst"}), r"lacks hst"),
+    (_changed(schema_version="1"), r"schema_version is missing or not an integer"),
 ])
-def test_bad_calibration_json(text, pattern, tmp_path, capsys):
+def test_bad_calibration_json(spoil, pattern, cal, tmp_path, capsys):
+    text = spoil(cal.to_json())
     with pytest.raises(InputError, match=pattern):
         Calibration.from_json(text, "cal.json")
     path = tmp_path / "cal.json"
@@ -130,8 +131,8 @@ cells = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.text(max_si
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.lists(cells, min_size=11, max_size=11), min_size=0, max_size=6), st.sampled_from([",", ";", "\t"]))
-def test_generated_tables_raise_only_input_error(rows, sep):
-    header = sep.join(default_datasets().field.columns)
+def test_generated_tables_raise_only_input_error(ds, rows, sep):
+    header = sep.join(ds.field.columns)
     body = "\n".join(sep.join("" if v is None else str(v) for v in r) for r in rows)
     try:
         LOADERS["field"]((header + "\n" + body).encode("utf-8"), name="gen.csv")
@@ -152,10 +153,10 @@ def test_arbitrary_bytes_raise_only_input_error(data):
 @settings(max_examples=60, deadline=None)
 @given(pressure=st.floats(0, 220), torque=st.floats(0, 5000), flow_scale=st.floats(0, 3),
        n_lo=st.floats(500, 3000), n_span=st.floats(0, 1000), driving_only=st.booleans())
-def test_map_values_are_finite_or_flagged(pressure, torque, flow_scale, n_lo, n_span, driving_only):
+def test_map_values_are_finite_or_flagged(cal, pressure, torque, flow_scale, n_lo, n_span, driving_only):
     sc = Scenario(pump_pressure_bar=pressure, sprocket_torque_nm=torque, pump_flow_scale=flow_scale,
                   driving_only=driving_only)
-    r = simulate_map(np.linspace(n_lo, n_lo + n_span, 7), np.linspace(-0.1, 1.1, 9), CAL, sc)
+    r = simulate_map(np.linspace(n_lo, n_lo + n_span, 7), np.linspace(-0.1, 1.1, 9), cal, sc)
     for name in ("engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "hydraulic_share"):
         values = getattr(r, name)
         assert np.all(np.isfinite(values[r.feasible])), name

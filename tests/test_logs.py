@@ -23,9 +23,9 @@ from hypothesis import strategies as st
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.fieldlogs import logs
-from collector_model.identify.calibration import calibrate, default_calibration
+from collector_model.identify.calibration import calibrate
 from collector_model.identify.validation import validate
-from collector_model.inputs.datasets import default_datasets, load_field_tests
+from collector_model.inputs.datasets import load_field_tests
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 
@@ -33,11 +33,6 @@ DATA = Path(__file__).resolve().parent.parent / "data"
 QUANTITIES = ["engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "pump_flow_l_per_min",
               "sprocket_torque_nm", "sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw",
               "fuel_rate_kg_per_h", "engine_power_kw"]
-
-
-@pytest.fixture(scope="module")
-def cal():
-    return default_calibration()
 
 
 @pytest.fixture(scope="module")
@@ -512,7 +507,7 @@ def test_progress_is_reported_from_0_to_1(small, cal):
     assert any("reading" in m for _, m in calls)
 
 
-def test_summary_feeds_calibrate_and_validate_directly(cal, tmp_path):
+def test_summary_feeds_calibrate_and_validate_directly(cal, ds, tmp_path):
     paths = []
     for seed, fld in ((21, "A"), (22, "B")):
         syn = logs.synthetic_log(seed, 5, calibration=cal, field=fld)
@@ -522,7 +517,7 @@ def test_summary_feeds_calibrate_and_validate_directly(cal, tmp_path):
     table = summary.table
     assert len(table) == 10 and not summary.unavailable
     assert list(table["field"].unique()) == ["A", "B"]
-    report = calibrate(default_datasets().with_table("field", table, "synthetic logs"))
+    report = calibrate(ds.with_table("field", table, "synthetic logs"))
     assert 0.5 < report.calibration.hydraulic_efficiency < 1
     assert 0.6 < report.calibration.hst.correction_factor < 1.2
     assert report.calibration.pump_volumetric_efficiency == pytest.approx(cal.pump_volumetric_efficiency, rel=0.01)

@@ -13,7 +13,6 @@ import pytest
 
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.validation import validate
-from collector_model.inputs.datasets import default_datasets
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import engine
 
@@ -27,13 +26,8 @@ R2_TOL, MAPE_TOL = 0.03, 1.0
 
 
 @pytest.fixture(scope="module")
-def ds():
-    return default_datasets()
-
-
-@pytest.fixture(scope="module")
-def reports():
-    return {"samples": calibrate(), "engine-curves": calibrate(willans_source="engine-curves")}
+def reports(ds, report):
+    return {"samples": report, "engine-curves": calibrate(ds, willans_source="engine-curves")}
 
 
 @pytest.fixture(scope="module")

@@ -7,14 +7,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 from collector_model.errors import InputError
-from collector_model.identify.calibration import calibrate
 from collector_model.model import simulation
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
-
-
-@pytest.fixture(scope="module")
-def cal():
-    return calibrate().calibration
 
 
 @pytest.fixture(scope="module")

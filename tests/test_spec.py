@@ -6,7 +6,6 @@ from collector_model.cli import main as cli
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
-from collector_model.inputs.datasets import default_datasets
 from collector_model.inputs.spec import DATA_DIR, MachineSpec
 
 
@@ -36,8 +35,7 @@ def test_bad_specification_is_refused(text, pattern):
     assert "file 'm.toml'" in str(info.value)
 
 
-def test_calibration_uses_the_machine_of_the_datasets():
-    ds = default_datasets()
+def test_calibration_uses_the_machine_of_the_datasets(ds):
     bigger = ds.with_table("machine", MachineSpec(pump_displacement_cc_per_rev=15.0), "m.toml")
     a, b = calibrate(ds).calibration, calibrate(bigger).calibration
     # the same measured flows from a larger pump: volumetric efficiency lower by 14/15

@@ -8,8 +8,6 @@ from numpy.testing import assert_allclose
 
 from collector_model.errors import InputError
 from collector_model.identify import validation
-from collector_model.identify.calibration import calibrate
-from collector_model.inputs.datasets import default_datasets
 from collector_model.model.simulation import simulate_at_travel_speed
 
 MEASURED = np.array([1.0, 2.0, 3.0, 4.0])
@@ -20,13 +18,8 @@ S_MM, S_SS, S_MS = 5.0, 4.5, 4.7
 
 
 @pytest.fixture(scope="module")
-def cal():
-    return calibrate().calibration
-
-
-@pytest.fixture(scope="module")
-def field():
-    return default_datasets().field
+def field(ds):
+    return ds.field
 
 
 def test_metrics_hand_computed():
