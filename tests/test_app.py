@@ -226,7 +226,7 @@ def test_bad_calibration_json_keeps_state():
 
 
 def test_inconsistent_calibration_option_shows_error_and_keeps_state():
-    """Table 6 engine power recomputed with Table A1's Willans line gives eta_h above 1 (NOTES.md)."""
+    """Table 6 engine power recomputed with Table A1's Willans line gives eta_h above 1 (docs/model.md)."""
     at = open_page(new_app(), "calibration")
     before = state(at)
     [hyd] = [s for s in at.selectbox if s.label.startswith("Engine power of the hydraulic")]

@@ -135,7 +135,7 @@ def test_calibrate_is_deterministic(cal):
 
 
 def test_hydraulic_engine_power_from_fuel_is_rejected_as_impossible():
-    # NOTES.md: Table 6 fuel with Table A1's Willans line gives eta_h above 1 (or negative engine power)
+    # docs/model.md: Table 6 fuel with Table A1's Willans line gives eta_h above 1 (or negative engine power)
     with pytest.raises(InputError, match=r"file 'default: data/hydraulic_tests.csv', column 'engine_power_kw', "
                                          r"rows 1, 2, 3, 4, 5, 6, 7, 8, 9: hydraulic efficiency P_h / P_e is impossible"):
         calibrate(hydraulic_engine_power="fuel")

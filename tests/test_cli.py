@@ -27,7 +27,7 @@ COMMANDS = ["calibrate", "validate", "map", "optimum", "compare", "duty-cycle", 
 QUANTITY_KEYS = ["hydraulic_power", "driving_power", "engine_power", "fuel_rate"]
 METRIC_KEYS = ["n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]
 PUBLISHED_R2 = {"hydraulic_power": 0.935, "driving_power": 0.981, "engine_power": 0.961, "fuel_rate": 0.975}
-README_MAPE = {"hydraulic_power": 2.44, "driving_power": 4.15, "engine_power": 2.08, "fuel_rate": 1.36}  # "MAPE here"
+README_MAPE = {"hydraulic_power": 2.44, "driving_power": 4.15, "engine_power": 2.08, "fuel_rate": 1.35}  # "MAPE here"
 # the map columns exactly as README "Command line" lists them
 README_MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min",
                       "hydraulic_power_kw", "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh",

@@ -95,7 +95,7 @@ def test_hst_reference_loses_2p5_percent_from_70_to_80(hst_pchip):
 
 
 def test_hst_reference_scaled_passes_through_field_points(hst_pchip):
-    # field efficiencies P_d / (P_e - P_h / eta_h) with eta_h = 0.72 (NOTES.md), factor by least squares
+    # field efficiencies P_d / (P_e - P_h / eta_h) with eta_h = 0.72 (docs/model.md), factor by least squares
     rows = raw_rows("field_tests.csv")
     col = lambda c: np.array([float(r[c]) for r in rows])  # noqa: E731
     x = col("travel_speed_m_per_s") / (0.9 * col("engine_speed_rpm") / 2600)

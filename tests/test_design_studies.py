@@ -33,6 +33,7 @@ from collector_model.model import engine, governor
 from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
 from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import evaluate_duty_cycle, evaluate_segments
 
@@ -678,7 +679,7 @@ def test_zero_load_runs_at_set_speed(cal):
 
 def test_fuel_optimal_set_speed_within_range(cal, droop):
     v = np.array([0.15, 0.3, 0.5])
-    table = governor.fuel_optimal_set_speed(v, cal, droop, set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=50.0)
+    table = analysis.fuel_optimal_set_speed(v, cal, droop, set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=50.0)
     assert table["feasible"].all()
     assert table["set_engine_speed_rpm"].between(1700, 2600).all()
     assert (table["set_engine_speed_rpm"] % 50 == 0).all()
@@ -693,7 +694,7 @@ def test_fuel_optimal_set_speed_within_range(cal, droop):
 
 def test_fuel_optimal_set_speed_rejects_bad_range(cal, droop):
     with pytest.raises(InputError, match=r"engine speed range 2600.0-1700.0 rpm with step 1.0 is not usable"):
-        governor.fuel_optimal_set_speed([0.3], cal, droop, set_speed_range_rpm=(2600.0, 1700.0))
+        analysis.fuel_optimal_set_speed([0.3], cal, droop, set_speed_range_rpm=(2600.0, 1700.0))
 
 
 # --------------------------------------------------------------------------------------------------------------

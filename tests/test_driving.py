@@ -33,7 +33,7 @@ def test_max_travel_speed_hand_computed():
 
 
 def test_displacement_ratio_hand_computed():
-    # Table A1 row 1: x = 0.116 / (0.9 * 1831 / 2600) = 0.183 (NOTES.md: "18 % displacement")
+    # Table A1 row 1: x = 0.116 / (0.9 * 1831 / 2600) = 0.183 (docs/model.md: "18 % displacement")
     x = driving.displacement_ratio_from_travel_speed(0.116, 1831.0)
     assert x == pytest.approx(0.116 / (0.9 * 1831 / 2600))
     assert x == pytest.approx(0.18, abs=0.005)
@@ -90,7 +90,7 @@ def test_sprocket_torque_coulomb_model():
 
 
 def test_field_hst_efficiency_hand_computed():
-    # NOTES.md, Table A1 row 1: 4.27 / 0.72 + 0.86 / eta_d = 7.87 -> eta_d = 0.86 / (7.87 - 4.27 / 0.72) = 0.443
+    # docs/model.md, Table A1 row 1: 4.27 / 0.72 + 0.86 / eta_d = 7.87 -> eta_d = 0.86 / (7.87 - 4.27 / 0.72) = 0.443
     eta = driving.field_hst_efficiency(0.86, 7.87, 4.27, 0.72)
     assert eta == pytest.approx(0.86 / (7.87 - 4.27 / 0.72))
     assert eta == pytest.approx(0.44, abs=0.005)

@@ -73,7 +73,7 @@ def test_fit_volumetric_efficiency_round_trip():
 
 
 def test_field_flows_imply_pump_at_0p7_engine_speed(field):
-    # NOTES.md: pump speed = 0.7 x engine speed; the field flows then give eta_v close to 0.99
+    # docs/model.md: pump speed = 0.7 x engine speed; the field flows then give eta_v close to 0.99
     eta = hydraulics.fit_volumetric_efficiency(floats(field, "engine_speed_rpm"), floats(field, "pump_flow_l_per_min"),
                                                14.0, 21 / 30)
     assert 0.98 < eta < 1.0
@@ -119,7 +119,7 @@ def test_table6_with_published_engine_power_gives_0p72(table6):
 
 
 def test_table6_fuel_with_table_a1_willans_line_is_impossible(field, table6):
-    # NOTES.md: Table 6 and Table A1 imply different Willans lines; Table A1's line applied to Table 6's
+    # docs/model.md: Table 6 and Table A1 imply different Willans lines; Table A1's line applied to Table 6's
     # fuel gives engine powers too low (some negative) for the hydraulic power measured.
     line = engine.fit_willans_line(floats(field, "engine_speed_rpm"), floats(field, "engine_power_kw"),
                                    floats(field, "fuel_rate_kg_per_h"))
@@ -132,7 +132,7 @@ def test_table6_fuel_with_table_a1_willans_line_is_impossible(field, table6):
 
 
 def test_table6_implies_its_own_willans_line(table6, field):
-    # NOTES.md: Table 6 fits fuel ~ -0.04 + 0.000369 N + 0.226 P_e; Table A1's intercept is ~0.7 kg/h higher
+    # docs/model.md: Table 6 fits fuel ~ -0.04 + 0.000369 N + 0.226 P_e; Table A1's intercept is ~0.7 kg/h higher
     n, p = floats(table6, "engine_speed_rpm"), floats(table6, "engine_power_kw")
     design = np.column_stack([np.ones_like(n), n, p])
     coef, *_ = np.linalg.lstsq(design, floats(table6, "fuel_rate_kg_per_h"), rcond=None)

@@ -100,7 +100,7 @@ def test_volumetric_efficiency_close_to_0p99(reports):
 
 
 def test_table_a1_row_1_drive_efficiency(reports):
-    # NOTES.md: 4.27 / 0.72 + 0.86 / eta_d = 7.87 gives eta_d = 0.44 at 18 % displacement
+    # docs/model.md: 4.27 / 0.72 + 0.86 / eta_d = 7.87 gives eta_d = 0.44 at 18 % displacement
     pts = reports["samples"].hst_points
     assert pts["displacement_ratio"][0] == pytest.approx(0.18, abs=0.005)
     assert pts["field_efficiency"][0] == pytest.approx(0.44, abs=0.01)

@@ -51,7 +51,7 @@ def test_hand_computed_point(cal):
 
 def test_power_balance_identity(cal, grid):
     _, _, r = grid
-    # P_e = P_h / eta_h + P_d / eta_d (article Eq. 4 as NOTES.md reads it)
+    # P_e = P_h / eta_h + P_d / eta_d (article Eq. 4 as docs/model.md reads it)
     assert_allclose(r.engine_power_kw, r.hydraulic_power_kw / cal.hydraulic_efficiency
                     + r.driving_power_kw / r.hst_efficiency, rtol=1e-13)
     assert_allclose(r.hydraulic_input_power_kw, r.hydraulic_power_kw / cal.hydraulic_efficiency, rtol=1e-13)

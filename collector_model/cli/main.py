@@ -221,7 +221,7 @@ def cmd_optimum(args):
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
     if args.set_speed:
-        table = governor.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, (float(speeds[0]), float(speeds[-1])),
+        table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, (float(speeds[0]), float(speeds[-1])),
                                                 step)
     else:
         table = analysis.fuel_optimal_operation(travel, cal, scenario, (float(speeds[0]), float(speeds[-1])), step)

@@ -493,7 +493,7 @@ def compute_set_speed_maps(calibration, request, droop):
                                                                          droop, sc)
     full, driving = sim(base), sim(drive)
     travel = analysis.map_travel_speeds(full)
-    opt = lambda sc: governor.fuel_optimal_set_speed(travel, calibration, droop, sc, request.optimal_speed_range_rpm)  # noqa: E731
+    opt = lambda sc: analysis.fuel_optimal_set_speed(travel, calibration, droop, sc, request.optimal_speed_range_rpm)  # noqa: E731
     reg = regression_or_none
     return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), reg(full), reg(driving), s, droop)
 

@@ -30,6 +30,12 @@ def asabe_full_throttle_fuel_rate(engine_power_kw, rated_power_kw):
         Engine power [kW].
     rated_power_kw : float
         Rated power [kW].
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     x = np.asarray(engine_power_kw, dtype=float) / rated_power_kw
     return (0.22 * x + 0.096) * rated_power_kw
@@ -44,6 +50,12 @@ def asabe_reduced_throttle_multiplier(load_ratio, engine_speed_ratio):
         ``X = P / P_rated`` [-].
     engine_speed_ratio : array_like
         ``N / N_rated`` [-].
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     return 1 - (np.asarray(engine_speed_ratio, dtype=float) - 1) * (0.45 * np.asarray(load_ratio, dtype=float) - 0.877)
 
@@ -63,6 +75,12 @@ def asabe_fuel_rate(engine_speed_rpm, engine_power_kw, rated_power_kw, rated_spe
         [rpm]
     fuel_density_kg_per_l : float, default 0.835
         [kg/L]
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     x = np.asarray(engine_power_kw, dtype=float) / rated_power_kw
     q_l_per_h = asabe_full_throttle_fuel_rate(engine_power_kw, rated_power_kw) * asabe_reduced_throttle_multiplier(

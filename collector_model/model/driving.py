@@ -13,7 +13,13 @@ STANDARD_GRAVITY_M_PER_S2 = 9.80665
 
 
 def max_travel_speed(engine_speed_rpm, max_travel_speed_m_per_s, reference_engine_speed_rpm):
-    """Travel speed at full HST displacement, proportional to engine speed [m/s]."""
+    """Travel speed at full HST displacement, proportional to engine speed [m/s].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (5). See docs/model.md.
+    """
     return max_travel_speed_m_per_s * np.asarray(engine_speed_rpm, dtype=float) / reference_engine_speed_rpm
 
 
@@ -31,6 +37,11 @@ def displacement_ratio_from_travel_speed(travel_speed_m_per_s, engine_speed_rpm,
         Travel speed at full displacement and the reference engine speed [m/s] (low range).
     reference_engine_speed_rpm : float, default 2600
         Engine speed at which ``max_travel_speed_m_per_s`` holds [rpm].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (5). See docs/model.md.
     """
     v_max = max_travel_speed(engine_speed_rpm, max_travel_speed_m_per_s, reference_engine_speed_rpm)
     return np.asarray(travel_speed_m_per_s, dtype=float) / v_max
@@ -50,6 +61,11 @@ def travel_speed_from_displacement_ratio(displacement_ratio, engine_speed_rpm,
         [m/s]
     reference_engine_speed_rpm : float, default 2600
         [rpm]
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (5). See docs/model.md.
     """
     v_max = max_travel_speed(engine_speed_rpm, max_travel_speed_m_per_s, reference_engine_speed_rpm)
     return np.asarray(displacement_ratio, dtype=float) * v_max
@@ -72,6 +88,11 @@ def sprocket_torque(friction_coefficient, vehicle_mass_kg, wheel_radius_mm, grav
     wheel_radius_mm : array_like
         Rolling radius [mm].
     gravity_m_per_s2 : float, default 9.80665
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 2.7, Table 5. See docs/model.md.
     """
     return np.asarray(friction_coefficient) * vehicle_mass_kg * gravity_m_per_s2 * np.asarray(wheel_radius_mm) / 1000.0
 
@@ -85,12 +106,23 @@ def driving_power(sprocket_torque_nm, sprocket_speed_rpm):
         Sum of left and right sprocket torque [N m].
     sprocket_speed_rpm : array_like
         Mean sprocket speed [rpm].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (2). See docs/model.md.
     """
     return 2 * np.pi * np.asarray(sprocket_torque_nm, dtype=float) * np.asarray(sprocket_speed_rpm, dtype=float) / 60000.0
 
 
 def field_hst_efficiency(driving_power_kw, engine_power_kw, hydraulic_power_kw, hydraulic_efficiency):
-    """Installed engine-to-sprocket efficiency ``P_d / (P_e - P_h / eta_h)`` [-] (article Eq. 4)."""
+    """Installed engine-to-sprocket efficiency ``P_d / (P_e - P_h / eta_h)`` [-] (article Eq. 4).
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (4), section 3.1.3. See docs/model.md.
+    """
     return np.asarray(driving_power_kw, dtype=float) / (
         np.asarray(engine_power_kw, dtype=float) - np.asarray(hydraulic_power_kw, dtype=float) / hydraulic_efficiency)
 
@@ -107,6 +139,11 @@ class HstEfficiencyCurve:
         Reference (manufacturer) efficiency at each ratio [-].
     correction_factor : float
         Multiplicative factor fitted to installed field data [-].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.1.3. See docs/model.md.
     """
 
     displacement_ratio: tuple
@@ -171,6 +208,11 @@ def fit_hst_correction_factor(displacement_ratio, field_efficiency, reference_cu
         Field efficiencies ``P_d / (P_e - P_h / eta_h)`` [-].
     reference_curve : HstEfficiencyCurve
         Reference curve (its own factor is ignored).
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.1.3. See docs/model.md.
     """
     x = np.asarray(displacement_ratio, dtype=float).ravel()
     y = np.asarray(field_efficiency, dtype=float).ravel()

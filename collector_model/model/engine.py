@@ -79,6 +79,11 @@ def no_load_fuel_rate(engine_speed_rpm, line):
         Engine speed [rpm].
     line : NoLoadFuelLine
         Fitted no-load line.
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (3), section 3.1.1. See docs/model.md.
     """
     return line.intercept_kg_per_h + line.slope_kg_per_h_per_krpm * _krpm(engine_speed_rpm)
 
@@ -96,6 +101,11 @@ def fit_no_load_fuel_line(engine_speed_rpm, fuel_rate_kg_per_h):
     Returns
     -------
     NoLoadFuelLine
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.1.1. See docs/model.md.
     """
     n = _krpm(engine_speed_rpm).ravel()
     q = np.asarray(fuel_rate_kg_per_h, dtype=float).ravel()
@@ -191,7 +201,13 @@ def full_load_power(engine_speed_rpm, curve, extrapolate=False):
 
 
 def full_load_fuel_rate(engine_speed_rpm, curve, extrapolate=False):
-    """Fuel rate at full load, ``BSFC_full * P_full / 1000`` [kg/h]."""
+    """Fuel rate at full load, ``BSFC_full * P_full / 1000`` [kg/h].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 2.6. See docs/model.md.
+    """
     return curve.bsfc(engine_speed_rpm, extrapolate) * full_load_power(engine_speed_rpm, curve, extrapolate) / 1000.0
 
 
@@ -206,6 +222,11 @@ def willans_slope_from_full_load(engine_speed_rpm, curve, no_load_line, extrapol
         Full-load torque and BSFC.
     no_load_line : NoLoadFuelLine
         Installed no-load fuel line.
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 2.6. See docs/model.md.
     """
     p_full = full_load_power(engine_speed_rpm, curve, extrapolate)
     q_full = full_load_fuel_rate(engine_speed_rpm, curve, extrapolate)
@@ -238,7 +259,13 @@ class WillansLine:
 
 
 def willans_slope(engine_speed_rpm, line):
-    """Willans slope ``B(N)`` [kg/kWh] at engine speed [rpm]."""
+    """Willans slope ``B(N)`` [kg/kWh] at engine speed [rpm].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (3), section 2.6. See docs/model.md.
+    """
     return _polyval(line.slope_coeffs_kg_per_kwh, _krpm(engine_speed_rpm))
 
 
@@ -252,6 +279,11 @@ def fuel_rate(engine_speed_rpm, engine_power_kw, line):
     engine_power_kw : array_like
         Net installed engine power [kW].
     line : WillansLine
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (3). See docs/model.md.
     """
     return no_load_fuel_rate(engine_speed_rpm, line.no_load) + willans_slope(engine_speed_rpm, line) * engine_power_kw
 
@@ -266,13 +298,24 @@ def engine_power_from_fuel(engine_speed_rpm, fuel_rate_kg_per_h, line):
     fuel_rate_kg_per_h : array_like
         Measured fuel rate [kg/h].
     line : WillansLine
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (3). See docs/model.md.
     """
     q_a = no_load_fuel_rate(engine_speed_rpm, line.no_load)
     return (np.asarray(fuel_rate_kg_per_h, dtype=float) - q_a) / willans_slope(engine_speed_rpm, line)
 
 
 def load_factor(engine_speed_rpm, engine_power_kw, curve, extrapolate=False):
-    """Engine load factor ``P_e / P_full(N)`` [-]; above 1 the operating point is infeasible."""
+    """Engine load factor ``P_e / P_full(N)`` [-]; above 1 the operating point is infeasible.
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.2.1. See docs/model.md.
+    """
     return np.asarray(engine_power_kw, dtype=float) / full_load_power(engine_speed_rpm, curve, extrapolate)
 
 
@@ -300,7 +343,7 @@ def fit_willans_line(engine_speed_rpm, engine_power_kw, fuel_rate_kg_per_h, slop
 
     Linear least squares on ``fuel = a0 + a1 n + P (b0 + b1 n + ... )`` with ``n = N / 1000``.
     For the default data the samples are Table A1's fuel rates and Willans engine powers, which
-    recovers the line the study used (NOTES.md).
+    recovers the line the study used (docs/model.md).
 
     Parameters
     ----------
@@ -316,6 +359,11 @@ def fit_willans_line(engine_speed_rpm, engine_power_kw, fuel_rate_kg_per_h, slop
     Returns
     -------
     WillansLine
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (3), Table A1. See docs/model.md.
     """
     n = _krpm(engine_speed_rpm).ravel()
     p = np.asarray(engine_power_kw, dtype=float).ravel()
@@ -352,6 +400,11 @@ def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
     Returns
     -------
     WillansLine
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 2.6. See docs/model.md.
     """
     speeds = np.asarray(curve.engine_speed_rpm, dtype=float)
     b = willans_slope_from_full_load(speeds, curve, no_load_line)

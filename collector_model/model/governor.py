@@ -101,18 +101,3 @@ def simulate_at_set_speed_and_travel_speed(set_engine_speed_rpm, travel_speed_m_
     return _at_set_speed(simulate_at_travel_speed, set_engine_speed_rpm, travel_speed_m_per_s, calibration, droop,
                          scenario, iterations)
 
-
-def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
-                           set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=1.0):
-    """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
-
-    Parameters as :func:`~collector_model.studies.analysis.fuel_optimal_operation`, with lever settings
-    [rpm] in place of actual engine speeds; the result gains ``set_engine_speed_rpm``.
-    """
-    from collector_model.studies.analysis import check_engine_speed_range, optimum_table
-
-    check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
-    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
-    v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    sim = simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
-    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})

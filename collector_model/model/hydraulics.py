@@ -22,6 +22,11 @@ def hydraulic_power(pump_pressure_bar, pump_flow_l_per_min):
         Pump (supply line) pressure [bar].
     pump_flow_l_per_min : array_like
         Pump flow [L/min].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (1). See docs/model.md.
     """
     return np.asarray(pump_pressure_bar, dtype=float) * np.asarray(pump_flow_l_per_min, dtype=float) / 600.0
 
@@ -37,12 +42,23 @@ def theoretical_pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_s
         Pump displacement [cm3/rev].
     pump_speed_ratio : float
         Pump speed / engine speed [-] (0.7 for the 30:21 pulley).
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Table 1. See docs/model.md.
     """
     return pump_displacement_cc_per_rev * np.asarray(engine_speed_rpm, dtype=float) * pump_speed_ratio / 1000.0
 
 
 def pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_speed_ratio, volumetric_efficiency):
-    """Delivered pump flow [L/min]: geometric flow times volumetric efficiency [-]."""
+    """Delivered pump flow [L/min]: geometric flow times volumetric efficiency [-].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Table 1. See docs/model.md.
+    """
     return volumetric_efficiency * theoretical_pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_speed_ratio)
 
 
@@ -93,7 +109,13 @@ class HydraulicEfficiencyFit:
 
 
 def hydraulic_efficiency(hydraulic_power_kw, engine_power_kw):
-    """Net hydraulic efficiency of each test, ``P_h / P_e`` [-]."""
+    """Net hydraulic efficiency of each test, ``P_h / P_e`` [-].
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.1.2. See docs/model.md.
+    """
     return np.asarray(hydraulic_power_kw, dtype=float) / np.asarray(engine_power_kw, dtype=float)
 
 
@@ -113,6 +135,11 @@ def fit_hydraulic_efficiency(hydraulic_power_kw, engine_power_kw, file="hydrauli
     ------
     InputError
         If any test gives an efficiency outside (0, 1]: physically impossible, names the rows.
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.1.2, Table 6. See docs/model.md.
     """
     eta = np.atleast_1d(hydraulic_efficiency(hydraulic_power_kw, engine_power_kw)).ravel()
     bad = np.flatnonzero(~np.isfinite(eta) | (eta <= 0) | (eta > 1))

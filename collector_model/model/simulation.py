@@ -247,6 +247,11 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     Returns
     -------
     SimulationResult
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eqs. (1)-(5), section 3.2.1. See docs/model.md.
     """
     sc = scenario or Scenario()
     cal = calibration
@@ -282,7 +287,7 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     p_h = hydraulics.hydraulic_power(mean_pressure, q)
     p_h_in = p_h / eta_h
 
-    # article Eq. 4, read as P_e = P_h / eta_h + P_d / eta_d (NOTES.md)
+    # article Eq. 4, read as P_e = P_h / eta_h + P_d / eta_d (docs/model.md)
     p_e = _add_in_place(p_d_full * x_per_eta, p_h_in)
     # Willans line, fuel = Q_a(N) + B(N) P_e (engine.fuel_rate), with P_e's two terms distributed so that the
     # grid is written once and not read back: on a large map that pass is most of the cost.
@@ -314,6 +319,11 @@ def simulate_at_travel_speed(engine_speed_rpm, travel_speed_m_per_s, calibration
 
     The displacement ratio follows from article Eq. 5; points needing more than full displacement
     are flagged infeasible.
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (5). See docs/model.md.
     """
     sc = scenario or Scenario()
     v_max = calibration.max_travel_speed_m_per_s if sc.max_travel_speed_m_per_s is None else sc.max_travel_speed_m_per_s

@@ -9,6 +9,7 @@ import pandas as pd
 from scipy import stats
 
 from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
 
@@ -72,6 +73,21 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
     return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v)
+
+
+def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
+                           set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=1.0):
+    """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
+
+    Parameters as :func:`fuel_optimal_operation` plus the governor ``droop``
+    (:class:`~collector_model.model.governor.GovernorDroop`), with lever settings [rpm] in place of actual
+    engine speeds; the result gains ``set_engine_speed_rpm``.
+    """
+    check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
+    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
+    v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
+    sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
+    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
 
 
 def map_travel_speeds(result, n_points=101):

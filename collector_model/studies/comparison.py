@@ -59,6 +59,12 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     -------
     (pandas.DataFrame, dict)
         Per-condition fuel rates, and metrics (``calibrated``, ``asabe``) against the measured fuel.
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     f = field_tests
     sim = simulate_at_travel_speed(f["engine_speed_rpm"].to_numpy(float), f["travel_speed_m_per_s"].to_numpy(float),
@@ -78,6 +84,12 @@ def asabe_fuel_map(result, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_
     """ASABE D497.7 fuel rate [kg/h] at every point of a simulated map, from its engine speed and power.
 
     NaN where the map point is infeasible, so the baseline is compared only where the machine can run.
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     fuel = asabe_fuel_rate(result.engine_speed_rpm, result.engine_power_kw, rated_power_kw, rated_speed_rpm,
                            fuel_density_kg_per_l)
