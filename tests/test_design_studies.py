@@ -2,7 +2,7 @@
 files, scenario comparison, the ASABE D497.7 baseline, Monte Carlo uncertainty, cross-validation by field,
 governor droop and duty cycles.
 
-Expected values are computed by hand from the model equations (README "The model") and written out here,
+Expected values are computed by hand from the model equations (docs/model.md) and written out here,
 independent of the code under test.
 """
 

@@ -49,6 +49,9 @@ def test_installed_wheel_validates_like_the_checkout(tmp_path):
     assert data_dir.is_relative_to(venv) and data_dir.parts[-2:] == ("collector_model", "data")
     assert where[1] == sorted(p.name for p in (ROOT / "data" / "scenarios").glob("*.toml"))
     assert {p.name for p in data_dir.glob("*.csv")} == {p.name for p in (ROOT / "data").glob("*.csv")}
-    installed = json.loads(run(str(python), "-m", "collector_model", "validate", "--json", cwd=tmp_path))
+    # as with the core dependencies alone: the dashboard extra's packages cannot be imported
+    core_only = ("import runpy, sys; sys.modules.update(dict.fromkeys(['plotly', 'kaleido', 'streamlit'])); "
+                 "sys.argv = ['collector_model', 'validate', '--json']; runpy.run_module('collector_model', run_name='__main__')")
+    installed = json.loads(run(str(python), "-c", core_only, cwd=tmp_path))
     checkout = json.loads(run(sys.executable, "-m", "collector_model", "validate", "--json", cwd=ROOT))
     assert installed == checkout and installed["fuel_rate"]["n"] == 36
