@@ -21,10 +21,6 @@ LAYERS = [
     {"cli"},
 ]
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}
-#: Known breaches, each with the module that still has it; an entry no longer needed fails the test below.
-EXCEPTIONS = {
-    ("plots", "dashboard"): "collector_model/plots/figures.py",  # MAP_AXES still lives in dashboard/workbench.py
-}
 #: Third-party packages of the dashboard extra: only these layers import them (export.py lazily, inside functions).
 DASHBOARD_ONLY = {"plotly": {"plots", "foundation"}, "kaleido": {"foundation"}}
 
@@ -75,17 +71,9 @@ def test_imports_go_only_downwards(path):
         target = _target_layer(module)
         if target is None or target == own or RANK[target] < RANK[own]:
             continue
-        if EXCEPTIONS.get((own, target)) == str(path.relative_to(ROOT)):
-            continue
         where = "a sibling" if RANK[target] == RANK[own] else "a higher"
         pytest.fail(f"{path.relative_to(ROOT)}:{line} imports {module}, {where} layer than {own}; "
                     "move the shared code down (see docs/architecture.md)")
-
-
-def test_known_exceptions_are_still_needed():
-    for (_, target), file in EXCEPTIONS.items():
-        used = any(_target_layer(m) == target for m, _, _ in _imports(ROOT / file))
-        assert used, f"{file} no longer imports {target}: delete its entry from EXCEPTIONS"
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: str(p.relative_to(ROOT)))
