@@ -15,8 +15,6 @@ from numpy.testing import assert_allclose
 
 from collector_model.cli.main import main
 from collector_model.errors import InfeasibleRequestError, InputError
-from collector_model.identify.calibration import calibrate
-from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
 from collector_model.model.simulation import Scenario, simulate
@@ -25,16 +23,6 @@ from collector_model.studies.design import DesignProblem, optimise_design, parse
 from collector_model.studies.limits import OperatingLimits
 
 WIDTH_M, FIELD_EFFICIENCY, DENSITY = 1.24, 0.75, 0.835  # Scenario defaults
-
-
-@pytest.fixture(scope="module")
-def ds():
-    return datasets.default_datasets()
-
-
-@pytest.fixture(scope="module")
-def cal(ds):
-    return calibrate(ds).calibration
 
 
 @pytest.fixture(scope="module")
