@@ -94,6 +94,28 @@ def test_vary_parsing_and_refusals():
             parse_vary(bad)
 
 
+def test_bound_the_model_cannot_run_is_refused_naming_the_key(cal, profile):
+    with pytest.raises(InputError, match="hydraulics.pressure_bar = 250.*relief"):
+        DesignProblem(Scenario(), (parse_vary("hydraulics.pressure_bar=100:250"),), profile, cal)
+
+
+def test_log_summary_and_duty_cycle_serve_as_profiles(capsys, tmp_path):
+    summary = tmp_path / "summary.csv"
+    rc = main(["logs", "summarize", "data/example_log_synthetic_2.csv", "--out", str(summary)])
+    assert rc == 0, capsys.readouterr().err
+    table = pd.read_csv(summary)
+    p = read_work_profile(summary)
+    assert_allclose(p.travel_speed_m_per_s, table["travel_speed_m_per_s"])
+    assert_allclose(p.time_share, table["duration_s"] / table["duration_s"].sum())
+    segments = tmp_path / "segments.csv"
+    pd.DataFrame({"engine_speed_rpm": [2000, 2000, 2300], "travel_speed_m_per_s": [0.2, 0.0, 0.3],
+                  "duration_s": [60, 20, 20]}).to_csv(segments, index=False)
+    rc = main(["optimise-design", "--vary", "driving.max_travel_speed_m_per_s=0.5:1.2", "--profile", str(segments)])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    assert "best: driving.max_travel_speed_m_per_s = " in out and "saving" in out and "standstill" in out
+
+
 def test_flow_variable_needs_a_variable_pump(cal, profile):
     with pytest.raises(InputError, match="variable pump"):
         DesignProblem(Scenario(), (parse_vary("hydraulics.flow_l_per_min=12:22"),), profile, cal)

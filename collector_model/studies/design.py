@@ -33,7 +33,7 @@ from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, scenario_to_toml
 from collector_model.model.fieldwork import field_capacity
-from collector_model.model.simulation import Scenario, simulate_at_travel_speed
+from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies.analysis import check_engine_speed_range
 from collector_model.studies.limits import CONSTRAINTS, OperatingLimits, limit_violations, peak_load_factor
 
@@ -192,6 +192,17 @@ class DesignProblem:
             if v.field == "pump_flow_scale" and pump != "fixed":
                 raise InputError(f"{v.key} only acts on a fixed pump", column=v.key,
                                  expected='hydraulics.pump = "fixed", or vary hydraulics.flow_l_per_min')
+        # Each bound with the others at the base values must be a machine the model can run (e.g. a working
+        # pressure above the relief setting is refused here, naming the key, not midway through the search).
+        base = self.base_values()
+        for i, v in enumerate(self.variables):
+            for bound in (v.low, v.high):
+                values = base.copy()
+                values[i] = bound
+                try:
+                    simulate(self.engine_speed_range_rpm[0], 0.5, self.calibration, self.scenario_at(values))
+                except InputError as exc:
+                    raise InputError(f"{v.key} = {bound:g}: {exc.message}", column=v.key, expected=exc.expected) from None
 
     @property
     def speeds_rpm(self):
