@@ -17,7 +17,9 @@ from playwright.sync_api import sync_playwright
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "screenshots"
-PAGES = ["data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "calibration"]
+PAGES = ["data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "design", "calibration"]
+#: Pages photographed after a button press (label), once its run has ended.
+PRESS = {"design": "Optimise"}
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
         "--disable-component-update", "--disable-sync"]
 
@@ -45,6 +47,11 @@ def main(pages):
                 page.wait_for_function("() => !document.querySelector('[data-testid=\"stStatusWidget\"]')",
                                        timeout=120_000)
                 page.wait_for_load_state("networkidle")
+                if name in PRESS:
+                    page.get_by_role("button", name=PRESS[name]).click()
+                    time.sleep(2)
+                    page.wait_for_function("() => !document.querySelector('[data-testid=\"stStatusWidget\"]')",
+                                           timeout=120_000)
                 time.sleep(6)  # widgets and plotly draw after the run ends
                 page.screenshot(path=str(OUT / f"{name}.png"))
                 print("saved", name)

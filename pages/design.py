@@ -40,7 +40,7 @@ pump_choice = c2.selectbox("Pump of the designs", ["as in the scenario", "fixed"
 pump = None if pump_choice == "as in the scenario" else pump_choice
 
 choices = DW.variable_choices()
-keys = st.multiselect("Decision variables", list(choices), default=["driving.max_travel_speed_m_per_s"],
+keys = st.multiselect("Decision variables", list(choices), default=["driving.max_travel_speed_m_per_s", "hydraulics.flow_scale"],
                       format_func=lambda k: f"{k}: {choices[k]}", key="design_variables")
 variables = {}
 for key in keys:

@@ -21,7 +21,7 @@ def solved():
     at = open_page(new_app(), "design")
     assert [t.value for t in at.title] == ["Design"]
     assert not at.error and not at.get("plotly_chart"), "nothing is solved before Optimise"
-    at.multiselect(key="design_variables").set_value(["driving.max_travel_speed_m_per_s", "hydraulics.flow_scale"]).run()
+    assert at.multiselect(key="design_variables").value == ["driving.max_travel_speed_m_per_s", "hydraulics.flow_scale"]
     at.button(key="design_run").click().run(timeout=SOLVE_TIMEOUT)
     assert not at.exception and not at.error, [e.value for e in at.error]
     return at
