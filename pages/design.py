@@ -72,6 +72,15 @@ except InputError as exc:
     st.error(str(exc))
     st.stop()
 
+conditions = DW.working_conditions(scenario, cal)
+w1, w2 = st.columns(2)
+pressure = w1.number_input("Working pressure [bar]", min_value=0.0, max_value=400.0,
+                           value=conditions["pump_pressure_bar"], step=1.0, format="%.1f", key=f"design_pressure_{name}",
+                           help="Default: the base scenario's (the field mean of the data unless it sets one).")
+torque = w2.number_input("Soil and crop load: total sprocket torque [N m]", min_value=0.0, max_value=10000.0,
+                         value=conditions["sprocket_torque_nm"], step=10.0, format="%.1f", key=f"design_torque_{name}",
+                         help="Default: the base scenario's (the field mean of the data unless it sets one).")
+
 st.subheader("Limits")
 l1, l2, l3 = st.columns(3)
 min_flow = l1.number_input("Minimum working flow [L/min]", min_value=0.0, max_value=200.0,
@@ -83,7 +92,8 @@ seed = l3.number_input("Seed [-]", min_value=0, max_value=2**31 - 1, value=0, st
 
 if st.button("Optimise", type="primary", icon=":material/auto_fix_high:", key="design_run"):
     try:
-        st.session_state[RESULT_KEY] = DW.design_request(scenario, variables, profile, min_flow, margin, pump, seed)
+        base = DW.with_working_conditions(scenario, cal, pump_pressure_bar=pressure, sprocket_torque_nm=torque)
+        st.session_state[RESULT_KEY] = DW.design_request(base, variables, profile, min_flow, margin, pump, seed)
     except InputError as exc:
         st.error(str(exc))
         st.session_state.pop(RESULT_KEY, None)

@@ -66,3 +66,14 @@ def test_bad_profile_row_is_reported_not_solved():
     at.run()
     assert any("row 2" in e.value and "travel_speed_m_per_s" in e.value for e in at.error), [e.value for e in at.error]
     assert not at.get("plotly_chart")
+
+
+def test_working_conditions_reach_the_design():
+    at = open_page(new_app(), "design")
+    at.multiselect(key="design_variables").set_value(["driving.max_travel_speed_m_per_s"]).run()
+    at.number_input(key="design_torque_baseline").set_value(900.0).run()
+    at.button(key="design_run").click().run(timeout=SOLVE_TIMEOUT)
+    assert not at.error, [e.value for e in at.error]
+    request = at.session_state["design_request"]
+    base = load_scenario(request.scenario_toml, "base")
+    assert base.sprocket_torque_nm == 900.0 and base.pump_pressure_bar is None, "pressure left as calibrated"

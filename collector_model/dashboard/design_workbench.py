@@ -10,7 +10,14 @@ from dataclasses import dataclass, replace
 
 import pandas as pd
 
-from collector_model.dashboard.study_workbench import SCENARIO_NUMBERS, add_scenario, baseline_value, unique_name
+from collector_model.dashboard.study_workbench import (
+    SCENARIO_NUMBERS,
+    add_scenario,
+    baseline_value,
+    scenario_from_values,
+    shown_value,
+    unique_name,
+)
 from collector_model.errors import InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, load_scenario, scenario_to_toml
 from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
@@ -159,3 +166,19 @@ def add_best_design(scenarios, result):
     """The scenario list with the best design appended (renamed when its name is taken)."""
     best = result.best.scenario
     return add_scenario(scenarios, replace(best, name=unique_name(best.name, [s.name for s in scenarios])))
+
+
+#: The working conditions the Design page sets on the base scenario (the work profile's pressure and soil load).
+WORKING_CONDITIONS = ("pump_pressure_bar", "sprocket_torque_nm")
+
+
+def working_conditions(scenario, calibration):
+    """Working pressure [bar] and sprocket torque [N m] of a scenario, the calibrated ones where it keeps them."""
+    return {f: float(shown_value(scenario, f, calibration)) for f in WORKING_CONDITIONS}
+
+
+def with_working_conditions(scenario, calibration, **values):
+    """The scenario with the page's working pressure and torque (left as calibrated where they equal it)."""
+    editor = {"name": scenario.name, "hydraulics_enabled": not scenario.driving_only, "pump": scenario.pump,
+              **{f: shown_value(scenario, f, calibration) for f in SCENARIO_NUMBERS}, **values}
+    return scenario_from_values(editor, calibration)
