@@ -136,7 +136,7 @@ def settings_form():
                     if group == "read":
                         for name, choices in LW.SETTING_CHOICES.items():
                             options = list(choices)
-                            values[name] = st.radio(name.replace("_", " ").capitalize(), options,
+                            values[name] = st.radio(LW.SETTING_LABELS[name], options,
                                                     index=options.index(defaults[name]), format_func=choices.get,
                                                     key=f"logset_{name}")
                     for f in LW.SETTING_FIELDS:

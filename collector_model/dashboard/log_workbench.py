@@ -132,6 +132,9 @@ _LOG_SETTINGS = fields(fieldlogs.LogSettings)
 #: Choices of the text settings: field -> {value: description}.
 SETTING_CHOICES = {f.name: dict(f.metadata["choices"]) for f in _LOG_SETTINGS if "choices" in f.metadata}
 
+#: Label of every setting.
+SETTING_LABELS = {f.name: f.metadata["label"] for f in _LOG_SETTINGS}
+
 #: Numeric settings, from the LogSettings field metadata.
 SETTING_FIELDS = tuple(_setting_field(f) for f in _LOG_SETTINGS if "choices" not in f.metadata)
 
@@ -336,7 +339,7 @@ def duty_cycle_totals(result):
 
 
 __all__ = [
-    "SETTING_CHOICES", "SETTING_FIELDS", "SETTING_GROUPS", "SYNTHETIC", "LogFile", "Outcome", "SettingField",
+    "SETTING_CHOICES", "SETTING_FIELDS", "SETTING_GROUPS", "SETTING_LABELS", "SYNTHETIC", "LogFile", "Outcome", "SettingField",
     "auto_mapping", "channels", "choices_signature", "default_settings", "duty_cycle", "duty_cycle_totals",
     "example_log_description", "example_log_files", "field_dataset", "filtered", "header", "in_use", "leave_out",
     "log_file", "log_info", "log_summary", "overview_table", "read", "settings_from_values", "settings_items", "summary_source",
