@@ -38,8 +38,8 @@ st.header("Hydrostatic transmission (HST)")
 c1, c2, c3 = st.columns(3)
 c1.metric("Correction factor [-]" + (" (overridden)" if "hst_correction_factor" in cal.overridden else ""),
           f"{cal.hst.correction_factor:.4f}")
-c2.metric("R² of scaled curve [-]", "n/a" if cal.hst_fit_r2 is None else f"{cal.hst_fit_r2:.3f}")
-c3.metric("RMSE [-]", "n/a" if cal.hst_fit_rmse is None else f"{cal.hst_fit_rmse:.4f}")
+c2.metric("R² of scaled curve [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
+c3.metric("RMSE [-]", workbench.number_text(cal.hst_fit_rmse, ".4f"))
 S.show_figure(figures.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
 

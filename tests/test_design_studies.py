@@ -21,15 +21,16 @@ from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import (
-    PARAMETERS,
     SensorAccuracy,
     deterministic_parameters,
     fuel_map_band,
     monte_carlo_calibration,
+    parameter_names,
 )
-from collector_model.identify.validation import QUANTITIES, validate, validation_metrics
+from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
+from collector_model.metrics import fit_metrics
 from collector_model.model import engine, governor
 from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
 from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
@@ -443,7 +444,7 @@ def test_asabe_baseline_against_measured(cal, ds):
     assert metrics["asabe"]["mape_pct"] == pytest.approx(100 * np.mean(np.abs(asabe - measured) / measured), rel=1e-12)
     assert metrics["asabe"]["bias"] == pytest.approx(np.mean(asabe - measured), rel=1e-12)
     assert metrics["asabe"]["rmse"] == pytest.approx(np.sqrt(np.mean((asabe - measured) ** 2)), rel=1e-12)
-    assert metrics["calibrated"] == validation_metrics(measured, pairs["simulated_fuel_rate_kg_per_h"].to_numpy())
+    assert metrics["calibrated"] == fit_metrics(measured, pairs["simulated_fuel_rate_kg_per_h"].to_numpy())
     # the calibrated line beats the general tractor model on this machine's own data
     assert metrics["calibrated"]["mape_pct"] < metrics["asabe"]["mape_pct"]
 
@@ -459,10 +460,10 @@ def mc(ds, cal):
 
 def test_parameter_bands_contain_deterministic(mc, cal):
     bands = mc.parameter_bands().set_index("parameter")
-    assert list(bands.index) == list(PARAMETERS)
+    assert list(bands.index) == list(parameter_names(cal))
     assert bands.loc["hydraulic_efficiency", "deterministic"] == cal.hydraulic_efficiency
     assert bands.loc["hst_correction_factor", "deterministic"] == cal.hst.correction_factor
-    for name in PARAMETERS:
+    for name in parameter_names(cal):
         row = bands.loc[name]
         assert row["p5"] <= row["p50"] <= row["p95"], name
         assert row["p5"] <= row["deterministic"] <= row["p95"], name
@@ -506,8 +507,8 @@ def test_monte_carlo_converges_with_draws(ds, cal):
 def test_zero_noise_without_bootstrap_reproduces_calibration(ds, cal):
     zero = monte_carlo_calibration(ds, cal, 5, seed=0, sensors=SensorAccuracy(0, 0, 0, 0), bootstrap=False)
     det = deterministic_parameters(cal)
-    for name in PARAMETERS:
-        assert_allclose(zero.parameters[name], det[name], rtol=1e-9, atol=1e-10, err_msg=name)
+    for name in parameter_names(cal):
+        assert_allclose(zero.parameters[name], det[name], rtol=1e-12, atol=0, err_msg=name)
     val = validate(cal, ds.field).metrics
     for key, (_col, label) in QUANTITIES.items():
         rows = zero.metrics[zero.metrics["quantity"] == label]
@@ -523,8 +524,8 @@ def test_zero_noise_reproduces_engine_curve_calibration(ds):
     cal = calibrate(ds, willans_source="engine-curves").calibration
     zero = monte_carlo_calibration(ds, cal, 3, sensors=SensorAccuracy(0, 0, 0, 0), bootstrap=False)
     det = deterministic_parameters(cal)
-    for name in PARAMETERS:
-        assert_allclose(zero.parameters[name], det[name], rtol=1e-9, atol=1e-10, err_msg=name)
+    for name in parameter_names(cal):
+        assert_allclose(zero.parameters[name], det[name], rtol=1e-12, atol=0, err_msg=name)
 
 
 def hydraulic_tests_with_fuel_route(ds, cal):

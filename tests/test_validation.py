@@ -10,6 +10,7 @@ from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.identify.calibration import calibrate
 from collector_model.inputs.datasets import default_datasets
+from collector_model.metrics import fit_metrics
 from collector_model.model.simulation import simulate_at_travel_speed
 
 MEASURED = np.array([1.0, 2.0, 3.0, 4.0])
@@ -30,7 +31,7 @@ def field():
 
 
 def test_metrics_hand_computed():
-    m = validation.validation_metrics(MEASURED, SIMULATED)
+    m = fit_metrics(MEASURED, SIMULATED)
     assert m["n"] == 4
     assert m["r2"] == pytest.approx(S_MS**2 / (S_MM * S_SS))  # 22.09 / 22.5 = 0.98178
     assert m["r2_cod"] == pytest.approx(1 - 0.1 / 5)  # SS_res = 0.01 + 0.01 + 0.04 + 0.04
@@ -41,7 +42,7 @@ def test_metrics_hand_computed():
 
 def test_bias_and_the_two_r2():
     # a constant offset keeps the squared correlation at 1 but not the coefficient of determination
-    m = validation.validation_metrics(MEASURED, MEASURED + 0.5)
+    m = fit_metrics(MEASURED, MEASURED + 0.5)
     assert m["bias"] == pytest.approx(0.5)
     assert m["r2"] == pytest.approx(1.0)
     assert m["r2_cod"] == pytest.approx(1 - 4 * 0.25 / 5)
@@ -50,7 +51,7 @@ def test_bias_and_the_two_r2():
 
 
 def test_mape_uses_absolute_measured():
-    assert validation.mean_absolute_percentage_error([-2.0, 4.0], [-1.0, 5.0]) == pytest.approx(100 * (0.5 + 0.25) / 2)
+    assert fit_metrics([-2.0, 4.0], [-1.0, 5.0])["mape_pct"] == pytest.approx(100 * (0.5 + 0.25) / 2)
 
 
 def test_regression_line_hand_computed():
@@ -101,7 +102,7 @@ def test_validate_pairs_are_measured_and_simulated(cal, field):
         assert_allclose(p[f"measured_{col}"], field[col], rtol=0, atol=0)
         assert_allclose(p[f"simulated_{col}"], getattr(sim, col), rtol=0, atol=0)
         key = next(k for k, v in validation.QUANTITIES.items() if v[0] == col)
-        m = validation.validation_metrics(field[col], getattr(sim, col))
+        m = fit_metrics(field[col], getattr(sim, col))
         for name, value in m.items():
             assert res.metrics[key][name] == pytest.approx(value)
         assert res.metrics[key]["slope"] == res.lines[key].slope

@@ -21,6 +21,7 @@ from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.inputs.spec import MachineSpec
+from collector_model.metrics import undefined_to_null
 from collector_model.model import governor
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
 from collector_model.model.fieldwork import field_economics
@@ -90,23 +91,12 @@ def _json_default(value):
     raise TypeError(type(value).__name__)
 
 
-def _finite_or_none(doc):
-    """JSON has no NaN: undefined numbers are written as null."""
-    if isinstance(doc, dict):
-        return {k: _finite_or_none(v) for k, v in doc.items()}
-    if isinstance(doc, (list, tuple)):
-        return [_finite_or_none(v) for v in doc]
-    if isinstance(doc, (float, np.floating)) and not np.isfinite(doc):
-        return None
-    return doc
-
-
 def _print_json(doc):
-    print(json.dumps(_finite_or_none(doc), indent=2, default=_json_default, allow_nan=False))
+    print(json.dumps(undefined_to_null(doc), indent=2, default=_json_default, allow_nan=False))
 
 
 def _fmt(value, spec=".3f"):
-    return "n/a" if value is None else format(value, spec)
+    return "n/a" if not np.isfinite(value) else format(value, spec)
 
 
 def cmd_calibrate(args):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.dashboard.workbench import MapBundle, MapRequest, regression_or_none
+from collector_model.dashboard.workbench import MapBundle, MapRequest, regression_or_none, slope_coefficient_unit
 from collector_model.errors import InputError
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
@@ -325,7 +325,6 @@ def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_
 QUANTITY_UNITS = {"hydraulic_power": "kW", "driving_power": "kW", "engine_power": "kW", "fuel_rate": "kg/h"}
 PARAMETER_UNITS = {
     "no_load_intercept_kg_per_h": "kg/h", "no_load_slope_kg_per_h_per_krpm": "kg/h per 1000 rpm",
-    "willans_b0": "kg/kWh", "willans_b1": "kg/kWh per 1000 rpm", "willans_b2": "kg/kWh per (1000 rpm)^2",
     "pump_volumetric_efficiency": "-", "hydraulic_efficiency": "-", "hst_correction_factor": "-",
     "pump_pressure_bar": "bar", "sprocket_torque_nm": "N m",
 }
@@ -406,7 +405,8 @@ def monte_carlo_study(datasets, calibration, request, hydraulic_engine_power="gi
 def monte_carlo_parameter_table(mc):
     """5-50-95 % band of every identified parameter, its unit and the band width in % of the deterministic value."""
     bands = mc.parameter_bands()
-    bands.insert(1, "unit", bands["parameter"].map(PARAMETER_UNITS))
+    bands.insert(1, "unit", [PARAMETER_UNITS.get(p) or slope_coefficient_unit(int(p.removeprefix("willans_b")))
+                             for p in bands["parameter"]])
     with np.errstate(divide="ignore", invalid="ignore"):
         bands["band_width_pct_of_deterministic"] = 100 * (bands["p95"] - bands["p5"]) / bands["deterministic"].abs()
     return bands

@@ -283,13 +283,18 @@ def machine_table(machine):
                          for name, unit in MACHINE_UNITS.items()])
 
 
+def slope_coefficient_unit(i):
+    """Unit of the Willans slope's coefficient of ``(N / 1000 rpm)^i``."""
+    return ("kg/kWh", "kg/kWh per 1000 rpm")[i] if i < 2 else f"kg/kWh per (1000 rpm)^{i}"
+
+
 def calibration_summary(cal):
     """Every scalar of a calibration with its unit, one row each (for display and CSV export)."""
     w = cal.willans
     rows = [
         ("No-load intercept Q_a(0)", w.no_load.intercept_kg_per_h, "kg/h"),
         ("No-load slope", w.no_load.slope_kg_per_h_per_krpm, "kg/h per 1000 rpm"),
-        *[(f"Willans slope coefficient b{i} (N in 1000 rpm)", c, "kg/kWh per (1000 rpm)^" + str(i))
+        *[(f"Willans slope coefficient b{i} (N in 1000 rpm)", c, slope_coefficient_unit(i))
           for i, c in enumerate(w.slope_coeffs_kg_per_kwh)],
         ("Willans fit RMS", w.fit_rms_kg_per_h, "kg/h"),
         ("Willans fit R2", w.fit_r2, "-"),
@@ -308,7 +313,12 @@ def calibration_summary(cal):
         ("Sprocket pitch diameter", cal.sprocket_pitch_diameter_mm, "mm"),
         ("Fuel lower heating value", cal.lower_heating_value_mj_per_kg, "MJ/kg"),
     ]
-    return pd.DataFrame([{"quantity": q, "value": np.nan if v is None else float(v), "unit": u} for q, v, u in rows])
+    return pd.DataFrame([{"quantity": q, "value": float(v), "unit": u} for q, v, u in rows])
+
+
+def number_text(value, spec):
+    """``value`` formatted by ``spec``, or "n/a" where it is undefined (NaN)."""
+    return "n/a" if not math.isfinite(value) else format(value, spec)
 
 
 def provenance_table(cal):

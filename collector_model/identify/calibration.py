@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
@@ -10,14 +11,16 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, identify, measured_columns
 from collector_model.inputs.datasets import Datasets, default_datasets
-from collector_model.model import driving, engine, hydraulics
+from collector_model.metrics import UndefinedEqual, undefined_to_null
+from collector_model.model import driving, engine
 
 SCHEMA_VERSION = 1
 
 
-@dataclass(frozen=True)
-class Calibration:
+@dataclass(frozen=True, eq=False)
+class Calibration(UndefinedEqual):
     """Identified parameters of the collector model.
 
     Attributes
@@ -50,9 +53,9 @@ class Calibration:
         [mm]
     lower_heating_value_mj_per_kg : float
         Fuel LHV used for implied efficiencies [MJ/kg].
-    hst_fit_r2 : float or None
-        R2 of the scaled HST curve on the field points [-].
-    hst_fit_rmse : float or None
+    hst_fit_r2 : float
+        R2 of the scaled HST curve on the field points [-]; NaN where undefined (null in JSON).
+    hst_fit_rmse : float
         [-]
     provenance : dict
         Where each parameter came from (parameter -> text).
@@ -75,8 +78,8 @@ class Calibration:
     reference_engine_speed_rpm: float
     sprocket_pitch_diameter_mm: float
     lower_heating_value_mj_per_kg: float = engine.DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG
-    hst_fit_r2: float | None = None
-    hst_fit_rmse: float | None = None
+    hst_fit_r2: float = math.nan
+    hst_fit_rmse: float = math.nan
     provenance: dict = field(default_factory=dict)
     overridden: tuple = ()
     schema_version: int = SCHEMA_VERSION
@@ -87,8 +90,8 @@ class Calibration:
         return d
 
     def to_json(self):
-        """JSON text; floats are written with repr precision, so loading restores them exactly."""
-        return json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        """JSON text; floats are written with repr precision, so loading restores them exactly; NaN as null."""
+        return json.dumps(undefined_to_null(self.to_dict()), indent=2, allow_nan=False)
 
     def save(self, path):
         """Write the calibration to a JSON file."""
@@ -132,12 +135,13 @@ class Calibration:
                     f"lacks {', '.join(sorted(missing))}" if missing else "",
                     f"has unknown keys {', '.join(sorted(unknown))}" if unknown else ""])),
                 file=name, expected="a calibration saved by this tool")
+        undefined = lambda v: math.nan if v is None else v  # noqa: E731  (null in JSON is NaN in Python)
         try:
             w = doc["willans"]
-            values = dict(doc)
+            values = dict(doc, hst_fit_r2=undefined(doc["hst_fit_r2"]), hst_fit_rmse=undefined(doc["hst_fit_rmse"]))
             values["willans"] = engine.WillansLine(
-                engine.NoLoadFuelLine(**w["no_load"]), tuple(w["slope_coeffs_kg_per_kwh"]),
-                w["fit_rms_kg_per_h"], w["fit_r2"], w["source"])
+                engine.NoLoadFuelLine(**{**w["no_load"], "r2": undefined(w["no_load"].get("r2"))}),
+                tuple(w["slope_coeffs_kg_per_kwh"]), undefined(w["fit_rms_kg_per_h"]), undefined(w["fit_r2"]), w["source"])
             values["full_load"] = engine.FullLoadCurve(**{k: tuple(v) for k, v in doc["full_load"].items()})
             h = doc["hst"]
             values["hst"] = driving.HstEfficiencyCurve(tuple(h["displacement_ratio"]), tuple(h["reference_efficiency"]),
@@ -158,7 +162,7 @@ class Calibration:
                         "willans.fit_r2": w.fit_r2, "willans.no_load.r2": w.no_load.r2})
         optional = {"hst_fit_r2", "hst_fit_rmse", "willans.fit_rms_kg_per_h", "willans.fit_r2", "willans.no_load.r2"}
         for key, v in numbers.items():
-            if v is None and key in optional:
+            if key in optional and isinstance(v, float) and math.isnan(v):
                 continue
             if not is_finite_number(v):
                 raise InputError(f"'{key}' must be a finite number, got {v!r}", file=name, column=key)
@@ -229,14 +233,6 @@ class CalibrationReport:
     willans_flags: list
 
 
-def field_engine_power(field_tests, willans):
-    """Field engine power [kW]: the table's column where given, else the Willans estimate from fuel."""
-    from_fuel = engine.engine_power_from_fuel(field_tests["engine_speed_rpm"], field_tests["fuel_rate_kg_per_h"], willans)
-    if "engine_power_kw" in field_tests:
-        return field_tests["engine_power_kw"].to_numpy(dtype=float)
-    return np.asarray(from_fuel, dtype=float)
-
-
 def willans_flags(willans, speeds_rpm, lower_heating_value_mj_per_kg=engine.DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG):
     """Plain-language warnings where the Willans slope is implausible over ``speeds_rpm`` [rpm]."""
     b = engine.willans_slope(speeds_rpm, willans)
@@ -275,79 +271,50 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
     """
     ds = datasets if datasets is not None else default_datasets()
     spec = spec or ds.machine
-    f = ds.field
-    src = ds.sources
+    f, src = ds.field, ds.sources
     if willans_source not in ("auto", "samples", "engine-curves"):
         raise InputError(f"unknown Willans source '{willans_source}'", expected="auto, samples or engine-curves")
+    if hydraulic_engine_power not in ("given", "fuel"):
+        raise InputError(f"unknown hydraulic engine power source '{hydraulic_engine_power}'", expected="given or fuel")
     use_samples = willans_source == "samples" or (willans_source == "auto" and "engine_power_kw" in f)
+    if use_samples and "engine_power_kw" not in f:
+        raise InputError("the Willans line from samples needs an engine power column",
+                         file=src.get("field"), column="engine_power_kw", expected="engine_power_kw [kW]")
     full_load = engine.FullLoadCurve.from_table(
         ds.full_load["engine_speed_rpm"], ds.full_load["bsfc_g_per_kwh"],
         torque_nm=ds.full_load.get("torque_nm"), power_kw=None if "torque_nm" in ds.full_load else ds.full_load["power_kw"])
-    if use_samples:
-        if "engine_power_kw" not in f:
-            raise InputError("the Willans line from samples needs an engine power column",
-                             file=src.get("field"), column="engine_power_kw", expected="engine_power_kw [kW]")
-        willans = engine.fit_willans_line(f["engine_speed_rpm"], f["engine_power_kw"], f["fuel_rate_kg_per_h"], slope_degree)
-        willans_prov = f"least squares on (speed, engine power, fuel) of {src.get('field', 'field tests')}"
-    else:
-        no_load = engine.fit_no_load_fuel_line(ds.no_load["engine_speed_rpm"], ds.no_load["fuel_rate_kg_per_h"])
-        willans = engine.fit_willans_line_from_full_load(full_load, no_load, slope_degree)
-        willans_prov = f"no-load line of {src.get('no_load')} and full-load curve of {src.get('full_load')}"
-
-    speeds = f["engine_speed_rpm"].to_numpy(dtype=float)
-    p_e_field = field_engine_power(f, willans)
-    eta_v = hydraulics.fit_volumetric_efficiency(speeds, f["pump_flow_l_per_min"], spec.pump_displacement_cc_per_rev,
-                                                 spec.pump_speed_ratio)
-
-    h = ds.hydraulic
-    if hydraulic_engine_power not in ("given", "fuel"):
-        raise InputError(f"unknown hydraulic engine power source '{hydraulic_engine_power}'", expected="given or fuel")
-    if hydraulic_engine_power == "given" and "engine_power_kw" in h:
-        p_e_hyd = h["engine_power_kw"].to_numpy(dtype=float)
-        hyd_prov = "engine power column"
-    elif "fuel_rate_kg_per_h" in h:
-        p_e_hyd = np.asarray(engine.engine_power_from_fuel(h["engine_speed_rpm"], h["fuel_rate_kg_per_h"], willans))
-        hyd_prov = "engine power from fuel with the Willans line"
-    else:
-        raise InputError("hydraulic tests need a fuel rate column to compute engine power",
-                         file=src.get("hydraulic"), column="fuel_rate_kg_per_h")
-    eta_h_fit = hydraulics.fit_hydraulic_efficiency(h["hydraulic_power_kw"], p_e_hyd, src.get("hydraulic", "hydraulic tests"))
-    hyd_table = h.assign(engine_power_used_kw=p_e_hyd, hydraulic_efficiency=np.asarray(eta_h_fit.per_test))
-
-    x = driving.displacement_ratio_from_travel_speed(f["travel_speed_m_per_s"], speeds, spec.max_travel_speed_m_per_s,
-                                                     spec.reference_engine_speed_rpm)
-    eta_d = driving.field_hst_efficiency(f["driving_power_kw"], p_e_field, f["hydraulic_power_kw"], eta_h_fit.mean)
-    bad = np.flatnonzero(~np.isfinite(eta_d) | (eta_d <= 0) | (eta_d > 1))
-    if bad.size:
-        raise InputError(
-            "field engine power leaves no plausible power for the drive: P_d / (P_e - P_h / eta_h) is "
-            f"{', '.join(f'{v:.2f}' for v in eta_d[bad][:5])}", file=src.get("field"), column="engine_power_kw",
-            row=(bad + 1).tolist(), expected="0 < driving efficiency <= 1; check fuel rate, powers and eta_h")
     reference = driving.HstEfficiencyCurve(tuple(float(v) for v in ds.hst_reference["displacement_ratio"]),
                                            tuple(float(v) for v in ds.hst_reference["efficiency"]))
-    hst_fit = driving.fit_hst_correction_factor(x, eta_d, reference)
-    hst = replace(reference, correction_factor=hst_fit.correction_factor)
-    hst_points = pd.DataFrame({
-        "field": f["field"].to_numpy(), "engine_speed_rpm": speeds, "displacement_ratio": np.asarray(x),
-        "field_efficiency": np.asarray(eta_d), "scaled_curve_efficiency": np.asarray(hst(x)),
-        "residual": np.asarray(hst_fit.residuals)})
+    no_load = measured_columns(ds.no_load, ("engine_speed_rpm", "fuel_rate_kg_per_h")) if not use_samples else {}
+    steps = identify(measured_columns(f, FIELD_COLUMNS), measured_columns(ds.hydraulic, HYDRAULIC_COLUMNS), no_load,
+                     full_load, reference, spec, src, use_samples, hydraulic_engine_power, slope_degree)
+    return _report(steps, ds, spec, full_load, reference)
 
+
+def _report(steps, ds, spec, full_load, reference):
+    """The calibration and its tables from the identification steps."""
+    willans, eta_h, hst_fit = steps.willans.value, steps.hydraulic_efficiency.value, steps.hst.value
+    hst = replace(reference, correction_factor=hst_fit.correction_factor)
+    x = steps.hst.data["displacement_ratio"]
+    hst_points = pd.DataFrame({
+        "field": ds.field["field"].to_numpy(), "engine_speed_rpm": ds.field["engine_speed_rpm"].to_numpy(dtype=float),
+        "displacement_ratio": x, "field_efficiency": steps.hst.data["field_efficiency"],
+        "scaled_curve_efficiency": np.asarray(hst(x)), "residual": np.asarray(hst_fit.residuals)})
+    hyd_table = ds.hydraulic.assign(engine_power_used_kw=steps.hydraulic_efficiency.data["engine_power_used_kw"],
+                                    hydraulic_efficiency=np.asarray(eta_h.per_test))
     provenance = {
-        "willans": willans_prov,
-        "full_load": f"{src.get('full_load', 'full-load curve')}",
-        "hst": f"reference {src.get('hst_reference')}, factor by least squares on {src.get('field')}",
-        "pump_volumetric_efficiency": f"least squares on pump flows of {src.get('field')}",
-        "hydraulic_efficiency": f"mean P_h / P_e of {src.get('hydraulic')} ({hyd_prov})",
-        "pump_pressure_bar": f"mean of {src.get('field')}",
-        "sprocket_torque_nm": f"mean of {src.get('field')}",
-        "machine": f"machine specification {src.get('machine', '')}".strip(),
+        "willans": steps.willans.provenance,
+        "full_load": f"{ds.sources.get('full_load', 'full-load curve')}",
+        **{name: getattr(steps, name).provenance for name in ("hst", "pump_volumetric_efficiency", "hydraulic_efficiency",
+                                                              "pump_pressure_bar", "sprocket_torque_nm")},
+        "machine": f"machine specification {ds.sources.get('machine', '')}".strip(),
     }
     cal = Calibration(
         willans=willans, full_load=full_load, hst=hst,
         pump_displacement_cc_per_rev=spec.pump_displacement_cc_per_rev, pump_speed_ratio=spec.pump_speed_ratio,
-        pump_volumetric_efficiency=eta_v, hydraulic_efficiency=eta_h_fit.mean,
-        hydraulic_efficiency_std=eta_h_fit.std,
-        pump_pressure_bar=float(f["pump_pressure_bar"].mean()), sprocket_torque_nm=float(f["sprocket_torque_nm"].mean()),
+        pump_volumetric_efficiency=steps.pump_volumetric_efficiency.value, hydraulic_efficiency=eta_h.mean,
+        hydraulic_efficiency_std=eta_h.std, pump_pressure_bar=steps.pump_pressure_bar.value,
+        sprocket_torque_nm=steps.sprocket_torque_nm.value,
         max_travel_speed_m_per_s=spec.max_travel_speed_m_per_s, reference_engine_speed_rpm=spec.reference_engine_speed_rpm,
         sprocket_pitch_diameter_mm=spec.sprocket_pitch_diameter_mm,
         hst_fit_r2=hst_fit.r2, hst_fit_rmse=hst_fit.rmse, provenance=provenance,
@@ -360,4 +327,5 @@ def default_calibration():
     return calibrate(default_datasets()).calibration
 
 
-__all__ = ["Calibration", "CalibrationReport", "calibrate", "default_calibration", "with_overrides", "Datasets"]
+__all__ = ["OVERRIDABLE", "Calibration", "CalibrationReport", "calibrate", "default_calibration", "willans_flags",
+           "with_overrides", "Datasets"]

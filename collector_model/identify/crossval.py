@@ -5,7 +5,8 @@ from __future__ import annotations
 import pandas as pd
 
 from collector_model.identify.calibration import calibrate
-from collector_model.identify.validation import QUANTITIES, validate, validation_metrics
+from collector_model.identify.validation import QUANTITIES, validate
+from collector_model.metrics import fit_metrics
 
 
 def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
@@ -44,7 +45,7 @@ def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
         for key, metrics in result.metrics.items():
             rows.append({"held_out_field": held_out, "quantity": QUANTITIES[key][1], **metrics})
     all_pairs = pd.concat(pairs, ignore_index=True)
-    pooled = {key: validation_metrics(all_pairs[f"measured_{col}"].to_numpy(float),
+    pooled = {key: fit_metrics(all_pairs[f"measured_{col}"].to_numpy(float),
                                       all_pairs[f"simulated_{col}"].to_numpy(float))
               for key, (col, _label) in QUANTITIES.items()}
     return pd.DataFrame(rows), pooled, all_pairs

@@ -15,9 +15,10 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import InputError
-from collector_model.identify.calibration import field_engine_power
+from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, engine_power_or_from_fuel, identify, measured_columns
 from collector_model.identify.validation import QUANTITIES
-from collector_model.model import driving, engine, hydraulics
+from collector_model.metrics import fit_metrics
+from collector_model.model import engine
 from collector_model.model.simulation import simulate, simulate_at_travel_speed
 
 
@@ -43,9 +44,12 @@ class SensorAccuracy:
     torque_pct: float = 1.0
 
 
-PARAMETERS = ("no_load_intercept_kg_per_h", "no_load_slope_kg_per_h_per_krpm", "willans_b0", "willans_b1", "willans_b2",
-              "pump_volumetric_efficiency", "hydraulic_efficiency", "hst_correction_factor", "pump_pressure_bar",
-              "sprocket_torque_nm")
+def parameter_names(calibration):
+    """Names of the identified parameters a Monte Carlo draws, in order (``willans_b<i>``: slope coefficients)."""
+    return ("no_load_intercept_kg_per_h", "no_load_slope_kg_per_h_per_krpm",
+            *(f"willans_b{i}" for i in range(len(calibration.willans.slope_coeffs_kg_per_kwh))),
+            "pump_volumetric_efficiency", "hydraulic_efficiency", "hst_correction_factor", "pump_pressure_bar",
+            "sprocket_torque_nm")
 
 
 @dataclass(frozen=True)
@@ -79,7 +83,7 @@ class MonteCarloResult:
         cal = self.calibration
         willans = engine.WillansLine(
             engine.NoLoadFuelLine(col("no_load_intercept_kg_per_h"), col("no_load_slope_kg_per_h_per_krpm")),
-            tuple(col(f"willans_b{i}") for i in range(3)), source=cal.willans.source)
+            tuple(col(f"willans_b{i}") for i in range(len(cal.willans.slope_coeffs_kg_per_kwh))), source=cal.willans.source)
         return replace(cal, willans=willans, hst=replace(cal.hst, correction_factor=col("hst_correction_factor")),
                        pump_volumetric_efficiency=col("pump_volumetric_efficiency"),
                        hydraulic_efficiency=col("hydraulic_efficiency"), pump_pressure_bar=col("pump_pressure_bar"),
@@ -94,7 +98,7 @@ class MonteCarloResult:
         return q.rename_axis("parameter").reset_index()
 
     def metric_bands(self, low=5, high=95):
-        """Percentile bands of R2, MAPE and RMSE per quantity."""
+        """Percentile bands of R2, MAPE and RMSE per quantity (NaN draws left out)."""
         g = self.metrics.groupby("quantity", sort=False)[["r2", "mape_pct", "rmse"]]
         lo, mid, hi = g.quantile(low / 100), g.quantile(0.5), g.quantile(high / 100)
         out = pd.concat({f"p{low}": lo, "p50": mid, f"p{high}": hi}, axis=1)
@@ -103,11 +107,10 @@ class MonteCarloResult:
 
 
 def deterministic_parameters(cal):
-    """The calibration's parameters under the names of :data:`PARAMETERS`."""
-    b = tuple(cal.willans.slope_coeffs_kg_per_kwh) + (0.0,) * 3
+    """The calibration's parameters under the names of :func:`parameter_names`."""
     return {"no_load_intercept_kg_per_h": cal.willans.no_load.intercept_kg_per_h,
             "no_load_slope_kg_per_h_per_krpm": cal.willans.no_load.slope_kg_per_h_per_krpm,
-            "willans_b0": b[0], "willans_b1": b[1], "willans_b2": b[2],
+            **{f"willans_b{i}": b for i, b in enumerate(cal.willans.slope_coeffs_kg_per_kwh)},
             "pump_volumetric_efficiency": cal.pump_volumetric_efficiency,
             "hydraulic_efficiency": cal.hydraulic_efficiency, "hst_correction_factor": cal.hst.correction_factor,
             "pump_pressure_bar": cal.pump_pressure_bar, "sprocket_torque_nm": cal.sprocket_torque_nm}
@@ -115,13 +118,6 @@ def deterministic_parameters(cal):
 
 def _uniform(rng, shape, pct):
     return 1 + rng.uniform(-pct / 100, pct / 100, size=shape)
-
-
-def _batched_lstsq(design, y):
-    """Least squares for a stack of problems: design (D, n, k), y (D, n) -> (D, k)."""
-    xtx = np.einsum("dni,dnj->dij", design, design)
-    xty = np.einsum("dni,dn->di", design, y)
-    return np.linalg.solve(xtx, xty[..., None])[..., 0]
 
 
 def monte_carlo_calibration(datasets, calibration, n_draws=500, seed=0, sensors=SensorAccuracy(), bootstrap=True,
@@ -133,7 +129,7 @@ def monte_carlo_calibration(datasets, calibration, n_draws=500, seed=0, sensors=
     datasets : Datasets
         The tables ``calibration`` was identified from.
     calibration : Calibration
-        Deterministic calibration (its Willans route, slope degree 2, and curves are kept).
+        Deterministic calibration (its Willans route, slope degree and curves are kept).
     n_draws : int, default 500
     seed : int, default 0
     sensors : SensorAccuracy
@@ -151,8 +147,6 @@ def monte_carlo_calibration(datasets, calibration, n_draws=500, seed=0, sensors=
     """
     if not isinstance(n_draws, int) or not 2 <= n_draws <= 100_000:
         raise InputError(f"Monte Carlo draws = {n_draws!r}", expected="an integer from 2 to 100 000")
-    if len(calibration.willans.slope_coeffs_kg_per_kwh) != 3:
-        raise InputError("Monte Carlo needs a Willans slope of degree 2", expected="calibrate with slope_degree=2")
     rng = np.random.default_rng(seed)
     cal, f, h = calibration, datasets.field, datasets.hydraulic
     nf, nh, d = len(f), len(h), n_draws
@@ -161,87 +155,56 @@ def monte_carlo_calibration(datasets, calibration, n_draws=500, seed=0, sensors=
     if progress:
         progress(0.1, "perturbing measurements")
 
-    col = lambda frame, name: frame[name].to_numpy(float)  # noqa: E731
-    speed, travel = col(f, "engine_speed_rpm"), col(f, "travel_speed_m_per_s")
-    fuel = col(f, "fuel_rate_kg_per_h")
+    # Every measurement times (1 + uniform error); derived columns move with the readings they are made of.
+    field = measured_columns(f, FIELD_COLUMNS)
     e_fuel = _uniform(rng, (d, nf), sensors.fuel_pct)
     e_p, e_q = _uniform(rng, (d, nf), sensors.pressure_pct), _uniform(rng, (d, nf), sensors.hydraulic_flow_pct)
     e_t = _uniform(rng, (d, nf), sensors.torque_pct)
-    fuel_d = fuel * e_fuel
-    pressure_d, flow_d = col(f, "pump_pressure_bar") * e_p, col(f, "pump_flow_l_per_min") * e_q
-    p_h_d = col(f, "hydraulic_power_kw") * e_p * e_q
-    p_d_d = col(f, "driving_power_kw") * e_t
-    b0 = engine.willans_slope(speed, cal.willans)
-    # The field's engine power is a Willans estimate from fuel: it moves with the fuel error.
-    p_e_d = field_engine_power(f, cal.willans) + (fuel_d - fuel) / b0
-
-    take = lambda a: np.take_along_axis(np.broadcast_to(a, (d, nf)), idx_f, axis=1)  # noqa: E731
-    n_s, fuel_s, p_e_s = take(speed), take(fuel_d), take(p_e_d)
-    kr = n_s / 1000
-    if cal.willans.source == "samples":
-        design = np.stack([np.ones_like(kr), kr, p_e_s, p_e_s * kr, p_e_s * kr**2], axis=-1)
-        coef = _batched_lstsq(design, fuel_s)
-    else:
-        nl = datasets.no_load
-        nl_speed = np.broadcast_to(col(nl, "engine_speed_rpm") / 1000, (d, len(nl)))
-        nl_fuel = col(nl, "fuel_rate_kg_per_h") * _uniform(rng, (d, len(nl)), sensors.fuel_pct)
-        a = _batched_lstsq(np.stack([np.ones_like(nl_speed), nl_speed], -1), nl_fuel)
-        knots = np.asarray(cal.full_load.engine_speed_rpm, dtype=float)
-        p_full = engine.full_load_power(knots, cal.full_load)
-        q_full = engine.full_load_fuel_rate(knots, cal.full_load)
-        b_knots = (q_full - (a[:, :1] + a[:, 1:] * knots / 1000)) / p_full
-        vander = np.vander(knots / 1000, 3, increasing=True)
-        coef = np.column_stack([a, b_knots @ np.linalg.pinv(vander).T])
-    if progress:
-        progress(0.4, "identifying efficiencies")
-
-    spec_q = hydraulics.theoretical_pump_flow(n_s, cal.pump_displacement_cc_per_rev, cal.pump_speed_ratio)
-    eta_v = np.sum(spec_q * take(flow_d), axis=1) / np.sum(spec_q**2, axis=1)
-
-    hn = col(h, "engine_speed_rpm")
-    hp = col(h, "hydraulic_power_kw")[idx_h] * _uniform(rng, (d, nh), sensors.pressure_pct) * _uniform(
+    speed, fuel = field["engine_speed_rpm"], field["fuel_rate_kg_per_h"]
+    drawn = {**field, "fuel_rate_kg_per_h": fuel * e_fuel, "pump_pressure_bar": field["pump_pressure_bar"] * e_p,
+             "pump_flow_l_per_min": field["pump_flow_l_per_min"] * e_q,
+             "hydraulic_power_kw": field["hydraulic_power_kw"] * e_p * e_q,
+             "driving_power_kw": field["driving_power_kw"] * e_t, "sprocket_torque_nm": field["sprocket_torque_nm"] * e_t}
+    if "engine_power_kw" in field:
+        # The field's engine power is a Willans estimate from fuel: it moves with the fuel error.
+        drawn["engine_power_kw"] = field["engine_power_kw"] + fuel * (e_fuel - 1) / engine.willans_slope(speed, cal.willans)
+    no_load = {}
+    if cal.willans.source != "samples":
+        nl = measured_columns(datasets.no_load, ("engine_speed_rpm", "fuel_rate_kg_per_h"))
+        no_load = {**nl, "fuel_rate_kg_per_h": nl["fuel_rate_kg_per_h"] * _uniform(rng, (d, len(datasets.no_load)),
+                                                                                     sensors.fuel_pct)}
+    hyd = {k: v[idx_h] for k, v in measured_columns(h, HYDRAULIC_COLUMNS).items()}
+    hyd["hydraulic_power_kw"] = hyd["hydraulic_power_kw"] * _uniform(rng, (d, nh), sensors.pressure_pct) * _uniform(
         rng, (d, nh), sensors.hydraulic_flow_pct)
     e_hfuel = _uniform(rng, (d, nh), sensors.fuel_pct)
-    if hydraulic_engine_power == "given" and "engine_power_kw" in h:
-        hpe = col(h, "engine_power_kw")[idx_h]
-        if "fuel_rate_kg_per_h" in h:
-            hfuel = col(h, "fuel_rate_kg_per_h")[idx_h]
-            hpe = hpe + hfuel * (e_hfuel - 1) / engine.willans_slope(hn[idx_h], cal.willans)
-    else:
-        hfuel = col(h, "fuel_rate_kg_per_h")[idx_h] * e_hfuel
-        kh = hn[idx_h] / 1000
-        hpe = (hfuel - coef[:, :1] - coef[:, 1:2] * kh) / (coef[:, 2:3] + coef[:, 3:4] * kh + coef[:, 4:5] * kh**2)
-    eta_h = np.mean(hp / hpe, axis=1)
+    if "fuel_rate_kg_per_h" in hyd:
+        if "engine_power_kw" in hyd:
+            hyd["engine_power_kw"] = hyd["engine_power_kw"] + hyd["fuel_rate_kg_per_h"] * (e_hfuel - 1) / engine.willans_slope(
+                hyd["engine_speed_rpm"], cal.willans)
+        hyd["fuel_rate_kg_per_h"] = hyd["fuel_rate_kg_per_h"] * e_hfuel
+    if progress:
+        progress(0.4, "identifying every draw")
 
-    x = driving.displacement_ratio_from_travel_speed(travel, speed, cal.max_travel_speed_m_per_s,
-                                                     cal.reference_engine_speed_rpm)
-    x_s = take(x)
-    eta_field = take(p_d_d) / (p_e_s - take(p_h_d) / eta_h[:, None])
-    ref = np.asarray(cal.hst.reference(x_s), dtype=float)
-    factor = np.sum(ref * eta_field, axis=1) / np.sum(ref**2, axis=1)
-
-    params = pd.DataFrame({
-        "no_load_intercept_kg_per_h": coef[:, 0], "no_load_slope_kg_per_h_per_krpm": coef[:, 1],
-        "willans_b0": coef[:, 2], "willans_b1": coef[:, 3], "willans_b2": coef[:, 4],
-        "pump_volumetric_efficiency": eta_v, "hydraulic_efficiency": eta_h, "hst_correction_factor": factor,
-        "pump_pressure_bar": take(pressure_d).mean(axis=1), "sprocket_torque_nm": take(col(f, "sprocket_torque_nm") * e_t
-                                                                                        ).mean(axis=1),
-    })
+    steps = identify({k: np.take_along_axis(np.broadcast_to(v, (d, nf)), idx_f, axis=1) for k, v in drawn.items()},
+                     hyd, no_load, cal.full_load, cal.hst, cal, datasets.sources, cal.willans.source == "samples",
+                     hydraulic_engine_power, len(cal.willans.slope_coeffs_kg_per_kwh) - 1, check=False)
+    willans = steps.willans.value
+    columns = (willans.no_load.intercept_kg_per_h, willans.no_load.slope_kg_per_h_per_krpm,
+               *willans.slope_coeffs_kg_per_kwh, steps.pump_volumetric_efficiency.value,
+               steps.hydraulic_efficiency.value.mean, steps.hst.value.correction_factor, steps.pump_pressure_bar.value,
+               steps.sprocket_torque_nm.value)
+    params = pd.DataFrame({name: np.ravel(v) for name, v in zip(parameter_names(cal), columns, strict=True)})
     result = MonteCarloResult(params, pd.DataFrame(), cal, seed)
     if progress:
         progress(0.7, "validating every draw")
 
-    sim = simulate_at_travel_speed(speed, travel, result.batched_calibration(1))
-    measured = {"hydraulic_power_kw": p_h_d, "driving_power_kw": p_d_d, "engine_power_kw": p_e_d,
-                "fuel_rate_kg_per_h": fuel_d}
+    sim = simulate_at_travel_speed(speed, field["travel_speed_m_per_s"], result.batched_calibration(1))
     rows = []
     for column, label in QUANTITIES.values():
-        m, s = measured[column], getattr(sim, column)
-        mc, sc = m - m.mean(axis=1, keepdims=True), s - s.mean(axis=1, keepdims=True)
-        r2 = np.sum(mc * sc, axis=1) ** 2 / (np.sum(mc**2, axis=1) * np.sum(sc**2, axis=1))
-        rows.append(pd.DataFrame({"draw": np.arange(d), "quantity": label, "r2": r2,
-                                  "mape_pct": 100 * np.mean(np.abs(s - m) / np.abs(m), axis=1),
-                                  "rmse": np.sqrt(np.mean((s - m) ** 2, axis=1))}))
+        m = fit_metrics(drawn[column] if column in drawn else engine_power_or_from_fuel(drawn, cal.willans),
+                        getattr(sim, column))
+        rows.append(pd.DataFrame({"draw": np.arange(d), "quantity": label, "r2": m["r2"], "mape_pct": m["mape_pct"],
+                                  "rmse": m["rmse"]}))
     if progress:
         progress(1.0, "done")
     return replace(result, metrics=pd.concat(rows, ignore_index=True))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,7 +10,8 @@ import pandas as pd
 from scipy import stats
 
 from collector_model.errors import InputError
-from collector_model.identify.calibration import field_engine_power
+from collector_model.identify.steps import field_engine_power
+from collector_model.metrics import fit_metrics
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 
 #: Validated quantities: key -> (measured column, simulated column, label with unit).
@@ -19,28 +21,6 @@ QUANTITIES = {
     "engine_power": ("engine_power_kw", "Engine power [kW]"),
     "fuel_rate": ("fuel_rate_kg_per_h", "Fuel rate [kg/h]"),
 }
-
-
-def r_squared_correlation(measured, simulated):
-    """Squared Pearson correlation of measured and simulated [-] (the article's R2); NaN if either is constant."""
-    measured, simulated = np.asarray(measured, float), np.asarray(simulated, float)
-    if np.ptp(measured) == 0 or np.ptp(simulated) == 0:
-        return float("nan")
-    return float(np.corrcoef(measured, simulated)[0, 1] ** 2)
-
-
-def coefficient_of_determination(measured, simulated):
-    """``1 - SS_res / SS_tot`` of simulated as a prediction of measured [-]; NaN if measured is constant."""
-    measured, simulated = np.asarray(measured, float), np.asarray(simulated, float)
-    if np.ptp(measured) == 0:
-        return float("nan")
-    return float(1 - np.sum((measured - simulated) ** 2) / np.sum((measured - measured.mean()) ** 2))
-
-
-def mean_absolute_percentage_error(measured, simulated):
-    """MAPE ``100 mean(|sim - meas| / |meas|)`` [%]."""
-    measured, simulated = np.asarray(measured, float), np.asarray(simulated, float)
-    return float(100 * np.mean(np.abs(simulated - measured) / np.abs(measured)))
 
 
 @dataclass(frozen=True)
@@ -89,19 +69,6 @@ def fit_regression_line(simulated, measured):
                           float(np.sum((x - x.mean()) ** 2)))
 
 
-def validation_metrics(measured, simulated):
-    """n, R2 (squared correlation), R2 (coefficient of determination), MAPE [%], RMSE, bias (sim - meas)."""
-    m, s = np.asarray(measured, float), np.asarray(simulated, float)
-    return {
-        "n": int(m.size),
-        "r2": r_squared_correlation(m, s),
-        "r2_cod": coefficient_of_determination(m, s),
-        "mape_pct": mean_absolute_percentage_error(m, s),
-        "rmse": float(np.sqrt(np.mean((s - m) ** 2))),
-        "bias": float(np.mean(s - m)),
-    }
-
-
 @dataclass(frozen=True)
 class ValidationResult:
     """Measured/simulated pairs for every field condition and the metrics on them.
@@ -112,7 +79,7 @@ class ValidationResult:
         One row per condition: ``field``, ``engine_speed_rpm``, ``travel_speed_m_per_s``,
         ``displacement_ratio``, ``feasible`` and ``measured_<col>`` / ``simulated_<col>``.
     metrics : dict
-        Quantity key -> :func:`validation_metrics` plus regression ``slope`` and ``intercept``.
+        Quantity key -> :func:`~collector_model.metrics.fit_metrics` plus regression ``slope`` and ``intercept``.
     lines : dict
         Quantity key -> RegressionLine (absent for a quantity that is constant, whose R2 is NaN).
     """
@@ -165,10 +132,9 @@ def validate(calibration, field_tests, scenario=None):
         simulated = np.asarray(getattr(sim, col), dtype=float)
         if np.ptp(simulated) == 0 or np.ptp(measured[col]) == 0:
             # A constant (e.g. hydraulics switched off) has no regression line and no correlation.
-            metrics[key] = {**validation_metrics(measured[col], simulated), "slope": float("nan"),
-                            "intercept": float("nan")}
+            metrics[key] = {**fit_metrics(measured[col], simulated), "slope": math.nan, "intercept": math.nan}
             continue
         line = fit_regression_line(simulated, measured[col])
-        metrics[key] = {**validation_metrics(measured[col], simulated), "slope": line.slope, "intercept": line.intercept}
+        metrics[key] = {**fit_metrics(measured[col], simulated), "slope": line.slope, "intercept": line.intercept}
         lines[key] = line
     return ValidationResult(pairs, metrics, lines)

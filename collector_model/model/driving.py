@@ -8,6 +8,8 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from collector_model.errors import InputError
+from collector_model.metrics import fit_metrics
+from collector_model.model.fitting import fitted
 
 STANDARD_GRAVITY_M_PER_S2 = 9.80665
 
@@ -145,11 +147,11 @@ class HstCorrectionFit:
     Attributes
     ----------
     correction_factor : float
-        [-]
+        [-]; ``(..., 1)`` for draws.
     residuals : tuple of float
-        Field efficiency minus scaled curve at each point [-].
-    r2 : float or None
-        Coefficient of determination of the scaled curve on the field points [-]; None without spread.
+        Field efficiency minus scaled curve at each point [-]; an array ``(..., n)`` for draws.
+    r2 : float
+        Coefficient of determination of the scaled curve on the field points [-]; NaN without spread.
     rmse : float
         Root-mean-square residual [-].
     """
@@ -166,23 +168,25 @@ def fit_hst_correction_factor(displacement_ratio, field_efficiency, reference_cu
     Parameters
     ----------
     displacement_ratio : array_like
-        Field displacement ratios [-].
+        Field displacement ratios [-], shape ``(n,)`` or ``(..., n)`` for draws.
     field_efficiency : array_like
-        Field efficiencies ``P_d / (P_e - P_h / eta_h)`` [-].
+        Field efficiencies ``P_d / (P_e - P_h / eta_h)`` [-], same shape.
     reference_curve : HstEfficiencyCurve
         Reference curve (its own factor is ignored).
     """
-    x = np.asarray(displacement_ratio, dtype=float).ravel()
-    y = np.asarray(field_efficiency, dtype=float).ravel()
+    x, y = np.asarray(displacement_ratio, dtype=float), np.asarray(field_efficiency, dtype=float)
+    if max(x.ndim, y.ndim) < 2:
+        x, y = x.ravel(), y.ravel()
+    x, y = np.broadcast_arrays(x, y)
     ref = np.asarray(reference_curve.reference(x), dtype=float)
-    outside = np.flatnonzero(~np.isfinite(ref))
+    outside = np.flatnonzero((~np.isfinite(ref)).reshape(-1, ref.shape[-1]).any(axis=0))
     if outside.size:
         raise InputError("field displacement ratio lies outside the HST reference curve", column="travel_speed_m_per_s",
                          row=(outside + 1).tolist(),
                          expected=f"ratios within {reference_curve.displacement_ratio[0]}-"
                                   f"{reference_curve.displacement_ratio[-1]}")
-    s = float(ref @ y / (ref @ ref))
-    resid = y - s * ref
-    ss_tot = np.sum((y - y.mean()) ** 2)
-    r2 = float(1 - np.sum(resid**2) / ss_tot) if ss_tot > 0 else None
-    return HstCorrectionFit(s, tuple(float(r) for r in resid), r2, float(np.sqrt(np.mean(resid**2))))
+    s = fitted(np.vecdot(ref, y)[..., None] / np.vecdot(ref, ref)[..., None])
+    scaled = s * ref
+    metrics = fit_metrics(y, scaled)
+    resid = y - scaled
+    return HstCorrectionFit(s, tuple(resid.tolist()) if resid.ndim == 1 else resid, metrics["r2_cod"], metrics["rmse"])

@@ -7,12 +7,15 @@ Polynomials in engine speed are written in ``N / 1000 rpm`` (krpm) to keep fits 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from collector_model.errors import InputError
+from collector_model.metrics import UndefinedEqual, fit_metrics
+from collector_model.model.fitting import fitted, least_squares, polynomial_fit
 
 #: Lower heating value of diesel fuel [MJ/kg] used for the implied efficiency of a Willans slope.
 DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG = 42.7
@@ -32,12 +35,6 @@ def _polyval(coeffs, x):
     return out
 
 
-def _r2(y, y_fit):
-    ss_res = np.sum((y - y_fit) ** 2)
-    ss_tot = np.sum((y - np.mean(y)) ** 2)
-    return float(1.0 - ss_res / ss_tot) if ss_tot > 0 else None
-
-
 def _require_spread(engine_speed_rpm, what, min_levels):
     levels = np.unique(np.round(np.asarray(engine_speed_rpm, dtype=float), 0))
     if levels.size < min_levels:
@@ -48,8 +45,8 @@ def _require_spread(engine_speed_rpm, what, min_levels):
         )
 
 
-@dataclass(frozen=True)
-class NoLoadFuelLine:
+@dataclass(frozen=True, eq=False)
+class NoLoadFuelLine(UndefinedEqual):
     """Installed no-load fuel rate ``Q_a(N) = intercept + slope * N``.
 
     Attributes
@@ -58,15 +55,15 @@ class NoLoadFuelLine:
         Fuel rate extrapolated to 0 rpm [kg/h].
     slope_kg_per_h_per_krpm : float
         Increase of no-load fuel rate per 1000 rpm [kg/h per 1000 rpm].
-    r2 : float or None
-        Coefficient of determination of the fit [-] (None when not fitted on no-load samples).
+    r2 : float
+        Coefficient of determination of the fit [-] (NaN when not fitted on no-load samples).
     n : int
         Number of samples fitted.
     """
 
     intercept_kg_per_h: float
     slope_kg_per_h_per_krpm: float
-    r2: float | None = None
+    r2: float = math.nan
     n: int = 0
 
 
@@ -89,19 +86,21 @@ def fit_no_load_fuel_line(engine_speed_rpm, fuel_rate_kg_per_h):
     Parameters
     ----------
     engine_speed_rpm : array_like
-        Engine speed of each no-load sample [rpm].
+        Engine speed of each no-load sample [rpm], shape ``(n,)``.
     fuel_rate_kg_per_h : array_like
-        Measured no-load fuel rate [kg/h].
+        Measured no-load fuel rate [kg/h], shape ``(n,)`` or ``(..., n)`` for draws sharing the speeds.
 
     Returns
     -------
     NoLoadFuelLine
+        Floats, or parameters shaped ``(..., 1)`` for draws (:mod:`~collector_model.model.fitting`).
     """
     n = _krpm(engine_speed_rpm).ravel()
-    q = np.asarray(fuel_rate_kg_per_h, dtype=float).ravel()
+    q = np.asarray(fuel_rate_kg_per_h, dtype=float)
+    q = q.ravel() if q.ndim < 2 else q
     _require_spread(engine_speed_rpm, "the no-load fuel line", 2)
-    slope, intercept = np.polyfit(n, q, 1)
-    return NoLoadFuelLine(float(intercept), float(slope), _r2(q, intercept + slope * n), int(n.size))
+    intercept, slope = polynomial_fit(n, q, 1)
+    return NoLoadFuelLine(intercept, slope, fit_metrics(q, intercept + slope * n)["r2_cod"], int(n.size))
 
 
 @dataclass(frozen=True)
@@ -212,8 +211,8 @@ def willans_slope_from_full_load(engine_speed_rpm, curve, no_load_line, extrapol
     return (q_full - no_load_fuel_rate(engine_speed_rpm, no_load_line)) / p_full
 
 
-@dataclass(frozen=True)
-class WillansLine:
+@dataclass(frozen=True, eq=False)
+class WillansLine(UndefinedEqual):
     """Willans line ``fuel = Q_a(N) + B(N) * P_e`` with ``B`` a polynomial in engine speed.
 
     Attributes
@@ -222,18 +221,18 @@ class WillansLine:
         Installed no-load fuel rate ``Q_a(N)``.
     slope_coeffs_kg_per_kwh : tuple of float
         Ascending polynomial coefficients of ``B`` in ``N / 1000 rpm`` [kg/kWh].
-    fit_rms_kg_per_h : float or None
-        Root-mean-square fuel residual of the fit [kg/h] (None when not fitted).
-    fit_r2 : float or None
-        Coefficient of determination of the fuel fit [-] (None when not fitted on fuel samples).
+    fit_rms_kg_per_h : float
+        Root-mean-square fuel residual of the fit [kg/h] (NaN when not fitted).
+    fit_r2 : float
+        Coefficient of determination of the fuel fit [-] (NaN when not fitted on fuel samples).
     source : str
         How it was identified (``"samples"`` or ``"full-load curve"``).
     """
 
     no_load: NoLoadFuelLine
     slope_coeffs_kg_per_kwh: tuple
-    fit_rms_kg_per_h: float | None = None
-    fit_r2: float | None = None
+    fit_rms_kg_per_h: float = math.nan
+    fit_r2: float = math.nan
     source: str = ""
 
 
@@ -305,7 +304,7 @@ def fit_willans_line(engine_speed_rpm, engine_power_kw, fuel_rate_kg_per_h, slop
     Parameters
     ----------
     engine_speed_rpm : array_like
-        Engine speed [rpm].
+        Engine speed [rpm], shape ``(n,)`` or ``(..., n)`` for draws (so are power and fuel).
     engine_power_kw : array_like
         Net engine power [kW] (dynamometer, or a published Willans estimate).
     fuel_rate_kg_per_h : array_like
@@ -316,25 +315,24 @@ def fit_willans_line(engine_speed_rpm, engine_power_kw, fuel_rate_kg_per_h, slop
     Returns
     -------
     WillansLine
+        Floats, or parameters shaped ``(..., 1)`` and fit statistics shaped ``(...)`` for draws.
     """
-    n = _krpm(engine_speed_rpm).ravel()
-    p = np.asarray(engine_power_kw, dtype=float).ravel()
-    q = np.asarray(fuel_rate_kg_per_h, dtype=float).ravel()
+    n, p, q = (np.asarray(v, dtype=float) for v in (_krpm(engine_speed_rpm), engine_power_kw, fuel_rate_kg_per_h))
+    if max(n.ndim, p.ndim, q.ndim) < 2:
+        n, p, q = n.ravel(), p.ravel(), q.ravel()
+    n, p, q = np.broadcast_arrays(n, p, q)
     _require_spread(engine_speed_rpm, "a Willans line", slope_degree + 2)
     n_params = 2 + slope_degree + 1
-    if n.size < n_params + 1:
-        raise InputError(f"cannot fit a Willans line from {n.size} samples",
+    if n.shape[-1] < n_params + 1:
+        raise InputError(f"cannot fit a Willans line from {n.shape[-1]} samples",
                          expected=f"at least {n_params + 1} samples")
-    design = np.column_stack([np.ones_like(n), n] + [p * n**k for k in range(slope_degree + 1)])
-    coef, *_ = np.linalg.lstsq(design, q, rcond=None)
-    fit = design @ coef
-    return WillansLine(
-        NoLoadFuelLine(float(coef[0]), float(coef[1]), None, int(n.size)),
-        tuple(float(c) for c in coef[2:]),
-        float(np.sqrt(np.mean((q - fit) ** 2))),
-        _r2(q, fit),
-        "samples",
-    )
+    design = np.stack([np.ones_like(n), n] + [p * n**k for k in range(slope_degree + 1)], axis=-1)
+    coef = least_squares(design, q)
+    fit = design @ coef if design.ndim == 2 else np.einsum("...nk,...k->...n", design, coef)
+    metrics = fit_metrics(q, fit)
+    a0, a1, *b = (fitted(coef[..., i:i + 1]) for i in range(n_params))
+    return WillansLine(NoLoadFuelLine(a0, a1, math.nan, int(n.shape[-1])), tuple(b), metrics["rmse"],
+                       metrics["r2_cod"], "samples")
 
 
 def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
@@ -347,17 +345,18 @@ def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
     ----------
     curve : FullLoadCurve
     no_load_line : NoLoadFuelLine
+        Floats, or parameters shaped ``(..., 1)`` for draws.
     slope_degree : int, default 2
 
     Returns
     -------
     WillansLine
+        Floats, or slope coefficients shaped ``(..., 1)`` for draws.
     """
     speeds = np.asarray(curve.engine_speed_rpm, dtype=float)
     b = willans_slope_from_full_load(speeds, curve, no_load_line)
     degree = min(slope_degree, speeds.size - 1)
-    coef = np.polynomial.polynomial.polyfit(_krpm(speeds), b, degree)
+    coef = polynomial_fit(_krpm(speeds), b, degree)
     resid = b - _polyval(coef, _krpm(speeds))
-    p_full = full_load_power(speeds, curve)
-    return WillansLine(no_load_line, tuple(float(c) for c in coef),
-                       float(np.sqrt(np.mean((resid * p_full) ** 2))), None, "full-load curve")
+    rms = np.sqrt(np.mean((resid * full_load_power(speeds, curve)) ** 2, axis=-1))
+    return WillansLine(no_load_line, coef, float(rms) if rms.ndim == 0 else rms, math.nan, "full-load curve")

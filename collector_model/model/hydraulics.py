@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector_model.errors import InputError
+from collector_model.model.fitting import fitted
 
 #: Range of a gear pump's volumetric efficiency [-]: above 1 is impossible; far below it, the flows do not belong
 #: to this pump and pulley (reading "Engine : Pump = 30 : 21" the other way round gives 0.49).
@@ -46,26 +47,36 @@ def pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_speed_ratio, 
     return volumetric_efficiency * theoretical_pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_speed_ratio)
 
 
-def fit_volumetric_efficiency(engine_speed_rpm, pump_flow_l_per_min, pump_displacement_cc_per_rev, pump_speed_ratio):
+def fit_volumetric_efficiency(engine_speed_rpm, pump_flow_l_per_min, pump_displacement_cc_per_rev, pump_speed_ratio,
+                              check=True):
     """Least-squares volumetric efficiency [-] of the pump from measured flows (line through the origin).
 
     Parameters
     ----------
     engine_speed_rpm : array_like
-        Engine speed [rpm].
+        Engine speed [rpm], shape ``(n,)`` or ``(..., n)`` for draws.
     pump_flow_l_per_min : array_like
-        Measured pump flow [L/min].
+        Measured pump flow [L/min], same shape.
     pump_displacement_cc_per_rev : float
         Pump displacement [cm3/rev].
     pump_speed_ratio : float
         Pump speed / engine speed [-].
+    check : bool, default True
+        Refuse an implausible efficiency (draws of a Monte Carlo are not checked one by one).
+
+    Returns
+    -------
+    float, or numpy.ndarray shaped ``(..., 1)`` for draws
     """
-    q_th = theoretical_pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_speed_ratio).ravel()
-    q = np.asarray(pump_flow_l_per_min, dtype=float).ravel()
-    eta_v = float(q_th @ q / (q_th @ q_th))
-    if not PLAUSIBLE_VOLUMETRIC_EFFICIENCY[0] <= eta_v <= PLAUSIBLE_VOLUMETRIC_EFFICIENCY[1]:
+    q_th = theoretical_pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_speed_ratio)
+    q = np.asarray(pump_flow_l_per_min, dtype=float)
+    if max(q.ndim, q_th.ndim) < 2:
+        q_th, q = q_th.ravel(), q.ravel()
+    eta_v = fitted(np.vecdot(q_th, q)[..., None] / np.vecdot(q_th, q_th)[..., None])
+    lo, hi = PLAUSIBLE_VOLUMETRIC_EFFICIENCY
+    if check and not (lo <= np.min(eta_v) and np.max(eta_v) <= hi):
         raise InputError(
-            f"measured pump flows imply a volumetric efficiency of {eta_v:.3f}",
+            f"measured pump flows imply a volumetric efficiency of {np.min(eta_v):.3f}",
             column="pump_flow_l_per_min",
             expected=f"{PLAUSIBLE_VOLUMETRIC_EFFICIENCY[0]} to 1 (flows near displacement x pump speed); check the "
                      "pump displacement, the pulley ratio (pump speed / engine speed) and the flow units",
@@ -80,11 +91,11 @@ class HydraulicEfficiencyFit:
     Attributes
     ----------
     mean : float
-        Mean efficiency [-] (the value the model uses).
+        Mean efficiency [-] (the value the model uses); ``(..., 1)`` for draws.
     std : float
-        Sample standard deviation [-].
+        Sample standard deviation [-]; ``(..., 1)`` for draws.
     per_test : tuple of float
-        Efficiency of each test [-].
+        Efficiency of each test [-]; an array ``(..., n)`` for draws.
     """
 
     mean: float
@@ -97,31 +108,35 @@ def hydraulic_efficiency(hydraulic_power_kw, engine_power_kw):
     return np.asarray(hydraulic_power_kw, dtype=float) / np.asarray(engine_power_kw, dtype=float)
 
 
-def fit_hydraulic_efficiency(hydraulic_power_kw, engine_power_kw, file="hydraulic tests"):
+def fit_hydraulic_efficiency(hydraulic_power_kw, engine_power_kw, file="hydraulic tests", check=True):
     """Identify ``eta_h`` from hydraulic-only tests (article Table 6).
 
     Parameters
     ----------
     hydraulic_power_kw : array_like
-        Required hydraulic power of each test [kW].
+        Required hydraulic power of each test [kW], shape ``(n,)`` or ``(..., n)`` for draws.
     engine_power_kw : array_like
         Net engine power of each test [kW], given or computed from fuel with the Willans line.
     file : str
         Name used in error messages.
+    check : bool, default True
+        Refuse impossible efficiencies (draws of a Monte Carlo are not checked one by one).
 
     Raises
     ------
     InputError
         If any test gives an efficiency outside (0, 1]: physically impossible, names the rows.
     """
-    eta = np.atleast_1d(hydraulic_efficiency(hydraulic_power_kw, engine_power_kw)).ravel()
-    bad = np.flatnonzero(~np.isfinite(eta) | (eta <= 0) | (eta > 1))
-    if bad.size:
-        values = ", ".join(f"{eta[i]:.3f}" for i in bad[:5])
+    eta = np.atleast_1d(hydraulic_efficiency(hydraulic_power_kw, engine_power_kw))
+    impossible = ~np.isfinite(eta) | (eta <= 0) | (eta > 1)
+    bad = np.flatnonzero(impossible.reshape(-1, eta.shape[-1]).any(axis=0))
+    if check and bad.size:
+        values = ", ".join(f"{v:.3f}" for v in eta[impossible][:5])
         raise InputError(
             f"hydraulic efficiency P_h / P_e is impossible ({values}); the engine power is too low for the "
             "hydraulic power measured: check the engine power column or the Willans line used to compute it",
             file=file, column="engine_power_kw", row=(bad + 1).tolist(), expected="0 < P_h / P_e <= 1",
         )
-    std = float(np.std(eta, ddof=1)) if eta.size > 1 else 0.0
-    return HydraulicEfficiencyFit(float(np.mean(eta)), std, tuple(float(v) for v in eta))
+    std = np.std(eta, axis=-1, ddof=1, keepdims=True) if eta.shape[-1] > 1 else np.zeros(eta.shape[:-1] + (1,))
+    per_test = tuple(eta.tolist()) if eta.ndim == 1 else eta
+    return HydraulicEfficiencyFit(fitted(np.mean(eta, axis=-1, keepdims=True)), fitted(std), per_test)

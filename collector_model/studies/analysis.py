@@ -9,6 +9,7 @@ import pandas as pd
 from scipy import stats
 
 from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.metrics import fit_metrics
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
 
@@ -168,7 +169,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
         y = np.ravel(getattr(result, resp))[ok]
         beta = xtx_inv @ design.T @ y
         resid = y - design @ beta
-        ss_res, ss_tot = float(resid @ resid), float(np.sum((y - y.mean()) ** 2))
+        ss_res = float(resid @ resid)
         dof = n - k
         sigma2 = ss_res / dof
         se = np.sqrt(np.maximum(np.diag(xtx_inv) * sigma2, 0))
@@ -176,7 +177,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
             t = beta / se
             std_beta = np.r_[np.nan, beta[1:] * X.std(axis=0, ddof=1) / y.std(ddof=1)]
         p = 2 * stats.t.sf(np.abs(t), dof)
-        r2 = 1 - ss_res / ss_tot if ss_tot > 0 else np.nan
+        r2 = fit_metrics(y, design @ beta)["r2_cod"]
         # a constant response has r2 = NaN: its F is undefined, not infinite
         f_stat = (r2 / (k - 1)) / ((1 - r2) / dof) if r2 < 1 else (np.inf if r2 >= 1 else np.nan)
         for i, term in enumerate(("intercept", *predictors)):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from collector_model.identify.validation import validation_metrics
+from collector_model.metrics import fit_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import simulate_at_travel_speed
@@ -69,8 +69,8 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     table = pd.DataFrame({"field": f["field"].to_numpy(), "engine_speed_rpm": sim.engine_speed_rpm,
                           "engine_power_kw": sim.engine_power_kw, "measured_fuel_rate_kg_per_h": measured,
                           "calibrated_fuel_rate_kg_per_h": sim.fuel_rate_kg_per_h, "asabe_fuel_rate_kg_per_h": asabe})
-    metrics = {"calibrated": validation_metrics(measured, np.asarray(sim.fuel_rate_kg_per_h)),
-               "asabe": validation_metrics(measured, np.asarray(asabe))}
+    metrics = {"calibrated": fit_metrics(measured, np.asarray(sim.fuel_rate_kg_per_h)),
+               "asabe": fit_metrics(measured, np.asarray(asabe))}
     return table, metrics
 
 
