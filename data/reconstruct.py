@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.linalg import null_space
 
+from collector_model.identify.reconstruction import published_correction_factor, reconstruct_hst_reference
 from collector_model.model import driving, engine
 
 HERE = Path(__file__).parent
@@ -44,34 +44,12 @@ pd.DataFrame({
 }).to_csv(HERE / "no_load_fuel_reconstructed.csv", index=False)
 
 # HST reference curve: a cubic through the field points with its peak at 70 % displacement and
-# 2.5 % lower at 80 % (section 3.1.3), divided by the published factor 0.923; beyond 80 % it keeps
-# falling gradually at the same 2.5 % of peak per 10 % of displacement.
+# 2.5 % lower at 80 % (section 3.1.3), divided by the published factor 0.923 (so calibration reads
+# 0.923 back); beyond 80 % it keeps falling gradually at the same 2.5 % of peak per 10 % of displacement.
 eta_h = float(np.mean(hyd["hydraulic_power_kw"] / hyd["engine_power_kw"]))
 x = driving.displacement_ratio_from_travel_speed(field["travel_speed_m_per_s"], speed)
 eta_field = driving.field_hst_efficiency(field["driving_power_kw"], field["engine_power_kw"],
                                          field["hydraulic_power_kw"], eta_h)
-
-
-def basis(v):
-    v = np.asarray(v, dtype=float)
-    return np.stack([np.ones_like(v), v, v**2, v**3], -1)
-
-
-def dbasis(v):
-    v = np.asarray(v, dtype=float)
-    return np.stack([0 * v, np.ones_like(v), 2 * v, 3 * v**2], -1)
-
-
-constraints = np.array([dbasis(0.7), basis(0.8) - 0.975 * basis(0.7)])
-z = null_space(constraints)
-w, *_ = np.linalg.lstsq(basis(x) @ z, eta_field, rcond=None)
-cubic = z @ w
-factor = 0.923
-ratio = np.round(np.r_[np.arange(0.0, 0.80001, 0.05), 0.85, 0.9, 0.95, 1.0], 2)
-ref = basis(ratio) @ cubic / factor
-peak = basis(0.7) @ cubic / factor
-tail = ratio > 0.8
-ref[tail] = peak * (0.975 - 0.25 * (ratio[tail] - 0.8))
-pd.DataFrame({"displacement_ratio": ratio, "efficiency": np.round(ref, 4)}).to_csv(
-    HERE / "hst_reference_efficiency_reconstructed.csv", index=False)
-print("Willans rms", line.fit_rms_kg_per_h, "eta_h", eta_h, "HST peak", peak)
+reference = reconstruct_hst_reference(x, eta_field, published_correction_factor(HERE / "machine_spec.toml"))
+reference.to_csv(HERE / "hst_reference_efficiency_reconstructed.csv", index=False)
+print("Willans rms", line.fit_rms_kg_per_h, "eta_h", eta_h, "HST peak", reference["efficiency"].max())

@@ -41,6 +41,10 @@ c1.metric("Correction factor [-]" + (" (overridden)" if "hst_correction_factor" 
 c2.metric("R² of scaled curve [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
 c3.metric("RMSE [-]", workbench.number_text(cal.hst_fit_rmse, ".4f"))
 S.show_figure(figures.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
+st.caption("The embedded reference curve is reconstructed, not the manufacturer's: a cubic fitted to these same field "
+           "points and divided by the article's published correction factor, so the factor identified here reads that "
+           "input back and the scaled curve is in-sample for driving, engine and fuel validation. Cross-validation "
+           "by field rebuilds the curve from the training fields only (Validation page).")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
 
 st.header("Manual overrides")

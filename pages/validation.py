@@ -80,7 +80,9 @@ else:
 st.header("Leave-one-field-out cross-validation")
 st.caption("For each field, the model is calibrated on the other fields (with the calibration options of the "
            "Calibration page; manual overrides are not used) and predicts the held-out field. Pooled metrics are "
-           "over all held-out predictions; RMSE and bias are in the unit of the `unit` column.")
+           "over all held-out predictions, beside the in-sample R2 and MAPE of the calibration on every field; "
+           "RMSE and bias are in the unit of the `unit` column. A reconstructed HST reference curve is rebuilt "
+           "from the training fields of each fold, so the held-out field shapes nothing it is predicted with.")
 try:
     with st.spinner("Calibrating once per held-out field..."):
         cv_fields, cv_pooled, cv_pairs = T.cached_cross_validation(wb.token, wb.willans_source,

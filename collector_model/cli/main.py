@@ -15,7 +15,7 @@ from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
-from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
@@ -142,10 +142,15 @@ def cmd_validate(args):
                  _metrics_table(base), *("  " + e for e in ASABE_EQUATIONS), f"  source: {ASABE_SOURCE}"]
     if args.cross_validate:
         per_field, pooled, _pairs = cross_validate_by_field(ds, scenario)
-        doc["cross_validation"] = {"pooled": _plain(pooled), "per_field": json.loads(
+        rebuilt = rebuilds_hst_reference(ds)
+        doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
+                                   "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
             per_field[["held_out_field", "quantity", "n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]].to_json(
                 orient="records"))}
-        text += ["", "Leave-one-field-out cross-validation (pooled over held-out fields)", _metrics_table(pooled, labels),
+        text += ["", "Leave-one-field-out cross-validation, pooled over held-out fields (the first table is in-sample: "
+                 "calibrated on the conditions it validates"
+                 + ("; each fold's HST reference curve rebuilt from its training fields)" if rebuilt else ")"),
+                 _metrics_table(pooled, labels),
                  per_field[["held_out_field", "quantity", "r2", "mape_pct", "rmse"]].to_string(
                      index=False, float_format=lambda v: f"{v:.4g}")]
     if args.monte_carlo:

@@ -16,6 +16,7 @@ import pandas as pd
 
 from collector_model.dashboard.workbench import MapBundle, MapRequest, regression_or_none, slope_coefficient_unit
 from collector_model.errors import InputError
+from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
@@ -358,11 +359,16 @@ def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_pow
     """Leave-one-field-out cross-validation with the workbench's calibration options.
 
     Returns ``(per_field, pooled, pairs)``: per held-out field and quantity, pooled per quantity
-    (both with a ``unit`` column for RMSE and bias), and the held-out measured/predicted pairs.
+    (both with a ``unit`` column for RMSE and bias; the pooled held-out metrics beside the in-sample
+    ``in_sample_r2`` and ``in_sample_mape_pct`` of the calibration on every field), and the held-out
+    measured/predicted pairs.
     """
     try:
         per_field, pooled, pairs = cross_validate_by_field(datasets, willans_source=willans_source,
                                                            hydraulic_engine_power=hydraulic_engine_power)
+        in_sample = validate(calibrate(datasets, willans_source=willans_source,
+                                       hydraulic_engine_power=hydraulic_engine_power).calibration,
+                             datasets.field).metrics
     except InputError:
         raise
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
@@ -371,7 +377,8 @@ def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_pow
     units = {QUANTITIES[k][1]: u for k, u in QUANTITY_UNITS.items()}
     per_field = per_field.copy()
     per_field.insert(2, "unit", per_field["quantity"].map(units))
-    pooled_rows = [{"quantity": QUANTITIES[k][1], "unit": QUANTITY_UNITS[k], **{c: m[c] for c in METRIC_COLUMNS}}
+    pooled_rows = [{"quantity": QUANTITIES[k][1], "unit": QUANTITY_UNITS[k], **{c: m[c] for c in METRIC_COLUMNS},
+                    "in_sample_r2": in_sample[k]["r2"], "in_sample_mape_pct": in_sample[k]["mape_pct"]}
                    for k, m in pooled.items()]
     return per_field, pd.DataFrame(pooled_rows), pairs
 

@@ -4,12 +4,38 @@ from __future__ import annotations
 
 import pandas as pd
 
+from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
+from collector_model.identify.reconstruction import published_correction_factor, reconstruct_hst_reference
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.metrics import fit_metrics
 
 
-def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
+def rebuilds_hst_reference(datasets, hst_reference="auto"):
+    """Whether cross-validation rebuilds the HST reference curve per fold (see :func:`cross_validate_by_field`)."""
+    if hst_reference not in ("auto", "rebuild", "keep"):
+        raise InputError(f"unknown HST reference handling '{hst_reference}'", expected="auto, rebuild or keep")
+    return hst_reference == "rebuild" or (
+        hst_reference == "auto" and "_reconstructed" in str(datasets.sources.get("hst_reference", "")))
+
+
+def training_datasets(datasets, train, name, hst_reference="auto", **calibrate_kwargs):
+    """The datasets with the field table ``train``, and its HST reference curve rebuilt from ``train`` if asked.
+
+    The rebuilt curve is :func:`~collector_model.identify.reconstruction.reconstruct_hst_reference` of the
+    training conditions' field efficiencies, divided by the published correction factor, as the shipped
+    reconstructed file is from all conditions.
+    """
+    ds = datasets.with_table("field", train, name)
+    if not rebuilds_hst_reference(datasets, hst_reference):
+        return ds
+    points = calibrate(ds, **calibrate_kwargs).hst_points
+    curve = reconstruct_hst_reference(points["displacement_ratio"], points["field_efficiency"],
+                                      published_correction_factor())
+    return ds.with_table("hst_reference", curve, f"reconstructed from {name}")
+
+
+def cross_validate_by_field(datasets, scenario=None, hst_reference="auto", **calibrate_kwargs):
     """Calibrate on all fields but one and validate on the held-out one, for every field.
 
     Parameters
@@ -17,6 +43,11 @@ def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
     datasets : Datasets
         Its field table needs a ``field`` column with two or more fields.
     scenario : Scenario, optional
+    hst_reference : {"auto", "rebuild", "keep"}
+        ``rebuild``: the HST reference curve of each fold is reconstructed from its training fields
+        only, so the held-out field did not shape it; ``keep``: the table given is used in every fold
+        (right for a measured manufacturer curve); ``auto``: rebuild when the curve's source is a
+        reconstructed file (name containing ``_reconstructed``), as the embedded default is.
     **calibrate_kwargs
         Passed to :func:`~collector_model.identify.calibration.calibrate`.
 
@@ -26,8 +57,6 @@ def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
         Per-field metrics (one row per held-out field and quantity), pooled metrics over all
         held-out predictions (quantity -> metrics), and the held-out pairs.
     """
-    from collector_model.errors import InputError
-
     f = datasets.field
     fields = pd.unique(f["field"])
     if len(fields) < 2:
@@ -38,17 +67,18 @@ def cross_validate_by_field(datasets, scenario=None, **calibrate_kwargs):
         train = f[f["field"] != held_out].reset_index(drop=True)
         test = f[f["field"] == held_out].reset_index(drop=True)
         train.attrs, test.attrs = dict(f.attrs), dict(f.attrs)
-        cal = calibrate(datasets.with_table("field", train, f"{datasets.sources.get('field')} without {held_out}"),
-                        **calibrate_kwargs).calibration
+        ds = training_datasets(datasets, train, f"{datasets.sources.get('field')} without {held_out}", hst_reference,
+                               **calibrate_kwargs)
+        cal = calibrate(ds, **calibrate_kwargs).calibration
         result = validate(cal, test, scenario)
         pairs.append(result.pairs.assign(held_out_field=held_out))
         for key, metrics in result.metrics.items():
             rows.append({"held_out_field": held_out, "quantity": QUANTITIES[key][1], **metrics})
     all_pairs = pd.concat(pairs, ignore_index=True)
     pooled = {key: fit_metrics(all_pairs[f"measured_{col}"].to_numpy(float),
-                                      all_pairs[f"simulated_{col}"].to_numpy(float))
+                               all_pairs[f"simulated_{col}"].to_numpy(float))
               for key, (col, _label) in QUANTITIES.items()}
     return pd.DataFrame(rows), pooled, all_pairs
 
 
-__all__ = ["cross_validate_by_field"]
+__all__ = ["cross_validate_by_field", "rebuilds_hst_reference", "training_datasets"]
