@@ -19,7 +19,7 @@ from numpy.testing import assert_allclose
 
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
-from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.crossval import cross_validate_by_field, training_datasets
 from collector_model.identify.uncertainty import (
     SensorAccuracy,
     deterministic_parameters,
@@ -604,8 +604,8 @@ def test_cross_validation_never_sees_the_held_out_field(cv, ds):
     # the fold's calibration, recomputed by hand from the other fields, is the same with or without the perturbation
     train = ds.field[ds.field["field"] != "B"].reset_index(drop=True)
     train_p = f[f["field"] != "B"].reset_index(drop=True)
-    cal_b = calibrate(ds.with_table("field", train, "without B")).calibration
-    cal_b_p = calibrate(perturbed.with_table("field", train_p, "without B")).calibration
+    cal_b = calibrate(training_datasets(ds, train, "without B")).calibration
+    cal_b_p = calibrate(training_datasets(perturbed, train_p, "without B")).calibration
     assert deterministic_parameters(cal_b) == deterministic_parameters(cal_b_p)
     test_b = ds.field[ds.field["field"] == "B"].reset_index(drop=True)
     by_hand = validate(cal_b, test_b).pairs
