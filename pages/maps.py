@@ -2,10 +2,10 @@
 
 import streamlit as st
 
+from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
-from collector_model.plots import figures
 from collector_model.studies.comparison import asabe_fuel_map
 from pages import _shared as S
 from pages import _studies as T
@@ -19,10 +19,11 @@ S.page_header(
 
 wb = S.get_workbench()
 cal = wb.calibration
-n_lo, n_hi = float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
+n_lo, n_hi = workbench.engine_speed_span(cal)
+search = workbench.default_search_range(cal)
 v_top = workbench.travel_speed_limit(cal, n_hi)
 v_ref = workbench.travel_speed_limit(cal, min(cal.reference_engine_speed_rpm, n_hi))
-labels = {k: f"{v[1]} [{v[2]}]" for k, v in figures.MAP_QUANTITIES.items()}
+labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 
 c1, c2, c3 = st.columns([2, 2, 1])
 with c1:
@@ -40,7 +41,7 @@ if set_speed:
         st.warning(f"No governor droop: {exc}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
-    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0,
+    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0,
                             key="map_speed_range")
     if axis == "displacement":
         second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0,
@@ -55,13 +56,13 @@ with c3:
 
 with st.expander("Operating conditions and optimum search"):
     o1, o2, o3 = st.columns(3)
-    pressure = o1.number_input("Pump pressure [bar]", min_value=0.0, max_value=300.0, value=float(cal.pump_pressure_bar),
-                               step=1.0, key="map_pressure", help="Calibration value: field mean")
+    pressure = S.scenario_number(o1, "pump_pressure_bar", float(cal.pump_pressure_bar), key="map_pressure",
+                                 help="Calibration value: field mean")
     torque = o2.number_input("Total sprocket torque [N m]", min_value=0.0, max_value=5000.0,
                              value=float(cal.sprocket_torque_nm), step=10.0, key="map_torque",
                              help="Calibration value: field mean")
     optimal_range = o3.slider(f"{speed_word}s searched for the optimum [rpm]", n_lo, n_hi,
-                              (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0, key="map_optimal_range")
+                              search, step=10.0, key="map_optimal_range")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -89,7 +90,7 @@ if droop is not None:
                    "The map's rows are lever settings; hover values and the grid CSV hold the actual speeds too.")
         d1, d2 = st.columns([3, 2])
         with d1:
-            S.show_figure(figures.droop_figure(wb.report.hydraulic_tests, droop), "droop")
+            S.show_figure(plots.droop_figure(wb.report.hydraulic_tests, droop), "droop")
         with d2:
             S.table(SW.droop_table(droop), "governor_droop.csv", "droop")
 
@@ -103,7 +104,7 @@ else:
 
 left, right = st.columns([3, 2])
 with left:
-    S.show_figure(figures.optimal_operation_figure(bundle), "optimal")
+    S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
 with right:
     st.subheader("Fuel-optimal operation")
     S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
@@ -126,10 +127,9 @@ rated_power = a1.number_input("Rated power [kW]", min_value=0.1, value=float(wb.
                               key="map_asabe_rated_power", help="Stands in for the standard's rated PTO power")
 rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=float(wb.datasets.machine.rated_speed_rpm),
                               step=10.0, key="map_asabe_rated_speed")
-density = a3.number_input("Fuel density [kg/L]", min_value=0.5, max_value=1.2, value=0.835, step=0.005, format="%.3f",
-                          key="map_asabe_density", help="Converts the standard's L/h to kg/h")
+density = S.scenario_number(a3, "fuel_density_kg_per_l", key="map_asabe_density", help="Converts the standard's L/h to kg/h")
 asabe_fuel = asabe_fuel_map(bundle.full, float(rated_power), float(rated_speed), float(density))
-S.show_figure(figures.asabe_map_figure(bundle, asabe_fuel), "asabe_map")
+S.show_figure(plots.asabe_map_figure(bundle, asabe_fuel), "asabe_map")
 
 st.subheader("Uncertainty of the fuel map (Monte Carlo)")
 st.caption("The fuel rate of the full-system map over Monte Carlo draws of the calibration (sensor accuracy and fit "
@@ -150,7 +150,7 @@ if band is None:
     st.caption("Set the number of draws and the seed, then run (draws x grid points up to "
                f"{SW.MAX_BAND_VALUES:,}).")
 else:
-    S.show_figure(figures.fuel_band_figure(bundle, band), "fuel_band")
+    S.show_figure(plots.fuel_band_figure(bundle, band), "fuel_band")
     S.table(SW.band_summary(band), "fuel_band_summary.csv", "band_summary")
     S.csv_button(lambda: SW.fuel_band_table(bundle.full, band, getattr(bundle, "set_engine_speed_rpm", None)),
                  f"fuel_band_{axis}_{resolution}x{resolution}.csv", "band_grid", "Download the band at every point (CSV)")

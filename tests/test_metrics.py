@@ -7,13 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from collector_model.identify.calibration import Calibration, calibrate
+from collector_model.identify.calibration import Calibration
 from collector_model.metrics import METRIC_NAMES, fit_metrics, undefined_to_null
-
-
-@pytest.fixture(scope="module")
-def calibration():
-    return calibrate().calibration
 
 
 def test_squared_correlation_matches_numpy_digit_for_digit():
@@ -56,10 +51,9 @@ def test_undefined_is_null_in_json():
     assert json.dumps(doc) == '{"a": null, "b": [1.0, null], "c": [null, "x"], "d": 2}'
 
 
-def test_calibration_with_undefined_fits_round_trips_through_json(calibration):
-    odd = replace(calibration, hst_fit_r2=float("nan"),
-                  willans=replace(calibration.willans, fit_r2=float("nan"),
-                                  no_load=replace(calibration.willans.no_load, r2=float("nan"))))
+def test_calibration_with_undefined_fits_round_trips_through_json(cal):
+    odd = replace(cal, hst_fit_r2=float("nan"),
+                  willans=replace(cal.willans, fit_r2=float("nan"), no_load=replace(cal.willans.no_load, r2=float("nan"))))
     doc = json.loads(odd.to_json())
     assert doc["hst_fit_r2"] is None and doc["willans"]["fit_r2"] is None and doc["willans"]["no_load"]["r2"] is None
     back = Calibration.from_json(odd.to_json())

@@ -21,7 +21,6 @@ from collector_model.identify.crossval import cross_validate_by_field, training_
 from collector_model.identify.reconstruction import reconstruct_hst_reference
 from collector_model.identify.uncertainty import SensorAccuracy, monte_carlo_calibration
 from collector_model.identify.validation import validate
-from collector_model.inputs.datasets import default_datasets
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import governor
 from collector_model.studies.comparison import asabe_baseline
@@ -76,16 +75,6 @@ def expected(tables):
     return {"willans": willans, "eta_h": eta_h, "eta_v": eta_v, "factor": factor, "pressure": pressure,
             "torque": torque, "hydraulic_power_kw": sim_p_h, "driving_power_kw": sim_p_d, "engine_power_kw": sim_p_e,
             "fuel_rate_kg_per_h": sim_fuel, "displacement_ratio": x, "field_efficiency": eta_field}
-
-
-@pytest.fixture(scope="module")
-def ds():
-    return default_datasets()
-
-
-@pytest.fixture(scope="module")
-def report(ds):
-    return calibrate(ds)
 
 
 def test_identified_parameters_equal_the_independent_recomputation(report, expected):

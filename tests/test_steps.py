@@ -12,16 +12,10 @@ from collector_model.identify.uncertainty import (
     monte_carlo_calibration,
     parameter_names,
 )
-from collector_model.inputs.datasets import default_datasets
 from collector_model.model import driving, engine
 
 EXACT = 1e-12
 RESIDUALS = ("willans_rms", "hst_residuals", "hst_rmse")
-
-
-@pytest.fixture(scope="module")
-def ds():
-    return default_datasets()
 
 
 def run_steps(ds, cal, field, hydraulic, no_load, **options):
