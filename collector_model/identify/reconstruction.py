@@ -18,7 +18,8 @@ import pandas as pd
 from scipy.linalg import null_space
 
 from collector_model.errors import InputError
-from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE
+from collector_model.inputs.embedded import DATA_DIR
+from collector_model.inputs.spec import MACHINE_SPEC_FILE
 
 #: Displacement ratios of the rebuilt table [-].
 RECONSTRUCTION_RATIOS = np.round(np.r_[np.arange(0.0, 0.80001, 0.05), 0.85, 0.9, 0.95, 1.0], 2)
@@ -61,6 +62,11 @@ def reconstruct_hst_reference(displacement_ratio, field_efficiency, correction_f
     pandas.DataFrame
         ``displacement_ratio, efficiency`` at :data:`RECONSTRUCTION_RATIOS`, efficiencies rounded to
         4 decimals as in the shipped file.
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.1.3, Figure 10. See docs/model.md.
     """
     x, y = np.asarray(displacement_ratio, dtype=float), np.asarray(field_efficiency, dtype=float)
     if x.size < 3 or np.unique(np.round(x, 3)).size < 3:
