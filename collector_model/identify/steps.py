@@ -42,7 +42,9 @@ class Identified:
 
 def measured_columns(table, names):
     """The columns of ``table`` among ``names`` as float arrays (absent ones left out)."""
-    return {c: table[c].to_numpy(dtype=float) for c in names if c in table}
+    present = [c for c in names if c in table]
+    values = table[present].to_numpy(dtype=float)  # one block read; column by column is several times slower
+    return {c: np.ascontiguousarray(values[:, i]) for i, c in enumerate(present)}
 
 
 def engine_power_or_from_fuel(columns, willans):
