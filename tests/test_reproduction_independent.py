@@ -8,6 +8,7 @@ cross-validation, the Monte Carlo spread against the analytic one, and the READM
 """
 
 import csv
+import json
 import math
 import tomllib
 
@@ -16,6 +17,8 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.interpolate import PchipInterpolator
 
+from collector_model.cli.main import main
+from collector_model.dashboard.study_workbench import cross_validation_study
 from collector_model.identify.calibration import calibrate, with_overrides
 from collector_model.identify.crossval import cross_validate_by_field, training_datasets
 from collector_model.identify.reconstruction import reconstruct_hst_reference
@@ -196,3 +199,16 @@ def test_readme_asabe_figures(ds, report, expected, tables):
     assert metrics["calibrated"]["mape_pct"] == pytest.approx(calibrated_mape, rel=TIGHT)
     # README: under-predicts fuel by 0.69 kg/h (MAPE 17 % against 1.4 % for the calibration)
     assert round(bias, 2) == -0.69 and round(mape) == 17 and round(calibrated_mape, 1) == 1.4
+
+
+def test_cross_validation_reports_in_sample_beside_held_out(capsys, ds, cal):
+    assert main(["validate", "--json", "--cross-validate", "field"]) == 0
+    doc = json.loads(capsys.readouterr().out)["cross_validation"]
+    in_sample = validate(cal, ds.field).metrics
+    assert doc["hst_reference_rebuilt_per_fold"] is True
+    for key, metrics in in_sample.items():
+        assert doc["in_sample"][key]["mape_pct"] == metrics["mape_pct"]
+        # held out is worse than in-sample for every quantity on the study's data
+        assert doc["pooled"][key]["mape_pct"] > metrics["mape_pct"], key
+    per_field, pooled, _pairs = cross_validation_study(ds)
+    assert list(pooled["in_sample_mape_pct"]) == [in_sample[k]["mape_pct"] for k in in_sample]
