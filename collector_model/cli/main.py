@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
+from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
@@ -239,7 +240,8 @@ def cmd_compare(args):
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
-    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step)
+    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step,
+                                      limits_from_args(args))
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -379,6 +381,7 @@ def build_parser():
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
     _add_search_option(p)
+    add_limit_options(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
@@ -402,6 +405,7 @@ def build_parser():
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_regression)
 
+    add_design_parser(sub)
     add_logs_parser(sub)
     return parser
 
