@@ -624,11 +624,12 @@ def test_cli_synth_then_summarize_to_csv_and_json(tmp_path, capsys):
     assert doc["unavailable"] == {} and isinstance(doc["notes"], list)
 
 
-def test_cli_lets_input_error_propagate_and_main_prints_one_line(tmp_path, capsys):
+def test_cli_refuses_a_bad_log_in_one_line_and_bad_options_raise(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("a,b\n1,2\n")
-    with pytest.raises(InputError, match="no time column"):
-        _run(["logs", "summarize", str(bad)])
+    assert _run(["logs", "summarize", str(bad)]) == 2  # refused and reported, the archive goes on
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "no time column" in err[0]
     with pytest.raises(InputError, match="CANONICAL=VALUE"):
         _run(["logs", "summarize", str(bad), "--map", "nonsense"])
     from collector_model.cli.main import main

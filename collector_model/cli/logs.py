@@ -12,9 +12,9 @@ import json
 import sys
 from pathlib import Path
 
+from collector_model import fieldlogs
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
-from collector_model.fieldlogs import logs
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 
 
@@ -31,7 +31,7 @@ def _pairs(items, option):
 
 
 def _settings(args):
-    return logs.LogSettings(
+    return fieldlogs.LogSettings(
         time_order="sort" if args.sort_time else "strict",
         on_gap="reject" if args.reject_gaps else "split",
         expected_sampling_rate_hz=args.expected_rate_hz,
@@ -41,49 +41,100 @@ def _settings(args):
     )
 
 
-def _progress_printer():
-    state = {"last": -1}
+def _progress_bar(enabled):
+    """A tqdm bar over files on standard error (files done, refused, rate, time left); None when off."""
+    if not enabled:
+        return None, lambda: None
+    from tqdm import tqdm
 
-    def report(fraction, message):
-        step = int(fraction * 10)
-        if step != state["last"]:
-            state["last"] = step
-            print(f"{100 * fraction:5.1f} % {message}", file=sys.stderr)
+    bars = []
 
-    return report
+    def report(record, done, total, refused):
+        if not bars:
+            bars.append(tqdm(total=total, initial=done, unit="log", file=sys.stderr, dynamic_ncols=True, smoothing=0.1))
+        elif record is not None:
+            bars[0].update(1)
+        bars[0].set_postfix(refused=refused, refresh=record is None)
+
+    return report, lambda: bars and bars[0].close()
+
+
+def _write_table(table, path):
+    """The combined summary as Parquet (``.parquet``/``.pq``) or CSV (any other ending)."""
+    if Path(path).suffix.lower() in (".parquet", ".pq"):
+        out = table.copy()
+        out.attrs = {}
+        out.to_parquet(path, index=False)
+    else:
+        neutralise_formulas(table).to_csv(path, index=False, float_format="%.6g")
+
+
+def _records(frame):
+    return json.loads(frame.to_json(orient="records", double_precision=10))
 
 
 def cmd_logs_summarize(args):
-    """Summarise logs into field-condition rows (CSV, or JSON with --json)."""
+    """Summarise logs, directories and globs on dask into one window table and a per-file status table."""
     calibration = None
     if args.calibration:
         from collector_model.identify.calibration import Calibration
 
         calibration = Calibration.load(args.calibration)
-    summary = logs.summarize_logs(
-        args.logs, column_map=_pairs(args.map, "--map"), units=_pairs(args.unit, "--unit"), settings=_settings(args),
-        fuel_density_kg_per_l=args.fuel_density_kg_per_l, calibration=calibration, field=args.field,
-        progress=_progress_printer() if args.progress else None)
-    table = summary.table
+    if args.json and args.out and Path(args.out).suffix.lower() in (".parquet", ".pq"):
+        raise InputError("--json writes a JSON document, not Parquet", column="--out",
+                         expected="--out summary.json with --json, or summary.parquet without it")
+    plan = fieldlogs.plan_archive(
+        args.logs, cache=args.cache, group_by_path=args.group_by_path, column_map=_pairs(args.map, "--map"),
+        units=_pairs(args.unit, "--unit"), settings=_settings(args), fuel_density_kg_per_l=args.fuel_density_kg_per_l,
+        calibration=calibration, field=args.field)
+    progress, close = _progress_bar(args.progress or sys.stderr.isatty())
+    try:
+        if plan.todo:
+            with fieldlogs.archive_client(workers=args.workers, scheduler=args.scheduler, threads=args.threads,
+                                          memory_limit=args.memory_limit, tasks=len(plan.todo)) as client:
+                result = fieldlogs.run_archive(plan, client, progress)
+        else:
+            result = fieldlogs.run_archive(plan, None, progress)
+    except KeyboardInterrupt:
+        close()
+        print("interrupted: the logs finished so far are in the cache" if args.cache else "interrupted", file=sys.stderr)
+        return 130
+    finally:
+        close()
+    table, files = result.table, result.files
+    for _, row in files[files["status"] == "refused"].iterrows():
+        print(f"error: {row['path']}: {row['reason']}", file=sys.stderr)
+    if args.status:
+        neutralise_formulas(files).to_csv(args.status, index=False, float_format="%.6g")
     if args.json:
-        doc = {"conditions": json.loads(table.to_json(orient="records", double_precision=10)),
-               "unavailable": summary.unavailable, "notes": list(summary.notes)}
+        doc = {"conditions": _records(table), "files": _records(files), "groups": _records(result.groups()),
+               "unavailable": result.unavailable, "notes": list(result.notes)}
         text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
+        if args.out:
+            Path(args.out).write_text(text, encoding="utf-8")
+        else:
+            sys.stdout.write(text)
     else:
-        text = neutralise_formulas(table).to_csv(index=False, float_format="%.6g")
-        for note in summary.notes:
+        notes = list(result.notes)
+        for note in notes if len(files) <= 10 else []:
             print(f"note: {note}", file=sys.stderr)
+        if len(files) > 10 and notes:
+            print(f"note: {len(notes)} note(s) on the logs; --json lists them", file=sys.stderr)
+        if args.out:
+            _write_table(table, args.out)
+        else:
+            sys.stdout.write(neutralise_formulas(table).to_csv(index=False, float_format="%.6g"))
     if args.out:
-        Path(args.out).write_text(text, encoding="utf-8")
-        print(f"{len(table)} steady window(s) from {len(args.logs)} log(s) -> {args.out}", file=sys.stderr)
-    else:
-        sys.stdout.write(text)
-    return 0
+        counts = files["status"].value_counts()
+        print(f"{len(table)} steady window(s) from {len(files)} log(s) ({counts.get('ok', 0)} ok, "
+              f"{counts.get('unchanged', 0)} unchanged, {counts.get('refused', 0)} refused) -> {args.out}",
+              file=sys.stderr)
+    return 2 if result.refused else 0
 
 
 def cmd_logs_synth(args):
     """Write the two SYNTHETIC example logs and their ground truth."""
-    written = logs.write_example_logs(args.out, seed=args.seed)
+    written = fieldlogs.write_example_logs(args.out, seed=args.seed)
     for path in written:
         print(path)
     return 0
@@ -109,16 +160,35 @@ def add_logs_parser(subparsers):
     sub = p.add_subparsers(dest="logs_command", required=True, metavar="{summarize,synth}")
 
     s = sub.add_parser(
-        "summarize", help="steady-window condition summaries of one or more logs",
-        description="Read logs, smooth speeds (moving average), despike fuel supply (Hampel), form net fuel, find "
-                    "steady windows after the settling transient and average each. The CSV has the field-test "
-                    "columns (usable as --field for calibrate/validate) then window metadata.",
+        "summarize", help="steady-window condition summaries of logs, directories and archives (on dask)",
+        description="Read logs (CSV, Parquet, Feather, MDF4), smooth speeds (moving average), despike fuel supply "
+                    "(Hampel), form net fuel, find steady windows after the settling transient and average each. "
+                    "Directories are searched recursively and patterns may use ** ; every log is one task on a dask "
+                    "cluster (local by default) and a bad log is refused without stopping the others. The summary "
+                    "has the field-test columns (usable as --field for calibrate/validate), then the group columns, "
+                    "source (the log's path) and window metadata. Exit status 2 when any log was refused.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    s.add_argument("logs", nargs="+", metavar="LOG.csv", help="raw log CSV file(s)")
+    s.add_argument("logs", nargs="+", metavar="LOG|DIR|GLOB",
+                   help="log files, directories (recursive) or glob patterns such as 'season/**/*.mf4'")
+    s.add_argument("--status", metavar="status.csv", help="write the per-file status table (ok, refused, unchanged)")
+    s.add_argument("--cache", metavar="DIR", help="keep every log's result here; a rerun summarises only new or changed "
+                                                 "logs and an interrupted run loses only the logs in flight")
+    s.add_argument("--group-by-path", metavar="TEMPLATE",
+                   help="take group names from the path, e.g. '{machine}/{date}/*.csv' ({field} sets the field label)")
+    s.add_argument("--workers", type=int, metavar="N", help="workers of the local dask cluster (default: the "
+                                                           "machine's cores, at most one per log)")
+    s.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running dask cluster (`dask scheduler`) "
+                                                                 "instead; its workers must see the logs at these paths")
+    s.add_argument("--threads", action="store_true", help="run the local workers as threads of this process "
+                                                          "(no start-up time; for a few logs)")
+    s.add_argument("--memory-limit", default="auto", metavar="SIZE",
+                   help="memory limit of each local worker, e.g. 4GB; a log needing more is refused")
     s.add_argument("--fuel-density-kg-per-l", type=float, default=DEFAULT_FUEL_DENSITY_KG_PER_L, metavar="D",
                    help="fuel density for L/min -> kg/h [kg/L]")
-    s.add_argument("--out", metavar="summary.csv", help="write here instead of standard output")
-    s.add_argument("--json", action="store_true", help="JSON with conditions, unavailable results and notes")
+    s.add_argument("--out", metavar="summary.csv", help="write here instead of standard output: CSV, or Parquet when "
+                                                        "the name ends in .parquet")
+    s.add_argument("--json", action="store_true", help="one JSON document: conditions, files (status), groups, "
+                                                       "unavailable results and notes")
     s.add_argument("--map", action="append", metavar="CANONICAL=HEADER",
                    help="use this header for a channel (repeatable), e.g. fuel_supply_l_per_min='Fuel in'")
     s.add_argument("--unit", action="append", metavar="CANONICAL=UNIT",
@@ -135,7 +205,8 @@ def add_logs_parser(subparsers):
                    help="reject logs whose detected sampling rate differs (default: accept any rate)")
     s.add_argument("--sort-time", action="store_true", help="sort rows by time instead of rejecting time going back")
     s.add_argument("--reject-gaps", action="store_true", help="reject logs with gaps instead of splitting windows")
-    s.add_argument("--progress", action="store_true", help="report reading progress on standard error")
+    s.add_argument("--progress", action="store_true", help="progress bar over the logs on standard error, also when "
+                                                           "it is not a terminal")
     s.set_defaults(func=cmd_logs_summarize)
 
     y = sub.add_parser(

@@ -1,0 +1,635 @@
+"""Log archives: a season of raw logs summarised in parallel on dask.distributed, resumable from a cache.
+
+An archive is any set of directories (searched recursively), glob patterns (``**`` recursive)
+and files. Every log is one task on a dask cluster (a :class:`distributed.LocalCluster` on this
+machine, or an existing cluster by address; see :func:`archive_client`); one file and a thousand
+take the same path. A task reads the file in its format (:mod:`collector_model.fieldlogs.formats`),
+summarises it exactly as ``summarize_log`` does and returns its steady windows, or the one-line
+reason it was refused; a bad file never stops the archive.
+
+With a cache directory every result is stored as it arrives, keyed on the file's SHA-256 digest,
+its name and every setting that changes the result (:meth:`ArchiveJob.key`), so a rerun after
+adding files processes only the new ones and an interrupted run loses at most the files in
+flight. A file whose size and modification time are those of the digest recorded last time is not
+even read again.
+
+Grouping: every window carries the ``machine``, ``field`` and ``date`` of its log where known,
+from a path template (:class:`PathTemplate`, e.g. ``{machine}/{date}/*.csv``) or else from
+columns of the log named so (``machine``, ``date``; the ``field`` channel as before).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import os
+import re
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from collector_model.errors import InputError
+from collector_model.fieldlogs import SUMMARY_COLUMNS, LogSettings, read_log, read_log_header, summarize_log
+from collector_model.fieldlogs.formats import (
+    LOG_FORMATS,
+    log_format,
+    memory_needed_bytes,
+    read_csv_text_column,
+    read_log_table,
+)
+from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, normalise_header
+
+#: Bumped whenever a cached result would differ for the same file and settings.
+CACHE_VERSION = 1
+
+#: Group columns read from a log's own columns, with the normalised headers that name them.
+GROUP_COLUMNS = {"machine": ("machine", "machine_id", "machine_name", "machine_no", "vehicle", "vehicle_id"),
+                 "date": ("date", "day", "log_date", "recording_date")}
+
+#: Columns of the per-file status table.
+STATUS_COLUMNS = ("path", "format", "status", "reason", "windows", "rows", "duration_s", "sampling_rate_hz",
+                  "seconds", "digest")
+
+
+# ---------------------------------------------------------------------------------------------
+# Finding the logs of an archive
+# ---------------------------------------------------------------------------------------------
+
+def _is_glob(text):
+    return any(ch in text for ch in "*?[")
+
+
+def _log_files_under(directory, skip):
+    found = []
+    for root, dirs, files in os.walk(directory):
+        dirs[:] = sorted(d for d in dirs if not d.startswith(".") and Path(root, d).resolve() not in skip)
+        found += [Path(root, f) for f in sorted(files) if not f.startswith(".") and Path(f).suffix.lower() in LOG_FORMATS]
+    return found
+
+
+def discover_logs(inputs, exclude=()):
+    """Log files of files, directories (recursive) and glob patterns (``**`` recursive), in order, once each.
+
+    Parameters
+    ----------
+    inputs : sequence of str or pathlib.Path
+        Files are taken as given (a missing or unknown file is refused later, with its reason);
+        directories give every file under them whose name ends in a log format
+        (:data:`~collector_model.fieldlogs.formats.LOG_FORMATS`), hidden ones excepted;
+        patterns give the matching log files.
+    exclude : sequence of path
+        Directories never searched (the cache directory).
+
+    Returns
+    -------
+    list of str
+        Paths as found (relative when the input was), sorted within each input.
+
+    Raises
+    ------
+    InputError
+        When a directory or pattern yields no log file, or nothing is given.
+    """
+    skip = {Path(p).resolve() for p in exclude if p}
+    out, seen = [], set()
+    for item in inputs:
+        text = str(item)
+        if _is_glob(text):
+            import glob
+
+            paths = [Path(p) for p in sorted(glob.glob(text, recursive=True))
+                     if Path(p).is_file() and Path(p).suffix.lower() in LOG_FORMATS
+                     and not any(s in Path(p).resolve().parents for s in skip)]
+            what = f"no log file matches '{text}'"
+        elif Path(text).is_dir():
+            paths = _log_files_under(text, skip)
+            what = f"no log file under the directory '{text}'"
+        else:
+            paths, what = [Path(text)], ""
+        if not paths:
+            raise InputError(what, expected=f"files ending in {', '.join(LOG_FORMATS)}")
+        for p in paths:
+            key = p.resolve()
+            if key not in seen:
+                seen.add(key)
+                out.append(str(p))
+    if not out:
+        raise InputError("no log given", expected="log files, directories or glob patterns")
+    return out
+
+
+class PathTemplate:
+    """Group names taken from a log's path: ``{machine}/{date}/*.csv`` matches ``.../M1/2024-06-01/a.csv``.
+
+    ``{name}`` is one path component (it becomes the column ``name``; ``field`` replaces the
+    field label), ``*`` and ``?`` match within a component, ``**`` across components. The
+    template matches the end of the path.
+
+    Parameters
+    ----------
+    template : str
+        The template, ``/``-separated.
+    """
+
+    def __init__(self, template):
+        self.template = str(template)
+        parts, names = [], []
+        for token in re.split(r"(\{[^{}]*\}|\*\*|\*|\?)", self.template.replace("\\", "/")):
+            if token.startswith("{"):
+                name = token[1:-1]
+                if not name.isidentifier() or name in names:
+                    raise InputError(f"--group-by-path {self.template!r}: '{token}' is not a new group name",
+                                     expected="{machine}, {field}, {date} or another name, each once")
+                names.append(name)
+                parts.append(f"(?P<{name}>[^/]+)")
+            else:
+                parts.append({"**": ".*", "*": "[^/]*", "?": "[^/]"}.get(token, re.escape(token)))
+        if not names:
+            raise InputError(f"--group-by-path {self.template!r} names no group",
+                             expected="a template such as '{machine}/{date}/*.csv'")
+        self.names = tuple(names)
+        self._regex = re.compile(r"(?:^|/)" + "".join(parts) + r"$")
+
+    def match(self, path):
+        """``{name: text}`` of a path, or None when the path does not fit the template."""
+        m = self._regex.search(Path(str(path)).as_posix())
+        return None if m is None else m.groupdict()
+
+
+# ---------------------------------------------------------------------------------------------
+# One log: the task a worker runs
+# ---------------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class ArchiveJob:
+    """Everything a worker needs to summarise a log of the archive (sent once to every worker).
+
+    Attributes
+    ----------
+    settings : LogSettings
+    column_map, units : dict
+        As for :func:`collector_model.fieldlogs.read_log`.
+    fuel_density_kg_per_l : float
+        [kg/L]
+    calibration : Calibration
+        Willans line for engine power and sprocket diameter.
+    field : str or None
+        Field label of every row, instead of the log's.
+    cached : frozenset of str
+        Cache entries already stored (:func:`cache_entry`); a log whose entry is here is not summarised.
+    """
+
+    settings: LogSettings = field(default_factory=LogSettings)
+    column_map: dict = field(default_factory=dict)
+    units: dict = field(default_factory=dict)
+    fuel_density_kg_per_l: float = DEFAULT_FUEL_DENSITY_KG_PER_L
+    calibration: object = None
+    field: str | None = None
+    cached: frozenset = frozenset()
+
+    def key(self):
+        """Digest of every setting that changes a log's result (the cache's second key)."""
+        doc = {"version": CACHE_VERSION, "settings": dataclasses.asdict(self.settings),
+               "column_map": self.column_map, "units": self.units, "fuel_density": self.fuel_density_kg_per_l,
+               "calibration": None if self.calibration is None else self.calibration.to_json(), "field": self.field}
+        return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def file_digest(path):
+    """SHA-256 of a file's bytes (hex), read in blocks."""
+    with open(path, "rb") as fh:
+        return hashlib.file_digest(fh, "sha256").hexdigest()
+
+
+def cache_entry(digest, path):
+    """Cache entry of a file: its digest and its name (the name labels rows and messages)."""
+    return f"{digest[:48]}-{hashlib.sha256(Path(str(path)).name.encode()).hexdigest()[:12]}"
+
+
+def _task_memory_limit():
+    """Memory a task may use on this worker [bytes]: its limit shared by its threads; None without a limit."""
+    try:
+        from distributed import get_worker
+
+        worker = get_worker()
+    except (ImportError, ValueError):
+        return None
+    limit = worker.memory_manager.memory_limit
+    return limit / max(worker.state.nthreads, 1) if limit else None
+
+
+def _column_groups(path, fmt, frame, log, windows):
+    """``{group: values per window}`` from columns named machine/date, read at each window's first row."""
+    headers = list(frame.columns) if frame is not None else read_log_header(path)
+    used = set(log.mapping.values())
+    out = {}
+    for group, names in GROUP_COLUMNS.items():
+        index = next((i for i, h in enumerate(headers) if normalise_header(h) in names and h not in used), None)
+        if index is None or windows.empty:
+            continue
+        cells = frame.iloc[:, index].to_numpy(dtype=object) if frame is not None else read_csv_text_column(path, index)
+        rows = log.rows[windows["start_index"].to_numpy(dtype=np.int64)] - 1
+        out[group] = ["" if pd.isna(v) else str(v).strip() for v in cells[rows]]
+    return out
+
+
+def _refused(path, reason, cacheable, **extra):
+    return {"path": str(path), "status": "refused", "reason": reason, "cacheable": cacheable, **extra}
+
+
+def summarize_archive_file(path, job):
+    """Summarise one log of an archive (the task each worker runs); never raises for a bad file.
+
+    Parameters
+    ----------
+    path : str
+        The log, readable at this path on the worker.
+    job : ArchiveJob
+
+    Returns
+    -------
+    dict
+        ``status`` ``"ok"`` with ``table`` (one row per steady window), ``notes``,
+        ``unavailable``, ``rows``, ``duration_s``, ``sampling_rate_hz``; ``"refused"`` with
+        ``reason`` (the one-line message of the single-file reader); or ``"cached"`` when its
+        entry is in ``job.cached``. Always ``digest`` (when readable), ``entry``, ``format``,
+        ``seconds`` and ``cacheable`` (False for refusals that depend on the worker, not the file).
+    """
+    t0 = time.perf_counter()
+    try:
+        fmt = log_format(path)
+        digest = file_digest(path)
+    except InputError as exc:
+        return _refused(path, str(exc), False, seconds=time.perf_counter() - t0)
+    except OSError as exc:
+        return _refused(path, str(InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(path).name)),
+                        False, seconds=time.perf_counter() - t0)
+    base = {"path": str(path), "format": fmt, "digest": digest, "entry": cache_entry(digest, path)}
+    if base["entry"] in job.cached:
+        return {**base, "status": "cached", "seconds": time.perf_counter() - t0}
+    limit = _task_memory_limit()
+    need = memory_needed_bytes(path)
+    if limit is not None and need > limit:
+        reason = (f"file '{Path(path).name}': summarising it needs about {need / 2**20:,.0f} MiB, more than the "
+                  f"worker's memory limit of {limit / 2**20:,.0f} MiB per task (expected fewer workers per machine, "
+                  "more memory per worker (--memory-limit, dask worker --memory-limit) or the log split in parts)")
+        return {**_refused(path, reason, False), **base, "status": "refused", "seconds": time.perf_counter() - t0}
+    try:
+        frame = None if fmt == "csv" else read_log_table(path)
+        log = read_log(path if frame is None else frame, name=Path(path).name, column_map=job.column_map,
+                       units=job.units, settings=job.settings)
+        summary = summarize_log(log, settings=job.settings, fuel_density_kg_per_l=job.fuel_density_kg_per_l,
+                                calibration=job.calibration, field=job.field)
+        table = summary.table
+        windows = summary.windows[0]
+        for group, values in _column_groups(path, fmt, frame, log, windows).items():
+            table[group] = values
+    except InputError as exc:
+        return {**base, **_refused(path, str(exc), True), "seconds": time.perf_counter() - t0}
+    except MemoryError:
+        return {**base, **_refused(path, f"file '{Path(path).name}': out of memory while summarising it", False),
+                "seconds": time.perf_counter() - t0}
+    return {**base, "status": "ok", "reason": "", "cacheable": True, "table": table, "windows": int(len(table)),
+            "notes": list(summary.notes),
+            "unavailable": dict(summary.unavailable), "rows": int(len(log.data)), "duration_s": log.duration_s,
+            "sampling_rate_hz": float(log.sampling_rate_hz), "seconds": time.perf_counter() - t0}
+
+
+# ---------------------------------------------------------------------------------------------
+# The cache
+# ---------------------------------------------------------------------------------------------
+
+def _atomic_write(path, data):
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    tmp.write_bytes(data)
+    os.replace(tmp, path)  # a run interrupted mid-write leaves no half entry
+
+
+class ArchiveCache:
+    """Results per log under a directory: ``v<version>/<settings key>/<entry>.json`` (+ ``.parquet``).
+
+    ``v<version>/files.jsonl`` records the size, modification time and digest of every file
+    seen, so an unchanged file is recognised without reading it.
+
+    Parameters
+    ----------
+    directory : str or pathlib.Path
+        Created when missing.
+    key : str
+        :meth:`ArchiveJob.key` of the settings.
+    """
+
+    def __init__(self, directory, key):
+        base = Path(directory) / f"v{CACHE_VERSION}"
+        self.dir = base / key[:24]
+        try:
+            self.dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"cannot create the cache directory: {exc.strerror or exc}", file=str(directory)) from None
+        self._index_path = base / "files.jsonl"
+        self._stats = {}
+        if self._index_path.exists():
+            for line in self._index_path.read_text(encoding="utf-8").splitlines():
+                with contextlib.suppress(ValueError, KeyError, TypeError):  # a line cut by an interruption
+                    rec = json.loads(line)
+                    self._stats[rec["path"]] = (rec["size"], rec["mtime_ns"], rec["digest"])
+
+    def entries(self):
+        """Entries stored for these settings."""
+        return frozenset(p.stem for p in self.dir.glob("*.json"))
+
+    def known_digest(self, path, stat):
+        """The digest recorded for this path when its size and modification time are unchanged, else None."""
+        rec = self._stats.get(str(Path(path).resolve()))
+        return rec[2] if rec and rec[:2] == (stat.st_size, stat.st_mtime_ns) else None
+
+    def remember(self, path, stat, digest):
+        key = str(Path(path).resolve())
+        if self._stats.get(key) != (stat.st_size, stat.st_mtime_ns, digest):
+            self._stats[key] = (stat.st_size, stat.st_mtime_ns, digest)
+            line = json.dumps({"path": key, "size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "digest": digest})
+            with open(self._index_path, "a", encoding="utf-8") as fh:
+                fh.write(line + "\n")
+
+    def load(self, entry):
+        """The stored result of an entry (as :func:`summarize_archive_file` returned it), or None."""
+        meta = self.dir / f"{entry}.json"
+        try:
+            rec = json.loads(meta.read_text(encoding="utf-8"))
+            if rec["status"] == "ok":
+                rec["table"] = pd.read_parquet(self.dir / f"{entry}.parquet")
+        except (OSError, ValueError, KeyError):
+            return None
+        return rec
+
+    def store(self, rec):
+        """Store a result (only the file's own outcome: refusals that depend on the worker are not stored)."""
+        body = {k: v for k, v in rec.items() if k not in ("table", "path", "cacheable")}
+        if rec["status"] == "ok":
+            table = rec["table"].copy()
+            table.attrs = {}
+            _atomic_write(self.dir / f"{rec['entry']}.parquet", table.to_parquet(index=False))
+        _atomic_write(self.dir / f"{rec['entry']}.json", json.dumps(body, default=float).encode())
+
+
+# ---------------------------------------------------------------------------------------------
+# The archive
+# ---------------------------------------------------------------------------------------------
+
+@dataclass
+class ArchivePlan:
+    """The logs of an archive, with what is known before any is summarised (:func:`plan_archive`)."""
+
+    files: list
+    groups: list
+    job: ArchiveJob
+    cache: ArchiveCache | None
+    records: dict
+    stats: dict
+    todo: list
+
+
+@dataclass(frozen=True)
+class ArchiveSummary:
+    """Result of an archive.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        Every steady window of every log summarised (file order), ``source`` the log's path, the
+        group columns (``machine``, ``date`` and any other template name) where known.
+    files : pandas.DataFrame
+        One row per log (:data:`STATUS_COLUMNS` and the path's group names): ``status`` ``ok``,
+        ``refused`` (``reason`` the one-line message) or ``unchanged`` (taken from the cache).
+    unavailable : dict
+        ``{result column: reason}`` for results some log could not give.
+    notes : tuple of str
+    """
+
+    table: pd.DataFrame
+    files: pd.DataFrame
+    unavailable: dict
+    notes: tuple
+
+    @property
+    def refused(self):
+        """Number of logs refused."""
+        return int((self.files["status"] == "refused").sum())
+
+    def groups(self):
+        """Files and windows per machine, field and date (those of the groups known)."""
+        keys = [c for c in ("machine", "field", "date") if c in self.table.columns]
+        if self.table.empty:
+            return pd.DataFrame(columns=[*keys, "files", "windows"])
+        return (self.table.groupby(keys, dropna=False, sort=True)
+                .agg(files=("source", "nunique"), windows=("source", "size")).reset_index())
+
+
+def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, units=None, settings=None,
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None):
+    """Find the logs, match their paths to the template and take what the cache already holds.
+
+    Parameters are those of :func:`summarize_archive`. ``todo`` of the plan lists the indices of
+    the files still to summarise.
+    """
+    files = discover_logs(inputs, exclude=[cache] if cache else ())
+    if calibration is None:  # identified once here rather than once per worker
+        from collector_model.identify.calibration import default_calibration
+
+        calibration = default_calibration()
+    template = PathTemplate(group_by_path) if group_by_path else None
+    job = ArchiveJob(settings or LogSettings(), dict(column_map or {}), dict(units or {}), float(fuel_density_kg_per_l),
+                     calibration, field)
+    store = ArchiveCache(cache, job.key()) if cache else None
+    plan = ArchivePlan(files, [], job, store, {}, {}, [])
+    entries = store.entries() if store else frozenset()
+    for i, path in enumerate(files):
+        groups = template.match(path) if template else {}
+        plan.groups.append(groups or {})
+        if groups is None:
+            plan.records[i] = _refused(path, str(InputError(
+                f"the path does not fit --group-by-path '{template.template}'", file=path,
+                expected="logs laid out as the template says")), False)
+            continue
+        with contextlib.suppress(OSError):  # a missing file is refused by its task, with the reader's reason
+            plan.stats[i] = os.stat(path)
+        digest = store.known_digest(path, plan.stats[i]) if store and i in plan.stats else None
+        rec = store.load(cache_entry(digest, path)) if digest and cache_entry(digest, path) in entries else None
+        if rec is not None:
+            plan.records[i] = _from_cache(rec, path)
+        else:
+            plan.todo.append(i)
+    plan.job = dataclasses.replace(job, cached=entries)
+    return plan
+
+
+def _from_cache(rec, path):
+    return {**rec, "path": str(path), "status": "unchanged" if rec["status"] == "ok" else rec["status"]}
+
+
+def run_archive(plan, client=None, progress=None):
+    """Summarise the files of a plan still to do, one dask task each, and combine everything.
+
+    Parameters
+    ----------
+    plan : ArchivePlan
+    client : distributed.Client, optional
+        Needed when the plan has files to do.
+    progress : callable, optional
+        ``progress(record, done, total, refused)`` after each file (and once at the start with
+        ``record`` None).
+
+    Returns
+    -------
+    ArchiveSummary
+    """
+    from distributed import as_completed
+
+    records = plan.records
+    refused = lambda: sum(r["status"] == "refused" for r in records.values())  # noqa: E731
+    if progress:
+        progress(None, len(records), len(plan.files), refused())
+    if plan.todo:
+        if client is None:
+            raise InputError("logs to summarise but no dask client", expected="a client from archive_client()")
+        job = client.scatter(plan.job, broadcast=True)
+        futures = {client.submit(summarize_archive_file, plan.files[i], job, pure=False): i for i in plan.todo}
+        for future in as_completed(futures):
+            i = futures[future]
+            try:
+                rec = future.result()
+            except Exception as exc:  # noqa: BLE001 - a lost worker refuses its file, the archive goes on
+                why = "the worker summarising it died (most likely out of memory)" if "Killed" in type(exc).__name__ \
+                    else f"the worker failed: {type(exc).__name__}: {exc}"
+                rec = _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
+            if rec["status"] == "cached":
+                cached = plan.cache.load(rec["entry"]) if plan.cache else None
+                rec = _from_cache(cached, plan.files[i]) if cached else _refused(
+                    plan.files[i], str(InputError("its cache entry vanished during the run", file=plan.files[i])),
+                    False)
+            elif plan.cache and rec.get("cacheable"):
+                plan.cache.store(rec)
+            if plan.cache and rec.get("digest") and i in plan.stats:
+                plan.cache.remember(plan.files[i], plan.stats[i], rec["digest"])
+            records[i] = rec
+            future.release()
+            if progress:
+                progress(rec, len(records), len(plan.files), refused())
+    return _combine(plan, records)
+
+
+def _combine(plan, records):
+    tables, rows, unavailable, notes = [], [], {}, []
+    for i, path in enumerate(plan.files):
+        rec, groups = records[i], plan.groups[i]
+        rows.append({**{c: rec.get(c) for c in STATUS_COLUMNS}, "path": path, **groups})
+        if rec["status"] == "refused":
+            continue
+        table = rec["table"].copy()
+        table["source"] = path
+        for name, value in groups.items():
+            if name != "field" or plan.job.field is None:
+                table[name] = value
+        tables.append(table)
+        for key, reason in rec.get("unavailable", {}).items():
+            unavailable.setdefault(key, reason)
+        notes += rec.get("notes", [])
+    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame(columns=[*SUMMARY_COLUMNS, "source"])
+    group_names = [g for g in dict.fromkeys(["machine", "date", *(n for g in plan.groups for n in g)])
+                   if g in table.columns and g != "field"]
+    front = [*SUMMARY_COLUMNS, *group_names, "source"]
+    table = table[[*front, *(c for c in table.columns if c not in front)]]
+    table.attrs["source"] = f"{len(tables)} log(s)"
+    files = pd.DataFrame(rows)
+    files["reason"] = files["reason"].fillna("")
+    return ArchiveSummary(table, files, unavailable, tuple(notes))
+
+
+@contextlib.contextmanager
+def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None):
+    """A dask client: an existing cluster by address, else a LocalCluster closed on exit.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Workers of the local cluster (one thread each) [-]; default the machine's cores, never more
+        than ``tasks``.
+    scheduler : str, optional
+        Address of a running ``dask scheduler`` (``tcp://HOST:PORT``); its workers must read the
+        logs at the same paths as this machine.
+    threads : bool, default False
+        Run the local workers as threads of this process (no start-up; for few files). One
+        worker is always a thread.
+    memory_limit : str or int, default "auto"
+        Memory limit of each local worker (``"4GB"``; ``"auto"`` shares the machine's memory).
+    tasks : int, optional
+        Number of files to do, to start no more workers than needed.
+    """
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"cannot reach the dask scheduler at {scheduler}: {exc}",
+                             expected="the address `dask scheduler` printed, e.g. tcp://192.168.1.5:8786") from None
+        with client:
+            yield client
+        return
+    n = int(workers or os.cpu_count() or 1)
+    if n < 1:
+        raise InputError(f"--workers {workers}", expected="at least 1 worker")
+    n = max(1, min(n, tasks)) if tasks is not None else n
+    import dask
+
+    in_process = threads or n == 1
+    # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
+    config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
+              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {}
+    where = {} if in_process else {"host": "127.0.0.1"}  # in-process workers talk in memory, not over TCP
+    with dask.config.set(config), LocalCluster(n_workers=n, threads_per_worker=1, processes=not in_process,
+                                               memory_limit=memory_limit, dashboard_address=None,
+                                               silence_logs=logging.ERROR, **where) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, column_map=None, units=None,
+                      settings=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None,
+                      progress=None):
+    """Summarise an archive of raw logs on dask: one task per file, bad files refused, results cached.
+
+    Parameters
+    ----------
+    inputs : sequence of str or pathlib.Path
+        Files, directories (recursive) and glob patterns (:func:`discover_logs`).
+    client : distributed.Client, optional
+        Cluster to run on; a LocalCluster of :func:`archive_client` when omitted.
+    cache : str or pathlib.Path, optional
+        Cache directory (:class:`ArchiveCache`); never searched for logs.
+    group_by_path : str, optional
+        :class:`PathTemplate` of the archive's layout, e.g. ``{machine}/{date}/*.csv``.
+    column_map, units, settings, fuel_density_kg_per_l, calibration, field
+        As for :func:`collector_model.fieldlogs.summarize_log`.
+    progress : callable, optional
+        See :func:`run_archive`.
+
+    Returns
+    -------
+    ArchiveSummary
+    """
+    plan = plan_archive(inputs, cache=cache, group_by_path=group_by_path, column_map=column_map, units=units,
+                        settings=settings, fuel_density_kg_per_l=fuel_density_kg_per_l, calibration=calibration,
+                        field=field)
+    if client is not None or not plan.todo:
+        return run_archive(plan, client, progress)
+    with archive_client(tasks=len(plan.todo)) as local:
+        return run_archive(plan, local, progress)
