@@ -27,7 +27,6 @@ import json
 import os
 import re
 import time
-import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,6 +35,8 @@ import pandas as pd
 
 from collector_model.errors import InputError
 from collector_model.fieldlogs import SUMMARY_COLUMNS, LogSettings, read_log, read_log_header, summarize_log
+from collector_model.fieldlogs.cache import CACHE_VERSION, ArchiveCache, cache_entry, file_digest
+from collector_model.fieldlogs.cluster import archive_client
 from collector_model.fieldlogs.formats import (
     LOG_FORMATS,
     log_format,
@@ -44,9 +45,6 @@ from collector_model.fieldlogs.formats import (
     read_log_table,
 )
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, normalise_header
-
-#: Bumped whenever a cached result would differ for the same file and settings.
-CACHE_VERSION = 1
 
 #: Group columns read from a log's own columns, with the normalised headers that name them.
 GROUP_COLUMNS = {"machine": ("machine", "machine_id", "machine_name", "machine_no", "vehicle", "vehicle_id"),
@@ -73,7 +71,13 @@ def _log_files_under(directory, skip):
     return found
 
 
-def discover_logs(inputs, exclude=()):
+def _glob_root(pattern):
+    parts = Path(pattern).parts
+    n = next(i for i, part in enumerate(parts) if _is_glob(part))
+    return Path(*parts[:n]) if n else Path(".")
+
+
+def discover_logs(inputs, exclude=(), roots=False):
     """Log files of files, directories (recursive) and glob patterns (``**`` recursive), in order, once each.
 
     Parameters
@@ -85,10 +89,13 @@ def discover_logs(inputs, exclude=()):
         patterns give the matching log files.
     exclude : sequence of path
         Directories never searched (the cache directory).
+    roots : bool, default False
+        Also return the root of each path: the directory given, a pattern's directory part, or
+        a file's directory.
 
     Returns
     -------
-    list of str
+    list of str, or list of (str, str)
         Paths as found (relative when the input was), sorted within each input.
 
     Raises
@@ -106,19 +113,19 @@ def discover_logs(inputs, exclude=()):
             paths = [Path(p) for p in sorted(glob.glob(text, recursive=True))
                      if Path(p).is_file() and Path(p).suffix.lower() in LOG_FORMATS
                      and not any(s in Path(p).resolve().parents for s in skip)]
-            what = f"no log file matches '{text}'"
+            what, root = f"no log file matches '{text}'", _glob_root(text)
         elif Path(text).is_dir():
             paths = _log_files_under(text, skip)
-            what = f"no log file under the directory '{text}'"
+            what, root = f"no log file under the directory '{text}'", Path(text)
         else:
-            paths, what = [Path(text)], ""
+            paths, what, root = [Path(text)], "", Path(text).parent
         if not paths:
             raise InputError(what, expected=f"files ending in {', '.join(LOG_FORMATS)}")
         for p in paths:
             key = p.resolve()
             if key not in seen:
                 seen.add(key)
-                out.append(str(p))
+                out.append((str(p), str(root)) if roots else str(p))
     if not out:
         raise InputError("no log given", expected="log files, directories or glob patterns")
     return out
@@ -128,8 +135,9 @@ class PathTemplate:
     """Group names taken from a log's path: ``{machine}/{date}/*.csv`` matches ``.../M1/2024-06-01/a.csv``.
 
     ``{name}`` is one path component (it becomes the column ``name``; ``field`` replaces the
-    field label), ``*`` and ``?`` match within a component, ``**`` across components. The
-    template matches the end of the path.
+    field label), ``*`` and ``?`` match within a component, ``**`` any number of components.
+    The template matches the path below its root (the directory searched) or, failing that,
+    the end of the path.
 
     Parameters
     ----------
@@ -154,11 +162,18 @@ class PathTemplate:
             raise InputError(f"--group-by-path {self.template!r} names no group",
                              expected="a template such as '{machine}/{date}/*.csv'")
         self.names = tuple(names)
-        self._regex = re.compile(r"(?:^|/)" + "".join(parts) + r"$")
+        self._body = "".join(parts).replace(".*/", "(?:.*/)?")  # '**/' may match no component
+        self._tail = re.compile(r"(?:^|/)" + self._body + r"$")
 
-    def match(self, path):
-        """``{name: text}`` of a path, or None when the path does not fit the template."""
-        m = self._regex.search(Path(str(path)).as_posix())
+    def match(self, path, root=None):
+        """``{name: text}`` of a path (below ``root`` when given), or None when it does not fit the template."""
+        path = Path(str(path))
+        if root is not None:
+            with contextlib.suppress(ValueError):
+                m = re.fullmatch(self._body, path.relative_to(root).as_posix())
+                if m:
+                    return m.groupdict()
+        m = self._tail.search(path.as_posix())
         return None if m is None else m.groupdict()
 
 
@@ -199,17 +214,6 @@ class ArchiveJob:
                "column_map": self.column_map, "units": self.units, "fuel_density": self.fuel_density_kg_per_l,
                "calibration": None if self.calibration is None else self.calibration.to_json(), "field": self.field}
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
-
-
-def file_digest(path):
-    """SHA-256 of a file's bytes (hex), read in blocks."""
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()
-
-
-def cache_entry(digest, path):
-    """Cache entry of a file: its digest and its name (the name labels rows and messages)."""
-    return f"{digest[:48]}-{hashlib.sha256(Path(str(path)).name.encode()).hexdigest()[:12]}"
 
 
 def _task_memory_limit():
@@ -302,83 +306,6 @@ def summarize_archive_file(path, job):
 
 
 # ---------------------------------------------------------------------------------------------
-# The cache
-# ---------------------------------------------------------------------------------------------
-
-def _atomic_write(path, data):
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)  # a run interrupted mid-write leaves no half entry
-
-
-class ArchiveCache:
-    """Results per log under a directory: ``v<version>/<settings key>/<entry>.json`` (+ ``.parquet``).
-
-    ``v<version>/files.jsonl`` records the size, modification time and digest of every file
-    seen, so an unchanged file is recognised without reading it.
-
-    Parameters
-    ----------
-    directory : str or pathlib.Path
-        Created when missing.
-    key : str
-        :meth:`ArchiveJob.key` of the settings.
-    """
-
-    def __init__(self, directory, key):
-        base = Path(directory) / f"v{CACHE_VERSION}"
-        self.dir = base / key[:24]
-        try:
-            self.dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"cannot create the cache directory: {exc.strerror or exc}", file=str(directory)) from None
-        self._index_path = base / "files.jsonl"
-        self._stats = {}
-        if self._index_path.exists():
-            for line in self._index_path.read_text(encoding="utf-8").splitlines():
-                with contextlib.suppress(ValueError, KeyError, TypeError):  # a line cut by an interruption
-                    rec = json.loads(line)
-                    self._stats[rec["path"]] = (rec["size"], rec["mtime_ns"], rec["digest"])
-
-    def entries(self):
-        """Entries stored for these settings."""
-        return frozenset(p.stem for p in self.dir.glob("*.json"))
-
-    def known_digest(self, path, stat):
-        """The digest recorded for this path when its size and modification time are unchanged, else None."""
-        rec = self._stats.get(str(Path(path).resolve()))
-        return rec[2] if rec and rec[:2] == (stat.st_size, stat.st_mtime_ns) else None
-
-    def remember(self, path, stat, digest):
-        key = str(Path(path).resolve())
-        if self._stats.get(key) != (stat.st_size, stat.st_mtime_ns, digest):
-            self._stats[key] = (stat.st_size, stat.st_mtime_ns, digest)
-            line = json.dumps({"path": key, "size": stat.st_size, "mtime_ns": stat.st_mtime_ns, "digest": digest})
-            with open(self._index_path, "a", encoding="utf-8") as fh:
-                fh.write(line + "\n")
-
-    def load(self, entry):
-        """The stored result of an entry (as :func:`summarize_archive_file` returned it), or None."""
-        meta = self.dir / f"{entry}.json"
-        try:
-            rec = json.loads(meta.read_text(encoding="utf-8"))
-            if rec["status"] == "ok":
-                rec["table"] = pd.read_parquet(self.dir / f"{entry}.parquet")
-        except (OSError, ValueError, KeyError):
-            return None
-        return rec
-
-    def store(self, rec):
-        """Store a result (only the file's own outcome: refusals that depend on the worker are not stored)."""
-        body = {k: v for k, v in rec.items() if k not in ("table", "path", "cacheable")}
-        if rec["status"] == "ok":
-            table = rec["table"].copy()
-            table.attrs = {}
-            _atomic_write(self.dir / f"{rec['entry']}.parquet", table.to_parquet(index=False))
-        _atomic_write(self.dir / f"{rec['entry']}.json", json.dumps(body, default=float).encode())
-
-
-# ---------------------------------------------------------------------------------------------
 # The archive
 # ---------------------------------------------------------------------------------------------
 
@@ -438,7 +365,8 @@ def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, uni
     Parameters are those of :func:`summarize_archive`. ``todo`` of the plan lists the indices of
     the files still to summarise.
     """
-    files = discover_logs(inputs, exclude=[cache] if cache else ())
+    found = discover_logs(inputs, exclude=[cache] if cache else (), roots=True)
+    files = [path for path, _root in found]
     if calibration is None:  # identified once here rather than once per worker
         from collector_model.identify.calibration import default_calibration
 
@@ -449,8 +377,8 @@ def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, uni
     store = ArchiveCache(cache, job.key()) if cache else None
     plan = ArchivePlan(files, [], job, store, {}, {}, [])
     entries = store.entries() if store else frozenset()
-    for i, path in enumerate(files):
-        groups = template.match(path) if template else {}
+    for i, (path, root) in enumerate(found):
+        groups = template.match(path, root) if template else {}
         plan.groups.append(groups or {})
         if groups is None:
             plan.records[i] = _refused(path, str(InputError(
@@ -549,57 +477,6 @@ def _combine(plan, records):
     files = pd.DataFrame(rows)
     files["reason"] = files["reason"].fillna("")
     return ArchiveSummary(table, files, unavailable, tuple(notes))
-
-
-@contextlib.contextmanager
-def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None):
-    """A dask client: an existing cluster by address, else a LocalCluster closed on exit.
-
-    Parameters
-    ----------
-    workers : int, optional
-        Workers of the local cluster (one thread each) [-]; default the machine's cores, never more
-        than ``tasks``.
-    scheduler : str, optional
-        Address of a running ``dask scheduler`` (``tcp://HOST:PORT``); its workers must read the
-        logs at the same paths as this machine.
-    threads : bool, default False
-        Run the local workers as threads of this process (no start-up; for few files). One
-        worker is always a thread.
-    memory_limit : str or int, default "auto"
-        Memory limit of each local worker (``"4GB"``; ``"auto"`` shares the machine's memory).
-    tasks : int, optional
-        Number of files to do, to start no more workers than needed.
-    """
-    import logging
-
-    from distributed import Client, LocalCluster
-
-    if scheduler:
-        try:
-            client = Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(f"cannot reach the dask scheduler at {scheduler}: {exc}",
-                             expected="the address `dask scheduler` printed, e.g. tcp://192.168.1.5:8786") from None
-        with client:
-            yield client
-        return
-    n = int(workers or os.cpu_count() or 1)
-    if n < 1:
-        raise InputError(f"--workers {workers}", expected="at least 1 worker")
-    n = max(1, min(n, tasks)) if tasks is not None else n
-    import dask
-
-    in_process = threads or n == 1
-    # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
-    config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
-              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {}
-    where = {} if in_process else {"host": "127.0.0.1"}  # in-process workers talk in memory, not over TCP
-    with dask.config.set(config), LocalCluster(n_workers=n, threads_per_worker=1, processes=not in_process,
-                                               memory_limit=memory_limit, dashboard_address=None,
-                                               silence_logs=logging.ERROR, **where) as cluster, \
-            Client(cluster) as client:
-        yield client
 
 
 def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, column_map=None, units=None,

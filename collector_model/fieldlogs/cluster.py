@@ -1,0 +1,58 @@
+"""Dask clients for log archives: a LocalCluster on this machine, or a running cluster by address."""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+
+from collector_model.errors import InputError
+
+
+@contextlib.contextmanager
+def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None):
+    """A dask client: an existing cluster by address, else a LocalCluster closed on exit.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Workers of the local cluster (one thread each) [-]; default the machine's cores, never more
+        than ``tasks``.
+    scheduler : str, optional
+        Address of a running ``dask scheduler`` (``tcp://HOST:PORT``); its workers must read the
+        logs at the same paths as this machine.
+    threads : bool, default False
+        Run the local workers as threads of this process (no start-up; for few files). One
+        worker is always a thread.
+    memory_limit : str or int, default "auto"
+        Memory limit of each local worker (``"4GB"``; ``"auto"`` shares the machine's memory).
+    tasks : int, optional
+        Number of files to do, to start no more workers than needed.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise InputError(f"cannot reach the dask scheduler at {scheduler}: {exc}",
+                             expected="the address `dask scheduler` printed, e.g. tcp://192.168.1.5:8786") from None
+        with client:
+            yield client
+        return
+    n = int(workers or os.cpu_count() or 1)
+    if n < 1:
+        raise InputError(f"--workers {workers}", expected="at least 1 worker")
+    n = max(1, min(n, tasks)) if tasks is not None else n
+    import dask
+
+    in_process = threads or n == 1
+    # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
+    config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
+              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {}
+    where = {} if in_process else {"host": "127.0.0.1"}  # in-process workers talk in memory, not over TCP
+    with dask.config.set(config), LocalCluster(n_workers=n, threads_per_worker=1, processes=not in_process,
+                                               memory_limit=memory_limit, dashboard_address="127.0.0.1:0",
+                                               silence_logs=logging.ERROR, **where) as cluster, \
+            Client(cluster) as client:
+        yield client
