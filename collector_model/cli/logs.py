@@ -1,8 +1,10 @@
 """Command line for raw field logs: ``python -m collector_model logs {summarize,synth} --help``.
 
 :func:`add_logs_parser` adds the ``logs`` command to the main parser's sub-parsers; each handler
-is stored as ``func`` and returns an exit code. :class:`~collector_model.errors.InputError`
-propagates to the main command line, which prints it as one line (exit code 2).
+is stored as ``func`` and returns an exit code. A bad log given to ``summarize`` is refused
+(one ``error:`` line, exit code 2) while the others are summarised; a bad request raises
+:class:`~collector_model.errors.InputError`, which the main command line prints as one line
+(exit code 2).
 """
 
 from __future__ import annotations

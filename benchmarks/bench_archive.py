@@ -1,0 +1,116 @@
+"""Benchmark of log archives on dask (plain script; prints figures, asserts nothing).
+
+N SYNTHETIC one-hour logs at 300 Hz (1 080 000 rows x 11 channels each, about 80 MB of CSV;
+copies of one log with a different number of trailing blank lines, so every file has its own
+digest but the same work) are summarised with ``collector_model.fieldlogs.summarize_archive``:
+
+1. on a LocalCluster of 1 worker process and of 2 worker processes (one thread each; clusters
+   started and warmed up before the clock starts), medians of a few repeats, and their ratio
+   (the target is at least 1.7 on a 2-core machine);
+2. the rerun from the cache (nothing changed: every log ``unchanged``) against the first run.
+
+It then states the time per 1,000 h of log per worker and what clusters of a few sizes would take,
+scaled with the measured 2-worker efficiency.
+
+Run: ``PYTHONPATH=. python benchmarks/bench_archive.py [--logs N] [--repeats N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from collector_model import fieldlogs  # noqa: E402
+from collector_model.identify.calibration import default_calibration  # noqa: E402
+
+ROWS = 1_080_000  # 1 h at 300 Hz
+TARGET_RATIO = 1.7
+
+
+def _write_archive(directory, n, cal):
+    syn = fieldlogs.synthetic_log(2024, 80, sampling_rate_hz=300.0, calibration=cal, field="bench")
+    data = fieldlogs.write_log_csv(syn.log.iloc[:ROWS].reset_index(drop=True))
+    hours = ROWS / 300.0 / 3600.0
+    for k in range(n):
+        machine = f"M{k % 2 + 1}"
+        path = Path(directory, machine, f"2024-06-{k + 1:02d}", "log.csv")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(data + b"\n" * k)
+    return len(data), hours
+
+
+def _timed_runs(root, workers, repeats, cal):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
+                      silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
+        client.run(lambda: __import__("collector_model.fieldlogs.archive"))  # imports done before the clock
+        runs = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            result = fieldlogs.summarize_archive([root], client=client, calibration=cal)
+            runs.append(time.perf_counter() - t0)
+        assert (result.files["status"] == "ok").all(), result.files
+    return statistics.median(runs), runs, len(result.table)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--logs", type=int, default=4, help="one-hour logs in the archive")
+    ap.add_argument("--repeats", type=int, default=3, help="repeats per cluster size (median reported)")
+    args = ap.parse_args(argv)
+    cal = default_calibration()
+    print(f"machine: {os.cpu_count()} CPU(s); load average {os.getloadavg()[0]:.1f} at start")
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp, "archive")
+        size, hours = _write_archive(root, args.logs, cal)
+        total_h = hours * args.logs
+        print(f"archive: {args.logs} logs of {hours:.2f} h ({size / 1e6:.0f} MB CSV each), {total_h:.1f} h in all")
+
+        t1, runs1, windows = _timed_runs(root, 1, args.repeats, cal)
+        t2, runs2, _ = _timed_runs(root, 2, args.repeats, cal)
+        ratio = t1 / t2
+        print(f"1 worker:  median {t1:.2f} s ({', '.join(f'{r:.2f}' for r in runs1)}) -> {windows} windows")
+        print(f"2 workers: median {t2:.2f} s ({', '.join(f'{r:.2f}' for r in runs2)})")
+        print(f"speed-up 2 workers / 1 worker: {ratio:.2f} x (target >= {TARGET_RATIO}: "
+              f"{'met' if ratio >= TARGET_RATIO else 'NOT met'}; {os.cpu_count()} cores, "
+              f"load average {os.getloadavg()[0]:.1f} now)")
+
+        cache = Path(tmp, "cache")
+        from collector_model.fieldlogs import archive_client
+
+        with archive_client(workers=2, tasks=args.logs) as client:
+            t0 = time.perf_counter()
+            fieldlogs.summarize_archive([root], client=client, cache=cache, calibration=cal)
+            first = time.perf_counter() - t0
+        reruns = []
+        for _ in range(args.repeats):
+            t0 = time.perf_counter()
+            again = fieldlogs.summarize_archive([root], cache=cache, calibration=cal)
+            reruns.append(time.perf_counter() - t0)
+        assert (again.files["status"] == "unchanged").all(), again.files
+        rerun = statistics.median(reruns)
+        print(f"with --cache: first run {first:.2f} s (2 workers, cluster start included); rerun with nothing "
+              f"changed {rerun:.3f} s median ({first / rerun:.0f} x faster, {1000 * rerun / args.logs:.1f} ms per log)")
+
+    per_worker_s_per_1000h = t1 / total_h * 1000.0
+    efficiency = ratio / 2.0
+    print(f"time per 1,000 h of log on one worker: {per_worker_s_per_1000h / 60:.1f} min "
+          f"({t1 / total_h:.2f} s per hour of log)")
+    for n in (2, 8, 32, 128):
+        eff = 1.0 if n == 1 else efficiency
+        print(f"  {n:4d} workers: 1,000 h in {per_worker_s_per_1000h / (n * eff) / 60:6.2f} min, "
+              f"a 10,000 h campaign in {10 * per_worker_s_per_1000h / (n * eff) / 60:6.1f} min "
+              f"(at the measured {efficiency:.0%} parallel efficiency)")
+
+
+if __name__ == "__main__":
+    main()
