@@ -53,13 +53,15 @@ def _timed_runs(root, workers, repeats, cal):
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address="127.0.0.1:0",
                       silence_logs=logging.ERROR) as cluster, Client(cluster) as client:
         client.run(lambda: __import__("collector_model.fieldlogs.archive"))  # imports done before the clock
-        runs = []
+        runs, cpu = [], []
         for _ in range(repeats):
+            cpu0 = sum(client.run(time.process_time).values())
             t0 = time.perf_counter()
             result = fieldlogs.summarize_archive([root], client=client, calibration=cal)
             runs.append(time.perf_counter() - t0)
+            cpu.append(sum(client.run(time.process_time).values()) - cpu0)
         assert (result.files["status"] == "ok").all(), result.files
-    return statistics.median(runs), runs, len(result.table)
+    return statistics.median(runs), runs, statistics.median(cpu), len(result.table)
 
 
 def main(argv=None):
@@ -75,11 +77,14 @@ def main(argv=None):
         total_h = hours * args.logs
         print(f"archive: {args.logs} logs of {hours:.2f} h ({size / 1e6:.0f} MB CSV each), {total_h:.1f} h in all")
 
-        t1, runs1, windows = _timed_runs(root, 1, args.repeats, cal)
-        t2, runs2, _ = _timed_runs(root, 2, args.repeats, cal)
+        t1, runs1, cpu1, windows = _timed_runs(root, 1, args.repeats, cal)
+        t2, runs2, cpu2, _ = _timed_runs(root, 2, args.repeats, cal)
         ratio = t1 / t2
-        print(f"1 worker:  median {t1:.2f} s ({', '.join(f'{r:.2f}' for r in runs1)}) -> {windows} windows")
-        print(f"2 workers: median {t2:.2f} s ({', '.join(f'{r:.2f}' for r in runs2)})")
+        print(f"1 worker:  median {t1:.2f} s ({', '.join(f'{r:.2f}' for r in runs1)}), worker CPU {cpu1:.2f} s "
+              f"-> {windows} windows")
+        print(f"2 workers: median {t2:.2f} s ({', '.join(f'{r:.2f}' for r in runs2)}), worker CPU {cpu2:.2f} s")
+        print(f"worker CPU per hour of log: {cpu1 / total_h:.2f} s (1 worker), {cpu2 / total_h:.2f} s (2 workers); "
+              f"wall time above CPU time is time the workers waited for a core")
         print(f"speed-up 2 workers / 1 worker: {ratio:.2f} x (target >= {TARGET_RATIO}: "
               f"{'met' if ratio >= TARGET_RATIO else 'NOT met'}; {os.cpu_count()} cores, "
               f"load average {os.getloadavg()[0]:.1f} now)")
@@ -102,13 +107,12 @@ def main(argv=None):
               f"changed {rerun:.3f} s median ({first / rerun:.0f} x faster, {1000 * rerun / args.logs:.1f} ms per log)")
 
     per_worker_s_per_1000h = t1 / total_h * 1000.0
-    efficiency = ratio / 2.0
+    efficiency = min(ratio / 2.0, 1.0)
     print(f"time per 1,000 h of log on one worker: {per_worker_s_per_1000h / 60:.1f} min "
           f"({t1 / total_h:.2f} s per hour of log)")
     for n in (2, 8, 32, 128):
-        eff = 1.0 if n == 1 else efficiency
-        print(f"  {n:4d} workers: 1,000 h in {per_worker_s_per_1000h / (n * eff) / 60:6.2f} min, "
-              f"a 10,000 h campaign in {10 * per_worker_s_per_1000h / (n * eff) / 60:6.1f} min "
+        print(f"  {n:4d} workers: 1,000 h in {per_worker_s_per_1000h / (n * efficiency) / 60:6.2f} min, "
+              f"a 10,000 h campaign in {10 * per_worker_s_per_1000h / (n * efficiency) / 60:6.1f} min "
               f"(at the measured {efficiency:.0%} parallel efficiency)")
 
 

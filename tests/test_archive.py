@@ -123,6 +123,8 @@ def test_discovery_and_path_templates(tmp_path):
     assert deep.match("/s/M3/a/b/2024-06-01.mf4", root="/s") == {"machine": "M3", "date": "2024-06-01"}
     assert deep.match("/s/M3/2024-06-01.mf4", root="/s") == {"machine": "M3", "date": "2024-06-01"}
     assert deep.match("M3/a/2024-06-01.mf4") == {"machine": "M3", "date": "2024-06-01"}
+    plan = fieldlogs.plan_archive([root], group_by_path="{machine}/{date}/*.csv")
+    assert plan.todo == [0] and "does not fit --group-by-path" in plan.records[1]["reason"]
     for bad in ("{machine}/{machine}/*.csv", "*/*.csv", "{1x}/*.csv"):
         with pytest.raises(InputError, match="group"):
             fieldlogs.PathTemplate(bad)
@@ -288,7 +290,9 @@ def test_cli_archive_summary_feeds_calibrate_and_validate(season, tmp_path, caps
     assert len(doc["conditions"]) == 6 and sum(g["windows"] for g in doc["groups"]) == 6
 
     parquet = tmp_path / "summary.parquet"
-    assert main(["logs", "summarize", str(season / "M1"), "--threads", "--out", str(parquet)]) == 0
+    assert main(["logs", "summarize", str(season / "M1"), "--threads", "--out", str(parquet), "--progress"]) == 0
+    bar = capsys.readouterr().err
+    assert "2/2" in bar and "refused=0" in bar and "log/s" in bar
     back = pd.read_parquet(parquet)
     np.testing.assert_allclose(back[NUMERIC].to_numpy(float), summary[NUMERIC].iloc[:4].to_numpy(float), rtol=1e-5)
 
