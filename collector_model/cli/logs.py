@@ -93,7 +93,8 @@ def cmd_logs_summarize(args):
     try:
         if plan.todo:
             with fieldlogs.archive_client(workers=args.workers, scheduler=args.scheduler, threads=args.threads,
-                                          memory_limit=args.memory_limit, tasks=len(plan.todo)) as client:
+                                          memory_limit=args.memory_limit, tasks=len(plan.todo),
+                                          size_bytes=plan.todo_bytes) as client:
                 result = fieldlogs.run_archive(plan, client, progress)
         else:
             result = fieldlogs.run_archive(plan, None, progress)

@@ -237,7 +237,10 @@ def _column_groups(path, fmt, frame, log, windows):
         index = next((i for i, h in enumerate(headers) if normalise_header(h) in names and h not in used), None)
         if index is None or windows.empty:
             continue
-        cells = frame.iloc[:, index].to_numpy(dtype=object) if frame is not None else read_csv_text_column(path, index)
+        try:
+            cells = frame.iloc[:, index].to_numpy(dtype=object) if frame is not None else read_csv_text_column(path, index)
+        except (ValueError, OSError):  # a column the fast reader cannot cut out: the windows stay ungrouped
+            continue
         rows = log.rows[windows["start_index"].to_numpy(dtype=np.int64)] - 1
         out[group] = ["" if pd.isna(v) else str(v).strip() for v in cells[rows]]
     return out
@@ -320,6 +323,11 @@ class ArchivePlan:
     records: dict
     stats: dict
     todo: list
+
+    @property
+    def todo_bytes(self):
+        """Size of the files still to summarise [bytes]."""
+        return sum(self.stats[i].st_size for i in self.todo if i in self.stats)
 
 
 @dataclass(frozen=True)
@@ -508,5 +516,5 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
                         field=field)
     if client is not None or not plan.todo:
         return run_archive(plan, client, progress)
-    with archive_client(tasks=len(plan.todo)) as local:
+    with archive_client(tasks=len(plan.todo), size_bytes=plan.todo_bytes) as local:
         return run_archive(plan, local, progress)

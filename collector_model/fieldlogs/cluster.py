@@ -8,9 +8,13 @@ import os
 
 from collector_model.errors import InputError
 
+#: Below this much log to summarise the local workers are threads of the calling process: starting
+#: worker processes (about 1-3 s each, importing numpy, pandas, scipy) would cost more than it saves [bytes].
+PROCESS_MIN_BYTES = 64 * 2**20
+
 
 @contextlib.contextmanager
-def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None):
+def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None, size_bytes=None):
     """A dask client: an existing cluster by address, else a LocalCluster closed on exit.
 
     Parameters
@@ -23,11 +27,13 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
         logs at the same paths as this machine.
     threads : bool, default False
         Run the local workers as threads of this process (no start-up; for few files). One
-        worker is always a thread.
+        worker, or less than ``size_bytes`` of logs, always runs so.
     memory_limit : str or int, default "auto"
         Memory limit of each local worker (``"4GB"``; ``"auto"`` shares the machine's memory).
     tasks : int, optional
         Number of files to do, to start no more workers than needed.
+    size_bytes : int, optional
+        Size of the files to do [bytes]; below :data:`PROCESS_MIN_BYTES` the workers are threads.
     """
     from distributed import Client, LocalCluster
 
@@ -46,7 +52,7 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
     n = max(1, min(n, tasks)) if tasks is not None else n
     import dask
 
-    in_process = threads or n == 1
+    in_process = threads or n == 1 or (size_bytes is not None and size_bytes < PROCESS_MIN_BYTES)
     # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
     config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
               "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {}
