@@ -249,6 +249,7 @@ def test_a_log_larger_than_the_task_memory_limit_is_refused_and_not_cached(tmp_p
     assert list(again.files["status"]) == ["ok"]
 
 
+@pytest.mark.slow
 def test_archive_client_starts_worker_processes_and_closes_them(season, cal):
     with fieldlogs.archive_client(workers=2, tasks=5) as c:
         pids = set(c.run(os.getpid).values())
@@ -303,6 +304,7 @@ def _free_port():
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_cli_runs_on_a_dask_scheduler_and_worker_started_apart(season, tmp_path, capsys, cal):
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"

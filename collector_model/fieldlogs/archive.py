@@ -44,7 +44,8 @@ from collector_model.fieldlogs.formats import (
     read_csv_text_column,
     read_log_table,
 )
-from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L, normalise_header
+from collector_model.inputs.columns import normalise_header
+from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 
 #: Group columns read from a log's own columns, with the normalised headers that name them.
 GROUP_COLUMNS = {"machine": ("machine", "machine_id", "machine_name", "machine_no", "vehicle", "vehicle_id"),

@@ -24,7 +24,7 @@ import pyarrow.feather as feather
 import pyarrow.parquet as pq
 
 from collector_model.errors import InputError
-from collector_model.inputs.datasets import decode_text, sniff_format
+from collector_model.inputs.text import decode_text, sniff_format
 
 #: File name endings of the log formats read, and the format each means.
 LOG_FORMATS = {".csv": "csv", ".txt": "csv", ".tsv": "csv", ".parquet": "parquet", ".pq": "parquet",
