@@ -9,8 +9,8 @@ digest but the same work) are summarised with ``collector_model.fieldlogs.summar
    (the target is at least 1.7 on a 2-core machine);
 2. the rerun from the cache (nothing changed: every log ``unchanged``) against the first run.
 
-It then states the time per 1,000 h of log per worker and what clusters of a few sizes would take,
-scaled with the measured 2-worker efficiency.
+It then states the time per 1,000 h of log per worker (the workers' CPU time, which is what a
+dedicated core costs, and the wall time as measured) and what clusters of a few sizes would take.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_archive.py [--logs N] [--repeats N]``
 """
@@ -106,14 +106,15 @@ def main(argv=None):
         print(f"with --cache: first run {first:.2f} s (2 workers, cluster start included); rerun with nothing "
               f"changed {rerun:.3f} s median ({first / rerun:.0f} x faster, {1000 * rerun / args.logs:.1f} ms per log)")
 
-    per_worker_s_per_1000h = t1 / total_h * 1000.0
-    efficiency = min(ratio / 2.0, 1.0)
-    print(f"time per 1,000 h of log on one worker: {per_worker_s_per_1000h / 60:.1f} min "
-          f"({t1 / total_h:.2f} s per hour of log)")
+    # Wall time on this machine includes waiting for a core when other work shares it; the workers' CPU
+    # time per hour of log (the 2-worker figure, which includes their contention) is what a dedicated core costs.
+    wall_1000h = t1 / total_h * 1000.0
+    cpu_1000h = cpu2 / total_h * 1000.0
+    print(f"time per 1,000 h of log per worker: {cpu_1000h / 60:.1f} min of CPU on a dedicated core "
+          f"({cpu2 / total_h:.2f} s per hour of log); {wall_1000h / 60:.1f} min of wall time as measured here")
     for n in (2, 8, 32, 128):
-        print(f"  {n:4d} workers: 1,000 h in {per_worker_s_per_1000h / (n * efficiency) / 60:6.2f} min, "
-              f"a 10,000 h campaign in {10 * per_worker_s_per_1000h / (n * efficiency) / 60:6.1f} min "
-              f"(at the measured {efficiency:.0%} parallel efficiency)")
+        print(f"  {n:4d} workers on dedicated cores: 1,000 h in {cpu_1000h / n / 60:6.2f} min, "
+              f"a 10,000 h campaign in {10 * cpu_1000h / n / 60:6.1f} min")
 
 
 if __name__ == "__main__":
