@@ -88,6 +88,10 @@ def main(argv=None):
         print(f"speed-up 2 workers / 1 worker: {ratio:.2f} x (target >= {TARGET_RATIO}: "
               f"{'met' if ratio >= TARGET_RATIO else 'NOT met'}; {os.cpu_count()} cores, "
               f"load average {os.getloadavg()[0]:.1f} now)")
+        if os.getloadavg()[0] > os.cpu_count() and Path("/proc/sys/kernel/sched_autogroup_enabled").exists() \
+                and Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1":
+            print("  note: the machine is busier than its cores and Linux shares CPU between sessions (autogroup): "
+                  "more worker processes of this session get no more CPU, so this ratio says little here")
 
         cache = Path(tmp, "cache")
         from collector_model.fieldlogs import archive_client
