@@ -158,8 +158,9 @@ def add_logs_parser(subparsers):
     """
     p = subparsers.add_parser(
         "logs", help="raw 300 Hz field logs: steady-window summaries, synthetic examples",
-        description="Raw field logs (CSV: time_s and channels). 'summarize' finds the steady windows of each log and "
-                    "writes one row per window in the field-test layout; 'synth' writes SYNTHETIC example logs.")
+        description="Raw field logs (CSV, Parquet, Feather or MDF4: time and channels). 'summarize' finds the "
+                    "steady windows of each log and writes one row per window in the field-test layout; 'synth' "
+                    "writes SYNTHETIC example logs.")
     sub = p.add_subparsers(dest="logs_command", required=True, metavar="{summarize,synth}")
 
     s = sub.add_parser(

@@ -51,6 +51,13 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
         raise InputError(f"--workers {workers}", expected="at least 1 worker")
     n = max(1, min(n, tasks)) if tasks is not None else n
     import dask
+    from dask.utils import parse_bytes
+
+    if memory_limit not in ("auto", None, 0):
+        try:
+            memory_limit = parse_bytes(memory_limit) if isinstance(memory_limit, str) else int(memory_limit)
+        except (ValueError, TypeError):
+            raise InputError(f"--memory-limit {memory_limit!r}", expected="a size such as 4GB or 800MiB, or auto") from None
 
     in_process = threads or n == 1 or (size_bytes is not None and size_bytes < PROCESS_MIN_BYTES)
     # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
