@@ -10,8 +10,10 @@ from scipy import stats
 
 from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.metrics import fit_metrics
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies.limits import allowed_points
 
 #: Second axis of a map (the first is engine speed): key -> axis title with unit.
 MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
@@ -47,7 +49,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
 
 
 def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
-                           engine_speed_step_rpm=1.0):
+                           engine_speed_step_rpm=1.0, limits=None):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
     Every engine speed of the range (at ``engine_speed_step_rpm``) is simulated at once; for each
@@ -64,18 +66,21 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         Engine speeds searched [rpm].
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
+    limits : OperatingLimits, optional
+        Only points meeting these limits (minimum flow, load margin, no stall risk) are candidates.
 
     Returns
     -------
     pandas.DataFrame
         One row per travel speed; ``feasible`` is False (and values NaN) where no engine speed in the
-        range can reach the travel speed within full load.
+        range can reach the travel speed within full load (and the limits).
     """
     check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm)
     lo, hi = engine_speed_range_rpm
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v)
+    sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
+    return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits))
 
 
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
@@ -118,7 +123,7 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
 
 
-def optimum_table(sim, travel_speed_m_per_s, extra=None):
+def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):
     """Lowest-fuel feasible point of each row of a (travel speed x engine speed) simulation.
 
     Parameters
@@ -129,9 +134,11 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None):
         The travel speed of each row [m/s].
     extra : dict, optional
         Further ``name: array`` of the simulation's shape to report at the optimum.
+    allowed : ndarray of bool, optional
+        Candidate points (default: the feasible ones).
     """
     v = travel_speed_m_per_s
-    fuel = np.where(sim.feasible, sim.fuel_rate_kg_per_h, np.inf)
+    fuel = np.where(sim.feasible if allowed is None else allowed, sim.fuel_rate_kg_per_h, np.inf)
     best = np.argmin(fuel, axis=1)
     rows = np.arange(v.size)
     ok = np.isfinite(fuel[rows, best])
@@ -187,7 +194,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
         y = np.ravel(getattr(result, resp))[ok]
         beta = xtx_inv @ design.T @ y
         resid = y - design @ beta
-        ss_res, ss_tot = float(resid @ resid), float(np.sum((y - y.mean()) ** 2))
+        ss_res = float(resid @ resid)
         dof = n - k
         sigma2 = ss_res / dof
         se = np.sqrt(np.maximum(np.diag(xtx_inv) * sigma2, 0))
@@ -195,7 +202,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
             t = beta / se
             std_beta = np.r_[np.nan, beta[1:] * X.std(axis=0, ddof=1) / y.std(ddof=1)]
         p = 2 * stats.t.sf(np.abs(t), dof)
-        r2 = 1 - ss_res / ss_tot if ss_tot > 0 else np.nan
+        r2 = fit_metrics(y, design @ beta)["r2_cod"]
         # a constant response has r2 = NaN: its F is undefined, not infinite
         f_stat = (r2 / (k - 1)) / ((1 - r2) / dof) if r2 < 1 else (np.inf if r2 >= 1 else np.nan)
         for i, term in enumerate(("intercept", *predictors)):
