@@ -1,0 +1,16 @@
+"""Projects: named workspaces kept in a database (SQLite by default, PostgreSQL by URL)."""
+
+from collector_model.projects.store import (
+    ConflictError,
+    HistoryEntry,
+    ProjectInfo,
+    ProjectNotFound,
+    Store,
+    StoredProject,
+    default_url,
+    open_store,
+)
+from collector_model.projects.workspace import Upload, Workspace, describe_change, from_document, to_document
+
+__all__ = ["ConflictError", "HistoryEntry", "ProjectInfo", "ProjectNotFound", "Store", "StoredProject", "Upload",
+           "Workspace", "default_url", "describe_change", "from_document", "open_store", "to_document"]

@@ -1,0 +1,1 @@
+"""Alembic migrations of the project database (run by :func:`collector_model.projects.store.migrate`)."""

@@ -1,0 +1,355 @@
+"""The project database: where it lives, its migrations, and every read and write of projects.
+
+An embedded SQLite file in the user's data directory by default; ``COLLECTOR_DB_URL`` (any
+SQLAlchemy URL, e.g. ``postgresql+psycopg://user:password@host/db``) puts it elsewhere. Every write
+is one transaction: a save either stores the whole new version or, on any error (a lost connection,
+a conflicting save from another session, an exception in between), leaves the project as it was.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import secrets
+import threading
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+
+import sqlalchemy as sa
+from alembic import command
+from alembic.config import Config
+from alembic.script import ScriptDirectory
+
+from collector_model.errors import InputError
+from collector_model.projects.models import NAME_LENGTH, blobs, calibration_history, projects
+
+ENV_URL = "COLLECTOR_DB_URL"
+MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
+#: Largest single stored file [bytes]: the dashboard's upload limit (.streamlit/config.toml, 200 MB).
+MAX_BLOB_BYTES = 200 * 1024 * 1024
+
+
+class ProjectNotFound(InputError):
+    """No project has this id (or name)."""
+
+
+class ConflictError(InputError):
+    """A save started from an older version than the one stored: another session saved in between.
+
+    ``current`` is the :class:`ProjectInfo` of the newer stored version.
+    """
+
+    def __init__(self, current, expected_version):
+        self.current = current
+        super().__init__(f"project '{current.name}' was changed elsewhere (now version {current.version}, "
+                         f"saved {current.updated_at:%Y-%m-%d %H:%M:%S} UTC) after this session opened "
+                         f"version {expected_version}; this change was not saved",
+                         expected="the newer version, reopened, and the change made again")
+
+
+@dataclass(frozen=True)
+class ProjectInfo:
+    """A project's row without its workspace."""
+
+    id: str
+    name: str
+    version: int
+    created_at: datetime
+    updated_at: datetime
+
+
+@dataclass(frozen=True)
+class StoredProject:
+    """A project as stored: its row, the workspace document and the bytes the document refers to by digest."""
+
+    info: ProjectInfo
+    state: dict
+    blobs: dict
+
+
+@dataclass(frozen=True)
+class HistoryEntry:
+    """One calibration a project used: from which version, when, what changed, the calibration JSON."""
+
+    version: int
+    saved_at: datetime
+    change: str
+    calibration: str
+
+
+def default_url():
+    """``COLLECTOR_DB_URL``, else a SQLite file ``projects.sqlite`` in the user's data directory."""
+    url = os.environ.get(ENV_URL, "").strip()
+    if url:
+        return url
+    from platformdirs import user_data_dir
+
+    folder = Path(user_data_dir("collector-workbench", appauthor=False))
+    folder.mkdir(parents=True, exist_ok=True)
+    return f"sqlite:///{folder / 'projects.sqlite'}"
+
+
+def new_id():
+    """An unguessable project id (144 random bits, URL-safe text)."""
+    return secrets.token_urlsafe(18)
+
+
+def digest(data):
+    """SHA-256 of bytes as hex text (how the workspace document refers to stored bytes)."""
+    return hashlib.sha256(bytes(data)).hexdigest()
+
+
+def _now():
+    return datetime.now(UTC)
+
+
+def _aware(value):
+    """SQLite hands datetimes back without their zone; they were stored in UTC."""
+    return value if value is None or value.tzinfo else value.replace(tzinfo=UTC)
+
+
+def _clean_name(name):
+    name = " ".join(str(name).split())
+    if not name:
+        raise InputError("a project needs a name", column="name", expected="a non-empty name")
+    if len(name) > NAME_LENGTH:
+        raise InputError(f"the project name has {len(name)} characters", column="name",
+                         expected=f"at most {NAME_LENGTH} characters")
+    return name
+
+
+def _engine(url):
+    engine = sa.create_engine(url, future=True, pool_pre_ping=True)
+    if engine.dialect.name == "sqlite":
+        @sa.event.listens_for(engine, "connect")
+        def _pragmas(dbapi_connection, _record):  # cascading deletes, and wait for a writer instead of failing
+            cursor = dbapi_connection.cursor()
+            cursor.execute("PRAGMA foreign_keys=ON")
+            cursor.execute("PRAGMA busy_timeout=10000")
+            cursor.close()
+    return engine
+
+
+def alembic_config():
+    """Alembic configuration of the migrations shipped in the package (works from an installed package)."""
+    cfg = Config()
+    cfg.set_main_option("script_location", str(MIGRATIONS_DIR))
+    return cfg
+
+
+def head_revision():
+    return ScriptDirectory.from_config(alembic_config()).get_current_head()
+
+
+def migrate(engine, revision="head"):
+    """Bring the database to ``revision`` (the newest by default), from empty or from any older schema."""
+    cfg = alembic_config()
+    with engine.begin() as connection:
+        cfg.attributes["connection"] = connection
+        command.upgrade(cfg, revision)
+
+
+def current_revision(engine):
+    from alembic.runtime.migration import MigrationContext
+
+    with engine.connect() as connection:
+        return MigrationContext.configure(connection).get_current_revision()
+
+
+def _info(row):
+    return ProjectInfo(row.id, row.name, int(row.version), _aware(row.created_at), _aware(row.updated_at))
+
+
+class Store:
+    """Projects in one database (migrated to the newest schema when opened).
+
+    ``fault_hook``, when set, is called with the name of each step inside a save's transaction
+    (``"blobs"``, ``"project"``, ``"history"``); an exception it raises aborts the save like any
+    other failure in the middle of it.
+    """
+
+    def __init__(self, url=None, migrate_schema=True):
+        self.url = url or default_url()
+        self.engine = _engine(self.url)
+        self.fault_hook = None
+        if migrate_schema:
+            migrate(self.engine)
+
+    def _step(self, name):
+        if self.fault_hook is not None:
+            self.fault_hook(name)
+
+    # -----------------------------------------------------------------------------------------
+    # Reading
+    # -----------------------------------------------------------------------------------------
+
+    def list(self):
+        """Every project, the most recently saved first."""
+        with self.engine.connect() as c:
+            rows = c.execute(sa.select(projects.c.id, projects.c.name, projects.c.version, projects.c.created_at,
+                                       projects.c.updated_at).order_by(projects.c.updated_at.desc()))
+            return [_info(r) for r in rows]
+
+    def info(self, project_id):
+        with self.engine.connect() as c:
+            row = c.execute(sa.select(projects.c.id, projects.c.name, projects.c.version, projects.c.created_at,
+                                      projects.c.updated_at).where(projects.c.id == str(project_id))).first()
+        if row is None:
+            raise ProjectNotFound(f"no project has the id '{project_id}'", expected="the id of a stored project")
+        return _info(row)
+
+    def find(self, name_or_id):
+        """The project with this id, else the one project with this name (raises ProjectNotFound)."""
+        text = str(name_or_id).strip()
+        with self.engine.connect() as c:
+            row = c.execute(sa.select(projects.c.id).where(projects.c.id == text)).first()
+            if row is None:
+                rows = c.execute(sa.select(projects.c.id).where(projects.c.name == text)).all()
+                if len(rows) > 1:
+                    raise ProjectNotFound(f"{len(rows)} projects are named '{text}'",
+                                          expected="one of their ids: " + ", ".join(r.id for r in rows))
+                row = rows[0] if rows else None
+        if row is None:
+            raise ProjectNotFound(f"no project has the id or name '{text}'",
+                                  expected="a name or id shown by `projects list`")
+        return self.info(row.id)
+
+    def load(self, project_id):
+        """The project's row, workspace document and stored bytes, read in one transaction."""
+        with self.engine.connect() as c:
+            row = c.execute(sa.select(projects).where(projects.c.id == str(project_id))).first()
+            if row is None:
+                raise ProjectNotFound(f"no project has the id '{project_id}'", expected="the id of a stored project")
+            data = {r.digest: bytes(r.data) for r in c.execute(
+                sa.select(blobs.c.digest, blobs.c.data).where(blobs.c.project_id == row.id))}
+        return StoredProject(_info(row), json.loads(row.state), data)
+
+    def history(self, project_id):
+        """Calibrations the project has used, the oldest first."""
+        with self.engine.connect() as c:
+            rows = c.execute(sa.select(calibration_history).where(calibration_history.c.project_id == str(project_id))
+                             .order_by(calibration_history.c.id))
+            return [HistoryEntry(int(r.version), _aware(r.saved_at), r.change, r.calibration) for r in rows]
+
+    # -----------------------------------------------------------------------------------------
+    # Writing (one transaction each)
+    # -----------------------------------------------------------------------------------------
+
+    def _write_blobs(self, c, project_id, state, data):
+        """Insert the bytes the document refers to that are not stored yet; delete those it no longer refers to."""
+        wanted = set(referenced_digests(state))
+        missing = wanted - set(data)
+        stored = {r.digest for r in c.execute(sa.select(blobs.c.digest).where(blobs.c.project_id == project_id))}
+        if missing - stored:
+            raise InputError(f"the workspace refers to {len(missing - stored)} file(s) that were not given",
+                             expected="every file the workspace refers to")
+        for key in sorted(wanted - stored):
+            value = bytes(data[key])
+            if len(value) > MAX_BLOB_BYTES:
+                raise InputError(f"a stored file has {len(value):,} bytes", expected=f"at most {MAX_BLOB_BYTES:,} bytes")
+            if digest(value) != key:
+                raise InputError("a stored file does not match its digest", expected="bytes with the SHA-256 given")
+            c.execute(sa.insert(blobs).values(project_id=project_id, digest=key, size=len(value), data=value))
+        stale = stored - wanted
+        if stale:
+            c.execute(sa.delete(blobs).where(blobs.c.project_id == project_id, blobs.c.digest.in_(sorted(stale))))
+
+    def _write_history(self, c, project_id, version, now, change, calibration):
+        if calibration is not None:
+            c.execute(sa.insert(calibration_history).values(project_id=project_id, version=version, saved_at=now,
+                                                            change=change or "calibration changed",
+                                                            calibration=calibration))
+
+    def create(self, name, state, data, change="project created", calibration=None, history=()):
+        """A new project (version 1) with a fresh id; ``history`` adds earlier :class:`HistoryEntry` rows."""
+        project_id, now = new_id(), _now()
+        with self.engine.begin() as c:
+            c.execute(sa.insert(projects).values(id=project_id, name=_clean_name(name), version=1, created_at=now,
+                                                 updated_at=now, state=json.dumps(state, sort_keys=True)))
+            self._step("project")
+            self._write_blobs(c, project_id, state, data)
+            self._step("blobs")
+            for entry in history:
+                c.execute(sa.insert(calibration_history).values(project_id=project_id, version=entry.version,
+                                                                saved_at=entry.saved_at, change=entry.change,
+                                                                calibration=entry.calibration))
+            self._write_history(c, project_id, 1, now, change, calibration)
+            self._step("history")
+        return self.info(project_id)
+
+    def save(self, project_id, expected_version, state, data, change=None, calibration=None):
+        """Store a new version of the workspace, if the stored one is still ``expected_version``.
+
+        ``calibration`` (JSON text), when given, is added to the history with ``change``. Returns the
+        new :class:`ProjectInfo`; raises :class:`ConflictError` when another save came first.
+        """
+        now = _now()
+        with self.engine.begin() as c:
+            result = c.execute(sa.update(projects)
+                               .where(projects.c.id == project_id, projects.c.version == int(expected_version))
+                               .values(version=int(expected_version) + 1, updated_at=now,
+                                       state=json.dumps(state, sort_keys=True)))
+            if result.rowcount != 1:
+                row = c.execute(sa.select(projects.c.id, projects.c.name, projects.c.version, projects.c.created_at,
+                                          projects.c.updated_at).where(projects.c.id == project_id)).first()
+                if row is None:
+                    raise ProjectNotFound(f"no project has the id '{project_id}' (deleted?)",
+                                          expected="the id of a stored project")
+                raise ConflictError(_info(row), expected_version)  # leaving the block rolls the transaction back
+            self._step("project")
+            self._write_blobs(c, project_id, state, data)
+            self._step("blobs")
+            self._write_history(c, project_id, int(expected_version) + 1, now, change, calibration)
+            self._step("history")
+        return self.info(project_id)
+
+    def rename(self, project_id, name):
+        """Rename a project (its workspace and version are unchanged)."""
+        with self.engine.begin() as c:
+            done = c.execute(sa.update(projects).where(projects.c.id == str(project_id)).values(name=_clean_name(name)))
+        if done.rowcount != 1:
+            raise ProjectNotFound(f"no project has the id '{project_id}'", expected="the id of a stored project")
+        return self.info(project_id)
+
+    def duplicate(self, project_id, name=None):
+        """A copy of the project's newest version (and history) under a new id."""
+        stored = self.load(project_id)
+        return self.create(name or f"{stored.info.name} (copy)", stored.state, stored.blobs,
+                           change=None, history=self.history(project_id))
+
+    def delete(self, project_id):
+        """Delete a project, its stored bytes and its history (raises ProjectNotFound)."""
+        with self.engine.begin() as c:
+            for table in (calibration_history, blobs):
+                c.execute(sa.delete(table).where(table.c.project_id == str(project_id)))
+            done = c.execute(sa.delete(projects).where(projects.c.id == str(project_id)))
+            if done.rowcount != 1:
+                raise ProjectNotFound(f"no project has the id '{project_id}'", expected="the id of a stored project")
+
+
+def referenced_digests(state):
+    """Every ``"...digest"`` value in a workspace document (the stored bytes it refers to)."""
+    if isinstance(state, dict):
+        for key, value in state.items():
+            if key.endswith("digest") and isinstance(value, str):
+                yield value
+            else:
+                yield from referenced_digests(value)
+    elif isinstance(state, list):
+        for value in state:
+            yield from referenced_digests(value)
+
+
+_STORES = {}
+_STORES_LOCK = threading.Lock()
+
+
+def open_store(url=None):
+    """The :class:`Store` of ``url`` (default: :func:`default_url`), opened and migrated once per process."""
+    url = url or default_url()
+    with _STORES_LOCK:
+        if url not in _STORES:
+            _STORES[url] = Store(url)
+        return _STORES[url]

@@ -1,0 +1,174 @@
+"""A project's workspace as plain data: a JSON document plus the bytes it refers to by SHA-256 digest.
+
+The document holds the five input tables and the machine specification (parsed, and the bytes as
+uploaded with their column mapping and units), the calibration options, the calibration in use
+(JSON, exact), the scenarios (TOML), the duty-cycle segments and the settings of the log summary
+in use (raw logs only by digest). Reading it back checks every table like an upload, so a stored
+or imported project is data, never trusted code.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass, field, replace
+
+import pandas as pd
+
+from collector_model.dashboard import workbench
+from collector_model.errors import InputError
+from collector_model.identify.calibration import Calibration
+from collector_model.inputs.datasets import DATASET_TYPES, LOADERS, Datasets
+from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
+from collector_model.inputs.spec import MachineSpec
+from collector_model.model.simulation import Scenario
+from collector_model.projects.store import digest
+
+#: Version of the document layout (stored in every document, checked when read).
+FORMAT = 1
+
+
+@dataclass(frozen=True)
+class Upload:
+    """A table's file as uploaded, with the column mapping, units and fuel density it was read with."""
+
+    key: str
+    name: str
+    data: bytes
+    column_map: dict = field(default_factory=dict)
+    units: dict = field(default_factory=dict)
+    fuel_density_kg_per_l: float | None = None
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Everything a project keeps.
+
+    Attributes
+    ----------
+    workbench : Workbench
+        Tables, calibration options and the calibration in use.
+    scenarios : tuple of Scenario
+    uploads : dict
+        ``{dataset key: Upload}`` of the tables that came from an upload.
+    log_summary : dict or None
+        How the field table was made from raw logs (files by digest, settings, windows left out).
+    duty_segments : pandas.DataFrame or None
+        The duty-cycle segment table as edited.
+    """
+
+    workbench: workbench.Workbench
+    scenarios: tuple = (Scenario(),)
+    uploads: dict = field(default_factory=dict)
+    log_summary: dict | None = None
+    duty_segments: pd.DataFrame | None = None
+
+
+def log_summary_record(source, files, settings, fuel_density_kg_per_l, windows_left_out):
+    """What a log summary used as the field table was made of: raw logs (name, SHA-256), settings, windows left out."""
+    return {"source": str(source),
+            "logs": [{"name": f.name, "sha256": f.digest, "synthetic": bool(f.synthetic)} for f in files],
+            "settings": {k: v for k, v in dict(settings).items()},
+            "fuel_density_kg_per_l": float(fuel_density_kg_per_l),
+            "windows_left_out": sorted(str(w) for w in windows_left_out)}
+
+
+def _put(data, blobs):
+    key = digest(data)
+    blobs[key] = bytes(data)
+    return key
+
+
+def to_document(ws):
+    """``(document, {digest: bytes})`` of a workspace; uploads and log summaries no longer in use are dropped."""
+    wb, blobs = ws.workbench, {}
+    sources = wb.datasets.sources
+    tables = {key: {"source": str(sources.get(key, "")),
+                    "csv_digest": _put(getattr(wb.datasets, key).to_csv(index=False).encode("utf-8"), blobs)}
+              for key in DATASET_TYPES}
+    uploads = {}
+    for key, up in ws.uploads.items():
+        if str(sources.get(key, "")) == up.name:  # still the table in use
+            uploads[key] = {"name": up.name, "upload_digest": _put(up.data, blobs), "column_map": dict(up.column_map),
+                            "units": dict(up.units), "fuel_density_kg_per_l": up.fuel_density_kg_per_l}
+    log = ws.log_summary if ws.log_summary and ws.log_summary.get("source") == sources.get("field") else None
+    doc = {
+        "format": FORMAT,
+        "tables": tables,
+        "machine": {"source": str(sources.get("machine", "")),
+                    "toml_digest": _put(wb.datasets.machine.to_toml().encode("utf-8"), blobs)},
+        "uploads": uploads,
+        "options": {"willans_source": wb.willans_source, "hydraulic_engine_power": wb.hydraulic_engine_power},
+        "calibration": {"json": wb.calibration_json, "restored_from": wb.restored_from},
+        "scenarios": [scenario_to_toml(s) for s in ws.scenarios],
+        "duty_segments": None if ws.duty_segments is None else ws.duty_segments.to_csv(index=False),
+        "log_summary": log,
+    }
+    return doc, blobs
+
+
+def _blob(blobs, key, what):
+    if key not in blobs:
+        raise InputError(f"the stored {what} is missing", file=what, expected="a complete project")
+    return blobs[key]
+
+
+def from_document(doc, blobs):
+    """The :class:`Workspace` of a document and its bytes; raises InputError naming the part that is unusable."""
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise InputError(f"unknown project document format {doc.get('format') if isinstance(doc, dict) else doc!r}",
+                         expected=f"format {FORMAT}")
+    try:
+        machine_doc = doc["machine"]
+        machine = MachineSpec.from_toml(_blob(blobs, machine_doc["toml_digest"], "machine specification"),
+                                        machine_doc["source"] or "machine_spec.toml")
+        extra = {"sprocket_pitch_diameter_mm": machine.sprocket_pitch_diameter_mm}
+        frames, sources = {}, {"machine": machine_doc["source"]}
+        for key in DATASET_TYPES:
+            entry = doc["tables"][key]
+            data = _blob(blobs, entry["csv_digest"], f"{key} table")
+            frames[key] = LOADERS[key](data, name=entry["source"] or f"{key}.csv", **(extra if key == "field" else {}))
+            frames[key].attrs["source"] = entry["source"]
+            sources[key] = entry["source"]
+        options = doc["options"]
+        wb = workbench.build(Datasets(**frames, sources=sources, machine=machine), options["willans_source"],
+                             options["hydraulic_engine_power"])
+        cal = doc["calibration"]
+        wb = replace(wb, calibration=Calibration.from_json(cal["json"], "calibration.json"),
+                     restored_from=cal["restored_from"])
+        scenarios = tuple(load_scenario(text if text.endswith("\n") else text + "\n", name=f"scenario {i + 1}")
+                          for i, text in enumerate(doc["scenarios"])) or (Scenario(),)
+        uploads = {key: Upload(key, u["name"], _blob(blobs, u["upload_digest"], f"{key} upload"), dict(u["column_map"]),
+                               dict(u["units"]), u["fuel_density_kg_per_l"]) for key, u in doc["uploads"].items()}
+        segments = doc.get("duty_segments")
+        segments = None if segments is None else pd.read_csv(io.StringIO(segments))
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise InputError(f"the project document lacks or mistypes '{exc}'", file="project.json",
+                         expected="a document written by this tool") from None
+    return Workspace(wb, scenarios, uploads, doc.get("log_summary"), segments)
+
+
+def describe_change(old, new):
+    """What changed between two documents, in words (for the calibration history)."""
+    if old is None:
+        return "project created"
+    parts = []
+    for key, dtype in DATASET_TYPES.items():
+        if old["tables"][key] != new["tables"][key]:
+            parts.append(f"{dtype.title.lower()}: {new['tables'][key]['source']}")
+    if old["machine"] != new["machine"]:
+        parts.append(f"machine specification: {new['machine']['source']}")
+    if old["options"] != new["options"]:
+        parts.append("options: " + ", ".join(f"{k} = {v}" for k, v in new["options"].items()))
+    before = Calibration.from_json(old["calibration"]["json"])
+    after = Calibration.from_json(new["calibration"]["json"])
+    changed = new["calibration"] != old["calibration"]
+    if new["calibration"]["restored_from"] and changed:
+        parts.append(f"restored from {new['calibration']['restored_from']}")
+    elif before.overridden != after.overridden or (after.overridden and changed):
+        parts.append("overridden by hand: " + (", ".join(after.overridden) or "none"))
+    if not parts and changed:
+        parts.append("calibration changed")
+    return "; ".join(parts) or "no change"
+
+
+__all__ = ["FORMAT", "Upload", "Workspace", "describe_change", "from_document", "log_summary_record", "to_document"]
