@@ -12,6 +12,13 @@ import numpy as np
 import pandas as pd
 
 from collector_model.cli.logs import add_logs_parser
+from collector_model.cli.projects import (
+    add_project_option,
+    add_projects_parser,
+    project_calibration,
+    project_workspace,
+    save_calibration,
+)
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
@@ -39,8 +46,9 @@ PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "loa
 
 
 def _datasets(args):
-    """The default datasets with any tables given on the command line put in their place."""
-    ds = datasets.default_datasets()
+    """The default datasets (or ``--project``'s) with any tables given on the command line put in their place."""
+    opened = project_workspace(args)
+    ds = opened[1].workbench.datasets if opened else datasets.default_datasets()
     if getattr(args, "machine", None):
         ds = ds.with_table("machine", MachineSpec.from_toml(args.machine), str(args.machine))
     for key in datasets.DATASET_TYPES:
@@ -52,9 +60,11 @@ def _datasets(args):
 
 
 def _calibration(args, ds=None):
-    """The calibration file given, or the calibration of the datasets (``ds``, or those of the arguments)."""
+    """The calibration file given, ``--project``'s, or the calibration of the datasets (``ds``, or the arguments')."""
     if getattr(args, "calibration", None):
         return Calibration.load(args.calibration)
+    if project_calibration(args) is not None:
+        return project_calibration(args)
     return calibrate(ds if ds is not None else _datasets(args)).calibration
 
 
@@ -110,14 +120,19 @@ def _fmt(value, spec=".3f"):
 
 
 def cmd_calibrate(args):
-    report = calibrate(_datasets(args), willans_source=args.willans_source,
-                       hydraulic_engine_power=args.hydraulic_engine_power)
+    if not (args.out or args.project):
+        raise InputError("calibrate needs --out calibration.json or --project NAME_OR_ID", expected="either or both")
+    ds = _datasets(args)
+    report = calibrate(ds, willans_source=args.willans_source, hydraulic_engine_power=args.hydraulic_engine_power)
     cal = report.calibration
-    Path(args.out).write_text(cal.to_json(), encoding="utf-8")
+    if args.project:
+        save_calibration(args, ds)
+    if args.out:
+        Path(args.out).write_text(cal.to_json(), encoding="utf-8")
     print(f"eta_h = {cal.hydraulic_efficiency:.4f} (sd {cal.hydraulic_efficiency_std:.4f}), "
           f"HST factor = {cal.hst.correction_factor:.4f} (R2 {_fmt(cal.hst_fit_r2)}), "
           f"pump eta_v = {cal.pump_volumetric_efficiency:.4f}, p = {cal.pump_pressure_bar:.1f} bar, "
-          f"T = {cal.sprocket_torque_nm:.1f} N m -> {args.out}")
+          f"T = {cal.sprocket_torque_nm:.1f} N m -> {args.out or args.project}")
     for flag in report.willans_flags:
         print(f"warning: {flag}", file=sys.stderr)
     return 0
@@ -307,6 +322,7 @@ def _add_dataset_options(p):
     g.add_argument("--hst-reference", dest="hst_reference", metavar="R.csv", help="HST reference efficiency curve")
     g.add_argument("--machine", metavar="M.toml",
                    help="machine specification (layout of data/machine_spec.toml: pump, pulley, HST, sprocket, engine)")
+    add_project_option(g)
 
 
 def _add_scenario_options(p):
@@ -334,7 +350,7 @@ def build_parser():
                    help="fit the Willans line to field samples or build it from engine curves (default: auto)")
     p.add_argument("--hydraulic-engine-power", choices=["given", "fuel"], default="given",
                    help="engine power of hydraulic tests: their column, or from fuel with the Willans line")
-    p.add_argument("--out", required=True, metavar="calibration.json")
+    p.add_argument("--out", metavar="calibration.json", help="write the calibration here (needed without --project)")
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("validate", help="simulated vs measured power and fuel of the field conditions")
@@ -402,6 +418,7 @@ def build_parser():
     p.set_defaults(func=cmd_regression)
 
     add_logs_parser(sub)
+    add_projects_parser(sub)
     return parser
 
 
