@@ -8,6 +8,7 @@ from pathlib import Path
 
 import streamlit as st
 
+from pages._projects import project_sidebar, require_password, sync_with_url
 from pages._shared import ensure_state, routed, sidebar_status
 
 # A local favicon: a material-icon one would be fetched from a font server, which offline sites cannot reach.
@@ -41,8 +42,11 @@ def discover_pages():
     return pages
 
 
+require_password()
+sync_with_url()
 ensure_state()
 navigation = st.navigation(discover_pages())
 sidebar_status()
+project_sidebar()
 with routed():
     navigation.run()

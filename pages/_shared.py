@@ -64,13 +64,20 @@ def get_workbench() -> workbench.Workbench:
     return st.session_state[STATE_KEY]
 
 
-def set_workbench(wb):
+def set_workbench(wb, save=True, **record):
+    """Put a new state in use and, with ``save``, save it in the session's project (``record``: the upload or
+    log summary it came from, see :func:`pages._projects.persist`)."""
     st.session_state[STATE_KEY] = wb
+    if save:
+        from pages import _projects  # imports this module
+
+        _projects.persist(**record)
 
 
-def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged."):
+def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged.", **record):
     """Run ``action()`` (returning a new Workbench) under a spinner; on InputError show it and keep the state,
-    else put the new state in use, queue ``success`` (text, or a function of the new state) and rerun."""
+    else put the new state in use (saved, with ``record``), queue ``success`` (text, or a function of the new
+    state) and rerun."""
     try:
         with st.spinner(working):
             new = action()
@@ -78,7 +85,7 @@ def apply_action(action, working, success, unchanged="The data and calibration i
         st.error(str(exc))
         st.caption(unchanged)
         return
-    set_workbench(new)
+    set_workbench(new, **record)
     flash(success(new) if callable(success) else success)
     st.rerun()
 

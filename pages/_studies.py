@@ -33,7 +33,10 @@ def scenarios():
 
 
 def set_scenarios(items):
+    from pages import _projects  # imports this module's helpers
+
     st.session_state[SCENARIOS_KEY] = tuple(items)
+    _projects.persist()
 
 
 def scenario_by_name(name):

@@ -7,6 +7,7 @@ from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_FUEL_DENSITY_KG_PER_L, UNIT_CHOICES, template_csv
 from pages import _shared as S
+from pages._projects import Upload
 
 NOT_IN_FILE = "(not in the file)"
 
@@ -88,7 +89,7 @@ def upload_section(key, dtype):
             st.session_state[attempt_key] = {"signature": signature, "error": str(exc)}
         else:
             st.session_state[attempt_key] = {"signature": signature, "error": None}
-            S.set_workbench(new)
+            S.set_workbench(new, upload=Upload(key, new.datasets.sources[key], data, mapping, units, density))
             kept = new.calibration.overridden
             S.flash(f"`{name}` is now the {dtype.title.lower()}; the model was recalibrated"
                     + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))

@@ -5,6 +5,7 @@ import streamlit as st
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.plots import figures
+from pages import _projects as P
 from pages import _shared as S
 from pages import _studies as T
 
@@ -23,8 +24,9 @@ name = st.selectbox("Scenario", names, index=0, key="duty_scenario",
 scenario = T.scenario_by_name(name)
 
 st.subheader("Segments")
+DEFAULT_SEGMENTS = SW.default_segments()
 edited = st.data_editor(
-    SW.default_segments(), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
+    P.duty_segments(DEFAULT_SEGMENTS), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
     column_config={
         "segment": st.column_config.TextColumn("segment", help="A label for the segment (optional)"),
         "engine_speed_rpm": st.column_config.NumberColumn("engine_speed_rpm [rpm]", min_value=0.0, format="%.0f",
@@ -37,6 +39,7 @@ edited = st.data_editor(
     },
 )
 S.csv_button(edited, "duty_cycle_segments.csv", "duty_segments", "Download segments (CSV)")
+P.keep_duty_segments(edited, DEFAULT_SEGMENTS)
 
 try:
     result = SW.evaluate_segment_table(edited, cal, scenario)

@@ -9,6 +9,7 @@ from collector_model.errors import InputError
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.plots import figures
 from pages import _shared as S
+from pages._projects import log_summary_record
 
 NOT_IN_FILE = "(not in the file)"
 AS_HEADER = "as in the header"
@@ -289,7 +290,9 @@ if st.button("Use this summary as the field dataset", type="primary", icon=":mat
     S.apply_action(lambda: LW.use_as_field_dataset(S.get_workbench(), result, summary_source),
                    "Checking the summary and recalibrating the model...",
                    f"The summary of {len(table)} steady window(s) is now the field dataset (`{summary_source}`); "
-                   "the model was recalibrated.")
+                   "the model was recalibrated.",
+                   log_summary=log_summary_record(summary_source, [file for file, *_ in loaded],
+                                                  LW.settings_items(settings), density, removed))
 
 st.subheader("Duty cycle along a log")
 st.caption("The model (calibration in use) evaluated along the log at block means of engine speed, travel speed and "

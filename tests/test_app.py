@@ -62,7 +62,7 @@ def downloads(monkeypatch):
 def test_every_page_renders_on_default_data(page):
     at = open_page(new_app(), page)
     assert [t.value for t in at.title] == [page.title()]
-    assert [h.value for h in at.sidebar.subheader] == ["Data in use", "Calibration"], "routed through app.py"
+    assert [h.value for h in at.sidebar.subheader] == ["Data in use", "Calibration", "Project"], "routed through app.py"
     assert not at.error
     assert at.download_button, "every page offers downloads"
 

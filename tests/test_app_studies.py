@@ -32,7 +32,7 @@ def texts(elements):
 def test_new_pages_render_on_default_data(page):
     at = open_page(new_app(), page)
     assert texts(at.title) == [NEW_PAGES[page]]
-    assert [h.value for h in at.sidebar.subheader] == ["Data in use", "Calibration"], "routed through app.py"
+    assert [h.value for h in at.sidebar.subheader] == ["Data in use", "Calibration", "Project"], "routed through app.py"
     assert not at.error and not at.exception
     charts = at.get("plotly_chart")
     assert charts, "every section has a figure"

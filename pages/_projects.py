@@ -1,0 +1,311 @@
+"""Projects in the dashboard: the link that opens one, saving after every action, the sidebar manager, access.
+
+Not a page (its name starts with an underscore). The session's workbench, scenarios and the
+uploads behind them are saved as the project's next version after every successful action; the
+first action of a session without a project creates one. ``?project=<id>`` in the address opens a
+project, so a reload, a new tab or a shared link shows the same work.
+
+Settings (Streamlit secrets, ``.streamlit/secrets.toml``)::
+
+    [projects]
+    password = "..."      # asked once per session; off when absent
+    list = false          # hide the project list: only links open projects (or COLLECTOR_PROJECT_LIST=off)
+"""
+
+from __future__ import annotations
+
+import hmac
+import os
+from datetime import UTC, datetime
+
+import streamlit as st
+from sqlalchemy.exc import SQLAlchemyError
+
+from collector_model.dashboard import workbench
+from collector_model.errors import InputError
+from collector_model.export import safe_filename
+from collector_model.model.simulation import Scenario
+from collector_model.projects import ConflictError, Upload, Workspace, archive, open_store, session
+from collector_model.projects.workspace import log_summary_record
+from pages import _shared as S
+
+PROJECT_KEY = "project"
+EXTRAS_KEY = "project_extras"
+ACCESS_KEY = "project_access"
+SCENARIOS_KEY = "study_scenarios"
+IMPORT_KEY = "project_import_attempt"
+#: Session keys kept when another project is opened (every other key belongs to the project on screen).
+KEEP_KEYS = {ACCESS_KEY, S.FLASH_KEY}
+#: Store failures a save reports instead of raising (the work in the session is kept).
+STORE_ERRORS = (SQLAlchemyError, OSError, InputError)
+
+__all__ = ["Upload", "log_summary_record", "persist", "project_sidebar", "require_password", "sync_with_url"]
+
+
+# ---------------------------------------------------------------------------------------------
+# Settings and access
+# ---------------------------------------------------------------------------------------------
+
+
+def _settings():
+    try:
+        return dict(st.secrets.get("projects", {}))
+    except FileNotFoundError:  # no secrets file: a local run
+        return {}
+
+
+def show_list():
+    env = os.environ.get("COLLECTOR_PROJECT_LIST", "").strip().lower()
+    if env:
+        return env not in ("0", "off", "false", "no")
+    return bool(_settings().get("list", True))
+
+
+def require_password():
+    """Ask for the shared password (when one is set) before anything else; compared in constant time."""
+    password = str(_settings().get("password") or "")
+    if not password or st.session_state.get(ACCESS_KEY):
+        return
+    st.title("Crop collector model workbench")
+    with st.form("project_password"):
+        entered = st.text_input("Password", type="password")
+        submitted = st.form_submit_button("Open", type="primary")
+    if submitted:
+        if hmac.compare_digest(entered.encode("utf-8"), password.encode("utf-8")):
+            st.session_state[ACCESS_KEY] = True
+            st.rerun()
+        st.error("Wrong password.")
+    st.stop()
+
+
+# ---------------------------------------------------------------------------------------------
+# The session's workspace and the project it belongs to
+# ---------------------------------------------------------------------------------------------
+
+
+def store():
+    return open_store()
+
+
+def current():
+    """The :class:`~collector_model.projects.session.OpenProject` of this session, or None."""
+    return st.session_state.get(PROJECT_KEY)
+
+
+def _extras():
+    return st.session_state.setdefault(EXTRAS_KEY, {"uploads": {}, "log_summary": None, "duty_segments": None})
+
+
+def workspace():
+    extras = _extras()
+    return Workspace(S.get_workbench(), tuple(st.session_state.get(SCENARIOS_KEY, (Scenario(),))), dict(extras["uploads"]),
+                     extras["log_summary"], extras["duty_segments"])
+
+
+def _show(opened, ws):
+    """Put a project's workspace on screen (widget state of the previous one dropped)."""
+    for key in [k for k in st.session_state if k not in KEEP_KEYS]:
+        del st.session_state[key]
+    S.set_workbench(ws.workbench, save=False)
+    st.session_state[SCENARIOS_KEY] = tuple(ws.scenarios)
+    st.session_state[EXTRAS_KEY] = {"uploads": dict(ws.uploads), "log_summary": ws.log_summary,
+                                    "duty_segments": ws.duty_segments, "duty_start": ws.duty_segments}
+    st.session_state[PROJECT_KEY] = opened
+    st.query_params["project"] = opened.id
+
+
+def _open(project_id):
+    try:
+        opened, ws = session.open_project(store(), project_id)
+    except STORE_ERRORS as exc:
+        S.flash(f"Project not opened: {exc}", "error")
+        return False
+    _show(opened, ws)
+    return True
+
+
+def sync_with_url():
+    """Open the project of ``?project=`` when it is not the session's; put the session's back in the address."""
+    wanted = st.query_params.get("project")
+    opened = current()
+    if wanted and (opened is None or opened.id != wanted):
+        if not _open(wanted):
+            st.query_params.pop("project", None)
+            if opened is not None:
+                st.query_params["project"] = opened.id
+    elif opened is not None and wanted != opened.id:
+        st.query_params["project"] = opened.id  # switching pages drops the query string
+
+
+def _default_name():
+    return f"Untitled project {datetime.now(UTC):%Y-%m-%d %H:%M} UTC"
+
+
+def persist(upload=None, log_summary=None, duty_segments=None):
+    """Save the session's workspace as the project's next version (one transaction); create the project first time.
+
+    A conflicting save (another session saved first) is refused: the newer version is put on
+    screen with a message. Any other failure keeps the work in the session and says it was not saved.
+    """
+    extras = _extras()
+    if upload is not None:
+        extras["uploads"] = {**extras["uploads"], upload.key: upload}
+    if log_summary is not None:
+        extras["log_summary"] = log_summary
+    if duty_segments is not None:
+        extras["duty_segments"] = duty_segments
+    opened = current()
+    try:
+        if opened is None:
+            saved = session.create(store(), _default_name(), workspace())
+            S.flash(f"Saved as project '{saved.info.name}': the address in the browser opens it again "
+                    "(rename it in the sidebar).", "info")
+        else:
+            saved = session.save(store(), opened, workspace())
+    except ConflictError as exc:
+        newer = _open(opened.id)
+        S.flash(f"{exc}." + (" The newer version is shown." if newer else ""), "error")
+        st.rerun()
+    except STORE_ERRORS as exc:
+        S.flash(f"The change is in use here but was not saved: {exc}", "error")
+        return
+    st.session_state[PROJECT_KEY] = saved
+    st.query_params["project"] = saved.id
+
+
+def duty_segments(default):
+    """The duty-cycle segments the editor starts from: the project's as opened (fixed for the session, so that
+    the editor keeps its edits), else ``default``."""
+    start = _extras().get("duty_start")
+    return default if start is None else start
+
+
+def keep_duty_segments(edited, default):
+    """Save edited duty-cycle segments when they differ from the last ones saved."""
+    frame = edited.reset_index(drop=True)
+    saved = _extras()["duty_segments"]
+    if not frame.equals(duty_segments(default) if saved is None else saved):
+        persist(duty_segments=frame)
+
+
+# ---------------------------------------------------------------------------------------------
+# Sidebar: open, create, rename, duplicate, export, import, delete
+# ---------------------------------------------------------------------------------------------
+
+
+def _on_pick():
+    picked = st.session_state.get("project_pick")
+    if picked and (current() is None or picked != current().id):
+        _open(picked)
+
+
+def _create(name):
+    try:
+        saved = session.create(store(), name or _default_name(), Workspace(workbench.initial_workbench()))
+    except STORE_ERRORS as exc:
+        S.flash(f"Project not created: {exc}", "error")
+        return
+    _open(saved.id)
+    S.flash(f"Project '{saved.info.name}' created on the embedded dataset.")
+
+
+def _manage(opened):
+    if opened is None:
+        st.caption("Rename, duplicate, export and delete apply to a saved project: make a change (or create one).")
+        return
+    name = st.text_input("Name", value=opened.info.name, key="project_name", max_chars=200)
+    c1, c2 = st.columns(2)
+    if c1.button("Rename", key="project_rename", disabled=name.strip() == opened.info.name):
+        try:
+            info = store().rename(opened.id, name)
+        except STORE_ERRORS as exc:
+            st.error(f"Not renamed: {exc}")
+        else:
+            st.session_state[PROJECT_KEY] = session.OpenProject(info, opened.document)
+            S.flash(f"Renamed to '{info.name}'.")
+            st.rerun()
+    if c2.button("Duplicate", key="project_duplicate"):
+        try:
+            copy = store().duplicate(opened.id)
+        except STORE_ERRORS as exc:
+            st.error(f"Not duplicated: {exc}")
+        else:
+            _open(copy.id)
+            S.flash(f"Duplicated: '{copy.info.name}' is open.")
+            st.rerun()
+    st.download_button("Export as zip", data=lambda: archive.export_zip(store().load(opened.id), store().history(opened.id)),
+                       file_name=(safe_filename(opened.info.name) or "project") + ".zip", mime="application/zip",
+                       key="project_export", on_click="ignore", icon=":material/archive:",
+                       help="Tables, uploads, machine, calibration JSON, scenario TOMLs, history and a manifest")
+    sure = st.checkbox(f"Delete '{opened.info.name}' and its history for good", key="project_delete_sure")
+    if st.button("Delete project", key="project_delete", disabled=not sure, type="primary" if sure else "secondary"):
+        try:
+            store().delete(opened.id)
+        except STORE_ERRORS as exc:
+            st.error(f"Not deleted: {exc}")
+        else:
+            for key in [k for k in st.session_state if k not in KEEP_KEYS]:
+                del st.session_state[key]
+            st.query_params.pop("project", None)
+            S.flash(f"Project '{opened.info.name}' deleted; the embedded dataset is shown (not saved).")
+            st.rerun()
+    with st.expander("Calibration history"):
+        try:
+            entries = store().history(opened.id)
+        except STORE_ERRORS as exc:
+            entries = []
+            st.error(str(exc))
+        for h in reversed(entries):
+            st.text(f"v{h.version}  {h.saved_at:%Y-%m-%d %H:%M} UTC\n{h.change}")
+
+
+def _import():
+    uploaded = st.file_uploader("Import a project zip", type=["zip"], key="project_import")
+    if uploaded is None:
+        return
+    attempt = st.session_state.get(IMPORT_KEY)
+    if attempt is None or attempt["file_id"] != uploaded.file_id:
+        try:
+            info = archive.import_zip(store(), uploaded.getvalue(), uploaded.name)
+        except STORE_ERRORS as exc:
+            st.session_state[IMPORT_KEY] = {"file_id": uploaded.file_id, "error": str(exc)}
+        else:
+            _open(info.id)
+            st.session_state[IMPORT_KEY] = {"file_id": uploaded.file_id, "error": None}
+            S.flash(f"Imported as a new project: '{info.name}'.")
+            st.rerun()
+    if st.session_state[IMPORT_KEY]["error"]:
+        st.error(st.session_state[IMPORT_KEY]["error"])
+
+
+def project_sidebar():
+    """The project on screen and the manager, in the sidebar."""
+    opened = current()
+    with st.sidebar:
+        st.subheader("Project")
+        if opened is None:
+            st.caption("Not saved yet: the first change is saved as a new project.")
+        else:
+            st.text(opened.info.name)
+            st.caption(f"Version {opened.version}, saved {opened.info.updated_at:%Y-%m-%d %H:%M} UTC. "
+                       "Every change is saved; this page's address opens the project again.")
+        if show_list():
+            try:
+                items = store().list()
+            except STORE_ERRORS as exc:
+                items = []
+                st.error(f"Projects unavailable: {exc}")
+            labels = {i.id: f"{i.name} (v{i.version}, {i.updated_at:%Y-%m-%d %H:%M})" for i in items}
+            if items:
+                ids = list(labels)
+                st.selectbox("Open a project", ids, index=ids.index(opened.id) if opened and opened.id in labels else None,
+                             format_func=labels.get, key="project_pick", on_change=_on_pick,
+                             placeholder="Choose a project")
+        with st.expander("Manage projects"):
+            new_name = st.text_input("New project", key="project_new_name", placeholder="Name",
+                                     help="A new project on the embedded dataset")
+            if st.button("Create", key="project_create"):
+                _create(new_name.strip())
+                st.rerun()
+            _manage(opened)
+            _import()
