@@ -15,7 +15,7 @@ from pathlib import Path
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.projects import Upload, archive, session
-from collector_model.projects.store import open_store
+from collector_model.projects.store import default_url, open_store
 
 #: ``projects create`` option -> dataset key.
 TABLE_OPTIONS = {"field": "field", "hydraulic": "hydraulic", "no_load": "no_load", "full_load": "full_load",
@@ -30,15 +30,15 @@ def _read(path):
 
 
 @functools.lru_cache(maxsize=4)
-def _opened(name_or_id):
-    store = open_store()
+def _opened(url, name_or_id):
+    store = open_store(url)
     return session.open_project(store, store.find(name_or_id).id)
 
 
 def project_workspace(args):
-    """``(OpenProject, Workspace)`` of ``--project``, or None without it."""
+    """``(OpenProject, Workspace)`` of ``--project``, or None without it (read once per command)."""
     name = getattr(args, "project", None)
-    return _opened(name) if name else None
+    return _opened(default_url(), name) if name else None
 
 
 def tables_given(args):

@@ -1,0 +1,329 @@
+"""Project storage against a real SQLite file always, and a real PostgreSQL when COLLECTOR_TEST_POSTGRES_URL is set.
+
+Migrations from an empty database and from the previous schema, saves and their optimistic
+concurrency, a failure raised in the middle of a save's transaction, deletes, copies and the zip
+export and import.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import sqlalchemy as sa
+
+from collector_model.dashboard import workbench
+from collector_model.errors import InputError
+from collector_model.inputs.scenarios import load_scenario
+from collector_model.model.simulation import Scenario
+from collector_model.projects import ConflictError, ProjectNotFound, Store, Upload, Workspace, archive, session
+from collector_model.projects import store as store_module
+from collector_model.projects.models import blobs, calibration_history, projects
+from collector_model.projects.store import current_revision, digest, head_revision, migrate
+from collector_model.projects.workspace import to_document
+
+DATA = Path(__file__).resolve().parent.parent / "data"
+POSTGRES_URL = os.environ.get("COLLECTOR_TEST_POSTGRES_URL", "").strip()
+BACKENDS = ["sqlite", pytest.param("postgresql", marks=pytest.mark.skipif(
+    not POSTGRES_URL, reason="COLLECTOR_TEST_POSTGRES_URL is not set (.ci/run sets it)"))]
+
+
+def _empty_database(url):
+    """Drop every table of a PostgreSQL test database (the tests share it)."""
+    engine = sa.create_engine(url)
+    with engine.begin() as c:
+        for table in ("calibration_history", "blobs", "projects", "alembic_version"):
+            c.execute(sa.text(f"DROP TABLE IF EXISTS {table} CASCADE"))
+    engine.dispose()
+
+
+@pytest.fixture(params=BACKENDS)
+def url(request, tmp_path):
+    if request.param == "sqlite":
+        yield f"sqlite:///{tmp_path / 'projects.sqlite'}"
+        return
+    _empty_database(POSTGRES_URL)
+    yield POSTGRES_URL
+    _empty_database(POSTGRES_URL)
+
+
+@pytest.fixture
+def store(url):
+    s = Store(url)
+    yield s
+    s.engine.dispose()
+
+
+@pytest.fixture(scope="module")
+def base():
+    return workbench.initial_workbench()
+
+
+def modified_field(scale=1.1):
+    """The field table with every fuel rate scaled (CSV bytes), as a user would upload it."""
+    text = (DATA / "field_tests.csv").read_text()
+    lines = text.splitlines()
+    header = lines[0].split(",")
+    col = header.index("fuel_rate_kg_per_h")
+    out = [lines[0]]
+    for line in lines[1:]:
+        cells = line.split(",")
+        cells[col] = repr(float(cells[col]) * scale)
+        out.append(",".join(cells))
+    return ("\n".join(out) + "\n").encode()
+
+
+def uploaded_workspace(base, scale=1.1):
+    data = modified_field(scale)
+    wb = workbench.apply_upload(base, "field", data, "measured.csv")
+    return Workspace(wb, (Scenario(), Scenario(name="low pressure", pump_pressure_bar=120.0)),
+                     {"field": Upload("field", "measured.csv", data, {}, {}, 0.835)})
+
+
+def counts(store, project_id):
+    with store.engine.connect() as c:
+        return {t.name: c.execute(sa.select(sa.func.count()).select_from(t).where(
+            (t.c.id if t is projects else t.c.project_id) == project_id)).scalar_one()
+            for t in (projects, blobs, calibration_history)}
+
+
+# ---------------------------------------------------------------------------------------------
+# Migrations
+# ---------------------------------------------------------------------------------------------
+
+
+def test_migrations_from_an_empty_database(url):
+    store = Store(url)
+    assert current_revision(store.engine) == head_revision() == "0002"
+    assert {"projects", "blobs", "calibration_history"} <= set(sa.inspect(store.engine).get_table_names())
+    store.engine.dispose()
+
+
+def test_migration_from_the_previous_schema_keeps_projects(url, base):
+    """A database at revision 0001 (no history table) with a project in it, upgraded to the newest schema."""
+    engine = store_module._engine(url)
+    migrate(engine, "0001")
+    assert current_revision(engine) == "0001"
+    assert "calibration_history" not in sa.inspect(engine).get_table_names()
+    doc, data = to_document(Workspace(base))
+    with engine.begin() as c:  # rows as the 0001 schema stored them
+        c.execute(sa.text("INSERT INTO projects (id, name, version, created_at, updated_at, state) "
+                          "VALUES ('old-id-0001', 'kept', 3, :t, :t, :s)"),
+                  {"t": "2026-01-02 03:04:05", "s": json.dumps(doc)})
+        for key, value in data.items():
+            c.execute(sa.text("INSERT INTO blobs (project_id, digest, size, data) VALUES ('old-id-0001', :d, :n, :b)"),
+                      {"d": key, "n": len(value), "b": value})
+    engine.dispose()
+
+    store = Store(url)  # migrates to the newest revision
+    assert current_revision(store.engine) == "0002"
+    opened, ws = session.open_project(store, "old-id-0001")
+    assert (opened.info.name, opened.version) == ("kept", 3)
+    assert ws.workbench.calibration_json == base.calibration_json
+    assert store.history("old-id-0001") == []
+    saved = session.save(store, opened, replace(ws, workbench=workbench.set_overrides(ws.workbench, {
+        "hydraulic_efficiency": 0.7})))
+    assert saved.version == 4
+    [entry] = store.history("old-id-0001")
+    assert entry.version == 4 and "hydraulic_efficiency" in entry.change
+    store.engine.dispose()
+
+
+# ---------------------------------------------------------------------------------------------
+# Saving and opening
+# ---------------------------------------------------------------------------------------------
+
+
+def test_a_saved_workspace_opens_the_same(store, base):
+    ws = uploaded_workspace(base)
+    ws = replace(ws, workbench=workbench.set_overrides(ws.workbench, {"pump_pressure_bar": 150.0}))
+    opened = session.create(store, "field study", ws)
+    again, back = session.open_project(store, opened.id)
+    assert again.version == 1
+    assert back.workbench.calibration_json == ws.workbench.calibration_json
+    assert list(back.workbench.calibration.overridden) == ["pump_pressure_bar"]
+    assert back.workbench.token == ws.workbench.token  # the same tables, sources and machine
+    assert back.workbench.datasets.sources["field"] == "measured.csv"
+    assert back.uploads["field"].data == modified_field()
+    assert [s.name for s in back.scenarios] == ["baseline", "low pressure"]
+    assert back.scenarios[1].pump_pressure_bar == 120.0
+
+
+def test_ids_are_unguessable_and_distinct(store, base):
+    ids = {session.create(store, f"p{i}", Workspace(base)).id for i in range(5)}
+    assert len(ids) == 5
+    for project_id in ids:
+        assert re.fullmatch(r"[A-Za-z0-9_-]{24}", project_id)  # 18 random bytes
+
+
+def test_an_unchanged_workspace_is_not_saved_again(store, base):
+    opened = session.create(store, "p", Workspace(base))
+    assert session.save(store, opened, Workspace(base)) is opened
+    assert store.info(opened.id).version == 1
+
+
+def test_the_later_conflicting_save_is_refused(store, base):
+    first = session.create(store, "shared", Workspace(base))
+    a, ws_a = session.open_project(store, first.id)
+    b, ws_b = session.open_project(store, first.id)
+    a2 = session.save(store, a, replace(ws_a, workbench=workbench.set_overrides(ws_a.workbench,
+                                                                                {"hydraulic_efficiency": 0.70})))
+    assert a2.version == 2
+    with pytest.raises(ConflictError) as err:
+        session.save(store, b, replace(ws_b, workbench=workbench.set_overrides(ws_b.workbench,
+                                                                               {"hydraulic_efficiency": 0.65})))
+    assert err.value.current.version == 2
+    assert "changed elsewhere" in str(err.value) and "version 2" in str(err.value)
+    _, stored = session.open_project(store, first.id)
+    assert stored.workbench.calibration.hydraulic_efficiency == pytest.approx(0.70)
+
+
+@pytest.mark.parametrize("step", ["project", "blobs", "history"])
+def test_a_failure_in_the_middle_of_a_save_leaves_the_old_version(store, base, step):
+    opened = session.create(store, "p", Workspace(base))
+    before = store.load(opened.id)
+    before_counts = counts(store, opened.id)
+
+    def fail(name):
+        if name == step:
+            raise RuntimeError(f"power cut after {name}")
+
+    store.fault_hook = fail
+    with pytest.raises(RuntimeError, match="power cut"):
+        session.save(store, opened, uploaded_workspace(base))
+    store.fault_hook = None
+    after = store.load(opened.id)
+    assert after.info.version == 1 and after.state == before.state and after.blobs == before.blobs
+    assert counts(store, opened.id) == before_counts
+    assert session.save(store, opened, uploaded_workspace(base)).version == 2  # and the next save works
+
+
+def test_replaced_uploads_are_not_kept(store, base):
+    opened = session.create(store, "p", uploaded_workspace(base, 1.1))
+    saved = session.save(store, opened, uploaded_workspace(base, 1.2))
+    stored = store.load(saved.id)
+    assert digest(modified_field(1.2)) in stored.blobs
+    assert digest(modified_field(1.1)) not in stored.blobs
+    restored = replace(uploaded_workspace(base, 1.2), workbench=workbench.restore_default(
+        uploaded_workspace(base, 1.2).workbench, "field"))
+    session.save(store, saved, restored)
+    assert digest(modified_field(1.2)) not in store.load(saved.id).blobs  # the default is back: no upload in use
+
+
+def test_stored_files_are_bounded(store, base, monkeypatch):
+    monkeypatch.setattr(store_module, "MAX_BLOB_BYTES", 1000)
+    with pytest.raises(InputError, match="at most 1,000 bytes"):
+        session.create(store, "p", uploaded_workspace(base))
+    assert store.list() == []
+
+
+def test_history_records_each_calibration_and_what_changed(store, base):
+    opened = session.create(store, "p", Workspace(base))
+    ws = Workspace(workbench.set_overrides(base, {"sprocket_torque_nm": 650.0}))
+    opened = session.save(store, opened, ws)
+    opened = session.save(store, opened, replace(ws, scenarios=(Scenario(), Scenario(name="b"))))  # no new calibration
+    session.save(store, opened, uploaded_workspace(base))
+    changes = [(h.version, h.change) for h in store.history(opened.id)]
+    assert changes[0] == (1, "project created")
+    assert changes[1] == (2, "overridden by hand: sprocket_torque_nm")
+    assert changes[2][0] == 4 and "measured.csv" in changes[2][1]
+    assert len(changes) == 3
+
+
+def test_rename_duplicate_delete(store, base):
+    opened = session.create(store, "original", uploaded_workspace(base))
+    store.rename(opened.id, "  renamed   study ")
+    assert store.info(opened.id).name == "renamed study"
+    copy = store.duplicate(opened.id)
+    assert copy.id != opened.id and copy.name == "renamed study (copy)"
+    assert store.load(copy.id).state == store.load(opened.id).state
+    assert len(store.history(copy.id)) == len(store.history(opened.id))
+    store.delete(opened.id)
+    assert counts(store, opened.id) == {"projects": 0, "blobs": 0, "calibration_history": 0}
+    assert store.find("renamed study (copy)").id == copy.id  # the copy is independent
+    with pytest.raises(ProjectNotFound):
+        store.load(opened.id)
+    with pytest.raises(InputError, match="needs a name"):
+        store.rename(copy.id, "   ")
+
+
+def test_find_by_name_or_id(store, base):
+    a = session.create(store, "same", Workspace(base))
+    b = session.create(store, "same", Workspace(base))
+    assert store.find(a.id).id == a.id
+    with pytest.raises(ProjectNotFound, match="2 projects are named 'same'"):
+        store.find("same")
+    with pytest.raises(ProjectNotFound):
+        store.find("nothing")
+    store.delete(b.id)
+    assert store.find("same").id == a.id
+
+
+# ---------------------------------------------------------------------------------------------
+# Zip export and import
+# ---------------------------------------------------------------------------------------------
+
+
+def test_export_and_import_round_trip(store, base):
+    ws = uploaded_workspace(base)
+    opened = session.create(store, "to move", replace(ws, workbench=workbench.set_overrides(
+        ws.workbench, {"hydraulic_efficiency": 0.71})))
+    data = archive.export_zip(store.load(opened.id), store.history(opened.id))
+    with zipfile.ZipFile(io.BytesIO(data)) as z:
+        names = set(z.namelist())
+        manifest = json.loads(z.read("manifest.json"))
+        assert {"tables/field.csv", "uploads/field/measured.csv", "machine_spec.toml", "calibration.json",
+                "scenarios/01_scenario_baseline.toml", "scenarios/02_scenario_low_pressure.toml",
+                "history.json", "project.json"} <= names
+        assert z.read("uploads/field/measured.csv") == modified_field()
+        for path, entry in manifest["files"].items():
+            content = z.read(path)
+            assert entry == {"sha256": digest(content), "size": len(content)}
+        assert load_scenario(z.read("scenarios/02_scenario_low_pressure.toml")).pump_pressure_bar == 120.0
+    assert manifest["software"]["database_schema"] == "0002" and manifest["name"] == "to move"
+    new = archive.import_zip(store, data)
+    assert new.id != opened.id and new.name == "to move"
+    _, back = session.open_project(store, new.id)
+    assert back.workbench.calibration_json == store.load(opened.id).state["calibration"]["json"]
+    assert len(store.history(new.id)) == len(store.history(opened.id))
+
+
+def _rewrite(data, path, change):
+    """The zip with one file's bytes passed through ``change``."""
+    src = zipfile.ZipFile(io.BytesIO(data))
+    out = io.BytesIO()
+    with zipfile.ZipFile(out, "w") as z:
+        for name in src.namelist():
+            z.writestr(name, change(src.read(name)) if name == path else src.read(name))
+    return out.getvalue()
+
+
+def _one_digit_changed(content):
+    """Same size, one cell different (a damaged or hand-edited file)."""
+    i = content.index(b"\n") + 1
+    while not content[i:i + 1].isdigit():
+        i += 1
+    return content[:i] + (b"8" if content[i:i + 1] != b"8" else b"7") + content[i + 1:]
+
+
+def test_import_refuses_changed_or_foreign_zips(store, base):
+    opened = session.create(store, "p", Workspace(base))
+    data = archive.export_zip(store.load(opened.id), store.history(opened.id))
+    with pytest.raises(InputError, match=r"tables/field\.csv.*SHA-256 differs"):
+        archive.import_zip(store, _rewrite(data, "tables/field.csv", _one_digit_changed))
+    with pytest.raises(InputError, match=r"tables/field\.csv.*size"):
+        archive.import_zip(store, _rewrite(data, "tables/field.csv", lambda b: b + b"1,2,3\n"))
+    with pytest.raises(InputError, match="not a zip"):
+        archive.import_zip(store, b"PK not really")
+    bare = io.BytesIO()
+    with zipfile.ZipFile(bare, "w") as z:
+        z.writestr("project.json", "{}")
+    with pytest.raises(InputError, match="no manifest"):
+        archive.import_zip(store, bare.getvalue())
+    assert [p.id for p in store.list()] == [opened.id]
