@@ -1,0 +1,111 @@
+"""``python -m collector_model projects ...`` and ``--project`` on the studies, on a real SQLite database."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from test_projects_store import modified_field
+
+from collector_model.cli.main import main
+from collector_model.identify.calibration import Calibration
+from collector_model.projects import Store
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture
+def db(tmp_path, monkeypatch):
+    url = f"sqlite:///{tmp_path / 'cli.sqlite'}"
+    monkeypatch.setenv("COLLECTOR_DB_URL", url)
+    return url
+
+
+@pytest.fixture
+def field_csv(tmp_path):
+    path = tmp_path / "measured.csv"
+    path.write_bytes(modified_field(1.15))
+    return path
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_create_list_show_and_the_project_in_the_studies(db, field_csv, tmp_path, capsys):
+    code, out, _ = run(capsys, "projects", "create", "Field 2026", "--field", field_csv)
+    assert code == 0
+    project_id = out.strip()
+    assert len(project_id) == 24
+
+    code, out, _ = run(capsys, "projects", "list", "--json")
+    [item] = json.loads(out)
+    assert (item["id"], item["name"], item["version"]) == (project_id, "Field 2026", 1)
+
+    # --project NAME gives what the same tables given on the command line give
+    _, with_project, _ = run(capsys, "validate", "--project", "Field 2026", "--json")
+    _, with_files, _ = run(capsys, "validate", "--field", field_csv, "--json")
+    _, defaults, _ = run(capsys, "validate", "--json")
+    assert json.loads(with_project) == json.loads(with_files) != json.loads(defaults)
+
+    args = ("--travel-speed", "0.2:0.4:0.1", "--json")
+    assert json.loads(run(capsys, "optimum", "--project", project_id, *args)[1]) == \
+        json.loads(run(capsys, "optimum", "--field", field_csv, *args)[1])
+
+    # calibrate --project recalibrates with the options given and saves the project's next version
+    code, out, _ = run(capsys, "calibrate", "--project", project_id, "--willans-source", "engine-curves",
+                       "--out", tmp_path / "cal.json")
+    assert code == 0 and "version 2" in out
+    run(capsys, "calibrate", "--field", field_csv, "--willans-source", "engine-curves", "--out", tmp_path / "ref.json")
+    numbers = lambda text: {k: v for k, v in json.loads(text).items() if k != "provenance"}  # noqa: E731 (sources differ)
+    stored = Store(db).load(project_id).state["calibration"]["json"]
+    first = Store(db).history(project_id)[0].calibration
+    assert numbers(stored) == numbers((tmp_path / "ref.json").read_text()) != numbers(first)
+    assert Calibration.from_json(stored).willans.source != Calibration.from_json(first).willans.source
+
+    code, out, _ = run(capsys, "projects", "show", project_id, "--json")
+    doc = json.loads(out)
+    assert doc["sources"]["field"] == "measured.csv" and doc["willans_source"] == "engine-curves"
+    assert [h["version"] for h in doc["history"]] == [1, 2]
+    assert "willans_source = engine-curves" in doc["history"][1]["change"]
+
+
+def test_export_import_delete(db, field_csv, tmp_path, capsys):
+    project_id = run(capsys, "projects", "create", "to move", "--field", field_csv)[1].strip()
+    zip_path = tmp_path / "p.zip"
+    assert run(capsys, "projects", "export", project_id, "--out", zip_path)[0] == 0
+    code, out, _ = run(capsys, "projects", "import", zip_path, "--name", "moved")
+    copy_id = out.strip()
+    assert code == 0 and copy_id != project_id
+    store = Store(db)
+    assert store.load(copy_id).state == store.load(project_id).state
+
+    code, _, err = run(capsys, "projects", "delete", "moved")  # stdin is not a terminal under pytest
+    assert code == 2 and "--yes" in err
+    assert run(capsys, "projects", "delete", "moved", "--yes")[0] == 0
+    assert [p.id for p in store.list()] == [project_id]
+    code, _, err = run(capsys, "validate", "--project", "moved")
+    assert code == 2 and "no project has the id or name 'moved'" in err
+
+
+def test_bad_files_are_refused_without_a_project(db, tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("engine_speed_rpm,fuel_rate_kg_per_h\n2300,abc\n")
+    code, _, err = run(capsys, "projects", "create", "bad", "--field", bad)
+    assert code == 2 and "bad.csv" in err
+    assert Store(db).list() == []
+
+
+def test_projects_command_as_a_process(db, tmp_path):
+    """The installed entry point on the same database: ``python -m collector_model projects list``."""
+    env = {"COLLECTOR_DB_URL": db, "PATH": "/usr/bin:/bin"}
+    made = subprocess.run([sys.executable, "-m", "collector_model", "projects", "create", "p"], cwd=ROOT, env=env,
+                          capture_output=True, text=True, check=True)
+    listed = subprocess.run([sys.executable, "-m", "collector_model", "projects", "list"], cwd=ROOT, env=env,
+                            capture_output=True, text=True, check=True)
+    assert listed.stdout.startswith(made.stdout.strip()) and listed.stdout.rstrip().endswith(" p")
