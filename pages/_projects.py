@@ -231,7 +231,7 @@ def _manage(opened):
             st.error(f"Not duplicated: {exc}")
         else:
             _open(copy.id)
-            S.flash(f"Duplicated: '{copy.info.name}' is open.")
+            S.flash(f"Duplicated: '{copy.name}' is open.")
             st.rerun()
     st.download_button("Export as zip", data=lambda: archive.export_zip(store().load(opened.id), store().history(opened.id)),
                        file_name=(safe_filename(opened.info.name) or "project") + ".zip", mime="application/zip",
