@@ -92,15 +92,13 @@ def stop(proc):
         pass
 
 
-@pytest.fixture(scope="module")
-def server(sync_api, tmp_path_factory):
-    """Base URL of a Streamlit server running app.py, stopped at the end of the module."""
-    port = free_port()
-    log = tmp_path_factory.mktemp("streamlit") / "server.log"
-    env = {**os.environ, "BROWSER_PATH": CHROMIUM, "PYTHONUNBUFFERED": "1"}
+def start_server(log, port=None, env=None):
+    """``(process, base URL)`` of ``streamlit run app.py`` on a local port, once it answers its health check."""
+    port = port or free_port()
+    env = {**os.environ, "BROWSER_PATH": CHROMIUM, "PYTHONUNBUFFERED": "1", **(env or {})}
     cmd = [sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true", "--server.port", str(port),
            "--server.address", "127.0.0.1", "--server.fileWatcherType", "none", "--browser.gatherUsageStats", "false"]
-    with open(log, "wb") as out:
+    with open(log, "ab") as out:
         proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                 start_new_session=True)
     url = f"http://127.0.0.1:{port}"
@@ -112,12 +110,22 @@ def server(sync_api, tmp_path_factory):
             try:
                 with urllib.request.urlopen(f"{url}/_stcore/health", timeout=2) as response:
                     if response.read().decode().strip() == "ok":
-                        break
+                        return proc, url
             except (urllib.error.URLError, OSError):
                 pass
             if time.monotonic() > deadline:
                 pytest.fail(f"no 'ok' from {url}/_stcore/health within {HEALTH_TIMEOUT_S} s:\n{log_tail(log)}")
             time.sleep(0.25)
+    except BaseException:
+        stop(proc)
+        raise
+
+
+@pytest.fixture(scope="module")
+def server(sync_api, tmp_path_factory):
+    """Base URL of a Streamlit server running app.py, stopped at the end of the module."""
+    proc, url = start_server(tmp_path_factory.mktemp("streamlit") / "server.log")
+    try:
         yield url
     finally:
         stop(proc)
