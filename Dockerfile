@@ -8,9 +8,12 @@ RUN apt-get update \
     && apt-get install -y --no-install-recommends chromium fonts-liberation fonts-dejavu-core \
     && rm -rf /var/lib/apt/lists/*
 
+# Projects are kept in /data (a volume: mount one to keep them across containers); COLLECTOR_DB_URL
+# may point at PostgreSQL instead (postgresql+psycopg://user:password@host/db).
 ENV PYTHONDONTWRITEBYTECODE=1 \
     PYTHONUNBUFFERED=1 \
-    BROWSER_PATH=/usr/bin/chromium
+    BROWSER_PATH=/usr/bin/chromium \
+    COLLECTOR_DB_URL=sqlite:////data/projects.sqlite
 
 WORKDIR /app
 COPY requirements.txt .
@@ -22,8 +25,9 @@ COPY collector_model ./collector_model
 COPY pages ./pages
 COPY data ./data
 
-RUN useradd --create-home --uid 10001 workbench && chown -R workbench /app
+RUN useradd --create-home --uid 10001 workbench && mkdir -p /data && chown -R workbench /app /data
 USER workbench
+VOLUME ["/data"]
 
 EXPOSE 8501
 HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
