@@ -1,8 +1,37 @@
-"""Test session set-up: the dashboard and command line save projects into a database of the test run only."""
+"""Session set-up and fixtures.
+
+Projects the dashboard and the command line save go to a SQLite file of this test run, never the
+user's. The embedded default datasets and their calibration are built once for the whole run: tests
+take them as arguments (``ds``, ``report``, ``cal``) instead of calibrating at import time or per
+module. They are shared, so a test that needs a changed table builds a copy (``ds.with_table``).
+"""
 
 import os
 import tempfile
 
-# Set before any test imports the store: every test process gets its own empty SQLite file, never the user's.
+import pytest
+
+from collector_model.identify.calibration import calibrate
+from collector_model.inputs.datasets import default_datasets
+
+# Set before any test opens the store: every test process gets its own empty SQLite file.
 if not os.environ.get("COLLECTOR_DB_URL"):
     os.environ["COLLECTOR_DB_URL"] = f"sqlite:///{tempfile.mkdtemp(prefix='collector-test-db-')}/projects.sqlite"
+
+
+@pytest.fixture(scope="session")
+def ds():
+    """The embedded default datasets (:func:`~collector_model.inputs.datasets.default_datasets`)."""
+    return default_datasets()
+
+
+@pytest.fixture(scope="session")
+def report(ds):
+    """The calibration report of the default datasets."""
+    return calibrate(ds)
+
+
+@pytest.fixture(scope="session")
+def cal(report):
+    """The default calibration."""
+    return report.calibration
