@@ -18,6 +18,7 @@ LAYERS = [
     {"identify"},
     {"fieldlogs", "studies"},
     {"plots", "dashboard"},
+    {"projects"},
     {"cli"},
 ]
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

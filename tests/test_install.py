@@ -55,3 +55,8 @@ def test_installed_wheel_validates_like_the_checkout(tmp_path):
     installed = json.loads(run(str(python), "-c", core_only, cwd=tmp_path))
     checkout = json.loads(run(sys.executable, "-m", "collector_model", "validate", "--json", cwd=ROOT))
     assert installed == checkout and installed["fuel_rate"]["n"] == 36
+    # the migrations ship inside the package: an installed command creates a project database from empty
+    db = {"COLLECTOR_DB_URL": f"sqlite:///{tmp_path / 'projects.sqlite'}", "PATH": "/usr/bin:/bin"}
+    made = subprocess.run([str(python), "-m", "collector_model", "projects", "create", "installed"], check=True,
+                          cwd=tmp_path, capture_output=True, text=True, env=db).stdout.strip()
+    assert len(made) == 24 and (tmp_path / "projects.sqlite").is_file()
