@@ -246,7 +246,7 @@ class Store:
             raise InputError(f"the workspace refers to {len(missing - stored)} file(s) that were not given",
                              expected="every file the workspace refers to")
         for key in sorted(wanted - stored):
-            value = bytes(data[key])
+            value = bytes(data[key]() if callable(data[key]) else data[key])
             if len(value) > MAX_BLOB_BYTES:
                 raise InputError(f"a stored file has {len(value):,} bytes", expected=f"at most {MAX_BLOB_BYTES:,} bytes")
             if digest(value) != key:

@@ -10,6 +10,7 @@ or imported project is data, never trusted code.
 from __future__ import annotations
 
 import io
+import weakref
 from dataclasses import dataclass, field, replace
 
 import pandas as pd
@@ -78,12 +79,40 @@ def _put(data, blobs):
     return key
 
 
+#: ``id(table) -> (weak reference, digest)``: a table's CSV is written (seconds for a million rows) once per
+#: table object, not at every save; the workbench shares unchanged tables between its states.
+_TABLE_DIGESTS = {}
+
+
+def _put_table(frame, blobs):
+    """The digest of a table's CSV; ``blobs`` gets a function writing the bytes, called only if they are not stored."""
+    render = lambda: frame.to_csv(index=False).encode("utf-8")  # noqa: E731
+    hit = _TABLE_DIGESTS.get(id(frame))
+    if hit is not None and hit[0]() is frame:
+        key = hit[1]
+    else:
+        data = render()
+        key = _remember(frame, digest(data))
+        render = lambda: data  # noqa: E731
+    blobs[key] = render
+    return key
+
+
+def _remember(frame, key):
+    ident = id(frame)
+    _TABLE_DIGESTS[ident] = (weakref.ref(frame, lambda _ref: _TABLE_DIGESTS.pop(ident, None)), key)
+    return key
+
+
 def to_document(ws):
-    """``(document, {digest: bytes})`` of a workspace; uploads and log summaries no longer in use are dropped."""
+    """``(document, {digest: bytes or a function returning them})`` of a workspace.
+
+    Uploads and log summaries no longer in use are left out.
+    """
     wb, blobs = ws.workbench, {}
     sources = wb.datasets.sources
     tables = {key: {"source": str(sources.get(key, "")),
-                    "csv_digest": _put(getattr(wb.datasets, key).to_csv(index=False).encode("utf-8"), blobs)}
+                    "csv_digest": _put_table(getattr(wb.datasets, key), blobs)}
               for key in DATASET_TYPES}
     uploads = {}
     for key, up in ws.uploads.items():
@@ -109,7 +138,7 @@ def to_document(ws):
 def _blob(blobs, key, what):
     if key not in blobs:
         raise InputError(f"the stored {what} is missing", file=what, expected="a complete project")
-    return blobs[key]
+    return blobs[key]() if callable(blobs[key]) else blobs[key]
 
 
 def from_document(doc, blobs):
@@ -128,6 +157,7 @@ def from_document(doc, blobs):
             data = _blob(blobs, entry["csv_digest"], f"{key} table")
             frames[key] = LOADERS[key](data, name=entry["source"] or f"{key}.csv", **(extra if key == "field" else {}))
             frames[key].attrs["source"] = entry["source"]
+            _remember(frames[key], entry["csv_digest"])  # the stored CSV is this table: not written again
             sources[key] = entry["source"]
         options = doc["options"]
         wb = workbench.build(Datasets(**frames, sources=sources, machine=machine), options["willans_source"],
