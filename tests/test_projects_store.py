@@ -117,6 +117,7 @@ def test_migration_from_the_previous_schema_keeps_projects(url, base):
                           "VALUES ('old-id-0001', 'kept', 3, :t, :t, :s)"),
                   {"t": "2026-01-02 03:04:05", "s": json.dumps(doc)})
         for key, value in data.items():
+            value = value() if callable(value) else value  # tables are written when first stored
             c.execute(sa.text("INSERT INTO blobs (project_id, digest, size, data) VALUES ('old-id-0001', :d, :n, :b)"),
                       {"d": key, "n": len(value), "b": value})
     engine.dispose()
