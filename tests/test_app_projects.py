@@ -124,10 +124,11 @@ def test_an_unknown_link_is_refused_with_a_message(db):
 
 def test_create_rename_duplicate_delete_in_the_sidebar(db):
     at = new_app()
-    at.sidebar.text_input(key="project_new_name").set_value("Onion 2026")
+    at.sidebar.text_input(key="project_new_name").set_value("Onion *2026* [x](y)")
     button(at.sidebar, "Create").click().run()
     [info] = db.list()
-    assert info.name == "Onion 2026" and opened(at).id == info.id
+    assert info.name == "Onion *2026* [x](y)" and opened(at).id == info.id
+    assert any(r"'Onion \*2026\* \[x\](y)' created" in m for m in messages(at)), "a name is shown as typed"
     at.sidebar.text_input(key="project_name").set_value("Onion trials").run()
     button(at.sidebar, "Rename").click().run()
     assert db.info(info.id).name == "Onion trials"

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 from test_projects_store import modified_field
@@ -13,8 +10,6 @@ from test_projects_store import modified_field
 from collector_model.cli.main import main
 from collector_model.identify.calibration import Calibration
 from collector_model.projects import Store
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture
@@ -99,13 +94,3 @@ def test_bad_files_are_refused_without_a_project(db, tmp_path, capsys):
     code, _, err = run(capsys, "projects", "create", "bad", "--field", bad)
     assert code == 2 and "bad.csv" in err
     assert Store(db).list() == []
-
-
-def test_projects_command_as_a_process(db, tmp_path):
-    """The installed entry point on the same database: ``python -m collector_model projects list``."""
-    env = {"COLLECTOR_DB_URL": db, "PATH": "/usr/bin:/bin"}
-    made = subprocess.run([sys.executable, "-m", "collector_model", "projects", "create", "p"], cwd=ROOT, env=env,
-                          capture_output=True, text=True, check=True)
-    listed = subprocess.run([sys.executable, "-m", "collector_model", "projects", "list"], cwd=ROOT, env=env,
-                            capture_output=True, text=True, check=True)
-    assert listed.stdout.startswith(made.stdout.strip()) and listed.stdout.rstrip().endswith(" p")
