@@ -15,6 +15,7 @@ import zipfile
 from dataclasses import replace
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import sqlalchemy as sa
 
@@ -169,20 +170,40 @@ def test_an_unchanged_workspace_is_not_saved_again(store, base):
     assert store.info(opened.id).version == 1
 
 
-def test_the_later_conflicting_save_is_refused(store, base):
+def test_the_later_conflicting_save_is_refused(store, base, url):
     first = session.create(store, "shared", Workspace(base))
+    other = Store(url)  # a second server process: its own engine and connections
     a, ws_a = session.open_project(store, first.id)
-    b, ws_b = session.open_project(store, first.id)
+    b, ws_b = session.open_project(other, first.id)
     a2 = session.save(store, a, replace(ws_a, workbench=workbench.set_overrides(ws_a.workbench,
                                                                                 {"hydraulic_efficiency": 0.70})))
     assert a2.version == 2
     with pytest.raises(ConflictError) as err:
-        session.save(store, b, replace(ws_b, workbench=workbench.set_overrides(ws_b.workbench,
+        session.save(other, b, replace(ws_b, workbench=workbench.set_overrides(ws_b.workbench,
                                                                                {"hydraulic_efficiency": 0.65})))
     assert err.value.current.version == 2
     assert "changed elsewhere" in str(err.value) and "version 2" in str(err.value)
     _, stored = session.open_project(store, first.id)
     assert stored.workbench.calibration.hydraulic_efficiency == pytest.approx(0.70)
+    other.engine.dispose()
+
+
+def test_duty_segments_and_the_log_summary_in_use_are_kept(store, base):
+    segments = pd.DataFrame({"segment": ["collecting", "turn"], "engine_speed_rpm": [2300.0, 2000.0],
+                             "travel_speed_m_per_s": [0.3, 0.1], "duration_s": [300.0, 30.0],
+                             "pump_pressure_bar": [146.0, None]})
+    ws = uploaded_workspace(base)
+    record = {"source": "measured.csv", "logs": [{"name": "day1.csv", "sha256": "ab" * 32, "synthetic": False}],
+              "settings": {"min_duration_s": 12.0, "expected_sampling_rate_hz": None}, "fuel_density_kg_per_l": 0.84,
+              "windows_left_out": ["0:3"]}
+    opened = session.create(store, "p", replace(ws, duty_segments=segments, log_summary=record))
+    _, back = session.open_project(store, opened.id)
+    assert back.duty_segments.equals(segments)
+    assert back.log_summary == record
+    assert "ab" * 32 not in store.load(opened.id).blobs  # raw logs are named by digest, not stored
+    # a log summary no longer behind the field table is not kept
+    saved = session.save(store, opened, replace(back, workbench=workbench.restore_default(back.workbench, "field")))
+    assert store.load(saved.id).state["log_summary"] is None
 
 
 @pytest.mark.parametrize("step", ["project", "blobs", "history"])
