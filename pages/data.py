@@ -126,7 +126,8 @@ def machine_section(wb):
     S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), uploaded.getvalue(), uploaded.name),
                    "Reading the specification and recalibrating the model...",
                    f"`{uploaded.name}` is now the machine specification; the model was recalibrated.",
-                   "The machine and calibration in use are unchanged.")
+                   "The machine and calibration in use are unchanged.",
+                   upload=Upload("machine", uploaded.name, uploaded.getvalue()))
 
 
 wb = S.get_workbench()

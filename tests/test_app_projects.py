@@ -89,6 +89,13 @@ def test_first_change_creates_a_project_that_its_link_opens_again(db):
     _, ws = session.open_project(db, info.id)
     assert ws.uploads["field"].data == subset.to_csv(index=False).encode()  # the bytes as uploaded
 
+    spec = (DATA / "machine_spec.toml").read_bytes() + b"\n# our machine\n"
+    open_page(again, "data")
+    again.file_uploader(key="upload_machine").set_value(("ours.toml", spec, "application/toml")).run()
+    _, ws = session.open_project(db, info.id)
+    assert ws.workbench.datasets.sources["machine"] == "ours.toml" and ws.uploads["machine"].data == spec
+    assert ws.uploads["field"].data == subset.to_csv(index=False).encode()
+
 
 def test_scenarios_are_saved(db):
     at = new_app()

@@ -67,9 +67,10 @@ def workspace_from_files(tables=None, machine=None):
     machine specification TOML. Raises InputError naming the file.
     """
     wb = workbench.initial_workbench()
+    uploads = {}
     if machine is not None:
         wb = workbench.apply_machine_spec(wb, machine[1], machine[0])
-    uploads = {}
+        uploads["machine"] = Upload("machine", machine[0], bytes(machine[1]))
     for key, (name, data) in (tables or {}).items():
         if key not in DATASET_TYPES:
             raise InputError(f"unknown dataset type '{key}'", expected=f"one of {', '.join(DATASET_TYPES)}")
