@@ -24,12 +24,13 @@ from collector_model.cli.projects import (
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
-from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.inputs.spec import MachineSpec
+from collector_model.metrics import undefined_to_null
 from collector_model.model import governor
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
 from collector_model.model.fieldwork import field_economics
@@ -102,23 +103,12 @@ def _json_default(value):
     raise TypeError(type(value).__name__)
 
 
-def _finite_or_none(doc):
-    """JSON has no NaN: undefined numbers are written as null."""
-    if isinstance(doc, dict):
-        return {k: _finite_or_none(v) for k, v in doc.items()}
-    if isinstance(doc, (list, tuple)):
-        return [_finite_or_none(v) for v in doc]
-    if isinstance(doc, (float, np.floating)) and not np.isfinite(doc):
-        return None
-    return doc
-
-
 def _print_json(doc):
-    print(json.dumps(_finite_or_none(doc), indent=2, default=_json_default, allow_nan=False))
+    print(json.dumps(undefined_to_null(doc), indent=2, default=_json_default, allow_nan=False))
 
 
 def _fmt(value, spec=".3f"):
-    return "n/a" if value is None else format(value, spec)
+    return "n/a" if not np.isfinite(value) else format(value, spec)
 
 
 def cmd_calibrate(args):
@@ -169,10 +159,15 @@ def cmd_validate(args):
                  _metrics_table(base), *("  " + e for e in ASABE_EQUATIONS), f"  source: {ASABE_SOURCE}"]
     if args.cross_validate:
         per_field, pooled, _pairs = cross_validate_by_field(ds, scenario)
-        doc["cross_validation"] = {"pooled": _plain(pooled), "per_field": json.loads(
+        rebuilt = rebuilds_hst_reference(ds)
+        doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
+                                   "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
             per_field[["held_out_field", "quantity", "n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]].to_json(
                 orient="records"))}
-        text += ["", "Leave-one-field-out cross-validation (pooled over held-out fields)", _metrics_table(pooled, labels),
+        text += ["", "Leave-one-field-out cross-validation, pooled over held-out fields (the first table is in-sample: "
+                 "calibrated on the conditions it validates"
+                 + ("; each fold's HST reference curve rebuilt from its training fields)" if rebuilt else ")"),
+                 _metrics_table(pooled, labels),
                  per_field[["held_out_field", "quantity", "r2", "mape_pct", "rmse"]].to_string(
                      index=False, float_format=lambda v: f"{v:.4g}")]
     if args.monte_carlo:
