@@ -19,10 +19,8 @@ S.page_header(
 
 wb = S.get_workbench()
 cal = wb.calibration
-n_lo, n_hi = workbench.engine_speed_span(cal)
-search = workbench.default_search_range(cal)
-v_top = workbench.travel_speed_limit(cal, n_hi)
-v_ref = workbench.travel_speed_limit(cal, min(cal.reference_engine_speed_rpm, n_hi))
+limits = workbench.slider_ranges(cal)
+(n_lo, n_hi), search = limits.speed_span, limits.search
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in figures.MAP_QUANTITIES.items()}
 
 c1, c2, c3 = st.columns([2, 2, 1])
@@ -41,14 +39,15 @@ if set_speed:
         st.warning(f"No governor droop: {exc}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
-    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0,
-                            key="map_speed_range")
+    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0, key="map_speed_range",
+                            help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
     if axis == "displacement":
         second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0,
                                  key="map_displacement_range")
     else:
-        second_range = st.slider("Travel speed range [m/s]", 0.0, round(v_top, 2), (0.0, round(v_ref, 2)), step=0.01,
-                                 key="map_travel_range")
+        second_range = st.slider("Travel speed range [m/s]", *limits.travel_span, limits.travel_default, step=0.01,
+                                 key="map_travel_range",
+                                 help="Up to the HST's full displacement at the maximum engine speed.")
 with c3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151, 201, 251, 301], value=101,
                                   key="map_resolution")
@@ -62,7 +61,7 @@ with st.expander("Operating conditions and optimum search"):
                              value=float(cal.sprocket_torque_nm), step=10.0, key="map_torque",
                              help="Calibration value: field mean")
     optimal_range = o3.slider(f"{speed_word}s searched for the optimum [rpm]", n_lo, n_hi,
-                              search, step=10.0, key="map_optimal_range")
+                              search, step=10.0, key="map_optimal_range", help=f"Default: {limits.search_reason}.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")

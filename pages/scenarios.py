@@ -147,8 +147,9 @@ st.caption("Scenario B beside scenario A on one colour scale, and B - A. Magenta
            "Red, dashed and shaded: operating points where a relief event (pump at the relief pressure) would demand "
            "more than full-load power, so the governor could not hold the speed (stall risk). Choose *Engine load "
            "reserve* or *Engine power during a relief event* as the quantity to see the margins themselves.")
-n_lo, n_hi = workbench.engine_speed_span(cal)
-search_default = workbench.default_search_range(cal)
+limits = workbench.slider_ranges(cal)
+(n_lo, n_hi), search_default = limits.speed_span, limits.search
+v_top = limits.scenario_travel_top
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in figures.MAP_QUANTITIES.items()}
 m1, m2, m3 = st.columns([2, 2, 1])
 with m1:
@@ -158,20 +159,20 @@ with m1:
 with m2:
     axis = st.radio("Second axis", list(workbench.MAP_AXES), format_func=workbench.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
-    speed_range = st.slider("Engine speed range [rpm]", n_lo, n_hi, search_default, step=10.0,
-                            key="pair_speed_range")
+    speed_range = st.slider("Engine speed range [rpm]", n_lo, n_hi, search_default, step=10.0, key="pair_speed_range",
+                            help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
     if axis == "displacement":
         second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0, key="pair_disp_range")
     else:
-        v_top = max(workbench.travel_speed_limit(cal, n_hi), 0.1)
-        second_range = st.slider("Travel speed range [m/s]", 0.0, round(v_top * 1.5, 2), (0.0, round(v_top, 2)),
+        second_range = st.slider("Travel speed range [m/s]", 0.0, v_top, limits.travel_span,
                                  step=0.01, key="pair_travel_range")
 with m3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
     show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
 optimal_range = st.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
-                          search_default, step=10.0, key="pair_optimal_range")
+                          search_default, step=10.0, key="pair_optimal_range",
+                          help=f"Default: {limits.search_reason}.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -208,7 +209,8 @@ st.caption("Per travel speed, each scenario's fuel-optimal engine speed and disp
 chosen = st.multiselect("Scenarios (the first is the reference)", names, default=names, key=f"compare_{version}")
 k1, k2, k3 = st.columns(3)
 with k1:
-    v_lo, v_hi = st.slider("Travel speeds [m/s]", 0.01, 2.0, (0.1, 0.9), step=0.01, key="compare_travel")
+    v_lo, v_hi = st.slider("Travel speeds [m/s]", 0.01, v_top, limits.travel_search, step=0.01,
+                           key="compare_travel", help="Default: up to the HST's full displacement at the reference speed.")
 with k2:
     v_step = st.number_input("Travel speed step [m/s]", min_value=0.01, max_value=1.0, value=0.05, step=0.01,
                              format="%.2f", key="compare_step")

@@ -83,7 +83,7 @@ GOOD = CAL.to_json()
 
 
 @pytest.mark.parametrize("text,pattern", [
-    (GOOD.replace('"schema_version": 1', '"schema_version": 99'), r"schema version 99 is newer than this tool reads"),
+    (GOOD.replace('"schema_version": 2', '"schema_version": 99'), r"schema version 99 is newer than this tool reads"),
     (GOOD[: len(GOOD) // 2], r"not valid JSON"),
     ("", r"not valid JSON"),
     ("[1, 2]", r"top level is not an object"),

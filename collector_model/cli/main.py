@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model import defaults as D
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
 from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.machine import full_load_flags, machine_mismatch
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
@@ -26,7 +26,7 @@ from collector_model.model import governor
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
 from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import Scenario
-from collector_model.studies import analysis
+from collector_model.studies import analysis, ranges
 from collector_model.studies import comparison as studies
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
 
@@ -39,16 +39,32 @@ PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "loa
                   "hydraulic_share", "load_reserve_kw", "relief_engine_power_kw"]
 
 
-def _datasets(args):
-    """The default datasets with any tables given on the command line put in their place."""
+def _datasets(args, cal=None):
+    """The default datasets with the machine and any tables given on the command line put in their place.
+
+    Without ``--machine`` the machine is that of the calibration ``cal`` when it carries one. Tables
+    are read against the machine (sprocket, sensor ranges); the study's tables still in use with
+    another machine are reported on standard error.
+    """
     ds = datasets.default_datasets()
     if getattr(args, "machine", None):
         ds = ds.with_table("machine", MachineSpec.from_toml(args.machine), str(args.machine))
+        mismatch = machine_mismatch(cal, ds.machine)
+        if mismatch:
+            print(f"warning: {mismatch}", file=sys.stderr)
+    elif cal is not None and cal.machine is not None and cal.machine != ds.machine:
+        ds = ds.with_table("machine", cal.machine, f"machine of {Path(args.calibration).name}")
     for key in datasets.DATASET_TYPES:
         path = getattr(args, key, None)
         if path:
-            extra = {"sprocket_pitch_diameter_mm": ds.machine.sprocket_pitch_diameter_mm} if key == "field" else {}
-            ds = ds.with_table(key, datasets.LOADERS[key](path, **extra), str(path))
+            ds = ds.with_table(key, datasets.LOADERS[key](path, **datasets.loader_options(key, ds.machine)), str(path))
+    for flag in full_load_flags(ds.machine, ds.full_load):
+        print(f"warning: {flag}", file=sys.stderr)
+    borrowed = ds.borrowed_tables()
+    if borrowed:
+        print(f"warning: the machine specification is not the study's, but the study's {', '.join(borrowed)} "
+              "are in use (give this machine's with --field, --hydraulic, --no-load, --engine-full-load, "
+              "--hst-reference)", file=sys.stderr)
     return ds
 
 
@@ -57,6 +73,15 @@ def _calibration(args, ds=None):
     if getattr(args, "calibration", None):
         return Calibration.load(args.calibration)
     return calibrate(ds if ds is not None else _datasets(args)).calibration
+
+
+def _calibration_and_datasets(args):
+    """``(calibration, datasets)``: the datasets read against the calibration's machine when a file is given."""
+    if getattr(args, "calibration", None):
+        cal = Calibration.load(args.calibration)
+        return cal, _datasets(args, cal)
+    ds = _datasets(args)
+    return calibrate(ds).calibration, ds
 
 
 def _scenario(args):
@@ -70,11 +95,16 @@ def _scenario(args):
 
 
 def _droop(args):
-    h = _datasets(args).hydraulic
-    if "set_engine_speed_rpm" not in h:
-        raise InputError("--set-speed needs hydraulic tests with a set (initial) engine speed column",
-                         column="set_engine_speed_rpm", expected="set_engine_speed_rpm [rpm]")
-    return governor.fit_governor_droop(h["set_engine_speed_rpm"], h["engine_speed_rpm"], h["engine_power_kw"])
+    """Governor droop of the hydraulic tests, with their engine power as calibration uses it (from fuel if absent)."""
+    return governor.fit_droop_to_tests(calibrate(_datasets(args)).hydraulic_tests)
+
+
+def _search(args, cal):
+    """``((start, stop), step)`` of the engine speeds searched [rpm]: ``--engine-speed`` or the machine's range."""
+    if args.engine_speed is None:
+        return ranges.search_range(cal)[0], 1.0
+    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
+    return (float(speeds[0]), float(speeds[-1])), float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
 
 
 def _emit(frame_or_text, out):
@@ -137,15 +167,14 @@ def _plain(metrics):
 
 
 def cmd_validate(args):
-    ds = _datasets(args)
-    cal = _calibration(args, ds)
+    cal, ds = _calibration_and_datasets(args)
     scenario = _scenario(args)
     result = validate(cal, ds.field, scenario)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
     doc = _plain(result.metrics)
     text = [_metrics_table(result.metrics, labels)]
     if args.baseline == "asabe":
-        spec = ds.machine
+        spec = cal.machine or ds.machine
         _table, base = studies.asabe_baseline(cal, ds.field, spec.rated_power_kw, spec.rated_speed_rpm,
                                               scenario.fuel_density_kg_per_l, scenario)
         doc["asabe_baseline"] = _plain(base)
@@ -219,13 +248,11 @@ def cmd_optimum(args):
     cal = _calibration(args)
     scenario = _scenario(args)
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
-    step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
+    search, step = _search(args, cal)
     if args.set_speed:
-        table = governor.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, (float(speeds[0]), float(speeds[-1])),
-                                                step)
+        table = governor.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
     else:
-        table = analysis.fuel_optimal_operation(travel, cal, scenario, (float(speeds[0]), float(speeds[-1])), step)
+        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step)
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
         table = field_economics(table, scenario)
@@ -243,9 +270,7 @@ def cmd_compare(args):
     cal = _calibration(args)
     scenarios = [load_scenario(p) for p in args.scenarios]
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
-    step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
-    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step)
+    table = studies.compare_scenarios(scenarios, travel, cal, *_search(args, cal))
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -320,10 +345,10 @@ def _add_scenario_options(p):
 
 
 def _add_search_option(p):
-    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
-    p.add_argument("--engine-speed", default=f"{lo:g}:{hi:g}:1", metavar="START:STOP:STEP",
-                   help=f"engine speeds searched [rpm] (default {lo:g}:{hi:g}:1, the study engine's maximum-torque "
-                        "speed to its rated speed)")
+    p.add_argument("--engine-speed", metavar="START:STOP:STEP",
+                   help="engine speeds searched [rpm] (default: the machine's maximum-torque speed to its rated speed, "
+                        "[engine] max_torque_speed_rpm and rated_speed_rpm of the specification (maximum-torque speed "
+                        "of the full-load curve where the specification has none), step 1)")
 
 
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):

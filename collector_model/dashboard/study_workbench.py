@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
-from collector_model.dashboard.workbench import MapBundle, MapRequest, default_search_range, regression_or_none
+from collector_model.dashboard.workbench import MapBundle, MapRequest, regression_or_none
 from collector_model.errors import InputError
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
@@ -25,7 +25,7 @@ from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.parameters import parameters
-from collector_model.studies import analysis
+from collector_model.studies import analysis, ranges
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
 
@@ -256,6 +256,7 @@ def _simulate_grid(n, second, axis, calibration, scenario):
 
 def compute_scenario_maps(calibration, scenario_a, scenario_b, request):
     """Simulate scenarios A and B over the grid of ``request`` (its pressure and torque are not used)."""
+    request = request.resolved(calibration)
     n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     results, optimal = [], []
@@ -302,7 +303,7 @@ def travel_speeds(start, stop, step):
     return analysis.parse_range(f"{float(start)}:{float(stop)}:{float(step)}", "travel speeds")
 
 
-def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=None,
                      engine_speed_step_rpm=1.0):
     """:func:`~collector_model.studies.comparison.compare_scenarios` with displacement in %, and relief events at each optimum.
 
@@ -314,7 +315,8 @@ def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_
     if len(set(names)) != len(names):
         raise InputError("scenario names must differ to be compared", column="name", expected="distinct names")
     travel = np.asarray(travel_speed_m_per_s, dtype=float)
-    table = compare_scenarios(scenarios, travel, calibration, tuple(engine_speed_range_rpm), engine_speed_step_rpm)
+    table = compare_scenarios(scenarios, travel, calibration, engine_speed_range_rpm and tuple(engine_speed_range_rpm),
+                              engine_speed_step_rpm)
     parts = []
     for sc in scenarios:
         rows = table[table["scenario"] == sc.name]
@@ -441,12 +443,7 @@ def monte_carlo_parameter_draws(mc):
 
 def fit_droop(report):
     """Governor droop fitted to the hydraulic tests of a calibration report (their engine power in use)."""
-    h = report.hydraulic_tests
-    if "set_engine_speed_rpm" not in h:
-        raise InputError("the hydraulic tests have no lever-setting column", column="set_engine_speed_rpm",
-                         expected="set_engine_speed_rpm (initial no-load engine speed) [rpm]")
-    power = h["engine_power_used_kw"] if "engine_power_used_kw" in h else h["engine_power_kw"]
-    return governor.fit_governor_droop(h["set_engine_speed_rpm"], h["engine_speed_rpm"], power)
+    return governor.fit_droop_to_tests(report.hydraulic_tests)
 
 
 def droop_key(droop):
@@ -487,6 +484,7 @@ class SetSpeedMapBundle(MapBundle):
 
 def compute_set_speed_maps(calibration, request, droop):
     """Both maps of a :class:`MapRequest` with its engine speeds read as lever settings (governor droop)."""
+    request = request.resolved(calibration)
     s = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
@@ -588,7 +586,7 @@ def default_segments(calibration, scenario=None):
     travel speed at full displacement and reference speed, and the heavy patch a third of the way
     from the working pressure to the relief setting, so the example suits the machine calibrated.
     """
-    lo, hi = default_search_range(calibration)
+    (lo, hi), _reason = ranges.search_range(calibration)
     v_max = calibration.max_travel_speed_m_per_s
     p = calibration.pump_pressure_bar
     heavy = p + ((scenario or Scenario()).relief_pressure_bar - p) / 3

@@ -16,7 +16,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.identify.calibration import (
@@ -41,7 +40,7 @@ from collector_model.inputs.spec import MachineSpec
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
-from collector_model.studies import analysis
+from collector_model.studies import analysis, ranges
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
@@ -77,12 +76,9 @@ ARTICLE_TARGETS = {
 
 def datasets_token(datasets):
     """Fingerprint of the five tables and their sources (hex text), used as a cache key."""
-    h = hashlib.sha256()
+    h = hashlib.sha256(datasets.digest().encode())
     for key in DATASET_TYPES:
-        h.update(key.encode())
         h.update(str(datasets.sources.get(key, "")).encode())
-        h.update(getattr(datasets, key).to_csv(index=False).encode())
-    h.update(datasets.machine.to_toml().encode())
     return h.hexdigest()
 
 
@@ -281,8 +277,9 @@ def parameter_table(wb):
 
 def machine_table(machine):
     """The machine constants the model uses, one row each with its unit."""
-    return pd.DataFrame([{"constant": name, "description": p.label, "value": float(getattr(machine, name)), "unit": p.unit}
-                         for name, p in parameters(MachineSpec).items()])
+    values = {name: getattr(machine, name) for name in parameters(MachineSpec)}
+    return pd.DataFrame([{"constant": name, "description": p.label, "value": np.nan if values[name] is None else values[name],
+                          "unit": p.unit, "given": values[name] is not None} for name, p in parameters(MachineSpec).items()])
 
 
 def calibration_summary(cal):
@@ -371,26 +368,33 @@ class MapRequest:
     """A map grid: engine speed [rpm] range x second axis range, ``resolution`` points each way.
 
     ``second_range`` is in percent of displacement for ``axis="displacement"`` and in m/s for
-    ``axis="travel_speed"``.
+    ``axis="travel_speed"``. Engine-speed ranges left None are the calibration's maximum-torque to
+    rated speed (:meth:`resolved`), the band the machine works in.
     """
 
     axis: str = "displacement"
-    engine_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
+    engine_speed_range_rpm: tuple | None = None
     second_range: tuple = (0.0, 100.0)
     resolution: int = 101
-    optimal_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
+    optimal_speed_range_rpm: tuple | None = None
     pump_pressure_bar: float | None = None
     sprocket_torque_nm: float | None = None
 
     def __post_init__(self):
         if self.axis not in MAP_AXES:
             raise InputError(f"unknown map axis '{self.axis}'", expected=f"one of {', '.join(MAP_AXES)}")
-        lo, hi = self.engine_speed_range_rpm
         a, b = self.second_range
-        if not (0 < lo < hi and 0 <= a < b):
+        speeds_ok = self.engine_speed_range_rpm is None or 0 < self.engine_speed_range_rpm[0] < self.engine_speed_range_rpm[1]
+        if not (speeds_ok and 0 <= a < b):
             raise InputError("map ranges must be increasing and non-negative", expected="start < stop")
         if not 2 <= int(self.resolution) <= 1001:
             raise InputError(f"map resolution {self.resolution} is out of range", expected="2 to 1001 points per axis")
+
+    def resolved(self, cal):
+        """This request with the engine-speed ranges it leaves None taken from the calibration's machine."""
+        search = ranges.search_range(cal)[0]
+        return replace(self, engine_speed_range_rpm=self.engine_speed_range_rpm or search,
+                       optimal_speed_range_rpm=self.optimal_speed_range_rpm or search)
 
 
 @dataclass(frozen=True)
@@ -427,6 +431,7 @@ def regression_or_none(result):
 
 def compute_maps(cal, request):
     """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves."""
+    request = request.resolved(cal)
     n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
@@ -448,6 +453,51 @@ def map_table(bundle):
     return pd.concat([full, drive], ignore_index=True)
 
 
+@dataclass(frozen=True)
+class SliderRanges:
+    """Bounds and defaults of the pages' speed sliders for a calibration, with the reason for each [rpm, m/s].
+
+    Attributes
+    ----------
+    speed_span : (float, float)
+        Engine-speed slider bounds: idle to maximum speed.
+    search : (float, float)
+        Default engine speeds of maps and of the optimum search: maximum-torque speed to rated speed.
+    travel_span, travel_default : (float, float)
+        Travel-speed slider bounds (the HST at full displacement and maximum speed) and default
+        (at the reference speed), rounded to 0.01 m/s.
+    scenario_travel_top : float
+        Top of travel-speed sliders for scenarios, which may change the final ratio: half again ``travel_span``.
+    travel_search : (float, float)
+        Default travel speeds of an optimum search: a ninth of the reference-speed top speed to all of it.
+    speed_reason, search_reason : str
+    """
+
+    speed_span: tuple
+    search: tuple
+    travel_span: tuple
+    travel_default: tuple
+    speed_reason: str
+    search_reason: str
+
+    @property
+    def scenario_travel_top(self):
+        return max(round(self.travel_span[1] * 1.5, 2), 0.1)
+
+    @property
+    def travel_search(self):
+        top = self.travel_default[1]
+        return max(round(top / 9, 2), 0.01), top
+
+
+def slider_ranges(cal):
+    """:class:`SliderRanges` of a calibration (from the machine it carries and its full-load curve)."""
+    span, span_reason = ranges.map_range(cal)
+    search, search_reason = ranges.search_range(cal)
+    travel_span, travel_default = (tuple(round(v, 2) for v in r) for r in ranges.travel_speed_range(cal))
+    return SliderRanges(span, search, travel_span, travel_default, span_reason, search_reason)
+
+
 def regression_tables(bundle):
     """Coefficient and model tables of both maps' regression summaries, with a ``system`` column."""
     coef, models = [], []
@@ -467,21 +517,6 @@ def optimal_table(bundle):
                       bundle.optimal_driving.assign(system="driving only")], ignore_index=True)
 
 
-def engine_speed_span(cal):
-    """``(lowest, highest)`` engine speed of the calibration's full-load curve [rpm]: the bounds of every speed slider."""
-    return float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
-
-
-def default_search_range(cal):
-    """Engine speeds searched for the optimum unless the user says otherwise [rpm], within the full-load curve."""
-    n_lo, n_hi = engine_speed_span(cal)
-    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
-    return max(n_lo, lo), min(n_hi, hi)
-
-
-def travel_speed_limit(cal, engine_speed_rpm):
-    """Travel speed at full displacement at an engine speed [m/s]."""
-    return float(cal.max_travel_speed_m_per_s * engine_speed_rpm / cal.reference_engine_speed_rpm)
 
 
 __all__ = [

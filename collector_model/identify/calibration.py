@@ -11,9 +11,12 @@ import pandas as pd
 
 from collector_model.errors import InputError, is_finite_number
 from collector_model.inputs.datasets import Datasets, default_datasets
+from collector_model.inputs.spec import MachineSpec
 from collector_model.model import driving, engine, hydraulics
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Keys added by schema version 2: a version-1 file without them loads with no machine and no digest.
+_SINCE_VERSION_2 = {"machine", "data_digest"}
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,10 @@ class Calibration:
         Where each parameter came from (parameter -> text).
     overridden : tuple of str
         Parameters set by hand, not identified.
+    machine : MachineSpec or None
+        The machine specification the calibration was identified with (None in files older than version 2).
+    data_digest : str
+        :meth:`~collector_model.inputs.datasets.Datasets.digest` of the data it was identified from.
     schema_version : int
     """
 
@@ -79,6 +86,8 @@ class Calibration:
     hst_fit_rmse: float | None = None
     provenance: dict = field(default_factory=dict)
     overridden: tuple = ()
+    machine: MachineSpec | None = None
+    data_digest: str = ""
     schema_version: int = SCHEMA_VERSION
 
     def to_dict(self):
@@ -125,7 +134,7 @@ class Calibration:
                              column="schema_version",
                              expected=f"schema version {SCHEMA_VERSION} or older; update the tool to load it")
         expected = {f.name for f in fields(cls)}
-        missing, unknown = expected - doc.keys(), doc.keys() - expected
+        missing, unknown = expected - doc.keys() - (_SINCE_VERSION_2 if version < 2 else set()), doc.keys() - expected
         if missing or unknown:
             raise InputError(
                 "calibration " + "; ".join(filter(None, [
@@ -143,6 +152,10 @@ class Calibration:
             values["hst"] = driving.HstEfficiencyCurve(tuple(h["displacement_ratio"]), tuple(h["reference_efficiency"]),
                                                        h["correction_factor"])
             values["overridden"] = tuple(doc["overridden"])
+            if values.get("machine") is not None:
+                values["machine"] = MachineSpec.from_values(values["machine"], name, lambda k: f"machine.{k}")
+            if not isinstance(values.get("data_digest", ""), str):
+                raise TypeError("data_digest is not a text")
             if not isinstance(doc["provenance"], dict):
                 raise TypeError("provenance is not an object")
         except InputError as exc:
@@ -280,9 +293,7 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
     if willans_source not in ("auto", "samples", "engine-curves"):
         raise InputError(f"unknown Willans source '{willans_source}'", expected="auto, samples or engine-curves")
     use_samples = willans_source == "samples" or (willans_source == "auto" and "engine_power_kw" in f)
-    full_load = engine.FullLoadCurve.from_table(
-        ds.full_load["engine_speed_rpm"], ds.full_load["bsfc_g_per_kwh"],
-        torque_nm=ds.full_load.get("torque_nm"), power_kw=None if "torque_nm" in ds.full_load else ds.full_load["power_kw"])
+    full_load = engine.FullLoadCurve.from_frame(ds.full_load)
     if use_samples:
         if "engine_power_kw" not in f:
             raise InputError("the Willans line from samples needs an engine power column",
@@ -342,6 +353,9 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
         "sprocket_torque_nm": f"mean of {src.get('field')}",
         "machine": f"machine specification {src.get('machine', '')}".strip(),
     }
+    borrowed = ds.borrowed_tables()
+    if borrowed:
+        provenance["borrowed"] = f"the study's {', '.join(borrowed)}, not this machine's"
     cal = Calibration(
         willans=willans, full_load=full_load, hst=hst,
         pump_displacement_cc_per_rev=spec.pump_displacement_cc_per_rev, pump_speed_ratio=spec.pump_speed_ratio,
@@ -350,7 +364,7 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
         pump_pressure_bar=float(f["pump_pressure_bar"].mean()), sprocket_torque_nm=float(f["sprocket_torque_nm"].mean()),
         max_travel_speed_m_per_s=spec.max_travel_speed_m_per_s, reference_engine_speed_rpm=spec.reference_engine_speed_rpm,
         sprocket_pitch_diameter_mm=spec.sprocket_pitch_diameter_mm,
-        hst_fit_r2=hst_fit.r2, hst_fit_rmse=hst_fit.rmse, provenance=provenance,
+        hst_fit_r2=hst_fit.r2, hst_fit_rmse=hst_fit.rmse, provenance=provenance, machine=spec, data_digest=ds.digest(),
     )
     return CalibrationReport(cal, hyd_table, hst_points, willans_flags(willans, full_load.engine_speed_rpm))
 

@@ -7,6 +7,7 @@ file, column and row. Nothing here modifies its input.
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import re
 from dataclasses import dataclass, field, replace
@@ -315,7 +316,7 @@ def _convert_units(values, canonical, unit, fuel_density_kg_per_l, name):
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None):
     """Read and validate a CSV of the given dataset type.
 
     Parameters
@@ -332,6 +333,9 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         ``{canonical: unit}`` for columns recorded in another unit (see ``UNIT_CHOICES``).
     fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Used when fuel is given in L/h [kg/L].
+    upper_bounds : dict, optional
+        ``{canonical: highest plausible value}`` replacing the schema's, e.g. a machine's sensor ranges
+        (see :func:`loader_options`).
 
     Returns
     -------
@@ -383,6 +387,7 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
                              expected=col.description)
         values = _convert_units(values, col.name, (units or {}).get(col.name), fuel_density_kg_per_l, name)
         low, high, low_inclusive = col.bounds
+        high = (upper_bounds or {}).get(col.name, high)
         below = values < low if low_inclusive else values <= low
         outside = below | (values > high)
         if outside.any():
@@ -461,6 +466,21 @@ def load_hst_reference_curve(source, name=None, **kwargs):
     return df
 
 
+def loader_options(key, machine):
+    """Keyword arguments of ``LOADERS[key]`` that read a table against a machine: its sprocket for a derived
+    sprocket speed, and its pressure sensor and flowmeter ranges as the plausible maxima (the study's
+    sensors where the specification gives none)."""
+    options = {}
+    if key in ("field", "hydraulic"):
+        options["upper_bounds"] = {
+            "pump_pressure_bar": machine.pressure_sensor_max_bar or _PRESSURE_MAX,
+            "pump_flow_l_per_min": machine.hydraulic_flowmeter_max_l_per_min or _FLOW_MAX,
+        }
+    if key == "field":
+        options["sprocket_pitch_diameter_mm"] = machine.sprocket_pitch_diameter_mm
+    return options
+
+
 LOADERS = {
     "field": load_field_tests,
     "hydraulic": load_hydraulic_tests,
@@ -485,6 +505,22 @@ class Datasets:
     def with_table(self, key, frame, source):
         """A copy with one table (or, with key ``"machine"``, the machine specification) replaced."""
         return replace(self, **{key: frame}, sources={**self.sources, key: source})
+
+    def digest(self):
+        """SHA-256 (hex) of the five tables' contents and the machine constants, whatever the files were called."""
+        h = hashlib.sha256()
+        for key in DATASET_TYPES:
+            h.update(key.encode())
+            h.update(getattr(self, key).to_csv(index=False).encode())
+        h.update(self.machine.to_toml().encode())
+        return h.hexdigest()
+
+    def borrowed_tables(self):
+        """Titles of the study's default tables in use with another machine (lower case; empty for the study's)."""
+        if self.machine == MachineSpec.from_toml():
+            return []
+        return [t.title if t.title[:2].isupper() else t.title[0].lower() + t.title[1:] for key, t in DATASET_TYPES.items()
+                if str(self.sources.get(key, "default:")).startswith("default:")]
 
 
 def default_datasets():

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, fields
+from dataclasses import MISSING, dataclass, fields
 from fractions import Fraction
 from pathlib import Path
 
@@ -15,14 +15,17 @@ from collector_model.parameters import parameter, parameters
 DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 #: The study's machine, in ``DATA_DIR``.
 MACHINE_SPEC_FILE = "machine_spec.toml"
+#: Fields written in the file as a range ``[low, high]`` of which the model reads the upper end.
+_RANGE_MAXIMA = ("pressure_sensor_max_bar", "hydraulic_flowmeter_max_l_per_min")
 
 
 @dataclass(frozen=True)
 class MachineSpec:
-    """Published machine constants the model uses.
+    """The machine constants the model reads; ``None`` for an optional key the file leaves out.
 
-    Each field's label, unit, bounds and place in the TOML file are declared once in its metadata
-    (:func:`collector_model.parameters.parameters`); :meth:`from_toml` checks them.
+    Each field's label, unit, bounds, help and place in the TOML file are declared once in its
+    metadata (:func:`collector_model.parameters.parameters`); :meth:`from_toml` checks them. Keys
+    of the file the model does not read (mass, dimensions, oil, ...) are kept there for people.
 
     Attributes
     ----------
@@ -36,20 +39,22 @@ class MachineSpec:
         Engine speed for ``max_travel_speed_m_per_s`` [rpm].
     sprocket_pitch_diameter_mm : float
         Drive sprocket pitch circle diameter [mm].
-    static_mass_kg : float
-        Vehicle mass with operators [kg].
-    rear_wheel_radius_mm : float
-        Radius in the Coulomb torque model [mm].
-    coulomb_friction_coefficient : float
-        [-]
-    rated_power_kw : float
-        [kW]
-    rated_speed_rpm : float
-        [rpm]
-    idle_speed_rpm : float
-        [rpm]
-    max_speed_rpm : float
-        [rpm]
+    rated_power_kw, rated_speed_rpm : float
+        Rated engine power [kW] at rated speed [rpm]: the ASABE baseline's reference and the top of the
+        default optimum search.
+    max_torque_nm, max_torque_speed_rpm : float or None
+        Maximum engine torque [N m] at its speed [rpm]: the bottom of the default optimum search.
+    idle_speed_rpm, max_speed_rpm : float or None
+        Idle and maximum (high idle) engine speed [rpm]: the default span of maps.
+    relief_pressure_bar : float or None
+        Relief valve setting of the working hydraulics [bar].
+    variable_pump_flow_l_per_min : float or None
+        Flow a variable pump would hold [L/min], the scenario default.
+    collecting_width_mm : float or None
+        Working width [mm].
+    pressure_sensor_max_bar, hydraulic_flowmeter_max_l_per_min : float or None
+        Upper ends of the pressure sensor [bar] and hydraulic flowmeter [L/min] ranges: measured values
+        above them are refused.
     """
 
     pump_displacement_cc_per_rev: float = parameter(
@@ -68,21 +73,33 @@ class MachineSpec:
     sprocket_pitch_diameter_mm: float = parameter(
         label="Sprocket pitch diameter", unit="mm", bounds=(0, 2000, False),
         key=("driving_unit", "sprocket_pitch_diameter_mm"))
-    static_mass_kg: float = parameter(
-        label="Mass with operators", unit="kg", bounds=(0, 100000, False), key=("collector", "static_mass_kg"))
-    rear_wheel_radius_mm: float = parameter(
-        label="Rear wheel radius", unit="mm", bounds=(0, 2000, False), key=("driving_unit", "rear_wheel_radius_mm"))
-    coulomb_friction_coefficient: float = parameter(
-        label="Coulomb friction coefficient", unit="-", bounds=(0, 5, False),
-        key=("driving_unit", "coulomb_friction_coefficient"))
     rated_power_kw: float = parameter(
         label="Rated engine power", unit="kW", bounds=(0, 1000, False), key=("engine", "rated_power_kw"))
     rated_speed_rpm: float = parameter(
         label="Rated engine speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "rated_speed_rpm"))
-    idle_speed_rpm: float = parameter(
-        label="Idle speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "idle_speed_rpm"))
-    max_speed_rpm: float = parameter(
-        label="Maximum engine speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "max_speed_rpm"))
+    max_torque_nm: float | None = parameter(
+        None, label="Maximum engine torque", unit="N m", bounds=(0, 10000, False), key=("engine", "max_torque_nm"))
+    max_torque_speed_rpm: float | None = parameter(
+        None, label="Speed of maximum torque", unit="rpm", bounds=(0, 10000, False),
+        key=("engine", "max_torque_speed_rpm"))
+    idle_speed_rpm: float | None = parameter(
+        None, label="Idle speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "idle_speed_rpm"))
+    max_speed_rpm: float | None = parameter(
+        None, label="Maximum engine speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "max_speed_rpm"))
+    relief_pressure_bar: float | None = parameter(
+        None, label="Relief valve setting", unit="bar", bounds=(0, 1000, False),
+        key=("hydraulic_working_system", "relief_pressure_bar"))
+    variable_pump_flow_l_per_min: float | None = parameter(
+        None, label="Variable pump flow", unit="L/min", bounds=(0, 1000, False),
+        key=("hydraulic_working_system", "variable_pump_flow_l_per_min"))
+    collecting_width_mm: float | None = parameter(
+        None, label="Working width", unit="mm", bounds=(0, 20000, False), key=("collector", "collecting_width_mm"))
+    pressure_sensor_max_bar: float | None = parameter(
+        None, label="Pressure sensor range, upper end", unit="bar", bounds=(0, 2000, False),
+        key=("measurement", "pressure_sensor_range_bar"), help="Written in the file as [low, high].")
+    hydraulic_flowmeter_max_l_per_min: float | None = parameter(
+        None, label="Hydraulic flowmeter range, upper end", unit="L/min", bounds=(0, 2000, False),
+        key=("measurement", "hydraulic_flowmeter_range_lpm"), help="Written in the file as [low, high].")
 
     @classmethod
     def from_toml(cls, source=DATA_DIR / MACHINE_SPEC_FILE, name=None):
@@ -104,25 +121,58 @@ class MachineSpec:
             raise InputError(f"cannot read machine specification: {exc}", file=name,
                              expected="a TOML file in the layout of data/machine_spec.toml") from None
         values = {}
-        for field_name, p in parameters(cls).items():
-            table, key = p.key
+        for f in fields(cls):
+            table, key = f.metadata["parameter"].key
             try:
                 v = doc[table][key]
-                if field_name == "pump_speed_ratio":
+                if f.name == "pump_speed_ratio":
                     engine_teeth, pump_teeth = v
                     v = pump_teeth / engine_teeth
-            except (KeyError, TypeError, ValueError, ZeroDivisionError):
-                raise InputError(f"machine specification lacks or mistypes [{table}] {key}", file=name,
-                                 column=f"{table}.{key}",
-                                 expected="[30, 21] (engine, pump)" if key == "engine_to_pump_pulley" else "a number"
-                                 ) from None
+                elif f.name in _RANGE_MAXIMA:
+                    _low, v = v
+            except KeyError:
+                if f.default is MISSING:
+                    raise InputError(f"machine specification lacks or mistypes [{table}] {key}", file=name,
+                                     column=f"{table}.{key}", expected=_expected(key)) from None
+                continue
+            except (TypeError, ValueError, ZeroDivisionError):
+                raise InputError(f"machine specification lacks or mistypes [{table}] {key}", file=name, column=f"{table}.{key}",
+                                 expected=_expected(key)) from None
+            values[f.name] = v
+        return cls.from_values(values, name, lambda n: "[{}] {}".format(*parameters(cls)[n].key))
+
+    @classmethod
+    def from_values(cls, values, name="machine", label=str):
+        """A MachineSpec from ``{field: number}``, each number checked against its bounds (raises InputError).
+
+        ``label(field)`` names a field in messages (its TOML key when read from a file).
+        """
+        meta = parameters(cls)
+        unknown = set(values) - set(meta)
+        if unknown:
+            raise InputError(f"unknown machine constant(s) {', '.join(sorted(unknown))}", file=name,
+                             expected=f"some of {', '.join(meta)}")
+        checked = {}
+        for field_name, v in values.items():
+            if v is None:
+                continue
+            column = label(field_name).replace("[", "").replace("] ", ".")
             if not is_finite_number(v) or not v > 0:
-                raise InputError(f"[{table}] {key} = {v!r} must be a positive number", file=name, column=f"{table}.{key}")
+                raise InputError(f"{label(field_name)} = {v!r} must be a positive number", file=name, column=column)
+            p = meta[field_name]
             if not p.accepts(v):
-                raise InputError(f"[{table}] {key} = {v!r} is implausible", file=name, column=f"{table}.{key}",
+                raise InputError(f"{label(field_name)} = {v!r} is implausible", file=name, column=column,
                                  expected=f"{p.expected} {p.unit}")
-            values[field_name] = float(v)
-        return cls(**values)
+            checked[field_name] = float(v)
+        missing = [f.name for f in fields(cls) if f.default is MISSING and f.name not in checked]
+        if missing:
+            raise InputError(f"machine specification lacks {', '.join(label(m) for m in missing)}", file=name,
+                             expected="every required constant")
+        return cls(**checked)
+
+    def to_dict(self):
+        """``{field: value}`` of the constants given (optional ones left out are omitted)."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if getattr(self, f.name) is not None}
 
     def to_toml(self):
         """TOML text of the keys the model reads; :meth:`from_toml` reads it back to an equal MachineSpec."""
@@ -130,13 +180,19 @@ class MachineSpec:
         for f in fields(self):
             table, key = f.metadata["parameter"].key
             value = getattr(self, f.name)
+            if value is None:
+                continue
             if f.name == "pump_speed_ratio":
                 # engine : pump pulley as integers where the ratio allows, else as (1, ratio)
                 ratio = Fraction(value).limit_denominator(1000)
                 value = [ratio.denominator, ratio.numerator] if float(ratio) == value else [1.0, value]
+            elif f.name in _RANGE_MAXIMA:
+                value = [0.0, value]
             tables.setdefault(table, {})[key] = value
         return tomli_w.dumps(tables)
 
 
-#: Unit of each MachineSpec field.
-MACHINE_UNITS = {name: p.unit for name, p in parameters(MachineSpec).items()}
+def _expected(key):
+    if key == "engine_to_pump_pulley":
+        return "[30, 21] (engine, pump)"
+    return "[low, high]" if key.endswith(("_range_bar", "_range_lpm")) else "a number"

@@ -156,6 +156,13 @@ class FullLoadCurve:
         as_tuple = lambda a: tuple(float(v) for v in np.asarray(a, dtype=float))  # noqa: E731
         return cls(as_tuple(n), as_tuple(torque_nm), as_tuple(bsfc_g_per_kwh))
 
+    @classmethod
+    def from_frame(cls, table):
+        """Build from a full-load table with canonical columns (``engine_speed_rpm``, ``bsfc_g_per_kwh`` and
+        ``torque_nm`` or ``power_kw``; torque is used when both are given)."""
+        return cls.from_table(table["engine_speed_rpm"], table["bsfc_g_per_kwh"], torque_nm=table.get("torque_nm"),
+                              power_kw=None if "torque_nm" in table else table["power_kw"])
+
     def _interp(self, values, engine_speed_rpm, extrapolate):
         f = PchipInterpolator(self.engine_speed_rpm, values, extrapolate=extrapolate)
         out = f(np.asarray(engine_speed_rpm, dtype=float))

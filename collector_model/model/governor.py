@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.model.simulation import simulate, simulate_at_travel_speed
 
@@ -37,6 +36,20 @@ class GovernorDroop:
     set_speed_range_rpm: tuple
     rms_rpm: float
     n: int
+
+
+def fit_droop_to_tests(hydraulic_tests):
+    """:func:`fit_governor_droop` on a table of hydraulic tests, with the engine power calibration used for them.
+
+    ``hydraulic_tests`` needs ``set_engine_speed_rpm``, ``engine_speed_rpm`` and ``engine_power_used_kw``
+    (a calibration report's table: the power column, or the power from fuel) or ``engine_power_kw``.
+    """
+    h = hydraulic_tests
+    if "set_engine_speed_rpm" not in h:
+        raise InputError("the hydraulic tests have no lever-setting column", column="set_engine_speed_rpm",
+                         expected="set_engine_speed_rpm (initial no-load engine speed) [rpm]")
+    power = h["engine_power_used_kw"] if "engine_power_used_kw" in h else h["engine_power_kw"]
+    return fit_governor_droop(h["set_engine_speed_rpm"], h["engine_speed_rpm"], power)
 
 
 def droop_slope(set_engine_speed_rpm, droop):
@@ -104,7 +117,7 @@ def simulate_at_set_speed_and_travel_speed(set_engine_speed_rpm, travel_speed_m_
 
 
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
-                           set_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, set_speed_step_rpm=1.0):
+                           set_speed_range_rpm=None, set_speed_step_rpm=1.0):
     """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
 
     Parameters as :func:`~collector_model.studies.analysis.fuel_optimal_operation`, with lever settings
@@ -112,8 +125,8 @@ def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=No
     """
     from collector_model.studies.analysis import check_engine_speed_range, optimum_table
 
-    check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
-    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
+    lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
+    settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
     sim = simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
     return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})

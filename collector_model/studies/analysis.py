@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies import ranges
 
 
 def parse_range(text, name="range"):
@@ -43,7 +43,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
     return simulate_at_travel_speed(n, v, calibration, scenario)
 
 
-def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=None,
                            engine_speed_step_rpm=1.0):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
@@ -57,8 +57,9 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     calibration : Calibration
     scenario : Scenario, optional
         ``Scenario(driving_only=True)`` for the driving unit alone.
-    engine_speed_range_rpm : (float, float), default :data:`collector_model.defaults.ENGINE_SPEED_SEARCH_RPM`
-        Engine speeds searched [rpm].
+    engine_speed_range_rpm : (float, float), optional
+        Engine speeds searched [rpm];
+        when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
 
@@ -68,8 +69,7 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         One row per travel speed; ``feasible`` is False (and values NaN) where no engine speed in the
         range can reach the travel speed within full load.
     """
-    check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm)
-    lo, hi = engine_speed_range_rpm
+    lo, hi = check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration)
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
     return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v)
@@ -87,17 +87,19 @@ def map_travel_speeds(result, n_points=101):
     return np.linspace(max(float(np.nanmin(v)), v_max / 200.0), v_max, n_points)
 
 
-def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, n_points=101):
+def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=None, n_points=101):
     """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map."""
     return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm)
 
 
-def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
-    """Raise InputError unless ``0 < start <= stop`` and ``step > 0`` [rpm]."""
-    lo, hi = engine_speed_range_rpm
+def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration):
+    """``(start, stop)`` of a search [rpm], the calibration's :func:`~collector_model.studies.ranges.search_range`
+    when None; raises InputError unless ``0 < start <= stop`` and ``step > 0``."""
+    lo, hi = engine_speed_range_rpm if engine_speed_range_rpm is not None else ranges.search_range(calibration)[0]
     if not (np.isfinite([lo, hi, engine_speed_step_rpm]).all() and hi >= lo > 0 and engine_speed_step_rpm > 0):
         raise InputError(f"engine speed range {lo}-{hi} rpm with step {engine_speed_step_rpm} is not usable",
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
+    return lo, hi
 
 
 def optimum_table(sim, travel_speed_m_per_s, extra=None):

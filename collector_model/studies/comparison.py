@@ -13,7 +13,7 @@ from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_operation
 
 
-def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=None,
                       engine_speed_step_rpm=1.0):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
@@ -24,7 +24,9 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     travel_speed_m_per_s : array_like
         [m/s]
     calibration : Calibration
-    engine_speed_range_rpm : (float, float)
+    engine_speed_range_rpm : (float, float), optional
+        Engine speeds searched [rpm];
+        when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float
 
     Returns
