@@ -97,7 +97,7 @@ class ScalarModel:
         self.eta_h, self.pressure, self.torque = cal.hydraulic_efficiency, cal.pump_pressure_bar, cal.sprocket_torque_nm
         self.v_max, self.n_ref = cal.max_travel_speed_m_per_s, cal.reference_engine_speed_rpm
         self.sprocket_d_m = cal.sprocket_pitch_diameter_mm / 1000
-        self.relief_bar = simulation.Scenario().relief_pressure_bar
+        self.relief_bar = simulation.Scenario().for_machine(cal).relief_pressure_bar
 
     def point(self, n, x):
         """Every quantity of :class:`SimulationResult` (baseline scenario) at engine speed n [rpm], displacement x."""

@@ -21,6 +21,9 @@ HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN = (0.7, 70.0)
 #: Highest working or relief pressure a scenario or a map may ask for [bar] (gear pumps' rating).
 MAX_HYDRAULIC_PRESSURE_BAR = 400.0
 
-#: The study machine's relief valve setting [bar] (Table 2) and working width [m] (Table 1).
+#: The study machine's relief valve setting [bar] (Table 2) and working width [m] (Table 1), for a machine
+#: specification that gives none.
 RELIEF_PRESSURE_BAR = 220.0
 WORKING_WIDTH_M = 1.24
+#: Flow of a variable pump in a scenario [L/min] when neither the scenario nor the machine gives one.
+VARIABLE_PUMP_FLOW_L_PER_MIN = 18.0

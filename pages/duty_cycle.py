@@ -57,7 +57,7 @@ if result.infeasible_time_s:
 S.show_figure(figures.duty_cycle_figure(result), "duty_cycle")
 
 st.subheader("Totals")
-S.table(SW.duty_cycle_summary(result, scenario), "duty_cycle_totals.csv", "duty_totals")
+S.table(SW.duty_cycle_summary(result, cal, scenario), "duty_cycle_totals.csv", "duty_totals")
 st.subheader("Per segment")
 st.caption("Every simulated quantity per segment, units in the column names; `fuel_kg` is the segment's fuel.")
 S.table(result.samples, "duty_cycle_results.csv", "duty_results", label="Download per-segment results (CSV)")

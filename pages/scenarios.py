@@ -95,7 +95,7 @@ def shown(name):
 def number(name):
     label, lo, hi, step, fmt, extra = SW.SCENARIO_NUMBERS[name]
     ref = SW.baseline_value(name, cal)
-    source = "calibrated" if name in SW.CALIBRATED_FIELDS else "baseline"
+    source = "calibrated" if name in SW.CALIBRATED_FIELDS else "machine" if name in SW.MACHINE_FIELDS else "baseline"
     help_text = f"{source}: {ref:.6g}" + (f". {extra}" if extra else "")
     return st.number_input(label, min_value=float(lo), max_value=float(hi), value=min(max(shown(name), lo), hi),
                            step=float(step), format=fmt, key=f"sc_{name}_{version}_{target}", help=help_text)

@@ -4,6 +4,7 @@ calibration carries, the study's tables borrowed by another machine."""
 import json
 from dataclasses import replace
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -13,6 +14,8 @@ from collector_model.identify.machine import full_load_flags, machine_mismatch
 from collector_model.inputs.datasets import DATA_DIR, default_datasets
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model import engine
+from collector_model.model.fieldwork import field_economics
+from collector_model.model.simulation import Scenario, simulate
 from collector_model.studies import ranges
 
 STUDY = MachineSpec.from_toml()
@@ -135,3 +138,24 @@ def _close(a, b):
     rows_a, rows_b = json.loads(a), json.loads(b)
     return all(ra[k] == pytest.approx(rb[k], rel=1e-9) for ra, rb in zip(rows_a, rows_b, strict=True) for k in ra
                if isinstance(ra[k], float))
+
+
+def test_relief_width_and_variable_flow_follow_the_machine(default_cal):
+    other = replace(default_cal, machine=replace(STUDY, relief_pressure_bar=250.0, collecting_width_mm=1500.0,
+                                                 variable_pump_flow_l_per_min=12.0))
+    sc = Scenario().for_machine(other)
+    assert (sc.relief_pressure_bar, sc.working_width_m, sc.variable_flow_l_per_min) == (250.0, 1.5, 12.0)
+    assert Scenario(relief_pressure_bar=300.0).for_machine(other).relief_pressure_bar == 300.0  # the scenario's wins
+    # a specification without the keys: the study's values
+    bare = replace(default_cal, machine=replace(STUDY, relief_pressure_bar=None, collecting_width_mm=None))
+    assert Scenario().for_machine(bare).working_width_m == 1.24 and Scenario().for_machine(bare).relief_pressure_bar == 220
+    frame = simulate(np.array([2300.0]), np.array([0.5]), default_cal).to_frame()
+    wide, study = field_economics(frame, Scenario(), other), field_economics(frame, Scenario(), default_cal)
+    assert wide["fuel_l_per_ha"][0] == pytest.approx(study["fuel_l_per_ha"][0] * 1.24 / 1.5, rel=1e-12)
+    # relief events at the machine's 250 bar demand more than at 220 bar
+    high, low = simulate(2300.0, 0.5, other), simulate(2300.0, 0.5, default_cal)
+    q = float(low.pump_flow_l_per_min)
+    extra = (250.0 - 220.0) * q / 600 / default_cal.hydraulic_efficiency
+    assert float(high.relief_engine_power_kw) - float(low.relief_engine_power_kw) == pytest.approx(extra, rel=1e-9)
+    pumped = simulate(2300.0, 0.5, other, Scenario(pump="variable"))
+    assert float(pumped.pump_flow_l_per_min) == 12.0

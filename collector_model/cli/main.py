@@ -223,7 +223,7 @@ def cmd_map(args):
         frame.insert(0, "set_engine_speed_rpm", np.repeat(speeds, ratios.size))
         columns.insert(0, "set_engine_speed_rpm")
     if args.scenario:
-        frame = field_economics(frame, scenario)
+        frame = field_economics(frame, scenario, cal)
         columns += ["load_reserve_kw", "relief_engine_power_kw", "stall_risk", "field_capacity_ha_per_h",
                     "fuel_l_per_ha", "co2_kg_per_ha", *(["cost_per_ha"] if "cost_per_ha" in frame else [])]
     if args.monte_carlo:
@@ -255,7 +255,7 @@ def cmd_optimum(args):
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step)
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
-        table = field_economics(table, scenario)
+        table = field_economics(table, scenario, cal)
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
     else:

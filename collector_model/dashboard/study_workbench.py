@@ -23,7 +23,7 @@ from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs.scenarios import load_scenario, scenario_key_reference, scenario_to_toml
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import governor
-from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.model.simulation import MACHINE_FIELDS, Scenario, simulate, simulate_at_travel_speed
 from collector_model.parameters import parameters
 from collector_model.studies import analysis, ranges
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
@@ -66,10 +66,10 @@ PUMPS = {"fixed": "fixed displacement (flow follows engine speed)", "variable": 
 
 
 def baseline_value(name, calibration):
-    """What a scenario field is on the baseline machine: the calibrated value or the Scenario default."""
+    """What a scenario field is on the baseline machine: the calibrated value, the machine's or the Scenario default."""
     if name in CALIBRATED_FIELDS:
         return float(getattr(calibration, CALIBRATED_FIELDS[name]))
-    return getattr(Scenario(), name)
+    return getattr(Scenario().for_machine(calibration), name)
 
 
 def shown_value(scenario, name, calibration):
@@ -87,8 +87,8 @@ def check_scenario(scenario, calibration):
 def scenario_from_values(values, calibration, rel_tol=1e-6):
     """A Scenario from editor values (``name``, ``hydraulics_enabled``, ``pump`` and the numeric fields).
 
-    A calibrated field left at the calibrated value stays "as calibrated" (None), so it follows a
-    recalibration. Raises InputError naming the field for an impossible value.
+    A calibrated (or machine) field left at the calibrated (machine's) value stays None, so it follows a
+    recalibration (or another machine). Raises InputError naming the field for an impossible value.
     """
     name = str(values.get("name", "")).strip()
     if not name:
@@ -98,7 +98,8 @@ def scenario_from_values(values, calibration, rel_tol=1e-6):
         if field not in values:
             continue
         v = float(values[field])
-        if field in CALIBRATED_FIELDS and math.isclose(v, baseline_value(field, calibration), rel_tol=rel_tol):
+        follows = field in CALIBRATED_FIELDS or field in MACHINE_FIELDS
+        if follows and math.isclose(v, baseline_value(field, calibration), rel_tol=rel_tol):
             kwargs[field] = None
         else:
             kwargs[field] = v
@@ -188,6 +189,7 @@ def scenario_table(scenarios, calibration):
         row = {"scenario": sc.name, "hydraulics_on": not sc.driving_only, "pump": sc.pump}
         row.update({f: shown_value(sc, f, calibration) for f in SCENARIO_NUMBERS})
         row["as_calibrated"] = ", ".join(f for f in CALIBRATED_FIELDS if getattr(sc, f) is None)
+        row["as_machine"] = ", ".join(f for f in MACHINE_FIELDS if getattr(sc, f) is None)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -260,12 +262,13 @@ def compute_scenario_maps(calibration, scenario_a, scenario_b, request):
     n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     results, optimal = [], []
-    for sc in (scenario_a, scenario_b):
+    scenarios = tuple(sc.for_machine(calibration) for sc in (scenario_a, scenario_b))  # relief shown as simulated
+    for sc in scenarios:
         res = _simulate_grid(n, second, request.axis, calibration, sc)
         opt = analysis.map_optimal_curve(res, calibration, sc, request.optimal_speed_range_rpm)
         results.append(res)
         optimal.append(optimum_relief(opt, calibration, sc))
-    return ScenarioMaps(request, (scenario_a, scenario_b), tuple(results), tuple(optimal))
+    return ScenarioMaps(request, scenarios, tuple(results), tuple(optimal))
 
 
 def relief_summary(maps):
@@ -589,7 +592,7 @@ def default_segments(calibration, scenario=None):
     (lo, hi), _reason = ranges.search_range(calibration)
     v_max = calibration.max_travel_speed_m_per_s
     p = calibration.pump_pressure_bar
-    heavy = p + ((scenario or Scenario()).relief_pressure_bar - p) / 3
+    heavy = p + ((scenario or Scenario()).for_machine(calibration).relief_pressure_bar - p) / 3
     return pd.DataFrame({
         "segment": ["collecting", "heavy patch", "headland turn", "collecting", "to the trailer"],
         "engine_speed_rpm": [round(lo + (hi - lo) * share, -1) for share in (2 / 3, 2 / 3, 1 / 3, 2 / 3, 1.0)],
@@ -643,9 +646,9 @@ def evaluate_segment_table(frame, calibration, scenario=None):
     return result
 
 
-def duty_cycle_summary(result, scenario=None):
-    """Totals of a duty cycle, one row each, with units."""
-    sc = scenario or Scenario()
+def duty_cycle_summary(result, calibration, scenario=None):
+    """Totals of a duty cycle, one row each, with units (working width: the scenario's or the machine's)."""
+    sc = (scenario or Scenario()).for_machine(calibration)
     fuel_l = result.simulated_fuel_kg / sc.fuel_density_kg_per_l
     area_ha = result.distance_m * sc.working_width_m / 10_000
     rows = [
@@ -664,9 +667,10 @@ def duty_cycle_summary(result, scenario=None):
 
 
 __all__ = [
-    "CALIBRATED_FIELDS", "MonteCarloRequest", "SCENARIO_NUMBERS", "SCENARIO_WIDGETS", "ScenarioMaps", "SetSpeedMapBundle",
-    "add_scenario", "asabe_study", "band_scenario", "comparison_table", "compute_scenario_maps", "compute_set_speed_maps",
-    "cross_validation_study", "default_segments", "droop_table", "duty_cycle_summary", "evaluate_segment_table",
-    "example_scenarios", "fit_droop", "fuel_band", "monte_carlo_study", "relief_summary", "remove_scenario",
-    "scenario_from_upload", "scenario_from_values", "scenario_key_table", "scenario_table", "update_scenario",
+    "CALIBRATED_FIELDS", "MACHINE_FIELDS", "MonteCarloRequest", "SCENARIO_NUMBERS", "SCENARIO_WIDGETS", "ScenarioMaps",
+    "SetSpeedMapBundle", "add_scenario", "asabe_study", "band_scenario", "comparison_table", "compute_scenario_maps",
+    "compute_set_speed_maps", "cross_validation_study", "default_segments", "droop_table", "duty_cycle_summary",
+    "evaluate_segment_table", "example_scenarios", "fit_droop", "fuel_band", "monte_carlo_study", "relief_summary",
+    "remove_scenario", "scenario_from_upload", "scenario_from_values", "scenario_key_table", "scenario_table",
+    "update_scenario",
 ]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from collector_model.errors import InputError
+
 
 def field_capacity(travel_speed_m_per_s, working_width_m, field_efficiency):
     """Effective field capacity ``V w e / 10 000 * 3600`` [ha/h].
@@ -27,11 +29,17 @@ def fuel_per_hectare(fuel_rate_kg_per_h, field_capacity_ha_per_h, fuel_density_k
         return np.where(cap > 0, np.asarray(fuel_rate_kg_per_h, dtype=float) / (fuel_density_kg_per_l * cap), np.nan)
 
 
-def field_economics(frame, scenario):
+def field_economics(frame, scenario, calibration=None):
     """Add ``field_capacity_ha_per_h``, ``fuel_l_per_ha``, ``co2_kg_per_ha`` (and ``cost_per_ha``) to a table.
 
     ``frame`` needs ``travel_speed_m_per_s`` and ``fuel_rate_kg_per_h`` columns; a copy is returned.
+    A working width the scenario leaves to the machine is the ``calibration``'s machine's.
     """
+    if calibration is not None:
+        scenario = scenario.for_machine(calibration)
+    if scenario.working_width_m is None:
+        raise InputError("the working width is unknown", column="working_width_m",
+                         expected="a scenario working width, or the calibration whose machine gives it")
     out = frame.copy()
     cap = field_capacity(out["travel_speed_m_per_s"], scenario.working_width_m, scenario.field_efficiency)
     out["field_capacity_ha_per_h"] = cap

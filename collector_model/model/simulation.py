@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -30,7 +30,8 @@ REASON_LABELS = {
 class Scenario:
     """Changes to the calibrated baseline machine, and the field it works in.
 
-    ``None`` means "as calibrated". Scenario files (TOML) map onto these fields, see
+    ``None`` means "as calibrated" or, for the fields of :data:`MACHINE_FIELDS`, "as the machine
+    specification says" (:meth:`for_machine`). Scenario files (TOML) map onto these fields, see
     :mod:`collector_model.inputs.scenarios`. Each field's label, unit, bounds, help and file key are
     declared once in its metadata (:func:`collector_model.parameters.parameters`); ``__post_init__``
     refuses values outside the bounds.
@@ -45,7 +46,7 @@ class Scenario:
         ``variable_flow_l_per_min`` whatever the engine speed.
     pump_flow_scale : float
         Multiplies the fixed pump's flow [-].
-    variable_flow_l_per_min : float
+    variable_flow_l_per_min : float or None
         Flow of the variable pump [L/min].
     pump_pressure_bar : float or None
         Representative working pressure [bar].
@@ -54,13 +55,13 @@ class Scenario:
         efficiency at part flow (an optimistic assumption for real variable pumps).
     relief_time_fraction : float
         Share of time at relief pressure (stones, jams) [-], raising the time-averaged pressure.
-    relief_pressure_bar : float
+    relief_pressure_bar : float or None
         Relief valve setting [bar].
     sprocket_torque_nm : float or None
         Representative total sprocket torque [N m] (soil and crop load).
     max_travel_speed_m_per_s : float or None
         Travel speed at full displacement and reference engine speed [m/s] (sub-transmission / final ratio).
-    working_width_m : float
+    working_width_m : float or None
         Working width [m].
     field_efficiency : float
         Share of time spent collecting [-].
@@ -79,9 +80,10 @@ class Scenario:
     pump_flow_scale: float = parameter(
         1.0, label="Fixed pump: flow scale", unit="-", bounds=(0, 10, True), key=("hydraulics", "flow_scale"),
         help="Multiplies the fixed pump's flow (used when the pump is fixed).")
-    variable_flow_l_per_min: float = parameter(
-        18.0, label="Variable pump: flow", unit="L/min", bounds=(0, D.HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN[1], True),
-        key=("hydraulics", "flow_l_per_min"), help="Flow held whatever the engine speed (used when the pump is variable).")
+    variable_flow_l_per_min: float | None = parameter(
+        None, label="Variable pump: flow", unit="L/min", bounds=(0, D.HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN[1], True),
+        key=("hydraulics", "flow_l_per_min"),
+        help="Flow held whatever the engine speed (used when the pump is variable; default: the machine's).")
     pump_pressure_bar: float | None = parameter(
         None, label="Working pressure", unit="bar", bounds=(0, D.MAX_HYDRAULIC_PRESSURE_BAR, True),
         key=("hydraulics", "pressure_bar"), help="Representative pump pressure (default: calibrated field mean).")
@@ -91,17 +93,18 @@ class Scenario:
     relief_time_fraction: float = parameter(
         0.0, label="Share of time at relief pressure", unit="-", bounds=(0, 1, True),
         key=("hydraulics", "relief_time_fraction"), help="Stones, jams: raises the time-averaged pressure.")
-    relief_pressure_bar: float = parameter(
-        D.RELIEF_PRESSURE_BAR, label="Relief valve setting", unit="bar", bounds=(0, D.MAX_HYDRAULIC_PRESSURE_BAR, False),
-        key=("hydraulics", "relief_pressure_bar"), help="Must be at or above the working pressure.")
+    relief_pressure_bar: float | None = parameter(
+        None, label="Relief valve setting", unit="bar", bounds=(0, D.MAX_HYDRAULIC_PRESSURE_BAR, False),
+        key=("hydraulics", "relief_pressure_bar"), help="Must be at or above the working pressure (default: the machine's).")
     sprocket_torque_nm: float | None = parameter(
         None, label="Total sprocket torque", unit="N m", bounds=(0, 10000, True), key=("driving", "sprocket_torque_nm"),
         help="Soil and crop load (default: calibrated field mean).")
     max_travel_speed_m_per_s: float | None = parameter(
         None, label="Travel speed at full displacement and reference speed", unit="m/s", bounds=(0, 5, False),
         key=("driving", "max_travel_speed_m_per_s"), help="Sub-transmission / final ratio (default: the machine's).")
-    working_width_m: float = parameter(
-        D.WORKING_WIDTH_M, label="Working width", unit="m", bounds=(0, 20, False), key=("field", "working_width_m"))
+    working_width_m: float | None = parameter(
+        None, label="Working width", unit="m", bounds=(0, 20, False), key=("field", "working_width_m"),
+        help="Default: the machine's.")
     field_efficiency: float = parameter(
         0.75, label="Field efficiency (share of time collecting)", unit="-", bounds=(0, 1, False),
         key=("field", "field_efficiency"))
@@ -119,6 +122,26 @@ class Scenario:
         if self.pump not in ("fixed", "variable"):
             raise InputError(f"scenario pump = {self.pump!r}", column="pump", expected='"fixed" or "variable"')
         check_bounds(self, "scenario")
+
+    def for_machine(self, calibration):
+        """This scenario with the :data:`MACHINE_FIELDS` it leaves None set from the calibration's machine
+        specification, or from the study's defaults where the specification (or the calibration) has none."""
+        machine = getattr(calibration, "machine", None)
+        changes = {}
+        for name, (spec_name, divisor, fallback) in MACHINE_FIELDS.items():
+            if getattr(self, name) is None:
+                value = None if machine is None else getattr(machine, spec_name)
+                changes[name] = fallback if value is None else value / divisor
+        return replace(self, **changes) if changes else self
+
+
+#: Scenario fields that default to the machine specification: field -> (MachineSpec field, its value per unit
+#: of the scenario's, the study's value used when the specification has none).
+MACHINE_FIELDS = {
+    "relief_pressure_bar": ("relief_pressure_bar", 1.0, D.RELIEF_PRESSURE_BAR),
+    "working_width_m": ("collecting_width_mm", 1000.0, D.WORKING_WIDTH_M),
+    "variable_flow_l_per_min": ("variable_pump_flow_l_per_min", 1.0, D.VARIABLE_PUMP_FLOW_L_PER_MIN),
+}
 
 
 #: Every quantity of a SimulationResult, in table order.
@@ -262,8 +285,8 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     -------
     SimulationResult
     """
-    sc = scenario or Scenario()
     cal = calibration
+    sc = (scenario or Scenario()).for_machine(cal)
     # Terms of engine speed alone (pump flow, Willans coefficients, full-load curve, travel speed at full
     # displacement) and of displacement alone (HST curve) are evaluated on their own axis and broadcast
     # only where they meet: a 1001 x 1001 map evaluates each curve on 1001 points and allocates only

@@ -38,7 +38,7 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     frames = []
     for order, sc in enumerate(scenarios):
         opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm)
-        frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order))
+        frames.append(field_economics(opt, sc, calibration).assign(scenario=sc.name, scenario_order=order))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.
     ref = np.tile(frames[0]["fuel_l_per_ha"].to_numpy(), len(frames))
