@@ -43,8 +43,9 @@ def _datasets(args, cal=None):
     """The default datasets with the machine and any tables given on the command line put in their place.
 
     Without ``--machine`` the machine is that of the calibration ``cal`` when it carries one. Tables
-    are read against the machine (sprocket, sensor ranges); the study's tables still in use with
-    another machine are reported on standard error.
+    are read against the machine (sprocket, sensor ranges). Without a calibration, the study's tables
+    still in use with another machine and ratings the full-load curve contradicts are reported on
+    standard error.
     """
     ds = datasets.default_datasets()
     if getattr(args, "machine", None):
@@ -58,6 +59,8 @@ def _datasets(args, cal=None):
         path = getattr(args, key, None)
         if path:
             ds = ds.with_table(key, datasets.LOADERS[key](path, **datasets.loader_options(key, ds.machine)), str(path))
+    if cal is not None:  # only the field table is read against a calibration: its provenance tells the rest
+        return ds
     for flag in full_load_flags(ds.machine, ds.full_load):
         print(f"warning: {flag}", file=sys.stderr)
     borrowed = ds.borrowed_tables()
