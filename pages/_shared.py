@@ -16,6 +16,7 @@ from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
+from collector_model.identify.machine import machine_mismatch
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.model.simulation import Scenario
 from collector_model.plots import figures
@@ -121,6 +122,14 @@ def sidebar_status():
                        f"hydraulic engine power: {wb.hydraulic_engine_power})")
         if wb.calibration.overridden:
             st.warning("Overridden by hand: " + ", ".join(wb.calibration.overridden))
+        if wb.pending:
+            st.warning("Staged uploads are not in use yet (see the Data page).")
+        borrowed = wb.datasets.borrowed_tables()
+        if borrowed:
+            st.caption("Still the study's defaults with this machine: " + ", ".join(borrowed))
+        mismatch = machine_mismatch(wb.calibration, wb.datasets.machine)
+        if mismatch:
+            st.warning(mismatch.split(" (")[0] + ": see the Calibration page.")
 
 
 def scenario_number(container, name, value=None, **kwargs):

@@ -13,8 +13,10 @@ NOT_IN_FILE = "(not in the file)"
 S.page_header(
     "Data",
     "Each table is read from CSV (comma, semicolon or tab separated; decimal comma accepted), its columns matched "
-    "to the model's names and converted to canonical units. A valid upload recalibrates the model; a file with "
-    "a problem is refused with the file, column and row named, and the data in use stays as it was.",
+    "to the model's names and converted to canonical units. Uploads are staged: the machine specification and "
+    "the tables are read together, against the machine, and the model is recalibrated as soon as the set is "
+    "consistent, whatever the order of the uploads. A file with a problem is refused with the file, column and "
+    "row named, and the data in use stays as it was.",
 )
 
 
@@ -90,8 +92,9 @@ def upload_section(key, dtype):
             st.session_state[attempt_key] = {"signature": signature, "error": None}
             S.set_workbench(new)
             kept = new.calibration.overridden
-            S.flash(f"`{name}` is now the {dtype.title.lower()}; the model was recalibrated"
-                    + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))
+            if not new.pending:
+                S.flash(f"`{name}` is now the {dtype.title.lower()}; the model was recalibrated"
+                        + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))
             st.rerun()
     attempt = st.session_state[attempt_key]
     if attempt["error"]:
@@ -99,6 +102,8 @@ def upload_section(key, dtype):
         st.caption("The data and calibration in use are unchanged.")
     elif S.get_workbench().datasets.sources.get(key) == preview.name:
         st.success(f"`{preview.name}` is in use.")
+    elif getattr(S.get_workbench().uploads.get(key), "name", None) == preview.name:
+        st.info(f"`{preview.name}` is staged: it is used once the set of uploads is consistent (see above).")
     else:
         st.info(f"`{preview.name}` is not in use any more (another table was put in its place). "
                 "Remove it and upload it again to use it.")
@@ -120,7 +125,8 @@ def machine_section(wb):
     with left:
         S.table(workbench.machine_table(wb.datasets.machine), "machine_in_use.csv", "machine_table")
     uploaded = st.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
-    if uploaded is None or S.get_workbench().datasets.sources.get("machine") == uploaded.name:
+    staged = getattr(S.get_workbench().uploads.get("machine"), "name", None)
+    if uploaded is None or uploaded.name in (staged, S.get_workbench().datasets.sources.get("machine")):
         return
     S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), uploaded.getvalue(), uploaded.name),
                    "Reading the specification and recalibrating the model...",
@@ -129,6 +135,17 @@ def machine_section(wb):
 
 
 wb = S.get_workbench()
+if wb.pending:
+    st.error(f"Staged uploads not in use yet: {wb.pending}")
+    st.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
+               "the one named); the model is recalibrated as soon as the set is consistent.")
+    if st.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
+        S.set_workbench(workbench.discard_pending(wb))
+        st.rerun()
+borrowed = wb.datasets.borrowed_tables()
+if borrowed:
+    st.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
+               + ", ".join(borrowed) + ". Upload this machine's to replace them.", icon=":material/warning:")
 tabs = st.tabs([*(t.title for t in DATASET_TYPES.values()), "Machine specification"])
 with tabs[-1]:
     machine_section(wb)

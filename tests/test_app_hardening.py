@@ -55,7 +55,7 @@ GOOD = default_calibration().to_json()
 
 
 @pytest.mark.parametrize("text,pattern", [
-    (GOOD.replace('"schema_version": 1', '"schema_version": 7'), r"schema version 7 is newer"),
+    (GOOD.replace('"schema_version": 2', '"schema_version": 7'), r"schema version 7 is newer"),
     (GOOD[:200], r"not valid JSON"),
     (json.dumps({**json.loads(GOOD), "hydraulic_efficiency": [0.7]}), r"'hydraulic_efficiency' must be a finite number"),
     ("\x00\x01binary", r"not valid JSON"),

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
 
+from collector_model.dashboard import staging
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.identify.calibration import (
@@ -101,6 +102,13 @@ class Workbench:
         File name of the calibration JSON the calibration in use was restored from.
     token : str
         Fingerprint of ``datasets``.
+    uploads : dict
+        ``{key: staging.Upload}``: the files given so far (tables and machine), kept as given.
+    uploads_in_use : dict
+        The uploads ``datasets`` was read from.
+    pending : str or None
+        Why the uploads are not in use yet (the set read against its machine does not calibrate);
+        None when ``datasets`` is the uploads' set.
     """
 
     datasets: Datasets
@@ -110,6 +118,9 @@ class Workbench:
     hydraulic_engine_power: str = "given"
     restored_from: str | None = None
     token: str = ""
+    uploads: dict = field(default_factory=dict)
+    uploads_in_use: dict = field(default_factory=dict)
+    pending: str | None = None
 
     @property
     def identified(self):
@@ -154,8 +165,35 @@ def active_overrides(calibration):
     return {k: parameter_value(calibration, k) for k in calibration.overridden if k in OVERRIDABLE}
 
 
-def _rebuild(wb, datasets):
-    return build(datasets, wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
+def _rebuild(wb, uploads):
+    """Read ``uploads`` against their machine and calibrate them (raises InputError); the new state in use."""
+    new = build(staging.read_set(uploads), wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
+    return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None)
+
+
+def stage(wb, uploads, newest=None):
+    """Read the whole set of ``uploads`` against its machine and recalibrate once it is consistent.
+
+    Returns the new Workbench in use, or, when the set cannot be read or calibrated yet (for
+    example the machine specification came before this machine's tables), ``wb`` with the uploads
+    kept and :attr:`Workbench.pending` saying why: the data in use stay as they were. The reason
+    names the ``newest`` upload's own problem when it has one with the data in use.
+    """
+    try:
+        return _rebuild(wb, uploads)
+    except InputError as exc:
+        reason = exc
+    if newest is not None and {**wb.uploads_in_use, newest: uploads[newest]} != uploads:
+        try:
+            _rebuild(wb, {**wb.uploads_in_use, newest: uploads[newest]})
+        except InputError as exc:
+            reason = exc
+    return replace(wb, uploads=uploads, pending=str(reason))
+
+
+def discard_pending(wb):
+    """Drop the uploads that are not in use (back to the uploads of the data in use)."""
+    return replace(wb, uploads=wb.uploads_in_use, pending=None)
 
 
 @dataclass(frozen=True)
@@ -190,30 +228,31 @@ def preview_upload(data, name, key):
 
 
 def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L):
-    """Replace table ``key`` with an uploaded CSV (bytes) and recalibrate.
+    """Stage an uploaded CSV (bytes) as table ``key`` and recalibrate once the set is consistent (:func:`stage`).
 
-    Manual overrides in force are kept. Returns the new :class:`Workbench`; raises InputError
-    (naming file, column and row) when the file or the recalibration fails, leaving ``wb`` as it was.
+    Manual overrides in force are kept. Raises InputError (naming file, column and row) when the
+    file cannot be read against the machine of the uploads, leaving ``wb`` as it was.
     """
     if key not in LOADERS:
         raise InputError(f"unknown dataset type '{key}'", expected=f"one of {', '.join(LOADERS)}")
-    mapping = {k: v for k, v in (column_map or {}).items()}
-    # sprocket speed missing from a field table is derived with this machine's sprocket
-    extra = {"sprocket_pitch_diameter_mm": wb.datasets.machine.sprocket_pitch_diameter_mm} if key == "field" else {}
-    frame = LOADERS[key](bytes(data), name=name, column_map=mapping, units=units or {},
-                         fuel_density_kg_per_l=fuel_density_kg_per_l, **extra)
-    return apply_table(wb, key, frame, frame.attrs.get("source", name))
+    upload = staging.Upload(key, name, bytes(data), dict(column_map or {}), dict(units or {}), fuel_density_kg_per_l)
+    staging.read_upload(upload, staging.read_machine(wb.uploads))
+    return stage(wb, {**wb.uploads, key: upload}, key)
 
 
 def apply_machine_spec(wb, data, name):
-    """Use a machine specification TOML (bytes) and recalibrate; raises InputError, leaving ``wb`` as it was."""
-    return apply_table(wb, "machine", MachineSpec.from_toml(bytes(data), name), name)
+    """Stage a machine specification TOML (bytes): the tables are read again against it (:func:`stage`).
+
+    Raises InputError when the specification cannot be read, leaving ``wb`` as it was.
+    """
+    MachineSpec.from_toml(bytes(data), name)
+    return stage(wb, {**wb.uploads, "machine": staging.Upload("machine", name, bytes(data))}, "machine")
 
 
 def apply_table(wb, key, frame, source):
-    """Replace table ``key`` with an already validated DataFrame and recalibrate (raises InputError)."""
+    """Use an already validated DataFrame as table ``key`` and recalibrate now (raises InputError, ``wb`` untouched)."""
     try:
-        return _rebuild(wb, wb.datasets.with_table(key, frame, source))
+        return _rebuild(wb, {**wb.uploads_in_use, key: staging.Upload(key, source, frame=frame)})
     except InputError as exc:
         if exc.file:
             raise
@@ -221,9 +260,8 @@ def apply_table(wb, key, frame, source):
 
 
 def restore_default(wb, key):
-    """Put the embedded default table (or, for ``"machine"``, specification) back and recalibrate."""
-    defaults = default_datasets()
-    return _rebuild(wb, wb.datasets.with_table(key, getattr(defaults, key), defaults.sources[key]))
+    """Put the embedded default table (or, for ``"machine"``, specification) back and recalibrate (:func:`stage`)."""
+    return stage(wb, {k: v for k, v in wb.uploads.items() if k != key})
 
 
 def set_options(wb, willans_source, hydraulic_engine_power):
@@ -232,7 +270,8 @@ def set_options(wb, willans_source, hydraulic_engine_power):
         raise InputError(f"unknown calibration options {willans_source!r}, {hydraulic_engine_power!r}",
                          expected=f"Willans source in {', '.join(WILLANS_SOURCES)}; "
                                   f"hydraulic engine power in {', '.join(HYDRAULIC_ENGINE_POWER)}")
-    return build(wb.datasets, willans_source, hydraulic_engine_power, active_overrides(wb.calibration))
+    new = build(wb.datasets, willans_source, hydraulic_engine_power, active_overrides(wb.calibration))
+    return replace(new, uploads=wb.uploads, uploads_in_use=wb.uploads_in_use, pending=wb.pending)
 
 
 def set_overrides(wb, values, rel_tol=1e-9):
