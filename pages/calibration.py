@@ -4,6 +4,7 @@ import streamlit as st
 
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
+from collector_model.identify.machine import machine_mismatch
 from pages import _shared as S
 
 S.page_header(
@@ -23,6 +24,11 @@ else:
                f"{wb.hydraulic_engine_power}).")
 if cal.overridden:
     st.warning("Overridden by hand: " + ", ".join(cal.overridden), icon=":material/edit:")
+mismatch = machine_mismatch(cal, wb.datasets.machine)
+if mismatch:
+    st.warning(mismatch[0].upper() + mismatch[1:] + ".", icon=":material/warning:")
+if "borrowed" in cal.provenance:
+    st.warning(f"Borrowed: {cal.provenance['borrowed']}.", icon=":material/warning:")
 
 st.header("Options")
 with st.form("calibration_options"):

@@ -5,6 +5,7 @@ import streamlit as st
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
+from collector_model.identify.machine import machine_mismatch
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
 from collector_model.plots import figures
 from pages import _shared as S
@@ -25,11 +26,16 @@ except InputError as exc:
     st.error(str(exc))
     st.stop()
 
-metrics = workbench.metrics_table(result)
+study = workbench.is_study_machine(wb.datasets.machine)
+metrics = workbench.metrics_table(result, study)
+mismatch = machine_mismatch(wb.calibration, wb.datasets.machine)
+if mismatch:
+    st.warning(mismatch[0].upper() + mismatch[1:] + ".", icon=":material/warning:")
 cols = st.columns(len(metrics))
 for col, row in zip(cols, metrics.itertuples(), strict=True):
-    col.metric(f"{row.quantity}: R²", f"{row.r2:.3f}", help=f"article: R² {row.article_r2:.3f}")
-    col.metric(f"{row.quantity}: MAPE", f"{row.mape_pct:.2f} %", help=f"article: MAPE {row.article_mape_pct:.2f} %")
+    col.metric(f"{row.quantity}: R²", f"{row.r2:.3f}", help=f"article: R² {row.article_r2:.3f}" if study else None)
+    col.metric(f"{row.quantity}: MAPE", f"{row.mape_pct:.2f} %",
+               help=f"article: MAPE {row.article_mape_pct:.2f} %" if study else None)
 
 infeasible = int((~result.pairs["feasible"]).sum())
 if infeasible:
@@ -40,7 +46,7 @@ S.show_figure(figures.validation_figure(result), "validation")
 st.subheader("Metrics")
 st.caption("n, R² (squared correlation) and R² as coefficient of determination, MAPE [%], RMSE and bias "
            "(simulated - measured, in the quantity's unit), regression slope and intercept; the article's published "
-           "R² and MAPE beside them.")
+           "R² and MAPE beside them for the study's machine.")
 S.table(metrics, "validation_metrics.csv", "metrics")
 
 st.subheader("Measured and simulated pairs")
@@ -53,13 +59,14 @@ st.caption("The standard's general tractor fuel model, given the same simulated 
            "PTO power; the collector's rated engine power stands in for it.")
 st.code("\n".join(ASABE_EQUATIONS), language=None)
 st.caption(f"Source: {ASABE_SOURCE}")
+machine = wb.calibration.machine or wb.datasets.machine  # the calibration's machine when it carries one
 a1, a2, a3 = st.columns(3)
 rated_power = a1.number_input("Rated power P_rated [kW]", min_value=0.1, max_value=500.0,
-                              value=float(wb.datasets.machine.rated_power_kw), step=0.1, key="asabe_rated_power",
-                              help=f"Machine specification: {wb.datasets.machine.rated_power_kw:g} kW")
+                              value=float(machine.rated_power_kw), step=0.1, key="asabe_rated_power",
+                              help=f"Machine specification: {machine.rated_power_kw:g} kW")
 rated_speed = a2.number_input("Rated engine speed N_rated [rpm]", min_value=100.0, max_value=6000.0,
-                              value=float(wb.datasets.machine.rated_speed_rpm), step=10.0, key="asabe_rated_speed",
-                              help=f"Machine specification: {wb.datasets.machine.rated_speed_rpm:g} rpm")
+                              value=float(machine.rated_speed_rpm), step=10.0, key="asabe_rated_speed",
+                              help=f"Machine specification: {machine.rated_speed_rpm:g} rpm")
 density = S.scenario_number(a3, "fuel_density_kg_per_l", key="asabe_density", help="Converts the standard's L/h to kg/h")
 try:
     with st.spinner("Computing the ASABE baseline..."):

@@ -388,11 +388,19 @@ def validation_result(cal, field_tests):
     return validation.validate(cal, field_tests)
 
 
-def metrics_table(result):
-    """Validation metrics with the article's published R2 and MAPE beside them."""
+def is_study_machine(machine):
+    """Whether a machine specification is the study's (the article's published targets apply to it only)."""
+    return machine == MachineSpec.from_toml()
+
+
+def metrics_table(result, study=True):
+    """Validation metrics, with the article's published R2 and MAPE beside them for the study's machine
+    (``study``; NaN for another machine, whose data the article did not see)."""
     df = result.metrics_frame()
     keys = list(result.metrics)
     df.insert(1, "key", keys)
+    if not study:
+        return df.assign(article_r2=np.nan, article_mape_pct=np.nan)
     df["article_r2"] = [ARTICLE_TARGETS.get(k, (np.nan, np.nan))[0] for k in keys]
     df["article_mape_pct"] = [ARTICLE_TARGETS.get(k, (np.nan, np.nan))[1] for k in keys]
     return df
@@ -562,7 +570,7 @@ __all__ = [
     "ARTICLE_TARGETS", "HYDRAULIC_ENGINE_POWER", "MAP_AXES", "MapBundle", "MapRequest", "PARAMETER_LABELS",
     "UploadPreview", "WILLANS_SOURCES", "Workbench", "active_overrides", "apply_table", "apply_upload",
     "build", "calibration_summary", "compute_maps", "engine_flags", "engine_table", "initial_workbench",
-    "map_table", "metrics_table", "optimal_table", "parameter_table", "parameter_value", "preview_upload",
+    "is_study_machine", "map_table", "metrics_table", "optimal_table", "parameter_table", "parameter_value", "preview_upload",
     "provenance_table", "regression_tables", "reset_overrides", "restore_calibration", "restore_default",
     "set_options", "set_overrides", "validation_result",
 ]
