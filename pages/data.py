@@ -109,6 +109,27 @@ def upload_section(key, dtype):
                 "Remove it and upload it again to use it.")
 
 
+def machine_form(wb):
+    current = wb.datasets.machine
+    with st.form("machine_form"):
+        st.caption("Every constant the model reads, with its unit and bounds; optional ones may stay empty (the "
+                   "study's default or the full-load curve is used, and labelled so).")
+        cols = st.columns(3)
+        values = {}
+        for i, (name, label, lo, hi, required, help_text) in enumerate(workbench.machine_fields()):
+            value = getattr(current, name)
+            values[name] = cols[i % 3].number_input(label + ("" if required else " (optional)"), min_value=lo,
+                                                    max_value=hi, value=value, format="%.4g", key=f"machine_{name}",
+                                                    help=help_text)
+        submitted = st.form_submit_button("Use this specification", type="primary", icon=":material/check:")
+    if submitted:
+        S.apply_action(lambda: workbench.apply_machine_values(S.get_workbench(), values),
+                       "Reading the specification against the tables...",
+                       lambda new: "The edited specification is staged: see above." if new.pending
+                       else "The edited specification is in use; the model was recalibrated.",
+                       "The machine and calibration in use are unchanged.")
+
+
 def machine_section(wb):
     source = str(wb.datasets.sources.get("machine", ""))
     st.markdown(f"**In use:** `{source}`")
@@ -124,6 +145,8 @@ def machine_section(wb):
                   disabled=source.startswith("default:"), icon=":material/restore:")
     with left:
         S.table(workbench.machine_table(wb.datasets.machine), "machine_in_use.csv", "machine_table")
+    with st.expander("Edit the specification"):
+        machine_form(wb)
     uploaded = st.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
     staged = getattr(S.get_workbench().uploads.get("machine"), "name", None)
     if uploaded is None or uploaded.name in (staged, S.get_workbench().datasets.sources.get("machine")):

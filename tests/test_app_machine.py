@@ -6,6 +6,9 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
+from collector_model.dashboard import workbench
+from collector_model.errors import InputError
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "data" / "examples" / "second_machine"
 TABLES = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
@@ -69,3 +72,21 @@ def test_every_page_renders_on_the_machine_with_its_ranges(machine_last, page):
         assert (speed.min, speed.max) == (1100.0, 3000.0) and tuple(speed.value) == (1900.0, 2800.0)
     if page == "validation":
         assert at.number_input(key="asabe_rated_power").value == 36.0
+
+
+def test_spec_edit_form_stages_the_machine():
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
+    at.run()
+    open_page(at, "data")
+    at.number_input(key="machine_sprocket_pitch_diameter_mm").set_value(200.0)
+    [submit] = [b for b in at.button if b.label == "Use this specification"]
+    submit.click().run()
+    assert not at.exception, [e.value for e in at.exception]
+    wb = at.session_state["workbench"]
+    assert wb.datasets.machine.sprocket_pitch_diameter_mm == 200.0 and wb.datasets.machine.idle_speed_rpm == 1000.0
+    assert wb.calibration.sprocket_pitch_diameter_mm == 200.0 and not wb.pending
+    # an optional constant left empty is left out; a required one is refused, the state kept
+    values = {name: getattr(wb.datasets.machine, name) for name, *_ in workbench.machine_fields()}
+    assert workbench.apply_machine_values(wb, {**values, "idle_speed_rpm": None}).datasets.machine.idle_speed_rpm is None
+    with pytest.raises(InputError, match="lacks rated_power_kw"):
+        workbench.apply_machine_values(wb, {**values, "rated_power_kw": None})

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 
 import numpy as np
 import pandas as pd
@@ -321,6 +321,24 @@ def machine_table(machine):
                           "unit": p.unit, "given": values[name] is not None} for name, p in parameters(MachineSpec).items()])
 
 
+def machine_fields():
+    """Editor rows of the machine specification: ``(field, label with unit, min, max, required, help)``,
+    from the fields' metadata (exclusive lower bounds nudged inside)."""
+    rows = []
+    for f in fields(MachineSpec):
+        p = f.metadata["parameter"]
+        low, high, inclusive = p.bounds
+        rows.append((f.name, p.labelled, float(low) if inclusive else float(low) + 1e-3, float(high),
+                     f.default is MISSING, p.help or f"[{p.key[0]}] {p.key[1]} in the TOML file"))
+    return rows
+
+
+def apply_machine_values(wb, values, name="specification edited on the Data page"):
+    """Stage a machine specification from editor values ``{field: number or None}`` (raises InputError)."""
+    spec = MachineSpec.from_values({k: v for k, v in values.items() if v is not None}, name)
+    return apply_machine_spec(wb, spec.to_toml().encode("utf-8"), name)
+
+
 def calibration_summary(cal):
     """Every scalar of a calibration with its unit, one row each (for display and CSV export)."""
     w = cal.willans
@@ -568,7 +586,8 @@ def optimal_table(bundle):
 
 __all__ = [
     "ARTICLE_TARGETS", "HYDRAULIC_ENGINE_POWER", "MAP_AXES", "MapBundle", "MapRequest", "PARAMETER_LABELS",
-    "UploadPreview", "WILLANS_SOURCES", "Workbench", "active_overrides", "apply_table", "apply_upload",
+    "UploadPreview", "WILLANS_SOURCES", "Workbench", "active_overrides", "apply_machine_values", "apply_table",
+    "apply_upload", "machine_fields",
     "build", "calibration_summary", "compute_maps", "engine_flags", "engine_table", "initial_workbench",
     "is_study_machine", "map_table", "metrics_table", "optimal_table", "parameter_table", "parameter_value", "preview_upload",
     "provenance_table", "regression_tables", "reset_overrides", "restore_calibration", "restore_default",
