@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
@@ -34,7 +35,7 @@ MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]
 
 
-#: Quantities a map PNG can show (SimulationResult attributes; figures.MAP_QUANTITIES knows each).
+#: Quantities a map PNG can show (SimulationResult attributes; plots.MAP_QUANTITIES knows each).
 PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "load_factor", "travel_speed_m_per_s",
                   "hydraulic_share", "load_reserve_kw", "relief_engine_power_kw"]
 
@@ -236,13 +237,12 @@ def cmd_map(args):
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
     _emit(frame[columns], args.out)
     if args.png:
-        from collector_model import export
-        from collector_model.plots import figures
+        from collector_model import export, plots
 
-        key = next(k for k, spec in figures.MAP_QUANTITIES.items() if spec[0] == args.quantity)
+        key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == args.quantity)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
                                                                          (float(speeds[0]), float(speeds[-1])))
-        fig = figures.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
+        fig = plots.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
         Path(args.png).write_bytes(export.figure_png_bytes(fig))
     return 0
 
@@ -253,7 +253,7 @@ def cmd_optimum(args):
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     search, step = _search(args, cal)
     if args.set_speed:
-        table = governor.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
+        table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
     else:
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step)
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
@@ -273,7 +273,7 @@ def cmd_compare(args):
     cal = _calibration(args)
     scenarios = [load_scenario(p) for p in args.scenarios]
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    table = studies.compare_scenarios(scenarios, travel, cal, *_search(args, cal))
+    table = studies.compare_scenarios(scenarios, travel, cal, *_search(args, cal), limits_from_args(args))
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -288,9 +288,9 @@ def cmd_duty_cycle(args):
     if (args.segments is None) == (args.log is None):
         raise InputError("give either a segments CSV or --log LOG.csv", expected="exactly one of the two")
     if args.log:
-        from collector_model.fieldlogs import logs
+        from collector_model import fieldlogs
 
-        filtered = logs.filter_log(logs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
+        filtered = fieldlogs.filter_log(fieldlogs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
         result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)
         shown = ["time_s", "engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "measured_fuel_rate_kg_per_h",
                  "feasible"]
@@ -413,6 +413,7 @@ def build_parser():
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
     _add_search_option(p)
+    add_limit_options(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
@@ -436,6 +437,7 @@ def build_parser():
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_regression)
 
+    add_design_parser(sub)
     add_logs_parser(sub)
     return parser
 

@@ -42,6 +42,7 @@ from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
 from collector_model.studies import analysis, ranges
+from collector_model.studies.analysis import MAP_AXES
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
@@ -425,9 +426,6 @@ def metrics_table(result, study=True):
 
 
 #: Second axis of a map: key -> label.
-MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
-
-
 @dataclass(frozen=True)
 class MapRequest:
     """A map grid: engine speed [rpm] range x second axis range, ``resolution`` points each way.

@@ -10,9 +10,9 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.inputs.embedded import DATA_DIR
 from collector_model.parameters import parameter, parameters
 
-DATA_DIR = Path(__file__).resolve().parents[2] / "data"
 #: The study's machine, in ``DATA_DIR``.
 MACHINE_SPEC_FILE = "machine_spec.toml"
 #: Fields written in the file as a range ``[low, high]`` of which the model reads the upper end.

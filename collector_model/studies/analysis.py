@@ -9,9 +9,13 @@ import pandas as pd
 from scipy import stats
 
 from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies import ranges
+from collector_model.studies.limits import allowed_points
 
+#: Second axis of a map (the first is engine speed): key -> axis title with unit.
+MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
 
 def parse_range(text, name="range"):
     """Parse ``START:STOP:STEP`` (inclusive of STOP when it falls on a step) into an array."""
@@ -44,7 +48,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
 
 
 def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=None,
-                           engine_speed_step_rpm=1.0):
+                           engine_speed_step_rpm=1.0, limits=None):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
     Every engine speed of the range (at ``engine_speed_step_rpm``) is simulated at once; for each
@@ -62,17 +66,35 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
+    limits : OperatingLimits, optional
+        Only points meeting these limits (minimum flow, load margin, no stall risk) are candidates.
 
     Returns
     -------
     pandas.DataFrame
         One row per travel speed; ``feasible`` is False (and values NaN) where no engine speed in the
-        range can reach the travel speed within full load.
+        range can reach the travel speed within full load (and the limits).
     """
     lo, hi = check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration)
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v)
+    sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
+    return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits))
+
+
+def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
+                           set_speed_range_rpm=None, set_speed_step_rpm=1.0):
+    """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
+
+    Parameters as :func:`fuel_optimal_operation` plus the governor ``droop``
+    (:class:`~collector_model.model.governor.GovernorDroop`), with lever settings [rpm] in place of actual
+    engine speeds; the result gains ``set_engine_speed_rpm``.
+    """
+    lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
+    settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
+    v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
+    sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
+    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
 
 
 def map_travel_speeds(result, n_points=101):
@@ -102,7 +124,7 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, cali
     return lo, hi
 
 
-def optimum_table(sim, travel_speed_m_per_s, extra=None):
+def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):
     """Lowest-fuel feasible point of each row of a (travel speed x engine speed) simulation.
 
     Parameters
@@ -113,9 +135,11 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None):
         The travel speed of each row [m/s].
     extra : dict, optional
         Further ``name: array`` of the simulation's shape to report at the optimum.
+    allowed : ndarray of bool, optional
+        Candidate points (default: the feasible ones).
     """
     v = travel_speed_m_per_s
-    fuel = np.where(sim.feasible, sim.fuel_rate_kg_per_h, np.inf)
+    fuel = np.where(sim.feasible if allowed is None else allowed, sim.fuel_rate_kg_per_h, np.inf)
     best = np.argmin(fuel, axis=1)
     rows = np.arange(v.size)
     ok = np.isfinite(fuel[rows, best])
@@ -191,5 +215,5 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
     return RegressionSummary(pd.DataFrame(coef_rows), pd.DataFrame(model_rows))
 
 
-__all__ = ["Scenario", "fuel_optimal_operation", "map_regression_summary", "parse_range", "simulate_map",
+__all__ = ["MAP_AXES", "Scenario", "fuel_optimal_operation", "map_regression_summary", "parse_range", "simulate_map",
            "simulate_travel_speed_map"]

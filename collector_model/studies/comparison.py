@@ -14,7 +14,7 @@ from collector_model.studies.analysis import fuel_optimal_operation
 
 
 def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=None,
-                      engine_speed_step_rpm=1.0):
+                      engine_speed_step_rpm=1.0, limits=None):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
     Parameters
@@ -28,6 +28,8 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
         Engine speeds searched [rpm];
         when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float
+    limits : OperatingLimits, optional
+        Limits every operating point must meet (see :func:`~collector_model.studies.analysis.fuel_optimal_operation`).
 
     Returns
     -------
@@ -37,7 +39,8 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     """
     frames = []
     for order, sc in enumerate(scenarios):
-        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm)
+        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm,
+                                     limits)
         frames.append(field_economics(opt, sc, calibration).assign(scenario=sc.name, scenario_order=order))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.
@@ -62,6 +65,12 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     -------
     (pandas.DataFrame, dict)
         Per-condition fuel rates, and metrics (``calibrated``, ``asabe``) against the measured fuel.
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     f = field_tests
     sim = simulate_at_travel_speed(f["engine_speed_rpm"].to_numpy(float), f["travel_speed_m_per_s"].to_numpy(float),
@@ -81,6 +90,12 @@ def asabe_fuel_map(result, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_
     """ASABE D497.7 fuel rate [kg/h] at every point of a simulated map, from its engine speed and power.
 
     NaN where the map point is infeasible, so the baseline is compared only where the machine can run.
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     fuel = asabe_fuel_rate(result.engine_speed_rpm, result.engine_power_kw, rated_power_kw, rated_speed_rpm,
                            fuel_density_kg_per_l)
