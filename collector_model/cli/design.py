@@ -9,7 +9,6 @@ from __future__ import annotations
 from pathlib import Path
 
 from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
-from collector_model.studies import analysis
 from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
 from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR, OperatingLimits
 
@@ -22,11 +21,9 @@ def cmd_optimise_design(args):
     base = cli._scenario(args)
     profile = read_work_profile(args.profile)
     min_flow = default_min_flow_l_per_min(ds.field) if args.min_flow_l_per_min is None else args.min_flow_l_per_min
-    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
-    step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
+    search, step = cli._search(args, cal)
     problem = DesignProblem(base, tuple(parse_vary(v) for v in args.vary), profile, cal,
-                            OperatingLimits(min_flow, args.max_load_factor), (float(speeds[0]), float(speeds[-1])), step,
-                            args.pump)
+                            OperatingLimits(min_flow, args.max_load_factor), search, step, args.pump)
     result = optimise_design(problem, seed=args.seed)
     if args.out:
         Path(args.out).write_text(result.to_toml(Path(str(args.profile)).name), encoding="utf-8")
