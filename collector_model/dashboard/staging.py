@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import pandas as pd
 
 from collector_model.inputs.datasets import DATASET_TYPES, LOADERS, default_datasets, loader_options
-from collector_model.inputs.spec import MachineSpec
+from collector_model.inputs.spec import MachineSpec, study_machine
 
 
 @dataclass(frozen=True, eq=False)  # compared by identity: a staged upload is the same file or another
@@ -49,7 +49,7 @@ class Upload:
 def read_machine(uploads):
     """The machine specification of a set of uploads: the uploaded one, else the study's."""
     up = uploads.get("machine")
-    return MachineSpec.from_toml() if up is None else MachineSpec.from_toml(up.data, up.name)
+    return study_machine() if up is None else MachineSpec.from_toml(up.data, up.name)
 
 
 def read_upload(upload, machine):

@@ -37,7 +37,7 @@ from collector_model.inputs.datasets import (
     match_columns,
     read_csv_text,
 )
-from collector_model.inputs.spec import MachineSpec
+from collector_model.inputs.spec import MachineSpec, study_machine
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
@@ -409,7 +409,7 @@ def validation_result(cal, field_tests):
 
 def is_study_machine(machine):
     """Whether a machine specification is the study's (the article's published targets apply to it only)."""
-    return machine == MachineSpec.from_toml()
+    return machine == study_machine()
 
 
 def metrics_table(result, study=True):

@@ -21,7 +21,7 @@ import pandas as pd
 from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.inputs.columns import match_headers, normalise_header
-from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
+from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec, study_machine
 from collector_model.inputs.text import NULL_VALUES, decode_text, header_cells, sniff_format, source_bytes, source_name
 from collector_model.inputs.units import check_fuel_density, column_units
 
@@ -358,7 +358,7 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=None, **kwarg
     if "field" not in df:
         df.insert(0, "field", "all")
     if "sprocket_speed_rpm" not in df:
-        diameter = sprocket_pitch_diameter_mm or MachineSpec.from_toml().sprocket_pitch_diameter_mm
+        diameter = sprocket_pitch_diameter_mm or study_machine().sprocket_pitch_diameter_mm
         df["sprocket_speed_rpm"] = sprocket_speed_from_travel_speed(df["travel_speed_m_per_s"], diameter)
     if "hydraulic_power_kw" not in df:
         df["hydraulic_power_kw"] = hydraulic_power(df["pump_pressure_bar"], df["pump_flow_l_per_min"])
@@ -440,7 +440,7 @@ class Datasets:
     full_load: pd.DataFrame
     hst_reference: pd.DataFrame
     sources: dict = field(default_factory=dict)
-    machine: MachineSpec = field(default_factory=MachineSpec.from_toml)
+    machine: MachineSpec = field(default_factory=study_machine)
 
     def with_table(self, key, frame, source):
         """A copy with one table (or, with key ``"machine"``, the machine specification) replaced."""
@@ -450,14 +450,17 @@ class Datasets:
         """SHA-256 (hex) of the five tables' contents and the machine constants, whatever the files were called."""
         h = hashlib.sha256()
         for key in DATASET_TYPES:
-            h.update(key.encode())
-            h.update(getattr(self, key).to_csv(index=False).encode())
+            table = getattr(self, key)
+            for column in table.columns:  # numbers as their exact bytes, text cells joined
+                values = table[column].to_numpy()
+                h.update(f"\x1e{key}.{column}\x1f".encode())
+                h.update(values.tobytes() if values.dtype.kind == "f" else "\x1f".join(map(str, values)).encode())
         h.update(self.machine.to_toml().encode())
         return h.hexdigest()
 
     def borrowed_tables(self):
         """Titles of the study's default tables in use with another machine (lower case; empty for the study's)."""
-        if self.machine == MachineSpec.from_toml():
+        if self.machine == study_machine():
             return []
         return [t.title if t.title[:2].isupper() else t.title[0].lower() + t.title[1:] for key, t in DATASET_TYPES.items()
                 if str(self.sources.get(key, "default:")).startswith("default:")]

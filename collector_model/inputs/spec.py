@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import tomllib
 from dataclasses import MISSING, dataclass, fields
 from fractions import Fraction
@@ -190,6 +191,12 @@ class MachineSpec:
                 value = [0.0, value]
             tables.setdefault(table, {})[key] = value
         return tomli_w.dumps(tables)
+
+
+@functools.lru_cache(maxsize=1)
+def study_machine():
+    """The study's machine specification (``data/machine_spec.toml``), read once (a frozen, shared value)."""
+    return MachineSpec.from_toml()
 
 
 def _expected(key):
