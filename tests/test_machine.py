@@ -9,9 +9,10 @@ import pandas as pd
 import pytest
 
 from collector_model.cli.main import main
+from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration, calibrate
 from collector_model.identify.machine import full_load_flags, machine_mismatch
-from collector_model.inputs.datasets import DATA_DIR, default_datasets
+from collector_model.inputs.datasets import DATA_DIR, LOADERS, default_datasets, loader_options
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model import engine
 from collector_model.model.fieldwork import field_economics
@@ -159,3 +160,14 @@ def test_relief_width_and_variable_flow_follow_the_machine(default_cal):
     assert float(high.relief_engine_power_kw) - float(low.relief_engine_power_kw) == pytest.approx(extra, rel=1e-9)
     pumped = simulate(2300.0, 0.5, other, Scenario(pump="variable"))
     assert float(pumped.pump_flow_l_per_min) == 12.0
+
+
+def test_sensor_ranges_of_the_machine_bound_the_inputs(tmp_path):
+    hyd = pd.read_csv(DATA_DIR / "hydraulic_tests.csv").drop(columns=["hydraulic_power_kw"])
+    hyd = hyd.assign(pump_pressure_bar=252.0, pump_flow_l_per_min=5.0)
+    path = tmp_path / "h.csv"
+    hyd.to_csv(path, index=False)
+    with pytest.raises(InputError, match=r"column 'pump_pressure_bar'.*value 252 is outside.*<= 250"):
+        LOADERS["hydraulic"](path, **loader_options("hydraulic", STUDY))
+    wide = replace(STUDY, pressure_sensor_max_bar=400.0)  # a 0-400 bar sensor
+    assert (LOADERS["hydraulic"](path, **loader_options("hydraulic", wide))["pump_pressure_bar"] == 252.0).all()
