@@ -10,6 +10,7 @@ from collector_model.identify.calibration import (
     with_overrides,
 )
 from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.machine import full_load_flags, machine_mismatch
 from collector_model.identify.steps import Identification, Identified, field_engine_power, identify
 from collector_model.identify.uncertainty import (
     MonteCarloResult,
@@ -31,6 +32,6 @@ from collector_model.metrics import fit_metrics
 __all__ = [
     "OVERRIDABLE", "QUANTITIES", "Calibration", "CalibrationReport", "Identification", "Identified", "MonteCarloResult",
     "RegressionLine", "SensorAccuracy", "ValidationResult", "calibrate", "cross_validate_by_field", "default_calibration",
-    "deterministic_parameters", "field_engine_power", "fit_metrics", "fit_regression_line", "fuel_map_band", "identify",
-    "monte_carlo_calibration", "parameter_names", "validate", "willans_flags", "with_overrides",
+    "deterministic_parameters", "field_engine_power", "fit_metrics", "fit_regression_line", "fuel_map_band", "full_load_flags",
+    "identify", "machine_mismatch", "monte_carlo_calibration", "parameter_names", "validate", "willans_flags", "with_overrides",
 ]

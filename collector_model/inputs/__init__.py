@@ -25,6 +25,7 @@ from collector_model.inputs.datasets import (
     load_hst_reference_curve,
     load_hydraulic_tests,
     load_no_load_fuel,
+    loader_options,
     match_columns,
     read_csv_text,
     template_csv,
@@ -43,8 +44,8 @@ from collector_model.inputs.scenarios import (
 )
 from collector_model.inputs.spec import (
     MACHINE_SPEC_FILE,
-    MACHINE_UNITS,
     MachineSpec,
+    study_machine,
 )
 from collector_model.inputs.text import (
     NULL_VALUES,
@@ -88,7 +89,6 @@ __all__ = [
     "HYDRAULIC_TESTS",
     "LOADERS",
     "MACHINE_SPEC_FILE",
-    "MACHINE_UNITS",
     "MachineSpec",
     "NO_LOAD_FUEL",
     "NULL_VALUES",
@@ -108,6 +108,7 @@ __all__ = [
     "header_cells",
     "header_key",
     "load_dataset",
+    "loader_options",
     "load_field_tests",
     "load_full_load_curve",
     "load_hst_reference_curve",
@@ -127,6 +128,7 @@ __all__ = [
     "sniff_format",
     "source_bytes",
     "source_name",
+    "study_machine",
     "template_csv",
     "unit_aliases",
     "unit_from_header",

@@ -68,6 +68,7 @@ from collector_model.model.hydraulics import (
     theoretical_pump_flow,
 )
 from collector_model.model.simulation import (
+    MACHINE_FIELDS,
     MIN_OUTPUT_POWER_KW,
     QUANTITIES,
     REASON_LABELS,
@@ -78,6 +79,7 @@ from collector_model.model.simulation import (
 )
 
 __all__ = [
+    "MACHINE_FIELDS",
     "ASABE_EQUATIONS",
     "ASABE_SOURCE",
     "DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG",

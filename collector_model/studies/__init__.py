@@ -52,8 +52,20 @@ from collector_model.studies.limits import (
     limit_violations,
     peak_load_factor,
 )
+from collector_model.studies.ranges import (
+    engine_speed_span,
+    map_range,
+    search_range,
+    travel_speed_at,
+    travel_speed_range,
+)
 
 __all__ = [
+    "engine_speed_span",
+    "map_range",
+    "search_range",
+    "travel_speed_at",
+    "travel_speed_range",
     "BINDING_TOLERANCE",
     "CONSTRAINTS",
     "DEFAULT_MAX_LOAD_FACTOR",
