@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass, replace
+from dataclasses import MISSING, dataclass, field, fields, replace
 
 import numpy as np
 import pandas as pd
 
-from collector_model import defaults as D
+from collector_model.dashboard import staging
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.identify.calibration import (
@@ -37,11 +37,11 @@ from collector_model.inputs.datasets import (
     match_columns,
     read_csv_text,
 )
-from collector_model.inputs.spec import MachineSpec
+from collector_model.inputs.spec import MachineSpec, study_machine
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
-from collector_model.studies import analysis
+from collector_model.studies import analysis, ranges
 from collector_model.studies.analysis import MAP_AXES
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
@@ -78,12 +78,9 @@ ARTICLE_TARGETS = {
 
 def datasets_token(datasets):
     """Fingerprint of the five tables and their sources (hex text), used as a cache key."""
-    h = hashlib.sha256()
+    h = hashlib.sha256(datasets.digest().encode())
     for key in DATASET_TYPES:
-        h.update(key.encode())
         h.update(str(datasets.sources.get(key, "")).encode())
-        h.update(getattr(datasets, key).to_csv(index=False).encode())
-    h.update(datasets.machine.to_toml().encode())
     return h.hexdigest()
 
 
@@ -106,6 +103,13 @@ class Workbench:
         File name of the calibration JSON the calibration in use was restored from.
     token : str
         Fingerprint of ``datasets``.
+    uploads : dict
+        ``{key: staging.Upload}``: the files given so far (tables and machine), kept as given.
+    uploads_in_use : dict
+        The uploads ``datasets`` was read from.
+    pending : str or None
+        Why the uploads are not in use yet (the set read against its machine does not calibrate);
+        None when ``datasets`` is the uploads' set.
     """
 
     datasets: Datasets
@@ -115,6 +119,9 @@ class Workbench:
     hydraulic_engine_power: str = "given"
     restored_from: str | None = None
     token: str = ""
+    uploads: dict = field(default_factory=dict)
+    uploads_in_use: dict = field(default_factory=dict)
+    pending: str | None = None
 
     @property
     def identified(self):
@@ -159,8 +166,35 @@ def active_overrides(calibration):
     return {k: parameter_value(calibration, k) for k in calibration.overridden if k in OVERRIDABLE}
 
 
-def _rebuild(wb, datasets):
-    return build(datasets, wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
+def _rebuild(wb, uploads):
+    """Read ``uploads`` against their machine and calibrate them (raises InputError); the new state in use."""
+    new = build(staging.read_set(uploads), wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
+    return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None)
+
+
+def stage(wb, uploads, newest=None):
+    """Read the whole set of ``uploads`` against its machine and recalibrate once it is consistent.
+
+    Returns the new Workbench in use, or, when the set cannot be read or calibrated yet (for
+    example the machine specification came before this machine's tables), ``wb`` with the uploads
+    kept and :attr:`Workbench.pending` saying why: the data in use stay as they were. The reason
+    names the ``newest`` upload's own problem when it has one with the data in use.
+    """
+    try:
+        return _rebuild(wb, uploads)
+    except InputError as exc:
+        reason = exc
+    if newest is not None and {**wb.uploads_in_use, newest: uploads[newest]} != uploads:
+        try:
+            _rebuild(wb, {**wb.uploads_in_use, newest: uploads[newest]})
+        except InputError as exc:
+            reason = exc
+    return replace(wb, uploads=uploads, pending=str(reason))
+
+
+def discard_pending(wb):
+    """Drop the uploads that are not in use (back to the uploads of the data in use)."""
+    return replace(wb, uploads=wb.uploads_in_use, pending=None)
 
 
 @dataclass(frozen=True)
@@ -195,30 +229,31 @@ def preview_upload(data, name, key):
 
 
 def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L):
-    """Replace table ``key`` with an uploaded CSV (bytes) and recalibrate.
+    """Stage an uploaded CSV (bytes) as table ``key`` and recalibrate once the set is consistent (:func:`stage`).
 
-    Manual overrides in force are kept. Returns the new :class:`Workbench`; raises InputError
-    (naming file, column and row) when the file or the recalibration fails, leaving ``wb`` as it was.
+    Manual overrides in force are kept. Raises InputError (naming file, column and row) when the
+    file cannot be read against the machine of the uploads, leaving ``wb`` as it was.
     """
     if key not in LOADERS:
         raise InputError(f"unknown dataset type '{key}'", expected=f"one of {', '.join(LOADERS)}")
-    mapping = {k: v for k, v in (column_map or {}).items()}
-    # sprocket speed missing from a field table is derived with this machine's sprocket
-    extra = {"sprocket_pitch_diameter_mm": wb.datasets.machine.sprocket_pitch_diameter_mm} if key == "field" else {}
-    frame = LOADERS[key](bytes(data), name=name, column_map=mapping, units=units or {},
-                         fuel_density_kg_per_l=fuel_density_kg_per_l, **extra)
-    return apply_table(wb, key, frame, frame.attrs.get("source", name))
+    upload = staging.Upload(key, name, bytes(data), dict(column_map or {}), dict(units or {}), fuel_density_kg_per_l)
+    staging.read_upload(upload, staging.read_machine(wb.uploads))
+    return stage(wb, {**wb.uploads, key: upload}, key)
 
 
 def apply_machine_spec(wb, data, name):
-    """Use a machine specification TOML (bytes) and recalibrate; raises InputError, leaving ``wb`` as it was."""
-    return apply_table(wb, "machine", MachineSpec.from_toml(bytes(data), name), name)
+    """Stage a machine specification TOML (bytes): the tables are read again against it (:func:`stage`).
+
+    Raises InputError when the specification cannot be read, leaving ``wb`` as it was.
+    """
+    MachineSpec.from_toml(bytes(data), name)
+    return stage(wb, {**wb.uploads, "machine": staging.Upload("machine", name, bytes(data))}, "machine")
 
 
 def apply_table(wb, key, frame, source):
-    """Replace table ``key`` with an already validated DataFrame and recalibrate (raises InputError)."""
+    """Use an already validated DataFrame as table ``key`` and recalibrate now (raises InputError, ``wb`` untouched)."""
     try:
-        return _rebuild(wb, wb.datasets.with_table(key, frame, source))
+        return _rebuild(wb, {**wb.uploads_in_use, key: staging.Upload(key, source, frame=frame)})
     except InputError as exc:
         if exc.file:
             raise
@@ -226,9 +261,8 @@ def apply_table(wb, key, frame, source):
 
 
 def restore_default(wb, key):
-    """Put the embedded default table (or, for ``"machine"``, specification) back and recalibrate."""
-    defaults = default_datasets()
-    return _rebuild(wb, wb.datasets.with_table(key, getattr(defaults, key), defaults.sources[key]))
+    """Put the embedded default table (or, for ``"machine"``, specification) back and recalibrate (:func:`stage`)."""
+    return stage(wb, {k: v for k, v in wb.uploads.items() if k != key})
 
 
 def set_options(wb, willans_source, hydraulic_engine_power):
@@ -237,7 +271,8 @@ def set_options(wb, willans_source, hydraulic_engine_power):
         raise InputError(f"unknown calibration options {willans_source!r}, {hydraulic_engine_power!r}",
                          expected=f"Willans source in {', '.join(WILLANS_SOURCES)}; "
                                   f"hydraulic engine power in {', '.join(HYDRAULIC_ENGINE_POWER)}")
-    return build(wb.datasets, willans_source, hydraulic_engine_power, active_overrides(wb.calibration))
+    new = build(wb.datasets, willans_source, hydraulic_engine_power, active_overrides(wb.calibration))
+    return replace(new, uploads=wb.uploads, uploads_in_use=wb.uploads_in_use, pending=wb.pending)
 
 
 def set_overrides(wb, values, rel_tol=1e-9):
@@ -282,8 +317,27 @@ def parameter_table(wb):
 
 def machine_table(machine):
     """The machine constants the model uses, one row each with its unit."""
-    return pd.DataFrame([{"constant": name, "description": p.label, "value": float(getattr(machine, name)), "unit": p.unit}
-                         for name, p in parameters(MachineSpec).items()])
+    values = {name: getattr(machine, name) for name in parameters(MachineSpec)}
+    return pd.DataFrame([{"constant": name, "description": p.label, "value": np.nan if values[name] is None else values[name],
+                          "unit": p.unit, "given": values[name] is not None} for name, p in parameters(MachineSpec).items()])
+
+
+def machine_fields():
+    """Editor rows of the machine specification: ``(field, label with unit, min, max, required, help)``,
+    from the fields' metadata (exclusive lower bounds nudged inside)."""
+    rows = []
+    for f in fields(MachineSpec):
+        p = f.metadata["parameter"]
+        low, high, inclusive = p.bounds
+        rows.append((f.name, p.labelled, float(low) if inclusive else float(low) + 1e-3, float(high),
+                     f.default is MISSING, p.help or f"[{p.key[0]}] {p.key[1]} in the TOML file"))
+    return rows
+
+
+def apply_machine_values(wb, values, name="specification edited on the Data page"):
+    """Stage a machine specification from editor values ``{field: number or None}`` (raises InputError)."""
+    spec = MachineSpec.from_values({k: v for k, v in values.items() if v is not None}, name)
+    return apply_machine_spec(wb, spec.to_toml().encode("utf-8"), name)
 
 
 def slope_coefficient_unit(i):
@@ -363,11 +417,19 @@ def validation_result(cal, field_tests):
     return validation.validate(cal, field_tests)
 
 
-def metrics_table(result):
-    """Validation metrics with the article's published R2 and MAPE beside them."""
+def is_study_machine(machine):
+    """Whether a machine specification is the study's (the article's published targets apply to it only)."""
+    return machine == study_machine()
+
+
+def metrics_table(result, study=True):
+    """Validation metrics, with the article's published R2 and MAPE beside them for the study's machine
+    (``study``; NaN for another machine, whose data the article did not see)."""
     df = result.metrics_frame()
     keys = list(result.metrics)
     df.insert(1, "key", keys)
+    if not study:
+        return df.assign(article_r2=np.nan, article_mape_pct=np.nan)
     df["article_r2"] = [ARTICLE_TARGETS.get(k, (np.nan, np.nan))[0] for k in keys]
     df["article_mape_pct"] = [ARTICLE_TARGETS.get(k, (np.nan, np.nan))[1] for k in keys]
     return df
@@ -379,26 +441,33 @@ class MapRequest:
     """A map grid: engine speed [rpm] range x second axis range, ``resolution`` points each way.
 
     ``second_range`` is in percent of displacement for ``axis="displacement"`` and in m/s for
-    ``axis="travel_speed"``.
+    ``axis="travel_speed"``. Engine-speed ranges left None are the calibration's maximum-torque to
+    rated speed (:meth:`resolved`), the band the machine works in.
     """
 
     axis: str = "displacement"
-    engine_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
+    engine_speed_range_rpm: tuple | None = None
     second_range: tuple = (0.0, 100.0)
     resolution: int = 101
-    optimal_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
+    optimal_speed_range_rpm: tuple | None = None
     pump_pressure_bar: float | None = None
     sprocket_torque_nm: float | None = None
 
     def __post_init__(self):
         if self.axis not in MAP_AXES:
             raise InputError(f"unknown map axis '{self.axis}'", expected=f"one of {', '.join(MAP_AXES)}")
-        lo, hi = self.engine_speed_range_rpm
         a, b = self.second_range
-        if not (0 < lo < hi and 0 <= a < b):
+        speeds_ok = self.engine_speed_range_rpm is None or 0 < self.engine_speed_range_rpm[0] < self.engine_speed_range_rpm[1]
+        if not (speeds_ok and 0 <= a < b):
             raise InputError("map ranges must be increasing and non-negative", expected="start < stop")
         if not 2 <= int(self.resolution) <= 1001:
             raise InputError(f"map resolution {self.resolution} is out of range", expected="2 to 1001 points per axis")
+
+    def resolved(self, cal):
+        """This request with the engine-speed ranges it leaves None taken from the calibration's machine."""
+        search = ranges.search_range(cal)[0]
+        return replace(self, engine_speed_range_rpm=self.engine_speed_range_rpm or search,
+                       optimal_speed_range_rpm=self.optimal_speed_range_rpm or search)
 
 
 @dataclass(frozen=True)
@@ -435,6 +504,7 @@ def regression_or_none(result):
 
 def compute_maps(cal, request):
     """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves."""
+    request = request.resolved(cal)
     n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
@@ -456,6 +526,51 @@ def map_table(bundle):
     return pd.concat([full, drive], ignore_index=True)
 
 
+@dataclass(frozen=True)
+class SliderRanges:
+    """Bounds and defaults of the pages' speed sliders for a calibration, with the reason for each [rpm, m/s].
+
+    Attributes
+    ----------
+    speed_span : (float, float)
+        Engine-speed slider bounds: idle to maximum speed.
+    search : (float, float)
+        Default engine speeds of maps and of the optimum search: maximum-torque speed to rated speed.
+    travel_span, travel_default : (float, float)
+        Travel-speed slider bounds (the HST at full displacement and maximum speed) and default
+        (at the reference speed), rounded to 0.01 m/s.
+    scenario_travel_top : float
+        Top of travel-speed sliders for scenarios, which may change the final ratio: half again ``travel_span``.
+    travel_search : (float, float)
+        Default travel speeds of an optimum search: a ninth of the reference-speed top speed to all of it.
+    speed_reason, search_reason : str
+    """
+
+    speed_span: tuple
+    search: tuple
+    travel_span: tuple
+    travel_default: tuple
+    speed_reason: str
+    search_reason: str
+
+    @property
+    def scenario_travel_top(self):
+        return max(round(self.travel_span[1] * 1.5, 2), 0.1)
+
+    @property
+    def travel_search(self):
+        top = self.travel_default[1]
+        return max(round(top / 9, 2), 0.01), top
+
+
+def slider_ranges(cal):
+    """:class:`SliderRanges` of a calibration (from the machine it carries and its full-load curve)."""
+    span, span_reason = ranges.map_range(cal)
+    search, search_reason = ranges.search_range(cal)
+    travel_span, travel_default = (tuple(round(v, 2) for v in r) for r in ranges.travel_speed_range(cal))
+    return SliderRanges(span, search, travel_span, travel_default, span_reason, search_reason)
+
+
 def regression_tables(bundle):
     """Coefficient and model tables of both maps' regression summaries, with a ``system`` column."""
     coef, models = [], []
@@ -475,28 +590,14 @@ def optimal_table(bundle):
                       bundle.optimal_driving.assign(system="driving only")], ignore_index=True)
 
 
-def engine_speed_span(cal):
-    """``(lowest, highest)`` engine speed of the calibration's full-load curve [rpm]: the bounds of every speed slider."""
-    return float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engine_speed_rpm[-1])
-
-
-def default_search_range(cal):
-    """Engine speeds searched for the optimum unless the user says otherwise [rpm], within the full-load curve."""
-    n_lo, n_hi = engine_speed_span(cal)
-    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
-    return max(n_lo, lo), min(n_hi, hi)
-
-
-def travel_speed_limit(cal, engine_speed_rpm):
-    """Travel speed at full displacement at an engine speed [m/s]."""
-    return float(cal.max_travel_speed_m_per_s * engine_speed_rpm / cal.reference_engine_speed_rpm)
 
 
 __all__ = [
     "ARTICLE_TARGETS", "HYDRAULIC_ENGINE_POWER", "MAP_AXES", "MapBundle", "MapRequest", "PARAMETER_LABELS",
-    "UploadPreview", "WILLANS_SOURCES", "Workbench", "active_overrides", "apply_table", "apply_upload",
+    "UploadPreview", "WILLANS_SOURCES", "Workbench", "active_overrides", "apply_machine_values", "apply_table",
+    "apply_upload", "machine_fields",
     "build", "calibration_summary", "compute_maps", "engine_flags", "engine_table", "initial_workbench",
-    "map_table", "metrics_table", "optimal_table", "parameter_table", "parameter_value", "preview_upload",
+    "is_study_machine", "map_table", "metrics_table", "optimal_table", "parameter_table", "parameter_value", "preview_upload",
     "provenance_table", "regression_tables", "reset_overrides", "restore_calibration", "restore_default",
     "set_options", "set_overrides", "validation_result",
 ]

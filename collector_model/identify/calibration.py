@@ -13,10 +13,13 @@ import pandas as pd
 from collector_model.errors import InputError, is_finite_number
 from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, identify, measured_columns
 from collector_model.inputs.datasets import Datasets, default_datasets
+from collector_model.inputs.spec import MachineSpec
 from collector_model.metrics import UndefinedEqual, undefined_to_null
 from collector_model.model import driving, engine
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: Keys added by schema version 2: a version-1 file without them loads with no machine and no digest.
+_SINCE_VERSION_2 = {"machine", "data_digest"}
 
 
 @dataclass(frozen=True, eq=False)
@@ -61,6 +64,10 @@ class Calibration(UndefinedEqual):
         Where each parameter came from (parameter -> text).
     overridden : tuple of str
         Parameters set by hand, not identified.
+    machine : MachineSpec or None
+        The machine specification the calibration was identified with (None in files older than version 2).
+    data_digest : str
+        :meth:`~collector_model.inputs.datasets.Datasets.digest` of the data it was identified from.
     schema_version : int
     """
 
@@ -82,6 +89,8 @@ class Calibration(UndefinedEqual):
     hst_fit_rmse: float = math.nan
     provenance: dict = field(default_factory=dict)
     overridden: tuple = ()
+    machine: MachineSpec | None = None
+    data_digest: str = ""
     schema_version: int = SCHEMA_VERSION
 
     def to_dict(self):
@@ -128,7 +137,7 @@ class Calibration(UndefinedEqual):
                              column="schema_version",
                              expected=f"schema version {SCHEMA_VERSION} or older; update the tool to load it")
         expected = {f.name for f in fields(cls)}
-        missing, unknown = expected - doc.keys(), doc.keys() - expected
+        missing, unknown = expected - doc.keys() - (_SINCE_VERSION_2 if version < 2 else set()), doc.keys() - expected
         if missing or unknown:
             raise InputError(
                 "calibration " + "; ".join(filter(None, [
@@ -147,6 +156,10 @@ class Calibration(UndefinedEqual):
             values["hst"] = driving.HstEfficiencyCurve(tuple(h["displacement_ratio"]), tuple(h["reference_efficiency"]),
                                                        h["correction_factor"])
             values["overridden"] = tuple(doc["overridden"])
+            if values.get("machine") is not None:
+                values["machine"] = MachineSpec.from_values(values["machine"], name, lambda k: f"machine.{k}")
+            if not isinstance(values.get("data_digest", ""), str):
+                raise TypeError("data_digest is not a text")
             if not isinstance(doc["provenance"], dict):
                 raise TypeError("provenance is not an object")
         except InputError as exc:
@@ -280,9 +293,7 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
     if use_samples and "engine_power_kw" not in f:
         raise InputError("the Willans line from samples needs an engine power column",
                          file=src.get("field"), column="engine_power_kw", expected="engine_power_kw [kW]")
-    full_load = engine.FullLoadCurve.from_table(
-        ds.full_load["engine_speed_rpm"], ds.full_load["bsfc_g_per_kwh"],
-        torque_nm=ds.full_load.get("torque_nm"), power_kw=None if "torque_nm" in ds.full_load else ds.full_load["power_kw"])
+    full_load = engine.FullLoadCurve.from_frame(ds.full_load)
     reference = driving.HstEfficiencyCurve(tuple(float(v) for v in ds.hst_reference["displacement_ratio"]),
                                            tuple(float(v) for v in ds.hst_reference["efficiency"]))
     no_load = measured_columns(ds.no_load, ("engine_speed_rpm", "fuel_rate_kg_per_h")) if not use_samples else {}
@@ -309,6 +320,9 @@ def _report(steps, ds, spec, full_load, reference):
                                                               "pump_pressure_bar", "sprocket_torque_nm")},
         "machine": f"machine specification {ds.sources.get('machine', '')}".strip(),
     }
+    borrowed = ds.borrowed_tables()
+    if borrowed:
+        provenance["borrowed"] = f"the study's {', '.join(borrowed)}, not this machine's"
     cal = Calibration(
         willans=willans, full_load=full_load, hst=hst,
         pump_displacement_cc_per_rev=spec.pump_displacement_cc_per_rev, pump_speed_ratio=spec.pump_speed_ratio,
@@ -317,7 +331,7 @@ def _report(steps, ds, spec, full_load, reference):
         sprocket_torque_nm=steps.sprocket_torque_nm.value,
         max_travel_speed_m_per_s=spec.max_travel_speed_m_per_s, reference_engine_speed_rpm=spec.reference_engine_speed_rpm,
         sprocket_pitch_diameter_mm=spec.sprocket_pitch_diameter_mm,
-        hst_fit_r2=hst_fit.r2, hst_fit_rmse=hst_fit.rmse, provenance=provenance,
+        hst_fit_r2=hst_fit.r2, hst_fit_rmse=hst_fit.rmse, provenance=provenance, machine=spec, data_digest=ds.digest(),
     )
     return CalibrationReport(cal, hyd_table, hst_points, willans_flags(willans, full_load.engine_speed_rpm))
 

@@ -38,6 +38,20 @@ class GovernorDroop:
     n: int
 
 
+def fit_droop_to_tests(hydraulic_tests):
+    """:func:`fit_governor_droop` on a table of hydraulic tests, with the engine power calibration used for them.
+
+    ``hydraulic_tests`` needs ``set_engine_speed_rpm``, ``engine_speed_rpm`` and ``engine_power_used_kw``
+    (a calibration report's table: the power column, or the power from fuel) or ``engine_power_kw``.
+    """
+    h = hydraulic_tests
+    if "set_engine_speed_rpm" not in h:
+        raise InputError("the hydraulic tests have no lever-setting column", column="set_engine_speed_rpm",
+                         expected="set_engine_speed_rpm (initial no-load engine speed) [rpm]")
+    power = h["engine_power_used_kw"] if "engine_power_used_kw" in h else h["engine_power_kw"]
+    return fit_governor_droop(h["set_engine_speed_rpm"], h["engine_speed_rpm"], power)
+
+
 def droop_slope(set_engine_speed_rpm, droop):
     """Speed drop per kW of engine power at a lever setting [rpm/kW].
 

@@ -13,7 +13,7 @@ from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_operation
 
 
-def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=None,
                       engine_speed_step_rpm=1.0, limits=None):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
@@ -24,7 +24,9 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     travel_speed_m_per_s : array_like
         [m/s]
     calibration : Calibration
-    engine_speed_range_rpm : (float, float)
+    engine_speed_range_rpm : (float, float), optional
+        Engine speeds searched [rpm];
+        when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float
     limits : OperatingLimits, optional
         Limits every operating point must meet (see :func:`~collector_model.studies.analysis.fuel_optimal_operation`).
@@ -39,7 +41,7 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     for order, sc in enumerate(scenarios):
         opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm,
                                      limits)
-        frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order))
+        frames.append(field_economics(opt, sc, calibration).assign(scenario=sc.name, scenario_order=order))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.
     ref = np.tile(frames[0]["fuel_l_per_ha"].to_numpy(), len(frames))

@@ -29,7 +29,6 @@ import pandas as pd
 from scipy.optimize import differential_evolution, minimize
 from scipy.stats import qmc
 
-from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, scenario_to_toml
 from collector_model.model.fieldwork import field_capacity
@@ -103,8 +102,8 @@ def parse_vary(text):
 
 
 def scenario_value(scenario, field_name, calibration):
-    """A scenario field's value, the calibrated one where the scenario keeps it (None)."""
-    value = getattr(scenario, field_name)
+    """A scenario field's value, the machine's or the calibrated one where the scenario keeps it (None)."""
+    value = getattr(scenario.for_machine(calibration), field_name)
     return float(getattr(calibration, field_name)) if value is None else value
 
 
@@ -162,7 +161,8 @@ class DesignProblem:
     profile : WorkProfile
     calibration : Calibration
     limits : OperatingLimits
-    engine_speed_range_rpm : (float, float)
+    engine_speed_range_rpm : (float, float) or None
+        Engine speeds searched [rpm]; None: the calibration's machine's (:func:`~collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float
     pump : {"fixed", "variable"} or None
         Pump of the designs (None: the base scenario's).
@@ -173,7 +173,7 @@ class DesignProblem:
     profile: object
     calibration: object
     limits: OperatingLimits = field(default_factory=OperatingLimits)
-    engine_speed_range_rpm: tuple = D.ENGINE_SPEED_SEARCH_RPM
+    engine_speed_range_rpm: tuple | None = None
     engine_speed_step_rpm: float = 1.0
     pump: str | None = None
 
@@ -183,7 +183,8 @@ class DesignProblem:
         keys = [v.key for v in self.variables]
         if len(set(keys)) < len(keys):
             raise InputError(f"a decision variable is given twice: {', '.join(keys)}", expected="each key once")
-        check_engine_speed_range(self.engine_speed_range_rpm, self.engine_speed_step_rpm)
+        object.__setattr__(self, "engine_speed_range_rpm", check_engine_speed_range(  # the range searched, resolved
+            self.engine_speed_range_rpm, self.engine_speed_step_rpm, self.calibration))
         pump = self.pump or self.base.pump
         for v in self.variables:
             if v.field == "variable_flow_l_per_min" and pump != "variable":
@@ -251,6 +252,7 @@ class DesignProblem:
                 "fuel": fuel[rows, best]}
 
     def _totals(self, scenario, fuel_kg_per_h):
+        scenario = scenario.for_machine(self.calibration)
         w = self.profile.time_share
         capacity = field_capacity(self.profile.travel_speed_m_per_s, scenario.working_width_m, scenario.field_efficiency)
         fuel_l_per_h = float(np.sum(w * fuel_kg_per_h)) / scenario.fuel_density_kg_per_l
