@@ -91,7 +91,7 @@ def _calibration(args, ds=None):
 
 
 def _calibration_and_datasets(args):
-    """``(calibration, datasets)``: the file's calibration (datasets read against its machine), ``--project``'s, or the datasets'."""
+    """``(calibration, datasets)``: the file's (datasets read against its machine), ``--project``'s, or the datasets'."""
     if getattr(args, "calibration", None):
         cal = Calibration.load(args.calibration)
         return cal, _datasets(args, cal)
