@@ -183,7 +183,7 @@ def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style):
+                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
                          pump_pressure_bar, sprocket_torque_nm)
-    return plots.map_figure(bundle, quantity, style)
+    return plots.map_figure(bundle, quantity, style, shared_scale)

@@ -64,10 +64,10 @@ def cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, s
 
 @st.cache_data(show_spinner=False, max_entries=16)
 def cached_scenario_figures(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
-                            optimal_speed_range_rpm, quantity, style, show_stall):
+                            optimal_speed_range_rpm, quantity, style, show_stall, shared_scale=False):
     maps = cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
                                 optimal_speed_range_rpm)
-    return (plots.scenario_pair_figure(maps, quantity, style, show_stall),
+    return (plots.scenario_pair_figure(maps, quantity, style, show_stall, shared_scale),
             plots.scenario_difference_figure(maps, quantity, show_stall))
 
 
@@ -94,10 +94,11 @@ def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, sec
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_set_speed_map_figure(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
-                                optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, quantity, style):
+                                optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, quantity, style,
+                                shared_scale=False):
     bundle = cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
                                    optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm)
-    return plots.map_figure(bundle, quantity, style)
+    return plots.map_figure(bundle, quantity, style, shared_scale)
 
 
 # ---------------------------------------------------------------------------------------------

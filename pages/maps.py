@@ -13,8 +13,8 @@ from pages import _studies as T
 S.page_header(
     "Maps",
     "The model simulated over a grid of engine speed and HST displacement (or travel speed), for the full system "
-    "and for the driving unit alone. Grey: infeasible operating points, with the reason. Magenta: the engine speed "
-    "of lowest fuel rate at each travel speed.",
+    "and for the driving unit alone. Grey: infeasible operating points, with the reason. Magenta with a black outline and "
+    "markers: the engine speed of lowest fuel rate at each travel speed (hover a marker for its values).",
 )
 
 wb = S.get_workbench()
@@ -52,6 +52,9 @@ with c3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151, 201, 251, 301], value=101,
                                   key="map_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="map_style")
+    shared_scale = st.toggle("One colour scale for both panels", key="map_shared_scale",
+                             help="Off: each panel spans its own values (more contrast). On: equal colours mean "
+                                  "equal values across the panels.")
 
 with st.expander("Operating conditions and optimum search"):
     o1, o2, o3 = st.columns(3)
@@ -73,11 +76,11 @@ try:
     with st.spinner("Simulating the maps..."):
         if droop is None:
             bundle = S.cached_maps(*args)
-            fig = S.cached_map_figure(*args, quantity, style)
+            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale))
         else:
             set_args = (args[0], SW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)
-            fig = T.cached_set_speed_map_figure(*set_args, quantity, style)
+            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
 except InputError as exc:
     st.error(str(exc))
     st.stop()

@@ -141,7 +141,8 @@ if st.button(f"Remove '{base.name}'", disabled=len(items) <= 1, icon=":material/
 
 # ---------------------------------------------------------------------------------------------
 st.header("Two scenarios, map against map")
-st.caption("Scenario B beside scenario A on one colour scale, and B - A. Magenta / black: fuel-optimal operation. "
+st.caption("Scenario B beside scenario A (each on its own colour scale unless shared), and B - A (diverging colours "
+           "centred on 0). Magenta (A and B maps) and yellow / magenta (difference): fuel-optimal operation. "
            "Red, dashed and shaded: operating points where a relief event (pump at the relief pressure) would demand "
            "more than full-load power, so the governor could not hold the speed (stall risk). Choose *Engine load "
            "reserve* or *Engine power during a relief event* as the quantity to see the margins themselves.")
@@ -167,6 +168,8 @@ with m3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
     show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
+    shared_scale = st.toggle("One colour scale for A and B", key="pair_shared_scale",
+                             help="Off: each map spans its own values. On: equal colours mean equal values.")
 optimal_range = st.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
                           (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0, key="pair_optimal_range")
 
@@ -179,7 +182,7 @@ else:
     try:
         with st.spinner("Simulating both scenarios..."):
             maps = T.cached_scenario_maps(*args)
-            pair_fig, diff_fig = T.cached_scenario_figures(*args, quantity, style, bool(show_stall))
+            pair_fig, diff_fig = T.cached_scenario_figures(*args, quantity, style, bool(show_stall), bool(shared_scale))
     except InputError as exc:
         st.error(str(exc))
     else:

@@ -114,15 +114,15 @@ def test_validation_figure_has_band_lines_and_metrics(wb):
 def test_map_masks_infeasible_points_and_labels_them(maps):
     bundle = maps["travel_speed"]
     fig = plots.map_figure(bundle, "fuel_rate")
-    main = [t for t in fig.data if t.type == "heatmap" and t.coloraxis == "coloraxis"]
-    assert len(main) == 2
+    main = [t for t in fig.data if t.type == "heatmap" and t.coloraxis]
+    assert [t.coloraxis for t in main] == ["coloraxis", "coloraxis2"]
     z = np.asarray(main[0].z, dtype=float)
     feasible = np.asarray(bundle.full.feasible).T
     assert np.isnan(z[~feasible]).all() and np.isfinite(z[feasible]).all()
     masks = [t for t in fig.data if (t.name or "").startswith("Infeasible")]
     assert masks and all("infeasible" in t.hovertemplate for t in masks)
     assert any("infeasible" in a.text for a in fig.layout.annotations)
-    assert fig.layout.coloraxis.colorbar.title.text == "Fuel rate [kg/h]"
+    assert fig.layout.coloraxis.colorbar.title.text == "[kg/h]" and "Fuel rate [kg/h]" in fig.layout.title.text
 
 
 def test_map_has_iso_lines_and_optimal_curve(maps):
@@ -131,20 +131,92 @@ def test_map_has_iso_lines_and_optimal_curve(maps):
     assert len(iso) == 2
     optimal = [t for t in fig.data if t.name == "Fuel-optimal operation"]
     assert len(optimal) == 2 and len(optimal[0].x) > 10
+    assert [t.showlegend for t in optimal] == [True, False]  # one legend entry for both panels
     assert [a.text for a in fig.layout.annotations][:2] == ["Full system (hydraulics + driving)",
                                                             "Driving unit only (hydraulics off)"]
     travel = plots.map_figure(maps["travel_speed"], "sfc")
     assert any(t.name == "Iso HST displacement [%]" for t in travel.data)
 
 
-def test_map_colour_scale_is_shared_and_scaled(maps):
+def _finite(trace):
+    z = np.asarray(trace.z, dtype=float)
+    return z[np.isfinite(z)]
+
+
+def test_map_colour_scale_is_per_panel_by_default_and_shared_on_request(maps):
     fig = plots.map_figure(maps["displacement"], "load_factor")
-    values = np.concatenate([np.ravel(np.asarray(t.z, dtype=float)) for t in fig.data
-                             if t.type == "heatmap" and t.coloraxis == "coloraxis"])
-    values = values[np.isfinite(values)]
-    assert fig.layout.coloraxis.cmin == pytest.approx(values.min(), rel=1e-5)
-    assert fig.layout.coloraxis.cmax == pytest.approx(values.max(), rel=1e-5)
+    panels = [t for t in fig.data if t.type == "heatmap" and t.coloraxis]
+    for trace in panels:
+        axis = fig.layout[trace.coloraxis]
+        values = _finite(trace)
+        assert axis.cmin == pytest.approx(values.min(), rel=1e-5) and axis.cmax == pytest.approx(values.max(), rel=1e-5)
+        assert axis.colorscale[0][1] == fig.layout.coloraxis.colorscale[0][1]  # sequential (Viridis) for both
+    assert fig.layout.coloraxis.cmax != fig.layout.coloraxis2.cmax  # full system and driving only differ
+    # each colour bar sits right of its own panel, left of the next one
+    assert fig.layout.xaxis.domain[1] < fig.layout.coloraxis.colorbar.x < fig.layout.xaxis2.domain[0]
+    shared = plots.map_figure(maps["displacement"], "load_factor", shared_scale=True)
+    values = np.concatenate([_finite(t) for t in shared.data if t.type == "heatmap" and t.coloraxis])
+    assert {t.coloraxis for t in shared.data if t.type == "heatmap" and t.coloraxis} == {"coloraxis"}
+    assert shared.layout.coloraxis.cmin == pytest.approx(values.min(), rel=1e-5)
+    assert shared.layout.coloraxis.cmax == pytest.approx(values.max(), rel=1e-5)
     assert values.max() > 1.5  # percent, not a fraction
+
+
+def test_full_system_sfc_panel_gets_its_own_colour_range(maps):
+    fig = plots.map_figure(maps["displacement"], "sfc")
+    full, driving = fig.layout.coloraxis, fig.layout.coloraxis2
+    assert full.cmax - full.cmin < driving.cmax - driving.cmin  # not squeezed into the driving-only range
+
+
+def test_signed_quantities_get_a_diverging_scale_centred_on_zero():
+    axis = plots.colour_axis([np.array([-1.0, 0.5, 3.0])], title="[kW]")
+    assert (axis["cmin"], axis["cmax"], axis["cmid"]) == (-3.0, 3.0, 0.0)
+    assert axis["colorscale"] == plots.DIVERGING_SCALE
+    one_signed = plots.colour_axis([np.array([1.0, 2.0, np.nan])], title="[kW]")
+    assert (one_signed["cmin"], one_signed["cmax"], one_signed["colorscale"]) == (1.0, 2.0, plots.SEQUENTIAL_SCALE)
+
+
+def test_optimal_curve_stands_out_with_outline_markers_and_hover(maps):
+    fig = plots.map_figure(maps["displacement"], "fuel_rate")
+    curve = next(t for t in fig.data if t.name == "Fuel-optimal operation")
+    outline = next(t for t in fig.data if t.name == "Fuel-optimal operation (outline)")
+    assert "markers" in curve.mode and curve.line.color == plots.OPTIMAL_COLOUR
+    assert outline.line.color == plots.OPTIMAL_OUTLINE and outline.line.width > curve.line.width
+    assert list(fig.data).index(outline) < list(fig.data).index(curve)  # outline drawn underneath
+    assert all(word in curve.hovertemplate for word in ("V =", "N =", "fuel ="))
+    opt = maps["displacement"].optimal_full
+    ok = opt[opt["feasible"]]
+    np.testing.assert_allclose(curve.customdata[:, 1], ok["fuel_rate_kg_per_h"])
+
+
+def test_full_system_optimum_is_not_hidden_under_driving_only(maps):
+    fig = plots.optimal_operation_figure(maps["displacement"])
+    full = next(t for t in fig.data if t.name == "Full system")
+    driving = next(t for t in fig.data if t.name == "Driving unit only")
+    assert list(fig.data).index(full) < list(fig.data).index(driving)
+    assert full.line.width > driving.line.width and driving.line.dash == "dash"
+
+
+def test_asabe_colour_bar_titles_do_not_reach_the_next_panel(wb, maps):
+    from collector_model.studies.comparison import asabe_fuel_map
+
+    bundle = maps["displacement"]
+    fig = plots.asabe_map_figure(bundle, asabe_fuel_map(bundle.full, 40.0, 2600.0, 0.835))
+    bar = fig.layout.coloraxis.colorbar
+    assert bar.title.side == "top" and fig.layout.xaxis.domain[1] < bar.x < fig.layout.xaxis2.domain[0]
+    assert fig.layout.coloraxis2.cmid == 0.0 and fig.layout.coloraxis2.cmin == -fig.layout.coloraxis2.cmax
+
+
+def test_band_colour_scale_is_sequential_from_zero(maps):
+    bundle = maps["displacement"]
+    width = np.where(bundle.full.feasible, np.linspace(0.01, 0.3, bundle.full.feasible.size).reshape(
+        bundle.full.feasible.shape), np.nan)
+    band = {"p5": width, "p50": width, "p95": width, "width": width, "relative_width_pct": width}
+    fig = plots.fuel_band_figure(bundle, band)
+    heat = next(t for t in fig.data if t.type == "heatmap")
+    assert heat.zmin == 0.0 and heat.zmax == pytest.approx(np.nanmax(width))
+    assert heat.colorscale[0][1] != heat.colorscale[-1][1]
+    assert any(t.name == "Fuel-optimal operation" for t in fig.data)
 
 
 def test_unknown_map_quantity_is_an_input_error(maps):
@@ -172,9 +244,8 @@ def test_figures_do_not_import_streamlit():
 
 def test_sfc_colour_scale_is_clipped_but_values_are_kept(maps):
     fig = plots.map_figure(maps["displacement"], "sfc")
-    main = [t for t in fig.data if t.type == "heatmap" and t.coloraxis == "coloraxis"]
-    top = max(np.nanmax(np.asarray(t.z, dtype=float)) for t in main)
-    assert fig.layout.coloraxis.cmax < top
+    main = next(t for t in fig.data if t.type == "heatmap" and t.coloraxis == "coloraxis")
+    assert fig.layout.coloraxis.cmax < np.nanmax(np.asarray(main.z, dtype=float))
     assert "clipped" in fig.layout.coloraxis.colorbar.title.text
 
 

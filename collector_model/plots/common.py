@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import html
+
 import numpy as np
+import plotly.graph_objects as go
 from plotly.colors import qualitative
 
 #: Resolution multiplier of exported PNGs (modebar and server side).
@@ -111,3 +114,109 @@ def _colour_range(values, quantity):
     if cmax <= cmin:
         cmax = cmin + 1.0
     return cmin, cmax, suffix
+
+
+#: Sequential colour scale of one-signed quantities and diverging scale (centred on zero) of signed ones.
+SEQUENTIAL_SCALE = "Viridis"
+DIVERGING_SCALE = "RdBu_r"
+#: The fuel-optimal curve: a bright line over a dark, wider outline so it reads on any colour of a map.
+OPTIMAL_COLOUR = "magenta"
+OPTIMAL_OUTLINE = "black"
+
+
+def colour_axis(values, quantity=None, title="", x=None, diverging=None):
+    """Layout ``coloraxis`` of feasible ``values``: sequential when one-signed, diverging centred on 0 otherwise.
+
+    Parameters
+    ----------
+    values : sequence of ndarray
+        The values the axis colours (NaN ignored).
+    quantity : str, optional
+        Key of :data:`MAP_QUANTITIES` (SFC colours are clipped at :data:`SFC_COLOUR_PERCENTILE`).
+    title : str
+        Colour-bar title (written above the bar, so it never runs into a neighbouring panel).
+    x : float, optional
+        Colour-bar position [paper fraction]; plotly's default (right of the plot) when omitted.
+    diverging : bool, optional
+        Force a diverging (True) or sequential (False) scale; by the sign of the values when omitted.
+    """
+    cmin, cmax, suffix = _colour_range(values, quantity)
+    if diverging is None:
+        diverging = cmin < 0 < cmax
+    if diverging:
+        top = max(abs(cmin), abs(cmax)) or 1.0
+        axis = {"colorscale": DIVERGING_SCALE, "cmin": -top, "cmax": top, "cmid": 0.0}
+    else:
+        axis = {"colorscale": SEQUENTIAL_SCALE, "cmin": cmin, "cmax": cmax}
+    bar = {"title": {"text": title + suffix, "side": "top"}, "thickness": 14, "len": 0.9}
+    if x is not None:
+        bar["x"] = x
+    axis["colorbar"] = bar
+    return axis
+
+
+def panel_colour_axes(fig, panel_values, quantity, title, shared=False):
+    """One colour axis per map panel (``coloraxis``, ``coloraxis2``...), or one for all when ``shared``.
+
+    Each panel's heat map must name its axis (:func:`coloraxis_name`); the colour bar of a panel
+    sits just right of it.
+    """
+    if shared:
+        fig.update_layout(coloraxis=colour_axis(panel_values, quantity, title))
+        return
+    for i, values in enumerate(panel_values, start=1):
+        domain = fig.layout[f"xaxis{'' if i == 1 else i}"].domain
+        fig.update_layout({coloraxis_name(i, False): colour_axis([values], quantity, title, x=domain[1] + 0.005)})
+
+
+def coloraxis_name(col, shared):
+    """Name of the colour axis of map panel ``col`` (1-based)."""
+    return "coloraxis" if shared or col == 1 else f"coloraxis{col}"
+
+
+def add_optimal_curve(fig, x, y, travel, fuel, name="Fuel-optimal operation", colour=OPTIMAL_COLOUR, dash="solid",
+                      row=None, col=None, showlegend=True, speed="N"):
+    """The fuel-optimal curve: dark outline, bright line, markers, a legend entry and the point's values on hover.
+
+    Parameters
+    ----------
+    x, y : array_like
+        Engine speed (or lever setting) [rpm] and second-axis value of each optimum.
+    travel, fuel : array_like
+        Travel speed [m/s] and fuel rate [kg/h] at each optimum (hover).
+    """
+    where = {"row": row, "col": col} if row is not None else {}
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    group = f"opt-{name}"
+    fig.add_trace(go.Scatter(x=x, y=y, mode="lines", line={"color": OPTIMAL_OUTLINE, "width": 7}, hoverinfo="skip",
+                             legendgroup=group, showlegend=False, name=f"{name} (outline)"), **where)
+    fig.add_trace(go.Scatter(
+        x=x, y=y, mode="lines+markers", line={"color": colour, "width": 3, "dash": dash},
+        marker={"color": colour, "size": 7, "line": {"color": OPTIMAL_OUTLINE, "width": 1.5}, "maxdisplayed": 25},
+        name=name, legendgroup=group, showlegend=showlegend,
+        customdata=np.column_stack([np.asarray(travel, dtype=float), np.asarray(fuel, dtype=float), y]),
+        hovertemplate=f"{name}<br>V = %{{customdata[0]:.3f}} m/s<br>{speed} = %{{x:.0f}} rpm<br>"
+                      "second axis = %{customdata[2]:.3g}<br>fuel = %{customdata[1]:.3f} kg/h<extra></extra>"), **where)
+
+
+def nice_ticks(fig, values, **where):
+    """Round ticks (multiples of 1, 2, 2.5 or 5 times a power of ten) on a y axis of one-signed ``values``."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if not v.size:
+        return
+    top = float(v.max())
+    step = _nice_step(top, 6)
+    fig.update_yaxes(tickmode="linear", tick0=0.0, dtick=step, range=[0.0, step * np.ceil(top / step * 1.02)], **where)
+
+
+def captioned(fig, caption):
+    """A copy of ``fig`` with ``caption`` (provenance: data, calibration, date) as a small line under its title."""
+    out = go.Figure(fig)
+    if not caption:
+        return out
+    title = out.layout.title.text or ""
+    text = html.escape(str(caption), quote=False)  # dataset names are user text: never markup
+    out.update_layout(title_text=f"{title}<br><span style='font-size:11px;color:#555'>{text}</span>",
+                      margin={"t": (out.layout.margin.t or 70) + 24}, height=(out.layout.height or 520) + 24)
+    return out

@@ -12,20 +12,25 @@ from collector_model.plots.common import (
     FIELD_COLOURS,
     INFEASIBLE_COLOURS,
     MAP_QUANTITIES,
+    SEQUENTIAL_SCALE,
     STALL_COLOUR,
     _axes,
-    _colour_range,
     _finish,
     _nice_step,
+    add_optimal_curve,
+    coloraxis_name,
+    colour_axis,
+    panel_colour_axes,
 )
 from collector_model.studies.analysis import MAP_AXES
 
 
 def _add_map_panel(fig, result, optimal, quantity, axis, col, shown, style="heatmap", min_label_share=0.02,
-                   set_speed=None):
+                   set_speed=None, coloraxis="coloraxis"):
     """Add one map panel; ``shown`` collects legend groups already in the legend (each appears once).
 
     ``set_speed``: the lever settings [rpm] of the rows of a map simulated at set speeds (x axis).
+    ``coloraxis``: the layout colour axis of the panel's values.
     """
 
     def first(group):
@@ -44,10 +49,10 @@ def _add_map_panel(fig, result, optimal, quantity, axis, col, shown, style="heat
     hover = (f"{speed} = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>{qlabel} = %{{z:{fmt}}} {unit}"
              "<extra></extra>")
     if style == "contour":
-        fig.add_trace(go.Contour(z=z, x=x, y=y, coloraxis="coloraxis", connectgaps=False, hovertemplate=hover,
+        fig.add_trace(go.Contour(z=z, x=x, y=y, coloraxis=coloraxis, connectgaps=False, hovertemplate=hover,
                                  contours={"showlabels": True}, name=qlabel, showlegend=False), row=1, col=col)
     else:
-        fig.add_trace(go.Heatmap(z=z, x=x, y=y, coloraxis="coloraxis", hovertemplate=hover, name=qlabel,
+        fig.add_trace(go.Heatmap(z=z, x=x, y=y, coloraxis=coloraxis, hovertemplate=hover, name=qlabel,
                                  showlegend=False), row=1, col=col)
     reasons = np.asarray(result.infeasible_reason)
     for code in sorted(int(c) for c in np.unique(reasons) if c != 0):
@@ -85,13 +90,9 @@ def _add_map_panel(fig, result, optimal, quantity, axis, col, shown, style="heat
     if optimal is not None and bool(optimal["feasible"].any()):
         ok = optimal[optimal["feasible"]]
         oy = 100.0 * ok["displacement_ratio"] if axis == "displacement" else ok["travel_speed_m_per_s"]
-        fig.add_trace(go.Scatter(
-            x=ok["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], y=oy, mode="lines",
-            line={"color": "magenta", "width": 3},
-            name="Fuel-optimal operation", legendgroup="opt", showlegend=first("opt"),
-            customdata=np.column_stack([ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"]]),
-            hovertemplate="optimal at V = %{customdata[0]:.3f} m/s<br>" + speed + " = %{x:.0f} rpm<br>"
-                          "fuel = %{customdata[1]:.3f} kg/h<extra></extra>"), row=1, col=col)
+        add_optimal_curve(fig, ok["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], oy,
+                          ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"], row=1, col=col,
+                          showlegend=first("opt"), speed=speed)
     xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
     fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])], row=1, col=col)
     fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])], row=1, col=col)
@@ -118,14 +119,12 @@ def single_map_figure(result, quantity="fuel_rate", title="", optimal=None, axis
     _attr, qlabel, unit, _scale, _fmt = MAP_QUANTITIES[quantity]
     fig = make_subplots(rows=1, cols=1)
     values = _add_map_panel(fig, result, optimal, quantity, axis, 1, set(), style=style)
-    cmin, cmax, suffix = _colour_range([values], quantity)
-    fig.update_layout(coloraxis={"colorscale": "Viridis", "cmin": cmin, "cmax": cmax,
-                                 "colorbar": {"title": {"text": f"{qlabel} [{unit}]{suffix}", "side": "right"}}})
+    fig.update_layout(coloraxis=colour_axis([values], quantity, f"{qlabel} [{unit}]"))
     return _finish(fig, title or f"{qlabel} [{unit}]", f"map_{quantity}", height=620)
 
 
-def map_figure(bundle, quantity="fuel_rate", style="heatmap"):
-    """Full system beside driving-only for a map quantity, sharing one colour scale.
+def map_figure(bundle, quantity="fuel_rate", style="heatmap", shared_scale=False):
+    """Full system beside driving-only for a map quantity, each panel on its own colour scale (or one shared).
 
     Infeasible points are masked in grey and labelled with their reason; white lines are iso
     travel speeds (displacement axis) or iso displacements (travel-speed axis); the magenta line
@@ -138,22 +137,21 @@ def map_figure(bundle, quantity="fuel_rate", style="heatmap"):
     quantity : str
         Key of :data:`MAP_QUANTITIES`.
     style : {"heatmap", "contour"}
+    shared_scale : bool
+        One colour scale for both panels (to compare colours across them); else each panel's own.
     """
     if quantity not in MAP_QUANTITIES:
         raise InputError(f"unknown map quantity '{quantity}'", expected=f"one of {', '.join(MAP_QUANTITIES)}")
     axis = bundle.request.axis
     _attr, qlabel, unit, _scale, _fmt = MAP_QUANTITIES[quantity]
-    fig = make_subplots(rows=1, cols=2, shared_yaxes=False, horizontal_spacing=0.1,
+    fig = make_subplots(rows=1, cols=2, shared_yaxes=False, horizontal_spacing=0.1 if shared_scale else 0.16,
                         subplot_titles=("Full system (hydraulics + driving)", "Driving unit only (hydraulics off)"))
     shown = set()
     set_speed = getattr(bundle, "set_engine_speed_rpm", None)  # a map over governor lever settings
-    v1 = _add_map_panel(fig, bundle.full, bundle.optimal_full, quantity, axis, 1, shown, style=style, set_speed=set_speed)
-    v2 = _add_map_panel(fig, bundle.driving_only, bundle.optimal_driving, quantity, axis, 2, shown, style=style,
-                        set_speed=set_speed)
-    cmin, cmax, suffix = _colour_range([v1, v2], quantity)
-    colour_title = f"{qlabel} [{unit}]{suffix}"
-    fig.update_layout(coloraxis={"colorscale": "Viridis", "cmin": cmin, "cmax": cmax,
-                                 "colorbar": {"title": {"text": colour_title, "side": "right"}}})
+    values = [_add_map_panel(fig, res, opt, quantity, axis, col, shown, style=style, set_speed=set_speed,
+                             coloraxis=coloraxis_name(col, shared_scale))
+              for col, res, opt in ((1, bundle.full, bundle.optimal_full), (2, bundle.driving_only, bundle.optimal_driving))]
+    panel_colour_axes(fig, values, quantity, f"[{unit}]", shared=shared_scale)
     axis_name = "displacement" if axis == "displacement" else "travel_speed"
     speed_name = "engine speed" if set_speed is None else "lever setting"
     return _finish(fig, f"{qlabel} [{unit}] over {speed_name} × {MAP_AXES[axis].split(' [')[0]}",
@@ -163,14 +161,17 @@ def map_figure(bundle, quantity="fuel_rate", style="heatmap"):
 def optimal_operation_figure(bundle):
     """Fuel-optimal engine speed and fuel rate against travel speed, full system and driving only."""
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08)
-    for name, df, colour in (("Full system", bundle.optimal_full, FIELD_COLOURS[0]),
-                             ("Driving unit only", bundle.optimal_driving, FIELD_COLOURS[1])):
-        fig.add_trace(go.Scatter(x=df["travel_speed_m_per_s"], y=df["engine_speed_rpm"], mode="lines",
-                                 line={"color": colour}, name=name, legendgroup=name,
+    # The full system is drawn first, wide and light, so the driving-only line on top (narrow, dashed)
+    # never hides it where both optima coincide (often at the lowest engine speed searched).
+    styles = (("Full system", bundle.optimal_full, {"color": FIELD_COLOURS[0], "width": 6}, 0.55),
+              ("Driving unit only", bundle.optimal_driving, {"color": FIELD_COLOURS[1], "width": 2, "dash": "dash"}, 1.0))
+    for name, df, line, opacity in styles:
+        fig.add_trace(go.Scatter(x=df["travel_speed_m_per_s"], y=df["engine_speed_rpm"], mode="lines", opacity=opacity,
+                                 line=line, name=name, legendgroup=name,
                                  hovertemplate="V = %{x:.3f} m/s<br>N = %{y:.0f} rpm<extra>" + name + "</extra>"),
                       row=1, col=1)
-        fig.add_trace(go.Scatter(x=df["travel_speed_m_per_s"], y=df["fuel_rate_kg_per_h"], mode="lines",
-                                 line={"color": colour}, showlegend=False, legendgroup=name,
+        fig.add_trace(go.Scatter(x=df["travel_speed_m_per_s"], y=df["fuel_rate_kg_per_h"], mode="lines", opacity=opacity,
+                                 line=line, showlegend=False, legendgroup=name,
                                  hovertemplate="V = %{x:.3f} m/s<br>fuel = %{y:.3f} kg/h<extra>" + name + "</extra>"),
                       row=2, col=1)
     lo, hi = bundle.request.optimal_speed_range_rpm
@@ -226,20 +227,19 @@ def asabe_map_figure(bundle, asabe_fuel_kg_per_h):
         x = np.asarray(set_speed, dtype=float)
     calibrated = np.where(result.feasible, result.fuel_rate_kg_per_h, np.nan)
     diff = calibrated - asabe_fuel_kg_per_h
-    finite = diff[np.isfinite(diff)]
-    top = float(np.max(np.abs(finite))) if finite.size else 1.0
     ylabel = MAP_AXES[axis]
     hover = f"N = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>"
     fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.16,
                         subplot_titles=("ASABE D497.7 fuel rate [kg/h]", "Calibrated minus ASABE [kg/h]"))
-    fig.add_trace(go.Heatmap(z=asabe_fuel_kg_per_h.T.astype(np.float32), x=x, y=y, colorscale="Viridis",
-                             colorbar={"title": {"text": "ASABE [kg/h]", "side": "right"}, "x": 0.42},
+    fig.add_trace(go.Heatmap(z=asabe_fuel_kg_per_h.T.astype(np.float32), x=x, y=y, coloraxis="coloraxis",
                              hovertemplate=hover + "ASABE fuel = %{z:.3f} kg/h<extra></extra>", name="ASABE"),
                   row=1, col=1)
-    fig.add_trace(go.Heatmap(z=diff.T.astype(np.float32), x=x, y=y, zmin=-(top or 1.0), zmax=top or 1.0, zmid=0,
-                             colorscale="RdBu_r", colorbar={"title": {"text": "Δ fuel [kg/h]", "side": "right"}},
+    fig.add_trace(go.Heatmap(z=diff.T.astype(np.float32), x=x, y=y, coloraxis="coloraxis2",
                              hovertemplate=hover + "calibrated - ASABE = %{z:+.3f} kg/h<extra></extra>",
                              name="calibrated - ASABE"), row=1, col=2)
+    asabe, d = fig.layout.xaxis.domain, fig.layout.xaxis2.domain
+    fig.update_layout(coloraxis=colour_axis([asabe_fuel_kg_per_h], title="[kg/h]", x=asabe[1] + 0.005, diverging=False),
+                      coloraxis2=colour_axis([diff], title="Δ [kg/h]", x=d[1] + 0.005, diverging=True))
     xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
     for col in (1, 2):
         fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])], row=1, col=col)
@@ -269,8 +269,12 @@ def fuel_band_figure(bundle, band):
     ylabel = MAP_AXES[axis]
     cd = np.dstack([band["p5"].T, band["p50"].T, band["p95"].T, band["relative_width_pct"].T])
     fig = go.Figure()
+    width = np.asarray(band["width"], dtype=float)
+    finite = width[np.isfinite(width)]
+    # A sequential scale from 0 to the widest band: dark is narrow, bright is wide, and no end looks like the other.
     fig.add_trace(go.Heatmap(
-        z=np.asarray(band["width"], dtype=float).T.astype(np.float32), x=x, y=y, colorscale="Magma", customdata=cd,
+        z=width.T.astype(np.float32), x=x, y=y, colorscale=SEQUENTIAL_SCALE, customdata=cd, zmin=0.0,
+        zmax=float(finite.max()) if finite.size and finite.max() > 0 else 1.0,
         colorbar={"title": {"text": "5-95 % band width [kg/h]", "side": "right"}}, name="band width",
         hovertemplate=(f"{speed} = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>"
                        "fuel 5 / 50 / 95 %: %{customdata[0]:.3f} / %{customdata[1]:.3f} / %{customdata[2]:.3f} kg/h<br>"
@@ -279,9 +283,8 @@ def fuel_band_figure(bundle, band):
     ok = opt[opt["feasible"]]
     if len(ok):
         oy = 100.0 * ok["displacement_ratio"] if axis == "displacement" else ok["travel_speed_m_per_s"]
-        fig.add_trace(go.Scatter(x=ok["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], y=oy,
-                                 mode="lines", line={"color": "cyan", "width": 3}, name="Fuel-optimal operation",
-                                 hoverinfo="skip"))
+        add_optimal_curve(fig, ok["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], oy,
+                          ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"], speed=speed)
     xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
     fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])])
     fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])])

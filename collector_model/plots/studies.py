@@ -13,15 +13,17 @@ from collector_model.plots.common import (
     SCENARIO_COLOURS,
     STALL_COLOUR,
     _axes,
-    _colour_range,
     _finish,
+    add_optimal_curve,
+    coloraxis_name,
+    panel_colour_axes,
 )
 from collector_model.plots.maps import _add_map_panel, _add_stall_overlay
 from collector_model.studies.analysis import MAP_AXES
 
 
-def scenario_pair_figure(maps, quantity="fuel_rate", style="heatmap", show_stall=True):
-    """Scenarios A and B side by side on one colour scale, with their fuel-optimal curves and stall-risk regions.
+def scenario_pair_figure(maps, quantity="fuel_rate", style="heatmap", show_stall=True, shared_scale=False):
+    """Scenarios A and B side by side, each on its own colour scale (or one shared), with fuel-optimal curves and stall risk.
 
     Parameters
     ----------
@@ -33,22 +35,24 @@ def scenario_pair_figure(maps, quantity="fuel_rate", style="heatmap", show_stall
     show_stall : bool
         Outline (red, dashed) and shade the feasible points where a relief event would demand more
         than full-load power.
+    shared_scale : bool
+        One colour scale for both panels (colours compare across them); else each panel's own.
     """
     if quantity not in MAP_QUANTITIES:
         raise InputError(f"unknown map quantity '{quantity}'", expected=f"one of {', '.join(MAP_QUANTITIES)}")
     axis = maps.request.axis
     _attr, qlabel, unit, _scale, _fmt = MAP_QUANTITIES[quantity]
     (sa, sb), (ra, rb), (oa, ob) = maps.scenarios, maps.results, maps.optimal
-    fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.1, subplot_titles=(f"A: {sa.name}", f"B: {sb.name}"))
+    fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.1 if shared_scale else 0.16,
+                        subplot_titles=(f"A: {sa.name}", f"B: {sb.name}"))
     shown = set()
-    values = [_add_map_panel(fig, ra, oa, quantity, axis, 1, shown, style=style),
-              _add_map_panel(fig, rb, ob, quantity, axis, 2, shown, style=style)]
+    values = [_add_map_panel(fig, res, opt, quantity, axis, col, shown, style=style,
+                             coloraxis=coloraxis_name(col, shared_scale))
+              for col, res, opt in ((1, ra, oa), (2, rb, ob))]
     if show_stall:
         for col, res in ((1, ra), (2, rb)):
             _add_stall_overlay(fig, res, axis, col, shown)
-    cmin, cmax, suffix = _colour_range(values, quantity)
-    fig.update_layout(coloraxis={"colorscale": "Viridis", "cmin": cmin, "cmax": cmax,
-                                 "colorbar": {"title": {"text": f"{qlabel} [{unit}]{suffix}", "side": "right"}}})
+    panel_colour_axes(fig, values, quantity, f"[{unit}]", shared=shared_scale)
     return _finish(fig, f"{qlabel} [{unit}]: scenario A beside scenario B", f"scenario_maps_{quantity}", height=620)
 
 
@@ -71,16 +75,13 @@ def scenario_difference_figure(maps, quantity="fuel_rate", show_stall=True):
         colorbar={"title": {"text": f"Δ {qlabel} (B - A) [{unit}]", "side": "right"}},
         hovertemplate=f"N = %{{x:.0f}} rpm<br>{ylabel.split(' [')[0]} = %{{y:.3g}}<br>B - A = %{{z:+{fmt}}} {unit}"
                       "<extra></extra>"))
-    for opt, sc, colour, dash in ((oa, sa, "black", "solid"), (ob, sb, "magenta", "dash")):
+    for opt, sc, colour, dash in ((oa, sa, "#ffd400", "solid"), (ob, sb, "magenta", "dash")):
         ok = opt[opt["feasible"]]
         if ok.empty:
             continue
         oy = 100.0 * ok["displacement_ratio"] if axis == "displacement" else ok["travel_speed_m_per_s"]
-        fig.add_trace(go.Scatter(x=ok["engine_speed_rpm"], y=oy, mode="lines", line={"color": colour, "width": 3, "dash": dash},
-                                 name=f"Fuel-optimal operation of {sc.name}",
-                                 customdata=np.column_stack([ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"]]),
-                                 hovertemplate=f"{sc.name}<br>V = %{{customdata[0]:.3f}} m/s<br>N = %{{x:.0f}} rpm<br>"
-                                               "fuel = %{customdata[1]:.3f} kg/h<extra></extra>"))
+        add_optimal_curve(fig, ok["engine_speed_rpm"], oy, ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"],
+                          name=f"Fuel-optimal operation of {sc.name}", colour=colour, dash=dash)
     if show_stall:
         for res, sc, dash in ((ra, sa, "dot"), (rb, sb, "dash")):
             risk = np.asarray(res.feasible) & np.asarray(res.stall_risk)
