@@ -12,7 +12,7 @@ from pathlib import Path
 import streamlit as st
 
 from collector_model import export, plots
-from collector_model.dashboard import workbench
+from collector_model.dashboard import reporting, workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES
@@ -155,9 +155,9 @@ def csv_button(df, file_name, key, label="Download CSV"):
                        key=f"csv_{key}", on_click="ignore", icon=":material/download:")
 
 
-def table(df, file_name, key, label="Download CSV", **kwargs):
-    """A table with its CSV download below."""
-    st.dataframe(df, hide_index=True, **kwargs)
+def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
+    """A table with its CSV download below; ``na_rep`` shows missing numbers as that text (the CSV keeps them blank)."""
+    st.dataframe(df if na_rep is None else reporting.display_frame(df, na_rep), hide_index=True, **kwargs)
     csv_button(df, file_name, key, label)
 
 

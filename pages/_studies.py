@@ -37,7 +37,15 @@ def set_scenarios(items):
 
 
 def scenario_by_name(name):
-    return next((s for s in scenarios() if s.name == name), scenarios()[0])
+    """The session's scenario of that name, else the example scenario of that name, else the first."""
+    return next((s for s in (*scenarios(), *SW.example_scenarios()) if s.name == name), scenarios()[0])
+
+
+def pair_names():
+    """Names offered for a map-against-map pair: the session's scenarios, then the examples not among them
+    (so that the default pair compares two different machines even before the user adds one)."""
+    names = SW.scenario_names(scenarios())
+    return names + [s.name for s in SW.example_scenarios() if s.name not in names]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -47,9 +55,9 @@ def scenario_by_name(name):
 
 @st.cache_data(show_spinner=False, max_entries=16)
 def cached_comparison(cal_json, scenario_keys, travel, engine_speed_range_rpm, engine_speed_step_rpm):
-    """Comparison table of scenarios (TOML texts) at travel speeds ``(start, stop, step)`` [m/s]."""
+    """Comparison table of scenarios (TOML texts) at the travel speeds ``travel`` (a tuple) [m/s]."""
     items = [SW.scenario_from_key(k) for k in scenario_keys]
-    return SW.comparison_table(Calibration.from_json(cal_json), items, SW.travel_speeds(*travel),
+    return SW.comparison_table(Calibration.from_json(cal_json), items, list(travel),
                                tuple(engine_speed_range_rpm), float(engine_speed_step_rpm))
 
 

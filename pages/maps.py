@@ -3,6 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import reporting as R
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
@@ -109,7 +110,16 @@ with left:
     S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
 with right:
     st.subheader("Fuel-optimal operation")
-    S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
+    speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S),
+                                key="map_answer_speeds", help="Comma-separated; the optimum is searched at each.")
+    try:
+        named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text))
+    except InputError as exc:
+        st.error(str(exc))
+    else:
+        S.table(named, "fuel_optimal_operation_at_named_speeds.csv", "optimal_named")
+    if st.toggle("Show the full table (every travel speed of the map's curve)", key="map_full_optimal"):
+        S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
 st.subheader("Regression summary")
 st.caption("Multiple linear regression of engine power, fuel rate and SFC on engine speed and travel speed over "
@@ -119,7 +129,8 @@ if models.empty:
     st.info("Too few feasible points for a regression.")
 else:
     S.table(models, "map_regression_models.csv", "reg_models")
-    S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients")
+    S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients", na_rep="n/a")
+    st.caption("n/a: not defined (an intercept has no standardised beta).")
 
 st.subheader("ASABE D497.7 baseline")
 st.caption("The agricultural standard's general fuel model given the same engine power at every point of the "

@@ -3,6 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import reporting as R
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
@@ -150,8 +151,10 @@ n_lo, n_hi = float(cal.full_load.engine_speed_rpm[0]), float(cal.full_load.engin
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 m1, m2, m3 = st.columns([2, 2, 1])
 with m1:
-    name_a = st.selectbox("Scenario A", names, index=0, key=f"pair_a_{version}")
-    name_b = st.selectbox("Scenario B", names, index=min(1, len(names) - 1), key=f"pair_b_{version}")
+    offered = T.pair_names()
+    name_a = st.selectbox("Scenario A", offered, index=0, key=f"pair_a_{version}")
+    name_b = st.selectbox("Scenario B", offered, index=min(1, len(offered) - 1), key=f"pair_b_{version}",
+                          help="The scenario list, then the example scenarios (data/scenarios) not in it.")
     quantity = st.selectbox("Quantity", list(labels), format_func=labels.get, key="pair_quantity")
 with m2:
     axis = st.radio("Second axis", list(workbench.MAP_AXES), format_func=workbench.MAP_AXES.get, horizontal=True,
@@ -203,12 +206,16 @@ else:
 # ---------------------------------------------------------------------------------------------
 st.header("Comparison at the fuel-optimal point")
 st.caption("Per travel speed, each scenario's fuel-optimal engine speed and displacement, fuel rate, fuel and CO2 per "
-           "hectare (cost with a fuel price), the saving against the first scenario chosen, and the load reserve and "
-           "stall risk of a relief event at that optimum.")
+           "hectare (cost when every scenario compared has a fuel price), how its fuel compares with the first "
+           "scenario chosen, and the load reserve and stall risk of a relief event at that optimum.")
 chosen = st.multiselect("Scenarios (the first is the reference)", names, default=names, key=f"compare_{version}")
+answer_text = st.text_input("Fuel per hectare at travel speeds [m/s]",
+                            R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S), key="compare_answer_speeds",
+                            help="Comma-separated travel speeds: the answer table lists each scenario at each.")
 k1, k2, k3 = st.columns(3)
 with k1:
-    v_lo, v_hi = st.slider("Travel speeds [m/s]", 0.01, 2.0, (0.1, 0.9), step=0.01, key="compare_travel")
+    v_lo, v_hi = st.slider("Travel speeds of the chart [m/s]", 0.01, 2.0, (0.2, 0.9), step=0.01, key="compare_travel",
+                           help="Below about 0.2 m/s the fuel per hectare climbs steeply and dwarfs the rest.")
 with k2:
     v_step = st.number_input("Travel speed step [m/s]", min_value=0.01, max_value=1.0, value=0.05, step=0.01,
                              format="%.2f", key="compare_step")
@@ -222,16 +229,25 @@ if not chosen:
 else:
     keys = tuple(SW.scenario_key(T.scenario_by_name(n)) for n in chosen)
     try:
+        named = tuple(float(v) for v in R.parse_travel_speeds(answer_text))
         with st.spinner("Finding the fuel-optimal points..."):
-            comparison = T.cached_comparison(wb.calibration_json, keys, (float(v_lo), float(v_hi), float(v_step)),
+            answer = T.cached_comparison(wb.calibration_json, keys, named, tuple(search), float(n_step))
+            comparison = T.cached_comparison(wb.calibration_json, keys,
+                                             tuple(float(v) for v in SW.travel_speeds(v_lo, v_hi, v_step)),
                                              tuple(search), float(n_step))
     except InputError as exc:
         st.error(str(exc))
     else:
+        st.subheader("Fuel per hectare at the travel speeds named")
+        S.table(R.answer_table(answer, named), "scenario_fuel_per_hectare.csv", "answer")
+        if "cost_per_ha" not in comparison and any(T.scenario_by_name(n).fuel_price_per_l > 0 for n in chosen):
+            st.caption("No cost per hectare: not every scenario compared has a fuel price.")
         S.show_figure(plots.scenario_comparison_figure(comparison), "scenario_comparison")
-        st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "
-                   "SFC [g/kWh], load factor [-], field capacity [ha/h], fuel [L/ha], CO2 [kg/ha], cost [per ha], "
-                   "saving [L/ha and %], load reserve and relief-event engine power [kW].")
-        S.table(comparison, "scenario_comparison.csv", "comparison",
-                column_config={"feasible": st.column_config.CheckboxColumn("feasible"),
-                               "stall_risk": st.column_config.CheckboxColumn("stall_risk")})
+        if st.toggle("Show the full table (every travel speed of the chart)", key="compare_full_table"):
+            st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "
+                       "SFC [g/kWh], load factor [-], field capacity [ha/h], fuel [L/ha], CO2 [kg/ha], cost [per ha], "
+                       "saving [L/ha and %; positive: uses less than the reference], load reserve and relief-event "
+                       "engine power [kW].")
+            S.table(comparison, "scenario_comparison.csv", "comparison",
+                    column_config={"feasible": st.column_config.CheckboxColumn("feasible"),
+                                   "stall_risk": st.column_config.CheckboxColumn("stall_risk")})

@@ -47,14 +47,20 @@ def test_scenarios_page_shows_maps_difference_relief_and_comparison():
     assert any("Difference Fuel rate" in t for t in chart_text)
     assert any("Fuel per hectare at the fuel-optimal operating point" in t for t in chart_text)
     relief = frame_with(at, "feasible_points_with_stall_risk_pct")
-    assert list(relief["scenario"]) == ["baseline", "baseline"]
+    assert list(relief["scenario"]) == ["baseline", "faster final ratio"], "B defaults to an example, not A again"
+    answer = frame_with(at, "compared_with_reference")
+    assert list(answer["travel_speed_m_per_s"]) == [0.2, 0.3, 0.4, 0.5, 0.6]
+    assert set(answer["compared_with_reference"]) == {"reference"}
+    assert not [d for d in at.dataframe if "saving_pct" in d.value.columns], "the full table waits behind a toggle"
+    at.toggle(key="compare_full_table").set_value(True).run()
     table = frame_with(at, "saving_pct")
-    assert set(table["scenario"]) == {"baseline"}
+    assert set(table["scenario"]) == {"baseline"} and table["travel_speed_m_per_s"].min() == pytest.approx(0.2)
     assert {"fuel_l_per_ha", "co2_kg_per_ha", "load_reserve_kw", "stall_risk"} <= set(table.columns)
 
 
 def test_adding_a_scenario_changes_the_comparison_table():
     at = open_page(new_app(), "scenarios")
+    at.toggle(key="compare_full_table").set_value(True).run()
     before = frame_with(at, "saving_pct")
     at.text_input(key="sc_name_0_0").set_value("smaller pump")
     at.number_input(key="sc_pump_flow_scale_0_0").set_value(0.8)
@@ -68,6 +74,9 @@ def test_adding_a_scenario_changes_the_comparison_table():
     smaller = after[after["scenario"] == "smaller pump"]
     assert (smaller.loc[smaller["feasible"], "saving_pct"] > 0).all(), "less pump flow saves fuel"
     assert any("smaller pump" in s.value for s in at.success)
+    answer = frame_with(at, "compared_with_reference")
+    words = answer.loc[answer["scenario"] == "smaller pump", "compared_with_reference"]
+    assert len(words) == 5 and words.str.fullmatch(r"uses \d+\.\d % less").all(), list(words)
 
 
 def test_scenario_edit_remove_and_impossible_value():
@@ -125,6 +134,7 @@ def test_scenario_maps_outline_stall_risk():
     at.session_state["study_scenarios"] = (Scenario(), Scenario(name="high relief", relief_pressure_bar=300.0))
     open_page(at, "scenarios")
     at.select_slider(key="pair_resolution").set_value(51).run()
+    at.toggle(key="compare_full_table").set_value(True).run()
     relief = frame_with(at, "feasible_points_with_stall_risk_pct").set_index("scenario")
     assert relief.loc["baseline", "feasible_points_with_stall_risk_pct"] == 0
     assert relief.loc["high relief", "feasible_points_with_stall_risk_pct"] > 0

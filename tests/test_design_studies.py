@@ -382,8 +382,14 @@ def test_compare_per_hectare_columns(comparison):
     assert list(c["scenario"][:3]) == ["baseline", "less flow", "priced"]  # grouped by travel speed, in order
     assert c["feasible"].all()
     assert c["engine_speed_rpm"].between(1700, 2600).all()
-    assert_allclose(c.loc[c["scenario"] == "priced", "cost_per_ha"], 1.6 * c.loc[c["scenario"] == "priced", "fuel_l_per_ha"])
-    assert c.loc[c["scenario"] == "baseline", "cost_per_ha"].isna().all()
+    assert "cost_per_ha" not in c  # one scenario priced, the others not: no cost rather than a partial one
+
+
+def test_compare_with_every_scenario_priced_has_cost(cal):
+    table = compare_scenarios([Scenario(fuel_price_per_l=1.6), Scenario(name="b", fuel_price_per_l=2.0)], [0.3, 0.5], cal,
+                              (1700.0, 2600.0), 50.0)
+    price = np.where(table["scenario"] == "b", 2.0, 1.6)
+    assert_allclose(table["cost_per_ha"], price * table["fuel_l_per_ha"], rtol=1e-12)
 
 
 def test_compare_without_price_has_no_cost(cal):

@@ -20,6 +20,7 @@ from collector_model.plots.common import (
 )
 from collector_model.plots.maps import _add_map_panel, _add_stall_overlay
 from collector_model.studies.analysis import MAP_AXES
+from collector_model.studies.comparison import saving_text
 
 
 def scenario_pair_figure(maps, quantity="fuel_rate", style="heatmap", show_stall=True, shared_scale=False):
@@ -120,10 +121,11 @@ def scenario_comparison_figure(table):
             hovertemplate=f"{name}<br>V = %{{x:.3f}} m/s<br>%{{y:.2f}} L/ha<br>optimum N = %{{customdata[0]:.0f}} rpm<br>"
                           "fuel = %{customdata[1]:.3f} kg/h<br>CO2 = %{customdata[2]:.1f} kg/ha<extra></extra>"),
             row=1, col=1)
-        fig.add_trace(go.Scatter(x=sel["travel_speed_m_per_s"], y=sel["saving_pct"], mode="lines+markers",
-                                 line={"color": colour}, showlegend=False, legendgroup=name,
-                                 hovertemplate=f"{name}<br>V = %{{x:.3f}} m/s<br>saving = %{{y:+.2f}} %<extra></extra>"),
-                      row=2, col=1)
+        words = [saving_text(p) for p in sel["saving_pct"]]
+        fig.add_trace(go.Scatter(x=sel["travel_speed_m_per_s"], y=-sel["saving_pct"], mode="lines+markers",
+                                 line={"color": colour}, showlegend=False, legendgroup=name, customdata=words,
+                                 hovertemplate=f"{name}<br>V = %{{x:.3f}} m/s<br>%{{customdata}} fuel per hectare"
+                                               "<extra></extra>"), row=2, col=1)
         risk = sel[sel["stall_risk"]] if "stall_risk" in sel else sel.iloc[:0]
         if len(risk):
             fig.add_trace(go.Scatter(
@@ -134,7 +136,7 @@ def scenario_comparison_figure(table):
             stall_shown = True
     fig.add_hline(y=0, line={"color": "black", "width": 1}, row=2, col=1)
     fig.update_yaxes(title_text="Fuel per hectare [L/ha]", row=1, col=1)
-    fig.update_yaxes(title_text=f"Saving vs {names[0] if names else 'first'} [%]", row=2, col=1)
+    fig.update_yaxes(title_text=f"Fuel vs {names[0] if names else 'first'} [%]<br>(+ uses more, - uses less)", row=2, col=1)
     fig.update_xaxes(title_text="Travel speed [m/s]", row=2, col=1)
     return _finish(fig, "Fuel per hectare at the fuel-optimal operating point", "scenario_comparison_fuel_per_hectare",
                    height=620)

@@ -11,6 +11,30 @@ from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_operation
 
+#: Savings smaller than this [%] read "uses the same".
+SAME_FUEL_PCT = 0.05
+
+
+def saving_text(saving_pct):
+    """The fuel of a scenario against the reference in words, so its sign needs no guessing.
+
+    Parameters
+    ----------
+    saving_pct : float
+        Saving against the reference [%] (positive: less fuel), as ``saving_pct`` of :func:`compare_scenarios`.
+
+    Returns
+    -------
+    str
+        ``"uses 1.0 % less"`` for +1 %, ``"uses 1.0 % more"`` for -1 %, ``"uses the same"`` within
+        :data:`SAME_FUEL_PCT`, blank for NaN.
+    """
+    if saving_pct is None or not np.isfinite(saving_pct):
+        return ""
+    if abs(saving_pct) < SAME_FUEL_PCT:
+        return "uses the same"
+    return f"uses {abs(saving_pct):.1f} % {'less' if saving_pct > 0 else 'more'}"
+
 
 def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=(1700.0, 2600.0),
                       engine_speed_step_rpm=1.0):
@@ -30,7 +54,9 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     -------
     pandas.DataFrame
         One row per travel speed and scenario: optimum, ``fuel_l_per_ha``, ``co2_kg_per_ha`` and
-        ``saving_l_per_ha`` / ``saving_pct`` against the first scenario at the same travel speed.
+        ``saving_l_per_ha`` / ``saving_pct`` against the first scenario at the same travel speed
+        (positive: uses less fuel than the first), and ``cost_per_ha`` when every scenario has a fuel
+        price (a cost for some scenarios only could not be compared).
     """
     frames = []
     for order, sc in enumerate(scenarios):
@@ -41,9 +67,10 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     ref = np.tile(frames[0]["fuel_l_per_ha"].to_numpy(), len(frames))
     table["saving_l_per_ha"] = ref - table["fuel_l_per_ha"]
     table["saving_pct"] = 100 * table["saving_l_per_ha"] / ref
+    priced = all(sc.fuel_price_per_l > 0 for sc in scenarios)
     cols = ["travel_speed_m_per_s", "scenario", "engine_speed_rpm", "displacement_ratio", "fuel_rate_kg_per_h",
             "sfc_g_per_kwh", "load_factor", "field_capacity_ha_per_h", "fuel_l_per_ha", "co2_kg_per_ha",
-            *(["cost_per_ha"] if "cost_per_ha" in table else []), "saving_l_per_ha", "saving_pct", "feasible"]
+            *(["cost_per_ha"] if priced else []), "saving_l_per_ha", "saving_pct", "feasible"]
     table["request"] = np.tile(np.arange(len(frames[0])), len(frames))
     return table.sort_values(["request", "scenario_order"], kind="stable")[cols].reset_index(drop=True)
 
