@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import threading
 import unicodedata
 
 import pandas as pd
@@ -36,6 +37,12 @@ INSTALL_HINT = (
 FORMULA_PREFIXES = ("=", "+", "-", "@", "\t", "\r")
 
 _WINDOWS_RESERVED = {"CON", "PRN", "AUX", "NUL", *(f"COM{i}" for i in range(1, 10)), *(f"LPT{i}" for i in range(1, 10))}
+
+
+# One Chromium kept open by kaleido's sync server serves every export of the process: a cold start
+# costs seconds, a warm export a fraction of one. Its queue is shared, so exports take turns.
+_SERVER_LOCK = threading.Lock()
+_SERVER = {"browser": None}
 
 
 class PngExportUnavailable(RuntimeError):
@@ -79,8 +86,37 @@ def png_export_problem():
     return None
 
 
+def stop_png_server():
+    """Close the Chromium kept warm for PNG export (it closes by itself when the process exits)."""
+    import kaleido
+
+    with _SERVER_LOCK:
+        if _SERVER["browser"] is not None:
+            kaleido.stop_sync_server(silence_warnings=True)
+            _SERVER["browser"] = None
+
+
+def _render(figure_dict, opts, path):
+    """PNG bytes from the warm server, started (or restarted for another browser) on first use."""
+    import kaleido
+
+    with _SERVER_LOCK:
+        if _SERVER["browser"] != path:
+            if _SERVER["browser"] is not None:
+                kaleido.stop_sync_server(silence_warnings=True)
+            kaleido.start_sync_server(silence_warnings=True)
+            _SERVER["browser"] = path
+        try:
+            return kaleido.calc_fig_sync(figure_dict, opts=opts)
+        except Exception:
+            # a browser that died mid-way is not reused: the next export starts a fresh one
+            kaleido.stop_sync_server(silence_warnings=True)
+            _SERVER["browser"] = None
+            raise
+
+
 def figure_png_bytes(fig, width=None, height=None, scale=PNG_SCALE, browser_path=None):
-    """Render a plotly figure to PNG bytes with kaleido (>= 1) and the system Chromium.
+    """Render a plotly figure to PNG bytes with kaleido (>= 1) and the system Chromium, kept warm between calls.
 
     Parameters
     ----------
@@ -98,7 +134,6 @@ def figure_png_bytes(fig, width=None, height=None, scale=PNG_SCALE, browser_path
         No usable browser: the message says what to install.
     """
     import plotly.graph_objects as go
-    import plotly.io as pio
 
     path = browser_path or find_browser()
     if path is None:
@@ -109,9 +144,10 @@ def figure_png_bytes(fig, width=None, height=None, scale=PNG_SCALE, browser_path
     figure = fig if isinstance(fig, go.Figure) else go.Figure(fig)
     width = width or figure.layout.width or DEFAULT_WIDTH_PX
     height = height or figure.layout.height or DEFAULT_HEIGHT_PX
+    opts = {"format": "png", "width": int(width), "height": int(height), "scale": scale}
     try:
-        return pio.to_image(figure, format="png", width=int(width), height=int(height), scale=scale)
-    except RuntimeError as exc:
+        return _render(figure.to_plotly_json(), opts, path)
+    except (RuntimeError, ChildProcessError, OSError) as exc:
         if "chrome" in str(exc).lower() or "browser" in str(exc).lower():
             raise PngExportUnavailable(f"{INSTALL_HINT} (kaleido said: {exc})") from exc
         raise

@@ -118,11 +118,18 @@ def sidebar_status():
                        f"hydraulic engine power: {wb.hydraulic_engine_power})")
         if wb.calibration.overridden:
             st.warning("Overridden by hand: " + ", ".join(wb.calibration.overridden))
+        st.caption(f"Calibration digest `{reporting.calibration_digest(wb.calibration)}`: downloads carry it in "
+                   "their file names, figures in their captions.")
 
 
 # ---------------------------------------------------------------------------------------------
 # Downloads
 # ---------------------------------------------------------------------------------------------
+
+
+def provenance():
+    """Provenance (datasets, calibration digest, today) of everything the page shows."""
+    return reporting.workbench_provenance(get_workbench())
 
 
 @functools.lru_cache(maxsize=32)
@@ -139,20 +146,30 @@ def png_button(fig, key):
     name = export.safe_filename(plots.export_name(fig)) + ".png"
     st.download_button("Download PNG", data=lambda: _png_from_json(fig.to_json(), export.PNG_SCALE), file_name=name,
                        mime="image/png", key=f"png_{key}", on_click="ignore", icon=":material/image:",
-                       help=f"High-resolution PNG ({export.PNG_SCALE}x) rendered on the server")
+                       help=f"High-resolution PNG ({export.PNG_SCALE}x) rendered on the server, captioned with "
+                            "the data, the calibration and the date")
 
 
 def show_figure(fig, key):
-    """A figure with modebar PNG export and a server-side PNG download button."""
+    """A figure captioned with its provenance, with modebar PNG export and a server-side PNG download button.
+
+    The caption is part of the figure, so a PNG saved either way says where it came from.
+    """
+    fig = plots.captioned(fig, provenance().caption)
     st.plotly_chart(fig, config=plots.plotly_config(fig), key=f"fig_{key}", width="stretch")
     png_button(fig, key)
 
 
 def csv_button(df, file_name, key, label="Download CSV"):
-    """Download a table as CSV (formula injection neutralised); ``df`` may be a callable for large tables."""
+    """Download a table as CSV (formula injection neutralised); ``df`` may be a callable for large tables.
+
+    The file keeps a plain one-line header; its name carries the calibration digest and the date
+    (the datasets are named in the sidebar and in every figure's caption).
+    """
     data = (lambda: export.csv_bytes(df())) if callable(df) else export.csv_bytes(df)
-    st.download_button(label, data=data, file_name=export.safe_filename(file_name), mime="text/csv",
-                       key=f"csv_{key}", on_click="ignore", icon=":material/download:")
+    prov = provenance()
+    st.download_button(label, data=data, file_name=export.safe_filename(prov.file_name(file_name)), mime="text/csv",
+                       key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {prov.caption}")
 
 
 def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):

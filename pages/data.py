@@ -147,7 +147,7 @@ for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
                       disabled=source.startswith("default:"), icon=":material/restore:")
         with left:
             with st.expander("Expected columns"):
-                st.dataframe(schema_frame(dtype), hide_index=True)
+                st.table(schema_frame(dtype).set_index("column"))  # a static table wraps long synonym lists
         S.table(getattr(wb.datasets, key), f"{key}_in_use.csv", f"current_{key}", label="Download table in use (CSV)",
                 height=260)
         upload_section(key, dtype)

@@ -28,11 +28,13 @@ else:
                f"{table['engine_speed_rpm'].iloc[-1]:.0f} rpm (implied marginal efficiency "
                f"{eff.min():.3f}-{eff.max():.3f}).", icon=":material/check_circle:")
 
-c1, c2, c3, c4 = st.columns(4)
+c1, c2, c3, c4, c5 = st.columns(5)
 c1.metric("Willans source", w.source or "n/a")
 c2.metric("Fuel fit R²", "n/a" if w.fit_r2 is None else f"{w.fit_r2:.4f}")
 c3.metric("Fuel fit RMS [kg/h]", "n/a" if w.fit_rms_kg_per_h is None else f"{w.fit_rms_kg_per_h:.4f}")
-c4.metric("Q_a(N) [kg/h]", f"{w.no_load.intercept_kg_per_h:.3f} + {w.no_load.slope_kg_per_h_per_krpm:.3f} N/1000")
+# Intercept and slope of Q_a(N) = a + b N/1000 apart: one metric holding the whole line is cut off.
+c4.metric("Q_a intercept a [kg/h]", f"{w.no_load.intercept_kg_per_h:.3f}", help="Q_a(N) = a + b N/1000")
+c5.metric("Q_a slope b [kg/h per 1000 rpm]", f"{w.no_load.slope_kg_per_h_per_krpm:.3f}", help="Q_a(N) = a + b N/1000")
 st.caption(f"Willans line: {cal.provenance.get('willans', 'n/a')}")
 
 left, right = st.columns(2)

@@ -3,6 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import reporting as R
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
@@ -25,6 +26,13 @@ except InputError as exc:
     st.error(str(exc))
     st.stop()
 
+# Plain text: the source is a user's file name (never read as markdown).
+st.text(f"Field conditions: {wb.datasets.sources.get('field', 'n/a')} ({len(result.pairs)} conditions). "
+        f"Calibration {R.calibration_digest(wb.calibration)}: "
+        + (f"restored from {wb.restored_from}" if wb.restored_from else
+           f"identified from the data in use (Willans source {wb.willans_source}, hydraulic engine power "
+           f"{wb.hydraulic_engine_power})")
+        + (f", overridden by hand: {', '.join(wb.calibration.overridden)}" if wb.calibration.overridden else "") + ".")
 metrics = workbench.metrics_table(result)
 cols = st.columns(len(metrics))
 for col, row in zip(cols, metrics.itertuples(), strict=True):

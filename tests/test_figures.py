@@ -258,3 +258,36 @@ def test_validation_figure_with_a_constant_quantity(wb):
     notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert sum("no regression line" in t for t in notes) == len(validation.QUANTITIES) - len(result.lines)
     assert sum(t.fill == "toself" for t in fig.data) == len(result.lines)
+
+
+def test_full_load_power_axis_has_round_ticks(wb):
+    axis = plots.full_load_figure(wb.calibration).layout.yaxis2
+    assert axis.tickmode == "linear" and axis.tick0 == 0.0
+    mantissa = axis.dtick / 10 ** np.floor(np.log10(axis.dtick))
+    assert mantissa in (1.0, 2.0, 2.5, 5.0)
+    from collector_model.model import engine
+
+    fl = wb.calibration.full_load
+    top = float(np.max(engine.full_load_power(np.asarray(fl.engine_speed_rpm), fl)))
+    assert axis.range[0] == 0.0 and top <= axis.range[1] < top + 2 * axis.dtick
+
+
+def test_monte_carlo_chart_leaves_out_percentages_of_near_zero_values():
+    import pandas as pd
+
+    parameters = pd.DataFrame({"parameter": ["intercept", "efficiency"], "deterministic": [0.4, 0.9],
+                               "p5": [0.0, 0.89], "p50": [0.4, 0.9], "p95": [0.8, 0.91]})
+    metrics = pd.DataFrame({"quantity": ["fuel rate"], "mape_pct_p5": [1.0], "mape_pct_p50": [1.5], "mape_pct_p95": [2.0]})
+    fig = plots.monte_carlo_figure(parameters, metrics, 100)
+    shown = next(t for t in fig.data if t.name == "parameter: median, 5-95 % band")
+    assert list(shown.y) == ["efficiency"]
+    np.testing.assert_allclose(shown.error_x.array, [100 * 0.01 / 0.9])
+    assert "intercept: 0 to 0.8 (deterministic 0.4)" in fig.layout.title.text
+
+
+def test_caption_is_added_as_text_not_markup(wb, maps):
+    fig = plots.optimal_operation_figure(maps["displacement"])
+    out = plots.captioned(fig, "Data: <b>my</b> file · calibration abc")
+    assert "&lt;b&gt;my&lt;/b&gt; file · calibration abc" in out.layout.title.text
+    assert out.layout.height == fig.layout.height + 24 and fig.layout.title.text in out.layout.title.text
+    assert plots.captioned(fig, "").layout.title.text == fig.layout.title.text

@@ -361,7 +361,6 @@ def metrics_table(result):
     return df
 
 
-#: Second axis of a map: key -> label.
 @dataclass(frozen=True)
 class MapRequest:
     """A map grid: engine speed [rpm] range x second axis range, ``resolution`` points each way.

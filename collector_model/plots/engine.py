@@ -16,6 +16,7 @@ from collector_model.plots.common import (
     _reconstructed,
     _speed_grid,
     _tag,
+    nice_ticks,
 )
 
 
@@ -91,7 +92,8 @@ def full_load_figure(cal, table=None, source=""):
                              marker={"color": FIELD_COLOURS[2], "size": 7}, legendgroup="table",
                              hovertemplate="N = %{x:.0f} rpm<br>BSFC = %{y:.1f} g/kWh<extra>table</extra>"), row=2, col=1)
     fig.update_yaxes(title_text="Torque [N m]", row=1, col=1, secondary_y=False)
-    fig.update_yaxes(title_text="Power [kW]", row=1, col=1, secondary_y=True, showgrid=False, tickformat=".1f")
+    fig.update_yaxes(title_text="Power [kW]", row=1, col=1, secondary_y=True, showgrid=False)
+    nice_ticks(fig, np.r_[power, engine.full_load_power(pts, fl)], row=1, col=1, secondary_y=True)
     fig.update_yaxes(title_text="BSFC [g/kWh]", row=2, col=1)
     fig.update_xaxes(title_text="Engine speed [rpm]", row=2, col=1)
     title = "Engine full-load curve" + (" (reconstructed)" if _reconstructed(source) else "")

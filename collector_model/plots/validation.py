@@ -171,6 +171,17 @@ def monte_carlo_figure(parameters, metrics, n_draws=None):
     """
     fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.22, column_widths=[0.55, 0.45],
                         subplot_titles=("Identified parameters: 5-50-95 % of the draws", "Validation MAPE: 5-50-95 %"))
+    # A deviation in % of a value closer to zero than its own band is wide (the no-load line's intercept
+    # at N = 0, far below the operating speeds) reads as alarming and says little: such parameters are
+    # named under the chart with their band in their own unit instead.
+    near_zero = (parameters["deterministic"].abs() < (parameters["p95"] - parameters["p5"])).to_numpy(bool)
+    if near_zero.any():
+        notes = [f"{r.parameter}: {r.p5:.3g} to {r.p95:.3g} (deterministic {r.deterministic:.3g})"
+                 for r in parameters[near_zero].itertuples()]
+        note = "<br><sup>Not in % (nearer 0 than its band is wide), 5-95 %: " + "; ".join(notes) + "</sup>"
+        parameters = parameters[~near_zero]
+    else:
+        note = ""
     det = parameters["deterministic"].abs().replace(0, np.nan).to_numpy(float)
     rel = lambda c: 100 * (parameters[c].to_numpy(float) - parameters["deterministic"].to_numpy(float)) / det  # noqa: E731
     p5, p50, p95 = rel("p5"), rel("p50"), rel("p95")
@@ -197,5 +208,6 @@ def monte_carlo_figure(parameters, metrics, n_draws=None):
     fig.update_yaxes(title_text="Parameter [-]", autorange="reversed", row=1, col=1)
     fig.update_yaxes(title_text="Quantity [-]", autorange="reversed", row=1, col=2)
     draws = f" ({n_draws} draws)" if n_draws else ""
-    return _finish(fig, f"Monte Carlo uncertainty{draws}: sensor accuracy and fit (bootstrap)", "monte_carlo_bands",
-                   height=520)
+    fig = _finish(fig, f"Monte Carlo uncertainty{draws}: sensor accuracy and fit (bootstrap){note}", "monte_carlo_bands",
+                  height=520)
+    return fig.update_layout(margin={"t": 100}) if note else fig
