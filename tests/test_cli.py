@@ -503,3 +503,23 @@ def test_csv_outputs_neutralise_formula_cells(tmp_path, capsys):
     text = pairs.read_text()
     assert "'=cmd" in text and ",=cmd" not in text
     assert pd.read_csv(pairs)["measured_fuel_rate_kg_per_h"].dtype.kind == "f"
+
+
+def test_map_png_figure_has_a_readable_title_and_provenance():
+    from collector_model.cli.main import map_png_figure
+    from collector_model.dashboard import reporting
+    from collector_model.identify.calibration import calibrate
+    from collector_model.inputs import datasets
+    from collector_model.model.simulation import Scenario
+    from collector_model.studies import analysis
+
+    ds = datasets.default_datasets()
+    cal = calibrate(ds).calibration
+    result = analysis.simulate_map(np.linspace(1700, 2600, 5), np.linspace(0.1, 1.0, 4), cal)
+    fig = map_png_figure(result, "sfc_g_per_kwh", Scenario(name="heavy soil"), None, ds.sources, cal)
+    title = fig.layout.title.text
+    assert title.startswith("Specific fuel consumption [g/kWh], scenario heavy soil")
+    assert "sfc_g_per_kwh" not in title
+    assert f"calibration {reporting.calibration_digest(cal)}" in title and "embedded default dataset" in title
+    from_file = map_png_figure(result, "sfc_g_per_kwh", Scenario(), None, {}, cal, "saved/cal.json")
+    assert "tables not given" in from_file.layout.title.text and "(from cal.json)" in from_file.layout.title.text

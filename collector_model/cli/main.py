@@ -176,8 +176,23 @@ def cmd_validate(args):
     return 0
 
 
+def map_png_figure(result, quantity, scenario, optimal, sources, calibration, restored_from=None):
+    """The figure ``map --png`` writes: the quantity's name and unit in the title, provenance in the caption.
+
+    ``quantity`` is a :data:`PNG_QUANTITIES` attribute; ``sources`` the datasets' sources.
+    """
+    from collector_model import plots
+    from collector_model.dashboard import reporting
+
+    key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == quantity)
+    _attr, label, unit, _scale, _fmt = plots.MAP_QUANTITIES[key]
+    fig = plots.single_map_figure(result, key, f"{label} [{unit}], scenario {scenario.name}", optimal)
+    return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from).caption)
+
+
 def cmd_map(args):
-    cal = _calibration(args)
+    ds = None if getattr(args, "calibration", None) else _datasets(args)  # a calibration file needs no tables
+    cal = _calibration(args, ds)
     scenario = _scenario(args)
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     ratios = analysis.parse_range(args.displacement, "--displacement") / 100.0
@@ -203,12 +218,12 @@ def cmd_map(args):
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
     _emit(frame[columns], args.out)
     if args.png:
-        from collector_model import export, plots
+        from collector_model import export
 
-        key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == args.quantity)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
                                                                          (float(speeds[0]), float(speeds[-1])))
-        fig = plots.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
+        fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
+                             getattr(args, "calibration", None))
         Path(args.png).write_bytes(export.figure_png_bytes(fig))
     return 0
 

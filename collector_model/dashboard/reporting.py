@@ -75,7 +75,12 @@ class Provenance:
 
 
 def dataset_names(sources):
-    """The datasets named by their file, ``"embedded defaults"`` for those left at the default."""
+    """The datasets named by their file, ``"embedded defaults"`` for those left at the default.
+
+    No sources at all (a calibration read from a file, without its tables) reads ``"tables not given"``.
+    """
+    if not sources:
+        return "tables not given"
     changed = [f"{DATASET_TYPES[k].title if k in DATASET_TYPES else 'Machine specification'}: {PurePath(str(s)).name}"
                for k, s in sources.items() if not str(s).startswith("default:")]
     if not changed:
