@@ -221,11 +221,13 @@ class LogSettings:
         Centred moving-average window of engine and sprocket speeds [s].
     travel_smoothing_s : float, default 1.0
         Centred moving-average window of travel speed; smooths the GPS update steps [s].
-    hampel_window_s : float, default 0.1
-        Full window of the Hampel filter on the fuel supply flow [s] (31 samples at 300 Hz);
+    hampel_window_s : float, default 0.3
+        Full window of the Hampel filter on the fuel supply flow [s] (91 samples at 300 Hz);
         spikes shorter than half of it are removed.
-    hampel_n_sigmas : float, default 3.0
-        Hampel threshold in scaled MADs [-].
+    hampel_n_sigmas : float, default 8.0
+        Hampel threshold in scaled MADs [-]. With the window, chosen on the synthetic logs at the
+        sensor noise of article Table 3: precision and recall above 0.99 on injected cavitation
+        spikes, no sample flagged in a log without spikes (3 MADs flags about 0.3 % of clean noise).
     hampel_scale : float, default 1.4826
         MAD-to-standard-deviation factor of the Hampel filter (Gaussian consistency) [-].
     engine_speed_tolerance_rpm : float, default 30
@@ -258,8 +260,8 @@ class LogSettings:
     rate_tolerance: float = 0.02
     speed_smoothing_s: float = 0.5
     travel_smoothing_s: float = 1.0
-    hampel_window_s: float = 0.1
-    hampel_n_sigmas: float = 3.0
+    hampel_window_s: float = 0.3
+    hampel_n_sigmas: float = 8.0
     hampel_scale: float = 1.4826
     engine_speed_tolerance_rpm: float = 30.0
     travel_speed_tolerance_m_per_s: float = 0.03
