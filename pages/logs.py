@@ -25,6 +25,11 @@ S.page_header(
 )
 
 
+def number_formats(df):
+    """Column display formats of a log table (engine speeds without decimals and so on)."""
+    return {c: st.column_config.NumberColumn(c, format=f) for c, f in LW.column_formats(df.columns).items()}
+
+
 @contextlib.contextmanager
 def transient():
     """A place for progress bars, cleared once the work inside is done."""
@@ -259,7 +264,8 @@ choices = LW.window_choices(names, summaries)
 removed = st.multiselect("Leave windows out of the summary", list(choices), format_func=choices.get,
                          key=f"logs_removed_{LW.choices_signature(choices)}",
                          help="A window left out is shaded grey in the plot and dropped from the summary.")
-S.table(LW.windows_table(summaries, removed), "log_windows.csv", "log_windows", label="Download windows (CSV)")
+windows = LW.windows_table(summaries, removed)
+S.table(windows, "log_windows.csv", "log_windows", label="Download windows (CSV)", column_config=number_formats(windows))
 
 with figure_box:
     file, key, _summary = loaded[plot_index]
@@ -273,7 +279,7 @@ result = LW.leave_out(summaries, removed)
 table = result.table
 st.caption(f"{len(table)} condition(s) from {len(loaded)} log(s): the field dataset's columns, then the source, "
            "label, window position, spikes removed and the standard deviation of each signal over the window.")
-S.table(table, "log_summary.csv", "log_summary", label="Download summary (CSV)")
+S.table(table, "log_summary.csv", "log_summary", label="Download summary (CSV)", column_config=number_formats(table))
 if result.unavailable:
     st.warning("Results these logs cannot give (their cells are empty; the summary cannot be the field dataset):\n"
                + "\n".join(f"- **{k}**: {reason}" for k, reason in result.unavailable.items()))

@@ -61,7 +61,8 @@ def test_page_renders_on_the_synthetic_example_logs():
     assert len(summary_table(at)) == 9  # 3 + 6 conditions
     charts = [str(c.proto) for c in at.get("plotly_chart")]
     assert len(charts) == 2
-    assert "SYNTHETIC log" in charts[0] and "Spikes removed" in charts[0] and "W1" in charts[0]
+    assert "SYNTHETIC log" in charts[0] and "W1" in charts[0] and "Net fuel" in charts[0]
+    assert "Spikes removed" not in charts[0], "the first example log has no injected spikes: none flagged"
     assert "Duty cycle along example_log_synthetic_1.csv" in charts[1]
     labels = {m.label: m.value for m in at.metric}
     assert labels["Simulated fuel"].endswith(" kg") and labels["Logged fuel"].endswith(" kg")
@@ -185,14 +186,15 @@ def test_removing_a_window_changes_the_summary():
     at = open_page(new_app(), "logs")
     rows = len(summary_table(at))
     picker = window_picker(at)
-    assert picker.options[0].startswith("example_log_synthetic_1.csv: window 1 (")
+    assert picker.options[0].startswith("example_log_synthetic_1.csv: W1 (S1-1) (")
     picker.select("0:1").run()  # values are "<log index>:<window number>"
     assert not at.exception
     assert len(summary_table(at)) == rows - 1
     table = windows_table(at)
     assert len(table) == rows and int((~table["used"]).sum()) == 1
+    assert table["window"].iloc[0] == "W1 (S1-1)", "one name per window: figure, picker, table, notes"
     assert "W1 (left out)" in str(at.get("plotly_chart")[0].proto)
-    assert any("left out by hand" in m.value for m in at.markdown)
+    assert any("W1 (S1-1)" in m.value and "left out by hand" in m.value for m in at.markdown)
     button(at, "Use this summary as the field dataset").click().run()
     assert len(state(at).datasets.field) == rows - 1
 

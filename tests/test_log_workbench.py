@@ -82,7 +82,7 @@ def test_summary_without_signals_and_windows_left_out(processed):
     assert list(choices) == ["0:1", "0:2", "0:3", "0:4", "0:5", "0:6"]
     kept = LW.leave_out([summary], ["0:2"])
     assert list(kept.table["window"]) == [1, 3, 4, 5, 6]
-    assert any("window 2" in n and "left out by hand" in n for n in kept.notes)
+    assert any(": W2 (" in n and "left out by hand" in n for n in kept.notes)
     assert LW.windows_of(["0:2", "1:4", "0:1"], 0) == (1, 2)
     assert list(LW.windows_table([summary], ["0:2"])["used"]) == [True, False, True, True, True, True]
     assert LW.choices_signature(choices) != LW.choices_signature({**choices, "0:4": "x"})
@@ -126,3 +126,26 @@ def test_log_figures(processed):
     assert "logged" in duty.layout.title.text and plots.export_name(duty) == "log_duty_cycle_u"
     totals = LW.duty_cycle_totals(result)
     assert abs(totals.set_index("quantity").loc["Simulated - logged fuel", "value"]) < 5
+
+
+def test_log_tables_show_engine_speeds_without_decimals():
+    formats = LW.column_formats(["engine_speed_rpm", "engine_speed_rpm_std", "travel_speed_m_per_s", "start_s", "label"])
+    assert formats == {"engine_speed_rpm": "%.0f", "engine_speed_rpm_std": "%.3g", "travel_speed_m_per_s": "%.3f",
+                       "start_s": "%.1f"}
+    assert formats["engine_speed_rpm"] % 1999.12345 == "1999"
+
+
+def test_one_name_per_window():
+    assert plots.window_name(2, "S2-2") == "W2 (S2-2)"
+    assert plots.window_name(2, "") == plots.window_name(2, float("nan")) == "W2"
+
+
+def test_log_figure_plots_the_net_fuel_that_feeds_the_model():
+    syn = logs.synthetic_log(0, 2, sampling_rate_hz=50.0)
+    filtered = logs.filter_log(logs.read_log(syn.to_csv(), name="n.csv"))
+    windows = logs.find_steady_windows(filtered)
+    fig = plots.log_channels_figure(filtered, windows, max_points=10**7)  # no decimation: every sample drawn
+    net = next(t for t in fig.data if (t.name or "").startswith("Net fuel"))
+    expected = filtered.data["fuel_supply_l_per_min"] - filtered.data["fuel_return_l_per_min"]
+    np.testing.assert_allclose(net.y, expected)
+    assert np.median(net.y) < 0.5 * np.median(filtered.data["fuel_supply_l_per_min"])  # net, not the gross supply

@@ -22,6 +22,7 @@ from collector_model.dashboard import workbench
 from collector_model.fieldlogs import logs
 from collector_model.inputs.datasets import LOADERS
 from collector_model.inputs.spec import DATA_DIR
+from collector_model.plots import window_name
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle
 
 #: Marks the shipped example logs everywhere they are shown: they are made by the model, not measured.
@@ -205,6 +206,21 @@ def log_summary(filtered_log, settings, calibration):
     return replace(logs.summary_from_windows(filtered_log, windows, calibration), logs=())
 
 
+#: Display formats of table columns by unit suffix (the CSV keeps every digit); the first suffix that matches wins.
+UNIT_FORMATS = (("_std", "%.3g"), ("_rpm", "%.0f"), ("_m_per_s", "%.3f"), ("_kg_per_h", "%.3f"), ("_l_per_min", "%.3f"),
+                ("_kw", "%.2f"), ("_bar", "%.1f"), ("_nm", "%.0f"), ("_hz", "%.4g"), ("_s", "%.1f"))
+
+
+def column_formats(columns):
+    """``{column: printf format}`` for the numeric columns of a log table named with a unit suffix."""
+    out = {}
+    for c in columns:
+        fmt = next((f for suffix, f in UNIT_FORMATS if str(c).endswith(suffix)), None)
+        if fmt:
+            out[c] = fmt
+    return out
+
+
 def window_key(log_index, window):
     """Identifier of one steady window of the logs on the page: ``"<log index>:<window number>"``."""
     return f"{int(log_index)}:{int(window)}"
@@ -214,9 +230,11 @@ def window_choices(names, summaries):
     """``{window key: label}`` for every detected window of the logs, in order."""
     out = {}
     for i, (name, summary) in enumerate(zip(names, summaries, strict=True)):
+        t = summary.table
+        labels = dict(zip(t["window"], t["label"], strict=True)) if "label" in t else {}
         for row in summary.windows[0].itertuples():
-            out[window_key(i, row.window)] = (f"{name}: window {row.window} ({row.start_s:.1f}-{row.end_s:.1f} s, "
-                                              f"{row.duration_s:.0f} s)")
+            out[window_key(i, row.window)] = (f"{name}: {window_name(row.window, labels.get(row.window))} "
+                                              f"({row.start_s:.1f}-{row.end_s:.1f} s, {row.duration_s:.0f} s)")
     return out
 
 
@@ -238,8 +256,8 @@ def leave_out(summaries, removed):
     for i, summary in enumerate(summaries):
         table = summary.table
         drop = np.array([window_key(i, w) in removed for w in table["window"]], dtype=bool)
-        notes = [f"{name}: window {w} ({a:.1f}-{b:.1f} s) left out by hand"
-                 for name, w, a, b in table.loc[drop, ["source", "window", "start_s", "end_s"]].itertuples(index=False)]
+        notes = [f"{name}: {window_name(w, label)} ({a:.1f}-{b:.1f} s) left out by hand" for name, w, label, a, b
+                 in table.loc[drop, ["source", "window", "label", "start_s", "end_s"]].itertuples(index=False)]
         kept = table[~drop].reset_index(drop=True)
         kept.attrs = dict(table.attrs)
         parts.append(replace(summary, table=kept, notes=(*summary.notes, *notes)))
@@ -253,11 +271,12 @@ def windows_table(summaries, removed):
     for i, summary in enumerate(summaries):
         t = summary.table
         for r in t.itertuples():
-            rows.append({"used": window_key(i, r.window) not in removed, "source": r.source, "window": r.window,
-                         "label": r.label, "start_s": r.start_s, "end_s": r.end_s, "duration_s": r.duration_s,
+            rows.append({"used": window_key(i, r.window) not in removed, "source": r.source,
+                         "window": window_name(r.window, r.label), "start_s": r.start_s, "end_s": r.end_s,
+                         "duration_s": r.duration_s,
                          "engine_speed_rpm": r.engine_speed_rpm, "travel_speed_m_per_s": r.travel_speed_m_per_s,
                          "fuel_rate_kg_per_h": r.fuel_rate_kg_per_h, "spikes_removed": r.spikes_removed})
-    columns = ["used", "source", "window", "label", "start_s", "end_s", "duration_s", "engine_speed_rpm",
+    columns = ["used", "source", "window", "start_s", "end_s", "duration_s", "engine_speed_rpm",
                "travel_speed_m_per_s", "fuel_rate_kg_per_h", "spikes_removed"]
     return pd.DataFrame(rows, columns=columns)
 

@@ -15,6 +15,7 @@ from collector_model.plots.common import (
 LOG_PANELS = (
     ("engine_speed_rpm", ("engine_speed_rpm",), "Engine speed [rpm]", "N", ".0f"),
     ("travel_speed_m_per_s", ("travel_speed_m_per_s",), "Travel speed [m/s]", "V", ".3f"),
+    ("fuel_net_l_per_min", (), "Net fuel, supply - return [L/min]", "net fuel", ".4f"),
     ("fuel_supply_l_per_min", ("fuel_supply_l_per_min",), "Fuel supply [L/min]", "fuel", ".3f"),
     (None, ("pump_pressure_bar",), "Pump pressure [bar]", "p", ".1f"),
     (None, ("sprocket_torque_left_nm", "sprocket_torque_right_nm"), "Sprocket torque [N m]", "T", ".0f"),
@@ -24,6 +25,12 @@ REMOVED_WINDOW_COLOUR = "rgba(120,120,120,0.16)"
 SPIKE_COLOUR = "firebrick"
 #: With more steady windows than this, only the windows left out are labelled above the plot.
 MAX_WINDOW_LABELS = 30
+
+
+def window_name(number, label=""):
+    """The one name of a steady window everywhere it is shown: ``"W2"``, or ``"W2 (S2-2)"`` with the log's label."""
+    label = "" if label is None or (isinstance(label, float) and np.isnan(label)) else str(label).strip()
+    return f"W{int(number)}" + (f" ({label})" if label else "")
 
 
 def decimated(time_s, values, max_points):
@@ -69,6 +76,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
         "travel_speed_m_per_s": (f"moving average {s.travel_smoothing_s:g} s" if "travel_speed_m_per_s" in raw
                                  else "from sprocket speed"),
         "fuel_supply_l_per_min": f"Hampel {s.hampel_window_s:g} s, {s.hampel_n_sigmas:g} MADs",
+        "fuel_net_l_per_min": "what the model is fed (Hampel-filtered supply - return)",
     }
     for row, (fcol, rcols, title, sym, fmt) in enumerate(panels, start=1):
         for k, rc in enumerate(c for c in rcols if c in raw):
@@ -104,7 +112,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
                       fillcolor=REMOVED_WINDOW_COLOUR if gone else WINDOW_COLOUR, line_width=0)
         if label_all or gone:
             fig.add_annotation(x=(float(a) + float(b)) / 2, y=1.0, xref="x", yref="paper", yanchor="bottom",
-                               text=f"W{int(w)}" + (" (left out)" if gone else ""), showarrow=False,
+                               text=window_name(w) + (" (left out)" if gone else ""), showarrow=False,
                                font={"size": 11, "color": "grey" if gone else "darkgreen"})
     for colour, label in ((WINDOW_COLOUR, "Steady window used"), (REMOVED_WINDOW_COLOUR, "Steady window left out")):
         fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=label, hoverinfo="skip",
