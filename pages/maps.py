@@ -15,7 +15,9 @@ S.page_header(
     "Maps",
     "The model simulated over a grid of engine speed and HST displacement (or travel speed), for the full system "
     "and for the driving unit alone. Grey: infeasible operating points, with the reason. Magenta with a black outline and "
-    "markers: the engine speed of lowest fuel rate at each travel speed (hover a marker for its values).",
+    "markers: the engine speed of lowest fuel rate at each travel speed (hover a marker for its values); where the "
+    "fuel rate is nearly flat in engine speed the curve takes the lowest speed within 0.1 % of the least fuel, the "
+    "tables give the exact minimum.",
 )
 
 wb = S.get_workbench()

@@ -143,7 +143,9 @@ if st.button(f"Remove '{base.name}'", disabled=len(items) <= 1, icon=":material/
 # ---------------------------------------------------------------------------------------------
 st.header("Two scenarios, map against map")
 st.caption("Scenario B beside scenario A (each on its own colour scale unless shared), and B - A (diverging colours "
-           "centred on 0). Magenta (A and B maps) and yellow / magenta (difference): fuel-optimal operation. "
+           "centred on 0). Magenta (A and B maps) and yellow / magenta (difference): fuel-optimal operation (the lowest "
+           "engine speed within 0.1 % of the least fuel, so a nearly flat optimum, as with a variable pump, does not "
+           "zig-zag between near-equal minima). "
            "Red, dashed and shaded: operating points where a relief event (pump at the relief pressure) would demand "
            "more than full-load power, so the governor could not hold the speed (stall risk). Choose *Engine load "
            "reserve* or *Engine power during a relief event* as the quantity to see the margins themselves.")

@@ -230,3 +230,18 @@ def test_regression_of_a_constant_response_is_undefined_not_significant():
     m = s.models.iloc[0]
     assert np.isnan(m["r2"])
     assert np.isnan(m["F"]) and np.isnan(m["p_F"])
+
+
+def test_curve_on_a_map_does_not_zig_zag_between_near_equal_minima():
+    from collector_model.dashboard import study_workbench as SW
+    from collector_model.dashboard import workbench
+
+    cal = workbench.initial_workbench().calibration
+    variable = next(s for s in SW.example_scenarios() if s.pump == "variable")
+    v = np.linspace(0.40, 0.62, 12)
+    exact = analysis.fuel_optimal_operation(v, cal, variable)
+    assert (np.diff(exact["engine_speed_rpm"]) < 0).any(), "the exact minimum jumps back (the zig-zag)"
+    curve = analysis.fuel_optimal_operation(v, cal, variable, tie_tolerance=analysis.CURVE_TIE_TOLERANCE)
+    assert (np.diff(curve["engine_speed_rpm"]) >= 0).all() and (np.diff(curve["displacement_ratio"]) >= -1e-3).all()
+    excess = curve["fuel_rate_kg_per_h"] / exact["fuel_rate_kg_per_h"] - 1
+    assert (excess >= 0).all() and (excess <= analysis.CURVE_TIE_TOLERANCE + 1e-12).all()

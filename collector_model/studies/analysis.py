@@ -11,6 +11,12 @@ from scipy import stats
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
+#: Relative fuel margin within which the curve drawn on a map takes the lowest engine speed [-]. The fuel rate
+#: along a travel speed is very flat in engine speed (a variable pump's power does not depend on it), and the
+#: piecewise-linear HST reference curve gives it several local minima within 0.05 % of each other (one at each
+#: table point near the efficiency peak): the exact minimum then jumps between them (75 <-> 85 % displacement).
+#: 0.1 %, far below the model's fuel error, picks the lowest of those speeds, a curve without zig-zags.
+CURVE_TIE_TOLERANCE = 1e-3
 #: Second axis of a map (the first is engine speed): key -> axis title with unit.
 MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
 
@@ -45,7 +51,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
 
 
 def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=(1700.0, 2600.0),
-                           engine_speed_step_rpm=1.0):
+                           engine_speed_step_rpm=1.0, tie_tolerance=0.0):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
     Every engine speed of the range (at ``engine_speed_step_rpm``) is simulated at once; for each
@@ -62,6 +68,9 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         Engine speeds searched [rpm].
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
+    tie_tolerance : float, default 0
+        Take the lowest engine speed whose fuel rate is within this fraction of the minimum [-]
+        (0: the exact minimum; see :data:`CURVE_TIE_TOLERANCE`).
 
     Returns
     -------
@@ -73,7 +82,8 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     lo, hi = engine_speed_range_rpm
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v)
+    return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v,
+                         tie_tolerance=tie_tolerance)
 
 
 def map_travel_speeds(result, n_points=101):
@@ -89,8 +99,13 @@ def map_travel_speeds(result, n_points=101):
 
 
 def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=(1700.0, 2600.0), n_points=101):
-    """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map."""
-    return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm)
+    """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map, near-ties to the lowest speed.
+
+    Uses :data:`CURVE_TIE_TOLERANCE`, so the curve drawn on a map does not jump between local minima
+    of a nearly flat fuel rate; :func:`fuel_optimal_operation` alone gives the exact minimum.
+    """
+    return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm,
+                                  tie_tolerance=CURVE_TIE_TOLERANCE)
 
 
 def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
@@ -101,7 +116,7 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
 
 
-def optimum_table(sim, travel_speed_m_per_s, extra=None):
+def optimum_table(sim, travel_speed_m_per_s, extra=None, tie_tolerance=0.0):
     """Lowest-fuel feasible point of each row of a (travel speed x engine speed) simulation.
 
     Parameters
@@ -112,10 +127,16 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None):
         The travel speed of each row [m/s].
     extra : dict, optional
         Further ``name: array`` of the simulation's shape to report at the optimum.
+    tie_tolerance : float, default 0
+        Take the first column (lowest engine speed) within this fraction of each row's minimum fuel [-].
     """
     v = travel_speed_m_per_s
     fuel = np.where(sim.feasible, sim.fuel_rate_kg_per_h, np.inf)
     best = np.argmin(fuel, axis=1)
+    if tie_tolerance > 0:
+        lowest = fuel[np.arange(v.size), best]
+        near = fuel <= (lowest * (1.0 + tie_tolerance))[:, None]
+        best = np.where(np.isfinite(lowest), np.argmax(near, axis=1), best)
     rows = np.arange(v.size)
     ok = np.isfinite(fuel[rows, best])
     pick = lambda a: np.where(ok, np.broadcast_to(a, fuel.shape)[rows, best], np.nan)  # noqa: E731
