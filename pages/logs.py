@@ -254,7 +254,7 @@ summaries = [s for *_, s in loaded]
 st.subheader("Signals")
 left, right = st.columns([3, 1])
 plot_index = left.selectbox("Log to plot", range(len(loaded)), format_func=lambda k: names[k], key="logs_plot")
-max_points = right.select_slider("Points per trace", [1000, 2000, 4000, 8000, 16000], value=4000, key="logs_points",
+max_points = right.select_slider("Points per trace", [1000, 2000, 4000, 8000, 16000], value=2000, key="logs_points",
                                  help="Every trace is min/max-decimated to this many points for display; the "
                                       "analysis always uses every sample.")
 figure_box = st.container()

@@ -46,8 +46,8 @@ def test_decimation_takes_each_bucket_min_and_max():
     idx = logs.decimation_indices(y, 6)  # 2 buckets of 5 samples
     assert list(idx) == [0, 4, 5, 7, 9]  # ends, then min and max of [0 5 1 2 9] and [3 4 8 7 6]
     t, v = plots.decimated(np.arange(10) * 0.1, y, 6)
-    np.testing.assert_allclose(t, idx * 0.1)
-    np.testing.assert_allclose(v, y[idx])
+    np.testing.assert_allclose(t, idx * 0.1, rtol=1e-6)  # float32 for display
+    np.testing.assert_allclose(v, y[idx], rtol=1e-6)
 
 
 def test_auto_mapping_without_required_columns_does_not_raise():
@@ -147,5 +147,5 @@ def test_log_figure_plots_the_net_fuel_that_feeds_the_model():
     fig = plots.log_channels_figure(filtered, windows, max_points=10**7)  # no decimation: every sample drawn
     net = next(t for t in fig.data if (t.name or "").startswith("Net fuel"))
     expected = filtered.data["fuel_supply_l_per_min"] - filtered.data["fuel_return_l_per_min"]
-    np.testing.assert_allclose(net.y, expected)
+    np.testing.assert_allclose(net.y, expected, rtol=1e-6, atol=1e-7)
     assert np.median(net.y) < 0.5 * np.median(filtered.data["fuel_supply_l_per_min"])  # net, not the gross supply

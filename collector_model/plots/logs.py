@@ -37,7 +37,8 @@ def decimated(time_s, values, max_points):
     """``(time, values)`` min/max-decimated for display (see :func:`collector_model.fieldlogs.logs.decimation_indices`)."""
     y = np.asarray(values, dtype=float)
     idx = decimation_indices(y, max_points)
-    return np.asarray(time_s, dtype=float)[idx], y[idx]
+    # float32 halves what the browser receives; its 7 digits are far finer than a screen's pixels
+    return np.asarray(time_s, dtype=float)[idx].astype(np.float32), y[idx].astype(np.float32)
 
 
 def _raw_name(column):
@@ -45,7 +46,7 @@ def _raw_name(column):
     return f"raw {side}".strip()
 
 
-def log_channels_figure(filtered, windows, removed=(), max_points=4000, synthetic=False):
+def log_channels_figure(filtered, windows, removed=(), max_points=2000, synthetic=False):
     """Raw and filtered channels of a log against time, decimated for display, steady windows shaded.
 
     One panel per channel the log has: engine speed and travel speed raw and smoothed, fuel supply
@@ -61,7 +62,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
         Steady windows (:func:`collector_model.fieldlogs.logs.find_steady_windows`).
     removed : collection of int
         Window numbers left out by the user (shaded grey, labelled).
-    max_points : int, default 4000
+    max_points : int, default 2000
         Points per trace at most.
     synthetic : bool
         Mark the figure as built on a SYNTHETIC log.
