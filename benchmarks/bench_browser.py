@@ -27,7 +27,7 @@ PAGES = ["data", "logs", "engine", "efficiencies", "validation", "maps", "scenar
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
         "--disable-component-update", "--disable-sync"]
 #: Widgets changed to time a rerun: page -> label of a toggle on it.
-TOGGLES = {"maps": "One colour scale for both panels", "scenarios": "One colour scale for A and B"}
+TOGGLES = {"maps": "Shared colour scale", "scenarios": "Shared colour scale"}
 TARGET_S = 1.0
 REPEATS = 3
 

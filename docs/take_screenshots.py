@@ -40,7 +40,7 @@ def main(pages):
             browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=ARGS)
             page = browser.new_page(viewport={"width": 1400, "height": 2400})
             for name in pages:
-                page.goto(f"http://127.0.0.1:{port}/{name}")
+                page.goto(f"http://127.0.0.1:{port}/{'' if name == 'data' else name}")  # Data is the default page
                 page.wait_for_selector("h1", timeout=60_000)
                 page.wait_for_function("() => !document.querySelector('[data-testid=\"stStatusWidget\"]')",
                                        timeout=120_000)

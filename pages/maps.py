@@ -55,7 +55,7 @@ with c3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151, 201, 251, 301], value=101,
                                   key="map_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="map_style")
-    shared_scale = st.toggle("One colour scale for both panels", key="map_shared_scale",
+    shared_scale = st.toggle("Shared colour scale", key="map_shared_scale",
                              help="Off: each panel spans its own values (more contrast). On: equal colours mean "
                                   "equal values across the panels.")
 

@@ -173,7 +173,7 @@ with m3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
     show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
-    shared_scale = st.toggle("One colour scale for A and B", key="pair_shared_scale",
+    shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
                              help="Off: each map spans its own values. On: equal colours mean equal values.")
 optimal_range = st.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
                           (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0, key="pair_optimal_range")

@@ -187,6 +187,8 @@ def test_optimal_curve_stands_out_with_outline_markers_and_hover(maps):
     opt = maps["displacement"].optimal_full
     ok = opt[opt["feasible"]]
     np.testing.assert_allclose(curve.customdata[:, 1], ok["fuel_rate_kg_per_h"])
+    # drawn inside the frame even where it follows the lowest engine speed or full displacement
+    assert fig.layout.xaxis.range[0] < min(curve.x) and fig.layout.yaxis.range[1] > max(curve.y)
 
 
 def test_full_system_optimum_is_not_hidden_under_driving_only(maps):

@@ -20,6 +20,7 @@ from collector_model.plots.common import (
     colour_axis,
     export_name,
     nice_ticks,
+    padded,
     panel_colour_axes,
     plotly_config,
 )
@@ -104,6 +105,7 @@ __all__ = [
     "nice_ticks",
     "no_load_figure",
     "optimal_operation_figure",
+    "padded",
     "panel_colour_axes",
     "plotly_config",
     "scenario_comparison_figure",

@@ -110,7 +110,7 @@ def _colour_range(values, quantity):
     if quantity == "sfc" and both.size:
         top = float(np.percentile(both, SFC_COLOUR_PERCENTILE))
         if top < cmax:
-            cmax, suffix = top, f"<br>(colours clipped at {top:.0f})"
+            cmax, suffix = top, f"<br>colours<br>clipped at<br>{top:.0f}"
     if cmax <= cmin:
         cmax = cmin + 1.0
     return cmin, cmax, suffix
@@ -122,6 +122,14 @@ DIVERGING_SCALE = "RdBu_r"
 #: The fuel-optimal curve: a bright line over a dark, wider outline so it reads on any colour of a map.
 OPTIMAL_COLOUR = "magenta"
 OPTIMAL_OUTLINE = "black"
+
+
+def padded(values, share=0.015):
+    """Axis range of ``values`` widened by ``share`` of its span each side, so a curve along an edge of a map
+    (the optimum at the lowest engine speed or at full displacement) is drawn inside the frame, not on it."""
+    lo, hi = float(values[0]), float(values[-1])
+    pad = share * (hi - lo)
+    return [lo - pad, hi + pad]
 
 
 def colour_axis(values, quantity=None, title="", x=None, diverging=None):

@@ -6,7 +6,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from collector_model.fieldlogs.logs import decimation_indices
+from collector_model.fieldlogs.logs import decimation_indices, moving_average, window_samples
 from collector_model.plots.common import (
     FIELD_COLOURS,
     _finish,
@@ -15,7 +15,7 @@ from collector_model.plots.common import (
 LOG_PANELS = (
     ("engine_speed_rpm", ("engine_speed_rpm",), "Engine speed [rpm]", "N", ".0f"),
     ("travel_speed_m_per_s", ("travel_speed_m_per_s",), "Travel speed [m/s]", "V", ".3f"),
-    ("fuel_net_l_per_min", (), "Net fuel, supply - return [L/min]", "net fuel", ".4f"),
+    ("fuel_net_l_per_min", (), "Net fuel [L/min]", "net fuel", ".4f"),
     ("fuel_supply_l_per_min", ("fuel_supply_l_per_min",), "Fuel supply [L/min]", "fuel", ".3f"),
     (None, ("pump_pressure_bar",), "Pump pressure [bar]", "p", ".1f"),
     (None, ("sprocket_torque_left_nm", "sprocket_torque_right_nm"), "Sprocket torque [N m]", "T", ".0f"),
@@ -77,7 +77,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=2000, syntheti
         "travel_speed_m_per_s": (f"moving average {s.travel_smoothing_s:g} s" if "travel_speed_m_per_s" in raw
                                  else "from sprocket speed"),
         "fuel_supply_l_per_min": f"Hampel {s.hampel_window_s:g} s, {s.hampel_n_sigmas:g} MADs",
-        "fuel_net_l_per_min": "what the model is fed (Hampel-filtered supply - return)",
+        "fuel_net_l_per_min": f"supply - return, moving average {s.speed_smoothing_s:g} s (what the model is fed)",
     }
     for row, (fcol, rcols, title, sym, fmt) in enumerate(panels, start=1):
         for k, rc in enumerate(c for c in rcols if c in raw):
@@ -87,8 +87,19 @@ def log_channels_figure(filtered, windows, removed=(), max_points=2000, syntheti
                                      name=f"{title.split(' [')[0]}: {_raw_name(rc)}",
                                      hovertemplate=f"t = %{{x:.2f}} s<br>{sym} = %{{y:{fmt}}}<extra>raw</extra>"),
                           row=row, col=1)
-        if fcol is not None and fcol in d:
+        if fcol == "fuel_net_l_per_min" and fcol in d:
+            # per sample the net flow is the difference of two noisy lines; its moving average shows the level
+            # the window means give the model
             x, y = decimated(t, d[fcol].to_numpy(float), max_points)
+            fig.add_trace(go.Scatter(x=x, y=y, mode="lines", line={"color": "rgba(110,110,110,0.45)", "width": 1},
+                                     name=f"{title.split(' [')[0]}: per sample",
+                                     hovertemplate=f"t = %{{x:.2f}} s<br>{sym} = %{{y:{fmt}}}<extra>per sample</extra>"),
+                          row=row, col=1)
+            smooth = moving_average(d[fcol].to_numpy(float), window_samples(s.speed_smoothing_s, log.sampling_rate_hz))
+            x, y = decimated(t, smooth, max_points)
+        elif fcol is not None and fcol in d:
+            x, y = decimated(t, d[fcol].to_numpy(float), max_points)
+        if fcol is not None and fcol in d:
             fig.add_trace(go.Scatter(x=x, y=y, mode="lines", line={"color": FIELD_COLOURS[row % len(FIELD_COLOURS)],
                                                                      "width": 2},
                                      name=f"{title.split(' [')[0]}: {filtered_name[fcol]}",
@@ -123,7 +134,8 @@ def log_channels_figure(filtered, windows, removed=(), max_points=2000, syntheti
     title = (f"{log.name}{tag}: {len(t)} samples at {log.sampling_rate_hz:.4g} Hz, {len(windows)} steady window(s)"
              f"<br><sup>each trace min/max-decimated to at most {int(max_points)} points for display</sup>")
     stem = log.name.rsplit(".", 1)[0]
-    return _finish(fig, title, f"log_{stem}_channels", height=170 * len(panels) + 190)
+    fig = _finish(fig, title, f"log_{stem}_channels", height=170 * len(panels) + 190)
+    return fig.update_layout(margin={"t": 100})  # two title lines above the window labels
 
 
 def log_duty_cycle_figure(result, name="", synthetic=False):

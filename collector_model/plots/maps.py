@@ -20,6 +20,7 @@ from collector_model.plots.common import (
     add_optimal_curve,
     coloraxis_name,
     colour_axis,
+    padded,
     panel_colour_axes,
 )
 from collector_model.studies.analysis import MAP_AXES
@@ -94,8 +95,8 @@ def _add_map_panel(fig, result, optimal, quantity, axis, col, shown, style="heat
                           ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"], row=1, col=col,
                           showlegend=first("opt"), speed=speed)
     xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
-    fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])], row=1, col=col)
-    fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])], row=1, col=col)
+    fig.update_xaxes(title_text=xtitle, range=padded(x), row=1, col=col)
+    fig.update_yaxes(title_text=ylabel, range=padded(y), row=1, col=col)
     return values[np.asarray(result.feasible)]
 
 
@@ -242,8 +243,8 @@ def asabe_map_figure(bundle, asabe_fuel_kg_per_h):
                       coloraxis2=colour_axis([diff], title="Δ [kg/h]", x=d[1] + 0.005, diverging=True))
     xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
     for col in (1, 2):
-        fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])], row=1, col=col)
-        fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])], row=1, col=col)
+        fig.update_xaxes(title_text=xtitle, range=padded(x), row=1, col=col)
+        fig.update_yaxes(title_text=ylabel, range=padded(y), row=1, col=col)
     return _finish(fig, "ASABE D497.7 general fuel model on the full-system map (same engine power); blank where "
                         "infeasible", "asabe_fuel_map", height=560)
 
@@ -286,7 +287,7 @@ def fuel_band_figure(bundle, band):
         add_optimal_curve(fig, ok["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], oy,
                           ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"], speed=speed)
     xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
-    fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])])
-    fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])])
+    fig.update_xaxes(title_text=xtitle, range=padded(x))
+    fig.update_yaxes(title_text=ylabel, range=padded(y))
     return _finish(fig, "Monte Carlo 5-95 % band of the fuel rate, full system (blank: infeasible)",
                    "map_fuel_rate_band_width", height=560)

@@ -16,6 +16,7 @@ from collector_model.plots.common import (
     _finish,
     add_optimal_curve,
     coloraxis_name,
+    padded,
     panel_colour_axes,
 )
 from collector_model.plots.maps import _add_map_panel, _add_stall_overlay
@@ -93,8 +94,8 @@ def scenario_difference_figure(maps, quantity="fuel_rate", show_stall=True):
                 contours={"start": 0.5, "end": 0.5, "size": 1, "coloring": "lines"},
                 line={"color": STALL_COLOUR, "width": 2, "dash": dash}, colorscale=[[0, STALL_COLOUR], [1, STALL_COLOUR]],
                 name=f"Stall risk at relief pressure: {sc.name}", showlegend=True))
-    fig.update_xaxes(title_text="Engine speed [rpm]", range=[float(x[0]), float(x[-1])])
-    fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])])
+    fig.update_xaxes(title_text="Engine speed [rpm]", range=padded(x))
+    fig.update_yaxes(title_text=ylabel, range=padded(y))
     title = f"Difference {qlabel} [{unit}]: B ({sb.name}) - A ({sa.name}); blank where either is infeasible"
     return _finish(fig, title, f"scenario_difference_{quantity}", height=600)
 
