@@ -161,22 +161,28 @@ with m1:
 with m2:
     axis = st.radio("Second axis", list(workbench.MAP_AXES), format_func=workbench.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
-    speed_range = st.slider("Engine speed range [rpm]", n_lo, n_hi, (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0,
-                            key="pair_speed_range")
-    if axis == "displacement":
-        second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0, key="pair_disp_range")
-    else:
-        v_top = max(workbench.travel_speed_limit(cal, n_hi), 0.1)
-        second_range = st.slider("Travel speed range [m/s]", 0.0, round(v_top * 1.5, 2), (0.0, round(v_top, 2)),
-                                 step=0.01, key="pair_travel_range")
 with m3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
     show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
     shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
                              help="Off: each map spans its own values. On: equal colours mean equal values.")
-optimal_range = st.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
-                          (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0, key="pair_optimal_range")
+# The range sliders apply together on a button: a page rerun for every arrow-key step would drop the
+# steps pressed while the maps recompute.
+with st.form("pair_ranges", border=False):
+    r1, r2, r3 = st.columns(3)
+    speed_range = r1.slider("Engine speed range [rpm]", n_lo, n_hi, (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0,
+                            key="pair_speed_range")
+    if axis == "displacement":
+        second_range = r2.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0, key="pair_disp_range")
+    else:
+        v_top = max(workbench.travel_speed_limit(cal, n_hi), 0.1)
+        second_range = r2.slider("Travel speed range [m/s]", 0.0, round(v_top * 1.5, 2), (0.0, round(v_top, 2)),
+                                 step=0.01, key="pair_travel_range")
+    optimal_range = r3.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
+                              (max(n_lo, 1700.0), min(n_hi, 2600.0)), step=10.0, key="pair_optimal_range")
+    st.form_submit_button("Apply ranges", icon=":material/tune:",
+                          help="Sliders (mouse or arrow keys) take effect together when applied.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")

@@ -3,6 +3,8 @@ page's ASABE baseline, cross-validation and Monte Carlo, the Maps page's lever s
 
 from __future__ import annotations
 
+import json
+
 import pandas as pd
 import pytest
 from test_app import downloads, new_app, open_page  # noqa: F401  (downloads is a fixture)
@@ -229,3 +231,20 @@ def test_maps_page_shows_the_asabe_baseline():
     assert any("ASABE D497.7 fuel rate" in c and "Calibrated minus ASABE" in c for c in charts)
     at.number_input(key="map_asabe_rated_power").set_value(30.0).run()
     assert not at.exception and not at.error
+
+
+def test_pair_range_sliders_apply_together_on_the_button():
+    at = open_page(new_app(), "scenarios")
+    at.select_slider(key="pair_resolution").set_value(21).run()
+
+    def x_range():
+        chart = next(c for c in at.get("plotly_chart") if "scenario A beside scenario B" in str(c.proto))
+        return json.loads(chart.proto.spec)["layout"]["xaxis"]["range"]
+
+    before = x_range()
+    at.slider(key="pair_speed_range").set_value((1800.0, 2400.0)).run()
+    assert x_range() == before, "a slider step alone does not rerun the maps"
+    at.slider(key="pair_speed_range").set_value((1800.0, 2400.0))
+    next(b for b in at.button if b.label == "Apply ranges").click().run()
+    low, high = x_range()
+    assert low < 1800.0 < low + 20 and high - 20 < 2400.0 < high
