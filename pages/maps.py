@@ -115,7 +115,7 @@ with right:
     speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S),
                                 key="map_answer_speeds", help="Comma-separated; the optimum is searched at each.")
     try:
-        named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text))
+        named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text), droop)
     except InputError as exc:
         st.error(str(exc))
     else:

@@ -12,6 +12,7 @@ import pandas as pd
 
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
+from collector_model.model import governor
 from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
 from collector_model.studies.comparison import saving_text
@@ -129,16 +130,21 @@ def display_frame(df, na_rep="n/a", fmt="{:.4g}"):
                                                                                             if c not in floats])
 
 
-def optimal_at_speeds(calibration, request, travel_speed_m_per_s):
+def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
     """Fuel-optimal operation of the full system and the driving unit alone at the travel speeds named [m/s].
 
     ``request`` is the :class:`~collector_model.dashboard.workbench.MapRequest` of the map shown (its
-    pressure, torque and engine speeds searched).
+    pressure, torque and engine speeds searched); with a governor ``droop`` the speeds searched are
+    lever settings (:func:`~collector_model.model.governor.fuel_optimal_set_speed`).
     """
     base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
     parts = []
     for system, sc in (("full system", base), ("driving only", replace(base, name="driving only", driving_only=True))):
-        opt = analysis.fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, request.optimal_speed_range_rpm)
+        if droop is None:
+            opt = analysis.fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, request.optimal_speed_range_rpm)
+        else:
+            opt = governor.fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, sc,
+                                                  request.optimal_speed_range_rpm)
         parts.append(opt.assign(system=system))
     table = pd.concat(parts, ignore_index=True)
     table.insert(2, "displacement_pct", 100.0 * table.pop("displacement_ratio"))
