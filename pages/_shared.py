@@ -13,9 +13,11 @@ import streamlit as st
 
 from collector_model import export, plots
 from collector_model.dashboard import reporting, workbench
+from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES
+from collector_model.model.simulation import Scenario
 
 STATE_KEY = "workbench"
 FLASH_KEY = "flash_messages"
@@ -120,6 +122,15 @@ def sidebar_status():
             st.warning("Overridden by hand: " + ", ".join(wb.calibration.overridden))
         st.caption(f"Calibration digest `{reporting.calibration_digest(wb.calibration)}`: downloads carry it in "
                    "their file names, figures in their captions.")
+
+
+def scenario_number(container, name, value=None, **kwargs):
+    """A number input for a Scenario field: label, bounds, step and format from its metadata and widget format;
+    ``value`` defaults to the baseline scenario's."""
+    label, lo, hi, step, fmt, _help = SW.SCENARIO_NUMBERS[name]
+    value = getattr(Scenario(), name) if value is None else value
+    return container.number_input(label, min_value=lo, max_value=hi, value=min(max(float(value), lo), hi), step=step,
+                                  format=fmt, **kwargs)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -2,7 +2,7 @@
 files, scenario comparison, the ASABE D497.7 baseline, Monte Carlo uncertainty, cross-validation by field,
 governor droop and duty cycles.
 
-Expected values are computed by hand from the model equations (README "The model") and written out here,
+Expected values are computed by hand from the model equations (docs/model.md) and written out here,
 independent of the code under test.
 """
 
@@ -28,12 +28,12 @@ from collector_model.identify.uncertainty import (
     monte_carlo_calibration,
 )
 from collector_model.identify.validation import QUANTITIES, validate, validation_metrics
-from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
 from collector_model.model import engine, governor
 from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
 from collector_model.model.fieldwork import field_capacity, field_economics, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import evaluate_duty_cycle, evaluate_segments
 
@@ -41,16 +41,6 @@ DATA = Path(__file__).parent / "data"
 N_OP, X_OP = 2600.0, 0.5  # the operating point of the knob tests
 V_OP = 0.9 * (N_OP / 2600) * X_OP  # 0.45 m/s (Eq. 5)
 D_SPROCKET_M = 0.191
-
-
-@pytest.fixture(scope="module")
-def ds():
-    return datasets.default_datasets()
-
-
-@pytest.fixture(scope="module")
-def cal(ds):
-    return calibrate(ds).calibration
 
 
 @pytest.fixture(scope="module")
@@ -695,7 +685,7 @@ def test_zero_load_runs_at_set_speed(cal):
 
 def test_fuel_optimal_set_speed_within_range(cal, droop):
     v = np.array([0.15, 0.3, 0.5])
-    table = governor.fuel_optimal_set_speed(v, cal, droop, set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=50.0)
+    table = analysis.fuel_optimal_set_speed(v, cal, droop, set_speed_range_rpm=(1700.0, 2600.0), set_speed_step_rpm=50.0)
     assert table["feasible"].all()
     assert table["set_engine_speed_rpm"].between(1700, 2600).all()
     assert (table["set_engine_speed_rpm"] % 50 == 0).all()
@@ -710,7 +700,7 @@ def test_fuel_optimal_set_speed_within_range(cal, droop):
 
 def test_fuel_optimal_set_speed_rejects_bad_range(cal, droop):
     with pytest.raises(InputError, match=r"engine speed range 2600.0-1700.0 rpm with step 1.0 is not usable"):
-        governor.fuel_optimal_set_speed([0.3], cal, droop, set_speed_range_rpm=(2600.0, 1700.0))
+        analysis.fuel_optimal_set_speed([0.3], cal, droop, set_speed_range_rpm=(2600.0, 1700.0))
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -13,7 +13,6 @@ import pytest
 
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.validation import validate
-from collector_model.inputs.datasets import default_datasets
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import engine
 
@@ -27,13 +26,8 @@ R2_TOL, MAPE_TOL = 0.03, 1.0
 
 
 @pytest.fixture(scope="module")
-def ds():
-    return default_datasets()
-
-
-@pytest.fixture(scope="module")
-def reports():
-    return {"samples": calibrate(), "engine-curves": calibrate(willans_source="engine-curves")}
+def reports(ds, report):
+    return {"samples": report, "engine-curves": calibrate(ds, willans_source="engine-curves")}
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +100,7 @@ def test_volumetric_efficiency_close_to_0p99(reports):
 
 
 def test_table_a1_row_1_drive_efficiency(reports):
-    # NOTES.md: 4.27 / 0.72 + 0.86 / eta_d = 7.87 gives eta_d = 0.44 at 18 % displacement
+    # docs/model.md: 4.27 / 0.72 + 0.86 / eta_d = 7.87 gives eta_d = 0.44 at 18 % displacement
     pts = reports["samples"].hst_points
     assert pts["displacement_ratio"][0] == pytest.approx(0.18, abs=0.005)
     assert pts["field_efficiency"][0] == pytest.approx(0.44, abs=0.01)

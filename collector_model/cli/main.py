@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
+from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
@@ -235,7 +237,7 @@ def cmd_optimum(args):
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
     if args.set_speed:
-        table = governor.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, (float(speeds[0]), float(speeds[-1])),
+        table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, (float(speeds[0]), float(speeds[-1])),
                                                 step)
     else:
         table = analysis.fuel_optimal_operation(travel, cal, scenario, (float(speeds[0]), float(speeds[-1])), step)
@@ -258,7 +260,8 @@ def cmd_compare(args):
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
-    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step)
+    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step,
+                                      limits_from_args(args))
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -273,9 +276,9 @@ def cmd_duty_cycle(args):
     if (args.segments is None) == (args.log is None):
         raise InputError("give either a segments CSV or --log LOG.csv", expected="exactly one of the two")
     if args.log:
-        from collector_model.fieldlogs import logs
+        from collector_model import fieldlogs
 
-        filtered = logs.filter_log(logs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
+        filtered = fieldlogs.filter_log(fieldlogs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
         result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)
         shown = ["time_s", "engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "measured_fuel_rate_kg_per_h",
                  "feasible"]
@@ -332,6 +335,13 @@ def _add_scenario_options(p):
     p.add_argument("--sprocket-torque-nm", type=float, metavar="T", help="representative sprocket torque [N m]")
 
 
+def _add_search_option(p):
+    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
+    p.add_argument("--engine-speed", default=f"{lo:g}:{hi:g}:1", metavar="START:STOP:STEP",
+                   help=f"engine speeds searched [rpm] (default {lo:g}:{hi:g}:1, the study engine's maximum-torque "
+                        "speed to its rated speed)")
+
+
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
     p.add_argument("--monte-carlo", type=int, metavar="N", help=text)
     p.add_argument("--seed", type=int, default=0, help="random seed of the Monte Carlo draws (default 0)")
@@ -379,8 +389,7 @@ def build_parser():
     _add_dataset_options(p)
     _add_scenario_options(p)
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP",
-                   help="engine speeds searched [rpm] (default 1700:2600:1)")
+    _add_search_option(p)
     p.add_argument("--out", metavar="optimum.csv")
     p.add_argument("--json", action="store_true")
     p.add_argument("--set-speed", action="store_true", help="search governor lever settings instead of actual speeds")
@@ -391,7 +400,8 @@ def build_parser():
     p.add_argument("scenarios", nargs="+", metavar="S.toml", help="scenario files; the first is the reference")
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    p.add_argument("--engine-speed", default="1700:2600:1", metavar="START:STOP:STEP", help="engine speeds searched [rpm]")
+    _add_search_option(p)
+    add_limit_options(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
@@ -415,6 +425,7 @@ def build_parser():
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_regression)
 
+    add_design_parser(sub)
     add_logs_parser(sub)
     return parser
 

@@ -12,7 +12,6 @@ import pandas as pd
 
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
-from collector_model.model import governor
 from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
 from collector_model.studies.comparison import saving_text
@@ -135,7 +134,7 @@ def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
 
     ``request`` is the :class:`~collector_model.dashboard.workbench.MapRequest` of the map shown (its
     pressure, torque and engine speeds searched); with a governor ``droop`` the speeds searched are
-    lever settings (:func:`~collector_model.model.governor.fuel_optimal_set_speed`).
+    lever settings (:func:`~collector_model.studies.analysis.fuel_optimal_set_speed`).
     """
     base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
     parts = []
@@ -143,7 +142,7 @@ def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
         if droop is None:
             opt = analysis.fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, request.optimal_speed_range_rpm)
         else:
-            opt = governor.fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, sc,
+            opt = analysis.fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, sc,
                                                   request.optimal_speed_range_rpm)
         parts.append(opt.assign(system=system))
     table = pd.concat(parts, ignore_index=True)

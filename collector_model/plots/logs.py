@@ -6,7 +6,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from collector_model.fieldlogs.logs import decimation_indices, moving_average, window_samples
+from collector_model.fieldlogs import decimation_indices, moving_average, window_samples
 from collector_model.plots.common import (
     FIELD_COLOURS,
     _finish,
@@ -34,7 +34,7 @@ def window_name(number, label=""):
 
 
 def decimated(time_s, values, max_points):
-    """``(time, values)`` min/max-decimated for display (see :func:`collector_model.fieldlogs.logs.decimation_indices`)."""
+    """``(time, values)`` min/max-decimated for display (see :func:`collector_model.fieldlogs.decimation_indices`)."""
     y = np.asarray(values, dtype=float)
     idx = decimation_indices(y, max_points)
     # float32 halves what the browser receives; its 7 digits are far finer than a screen's pixels
@@ -57,9 +57,9 @@ def log_channels_figure(filtered, windows, removed=(), max_points=2000, syntheti
     Parameters
     ----------
     filtered : FilteredLog
-        From :func:`collector_model.fieldlogs.logs.filter_log`.
+        From :func:`collector_model.fieldlogs.filter_log`.
     windows : pandas.DataFrame
-        Steady windows (:func:`collector_model.fieldlogs.logs.find_steady_windows`).
+        Steady windows (:func:`collector_model.fieldlogs.find_steady_windows`).
     removed : collection of int
         Window numbers left out by the user (shaded grey, labelled).
     max_points : int, default 2000

@@ -8,8 +8,11 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies.limits import allowed_points
 
 #: Relative fuel margin within which the curve drawn on a map takes the lowest engine speed [-]. The fuel rate
 #: along a travel speed is very flat in engine speed (a variable pump's power does not depend on it), and the
@@ -26,7 +29,7 @@ def parse_range(text, name="range"):
         start, stop, step = (float(v) for v in str(text).split(":"))
     except ValueError:
         raise InputError(f"{name} '{text}' is not START:STOP:STEP",
-                         expected="three numbers separated by colons, e.g. 1700:2600:10") from None
+                         expected="three numbers separated by colons, e.g. 0:100:5") from None
     if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
         raise InputError(f"{name} '{text}' needs STOP >= START and STEP > 0")
     count = int(np.floor((stop - start) / step + 1e-9)) + 1
@@ -50,8 +53,8 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
     return simulate_at_travel_speed(n, v, calibration, scenario)
 
 
-def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=(1700.0, 2600.0),
-                           engine_speed_step_rpm=1.0, tie_tolerance=0.0):
+def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+                           engine_speed_step_rpm=1.0, limits=None, tie_tolerance=0.0):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
     Every engine speed of the range (at ``engine_speed_step_rpm``) is simulated at once; for each
@@ -64,10 +67,12 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     calibration : Calibration
     scenario : Scenario, optional
         ``Scenario(driving_only=True)`` for the driving unit alone.
-    engine_speed_range_rpm : (float, float), default (1700, 2600)
+    engine_speed_range_rpm : (float, float), default :data:`collector_model.defaults.ENGINE_SPEED_SEARCH_RPM`
         Engine speeds searched [rpm].
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
+    limits : OperatingLimits, optional
+        Only points meeting these limits (minimum flow, load margin, no stall risk) are candidates.
     tie_tolerance : float, default 0
         Take the lowest engine speed whose fuel rate is within this fraction of the minimum [-]
         (0: the exact minimum; see :data:`CURVE_TIE_TOLERANCE`).
@@ -76,14 +81,29 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     -------
     pandas.DataFrame
         One row per travel speed; ``feasible`` is False (and values NaN) where no engine speed in the
-        range can reach the travel speed within full load.
+        range can reach the travel speed within full load (and the limits).
     """
     check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm)
     lo, hi = engine_speed_range_rpm
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    return optimum_table(simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario), v,
-                         tie_tolerance=tie_tolerance)
+    sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
+    return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits), tie_tolerance=tie_tolerance)
+
+
+def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
+                           set_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, set_speed_step_rpm=1.0):
+    """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
+
+    Parameters as :func:`fuel_optimal_operation` plus the governor ``droop``
+    (:class:`~collector_model.model.governor.GovernorDroop`), with lever settings [rpm] in place of actual
+    engine speeds; the result gains ``set_engine_speed_rpm``.
+    """
+    check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
+    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
+    v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
+    sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
+    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
 
 
 def map_travel_speeds(result, n_points=101):
@@ -98,7 +118,7 @@ def map_travel_speeds(result, n_points=101):
     return np.linspace(max(float(np.nanmin(v)), v_max / 200.0), v_max, n_points)
 
 
-def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=(1700.0, 2600.0), n_points=101):
+def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, n_points=101):
     """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map, near-ties to the lowest speed.
 
     Uses :data:`CURVE_TIE_TOLERANCE`, so the curve drawn on a map does not jump between local minima
@@ -116,7 +136,7 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
 
 
-def optimum_table(sim, travel_speed_m_per_s, extra=None, tie_tolerance=0.0):
+def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None, tie_tolerance=0.0):
     """Lowest-fuel feasible point of each row of a (travel speed x engine speed) simulation.
 
     Parameters
@@ -127,11 +147,13 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None, tie_tolerance=0.0):
         The travel speed of each row [m/s].
     extra : dict, optional
         Further ``name: array`` of the simulation's shape to report at the optimum.
+    allowed : ndarray of bool, optional
+        Candidate points (default: the feasible ones).
     tie_tolerance : float, default 0
         Take the first column (lowest engine speed) within this fraction of each row's minimum fuel [-].
     """
     v = travel_speed_m_per_s
-    fuel = np.where(sim.feasible, sim.fuel_rate_kg_per_h, np.inf)
+    fuel = np.where(sim.feasible if allowed is None else allowed, sim.fuel_rate_kg_per_h, np.inf)
     best = np.argmin(fuel, axis=1)
     if tie_tolerance > 0:
         lowest = fuel[np.arange(v.size), best]

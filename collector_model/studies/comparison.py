@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
 from collector_model.identify.validation import validation_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
@@ -36,8 +37,8 @@ def saving_text(saving_pct):
     return f"uses {abs(saving_pct):.1f} % {'less' if saving_pct > 0 else 'more'}"
 
 
-def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=(1700.0, 2600.0),
-                      engine_speed_step_rpm=1.0):
+def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+                      engine_speed_step_rpm=1.0, limits=None):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
     Parameters
@@ -49,6 +50,8 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     calibration : Calibration
     engine_speed_range_rpm : (float, float)
     engine_speed_step_rpm : float
+    limits : OperatingLimits, optional
+        Limits every operating point must meet (see :func:`~collector_model.studies.analysis.fuel_optimal_operation`).
 
     Returns
     -------
@@ -60,7 +63,8 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     """
     frames = []
     for order, sc in enumerate(scenarios):
-        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm)
+        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm,
+                                     limits)
         frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.
@@ -75,7 +79,7 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     return table.sort_values(["request", "scenario_order"], kind="stable")[cols].reset_index(drop=True)
 
 
-def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=0.835,
+def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L,
                    scenario=None):
     """Fuel of each field condition by ASABE D497.7 and by the calibrated Willans line, against measured.
 
@@ -86,6 +90,12 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     -------
     (pandas.DataFrame, dict)
         Per-condition fuel rates, and metrics (``calibrated``, ``asabe``) against the measured fuel.
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     f = field_tests
     sim = simulate_at_travel_speed(f["engine_speed_rpm"].to_numpy(float), f["travel_speed_m_per_s"].to_numpy(float),
@@ -101,10 +111,16 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     return table, metrics
 
 
-def asabe_fuel_map(result, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=0.835):
+def asabe_fuel_map(result, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L):
     """ASABE D497.7 fuel rate [kg/h] at every point of a simulated map, from its engine speed and power.
 
     NaN where the map point is infeasible, so the baseline is compared only where the machine can run.
+
+    References
+    ----------
+    .. [1] ASABE D497.7, "Agricultural Machinery Management Data", section on fuel consumption. See docs/model.md.
+    .. [2] Grisso, R. D., Kocher, M. F., Vaughan, D. H., "Predicting tractor fuel consumption", Applied
+       Engineering in Agriculture 20(5): 553-561, 2004.
     """
     fuel = asabe_fuel_rate(result.engine_speed_rpm, result.engine_power_kw, rated_power_kw, rated_speed_rpm,
                            fuel_density_kg_per_l)
