@@ -12,20 +12,17 @@ ratios is the Data page, which draws no chart.
 import os
 import re
 import signal
-import socket
 import statistics
-import subprocess
 import sys
 import time
-import urllib.request
 from pathlib import Path
 
 from playwright.sync_api import sync_playwright
 
 ROOT = Path(__file__).resolve().parent.parent
-PAGES = ["data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "calibration"]
-ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync"]
+sys.path.insert(0, str(ROOT / "docs"))
+from take_screenshots import ARGS, PAGES, start_server  # noqa: E402  (the same server and browser set-up)
+
 #: Widgets changed to time a rerun: page -> label of a toggle on it.
 TOGGLES = {"maps": "Shared colour scale", "scenarios": "Shared colour scale"}
 TARGET_S = 1.0
@@ -64,23 +61,6 @@ def toggle(page, label):
     started = time.perf_counter()
     page.get_by_text(label, exact=True).click()
     return wait_idle(page, started)
-
-
-def start_server():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    server = subprocess.Popen([sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true",
-                               "--server.port", str(port), "--server.address", "127.0.0.1"], cwd=ROOT,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    for _ in range(240):
-        try:
-            if urllib.request.urlopen(f"http://127.0.0.1:{port}/_stcore/health", timeout=1).read() == b"ok":
-                return server, port
-        except OSError:
-            time.sleep(0.5)
-    os.killpg(server.pid, signal.SIGTERM)
-    sys.exit("the Streamlit server did not start")
 
 
 def main():
