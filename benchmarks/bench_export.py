@@ -7,9 +7,12 @@ ones reuse it (target < 0.5 s each, median of repeats); the cold time is the bas
 import statistics
 import sys
 import time
+from pathlib import Path
 
-from collector_model import export, plots
-from collector_model.dashboard import reporting, workbench
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from collector_model import export, plots  # noqa: E402
+from collector_model.dashboard import reporting, workbench  # noqa: E402
 
 TARGET_S = 0.5
 

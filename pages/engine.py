@@ -34,7 +34,7 @@ c2.metric("Fuel fit R²", "n/a" if w.fit_r2 is None else f"{w.fit_r2:.4f}")
 c3.metric("Fuel fit RMS [kg/h]", "n/a" if w.fit_rms_kg_per_h is None else f"{w.fit_rms_kg_per_h:.4f}")
 # Intercept and slope of Q_a(N) = a + b N/1000 apart: one metric holding the whole line is cut off.
 c4.metric("Q_a intercept a [kg/h]", f"{w.no_load.intercept_kg_per_h:.3f}", help="Q_a(N) = a + b N/1000")
-c5.metric("Q_a slope b [kg/h per 1000 rpm]", f"{w.no_load.slope_kg_per_h_per_krpm:.3f}", help="Q_a(N) = a + b N/1000")
+c5.metric("Q_a slope b [kg/h/krpm]", f"{w.no_load.slope_kg_per_h_per_krpm:.3f}", help="Q_a(N) = a + b N/1000")
 st.caption(f"Willans line: {cal.provenance.get('willans', 'n/a')}")
 
 left, right = st.columns(2)

@@ -48,7 +48,7 @@ def test_engine_metrics_are_short_enough_to_read():
     values = {m.label: m.value for m in at.metric}
     w = state(at).calibration.willans
     assert values["Q_a intercept a [kg/h]"] == f"{w.no_load.intercept_kg_per_h:.3f}"
-    assert values["Q_a slope b [kg/h per 1000 rpm]"] == f"{w.no_load.slope_kg_per_h_per_krpm:.3f}"
+    assert values["Q_a slope b [kg/h/krpm]"] == f"{w.no_load.slope_kg_per_h_per_krpm:.3f}"
     assert all(len(v) <= 12 for v in values.values()), values
 
 
