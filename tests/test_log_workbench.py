@@ -135,8 +135,8 @@ def test_log_tables_show_engine_speeds_without_decimals():
 
 
 def test_one_name_per_window():
-    assert plots.window_name(2, "S2-2") == "W2 (S2-2)"
-    assert plots.window_name(2, "") == plots.window_name(2, float("nan")) == "W2"
+    assert fieldlogs.window_name(2, "S2-2") == "W2 (S2-2)"
+    assert fieldlogs.window_name(2, "") == fieldlogs.window_name(2, float("nan")) == "W2"
 
 
 def test_log_figure_plots_the_net_fuel_that_feeds_the_model():

@@ -22,7 +22,6 @@ from collector_model import fieldlogs
 from collector_model.dashboard import workbench
 from collector_model.inputs.datasets import LOADERS
 from collector_model.inputs.spec import DATA_DIR
-from collector_model.plots import window_name
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle
 
 #: Marks the shipped example logs everywhere they are shown: they are made by the model, not measured.
@@ -219,7 +218,7 @@ def window_choices(names, summaries):
         t = summary.table
         labels = dict(zip(t["window"], t["label"], strict=True)) if "label" in t else {}
         for row in summary.windows[0].itertuples():
-            out[window_key(i, row.window)] = (f"{name}: {window_name(row.window, labels.get(row.window))} "
+            out[window_key(i, row.window)] = (f"{name}: {fieldlogs.window_name(row.window, labels.get(row.window))} "
                                               f"({row.start_s:.1f}-{row.end_s:.1f} s, {row.duration_s:.0f} s)")
     return out
 
@@ -242,7 +241,7 @@ def leave_out(summaries, removed):
     for i, summary in enumerate(summaries):
         table = summary.table
         drop = np.array([window_key(i, w) in removed for w in table["window"]], dtype=bool)
-        notes = [f"{name}: {window_name(w, label)} ({a:.1f}-{b:.1f} s) left out by hand" for name, w, label, a, b
+        notes = [f"{name}: {fieldlogs.window_name(w, label)} ({a:.1f}-{b:.1f} s) left out by hand" for name, w, label, a, b
                  in table.loc[drop, ["source", "window", "label", "start_s", "end_s"]].itertuples(index=False)]
         kept = table[~drop].reset_index(drop=True)
         kept.attrs = dict(table.attrs)
@@ -258,7 +257,7 @@ def windows_table(summaries, removed):
         t = summary.table
         for r in t.itertuples():
             rows.append({"used": window_key(i, r.window) not in removed, "source": r.source,
-                         "window": window_name(r.window, r.label), "start_s": r.start_s, "end_s": r.end_s,
+                         "window": fieldlogs.window_name(r.window, r.label), "start_s": r.start_s, "end_s": r.end_s,
                          "duration_s": r.duration_s,
                          "engine_speed_rpm": r.engine_speed_rpm, "travel_speed_m_per_s": r.travel_speed_m_per_s,
                          "fuel_rate_kg_per_h": r.fuel_rate_kg_per_h, "spikes_removed": r.spikes_removed})

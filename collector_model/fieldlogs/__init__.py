@@ -53,12 +53,12 @@ from collector_model.fieldlogs.synthetic import (
     write_example_logs,
     write_log_csv,
 )
-from collector_model.fieldlogs.windows import find_steady_windows
+from collector_model.fieldlogs.windows import find_steady_windows, window_name
 
 __all__ = [
     "EXAMPLE_LOGS", "FIELD_REQUIRED", "LOG_CHANNELS", "REQUIRED_CHANNELS", "SUMMARY_COLUMNS", "SYNTHETIC_NOISE",
     "FieldLog", "FilteredLog", "LogChannel", "LogSettings", "LogSummary", "SyntheticLog",
-    "decimation_indices", "filter_log", "find_steady_windows", "fuel_mass_rate", "hampel_filter",
+    "decimation_indices", "filter_log", "find_steady_windows", "window_name", "fuel_mass_rate", "hampel_filter",
     "hampel_filter_reference", "match_log_columns", "merge_summaries", "moving_average", "read_log", "read_log_header",
     "result_availability", "rolling_median", "summarize_log", "summarize_logs", "summarize_windows",
     "summary_from_windows", "synthetic_conditions", "synthetic_log", "window_samples", "write_example_logs",

@@ -11,6 +11,12 @@ def _window_range(x, size):
     return ndimage.maximum_filter1d(x, size, mode="nearest") - ndimage.minimum_filter1d(x, size, mode="nearest")
 
 
+def window_name(number, label=""):
+    """The one name of a steady window everywhere it is shown: ``"W2"``, or ``"W2 (S2-2)"`` with the log's label."""
+    label = "" if label is None or (isinstance(label, float) and np.isnan(label)) else str(label).strip()
+    return f"W{int(number)}" + (f" ({label})" if label else "")
+
+
 def find_steady_windows(filtered, settings=None):
     """Stretches where engine speed and travel speed stay steady long enough, settling excluded.
 

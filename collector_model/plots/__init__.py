@@ -41,7 +41,6 @@ from collector_model.plots.logs import (
     decimated,
     log_channels_figure,
     log_duty_cycle_figure,
-    window_name,
 )
 from collector_model.plots.maps import (
     asabe_map_figure,
@@ -115,5 +114,4 @@ __all__ = [
     "validation_figure",
     "willans_family_figure",
     "willans_slope_figure",
-    "window_name",
 ]

@@ -6,7 +6,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from collector_model.fieldlogs import decimation_indices, moving_average, window_samples
+from collector_model.fieldlogs import decimation_indices, moving_average, window_name, window_samples
 from collector_model.plots.common import (
     FIELD_COLOURS,
     _finish,
@@ -25,12 +25,6 @@ REMOVED_WINDOW_COLOUR = "rgba(120,120,120,0.16)"
 SPIKE_COLOUR = "firebrick"
 #: With more steady windows than this, only the windows left out are labelled above the plot.
 MAX_WINDOW_LABELS = 30
-
-
-def window_name(number, label=""):
-    """The one name of a steady window everywhere it is shown: ``"W2"``, or ``"W2 (S2-2)"`` with the log's label."""
-    label = "" if label is None or (isinstance(label, float) and np.isnan(label)) else str(label).strip()
-    return f"W{int(number)}" + (f" ({label})" if label else "")
 
 
 def decimated(time_s, values, max_points):
