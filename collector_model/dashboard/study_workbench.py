@@ -15,8 +15,15 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
-from collector_model.dashboard.workbench import MapBundle, MapRequest, default_search_range, regression_or_none
+from collector_model.dashboard.workbench import (
+    MapBundle,
+    MapRequest,
+    default_search_range,
+    regression_or_none,
+    slope_coefficient_unit,
+)
 from collector_model.errors import InputError
+from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
@@ -332,7 +339,6 @@ def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_
 QUANTITY_UNITS = {"hydraulic_power": "kW", "driving_power": "kW", "engine_power": "kW", "fuel_rate": "kg/h"}
 PARAMETER_UNITS = {
     "no_load_intercept_kg_per_h": "kg/h", "no_load_slope_kg_per_h_per_krpm": "kg/h per 1000 rpm",
-    "willans_b0": "kg/kWh", "willans_b1": "kg/kWh per 1000 rpm", "willans_b2": "kg/kWh per (1000 rpm)^2",
     "pump_volumetric_efficiency": "-", "hydraulic_efficiency": "-", "hst_correction_factor": "-",
     "pump_pressure_bar": "bar", "sprocket_torque_nm": "N m",
 }
@@ -364,11 +370,16 @@ def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_pow
     """Leave-one-field-out cross-validation with the workbench's calibration options.
 
     Returns ``(per_field, pooled, pairs)``: per held-out field and quantity, pooled per quantity
-    (both with a ``unit`` column for RMSE and bias), and the held-out measured/predicted pairs.
+    (both with a ``unit`` column for RMSE and bias; the pooled held-out metrics beside the in-sample
+    ``in_sample_r2`` and ``in_sample_mape_pct`` of the calibration on every field), and the held-out
+    measured/predicted pairs.
     """
     try:
         per_field, pooled, pairs = cross_validate_by_field(datasets, willans_source=willans_source,
                                                            hydraulic_engine_power=hydraulic_engine_power)
+        in_sample = validate(calibrate(datasets, willans_source=willans_source,
+                                       hydraulic_engine_power=hydraulic_engine_power).calibration,
+                             datasets.field).metrics
     except InputError:
         raise
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
@@ -377,7 +388,8 @@ def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_pow
     units = {QUANTITIES[k][1]: u for k, u in QUANTITY_UNITS.items()}
     per_field = per_field.copy()
     per_field.insert(2, "unit", per_field["quantity"].map(units))
-    pooled_rows = [{"quantity": QUANTITIES[k][1], "unit": QUANTITY_UNITS[k], **{c: m[c] for c in METRIC_COLUMNS}}
+    pooled_rows = [{"quantity": QUANTITIES[k][1], "unit": QUANTITY_UNITS[k], **{c: m[c] for c in METRIC_COLUMNS},
+                    "in_sample_r2": in_sample[k]["r2"], "in_sample_mape_pct": in_sample[k]["mape_pct"]}
                    for k, m in pooled.items()]
     return per_field, pd.DataFrame(pooled_rows), pairs
 
@@ -411,7 +423,8 @@ def monte_carlo_study(datasets, calibration, request, hydraulic_engine_power="gi
 def monte_carlo_parameter_table(mc):
     """5-50-95 % band of every identified parameter, its unit and the band width in % of the deterministic value."""
     bands = mc.parameter_bands()
-    bands.insert(1, "unit", bands["parameter"].map(PARAMETER_UNITS))
+    bands.insert(1, "unit", [PARAMETER_UNITS.get(p) or slope_coefficient_unit(int(p.removeprefix("willans_b")))
+                             for p in bands["parameter"]])
     with np.errstate(divide="ignore", invalid="ignore"):
         bands["band_width_pct_of_deterministic"] = 100 * (bands["p95"] - bands["p5"]) / bands["deterministic"].abs()
     return bands

@@ -13,6 +13,7 @@ from collector_model.plots.common import (
     FIELD_COLOURS,
     _field_colours,
     _finish,
+    _num,
     _reconstructed,
     _speed_grid,
     _tag,
@@ -213,9 +214,8 @@ def hst_figure(points, cal, source=""):
                                  hovertemplate=f"field {f}<br>x = %{{x:.1f}} %<br>residual = %{{y:.3f}}<extra></extra>"),
                       row=2, col=1)
     fig.add_hline(y=0, line={"color": "black", "width": 1}, row=2, col=1)
-    r2 = f"{cal.hst_fit_r2:.3f}" if cal.hst_fit_r2 is not None else "n/a"
-    rmse = f"{cal.hst_fit_rmse:.3f}" if cal.hst_fit_rmse is not None else "n/a"
-    fig.add_annotation(text=f"correction factor = {hst.correction_factor:.3f}<br>R² = {r2}, RMSE = {rmse}",
+    fig.add_annotation(text=f"correction factor = {hst.correction_factor:.3f}<br>R² = {_num(cal.hst_fit_r2, '.3f')}, "
+                            f"RMSE = {_num(cal.hst_fit_rmse, '.3f')}",
                        xref="x domain", yref="y domain", x=0.98, y=0.04, showarrow=False, align="right",
                        bgcolor="rgba(255,255,255,0.85)", row=1, col=1)
     fig.update_yaxes(title_text="HST efficiency η_d [-]", row=1, col=1)
