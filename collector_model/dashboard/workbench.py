@@ -435,7 +435,6 @@ def metrics_table(result, study=True):
     return df
 
 
-#: Second axis of a map: key -> label.
 @dataclass(frozen=True)
 class MapRequest:
     """A map grid: engine speed [rpm] range x second axis range, ``resolution`` points each way.
@@ -543,6 +542,8 @@ class SliderRanges:
         Top of travel-speed sliders for scenarios, which may change the final ratio: half again ``travel_span``.
     travel_search : (float, float)
         Default travel speeds of an optimum search: a ninth of the reference-speed top speed to all of it.
+    travel_chart : (float, float)
+        Default travel speeds of per-hectare charts: two ninths of that top speed to all of it.
     speed_reason, search_reason : str
     """
 
@@ -561,6 +562,13 @@ class SliderRanges:
     def travel_search(self):
         top = self.travel_default[1]
         return max(round(top / 9, 2), 0.01), top
+
+    @property
+    def travel_chart(self):
+        """Default travel speeds of per-hectare charts: from two ninths of the top speed (below it fuel per
+        hectare climbs steeply and dwarfs the rest) to all of it [m/s]."""
+        top = self.travel_default[1]
+        return max(round(2 * top / 9, 2), 0.01), top
 
 
 def slider_ranges(cal):
