@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 import pandas as pd
 
-from collector_model.dashboard import workbench
+from collector_model.dashboard import staging, workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES, LOADERS, Datasets
@@ -23,6 +23,9 @@ from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model.simulation import Scenario
 from collector_model.projects.store import digest
+
+#: Source prefix of the embedded tables (see :func:`~collector_model.inputs.datasets.default_datasets`).
+DEFAULT_SOURCE = "default:"
 
 #: Version of the document layout (stored in every document, checked when read).
 FORMAT = 1
@@ -141,6 +144,22 @@ def _blob(blobs, key, what):
     return blobs[key]() if callable(blobs[key]) else blobs[key]
 
 
+def _staged_uploads(frames, sources, machine_doc, blobs, uploads):
+    """The dashboard's staged uploads of a stored project: every table and machine not the study's default,
+    so that a later upload reads the whole set again (the stored bytes where there are, else the table)."""
+    staged = {}
+    if not machine_doc["source"].startswith(DEFAULT_SOURCE):
+        staged["machine"] = staging.Upload("machine", machine_doc["source"],
+                                           _blob(blobs, machine_doc["toml_digest"], "machine specification"))
+    for key in DATASET_TYPES:
+        if sources[key].startswith(DEFAULT_SOURCE):
+            continue
+        up = uploads.get(key)
+        staged[key] = (staging.Upload(key, up.name, up.data, dict(up.column_map), dict(up.units), up.fuel_density_kg_per_l)
+                       if up is not None else staging.Upload(key, sources[key], frame=frames[key]))
+    return staged
+
+
 def from_document(doc, blobs):
     """The :class:`Workspace` of a document and its bytes; raises InputError naming the part that is unusable."""
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
@@ -171,6 +190,8 @@ def from_document(doc, blobs):
                                dict(u["units"]), u["fuel_density_kg_per_l"]) for key, u in doc["uploads"].items()}
         segments = doc.get("duty_segments")
         segments = None if segments is None else pd.read_csv(io.StringIO(segments))
+        staged = _staged_uploads(frames, sources, machine_doc, blobs, uploads)
+        wb = replace(wb, uploads=staged, uploads_in_use=staged)
     except (KeyError, TypeError, AttributeError) as exc:
         raise InputError(f"the project document lacks or mistypes '{exc}'", file="project.json",
                          expected="a document written by this tool") from None
