@@ -244,7 +244,7 @@ class FilteredLog:
     spikes : numpy.ndarray of bool
         Fuel supply samples replaced by the Hampel filter.
     unusable : numpy.ndarray of bool
-        Samples within a filter half-width of a gap (never averaged).
+        Samples within a filter half-width of a gap, and the two samples either side of it (never averaged).
     notes : tuple of str
     """
 
@@ -318,7 +318,7 @@ def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY
         out["fuel_rate_kg_per_h"] = out["fuel_net_l_per_min"] * 60.0 * fuel_density_kg_per_l
     unusable = np.zeros(n, dtype=bool)
     if log.gaps.size:
-        guard = max(w_speed, w_travel, w_hampel) // 2
+        guard = max(max(w_speed, w_travel, w_hampel) // 2, 1)  # at least the two samples either side of the gap
         marks = np.zeros(n + 1)
         np.add.at(marks, np.maximum(log.gaps - guard, 0), 1)
         np.add.at(marks, np.minimum(log.gaps + guard, n), -1)
