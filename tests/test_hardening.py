@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from collector_model.cli import main as cli
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration, calibrate
-from collector_model.inputs.datasets import LOADERS
+from collector_model.inputs.datasets import FIELD_TESTS, LOADERS
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.model.simulation import Scenario
 from collector_model.studies.analysis import simulate_map
@@ -135,9 +135,16 @@ def test_generated_tables_raise_only_input_error(ds, rows, sep):
     header = sep.join(ds.field.columns)
     body = "\n".join(sep.join("" if v is None else str(v) for v in r) for r in rows)
     try:
-        LOADERS["field"]((header + "\n" + body).encode("utf-8"), name="gen.csv")
-    except InputError:
-        pass
+        frame = LOADERS["field"]((header + "\n" + body).encode("utf-8"), name="gen.csv")
+    except InputError as err:
+        assert err.file == "gen.csv", str(err)
+    else:  # what loads is finite and inside the plausible ranges (tests/test_loader_properties.py: what must load)
+        assert len(frame) == len(rows) >= 1
+        for col in FIELD_TESTS.columns:
+            if col.numeric and col.name in frame:
+                low, high, low_inclusive = col.bounds
+                v = frame[col.name].to_numpy()
+                assert np.all(v <= high) and np.all(v >= low if low_inclusive else v > low), col.name
 
 
 @settings(max_examples=100, deadline=None)
@@ -146,8 +153,8 @@ def test_arbitrary_bytes_raise_only_input_error(data):
     for loader in LOADERS.values():
         try:
             loader(data, name="x.csv")
-        except InputError:
-            pass
+        except InputError as err:
+            assert err.file == "x.csv", str(err)
 
 
 @settings(max_examples=60, deadline=None)
