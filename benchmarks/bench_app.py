@@ -1,8 +1,13 @@
 """Server-side time of a Maps page rerun on a 201 x 201 grid (target < 0.5 s).
 
-Run: ``python benchmarks/bench_app.py``. Drives the app headlessly with Streamlit's AppTest: the
-first run fills the cache, then reruns are timed (median of repeats), and, as a baseline in the
-same run, a rerun of the Data page, which draws no map.
+Run: ``python benchmarks/bench_app.py``. Drives the app headlessly with Streamlit's AppTest and
+times reruns (median of repeats):
+
+* uncached: each rerun changes the sprocket torque by 10 N m, so the maps and their figure are
+  computed afresh (the calibration stays cached, as it does for a user changing a setting); this
+  is the figure the target is for;
+* cached: the same page rerun with nothing changed (the maps come from ``st.cache_data``);
+* baseline in the same run: a rerun of the Data page, which draws no map.
 """
 
 import statistics
@@ -23,10 +28,12 @@ def page(name):
     return at
 
 
-def median_rerun(at, repeats=9):
-    at.run()  # warm: the grid is cached
+def median_rerun(at, change=lambda at, i: None, repeats=9):
+    """Median time of ``at.run()`` after ``change(at, i)`` sets the widgets of rerun ``i``."""
+    at.run()  # warm
     times = []
-    for _ in range(repeats):
+    for i in range(repeats):
+        change(at, i)
         t0 = time.perf_counter()
         at.run()
         times.append(time.perf_counter() - t0)
@@ -35,12 +42,20 @@ def median_rerun(at, repeats=9):
     return statistics.median(times)
 
 
+def new_torque(at, i):
+    """A sprocket torque not used before in this run: the map is not in the cache."""
+    at.number_input(key="map_torque").set_value(500.0 + 10.0 * i)
+
+
 if __name__ == "__main__":
     maps = page("maps")
     maps.select_slider(key="map_resolution").set_value(201)
     maps.run()
-    t_map = median_rerun(maps)
+    t_fresh = median_rerun(maps, new_torque)
+    t_cached = median_rerun(maps)
     t_data = median_rerun(page("data"))
-    print(f"Maps page rerun, 201 x 201 grid: median {t_map * 1e3:.0f} ms  target < {TARGET_S * 1e3:.0f} ms  "
-          f"{'PASS' if t_map < TARGET_S else 'FAIL'}")
-    print(f"Data page rerun (no map), same run: median {t_data * 1e3:.0f} ms  ratio {t_map / t_data:.1f} x")
+    print(f"Maps page rerun, 201 x 201 grid, map computed afresh: median {t_fresh * 1e3:.0f} ms  "
+          f"target < {TARGET_S * 1e3:.0f} ms  {'PASS' if t_fresh < TARGET_S else 'FAIL'}")
+    print(f"Maps page rerun, map from the cache: median {t_cached * 1e3:.0f} ms")
+    print(f"Data page rerun (no map), same run: median {t_data * 1e3:.0f} ms  ratios: fresh map {t_fresh / t_data:.1f} x, "
+          f"cached {t_cached / t_data:.1f} x")

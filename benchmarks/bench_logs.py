@@ -3,8 +3,10 @@
 1. A 1-hour SYNTHETIC log at 300 Hz (1 080 000 rows x 11 channels + field/label) is written to a
    temporary CSV, then loaded, filtered and summarised with ``collector_model.fieldlogs.summarize_log``;
    the median of a few repeats is compared with the 3 s target.
-2. The vectorised Hampel filter is timed against a naive pandas ``rolling(...).apply(...)`` version
-   on a slice of the same fuel signal, in the same run.
+2. The vectorised Hampel filter is timed, in the same run and on slices of the same fuel signal,
+   against the naive pandas ``rolling(...).apply(...)`` version and against the straightforward
+   numpy version (``np.median`` over a ``sliding_window_view``), the fair baseline; both are checked
+   to give identical output.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_logs.py [--repeats N] [--slice N]``
 """
@@ -20,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -37,10 +40,31 @@ def timed(fn, *args, **kwargs):
     return time.perf_counter() - t0, out
 
 
+def hampel_sliding_window(values, window_samples, n_sigmas=3.0, scale=1.4826):
+    """Hampel filter written directly with numpy: ``np.median`` over a ``sliding_window_view``.
+
+    The straightforward vectorised version (the fair baseline): the median and the MAD of every
+    full window by ``np.median`` along the window axis, the truncated windows at the ends by
+    ``np.nanmedian`` over NaN-padded rows. Same definition as ``fieldlogs.hampel_filter``.
+    """
+    x = np.asarray(values, dtype=float)
+    h = window_samples // 2
+    padded = np.concatenate((np.full(h, np.nan), x, np.full(h, np.nan)))
+    view = sliding_window_view(padded, 2 * h + 1)
+    inner, edges = slice(h, x.size - h), np.r_[0:h, x.size - h:x.size]
+    med, mad = np.empty(x.size), np.empty(x.size)
+    med[inner] = np.median(view[inner], axis=1)
+    mad[inner] = np.median(np.abs(view[inner] - med[inner, None]), axis=1)
+    med[edges] = np.nanmedian(view[edges], axis=1)
+    mad[edges] = np.nanmedian(np.abs(view[edges] - med[edges, None]), axis=1)
+    return np.where(np.abs(x - med) > n_sigmas * scale * mad, med, x)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5, help="repeats of the end-to-end run (median reported)")
     ap.add_argument("--slice", type=int, default=20_000, help="samples for the naive Hampel timing")
+    ap.add_argument("--numpy-slice", type=int, default=200_000, help="samples for the numpy sliding-window Hampel timing")
     args = ap.parse_args(argv)
 
     print(f"machine: {os.cpu_count()} CPU(s), numpy {np.__version__}")
@@ -103,6 +127,14 @@ def main(argv=None):
     ratio = per_naive / per_vec
     print(f"  speed-up per sample: {ratio:.0f}x (same slice: {t_naive / t_vec_slice:.0f}x); "
           f"target >= {HAMPEL_TARGET_RATIO:g}x: {'met' if ratio >= HAMPEL_TARGET_RATIO else 'NOT met'}")
+    part = fuel[:args.numpy_slice]
+    if not np.array_equal(hampel_sliding_window(part, w), fieldlogs.hampel_filter(part, w)):
+        raise AssertionError("numpy sliding-window Hampel and fieldlogs.hampel_filter differ")
+    t_np = statistics.median(timed(hampel_sliding_window, part, w)[0] for _ in range(3))
+    t_vec_np = statistics.median(timed(fieldlogs.hampel_filter, part, w)[0] for _ in range(3))
+    print(f"  numpy np.median over sliding_window_view, slice of {part.size:,} (identical output): {t_np:.3f} s = "
+          f"{1e9 * t_np / part.size:.0f} ns/sample; vectorised on the same slice {t_vec_np:.3f} s: "
+          f"ratio {t_np / t_vec_np:.1f}x (per sample against the full signal: {t_np / part.size / per_vec:.1f}x)")
     return 0
 
 

@@ -2,11 +2,15 @@
 
 Run with ``python benchmarks/bench_map.py``. Prints the median time of
 ``collector_model.studies.analysis.simulate_map`` on 1001 x 1001 and 201 x 201 grids, of ``calibrate()`` on
-the embedded default dataset, and the per-point cost of a plain Python implementation of the same
-model (``math`` only, built from the calibration's parameters) on a random sample of the grid's
-points, after checking that it agrees with the vectorised result on every sampled point.
+the embedded default dataset, and two plain Python baselines of the same model (``math`` only, built
+from the calibration's parameters), each checked against the vectorised result first:
 
-Targets: 1001 x 1001 map <= 30 ms, >= 300 x faster per point than the scalar loop, calibrate <= 50 ms.
+* the naive scalar loop, every quantity evaluated afresh at each point (both interpolated curves
+  included), on a random sample of the grid's points;
+* the best plain-Python loop, with the terms that depend on one axis only computed once per row or
+  column (``hoisted_map``), over the whole grid: the fair baseline.
+
+Targets: 1001 x 1001 map <= 30 ms, >= 300 x faster per point than the naive scalar loop, calibrate <= 50 ms.
 """
 
 from __future__ import annotations
@@ -146,6 +150,47 @@ class ScalarModel:
         return p_e, fuel, lf, reason
 
 
+def hoisted_map(model, speeds, ratios):
+    """Fuel rate and feasibility over the grid in plain Python, written as carefully as a scalar loop can be.
+
+    Everything that depends on one axis only is computed once per engine speed (pump flow and
+    hydraulic input power, Willans intercept and slope, full-load power, speed range) or once per
+    displacement (HST efficiency and its range); the inner loop does only what depends on both.
+    """
+    m = model
+    per_x = [(x, m.hst_factor * m.hst_curve(min(max(x, m.x_lo), m.x_hi)), max(0.0, m.x_lo) <= x <= min(1.0, m.x_hi))
+             for x in ratios]
+    drive_per_rpm = 2 * math.pi * m.torque * 60.0 * (m.v_max / m.n_ref) / (math.pi * m.sprocket_d_m) / 60000.0
+    p_min = simulation.MIN_OUTPUT_POWER_KW
+    fuel, feasible = [], []
+    for n in speeds:
+        k = n / 1000.0
+        p_h_in = m.pressure * m.eta_v * (m.pump_cc * n * m.pump_ratio / 1000.0) / 600.0 / m.eta_h
+        q_a, slope = m.a0 + m.a1 * k, m.b[0] + k * (m.b[1] + k * m.b[2])
+        p_full = 2 * math.pi * m.torque_curve(n) * n / 60000.0
+        drive, n_ok = drive_per_rpm * n, m.n_lo <= n <= m.n_hi
+        row_fuel, row_ok = [], []
+        for x, eta_d, x_ok in per_x:
+            p_e = p_h_in + drive * x / eta_d
+            row_fuel.append(q_a + slope * p_e)
+            row_ok.append(n_ok and x_ok and p_e / p_full <= 1 and p_e > p_min)
+        fuel.append(row_fuel)
+        feasible.append(row_ok)
+    return fuel, feasible
+
+
+def check_hoisted(fuel, feasible, result):
+    """The hoisted loop's output against the vectorised map on the whole grid; largest relative difference."""
+    fuel, feasible = np.array(fuel), np.array(feasible)
+    if not np.array_equal(feasible, result.feasible):
+        raise AssertionError(f"hoisted loop feasibility differs at {np.count_nonzero(feasible != result.feasible)} points")
+    ref = result.fuel_rate_kg_per_h[feasible]
+    worst = float(np.max(np.abs(fuel[feasible] - ref) / np.abs(ref)))
+    if worst > 1e-12:
+        raise AssertionError(f"hoisted loop and vectorised fuel rate differ by {worst:.2e} (relative)")
+    return worst
+
+
 def cpu_split(fn, repeats):
     """Per-call user and system CPU time [s] and minor page faults (system time is mostly first-touch of new memory)."""
     fn()
@@ -240,11 +285,15 @@ def main(sample_size=20_000):
 
     loop_median, _ = median_time(scalar_loop, 5)
     core_median, _ = median_time(scalar_core_loop, 5)
+    speed_list, ratio_list = [float(v) for v in speeds], [float(v) for v in ratios]
+    hoisted_worst = check_hoisted(*hoisted_map(model, speed_list, ratio_list), result)
+    hoisted_median, _ = median_time(lambda: hoisted_map(model, speed_list, ratio_list), 5)
 
     points = speeds.size * ratios.size
     vec_per_point, all_per_point = big_median / points, all_median / points
     core_per_point, scalar_per_point = core_median / sample_size, loop_median / sample_size
     ratio, ratio_all = core_per_point / vec_per_point, scalar_per_point / all_per_point
+    hoisted_per_point = hoisted_median / points
     verdict = lambda ok: "PASS" if ok else "FAIL"  # noqa: E731
     print(f"calibrate() default dataset     median {cal_median * 1e3:8.2f} ms  (min {cal_min * 1e3:.2f})  "
           f"target <= {CALIBRATE_TARGET_S * 1e3:.0f} ms  {verdict(cal_median <= CALIBRATE_TARGET_S)}")
@@ -262,6 +311,10 @@ def main(sample_size=20_000):
           f"ratio {ratio:6.0f} x  target >= {SPEED_RATIO_TARGET:.0f} x  {verdict(ratio >= SPEED_RATIO_TARGET)}")
     print(f"  all quantities                {scalar_per_point * 1e9:8.1f} ns/point vs vectorised {all_per_point * 1e9:.1f} ns  "
           f"ratio {ratio_all:6.0f} x")
+    print(f"best plain-Python loop, per-axis terms hoisted (whole 1001 x 1001 grid; fuel agrees to {hoisted_worst:.1e} "
+          "relative, feasibility identical)")
+    print(f"  fuel rate and feasibility     {hoisted_per_point * 1e9:8.1f} ns/point vs vectorised {vec_per_point * 1e9:.1f} ns  "
+          f"ratio {hoisted_per_point / vec_per_point:6.0f} x")
 
 
 if __name__ == "__main__":
