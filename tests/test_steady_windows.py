@@ -205,3 +205,11 @@ def test_window_standard_deviation_is_the_sample_standard_deviation(cal):
     assert table["engine_speed_rpm"].tolist() == pytest.approx([2400.0], abs=1e-9)
     assert table["engine_speed_rpm_std"].tolist() == pytest.approx([29.9 * np.sqrt(50 / 49)], rel=1e-12)
     assert table["travel_speed_m_per_s_std"].tolist() == [0.0]
+
+
+def test_engine_speed_alone_when_the_log_has_no_travel_speed():
+    # no travel speed channel (nor sprocket speed to derive one): only the engine speed decides
+    f = _filtered(_plateau(40, 100))
+    assert "travel_speed_m_per_s" not in f.data
+    w = fieldlogs.find_steady_windows(f)
+    assert list(zip(w["start_index"], w["end_index"], strict=True)) == [(45, 95)]
