@@ -30,7 +30,8 @@ FS = 10.0
 H = 10
 GUARD = 5
 N = 140
-BASE = dict(speed_smoothing_s=0.0, travel_smoothing_s=0.0, min_duration_s=2.0)
+# Smoothing off; a one-sample Hampel window (its half-width also guards a gap), whatever the defaults.
+BASE = dict(speed_smoothing_s=0.0, travel_smoothing_s=0.0, hampel_window_s=0.1, min_duration_s=2.0)
 
 
 def _unsteady(n, centre, amplitude):
