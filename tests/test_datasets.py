@@ -22,6 +22,8 @@ MINIMAL = (
     "1831,0.116,145,17.7,711,3.37\n"
     "1812,0.197,145,17.7,706,3.50\n"
 )
+# The same table with headers that name no unit, so that a unit can be chosen for them.
+UNITLESS = MINIMAL.replace(MINIMAL.splitlines()[0], "engine_speed,travel_speed,pump_pressure,pump_flow,sprocket_torque,fuel_rate")
 
 
 def raw_rows(name):
@@ -163,14 +165,14 @@ def test_derived_columns_of_a_minimal_field_table():
 
 
 def test_fuel_in_litres_per_hour_uses_density():
-    df = datasets.load_field_tests(MINIMAL.encode(), units={"fuel_rate_kg_per_h": "L/h"}, fuel_density_kg_per_l=0.84)
+    df = datasets.load_field_tests(UNITLESS.encode(), units={"fuel_rate_kg_per_h": "L/h"}, fuel_density_kg_per_l=0.84)
     assert_allclose(df["fuel_rate_kg_per_h"], [3.37 * 0.84, 3.50 * 0.84])
-    default_density = datasets.load_field_tests(MINIMAL.encode(), units={"fuel_rate_kg_per_h": "L/h"})
+    default_density = datasets.load_field_tests(UNITLESS.encode(), units={"fuel_rate_kg_per_h": "L/h"})
     assert_allclose(default_density["fuel_rate_kg_per_h"], [3.37 * 0.835, 3.50 * 0.835])
 
 
 def test_pressure_in_mpa_and_speed_in_km_per_h():
-    text = MINIMAL.replace("145,", "14.5,").replace("0.116", "0.4176").replace("0.197", "0.7092")
+    text = UNITLESS.replace("145,", "14.5,").replace("0.116", "0.4176").replace("0.197", "0.7092")
     df = datasets.load_field_tests(text.encode(), units={"pump_pressure_bar": "MPa", "travel_speed_m_per_s": "km/h"})
     assert_allclose(df["pump_pressure_bar"], [145.0, 145.0])
     # 0.4176 km/h / 3.6 = 0.116 m/s
@@ -186,10 +188,10 @@ def test_canonical_unit_is_a_no_op():
 
 
 def test_unknown_unit_and_implausible_density_rejected():
-    with pytest.raises(InputError, match=r"column 'pump_pressure_bar': unknown unit 'atm' \(expected one of bar, MPa, kPa, psi"):
+    with pytest.raises(InputError, match=r"'pump_pressure_bar': unknown unit 'atm' \(expected one of bar, MPa, kPa, Pa, psi"):
         datasets.load_field_tests(MINIMAL.encode(), name="m.csv", units={"pump_pressure_bar": "atm"})
     with pytest.raises(InputError, match=r"column 'fuel_rate_kg_per_h': fuel density 1.5 kg/L is implausible"):
-        datasets.load_field_tests(MINIMAL.encode(), units={"fuel_rate_kg_per_h": "L/h"}, fuel_density_kg_per_l=1.5)
+        datasets.load_field_tests(UNITLESS.encode(), units={"fuel_rate_kg_per_h": "L/h"}, fuel_density_kg_per_l=1.5)
 
 
 def test_unit_for_column_without_choices_rejected():

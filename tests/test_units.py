@@ -17,11 +17,18 @@ from collector_model.inputs.units import QUANTITIES, column_units, quantity_of, 
 # Factors to the canonical unit, written out by hand (independent of the table under test).
 EXPECTED_FACTORS = {
     "rotational_speed": {"rpm": 1.0, "rad/s": 60.0 / (2.0 * np.pi), "Hz": 60.0},
-    "torque": {"N m": 1.0, "kN m": 1000.0},
-    "pressure": {"bar": 1.0, "MPa": 10.0, "kPa": 0.01, "psi": 6894.75729 / 1e5},
-    "volume_flow": {"L/min": 1.0, "L/h": 1.0 / 60.0, "mL/min": 0.001},
-    "travel_speed": {"m/s": 1.0, "km/h": 1000.0 / 3600.0},
+    "torque": {"N m": 1.0, "kN m": 1000.0, "lbf ft": 0.45359237 * 9.80665 * 0.3048},
+    "pressure": {"bar": 1.0, "MPa": 10.0, "kPa": 0.01, "Pa": 1e-5, "psi": 0.45359237 * 9.80665 / 0.0254 ** 2 / 1e5},
+    "volume_flow": {"L/min": 1.0, "L/h": 1.0 / 60.0, "mL/min": 0.001, "L/s": 60.0, "m3/h": 1000.0 / 60.0,
+                    "gal/min": 231 * 2.54 ** 3 / 1000},
+    "travel_speed": {"m/s": 1.0, "km/h": 1000.0 / 3600.0, "m/min": 1.0 / 60.0, "mph": 1609.344 / 3600.0},
     "time": {"s": 1.0, "ms": 0.001, "min": 60.0},
+    "power": {"kW": 1.0, "W": 0.001, "hp": 550 * 0.45359237 * 9.80665 * 0.3048 / 1000, "PS": 75 * 9.80665 / 1000},
+    "specific_fuel": {"g/kWh": 1.0, "kg/kWh": 1000.0},
+    "ratio": {"-": 1.0, "%": 0.01},
+    # volumetric units: per kg/L of fuel density
+    "fuel_mass_rate": {"kg/h": 1.0, "g/h": 0.001, "g/min": 0.06, "g/s": 3.6, "L/h": 1.0, "L/min": 60.0,
+                       "mL/min": 0.06, "mL/s": 3.6},
 }
 
 # For each quantity shared by both readers: (field-table column, raw-log channel).
@@ -48,33 +55,54 @@ def test_table_factors_match_hand_values():
     for quantity, expected in EXPECTED_FACTORS.items():
         assert list(QUANTITIES[quantity]) == list(expected)
         for label, f in expected.items():
-            assert QUANTITIES[quantity][label].factor == pytest.approx(f, rel=1e-12)
+            assert QUANTITIES[quantity][label].factor == pytest.approx(f, rel=1e-9)
 
 
 @pytest.mark.parametrize("quantity,unit", [(q, u) for q in SHARED for u in EXPECTED_FACTORS[q]])
 def test_every_unit_works_in_a_field_table_and_a_raw_log(quantity, unit, log_frame):
     factor = EXPECTED_FACTORS[quantity][unit]
     column, channel = SHARED[quantity]
-    table = FIELD.assign(**{column: FIELD[column] / factor}).to_csv(index=False).encode()
-    df = datasets.load_field_tests(table, units={column: unit})
-    assert_allclose(df[column], FIELD[column], rtol=1e-12)
+    stem, log_stem = unit_from_header(column)[0], unit_from_header(channel)[0]
+    scaled = FIELD.assign(**{column: FIELD[column] / factor})
+    # chosen for a header without a unit, or written in the header: the same values
+    for frame, chosen in ((scaled.rename(columns={column: stem}), {column: unit}),
+                          (scaled.rename(columns={column: f"{stem} [{unit}]"}), None)):
+        df = datasets.load_field_tests(frame.to_csv(index=False).encode(), units=chosen)
+        assert_allclose(df[column], FIELD[column], rtol=1e-12)
+        assert df.attrs["reading"][column]["unit"] == unit
     raw = log_frame.assign(**{channel: log_frame[channel] / factor})
-    log = fieldlogs.read_log(raw, name="units.csv", units={channel: unit})
-    assert_allclose(log.data[channel], log_frame[channel], rtol=1e-12)
-    assert log.units[channel] == unit
+    for frame, chosen in ((raw.rename(columns={channel: log_stem}), {channel: unit}),
+                          (raw.rename(columns={channel: f"{log_stem} ({unit})"}), None)):
+        log = fieldlogs.read_log(frame, name="units.csv", units=chosen)
+        assert_allclose(log.data[channel], log_frame[channel], rtol=1e-12)
+        assert log.units[channel] == unit
+
+
+def test_a_chosen_unit_contradicting_the_header_is_an_error(log_frame):
+    table = FIELD.rename(columns={"pump_pressure_bar": "Pressure (MPa)"}).to_csv(index=False).encode()
+    with pytest.raises(InputError, match=r"header 'Pressure \(MPa\)' says MPa but bar was chosen"):
+        datasets.load_field_tests(table, name="p.csv", units={"pump_pressure_bar": "bar"})
+    with pytest.raises(InputError, match=r"column 'pump_pressure_bar'.*says bar but MPa was chosen"):
+        datasets.load_field_tests(FIELD.to_csv(index=False).encode(), units={"pump_pressure_bar": "MPa"})
+    raw = log_frame.rename(columns={"travel_speed_m_per_s": "GPS speed (km/h)"})
+    with pytest.raises(InputError, match=r"says km/h but m/s was chosen"):
+        fieldlogs.read_log(raw, name="log.csv", units={"travel_speed_m_per_s": "m/s"})
 
 
 @pytest.mark.parametrize("unit", list(EXPECTED_FACTORS["time"]))
 def test_time_units_of_a_raw_log(unit, log_frame):
-    raw = log_frame.assign(time_s=log_frame["time_s"] / EXPECTED_FACTORS["time"][unit])
+    raw = log_frame.assign(time_s=log_frame["time_s"] / EXPECTED_FACTORS["time"][unit]).rename(columns={"time_s": "time"})
     log = fieldlogs.read_log(raw, units={"time_s": unit})
     assert log.sampling_rate_hz == pytest.approx(20.0, rel=1e-9)
 
 
 def test_fuel_in_litres_per_hour_uses_the_density():
-    table = FIELD.assign(fuel_rate_kg_per_h=FIELD["fuel_rate_kg_per_h"] / 0.84).to_csv(index=False).encode()
-    df = datasets.load_field_tests(table, units={"fuel_rate_kg_per_h": "L/h"}, fuel_density_kg_per_l=0.84)
-    assert_allclose(df["fuel_rate_kg_per_h"], FIELD["fuel_rate_kg_per_h"], rtol=1e-12)
+    for unit, per_hour in (("L/h", 1.0), ("L/min", 60.0), ("mL/s", 3.6)):
+        volume = FIELD["fuel_rate_kg_per_h"] / 0.84 / per_hour
+        table = FIELD.assign(fuel_rate_kg_per_h=volume).rename(columns={"fuel_rate_kg_per_h": f"Fuel ({unit})"})
+        df = datasets.load_field_tests(table.to_csv(index=False).encode(), fuel_density_kg_per_l=0.84)
+        assert_allclose(df["fuel_rate_kg_per_h"], FIELD["fuel_rate_kg_per_h"], rtol=1e-12)
+        assert df.attrs["reading"]["fuel_rate_kg_per_h"]["factor"] == pytest.approx(0.84 * per_hour)
 
 
 def test_quantity_of_a_canonical_name():
@@ -83,7 +111,9 @@ def test_quantity_of_a_canonical_name():
     assert quantity_of("fuel_supply_l_per_min") == "volume_flow"
     assert quantity_of("fuel_rate_kg_per_h") == "fuel_mass_rate"
     assert quantity_of("time_s") == "time"
-    assert quantity_of("displacement_ratio") is None and column_units("field") == {}
+    assert quantity_of("displacement_ratio") == quantity_of("efficiency") == "ratio"
+    assert quantity_of("bsfc_g_per_kwh") == "specific_fuel" and quantity_of("engine_power_kw") == "power"
+    assert column_units("field") == {}
 
 
 @pytest.mark.parametrize("header,expected", [

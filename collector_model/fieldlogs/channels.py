@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from collector_model.inputs.datasets import ENGINE_SPEED_NAMES, FLOW_NAMES, PRESSURE_NAMES, TRAVEL_SPEED_NAMES
 from collector_model.inputs.units import column_units
 
 
@@ -42,7 +43,7 @@ class LogChannel:
 LOG_CHANNELS = {c.name: c for c in (
     LogChannel("time_s", "time [s]", ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit")),
     LogChannel("engine_speed_rpm", "engine speed (photodetector) [rpm]",
-               ("engine_speed", "engine_rpm", "engine_revolutions", "n_engine", "n_e", "rpm_engine")),
+               (*ENGINE_SPEED_NAMES, "rpm_engine")),
     LogChannel("sprocket_speed_left_rpm", "left sprocket speed (encoder) [rpm]",
                ("sprocket_speed_left", "left_sprocket_speed", "sprocket_speed_l", "left_sprocket", "n_sprocket_left",
                 "encoder_left")),
@@ -56,15 +57,15 @@ LOG_CHANNELS = {c.name: c for c in (
                ("sprocket_torque_right", "right_sprocket_torque", "sprocket_torque_r", "right_sprocket", "torque_right",
                 "right_torque")),
     LogChannel("pump_pressure_bar", "pump (supply line) pressure [bar]",
-               ("pump_pressure", "pressure", "p_pump", "hydraulic_pressure", "supply_pressure")),
+               PRESSURE_NAMES),
     LogChannel("pump_flow_l_per_min", "pump flow [L/min]",
-               ("pump_flow", "pump_flow_rate", "flow", "flow_rate", "hydraulic_flow", "q_pump")),
+               FLOW_NAMES),
     LogChannel("fuel_supply_l_per_min", "fuel flow in the supply line to the injection pump [L/min]",
                ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel")),
     LogChannel("fuel_return_l_per_min", "fuel flow in the return line from the injectors [L/min]",
                ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel")),
     LogChannel("travel_speed_m_per_s", "travel speed (GPS) [m/s]",
-               ("travel_speed", "gps_speed", "ground_speed", "vehicle_speed", "speed", "v")),
+               TRAVEL_SPEED_NAMES),
     LogChannel("field", "field or site label (text)", ("field", "site", "field_id"), numeric=False),
     LogChannel("label", "condition label or marker (text)", ("label", "condition", "marker", "comment"), numeric=False),
 )}

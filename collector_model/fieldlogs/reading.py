@@ -57,7 +57,7 @@ from collector_model.inputs.text import (
     source_name,
     utf8_bytes,
 )
-from collector_model.inputs.units import quantity_of, unit_aliases, unit_from_header
+from collector_model.inputs.units import quantity_of, reading_unit, unit_aliases, unit_from_header
 
 
 @dataclass(frozen=True)
@@ -196,11 +196,10 @@ def match_log_columns(headers, column_map=None, units=None, name=None, require=T
         if canonical not in LOG_CHANNELS:
             raise InputError(f"unknown log channel '{canonical}' in the units", file=name, column=canonical,
                              expected=f"one of {', '.join(LOG_CHANNELS)}")
-        ch = LOG_CHANNELS[canonical]
-        if unit not in ch.units:
-            raise InputError(f"unknown unit '{unit}'", file=name, column=canonical,
-                             expected=f"one of {', '.join(ch.units) or 'no unit (text)'}")
-        found_units[canonical] = unit
+        header = headers[mapping[canonical]] if canonical in mapping else ""
+        found_units[canonical] = reading_unit(canonical, header, unit or None, name) if unit else None
+        if not LOG_CHANNELS[canonical].units:
+            raise InputError(f"unknown unit '{unit}'", file=name, column=canonical, expected="no unit (text)")
     for canonical, i in mapping.items():
         ch = LOG_CHANNELS[canonical]
         if not ch.numeric:

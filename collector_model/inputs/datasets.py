@@ -22,7 +22,7 @@ from collector_model.errors import InputError
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
 from collector_model.inputs.text import NULL_VALUES, decode_text, header_cells, sniff_format, source_bytes, source_name
-from collector_model.inputs.units import check_fuel_density, column_units
+from collector_model.inputs.units import column_units, conversion_factor, quantity_of, reading_unit, unit_aliases
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
 DEFAULT_FUEL_DENSITY_KG_PER_L = D.FUEL_DENSITY_KG_PER_L
@@ -87,34 +87,49 @@ class DatasetType:
 
 
 _SPEED = (0.0, 5000.0, False)
+# What loggers and spreadsheets write (compared as header keys, each alone or followed by a unit).
+ENGINE_SPEED_NAMES = ("engine_speed", "engine_rpm", "rpm", "actual_engine_speed_rpm", "n_e", "n_eng", "n_engine",
+                      "engine_revolutions", "engine_speed_actual", "motor_speed", "eng_speed", "engine")
+TRAVEL_SPEED_NAMES = ("travel_speed", "travel_speed_mps", "speed_m_per_s", "vehicle_speed", "ground_speed", "gps_speed",
+                      "v_gps", "forward_speed", "speed_over_ground", "velocity", "speed", "v")
+PRESSURE_NAMES = ("pump_pressure", "pressure_bar", "pressure", "p_bar", "p_pump", "pump_p", "hydraulic_pressure",
+                  "supply_pressure", "system_pressure", "working_pressure", "p")
+FLOW_NAMES = ("pump_flow", "pump_flow_lpm", "flow_l_per_min", "flow_lpm", "pump_flow_rate", "flow_rate", "hydraulic_flow",
+              "oil_flow", "q_pump", "flow", "q")
+TORQUE_NAMES = ("sprocket_torque", "torque_nm", "total_sprocket_torque_nm", "torque_l_r", "torque_left_right",
+                "torque_lr", "total_torque", "torque_total", "torque_sum", "sum_torque", "sprocket_torque_total", "torque", "t")
+FUEL_NAMES = ("fuel_rate", "fuel_rate_kgph", "fuel_kg_per_h", "fuel_flow", "fuel_flow_rate", "net_fuel", "fuel_net",
+              "fuel_mass_flow", "fuel_consumption", "fuel_use", "fuel")
+SET_SPEED_NAMES = ("initial_engine_speed_rpm", "set_speed_rpm", "lever_speed_rpm", "set_engine_speed", "set_speed",
+                   "lever_speed", "lever_setting", "governor_setting", "no_load_speed")
 _PRESSURE_MAX, _FLOW_MAX = D.PRESSURE_SENSOR_RANGE_BAR[1], D.HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN[1]
 FIELD_TESTS = DatasetType(
     "field", "Field condition summaries",
     (
-        Column("field", "field or site label (text)", False, ("site", "field_id"), numeric=False),
+        Column("field", "field or site label (text)", False, ("site", "field_id", "plot", "location"), numeric=False),
         Column("engine_speed_rpm", "actual engine speed [rpm]", True,
-               ("engine_speed", "engine_rpm", "rpm", "actual_engine_speed_rpm", "n_e"), bounds=_SPEED),
+               ENGINE_SPEED_NAMES, bounds=_SPEED),
         Column("travel_speed_m_per_s", "travel speed [m/s]", True,
-               ("travel_speed", "travel_speed_mps", "speed_m_per_s", "vehicle_speed", "ground_speed"),
-               bounds=(0.0, 3.0, False)),
+               TRAVEL_SPEED_NAMES, bounds=(0.0, 3.0, False)),
         Column("pump_pressure_bar", "pump pressure [bar]", True,
-               ("pump_pressure", "pressure_bar", "pressure", "p_bar"), bounds=(0.0, _PRESSURE_MAX, False)),
+               PRESSURE_NAMES, bounds=(0.0, _PRESSURE_MAX, False)),
         Column("pump_flow_l_per_min", "pump flow [L/min]", True,
-               ("pump_flow", "pump_flow_lpm", "flow_l_per_min", "flow_lpm", "flow"), bounds=(0.0, _FLOW_MAX, False)),
+               FLOW_NAMES, bounds=(0.0, _FLOW_MAX, False)),
         Column("sprocket_torque_nm", "total (left + right) sprocket torque [N m]", True,
-               ("sprocket_torque", "torque_nm", "total_sprocket_torque_nm", "torque"), bounds=(0.0, 5000.0, False)),
+               TORQUE_NAMES, bounds=(0.0, 5000.0, False)),
         Column("sprocket_speed_rpm", "mean sprocket speed [rpm]; derived from travel speed when absent", False,
-               ("sprocket_speed", "average_sprocket_speed_rpm"), bounds=(0.0, 500.0, False)),
+               ("sprocket_speed", "average_sprocket_speed_rpm", "mean_sprocket_speed", "sprocket_rpm", "n_sprocket"),
+               bounds=(0.0, 500.0, False)),
         Column("fuel_rate_kg_per_h", "net fuel rate [kg/h]", True,
-               ("fuel_rate", "fuel_rate_kgph", "fuel_kg_per_h", "fuel", "fuel_consumption"), bounds=(0.0, 50.0, False)),
+               FUEL_NAMES, bounds=(0.0, 50.0, False)),
         Column("hydraulic_power_kw", "required hydraulic power [kW]; derived when absent", False,
-               ("hydraulic_power",), bounds=(0.0, 200.0, False)),
+               ("hydraulic_power", "p_hyd", "p_h"), bounds=(0.0, 200.0, False)),
         Column("driving_power_kw", "required driving power [kW]; derived when absent", False,
-               ("driving_power",), bounds=(0.0, 200.0, False)),
+               ("driving_power", "drive_power", "p_drive", "p_d"), bounds=(0.0, 200.0, False)),
         Column("engine_power_kw", "net engine power [kW] (Willans estimate or dynamometer); optional", False,
-               ("engine_power", "theoretical_engine_power_kw"), bounds=(0.0, 500.0, False)),
+               ("engine_power", "theoretical_engine_power_kw", "p_engine", "engine_output"), bounds=(0.0, 500.0, False)),
         Column("set_engine_speed_rpm", "governor lever setting: no-load engine speed [rpm]; optional", False,
-               ("initial_engine_speed_rpm", "set_speed_rpm", "lever_speed_rpm"), bounds=_SPEED),
+               SET_SPEED_NAMES, bounds=_SPEED),
     ),
     default_file="field_tests.csv",
 )
@@ -124,19 +139,19 @@ HYDRAULIC_TESTS = DatasetType(
     (
         Column("operating_mode", "which units run (text)", False, ("mode",), numeric=False),
         Column("set_engine_speed_rpm", "governor lever setting: no-load engine speed [rpm]", False,
-               ("initial_engine_speed_rpm", "set_speed_rpm", "lever_speed_rpm"), bounds=_SPEED),
+               SET_SPEED_NAMES, bounds=_SPEED),
         Column("engine_speed_rpm", "actual engine speed [rpm]", True,
-               ("engine_speed", "engine_rpm", "rpm", "actual_engine_speed_rpm"), bounds=_SPEED),
+               ENGINE_SPEED_NAMES, bounds=_SPEED),
         Column("hydraulic_power_kw", "required hydraulic power [kW]", False, ("hydraulic_power", "p_h_kw"),
                bounds=(0.0, 200.0, False)),
         Column("pump_pressure_bar", "pump pressure [bar] (with flow, instead of hydraulic power)", False,
-               ("pump_pressure", "pressure_bar", "pressure"), bounds=(0.0, _PRESSURE_MAX, False)),
+               PRESSURE_NAMES, bounds=(0.0, _PRESSURE_MAX, False)),
         Column("pump_flow_l_per_min", "pump flow [L/min] (with pressure, instead of hydraulic power)", False,
-               ("pump_flow", "pump_flow_lpm", "flow_lpm"), bounds=(0.0, _FLOW_MAX, False)),
+               FLOW_NAMES, bounds=(0.0, _FLOW_MAX, False)),
         Column("engine_power_kw", "net engine power [kW]", False, ("engine_power", "p_th_kw"),
                bounds=(0.0, 500.0, False)),
         Column("fuel_rate_kg_per_h", "fuel rate [kg/h] (engine power is then computed with the Willans line)",
-               False, ("fuel_rate", "fuel_rate_kgph", "fuel"), bounds=(0.0, 50.0, False)),
+               False, FUEL_NAMES, bounds=(0.0, 50.0, False)),
     ),
     one_of=(("hydraulic_power_kw", "pump_pressure_bar"), ("engine_power_kw", "fuel_rate_kg_per_h")),
     default_file="hydraulic_tests.csv",
@@ -147,7 +162,7 @@ NO_LOAD_FUEL = DatasetType(
     (
         Column("engine_speed_rpm", "engine speed [rpm]", True, ("engine_speed", "rpm"), bounds=_SPEED),
         Column("fuel_rate_kg_per_h", "installed no-load fuel rate [kg/h]", True,
-               ("fuel_rate", "fuel_rate_kgph", "fuel"), bounds=(0.0, 50.0, False)),
+               FUEL_NAMES, bounds=(0.0, 50.0, False)),
     ),
     default_file="no_load_fuel_reconstructed.csv",
     min_rows=2,
@@ -173,7 +188,8 @@ HST_REFERENCE = DatasetType(
     "hst_reference", "HST reference efficiency curve",
     (
         Column("displacement_ratio", "HST displacement ratio [-], 0 to 1, increasing", True,
-               ("displacement", "hst_displacement_ratio", "x"), bounds=(0.0, 1.0, True)),
+               ("displacement", "hst_displacement_ratio", "hst_displacement", "displacement_pct", "x"),
+               bounds=(0.0, 1.0, True)),
         Column("efficiency", "reference efficiency [-], 0 to 1", True,
                ("hst_efficiency", "eta", "reference_efficiency"), bounds=(0.0, 1.0, False)),
     ),
@@ -228,29 +244,17 @@ def match_columns(headers, dataset_type):
 
     Matching is on normalised names, with ``_per_`` read as ``/`` so that a header spelling the
     canonical unit (``Fuel rate (kg/h)`` -> ``fuel_rate_kg_h``) matches: the canonical name itself,
-    then its synonyms. Returns ``{canonical: header}`` for the columns found.
+    then its synonyms, each alone or followed by a unit of the column's quantity
+    (``Pressure (MPa)``, ``Torque L+R (Nm)``). Returns ``{canonical: header}`` for the columns found.
     """
     headers = list(headers)
-    found = match_headers(headers, {c.name: (c.name, *c.synonyms) for c in dataset_type.columns})
+    units = {c.name: unit_aliases(quantity_of(c.name)) for c in dataset_type.columns if c.numeric}
+    found = match_headers(headers, {c.name: (c.name, *c.synonyms) for c in dataset_type.columns}, units=units)
     return {c: headers[i] for c, (i, _unit) in found.items()}
 
 
 def _row_numbers(mask):
     return (np.flatnonzero(np.asarray(mask)) + 1).tolist()
-
-
-def _convert_units(values, canonical, unit, fuel_density_kg_per_l, name):
-    choices = column_units(canonical)
-    if unit is None or (choices and unit == next(iter(choices))):
-        return values
-    if unit not in choices:
-        raise InputError(f"unknown unit '{unit}'", file=name, column=canonical,
-                         expected=f"one of {', '.join(choices) or 'the canonical unit'}")
-    factor = choices[unit].factor
-    if factor is None:  # volumetric fuel rate
-        check_fuel_density(fuel_density_kg_per_l, name, canonical)
-        return values * fuel_density_kg_per_l
-    return values * factor
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
@@ -269,14 +273,16 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         ``{canonical: header}`` overriding the automatic matching.
     units : dict, optional
         ``{canonical: unit label}`` for columns recorded in another unit (any unit of the column's
-        quantity in :data:`collector_model.inputs.units.QUANTITIES`).
+        quantity in :data:`collector_model.inputs.units.QUANTITIES`). A unit written in the header
+        (``Pressure (MPa)``) is used when none is given; a given unit contradicting it is an error.
     fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Used when fuel is given in L/h [kg/L].
 
     Returns
     -------
     pandas.DataFrame
-        Canonical columns only, numeric columns as float, in canonical units.
+        Canonical columns only, numeric columns as float, in canonical units. ``attrs["reading"]``
+        records, per canonical column, the header it came from, the unit and the conversion factor.
     """
     dtype = DATASET_TYPES[dataset_type] if isinstance(dataset_type, str) else dataset_type
     frame, name = read_csv_text(source, name)
@@ -300,14 +306,18 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     if len(frame) < dtype.min_rows:
         raise InputError(f"the file has {len(frame)} data row(s)", file=name,
                          expected=f"at least {dtype.min_rows} data row(s) below the header")
-    out = {}
+    out, reading = {}, {}
     for col in dtype.columns:
         if col.name not in mapping:
             continue
         raw = frame[mapping[col.name]]
         if not col.numeric:
             out[col.name] = raw.astype("string").fillna("").str.strip().to_numpy(dtype=object)
+            reading[col.name] = {"header": mapping[col.name], "unit": None, "factor": None}
             continue
+        unit = reading_unit(col.name, mapping[col.name], (units or {}).get(col.name), name)
+        scale = conversion_factor(col.name, unit, fuel_density_kg_per_l, name)
+        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale}
         values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
         blank = raw.isna().to_numpy()
         text = np.isnan(values) & ~blank
@@ -321,7 +331,7 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         if np.isinf(values).any():
             raise InputError("infinite value", file=name, column=col.name, row=_row_numbers(np.isinf(values)),
                              expected=col.description)
-        values = _convert_units(values, col.name, (units or {}).get(col.name), fuel_density_kg_per_l, name)
+        values = values * scale if scale != 1.0 else values
         low, high, low_inclusive = col.bounds
         below = values < low if low_inclusive else values <= low
         outside = below | (values > high)
@@ -333,6 +343,8 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         out[col.name] = values
     result = pd.DataFrame(out)
     result.attrs["source"] = name
+    result.attrs["reading"] = reading
+    result.attrs["rows_read"] = len(frame)
     return result
 
 

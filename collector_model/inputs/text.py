@@ -77,7 +77,11 @@ def sniff_format(text):
     """Delimiter and decimal mark of a CSV text: ``,``/``;``/tab, and ``,`` decimals with ``;``."""
     head = [ln for ln in text[:65536].splitlines() if ln.strip()][:20]
     first = head[0] if head else ""
-    delimiter = max([",", ";", "\t"], key=first.count)
+    candidates = sorted([",", ";", "\t"], key=first.count, reverse=True)
+    # a delimiter splitting the data rows into as many cells as the header beats one that is merely more
+    # frequent in the header ("Engine speed, rpm;Pressure, bar")
+    regular = [d for d in candidates if first.count(d) and all(ln.count(d) == first.count(d) for ln in head[1:6])]
+    delimiter = (regular or candidates)[0]
     if first.count(delimiter) == 0:
         delimiter = ","
     decimal = "."
