@@ -103,6 +103,12 @@ def page_header(title, intro=None):
     show_flash()
 
 
+def data_warnings():
+    """Unit cross-checks the data in use trips, each naming its column (on the pages that use the data)."""
+    for w in get_workbench().warnings:
+        st.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
+
+
 def sidebar_status():
     """Data sources and calibration status in the sidebar, on every page."""
     wb = get_workbench()

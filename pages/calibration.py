@@ -11,6 +11,7 @@ S.page_header(
     "The calibration holds every identified parameter with its provenance. Download it as JSON to keep it; "
     "uploading that file restores exactly the same calibration.",
 )
+S.data_warnings()
 
 wb = S.get_workbench()
 cal = wb.calibration

@@ -4,8 +4,9 @@ import pandas as pd
 import streamlit as st
 
 from collector_model.dashboard import workbench
+from collector_model.dashboard.upload_report import upload_report
 from collector_model.errors import InputError
-from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_FUEL_DENSITY_KG_PER_L, UNIT_CHOICES, template_csv
+from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_FUEL_DENSITY_KG_PER_L, template_csv
 from pages import _shared as S
 
 NOT_IN_FILE = "(not in the file)"
@@ -16,6 +17,7 @@ S.page_header(
     "to the model's names and converted to canonical units. A valid upload recalibrates the model; a file with "
     "a problem is refused with the file, column and row named, and the data in use stays as it was.",
 )
+S.data_warnings()
 
 
 def schema_frame(dtype):
@@ -32,6 +34,19 @@ def restore_default(key):
         S.flash(f"Default table not restored: {exc}", "error")
     else:
         S.flash(f"Default {DATASET_TYPES[key].title.lower()} restored and the model recalibrated.")
+
+
+def show_report(report):
+    """What the upload did: columns and units, rows, calibration changes and their sources."""
+    with st.expander("What this upload did", expanded=True):
+        st.markdown("**Columns read** (header -> column, unit -> factor to the canonical unit)")
+        st.dataframe(report.columns, hide_index=True)
+        st.caption(f"Rows: {report.rows_read} read, {report.rows_kept} kept, {report.rows_read - report.rows_kept} "
+                   "dropped" + (f" ({'; '.join(report.dropped)})" if report.dropped else ""))
+        st.markdown("**Calibration parameters** (old -> new, and the source behind each)")
+        st.dataframe(report.parameters, hide_index=True)
+        for text in report.warnings:
+            st.warning(text, icon=":material/swap_horiz:")
 
 
 def upload_section(key, dtype):
@@ -64,18 +79,20 @@ def upload_section(key, dtype):
 
     units = {}
     density = DEFAULT_FUEL_DENSITY_KG_PER_L
-    if preview.unit_columns:
-        st.markdown("**Units in the file**")
-        ucols = st.columns(len(preview.unit_columns) + 1)
-        for i, canonical in enumerate(preview.unit_columns):
-            with ucols[i]:
-                units[canonical] = st.selectbox(canonical, list(UNIT_CHOICES[canonical]),
-                                                key=f"unit_{key}_{canonical}_{uploaded.file_id}")
-        if units.get("fuel_rate_kg_per_h") == "L/h":
-            with ucols[-1]:
-                density = st.number_input("Fuel density [kg/L]", min_value=0.5, max_value=1.2,
-                                          value=DEFAULT_FUEL_DENSITY_KG_PER_L, step=0.005, format="%.3f",
-                                          key=f"density_{key}_{uploaded.file_id}")
+    choices = workbench.unit_options(key, mapping)
+    if choices:
+        st.markdown("**Units in the file** (a unit written in a header is preset; a contradicting choice is refused)")
+        ucols = st.columns(4)
+        for i, (canonical, labels, written) in enumerate(choices):
+            with ucols[i % 4]:
+                # a header's unit is part of the key, so that remapping to another header presets its unit
+                units[canonical] = st.selectbox(canonical, list(labels), index=labels.index(written) if written else 0,
+                                                key=f"unit_{key}_{canonical}_{written or ''}_{uploaded.file_id}",
+                                                help=f"unit written in the header: {written}" if written else None)
+        if any(workbench.is_volumetric(c, u) for c, u in units.items()):
+            density = st.number_input("Fuel density [kg/L]", min_value=0.5, max_value=1.2,
+                                      value=DEFAULT_FUEL_DENSITY_KG_PER_L, step=0.005, format="%.3f",
+                                      key=f"density_{key}_{uploaded.file_id}")
 
     signature = (uploaded.file_id, tuple(sorted(mapping.items())), tuple(sorted(units.items())), float(density))
     attempt = st.session_state.get(attempt_key)
@@ -88,6 +105,7 @@ def upload_section(key, dtype):
             st.session_state[attempt_key] = {"signature": signature, "error": str(exc)}
         else:
             st.session_state[attempt_key] = {"signature": signature, "error": None}
+            st.session_state[f"report_{key}"] = (name, upload_report(S.get_workbench(), new, key))
             S.set_workbench(new)
             kept = new.calibration.overridden
             S.flash(f"`{name}` is now the {dtype.title.lower()}; the model was recalibrated"
@@ -99,6 +117,9 @@ def upload_section(key, dtype):
         st.caption("The data and calibration in use are unchanged.")
     elif S.get_workbench().datasets.sources.get(key) == preview.name:
         st.success(f"`{preview.name}` is in use.")
+        report = st.session_state.get(f"report_{key}")
+        if report and report[0] == preview.name:
+            show_report(report[1])
     else:
         st.info(f"`{preview.name}` is not in use any more (another table was put in its place). "
                 "Remove it and upload it again to use it.")

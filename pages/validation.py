@@ -16,6 +16,7 @@ S.page_header(
     "pressure and sprocket torque (the field means), as in the article. R² is the squared correlation of measured "
     "and simulated; the shaded band is the 95 % confidence band of the regression line's mean.",
 )
+S.data_warnings()
 
 wb = S.get_workbench()
 try:

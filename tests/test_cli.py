@@ -112,7 +112,7 @@ def test_module_entry_validate():
 
 def test_validate_json_reproduces_published_metrics(capsys):
     doc = run_json(capsys, "validate", "--json")
-    assert list(doc) == QUANTITY_KEYS
+    assert list(doc) == [*QUANTITY_KEYS, "warnings"] and doc["warnings"] == []
     for key in QUANTITY_KEYS:
         m = doc[key]
         assert list(m) == METRIC_KEYS
@@ -158,7 +158,7 @@ def test_validate_override_moves_only_hydraulic_metrics(capsys):
 
 def test_validate_extra_sections(capsys):
     doc = run_json(capsys, "validate", "--baseline", "asabe", "--cross-validate", "field", "--monte-carlo", "50", "--json")
-    assert list(doc) == [*QUANTITY_KEYS, "asabe_baseline", "cross_validation", "monte_carlo"]
+    assert list(doc) == [*QUANTITY_KEYS, "warnings", "asabe_baseline", "cross_validation", "monte_carlo"]
     asabe = doc["asabe_baseline"]
     assert set(asabe) == {"calibrated", "asabe"}
     assert asabe["calibrated"] == doc["fuel_rate"]  # same Willans line, same simulated power, same measured fuel

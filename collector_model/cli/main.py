@@ -19,6 +19,7 @@ from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
+from collector_model.identify.unit_checks import unit_warnings
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario
@@ -111,17 +112,39 @@ def _fmt(value, spec=".3f"):
     return "n/a" if value is None else format(value, spec)
 
 
+def _warnings(args, ds):
+    """Unit cross-checks of the datasets, printed to stderr; with ``--strict`` a tripped check is an error."""
+    found = unit_warnings(ds)
+    for w in found:
+        print(f"warning: {w['message']}", file=sys.stderr)
+    if found and getattr(args, "strict", False):
+        print(f"error: {len(found)} unit warning(s) and --strict", file=sys.stderr)
+    return found
+
+
 def cmd_calibrate(args):
-    report = calibrate(_datasets(args), willans_source=args.willans_source,
-                       hydraulic_engine_power=args.hydraulic_engine_power)
+    ds = _datasets(args)
+    found = _warnings(args, ds)
+    report = calibrate(ds, willans_source=args.willans_source, hydraulic_engine_power=args.hydraulic_engine_power)
     cal = report.calibration
+    if found and args.strict:
+        if args.json:
+            _print_json({"out": None, "warnings": found})
+        return 2
     Path(args.out).write_text(cal.to_json(), encoding="utf-8")
+    for flag in report.willans_flags:
+        print(f"warning: {flag}", file=sys.stderr)
+    if args.json:
+        _print_json({"out": str(args.out), "hydraulic_efficiency": cal.hydraulic_efficiency,
+                     "hst_correction_factor": cal.hst.correction_factor,
+                     "pump_volumetric_efficiency": cal.pump_volumetric_efficiency,
+                     "pump_pressure_bar": cal.pump_pressure_bar, "sprocket_torque_nm": cal.sprocket_torque_nm,
+                     "provenance": dict(cal.provenance), "warnings": found})
+        return 0
     print(f"eta_h = {cal.hydraulic_efficiency:.4f} (sd {cal.hydraulic_efficiency_std:.4f}), "
           f"HST factor = {cal.hst.correction_factor:.4f} (R2 {_fmt(cal.hst_fit_r2)}), "
           f"pump eta_v = {cal.pump_volumetric_efficiency:.4f}, p = {cal.pump_pressure_bar:.1f} bar, "
           f"T = {cal.sprocket_torque_nm:.1f} N m -> {args.out}")
-    for flag in report.willans_flags:
-        print(f"warning: {flag}", file=sys.stderr)
     return 0
 
 
@@ -139,11 +162,12 @@ def _plain(metrics):
 
 def cmd_validate(args):
     ds = _datasets(args)
+    found = _warnings(args, ds)
     cal = _calibration(args, ds)
     scenario = _scenario(args)
     result = validate(cal, ds.field, scenario)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
-    doc = _plain(result.metrics)
+    doc = {**_plain(result.metrics), "warnings": found}
     text = [_metrics_table(result.metrics, labels)]
     if args.baseline == "asabe":
         spec = ds.machine
@@ -175,7 +199,7 @@ def cmd_validate(args):
         print("\n".join(text))
     if args.pairs:
         neutralise_formulas(result.pairs).to_csv(args.pairs, index=False)
-    return 0
+    return 2 if found and args.strict else 0
 
 
 def cmd_map(args):
@@ -327,6 +351,12 @@ def _add_search_option(p):
                         "speed to its rated speed)")
 
 
+def _add_strict_option(p):
+    p.add_argument("--strict", action="store_true",
+                   help="a unit warning (a cross-check a wrong unit trips, e.g. pressure in MPa read as bar) is an "
+                        "error: exit status 2")
+
+
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
     p.add_argument("--monte-carlo", type=int, metavar="N", help=text)
     p.add_argument("--seed", type=int, default=0, help="random seed of the Monte Carlo draws (default 0)")
@@ -344,6 +374,8 @@ def build_parser():
     p.add_argument("--hydraulic-engine-power", choices=["given", "fuel"], default="given",
                    help="engine power of hydraulic tests: their column, or from fuel with the Willans line")
     p.add_argument("--out", required=True, metavar="calibration.json")
+    p.add_argument("--json", action="store_true", help="print the identified parameters and the warnings as JSON")
+    _add_strict_option(p)
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("validate", help="simulated vs measured power and fuel of the field conditions")
@@ -354,6 +386,7 @@ def build_parser():
     p.add_argument("--baseline", choices=["asabe"], help="also compare fuel with the ASABE D497.7 general model")
     p.add_argument("--cross-validate", choices=["field"], help="leave-one-field-out cross-validation")
     _add_monte_carlo_options(p)
+    _add_strict_option(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("map", help="simulate a grid of engine speed x HST displacement (long-format CSV)")

@@ -27,6 +27,7 @@ from collector_model.identify.calibration import (
     willans_flags,
     with_overrides,
 )
+from collector_model.identify.unit_checks import unit_warnings
 from collector_model.inputs.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
@@ -38,6 +39,7 @@ from collector_model.inputs.datasets import (
     read_csv_text,
 )
 from collector_model.inputs.spec import MachineSpec
+from collector_model.inputs.units import column_units, header_unit
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
@@ -106,6 +108,8 @@ class Workbench:
         File name of the calibration JSON the calibration in use was restored from.
     token : str
         Fingerprint of ``datasets``.
+    warnings : tuple of dict
+        Tripped unit cross-checks of the data (:func:`~collector_model.identify.unit_checks.unit_warnings`).
     """
 
     datasets: Datasets
@@ -115,6 +119,7 @@ class Workbench:
     hydraulic_engine_power: str = "given"
     restored_from: str | None = None
     token: str = ""
+    warnings: tuple = ()
 
     @property
     def identified(self):
@@ -137,7 +142,8 @@ def build(datasets, willans_source="auto", hydraulic_engine_power="given", overr
         raise InputError(f"the model cannot be calibrated on these tables ({type(exc).__name__}: {exc})",
                          expected="tables a calibration can be identified from") from exc
     cal = with_overrides(report.calibration, **overrides) if overrides else report.calibration
-    return Workbench(datasets, report, cal, willans_source, hydraulic_engine_power, None, datasets_token(datasets))
+    return Workbench(datasets, report, cal, willans_source, hydraulic_engine_power, None, datasets_token(datasets),
+                     tuple(unit_warnings(datasets)))
 
 
 def initial_workbench():
@@ -175,23 +181,39 @@ class UploadPreview:
         File name.
     mapping : dict
         Automatic ``{canonical column: header}`` matching.
-    unit_columns : tuple of str
-        Canonical columns of this dataset type that may be given in another unit.
     """
 
     raw: pd.DataFrame
     name: str
     mapping: dict
-    unit_columns: tuple
+
+
+def unit_options(key, mapping):
+    """Unit choices the Data page offers for a mapping: ``[(canonical, unit labels, unit in the header or None)]``.
+
+    Every column of :data:`~collector_model.inputs.datasets.UNIT_CHOICES`, and every mapped column whose
+    header names a unit (``Pressure (MPa)``), so that the choice starts at the header's unit.
+    """
+    out = []
+    for col in DATASET_TYPES[key].columns:
+        labels = tuple(column_units(col.name))
+        written = header_unit(col.name, mapping.get(col.name) or "") if col.numeric else None
+        if len(labels) > 1 and (col.name in UNIT_CHOICES or written is not None):
+            out.append((col.name, labels, written))
+    return out
+
+
+def is_volumetric(column, unit):
+    """Whether ``unit`` of ``column`` is a fuel volume rate (its conversion needs the fuel density)."""
+    u = column_units(column).get(unit)
+    return bool(u and u.volumetric)
 
 
 def preview_upload(data, name, key):
     """Read an uploaded CSV (bytes) of dataset type ``key`` and match its columns; raises InputError."""
     dtype = DATASET_TYPES[key]
     raw, name = read_csv_text(bytes(data), name)
-    mapping = match_columns(raw.columns, dtype)
-    units = tuple(c.name for c in dtype.columns if c.name in UNIT_CHOICES)
-    return UploadPreview(raw, name, mapping, units)
+    return UploadPreview(raw, name, match_columns(raw.columns, dtype))
 
 
 def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L):
