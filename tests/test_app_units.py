@@ -1,0 +1,88 @@
+"""The logger export end to end on the Data page: headers and units recognised, the same calibration, wrong units warned."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from logger_table import canonical_rows, logger_export
+from streamlit.testing.v1 import AppTest
+
+from collector_model.dashboard import workbench as W
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def data_page():
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=60)
+    at.run()
+    at.switch_page("pages/data.py").run()
+    assert not at.exception
+    return at
+
+
+def upload(at, data, name="logger.csv"):
+    at.file_uploader(key="upload_field").set_value((name, data, "text/csv"))
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at
+
+
+@pytest.fixture(scope="module")
+def canonical_upload():
+    """The same 31 rows in canonical headers and units, without the columns the export lacks (derived alike)."""
+    rows = canonical_rows().drop(columns=["sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw", "engine_power_kw"])
+    return W.apply_upload(W.initial_workbench(), "field", rows.to_csv(index=False).encode(), "canonical.csv")
+
+
+def test_logger_headers_and_units_recognised_with_the_canonical_calibration(canonical_upload):
+    at = upload(data_page(), logger_export())
+    assert not at.error, [e.value for e in at.error]
+    select = {s.label: s.value for s in at.selectbox}
+    assert select["pump_pressure_bar (required)"] == "Pressure (MPa)"
+    assert select["sprocket_torque_nm (required)"] == "Torque L+R (Nm)"
+    assert select["pump_pressure_bar"] == "MPa" and select["travel_speed_m_per_s"] == "km/h"
+    assert select["fuel_rate_kg_per_h"] == "L/h"
+    wb = at.session_state["workbench"]
+    assert wb.datasets.sources["field"] == "logger.csv" and len(wb.datasets.field) == 31 and wb.warnings == ()
+    rows = canonical_rows()
+    for column in ("travel_speed_m_per_s", "pump_pressure_bar", "fuel_rate_kg_per_h"):
+        assert wb.datasets.field[column].to_numpy() == pytest.approx(rows[column].to_numpy(), rel=1e-9)
+    same, ref = W.parameter_table(wb), W.parameter_table(canonical_upload)
+    assert same["value"].to_numpy() == pytest.approx(ref["value"].to_numpy(), rel=1e-6)
+    # the report: header -> column with factor, rows, and the Willans line's change of source
+    [report] = [d for d in at.dataframe if "header" in d.value.columns]
+    factors = dict(zip(report.value["header"], report.value["factor"], strict=True))
+    assert factors["Pressure (MPa)"] == pytest.approx(10.0) and factors["Travel speed (km/h)"] == pytest.approx(1 / 3.6)
+    assert any("31 read, 31 kept, 0 dropped" in c.value for c in at.caption)
+    assert any("source changed from measured" in w.value and "reconstructed" in w.value for w in at.warning)
+
+
+def test_pressure_in_mpa_read_as_bar_is_warned():
+    at = upload(data_page(), logger_export(pressure="Pressure"))
+    texts = [w.value for w in at.warning]
+    assert any("`pump_pressure_bar` looks like MPa" in t for t in texts), texts
+    assert at.session_state["workbench"].warnings[0]["column"] == "pump_pressure_bar"
+    at.switch_page("pages/validation.py").run()
+    assert any("looks like MPa" in w.value for w in at.warning)
+
+
+def test_a_unit_contradicting_the_header_is_refused():
+    at = upload(data_page(), logger_export())
+    token = at.session_state["workbench"].token
+    {s.label: s for s in at.selectbox}["pump_pressure_bar"].set_value("bar")
+    at.run()
+    assert any("says MPa but bar was chosen" in e.value for e in at.error), [e.value for e in at.error]
+    assert at.session_state["workbench"].token == token
+
+
+def test_report_of_an_unchanged_table_changes_nothing():
+    from collector_model.dashboard.upload_report import source_kind, upload_report
+
+    wb = W.initial_workbench()
+    again = W.apply_upload(wb, "field", (ROOT / "data" / "field_tests.csv").read_bytes(), "field_tests.csv")
+    report = upload_report(wb, again, "field")
+    assert report.warnings == () and not report.parameters["changed"].any()
+    assert (report.columns["header"] == report.columns["column"]).all() and (report.columns["factor"] == 1.0).all()
+    assert source_kind("mean of x.csv", overridden=True) == "override"
+    assert source_kind("reference data/hst_reference_efficiency_reconstructed.csv") == "reconstructed"
