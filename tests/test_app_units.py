@@ -9,6 +9,7 @@ from logger_table import canonical_rows, logger_export
 from streamlit.testing.v1 import AppTest
 
 from collector_model.dashboard import workbench as W
+from collector_model.dashboard.upload_report import source_kind, upload_report
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -77,8 +78,6 @@ def test_a_unit_contradicting_the_header_is_refused():
 
 
 def test_report_of_an_unchanged_table_changes_nothing():
-    from collector_model.dashboard.upload_report import source_kind, upload_report
-
     wb = W.initial_workbench()
     again = W.apply_upload(wb, "field", (ROOT / "data" / "field_tests.csv").read_bytes(), "field_tests.csv")
     report = upload_report(wb, again, "field")
