@@ -46,11 +46,12 @@ def scenario_by_name(name):
 
 
 @st.cache_data(show_spinner=False, max_entries=16)
-def cached_comparison(cal_json, scenario_keys, travel, engine_speed_range_rpm, engine_speed_step_rpm):
+def cached_comparison(cal_json, scenario_keys, travel, engine_speed_range_rpm, engine_speed_step_rpm,
+                      engine_speed_rpm=None):
     """Comparison table of scenarios (TOML texts) at travel speeds ``(start, stop, step)`` [m/s]."""
     items = [SW.scenario_from_key(k) for k in scenario_keys]
     return SW.comparison_table(Calibration.from_json(cal_json), items, SW.travel_speeds(*travel),
-                               tuple(engine_speed_range_rpm), float(engine_speed_step_rpm))
+                               tuple(engine_speed_range_rpm), float(engine_speed_step_rpm), engine_speed_rpm)
 
 
 @st.cache_data(show_spinner=False, max_entries=8)

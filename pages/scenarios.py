@@ -216,6 +216,13 @@ with k3:
     search = st.slider("Engine speeds searched [rpm]", n_lo, n_hi, search_default, step=10.0,
                        key="compare_search")
     n_step = st.select_slider("Search step [rpm]", [1.0, 2.0, 5.0, 10.0], value=1.0, key="compare_search_step")
+at_speed = st.radio("Compare", ["at each scenario's optimum", "at a chosen engine speed"], horizontal=True,
+                    key="compare_mode")
+fixed_speed = None
+if at_speed != "at each scenario's optimum":
+    fixed_speed = float(st.number_input("Engine speed [rpm]", min_value=float(n_lo), max_value=float(n_hi),
+                                        value=float(search_default[0] + search_default[1]) / 2, step=10.0,
+                                        key="compare_engine_speed"))
 
 if not chosen:
     st.info("Choose one or more scenarios to compare.")
@@ -224,11 +231,20 @@ else:
     try:
         with st.spinner("Finding the fuel-optimal points..."):
             comparison = T.cached_comparison(wb.calibration_json, keys, (float(v_lo), float(v_hi), float(v_step)),
-                                             tuple(search), float(n_step))
+                                             tuple(search), float(n_step), fixed_speed)
     except InputError as exc:
         st.error(str(exc))
     else:
         S.show_figure(plots.scenario_comparison_figure(comparison), "scenario_comparison")
+        on_limit = comparison[comparison["at_search_limit"]]
+        if len(on_limit):
+            st.warning(f"{len(on_limit)} of {len(comparison)} points lie on a limit of the search (an end of the engine "
+                       "speed range, or full displacement): the true optimum may lie outside it, so savings there "
+                       "compare search limits. Widen the range or compare at a chosen engine speed.",
+                       icon=":material/border_outer:")
+        for note in dict.fromkeys(n for n in comparison["note"] if n):
+            st.warning(note + ": the variable pump then delivers more flow than the fixed one, so the comparison "
+                       "is not of the same hydraulic work.", icon=":material/water_drop:")
         st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "
                    "SFC [g/kWh], load factor [-], field capacity [ha/h], fuel [L/ha], CO2 [kg/ha], cost [per ha], "
                    "saving [L/ha and %], load reserve and relief-event engine power [kW].")

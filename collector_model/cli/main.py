@@ -270,7 +270,12 @@ def cmd_compare(args):
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
     table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step,
-                                      limits_from_args(args))
+                                      limits_from_args(args), engine_speed_rpm=args.at_engine_speed)
+    for note in dict.fromkeys(n for n in table["note"] if n):
+        print(f"note: {note}", file=sys.stderr)
+    if table["at_search_limit"].any():
+        print(f"warning: {int(table['at_search_limit'].sum())} point(s) on a limit of the search "
+              "(at_search_limit): widen --engine-speed or compare --at-engine-speed", file=sys.stderr)
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -419,6 +424,8 @@ def build_parser():
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
     _add_search_option(p)
+    p.add_argument("--at-engine-speed", type=float, metavar="N",
+                   help="compare every scenario at this engine speed [rpm] instead of at each one's optimum")
     add_limit_options(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")

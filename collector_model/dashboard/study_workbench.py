@@ -303,10 +303,11 @@ def travel_speeds(start, stop, step):
 
 
 def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
-                     engine_speed_step_rpm=1.0):
+                     engine_speed_step_rpm=1.0, engine_speed_rpm=None):
     """:func:`~collector_model.studies.comparison.compare_scenarios` with displacement in %, and relief events at each optimum.
 
-    Returns one row per travel speed and scenario (the first scenario is the reference of the savings).
+    Returns one row per travel speed and scenario (the first scenario is the reference of the savings);
+    with ``engine_speed_rpm`` [rpm] every scenario is taken at that engine speed instead of its optimum.
     """
     if not scenarios:
         raise InputError("no scenario to compare", expected="one or more scenarios")
@@ -314,7 +315,8 @@ def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_
     if len(set(names)) != len(names):
         raise InputError("scenario names must differ to be compared", column="name", expected="distinct names")
     travel = np.asarray(travel_speed_m_per_s, dtype=float)
-    table = compare_scenarios(scenarios, travel, calibration, tuple(engine_speed_range_rpm), engine_speed_step_rpm)
+    table = compare_scenarios(scenarios, travel, calibration, tuple(engine_speed_range_rpm), engine_speed_step_rpm,
+                              engine_speed_rpm=engine_speed_rpm)
     parts = []
     for sc in scenarios:
         rows = table[table["scenario"] == sc.name]

@@ -108,7 +108,7 @@ def scenario_comparison_figure(table):
     """
     names = list(dict.fromkeys(table["scenario"]))
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08, row_heights=[0.62, 0.38])
-    stall_shown = False
+    stall_shown = limit_shown = False
     for i, name in enumerate(names):
         sel = table[(table["scenario"] == name) & table["feasible"]]
         colour = SCENARIO_COLOURS[i % len(SCENARIO_COLOURS)]
@@ -131,6 +131,15 @@ def scenario_comparison_figure(table):
                 name="Optimum where a relief event would stall the engine", legendgroup="stall",
                 showlegend=not stall_shown, hovertemplate="stall risk at relief pressure<extra></extra>"), row=1, col=1)
             stall_shown = True
+        edge = sel[sel["at_search_limit"]] if "at_search_limit" in sel else sel.iloc[:0]
+        if len(edge):
+            fig.add_trace(go.Scatter(
+                x=edge["travel_speed_m_per_s"], y=edge["fuel_l_per_ha"], mode="markers",
+                marker={"symbol": "square-open", "size": 12, "color": colour, "line": {"width": 2}},
+                name="Optimum on a limit of the search", legendgroup="limit", showlegend=not limit_shown,
+                hovertemplate="on a limit of the search (engine speed range or full displacement)<extra></extra>"),
+                row=1, col=1)
+            limit_shown = True
     fig.add_hline(y=0, line={"color": "black", "width": 1}, row=2, col=1)
     fig.update_yaxes(title_text="Fuel per hectare [L/ha]", row=1, col=1)
     fig.update_yaxes(title_text=f"Saving vs {names[0] if names else 'first'} [%]", row=2, col=1)

@@ -147,7 +147,25 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):
                  "load_factor"):
         table[name] = pick(getattr(sim, name))
     table["feasible"] = ok
+    table["at_search_limit"] = at_search_limit(best, fuel.shape[1], table["displacement_ratio"]) & ok
     return pd.DataFrame(table)
+
+
+def at_search_limit(best_index, n_searched, displacement_ratio):
+    """Whether an optimum sits on a bound of its search: the first or last engine speed (or lever setting)
+    of a search over more than one, or full HST displacement.
+
+    Parameters
+    ----------
+    best_index : ndarray of int
+        Index of the optimum along the searched speeds.
+    n_searched : int
+        Number of speeds searched.
+    displacement_ratio : ndarray
+        HST displacement at the optimum [-] (NaN where infeasible).
+    """
+    edge = ((best_index == 0) | (best_index == n_searched - 1)) if n_searched > 1 else np.zeros(np.shape(best_index), bool)
+    return edge | (np.nan_to_num(np.asarray(displacement_ratio, dtype=float)) >= 1.0 - 1e-9)
 
 
 @dataclass(frozen=True)

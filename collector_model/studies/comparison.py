@@ -9,12 +9,13 @@ from collector_model import defaults as D
 from collector_model.identify.validation import validation_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
+from collector_model.model.hydraulics import pump_flow
 from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_operation
 
 
 def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
-                      engine_speed_step_rpm=1.0, limits=None):
+                      engine_speed_step_rpm=1.0, limits=None, engine_speed_rpm=None):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
     Parameters
@@ -28,18 +29,26 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     engine_speed_step_rpm : float
     limits : OperatingLimits, optional
         Limits every operating point must meet (see :func:`~collector_model.studies.analysis.fuel_optimal_operation`).
+    engine_speed_rpm : float, optional
+        Compare every scenario at this engine speed [rpm] instead of at each one's optimum.
 
     Returns
     -------
     pandas.DataFrame
-        One row per travel speed and scenario: optimum, ``fuel_l_per_ha``, ``co2_kg_per_ha`` and
-        ``saving_l_per_ha`` / ``saving_pct`` against the first scenario at the same travel speed.
+        One row per travel speed and scenario: optimum (or the point at ``engine_speed_rpm``),
+        ``fuel_l_per_ha``, ``co2_kg_per_ha``, ``saving_l_per_ha`` / ``saving_pct`` against the first
+        scenario at the same travel speed, ``at_search_limit`` and ``note``: where a variable pump's
+        set flow exceeds the fixed pump's flow at that engine speed (the variable pump then does more
+        hydraulic work, not the same work cheaper).
     """
     frames = []
+    if engine_speed_rpm is not None:
+        engine_speed_range_rpm, engine_speed_step_rpm = (float(engine_speed_rpm), float(engine_speed_rpm)), 1.0
     for order, sc in enumerate(scenarios):
         opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm,
                                      limits)
-        frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order))
+        frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order,
+                                                      note=flow_notes(opt, sc, calibration)))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.
     ref = np.tile(frames[0]["fuel_l_per_ha"].to_numpy(), len(frames))
@@ -47,9 +56,27 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     table["saving_pct"] = 100 * table["saving_l_per_ha"] / ref
     cols = ["travel_speed_m_per_s", "scenario", "engine_speed_rpm", "displacement_ratio", "fuel_rate_kg_per_h",
             "sfc_g_per_kwh", "load_factor", "field_capacity_ha_per_h", "fuel_l_per_ha", "co2_kg_per_ha",
-            *(["cost_per_ha"] if "cost_per_ha" in table else []), "saving_l_per_ha", "saving_pct", "feasible"]
+            *(["cost_per_ha"] if "cost_per_ha" in table else []), "saving_l_per_ha", "saving_pct", "feasible",
+            "at_search_limit", "note"]
     table["request"] = np.tile(np.arange(len(frames[0])), len(frames))
     return table.sort_values(["request", "scenario_order"], kind="stable")[cols].reset_index(drop=True)
+
+
+def flow_notes(optimum, scenario, calibration):
+    """Per optimum row: a note where a variable pump's set flow exceeds the fixed pump's flow at that engine speed.
+
+    The fixed pump's flow is displacement x pump speed x volumetric efficiency (x the scenario's flow
+    scale); empty text where there is nothing to say.
+    """
+    n = optimum["engine_speed_rpm"].to_numpy(dtype=float)
+    if scenario.pump != "variable" or scenario.driving_only:
+        return np.full(n.shape, "", dtype=object)
+    fixed = pump_flow(n, calibration.pump_displacement_cc_per_rev, calibration.pump_speed_ratio,
+                      calibration.pump_volumetric_efficiency)
+    more = np.nan_to_num(scenario.variable_flow_l_per_min - fixed) > 0
+    text = [f"set flow {scenario.variable_flow_l_per_min:.4g} L/min exceeds the fixed pump's {q:.4g} L/min at {s:.0f} rpm"
+            if m else "" for m, q, s in zip(more, fixed, n, strict=True)]
+    return np.asarray(text, dtype=object)
 
 
 def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L,
