@@ -191,16 +191,16 @@ def cached_validation(cal_json, token, _field):
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                pump_pressure_bar, sprocket_torque_nm):
+                pump_pressure_bar, sprocket_torque_nm, envelope=None):
     """Both maps and their optimal curves for a calibration (JSON) and grid parameters."""
     request = workbench.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
-    return workbench.compute_maps(Calibration.from_json(cal_json), request)
+    return workbench.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style):
+                      pump_pressure_bar, sprocket_torque_nm, quantity, style, envelope=None):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                         pump_pressure_bar, sprocket_torque_nm)
+                         pump_pressure_bar, sprocket_torque_nm, envelope)
     return plots.map_figure(bundle, quantity, style)

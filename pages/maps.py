@@ -73,8 +73,9 @@ args = (wb.calibration_json, axis, tuple(speed_range), tuple(second_range), int(
 try:
     with st.spinner("Simulating the maps..."):
         if droop is None:
-            bundle = S.cached_maps(*args)
-            fig = S.cached_map_figure(*args, quantity, style)
+            envelope = workbench.field_envelope(wb)
+            bundle = S.cached_maps(*args, envelope=envelope)
+            fig = S.cached_map_figure(*args, quantity, style, envelope=envelope)
         else:
             set_args = (args[0], SW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)

@@ -31,7 +31,7 @@ README_MAPE = {"hydraulic_power": 2.44, "driving_power": 4.15, "engine_power": 2
 # the map columns exactly as README "Command line" lists them
 README_MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min",
                       "hydraulic_power_kw", "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh",
-                      "load_factor", "feasible"]
+                      "load_factor", "feasible", "extrapolated"]
 SCENARIO_COLUMNS = ["load_reserve_kw", "relief_engine_power_kw", "stall_risk", "field_capacity_ha_per_h", "fuel_l_per_ha",
                     "co2_kg_per_ha"]
 
@@ -294,7 +294,7 @@ def test_optimum_json(capsys):
     rows = run_json(capsys, "optimum", "--travel-speed", "0.2:0.6:0.2", "--engine-speed", "1700:2600:10", "--json")
     assert [r["travel_speed_m_per_s"] for r in rows] == [0.2, 0.4, 0.6]
     assert list(rows[0]) == ["travel_speed_m_per_s", "engine_speed_rpm", "displacement_pct", "fuel_rate_kg_per_h",
-                             "engine_power_kw", "sfc_g_per_kwh", "load_factor", "feasible"]
+                             "engine_power_kw", "sfc_g_per_kwh", "load_factor", "feasible", "at_search_limit", "extrapolated"]
     for r in rows:
         assert r["feasible"] is True
         assert 1700 <= r["engine_speed_rpm"] <= 2600 and r["engine_speed_rpm"] % 10 == 0

@@ -31,6 +31,7 @@ from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
 from collector_model.studies import comparison as studies
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
+from collector_model.studies.envelope import calibrated_envelope, mark_extrapolated
 
 MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min", "hydraulic_power_kw",
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]
@@ -213,8 +214,8 @@ def cmd_map(args):
         result = governor.simulate_at_set_speed(speeds[:, None], ratios[None, :], cal, _droop(args), scenario)
     else:
         result = analysis.simulate_map(speeds, ratios, cal, scenario)
-    frame = result.to_frame()
-    columns = list(MAP_COLUMNS)
+    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(_datasets(args).field, cal), scenario, cal)
+    columns = [*MAP_COLUMNS, "extrapolated"]
     if args.set_speed:
         frame.insert(0, "set_engine_speed_rpm", np.repeat(speeds, ratios.size))
         columns.insert(0, "set_engine_speed_rpm")
@@ -250,6 +251,8 @@ def cmd_optimum(args):
                                                 step)
     else:
         table = analysis.fuel_optimal_operation(travel, cal, scenario, (float(speeds[0]), float(speeds[-1])), step)
+    table = mark_extrapolated(table, calibrated_envelope(_datasets(args).field, cal), scenario, cal)
+    table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
         table = field_economics(table, scenario)

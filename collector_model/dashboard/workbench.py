@@ -45,6 +45,7 @@ from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
 from collector_model.studies import analysis
 from collector_model.studies.analysis import MAP_AXES
+from collector_model.studies.envelope import Envelope, calibrated_envelope, extrapolated, mark_extrapolated, scenario_loads
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
@@ -426,6 +427,9 @@ class MapBundle:
         :func:`~collector_model.studies.analysis.fuel_optimal_operation` over the travel speeds of the map.
     regression_full, regression_driving : RegressionSummary or None
         :func:`~collector_model.studies.analysis.map_regression_summary` (None when too few feasible points).
+    extrapolated_full, extrapolated_driving : ndarray of bool or None
+        Grid points outside the envelope the field data calibrated (None: no envelope given); the optimum
+        tables then carry an ``extrapolated`` column too.
     """
 
     request: MapRequest
@@ -435,6 +439,8 @@ class MapBundle:
     optimal_driving: pd.DataFrame
     regression_full: object
     regression_driving: object
+    extrapolated_full: object = None
+    extrapolated_driving: object = None
 
 
 def regression_or_none(result):
@@ -445,8 +451,17 @@ def regression_or_none(result):
         return None
 
 
-def compute_maps(cal, request):
-    """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves."""
+def field_envelope(wb):
+    """The calibrated envelope of a workbench's field table as plain tuples (a cache key for :func:`compute_maps`)."""
+    env = calibrated_envelope(wb.datasets.field, wb.calibration)
+    return (env.engine_speed_rpm, env.displacement_ratio, env.pump_pressure_bar, env.sprocket_torque_nm)
+
+
+def compute_maps(cal, request, envelope=None):
+    """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves.
+
+    ``envelope``: :func:`field_envelope` tuples; the grid points and optima outside it are then marked.
+    """
     n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
@@ -458,7 +473,16 @@ def compute_maps(cal, request):
         full = analysis.simulate_travel_speed_map(n, second, cal, base)
         driving = analysis.simulate_travel_speed_map(n, second, cal, drive)
     opt = lambda sc: analysis.map_optimal_curve(full, cal, sc, request.optimal_speed_range_rpm)  # noqa: E731
-    return MapBundle(request, full, driving, opt(base), opt(drive), regression_or_none(full), regression_or_none(driving))
+    optimal_full, optimal_driving = opt(base), opt(drive)
+    masks = (None, None)
+    if envelope is not None:
+        env = Envelope(*envelope)
+        masks = tuple(extrapolated(r.engine_speed_rpm, r.displacement_ratio, env, **scenario_loads(sc, cal))
+                      for r, sc in ((full, base), (driving, drive)))
+        optimal_full, optimal_driving = (mark_extrapolated(o, env, sc, cal)
+                                         for o, sc in ((optimal_full, base), (optimal_driving, drive)))
+    return MapBundle(request, full, driving, optimal_full, optimal_driving, regression_or_none(full),
+                     regression_or_none(driving), *masks)
 
 
 def map_table(bundle):

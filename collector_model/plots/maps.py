@@ -92,6 +92,15 @@ def _add_map_panel(fig, result, optimal, quantity, axis, col, shown, style="heat
             customdata=np.column_stack([ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"]]),
             hovertemplate="optimal at V = %{customdata[0]:.3f} m/s<br>" + speed + " = %{x:.0f} rpm<br>"
                           "fuel = %{customdata[1]:.3f} kg/h<extra></extra>"), row=1, col=col)
+        edge = ok[ok["at_search_limit"]] if "at_search_limit" in ok else ok.iloc[:0]
+        if len(edge):
+            ey = 100.0 * edge["displacement_ratio"] if axis == "displacement" else edge["travel_speed_m_per_s"]
+            fig.add_trace(go.Scatter(
+                x=edge["engine_speed_rpm" if set_speed is None else "set_engine_speed_rpm"], y=ey, mode="markers",
+                marker={"symbol": "square-open", "size": 9, "color": "magenta", "line": {"width": 2}},
+                name="Optimum on a limit of the search", legendgroup="limit", showlegend=first("limit"),
+                hovertemplate="on a limit of the search (engine speed range or full displacement)<extra></extra>"),
+                row=1, col=col)
     xtitle = "Engine speed [rpm]" if set_speed is None else "Lever setting (no-load engine speed) [rpm]"
     fig.update_xaxes(title_text=xtitle, range=[float(x[0]), float(x[-1])], row=1, col=col)
     fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])], row=1, col=col)
@@ -150,6 +159,10 @@ def map_figure(bundle, quantity="fuel_rate", style="heatmap"):
     v1 = _add_map_panel(fig, bundle.full, bundle.optimal_full, quantity, axis, 1, shown, style=style, set_speed=set_speed)
     v2 = _add_map_panel(fig, bundle.driving_only, bundle.optimal_driving, quantity, axis, 2, shown, style=style,
                         set_speed=set_speed)
+    for col, (result, mask) in enumerate(((bundle.full, getattr(bundle, "extrapolated_full", None)),
+                                          (bundle.driving_only, getattr(bundle, "extrapolated_driving", None))), 1):
+        if mask is not None:
+            _add_extrapolation_overlay(fig, result, mask, axis, col, shown, set_speed)
     cmin, cmax, suffix = _colour_range([v1, v2], quantity)
     colour_title = f"{qlabel} [{unit}]{suffix}"
     fig.update_layout(coloraxis={"colorscale": "Viridis", "cmin": cmin, "cmax": cmax,
@@ -180,6 +193,24 @@ def optimal_operation_figure(bundle):
     return _finish(fig, f"Fuel-optimal operation (engine speed searched {lo:.0f}-{hi:.0f} rpm)",
                    "fuel_optimal_operation", height=560)
 
+
+
+def _add_extrapolation_overlay(fig, result, mask, axis, col, shown, set_speed=None):
+    """Light shading of the feasible points outside the envelope the field data calibrated."""
+    out = np.asarray(result.feasible) & np.asarray(mask)
+    if not out.any():
+        return
+    x, y = _axes(result, axis)
+    if set_speed is not None:
+        x = np.asarray(set_speed, dtype=float)
+    first = "extrapolated" not in shown
+    shown.add("extrapolated")
+    fig.add_trace(go.Heatmap(
+        z=np.where(out, 1.0, np.nan).T.astype(np.float32), x=x, y=y, showscale=False, zmin=0, zmax=1,
+        colorscale=[[0, "rgba(255,255,255,0.35)"], [1, "rgba(255,255,255,0.35)"]],
+        name="Extrapolated: outside the field data's engine speeds, displacements, pressure or torque",
+        legendgroup="extrapolated", showlegend=first,
+        hovertemplate="extrapolated beyond the calibrated field data<extra></extra>"), row=1, col=col)
 
 
 def _add_stall_overlay(fig, result, axis, col, shown, set_speed=None):
