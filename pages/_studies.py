@@ -14,6 +14,7 @@ from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
+from collector_model.studies import analysis
 
 SCENARIOS_KEY = "study_scenarios"
 MONTE_CARLO_KEY = "monte_carlo_runs"
@@ -52,6 +53,13 @@ def cached_comparison(cal_json, scenario_keys, travel, engine_speed_range_rpm, e
     items = [SW.scenario_from_key(k) for k in scenario_keys]
     return SW.comparison_table(Calibration.from_json(cal_json), items, SW.travel_speeds(*travel),
                                tuple(engine_speed_range_rpm), float(engine_speed_step_rpm), engine_speed_rpm)
+
+
+@st.cache_data(show_spinner=False, max_entries=8)
+def cached_hst_tail_sensitivity(cal_json, drop_pct_per_10pct):
+    """Driving-only optima at 0.2-0.8 m/s for the usual HST tails and the one chosen [% of peak per 10 %]."""
+    drops = sorted({0.0, 2.5, 5.0, 10.0, 20.0, float(drop_pct_per_10pct)})
+    return analysis.hst_tail_sensitivity(Calibration.from_json(cal_json), [0.2, 0.4, 0.6, 0.8], drops)
 
 
 @st.cache_data(show_spinner=False, max_entries=8)

@@ -7,6 +7,7 @@ from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import OVERRIDABLE
 from pages import _shared as S
+from pages import _studies as T
 
 S.page_header(
     "Efficiencies",
@@ -42,6 +43,23 @@ c2.metric("R² of scaled curve [-]", "n/a" if cal.hst_fit_r2 is None else f"{cal
 c3.metric("RMSE [-]", "n/a" if cal.hst_fit_rmse is None else f"{cal.hst_fit_rmse:.4f}")
 S.show_figure(plots.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
+
+st.subheader("Above 80 % displacement: an assumption")
+st.caption("The field data cover 12-54 % displacement. Up to 80 % the reference curve follows the article "
+           "(section 3.3: peak at 70 %, about 2.5 % less at 80 %); above 80 % its shape is assumed, and it decides "
+           "where the driving-only optimum lies. The article reports driving-only optima at about 80-82 % "
+           "displacement, which needs a fall steep enough above 80 %. The scenario key "
+           "[driving] hst_tail_drop_pct_per_10pct sets it for a study.")
+tail = st.number_input("HST efficiency fall above 80 % [% of the peak per 10 % displacement]", min_value=0.0,
+                       max_value=40.0, value=2.5, step=0.5, key="hst_tail_drop")
+try:
+    sensitivity = T.cached_hst_tail_sensitivity(wb.calibration_json, float(tail))
+except InputError as exc:
+    st.error(str(exc))
+else:
+    S.table(sensitivity, "hst_tail_sensitivity.csv", "hst_tail",
+            column_config={"feasible": st.column_config.CheckboxColumn("feasible"),
+                           "at_search_limit": st.column_config.CheckboxColumn("at_search_limit")})
 
 st.header("Manual overrides")
 st.caption("Set any identified parameter by hand. Overridden values are marked everywhere and stored in the "

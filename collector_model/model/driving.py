@@ -228,3 +228,37 @@ def fit_hst_correction_factor(displacement_ratio, field_efficiency, reference_cu
     ss_tot = np.sum((y - y.mean()) ** 2)
     r2 = float(1 - np.sum(resid**2) / ss_tot) if ss_tot > 0 else None
     return HstCorrectionFit(s, tuple(float(r) for r in resid), r2, float(np.sqrt(np.mean(resid**2))))
+
+
+#: Displacement above which the reference curve is the reconstruction's assumption, not a published constraint
+#: (the article: 2.5 % less efficiency at 80 % than at the 70 % peak; field data cover 12-54 %) [-].
+HST_TAIL_START_RATIO = 0.8
+
+
+def hst_curve_with_tail(curve, drop_pct_per_10pct, start_ratio=HST_TAIL_START_RATIO):
+    """The HST curve with its reference efficiency above ``start_ratio`` replaced by a straight fall.
+
+    Up to ``start_ratio`` the curve is kept (it carries the published constraint of section 3.3:
+    peak at 70 %, 2.5 % less at 80 %); above, the reference efficiency falls by
+    ``drop_pct_per_10pct`` percent of its peak per 10 % of displacement.
+
+    Parameters
+    ----------
+    curve : HstEfficiencyCurve
+    drop_pct_per_10pct : float
+        Fall of the reference efficiency above ``start_ratio`` [% of the peak per 0.1 displacement].
+    start_ratio : float, default :data:`HST_TAIL_START_RATIO`
+        [-]
+    """
+    x = np.asarray(curve.displacement_ratio, dtype=float)
+    e = np.asarray(curve.reference_efficiency, dtype=float)
+    knee = float(curve.reference(start_ratio))
+    if not np.isfinite(knee):
+        raise InputError(f"the HST reference curve does not reach {start_ratio:g} displacement", column="displacement_ratio",
+                         expected=f"a curve covering {start_ratio:g} to 1")
+    tail = knee - drop_pct_per_10pct / 100.0 * float(e.max()) * (x - start_ratio) / 0.1
+    if np.any((x > start_ratio) & (tail <= 0)):
+        raise InputError(f"an HST efficiency drop of {drop_pct_per_10pct:g} % per 10 % leaves no efficiency at full "
+                         "displacement", column="hst_tail_drop_pct_per_10pct", expected="a smaller drop")
+    out = np.where(x > start_ratio, tail, e)
+    return HstEfficiencyCurve(tuple(float(v) for v in x), tuple(float(v) for v in out), curve.correction_factor)

@@ -60,6 +60,9 @@ class Scenario:
         Representative total sprocket torque [N m] (soil and crop load).
     max_travel_speed_m_per_s : float or None
         Travel speed at full displacement and reference engine speed [m/s] (sub-transmission / final ratio).
+    hst_tail_drop_pct_per_10pct : float or None
+        Fall of the HST reference efficiency above 80 % displacement [% of its peak per 0.1 displacement]
+        (:func:`~collector_model.model.driving.hst_curve_with_tail`); None keeps the reference curve.
     working_width_m : float
         Working width [m].
     field_efficiency : float
@@ -100,6 +103,11 @@ class Scenario:
     max_travel_speed_m_per_s: float | None = parameter(
         None, label="Travel speed at full displacement and reference speed", unit="m/s", bounds=(0, 5, False),
         key=("driving", "max_travel_speed_m_per_s"), help="Sub-transmission / final ratio (default: the machine's).")
+    hst_tail_drop_pct_per_10pct: float | None = parameter(
+        None, label="HST efficiency fall above 80 % displacement", unit="% of peak per 10 %", bounds=(0, 100, True),
+        key=("driving", "hst_tail_drop_pct_per_10pct"),
+        help="An assumption: the field data end at 54 % displacement and the article constrains the curve only up to "
+             "80 %. Default: the reference curve as given (the reconstruction's 2.5).")
     working_width_m: float = parameter(
         D.WORKING_WIDTH_M, label="Working width", unit="m", bounds=(0, 20, False), key=("field", "working_width_m"))
     field_efficiency: float = parameter(
@@ -283,7 +291,9 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     v_full = driving.travel_speed_from_displacement_ratio(1.0, n, v_max, cal.reference_engine_speed_rpm)
     n_d_full = driving.sprocket_speed_from_travel_speed(v_full, cal.sprocket_pitch_diameter_mm)
     p_d_full = driving.driving_power(torque, n_d_full)
-    eta_d = cal.hst(np.clip(x, cal.hst.displacement_ratio[0], cal.hst.displacement_ratio[-1]))
+    hst = cal.hst if sc.hst_tail_drop_pct_per_10pct is None else driving.hst_curve_with_tail(
+        cal.hst, sc.hst_tail_drop_pct_per_10pct)
+    eta_d = hst(np.clip(x, hst.displacement_ratio[0], hst.displacement_ratio[-1]))
     x_per_eta = x / eta_d
 
     if sc.driving_only:

@@ -233,3 +233,32 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
 
 __all__ = ["MAP_AXES", "Scenario", "fuel_optimal_operation", "map_regression_summary", "parse_range", "simulate_map",
            "simulate_travel_speed_map"]
+
+
+def hst_tail_sensitivity(calibration, travel_speed_m_per_s, drops_pct_per_10pct=(0.0, 2.5, 5.0, 10.0, 20.0),
+                         engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, engine_speed_step_rpm=10.0):
+    """Driving-only fuel-optimal operation for each assumed fall of the HST efficiency above 80 % displacement.
+
+    Parameters
+    ----------
+    calibration : Calibration
+    travel_speed_m_per_s : array_like
+        [m/s]
+    drops_pct_per_10pct : sequence of float
+        Tails tried (:func:`~collector_model.model.driving.hst_curve_with_tail`) [% of peak per 0.1 displacement].
+    engine_speed_range_rpm : (float, float)
+    engine_speed_step_rpm : float
+
+    Returns
+    -------
+    pandas.DataFrame
+        :func:`fuel_optimal_operation` rows with ``hst_tail_drop_pct_per_10pct`` and ``displacement_pct``.
+    """
+    frames = []
+    for drop in drops_pct_per_10pct:
+        sc = Scenario(name=f"driving only, tail {drop:g}", driving_only=True, hst_tail_drop_pct_per_10pct=float(drop))
+        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm)
+        frames.append(opt.assign(hst_tail_drop_pct_per_10pct=float(drop), displacement_pct=100 * opt["displacement_ratio"]))
+    table = pd.concat(frames, ignore_index=True)
+    first = ["hst_tail_drop_pct_per_10pct", "travel_speed_m_per_s", "engine_speed_rpm", "displacement_pct"]
+    return table[[*first, *(c for c in table.columns if c not in first and c != "displacement_ratio")]]
