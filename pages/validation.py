@@ -14,7 +14,8 @@ S.page_header(
     "Validation",
     "Each field condition is simulated at its measured engine and travel speed with one representative pump "
     "pressure and sprocket torque (the field means), as in the article. R² is the squared correlation of measured "
-    "and simulated; the shaded band is the 95 % confidence band of the regression line's mean.",
+    "and simulated; the dark band is the 95 % confidence band of the regression line's mean, the light dotted one "
+    "the 95 % prediction band: where a new measurement would fall.",
 )
 S.data_warnings()
 

@@ -100,7 +100,7 @@ def test_validation_figure_has_band_lines_and_metrics(wb):
     fig = plots.validation_figure(result)
     metric_notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert len(metric_notes) == 4 and all("MAPE" in t and "RMSE" in t for t in metric_notes)
-    assert sum(t.fill == "toself" for t in fig.data) == 4
+    assert sum(t.fill == "toself" for t in fig.data) == 8  # confidence and prediction band per panel
     assert sum(t.name == "1:1 line" for t in fig.data) == 4
     assert sum(t.name == "Regression line" for t in fig.data) == 4
     fields = sorted(set(wb.datasets.field["field"]))
@@ -186,4 +186,4 @@ def test_validation_figure_with_a_constant_quantity(wb):
     fig = plots.validation_figure(result)
     notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert sum("no regression line" in t for t in notes) == len(validation.QUANTITIES) - len(result.lines)
-    assert sum(t.fill == "toself" for t in fig.data) == len(result.lines)
+    assert sum(t.fill == "toself" for t in fig.data) == 2 * len(result.lines)  # two bands per fitted panel

@@ -5,10 +5,13 @@ import math
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from scipy import stats as _stats
 
+from collector_model.dashboard import workbench as _W
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.model.simulation import simulate_at_travel_speed
+from collector_model.plots import validation_figure
 
 MEASURED = np.array([1.0, 2.0, 3.0, 4.0])
 SIMULATED = np.array([1.1, 1.9, 3.2, 3.8])
@@ -126,3 +129,29 @@ def test_validate_needs_three_conditions(cal, field):
     two.attrs["source"] = "two.csv"
     with pytest.raises(InputError, match=r"file 'two.csv': validation needs at least 3 field conditions, got 2"):
         validation.validate(cal, two)
+
+
+def test_pairs_carry_confidence_and_prediction_bands_by_hand():
+    wb = _W.initial_workbench()
+    result = validation.validate(wb.calibration, wb.datasets.field)
+    pairs = result.pairs
+    x = pairs["simulated_fuel_rate_kg_per_h"].to_numpy()
+    y = pairs["measured_fuel_rate_kg_per_h"].to_numpy()
+    n = x.size
+    b, a = np.polyfit(x, y, 1)
+    s = np.sqrt(np.sum((y - a - b * x) ** 2) / (n - 2))
+    t = _stats.t.ppf(0.975, n - 2)
+    lever = 1 / n + (x - x.mean()) ** 2 / np.sum((x - x.mean()) ** 2)
+    np.testing.assert_allclose(pairs["confidence_upper_fuel_rate_kg_per_h"], a + b * x + t * s * np.sqrt(lever), rtol=1e-9)
+    np.testing.assert_allclose(pairs["prediction_lower_fuel_rate_kg_per_h"], a + b * x - t * s * np.sqrt(1 + lever),
+                               rtol=1e-9)
+    # about 95 % of the measurements lie inside the prediction band, fewer inside the confidence band
+    inside = (y >= pairs["prediction_lower_fuel_rate_kg_per_h"]) & (y <= pairs["prediction_upper_fuel_rate_kg_per_h"])
+    narrow = (y >= pairs["confidence_lower_fuel_rate_kg_per_h"]) & (y <= pairs["confidence_upper_fuel_rate_kg_per_h"])
+    assert inside.mean() >= 0.85 and narrow.mean() < inside.mean()
+
+
+def test_validation_figure_labels_both_bands():
+    wb = _W.initial_workbench()
+    names = {t.name for t in validation_figure(validation.validate(wb.calibration, wb.datasets.field)).data}
+    assert "95% confidence band of the fit (mean)" in names and "95% prediction band (a new measurement)" in names

@@ -110,7 +110,10 @@ class ValidationResult:
     ----------
     pairs : pandas.DataFrame
         One row per condition: ``field``, ``engine_speed_rpm``, ``travel_speed_m_per_s``,
-        ``displacement_ratio``, ``feasible`` and ``measured_<col>`` / ``simulated_<col>``.
+        ``displacement_ratio``, ``feasible``, ``measured_<col>`` / ``simulated_<col>`` and, at the
+        simulated value, the regression line's 95 % confidence band for the mean
+        (``confidence_lower_<col>`` / ``confidence_upper_<col>``) and the 95 % prediction band for a new
+        measurement (``prediction_lower_<col>`` / ``prediction_upper_<col>``).
     metrics : dict
         Quantity key -> :func:`validation_metrics` plus regression ``slope`` and ``intercept``.
     lines : dict
@@ -171,4 +174,8 @@ def validate(calibration, field_tests, scenario=None):
         line = fit_regression_line(simulated, measured[col])
         metrics[key] = {**validation_metrics(measured[col], simulated), "slope": line.slope, "intercept": line.intercept}
         lines[key] = line
+        bands = line.bands(simulated)
+        for band, name in (("mean", "confidence"), ("prediction", "prediction")):
+            for side in ("lower", "upper"):
+                pairs[f"{name}_{side}_{col}"] = bands[f"{band}_{side}"].to_numpy()
     return ValidationResult(pairs, metrics, lines)

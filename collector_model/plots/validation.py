@@ -42,13 +42,13 @@ def _measured_vs_simulated_panels(fig, pairs, x_word, x_suffix=""):
 
 
 def validation_figure(result, level=0.95):
-    """2 x 2 measured against simulated: 1:1 line, regression line, confidence band, R2/MAPE/RMSE.
+    """2 x 2 measured against simulated: 1:1 line, regression line, confidence and prediction bands, R2/MAPE/RMSE.
 
     Parameters
     ----------
     result : ValidationResult
     level : float, default 0.95
-        Confidence level of the band for the mean.
+        Level of the confidence band for the mean and of the prediction band for a new measurement.
     """
     fig = _measured_vs_simulated_grid()
     pairs = result.pairs
@@ -60,9 +60,15 @@ def validation_figure(result, level=0.95):
         line = result.lines.get(key)
         if line is not None:
             bands = line.bands(xs, level)
+            fig.add_trace(go.Scatter(x=np.r_[xs, xs[::-1]],
+                                     y=np.r_[bands["prediction_upper"], bands["prediction_lower"][::-1]],
+                                     fill="toself", fillcolor="rgba(31,119,180,0.07)",
+                                     line={"width": 1, "dash": "dot", "color": "rgba(31,119,180,0.5)"},
+                                     name=f"{level:.0%} prediction band (a new measurement)", legendgroup="prediction",
+                                     showlegend="band" not in shown, hoverinfo="skip"), row=row, col=col)
             fig.add_trace(go.Scatter(x=np.r_[xs, xs[::-1]], y=np.r_[bands["mean_upper"], bands["mean_lower"][::-1]],
                                      fill="toself", fillcolor="rgba(31,119,180,0.18)", line={"width": 0},
-                                     name=f"{level:.0%} confidence band (mean)", legendgroup="band",
+                                     name=f"{level:.0%} confidence band of the fit (mean)", legendgroup="band",
                                      showlegend="band" not in shown, hoverinfo="skip"), row=row, col=col)
             fig.add_trace(go.Scatter(x=xs, y=bands["fit"], mode="lines", line={"color": "rgb(31,119,180)"},
                                      name="Regression line", legendgroup="reg", showlegend="band" not in shown,
