@@ -290,3 +290,28 @@ def test_upload_validate_and_download_map(page, tmp_path):
     assert len(png) > 10_000
     width, height = struct.unpack(">II", png[16:24])  # IHDR
     assert width >= 1000 and height >= 500, (width, height)
+
+
+def test_logger_export_units_read_and_mpa_as_bar_warned(page, tmp_path):
+    """The logger export through the real uploader: units from the headers, the report, and a wrong unit warned."""
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from logger_table import logger_export
+
+    uploader = page.locator(".st-key-upload_field input[type=file]")
+    uploader.wait_for(state="attached")
+    wait_idle(page)
+    bare = tmp_path / "logger_pressure_without_unit.csv"
+    bare.write_bytes(logger_export(pressure="Pressure"))
+    uploader.set_input_files(bare)
+    page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{bare.name} is in use").wait_for()
+    wait_idle(page)
+    page.get_by_test_id("stAlertContentWarning").filter(has_text="pump_pressure_bar looks like MPa").first.wait_for()
+
+    good = tmp_path / "logger.csv"
+    good.write_bytes(logger_export())
+    uploader.set_input_files(good)
+    page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{good.name} is in use").wait_for()
+    wait_idle(page)
+    assert page.get_by_text("What this upload did").count() >= 1
+    assert page.get_by_test_id("stAlertContentWarning").filter(has_text="looks like MPa").count() == 0
+    assert page.get_by_test_id("stAlertContentError").count() == 0

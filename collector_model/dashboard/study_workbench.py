@@ -502,7 +502,8 @@ def compute_set_speed_maps(calibration, request, droop):
     travel = analysis.map_travel_speeds(full)
     opt = lambda sc: analysis.fuel_optimal_set_speed(travel, calibration, droop, sc, request.optimal_speed_range_rpm)  # noqa: E731
     reg = regression_or_none
-    return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), reg(full), reg(driving), s, droop)
+    return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), reg(full), reg(driving),
+                             set_engine_speed_rpm=s, droop=droop)
 
 
 def set_speed_map_table(bundle):
