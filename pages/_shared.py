@@ -16,6 +16,7 @@ from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
+from collector_model.identify.machine import machine_mismatch
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.model.simulation import Scenario
 
@@ -65,13 +66,20 @@ def get_workbench() -> workbench.Workbench:
     return st.session_state[STATE_KEY]
 
 
-def set_workbench(wb):
+def set_workbench(wb, save=True, **record):
+    """Put a new state in use and, with ``save``, save it in the session's project (``record``: the upload or
+    log summary it came from, see :func:`pages._projects.persist`)."""
     st.session_state[STATE_KEY] = wb
+    if save:
+        from pages import _projects  # imports this module
+
+        _projects.persist(**record)
 
 
-def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged."):
+def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged.", **record):
     """Run ``action()`` (returning a new Workbench) under a spinner; on InputError show it and keep the state,
-    else put the new state in use, queue ``success`` (text, or a function of the new state) and rerun."""
+    else put the new state in use (saved, with ``record``), queue ``success`` (text, or a function of the new
+    state) and rerun."""
     try:
         with st.spinner(working):
             new = action()
@@ -79,7 +87,7 @@ def apply_action(action, working, success, unchanged="The data and calibration i
         st.error(str(exc))
         st.caption(unchanged)
         return
-    set_workbench(new)
+    set_workbench(new, **record)
     flash(success(new) if callable(success) else success)
     st.rerun()
 
@@ -126,6 +134,14 @@ def sidebar_status():
                        f"hydraulic engine power: {wb.hydraulic_engine_power})")
         if wb.calibration.overridden:
             st.warning("Overridden by hand: " + ", ".join(wb.calibration.overridden))
+        if wb.pending:
+            st.warning("Staged uploads are not in use yet (see the Data page).")
+        borrowed = wb.datasets.borrowed_tables()
+        if borrowed:
+            st.caption("Still the study's defaults with this machine: " + ", ".join(borrowed))
+        mismatch = machine_mismatch(wb.calibration, wb.datasets.machine)
+        if mismatch:
+            st.warning(mismatch.split(" (")[0] + ": see the Calibration page.")
 
 
 def scenario_number(container, name, value=None, **kwargs):

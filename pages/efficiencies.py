@@ -39,9 +39,13 @@ st.header("Hydrostatic transmission (HST)")
 c1, c2, c3 = st.columns(3)
 c1.metric("Correction factor [-]" + (" (overridden)" if "hst_correction_factor" in cal.overridden else ""),
           f"{cal.hst.correction_factor:.4f}")
-c2.metric("R² of scaled curve [-]", "n/a" if cal.hst_fit_r2 is None else f"{cal.hst_fit_r2:.3f}")
-c3.metric("RMSE [-]", "n/a" if cal.hst_fit_rmse is None else f"{cal.hst_fit_rmse:.4f}")
+c2.metric("R² of scaled curve [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
+c3.metric("RMSE [-]", workbench.number_text(cal.hst_fit_rmse, ".4f"))
 S.show_figure(plots.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
+st.caption("The embedded reference curve is reconstructed, not the manufacturer's: a cubic fitted to these same field "
+           "points and divided by the article's published correction factor, so the factor identified here reads that "
+           "input back and the scaled curve is in-sample for driving, engine and fuel validation. Cross-validation "
+           "by field rebuilds the curve from the training fields only (Validation page).")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
 
 st.subheader("Above 80 % displacement: an assumption")

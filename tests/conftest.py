@@ -1,13 +1,22 @@
-"""Session fixtures: the embedded default datasets and their calibration, built once for the whole run.
+"""Session set-up and fixtures.
 
-Tests take them as arguments (``ds``, ``report``, ``cal``) instead of calibrating at import time or per
+Projects the dashboard and the command line save go to a SQLite file of this test run, never the
+user's. The embedded default datasets and their calibration are built once for the whole run: tests
+take them as arguments (``ds``, ``report``, ``cal``) instead of calibrating at import time or per
 module. They are shared, so a test that needs a changed table builds a copy (``ds.with_table``).
 """
+
+import os
+import tempfile
 
 import pytest
 
 from collector_model.identify.calibration import calibrate
 from collector_model.inputs.datasets import default_datasets
+
+# Set before any test opens the store: every test process gets its own empty SQLite file.
+if not os.environ.get("COLLECTOR_DB_URL"):
+    os.environ["COLLECTOR_DB_URL"] = f"sqlite:///{tempfile.mkdtemp(prefix='collector-test-db-')}/projects.sqlite"
 
 
 @pytest.fixture(scope="session")

@@ -15,17 +15,23 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
-from collector_model.dashboard.workbench import MapBundle, MapRequest, default_search_range, regression_or_none
+from collector_model.dashboard.workbench import (
+    MapBundle,
+    MapRequest,
+    regression_or_none,
+    slope_coefficient_unit,
+)
 from collector_model.errors import InputError
+from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs.scenarios import load_scenario, scenario_key_reference, scenario_to_toml
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import governor
-from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.model.simulation import MACHINE_FIELDS, Scenario, simulate, simulate_at_travel_speed
 from collector_model.parameters import parameters
-from collector_model.studies import analysis
+from collector_model.studies import analysis, ranges
 from collector_model.studies.comparison import asabe_baseline, compare_scenarios
 from collector_model.studies.duty_cycle import SEGMENT_COLUMNS, evaluate_segments
 
@@ -66,10 +72,10 @@ PUMPS = {"fixed": "fixed displacement (flow follows engine speed)", "variable": 
 
 
 def baseline_value(name, calibration):
-    """What a scenario field is on the baseline machine: the calibrated value or the Scenario default."""
+    """What a scenario field is on the baseline machine: the calibrated value, the machine's or the Scenario default."""
     if name in CALIBRATED_FIELDS:
         return float(getattr(calibration, CALIBRATED_FIELDS[name]))
-    return getattr(Scenario(), name)
+    return getattr(Scenario().for_machine(calibration), name)
 
 
 def shown_value(scenario, name, calibration):
@@ -87,8 +93,8 @@ def check_scenario(scenario, calibration):
 def scenario_from_values(values, calibration, rel_tol=1e-6):
     """A Scenario from editor values (``name``, ``hydraulics_enabled``, ``pump`` and the numeric fields).
 
-    A calibrated field left at the calibrated value stays "as calibrated" (None), so it follows a
-    recalibration. Raises InputError naming the field for an impossible value.
+    A calibrated (or machine) field left at the calibrated (machine's) value stays None, so it follows a
+    recalibration (or another machine). Raises InputError naming the field for an impossible value.
     """
     name = str(values.get("name", "")).strip()
     if not name:
@@ -98,7 +104,8 @@ def scenario_from_values(values, calibration, rel_tol=1e-6):
         if field not in values:
             continue
         v = float(values[field])
-        if field in CALIBRATED_FIELDS and math.isclose(v, baseline_value(field, calibration), rel_tol=rel_tol):
+        follows = field in CALIBRATED_FIELDS or field in MACHINE_FIELDS
+        if follows and math.isclose(v, baseline_value(field, calibration), rel_tol=rel_tol):
             kwargs[field] = None
         else:
             kwargs[field] = v
@@ -188,6 +195,7 @@ def scenario_table(scenarios, calibration):
         row = {"scenario": sc.name, "hydraulics_on": not sc.driving_only, "pump": sc.pump}
         row.update({f: shown_value(sc, f, calibration) for f in SCENARIO_NUMBERS})
         row["as_calibrated"] = ", ".join(f for f in CALIBRATED_FIELDS if getattr(sc, f) is None)
+        row["as_machine"] = ", ".join(f for f in MACHINE_FIELDS if getattr(sc, f) is None)
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -256,15 +264,17 @@ def _simulate_grid(n, second, axis, calibration, scenario):
 
 def compute_scenario_maps(calibration, scenario_a, scenario_b, request):
     """Simulate scenarios A and B over the grid of ``request`` (its pressure and torque are not used)."""
+    request = request.resolved(calibration)
     n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     results, optimal = [], []
-    for sc in (scenario_a, scenario_b):
+    scenarios = tuple(sc.for_machine(calibration) for sc in (scenario_a, scenario_b))  # relief shown as simulated
+    for sc in scenarios:
         res = _simulate_grid(n, second, request.axis, calibration, sc)
         opt = analysis.map_optimal_curve(res, calibration, sc, request.optimal_speed_range_rpm)
         results.append(res)
         optimal.append(optimum_relief(opt, calibration, sc))
-    return ScenarioMaps(request, (scenario_a, scenario_b), tuple(results), tuple(optimal))
+    return ScenarioMaps(request, scenarios, tuple(results), tuple(optimal))
 
 
 def relief_summary(maps):
@@ -302,7 +312,7 @@ def travel_speeds(start, stop, step):
     return analysis.parse_range(f"{float(start)}:{float(stop)}:{float(step)}", "travel speeds")
 
 
-def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=None,
                      engine_speed_step_rpm=1.0, engine_speed_rpm=None):
     """:func:`~collector_model.studies.comparison.compare_scenarios` with displacement in %, and relief events at each optimum.
 
@@ -315,8 +325,8 @@ def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_
     if len(set(names)) != len(names):
         raise InputError("scenario names must differ to be compared", column="name", expected="distinct names")
     travel = np.asarray(travel_speed_m_per_s, dtype=float)
-    table = compare_scenarios(scenarios, travel, calibration, tuple(engine_speed_range_rpm), engine_speed_step_rpm,
-                              engine_speed_rpm=engine_speed_rpm)
+    table = compare_scenarios(scenarios, travel, calibration, engine_speed_range_rpm and tuple(engine_speed_range_rpm),
+                              engine_speed_step_rpm, engine_speed_rpm=engine_speed_rpm)
     parts = []
     for sc in scenarios:
         rows = table[table["scenario"] == sc.name]
@@ -334,7 +344,6 @@ def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_
 QUANTITY_UNITS = {"hydraulic_power": "kW", "driving_power": "kW", "engine_power": "kW", "fuel_rate": "kg/h"}
 PARAMETER_UNITS = {
     "no_load_intercept_kg_per_h": "kg/h", "no_load_slope_kg_per_h_per_krpm": "kg/h per 1000 rpm",
-    "willans_b0": "kg/kWh", "willans_b1": "kg/kWh per 1000 rpm", "willans_b2": "kg/kWh per (1000 rpm)^2",
     "pump_volumetric_efficiency": "-", "hydraulic_efficiency": "-", "hst_correction_factor": "-",
     "pump_pressure_bar": "bar", "sprocket_torque_nm": "N m",
 }
@@ -366,11 +375,16 @@ def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_pow
     """Leave-one-field-out cross-validation with the workbench's calibration options.
 
     Returns ``(per_field, pooled, pairs)``: per held-out field and quantity, pooled per quantity
-    (both with a ``unit`` column for RMSE and bias), and the held-out measured/predicted pairs.
+    (both with a ``unit`` column for RMSE and bias; the pooled held-out metrics beside the in-sample
+    ``in_sample_r2`` and ``in_sample_mape_pct`` of the calibration on every field), and the held-out
+    measured/predicted pairs.
     """
     try:
         per_field, pooled, pairs = cross_validate_by_field(datasets, willans_source=willans_source,
                                                            hydraulic_engine_power=hydraulic_engine_power)
+        in_sample = validate(calibrate(datasets, willans_source=willans_source,
+                                       hydraulic_engine_power=hydraulic_engine_power).calibration,
+                             datasets.field).metrics
     except InputError:
         raise
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
@@ -379,7 +393,8 @@ def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_pow
     units = {QUANTITIES[k][1]: u for k, u in QUANTITY_UNITS.items()}
     per_field = per_field.copy()
     per_field.insert(2, "unit", per_field["quantity"].map(units))
-    pooled_rows = [{"quantity": QUANTITIES[k][1], "unit": QUANTITY_UNITS[k], **{c: m[c] for c in METRIC_COLUMNS}}
+    pooled_rows = [{"quantity": QUANTITIES[k][1], "unit": QUANTITY_UNITS[k], **{c: m[c] for c in METRIC_COLUMNS},
+                    "in_sample_r2": in_sample[k]["r2"], "in_sample_mape_pct": in_sample[k]["mape_pct"]}
                    for k, m in pooled.items()]
     return per_field, pd.DataFrame(pooled_rows), pairs
 
@@ -413,7 +428,8 @@ def monte_carlo_study(datasets, calibration, request, hydraulic_engine_power="gi
 def monte_carlo_parameter_table(mc):
     """5-50-95 % band of every identified parameter, its unit and the band width in % of the deterministic value."""
     bands = mc.parameter_bands()
-    bands.insert(1, "unit", bands["parameter"].map(PARAMETER_UNITS))
+    bands.insert(1, "unit", [PARAMETER_UNITS.get(p) or slope_coefficient_unit(int(p.removeprefix("willans_b")))
+                             for p in bands["parameter"]])
     with np.errstate(divide="ignore", invalid="ignore"):
         bands["band_width_pct_of_deterministic"] = 100 * (bands["p95"] - bands["p5"]) / bands["deterministic"].abs()
     return bands
@@ -443,12 +459,7 @@ def monte_carlo_parameter_draws(mc):
 
 def fit_droop(report):
     """Governor droop fitted to the hydraulic tests of a calibration report (their engine power in use)."""
-    h = report.hydraulic_tests
-    if "set_engine_speed_rpm" not in h:
-        raise InputError("the hydraulic tests have no lever-setting column", column="set_engine_speed_rpm",
-                         expected="set_engine_speed_rpm (initial no-load engine speed) [rpm]")
-    power = h["engine_power_used_kw"] if "engine_power_used_kw" in h else h["engine_power_kw"]
-    return governor.fit_governor_droop(h["set_engine_speed_rpm"], h["engine_speed_rpm"], power)
+    return governor.fit_droop_to_tests(report.hydraulic_tests)
 
 
 def droop_key(droop):
@@ -489,6 +500,7 @@ class SetSpeedMapBundle(MapBundle):
 
 def compute_set_speed_maps(calibration, request, droop):
     """Both maps of a :class:`MapRequest` with its engine speeds read as lever settings (governor droop)."""
+    request = request.resolved(calibration)
     s = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
     base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
@@ -591,10 +603,10 @@ def default_segments(calibration, scenario=None):
     travel speed at full displacement and reference speed, and the heavy patch a third of the way
     from the working pressure to the relief setting, so the example suits the machine calibrated.
     """
-    lo, hi = default_search_range(calibration)
+    (lo, hi), _reason = ranges.search_range(calibration)
     v_max = calibration.max_travel_speed_m_per_s
     p = calibration.pump_pressure_bar
-    heavy = p + ((scenario or Scenario()).relief_pressure_bar - p) / 3
+    heavy = p + ((scenario or Scenario()).for_machine(calibration).relief_pressure_bar - p) / 3
     return pd.DataFrame({
         "segment": ["collecting", "heavy patch", "headland turn", "collecting", "to the trailer"],
         "engine_speed_rpm": [round(lo + (hi - lo) * share, -1) for share in (2 / 3, 2 / 3, 1 / 3, 2 / 3, 1.0)],
@@ -648,9 +660,9 @@ def evaluate_segment_table(frame, calibration, scenario=None):
     return result
 
 
-def duty_cycle_summary(result, scenario=None):
-    """Totals of a duty cycle, one row each, with units."""
-    sc = scenario or Scenario()
+def duty_cycle_summary(result, calibration, scenario=None):
+    """Totals of a duty cycle, one row each, with units (working width: the scenario's or the machine's)."""
+    sc = (scenario or Scenario()).for_machine(calibration)
     fuel_l = result.simulated_fuel_kg / sc.fuel_density_kg_per_l
     area_ha = result.distance_m * sc.working_width_m / 10_000
     rows = [
@@ -669,9 +681,10 @@ def duty_cycle_summary(result, scenario=None):
 
 
 __all__ = [
-    "CALIBRATED_FIELDS", "MonteCarloRequest", "SCENARIO_NUMBERS", "SCENARIO_WIDGETS", "ScenarioMaps", "SetSpeedMapBundle",
-    "add_scenario", "asabe_study", "band_scenario", "comparison_table", "compute_scenario_maps", "compute_set_speed_maps",
-    "cross_validation_study", "default_segments", "droop_table", "duty_cycle_summary", "evaluate_segment_table",
-    "example_scenarios", "fit_droop", "fuel_band", "monte_carlo_study", "relief_summary", "remove_scenario",
-    "scenario_from_upload", "scenario_from_values", "scenario_key_table", "scenario_table", "update_scenario",
+    "CALIBRATED_FIELDS", "MACHINE_FIELDS", "MonteCarloRequest", "SCENARIO_NUMBERS", "SCENARIO_WIDGETS", "ScenarioMaps",
+    "SetSpeedMapBundle", "add_scenario", "asabe_study", "band_scenario", "comparison_table", "compute_scenario_maps",
+    "compute_set_speed_maps", "cross_validation_study", "default_segments", "droop_table", "duty_cycle_summary",
+    "evaluate_segment_table", "example_scenarios", "fit_droop", "fuel_band", "monte_carlo_study", "relief_summary",
+    "remove_scenario", "scenario_from_upload", "scenario_from_values", "scenario_key_table", "scenario_table",
+    "update_scenario",
 ]

@@ -8,10 +8,11 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from collector_model import defaults as D
 from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.metrics import fit_metrics
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies import ranges
 from collector_model.studies.limits import allowed_points
 
 #: Second axis of a map (the first is engine speed): key -> axis title with unit.
@@ -47,7 +48,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
     return simulate_at_travel_speed(n, v, calibration, scenario)
 
 
-def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=None,
                            engine_speed_step_rpm=1.0, limits=None):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
@@ -61,8 +62,9 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     calibration : Calibration
     scenario : Scenario, optional
         ``Scenario(driving_only=True)`` for the driving unit alone.
-    engine_speed_range_rpm : (float, float), default :data:`collector_model.defaults.ENGINE_SPEED_SEARCH_RPM`
-        Engine speeds searched [rpm].
+    engine_speed_range_rpm : (float, float), optional
+        Engine speeds searched [rpm];
+        when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
     limits : OperatingLimits, optional
@@ -74,8 +76,7 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         One row per travel speed; ``feasible`` is False (and values NaN) where no engine speed in the
         range can reach the travel speed within full load (and the limits).
     """
-    check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm)
-    lo, hi = engine_speed_range_rpm
+    lo, hi = check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration)
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
     sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
@@ -83,15 +84,15 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
 
 
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
-                           set_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, set_speed_step_rpm=1.0):
+                           set_speed_range_rpm=None, set_speed_step_rpm=1.0):
     """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
 
     Parameters as :func:`fuel_optimal_operation` plus the governor ``droop``
     (:class:`~collector_model.model.governor.GovernorDroop`), with lever settings [rpm] in place of actual
     engine speeds; the result gains ``set_engine_speed_rpm``.
     """
-    check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
-    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
+    lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
+    settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
     return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
@@ -109,17 +110,19 @@ def map_travel_speeds(result, n_points=101):
     return np.linspace(max(float(np.nanmin(v)), v_max / 200.0), v_max, n_points)
 
 
-def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, n_points=101):
+def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=None, n_points=101):
     """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map."""
     return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm)
 
 
-def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
-    """Raise InputError unless ``0 < start <= stop`` and ``step > 0`` [rpm]."""
-    lo, hi = engine_speed_range_rpm
+def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration):
+    """``(start, stop)`` of a search [rpm], the calibration's :func:`~collector_model.studies.ranges.search_range`
+    when None; raises InputError unless ``0 < start <= stop`` and ``step > 0``."""
+    lo, hi = engine_speed_range_rpm if engine_speed_range_rpm is not None else ranges.search_range(calibration)[0]
     if not (np.isfinite([lo, hi, engine_speed_step_rpm]).all() and hi >= lo > 0 and engine_speed_step_rpm > 0):
         raise InputError(f"engine speed range {lo}-{hi} rpm with step {engine_speed_step_rpm} is not usable",
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
+    return lo, hi
 
 
 def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):
@@ -211,7 +214,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
         y = np.ravel(getattr(result, resp))[ok]
         beta = xtx_inv @ design.T @ y
         resid = y - design @ beta
-        ss_res, ss_tot = float(resid @ resid), float(np.sum((y - y.mean()) ** 2))
+        ss_res = float(resid @ resid)
         dof = n - k
         sigma2 = ss_res / dof
         se = np.sqrt(np.maximum(np.diag(xtx_inv) * sigma2, 0))
@@ -219,7 +222,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
             t = beta / se
             std_beta = np.r_[np.nan, beta[1:] * X.std(axis=0, ddof=1) / y.std(ddof=1)]
         p = 2 * stats.t.sf(np.abs(t), dof)
-        r2 = 1 - ss_res / ss_tot if ss_tot > 0 else np.nan
+        r2 = fit_metrics(y, design @ beta)["r2_cod"]
         # a constant response has r2 = NaN: its F is undefined, not infinite
         f_stat = (r2 / (k - 1)) / ((1 - r2) / dof) if r2 < 1 else (np.inf if r2 >= 1 else np.nan)
         for i, term in enumerate(("intercept", *predictors)):
@@ -236,7 +239,7 @@ __all__ = ["MAP_AXES", "Scenario", "fuel_optimal_operation", "map_regression_sum
 
 
 def hst_tail_sensitivity(calibration, travel_speed_m_per_s, drops_pct_per_10pct=(0.0, 2.5, 5.0, 10.0, 20.0),
-                         engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, engine_speed_step_rpm=10.0):
+                         engine_speed_range_rpm=None, engine_speed_step_rpm=10.0):
     """Driving-only fuel-optimal operation for each assumed fall of the HST efficiency above 80 % displacement.
 
     Parameters
@@ -246,7 +249,8 @@ def hst_tail_sensitivity(calibration, travel_speed_m_per_s, drops_pct_per_10pct=
         [m/s]
     drops_pct_per_10pct : sequence of float
         Tails tried (:func:`~collector_model.model.driving.hst_curve_with_tail`) [% of peak per 0.1 displacement].
-    engine_speed_range_rpm : (float, float)
+    engine_speed_range_rpm : (float, float), optional
+        Default: as :func:`fuel_optimal_operation`.
     engine_speed_step_rpm : float
 
     Returns

@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
-from collector_model.identify.validation import validation_metrics
+from collector_model.metrics import fit_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
 from collector_model.model.hydraulics import pump_flow
@@ -14,7 +14,7 @@ from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_operation
 
 
-def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=None,
                       engine_speed_step_rpm=1.0, limits=None, engine_speed_rpm=None):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
@@ -25,7 +25,9 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     travel_speed_m_per_s : array_like
         [m/s]
     calibration : Calibration
-    engine_speed_range_rpm : (float, float)
+    engine_speed_range_rpm : (float, float), optional
+        Engine speeds searched [rpm];
+        when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float
     limits : OperatingLimits, optional
         Limits every operating point must meet (see :func:`~collector_model.studies.analysis.fuel_optimal_operation`).
@@ -47,8 +49,8 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     for order, sc in enumerate(scenarios):
         opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm,
                                      limits)
-        frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order,
-                                                      note=flow_notes(opt, sc, calibration)))
+        frames.append(field_economics(opt, sc, calibration).assign(scenario=sc.name, scenario_order=order,
+                                                                   note=flow_notes(opt, sc, calibration)))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.
     ref = np.tile(frames[0]["fuel_l_per_ha"].to_numpy(), len(frames))
@@ -106,8 +108,8 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     table = pd.DataFrame({"field": f["field"].to_numpy(), "engine_speed_rpm": sim.engine_speed_rpm,
                           "engine_power_kw": sim.engine_power_kw, "measured_fuel_rate_kg_per_h": measured,
                           "calibrated_fuel_rate_kg_per_h": sim.fuel_rate_kg_per_h, "asabe_fuel_rate_kg_per_h": asabe})
-    metrics = {"calibrated": validation_metrics(measured, np.asarray(sim.fuel_rate_kg_per_h)),
-               "asabe": validation_metrics(measured, np.asarray(asabe))}
+    metrics = {"calibrated": fit_metrics(measured, np.asarray(sim.fuel_rate_kg_per_h)),
+               "asabe": fit_metrics(measured, np.asarray(asabe))}
     return table, metrics
 
 

@@ -1,0 +1,92 @@
+"""Another machine through the dashboard: staged uploads in either order give the same calibration, and every page
+renders on it with its own ranges (AppTest, the SYNTHETIC second example machine)."""
+
+from pathlib import Path
+
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from collector_model.dashboard import workbench
+from collector_model.errors import InputError
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "data" / "examples" / "second_machine"
+TABLES = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
+          "full_load": "engine_full_load.csv", "hst_reference": "hst_reference_efficiency.csv"}
+PAGES = ["data", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "calibration"]
+
+
+def open_page(at, page):
+    at.switch_page(f"pages/{page}.py").run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at
+
+
+def upload(at, key):
+    if key == "machine":
+        at.file_uploader(key="upload_machine").set_value(
+            ("machine_spec.toml", (EXAMPLE / "machine_spec.toml").read_bytes(), "application/toml"))
+    else:
+        at.file_uploader(key=f"upload_{key}").set_value((TABLES[key], (EXAMPLE / TABLES[key]).read_bytes(), "text/csv"))
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at.session_state["workbench"]
+
+
+def load_in_order(order):
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
+    at.run()
+    open_page(at, "data")
+    states = [upload(at, key) for key in order]
+    return at, states
+
+
+@pytest.fixture(scope="module")
+def machine_last():
+    return load_in_order([*TABLES, "machine"])
+
+
+def test_both_orders_give_the_same_calibration(machine_last):
+    _at, states = machine_last
+    _at2, first = load_in_order(["machine", *TABLES])
+    # machine first: the study's field flows with this pump are refused and wait, the data in use stay the study's
+    assert first[0].pending and "volumetric efficiency" in first[0].pending
+    assert first[0].datasets.machine.rated_power_kw == 25.4
+    a, b = states[-1], first[-1]
+    assert not a.pending and not b.pending
+    assert a.calibration == b.calibration and a.token == b.token
+    cal = a.calibration
+    assert cal.machine.rated_power_kw == 36.0 and cal.pump_volumetric_efficiency == pytest.approx(0.93, rel=0.005)
+    # the field table read before the specification got this machine's 220 mm sprocket, not 191 mm
+    v, n_d = a.datasets.field["travel_speed_m_per_s"], a.datasets.field["sprocket_speed_rpm"]
+    assert (n_d * 3.141592653589793 * 0.220 / 60).to_numpy() == pytest.approx(v.to_numpy(), rel=1e-12)
+
+
+@pytest.mark.parametrize("page", PAGES)
+def test_every_page_renders_on_the_machine_with_its_ranges(machine_last, page):
+    at, _states = machine_last
+    open_page(at, page)
+    assert not at.error, [e.value for e in at.error]
+    if page == "maps":
+        speed = at.slider(key="map_speed_range")
+        assert (speed.min, speed.max) == (1100.0, 3000.0) and tuple(speed.value) == (1900.0, 2800.0)
+    if page == "validation":
+        assert at.number_input(key="asabe_rated_power").value == 36.0
+
+
+def test_spec_edit_form_stages_the_machine():
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
+    at.run()
+    open_page(at, "data")
+    at.number_input(key="machine_sprocket_pitch_diameter_mm").set_value(200.0)
+    [submit] = [b for b in at.button if b.label == "Use this specification"]
+    submit.click().run()
+    assert not at.exception, [e.value for e in at.exception]
+    wb = at.session_state["workbench"]
+    assert wb.datasets.machine.sprocket_pitch_diameter_mm == 200.0 and wb.datasets.machine.idle_speed_rpm == 1000.0
+    assert wb.calibration.sprocket_pitch_diameter_mm == 200.0 and not wb.pending
+    # an optional constant left empty is left out; a required one is refused, the state kept
+    values = {name: getattr(wb.datasets.machine, name) for name, *_ in workbench.machine_fields()}
+    assert workbench.apply_machine_values(wb, {**values, "idle_speed_rpm": None}).datasets.machine.idle_speed_rpm is None
+    with pytest.raises(InputError, match="lacks rated_power_kw"):
+        workbench.apply_machine_values(wb, {**values, "rated_power_kw": None})
