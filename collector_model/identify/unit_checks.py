@@ -105,7 +105,7 @@ def _hydraulic_power_check(field, hydraulic):
     what = (f"the hydraulic power of the field points is {r:.3g} x that of the stationary tests at the same engine "
             "speed")
     if _given(field, "hydraulic_power_kw"):
-        p_q = hydraulics.hydraulic_power(field["pump_pressure_bar"], field["pump_flow_l_per_min"]).to_numpy()
+        p_q = np.asarray(hydraulics.hydraulic_power(field["pump_pressure_bar"], field["pump_flow_l_per_min"]), dtype=float)
         c = float(np.median(p_q / field["hydraulic_power_kw"].to_numpy()))
         if not 0.8 < c < 1.25:  # pressure x flow disagrees with the power column: the power column is off
             return _warning(field, "hydraulic_power_kw", r, what)
