@@ -3,6 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import reporting as R
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
@@ -13,8 +14,10 @@ from pages import _studies as T
 S.page_header(
     "Maps",
     "The model simulated over a grid of engine speed and HST displacement (or travel speed), for the full system "
-    "and for the driving unit alone. Grey: infeasible operating points, with the reason. Magenta: the engine speed "
-    "of lowest fuel rate at each travel speed.",
+    "and for the driving unit alone. Grey: infeasible operating points, with the reason. Magenta with a black outline and "
+    "markers: the engine speed of lowest fuel rate at each travel speed (hover a marker for its values); where the "
+    "fuel rate is nearly flat in engine speed the curve takes the lowest speed within 0.1 % of the least fuel, the "
+    "tables give the exact minimum.",
 )
 
 wb = S.get_workbench()
@@ -52,6 +55,9 @@ with c3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151, 201, 251, 301], value=101,
                                   key="map_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="map_style")
+    shared_scale = st.toggle("Shared colour scale", key="map_shared_scale",
+                             help="Off: each panel spans its own values (more contrast). On: equal colours mean "
+                                  "equal values across the panels.")
 
 with st.expander("Operating conditions and optimum search"):
     o1, o2, o3 = st.columns(3)
@@ -74,11 +80,11 @@ try:
         if droop is None:
             envelope = workbench.field_envelope(wb)
             bundle = S.cached_maps(*args, envelope=envelope)
-            fig = S.cached_map_figure(*args, quantity, style, envelope=envelope)
+            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope)
         else:
             set_args = (args[0], SW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)
-            fig = T.cached_set_speed_map_figure(*set_args, quantity, style)
+            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
 except InputError as exc:
     st.error(str(exc))
     st.stop()
@@ -107,7 +113,16 @@ with left:
     S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
 with right:
     st.subheader("Fuel-optimal operation")
-    S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
+    speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S),
+                                key="map_answer_speeds", help="Comma-separated; the optimum is searched at each.")
+    try:
+        named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text), droop)
+    except InputError as exc:
+        st.error(str(exc))
+    else:
+        S.table(named, "fuel_optimal_operation_at_named_speeds.csv", "optimal_named")
+    if st.toggle("Show the full table (every travel speed of the map's curve)", key="map_full_optimal"):
+        S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
 st.subheader("Regression summary")
 st.caption("Multiple linear regression of engine power, fuel rate and SFC on engine speed and travel speed over "
@@ -117,7 +132,8 @@ if models.empty:
     st.info("Too few feasible points for a regression.")
 else:
     S.table(models, "map_regression_models.csv", "reg_models")
-    S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients")
+    S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients", na_rep="n/a")
+    st.caption("n/a: not defined (an intercept has no standardised beta).")
 
 st.subheader("ASABE D497.7 baseline")
 st.caption("The agricultural standard's general fuel model given the same engine power at every point of the "
