@@ -61,6 +61,7 @@ def test_scenarios_page_marks_limits_notes_flow_and_compares_at_a_chosen_speed()
     assert "Optimum on a limit of the search" in "".join(str(c.proto) for c in at.get("plotly_chart"))
     at.radio(key="compare_mode").set_value("at a chosen engine speed").run()
     at.number_input(key="compare_engine_speed").set_value(2300.0).run()
+    at.toggle(key="compare_full_table").set_value(True).run()
     assert not at.exception
     [table] = [d.value for d in at.dataframe if "saving_pct" in d.value.columns]
     feasible = table[table["feasible"]]
