@@ -111,6 +111,12 @@ def page_header(title, intro=None):
     show_flash()
 
 
+def data_warnings():
+    """Unit cross-checks the data in use trips, each naming its column (on the pages that use the data)."""
+    for w in get_workbench().warnings:
+        st.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
+
+
 def sidebar_status():
     """Data sources and calibration status in the sidebar, on every page."""
     wb = get_workbench()
@@ -218,16 +224,16 @@ def cached_validation(cal_json, token, _field):
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                pump_pressure_bar, sprocket_torque_nm):
+                pump_pressure_bar, sprocket_torque_nm, envelope=None):
     """Both maps and their optimal curves for a calibration (JSON) and grid parameters."""
     request = workbench.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
-    return workbench.compute_maps(Calibration.from_json(cal_json), request)
+    return workbench.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False):
+                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                         pump_pressure_bar, sprocket_torque_nm)
+                         pump_pressure_bar, sprocket_torque_nm, envelope)
     return plots.map_figure(bundle, quantity, style, shared_scale)

@@ -236,6 +236,13 @@ with k3:
     search = st.slider("Engine speeds searched [rpm]", n_lo, n_hi, search_default, step=10.0,
                        key="compare_search")
     n_step = st.select_slider("Search step [rpm]", [1.0, 2.0, 5.0, 10.0], value=1.0, key="compare_search_step")
+at_speed = st.radio("Compare", ["at each scenario's optimum", "at a chosen engine speed"], horizontal=True,
+                    key="compare_mode")
+fixed_speed = None
+if at_speed != "at each scenario's optimum":
+    fixed_speed = float(st.number_input("Engine speed [rpm]", min_value=float(n_lo), max_value=float(n_hi),
+                                        value=float(search_default[0] + search_default[1]) / 2, step=10.0,
+                                        key="compare_engine_speed"))
 
 if not chosen:
     st.info("Choose one or more scenarios to compare.")
@@ -244,10 +251,10 @@ else:
     try:
         named = tuple(float(v) for v in R.parse_travel_speeds(answer_text))
         with st.spinner("Finding the fuel-optimal points..."):
-            answer = T.cached_comparison(wb.calibration_json, keys, named, tuple(search), float(n_step))
+            answer = T.cached_comparison(wb.calibration_json, keys, named, tuple(search), float(n_step), fixed_speed)
             comparison = T.cached_comparison(wb.calibration_json, keys,
                                              tuple(float(v) for v in SW.travel_speeds(v_lo, v_hi, v_step)),
-                                             tuple(search), float(n_step))
+                                             tuple(search), float(n_step), fixed_speed)
     except InputError as exc:
         st.error(str(exc))
     else:
@@ -256,6 +263,15 @@ else:
         if "cost_per_ha" not in comparison and any(T.scenario_by_name(n).fuel_price_per_l > 0 for n in chosen):
             st.caption("No cost per hectare: not every scenario compared has a fuel price.")
         S.show_figure(plots.scenario_comparison_figure(comparison), "scenario_comparison")
+        on_limit = comparison[comparison["at_search_limit"]]
+        if len(on_limit):
+            st.warning(f"{len(on_limit)} of {len(comparison)} points lie on a limit of the search (an end of the engine "
+                       "speed range, or full displacement): the true optimum may lie outside it, so savings there "
+                       "compare search limits. Widen the range or compare at a chosen engine speed.",
+                       icon=":material/border_outer:")
+        for note in dict.fromkeys(n for n in comparison["note"] if n):
+            st.warning(note + ": the variable pump then delivers more flow than the fixed one, so the comparison "
+                       "is not of the same hydraulic work.", icon=":material/water_drop:")
         if st.toggle("Show the full table (every travel speed of the chart)", key="compare_full_table"):
             st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "
                        "SFC [g/kWh], load factor [-], field capacity [ha/h], fuel [L/ha], CO2 [kg/ha], cost [per ha], "

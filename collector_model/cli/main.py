@@ -26,6 +26,7 @@ from collector_model.identify.calibration import Calibration, calibrate
 from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
 from collector_model.identify.machine import full_load_flags, machine_mismatch
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
+from collector_model.identify.unit_checks import unit_warnings
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario
@@ -38,6 +39,7 @@ from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis, ranges
 from collector_model.studies import comparison as studies
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
+from collector_model.studies.envelope import calibrated_envelope, mark_extrapolated
 
 MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min", "hydraulic_power_kw",
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]
@@ -145,22 +147,44 @@ def _fmt(value, spec=".3f"):
     return "n/a" if not np.isfinite(value) else format(value, spec)
 
 
+def _warnings(args, ds):
+    """Unit cross-checks of the datasets, printed to stderr; with ``--strict`` a tripped check is an error."""
+    found = unit_warnings(ds)
+    for w in found:
+        print(f"warning: {w['message']}", file=sys.stderr)
+    if found and getattr(args, "strict", False):
+        print(f"error: {len(found)} unit warning(s) and --strict", file=sys.stderr)
+    return found
+
+
 def cmd_calibrate(args):
     if not (args.out or args.project):
         raise InputError("calibrate needs --out calibration.json or --project NAME_OR_ID", expected="either or both")
     ds = _datasets(args)
+    found = _warnings(args, ds)
     report = calibrate(ds, willans_source=args.willans_source, hydraulic_engine_power=args.hydraulic_engine_power)
     cal = report.calibration
+    if found and args.strict:
+        if args.json:
+            _print_json({"out": None, "warnings": found})
+        return 2
     if args.project:
         save_calibration(args, ds)
     if args.out:
         Path(args.out).write_text(cal.to_json(), encoding="utf-8")
+    for flag in report.willans_flags:
+        print(f"warning: {flag}", file=sys.stderr)
+    if args.json:
+        _print_json({"out": str(args.out or args.project), "hydraulic_efficiency": cal.hydraulic_efficiency,
+                     "hst_correction_factor": cal.hst.correction_factor,
+                     "pump_volumetric_efficiency": cal.pump_volumetric_efficiency,
+                     "pump_pressure_bar": cal.pump_pressure_bar, "sprocket_torque_nm": cal.sprocket_torque_nm,
+                     "provenance": dict(cal.provenance), "warnings": found})
+        return 0
     print(f"eta_h = {cal.hydraulic_efficiency:.4f} (sd {cal.hydraulic_efficiency_std:.4f}), "
           f"HST factor = {cal.hst.correction_factor:.4f} (R2 {_fmt(cal.hst_fit_r2)}), "
           f"pump eta_v = {cal.pump_volumetric_efficiency:.4f}, p = {cal.pump_pressure_bar:.1f} bar, "
           f"T = {cal.sprocket_torque_nm:.1f} N m -> {args.out or args.project}")
-    for flag in report.willans_flags:
-        print(f"warning: {flag}", file=sys.stderr)
     return 0
 
 
@@ -178,10 +202,11 @@ def _plain(metrics):
 
 def cmd_validate(args):
     cal, ds = _calibration_and_datasets(args)
+    found = _warnings(args, ds)
     scenario = _scenario(args)
     result = validate(cal, ds.field, scenario)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
-    doc = _plain(result.metrics)
+    doc = {**_plain(result.metrics), "warnings": found}
     text = [_metrics_table(result.metrics, labels)]
     if args.baseline == "asabe":
         spec = cal.machine or ds.machine
@@ -218,7 +243,7 @@ def cmd_validate(args):
         print("\n".join(text))
     if args.pairs:
         neutralise_formulas(result.pairs).to_csv(args.pairs, index=False)
-    return 0
+    return 2 if found and args.strict else 0
 
 
 def map_png_figure(result, quantity, scenario, optimal, sources, calibration, restored_from=None):
@@ -247,8 +272,8 @@ def cmd_map(args):
         result = governor.simulate_at_set_speed(speeds[:, None], ratios[None, :], cal, _droop(args), scenario)
     else:
         result = analysis.simulate_map(speeds, ratios, cal, scenario)
-    frame = result.to_frame()
-    columns = list(MAP_COLUMNS)
+    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(_datasets(args).field, cal), scenario, cal)
+    columns = [*MAP_COLUMNS, "extrapolated"]
     if args.set_speed:
         frame.insert(0, "set_engine_speed_rpm", np.repeat(speeds, ratios.size))
         columns.insert(0, "set_engine_speed_rpm")
@@ -282,6 +307,8 @@ def cmd_optimum(args):
         table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
     else:
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step)
+    table = mark_extrapolated(table, calibrated_envelope(_datasets(args).field, cal), scenario, cal)
+    table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
         table = field_economics(table, scenario, cal)
@@ -299,7 +326,13 @@ def cmd_compare(args):
     cal = _calibration(args)
     scenarios = [load_scenario(p) for p in args.scenarios]
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    table = studies.compare_scenarios(scenarios, travel, cal, *_search(args, cal), limits_from_args(args))
+    table = studies.compare_scenarios(scenarios, travel, cal, *_search(args, cal), limits_from_args(args),
+                                      engine_speed_rpm=args.at_engine_speed)
+    for note in dict.fromkeys(n for n in table["note"] if n):
+        print(f"note: {note}", file=sys.stderr)
+    if table["at_search_limit"].any():
+        print(f"warning: {int(table['at_search_limit'].sum())} point(s) on a limit of the search "
+              "(at_search_limit): widen --engine-speed or compare --at-engine-speed", file=sys.stderr)
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -381,6 +414,12 @@ def _add_search_option(p):
                         "of the full-load curve where the specification has none), step 1)")
 
 
+def _add_strict_option(p):
+    p.add_argument("--strict", action="store_true",
+                   help="a unit warning (a cross-check a wrong unit trips, e.g. pressure in MPa read as bar) is an "
+                        "error: exit status 2")
+
+
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
     p.add_argument("--monte-carlo", type=int, metavar="N", help=text)
     p.add_argument("--seed", type=int, default=0, help="random seed of the Monte Carlo draws (default 0)")
@@ -398,6 +437,8 @@ def build_parser():
     p.add_argument("--hydraulic-engine-power", choices=["given", "fuel"], default="given",
                    help="engine power of hydraulic tests: their column, or from fuel with the Willans line")
     p.add_argument("--out", metavar="calibration.json", help="write the calibration here (needed without --project)")
+    p.add_argument("--json", action="store_true", help="print the identified parameters and the warnings as JSON")
+    _add_strict_option(p)
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("validate", help="simulated vs measured power and fuel of the field conditions")
@@ -408,6 +449,7 @@ def build_parser():
     p.add_argument("--baseline", choices=["asabe"], help="also compare fuel with the ASABE D497.7 general model")
     p.add_argument("--cross-validate", choices=["field"], help="leave-one-field-out cross-validation")
     _add_monte_carlo_options(p)
+    _add_strict_option(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("map", help="simulate a grid of engine speed x HST displacement (long-format CSV)")
@@ -440,6 +482,8 @@ def build_parser():
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
     _add_search_option(p)
+    p.add_argument("--at-engine-speed", type=float, metavar="N",
+                   help="compare every scenario at this engine speed [rpm] instead of at each one's optimum")
     add_limit_options(p)
     p.add_argument("--out", metavar="compare.csv")
     p.add_argument("--json", action="store_true")

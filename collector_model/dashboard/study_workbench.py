@@ -313,10 +313,11 @@ def travel_speeds(start, stop, step):
 
 
 def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_range_rpm=None,
-                     engine_speed_step_rpm=1.0):
+                     engine_speed_step_rpm=1.0, engine_speed_rpm=None):
     """:func:`~collector_model.studies.comparison.compare_scenarios` with displacement in %, and relief events at each optimum.
 
-    Returns one row per travel speed and scenario (the first scenario is the reference of the savings).
+    Returns one row per travel speed and scenario (the first scenario is the reference of the savings);
+    with ``engine_speed_rpm`` [rpm] every scenario is taken at that engine speed instead of its optimum.
     """
     if not scenarios:
         raise InputError("no scenario to compare", expected="one or more scenarios")
@@ -325,7 +326,7 @@ def comparison_table(calibration, scenarios, travel_speed_m_per_s, engine_speed_
         raise InputError("scenario names must differ to be compared", column="name", expected="distinct names")
     travel = np.asarray(travel_speed_m_per_s, dtype=float)
     table = compare_scenarios(scenarios, travel, calibration, engine_speed_range_rpm and tuple(engine_speed_range_rpm),
-                              engine_speed_step_rpm)
+                              engine_speed_step_rpm, engine_speed_rpm=engine_speed_rpm)
     parts = []
     for sc in scenarios:
         rows = table[table["scenario"] == sc.name]
@@ -513,7 +514,8 @@ def compute_set_speed_maps(calibration, request, droop):
     travel = analysis.map_travel_speeds(full)
     opt = lambda sc: analysis.fuel_optimal_set_speed(travel, calibration, droop, sc, request.optimal_speed_range_rpm)  # noqa: E731
     reg = regression_or_none
-    return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), reg(full), reg(driving), s, droop)
+    return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), reg(full), reg(driving),
+                             set_engine_speed_rpm=s, droop=droop)
 
 
 def set_speed_map_table(bundle):

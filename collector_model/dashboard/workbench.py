@@ -27,6 +27,7 @@ from collector_model.identify.calibration import (
     willans_flags,
     with_overrides,
 )
+from collector_model.identify.unit_checks import unit_warnings
 from collector_model.inputs.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
@@ -38,11 +39,13 @@ from collector_model.inputs.datasets import (
     read_csv_text,
 )
 from collector_model.inputs.spec import MachineSpec, study_machine
+from collector_model.inputs.units import column_units, header_unit
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
 from collector_model.studies import analysis, ranges
 from collector_model.studies.analysis import MAP_AXES
+from collector_model.studies.envelope import Envelope, calibrated_envelope, extrapolated, mark_extrapolated, scenario_loads
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {
@@ -110,6 +113,8 @@ class Workbench:
     pending : str or None
         Why the uploads are not in use yet (the set read against its machine does not calibrate);
         None when ``datasets`` is the uploads' set.
+    warnings : tuple of dict
+        Tripped unit cross-checks of the data (:func:`~collector_model.identify.unit_checks.unit_warnings`).
     """
 
     datasets: Datasets
@@ -122,6 +127,7 @@ class Workbench:
     uploads: dict = field(default_factory=dict)
     uploads_in_use: dict = field(default_factory=dict)
     pending: str | None = None
+    warnings: tuple = ()
 
     @property
     def identified(self):
@@ -144,7 +150,8 @@ def build(datasets, willans_source="auto", hydraulic_engine_power="given", overr
         raise InputError(f"the model cannot be calibrated on these tables ({type(exc).__name__}: {exc})",
                          expected="tables a calibration can be identified from") from exc
     cal = with_overrides(report.calibration, **overrides) if overrides else report.calibration
-    return Workbench(datasets, report, cal, willans_source, hydraulic_engine_power, None, datasets_token(datasets))
+    return Workbench(datasets, report, cal, willans_source, hydraulic_engine_power, None, datasets_token(datasets),
+                     warnings=tuple(unit_warnings(datasets)))
 
 
 def initial_workbench():
@@ -209,23 +216,39 @@ class UploadPreview:
         File name.
     mapping : dict
         Automatic ``{canonical column: header}`` matching.
-    unit_columns : tuple of str
-        Canonical columns of this dataset type that may be given in another unit.
     """
 
     raw: pd.DataFrame
     name: str
     mapping: dict
-    unit_columns: tuple
+
+
+def unit_options(key, mapping):
+    """Unit choices the Data page offers for a mapping: ``[(canonical, unit labels, unit in the header or None)]``.
+
+    Every column of :data:`~collector_model.inputs.datasets.UNIT_CHOICES`, and every mapped column whose
+    header names a unit (``Pressure (MPa)``), so that the choice starts at the header's unit.
+    """
+    out = []
+    for col in DATASET_TYPES[key].columns:
+        labels = tuple(column_units(col.name))
+        written = header_unit(col.name, mapping.get(col.name) or "") if col.numeric else None
+        if len(labels) > 1 and (col.name in UNIT_CHOICES or written is not None):
+            out.append((col.name, labels, written))
+    return out
+
+
+def is_volumetric(column, unit):
+    """Whether ``unit`` of ``column`` is a fuel volume rate (its conversion needs the fuel density)."""
+    u = column_units(column).get(unit)
+    return bool(u and u.volumetric)
 
 
 def preview_upload(data, name, key):
     """Read an uploaded CSV (bytes) of dataset type ``key`` and match its columns; raises InputError."""
     dtype = DATASET_TYPES[key]
     raw, name = read_csv_text(bytes(data), name)
-    mapping = match_columns(raw.columns, dtype)
-    units = tuple(c.name for c in dtype.columns if c.name in UNIT_CHOICES)
-    return UploadPreview(raw, name, mapping, units)
+    return UploadPreview(raw, name, match_columns(raw.columns, dtype))
 
 
 def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L):
@@ -482,6 +505,9 @@ class MapBundle:
         :func:`~collector_model.studies.analysis.fuel_optimal_operation` over the travel speeds of the map.
     regression_full, regression_driving : RegressionSummary or None
         :func:`~collector_model.studies.analysis.map_regression_summary` (None when too few feasible points).
+    extrapolated_full, extrapolated_driving : ndarray of bool or None
+        Grid points outside the envelope the field data calibrated (None: no envelope given); the optimum
+        tables then carry an ``extrapolated`` column too.
     """
 
     request: MapRequest
@@ -491,6 +517,8 @@ class MapBundle:
     optimal_driving: pd.DataFrame
     regression_full: object
     regression_driving: object
+    extrapolated_full: object = None
+    extrapolated_driving: object = None
 
 
 def regression_or_none(result):
@@ -501,8 +529,17 @@ def regression_or_none(result):
         return None
 
 
-def compute_maps(cal, request):
-    """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves."""
+def field_envelope(wb):
+    """The calibrated envelope of a workbench's field table as plain tuples (a cache key for :func:`compute_maps`)."""
+    env = calibrated_envelope(wb.datasets.field, wb.calibration)
+    return (env.engine_speed_rpm, env.displacement_ratio, env.pump_pressure_bar, env.sprocket_torque_nm)
+
+
+def compute_maps(cal, request, envelope=None):
+    """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves.
+
+    ``envelope``: :func:`field_envelope` tuples; the grid points and optima outside it are then marked.
+    """
     request = request.resolved(cal)
     n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
     second = np.linspace(*request.second_range, int(request.resolution))
@@ -515,7 +552,16 @@ def compute_maps(cal, request):
         full = analysis.simulate_travel_speed_map(n, second, cal, base)
         driving = analysis.simulate_travel_speed_map(n, second, cal, drive)
     opt = lambda sc: analysis.map_optimal_curve(full, cal, sc, request.optimal_speed_range_rpm)  # noqa: E731
-    return MapBundle(request, full, driving, opt(base), opt(drive), regression_or_none(full), regression_or_none(driving))
+    optimal_full, optimal_driving = opt(base), opt(drive)
+    masks = (None, None)
+    if envelope is not None:
+        env = Envelope(*envelope)
+        masks = tuple(extrapolated(r.engine_speed_rpm, r.displacement_ratio, env, **scenario_loads(sc, cal))
+                      for r, sc in ((full, base), (driving, drive)))
+        optimal_full, optimal_driving = (mark_extrapolated(o, env, sc, cal)
+                                         for o, sc in ((optimal_full, base), (optimal_driving, drive)))
+    return MapBundle(request, full, driving, optimal_full, optimal_driving, regression_or_none(full),
+                     regression_or_none(driving), *masks)
 
 
 def map_table(bundle):

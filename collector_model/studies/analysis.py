@@ -170,7 +170,25 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None, tie_toler
                  "load_factor"):
         table[name] = pick(getattr(sim, name))
     table["feasible"] = ok
+    table["at_search_limit"] = at_search_limit(best, fuel.shape[1], table["displacement_ratio"]) & ok
     return pd.DataFrame(table)
+
+
+def at_search_limit(best_index, n_searched, displacement_ratio):
+    """Whether an optimum sits on a bound of its search: the first or last engine speed (or lever setting)
+    of a search over more than one, or full HST displacement.
+
+    Parameters
+    ----------
+    best_index : ndarray of int
+        Index of the optimum along the searched speeds.
+    n_searched : int
+        Number of speeds searched.
+    displacement_ratio : ndarray
+        HST displacement at the optimum [-] (NaN where infeasible).
+    """
+    edge = ((best_index == 0) | (best_index == n_searched - 1)) if n_searched > 1 else np.zeros(np.shape(best_index), bool)
+    return edge | (np.nan_to_num(np.asarray(displacement_ratio, dtype=float)) >= 1.0 - 1e-9)
 
 
 @dataclass(frozen=True)
@@ -238,3 +256,33 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
 
 __all__ = ["MAP_AXES", "Scenario", "fuel_optimal_operation", "map_regression_summary", "parse_range", "simulate_map",
            "simulate_travel_speed_map"]
+
+
+def hst_tail_sensitivity(calibration, travel_speed_m_per_s, drops_pct_per_10pct=(0.0, 2.5, 5.0, 10.0, 20.0),
+                         engine_speed_range_rpm=None, engine_speed_step_rpm=10.0):
+    """Driving-only fuel-optimal operation for each assumed fall of the HST efficiency above 80 % displacement.
+
+    Parameters
+    ----------
+    calibration : Calibration
+    travel_speed_m_per_s : array_like
+        [m/s]
+    drops_pct_per_10pct : sequence of float
+        Tails tried (:func:`~collector_model.model.driving.hst_curve_with_tail`) [% of peak per 0.1 displacement].
+    engine_speed_range_rpm : (float, float), optional
+        Default: as :func:`fuel_optimal_operation`.
+    engine_speed_step_rpm : float
+
+    Returns
+    -------
+    pandas.DataFrame
+        :func:`fuel_optimal_operation` rows with ``hst_tail_drop_pct_per_10pct`` and ``displacement_pct``.
+    """
+    frames = []
+    for drop in drops_pct_per_10pct:
+        sc = Scenario(name=f"driving only, tail {drop:g}", driving_only=True, hst_tail_drop_pct_per_10pct=float(drop))
+        opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm)
+        frames.append(opt.assign(hst_tail_drop_pct_per_10pct=float(drop), displacement_pct=100 * opt["displacement_ratio"]))
+    table = pd.concat(frames, ignore_index=True)
+    first = ["hst_tail_drop_pct_per_10pct", "travel_speed_m_per_s", "engine_speed_rpm", "displacement_pct"]
+    return table[[*first, *(c for c in table.columns if c not in first and c != "displacement_ratio")]]
