@@ -8,7 +8,7 @@ from pathlib import Path
 
 import streamlit as st
 
-from pages._shared import ensure_state, routed, sidebar_status
+from pages._shared import ensure_state, error_boundary, routed, sidebar_status
 
 # A local favicon: a material-icon one would be fetched from a font server, which offline sites cannot reach.
 FAVICON = Path(__file__).resolve().parent / ".streamlit" / "favicon.png"
@@ -44,6 +44,7 @@ def discover_pages():
 
 ensure_state()
 navigation = st.navigation(discover_pages())
-sidebar_status()
-with routed():
+with st.sidebar, error_boundary("sidebar"):
+    sidebar_status()
+with routed(), error_boundary("page"):
     navigation.run()

@@ -49,8 +49,12 @@ class InputError(ValueError):
 
 def is_finite_number(value):
     """True for a finite int or float (numpy scalars included), False for bools, text, None, NaN and infinities."""
-    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_)) \
-        and bool(np.isfinite(value))
+    if not isinstance(value, (int, float, np.integer, np.floating)) or isinstance(value, (bool, np.bool_)):
+        return False
+    try:
+        return bool(np.isfinite(float(value)))
+    except OverflowError:  # an integer beyond the float range (TOML and JSON allow 10**400)
+        return False
 
 
 class InfeasibleRequestError(InputError):

@@ -18,6 +18,7 @@ from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.model.simulation import Scenario
+from collector_model.safe_text import markdown_text as safe
 
 STATE_KEY = "workbench"
 FLASH_KEY = "flash_messages"
@@ -33,6 +34,25 @@ def routed():
         yield
     finally:
         _ROUTER.active = False
+
+
+@contextlib.contextmanager
+def error_boundary(where):
+    """Show whatever ``where`` (the sidebar or a page) raises as one message, with the way back.
+
+    Streamlit's own stop and rerun signals are BaseExceptions and pass through. The state is kept;
+    the reset button puts the default data and calibration in use, so no file can lock a session.
+    """
+    try:
+        yield
+    except Exception as exc:  # the dashboard's boundary: a message, never a traceback
+        detail = str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}"
+        st.error(safe(f"The {where} could not be shown: {detail}"))
+        if st.button("Reset to the default data and calibration", key=f"reset_after_error_{where}",
+                     icon=":material/restart_alt:"):
+            st.session_state[STATE_KEY] = _default_workbench()
+            flash("The default data and calibration are in use.")
+            st.rerun()
 
 
 def require_router():
@@ -76,12 +96,17 @@ def apply_action(action, working, success, unchanged="The data and calibration i
         with st.spinner(working):
             new = action()
     except InputError as exc:
-        st.error(str(exc))
+        show_error(exc)
         st.caption(unchanged)
         return
     set_workbench(new)
     flash(success(new) if callable(success) else success)
     st.rerun()
+
+
+def show_error(error):
+    """An error message (an exception or text, user content included) shown as plain text."""
+    st.error(safe(str(error)))
 
 
 def flash(message, kind="success"):
@@ -111,15 +136,15 @@ def sidebar_status():
         for key, dtype in DATASET_TYPES.items():
             source = str(wb.datasets.sources.get(key, ""))
             tag = " (reconstructed)" if "reconstructed" in source.lower() else ""
-            st.caption(f"**{dtype.title}**{tag}: {source.removeprefix('default: ')}")
+            st.caption(f"**{dtype.title}**{tag}: {safe(source.removeprefix('default: '))}")
         st.subheader("Calibration")
         if wb.restored_from:
-            st.caption(f"restored from file `{wb.restored_from}`")
+            st.caption(f"restored from file {safe(wb.restored_from)}")
         else:
             st.caption(f"identified from the data (Willans source: {wb.willans_source}, "
                        f"hydraulic engine power: {wb.hydraulic_engine_power})")
         if wb.calibration.overridden:
-            st.warning("Overridden by hand: " + ", ".join(wb.calibration.overridden))
+            st.warning("Overridden by hand: " + safe(", ".join(wb.calibration.overridden)))
 
 
 def scenario_number(container, name, value=None, **kwargs):

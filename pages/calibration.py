@@ -16,13 +16,13 @@ wb = S.get_workbench()
 cal = wb.calibration
 
 if wb.restored_from:
-    st.info(f"The calibration in use was restored from `{wb.restored_from}`; the data tables are unchanged.",
+    st.info(f"The calibration in use was restored from {S.safe(wb.restored_from)}; the data tables are unchanged.",
             icon=":material/upload_file:")
 else:
     st.caption(f"Identified from the data in use (Willans source: {wb.willans_source}; hydraulic engine power: "
                f"{wb.hydraulic_engine_power}).")
 if cal.overridden:
-    st.warning("Overridden by hand: " + ", ".join(cal.overridden), icon=":material/edit:")
+    st.warning("Overridden by hand: " + S.safe(", ".join(cal.overridden)), icon=":material/edit:")
 
 st.header("Options")
 with st.form("calibration_options"):
@@ -62,11 +62,11 @@ with d2:
             else:
                 st.session_state["calibration_attempt"] = {"file_id": uploaded.file_id, "error": None}
                 S.set_workbench(new)
-                S.flash(f"Calibration restored from `{uploaded.name}`.")
+                S.flash(f"Calibration restored from {S.safe(uploaded.name)}.")
                 st.rerun()
         attempt = st.session_state["calibration_attempt"]
         if attempt["error"]:
-            st.error(attempt["error"])
+            S.show_error(attempt["error"])
             st.caption("The calibration in use is unchanged.")
 
 st.header("Parameters")

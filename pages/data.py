@@ -44,9 +44,9 @@ def upload_section(key, dtype):
     try:
         preview = workbench.preview_upload(data, name, key)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
         return
-    st.markdown(f"**Preview of `{preview.name}`** ({len(preview.raw)} rows, {preview.raw.shape[1]} columns)")
+    st.markdown(f"**Preview of {S.safe(preview.name)}** ({len(preview.raw)} rows, {preview.raw.shape[1]} columns)")
     st.dataframe(preview.raw.head(50), hide_index=True, height=220)
 
     headers = [str(h) for h in preview.raw.columns]
@@ -90,23 +90,23 @@ def upload_section(key, dtype):
             st.session_state[attempt_key] = {"signature": signature, "error": None}
             S.set_workbench(new)
             kept = new.calibration.overridden
-            S.flash(f"`{name}` is now the {dtype.title.lower()}; the model was recalibrated"
+            S.flash(f"{S.safe(name)} is now the {dtype.title.lower()}; the model was recalibrated"
                     + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))
             st.rerun()
     attempt = st.session_state[attempt_key]
     if attempt["error"]:
-        st.error(attempt["error"])
+        S.show_error(attempt["error"])
         st.caption("The data and calibration in use are unchanged.")
     elif S.get_workbench().datasets.sources.get(key) == preview.name:
-        st.success(f"`{preview.name}` is in use.")
+        st.success(f"{S.safe(preview.name)} is in use.")
     else:
-        st.info(f"`{preview.name}` is not in use any more (another table was put in its place). "
+        st.info(f"{S.safe(preview.name)} is not in use any more (another table was put in its place). "
                 "Remove it and upload it again to use it.")
 
 
 def machine_section(wb):
     source = str(wb.datasets.sources.get("machine", ""))
-    st.markdown(f"**In use:** `{source}`")
+    st.markdown(f"**In use:** {S.safe(source)}")
     st.caption("The constants the model takes from the machine: pump displacement and pulley, HST travel speed at "
                "full displacement, sprocket, engine rating. A file in the layout of `data/machine_spec.toml` "
                "(other keys are ignored) replaces them and recalibrates.")
@@ -124,7 +124,7 @@ def machine_section(wb):
         return
     S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), uploaded.getvalue(), uploaded.name),
                    "Reading the specification and recalibrating the model...",
-                   f"`{uploaded.name}` is now the machine specification; the model was recalibrated.",
+                   f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
                    "The machine and calibration in use are unchanged.")
 
 
@@ -135,7 +135,7 @@ with tabs[-1]:
 for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
     with tab:
         source = str(wb.datasets.sources.get(key, ""))
-        st.markdown(f"**In use:** `{source}`")
+        st.markdown(f"**In use:** {S.safe(source)}")
         if "reconstructed" in source.lower():
             st.warning("This default table is reconstructed from the article (its figure is an image), "
                        "not measured. Upload measurements to replace it.", icon=":material/warning:")

@@ -56,7 +56,7 @@ uploaded = st.file_uploader("Upload a profile (CSV: travel_speed_m_per_s, time_s
 try:
     if uploaded is not None:
         profile = DW.profile_from_upload(uploaded.getvalue(), uploaded.name)
-        st.caption(f"Profile from `{uploaded.name}`: " + "; ".join(profile.notes or ("shares normalised to 1",)))
+        st.caption(f"Profile from {S.safe(uploaded.name)}: " + S.safe("; ".join(profile.notes or ("shares normalised to 1",))))
         st.dataframe(profile.to_frame(), hide_index=True)
     else:
         st.caption("The example profile (data/work_profile_example.csv, an example, not measured); edit it here. "
@@ -69,7 +69,7 @@ try:
                                                                                 format="%.3f", required=True)})
         profile = DW.profile_from_table(edited)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 conditions = DW.working_conditions(scenario, cal)
@@ -95,7 +95,7 @@ if st.button("Optimise", type="primary", icon=":material/auto_fix_high:", key="d
         base = DW.with_working_conditions(scenario, cal, pump_pressure_bar=pressure, sprocket_torque_nm=torque)
         st.session_state[RESULT_KEY] = DW.design_request(base, variables, profile, min_flow, margin, pump, seed)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
         st.session_state.pop(RESULT_KEY, None)
 
 request = st.session_state.get(RESULT_KEY)
@@ -106,7 +106,7 @@ try:
     with st.spinner("Optimising..."):
         bundle = cached_design(cal.to_json(), request)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 # ---------------------------------------------------------------------------------------------

@@ -41,7 +41,7 @@ S.csv_button(edited, "duty_cycle_segments.csv", "duty_segments", "Download segme
 try:
     result = SW.evaluate_segment_table(edited, cal, scenario)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 c1, c2, c3, c4 = st.columns(4)

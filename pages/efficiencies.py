@@ -63,7 +63,7 @@ if submitted:
     try:
         new = workbench.set_overrides(S.get_workbench(), values)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
     else:
         if new is not wb:
             S.set_workbench(new)

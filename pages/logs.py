@@ -157,7 +157,7 @@ def column_mapping(i, file):
     try:
         headers = LW.header(file)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
         return None
     auto_map, auto_units = LW.auto_mapping(headers)
     options = [NOT_IN_FILE, *headers]
@@ -165,7 +165,7 @@ def column_mapping(i, file):
     missing = [c for c, (_d, required, _u) in channels.items() if required and c not in auto_map]
     tag = f"{i}_{file.digest[:12]}"
     column_map, units = {}, {}
-    title = f"Columns of `{file.name}`" + (": required columns not found, choose them here" if missing else
+    title = f"Columns of {S.safe(file.name)}" + (": required columns not found, choose them here" if missing else
                                             " (matched automatically; correct them here)")
     with st.expander(title, expanded=bool(missing)):
         cols = st.columns(3)
@@ -211,7 +211,7 @@ values, density = settings_form()
 try:
     settings = LW.settings_from_values(values)
 except InputError as exc:
-    st.error(f"Settings not applied: {exc}")
+    S.show_error(f"Settings not applied: {exc}")
     st.stop()
 read_items, filter_items = LW.settings_items(settings, "read"), LW.settings_items(settings, "filter")
 window_items = LW.settings_items(settings, "windows")
@@ -233,7 +233,7 @@ for i, file in enumerate(files):
                                                          _calibration=wb.calibration)
     outcomes.append(info)
     if summary.error:
-        st.error(summary.error)
+        S.show_error(summary.error)
         continue
     loaded.append((file, key, summary.value))
 
@@ -288,7 +288,7 @@ if st.button("Use this summary as the field dataset", type="primary", icon=":mat
                                         "manual overrides in force are kept."):
     S.apply_action(lambda: LW.use_as_field_dataset(S.get_workbench(), result, summary_source),
                    "Checking the summary and recalibrating the model...",
-                   f"The summary of {len(table)} steady window(s) is now the field dataset (`{summary_source}`); "
+                   f"The summary of {len(table)} steady window(s) is now the field dataset ({S.safe(summary_source)}); "
                    "the model was recalibrated.")
 
 st.subheader("Duty cycle along a log")
@@ -303,7 +303,7 @@ file, key, _summary = loaded[duty_index]
 with transient():
     duty = cached_duty_cycle(key, wb.calibration_json, float(step_s), _data=file.data, _calibration=wb.calibration)
 if duty.error:
-    st.error(duty.error)
+    S.show_error(duty.error)
 else:
     res = duty.value
     cols = st.columns(4)

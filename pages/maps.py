@@ -80,7 +80,7 @@ try:
             bundle = T.cached_set_speed_maps(*set_args)
             fig = T.cached_set_speed_map_figure(*set_args, quantity, style)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 if droop is not None:
@@ -145,7 +145,7 @@ if band_run and band is None:
         band = T.fuel_band(wb, band_request, key, bundle.full,
                            SW.band_scenario(wb.identified, float(pressure), float(torque)))
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
 if band is None:
     st.caption("Set the number of draws and the seed, then run (draws x grid points up to "
                f"{SW.MAX_BAND_VALUES:,}).")

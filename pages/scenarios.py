@@ -62,10 +62,11 @@ with u1:
             else:
                 st.session_state[ATTEMPT_KEY] = {"file_id": uploaded.file_id, "error": None}
                 note = " (renamed: the name was taken)" if renamed else ""
-                changed(SW.add_scenario(T.scenarios(), sc), f"Scenario '{sc.name}' added from `{uploaded.name}`{note}.")
+                changed(SW.add_scenario(T.scenarios(), sc),
+                        f"Scenario '{S.safe(sc.name)}' added from {S.safe(uploaded.name)}{note}.")
         attempt = st.session_state[ATTEMPT_KEY]
         if attempt["error"]:
-            st.error(attempt["error"])
+            S.show_error(attempt["error"])
             st.caption("The scenario list is unchanged.")
     with st.expander("Keys of a scenario file"):
         S.table(SW.scenario_key_table(), "scenario_file_keys.csv", "scenario_keys")
@@ -133,7 +134,7 @@ if save or add:
             sc = SW.with_unique_name(sc, T.scenarios())
         new = SW.add_scenario(T.scenarios(), sc) if add else SW.update_scenario(T.scenarios(), target, sc)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
         st.caption("The scenario list is unchanged.")
     else:
         changed(new, f"Scenario '{sc.name}' {'added' if add else 'saved'}.")
@@ -184,7 +185,7 @@ else:
             maps = T.cached_scenario_maps(*args)
             pair_fig, diff_fig = T.cached_scenario_figures(*args, quantity, style, bool(show_stall))
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
     else:
         S.show_figure(pair_fig, "scenario_pair")
         S.show_figure(diff_fig, "scenario_difference")
@@ -226,7 +227,7 @@ else:
             comparison = T.cached_comparison(wb.calibration_json, keys, (float(v_lo), float(v_hi), float(v_step)),
                                              tuple(search), float(n_step))
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
     else:
         S.show_figure(plots.scenario_comparison_figure(comparison), "scenario_comparison")
         st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "

@@ -22,7 +22,7 @@ try:
     with st.spinner("Simulating the field conditions..."):
         result = S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 metrics = workbench.metrics_table(result)
@@ -66,7 +66,7 @@ try:
         asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, float(rated_power), float(rated_speed),
                                                     float(density), wb.datasets.field)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
 else:
     S.show_figure(plots.asabe_figure(asabe_table, asabe_metrics), "asabe")
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
@@ -110,7 +110,7 @@ if mc_run and mc is None:
     try:
         mc = T.monte_carlo(wb, mc_request)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
 if mc is None:
     st.caption("Set the number of draws and the seed, then run.")
 else:

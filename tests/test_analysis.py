@@ -29,7 +29,7 @@ def test_parse_range_inclusive():
     ("2600:1700:10", "needs STOP >= START and STEP > 0"),
     ("0:1:0", "needs STOP >= START and STEP > 0"),
     ("0:1:nan", "needs STOP >= START and STEP > 0"),
-    ("0:1e7:1", "has 10000001 points"),
+    ("0:1e7:1", "has 10,000,001 points"),
 ])
 def test_parse_range_rejects(text, message):
     with pytest.raises(InputError, match=f"speeds '{text}' {message}"):

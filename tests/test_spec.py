@@ -29,7 +29,7 @@ def test_toml_round_trip_is_exact():
                                                           "pump_displacement_cc_per_rev = -14"),
      r"\[hydraulic_working_system\] pump_displacement_cc_per_rev = -14 must be a positive number"),
     ((DATA_DIR / "machine_spec.toml").read_text().replace("[30, 21]", "[30]"), r"engine_to_pump_pulley.*\(engine, pump\)"),
-    ("not = [toml", r"cannot read machine specification"),
+    ("not = [toml", r"not valid TOML"),
 ])
 def test_bad_specification_is_refused(text, pattern):
     with pytest.raises(InputError, match=pattern) as info:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from collector_model.cli import options
 from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
 from collector_model.studies import analysis
 from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
@@ -70,7 +71,7 @@ def add_design_parser(subparsers):
     p.add_argument("--max-load-factor", type=float, default=DEFAULT_MAX_LOAD_FACTOR, metavar="M",
                    help=f"largest load factor, relief events included [-] (default {DEFAULT_MAX_LOAD_FACTOR})")
     cli._add_search_option(p)
-    p.add_argument("--seed", type=int, default=0, help="seed of the search (default 0)")
+    p.add_argument("--seed", type=options.seed, default=0, help="seed of the search (default 0)")
     p.add_argument("--out", metavar="BEST.toml", help="write the best design as a scenario file")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_optimise_design)

@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 from collector_model import fieldlogs
+from collector_model.cli import options
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
@@ -145,6 +146,6 @@ def add_logs_parser(subparsers):
                     "droop and settling, fuel cavitation spikes and 8 Hz GPS. They are not measurements.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     y.add_argument("--out", required=True, metavar="DIR", help="directory to write to (created when missing)")
-    y.add_argument("--seed", type=int, default=0, metavar="N", help="random seed (files use N and N+1)")
+    y.add_argument("--seed", type=options.seed, default=0, metavar="N", help="random seed (files use N and N+1)")
     y.set_defaults(func=cmd_logs_synth)
     return p

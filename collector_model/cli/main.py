@@ -12,6 +12,8 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
+from collector_model.budget import check_budget
+from collector_model.cli import options
 from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
 from collector_model.cli.logs import add_logs_parser
 from collector_model.errors import InputError
@@ -183,8 +185,8 @@ def cmd_map(args):
     scenario = _scenario(args)
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     ratios = analysis.parse_range(args.displacement, "--displacement") / 100.0
-    if speeds.size * ratios.size > 5_000_000:
-        raise InputError(f"the grid has {speeds.size * ratios.size} points", expected="at most 5 000 000 grid points")
+    check_budget("the map", "--engine-speed / --displacement" + (" or --monte-carlo" if args.monte_carlo else ""),
+                 speeds.size * ratios.size, args.monte_carlo or 1)
     if args.set_speed:
         result = governor.simulate_at_set_speed(speeds[:, None], ratios[None, :], cal, _droop(args), scenario)
     else:
@@ -329,7 +331,7 @@ def _add_search_option(p):
 
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
     p.add_argument("--monte-carlo", type=int, metavar="N", help=text)
-    p.add_argument("--seed", type=int, default=0, help="random seed of the Monte Carlo draws (default 0)")
+    p.add_argument("--seed", type=options.seed, default=0, help="random seed of the Monte Carlo draws (default 0)")
 
 
 def build_parser():
@@ -415,18 +417,37 @@ def build_parser():
     return parser
 
 
+def refusal(exc):
+    """The one-line message of a refused request, or None for an exception that is a defect of the tool.
+
+    Input errors, files that cannot be read or written (a directory, no permission, a missing folder),
+    inputs nested too deeply and requests too large for memory are the user's to fix (exit status 2).
+    """
+    if isinstance(exc, InputError):
+        return str(exc)
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"file '{exc.filename}': cannot read or write it ({exc.strerror or type(exc).__name__})"
+    if isinstance(exc, RecursionError):
+        return "the input is nested too deeply to read"
+    if isinstance(exc, MemoryError):
+        return "the request needs more memory than this machine has; ask for fewer points, draws or steps"
+    return None
+
+
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
     except BrokenPipeError:
         return 0
-    except (OSError, RuntimeError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except Exception as exc:  # the boundary: one line and an exit status, never a traceback
+        message = refusal(exc)
+        if message is not None:
+            print(f"error: {message}", file=sys.stderr)
+            return 2
+        print(f"error: internal error ({type(exc).__name__}: {str(exc)[:300]}); please report it with the command "
+              "that caused it", file=sys.stderr)
         return 1
 
 

@@ -9,6 +9,7 @@ import pandas as pd
 from numpy.lib.stride_tricks import sliding_window_view
 from scipy import ndimage
 
+from collector_model.budget import MAX_WINDOW_SAMPLES, check_budget
 from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.errors import InputError
 from collector_model.fieldlogs.reading import FieldLog
@@ -27,7 +28,11 @@ def window_samples(window_s, sampling_rate_hz):
     sampling_rate_hz : float
         Sampling rate [Hz].
     """
-    return 2 * int(round(float(window_s) * float(sampling_rate_hz) / 2.0)) + 1
+    with np.errstate(over="ignore"):
+        half = np.round(float(window_s) * float(sampling_rate_hz) / 2.0)
+    check_budget("the filter window", "the window length [s] or the log's sampling rate", 2 * half + 1,
+                 limit=MAX_WINDOW_SAMPLES)
+    return 2 * int(half) + 1
 
 
 def _half_width(window_samples_, window_s, sampling_rate_hz, what):

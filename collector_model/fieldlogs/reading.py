@@ -44,6 +44,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from collector_model.budget import MAX_SAMPLING_RATE_HZ
 from collector_model.errors import InputError
 from collector_model.fieldlogs.channels import LOG_CHANNELS, REQUIRED_CHANNELS, result_availability
 from collector_model.fieldlogs.settings import LogSettings
@@ -542,6 +543,10 @@ def _check_time(frame, s, name, time_header):
     regular[gap_idx] = False
     step = float(np.mean(dt[regular]))  # equals the median for even sampling; exact for rounded time stamps
     rate = 1.0 / step
+    if not rate <= MAX_SAMPLING_RATE_HZ:
+        raise InputError(f"the sampling rate is {rate:.4g} Hz (median time step {step:.4g} s)", file=name, column="time_s",
+                         expected=f"at most {MAX_SAMPLING_RATE_HZ:,.0f} Hz: average the log to a lower rate, or check "
+                                  "the time unit")
     if s.expected_sampling_rate_hz is not None and abs(rate / s.expected_sampling_rate_hz - 1) > s.rate_tolerance:
         raise InputError(f"the sampling rate is {rate:.4g} Hz (median time step {step:.4g} s), not the expected "
                          f"{s.expected_sampling_rate_hz:g} Hz", file=name, column="time_s",

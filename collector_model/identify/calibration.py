@@ -11,7 +11,9 @@ import pandas as pd
 
 from collector_model.errors import InputError, is_finite_number
 from collector_model.inputs.datasets import Datasets, default_datasets
+from collector_model.inputs.documents import parse_json
 from collector_model.model import driving, engine, hydraulics
+from collector_model.plausibility import check_calibration
 
 SCHEMA_VERSION = 1
 
@@ -97,11 +99,7 @@ class Calibration:
     @classmethod
     def from_json(cls, text, name="calibration.json"):
         """Rebuild a calibration from :meth:`to_json` text; bad or foreign content raises InputError."""
-        try:
-            doc = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError, TypeError) as exc:
-            raise InputError(f"not valid JSON ({exc})", file=name, expected="a calibration saved by this tool") from None
-        return cls.from_dict(doc, name)
+        return cls.from_dict(parse_json(text, name, "a calibration saved by this tool"), name)
 
     @classmethod
     def load(cls, path):
@@ -168,7 +166,7 @@ class Calibration:
         for key, coeffs in lists.items():
             if not coeffs or not all(is_finite_number(c) for c in coeffs):
                 raise InputError(f"'{key}' must be a list of finite numbers", file=name, column=key)
-        return cls(**values)
+        return check_calibration(cls(**values), name)
 
 
 #: Parameters a user may set by hand (top-level numbers, plus the HST correction factor).
@@ -205,7 +203,7 @@ def with_overrides(calibration, **values):
             changes[key] = float(v)
     prov = {**calibration.provenance, **{k: "manual override" for k in values}}
     overridden = tuple(dict.fromkeys((*calibration.overridden, *values)))
-    return replace(cal, **changes, provenance=prov, overridden=overridden)
+    return check_calibration(replace(cal, **changes, provenance=prov, overridden=overridden))
 
 
 @dataclass(frozen=True)

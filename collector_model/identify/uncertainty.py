@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from collector_model.budget import check_budget
 from collector_model.errors import InputError
 from collector_model.identify.calibration import field_engine_power
 from collector_model.identify.validation import QUANTITIES
@@ -269,6 +270,7 @@ def fuel_map_band(mc, engine_speed_rpm, displacement_ratio, scenario=None, perce
         Percentile -> fuel-rate array of the points' broadcast shape [kg/h].
     """
     n, x = np.broadcast_arrays(np.asarray(engine_speed_rpm, dtype=float), np.asarray(displacement_ratio, dtype=float))
+    check_budget("the Monte Carlo fuel band", "the grid or the number of draws (--monte-carlo)", n.size, mc.n_draws)
     parts = []
     for start in range(0, mc.n_draws, chunk):
         cal = mc.batched_calibration(n.ndim, slice(start, start + chunk))

@@ -7,12 +7,12 @@ the README's "Design studies" section shows a complete file, checked against the
 
 from __future__ import annotations
 
-import tomllib
 from pathlib import Path
 
 import tomli_w
 
-from collector_model.errors import InputError
+from collector_model.errors import InputError, is_finite_number
+from collector_model.inputs.documents import parse_toml
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
 
@@ -48,10 +48,11 @@ def scenario_from_dict(doc, name="scenario.toml"):
             raise InputError(f"unknown key '{key}'", file=name, column=key,
                              expected="name, [hydraulics], [driving] or [field]")
     if "name" in values and not isinstance(values["name"], str):
-        raise InputError(f"name = {values['name']!r}", file=name, column="name", expected="a text")
+        raise InputError(f"name = {values['name']!r:.60}", file=name, column="name", expected="a text")
     for k, v in values.items():
-        if k not in ("name", "pump", "driving_only") and (isinstance(v, bool) or not isinstance(v, (int, float))):
-            raise InputError(f"{_toml_key(k)} = {v!r} is not a number", file=name, column=_toml_key(k),
+        if k not in ("name", "pump", "driving_only") and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                                          or isinstance(v, int) and not is_finite_number(v)):
+            raise InputError(f"{_toml_key(k)} = {v!r:.60} is not a number", file=name, column=_toml_key(k),
                              expected="a number")
     try:
         return Scenario(**{k: float(v) if isinstance(v, int) and not isinstance(v, bool) else v
@@ -90,13 +91,7 @@ def load_scenario(source, name=None):
         except OSError as exc:
             raise InputError(f"cannot read the file: {exc.strerror or exc}", file=name) from None
     name = name or "scenario.toml"
-    try:
-        doc = tomllib.loads(raw.decode("utf-8-sig"))
-    except UnicodeDecodeError:
-        raise InputError("the file is not UTF-8 text", file=name, expected="a TOML text file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", file=name) from None
-    return scenario_from_dict(doc, name)
+    return scenario_from_dict(parse_toml(raw, name, "a scenario TOML file (see the README)"), name)
 
 
 def scenario_to_toml(scenario):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, fields
 from fractions import Fraction
 from pathlib import Path
@@ -10,8 +9,10 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.inputs.documents import parse_toml
 from collector_model.inputs.embedded import DATA_DIR
 from collector_model.parameters import parameter, parameters
+from collector_model.plausibility import check_machine
 
 #: The study's machine, in ``DATA_DIR``.
 MACHINE_SPEC_FILE = "machine_spec.toml"
@@ -98,11 +99,7 @@ class MachineSpec:
                 raw = Path(source).read_bytes()
             except OSError as exc:
                 raise InputError(f"cannot read machine specification: {exc.strerror or exc}", file=name) from None
-        try:
-            doc = tomllib.loads(raw.decode("utf-8-sig"))
-        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise InputError(f"cannot read machine specification: {exc}", file=name,
-                             expected="a TOML file in the layout of data/machine_spec.toml") from None
+        doc = parse_toml(raw, name, "a TOML file in the layout of data/machine_spec.toml")
         values = {}
         for field_name, p in parameters(cls).items():
             table, key = p.key
@@ -122,7 +119,7 @@ class MachineSpec:
                 raise InputError(f"[{table}] {key} = {v!r} is implausible", file=name, column=f"{table}.{key}",
                                  expected=f"{p.expected} {p.unit}")
             values[field_name] = float(v)
-        return cls(**values)
+        return check_machine(cls(**values), name)
 
     def to_toml(self):
         """TOML text of the keys the model reads; :meth:`from_toml` reads it back to an equal MachineSpec."""

@@ -13,6 +13,8 @@ from collector_model.errors import InputError
 from collector_model.model import driving, engine, hydraulics
 from collector_model.parameters import check_bounds, parameter
 
+#: Longest scenario name [characters]: it is shown in tables, legends and file names.
+MAX_NAME_CHARS = 200
 #: Reason codes of :attr:`SimulationResult.infeasible_reason` (simulate relies on FEASIBLE = 0, OVER_FULL_LOAD = 1).
 FEASIBLE, OVER_FULL_LOAD, OUTSIDE_SPEED_RANGE, OUTSIDE_DISPLACEMENT_RANGE, NO_OUTPUT_POWER = range(5)
 #: Below this engine power [kW] (1 W) a point has no output: SFC and shares are undefined there.
@@ -116,6 +118,9 @@ class Scenario:
         help="Any currency; 0 leaves cost out.")
 
     def __post_init__(self):
+        if not isinstance(self.name, str) or len(self.name) > MAX_NAME_CHARS:
+            raise InputError(f"scenario name {self.name!r:.60}", column="name",
+                             expected=f"a text of at most {MAX_NAME_CHARS} characters")
         if self.pump not in ("fixed", "variable"):
             raise InputError(f"scenario pump = {self.pump!r}", column="pump", expected='"fixed" or "variable"')
         check_bounds(self, "scenario")

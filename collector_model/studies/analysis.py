@@ -9,6 +9,7 @@ import pandas as pd
 from scipy import stats
 
 from collector_model import defaults as D
+from collector_model.budget import check_budget
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
@@ -16,6 +17,10 @@ from collector_model.studies.limits import allowed_points
 
 #: Second axis of a map (the first is engine speed): key -> axis title with unit.
 MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
+
+#: Most values one START:STOP:STEP range may hold.
+MAX_RANGE_POINTS = 5_000_000
+
 
 def parse_range(text, name="range"):
     """Parse ``START:STOP:STEP`` (inclusive of STOP when it falls on a step) into an array."""
@@ -26,9 +31,12 @@ def parse_range(text, name="range"):
                          expected="three numbers separated by colons, e.g. 0:100:5") from None
     if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
         raise InputError(f"{name} '{text}' needs STOP >= START and STEP > 0")
-    count = int(np.floor((stop - start) / step + 1e-9)) + 1
-    if count > 5_000_000:
-        raise InputError(f"{name} '{text}' has {count} points", expected="at most 5 000 000 points")
+    with np.errstate(over="ignore"):
+        estimate = np.floor((stop - start) / step + 1e-9) + 1  # a float: 0:1e300:1e-10 is inf, not an int overflow
+    if not estimate <= MAX_RANGE_POINTS:
+        raise InputError(f"{name} '{text}' has {estimate:,.0f} points",
+                         expected=f"at most {MAX_RANGE_POINTS:,} points: change {name}")
+    count = int(estimate)
     # Rounding keeps 0.1:0.9:0.1 at 0.3, not 0.30000000000000004, in outputs.
     return np.round(start + step * np.arange(count), 9)
 
@@ -37,6 +45,7 @@ def simulate_map(engine_speed_rpm, displacement_ratio, calibration, scenario=Non
     """Simulate the full grid of engine speeds [rpm] x displacement ratios [-] (shape ``(n_speed, n_disp)``)."""
     n = np.asarray(engine_speed_rpm, dtype=float)[:, None]
     x = np.asarray(displacement_ratio, dtype=float)[None, :]
+    check_budget("the map", "the engine speed and displacement ranges", n.size * x.size)
     return simulate(n, x, calibration, scenario)
 
 
@@ -44,6 +53,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
     """Simulate the grid of engine speeds [rpm] x travel speeds [m/s] (shape ``(n_speed, n_travel)``)."""
     n = np.asarray(engine_speed_rpm, dtype=float)[:, None]
     v = np.asarray(travel_speed_m_per_s, dtype=float)[None, :]
+    check_budget("the map", "the engine speed and travel speed ranges", n.size * v.size)
     return simulate_at_travel_speed(n, v, calibration, scenario)
 
 
@@ -76,8 +86,9 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     """
     check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm)
     lo, hi = engine_speed_range_rpm
-    speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
+    _check_search_budget(v, engine_speed_range_rpm, engine_speed_step_rpm)
+    speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
     return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits))
 
@@ -91,8 +102,9 @@ def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=No
     engine speeds; the result gains ``set_engine_speed_rpm``.
     """
     check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
-    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
+    _check_search_budget(v, set_speed_range_rpm, set_speed_step_rpm)
+    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
     return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
 
@@ -120,6 +132,15 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
     if not (np.isfinite([lo, hi, engine_speed_step_rpm]).all() and hi >= lo > 0 and engine_speed_step_rpm > 0):
         raise InputError(f"engine speed range {lo}-{hi} rpm with step {engine_speed_step_rpm} is not usable",
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
+
+
+def _check_search_budget(travel_speed_m_per_s, engine_speed_range_rpm, engine_speed_step_rpm):
+    """The optimum search simulates every travel speed at every engine speed of the range at once."""
+    lo, hi = engine_speed_range_rpm
+    with np.errstate(over="ignore"):
+        n_speeds = np.floor((hi - lo) / engine_speed_step_rpm) + 1
+    check_budget("the optimum search", "the travel speeds or the engine speed range and step (--engine-speed)",
+                 travel_speed_m_per_s.size * n_speeds)
 
 
 def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import trapezoid
 
+from collector_model.budget import check_budget
 from collector_model.errors import InputError
 from collector_model.model.simulation import simulate_at_travel_speed
 
@@ -137,6 +138,9 @@ def block_means(time_s, columns, step_s):
     t = np.asarray(time_s, dtype=float)
     if not step_s > 0:
         raise InputError(f"averaging step {step_s!r} s", expected="a positive step in seconds")
+    if t.size:
+        with np.errstate(over="ignore"):
+            check_budget("the duty cycle", "the averaging step (--step-s)", steps=(t[-1] - t[0]) / step_s + 1)
     block = np.floor((t - t[0]) / step_s).astype(np.int64)
     counts = np.bincount(block)
     keep = counts > 0

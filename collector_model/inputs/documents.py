@@ -1,0 +1,56 @@
+"""JSON and TOML documents (calibrations, scenarios, machine specifications) parsed with every failure an InputError.
+
+Beyond syntax errors, the parsers raise ValueError for integers of more than 4,300 digits and
+RecursionError for deeply nested arrays; both are refused here as what they are, bad input.
+"""
+
+from __future__ import annotations
+
+import json
+import tomllib
+
+from collector_model.budget import check_parse_size
+from collector_model.errors import InputError
+
+#: Largest calibration, scenario or machine specification file [bytes] (they are a few kB).
+MAX_DOCUMENT_BYTES = 1_000_000
+
+
+def _text(raw, name, expected):
+    if isinstance(raw, (bytes, bytearray)):
+        check_parse_size(len(raw), name, MAX_DOCUMENT_BYTES)
+        try:
+            return bytes(raw).decode("utf-8-sig")
+        except UnicodeDecodeError as exc:
+            raise InputError(f"the file is not UTF-8 text (undecodable byte at offset {exc.start})", file=name,
+                             expected=expected) from None
+    if not isinstance(raw, str):
+        raise InputError(f"cannot read a {type(raw).__name__} as text", file=name, expected=expected)
+    check_parse_size(len(raw), name, MAX_DOCUMENT_BYTES)
+    return raw
+
+
+def parse_json(raw, name, expected):
+    """The document of JSON text or bytes; ``expected`` describes a valid file in the error."""
+    text = _text(raw, name, expected)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON ({exc})", file=name, expected=expected) from None
+    except ValueError as exc:  # an integer of more than 4,300 digits
+        raise InputError(f"not readable JSON ({str(exc).split(';')[0]})", file=name, expected=expected) from None
+    except RecursionError:
+        raise InputError("the JSON is nested too deeply", file=name, expected=expected) from None
+
+
+def parse_toml(raw, name, expected):
+    """The document of TOML text or bytes; ``expected`` describes a valid file in the error."""
+    text = _text(raw, name, expected)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"not valid TOML ({exc})", file=name, expected=expected) from None
+    except ValueError as exc:
+        raise InputError(f"not readable TOML ({str(exc).split(';')[0]})", file=name, expected=expected) from None
+    except RecursionError:
+        raise InputError("the TOML is nested too deeply", file=name, expected=expected) from None

@@ -1,0 +1,50 @@
+"""User text (file names, headers, cell text, scenario names, provenance) made to show as plain text.
+
+Streamlit renders messages, captions and labels as Markdown (with KaTeX between ``$``), and Plotly
+renders titles, legends, hover and tick labels with a subset of HTML (links, bold, styled spans).
+Text a user supplied goes through :func:`markdown_text` before a Markdown element and through
+:func:`plotly_text` before a Plotly label, so it is shown exactly as written and never fetches an
+image, opens a link or changes the layout.
+"""
+
+from __future__ import annotations
+
+import html
+import re
+
+#: Markdown that would make a tag, a link, an image, a formula or a layout change from plain text; each match
+#: gets a backslash (CommonMark's escape). Intraword underscores, colons in "0:100:5" and comparison signs
+#: ("<= 1") mean nothing to Markdown and are left as they are, so ordinary messages read unchanged.
+_MARKDOWN_SPECIAL = re.compile(
+    r"[\\`*\[\]|~$@]"              # code, emphasis, links and images, tables, strike-through, KaTeX, e-mail links
+    r"|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])"  # emphasis with underscores
+    r"|<(?=[A-Za-z/!?])"             # HTML tags and autolinks
+    r"|(?<![A-Za-z0-9]):(?=[A-Za-z])"  # Streamlit directives (:red[...], :material/icon:)
+    r"|:(?=//)|(?<=www)\."            # bare URLs Markdown would turn into links
+    r"|^[ \t]*[#>+=-]"                 # headings, quotes, lists and heading underlines at a line start
+    r"|(?<=^\d)[.)]|(?<=^\d\d)[.)]",   # numbered lists
+    re.MULTILINE)
+#: Line and paragraph separators and other control characters, shown as a visible replacement.
+_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f\u2028\u2029\u200b-\u200f\u202a-\u202e\u2066-\u2069]")
+#: Longest user text shown in one place [characters]; the rest is elided.
+MAX_SHOWN_CHARS = 500
+
+
+def _bounded(text, limit):
+    text = _CONTROL.sub("\ufffd", str(text))
+    return text if len(text) <= limit else text[:limit] + "..."
+
+
+def markdown_text(text, limit=MAX_SHOWN_CHARS):
+    """``text`` escaped for a Streamlit Markdown element (message, caption, label): shown literally.
+
+    Control characters (NUL, U+2028 line separators, bidirectional overrides) are shown as U+FFFD;
+    newlines are kept as line breaks. Text beyond ``limit`` characters is elided.
+    """
+    escaped = _MARKDOWN_SPECIAL.sub(lambda m: m.group(0)[:-1] + "\\" + m.group(0)[-1], _bounded(text, limit))
+    return escaped.replace("\n", "  \n")
+
+
+def plotly_text(text, limit=MAX_SHOWN_CHARS):
+    """``text`` escaped for a Plotly title, legend, hover or tick label (HTML entities): shown literally."""
+    return html.escape(_bounded(text, limit), quote=False).replace("\n", " ")

@@ -1,0 +1,139 @@
+"""Hostile inputs through the library and the command line: every one is refused with exit status 2 and one line."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from hostile_inputs import (
+    HOSTILE_STRINGS,
+    IMPOSSIBLE_CALIBRATIONS,
+    IMPOSSIBLE_MACHINES,
+    OVER_BUDGET,
+    REFUSED_REQUESTS,
+    calibration_text,
+    machine_text,
+)
+from markdown_it import MarkdownIt
+
+from collector_model.budget import MAX_VALUES, check_budget
+from collector_model.cli import main as cli
+from collector_model.errors import InputError
+from collector_model.identify.calibration import Calibration, with_overrides
+from collector_model.inputs.spec import MachineSpec
+from collector_model.safe_text import markdown_text, plotly_text
+
+#: CommonMark with tables, strike-through and bare-URL links, as Streamlit's renderer (GFM) has them.
+MARKDOWN = MarkdownIt("commonmark", {"linkify": True}).enable(["table", "strikethrough", "linkify"])
+
+
+def run_cli(args, capsys):
+    status = cli.main(args)
+    err = capsys.readouterr().err.strip().splitlines()
+    return status, err
+
+
+def test_the_default_calibration_and_machine_pass(cal):
+    assert Calibration.from_json(cal.to_json()) == cal
+    assert MachineSpec.from_toml() == MachineSpec.from_toml(machine_text(("rated_power_kw", "rated_power_kw")).encode())
+
+
+@pytest.mark.parametrize("name,change,key", IMPOSSIBLE_CALIBRATIONS, ids=[c[0] for c in IMPOSSIBLE_CALIBRATIONS])
+def test_impossible_calibration_is_refused_naming_the_key(name, change, key):
+    with pytest.raises(InputError) as info:
+        Calibration.from_json(calibration_text(change), "bad.json")
+    assert info.value.file == "bad.json"
+    assert key in str(info.value), str(info.value)
+
+
+@pytest.mark.parametrize("name,change,key", IMPOSSIBLE_CALIBRATIONS[:6], ids=[c[0] for c in IMPOSSIBLE_CALIBRATIONS[:6]])
+def test_impossible_calibration_on_the_command_line(name, change, key, tmp_path, capsys):
+    path = tmp_path / "bad.json"
+    path.write_text(calibration_text(change))
+    status, err = run_cli(["optimum", "--calibration", str(path), "--travel-speed", "0.5:0.5:1"], capsys)
+    assert status == 2 and len(err) == 1 and key in err[0], err
+
+
+def test_overrides_pass_the_same_plausibility_check(cal):
+    # each value is positive and each efficiency at most 1, but the scaled HST curve passes 1
+    with pytest.raises(InputError, match=r"hst.correction_factor.*reaches 1\.[0-9]"):
+        with_overrides(cal, hst_correction_factor=1.5)
+    assert with_overrides(cal, hst_correction_factor=1.1).hst.correction_factor == 1.1
+
+
+@pytest.mark.parametrize("name,replacement,key", IMPOSSIBLE_MACHINES, ids=[c[0] for c in IMPOSSIBLE_MACHINES])
+def test_impossible_machine_is_refused_naming_the_key(name, replacement, key, tmp_path, capsys):
+    text = machine_text(replacement)
+    with pytest.raises(InputError, match=re.escape(key)):
+        MachineSpec.from_toml(text.encode(), "m.toml")
+    path = tmp_path / "m.toml"
+    path.write_text(text)
+    status, err = run_cli(["map", "--machine", str(path), "--engine-speed", "1000:2600:800", "--displacement",
+                           "0:100:50"], capsys)
+    assert status == 2 and len(err) == 1 and key in err[0], err
+
+
+def test_budget_by_hand():
+    assert check_budget("x", "--n", 1000, 20, 3) == 60_000
+    assert check_budget("x", "--n", MAX_VALUES) == MAX_VALUES
+    with pytest.raises(InputError, match=r"x needs 20,000,001 points, more than the budget.*change --n"):
+        check_budget("x", "--n", MAX_VALUES + 1)
+    with pytest.raises(InputError, match=r"1,000 points x 20,001 draws"):
+        check_budget("x", "--n", 1000, 20_001)
+    for bad in (float("inf"), float("nan"), -1):
+        with pytest.raises(InputError):
+            check_budget("x", "--n", steps=bad)
+
+
+@pytest.mark.parametrize("name,args,pattern", OVER_BUDGET, ids=[c[0] for c in OVER_BUDGET])
+def test_over_budget_requests_are_refused_before_allocating(name, args, pattern, tmp_path, capsys):
+    (tmp_path / "a.toml").write_text('name = "a"\n')
+    status, err = run_cli([a.replace("{tmp}", str(tmp_path)) for a in args], capsys)
+    assert status == 2 and len(err) == 1 and re.search(pattern, err[0]), err
+
+
+@pytest.mark.parametrize("name,args,files,pattern", REFUSED_REQUESTS, ids=[c[0] for c in REFUSED_REQUESTS])
+def test_refused_requests_exit_2_with_one_line(name, args, files, pattern, tmp_path, capsys):
+    for file, text in files.items():
+        (tmp_path / file).write_text(text)
+    status, err = run_cli([a.replace("{tmp}", str(tmp_path)) for a in args], capsys)
+    assert status == 2 and len(err) == 1 and re.search(pattern, err[0]), err
+
+
+@pytest.mark.parametrize("seed", ["-1", "2.5", str(2**64)])
+def test_bad_seed_is_an_argument_error(seed, capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["validate", "--monte-carlo", "10", "--seed", seed])
+    assert info.value.code == 2
+    assert "--seed" in capsys.readouterr().err
+
+
+def test_an_unexpected_exception_is_one_line_and_exit_1(monkeypatch, capsys):
+    def broken(args):
+        raise KeyError("a defect")
+    monkeypatch.setattr(cli, "cmd_optimum", broken)
+    status, err = run_cli(["optimum", "--travel-speed", "0.5:0.5:1"], capsys)
+    assert status == 1 and len(err) == 1 and err[0].startswith("error: internal error (KeyError"), err
+
+
+def _rendered_markup(markdown):
+    html = MARKDOWN.render(markdown)
+    return re.findall(r"<(?!/?p>|br />)[a-z/][^>]*>", html)
+
+
+@pytest.mark.parametrize("text", HOSTILE_STRINGS)
+def test_hostile_text_renders_as_plain_text(text):
+    # markup to CommonMark, or to Streamlit alone (KaTeX, directives), or control characters
+    assert _rendered_markup(text) or re.search(r"[$\x00]|(?<!\w):[a-z]", text), "the corpus string should be markup"
+    shown = markdown_text(text)
+    assert _rendered_markup(shown) == [], MARKDOWN.render(shown)
+    assert not re.search(r"(?<!\\)\$|(?<![\\\w]):[a-z]", shown), shown  # no KaTeX delimiter nor directive left
+    assert not re.search(r"[\x00\u2028\u202e]", shown)
+    assert "<" not in plotly_text(text) and ">" not in plotly_text(text)
+
+
+def test_ordinary_messages_read_unchanged():
+    message = ("file 'field_tests.csv', column 'engine_speed_rpm', rows 2, 3: value -5 must be > 0 and <= 1 "
+               "(expected 0:100:5)")
+    assert markdown_text(message) == message
+    assert markdown_text("x" * 600).endswith("x...") and len(markdown_text("x" * 600)) == 503
