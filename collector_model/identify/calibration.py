@@ -10,10 +10,10 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.identify.plausibility import check_calibration
 from collector_model.inputs.datasets import Datasets, default_datasets
 from collector_model.inputs.documents import parse_json
 from collector_model.model import driving, engine, hydraulics
-from collector_model.plausibility import check_calibration
 
 SCHEMA_VERSION = 1
 
@@ -140,6 +140,8 @@ class Calibration:
             h = doc["hst"]
             values["hst"] = driving.HstEfficiencyCurve(tuple(h["displacement_ratio"]), tuple(h["reference_efficiency"]),
                                                        h["correction_factor"])
+            if not isinstance(doc["overridden"], list):
+                raise TypeError("overridden is not a list")
             values["overridden"] = tuple(doc["overridden"])
             if not isinstance(doc["provenance"], dict):
                 raise TypeError("provenance is not an object")

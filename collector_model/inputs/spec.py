@@ -11,8 +11,8 @@ import tomli_w
 from collector_model.errors import InputError, is_finite_number
 from collector_model.inputs.documents import parse_toml
 from collector_model.inputs.embedded import DATA_DIR
+from collector_model.inputs.plausibility import check_machine
 from collector_model.parameters import parameter, parameters
-from collector_model.plausibility import check_machine
 
 #: The study's machine, in ``DATA_DIR``.
 MACHINE_SPEC_FILE = "machine_spec.toml"
