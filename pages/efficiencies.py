@@ -29,7 +29,7 @@ c1.metric("Mean eta_h [-]" + (" (overridden)" if "hydraulic_efficiency" in cal.o
           f"{cal.hydraulic_efficiency:.4f}")
 c2.metric("Spread (1 std) [-]", f"{cal.hydraulic_efficiency_std:.4f}")
 c3.metric("Tests", len(report.hydraulic_tests))
-st.caption(f"eta_h: {cal.provenance.get('hydraulic_efficiency', 'n/a')}")
+st.caption(f"eta_h: {S.safe(cal.provenance.get('hydraulic_efficiency', 'n/a'))}")
 S.show_figure(plots.hydraulic_tests_figure(report.hydraulic_tests, cal.hydraulic_efficiency,
                                              cal.hydraulic_efficiency_std), "hydraulic")
 S.table(report.hydraulic_tests, "hydraulic_tests_efficiency.csv", "hydraulic")

@@ -33,7 +33,7 @@ c1.metric("Willans source", w.source or "n/a")
 c2.metric("Fuel fit R²", "n/a" if w.fit_r2 is None else f"{w.fit_r2:.4f}")
 c3.metric("Fuel fit RMS [kg/h]", "n/a" if w.fit_rms_kg_per_h is None else f"{w.fit_rms_kg_per_h:.4f}")
 c4.metric("Q_a(N) [kg/h]", f"{w.no_load.intercept_kg_per_h:.3f} + {w.no_load.slope_kg_per_h_per_krpm:.3f} N/1000")
-st.caption(f"Willans line: {cal.provenance.get('willans', 'n/a')}")
+st.caption(f"Willans line: {S.safe(cal.provenance.get('willans', 'n/a'))}")
 
 left, right = st.columns(2)
 with left:

@@ -183,7 +183,7 @@ def column_mapping(i, file):
                     if unit != AS_HEADER:
                         units[channel] = unit
         found = ", ".join(f"{c}: {u}" for c, u in auto_units.items() if u)
-        st.caption(f"Units found in the headers: {found or 'none'}. Columns left out are not read.")
+        st.caption(f"Units found in the headers: {S.safe(found or 'none')}. Columns left out are not read.")
     return column_map, units
 
 
@@ -276,9 +276,9 @@ st.caption(f"{len(table)} condition(s) from {len(loaded)} log(s): the field data
 S.table(table, "log_summary.csv", "log_summary", label="Download summary (CSV)")
 if result.unavailable:
     st.warning("Results these logs cannot give (their cells are empty; the summary cannot be the field dataset):\n"
-               + "\n".join(f"- **{k}**: {reason}" for k, reason in result.unavailable.items()))
+               + "\n".join(f"- **{k}**: {S.safe(reason)}" for k, reason in result.unavailable.items()))
 with st.expander(f"Notes ({len(result.notes)})"):
-    st.markdown("\n".join(f"- {note}" for note in result.notes) or "No notes.")
+    st.markdown("\n".join(f"- {S.safe(note)}" for note in result.notes) or "No notes.")
 
 summary_source = LW.summary_source([file for file, *_ in loaded])
 if LW.in_use(wb, result, summary_source):

@@ -38,7 +38,7 @@ if set_speed:
     try:
         droop = SW.fit_droop(wb.report)
     except InputError as exc:
-        st.warning(f"No governor droop: {exc}. The maps use the actual engine speed.")
+        st.warning(f"No governor droop: {S.safe(exc)}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
     speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0,

@@ -85,7 +85,7 @@ try:
         cv_fields, cv_pooled, cv_pairs = T.cached_cross_validation(wb.token, wb.willans_source,
                                                                    wb.hydraulic_engine_power, wb.datasets)
 except InputError as exc:
-    st.info(f"Cross-validation is not available on these data: {exc}")
+    st.info(f"Cross-validation is not available on these data: {S.safe(exc)}")
 else:
     S.show_figure(plots.crossval_figure(cv_pairs, cv_pooled), "crossval")
     st.subheader("Pooled over the held-out fields")
