@@ -137,3 +137,40 @@ def test_ordinary_messages_read_unchanged():
                "(expected 0:100:5)")
     assert markdown_text(message) == message
     assert markdown_text("x" * 600).endswith("x...") and len(markdown_text("x" * 600)) == 503
+
+
+def _figure_tags(fig):
+    """Plotly's HTML-like tags in every shown text of a figure, other than those the tool writes itself
+    (legend groups are identifiers, never shown)."""
+    import json
+
+    def texts(node, key=""):
+        if isinstance(node, dict):
+            for k, v in node.items():
+                yield from texts(v, k)
+        elif isinstance(node, list):
+            for v in node:
+                yield from texts(v, key)
+        elif isinstance(node, str) and key != "legendgroup":
+            yield node
+    return [t for s in texts(json.loads(fig.to_json())) for t in re.findall(r"<(?!br>|/?extra>|/?sub>|/?sup>)[a-z/][^>]*>", s)]
+
+
+HOSTILE_LABEL = "<a href='http://evil.example'>x</a><img src=x><b>b</b><span style='color:red'>s</span>"
+
+
+def test_user_text_in_figures_is_plain_text(cal, ds):
+    import pandas as pd
+
+    from collector_model import plots
+    from collector_model.dashboard import workbench
+
+    field = ds.field.assign(field=HOSTILE_LABEL)
+    figures = [plots.validation_figure(workbench.validation_result(cal, field))]
+    table = pd.DataFrame({"scenario": [HOSTILE_LABEL, HOSTILE_LABEL + "2"], "feasible": True, "engine_speed_rpm": 2000.0,
+                          "fuel_rate_kg_per_h": 3.0, "co2_kg_per_ha": 20.0, "travel_speed_m_per_s": 0.5,
+                          "fuel_l_per_ha": 7.0, "saving_pct": 0.0, "stall_risk": False})
+    figures.append(plots.scenario_comparison_figure(table))
+    for fig in figures:
+        assert "evil.example" in fig.to_json() or "evil" in fig.to_json()
+        assert _figure_tags(fig) == []

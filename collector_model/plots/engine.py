@@ -17,6 +17,7 @@ from collector_model.plots.common import (
     _speed_grid,
     _tag,
 )
+from collector_model.safe_text import plotly_text
 
 
 def no_load_figure(no_load, cal, source=""):
@@ -166,7 +167,7 @@ def willans_family_figure(cal, speeds_rpm=None, field=None):
 
 def hydraulic_tests_figure(tests, mean, std):
     """Net hydraulic efficiency of each hydraulic-only test with its mean and +-1 standard deviation."""
-    labels = [f"{i + 1}: {mode or 'test'} @ {n:.0f} rpm" for i, (mode, n) in enumerate(zip(
+    labels = [f"{i + 1}: {plotly_text(mode or 'test')} @ {n:.0f} rpm" for i, (mode, n) in enumerate(zip(
         tests["operating_mode"] if "operating_mode" in tests else [""] * len(tests), tests["engine_speed_rpm"],
         strict=True))]
     eta = tests["hydraulic_efficiency"].to_numpy(float)
@@ -202,13 +203,14 @@ def hst_figure(points, cal, source=""):
         sel = points[points["field"].astype(str) == f]
         cd = np.column_stack([sel["engine_speed_rpm"], sel["scaled_curve_efficiency"]])
         fig.add_trace(go.Scatter(
-            x=100 * sel["displacement_ratio"], y=sel["field_efficiency"], mode="markers", name=f"Field {f}",
+            x=100 * sel["displacement_ratio"], y=sel["field_efficiency"], mode="markers", name=f"Field {plotly_text(f)}",
             legendgroup=f, marker={"color": colour, "size": 8}, customdata=cd,
-            hovertemplate=f"field {f}<br>x = %{{x:.1f}} %<br>η_field = %{{y:.3f}}<br>N = %{{customdata[0]:.0f}} rpm"
+            hovertemplate=f"field {plotly_text(f)}<br>x = %{{x:.1f}} %<br>η_field = %{{y:.3f}}<br>N = %{{customdata[0]:.0f}} rpm"
                           "<br>scaled curve = %{customdata[1]:.3f}<extra></extra>"), row=1, col=1)
         fig.add_trace(go.Scatter(x=100 * sel["displacement_ratio"], y=sel["residual"], mode="markers", showlegend=False,
                                  legendgroup=f, marker={"color": colour, "size": 7},
-                                 hovertemplate=f"field {f}<br>x = %{{x:.1f}} %<br>residual = %{{y:.3f}}<extra></extra>"),
+                                 hovertemplate=f"field {plotly_text(f)}<br>x = %{{x:.1f}} %<br>residual = %{{y:.3f}}"
+                                               "<extra></extra>"),
                       row=2, col=1)
     fig.add_hline(y=0, line={"color": "black", "width": 1}, row=2, col=1)
     r2 = f"{cal.hst_fit_r2:.3f}" if cal.hst_fit_r2 is not None else "n/a"

@@ -11,6 +11,7 @@ from collector_model.plots.common import (
     FIELD_COLOURS,
     _finish,
 )
+from collector_model.safe_text import plotly_text
 
 LOG_PANELS = (
     ("engine_speed_rpm", ("engine_speed_rpm",), "Engine speed [rpm]", "N", ".0f"),
@@ -111,7 +112,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
                                  marker={"symbol": "square", "size": 14, "color": colour}))
     fig.update_xaxes(title_text="Time [s]", row=len(panels), col=1)
     tag = " (SYNTHETIC log)" if synthetic else ""
-    title = (f"{log.name}{tag}: {len(t)} samples at {log.sampling_rate_hz:.4g} Hz, {len(windows)} steady window(s)"
+    title = (f"{plotly_text(log.name)}{tag}: {len(t)} samples at {log.sampling_rate_hz:.4g} Hz, {len(windows)} steady window(s)"
              f"<br><sup>each trace min/max-decimated to at most {int(max_points)} points for display</sup>")
     stem = log.name.rsplit(".", 1)[0]
     return _finish(fig, title, f"log_{stem}_channels", height=170 * len(panels) + 190)
@@ -163,5 +164,5 @@ def log_duty_cycle_figure(result, name="", synthetic=False):
         totals += f", logged {result.measured_fuel_kg:.3f} kg" + (f" ({err:+.1f} %)" if err is not None else "")
     tag = " (SYNTHETIC log)" if synthetic else ""
     stem = name.rsplit(".", 1)[0] if name else "log"
-    return _finish(fig, f"Duty cycle along {name or 'the log'}{tag}: {totals} over {result.duration_s:.0f} s",
+    return _finish(fig, f"Duty cycle along {plotly_text(name or 'the log')}{tag}: {totals} over {result.duration_s:.0f} s",
                    f"log_duty_cycle_{stem}", height=600)

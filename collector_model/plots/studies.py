@@ -17,6 +17,7 @@ from collector_model.plots.common import (
     _finish,
 )
 from collector_model.plots.maps import _add_map_panel, _add_stall_overlay
+from collector_model.safe_text import plotly_text
 from collector_model.studies.analysis import MAP_AXES
 
 
@@ -39,7 +40,8 @@ def scenario_pair_figure(maps, quantity="fuel_rate", style="heatmap", show_stall
     axis = maps.request.axis
     _attr, qlabel, unit, _scale, _fmt = MAP_QUANTITIES[quantity]
     (sa, sb), (ra, rb), (oa, ob) = maps.scenarios, maps.results, maps.optimal
-    fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.1, subplot_titles=(f"A: {sa.name}", f"B: {sb.name}"))
+    fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.1,
+                        subplot_titles=(f"A: {plotly_text(sa.name)}", f"B: {plotly_text(sb.name)}"))
     shown = set()
     values = [_add_map_panel(fig, ra, oa, quantity, axis, 1, shown, style=style),
               _add_map_panel(fig, rb, ob, quantity, axis, 2, shown, style=style)]
@@ -77,10 +79,10 @@ def scenario_difference_figure(maps, quantity="fuel_rate", show_stall=True):
             continue
         oy = 100.0 * ok["displacement_ratio"] if axis == "displacement" else ok["travel_speed_m_per_s"]
         fig.add_trace(go.Scatter(x=ok["engine_speed_rpm"], y=oy, mode="lines", line={"color": colour, "width": 3, "dash": dash},
-                                 name=f"Fuel-optimal operation of {sc.name}",
+                                 name=f"Fuel-optimal operation of {plotly_text(sc.name)}",
                                  customdata=np.column_stack([ok["travel_speed_m_per_s"], ok["fuel_rate_kg_per_h"]]),
-                                 hovertemplate=f"{sc.name}<br>V = %{{customdata[0]:.3f}} m/s<br>N = %{{x:.0f}} rpm<br>"
-                                               "fuel = %{customdata[1]:.3f} kg/h<extra></extra>"))
+                                 hovertemplate=f"{plotly_text(sc.name)}<br>V = %{{customdata[0]:.3f}} m/s<br>"
+                                               "N = %{x:.0f} rpm<br>fuel = %{customdata[1]:.3f} kg/h<extra></extra>"))
     if show_stall:
         for res, sc, dash in ((ra, sa, "dot"), (rb, sb, "dash")):
             risk = np.asarray(res.feasible) & np.asarray(res.stall_risk)
@@ -90,10 +92,11 @@ def scenario_difference_figure(maps, quantity="fuel_rate", show_stall=True):
                 z=risk.T.astype(np.float32), x=x, y=y, showscale=False, hoverinfo="skip",
                 contours={"start": 0.5, "end": 0.5, "size": 1, "coloring": "lines"},
                 line={"color": STALL_COLOUR, "width": 2, "dash": dash}, colorscale=[[0, STALL_COLOUR], [1, STALL_COLOUR]],
-                name=f"Stall risk at relief pressure: {sc.name}", showlegend=True))
+                name=f"Stall risk at relief pressure: {plotly_text(sc.name)}", showlegend=True))
     fig.update_xaxes(title_text="Engine speed [rpm]", range=[float(x[0]), float(x[-1])])
     fig.update_yaxes(title_text=ylabel, range=[float(y[0]), float(y[-1])])
-    title = f"Difference {qlabel} [{unit}]: B ({sb.name}) - A ({sa.name}); blank where either is infeasible"
+    title = (f"Difference {qlabel} [{unit}]: B ({plotly_text(sb.name)}) - A ({plotly_text(sa.name)}); "
+             "blank where either is infeasible")
     return _finish(fig, title, f"scenario_difference_{quantity}", height=600)
 
 
@@ -112,16 +115,17 @@ def scenario_comparison_figure(table):
     for i, name in enumerate(names):
         sel = table[(table["scenario"] == name) & table["feasible"]]
         colour = SCENARIO_COLOURS[i % len(SCENARIO_COLOURS)]
+        shown = plotly_text(name)
         cd = np.column_stack([sel["engine_speed_rpm"], sel["fuel_rate_kg_per_h"], sel["co2_kg_per_ha"]])
         fig.add_trace(go.Scatter(
             x=sel["travel_speed_m_per_s"], y=sel["fuel_l_per_ha"], mode="lines+markers", line={"color": colour},
-            name=name, legendgroup=name, customdata=cd,
-            hovertemplate=f"{name}<br>V = %{{x:.3f}} m/s<br>%{{y:.2f}} L/ha<br>optimum N = %{{customdata[0]:.0f}} rpm<br>"
+            name=shown, legendgroup=name, customdata=cd,
+            hovertemplate=f"{shown}<br>V = %{{x:.3f}} m/s<br>%{{y:.2f}} L/ha<br>optimum N = %{{customdata[0]:.0f}} rpm<br>"
                           "fuel = %{customdata[1]:.3f} kg/h<br>CO2 = %{customdata[2]:.1f} kg/ha<extra></extra>"),
             row=1, col=1)
         fig.add_trace(go.Scatter(x=sel["travel_speed_m_per_s"], y=sel["saving_pct"], mode="lines+markers",
                                  line={"color": colour}, showlegend=False, legendgroup=name,
-                                 hovertemplate=f"{name}<br>V = %{{x:.3f}} m/s<br>saving = %{{y:+.2f}} %<extra></extra>"),
+                                 hovertemplate=f"{shown}<br>V = %{{x:.3f}} m/s<br>saving = %{{y:+.2f}} %<extra></extra>"),
                       row=2, col=1)
         risk = sel[sel["stall_risk"]] if "stall_risk" in sel else sel.iloc[:0]
         if len(risk):
@@ -133,7 +137,7 @@ def scenario_comparison_figure(table):
             stall_shown = True
     fig.add_hline(y=0, line={"color": "black", "width": 1}, row=2, col=1)
     fig.update_yaxes(title_text="Fuel per hectare [L/ha]", row=1, col=1)
-    fig.update_yaxes(title_text=f"Saving vs {names[0] if names else 'first'} [%]", row=2, col=1)
+    fig.update_yaxes(title_text=f"Saving vs {plotly_text(names[0]) if names else 'first'} [%]", row=2, col=1)
     fig.update_xaxes(title_text="Travel speed [m/s]", row=2, col=1)
     return _finish(fig, "Fuel per hectare at the fuel-optimal operating point", "scenario_comparison_fuel_per_hectare",
                    height=620)

@@ -13,6 +13,7 @@ from collector_model.plots.common import (
     _finish,
     _num,
 )
+from collector_model.safe_text import plotly_text
 
 _UNITS = {"hydraulic_power": "kW", "driving_power": "kW", "engine_power": "kW", "fuel_rate": "kg/h"}
 
@@ -76,9 +77,9 @@ def validation_figure(result, level=0.95):
             cd = np.column_stack([pairs["engine_speed_rpm"].to_numpy(float)[sel],
                                   pairs["travel_speed_m_per_s"].to_numpy(float)[sel], err])
             fig.add_trace(go.Scatter(
-                x=sim[sel], y=meas[sel], mode="markers", marker={"color": colour, "size": 8}, name=f"Field {f}",
+                x=sim[sel], y=meas[sel], mode="markers", marker={"color": colour, "size": 8}, name=f"Field {plotly_text(f)}",
                 legendgroup=f"field-{f}", showlegend=i == 0, customdata=cd,
-                hovertemplate=(f"field {f}<br>N = %{{customdata[0]:.0f}} rpm, V = %{{customdata[1]:.3f}} m/s<br>"
+                hovertemplate=(f"field {plotly_text(f)}<br>N = %{{customdata[0]:.0f}} rpm, V = %{{customdata[1]:.3f}} m/s<br>"
                                f"simulated = %{{x:.3f}} {unit}<br>measured = %{{y:.3f}} {unit}<br>"
                                "error = %{customdata[2]:+.1f} %<extra></extra>")), row=row, col=col)
         note = "" if line is not None else "<br>constant: no regression line"
@@ -112,7 +113,7 @@ def asabe_figure(table, metrics):
     for name, column, colour, symbol in series:
         m = by_model.get(name)
         label = name if m is None else f"{name}: R² = {_num(m.r2, '.3f')}, MAPE = {_num(m.mape_pct, '.1f')} %"
-        cd = np.column_stack([table["field"].astype(str), table["engine_speed_rpm"], table["engine_power_kw"]])
+        cd = np.column_stack([table["field"].astype(str).map(plotly_text), table["engine_speed_rpm"], table["engine_power_kw"]])
         fig.add_trace(go.Scatter(
             x=table[column], y=meas, mode="markers", marker={"color": colour, "size": 9, "symbol": symbol}, name=label,
             customdata=cd, hovertemplate=(f"{name}<br>field %{{customdata[0]}}, N = %{{customdata[1]:.0f}} rpm, "
@@ -144,8 +145,8 @@ def crossval_figure(pairs, pooled):
             sel = (pairs["held_out_field"].astype(str) == f).to_numpy()
             fig.add_trace(go.Scatter(
                 x=sim[sel], y=meas[sel], mode="markers", marker={"color": colour, "size": 8},
-                name=f"Field {f} (held out)", legendgroup=f"field-{f}", showlegend=i == 0,
-                hovertemplate=(f"field {f} held out<br>predicted = %{{x:.3f}} {unit}<br>measured = %{{y:.3f}} {unit}"
+                name=f"Field {plotly_text(f)} (held out)", legendgroup=f"field-{f}", showlegend=i == 0,
+                hovertemplate=(f"field {plotly_text(f)} held out<br>predicted = %{{x:.3f}} {unit}<br>measured = %{{y:.3f}} {unit}"
                                "<extra></extra>")), row=row, col=col)
         m = by_label.get(label)
         if m is not None:
