@@ -51,8 +51,9 @@ from collector_model.fieldlogs.settings import LogSettings
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.text import (
     NULL_VALUES,
+    checked_header,
     decode_text,
-    header_cells,
+    first_line,
     sniff_format,
     source_bytes,
     source_name,
@@ -119,15 +120,19 @@ class FieldLog:
 
 def _header(data, name):
     """Header cells, delimiter, decimal mark, and the byte offset where data rows start."""
-    sample = decode_text(data[:65536], name)  # empty / Excel / binary checks; text of the start
+    head = data[:65536]
+    if len(data) > len(head) and head.rfind(b"\n") > 0:
+        head = head[:head.rfind(b"\n") + 1]  # whole lines: a cut UTF-8 character is no encoding error
+    sample = decode_text(head, name)  # empty / Excel / binary checks; text of the start
     delimiter, decimal = sniff_format(sample)
-    end = data.find(b"\n", 0, 1 << 20)
+    lead = len(data) - len(data.lstrip(b" \t\r\n"))  # blank lines before the header
+    end = data.find(b"\n", lead, lead + (1 << 20))
     if end < 0:
-        if len(data) >= 1 << 20:
+        if len(data) - lead >= 1 << 20:
             raise InputError("the header line is too long to be a CSV header", file=name, row=0,
                              expected="one header row naming the columns")
         end = len(data)
-    header = header_cells(sample.splitlines()[0] if sample.strip() else "", delimiter)
+    header = checked_header(first_line(sample), delimiter, name)
     return header, delimiter, decimal, end + 1
 
 

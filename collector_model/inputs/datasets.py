@@ -21,7 +21,15 @@ from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
-from collector_model.inputs.text import NULL_VALUES, decode_text, header_cells, sniff_format, source_bytes, source_name
+from collector_model.inputs.text import (
+    NULL_VALUES,
+    checked_header,
+    decode_text,
+    first_line,
+    sniff_format,
+    source_bytes,
+    source_name,
+)
 from collector_model.inputs.units import check_fuel_density, column_units
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
@@ -192,13 +200,7 @@ def read_csv_text(source, name=None):
     name = source_name(source, name)
     text = decode_text(source_bytes(source), name)
     delimiter, decimal = sniff_format(text)
-    header_line = text.lstrip("\ufeff").splitlines()[0] if text.strip() else ""
-    if len(header_line) > 100_000:
-        raise InputError("the header line is too long to be a CSV header", file=name,
-                         expected="one header row naming the columns")
-    header = header_cells(header_line, delimiter)
-    if len(header) > 500:
-        raise InputError(f"the header names {len(header)} columns", file=name, expected="at most 500 columns")
+    header = checked_header(first_line(text), delimiter, name)  # the line pandas takes: blank lines are skipped
     seen, dupes = set(), []
     for h in header:
         key = normalise_header(h)

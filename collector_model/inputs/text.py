@@ -49,13 +49,54 @@ def decode_text(data, name):
     else:
         try:
             text = data.decode("utf-8-sig")
-        except UnicodeDecodeError:
+        except UnicodeDecodeError as exc:
+            if _UTF8_SEQUENCE.search(data):  # UTF-8 text with a byte of another encoding: Latin-1 would garble it
+                raise InputError(f"the file mixes text encodings: it is UTF-8 but byte {exc.start} "
+                                 f"(0x{data[exc.start]:02x}) is not", file=name,
+                                 expected="the whole file saved in one encoding (UTF-8)") from None
             text = data.decode("latin-1")
     sample = text[:65536]
     control = sum(ch < " " and ch not in "\r\n\t" for ch in sample)
     if "\x00" in sample or control > len(sample) / 100:
         raise InputError("the file is binary, not text", file=name, expected="a CSV text file")
+    nul = text.find("\x00")
+    if nul >= 0:
+        raise InputError(f"the file holds a NUL character (text offset {nul})", file=name,
+                         expected="a CSV text file without NUL characters")
     return text
+
+
+#: A multi-byte UTF-8 sequence: in a file that is not valid UTF-8, a sign of mixed encodings.
+_UTF8_SEQUENCE = re.compile(rb"[\xc2-\xdf][\x80-\xbf]|[\xe0-\xef][\x80-\xbf]{2}|[\xf0-\xf4][\x80-\xbf]{3}")
+#: Limits of a header, checked before any data row is read: line length, columns, characters per name.
+MAX_HEADER_CHARS = 100_000
+MAX_COLUMNS = 500
+MAX_NAME_CHARS = 200
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+
+
+def first_line(text):
+    """The first non-blank line of a CSV text, split at CR/LF only (U+2028 and other separators stay in the line,
+    as the CSV parsers read them)."""
+    for line in _LINE_BREAK.split(text[:MAX_HEADER_CHARS * 2].lstrip("\ufeff")):
+        if line.strip():
+            return line
+    return ""
+
+
+def checked_header(line, delimiter, name):
+    """Header cells of ``line``, refused when the line, the number of columns or a name is too long."""
+    if len(line) > MAX_HEADER_CHARS:
+        raise InputError("the header line is too long to be a CSV header", file=name, row=0,
+                         expected=f"one header row naming the columns, at most {MAX_HEADER_CHARS:,} characters")
+    header = header_cells(line, delimiter)
+    if len(header) > MAX_COLUMNS:
+        raise InputError(f"the header names {len(header)} columns", file=name, expected=f"at most {MAX_COLUMNS} columns")
+    long = next((h for h in header if len(h) > MAX_NAME_CHARS), None)
+    if long is not None:
+        raise InputError(f"a column name has {len(long)} characters ({long[:40]!r}...)", file=name,
+                         expected=f"column names of at most {MAX_NAME_CHARS} characters")
+    return header
 
 
 def utf8_bytes(data, limit=None):

@@ -191,6 +191,19 @@ MAP_RESPONSES = ("engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh")
 MAP_PREDICTORS = ("engine_speed_rpm", "travel_speed_m_per_s")
 
 
+def _estimable_terms(X):
+    """Which predictor columns a regression can estimate: those with spread that no earlier column and the
+    intercept already explain (on one displacement, travel speed is proportional to engine speed)."""
+    scaled = (X - X.mean(axis=0)) / np.maximum(np.abs(X).max(axis=0), 1e-300)
+    keep, kept = [], np.ones((X.shape[0], 1))
+    for j in range(X.shape[1]):
+        trial = np.column_stack([kept, scaled[:, j]])
+        ok = np.linalg.matrix_rank(trial, tol=1e-9 * np.sqrt(X.shape[0])) == trial.shape[1]
+        keep.append(bool(ok))
+        kept = trial if ok else kept
+    return np.array(keep, dtype=bool)
+
+
 def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDICTORS):
     """Regress each response on the predictors over the feasible points of a simulated map.
 
@@ -205,7 +218,9 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
     if ok.sum() < len(predictors) + 2:
         raise InfeasibleRequestError(f"the map has {int(ok.sum())} feasible points, too few for a regression",
                                      expected="a map with more feasible operating points")
-    X = np.column_stack([np.ravel(getattr(result, p))[ok] for p in predictors])
+    X_all = np.column_stack([np.ravel(getattr(result, p))[ok] for p in predictors])
+    estimable = _estimable_terms(X_all)
+    X = X_all[:, estimable]
     design = np.column_stack([np.ones(X.shape[0]), X])
     n, k = design.shape
     xtx_inv = np.linalg.pinv(design.T @ design)
@@ -225,9 +240,13 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
         r2 = 1 - ss_res / ss_tot if ss_tot > 0 else np.nan
         # a constant response has r2 = NaN: its F is undefined, not infinite
         f_stat = (r2 / (k - 1)) / ((1 - r2) / dof) if r2 < 1 else (np.inf if r2 >= 1 else np.nan)
-        for i, term in enumerate(("intercept", *predictors)):
-            coef_rows.append({"response": resp, "term": term, "coefficient": beta[i], "std_error": se[i],
-                              "standardised_beta": std_beta[i], "t": t[i], "p": p[i]})
+        used = iter(range(k))
+        for term, term_estimable in zip(("intercept", *predictors), (True, *estimable), strict=True):
+            i = next(used) if term_estimable else None
+            row = {"coefficient": np.nan, "std_error": np.nan, "standardised_beta": np.nan, "t": np.nan, "p": np.nan}
+            if i is not None:
+                row = {"coefficient": beta[i], "std_error": se[i], "standardised_beta": std_beta[i], "t": t[i], "p": p[i]}
+            coef_rows.append({"response": resp, "term": term, **row, "estimable": term_estimable})
         model_rows.append({"response": resp, "n": n, "r": np.sqrt(max(r2, 0)), "r2": r2,
                            "adjusted_r2": 1 - (1 - r2) * (n - 1) / dof, "F": f_stat,
                            "p_F": stats.f.sf(f_stat, k - 1, dof)})

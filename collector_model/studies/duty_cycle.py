@@ -111,7 +111,13 @@ def evaluate_segments(segments, calibration, scenario=None):
     if missing:
         raise InputError(f"duty-cycle segments lack {', '.join(missing)}", expected=", ".join(SEGMENT_COLUMNS))
     seg = segments.reset_index(drop=True)
+    if seg.empty:
+        raise InputError("the segment table has no rows", expected="one row per segment below the header")
     for c in (*SEGMENT_COLUMNS, *(["pump_pressure_bar"] if "pump_pressure_bar" in seg else [])):
+        booleans = seg[c].map(lambda v: isinstance(v, (bool, np.bool_))).to_numpy(bool)
+        if booleans.any():  # pandas reads True as 1: a 1 rpm segment nobody meant
+            raise InputError("a true/false cell in a numeric column", column=c, row=(np.flatnonzero(booleans) + 1).tolist(),
+                             expected=f"{c} as a number")
         values = pd.to_numeric(seg[c], errors="coerce").to_numpy(float)
         bad = ~np.isfinite(values) | (values < 0) | ((values == 0) & (c != "travel_speed_m_per_s"))
         if bad.any():

@@ -1,0 +1,91 @@
+"""Encoding and structure of uploaded tables: mixed encodings, NUL and line separators, blank leading lines,
+oversized headers, header-only and boolean segment tables, and regressions on terms without spread."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from bad_inputs import FIELD, HEADER
+
+from collector_model.cli import main as cli
+from collector_model.errors import InputError
+from collector_model.fieldlogs import read_log
+from collector_model.inputs import datasets
+from collector_model.studies import analysis
+
+BODY = FIELD.split("\n", 1)[1]
+
+#: (name, bytes of a field table, pattern of the refusal)
+BAD_TABLES = [
+    ("utf8-with-one-latin1-byte", FIELD.replace("\nB,", "\nB\u00e9,", 1).encode().replace(b"\nA,", b"\nA\xe9,", 1),
+     r"mixes text encodings: it is UTF-8 but byte \d+ \(0xe9\)"),
+    ("nul-after-64-kib", (FIELD + "\n" * 70_000 + "A\x00,1\n").encode(), r"NUL character \(text offset \d+\)"),
+    ("blank-line-then-duplicated-header", ("\n\n" + HEADER + ",field\n" + BODY).encode(), r"duplicated column.*field"),
+    ("blank-line-then-600-columns", ("\n" + ",".join(f"c{i}" for i in range(600)) + "\n1\n").encode(), r"600 columns"),
+    ("blank-line-then-long-name", ("\n" + HEADER + "," + "x" * 300 + "\n" + BODY).encode(), r"300 characters"),
+    ("blank-lines-then-long-header", ("\n\n" + "x" * 150_000 + "\n1\n").encode(), r"header line is too long"),
+    ("header-only", (HEADER + "\n").encode(), r"0 data row"),
+]
+
+
+@pytest.mark.parametrize("name,content,pattern", BAD_TABLES, ids=[c[0] for c in BAD_TABLES])
+def test_bad_table_is_refused(name, content, pattern, tmp_path, capsys):
+    with pytest.raises(InputError, match=pattern):
+        datasets.LOADERS["field"](content, name=f"{name}.csv")
+    path = tmp_path / f"{name}.csv"
+    path.write_bytes(content)
+    assert cli.main(["calibrate", "--field", str(path), "--out", str(tmp_path / "c.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"{name}.csv" in err[0], err
+
+
+def test_line_separator_in_the_header_keeps_every_row_and_column():
+    reference = datasets.LOADERS["field"](FIELD.encode(), name="f.csv")
+    with_separator = datasets.LOADERS["field"](FIELD.replace(HEADER, HEADER + "\u2028", 1).encode(), name="f.csv")
+    assert with_separator.shape == reference.shape
+    assert list(with_separator.columns) == list(reference.columns)
+
+
+def test_blank_leading_lines_in_a_log_are_skipped():
+    rows = "".join(f"{i / 100:.2f},{2000 + i % 3}\n" for i in range(200))
+    plain = read_log(("time_s,engine_speed_rpm\n" + rows).encode(), name="log.csv")
+    padded = read_log(("\n\n  \ntime_s,engine_speed_rpm\n" + rows).encode(), name="log.csv")
+    assert len(padded.data) == len(plain.data) == 200
+    assert padded.sampling_rate_hz == pytest.approx(100.0)
+
+
+@pytest.mark.parametrize("content,pattern", [
+    ("engine_speed_rpm,travel_speed_m_per_s,duration_s\n", r"segment table has no rows"),
+    ("engine_speed_rpm,travel_speed_m_per_s,duration_s\nTrue,0.5,10\nTrue,0.4,10\n", r"true/false cell"),
+    ("engine_speed_rpm,travel_speed_m_per_s,duration_s\n2000,0.5,10\n2000,0.5,False\n", r"duration_s"),
+])
+def test_bad_segment_table_is_refused(content, pattern, tmp_path, capsys):
+    path = tmp_path / "seg.csv"
+    path.write_text(content)
+    assert cli.main(["duty-cycle", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(pattern, err[0]), err
+
+
+def test_regression_without_spread_reports_the_term_as_not_estimable(cal):
+    # one displacement: travel speed is proportional to engine speed, so only one of them can be estimated
+    one_displacement = analysis.map_regression_summary(analysis.simulate_map(np.arange(1000, 2601, 100.0), [0.5], cal))
+    coefs = one_displacement.coefficients.set_index(["response", "term"])
+    row = coefs.loc[("fuel_rate_kg_per_h", "travel_speed_m_per_s")]
+    assert not row["estimable"] and np.isnan(row["t"]) and np.isnan(row["p"])
+    assert coefs.loc[("fuel_rate_kg_per_h", "engine_speed_rpm"), "estimable"]
+    one_speed = analysis.map_regression_summary(analysis.simulate_map([2000.0], np.linspace(0, 1, 11), cal))
+    coefs = one_speed.coefficients.set_index(["response", "term"])
+    assert not coefs.loc[("fuel_rate_kg_per_h", "engine_speed_rpm"), "estimable"]
+    assert np.isnan(coefs.loc[("fuel_rate_kg_per_h", "engine_speed_rpm"), "t"])
+    # the full map estimates both, with the same coefficients as numpy's least squares
+    full = analysis.simulate_map(np.arange(1000, 2601, 200.0), np.linspace(0.1, 1, 10), cal)
+    summary = analysis.map_regression_summary(full).coefficients
+    fuel = summary[summary["response"] == "fuel_rate_kg_per_h"]
+    ok = np.ravel(full.feasible)
+    design = np.column_stack([np.ones(ok.sum()), np.ravel(full.engine_speed_rpm)[ok], np.ravel(full.travel_speed_m_per_s)[ok]])
+    expected = np.linalg.lstsq(design, np.ravel(full.fuel_rate_kg_per_h)[ok], rcond=None)[0]
+    assert fuel["estimable"].all()
+    np.testing.assert_allclose(fuel["coefficient"], expected, rtol=1e-8)
