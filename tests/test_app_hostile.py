@@ -86,3 +86,11 @@ def test_error_boundary_keeps_the_sidebar_and_reset_working():
     reset.click().run()
     assert not at.exception
     assert state(at).calibration == good.calibration
+
+
+def test_table_in_the_wrong_slot_is_named_on_the_data_page():
+    at = open_page(new_app(), "data")
+    before = state(at)
+    errors = upload(at, "upload_no_load", "field.csv", FIELD.encode())
+    assert any("file 'field.csv'" in e and "looks like a table of field condition summaries" in e for e in errors), errors
+    assert state(at).token == before.token

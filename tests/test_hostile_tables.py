@@ -89,3 +89,28 @@ def test_regression_without_spread_reports_the_term_as_not_estimable(cal):
     expected = np.linalg.lstsq(design, np.ravel(full.fuel_rate_kg_per_h)[ok], rcond=None)[0]
     assert fuel["estimable"].all()
     np.testing.assert_allclose(fuel["coefficient"], expected, rtol=1e-8)
+
+
+WRONG_SLOTS = [  # (file in data/, slot it is uploaded into, the title the refusal names)
+    ("field_tests.csv", "no_load", "field condition summaries"),
+    ("field_tests.csv", "hydraulic", "field condition summaries"),
+    ("hydraulic_tests.csv", "no_load", "hydraulic-only stationary tests"),
+    ("engine_full_load_reconstructed.csv", "no_load", "engine full-load curve"),
+    ("hst_reference_efficiency_reconstructed.csv", "field", "hst reference efficiency curve"),
+    ("no_load_fuel_reconstructed.csv", "hst_reference", "no-load fuel samples"),
+]
+
+
+@pytest.mark.parametrize("file,slot,title", WRONG_SLOTS, ids=[f"{f}-as-{s}" for f, s, _ in WRONG_SLOTS])
+def test_table_in_the_wrong_slot_is_recognised(file, slot, title):
+    from collector_model.inputs.spec import DATA_DIR
+
+    with pytest.raises(InputError, match=f"this looks like a table of {title}"):
+        datasets.LOADERS[slot]((DATA_DIR / file).read_bytes(), name=file)
+
+
+def test_every_default_table_is_taken_in_its_own_slot():
+    from collector_model.inputs.spec import DATA_DIR
+
+    for key, dtype in datasets.DATASET_TYPES.items():
+        assert len(datasets.LOADERS[key]((DATA_DIR / dtype.default_file).read_bytes(), name="x.csv")) > 0

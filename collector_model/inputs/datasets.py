@@ -192,6 +192,25 @@ HST_REFERENCE = DatasetType(
 DATASET_TYPES = {t.key: t for t in (FIELD_TESTS, HYDRAULIC_TESTS, NO_LOAD_FUEL, FULL_LOAD_CURVE, HST_REFERENCE)}
 
 
+def _required(dtype):
+    return [c.name for c in dtype.columns if c.required]
+
+
+def looks_like(headers, dtype):
+    """The other dataset type ``headers`` belong to, or None: one whose required columns are all there, with at
+    least two more of its columns that ``dtype`` does not know (a field table has every column no-load samples
+    need, and pressures, flows and torques besides). The type with most such columns wins."""
+    known = set(match_columns(headers, dtype))
+    best, best_extra = None, 1
+    for other in DATASET_TYPES.values():
+        found = set(match_columns(headers, other))
+        extra = len(found - known - {c.name for c in dtype.columns})
+        complete = set(_required(other)) <= found and all(any(g in found for g in group) for group in other.one_of)
+        if other.key != dtype.key and complete and extra > best_extra:
+            best, best_extra = other, extra
+    return best
+
+
 def read_csv_text(source, name=None):
     """Read a CSV file, path, bytes or file object into a DataFrame of raw cells.
 
@@ -292,6 +311,10 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
                              expected=f"one of {', '.join(map(str, frame.columns))}")
         mapping[canonical] = header
     missing = [c.name for c in dtype.columns if c.required and c.name not in mapping]
+    other = looks_like(frame.columns, dtype)
+    if other is not None:
+        raise InputError(f"this looks like a table of {other.title.lower()} (it has {', '.join(_required(other))}), "
+                         f"not of {dtype.title.lower()}", file=name, expected=f"it uploaded as the {other.title.lower()}")
     if missing:
         raise InputError(f"missing required column(s) {', '.join(missing)}", file=name,
                          expected=f"a header naming {', '.join(missing)}; found {', '.join(map(str, frame.columns))}")
