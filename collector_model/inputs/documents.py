@@ -30,27 +30,23 @@ def _text(raw, name, expected):
     return raw
 
 
-def parse_json(raw, name, expected):
-    """The document of JSON text or bytes; ``expected`` describes a valid file in the error."""
+def _parse(raw, name, expected, loads, syntax_error, kind):
     text = _text(raw, name, expected)
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"not valid JSON ({exc})", file=name, expected=expected) from None
+        return loads(text)
+    except syntax_error as exc:
+        raise InputError(f"not valid {kind} ({exc})", file=name, expected=expected) from None
     except ValueError as exc:  # an integer of more than 4,300 digits
-        raise InputError(f"not readable JSON ({str(exc).split(';')[0]})", file=name, expected=expected) from None
+        raise InputError(f"not readable {kind} ({str(exc).split(';')[0]})", file=name, expected=expected) from None
     except RecursionError:
-        raise InputError("the JSON is nested too deeply", file=name, expected=expected) from None
+        raise InputError(f"the {kind} is nested too deeply", file=name, expected=expected) from None
+
+
+def parse_json(raw, name, expected):
+    """The document of JSON text or bytes; ``expected`` describes a valid file in the error."""
+    return _parse(raw, name, expected, json.loads, json.JSONDecodeError, "JSON")
 
 
 def parse_toml(raw, name, expected):
     """The document of TOML text or bytes; ``expected`` describes a valid file in the error."""
-    text = _text(raw, name, expected)
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"not valid TOML ({exc})", file=name, expected=expected) from None
-    except ValueError as exc:
-        raise InputError(f"not readable TOML ({str(exc).split(';')[0]})", file=name, expected=expected) from None
-    except RecursionError:
-        raise InputError("the TOML is nested too deeply", file=name, expected=expected) from None
+    return _parse(raw, name, expected, tomllib.loads, tomllib.TOMLDecodeError, "TOML")
