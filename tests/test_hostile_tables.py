@@ -114,3 +114,12 @@ def test_every_default_table_is_taken_in_its_own_slot():
 
     for key, dtype in datasets.DATASET_TYPES.items():
         assert len(datasets.LOADERS[key]((DATA_DIR / dtype.default_file).read_bytes(), name="x.csv")) > 0
+
+
+def test_time_in_milliseconds_labelled_seconds_is_flagged():
+    rows = "".join(f"{i * 3.333:.3f},{2000 + i % 3}\n" for i in range(300))  # 300 Hz written in ms
+    log = read_log(("time_s,engine_speed_rpm\n" + rows).encode(), name="ms.csv")
+    assert any("in milliseconds" in n and "time_s" in n for n in log.notes), log.notes
+    seconds = read_log(("time_s,engine_speed_rpm\n" + "".join(f"{i / 300:.6f},2000\n" for i in range(300))).encode(),
+                       name="s.csv")
+    assert not any("milliseconds" in n for n in seconds.notes)

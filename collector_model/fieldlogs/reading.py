@@ -118,6 +118,10 @@ class FieldLog:
         return float(t[-1] - t[0])
 
 
+#: Below this sampling rate [Hz] a log's time is probably not in the unit its header says (ms read as s).
+MIN_LOGGER_RATE_HZ = 1.0
+
+
 def _header(data, name):
     """Header cells, delimiter, decimal mark, and the byte offset where data rows start."""
     head = data[:65536]
@@ -548,6 +552,9 @@ def _check_time(frame, s, name, time_header):
     regular[gap_idx] = False
     step = float(np.mean(dt[regular]))  # equals the median for even sampling; exact for rounded time stamps
     rate = 1.0 / step
+    if rate < MIN_LOGGER_RATE_HZ:
+        notes.append(f"the time step is {step:.4g} s ({rate:.4g} Hz), long for a data logger: if the time column "
+                     f"'{time_header}' is in milliseconds, name it time_ms (or choose its unit)")
     if not rate <= MAX_SAMPLING_RATE_HZ:
         raise InputError(f"the sampling rate is {rate:.4g} Hz (median time step {step:.4g} s)", file=name, column="time_s",
                          expected=f"at most {MAX_SAMPLING_RATE_HZ:,.0f} Hz: average the log to a lower rate, or check "
