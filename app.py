@@ -8,6 +8,7 @@ from pathlib import Path
 
 import streamlit as st
 
+from pages._projects import project_sidebar, require_password, sync_with_url
 from pages._shared import ensure_state, error_boundary, routed, sidebar_status
 
 # A local favicon: a material-icon one would be fetched from a font server, which offline sites cannot reach.
@@ -42,9 +43,13 @@ def discover_pages():
     return pages
 
 
+require_password()
+sync_with_url()
 ensure_state()
 navigation = st.navigation(discover_pages())
 with st.sidebar, error_boundary("sidebar"):
     sidebar_status()
+with st.sidebar, error_boundary("projects"):
+    project_sidebar()
 with routed(), error_boundary("page"):
     navigation.run()

@@ -12,10 +12,11 @@ from pathlib import Path
 import streamlit as st
 
 from collector_model import export, plots
+from collector_model.dashboard import reporting, workbench
 from collector_model.dashboard import study_workbench as SW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
+from collector_model.identify.machine import machine_mismatch
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.model.simulation import Scenario
 from collector_model.safe_text import markdown_text as safe
@@ -85,13 +86,20 @@ def get_workbench() -> workbench.Workbench:
     return st.session_state[STATE_KEY]
 
 
-def set_workbench(wb):
+def set_workbench(wb, save=True, **record):
+    """Put a new state in use and, with ``save``, save it in the session's project (``record``: the upload or
+    log summary it came from, see :func:`pages._projects.persist`)."""
     st.session_state[STATE_KEY] = wb
+    if save:
+        from pages import _projects  # imports this module
+
+        _projects.persist(**record)
 
 
-def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged."):
+def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged.", **record):
     """Run ``action()`` (returning a new Workbench) under a spinner; on InputError show it and keep the state,
-    else put the new state in use, queue ``success`` (text, or a function of the new state) and rerun."""
+    else put the new state in use (saved, with ``record``), queue ``success`` (text, or a function of the new
+    state) and rerun."""
     try:
         with st.spinner(working):
             new = action()
@@ -99,7 +107,7 @@ def apply_action(action, working, success, unchanged="The data and calibration i
         show_error(exc)
         st.caption(unchanged)
         return
-    set_workbench(new)
+    set_workbench(new, **record)
     flash(success(new) if callable(success) else success)
     st.rerun()
 
@@ -145,6 +153,16 @@ def sidebar_status():
                        f"hydraulic engine power: {wb.hydraulic_engine_power})")
         if wb.calibration.overridden:
             st.warning("Overridden by hand: " + safe(", ".join(wb.calibration.overridden)))
+        if wb.pending:
+            st.warning("Staged uploads are not in use yet (see the Data page).")
+        borrowed = wb.datasets.borrowed_tables()
+        if borrowed:
+            st.caption("Still the study's defaults with this machine: " + safe(", ".join(borrowed)))
+        mismatch = machine_mismatch(wb.calibration, wb.datasets.machine)
+        if mismatch:
+            st.warning(safe(mismatch.split(" (")[0]) + ": see the Calibration page.")
+        st.caption(f"Calibration digest `{reporting.calibration_digest(wb.calibration)}`: downloads carry it in "
+                   "their file names, figures in their captions.")
 
 
 def scenario_number(container, name, value=None, **kwargs):
@@ -161,6 +179,11 @@ def scenario_number(container, name, value=None, **kwargs):
 # ---------------------------------------------------------------------------------------------
 
 
+def provenance():
+    """Provenance (datasets, calibration digest, today) of everything the page shows."""
+    return reporting.workbench_provenance(get_workbench())
+
+
 @functools.lru_cache(maxsize=32)
 def _png_from_json(fig_json, scale):
     return export.figure_png_bytes(json.loads(fig_json), scale=scale)
@@ -175,25 +198,35 @@ def png_button(fig, key):
     name = export.safe_filename(plots.export_name(fig)) + ".png"
     st.download_button("Download PNG", data=lambda: _png_from_json(fig.to_json(), export.PNG_SCALE), file_name=name,
                        mime="image/png", key=f"png_{key}", on_click="ignore", icon=":material/image:",
-                       help=f"High-resolution PNG ({export.PNG_SCALE}x) rendered on the server")
+                       help=f"High-resolution PNG ({export.PNG_SCALE}x) rendered on the server, captioned with "
+                            "the data, the calibration and the date")
 
 
 def show_figure(fig, key):
-    """A figure with modebar PNG export and a server-side PNG download button."""
+    """A figure captioned with its provenance, with modebar PNG export and a server-side PNG download button.
+
+    The caption is part of the figure, so a PNG saved either way says where it came from.
+    """
+    fig = plots.captioned(fig, provenance().caption)
     st.plotly_chart(fig, config=plots.plotly_config(fig), key=f"fig_{key}", width="stretch")
     png_button(fig, key)
 
 
 def csv_button(df, file_name, key, label="Download CSV"):
-    """Download a table as CSV (formula injection neutralised); ``df`` may be a callable for large tables."""
+    """Download a table as CSV (formula injection neutralised); ``df`` may be a callable for large tables.
+
+    The file keeps a plain one-line header; its name carries the calibration digest and the date
+    (the datasets are named in the sidebar and in every figure's caption).
+    """
     data = (lambda: export.csv_bytes(df())) if callable(df) else export.csv_bytes(df)
-    st.download_button(label, data=data, file_name=export.safe_filename(file_name), mime="text/csv",
-                       key=f"csv_{key}", on_click="ignore", icon=":material/download:")
+    prov = provenance()
+    st.download_button(label, data=data, file_name=export.safe_filename(prov.file_name(file_name)), mime="text/csv",
+                       key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {prov.caption}")
 
 
-def table(df, file_name, key, label="Download CSV", **kwargs):
-    """A table with its CSV download below."""
-    st.dataframe(df, hide_index=True, **kwargs)
+def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
+    """A table with its CSV download below; ``na_rep`` shows missing numbers as that text (the CSV keeps them blank)."""
+    st.dataframe(df if na_rep is None else reporting.display_frame(df, na_rep), hide_index=True, **kwargs)
     csv_button(df, file_name, key, label)
 
 
@@ -219,7 +252,7 @@ def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style):
+                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
                          pump_pressure_bar, sprocket_torque_nm)
-    return plots.map_figure(bundle, quantity, style)
+    return plots.map_figure(bundle, quantity, style, shared_scale)

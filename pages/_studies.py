@@ -33,11 +33,22 @@ def scenarios():
 
 
 def set_scenarios(items):
+    from pages import _projects  # imports this module's helpers
+
     st.session_state[SCENARIOS_KEY] = tuple(items)
+    _projects.persist()
 
 
 def scenario_by_name(name):
-    return next((s for s in scenarios() if s.name == name), scenarios()[0])
+    """The session's scenario of that name, else the example scenario of that name, else the first."""
+    return next((s for s in (*scenarios(), *SW.example_scenarios()) if s.name == name), scenarios()[0])
+
+
+def pair_names():
+    """Names offered for a map-against-map pair: the session's scenarios, then the examples not among them
+    (so that the default pair compares two different machines even before the user adds one)."""
+    names = SW.scenario_names(scenarios())
+    return names + [s.name for s in SW.example_scenarios() if s.name not in names]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -47,9 +58,9 @@ def scenario_by_name(name):
 
 @st.cache_data(show_spinner=False, max_entries=16)
 def cached_comparison(cal_json, scenario_keys, travel, engine_speed_range_rpm, engine_speed_step_rpm):
-    """Comparison table of scenarios (TOML texts) at travel speeds ``(start, stop, step)`` [m/s]."""
+    """Comparison table of scenarios (TOML texts) at the travel speeds ``travel`` (a tuple) [m/s]."""
     items = [SW.scenario_from_key(k) for k in scenario_keys]
-    return SW.comparison_table(Calibration.from_json(cal_json), items, SW.travel_speeds(*travel),
+    return SW.comparison_table(Calibration.from_json(cal_json), items, list(travel),
                                tuple(engine_speed_range_rpm), float(engine_speed_step_rpm))
 
 
@@ -64,10 +75,10 @@ def cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, s
 
 @st.cache_data(show_spinner=False, max_entries=16)
 def cached_scenario_figures(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
-                            optimal_speed_range_rpm, quantity, style, show_stall):
+                            optimal_speed_range_rpm, quantity, style, show_stall, shared_scale=False):
     maps = cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
                                 optimal_speed_range_rpm)
-    return (plots.scenario_pair_figure(maps, quantity, style, show_stall),
+    return (plots.scenario_pair_figure(maps, quantity, style, show_stall, shared_scale),
             plots.scenario_difference_figure(maps, quantity, show_stall))
 
 
@@ -94,10 +105,11 @@ def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, sec
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_set_speed_map_figure(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
-                                optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, quantity, style):
+                                optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, quantity, style,
+                                shared_scale=False):
     bundle = cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
                                    optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm)
-    return plots.map_figure(bundle, quantity, style)
+    return plots.map_figure(bundle, quantity, style, shared_scale)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -7,14 +7,17 @@ from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_FUEL_DENSITY_KG_PER_L, UNIT_CHOICES, template_csv
 from pages import _shared as S
+from pages._projects import Upload
 
 NOT_IN_FILE = "(not in the file)"
 
 S.page_header(
     "Data",
     "Each table is read from CSV (comma, semicolon or tab separated; decimal comma accepted), its columns matched "
-    "to the model's names and converted to canonical units. A valid upload recalibrates the model; a file with "
-    "a problem is refused with the file, column and row named, and the data in use stays as it was.",
+    "to the model's names and converted to canonical units. Uploads are staged: the machine specification and "
+    "the tables are read together, against the machine, and the model is recalibrated as soon as the set is "
+    "consistent, whatever the order of the uploads. A file with a problem is refused with the file, column and "
+    "row named, and the data in use stays as it was.",
 )
 
 
@@ -88,10 +91,11 @@ def upload_section(key, dtype):
             st.session_state[attempt_key] = {"signature": signature, "error": str(exc)}
         else:
             st.session_state[attempt_key] = {"signature": signature, "error": None}
-            S.set_workbench(new)
+            S.set_workbench(new, upload=Upload(key, new.datasets.sources[key], data, mapping, units, density))
             kept = new.calibration.overridden
-            S.flash(f"{S.safe(name)} is now the {dtype.title.lower()}; the model was recalibrated"
-                    + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))
+            if not new.pending:
+                S.flash(f"{S.safe(name)} is now the {dtype.title.lower()}; the model was recalibrated"
+                        + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))
             st.rerun()
     attempt = st.session_state[attempt_key]
     if attempt["error"]:
@@ -99,9 +103,32 @@ def upload_section(key, dtype):
         st.caption("The data and calibration in use are unchanged.")
     elif S.get_workbench().datasets.sources.get(key) == preview.name:
         st.success(f"{S.safe(preview.name)} is in use.")
+    elif getattr(S.get_workbench().uploads.get(key), "name", None) == preview.name:
+        st.info(f"{S.safe(preview.name)} is staged: it is used once the set of uploads is consistent (see above).")
     else:
         st.info(f"{S.safe(preview.name)} is not in use any more (another table was put in its place). "
                 "Remove it and upload it again to use it.")
+
+
+def machine_form(wb):
+    current = wb.datasets.machine
+    with st.form("machine_form"):
+        st.caption("Every constant the model reads, with its unit and bounds; optional ones may stay empty (the "
+                   "study's default or the full-load curve is used, and labelled so).")
+        cols = st.columns(3)
+        values = {}
+        for i, (name, label, lo, hi, required, help_text) in enumerate(workbench.machine_fields()):
+            value = getattr(current, name)
+            values[name] = cols[i % 3].number_input(label + ("" if required else " (optional)"), min_value=lo,
+                                                    max_value=hi, value=value, format="%.4g", key=f"machine_{name}",
+                                                    help=help_text)
+        submitted = st.form_submit_button("Use this specification", type="primary", icon=":material/check:")
+    if submitted:
+        S.apply_action(lambda: workbench.apply_machine_values(S.get_workbench(), values),
+                       "Reading the specification against the tables...",
+                       lambda new: "The edited specification is staged: see above." if new.pending
+                       else "The edited specification is in use; the model was recalibrated.",
+                       "The machine and calibration in use are unchanged.")
 
 
 def machine_section(wb):
@@ -119,16 +146,31 @@ def machine_section(wb):
                   disabled=source.startswith("default:"), icon=":material/restore:")
     with left:
         S.table(workbench.machine_table(wb.datasets.machine), "machine_in_use.csv", "machine_table")
+    with st.expander("Edit the specification"):
+        machine_form(wb)
     uploaded = st.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
-    if uploaded is None or S.get_workbench().datasets.sources.get("machine") == uploaded.name:
+    staged = getattr(S.get_workbench().uploads.get("machine"), "name", None)
+    if uploaded is None or uploaded.name in (staged, S.get_workbench().datasets.sources.get("machine")):
         return
     S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), uploaded.getvalue(), uploaded.name),
                    "Reading the specification and recalibrating the model...",
                    f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
-                   "The machine and calibration in use are unchanged.")
+                   "The machine and calibration in use are unchanged.",
+                   upload=Upload("machine", uploaded.name, uploaded.getvalue()))
 
 
 wb = S.get_workbench()
+if wb.pending:
+    st.error(f"Staged uploads not in use yet: {wb.pending}")
+    st.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
+               "the one named); the model is recalibrated as soon as the set is consistent.")
+    if st.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
+        S.set_workbench(workbench.discard_pending(wb))
+        st.rerun()
+borrowed = wb.datasets.borrowed_tables()
+if borrowed:
+    st.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
+               + ", ".join(borrowed) + ". Upload this machine's to replace them.", icon=":material/warning:")
 tabs = st.tabs([*(t.title for t in DATASET_TYPES.values()), "Machine specification"])
 with tabs[-1]:
     machine_section(wb)
@@ -147,7 +189,7 @@ for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
                       disabled=source.startswith("default:"), icon=":material/restore:")
         with left:
             with st.expander("Expected columns"):
-                st.dataframe(schema_frame(dtype), hide_index=True)
+                st.table(schema_frame(dtype).set_index("column"))  # a static table wraps long synonym lists
         S.table(getattr(wb.datasets, key), f"{key}_in_use.csv", f"current_{key}", label="Download table in use (CSV)",
                 height=260)
         upload_section(key, dtype)

@@ -5,6 +5,7 @@ import streamlit as st
 from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
+from pages import _projects as P
 from pages import _shared as S
 from pages import _studies as T
 
@@ -23,8 +24,9 @@ name = st.selectbox("Scenario", names, index=0, key="duty_scenario",
 scenario = T.scenario_by_name(name)
 
 st.subheader("Segments")
+DEFAULT_SEGMENTS = SW.default_segments(wb.calibration)
 edited = st.data_editor(
-    SW.default_segments(wb.calibration), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
+    P.duty_segments(DEFAULT_SEGMENTS), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
     column_config={
         "segment": st.column_config.TextColumn("segment", help="A label for the segment (optional)"),
         "engine_speed_rpm": st.column_config.NumberColumn("engine_speed_rpm [rpm]", min_value=0.0, format="%.0f",
@@ -37,6 +39,7 @@ edited = st.data_editor(
     },
 )
 S.csv_button(edited, "duty_cycle_segments.csv", "duty_segments", "Download segments (CSV)")
+P.keep_duty_segments(edited, DEFAULT_SEGMENTS)
 
 try:
     result = SW.evaluate_segment_table(edited, cal, scenario)
@@ -57,7 +60,7 @@ if result.infeasible_time_s:
 S.show_figure(plots.duty_cycle_figure(result), "duty_cycle")
 
 st.subheader("Totals")
-S.table(SW.duty_cycle_summary(result, scenario), "duty_cycle_totals.csv", "duty_totals")
+S.table(SW.duty_cycle_summary(result, cal, scenario), "duty_cycle_totals.csv", "duty_totals")
 st.subheader("Per segment")
 st.caption("Every simulated quantity per segment, units in the column names; `fuel_kg` is the segment's fuel.")
 S.table(result.samples, "duty_cycle_results.csv", "duty_results", label="Download per-segment results (CSV)")

@@ -9,6 +9,7 @@ from collector_model.dashboard import log_workbench as LW
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 from pages import _shared as S
+from pages._projects import log_summary_record
 
 NOT_IN_FILE = "(not in the file)"
 AS_HEADER = "as in the header"
@@ -23,6 +24,11 @@ S.page_header(
     "problem is refused with the file, column and row named; nothing changes in the data in use until you press "
     "the button below the summary.",
 )
+
+
+def number_formats(df):
+    """Column display formats of a log table (engine speeds without decimals and so on)."""
+    return {c: st.column_config.NumberColumn(c, format=f) for c, f in LW.column_formats(df.columns).items()}
 
 
 @contextlib.contextmanager
@@ -249,7 +255,7 @@ summaries = [s for *_, s in loaded]
 st.subheader("Signals")
 left, right = st.columns([3, 1])
 plot_index = left.selectbox("Log to plot", range(len(loaded)), format_func=lambda k: names[k], key="logs_plot")
-max_points = right.select_slider("Points per trace", [1000, 2000, 4000, 8000, 16000], value=4000, key="logs_points",
+max_points = right.select_slider("Points per trace", [1000, 2000, 4000, 8000, 16000], value=2000, key="logs_points",
                                  help="Every trace is min/max-decimated to this many points for display; the "
                                       "analysis always uses every sample.")
 figure_box = st.container()
@@ -259,7 +265,8 @@ choices = LW.window_choices(names, summaries)
 removed = st.multiselect("Leave windows out of the summary", list(choices), format_func=choices.get,
                          key=f"logs_removed_{LW.choices_signature(choices)}",
                          help="A window left out is shaded grey in the plot and dropped from the summary.")
-S.table(LW.windows_table(summaries, removed), "log_windows.csv", "log_windows", label="Download windows (CSV)")
+windows = LW.windows_table(summaries, removed)
+S.table(windows, "log_windows.csv", "log_windows", label="Download windows (CSV)", column_config=number_formats(windows))
 
 with figure_box:
     file, key, _summary = loaded[plot_index]
@@ -273,7 +280,7 @@ result = LW.leave_out(summaries, removed)
 table = result.table
 st.caption(f"{len(table)} condition(s) from {len(loaded)} log(s): the field dataset's columns, then the source, "
            "label, window position, spikes removed and the standard deviation of each signal over the window.")
-S.table(table, "log_summary.csv", "log_summary", label="Download summary (CSV)")
+S.table(table, "log_summary.csv", "log_summary", label="Download summary (CSV)", column_config=number_formats(table))
 if result.unavailable:
     st.warning("Results these logs cannot give (their cells are empty; the summary cannot be the field dataset):\n"
                + "\n".join(f"- **{k}**: {S.safe(reason)}" for k, reason in result.unavailable.items()))
@@ -289,7 +296,9 @@ if st.button("Use this summary as the field dataset", type="primary", icon=":mat
     S.apply_action(lambda: LW.use_as_field_dataset(S.get_workbench(), result, summary_source),
                    "Checking the summary and recalibrating the model...",
                    f"The summary of {len(table)} steady window(s) is now the field dataset ({S.safe(summary_source)}); "
-                   "the model was recalibrated.")
+                   "the model was recalibrated.",
+                   log_summary=log_summary_record(summary_source, [file for file, *_ in loaded],
+                                                  LW.settings_items(settings), density, removed))
 
 st.subheader("Duty cycle along a log")
 st.caption("The model (calibration in use) evaluated along the log at block means of engine speed, travel speed and "

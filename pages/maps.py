@@ -3,6 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import reporting as R
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
@@ -13,16 +14,16 @@ from pages import _studies as T
 S.page_header(
     "Maps",
     "The model simulated over a grid of engine speed and HST displacement (or travel speed), for the full system "
-    "and for the driving unit alone. Grey: infeasible operating points, with the reason. Magenta: the engine speed "
-    "of lowest fuel rate at each travel speed.",
+    "and for the driving unit alone. Grey: infeasible operating points, with the reason. Magenta with a black outline and "
+    "markers: the engine speed of lowest fuel rate at each travel speed (hover a marker for its values); where the "
+    "fuel rate is nearly flat in engine speed the curve takes the lowest speed within 0.1 % of the least fuel, the "
+    "tables give the exact minimum.",
 )
 
 wb = S.get_workbench()
 cal = wb.calibration
-n_lo, n_hi = workbench.engine_speed_span(cal)
-search = workbench.default_search_range(cal)
-v_top = workbench.travel_speed_limit(cal, n_hi)
-v_ref = workbench.travel_speed_limit(cal, min(cal.reference_engine_speed_rpm, n_hi))
+limits = workbench.slider_ranges(cal)
+(n_lo, n_hi), search = limits.speed_span, limits.search
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 
 c1, c2, c3 = st.columns([2, 2, 1])
@@ -41,18 +42,22 @@ if set_speed:
         st.warning(f"No governor droop: {S.safe(exc)}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
-    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0,
-                            key="map_speed_range")
+    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0, key="map_speed_range",
+                            help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
     if axis == "displacement":
         second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0,
                                  key="map_displacement_range")
     else:
-        second_range = st.slider("Travel speed range [m/s]", 0.0, round(v_top, 2), (0.0, round(v_ref, 2)), step=0.01,
-                                 key="map_travel_range")
+        second_range = st.slider("Travel speed range [m/s]", *limits.travel_span, limits.travel_default, step=0.01,
+                                 key="map_travel_range",
+                                 help="Up to the HST's full displacement at the maximum engine speed.")
 with c3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151, 201, 251, 301], value=101,
                                   key="map_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="map_style")
+    shared_scale = st.toggle("Shared colour scale", key="map_shared_scale",
+                             help="Off: each panel spans its own values (more contrast). On: equal colours mean "
+                                  "equal values across the panels.")
 
 with st.expander("Operating conditions and optimum search"):
     o1, o2, o3 = st.columns(3)
@@ -62,7 +67,7 @@ with st.expander("Operating conditions and optimum search"):
                              value=float(cal.sprocket_torque_nm), step=10.0, key="map_torque",
                              help="Calibration value: field mean")
     optimal_range = o3.slider(f"{speed_word}s searched for the optimum [rpm]", n_lo, n_hi,
-                              search, step=10.0, key="map_optimal_range")
+                              search, step=10.0, key="map_optimal_range", help=f"Default: {limits.search_reason}.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -74,11 +79,11 @@ try:
     with st.spinner("Simulating the maps..."):
         if droop is None:
             bundle = S.cached_maps(*args)
-            fig = S.cached_map_figure(*args, quantity, style)
+            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale))
         else:
             set_args = (args[0], SW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)
-            fig = T.cached_set_speed_map_figure(*set_args, quantity, style)
+            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -107,7 +112,16 @@ with left:
     S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
 with right:
     st.subheader("Fuel-optimal operation")
-    S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
+    speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S),
+                                key="map_answer_speeds", help="Comma-separated; the optimum is searched at each.")
+    try:
+        named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text), droop)
+    except InputError as exc:
+        st.error(str(exc))
+    else:
+        S.table(named, "fuel_optimal_operation_at_named_speeds.csv", "optimal_named")
+    if st.toggle("Show the full table (every travel speed of the map's curve)", key="map_full_optimal"):
+        S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
 st.subheader("Regression summary")
 st.caption("Multiple linear regression of engine power, fuel rate and SFC on engine speed and travel speed over "
@@ -117,15 +131,17 @@ if models.empty:
     st.info("Too few feasible points for a regression.")
 else:
     S.table(models, "map_regression_models.csv", "reg_models")
-    S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients")
+    S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients", na_rep="n/a")
+    st.caption("n/a: not defined (an intercept has no standardised beta).")
 
 st.subheader("ASABE D497.7 baseline")
 st.caption("The agricultural standard's general fuel model given the same engine power at every point of the "
            "full-system map, beside the calibrated Willans line (equations and source on the Validation page).")
 a1, a2, a3 = st.columns(3)
-rated_power = a1.number_input("Rated power [kW]", min_value=0.1, value=float(wb.datasets.machine.rated_power_kw), step=0.1,
+machine = cal.machine or wb.datasets.machine  # the calibration's machine when it carries one
+rated_power = a1.number_input("Rated power [kW]", min_value=0.1, value=float(machine.rated_power_kw), step=0.1,
                               key="map_asabe_rated_power", help="Stands in for the standard's rated PTO power")
-rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=float(wb.datasets.machine.rated_speed_rpm),
+rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=float(machine.rated_speed_rpm),
                               step=10.0, key="map_asabe_rated_speed")
 density = S.scenario_number(a3, "fuel_density_kg_per_l", key="map_asabe_density", help="Converts the standard's L/h to kg/h")
 asabe_fuel = asabe_fuel_map(bundle.full, float(rated_power), float(rated_speed), float(density))

@@ -3,6 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import reporting as R
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
@@ -96,7 +97,7 @@ def shown(name):
 def number(name):
     label, lo, hi, step, fmt, extra = SW.SCENARIO_NUMBERS[name]
     ref = SW.baseline_value(name, cal)
-    source = "calibrated" if name in SW.CALIBRATED_FIELDS else "baseline"
+    source = "calibrated" if name in SW.CALIBRATED_FIELDS else "machine" if name in SW.MACHINE_FIELDS else "baseline"
     help_text = f"{source}: {ref:.6g}" + (f". {extra}" if extra else "")
     return st.number_input(label, min_value=float(lo), max_value=float(hi), value=min(max(shown(name), lo), hi),
                            step=float(step), format=fmt, key=f"sc_{name}_{version}_{target}", help=help_text)
@@ -144,35 +145,49 @@ if st.button(f"Remove '{base.name}'", disabled=len(items) <= 1, icon=":material/
 
 # ---------------------------------------------------------------------------------------------
 st.header("Two scenarios, map against map")
-st.caption("Scenario B beside scenario A on one colour scale, and B - A. Magenta / black: fuel-optimal operation. "
+st.caption("Scenario B beside scenario A (each on its own colour scale unless shared), and B - A (diverging colours "
+           "centred on 0). Magenta (A and B maps) and yellow / magenta (difference): fuel-optimal operation (the lowest "
+           "engine speed within 0.1 % of the least fuel, so a nearly flat optimum, as with a variable pump, does not "
+           "zig-zag between near-equal minima). "
            "Red, dashed and shaded: operating points where a relief event (pump at the relief pressure) would demand "
            "more than full-load power, so the governor could not hold the speed (stall risk). Choose *Engine load "
            "reserve* or *Engine power during a relief event* as the quantity to see the margins themselves.")
-n_lo, n_hi = workbench.engine_speed_span(cal)
-search_default = workbench.default_search_range(cal)
+limits = workbench.slider_ranges(cal)
+(n_lo, n_hi), search_default = limits.speed_span, limits.search
+v_top = limits.scenario_travel_top
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 m1, m2, m3 = st.columns([2, 2, 1])
 with m1:
-    name_a = st.selectbox("Scenario A", names, index=0, key=f"pair_a_{version}")
-    name_b = st.selectbox("Scenario B", names, index=min(1, len(names) - 1), key=f"pair_b_{version}")
+    offered = T.pair_names()
+    name_a = st.selectbox("Scenario A", offered, index=0, key=f"pair_a_{version}")
+    name_b = st.selectbox("Scenario B", offered, index=min(1, len(offered) - 1), key=f"pair_b_{version}",
+                          help="The scenario list, then the example scenarios (data/scenarios) not in it.")
     quantity = st.selectbox("Quantity", list(labels), format_func=labels.get, key="pair_quantity")
 with m2:
     axis = st.radio("Second axis", list(workbench.MAP_AXES), format_func=workbench.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
-    speed_range = st.slider("Engine speed range [rpm]", n_lo, n_hi, search_default, step=10.0,
-                            key="pair_speed_range")
-    if axis == "displacement":
-        second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0, key="pair_disp_range")
-    else:
-        v_top = max(workbench.travel_speed_limit(cal, n_hi), 0.1)
-        second_range = st.slider("Travel speed range [m/s]", 0.0, round(v_top * 1.5, 2), (0.0, round(v_top, 2)),
-                                 step=0.01, key="pair_travel_range")
 with m3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
     show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
-optimal_range = st.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
-                          search_default, step=10.0, key="pair_optimal_range")
+    shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
+                             help="Off: each map spans its own values. On: equal colours mean equal values.")
+# The range sliders apply together on a button: a page rerun for every arrow-key step would drop the
+# steps pressed while the maps recompute.
+with st.form("pair_ranges", border=False):
+    r1, r2, r3 = st.columns(3)
+    speed_range = r1.slider("Engine speed range [rpm]", n_lo, n_hi, search_default, step=10.0, key="pair_speed_range",
+                            help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
+    if axis == "displacement":
+        second_range = r2.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0, key="pair_disp_range")
+    else:
+        second_range = r2.slider("Travel speed range [m/s]", 0.0, v_top, limits.travel_span,
+                                 step=0.01, key="pair_travel_range")
+    optimal_range = r3.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
+                              search_default, step=10.0, key="pair_optimal_range",
+                              help=f"Default: {limits.search_reason}.")
+    st.form_submit_button("Apply ranges", icon=":material/tune:",
+                          help="Sliders (mouse or arrow keys) take effect together when applied.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -183,7 +198,7 @@ else:
     try:
         with st.spinner("Simulating both scenarios..."):
             maps = T.cached_scenario_maps(*args)
-            pair_fig, diff_fig = T.cached_scenario_figures(*args, quantity, style, bool(show_stall))
+            pair_fig, diff_fig = T.cached_scenario_figures(*args, quantity, style, bool(show_stall), bool(shared_scale))
     except InputError as exc:
         S.show_error(exc)
     else:
@@ -204,12 +219,17 @@ else:
 # ---------------------------------------------------------------------------------------------
 st.header("Comparison at the fuel-optimal point")
 st.caption("Per travel speed, each scenario's fuel-optimal engine speed and displacement, fuel rate, fuel and CO2 per "
-           "hectare (cost with a fuel price), the saving against the first scenario chosen, and the load reserve and "
-           "stall risk of a relief event at that optimum.")
+           "hectare (cost when every scenario compared has a fuel price), how its fuel compares with the first "
+           "scenario chosen, and the load reserve and stall risk of a relief event at that optimum.")
 chosen = st.multiselect("Scenarios (the first is the reference)", names, default=names, key=f"compare_{version}")
+answer_text = st.text_input("Fuel per hectare at travel speeds [m/s]",
+                            R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S), key="compare_answer_speeds",
+                            help="Comma-separated travel speeds: the answer table lists each scenario at each.")
 k1, k2, k3 = st.columns(3)
 with k1:
-    v_lo, v_hi = st.slider("Travel speeds [m/s]", 0.01, 2.0, (0.1, 0.9), step=0.01, key="compare_travel")
+    v_lo, v_hi = st.slider("Travel speeds of the chart [m/s]", 0.01, v_top, limits.travel_chart, step=0.01,
+                           key="compare_travel", help="Default: from about 0.2 of the HST's top speed at the reference "
+                           "engine speed (below it the fuel per hectare climbs steeply and dwarfs the rest) to that speed.")
 with k2:
     v_step = st.number_input("Travel speed step [m/s]", min_value=0.01, max_value=1.0, value=0.05, step=0.01,
                              format="%.2f", key="compare_step")
@@ -223,16 +243,25 @@ if not chosen:
 else:
     keys = tuple(SW.scenario_key(T.scenario_by_name(n)) for n in chosen)
     try:
+        named = tuple(float(v) for v in R.parse_travel_speeds(answer_text))
         with st.spinner("Finding the fuel-optimal points..."):
-            comparison = T.cached_comparison(wb.calibration_json, keys, (float(v_lo), float(v_hi), float(v_step)),
+            answer = T.cached_comparison(wb.calibration_json, keys, named, tuple(search), float(n_step))
+            comparison = T.cached_comparison(wb.calibration_json, keys,
+                                             tuple(float(v) for v in SW.travel_speeds(v_lo, v_hi, v_step)),
                                              tuple(search), float(n_step))
     except InputError as exc:
         S.show_error(exc)
     else:
+        st.subheader("Fuel per hectare at the travel speeds named")
+        S.table(R.answer_table(answer, named), "scenario_fuel_per_hectare.csv", "answer")
+        if "cost_per_ha" not in comparison and any(T.scenario_by_name(n).fuel_price_per_l > 0 for n in chosen):
+            st.caption("No cost per hectare: not every scenario compared has a fuel price.")
         S.show_figure(plots.scenario_comparison_figure(comparison), "scenario_comparison")
-        st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "
-                   "SFC [g/kWh], load factor [-], field capacity [ha/h], fuel [L/ha], CO2 [kg/ha], cost [per ha], "
-                   "saving [L/ha and %], load reserve and relief-event engine power [kW].")
-        S.table(comparison, "scenario_comparison.csv", "comparison",
-                column_config={"feasible": st.column_config.CheckboxColumn("feasible"),
-                               "stall_risk": st.column_config.CheckboxColumn("stall_risk")})
+        if st.toggle("Show the full table (every travel speed of the chart)", key="compare_full_table"):
+            st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "
+                       "SFC [g/kWh], load factor [-], field capacity [ha/h], fuel [L/ha], CO2 [kg/ha], cost [per ha], "
+                       "saving [L/ha and %; positive: uses less than the reference], load reserve and relief-event "
+                       "engine power [kW].")
+            S.table(comparison, "scenario_comparison.csv", "comparison",
+                    column_config={"feasible": st.column_config.CheckboxColumn("feasible"),
+                                   "stall_risk": st.column_config.CheckboxColumn("stall_risk")})

@@ -128,8 +128,8 @@ def test_scenario_within_bounds_is_accepted(name, data):
 
 MACHINE = parameters(MachineSpec)
 #: Keys a single bound governs (the engine speeds and the pulley are also bound by relations between them).
-MACHINE_SIMPLE = ["pump_displacement_cc_per_rev", "static_mass_kg", "rear_wheel_radius_mm",
-                  "coulomb_friction_coefficient", "rated_power_kw"]
+MACHINE_SIMPLE = ["pump_displacement_cc_per_rev", "rated_power_kw", "max_torque_nm", "relief_pressure_bar",
+                  "collecting_width_mm"]
 
 
 def _machine_toml(field_name, value_text):
@@ -165,5 +165,7 @@ def test_machine_out_of_range_or_mistyped_is_refused_naming_the_key(field_name, 
 def test_machine_within_bounds_is_accepted(field_name, data):
     low, high, _inclusive = MACHINE[field_name].bounds
     value = data.draw(st.floats(low, high, exclude_min=True, allow_nan=False))
-    spec = MachineSpec.from_toml(_machine_toml(field_name, repr(value)), "m.toml")
+    text = _machine_toml(field_name, repr(value))
+    assert text != SPEC.encode(), "the key is in the study's file"
+    spec = MachineSpec.from_toml(text, "m.toml")
     assert getattr(spec, field_name) == value

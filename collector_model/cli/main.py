@@ -11,25 +11,33 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model import defaults as D
 from collector_model.budget import check_budget
 from collector_model.cli import options
 from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
 from collector_model.cli.logs import add_logs_parser
+from collector_model.cli.projects import (
+    add_project_option,
+    add_projects_parser,
+    project_calibration,
+    project_workspace,
+    save_calibration,
+)
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
-from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
+from collector_model.identify.machine import full_load_flags, machine_mismatch
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.inputs.spec import MachineSpec
+from collector_model.metrics import undefined_to_null
 from collector_model.model import governor
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
 from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import Scenario
-from collector_model.studies import analysis
+from collector_model.studies import analysis, ranges
 from collector_model.studies import comparison as studies
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
 
@@ -42,24 +50,56 @@ PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "loa
                   "hydraulic_share", "load_reserve_kw", "relief_engine_power_kw"]
 
 
-def _datasets(args):
-    """The default datasets with any tables given on the command line put in their place."""
-    ds = datasets.default_datasets()
+def _datasets(args, cal=None):
+    """The default datasets (or ``--project``'s) with the machine and any tables given on the command line put in their place.
+
+    Without ``--machine`` the machine is that of the calibration ``cal`` when it carries one. Tables
+    are read against the machine (sprocket, sensor ranges). Without a calibration, the study's tables
+    still in use with another machine and ratings the full-load curve contradicts are reported on
+    standard error.
+    """
+    opened = project_workspace(args)
+    ds = opened[1].workbench.datasets if opened else datasets.default_datasets()
     if getattr(args, "machine", None):
         ds = ds.with_table("machine", MachineSpec.from_toml(args.machine), str(args.machine))
+        mismatch = machine_mismatch(cal, ds.machine)
+        if mismatch:
+            print(f"warning: {mismatch}", file=sys.stderr)
+    elif cal is not None and cal.machine is not None and cal.machine != ds.machine:
+        ds = ds.with_table("machine", cal.machine, f"machine of {Path(args.calibration).name}")
     for key in datasets.DATASET_TYPES:
         path = getattr(args, key, None)
         if path:
-            extra = {"sprocket_pitch_diameter_mm": ds.machine.sprocket_pitch_diameter_mm} if key == "field" else {}
-            ds = ds.with_table(key, datasets.LOADERS[key](path, **extra), str(path))
+            ds = ds.with_table(key, datasets.LOADERS[key](path, **datasets.loader_options(key, ds.machine)), str(path))
+    if cal is not None:  # only the field table is read against a calibration: its provenance tells the rest
+        return ds
+    for flag in full_load_flags(ds.machine, ds.full_load):
+        print(f"warning: {flag}", file=sys.stderr)
+    borrowed = ds.borrowed_tables()
+    if borrowed:
+        print(f"warning: the machine specification is not the study's, but the study's {', '.join(borrowed)} "
+              "are in use (give this machine's with --field, --hydraulic, --no-load, --engine-full-load, "
+              "--hst-reference)", file=sys.stderr)
     return ds
 
 
 def _calibration(args, ds=None):
-    """The calibration file given, or the calibration of the datasets (``ds``, or those of the arguments)."""
+    """The calibration file given, ``--project``'s, or the calibration of the datasets (``ds``, or the arguments')."""
     if getattr(args, "calibration", None):
         return Calibration.load(args.calibration)
+    if project_calibration(args) is not None:
+        return project_calibration(args)
     return calibrate(ds if ds is not None else _datasets(args)).calibration
+
+
+def _calibration_and_datasets(args):
+    """``(calibration, datasets)``: the file's (datasets read against its machine), ``--project``'s, or the datasets'."""
+    if getattr(args, "calibration", None):
+        cal = Calibration.load(args.calibration)
+        return cal, _datasets(args, cal)
+    ds = _datasets(args)
+    stored = project_calibration(args)
+    return (stored if stored is not None else calibrate(ds).calibration), ds
 
 
 def _scenario(args):
@@ -73,11 +113,16 @@ def _scenario(args):
 
 
 def _droop(args):
-    h = _datasets(args).hydraulic
-    if "set_engine_speed_rpm" not in h:
-        raise InputError("--set-speed needs hydraulic tests with a set (initial) engine speed column",
-                         column="set_engine_speed_rpm", expected="set_engine_speed_rpm [rpm]")
-    return governor.fit_governor_droop(h["set_engine_speed_rpm"], h["engine_speed_rpm"], h["engine_power_kw"])
+    """Governor droop of the hydraulic tests, with their engine power as calibration uses it (from fuel if absent)."""
+    return governor.fit_droop_to_tests(calibrate(_datasets(args)).hydraulic_tests)
+
+
+def _search(args, cal):
+    """``((start, stop), step)`` of the engine speeds searched [rpm]: ``--engine-speed`` or the machine's range."""
+    if args.engine_speed is None:
+        return ranges.search_range(cal)[0], 1.0
+    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
+    return (float(speeds[0]), float(speeds[-1])), float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
 
 
 def _emit(frame_or_text, out):
@@ -94,34 +139,28 @@ def _json_default(value):
     raise TypeError(type(value).__name__)
 
 
-def _finite_or_none(doc):
-    """JSON has no NaN: undefined numbers are written as null."""
-    if isinstance(doc, dict):
-        return {k: _finite_or_none(v) for k, v in doc.items()}
-    if isinstance(doc, (list, tuple)):
-        return [_finite_or_none(v) for v in doc]
-    if isinstance(doc, (float, np.floating)) and not np.isfinite(doc):
-        return None
-    return doc
-
-
 def _print_json(doc):
-    print(json.dumps(_finite_or_none(doc), indent=2, default=_json_default, allow_nan=False))
+    print(json.dumps(undefined_to_null(doc), indent=2, default=_json_default, allow_nan=False))
 
 
 def _fmt(value, spec=".3f"):
-    return "n/a" if value is None else format(value, spec)
+    return "n/a" if not np.isfinite(value) else format(value, spec)
 
 
 def cmd_calibrate(args):
-    report = calibrate(_datasets(args), willans_source=args.willans_source,
-                       hydraulic_engine_power=args.hydraulic_engine_power)
+    if not (args.out or args.project):
+        raise InputError("calibrate needs --out calibration.json or --project NAME_OR_ID", expected="either or both")
+    ds = _datasets(args)
+    report = calibrate(ds, willans_source=args.willans_source, hydraulic_engine_power=args.hydraulic_engine_power)
     cal = report.calibration
-    Path(args.out).write_text(cal.to_json(), encoding="utf-8")
+    if args.project:
+        save_calibration(args, ds)
+    if args.out:
+        Path(args.out).write_text(cal.to_json(), encoding="utf-8")
     print(f"eta_h = {cal.hydraulic_efficiency:.4f} (sd {cal.hydraulic_efficiency_std:.4f}), "
           f"HST factor = {cal.hst.correction_factor:.4f} (R2 {_fmt(cal.hst_fit_r2)}), "
           f"pump eta_v = {cal.pump_volumetric_efficiency:.4f}, p = {cal.pump_pressure_bar:.1f} bar, "
-          f"T = {cal.sprocket_torque_nm:.1f} N m -> {args.out}")
+          f"T = {cal.sprocket_torque_nm:.1f} N m -> {args.out or args.project}")
     for flag in report.willans_flags:
         print(f"warning: {flag}", file=sys.stderr)
     return 0
@@ -140,15 +179,14 @@ def _plain(metrics):
 
 
 def cmd_validate(args):
-    ds = _datasets(args)
-    cal = _calibration(args, ds)
+    cal, ds = _calibration_and_datasets(args)
     scenario = _scenario(args)
     result = validate(cal, ds.field, scenario)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
     doc = _plain(result.metrics)
     text = [_metrics_table(result.metrics, labels)]
     if args.baseline == "asabe":
-        spec = ds.machine
+        spec = cal.machine or ds.machine
         _table, base = studies.asabe_baseline(cal, ds.field, spec.rated_power_kw, spec.rated_speed_rpm,
                                               scenario.fuel_density_kg_per_l, scenario)
         doc["asabe_baseline"] = _plain(base)
@@ -156,10 +194,15 @@ def cmd_validate(args):
                  _metrics_table(base), *("  " + e for e in ASABE_EQUATIONS), f"  source: {ASABE_SOURCE}"]
     if args.cross_validate:
         per_field, pooled, _pairs = cross_validate_by_field(ds, scenario)
-        doc["cross_validation"] = {"pooled": _plain(pooled), "per_field": json.loads(
+        rebuilt = rebuilds_hst_reference(ds)
+        doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
+                                   "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
             per_field[["held_out_field", "quantity", "n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]].to_json(
                 orient="records"))}
-        text += ["", "Leave-one-field-out cross-validation (pooled over held-out fields)", _metrics_table(pooled, labels),
+        text += ["", "Leave-one-field-out cross-validation, pooled over held-out fields (the first table is in-sample: "
+                 "calibrated on the conditions it validates"
+                 + ("; each fold's HST reference curve rebuilt from its training fields)" if rebuilt else ")"),
+                 _metrics_table(pooled, labels),
                  per_field[["held_out_field", "quantity", "r2", "mape_pct", "rmse"]].to_string(
                      index=False, float_format=lambda v: f"{v:.4g}")]
     if args.monte_carlo:
@@ -180,8 +223,23 @@ def cmd_validate(args):
     return 0
 
 
+def map_png_figure(result, quantity, scenario, optimal, sources, calibration, restored_from=None):
+    """The figure ``map --png`` writes: the quantity's name and unit in the title, provenance in the caption.
+
+    ``quantity`` is a :data:`PNG_QUANTITIES` attribute; ``sources`` the datasets' sources.
+    """
+    from collector_model import plots
+    from collector_model.dashboard import reporting
+
+    key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == quantity)
+    _attr, label, unit, _scale, _fmt = plots.MAP_QUANTITIES[key]
+    fig = plots.single_map_figure(result, key, f"{label} [{unit}], scenario {scenario.name}", optimal)
+    return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from).caption)
+
+
 def cmd_map(args):
-    cal = _calibration(args)
+    ds = None if getattr(args, "calibration", None) else _datasets(args)  # a calibration file needs no tables
+    cal = _calibration(args, ds)
     scenario = _scenario(args)
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     ratios = analysis.parse_range(args.displacement, "--displacement") / 100.0
@@ -197,7 +255,7 @@ def cmd_map(args):
         frame.insert(0, "set_engine_speed_rpm", np.repeat(speeds, ratios.size))
         columns.insert(0, "set_engine_speed_rpm")
     if args.scenario:
-        frame = field_economics(frame, scenario)
+        frame = field_economics(frame, scenario, cal)
         columns += ["load_reserve_kw", "relief_engine_power_kw", "stall_risk", "field_capacity_ha_per_h",
                     "fuel_l_per_ha", "co2_kg_per_ha", *(["cost_per_ha"] if "cost_per_ha" in frame else [])]
     if args.monte_carlo:
@@ -207,12 +265,12 @@ def cmd_map(args):
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
     _emit(frame[columns], args.out)
     if args.png:
-        from collector_model import export, plots
+        from collector_model import export
 
-        key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == args.quantity)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
                                                                          (float(speeds[0]), float(speeds[-1])))
-        fig = plots.single_map_figure(result, key, f"{scenario.name}: {args.quantity}", optimal)
+        fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
+                             getattr(args, "calibration", None))
         Path(args.png).write_bytes(export.figure_png_bytes(fig))
     return 0
 
@@ -221,16 +279,14 @@ def cmd_optimum(args):
     cal = _calibration(args)
     scenario = _scenario(args)
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
-    step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
+    search, step = _search(args, cal)
     if args.set_speed:
-        table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, (float(speeds[0]), float(speeds[-1])),
-                                                step)
+        table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
     else:
-        table = analysis.fuel_optimal_operation(travel, cal, scenario, (float(speeds[0]), float(speeds[-1])), step)
+        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step)
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
-        table = field_economics(table, scenario)
+        table = field_economics(table, scenario, cal)
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
     else:
@@ -245,10 +301,7 @@ def cmd_compare(args):
     cal = _calibration(args)
     scenarios = [load_scenario(p) for p in args.scenarios]
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
-    step = float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
-    table = studies.compare_scenarios(scenarios, travel, cal, (float(speeds[0]), float(speeds[-1])), step,
-                                      limits_from_args(args))
+    table = studies.compare_scenarios(scenarios, travel, cal, *_search(args, cal), limits_from_args(args))
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
         _print_json(json.loads(table.to_json(orient="records")))
@@ -311,6 +364,7 @@ def _add_dataset_options(p):
     g.add_argument("--hst-reference", dest="hst_reference", metavar="R.csv", help="HST reference efficiency curve")
     g.add_argument("--machine", metavar="M.toml",
                    help="machine specification (layout of data/machine_spec.toml: pump, pulley, HST, sprocket, engine)")
+    add_project_option(g)
 
 
 def _add_scenario_options(p):
@@ -323,10 +377,10 @@ def _add_scenario_options(p):
 
 
 def _add_search_option(p):
-    lo, hi = D.ENGINE_SPEED_SEARCH_RPM
-    p.add_argument("--engine-speed", default=f"{lo:g}:{hi:g}:1", metavar="START:STOP:STEP",
-                   help=f"engine speeds searched [rpm] (default {lo:g}:{hi:g}:1, the study engine's maximum-torque "
-                        "speed to its rated speed)")
+    p.add_argument("--engine-speed", metavar="START:STOP:STEP",
+                   help="engine speeds searched [rpm] (default: the machine's maximum-torque speed to its rated speed, "
+                        "[engine] max_torque_speed_rpm and rated_speed_rpm of the specification (maximum-torque speed "
+                        "of the full-load curve where the specification has none), step 1)")
 
 
 def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
@@ -345,7 +399,7 @@ def build_parser():
                    help="fit the Willans line to field samples or build it from engine curves (default: auto)")
     p.add_argument("--hydraulic-engine-power", choices=["given", "fuel"], default="given",
                    help="engine power of hydraulic tests: their column, or from fuel with the Willans line")
-    p.add_argument("--out", required=True, metavar="calibration.json")
+    p.add_argument("--out", metavar="calibration.json", help="write the calibration here (needed without --project)")
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("validate", help="simulated vs measured power and fuel of the field conditions")
@@ -414,6 +468,7 @@ def build_parser():
 
     add_design_parser(sub)
     add_logs_parser(sub)
+    add_projects_parser(sub)
     return parser
 
 

@@ -53,14 +53,38 @@ from collector_model.fieldlogs.synthetic import (
     write_example_logs,
     write_log_csv,
 )
-from collector_model.fieldlogs.windows import find_steady_windows
+from collector_model.fieldlogs.windows import find_steady_windows, window_name
 
 __all__ = [
     "EXAMPLE_LOGS", "FIELD_REQUIRED", "LOG_CHANNELS", "REQUIRED_CHANNELS", "SUMMARY_COLUMNS", "SYNTHETIC_NOISE",
     "FieldLog", "FilteredLog", "LogChannel", "LogSettings", "LogSummary", "SyntheticLog",
-    "decimation_indices", "filter_log", "find_steady_windows", "fuel_mass_rate", "hampel_filter",
+    "decimation_indices", "filter_log", "find_steady_windows", "window_name", "fuel_mass_rate", "hampel_filter",
     "hampel_filter_reference", "match_log_columns", "merge_summaries", "moving_average", "read_log", "read_log_header",
     "result_availability", "rolling_median", "summarize_log", "summarize_logs", "summarize_windows",
     "summary_from_windows", "synthetic_conditions", "synthetic_log", "window_samples", "write_example_logs",
     "write_log_csv",
+]
+
+# isort: split
+# Other log formats, and archives of logs summarised in parallel on dask.
+from collector_model.fieldlogs.archive import (  # noqa: E402 - after the names they import
+    STATUS_COLUMNS,
+    ArchiveJob,
+    ArchivePlan,
+    ArchiveSummary,
+    PathTemplate,
+    discover_logs,
+    plan_archive,
+    run_archive,
+    summarize_archive,
+    summarize_archive_file,
+)
+from collector_model.fieldlogs.cache import ArchiveCache, file_digest  # noqa: E402
+from collector_model.fieldlogs.cluster import archive_client  # noqa: E402
+from collector_model.fieldlogs.formats import LOG_FORMATS, log_format, memory_needed_bytes, read_log_table  # noqa: E402
+
+__all__ += [
+    "LOG_FORMATS", "STATUS_COLUMNS", "ArchiveCache", "ArchiveJob", "ArchivePlan", "ArchiveSummary", "PathTemplate",
+    "archive_client", "discover_logs", "file_digest", "log_format", "memory_needed_bytes", "plan_archive",
+    "read_log_table", "run_archive", "summarize_archive", "summarize_archive_file",
 ]

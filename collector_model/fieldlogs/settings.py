@@ -51,10 +51,13 @@ class LogSettings:
     travel_smoothing_s: float = _number(1.0, "Travel speed moving average", "s", "filter",
                                         "Centred moving-average window of travel speed; smooths the GPS update steps "
                                         "(0: no smoothing).", low_inclusive=True)
-    hampel_window_s: float = _number(0.1, "Hampel window (fuel supply)", "s", "filter",
-                                     "Full window of the Hampel filter on the fuel supply flow (31 samples at 300 Hz); "
+    # Window and threshold measured on the synthetic logs at the sensor noise of article Table 3: precision
+    # and recall above 0.99 on the injected cavitation spikes, no sample flagged in a log without spikes
+    # (3 MADs over 0.1 s flags about 0.3 % of clean noise); tests/test_hampel_defaults.py holds them.
+    hampel_window_s: float = _number(0.3, "Hampel window (fuel supply)", "s", "filter",
+                                     "Full window of the Hampel filter on the fuel supply flow (91 samples at 300 Hz); "
                                      "spikes shorter than half of it are removed.")
-    hampel_n_sigmas: float = _number(3.0, "Hampel threshold", "scaled MADs", "filter",
+    hampel_n_sigmas: float = _number(8.0, "Hampel threshold", "scaled MADs", "filter",
                                      "A sample further than this many scaled MADs from its rolling median is replaced "
                                      "by the median.")
     hampel_scale: float = _number(1.4826, "Hampel MAD scale", "-", "filter",

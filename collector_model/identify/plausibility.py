@@ -54,10 +54,10 @@ def check_calibration(cal, name=None):
              "lower_heating_value_mj_per_kg", name, "MJ/kg")
     for key in ("hst_fit_r2", "willans.fit_r2"):
         r2 = cal.hst_fit_r2 if key == "hst_fit_r2" else cal.willans.fit_r2
-        if r2 is not None:
+        if r2 is not None and not np.isnan(r2):  # undefined (no spread to explain)
             check_between([r2], -np.inf, 1, key, name, "-")
     for key, v in (("hst_fit_rmse", cal.hst_fit_rmse), ("willans.fit_rms_kg_per_h", cal.willans.fit_rms_kg_per_h)):
-        if v is not None:
+        if v is not None and not np.isnan(v):
             check_between([v], 0, np.inf, key, name, "", low_inclusive=True)
 
     fl = cal.full_load

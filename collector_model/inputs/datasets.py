@@ -10,6 +10,7 @@ file, column and row. Nothing here modifies its input.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import re
 from dataclasses import dataclass, field, replace
@@ -20,7 +21,7 @@ import pandas as pd
 from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.inputs.columns import match_headers, normalise_header
-from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
+from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec, study_machine
 from collector_model.inputs.text import (
     NULL_VALUES,
     checked_header,
@@ -275,7 +276,7 @@ def _convert_units(values, canonical, unit, fuel_density_kg_per_l, name):
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None):
     """Read and validate a CSV of the given dataset type.
 
     Parameters
@@ -293,6 +294,9 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         quantity in :data:`collector_model.inputs.units.QUANTITIES`).
     fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Used when fuel is given in L/h [kg/L].
+    upper_bounds : dict, optional
+        ``{canonical: highest plausible value}`` replacing the schema's, e.g. a machine's sensor ranges
+        (see :func:`loader_options`).
 
     Returns
     -------
@@ -348,6 +352,7 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
                              expected=col.description)
         values = _convert_units(values, col.name, (units or {}).get(col.name), fuel_density_kg_per_l, name)
         low, high, low_inclusive = col.bounds
+        high = (upper_bounds or {}).get(col.name, high)
         below = values < low if low_inclusive else values <= low
         outside = below | (values > high)
         if outside.any():
@@ -378,7 +383,7 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=None, **kwarg
     if "field" not in df:
         df.insert(0, "field", "all")
     if "sprocket_speed_rpm" not in df:
-        diameter = sprocket_pitch_diameter_mm or MachineSpec.from_toml().sprocket_pitch_diameter_mm
+        diameter = sprocket_pitch_diameter_mm or study_machine().sprocket_pitch_diameter_mm
         df["sprocket_speed_rpm"] = sprocket_speed_from_travel_speed(df["travel_speed_m_per_s"], diameter)
     if "hydraulic_power_kw" not in df:
         df["hydraulic_power_kw"] = hydraulic_power(df["pump_pressure_bar"], df["pump_flow_l_per_min"])
@@ -426,6 +431,21 @@ def load_hst_reference_curve(source, name=None, **kwargs):
     return df
 
 
+def loader_options(key, machine):
+    """Keyword arguments of ``LOADERS[key]`` that read a table against a machine: its sprocket for a derived
+    sprocket speed, and its pressure sensor and flowmeter ranges as the plausible maxima (the study's
+    sensors where the specification gives none)."""
+    options = {}
+    if key in ("field", "hydraulic"):
+        options["upper_bounds"] = {
+            "pump_pressure_bar": machine.pressure_sensor_max_bar or _PRESSURE_MAX,
+            "pump_flow_l_per_min": machine.hydraulic_flowmeter_max_l_per_min or _FLOW_MAX,
+        }
+    if key == "field":
+        options["sprocket_pitch_diameter_mm"] = machine.sprocket_pitch_diameter_mm
+    return options
+
+
 LOADERS = {
     "field": load_field_tests,
     "hydraulic": load_hydraulic_tests,
@@ -445,11 +465,30 @@ class Datasets:
     full_load: pd.DataFrame
     hst_reference: pd.DataFrame
     sources: dict = field(default_factory=dict)
-    machine: MachineSpec = field(default_factory=MachineSpec.from_toml)
+    machine: MachineSpec = field(default_factory=study_machine)
 
     def with_table(self, key, frame, source):
         """A copy with one table (or, with key ``"machine"``, the machine specification) replaced."""
         return replace(self, **{key: frame}, sources={**self.sources, key: source})
+
+    def digest(self):
+        """SHA-256 (hex) of the five tables' contents and the machine constants, whatever the files were called."""
+        h = hashlib.sha256()
+        for key in DATASET_TYPES:
+            table = getattr(self, key)
+            for column in table.columns:  # numbers as their exact bytes, text cells joined
+                values = table[column].to_numpy()
+                h.update(f"\x1e{key}.{column}\x1f".encode())
+                h.update(values.tobytes() if values.dtype.kind == "f" else "\x1f".join(map(str, values)).encode())
+        h.update(self.machine.to_toml().encode())
+        return h.hexdigest()
+
+    def borrowed_tables(self):
+        """Titles of the study's default tables in use with another machine (lower case; empty for the study's)."""
+        if self.machine == study_machine():
+            return []
+        return [t.title if t.title[:2].isupper() else t.title[0].lower() + t.title[1:] for key, t in DATASET_TYPES.items()
+                if str(self.sources.get(key, "default:")).startswith("default:")]
 
 
 def default_datasets():

@@ -37,18 +37,21 @@ def check_between(values, low, high, key, name, unit, low_inclusive=False):
 def check_machine(spec, name=None):
     """Refuse a machine specification whose speeds contradict each other; returns ``spec`` when plausible.
 
-    The idle, rated and maximum speeds must be ordered and the reference speed of the travel speed among
-    them; the drive sprocket must turn slower than the engine at full displacement (a tiny sprocket would
-    ask for thousands of sprocket revolutions per minute).
+    The idle, rated and maximum speeds (those given) must be ordered, with the reference speed of the travel
+    speed between idle and maximum; the drive sprocket must turn slower than the engine at full displacement
+    (a tiny sprocket would ask for thousands of sprocket revolutions per minute).
     """
-    if not spec.idle_speed_rpm < spec.rated_speed_rpm <= spec.max_speed_rpm:
-        raise InputError(f"engine speeds idle {spec.idle_speed_rpm:g}, rated {spec.rated_speed_rpm:g}, maximum "
-                         f"{spec.max_speed_rpm:g} rpm are not in order", file=name, column="engine.rated_speed_rpm",
-                         expected="idle < rated <= maximum")
-    if not spec.idle_speed_rpm <= spec.reference_engine_speed_rpm <= spec.max_speed_rpm:
-        raise InputError(f"reference engine speed {spec.reference_engine_speed_rpm:g} rpm lies outside idle-maximum "
-                         f"({spec.idle_speed_rpm:g}-{spec.max_speed_rpm:g} rpm)", file=name,
-                         column="hst.reference_engine_speed_rpm", expected="idle <= reference <= maximum speed")
+    idle = spec.idle_speed_rpm if spec.idle_speed_rpm is not None else 0.0
+    top = spec.max_speed_rpm if spec.max_speed_rpm is not None else np.inf
+    if not idle < spec.rated_speed_rpm <= top:
+        raise InputError(f"engine speeds idle {idle:g}, rated {spec.rated_speed_rpm:g}, maximum {top:g} rpm are not "
+                         "in order", file=name, column="engine.rated_speed_rpm", expected="idle < rated <= maximum")
+    # without an idle speed, a reference speed below a tenth of rated speed is no engine's working speed
+    low = spec.idle_speed_rpm if spec.idle_speed_rpm is not None else 0.1 * spec.rated_speed_rpm
+    if not low <= spec.reference_engine_speed_rpm <= top:
+        raise InputError(f"reference engine speed {spec.reference_engine_speed_rpm:g} rpm lies outside "
+                         f"{low:g}-{top:g} rpm", file=name, column="hst.reference_engine_speed_rpm",
+                         expected="idle <= reference <= maximum speed")
     check_sprocket(spec, name, "driving_unit.sprocket_pitch_diameter_mm")
     return spec
 

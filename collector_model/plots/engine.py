@@ -13,9 +13,11 @@ from collector_model.plots.common import (
     FIELD_COLOURS,
     _field_colours,
     _finish,
+    _num,
     _reconstructed,
     _speed_grid,
     _tag,
+    nice_ticks,
 )
 from collector_model.safe_text import plotly_text
 
@@ -92,7 +94,8 @@ def full_load_figure(cal, table=None, source=""):
                              marker={"color": FIELD_COLOURS[2], "size": 7}, legendgroup="table",
                              hovertemplate="N = %{x:.0f} rpm<br>BSFC = %{y:.1f} g/kWh<extra>table</extra>"), row=2, col=1)
     fig.update_yaxes(title_text="Torque [N m]", row=1, col=1, secondary_y=False)
-    fig.update_yaxes(title_text="Power [kW]", row=1, col=1, secondary_y=True, showgrid=False, tickformat=".1f")
+    fig.update_yaxes(title_text="Power [kW]", row=1, col=1, secondary_y=True, showgrid=False)
+    nice_ticks(fig, np.r_[power, engine.full_load_power(pts, fl)], row=1, col=1, secondary_y=True)
     fig.update_yaxes(title_text="BSFC [g/kWh]", row=2, col=1)
     fig.update_xaxes(title_text="Engine speed [rpm]", row=2, col=1)
     title = "Engine full-load curve" + (" (reconstructed)" if _reconstructed(source) else "")
@@ -213,9 +216,8 @@ def hst_figure(points, cal, source=""):
                                                "<extra></extra>"),
                       row=2, col=1)
     fig.add_hline(y=0, line={"color": "black", "width": 1}, row=2, col=1)
-    r2 = f"{cal.hst_fit_r2:.3f}" if cal.hst_fit_r2 is not None else "n/a"
-    rmse = f"{cal.hst_fit_rmse:.3f}" if cal.hst_fit_rmse is not None else "n/a"
-    fig.add_annotation(text=f"correction factor = {hst.correction_factor:.3f}<br>R² = {r2}, RMSE = {rmse}",
+    fig.add_annotation(text=f"correction factor = {hst.correction_factor:.3f}<br>R² = {_num(cal.hst_fit_r2, '.3f')}, "
+                            f"RMSE = {_num(cal.hst_fit_rmse, '.3f')}",
                        xref="x domain", yref="y domain", x=0.98, y=0.04, showarrow=False, align="right",
                        bgcolor="rgba(255,255,255,0.85)", row=1, col=1)
     fig.update_yaxes(title_text="HST efficiency η_d [-]", row=1, col=1)

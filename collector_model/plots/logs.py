@@ -6,7 +6,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from collector_model.fieldlogs import decimation_indices
+from collector_model.fieldlogs import decimation_indices, moving_average, window_name, window_samples
 from collector_model.plots.common import (
     FIELD_COLOURS,
     _finish,
@@ -16,6 +16,7 @@ from collector_model.safe_text import plotly_text
 LOG_PANELS = (
     ("engine_speed_rpm", ("engine_speed_rpm",), "Engine speed [rpm]", "N", ".0f"),
     ("travel_speed_m_per_s", ("travel_speed_m_per_s",), "Travel speed [m/s]", "V", ".3f"),
+    ("fuel_net_l_per_min", (), "Net fuel [L/min]", "net fuel", ".4f"),
     ("fuel_supply_l_per_min", ("fuel_supply_l_per_min",), "Fuel supply [L/min]", "fuel", ".3f"),
     (None, ("pump_pressure_bar",), "Pump pressure [bar]", "p", ".1f"),
     (None, ("sprocket_torque_left_nm", "sprocket_torque_right_nm"), "Sprocket torque [N m]", "T", ".0f"),
@@ -31,7 +32,8 @@ def decimated(time_s, values, max_points):
     """``(time, values)`` min/max-decimated for display (see :func:`collector_model.fieldlogs.decimation_indices`)."""
     y = np.asarray(values, dtype=float)
     idx = decimation_indices(y, max_points)
-    return np.asarray(time_s, dtype=float)[idx], y[idx]
+    # float32 halves what the browser receives; its 7 digits are far finer than a screen's pixels
+    return np.asarray(time_s, dtype=float)[idx].astype(np.float32), y[idx].astype(np.float32)
 
 
 def _raw_name(column):
@@ -39,7 +41,7 @@ def _raw_name(column):
     return f"raw {side}".strip()
 
 
-def log_channels_figure(filtered, windows, removed=(), max_points=4000, synthetic=False):
+def log_channels_figure(filtered, windows, removed=(), max_points=2000, synthetic=False):
     """Raw and filtered channels of a log against time, decimated for display, steady windows shaded.
 
     One panel per channel the log has: engine speed and travel speed raw and smoothed, fuel supply
@@ -55,7 +57,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
         Steady windows (:func:`collector_model.fieldlogs.find_steady_windows`).
     removed : collection of int
         Window numbers left out by the user (shaded grey, labelled).
-    max_points : int, default 4000
+    max_points : int, default 2000
         Points per trace at most.
     synthetic : bool
         Mark the figure as built on a SYNTHETIC log.
@@ -70,6 +72,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
         "travel_speed_m_per_s": (f"moving average {s.travel_smoothing_s:g} s" if "travel_speed_m_per_s" in raw
                                  else "from sprocket speed"),
         "fuel_supply_l_per_min": f"Hampel {s.hampel_window_s:g} s, {s.hampel_n_sigmas:g} MADs",
+        "fuel_net_l_per_min": f"supply - return, moving average {s.speed_smoothing_s:g} s (what the model is fed)",
     }
     for row, (fcol, rcols, title, sym, fmt) in enumerate(panels, start=1):
         for k, rc in enumerate(c for c in rcols if c in raw):
@@ -79,8 +82,19 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
                                      name=f"{title.split(' [')[0]}: {_raw_name(rc)}",
                                      hovertemplate=f"t = %{{x:.2f}} s<br>{sym} = %{{y:{fmt}}}<extra>raw</extra>"),
                           row=row, col=1)
-        if fcol is not None and fcol in d:
+        if fcol == "fuel_net_l_per_min" and fcol in d:
+            # per sample the net flow is the difference of two noisy lines; its moving average shows the level
+            # the window means give the model
             x, y = decimated(t, d[fcol].to_numpy(float), max_points)
+            fig.add_trace(go.Scatter(x=x, y=y, mode="lines", line={"color": "rgba(110,110,110,0.45)", "width": 1},
+                                     name=f"{title.split(' [')[0]}: per sample",
+                                     hovertemplate=f"t = %{{x:.2f}} s<br>{sym} = %{{y:{fmt}}}<extra>per sample</extra>"),
+                          row=row, col=1)
+            smooth = moving_average(d[fcol].to_numpy(float), window_samples(s.speed_smoothing_s, log.sampling_rate_hz))
+            x, y = decimated(t, smooth, max_points)
+        elif fcol is not None and fcol in d:
+            x, y = decimated(t, d[fcol].to_numpy(float), max_points)
+        if fcol is not None and fcol in d:
             fig.add_trace(go.Scatter(x=x, y=y, mode="lines", line={"color": FIELD_COLOURS[row % len(FIELD_COLOURS)],
                                                                      "width": 2},
                                      name=f"{title.split(' [')[0]}: {filtered_name[fcol]}",
@@ -105,7 +119,7 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
                       fillcolor=REMOVED_WINDOW_COLOUR if gone else WINDOW_COLOUR, line_width=0)
         if label_all or gone:
             fig.add_annotation(x=(float(a) + float(b)) / 2, y=1.0, xref="x", yref="paper", yanchor="bottom",
-                               text=f"W{int(w)}" + (" (left out)" if gone else ""), showarrow=False,
+                               text=window_name(w) + (" (left out)" if gone else ""), showarrow=False,
                                font={"size": 11, "color": "grey" if gone else "darkgreen"})
     for colour, label in ((WINDOW_COLOUR, "Steady window used"), (REMOVED_WINDOW_COLOUR, "Steady window left out")):
         fig.add_trace(go.Scatter(x=[None], y=[None], mode="markers", name=label, hoverinfo="skip",
@@ -115,7 +129,8 @@ def log_channels_figure(filtered, windows, removed=(), max_points=4000, syntheti
     title = (f"{plotly_text(log.name)}{tag}: {len(t)} samples at {log.sampling_rate_hz:.4g} Hz, {len(windows)} steady window(s)"
              f"<br><sup>each trace min/max-decimated to at most {int(max_points)} points for display</sup>")
     stem = log.name.rsplit(".", 1)[0]
-    return _finish(fig, title, f"log_{stem}_channels", height=170 * len(panels) + 190)
+    fig = _finish(fig, title, f"log_{stem}_channels", height=170 * len(panels) + 190)
+    return fig.update_layout(margin={"t": 100})  # two title lines above the window labels
 
 
 def log_duty_cycle_figure(result, name="", synthetic=False):

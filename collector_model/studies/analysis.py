@@ -8,13 +8,20 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from collector_model import defaults as D
 from collector_model.budget import check_budget
 from collector_model.errors import InfeasibleRequestError, InputError
+from collector_model.metrics import fit_metrics
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
+from collector_model.studies import ranges
 from collector_model.studies.limits import allowed_points
 
+#: Relative fuel margin within which the curve drawn on a map takes the lowest engine speed [-]. The fuel rate
+#: along a travel speed is very flat in engine speed (a variable pump's power does not depend on it), and the
+#: piecewise-linear HST reference curve gives it several local minima within 0.05 % of each other (one at each
+#: table point near the efficiency peak): the exact minimum then jumps between them (75 <-> 85 % displacement).
+#: 0.1 %, far below the model's fuel error, picks the lowest of those speeds, a curve without zig-zags.
+CURVE_TIE_TOLERANCE = 1e-3
 #: Second axis of a map (the first is engine speed): key -> axis title with unit.
 MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
 
@@ -57,8 +64,8 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
     return simulate_at_travel_speed(n, v, calibration, scenario)
 
 
-def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
-                           engine_speed_step_rpm=1.0, limits=None):
+def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=None,
+                           engine_speed_step_rpm=1.0, limits=None, tie_tolerance=0.0):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
     Every engine speed of the range (at ``engine_speed_step_rpm``) is simulated at once; for each
@@ -71,12 +78,16 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     calibration : Calibration
     scenario : Scenario, optional
         ``Scenario(driving_only=True)`` for the driving unit alone.
-    engine_speed_range_rpm : (float, float), default :data:`collector_model.defaults.ENGINE_SPEED_SEARCH_RPM`
-        Engine speeds searched [rpm].
+    engine_speed_range_rpm : (float, float), optional
+        Engine speeds searched [rpm];
+        when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
     limits : OperatingLimits, optional
         Only points meeting these limits (minimum flow, load margin, no stall risk) are candidates.
+    tie_tolerance : float, default 0
+        Take the lowest engine speed whose fuel rate is within this fraction of the minimum [-]
+        (0: the exact minimum; see :data:`CURVE_TIE_TOLERANCE`).
 
     Returns
     -------
@@ -84,27 +95,26 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         One row per travel speed; ``feasible`` is False (and values NaN) where no engine speed in the
         range can reach the travel speed within full load (and the limits).
     """
-    check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm)
-    lo, hi = engine_speed_range_rpm
+    lo, hi = check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    _check_search_budget(v, engine_speed_range_rpm, engine_speed_step_rpm)
+    _check_search_budget(v, (lo, hi), engine_speed_step_rpm)
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
-    return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits))
+    return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits), tie_tolerance=tie_tolerance)
 
 
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
-                           set_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, set_speed_step_rpm=1.0):
+                           set_speed_range_rpm=None, set_speed_step_rpm=1.0):
     """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
 
     Parameters as :func:`fuel_optimal_operation` plus the governor ``droop``
     (:class:`~collector_model.model.governor.GovernorDroop`), with lever settings [rpm] in place of actual
     engine speeds; the result gains ``set_engine_speed_rpm``.
     """
-    check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm)
+    lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    _check_search_budget(v, set_speed_range_rpm, set_speed_step_rpm)
-    settings = np.arange(set_speed_range_rpm[0], set_speed_range_rpm[1] + 1e-9, set_speed_step_rpm)[None, :]
+    _check_search_budget(v, (lo, hi), set_speed_step_rpm)
+    settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
     return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
 
@@ -121,17 +131,24 @@ def map_travel_speeds(result, n_points=101):
     return np.linspace(max(float(np.nanmin(v)), v_max / 200.0), v_max, n_points)
 
 
-def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM, n_points=101):
-    """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map."""
-    return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm)
+def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=None, n_points=101):
+    """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map, near-ties to the lowest speed.
+
+    Uses :data:`CURVE_TIE_TOLERANCE`, so the curve drawn on a map does not jump between local minima
+    of a nearly flat fuel rate; :func:`fuel_optimal_operation` alone gives the exact minimum.
+    """
+    return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm,
+                                  tie_tolerance=CURVE_TIE_TOLERANCE)
 
 
-def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm):
-    """Raise InputError unless ``0 < start <= stop`` and ``step > 0`` [rpm]."""
-    lo, hi = engine_speed_range_rpm
+def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration):
+    """``(start, stop)`` of a search [rpm], the calibration's :func:`~collector_model.studies.ranges.search_range`
+    when None; raises InputError unless ``0 < start <= stop`` and ``step > 0``."""
+    lo, hi = engine_speed_range_rpm if engine_speed_range_rpm is not None else ranges.search_range(calibration)[0]
     if not (np.isfinite([lo, hi, engine_speed_step_rpm]).all() and hi >= lo > 0 and engine_speed_step_rpm > 0):
         raise InputError(f"engine speed range {lo}-{hi} rpm with step {engine_speed_step_rpm} is not usable",
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
+    return lo, hi
 
 
 def _check_search_budget(travel_speed_m_per_s, engine_speed_range_rpm, engine_speed_step_rpm):
@@ -143,7 +160,7 @@ def _check_search_budget(travel_speed_m_per_s, engine_speed_range_rpm, engine_sp
                  travel_speed_m_per_s.size * n_speeds)
 
 
-def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):
+def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None, tie_tolerance=0.0):
     """Lowest-fuel feasible point of each row of a (travel speed x engine speed) simulation.
 
     Parameters
@@ -156,10 +173,16 @@ def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None):
         Further ``name: array`` of the simulation's shape to report at the optimum.
     allowed : ndarray of bool, optional
         Candidate points (default: the feasible ones).
+    tie_tolerance : float, default 0
+        Take the first column (lowest engine speed) within this fraction of each row's minimum fuel [-].
     """
     v = travel_speed_m_per_s
     fuel = np.where(sim.feasible if allowed is None else allowed, sim.fuel_rate_kg_per_h, np.inf)
     best = np.argmin(fuel, axis=1)
+    if tie_tolerance > 0:
+        lowest = fuel[np.arange(v.size), best]
+        near = fuel <= (lowest * (1.0 + tie_tolerance))[:, None]
+        best = np.where(np.isfinite(lowest), np.argmax(near, axis=1), best)
     rows = np.arange(v.size)
     ok = np.isfinite(fuel[rows, best])
     pick = lambda a: np.where(ok, np.broadcast_to(a, fuel.shape)[rows, best], np.nan)  # noqa: E731
@@ -229,7 +252,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
         y = np.ravel(getattr(result, resp))[ok]
         beta = xtx_inv @ design.T @ y
         resid = y - design @ beta
-        ss_res, ss_tot = float(resid @ resid), float(np.sum((y - y.mean()) ** 2))
+        ss_res = float(resid @ resid)
         dof = n - k
         sigma2 = ss_res / dof
         se = np.sqrt(np.maximum(np.diag(xtx_inv) * sigma2, 0))
@@ -237,7 +260,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
             t = beta / se
             std_beta = np.r_[np.nan, beta[1:] * X.std(axis=0, ddof=1) / y.std(ddof=1)]
         p = 2 * stats.t.sf(np.abs(t), dof)
-        r2 = 1 - ss_res / ss_tot if ss_tot > 0 else np.nan
+        r2 = fit_metrics(y, design @ beta)["r2_cod"]
         # a constant response has r2 = NaN: its F is undefined, not infinite
         f_stat = (r2 / (k - 1)) / ((1 - r2) / dof) if r2 < 1 else (np.inf if r2 >= 1 else np.nan)
         used = iter(range(k))

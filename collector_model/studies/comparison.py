@@ -6,14 +6,38 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
-from collector_model.identify.validation import validation_metrics
+from collector_model.metrics import fit_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
 from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_operation
 
+#: Savings smaller than this [%] read "uses the same".
+SAME_FUEL_PCT = 0.05
 
-def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=D.ENGINE_SPEED_SEARCH_RPM,
+
+def saving_text(saving_pct):
+    """The fuel of a scenario against the reference in words, so its sign needs no guessing.
+
+    Parameters
+    ----------
+    saving_pct : float
+        Saving against the reference [%] (positive: less fuel), as ``saving_pct`` of :func:`compare_scenarios`.
+
+    Returns
+    -------
+    str
+        ``"uses 1.0 % less"`` for +1 %, ``"uses 1.0 % more"`` for -1 %, ``"uses the same"`` within
+        :data:`SAME_FUEL_PCT`, blank for NaN.
+    """
+    if saving_pct is None or not np.isfinite(saving_pct):
+        return ""
+    if abs(saving_pct) < SAME_FUEL_PCT:
+        return "uses the same"
+    return f"uses {abs(saving_pct):.1f} % {'less' if saving_pct > 0 else 'more'}"
+
+
+def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed_range_rpm=None,
                       engine_speed_step_rpm=1.0, limits=None):
     """Fuel-optimal operation of each scenario at each travel speed, with savings against the first.
 
@@ -24,7 +48,9 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     travel_speed_m_per_s : array_like
         [m/s]
     calibration : Calibration
-    engine_speed_range_rpm : (float, float)
+    engine_speed_range_rpm : (float, float), optional
+        Engine speeds searched [rpm];
+        when None, the machine's maximum-torque to rated speed (:func:`collector_model.studies.ranges.search_range`).
     engine_speed_step_rpm : float
     limits : OperatingLimits, optional
         Limits every operating point must meet (see :func:`~collector_model.studies.analysis.fuel_optimal_operation`).
@@ -33,21 +59,24 @@ def compare_scenarios(scenarios, travel_speed_m_per_s, calibration, engine_speed
     -------
     pandas.DataFrame
         One row per travel speed and scenario: optimum, ``fuel_l_per_ha``, ``co2_kg_per_ha`` and
-        ``saving_l_per_ha`` / ``saving_pct`` against the first scenario at the same travel speed.
+        ``saving_l_per_ha`` / ``saving_pct`` against the first scenario at the same travel speed
+        (positive: uses less fuel than the first), and ``cost_per_ha`` when every scenario has a fuel
+        price (a cost for some scenarios only could not be compared).
     """
     frames = []
     for order, sc in enumerate(scenarios):
         opt = fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, engine_speed_range_rpm, engine_speed_step_rpm,
                                      limits)
-        frames.append(field_economics(opt, sc).assign(scenario=sc.name, scenario_order=order))
+        frames.append(field_economics(opt, sc, calibration).assign(scenario=sc.name, scenario_order=order))
     table = pd.concat(frames, ignore_index=True)
     # Every scenario's rows follow the requested travel speeds in order: compare row by row.
     ref = np.tile(frames[0]["fuel_l_per_ha"].to_numpy(), len(frames))
     table["saving_l_per_ha"] = ref - table["fuel_l_per_ha"]
     table["saving_pct"] = 100 * table["saving_l_per_ha"] / ref
+    priced = all(sc.fuel_price_per_l > 0 for sc in scenarios)
     cols = ["travel_speed_m_per_s", "scenario", "engine_speed_rpm", "displacement_ratio", "fuel_rate_kg_per_h",
             "sfc_g_per_kwh", "load_factor", "field_capacity_ha_per_h", "fuel_l_per_ha", "co2_kg_per_ha",
-            *(["cost_per_ha"] if "cost_per_ha" in table else []), "saving_l_per_ha", "saving_pct", "feasible"]
+            *(["cost_per_ha"] if priced else []), "saving_l_per_ha", "saving_pct", "feasible"]
     table["request"] = np.tile(np.arange(len(frames[0])), len(frames))
     return table.sort_values(["request", "scenario_order"], kind="stable")[cols].reset_index(drop=True)
 
@@ -79,8 +108,8 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     table = pd.DataFrame({"field": f["field"].to_numpy(), "engine_speed_rpm": sim.engine_speed_rpm,
                           "engine_power_kw": sim.engine_power_kw, "measured_fuel_rate_kg_per_h": measured,
                           "calibrated_fuel_rate_kg_per_h": sim.fuel_rate_kg_per_h, "asabe_fuel_rate_kg_per_h": asabe})
-    metrics = {"calibrated": validation_metrics(measured, np.asarray(sim.fuel_rate_kg_per_h)),
-               "asabe": validation_metrics(measured, np.asarray(asabe))}
+    metrics = {"calibrated": fit_metrics(measured, np.asarray(sim.fuel_rate_kg_per_h)),
+               "asabe": fit_metrics(measured, np.asarray(asabe))}
     return table, metrics
 
 
