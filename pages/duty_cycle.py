@@ -44,7 +44,7 @@ P.keep_duty_segments(edited, DEFAULT_SEGMENTS)
 try:
     result = SW.evaluate_segment_table(edited, cal, scenario)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 c1, c2, c3, c4 = st.columns(4)

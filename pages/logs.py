@@ -163,7 +163,7 @@ def column_mapping(i, file):
     try:
         headers = LW.header(file)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
         return None
     auto_map, auto_units = LW.auto_mapping(headers)
     options = [NOT_IN_FILE, *headers]
@@ -171,7 +171,7 @@ def column_mapping(i, file):
     missing = [c for c, (_d, required, _u) in channels.items() if required and c not in auto_map]
     tag = f"{i}_{file.digest[:12]}"
     column_map, units = {}, {}
-    title = f"Columns of `{file.name}`" + (": required columns not found, choose them here" if missing else
+    title = f"Columns of {S.safe(file.name)}" + (": required columns not found, choose them here" if missing else
                                             " (matched automatically; correct them here)")
     with st.expander(title, expanded=bool(missing)):
         cols = st.columns(3)
@@ -189,7 +189,7 @@ def column_mapping(i, file):
                     if unit != AS_HEADER:
                         units[channel] = unit
         found = ", ".join(f"{c}: {u}" for c, u in auto_units.items() if u)
-        st.caption(f"Units found in the headers: {found or 'none'}. Columns left out are not read.")
+        st.caption(f"Units found in the headers: {S.safe(found or 'none')}. Columns left out are not read.")
     return column_map, units
 
 
@@ -217,7 +217,7 @@ values, density = settings_form()
 try:
     settings = LW.settings_from_values(values)
 except InputError as exc:
-    st.error(f"Settings not applied: {exc}")
+    S.show_error(f"Settings not applied: {exc}")
     st.stop()
 read_items, filter_items = LW.settings_items(settings, "read"), LW.settings_items(settings, "filter")
 window_items = LW.settings_items(settings, "windows")
@@ -239,7 +239,7 @@ for i, file in enumerate(files):
                                                          _calibration=wb.calibration)
     outcomes.append(info)
     if summary.error:
-        st.error(summary.error)
+        S.show_error(summary.error)
         continue
     loaded.append((file, key, summary.value))
 
@@ -283,9 +283,9 @@ st.caption(f"{len(table)} condition(s) from {len(loaded)} log(s): the field data
 S.table(table, "log_summary.csv", "log_summary", label="Download summary (CSV)", column_config=number_formats(table))
 if result.unavailable:
     st.warning("Results these logs cannot give (their cells are empty; the summary cannot be the field dataset):\n"
-               + "\n".join(f"- **{k}**: {reason}" for k, reason in result.unavailable.items()))
+               + "\n".join(f"- **{k}**: {S.safe(reason)}" for k, reason in result.unavailable.items()))
 with st.expander(f"Notes ({len(result.notes)})"):
-    st.markdown("\n".join(f"- {note}" for note in result.notes) or "No notes.")
+    st.markdown("\n".join(f"- {S.safe(note)}" for note in result.notes) or "No notes.")
 
 summary_source = LW.summary_source([file for file, *_ in loaded])
 if LW.in_use(wb, result, summary_source):
@@ -295,7 +295,7 @@ if st.button("Use this summary as the field dataset", type="primary", icon=":mat
                                         "manual overrides in force are kept."):
     S.apply_action(lambda: LW.use_as_field_dataset(S.get_workbench(), result, summary_source),
                    "Checking the summary and recalibrating the model...",
-                   f"The summary of {len(table)} steady window(s) is now the field dataset (`{summary_source}`); "
+                   f"The summary of {len(table)} steady window(s) is now the field dataset ({S.safe(summary_source)}); "
                    "the model was recalibrated.",
                    log_summary=log_summary_record(summary_source, [file for file, *_ in loaded],
                                                   LW.settings_items(settings), density, removed))
@@ -312,7 +312,7 @@ file, key, _summary = loaded[duty_index]
 with transient():
     duty = cached_duty_cycle(key, wb.calibration_json, float(step_s), _data=file.data, _calibration=wb.calibration)
 if duty.error:
-    st.error(duty.error)
+    S.show_error(duty.error)
 else:
     res = duty.value
     cols = st.columns(4)

@@ -39,7 +39,7 @@ if set_speed:
     try:
         droop = SW.fit_droop(wb.report)
     except InputError as exc:
-        st.warning(f"No governor droop: {exc}. The maps use the actual engine speed.")
+        st.warning(f"No governor droop: {S.safe(exc)}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
     speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0, key="map_speed_range",
@@ -86,7 +86,7 @@ try:
             bundle = T.cached_set_speed_maps(*set_args)
             fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 if droop is not None:
@@ -162,7 +162,7 @@ if band_run and band is None:
         band = T.fuel_band(wb, band_request, key, bundle.full,
                            SW.band_scenario(wb.identified, float(pressure), float(torque)))
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
 if band is None:
     st.caption("Set the number of draws and the seed, then run (draws x grid points up to "
                f"{SW.MAX_BAND_VALUES:,}).")

@@ -63,10 +63,11 @@ with u1:
             else:
                 st.session_state[ATTEMPT_KEY] = {"file_id": uploaded.file_id, "error": None}
                 note = " (renamed: the name was taken)" if renamed else ""
-                changed(SW.add_scenario(T.scenarios(), sc), f"Scenario '{sc.name}' added from `{uploaded.name}`{note}.")
+                changed(SW.add_scenario(T.scenarios(), sc),
+                        f"Scenario '{S.safe(sc.name)}' added from {S.safe(uploaded.name)}{note}.")
         attempt = st.session_state[ATTEMPT_KEY]
         if attempt["error"]:
-            st.error(attempt["error"])
+            S.show_error(attempt["error"])
             st.caption("The scenario list is unchanged.")
     with st.expander("Keys of a scenario file"):
         S.table(SW.scenario_key_table(), "scenario_file_keys.csv", "scenario_keys")
@@ -134,7 +135,7 @@ if save or add:
             sc = SW.with_unique_name(sc, T.scenarios())
         new = SW.add_scenario(T.scenarios(), sc) if add else SW.update_scenario(T.scenarios(), target, sc)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
         st.caption("The scenario list is unchanged.")
     else:
         changed(new, f"Scenario '{sc.name}' {'added' if add else 'saved'}.")
@@ -199,7 +200,7 @@ else:
             maps = T.cached_scenario_maps(*args)
             pair_fig, diff_fig = T.cached_scenario_figures(*args, quantity, style, bool(show_stall), bool(shared_scale))
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
     else:
         S.show_figure(pair_fig, "scenario_pair")
         S.show_figure(diff_fig, "scenario_difference")
@@ -256,7 +257,7 @@ else:
                                              tuple(float(v) for v in SW.travel_speeds(v_lo, v_hi, v_step)),
                                              tuple(search), float(n_step), fixed_speed)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
     else:
         st.subheader("Fuel per hectare at the travel speeds named")
         S.table(R.answer_table(answer, named), "scenario_fuel_per_hectare.csv", "answer")

@@ -26,7 +26,7 @@ try:
     with st.spinner("Simulating the field conditions..."):
         result = S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
     st.stop()
 
 # Plain text: the source is a user's file name (never read as markdown).
@@ -83,7 +83,7 @@ try:
         asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, float(rated_power), float(rated_speed),
                                                     float(density), wb.datasets.field)
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
 else:
     S.show_figure(plots.asabe_figure(asabe_table, asabe_metrics), "asabe")
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
@@ -104,7 +104,7 @@ try:
         cv_fields, cv_pooled, cv_pairs = T.cached_cross_validation(wb.token, wb.willans_source,
                                                                    wb.hydraulic_engine_power, wb.datasets)
 except InputError as exc:
-    st.info(f"Cross-validation is not available on these data: {exc}")
+    st.info(f"Cross-validation is not available on these data: {S.safe(exc)}")
 else:
     S.show_figure(plots.crossval_figure(cv_pairs, cv_pooled), "crossval")
     st.subheader("Pooled over the held-out fields")
@@ -129,7 +129,7 @@ if mc_run and mc is None:
     try:
         mc = T.monte_carlo(wb, mc_request)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
 if mc is None:
     st.caption("Set the number of draws and the seed, then run.")
 else:

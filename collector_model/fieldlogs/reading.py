@@ -44,14 +44,16 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from collector_model.budget import MAX_SAMPLING_RATE_HZ
 from collector_model.errors import InputError
 from collector_model.fieldlogs.channels import LOG_CHANNELS, REQUIRED_CHANNELS, result_availability
 from collector_model.fieldlogs.settings import LogSettings
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.text import (
     NULL_VALUES,
+    checked_header,
     decode_text,
-    header_cells,
+    first_line,
     sniff_format,
     source_bytes,
     source_name,
@@ -116,17 +118,25 @@ class FieldLog:
         return float(t[-1] - t[0])
 
 
+#: Below this sampling rate [Hz] a log's time is probably not in the unit its header says (ms read as s).
+MIN_LOGGER_RATE_HZ = 1.0
+
+
 def _header(data, name):
     """Header cells, delimiter, decimal mark, and the byte offset where data rows start."""
-    sample = decode_text(data[:65536], name)  # empty / Excel / binary checks; text of the start
+    head = data[:65536]
+    if len(data) > len(head) and head.rfind(b"\n") > 0:
+        head = head[:head.rfind(b"\n") + 1]  # whole lines: a cut UTF-8 character is no encoding error
+    sample = decode_text(head, name)  # empty / Excel / binary checks; text of the start
     delimiter, decimal = sniff_format(sample)
-    end = data.find(b"\n", 0, 1 << 20)
+    lead = len(data) - len(data.lstrip(b" \t\r\n"))  # blank lines before the header
+    end = data.find(b"\n", lead, lead + (1 << 20))
     if end < 0:
-        if len(data) >= 1 << 20:
+        if len(data) - lead >= 1 << 20:
             raise InputError("the header line is too long to be a CSV header", file=name, row=0,
                              expected="one header row naming the columns")
         end = len(data)
-    header = header_cells(sample.splitlines()[0] if sample.strip() else "", delimiter)
+    header = checked_header(first_line(sample), delimiter, name)
     return header, delimiter, decimal, end + 1
 
 
@@ -541,6 +551,13 @@ def _check_time(frame, s, name, time_header):
     regular[gap_idx] = False
     step = float(np.mean(dt[regular]))  # equals the median for even sampling; exact for rounded time stamps
     rate = 1.0 / step
+    if rate < MIN_LOGGER_RATE_HZ:
+        notes.append(f"the time step is {step:.4g} s ({rate:.4g} Hz), long for a data logger: if the time column "
+                     f"'{time_header}' is in milliseconds, name it time_ms (or choose its unit)")
+    if not rate <= MAX_SAMPLING_RATE_HZ:
+        raise InputError(f"the sampling rate is {rate:.4g} Hz (median time step {step:.4g} s)", file=name, column="time_s",
+                         expected=f"at most {MAX_SAMPLING_RATE_HZ:,.0f} Hz: average the log to a lower rate, or check "
+                                  "the time unit")
     if s.expected_sampling_rate_hz is not None and abs(rate / s.expected_sampling_rate_hz - 1) > s.rate_tolerance:
         raise InputError(f"the sampling rate is {rate:.4g} Hz (median time step {step:.4g} s), not the expected "
                          f"{s.expected_sampling_rate_hz:g} Hz", file=name, column="time_s",

@@ -11,8 +11,10 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.identify.plausibility import check_calibration
 from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, identify, measured_columns
 from collector_model.inputs.datasets import Datasets, default_datasets
+from collector_model.inputs.documents import parse_json
 from collector_model.inputs.spec import MachineSpec
 from collector_model.metrics import UndefinedEqual, undefined_to_null
 from collector_model.model import driving, engine
@@ -109,11 +111,7 @@ class Calibration(UndefinedEqual):
     @classmethod
     def from_json(cls, text, name="calibration.json"):
         """Rebuild a calibration from :meth:`to_json` text; bad or foreign content raises InputError."""
-        try:
-            doc = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError, TypeError) as exc:
-            raise InputError(f"not valid JSON ({exc})", file=name, expected="a calibration saved by this tool") from None
-        return cls.from_dict(doc, name)
+        return cls.from_dict(parse_json(text, name, "a calibration saved by this tool"), name)
 
     @classmethod
     def load(cls, path):
@@ -155,6 +153,8 @@ class Calibration(UndefinedEqual):
             h = doc["hst"]
             values["hst"] = driving.HstEfficiencyCurve(tuple(h["displacement_ratio"]), tuple(h["reference_efficiency"]),
                                                        h["correction_factor"])
+            if not isinstance(doc["overridden"], list):
+                raise TypeError("overridden is not a list")
             values["overridden"] = tuple(doc["overridden"])
             if values.get("machine") is not None:
                 values["machine"] = MachineSpec.from_values(values["machine"], name, lambda k: f"machine.{k}")
@@ -185,7 +185,7 @@ class Calibration(UndefinedEqual):
         for key, coeffs in lists.items():
             if not coeffs or not all(is_finite_number(c) for c in coeffs):
                 raise InputError(f"'{key}' must be a list of finite numbers", file=name, column=key)
-        return cls(**values)
+        return check_calibration(cls(**values), name)
 
 
 #: Parameters a user may set by hand (top-level numbers, plus the HST correction factor).
@@ -222,7 +222,7 @@ def with_overrides(calibration, **values):
             changes[key] = float(v)
     prov = {**calibration.provenance, **{k: "manual override" for k in values}}
     overridden = tuple(dict.fromkeys((*calibration.overridden, *values)))
-    return replace(cal, **changes, provenance=prov, overridden=overridden)
+    return check_calibration(replace(cal, **changes, provenance=prov, overridden=overridden))
 
 
 @dataclass(frozen=True)

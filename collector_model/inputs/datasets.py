@@ -22,8 +22,22 @@ from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec, study_machine
-from collector_model.inputs.text import NULL_VALUES, decode_text, header_cells, sniff_format, source_bytes, source_name
-from collector_model.inputs.units import column_units, conversion_factor, quantity_of, reading_unit, unit_aliases
+from collector_model.inputs.text import (
+    NULL_VALUES,
+    checked_header,
+    decode_text,
+    first_line,
+    sniff_format,
+    source_bytes,
+    source_name,
+)
+from collector_model.inputs.units import (
+    column_units,
+    conversion_factor,
+    quantity_of,
+    reading_unit,
+    unit_aliases,
+)
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
 DEFAULT_FUEL_DENSITY_KG_PER_L = D.FUEL_DENSITY_KG_PER_L
@@ -201,6 +215,25 @@ HST_REFERENCE = DatasetType(
 DATASET_TYPES = {t.key: t for t in (FIELD_TESTS, HYDRAULIC_TESTS, NO_LOAD_FUEL, FULL_LOAD_CURVE, HST_REFERENCE)}
 
 
+def _required(dtype):
+    return [c.name for c in dtype.columns if c.required]
+
+
+def looks_like(headers, dtype):
+    """The other dataset type ``headers`` belong to, or None: one whose required columns are all there, with at
+    least two more of its columns that ``dtype`` does not know (a field table has every column no-load samples
+    need, and pressures, flows and torques besides). The type with most such columns wins."""
+    known = set(match_columns(headers, dtype))
+    best, best_extra = None, 1
+    for other in DATASET_TYPES.values():
+        found = set(match_columns(headers, other))
+        extra = len(found - known - {c.name for c in dtype.columns})
+        complete = set(_required(other)) <= found and all(any(g in found for g in group) for group in other.one_of)
+        if other.key != dtype.key and complete and extra > best_extra:
+            best, best_extra = other, extra
+    return best
+
+
 def read_csv_text(source, name=None):
     """Read a CSV file, path, bytes or file object into a DataFrame of raw cells.
 
@@ -209,13 +242,7 @@ def read_csv_text(source, name=None):
     name = source_name(source, name)
     text = decode_text(source_bytes(source), name)
     delimiter, decimal = sniff_format(text)
-    header_line = text.lstrip("\ufeff").splitlines()[0] if text.strip() else ""
-    if len(header_line) > 100_000:
-        raise InputError("the header line is too long to be a CSV header", file=name,
-                         expected="one header row naming the columns")
-    header = header_cells(header_line, delimiter)
-    if len(header) > 500:
-        raise InputError(f"the header names {len(header)} columns", file=name, expected="at most 500 columns")
+    header = checked_header(first_line(text), delimiter, name)  # the line pandas takes: blank lines are skipped
     seen, dupes = set(), []
     for h in header:
         key = normalise_header(h)
@@ -300,6 +327,10 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
                              expected=f"one of {', '.join(map(str, frame.columns))}")
         mapping[canonical] = header
     missing = [c.name for c in dtype.columns if c.required and c.name not in mapping]
+    other = looks_like(frame.columns, dtype)
+    if other is not None:
+        raise InputError(f"this looks like a table of {other.title.lower()} (it has {', '.join(_required(other))}), "
+                         f"not of {dtype.title.lower()}", file=name, expected=f"it uploaded as the {other.title.lower()}")
     if missing:
         raise InputError(f"missing required column(s) {', '.join(missing)}", file=name,
                          expected=f"a header naming {', '.join(missing)}; found {', '.join(map(str, frame.columns))}")

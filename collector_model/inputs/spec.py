@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import tomllib
 from dataclasses import MISSING, dataclass, fields
 from fractions import Fraction
 from pathlib import Path
@@ -11,7 +10,9 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.inputs.documents import parse_toml
 from collector_model.inputs.embedded import DATA_DIR
+from collector_model.inputs.plausibility import check_machine
 from collector_model.parameters import parameter, parameters
 
 #: The study's machine, in ``DATA_DIR``.
@@ -116,11 +117,7 @@ class MachineSpec:
                 raw = Path(source).read_bytes()
             except OSError as exc:
                 raise InputError(f"cannot read machine specification: {exc.strerror or exc}", file=name) from None
-        try:
-            doc = tomllib.loads(raw.decode("utf-8-sig"))
-        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-            raise InputError(f"cannot read machine specification: {exc}", file=name,
-                             expected="a TOML file in the layout of data/machine_spec.toml") from None
+        doc = parse_toml(raw, name, "a TOML file in the layout of data/machine_spec.toml")
         values = {}
         for f in fields(cls):
             table, key = f.metadata["parameter"].key
@@ -169,7 +166,7 @@ class MachineSpec:
         if missing:
             raise InputError(f"machine specification lacks {', '.join(label(m) for m in missing)}", file=name,
                              expected="every required constant")
-        return cls(**checked)
+        return check_machine(cls(**checked), name)
 
     def to_dict(self):
         """``{field: value}`` of the constants given (optional ones left out are omitted)."""

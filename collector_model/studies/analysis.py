@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from collector_model.budget import check_budget
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.metrics import fit_metrics
 from collector_model.model import governor
@@ -24,6 +25,10 @@ CURVE_TIE_TOLERANCE = 1e-3
 #: Second axis of a map (the first is engine speed): key -> axis title with unit.
 MAP_AXES = {"displacement": "HST displacement [%]", "travel_speed": "Travel speed [m/s]"}
 
+#: Most values one START:STOP:STEP range may hold.
+MAX_RANGE_POINTS = 5_000_000
+
+
 def parse_range(text, name="range"):
     """Parse ``START:STOP:STEP`` (inclusive of STOP when it falls on a step) into an array."""
     try:
@@ -33,9 +38,12 @@ def parse_range(text, name="range"):
                          expected="three numbers separated by colons, e.g. 0:100:5") from None
     if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
         raise InputError(f"{name} '{text}' needs STOP >= START and STEP > 0")
-    count = int(np.floor((stop - start) / step + 1e-9)) + 1
-    if count > 5_000_000:
-        raise InputError(f"{name} '{text}' has {count} points", expected="at most 5 000 000 points")
+    with np.errstate(over="ignore"):
+        estimate = np.floor((stop - start) / step + 1e-9) + 1  # a float: 0:1e300:1e-10 is inf, not an int overflow
+    if not estimate <= MAX_RANGE_POINTS:
+        raise InputError(f"{name} '{text}' has {estimate:,.0f} points",
+                         expected=f"at most {MAX_RANGE_POINTS:,} points: change {name}")
+    count = int(estimate)
     # Rounding keeps 0.1:0.9:0.1 at 0.3, not 0.30000000000000004, in outputs.
     return np.round(start + step * np.arange(count), 9)
 
@@ -44,6 +52,7 @@ def simulate_map(engine_speed_rpm, displacement_ratio, calibration, scenario=Non
     """Simulate the full grid of engine speeds [rpm] x displacement ratios [-] (shape ``(n_speed, n_disp)``)."""
     n = np.asarray(engine_speed_rpm, dtype=float)[:, None]
     x = np.asarray(displacement_ratio, dtype=float)[None, :]
+    check_budget("the map", "the engine speed and displacement ranges", n.size * x.size)
     return simulate(n, x, calibration, scenario)
 
 
@@ -51,6 +60,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
     """Simulate the grid of engine speeds [rpm] x travel speeds [m/s] (shape ``(n_speed, n_travel)``)."""
     n = np.asarray(engine_speed_rpm, dtype=float)[:, None]
     v = np.asarray(travel_speed_m_per_s, dtype=float)[None, :]
+    check_budget("the map", "the engine speed and travel speed ranges", n.size * v.size)
     return simulate_at_travel_speed(n, v, calibration, scenario)
 
 
@@ -86,8 +96,9 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
         range can reach the travel speed within full load (and the limits).
     """
     lo, hi = check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration)
-    speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
+    _check_search_budget(v, (lo, hi), engine_speed_step_rpm)
+    speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
     return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits), tie_tolerance=tie_tolerance)
 
@@ -101,8 +112,9 @@ def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=No
     engine speeds; the result gains ``set_engine_speed_rpm``.
     """
     lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
-    settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
+    _check_search_budget(v, (lo, hi), set_speed_step_rpm)
+    settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
     return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
 
@@ -137,6 +149,15 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, cali
         raise InputError(f"engine speed range {lo}-{hi} rpm with step {engine_speed_step_rpm} is not usable",
                          column="engine_speed_rpm", expected="0 < start <= stop and step > 0")
     return lo, hi
+
+
+def _check_search_budget(travel_speed_m_per_s, engine_speed_range_rpm, engine_speed_step_rpm):
+    """The optimum search simulates every travel speed at every engine speed of the range at once."""
+    lo, hi = engine_speed_range_rpm
+    with np.errstate(over="ignore"):
+        n_speeds = np.floor((hi - lo) / engine_speed_step_rpm) + 1
+    check_budget("the optimum search", "the travel speeds or the engine speed range and step (--engine-speed)",
+                 travel_speed_m_per_s.size * n_speeds)
 
 
 def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None, tie_tolerance=0.0):
@@ -211,6 +232,19 @@ MAP_RESPONSES = ("engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh")
 MAP_PREDICTORS = ("engine_speed_rpm", "travel_speed_m_per_s")
 
 
+def _estimable_terms(X):
+    """Which predictor columns a regression can estimate: those with spread that no earlier column and the
+    intercept already explain (on one displacement, travel speed is proportional to engine speed)."""
+    scaled = (X - X.mean(axis=0)) / np.maximum(np.abs(X).max(axis=0), 1e-300)
+    keep, kept = [], np.ones((X.shape[0], 1))
+    for j in range(X.shape[1]):
+        trial = np.column_stack([kept, scaled[:, j]])
+        ok = np.linalg.matrix_rank(trial, tol=1e-9 * np.sqrt(X.shape[0])) == trial.shape[1]
+        keep.append(bool(ok))
+        kept = trial if ok else kept
+    return np.array(keep, dtype=bool)
+
+
 def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDICTORS):
     """Regress each response on the predictors over the feasible points of a simulated map.
 
@@ -225,7 +259,9 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
     if ok.sum() < len(predictors) + 2:
         raise InfeasibleRequestError(f"the map has {int(ok.sum())} feasible points, too few for a regression",
                                      expected="a map with more feasible operating points")
-    X = np.column_stack([np.ravel(getattr(result, p))[ok] for p in predictors])
+    X_all = np.column_stack([np.ravel(getattr(result, p))[ok] for p in predictors])
+    estimable = _estimable_terms(X_all)
+    X = X_all[:, estimable]
     design = np.column_stack([np.ones(X.shape[0]), X])
     n, k = design.shape
     xtx_inv = np.linalg.pinv(design.T @ design)
@@ -245,9 +281,13 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
         r2 = fit_metrics(y, design @ beta)["r2_cod"]
         # a constant response has r2 = NaN: its F is undefined, not infinite
         f_stat = (r2 / (k - 1)) / ((1 - r2) / dof) if r2 < 1 else (np.inf if r2 >= 1 else np.nan)
-        for i, term in enumerate(("intercept", *predictors)):
-            coef_rows.append({"response": resp, "term": term, "coefficient": beta[i], "std_error": se[i],
-                              "standardised_beta": std_beta[i], "t": t[i], "p": p[i]})
+        used = iter(range(k))
+        for term, term_estimable in zip(("intercept", *predictors), (True, *estimable), strict=True):
+            i = next(used) if term_estimable else None
+            row = {"coefficient": np.nan, "std_error": np.nan, "standardised_beta": np.nan, "t": np.nan, "p": np.nan}
+            if i is not None:
+                row = {"coefficient": beta[i], "std_error": se[i], "standardised_beta": std_beta[i], "t": t[i], "p": p[i]}
+            coef_rows.append({"response": resp, "term": term, **row, "estimable": term_estimable})
         model_rows.append({"response": resp, "n": n, "r": np.sqrt(max(r2, 0)), "r2": r2,
                            "adjusted_r2": 1 - (1 - r2) * (n - 1) / dof, "F": f_stat,
                            "p_F": stats.f.sf(f_stat, k - 1, dof)})

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 from scipy.integrate import trapezoid
 
+from collector_model.budget import check_budget
 from collector_model.errors import InputError
 from collector_model.model.simulation import simulate_at_travel_speed
 
@@ -110,7 +111,13 @@ def evaluate_segments(segments, calibration, scenario=None):
     if missing:
         raise InputError(f"duty-cycle segments lack {', '.join(missing)}", expected=", ".join(SEGMENT_COLUMNS))
     seg = segments.reset_index(drop=True)
+    if seg.empty:
+        raise InputError("the segment table has no rows", expected="one row per segment below the header")
     for c in (*SEGMENT_COLUMNS, *(["pump_pressure_bar"] if "pump_pressure_bar" in seg else [])):
+        booleans = seg[c].map(lambda v: isinstance(v, (bool, np.bool_))).to_numpy(bool)
+        if booleans.any():  # pandas reads True as 1: a 1 rpm segment nobody meant
+            raise InputError("a true/false cell in a numeric column", column=c, row=(np.flatnonzero(booleans) + 1).tolist(),
+                             expected=f"{c} as a number")
         values = pd.to_numeric(seg[c], errors="coerce").to_numpy(float)
         bad = ~np.isfinite(values) | (values < 0) | ((values == 0) & (c != "travel_speed_m_per_s"))
         if bad.any():
@@ -137,6 +144,9 @@ def block_means(time_s, columns, step_s):
     t = np.asarray(time_s, dtype=float)
     if not step_s > 0:
         raise InputError(f"averaging step {step_s!r} s", expected="a positive step in seconds")
+    if t.size:
+        with np.errstate(over="ignore"):
+            check_budget("the duty cycle", "the averaging step (--step-s)", steps=(t[-1] - t[0]) / step_s + 1)
     block = np.floor((t - t[0]) / step_s).astype(np.int64)
     counts = np.bincount(block)
     keep = counts > 0
