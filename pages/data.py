@@ -45,11 +45,11 @@ def show_report(report):
         st.markdown("**Columns read** (header -> column, unit -> factor to the canonical unit)")
         st.dataframe(report.columns, hide_index=True)
         st.caption(f"Rows: {report.rows_read} read, {report.rows_kept} kept, {report.rows_read - report.rows_kept} "
-                   "dropped" + (f" ({'; '.join(report.dropped)})" if report.dropped else ""))
+                   "dropped" + (f" ({S.safe('; '.join(report.dropped))})" if report.dropped else ""))
         st.markdown("**Calibration parameters** (old -> new, and the source behind each)")
         st.dataframe(report.parameters, hide_index=True)
         for text in report.warnings:
-            st.warning(text, icon=":material/swap_horiz:")
+            st.warning(S.safe(text), icon=":material/swap_horiz:")
 
 
 def upload_section(key, dtype):
