@@ -320,3 +320,12 @@ def test_calibration_of_a_one_row_field_table_can_be_saved(ds):
     c = calibrate(ds.with_table("field", one, "one.csv")).calibration
     back = Calibration.from_json(c.to_json())
     assert back.hst.correction_factor == c.hst.correction_factor
+
+
+@pytest.mark.parametrize("fields_used", [("A", "B"), ("A",), ("C", "D"), ("B", "C", "D")])
+def test_calibration_of_a_field_subset_survives_its_own_json(ds, fields_used):
+    # The plausibility check of a restored calibration must never refuse one the tool identified itself
+    # (fields A and B alone give a no-load line that dips under zero far below the working speeds).
+    subset = ds.field[ds.field["field"].isin(fields_used)].reset_index(drop=True)
+    cal = calibrate(ds.with_table("field", subset, "subset.csv")).calibration
+    assert Calibration.from_json(cal.to_json(), "subset.json").to_json() == cal.to_json()

@@ -80,10 +80,14 @@ def check_calibration(cal, name=None):
                          expected="an engine speed on the full-load curve")
 
     check_sprocket(cal, name, "sprocket_pitch_diameter_mm")
+    # The no-load line is fitted over the working speeds; extrapolated far below them (towards idle) a
+    # well-identified line may dip under zero, so positivity is asked from maximum-torque speed upwards.
+    working = speeds[int(np.argmax(np.asarray(fl.torque_nm, dtype=float))):]
     with np.errstate(all="ignore"):
-        q0 = engine.no_load_fuel_rate(speeds, cal.willans.no_load)
+        q0 = engine.no_load_fuel_rate(working, cal.willans.no_load)
         slope = engine.willans_slope(speeds, cal.willans)
-    check_between(q0, 0, np.inf, "willans.no_load", name, "kg/h (no-load fuel over the full-load speeds)")
+    check_between(q0, 0, np.inf, "willans.no_load", name,
+                  "kg/h (no-load fuel from maximum-torque speed to the end of the full-load curve)")
     check_between(slope, *WILLANS_SLOPE_LIMITS_KG_PER_KWH, "willans.slope_coeffs_kg_per_kwh", name,
              "kg/kWh (Willans slope over the full-load speeds)")
 
