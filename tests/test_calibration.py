@@ -322,10 +322,11 @@ def test_calibration_of_a_one_row_field_table_can_be_saved(ds):
     assert back.hst.correction_factor == c.hst.correction_factor
 
 
-@pytest.mark.parametrize("fields_used", [("A", "B"), ("A",), ("C", "D"), ("B", "C", "D")])
-def test_calibration_of_a_field_subset_survives_its_own_json(ds, fields_used):
-    # The plausibility check of a restored calibration must never refuse one the tool identified itself
-    # (fields A and B alone give a no-load line that dips under zero far below the working speeds).
-    subset = ds.field[ds.field["field"].isin(fields_used)].reset_index(drop=True)
-    cal = calibrate(ds.with_table("field", subset, "subset.csv")).calibration
+@pytest.mark.parametrize(("fields_used", "fuel_scale"), [(("A", "B", "C", "D"), 0.9), (("A", "B"), 1.0), (("C", "D"), 0.95)])
+def test_own_calibration_survives_its_json(ds, fields_used, fuel_scale):
+    # The plausibility check of a restored calibration must never refuse one the tool identified itself:
+    # with field B's fuel 10 % lower the no-load line dips under zero at 1000 rpm, far below the working speeds.
+    field = ds.field[ds.field["field"].isin(fields_used)].reset_index(drop=True)
+    field.loc[field["field"] == "B", "fuel_rate_kg_per_h"] *= fuel_scale
+    cal = calibrate(ds.with_table("field", field, "subset.csv")).calibration
     assert Calibration.from_json(cal.to_json(), "subset.json").to_json() == cal.to_json()
