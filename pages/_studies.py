@@ -11,6 +11,7 @@ import streamlit as st
 
 from collector_model import plots
 from collector_model.dashboard import study_workbench as SW
+from collector_model.dashboard import validation_workbench as VW
 from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
@@ -94,13 +95,13 @@ def cached_scenario_figures(cal_json, key_a, key_b, axis, engine_speed_range_rpm
 @st.cache_data(show_spinner=False, max_entries=8)
 def cached_asabe(cal_json, token, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l, _field):
     """ASABE baseline of a calibration (JSON) on the field table identified by ``token``."""
-    return SW.asabe_study(Calibration.from_json(cal_json), _field, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l)
+    return VW.asabe_study(Calibration.from_json(cal_json), _field, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l)
 
 
 @st.cache_data(show_spinner=False, max_entries=8)
 def cached_cross_validation(token, willans_source, hydraulic_engine_power, _datasets):
     """Leave-one-field-out cross-validation of the tables identified by ``token``."""
-    return SW.cross_validation_study(_datasets, willans_source, hydraulic_engine_power)
+    return VW.cross_validation_study(_datasets, willans_source, hydraulic_engine_power)
 
 
 @st.cache_data(show_spinner=False, max_entries=12)
@@ -109,7 +110,7 @@ def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, sec
     """Both maps over lever settings (governor droop ``droop_key``)."""
     request = workbench.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
-    return SW.compute_set_speed_maps(Calibration.from_json(cal_json), request, SW.droop_from_key(droop_key))
+    return VW.compute_set_speed_maps(Calibration.from_json(cal_json), request, VW.droop_from_key(droop_key))
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
@@ -158,7 +159,7 @@ def monte_carlo(wb, request, bar=None, start=0.0, share=1.0):
         return mc
     own = bar is None
     bar = bar or st.progress(0.0, text="Monte Carlo: starting")
-    mc = SW.monte_carlo_study(wb.datasets, wb.identified, request, wb.hydraulic_engine_power,
+    mc = VW.monte_carlo_study(wb.datasets, wb.identified, request, wb.hydraulic_engine_power,
                               progress=_progress_callback(bar, f"Monte Carlo, {request.n_draws} draws", start, share))
     if own:
         bar.empty()
@@ -178,7 +179,7 @@ def monte_carlo_form(form_key, default_draws=500, submit_label="Run Monte Carlo"
         with c3:
             st.write("")
             run = st.form_submit_button(submit_label, type="primary", icon=":material/casino:")
-    return SW.MonteCarloRequest(int(draws), int(seed)), run
+    return VW.MonteCarloRequest(int(draws), int(seed)), run
 
 
 def band_key(wb, request, args):
@@ -197,7 +198,7 @@ def fuel_band(wb, request, key, result, scenario):
     bar = st.progress(0.0, text="Monte Carlo: starting")
     have_mc = stored_monte_carlo(wb, request) is not None
     mc = monte_carlo(wb, request, bar=bar, start=0.0, share=0.3)
-    band = SW.fuel_band(mc, result, scenario, progress=_progress_callback(
+    band = VW.fuel_band(mc, result, scenario, progress=_progress_callback(
         bar, f"Fuel band over {request.n_draws} draws", 0.0 if have_mc else 0.3, 1.0 if have_mc else 0.7))
     bar.empty()
     _remember(BAND_KEY, key, band)

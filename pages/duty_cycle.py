@@ -3,7 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import study_workbench as SW
+from collector_model.dashboard import duty_workbench as DW
 from collector_model.errors import InputError
 from pages import _projects as P
 from pages import _shared as S
@@ -24,7 +24,7 @@ name = st.selectbox("Scenario", names, index=0, key="duty_scenario",
 scenario = T.scenario_by_name(name)
 
 st.subheader("Segments")
-DEFAULT_SEGMENTS = SW.default_segments(wb.calibration)
+DEFAULT_SEGMENTS = DW.default_segments(wb.calibration)
 edited = st.data_editor(
     P.duty_segments(DEFAULT_SEGMENTS), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
     column_config={
@@ -42,7 +42,7 @@ S.csv_button(edited, "duty_cycle_segments.csv", "duty_segments", "Download segme
 P.keep_duty_segments(edited, DEFAULT_SEGMENTS)
 
 try:
-    result = SW.evaluate_segment_table(edited, cal, scenario)
+    result = DW.evaluate_segment_table(edited, cal, scenario)
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -60,7 +60,7 @@ if result.infeasible_time_s:
 S.show_figure(plots.duty_cycle_figure(result), "duty_cycle")
 
 st.subheader("Totals")
-S.table(SW.duty_cycle_summary(result, cal, scenario), "duty_cycle_totals.csv", "duty_totals")
+S.table(DW.duty_cycle_summary(result, cal, scenario), "duty_cycle_totals.csv", "duty_totals")
 st.subheader("Per segment")
 st.caption("Every simulated quantity per segment, units in the column names; `fuel_kg` is the segment's fuel.")
 S.table(result.samples, "duty_cycle_results.csv", "duty_results", label="Download per-segment results (CSV)")

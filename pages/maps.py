@@ -4,7 +4,7 @@ import streamlit as st
 
 from collector_model import plots
 from collector_model.dashboard import reporting as R
-from collector_model.dashboard import study_workbench as SW
+from collector_model.dashboard import validation_workbench as VW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.studies.comparison import asabe_fuel_map
@@ -37,7 +37,7 @@ with c1:
 droop = None
 if set_speed:
     try:
-        droop = SW.fit_droop(wb.report)
+        droop = VW.fit_droop(wb.report)
     except InputError as exc:
         st.warning(f"No governor droop: {S.safe(exc)}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
@@ -82,7 +82,7 @@ try:
             bundle = S.cached_maps(*args, envelope=envelope)
             fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope)
         else:
-            set_args = (args[0], SW.droop_key(droop), *args[1:])
+            set_args = (args[0], VW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)
             fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
 except InputError as exc:
@@ -98,14 +98,14 @@ if droop is not None:
         with d1:
             S.show_figure(plots.droop_figure(wb.report.hydraulic_tests, droop), "droop")
         with d2:
-            S.table(SW.droop_table(droop), "governor_droop.csv", "droop")
+            S.table(VW.droop_table(droop), "governor_droop.csv", "droop")
 
 S.show_figure(fig, "map")
 if droop is None:
     S.csv_button(lambda: workbench.map_table(bundle), f"map_grid_{axis}_{resolution}x{resolution}.csv", "map_grid",
                  "Download map grid, both systems (CSV)")
 else:
-    S.csv_button(lambda: SW.set_speed_map_table(bundle), f"map_grid_set_speed_{axis}_{resolution}x{resolution}.csv",
+    S.csv_button(lambda: VW.set_speed_map_table(bundle), f"map_grid_set_speed_{axis}_{resolution}x{resolution}.csv",
                  "map_grid", "Download map grid, both systems (CSV)")
 
 left, right = st.columns([3, 2])
@@ -155,19 +155,19 @@ st.caption("The fuel rate of the full-system map over Monte Carlo draws of the c
            + (" With lever settings, every draw is evaluated at the actual speeds of the deterministic map." if droop
               is not None else ""))
 band_request, band_run = T.monte_carlo_form("map_mc", default_draws=200, submit_label="Run Monte Carlo band")
-key = T.band_key(wb, band_request, (*args, None if droop is None else SW.droop_key(droop)))
+key = T.band_key(wb, band_request, (*args, None if droop is None else VW.droop_key(droop)))
 band = T.stored_band(key)
 if band_run and band is None:
     try:
         band = T.fuel_band(wb, band_request, key, bundle.full,
-                           SW.band_scenario(wb.identified, float(pressure), float(torque)))
+                           VW.band_scenario(wb.identified, float(pressure), float(torque)))
     except InputError as exc:
         S.show_error(exc)
 if band is None:
     st.caption("Set the number of draws and the seed, then run (draws x grid points up to "
-               f"{SW.MAX_BAND_VALUES:,}).")
+               f"{VW.MAX_BAND_VALUES:,}).")
 else:
     S.show_figure(plots.fuel_band_figure(bundle, band), "fuel_band")
-    S.table(SW.band_summary(band), "fuel_band_summary.csv", "band_summary")
-    S.csv_button(lambda: SW.fuel_band_table(bundle.full, band, getattr(bundle, "set_engine_speed_rpm", None)),
+    S.table(VW.band_summary(band), "fuel_band_summary.csv", "band_summary")
+    S.csv_button(lambda: VW.fuel_band_table(bundle.full, band, getattr(bundle, "set_engine_speed_rpm", None)),
                  f"fuel_band_{axis}_{resolution}x{resolution}.csv", "band_grid", "Download the band at every point (CSV)")

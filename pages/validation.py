@@ -4,7 +4,7 @@ import streamlit as st
 
 from collector_model import plots
 from collector_model.dashboard import reporting as R
-from collector_model.dashboard import study_workbench as SW
+from collector_model.dashboard import validation_workbench as VW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.machine import machine_mismatch
@@ -133,8 +133,8 @@ if mc_run and mc is None:
 if mc is None:
     st.caption("Set the number of draws and the seed, then run.")
 else:
-    mc_params = SW.monte_carlo_parameter_table(mc)
-    mc_metrics = SW.monte_carlo_metric_table(mc, wb.datasets.field)
+    mc_params = VW.monte_carlo_parameter_table(mc)
+    mc_metrics = VW.monte_carlo_metric_table(mc, wb.datasets.field)
     S.show_figure(plots.monte_carlo_figure(mc_params, mc_metrics, mc.n_draws), "monte_carlo")
     st.subheader("Validation metrics")
     st.caption("Deterministic R², MAPE [%] and RMSE (in `unit`) beside their 5, 50 and 95 % values over the draws.")
@@ -143,5 +143,5 @@ else:
     st.caption("Deterministic value, 5, 50 and 95 % of the draws (in `unit`), and the band width in % of the "
                "deterministic value.")
     S.table(mc_params, "monte_carlo_parameter_bands.csv", "mc_params")
-    S.csv_button(lambda: SW.monte_carlo_parameter_draws(mc), f"monte_carlo_draws_{mc.n_draws}_seed{mc.seed}.csv",
+    S.csv_button(lambda: VW.monte_carlo_parameter_draws(mc), f"monte_carlo_draws_{mc.n_draws}_seed{mc.seed}.csv",
                  "mc_draws", "Download every draw's parameters (CSV)")

@@ -18,7 +18,7 @@ from numpy.testing import assert_allclose
 from scipy.interpolate import PchipInterpolator
 
 from collector_model.cli.main import main
-from collector_model.dashboard.study_workbench import cross_validation_study
+from collector_model.dashboard.validation_workbench import cross_validation_study
 from collector_model.identify.calibration import calibrate, with_overrides
 from collector_model.identify.crossval import cross_validate_by_field, training_datasets
 from collector_model.identify.reconstruction import reconstruct_hst_reference

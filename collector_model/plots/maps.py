@@ -289,7 +289,7 @@ def fuel_band_figure(bundle, band):
     bundle : MapBundle
         The map the band was computed on (its full system).
     band : dict
-        From :func:`collector_model.dashboard.study_workbench.fuel_band`.
+        From :func:`collector_model.dashboard.validation_workbench.fuel_band`.
     """
     axis = bundle.request.axis
     res = bundle.full

@@ -191,7 +191,7 @@ def duty_cycle_figure(result):
     Parameters
     ----------
     result : DutyCycleResult
-        From :func:`collector_model.dashboard.study_workbench.evaluate_segment_table` (segments with ``start_s``).
+        From :func:`collector_model.dashboard.duty_workbench.evaluate_segment_table` (segments with ``start_s``).
     """
     s = result.samples
     start = s["start_s"].to_numpy(float)
