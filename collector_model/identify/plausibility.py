@@ -81,9 +81,10 @@ def check_calibration(cal, name=None):
 
     check_sprocket(cal, name, "sprocket_pitch_diameter_mm")
     with np.errstate(all="ignore"):
-        q0 = engine.no_load_fuel_rate(speeds, cal.willans.no_load)
+        # at the reference speed: a line fitted to field samples may dip below 0 when extrapolated to idle
+        q0 = engine.no_load_fuel_rate(cal.reference_engine_speed_rpm, cal.willans.no_load)
         slope = engine.willans_slope(speeds, cal.willans)
-    check_between(q0, 0, np.inf, "willans.no_load", name, "kg/h (no-load fuel over the full-load speeds)")
+    check_between(q0, 0, np.inf, "willans.no_load", name, "kg/h (no-load fuel at the reference engine speed)")
     check_between(slope, *WILLANS_SLOPE_LIMITS_KG_PER_KWH, "willans.slope_coeffs_kg_per_kwh", name,
              "kg/kWh (Willans slope over the full-load speeds)")
 
