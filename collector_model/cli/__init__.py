@@ -1,1 +1,1 @@
-"""The command line: python -m collector_model COMMAND."""
+"""The command line, python -m collector_model COMMAND (its interface is the commands, documented by --help)."""
