@@ -10,6 +10,7 @@ file, column and row. Nothing here modifies its input.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import io
 import re
@@ -491,9 +492,14 @@ class Datasets:
 
     def digest(self):
         """SHA-256 (hex) of the five tables' contents and the machine constants, whatever the files were called."""
+        return self._digest
+
+    @functools.cached_property
+    def _digest(self):  # once per Datasets: the tables are never changed in place
         h = hashlib.sha256()
         for key in DATASET_TYPES:
-            table = getattr(self, key)
+            table = getattr(self, key).copy(deep=False)
+            table.attrs = {}  # a column taken from a frame with attrs deep-copies them
             for column in table.columns:  # numbers as their exact bytes, text cells joined
                 values = table[column].to_numpy()
                 h.update(f"\x1e{key}.{column}\x1f".encode())
