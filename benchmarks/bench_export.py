@@ -12,6 +12,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from collector_model import export, plots  # noqa: E402
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting, workbench  # noqa: E402
 
 TARGET_S = 0.5
@@ -27,7 +28,7 @@ if __name__ == "__main__":
     if export.png_export_problem():
         sys.exit(export.png_export_problem())
     wb = workbench.initial_workbench()
-    bundle = workbench.compute_maps(wb.calibration, workbench.MapRequest(resolution=101))
+    bundle = AW.compute_maps(wb.calibration, AW.MapRequest(resolution=101))
     caption = reporting.workbench_provenance(wb).caption
     figures = {"fuel-optimal operation chart": plots.optimal_operation_figure(bundle),
                "101 x 101 SFC map, two panels": plots.map_figure(bundle, "sfc")}

@@ -12,6 +12,7 @@ from pathlib import Path
 import streamlit as st
 
 from collector_model import export, plots
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting, workbench
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
@@ -244,16 +245,16 @@ def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
 @st.cache_data(show_spinner=False, max_entries=32)
 def cached_validation(cal_json, token, _field):
     """Validation of a calibration (JSON) on the field table identified by ``token``."""
-    return workbench.validation_result(Calibration.from_json(cal_json), _field)
+    return AW.validation_result(Calibration.from_json(cal_json), _field)
 
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
                 pump_pressure_bar, sprocket_torque_nm, envelope=None):
     """Both maps and their optimal curves for a calibration (JSON) and grid parameters."""
-    request = workbench.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
+    request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
-    return workbench.compute_maps(Calibration.from_json(cal_json), request, envelope)
+    return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)

@@ -10,9 +10,9 @@ from __future__ import annotations
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import validation_workbench as VW
-from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
@@ -77,7 +77,7 @@ def cached_hst_tail_sensitivity(cal_json, drop_pct_per_10pct):
 @st.cache_data(show_spinner=False, max_entries=8)
 def cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
                          optimal_speed_range_rpm):
-    request = workbench.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
+    request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm))
     return SW.compute_scenario_maps(Calibration.from_json(cal_json), SW.scenario_from_key(key_a),
                                     SW.scenario_from_key(key_b), request)
@@ -108,7 +108,7 @@ def cached_cross_validation(token, willans_source, hydraulic_engine_power, _data
 def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
                           optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm):
     """Both maps over lever settings (governor droop ``droop_key``)."""
-    request = workbench.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
+    request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
     return VW.compute_set_speed_maps(Calibration.from_json(cal_json), request, VW.droop_from_key(droop_key))
 

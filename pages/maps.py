@@ -3,9 +3,9 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting as R
 from collector_model.dashboard import validation_workbench as VW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.studies.comparison import asabe_fuel_map
 from pages import _shared as S
@@ -22,14 +22,14 @@ S.page_header(
 
 wb = S.get_workbench()
 cal = wb.calibration
-limits = workbench.slider_ranges(cal)
+limits = AW.slider_ranges(cal)
 (n_lo, n_hi), search = limits.speed_span, limits.search
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 
 c1, c2, c3 = st.columns([2, 2, 1])
 with c1:
     quantity = st.selectbox("Quantity", list(labels), format_func=labels.get, key="map_quantity")
-    axis = st.radio("Second axis", list(workbench.MAP_AXES), format_func=workbench.MAP_AXES.get, horizontal=True,
+    axis = st.radio("Second axis", list(AW.MAP_AXES), format_func=AW.MAP_AXES.get, horizontal=True,
                     key="map_axis")
     set_speed = st.toggle("Lever setting (set speed) instead of actual engine speed", key="map_set_speed",
                           help="Rows become governor lever settings (no-load engine speed); the actual speed drops "
@@ -78,7 +78,7 @@ args = (wb.calibration_json, axis, tuple(speed_range), tuple(second_range), int(
 try:
     with st.spinner("Simulating the maps..."):
         if droop is None:
-            envelope = workbench.field_envelope(wb)
+            envelope = AW.field_envelope(wb)
             bundle = S.cached_maps(*args, envelope=envelope)
             fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope)
         else:
@@ -102,7 +102,7 @@ if droop is not None:
 
 S.show_figure(fig, "map")
 if droop is None:
-    S.csv_button(lambda: workbench.map_table(bundle), f"map_grid_{axis}_{resolution}x{resolution}.csv", "map_grid",
+    S.csv_button(lambda: AW.map_table(bundle), f"map_grid_{axis}_{resolution}x{resolution}.csv", "map_grid",
                  "Download map grid, both systems (CSV)")
 else:
     S.csv_button(lambda: VW.set_speed_map_table(bundle), f"map_grid_set_speed_{axis}_{resolution}x{resolution}.csv",
@@ -122,12 +122,12 @@ with right:
     else:
         S.table(named, "fuel_optimal_operation_at_named_speeds.csv", "optimal_named")
     if st.toggle("Show the full table (every travel speed of the map's curve)", key="map_full_optimal"):
-        S.table(workbench.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
+        S.table(AW.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
 st.subheader("Regression summary")
 st.caption("Multiple linear regression of engine power, fuel rate and SFC on engine speed and travel speed over "
            "the feasible points of each map (article section 3.3).")
-coefficients, models = workbench.regression_tables(bundle)
+coefficients, models = AW.regression_tables(bundle)
 if models.empty:
     st.info("Too few feasible points for a regression.")
 else:

@@ -3,9 +3,9 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting as R
 from collector_model.dashboard import study_workbench as SW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from pages import _shared as S
 from pages import _studies as T
@@ -152,7 +152,7 @@ st.caption("Scenario B beside scenario A (each on its own colour scale unless sh
            "Red, dashed and shaded: operating points where a relief event (pump at the relief pressure) would demand "
            "more than full-load power, so the governor could not hold the speed (stall risk). Choose *Engine load "
            "reserve* or *Engine power during a relief event* as the quantity to see the margins themselves.")
-limits = workbench.slider_ranges(cal)
+limits = AW.slider_ranges(cal)
 (n_lo, n_hi), search_default = limits.speed_span, limits.search
 v_top = limits.scenario_travel_top
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
@@ -164,7 +164,7 @@ with m1:
                           help="The scenario list, then the example scenarios (data/scenarios) not in it.")
     quantity = st.selectbox("Quantity", list(labels), format_func=labels.get, key="pair_quantity")
 with m2:
-    axis = st.radio("Second axis", list(workbench.MAP_AXES), format_func=workbench.MAP_AXES.get, horizontal=True,
+    axis = st.radio("Second axis", list(AW.MAP_AXES), format_func=AW.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
 with m3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")

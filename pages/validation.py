@@ -3,9 +3,9 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting as R
 from collector_model.dashboard import validation_workbench as VW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.machine import machine_mismatch
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
@@ -36,8 +36,8 @@ st.text(f"Field conditions: {wb.datasets.sources.get('field', 'n/a')} ({len(resu
            f"identified from the data in use (Willans source {wb.willans_source}, hydraulic engine power "
            f"{wb.hydraulic_engine_power})")
         + (f", overridden by hand: {', '.join(wb.calibration.overridden)}" if wb.calibration.overridden else "") + ".")
-study = workbench.is_study_machine(wb.datasets.machine)
-metrics = workbench.metrics_table(result, study)
+study = AW.is_study_machine(wb.datasets.machine)
+metrics = AW.metrics_table(result, study)
 mismatch = machine_mismatch(wb.calibration, wb.datasets.machine)
 if mismatch:
     st.warning(mismatch[0].upper() + mismatch[1:] + ".", icon=":material/warning:")

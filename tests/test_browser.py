@@ -25,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 
@@ -208,9 +209,9 @@ def shown_metrics(page):
 def expected_metrics(data, name):
     """Metric texts the Validation page should show for a field table, computed in-process as the page does."""
     wb = workbench.apply_upload(workbench.initial_workbench(), "field", data, name)
-    result = workbench.validation_result(Calibration.from_json(wb.calibration_json), wb.datasets.field)
+    result = AW.validation_result(Calibration.from_json(wb.calibration_json), wb.datasets.field)
     expected = {}
-    for row in workbench.metrics_table(result).itertuples():
+    for row in AW.metrics_table(result).itertuples():
         expected[f"{row.quantity}: R²"] = f"{row.r2:.3f}"
         expected[f"{row.quantity}: MAPE"] = f"{row.mape_pct:.2f} %"
     return expected

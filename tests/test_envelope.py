@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from collector_model.cli.main import main
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import workbench as W
 from collector_model.plots import map_figure
 from collector_model.studies.envelope import Envelope, calibrated_envelope, extrapolated
@@ -51,12 +52,12 @@ def test_map_and_optimum_csv_carry_extrapolated(capsys, wb):
 
 
 def test_maps_shade_the_extrapolated_region(wb):
-    request = W.MapRequest(resolution=21)
-    bundle = W.compute_maps(wb.calibration, request, W.field_envelope(wb))
+    request = AW.MapRequest(resolution=21)
+    bundle = AW.compute_maps(wb.calibration, request, AW.field_envelope(wb))
     assert bundle.extrapolated_full.shape == bundle.full.engine_speed_rpm.shape and bundle.extrapolated_full.any()
     assert "extrapolated" in bundle.optimal_driving
     names = {t.name for t in map_figure(bundle).data}
     assert any(n and n.startswith("Extrapolated") for n in names)
-    plain = W.compute_maps(wb.calibration, request)
+    plain = AW.compute_maps(wb.calibration, request)
     assert plain.extrapolated_full is None
     assert not any(n and n.startswith("Extrapolated") for n in {t.name for t in map_figure(plain).data})

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from collector_model import plots
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify import validation
@@ -19,15 +20,15 @@ def wb():
 @pytest.fixture(scope="module")
 def maps(wb):
     return {
-        "displacement": workbench.compute_maps(wb.calibration, workbench.MapRequest(resolution=41)),
-        "travel_speed": workbench.compute_maps(wb.calibration, workbench.MapRequest(
+        "displacement": AW.compute_maps(wb.calibration, AW.MapRequest(resolution=41)),
+        "travel_speed": AW.compute_maps(wb.calibration, AW.MapRequest(
             axis="travel_speed", engine_speed_range_rpm=(1000.0, 2800.0), second_range=(0.0, 0.97), resolution=41)),
     }
 
 
 def all_figures(wb, maps):
     cal, ds, rep = wb.calibration, wb.datasets, wb.report
-    result = workbench.validation_result(cal, ds.field)
+    result = AW.validation_result(cal, ds.field)
     figs = {
         "no_load": plots.no_load_figure(ds.no_load, cal, ds.sources["no_load"]),
         "full_load": plots.full_load_figure(cal, source=ds.sources["full_load"]),
@@ -96,7 +97,7 @@ def test_no_load_figure_reports_fit_r2(wb):
 
 
 def test_validation_figure_has_band_lines_and_metrics(wb):
-    result = workbench.validation_result(wb.calibration, wb.datasets.field)
+    result = AW.validation_result(wb.calibration, wb.datasets.field)
     fig = plots.validation_figure(result)
     metric_notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert len(metric_notes) == 4 and all("MAPE" in t and "RMSE" in t for t in metric_notes)

@@ -163,10 +163,10 @@ def test_user_text_in_figures_is_plain_text(cal, ds):
     import pandas as pd
 
     from collector_model import plots
-    from collector_model.dashboard import workbench
+    from collector_model.dashboard import analysis_workbench as AW
 
     field = ds.field.assign(field=HOSTILE_LABEL)
-    figures = [plots.validation_figure(workbench.validation_result(cal, field))]
+    figures = [plots.validation_figure(AW.validation_result(cal, field))]
     table = pd.DataFrame({"scenario": [HOSTILE_LABEL, HOSTILE_LABEL + "2"], "feasible": True, "engine_speed_rpm": 2000.0,
                           "fuel_rate_kg_per_h": 3.0, "co2_kg_per_ha": 20.0, "travel_speed_m_per_s": 0.5,
                           "fuel_l_per_ha": 7.0, "saving_pct": 0.0, "stall_risk": False})

@@ -8,6 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting as R
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
@@ -34,7 +35,7 @@ def test_savings_say_their_sign_in_words(pct, text):
 
 
 def test_optimum_is_reported_at_exactly_the_speeds_asked(wb):
-    request = workbench.MapRequest(resolution=21)
+    request = AW.MapRequest(resolution=21)
     table = R.optimal_at_speeds(wb.calibration, request, R.STUDY_TRAVEL_SPEEDS_M_PER_S)
     full = table[table["system"] == "full system"]
     np.testing.assert_array_equal(full["travel_speed_m_per_s"], R.STUDY_TRAVEL_SPEEDS_M_PER_S)

@@ -132,7 +132,7 @@ def display_frame(df, na_rep="n/a", fmt="{:.4g}"):
 def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
     """Fuel-optimal operation of the full system and the driving unit alone at the travel speeds named [m/s].
 
-    ``request`` is the :class:`~collector_model.dashboard.workbench.MapRequest` of the map shown (its
+    ``request`` is the :class:`~collector_model.dashboard.analysis_workbench.MapRequest` of the map shown (its
     pressure, torque and engine speeds searched); with a governor ``droop`` the speeds searched are
     lever settings (:func:`~collector_model.studies.analysis.fuel_optimal_set_speed`).
     """

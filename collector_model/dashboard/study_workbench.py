@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.dashboard.workbench import (
+from collector_model.dashboard.analysis_workbench import (
     MapRequest,
 )
 from collector_model.errors import InputError

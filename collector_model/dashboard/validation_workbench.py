@@ -12,9 +12,11 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
-from collector_model.dashboard.workbench import (
+from collector_model.dashboard.analysis_workbench import (
     MapBundle,
     regression_or_none,
+)
+from collector_model.dashboard.workbench import (
     slope_coefficient_unit,
 )
 from collector_model.errors import InputError
@@ -179,7 +181,7 @@ def droop_table(droop):
 
 @dataclass(frozen=True)
 class SetSpeedMapBundle(MapBundle):
-    """A :class:`~collector_model.dashboard.workbench.MapBundle` over lever settings: rows are set engine speeds.
+    """A :class:`~collector_model.dashboard.analysis_workbench.MapBundle` over lever settings: rows are set engine speeds.
 
     The results hold the actual (drooped) engine speeds; ``optimal_*`` gain ``set_engine_speed_rpm``.
     """

@@ -143,7 +143,7 @@ def map_figure(bundle, quantity="fuel_rate", style="heatmap", shared_scale=False
     Parameters
     ----------
     bundle : MapBundle
-        From :func:`collector_model.dashboard.workbench.compute_maps`.
+        From :func:`collector_model.dashboard.analysis_workbench.compute_maps`.
     quantity : str
         Key of :data:`MAP_QUANTITIES`.
     style : {"heatmap", "contour"}
@@ -248,7 +248,7 @@ def asabe_map_figure(bundle, asabe_fuel_kg_per_h):
     Parameters
     ----------
     bundle : MapBundle
-        From :func:`collector_model.dashboard.workbench.compute_maps`.
+        From :func:`collector_model.dashboard.analysis_workbench.compute_maps`.
     asabe_fuel_kg_per_h : ndarray
         :func:`collector_model.studies.comparison.asabe_fuel_map` of ``bundle.full`` [kg/h].
     """
