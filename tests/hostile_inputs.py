@@ -110,6 +110,37 @@ REFUSED_REQUESTS = [
      {"c.json": calibration_text(_set("hst.correction_factor", 50.0))}, r"hst.correction_factor"),
 ]
 
+#: (name, command-line arguments argparse refuses, pattern of the one-line refusal)
+ARGUMENT_REFUSALS = [
+    ("no-command", [], r"^python -m collector_model: error: the following arguments are required: COMMAND \(see "
+                       r"'python -m collector_model --help'\)$"),
+    ("unknown-command", ["calibrat"], r"invalid choice: 'calibrat'"),
+    ("unknown-option", ["validate", "--frobnicate"], r"^python -m collector_model validate: error: unrecognized "
+                                                     r"arguments: --frobnicate \(see 'python -m collector_model validate --help'\)$"),
+    ("seed-not-int", ["map", "--engine-speed", "1:2:1", "--displacement", "0:1:1", "--seed", "x"],
+     r"map: error: argument --seed: seed 'x' is not an integer"),
+    ("seed-negative", ["validate", "--monte-carlo", "10", "--seed", "-1"], r"argument --seed: seed -1 is out of range"),
+    ("seed-fraction", ["validate", "--seed", "2.5"], r"argument --seed: seed '2.5' is not an integer"),
+    ("seed-2-64", ["validate", "--seed", str(2**64)], r"argument --seed: seed 18446744073709551616 is out of range"),
+    ("bad-choice", ["calibrate", "--willans-source", "magic"], r"argument --willans-source: invalid choice: 'magic'"),
+    ("png-quantity", ["map", "--engine-speed", "1:2:1", "--displacement", "0:1:1", "--quantity", "<b>x</b>"],
+     r"argument --quantity: invalid choice"),
+    ("float-type", ["duty-cycle", "--step-s", "fast"], r"duty-cycle: error: argument --step-s: invalid float value: 'fast'"),
+    ("int-type", ["map", "--monte-carlo", "many"], r"argument --monte-carlo: invalid int value: 'many'"),
+    ("missing-required", ["map", "--engine-speed", "1:2:1"], r"the following arguments are required: --displacement"),
+    ("missing-value", ["optimum", "--travel-speed"], r"argument --travel-speed: expected one argument"),
+    ("compare-no-scenarios", ["compare", "--travel-speed", "0.5:0.5:1"], r"compare: error: the following arguments are "
+                                                                         r"required: S\.toml"),
+    ("logs-no-action", ["logs"], r"logs: error: the following arguments are required"),
+    ("logs-summarize-unknown", ["logs", "summarize", "x.csv", "--bogus"],
+     r"logs summarize: error: unrecognized arguments: --bogus \(see 'python -m collector_model logs summarize --help'\)"),
+    ("logs-synth-no-out", ["logs", "synth"], r"logs synth: error: the following arguments are required: --out"),
+    ("projects-unknown-action", ["projects", "explode"], r"projects: error: argument ACTION: invalid choice: 'explode'"),
+    ("projects-show-no-name", ["projects", "show"], r"projects show: error: the following arguments are required"),
+    ("design-no-vary", ["optimise-design"], r"optimise-design: error: the following arguments are required: --vary"),
+    ("newline-in-value", ["map", "--monte-carlo", "1\n2"], r"invalid int value: '1\\n2'"),
+]
+
 #: Strings that are markup in Markdown, KaTeX or Plotly's HTML subset.
 HOSTILE_STRINGS = [
     "![x](http://evil.example/x.png)",

@@ -6,6 +6,7 @@ import re
 
 import pytest
 from hostile_inputs import (
+    ARGUMENT_REFUSALS,
     HOSTILE_STRINGS,
     IMPOSSIBLE_CALIBRATIONS,
     IMPOSSIBLE_MACHINES,
@@ -100,12 +101,23 @@ def test_refused_requests_exit_2_with_one_line(name, args, files, pattern, tmp_p
     assert status == 2 and len(err) == 1 and re.search(pattern, err[0]), err
 
 
-@pytest.mark.parametrize("seed", ["-1", "2.5", str(2**64)])
-def test_bad_seed_is_an_argument_error(seed, capsys):
+@pytest.mark.parametrize("name,args,pattern", ARGUMENT_REFUSALS, ids=[c[0] for c in ARGUMENT_REFUSALS])
+def test_argument_refusals_are_one_line_and_exit_2(name, args, pattern, capsys):
     with pytest.raises(SystemExit) as info:
-        cli.main(["validate", "--monte-carlo", "10", "--seed", seed])
-    assert info.value.code == 2
-    assert "--seed" in capsys.readouterr().err
+        cli.main(args)
+    out, err = capsys.readouterr()
+    assert info.value.code == 2 and out == ""
+    assert err.endswith("\n") and len(err.splitlines()) == 1 and err.strip(), err
+    assert "Traceback" not in err and "usage:" not in err
+    assert re.search(pattern, err.strip()), err
+
+
+def test_help_is_still_the_full_help(capsys):
+    with pytest.raises(SystemExit) as info:
+        cli.main(["logs", "summarize", "--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: python -m collector_model logs summarize") and len(out.splitlines()) > 10
 
 
 def test_an_unexpected_exception_is_one_line_and_exit_1(monkeypatch, capsys):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from dataclasses import replace
@@ -428,7 +427,7 @@ def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor acc
 
 
 def build_parser():
-    parser = argparse.ArgumentParser(prog="python -m collector_model",
+    parser = options.Parser(prog="python -m collector_model",
                                      description="Calibrate, validate and explore the crop collector power and fuel model.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 

@@ -1,8 +1,36 @@
-"""Argument types shared by the command-line parsers (argparse refuses bad values with exit status 2)."""
+"""The command line's argument parser and the argument types its parsers share (bad values: exit status 2, one line)."""
 
 from __future__ import annotations
 
 import argparse
+
+
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose refusals are one line on stderr (exit status 2) pointing at the command's help.
+
+    argparse's own refusal prints the whole usage first; a refused request should read as the tool's other
+    refusals do.
+    """
+
+    def error(self, message):
+        line = " ".join(str(message).split())
+        self.exit(2, f"{self.prog}: error: {line} (see '{self.prog} --help')\n")
+
+    def add_subparsers(self, **kwargs):
+        kwargs.setdefault("parser_class", CommandParser)
+        return super().add_subparsers(**kwargs)
+
+
+class CommandParser(Parser):
+    """The parser of a command: it refuses options it does not know itself, so the message points at its help
+    (argparse hands them up to the top-level parser, whose help does not list them)."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        if extras:
+            self.error(f"unrecognized arguments: {' '.join(extras)}")
+        return namespace, extras
+
 
 #: Largest random seed accepted (numpy takes any non-negative integer; 2**63 keeps seeds printable and portable).
 MAX_SEED = 2**63 - 1

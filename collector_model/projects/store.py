@@ -92,8 +92,11 @@ def default_url():
 
 
 def new_id():
-    """An unguessable project id (144 random bits, URL-safe text)."""
-    return secrets.token_urlsafe(18)
+    """An unguessable project id (144 random bits, URL-safe text), never starting with ``-``: the command line
+    would read such an id as an option (``projects show -x...``)."""
+    while (project_id := secrets.token_urlsafe(18)).startswith("-"):
+        pass
+    return project_id
 
 
 def digest(data):
