@@ -2,7 +2,8 @@
 
 1. A 1-hour SYNTHETIC log at 300 Hz (1 080 000 rows x 11 channels + field/label) is written to a
    temporary CSV, then loaded, filtered and summarised with ``collector_model.fieldlogs.summarize_log``;
-   the median of a few repeats is compared with the 3 s target.
+   the median of a few repeats is compared with the 3 s target. The control-character check of the
+   whole file (one pass over the bytes) is timed against the read it is part of.
 2. The vectorised Hampel filter is timed, in the same run and on slices of the same fuel signal,
    against the naive pandas ``rolling(...).apply(...)`` version and against the straightforward
    numpy version (``np.median`` over a ``sliding_window_view``), the fair baseline; both are checked
@@ -28,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from collector_model import fieldlogs  # noqa: E402
 from collector_model.identify.calibration import default_calibration  # noqa: E402
+from collector_model.inputs.text import check_characters  # noqa: E402
 
 ROWS = 1_080_000  # 1 h at 300 Hz
 TARGET_S = 3.0
@@ -91,6 +93,11 @@ def main(argv=None):
         t_sum, table = timed(fieldlogs.summarize_windows, filt, windows, cal)
         print(f"stages: read {t_read:.3f} s, filter {t_filter:.3f} s, windows {t_win:.3f} s, summary {t_sum:.3f} s "
               f"-> {len(table)} windows")
+        data = path.read_bytes()
+        t_chars = statistics.median(timed(check_characters, data, path.name)[0] for _ in range(5))
+        t_reads = statistics.median(timed(fieldlogs.read_log, data, name=path.name)[0] for _ in range(3))
+        print(f"control-character check of the whole file (part of the read): {1e3 * t_chars:.0f} ms, "
+              f"{100 * t_chars / t_reads:.0f} % of read_log on the same bytes ({t_reads:.3f} s)")
 
         runs = []
         calls = []

@@ -101,6 +101,46 @@ CASES = [
          r"header line is too long"),
 ]
 
+HYDRAULIC = (DATA_DIR / "hydraulic_tests.csv").read_text(encoding="utf-8")
+
+
+def _insert(text, line, column, char):
+    """``text`` with ``char`` appended to cell ``column`` (0-based) of line ``line`` (0 = the header)."""
+    lines = text.strip().split("\n")
+    cells = lines[line].split(",")
+    cells[column] += char
+    lines[line] = ",".join(cells)
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+_WHERE = r"file '{}', column '{}', row {}: {} U\+{}"
+
+# Control characters are refused where they are, naming the column, the row (0: the header) and the code point.
+CASES += [
+    Case("BEL in a text cell", "field", "bel.csv", _insert(FIELD, 3, 0, "\x07"),
+         _WHERE.format(r"bel\.csv", "field", 3, "a control character", "0007")),
+    Case("ESC in a number, first row", "field", "esc.csv", _insert(FIELD, 1, 4, "\x1b[31m"),
+         _WHERE.format(r"esc\.csv", "pump_flow_l_per_min", 1, "a control character", "001B")),
+    Case("DEL in the last row", "field", "del.csv", _insert(FIELD, len(ROWS), 10, "\x7f"),
+         _WHERE.format(r"del\.csv", "engine_power_kw", len(ROWS), "a control character", "007F")),
+    Case("C1 control (NEL)", "field", "nel.csv", _insert(FIELD, 20, 2, "\x85"),
+         _WHERE.format(r"nel\.csv", "travel_speed_m_per_s", 20, "a control character", "0085")),
+    Case("line separator in a cell", "field", "ls.csv", _insert(FIELD, 7, 0, "a\u2028b"),
+         _WHERE.format(r"ls\.csv", "field", 7, "a line separator", "2028")),
+    Case("paragraph separator in the header", "field", "ps.csv", _insert(FIELD, 0, 3, "\u2029"),
+         _WHERE.format(r"ps\.csv", r"pump_pressure_bar\{U\+2029\}", 0, "a paragraph separator", "2029") + " in the header"),
+    Case("vertical tab after blank lines", "field", "vt.csv", b"\n\n  \n" + _insert(FIELD, 2, 1, "\x0b"),
+         _WHERE.format(r"vt\.csv", "engine_speed_rpm", 2, "a control character", "000B")),
+    Case("form feed in a hydraulic table", "hydraulic", "ff.csv", _insert(HYDRAULIC, 2, 1, "\x0c"),
+         _WHERE.format(r"ff\.csv", HYDRAULIC.split(",")[1], 2, "a control character", "000C")),
+    Case("C1 control from a Latin-1 byte", "hydraulic", "c1.csv",
+         # 0x81 is undefined in Windows-1252, so the file is read as Latin-1, where it is a C1 control
+         b"\n".join(line + b"\x81" if i == 1 else line for i, line in enumerate(HYDRAULIC.encode().split(b"\n"))),
+         r"file 'c1\.csv', column 'hydraulic_efficiency', row 1: a control character U\+0081"),
+    Case("Windows-1252 quotes and dashes", "field", "cp1252.csv",
+         _field([r.replace("A,", "\u201cA\u201d \u2013 \u20ac,", 1) for r in ROWS]).decode("utf-8").encode("cp1252"), None),
+]
+
 # Cases that load but cannot be calibrated: the message comes from the fit.
 CALIBRATION_CASES = [
     Case("one row", "field", "one.csv", _field(ROWS[:1]), r"cannot fit a Willans line|needs at least"),
@@ -140,4 +180,17 @@ def log_cases():
              join([line.split(",", 1)[1] for line in [header, *rows]]), r"no time column found"),
         Case("log: text in a channel", "log", "text_log.csv",
              join([header, *rows[:20], rows[20].replace(",", ",abc", 1), *rows[21:]]), r"row 21: text 'abc"),
+        Case("log: control character in a label", "log", "bel_log.csv",
+             join([header, *rows[:30], rows[30] + "\x07", *rows[31:]]),
+             r"file 'bel_log\.csv', column 'label', row 31: a control character U\+0007 in a cell"),
+        Case("log: line separator in the last row", "log", "ls_log.csv", join([header, *rows[:-1], rows[-1] + "\u2028"]),
+             rf"column 'label', row {len(rows)}: a line separator U\+2028"),
+        Case("log: control character in the header", "log", "esc_log.csv",
+             join([header.replace("engine_speed_rpm", "engine_speed\x1b_rpm"), *rows]),
+             r"column 'engine_speed\{U\+001B\}_rpm', row 0: a control character U\+001B in the header"),
+        Case("log: C1 control in a number", "log", "c1_log.csv",
+             join([header, rows[0].replace(",", ",\u009b", 1), *rows[1:]]),
+             r"column 'engine_speed_rpm', row 1: a control character U\+009B"),
+        Case("log: DEL far into the file", "log", "del_log.csv",
+             join([header, *rows[:-3], "\x7f" + rows[-3], *rows[-2:]]), rf"column 'time_s', row {len(rows) - 2}: .*U\+007F"),
     ]

@@ -115,8 +115,9 @@ ARGUMENT_REFUSALS = [
     ("no-command", [], r"^python -m collector_model: error: the following arguments are required: COMMAND \(see "
                        r"'python -m collector_model --help'\)$"),
     ("unknown-command", ["calibrat"], r"invalid choice: 'calibrat'"),
-    ("unknown-option", ["validate", "--frobnicate"], r"^python -m collector_model validate: error: unrecognized "
-                                                     r"arguments: --frobnicate \(see 'python -m collector_model validate --help'\)$"),
+    ("unknown-option", ["validate", "--frobnicate"],
+     r"^python -m collector_model validate: error: unrecognized arguments: --frobnicate "
+     r"\(see 'python -m collector_model validate --help'\)$"),
     ("seed-not-int", ["map", "--engine-speed", "1:2:1", "--displacement", "0:1:1", "--seed", "x"],
      r"map: error: argument --seed: seed 'x' is not an integer"),
     ("seed-negative", ["validate", "--monte-carlo", "10", "--seed", "-1"], r"argument --seed: seed -1 is out of range"),

@@ -41,11 +41,12 @@ def test_bad_table_is_refused(name, content, pattern, tmp_path, capsys):
     assert len(err) == 1 and f"{name}.csv" in err[0], err
 
 
-def test_line_separator_in_the_header_keeps_every_row_and_column():
-    reference = datasets.LOADERS["field"](FIELD.encode(), name="f.csv")
-    with_separator = datasets.LOADERS["field"](FIELD.replace(HEADER, HEADER + "\u2028", 1).encode(), name="f.csv")
-    assert with_separator.shape == reference.shape
-    assert list(with_separator.columns) == list(reference.columns)
+def test_line_separator_in_the_header_is_refused_like_one_in_a_cell():
+    # some readers end a line there and some do not: refused wherever it is, never a row or column lost
+    with pytest.raises(InputError, match=r"column 'engine_power_kw\{U\+2028\}', row 0: a line separator U\+2028 in the header"):
+        datasets.LOADERS["field"](FIELD.replace(HEADER, HEADER + "\u2028", 1).encode(), name="f.csv")
+    with pytest.raises(InputError, match=r"column 'time_s\{U\+2028\}', row 0: a line separator"):
+        read_log("time_s\u2028,engine_speed_rpm\n0,2000\n0.1,2000\n".encode(), name="log.csv")
 
 
 def test_blank_leading_lines_in_a_log_are_skipped():
@@ -123,3 +124,40 @@ def test_time_in_milliseconds_labelled_seconds_is_flagged():
     seconds = read_log(("time_s,engine_speed_rpm\n" + "".join(f"{i / 300:.6f},2000\n" for i in range(300))).encode(),
                        name="s.csv")
     assert not any("milliseconds" in n for n in seconds.notes)
+
+
+NO_LOAD = "engine_speed_rpm,fuel_rate_kg_per_h\n1000,0.9095\n1090,0.9538\n1200,1.01\n"
+SEGMENTS = "engine_speed_rpm,travel_speed_m_per_s,duration_s\n2000,0.5,10\n2200,0.4,20\n"
+
+CONTROL_IN_OTHER_TABLES = [  # (name, command line with {path}, file text, pattern of the refusal)
+    ("no-load-bel", ["validate", "--no-load", "{path}"], NO_LOAD.replace("0.9538", "0.95\x0738"),
+     r"file 'no-load-bel\.csv', column 'fuel_rate_kg_per_h', row 2: a control character U\+0007 in a cell"),
+    ("no-load-nel-header", ["validate", "--no-load", "{path}"], NO_LOAD.replace("rpm,", "rpm\x85,", 1),
+     r"column 'engine_speed_rpm\{U\+0085\}', row 0: a control character U\+0085 in the header"),
+    ("segments-line-separator", ["duty-cycle", "{path}"], SEGMENTS.replace("2200", "22\u202800"),
+     r"file 'segments-line-separator\.csv', column 'engine_speed_rpm', row 2: a line separator U\+2028"),
+    ("segments-esc-last-cell", ["duty-cycle", "{path}"], SEGMENTS.replace(",20\n", ",20\x1b\n"),
+     r"column 'duration_s', row 2: a control character U\+001B"),
+    ("log-paragraph-separator", ["logs", "summarize", "{path}"],
+     "time_s,engine_speed_rpm,label\n"
+     + "".join(f"{i / 10},2000,a\n" for i in range(20)).replace("0.7,2000,a", "0.7,2000,a\u2029b"),
+     r"column 'label', row 8: a paragraph separator U\+2029 in a cell"),
+]
+
+
+@pytest.mark.parametrize("name,args,text,pattern", CONTROL_IN_OTHER_TABLES, ids=[c[0] for c in CONTROL_IN_OTHER_TABLES])
+def test_control_character_in_any_table_is_refused_where_it_is(name, args, text, pattern, tmp_path, capsys):
+    path = tmp_path / f"{name}.csv"
+    path.write_bytes(text.encode("utf-8"))
+    assert cli.main([a.replace("{path}", str(path)) for a in args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.search(pattern, err[0]), err
+    if args[0] == "validate":
+        with pytest.raises(InputError, match=pattern):
+            datasets.LOADERS["no_load"](text.encode(), name=f"{name}.csv")
+
+
+def test_a_tab_inside_a_cell_and_crlf_line_ends_are_no_control_characters():
+    text = NO_LOAD.replace("1000,", "1000,\t").replace("\n", "\r\n")
+    frame = datasets.LOADERS["no_load"](text.encode(), name="n.csv")
+    assert frame["fuel_rate_kg_per_h"].tolist() == [0.9095, 0.9538, 1.01]

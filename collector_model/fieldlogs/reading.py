@@ -51,6 +51,7 @@ from collector_model.fieldlogs.settings import LogSettings
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.text import (
     NULL_VALUES,
+    check_characters,
     checked_header,
     decode_text,
     first_line,
@@ -128,6 +129,7 @@ def _header(data, name):
     if len(data) > len(head) and head.rfind(b"\n") > 0:
         head = head[:head.rfind(b"\n") + 1]  # whole lines: a cut UTF-8 character is no encoding error
     sample = decode_text(head, name)  # empty / Excel / binary checks; text of the start
+    check_characters(data, name)  # the whole file, once: control characters are refused wherever they are
     delimiter, decimal = sniff_format(sample)
     lead = len(data) - len(data.lstrip(b" \t\r\n"))  # blank lines before the header
     end = data.find(b"\n", lead, lead + (1 << 20))

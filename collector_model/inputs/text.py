@@ -1,10 +1,13 @@
-"""Bytes to text for every CSV input: sources and names, decoding and byte-order marks, delimiter sniffing, null cells."""
+"""Bytes to text for every CSV input: sources and names, decoding and byte-order marks, control characters,
+delimiter sniffing, null cells."""
 
 from __future__ import annotations
 
 import csv
 import re
 from pathlib import Path
+
+import numpy as np
 
 from collector_model.errors import InputError
 
@@ -44,26 +47,91 @@ def decode_text(data, name):
     if data[:4] == b"PK\x03\x04" or data[:8] == b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1":
         raise InputError("this is an Excel workbook, not a CSV file", file=name,
                          expected="the sheet saved as CSV (File > Save As > CSV)")
+    utf8 = None
     if data[:2] in _UTF16_BOMS:
         text = data.decode("utf-16")
     else:
         try:
             text = data.decode("utf-8-sig")
+            utf8 = utf8_bytes(data)
         except UnicodeDecodeError as exc:
             if _UTF8_SEQUENCE.search(data):  # UTF-8 text with a byte of another encoding: Latin-1 would garble it
                 raise InputError(f"the file mixes text encodings: it is UTF-8 but byte {exc.start} "
                                  f"(0x{data[exc.start]:02x}) is not", file=name,
                                  expected="the whole file saved in one encoding (UTF-8)") from None
-            text = data.decode("latin-1")
+            try:  # Windows-1252, the Latin-1 of spreadsheets: bytes 0x80-0x9f are quotes and dashes, not controls
+                text = data.decode("cp1252")
+            except UnicodeDecodeError:
+                text = data.decode("latin-1")
     sample = text[:65536]
     control = sum(ch < " " and ch not in "\r\n\t" for ch in sample)
-    if "\x00" in sample or control > len(sample) / 100:
+    if "\x00" in sample or control > max(8, len(sample) / 100):  # a few are refused below, naming where they are
         raise InputError("the file is binary, not text", file=name, expected="a CSV text file")
     nul = text.find("\x00")
     if nul >= 0:
         raise InputError(f"the file holds a NUL character (text offset {nul})", file=name,
                          expected="a CSV text file without NUL characters")
+    check_characters(text.encode("utf-8") if utf8 is None else utf8, name)
     return text
+
+
+#: Bytes that may be part of a forbidden character in UTF-8: C0 controls but tab, LF and CR; DEL; the lead
+#: bytes of C1 controls (0xc2 0x80-0x9f) and of U+2028 / U+2029 (0xe2 0x80 0xa8-0xa9).
+_SUSPECT = np.zeros(256, dtype=bool)
+_SUSPECT[[*range(0x09), 0x0b, 0x0c, *range(0x0e, 0x20), 0x7f, 0xc2, 0xe2]] = True
+_INNOCENT = bytes(b for b in range(256) if not _SUSPECT[b])
+
+
+def check_characters(data, name):
+    """Refuse a control character in a CSV's UTF-8 bytes: a C0 control other than tab, LF and CR (the delimiter
+    and line ends), DEL, a C1 control (U+0080 to U+009F) or a line or paragraph separator (U+2028, U+2029).
+
+    They are invisible in an editor, end a line for some readers and not others, and would be passed on to labels
+    and exports. The bytes are scanned once (one C pass keeping the suspect bytes, about 40 ms for 64 MB); only
+    when one is found is it placed (row and column, as the CSV readers count them).
+
+    Parameters
+    ----------
+    data : bytes
+        The file as UTF-8 (no byte-order mark).
+    name : str
+        File name used in messages.
+    """
+    if not data.translate(None, _INNOCENT):
+        return
+    b = np.frombuffer(data, dtype=np.uint8)
+    at = np.flatnonzero(_SUSPECT[b])
+    after = lambda k: b[np.minimum(at + k, b.size - 1)] * (at + k < b.size)  # noqa: E731 (0 past the end)
+    bad = (b[at] < 0xc2) | ((b[at] == 0xc2) & (after(1) >= 0x80) & (after(1) <= 0x9f)) \
+        | ((b[at] == 0xe2) & (after(1) == 0x80) & ((after(2) == 0xa8) | (after(2) == 0xa9)))
+    if bad.any():
+        _refuse_character(data, int(at[np.argmax(bad)]), name)
+
+
+def _refuse_character(data, offset, name):
+    start = data.rfind(b"\n", 0, offset) + 1
+    b = np.frombuffer(data, dtype=np.uint8, count=start)
+    ends = np.flatnonzero(b == 10)
+    starts = np.concatenate(([0], ends + 1))[:ends.size]
+    # blank lines (spaces only) are skipped by the readers; only lines starting with a space can be blank
+    maybe_blank = np.flatnonzero(np.isin(b[starts], (9, 10, 13, 32)))
+    blank = sum(not data[starts[i]:ends[i]].strip() for i in maybe_blank)
+    row = ends.size - blank
+    head = data[:65536].decode("utf-8", errors="replace")
+    delimiter, _decimal = sniff_format(head)
+    # as written (str.strip would drop a U+2028 at the end of a name, the character the message is about)
+    header = [h.strip(" \t") for h in next(csv.reader([first_line(head).lstrip("\ufeff")], delimiter=delimiter), [])]
+    char = data[offset:offset + 3].decode("utf-8", errors="ignore")[:1] or chr(data[offset])
+    index = data[start:offset].decode("utf-8", errors="replace").count(delimiter)
+    column = header[index] if index < len(header) else f"#{index + 1}"
+    what = {"\u2028": "a line separator", "\u2029": "a paragraph separator"}.get(char, "a control character")
+    raise InputError(f"{what} U+{ord(char):04X} in {'the header' if row == 0 else 'a cell'}", file=name,
+                     column=_CONTROL.sub(lambda m: f"{{U+{ord(m.group()):04X}}}", column), row=row,
+                     expected="printable text only (tabs, line ends and the delimiter aside); delete the character "
+                              "or save the table again from its program")
+
+
+_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u2028\u2029]")
 
 
 #: A multi-byte UTF-8 sequence: in a file that is not valid UTF-8, a sign of mixed encodings.
