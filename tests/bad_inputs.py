@@ -51,6 +51,15 @@ def _semicolon_decimal_comma():
     return ("\n".join(out) + "\n").encode("utf-8")
 
 
+def _semicolon_with_dot_decimal(row_index, column, value):
+    """The decimal-comma version of the field table with one cell written with a '.' decimal mark."""
+    lines = _semicolon_decimal_comma().decode().split("\n")
+    cells = lines[row_index + 1].split(";")
+    cells[HEADER.split(",").index(column)] = value
+    lines[row_index + 1] = ";".join(cells)
+    return "\n".join(lines).encode()
+
+
 def _one_speed():
     cols = HEADER.split(",")
     rows = [r.split(",") for r in ROWS]
@@ -141,6 +150,21 @@ CASES += [
          _field([r.replace("A,", "\u201cA\u201d \u2013 \u20ac,", 1) for r in ROWS]).decode("utf-8").encode("cp1252"), None),
 ]
 
+# In a file of ',' decimals, a '.' decimal cell is blamed on its own row (first, middle and last), not on the others.
+_DOT = r"column '{}', row {}: '{}' is written with a '.' decimal mark; this file's decimal mark is ','"
+CASES += [
+    Case("decimal comma, '.' in the first row", "field", "dot_first.csv",
+         _semicolon_with_dot_decimal(0, "pump_pressure_bar", "145.5"), _DOT.format("pump_pressure_bar", 1, r"145\.5")),
+    Case("decimal comma, '.' in a middle row", "field", "dot_middle.csv",
+         _semicolon_with_dot_decimal(17, "fuel_rate_kg_per_h", "3.4"), _DOT.format("fuel_rate_kg_per_h", 18, r"3\.4")),
+    Case("decimal comma, '.' in the last row", "field", "dot_last.csv",
+         _semicolon_with_dot_decimal(len(ROWS) - 1, "engine_power_kw", "7.5e0"),
+         _DOT.format("engine_power_kw", len(ROWS), r"7\.5e0")),
+    Case("decimal comma, text in the last row", "field", "text_last.csv",
+         _semicolon_with_dot_decimal(len(ROWS) - 1, "travel_speed_m_per_s", "fast"),
+         rf"column 'travel_speed_m_per_s', row {len(ROWS)}: text 'fast' where a number belongs"),
+]
+
 # Cases that load but cannot be calibrated: the message comes from the fit.
 CALIBRATION_CASES = [
     Case("one row", "field", "one.csv", _field(ROWS[:1]), r"cannot fit a Willans line|needs at least"),
@@ -191,6 +215,11 @@ def log_cases():
         Case("log: C1 control in a number", "log", "c1_log.csv",
              join([header, rows[0].replace(",", ",\u009b", 1), *rows[1:]]),
              r"column 'engine_speed_rpm', row 1: a control character U\+009B"),
+        Case("log: '.' decimal in a decimal-comma log", "log", "dot_log.csv",
+             join([line.replace(",", ";").replace(".", ",") for line in [header, *rows[:40]]] + [rows[40].replace(",", ";")]
+                  + [line.replace(",", ";").replace(".", ",") for line in rows[41:]]),
+             # every channel of row 41 has '.' decimals; which one is named first depends on the parser's threads
+             r"column '[a-z_]+', row 41: '-?\d+\.\d+' is written with a '\.' decimal mark"),
         Case("log: DEL far into the file", "log", "del_log.csv",
              join([header, *rows[:-3], "\x7f" + rows[-3], *rows[-2:]]), rf"column 'time_s', row {len(rows) - 2}: .*U\+007F"),
     ]

@@ -53,6 +53,7 @@ from collector_model.inputs.text import (
     NULL_VALUES,
     check_characters,
     checked_header,
+    comma_decimal_cells,
     decode_text,
     first_line,
     sniff_format,
@@ -335,7 +336,8 @@ def _raise_parse_error(exc, chunk, row0, header, names, selected, delimiter, dec
                                                                   strings_can_be_null=True)).column(n).to_pandas()
         cells = raw.astype("string").str.strip()
         if decimal == ",":
-            cells = cells.str.replace(",", ".", regex=False)
+            cells = comma_decimal_cells(cells, name, canonical, rows=np.arange(row0 + 1, row0 + 1 + len(cells)),
+                                        expected=LOG_CHANNELS[canonical].description)
         values = pd.to_numeric(cells, errors="coerce")
         bad = np.flatnonzero(values.isna().to_numpy() & raw.notna().to_numpy())
         sample = str(raw.iloc[bad[0]])[:40] if bad.size else message

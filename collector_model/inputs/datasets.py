@@ -26,6 +26,7 @@ from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec
 from collector_model.inputs.text import (
     NULL_VALUES,
     checked_header,
+    comma_decimal_cells,
     decode_text,
     first_line,
     sniff_format,
@@ -265,6 +266,11 @@ def read_csv_text(source, name=None):
                          row=int(line.group(1)) - 1 if line else None,
                          expected=f"the same number of '{delimiter}'-separated cells on every row") from None
     frame.columns = [str(c).strip() for c in frame.columns]
+    if decimal == ",":  # a column pandas left as text: its comma numbers written with '.', a '.' decimal cell refused
+        for i in np.flatnonzero([not pd.api.types.is_numeric_dtype(dtype) for dtype in frame.dtypes]):
+            cells = frame.iloc[:, i]
+            if cells.astype("string").str.contains(",", regex=False).any():
+                frame.isetitem(i, comma_decimal_cells(cells, name, frame.columns[i]))
     return frame, name
 
 

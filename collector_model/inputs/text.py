@@ -184,7 +184,7 @@ def utf8_bytes(data, limit=None):
 
 def sniff_format(text):
     """Delimiter and decimal mark of a CSV text: ``,``/``;``/tab, and ``,`` decimals with ``;``."""
-    head = [ln for ln in text[:65536].splitlines() if ln.strip()][:20]
+    head = [ln for ln in _LINE_BREAK.split(text[:65536]) if ln.strip()][:20]  # CR/LF only, as first_line
     first = head[0] if head else ""
     candidates = sorted([",", ";", "\t"], key=first.count, reverse=True)
     # a delimiter splitting the data rows into as many cells as the header beats one that is merely more
@@ -192,11 +192,46 @@ def sniff_format(text):
     regular = [d for d in candidates if first.count(d) and all(ln.count(d) == first.count(d) for ln in head[1:6])]
     delimiter = (regular or candidates)[0]
     if first.count(delimiter) == 0:
-        delimiter = ","
+        # one column: commas in its rows but none in its header are decimal marks, not delimiters
+        delimiter = ";" if any(re.search(r"\d,\d", ln) for ln in head[1:]) else ","
     decimal = "."
     if delimiter != "," and any(re.search(r"\d,\d", ln) for ln in head[1:]):
         decimal = ","
     return delimiter, decimal
+
+
+#: A number written with a ',' or with a '.' decimal mark (an optional exponent).
+_COMMA_NUMBER = r"[+-]?(?:\d+,\d*|,\d+)(?:[eE][+-]?\d+)?"
+_DOT_NUMBER = r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?"
+
+
+def comma_decimal_cells(cells, name, column, rows=None, expected=None):
+    """Cells of a column of a decimal-comma file with the comma numbers written with ``.`` (for ``pd.to_numeric``).
+
+    A cell written with a ``.`` decimal mark (``1.5`` among ``1,5``) is refused naming its own row: read
+    as a number it would pass while every comma cell failed, and the error would blame the other rows.
+
+    Parameters
+    ----------
+    cells : pandas.Series of str
+        The column's cells as text (missing cells as NA).
+    name, column : str
+        File and column named in messages.
+    rows : numpy.ndarray of int, optional
+        1-based data row of each cell (default: position + 1).
+    expected : str, optional
+        What the column holds, for the message.
+    """
+    cells = cells.astype("string").str.strip()
+    comma = cells.str.fullmatch(_COMMA_NUMBER).fillna(False).to_numpy(dtype=bool)
+    dot = cells.str.fullmatch(_DOT_NUMBER).fillna(False).to_numpy(dtype=bool)
+    if dot.any():
+        at = np.flatnonzero(dot)
+        raise InputError(f"'{cells.iloc[at[0]][:40]}' is written with a '.' decimal mark; this file's decimal mark is ','",
+                         file=name, column=column, row=((at + 1) if rows is None else np.asarray(rows)[at]).tolist(),
+                         expected=f"{expected + ' ' if expected else ''}with ',' decimals as in the rest of the file "
+                                  "(1,5), or the whole file with '.' decimals and ',' delimiters")
+    return cells.where(~comma, cells.str.replace(",", ".", regex=False))
 
 
 def header_cells(line, delimiter):
