@@ -31,9 +31,17 @@ class InputError(ValueError):
         super().__init__(self.__str__())
 
     def __str__(self):
+        where = [f"file '{self.file}'"] if self.file else []
+        text = ", ".join(where + self.location) + ": " if where or self.location else ""
+        text += self.message
+        if self.expected:
+            text += f" (expected {self.expected})"
+        return text
+
+    @property
+    def location(self):
+        """``["column '...'", "rows ..."]``: where in the file, without the file."""
         where = []
-        if self.file:
-            where.append(f"file '{self.file}'")
         if self.column:
             where.append(f"column '{self.column}'")
         if self.row is not None:
@@ -41,10 +49,7 @@ class InputError(ValueError):
             shown = ", ".join(str(r) for r in rows[:10])
             more = f" (+{len(rows) - 10} more)" if len(rows) > 10 else ""
             where.append(f"row{'s' if len(rows) > 1 else ''} {shown}{more}")
-        text = (", ".join(where) + ": " if where else "") + self.message
-        if self.expected:
-            text += f" (expected {self.expected})"
-        return text
+        return where
 
 
 def is_finite_number(value):

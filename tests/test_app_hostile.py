@@ -89,8 +89,26 @@ def test_error_boundary_keeps_the_sidebar_and_reset_working():
 
 
 def test_table_in_the_wrong_slot_is_named_on_the_data_page():
+    from collector_model.inputs.spec import DATA_DIR
+
     at = open_page(new_app(), "data")
     before = state(at)
     errors = upload(at, "upload_no_load", "field.csv", FIELD.encode())
     assert any("file 'field.csv'" in e and "looks like a table of field condition summaries" in e for e in errors), errors
     assert state(at).token == before.token
+    errors = upload(at, "upload_field", "my_tests.csv", (DATA_DIR / "hydraulic_tests.csv").read_bytes())
+    assert any(e.startswith("file 'my_tests.csv': this looks like a table of hydraulic-only stationary tests")
+               for e in errors), errors
+    assert state(at).token == before.token
+
+
+def test_an_upload_that_fails_with_the_default_tables_is_the_one_named():
+    from test_hostile_tables import BLAMES_THE_UPLOAD, LOW_EFFICIENCY
+
+    at = open_page(new_app(), "data")
+    before = state(at)
+    upload(at, "upload_hydraulic", "low_eta.csv", LOW_EFFICIENCY)
+    shown = [e.value for e in at.error] + [w.value for w in at.warning] + [i.value for i in at.info]
+    assert any(re.search(BLAMES_THE_UPLOAD.removeprefix("^"), s.replace("\\", "")) for s in shown), shown
+    assert not any("file 'default" in s for s in shown), shown
+    assert state(at).calibration == before.calibration and state(at).pending

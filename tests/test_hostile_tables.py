@@ -99,6 +99,9 @@ WRONG_SLOTS = [  # (file in data/, slot it is uploaded into, the title the refus
     ("engine_full_load_reconstructed.csv", "no_load", "engine full-load curve"),
     ("hst_reference_efficiency_reconstructed.csv", "field", "hst reference efficiency curve"),
     ("no_load_fuel_reconstructed.csv", "hst_reference", "no-load fuel samples"),
+    ("hydraulic_tests.csv", "field", "hydraulic-only stationary tests"),
+    ("no_load_fuel_reconstructed.csv", "field", "no-load fuel samples"),
+    ("no_load_fuel_reconstructed.csv", "hydraulic", "no-load fuel samples"),
 ]
 
 
@@ -106,8 +109,8 @@ WRONG_SLOTS = [  # (file in data/, slot it is uploaded into, the title the refus
 def test_table_in_the_wrong_slot_is_recognised(file, slot, title):
     from collector_model.inputs.spec import DATA_DIR
 
-    with pytest.raises(InputError, match=f"this looks like a table of {title}"):
-        datasets.LOADERS[slot]((DATA_DIR / file).read_bytes(), name=file)
+    with pytest.raises(InputError, match=f"^file 'mine_{file}': this looks like a table of {title}"):
+        datasets.LOADERS[slot]((DATA_DIR / file).read_bytes(), name=f"mine_{file}")
 
 
 def test_every_default_table_is_taken_in_its_own_slot():
@@ -161,3 +164,40 @@ def test_a_tab_inside_a_cell_and_crlf_line_ends_are_no_control_characters():
     text = NO_LOAD.replace("1000,", "1000,\t").replace("\n", "\r\n")
     frame = datasets.LOADERS["no_load"](text.encode(), name="n.csv")
     assert frame["fuel_rate_kg_per_h"].tolist() == [0.9095, 0.9538, 1.01]
+
+
+#: Hydraulic tests of a low efficiency: read alone they are plausible, with the study's field table they leave
+#: its conditions no power for the drive.
+LOW_EFFICIENCY = b"engine_speed_rpm,hydraulic_power_kw,engine_power_kw\n1900,1.0,4.30\n2260,1.2,5.07\n2570,1.1,5.88\n"
+BLAMES_THE_UPLOAD = (r"^file 'low_eta\.csv': with it, the study's default data/field_tests\.csv \(field condition summaries\) "
+                     r"fails at column 'engine_power_kw', rows 1, 2, .*: field engine power leaves no plausible power")
+
+
+def test_an_error_on_the_default_tables_names_the_file_the_user_gave(ds, tmp_path, capsys):
+    from collector_model.identify.calibration import calibrate
+
+    given = ds.with_table("hydraulic", datasets.LOADERS["hydraulic"](LOW_EFFICIENCY, name="low_eta.csv"), "low_eta.csv")
+    with pytest.raises(InputError, match=BLAMES_THE_UPLOAD) as info:
+        calibrate(given)
+    assert info.value.file == "low_eta.csv" and info.value.row is None  # the rows are the default table's, in the text
+    path = tmp_path / "low_eta.csv"
+    path.write_bytes(LOW_EFFICIENCY)
+    assert cli.main(["calibrate", "--hydraulic", str(path), "--out", str(tmp_path / "c.json")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert re.search(BLAMES_THE_UPLOAD.replace("^file", "^error: file"), err[-1]), err
+    # an error on the given file itself, or on the defaults alone, is left as it was
+    own = InputError("x", file="low_eta.csv", column="c", row=[2])
+    assert given.blamed(own) is own
+    default = InputError("x", file="default: data/field_tests.csv")
+    assert datasets.default_datasets().blamed(default) is default
+    assert str(given.blamed(InputError("y", column="c"))) == "file 'low_eta.csv', column 'c': y"
+
+
+def test_a_one_row_field_upload_is_named_when_the_willans_fit_fails(ds):
+    from bad_inputs import CALIBRATION_CASES
+
+    from collector_model.identify.calibration import calibrate
+
+    case = next(c for c in CALIBRATION_CASES if c.name == "one row")
+    with pytest.raises(InputError, match=r"^file 'one\.csv', column 'engine_speed_rpm': cannot fit a Willans line"):
+        calibrate(ds.with_table("field", datasets.LOADERS["field"](case.content, name=case.filename), case.filename))

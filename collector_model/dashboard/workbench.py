@@ -142,8 +142,8 @@ def build(datasets, willans_source="auto", hydraulic_engine_power="given", overr
     except InputError:
         raise
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
-        raise InputError(f"the model cannot be calibrated on these tables ({type(exc).__name__}: {exc})",
-                         expected="tables a calibration can be identified from") from exc
+        raise datasets.blamed(InputError(f"the model cannot be calibrated on these tables ({type(exc).__name__}: {exc})",
+                                         expected="tables a calibration can be identified from")) from exc
     cal = with_overrides(report.calibration, **overrides) if overrides else report.calibration
     return Workbench(datasets, report, cal, willans_source, hydraulic_engine_power, None, datasets_token(datasets),
                      warnings=tuple(unit_warnings(datasets)))

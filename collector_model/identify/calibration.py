@@ -284,11 +284,18 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
     """
     ds = datasets if datasets is not None else default_datasets()
     spec = spec or ds.machine
-    f, src = ds.field, ds.sources
     if willans_source not in ("auto", "samples", "engine-curves"):
         raise InputError(f"unknown Willans source '{willans_source}'", expected="auto, samples or engine-curves")
     if hydraulic_engine_power not in ("given", "fuel"):
         raise InputError(f"unknown hydraulic engine power source '{hydraulic_engine_power}'", expected="given or fuel")
+    try:
+        return _calibrate(ds, spec, willans_source, hydraulic_engine_power, slope_degree)
+    except InputError as exc:
+        raise ds.blamed(exc) from None
+
+
+def _calibrate(ds, spec, willans_source, hydraulic_engine_power, slope_degree):
+    f, src = ds.field, ds.sources
     use_samples = willans_source == "samples" or (willans_source == "auto" and "engine_power_kw" in f)
     if use_samples and "engine_power_kw" not in f:
         raise InputError("the Willans line from samples needs an engine power column",

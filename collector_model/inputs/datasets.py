@@ -15,6 +15,7 @@ import hashlib
 import io
 import re
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -224,16 +225,25 @@ def _required(dtype):
 def looks_like(headers, dtype):
     """The other dataset type ``headers`` belong to, or None: one whose required columns are all there, with at
     least two more of its columns that ``dtype`` does not know (a field table has every column no-load samples
-    need, and pressures, flows and torques besides). The type with most such columns wins."""
+    need, and pressures, flows and torques besides). The type with most such columns wins. When ``dtype``'s own
+    required columns are missing, a complete type matching at least as many headers is taken too."""
     known = set(match_columns(headers, dtype))
-    best, best_extra = None, 1
+    best, best_extra, fallback = None, 1, None
     for other in DATASET_TYPES.values():
         found = set(match_columns(headers, other))
         extra = len(found - known - {c.name for c in dtype.columns})
-        complete = set(_required(other)) <= found and all(any(g in found for g in group) for group in other.one_of)
-        if other.key != dtype.key and complete and extra > best_extra:
+        if other.key == dtype.key or not _complete(other, found):
+            continue
+        if extra > best_extra:
             best, best_extra = other, extra
-    return best
+        if len(found) >= len(known) and (fallback is None or len(found) > fallback[1]):
+            fallback = other, len(found)
+    # a table ``dtype`` cannot take, whose columns another type takes as well (hydraulic tests as field conditions)
+    return best or (fallback[0] if fallback and not _complete(dtype, known) else None)
+
+
+def _complete(dtype, found):
+    return set(_required(dtype)) <= found and all(any(g in found for g in group) for group in dtype.one_of)
 
 
 def read_csv_text(source, name=None):
@@ -480,6 +490,10 @@ LOADERS = {
 }
 
 
+#: Source prefix of the embedded tables in :attr:`Datasets.sources` (``default: data/field_tests.csv``).
+DEFAULT_SOURCE = "default:"
+
+
 @dataclass(frozen=True)
 class Datasets:
     """The five input tables a calibration is built from (validated DataFrames), and the machine."""
@@ -513,19 +527,43 @@ class Datasets:
         h.update(self.machine.to_toml().encode())
         return h.hexdigest()
 
+    def given_sources(self):
+        """Names of the files a user gave (tables and machine), in table order; the study's defaults left out."""
+        return [Path(str(s)).name for s in self.sources.values() if s and not str(s).startswith(DEFAULT_SOURCE)]
+
+    def blamed(self, exc):
+        """``exc``, raised on these tables together, naming the file(s) the user gave rather than a default table.
+
+        A table given with the study's other tables can make one of those fail (hydraulic tests of a low
+        efficiency leave the study's field table no power for the drive): the message then names the given
+        file and says which default table failed where. An error naming a given file, or raised on the
+        defaults alone, is returned as it is.
+        """
+        given = self.given_sources()
+        named = str(exc.file or "")
+        if not given or (exc.file and not named.startswith(DEFAULT_SOURCE)):
+            return exc
+        if not exc.file:
+            return type(exc)(exc.message, file=" and ".join(given), column=exc.column, row=exc.row, expected=exc.expected)
+        key = next((k for k, s in self.sources.items() if str(s) == named), None)
+        title = DATASET_TYPES[key].title.lower() if key in DATASET_TYPES else "machine specification"
+        where = f" at {', '.join(exc.location)}" if exc.location else ""
+        return type(exc)(f"with it, the study's default {named.removeprefix(DEFAULT_SOURCE).strip()} ({title}) fails"
+                         f"{where}: {exc.message}", file=" and ".join(given), expected=exc.expected)
+
     def borrowed_tables(self):
         """Titles of the study's default tables in use with another machine (lower case; empty for the study's)."""
         if self.machine == study_machine():
             return []
         return [t.title if t.title[:2].isupper() else t.title[0].lower() + t.title[1:] for key, t in DATASET_TYPES.items()
-                if str(self.sources.get(key, "default:")).startswith("default:")]
+                if str(self.sources.get(key, DEFAULT_SOURCE)).startswith(DEFAULT_SOURCE)]
 
 
 def default_datasets():
     """The embedded default dataset: the study's machine (see data/README.md for what is published)."""
     tables = {key: LOADERS[key](DATA_DIR / t.default_file) for key, t in DATASET_TYPES.items()}
-    sources = {k: f"default: data/{t.default_file}" for k, t in DATASET_TYPES.items()}
-    return Datasets(**tables, sources={**sources, "machine": f"default: data/{MACHINE_SPEC_FILE}"},
+    sources = {k: f"{DEFAULT_SOURCE} data/{t.default_file}" for k, t in DATASET_TYPES.items()}
+    return Datasets(**tables, sources={**sources, "machine": f"{DEFAULT_SOURCE} data/{MACHINE_SPEC_FILE}"},
                     machine=MachineSpec.from_toml(DATA_DIR / MACHINE_SPEC_FILE))
 
 

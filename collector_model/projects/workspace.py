@@ -18,14 +18,11 @@ import pandas as pd
 from collector_model.dashboard import staging, workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
-from collector_model.inputs.datasets import DATASET_TYPES, LOADERS, Datasets
+from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_SOURCE, LOADERS, Datasets
 from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model.simulation import Scenario
 from collector_model.projects.store import digest
-
-#: Source prefix of the embedded tables (see :func:`~collector_model.inputs.datasets.default_datasets`).
-DEFAULT_SOURCE = "default:"
 
 #: Version of the document layout (stored in every document, checked when read).
 FORMAT = 1
