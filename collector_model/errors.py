@@ -59,3 +59,7 @@ def is_finite_number(value):
 
 class InfeasibleRequestError(InputError):
     """A request the machine cannot satisfy (for example no feasible operating point)."""
+
+
+class ImplausibleCalibrationError(InputError):
+    """Tables from which a calibration no real collector can have was identified (an efficiency above 1, ...)."""

@@ -106,6 +106,9 @@ try:
 except InputError as exc:
     st.info(f"Cross-validation is not available on these data: {S.safe(exc)}")
 else:
+    for held_out, reason in VW.refused_folds(cv_fields).items():
+        st.warning(S.safe(f"The fold holding out field {held_out} predicts nothing and is left out of the pooled "
+                          f"metrics: {reason}"))
     S.show_figure(plots.crossval_figure(cv_pairs, cv_pooled), "crossval")
     st.subheader("Pooled over the held-out fields")
     S.table(cv_pooled, "cross_validation_pooled.csv", "cv_pooled")

@@ -101,6 +101,16 @@ CASES = [
          r"header line is too long"),
 ]
 
+def fuel_of_field_scaled(field, factor):
+    """The study's field table with the fuel of one field multiplied by ``factor``."""
+    cols = HEADER.split(",")
+    rows = [r.split(",") for r in ROWS]
+    for r in rows:
+        if r[cols.index("field")] == field:
+            r[cols.index("fuel_rate_kg_per_h")] = repr(factor * float(r[cols.index("fuel_rate_kg_per_h")]))
+    return _field([",".join(r) for r in rows])
+
+
 # Cases that load but cannot be calibrated: the message comes from the fit.
 CALIBRATION_CASES = [
     Case("one row", "field", "one.csv", _field(ROWS[:1]), r"cannot fit a Willans line|needs at least"),
@@ -109,6 +119,9 @@ CALIBRATION_CASES = [
     Case("efficiency above 1", "hydraulic", "eff.csv",
          b"engine_speed_rpm,hydraulic_power_kw,engine_power_kw\n1900,3.07,4.30\n2260,5.2,5.07\n2570,4.23,5.88\n",
          r"row 2: hydraulic efficiency P_h / P_e is impossible \(1\.026\)"),
+    Case("negative no-load fuel identified", "field", "b_fuel_high.csv", fuel_of_field_scaled("B", 1.5),
+         r"b_fuel_high.csv', column 'willans.no_load': the calibration identified from these tables is not "
+         r"physically plausible: 'willans.no_load' reaches -0\.6"),
 ]
 
 

@@ -259,7 +259,7 @@ def test_pages_hold_no_numpy_arithmetic():
 
 
 @pytest.mark.parametrize(("key", "text"), [
-    ("full_load", "engine_speed_rpm,torque_nm,bsfc_g_per_kwh\n1000,90,300\n2000,100,320\n"),
+    ("full_load", "engine_speed_rpm,torque_nm,bsfc_g_per_kwh\n1000,90,300\n2800,100,320\n"),
     ("no_load", "engine_speed_rpm,fuel_rate_kg_per_h\n1500,1.0\n1500,1.1\n"),
     ("hydraulic", "engine_speed_rpm,hydraulic_power_kw,engine_power_kw\n2000,3,4\n"),
 ])

@@ -161,6 +161,23 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     assert "Leave-one-field-out" in chart_text and "ASABE D497.7" in chart_text
 
 
+def test_validation_page_names_a_refused_fold():
+    # field B's fuel 20 % higher: the fold trained on A, B and C identifies negative no-load fuel
+    from bad_inputs import fuel_of_field_scaled
+
+    at = open_page(new_app(), "data")
+    at.file_uploader(key="upload_field").set_value(("b_high.csv", fuel_of_field_scaled("B", 1.2), "text/csv"))
+    at.run()
+    assert not at.exception and not at.error, texts(at.error)
+    open_page(at, "validation")
+    [warning] = [w.value for w in at.warning if "left out of the pooled" in w.value]
+    assert warning.startswith("The fold holding out field D predicts nothing and is left out of the pooled metrics: "
+                              "file 'b_high.csv without D', column 'willans.no_load': the calibration identified")
+    per_field = frame_with(at, "held_out_field", "quantity")
+    assert (per_field["calibration_refused"] != "").groupby(per_field["held_out_field"]).all().to_dict() == {
+        "A": False, "B": False, "C": False, "D": True}
+
+
 def test_monte_carlo_run_produces_bands():
     at = open_page(new_app(), "validation")
     charts = len(at.get("plotly_chart"))

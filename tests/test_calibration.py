@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model.errors import InputError
+from collector_model.errors import ImplausibleCalibrationError, InputError
 from collector_model.identify import calibration
 from collector_model.identify.calibration import Calibration, calibrate, with_overrides
 from collector_model.inputs import datasets
@@ -330,3 +330,32 @@ def test_own_calibration_survives_its_json(ds, fields_used, fuel_scale):
     field.loc[field["field"] == "B", "fuel_rate_kg_per_h"] *= fuel_scale
     cal = calibrate(ds.with_table("field", field, "subset.csv")).calibration
     assert Calibration.from_json(cal.to_json(), "subset.json").to_json() == cal.to_json()
+
+
+def test_identified_calibration_with_hst_efficiency_above_one_is_refused(ds, cal):
+    # hydraulic tests whose fuel gives 10 % more engine power: eta_h / 1.1 leaves so much power for the drive
+    # that the scaled HST curve reaches 1.013 (an efficiency no transmission has); restoring it would be refused too
+    h = ds.hydraulic.copy()
+    h["fuel_rate_kg_per_h"] = engine.fuel_rate(h["engine_speed_rpm"], 1.1 * h["engine_power_kw"], cal.willans)
+    d = ds.with_table("hydraulic", h, "hyd.csv").with_table("field", ds.field, "field.csv")
+    with pytest.raises(ImplausibleCalibrationError, match=r"file 'field.csv, default: data/hst_reference_efficiency_"
+                       r"reconstructed.csv', column 'hst.correction_factor': the calibration identified from these tables "
+                       r"is not physically plausible: 'hst.correction_factor' reaches 1.013 - \(scaled HST efficiency\) "
+                       r"\(expected > 0 and <= 1; check the measured columns"):
+        calibrate(d, hydraulic_engine_power="fuel")
+
+
+def test_identified_calibration_with_negative_no_load_fuel_is_refused(ds):
+    # field B's fuel 50 % higher tilts the fitted Willans line so far that no-load fuel is negative at working speeds
+    f = ds.field.copy()
+    f.loc[f["field"] == "B", "fuel_rate_kg_per_h"] *= 1.5
+    with pytest.raises(ImplausibleCalibrationError, match=r"file 'b.csv', column 'willans.no_load': .* not physically "
+                                                        r"plausible: 'willans.no_load' reaches -\d"):
+        calibrate(ds.with_table("field", f[f["field"] != "A"].reset_index(drop=True), "b.csv"))
+
+
+def test_full_load_curve_short_of_the_reference_speed_is_refused_naming_it(ds):
+    short = ds.full_load[ds.full_load["engine_speed_rpm"] <= 2000].reset_index(drop=True)
+    with pytest.raises(ImplausibleCalibrationError, match=r"file 'short.csv, default: data/machine_spec.toml', column "
+                       r"'reference_engine_speed_rpm': .* lies outside the full-load curve \(\d+-2000 rpm\)"):
+        calibrate(ds.with_table("full_load", short, "short.csv"))

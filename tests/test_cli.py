@@ -186,6 +186,22 @@ def test_validate_extra_sections(capsys):
     assert eta["p5"] <= eta["p50"] <= eta["p95"]
 
 
+def test_cross_validation_names_the_folds_it_refused(capsys, tmp_path):
+    # field B's fuel 20 % higher: the fold trained on A, B and C identifies negative no-load fuel
+    f = pd.read_csv(REPO / "data" / "field_tests.csv")
+    f.loc[f["field"] == "B", "fuel_rate_kg_per_h"] *= 1.2
+    path = tmp_path / "b_high.csv"
+    f.to_csv(path, index=False)
+    doc = run_json(capsys, "validate", "--field", path, "--cross-validate", "field", "--json")
+    refused = {r["held_out_field"]: r["calibration_refused"] for r in doc["cross_validation"]["per_field"]}
+    assert [k for k in "ABCD" if refused[k]] == ["D"] and "not physically plausible" in refused["D"]
+    assert doc["cross_validation"]["pooled"]["fuel_rate"]["n"] == 27
+    rc, out, err = run(capsys, "validate", "--field", path, "--cross-validate", "field")
+    assert rc == 0, err
+    assert [line.split(":")[0] for line in out.splitlines() if "left out of the pooled" in line] == [
+        "Fold without D left out of the pooled metrics"]
+
+
 def test_validate_text_output_with_sections(capsys):
     rc, out, err = run(capsys, "validate", "--baseline", "asabe", "--monte-carlo", "20", "--seed", "3")
     assert rc == 0, err

@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from collector_model.errors import InputError
+from collector_model.errors import ImplausibleCalibrationError, InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field, training_datasets
 from collector_model.identify.uncertainty import (
@@ -524,17 +524,17 @@ def test_zero_noise_reproduces_engine_curve_calibration(ds):
         assert_allclose(zero.parameters[name], det[name], rtol=1e-12, atol=0, err_msg=name)
 
 
-def hydraulic_tests_with_fuel_route(ds, cal):
-    """Hydraulic tests whose fuel, read with the field Willans line, gives 10 % more engine power than their column."""
+def hydraulic_tests_with_fuel_route(ds, cal, factor=1.05):
+    """Hydraulic tests whose fuel, read with the field Willans line, gives ``factor`` x the engine power of their column."""
     h = ds.hydraulic.copy()
-    h["fuel_rate_kg_per_h"] = engine.fuel_rate(h["engine_speed_rpm"], 1.1 * h["engine_power_kw"], cal.willans)
-    return ds.with_table("hydraulic", h, "hydraulic tests, fuel 10 % above the engine power column")
+    h["fuel_rate_kg_per_h"] = engine.fuel_rate(h["engine_speed_rpm"], factor * h["engine_power_kw"], cal.willans)
+    return ds.with_table("hydraulic", h, f"hydraulic tests, engine power from fuel x {factor}")
 
 
 def test_zero_noise_reproduces_fuel_route_hydraulic_efficiency(ds, cal):
     d = hydraulic_tests_with_fuel_route(ds, cal)
     fuel_cal = calibrate(d, hydraulic_engine_power="fuel").calibration
-    assert fuel_cal.hydraulic_efficiency == pytest.approx(cal.hydraulic_efficiency / 1.1, rel=1e-9)  # the route is live
+    assert fuel_cal.hydraulic_efficiency == pytest.approx(cal.hydraulic_efficiency / 1.05, rel=1e-9)  # the route is live
     zero = monte_carlo_calibration(d, fuel_cal, 3, sensors=SensorAccuracy(0, 0, 0, 0), bootstrap=False,
                                   hydraulic_engine_power="fuel")
     assert_allclose(zero.parameters["hydraulic_efficiency"], fuel_cal.hydraulic_efficiency, rtol=1e-9)
@@ -588,14 +588,14 @@ def test_cross_validation_pooled_over_all_conditions(cv, ds):
 
 def test_cross_validation_never_sees_the_held_out_field(cv, ds):
     f = ds.field.copy()
-    f.loc[f["field"] == "B", "fuel_rate_kg_per_h"] *= 1.5
-    perturbed = ds.with_table("field", f, "field B fuel x 1.5")
+    f.loc[f["field"] == "B", "fuel_rate_kg_per_h"] *= 1.1
+    perturbed = ds.with_table("field", f, "field B fuel x 1.1")
     _, _, pairs_p = cross_validate_by_field(perturbed)
     _, _, pairs = cv
     sim_cols = [c for c in pairs if c.startswith("simulated_")]
     held_b, held_b_p = pairs[pairs["held_out_field"] == "B"], pairs_p[pairs_p["held_out_field"] == "B"]
     pd.testing.assert_frame_equal(held_b[sim_cols], held_b_p[sim_cols])
-    assert_allclose(held_b_p["measured_fuel_rate_kg_per_h"], 1.5 * held_b["measured_fuel_rate_kg_per_h"], rtol=1e-12)
+    assert_allclose(held_b_p["measured_fuel_rate_kg_per_h"], 1.1 * held_b["measured_fuel_rate_kg_per_h"], rtol=1e-12)
 
     # the fold's calibration, recomputed by hand from the other fields, is the same with or without the perturbation
     train = ds.field[ds.field["field"] != "B"].reset_index(drop=True)
@@ -611,6 +611,36 @@ def test_cross_validation_never_sees_the_held_out_field(cv, ds):
     # the perturbation is not idle: folds that train on field B do move
     held_a, held_a_p = pairs[pairs["held_out_field"] == "A"], pairs_p[pairs_p["held_out_field"] == "A"]
     assert not np.allclose(held_a["simulated_fuel_rate_kg_per_h"], held_a_p["simulated_fuel_rate_kg_per_h"])
+
+
+def test_cross_validation_reports_folds_whose_calibration_is_refused(cv, ds):
+    # field B's fuel 50 % higher: every fold that trains on B identifies negative no-load fuel and predicts nothing
+    f = ds.field.copy()
+    f.loc[f["field"] == "B", "fuel_rate_kg_per_h"] *= 1.5
+    per_field, pooled, pairs = cross_validate_by_field(ds.with_table("field", f, "b.csv"))
+    refused = per_field.groupby("held_out_field")["calibration_refused"].first()
+    assert refused["B"] == ""
+    for held in "ACD":
+        assert refused[held].startswith(f"file 'b.csv without {held}', column 'willans.no_load': the calibration "
+                                        "identified from these tables is not physically plausible")
+    assert per_field.loc[per_field["held_out_field"] != "B", "n"].eq(0).all()
+    assert per_field.loc[per_field["held_out_field"] != "B", "r2"].isna().all()
+    # pooled over the one fold used, which is the fold B of the unperturbed data with B's fuel scaled
+    assert list(pairs["held_out_field"].unique()) == ["B"]
+    n_b = int((ds.field["field"] == "B").sum())
+    assert all(m["n"] == n_b for m in pooled.values())
+    _, _, pairs_0 = cv
+    b0 = pairs_0[pairs_0["held_out_field"] == "B"].reset_index(drop=True)
+    assert_allclose(pairs["simulated_fuel_rate_kg_per_h"], b0["simulated_fuel_rate_kg_per_h"], rtol=1e-12)
+
+
+def test_cross_validation_with_every_fold_refused_raises(ds):
+    # two fields whose fuel grows with the 1.5th power of engine power: each alone gives negative no-load fuel
+    f = ds.field[ds.field["field"].isin(["A", "B"])].reset_index(drop=True)
+    f["fuel_rate_kg_per_h"] *= (f["engine_power_kw"] / 10) ** 1.5
+    with pytest.raises(ImplausibleCalibrationError, match=r"file 'x.csv without A', column 'willans.no_load': .* not "
+                                                        r"physically plausible"):
+        cross_validate_by_field(ds.with_table("field", f, "x.csv"))
 
 
 def test_cross_validation_needs_two_fields(ds):

@@ -222,14 +222,16 @@ def cmd_validate(args):
         rebuilt = rebuilds_hst_reference(ds)
         doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
                                    "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
-            per_field[["held_out_field", "quantity", "n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]].to_json(
-                orient="records"))}
+            per_field[["held_out_field", "quantity", "n", "r2", "r2_cod", "mape_pct", "rmse", "bias",
+                       "calibration_refused"]].to_json(orient="records"))}
         text += ["", "Leave-one-field-out cross-validation, pooled over held-out fields (the first table is in-sample: "
                  "calibrated on the conditions it validates"
                  + ("; each fold's HST reference curve rebuilt from its training fields)" if rebuilt else ")"),
                  _metrics_table(pooled, labels),
                  per_field[["held_out_field", "quantity", "r2", "mape_pct", "rmse"]].to_string(
-                     index=False, float_format=lambda v: f"{v:.4g}")]
+                     index=False, float_format=lambda v: f"{v:.4g}"),
+                 *(f"Fold without {r.held_out_field} left out of the pooled metrics: {r.calibration_refused}"
+                   for r in per_field.drop_duplicates("held_out_field").itertuples() if r.calibration_refused)]
     if args.monte_carlo:
         mc = monte_carlo_calibration(ds, cal, args.monte_carlo, args.seed)
         bands, params = mc.metric_bands(), mc.parameter_bands()

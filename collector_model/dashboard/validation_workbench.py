@@ -91,6 +91,12 @@ def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_pow
     return per_field, pd.DataFrame(pooled_rows), pairs
 
 
+def refused_folds(per_field):
+    """``{held-out field: reason}`` of the folds whose calibration was refused (left out of the pooled metrics)."""
+    first = per_field.drop_duplicates("held_out_field")
+    return {str(r.held_out_field): r.calibration_refused for r in first.itertuples() if r.calibration_refused}
+
+
 @dataclass(frozen=True)
 class MonteCarloRequest:
     """Draws and seed of a Monte Carlo run."""

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model.errors import InputError, is_finite_number
+from collector_model.errors import ImplausibleCalibrationError, InputError, is_finite_number
 from collector_model.identify.plausibility import check_calibration
 from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, identify, measured_columns
 from collector_model.inputs.datasets import Datasets, default_datasets
@@ -281,6 +281,12 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
     Returns
     -------
     CalibrationReport
+
+    Raises
+    ------
+    ImplausibleCalibrationError
+        Where the identified calibration fails :func:`~collector_model.identify.plausibility.check_calibration`
+        (the same check a restored file passes), naming the tables the failing parameter came from.
     """
     ds = datasets if datasets is not None else default_datasets()
     spec = spec or ds.machine
@@ -299,7 +305,32 @@ def calibrate(datasets=None, spec=None, willans_source="auto", hydraulic_engine_
     no_load = measured_columns(ds.no_load, ("engine_speed_rpm", "fuel_rate_kg_per_h")) if not use_samples else {}
     steps = identify(measured_columns(f, FIELD_COLUMNS), measured_columns(ds.hydraulic, HYDRAULIC_COLUMNS), no_load,
                      full_load, reference, spec, src, use_samples, hydraulic_engine_power, slope_degree)
-    return _report(steps, ds, spec, full_load, reference)
+    report = _report(steps, ds, spec, full_load, reference)
+    _check_identified(report.calibration, ds, use_samples)
+    return report
+
+
+#: Dataset slots each identified parameter is computed from, by the first part of its key.
+_IDENTIFIED_FROM = {"willans": ("field",), "hst": ("field", "hst_reference"), "hydraulic_efficiency": ("hydraulic",),
+                    "hydraulic_efficiency_std": ("hydraulic",), "pump_volumetric_efficiency": ("field",),
+                    "pump_pressure_bar": ("field",), "sprocket_torque_nm": ("field",), "full_load": ("full_load",),
+                    "reference_engine_speed_rpm": ("full_load", "machine")}
+
+
+def _check_identified(cal, ds, use_samples):
+    """Refuse an identified calibration that fails the plausibility check, naming the tables it came from."""
+    try:
+        check_calibration(cal)
+    except InputError as exc:
+        part = (exc.column or "").split(".")[0]
+        slots = _IDENTIFIED_FROM.get(part, ("machine",))
+        if part == "willans" and not use_samples:
+            slots = ("no_load", "full_load")
+        files = ", ".join(dict.fromkeys(str(ds.sources.get(s, s)) for s in slots))
+        raise ImplausibleCalibrationError(
+            f"the calibration identified from these tables is not physically plausible: {exc.message}",
+            file=files, column=exc.column,
+            expected=f"{exc.expected}; check the measured columns this parameter is identified from") from None
 
 
 def _report(steps, ds, spec, full_load, reference):

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
-from collector_model.errors import InputError
+from collector_model.errors import ImplausibleCalibrationError, InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.reconstruction import published_correction_factor, reconstruct_hst_reference
 from collector_model.identify.validation import QUANTITIES, validate
-from collector_model.metrics import fit_metrics
+from collector_model.metrics import METRIC_NAMES, fit_metrics
 
 
 def rebuilds_hst_reference(datasets, hst_reference="auto"):
@@ -54,26 +55,41 @@ def cross_validate_by_field(datasets, scenario=None, hst_reference="auto", **cal
     Returns
     -------
     (pandas.DataFrame, dict, pandas.DataFrame)
-        Per-field metrics (one row per held-out field and quantity), pooled metrics over all
-        held-out predictions (quantity -> metrics), and the held-out pairs.
+        Per-field metrics (one row per held-out field and quantity, with a ``calibration_refused`` text
+        that is empty where the fold's calibration was used), pooled metrics over the held-out predictions
+        of the folds whose calibration was used (quantity -> metrics), and their held-out pairs.
+
+    A fold whose training fields identify an implausible calibration
+    (:class:`~collector_model.errors.ImplausibleCalibrationError`) predicts nothing: its rows carry
+    the reason and undefined metrics, and it is left out of the pooled metrics. If every fold is
+    refused, the first refusal is raised.
     """
     f = datasets.field
     fields = pd.unique(f["field"])
     if len(fields) < 2:
         raise InputError("cross-validation by field needs two or more fields", file=datasets.sources.get("field"),
                          column="field", expected="a field column naming at least two fields")
-    rows, pairs = [], []
+    rows, pairs, refusals = [], [], []
     for held_out in fields:
         train = f[f["field"] != held_out].reset_index(drop=True)
         test = f[f["field"] == held_out].reset_index(drop=True)
         train.attrs, test.attrs = dict(f.attrs), dict(f.attrs)
-        ds = training_datasets(datasets, train, f"{datasets.sources.get('field')} without {held_out}", hst_reference,
-                               **calibrate_kwargs)
-        cal = calibrate(ds, **calibrate_kwargs).calibration
+        try:
+            ds = training_datasets(datasets, train, f"{datasets.sources.get('field')} without {held_out}", hst_reference,
+                                   **calibrate_kwargs)
+            cal = calibrate(ds, **calibrate_kwargs).calibration
+        except ImplausibleCalibrationError as exc:
+            refusals.append(exc)
+            undefined = {name: 0 if name == "n" else np.nan for name in METRIC_NAMES}
+            rows += [{"held_out_field": held_out, "quantity": label, **undefined, "calibration_refused": str(exc)}
+                     for _col, label in QUANTITIES.values()]
+            continue
         result = validate(cal, test, scenario)
         pairs.append(result.pairs.assign(held_out_field=held_out))
         for key, metrics in result.metrics.items():
-            rows.append({"held_out_field": held_out, "quantity": QUANTITIES[key][1], **metrics})
+            rows.append({"held_out_field": held_out, "quantity": QUANTITIES[key][1], **metrics, "calibration_refused": ""})
+    if not pairs:
+        raise refusals[0]
     all_pairs = pd.concat(pairs, ignore_index=True)
     pooled = {key: fit_metrics(all_pairs[f"measured_{col}"].to_numpy(float),
                                all_pairs[f"simulated_{col}"].to_numpy(float))
