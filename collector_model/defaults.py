@@ -18,6 +18,8 @@ FUEL_DENSITY_RANGE_KG_PER_L = (0.5, 1.2)
 PRESSURE_SENSOR_RANGE_BAR = (0.0, 250.0)
 #: Range of the study's hydraulic flowmeter [L/min] (Table 3); measured flows above it are refused.
 HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN = (0.7, 70.0)
+#: Range of the study's fuel flowmeters [L/min] (Table 3), each of the supply and return lines.
+FUEL_FLOWMETER_RANGE_L_PER_MIN = (0.0, 4.0)
 #: Highest working or relief pressure a scenario or a map may ask for [bar] (gear pumps' rating).
 MAX_HYDRAULIC_PRESSURE_BAR = 400.0
 
@@ -27,3 +29,11 @@ RELIEF_PRESSURE_BAR = 220.0
 WORKING_WIDTH_M = 1.24
 #: Flow of a variable pump in a scenario [L/min] when neither the scenario nor the machine gives one.
 VARIABLE_PUMP_FLOW_L_PER_MIN = 18.0
+
+#: The study's field conditions (Tables 4 and 6), from which synthetic logs draw theirs: engine lever settings
+#: [rpm], travel-speed bands [m/s] (each condition 0.02-0.08 m/s above its band), pump pressures [bar] and total
+#: sprocket torques [N m].
+STUDY_LEVER_SPEEDS_RPM = (2000.0, 2300.0, 2600.0)
+STUDY_TRAVEL_SPEED_BANDS_M_PER_S = (0.1, 0.2, 0.3)
+STUDY_PUMP_PRESSURE_RANGE_BAR = (140.0, 152.0)
+STUDY_SPROCKET_TORQUE_RANGE_NM = (641.0, 788.0)

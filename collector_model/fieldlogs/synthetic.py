@@ -12,7 +12,14 @@ import pyarrow.csv as pacsv
 from scipy import signal
 
 from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
-from collector_model.defaults import PRESSURE_SENSOR_RANGE_BAR
+from collector_model.defaults import (
+    FUEL_FLOWMETER_RANGE_L_PER_MIN,
+    PRESSURE_SENSOR_RANGE_BAR,
+    STUDY_LEVER_SPEEDS_RPM,
+    STUDY_PUMP_PRESSURE_RANGE_BAR,
+    STUDY_SPROCKET_TORQUE_RANGE_NM,
+    STUDY_TRAVEL_SPEED_BANDS_M_PER_S,
+)
 from collector_model.fieldlogs.summary import _default_calibration
 from collector_model.model import engine
 
@@ -20,7 +27,7 @@ from collector_model.model import engine
 SYNTHETIC_NOISE = {
     "pump_pressure_bar": 0.005 * PRESSURE_SENSOR_RANGE_BAR[1],  # 0.5 % of the 250 bar range (+/- 1.25 bar)
     "pump_flow_l_per_min": 0.3,               # 0.4 % (+/- 0.3 L/min)
-    "fuel_l_per_min": 0.0075 * 4.0,           # 0.75 % of the 4 L/min range (+/- 0.03 L/min), each line
+    "fuel_l_per_min": 0.0075 * FUEL_FLOWMETER_RANGE_L_PER_MIN[1],  # 0.75 % of the 4 L/min range, each line
     "encoder_pulses_per_rev": 3600,           # sprocket speed: pulse counting per sample
     "engine_speed_rpm": 4.0,                  # photodetector: one pulse per revolution, period jitter
     "sprocket_torque_nm": 8.0,                # strain-gauge telemetry, each side
@@ -98,7 +105,8 @@ class SyntheticLog:
 
 
 def synthetic_conditions(seed=0, n_conditions=6, field="S1"):
-    """Random field conditions like the study's (levers near 2000/2300/2600 rpm, 0.1-0.4 m/s).
+    """Random field conditions like the study's (:data:`~collector_model.defaults.STUDY_LEVER_SPEEDS_RPM` and the
+    other ``STUDY_*`` ranges of :mod:`collector_model.defaults`).
 
     Parameters
     ----------
@@ -117,8 +125,8 @@ def synthetic_conditions(seed=0, n_conditions=6, field="S1"):
     """
     rng = np.random.default_rng(seed)
     k = int(n_conditions)
-    levels = np.array([2000.0, 2300.0, 2600.0])
-    bands = np.array([0.1, 0.2, 0.3])
+    levels = np.array(STUDY_LEVER_SPEEDS_RPM)
+    bands = np.array(STUDY_TRAVEL_SPEED_BANDS_M_PER_S)
     combo = rng.permutation(np.arange(9))
     combo = np.concatenate([combo, rng.integers(0, 9, max(0, k - 9))])[:k]
     set_speed = levels[combo // 3] + rng.uniform(-40, 40, k)
@@ -127,8 +135,8 @@ def synthetic_conditions(seed=0, n_conditions=6, field="S1"):
         "label": [f"{field}-{i + 1}" for i in range(k)],
         "set_engine_speed_rpm": set_speed,
         "travel_speed_m_per_s": travel,
-        "pump_pressure_bar": rng.uniform(140.0, 152.0, k),
-        "sprocket_torque_nm": rng.uniform(641.0, 788.0, k),
+        "pump_pressure_bar": rng.uniform(*STUDY_PUMP_PRESSURE_RANGE_BAR, k),
+        "sprocket_torque_nm": rng.uniform(*STUDY_SPROCKET_TORQUE_RANGE_NM, k),
         "left_share": rng.uniform(0.47, 0.53, k),
         "steady_s": rng.uniform(32.0, 42.0, k),
         "pause_s": rng.uniform(6.0, 9.0, k),
