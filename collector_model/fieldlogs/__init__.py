@@ -20,7 +20,6 @@ from collector_model.fieldlogs.channels import (
     LOG_CHANNELS,
     REQUIRED_CHANNELS,
     SUMMARY_COLUMNS,
-    LogChannel,
     result_availability,
 )
 from collector_model.fieldlogs.filters import (
@@ -57,7 +56,7 @@ from collector_model.fieldlogs.windows import find_steady_windows, window_name
 
 __all__ = [
     "EXAMPLE_LOGS", "FIELD_REQUIRED", "LOG_CHANNELS", "REQUIRED_CHANNELS", "SUMMARY_COLUMNS", "SYNTHETIC_NOISE",
-    "FieldLog", "FilteredLog", "LogChannel", "LogSettings", "LogSummary", "SyntheticLog",
+    "FieldLog", "FilteredLog", "LogSettings", "LogSummary", "SyntheticLog",
     "decimation_indices", "filter_log", "find_steady_windows", "window_name", "fuel_mass_rate", "hampel_filter",
     "hampel_filter_reference", "match_log_columns", "merge_summaries", "moving_average", "read_log", "read_log_header",
     "result_availability", "rolling_median", "summarize_log", "summarize_logs", "summarize_windows",

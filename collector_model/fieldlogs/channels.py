@@ -2,76 +2,41 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collector_model.inputs.datasets import ENGINE_SPEED_NAMES, FLOW_NAMES, PRESSURE_NAMES, TRAVEL_SPEED_NAMES, Column
 
-from collector_model.inputs.datasets import ENGINE_SPEED_NAMES, FLOW_NAMES, PRESSURE_NAMES, TRAVEL_SPEED_NAMES
-from collector_model.inputs.units import column_units
-
-
-@dataclass(frozen=True)
-class LogChannel:
-    """One channel of a raw log.
-
-    Attributes
-    ----------
-    name : str
-        Canonical name, unit in the name.
-    description : str
-        What it holds, with its unit.
-    stems : tuple of str
-        Normalised header stems that match, alone or followed by a unit of ``units``.
-    numeric : bool
-        False for the text channels ``field`` and ``label``.
-    """
-
-    name: str
-    description: str
-    stems: tuple
-    numeric: bool = True
-
-    @property
-    def units(self):
-        """``{unit label: Unit}`` of the channel's quantity (from the unit in its name), canonical first."""
-        return column_units(self.name)
-
-    @property
-    def unit(self):
-        """Canonical unit label ('' for text)."""
-        return next(iter(self.units), "")
-
-
+#: Channels of a raw log: the reading layer's columns, matched by their synonyms alone or followed by a unit.
 LOG_CHANNELS = {c.name: c for c in (
-    LogChannel("time_s", "time [s]", ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit")),
-    LogChannel("engine_speed_rpm", "engine speed (photodetector) [rpm]",
-               (*ENGINE_SPEED_NAMES, "rpm_engine")),
-    LogChannel("sprocket_speed_left_rpm", "left sprocket speed (encoder) [rpm]",
-               ("sprocket_speed_left", "left_sprocket_speed", "sprocket_speed_l", "left_sprocket", "n_sprocket_left",
-                "encoder_left")),
-    LogChannel("sprocket_speed_right_rpm", "right sprocket speed (encoder) [rpm]",
-               ("sprocket_speed_right", "right_sprocket_speed", "sprocket_speed_r", "right_sprocket", "n_sprocket_right",
-                "encoder_right")),
-    LogChannel("sprocket_torque_left_nm", "left sprocket torque [N m]",
-               ("sprocket_torque_left", "left_sprocket_torque", "sprocket_torque_l", "left_sprocket", "torque_left",
-                "left_torque")),
-    LogChannel("sprocket_torque_right_nm", "right sprocket torque [N m]",
-               ("sprocket_torque_right", "right_sprocket_torque", "sprocket_torque_r", "right_sprocket", "torque_right",
-                "right_torque")),
-    LogChannel("pump_pressure_bar", "pump (supply line) pressure [bar]",
-               PRESSURE_NAMES),
-    LogChannel("pump_flow_l_per_min", "pump flow [L/min]",
-               FLOW_NAMES),
-    LogChannel("fuel_supply_l_per_min", "fuel flow in the supply line to the injection pump [L/min]",
-               ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel")),
-    LogChannel("fuel_return_l_per_min", "fuel flow in the return line from the injectors [L/min]",
-               ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel")),
-    LogChannel("travel_speed_m_per_s", "travel speed (GPS) [m/s]",
-               TRAVEL_SPEED_NAMES),
-    LogChannel("field", "field or site label (text)", ("field", "site", "field_id"), numeric=False),
-    LogChannel("label", "condition label or marker (text)", ("label", "condition", "marker", "comment"), numeric=False),
+    Column("time_s", "time [s]", True, ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit")),
+    Column("engine_speed_rpm", "engine speed (photodetector) [rpm]", True,
+           (*ENGINE_SPEED_NAMES, "rpm_engine")),
+    Column("sprocket_speed_left_rpm", "left sprocket speed (encoder) [rpm]", False,
+           ("sprocket_speed_left", "left_sprocket_speed", "sprocket_speed_l", "left_sprocket", "n_sprocket_left",
+            "encoder_left")),
+    Column("sprocket_speed_right_rpm", "right sprocket speed (encoder) [rpm]", False,
+           ("sprocket_speed_right", "right_sprocket_speed", "sprocket_speed_r", "right_sprocket", "n_sprocket_right",
+            "encoder_right")),
+    Column("sprocket_torque_left_nm", "left sprocket torque [N m]", False,
+           ("sprocket_torque_left", "left_sprocket_torque", "sprocket_torque_l", "left_sprocket", "torque_left",
+            "left_torque")),
+    Column("sprocket_torque_right_nm", "right sprocket torque [N m]", False,
+           ("sprocket_torque_right", "right_sprocket_torque", "sprocket_torque_r", "right_sprocket", "torque_right",
+            "right_torque")),
+    Column("pump_pressure_bar", "pump (supply line) pressure [bar]", False,
+           PRESSURE_NAMES),
+    Column("pump_flow_l_per_min", "pump flow [L/min]", False,
+           FLOW_NAMES),
+    Column("fuel_supply_l_per_min", "fuel flow in the supply line to the injection pump [L/min]", False,
+           ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel")),
+    Column("fuel_return_l_per_min", "fuel flow in the return line from the injectors [L/min]", False,
+           ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel")),
+    Column("travel_speed_m_per_s", "travel speed (GPS) [m/s]", False,
+           TRAVEL_SPEED_NAMES),
+    Column("field", "field or site label (text)", False, ("field", "site", "field_id"), numeric=False),
+    Column("label", "condition label or marker (text)", False, ("label", "condition", "marker", "comment"), numeric=False),
 )}
 
 #: Channels a log must have.
-REQUIRED_CHANNELS = ("time_s", "engine_speed_rpm")
+REQUIRED_CHANNELS = tuple(c for c, ch in LOG_CHANNELS.items() if ch.required)
 
 #: Columns of a log summary shared with the field-test dataset, in its order.
 SUMMARY_COLUMNS = ("field", "engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "pump_flow_l_per_min",

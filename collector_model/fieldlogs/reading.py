@@ -197,7 +197,7 @@ def match_log_columns(headers, column_map=None, units=None, name=None, require=T
         mapping[canonical] = hits[0]
         taken.add(hits[0])
         found_units[canonical] = unit_from_header(headers[hits[0]], quantity_of(canonical))[1]
-    free = {c: ch.stems for c, ch in LOG_CHANNELS.items() if c not in mapping and c not in excluded}
+    free = {c: ch.synonyms for c, ch in LOG_CHANNELS.items() if c not in mapping and c not in excluded}
     units_of = {c: unit_aliases(quantity_of(c)) for c in free}
     for canonical, (i, unit) in match_headers(headers, free, units=units_of, taken=taken).items():
         mapping[canonical], found_units[canonical] = i, unit

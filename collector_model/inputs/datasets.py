@@ -50,7 +50,7 @@ UNIT_CHOICES = {c: tuple(column_units(c)) for c in ("fuel_rate_kg_per_h", "pump_
 
 @dataclass(frozen=True)
 class Column:
-    """One column of a dataset type.
+    """One column of a dataset type or one channel of a raw log.
 
     Attributes
     ----------
@@ -61,7 +61,8 @@ class Column:
     required : bool
         Whether the dataset is unusable without it.
     synonyms : tuple of str
-        Other header spellings matched automatically (compared normalised).
+        Other header spellings matched automatically (compared normalised), alone or followed by a unit
+        of :attr:`units`.
     numeric : bool
         Whether values must be finite numbers.
     bounds : tuple
@@ -74,6 +75,16 @@ class Column:
     synonyms: tuple = ()
     numeric: bool = True
     bounds: tuple = (0.0, np.inf, False)
+
+    @property
+    def units(self):
+        """``{unit label: Unit}`` of the column's quantity (from the unit in its name), canonical first."""
+        return column_units(self.name)
+
+    @property
+    def unit(self):
+        """Canonical unit label ('' for text)."""
+        return next(iter(self.units), "")
 
 
 @dataclass(frozen=True)
