@@ -1,6 +1,6 @@
 """Server-side time of a Maps page rerun on a 201 x 201 grid (target < 0.5 s).
 
-Run: ``python benchmarks/bench_app.py``. Drives the app headlessly with Streamlit's AppTest and
+Run: ``PYTHONPATH=. python benchmarks/bench_app.py``. Drives the app headlessly with Streamlit's AppTest and
 times reruns (median of repeats):
 
 * uncached: each rerun changes the sprocket torque by 10 N m, so the maps and their figure are

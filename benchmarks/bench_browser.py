@@ -1,6 +1,6 @@
 """Page-switch and widget-change latency of the dashboard in a real browser (target: every page idle within 1 s).
 
-Run: ``python benchmarks/bench_browser.py``. Starts ``streamlit run app.py`` on a free local port and
+Run: ``PYTHONPATH=. python benchmarks/bench_browser.py``. Starts ``streamlit run app.py`` on a free local port and
 drives Debian's ``/usr/bin/chromium`` through Playwright. A page switch is a click on the sidebar's
 link; it is timed until the page is idle again: the script run has ended and every plotly chart
 has drawn. Each page is visited twice (the first visit fills the caches, the second is what a user

@@ -1,6 +1,6 @@
 """Solve time of the design optimiser (target: a two-variable solve under 5 s).
 
-Run: ``python benchmarks/bench_design.py``. Medians of repeats on the example work profile with the
+Run: ``PYTHONPATH=. python benchmarks/bench_design.py``. Medians of repeats on the example work profile with the
 default limits. Baselines measured in the same run: one design evaluated over the whole profile at once
 (the optimiser's inner step), against the same profile evaluated one travel speed at a time.
 """

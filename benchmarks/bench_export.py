@@ -1,6 +1,6 @@
 """Server-side PNG export of a map figure: the first (cold) export and the next ones (warm Chromium).
 
-Run: ``python benchmarks/bench_export.py``. The cold export starts kaleido's Chromium, the warm
+Run: ``PYTHONPATH=. python benchmarks/bench_export.py``. The cold export starts kaleido's Chromium, the warm
 ones reuse it (target < 0.5 s each, median of repeats); the cold time is the baseline of the ratio.
 """
 

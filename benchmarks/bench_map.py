@@ -1,6 +1,6 @@
 """Benchmark: the vectorised engine-speed x displacement map against a scalar per-point loop.
 
-Run with ``python benchmarks/bench_map.py``. Prints the median time of
+Run with ``PYTHONPATH=. python benchmarks/bench_map.py``. Prints the median time of
 ``collector_model.studies.analysis.simulate_map`` on 1001 x 1001 and 201 x 201 grids, of ``calibrate()`` on
 the embedded default dataset, and two plain Python baselines of the same model (``math`` only, built
 from the calibration's parameters), each checked against the vectorised result first:

@@ -1,6 +1,6 @@
 """Peak memory of a 1 M-row field CSV upload: read from bytes, validated, calibrated; and through the dashboard.
 
-Run: ``python benchmarks/bench_memory.py``. Each measurement runs in a fresh process so peaks do
+Run: ``PYTHONPATH=. python benchmarks/bench_memory.py``. Each measurement runs in a fresh process so peaks do
 not mix; the baseline is the same process with the imports done and the bytes in memory.
 """
 

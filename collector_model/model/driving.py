@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -166,10 +167,14 @@ class HstEfficiencyCurve:
             raise InputError("HST reference efficiency must lie in (0, 1]", column="efficiency",
                              row=(bad + 1).tolist(), expected="0 < efficiency <= 1")
 
+    @cached_property
+    def _reference_curve(self):
+        # built once per curve: the design optimiser evaluates the same curve thousands of times
+        return PchipInterpolator(self.displacement_ratio, self.reference_efficiency, extrapolate=False)
+
     def reference(self, displacement_ratio):
         """Reference efficiency [-]; NaN outside the table."""
-        out = PchipInterpolator(self.displacement_ratio, self.reference_efficiency, extrapolate=False)(
-            np.asarray(displacement_ratio, dtype=float))
+        out = self._reference_curve(np.asarray(displacement_ratio, dtype=float))
         return out if np.ndim(out) else float(out)
 
     def __call__(self, displacement_ratio):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -172,9 +173,13 @@ class FullLoadCurve:
         return cls.from_table(table["engine_speed_rpm"], table["bsfc_g_per_kwh"], torque_nm=table.get("torque_nm"),
                               power_kw=None if "torque_nm" in table else table["power_kw"])
 
-    def _interp(self, values, engine_speed_rpm, extrapolate):
-        f = PchipInterpolator(self.engine_speed_rpm, values, extrapolate=extrapolate)
-        out = f(np.asarray(engine_speed_rpm, dtype=float))
+    @cached_property
+    def _curves(self):
+        # built once per curve: the design optimiser evaluates the same curve thousands of times
+        return {name: PchipInterpolator(self.engine_speed_rpm, getattr(self, name)) for name in ("torque_nm", "bsfc_g_per_kwh")}
+
+    def _interp(self, name, engine_speed_rpm, extrapolate):
+        out = self._curves[name](np.asarray(engine_speed_rpm, dtype=float), extrapolate=extrapolate)
         return out if np.ndim(out) else float(out)
 
     def in_range(self, engine_speed_rpm):
@@ -184,11 +189,11 @@ class FullLoadCurve:
 
     def torque(self, engine_speed_rpm, extrapolate=False):
         """Full-load torque [N m] at engine speed [rpm]; NaN outside the table unless extrapolating."""
-        return self._interp(self.torque_nm, engine_speed_rpm, extrapolate)
+        return self._interp("torque_nm", engine_speed_rpm, extrapolate)
 
     def bsfc(self, engine_speed_rpm, extrapolate=False):
         """Full-load BSFC [g/kWh] at engine speed [rpm]; NaN outside the table unless extrapolating."""
-        return self._interp(self.bsfc_g_per_kwh, engine_speed_rpm, extrapolate)
+        return self._interp("bsfc_g_per_kwh", engine_speed_rpm, extrapolate)
 
 
 def full_load_power(engine_speed_rpm, curve, extrapolate=False):
