@@ -136,6 +136,8 @@ if mc_run and mc is None:
 if mc is None:
     st.caption("Set the number of draws and the seed, then run.")
 else:
+    if mc.left_out:
+        st.info(S.safe(f"Monte Carlo: {mc.left_out_text()}."))
     mc_params = VW.monte_carlo_parameter_table(mc)
     mc_metrics = VW.monte_carlo_metric_table(mc, wb.datasets.field)
     S.show_figure(plots.monte_carlo_figure(mc_params, mc_metrics, mc.n_draws), "monte_carlo")

@@ -197,6 +197,23 @@ def test_monte_carlo_run_produces_bands():
     assert len(frame_with(at, "mape_pct_p95")) == 4
 
 
+def test_monte_carlo_says_which_draws_it_left_out():
+    at = open_page(new_app(), "validation")
+    at.number_input(key="validation_mc_draws").set_value(200)
+    at.number_input(key="validation_mc_seed").set_value(0)
+    [run] = [b for b in at.button if b.label == "Run Monte Carlo"]
+    run.click().run()
+    # some of the 200 draws of seed 0 identify a pump volumetric efficiency above 1
+    from collector_model.identify import default_calibration, monte_carlo_calibration
+    from collector_model.inputs import default_datasets
+
+    n_out = sum(monte_carlo_calibration(default_datasets(), default_calibration(), 200, 0).left_out.values())
+    assert n_out > 0
+    [note] = [i.value for i in at.info if "left out" in i.value]
+    assert note.startswith(f"Monte Carlo: of 200 draws, {n_out} identify a calibration no real collector can have")
+    assert f"{200 - n_out} draws" in str(at.get("plotly_chart")[-1].proto)
+
+
 def test_maps_lever_setting_toggle_renders():
     at = open_page(new_app(), "maps")
     at.select_slider(key="map_resolution").set_value(51)

@@ -175,6 +175,9 @@ def test_validate_extra_sections(capsys):
 
     mc = doc["monte_carlo"]
     assert mc["n_draws"] == 50 and mc["seed"] == 0
+    # draws whose pump would deliver more than its displacement are left out, and counted
+    assert set(mc["left_out"]) <= {"pump_volumetric_efficiency"}
+    assert mc["n_kept"] + sum(mc["left_out"].values()) == 50
     assert [r["quantity"] for r in mc["metrics"]] == ["Hydraulic power [kW]", "Driving power [kW]", "Engine power [kW]",
                                                        "Fuel rate [kg/h]"]
     for r in mc["metrics"]:

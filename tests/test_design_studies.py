@@ -470,7 +470,8 @@ def test_parameter_bands_contain_deterministic(mc, cal):
 def test_metric_bands_contain_validation_metrics(mc, cal, ds):
     det = validate(cal, ds.field).metrics
     bands = mc.metric_bands().set_index("quantity")
-    assert len(mc.metrics) == 4 * 500
+    assert len(mc.metrics) == 4 * mc.n_draws
+    assert mc.n_draws + sum(mc.left_out.values()) == 500
     for key, (_col, label) in QUANTITIES.items():
         for m in ("r2", "mape_pct", "rmse"):
             assert bands.loc[label, f"{m}_p5"] <= det[key][m] <= bands.loc[label, f"{m}_p95"], (key, m)
@@ -483,7 +484,22 @@ def test_monte_carlo_is_seeded(ds, cal):
     pd.testing.assert_frame_equal(a.parameters, b.parameters)
     pd.testing.assert_frame_equal(a.metrics, b.metrics)
     assert not a.parameters.equals(c.parameters)
-    assert a.seed == 3 and a.n_draws == 50
+    assert a.seed == 3 and a.n_draws + sum(a.left_out.values()) == 50
+    assert a.left_out == b.left_out
+
+
+def test_monte_carlo_leaves_out_physically_impossible_draws(ds, cal):
+    # eta_v is 0.9935: with a 3 % flowmeter, many draws identify a pump delivering more than its displacement
+    noisy = monte_carlo_calibration(ds, cal, 400, seed=5, sensors=SensorAccuracy(0.75, 3.0, 0.5, 1.0))
+    assert set(noisy.left_out) == {"pump_volumetric_efficiency"}
+    assert 40 < noisy.left_out["pump_volumetric_efficiency"] < 360
+    assert noisy.n_draws == 400 - noisy.left_out["pump_volumetric_efficiency"]
+    assert (noisy.parameters["pump_volumetric_efficiency"] <= 1).all()
+    assert noisy.parameter_bands().set_index("parameter").loc["pump_volumetric_efficiency", "p95"] <= 1
+    assert len(noisy.metrics) == 4 * noisy.n_draws and noisy.metrics["draw"].max() == noisy.n_draws - 1
+    # without flow noise and resampling every draw keeps eta_v = 0.9935, and none is left out
+    quiet = monte_carlo_calibration(ds, cal, 400, seed=5, sensors=SensorAccuracy(0.75, 0.0, 0.5, 1.0), bootstrap=False)
+    assert quiet.left_out == {} and quiet.n_draws == 400
 
 
 def test_monte_carlo_converges_with_draws(ds, cal):

@@ -235,10 +235,12 @@ def cmd_validate(args):
     if args.monte_carlo:
         mc = monte_carlo_calibration(ds, cal, args.monte_carlo, args.seed)
         bands, params = mc.metric_bands(), mc.parameter_bands()
-        doc["monte_carlo"] = {"n_draws": args.monte_carlo, "seed": args.seed,
+        doc["monte_carlo"] = {"n_draws": args.monte_carlo, "seed": args.seed, "n_kept": mc.n_draws,
+                              "left_out": mc.left_out,
                               "metrics": json.loads(bands.to_json(orient="records")),
                               "parameters": json.loads(params.to_json(orient="records"))}
         text += ["", f"Monte Carlo, {args.monte_carlo} draws (seed {args.seed}): 5-50-95 % bands",
+                 *([f"  {mc.left_out_text()}"] if mc.left_out else []),
                  bands.to_string(index=False, float_format=lambda v: f"{v:.4g}"), "",
                  params.to_string(index=False, float_format=lambda v: f"{v:.5g}")]
     if args.json:
@@ -287,6 +289,8 @@ def cmd_map(args):
                     "fuel_l_per_ha", "co2_kg_per_ha", *(["cost_per_ha"] if "cost_per_ha" in frame else [])]
     if args.monte_carlo:
         mc = monte_carlo_calibration(_datasets(args), cal, args.monte_carlo, args.seed)
+        if mc.left_out:
+            print(f"note: Monte Carlo {mc.left_out_text()}", file=sys.stderr)
         for pct, band in fuel_map_band(mc, result.engine_speed_rpm, result.displacement_ratio, scenario).items():
             frame[f"fuel_rate_p{pct}_kg_per_h"] = band.ravel()
             columns.append(f"fuel_rate_p{pct}_kg_per_h")

@@ -28,6 +28,55 @@ LOWER_HEATING_VALUE_RANGE_MJ_PER_KG = (15.0, 50.0)
 MAX_TEXT_CHARS = 2000
 
 
+def identified_relations(cal):
+    """What an identified calibration must satisfy, as ``(key, values, low, high, unit)``: ``low < values <= high``.
+
+    The values broadcast over leading axes, so a batch of Monte Carlo draws (parameters of shape
+    ``(D, 1)``) is checked at once (:func:`implausible_draws`).
+    """
+    fl = cal.full_load
+    speeds = np.asarray(fl.engine_speed_rpm, dtype=float)
+    # The no-load line is fitted over the working speeds; extrapolated far below them (towards idle) a
+    # well-identified line may dip under zero, so positivity is asked from maximum-torque speed upwards.
+    working = speeds[int(np.argmax(np.asarray(fl.torque_nm, dtype=float))):]
+    with np.errstate(all="ignore"):
+        q0 = engine.no_load_fuel_rate(working, cal.willans.no_load)
+        slope = engine.willans_slope(speeds, cal.willans)
+        scaled_hst = np.asarray(cal.hst(np.asarray(cal.hst.displacement_ratio)))
+    return (
+        ("pump_volumetric_efficiency", cal.pump_volumetric_efficiency, 0, 1, "-"),
+        ("hydraulic_efficiency", cal.hydraulic_efficiency, 0, 1, "-"),
+        ("pump_pressure_bar", cal.pump_pressure_bar, 0, np.inf, "bar"),
+        ("sprocket_torque_nm", cal.sprocket_torque_nm, 0, np.inf, "N m"),
+        ("willans.no_load", q0, 0, np.inf, "kg/h (no-load fuel from maximum-torque speed to the end of the full-load curve)"),
+        ("willans.slope_coeffs_kg_per_kwh", slope, *WILLANS_SLOPE_LIMITS_KG_PER_KWH,
+         "kg/kWh (Willans slope over the full-load speeds)"),
+        ("hst.correction_factor", scaled_hst, 0, 1, "- (scaled HST efficiency)"),
+    )
+
+
+def implausible_draws(batched, n_draws):
+    """The first relation of :func:`identified_relations` each of ``n_draws`` draws breaks ('' where none).
+
+    Parameters
+    ----------
+    batched : Calibration
+        Draws as one calibration whose identified parameters have shape ``(n_draws, 1)``.
+    n_draws : int
+        Number of draws [-].
+
+    Returns
+    -------
+    numpy.ndarray of str, shape ``(n_draws,)``
+    """
+    reason = np.full(n_draws, "", dtype=object)
+    for key, values, low, high, _unit in identified_relations(batched):
+        v = np.broadcast_to(np.asarray(values, dtype=float), (n_draws, *np.shape(values)[1:])).reshape(n_draws, -1)
+        bad = np.any(~(v > low) | ~(v <= high), axis=1)
+        reason[bad & (reason == "")] = key
+    return reason
+
+
 def check_calibration(cal, name=None):
     """Refuse a calibration no real collector can have; returns ``cal`` unchanged when plausible.
 
@@ -48,7 +97,6 @@ def check_calibration(cal, name=None):
         check_bounded(getattr(cal, key), scenario[key], key, name)
     check_positive(cal.pump_pressure_bar, "pump_pressure_bar", name, "bar")
     check_positive(cal.sprocket_torque_nm, "sprocket_torque_nm", name, "N m")
-    check_between([cal.pump_volumetric_efficiency], 0, 1, "pump_volumetric_efficiency", name, "-")
     check_between([cal.hydraulic_efficiency_std], 0, 1, "hydraulic_efficiency_std", name, "-", low_inclusive=True)
     check_between([cal.lower_heating_value_mj_per_kg], *LOWER_HEATING_VALUE_RANGE_MJ_PER_KG,
              "lower_heating_value_mj_per_kg", name, "MJ/kg")
@@ -80,23 +128,12 @@ def check_calibration(cal, name=None):
                          expected="an engine speed on the full-load curve")
 
     check_sprocket(cal, name, "sprocket_pitch_diameter_mm")
-    # The no-load line is fitted over the working speeds; extrapolated far below them (towards idle) a
-    # well-identified line may dip under zero, so positivity is asked from maximum-torque speed upwards.
-    working = speeds[int(np.argmax(np.asarray(fl.torque_nm, dtype=float))):]
-    with np.errstate(all="ignore"):
-        q0 = engine.no_load_fuel_rate(working, cal.willans.no_load)
-        slope = engine.willans_slope(speeds, cal.willans)
-    check_between(q0, 0, np.inf, "willans.no_load", name,
-                  "kg/h (no-load fuel from maximum-torque speed to the end of the full-load curve)")
-    check_between(slope, *WILLANS_SLOPE_LIMITS_KG_PER_KWH, "willans.slope_coeffs_kg_per_kwh", name,
-             "kg/kWh (Willans slope over the full-load speeds)")
-
     hst = cal.hst
     check_between(hst.displacement_ratio, 0, 1, "hst.displacement_ratio", name, "-", low_inclusive=True)
     check_between(hst.reference_efficiency, 0, 1, "hst.reference_efficiency", name, "-")
     check_positive(hst.correction_factor, "hst.correction_factor", name, "-")
-    check_between(np.asarray(hst(np.asarray(hst.displacement_ratio))), 0, 1,
-             "hst.correction_factor", name, "- (scaled HST efficiency)")
+    for key, values, low, high, unit in identified_relations(cal):
+        check_between(values, low, high, key, name, unit)
 
     if not all(isinstance(k, str) for k in cal.overridden) or not set(cal.overridden) <= set(OVERRIDABLE):
         raise InputError(f"'overridden' = {list(cal.overridden)!r:.200}", file=name, column="overridden",

@@ -10,12 +10,14 @@ distribution (a GUM type-B evaluation).
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from dataclasses import field as dataclass_field
 
 import numpy as np
 import pandas as pd
 
 from collector_model.budget import check_budget
 from collector_model.errors import InputError
+from collector_model.identify.plausibility import implausible_draws
 from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, engine_power_or_from_fuel, identify, measured_columns
 from collector_model.identify.validation import QUANTITIES
 from collector_model.metrics import fit_metrics
@@ -66,16 +68,31 @@ class MonteCarloResult:
     calibration : Calibration
         The deterministic calibration the draws perturb.
     seed : int
+    left_out : dict
+        Draws left out as physically implausible, counted by the relation they break
+        (:func:`~collector_model.identify.plausibility.implausible_draws`); the other attributes hold
+        only the draws kept.
     """
 
     parameters: pd.DataFrame
     metrics: pd.DataFrame
     calibration: object
     seed: int
+    left_out: dict = dataclass_field(default_factory=dict)
 
     @property
     def n_draws(self):
+        """Draws kept (the physically possible ones) [-]."""
         return len(self.parameters)
+
+    def left_out_text(self):
+        """The draws left out, in words ('' when none): 'of 500 draws, 29 left out as physically impossible (...)'."""
+        if not self.left_out:
+            return ""
+        n = sum(self.left_out.values())
+        parts = ", ".join(f"{key} out of its bounds: {k}" for key, k in sorted(self.left_out.items()))
+        return (f"of {self.n_draws + n} draws, {n} identify a calibration no real collector can have and are left "
+                f"out ({parts}); the bands are over the other {self.n_draws}")
 
     def batched_calibration(self, point_ndim=1, draws=slice(None)):
         """The draws as one Calibration whose parameters are arrays of shape ``(D,) + (1,) * point_ndim``."""
@@ -195,17 +212,27 @@ def monte_carlo_calibration(datasets, calibration, n_draws=500, seed=0, sensors=
                steps.hydraulic_efficiency.value.mean, steps.hst.value.correction_factor, steps.pump_pressure_bar.value,
                steps.sprocket_torque_nm.value)
     params = pd.DataFrame({name: np.ravel(v) for name, v in zip(parameter_names(cal), columns, strict=True)})
-    result = MonteCarloResult(params, pd.DataFrame(), cal, seed)
+    # A draw no real collector can have (noise pushing eta_v above 1, say) is left out, as a restored file
+    # with its values would be refused: the bands are those of the physically possible draws.
+    reasons = implausible_draws(MonteCarloResult(params, pd.DataFrame(), cal, seed).batched_calibration(1), d)
+    kept = reasons == ""
+    if not kept.any():
+        raise InputError(f"every one of the {d} Monte Carlo draws identifies an implausible calibration "
+                         f"(first: {reasons[0]})", expected="tables whose calibration is not at a physical limit")
+    keys, counts = np.unique(reasons[~kept].astype(str), return_counts=True)
+    result = MonteCarloResult(params[kept].reset_index(drop=True), pd.DataFrame(), cal, seed,
+                              {str(k): int(n) for k, n in zip(keys, counts, strict=True)})
     if progress:
         progress(0.7, "validating every draw")
 
     sim = simulate_at_travel_speed(speed, field["travel_speed_m_per_s"], result.batched_calibration(1))
+    measured = {k: v[kept] if np.ndim(v) == 2 else v for k, v in drawn.items()}  # the kept draws' readings
     rows = []
     for column, label in QUANTITIES.values():
-        m = fit_metrics(drawn[column] if column in drawn else engine_power_or_from_fuel(drawn, cal.willans),
+        m = fit_metrics(measured[column] if column in measured else engine_power_or_from_fuel(measured, cal.willans),
                         getattr(sim, column))
-        rows.append(pd.DataFrame({"draw": np.arange(d), "quantity": label, "r2": m["r2"], "mape_pct": m["mape_pct"],
-                                  "rmse": m["rmse"]}))
+        rows.append(pd.DataFrame({"draw": np.arange(result.n_draws), "quantity": label, "r2": m["r2"],
+                                  "mape_pct": m["mape_pct"], "rmse": m["rmse"]}))
     if progress:
         progress(1.0, "done")
     return replace(result, metrics=pd.concat(rows, ignore_index=True))
