@@ -175,6 +175,9 @@ def test_validate_extra_sections(capsys):
 
     mc = doc["monte_carlo"]
     assert mc["n_draws"] == 50 and mc["seed"] == 0
+    # draws whose pump would deliver more than its displacement are left out, and counted
+    assert set(mc["left_out"]) <= {"pump_volumetric_efficiency"}
+    assert mc["n_kept"] + sum(mc["left_out"].values()) == 50
     assert [r["quantity"] for r in mc["metrics"]] == ["Hydraulic power [kW]", "Driving power [kW]", "Engine power [kW]",
                                                        "Fuel rate [kg/h]"]
     for r in mc["metrics"]:
@@ -184,6 +187,22 @@ def test_validate_extra_sections(capsys):
     eta = params["hydraulic_efficiency"]
     assert eta["deterministic"] == pytest.approx(0.7194, abs=1e-4)
     assert eta["p5"] <= eta["p50"] <= eta["p95"]
+
+
+def test_cross_validation_names_the_folds_it_refused(capsys, tmp_path):
+    # field B's fuel 20 % higher: the fold trained on A, B and C identifies negative no-load fuel
+    f = pd.read_csv(REPO / "data" / "field_tests.csv")
+    f.loc[f["field"] == "B", "fuel_rate_kg_per_h"] *= 1.2
+    path = tmp_path / "b_high.csv"
+    f.to_csv(path, index=False)
+    doc = run_json(capsys, "validate", "--field", path, "--cross-validate", "field", "--json")
+    refused = {r["held_out_field"]: r["calibration_refused"] for r in doc["cross_validation"]["per_field"]}
+    assert [k for k in "ABCD" if refused[k]] == ["D"] and "not physically plausible" in refused["D"]
+    assert doc["cross_validation"]["pooled"]["fuel_rate"]["n"] == 27
+    rc, out, err = run(capsys, "validate", "--field", path, "--cross-validate", "field")
+    assert rc == 0, err
+    assert [line.split(":")[0] for line in out.splitlines() if "left out of the pooled" in line] == [
+        "Fold without D left out of the pooled metrics"]
 
 
 def test_validate_text_output_with_sections(capsys):
