@@ -87,7 +87,7 @@ def check_characters(data, name):
     and line ends), DEL, a C1 control (U+0080 to U+009F) or a line or paragraph separator (U+2028, U+2029).
 
     They are invisible in an editor, end a line for some readers and not others, and would be passed on to labels
-    and exports. The bytes are scanned once (one C pass keeping the suspect bytes, about 40 ms for 64 MB); only
+    and exports. The bytes are scanned once (one C pass keeping the suspect bytes: 50 ms for a one-hour 300 Hz log of 82 MB); only
     when one is found is it placed (row and column, as the CSV readers count them).
 
     Parameters
