@@ -45,8 +45,8 @@ def check_budget(what, option, points=1, draws=1, steps=1, limit=MAX_VALUES):
     return int(total)
 
 
-def check_parse_size(n_bytes, name, limit=MAX_PARSE_BYTES):
-    """Refuse a file larger than ``limit`` [bytes] before it is parsed."""
+def check_parse_size(n_bytes, name, limit=MAX_PARSE_BYTES, instead="split it, or average it to a lower rate"):
+    """Refuse a file larger than ``limit`` [bytes] before it is parsed; ``instead`` says what to do with a larger one."""
     if n_bytes > limit:
-        raise InputError(f"the file has {n_bytes:,} bytes, more than {limit:,} can be read", file=name,
-                         expected="a smaller file (split it, or average it to a lower rate)")
+        raise InputError(f"the file has {n_bytes:,} bytes ({n_bytes / 1e6:.1f} MB), more than the {limit:,} bytes "
+                         f"({limit / 1e6:g} MB) that can be read here", file=name, expected=f"a smaller file: {instead}")

@@ -275,7 +275,7 @@ def _import():
     attempt = st.session_state.get(IMPORT_KEY)
     if attempt is None or attempt["file_id"] != uploaded.file_id:
         try:
-            info = archive.import_zip(store(), uploaded.getvalue(), uploaded.name)
+            info = archive.import_zip(store(), S.upload_bytes(uploaded, "project"), uploaded.name)
         except STORE_ERRORS as exc:
             st.session_state[IMPORT_KEY] = {"file_id": uploaded.file_id, "error": str(exc)}
         else:

@@ -13,7 +13,7 @@ import streamlit as st
 
 from collector_model import export, plots
 from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reporting, workbench
+from collector_model.dashboard import reporting, staging, workbench
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
@@ -111,6 +111,13 @@ def apply_action(action, working, success, unchanged="The data and calibration i
     set_workbench(new, **record)
     flash(success(new) if callable(success) else success)
     st.rerun()
+
+
+def upload_bytes(uploaded, slot):
+    """The bytes of a file uploaded into ``slot``, once the size the browser reported is within the slot's budget
+    (:func:`~collector_model.dashboard.staging.check_upload_size`; raises InputError before reading otherwise)."""
+    staging.check_upload_size(slot, uploaded.name, uploaded.size)
+    return uploaded.getvalue()
 
 
 def show_error(error):

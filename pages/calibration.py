@@ -63,7 +63,8 @@ with d2:
         attempt = st.session_state.get("calibration_attempt")
         if attempt is None or attempt["file_id"] != uploaded.file_id:
             try:
-                new = workbench.restore_calibration(S.get_workbench(), uploaded.getvalue(), uploaded.name)
+                new = workbench.restore_calibration(S.get_workbench(), S.upload_bytes(uploaded, "calibration"),
+                                                   uploaded.name)
             except InputError as exc:
                 st.session_state["calibration_attempt"] = {"file_id": uploaded.file_id, "error": str(exc)}
             else:

@@ -57,12 +57,14 @@ def upload_section(key, dtype):
                                 help="One header row, one row per record. Use the template for the expected layout.")
     if uploaded is None:
         return
-    data, name = uploaded.getvalue(), uploaded.name
+    name = uploaded.name
     attempt_key = f"attempt_{key}"
     try:
+        data = S.upload_bytes(uploaded, key)
         preview = workbench.preview_upload(data, name, key)
     except InputError as exc:
         S.show_error(exc)
+        st.caption("The data and calibration in use are unchanged.")
         return
     st.markdown(f"**Preview of {S.safe(preview.name)}** ({len(preview.raw)} rows, {preview.raw.shape[1]} columns)")
     st.dataframe(preview.raw.head(50), hide_index=True, height=220)
@@ -173,11 +175,17 @@ def machine_section(wb):
     staged = getattr(S.get_workbench().uploads.get("machine"), "name", None)
     if uploaded is None or uploaded.name in (staged, S.get_workbench().datasets.sources.get("machine")):
         return
-    S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), uploaded.getvalue(), uploaded.name),
+    unchanged = "The machine and calibration in use are unchanged."
+    try:
+        data = S.upload_bytes(uploaded, "machine")
+    except InputError as exc:
+        S.show_error(exc)
+        st.caption(unchanged)
+        return
+    S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), data, uploaded.name),
                    "Reading the specification and recalibrating the model...",
                    f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
-                   "The machine and calibration in use are unchanged.",
-                   upload=Upload("machine", uploaded.name, uploaded.getvalue()))
+                   unchanged, upload=Upload("machine", uploaded.name, data))
 
 
 wb = S.get_workbench()

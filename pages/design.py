@@ -55,7 +55,7 @@ uploaded = st.file_uploader("Upload a profile (CSV: travel_speed_m_per_s, time_s
                             "with duration_s)", type=["csv", "txt"], key="design_profile_upload")
 try:
     if uploaded is not None:
-        profile = DW.profile_from_upload(uploaded.getvalue(), uploaded.name)
+        profile = DW.profile_from_upload(S.upload_bytes(uploaded, "profile"), uploaded.name)
         st.caption(f"Profile from {S.safe(uploaded.name)}: " + S.safe("; ".join(profile.notes or ("shares normalised to 1",))))
         st.dataframe(profile.to_frame(), hide_index=True)
     else:

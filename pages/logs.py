@@ -211,7 +211,14 @@ else:
     if not uploads:
         st.info("Upload one or more raw logs, or choose the example logs above.")
         st.stop()
-    files = [LW.log_file(u.name, u.getvalue()) for u in uploads]
+    files = []
+    for u in uploads:  # a file over the budget is refused unread; the others are read
+        try:
+            files.append(LW.log_file(u.name, S.upload_bytes(u, "logs")))
+        except InputError as exc:
+            S.show_error(exc)
+    if not files:
+        st.stop()
 
 values, density = settings_form()
 try:

@@ -57,7 +57,7 @@ with u1:
         attempt = st.session_state.get(ATTEMPT_KEY)
         if attempt is None or attempt["file_id"] != uploaded.file_id:
             try:
-                sc, renamed = SW.scenario_from_upload(uploaded.getvalue(), uploaded.name, T.scenarios(), cal)
+                sc, renamed = SW.scenario_from_upload(S.upload_bytes(uploaded, "scenario"), uploaded.name, T.scenarios(), cal)
             except InputError as exc:
                 st.session_state[ATTEMPT_KEY] = {"file_id": uploaded.file_id, "error": str(exc)}
             else:

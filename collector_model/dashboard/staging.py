@@ -9,12 +9,44 @@ same data whatever the order they came in.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import pandas as pd
 
+from collector_model.budget import MAX_PARSE_BYTES, check_parse_size
 from collector_model.inputs.datasets import DATASET_TYPES, LOADERS, default_datasets, loader_options
+from collector_model.inputs.documents import DOCUMENT_SIZE_HINT, MAX_DOCUMENT_BYTES
 from collector_model.inputs.spec import MachineSpec, study_machine
+
+_CLI = "python -m collector_model"
+_TABLE_OPTIONS = {"field": "--field", "hydraulic": "--hydraulic", "no_load": "--no-load", "full_load": "--engine-full-load",
+                  "hst_reference": "--hst-reference"}
+#: The dashboard's upload slots: slot -> (largest file [bytes], what to do with a larger one). The command line
+#: reads tables, logs and project zips of any size, so it is the way for larger ones.
+UPLOAD_SLOTS = {
+    **{key: (MAX_PARSE_BYTES, f"read it with `{_CLI} calibrate {option} FILE.csv`, or summarize a raw log with "
+                                 f"`{_CLI} logs summarize`")
+       for key, option in _TABLE_OPTIONS.items()},
+    "logs": (MAX_PARSE_BYTES, f"summarize it with `{_CLI} logs summarize LOG.csv` and upload the summary as the field table"),
+    "profile": (MAX_PARSE_BYTES, f"use it with `{_CLI} optimise-design --profile PROFILE.csv`"),
+    "project": (MAX_PARSE_BYTES, f"import it with `{_CLI} projects import P.zip`"),
+    **{key: (MAX_DOCUMENT_BYTES, DOCUMENT_SIZE_HINT) for key in ("machine", "calibration", "scenario")},
+}
+
+
+def check_upload_size(slot, name, size):
+    """Refuse an upload of ``size`` [bytes] into ``slot`` (see :data:`UPLOAD_SLOTS`) above its budget, before it is read.
+
+    Raises InputError naming the file, its size, the limit and what to do with a larger file.
+    """
+    limit, instead = UPLOAD_SLOTS[slot]
+    check_parse_size(int(size), name, limit, instead)
+
+
+def max_upload_mb():
+    """Streamlit's ``server.maxUploadSize`` [MiB] that admits the largest file any slot reads."""
+    return math.ceil(max(limit for limit, _ in UPLOAD_SLOTS.values()) / 2**20)
 
 
 @dataclass(frozen=True, eq=False)  # compared by identity: a staged upload is the same file or another

@@ -14,11 +14,13 @@ from collector_model.errors import InputError
 
 #: Largest calibration, scenario or machine specification file [bytes] (they are a few kB).
 MAX_DOCUMENT_BYTES = 1_000_000
+#: What a larger document is: not one of these (the command line reads no larger one either).
+DOCUMENT_SIZE_HINT = "calibration, scenario and machine files have a few kB, and no larger one is read anywhere"
 
 
 def _text(raw, name, expected):
     if isinstance(raw, (bytes, bytearray)):
-        check_parse_size(len(raw), name, MAX_DOCUMENT_BYTES)
+        check_parse_size(len(raw), name, MAX_DOCUMENT_BYTES, DOCUMENT_SIZE_HINT)
         try:
             return bytes(raw).decode("utf-8-sig")
         except UnicodeDecodeError as exc:
@@ -26,7 +28,7 @@ def _text(raw, name, expected):
                              expected=expected) from None
     if not isinstance(raw, str):
         raise InputError(f"cannot read a {type(raw).__name__} as text", file=name, expected=expected)
-    check_parse_size(len(raw), name, MAX_DOCUMENT_BYTES)
+    check_parse_size(len(raw), name, MAX_DOCUMENT_BYTES, DOCUMENT_SIZE_HINT)
     return raw
 
 

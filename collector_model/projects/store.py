@@ -27,7 +27,7 @@ from collector_model.projects.models import NAME_LENGTH, blobs, calibration_hist
 
 ENV_URL = "COLLECTOR_DB_URL"
 MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
-#: Largest single stored file [bytes]: the dashboard's upload limit (.streamlit/config.toml, 200 MB).
+#: Largest single stored file [bytes]: above the dashboard's largest upload (200 MB, dashboard.staging.UPLOAD_SLOTS).
 MAX_BLOB_BYTES = 200 * 1024 * 1024
 
 
