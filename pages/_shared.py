@@ -131,8 +131,11 @@ def flash(message, kind="success"):
 
 
 def show_flash():
+    # Messages go in a container that is always there, so that they never move the widgets below: a widget
+    # that moves is made anew in the browser, and a file being uploaded into it meanwhile would be lost.
+    box = st.container()
     for kind, message in st.session_state.pop(FLASH_KEY, []):
-        getattr(st, kind)(message)
+        getattr(box, kind)(message)
 
 
 def page_header(title, intro=None):
@@ -146,8 +149,9 @@ def page_header(title, intro=None):
 
 def data_warnings():
     """Unit cross-checks the data in use trips, each naming its column (on the pages that use the data)."""
+    box = st.container()  # always there, as for show_flash
     for w in get_workbench().warnings:
-        st.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
+        box.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
 
 
 def sidebar_status():

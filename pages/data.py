@@ -189,16 +189,17 @@ def machine_section(wb):
 
 
 wb = S.get_workbench()
+notes = st.container()  # always there, so that a note coming or going never moves the uploaders (see S.show_flash)
 if wb.pending:
-    st.error(f"Staged uploads not in use yet: {wb.pending}")
-    st.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
+    notes.error(S.safe(f"Staged uploads not in use yet: {wb.pending}"))
+    notes.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
                "the one named); the model is recalibrated as soon as the set is consistent.")
-    if st.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
+    if notes.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
         S.set_workbench(workbench.discard_pending(wb))
         st.rerun()
 borrowed = wb.datasets.borrowed_tables()
 if borrowed:
-    st.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
+    notes.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
                + ", ".join(borrowed) + ". Upload this machine's to replace them.", icon=":material/warning:")
 tabs = st.tabs([*(t.title for t in DATASET_TYPES.values()), "Machine specification"])
 with tabs[-1]:
@@ -207,9 +208,10 @@ for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
     with tab:
         source = str(wb.datasets.sources.get(key, ""))
         st.markdown(f"**In use:** {S.safe(source)}")
+        note = st.container()  # always there, so that the uploader below never moves (see S.show_flash)
         if "reconstructed" in source.lower():
-            st.warning("This default table is reconstructed from the article (its figure is an image), "
-                       "not measured. Upload measurements to replace it.", icon=":material/warning:")
+            note.warning("This default table is reconstructed from the article (its figure is an image), "
+                         "not measured. Upload measurements to replace it.", icon=":material/warning:")
         left, right = st.columns([3, 1])
         with right:
             st.download_button("CSV template", data=template_csv(key), file_name=f"template_{key}.csv", mime="text/csv",

@@ -251,21 +251,31 @@ def test_upload_validate_and_download_map(page, tmp_path):
     assert len(default) >= 8
     assert all(number(v) >= 0 for v in default.values()), default
 
-    # A field table with one field's fuel rate scaled, uploaded through the real file uploader.
-    field = pd.read_csv(ROOT / "data" / "field_tests.csv")
+    # Two field tables uploaded in quick succession through the real file uploader, the second while the
+    # first one's run is recalibrating: the study's table, then one with one field's fuel rate scaled. The
+    # last file wins and the page names it (the message the first run leaves must not move the uploader:
+    # the browser would make it anew and lose the second file).
+    first = tmp_path / "field_tests_as_published.csv"
+    first.write_bytes((ROOT / "data" / "field_tests.csv").read_bytes())
+    field = pd.read_csv(first)
     assert (field["field"] == SCALED_FIELD).any()
     field.loc[field["field"] == SCALED_FIELD, "fuel_rate_kg_per_h"] *= FUEL_SCALE
     upload = tmp_path / "field_tests_fuel_a_scaled.csv"
     field.to_csv(upload, index=False)
+    assert expected_metrics(first.read_bytes(), first.name) != expected_metrics(upload.read_bytes(), upload.name)
 
     open_page(page, "Data")
     uploader.wait_for(state="attached")
+    uploader.set_input_files(first)
+    # the first file's run has put it in use and its rerun is showing so (the page is still running)
+    page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{first.name} is now the field").wait_for()
     uploader.set_input_files(upload)
     page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{upload.name} is in use").wait_for()
     wait_idle(page)
     page.get_by_test_id("stSidebar").get_by_test_id("stCaptionContainer").filter(
         has_text=f"Field condition summaries: {upload.name}").wait_for()
     assert page.get_by_test_id("stAlertContentError").count() == 0
+    assert page.get_by_text(first.name).count() == 0, "the first file is named nowhere once the second is in use"
 
     open_page(page, "Validation")
     after = shown_metrics(page)
