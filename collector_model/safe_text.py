@@ -16,14 +16,18 @@ import re
 #: gets a backslash (CommonMark's escape). Intraword underscores, colons in "0:100:5" and comparison signs
 #: ("<= 1") mean nothing to Markdown and are left as they are, so ordinary messages read unchanged.
 _MARKDOWN_SPECIAL = re.compile(
-    r"[\\`*\[\]|~$@]"              # code, emphasis, links and images, tables, strike-through, KaTeX, e-mail links
+    r"[\\`*\[\]|~$]"               # code, emphasis, links and images, tables, strike-through, KaTeX
     r"|(?<![A-Za-z0-9])_|_(?![A-Za-z0-9])"  # emphasis with underscores
     r"|<(?=[A-Za-z/!?])"             # HTML tags and autolinks
     r"|(?<![A-Za-z0-9]):(?=[A-Za-z])"  # Streamlit directives (:red[...], :material/icon:)
-    r"|:(?=//)|(?<=www)\."            # bare URLs Markdown would turn into links
     r"|^[ \t]*[#>+=-]"                 # headings, quotes, lists and heading underlines at a line start
     r"|(?<=^\d)[.)]|(?<=^\d\d)[.)]",   # numbered lists
     re.MULTILINE)
+#: Where a bare URL, www. address or e-mail address would become a link. Streamlit's renderer (GFM) links them in
+#: the text left once escapes are resolved, so a backslash does not stop it: a WORD JOINER (U+2060, invisible and
+#: zero-width) is put in the pattern instead.
+_AUTOLINK = re.compile(r"(?<=:)(?=//)|(?<=www)(?=\.)|(?=@)", re.IGNORECASE)
+WORD_JOINER = "\u2060"
 #: Line and paragraph separators and other control characters, shown as a visible replacement.
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f\u2028\u2029\u200b-\u200f\u202a-\u202e\u2066-\u2069]")
 #: Longest user text shown in one place [characters]; the rest is elided.
@@ -39,10 +43,11 @@ def markdown_text(text, limit=MAX_SHOWN_CHARS):
     """``text`` escaped for a Streamlit Markdown element (message, caption, label): shown literally.
 
     Control characters (NUL, U+2028 line separators, bidirectional overrides) are shown as U+FFFD;
-    newlines are kept as line breaks. Text beyond ``limit`` characters is elided.
+    newlines are kept as line breaks; an invisible word joiner keeps URLs and e-mail addresses from becoming
+    links. Text beyond ``limit`` characters is elided.
     """
     escaped = _MARKDOWN_SPECIAL.sub(lambda m: m.group(0)[:-1] + "\\" + m.group(0)[-1], _bounded(text, limit))
-    return escaped.replace("\n", "  \n")
+    return _AUTOLINK.sub(WORD_JOINER, escaped).replace("\n", "  \n")
 
 
 def plotly_text(text, limit=MAX_SHOWN_CHARS):

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hmac
 import os
-import re
 from datetime import UTC, datetime
 
 import streamlit as st
@@ -41,14 +40,6 @@ KEEP_KEYS = {ACCESS_KEY, S.FLASH_KEY}
 STORE_ERRORS = (SQLAlchemyError, OSError, InputError)
 
 __all__ = ["Upload", "log_summary_record", "persist", "project_sidebar", "require_password", "sync_with_url"]
-
-
-_MARKDOWN = re.compile(r"([\\`*_\[\]<>|~$])")  # what formats, links or colours inline
-
-
-def _md(text):
-    """User text (names, messages quoting them) escaped for the markdown of messages and labels: shown as typed."""
-    return _MARKDOWN.sub(r"\\\1", str(text))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -127,7 +118,7 @@ def _open(project_id):
     try:
         opened, ws = session.open_project(store(), project_id)
     except STORE_ERRORS as exc:
-        S.flash(f"Project not opened: {_md(exc)}", "error")
+        S.flash(f"Project not opened: {S.safe(exc)}", "error")
         return False
     _show(opened, ws)
     return True
@@ -167,16 +158,16 @@ def persist(upload=None, log_summary=None, duty_segments=None):
     try:
         if opened is None:
             saved = session.create(store(), _default_name(), workspace())
-            S.flash(f"Saved as project '{_md(saved.info.name)}': the address in the browser opens it again "
+            S.flash(f"Saved as project '{S.safe(saved.info.name)}': the address in the browser opens it again "
                     "(rename it in the sidebar).", "info")
         else:
             saved = session.save(store(), opened, workspace())
     except ConflictError as exc:
         newer = _open(opened.id)
-        S.flash(f"{_md(exc)}." + (" The newer version is shown." if newer else ""), "error")
+        S.flash(f"{S.safe(exc)}." + (" The newer version is shown." if newer else ""), "error")
         st.rerun()
     except STORE_ERRORS as exc:
-        S.flash(f"The change is in use here but was not saved: {_md(exc)}", "error")
+        S.flash(f"The change is in use here but was not saved: {S.safe(exc)}", "error")
         return
     st.session_state[PROJECT_KEY] = saved
     st.query_params["project"] = saved.id
@@ -212,10 +203,10 @@ def _create(name):
     try:
         saved = session.create(store(), name or _default_name(), Workspace(workbench.initial_workbench()))
     except STORE_ERRORS as exc:
-        S.flash(f"Project not created: {_md(exc)}", "error")
+        S.flash(f"Project not created: {S.safe(exc)}", "error")
         return
     _open(saved.id)
-    S.flash(f"Project '{_md(saved.info.name)}' created on the embedded dataset.")
+    S.flash(f"Project '{S.safe(saved.info.name)}' created on the embedded dataset.")
 
 
 def _manage(opened):
@@ -228,42 +219,42 @@ def _manage(opened):
         try:
             info = store().rename(opened.id, name)
         except STORE_ERRORS as exc:
-            st.error(f"Not renamed: {_md(exc)}")
+            st.error(f"Not renamed: {S.safe(exc)}")
         else:
             st.session_state[PROJECT_KEY] = session.OpenProject(info, opened.document)
-            S.flash(f"Renamed to '{_md(info.name)}'.")
+            S.flash(f"Renamed to '{S.safe(info.name)}'.")
             st.rerun()
     if c2.button("Duplicate", key="project_duplicate"):
         try:
             copy = store().duplicate(opened.id)
         except STORE_ERRORS as exc:
-            st.error(f"Not duplicated: {_md(exc)}")
+            st.error(f"Not duplicated: {S.safe(exc)}")
         else:
             _open(copy.id)
-            S.flash(f"Duplicated: '{_md(copy.name)}' is open.")
+            S.flash(f"Duplicated: '{S.safe(copy.name)}' is open.")
             st.rerun()
     st.download_button("Export as zip", data=lambda: archive.export_zip(store().load(opened.id), store().history(opened.id)),
                        file_name=(safe_filename(opened.info.name) or "project") + ".zip", mime="application/zip",
                        key="project_export", on_click="ignore", icon=":material/archive:",
                        help="Tables, uploads, machine, calibration JSON, scenario TOMLs, history and a manifest")
-    sure = st.checkbox(f"Delete '{_md(opened.info.name)}' and its history for good", key="project_delete_sure")
+    sure = st.checkbox(f"Delete '{S.safe(opened.info.name)}' and its history for good", key="project_delete_sure")
     if st.button("Delete project", key="project_delete", disabled=not sure, type="primary" if sure else "secondary"):
         try:
             store().delete(opened.id)
         except STORE_ERRORS as exc:
-            st.error(f"Not deleted: {_md(exc)}")
+            st.error(f"Not deleted: {S.safe(exc)}")
         else:
             for key in [k for k in st.session_state if k not in KEEP_KEYS]:
                 del st.session_state[key]
             st.query_params.pop("project", None)
-            S.flash(f"Project '{_md(opened.info.name)}' deleted; the embedded dataset is shown (not saved).")
+            S.flash(f"Project '{S.safe(opened.info.name)}' deleted; the embedded dataset is shown (not saved).")
             st.rerun()
     with st.expander("Calibration history"):
         try:
             entries = store().history(opened.id)
         except STORE_ERRORS as exc:
             entries = []
-            st.error(_md(exc))
+            st.error(S.safe(exc))
         for h in reversed(entries):
             st.text(f"v{h.version}  {h.saved_at:%Y-%m-%d %H:%M} UTC\n{h.change}")
 
@@ -281,10 +272,10 @@ def _import():
         else:
             _open(info.id)
             st.session_state[IMPORT_KEY] = {"file_id": uploaded.file_id, "error": None}
-            S.flash(f"Imported as a new project: '{_md(info.name)}'.")
+            S.flash(f"Imported as a new project: '{S.safe(info.name)}'.")
             st.rerun()
     if st.session_state[IMPORT_KEY]["error"]:
-        st.error(_md(st.session_state[IMPORT_KEY]["error"]))
+        st.error(S.safe(st.session_state[IMPORT_KEY]["error"]))
 
 
 def project_sidebar():
@@ -303,7 +294,7 @@ def project_sidebar():
                 items = store().list()
             except STORE_ERRORS as exc:
                 items = []
-                st.error(f"Projects unavailable: {_md(exc)}")
+                st.error(f"Projects unavailable: {S.safe(exc)}")
             labels = {i.id: f"{i.name} (v{i.version}, {i.updated_at:%Y-%m-%d %H:%M})" for i in items}
             if items:
                 ids = list(labels)

@@ -46,6 +46,9 @@ MAP_COLUMNS = {"engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "
                "hydraulic_power_kw", "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh",
                "load_factor", "feasible", "system"}
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: How long after an upload's run has started a second file is given [s]: while the first one is applied and
+#: its message shown (without the fix, 0.3 to 1.5 s lost the second file).
+INTO_THE_RUN_S = 0.3
 
 
 def unavailable(reason):
@@ -267,8 +270,8 @@ def test_upload_validate_and_download_map(page, tmp_path):
     open_page(page, "Data")
     uploader.wait_for(state="attached")
     uploader.set_input_files(first)
-    # the first file's run has put it in use and its rerun is showing so (the page is still running)
-    page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{first.name} is now the field").wait_for()
+    page.wait_for_function("() => document.querySelector('[data-testid=\"stApp\"]').dataset.testScriptState === 'running'")
+    time.sleep(INTO_THE_RUN_S)
     uploader.set_input_files(upload)
     page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{upload.name} is in use").wait_for()
     wait_idle(page)
@@ -334,3 +337,84 @@ def test_logger_export_units_read_and_mpa_as_bar_warned(page, tmp_path):
     assert page.get_by_text("What this upload did").count() >= 1
     assert page.get_by_test_id("stAlertContentWarning").filter(has_text="looks like MPa").count() == 0
     assert page.get_by_test_id("stAlertContentError").count() == 0
+
+
+#: A file name and a header cell that would make an image, a link, bold text and a formula if rendered.
+HOSTILE_NAME = "<img src=x onerror=alert(1)>**b**[l](http://example.invalid)$x^2$.csv"
+HOSTILE_NAME_PLAIN = "<img src=x onerror=alert(1)>**b**[l](example.invalid)$x^2$ <b>n.csv"  # no '/': shown whole
+HOSTILE_HEADER = "<b>x</b> [h](http://example.invalid) $y^2$ <img src=x>"
+#: Elements user text would have made, anywhere in the document (main area, sidebar, messages, figures).
+MARKUP_FROM_USER_TEXT = """() => {
+    const found = [];
+    document.querySelectorAll('img').forEach(e => { if (e.getAttribute('src') === 'x') found.push('img'); });
+    document.querySelectorAll('a').forEach(e => {
+        const href = e.getAttribute('href') || e.getAttribute('xlink:href') || '';
+        if (href.includes('example.invalid')) found.push('a ' + href);
+    });
+    document.querySelectorAll('b, strong').forEach(e => {
+        if (['x', 'n', 'b'].includes(e.textContent.trim())) found.push('bold ' + e.textContent);
+    });
+    document.querySelectorAll('tspan').forEach(e => {
+        if ((e.getAttribute('style') || '').includes('bold') && ['x', 'n'].includes(e.textContent.trim())) found.push('tspan');
+    });
+    document.querySelectorAll('.katex annotation, .katex-mathml').forEach(e => {
+        if (/[xy]\\^2/.test(e.textContent)) found.push('katex ' + e.textContent);
+    });
+    return found;
+}"""
+
+
+def shown_text(locator):
+    """A locator's visible text without the invisible word joiners that keep URLs from becoming links."""
+    return locator.inner_text().replace("\u2060", "")
+
+
+def test_hostile_file_names_and_headers_are_shown_as_text(page):
+    """A hostile file name and header through the real uploader: refused or taken, always shown literally."""
+    dialogs = []
+    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    uploader = page.locator(".st-key-upload_field input[type=file]")
+    uploader.wait_for(state="attached")
+    wait_idle(page)
+    field = (ROOT / "data" / "field_tests.csv").read_text()
+    header, *rows = field.strip().splitlines()
+
+    # Taken: the study's table with one more column, under a hostile name.
+    uploader.set_input_files(files=[{"name": HOSTILE_NAME_PLAIN, "mimeType": "text/csv",
+                                     "buffer": "\n".join([f"{header},{HOSTILE_HEADER}", *(f"{r},1" for r in rows)]).encode()}])
+    page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{HOSTILE_NAME_PLAIN} is in use").wait_for()
+    wait_idle(page)
+    sidebar = page.get_by_test_id("stSidebar")
+    sidebar.get_by_test_id("stCaptionContainer").filter(has_text=f"Field condition summaries: {HOSTILE_NAME_PLAIN}").wait_for()
+    assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
+
+    # Refused: the header in place of the engine speed column, under the other hostile name; the table taken stays.
+    uploader.set_input_files(files=[{"name": HOSTILE_NAME, "mimeType": "text/csv",
+                                     "buffer": field.replace("engine_speed_rpm", HOSTILE_HEADER, 1).encode()}])
+    error = page.get_by_test_id("stAlertContentError").filter(has_text="missing required column")
+    error.wait_for()
+    wait_idle(page)
+    assert HOSTILE_HEADER in shown_text(error)
+    assert "$x^2$.csv" in shown_text(error)
+    assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
+
+    # Refused unread: a machine specification over its budget, under a hostile name.
+    page.get_by_role("tab", name="Machine specification").click()
+    page.locator(".st-key-upload_machine input[type=file]").set_input_files(
+        files=[{"name": HOSTILE_NAME_PLAIN.replace(".csv", ".toml"), "mimeType": "application/toml",
+                "buffer": b"#" * 1_000_001}])
+    error = page.get_by_test_id("stAlertContentError").filter(has_text="1,000,001 bytes")
+    error.wait_for()
+    wait_idle(page)
+    assert HOSTILE_NAME_PLAIN.replace(".csv", ".toml") in shown_text(error)
+    assert "more than the 1,000,000 bytes" in shown_text(error)
+    assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
+    sidebar.get_by_test_id("stCaptionContainer").filter(has_text=f"Field condition summaries: {HOSTILE_NAME_PLAIN}").wait_for()
+
+    # Figures name the datasets in their captions: the name is text there too.
+    open_page(page, "Validation")
+    page.locator(".js-plotly-plot").first.wait_for()
+    captions = page.locator(".js-plotly-plot .gtitle").all_text_contents()
+    assert any(HOSTILE_NAME_PLAIN in c for c in captions), captions
+    assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
+    assert dialogs == []

@@ -132,6 +132,21 @@ def test_hostile_text_renders_as_plain_text(text):
     assert "<" not in plotly_text(text) and ">" not in plotly_text(text)
 
 
+#: What Streamlit's renderer (GFM, mdast-util-gfm-autolink-literal) links in a text node once escapes are
+#: resolved: a bare URL, a www. address, an e-mail address (a backslash before ':', '.' or '@' does not stop it).
+GFM_AUTOLINK = re.compile(r"https?://|www\.|[-.\w+]@[-\w]+\.", re.IGNORECASE)
+
+
+@pytest.mark.parametrize("text", ["http://evil.example/x", "see HTTPS://evil.example.", "(www.evil.example)",
+                                  "mail me: a.b+c@evil.example", "WWW.evil.example and x@y.example"])
+def test_bare_urls_and_addresses_are_not_linked_once_escapes_are_resolved(text):
+    assert GFM_AUTOLINK.search(text)
+    shown = markdown_text(text)
+    unescaped = re.sub(r"\\(.)", r"\1", shown)
+    assert not GFM_AUTOLINK.search(unescaped), unescaped
+    assert unescaped.replace("\u2060", "") == text  # shown as written (the word joiner is invisible)
+
+
 def test_ordinary_messages_read_unchanged():
     message = ("file 'field_tests.csv', column 'engine_speed_rpm', rows 2, 3: value -5 must be > 0 and <= 1 "
                "(expected 0:100:5)")
