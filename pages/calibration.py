@@ -23,13 +23,14 @@ if wb.restored_from:
 else:
     st.caption(f"Identified from the data in use (Willans source: {wb.willans_source}; hydraulic engine power: "
                f"{wb.hydraulic_engine_power}).")
+notes = st.container()  # always there, so that a note coming with a restore never moves the uploader (S.show_flash)
 if cal.overridden:
-    st.warning("Overridden by hand: " + S.safe(", ".join(cal.overridden)), icon=":material/edit:")
+    notes.warning("Overridden by hand: " + S.safe(", ".join(cal.overridden)), icon=":material/edit:")
 mismatch = machine_mismatch(cal, wb.datasets.machine)
 if mismatch:
-    st.warning(S.safe(mismatch[0].upper() + mismatch[1:]) + ".", icon=":material/warning:")
+    notes.warning(S.safe(mismatch[0].upper() + mismatch[1:]) + ".", icon=":material/warning:")
 if "borrowed" in cal.provenance:
-    st.warning(f"Borrowed: {S.safe(cal.provenance['borrowed'])}.", icon=":material/warning:")
+    notes.warning(f"Borrowed: {S.safe(cal.provenance['borrowed'])}.", icon=":material/warning:")
 
 st.header("Options")
 with st.form("calibration_options"):
