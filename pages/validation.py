@@ -106,6 +106,9 @@ try:
 except InputError as exc:
     st.info(f"Cross-validation is not available on these data: {S.safe(exc)}")
 else:
+    for held_out, reason in VW.refused_folds(cv_fields).items():
+        st.warning(S.safe(f"The fold holding out field {held_out} predicts nothing and is left out of the pooled "
+                          f"metrics: {reason}"))
     S.show_figure(plots.crossval_figure(cv_pairs, cv_pooled), "crossval")
     st.subheader("Pooled over the held-out fields")
     S.table(cv_pooled, "cross_validation_pooled.csv", "cv_pooled")
@@ -133,6 +136,8 @@ if mc_run and mc is None:
 if mc is None:
     st.caption("Set the number of draws and the seed, then run.")
 else:
+    if mc.left_out:
+        st.info(S.safe(f"Monte Carlo: {mc.left_out_text()}."))
     mc_params = VW.monte_carlo_parameter_table(mc)
     mc_metrics = VW.monte_carlo_metric_table(mc, wb.datasets.field)
     S.show_figure(plots.monte_carlo_figure(mc_params, mc_metrics, mc.n_draws), "monte_carlo")

@@ -161,6 +161,23 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     assert "Leave-one-field-out" in chart_text and "ASABE D497.7" in chart_text
 
 
+def test_validation_page_names_a_refused_fold():
+    # field B's fuel 20 % higher: the fold trained on A, B and C identifies negative no-load fuel
+    from bad_inputs import fuel_of_field_scaled
+
+    at = open_page(new_app(), "data")
+    at.file_uploader(key="upload_field").set_value(("b_high.csv", fuel_of_field_scaled("B", 1.2), "text/csv"))
+    at.run()
+    assert not at.exception and not at.error, texts(at.error)
+    open_page(at, "validation")
+    [warning] = [w.value for w in at.warning if "left out of the pooled" in w.value]
+    assert warning.startswith("The fold holding out field D predicts nothing and is left out of the pooled metrics: "
+                              "file 'b_high.csv without D', column 'willans.no_load': the calibration identified")
+    per_field = frame_with(at, "held_out_field", "quantity")
+    assert (per_field["calibration_refused"] != "").groupby(per_field["held_out_field"]).all().to_dict() == {
+        "A": False, "B": False, "C": False, "D": True}
+
+
 def test_monte_carlo_run_produces_bands():
     at = open_page(new_app(), "validation")
     charts = len(at.get("plotly_chart"))
@@ -178,6 +195,23 @@ def test_monte_carlo_run_produces_bands():
     assert "20 draws" in str(at.get("plotly_chart")[-1].proto)
     at.run()  # kept in the session: shown again without a new run
     assert len(frame_with(at, "mape_pct_p95")) == 4
+
+
+def test_monte_carlo_says_which_draws_it_left_out():
+    at = open_page(new_app(), "validation")
+    at.number_input(key="validation_mc_draws").set_value(200)
+    at.number_input(key="validation_mc_seed").set_value(0)
+    [run] = [b for b in at.button if b.label == "Run Monte Carlo"]
+    run.click().run()
+    # some of the 200 draws of seed 0 identify a pump volumetric efficiency above 1
+    from collector_model.identify import default_calibration, monte_carlo_calibration
+    from collector_model.inputs import default_datasets
+
+    n_out = sum(monte_carlo_calibration(default_datasets(), default_calibration(), 200, 0).left_out.values())
+    assert n_out > 0
+    [note] = [i.value for i in at.info if "left out" in i.value]
+    assert note.startswith(f"Monte Carlo: of 200 draws, {n_out} identify a calibration no real collector can have")
+    assert f"{200 - n_out} draws" in str(at.get("plotly_chart")[-1].proto)
 
 
 def test_maps_lever_setting_toggle_renders():
