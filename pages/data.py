@@ -133,6 +133,9 @@ def upload_section(key, dtype):
                 "Remove it and upload it again to use it.")
 
 
+MACHINE_APPLIED_KEY = "machine_upload_applied"
+
+
 def machine_form(wb):
     current = wb.datasets.machine
     with st.form("machine_form"):
@@ -172,8 +175,8 @@ def machine_section(wb):
     with st.expander("Edit the specification"):
         machine_form(wb)
     uploaded = st.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
-    staged = getattr(S.get_workbench().uploads.get("machine"), "name", None)
-    if uploaded is None or uploaded.name in (staged, S.get_workbench().datasets.sources.get("machine")):
+    # the uploader keeps its file over reruns: each upload (not each name, an edited file may keep its name) once
+    if uploaded is None or st.session_state.get(MACHINE_APPLIED_KEY) == uploaded.file_id:
         return
     unchanged = "The machine and calibration in use are unchanged."
     try:
@@ -182,7 +185,12 @@ def machine_section(wb):
         S.show_error(exc)
         st.caption(unchanged)
         return
-    S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), data, uploaded.name),
+    def apply():
+        new = workbench.apply_machine_spec(S.get_workbench(), data, uploaded.name)
+        st.session_state[MACHINE_APPLIED_KEY] = uploaded.file_id
+        return new
+
+    S.apply_action(apply,
                    "Reading the specification and recalibrating the model...",
                    f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
                    unchanged, upload=Upload("machine", uploaded.name, data))

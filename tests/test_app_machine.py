@@ -90,3 +90,18 @@ def test_spec_edit_form_stages_the_machine():
     assert workbench.apply_machine_values(wb, {**values, "idle_speed_rpm": None}).datasets.machine.idle_speed_rpm is None
     with pytest.raises(InputError, match="lacks rated_power_kw"):
         workbench.apply_machine_values(wb, {**values, "rated_power_kw": None})
+
+
+def test_edited_machine_file_under_the_same_name_is_read_again():
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
+    at.run()
+    open_page(at, "data")
+    study = (ROOT / "data" / "machine_spec.toml").read_text(encoding="utf-8")
+    rated = workbench.initial_workbench().datasets.machine.rated_power_kw
+    edited = study.replace(f"rated_power_kw = {rated}", f"rated_power_kw = {rated + 1}")
+    assert edited != study
+    for text, expected in ((study, rated), (edited, rated + 1)):
+        at.file_uploader(key="upload_machine").set_value(("machine_spec.toml", text.encode(), "application/toml"))
+        at.run()
+        assert not at.exception and not at.error, [e.value for e in at.error]
+        assert at.session_state["workbench"].datasets.machine.rated_power_kw == expected
