@@ -57,12 +57,14 @@ def upload_section(key, dtype):
                                 help="One header row, one row per record. Use the template for the expected layout.")
     if uploaded is None:
         return
-    data, name = uploaded.getvalue(), uploaded.name
+    name = uploaded.name
     attempt_key = f"attempt_{key}"
     try:
+        data = S.upload_bytes(uploaded, key)
         preview = workbench.preview_upload(data, name, key)
     except InputError as exc:
         S.show_error(exc)
+        st.caption("The data and calibration in use are unchanged.")
         return
     st.markdown(f"**Preview of {S.safe(preview.name)}** ({len(preview.raw)} rows, {preview.raw.shape[1]} columns)")
     st.dataframe(preview.raw.head(50), hide_index=True, height=220)
@@ -131,6 +133,9 @@ def upload_section(key, dtype):
                 "Remove it and upload it again to use it.")
 
 
+MACHINE_APPLIED_KEY = "machine_upload_applied"
+
+
 def machine_form(wb):
     current = wb.datasets.machine
     with st.form("machine_form"):
@@ -170,27 +175,39 @@ def machine_section(wb):
     with st.expander("Edit the specification"):
         machine_form(wb)
     uploaded = st.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
-    staged = getattr(S.get_workbench().uploads.get("machine"), "name", None)
-    if uploaded is None or uploaded.name in (staged, S.get_workbench().datasets.sources.get("machine")):
+    # the uploader keeps its file over reruns: each upload (not each name, an edited file may keep its name) once
+    if uploaded is None or st.session_state.get(MACHINE_APPLIED_KEY) == uploaded.file_id:
         return
-    S.apply_action(lambda: workbench.apply_machine_spec(S.get_workbench(), uploaded.getvalue(), uploaded.name),
+    unchanged = "The machine and calibration in use are unchanged."
+    try:
+        data = S.upload_bytes(uploaded, "machine")
+    except InputError as exc:
+        S.show_error(exc)
+        st.caption(unchanged)
+        return
+    def apply():
+        new = workbench.apply_machine_spec(S.get_workbench(), data, uploaded.name)
+        st.session_state[MACHINE_APPLIED_KEY] = uploaded.file_id
+        return new
+
+    S.apply_action(apply,
                    "Reading the specification and recalibrating the model...",
                    f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
-                   "The machine and calibration in use are unchanged.",
-                   upload=Upload("machine", uploaded.name, uploaded.getvalue()))
+                   unchanged, upload=Upload("machine", uploaded.name, data))
 
 
 wb = S.get_workbench()
+notes = st.container()  # always there, so that a note coming or going never moves the uploaders (see S.show_flash)
 if wb.pending:
-    st.error(f"Staged uploads not in use yet: {wb.pending}")
-    st.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
+    notes.error(S.safe(f"Staged uploads not in use yet: {wb.pending}"))
+    notes.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
                "the one named); the model is recalibrated as soon as the set is consistent.")
-    if st.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
+    if notes.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
         S.set_workbench(workbench.discard_pending(wb))
         st.rerun()
 borrowed = wb.datasets.borrowed_tables()
 if borrowed:
-    st.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
+    notes.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
                + ", ".join(borrowed) + ". Upload this machine's to replace them.", icon=":material/warning:")
 tabs = st.tabs([*(t.title for t in DATASET_TYPES.values()), "Machine specification"])
 with tabs[-1]:
@@ -199,9 +216,10 @@ for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
     with tab:
         source = str(wb.datasets.sources.get(key, ""))
         st.markdown(f"**In use:** {S.safe(source)}")
+        note = st.container()  # always there, so that the uploader below never moves (see S.show_flash)
         if "reconstructed" in source.lower():
-            st.warning("This default table is reconstructed from the article (its figure is an image), "
-                       "not measured. Upload measurements to replace it.", icon=":material/warning:")
+            note.warning("This default table is reconstructed from the article (its figure is an image), "
+                         "not measured. Upload measurements to replace it.", icon=":material/warning:")
         left, right = st.columns([3, 1])
         with right:
             st.download_button("CSV template", data=template_csv(key), file_name=f"template_{key}.csv", mime="text/csv",
