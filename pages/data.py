@@ -53,8 +53,9 @@ def show_report(report):
 
 
 def upload_section(key, dtype):
-    uploaded = st.file_uploader(f"Upload {dtype.title.lower()} (CSV)", type=["csv", "txt", "tsv"], key=f"upload_{key}",
-                                help="One header row, one row per record. Use the template for the expected layout.")
+    uploaded = st.file_uploader(f"Upload {dtype.title.lower()} (CSV or Parquet)", type=["csv", "txt", "tsv", "parquet"],
+                                key=f"upload_{key}", help="One header row, one row per record (a Parquet table: one "
+                                "column per quantity, as `logs summarize` writes). Use the template for the layout.")
     if uploaded is None:
         return
     name = uploaded.name

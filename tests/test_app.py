@@ -110,6 +110,25 @@ def test_valid_upload_recalibrates_and_changes_validation():
     assert "Validation on 18 field conditions" in str(at.get("plotly_chart")[0].proto)
 
 
+def test_parquet_field_table_is_read_like_its_csv():
+    import io
+
+    field = pd.read_csv(DATA / "field_tests.csv")
+    subset = field[field["field"].isin(["A", "B"])]
+    results = []
+    for name, data in (("fields_ab.csv", subset.to_csv(index=False).encode()),
+                       ("fields_ab.parquet", (lambda b: (subset.to_parquet(b, index=False), b.getvalue())[1])(io.BytesIO()))):
+        at = open_page(new_app(), "data")
+        at.file_uploader(key="upload_field").set_value((name, data, "application/octet-stream"))
+        at.run()
+        assert not at.exception and not at.error, [e.value for e in at.error]
+        assert state(at).datasets.sources["field"] == name
+        results.append(state(at).calibration.to_dict())
+    for r in results:  # the same calibration but for the file name in its provenance and digest
+        r.pop("provenance"), r.pop("data_digest")
+    assert results[0] == results[1]
+
+
 def test_invalid_upload_shows_error_and_keeps_data():
     at = new_app()
     before = state(at)

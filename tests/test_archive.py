@@ -281,7 +281,7 @@ def test_cli_archive_summary_feeds_calibrate_and_validate(season, tmp_path, caps
     assert main(["calibrate", "--field", str(out), "--out", str(tmp_path / "cal.json")]) == 0
     capsys.readouterr()
     assert main(["validate", "--field", str(out), "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    doc = doc_csv = json.loads(capsys.readouterr().out)
     assert doc["fuel_rate"]["n"] == 6
 
     assert main(["logs", "summarize", str(season), "--threads", "--group-by-path", "{machine}/{date}/*", "--json",
@@ -296,6 +296,18 @@ def test_cli_archive_summary_feeds_calibrate_and_validate(season, tmp_path, caps
     assert "2/2" in bar and "refused=0" in bar and "log/s" in bar
     back = pd.read_parquet(parquet)
     np.testing.assert_allclose(back[NUMERIC].to_numpy(float), summary[NUMERIC].iloc[:4].to_numpy(float), rtol=1e-5)
+
+    # a Parquet summary is a field table too: the same validation as the CSV of the same windows
+    everything = tmp_path / "season.parquet"
+    assert main(["logs", "summarize", str(season), "--threads", "--group-by-path", "{machine}/{date}/*", "--out",
+                 str(everything), "--cache", str(cache)]) == 2
+    capsys.readouterr()
+    assert main(["validate", "--field", str(everything), "--json"]) == 0
+    from_parquet = json.loads(capsys.readouterr().out)
+    assert from_parquet["fuel_rate"]["n"] == 6
+    # the CSV rounds cells to 6 digits, which the Willans fit of 6 windows carries to the 4th digit of its metrics
+    for key in ("hydraulic_power", "driving_power", "engine_power", "fuel_rate"):
+        assert from_parquet[key] == pytest.approx(doc_csv[key], rel=1e-3, abs=1e-5), key
 
 
 def _free_port():

@@ -26,10 +26,12 @@ from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec, study_machine
 from collector_model.inputs.text import (
     NULL_VALUES,
+    PARQUET_MAGIC,
     checked_header,
     comma_decimal_cells,
     decode_text,
     first_line,
+    parquet_as_csv,
     sniff_format,
     source_bytes,
     source_name,
@@ -258,12 +260,16 @@ def _complete(dtype, found):
 
 
 def read_csv_text(source, name=None):
-    """Read a CSV file, path, bytes or file object into a DataFrame of raw cells.
+    """Read a CSV (or Parquet, :func:`~collector_model.inputs.text.parquet_as_csv`) file, path, bytes or file object
+    into a DataFrame of raw cells.
 
     Returns the frame (numeric columns already numbers) and its header names as written.
     """
     name = source_name(source, name)
-    text = decode_text(source_bytes(source), name)
+    data = source_bytes(source)
+    if data[:4] == PARQUET_MAGIC:
+        data = parquet_as_csv(data, name)
+    text = decode_text(data, name)
     delimiter, decimal = sniff_format(text)
     header = checked_header(first_line(text), delimiter, name)  # the line pandas takes: blank lines are skipped
     seen, dupes = set(), []

@@ -40,6 +40,44 @@ def source_bytes(source):
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(source)).name) from None
 
 
+#: The first bytes of an Apache Parquet file.
+PARQUET_MAGIC = b"PAR1"
+
+
+def parquet_as_csv(data, name):
+    """A Parquet table's cells as CSV bytes, so that it passes every check a CSV table passes.
+
+    A combined log summary (``logs summarize --out summary.parquet``) can then be given wherever a
+    field table is. The decoded size (rows x columns x 8 bytes) is held to the parsing budget
+    before the columns are decoded; floats are written with repr precision, so no value changes.
+
+    Parameters
+    ----------
+    data : bytes
+        The Parquet file.
+    name : str
+        File name used in messages.
+    """
+    import io
+
+    import pyarrow.parquet as pq
+
+    from collector_model.budget import check_parse_size
+
+    try:
+        table_file = pq.ParquetFile(io.BytesIO(data))
+        meta = table_file.metadata
+        check_parse_size(meta.num_rows * meta.num_columns * 8, name, instead="fewer rows or columns")
+        frame = table_file.read().to_pandas(ignore_metadata=True)
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file, reported in one line
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+        raise InputError(f"the file cannot be read as Parquet: {first}", file=name,
+                         expected="a Parquet table with one column per quantity") from None
+    return frame.to_csv(index=False).encode("utf-8")
+
+
 def decode_text(data, name):
     """Decode CSV bytes: UTF-8 (with or without BOM), UTF-16 with BOM, else Latin-1; refuse empty files and binaries."""
     if not data.strip():
