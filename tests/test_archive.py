@@ -98,6 +98,42 @@ def test_binary_formats_give_the_summary_of_the_same_log_in_memory(writer, tmp_p
     assert list(got["field"]) == ["B1", "B1"] and set(got["source"]) == {path.name}
 
 
+@pytest.mark.parametrize("writer", [write_parquet, write_feather, write_mdf], ids=["parquet", "feather", "mdf4"])
+def test_control_characters_in_binary_logs_are_refused_where_they_are(writer, tmp_path):
+    frame = _log(11, "B1")
+    frame["field"] = frame["field"].astype(str)
+    frame.loc[37, "field"] = "B1\x1b[31m"  # an ANSI escape: the terminal of whoever reads the summary turns red
+    path = tmp_path / {"write_parquet": "x.parquet", "write_feather": "x.feather", "write_mdf": "x.mf4"}[writer.__name__]
+    writer(frame, path)
+    with pytest.raises(InputError, match=rf"file '{path.name}', column 'field', row 38: a control character U\+001B"):
+        fieldlogs.read_log_table(path)
+    if writer is not write_mdf:  # the MDF writer above does not write the label channel
+        writer(frame.rename(columns={"label": "label\u2028"}), path)
+        with pytest.raises(InputError, match=r"column 'label\{U\+2028\}', row 0: a control character U\+2028 in the header"):
+            fieldlogs.read_log_table(path)
+
+
+def test_mdf_text_that_is_not_utf8_is_refused(tmp_path):
+    frame = _log(11, "B1")
+    frame["field"] = frame["field"].astype(str)
+    path = tmp_path / "x.mf4"
+    write_mdf(frame, path)
+    from asammdf import MDF, Signal
+
+    t = frame["time_s"].to_numpy()
+    raw = [b"B1"] * len(t)
+    raw[5] = b"caf\xe9"  # Latin-1
+    raw = np.array(raw)
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(frame["engine_speed_rpm"].to_numpy(), t, name="Engine speed", unit="rpm"),
+                Signal(raw, t, name="field", encoding="latin-1")])
+    mdf.save(path, overwrite=True)
+    mdf.close()
+    with pytest.raises(InputError, match=r"file 'x.mf4', column 'field', row 6: the text channel holds bytes that are not "
+                                         r"UTF-8 \(byte 3 of the sample: 0xe9\)"):
+        fieldlogs.read_log_table(path)
+
+
 def test_unreadable_binary_logs_are_refused_naming_the_format(tmp_path):
     for name, what in (("x.parquet", "Parquet"), ("x.feather", "Feather"), ("x.mf4", "MDF4")):
         (tmp_path / name).write_bytes(b"not a log at all" * 10)

@@ -24,7 +24,7 @@ import pyarrow.feather as feather
 import pyarrow.parquet as pq
 
 from collector_model.errors import InputError
-from collector_model.inputs.text import decode_text, sniff_format
+from collector_model.inputs.text import check_text_cells, decode_text, sniff_format
 
 #: File name endings of the log formats read, and the format each means.
 LOG_FORMATS = {".csv": "csv", ".txt": "csv", ".tsv": "csv", ".parquet": "parquet", ".pq": "parquet",
@@ -81,6 +81,18 @@ def _arrow_frame(table):
     return frame
 
 
+def _mdf_text(value, path, channel, index):
+    """An MDF text sample as str; bytes that are not UTF-8 are refused naming the channel and row."""
+    if not isinstance(value, bytes):
+        return str(value)
+    try:
+        return value.decode("utf-8").strip("\x00 ")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"the text channel holds bytes that are not UTF-8 (byte {exc.start} of the sample: "
+                         f"0x{value[exc.start]:02x})", file=Path(str(path)).name, column=str(channel), row=index + 1,
+                         expected="text channels written in UTF-8") from None
+
+
 def _mdf_frame(path):
     from asammdf import MDF
 
@@ -102,9 +114,8 @@ def _mdf_frame(path):
     finally:
         mdf.close()
     for c in frame.columns:
-        if frame[c].dtype == object:  # MDF text channels arrive as bytes
-            frame[c] = pd.Categorical([v.decode("utf-8", errors="replace").strip("\x00 ") if isinstance(v, bytes)
-                                       else str(v) for v in frame[c].to_numpy()])
+        if frame[c].dtype == object:  # MDF text channels arrive as bytes (NUL-padded)
+            frame[c] = pd.Categorical([_mdf_text(v, path, c, i) for i, v in enumerate(frame[c].to_numpy())])
     frame.columns = [_header_with_unit(c, units.get(c)) for c in frame.columns]
     frame.insert(0, "time_s", frame.index.to_numpy(dtype=float))
     return frame.reset_index(drop=True)
@@ -148,6 +159,7 @@ def read_log_table(path):
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=name) from None
     except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file, reported in one line
         raise _cannot_read(path, what, exc) from None
+    check_text_cells(frame, name)
     frame.attrs["source"] = name
     return frame
 

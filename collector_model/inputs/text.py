@@ -8,6 +8,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from collector_model.errors import InputError
 
@@ -170,6 +171,36 @@ def _refuse_character(data, offset, name):
 
 
 _CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u2028\u2029]")
+
+
+def check_text_cells(frame, name):
+    """Refuse the characters :func:`check_characters` refuses in the header or a text cell of a table that did not
+    come as CSV text (a Parquet, Feather or MDF4 log), naming the column and the 1-based row (0: the header).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The table's cells.
+    name : str
+        File name used in messages.
+    """
+    expected = "printable text only; delete the character in the program that wrote the file"
+    for header in map(str, frame.columns):
+        found = _CONTROL.search(header)
+        if found:
+            raise InputError(f"a control character U+{ord(found.group()):04X} in the header", file=name, row=0,
+                             column=_CONTROL.sub(lambda m: f"{{U+{ord(m.group()):04X}}}", header), expected=expected)
+    for column in frame.columns:
+        cells = frame[column]
+        if cells.dtype.kind in "biufcmM":
+            continue
+        # a log's text channels repeat a few labels over a million rows: the distinct ones are checked
+        distinct = cells.cat.categories if hasattr(cells, "cat") else pd.unique(cells.to_numpy(dtype=object))
+        found = next((m for m in map(_CONTROL.search, map(str, distinct)) if m), None)
+        if found:
+            row = int(np.argmax(cells.astype(str).to_numpy() == found.string))
+            raise InputError(f"a control character U+{ord(found.group()):04X} in a cell", file=name, column=str(column),
+                             row=row + 1, expected=expected)
 
 
 #: A multi-byte UTF-8 sequence: in a file that is not valid UTF-8, a sign of mixed encodings.
