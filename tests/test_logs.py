@@ -632,3 +632,26 @@ def test_cli_refuses_a_bad_log_in_one_line_and_bad_options_raise(tmp_path, capsy
     assert main(["logs", "summarize", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.csv" in err[0] and "no time column" in err[0]
+
+
+def _small_log_lines():
+    return fieldlogs.write_log_csv(fieldlogs.synthetic_log(seed=1, n_conditions=2, sampling_rate_hz=50.0).log).split(b"\n")
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "cp1252"])
+def test_log_text_cells_are_read_in_the_files_encoding(encoding):
+    lines = _small_log_lines()
+    lines[3] += "Feld Süd – café".encode(encoding)
+    log = fieldlogs.read_log(b"\n".join(lines), name="x.csv")
+    assert "Feld Süd – café" in set(log.data["label"].cat.categories)
+    assert not any("\ufffd" in c for c in log.data["label"].cat.categories)
+
+
+def test_log_with_a_cell_in_another_encoding_far_down_is_refused_where_it_is():
+    lines = _small_log_lines()
+    row = len(lines) - 5  # beyond the first 64 kB, which are UTF-8 (ASCII)
+    assert len(b"\n".join(lines[:row])) > 65536
+    lines[row] += "café".encode("cp1252")
+    with pytest.raises(InputError, match=rf"file 'x.csv', column 'label', row {row}: the file mixes text encodings: its "
+                                         r"first lines are UTF-8 but byte 3 of this cell \(0xe9\) is not"):
+        fieldlogs.read_log(b"\n".join(lines), name="x.csv")

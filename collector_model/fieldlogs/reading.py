@@ -124,6 +124,16 @@ class FieldLog:
 MIN_LOGGER_RATE_HZ = 1.0
 
 
+def _text_encoding(head):
+    """Encoding of a log's text cells: UTF-8 when the first lines are (as :func:`decode_text` reads them), else
+    Windows-1252."""
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        return "cp1252"
+    return "utf-8"
+
+
 def _header(data, name):
     """Header cells, delimiter, decimal mark, and the byte offset where data rows start."""
     head = data[:65536]
@@ -364,12 +374,25 @@ def _to_numpy(chunks):
     return (values * 1e-9 if is_time else values), is_time
 
 
-def _to_categorical(chunks):
-    codes, lookup = [], {}
+def _decode_cell(b, encoding, piece, entry, offset, name, column):
+    """A text cell's bytes in the file's encoding; bytes of another encoding are refused naming their row."""
+    try:
+        return b.decode(encoding).strip()
+    except UnicodeDecodeError as exc:
+        first = int(np.argmax(piece.indices.fill_null(-1).to_numpy(zero_copy_only=False) == entry))
+        raise InputError(f"the file mixes text encodings: its first lines are UTF-8 but byte {exc.start} of this cell "
+                         f"(0x{b[exc.start]:02x}) is not", file=name, column=column, row=offset + first + 1,
+                         expected="the whole file saved in one encoding (UTF-8)") from None
+
+
+def _to_categorical(chunks, encoding, name, column):
+    """Codes and labels of a text channel read as dictionary-encoded bytes, decoded in the file's ``encoding``."""
+    codes, lookup, offset = [], {}, 0
     for chunk in chunks:
         for piece in (chunk.chunks if isinstance(chunk, pa.ChunkedArray) else [chunk]):
-            values = [b.decode("utf-8", errors="replace").strip() if isinstance(b, bytes) else ""
-                      for b in piece.dictionary.to_pylist()]
+            values = [_decode_cell(b, encoding, piece, k, offset, name, column) if isinstance(b, bytes) else ""
+                      for k, b in enumerate(piece.dictionary.to_pylist())]
+            offset += len(piece)
             local = np.array([lookup.setdefault(v, len(lookup)) for v in values] + [lookup.setdefault("", len(lookup))],
                              dtype=np.int64)
             idx = piece.indices.fill_null(len(values)).to_numpy(zero_copy_only=False)
@@ -415,6 +438,7 @@ def read_log(source, *, name=None, column_map=None, units=None, settings=None, p
     name = source_name(source, name)
     data = utf8_bytes(source_bytes(source))
     header, delimiter, decimal, start = _header(data, name)
+    encoding = _text_encoding(data[:max(start, data.rfind(b"\n", 0, 65536) + 1)])
     if not any(header):
         raise InputError("the file has no header row", file=name, row=0, expected="a header row naming the columns")
     mapping, found_units, notes = _match_checked(header, column_map, units, name)
@@ -428,7 +452,7 @@ def read_log(source, *, name=None, column_map=None, units=None, settings=None, p
         if LOG_CHANNELS[canonical].numeric:
             out[canonical] = _to_numpy(chunks)
         else:
-            out[canonical] = _to_categorical(chunks)
+            out[canonical] = _to_categorical(chunks, encoding, name, header[mapping[canonical]])
     return _finish_log(out, header, mapping, found_units, notes, name, s)
 
 
