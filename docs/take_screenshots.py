@@ -1,7 +1,10 @@
 """Screenshots of the dashboard's pages into docs/screenshots/ (run from the repository root).
 
 Starts ``streamlit run app.py`` on a free local port and photographs each page in the system
-Chromium through Playwright: ``python docs/take_screenshots.py [page ...]``.
+Chromium through Playwright: ``python docs/take_screenshots.py [page ...]``. Each picture shows
+the whole page: Streamlit scrolls the page inside its main container, not the document (so a
+full-page capture would stop at the window), hence the window is made as tall as that
+container's content before the picture is taken.
 """
 
 import os
@@ -20,6 +23,10 @@ OUT = ROOT / "docs" / "screenshots"
 PAGES = ["data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "design", "calibration"]
 #: Pages photographed after a button press (label), once its run has ended.
 PRESS = {"design": "Optimise"}
+WIDTH = 1400
+#: Height of the window's content [px]: the main container's and the sidebar's scrolled content.
+CONTENT_HEIGHT_JS = """() => Math.max(...['stMain', 'stSidebarContent'].map(
+  t => document.querySelector(`[data-testid="${t}"]`)?.scrollHeight || 0))"""
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
         "--disable-component-update", "--disable-sync"]
 
@@ -41,24 +48,39 @@ def start_server():
     return server, port
 
 
+def wait_until_idle(page):
+    """Until the script run is over and nothing is loading."""
+    page.wait_for_function("() => !document.querySelector('[data-testid=\"stStatusWidget\"]')", timeout=120_000)
+    page.wait_for_load_state("networkidle")
+
+
+def fit_window_to_page(page):
+    """Make the window as tall as the page's content (until the height no longer changes: charts resize)."""
+    for _ in range(5):
+        height = page.evaluate(CONTENT_HEIGHT_JS)
+        if height == page.viewport_size["height"]:
+            return
+        page.set_viewport_size({"width": WIDTH, "height": height})
+        time.sleep(2)  # the layout and the charts follow the new window size
+
+
 def main(pages):
     server, port = start_server()
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=ARGS)
-            page = browser.new_page(viewport={"width": 1400, "height": 2400})
+            page = browser.new_page(viewport={"width": WIDTH, "height": 1000}, device_scale_factor=1)
             for name in pages:
+                page.set_viewport_size({"width": WIDTH, "height": 1000})
                 page.goto(f"http://127.0.0.1:{port}/{'' if name == 'data' else name}")  # Data is the default page
                 page.wait_for_selector("h1", timeout=60_000)
-                page.wait_for_function("() => !document.querySelector('[data-testid=\"stStatusWidget\"]')",
-                                       timeout=120_000)
-                page.wait_for_load_state("networkidle")
+                wait_until_idle(page)
                 if name in PRESS:
                     page.get_by_role("button", name=PRESS[name]).click()
                     time.sleep(2)
-                    page.wait_for_function("() => !document.querySelector('[data-testid=\"stStatusWidget\"]')",
-                                           timeout=120_000)
+                    wait_until_idle(page)
                 time.sleep(6)  # widgets and plotly draw after the run ends
+                fit_window_to_page(page)
                 page.screenshot(path=str(OUT / f"{name}.png"))
                 print("saved", name)
             browser.close()

@@ -13,6 +13,7 @@ from pages._projects import log_summary_record
 
 NOT_IN_FILE = "(not in the file)"
 AS_HEADER = "as in the header"
+MAPPING_KEY = "logs_column_choices"  # per log: the column and unit chosen for each channel
 SOURCES = {"examples": f"{LW.SYNTHETIC} example logs (shipped)", "upload": "Upload raw logs"}
 
 S.page_header(
@@ -158,38 +159,54 @@ def settings_form():
     return values, density
 
 
+def mapping_widgets(tag, options, channels, chosen):
+    """Column and unit selectboxes of one log, starting from ``chosen``; returns the choices made."""
+    made = {}
+    cols = st.columns(3)
+    for k, (channel, (description, required, unit_labels)) in enumerate(channels.items()):
+        with cols[k % 3]:
+            choice = chosen.get(channel, NOT_IN_FILE)
+            made[channel] = st.selectbox(f"{channel}{' (required)' if required else ''}", options,
+                                         index=options.index(choice) if choice in options else 0,
+                                         key=f"logmap_{tag}_{channel}", help=description)
+            if len(unit_labels) > 1 and made[channel] != NOT_IN_FILE:
+                unit_options = [AS_HEADER, *unit_labels]
+                unit = chosen.get(f"{channel} unit", AS_HEADER)
+                made[f"{channel} unit"] = st.selectbox(
+                    f"{channel} unit", unit_options, index=unit_options.index(unit) if unit in unit_options else 0,
+                    key=f"logunit_{tag}_{channel}",
+                    help=f"'{AS_HEADER}': the unit written in the header (for example 'Fuel in (L/h)'), "
+                         f"else {unit_labels[0]}.")
+    return made
+
+
 def column_mapping(i, file):
-    """Column and unit selectboxes of one log; ``(column_map, units)``, or None when its header is unreadable."""
+    """Column and unit choices of one log; ``(column_map, units)``, or None when its header is unreadable.
+
+    The selectboxes are drawn only while their expander is open (dozens per log slow down every page
+    switch); the choices made are kept in the session and used while it is closed.
+    """
     try:
         headers = LW.header(file)
     except InputError as exc:
         S.show_error(exc)
         return None
     auto_map, auto_units = LW.auto_mapping(headers)
-    options = [NOT_IN_FILE, *headers]
     channels = LW.channels()
     missing = [c for c, (_d, required, _u) in channels.items() if required and c not in auto_map]
     tag = f"{i}_{file.digest[:12]}"
-    column_map, units = {}, {}
+    kept = st.session_state.setdefault(MAPPING_KEY, {})
+    chosen = kept.get(tag) or {c: auto_map.get(c, NOT_IN_FILE) for c in channels}
     title = f"Columns of {S.safe(file.name)}" + (": required columns not found, choose them here" if missing else
                                             " (matched automatically; correct them here)")
-    with st.expander(title, expanded=bool(missing)):
-        cols = st.columns(3)
-        for k, (channel, (description, required, unit_labels)) in enumerate(channels.items()):
-            auto = auto_map.get(channel)
-            with cols[k % 3]:
-                choice = st.selectbox(f"{channel}{' (required)' if required else ''}", options,
-                                      index=options.index(auto) if auto in options else 0,
-                                      key=f"logmap_{tag}_{channel}", help=description)
-                column_map[channel] = "" if choice == NOT_IN_FILE else choice
-                if len(unit_labels) > 1 and choice != NOT_IN_FILE:
-                    unit = st.selectbox(f"{channel} unit", [AS_HEADER, *unit_labels], key=f"logunit_{tag}_{channel}",
-                                        help=f"'{AS_HEADER}': the unit written in the header (for example "
-                                             f"'Fuel in (L/h)'), else {unit_labels[0]}.")
-                    if unit != AS_HEADER:
-                        units[channel] = unit
-        found = ", ".join(f"{c}: {u}" for c, u in auto_units.items() if u)
-        st.caption(f"Units found in the headers: {S.safe(found or 'none')}. Columns left out are not read.")
+    with st.expander(title, expanded=bool(missing), key=f"logmap_open_{tag}", on_change="rerun") as box:
+        if box.open:
+            chosen = kept[tag] = mapping_widgets(tag, [NOT_IN_FILE, *headers], channels, chosen)
+            found = ", ".join(f"{c}: {u}" for c, u in auto_units.items() if u)
+            st.caption(f"Units found in the headers: {S.safe(found or 'none')}. Columns left out are not read.")
+    column_map = {c: "" if chosen[c] == NOT_IN_FILE else chosen[c] for c in channels}
+    units = {c: chosen[f"{c} unit"] for c in channels
+             if column_map[c] and chosen.get(f"{c} unit", AS_HEADER) != AS_HEADER}
     return column_map, units
 
 

@@ -9,6 +9,7 @@ import pytest
 from test_app import button, new_app, open_page, state
 
 from collector_model import fieldlogs
+from collector_model.dashboard import log_workbench
 
 LOG_CONDITIONS = 2
 SUMMARY_COLUMNS = set(fieldlogs.SUMMARY_COLUMNS)
@@ -235,6 +236,22 @@ def test_column_mapping_and_units_can_be_corrected(synthetic):
     assert table["travel_speed_m_per_s"].to_numpy() == pytest.approx(syn.truth["travel_speed_m_per_s"].to_numpy(),
                                                                      abs=0.01)
     assert len(fast) == 0 or fast["travel_speed_m_per_s"].max() > 0.5  # read as m/s the speeds were 3.6 x too high
+    # closed, the expander draws no selectboxes and the choices made are kept
+    key = f"logmap_open_0_{log_workbench.log_file('odd.csv', data).digest[:12]}"
+    at.session_state[key] = False
+    at.run()
+    assert not errors(at) and not [s for s in at.selectbox if s.label.startswith("engine_speed_rpm")]
+    pd.testing.assert_frame_equal(summary_table(at), table)
+    at.session_state[key] = True
+    at.run()
+    select = {s.label: s for s in at.selectbox}
+    assert (select["engine_speed_rpm (required)"].value, select["travel_speed_m_per_s unit"].value) == ("Motor", "km/h")
+
+
+def test_example_logs_draw_no_column_selectboxes_until_asked():
+    """Their columns are matched automatically: the expanders start closed and draw nothing inside."""
+    at = open_page(new_app(), "logs")
+    assert len(at.main.expander) >= 3 and [s.label for s in at.main.selectbox] == ["Log to plot", "Log"]
 
 
 def test_duty_cycle_step_and_downloads(synthetic):

@@ -324,3 +324,13 @@ def test_logger_export_units_read_and_mpa_as_bar_warned(page, tmp_path):
     assert page.get_by_text("What this upload did").count() >= 1
     assert page.get_by_test_id("stAlertContentWarning").filter(has_text="looks like MPa").count() == 0
     assert page.get_by_test_id("stAlertContentError").count() == 0
+
+
+def test_logs_channel_figure_is_laid_out_once(page):
+    """Its margins hold its labels and legend as drawn: plotly widened none, so it drew the figure only once."""
+    open_page(page, "Logs")
+    chart = page.get_by_test_id("stPlotlyChart").filter(has_text="steady window(s)").first
+    chart.locator(".main-svg").first.wait_for()
+    reserved, drawn = chart.locator(".js-plotly-plot").evaluate(
+        "gd => [gd._fullLayout.margin, gd._fullLayout._size].map(m => [m.l, m.r, m.t, m.b].map(Math.round))")
+    assert drawn == reserved

@@ -218,6 +218,28 @@ def nice_ticks(fig, values, **where):
     fig.update_yaxes(tickmode="linear", tick0=0.0, dtick=step, range=[0.0, step * np.ceil(top / step * 1.02)], **where)
 
 
+#: Height of one row of a legend below a figure [px], and of the bottom axis's tick labels and title above it [px].
+LEGEND_ROW_PX = 20
+BOTTOM_AXIS_PX = 62
+
+
+def reserve_margins(fig, left=70, top=None, columns=2):
+    """``fig`` with margins wide enough for its labels and its legend below, laid out in ``columns`` columns.
+
+    Plotly widens a margin its labels or legend do not fit in and lays the figure out again; for
+    a figure of many panels that second pass doubles the time a browser takes to draw it. Reserved
+    up front, the margins hold: the y titles and ticks in ``left`` [px], the bottom axis and the
+    legend rows below the plot (automatic margins stay on, for labels wider than expected).
+    """
+    entries = sum(1 for t in fig.data if t.showlegend is not False)
+    rows = -(-entries // columns)
+    fig.update_layout(legend={"entrywidth": 1.0 / columns, "entrywidthmode": "fraction"},
+                      margin={"l": left, "b": BOTTOM_AXIS_PX + LEGEND_ROW_PX * rows + 10})
+    if top is not None:
+        fig.update_layout(margin={"t": top})
+    return fig
+
+
 def captioned(fig, caption):
     """A copy of ``fig`` with ``caption`` (provenance: data, calibration, date) as a small line under its title."""
     out = go.Figure(fig)

@@ -10,6 +10,7 @@ from collector_model.fieldlogs import decimation_indices, moving_average, window
 from collector_model.plots.common import (
     FIELD_COLOURS,
     _finish,
+    reserve_margins,
 )
 from collector_model.safe_text import plotly_text
 
@@ -24,6 +25,8 @@ LOG_PANELS = (
 WINDOW_COLOUR = "rgba(44,160,44,0.14)"
 REMOVED_WINDOW_COLOUR = "rgba(120,120,120,0.16)"
 SPIKE_COLOUR = "firebrick"
+#: Left margin of the channel panels [px]: a y title and tick labels of up to six characters ("-0.125", "2000").
+LOG_LEFT_MARGIN_PX = 80
 #: With more steady windows than this, only the windows left out are labelled above the plot.
 MAX_WINDOW_LABELS = 30
 
@@ -129,8 +132,9 @@ def log_channels_figure(filtered, windows, removed=(), max_points=2000, syntheti
     title = (f"{plotly_text(log.name)}{tag}: {len(t)} samples at {log.sampling_rate_hz:.4g} Hz, {len(windows)} steady window(s)"
              f"<br><sup>each trace min/max-decimated to at most {int(max_points)} points for display</sup>")
     stem = log.name.rsplit(".", 1)[0]
-    fig = _finish(fig, title, f"log_{stem}_channels", height=170 * len(panels) + 190)
-    return fig.update_layout(margin={"t": 100})  # two title lines above the window labels
+    fig = reserve_margins(_finish(fig, title, f"log_{stem}_channels"), left=LOG_LEFT_MARGIN_PX,
+                          top=100)  # two title lines above the window labels
+    return fig.update_layout(height=170 * len(panels) + 100 + fig.layout.margin.b)
 
 
 def log_duty_cycle_figure(result, name="", synthetic=False):
