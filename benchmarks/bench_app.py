@@ -50,7 +50,7 @@ def new_torque(at, i):
 if __name__ == "__main__":
     maps = page("maps")
     maps.select_slider(key="map_resolution").set_value(201)
-    maps.run()
+    next(b for b in maps.button if b.label == "Apply ranges").click().run()
     t_fresh = median_rerun(maps, new_torque)
     t_cached = median_rerun(maps)
     t_data = median_rerun(page("data"))

@@ -182,6 +182,54 @@ def monte_carlo_form(form_key, default_draws=500, submit_label="Run Monte Carlo"
     return VW.MonteCarloRequest(int(draws), int(seed)), run
 
 
+def range_form(prefix, axis, limits, travel_bounds, travel_default, speed_word="Engine speed", resolutions=None,
+               travel_help=None):
+    """Range sliders of a map (and its resolution) in a form, applied together by its button.
+
+    A page rerun for every arrow-key step on a slider would drop the steps pressed while the maps
+    recompute; in a form the sliders take effect together when applied. Returns ``(speed range,
+    second-axis range, optimum search range, resolution)`` (resolution None without ``resolutions``).
+
+    Parameters
+    ----------
+    prefix : str
+        Form and widget key prefix (``f"{prefix}_speed_range"`` and so on).
+    axis : str
+        Second axis, a key of ``MAP_AXES``.
+    limits : SliderRanges
+        From :func:`collector_model.dashboard.analysis_workbench.slider_ranges`.
+    travel_bounds, travel_default : tuple of float
+        Bounds and default of the travel speed range [m/s].
+    speed_word : str
+        "Engine speed", or "Lever setting" for maps over governor settings.
+    resolutions : sequence of int, optional
+        Points per axis offered; the default is 101.
+    travel_help : str, optional
+        Tooltip of the travel speed range.
+    """
+    (n_lo, n_hi), search = limits.speed_span, limits.search
+    with st.form(f"{prefix}_ranges", border=False):
+        cols = st.columns(4 if resolutions else 3)
+        speed_range = cols[0].slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0,
+                                     key=f"{prefix}_speed_range",
+                                     help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
+        if axis == "displacement":
+            second_range = cols[1].slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0,
+                                          key=f"{prefix}_disp_range")
+        else:
+            second_range = cols[1].slider("Travel speed range [m/s]", *travel_bounds, travel_default, step=0.01,
+                                          key=f"{prefix}_travel_range", help=travel_help)
+        optimal_range = cols[2].slider(f"{speed_word}s searched for the optimum [rpm]", n_lo, n_hi, search, step=10.0,
+                                       key=f"{prefix}_optimal_range", help=f"Default: {limits.search_reason}.")
+        resolution = None
+        if resolutions:
+            resolution = cols[3].select_slider("Resolution [points per axis]", resolutions, value=101,
+                                               key=f"{prefix}_resolution")
+        st.form_submit_button("Apply ranges", icon=":material/tune:",
+                              help="Sliders (mouse or arrow keys) take effect together when applied.")
+    return speed_range, second_range, optimal_range, resolution
+
+
 def band_key(wb, request, args):
     return (*monte_carlo_key(wb, request), *args)
 

@@ -23,10 +23,9 @@ S.page_header(
 wb = S.get_workbench()
 cal = wb.calibration
 limits = AW.slider_ranges(cal)
-(n_lo, n_hi), search = limits.speed_span, limits.search
 labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 
-c1, c2, c3 = st.columns([2, 2, 1])
+c1, c2 = st.columns([2, 1])
 with c1:
     quantity = st.selectbox("Quantity", list(labels), format_func=labels.get, key="map_quantity")
     axis = st.radio("Second axis", list(AW.MAP_AXES), format_func=AW.MAP_AXES.get, horizontal=True,
@@ -42,32 +41,22 @@ if set_speed:
         st.warning(f"No governor droop: {S.safe(exc)}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
-    speed_range = st.slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0, key="map_speed_range",
-                            help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
-    if axis == "displacement":
-        second_range = st.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0,
-                                 key="map_displacement_range")
-    else:
-        second_range = st.slider("Travel speed range [m/s]", *limits.travel_span, limits.travel_default, step=0.01,
-                                 key="map_travel_range",
-                                 help="Up to the HST's full displacement at the maximum engine speed.")
-with c3:
-    resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151, 201, 251, 301], value=101,
-                                  key="map_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="map_style")
     shared_scale = st.toggle("Shared colour scale", key="map_shared_scale",
                              help="Off: each panel spans its own values (more contrast). On: equal colours mean "
                                   "equal values across the panels.")
 
-with st.expander("Operating conditions and optimum search"):
-    o1, o2, o3 = st.columns(3)
+speed_range, second_range, optimal_range, resolution = T.range_form(
+    "map", axis, limits, limits.travel_span, limits.travel_default, speed_word, [21, 51, 101, 151, 201, 251, 301],
+    travel_help="Up to the HST's full displacement at the maximum engine speed.")
+
+with st.expander("Operating conditions"):
+    o1, o2 = st.columns(2)
     pressure = S.scenario_number(o1, "pump_pressure_bar", float(cal.pump_pressure_bar), key="map_pressure",
                                  help="Calibration value: field mean")
     torque = o2.number_input("Total sprocket torque [N m]", min_value=0.0, max_value=5000.0,
                              value=float(cal.sprocket_torque_nm), step=10.0, key="map_torque",
                              help="Calibration value: field mean")
-    optimal_range = o3.slider(f"{speed_word}s searched for the optimum [rpm]", n_lo, n_hi,
-                              search, step=10.0, key="map_optimal_range", help=f"Default: {limits.search_reason}.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")

@@ -172,22 +172,7 @@ with m3:
     show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
     shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
                              help="Off: each map spans its own values. On: equal colours mean equal values.")
-# The range sliders apply together on a button: a page rerun for every arrow-key step would drop the
-# steps pressed while the maps recompute.
-with st.form("pair_ranges", border=False):
-    r1, r2, r3 = st.columns(3)
-    speed_range = r1.slider("Engine speed range [rpm]", n_lo, n_hi, search_default, step=10.0, key="pair_speed_range",
-                            help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
-    if axis == "displacement":
-        second_range = r2.slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0, key="pair_disp_range")
-    else:
-        second_range = r2.slider("Travel speed range [m/s]", 0.0, v_top, limits.travel_span,
-                                 step=0.01, key="pair_travel_range")
-    optimal_range = r3.slider("Engine speeds searched for the optimum [rpm]", n_lo, n_hi,
-                              search_default, step=10.0, key="pair_optimal_range",
-                              help=f"Default: {limits.search_reason}.")
-    st.form_submit_button("Apply ranges", icon=":material/tune:",
-                          help="Sliders (mouse or arrow keys) take effect together when applied.")
+speed_range, second_range, optimal_range, _ = T.range_form("pair", axis, limits, (0.0, v_top), limits.travel_span)
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import base64
+import json
 import re
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 from streamlit.runtime.memory_media_file_storage import MemoryMediaFileStorage
@@ -243,12 +246,34 @@ def test_maps_page_controls():
     at = open_page(new_app(), "maps")
     at.select_slider(key="map_resolution").set_value(201)
     at.selectbox(key="map_quantity").set_value("sfc")
-    at.run()
+    button(at, "Apply ranges").click().run()
     assert not at.exception
     assert "Specific fuel consumption" in str(at.get("plotly_chart")[0].proto)
     at.radio(key="map_axis").set_value("travel_speed").run()
     assert not at.exception and not at.error
     assert "Infeasible" in str(at.get("plotly_chart")[0].proto)
+
+
+def test_maps_range_sliders_apply_together_on_the_button():
+    """A slider step alone leaves the map as it was (keyboard steps are not lost to reruns); applied, it changes."""
+    at = open_page(new_app(), "maps")
+
+    def map_axes():
+        spec = json.loads(at.get("plotly_chart")[0].proto.spec)
+        x = spec["data"][0]["x"]  # plotly sends arrays as base64 with their dtype
+        return spec["layout"]["xaxis"]["range"], len(base64.b64decode(x["bdata"])) // np.dtype(x["dtype"]).itemsize
+
+    before = map_axes()
+    at.slider(key="map_speed_range").set_value((1800.0, 2400.0))
+    at.select_slider(key="map_resolution").set_value(21)
+    at.run()
+    assert map_axes() == before, "unapplied sliders do not change the map"
+    at.slider(key="map_speed_range").set_value((1800.0, 2400.0))
+    at.select_slider(key="map_resolution").set_value(21)
+    button(at, "Apply ranges").click().run()
+    (low, high), points = map_axes()
+    assert low < 1800.0 < low + 20 and high - 20 < 2400.0 < high
+    assert points == 21 and before[1] == 101
 
 
 def test_pages_hold_no_numpy_arithmetic():

@@ -183,7 +183,8 @@ def test_monte_carlo_run_produces_bands():
 def test_maps_lever_setting_toggle_renders():
     at = open_page(new_app(), "maps")
     at.select_slider(key="map_resolution").set_value(51)
-    at.toggle(key="map_set_speed").set_value(True).run()
+    at.toggle(key="map_set_speed").set_value(True)
+    next(b for b in at.button if b.label == "Apply ranges").click().run()
     assert not at.exception and not at.error, texts(at.error)
     droop = frame_with(at, "quantity").set_index("unit")
     assert "rpm/kW" in droop.index
@@ -198,7 +199,8 @@ def test_maps_lever_setting_toggle_renders():
 
 def test_maps_monte_carlo_fuel_band():
     at = open_page(new_app(), "maps")
-    at.select_slider(key="map_resolution").set_value(21).run()
+    at.select_slider(key="map_resolution").set_value(21)
+    next(b for b in at.button if b.label == "Apply ranges").click().run()
     at.number_input(key="map_mc_draws").set_value(20)
     [run] = [b for b in at.button if b.label == "Run Monte Carlo band"]
     run.click().run()
