@@ -222,21 +222,25 @@ def cmd_validate(args):
         rebuilt = rebuilds_hst_reference(ds)
         doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
                                    "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
-            per_field[["held_out_field", "quantity", "n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]].to_json(
-                orient="records"))}
+            per_field[["held_out_field", "quantity", "n", "r2", "r2_cod", "mape_pct", "rmse", "bias",
+                       "calibration_refused"]].to_json(orient="records"))}
         text += ["", "Leave-one-field-out cross-validation, pooled over held-out fields (the first table is in-sample: "
                  "calibrated on the conditions it validates"
                  + ("; each fold's HST reference curve rebuilt from its training fields)" if rebuilt else ")"),
                  _metrics_table(pooled, labels),
                  per_field[["held_out_field", "quantity", "r2", "mape_pct", "rmse"]].to_string(
-                     index=False, float_format=lambda v: f"{v:.4g}")]
+                     index=False, float_format=lambda v: f"{v:.4g}"),
+                 *(f"Fold without {r.held_out_field} left out of the pooled metrics: {r.calibration_refused}"
+                   for r in per_field.drop_duplicates("held_out_field").itertuples() if r.calibration_refused)]
     if args.monte_carlo:
         mc = monte_carlo_calibration(ds, cal, args.monte_carlo, args.seed)
         bands, params = mc.metric_bands(), mc.parameter_bands()
-        doc["monte_carlo"] = {"n_draws": args.monte_carlo, "seed": args.seed,
+        doc["monte_carlo"] = {"n_draws": args.monte_carlo, "seed": args.seed, "n_kept": mc.n_draws,
+                              "left_out": mc.left_out,
                               "metrics": json.loads(bands.to_json(orient="records")),
                               "parameters": json.loads(params.to_json(orient="records"))}
         text += ["", f"Monte Carlo, {args.monte_carlo} draws (seed {args.seed}): 5-50-95 % bands",
+                 *([f"  {mc.left_out_text()}"] if mc.left_out else []),
                  bands.to_string(index=False, float_format=lambda v: f"{v:.4g}"), "",
                  params.to_string(index=False, float_format=lambda v: f"{v:.5g}")]
     if args.json:
@@ -285,6 +289,8 @@ def cmd_map(args):
                     "fuel_l_per_ha", "co2_kg_per_ha", *(["cost_per_ha"] if "cost_per_ha" in frame else [])]
     if args.monte_carlo:
         mc = monte_carlo_calibration(_datasets(args), cal, args.monte_carlo, args.seed)
+        if mc.left_out:
+            print(f"note: Monte Carlo {mc.left_out_text()}", file=sys.stderr)
         for pct, band in fuel_map_band(mc, result.engine_speed_rpm, result.displacement_ratio, scenario).items():
             frame[f"fuel_rate_p{pct}_kg_per_h"] = band.ravel()
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
