@@ -7,6 +7,7 @@ full-page capture would stop at the window), hence the window is made as tall as
 container's content before the picture is taken.
 """
 
+import io
 import os
 import signal
 import socket
@@ -16,6 +17,7 @@ import time
 import urllib.request
 from pathlib import Path
 
+from PIL import Image
 from playwright.sync_api import sync_playwright
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -64,6 +66,12 @@ def fit_window_to_page(page):
         time.sleep(2)  # the layout and the charts follow the new window size
 
 
+def save_small(png, path):
+    """The screenshot in 256 colours (a third of the size; flat colours and text stay exact)."""
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    image.quantize(colors=256, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE).save(path, optimize=True)
+
+
 def main(pages):
     server, port = start_server()
     try:
@@ -81,7 +89,7 @@ def main(pages):
                     wait_until_idle(page)
                 time.sleep(6)  # widgets and plotly draw after the run ends
                 fit_window_to_page(page)
-                page.screenshot(path=str(OUT / f"{name}.png"))
+                save_small(page.screenshot(), OUT / f"{name}.png")
                 print("saved", name)
             browser.close()
     finally:

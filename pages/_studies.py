@@ -219,8 +219,9 @@ def range_form(prefix, axis, limits, travel_bounds, travel_default, speed_word="
         else:
             second_range = cols[1].slider("Travel speed range [m/s]", *travel_bounds, travel_default, step=0.01,
                                           key=f"{prefix}_travel_range", help=travel_help)
-        optimal_range = cols[2].slider(f"{speed_word}s searched for the optimum [rpm]", n_lo, n_hi, search, step=10.0,
-                                       key=f"{prefix}_optimal_range", help=f"Default: {limits.search_reason}.")
+        optimal_range = cols[2].slider("Optimum search [rpm]", n_lo, n_hi, search, step=10.0, key=f"{prefix}_optimal_range",
+                                       help=f"{speed_word}s searched for the fuel-optimal operation. "
+                                            f"Default: {limits.search_reason}.")
         resolution = None
         if resolutions:
             resolution = cols[3].select_slider("Resolution [points per axis]", resolutions, value=101,

@@ -169,7 +169,8 @@ with m2:
 with m3:
     resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")
     style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
-    show_stall = st.toggle("Show relief-event stall risk", value=True, key="pair_stall")
+    show_stall = st.toggle("Show stall risk", value=True, key="pair_stall",
+                           help="Operating points where a relief event would stall the engine (red, dashed, shaded).")
     shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
                              help="Off: each map spans its own values. On: equal colours mean equal values.")
 speed_range, second_range, optimal_range, _ = T.range_form("pair", axis, limits, (0.0, v_top), limits.travel_span)
