@@ -229,7 +229,8 @@ def reserve_margins(fig, left=70, top=None, columns=2):
     Plotly widens a margin its labels or legend do not fit in and lays the figure out again; for
     a figure of many panels that second pass doubles the time a browser takes to draw it. Reserved
     up front, the margins hold: the y titles and ticks in ``left`` [px], the bottom axis and the
-    legend rows below the plot (automatic margins stay on, for labels wider than expected).
+    legend rows below the plot (automatic margins stay on, for labels wider than expected). The rows
+    are counted for ungrouped entries; plotly lays legend groups out apart, so grouped figures need more.
     """
     entries = sum(1 for t in fig.data if t.showlegend is not False)
     rows = -(-entries // columns)
