@@ -13,7 +13,7 @@ import streamlit as st
 
 from collector_model import export, plots
 from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reporting, workbench
+from collector_model.dashboard import reporting, staging, workbench
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
@@ -113,6 +113,13 @@ def apply_action(action, working, success, unchanged="The data and calibration i
     st.rerun()
 
 
+def upload_bytes(uploaded, slot):
+    """The bytes of a file uploaded into ``slot``, once the size the browser reported is within the slot's budget
+    (:func:`~collector_model.dashboard.staging.check_upload_size`; raises InputError before reading otherwise)."""
+    staging.check_upload_size(slot, uploaded.name, uploaded.size)
+    return uploaded.getvalue()
+
+
 def show_error(error):
     """An error message (an exception or text, user content included) shown as plain text."""
     st.error(safe(str(error)))
@@ -124,8 +131,11 @@ def flash(message, kind="success"):
 
 
 def show_flash():
+    # Messages go in a container that is always there, so that they never move the widgets below: a widget
+    # that moves is made anew in the browser, and a file being uploaded into it meanwhile would be lost.
+    box = st.container()
     for kind, message in st.session_state.pop(FLASH_KEY, []):
-        getattr(st, kind)(message)
+        getattr(box, kind)(message)
 
 
 def page_header(title, intro=None):
@@ -139,8 +149,9 @@ def page_header(title, intro=None):
 
 def data_warnings():
     """Unit cross-checks the data in use trips, each naming its column (on the pages that use the data)."""
+    box = st.container()  # always there, as for show_flash
     for w in get_workbench().warnings:
-        st.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
+        box.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
 
 
 def sidebar_status():

@@ -98,6 +98,42 @@ def test_binary_formats_give_the_summary_of_the_same_log_in_memory(writer, tmp_p
     assert list(got["field"]) == ["B1", "B1"] and set(got["source"]) == {path.name}
 
 
+@pytest.mark.parametrize("writer", [write_parquet, write_feather, write_mdf], ids=["parquet", "feather", "mdf4"])
+def test_control_characters_in_binary_logs_are_refused_where_they_are(writer, tmp_path):
+    frame = _log(11, "B1")
+    frame["field"] = frame["field"].astype(str)
+    frame.loc[37, "field"] = "B1\x1b[31m"  # an ANSI escape: the terminal of whoever reads the summary turns red
+    path = tmp_path / {"write_parquet": "x.parquet", "write_feather": "x.feather", "write_mdf": "x.mf4"}[writer.__name__]
+    writer(frame, path)
+    with pytest.raises(InputError, match=rf"file '{path.name}', column 'field', row 38: a control character U\+001B"):
+        fieldlogs.read_log_table(path)
+    if writer is not write_mdf:  # the MDF writer above does not write the label channel
+        writer(frame.rename(columns={"label": "label\u2028"}), path)
+        with pytest.raises(InputError, match=r"column 'label\{U\+2028\}', row 0: a control character U\+2028 in the header"):
+            fieldlogs.read_log_table(path)
+
+
+def test_mdf_text_that_is_not_utf8_is_refused(tmp_path):
+    frame = _log(11, "B1")
+    frame["field"] = frame["field"].astype(str)
+    path = tmp_path / "x.mf4"
+    write_mdf(frame, path)
+    from asammdf import MDF, Signal
+
+    t = frame["time_s"].to_numpy()
+    raw = [b"B1"] * len(t)
+    raw[5] = b"caf\xe9"  # Latin-1
+    raw = np.array(raw)
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(frame["engine_speed_rpm"].to_numpy(), t, name="Engine speed", unit="rpm"),
+                Signal(raw, t, name="field", encoding="latin-1")])
+    mdf.save(path, overwrite=True)
+    mdf.close()
+    with pytest.raises(InputError, match=r"file 'x.mf4', column 'field', row 6: the text channel holds bytes that are not "
+                                         r"UTF-8 \(byte 3 of the sample: 0xe9\)"):
+        fieldlogs.read_log_table(path)
+
+
 def test_unreadable_binary_logs_are_refused_naming_the_format(tmp_path):
     for name, what in (("x.parquet", "Parquet"), ("x.feather", "Feather"), ("x.mf4", "MDF4")):
         (tmp_path / name).write_bytes(b"not a log at all" * 10)
@@ -281,7 +317,7 @@ def test_cli_archive_summary_feeds_calibrate_and_validate(season, tmp_path, caps
     assert main(["calibrate", "--field", str(out), "--out", str(tmp_path / "cal.json")]) == 0
     capsys.readouterr()
     assert main(["validate", "--field", str(out), "--json"]) == 0
-    doc = json.loads(capsys.readouterr().out)
+    doc = doc_csv = json.loads(capsys.readouterr().out)
     assert doc["fuel_rate"]["n"] == 6
 
     assert main(["logs", "summarize", str(season), "--threads", "--group-by-path", "{machine}/{date}/*", "--json",
@@ -296,6 +332,18 @@ def test_cli_archive_summary_feeds_calibrate_and_validate(season, tmp_path, caps
     assert "2/2" in bar and "refused=0" in bar and "log/s" in bar
     back = pd.read_parquet(parquet)
     np.testing.assert_allclose(back[NUMERIC].to_numpy(float), summary[NUMERIC].iloc[:4].to_numpy(float), rtol=1e-5)
+
+    # a Parquet summary is a field table too: the same validation as the CSV of the same windows
+    everything = tmp_path / "season.parquet"
+    assert main(["logs", "summarize", str(season), "--threads", "--group-by-path", "{machine}/{date}/*", "--out",
+                 str(everything), "--cache", str(cache)]) == 2
+    capsys.readouterr()
+    assert main(["validate", "--field", str(everything), "--json"]) == 0
+    from_parquet = json.loads(capsys.readouterr().out)
+    assert from_parquet["fuel_rate"]["n"] == 6
+    # the CSV rounds cells to 6 digits, which the Willans fit of 6 windows carries to the 4th digit of its metrics
+    for key in ("hydraulic_power", "driving_power", "engine_power", "fuel_rate"):
+        assert from_parquet[key] == pytest.approx(doc_csv[key], rel=1e-3, abs=1e-5), key
 
 
 def _free_port():

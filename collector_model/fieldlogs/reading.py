@@ -51,7 +51,9 @@ from collector_model.fieldlogs.settings import LogSettings
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.text import (
     NULL_VALUES,
+    check_characters,
     checked_header,
+    comma_decimal_cells,
     decode_text,
     first_line,
     sniff_format,
@@ -128,6 +130,7 @@ def _header(data, name):
     if len(data) > len(head) and head.rfind(b"\n") > 0:
         head = head[:head.rfind(b"\n") + 1]  # whole lines: a cut UTF-8 character is no encoding error
     sample = decode_text(head, name)  # empty / Excel / binary checks; text of the start
+    check_characters(data, name)  # the whole file, once: control characters are refused wherever they are
     delimiter, decimal = sniff_format(sample)
     lead = len(data) - len(data.lstrip(b" \t\r\n"))  # blank lines before the header
     end = data.find(b"\n", lead, lead + (1 << 20))
@@ -333,7 +336,8 @@ def _raise_parse_error(exc, chunk, row0, header, names, selected, delimiter, dec
                                                                   strings_can_be_null=True)).column(n).to_pandas()
         cells = raw.astype("string").str.strip()
         if decimal == ",":
-            cells = cells.str.replace(",", ".", regex=False)
+            cells = comma_decimal_cells(cells, name, canonical, rows=np.arange(row0 + 1, row0 + 1 + len(cells)),
+                                        expected=LOG_CHANNELS[canonical].description)
         values = pd.to_numeric(cells, errors="coerce")
         bad = np.flatnonzero(values.isna().to_numpy() & raw.notna().to_numpy())
         sample = str(raw.iloc[bad[0]])[:40] if bad.size else message

@@ -1,10 +1,14 @@
-"""Bytes to text for every CSV input: sources and names, decoding and byte-order marks, delimiter sniffing, null cells."""
+"""Bytes to text for every CSV input: sources and names, decoding and byte-order marks, control characters,
+delimiter sniffing, null cells."""
 
 from __future__ import annotations
 
 import csv
 import re
 from pathlib import Path
+
+import numpy as np
+import pandas as pd
 
 from collector_model.errors import InputError
 
@@ -37,6 +41,44 @@ def source_bytes(source):
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(source)).name) from None
 
 
+#: The first bytes of an Apache Parquet file.
+PARQUET_MAGIC = b"PAR1"
+
+
+def parquet_as_csv(data, name):
+    """A Parquet table's cells as CSV bytes, so that it passes every check a CSV table passes.
+
+    A combined log summary (``logs summarize --out summary.parquet``) can then be given wherever a
+    field table is. The decoded size (rows x columns x 8 bytes) is held to the parsing budget
+    before the columns are decoded; floats are written with repr precision, so no value changes.
+
+    Parameters
+    ----------
+    data : bytes
+        The Parquet file.
+    name : str
+        File name used in messages.
+    """
+    import io
+
+    import pyarrow.parquet as pq
+
+    from collector_model.budget import check_parse_size
+
+    try:
+        table_file = pq.ParquetFile(io.BytesIO(data))
+        meta = table_file.metadata
+        check_parse_size(meta.num_rows * meta.num_columns * 8, name, instead="fewer rows or columns")
+        frame = table_file.read().to_pandas(ignore_metadata=True)
+    except InputError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file, reported in one line
+        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+        raise InputError(f"the file cannot be read as Parquet: {first}", file=name,
+                         expected="a Parquet table with one column per quantity") from None
+    return frame.to_csv(index=False).encode("utf-8")
+
+
 def decode_text(data, name):
     """Decode CSV bytes: UTF-8 (with or without BOM), UTF-16 with BOM, else Latin-1; refuse empty files and binaries."""
     if not data.strip():
@@ -44,26 +86,121 @@ def decode_text(data, name):
     if data[:4] == b"PK\x03\x04" or data[:8] == b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1":
         raise InputError("this is an Excel workbook, not a CSV file", file=name,
                          expected="the sheet saved as CSV (File > Save As > CSV)")
+    utf8 = None
     if data[:2] in _UTF16_BOMS:
         text = data.decode("utf-16")
     else:
         try:
             text = data.decode("utf-8-sig")
+            utf8 = utf8_bytes(data)
         except UnicodeDecodeError as exc:
             if _UTF8_SEQUENCE.search(data):  # UTF-8 text with a byte of another encoding: Latin-1 would garble it
                 raise InputError(f"the file mixes text encodings: it is UTF-8 but byte {exc.start} "
                                  f"(0x{data[exc.start]:02x}) is not", file=name,
                                  expected="the whole file saved in one encoding (UTF-8)") from None
-            text = data.decode("latin-1")
+            try:  # Windows-1252, the Latin-1 of spreadsheets: bytes 0x80-0x9f are quotes and dashes, not controls
+                text = data.decode("cp1252")
+            except UnicodeDecodeError:
+                text = data.decode("latin-1")
     sample = text[:65536]
     control = sum(ch < " " and ch not in "\r\n\t" for ch in sample)
-    if "\x00" in sample or control > len(sample) / 100:
+    if "\x00" in sample or control > max(8, len(sample) / 100):  # a few are refused below, naming where they are
         raise InputError("the file is binary, not text", file=name, expected="a CSV text file")
     nul = text.find("\x00")
     if nul >= 0:
         raise InputError(f"the file holds a NUL character (text offset {nul})", file=name,
                          expected="a CSV text file without NUL characters")
+    check_characters(text.encode("utf-8") if utf8 is None else utf8, name)
     return text
+
+
+#: Bytes that may be part of a forbidden character in UTF-8: C0 controls but tab, LF and CR; DEL; the lead
+#: bytes of C1 controls (0xc2 0x80-0x9f) and of U+2028 / U+2029 (0xe2 0x80 0xa8-0xa9).
+_SUSPECT = np.zeros(256, dtype=bool)
+_SUSPECT[[*range(0x09), 0x0b, 0x0c, *range(0x0e, 0x20), 0x7f, 0xc2, 0xe2]] = True
+_INNOCENT = bytes(b for b in range(256) if not _SUSPECT[b])
+
+
+def check_characters(data, name):
+    """Refuse a control character in a CSV's UTF-8 bytes: a C0 control other than tab, LF and CR (the delimiter
+    and line ends), DEL, a C1 control (U+0080 to U+009F) or a line or paragraph separator (U+2028, U+2029).
+
+    They are invisible in an editor, end a line for some readers and not others, and would be passed on to labels
+    and exports. The bytes are scanned once (one C pass keeping the suspect bytes: 50 ms for a one-hour 300 Hz log of 82 MB); only
+    when one is found is it placed (row and column, as the CSV readers count them).
+
+    Parameters
+    ----------
+    data : bytes
+        The file as UTF-8 (no byte-order mark).
+    name : str
+        File name used in messages.
+    """
+    if not data.translate(None, _INNOCENT):
+        return
+    b = np.frombuffer(data, dtype=np.uint8)
+    at = np.flatnonzero(_SUSPECT[b])
+    after = lambda k: b[np.minimum(at + k, b.size - 1)] * (at + k < b.size)  # noqa: E731 (0 past the end)
+    bad = (b[at] < 0xc2) | ((b[at] == 0xc2) & (after(1) >= 0x80) & (after(1) <= 0x9f)) \
+        | ((b[at] == 0xe2) & (after(1) == 0x80) & ((after(2) == 0xa8) | (after(2) == 0xa9)))
+    if bad.any():
+        _refuse_character(data, int(at[np.argmax(bad)]), name)
+
+
+def _refuse_character(data, offset, name):
+    start = data.rfind(b"\n", 0, offset) + 1
+    b = np.frombuffer(data, dtype=np.uint8, count=start)
+    ends = np.flatnonzero(b == 10)
+    starts = np.concatenate(([0], ends + 1))[:ends.size]
+    # blank lines (spaces only) are skipped by the readers; only lines starting with a space can be blank
+    maybe_blank = np.flatnonzero(np.isin(b[starts], (9, 10, 13, 32)))
+    blank = sum(not data[starts[i]:ends[i]].strip() for i in maybe_blank)
+    row = ends.size - blank
+    head = data[:65536].decode("utf-8", errors="replace")
+    delimiter, _decimal = sniff_format(head)
+    # as written (str.strip would drop a U+2028 at the end of a name, the character the message is about)
+    header = [h.strip(" \t") for h in next(csv.reader([first_line(head).lstrip("\ufeff")], delimiter=delimiter), [])]
+    char = data[offset:offset + 3].decode("utf-8", errors="ignore")[:1] or chr(data[offset])
+    index = data[start:offset].decode("utf-8", errors="replace").count(delimiter)
+    column = header[index] if index < len(header) else f"#{index + 1}"
+    what = {"\u2028": "a line separator", "\u2029": "a paragraph separator"}.get(char, "a control character")
+    raise InputError(f"{what} U+{ord(char):04X} in {'the header' if row == 0 else 'a cell'}", file=name,
+                     column=_CONTROL.sub(lambda m: f"{{U+{ord(m.group()):04X}}}", column), row=row,
+                     expected="printable text only (tabs, line ends and the delimiter aside); delete the character "
+                              "or save the table again from its program")
+
+
+_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f-\x9f\u2028\u2029]")
+
+
+def check_text_cells(frame, name):
+    """Refuse the characters :func:`check_characters` refuses in the header or a text cell of a table that did not
+    come as CSV text (a Parquet, Feather or MDF4 log), naming the column and the 1-based row (0: the header).
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        The table's cells.
+    name : str
+        File name used in messages.
+    """
+    expected = "printable text only; delete the character in the program that wrote the file"
+    for header in map(str, frame.columns):
+        found = _CONTROL.search(header)
+        if found:
+            raise InputError(f"a control character U+{ord(found.group()):04X} in the header", file=name, row=0,
+                             column=_CONTROL.sub(lambda m: f"{{U+{ord(m.group()):04X}}}", header), expected=expected)
+    for column in frame.columns:
+        cells = frame[column]
+        if cells.dtype.kind in "biufcmM":
+            continue
+        # a log's text channels repeat a few labels over a million rows: the distinct ones are checked
+        distinct = cells.cat.categories if hasattr(cells, "cat") else pd.unique(cells.to_numpy(dtype=object))
+        found = next((m for m in map(_CONTROL.search, map(str, distinct)) if m), None)
+        if found:
+            row = int(np.argmax(cells.astype(str).to_numpy() == found.string))
+            raise InputError(f"a control character U+{ord(found.group()):04X} in a cell", file=name, column=str(column),
+                             row=row + 1, expected=expected)
 
 
 #: A multi-byte UTF-8 sequence: in a file that is not valid UTF-8, a sign of mixed encodings.
@@ -116,7 +253,7 @@ def utf8_bytes(data, limit=None):
 
 def sniff_format(text):
     """Delimiter and decimal mark of a CSV text: ``,``/``;``/tab, and ``,`` decimals with ``;``."""
-    head = [ln for ln in text[:65536].splitlines() if ln.strip()][:20]
+    head = [ln for ln in _LINE_BREAK.split(text[:65536]) if ln.strip()][:20]  # CR/LF only, as first_line
     first = head[0] if head else ""
     candidates = sorted([",", ";", "\t"], key=first.count, reverse=True)
     # a delimiter splitting the data rows into as many cells as the header beats one that is merely more
@@ -124,11 +261,46 @@ def sniff_format(text):
     regular = [d for d in candidates if first.count(d) and all(ln.count(d) == first.count(d) for ln in head[1:6])]
     delimiter = (regular or candidates)[0]
     if first.count(delimiter) == 0:
-        delimiter = ","
+        # one column: commas in its rows but none in its header are decimal marks, not delimiters
+        delimiter = ";" if any(re.search(r"\d,\d", ln) for ln in head[1:]) else ","
     decimal = "."
     if delimiter != "," and any(re.search(r"\d,\d", ln) for ln in head[1:]):
         decimal = ","
     return delimiter, decimal
+
+
+#: A number written with a ',' or with a '.' decimal mark (an optional exponent).
+_COMMA_NUMBER = r"[+-]?(?:\d+,\d*|,\d+)(?:[eE][+-]?\d+)?"
+_DOT_NUMBER = r"[+-]?(?:\d+\.\d*|\.\d+)(?:[eE][+-]?\d+)?"
+
+
+def comma_decimal_cells(cells, name, column, rows=None, expected=None):
+    """Cells of a column of a decimal-comma file with the comma numbers written with ``.`` (for ``pd.to_numeric``).
+
+    A cell written with a ``.`` decimal mark (``1.5`` among ``1,5``) is refused naming its own row: read
+    as a number it would pass while every comma cell failed, and the error would blame the other rows.
+
+    Parameters
+    ----------
+    cells : pandas.Series of str
+        The column's cells as text (missing cells as NA).
+    name, column : str
+        File and column named in messages.
+    rows : numpy.ndarray of int, optional
+        1-based data row of each cell (default: position + 1).
+    expected : str, optional
+        What the column holds, for the message.
+    """
+    cells = cells.astype("string").str.strip()
+    comma = cells.str.fullmatch(_COMMA_NUMBER).fillna(False).to_numpy(dtype=bool)
+    dot = cells.str.fullmatch(_DOT_NUMBER).fillna(False).to_numpy(dtype=bool)
+    if dot.any():
+        at = np.flatnonzero(dot)
+        raise InputError(f"'{cells.iloc[at[0]][:40]}' is written with a '.' decimal mark; this file's decimal mark is ','",
+                         file=name, column=column, row=((at + 1) if rows is None else np.asarray(rows)[at]).tolist(),
+                         expected=f"{expected + ' ' if expected else ''}with ',' decimals as in the rest of the file "
+                                  "(1,5), or the whole file with '.' decimals and ',' delimiters")
+    return cells.where(~comma, cells.str.replace(",", ".", regex=False))
 
 
 def header_cells(line, delimiter):

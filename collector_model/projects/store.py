@@ -27,7 +27,7 @@ from collector_model.projects.models import NAME_LENGTH, blobs, calibration_hist
 
 ENV_URL = "COLLECTOR_DB_URL"
 MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
-#: Largest single stored file [bytes]: the dashboard's upload limit (.streamlit/config.toml, 200 MB).
+#: Largest single stored file [bytes]: above the dashboard's largest upload (200 MB, dashboard.staging.UPLOAD_SLOTS).
 MAX_BLOB_BYTES = 200 * 1024 * 1024
 
 
@@ -92,8 +92,11 @@ def default_url():
 
 
 def new_id():
-    """An unguessable project id (144 random bits, URL-safe text)."""
-    return secrets.token_urlsafe(18)
+    """An unguessable project id (144 random bits, URL-safe text), never starting with ``-``: the command line
+    would read such an id as an option (``projects show -x...``)."""
+    while (project_id := secrets.token_urlsafe(18)).startswith("-"):
+        pass
+    return project_id
 
 
 def digest(data):
