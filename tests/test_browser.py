@@ -418,3 +418,13 @@ def test_hostile_file_names_and_headers_are_shown_as_text(page):
     assert any(HOSTILE_NAME_PLAIN in c for c in captions), captions
     assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
     assert dialogs == []
+
+
+def test_logs_channel_figure_is_laid_out_once(page):
+    """Its margins hold its labels and legend as drawn: plotly widened none, so it drew the figure only once."""
+    open_page(page, "Logs")
+    chart = page.get_by_test_id("stPlotlyChart").filter(has_text="steady window(s)").first
+    chart.locator(".main-svg").first.wait_for()
+    reserved, drawn = chart.locator(".js-plotly-plot").evaluate(
+        "gd => [gd._fullLayout.margin, gd._fullLayout._size].map(m => [m.l, m.r, m.t, m.b].map(Math.round))")
+    assert drawn == reserved
