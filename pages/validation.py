@@ -59,8 +59,8 @@ st.caption("n, R² (squared correlation) and R² as coefficient of determination
            "R² and MAPE beside them for the study's machine.")
 S.table(metrics, "validation_metrics.csv", "metrics")
 
-st.subheader("Measured and simulated pairs")
-S.table(result.pairs, "validation_pairs.csv", "pairs", label="Download pairs (CSV)")
+with st.expander(f"Measured and simulated pairs ({len(result.pairs)} field conditions)"):
+    S.table(result.pairs, "validation_pairs.csv", "pairs", label="Download pairs (CSV)")
 
 # ---------------------------------------------------------------------------------------------
 st.header("ASABE D497.7 baseline")
