@@ -122,7 +122,7 @@ if not result.baseline.feasible:
     st.warning("The baseline breaks the limits: " + result.baseline.failure_text())
 st.caption("Binding: " + (", ".join(result.binding_constraints) or "none"))
 S.table(DW.best_values_table(result), "design_best_values.csv", "design_values")
-S.table(result.summary(), "design_summary.csv", "design_summary")
+S.table(result.summary(), "design_summary.csv", "design_summary", na_rep="n/a")
 d1, d2 = st.columns(2)
 d1.download_button("Download the best design (TOML)", data=result.to_toml(profile.source), file_name="best_design.toml",
                    mime="application/toml", key="design_toml", on_click="ignore", icon=":material/download:")

@@ -69,3 +69,12 @@ def test_maps_page_reports_the_optimum_at_named_speeds():
     assert not [d for d in at.dataframe if isinstance(d.value, pd.DataFrame) and len(d.value) > 100]
     at.toggle(key="map_full_optimal").set_value(True).run()
     assert [d for d in at.dataframe if "system" in d.value.columns and len(d.value) > 100]
+
+
+def test_regression_table_shows_n_a_where_a_term_has_no_standardised_beta():
+    at = open_page(new_app(), "maps")
+    [shown] = [d.value for d in at.dataframe if "standardised_beta" in d.value.columns]
+    intercepts = shown["term"] == "intercept"
+    assert intercepts.any() and (shown.loc[intercepts, "standardised_beta"] == "n/a").all()
+    assert not shown["standardised_beta"].isna().any()  # a missing cell would be drawn as "None"
+    assert all(float(v) == float(v) for v in shown.loc[~intercepts, "standardised_beta"])  # numbers, as text

@@ -62,6 +62,9 @@ def test_provenance_names_data_calibration_and_date(wb):
 
 def test_missing_numbers_show_as_n_a_not_none():
     df = pd.DataFrame({"term": ["intercept", "x"], "standardised_beta": [np.nan, 0.51234567]})
-    html = R.display_frame(df).to_html()
+    shown = R.display_frame(df)
+    # Streamlit draws the cells' values (a missing one as "None"), so the values themselves must be text
+    assert list(shown.data["standardised_beta"]) == ["n/a", "0.5123"]
+    html = shown.to_html()
     assert "n/a" in html and "0.5123" in html and "None" not in html and "nan" not in html
     assert df["standardised_beta"].isna().iloc[0]  # the data (and its CSV) keep the missing value

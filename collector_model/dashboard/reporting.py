@@ -120,13 +120,20 @@ def workbench_provenance(wb, today=None):
 
 
 def display_frame(df, na_rep="n/a", fmt="{:.4g}"):
-    """A pandas Styler of ``df`` for display: missing numbers as ``na_rep`` (never "None"), floats as ``fmt``.
+    """``df`` for display: missing values as ``na_rep`` (never "None"), floats as ``fmt``.
 
-    Downloads use ``df`` itself, whose missing values stay blank in the CSV.
+    Streamlit draws a missing cell as "None" whatever a Styler says, so a column with missing values is
+    shown as text; the others keep their numbers (and their sorting). Downloads use ``df`` itself, whose
+    missing values stay blank in the CSV.
     """
-    floats = [c for c in df.columns if pd.api.types.is_float_dtype(df[c])]
-    return df.style.format(fmt, subset=floats, na_rep=na_rep).format(na_rep=na_rep, subset=[c for c in df.columns
-                                                                                            if c not in floats])
+    out = df.copy()
+    for c in df.columns:
+        missing = df[c].isna()
+        if missing.any():
+            floats = pd.api.types.is_float_dtype(df[c])
+            out[c] = [na_rep if m else (fmt.format(v) if floats else str(v)) for v, m in zip(df[c], missing, strict=True)]
+    floats = [c for c in out.columns if pd.api.types.is_float_dtype(out[c])]
+    return out.style.format(fmt, subset=floats)
 
 
 def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
