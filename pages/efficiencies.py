@@ -59,7 +59,7 @@ tail = st.number_input("HST efficiency fall above 80 % [% of the peak per 10 % d
 try:
     sensitivity = T.cached_hst_tail_sensitivity(wb.calibration_json, float(tail))
 except InputError as exc:
-    st.error(str(exc))
+    S.show_error(exc)
 else:
     S.table(sensitivity, "hst_tail_sensitivity.csv", "hst_tail",
             column_config={"feasible": st.column_config.CheckboxColumn("feasible"),

@@ -107,10 +107,10 @@ with right:
     try:
         named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text), droop)
     except InputError as exc:
-        st.error(str(exc))
+        S.show_error(exc)
     else:
         S.table(named, "fuel_optimal_operation_at_named_speeds.csv", "optimal_named")
-    if st.toggle("Show the full table (every travel speed of the map's curve)", key="map_full_optimal"):
+    if st.toggle("Full table", key="map_full_optimal", help="Every travel speed of the map's optimum curve."):
         S.table(AW.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
 st.subheader("Regression summary")

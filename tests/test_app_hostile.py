@@ -112,3 +112,15 @@ def test_an_upload_that_fails_with_the_default_tables_is_the_one_named():
     assert any(re.search(BLAMES_THE_UPLOAD.removeprefix("^"), s.replace("\\", "")) for s in shown), shown
     assert not any("file 'default" in s for s in shown), shown
     assert state(at).calibration == before.calibration and state(at).pending
+
+
+@pytest.mark.parametrize(("page", "key"), [("maps", "map_answer_speeds"), ("scenarios", "compare_answer_speeds")])
+@pytest.mark.parametrize("hostile", HOSTILE_STRINGS[:3])
+def test_hostile_text_typed_into_a_travel_speed_list_is_shown_as_text(page, key, hostile):
+    at = open_page(new_app(), page)
+    if key not in [t.key for t in at.text_input]:
+        pytest.skip(f"no {key} on the {page} page")
+    at.text_input(key=key).set_value("0.2, " + hostile.replace(",", " ")).run()
+    assert not at.exception
+    assert [e.value for e in at.error if "travel speeds" in e.value], "refused"
+    assert rendered_markup(at, containing="travel speeds") == [], [e.value for e in at.error]
