@@ -207,7 +207,9 @@ st.header("Comparison at the fuel-optimal point")
 st.caption("Per travel speed, each scenario's fuel-optimal engine speed and displacement, fuel rate, fuel and CO2 per "
            "hectare (cost when every scenario compared has a fuel price), how its fuel compares with the first "
            "scenario chosen, and the load reserve and stall risk of a relief event at that optimum.")
-chosen = st.multiselect("Scenarios (the first is the reference)", names, default=names, key=f"compare_{version}")
+# by default the scenario list and the pair mapped above, so that the comparison is never the baseline alone
+chosen = st.multiselect("Scenarios (the first is the reference)", offered, default=list(dict.fromkeys([*names, name_b])),
+                        key=f"compare_{version}", help="The scenario list, then the example scenarios not in it.")
 answer_text = st.text_input("Fuel per hectare at travel speeds [m/s]",
                             R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S), key="compare_answer_speeds",
                             help="Comma-separated travel speeds: the answer table lists each scenario at each.")

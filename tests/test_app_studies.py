@@ -4,6 +4,7 @@ page's ASABE baseline, cross-validation and Monte Carlo, the Maps page's lever s
 from __future__ import annotations
 
 import json
+import re
 
 import pandas as pd
 import pytest
@@ -51,12 +52,21 @@ def test_scenarios_page_shows_maps_difference_relief_and_comparison():
     relief = frame_with(at, "feasible_points_with_stall_risk_pct")
     assert list(relief["scenario"]) == ["baseline", "faster final ratio"], "B defaults to an example, not A again"
     answer = frame_with(at, "compared_with_reference")
-    assert list(answer["travel_speed_m_per_s"]) == [0.2, 0.3, 0.4, 0.5, 0.6]
-    assert set(answer["compared_with_reference"]) == {"reference"}
+    # the comparison defaults to the scenario list and the pair mapped: baseline against scenario B
+    assert list(answer["travel_speed_m_per_s"]) == [v for v in (0.2, 0.3, 0.4, 0.5, 0.6) for _ in range(2)]
+    assert list(answer["scenario"]) == ["baseline", "faster final ratio"] * 5
+    words = answer.set_index(["scenario", "travel_speed_m_per_s"])["compared_with_reference"]
+    assert set(words["baseline"]) == {"reference"}
+    assert all(re.fullmatch(r"uses \d+\.\d % (more|less)|uses as much", w) for w in words["faster final ratio"])
     assert not [d for d in at.dataframe if "saving_pct" in d.value.columns], "the full table waits behind a toggle"
     at.toggle(key="compare_full_table").set_value(True).run()
     table = frame_with(at, "saving_pct")
-    assert set(table["scenario"]) == {"baseline"} and table["travel_speed_m_per_s"].min() == pytest.approx(0.2)
+    assert set(table["scenario"]) == {"baseline", "faster final ratio"}
+    assert table["travel_speed_m_per_s"].min() == pytest.approx(0.2)
+    # the saving's sign matches the words: more fuel is a negative saving
+    b = table[table["scenario"] == "faster final ratio"].set_index("travel_speed_m_per_s")
+    a = table[table["scenario"] == "baseline"].set_index("travel_speed_m_per_s")
+    assert ((b["fuel_l_per_ha"] > a["fuel_l_per_ha"]) == (b["saving_pct"] < 0)).all()
     assert {"fuel_l_per_ha", "co2_kg_per_ha", "load_reserve_kw", "stall_risk"} <= set(table.columns)
 
 
@@ -72,7 +82,9 @@ def test_adding_a_scenario_changes_the_comparison_table():
     assert scenario_list(at)[1].pump_flow_scale == 0.8
     assert scenario_list(at)[1].pump_pressure_bar is None, "left at the calibrated value: follows the calibration"
     after = frame_with(at, "saving_pct")
-    assert len(after) == 2 * len(before)
+    # before: baseline against the example mapped as B; after: the new scenario is B and is compared instead
+    assert set(before["scenario"]) == {"baseline", "faster final ratio"}
+    assert set(after["scenario"]) == {"baseline", "smaller pump"} and len(after) == len(before)
     smaller = after[after["scenario"] == "smaller pump"]
     assert (smaller.loc[smaller["feasible"], "saving_pct"] > 0).all(), "less pump flow saves fuel"
     assert any("smaller pump" in s.value for s in at.success)
