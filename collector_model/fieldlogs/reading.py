@@ -46,6 +46,7 @@ import pyarrow.csv as pacsv
 
 from collector_model.budget import MAX_SAMPLING_RATE_HZ
 from collector_model.errors import InputError
+from collector_model.fieldlogs.arrow_columns import text_encoding, to_categorical, to_numpy
 from collector_model.fieldlogs.channels import LOG_CHANNELS, REQUIRED_CHANNELS, result_availability
 from collector_model.fieldlogs.settings import LogSettings
 from collector_model.inputs.columns import match_headers, normalise_header
@@ -122,16 +123,6 @@ class FieldLog:
 
 #: Below this sampling rate [Hz] a log's time is probably not in the unit its header says (ms read as s).
 MIN_LOGGER_RATE_HZ = 1.0
-
-
-def _text_encoding(head):
-    """Encoding of a log's text cells: UTF-8 when the first lines are (as :func:`decode_text` reads them), else
-    Windows-1252."""
-    try:
-        head.decode("utf-8")
-    except UnicodeDecodeError:
-        return "cp1252"
-    return "utf-8"
 
 
 def _header(data, name):
@@ -363,45 +354,6 @@ def _raise_parse_error(exc, chunk, row0, header, names, selected, delimiter, dec
                      expected="a CSV table with one header row") from None
 
 
-def _to_numpy(chunks):
-    """Float array of a column read piece by piece; (values, was_datetime)."""
-    arrays = [a for chunk in chunks for a in chunk.chunks]
-    is_time = bool(arrays) and pa.types.is_timestamp(arrays[0].type)
-    if is_time:
-        arrays = [a.cast(pa.int64()) for a in arrays]
-    parts = [a.to_numpy(zero_copy_only=False) for a in arrays]
-    values = np.concatenate(parts).astype(float, copy=False) if parts else np.zeros(0)
-    return (values * 1e-9 if is_time else values), is_time
-
-
-def _decode_cell(b, encoding, piece, entry, offset, name, column):
-    """A text cell's bytes in the file's encoding; bytes of another encoding are refused naming their row."""
-    try:
-        return b.decode(encoding).strip()
-    except UnicodeDecodeError as exc:
-        first = int(np.argmax(piece.indices.fill_null(-1).to_numpy(zero_copy_only=False) == entry))
-        raise InputError(f"the file mixes text encodings: its first lines are UTF-8 but byte {exc.start} of this cell "
-                         f"(0x{b[exc.start]:02x}) is not", file=name, column=column, row=offset + first + 1,
-                         expected="the whole file saved in one encoding (UTF-8)") from None
-
-
-def _to_categorical(chunks, encoding, name, column):
-    """Codes and labels of a text channel read as dictionary-encoded bytes, decoded in the file's ``encoding``."""
-    codes, lookup, offset = [], {}, 0
-    for chunk in chunks:
-        for piece in (chunk.chunks if isinstance(chunk, pa.ChunkedArray) else [chunk]):
-            values = [_decode_cell(b, encoding, piece, k, offset, name, column) if isinstance(b, bytes) else ""
-                      for k, b in enumerate(piece.dictionary.to_pylist())]
-            offset += len(piece)
-            local = np.array([lookup.setdefault(v, len(lookup)) for v in values] + [lookup.setdefault("", len(lookup))],
-                             dtype=np.int64)
-            idx = piece.indices.fill_null(len(values)).to_numpy(zero_copy_only=False)
-            codes.append(local[idx])
-    all_codes = np.concatenate(codes) if codes else np.zeros(0, dtype=np.int64)
-    cat = pd.Categorical.from_codes(all_codes, categories=list(lookup))
-    return cat.reorder_categories(sorted(cat.categories))  # same order as pd.Categorical of the values
-
-
 def read_log(source, *, name=None, column_map=None, units=None, settings=None, progress=None):
     """Read and check a raw field log (CSV) with the pyarrow CSV engine.
 
@@ -438,7 +390,7 @@ def read_log(source, *, name=None, column_map=None, units=None, settings=None, p
     name = source_name(source, name)
     data = utf8_bytes(source_bytes(source))
     header, delimiter, decimal, start = _header(data, name)
-    encoding = _text_encoding(data[:max(start, data.rfind(b"\n", 0, 65536) + 1)])
+    encoding = text_encoding(data[:max(start, data.rfind(b"\n", 0, 65536) + 1)])
     if not any(header):
         raise InputError("the file has no header row", file=name, row=0, expected="a header row naming the columns")
     mapping, found_units, notes = _match_checked(header, column_map, units, name)
@@ -450,9 +402,9 @@ def read_log(source, *, name=None, column_map=None, units=None, settings=None, p
     out = {}
     for canonical, chunks in columns.items():
         if LOG_CHANNELS[canonical].numeric:
-            out[canonical] = _to_numpy(chunks)
+            out[canonical] = to_numpy(chunks)
         else:
-            out[canonical] = _to_categorical(chunks, encoding, name, header[mapping[canonical]])
+            out[canonical] = to_categorical(chunks, encoding, name, header[mapping[canonical]])
     return _finish_log(out, header, mapping, found_units, notes, name, s)
 
 
