@@ -156,6 +156,9 @@ if band is None:
     st.caption("Set the number of draws and the seed, then run (draws x grid points up to "
                f"{VW.MAX_BAND_VALUES:,}).")
 else:
+    band_mc = T.stored_monte_carlo(wb, band_request)
+    if band_mc is not None and band_mc.left_out:
+        st.info(S.safe(f"Monte Carlo: {band_mc.left_out_text()}."))
     S.show_figure(plots.fuel_band_figure(bundle, band), "fuel_band")
     S.table(VW.band_summary(band), "fuel_band_summary.csv", "band_summary")
     S.csv_button(lambda: VW.fuel_band_table(bundle.full, band, getattr(bundle, "set_engine_speed_rpm", None)),

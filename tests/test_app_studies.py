@@ -209,18 +209,23 @@ def test_monte_carlo_run_produces_bands():
     assert len(frame_with(at, "mape_pct_p95")) == 4
 
 
+def draws_left_out(n_draws, seed):
+    """Draws of the default data's Monte Carlo left out as implausible (some of 200 give eta_v above 1)."""
+    from collector_model.identify import default_calibration, monte_carlo_calibration
+    from collector_model.inputs import default_datasets
+
+    n_out = sum(monte_carlo_calibration(default_datasets(), default_calibration(), n_draws, seed).left_out.values())
+    assert n_out > 0
+    return n_out
+
+
 def test_monte_carlo_says_which_draws_it_left_out():
     at = open_page(new_app(), "validation")
     at.number_input(key="validation_mc_draws").set_value(200)
     at.number_input(key="validation_mc_seed").set_value(0)
     [run] = [b for b in at.button if b.label == "Run Monte Carlo"]
     run.click().run()
-    # some of the 200 draws of seed 0 identify a pump volumetric efficiency above 1
-    from collector_model.identify import default_calibration, monte_carlo_calibration
-    from collector_model.inputs import default_datasets
-
-    n_out = sum(monte_carlo_calibration(default_datasets(), default_calibration(), 200, 0).left_out.values())
-    assert n_out > 0
+    n_out = draws_left_out(200, 0)
     [note] = [i.value for i in at.info if "left out" in i.value]
     assert note.startswith(f"Monte Carlo: of 200 draws, {n_out} identify a calibration no real collector can have")
     assert f"{200 - n_out} draws" in str(at.get("plotly_chart")[-1].proto)
@@ -254,6 +259,19 @@ def test_maps_monte_carlo_fuel_band():
     summary = frame_with(at, "median")
     assert (summary["median"] > 0).all()
     assert "band of the fuel rate" in str(at.get("plotly_chart")[-1].proto)
+
+
+def test_maps_fuel_band_says_which_draws_it_left_out():
+    n_out = draws_left_out(200, 0)
+    at = open_page(new_app(), "maps")
+    at.select_slider(key="map_resolution").set_value(21)
+    next(b for b in at.button if b.label == "Apply ranges").click().run()
+    at.number_input(key="map_mc_draws").set_value(200)
+    at.number_input(key="map_mc_seed").set_value(0)
+    next(b for b in at.button if b.label == "Run Monte Carlo band").click().run()
+    assert not at.exception and not at.error, texts(at.error)
+    [note] = [i.value for i in at.info if "left out" in i.value]
+    assert note.startswith(f"Monte Carlo: of 200 draws, {n_out} identify a calibration no real collector can have")
 
 
 def test_duty_cycle_uses_a_session_scenario():
