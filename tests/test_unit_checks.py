@@ -50,6 +50,15 @@ def test_a_wrong_unit_is_named(defaults, column, factor, header, guess):
     assert found[0]["message"].startswith(f"{column} looks like {guess}")
 
 
+def test_a_check_between_two_tables_names_both_files(defaults):
+    # hydraulic tests with 10 x the power: the field points look like MPa read as bar, but either table may be wrong
+    h = defaults.hydraulic.assign(hydraulic_power_kw=defaults.hydraulic["hydraulic_power_kw"] * 10)
+    [found] = unit_warnings(defaults.with_table("hydraulic", h, "hyd.csv"))
+    assert found["column"] == "pump_pressure_bar"
+    assert found["message"].endswith("(field table: default: data/field_tests.csv; hydraulic tests: hyd.csv; either "
+                                     "may be the one in error)")
+
+
 def test_implied_efficiency_above_one_is_flagged(defaults):
     f = canonical_rows()
     data = f.assign(engine_power_kw=f["engine_power_kw"] / 2).to_csv(index=False).encode()

@@ -169,12 +169,21 @@ def unit_warnings(datasets):
     list of dict
         ``{"column": canonical column, "message": text}``, one per tripped check (empty when all pass).
     """
-    field = datasets.field
+    field, src = datasets.field, datasets.sources
     flow = _flow_check(field, datasets.machine)
     checks = [flow,
               # a wrong flow already explains a wrong hydraulic power
-              None if flow else _hydraulic_power_check(field, datasets.hydraulic),
-              _fuel_check(field, datasets.no_load),
+              None if flow else _compared(_hydraulic_power_check(field, datasets.hydraulic), src, "hydraulic"),
+              _compared(_fuel_check(field, datasets.no_load), src, "no_load"),
               _travel_speed_check(field, datasets.machine),
               *_efficiency_checks(field)]
     return [c for c in checks if c]
+
+
+def _compared(warning, sources, other):
+    """A check of the field table against another table names both files: either may be the one in error."""
+    if warning is None:
+        return None
+    names = {"hydraulic": "hydraulic tests", "no_load": "no-load samples"}
+    return {**warning, "message": f"{warning['message']} (field table: {sources.get('field', 'field')}; "
+                                  f"{names[other]}: {sources.get(other, other)}; either may be the one in error)"}
