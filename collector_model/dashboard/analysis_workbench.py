@@ -79,6 +79,16 @@ class MapRequest:
         return replace(self, engine_speed_range_rpm=self.engine_speed_range_rpm or search,
                        optimal_speed_range_rpm=self.optimal_speed_range_rpm or search)
 
+    def axes(self):
+        """The grid's engine speeds (or lever settings) [rpm] and second-axis values (of a resolved request)."""
+        return (np.linspace(*self.engine_speed_range_rpm, int(self.resolution)),
+                np.linspace(*self.second_range, int(self.resolution)))
+
+    def scenarios(self):
+        """The full-system scenario at the request's pressure and torque, and the same driving only."""
+        base = Scenario(pump_pressure_bar=self.pump_pressure_bar, sprocket_torque_nm=self.sprocket_torque_nm)
+        return base, replace(base, name="driving only", driving_only=True)
+
 
 @dataclass(frozen=True)
 class MapBundle:
@@ -129,10 +139,8 @@ def compute_maps(cal, request, envelope=None):
     ``envelope``: :func:`field_envelope` tuples; the grid points and optima outside it are then marked.
     """
     request = request.resolved(cal)
-    n = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
-    second = np.linspace(*request.second_range, int(request.resolution))
-    base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
-    drive = replace(base, name="driving only", driving_only=True)
+    n, second = request.axes()
+    base, drive = request.scenarios()
     if request.axis == "displacement":
         full = analysis.simulate_map(n, second / 100.0, cal, base)
         driving = analysis.simulate_map(n, second / 100.0, cal, drive)

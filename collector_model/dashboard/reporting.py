@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import datetime as dt
 import hashlib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import PurePath
 
 import numpy as np
@@ -12,7 +12,6 @@ import pandas as pd
 
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
-from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
 from collector_model.studies.comparison import saving_text
 
@@ -143,9 +142,8 @@ def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
     pressure, torque and engine speeds searched); with a governor ``droop`` the speeds searched are
     lever settings (:func:`~collector_model.studies.analysis.fuel_optimal_set_speed`).
     """
-    base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
     parts = []
-    for system, sc in (("full system", base), ("driving only", replace(base, name="driving only", driving_only=True))):
+    for system, sc in zip(("full system", "driving only"), request.scenarios(), strict=True):
         if droop is None:
             opt = analysis.fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, request.optimal_speed_range_rpm)
         else:

@@ -6,7 +6,7 @@ governor's lever setting and the Monte Carlo fuel band on maps. Nothing here kee
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -199,10 +199,8 @@ class SetSpeedMapBundle(MapBundle):
 def compute_set_speed_maps(calibration, request, droop):
     """Both maps of a :class:`MapRequest` with its engine speeds read as lever settings (governor droop)."""
     request = request.resolved(calibration)
-    s = np.linspace(*request.engine_speed_range_rpm, int(request.resolution))
-    second = np.linspace(*request.second_range, int(request.resolution))
-    base = Scenario(pump_pressure_bar=request.pump_pressure_bar, sprocket_torque_nm=request.sprocket_torque_nm)
-    drive = replace(base, name="driving only", driving_only=True)
+    s, second = request.axes()
+    base, drive = request.scenarios()
     if request.axis == "displacement":
         sim = lambda sc: governor.simulate_at_set_speed(s[:, None], second[None, :] / 100.0, calibration, droop, sc)  # noqa: E731
     else:
