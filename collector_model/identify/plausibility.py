@@ -95,8 +95,6 @@ def check_calibration(cal, name=None):
     scenario = parameters(Scenario)
     for key in ("hydraulic_efficiency", "pump_pressure_bar", "sprocket_torque_nm"):
         check_bounded(getattr(cal, key), scenario[key], key, name)
-    check_positive(cal.pump_pressure_bar, "pump_pressure_bar", name, "bar")
-    check_positive(cal.sprocket_torque_nm, "sprocket_torque_nm", name, "N m")
     check_between([cal.hydraulic_efficiency_std], 0, 1, "hydraulic_efficiency_std", name, "-", low_inclusive=True)
     check_between([cal.lower_heating_value_mj_per_kg], *LOWER_HEATING_VALUE_RANGE_MJ_PER_KG,
              "lower_heating_value_mj_per_kg", name, "MJ/kg")

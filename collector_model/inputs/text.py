@@ -4,12 +4,14 @@ delimiter sniffing, null cells."""
 from __future__ import annotations
 
 import csv
+import io
 import re
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from collector_model.budget import check_parse_size
 from collector_model.errors import InputError
 
 #: Cells read as missing by every CSV reader (a missing number is then an error naming its row).
@@ -59,11 +61,7 @@ def parquet_as_csv(data, name):
     name : str
         File name used in messages.
     """
-    import io
-
-    import pyarrow.parquet as pq
-
-    from collector_model.budget import check_parse_size
+    import pyarrow.parquet as pq  # only when a Parquet file comes: CSV readers need not load pyarrow
 
     try:
         table_file = pq.ParquetFile(io.BytesIO(data))
