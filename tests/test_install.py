@@ -1,6 +1,7 @@
 """The package installs from the checkout with its data and declares what requirements*.txt install."""
 
 import json
+import site
 import subprocess
 import sys
 import tomllib
@@ -32,12 +33,27 @@ def test_requirements_files_match_pyproject():
     assert _names(_requirements_file("requirements-dev.txt")) == dev
 
 
+def _see_running_site_packages(python):
+    """Make the venv at ``python`` see the packages of the interpreter running the tests.
+
+    ``--system-site-packages`` reaches the base interpreter's packages only; when the tests themselves run
+    in a virtual environment (as the README's commands usually are), its packages would be missing. A
+    ``.pth`` file appends the running interpreter's site directories after the venv's own, where the
+    wheel is installed.
+    """
+    own = subprocess.run([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                         check=True, capture_output=True, text=True).stdout.strip()
+    running = [*site.getsitepackages(), site.getusersitepackages()]
+    Path(own, "running_interpreter.pth").write_text("\n".join(running) + "\n", encoding="utf-8")
+
+
 @pytest.mark.slow
 def test_installed_wheel_validates_like_the_checkout(tmp_path):
     venv = tmp_path / "venv"
     # No network: the venv sees the installed dependencies and build backend, and pip builds without isolation.
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", "--system-site-packages", str(venv)], check=True)
     python = venv / "bin" / "python"
+    _see_running_site_packages(python)
     subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation",
                     "--disable-pip-version-check", "--no-index", str(ROOT)], check=True, cwd=tmp_path)
     run = lambda *args, cwd: subprocess.run([*args], check=True, cwd=cwd, capture_output=True, text=True).stdout  # noqa: E731
