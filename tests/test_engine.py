@@ -176,9 +176,9 @@ def test_full_load_power_hand_computed(curve):
 
 def test_load_factor_hand_computed(curve):
     p_full = 2 * math.pi * 93.3 * 2600 / 60000
-    assert engine.load_factor(2600.0, p_full / 2, curve) == pytest.approx(0.5)
-    assert engine.load_factor(2600.0, p_full * 1.1, curve) == pytest.approx(1.1)
-    assert np.isnan(engine.load_factor(3000.0, 10.0, curve))
+    assert engine.load_factor(p_full / 2, engine.full_load_power(2600.0, curve)) == pytest.approx(0.5)
+    assert engine.load_factor(p_full * 1.1, engine.full_load_power(2600.0, curve)) == pytest.approx(1.1)
+    assert np.isnan(engine.load_factor(10.0, engine.full_load_power(3000.0, curve)))
 
 
 def test_willans_slope_from_full_load_hand_computed(curve):

@@ -14,6 +14,7 @@ from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSI
 from collector_model.errors import InputError
 from collector_model.fieldlogs.reading import FieldLog
 from collector_model.fieldlogs.settings import LogSettings
+from collector_model.inputs.spec import study_machine
 from collector_model.inputs.units import check_fuel_density
 from collector_model.model import driving
 
@@ -263,7 +264,7 @@ class FilteredLog:
 
 
 def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L,
-               sprocket_pitch_diameter_mm=191.0):
+               sprocket_pitch_diameter_mm=None):
     """Smooth speeds, despike fuel supply, form net fuel and the summed/averaged drive channels.
 
     Parameters
@@ -274,8 +275,9 @@ def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY
         Filter windows (seconds) and Hampel threshold.
     fuel_density_kg_per_l : float, default :data:`collector_model.defaults.FUEL_DENSITY_KG_PER_L`
         Fuel density [kg/L].
-    sprocket_pitch_diameter_mm : float, default 191
-        Converts between sprocket speed and travel speed when one of them is missing [mm].
+    sprocket_pitch_diameter_mm : float, optional
+        Converts between sprocket speed and travel speed when one of them is missing [mm]; the study
+        machine's when not given.
 
     Returns
     -------
@@ -283,6 +285,8 @@ def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY
     """
     s = settings or LogSettings()
     check_fuel_density(fuel_density_kg_per_l, log.name)
+    if sprocket_pitch_diameter_mm is None:
+        sprocket_pitch_diameter_mm = study_machine().sprocket_pitch_diameter_mm
     d, rate, notes = log.data, log.sampling_rate_hz, []
     n = len(d)
     w_speed = window_samples(s.speed_smoothing_s, rate)
@@ -300,7 +304,8 @@ def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY
     if "travel_speed_m_per_s" in d:
         out["travel_speed_m_per_s"] = moving_average(d["travel_speed_m_per_s"].to_numpy(), w_travel)
     elif sides:
-        out["travel_speed_m_per_s"] = out["sprocket_speed_rpm"] * np.pi * sprocket_pitch_diameter_mm / 1000.0 / 60.0
+        out["travel_speed_m_per_s"] = driving.travel_speed_from_sprocket_speed(out["sprocket_speed_rpm"],
+                                                                               sprocket_pitch_diameter_mm)
         notes.append("no travel speed channel: travel speed derived from sprocket speed (track slip ignored)")
     if "sprocket_speed_rpm" not in out and "travel_speed_m_per_s" in out:
         out["sprocket_speed_rpm"] = driving.sprocket_speed_from_travel_speed(out["travel_speed_m_per_s"],
@@ -320,7 +325,8 @@ def filter_log(log, settings=None, *, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY
         out["fuel_return_l_per_min"] = d["fuel_return_l_per_min"].to_numpy()
     if "fuel_supply_l_per_min" in out and "fuel_return_l_per_min" in out:
         out["fuel_net_l_per_min"] = out["fuel_supply_l_per_min"] - out["fuel_return_l_per_min"]
-        out["fuel_rate_kg_per_h"] = out["fuel_net_l_per_min"] * 60.0 * fuel_density_kg_per_l
+        out["fuel_rate_kg_per_h"] = fuel_mass_rate(out["fuel_supply_l_per_min"], out["fuel_return_l_per_min"],
+                                                   fuel_density_kg_per_l)
     unusable = np.zeros(n, dtype=bool)
     if log.gaps.size:
         guard = max(max(w_speed, w_travel, w_hampel) // 2, 1)  # at least the two samples either side of the gap

@@ -79,6 +79,19 @@ def sprocket_speed_from_travel_speed(travel_speed_m_per_s, sprocket_pitch_diamet
     return 60.0 * np.asarray(travel_speed_m_per_s, dtype=float) / (np.pi * sprocket_pitch_diameter_mm / 1000.0)
 
 
+def travel_speed_from_sprocket_speed(sprocket_speed_rpm, sprocket_pitch_diameter_mm):
+    """Travel speed ``pi D N_d / 60`` [m/s] of a track on a sprocket of pitch diameter D [mm], slip ignored.
+
+    Parameters
+    ----------
+    sprocket_speed_rpm : array_like
+        Sprocket speed [rpm].
+    sprocket_pitch_diameter_mm : array_like
+        Sprocket pitch diameter [mm].
+    """
+    return np.asarray(sprocket_speed_rpm, dtype=float) * np.pi * np.asarray(sprocket_pitch_diameter_mm) / 1000.0 / 60.0
+
+
 def sprocket_torque(friction_coefficient, vehicle_mass_kg, wheel_radius_mm, gravity_m_per_s2=STANDARD_GRAVITY_M_PER_S2):
     """Total sprocket torque from Coulomb friction, ``mu m g r`` [N m] (article section 2.7).
 

@@ -319,15 +319,23 @@ def engine_power_from_fuel(engine_speed_rpm, fuel_rate_kg_per_h, line):
     return (np.asarray(fuel_rate_kg_per_h, dtype=float) - q_a) / willans_slope(engine_speed_rpm, line)
 
 
-def load_factor(engine_speed_rpm, engine_power_kw, curve, extrapolate=False):
+def load_factor(engine_power_kw, full_load_power_kw):
     """Engine load factor ``P_e / P_full(N)`` [-]; above 1 the operating point is infeasible.
+
+    Parameters
+    ----------
+    engine_power_kw : array_like
+        Net engine power [kW].
+    full_load_power_kw : array_like
+        Full-load power at the same engine speed [kW] (:func:`full_load_power`; NaN outside the curve's
+        speed range, which the load factor keeps).
 
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
        Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.2.1. See docs/model.md.
     """
-    return np.asarray(engine_power_kw, dtype=float) / full_load_power(engine_speed_rpm, curve, extrapolate)
+    return np.asarray(engine_power_kw, dtype=float) / full_load_power_kw
 
 
 def indicated_efficiency(willans_slope_kg_per_kwh, lower_heating_value_mj_per_kg=DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG):

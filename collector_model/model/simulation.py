@@ -242,7 +242,7 @@ class SimulationResult:
 
     @cached_property
     def load_factor(self):
-        return self.engine_power_kw / self.full_load_power_kw
+        return engine.load_factor(self.engine_power_kw, self.full_load_power_kw)
 
     @cached_property
     def load_reserve_kw(self):
@@ -341,10 +341,7 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
 
     # article Eq. 4, read as P_e = P_h / eta_h + P_d / eta_d (docs/model.md)
     p_e = _add_in_place(p_d_full * x_per_eta, p_h_in)
-    # Willans line, fuel = Q_a(N) + B(N) P_e (engine.fuel_rate), with P_e's two terms distributed so that the
-    # grid is written once and not read back: on a large map that pass is most of the cost.
-    b = engine.willans_slope(n, cal.willans)
-    fuel = _add_in_place((b * p_d_full) * x_per_eta, engine.no_load_fuel_rate(n, cal.willans.no_load) + b * p_h_in)
+    fuel = engine.fuel_rate(n, p_e, cal.willans)
     p_full = engine.full_load_power(n, cal.full_load)
 
     shape = np.broadcast_shapes(n.shape, x.shape, np.shape(p_e), np.shape(fuel), np.shape(p_full))

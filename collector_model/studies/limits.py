@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.model import engine
 
 #: Default largest load factor of the design optimiser [-]: a reserve for slopes, crop surges and relief events.
 DEFAULT_MAX_LOAD_FACTOR = 0.85
@@ -46,7 +47,7 @@ class OperatingLimits:
 
 def peak_load_factor(sim):
     """Engine power over full-load power [-] at the higher of working and relief pressure."""
-    return np.maximum(sim.engine_power_kw, sim.relief_engine_power_kw) / sim.full_load_power_kw
+    return engine.load_factor(np.maximum(sim.engine_power_kw, sim.relief_engine_power_kw), sim.full_load_power_kw)
 
 
 def limit_violations(sim, limits):
