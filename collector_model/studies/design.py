@@ -31,7 +31,8 @@ from scipy.stats import qmc
 
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, scenario_to_toml
-from collector_model.model.fieldwork import field_capacity
+from collector_model.model.driving import max_travel_speed
+from collector_model.model.fieldwork import field_capacity, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies.analysis import check_engine_speed_range
 from collector_model.studies.limits import CONSTRAINTS, OperatingLimits, limit_violations, peak_load_factor
@@ -256,7 +257,8 @@ class DesignProblem:
         w = self.profile.time_share
         capacity = field_capacity(self.profile.travel_speed_m_per_s, scenario.working_width_m, scenario.field_efficiency)
         fuel_l_per_h = float(np.sum(w * fuel_kg_per_h)) / scenario.fuel_density_kg_per_l
-        return fuel_l_per_h, fuel_l_per_h / float(np.sum(w * capacity)), capacity
+        per_ha = float(fuel_per_hectare(np.sum(w * fuel_kg_per_h), np.sum(w * capacity), scenario.fuel_density_kg_per_l))
+        return fuel_l_per_h, per_ha, capacity
 
     def objective(self, values):
         """Fuel per hectare over the profile [L/ha]; an infeasible design ranks after every feasible one."""
@@ -288,7 +290,7 @@ class DesignProblem:
             "pump_flow_l_per_min": pick(sim.pump_flow_l_per_min), "engine_power_kw": pick(sim.engine_power_kw),
             "fuel_rate_kg_per_h": fuel, "load_factor": pick(sim.load_factor), "peak_load_factor": pick(peak_load_factor(sim)),
             "field_capacity_ha_per_h": capacity,
-            "fuel_l_per_ha": fuel / (scenario.fuel_density_kg_per_l * capacity),
+            "fuel_l_per_ha": fuel_per_hectare(fuel, capacity, scenario.fuel_density_kg_per_l),
             "feasible": ok, "failing_constraint": a["failing"], "limited_by": limited_by})
         failing = {name: self.profile.travel_speed_m_per_s[a["failing"] == name].tolist()
                    for name in CONSTRAINTS if (a["failing"] == name).any()}
@@ -305,7 +307,7 @@ class DesignProblem:
         top = float(self.profile.travel_speed_m_per_s.max())
         sc = evaluation.scenario
         v_max = scenario_value(sc, "max_travel_speed_m_per_s", self.calibration)
-        reach = v_max * self.engine_speed_range_rpm[1] / self.calibration.reference_engine_speed_rpm
+        reach = max_travel_speed(self.engine_speed_range_rpm[1], v_max, self.calibration.reference_engine_speed_rpm)
         if top >= reach * (1 - BINDING_TOLERANCE):
             binding.append("reachable")
         qmin = self.limits.min_flow_l_per_min
