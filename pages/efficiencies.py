@@ -5,7 +5,7 @@ import streamlit as st
 from collector_model import plots
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
-from collector_model.identify.calibration import OVERRIDABLE
+from collector_model.identify import OVERRIDABLE
 from pages import _shared as S
 from pages import _studies as T
 

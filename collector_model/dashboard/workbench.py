@@ -155,7 +155,7 @@ def initial_workbench():
 
 
 def parameter_value(calibration, name):
-    """Current value of an overridable parameter (see :data:`~collector_model.identify.calibration.OVERRIDABLE`)."""
+    """Current value of an overridable parameter (see :data:`~collector_model.identify.plausibility.OVERRIDABLE`)."""
     if name == "hst_correction_factor":
         return float(calibration.hst.correction_factor)
     if name.startswith("no_load_"):

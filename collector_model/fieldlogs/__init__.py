@@ -15,6 +15,19 @@ Modules: :mod:`.channels` (channel definitions, synonyms, units, result availabi
 merging) and :mod:`.synthetic` (SYNTHETIC logs and the shipped examples).
 """
 
+from collector_model.fieldlogs.archive import (
+    STATUS_COLUMNS,
+    ArchiveJob,
+    ArchivePlan,
+    ArchiveSummary,
+    PathTemplate,
+    discover_logs,
+    plan_archive,
+    run_archive,
+    summarize_archive,
+    summarize_archive_file,
+)
+from collector_model.fieldlogs.cache import ArchiveCache, file_digest
 from collector_model.fieldlogs.channels import (
     FIELD_REQUIRED,
     LOG_CHANNELS,
@@ -22,6 +35,7 @@ from collector_model.fieldlogs.channels import (
     SUMMARY_COLUMNS,
     result_availability,
 )
+from collector_model.fieldlogs.cluster import archive_client
 from collector_model.fieldlogs.filters import (
     FilteredLog,
     decimation_indices,
@@ -33,6 +47,7 @@ from collector_model.fieldlogs.filters import (
     rolling_median,
     window_samples,
 )
+from collector_model.fieldlogs.formats import LOG_FORMATS, log_format, memory_needed_bytes, read_log_table
 from collector_model.fieldlogs.reading import FieldLog, match_log_columns, read_log, read_log_header
 from collector_model.fieldlogs.settings import LogSettings
 from collector_model.fieldlogs.summary import (
@@ -63,25 +78,7 @@ __all__ = [
     "summary_from_windows", "synthetic_conditions", "synthetic_log", "window_samples", "write_example_logs",
     "write_log_csv",
 ]
-
-# isort: split
 # Other log formats, and archives of logs summarised in parallel on dask.
-from collector_model.fieldlogs.archive import (  # noqa: E402 - after the names they import
-    STATUS_COLUMNS,
-    ArchiveJob,
-    ArchivePlan,
-    ArchiveSummary,
-    PathTemplate,
-    discover_logs,
-    plan_archive,
-    run_archive,
-    summarize_archive,
-    summarize_archive_file,
-)
-from collector_model.fieldlogs.cache import ArchiveCache, file_digest  # noqa: E402
-from collector_model.fieldlogs.cluster import archive_client  # noqa: E402
-from collector_model.fieldlogs.formats import LOG_FORMATS, log_format, memory_needed_bytes, read_log_table  # noqa: E402
-
 __all__ += [
     "LOG_FORMATS", "STATUS_COLUMNS", "ArchiveCache", "ArchiveJob", "ArchivePlan", "ArchiveSummary", "PathTemplate",
     "archive_client", "discover_logs", "file_digest", "log_format", "memory_needed_bytes", "plan_archive",

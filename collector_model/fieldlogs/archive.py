@@ -34,8 +34,8 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import InputError
-from collector_model.fieldlogs import SUMMARY_COLUMNS, LogSettings, read_log, read_log_header, summarize_log
 from collector_model.fieldlogs.cache import CACHE_VERSION, ArchiveCache, cache_entry, file_digest
+from collector_model.fieldlogs.channels import SUMMARY_COLUMNS
 from collector_model.fieldlogs.cluster import archive_client
 from collector_model.fieldlogs.formats import (
     LOG_FORMATS,
@@ -44,6 +44,9 @@ from collector_model.fieldlogs.formats import (
     read_csv_text_column,
     read_log_table,
 )
+from collector_model.fieldlogs.reading import read_log, read_log_header
+from collector_model.fieldlogs.settings import LogSettings
+from collector_model.fieldlogs.summary import summarize_log
 from collector_model.inputs.columns import normalise_header
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 

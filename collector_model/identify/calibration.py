@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import ImplausibleCalibrationError, InputError, is_finite_number
-from collector_model.identify.plausibility import check_calibration
+from collector_model.identify.plausibility import OVERRIDABLE, check_calibration
 from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, identify, measured_columns
 from collector_model.inputs.datasets import Datasets, default_datasets
 from collector_model.inputs.documents import parse_json
@@ -186,13 +186,6 @@ class Calibration(UndefinedEqual):
             if not coeffs or not all(is_finite_number(c) for c in coeffs):
                 raise InputError(f"'{key}' must be a list of finite numbers", file=name, column=key)
         return check_calibration(cls(**values), name)
-
-
-#: Parameters a user may set by hand (top-level numbers, plus the HST correction factor).
-OVERRIDABLE = (
-    "hydraulic_efficiency", "hst_correction_factor", "pump_volumetric_efficiency", "pump_pressure_bar",
-    "sprocket_torque_nm", "max_travel_speed_m_per_s", "no_load_intercept_kg_per_h", "no_load_slope_kg_per_h_per_krpm",
-)
 
 
 def with_overrides(calibration, **values):

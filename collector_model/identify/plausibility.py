@@ -77,6 +77,14 @@ def implausible_draws(batched, n_draws):
     return reason
 
 
+#: Parameters a user may set by hand (top-level numbers, plus the HST correction factor); a calibration
+#: marks no others as overridden.
+OVERRIDABLE = (
+    "hydraulic_efficiency", "hst_correction_factor", "pump_volumetric_efficiency", "pump_pressure_bar",
+    "sprocket_torque_nm", "max_travel_speed_m_per_s", "no_load_intercept_kg_per_h", "no_load_slope_kg_per_h_per_krpm",
+)
+
+
 def check_calibration(cal, name=None):
     """Refuse a calibration no real collector can have; returns ``cal`` unchanged when plausible.
 
@@ -86,8 +94,6 @@ def check_calibration(cal, name=None):
     name : str, optional
         File the calibration came from (named in the error).
     """
-    from collector_model.identify.calibration import OVERRIDABLE  # the module that calls this check
-
     machine = parameters(MachineSpec)
     for key in ("pump_displacement_cc_per_rev", "pump_speed_ratio", "max_travel_speed_m_per_s",
                 "reference_engine_speed_rpm", "sprocket_pitch_diameter_mm"):
