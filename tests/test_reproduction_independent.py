@@ -170,6 +170,38 @@ def test_monte_carlo_spread_is_the_analytic_one_of_a_uniform_error(ds, report, t
     assert np.max(np.abs(draws.parameters[parameter] / getattr(report.calibration, parameter) - 1)) <= a
 
 
+@pytest.mark.parametrize("sensor", ["pressure_pct", "hydraulic_flow_pct"])
+def test_monte_carlo_hydraulic_power_carries_both_hydraulic_sensors(ds, report, tables, sensor):
+    # eta_h = mean(P_h / P_e) over the hydraulic tests, and P_h = p Q / 600 moves with the pressure sensor and
+    # with the flowmeter alike: one of them alone gives the analytic spread of a uniform error on P_h
+    a = 0.02
+    h = tables[1]
+    sensors = SensorAccuracy(**{**dict.fromkeys(("fuel_pct", "hydraulic_flow_pct", "pressure_pct", "torque_pct"), 0.0),
+                                sensor: 100 * a})
+    draws = monte_carlo_calibration(ds, report.calibration, 20_000, seed=2, sensors=sensors, bootstrap=False)
+    weighted = h["hydraulic_power_kw"] / h["engine_power_kw"] / h["hydraulic_power_kw"].size
+    analytic = a / math.sqrt(3) * math.sqrt(np.sum(weighted**2))
+    assert draws.parameters["hydraulic_efficiency"].std() == pytest.approx(analytic, rel=0.03)
+
+
+def test_monte_carlo_bootstrap_draws_every_condition(ds, report):
+    # No sensor error: each draw's sprocket torque is the mean of a resample of the field conditions. With every
+    # condition at one torque but the last, a draw exceeds that torque exactly when it contains the last
+    # condition; a resample of n from n misses a given condition with probability (1 - 1/n)^n.
+    f = ds.field.copy()
+    base = float(f["sprocket_torque_nm"].mean())
+    f["sprocket_torque_nm"] = base
+    f.loc[f.index[-1], "sprocket_torque_nm"] = 1.2 * base
+    outlier = ds.with_table("field", f, "field with an outlier last")
+    cal = calibrate(outlier).calibration
+    quiet = SensorAccuracy(**dict.fromkeys(("fuel_pct", "hydraulic_flow_pct", "pressure_pct", "torque_pct"), 0.0))
+    draws = monte_carlo_calibration(outlier, cal, 4000, seed=3, sensors=quiet, bootstrap=True)
+    contains = draws.parameters["sprocket_torque_nm"] > base * (1 + 1e-9)
+    n = len(f)
+    assert contains.mean() == pytest.approx(1 - (1 - 1 / n) ** n, abs=0.03)
+    assert cal.sprocket_torque_nm == pytest.approx(base * (1 + 0.2 / n), rel=1e-12)
+
+
 def test_readme_governor_droop_figures(tables):
     _f, h, _ref, _spec = tables
     s, n, p = h["initial_engine_speed_rpm"], h["engine_speed_rpm"], h["engine_power_kw"]
