@@ -262,3 +262,16 @@ def test_cli_errors_exit_2_with_one_line(capsys, tmp_path, argv, words):
     out, err = capsys.readouterr()
     assert rc == 2 and words in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "never.toml").exists()
+
+
+def test_reachable_binds_at_the_top_of_the_speeds_searched(cal, profile):
+    # The top profile speed is reachable at full displacement exactly at the highest engine speed searched
+    # (2300 rpm here, not the machine's reference speed): V_max 2300 / N_ref = top speed.
+    top = float(profile.travel_speed_m_per_s.max())
+    v_max = top * cal.reference_engine_speed_rpm / 2300.0 * (1 + 1e-6)
+    problem = DesignProblem(Scenario(), (parse_vary("driving.max_travel_speed_m_per_s=0.5:1.6"),), profile, cal,
+                            OperatingLimits(0.0, 1.0), engine_speed_range_rpm=(1700.0, 2300.0))
+    evaluation = problem.evaluate(replace(Scenario(), max_travel_speed_m_per_s=v_max))
+    assert "reachable" in problem.binding_constraints(evaluation)
+    roomy = problem.evaluate(replace(Scenario(), max_travel_speed_m_per_s=1.5 * v_max))
+    assert "reachable" not in problem.binding_constraints(roomy)

@@ -39,6 +39,15 @@ Result of the last run (all killed)::
     willans-sign              model/engine.py         killed
     fuel-density-litre        fieldlogs/filters.py    killed
     hampel-mean               fieldlogs/filters.py    killed
+    load-factor-inverted      model/engine.py         killed
+    sprocket-travel-no-pi     model/driving.py        killed
+    fuel-per-ha-no-density    model/fieldwork.py      killed
+    design-reach-at-reference studies/design.py       killed
+    bootstrap-misses-last     identify/uncertainty.py killed
+    hyd-test-flow-error-lost  identify/uncertainty.py killed
+
+The model equations are mutated where the running code computes them (simulate's fuel through
+``engine.fuel_rate``, a log's fuel rate through ``fuel_mass_rate``), so a surviving mutant is a test gap.
 """
 
 from __future__ import annotations
@@ -108,9 +117,24 @@ MUTANTS = (
     Mutant("willans-sign", "model/engine.py",
            "+ willans_slope(engine_speed_rpm, line) * engine_power_kw",
            "- willans_slope(engine_speed_rpm, line) * engine_power_kw",
-           ("tests/test_engine.py",)),
+           ("tests/test_simulation.py",)),
     Mutant("fuel-density-litre", "fieldlogs/filters.py", "return net * 60.0 * fuel_density_kg_per_l", "return net * 60.0",
            ("tests/test_logs.py",)),
+    Mutant("load-factor-inverted", "model/engine.py",
+           "return np.asarray(engine_power_kw, dtype=float) / full_load_power_kw",
+           "return full_load_power_kw / np.asarray(engine_power_kw, dtype=float)", ("tests/test_design_optimiser.py",)),
+    Mutant("sprocket-travel-no-pi", "model/driving.py",
+           "np.asarray(sprocket_speed_rpm, dtype=float) * np.pi * np.asarray(sprocket_pitch_diameter_mm)",
+           "np.asarray(sprocket_speed_rpm, dtype=float) * np.asarray(sprocket_pitch_diameter_mm)", ("tests/test_logs.py",)),
+    Mutant("fuel-per-ha-no-density", "model/fieldwork.py", "/ (fuel_density_kg_per_l * cap)", "/ cap",
+           ("tests/test_design_optimiser.py",)),
+    Mutant("design-reach-at-reference", "studies/design.py", "max_travel_speed(self.engine_speed_range_rpm[1], v_max",
+           "max_travel_speed(self.calibration.reference_engine_speed_rpm, v_max", ("tests/test_design_optimiser.py",)),
+    Mutant("bootstrap-misses-last", "identify/uncertainty.py", "rng.integers(0, nf, (d, nf))",
+           "rng.integers(0, nf - 1, (d, nf))", ("tests/test_reproduction_independent.py",)),
+    Mutant("hyd-test-flow-error-lost", "identify/uncertainty.py",
+           "sensors.pressure_pct) * _uniform(\n        rng, (d, nh), sensors.hydraulic_flow_pct)", "sensors.pressure_pct)",
+           ("tests/test_reproduction_independent.py",)),
     Mutant("hampel-mean", "fieldlogs/filters.py", "out = ndimage.median_filter(x, size=2 * h + 1, mode=\"nearest\")",
            "out = ndimage.uniform_filter1d(x, size=2 * h + 1, mode=\"nearest\")", ("tests/test_logs.py",)),
 )
