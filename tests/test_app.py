@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import io
 import json
 import re
 from dataclasses import replace
@@ -13,6 +14,9 @@ import pandas as pd
 import pytest
 from streamlit.runtime.memory_media_file_storage import MemoryMediaFileStorage
 from streamlit.testing.v1 import AppTest
+
+from collector_model.identify import calibrate, validate
+from collector_model.inputs.datasets import default_datasets, load_field_tests
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data"
@@ -109,6 +113,14 @@ def test_valid_upload_recalibrates_and_changes_validation():
     assert len(wb.datasets.field) == len(subset)
     after = validation_metrics(at)
     assert after.keys() == before.keys()
+    # the page shows the metrics of the subset's own calibration, as the core computes them from the same table
+    subset_ds = default_datasets().with_table("field", load_field_tests(io.StringIO(subset.to_csv(index=False))),
+                                              "fields_ab.csv")
+    expected = validate(calibrate(subset_ds).calibration, subset_ds.field).metrics
+    for label, value in after.items():
+        quantity = label.split(" [")[0].lower().replace(" ", "_")
+        metric = expected[quantity]["r2" if label.endswith("R²") else "mape_pct"]
+        assert value == (f"{metric:.3f}" if label.endswith("R²") else f"{metric:.2f} %"), label
     assert after != before
     assert "Validation on 18 field conditions" in str(at.get("plotly_chart")[0].proto)
 

@@ -22,7 +22,9 @@ PUBLISHED = {  # quantity: (R2, MAPE %)
     "engine_power": (0.961, 2.38),
     "fuel_rate": (0.975, 1.79),
 }
-R2_TOL, MAPE_TOL = 0.03, 1.0
+#: What the model achieves on the study's data, both Willans routes: R2 within 0.004 of the article, MAPE
+#: within 0.5 pp (fuel 1.35 % against 1.79 %, the largest gap; docs/model.md).
+R2_TOL, MAPE_TOL = 0.005, 0.5
 
 
 @pytest.fixture(scope="module")
