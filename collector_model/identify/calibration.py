@@ -240,7 +240,16 @@ class CalibrationReport:
 
 
 def willans_flags(willans, speeds_rpm, lower_heating_value_mj_per_kg=engine.DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG):
-    """Plain-language warnings where the Willans slope is implausible over ``speeds_rpm`` [rpm]."""
+    """Plain-language warnings where the Willans slope is implausible over ``speeds_rpm`` [rpm].
+
+    Parameters
+    ----------
+    willans : WillansLine
+    speeds_rpm : array_like
+        Engine speeds at which the slope is checked [rpm].
+    lower_heating_value_mj_per_kg : float, default 42.7
+        Fuel lower heating value [MJ/kg], for the implied marginal efficiency.
+    """
     b = engine.willans_slope(speeds_rpm, willans)
     bad = engine.implausible_willans_slope(b)
     if not np.any(bad):

@@ -13,7 +13,14 @@ from collector_model.metrics import METRIC_NAMES, fit_metrics
 
 
 def rebuilds_hst_reference(datasets, hst_reference="auto"):
-    """Whether cross-validation rebuilds the HST reference curve per fold (see :func:`cross_validate_by_field`)."""
+    """Whether cross-validation rebuilds the HST reference curve per fold (see :func:`cross_validate_by_field`).
+
+    Parameters
+    ----------
+    datasets : Datasets
+    hst_reference : {"auto", "rebuild", "keep"}
+        ``auto`` rebuilds a reconstructed curve and keeps a measured one.
+    """
     if hst_reference not in ("auto", "rebuild", "keep"):
         raise InputError(f"unknown HST reference handling '{hst_reference}'", expected="auto, rebuild or keep")
     return hst_reference == "rebuild" or (
@@ -26,6 +33,18 @@ def training_datasets(datasets, train, name, hst_reference="auto", **calibrate_k
     The rebuilt curve is :func:`~collector_model.identify.reconstruction.reconstruct_hst_reference` of the
     training conditions' field efficiencies, divided by the published correction factor, as the shipped
     reconstructed file is from all conditions.
+
+    Parameters
+    ----------
+    datasets : Datasets
+    train : pandas.DataFrame
+        The training conditions' field table.
+    name : str
+        Source name of the training table (shown in messages and provenance).
+    hst_reference : {"auto", "rebuild", "keep"}
+        As in :func:`rebuilds_hst_reference`.
+    **calibrate_kwargs
+        Passed to :func:`~collector_model.identify.calibration.calibrate` when the curve is rebuilt.
     """
     ds = datasets.with_table("field", train, name)
     if not rebuilds_hst_reference(datasets, hst_reference):

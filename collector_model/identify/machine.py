@@ -58,6 +58,12 @@ def machine_mismatch(calibration, machine):
     """Text naming the constants in which ``machine`` differs from the calibration's, or None.
 
     None also when the calibration carries no machine (saved by an older version): nothing to compare.
+
+    Parameters
+    ----------
+    calibration : Calibration
+    machine : MachineSpec
+        The data's machine.
     """
     theirs = getattr(calibration, "machine", None)
     if theirs is None or theirs == machine:

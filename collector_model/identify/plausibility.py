@@ -33,6 +33,11 @@ def identified_relations(cal):
 
     The values broadcast over leading axes, so a batch of Monte Carlo draws (parameters of shape
     ``(D, 1)``) is checked at once (:func:`implausible_draws`).
+
+    Parameters
+    ----------
+    cal : Calibration
+        One calibration, or a batch of draws (parameters of shape ``(D, 1)``).
     """
     fl = cal.full_load
     speeds = np.asarray(fl.engine_speed_rpm, dtype=float)

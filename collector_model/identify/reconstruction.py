@@ -30,7 +30,13 @@ TAIL_FALL_PER_RATIO = 0.25
 
 
 def published_correction_factor(path=DATA_DIR / MACHINE_SPEC_FILE):
-    """The article's HST correction factor [-], ``[hst] efficiency_correction_factor`` of the machine specification."""
+    """The article's HST correction factor [-], ``[hst] efficiency_correction_factor`` of the machine specification.
+
+    Parameters
+    ----------
+    path : str or Path, optional
+        The TOML file with the published HST correction factor [-]; the embedded one when omitted.
+    """
     with open(path, "rb") as fh:
         return float(tomllib.load(fh)["hst"]["efficiency_correction_factor"])
 

@@ -41,21 +41,43 @@ class Identified:
 
 
 def measured_columns(table, names):
-    """The columns of ``table`` among ``names`` as float arrays (absent ones left out)."""
+    """The columns of ``table`` among ``names`` as float arrays (absent ones left out).
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+    names : iterable of str
+        Column names, each with its unit suffix (``engine_speed_rpm`` [rpm], ...).
+    """
     present = [c for c in names if c in table]
     values = table[present].to_numpy(dtype=float)  # one block read; column by column is several times slower
     return {c: np.ascontiguousarray(values[:, i]) for i, c in enumerate(present)}
 
 
 def engine_power_or_from_fuel(columns, willans):
-    """The table's engine power [kW] where it has one, else ``(fuel - Q_a) / B`` with ``willans``."""
+    """The table's engine power [kW] where it has one, else ``(fuel - Q_a) / B`` with ``willans``.
+
+    Parameters
+    ----------
+    columns : dict
+        Measured columns (:func:`measured_columns`): ``engine_power_kw`` [kW], or ``engine_speed_rpm`` [rpm]
+        and ``fuel_rate_kg_per_h`` [kg/h].
+    willans : WillansLine
+    """
     if "engine_power_kw" in columns:
         return columns["engine_power_kw"]
     return np.asarray(engine.engine_power_from_fuel(columns["engine_speed_rpm"], columns["fuel_rate_kg_per_h"], willans))
 
 
 def field_engine_power(field_tests, willans):
-    """Field engine power [kW]: the table's column where given, else the Willans estimate from fuel."""
+    """Field engine power [kW]: the table's column where given, else the Willans estimate from fuel.
+
+    Parameters
+    ----------
+    field_tests : pandas.DataFrame
+        Field table with ``engine_power_kw`` [kW], or ``engine_speed_rpm`` [rpm] and ``fuel_rate_kg_per_h`` [kg/h].
+    willans : WillansLine
+    """
     return engine_power_or_from_fuel(measured_columns(field_tests, ("engine_speed_rpm", "fuel_rate_kg_per_h",
                                                                     "engine_power_kw")), willans)
 
@@ -85,7 +107,19 @@ def identify_willans_line(field, no_load, full_load, use_samples, slope_degree, 
 
 
 def identify_volumetric_efficiency(field, machine, sources, check=True):
-    """Pump volumetric efficiency [-]: field flows against displacement x pump speed, through the origin."""
+    """Pump volumetric efficiency [-]: field flows against displacement x pump speed, through the origin.
+
+    Parameters
+    ----------
+    field : dict
+        Measured columns: ``engine_speed_rpm`` [rpm] and ``pump_flow_l_per_min`` [L/min], ``(n,)`` or ``(D, n)``.
+    machine : Calibration or MachineSpec
+        Pump displacement [cm3/rev] and speed ratio [-].
+    sources : dict
+        Table name -> file name, for messages.
+    check : bool
+        Refuse an impossible efficiency (Monte Carlo draws are checked as a batch instead).
+    """
     eta_v = hydraulics.fit_volumetric_efficiency(field["engine_speed_rpm"], field["pump_flow_l_per_min"],
                                                  machine.pump_displacement_cc_per_rev, machine.pump_speed_ratio, check)
     return Identified(eta_v, f"least squares on pump flows of {sources.get('field')}")
@@ -102,6 +136,10 @@ def identify_hydraulic_efficiency(hydraulic, willans, engine_power_source, sourc
         Converts the tests' fuel to engine power when ``engine_power_source`` is ``fuel`` or the table
         has no engine power.
     engine_power_source : {"given", "fuel"}
+    sources : dict
+        Table name -> file name, for messages.
+    check : bool, default True
+        Refuse an impossible efficiency (Monte Carlo draws are checked as a batch instead).
     """
     if engine_power_source == "given" and "engine_power_kw" in hydraulic:
         p_e, how = hydraulic["engine_power_kw"], "engine power column"
@@ -121,6 +159,22 @@ def identify_hst_factor(field, field_engine_power_kw, hydraulic_efficiency, refe
     """HST correction factor: least squares of the field efficiencies on the reference curve (section 3.1.3).
 
     The field efficiency of each condition is ``P_d / (P_e - P_h / eta_h)``.
+
+    Parameters
+    ----------
+    field : dict
+        Measured columns: displacement ratio [-], driving power [kW], hydraulic power [kW], ``(n,)`` or ``(D, n)``.
+    field_engine_power_kw : array_like
+        Field engine power [kW].
+    hydraulic_efficiency : float or array_like
+        ``eta_h`` [-].
+    reference : HSTReference
+        Reference HST efficiency curve [-] against displacement ratio [-].
+    machine : Calibration or MachineSpec
+    sources : dict
+        Table name -> file name, for messages.
+    check : bool
+        Refuse an impossible factor (Monte Carlo draws are checked as a batch instead).
     """
     speed = field["engine_speed_rpm"]
     x = driving.displacement_ratio_from_travel_speed(field["travel_speed_m_per_s"], speed,
@@ -139,7 +193,15 @@ def identify_hst_factor(field, field_engine_power_kw, hydraulic_efficiency, refe
 
 
 def identify_mean(values, sources):
-    """A representative value (pressure, torque): the field mean."""
+    """A representative value (pressure, torque): the field mean.
+
+    Parameters
+    ----------
+    values : array_like
+        Samples over the last axis [unit of the quantity], ``(n,)`` or ``(D, n)``.
+    sources : tuple of str
+        Tables the values come from.
+    """
     return Identified(fitted(np.mean(values, axis=-1, keepdims=True)), f"mean of {sources.get('field')}")
 
 

@@ -48,7 +48,13 @@ class SensorAccuracy:
 
 
 def parameter_names(calibration):
-    """Names of the identified parameters a Monte Carlo draws, in order (``willans_b<i>``: slope coefficients)."""
+    """Names of the identified parameters a Monte Carlo draws, in order (``willans_b<i>``: slope coefficients).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        Its Willans slope degree sets the number of ``willans_b*`` names.
+    """
     return ("no_load_intercept_kg_per_h", "no_load_slope_kg_per_h_per_krpm",
             *(f"willans_b{i}" for i in range(len(calibration.willans.slope_coeffs_kg_per_kwh))),
             "pump_volumetric_efficiency", "hydraulic_efficiency", "hst_correction_factor", "pump_pressure_bar",
@@ -125,7 +131,12 @@ class MonteCarloResult:
 
 
 def deterministic_parameters(cal):
-    """The calibration's parameters under the names of :func:`parameter_names`."""
+    """The calibration's parameters under the names of :func:`parameter_names`.
+
+    Parameters
+    ----------
+    cal : Calibration
+    """
     return {"no_load_intercept_kg_per_h": cal.willans.no_load.intercept_kg_per_h,
             "no_load_slope_kg_per_h_per_krpm": cal.willans.no_load.slope_kg_per_h_per_krpm,
             **{f"willans_b{i}": b for i, b in enumerate(cal.willans.slope_coeffs_kg_per_kwh)},
@@ -253,6 +264,8 @@ def fuel_map_band(mc, engine_speed_rpm, displacement_ratio, scenario=None, perce
     percentiles : tuple of float
     chunk : int
         Draws simulated at once (bounds memory).
+    progress : callable, optional
+        ``progress(fraction, message)``.
 
     Returns
     -------

@@ -60,7 +60,15 @@ class RegressionLine:
 
 
 def fit_regression_line(simulated, measured):
-    """Regress measured on simulated (scipy.stats.linregress)."""
+    """Regress measured on simulated (scipy.stats.linregress).
+
+    Parameters
+    ----------
+    simulated : array_like
+        Simulated values [unit of the quantity].
+    measured : array_like
+        Measured values, same unit and shape.
+    """
     x, y = np.asarray(simulated, float), np.asarray(measured, float)
     res = stats.linregress(x, y)
     resid = y - (res.intercept + res.slope * x)

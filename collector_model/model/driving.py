@@ -18,6 +18,15 @@ STANDARD_GRAVITY_M_PER_S2 = 9.80665
 def max_travel_speed(engine_speed_rpm, max_travel_speed_m_per_s, reference_engine_speed_rpm):
     """Travel speed at full HST displacement, proportional to engine speed [m/s].
 
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    max_travel_speed_m_per_s : float
+        Travel speed at full displacement and the reference engine speed [m/s].
+    reference_engine_speed_rpm : float
+        Engine speed at which ``max_travel_speed_m_per_s`` holds [rpm].
+
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
@@ -75,7 +84,15 @@ def travel_speed_from_displacement_ratio(displacement_ratio, engine_speed_rpm, m
 
 
 def sprocket_speed_from_travel_speed(travel_speed_m_per_s, sprocket_pitch_diameter_mm):
-    """Sprocket speed ``60 V / (pi D)`` [rpm] for a track on a sprocket of pitch diameter D [mm]."""
+    """Sprocket speed ``60 V / (pi D)`` [rpm] for a track on a sprocket of pitch diameter D [mm].
+
+    Parameters
+    ----------
+    travel_speed_m_per_s : array_like
+        Travel speed [m/s].
+    sprocket_pitch_diameter_mm : float
+        Sprocket pitch diameter [mm].
+    """
     return 60.0 * np.asarray(travel_speed_m_per_s, dtype=float) / (np.pi * sprocket_pitch_diameter_mm / 1000.0)
 
 
@@ -104,6 +121,7 @@ def sprocket_torque(friction_coefficient, vehicle_mass_kg, wheel_radius_mm, grav
     wheel_radius_mm : array_like
         Rolling radius [mm].
     gravity_m_per_s2 : float, default 9.80665
+        Gravitational acceleration [m/s2].
 
     References
     ----------
@@ -133,6 +151,17 @@ def driving_power(sprocket_torque_nm, sprocket_speed_rpm):
 
 def field_hst_efficiency(driving_power_kw, engine_power_kw, hydraulic_power_kw, hydraulic_efficiency):
     """Installed engine-to-sprocket efficiency ``P_d / (P_e - P_h / eta_h)`` [-] (article Eq. 4).
+
+    Parameters
+    ----------
+    driving_power_kw : array_like
+        Driving power at the sprockets [kW].
+    engine_power_kw : array_like
+        Net engine power [kW].
+    hydraulic_power_kw : array_like
+        Required hydraulic power [kW].
+    hydraulic_efficiency : float or array_like
+        Hydraulic efficiency ``eta_h`` [-].
 
     References
     ----------

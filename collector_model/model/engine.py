@@ -214,6 +214,15 @@ def full_load_power(engine_speed_rpm, curve, extrapolate=False):
 def full_load_fuel_rate(engine_speed_rpm, curve, extrapolate=False):
     """Fuel rate at full load, ``BSFC_full * P_full / 1000`` [kg/h].
 
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    curve : FullLoadCurve
+        Full-load power and BSFC against engine speed.
+    extrapolate : bool, default False
+        Extend the curve beyond its speeds (NaN there otherwise).
+
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
@@ -233,6 +242,8 @@ def willans_slope_from_full_load(engine_speed_rpm, curve, no_load_line, extrapol
         Full-load torque and BSFC.
     no_load_line : NoLoadFuelLine
         Installed no-load fuel line.
+    extrapolate : bool, default False
+        Extend the full-load curve beyond its speeds (NaN there otherwise).
 
     References
     ----------
@@ -271,6 +282,13 @@ class WillansLine(UndefinedEqual):
 
 def willans_slope(engine_speed_rpm, line):
     """Willans slope ``B(N)`` [kg/kWh] at engine speed [rpm].
+
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    line : WillansLine
+        Its ``slope_coeffs_kg_per_kwh`` are a polynomial in engine speed [krpm].
 
     References
     ----------
@@ -352,7 +370,15 @@ def indicated_efficiency(willans_slope_kg_per_kwh, lower_heating_value_mj_per_kg
 
 
 def implausible_willans_slope(willans_slope_kg_per_kwh, band=PLAUSIBLE_WILLANS_SLOPE_KG_PER_KWH):
-    """True where a Willans slope [kg/kWh] lies outside the plausible band (default 0.17-0.32)."""
+    """True where a Willans slope [kg/kWh] lies outside the plausible band (default 0.17-0.32).
+
+    Parameters
+    ----------
+    willans_slope_kg_per_kwh : array_like
+        Willans slope [kg/kWh].
+    band : (float, float), default :data:`PLAUSIBLE_WILLANS_SLOPE_KG_PER_KWH`
+        Plausible slopes [kg/kWh].
+    """
     b = np.asarray(willans_slope_kg_per_kwh, dtype=float)
     return ~((b >= band[0]) & (b <= band[1]))
 

@@ -23,7 +23,17 @@ def field_capacity(travel_speed_m_per_s, working_width_m, field_efficiency):
 
 
 def fuel_per_hectare(fuel_rate_kg_per_h, field_capacity_ha_per_h, fuel_density_kg_per_l):
-    """Fuel per hectare, ``fuel / (density capacity)`` [L/ha]; NaN where capacity is zero."""
+    """Fuel per hectare, ``fuel / (density capacity)`` [L/ha]; NaN where capacity is zero.
+
+    Parameters
+    ----------
+    fuel_rate_kg_per_h : array_like
+        Fuel rate [kg/h].
+    field_capacity_ha_per_h : array_like
+        Effective field capacity [ha/h].
+    fuel_density_kg_per_l : float
+        Fuel density [kg/L].
+    """
     cap = np.asarray(field_capacity_ha_per_h, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(cap > 0, np.asarray(fuel_rate_kg_per_h, dtype=float) / (fuel_density_kg_per_l * cap), np.nan)
@@ -34,6 +44,15 @@ def field_economics(frame, scenario, calibration=None):
 
     ``frame`` needs ``travel_speed_m_per_s`` and ``fuel_rate_kg_per_h`` columns; a copy is returned.
     A working width the scenario leaves to the machine is the ``calibration``'s machine's.
+
+    Parameters
+    ----------
+    frame : pandas.DataFrame
+        With ``travel_speed_m_per_s`` [m/s] and ``fuel_rate_kg_per_h`` [kg/h] columns.
+    scenario : Scenario
+        Working width [m], field efficiency [-], fuel density [kg/L], CO2 [kg/L] and price per litre.
+    calibration : Calibration, optional
+        Its machine gives a working width the scenario leaves open.
     """
     if calibration is not None:
         scenario = scenario.for_machine(calibration)

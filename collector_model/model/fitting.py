@@ -10,7 +10,13 @@ import numpy as np
 
 
 def fitted(values):
-    """A parameter computed with ``keepdims`` over the sample axis: a float for one fit, else ``(..., 1)``."""
+    """A parameter computed with ``keepdims`` over the sample axis: a float for one fit, else ``(..., 1)``.
+
+    Parameters
+    ----------
+    values : array_like
+        The parameter, shape ``(1,)`` for one fit or ``(..., 1)`` for a stack of fits [unit of the parameter].
+    """
     values = np.asarray(values, dtype=float)
     return float(values[0]) if values.shape == (1,) else values
 

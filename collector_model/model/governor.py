@@ -43,6 +43,12 @@ def fit_droop_to_tests(hydraulic_tests):
 
     ``hydraulic_tests`` needs ``set_engine_speed_rpm``, ``engine_speed_rpm`` and ``engine_power_used_kw``
     (a calibration report's table: the power column, or the power from fuel) or ``engine_power_kw``.
+
+    Parameters
+    ----------
+    hydraulic_tests : pandas.DataFrame
+        ``set_engine_speed_rpm`` [rpm], ``engine_speed_rpm`` [rpm] and ``engine_power_used_kw`` or
+        ``engine_power_kw`` [kW] per test.
     """
     h = hydraulic_tests
     if "set_engine_speed_rpm" not in h:
@@ -56,6 +62,13 @@ def droop_slope(set_engine_speed_rpm, droop):
     """Speed drop per kW of engine power at a lever setting [rpm/kW].
 
     Outside the fitted settings the slope of the nearest fitted setting is used (no extrapolation).
+
+    Parameters
+    ----------
+    set_engine_speed_rpm : array_like
+        Lever setting, as no-load engine speed [rpm].
+    droop : GovernorDroop
+        Fitted droop characteristic (:func:`fit_governor_droop`).
     """
     s = np.clip(np.asarray(set_engine_speed_rpm, dtype=float), *droop.set_speed_range_rpm)
     return np.maximum(droop.k0_rpm_per_kw + droop.k1_rpm_per_kw_per_krpm * s / 1000, 0.0)
@@ -101,6 +114,19 @@ def _at_set_speed(simulate_fn, set_engine_speed_rpm, second_axis, calibration, d
 def simulate_at_set_speed(set_engine_speed_rpm, displacement_ratio, calibration, droop, scenario=None, iterations=30):
     """Simulate at lever settings [rpm] and displacement ratios [-] instead of actual engine speeds.
 
+    Parameters
+    ----------
+    set_engine_speed_rpm : array_like
+        Lever setting, as no-load engine speed [rpm].
+    displacement_ratio : array_like
+        HST displacement ratio [-].
+    calibration : Calibration
+    droop : GovernorDroop
+        Fitted droop characteristic (:func:`fit_governor_droop`).
+    scenario : Scenario, optional
+    iterations : int, default 30
+        Fixed-point iterations of engine speed against engine power [-].
+
     Returns
     -------
     SimulationResult
@@ -111,7 +137,21 @@ def simulate_at_set_speed(set_engine_speed_rpm, displacement_ratio, calibration,
 
 def simulate_at_set_speed_and_travel_speed(set_engine_speed_rpm, travel_speed_m_per_s, calibration, droop, scenario=None,
                                            iterations=30):
-    """As :func:`simulate_at_set_speed`, at travel speeds [m/s]: the displacement follows the actual speed."""
+    """As :func:`simulate_at_set_speed`, at travel speeds [m/s]: the displacement follows the actual speed.
+
+    Parameters
+    ----------
+    set_engine_speed_rpm : array_like
+        Lever setting, as no-load engine speed [rpm].
+    travel_speed_m_per_s : array_like
+        Travel speed [m/s].
+    calibration : Calibration
+    droop : GovernorDroop
+        Fitted droop characteristic (:func:`fit_governor_droop`).
+    scenario : Scenario, optional
+    iterations : int, default 30
+        Fixed-point iterations of engine speed against engine power [-].
+    """
     return _at_set_speed(simulate_at_travel_speed, set_engine_speed_rpm, travel_speed_m_per_s, calibration, droop,
                          scenario, iterations)
 

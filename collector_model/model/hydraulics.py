@@ -55,6 +55,17 @@ def theoretical_pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_s
 def pump_flow(engine_speed_rpm, pump_displacement_cc_per_rev, pump_speed_ratio, volumetric_efficiency):
     """Delivered pump flow [L/min]: geometric flow times volumetric efficiency [-].
 
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    pump_displacement_cc_per_rev : float
+        Pump displacement [cm3/rev].
+    pump_speed_ratio : float
+        Pump speed / engine speed [-].
+    volumetric_efficiency : float or array_like
+        Pump volumetric efficiency [-].
+
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
@@ -121,6 +132,13 @@ class HydraulicEfficiencyFit:
 
 def hydraulic_efficiency(hydraulic_power_kw, engine_power_kw):
     """Net hydraulic efficiency of each test, ``P_h / P_e`` [-].
+
+    Parameters
+    ----------
+    hydraulic_power_kw : array_like
+        Required hydraulic power of each test [kW].
+    engine_power_kw : array_like
+        Net engine power of each test [kW].
 
     References
     ----------

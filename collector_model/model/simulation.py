@@ -369,6 +369,15 @@ def simulate_at_travel_speed(engine_speed_rpm, travel_speed_m_per_s, calibration
     The displacement ratio follows from article Eq. 5; points needing more than full displacement
     are flagged infeasible.
 
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    travel_speed_m_per_s : array_like
+        Travel speed [m/s].
+    calibration : Calibration
+    scenario : Scenario, optional
+
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
