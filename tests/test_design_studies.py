@@ -28,7 +28,7 @@ from collector_model.identify.uncertainty import (
     parameter_names,
 )
 from collector_model.identify.validation import QUANTITIES, validate
-from collector_model.inputs.scenarios import load_scenario, save_scenario, scenario_from_dict, scenario_to_toml
+from collector_model.inputs.scenarios import load_scenario, scenario_from_dict, scenario_to_toml
 from collector_model.metrics import fit_metrics
 from collector_model.model import engine, governor
 from collector_model.model.asabe import asabe_fuel_rate, asabe_full_throttle_fuel_rate, asabe_reduced_throttle_multiplier
@@ -247,7 +247,7 @@ FULL = Scenario(name="variable pump, heavy soil", driving_only=False, pump="vari
                          ids=["default", "all-keys", "driving-only"])
 def test_scenario_toml_round_trip(sc, tmp_path):
     path = tmp_path / "s.toml"
-    save_scenario(sc, path)
+    path.write_text(scenario_to_toml(sc), encoding="utf-8")
     assert load_scenario(path) == sc
     assert load_scenario(scenario_to_toml(sc)) == sc
 

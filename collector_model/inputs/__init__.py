@@ -37,7 +37,6 @@ from collector_model.inputs.embedded import (
 from collector_model.inputs.scenarios import (
     SCENARIO_KEYS,
     load_scenario,
-    save_scenario,
     scenario_from_dict,
     scenario_key_reference,
     scenario_to_toml,
@@ -123,7 +122,6 @@ __all__ = [
     "quantity_of",
     "read_csv_text",
     "read_work_profile",
-    "save_scenario",
     "scenario_from_dict",
     "scenario_key_reference",
     "scenario_to_toml",

@@ -107,7 +107,3 @@ def scenario_to_toml(scenario):
     return tomli_w.dumps(doc)
 
 
-def save_scenario(scenario, path):
-    Path(path).write_text(scenario_to_toml(scenario), encoding="utf-8")
-
-
