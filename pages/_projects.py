@@ -26,6 +26,7 @@ from collector_model.errors import InputError
 from collector_model.export import safe_filename
 from collector_model.model.simulation import Scenario
 from collector_model.projects import ConflictError, Upload, Workspace, archive, open_store, session
+from collector_model.projects.store import AlreadyImported
 from collector_model.projects.workspace import log_summary_record
 from pages import _shared as S
 
@@ -33,9 +34,10 @@ PROJECT_KEY = "project"
 EXTRAS_KEY = "project_extras"
 ACCESS_KEY = "project_access"
 SCENARIOS_KEY = "study_scenarios"
-IMPORT_KEY = "project_import_attempt"
+IMPORT_KEY = "project_imports_done"
+PENDING_KEY = "project_pending_change"
 #: Session keys kept when another project is opened (every other key belongs to the project on screen).
-KEEP_KEYS = {ACCESS_KEY, S.FLASH_KEY}
+KEEP_KEYS = {ACCESS_KEY, S.FLASH_KEY, IMPORT_KEY}
 #: Store failures a save reports instead of raising (the work in the session is kept).
 STORE_ERRORS = (SQLAlchemyError, OSError, InputError)
 
@@ -125,14 +127,17 @@ def _open(project_id):
 
 
 def sync_with_url():
-    """Open the project of ``?project=`` when it is not the session's; put the session's back in the address."""
+    """Open the project of ``?project=`` in a session without one; put the session's project back in the address.
+
+    A session changes project only by the user's choice in the sidebar: an address that names another
+    project mid-session (a page link of an earlier address, a page switch racing an open) is put back.
+    A link typed or pasted opens in a new session, where it is followed.
+    """
     wanted = st.query_params.get("project")
     opened = current()
-    if wanted and (opened is None or opened.id != wanted):
+    if wanted and opened is None:
         if not _open(wanted):
             st.query_params.pop("project", None)
-            if opened is not None:
-                st.query_params["project"] = opened.id
     elif opened is not None and wanted != opened.id:
         st.query_params["project"] = opened.id  # switching pages drops the query string
 
@@ -162,6 +167,8 @@ def persist(upload=None, log_summary=None, duty_segments=None):
                     "(rename it in the sidebar).", "info")
         else:
             saved = session.save(store(), opened, workspace())
+    except session.MergeConflict as exc:
+        _conflict(opened, exc)
     except ConflictError as exc:
         newer = _open(opened.id)
         S.flash(f"{S.safe(exc)}." + (" The newer version is shown." if newer else ""), "error")
@@ -171,6 +178,56 @@ def persist(upload=None, log_summary=None, duty_segments=None):
         return
     st.session_state[PROJECT_KEY] = saved
     st.query_params["project"] = saved.id
+    if saved.merged:
+        _merged(saved)
+
+
+def _merged(saved):
+    """This change was saved on top of changes saved elsewhere meanwhile: show the stored result, both included."""
+    _open(saved.id)
+    S.flash(f"Saved as version {saved.version}, together with what was saved elsewhere meanwhile "
+            f"({S.safe(saved.merged)}). The values shown are the ones stored.", "info")
+    st.rerun()
+
+
+def _conflict(opened, exc):
+    """Both this session and another changed the same values: show the stored version and ask which to keep."""
+    _open(opened.id)
+    st.session_state[PENDING_KEY] = {"project_id": opened.id, "base": opened, "error": exc}
+    S.flash("Not saved: this project was changed elsewhere (version "
+            f"{exc.newer.info.version}) and both changed the same values. The stored values are shown; "
+            "choose in the sidebar whether to keep them or to save yours over them.", "error")
+    st.rerun()
+
+
+def _resolve(pending, keep_mine):
+    st.session_state.pop(PENDING_KEY, None)
+    if not keep_mine:
+        return
+    exc = pending["error"]
+    try:
+        saved = session.save_document(store(), pending["base"], exc.document, exc.blobs, keep_mine=True)
+    except STORE_ERRORS as err:
+        S.flash(f"Your values were not saved: {S.safe(err)}", "error")
+        return
+    _open(saved.id)
+    S.flash(f"Your values were saved as version {saved.version}; the other changes made meanwhile are kept.")
+
+
+def _pending_conflict():
+    pending = st.session_state.get(PENDING_KEY)
+    opened = current()
+    if pending is None or opened is None or pending["project_id"] != opened.id:
+        return
+    st.warning("Changed here and elsewhere:\n\n" + "\n".join(f"- {S.safe(c.describe())}"
+                                                              for c in pending["error"].conflicts))
+    c1, c2 = st.columns(2)
+    if c1.button("Save my values", key="project_keep_mine"):
+        _resolve(pending, True)
+        st.rerun()
+    if c2.button("Keep the stored", key="project_keep_stored"):
+        _resolve(pending, False)
+        st.rerun()
 
 
 def duty_segments(default):
@@ -260,22 +317,40 @@ def _manage(opened):
 
 
 def _import():
+    """One import per uploaded zip: the file uploader keeps its file across reruns and page switches, so the
+    import is keyed on the upload and remembered for the session (and a zip imported before, by anyone, is
+    not imported again: its project is opened)."""
     uploaded = st.file_uploader("Import a project zip", type=["zip"], key="project_import")
     if uploaded is None:
         return
-    attempt = st.session_state.get(IMPORT_KEY)
-    if attempt is None or attempt["file_id"] != uploaded.file_id:
+    done = st.session_state.setdefault(IMPORT_KEY, {})
+    if uploaded.file_id not in done:
         try:
-            info = archive.import_zip(store(), S.upload_bytes(uploaded, "project"), uploaded.name)
-        except STORE_ERRORS as exc:
-            st.session_state[IMPORT_KEY] = {"file_id": uploaded.file_id, "error": str(exc)}
-        else:
-            _open(info.id)
-            st.session_state[IMPORT_KEY] = {"file_id": uploaded.file_id, "error": None}
-            S.flash(f"Imported as a new project: '{S.safe(info.name)}'.")
+            data = S.upload_bytes(uploaded, "project")
+            info = archive.import_zip(store(), data, uploaded.name)
+        except AlreadyImported as exc:
+            done[uploaded.file_id] = None
+            if current() is None or current().id != exc.earlier.id:
+                _open(exc.earlier.id)
+            S.flash(S.safe(f"This zip was imported before as project '{exc.earlier.name}' (id {exc.earlier.id}): "
+                           "that project is open."), "info")
             st.rerun()
-    if st.session_state[IMPORT_KEY]["error"]:
-        st.error(S.safe(st.session_state[IMPORT_KEY]["error"]))
+        except STORE_ERRORS as exc:
+            done[uploaded.file_id] = str(exc)
+        else:
+            done[uploaded.file_id] = None
+            _open(info.id)
+            S.flash(f"Imported as a new project: '{S.safe(info.name)}' (id {info.id}).")
+            st.rerun()
+    if done[uploaded.file_id]:
+        st.error(S.safe(done[uploaded.file_id]))
+
+
+def project_labels(items):
+    """The "Open a project" labels: name, version and time, and the id where names are alike."""
+    names = [i.name.casefold() for i in items]
+    return {i.id: f"{i.name} (v{i.version}, {i.updated_at:%Y-%m-%d %H:%M}"
+                  + (f", id {i.id}" if names.count(i.name.casefold()) > 1 else "") + ")" for i in items}
 
 
 def project_sidebar():
@@ -294,13 +369,15 @@ def project_sidebar():
                 items = store().list()
             except STORE_ERRORS as exc:
                 items = []
-                st.error(f"Projects unavailable: {S.safe(exc)}")
-            labels = {i.id: f"{i.name} (v{i.version}, {i.updated_at:%Y-%m-%d %H:%M})" for i in items}
+                st.error(f"Projects unavailable: {S.safe(exc)}. The data in this session is still in use; "
+                         "changes are not saved until the database is back.")
+            labels = project_labels(items)
             if items:
                 ids = list(labels)
                 st.selectbox("Open a project", ids, index=ids.index(opened.id) if opened and opened.id in labels else None,
                              format_func=labels.get, key="project_pick", on_change=_on_pick,
                              placeholder="Choose a project")
+        _pending_conflict()
         with st.expander("Manage projects"):
             new_name = st.text_input("New project", key="project_new_name", placeholder="Name",
                                      help="A new project on the embedded dataset")

@@ -8,7 +8,8 @@ import pandas as pd
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from collector_model.projects import Store, session
+from collector_model.projects import Store, archive, session
+from pages import _projects as pages_projects
 
 ROOT = Path(__file__).resolve().parent.parent
 DATA = ROOT / "data"
@@ -108,19 +109,40 @@ def test_scenarios_are_saved(db):
     assert [s.name for s in again.session_state["study_scenarios"]] == names
 
 
-def test_the_later_conflicting_save_is_refused_and_the_newer_version_shown(db):
-    first = new_app()
-    override(first, "sprocket_torque_nm", 650.0)  # creates the project: version 1
-    project_id = first.query_params["project"]
-    second = new_app(project=project_id)
-    override(first, "sprocket_torque_nm", 600.0)  # version 2, saved by the first session
-    override(second, "pump_pressure_bar", 120.0)  # started from version 1: refused
-    assert any("changed elsewhere" in m and "newer version is shown" in m for m in messages(second))
-    shown = second.session_state["workbench"].calibration
-    assert shown.sprocket_torque_nm == pytest.approx(600.0) and "pump_pressure_bar" not in shown.overridden
-    assert db.info(project_id).version == 2
+def shown_override(at, name):
+    """The value the Efficiencies page's override form shows (the page on screen)."""
+    [box] = [n for n in at.number_input if n.key.startswith(f"override_{name}_")]
+    return box.value
+
+
+def test_two_tabs_on_one_project_keep_both_changes(db):
+    """Tab A overrides eta_h; tab B, opened before, overrides eta_v: B's save is merged on top of A's (both stored,
+    B's form shows the stored eta_h). Then both change eta_h: the later save asks, and keeps its value when told."""
+    project_id = session.create(db, "shared", session.workspace_from_files()).id  # version 1
+    a, b = new_app(project=project_id), new_app(project=project_id)
+    override(a, "hydraulic_efficiency", 0.76)  # version 2
+    override(b, "pump_volumetric_efficiency", 0.9)  # started from version 1: merged, version 3
+    assert any("Saved as version 3, together with what was saved elsewhere" in m for m in messages(b))
     _, ws = session.open_project(db, project_id)
-    assert "pump_pressure_bar" not in ws.workbench.calibration.overridden
+    cal = ws.workbench.calibration
+    assert (cal.hydraulic_efficiency, cal.pump_volumetric_efficiency) == (0.76, 0.9)
+    assert set(cal.overridden) == {"hydraulic_efficiency", "pump_volumetric_efficiency"}
+    assert b.session_state["project"].version == 3
+    assert shown_override(b, "hydraulic_efficiency") == pytest.approx(0.76), "the form shows the stored values"
+
+    override(a, "hydraulic_efficiency", 0.80)  # A (at version 2) merges over B's version 3: version 4
+    override(b, "hydraulic_efficiency", 0.70)  # B changed it too, from 0.76: asked, nothing saved
+    assert db.info(project_id).version == 4
+    assert any("both changed the same values" in m for m in messages(b))
+    assert shown_override(b, "hydraulic_efficiency") == pytest.approx(0.80)
+    [warning] = [w.value for w in b.sidebar.warning if "Changed here and elsewhere" in w.value]
+    assert "hydraulic_efficiency (stored 0.8, this change 0.7)" in warning
+    button(b.sidebar, "Save my values").click().run()
+    _, ws = session.open_project(db, project_id)
+    cal = ws.workbench.calibration
+    assert db.info(project_id).version == 5 and b.session_state["project"].version == 5
+    assert (cal.hydraulic_efficiency, cal.pump_volumetric_efficiency) == (0.70, 0.9)
+    assert [h.version for h in db.history(project_id)] == [1, 2, 3, 4, 5]
 
 
 def test_an_unknown_link_is_refused_with_a_message(db):
@@ -167,3 +189,28 @@ def test_shared_password_is_asked_when_set(db):
     at.text_input[0].set_value("s3cret")
     at.button[0].click().run()
     assert [h.value for h in at.sidebar.subheader][:2] == ["Data in use", "Calibration"]
+
+
+def test_a_sidebar_import_runs_once_and_the_session_stays_on_it(db):
+    """The file uploader keeps the zip across reruns and page switches, and a page link may carry an earlier
+    address: still one import, and the session stays on the project it made."""
+    earlier = session.create(db, "earlier", session.workspace_from_files())
+    source = session.create(db, "to move", session.workspace_from_files())
+    data = archive.export_zip(db.load(source.id), db.history(source.id))
+    at = new_app(project=earlier.id)
+    at.file_uploader(key="project_import").set_value(("moved.zip", data, "application/zip")).run()
+    [imported] = [p for p in db.list() if p.id not in (earlier.id, source.id)]
+    assert opened(at).id == imported.id and at.query_params["project"] == imported.id
+    assert any(f"Imported as a new project: 'to move' (id {imported.id})" in m for m in messages(at))
+    for page in ("engine", "maps", "data"):
+        at.query_params["project"] = earlier.id  # a page link made before the import
+        open_page(at, page)
+        assert opened(at).id == imported.id and at.query_params["project"] == imported.id
+    assert len(db.list()) == 3
+
+    again = new_app()  # the same zip in another session: the project it made before is opened
+    again.file_uploader(key="project_import").set_value(("copy.zip", data, "application/zip")).run()
+    assert len(db.list()) == 3 and opened(again).id == imported.id
+    assert any(f"imported before as project 'to move' (id {imported.id})" in m for m in messages(again))
+    labels = pages_projects.project_labels(db.list())
+    assert labels[source.id].endswith(f", id {source.id})") and labels[earlier.id].startswith("earlier (v1, ")

@@ -101,7 +101,7 @@ def counts(store, project_id):
 
 def test_migrations_from_an_empty_database(url):
     store = Store(url)
-    assert current_revision(store.engine) == head_revision() == "0002"
+    assert current_revision(store.engine) == head_revision() == "0003"
     assert {"projects", "blobs", "calibration_history"} <= set(sa.inspect(store.engine).get_table_names())
     store.engine.dispose()
 
@@ -124,7 +124,7 @@ def test_migration_from_the_previous_schema_keeps_projects(url, base):
     engine.dispose()
 
     store = Store(url)  # migrates to the newest revision
-    assert current_revision(store.engine) == "0002"
+    assert current_revision(store.engine) == "0003"
     opened, ws = session.open_project(store, "old-id-0001")
     assert (opened.info.name, opened.version) == ("kept", 3)
     assert ws.workbench.calibration_json == base.calibration_json
@@ -166,7 +166,8 @@ def test_ids_are_unguessable_and_distinct(store, base):
 
 def test_an_unchanged_workspace_is_not_saved_again(store, base):
     opened = session.create(store, "p", Workspace(base))
-    assert session.save(store, opened, Workspace(base)) is opened
+    again = session.save(store, opened, Workspace(base))
+    assert again.unchanged and again.version == 1 and again.document == opened.document
     assert store.info(opened.id).version == 1
 
 
@@ -308,7 +309,7 @@ def test_export_and_import_round_trip(store, base):
             content = z.read(path)
             assert entry == {"sha256": digest(content), "size": len(content)}
         assert load_scenario(z.read("scenarios/02_scenario_low_pressure.toml")).pump_pressure_bar == 120.0
-    assert manifest["software"]["database_schema"] == "0002" and manifest["name"] == "to move"
+    assert manifest["software"]["database_schema"] == "0003" and manifest["name"] == "to move"
     new = archive.import_zip(store, data)
     assert new.id != opened.id and new.name == "to move"
     _, back = session.open_project(store, new.id)

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import functools
 import json
+import os
+import stat
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -15,15 +17,22 @@ from pathlib import Path
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.projects import Upload, archive, session
-from collector_model.projects.store import default_url, open_store
+from collector_model.projects.store import AlreadyImported, default_url, open_store
 
 #: ``projects create`` option -> dataset key.
 TABLE_OPTIONS = {"field": "field", "hydraulic": "hydraulic", "no_load": "no_load", "full_load": "full_load",
                  "hst": "hst_reference"}
 
 
-def _read(path):
+def _read(path, max_bytes=None):
+    """A regular file's bytes; a FIFO, a device or a folder is refused before anything is read (it could block or
+    never end), as is a file above ``max_bytes``."""
     try:
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            raise InputError("not a regular file (a folder, pipe or device)", file=str(path), expected="a file")
+        if max_bytes is not None and info.st_size > max_bytes:
+            raise InputError(f"the file has {info.st_size:,} bytes", file=str(path), expected=f"at most {max_bytes:,}")
         return Path(path).read_bytes()
     except OSError as exc:
         raise InputError(f"cannot read the file ({exc.strerror})", file=str(path), expected="a readable file") from None
@@ -65,7 +74,11 @@ def save_calibration(args, ds):
                for key in DATASET_TYPES if getattr(args, key, None)}
     saved = session.save(open_store(), current, replace(ws, workbench=wb, uploads={**ws.uploads, **uploads}))
     _opened.cache_clear()
-    print(f"saved in project '{saved.info.name}' ({saved.id}) as version {saved.version}")
+    merged = f" (merged with what was saved meanwhile: {saved.merged})" if saved.merged else ""
+    if saved.unchanged:
+        print(f"project '{saved.info.name}' ({saved.id}) unchanged: version {saved.version} holds this calibration{merged}")
+    else:
+        print(f"saved in project '{saved.info.name}' ({saved.id}) as version {saved.version}{merged}")
 
 
 def _print_info(info, extra=""):
@@ -132,7 +145,11 @@ def cmd_export(args):
 
 
 def cmd_import(args):
-    info = archive.import_zip(open_store(), _read(args.zip), Path(args.zip).name, args.name)
+    try:
+        info = archive.import_zip(open_store(), _read(args.zip, archive.MAX_ZIP_BYTES), Path(args.zip).name, args.name)
+    except AlreadyImported as exc:  # importing is idempotent: the project the zip made before
+        print(f"note: {exc}", file=sys.stderr)
+        info = exc.earlier
     print(info.id)
     return 0
 

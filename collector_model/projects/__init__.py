@@ -1,7 +1,9 @@
 """Projects: named workspaces kept in a database (SQLite by default, PostgreSQL by URL)."""
 
 from collector_model.projects.store import (
+    AlreadyImported,
     ConflictError,
+    DatabaseError,
     HistoryEntry,
     ProjectInfo,
     ProjectNotFound,
@@ -12,5 +14,6 @@ from collector_model.projects.store import (
 )
 from collector_model.projects.workspace import Upload, Workspace, describe_change, from_document, to_document
 
-__all__ = ["ConflictError", "HistoryEntry", "ProjectInfo", "ProjectNotFound", "Store", "StoredProject", "Upload",
+__all__ = ["AlreadyImported", "ConflictError", "DatabaseError", "HistoryEntry",
+           "ProjectInfo", "ProjectNotFound", "Store", "StoredProject", "Upload",
            "Workspace", "default_url", "describe_change", "from_document", "open_store", "to_document"]

@@ -2,7 +2,8 @@
 
 A project row holds the workspace as one JSON document (``state``) whose large parts (tables and
 uploads as bytes) live in ``blobs``, addressed by their SHA-256 digest; ``version`` grows by one with
-every save, so a save that started from an older version can be refused. ``calibration_history``
+every save, so a save that started from an older version can be refused; ``import_digest`` is the
+SHA-256 of the zip a project was imported from (a zip makes one project). ``calibration_history``
 keeps every calibration a project has used, with what changed.
 """
 
@@ -13,6 +14,7 @@ from sqlalchemy import (
     Column,
     DateTime,
     ForeignKey,
+    Index,
     Integer,
     LargeBinary,
     MetaData,
@@ -35,6 +37,8 @@ projects = Table(
     Column("created_at", DateTime(timezone=True), nullable=False),
     Column("updated_at", DateTime(timezone=True), nullable=False),
     Column("state", Text, nullable=False),
+    Column("import_digest", String(64), nullable=True),
+    Index("ix_projects_import_digest", "import_digest", unique=True),
 )
 
 blobs = Table(

@@ -7,16 +7,39 @@ from dataclasses import dataclass, replace
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
-from collector_model.projects.store import ProjectInfo
+from collector_model.projects.merge import merge_documents
+from collector_model.projects.store import ConflictError, ProjectInfo
 from collector_model.projects.workspace import Upload, Workspace, describe_change, from_document, to_document
+
+#: Saves tried on top of newer versions before giving up (each retry follows another session's save).
+MERGE_ATTEMPTS = 20
+
+
+class MergeConflict(ConflictError):
+    """Another session saved first and changed some of the same parts: nothing was saved.
+
+    ``conflicts`` lists them (:class:`~collector_model.projects.merge.Conflict`), ``newer`` is the
+    stored project, ``base`` the document this change started from and ``document``, ``blobs`` the change.
+    """
+
+    def __init__(self, newer, expected_version, conflicts, base, document, blobs):
+        self.newer, self.conflicts, self.base, self.document, self.blobs = newer, conflicts, base, document, blobs
+        super().__init__(newer.info, expected_version,
+                         "both changed " + "; ".join(c.describe() for c in conflicts) + ". This change was not saved")
 
 
 @dataclass(frozen=True)
 class OpenProject:
-    """A project as a session has it open: its row and the document of the version it last read or saved."""
+    """A project as a session has it open: its row and the document of the version it last read or saved.
+
+    After a save, ``merged`` says what other sessions changed meanwhile (merged with this change), and
+    ``unchanged`` that nothing needed saving.
+    """
 
     info: ProjectInfo
     document: dict
+    merged: str = ""
+    unchanged: bool = False
 
     @property
     def id(self):
@@ -46,18 +69,38 @@ def open_project(store, project_id):
 
 
 def save(store, current, ws):
-    """Save a workspace as the next version of ``current``; unchanged workspaces are not saved again.
-
-    Returns the new :class:`OpenProject`. A new calibration goes into the history with what changed.
-    Raises :class:`~collector_model.projects.store.ConflictError` when another session saved first.
-    """
+    """Save a workspace as the next version of ``current`` (see :func:`save_document`)."""
     doc, blobs = to_document(ws)
-    if doc == current.document:
-        return current
-    calibration_changed = doc["calibration"] != current.document["calibration"]
-    info = store.save(current.id, current.version, doc, blobs, change=describe_change(current.document, doc),
-                      calibration=doc["calibration"]["json"] if calibration_changed else None)
-    return OpenProject(info, doc)
+    return save_document(store, current, doc, blobs)
+
+
+def save_document(store, current, doc, blobs, keep_mine=False):
+    """Save a document as the next version of ``current``, if the stored version is still ``current``'s.
+
+    Every save compares and sets the stored version, one that changes nothing too (it is not written,
+    but still refused when another session saved meanwhile). When another session saved first, this
+    change is merged on top of the newer version (:func:`~collector_model.projects.merge.merge_documents`)
+    and saved after it; parts both changed raise :class:`MergeConflict` (with ``keep_mine`` this change's
+    values are kept). Returns the new :class:`OpenProject`; a new calibration goes into the history.
+    """
+    base, version, news = current.document, current.version, []
+    for _ in range(MERGE_ATTEMPTS):
+        try:
+            if doc == base:
+                info = store.check(current.id, version)
+                return OpenProject(info, doc, "; ".join(news), unchanged=True)
+            calibration_changed = doc["calibration"] != base["calibration"]
+            info = store.save(current.id, version, doc, blobs, change=describe_change(base, doc),
+                              calibration=doc["calibration"]["json"] if calibration_changed else None)
+            return OpenProject(info, doc, "; ".join(news))
+        except ConflictError:
+            newer = store.load(current.id)
+            merged, conflicts = merge_documents(base, newer.state, doc, keep_mine)
+            if conflicts and not keep_mine:
+                raise MergeConflict(newer, version, conflicts, base, doc, blobs) from None
+            news.append(f"version {newer.info.version}: {describe_change(base, newer.state)}")
+            base, version, doc = newer.state, newer.info.version, merged
+    raise ConflictError(store.info(current.id), version, "other sessions kept saving; this change was not saved")
 
 
 def workspace_from_files(tables=None, machine=None):
@@ -87,4 +130,5 @@ def with_workbench(ws, wb, upload=None, log_summary=None):
     return replace(ws, workbench=wb, uploads=uploads, log_summary=log_summary or ws.log_summary)
 
 
-__all__ = ["OpenProject", "create", "open_project", "save", "with_workbench", "workspace_from_files"]
+__all__ = ["MergeConflict", "OpenProject", "create", "open_project", "save", "save_document", "with_workbench",
+           "workspace_from_files"]

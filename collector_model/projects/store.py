@@ -8,6 +8,8 @@ a conflicting save from another session, an exception in between), leaves the pr
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import hashlib
 import json
 import os
@@ -21,6 +23,7 @@ import sqlalchemy as sa
 from alembic import command
 from alembic.config import Config
 from alembic.script import ScriptDirectory
+from filelock import FileLock
 
 from collector_model.errors import InputError
 from collector_model.projects.models import NAME_LENGTH, blobs, calibration_history, projects
@@ -41,12 +44,26 @@ class ConflictError(InputError):
     ``current`` is the :class:`ProjectInfo` of the newer stored version.
     """
 
-    def __init__(self, current, expected_version):
+    def __init__(self, current, expected_version, detail="this change was not saved"):
         self.current = current
-        super().__init__(f"project '{current.name}' was changed elsewhere (now version {current.version}, "
-                         f"saved {current.updated_at:%Y-%m-%d %H:%M:%S} UTC) after this session opened "
-                         f"version {expected_version}; this change was not saved",
-                         expected="the newer version, reopened, and the change made again")
+        self.expected_version = expected_version
+        super().__init__(f"project '{current.name}' was changed elsewhere: version {current.version} was saved at "
+                         f"{current.updated_at:%Y-%m-%d %H:%M:%S} UTC after this change started from version "
+                         f"{expected_version}; {detail}")
+
+
+class AlreadyImported(InputError):
+    """The zip was imported before: ``earlier`` is the :class:`ProjectInfo` of the project it made."""
+
+    def __init__(self, earlier):
+        self.earlier = earlier
+        super().__init__(f"this zip was imported before as project '{earlier.name}' (id {earlier.id}, now version "
+                         f"{earlier.version}); it was not imported again", expected="that project, or a copy made "
+                         "with Duplicate (`projects duplicate`)")
+
+
+class DatabaseError(InputError):
+    """The project database cannot be opened or reached (one line: what is wrong and how to fix it)."""
 
 
 @dataclass(frozen=True)
@@ -123,8 +140,86 @@ def _clean_name(name):
     return name
 
 
+def shown_url(url):
+    """The database URL with its password hidden (for messages)."""
+    try:
+        return sa.engine.make_url(url).render_as_string(hide_password=True)
+    except sa.exc.ArgumentError:
+        return "(not a database URL)"
+
+
+def _sqlite_path(url):
+    database = sa.engine.make_url(url).database
+    return None if not database or database == ":memory:" or database.startswith("file:") else Path(database)
+
+
+def _reason(exc, url):
+    """The first line of a driver's error, without the password."""
+    text = str(getattr(exc, "orig", None) or exc).strip().splitlines()
+    text = text[0] if text else type(exc).__name__
+    try:
+        password = sa.engine.make_url(url).password
+    except sa.exc.ArgumentError:
+        password = None
+    return text.replace(str(password), "***") if password else text
+
+
+def database_error(exc, url):
+    """A :class:`DatabaseError` saying what is wrong with the database ``url`` and how to fix it."""
+    where = f"the project database {shown_url(url)}"
+    fix = f"set {ENV_URL} to a reachable database, e.g. sqlite:////path/to/projects.sqlite or " \
+          "postgresql+psycopg://user:password@host:5432/db"
+    if isinstance(exc, DatabaseError):
+        return exc
+    if isinstance(exc, sa.exc.NoSuchModuleError):
+        return DatabaseError(f"{where} names an unknown database driver ({_reason(exc, url)})",
+                             expected="a URL starting sqlite:/// or postgresql+psycopg://")
+    if isinstance(exc, sa.exc.ArgumentError):
+        return DatabaseError(f"{ENV_URL} is not a database URL ({_reason(exc, url)})",
+                             expected="a URL such as sqlite:////path/to/projects.sqlite or "
+                                      "postgresql+psycopg://user:password@host:5432/db")
+    if isinstance(exc, ImportError):
+        return DatabaseError(f"{where} needs the Python driver '{exc.name}', which is not installed",
+                             expected=f"`pip install {exc.name}` or a postgresql+psycopg:// URL")
+    reason = _reason(exc, url)
+    if "password authentication failed" in reason or "authentication" in reason.lower():
+        return DatabaseError(f"{where} refused the user name or password ({reason})",
+                             expected=f"the right user and password in {ENV_URL}")
+    if "refused" in reason or "could not translate host" in reason or "timeout" in reason.lower():
+        return DatabaseError(f"{where} cannot be reached ({reason})",
+                             expected="the database server running at that host and port, or " + fix)
+    return DatabaseError(f"{where} cannot be used ({reason})", expected=fix)
+
+
+def _check_sqlite_file(url):
+    path = _sqlite_path(url)
+    if path is None:
+        return
+    if path.is_dir():
+        raise DatabaseError(f"the project database {path} is a folder, not a SQLite file",
+                            expected=f"a file name inside it in {ENV_URL}, e.g. sqlite:///{path / 'projects.sqlite'}")
+    if not path.parent.is_dir():
+        raise DatabaseError(f"the folder of the project database {path} does not exist",
+                            expected=f"an existing folder: create {path.parent} or change {ENV_URL}")
+
+
+def _database_errors(method):
+    """Driver and connection failures of a store operation become one-line :class:`DatabaseError` messages."""
+    @functools.wraps(method)
+    def wrapped(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except (sa.exc.OperationalError, sa.exc.InterfaceError, sa.exc.DatabaseError) as exc:
+            raise database_error(exc, self.url) from None
+    return wrapped
+
+
 def _engine(url):
-    engine = sa.create_engine(url, future=True, pool_pre_ping=True)
+    try:
+        engine = sa.create_engine(url, future=True, pool_pre_ping=True,
+                                  **({"connect_args": {"connect_timeout": 10}} if url.startswith("postgresql") else {}))
+    except (sa.exc.ArgumentError, ImportError) as exc:
+        raise database_error(exc, url) from None
     if engine.dialect.name == "sqlite":
         @sa.event.listens_for(engine, "connect")
         def _pragmas(dbapi_connection, _record):  # cascading deletes, and wait for a writer instead of failing
@@ -146,10 +241,26 @@ def head_revision():
     return ScriptDirectory.from_config(alembic_config()).get_current_head()
 
 
+#: Key of the PostgreSQL advisory lock held while migrating (any fixed 64-bit number; this is "collectr").
+MIGRATION_LOCK_KEY = 0x636F6C6C65637472
+
+
+def _migration_lock(engine):
+    """A file lock beside a SQLite database while it migrates (other databases lock inside the transaction)."""
+    path = _sqlite_path(str(engine.url)) if engine.dialect.name == "sqlite" else None
+    return FileLock(f"{path}.migrating.lock", timeout=120) if path is not None else contextlib.nullcontext()
+
+
 def migrate(engine, revision="head"):
-    """Bring the database to ``revision`` (the newest by default), from empty or from any older schema."""
+    """Bring the database to ``revision`` (the newest by default), from empty or from any older schema.
+
+    Processes opening a new database at once migrate one after the other (PostgreSQL: an advisory
+    lock held by the migration's transaction; SQLite: a file lock beside the database file).
+    """
     cfg = alembic_config()
-    with engine.begin() as connection:
+    with _migration_lock(engine), engine.begin() as connection:
+        if engine.dialect.name == "postgresql":
+            connection.execute(sa.text("SELECT pg_advisory_xact_lock(:key)"), {"key": MIGRATION_LOCK_KEY})
         cfg.attributes["connection"] = connection
         command.upgrade(cfg, revision)
 
@@ -175,10 +286,16 @@ class Store:
 
     def __init__(self, url=None, migrate_schema=True):
         self.url = url or default_url()
+        if self.url.startswith("sqlite"):
+            _check_sqlite_file(self.url)
         self.engine = _engine(self.url)
         self.fault_hook = None
         if migrate_schema:
-            migrate(self.engine)
+            try:
+                migrate(self.engine)
+            except (sa.exc.SQLAlchemyError, OSError, TimeoutError) as exc:
+                self.engine.dispose()
+                raise database_error(exc, self.url) from None
 
     def _step(self, name):
         if self.fault_hook is not None:
@@ -188,6 +305,7 @@ class Store:
     # Reading
     # -----------------------------------------------------------------------------------------
 
+    @_database_errors
     def list(self):
         """Every project, the most recently saved first."""
         with self.engine.connect() as c:
@@ -195,6 +313,7 @@ class Store:
                                        projects.c.updated_at).order_by(projects.c.updated_at.desc()))
             return [_info(r) for r in rows]
 
+    @_database_errors
     def info(self, project_id):
         with self.engine.connect() as c:
             row = c.execute(sa.select(projects.c.id, projects.c.name, projects.c.version, projects.c.created_at,
@@ -203,6 +322,7 @@ class Store:
             raise ProjectNotFound(f"no project has the id '{project_id}'", expected="the id of a stored project")
         return _info(row)
 
+    @_database_errors
     def find(self, name_or_id):
         """The project with this id, else the one project with this name (raises ProjectNotFound)."""
         text = str(name_or_id).strip()
@@ -219,6 +339,7 @@ class Store:
                                   expected="a name or id shown by `projects list`")
         return self.info(row.id)
 
+    @_database_errors
     def load(self, project_id):
         """The project's row, workspace document and stored bytes, read in one transaction."""
         with self.engine.connect() as c:
@@ -229,11 +350,12 @@ class Store:
                 sa.select(blobs.c.digest, blobs.c.data).where(blobs.c.project_id == row.id))}
         return StoredProject(_info(row), json.loads(row.state), data)
 
+    @_database_errors
     def history(self, project_id):
         """Calibrations the project has used, the oldest first."""
         with self.engine.connect() as c:
             rows = c.execute(sa.select(calibration_history).where(calibration_history.c.project_id == str(project_id))
-                             .order_by(calibration_history.c.id))
+                             .order_by(calibration_history.c.version, calibration_history.c.id))
             return [HistoryEntry(int(r.version), _aware(r.saved_at), r.change, r.calibration) for r in rows]
 
     # -----------------------------------------------------------------------------------------
@@ -265,23 +387,55 @@ class Store:
                                                             change=change or "calibration changed",
                                                             calibration=calibration))
 
-    def create(self, name, state, data, change="project created", calibration=None, history=()):
-        """A new project (version 1) with a fresh id; ``history`` adds earlier :class:`HistoryEntry` rows."""
+    @_database_errors
+    def find_import(self, import_digest):
+        """The project imported from the zip with this SHA-256, or None."""
+        with self.engine.connect() as c:
+            row = c.execute(sa.select(projects.c.id, projects.c.name, projects.c.version, projects.c.created_at,
+                                      projects.c.updated_at).where(projects.c.import_digest == import_digest)).first()
+        return None if row is None else _info(row)
+
+    @_database_errors
+    def create(self, name, state, data, change="project created", calibration=None, history=(), import_digest=None,
+               version=1):
+        """A new project with a fresh id at ``version`` (1; an imported one keeps the version it was exported at,
+        so that its history stays in order); ``history`` adds earlier :class:`HistoryEntry` rows.
+
+        ``import_digest`` is the SHA-256 of the zip the project is imported from: one project per zip
+        (a second import of it, even by another process at the same time, raises :class:`AlreadyImported`).
+        """
         project_id, now = new_id(), _now()
-        with self.engine.begin() as c:
-            c.execute(sa.insert(projects).values(id=project_id, name=_clean_name(name), version=1, created_at=now,
-                                                 updated_at=now, state=json.dumps(state, sort_keys=True)))
-            self._step("project")
-            self._write_blobs(c, project_id, state, data)
-            self._step("blobs")
-            for entry in history:
-                c.execute(sa.insert(calibration_history).values(project_id=project_id, version=entry.version,
-                                                                saved_at=entry.saved_at, change=entry.change,
-                                                                calibration=entry.calibration))
-            self._write_history(c, project_id, 1, now, change, calibration)
-            self._step("history")
+        try:
+            with self.engine.begin() as c:
+                c.execute(sa.insert(projects).values(id=project_id, name=_clean_name(name), version=int(version),
+                                                     created_at=now, updated_at=now, state=json.dumps(state, sort_keys=True),
+                                                     import_digest=import_digest))
+                self._step("project")
+                self._write_blobs(c, project_id, state, data)
+                self._step("blobs")
+                for entry in history:
+                    c.execute(sa.insert(calibration_history).values(project_id=project_id, version=entry.version,
+                                                                    saved_at=entry.saved_at, change=entry.change,
+                                                                    calibration=entry.calibration))
+                self._write_history(c, project_id, int(version), now, change, calibration)
+                self._step("history")
+        except sa.exc.IntegrityError:
+            earlier = self.find_import(import_digest) if import_digest else None
+            if earlier is None:
+                raise
+            raise AlreadyImported(earlier) from None
         return self.info(project_id)
 
+    @_database_errors
+    def check(self, project_id, expected_version):
+        """The stored project's :class:`ProjectInfo` if it is still at ``expected_version`` (a save that changes
+        nothing); raises :class:`ConflictError` when another save came first."""
+        info = self.info(project_id)
+        if info.version != int(expected_version):
+            raise ConflictError(info, expected_version)
+        return info
+
+    @_database_errors
     def save(self, project_id, expected_version, state, data, change=None, calibration=None):
         """Store a new version of the workspace, if the stored one is still ``expected_version``.
 
@@ -308,6 +462,7 @@ class Store:
             self._step("history")
         return self.info(project_id)
 
+    @_database_errors
     def rename(self, project_id, name):
         """Rename a project (its workspace and version are unchanged)."""
         with self.engine.begin() as c:
@@ -322,6 +477,7 @@ class Store:
         return self.create(name or f"{stored.info.name} (copy)", stored.state, stored.blobs,
                            change=None, history=self.history(project_id))
 
+    @_database_errors
     def delete(self, project_id):
         """Delete a project, its stored bytes and its history (raises ProjectNotFound)."""
         with self.engine.begin() as c:

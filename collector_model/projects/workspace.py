@@ -104,6 +104,15 @@ def _remember(frame, key):
     return key
 
 
+def _upload_in_use(ws, key, source):
+    """The upload behind the table in use: the one recorded with the workspace, else the dashboard's staged file
+    of that name (a table staged before the machine it needs is recorded under the source then in use)."""
+    for up in (ws.uploads.get(key), ws.workbench.uploads_in_use.get(key)):
+        if up is not None and up.data is not None and up.name == source:
+            return up
+    return None
+
+
 def to_document(ws):
     """``(document, {digest: bytes or a function returning them})`` of a workspace.
 
@@ -115,8 +124,9 @@ def to_document(ws):
                     "csv_digest": _put_table(getattr(wb.datasets, key), blobs)}
               for key in DATASET_TYPES}
     uploads = {}
-    for key, up in ws.uploads.items():
-        if str(sources.get(key, "")) == up.name:  # still the table in use
+    for key in (*DATASET_TYPES, "machine"):
+        up = _upload_in_use(ws, key, str(sources.get(key, "")))
+        if up is not None:
             uploads[key] = {"name": up.name, "upload_digest": _put(up.data, blobs), "column_map": dict(up.column_map),
                             "units": dict(up.units), "fuel_density_kg_per_l": up.fuel_density_kg_per_l}
     log = ws.log_summary if ws.log_summary and ws.log_summary.get("source") == sources.get("field") else None
@@ -183,6 +193,10 @@ def from_document(doc, blobs):
                      restored_from=cal["restored_from"])
         scenarios = tuple(load_scenario(text if text.endswith("\n") else text + "\n", name=f"scenario {i + 1}")
                           for i, text in enumerate(doc["scenarios"])) or (Scenario(),)
+        unknown = set(doc["uploads"]) - {*DATASET_TYPES, "machine"}
+        if unknown:
+            raise InputError(f"an upload has the unknown key {str(sorted(unknown)[0])[:80]!r}", file="project.json",
+                             expected=f"one of {', '.join(DATASET_TYPES)}, machine")
         uploads = {key: Upload(key, u["name"], _blob(blobs, u["upload_digest"], f"{key} upload"), dict(u["column_map"]),
                                dict(u["units"]), u["fuel_density_kg_per_l"]) for key, u in doc["uploads"].items()}
         segments = doc.get("duty_segments")
