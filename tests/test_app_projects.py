@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 
 import pandas as pd
@@ -214,3 +215,17 @@ def test_a_sidebar_import_runs_once_and_the_session_stays_on_it(db):
     assert any(f"imported before as project 'to move' (id {imported.id})" in m for m in messages(again))
     labels = pages_projects.project_labels(db.list())
     assert labels[source.id].endswith(f", id {source.id})") and labels[earlier.id].startswith("earlier (v1, ")
+
+
+def test_a_database_that_is_down_leaves_the_dashboard_working_on_the_session(monkeypatch):
+    with socket.socket() as s:  # a port nothing listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    monkeypatch.setenv("COLLECTOR_DB_URL", f"postgresql+psycopg://user:pw0rd@127.0.0.1:{port}/db")
+    at = new_app(project="a-project-id")  # no exception box: the app runs on the embedded data
+    assert any("Project not opened" in m and "cannot be reached" in m for m in messages(at))
+    assert any("changes are not saved until the database is back" in m for m in messages(at.sidebar))
+    assert not any("pw0rd" in m for m in messages(at))
+    override(at, "hydraulic_efficiency", 0.70)
+    assert at.session_state["workbench"].calibration.hydraulic_efficiency == 0.70  # the session's work is kept
+    assert any("in use here but was not saved" in m for m in messages(at))

@@ -3,13 +3,19 @@
 from __future__ import annotations
 
 import json
+import os
+import re
+import sys
 
 import pytest
+import test_projects_store as T
 from test_projects_store import modified_field
 
 from collector_model.cli.main import main
 from collector_model.identify.calibration import Calibration
-from collector_model.projects import Store
+from collector_model.projects import Store, session
+
+url = T.url  # SQLite, and PostgreSQL when COLLECTOR_TEST_POSTGRES_URL is set
 
 
 @pytest.fixture
@@ -94,3 +100,70 @@ def test_bad_files_are_refused_without_a_project(db, tmp_path, capsys):
     code, _, err = run(capsys, "projects", "create", "bad", "--field", bad)
     assert code == 2 and "bad.csv" in err
     assert Store(db).list() == []
+
+
+def _calibrate_in_child(argv, out_path, start):
+    """Run one ``calibrate --project`` in a forked process once ``start`` opens; its output goes to ``out_path``."""
+    from collector_model.projects import store as store_module
+
+    store_module._STORES.clear()  # the parent's connections are not the child's
+    os.read(start, 1)
+    with open(out_path, "w") as out:
+        os.dup2(out.fileno(), 1)
+        os.dup2(out.fileno(), 2)
+        sys.stdout, sys.stderr = os.fdopen(1, "w", closefd=False), os.fdopen(2, "w", closefd=False)
+        code = main(argv)
+        sys.stdout.flush()
+        sys.stderr.flush()
+    return code
+
+
+@pytest.mark.slow
+def test_concurrent_calibrations_of_one_project_never_lose_an_update(url, monkeypatch, tmp_path, field_csv):
+    """Six processes calibrate one project at once, with three Willans sources: every exit-0 run is in the history
+    with the version it printed (or said the stored version already holds its calibration); the others exit 2
+    naming the conflict."""
+    monkeypatch.setenv("COLLECTOR_DB_URL", url)
+    project_id = session.create(Store(url), "shared", session.workspace_from_files(
+        {"field": ("measured.csv", field_csv.read_bytes())})).id
+    runs = [(source, "given") for source in ("samples", "engine-curves", "auto") * 2]
+    start_r, start_w = os.pipe()
+    children = []
+    for i, (source, power) in enumerate(runs):
+        out_path = tmp_path / f"run{i}.txt"
+        argv = ["calibrate", "--project", project_id, "--willans-source", source, "--hydraulic-engine-power", power]
+        pid = os.fork()
+        if pid == 0:
+            code = 1
+            try:
+                code = _calibrate_in_child(argv, out_path, start_r)
+            finally:
+                os._exit(code)
+        children.append((pid, out_path, source, power))
+    os.write(start_w, b"x" * len(runs))
+    store = Store(url)
+    options_at = {1: ("auto", "given")}  # version -> the options its calibration was made with
+    unchanged, refused = [], 0
+    for pid, out_path, source, power in children:
+        code = os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1])
+        text = out_path.read_text()
+        if code == 2:
+            assert "was changed elsewhere" in text and "both changed" in text and "not saved" in text, text
+            refused += 1
+        elif "unchanged: version" in text:
+            assert code == 0, text
+            unchanged.append((int(re.search(r"unchanged: version (\d+)", text).group(1)), (source, power)))
+        else:
+            assert code == 0 and "saved in project 'shared'" in text, text
+            version = int(re.search(r"as version (\d+)", text).group(1))
+            assert version not in options_at, "two runs printed the same version"
+            options_at[version] = (source, power)
+    history = {h.version: h for h in store.history(project_id)}
+    assert sorted(history) == sorted(options_at) == list(range(1, store.info(project_id).version + 1))
+    for version, (source, power) in options_at.items():
+        if version > 1:  # each printed version holds that run's calibration
+            assert f"willans_source = {source}, hydraulic_engine_power = {power}" in history[version].change
+    for version, options in unchanged:
+        assert options_at[version] == options
+    assert len(options_at) - 1 + len(unchanged) + refused == len(runs) and refused >= 1
+    store.engine.dispose()

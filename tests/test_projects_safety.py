@@ -21,11 +21,13 @@ import sqlalchemy as sa
 import test_projects_store as T
 
 from collector_model.dashboard import workbench
+from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
 from collector_model.projects import ConflictError, DatabaseError, Store, Workspace, session
 from collector_model.projects.merge import merge_documents
 from collector_model.projects.models import blobs, calibration_history, projects
 from collector_model.projects.store import current_revision, digest, head_revision, referenced_digests
+from collector_model.projects.workspace import to_document
 
 POSTGRES_URL = T.POSTGRES_URL
 url, store, base = T.url, T.store, T.base  # the storage tests' fixtures: SQLite, and PostgreSQL when given
@@ -97,6 +99,33 @@ def test_a_save_that_changes_nothing_still_checks_the_stored_version(store, base
     assert same.document == store.load(first.id).state
 
 
+def test_two_recalibrations_are_one_conflict_an_override_goes_on_top_of_one(base):
+    doc = lambda wb: to_document(Workspace(wb))[0]  # noqa: E731
+    curves = workbench.set_options(base, "engine-curves", "given")
+    uploaded = workbench.apply_upload(base, "field", T.modified_field(), "measured.csv")
+    merged, conflicts = merge_documents(doc(base), doc(curves), doc(uploaded))  # the values of two fits never mix
+    assert [c.describe() for c in conflicts] == ["the calibration (both recalibrated it)"]
+    assert merged["calibration"] == doc(curves)["calibration"] and merged["tables"] == doc(uploaded)["tables"]
+    mine = workbench.set_overrides(base, {"pump_pressure_bar": 120.0})
+    merged, conflicts = merge_documents(doc(base), doc(curves), doc(mine))
+    cal = Calibration.from_json(merged["calibration"]["json"])
+    assert conflicts == [] and cal.pump_pressure_bar == 120.0 and cal.willans == curves.calibration.willans
+    assert cal.overridden == ("pump_pressure_bar",)
+    # a command's options and calibration, set as they were while another session changed them: a conflict
+    _, conflicts = merge_documents(doc(base), doc(curves), doc(base), asserted=("options", "calibration"))
+    assert [c.name for c in conflicts] == ["options", "calibration"]
+
+
+def test_a_save_overtaken_again_and_again_gives_up_in_words(store, base, monkeypatch):
+    monkeypatch.setattr(session, "MERGE_ATTEMPTS", 1)
+    first = session.create(store, "busy", Workspace(base))
+    a, ws_a = session.open_project(store, first.id)
+    b, ws_b = session.open_project(store, first.id)
+    session.save(store, a, overridden(ws_a, hydraulic_efficiency=0.76))
+    with pytest.raises(ConflictError, match="other sessions kept saving; this change was not saved"):
+        session.save(store, b, overridden(ws_b, pump_pressure_bar=120.0))
+
+
 def test_merge_of_documents_part_by_part():
     base = {"a": 1, "b": {"x": 1, "y": 2}, "calibration": {"json": '{"overridden": []}'}}
     theirs = {"a": 2, "b": {"x": 1, "y": 3}, "c": "new"}
@@ -134,6 +163,17 @@ def test_a_database_that_cannot_be_used_is_named_in_one_line(tmp_path, make_url,
         Store(make_url(tmp_path))
     text = str(err.value)
     assert words in text and "\n" not in text and "s3cretpw" not in text and "(expected " in text
+
+
+def test_a_database_lost_after_opening_is_named_in_one_line(tmp_path):
+    path = tmp_path / "gone.sqlite"
+    s = Store(f"sqlite:///{path}")
+    s.engine.dispose()
+    path.unlink()
+    path.mkdir()  # the file replaced by a folder: no connection can be made
+    with pytest.raises(DatabaseError, match="cannot be used") as err:
+        s.list()
+    assert "\n" not in str(err.value)
 
 
 @pytest.mark.skipif(not POSTGRES_URL, reason="COLLECTOR_TEST_POSTGRES_URL is not set (.ci/run sets it)")

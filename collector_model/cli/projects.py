@@ -72,7 +72,9 @@ def save_calibration(args, ds):
                          workbench.active_overrides(ws.workbench.calibration))
     uploads = {key: Upload(key, ds.sources[key], _read(getattr(args, key)))
                for key in DATASET_TYPES if getattr(args, key, None)}
-    saved = session.save(open_store(), current, replace(ws, workbench=wb, uploads={**ws.uploads, **uploads}))
+    # the options and the calibration are what the command sets: changed elsewhere meanwhile, they conflict
+    saved = session.save(open_store(), current, replace(ws, workbench=wb, uploads={**ws.uploads, **uploads}),
+                         asserted=("options", "calibration"))
     _opened.cache_clear()
     merged = f" (merged with what was saved meanwhile: {saved.merged})" if saved.merged else ""
     if saved.unchanged:

@@ -68,20 +68,21 @@ def open_project(store, project_id):
     return OpenProject(stored.info, stored.state), ws
 
 
-def save(store, current, ws):
+def save(store, current, ws, asserted=()):
     """Save a workspace as the next version of ``current`` (see :func:`save_document`)."""
     doc, blobs = to_document(ws)
-    return save_document(store, current, doc, blobs)
+    return save_document(store, current, doc, blobs, asserted=asserted)
 
 
-def save_document(store, current, doc, blobs, keep_mine=False):
+def save_document(store, current, doc, blobs, keep_mine=False, asserted=()):
     """Save a document as the next version of ``current``, if the stored version is still ``current``'s.
 
     Every save compares and sets the stored version, one that changes nothing too (it is not written,
     but still refused when another session saved meanwhile). When another session saved first, this
     change is merged on top of the newer version (:func:`~collector_model.projects.merge.merge_documents`)
     and saved after it; parts both changed raise :class:`MergeConflict` (with ``keep_mine`` this change's
-    values are kept). Returns the new :class:`OpenProject`; a new calibration goes into the history.
+    values are kept; ``asserted`` parts conflict when changed elsewhere, even if this change left them
+    as they were). Returns the new :class:`OpenProject`; a new calibration goes into the history.
     """
     base, version, news = current.document, current.version, []
     for _ in range(MERGE_ATTEMPTS):
@@ -89,13 +90,14 @@ def save_document(store, current, doc, blobs, keep_mine=False):
             if doc == base:
                 info = store.check(current.id, version)
                 return OpenProject(info, doc, "; ".join(news), unchanged=True)
-            calibration_changed = doc["calibration"] != base["calibration"]
+            # the history holds every calibration in use and how it was made (options alone count too)
+            calibration_changed = doc["calibration"] != base["calibration"] or doc["options"] != base["options"]
             info = store.save(current.id, version, doc, blobs, change=describe_change(base, doc),
                               calibration=doc["calibration"]["json"] if calibration_changed else None)
             return OpenProject(info, doc, "; ".join(news))
         except ConflictError:
             newer = store.load(current.id)
-            merged, conflicts = merge_documents(base, newer.state, doc, keep_mine)
+            merged, conflicts = merge_documents(base, newer.state, doc, keep_mine, asserted)
             if conflicts and not keep_mine:
                 raise MergeConflict(newer, version, conflicts, base, doc, blobs) from None
             news.append(f"version {newer.info.version}: {describe_change(base, newer.state)}")
