@@ -4,7 +4,8 @@ Streamlit renders messages, captions and labels as Markdown (with KaTeX between 
 renders titles, legends, hover and tick labels with a subset of HTML (links, bold, styled spans).
 Text a user supplied goes through :func:`markdown_text` before a Markdown element and through
 :func:`plotly_text` before a Plotly label, so it is shown exactly as written and never fetches an
-image, opens a link or changes the layout.
+image, opens a link or changes the layout. Text bound for a terminal goes through :func:`terminal_text`, so
+a name cannot move the cursor, clear the screen, set the window title or reorder what is printed.
 """
 
 from __future__ import annotations
@@ -53,3 +54,16 @@ def markdown_text(text, limit=MAX_SHOWN_CHARS):
 def plotly_text(text, limit=MAX_SHOWN_CHARS):
     """``text`` escaped for a Plotly title, legend, hover or tick label (HTML entities): shown literally."""
     return html.escape(_bounded(text, limit), quote=False).replace("\n", " ")
+
+
+#: What a terminal acts on instead of showing: C0 controls but tab and newline, DEL, C1 controls (CSI U+009B and
+#: the 8-bit ESC sequences included), line and paragraph separators and the bidirectional marks, embeddings,
+#: overrides and isolates.
+_TERMINAL_CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f\u061c\u200e\u200f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+
+
+def terminal_text(text):
+    """``text`` safe to print to a terminal: every control, separator and bidirectional character is shown as
+    ``{U+XXXX}`` (as the input errors name them), so an ESC sequence is printed, never obeyed; tabs and newlines
+    are kept."""
+    return _TERMINAL_CONTROL.sub(lambda m: f"{{U+{ord(m.group()):04X}}}", str(text))

@@ -156,3 +156,23 @@ HOSTILE_STRINGS = [
     "# heading\n- list\n> quote\n1. number",
     "a\u2028b\x00c\u202ed",
 ]
+
+
+# ---------------------------------------------------------------------------------------------
+# Hostile names: what a user names (scenario, project, file, column, log channel, machine) shown as text
+# ---------------------------------------------------------------------------------------------
+
+#: Names that would render bold, coloured, as a formula, a tag, or fetch an image from elsewhere if shown as
+#: Markdown; each carries the marker "EVIL" so that a test finds where it is shown.
+HOSTILE_NAMES = [
+    "**BOLD** ![x](http://host.invalid/p.png) :red[RED] EVIL",
+    "EVIL $k^2$ <b>tag</b> [link](http://host.invalid) __it__",
+    "EVIL ~~strike~~ `code` :material/home: <img src=x onerror=alert(1)>",
+]
+#: Names a terminal would obey: set the window title and clear the screen, reorder the line (bidirectional
+#: overrides, isolates and marks), or act on C1 controls.
+TERMINAL_NAMES = [
+    "field \x1b]0;title\x07\x1b[2J done",
+    "abc \u202egnp.exe\u202c \u2066iso\u2069 \u200emark\u200f \u061carabic",
+    "c1 \x9b31m red \x85 next \x7f del \x08 back",
+]

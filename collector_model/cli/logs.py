@@ -16,6 +16,7 @@ from pathlib import Path
 
 from collector_model import fieldlogs
 from collector_model.cli import options
+from collector_model.cli.terminal import unfiltered
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
@@ -54,7 +55,8 @@ def _progress_bar(enabled):
 
     def report(record, done, total, refused):
         if not bars:
-            bars.append(tqdm(total=total, initial=done, unit="log", file=sys.stderr, dynamic_ncols=True, smoothing=0.1))
+            bars.append(tqdm(total=total, initial=done, unit="log", file=unfiltered(sys.stderr), dynamic_ncols=True,
+                             smoothing=0.1))
         elif record is not None:
             bars[0].update(1)
         bars[0].set_postfix(refused=refused, refresh=record is None)

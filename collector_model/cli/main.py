@@ -21,6 +21,7 @@ from collector_model.cli.projects import (
     project_workspace,
     save_calibration,
 )
+from collector_model.cli.terminal import filtered_output
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
@@ -539,6 +540,11 @@ def refusal(exc):
 
 
 def main(argv=None):
+    with filtered_output():  # names from users are printed, never obeyed by the terminal
+        return _main(argv)
+
+
+def _main(argv):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
