@@ -120,6 +120,33 @@ def upload_bytes(uploaded, slot):
     return uploaded.getvalue()
 
 
+#: A MIME type per extension the uploaders take. Listed beside the extensions, it also lets Streamlit's server hand
+#: over a file of another name (which it would otherwise refuse with an exception box before a page runs), so that
+#: :func:`file_uploader` can refuse it with a message.
+UPLOAD_MIME_TYPES = {"csv": "text/csv", "tsv": "text/tab-separated-values", "txt": "text/plain",
+                     "parquet": "application/vnd.apache.parquet", "toml": "application/toml",
+                     "json": "application/json", "zip": "application/zip"}
+
+
+def file_uploader(label, type, **kwargs):
+    """``st.file_uploader`` for files ending in one of ``type`` (extensions, no dot), the browser filtering on them.
+
+    A file of another name (sent without the browser's filter) is not read: one message names it and the
+    extensions expected, and the uploader returns as if it had not been given (the data in use are kept).
+    """
+    got = st.file_uploader(label, type=[*type, *(UPLOAD_MIME_TYPES[t] for t in type)], **kwargs)
+    files = got if isinstance(got, list) else [] if got is None else [got]
+    endings = tuple(f".{t}" for t in type)
+    wrong = [f for f in files if not f.name.lower().endswith(endings)]
+    shown = ", ".join(endings[:-1]) + (" or " if len(endings) > 1 else "") + endings[-1]
+    for f in wrong:
+        show_error(InputError(f"not read: this field takes files ending in {shown}; the data in use are unchanged",
+                              file=f.name))
+    if isinstance(got, list):
+        return [f for f in got if f not in wrong]
+    return None if wrong else got
+
+
 def show_error(error):
     """An error message (an exception or text, user content included) shown as plain text."""
     st.error(safe(str(error)))
@@ -151,7 +178,7 @@ def data_warnings():
     """Unit cross-checks the data in use trips, each naming its column (on the pages that use the data)."""
     box = st.container()  # always there, as for show_flash
     for w in get_workbench().warnings:
-        box.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
+        box.warning(safe(w["message"]).replace(safe(w["column"]), f"`{w['column']}`", 1), icon=":material/straighten:")
 
 
 def sidebar_status():
@@ -239,7 +266,7 @@ def csv_button(df, file_name, key, label="Download CSV"):
     data = (lambda: export.csv_bytes(df())) if callable(df) else export.csv_bytes(df)
     prov = provenance()
     st.download_button(label, data=data, file_name=export.safe_filename(prov.file_name(file_name)), mime="text/csv",
-                       key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {prov.caption}")
+                       key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {safe(prov.caption)}")
 
 
 def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):

@@ -59,7 +59,7 @@ with d1:
         S.flash("The calibration identified from the data is in use.")
         st.rerun()
 with d2:
-    uploaded = st.file_uploader("Restore a calibration (JSON)", type=["json"], key="upload_calibration")
+    uploaded = S.file_uploader("Restore a calibration (JSON)", type=["json"], key="upload_calibration")
     if uploaded is not None:
         attempt = st.session_state.get("calibration_attempt")
         if attempt is None or attempt["file_id"] != uploaded.file_id:

@@ -34,7 +34,7 @@ def restore_default(key):
     try:
         S.set_workbench(workbench.restore_default(S.get_workbench(), key))
     except InputError as exc:
-        S.flash(f"Default table not restored: {exc}", "error")
+        S.flash(f"Default table not restored: {S.safe(exc)}", "error")
     else:
         S.flash(f"Default {DATASET_TYPES[key].title.lower()} restored and the model recalibrated.")
 
@@ -53,7 +53,7 @@ def show_report(report):
 
 
 def upload_section(key, dtype):
-    uploaded = st.file_uploader(f"Upload {dtype.title.lower()} (CSV or Parquet)", type=["csv", "txt", "tsv", "parquet"],
+    uploaded = S.file_uploader(f"Upload {dtype.title.lower()} (CSV or Parquet)", type=["csv", "txt", "tsv", "parquet"],
                                 key=f"upload_{key}", help="One header row, one row per record (a Parquet table: one "
                                 "column per quantity, as `logs summarize` writes). Use the template for the layout.")
     if uploaded is None:
@@ -116,7 +116,7 @@ def upload_section(key, dtype):
             kept = new.calibration.overridden
             if not new.pending:
                 S.flash(f"{S.safe(name)} is now the {dtype.title.lower()}; the model was recalibrated"
-                        + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))
+                        + (f" (manual overrides kept: {S.safe(', '.join(kept))})." if kept else "."))
             st.rerun()
     attempt = st.session_state[attempt_key]
     if attempt["error"]:
@@ -175,7 +175,7 @@ def machine_section(wb):
         S.table(workbench.machine_table(wb.datasets.machine), "machine_in_use.csv", "machine_table")
     with st.expander("Edit the specification"):
         machine_form(wb)
-    uploaded = st.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
+    uploaded = S.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
     # the uploader keeps its file over reruns: each upload (not each name, an edited file may keep its name) once
     if uploaded is None or st.session_state.get(MACHINE_APPLIED_KEY) == uploaded.file_id:
         return
@@ -209,7 +209,7 @@ if wb.pending:
 borrowed = wb.datasets.borrowed_tables()
 if borrowed:
     notes.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
-               + ", ".join(borrowed) + ". Upload this machine's to replace them.", icon=":material/warning:")
+               + S.safe(", ".join(borrowed)) + ". Upload this machine's to replace them.", icon=":material/warning:")
 tabs = st.tabs([*(t.title for t in DATASET_TYPES.values()), "Machine specification"])
 with tabs[-1]:
     machine_section(wb)

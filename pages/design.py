@@ -51,7 +51,7 @@ for key in keys:
     variables[key] = (lo, hi)
 
 st.subheader("Work profile")
-uploaded = st.file_uploader("Upload a profile (CSV: travel_speed_m_per_s, time_share; or a duty cycle or log summary "
+uploaded = S.file_uploader("Upload a profile (CSV: travel_speed_m_per_s, time_share; or a duty cycle or log summary "
                             "with duration_s)", type=["csv", "txt"], key="design_profile_upload")
 try:
     if uploaded is not None:
@@ -128,7 +128,7 @@ d1.download_button("Download the best design (TOML)", data=result.to_toml(profil
                    mime="application/toml", key="design_toml", on_click="ignore", icon=":material/download:")
 if d2.button("Add the best design to the scenarios", key="design_add", icon=":material/library_add:"):
     T.set_scenarios(DW.add_best_design(T.scenarios(), result))
-    S.flash(f"'{T.scenarios()[-1].name}' added to the scenarios.")
+    S.flash(f"'{S.safe(T.scenarios()[-1].name)}' added to the scenarios.")
     st.rerun()
 
 st.subheader("Schedule per travel speed")

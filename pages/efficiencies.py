@@ -21,7 +21,7 @@ wb = S.get_workbench()
 cal, report = wb.calibration, wb.report
 
 if cal.overridden:
-    st.warning("Overridden by hand (not identified from the data): " + ", ".join(cal.overridden)
+    st.warning("Overridden by hand (not identified from the data): " + S.safe(", ".join(cal.overridden))
                + ". The figures' fitted points are those of the identified calibration.", icon=":material/edit:")
 
 st.header("Hydraulic working system")
@@ -90,7 +90,7 @@ if submitted:
         if new is not wb:
             S.set_workbench(new)
             st.session_state[VERSION_KEY] = version + 1
-            S.flash("Overrides applied: " + ", ".join(n for n in new.calibration.overridden))
+            S.flash("Overrides applied: " + S.safe(", ".join(new.calibration.overridden)))
             st.rerun()
         st.info("No value changed.")
 

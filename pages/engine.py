@@ -20,7 +20,7 @@ w = cal.willans
 flags = workbench.engine_flags(cal)
 if flags:
     for flag in flags:
-        st.warning(f"Implausible Willans slope: {flag}", icon=":material/warning:")
+        st.warning(f"Implausible Willans slope: {S.safe(flag)}", icon=":material/warning:")
 else:
     table = workbench.engine_table(cal)
     eff = table["implied_efficiency"]

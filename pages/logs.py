@@ -53,17 +53,17 @@ BIG_CACHE = "2GiB"
 @st.cache_data(show_spinner=False, max_entries=8, max_size=BIG_CACHE)
 def cached_read(digest, name, column_map, units, read_items, _data):
     """Parse and check one log (the slow step), with a progress bar driven by the reader."""
-    bar = st.progress(0.0, f"Reading {name}")
+    bar = st.progress(0.0, f"Reading {S.safe(name)}")
 
     def progress(fraction, message):
-        bar.progress(min(max(float(fraction), 0.0), 1.0), message)
+        bar.progress(min(max(float(fraction), 0.0), 1.0), S.safe(message))
 
     try:
         log = LW.read(LW.LogFile(name, _data, digest), dict(column_map), dict(units),
                       LW.settings_from_values(dict(read_items)), progress)
     except InputError as exc:
         return LW.Outcome(error=str(exc))
-    bar.progress(1.0, f"Read {name}: {len(log.data)} samples")
+    bar.progress(1.0, f"Read {S.safe(name)}: {len(log.data)} samples")
     return LW.Outcome(log)
 
 
@@ -73,12 +73,12 @@ def cached_filtered(digest, name, column_map, units, read_items, filter_items, d
     read = cached_read(digest, name, column_map, units, read_items, _data)
     if read.error:
         return read
-    bar = st.progress(0.5, f"Filtering {name}: moving averages and Hampel filter")
+    bar = st.progress(0.5, f"Filtering {S.safe(name)}: moving averages and Hampel filter")
     try:
         result = LW.filtered(read.value, LW.settings_from_values(dict(read_items + filter_items)), density, pitch)
     except InputError as exc:
         return LW.Outcome(error=str(exc))
-    bar.progress(1.0, f"Filtered {name}")
+    bar.progress(1.0, f"Filtered {S.safe(name)}")
     return LW.Outcome(result)
 
 
@@ -222,7 +222,7 @@ if source == "examples":
                "Table 3, governor droop, cavitation spikes); they show how the page works and are not measurements. "
                + " ".join(f"`{line}`." for line in LW.example_log_description()), icon=":material/science:")
 else:
-    uploads = st.file_uploader("Raw logs (CSV)", type=["csv", "txt", "tsv"], accept_multiple_files=True,
+    uploads = S.file_uploader("Raw logs (CSV)", type=["csv", "txt", "tsv"], accept_multiple_files=True,
                                key="logs_upload", help="One header row naming the columns (time and engine speed "
                                "at least), one sample per row; comma, semicolon or tab separated.")
     if not uploads:

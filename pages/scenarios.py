@@ -45,13 +45,13 @@ st.markdown("**Download a scenario as TOML**")
 cols = st.columns(min(len(items), 4))
 for i, sc in enumerate(items):
     with cols[i % len(cols)]:
-        st.download_button(sc.name, data=SW.scenario_key(sc), file_name=SW.scenario_file_name(sc),
+        st.download_button(S.safe(sc.name), data=SW.scenario_key(sc), file_name=SW.scenario_file_name(sc),
                            mime="application/toml", key=f"toml_{version}_{i}", on_click="ignore",
                            icon=":material/download:", help="Scenario TOML file (README, Design studies)")
 
 u1, u2 = st.columns([3, 2])
 with u1:
-    uploaded = st.file_uploader("Add a scenario from a TOML file", type=["toml", "txt"], key="upload_scenario",
+    uploaded = S.file_uploader("Add a scenario from a TOML file", type=["toml", "txt"], key="upload_scenario",
                                 help="Layout of data/scenarios/*.toml; every key is optional.")
     if uploaded is not None:
         attempt = st.session_state.get(ATTEMPT_KEY)
@@ -79,7 +79,7 @@ with u2:
         for s in new:
             current = SW.add_scenario(current, s)
         if new:
-            changed(current, "Added " + ", ".join(f"'{s.name}'" for s in new) + ".")
+            changed(current, "Added " + ", ".join(f"'{S.safe(s.name)}'" for s in new) + ".")
         st.info("The example scenarios are in the list already.")
 
 # ---------------------------------------------------------------------------------------------
@@ -125,7 +125,7 @@ with st.form(f"scenario_form_{version}_{target}"):
         for name in ("working_width_m", "field_efficiency", "fuel_density_kg_per_l", "co2_kg_per_l", "fuel_price_per_l"):
             values[name] = number(name)
     b1, b2 = st.columns(2)
-    save = b1.form_submit_button(f"Save changes to '{base.name}'", icon=":material/save:", key=f"sc_save_{version}")
+    save = b1.form_submit_button(f"Save changes to '{S.safe(base.name)}'", icon=":material/save:", key=f"sc_save_{version}")
     add = b2.form_submit_button("Add as a new scenario", type="primary", icon=":material/add:", key=f"sc_add_{version}")
 
 if save or add:
@@ -138,10 +138,10 @@ if save or add:
         S.show_error(exc)
         st.caption("The scenario list is unchanged.")
     else:
-        changed(new, f"Scenario '{sc.name}' {'added' if add else 'saved'}.")
+        changed(new, f"Scenario '{S.safe(sc.name)}' {'added' if add else 'saved'}.")
 
-if st.button(f"Remove '{base.name}'", disabled=len(items) <= 1, icon=":material/delete:", key=f"sc_remove_{version}"):
-    changed(SW.remove_scenario(T.scenarios(), target), f"Scenario '{base.name}' removed.")
+if st.button(f"Remove '{S.safe(base.name)}'", disabled=len(items) <= 1, icon=":material/delete:", key=f"sc_remove_{version}"):
+    changed(SW.remove_scenario(T.scenarios(), target), f"Scenario '{S.safe(base.name)}' removed.")
 
 # ---------------------------------------------------------------------------------------------
 st.header("Two scenarios, map against map")
@@ -258,8 +258,8 @@ else:
                        "speed range, or full displacement): the true optimum may lie outside it, so savings there "
                        "compare search limits. Widen the range or compare at a chosen engine speed.",
                        icon=":material/border_outer:")
-        for note in dict.fromkeys(n for n in comparison["note"] if n):
-            st.warning(note + ": the variable pump then delivers more flow than the fixed one, so the comparison "
+        for flow_note in dict.fromkeys(n for n in comparison["note"] if n):
+            st.warning(S.safe(flow_note) + ": the variable pump then delivers more flow than the fixed one, so the comparison "
                        "is not of the same hydraulic work.", icon=":material/water_drop:")
         if st.toggle("Show the full table (every travel speed of the chart)", key="compare_full_table"):
             st.caption("Columns: travel speed [m/s], optimum engine speed [rpm] and displacement [%], fuel rate [kg/h], "

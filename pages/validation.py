@@ -40,7 +40,7 @@ study = AW.is_study_machine(wb.datasets.machine)
 metrics = AW.metrics_table(result, study)
 mismatch = machine_mismatch(wb.calibration, wb.datasets.machine)
 if mismatch:
-    st.warning(mismatch[0].upper() + mismatch[1:] + ".", icon=":material/warning:")
+    st.warning(S.safe(mismatch[0].upper() + mismatch[1:]) + ".", icon=":material/warning:")
 cols = st.columns(len(metrics))
 for col, row in zip(cols, metrics.itertuples(), strict=True):
     col.metric(f"{row.quantity}: R²", f"{row.r2:.3f}", help=f"article: R² {row.article_r2:.3f}" if study else None)

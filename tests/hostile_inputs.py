@@ -162,13 +162,28 @@ HOSTILE_STRINGS = [
 # Hostile names: what a user names (scenario, project, file, column, log channel, machine) shown as text
 # ---------------------------------------------------------------------------------------------
 
-#: Names that would render bold, coloured, as a formula, a tag, or fetch an image from elsewhere if shown as
-#: Markdown; each carries the marker "EVIL" so that a test finds where it is shown.
-HOSTILE_NAMES = [
-    "**BOLD** ![x](http://host.invalid/p.png) :red[RED] EVIL",
-    "EVIL $k^2$ <b>tag</b> [link](http://host.invalid) __it__",
-    "EVIL ~~strike~~ `code` :material/home: <img src=x onerror=alert(1)>",
-]
+#: Markup that would render bold, coloured, struck, as code, a formula, a tag or a link, or fetch an image from
+#: elsewhere, if a name were shown as Markdown (the scenario name of the first confirmed case leads).
+NAME_MARKUP = ("**BOLD** ![x](http://host.invalid/p.png) :red[RED] $k^2$ <b>tag</b> [link](http://host.invalid) "
+               "~~strike~~ `code` :material/home: <img src=x onerror=alert(1)>")
+
+
+#: The same for a file name, without '/' (a browser sends the name without folders; the pages show the rest).
+FILE_NAME_MARKUP = (NAME_MARKUP.replace("http://host.invalid/p.png", "http:host.invalid").replace("http://", "")
+                    .replace(":material/home:", ":material_home:").replace("</b>", "<b>"))
+assert "/" not in FILE_NAME_MARKUP
+
+
+def hostile_name(thing):
+    """A name for ``thing`` ("SCENARIO", "FILE", ...) carrying :data:`NAME_MARKUP` (:data:`FILE_NAME_MARKUP` for
+    files) and the marker ``EVIL-thing``, by which a test finds where it is shown."""
+    return f"EVIL-{thing} {FILE_NAME_MARKUP if thing in FILE_THINGS else NAME_MARKUP}"
+
+
+FILE_THINGS = {"FILE", "LOG", "MACHINE", "CALIBRATION"}
+#: Hostile names, one per thing a user names.
+HOSTILE_NAMES = {thing: hostile_name(thing) for thing in ("SCENARIO", "PROJECT", "FILE", "COLUMN", "LOG", "CHANNEL",
+                                                          "MACHINE", "CALIBRATION")}
 #: Names a terminal would obey: set the window title and clear the screen, reorder the line (bidirectional
 #: overrides, isolates and marks), or act on C1 controls.
 TERMINAL_NAMES = [

@@ -10,7 +10,7 @@ from bad_inputs import FIELD
 from hostile_inputs import HOSTILE_STRINGS, IMPOSSIBLE_CALIBRATIONS, IMPOSSIBLE_MACHINES, calibration_text, machine_text
 from test_app import new_app, open_page, state
 from test_app_hardening import upload
-from test_hostile import _rendered_markup
+from test_hostile import MARKDOWN, _rendered_markup
 
 #: Elements whose body is Markdown.
 MARKDOWN_ELEMENTS = ("error", "warning", "info", "success", "caption", "markdown")
@@ -124,3 +124,116 @@ def test_hostile_text_typed_into_a_travel_speed_list_is_shown_as_text(page, key,
     assert not at.exception
     assert [e.value for e in at.error if "travel speeds" in e.value], "refused"
     assert rendered_markup(at, containing="travel speeds") == [], [e.value for e in at.error]
+
+
+# ---------------------------------------------------------------------------------------------
+# Every page with a hostile name in every user-named thing
+# ---------------------------------------------------------------------------------------------
+
+#: Fields of the element protos that Streamlit renders as Markdown (labels, help texts, message and Markdown
+#: bodies, expander and tab labels, progress texts); options are Markdown for radios only.
+MARKDOWN_FIELDS = {"label", "help", "body", "text", "caption", "captions"}
+#: What a name would have become in Streamlit's renderer: an unescaped KaTeX delimiter or directive, or a bare
+#: URL it would link (and an image it would fetch) once the Markdown escapes are resolved.
+KATEX_OR_DIRECTIVE = re.compile(r"(?<!\\)\$|(?<![\\\w]):(red|material)\b")
+
+
+#: Elements that show their text as it is (st.text, st.code, st.json).
+PLAIN_ELEMENTS = {"Text", "Code", "Json"}
+#: Tags a name would make (the pages' own Markdown uses bold, code, paragraphs and lists).
+NAME_TAGS = re.compile(r"<(img|a|span|b|i|em|del|s|script|h\d|blockquote|table|code)\b")
+
+
+def _proto_texts(message, in_radio=False):
+    """(field, text) of every Markdown string field of a proto, its sub-messages included."""
+    if message.DESCRIPTOR.name in PLAIN_ELEMENTS:
+        return
+    for field, value in message.ListFields():
+        values = list(value) if field.is_repeated else [value]
+        if field.type == field.TYPE_MESSAGE:
+            for sub in values:
+                yield from _proto_texts(sub, in_radio or field.name == "radio")
+        elif field.type == field.TYPE_STRING and (field.name in MARKDOWN_FIELDS or (in_radio and field.name == "options")):
+            yield from ((field.name, v) for v in values)
+
+
+def page_texts(at):
+    """Every Markdown text of the page's elements and blocks (main area and sidebar)."""
+    found, stack = [], [at._tree]
+    while stack:
+        node = stack.pop()
+        proto = getattr(node, "proto", None)
+        if proto is not None and hasattr(proto, "ListFields"):
+            found += list(_proto_texts(proto))
+        stack += list(getattr(node, "children", {}).values())
+    return found
+
+
+def markup_left(text):
+    """What of ``text``, read as Streamlit's Markdown, would not be shown as written."""
+    left = [t for t in _rendered_markup(text) if NAME_TAGS.match(t)]
+    left += re.findall(r"<strong>BOLD</strong>", MARKDOWN.render(text))  # the pages' own labels may be bold
+    left += KATEX_OR_DIRECTIVE.findall(text)
+    unescaped = re.sub(r"\\(.)", r"\1", text)
+    left += [u for u in re.findall(r"https?://[\w.]+", unescaped)]  # GFM links a bare URL (word joiner: none)
+    return left
+
+
+def test_every_page_shows_hostile_names_as_text(tmp_path, monkeypatch):
+    """A project of that name, with a field table, a column, a machine specification and a scenario of those names
+    (saved as the dashboard saves them), and a raw log with a channel of such names: every page shows them as text."""
+    from dataclasses import replace
+
+    from hostile_inputs import EXAMPLE_LOG, HOSTILE_NAMES, SPEC
+    from streamlit.testing.v1 import AppTest
+    from test_app import ROOT, TIMEOUT
+
+    from collector_model.dashboard import workbench
+    from collector_model.model.simulation import Scenario
+    from collector_model.projects import Store, session
+    from collector_model.projects.workspace import Upload
+
+    url = f"sqlite:///{tmp_path / 'hostile.sqlite'}"
+    monkeypatch.setenv("COLLECTOR_DB_URL", url)
+    header, *rows = FIELD.strip().splitlines()
+    field = "\n".join([f"{header},{HOSTILE_NAMES['COLUMN']}", *(f"{r},1" for r in rows)]) + "\n"
+    ws = session.workspace_from_files({"field": (HOSTILE_NAMES["FILE"] + ".csv", field.encode())})
+    machine = HOSTILE_NAMES["MACHINE"] + ".toml"  # after the table: the study's machine, so the table stays in use
+    ws = replace(ws, workbench=workbench.apply_machine_spec(ws.workbench, SPEC.encode(), machine),
+                 uploads={**ws.uploads, "machine": Upload("machine", machine, SPEC.encode())},
+                 scenarios=(Scenario(), Scenario(name=HOSTILE_NAMES["SCENARIO"], sprocket_torque_nm=900.0)))
+    project = session.create(Store(url), HOSTILE_NAMES["PROJECT"], ws)
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=TIMEOUT)
+    at.query_params["project"] = project.id
+    at.run()
+
+    log_header, *log_rows = EXAMPLE_LOG.read_text(encoding="utf-8").splitlines()[:3001]  # 10 s at 300 Hz
+    log = "\n".join([f"{log_header},{HOSTILE_NAMES['CHANNEL']}", *(f"{r},1" for r in log_rows)]) + "\n"
+
+    # On the Data page, a file of another type sent past the browser's filter: named, not read, the data kept.
+    before = state(at)
+    errors = upload(at, "upload_field", HOSTILE_NAMES["FILE"] + ".exe", field.encode(), "application/octet-stream")
+    assert len(errors) == 1 and re.sub(r"\\(.)", r"\1", errors[0]).replace("\u2060", "") == (
+        f"file '{HOSTILE_NAMES['FILE']}.exe': not read: this field takes files ending in .csv, .txt, .tsv or "
+        ".parquet; the data in use are unchanged"), errors
+    assert state(at).token == before.token and state(at).calibration == before.calibration
+
+    seen, problems = set(), []
+    for page in ("data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "design",
+                 "calibration"):
+        if page != "data":
+            open_page(at, page)
+        if page == "logs":
+            at.radio(key="logs_source").set_value("upload").run()
+            at.file_uploader(key="logs_upload").set_value([(HOSTILE_NAMES["LOG"] + ".csv", log.encode(), "text/csv")])
+            at.run()
+        assert not at.exception, (page, [e.value for e in at.exception])
+        for field_name, text in page_texts(at):
+            things = set(re.findall(r"EVIL-([A-Z]+)", text))
+            seen |= {(page, t) for t in things}
+            if things and markup_left(text):
+                problems.append((page, field_name, text[:160], markup_left(text)))
+    assert not problems, "\n".join(map(str, problems))
+    assert {"PROJECT", "FILE", "MACHINE", "SCENARIO", "LOG"} <= {t for _, t in seen}, sorted(seen)
+    assert ("scenarios", "SCENARIO") in seen
+
