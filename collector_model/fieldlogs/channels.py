@@ -2,35 +2,47 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from collector_model.inputs.datasets import ENGINE_SPEED_NAMES, FLOW_NAMES, PRESSURE_NAMES, TRAVEL_SPEED_NAMES, Column
 
-#: Channels of a raw log: the reading layer's columns, matched by their synonyms alone or followed by a unit.
+# Physical range of a raw sample [canonical unit], (low, high, inclusive): wider than any sensor of a machine of
+# this class reads, with room for noise about zero. A sample beyond is no reading: a time stamp, a flag or an
+# integer's maximum stored in the column, or a unit mistaken by orders of magnitude.
+_ANY = (-np.inf, np.inf, True)
+_ROTATION = (-2000.0, 2000.0, True)
+_TORQUE = (-100_000.0, 100_000.0, True)
+_FLOW = (-1000.0, 1000.0, True)
+_FUEL = (-100.0, 100.0, True)
+
+#: Channels of a raw log: the reading layer's columns, matched by their synonyms alone or followed by a unit;
+#: ``bounds`` the physical range of a raw sample (:func:`~collector_model.fieldlogs.read_log` refuses others).
 LOG_CHANNELS = {c.name: c for c in (
-    Column("time_s", "time [s]", True, ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit")),
+    Column("time_s", "time [s]", True, ("time", "t", "timestamp", "time_stamp", "elapsed_time", "zeit"), bounds=_ANY),
     Column("engine_speed_rpm", "engine speed (photodetector) [rpm]", True,
-           (*ENGINE_SPEED_NAMES, "rpm_engine")),
+           (*ENGINE_SPEED_NAMES, "rpm_engine"), bounds=(0.0, 20_000.0, True)),
     Column("sprocket_speed_left_rpm", "left sprocket speed (encoder) [rpm]", False,
            ("sprocket_speed_left", "left_sprocket_speed", "sprocket_speed_l", "left_sprocket", "n_sprocket_left",
-            "encoder_left")),
+            "encoder_left"), bounds=_ROTATION),
     Column("sprocket_speed_right_rpm", "right sprocket speed (encoder) [rpm]", False,
            ("sprocket_speed_right", "right_sprocket_speed", "sprocket_speed_r", "right_sprocket", "n_sprocket_right",
-            "encoder_right")),
+            "encoder_right"), bounds=_ROTATION),
     Column("sprocket_torque_left_nm", "left sprocket torque [N m]", False,
            ("sprocket_torque_left", "left_sprocket_torque", "sprocket_torque_l", "left_sprocket", "torque_left",
-            "left_torque")),
+            "left_torque"), bounds=_TORQUE),
     Column("sprocket_torque_right_nm", "right sprocket torque [N m]", False,
            ("sprocket_torque_right", "right_sprocket_torque", "sprocket_torque_r", "right_sprocket", "torque_right",
-            "right_torque")),
+            "right_torque"), bounds=_TORQUE),
     Column("pump_pressure_bar", "pump (supply line) pressure [bar]", False,
-           PRESSURE_NAMES),
+           PRESSURE_NAMES, bounds=(-100.0, 2000.0, True)),
     Column("pump_flow_l_per_min", "pump flow [L/min]", False,
-           FLOW_NAMES),
+           FLOW_NAMES, bounds=_FLOW),
     Column("fuel_supply_l_per_min", "fuel flow in the supply line to the injection pump [L/min]", False,
-           ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel")),
+           ("fuel_supply", "fuel_supply_flow", "fuel_in", "fuel_feed", "fuel_delivery", "supply_fuel"), bounds=_FUEL),
     Column("fuel_return_l_per_min", "fuel flow in the return line from the injectors [L/min]", False,
-           ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel")),
+           ("fuel_return", "fuel_return_flow", "fuel_out", "return_fuel"), bounds=_FUEL),
     Column("travel_speed_m_per_s", "travel speed (GPS) [m/s]", False,
-           TRAVEL_SPEED_NAMES),
+           TRAVEL_SPEED_NAMES, bounds=(-50.0, 50.0, True)),
     Column("field", "field or site label (text)", False, ("field", "site", "field_id"), numeric=False),
     Column("label", "condition label or marker (text)", False, ("label", "condition", "marker", "comment"), numeric=False),
 )}

@@ -20,10 +20,14 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
-import pyarrow.feather as feather
 import pyarrow.parquet as pq
 
 from collector_model.errors import InputError
+from collector_model.fieldlogs.channels import LOG_CHANNELS
+from collector_model.fieldlogs.mdf import header_with_unit, mdf_frame
+from collector_model.fieldlogs.reading import match_log_columns
+from collector_model.inputs.arrow_tables import parquet_decoded_bytes, read_feather, read_parquet
+from collector_model.inputs.columns import normalise_header
 from collector_model.inputs.text import check_text_cells, decode_text, sniff_format
 
 #: File name endings of the log formats read, and the format each means.
@@ -33,6 +37,10 @@ LOG_FORMATS = {".csv": "csv", ".txt": "csv", ".tsv": "csv", ".parquet": "parquet
 #: Peak memory of summarising a log, per byte of its table in memory (CSV text, or the decoded
 #: columns of a binary log); measured 4.4 on a 1-hour 300 Hz log, rounded up [-].
 MEMORY_PER_BYTE = 5.0
+
+#: Group columns read from a log's own columns, with the normalised headers that name them.
+GROUP_COLUMNS = {"machine": ("machine", "machine_id", "machine_name", "machine_no", "vehicle", "vehicle_id"),
+                 "date": ("date", "day", "log_date", "recording_date")}
 
 
 def log_format(path):
@@ -55,126 +63,120 @@ def log_format(path):
     return LOG_FORMATS[suffix]
 
 
-def _cannot_read(path, what, exc):
-    first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
-    return InputError(f"the file cannot be read as {what}: {first}", file=Path(str(path)).name,
-                      expected=f"a {what} file with a time column and one column per channel")
+def _headers(schema):
+    """Header of each Arrow field: its name, carrying the ``unit`` field metadata."""
+    return [header_with_unit(f.name, (f.metadata or {}).get(b"unit", b"").decode("utf-8", errors="replace"))
+            for f in schema]
 
 
-def _header_with_unit(name, unit):
-    unit = (unit or "").strip()
-    return f"{name} [{unit}]" if unit and unit.lower() not in name.lower() else name
+def _log_columns(column_map, units, name):
+    """``columns(schema)`` for :func:`~collector_model.inputs.arrow_tables.read_parquet`: the channels
+    matched and the group columns, each with the kinds it may hold; other columns are never decoded."""
+    def columns(schema):
+        headers = _headers(schema)
+        mapping = match_log_columns(headers, column_map, units, name, require=False)[0]
+        out = {}
+        for canonical, i in mapping.items():
+            ch = LOG_CHANNELS[canonical]
+            out[i] = ("text", "number") if not ch.numeric else \
+                ("number", "time stamp") if canonical == "time_s" else ("number",)
+        for i, h in enumerate(headers):
+            if i not in out and any(normalise_header(h) in names for names in GROUP_COLUMNS.values()):
+                out[i] = ("text", "number", "time stamp", "date")
+        return out
+    return columns
 
 
-def _arrow_frame(table):
-    """Cells of an Arrow table, names carrying the ``unit`` field metadata; text as str, time zones dropped."""
-    names = []
-    for f in table.schema:
-        meta = f.metadata or {}
-        unit = meta.get(b"unit", b"").decode("utf-8", errors="replace")
-        names.append(_header_with_unit(f.name, unit))
+def _arrow_frame(table, headers):
+    """Cells of a checked Arrow table; text as categoricals, decimals as floats, time zones dropped."""
+    for i, f in enumerate(table.schema):
+        if pa.types.is_decimal(f.type):
+            table = table.set_column(i, f.name, table.column(i).cast(pa.float64()))
     frame = table.to_pandas(strings_to_categorical=True, ignore_metadata=True)
-    frame.columns = names
+    frame.columns = headers
     for c in frame.columns:
         if isinstance(frame[c].dtype, pd.DatetimeTZDtype):
             frame[c] = frame[c].dt.tz_convert("UTC").dt.tz_localize(None)
     return frame
 
 
-def _mdf_text(value, path, channel, index):
-    """An MDF text sample as str; bytes that are not UTF-8 are refused naming the channel and row."""
-    if not isinstance(value, bytes):
-        return str(value)
-    try:
-        return value.decode("utf-8").strip("\x00 ")
-    except UnicodeDecodeError as exc:
-        raise InputError(f"the text channel holds bytes that are not UTF-8 (byte {exc.start} of the sample: "
-                         f"0x{value[exc.start]:02x})", file=Path(str(path)).name, column=str(channel), row=index + 1,
-                         expected="text channels written in UTF-8") from None
+def _read_arrow(path, fmt, name, column_map, units, limit_bytes):
+    select, seen = _log_columns(column_map, units, name), []
+
+    def columns(schema):
+        seen.append(schema)
+        return select(schema)
+
+    if fmt == "parquet":
+        table = read_parquet(str(path), name, columns=columns, limit=limit_bytes)
+    else:
+        table = read_feather(path, name, columns=columns, limit=limit_bytes)
+    frame = _arrow_frame(table, _headers(table.schema))
+    unread = [h for h in _headers(seen[0]) if h not in frame.columns]
+    if unread:
+        frame.attrs["notes"] = [f"ignored column(s), not read: {', '.join(unread)}"]
+    return frame
 
 
-def _mdf_frame(path):
-    from asammdf import MDF
-
-    mdf = MDF(str(path))
-    try:
-        mdf.configure(float_interpolation=0, integer_interpolation=0)  # hold the last value, as a logger does
-        units, sizes = {}, {}
-        for index, group in enumerate(mdf.groups):
-            master = mdf.masters_db.get(index)
-            for k, ch in enumerate(group.channels):
-                if k != master:
-                    units.setdefault(ch.name, ch.unit)
-            sizes[index] = int(group.channel_group.cycles_nr)
-        if not sizes or max(sizes.values()) == 0:
-            raise InputError("the MDF file holds no samples", file=Path(str(path)).name,
-                             expected="channel groups with recorded samples")
-        fastest = max(sizes, key=sizes.get)
-        frame = mdf.to_dataframe(raster=mdf.get_master(fastest), time_from_zero=False)
-    finally:
-        mdf.close()
-    for c in frame.columns:
-        if frame[c].dtype == object:  # MDF text channels arrive as bytes (NUL-padded)
-            frame[c] = pd.Categorical([_mdf_text(v, path, c, i) for i, v in enumerate(frame[c].to_numpy())])
-    frame.columns = [_header_with_unit(c, units.get(c)) for c in frame.columns]
-    frame.insert(0, "time_s", frame.index.to_numpy(dtype=float))
-    return frame.reset_index(drop=True)
-
-
-def read_log_table(path):
+def read_log_table(path, column_map=None, units=None, limit_bytes=None):
     """Cells of a Parquet, Feather or MDF4 log as a DataFrame, headers carrying the units the file records.
+
+    Parquet and Feather files are checked before anything is converted
+    (:mod:`collector_model.inputs.arrow_tables`): only the channels matched and the group columns are
+    read, each of a kind it may hold (numbers; the time also as time stamps; text channels as text
+    or numbers), every batch validated in full.
 
     Parameters
     ----------
     path : str or pathlib.Path
         The log file; its format comes from its name (:func:`log_format`).
+    column_map, units : dict, optional
+        As for :func:`collector_model.fieldlogs.read_log` (they decide which columns are read).
+    limit_bytes : int, optional
+        Most bytes the decoded columns may take [bytes]; a Parquet or Feather file needing more is
+        refused before (from its metadata) or while (batch by batch) it is read.
 
     Returns
     -------
     pandas.DataFrame
-        One column per channel (``attrs["source"]`` is the file name), ready for
-        :func:`collector_model.fieldlogs.read_log`.
+        One column per channel (``attrs["source"]`` is the file name, ``attrs["notes"]`` the
+        columns left unread), ready for :func:`collector_model.fieldlogs.read_log`.
 
     Raises
     ------
     InputError
-        A CSV file (read it with ``read_log`` directly), an unknown ending, or a file the reader
-        cannot open, with the reader's reason.
+        A CSV file (read it with ``read_log`` directly), an unknown ending, a column of the wrong
+        kind, a file larger than ``limit_bytes`` decoded, or a file the reader cannot open, with the
+        reader's reason.
     """
     fmt = log_format(path)
     name = Path(str(path)).name
     if fmt == "csv":
         raise InputError("a CSV log is read by read_log directly", file=name, expected="a Parquet, Feather or MDF4 file")
-    what = {"parquet": "Parquet", "feather": "Feather", "mdf": "MDF4"}[fmt]
-    try:
-        if fmt == "parquet":
-            frame = _arrow_frame(pq.read_table(path))
-        elif fmt == "feather":
-            frame = _arrow_frame(feather.read_table(path, memory_map=True))
-        else:
-            frame = _mdf_frame(path)
-    except InputError:
-        raise
-    except FileNotFoundError as exc:
-        raise InputError(f"cannot read the file: {exc.strerror or exc}", file=name) from None
-    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file, reported in one line
-        raise _cannot_read(path, what, exc) from None
+    if fmt == "mdf":
+        frame = mdf_frame(path, name)
+    else:
+        frame = _read_arrow(path, fmt, name, column_map, units, limit_bytes)
     check_text_cells(frame, name)
     frame.attrs["source"] = name
     return frame
 
 
-def memory_needed_bytes(path):
+def memory_needed_bytes(path, column_map=None, units=None):
     """Estimated peak memory of summarising a log [bytes]: :data:`MEMORY_PER_BYTE` x its table's size.
 
-    The size is the CSV file's, a Parquet file's decoded columns (rows x columns x 8 bytes from
-    its metadata), or a Feather or MDF4 file's on disk (stored uncompressed by most loggers).
+    The size is the CSV file's; for a Parquet file, the decoded size of the columns that will be read
+    (their uncompressed sizes, strings and nested data included, and 8 bytes per row at least, from
+    its metadata: :func:`~collector_model.inputs.arrow_tables.parquet_decoded_bytes`); a Feather or
+    MDF4 file's on disk (stored uncompressed by most loggers; a compressed Feather file is counted
+    again batch by batch as it is read).
     """
     size = Path(path).stat().st_size
     if log_format(path) == "parquet":
         try:
-            meta = pq.ParquetFile(path).metadata
-            size = max(size, meta.num_rows * meta.num_columns * 8)
+            parquet_file = pq.ParquetFile(path)
+            wanted = _log_columns(column_map, units, Path(str(path)).name)(parquet_file.schema_arrow)
+            size = max(size, parquet_decoded_bytes(parquet_file, list(wanted)))
         except Exception:  # noqa: BLE001 - an unreadable file is refused by the reader with its reason
             pass
     return int(MEMORY_PER_BYTE * size)

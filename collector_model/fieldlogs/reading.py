@@ -431,7 +431,7 @@ def _read_frame(frame, name, column_map, units, s, progress):
     for canonical, i in mapping.items():
         raw = frame.iloc[:, i]
         if not LOG_CHANNELS[canonical].numeric:
-            out[canonical] = pd.Categorical(raw.astype("string").fillna("").str.strip().to_numpy(dtype=object))
+            out[canonical] = _text_channel(raw)
             continue
         if canonical == "time_s" and pd.api.types.is_datetime64_any_dtype(raw):
             out[canonical] = (raw.to_numpy(dtype="datetime64[ns]").astype(np.int64) * 1e-9, True)
@@ -446,7 +446,20 @@ def _read_frame(frame, name, column_map, units, s, progress):
         out[canonical] = (values, False)
     if progress:
         progress(1.0, f"read {name}")
+    notes += list(frame.attrs.get("notes", ()))
     return _finish_log(out, header, mapping, found_units, notes, name, s)
+
+
+def _text_channel(raw):
+    """A text channel as a categorical of stripped labels; a categorical's labels are stripped once each
+    (a long label repeated over a million rows is not copied a million times)."""
+    if not isinstance(raw.dtype, pd.CategoricalDtype):
+        raw = raw.astype("string").fillna("").astype("category")
+    labels = pd.Series(raw.cat.categories.astype(str), dtype=object).str.strip().to_numpy(dtype=object)
+    codes = raw.cat.codes.to_numpy()
+    unique, inverse = np.unique(np.append(labels, ""), return_inverse=True)
+    mapped = inverse[np.where(codes < 0, len(labels), codes)]
+    return pd.Categorical.from_codes(mapped, categories=unique)
 
 
 def _finish_log(out, header, mapping, found_units, notes, name, s):
@@ -469,6 +482,7 @@ def _finish_log(out, header, mapping, found_units, notes, name, s):
             found_units["time_s"] = "s"
         factor = ch.units[found_units.get(canonical, ch.unit)].factor
         columns[canonical] = values * factor if factor != 1.0 else values
+        _check_range(columns[canonical], ch, name, header[mapping[canonical]], found_units.get(canonical, ch.unit))
     n_rows = len(columns["time_s"])
     if n_rows < 10:
         raise InputError(f"the log has only {n_rows} data row(s)", file=name,
@@ -480,6 +494,20 @@ def _finish_log(out, header, mapping, found_units, notes, name, s):
     frame.attrs["source"] = name
     return FieldLog(frame, name, rate, {c: header[i] for c, i in mapping.items()},
                     {c: u for c, u in found_units.items() if c in mapping}, rows, gaps, tuple(notes))
+
+
+def _check_range(values, ch, name, header, unit):
+    """Refuse samples beyond the channel's physical range (``ch.bounds``), naming the rows."""
+    low, high, _inclusive = ch.bounds
+    bad = (values < low) | (values > high)
+    if bad.any():
+        rows = np.flatnonzero(bad)
+        shown = f"{values[rows[0]]:.6g} {ch.unit}" + (f" (converted from {unit})" if unit != ch.unit else "")
+        raise InputError(f"value {shown} in column '{header}' is beyond the physical range of the channel: not a "
+                         "reading (a time stamp, flag or integer maximum stored here, or a wrong unit?)", file=name,
+                         column=ch.name, row=(rows + 1).tolist(),
+                         expected=f"{ch.description} from {low:g} to {high:g}; check the unit (units=...) and "
+                                  "the column mapped to it")
 
 
 def _check_time(frame, s, name, time_header):
