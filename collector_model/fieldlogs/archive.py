@@ -38,18 +38,15 @@ from collector_model.fieldlogs import SUMMARY_COLUMNS, LogSettings, read_log, re
 from collector_model.fieldlogs.cache import CACHE_VERSION, ArchiveCache, cache_entry, file_digest
 from collector_model.fieldlogs.cluster import archive_client
 from collector_model.fieldlogs.formats import (
+    GROUP_COLUMNS,
     LOG_FORMATS,
     log_format,
     memory_needed_bytes,
     read_csv_text_column,
-    read_log_table,
 )
+from collector_model.fieldlogs.isolation import read_log_table_isolated
 from collector_model.inputs.columns import normalise_header
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
-
-#: Group columns read from a log's own columns, with the normalised headers that name them.
-GROUP_COLUMNS = {"machine": ("machine", "machine_id", "machine_name", "machine_no", "vehicle", "vehicle_id"),
-                 "date": ("date", "day", "log_date", "recording_date")}
 
 #: Columns of the per-file status table.
 STATUS_COLUMNS = ("path", "format", "status", "reason", "windows", "rows", "duration_s", "sampling_rate_hz",
@@ -282,14 +279,14 @@ def summarize_archive_file(path, job):
     if base["entry"] in job.cached:
         return {**base, "status": "cached", "seconds": time.perf_counter() - t0}
     limit = _task_memory_limit()
-    need = memory_needed_bytes(path)
+    need = memory_needed_bytes(path, job.column_map, job.units)
     if limit is not None and need > limit:
         reason = (f"file '{Path(path).name}': summarising it needs about {need / 2**20:,.0f} MiB, more than the "
                   f"worker's memory limit of {limit / 2**20:,.0f} MiB per task (expected fewer workers per machine, "
                   "more memory per worker (--memory-limit, dask worker --memory-limit) or the log split in parts)")
         return {**_refused(path, reason, False), **base, "status": "refused", "seconds": time.perf_counter() - t0}
     try:
-        frame = None if fmt == "csv" else read_log_table(path)
+        frame = None if fmt == "csv" else read_log_table_isolated(path, job.column_map, job.units, limit)
         log = read_log(path if frame is None else frame, name=Path(path).name, column_map=job.column_map,
                        units=job.units, settings=job.settings)
         summary = summarize_log(log, settings=job.settings, fuel_density_kg_per_l=job.fuel_density_kg_per_l,

@@ -64,8 +64,9 @@ def check_kind(field, name, allowed, header=None):
 def cannot_read(name, what, exc):
     """The one-line refusal of a file the reader cannot take, with the reader's first line of reason."""
     first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
+    article = "an" if what.startswith("MDF") else "a"
     return InputError(f"the file cannot be read as {what}: {first}", file=name,
-                      expected=f"a {what} file with one column per quantity")
+                      expected=f"{article} {what} file with one column per quantity")
 
 
 def check_budget_bytes(n_bytes, limit, name, what="its columns decoded"):

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model.budget import check_parse_size
+from collector_model.budget import MAX_PARSE_BYTES, check_parse_size
 from collector_model.errors import InputError
 
 #: Cells read as missing by every CSV reader (a missing number is then an error naming its row).
@@ -51,8 +51,11 @@ def parquet_as_csv(data, name):
     """A Parquet table's cells as CSV bytes, so that it passes every check a CSV table passes.
 
     A combined log summary (``logs summarize --out summary.parquet``) can then be given wherever a
-    field table is. The decoded size (rows x columns x 8 bytes) is held to the parsing budget
-    before the columns are decoded; floats are written with repr precision, so no value changes.
+    field table is. The file is checked before anything is converted
+    (:func:`~collector_model.inputs.arrow_tables.read_parquet`): every column holds numbers or text
+    (booleans, time stamps, durations and nested columns are refused naming the column), every row
+    group is validated, and the decoded size, then the size of its text cells written out one per
+    row, are held to the parsing budget; floats are written with repr precision, so no value changes.
 
     Parameters
     ----------
@@ -61,19 +64,11 @@ def parquet_as_csv(data, name):
     name : str
         File name used in messages.
     """
-    import pyarrow.parquet as pq  # only when a Parquet file comes: CSV readers need not load pyarrow
+    from collector_model.inputs.arrow_tables import expanded_text_bytes, read_parquet
 
-    try:
-        table_file = pq.ParquetFile(io.BytesIO(data))
-        meta = table_file.metadata
-        check_parse_size(meta.num_rows * meta.num_columns * 8, name, instead="fewer rows or columns")
-        frame = table_file.read().to_pandas(ignore_metadata=True)
-    except InputError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file, reported in one line
-        first = (str(exc).strip().splitlines() or [type(exc).__name__])[0][:200]
-        raise InputError(f"the file cannot be read as Parquet: {first}", file=name,
-                         expected="a Parquet table with one column per quantity") from None
+    table = read_parquet(io.BytesIO(data), name, allowed=("number", "text"), limit=MAX_PARSE_BYTES)
+    check_parse_size(table.nbytes + expanded_text_bytes(table), name, instead="fewer rows or columns, shorter text")
+    frame = table.to_pandas(ignore_metadata=True)
     return frame.to_csv(index=False).encode("utf-8")
 
 
