@@ -3,13 +3,16 @@
 Channel groups recorded at different rates are put on the time base of the fastest group, slower
 channels held at their last value (what a logger's CSV export does). A file asammdf cannot open is
 refused in one line: asammdf's finaliser of the half-built object, which fails on such a file and
-would print its traceback, runs while that is filtered out.
+would print its traceback, runs while that is filtered out, and what asammdf prints or logs about
+the file is dropped (its error becomes the refusal).
 """
 
 from __future__ import annotations
 
 import contextlib
 import gc
+import io
+import logging
 import sys
 from pathlib import Path
 
@@ -35,7 +38,8 @@ def _is_asammdf_finaliser(unraisable):
 
 @contextlib.contextmanager
 def _quiet_finalisers():
-    """Drop the 'Exception ignored in MDF4.__del__' report of a half-opened file; others pass on."""
+    """Drop the 'Exception ignored in MDF4.__del__' report of a half-opened file (others pass on) and what
+    asammdf prints on a bad file (tracebacks and block dumps on standard output, which may be the summary)."""
     previous = sys.unraisablehook
 
     def hook(unraisable):
@@ -44,9 +48,11 @@ def _quiet_finalisers():
 
     sys.unraisablehook = hook
     try:
-        yield
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+            yield
+            gc.collect()  # the half-built object dies here, inside the filter
     finally:
-        gc.collect()  # the half-built object dies here, inside the filter
+        gc.collect()
         sys.unraisablehook = previous
 
 
@@ -64,6 +70,10 @@ def _mdf_text(value, name, channel, index):
 
 def _open(path, name):
     from asammdf import MDF
+
+    # asammdf logs each problem of a bad file to standard error as well as raising it; the raise becomes the
+    # one-line refusal, so its log lines would only repeat it with a dump of the file's blocks
+    logging.getLogger("asammdf").disabled = True
 
     try:
         with open(path, "rb") as fh:
