@@ -19,7 +19,7 @@ A case ends as one of:
 Findings are copied to ``--keep`` (default ``fuzz-findings/``) with their reason, so each can be
 replayed: ``python benchmarks/fuzz_readers.py --replay FILE``.
 
-Run: ``nice -n 10 python benchmarks/fuzz_readers.py [--cases 10000] [--per-child 250] [--seed 1]``.
+Run: ``nice -n 10 python benchmarks/fuzz_readers.py [--cases 10000] [--per-child 500] [--jobs 2] [--seed 1]``.
 Last run (10,000 cases, seed 1): see the commit that last changed this line.
 """
 
@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import concurrent.futures
 import json
 import os
 import random
@@ -233,10 +234,11 @@ def run_batch(cases, timeout, memory_bytes):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cases", type=int, default=10_000)
-    ap.add_argument("--per-child", type=int, default=250)
+    ap.add_argument("--per-child", type=int, default=500)
     ap.add_argument("--timeout", type=float, default=30.0, help="seconds a case may take")
     ap.add_argument("--memory", type=float, default=3.0, help="address-space limit of a child [GB]")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--jobs", type=int, default=2, help="child processes at a time")
     ap.add_argument("--keep", default="fuzz-findings", help="directory the findings are copied to")
     ap.add_argument("--replay", metavar="FILE", help="read one file as a case and print what happens")
     ap.add_argument("--child", type=int, help=argparse.SUPPRESS)
@@ -246,7 +248,6 @@ def main(argv=None):
     if args.replay:
         print(read_case(args.replay))
         return 0
-    rng = random.Random(args.seed)
     memory = int(args.memory * 1e9)
     counts, examples = collections.Counter(), collections.defaultdict(list)
     t0 = time.perf_counter()
@@ -257,16 +258,28 @@ def main(argv=None):
         baseline = run_batch([(f"seed-{n}", str(Path(tmp) / "seeds" / n)) for n in names], args.timeout, memory)
         print("seeds:", {k: v[0] for k, v in baseline.items()}, flush=True)
         done = 0
-        while done < args.cases:
+
+        def prepare(start):
             batch, paths = [], {}
-            for k in range(done, min(done + args.per_child, args.cases)):
+            for k in range(start, min(start + args.per_child, args.cases)):
                 seed = names[k % len(names)]
-                data, how = mutate(seed, seeds[seed], rng)
+                data, how = mutate(seed, seeds[seed], random.Random(args.seed * 1_000_003 + k))  # case k is fixed
                 path = Path(tmp) / f"case{k:06d}-{seed}"
                 path.write_bytes(data)
                 batch.append((k, str(path)))
                 paths[k] = (path, seed, how)
-            for k, (status, reason) in run_batch(batch, args.timeout, memory).items():
+            return batch, paths
+
+        pool = concurrent.futures.ThreadPoolExecutor(args.jobs)
+        starts = list(range(0, args.cases, args.per_child))
+        def prepare_and_run(start):
+            batch, paths = prepare(start)
+            return batch, paths, run_batch(batch, args.timeout, memory)
+
+        running = [pool.submit(prepare_and_run, start) for start in starts]
+        for future in running:
+            batch, paths, results = future.result()
+            for k, (status, reason) in results.items():
                 path, seed, how = paths[k]
                 fmt = seed.rsplit(".", 1)[1]
                 counts[(fmt, status)] += 1

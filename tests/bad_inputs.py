@@ -236,3 +236,152 @@ def log_cases():
         Case("log: DEL far into the file", "log", "del_log.csv",
              join([header, *rows[:-3], "\x7f" + rows[-3], *rows[-2:]]), rf"column 'time_s', row {len(rows) - 2}: .*U\+007F"),
     ]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Column formats: Parquet, Feather and MDF4 files crafted or mistyped, refused before any conversion
+# ---------------------------------------------------------------------------------------------------------------
+
+def _small_log():
+    from collector_model import fieldlogs
+
+    return fieldlogs.synthetic_log(seed=4, n_conditions=2, sampling_rate_hz=20.0, field="A").log
+
+
+def _arrow(frame, **replace):
+    """The log as an Arrow table, columns of ``replace`` swapped for the arrays given."""
+    import pyarrow as pa
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    for column, array in replace.items():
+        table = table.set_column(table.schema.get_field_index(column), column, array)
+    return table
+
+
+def _parquet_bytes(table, **options):
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(table, buf, **options)
+    return buf.getvalue()
+
+
+def _feather_bytes(table):
+    import pyarrow.feather as feather
+
+    buf = io.BytesIO()
+    feather.write_feather(table, buf, compression="uncompressed")
+    return buf.getvalue()
+
+
+def crafted_feather_offsets(frame):
+    """A Feather log whose label column's string offsets point past its data (all but the last, which the
+    cheap checks look at): pyarrow's conversion of it reads outside the buffer."""
+    import numpy as np
+    import pyarrow as pa
+
+    n = len(frame)
+    data = bytearray(_feather_bytes(_arrow(frame.drop(columns=["label"])).append_column("label", pa.array(["L"] * n))))
+    offsets = np.arange(n + 1, dtype=np.int32)
+    at = data.find(offsets.tobytes())
+    offsets[1:-1] = 2**30 + 7 * np.arange(1, n)
+    data[at:at + offsets.nbytes] = offsets.tobytes()
+    return bytes(data)
+
+
+def _mdf_bytes(frame):
+    import tempfile
+    from pathlib import Path
+
+    from asammdf import MDF, Signal
+
+    t = frame["time_s"].to_numpy()
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(frame["engine_speed_rpm"].to_numpy(), t, name="Engine speed", unit="rpm")])
+    with tempfile.TemporaryDirectory() as tmp:
+        mdf.save(Path(tmp) / "x.mf4", overwrite=True)
+        mdf.close()
+        return (Path(tmp) / "x.mf4").read_bytes()
+
+
+def column_format_cases():
+    """Crafted and mistyped column files: name, dataset (``log`` read as the archive reads it, ``field``
+    through the field-table loader), file name, bytes, message."""
+    import numpy as np
+    import pandas as pd
+    import pyarrow as pa
+
+    log = _small_log()
+    n = len(log)
+    t = log["time_s"].to_numpy()
+    field = pd.read_csv(io.StringIO(FIELD))
+    epoch = pd.Timestamp("2024-06-01T08:00:00") + pd.to_timedelta(t, unit="s")
+    kind = r"column '{}': the column holds {} \({}\), not numbers"
+    text = log["field"].astype(str).to_numpy()
+    csv_log = lambda change: change(log.copy()).to_csv(index=False).encode()  # noqa: E731
+    mdf = _mdf_bytes(log)
+    return [
+        Case("Feather string offsets past the buffer", "log", "offsets.feather", crafted_feather_offsets(log),
+             r"file 'offsets\.feather': the file cannot be read as Feather: invalid data .*offset"),
+        Case("Parquet time stamps as fuel", "log", "stamps.parquet",
+             _parquet_bytes(_arrow(log, fuel_supply_l_per_min=pa.array(epoch))),
+             kind.format("fuel_supply_l_per_min", "time stamps", r"timestamp\[ns\]")),
+        Case("Parquet booleans as pressure", "log", "flags.parquet",
+             _parquet_bytes(_arrow(log, pump_pressure_bar=pa.array(log["pump_pressure_bar"].to_numpy() > 100))),
+             kind.format("pump_pressure_bar", "booleans", "bool")),
+        Case("Feather booleans as pressure", "log", "flags.feather",
+             _feather_bytes(_arrow(log, pump_pressure_bar=pa.array(log["pump_pressure_bar"].to_numpy() > 100))),
+             kind.format("pump_pressure_bar", "booleans", "bool")),
+        Case("Parquet durations as time", "log", "durations.parquet",
+             _parquet_bytes(_arrow(log, time_s=pa.array((t * 1e6).astype("timedelta64[us]")))),
+             r"column 'time_s': the column holds durations \(duration\[us\]\), not numbers or time stamps"),
+        Case("Parquet dictionary of text as engine speed", "log", "dict.parquet",
+             _parquet_bytes(_arrow(log, engine_speed_rpm=pa.array(text).dictionary_encode())),
+             kind.format("engine_speed_rpm", "text", r"dictionary<values=string, indices=int32, ordered=0>")),
+        Case("Parquet struct as engine speed", "log", "struct.parquet",
+             _parquet_bytes(_arrow(log, engine_speed_rpm=pa.StructArray.from_arrays(
+                 [pa.array(log["engine_speed_rpm"].to_numpy())], ["v"]))),
+             kind.format("engine_speed_rpm", r"nested values \(struct, list or map\)", r"struct<v: double>")),
+        Case("Parquet list as travel speed", "log", "list.parquet",
+             _parquet_bytes(_arrow(log, travel_speed_m_per_s=pa.array([[1.0, 2.0]] * n))),
+             kind.format("travel_speed_m_per_s", r"nested values \(struct, list or map\)", r"list<[^)]*>")),
+        Case("Parquet map as pump flow", "log", "map.parquet",
+             _parquet_bytes(_arrow(log, pump_flow_l_per_min=pa.array([[("a", 1.0)]] * n, pa.map_(pa.string(),
+                                                                                                 pa.float64())))),
+             kind.format("pump_flow_l_per_min", r"nested values \(struct, list or map\)", r"map<.*>")),
+        Case("Parquet uint64 maxima as engine speed", "log", "u64.parquet",
+             _parquet_bytes(_arrow(log, engine_speed_rpm=pa.array(np.full(n, np.iinfo(np.uint64).max, np.uint64)))),
+             r"column 'engine_speed_rpm', rows 1, 2, .*: value 1\.84467e\+19 rpm in column 'engine_speed_rpm' is "
+             r"beyond the physical range"),
+        Case("CSV log, uint64 maxima as engine speed", "log", "u64_log.csv",
+             csv_log(lambda f: f.assign(engine_speed_rpm=np.full(n, 18446744073709551615.0))),
+             r"column 'engine_speed_rpm', rows 1, 2, .*: value 1\.84467e\+19 rpm .*beyond the physical range"),
+        Case("CSV log, epoch seconds as fuel supply", "log", "epoch_log.csv",
+             csv_log(lambda f: f.assign(fuel_supply_l_per_min=epoch.astype("int64") / 1e9)),
+             r"column 'fuel_supply_l_per_min', rows 1, 2, .*: value 1\.71723e\+09 L/min .*beyond the physical range"),
+        Case("CSV log, one spike past the range", "log", "spike_log.csv",
+             csv_log(lambda f: f.assign(pump_pressure_bar=np.where(np.arange(n) == 41, 1e6,
+                                                                   f["pump_pressure_bar"]))),
+             r"column 'pump_pressure_bar', row 42: value 1e\+06 bar .*beyond the physical range .*from -100 to 2000"),
+        Case("MF4 garbage", "log", "garbage.mf4", b"garbage\n" * 64,
+             r"file 'garbage\.mf4': the file cannot be read as MDF4: it does not start with the MDF identifier"),
+        Case("MF4 truncated", "log", "cut.mf4", mdf[:len(mdf) // 2], r"file 'cut\.mf4': the file cannot be read as MDF4"),
+        Case("MF4 identifier only", "log", "head.mf4", mdf[:64], r"file 'head\.mf4': the file cannot be read as MDF4"),
+        Case("Parquet field table, booleans as pressure", "field", "flags_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(field.assign(pump_pressure_bar=field["pump_pressure_bar"] > 150),
+                                                 preserve_index=False)),
+             kind.format("pump_pressure_bar", "booleans", "bool") + " or text"),
+        Case("Parquet field table, a time stamp column", "field", "stamps_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(field.assign(recorded=pd.Timestamp("2024-06-01")),
+                                                 preserve_index=False)),
+             r"column 'recorded': the column holds time stamps"),
+        Case("Parquet field table, a list column", "field", "list_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(field, preserve_index=False).append_column(
+                 "extra", pa.array([[0.0] * 3] * len(field)))), r"column 'extra': the column holds nested values"),
+        Case("Parquet field table, one long label repeated (string bomb)", "field", "bomb_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(pd.concat([field] * 10, ignore_index=True), preserve_index=False)
+                            .set_column(0, "field", pa.DictionaryArray.from_arrays(
+                                pa.array(np.zeros(10 * len(field), np.int32)), pa.array(["y" * 800_000]))),
+                            compression="zstd"),
+             r"file 'bomb_field\.parquet': .*its cells as text take about 2\d\d MiB, more than the 191 MiB"),
+    ]

@@ -92,7 +92,8 @@ def _arrow_frame(table, headers):
     for i, f in enumerate(table.schema):
         if pa.types.is_decimal(f.type):
             table = table.set_column(i, f.name, table.column(i).cast(pa.float64()))
-    frame = table.to_pandas(strings_to_categorical=True, ignore_metadata=True)
+    # the schema's pandas metadata is parsed even when ignored: a crafted one is dropped unread
+    frame = table.replace_schema_metadata(None).to_pandas(strings_to_categorical=True, ignore_metadata=True)
     frame.columns = headers
     for c in frame.columns:
         if isinstance(frame[c].dtype, pd.DatetimeTZDtype):

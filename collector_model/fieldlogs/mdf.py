@@ -39,8 +39,12 @@ def _is_asammdf_finaliser(unraisable):
 @contextlib.contextmanager
 def _quiet_finalisers():
     """Drop the 'Exception ignored in MDF4.__del__' report of a half-opened file (others pass on) and what
-    asammdf prints on a bad file (tracebacks and block dumps on standard output, which may be the summary)."""
-    previous = sys.unraisablehook
+    asammdf prints on a bad file (tracebacks and block dumps on standard output, which may be the summary).
+
+    Yields a dict: set ``failed`` when an error was caught inside, so that the half-built objects its
+    traceback held are collected while the filter is on.
+    """
+    previous, state = sys.unraisablehook, {"failed": False}
 
     def hook(unraisable):
         if not _is_asammdf_finaliser(unraisable):
@@ -49,10 +53,13 @@ def _quiet_finalisers():
     sys.unraisablehook = hook
     try:
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-            yield
-            gc.collect()  # the half-built object dies here, inside the filter
+            yield state
+    except BaseException:
+        state["failed"] = True
+        raise
     finally:
-        gc.collect()
+        if state["failed"]:
+            gc.collect(1)  # the objects just made: a full collection is slow
         sys.unraisablehook = previous
 
 
@@ -84,11 +91,12 @@ def _open(path, name):
         raise InputError(f"the file cannot be read as MDF4: it does not start with the MDF identifier "
                          f"(starts with {magic[:8]!r})", file=name, expected="an MDF4 file written by a data logger")
     reason = None
-    with _quiet_finalisers():
+    with _quiet_finalisers() as state:
         try:
             return MDF(str(path))
         except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file, reported in one line
             reason = cannot_read(name, "MDF4", exc)
+            state["failed"] = True
     raise reason
 
 

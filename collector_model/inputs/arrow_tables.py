@@ -69,21 +69,23 @@ def cannot_read(name, what, exc):
                       expected=f"{article} {what} file with one column per quantity")
 
 
-def check_budget_bytes(n_bytes, limit, name, what="its columns decoded"):
-    """Refuse reading ``n_bytes`` [bytes] above ``limit`` [bytes] (None: no limit)."""
+def check_budget_bytes(n_bytes, limit, name, what="its columns decoded", instead="or more memory (--memory-limit)"):
+    """Refuse reading ``n_bytes`` [bytes] above ``limit`` [bytes] (None: no limit); ``what`` takes them,
+    ``instead`` ends what the message suggests."""
     if limit is not None and n_bytes > limit:
         raise InputError(f"{what} take about {n_bytes / 2**20:,.0f} MiB, more than the {limit / 2**20:,.0f} MiB "
                          "this read may use", file=name,
-                         expected="a smaller file (fewer rows or columns, shorter text cells), or more memory "
-                                  "(--memory-limit)")
+                         expected=f"a smaller file (fewer rows or columns, shorter text cells){' ' + instead if instead else ''}")
 
 
 def parquet_decoded_bytes(parquet_file, columns=None):
     """Memory the ``columns`` (indices; default all) of a Parquet file take decoded, from its metadata [bytes].
 
-    Each column chunk counts its uncompressed size (values, dictionary pages and the repetition levels
-    of nested data) plus :data:`ROW_OVERHEAD_BYTES` per row, or 8 bytes per row when more: a run-length
-    encoded column of a billion zeros is a few bytes on disk and 8 GB decoded.
+    Each column chunk counts its values as decoded (its number of values, nested lists' elements
+    included, times the width of its type: a run-length encoded column of a billion zeros is a few
+    bytes on disk and 8 GB decoded) or its uncompressed size when more (text: the bytes of its
+    values or dictionary), plus :data:`ROW_OVERHEAD_BYTES` per value and per row (offsets,
+    validity, dictionary indices).
     """
     meta = parquet_file.metadata
     wanted = set(range(meta.num_columns) if columns is None else leaf_columns(parquet_file, columns))
@@ -92,8 +94,17 @@ def parquet_decoded_bytes(parquet_file, columns=None):
         group = meta.row_group(g)
         for c in wanted:
             chunk = group.column(c)
-            total += max(int(chunk.total_uncompressed_size), 0) + ROW_OVERHEAD_BYTES * max(int(group.num_rows), 0)
+            values = max(int(chunk.num_values), 0)
+            width = _WIDTHS.get(chunk.physical_type, 0)
+            if chunk.physical_type == "FIXED_LEN_BYTE_ARRAY":
+                width = max(int(parquet_file.schema.column(c).length or 0), 1)
+            total += max(int(chunk.total_uncompressed_size), 0, values * width) + ROW_OVERHEAD_BYTES * (
+                values + max(int(group.num_rows), 0))
     return total
+
+
+#: Bytes of one decoded value of a Parquet physical type (text: its offsets only, the bytes come on top).
+_WIDTHS = {"BOOLEAN": 1, "INT32": 4, "FLOAT": 4, "INT64": 8, "DOUBLE": 8, "INT96": 12, "BYTE_ARRAY": 8}
 
 
 def leaf_columns(parquet_file, fields):

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model.budget import MAX_PARSE_BYTES, check_parse_size
+from collector_model.budget import MAX_PARSE_BYTES
 from collector_model.errors import InputError
 
 #: Cells read as missing by every CSV reader (a missing number is then an error naming its row).
@@ -64,11 +64,11 @@ def parquet_as_csv(data, name):
     name : str
         File name used in messages.
     """
-    from collector_model.inputs.arrow_tables import expanded_text_bytes, read_parquet
+    from collector_model.inputs.arrow_tables import check_budget_bytes, expanded_text_bytes, read_parquet
 
     table = read_parquet(io.BytesIO(data), name, allowed=("number", "text"), limit=MAX_PARSE_BYTES)
-    check_parse_size(table.nbytes + expanded_text_bytes(table), name, instead="fewer rows or columns, shorter text")
-    frame = table.to_pandas(ignore_metadata=True)
+    check_budget_bytes(table.nbytes + expanded_text_bytes(table), MAX_PARSE_BYTES, name, "its cells as text", "")
+    frame = table.replace_schema_metadata(None).to_pandas(ignore_metadata=True)  # metadata parsed even if ignored
     return frame.to_csv(index=False).encode("utf-8")
 
 
