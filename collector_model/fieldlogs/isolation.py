@@ -8,11 +8,12 @@ may die: dask's nanny replaces it and the archive refuses that file. A worker th
 the caller's own process (``--threads``, one worker, or a small archive: see
 :mod:`collector_model.fieldlogs.cluster`) may not, so there the file is read in a child process.
 
-One child per process, started at the first column file and kept for the next ones: starting a
-Python process and importing pandas and pyarrow costs about a second, once, against the few
-milliseconds of sending the decoded table back (pickled numpy buffers), while a process per file
-would pay the second for every file and forking the threaded caller is not safe. CSV logs are read
-by the project's own checked code in the worker itself.
+One child per process, forked at the first column file from a fork server that has imported the
+readers (pandas, pyarrow) once, and kept for the next files: the import costs about a second, once,
+against the few milliseconds of sending a decoded table back (pickled numpy buffers); a child that
+crashed is replaced by a new fork of the server, without importing again. A process per file would
+pay the second for every file, and forking the caller itself is not safe (its threads: dask's, the
+dashboard's). CSV logs are read by the project's own checked code in the worker itself.
 """
 
 from __future__ import annotations
@@ -46,7 +47,9 @@ def _pool(broken=None):
         if _POOL and _POOL[0] is broken:
             _POOL.pop().shutdown(wait=False, cancel_futures=True)
         if not _POOL:
-            _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn")))
+            context = multiprocessing.get_context("forkserver")
+            context.set_forkserver_preload(["collector_model.fieldlogs.formats"])
+            _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=context))
         return _POOL[0]
 
 

@@ -13,6 +13,8 @@ are (a footer may lie about the pages).
 
 from __future__ import annotations
 
+import warnings
+
 import pyarrow as pa
 import pyarrow.compute as pc
 
@@ -201,7 +203,9 @@ def read_feather(path, name, columns=None, limit=None):
         except pa.ArrowInvalid:  # Feather version 1, not an IPC file: read whole, then checked alike
             import pyarrow.feather as feather
 
-            whole = feather.read_table(str(path), memory_map=True)
+            with warnings.catch_warnings():  # "V1 is deprecated" says nothing to the user about the log
+                warnings.simplefilter("ignore", DeprecationWarning)
+                whole = feather.read_table(str(path), memory_map=True)
             batches, schema = whole.to_batches(), whole.schema
         else:
             batches, schema = None, reader.schema
