@@ -236,3 +236,112 @@ def log_cases():
         Case("log: DEL far into the file", "log", "del_log.csv",
              join([header, *rows[:-3], "\x7f" + rows[-3], *rows[-2:]]), rf"column 'time_s', row {len(rows) - 2}: .*U\+007F"),
     ]
+
+
+# --- Archives, caches and options ------------------------------------------------------------------------------
+# Requests the command line refuses in one line with exit status 2 (no traceback, no internal error), grouped by
+# class. {tmp} is a directory that ``make(tmp)`` has filled with what the case needs; {log} a small valid raw log.
+
+
+@dataclass(frozen=True)
+class Request:
+    group: str
+    name: str
+    argv: tuple
+    message: str
+    make: object = None
+
+
+def _small_log(tmp):
+    from collector_model import fieldlogs
+
+    fieldlogs.write_log_csv(fieldlogs.synthetic_log(seed=3, n_conditions=2, sampling_rate_hz=20.0).log, tmp / "log.csv")
+
+
+def _fifo(name):
+    def make(tmp):
+        import os
+
+        os.mkfifo(tmp / name)
+    return make
+
+
+def _link_to_dev_zero(name):
+    def make(tmp):
+        (tmp / name).symlink_to("/dev/zero")
+    return make
+
+
+def _profile(rows):
+    def make(tmp):
+        (tmp / "profile.csv").write_text("travel_speed_m_per_s,time_share\n" + "".join(f"{v},{w}\n" for v, w in rows))
+    return make
+
+
+_FIFO = r"the path is a FIFO \(named pipe\), not a regular file; it is not read"
+_DEVICE = r"the path is a character device, not a regular file; it is not read"
+_VARY = ("--vary", "driving.max_travel_speed_m_per_s=0.6:1.4")
+
+ARCHIVE_REQUESTS = [
+    Request("archives", "fifo in an archive directory", ("logs", "summarize", "{tmp}", "--threads"),
+            r"^error: \S+pipe\.csv: file '\S+pipe\.csv': " + _FIFO, _fifo("pipe.csv")),
+    Request("archives", "symlink to /dev/zero in an archive directory", ("logs", "summarize", "{tmp}", "--threads"),
+            r"^error: \S+zero\.mf4: file '\S+zero\.mf4': " + _DEVICE, _link_to_dev_zero("zero.mf4")),
+    Request("archives", "fifo matched by a glob", ("logs", "summarize", "{tmp}/**/*.csv", "--threads"),
+            r"pipe\.csv': " + _FIFO, _fifo("pipe.csv")),
+    Request("archives", "fifo as --field", ("validate", "--field", "{tmp}/pipe.csv"), r"file 'pipe\.csv': " + _FIFO,
+            _fifo("pipe.csv")),
+    Request("archives", "fifo as --machine", ("validate", "--machine", "{tmp}/pipe.toml"),
+            r"file 'pipe\.toml': " + _FIFO, _fifo("pipe.toml")),
+    Request("archives", "fifo as --scenario", ("optimum", "--scenario", "{tmp}/pipe.toml", "--travel-speed", "0.5:0.5:1"),
+            r"file 'pipe\.toml': " + _FIFO, _fifo("pipe.toml")),
+    Request("archives", "fifo as --calibration",
+            ("optimum", "--calibration", "{tmp}/pipe.json", "--travel-speed", "0.5:0.5:1"),
+            r"file 'pipe\.json': " + _FIFO, _fifo("pipe.json")),
+    Request("archives", "fifo as duty-cycle --log", ("duty-cycle", "--log", "{tmp}/pipe.csv"), _FIFO, _fifo("pipe.csv")),
+    Request("archives", "/dev/zero as a work profile", ("optimise-design", *_VARY, "--profile", "/dev/zero"),
+            r"file 'zero': " + _DEVICE),
+]
+
+CACHE_REQUESTS = [
+    Request("caches", "unknown --verify", ("logs", "summarize", "{tmp}", "--verify", "sometimes"),
+            r"argument --verify: invalid choice: 'sometimes'"),
+]
+
+OPTION_REQUESTS = [
+    Request("options", "--workers 0", ("logs", "summarize", "{tmp}", "--workers", "0"), r"argument --workers: 0 is less than 1"),
+    Request("options", "--workers -2", ("logs", "summarize", "{tmp}", "--workers", "-2"),
+            r"argument --workers: -2 is less than 1"),
+    Request("options", "--memory-limit 1B", ("logs", "summarize", "{tmp}", "--memory-limit", "1B"),
+            r"argument --memory-limit: '1B' is 1 bytes, less than a worker needs to run"),
+    Request("options", "--memory-limit 0", ("logs", "summarize", "{tmp}", "--memory-limit", "0"),
+            r"'0' is 0 bytes, less than a worker needs to run"),
+    Request("options", "--memory-limit -4GB", ("logs", "summarize", "{tmp}", "--memory-limit=-4GB"),
+            r"argument --memory-limit: '-4GB'"),
+    Request("options", "--memory-limit lots", ("logs", "summarize", "{tmp}", "--memory-limit", "lots"),
+            r"'lots' is not a size"),
+    Request("options", "--scheduler garbage", ("logs", "summarize", "{log}", "--scheduler", "garbage"),
+            r"--scheduler 'garbage' is not a scheduler address", _small_log),
+    Request("options", "--scheduler ucx://", ("logs", "summarize", "{log}", "--scheduler", "ucx://127.0.0.1:8786"),
+            r"ucx:// is not supported here", _small_log),
+    Request("options", "--scheduler tls://", ("logs", "summarize", "{log}", "--scheduler", "tls://127.0.0.1:8786"),
+            r"tls:// is not supported here", _small_log),
+    Request("options", "--scheduler port out of range", ("logs", "summarize", "{log}", "--scheduler", "tcp://127.0.0.1:99999"),
+            r"the port is not between 1 and 65535", _small_log),
+    Request("options", "optimise-design grid past the budget",
+            ("optimise-design", *_VARY, "--engine-speed", "1700:2600:0.0002"),
+            r"the design search needs .* points, more than the budget .*--engine-speed"),
+    Request("options", "work-profile shares of 1e308", ("optimise-design", *_VARY, "--profile", "{tmp}/profile.csv"),
+            r"file 'profile\.csv', column 'time_share', rows 1, 3: the time_share values add up beyond the largest",
+            _profile([(0.5, 1e308), (0.8, 1), (1.0, 1e308)])),
+    Request("options", "calibrate --out /dev/full", ("calibrate", "--out", "/dev/full"),
+            r"file '/dev/full': cannot write it \(No space left on device\); nothing was written"),
+    Request("options", "logs summarize --out /dev/full", ("logs", "summarize", "{log}", "--threads", "--out", "/dev/full"),
+            r"file '/dev/full': cannot write it \(No space left on device\)", _small_log),
+    Request("options", "optimise-design --out /dev/full", ("optimise-design", *_VARY, "--out", "/dev/full"),
+            r"file '/dev/full': cannot write it \(No space left on device\)"),
+    Request("options", "calibrate --out into a directory nothing can be created in", ("calibrate", "--out", "/sys/c.json"),
+            r"file '/sys/c\.json': cannot write it \(Permission denied\); nothing was written"),
+]
+
+REQUESTS = ARCHIVE_REQUESTS + CACHE_REQUESTS + OPTION_REQUESTS

@@ -91,9 +91,9 @@ OVER_BUDGET = [
 #: (name, command-line arguments, files to write in {tmp} first, pattern of the one-line refusal)
 REFUSED_REQUESTS = [
     ("out-is-a-directory", ["map", "--engine-speed", "1000:2600:800", "--displacement", "0:100:50", "--out", "{tmp}"], {},
-     r"cannot read or write it \(Is a directory\)"),
+     r"cannot (read or )?write it \(Is a directory\)"),
     ("out-in-missing-folder", ["map", "--engine-speed", "1000:2600:800", "--displacement", "0:100:50", "--out",
-                               "{tmp}/missing/x.csv"], {}, r"cannot read or write"),
+                               "{tmp}/missing/x.csv"], {}, r"cannot (read or )?write"),
     ("json-5000-digits", ["optimum", "--calibration", "{tmp}/c.json", "--travel-speed", "0.5:0.5:1"],
      {"c.json": '{"schema_version": 1' + "0" * 5000 + "}"}, r"4300 digits"),
     ("json-deep", ["optimum", "--calibration", "{tmp}/c.json", "--travel-speed", "0.5:0.5:1"],

@@ -286,7 +286,7 @@ def test_a_log_larger_than_the_task_memory_limit_is_refused_and_not_cached(tmp_p
 
 
 @pytest.mark.slow
-def test_archive_client_starts_worker_processes_and_closes_them(season, cal):
+def test_archive_client_starts_worker_processes_and_closes_them(season, cal, capfd):
     with fieldlogs.archive_client(workers=2, tasks=5) as c:
         pids = set(c.run(os.getpid).values())
         assert len(pids) == 2 and os.getpid() not in pids
@@ -299,6 +299,8 @@ def test_archive_client_starts_worker_processes_and_closes_them(season, cal):
             for _ in range(50):
                 os.kill(pid, 0)
                 time.sleep(0.1)
+    err = capfd.readouterr().err  # the workers' shutdown logged a CommClosedError traceback in about one run in ten
+    assert "Traceback" not in err and "CommClosedError" not in err, err
 
 
 def test_cli_archive_summary_feeds_calibrate_and_validate(season, tmp_path, capsys):

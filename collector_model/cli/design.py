@@ -9,6 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from collector_model.cli import options
+from collector_model.files import write_file
 from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
 from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
 from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR, OperatingLimits
@@ -27,7 +28,7 @@ def cmd_optimise_design(args):
                             OperatingLimits(min_flow, args.max_load_factor), search, step, args.pump)
     result = optimise_design(problem, seed=args.seed)
     if args.out:
-        Path(args.out).write_text(result.to_toml(Path(str(args.profile)).name), encoding="utf-8")
+        write_file(args.out, result.to_toml(Path(str(args.profile)).name))
     if args.json:
         cli._print_json(result.to_dict())
         return 0

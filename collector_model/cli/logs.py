@@ -18,6 +18,7 @@ from collector_model import fieldlogs
 from collector_model.cli import options
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
+from collector_model.files import write_file
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 
 
@@ -63,13 +64,13 @@ def _progress_bar(enabled):
 
 
 def _write_table(table, path):
-    """The combined summary as Parquet (``.parquet``/``.pq``) or CSV (any other ending)."""
+    """The combined summary as Parquet (``.parquet``/``.pq``) or CSV (any other ending), written whole or not at all."""
     if Path(path).suffix.lower() in (".parquet", ".pq"):
         out = table.copy()
         out.attrs = {}
-        out.to_parquet(path, index=False)
+        write_file(path, out.to_parquet(index=False))
     else:
-        neutralise_formulas(table).to_csv(path, index=False, float_format="%.6g")
+        write_file(path, neutralise_formulas(table).to_csv(index=False, float_format="%.6g"))
 
 
 def _records(frame):
@@ -89,7 +90,7 @@ def cmd_logs_summarize(args):
     plan = fieldlogs.plan_archive(
         args.logs, cache=args.cache, group_by_path=args.group_by_path, column_map=_pairs(args.map, "--map"),
         units=_pairs(args.unit, "--unit"), settings=_settings(args), fuel_density_kg_per_l=args.fuel_density_kg_per_l,
-        calibration=calibration, field=args.field)
+        calibration=calibration, field=args.field, verify=args.verify)
     progress, close = _progress_bar(args.progress or sys.stderr.isatty())
     try:
         if plan.todo:
@@ -108,14 +109,16 @@ def cmd_logs_summarize(args):
     table, files = result.table, result.files
     for _, row in files[files["status"] == "refused"].iterrows():
         print(f"error: {row['path']}: {row['reason']}", file=sys.stderr)
+    for _, row in files[files["status"] == "recomputed"].iterrows():
+        print(f"note: {row['path']}: {row['reason']}", file=sys.stderr)
     if args.status:
-        neutralise_formulas(files).to_csv(args.status, index=False, float_format="%.6g")
+        write_file(args.status, neutralise_formulas(files).to_csv(index=False, float_format="%.6g"))
     if args.json:
         doc = {"conditions": _records(table), "files": _records(files), "groups": _records(result.groups()),
                "unavailable": result.unavailable, "notes": list(result.notes)}
         text = json.dumps(doc, indent=2, allow_nan=False) + "\n"
         if args.out:
-            Path(args.out).write_text(text, encoding="utf-8")
+            write_file(args.out, text)
         else:
             sys.stdout.write(text)
     else:
@@ -130,8 +133,9 @@ def cmd_logs_summarize(args):
             sys.stdout.write(neutralise_formulas(table).to_csv(index=False, float_format="%.6g"))
     if args.out:
         counts = files["status"].value_counts()
+        recomputed = f", {counts['recomputed']} recomputed" if counts.get("recomputed") else ""
         print(f"{len(table)} steady window(s) from {len(files)} log(s) ({counts.get('ok', 0)} ok, "
-              f"{counts.get('unchanged', 0)} unchanged, {counts.get('refused', 0)} refused) -> {args.out}",
+              f"{counts.get('unchanged', 0)} unchanged{recomputed}, {counts.get('refused', 0)} refused) -> {args.out}",
               file=sys.stderr)
     return 2 if result.refused else 0
 
@@ -177,16 +181,23 @@ def add_logs_parser(subparsers):
                    help="log files, directories (recursive) or glob patterns such as 'season/**/*.mf4'")
     s.add_argument("--status", metavar="status.csv", help="write the per-file status table (ok, refused, unchanged)")
     s.add_argument("--cache", metavar="DIR", help="keep every log's result here; a rerun summarises only new or changed "
-                                                 "logs and an interrupted run loses only the logs in flight")
+                                                 "logs and an interrupted run loses only the logs in flight (an entry "
+                                                 "that does not match its digests is recomputed, and the status says so)")
+    s.add_argument("--verify", choices=fieldlogs.VERIFY_MODES, default="stat",
+                   help="how a log in the cache is known to be unchanged: 'stat' trusts the size and modification "
+                        "time recorded with its SHA-256 digest; 'content' reads every log again and compares the "
+                        "digest, so a log edited in place with its size and time kept is recomputed")
     s.add_argument("--group-by-path", metavar="TEMPLATE",
                    help="take group names from the path, e.g. '{machine}/{date}/*.csv' ({field} sets the field label)")
-    s.add_argument("--workers", type=int, metavar="N", help="workers of the local dask cluster (default: the "
+    s.add_argument("--workers", type=options.positive_int, metavar="N", help="workers of the local dask cluster (default: the "
                                                            "machine's cores, at most one per log)")
     s.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="use a running dask cluster (`dask scheduler`) "
-                                                                 "instead; its workers must see the logs at these paths")
+                                                                 "instead; its workers must see the logs at these paths "
+                                                                 "and have this package installed (it must answer "
+                                                                 "within 10 s)")
     s.add_argument("--threads", action="store_true", help="run the local workers as threads of this process "
                                                           "(no start-up time; for a few logs)")
-    s.add_argument("--memory-limit", default="auto", metavar="SIZE",
+    s.add_argument("--memory-limit", default="auto", metavar="SIZE", type=options.memory_limit,
                    help="memory limit of each local worker, e.g. 4GB; a log needing more is refused")
     s.add_argument("--fuel-density-kg-per-l", type=float, default=DEFAULT_FUEL_DENSITY_KG_PER_L, metavar="D",
                    help="fuel density for L/min -> kg/h [kg/L]")

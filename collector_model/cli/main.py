@@ -23,6 +23,7 @@ from collector_model.cli.projects import (
 )
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
+from collector_model.files import check_regular_file, write_file
 from collector_model.identify.calibration import Calibration, calibrate
 from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
 from collector_model.identify.machine import full_load_flags, machine_mismatch
@@ -129,7 +130,7 @@ def _search(args, cal):
 def _emit(frame_or_text, out):
     text = frame_or_text if isinstance(frame_or_text, str) else neutralise_formulas(frame_or_text).to_csv(index=False)
     if out:
-        Path(out).write_text(text, encoding="utf-8")
+        write_file(out, text)
     else:
         sys.stdout.write(text)
 
@@ -172,7 +173,7 @@ def cmd_calibrate(args):
     if args.project:
         save_calibration(args, ds)
     if args.out:
-        Path(args.out).write_text(cal.to_json(), encoding="utf-8")
+        write_file(args.out, cal.to_json())
     for flag in report.willans_flags:
         print(f"warning: {flag}", file=sys.stderr)
     if args.json:
@@ -247,7 +248,7 @@ def cmd_validate(args):
     else:
         print("\n".join(text))
     if args.pairs:
-        neutralise_formulas(result.pairs).to_csv(args.pairs, index=False)
+        write_file(args.pairs, neutralise_formulas(result.pairs).to_csv(index=False))
     return 2 if found and args.strict else 0
 
 
@@ -301,7 +302,7 @@ def cmd_map(args):
                                                                          (float(speeds[0]), float(speeds[-1])))
         fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
                              getattr(args, "calibration", None))
-        Path(args.png).write_bytes(export.figure_png_bytes(fig))
+        write_file(args.png, export.figure_png_bytes(fig))
     return 0
 
 
@@ -356,6 +357,7 @@ def cmd_duty_cycle(args):
     if args.log:
         from collector_model import fieldlogs
 
+        check_regular_file(args.log)  # a FIFO or a device would block the reader, or never end
         filtered = fieldlogs.filter_log(fieldlogs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
         result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)
         shown = ["time_s", "engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "measured_fuel_rate_kg_per_h",
@@ -371,7 +373,7 @@ def cmd_duty_cycle(args):
         _print_json(doc)
     else:
         if args.out:
-            neutralise_formulas(result.samples).to_csv(args.out, index=False)
+            write_file(args.out, neutralise_formulas(result.samples).to_csv(index=False))
         else:
             print(result.samples[shown].to_string(index=False, max_rows=40, float_format=lambda v: f"{v:.4g}"))
         print(", ".join(f"{k} = {v:.4g}" for k, v in doc.items() if v is not None))

@@ -45,3 +45,26 @@ def seed(text):
     if not 0 <= value <= MAX_SEED:
         raise argparse.ArgumentTypeError(f"seed {value} is out of range (0 to 2**63 - 1)")
     return value
+
+
+def positive_int(text):
+    """A whole number of at least 1 (``--workers``: 0 or a negative number is not a default)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r:.40} is not a whole number") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is less than 1")
+    return value
+
+
+def memory_limit(text):
+    """A worker memory limit: ``auto`` or a size such as ``4GB`` of at least what a worker runs in."""
+    from collector_model.errors import InputError
+    from collector_model.fieldlogs.cluster import memory_limit_bytes
+
+    try:
+        memory_limit_bytes(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--memory-limit ")) from None
+    return text

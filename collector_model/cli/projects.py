@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from collector_model.errors import InputError
+from collector_model.files import read_regular_bytes, write_file
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.projects import Upload, archive, session
 from collector_model.projects.store import default_url, open_store
@@ -24,7 +25,7 @@ TABLE_OPTIONS = {"field": "field", "hydraulic": "hydraulic", "no_load": "no_load
 
 def _read(path):
     try:
-        return Path(path).read_bytes()
+        return read_regular_bytes(path, str(path))
     except OSError as exc:
         raise InputError(f"cannot read the file ({exc.strerror})", file=str(path), expected="a readable file") from None
 
@@ -126,7 +127,7 @@ def cmd_show(args):
 def cmd_export(args):
     store = open_store()
     info = store.find(args.project)
-    Path(args.out).write_bytes(archive.export_zip(store.load(info.id), store.history(info.id)))
+    write_file(args.out, archive.export_zip(store.load(info.id), store.history(info.id)))
     print(f"{info.name} ({info.id}, version {info.version}) -> {args.out}")
     return 0
 

@@ -17,6 +17,7 @@ merging) and :mod:`.synthetic` (SYNTHETIC logs and the shipped examples).
 
 from collector_model.fieldlogs.archive import (
     STATUS_COLUMNS,
+    VERIFY_MODES,
     ArchiveJob,
     ArchivePlan,
     ArchiveSummary,
@@ -80,7 +81,8 @@ __all__ = [
 ]
 # Other log formats, and archives of logs summarised in parallel on dask.
 __all__ += [
-    "LOG_FORMATS", "STATUS_COLUMNS", "ArchiveCache", "ArchiveJob", "ArchivePlan", "ArchiveSummary", "PathTemplate",
+    "LOG_FORMATS", "STATUS_COLUMNS", "VERIFY_MODES", "ArchiveCache", "ArchiveJob", "ArchivePlan", "ArchiveSummary",
+    "PathTemplate",
     "archive_client", "discover_logs", "file_digest", "log_format", "memory_needed_bytes", "plan_archive",
     "read_log_table", "run_archive", "summarize_archive", "summarize_archive_file",
 ]

@@ -11,7 +11,8 @@ With a cache directory every result is stored as it arrives, keyed on the file's
 its name and every setting that changes the result (:meth:`ArchiveJob.key`), so a rerun after
 adding files processes only the new ones and an interrupted run loses at most the files in
 flight. A file whose size and modification time are those of the digest recorded last time is not
-even read again.
+even read again (``verify="content"`` reads it and compares the digest). An entry that does not
+match its own digests is summarised again, with the status ``recomputed``.
 
 Grouping: every window carries the ``machine``, ``field`` and ``date`` of its log where known,
 from a path template (:class:`PathTemplate`, e.g. ``{machine}/{date}/*.csv``) or else from
@@ -20,12 +21,9 @@ columns of the log named so (``machine``, ``date``; the ``field`` channel as bef
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import json
-import os
-import re
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,8 +35,8 @@ from collector_model.errors import InputError
 from collector_model.fieldlogs.cache import CACHE_VERSION, ArchiveCache, cache_entry, file_digest
 from collector_model.fieldlogs.channels import SUMMARY_COLUMNS
 from collector_model.fieldlogs.cluster import archive_client
+from collector_model.fieldlogs.discovery import PathTemplate, discover_logs
 from collector_model.fieldlogs.formats import (
-    LOG_FORMATS,
     log_format,
     memory_needed_bytes,
     read_csv_text_column,
@@ -47,6 +45,7 @@ from collector_model.fieldlogs.formats import (
 from collector_model.fieldlogs.reading import read_log, read_log_header
 from collector_model.fieldlogs.settings import LogSettings
 from collector_model.fieldlogs.summary import summarize_log
+from collector_model.files import check_regular_file
 from collector_model.inputs.columns import normalise_header
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 
@@ -54,131 +53,12 @@ from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 GROUP_COLUMNS = {"machine": ("machine", "machine_id", "machine_name", "machine_no", "vehicle", "vehicle_id"),
                  "date": ("date", "day", "log_date", "recording_date")}
 
+#: How a cached log is recognised as unchanged: its size and modification time, or its bytes' digest.
+VERIFY_MODES = ("stat", "content")
+
 #: Columns of the per-file status table.
 STATUS_COLUMNS = ("path", "format", "status", "reason", "windows", "rows", "duration_s", "sampling_rate_hz",
                   "seconds", "digest")
-
-
-# ---------------------------------------------------------------------------------------------
-# Finding the logs of an archive
-# ---------------------------------------------------------------------------------------------
-
-def _is_glob(text):
-    return any(ch in text for ch in "*?[")
-
-
-def _log_files_under(directory, skip):
-    found = []
-    for root, dirs, files in os.walk(directory):
-        dirs[:] = sorted(d for d in dirs if not d.startswith(".") and Path(root, d).resolve() not in skip)
-        found += [Path(root, f) for f in sorted(files) if not f.startswith(".") and Path(f).suffix.lower() in LOG_FORMATS]
-    return found
-
-
-def _glob_root(pattern):
-    parts = Path(pattern).parts
-    n = next(i for i, part in enumerate(parts) if _is_glob(part))
-    return Path(*parts[:n]) if n else Path(".")
-
-
-def discover_logs(inputs, exclude=(), roots=False):
-    """Log files of files, directories (recursive) and glob patterns (``**`` recursive), in order, once each.
-
-    Parameters
-    ----------
-    inputs : sequence of str or pathlib.Path
-        Files are taken as given (a missing or unknown file is refused later, with its reason);
-        directories give every file under them whose name ends in a log format
-        (:data:`~collector_model.fieldlogs.formats.LOG_FORMATS`), hidden ones excepted;
-        patterns give the matching log files.
-    exclude : sequence of path
-        Directories never searched (the cache directory).
-    roots : bool, default False
-        Also return the root of each path: the directory given, a pattern's directory part, or
-        a file's directory.
-
-    Returns
-    -------
-    list of str, or list of (str, str)
-        Paths as found (relative when the input was), sorted within each input.
-
-    Raises
-    ------
-    InputError
-        When a directory or pattern yields no log file, or nothing is given.
-    """
-    skip = {Path(p).resolve() for p in exclude if p}
-    out, seen = [], set()
-    for item in inputs:
-        text = str(item)
-        if _is_glob(text):
-            import glob
-
-            paths = [Path(p) for p in sorted(glob.glob(text, recursive=True))
-                     if Path(p).is_file() and Path(p).suffix.lower() in LOG_FORMATS
-                     and not any(s in Path(p).resolve().parents for s in skip)]
-            what, root = f"no log file matches '{text}'", _glob_root(text)
-        elif Path(text).is_dir():
-            paths = _log_files_under(text, skip)
-            what, root = f"no log file under the directory '{text}'", Path(text)
-        else:
-            paths, what, root = [Path(text)], "", Path(text).parent
-        if not paths:
-            raise InputError(what, expected=f"files ending in {', '.join(LOG_FORMATS)}")
-        for p in paths:
-            key = p.resolve()
-            if key not in seen:
-                seen.add(key)
-                out.append((str(p), str(root)) if roots else str(p))
-    if not out:
-        raise InputError("no log given", expected="log files, directories or glob patterns")
-    return out
-
-
-class PathTemplate:
-    """Group names taken from a log's path: ``{machine}/{date}/*.csv`` matches ``.../M1/2024-06-01/a.csv``.
-
-    ``{name}`` is one path component (it becomes the column ``name``; ``field`` replaces the
-    field label), ``*`` and ``?`` match within a component, ``**`` any number of components.
-    The template matches the path below its root (the directory searched) or, failing that,
-    the end of the path.
-
-    Parameters
-    ----------
-    template : str
-        The template, ``/``-separated.
-    """
-
-    def __init__(self, template):
-        self.template = str(template)
-        parts, names = [], []
-        for token in re.split(r"(\{[^{}]*\}|\*\*|\*|\?)", self.template.replace("\\", "/")):
-            if token.startswith("{"):
-                name = token[1:-1]
-                if not name.isidentifier() or name in names:
-                    raise InputError(f"--group-by-path {self.template!r}: '{token}' is not a new group name",
-                                     expected="{machine}, {field}, {date} or another name, each once")
-                names.append(name)
-                parts.append(f"(?P<{name}>[^/]+)")
-            else:
-                parts.append({"**": ".*", "*": "[^/]*", "?": "[^/]"}.get(token, re.escape(token)))
-        if not names:
-            raise InputError(f"--group-by-path {self.template!r} names no group",
-                             expected="a template such as '{machine}/{date}/*.csv'")
-        self.names = tuple(names)
-        self._body = "".join(parts).replace(".*/", "(?:.*/)?")  # '**/' may match no component
-        self._tail = re.compile(r"(?:^|/)" + self._body + r"$")
-
-    def match(self, path, root=None):
-        """``{name: text}`` of a path (below ``root`` when given), or None when it does not fit the template."""
-        path = Path(str(path))
-        if root is not None:
-            with contextlib.suppress(ValueError):
-                m = re.fullmatch(self._body, path.relative_to(root).as_posix())
-                if m:
-                    return m.groupdict()
-        m = self._tail.search(path.as_posix())
-        return None if m is None else m.groupdict()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -254,7 +134,7 @@ def _refused(path, reason, cacheable, **extra):
     return {"path": str(path), "status": "refused", "reason": reason, "cacheable": cacheable, **extra}
 
 
-def summarize_archive_file(path, job):
+def summarize_archive_file(path, job, recompute=False):
     """Summarise one log of an archive (the task each worker runs); never raises for a bad file.
 
     Parameters
@@ -262,6 +142,8 @@ def summarize_archive_file(path, job):
     path : str
         The log, readable at this path on the worker.
     job : ArchiveJob
+    recompute : bool, default False
+        Summarise it even when its entry is in ``job.cached`` (the entry did not match its digests).
 
     Returns
     -------
@@ -282,7 +164,7 @@ def summarize_archive_file(path, job):
         return _refused(path, str(InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(path).name)),
                         False, seconds=time.perf_counter() - t0)
     base = {"path": str(path), "format": fmt, "digest": digest, "entry": cache_entry(digest, path)}
-    if base["entry"] in job.cached:
+    if base["entry"] in job.cached and not recompute:
         return {**base, "status": "cached", "seconds": time.perf_counter() - t0}
     limit = _task_memory_limit()
     need = memory_needed_bytes(path)
@@ -327,6 +209,8 @@ class ArchivePlan:
     records: dict
     stats: dict
     todo: list
+    mismatched: dict = field(default_factory=dict)
+    """``{index: why}`` of the files whose cache entry did not match its digests (summarised again)."""
 
     @property
     def todo_bytes(self):
@@ -345,7 +229,8 @@ class ArchiveSummary:
         group columns (``machine``, ``date`` and any other template name) where known.
     files : pandas.DataFrame
         One row per log (:data:`STATUS_COLUMNS` and the path's group names): ``status`` ``ok``,
-        ``refused`` (``reason`` the one-line message) or ``unchanged`` (taken from the cache).
+        ``refused`` (``reason`` the one-line message), ``unchanged`` (taken from the cache) or
+        ``recomputed`` (its cache entry did not match its digests, ``reason`` says how).
     unavailable : dict
         ``{result column: reason}`` for results some log could not give.
     notes : tuple of str
@@ -371,12 +256,15 @@ class ArchiveSummary:
 
 
 def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, units=None, settings=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None, verify="stat"):
     """Find the logs, match their paths to the template and take what the cache already holds.
 
     Parameters are those of :func:`summarize_archive`. ``todo`` of the plan lists the indices of
-    the files still to summarise.
+    the files still to summarise. A path that is not a regular file (a FIFO, a device, also behind
+    a symlink) is refused here by name and never opened.
     """
+    if verify not in VERIFY_MODES:
+        raise InputError(f"--verify {verify!r}", expected=" or ".join(VERIFY_MODES))
     found = discover_logs(inputs, exclude=[cache] if cache else (), roots=True)
     files = [path for path, _root in found]
     if calibration is None:  # identified once here rather than once per worker
@@ -397,14 +285,22 @@ def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, uni
                 f"the path does not fit --group-by-path '{template.template}'", file=path,
                 expected="logs laid out as the template says")), False)
             continue
-        with contextlib.suppress(OSError):  # a missing file is refused by its task, with the reader's reason
-            plan.stats[i] = os.stat(path)
-        digest = store.known_digest(path, plan.stats[i]) if store and i in plan.stats else None
-        rec = store.load(cache_entry(digest, path)) if digest and cache_entry(digest, path) in entries else None
-        if rec is not None:
-            plan.records[i] = _from_cache(rec, path)
-        else:
-            plan.todo.append(i)
+        try:
+            plan.stats[i] = check_regular_file(path, name=path)
+        except InputError as exc:  # a FIFO or a device would block its reader, or never end
+            plan.records[i] = _refused(path, str(exc), False)
+            continue
+        except OSError:  # a missing file is refused by its task, with the reader's reason
+            pass
+        digest = store.known_digest(path, plan.stats[i]) if store and i in plan.stats and verify == "stat" else None
+        if digest and cache_entry(digest, path) in entries:
+            rec, problem = store.load(cache_entry(digest, path))
+            if rec is not None:
+                plan.records[i] = _from_cache(rec, path)
+                continue
+            if problem:
+                plan.mismatched[i] = problem
+        plan.todo.append(i)
     plan.job = dataclasses.replace(job, cached=entries)
     return plan
 
@@ -439,8 +335,10 @@ def run_archive(plan, client=None, progress=None):
         if client is None:
             raise InputError("logs to summarise but no dask client", expected="a client from archive_client()")
         job = client.scatter(plan.job, broadcast=True)
-        futures = {client.submit(summarize_archive_file, plan.files[i], job, pure=False): i for i in plan.todo}
-        for future in as_completed(futures):
+        futures = {client.submit(summarize_archive_file, plan.files[i], job, i in plan.mismatched, pure=False): i
+                   for i in plan.todo}
+        running = as_completed(futures)
+        for future in running:
             i = futures[future]
             try:
                 rec = future.result()
@@ -449,12 +347,20 @@ def run_archive(plan, client=None, progress=None):
                     else f"the worker failed: {type(exc).__name__}: {exc}"
                 rec = _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
             if rec["status"] == "cached":
-                cached = plan.cache.load(rec["entry"]) if plan.cache else None
-                rec = _from_cache(cached, plan.files[i]) if cached else _refused(
-                    plan.files[i], str(InputError("its cache entry vanished during the run", file=plan.files[i])),
-                    False)
+                cached, problem = plan.cache.load(rec["entry"]) if plan.cache else (None, None)
+                if cached is None:  # found by its digest, but the entry does not match it: summarised again
+                    plan.mismatched[i] = problem or "it vanished during the run"
+                    again = client.submit(summarize_archive_file, plan.files[i], job, True, pure=False)
+                    futures[again] = i
+                    running.add(again)
+                    future.release()
+                    continue
+                rec = _from_cache(cached, plan.files[i])
             elif plan.cache and rec.get("cacheable"):
                 plan.cache.store(rec)
+            if i in plan.mismatched and rec["status"] == "ok":
+                rec = {**rec, "status": "recomputed",
+                       "reason": f"recomputed: cache entry did not match ({plan.mismatched[i]})"}
             if plan.cache and rec.get("digest") and i in plan.stats:
                 plan.cache.remember(plan.files[i], plan.stats[i], rec["digest"])
             records[i] = rec
@@ -493,7 +399,7 @@ def _combine(plan, records):
 
 def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, column_map=None, units=None,
                       settings=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None,
-                      progress=None):
+                      progress=None, verify="stat"):
     """Summarise an archive of raw logs on dask: one task per file, bad files refused, results cached.
 
     Parameters
@@ -510,6 +416,9 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
         As for :func:`collector_model.fieldlogs.summarize_log`.
     progress : callable, optional
         See :func:`run_archive`.
+    verify : {"stat", "content"}, default "stat"
+        How a log in the cache is recognised as unchanged: by the size and modification time
+        recorded with its digest, or by reading it again and comparing its digest.
 
     Returns
     -------
@@ -517,7 +426,7 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
     """
     plan = plan_archive(inputs, cache=cache, group_by_path=group_by_path, column_map=column_map, units=units,
                         settings=settings, fuel_density_kg_per_l=fuel_density_kg_per_l, calibration=calibration,
-                        field=field)
+                        field=field, verify=verify)
     if client is not None or not plan.todo:
         return run_archive(plan, client, progress)
     with archive_client(tasks=len(plan.todo), size_bytes=plan.todo_bytes) as local:

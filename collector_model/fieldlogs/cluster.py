@@ -1,8 +1,16 @@
-"""Dask clients for log archives: a LocalCluster on this machine, or a running cluster by address."""
+"""Dask clients for log archives: a LocalCluster on this machine, or a running cluster by address.
+
+A running cluster is asked who it is before a client is made, under one deadline that holds
+against a peer that accepts the connection and never answers; then its workers are asked whether
+they can import this package (the commonest mistake with a real cluster).
+"""
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
 import contextlib
+import importlib.util
 import logging
 import os
 
@@ -11,10 +19,104 @@ from collector_model.errors import InputError
 #: Below this much log to summarise the local workers are threads of the calling process: starting
 #: worker processes (about 1-3 s each, importing numpy, pandas, scipy) would cost more than it saves [bytes].
 PROCESS_MIN_BYTES = 64 * 2**20
+#: Longest wait for a running scheduler to answer, connection included [s].
+SCHEDULER_TIMEOUT_S = 10.0
+#: Least memory a worker can run in (a Python process with numpy, pandas and scipy) [bytes].
+MIN_MEMORY_LIMIT = 64 * 2**20
+#: What an address should look like, for the messages.
+ADDRESS_HINT = "the address `dask scheduler` printed, e.g. tcp://192.168.1.5:8786"
+
+
+def _scheduler_address(scheduler):
+    """``tcp://host:port`` of an address given with or without ``tcp://``; other protocols and garbage refused."""
+    from distributed.comm import parse_address, parse_host_port
+
+    text = str(scheduler).strip()
+    try:
+        protocol, location = parse_address(text if "://" in text else f"tcp://{text}")
+        if protocol == "tcp" and not 0 < parse_host_port(location)[1] < 65536:
+            raise ValueError("the port is not between 1 and 65535")
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"--scheduler {text!r} is not a scheduler address ({exc})", expected=ADDRESS_HINT) from None
+    if protocol != "tcp":
+        raise InputError(f"--scheduler {text!r}: {protocol}:// is not supported here (TLS and UCX need a security "
+                         "or transport configuration this command does not take)", expected=ADDRESS_HINT)
+    return f"tcp://{location}"
+
+
+async def _identity(address, timeout):
+    from distributed.core import rpc
+
+    async def ask():
+        async with rpc(address, timeout=2 * timeout) as scheduler:  # the one deadline below ends it first
+            return await scheduler.identity()
+
+    return await asyncio.wait_for(ask(), timeout)
+
+
+def check_scheduler(scheduler, timeout=None):
+    """Ask a running scheduler who it is, within ``timeout`` [s] in all; returns ``(address, workers)``.
+
+    Raises
+    ------
+    InputError
+        For an address that is not one, a peer that does not answer in time or is not a dask
+        scheduler, and a scheduler without workers.
+    """
+    address = _scheduler_address(scheduler)
+    timeout = SCHEDULER_TIMEOUT_S if timeout is None else float(timeout)
+    try:
+        with concurrent.futures.ThreadPoolExecutor(1) as pool:  # its own event loop, whatever runs in this thread
+            who = pool.submit(asyncio.run, _identity(address, timeout)).result()
+    except (TimeoutError, OSError) as exc:
+        why = str(exc) or f"no answer within {timeout:g} s"
+        raise InputError(f"cannot reach the dask scheduler at {address}: {why}", expected=ADDRESS_HINT) from None
+    except Exception as exc:  # noqa: BLE001 - whatever a peer that is not a scheduler makes the protocol raise
+        raise InputError(f"{address} did not answer as a dask scheduler ({type(exc).__name__})",
+                         expected=ADDRESS_HINT) from None
+    if not isinstance(who, dict) or who.get("type") != "Scheduler":
+        raise InputError(f"{address} did not answer as a dask scheduler", expected=ADDRESS_HINT)
+    workers = sorted(who.get("workers") or {})
+    if not workers:
+        raise InputError(f"the dask scheduler at {address} has no workers",
+                         expected=f"workers started with `dask worker {address}` on machines that see the logs")
+    return address, workers
+
+
+def check_workers_have_package(client):
+    """Refuse a cluster whose workers cannot import this package, naming them and saying how to fix it."""
+    found = client.run(importlib.util.find_spec, __package__.split(".")[0], on_error="return")
+    missing = sorted(w for w, spec in found.items() if spec is None or isinstance(spec, BaseException))
+    if missing:
+        raise InputError(f"collector_model is not installed on the dask worker(s) {', '.join(missing)}",
+                         expected="the package installed on every worker (pip install collector-model, the version "
+                                  "used here, in the environment `dask worker` runs in), then the workers restarted")
+
+
+def memory_limit_bytes(memory_limit, minimum=MIN_MEMORY_LIMIT):
+    """A worker's memory limit [bytes] from ``"4GB"``, ``"800MiB"`` or a number; ``"auto"`` and None stay so.
+
+    Raises InputError for text that is not a size and for a limit below ``minimum`` [bytes] (by
+    default :data:`MIN_MEMORY_LIMIT`, less than any worker runs in; zero and negative limits always).
+    """
+    if memory_limit in ("auto", None):
+        return memory_limit
+    from dask.utils import parse_bytes
+
+    try:
+        value = parse_bytes(memory_limit) if isinstance(memory_limit, str) else int(memory_limit)
+    except (ValueError, TypeError, OverflowError):
+        raise InputError(f"--memory-limit {memory_limit!r} is not a size",
+                         expected="a size such as 4GB or 800MiB, or auto") from None
+    if value < max(int(minimum), 1):
+        raise InputError(f"--memory-limit {memory_limit!r} is {value:,} bytes, less than a worker needs to run",
+                         expected=f"at least {max(int(minimum), 1) / 2**20:g} MiB, e.g. 4GB, or auto")
+    return value
 
 
 @contextlib.contextmanager
-def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None, size_bytes=None):
+def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None, size_bytes=None,
+                   timeout=None):
     """A dask client: an existing cluster by address, else a LocalCluster closed on exit.
 
     Parameters
@@ -29,43 +131,44 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
         Run the local workers as threads of this process (no start-up; for few files). One
         worker, or less than ``size_bytes`` of logs, always runs so.
     memory_limit : str or int, default "auto"
-        Memory limit of each local worker (``"4GB"``; ``"auto"`` shares the machine's memory).
+        Memory limit of each local worker (``"4GB"``; ``"auto"`` shares the machine's memory); more
+        than 0 (the command line holds it to at least :data:`MIN_MEMORY_LIMIT`).
     tasks : int, optional
         Number of files to do, to start no more workers than needed.
     size_bytes : int, optional
         Size of the files to do [bytes]; below :data:`PROCESS_MIN_BYTES` the workers are threads.
+    timeout : float, optional
+        Longest wait for a running scheduler [s] (default :data:`SCHEDULER_TIMEOUT_S`).
     """
     from distributed import Client, LocalCluster
 
     if scheduler:
+        address, _workers = check_scheduler(scheduler, timeout)
         try:
-            client = Client(scheduler, timeout="10s")
+            client = Client(address, timeout=SCHEDULER_TIMEOUT_S if timeout is None else timeout)
         except (OSError, TimeoutError, ValueError) as exc:
-            raise InputError(f"cannot reach the dask scheduler at {scheduler}: {exc}",
-                             expected="the address `dask scheduler` printed, e.g. tcp://192.168.1.5:8786") from None
+            raise InputError(f"cannot reach the dask scheduler at {address}: {exc}", expected=ADDRESS_HINT) from None
         with client:
+            check_workers_have_package(client)
             yield client
         return
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise InputError(f"--workers {workers}", expected="a whole number of workers, at least 1")
     n = int(workers or os.cpu_count() or 1)
-    if n < 1:
-        raise InputError(f"--workers {workers}", expected="at least 1 worker")
     n = max(1, min(n, tasks)) if tasks is not None else n
     import dask
-    from dask.utils import parse_bytes
 
-    if memory_limit not in ("auto", None, 0):
-        try:
-            memory_limit = parse_bytes(memory_limit) if isinstance(memory_limit, str) else int(memory_limit)
-        except (ValueError, TypeError):
-            raise InputError(f"--memory-limit {memory_limit!r}", expected="a size such as 4GB or 800MiB, or auto") from None
+    memory_limit = memory_limit_bytes(memory_limit, minimum=1)  # the command line holds to MIN_MEMORY_LIMIT
 
     in_process = threads or n == 1 or (size_bytes is not None and size_bytes < PROCESS_MIN_BYTES)
     # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
     config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
               "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {}
     where = {} if in_process else {"host": "127.0.0.1"}  # in-process workers talk in memory, not over TCP
+    # The scheduler closes before its workers, whose last heartbeat then logs a CommClosedError traceback at
+    # ERROR level (about one run in ten); a real failure of a task reaches the caller as its file's refusal.
     with dask.config.set(config), LocalCluster(n_workers=n, threads_per_worker=1, processes=not in_process,
                                                memory_limit=memory_limit, dashboard_address="127.0.0.1:0",
-                                               silence_logs=logging.ERROR, **where) as cluster, \
+                                               silence_logs=logging.CRITICAL, **where) as cluster, \
             Client(cluster) as client:
         yield client

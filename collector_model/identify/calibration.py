@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import ImplausibleCalibrationError, InputError, is_finite_number
+from collector_model.files import read_regular_bytes, write_file
 from collector_model.identify.plausibility import OVERRIDABLE, check_calibration
 from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, identify, measured_columns
 from collector_model.inputs.datasets import Datasets, default_datasets
@@ -106,7 +107,7 @@ class Calibration(UndefinedEqual):
 
     def save(self, path):
         """Write the calibration to a JSON file."""
-        Path(path).write_text(self.to_json(), encoding="utf-8")
+        write_file(path, self.to_json())
 
     @classmethod
     def from_json(cls, text, name="calibration.json"):
@@ -117,7 +118,7 @@ class Calibration(UndefinedEqual):
     def load(cls, path):
         """Read a calibration JSON file."""
         try:
-            text = Path(path).read_text(encoding="utf-8")
+            text = read_regular_bytes(path, Path(path).name).decode("utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"cannot read the file: {exc}", file=Path(path).name) from None
         return cls.from_json(text, Path(path).name)

@@ -12,6 +12,7 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.files import read_regular_bytes
 from collector_model.inputs.documents import parse_toml
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
@@ -87,7 +88,7 @@ def load_scenario(source, name=None):
     else:
         name = name or Path(source).name
         try:
-            raw = Path(source).read_bytes()
+            raw = read_regular_bytes(source, name)
         except OSError as exc:
             raise InputError(f"cannot read the file: {exc.strerror or exc}", file=name) from None
     name = name or "scenario.toml"

@@ -10,6 +10,7 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.files import read_regular_bytes
 from collector_model.inputs.documents import parse_toml
 from collector_model.inputs.embedded import DATA_DIR
 from collector_model.inputs.plausibility import check_machine
@@ -114,7 +115,7 @@ class MachineSpec:
         else:
             name = name or Path(source).name
             try:
-                raw = Path(source).read_bytes()
+                raw = read_regular_bytes(source, name)
             except OSError as exc:
                 raise InputError(f"cannot read machine specification: {exc.strerror or exc}", file=name) from None
         doc = parse_toml(raw, name, "a TOML file in the layout of data/machine_spec.toml")

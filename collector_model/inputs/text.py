@@ -13,6 +13,7 @@ import pandas as pd
 
 from collector_model.budget import check_parse_size
 from collector_model.errors import InputError
+from collector_model.files import read_regular_bytes
 
 #: Cells read as missing by every CSV reader (a missing number is then an error naming its row).
 NULL_VALUES = ("", "NA", "NaN", "nan", "null", "NULL", "-", "N/A", "#N/A")
@@ -38,7 +39,7 @@ def source_bytes(source):
         data = source.read()
         return data.encode("utf-8") if isinstance(data, str) else bytes(data)
     try:
-        return Path(source).read_bytes()
+        return read_regular_bytes(source, Path(str(source)).name)
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(source)).name) from None
 

@@ -78,6 +78,13 @@ def work_profile(frame, name="profile", drop_standstill=False):
         raise InputError("the work profile has no rows", file=name, expected="one row per travel speed")
     speed = _numbers(frame, found["travel_speed_m_per_s"], name)
     share = _numbers(frame, weight, name)
+    with np.errstate(over="ignore"):
+        total = share.sum()
+    if not np.isfinite(total):  # normalising would give 0 or NaN shares
+        rows = np.flatnonzero(share > np.finfo(float).max / share.size) + 1
+        raise InputError(f"the {weight} values add up beyond the largest number ({share.max():.3g} is too large)",
+                         file=name, column=weight, row=rows.tolist(),
+                         expected=f"{weight} values whose sum is a finite number (shares, weights or seconds)")
     notes = []
     standstill = speed <= 0
     if standstill.any():

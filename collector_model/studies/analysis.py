@@ -97,7 +97,7 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     """
     lo, hi = check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    _check_search_budget(v, (lo, hi), engine_speed_step_rpm)
+    check_search_budget(v, (lo, hi), engine_speed_step_rpm)
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
     return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits), tie_tolerance=tie_tolerance)
@@ -113,7 +113,7 @@ def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=No
     """
     lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
-    _check_search_budget(v, (lo, hi), set_speed_step_rpm)
+    check_search_budget(v, (lo, hi), set_speed_step_rpm)
     settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
     return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
@@ -151,13 +151,14 @@ def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, cali
     return lo, hi
 
 
-def _check_search_budget(travel_speed_m_per_s, engine_speed_range_rpm, engine_speed_step_rpm):
-    """The optimum search simulates every travel speed at every engine speed of the range at once."""
+def check_search_budget(travel_speed_m_per_s, engine_speed_range_rpm, engine_speed_step_rpm, what="the optimum search",
+                        option="the travel speeds or the engine speed range and step (--engine-speed)"):
+    """Refuse a search too large before it allocates: it simulates every travel speed at every engine speed of
+    the range at once (:func:`~collector_model.budget.check_budget`); ``what`` and ``option`` name it in the message."""
     lo, hi = engine_speed_range_rpm
-    with np.errstate(over="ignore"):
+    with np.errstate(over="ignore", invalid="ignore"):
         n_speeds = np.floor((hi - lo) / engine_speed_step_rpm) + 1
-    check_budget("the optimum search", "the travel speeds or the engine speed range and step (--engine-speed)",
-                 travel_speed_m_per_s.size * n_speeds)
+    check_budget(what, option, np.size(travel_speed_m_per_s) * n_speeds)
 
 
 def optimum_table(sim, travel_speed_m_per_s, extra=None, allowed=None, tie_tolerance=0.0):

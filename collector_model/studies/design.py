@@ -34,7 +34,7 @@ from collector_model.inputs.scenarios import SCENARIO_KEYS, scenario_to_toml
 from collector_model.model.driving import max_travel_speed
 from collector_model.model.fieldwork import field_capacity, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
-from collector_model.studies.analysis import check_engine_speed_range
+from collector_model.studies.analysis import check_engine_speed_range, check_search_budget
 from collector_model.studies.limits import CONSTRAINTS, OperatingLimits, limit_violations, peak_load_factor
 
 #: Added to the objective of an infeasible design, so that any feasible design ranks before it [L/ha].
@@ -186,6 +186,10 @@ class DesignProblem:
             raise InputError(f"a decision variable is given twice: {', '.join(keys)}", expected="each key once")
         object.__setattr__(self, "engine_speed_range_rpm", check_engine_speed_range(  # the range searched, resolved
             self.engine_speed_range_rpm, self.engine_speed_step_rpm, self.calibration))
+        # every design simulates each profile speed at each engine speed at once: held to the budget of `optimum`
+        check_search_budget(self.profile.travel_speed_m_per_s, self.engine_speed_range_rpm, self.engine_speed_step_rpm,
+                            "the design search", "the work profile's rows (--profile) or the engine speed range and "
+                                                 "step (--engine-speed)")
         pump = self.pump or self.base.pump
         for v in self.variables:
             if v.field == "variable_flow_l_per_min" and pump != "variable":
