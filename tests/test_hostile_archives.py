@@ -264,13 +264,13 @@ def test_a_scheduler_that_accepts_and_never_answers_is_refused_within_the_deadli
         with fieldlogs.archive_client(scheduler=address, timeout=1):
             pass
     assert accepted  # it did connect: the deadline held against a peer that never answers
-    monkeypatch.setattr(cluster, "SCHEDULER_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(cluster, "SCHEDULER_TIMEOUT_S", 1.0)
     _log(tmp_path / "a.csv")
     started = time.monotonic()
     with deadline(15):
         assert main(["logs", "summarize", str(tmp_path / "a.csv"), "--scheduler", address]) == 2
     assert time.monotonic() - started < 15
-    _one_line_refusal(capsys.readouterr().err, r"no answer within 2 s")
+    _one_line_refusal(capsys.readouterr().err, r"no answer within 1 s")
 
 
 @pytest.mark.slow
@@ -366,3 +366,23 @@ def test_a_write_that_fails_midway_leaves_the_file_the_user_had(tmp_path, capsys
     with pytest.raises(InputError, match="Is a directory"):
         write_file(tmp_path, b"x")
     assert sorted(tmp_path.iterdir()) == [out]
+
+
+def test_a_peer_that_is_not_a_dask_scheduler_is_refused_in_one_line():
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+
+    def answer():
+        conn, _ = server.accept()
+        conn.sendall(b"HTTP/1.1 200 OK\r\nContent-Length: 2\r\n\r\nhi" * 50)
+        conn.close()
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    try:
+        with deadline(15), pytest.raises(InputError, match=r"tcp://127\.0\.0\.1:\d+ did not answer as a dask scheduler"):
+            cluster.check_scheduler(f"127.0.0.1:{server.getsockname()[1]}", timeout=5)
+    finally:
+        thread.join(5)
+        server.close()

@@ -71,8 +71,8 @@ def check_scheduler(scheduler, timeout=None):
     except (TimeoutError, OSError) as exc:
         why = str(exc) or f"no answer within {timeout:g} s"
         raise InputError(f"cannot reach the dask scheduler at {address}: {why}", expected=ADDRESS_HINT) from None
-    except Exception as exc:  # noqa: BLE001 - whatever a peer that is not a scheduler makes the protocol raise
-        raise InputError(f"{address} did not answer as a dask scheduler ({type(exc).__name__})",
+    except Exception:  # noqa: BLE001 - whatever a peer that is not a scheduler makes the protocol raise
+        raise InputError(f"{address} did not answer as a dask scheduler does (another kind of server?)",
                          expected=ADDRESS_HINT) from None
     if not isinstance(who, dict) or who.get("type") != "Scheduler":
         raise InputError(f"{address} did not answer as a dask scheduler", expected=ADDRESS_HINT)
