@@ -105,14 +105,15 @@ def write_file(path, data, encoding="utf-8"):
             return
         if st is not None and stat.S_ISDIR(st.st_mode):
             raise IsADirectoryError(21, "Is a directory")
-        tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+        real = Path(os.path.realpath(path))  # through a symlink the file it points to is replaced, not the link
+        tmp = real.with_name(f".{real.name}.{uuid.uuid4().hex[:8]}.tmp")
         try:
             with open(tmp, "xb") as fh:  # created as any new file is (the umask applies)
                 fh.write(raw)
             if st is not None:
                 with contextlib.suppress(OSError):  # keep the permissions the user gave the file
                     os.chmod(tmp, stat.S_IMODE(st.st_mode))
-            os.replace(tmp, path)
+            os.replace(tmp, real)
         except BaseException:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)

@@ -361,8 +361,11 @@ def test_a_write_that_fails_midway_leaves_the_file_the_user_had(tmp_path, capsys
     assert status == 2
     _one_line_refusal(capsys.readouterr().err, rf"file '{out}': cannot write it \(File too large\); nothing was written")
     assert out.read_text() == "the calibration of yesterday" and sorted(tmp_path.iterdir()) == [out]
-    write_file(out, "new")
-    assert out.read_text() == "new" and out.stat().st_mode & 0o777 == 0o640
+    link = tmp_path / "link.json"
+    link.symlink_to(out)
+    write_file(link, "new")  # through a symlink: the file it points to is replaced, the link kept
+    assert out.read_text() == "new" and out.stat().st_mode & 0o777 == 0o640 and link.is_symlink()
+    link.unlink()
     with pytest.raises(InputError, match="Is a directory"):
         write_file(tmp_path, b"x")
     assert sorted(tmp_path.iterdir()) == [out]
