@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from collector_model.errors import InputError
+from collector_model.files import read_regular_bytes, write_file
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.projects import Upload, archive, session
 from collector_model.projects.store import AlreadyImported, default_url, open_store
@@ -33,7 +34,7 @@ def _read(path, max_bytes=None):
             raise InputError("not a regular file (a folder, pipe or device)", file=str(path), expected="a file")
         if max_bytes is not None and info.st_size > max_bytes:
             raise InputError(f"the file has {info.st_size:,} bytes", file=str(path), expected=f"at most {max_bytes:,}")
-        return Path(path).read_bytes()
+        return read_regular_bytes(path, str(path))
     except OSError as exc:
         raise InputError(f"cannot read the file ({exc.strerror})", file=str(path), expected="a readable file") from None
 
@@ -141,7 +142,7 @@ def cmd_show(args):
 def cmd_export(args):
     store = open_store()
     info = store.find(args.project)
-    Path(args.out).write_bytes(archive.export_zip(store.load(info.id), store.history(info.id)))
+    write_file(args.out, archive.export_zip(store.load(info.id), store.history(info.id)))
     print(f"{info.name} ({info.id}, version {info.version}) -> {args.out}")
     return 0
 
