@@ -9,9 +9,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from collector_model.identify.reconstruction import published_correction_factor, reconstruct_hst_reference
+from collector_model.identify.calibration import calibrate
+from collector_model.identify.reconstruction import (
+    DEFAULT_TAIL_DROP,
+    DEFAULT_TAIL_SHAPE,
+    published_correction_factor,
+    reconstruct_hst_reference,
+)
+from collector_model.inputs.datasets import default_datasets
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model import driving, engine
+from collector_model.studies.hst_tail import identify_default_tail
 
 HERE = Path(__file__).parent
 
@@ -46,7 +54,8 @@ pd.DataFrame({
 
 # HST reference curve: a cubic through the field points with its peak at 70 % displacement and
 # 2.5 % lower at 80 % (section 3.1.3), divided by the published factor 0.923 (so calibration reads
-# 0.923 back); beyond 80 % it keeps falling gradually at the same 2.5 % of peak per 10 % of displacement.
+# 0.923 back). Above 80 % the tail identified from the published driving-only optima at 80-82 %
+# (identify_hst_tail; reconstruction.DEFAULT_TAIL_DROP and DEFAULT_TAIL_SHAPE hold its result).
 eta_h = float(np.mean(hyd["hydraulic_power_kw"] / hyd["engine_power_kw"]))
 spec = MachineSpec.from_toml(HERE / "machine_spec.toml")
 x = driving.displacement_ratio_from_travel_speed(field["travel_speed_m_per_s"], speed, spec.max_travel_speed_m_per_s,
@@ -55,4 +64,9 @@ eta_field = driving.field_hst_efficiency(field["driving_power_kw"], field["engin
                                          field["hydraulic_power_kw"], eta_h)
 reference = reconstruct_hst_reference(x, eta_field, published_correction_factor(HERE / "machine_spec.toml"))
 reference.to_csv(HERE / "hst_reference_efficiency_reconstructed.csv", index=False)
-print("Willans rms", line.fit_rms_kg_per_h, "eta_h", eta_h, "HST peak", reference["efficiency"].max())
+tail = identify_default_tail(calibrate(default_datasets()).calibration)
+if (tail.drop_at_full, tail.shape) != (DEFAULT_TAIL_DROP, DEFAULT_TAIL_SHAPE):
+    raise SystemExit(f"the identified tail is {tail.drop_at_full:g}, shape {tail.shape:g}: set DEFAULT_TAIL_DROP and "
+                     "DEFAULT_TAIL_SHAPE in collector_model/identify/reconstruction.py and run again")
+print("Willans rms", line.fit_rms_kg_per_h, "eta_h", eta_h, "HST peak", reference["efficiency"].max(),
+      "tail", tail.drop_at_full, tail.shape)

@@ -1,5 +1,6 @@
 """Tests of collector_model.studies.analysis: ranges, maps, fuel-optimal operation, regression summary."""
 
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -230,7 +231,8 @@ def test_curve_on_a_map_does_not_zig_zag_between_near_equal_minima():
     from collector_model.dashboard import workbench
 
     cal = workbench.initial_workbench().calibration
-    variable = next(s for s in SW.example_scenarios() if s.pump == "variable")
+    # with a gentle HST tail (2.5 % of the peak per 10 % above 80 %) the fuel is flattest near the peak
+    variable = replace(next(s for s in SW.example_scenarios() if s.pump == "variable"), hst_tail_drop_pct_per_10pct=2.5)
     v = np.linspace(0.40, 0.62, 12)
     exact = analysis.fuel_optimal_operation(v, cal, variable)
     assert (np.diff(exact["engine_speed_rpm"]) < 0).any(), "the exact minimum jumps back (the zig-zag)"

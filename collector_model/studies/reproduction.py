@@ -18,6 +18,7 @@ import pandas as pd
 
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
+from collector_model.identify.reconstruction import VIOLATION_TOLERANCE_PP, band_excess_pp
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs.datasets import default_datasets
 from collector_model.inputs.embedded import DATA_DIR
@@ -26,14 +27,13 @@ from collector_model.metrics import fit_metrics, undefined_to_null
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 from collector_model.studies import analysis, ranges
+from collector_model.studies.hst_tail import DRIVING_ONLY_SPEEDS_M_PER_S
 
 FINDINGS_FILE = "published_findings.toml"
 TEST_FIELDS_FILE = "test_fields.csv"
 TABLE6_FILE = "hydraulic_tests.csv"
 VERDICTS = ("holds", "differs", "cannot be recomputed")
 CLAIM_COLUMNS = ("key", "section", "statement", "published", "computed", "tolerance", "unit", "verdict", "reason")
-#: Travel speeds of the section 3.3 driving-only statements [m/s]: the span the issue of the optimum is read over.
-DRIVING_ONLY_SPEEDS_M_PER_S = np.round(np.arange(0.1, 0.80001, 0.05), 3)
 _GRAVITY_M_PER_S2 = 9.81
 
 
@@ -157,6 +157,11 @@ def _span(values):
     return (float(np.min(a)), float(np.max(a)))
 
 
+def _span_text(values, spec):
+    lo, hi = _span(values)
+    return f"{lo:{spec}}" if lo == hi else f"{lo:{spec}}-{hi:{spec}}"
+
+
 def _r2(x, y):
     """R2 of the least-squares line of ``y`` on one or more regressors (columns of ``x``)."""
     x = np.column_stack([np.ones(len(y)), np.asarray(x, dtype=float)])
@@ -183,7 +188,7 @@ def _driving_only(cal):
                           f"{pct[low].max():.1f} %)")
     if high.any():
         rpm = opt["engine_speed_rpm"].to_numpy()[high]
-        limit_text.append(f"above {reach[1]:.3f} m/s at {rpm.min():.0f}-{rpm.max():.0f} rpm ({pct[high].min():.1f}-"
+        limit_text.append(f"above {reach[1]:.3f} m/s at {_span_text(rpm, '.0f')} rpm ({pct[high].min():.1f}-"
                           f"{pct[high].max():.1f} %)")
     reach_reason = (f"The engine-speed search ({lo:g}-{hi:g} rpm, the machine's maximum-torque to rated speed) and "
                     f"Eq. 5 ({v_max:g} m/s at {cal.reference_engine_speed_rpm:g} rpm and full displacement) allow "
@@ -197,8 +202,9 @@ def _driving_only(cal):
     driving_reason = (f"{only}: the {int(inside.sum())} optima strictly between the search limits ({speeds}) lie at "
                       + (f"{between[0]:.1f}-{between[1]:.1f} % " if between else "no displacement ")
                       + "(docs/model.md, The HST curve beyond the field data).")
+    excess = float(np.max(band_excess_pp(opt["displacement_ratio"], v, (lo, hi), v_max, cal.reference_engine_speed_rpm)))
     return {"driving_only": between, "reach": _span(pct[np.isfinite(pct)]), "driving_only_reason": driving_reason,
-            "reach_reason": reach_reason}
+            "reach_reason": reach_reason, "excess_pp": excess}
 
 
 def _findings(cal):
@@ -286,6 +292,12 @@ def _computed(ds, report, machine, test_fields, table6):
     tail = _driving_only(cal)
     values["s33.driving_only_optimum"] = tail["driving_only"]
     values["s33.driving_only_reach"] = tail["reach"]
+    others = ("s33.loss_70_80", "findings.fuel_rises_with_speeds", "findings.hydraulic_dominant_at_high_speed")
+    validation_ok = all(abs(metrics[q]["r2"] - p[0]) <= 0.02 and abs(metrics[q]["mape_pct"] - p[1]) <= 0.5
+                        for q, p in _published_metrics().items())
+    values["hst.default_tail_meets_findings"] = bool(
+        tail["excess_pp"] <= VIOLATION_TOLERANCE_PP and abs(values[others[0]] - 2.5) <= 0.25
+        and values[others[1]] and values[others[2]] and validation_ok)
     extras = {
         "eta_h": float(np.mean(ratio)),
         "low_pressures": "-".join(f"{v:g}" for v in values["table6.collecting_pressure"]) + " bar",
@@ -299,8 +311,20 @@ def _computed(ds, report, machine, test_fields, table6):
         "field_low": 100 * pts.min(), "field_high": 100 * pts.max(),
         "speed_change_pct": 100 * (0.8 / 0.7 - 1), "speed_decrease_pct": 100 * (1 - 0.7 / 0.8),
         "driving_only_reason": tail["driving_only_reason"], "reach_reason": tail["reach_reason"],
+        "tail_reason": (f"Above 80 % the curve falls by {100 * (1 - hst.reference(1.0) / hst.reference(0.8)):.1f} % of its "
+                        f"value at 80 % to full displacement; its driving-only optima lie at most "
+                        f"{tail['excess_pp']:.2f} pp outside 80-82 % beyond what the engine-speed search forces. The "
+                        "default is the gentlest tail that meets the band (identify.reconstruction.identify_hst_tail: "
+                        "gentler tails run the optima towards full displacement, much steeper ones pull them below "
+                        "80 %); the one conflict left is the search's engine-speed limits (s33.driving_only_reach)."),
     }
     return values, extras
+
+
+def _published_metrics(path=DATA_DIR / FINDINGS_FILE):
+    """Published (R2, MAPE) of each validated quantity, from the findings file."""
+    found = {c["key"]: c["published"] for c in load_findings(path)}
+    return {q: (found[f"validation.{q}.r2"], found[f"validation.{q}.mape"]) for q in QUANTITIES}
 
 
 def _round(value):
