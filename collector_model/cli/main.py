@@ -206,10 +206,16 @@ def cmd_validate(args):
     cal, ds = _calibration_and_datasets(args)
     found = _warnings(args, ds)
     scenario = _scenario(args)
-    result = validate(cal, ds.field, scenario)
+    result = validate(cal, ds.field, scenario, load=args.load)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
     doc = {**_plain(result.metrics), "warnings": found}
     text = [_metrics_table(result.metrics, labels)]
+    if args.load == "measured":
+        representative = validate(cal, ds.field, scenario).metrics
+        doc.update(load="measured", representative_load=_plain(representative))
+        text = ["Each condition at its measured pump pressure and sprocket torque", *text, "",
+                "Every condition at the representative pressure and torque (the article's validation)",
+                _metrics_table(representative, labels)]
     if args.baseline == "asabe":
         spec = cal.machine or ds.machine
         _table, base = studies.asabe_baseline(cal, ds.field, spec.rated_power_kw, spec.rated_speed_rpm,
@@ -218,7 +224,7 @@ def cmd_validate(args):
         text += ["", "Fuel rate: calibrated Willans line vs ASABE D497.7 (same simulated engine power)",
                  _metrics_table(base), *("  " + e for e in ASABE_EQUATIONS), f"  source: {ASABE_SOURCE}"]
     if args.cross_validate:
-        per_field, pooled, _pairs = cross_validate_by_field(ds, scenario)
+        per_field, pooled, _pairs = cross_validate_by_field(ds, scenario, load=args.load)
         rebuilt = rebuilds_hst_reference(ds)
         doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
                                    "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
@@ -456,6 +462,9 @@ def build_parser():
     p.add_argument("--pairs", metavar="pairs.csv", help="also write the measured/simulated pairs")
     p.add_argument("--baseline", choices=["asabe"], help="also compare fuel with the ASABE D497.7 general model")
     p.add_argument("--cross-validate", choices=["field"], help="leave-one-field-out cross-validation")
+    p.add_argument("--load", choices=["representative", "measured"], default="representative",
+                   help="each condition at the representative pressure and torque (default, as the article) or at its "
+                        "measured ones (then both sets of metrics are shown)")
     _add_monte_carlo_options(p)
     _add_strict_option(p)
     p.set_defaults(func=cmd_validate)

@@ -36,7 +36,7 @@ def training_datasets(datasets, train, name, hst_reference="auto", **calibrate_k
     return ds.with_table("hst_reference", curve, f"reconstructed from {name}")
 
 
-def cross_validate_by_field(datasets, scenario=None, hst_reference="auto", **calibrate_kwargs):
+def cross_validate_by_field(datasets, scenario=None, hst_reference="auto", load="representative", **calibrate_kwargs):
     """Calibrate on all fields but one and validate on the held-out one, for every field.
 
     Parameters
@@ -49,6 +49,8 @@ def cross_validate_by_field(datasets, scenario=None, hst_reference="auto", **cal
         only, so the held-out field did not shape it; ``keep``: the table given is used in every fold
         (right for a measured manufacturer curve); ``auto``: rebuild when the curve's source is a
         reconstructed file (name containing ``_reconstructed``), as the embedded default is.
+    load : {"representative", "measured"}
+        How the held-out conditions are loaded (:func:`~collector_model.identify.validation.validate`).
     **calibrate_kwargs
         Passed to :func:`~collector_model.identify.calibration.calibrate`.
 
@@ -84,7 +86,7 @@ def cross_validate_by_field(datasets, scenario=None, hst_reference="auto", **cal
             rows += [{"held_out_field": held_out, "quantity": label, **undefined, "calibration_refused": str(exc)}
                      for _col, label in QUANTITIES.values()]
             continue
-        result = validate(cal, test, scenario)
+        result = validate(cal, test, scenario, load=load)
         pairs.append(result.pairs.assign(held_out_field=held_out))
         for key, metrics in result.metrics.items():
             rows.append({"held_out_field": held_out, "quantity": QUANTITIES[key][1], **metrics, "calibration_refused": ""})

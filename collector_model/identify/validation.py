@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -97,12 +97,41 @@ class ValidationResult:
         return pd.DataFrame(rows)
 
 
-def validate(calibration, field_tests, scenario=None):
+#: How each field condition is loaded in validation: the calibration's one representative pressure and torque
+#: for every condition (the article's simplification), or each condition's own measured pressure and torque.
+LOADS = ("representative", "measured")
+
+
+def with_measured_load(calibration, field_tests, scenario=None):
+    """The calibration with each field condition's measured pump pressure [bar] and sprocket torque [N m]
+    in place of its representative ones (arrays, one value per row of ``field_tests``).
+
+    A scenario that sets the pressure or the torque itself contradicts the measured load and is refused.
+    """
+    sc = scenario or Scenario()
+    set_by_scenario = [k for k in ("pump_pressure_bar", "sprocket_torque_nm") if getattr(sc, k) is not None]
+    if set_by_scenario:
+        raise InputError(f"the measured load replaces the scenario's {' and '.join(set_by_scenario)}",
+                         column=set_by_scenario[0], expected="no pressure or torque override with the measured load")
+    values = {}
+    for column in ("pump_pressure_bar", "sprocket_torque_nm"):
+        v = field_tests[column].to_numpy(float) if column in field_tests else np.full(len(field_tests), np.nan)
+        bad = np.flatnonzero(~np.isfinite(v) | (v <= 0))
+        if bad.size:
+            raise InputError(f"the measured load needs each condition's {column}", file=field_tests.attrs.get("source"),
+                             column=column, row=(bad + 1).tolist(), expected="a positive number in every row")
+        values[column] = v
+    return replace(calibration, **values)
+
+
+def validate(calibration, field_tests, scenario=None, load="representative"):
     """Simulate each field condition at its measured engine and travel speed and compare.
 
-    The simulation uses the calibration's representative pressure and torque, as the study did.
-    Measured engine power is the field table's Willans estimate where given, else the calibration's
-    Willans line applied to the measured fuel.
+    With ``load="representative"`` (default) the simulation uses the calibration's representative pressure
+    and torque for every condition, as the study did; ``"measured"`` uses each condition's measured pump
+    pressure and sprocket torque (:func:`with_measured_load`), which separates the model's error from the
+    load simplification. Measured engine power is the field table's Willans estimate where given, else the
+    calibration's Willans line applied to the measured fuel.
 
     Parameters
     ----------
@@ -110,13 +139,17 @@ def validate(calibration, field_tests, scenario=None):
     field_tests : pandas.DataFrame
         Field condition summaries (:func:`~collector_model.inputs.datasets.load_field_tests`).
     scenario : Scenario, optional
+    load : {"representative", "measured"}
     """
     f = field_tests
     if len(f) < 3:
         raise InputError(f"validation needs at least 3 field conditions, got {len(f)}",
                          file=f.attrs.get("source"), expected="3 or more rows")
+    if load not in LOADS:
+        raise InputError(f"unknown load '{load}'", expected=" or ".join(LOADS))
+    cal = with_measured_load(calibration, f, scenario) if load == "measured" else calibration
     sim = simulate_at_travel_speed(f["engine_speed_rpm"].to_numpy(float), f["travel_speed_m_per_s"].to_numpy(float),
-                                   calibration, scenario or Scenario())
+                                   cal, scenario or Scenario())
     measured = {
         "hydraulic_power_kw": f["hydraulic_power_kw"].to_numpy(float),
         "driving_power_kw": f["driving_power_kw"].to_numpy(float),

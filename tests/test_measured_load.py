@@ -1,0 +1,73 @@
+"""Validation with each condition's measured pressure and torque, beside the article's representative load."""
+
+import json
+import math
+
+import pytest
+
+from collector_model.cli.main import main
+from collector_model.errors import InputError
+from collector_model.identify.crossval import cross_validate_by_field
+from collector_model.identify.validation import validate
+from collector_model.inputs.spec import DATA_DIR
+from collector_model.model.simulation import Scenario
+
+# (R2, MAPE %) on the study's 36 conditions, as computed by this model (docs/model.md)
+REPRESENTATIVE = {"hydraulic_power": (0.9358, 2.444), "driving_power": (0.9806, 4.151),
+                  "engine_power": (0.9610, 2.082), "fuel_rate": (0.9778, 1.355)}
+MEASURED = {"hydraulic_power": (0.9622, 2.043), "driving_power": (1.0000, 0.153),
+            "engine_power": (0.9731, 1.801), "fuel_rate": (0.9852, 1.205)}
+EXAMPLE = DATA_DIR / "examples" / "second_machine"
+
+
+@pytest.mark.parametrize("load,expected", [("representative", REPRESENTATIVE), ("measured", MEASURED)])
+def test_both_loads_on_the_study_data(cal, ds, load, expected):
+    metrics = validate(cal, ds.field, load=load).metrics
+    for q, (r2, mape) in expected.items():
+        assert metrics[q]["r2"] == pytest.approx(r2, abs=6e-4), q
+        assert metrics[q]["mape_pct"] == pytest.approx(mape, abs=6e-3), q
+
+
+def test_measured_load_simulates_each_row_with_its_own_pressure_and_torque(cal, ds):
+    pairs = validate(cal, ds.field, load="measured").pairs
+    row = ds.field.iloc[0]  # Table A1 row 1: 1831 rpm, 0.116 m/s, 145 bar, 711 N m
+    sprocket_rpm = 60 * 0.116 / (math.pi * 0.191)
+    assert pairs["simulated_driving_power_kw"].iloc[0] == pytest.approx(2 * math.pi * 711 * sprocket_rpm / 60000)
+    flow = 14 * 1831 * cal.pump_speed_ratio * cal.pump_volumetric_efficiency / 1000
+    assert pairs["simulated_hydraulic_power_kw"].iloc[0] == pytest.approx(row["pump_pressure_bar"] * flow / 600)
+    # the representative load puts the field means in every row instead
+    rep = validate(cal, ds.field).pairs
+    assert rep["simulated_hydraulic_power_kw"].iloc[0] == pytest.approx(cal.pump_pressure_bar * flow / 600)
+
+
+def test_measured_load_refuses_contradictions(cal, ds):
+    with pytest.raises(InputError, match="replaces the scenario's pump_pressure_bar"):
+        validate(cal, ds.field, Scenario(pump_pressure_bar=150.0), load="measured")
+    with pytest.raises(InputError, match="each condition's sprocket_torque_nm"):
+        validate(cal, ds.field.assign(sprocket_torque_nm=float("nan")), load="measured")
+    with pytest.raises(InputError, match="unknown load"):
+        validate(cal, ds.field, load="mean")
+
+
+def test_cross_validation_with_the_measured_load(ds):
+    per_field, pooled, _pairs = cross_validate_by_field(ds, load="measured")
+    assert pooled["driving_power"]["mape_pct"] < 0.5  # torque measured: only the sprocket speed's rounding is left
+    _per, rep_pooled, _p = cross_validate_by_field(ds)
+    assert pooled["fuel_rate"]["mape_pct"] < rep_pooled["fuel_rate"]["mape_pct"]
+
+
+def test_cli_second_machine_gives_both_sets(capsys):
+    args = ["validate", "--machine", EXAMPLE / "machine_spec.toml", "--field", EXAMPLE / "field_tests.csv",
+            "--hydraulic", EXAMPLE / "hydraulic_tests.csv", "--no-load", EXAMPLE / "no_load_fuel.csv",
+            "--engine-full-load", EXAMPLE / "engine_full_load.csv", "--hst-reference",
+            EXAMPLE / "hst_reference_efficiency.csv", "--load", "measured"]
+    assert main([str(a) for a in [*args, "--json"]]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["load"] == "measured"
+    for q in ("hydraulic_power", "fuel_rate"):
+        # this machine's fields run at different pressures: the measured load removes most of the scatter
+        assert doc[q]["mape_pct"] < doc["representative_load"][q]["mape_pct"]
+        assert doc[q]["r2"] > doc["representative_load"][q]["r2"]
+    assert main([str(a) for a in args]) == 0
+    out = capsys.readouterr().out
+    assert "measured pump pressure" in out and "representative pressure" in out
