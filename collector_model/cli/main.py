@@ -364,7 +364,7 @@ def cmd_duty_cycle(args):
         from collector_model import fieldlogs
 
         filtered = fieldlogs.filter_log(fieldlogs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
-        result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)
+        result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s, args.load)
         shown = ["time_s", "engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "measured_fuel_rate_kg_per_h",
                  "feasible"]
     else:
@@ -515,6 +515,9 @@ def build_parser():
     p.add_argument("--step-s", type=float, default=1.0, metavar="S", help="averaging step along a log [s] (default 1)")
     p.add_argument("--out", metavar="samples.csv", help="write every segment or step here")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--load", choices=["measured", "representative"], default="measured",
+                   help="along a log: its own pump pressure and sprocket torque where it has them (default), or the "
+                        "calibration's representative ones")
     p.set_defaults(func=cmd_duty_cycle)
 
     p = sub.add_parser("regression", help="multiple regression of a map on engine speed and travel speed")

@@ -49,7 +49,7 @@ class DutyCycleResult:
 
 
 def evaluate_duty_cycle(time_s, engine_speed_rpm, travel_speed_m_per_s, calibration, scenario=None,
-                        pump_pressure_bar=None, measured_fuel_rate_kg_per_h=None):
+                        pump_pressure_bar=None, measured_fuel_rate_kg_per_h=None, sprocket_torque_nm=None):
     """Evaluate the model at every sample of a time series and integrate fuel (trapezoidal rule).
 
     Parameters
@@ -66,6 +66,8 @@ def evaluate_duty_cycle(time_s, engine_speed_rpm, travel_speed_m_per_s, calibrat
         Pump pressure at each sample [bar]; the calibration's representative pressure when None.
     measured_fuel_rate_kg_per_h : array_like, optional
         Logged fuel rate for comparison [kg/h].
+    sprocket_torque_nm : array_like, optional
+        Total sprocket torque at each sample [N m]; the calibration's representative torque when None.
 
     Returns
     -------
@@ -74,8 +76,9 @@ def evaluate_duty_cycle(time_s, engine_speed_rpm, travel_speed_m_per_s, calibrat
     t = np.asarray(time_s, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
         raise InputError("duty-cycle time must hold two or more strictly increasing finite values", column="time_s")
-    cal = calibration if pump_pressure_bar is None else replace(
-        calibration, pump_pressure_bar=np.asarray(pump_pressure_bar, dtype=float))
+    load = {k: np.asarray(v, dtype=float) for k, v in (("pump_pressure_bar", pump_pressure_bar),
+                                                         ("sprocket_torque_nm", sprocket_torque_nm)) if v is not None}
+    cal = replace(calibration, **load) if load else calibration
     v = np.asarray(travel_speed_m_per_s, dtype=float)
     sim = simulate_at_travel_speed(np.asarray(engine_speed_rpm, dtype=float), v, cal, scenario)
     frame = sim.to_frame()
@@ -154,11 +157,18 @@ def block_means(time_s, columns, step_s):
     return mean(t), {name: mean(v) for name, v in columns.items()}
 
 
-def evaluate_log_duty_cycle(filtered, calibration, scenario=None, step_s=1.0):
+#: How a log's duty cycle is loaded: ``measured``, the log's own pump pressure and sprocket torque where it has
+#: them (the default: a log is one pass, not the article's summary of many); ``representative``, the calibration's.
+LOG_LOADS = ("measured", "representative")
+
+
+def evaluate_log_duty_cycle(filtered, calibration, scenario=None, step_s=1.0, load="measured"):
     """Evaluate the model along a processed field log and compare its fuel with the logged fuel.
 
     The filtered channels are averaged over ``step_s`` blocks first (the model is quasi-static; at
-    300 Hz a pass would be millions of points). Measured pump pressure is used where the log has it.
+    300 Hz a pass would be millions of points). With ``load="measured"`` the log's pump pressure and
+    total sprocket torque are used where it has them; ``"representative"`` uses the calibration's one
+    pressure and torque throughout, as the article's validation does.
 
     Parameters
     ----------
@@ -168,19 +178,24 @@ def evaluate_log_duty_cycle(filtered, calibration, scenario=None, step_s=1.0):
     scenario : Scenario, optional
     step_s : float, default 1
         Averaging step [s].
+    load : {"measured", "representative"}
 
     Returns
     -------
     DutyCycleResult
     """
+    if load not in LOG_LOADS:
+        raise InputError(f"unknown load '{load}'", expected=" or ".join(LOG_LOADS))
     data = filtered.data
     missing = [c for c in ("engine_speed_rpm", "travel_speed_m_per_s") if c not in data]
     if missing:
         raise InputError(f"the log has no {' or '.join(missing)}", expected="engine speed and travel speed channels")
-    wanted = ["engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "fuel_rate_kg_per_h"]
+    wanted = ["engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h",
+              *(("pump_pressure_bar", "sprocket_torque_nm") if load == "measured" else ())]
     t, means = block_means(data["time_s"], {c: data[c] for c in wanted if c in data}, step_s)
     if t.size < 2:
         raise InputError("the log is shorter than two averaging steps", expected=f"a log longer than {2 * step_s:g} s")
     return evaluate_duty_cycle(t, means["engine_speed_rpm"], means["travel_speed_m_per_s"], calibration, scenario,
                                pump_pressure_bar=means.get("pump_pressure_bar"),
-                               measured_fuel_rate_kg_per_h=means.get("fuel_rate_kg_per_h"))
+                               measured_fuel_rate_kg_per_h=means.get("fuel_rate_kg_per_h"),
+                               sprocket_torque_nm=means.get("sprocket_torque_nm"))
