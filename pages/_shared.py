@@ -14,6 +14,7 @@ import streamlit as st
 from collector_model import export, plots
 from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting, staging, workbench
+from collector_model.dashboard import reproduction_workbench as RW
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
@@ -254,9 +255,15 @@ def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
 
 
 @st.cache_data(show_spinner=False, max_entries=32)
-def cached_validation(cal_json, token, _field):
-    """Validation of a calibration (JSON) on the field table identified by ``token``."""
-    return AW.validation_result(Calibration.from_json(cal_json), _field)
+def cached_validation(cal_json, token, _field, load="representative"):
+    """Validation of a calibration (JSON) on the field table identified by ``token``, each condition ``load``-ed."""
+    return AW.validation_result(Calibration.from_json(cal_json), _field, load)
+
+
+@st.cache_data(show_spinner=False, max_entries=16)
+def cached_load_comparison(cal_json, token, _field):
+    """Metrics with the representative and with the measured load of the field table identified by ``token``."""
+    return RW.load_comparison(Calibration.from_json(cal_json), _field)
 
 
 @st.cache_data(show_spinner=False, max_entries=12)

@@ -11,11 +11,14 @@ import streamlit as st
 
 from collector_model import plots
 from collector_model.dashboard import analysis_workbench as AW
+from collector_model.dashboard import reproduction_workbench as RW
 from collector_model.dashboard import study_workbench as SW
 from collector_model.dashboard import validation_workbench as VW
+from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
+from pages import _shared as S
 
 SCENARIOS_KEY = "study_scenarios"
 MONTE_CARLO_KEY = "monte_carlo_runs"
@@ -67,6 +70,32 @@ def cached_comparison(cal_json, scenario_keys, travel, engine_speed_range_rpm, e
                                tuple(engine_speed_range_rpm), float(engine_speed_step_rpm), engine_speed_rpm)
 
 
+@st.cache_data(show_spinner=False, max_entries=1)
+def cached_reproduction():
+    """The article's claims recomputed on the embedded study data (:func:`RW.reproduction_frame`)."""
+    return RW.reproduction_frame()
+
+
+@st.cache_data(show_spinner=False, max_entries=4)
+def cached_tail_band(cal_json, travel):
+    """Fuel-optimal operation across the plausible HST tails at the travel speeds ``travel`` (a tuple) [m/s]."""
+    return RW.tail_band(Calibration.from_json(cal_json), list(travel))
+
+
+def tail_band_section(wb, key):
+    """The band of fuel-optimal operation across the plausible HST tails: figure, and its tables in an expander."""
+    try:
+        with st.spinner("Optimising across the plausible HST tails..."):
+            band, tails = cached_tail_band(wb.calibration_json, RW.TAIL_BAND_SPEEDS_M_PER_S)
+    except InputError as exc:
+        S.show_error(exc)
+        return
+    S.show_figure(plots.tail_band_figure(band, tails), key)
+    with st.expander(f"The {len(tails)} tails spanned, and the band as a table"):
+        S.table(tails, "hst_tails_plausible.csv", f"{key}_tails")
+        S.table(band, "hst_tail_optimum_band.csv", f"{key}_band")
+
+
 @st.cache_data(show_spinner=False, max_entries=8)
 def cached_hst_tail_sensitivity(cal_json, drop_pct_per_10pct):
     """Driving-only optima at 0.2-0.8 m/s for the usual HST tails and the one chosen [% of peak per 10 %]."""
@@ -99,9 +128,9 @@ def cached_asabe(cal_json, token, rated_power_kw, rated_speed_rpm, fuel_density_
 
 
 @st.cache_data(show_spinner=False, max_entries=8)
-def cached_cross_validation(token, willans_source, hydraulic_engine_power, _datasets):
+def cached_cross_validation(token, willans_source, hydraulic_engine_power, _datasets, load="representative"):
     """Leave-one-field-out cross-validation of the tables identified by ``token``."""
-    return VW.cross_validation_study(_datasets, willans_source, hydraulic_engine_power)
+    return VW.cross_validation_study(_datasets, willans_source, hydraulic_engine_power, load)
 
 
 @st.cache_data(show_spinner=False, max_entries=12)

@@ -3,6 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
+from collector_model.dashboard import reproduction_workbench as RW
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import OVERRIDABLE
@@ -48,14 +49,16 @@ st.caption("The embedded reference curve is reconstructed, not the manufacturer'
            "by field rebuilds the curve from the training fields only (Validation page).")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
 
-st.subheader("Above 80 % displacement: an assumption")
+st.subheader("Above 80 % displacement: identified from the published driving-only optima")
 st.caption("The field data cover 12-54 % displacement. Up to 80 % the reference curve follows the article "
-           "(section 3.3: peak at 70 %, about 2.5 % less at 80 %); above 80 % its shape is assumed, and it decides "
-           "where the driving-only optimum lies. The article reports driving-only optima at about 80-82 % "
-           "displacement, which needs a fall steep enough above 80 %. The scenario key "
-           "[driving] hst_tail_drop_pct_per_10pct sets it for a study.")
+           "(section 3.3: peak at 70 %, about 2.5 % less at 80 %). Above 80 % nothing is measured; the default tail is "
+           "the gentlest that puts the driving-only optima at the article's 80-82 % displacement wherever the "
+           "engine-speed search can reach it (docs/model.md). The band below spans every tail of the identification "
+           "that meets that statement. The scenario key [driving] hst_tail_drop_pct_per_10pct replaces the tail by "
+           "another straight fall for a study; the table gives the driving-only optimum for several.")
+T.tail_band_section(wb, "hst_tail_band")
 tail = st.number_input("HST efficiency fall above 80 % [% of the peak per 10 % displacement]", min_value=0.0,
-                       max_value=40.0, value=2.5, step=0.5, key="hst_tail_drop")
+                       max_value=40.0, value=RW.DEFAULT_TAIL_PCT_PER_10PCT, step=0.5, key="hst_tail_drop")
 try:
     sensitivity = T.cached_hst_tail_sensitivity(wb.calibration_json, float(tail))
 except InputError as exc:

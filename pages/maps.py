@@ -113,6 +113,12 @@ with right:
     if st.toggle("Full table", key="map_full_optimal", help="Every travel speed of the map's optimum curve."):
         S.table(AW.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
+st.subheader("Fuel-optimal operation across the plausible HST tails")
+st.caption("Above 80 % displacement the HST curve is not measured: the default tail is identified from the article's "
+           "driving-only optima at 80-82 %. The band spans every tail that meets that statement, so where it is wide "
+           "the optimum depends on the unmeasured part of the curve (Efficiencies page).")
+T.tail_band_section(wb, "map_tail_band")
+
 st.subheader("Regression summary")
 st.caption("Multiple linear regression of engine power, fuel rate and SFC on engine speed and travel speed over "
            "the feasible points of each map (article section 3.3).")

@@ -22,9 +22,13 @@ S.page_header(
 S.data_warnings()
 
 wb = S.get_workbench()
+load = st.radio("Load of each field condition", VW.LOAD_OPTIONS, format_func=VW.LOAD_OPTIONS.get, horizontal=True,
+                key="validation_load", help="The article simulates every condition at one representative pressure and "
+                "torque; the measured load uses each condition's own, which separates the model's error from that "
+                "simplification. Both sets of metrics are compared below the figure.")
 try:
     with st.spinner("Simulating the field conditions..."):
-        result = S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field)
+        result = S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field, load)
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -61,6 +65,28 @@ S.table(metrics, "validation_metrics.csv", "metrics")
 
 with st.expander(f"Measured and simulated pairs ({len(result.pairs)} field conditions)"):
     S.table(result.pairs, "validation_pairs.csv", "pairs", label="Download pairs (CSV)")
+
+st.subheader("Representative and measured load side by side")
+st.caption("R² and MAPE [%] with every condition at the representative pressure and torque (the article's "
+           "validation) and with each condition at its own measured pressure and torque.")
+try:
+    loads, load_note = S.cached_load_comparison(wb.calibration_json, wb.token, wb.datasets.field)
+except InputError as exc:
+    S.show_error(exc)
+else:
+    if load_note:
+        st.info(S.safe(f"The measured load cannot be used on these data: {load_note}"))
+    S.table(loads, "validation_representative_and_measured_load.csv", "loads")
+
+# ---------------------------------------------------------------------------------------------
+st.header("Reproduction of the article")
+st.caption("Every number and statement of the article's method, data and validation sections the tool recomputes, on "
+           "the embedded study data with the default calibration: published value, the tool's value, tolerance, "
+           "verdict and, where it differs or cannot be recomputed, the reason (docs/reproduction.md; "
+           "python -m collector_model reproduce).")
+claims, counts = T.cached_reproduction()
+st.text(", ".join(f"{n} {verdict}" for verdict, n in counts.items()) + f" ({len(claims)} claims).")
+S.table(claims, "reproduction_of_the_article.csv", "reproduction")
 
 # ---------------------------------------------------------------------------------------------
 st.header("ASABE D497.7 baseline")
@@ -102,7 +128,7 @@ st.caption("For each field, the model is calibrated on the other fields (with th
 try:
     with st.spinner("Calibrating once per held-out field..."):
         cv_fields, cv_pooled, cv_pairs = T.cached_cross_validation(wb.token, wb.willans_source,
-                                                                   wb.hydraulic_engine_power, wb.datasets)
+                                                                   wb.hydraulic_engine_power, wb.datasets, load)
 except InputError as exc:
     st.info(f"Cross-validation is not available on these data: {S.safe(exc)}")
 else:

@@ -123,3 +123,12 @@ def test_efficiencies_page_shows_the_sensitivity():
     assert not at.exception
     [table] = [d.value for d in at.dataframe if "hst_tail_drop_pct_per_10pct" in d.value.columns]
     assert 12.0 in set(table["hst_tail_drop_pct_per_10pct"])
+
+
+def test_without_a_meeting_tail_the_least_violating_one_is_chosen_and_reported(cal):
+    # a search of gentle tails only: none meets the band, the least violating (the steepest) is chosen
+    result = R.identify_hst_tail(cal.hst, lambda c: H.driving_only_displacement(cal, c), H.DRIVING_ONLY_SPEEDS_M_PER_S,
+                                 (1700.0, 2600.0), 0.9, 2600.0, shapes=(1.0,), drop_search=(0.0, 0.1), scan_step=0.05)
+    assert not result.candidates["meets_band"].any()
+    assert result.drop_at_full == 0.1 and result.violation_pp > 1.0
+    assert H.plausible_tails(result) == [(0.1, 1.0)]

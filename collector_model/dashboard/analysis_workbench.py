@@ -23,9 +23,9 @@ from collector_model.studies.envelope import Envelope, calibrated_envelope, extr
 # ---------------------------------------------------------------------------------------------
 
 
-def validation_result(cal, field_tests):
+def validation_result(cal, field_tests, load="representative"):
     """:func:`~collector_model.identify.validation.validate` of the calibration on the field table."""
-    return validation.validate(cal, field_tests)
+    return validation.validate(cal, field_tests, load=load)
 
 
 def is_study_machine(machine):

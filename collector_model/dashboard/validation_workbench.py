@@ -63,20 +63,25 @@ def asabe_study(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_
     return table, frame
 
 
-def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_power="given"):
+#: The Validation page's load choices: key -> label.
+LOAD_OPTIONS = {"representative": "representative (one pressure and torque, as the article)",
+                "measured": "measured (each condition's own pressure and torque)"}
+
+
+def cross_validation_study(datasets, willans_source="auto", hydraulic_engine_power="given", load="representative"):
     """Leave-one-field-out cross-validation with the workbench's calibration options.
 
     Returns ``(per_field, pooled, pairs)``: per held-out field and quantity, pooled per quantity
     (both with a ``unit`` column for RMSE and bias; the pooled held-out metrics beside the in-sample
     ``in_sample_r2`` and ``in_sample_mape_pct`` of the calibration on every field), and the held-out
-    measured/predicted pairs.
+    measured/predicted pairs. ``load`` loads every condition as :func:`~collector_model.identify.validation.validate`.
     """
     try:
-        per_field, pooled, pairs = cross_validate_by_field(datasets, willans_source=willans_source,
+        per_field, pooled, pairs = cross_validate_by_field(datasets, willans_source=willans_source, load=load,
                                                            hydraulic_engine_power=hydraulic_engine_power)
         in_sample = validate(calibrate(datasets, willans_source=willans_source,
                                        hydraulic_engine_power=hydraulic_engine_power).calibration,
-                             datasets.field).metrics
+                             datasets.field, load=load).metrics
     except InputError:
         raise
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:

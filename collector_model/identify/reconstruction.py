@@ -7,6 +7,11 @@ less at 80 % (section 3.1.3), fitted by least squares, then **divided by the pub
 factor**. Calibration fits the factor back to the same points, so it returns that input (0.923),
 and the scaled curve is a fit to the very points driving, engine and fuel validation compare
 against. Cross-validation therefore rebuilds the curve from the training fields only.
+
+Above 80 % nothing is measured: the tail (:func:`hst_tail_efficiency`) is identified from the published
+driving-only optima at 80-82 % displacement (section 3.3) by :func:`identify_hst_tail`, a scan over its
+fall and shape scored by how far the optima lie outside that band beyond what the engine-speed search
+forces (:func:`band_excess_pp`); :data:`DEFAULT_TAIL_DROP` and :data:`DEFAULT_TAIL_SHAPE` hold its result.
 """
 
 from __future__ import annotations

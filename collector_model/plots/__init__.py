@@ -56,6 +56,7 @@ from collector_model.plots.studies import (
     scenario_difference_figure,
     scenario_pair_figure,
 )
+from collector_model.plots.tails import tail_band_figure
 from collector_model.plots.validation import (
     asabe_figure,
     crossval_figure,
@@ -64,6 +65,7 @@ from collector_model.plots.validation import (
 )
 
 __all__ = [
+    "tail_band_figure",
     "DIVERGING_SCALE",
     "EXPORT_SCALE",
     "FIELD_COLOURS",
@@ -111,6 +113,7 @@ __all__ = [
     "scenario_difference_figure",
     "scenario_pair_figure",
     "single_map_figure",
+    "tail_band_figure",
     "validation_figure",
     "willans_family_figure",
     "willans_slope_figure",

@@ -44,6 +44,12 @@ from collector_model.studies.duty_cycle import (
     evaluate_log_duty_cycle,
     evaluate_segments,
 )
+from collector_model.studies.hst_tail import (
+    identify_default_tail,
+    optima_across_tails,
+    optimum_band,
+    plausible_tails,
+)
 from collector_model.studies.limits import (
     CONSTRAINTS,
     DEFAULT_MAX_LOAD_FACTOR,
@@ -59,8 +65,16 @@ from collector_model.studies.ranges import (
     travel_speed_at,
     travel_speed_range,
 )
+from collector_model.studies.reproduction import Claim, ReproductionReport, reproduce
 
 __all__ = [
+    "Claim",
+    "ReproductionReport",
+    "identify_default_tail",
+    "optima_across_tails",
+    "optimum_band",
+    "plausible_tails",
+    "reproduce",
     "engine_speed_span",
     "map_range",
     "search_range",

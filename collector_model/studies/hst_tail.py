@@ -35,8 +35,11 @@ def identify_default_tail(calibration, travel_speed_m_per_s=DRIVING_ONLY_SPEEDS_
 
 
 def plausible_tails(identification):
-    """``(drop_at_full, shape)`` of the tails meeting the published band: per shape its gentlest and steepest."""
+    """``(drop_at_full, shape)`` of the tails meeting the published band: per shape its gentlest and steepest
+    (the chosen, least violating tail alone when none meets it)."""
     meeting = identification.candidates[identification.candidates["meets_band"]]
+    if meeting.empty:
+        return [(identification.drop_at_full, identification.shape)]
     tails = {(float(d), float(s)) for s, d in zip(meeting["shape"], meeting["drop_at_full"], strict=True)}
     tails |= {(float(d), float(s)) for s, d in zip(meeting["shape"], meeting["steepest_drop"], strict=True)}
     return sorted(tails, key=lambda t: (t[1], t[0]))
