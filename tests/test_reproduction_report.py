@@ -122,3 +122,22 @@ def test_validation_page_shows_both_loads_and_the_reproduction():
     at.radio(key="validation_load").set_value("measured").run()
     assert not at.exception
     assert any("MAPE" in m.label and m.value.startswith("0.15") for m in at.metric)  # driving power, measured torque
+
+
+def test_dashboard_load_comparison_and_tail_figure(cal, ds):
+    from collector_model import plots
+    from collector_model.dashboard import reproduction_workbench as RW
+    from collector_model.studies import hst_tail
+
+    table, note = RW.load_comparison(cal, ds.field)
+    assert note == "" and list(table["quantity"])[0].startswith("Hydraulic")
+    # a field table without torque cannot be loaded as measured: the note says why, the columns stay empty
+    table, note = RW.load_comparison(cal, ds.field.assign(sprocket_torque_nm=float("nan")))
+    assert "sprocket_torque_nm" in note and table["r2_measured"].isna().all()
+    assert not table["r2_representative"].isna().any()
+    frame, counts = RW.reproduction_frame(ds)
+    assert sum(counts.values()) == len(frame) and all(isinstance(v, str) for v in frame["published"])
+    band = hst_tail.optimum_band(hst_tail.optima_across_tails(cal, [(0.244, 1.0), (0.3, 1.0)], [0.4, 0.6]))
+    fig = plots.tail_band_figure(band)
+    assert len(fig.data) == 8  # two systems x two panels x (lower, upper)
+    assert fig.layout.meta["export_name"] == "hst_tail_band"
