@@ -194,7 +194,7 @@ def _driving_only(cal):
                     f"Eq. 5 ({v_max:g} m/s at {cal.reference_engine_speed_rpm:g} rpm and full displacement) allow "
                     f"80-82 % displacement only at {reach[0]:.3f}-{reach[1]:.3f} m/s: " + "; ".join(limit_text)
                     + ". No HST curve can put these at 80-82 %; the statement is checked where 80-82 % can be reached "
-                    "(the claim before).")
+                    "(the claim before; docs/model.md, The HST curve beyond the field data).")
     if between is not None and 80 - 0.05 <= between[0] and between[1] <= 82 + 0.05:
         only = "Holds with the default HST curve"
     else:
