@@ -21,6 +21,7 @@ from collector_model.cli.projects import (
     project_workspace,
     save_calibration,
 )
+from collector_model.cli.reproduce import add_reproduce_parser
 from collector_model.cli.terminal import filtered_output
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
@@ -207,10 +208,16 @@ def cmd_validate(args):
     cal, ds = _calibration_and_datasets(args)
     found = _warnings(args, ds)
     scenario = _scenario(args)
-    result = validate(cal, ds.field, scenario)
+    result = validate(cal, ds.field, scenario, load=args.load)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
     doc = {**_plain(result.metrics), "warnings": found}
     text = [_metrics_table(result.metrics, labels)]
+    if args.load == "measured":
+        representative = validate(cal, ds.field, scenario).metrics
+        doc.update(load="measured", representative_load=_plain(representative))
+        text = ["Each condition at its measured pump pressure and sprocket torque", *text, "",
+                "Every condition at the representative pressure and torque (the article's validation)",
+                _metrics_table(representative, labels)]
     if args.baseline == "asabe":
         spec = cal.machine or ds.machine
         _table, base = studies.asabe_baseline(cal, ds.field, spec.rated_power_kw, spec.rated_speed_rpm,
@@ -219,7 +226,7 @@ def cmd_validate(args):
         text += ["", "Fuel rate: calibrated Willans line vs ASABE D497.7 (same simulated engine power)",
                  _metrics_table(base), *("  " + e for e in ASABE_EQUATIONS), f"  source: {ASABE_SOURCE}"]
     if args.cross_validate:
-        per_field, pooled, _pairs = cross_validate_by_field(ds, scenario)
+        per_field, pooled, _pairs = cross_validate_by_field(ds, scenario, load=args.load)
         rebuilt = rebuilds_hst_reference(ds)
         doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
                                    "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
@@ -360,7 +367,7 @@ def cmd_duty_cycle(args):
 
         check_regular_file(args.log)  # a FIFO or a device would block the reader, or never end
         filtered = fieldlogs.filter_log(fieldlogs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
-        result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)
+        result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s, args.load)
         shown = ["time_s", "engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "measured_fuel_rate_kg_per_h",
                  "feasible"]
     else:
@@ -458,6 +465,9 @@ def build_parser():
     p.add_argument("--pairs", metavar="pairs.csv", help="also write the measured/simulated pairs")
     p.add_argument("--baseline", choices=["asabe"], help="also compare fuel with the ASABE D497.7 general model")
     p.add_argument("--cross-validate", choices=["field"], help="leave-one-field-out cross-validation")
+    p.add_argument("--load", choices=["representative", "measured"], default="representative",
+                   help="each condition at the representative pressure and torque (default, as the article) or at its "
+                        "measured ones (then both sets of metrics are shown)")
     _add_monte_carlo_options(p)
     _add_strict_option(p)
     p.set_defaults(func=cmd_validate)
@@ -508,6 +518,9 @@ def build_parser():
     p.add_argument("--step-s", type=float, default=1.0, metavar="S", help="averaging step along a log [s] (default 1)")
     p.add_argument("--out", metavar="samples.csv", help="write every segment or step here")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--load", choices=["measured", "representative"], default="measured",
+                   help="along a log: its own pump pressure and sprocket torque where it has them (default), or the "
+                        "calibration's representative ones")
     p.set_defaults(func=cmd_duty_cycle)
 
     p = sub.add_parser("regression", help="multiple regression of a map on engine speed and travel speed")
@@ -521,6 +534,7 @@ def build_parser():
     add_design_parser(sub)
     add_logs_parser(sub)
     add_projects_parser(sub)
+    add_reproduce_parser(sub)
     return parser
 
 
