@@ -37,3 +37,13 @@ STUDY_LEVER_SPEEDS_RPM = (2000.0, 2300.0, 2600.0)
 STUDY_TRAVEL_SPEED_BANDS_M_PER_S = (0.1, 0.2, 0.3)
 STUDY_PUMP_PRESSURE_RANGE_BAR = (140.0, 152.0)
 STUDY_SPROCKET_TORQUE_RANGE_NM = (641.0, 788.0)
+
+#: Rotating inertia reflected to the crankshaft per litre of engine displacement [kg m2/L] and, without a
+#: displacement, for the whole machine [kg m2]: ASSUMPTIONS of the dynamic model (typical of small industrial
+#: diesels with flywheel, gear pump and HST pump; about 0.2 kg m2 for the study's 1.65 L engine), used until
+#: an inertia is specified or identified from engine-speed responses in raw logs.
+ROTATING_INERTIA_KG_M2_PER_L = 0.12
+ROTATING_INERTIA_KG_M2 = 0.2
+#: First-order lag of a mechanical governor's fuel rack [s]: an ASSUMPTION of the dynamic model (flyweights and
+#: injection pump rack), used until specified or identified from raw logs.
+GOVERNOR_TIME_CONSTANT_S = 0.1

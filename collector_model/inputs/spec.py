@@ -48,6 +48,11 @@ class MachineSpec:
         Maximum engine torque [N m] at its speed [rpm]: the bottom of the default optimum search.
     idle_speed_rpm, max_speed_rpm : float or None
         Idle and maximum (high idle) engine speed [rpm]: the default span of maps.
+    displacement_cc, stroke_mm : float or None
+        Engine displacement [cm3] and stroke [mm]: engine scaling by the normalised Willans line.
+    min_stable_speed_rpm, rotating_inertia_kg_m2, governor_time_constant_s : float or None
+        Lowest stable engine speed [rpm], rotating inertia reflected to the crankshaft [kg m2] and the governor's
+        first-order lag [s] of the dynamic model (:mod:`collector_model.model.dynamics`); defaults when absent.
     relief_pressure_bar : float or None
         Relief valve setting of the working hydraulics [bar].
     variable_pump_flow_l_per_min : float or None
@@ -88,6 +93,24 @@ class MachineSpec:
         None, label="Idle speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "idle_speed_rpm"))
     max_speed_rpm: float | None = parameter(
         None, label="Maximum engine speed", unit="rpm", bounds=(0, 10000, False), key=("engine", "max_speed_rpm"))
+    displacement_cc: float | None = parameter(
+        None, label="Engine displacement", unit="cm3", bounds=(0, 100000, False), key=("engine", "displacement_cc"),
+        help="Scales engines by displacement (engine sizing) and sets the default rotating inertia.")
+    stroke_mm: float | None = parameter(
+        None, label="Engine stroke", unit="mm", bounds=(0, 1000, False), key=("engine", "stroke_mm"),
+        help="Mean piston speed of the normalised Willans line (engine sizing).")
+    min_stable_speed_rpm: float | None = parameter(
+        None, label="Lowest stable engine speed", unit="rpm", bounds=(0, 10000, False),
+        key=("engine", "min_stable_speed_rpm"),
+        help="Below it the engine stalls (transients). Default: the idle speed, else the full-load curve's lowest speed.")
+    rotating_inertia_kg_m2: float | None = parameter(
+        None, label="Rotating inertia at the crankshaft", unit="kg m2", bounds=(0, 1000, False),
+        key=("engine", "rotating_inertia_kg_m2"),
+        help="Engine, flywheel, pumps and drive reflected to the crankshaft (transients). Default: an assumption "
+             "proportional to displacement.")
+    governor_time_constant_s: float | None = parameter(
+        None, label="Governor time constant", unit="s", bounds=(0, 10, False), key=("engine", "governor_time_constant_s"),
+        help="First-order lag of the fuel rack behind the governor's demand (transients). Default: an assumption.")
     relief_pressure_bar: float | None = parameter(
         None, label="Relief valve setting", unit="bar", bounds=(0, 1000, False),
         key=("hydraulic_working_system", "relief_pressure_bar"))

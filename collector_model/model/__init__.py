@@ -1,4 +1,4 @@
-"""The physics: Willans-line engine, hydraulics, HST drive, governor droop, simulation, ASABE D497.7, field work."""
+"""The physics: Willans-line engine, hydraulics, HST drive, governor droop, simulation, transients, ASABE D497.7, field work."""
 
 from collector_model.model.asabe import (
     ASABE_EQUATIONS,
@@ -19,6 +19,12 @@ from collector_model.model.driving import (
     sprocket_speed_from_travel_speed,
     sprocket_torque,
     travel_speed_from_displacement_ratio,
+)
+from collector_model.model.dynamics import (
+    EngineDynamics,
+    Powertrain,
+    engine_dynamics,
+    powertrain,
 )
 from collector_model.model.engine import (
     DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG,
@@ -67,6 +73,12 @@ from collector_model.model.hydraulics import (
     pump_flow,
     theoretical_pump_flow,
 )
+from collector_model.model.integration import (
+    TransientResult,
+    replay_series,
+    simulate_transient,
+    simulate_transient_ivp,
+)
 from collector_model.model.simulation import (
     MACHINE_FIELDS,
     MIN_OUTPUT_POWER_KW,
@@ -77,8 +89,26 @@ from collector_model.model.simulation import (
     simulate,
     simulate_at_travel_speed,
 )
+from collector_model.model.transient_inputs import (
+    EVENT_KINDS,
+    Event,
+    LoadProgram,
+    LoggedSeries,
+)
 
 __all__ = [
+    "EVENT_KINDS",
+    "EngineDynamics",
+    "Event",
+    "LoadProgram",
+    "LoggedSeries",
+    "Powertrain",
+    "TransientResult",
+    "engine_dynamics",
+    "powertrain",
+    "replay_series",
+    "simulate_transient",
+    "simulate_transient_ivp",
     "MACHINE_FIELDS",
     "ASABE_EQUATIONS",
     "ASABE_SOURCE",
