@@ -171,9 +171,11 @@ class LoadProgram:
         for e in self.events:
             if e.kind == "travel_speed":
                 # the displacement at which the machine, at rest on the droop, travels at the new speed
+                # (beyond full displacement the load is taken at full displacement: the speed is out of reach)
                 x = np.full(np.broadcast_shapes(np.shape(e.value), np.shape(self.set_engine_speed_rpm)), 0.5)
                 for _ in range(40):
-                    n = steady_engine_speed(self.set_engine_speed_rpm, p, tq, x, train, iterations=20)
+                    n = steady_engine_speed(self.set_engine_speed_rpm, p, tq, np.minimum(x, 1.0), train, iterations=20)
+                    n = np.clip(n, 1.0, self.set_engine_speed_rpm)
                     x = displacement_ratio_from_travel_speed(e.value, n, train.max_travel_speed_m_per_s,
                                                              train.reference_engine_speed_rpm)
                 e = Event("displacement", e.start_s, e.duration_s, x, e.ramp_s)

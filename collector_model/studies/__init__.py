@@ -59,6 +59,14 @@ from collector_model.studies.ranges import (
     travel_speed_at,
     travel_speed_range,
 )
+from collector_model.studies.transients import (
+    EventResponse,
+    StallMap,
+    event_response,
+    longest_jam_survived,
+    stall_map,
+    stall_margin,
+)
 
 __all__ = [
     "engine_speed_span",
@@ -108,4 +116,10 @@ __all__ = [
     "sensitivity_map",
     "simulate_map",
     "simulate_travel_speed_map",
+    "EventResponse",
+    "StallMap",
+    "event_response",
+    "longest_jam_survived",
+    "stall_map",
+    "stall_margin",
 ]
