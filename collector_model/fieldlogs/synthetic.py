@@ -91,6 +91,8 @@ class SyntheticLog:
         [Hz]
     noise : dict
         Sensor noise used (:data:`SYNTHETIC_NOISE`, or zeros when noise was off).
+    jams : pandas.DataFrame or None
+        With dynamics: the stone jams injected (``start_s``, ``duration_s``, ``label``).
     """
 
     log: pd.DataFrame
@@ -98,6 +100,7 @@ class SyntheticLog:
     spikes: np.ndarray
     sampling_rate_hz: float
     noise: dict
+    jams: pd.DataFrame | None = None
 
     def to_csv(self, path=None):
         """CSV of the log (see :func:`write_log_csv`); bytes when no path is given."""
@@ -151,7 +154,8 @@ def _hold(values, events):
 
 
 def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration=None, field="S1", conditions=None,
-                  noise=True, droop_rpm_per_kw=12.0, settle_s=6.0, spike_rate_per_s=2.0):
+                  noise=True, droop_rpm_per_kw=12.0, settle_s=6.0, spike_rate_per_s=2.0, dynamics=None,
+                  jams_per_condition=3):
     """A SYNTHETIC raw log built from the calibrated model, with known truth per condition.
 
     Each condition: a no-load pause in which the engine lever moves to its new setting, then
@@ -187,6 +191,13 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
         Time after load-on counted as settling in the truth's ``steady_from_s`` [s].
     spike_rate_per_s : float, default 2
         Cavitation spikes per second in flagged conditions [1/s].
+    dynamics : EngineDynamics, optional
+        When given, engine speed follows the dynamic model (:mod:`collector_model.model.dynamics`: this inertia,
+        governor lag and the droop above) instead of the second-order response, and stone jams (pump pressure at
+        relief for 0.3-0.8 s) are injected in the steady part of each condition. Off by default (the logs are
+        then as before).
+    jams_per_condition : int, default 3
+        Stone jams per condition with ``dynamics`` [-].
 
     Returns
     -------
@@ -238,6 +249,12 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
     zeta, wn = 0.45, 1.5
     b, a = signal.bilinear([wn**2], [1.0, 2 * zeta * wn, wn**2], fs)
     n_true = signal.lfilter(b, a, target - target[0]) + target[0]
+    pressure = 2.0 + (cond["pump_pressure_bar"].to_numpy()[seg] - 2.0) * load
+    torque = cond["sprocket_torque_nm"].to_numpy()[seg] * x_frac
+    jams = None
+    if dynamics is not None:
+        n_true, p_dyn, pressure, jams = _dynamic_run(cal, cond, t, n_set, x, pressure, torque, t_on, settle_s,
+                                                     droop_rpm_per_kw, dynamics, jams_per_condition, seed)
     # True signals from the model, per condition (scalar pressure/torque scenario each).
     q = np.zeros(n)
     v = np.zeros(n)
@@ -249,11 +266,11 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
         sim = simulate(n_true[sl], x[sl], cal, scen[i])
         q[sl], v[sl], n_d[sl] = sim.pump_flow_l_per_min * load[sl], sim.travel_speed_m_per_s, sim.sprocket_speed_rpm
         p_e[sl] = sim.hydraulic_input_power_kw * load[sl] + sim.driving_input_power_kw
+    if dynamics is not None:
+        p_e = p_dyn
     fuel_kg_h = engine.fuel_rate(n_true, p_e, cal.willans)
     net_l_min = fuel_kg_h / DEFAULT_FUEL_DENSITY_KG_PER_L / 60.0
     supply = 0.12 * n_true / 1000.0 + 0.05  # feed pump delivery rises with engine speed [L/min]
-    pressure = 2.0 + (cond["pump_pressure_bar"].to_numpy()[seg] - 2.0) * load
-    torque = cond["sprocket_torque_nm"].to_numpy()[seg] * x_frac
     share = cond["left_share"].to_numpy()[seg]
     nz = SYNTHETIC_NOISE if noise else {key: 0.0 for key in SYNTHETIC_NOISE}
     spikes = np.zeros(n, dtype=bool)
@@ -329,7 +346,37 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
         "cavitation": cond["cavitation"].to_numpy(dtype=bool),
         "spikes": np.bincount(seg[spikes & np.r_[True, ~spikes[:-1]]], minlength=k),
     })
-    return SyntheticLog(log, truth, spikes, fs, dict(nz))
+    return SyntheticLog(log, truth, spikes, fs, dict(nz), jams)
+
+
+def _dynamic_run(cal, cond, t, n_set, x, pressure, torque, t_on, settle_s, droop_rpm_per_kw, dynamics, per_condition,
+                 seed):
+    """Engine speed [rpm] and power [kW] from the dynamic model replaying the log's inputs, with stone jams at
+    relief pressure in each condition's steady part; returns ``(speed, power, pressure, jams)``."""
+    from collector_model.model.dynamics import powertrain, shaft_power
+    from collector_model.model.governor import GovernorDroop
+    from collector_model.model.integration import replay_series
+    from collector_model.model.transient_inputs import LoggedSeries
+
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 2]))
+    k = len(cond)
+    steady = cond["steady_s"].to_numpy(dtype=float)
+    # jams spread over the steady part, each followed by at least 3 s without another
+    slots = np.sort(rng.uniform(0.0, 1.0, (k, per_condition)), axis=1)
+    span = np.maximum(steady - 4.0 * per_condition, 0.0)
+    start = (t_on + settle_s + 1.5)[:, None] + slots * span[:, None] + 4.0 * np.arange(per_condition)[None, :]
+    duration = rng.uniform(0.3, 0.8, (k, per_condition))
+    jam = np.zeros(t.size, dtype=bool)
+    for s0, d in zip(start.ravel(), duration.ravel(), strict=True):
+        jam |= (t >= s0) & (t < s0 + d)
+    train = powertrain(cal, GovernorDroop(float(droop_rpm_per_kw), 0.0, (0.0, 1e5), 0.0, 0), dynamics=dynamics)
+    pressure = np.where(jam, train.relief_pressure_bar, pressure)
+    series = LoggedSeries(t, pump_pressure_bar=pressure, sprocket_torque_nm=torque, displacement_ratio=x,
+                          set_engine_speed_rpm=n_set)
+    res = replay_series(train, series, n_set[0], step_s=t[1] - t[0], segment_s=10.0, warmup_s=4.0)
+    jams = pd.DataFrame({"label": np.repeat(cond["label"].astype(str).to_numpy(), per_condition),
+                         "start_s": start.ravel(), "duration_s": duration.ravel()})
+    return res.engine_speed_rpm, shaft_power(res.engine_torque_nm, res.engine_speed_rpm), pressure, jams
 
 
 #: The example logs shipped in data/ (file name, seed offset, conditions, sampling rate, field).

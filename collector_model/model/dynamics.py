@@ -50,7 +50,9 @@ class EngineDynamics:
     def __post_init__(self):
         for name in ("rotating_inertia_kg_m2", "governor_time_constant_s", "min_stable_speed_rpm"):
             v = getattr(self, name)
-            if not (is_finite_number(v) and v > 0):
+            # arrays (one value per run) let an identification evaluate several candidates in one integration
+            ok = is_finite_number(v) and v > 0 if np.ndim(v) == 0 else bool(np.all(np.isfinite(v) & (v > 0)))
+            if not ok:
                 raise InputError(f"engine dynamics {name} = {v!r}", column=name, expected="a positive number")
 
 

@@ -1,0 +1,49 @@
+"""Inertia and governor lag recovered from synthetic logs made with known values, sensor noise included."""
+
+import numpy as np
+import pytest
+
+from collector_model.errors import InputError
+from collector_model.fieldlogs.synthetic import synthetic_conditions, synthetic_log
+from collector_model.fieldlogs.transient_fit import fit_engine_dynamics, pressure_spikes
+from collector_model.model.dynamics import EngineDynamics
+from collector_model.model.governor import GovernorDroop
+
+TRUE = EngineDynamics(0.3, 0.15, 900.0)
+DROOP = GovernorDroop(12.0, 0.0, (0.0, 1e5), 0.0, 0)  # the synthetic log's governor
+
+
+@pytest.fixture(scope="module")
+def log(cal):
+    return synthetic_log(5, 1, sampling_rate_hz=100.0, calibration=cal, dynamics=TRUE, jams_per_condition=4)
+
+
+def test_spikes_found_where_the_jams_were(log):
+    starts, ends = pressure_spikes(log.log["time_s"], log.log["pump_pressure_bar"])
+    np.testing.assert_allclose(starts, log.jams["start_s"], atol=0.02)
+    np.testing.assert_allclose(ends - starts, log.jams["duration_s"], atol=0.03)
+
+
+def test_inertia_and_lag_recovered_within_ten_percent(cal, log):
+    fit = fit_engine_dynamics(log.log, cal, DROOP)
+    assert fit.rotating_inertia_kg_m2 == pytest.approx(TRUE.rotating_inertia_kg_m2, rel=0.10)
+    assert fit.governor_time_constant_s == pytest.approx(TRUE.governor_time_constant_s, rel=0.10)
+    assert fit.rms_rpm < 3 * 4.0  # about the photodetector's jitter
+    d = fit.dynamics(cal)
+    assert d.rotating_inertia_kg_m2 == fit.rotating_inertia_kg_m2
+    assert not any(a.startswith(("rotating_inertia", "governor_time")) for a in d.assumptions)
+    assert (fit.windows["sag_rpm"] > 20).all()
+
+
+def test_synthetic_logs_without_dynamics_are_unchanged(cal):
+    cond = synthetic_conditions(1, 1)
+    a = synthetic_log(1, 1, sampling_rate_hz=50.0, calibration=cal, conditions=cond)
+    assert a.jams is None and "jam" not in a.truth.columns
+
+
+def test_a_log_without_spikes_or_channels_is_refused(cal, log):
+    quiet = log.log.assign(pump_pressure_bar=150.0)
+    with pytest.raises(InputError, match="no pressure spike"):
+        fit_engine_dynamics(quiet, cal, DROOP)
+    with pytest.raises(InputError, match="lacks"):
+        fit_engine_dynamics(log.log.drop(columns="pump_pressure_bar"), cal, DROOP)
