@@ -43,7 +43,7 @@ class EventResponse:
     time_at_full_rack_s : ndarray
         Time the governor's rack spends at full load from the event's start [s].
     extra_fuel_g : ndarray
-        Fuel burnt from the event's start beyond the rate before it [g].
+        Fuel burnt from the event's start beyond the rate before it [g] (NaN where the run stalls).
     stalled : ndarray of bool
     stall_time_s : ndarray
         [s], NaN where the run did not stall.
@@ -92,6 +92,7 @@ def event_response(result, event_start_s, band_rpm=RECOVERY_BAND_RPM):
     full = np.sum((result.rack[i0:-1] >= FULL_RACK) * dt, axis=0)
     burnt = result.fuel_kg[-1] - result.fuel_kg[i0]
     extra = 1000.0 * (burnt - result.fuel_rate_kg_per_h[i0] / 3600.0 * (t[-1] - t[i0]))
+    extra = np.where(result.stalled, np.nan, extra)  # a stalled engine burns nothing: no extra to speak of
     return EventResponse(sag, recovery, full, extra, result.stalled, result.stall_time_s, result.assumptions)
 
 
