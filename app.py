@@ -27,6 +27,7 @@ KNOWN_PAGES = {
     "scenarios": ("Scenarios", ":material/compare_arrows:"),
     "duty_cycle": ("Duty cycle", ":material/timeline:"),
     "design": ("Design", ":material/architecture:"),
+    "transients": ("Transients", ":material/ssid_chart:"),
     "calibration": ("Calibration", ":material/tune:"),
 }
 

@@ -31,8 +31,9 @@ def _setup(args):
     from collector_model.cli import main as cli
 
     ds = cli._datasets(args)
-    report = calibrate(ds)
-    cal = cli._calibration(args, ds)
+    report = calibrate(ds)  # its hydraulic tests give the droop
+    given = getattr(args, "calibration", None) or cli.project_calibration(args) is not None
+    cal = cli._calibration(args, ds) if given else report.calibration
     dyn = dynamics_for(cal, args.inertia_kg_m2, args.governor_lag_s, args.min_stable_speed_rpm)
     return cli, cal, droop_of(report), cli._scenario(args), dyn
 

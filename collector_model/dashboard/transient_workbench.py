@@ -151,3 +151,40 @@ def engine_sizing(calibration, droop, profile, displacements_cc=(), engine_files
         candidates.append(candidate_from_files(full, no_load, displacement_cc=cc))
     return size_engines(calibration, droop, candidates, profile, scenario, limits or SizingLimits(), step_s=step_s,
                         max_jam_s=max_jam_s, jam_s=jam_s)
+
+
+def parse_displacements(text):
+    """Displacements [cm3] from a comma-separated text (the page's scaled engines)."""
+    out = []
+    for i, part in enumerate(p.strip() for p in str(text).split(",")):
+        if not part:
+            continue
+        try:
+            v = float(part)
+        except ValueError:
+            raise InputError(f"{part!r:.30} is not a displacement", column="displacement_cc", row=i + 1,
+                             expected="numbers of cm3, comma separated") from None
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"displacement {v:g} cm3", column="displacement_cc", row=i + 1, expected="above 0")
+        out.append(v)
+    return out
+
+
+def page_defaults(calibration):
+    """Values the Transients page starts at: lever at the top of the search range [rpm], the example profile's
+    time-weighted travel speed [m/s], the map's levers (START:STOP:STEP from idle to rated speed [rpm]) and travel
+    speeds (the profile's span [m/s]) and scaled displacements around the calibrated engine's [cm3]."""
+    from collector_model.inputs.work_profile import read_work_profile
+    from collector_model.studies.ranges import map_range, search_range
+
+    (lo, hi), _ = search_range(calibration)
+    (idle, _top), _ = map_range(calibration)
+    profile = read_work_profile()
+    v = profile.travel_speed_m_per_s
+    travel = float(np.round(np.sum(v * profile.time_share), 2))
+    cc = getattr(calibration.machine, "displacement_cc", None)
+    sizes = ", ".join(f"{f * cc:.0f}" for f in (0.55, 0.7, 0.85, 1.2)) if cc else ""
+    return {"lever_rpm": float(hi), "travel_speed_m_per_s": travel,
+            "levers": f"{idle:g}:{hi:g}:{max(10.0, round((hi - idle) / 14, -1)):g}",
+            "travel_speeds": f"{v.min():g}:{v.max():g}:{max(0.01, round((v.max() - v.min()) / 6, 2)):g}",
+            "displacements": sizes}

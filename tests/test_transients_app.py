@@ -1,0 +1,81 @@
+"""The Transients page and the transient / size-engine commands: same actions, same numbers."""
+
+import json
+
+import pandas as pd
+import pytest
+from streamlit.testing.v1 import AppTest
+
+from collector_model.cli.main import main
+from collector_model.dashboard import transient_workbench as TW
+from collector_model.errors import InputError
+from collector_model.inputs.work_profile import read_work_profile
+from tests.test_app import ROOT, TIMEOUT
+
+
+def test_transients_page_runs_a_jam_and_a_stall_map():
+    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=TIMEOUT)
+    at.run()
+    at.switch_page("pages/transients.py").run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert [m.label for m in at.metric][:2] == ["Speed sag [rpm]", "Recovery [s]"]
+    at.text_input(key="tr_map_levers").set_value("1400:2600:600")
+    at.text_input(key="tr_map_speeds").set_value("0.2:0.4:0.2")
+    at.number_input(key="tr_max_jam").set_value(0.5)
+    at.button(key="tr_map_go").click().run()
+    assert not at.exception and not at.error, [e.value for e in at.error]
+    smap = at.session_state["tr_map"]
+    assert smap.longest_jam_s.shape == (3, 2)
+
+
+def test_transient_command_json_matches_the_page_action(cal, report, capsys):
+    code = main(["transient", "--lever-rpm", "2000", "--travel-speed", "0.3", "--event", "jam:0.5:0.4",
+                 "--event", "soil_torque:1:1:300:0.2", "--duration-s", "2", "--step-s", "0.005", "--json"])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    events = (TW.parse_event("jam:0.5:0.4"), TW.parse_event("soil_torque:1:1:300:0.2"))
+    _res, _resp, table = TW.transient_run(cal, TW.droop_of(report), 2000.0, 0.3, events, 2.0, 0.005)
+    assert doc["response"]["sag_rpm"] == pytest.approx(table["sag_rpm"].iloc[0], rel=1e-12)
+    assert any("governor_time_constant_s" in a for a in doc["assumptions"])
+
+
+def test_size_engine_command_json_and_csv(cal, report, tmp_path, capsys):
+    profile = tmp_path / "profile.csv"
+    profile.write_text("travel_speed_m_per_s,time_share\n0.2,1\n")
+    out = tmp_path / "sizing.csv"
+    code = main(["size-engine", "--displacement-cc", "900", "--profile", str(profile), "--step-s", "0.02",
+                 "--max-jam-s", "1", "--json", "--out", str(out)])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    names = [r["engine"] for r in doc["table"]]
+    assert names == ["900 cm3 (scaled)", "calibrated engine"]
+    direct = TW.engine_sizing(cal, TW.droop_of(report), read_work_profile(profile), [900.0], step_s=0.02, max_jam_s=1.0)
+    assert doc["smallest"] == direct.smallest
+    assert pd.read_csv(out)["fuel_l_per_ha"].tolist() == pytest.approx(direct.table["fuel_l_per_ha"].tolist(),
+                                                                      rel=1e-12, nan_ok=True)
+
+
+@pytest.mark.parametrize("bad", [
+    lambda: TW.parse_event("jam"),
+    lambda: TW.parse_event("flood:1"),
+    lambda: TW.parse_event("jam:x"),
+    lambda: TW.events_from_table(pd.DataFrame({"kind": ["jam"], "start_s": [-1.0]})),
+    lambda: TW.events_from_table(pd.DataFrame({"start_s": [1.0]})),
+    lambda: TW.events_from_table(pd.DataFrame({"kind": ["jam"] * 21, "start_s": [1.0] * 21})),
+    lambda: TW.check_run(500.0, 0.001),
+    lambda: TW.check_run(5.0, 1.0),
+    lambda: TW.parse_displacements("900, big"),
+    lambda: TW.parse_displacements("-5"),
+    lambda: TW.parse_engine_files("only.csv"),
+])
+def test_bad_requests_are_refused(bad):
+    with pytest.raises(InputError):
+        bad()
+
+
+def test_bad_command_line_values_exit_with_a_message(capsys):
+    assert main(["transient", "--lever-rpm", "2000", "--travel-speed", "0.3", "--duration-s", "1000"]) == 2
+    assert "duration" in capsys.readouterr().err
+    assert TW.parse_engine_files("a.csv:b.csv:1500") == ("a.csv", "b.csv", 1500.0)
+    assert TW.parse_engine_files("a.csv:b.csv") == ("a.csv", "b.csv", None)
+    assert TW.events_from_table(None) == ()
