@@ -236,11 +236,6 @@ def rotational_kinetic_energy(engine_speed_rpm, rotating_inertia_kg_m2):
     return 0.5 * np.asarray(rotating_inertia_kg_m2, dtype=float) * w * w / 1000.0
 
 
-def _curve_speed(engine_speed_rpm, full_load):
-    # The full-load curve is held at its ends outside its table: below it the engine is about to stall anyway.
-    return np.clip(engine_speed_rpm, full_load.engine_speed_rpm[0], full_load.engine_speed_rpm[-1])
-
-
 def governor_rack_demand(set_engine_speed_rpm, engine_speed_rpm, droop_rpm_per_kw, full_load_power_kw):
     """Fuel rack the mechanical governor asks for, ``(N_set - N) / (k P_full(N))`` within 0-1 [-].
 
@@ -264,8 +259,17 @@ def governor_rack_demand(set_engine_speed_rpm, engine_speed_rpm, droop_rpm_per_k
 
 
 def full_load_torque(engine_speed_rpm, full_load):
-    """Full-load torque [N m], held at the table's ends outside it (below, the engine is about to stall anyway)."""
-    return full_load.torque(_curve_speed(engine_speed_rpm, full_load))
+    """Full-load torque [N m], held at the table's ends outside it (below, the engine is about to stall anyway).
+
+    The curve's own PCHIP interpolant (:meth:`FullLoadCurve.torque`), its cubic pieces evaluated here directly:
+    the integrators call this four times a step, where scipy's per-call overhead would dominate.
+    """
+    pp = full_load._curves["torque_nm"]
+    x, c = pp.x, pp.c
+    n = np.asarray(engine_speed_rpm, dtype=float)
+    i = np.clip(np.searchsorted(x, n, side="right") - 1, 0, x.size - 2)
+    dx = np.clip(n - x[i], 0.0, x[i + 1] - x[i])
+    return ((c[0, i] * dx + c[1, i]) * dx + c[2, i]) * dx + c[3, i]
 
 
 def rack_rate(rack_demand, rack, governor_time_constant_s):
@@ -383,7 +387,11 @@ def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque
                      + np.asarray(displacement_ratio, dtype=float))
     for _ in range(iterations):
         t_p, t_h = load_torque(pump_pressure_bar, sprocket_torque_nm, displacement_ratio, n, train)
-        n = n_set - k * shaft_power(t_p + t_h, n)
+        n_new = n_set - k * shaft_power(t_p + t_h, n)
+        done = np.all(np.abs(n_new - n) <= 1e-12 * np.abs(n_new))
+        n = n_new
+        if done:
+            break
     return n
 
 
