@@ -4,8 +4,9 @@ vectorised scheme at least 100 times faster per run than solve_ivp one run at a 
 Run: ``PYTHONPATH=. python benchmarks/bench_transients.py [--runs N] [--ivp-runs K] [--replay-s S]``.
 
 * jam runs: ``N`` lever settings (1,000 by default) with a 1 s jam, integrated at once by the fixed-step RK4
-  scheme at 1 ms; baseline in the same run: ``K`` of them with ``solve_ivp`` (RK45, rtol 1e-8, the accuracy the
-  1 ms scheme reaches), one at a time; the ratio is per run.
+  scheme at 1 ms; baseline in the same run: ``K`` of them with ``solve_ivp`` (RK45) one at a time, at rtol 1e-6
+  (about the accuracy of the 1 ms scheme; both errors against an rtol 1e-8 run are printed) and at rtol 1e-8;
+  the ratio is per run.
 * log replay: an hour of 300 Hz pressure and torque replayed by segments side by side; baseline: ``solve_ivp`` on
   its first ``S`` seconds, scaled to the hour (it runs at a rate proportional to the replayed time).
 Both agree: the largest engine-speed difference over the baseline runs is printed.
@@ -43,19 +44,27 @@ def main():
     vec_s = time.perf_counter() - t0
     per_vec = vec_s / args.runs
 
-    ivp_times, diffs = [], []
+    # solve_ivp at two tolerances: rtol 1e-6 reaches about the 1 ms scheme's accuracy (both errors printed, against
+    # the rtol 1e-8 run as reference); rtol 1e-8 is far more accurate than the fixed step needs
+    times = {1e-6: [], 1e-8: []}
+    err_vec, err_ivp = [], []
     for i in np.linspace(0, args.runs - 1, args.ivp_runs).astype(int):
-        t0 = time.perf_counter()
-        one = simulate_transient_ivp(train, LoadProgram(float(levers[i]), 0.3, events=jam), 5.0, 0.01, rtol=1e-8,
-                                     atol=1e-8)
-        ivp_times.append(time.perf_counter() - t0)
-        diffs.append(float(np.max(np.abs(one.engine_speed_rpm - many.engine_speed_rpm[:, i]))))
-    per_ivp = statistics.median(ivp_times)
-    ratio = per_ivp / per_vec
-    print(f"jam runs: {args.runs} x 5 s at 1 ms, vectorised {vec_s:.2f} s ({per_vec * 1e3:.2f} ms/run); "
-          f"solve_ivp {per_ivp * 1e3:.0f} ms/run (median of {args.ivp_runs}); ratio {ratio:.0f}x "
-          f"(target >= {TARGET_RATIO:.0f}x: {'met' if ratio >= TARGET_RATIO else 'NOT met'}); "
-          f"largest speed difference {max(diffs):.2e} rpm")
+        runs = {}
+        for rtol in times:
+            t0 = time.perf_counter()
+            runs[rtol] = simulate_transient_ivp(train, LoadProgram(float(levers[i]), 0.3, events=jam), 5.0, 0.01,
+                                                rtol=rtol, atol=rtol)
+            times[rtol].append(time.perf_counter() - t0)
+        ref = runs[1e-8].engine_speed_rpm
+        err_vec.append(float(np.max(np.abs(many.engine_speed_rpm[:, i] - ref))))
+        err_ivp.append(float(np.max(np.abs(runs[1e-6].engine_speed_rpm - ref))))
+    per = {rtol: statistics.median(v) for rtol, v in times.items()}
+    ratio = per[1e-6] / per_vec
+    print(f"jam runs: {args.runs} x 5 s at 1 ms, vectorised {vec_s:.2f} s ({per_vec * 1e3:.2f} ms/run, largest speed "
+          f"error {max(err_vec):.1e} rpm); solve_ivp rtol 1e-6 {per[1e-6] * 1e3:.0f} ms/run (error {max(err_ivp):.1e} "
+          f"rpm), rtol 1e-8 {per[1e-8] * 1e3:.0f} ms/run (median of {args.ivp_runs}); ratio at matched accuracy "
+          f"{ratio:.0f}x (target >= {TARGET_RATIO:.0f}x: {'met' if ratio >= TARGET_RATIO else 'NOT met'}), against "
+          f"rtol 1e-8 {per[1e-8] / per_vec:.0f}x")
 
     fs, hour = 300.0, 3600.0
     t = np.arange(0.0, hour, 1.0 / fs)

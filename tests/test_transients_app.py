@@ -4,28 +4,29 @@ import json
 
 import pandas as pd
 import pytest
-from streamlit.testing.v1 import AppTest
 
 from collector_model.cli.main import main
 from collector_model.dashboard import transient_workbench as TW
 from collector_model.errors import InputError
 from collector_model.inputs.work_profile import read_work_profile
-from tests.test_app import ROOT, TIMEOUT
+from collector_model.plots import transients as figures
 
 
-def test_transients_page_runs_a_jam_and_a_stall_map():
-    at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=TIMEOUT)
-    at.run()
-    at.switch_page("pages/transients.py").run()
-    assert not at.exception, [e.value for e in at.exception]
-    assert [m.label for m in at.metric][:2] == ["Speed sag [rpm]", "Recovery [s]"]
-    at.text_input(key="tr_map_levers").set_value("1400:2600:600")
-    at.text_input(key="tr_map_speeds").set_value("0.2:0.4:0.2")
-    at.number_input(key="tr_max_jam").set_value(0.5)
-    at.button(key="tr_map_go").click().run()
-    assert not at.exception and not at.error, [e.value for e in at.error]
-    smap = at.session_state["tr_map"]
-    assert smap.longest_jam_s.shape == (3, 2)
+def test_page_actions_and_their_figures(cal, report):
+    # the page (opened with every page by test_app's router test) calls these and draws these figures
+    droop = TW.droop_of(report)
+    defaults = TW.page_defaults(cal)
+    assert defaults["lever_rpm"] > 0 and defaults["displacements"]
+    result, response, table = TW.transient_run(cal, droop, defaults["lever_rpm"], defaults["travel_speed_m_per_s"],
+                                               TW.events_from_table(TW.DEFAULT_EVENTS), 2.5, 0.01)
+    assert table["sag_rpm"].iloc[0] > 0 and "assumptions" in table
+    fig = figures.transient_figure(result)
+    assert len(fig.data) == 7 and "assumed" in fig.layout.title.text
+    smap = TW.transient_stall_map(cal, droop, [1400.0, 2600.0], [0.2], max_jam_s=0.5, step_s=0.02)
+    assert smap.longest_jam_s.shape == (2, 1)
+    assert figures.stall_map_figure(smap).layout.meta["export_name"] == "stall_map"
+    with pytest.raises(InputError):
+        TW.transient_stall_map(cal, droop, list(range(100)), list(range(100)))
 
 
 def test_transient_command_json_matches_the_page_action(cal, report, capsys):
@@ -44,15 +45,18 @@ def test_size_engine_command_json_and_csv(cal, report, tmp_path, capsys):
     profile.write_text("travel_speed_m_per_s,time_share\n0.2,1\n")
     out = tmp_path / "sizing.csv"
     code = main(["size-engine", "--displacement-cc", "900", "--profile", str(profile), "--step-s", "0.02",
-                 "--max-jam-s", "1", "--json", "--out", str(out)])
+                 "--max-jam-s", "0.5", "--json", "--out", str(out)])
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
     names = [r["engine"] for r in doc["table"]]
     assert names == ["900 cm3 (scaled)", "calibrated engine"]
-    direct = TW.engine_sizing(cal, TW.droop_of(report), read_work_profile(profile), [900.0], step_s=0.02, max_jam_s=1.0)
+    direct = TW.engine_sizing(cal, TW.droop_of(report), read_work_profile(profile), [900.0], step_s=0.02,
+                              max_jam_s=0.5)
     assert doc["smallest"] == direct.smallest
     assert pd.read_csv(out)["fuel_l_per_ha"].tolist() == pytest.approx(direct.table["fuel_l_per_ha"].tolist(),
                                                                       rel=1e-12, nan_ok=True)
+    fig = figures.sizing_figure(direct)
+    assert len(fig.data[0].x) == 2 and "smallest" in fig.layout.title.text
 
 
 @pytest.mark.parametrize("bad", [
