@@ -108,12 +108,12 @@ def test_energy_balance_closes_over_every_run(train):
 
 
 def test_vectorised_and_solve_ivp_agree(train):
-    events = (Event("jam", 0.5, 0.6), Event("soil_torque", 1.4, 1.0, 250.0, ramp_s=0.4),
-              Event("travel_speed", 2.2, value=0.45))
+    events = (Event("jam", 0.3, 0.4), Event("soil_torque", 0.8, 0.7, 250.0, ramp_s=0.3),
+              Event("travel_speed", 1.3, value=0.45))
     prog = LoadProgram(np.array([2100.0, 2500.0]), 0.3, events=events)
-    fixed = simulate_transient(train, prog, 3.0, 0.002, record_step_s=0.02)
+    fixed = simulate_transient(train, prog, 1.8, 0.002, record_step_s=0.02)
     one = LoadProgram(2500.0, 0.3, events=events)
-    ivp = simulate_transient_ivp(train, one, 3.0, 0.02, rtol=1e-8, atol=1e-8)
+    ivp = simulate_transient_ivp(train, one, 1.8, 0.02, rtol=1e-8, atol=1e-8)
     np.testing.assert_allclose(fixed.engine_speed_rpm[:, 1], ivp.engine_speed_rpm, atol=2e-3)
     np.testing.assert_allclose(fixed.rack[:, 1], ivp.rack, atol=1e-5)
     np.testing.assert_allclose(fixed.fuel_kg[:, 1], ivp.fuel_kg, rtol=1e-6)

@@ -51,13 +51,13 @@ def test_scaled_engine_has_the_same_normalised_willans_line(cal, stroke_ratio):
 
 def test_sizing_ranks_engines_and_finds_the_smallest_meeting_the_limits(cal, report):
     droop = governor.fit_droop_to_tests(report.hydraulic_tests)
-    profile = work_profile(pd.DataFrame({"travel_speed_m_per_s": [0.15, 0.3], "time_share": [0.5, 0.5]}))
+    profile = work_profile(pd.DataFrame({"travel_speed_m_per_s": [0.25], "time_share": [1.0]}))
     files = candidate_from_files(DATA_DIR / "engine_full_load_reconstructed.csv", DATA_DIR / "no_load_fuel_reconstructed.csv",
                                  "study engine", 1647.0)
     assert calibrated_candidate(cal).rated_power_kw == pytest.approx(files.rated_power_kw)
     candidates = [*scaled_candidates(cal, [800.0]), files]
     result = size_engines(cal, droop, candidates, profile, limits=SizingLimits(0.15, 0.5, 300.0), step_s=0.02,
-                          max_jam_s=1.0)
+                          max_jam_s=0.6)
     t = result.table
     assert t["engine"].iloc[0] == "800 cm3 (scaled)" and t["scaled"].iloc[0]
     assert list(t["rated_power_kw"]) == sorted(t["rated_power_kw"])

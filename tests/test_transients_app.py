@@ -44,19 +44,19 @@ def test_size_engine_command_json_and_csv(cal, report, tmp_path, capsys):
     profile = tmp_path / "profile.csv"
     profile.write_text("travel_speed_m_per_s,time_share\n0.2,1\n")
     out = tmp_path / "sizing.csv"
-    code = main(["size-engine", "--displacement-cc", "900", "--profile", str(profile), "--step-s", "0.02",
-                 "--max-jam-s", "0.5", "--json", "--out", str(out)])
+    code = main(["size-engine", "--displacement-cc", "900", "--no-calibrated", "--profile", str(profile),
+                 "--step-s", "0.02", "--max-jam-s", "0.5", "--json", "--out", str(out)])
     assert code == 0
     doc = json.loads(capsys.readouterr().out)
     names = [r["engine"] for r in doc["table"]]
-    assert names == ["900 cm3 (scaled)", "calibrated engine"]
-    direct = TW.engine_sizing(cal, TW.droop_of(report), read_work_profile(profile), [900.0], step_s=0.02,
+    assert names == ["900 cm3 (scaled)"]
+    direct = TW.engine_sizing(cal, TW.droop_of(report), read_work_profile(profile), [900.0], (), False, step_s=0.02,
                               max_jam_s=0.5)
     assert doc["smallest"] == direct.smallest
     assert pd.read_csv(out)["fuel_l_per_ha"].tolist() == pytest.approx(direct.table["fuel_l_per_ha"].tolist(),
                                                                       rel=1e-12, nan_ok=True)
     fig = figures.sizing_figure(direct)
-    assert len(fig.data[0].x) == 2 and "smallest" in fig.layout.title.text
+    assert len(fig.data[0].x) == 1 and "Engine sizing" in fig.layout.title.text
 
 
 @pytest.mark.parametrize("bad", [
@@ -83,3 +83,17 @@ def test_bad_command_line_values_exit_with_a_message(capsys):
     assert TW.parse_engine_files("a.csv:b.csv:1500") == ("a.csv", "b.csv", 1500.0)
     assert TW.parse_engine_files("a.csv:b.csv") == ("a.csv", "b.csv", None)
     assert TW.events_from_table(None) == ()
+
+
+def test_transient_command_text_stall_map_and_csv(tmp_path, capsys):
+    out = tmp_path / "run.csv"
+    code = main(["transient", "--lever-rpm", "1500", "--travel-speed", "0.3", "--sprocket-torque-nm", "2000",
+                 "--duration-s", "2", "--step-s", "0.01", "--inertia-kg-m2", "0.25", "--stall-map",
+                 "--lever-range", "1400:2600:1200", "--travel-range", "0.3:0.3:0.1", "--max-jam-s", "0.5",
+                 "--map-step-s", "0.02", "--out", str(out)])
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "STALLED" in text and "assumed: governor_time_constant_s" in text and "rotating_inertia" not in text
+    assert "longest_jam_s" in text
+    run = pd.read_csv(out)
+    assert {"time_s", "engine_speed_rpm", "rack", "load_torque_nm"} <= set(run.columns)

@@ -254,8 +254,8 @@ def governor_rack_demand(set_engine_speed_rpm, engine_speed_rpm, droop_rpm_per_k
     full_load_power_kw : array_like
         Full-load power at the engine speed [kW].
     """
-    error = np.asarray(set_engine_speed_rpm, dtype=float) - np.asarray(engine_speed_rpm, dtype=float)
-    return np.clip(error / (np.maximum(droop_rpm_per_kw, 1e-12) * full_load_power_kw), 0.0, 1.0)
+    error = np.asarray(set_engine_speed_rpm, dtype=float) - engine_speed_rpm
+    return np.minimum(np.maximum(error / (np.maximum(droop_rpm_per_kw, 1e-12) * full_load_power_kw), 0.0), 1.0)
 
 
 def full_load_torque(engine_speed_rpm, full_load):
@@ -267,9 +267,11 @@ def full_load_torque(engine_speed_rpm, full_load):
     pp = full_load._curves["torque_nm"]
     x, c = pp.x, pp.c
     n = np.asarray(engine_speed_rpm, dtype=float)
-    i = np.clip(np.searchsorted(x, n, side="right") - 1, 0, x.size - 2)
-    dx = np.clip(n - x[i], 0.0, x[i + 1] - x[i])
-    return ((c[0, i] * dx + c[1, i]) * dx + c[2, i]) * dx + c[3, i]
+    i = np.searchsorted(x[1:-1], n, side="right")  # the piece of each speed, the end pieces extended
+    xi = x[i]
+    dx = np.minimum(np.maximum(n - xi, 0.0), x[i + 1] - xi)
+    ci = c[:, i]
+    return ((ci[0] * dx + ci[1]) * dx + ci[2]) * dx + ci[3]
 
 
 def rack_rate(rack_demand, rack, governor_time_constant_s):

@@ -89,7 +89,7 @@ def _input_terms(train, n_set, x, p, tq):
     """Terms of the inputs alone: droop slope at the lever [rpm/kW], HST efficiency [-] and the load torques that do
     not depend on engine speed [N m]: the fixed pump's (its flow is proportional to engine speed) and the HST's
     (travel speed is too), evaluated at the lever speed; the variable pump's torque is left to the state (None)."""
-    k, eta = dyn.droop_slope(n_set, train.droop), dyn.hst_efficiency(x, train)
+    k, eta = np.maximum(dyn.droop_slope(n_set, train.droop), 1e-12), dyn.hst_efficiency(x, train)
     t_pump = None if train.pump == "variable" else dyn.pump_torque(p, n_set, train)
     return n_set, k, p, t_pump, dyn.hst_input_torque(tq, x, n_set, train, efficiency=eta)
 
@@ -103,9 +103,9 @@ def _rates(train, terms, n, r):
     t_load = t_pump + t_hst
     d = train.dynamics
     dn = dyn.crankshaft_acceleration(t_e, t_load, d.rotating_inertia_kg_m2)
-    demand = dyn.governor_rack_demand(n_set, n, k, dyn.shaft_power(t_full, n))
-    dr = dyn.rack_rate(demand, r, d.governor_time_constant_s)
-    p_e = dyn.shaft_power(t_e, n)
+    p_full = dyn.shaft_power(t_full, n)
+    dr = dyn.rack_rate(dyn.governor_rack_demand(n_set, n, k, p_full), r, d.governor_time_constant_s)
+    p_e = r * p_full  # = shaft_power(t_e, n), the rack's share of full-load power
     return dn, dr, p_e, dyn.shaft_power(t_load, n), engine.fuel_rate(n, p_e, train.willans), t_e, t_pump, t_hst
 
 
