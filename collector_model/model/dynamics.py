@@ -13,6 +13,7 @@ logged series); :mod:`collector_model.model.integration` integrates the equation
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -264,14 +265,19 @@ def full_load_torque(engine_speed_rpm, full_load):
     The curve's own PCHIP interpolant (:meth:`FullLoadCurve.torque`), its cubic pieces evaluated here directly:
     the integrators call this four times a step, where scipy's per-call overhead would dominate.
     """
-    pp = full_load._curves["torque_nm"]
-    x, c = pp.x, pp.c
+    x_inner, x, width, c0, c1, c2, c3 = _torque_pieces(full_load)
     n = np.asarray(engine_speed_rpm, dtype=float)
-    i = np.searchsorted(x[1:-1], n, side="right")  # the piece of each speed, the end pieces extended
-    xi = x[i]
-    dx = np.minimum(np.maximum(n - xi, 0.0), x[i + 1] - xi)
-    ci = c[:, i]
-    return ((ci[0] * dx + ci[1]) * dx + ci[2]) * dx + ci[3]
+    i = np.searchsorted(x_inner, n, side="right")  # the piece of each speed, the end pieces extended
+    dx = np.minimum(np.maximum(n - x.take(i), 0.0), width.take(i))
+    return ((c0.take(i) * dx + c1.take(i)) * dx + c2.take(i)) * dx + c3.take(i)
+
+
+@functools.lru_cache(maxsize=64)
+def _torque_pieces(full_load):
+    """Break points and cubic coefficients of the full-load torque interpolant, as contiguous arrays."""
+    pp = full_load._curves["torque_nm"]
+    x, c = np.asarray(pp.x, dtype=float), np.asarray(pp.c, dtype=float)
+    return (x[1:-1].copy(), x[:-1].copy(), np.diff(x), *(np.ascontiguousarray(row) for row in c))
 
 
 def rack_rate(rack_demand, rack, governor_time_constant_s):
