@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from collector_model.errors import InputError
-from collector_model.fieldlogs.synthetic import synthetic_conditions, synthetic_log
+from collector_model.fieldlogs.synthetic import EXAMPLE_LOGS, synthetic_log
 from collector_model.fieldlogs.transient_fit import fit_engine_dynamics, pressure_spikes
+from collector_model.inputs.spec import DATA_DIR
 from collector_model.model.dynamics import EngineDynamics
 from collector_model.model.governor import GovernorDroop
 
@@ -36,9 +37,11 @@ def test_inertia_and_lag_recovered_within_ten_percent(cal, log):
 
 
 def test_synthetic_logs_without_dynamics_are_unchanged(cal):
-    cond = synthetic_conditions(1, 1)
-    a = synthetic_log(1, 1, sampling_rate_hz=50.0, calibration=cal, conditions=cond)
-    assert a.jams is None and "jam" not in a.truth.columns
+    # the shipped example log is rebuilt byte for byte with the dynamics off (the default)
+    name, offset, k, rate, fld = EXAMPLE_LOGS[1]
+    syn = synthetic_log(offset, k, sampling_rate_hz=rate, calibration=cal, field=fld)
+    assert syn.jams is None
+    assert syn.to_csv() == (DATA_DIR / name).read_bytes()
 
 
 def test_a_log_without_spikes_or_channels_is_refused(cal, log):
