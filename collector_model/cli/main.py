@@ -23,6 +23,7 @@ from collector_model.cli.projects import (
 )
 from collector_model.cli.reproduce import add_reproduce_parser
 from collector_model.cli.terminal import filtered_output
+from collector_model.cli.transients import add_transient_parsers
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.files import check_regular_file, write_file
@@ -535,6 +536,7 @@ def build_parser():
     add_logs_parser(sub)
     add_projects_parser(sub)
     add_reproduce_parser(sub)
+    add_transient_parsers(sub)
     return parser
 
 

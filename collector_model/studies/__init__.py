@@ -66,6 +66,14 @@ from collector_model.studies.ranges import (
     travel_speed_range,
 )
 from collector_model.studies.reproduction import Claim, ReproductionReport, reproduce
+from collector_model.studies.transients import (
+    EventResponse,
+    StallMap,
+    event_response,
+    longest_jam_survived,
+    stall_map,
+    stall_margin,
+)
 
 __all__ = [
     "Claim",
@@ -122,4 +130,10 @@ __all__ = [
     "sensitivity_map",
     "simulate_map",
     "simulate_travel_speed_map",
+    "EventResponse",
+    "StallMap",
+    "event_response",
+    "longest_jam_survived",
+    "stall_map",
+    "stall_margin",
 ]
