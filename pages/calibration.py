@@ -1,11 +1,16 @@
-"""Calibration: options, download and restore of the calibration JSON, every identified parameter."""
+"""Calibration: options, download and restore of the calibration JSON, the report, every identified parameter."""
+
+import functools
 
 import streamlit as st
 
+from collector_model import export, report
 from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.machine import machine_mismatch
+from pages import _projects as P
 from pages import _shared as S
+from pages import _studies as T
 
 S.page_header(
     "Calibration",
@@ -77,6 +82,26 @@ with d2:
         if attempt["error"]:
             S.show_error(attempt["error"])
             st.caption("The calibration in use is unchanged.")
+
+st.header("Report")
+st.caption("One self-contained HTML file to hand over: the machine and the files (with SHA-256 digests), the "
+           "parameters and their uncertainty, validation, curves, maps and fuel-optimal curves, the scenarios, the design "
+           "set up on the Design page, the warnings and assumptions, and the provenance. Its figures stay interactive "
+           "offline. The PDF is the same report printed by the server's Chromium. Both are made when you click.")
+opened = P.current()
+title = opened.info.name if opened else None
+# Bound now: the file is made on another thread after this run, where session state is not read.
+make_report = functools.partial(report.report_html, wb, T.scenarios(), design=st.session_state.get("design_request"),
+                                title=title)
+report_name = S.provenance().file_name(export.safe_filename(f"report_{title or 'collector'}"))
+pdf_problem = export.png_export_problem()
+r1, r2 = st.columns(2)
+r1.download_button("Download report (HTML)", data=make_report, file_name=f"{report_name}.html", mime="text/html",
+                   key="download_report", on_click="ignore", icon=":material/description:")
+r2.download_button("Download report (PDF)", data=lambda: report.html_to_pdf(make_report()), file_name=f"{report_name}.pdf",
+                   mime="application/pdf", key="download_report_pdf", on_click="ignore", icon=":material/picture_as_pdf:",
+                   disabled=pdf_problem is not None,
+                   help=pdf_problem or "Printed by headless Chromium on the server (takes a few seconds).")
 
 st.header("Parameters")
 S.table(workbench.parameter_table(wb), "calibration_parameters.csv", "parameters",

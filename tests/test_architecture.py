@@ -18,7 +18,7 @@ LAYERS = [
     {"identify"},
     {"fieldlogs", "studies"},
     {"plots", "dashboard"},
-    {"projects"},
+    {"projects", "report"},
     {"cli"},
 ]
 RANK = {name: rank for rank, names in enumerate(LAYERS) for name in names}

@@ -21,6 +21,7 @@ from collector_model.cli.projects import (
     project_workspace,
     save_calibration,
 )
+from collector_model.cli.report import add_report_parser
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.identify.calibration import Calibration, calibrate
@@ -518,6 +519,7 @@ def build_parser():
     add_design_parser(sub)
     add_logs_parser(sub)
     add_projects_parser(sub)
+    add_report_parser(sub)
     return parser
 
 

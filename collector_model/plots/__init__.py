@@ -24,6 +24,7 @@ from collector_model.plots.common import (
     panel_colour_axes,
     plotly_config,
 )
+from collector_model.plots.embed import figure_div, plotly_script
 from collector_model.plots.engine import (
     full_load_figure,
     hst_figure,
@@ -93,6 +94,7 @@ __all__ = [
     "droop_figure",
     "duty_cycle_figure",
     "export_name",
+    "figure_div",
     "fuel_band_figure",
     "full_load_figure",
     "hst_figure",
@@ -107,6 +109,7 @@ __all__ = [
     "padded",
     "panel_colour_axes",
     "plotly_config",
+    "plotly_script",
     "scenario_comparison_figure",
     "scenario_difference_figure",
     "scenario_pair_figure",

@@ -1,0 +1,85 @@
+"""Command line of the report: ``python -m collector_model report --out report.html [--pdf] ...``."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+from collector_model.cli.projects import _read, project_workspace
+from collector_model.errors import InputError
+from collector_model.inputs.datasets import DATASET_TYPES
+from collector_model.inputs.scenarios import load_scenario
+
+
+def report_workspace(args):
+    """``(workspace, project name or None)``: ``--project``'s or the defaults', with the files given read as uploads."""
+    from collector_model.dashboard import workbench
+    from collector_model.projects import session
+
+    tables = {key: (Path(getattr(args, key)).name, _read(getattr(args, key))) for key in DATASET_TYPES
+              if getattr(args, key, None)}
+    machine = (Path(args.machine).name, _read(args.machine)) if args.machine else None
+    opened = project_workspace(args)
+    if opened is None:
+        ws, name = session.workspace_from_files(tables, machine), None
+    else:
+        ws, name = opened[1], opened[0].info.name
+        wb = ws.workbench
+        if machine is not None:
+            wb = workbench.apply_machine_spec(wb, machine[1], machine[0])
+        for key, (file_name, data) in tables.items():
+            wb = workbench.apply_upload(wb, key, data, file_name)
+        ws = replace(ws, workbench=wb)
+    if ws.workbench.pending:
+        raise InputError(f"the files given are not in use together: {ws.workbench.pending}",
+                         expected="tables that calibrate with the machine given")
+    if args.calibration:
+        ws = replace(ws, workbench=workbench.restore_calibration(ws.workbench, _read(args.calibration),
+                                                                 Path(args.calibration).name))
+    return ws, name
+
+
+def cmd_report(args):
+    from collector_model import report
+    from collector_model.dashboard import reporting
+
+    ws, name = report_workspace(args)
+    scenarios = (*ws.scenarios, *(load_scenario(p) for p in args.scenario or ()))
+    speeds = None if args.travel_speeds is None else reporting.parse_travel_speeds(args.travel_speeds, "--travel-speeds")
+    built = report.build_report(ws.workbench, scenarios, title=args.title or name, travel_speeds=speeds,
+                                monte_carlo_draws=args.monte_carlo)
+    text = report.render_html(built)
+    Path(args.out).write_text(text, encoding="utf-8")
+    print(f"report ({len(built.sections)} sections, {len(built.figures)} figures, {len(text) / 2**20:.1f} MiB) -> {args.out}")
+    if args.pdf is not None:
+        pdf = Path(args.pdf) if args.pdf else Path(args.out).with_suffix(".pdf")
+        try:
+            pdf.write_bytes(report.html_to_pdf(text))
+        except report.PdfUnavailable as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"PDF -> {pdf}")
+    return 0
+
+
+def add_report_parser(sub):
+    """Add ``report`` to the main command line's sub-parsers."""
+    from collector_model.cli import main as cli
+
+    p = sub.add_parser("report", help="one self-contained HTML report (and PDF) of the machine, data, calibration, "
+                                      "validation, maps, optima, scenarios and provenance")
+    cli._add_dataset_options(p)
+    p.add_argument("--calibration", metavar="C.json", help="calibration file to report (default: identified from the data)")
+    p.add_argument("--scenario", action="append", metavar="S.toml",
+                   help="a scenario to compare (repeatable; after the project's scenarios)")
+    p.add_argument("--travel-speeds", metavar="V1,V2,...", help="named travel speeds of the optimum tables [m/s] "
+                                                                "(default 0.2, 0.3, 0.4, 0.5, 0.6)")
+    p.add_argument("--monte-carlo", type=int, default=200, metavar="N",
+                   help="draws of the parameters' uncertainty bands (default 200; 0 for none)")
+    p.add_argument("--title", help="title of the report (default: the project's name)")
+    p.add_argument("--out", required=True, metavar="report.html", help="write the HTML report here")
+    p.add_argument("--pdf", nargs="?", const="", metavar="report.pdf",
+                   help="also print it to PDF with headless Chromium (default name: --out with .pdf)")
+    p.set_defaults(func=cmd_report)
+    return p

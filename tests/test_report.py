@@ -1,0 +1,172 @@
+"""The engineer's report: one self-contained HTML page (and its PDF) of a project, from the command line.
+
+A project with hostile names (its name, its field file's name, a field label, a scenario) is reported with
+``report --project ID --out report.html --pdf``; the page is opened in Debian's Chromium with every request
+not to a file:, data: or about: address recorded and refused, the PDF is read back with pypdf.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import unicodedata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import test_browser as B
+
+from collector_model.cli.main import main
+from collector_model.dashboard import workbench
+from collector_model.errors import InputError
+from collector_model.inputs.spec import DATA_DIR
+from collector_model.model.simulation import Scenario
+from collector_model.projects import Store, default_url, session
+from collector_model.report import SECTIONS, build_report, render_html
+from collector_model.report import sections as RS
+from collector_model.report.content import MAX_FIGURE_POINTS, table, thinned
+
+sync_api, browser = B.sync_api, B.browser  # Debian's Chromium through Playwright, skipped without it
+
+SECOND = Path(__file__).resolve().parent.parent / "data" / "examples" / "second_machine"
+#: Names that are markup in HTML, Markdown, KaTeX and Plotly's HTML subset; the image would be an outside request.
+HOSTILE_NAME = '<script>alert(1)</script> **b** $x$ <img src="http://evil.example/x.png">'
+HOSTILE_FILE = "<img src=x onerror=alert(3)> **b** $x$.csv"
+HOSTILE_FIELD = "<i>A</i>"
+HOSTILE_SCENARIO = "<script>alert(2)</script> $y$"
+#: Sections of a report without reproduction claims, in order.
+EXPECTED = [k for k in SECTIONS if k != "reproduction"]
+#: The article's validation over the 36 field conditions: quantity -> (R2, MAPE %).
+PUBLISHED = {"Hydraulic power [kW]": (0.935, 2.69), "Driving power [kW]": (0.981, 4.18),
+             "Engine power [kW]": (0.961, 2.38), "Fuel rate [kg/h]": (0.975, 1.79)}
+
+
+@pytest.fixture(scope="module")
+def reported(tmp_path_factory):
+    """``(html path, pdf path, stdout)`` of ``report --project`` on a project of hostile names."""
+    field = (DATA_DIR / "field_tests.csv").read_text(encoding="utf-8")
+    field = re.sub(r"^A,", f"{HOSTILE_FIELD},", field, flags=re.MULTILINE).encode("utf-8")
+    ws = session.workspace_from_files({"field": (HOSTILE_FILE, field)})
+    ws = type(ws)(ws.workbench, (Scenario(), Scenario(name=HOSTILE_SCENARIO, pump_flow_scale=0.8)), ws.uploads)
+    store = Store(default_url())
+    project = session.create(store, HOSTILE_NAME, ws)
+    folder = tmp_path_factory.mktemp("report")
+    html, pdf = folder / "report.html", folder / "report.pdf"
+    assert main(["report", "--project", project.id, "--out", str(html), "--pdf", str(pdf)]) == 0
+    return html, pdf
+
+
+def _cells(text, caption):
+    """Rows (lists of cell texts) of the table with ``caption`` in a report's HTML."""
+    body = text.split(f"<caption>{caption}</caption>", 1)[1].split("</tbody>", 1)[0]
+    return [re.findall(r"<td[^>]*>(.*?)</td>", row) for row in re.findall(r"<tr>(.*?)</tr>", body, flags=re.S)][1:]
+
+
+def test_the_project_report_is_one_self_contained_page(reported):
+    text = reported[0].read_text(encoding="utf-8")
+    assert re.findall(r'<section id="(\w+)"', text) == EXPECTED
+    assert text.count("<script>") == 1 + text.count('class="plotly-graph-div"')  # plotly.js once, then one per figure
+    assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)  # nothing loaded from anywhere
+    for raw in (HOSTILE_NAME, HOSTILE_FILE, HOSTILE_SCENARIO, "<i>A</i>"):
+        assert raw not in text  # escaped everywhere: in the page and in the figures' JSON
+    assert "&lt;script&gt;alert(1)&lt;/script&gt; **b** $x$" in text
+    assert 3e6 < len(text.encode("utf-8")) < 8e6  # plotly.js (4.8 MB) and summarised figures
+
+
+def test_the_study_report_reproduces_the_article_validation(reported):
+    rows = _cells(reported[0].read_text(encoding="utf-8"), "Metrics beside the article&#39;s published R2 and MAPE "
+                                                           "(the study&#39;s machine)")
+    assert len(rows) == 4
+    for quantity, n, r2, _cod, mape, *_rest, article_r2, article_mape in rows:
+        assert n == "36" and (float(article_r2), float(article_mape)) == PUBLISHED[quantity]
+        assert float(r2) == pytest.approx(PUBLISHED[quantity][0], abs=0.005)  # within rounding of the published R2
+        assert float(mape) == pytest.approx(PUBLISHED[quantity][1], abs=0.5)
+
+
+@pytest.mark.browser
+def test_the_report_in_chromium_draws_every_figure_offline(reported, browser):
+    outside, dialogs = [], []
+    page = browser.new_page()
+    try:
+        def route(r):
+            if r.request.url.split(":", 1)[0] in ("file", "data", "about"):
+                r.continue_()
+            else:
+                outside.append(r.request.url)
+                r.abort()
+
+        page.route("**/*", route)
+        page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+        page.goto(reported[0].as_uri(), wait_until="load")
+        page.wait_for_function("Array.from(document.querySelectorAll('.plotly-graph-div'))"
+                               ".every(d => d.querySelector('svg.main-svg'))", timeout=B.ELEMENT_TIMEOUT_MS)
+        sections = page.eval_on_selector_all("section[data-section]", "s => s.map(e => [e.id, e.querySelector('h2').innerText])")
+        assert sections == [[k, SECTIONS[k]] for k in EXPECTED]
+        figures = page.eval_on_selector_all(".figure", "fs => fs.map(f => !!f.querySelector('.plotly-graph-div svg.main-svg'))")
+        assert len(figures) >= 10 and all(figures)
+        assert page.inner_text("h1") == HOSTILE_NAME
+        svg_text = page.eval_on_selector_all("svg text", "ts => ts.map(t => t.textContent)")
+        assert f"Field {HOSTILE_FIELD}" in svg_text  # a field label in a legend: literal text
+        assert HOSTILE_FILE in page.inner_text("#machine") and HOSTILE_SCENARIO in page.inner_text("#scenarios")
+    finally:
+        page.close()
+    assert outside == [] and dialogs == []
+
+
+def test_the_pdf_has_the_same_sections(reported):
+    pypdf = pytest.importorskip("pypdf")
+    pages = pypdf.PdfReader(reported[1]).pages
+    text = unicodedata.normalize("NFKC", " ".join(" ".join(p.extract_text().split()) for p in pages))  # ligatures
+    positions = [text.find(SECTIONS[k]) for k in EXPECTED]
+    assert -1 not in positions and positions == sorted(positions), dict(zip(EXPECTED, positions, strict=True))
+    assert HOSTILE_NAME in text and "Validation on 36 field conditions" in text  # a figure drawn before printing
+    assert len(pages) > 5
+
+
+def test_reproduction_claims_are_shown_for_the_study_only():
+    claims = pd.DataFrame({"key": ["fuel_r2", "optimum_speed"], "section": ["3.2.2", "3.3"],
+                           "statement": ["fuel R2 0.975", "<b>optimum</b> at low speed"], "published": [0.975, 1700.0],
+                           "computed": [0.978, 1750.0], "tolerance": [0.01, 20.0], "unit": ["-", "rpm"],
+                           "verdict": ["holds", "does not hold"], "reason": ["", "50 rpm off"]})
+    wb = workbench.initial_workbench()
+    rep = build_report(wb, claims=claims, resolution=11, monte_carlo_draws=0)
+    assert [s.key for s in rep.sections] == list(SECTIONS)
+    text = render_html(rep)
+    assert "1 holds, 1 does not hold of 2." in text and "&lt;b&gt;optimum&lt;/b&gt; at low speed" in text
+    files = {r[1]: r[-1] for r in rep.section("machine").blocks[1].rows}
+    assert files["data/field_tests.csv"] == hashlib.sha256((DATA_DIR / "field_tests.csv").read_bytes()).hexdigest()
+    second = session.workspace_from_files({"field": ("f.csv", (SECOND / "field_tests.csv").read_bytes()),
+                                           "hydraulic": ("h.csv", (SECOND / "hydraulic_tests.csv").read_bytes()),
+                                           "no_load": ("n.csv", (SECOND / "no_load_fuel.csv").read_bytes()),
+                                           "full_load": ("e.csv", (SECOND / "engine_full_load.csv").read_bytes())},
+                                          ("machine_spec.toml", (SECOND / "machine_spec.toml").read_bytes()))
+    other = build_report(second.workbench, claims=claims, resolution=11, monte_carlo_draws=0)
+    assert "reproduction" not in [s.key for s in other.sections]
+    with pytest.raises(InputError, match="lacks verdict"):
+        RS.reproduction_section(claims.drop(columns="verdict"))
+    warnings = " ".join(other.section("warnings").blocks[0].items)
+    # the study's HST curve borrowed, named as such and as reconstructed; this machine's own ranges
+    assert "Borrowed from the study: the study's HST reference efficiency curve, not this machine's" in warnings
+    assert ("HST reference efficiency curve is reconstructed, not measured: "
+            "data/hst_reference_efficiency_reconstructed") in warnings
+    assert "idle (1100 rpm) to maximum speed (3000 rpm)" in warnings
+    maps = other.section("maps").blocks[0].text
+    assert "maximum-torque speed (1900 rpm, machine specification) to rated speed (2800 rpm" in maps
+    validation = other.section("validation")
+    assert "article_r2" not in validation.blocks[1].columns and "left out" in validation.blocks[2].text
+
+
+def test_tables_and_scatter_plots_are_summarised():
+    frame = pd.DataFrame({"x": np.arange(300_000, dtype=float), "ok": True})
+    t = table(frame, "big")
+    assert len(t.rows) == 60 and t.rows[1] == ("1", "yes") and "first 60 of 300,000 rows" in t.note
+    thin = thinned(frame)
+    assert len(thin) == MAX_FIGURE_POINTS and thin["x"].iloc[[0, -1]].tolist() == [0.0, 299_999.0]
+    assert thinned(frame.iloc[:10]) is not None and len(thinned(frame.iloc[:10])) == 10
+
+
+def test_cli_refuses_files_that_are_not_in_use_together(tmp_path, capsys):
+    out = tmp_path / "r.html"
+    assert main(["report", "--machine", str(SECOND / "machine_spec.toml"), "--out", str(out)]) == 2
+    assert "the files given are not in use together" in capsys.readouterr().err and not out.exists()
