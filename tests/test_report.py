@@ -8,22 +8,22 @@ not to a file:, data: or about: address recorded and refused, the PDF is read ba
 from __future__ import annotations
 
 import hashlib
+import html
 import re
-import unicodedata
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 import test_browser as B
+from markupsafe import escape
 
 from collector_model.cli.main import main
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model.simulation import Scenario
 from collector_model.projects import Store, default_url, session
-from collector_model.report import SECTIONS, build_report, render_html
+from collector_model.report import SECTIONS, report_html
 from collector_model.report import sections as RS
 from collector_model.report.content import MAX_FIGURE_POINTS, table, thinned
 
@@ -35,25 +35,35 @@ HOSTILE_NAME = '<script>alert(1)</script> **b** $x$ <img src="http://evil.exampl
 HOSTILE_FILE = "<img src=x onerror=alert(3)> **b** $x$.csv"
 HOSTILE_FIELD = "<i>A</i>"
 HOSTILE_SCENARIO = "<script>alert(2)</script> $y$"
-#: Sections of a report without reproduction claims, in order.
-EXPECTED = [k for k in SECTIONS if k != "reproduction"]
+#: Sections of a report of the study's machine with reproduction claims, in order.
+EXPECTED = list(SECTIONS)
 #: The article's validation over the 36 field conditions: quantity -> (R2, MAPE %).
 PUBLISHED = {"Hydraulic power [kW]": (0.935, 2.69), "Driving power [kW]": (0.981, 4.18),
              "Engine power [kW]": (0.961, 2.38), "Fuel rate [kg/h]": (0.975, 1.79)}
 
 
+#: The article's findings as a reproduction reports them (``ReproductionReport.to_frame()``), one of them hostile.
+CLAIMS = pd.DataFrame({"key": ["fuel_r2", "optimum_speed"], "section": ["3.2.2", "3.3"],
+                       "statement": ["fuel R2 0.975", "<b>optimum</b> at low speed"], "published": [0.975, 1700.0],
+                       "computed": [0.978, 1750.0], "tolerance": [0.01, 20.0], "unit": ["-", "rpm"],
+                       "verdict": ["holds", "does not hold"], "reason": ["", "50 rpm off"]})
+
+
+def hostile_field_csv():
+    field = (DATA_DIR / "field_tests.csv").read_text(encoding="utf-8")
+    return re.sub(r"^A,", f"{HOSTILE_FIELD},", field, flags=re.MULTILINE).encode("utf-8")
+
+
 @pytest.fixture(scope="module")
 def reported(tmp_path_factory):
-    """``(html path, pdf path, stdout)`` of ``report --project`` on a project of hostile names."""
-    field = (DATA_DIR / "field_tests.csv").read_text(encoding="utf-8")
-    field = re.sub(r"^A,", f"{HOSTILE_FIELD},", field, flags=re.MULTILINE).encode("utf-8")
-    ws = session.workspace_from_files({"field": (HOSTILE_FILE, field)})
+    """``(html path, pdf path)`` of ``report --project ID --claims C.csv --pdf`` on a project of hostile names."""
+    ws = session.workspace_from_files({"field": (HOSTILE_FILE, hostile_field_csv())})
     ws = type(ws)(ws.workbench, (Scenario(), Scenario(name=HOSTILE_SCENARIO, pump_flow_scale=0.8)), ws.uploads)
-    store = Store(default_url())
-    project = session.create(store, HOSTILE_NAME, ws)
+    project = session.create(Store(default_url()), HOSTILE_NAME, ws)
     folder = tmp_path_factory.mktemp("report")
-    html, pdf = folder / "report.html", folder / "report.pdf"
-    assert main(["report", "--project", project.id, "--out", str(html), "--pdf", str(pdf)]) == 0
+    html, pdf, claims = folder / "report.html", folder / "report.pdf", folder / "claims.csv"
+    CLAIMS.to_csv(claims, index=False)
+    assert main(["report", "--project", project.id, "--claims", str(claims), "--out", str(html), "--pdf", str(pdf)]) == 0
     return html, pdf
 
 
@@ -72,6 +82,10 @@ def test_the_project_report_is_one_self_contained_page(reported):
         assert raw not in text  # escaped everywhere: in the page and in the figures' JSON
     assert "&lt;script&gt;alert(1)&lt;/script&gt; **b** $x$" in text
     assert 3e6 < len(text.encode("utf-8")) < 8e6  # plotly.js (4.8 MB) and summarised figures
+    digests = {row[1]: row[-1] for row in _cells(text, "Files in use, with their SHA-256 digests")}
+    assert digests[str(escape(HOSTILE_FILE))] == hashlib.sha256(hostile_field_csv()).hexdigest()
+    assert digests["data/hydraulic_tests.csv"] == hashlib.sha256((DATA_DIR / "hydraulic_tests.csv").read_bytes()).hexdigest()
+    assert "1 holds, 1 does not hold of 2." in text and "&lt;b&gt;optimum&lt;/b&gt; at low speed" in text
 
 
 def test_the_study_report_reproduces_the_article_validation(reported):
@@ -116,45 +130,31 @@ def test_the_report_in_chromium_draws_every_figure_offline(reported, browser):
 
 def test_the_pdf_has_the_same_sections(reported):
     pypdf = pytest.importorskip("pypdf")
-    pages = pypdf.PdfReader(reported[1]).pages
-    text = unicodedata.normalize("NFKC", " ".join(" ".join(p.extract_text().split()) for p in pages))  # ligatures
-    positions = [text.find(SECTIONS[k]) for k in EXPECTED]
-    assert -1 not in positions and positions == sorted(positions), dict(zip(EXPECTED, positions, strict=True))
-    assert HOSTILE_NAME in text and "Validation on 36 field conditions" in text  # a figure drawn before printing
-    assert len(pages) > 5
+    reader = pypdf.PdfReader(reported[1])
+    [title, headings] = reader.outline  # the PDF's bookmarks: the report's title, its sections below
+    assert title.title == HOSTILE_NAME and [h.title for h in headings] == [SECTIONS[k] for k in EXPECTED]
+    first = reader.get_destination_page_number(headings[EXPECTED.index("validation")])
+    text = " ".join(reader.pages[i].extract_text() for i in (first, first + 1))
+    assert "Validation on 36 field conditions" in text  # the figure's own title: drawn before printing
+    assert HOSTILE_NAME in reader.pages[0].extract_text() and len(reader.pages) > 5
 
 
-def test_reproduction_claims_are_shown_for_the_study_only():
-    claims = pd.DataFrame({"key": ["fuel_r2", "optimum_speed"], "section": ["3.2.2", "3.3"],
-                           "statement": ["fuel R2 0.975", "<b>optimum</b> at low speed"], "published": [0.975, 1700.0],
-                           "computed": [0.978, 1750.0], "tolerance": [0.01, 20.0], "unit": ["-", "rpm"],
-                           "verdict": ["holds", "does not hold"], "reason": ["", "50 rpm off"]})
-    wb = workbench.initial_workbench()
-    rep = build_report(wb, claims=claims, resolution=11, monte_carlo_draws=0)
-    assert [s.key for s in rep.sections] == list(SECTIONS)
-    text = render_html(rep)
-    assert "1 holds, 1 does not hold of 2." in text and "&lt;b&gt;optimum&lt;/b&gt; at low speed" in text
-    files = {r[1]: r[-1] for r in rep.section("machine").blocks[1].rows}
-    assert files["data/field_tests.csv"] == hashlib.sha256((DATA_DIR / "field_tests.csv").read_bytes()).hexdigest()
-    second = session.workspace_from_files({"field": ("f.csv", (SECOND / "field_tests.csv").read_bytes()),
-                                           "hydraulic": ("h.csv", (SECOND / "hydraulic_tests.csv").read_bytes()),
-                                           "no_load": ("n.csv", (SECOND / "no_load_fuel.csv").read_bytes()),
-                                           "full_load": ("e.csv", (SECOND / "engine_full_load.csv").read_bytes())},
-                                          ("machine_spec.toml", (SECOND / "machine_spec.toml").read_bytes()))
-    other = build_report(second.workbench, claims=claims, resolution=11, monte_carlo_draws=0)
-    assert "reproduction" not in [s.key for s in other.sections]
-    with pytest.raises(InputError, match="lacks verdict"):
-        RS.reproduction_section(claims.drop(columns="verdict"))
-    warnings = " ".join(other.section("warnings").blocks[0].items)
-    # the study's HST curve borrowed, named as such and as reconstructed; this machine's own ranges
-    assert "Borrowed from the study: the study's HST reference efficiency curve, not this machine's" in warnings
+def test_the_report_of_another_machine_names_what_it_borrowed_and_its_own_ranges():
+    files = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
+             "full_load": "engine_full_load.csv"}  # the HST reference curve left at the study's
+    ws = session.workspace_from_files({k: (f, (SECOND / f).read_bytes()) for k, f in files.items()},
+                                      ("machine_spec.toml", (SECOND / "machine_spec.toml").read_bytes()))
+    text = html.unescape(re.sub(r"<[^>]+>", " ", report_html(ws.workbench, claims=CLAIMS, resolution=11,
+                                                              monte_carlo_draws=0)))
+    assert "Reproduction of the article" not in text and "article_r2" not in text  # the study's targets are not its
+    assert "The article's published targets are left out" in text
+    assert "Borrowed from the study: the study's HST reference efficiency curve, not this machine's" in text
     assert ("HST reference efficiency curve is reconstructed, not measured: "
-            "data/hst_reference_efficiency_reconstructed") in warnings
-    assert "idle (1100 rpm) to maximum speed (3000 rpm)" in warnings
-    maps = other.section("maps").blocks[0].text
-    assert "maximum-torque speed (1900 rpm, machine specification) to rated speed (2800 rpm" in maps
-    validation = other.section("validation")
-    assert "article_r2" not in validation.blocks[1].columns and "left out" in validation.blocks[2].text
+            "data/hst_reference_efficiency_reconstructed.csv") in text
+    assert "maps over idle (1100 rpm) to maximum speed (3000 rpm)" in text
+    assert "maximum-torque speed (1900 rpm, machine specification) to rated speed (2800 rpm" in text
+    with pytest.raises(InputError, match="lacks verdict"):
+        RS.reproduction_section(CLAIMS.drop(columns="verdict"))
 
 
 def test_tables_and_scatter_plots_are_summarised():

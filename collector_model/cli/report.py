@@ -8,7 +8,7 @@ from pathlib import Path
 
 from collector_model.cli.projects import _read, project_workspace
 from collector_model.errors import InputError
-from collector_model.inputs.datasets import DATASET_TYPES
+from collector_model.inputs.datasets import DATASET_TYPES, read_csv_text
 from collector_model.inputs.scenarios import load_scenario
 
 
@@ -47,7 +47,8 @@ def cmd_report(args):
     ws, name = report_workspace(args)
     scenarios = (*ws.scenarios, *(load_scenario(p) for p in args.scenario or ()))
     speeds = None if args.travel_speeds is None else reporting.parse_travel_speeds(args.travel_speeds, "--travel-speeds")
-    built = report.build_report(ws.workbench, scenarios, title=args.title or name, travel_speeds=speeds,
+    claims = read_csv_text(args.claims)[0] if args.claims else None
+    built = report.build_report(ws.workbench, scenarios, claims=claims, title=args.title or name, travel_speeds=speeds,
                                 monte_carlo_draws=args.monte_carlo)
     text = report.render_html(built)
     Path(args.out).write_text(text, encoding="utf-8")
@@ -77,6 +78,9 @@ def add_report_parser(sub):
                                                                 "(default 0.2, 0.3, 0.4, 0.5, 0.6)")
     p.add_argument("--monte-carlo", type=int, default=200, metavar="N",
                    help="draws of the parameters' uncertainty bands (default 200; 0 for none)")
+    p.add_argument("--claims", metavar="CLAIMS.csv",
+                   help="the article's findings as reproduced (columns key, section, statement, published, computed, "
+                        "tolerance, unit, verdict, reason), reported for the study's machine")
     p.add_argument("--title", help="title of the report (default: the project's name)")
     p.add_argument("--out", required=True, metavar="report.html", help="write the HTML report here")
     p.add_argument("--pdf", nargs="?", const="", metavar="report.pdf",

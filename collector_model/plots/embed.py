@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import plotly.graph_objects as go
 import plotly.io as pio
 import plotly.offline
 
@@ -25,7 +24,9 @@ def figure_div(fig, div_id, width_px=None):
     width_px : int, optional
         A fixed width [px] (a printed page has no window to resize the figure to).
     """
+    config = {**plotly_config(fig), "responsive": width_px is None}
+    data = fig.to_plotly_json()  # plain data: a copy of the Figure would validate every property again
     if width_px is not None:
-        fig = go.Figure(fig).update_layout(width=int(width_px), autosize=False)
-    return pio.to_html(fig, full_html=False, include_plotlyjs=False, include_mathjax=False, div_id=str(div_id),
-                       config={**plotly_config(fig), "responsive": width_px is None})
+        data["layout"] = {**data.get("layout", {}), "width": int(width_px), "autosize": False}
+    return pio.to_html(data, full_html=False, include_plotlyjs=False, include_mathjax=False, div_id=str(div_id),
+                       config=config, validate=False)

@@ -1,4 +1,7 @@
-"""The report printed to PDF by the headless Chromium the PNG export uses, with the network shut off."""
+"""The report printed to PDF by the headless Chromium the PNG export uses, with the network shut off.
+
+The PDF has an outline (bookmarks) of the report's headings.
+"""
 
 from __future__ import annotations
 
@@ -14,7 +17,8 @@ PDF_TIMEOUT_S = 120
 DRAW_BUDGET_MS = 10_000
 CHROMIUM_ARGS = ("--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-extensions",
                  "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--no-default-browser-check", "--no-pdf-header-footer", "--run-all-compositor-stages-before-draw",
+                 "--no-default-browser-check", "--no-pdf-header-footer", "--generate-pdf-document-outline",
+                 "--run-all-compositor-stages-before-draw",
                  # nothing leaves the machine: every host resolves to nothing and no proxy is reachable
                  "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=127.0.0.1:9", "--proxy-bypass-list=<-loopback>")
 
