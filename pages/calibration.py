@@ -91,14 +91,15 @@ st.caption("One self-contained HTML file to hand over: the machine and the files
 opened = P.current()
 title = opened.info.name if opened else None
 # Bound now: the file is made on another thread after this run, where session state is not read.
-make_report = functools.partial(report.report_html, wb, T.scenarios(), design=st.session_state.get("design_request"),
+make_report = functools.partial(report.build_report, wb, T.scenarios(), design=st.session_state.get("design_request"),
                                 title=title)
 report_name = S.provenance().file_name(export.safe_filename(f"report_{title or 'collector'}"))
 pdf_problem = export.png_export_problem()
+page_html = lambda: report.render_html(make_report())
 r1, r2 = st.columns(2)
-r1.download_button("Download report (HTML)", data=make_report, file_name=f"{report_name}.html", mime="text/html",
+r1.download_button("Download report (HTML)", data=page_html, file_name=f"{report_name}.html", mime="text/html",
                    key="download_report", on_click="ignore", icon=":material/description:")
-r2.download_button("Download report (PDF)", data=lambda: report.html_to_pdf(make_report()), file_name=f"{report_name}.pdf",
+r2.download_button("Download report (PDF)", data=lambda: report.html_to_pdf(page_html()), file_name=f"{report_name}.pdf",
                    mime="application/pdf", key="download_report_pdf", on_click="ignore", icon=":material/picture_as_pdf:",
                    disabled=pdf_problem is not None,
                    help=pdf_problem or "Printed by headless Chromium on the server (takes a few seconds).")

@@ -19,11 +19,14 @@ import test_browser as B
 from markupsafe import escape
 
 from collector_model.cli.main import main
+from collector_model.dashboard import analysis_workbench as AW
+from collector_model.dashboard import design_workbench as DW
+from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model.simulation import Scenario
 from collector_model.projects import Store, default_url, session
-from collector_model.report import SECTIONS, report_html
+from collector_model.report import SECTIONS, PdfUnavailable, html_to_pdf
 from collector_model.report import sections as RS
 from collector_model.report.content import MAX_FIGURE_POINTS, table, thinned
 
@@ -139,13 +142,19 @@ def test_the_pdf_has_the_same_sections(reported):
     assert HOSTILE_NAME in reader.pages[0].extract_text() and len(reader.pages) > 5
 
 
-def test_the_report_of_another_machine_names_what_it_borrowed_and_its_own_ranges():
-    files = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
-             "full_load": "engine_full_load.csv"}  # the HST reference curve left at the study's
-    ws = session.workspace_from_files({k: (f, (SECOND / f).read_bytes()) for k, f in files.items()},
-                                      ("machine_spec.toml", (SECOND / "machine_spec.toml").read_bytes()))
-    text = html.unescape(re.sub(r"<[^>]+>", " ", report_html(ws.workbench, claims=CLAIMS, resolution=11,
-                                                              monte_carlo_draws=0)))
+def test_the_report_of_another_machine_names_what_it_borrowed_and_its_own_ranges(reported, tmp_path, monkeypatch,
+                                                                                  capsys):
+    """The project's tables replaced by the second example machine's, but for the HST reference curve (the study's)."""
+    monkeypatch.setenv("BROWSER_PATH", str(tmp_path / "no-browser"))  # the PDF cannot be printed: refused, HTML kept
+    files = {"--field": "field_tests.csv", "--hydraulic": "hydraulic_tests.csv", "--no-load": "no_load_fuel.csv",
+             "--engine-full-load": "engine_full_load.csv", "--machine": "machine_spec.toml"}
+    out = tmp_path / "second.html"
+    claims = reported[0].with_name("claims.csv")
+    args = ["report", "--project", HOSTILE_NAME, *(a for o, f in files.items() for a in (o, str(SECOND / f))),
+            "--claims", str(claims), "--monte-carlo", "0", "--out", str(out), "--pdf"]
+    assert main(args) == 2
+    assert "error: Printing the report to PDF" in capsys.readouterr().err
+    text = html.unescape(re.sub(r"<[^>]+>", " ", out.read_text(encoding="utf-8")))
     assert "Reproduction of the article" not in text and "article_r2" not in text  # the study's targets are not its
     assert "The article's published targets are left out" in text
     assert "Borrowed from the study: the study's HST reference efficiency curve, not this machine's" in text
@@ -170,3 +179,40 @@ def test_cli_refuses_files_that_are_not_in_use_together(tmp_path, capsys):
     out = tmp_path / "r.html"
     assert main(["report", "--machine", str(SECOND / "machine_spec.toml"), "--out", str(out)]) == 2
     assert "the files given are not in use together" in capsys.readouterr().err and not out.exists()
+
+
+def test_sections_say_what_was_overridden_restored_and_designed(ds):
+    wb = workbench.initial_workbench()
+    big = pd.concat([ds.field] * 60, ignore_index=True)  # 2160 rows, the study's conditions repeated
+    big.attrs = {}  # a table built in the dashboard: its source is the name it is given
+    logged = workbench.apply_table(wb, "field", big, "log summary of 3 logs")
+    machine = RS.machine_section(logged)
+    files = {row[1]: row for row in machine.blocks[1].rows}
+    assert files["log summary of 3 logs"][2].startswith("table as used")  # no file kept: the CSV of its values
+    assert files["log summary of 3 logs"][-1] == hashlib.sha256(big.to_csv(index=False).encode()).hexdigest()
+    assert any("2,160 rows, summarised here" in getattr(b, "text", "") for b in machine.blocks)
+    assert RS.monte_carlo(wb, 1) == (None, "Monte Carlo bands not asked for.")
+    assert "left out: 36 field rows x 100000 draws" in RS.monte_carlo(wb, 100_000)[1]
+
+    changed = workbench.restore_calibration(workbench.set_overrides(wb, {"hydraulic_efficiency": 0.7}),
+                                            wb.calibration_json, "<b>old</b>.json")
+    changed = workbench.set_overrides(changed, {"sprocket_torque_nm": 800.0})
+    bundle = AW.compute_maps(changed.calibration, AW.MapRequest(resolution=11), AW.field_envelope(changed))
+    result = AW.validation_result(changed.calibration, changed.datasets.field)
+    items = RS.warnings_section(changed, result, bundle, np.array([0.3, 0.4])).blocks[0].items
+    assert "Overridden by hand (not identified from the data): sprocket_torque_nm." in items
+    assert "The calibration was restored from <b>old</b>.json, not identified from these tables." in items
+
+    profile = DW.profile_from_table(DW.example_profile_table())
+    request = DW.design_request(Scenario(), {"hydraulics.flow_scale": (0.7, 1.1)}, profile, 10.0, 0.9)
+    design = RS.design_section(wb, request).blocks
+    assert design[0].text.startswith("Best design: hydraulics.flow_scale = ") and design[1].rows[0][0] == "hydraulics.flow_scale"
+    empty = DW.design_request(Scenario(), {}, profile, 10.0, 0.9)
+    assert "cannot be run: choose at least one decision variable" in RS.design_section(wb, empty).blocks[0].text
+
+
+def test_no_browser_no_pdf(tmp_path):
+    with pytest.raises(PdfUnavailable, match="did not print the report"):
+        html_to_pdf("<p>x</p>", browser_path="/bin/false")
+    with pytest.raises(PdfUnavailable, match="did not print the report"):
+        html_to_pdf("<p>x</p>", browser_path=str(tmp_path / "missing"))

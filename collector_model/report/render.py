@@ -44,10 +44,3 @@ def render_html(report, figure_width_px=FIGURE_WIDTH_PX):
         sections.append((section, blocks))
     return _ENV.get_template("report.html.j2").render(report=report, sections=sections, plotly_js=_script(),
                                                        figure_width_px=int(figure_width_px))
-
-
-def report_html(*args, **kwargs):
-    """:func:`~collector_model.report.build.build_report` rendered: the HTML text."""
-    from collector_model.report.build import build_report
-
-    return render_html(build_report(*args, **kwargs))
