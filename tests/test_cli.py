@@ -23,7 +23,7 @@ from collector_model.cli.main import PNG_QUANTITIES, build_parser, main
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
 SCENARIOS = TESTS / "data" / "scenarios"
-COMMANDS = ["calibrate", "validate", "map", "optimum", "compare", "duty-cycle", "regression", "optimise-design"]
+COMMANDS = ["calibrate", "validate", "map", "optimum", "compare", "duty-cycle", "regression", "optimise-design", "report"]
 QUANTITY_KEYS = ["hydraulic_power", "driving_power", "engine_power", "fuel_rate"]
 METRIC_KEYS = ["n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]
 PUBLISHED_R2 = {"hydraulic_power": 0.935, "driving_power": 0.981, "engine_power": 0.961, "fuel_rate": 0.975}

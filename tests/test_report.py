@@ -158,8 +158,8 @@ def test_the_report_of_another_machine_names_what_it_borrowed_and_its_own_ranges
     assert "Reproduction of the article" not in text and "article_r2" not in text  # the study's targets are not its
     assert "The article's published targets are left out" in text
     assert "Borrowed from the study: the study's HST reference efficiency curve, not this machine's" in text
-    assert ("HST reference efficiency curve is reconstructed, not measured: "
-            "data/hst_reference_efficiency_reconstructed.csv") in text
+    assert ("HST reference efficiency curve: reconstructed, not measured "
+            "(data/hst_reference_efficiency_reconstructed.csv)") in text
     assert "maps over idle (1100 rpm) to maximum speed (3000 rpm)" in text
     assert "maximum-torque speed (1900 rpm, machine specification) to rated speed (2800 rpm" in text
     with pytest.raises(InputError, match="lacks verdict"):

@@ -294,7 +294,7 @@ def warnings_section(wb, result, bundle, speeds):
     for key in DATASET_TYPES:
         source = str(ds.sources.get(key, ""))
         if "reconstructed" in source.lower():
-            items.append(f"{_title(key)} is reconstructed, not measured: {source.removeprefix(DEFAULT_SOURCE).strip()}.")
+            items.append(f"{_title(key)}: reconstructed, not measured ({source.removeprefix(DEFAULT_SOURCE).strip()}).")
     if "borrowed" in cal.provenance:
         items.append(f"Borrowed from the study: {cal.provenance['borrowed']}.")
     mismatch = machine_mismatch(cal, ds.machine)
