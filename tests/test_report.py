@@ -38,6 +38,8 @@ HOSTILE_NAME = '<script>alert(1)</script> **b** $x$ <img src="http://evil.exampl
 HOSTILE_FILE = "<img src=x onerror=alert(3)> **b** $x$.csv"
 HOSTILE_FIELD = "<i>A</i>"
 HOSTILE_SCENARIO = "<script>alert(2)</script> $y$"
+#: Longest the page may take to load and draw [ms]: parsing plotly.js (4.8 MB) takes most of it, on a busy machine long.
+LOAD_TIMEOUT_MS = 120_000
 #: Sections of a report of the study's machine with reproduction claims, in order.
 EXPECTED = list(SECTIONS)
 #: The article's validation over the 36 field conditions: quantity -> (R2, MAPE %).
@@ -115,9 +117,9 @@ def test_the_report_in_chromium_draws_every_figure_offline(reported, browser):
 
         page.route("**/*", route)
         page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
-        page.goto(reported[0].as_uri(), wait_until="load")
+        page.goto(reported[0].as_uri(), wait_until="load", timeout=LOAD_TIMEOUT_MS)
         page.wait_for_function("Array.from(document.querySelectorAll('.plotly-graph-div'))"
-                               ".every(d => d.querySelector('svg.main-svg'))", timeout=B.ELEMENT_TIMEOUT_MS)
+                               ".every(d => d.querySelector('svg.main-svg'))", timeout=LOAD_TIMEOUT_MS)
         sections = page.eval_on_selector_all("section[data-section]", "s => s.map(e => [e.id, e.querySelector('h2').innerText])")
         assert sections == [[k, SECTIONS[k]] for k in EXPECTED]
         figures = page.eval_on_selector_all(".figure", "fs => fs.map(f => !!f.querySelector('.plotly-graph-div svg.main-svg'))")
