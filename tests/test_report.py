@@ -218,3 +218,16 @@ def test_no_browser_no_pdf(tmp_path):
         html_to_pdf("<p>x</p>", browser_path="/bin/false")
     with pytest.raises(PdfUnavailable, match="did not print the report"):
         html_to_pdf("<p>x</p>", browser_path=str(tmp_path / "missing"))
+
+
+def test_the_calibration_page_offers_the_report(monkeypatch, tmp_path):
+    from streamlit.testing.v1 import AppTest
+
+    monkeypatch.setenv("BROWSER_PATH", str(tmp_path / "no-browser"))  # no browser here: the PDF button says why
+    at = AppTest.from_file(str(Path(__file__).resolve().parent.parent / "app.py"), default_timeout=120)
+    at.run()
+    at.switch_page("pages/calibration.py").run()
+    assert not at.exception
+    buttons = {b.proto.label: b.proto for b in at.get("download_button")}
+    assert not buttons["Download report (HTML)"].disabled
+    assert buttons["Download report (PDF)"].disabled and "BROWSER_PATH" in buttons["Download report (PDF)"].help
