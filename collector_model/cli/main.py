@@ -21,6 +21,7 @@ from collector_model.cli.projects import (
     project_workspace,
     save_calibration,
 )
+from collector_model.cli.report import add_report_parser
 from collector_model.cli.reproduce import add_reproduce_parser
 from collector_model.cli.terminal import filtered_output
 from collector_model.cli.transients import add_transient_parsers
@@ -537,6 +538,7 @@ def build_parser():
     add_projects_parser(sub)
     add_reproduce_parser(sub)
     add_transient_parsers(sub)
+    add_report_parser(sub)
     return parser
 
 
