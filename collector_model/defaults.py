@@ -27,8 +27,10 @@ MAX_HYDRAULIC_PRESSURE_BAR = 400.0
 #: specification that gives none.
 RELIEF_PRESSURE_BAR = 220.0
 WORKING_WIDTH_M = 1.24
-#: Flow of a variable pump in a scenario [L/min] when neither the scenario nor the machine gives one.
-VARIABLE_PUMP_FLOW_L_PER_MIN = 18.0
+#: Flow of a variable pump in a scenario as a share of the machine's fixed pump at its reference engine speed [-],
+#: when neither the scenario nor the machine specification gives one (the study: 20 of 25.3 L/min, above the 17.6
+#: its fields ran at).
+VARIABLE_PUMP_FLOW_SHARE = 0.8
 
 #: The study's field conditions (Tables 4 and 6), from which synthetic logs draw theirs: engine lever settings
 #: [rpm], travel-speed bands [m/s] (each condition 0.02-0.08 m/s above its band), pump pressures [bar] and total

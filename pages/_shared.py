@@ -261,16 +261,18 @@ def cached_validation(cal_json, token, _field):
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                pump_pressure_bar, sprocket_torque_nm, envelope=None):
+                pump_pressure_bar, sprocket_torque_nm, envelope=None, min_flow_l_per_min=0.0):
     """Both maps and their optimal curves for a calibration (JSON) and grid parameters."""
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
-                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
+                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
+                                   float(min_flow_l_per_min))
     return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None):
+                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None,
+                      min_flow_l_per_min=0.0):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                         pump_pressure_bar, sprocket_torque_nm, envelope)
+                         pump_pressure_bar, sprocket_torque_nm, envelope, min_flow_l_per_min)
     return plots.map_figure(bundle, quantity, style, shared_scale)

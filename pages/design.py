@@ -42,13 +42,6 @@ pump = None if pump_choice == "as in the scenario" else pump_choice
 choices = DW.variable_choices()
 keys = st.multiselect("Decision variables", list(choices), default=["driving.max_travel_speed_m_per_s", "hydraulics.flow_scale"],
                       format_func=lambda k: f"{k}: {choices[k]}", key="design_variables")
-variables = {}
-for key in keys:
-    low, high = DW.default_bounds(key, cal)
-    b1, b2 = st.columns(2)
-    lo = b1.number_input(f"{key}: lower bound", value=float(low), format="%.4g", key=f"design_lo_{key}")
-    hi = b2.number_input(f"{key}: upper bound", value=float(high), format="%.4g", key=f"design_hi_{key}")
-    variables[key] = (lo, hi)
 
 st.subheader("Work profile")
 uploaded = st.file_uploader("Upload a profile (CSV: travel_speed_m_per_s, time_share; or a duty cycle or log summary "
@@ -90,6 +83,17 @@ margin = l2.number_input("Largest load factor, relief events included [-]", min_
                          value=DEFAULT_MAX_LOAD_FACTOR, step=0.01, format="%.2f", key="design_margin")
 seed = l3.number_input("Seed [-]", min_value=0, max_value=2**31 - 1, value=0, step=1, key="design_seed")
 
+st.subheader("Bounds")
+st.caption("Proposed around the machine's own values, within the minimum working flow and reaching the profile's "
+           "fastest travel speed.")
+variables = {}
+for key in keys:
+    low, high = DW.default_bounds(key, cal, DW.default_min_flow(wb.datasets), float(profile.travel_speed_m_per_s.max()))
+    b1, b2 = st.columns(2)
+    lo = b1.number_input(f"{key}: lower bound", value=float(low), format="%.4g", key=f"design_lo_{key}")
+    hi = b2.number_input(f"{key}: upper bound", value=float(high), format="%.4g", key=f"design_hi_{key}")
+    variables[key] = (lo, hi)
+
 if st.button("Optimise", type="primary", icon=":material/auto_fix_high:", key="design_run"):
     try:
         base = DW.with_working_conditions(scenario, cal, pump_pressure_bar=pressure, sprocket_torque_nm=torque)
@@ -113,8 +117,8 @@ except InputError as exc:
 result = bundle.result
 st.header("Best design")
 m1, m2, m3, m4 = st.columns(4)
-m1.metric("Fuel per hectare [L/ha]", f"{result.best.fuel_l_per_ha:.3f}",
-          delta=f"{-result.saving_l_per_ha:+.3f} L/ha ({-result.saving_pct:+.2f} %)", delta_color="inverse")
+m1.metric("Fuel per hectare [L/ha]", f"{result.best.fuel_l_per_ha:.3f}", delta=DW.saving_delta(result),
+          delta_color="inverse")
 m2.metric("Baseline [L/ha]", f"{result.baseline.fuel_l_per_ha:.3f}" if result.baseline.feasible else "breaks the limits")
 m3.metric("Fuel while collecting [L/h]", f"{result.best.fuel_l_per_h:.3f}")
 m4.metric("CO2 [kg/ha]", f"{result.best.co2_kg_per_ha:.2f}")

@@ -4,6 +4,7 @@ import streamlit as st
 
 from collector_model import plots
 from collector_model.dashboard import analysis_workbench as AW
+from collector_model.dashboard import design_workbench as DW
 from collector_model.dashboard import reporting as R
 from collector_model.dashboard import validation_workbench as VW
 from collector_model.errors import InputError
@@ -51,12 +52,16 @@ speed_range, second_range, optimal_range, resolution = T.range_form(
     travel_help="Up to the HST's full displacement at the maximum engine speed.")
 
 with st.expander("Operating conditions"):
-    o1, o2 = st.columns(2)
+    o1, o2, o3 = st.columns(3)
     pressure = S.scenario_number(o1, "pump_pressure_bar", float(cal.pump_pressure_bar), key="map_pressure",
                                  help="Calibration value: field mean")
     torque = o2.number_input("Total sprocket torque [N m]", min_value=0.0, max_value=5000.0,
                              value=float(cal.sprocket_torque_nm), step=10.0, key="map_torque",
                              help="Calibration value: field mean")
+    min_flow = o3.number_input("Minimum conveyor flow [L/min]", min_value=0.0, max_value=200.0,
+                               value=float(DW.default_min_flow(wb.datasets)), step=0.5, format="%.2f", key="map_min_flow",
+                               help="Full-system optima keep at least this pump flow (default: the lowest of the field "
+                                    "tests in use; 0 for none). Lever-setting maps do not apply it.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -68,8 +73,9 @@ try:
     with st.spinner("Simulating the maps..."):
         if droop is None:
             envelope = AW.field_envelope(wb)
-            bundle = S.cached_maps(*args, envelope=envelope)
-            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope)
+            bundle = S.cached_maps(*args, envelope=envelope, min_flow_l_per_min=float(min_flow))
+            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope,
+                                      min_flow_l_per_min=float(min_flow))
         else:
             set_args = (args[0], VW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)

@@ -118,7 +118,7 @@ with st.form(f"scenario_form_{version}_{target}"):
             values[name] = number(name)
     with d:
         st.markdown("**Driving unit**")
-        for name in ("sprocket_torque_nm", "max_travel_speed_m_per_s"):
+        for name in ("sprocket_torque_nm", "sprocket_torque_scale", "max_travel_speed_m_per_s", "max_travel_speed_scale"):
             values[name] = number(name)
     with f:
         st.markdown("**Field work**")

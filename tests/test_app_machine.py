@@ -1,6 +1,7 @@
 """Another machine through the dashboard: staged uploads in either order give the same calibration, and every page
 renders on it with its own ranges (AppTest, the SYNTHETIC second example machine)."""
 
+import re
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,7 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "data" / "examples" / "second_machine"
 TABLES = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
           "full_load": "engine_full_load.csv", "hst_reference": "hst_reference_efficiency.csv"}
-PAGES = ["data", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "calibration"]
+PAGES = ["data", "engine", "efficiencies", "validation", "maps", "scenarios", "design", "duty_cycle", "calibration"]
 
 
 def open_page(at, page):
@@ -70,6 +71,14 @@ def test_every_page_renders_on_the_machine_with_its_ranges(machine_last, page):
     if page == "maps":
         speed = at.slider(key="map_speed_range")
         assert (speed.min, speed.max) == (1100.0, 3000.0) and tuple(speed.value) == (1900.0, 2800.0)
+        # the conveyors' minimum flow is this machine's lowest field flow
+        assert at.number_input(key="map_min_flow").value == pytest.approx(38.29)
+    if page == "design":  # bounds around this machine's 1.2 m/s and above its 38.3 L/min working flow
+        lo, hi = (at.number_input(key=f"design_{b}_driving.max_travel_speed_m_per_s").value for b in ("lo", "hi"))
+        assert lo < 1.2 < hi and hi == pytest.approx(1.56)
+        assert at.number_input(key="design_lo_hydraulics.flow_scale").value * 49.4 > 38.0
+    shown = [*(m.value for m in at.metric), *(m.value for m in at.markdown), *(c.value for c in at.caption)]
+    assert not [t for t in shown if re.search(r"\bnan\b", str(t), re.IGNORECASE)], "no NaN shown"
     if page == "validation":
         assert at.number_input(key="asabe_rated_power").value == 36.0
 

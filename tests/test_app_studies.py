@@ -97,7 +97,7 @@ def test_scenario_edit_remove_and_impossible_value():
     at = open_page(new_app(), "scenarios")
     at.button(key="add_examples").click().run()
     names = [s.name for s in scenario_list(at)]
-    assert names[0] == "baseline" and "variable pump, 17 L/min" in names
+    assert names[0] == "baseline" and "variable pump, 80 % flow" in names
     at.selectbox(key="scenario_target_1").set_value(names.index("heavy soil, stones")).run()
     at.number_input(key=f"sc_sprocket_torque_nm_1_{names.index('heavy soil, stones')}").set_value(900.0)
     at.button(key="sc_save_1").click().run()

@@ -325,7 +325,8 @@ def test_optimum_json(capsys):
 
 
 def test_optimum_is_the_lowest_fuel_point_of_the_map(capsys):
-    rows = run_json(capsys, "optimum", "--travel-speed", "0.3:0.3:0.1", "--engine-speed", "1700:2600:100", "--json")
+    rows = run_json(capsys, "optimum", "--travel-speed", "0.3:0.3:0.1", "--engine-speed", "1700:2600:100", "--json",
+                    "--min-flow-l-per-min", "0")
     best = rows[0]
     # the same travel speed at every other engine speed of the search burns more
     for n in range(1700, 2601, 100):

@@ -6,6 +6,7 @@ propagates to the main command line, which prints it as one line (exit code 2).
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from collector_model.cli import options
@@ -32,10 +33,11 @@ def cmd_optimise_design(args):
         cli._print_json(result.to_dict())
         return 0
     print("best: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.values.items()))
+    baseline = (f"baseline {result.baseline.fuel_l_per_ha:.3f} L/ha; saving {result.saving_l_per_ha:.3f} L/ha "
+                f"({result.saving_pct:.2f} %)" if result.baseline.feasible
+                else f"the baseline breaks the limits ({result.baseline.failure_text()}): no saving to state")
     print(f"fuel {result.best.fuel_l_per_ha:.3f} L/ha ({result.best.fuel_l_per_h:.3f} L/h, "
-          f"{result.best.co2_kg_per_ha:.2f} kg CO2/ha); baseline {result.baseline.fuel_l_per_ha:.3f} L/ha"
-          f"{'' if result.baseline.feasible else ' (baseline breaks the limits: ' + result.baseline.failure_text() + ')'}; "
-          f"saving {result.saving_l_per_ha:.3f} L/ha ({result.saving_pct:.2f} %)")
+          f"{result.best.co2_kg_per_ha:.2f} kg CO2/ha); {baseline}")
     print("binding: " + (", ".join(result.binding_constraints) or "none"))
     for note in profile.notes:
         print(f"note: {note}")
@@ -88,3 +90,28 @@ def limits_from_args(args):
     if args.min_flow_l_per_min is None and args.max_load_factor is None:
         return None
     return OperatingLimits(args.min_flow_l_per_min or 0.0, 1.0 if args.max_load_factor is None else args.max_load_factor)
+
+
+def add_min_flow_option(p):
+    """``--min-flow-l-per-min`` of ``map`` and ``optimum``: the conveyors' minimum flow, by default the field data's."""
+    p.add_argument("--min-flow-l-per-min", type=float, metavar="F",
+                   help="optima keep at least this pump flow [L/min] (default: the lowest pump flow of the field "
+                        "tests; 0 for none; not applied with --set-speed)")
+
+
+def min_flow_limits(args, datasets):
+    """OperatingLimits of :func:`add_min_flow_option` (without it, the field tests' lowest flow), or None for none.
+
+    The study's field tests in use with another machine (read against a calibration's machine) give no default:
+    a note on standard error says so.
+    """
+    from collector_model.dashboard.design_workbench import default_min_flow
+
+    flow = args.min_flow_l_per_min
+    if flow is None:
+        flow = default_min_flow(datasets)
+        if flow == 0:
+            print("note: no field tests of this machine, so no minimum conveyor flow (give --field or "
+                  "--min-flow-l-per-min)", file=sys.stderr)
+    limits = OperatingLimits(flow)
+    return limits if limits.min_flow_l_per_min > 0 else None

@@ -12,7 +12,13 @@ import pandas as pd
 
 from collector_model.budget import check_budget
 from collector_model.cli import options
-from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
+from collector_model.cli.design import (
+    add_design_parser,
+    add_limit_options,
+    add_min_flow_option,
+    limits_from_args,
+    min_flow_limits,
+)
 from collector_model.cli.logs import add_logs_parser
 from collector_model.cli.projects import (
     add_project_option,
@@ -297,8 +303,10 @@ def cmd_map(args):
     if args.png:
         from collector_model import export
 
+        limits = None if scenario.driving_only else min_flow_limits(args, _datasets(args, cal))
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
-                                                                         (float(speeds[0]), float(speeds[-1])))
+                                                                         (float(speeds[0]), float(speeds[-1])),
+                                                                         limits=limits)
         fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
                              getattr(args, "calibration", None))
         Path(args.png).write_bytes(export.figure_png_bytes(fig))
@@ -313,7 +321,8 @@ def cmd_optimum(args):
     if args.set_speed:
         table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
     else:
-        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step)
+        limits = None if scenario.driving_only else min_flow_limits(args, _datasets(args, cal))
+        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits)
     table = mark_extrapolated(table, calibrated_envelope(_datasets(args).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
@@ -471,6 +480,7 @@ def build_parser():
                    help="read --engine-speed as governor lever setting; actual speed drops with load (droop fitted "
                         "from the hydraulic tests)")
     _add_monte_carlo_options(p, "add 5/50/95 %% fuel-rate bands over N draws")
+    add_min_flow_option(p)
     p.set_defaults(func=cmd_map)
 
     p = sub.add_parser("optimum", help="fuel-optimal engine speed and displacement per travel speed")
@@ -481,6 +491,7 @@ def build_parser():
     p.add_argument("--out", metavar="optimum.csv")
     p.add_argument("--json", action="store_true")
     p.add_argument("--set-speed", action="store_true", help="search governor lever settings instead of actual speeds")
+    add_min_flow_option(p)
     p.set_defaults(func=cmd_optimum)
 
     p = sub.add_parser("compare", help="fuel-optimal operation and fuel per hectare of scenarios, savings vs the first")

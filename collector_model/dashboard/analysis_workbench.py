@@ -17,6 +17,7 @@ from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis, ranges
 from collector_model.studies.analysis import MAP_AXES
 from collector_model.studies.envelope import Envelope, calibrated_envelope, extrapolated, mark_extrapolated, scenario_loads
+from collector_model.studies.limits import OperatingLimits
 
 # ---------------------------------------------------------------------------------------------
 # Analyses behind the pages
@@ -52,7 +53,8 @@ class MapRequest:
 
     ``second_range`` is in percent of displacement for ``axis="displacement"`` and in m/s for
     ``axis="travel_speed"``. Engine-speed ranges left None are the calibration's maximum-torque to
-    rated speed (:meth:`resolved`), the band the machine works in.
+    rated speed (:meth:`resolved`), the band the machine works in. ``min_flow_l_per_min``: the conveyors'
+    minimum flow [L/min] every full-system optimum meets (0: none; the driving unit alone has no conveyors).
     """
 
     axis: str = "displacement"
@@ -62,8 +64,10 @@ class MapRequest:
     optimal_speed_range_rpm: tuple | None = None
     pump_pressure_bar: float | None = None
     sprocket_torque_nm: float | None = None
+    min_flow_l_per_min: float = 0.0
 
     def __post_init__(self):
+        OperatingLimits(self.min_flow_l_per_min)  # refuses a bad minimum flow, naming it
         if self.axis not in MAP_AXES:
             raise InputError(f"unknown map axis '{self.axis}'", expected=f"one of {', '.join(MAP_AXES)}")
         a, b = self.second_range
@@ -83,6 +87,10 @@ class MapRequest:
         """The grid's engine speeds (or lever settings) [rpm] and second-axis values (of a resolved request)."""
         return (np.linspace(*self.engine_speed_range_rpm, int(self.resolution)),
                 np.linspace(*self.second_range, int(self.resolution)))
+
+    def limits(self):
+        """OperatingLimits of the full-system optima (None without a minimum flow)."""
+        return OperatingLimits(self.min_flow_l_per_min) if self.min_flow_l_per_min > 0 else None
 
     def scenarios(self):
         """The full-system scenario at the request's pressure and torque, and the same driving only."""
@@ -147,8 +155,9 @@ def compute_maps(cal, request, envelope=None):
     else:
         full = analysis.simulate_travel_speed_map(n, second, cal, base)
         driving = analysis.simulate_travel_speed_map(n, second, cal, drive)
-    opt = lambda sc: analysis.map_optimal_curve(full, cal, sc, request.optimal_speed_range_rpm)  # noqa: E731
-    optimal_full, optimal_driving = opt(base), opt(drive)
+    opt = lambda sc, limits=None: analysis.map_optimal_curve(full, cal, sc, request.optimal_speed_range_rpm,  # noqa: E731
+                                                             limits=limits)
+    optimal_full, optimal_driving = opt(base, request.limits()), opt(drive)
     masks = (None, None)
     if envelope is not None:
         env = Envelope(*envelope)

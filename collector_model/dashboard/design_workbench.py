@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import numpy as np
 import pandas as pd
 
 from collector_model.dashboard.study_workbench import (
@@ -21,12 +22,16 @@ from collector_model.dashboard.study_workbench import (
 from collector_model.errors import InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, load_scenario, scenario_to_toml
 from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
+from collector_model.model.hydraulics import pump_flow
+from collector_model.model.simulation import fixed_pump_flow_at_reference
 from collector_model.studies.design import DesignProblem, design_variable, optimise_design, sensitivity_lines, sensitivity_map
 from collector_model.studies.limits import OperatingLimits
+from collector_model.studies.ranges import search_range
 
-#: Decision variables the page offers first, with their bounds (the article's design questions).
-SUGGESTED_BOUNDS = {"max_travel_speed_m_per_s": (0.6, 1.4), "pump_flow_scale": (0.6, 1.2),
-                    "variable_flow_l_per_min": (12.0, 22.0)}
+#: Relative bounds of the decision variables the page offers first, as factors of the machine's value (the
+#: article's design questions); the limits can raise the lower bound (:func:`default_bounds`).
+SUGGESTED_BOUNDS = {"max_travel_speed_m_per_s": (0.7, 1.3), "pump_flow_scale": (0.6, 1.2),
+                    "variable_flow_l_per_min": (0.6, 1.0)}
 #: Other variables get the baseline value times these factors as bounds (within the editor's limits).
 DEFAULT_SPAN = (0.7, 1.3)
 
@@ -37,16 +42,47 @@ def variable_choices():
     return {keys[f]: SCENARIO_NUMBERS[f][0] for f in SCENARIO_NUMBERS if f in keys}
 
 
-def default_bounds(key, calibration):
-    """Bounds the page proposes for a variable: the suggested ones, else +/- 30 % of the baseline value."""
+def default_bounds(key, calibration, min_flow_l_per_min=0.0, top_speed_m_per_s=0.0):
+    """Bounds the page proposes for a variable, around the calibrated machine's own value and within its limits.
+
+    Parameters
+    ----------
+    key : str
+        Scenario key (``driving.max_travel_speed_m_per_s``).
+    calibration : Calibration
+    min_flow_l_per_min : float
+        The working system's minimum flow [L/min]: no pump bound gives less at the highest engine speed searched
+        (a fixed pump) or at all (a variable pump).
+    top_speed_m_per_s : float
+        Fastest travel speed of the work profile [m/s]: no final-ratio bound leaves it out of reach.
+
+    Returns
+    -------
+    (float, float)
+        Travel speed at full displacement: 0.7 to 1.3 x the machine's; fixed pump flow scale: 0.6 to 1.2; variable
+        pump flow: 0.6 to 1 x the fixed pump's at the reference engine speed; others: +/- 30 % of the baseline value.
+    """
     field = _field(key)
-    if field in SUGGESTED_BOUNDS:
-        return SUGGESTED_BOUNDS[field]
     _label, low, high, *_ = SCENARIO_NUMBERS[field]
-    value = baseline_value(field, calibration)
-    if value == 0:
-        return (low, min(high, low + 1.0))
-    return (max(low, value * DEFAULT_SPAN[0]), min(high, value * DEFAULT_SPAN[1]))
+    n_hi = search_range(calibration)[0][1]
+    if field == "max_travel_speed_m_per_s":
+        base = float(calibration.max_travel_speed_m_per_s)
+        floor = top_speed_m_per_s * calibration.reference_engine_speed_rpm / n_hi
+    elif field == "pump_flow_scale":
+        base = 1.0
+        fixed_top = float(np.mean(pump_flow(n_hi, calibration.pump_displacement_cc_per_rev, calibration.pump_speed_ratio,
+                                            calibration.pump_volumetric_efficiency)))
+        floor = min_flow_l_per_min / fixed_top
+    elif field == "variable_flow_l_per_min":
+        base, floor = fixed_pump_flow_at_reference(calibration), min_flow_l_per_min
+    else:
+        value = baseline_value(field, calibration)
+        if value == 0:
+            return (low, min(high, low + 1.0))
+        return (max(low, value * DEFAULT_SPAN[0]), min(high, value * DEFAULT_SPAN[1]))
+    lo_f, hi_f = SUGGESTED_BOUNDS[field]
+    lo, hi = max(low, base * lo_f, floor), min(high, base * hi_f)
+    return (lo, hi) if lo < hi else (lo, min(high, lo * DEFAULT_SPAN[1]))
 
 
 def _field(key):
@@ -132,6 +168,14 @@ def run_design(calibration, request, line_points=31, map_points=21):
     return DesignBundle(result, sensitivity_lines(result, line_points), smap)
 
 
+def saving_delta(result):
+    """The best design's change of fuel per hectare against the baseline as text, or None (no delta shown) when the
+    baseline breaks the limits and there is nothing to compare with."""
+    if not result.baseline.feasible:
+        return None
+    return f"{-result.saving_l_per_ha:+.3f} L/ha ({-result.saving_pct:+.2f} %)"
+
+
 def schedule_table(result):
     """Baseline and best schedules one under the other, with a ``design`` column."""
     return pd.concat([result.baseline.schedule.assign(design="baseline"), result.best.schedule.assign(design="best design")],
@@ -153,7 +197,10 @@ def map_table(smap):
 
 
 def default_min_flow(datasets):
-    """Minimum working flow the page proposes [L/min]: the lowest pump flow of the field tests in use."""
+    """Minimum working flow the pages propose [L/min]: the lowest pump flow of the field tests in use, or 0 (none)
+    when those are the study's in use with another machine (they say nothing of its conveyors)."""
+    if "field" in datasets.borrowed_keys():
+        return 0.0
     return default_min_flow_l_per_min(datasets.field)
 
 

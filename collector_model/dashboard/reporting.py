@@ -139,13 +139,15 @@ def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
     """Fuel-optimal operation of the full system and the driving unit alone at the travel speeds named [m/s].
 
     ``request`` is the :class:`~collector_model.dashboard.analysis_workbench.MapRequest` of the map shown (its
-    pressure, torque and engine speeds searched); with a governor ``droop`` the speeds searched are
+    pressure, torque, minimum conveyor flow and engine speeds searched); with a governor ``droop`` the speeds searched are
     lever settings (:func:`~collector_model.studies.analysis.fuel_optimal_set_speed`).
     """
     parts = []
-    for system, sc in zip(("full system", "driving only"), request.scenarios(), strict=True):
+    for system, sc, limits in zip(("full system", "driving only"), request.scenarios(), (request.limits(), None),
+                                  strict=True):
         if droop is None:
-            opt = analysis.fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, request.optimal_speed_range_rpm)
+            opt = analysis.fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, request.optimal_speed_range_rpm,
+                                                  limits=limits)
         else:
             opt = analysis.fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, sc,
                                                   request.optimal_speed_range_rpm)

@@ -33,7 +33,8 @@ EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
 SCENARIO_WIDGETS = {
     "pump_flow_scale": (0.05, "%.3f"), "variable_flow_l_per_min": (0.5, "%.2f"), "pump_pressure_bar": (1.0, "%.2f"),
     "hydraulic_efficiency": (0.005, "%.4f"), "relief_time_fraction": (0.005, "%.3f"), "relief_pressure_bar": (5.0, "%.1f"),
-    "sprocket_torque_nm": (10.0, "%.1f"), "max_travel_speed_m_per_s": (0.01, "%.3f"), "working_width_m": (0.01, "%.2f"),
+    "sprocket_torque_nm": (10.0, "%.1f"), "sprocket_torque_scale": (0.05, "%.3f"), "max_travel_speed_m_per_s": (0.01, "%.3f"),
+    "max_travel_speed_scale": (0.05, "%.3f"), "working_width_m": (0.01, "%.2f"),
     "field_efficiency": (0.01, "%.3f"), "fuel_density_kg_per_l": (0.005, "%.3f"), "co2_kg_per_l": (0.01, "%.3f"),
     "fuel_price_per_l": (0.05, "%.3f"),
 }
@@ -70,8 +71,9 @@ def baseline_value(name, calibration):
 
 
 def shown_value(scenario, name, calibration):
-    """Value of a scenario field as the editor shows it (the calibrated value where the scenario keeps it)."""
-    value = getattr(scenario, name)
+    """Value of a scenario field as the editor shows it (the calibrated or the machine's value where the scenario
+    keeps it; a variable pump's flow given as a share of the fixed pump's in litres per minute)."""
+    value = getattr(scenario.for_machine(calibration) if name in MACHINE_FIELDS else scenario, name)
     return baseline_value(name, calibration) if value is None else value
 
 

@@ -568,12 +568,16 @@ class Datasets:
         return type(exc)(f"with it, the study's default {named.removeprefix(DEFAULT_SOURCE).strip()} ({title}) fails"
                          f"{where}: {exc.message}", file=" and ".join(given), expected=exc.expected)
 
-    def borrowed_tables(self):
-        """Titles of the study's default tables in use with another machine (lower case; empty for the study's)."""
+    def borrowed_keys(self):
+        """Keys of the study's default tables in use with another machine (empty for the study's)."""
         if self.machine == study_machine():
             return []
-        return [t.title if t.title[:2].isupper() else t.title[0].lower() + t.title[1:] for key, t in DATASET_TYPES.items()
-                if str(self.sources.get(key, DEFAULT_SOURCE)).startswith(DEFAULT_SOURCE)]
+        return [key for key in DATASET_TYPES if str(self.sources.get(key, DEFAULT_SOURCE)).startswith(DEFAULT_SOURCE)]
+
+    def borrowed_tables(self):
+        """Titles of the study's default tables in use with another machine (lower case; empty for the study's)."""
+        titles = (DATASET_TYPES[key].title for key in self.borrowed_keys())
+        return [t if t[:2].isupper() else t[0].lower() + t[1:] for t in titles]
 
 
 def default_datasets():

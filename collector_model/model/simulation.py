@@ -50,6 +50,10 @@ class Scenario:
         Multiplies the fixed pump's flow [-].
     variable_flow_l_per_min : float or None
         Flow of the variable pump [L/min].
+    variable_flow_share : float or None
+        Flow of the variable pump as a share of the machine's fixed pump at its reference engine speed [-]
+        (used when ``variable_flow_l_per_min`` is None); None: the specification's variable-pump flow, else
+        :data:`collector_model.defaults.VARIABLE_PUMP_FLOW_SHARE`.
     pump_pressure_bar : float or None
         Representative working pressure [bar].
     hydraulic_efficiency : float or None
@@ -61,8 +65,12 @@ class Scenario:
         Relief valve setting [bar].
     sprocket_torque_nm : float or None
         Representative total sprocket torque [N m] (soil and crop load).
+    sprocket_torque_scale : float
+        Multiplies the sprocket torque, calibrated or set [-] (1.2: a soil 20 % heavier than the machine's fields).
     max_travel_speed_m_per_s : float or None
         Travel speed at full displacement and reference engine speed [m/s] (sub-transmission / final ratio).
+    max_travel_speed_scale : float
+        Multiplies that travel speed, the machine's or set [-] (1.1: a final ratio 10 % faster).
     hst_tail_drop_pct_per_10pct : float or None
         Fall of the HST reference efficiency above 80 % displacement [% of its peak per 0.1 displacement]
         (:func:`~collector_model.model.driving.hst_curve_with_tail`); None keeps the reference curve.
@@ -89,6 +97,10 @@ class Scenario:
         None, label="Variable pump: flow", unit="L/min", bounds=(0, D.HYDRAULIC_FLOWMETER_RANGE_L_PER_MIN[1], True),
         key=("hydraulics", "flow_l_per_min"),
         help="Flow held whatever the engine speed (used when the pump is variable; default: the machine's).")
+    variable_flow_share: float | None = parameter(
+        None, label="Variable pump: flow as a share of the fixed pump's", unit="-", bounds=(0, 2, False),
+        key=("hydraulics", "flow_share"),
+        help="Of the fixed pump's flow at the machine's reference engine speed (used when flow_l_per_min is not set).")
     pump_pressure_bar: float | None = parameter(
         None, label="Working pressure", unit="bar", bounds=(0, D.MAX_HYDRAULIC_PRESSURE_BAR, True),
         key=("hydraulics", "pressure_bar"), help="Representative pump pressure (default: calibrated field mean).")
@@ -104,9 +116,16 @@ class Scenario:
     sprocket_torque_nm: float | None = parameter(
         None, label="Total sprocket torque", unit="N m", bounds=(0, 10000, True), key=("driving", "sprocket_torque_nm"),
         help="Soil and crop load (default: calibrated field mean).")
+    sprocket_torque_scale: float = parameter(
+        1.0, label="Sprocket torque scale", unit="-", bounds=(0, 10, False), key=("driving", "sprocket_torque_scale"),
+        help="Multiplies the sprocket torque, calibrated or set (1.2: soil 20 % heavier than the machine's fields).")
     max_travel_speed_m_per_s: float | None = parameter(
         None, label="Travel speed at full displacement and reference speed", unit="m/s", bounds=(0, 5, False),
         key=("driving", "max_travel_speed_m_per_s"), help="Sub-transmission / final ratio (default: the machine's).")
+    max_travel_speed_scale: float = parameter(
+        1.0, label="Travel speed scale (final ratio)", unit="-", bounds=(0, 10, False),
+        key=("driving", "max_travel_speed_scale"),
+        help="Multiplies the travel speed at full displacement, the machine's or set (1.1: a final ratio 10 % faster).")
     hst_tail_drop_pct_per_10pct: float | None = parameter(
         None, label="HST efficiency fall above 80 % displacement", unit="% of peak per 10 %", bounds=(0, 100, True),
         key=("driving", "hst_tail_drop_pct_per_10pct"),
@@ -138,14 +157,42 @@ class Scenario:
 
     def for_machine(self, calibration):
         """This scenario with the :data:`MACHINE_FIELDS` it leaves None set from the calibration's machine
-        specification, or from the study's defaults where the specification (or the calibration) has none."""
+        specification, or from the study's defaults where the specification (or the calibration) has none.
+
+        A variable pump's flow left None is ``variable_flow_share`` of the machine's fixed pump at its
+        reference speed when the scenario gives a share, else the specification's variable-pump flow, else
+        :data:`collector_model.defaults.VARIABLE_PUMP_FLOW_SHARE` of the fixed pump's."""
         machine = getattr(calibration, "machine", None)
         changes = {}
         for name, (spec_name, divisor, fallback) in MACHINE_FIELDS.items():
-            if getattr(self, name) is None:
-                value = None if machine is None else getattr(machine, spec_name)
+            if getattr(self, name) is not None:
+                continue
+            value = None if machine is None else getattr(machine, spec_name)
+            if name == "variable_flow_l_per_min" and (value is None or self.variable_flow_share is not None):
+                share = fallback if self.variable_flow_share is None else self.variable_flow_share
+                changes[name] = share * fixed_pump_flow_at_reference(calibration)
+            else:
                 changes[name] = fallback if value is None else value / divisor
         return replace(self, **changes) if changes else self
+
+    def sprocket_torque(self, calibration):
+        """Total sprocket torque simulated [N m]: the scenario's or the calibrated one, times the scale."""
+        torque = calibration.sprocket_torque_nm if self.sprocket_torque_nm is None else self.sprocket_torque_nm
+        return torque * self.sprocket_torque_scale
+
+    def max_travel_speed(self, calibration):
+        """Travel speed at full displacement and reference speed simulated [m/s]: the scenario's or the
+        calibrated one, times the scale."""
+        v_max = calibration.max_travel_speed_m_per_s if self.max_travel_speed_m_per_s is None \
+            else self.max_travel_speed_m_per_s
+        return v_max * self.max_travel_speed_scale
+
+
+def fixed_pump_flow_at_reference(calibration):
+    """Flow of the calibration's fixed pump at its reference engine speed [L/min] (the mean over draws)."""
+    return float(np.mean(hydraulics.pump_flow(calibration.reference_engine_speed_rpm,
+                                              calibration.pump_displacement_cc_per_rev, calibration.pump_speed_ratio,
+                                              calibration.pump_volumetric_efficiency)))
 
 
 #: Scenario fields that default to the machine specification: field -> (MachineSpec field, its value per unit
@@ -153,7 +200,8 @@ class Scenario:
 MACHINE_FIELDS = {
     "relief_pressure_bar": ("relief_pressure_bar", 1.0, D.RELIEF_PRESSURE_BAR),
     "working_width_m": ("collecting_width_mm", 1000.0, D.WORKING_WIDTH_M),
-    "variable_flow_l_per_min": ("variable_pump_flow_l_per_min", 1.0, D.VARIABLE_PUMP_FLOW_L_PER_MIN),
+    # without a scenario share or a specification flow: this share of the fixed pump at the reference speed
+    "variable_flow_l_per_min": ("variable_pump_flow_l_per_min", 1.0, D.VARIABLE_PUMP_FLOW_SHARE),
 }
 
 
@@ -312,8 +360,8 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     n = np.asarray(engine_speed_rpm, dtype=float)
     x = np.asarray(displacement_ratio, dtype=float)
     pressure = cal.pump_pressure_bar if sc.pump_pressure_bar is None else sc.pump_pressure_bar
-    torque = cal.sprocket_torque_nm if sc.sprocket_torque_nm is None else sc.sprocket_torque_nm
-    v_max = cal.max_travel_speed_m_per_s if sc.max_travel_speed_m_per_s is None else sc.max_travel_speed_m_per_s
+    torque = sc.sprocket_torque(cal)
+    v_max = sc.max_travel_speed(cal)
     eta_h = cal.hydraulic_efficiency if sc.hydraulic_efficiency is None else sc.hydraulic_efficiency
 
     v_full = driving.travel_speed_from_displacement_ratio(1.0, n, v_max, cal.reference_engine_speed_rpm)
@@ -378,7 +426,6 @@ def simulate_at_travel_speed(engine_speed_rpm, travel_speed_m_per_s, calibration
        Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (5). See docs/model.md.
     """
     sc = scenario or Scenario()
-    v_max = calibration.max_travel_speed_m_per_s if sc.max_travel_speed_m_per_s is None else sc.max_travel_speed_m_per_s
-    x = driving.displacement_ratio_from_travel_speed(travel_speed_m_per_s, engine_speed_rpm, v_max,
+    x = driving.displacement_ratio_from_travel_speed(travel_speed_m_per_s, engine_speed_rpm, sc.max_travel_speed(calibration),
                                                      calibration.reference_engine_speed_rpm)
     return simulate(engine_speed_rpm, x, calibration, sc)

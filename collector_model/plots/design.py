@@ -36,7 +36,8 @@ def design_schedule_figure(result):
             fig.update_yaxes(title_text=title, row=row, col=1)
     fig.update_xaxes(title_text="Travel speed [m/s] (marker size: share of working time)", row=3, col=1)
     title = (f"Schedule over the work profile: {result.best.fuel_l_per_ha:.2f} L/ha against "
-             f"{result.baseline.fuel_l_per_ha:.2f} L/ha ({result.saving_pct:+.1f} % saved)")
+             + (f"{result.baseline.fuel_l_per_ha:.2f} L/ha ({result.saving_pct:+.1f} % saved)" if result.baseline.feasible
+                else "a baseline that breaks the limits"))
     return _finish(fig, title, "design_schedule", height=700)
 
 

@@ -131,14 +131,15 @@ def map_travel_speeds(result, n_points=101):
     return np.linspace(max(float(np.nanmin(v)), v_max / 200.0), v_max, n_points)
 
 
-def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=None, n_points=101):
+def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=None, n_points=101, limits=None):
     """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map, near-ties to the lowest speed.
 
     Uses :data:`CURVE_TIE_TOLERANCE`, so the curve drawn on a map does not jump between local minima
-    of a nearly flat fuel rate; :func:`fuel_optimal_operation` alone gives the exact minimum.
+    of a nearly flat fuel rate; :func:`fuel_optimal_operation` alone gives the exact minimum. ``limits``
+    (OperatingLimits, e.g. the conveyors' minimum flow) as there.
     """
     return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm,
-                                  tie_tolerance=CURVE_TIE_TOLERANCE)
+                                  limits=limits, tie_tolerance=CURVE_TIE_TOLERANCE)
 
 
 def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration):

@@ -100,6 +100,7 @@ def flow_notes(optimum, scenario, calibration):
     n = optimum["engine_speed_rpm"].to_numpy(dtype=float)
     if scenario.pump != "variable" or scenario.driving_only:
         return np.full(n.shape, "", dtype=object)
+    scenario = scenario.for_machine(calibration)  # a flow given as a share of the fixed pump's, in L/min
     fixed = pump_flow(n, calibration.pump_displacement_cc_per_rev, calibration.pump_speed_ratio,
                       calibration.pump_volumetric_efficiency)
     more = np.nan_to_num(scenario.variable_flow_l_per_min - fixed) > 0

@@ -304,8 +304,8 @@ class DesignProblem:
         binding = []
         top = float(self.profile.travel_speed_m_per_s.max())
         sc = evaluation.scenario
-        v_max = scenario_value(sc, "max_travel_speed_m_per_s", self.calibration)
-        reach = v_max * self.engine_speed_range_rpm[1] / self.calibration.reference_engine_speed_rpm
+        cal = self.calibration
+        reach = sc.max_travel_speed(cal) * self.engine_speed_range_rpm[1] / cal.reference_engine_speed_rpm
         if top >= reach * (1 - BINDING_TOLERANCE):
             binding.append("reachable")
         qmin = self.limits.min_flow_l_per_min
@@ -349,11 +349,16 @@ class DesignResult:
 
     @property
     def saving_l_per_ha(self):
+        """Fuel saved against the baseline [L/ha]; None when the baseline breaks the limits (nothing to compare)."""
+        if not self.baseline.feasible:
+            return None
         return self.baseline.fuel_l_per_ha - self.best.fuel_l_per_ha
 
     @property
     def saving_pct(self):
-        return 100 * self.saving_l_per_ha / self.baseline.fuel_l_per_ha
+        """[%] of the baseline's fuel; None when the baseline breaks the limits."""
+        saving = self.saving_l_per_ha
+        return None if saving is None else 100 * saving / self.baseline.fuel_l_per_ha
 
     def summary(self):
         """Best against baseline: fuel L/h and L/ha, CO2/ha, cost/ha (one row each)."""
@@ -368,9 +373,12 @@ class DesignResult:
     def to_toml(self, profile_name=""):
         """The best design as a scenario file, with what it achieves and how ``compare`` reproduces it in comments."""
         lim = self.problem.limits
+        baseline = (f"(baseline {self.baseline.fuel_l_per_ha:.3f} L/ha, saving {self.saving_pct:.2f} %)"
+                    if self.baseline.feasible else "(the baseline breaks the limits, no saving to state: "
+                    + self.baseline.failure_text().replace("\n", " ") + ")")
         header = [
             f"# optimise-design: {self.best.fuel_l_per_ha:.3f} L/ha over the work profile {profile_name}".rstrip(),
-            f"# (baseline {self.baseline.fuel_l_per_ha:.3f} L/ha, saving {self.saving_pct:.2f} %), with operating points",
+            f"# {baseline}, with operating points",
             f"# limited to pump flow >= {lim.min_flow_l_per_min:g} L/min and load factor <= {lim.max_load_factor:g}:",
             f"# `compare` reproduces it with --min-flow-l-per-min {lim.min_flow_l_per_min:g} "
             f"--max-load-factor {lim.max_load_factor:g}.",
@@ -381,7 +389,8 @@ class DesignResult:
         """The JSON document of ``optimise-design --json``."""
         return {"best": self.values, "feasible": self.best.feasible, "fuel_l_per_ha": self.best.fuel_l_per_ha,
                 "fuel_l_per_h": self.best.fuel_l_per_h, "co2_kg_per_ha": self.best.co2_kg_per_ha,
-                "cost_per_ha": self.best.cost_per_ha, "baseline_fuel_l_per_ha": self.baseline.fuel_l_per_ha,
+                "cost_per_ha": self.best.cost_per_ha,
+                "baseline_fuel_l_per_ha": self.baseline.fuel_l_per_ha if self.baseline.feasible else None,
                 "baseline_feasible": self.baseline.feasible, "baseline_failing": self.baseline.failure_text() or None,
                 "saving_l_per_ha": self.saving_l_per_ha, "saving_pct": self.saving_pct,
                 "binding_constraints": self.binding_constraints,

@@ -82,8 +82,8 @@ def scenario_loads(scenario, calibration):
     """``{"pump_pressure_bar": .., "sprocket_torque_nm": ..}`` a scenario simulates (its own, else the calibration's;
     no pressure with the hydraulics off), as keywords of :func:`extrapolated`."""
     p = calibration.pump_pressure_bar if scenario.pump_pressure_bar is None else scenario.pump_pressure_bar
-    t = calibration.sprocket_torque_nm if scenario.sprocket_torque_nm is None else scenario.sprocket_torque_nm
-    return {"pump_pressure_bar": None if scenario.driving_only else float(p), "sprocket_torque_nm": float(t)}
+    return {"pump_pressure_bar": None if scenario.driving_only else float(p),
+            "sprocket_torque_nm": float(scenario.sprocket_torque(calibration))}
 
 
 def mark_extrapolated(frame, envelope, scenario, calibration):
