@@ -20,23 +20,36 @@ class InputError(ValueError):
         1-based data row number(s) (header excluded) the problem is in.
     expected : str, optional
         What a valid value looks like.
+    against : str or tuple of str, optional
+        The other file(s) (table, machine specification) the values of ``file`` were checked against, when the
+        problem is that they disagree.
     """
 
-    def __init__(self, message, *, file=None, column=None, row=None, expected=None):
+    def __init__(self, message, *, file=None, column=None, row=None, expected=None, against=None):
         self.message = message
         self.file = file
         self.column = column
         self.row = row
         self.expected = expected
+        self.against = against
         super().__init__(self.__str__())
 
     def __str__(self):
         where = [f"file '{self.file}'"] if self.file else []
         text = ", ".join(where + self.location) + ": " if where or self.location else ""
         text += self.message
+        if self.against:
+            text += ", checked against " + " and ".join(f"'{a}'" for a in self.against_files)
         if self.expected:
             text += f" (expected {self.expected})"
         return text
+
+    @property
+    def against_files(self):
+        """``against`` as a tuple of file names (empty without)."""
+        if not self.against:
+            return ()
+        return (self.against,) if isinstance(self.against, str) else tuple(a for a in self.against if a)
 
     @property
     def location(self):

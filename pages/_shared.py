@@ -87,14 +87,31 @@ def get_workbench() -> workbench.Workbench:
     return st.session_state[STATE_KEY]
 
 
+STAGED_RECORDS_KEY = "staged_upload_records"
+
+
 def set_workbench(wb, save=True, **record):
     """Put a new state in use and, with ``save``, save it in the session's project (``record``: the upload or
-    log summary it came from, see :func:`pages._projects.persist`)."""
+    log summary it came from, see :func:`pages._projects.persist`).
+
+    A state with staged uploads not in use yet (``wb.pending``) is not saved: its upload is kept aside and
+    recorded with the version saved once the staged set is consistent with its machine.
+    """
     st.session_state[STATE_KEY] = wb
+    staged = st.session_state.setdefault(STAGED_RECORDS_KEY, {})
+    if wb.pending:
+        if record.get("upload") is not None:
+            staged[record["upload"].key] = record["upload"]
+        return
     if save:
         from pages import _projects  # imports this module
 
+        in_use = {k: up for k, up in staged.items() if getattr(wb.uploads_in_use.get(k), "data", None) == up.data}
+        if in_use:
+            extras = _projects._extras()
+            extras["uploads"] = {**extras["uploads"], **in_use}
         _projects.persist(**record)
+    staged.clear()
 
 
 def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged.", **record):
@@ -163,6 +180,10 @@ def sidebar_status():
             source = str(wb.datasets.sources.get(key, ""))
             tag = " (reconstructed)" if "reconstructed" in source.lower() else ""
             st.caption(f"**{dtype.title}**{tag}: {safe(source.removeprefix('default: '))}")
+        st.caption(f"**Machine specification**: {safe(str(wb.datasets.sources.get('machine', '')).removeprefix('default: '))}")
+        staged = [up.name for key, up in wb.uploads.items() if wb.uploads_in_use.get(key) is not up]
+        if wb.pending and staged:
+            st.caption(f"**Staged, not in use yet**: {safe(', '.join(staged))}")
         st.subheader("Calibration")
         if wb.restored_from:
             st.caption(f"restored from file {safe(wb.restored_from)}")

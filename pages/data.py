@@ -161,6 +161,9 @@ def machine_form(wb):
 def machine_section(wb):
     source = str(wb.datasets.sources.get("machine", ""))
     st.markdown(f"**In use:** {S.safe(source)}")
+    staged = wb.uploads.get("machine")
+    if staged is not None and wb.uploads_in_use.get("machine") is not staged:
+        st.markdown(f"**Staged, not in use yet:** {S.safe(staged.name)} (see above)")
     st.caption("The constants the model takes from the machine: pump displacement and pulley, HST travel speed at "
                "full displacement, sprocket, engine rating. A file in the layout of `data/machine_spec.toml` "
                "(other keys are ignored) replaces them and recalibrates.")
@@ -193,7 +196,8 @@ def machine_section(wb):
 
     S.apply_action(apply,
                    "Reading the specification and recalibrating the model...",
-                   f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
+                   lambda new: f"{S.safe(uploaded.name)} is staged, not in use yet: see above." if new.pending
+                   else f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
                    unchanged, upload=Upload("machine", uploaded.name, data))
 
 
@@ -204,7 +208,7 @@ if wb.pending:
     notes.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
                "the one named); the model is recalibrated as soon as the set is consistent.")
     if notes.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
-        S.set_workbench(workbench.discard_pending(wb))
+        S.set_workbench(workbench.discard_pending(wb), save=False)
         st.rerun()
 borrowed = wb.datasets.borrowed_tables()
 if borrowed:

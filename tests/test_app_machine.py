@@ -38,8 +38,19 @@ def load_in_order(order):
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
     at.run()
     open_page(at, "data")
-    states = [upload(at, key) for key in order]
-    return at, states
+    states, versions = [], []
+    for key in order:
+        states.append(upload(at, key))
+        project = at.session_state["project"] if "project" in at.session_state else None
+        versions.append(None if project is None else project.version)
+    return at, states, versions
+
+
+def blamed_file(pending):
+    """The file a staging message names first (``file '...'``) and the one it was checked against."""
+    named = re.match(r"file '([^']*)'", pending)
+    against = re.search(r"checked against '([^']*)'", pending)
+    return named and named.group(1), against and against.group(1)
 
 
 @pytest.fixture(scope="module")
@@ -48,11 +59,27 @@ def machine_last():
 
 
 def test_both_orders_give_the_same_calibration(machine_last):
-    _at, states = machine_last
-    _at2, first = load_in_order(["machine", *TABLES])
+    _at, states, versions = machine_last
+    at2, first, first_versions = load_in_order(["machine", *TABLES])
     # machine first: the study's field flows with this pump are refused and wait, the data in use stay the study's
     assert first[0].pending and "volumetric efficiency" in first[0].pending
     assert first[0].datasets.machine.rated_power_kw == 25.4
+    # each message names the one file at fault, the study's table still in use, and the file it was checked against
+    assert blamed_file(first[0].pending) == ("default: data/field_tests.csv", "machine_spec.toml")
+    assert blamed_file(first[1].pending)[0] == "default: data/hydraulic_tests.csv"
+    assert "field_tests.csv" in blamed_file(first[1].pending)[1]
+    assert blamed_file(first[2].pending)[0] == "default: data/no_load_fuel_reconstructed.csv"
+    # tables first: this machine's field flows against the study's pump, still the machine in use
+    for wb in states[:-1]:
+        assert blamed_file(wb.pending) == ("field_tests.csv", "default: data/machine_spec.toml"), wb.pending
+    # nothing is saved as a version while staged; the consistent set is saved once, with every upload
+    assert versions[:-1] == [None] * (len(versions) - 1) and versions[-1] == 1
+    assert first_versions[:3] == [None] * 3 and first_versions[-1] is not None
+    extras = at2.session_state["project_extras"]["uploads"]
+    assert set(extras) >= {"machine", "field", "hydraulic", "no_load", "full_load"}
+    # the sidebar says what is staged and what is in use, as the machine tab does
+    sidebar = " ".join(c.value for c in _at.sidebar.caption)
+    assert "Machine specification**: machine_spec.toml" in sidebar
     a, b = states[-1], first[-1]
     assert not a.pending and not b.pending
     assert a.calibration == b.calibration and a.token == b.token
@@ -65,7 +92,7 @@ def test_both_orders_give_the_same_calibration(machine_last):
 
 @pytest.mark.parametrize("page", PAGES)
 def test_every_page_renders_on_the_machine_with_its_ranges(machine_last, page):
-    at, _states = machine_last
+    at, _states, _versions = machine_last
     open_page(at, page)
     assert not at.error, [e.value for e in at.error]
     if page == "maps":

@@ -61,7 +61,10 @@ def test_study_data_with_this_machine_is_flagged(capsys, tmp_path):
     rc = main(["calibrate", "--machine", str(EXAMPLE / "machine_spec.toml"), "--field", str(EXAMPLE / "field_tests.csv"),
                "--hydraulic", str(EXAMPLE / "hydraulic_tests.csv"), "--out", str(tmp_path / "c.json")])
     err = capsys.readouterr().err
-    # the study's engine curves cannot explain this machine's fuel: refused, after saying why
-    assert rc == 2 and "error: file 'field_tests.csv'" in err.replace(str(EXAMPLE) + "/", "")
+    # the study's engine curves cannot explain this machine's fuel: refused, naming the study's table still in use
+    # and this machine's file it was checked against
+    err_names = err.replace(str(EXAMPLE) + "/", "")
+    assert rc == 2 and "error: file 'default: data/no_load_fuel_reconstructed.csv'" in err_names
+    assert "checked against 'field_tests.csv'" in err_names
     assert "the study's no-load fuel samples, engine full-load curve, HST reference efficiency curve are in use" in err
     assert "rated power 36 kW at 2800 rpm, but the full-load curve gives" in err

@@ -174,24 +174,19 @@ def _rebuild(wb, uploads):
     return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None)
 
 
-def stage(wb, uploads, newest=None):
+def stage(wb, uploads):
     """Read the whole set of ``uploads`` against its machine and recalibrate once it is consistent.
 
     Returns the new Workbench in use, or, when the set cannot be read or calibrated yet (for
     example the machine specification came before this machine's tables), ``wb`` with the uploads
-    kept and :attr:`Workbench.pending` saying why: the data in use stay as they were. The reason
-    names the ``newest`` upload's own problem when it has one with the data in use.
+    kept and :attr:`Workbench.pending` saying why: the data in use stay as they were. The reason is
+    the staged set's own, read against the staged machine (never against the machine still in use),
+    naming the one file whose numbers are inconsistent and the one it was checked against.
     """
     try:
         return _rebuild(wb, uploads)
     except InputError as exc:
-        reason = exc
-    if newest is not None and {**wb.uploads_in_use, newest: uploads[newest]} != uploads:
-        try:
-            _rebuild(wb, {**wb.uploads_in_use, newest: uploads[newest]})
-        except InputError as exc:
-            reason = exc
-    return replace(wb, uploads=uploads, pending=str(reason))
+        return replace(wb, uploads=uploads, pending=str(exc))
 
 
 def discard_pending(wb):
@@ -256,7 +251,7 @@ def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_
         raise InputError(f"unknown dataset type '{key}'", expected=f"one of {', '.join(LOADERS)}")
     upload = staging.Upload(key, name, bytes(data), dict(column_map or {}), dict(units or {}), fuel_density_kg_per_l)
     staging.read_upload(upload, staging.read_machine(wb.uploads))
-    return stage(wb, {**wb.uploads, key: upload}, key)
+    return stage(wb, {**wb.uploads, key: upload})
 
 
 def apply_machine_spec(wb, data, name):
@@ -265,7 +260,7 @@ def apply_machine_spec(wb, data, name):
     Raises InputError when the specification cannot be read, leaving ``wb`` as it was.
     """
     MachineSpec.from_toml(bytes(data), name)
-    return stage(wb, {**wb.uploads, "machine": staging.Upload("machine", name, bytes(data))}, "machine")
+    return stage(wb, {**wb.uploads, "machine": staging.Upload("machine", name, bytes(data))})
 
 
 def apply_table(wb, key, frame, source):

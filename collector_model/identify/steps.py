@@ -86,8 +86,13 @@ def identify_willans_line(field, no_load, full_load, use_samples, slope_degree, 
 
 def identify_volumetric_efficiency(field, machine, sources, check=True):
     """Pump volumetric efficiency [-]: field flows against displacement x pump speed, through the origin."""
-    eta_v = hydraulics.fit_volumetric_efficiency(field["engine_speed_rpm"], field["pump_flow_l_per_min"],
-                                                 machine.pump_displacement_cc_per_rev, machine.pump_speed_ratio, check)
+    try:
+        eta_v = hydraulics.fit_volumetric_efficiency(field["engine_speed_rpm"], field["pump_flow_l_per_min"],
+                                                     machine.pump_displacement_cc_per_rev, machine.pump_speed_ratio, check)
+    except InputError as exc:  # the field's flows and the machine's pump disagree: name both
+        raise InputError(f"{exc.message} with the pump of the machine specification ({machine.pump_displacement_cc_per_rev:g} "
+                         f"cm3/rev at {machine.pump_speed_ratio:g} x engine speed)", file=sources.get("field"),
+                         column=exc.column, expected=exc.expected, against=sources.get("machine")) from None
     return Identified(eta_v, f"least squares on pump flows of {sources.get('field')}")
 
 
@@ -117,10 +122,12 @@ def identify_hydraulic_efficiency(hydraulic, willans, engine_power_source, sourc
     return Identified(fit, f"mean P_h / P_e of {sources.get('hydraulic')} ({how})", {"engine_power_used_kw": p_e})
 
 
-def identify_hst_factor(field, field_engine_power_kw, hydraulic_efficiency, reference, machine, sources, check=True):
+def identify_hst_factor(field, field_engine_power_kw, hydraulic_efficiency, reference, machine, sources, check=True,
+                        checked_against=("hydraulic",)):
     """HST correction factor: least squares of the field efficiencies on the reference curve (section 3.1.3).
 
-    The field efficiency of each condition is ``P_d / (P_e - P_h / eta_h)``.
+    The field efficiency of each condition is ``P_d / (P_e - P_h / eta_h)``. ``checked_against``: the tables
+    besides the field's that ``eta_h`` and the engine power come from, named when the efficiencies are implausible.
     """
     speed = field["engine_speed_rpm"]
     x = driving.displacement_ratio_from_travel_speed(field["travel_speed_m_per_s"], speed,
@@ -131,8 +138,10 @@ def identify_hst_factor(field, field_engine_power_kw, hydraulic_efficiency, refe
     if check and bad.size:
         raise InputError(
             "field engine power leaves no plausible power for the drive: P_d / (P_e - P_h / eta_h) is "
-            f"{', '.join(f'{v:.2f}' for v in eta_d[bad][:5])}", file=sources.get("field"), column="engine_power_kw",
-            row=(bad + 1).tolist(), expected="0 < driving efficiency <= 1; check fuel rate, powers and eta_h")
+            f"{', '.join(f'{v:.2f}' for v in eta_d[bad][:5])} with eta_h = {float(np.mean(hydraulic_efficiency)):.3f} of "
+            "the hydraulic tests", file=sources.get("field"), column="engine_power_kw", row=(bad + 1).tolist(),
+            expected="0 < driving efficiency <= 1; check fuel rate, powers and eta_h",
+            against=tuple(str(sources.get(k, k)) for k in checked_against))
     fit = driving.fit_hst_correction_factor(x, eta_d, reference)
     return Identified(fit, f"reference {sources.get('hst_reference')}, factor by least squares on {sources.get('field')}",
                       {"displacement_ratio": np.asarray(x), "field_efficiency": np.asarray(eta_d)})
@@ -183,8 +192,11 @@ def identify(field, hydraulic, no_load, full_load, hst_reference, machine, sourc
     willans = identify_willans_line(field, no_load, full_load, use_samples, slope_degree, sources)
     eta_v = identify_volumetric_efficiency(field, machine, sources, check)
     eta_h = identify_hydraulic_efficiency(hydraulic, willans.value, hydraulic_engine_power, sources, check)
+    # the engine power of the field (when it has none) and of the hydraulic tests (from fuel) come from the Willans
+    # line: from the no-load and full-load tables unless it was fitted to field samples
+    curves = () if use_samples else ("no_load", "full_load")
     hst = identify_hst_factor(field, engine_power_or_from_fuel(field, willans.value), eta_h.value.mean, hst_reference,
-                              machine, sources, check)
+                              machine, sources, check, ("hydraulic", *curves))
     return Identification(willans, eta_v, eta_h, hst, identify_mean(field["pump_pressure_bar"], sources),
                           identify_mean(field["sprocket_torque_nm"], sources))
 

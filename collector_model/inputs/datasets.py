@@ -549,24 +549,52 @@ class Datasets:
         return [Path(str(s)).name for s in self.sources.values() if s and not str(s).startswith(DEFAULT_SOURCE)]
 
     def blamed(self, exc):
-        """``exc``, raised on these tables together, naming the file(s) the user gave rather than a default table.
+        """``exc``, raised on these tables together, naming the one file whose numbers are inconsistent.
 
-        A table given with the study's other tables can make one of those fail (hydraulic tests of a low
-        efficiency leave the study's field table no power for the drive): the message then names the given
-        file and says which default table failed where. An error naming a given file, or raised on the
-        defaults alone, is returned as it is.
+        With the study's machine, a table the user gave is the one in question: a given table can make one
+        of the study's other tables fail (hydraulic tests of a low efficiency leave the study's field table
+        no power for the drive), and the message then names the given file and says which default table
+        failed where. With another machine, the study's tables still in use are the ones in question: a check
+        of a given table against one of them names that default table (``file``), still in use, and the given
+        one it was checked against (``against``). An error naming a given file checked against another given
+        one (or nothing), or raised on the defaults alone, is returned as it is.
         """
         given = self.given_sources()
-        named = str(exc.file or "")
-        if not given or (exc.file and not named.startswith(DEFAULT_SOURCE)):
+        named, against = str(exc.file or ""), exc.against_files
+        defaults = [a for a in against if str(a).startswith(DEFAULT_SOURCE)]
+        if not given or (exc.file and not named.startswith(DEFAULT_SOURCE) and not defaults):
             return exc
         if not exc.file:
-            return type(exc)(exc.message, file=" and ".join(given), column=exc.column, row=exc.row, expected=exc.expected)
-        key = next((k for k, s in self.sources.items() if str(s) == named), None)
-        title = DATASET_TYPES[key].title.lower() if key in DATASET_TYPES else "machine specification"
+            return type(exc)(exc.message, file=" and ".join(given), column=exc.column, row=exc.row, expected=exc.expected,
+                             against=exc.against)
         where = f" at {', '.join(exc.location)}" if exc.location else ""
-        return type(exc)(f"with it, the study's default {named.removeprefix(DEFAULT_SOURCE).strip()} ({title}) fails"
-                         f"{where}: {exc.message}", file=" and ".join(given), expected=exc.expected)
+        if self.machine == study_machine():
+            if not named.startswith(DEFAULT_SOURCE):  # a given table checked against a default one: its own problem
+                return exc
+            mine = [Path(str(a)).name for a in against if not str(a).startswith(DEFAULT_SOURCE)]
+            return type(exc)(f"with it, the study's default {self._described(named)} fails{where}: {exc.message}",
+                             file=" and ".join(mine or given), expected=exc.expected)
+        upload = "upload this machine's"
+        if named.startswith(DEFAULT_SOURCE):
+            return type(exc)(f"the study's {self._described(named)} is still in use with this machine ({upload}): "
+                             f"{exc.message}", file=named, column=exc.column, row=exc.row,
+                             against=exc.against or self.sources.get("machine"), expected=exc.expected)
+        others = "".join(f" (the study's {self._described(d)} too)" for d in defaults[1:])
+        return type(exc)(f"the study's {self._described(defaults[0])} is still in use with this machine ({upload})"
+                         f"{others}: {exc.message} (at {', '.join(exc.location) or 'the values'} of {named})",
+                         file=defaults[0], against=named, expected=exc.expected)
+
+    def _title(self, source):
+        """Lower-case title of the table (or machine specification) a source names."""
+        key = next((k for k, s in self.sources.items() if str(s) == str(source)), None)
+        if key not in DATASET_TYPES:
+            return "machine specification"
+        title = DATASET_TYPES[key].title
+        return title if title[:2].isupper() else title[0].lower() + title[1:]
+
+    def _described(self, source):
+        """``data/field_tests.csv (field condition summaries)`` for a default source."""
+        return f"{str(source).removeprefix(DEFAULT_SOURCE).strip()} ({self._title(source)})"
 
     def borrowed_keys(self):
         """Keys of the study's default tables in use with another machine (empty for the study's)."""
