@@ -201,9 +201,38 @@ def machine_section(wb):
                    unchanged, upload=Upload("machine", uploaded.name, data))
 
 
+def settle(key, column, unit, undo=False):
+    """Read a column of a staged upload in ``unit`` whatever its header says (or, with ``undo``, by its header)."""
+    try:
+        wb = S.get_workbench()
+        new = workbench.unsettle_unit(wb, key, column) if undo else workbench.settle_unit(wb, key, column, unit)
+    except InputError as exc:
+        S.flash(f"Unit not changed: {S.safe(exc)}", "error")
+        return
+    up = new.uploads[key]
+    S.set_workbench(new, upload=Upload(key, up.name, up.data, dict(up.column_map), dict(up.units),
+                                       up.fuel_density_kg_per_l, dict(up.unit_overrides)))
+    S.flash(f"{column} of {S.safe(up.name)} " + ("is read by its header again." if undo else f"is read in {unit}.")
+            + (" The uploads are still staged: see above." if new.pending else " The model was recalibrated."))
+
+
 wb = S.get_workbench()
 notes = st.container()  # always there, so that a note coming or going never moves the uploaders (see S.show_flash)
-if wb.pending:
+for i, suspect in enumerate(wb.suspects):
+    notes.warning(S.safe(f"A unit to settle before the upload is used: {suspect['message']}"), icon=":material/straighten:")
+    quantity = workbench.quantity_words(suspect["column"])
+    c1, c2, _ = notes.columns([1, 1, 2])
+    c1.button(f"Read {quantity} as {suspect['unit']}", key=f"settle_{i}_{suspect['column']}", type="primary",
+              on_click=settle, args=(suspect["key"], suspect["column"], suspect["unit"]))
+    c2.button(f"Keep {suspect['read']}", key=f"keep_{i}_{suspect['column']}", on_click=settle,
+              args=(suspect["key"], suspect["column"], suspect["read"]))
+for key, up in wb.uploads.items():
+    for column, unit in getattr(up, "unit_overrides", {}).items():
+        u1, u2 = notes.columns([3, 1])
+        u1.caption(S.safe(f"{column} of {up.name} is read in {unit} by your choice (its header is set aside)."))
+        u2.button("Undo", key=f"unsettle_{key}_{column}", icon=":material/undo:", on_click=settle,
+                  args=(key, column, unit, True))
+if wb.pending and not wb.suspects:
     notes.error(S.safe(f"Staged uploads not in use yet: {wb.pending}"))
     notes.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
                "the one named); the model is recalibrated as soon as the set is consistent.")

@@ -59,13 +59,34 @@ def test_logger_headers_and_units_recognised_with_the_canonical_calibration(cano
     assert any("source changed from measured" in w.value and "reconstructed" in w.value for w in at.warning)
 
 
-def test_pressure_in_mpa_read_as_bar_is_warned():
-    at = upload(data_page(), logger_export(pressure="Pressure"))
-    texts = [w.value for w in at.warning]
-    assert any("`pump_pressure_bar` looks like MPa" in t for t in texts), texts
-    assert at.session_state["workbench"].warnings[0]["column"] == "pump_pressure_bar"
-    at.switch_page("pages/validation.py").run()
-    assert any("looks like MPa" in w.value for w in at.warning)
+@pytest.mark.parametrize(("headers", "column", "button", "read"), [
+    ({"pressure": "pump_pressure_bar"}, "pump_pressure_bar", "Read pump pressure as MPa", "bar"),
+    ({"speed": "travel_speed_m_per_s"}, "travel_speed_m_per_s", "Read travel speed as km/h", "m/s"),
+])
+def test_a_suspected_unit_is_settled_in_one_click(canonical_upload, headers, column, button, read):
+    """MPa under a bar header, km/h under an m/s header: staged with the evidence and the two readings to choose."""
+    at = upload(data_page(), logger_export(**headers))
+    wb = at.session_state["workbench"]
+    assert wb.pending and wb.token == W.initial_workbench().token, "held staged, the data in use unchanged"
+    [suspect] = wb.suspects
+    assert suspect["column"] == column and suspect["read"] == read
+    assert any(f"{column} looks like {suspect['unit']}" in w.value for w in at.warning), [w.value for w in at.warning]
+    buttons = {b.label: b for b in at.button}
+    assert f"Keep {read}" in buttons
+    buttons[button].click().run()
+    wb = at.session_state["workbench"]
+    assert not wb.pending and wb.datasets.sources["field"] == "logger.csv"
+    same, ref = W.parameter_table(wb), W.parameter_table(canonical_upload)
+    assert same["value"].to_numpy() == pytest.approx(ref["value"].to_numpy(), rel=1e-6)
+    # the choice is recorded with the upload (project document) and undone in one click
+    assert at.session_state["project_extras"]["uploads"]["field"].unit_overrides == {column: suspect["unit"]}
+    [undo] = [b for b in at.button if b.key == f"unsettle_field_{column}"]
+    undo.click().run()
+    assert at.session_state["workbench"].suspects[0]["column"] == column
+    # keeping the header's unit uses the upload as written, with the cross-check's warning kept on the pages
+    {b.label: b for b in at.button}[f"Keep {read}"].click().run()
+    wb = at.session_state["workbench"]
+    assert wb.uploads["field"].unit_overrides == {column: read} and not wb.suspects
 
 
 def test_a_unit_contradicting_the_header_is_refused():

@@ -35,3 +35,15 @@ def test_blame_falls_on_the_study_table_still_in_use_with_another_machine(ds):
     given = ds.with_table("hydraulic", ds.hydraulic, "h.csv")
     mine = InputError("x", file="h.csv", against=(datasets.default_datasets().sources["field"],))
     assert given.blamed(mine) is mine
+
+
+def test_km_per_h_under_an_m_per_s_header_is_named_as_a_travel_speed_in_km_per_h(ds):
+    from collector_model.identify.unit_checks import unit_warnings
+
+    field = ds.field.copy()
+    field["travel_speed_m_per_s"] = field["travel_speed_m_per_s"] * 3.6  # engine power given: the drive looks >100 %
+    field["driving_power_kw"] = field["driving_power_kw"] * 3.6
+    field.attrs = ds.field.attrs
+    warnings = unit_warnings(ds.with_table("field", field, "kmh.csv"))
+    assert [(w["column"], w["unit"], w["read"]) for w in warnings] == [("travel_speed_m_per_s", "km/h", "m/s")]
+    assert "engine_power_kw" not in warnings[0]["message"]

@@ -67,6 +67,9 @@ class Upload:
         For fuel in L/h; the reader's default when None.
     frame : pandas.DataFrame or None
         A table already read (for example a log summary), used as it is instead of ``data``.
+    unit_overrides : dict
+        ``{column: unit label}`` the user settled against the header after a unit cross-check
+        (see :func:`~collector_model.inputs.datasets.load_dataset`).
     """
 
     key: str
@@ -76,6 +79,7 @@ class Upload:
     units: dict = field(default_factory=dict)
     fuel_density_kg_per_l: float | None = None
     frame: pd.DataFrame | None = None
+    unit_overrides: dict = field(default_factory=dict)
 
 
 def read_machine(uploads):
@@ -90,7 +94,7 @@ def read_upload(upload, machine):
         return upload.frame
     density = {} if upload.fuel_density_kg_per_l is None else {"fuel_density_kg_per_l": upload.fuel_density_kg_per_l}
     return LOADERS[upload.key](upload.data, name=upload.name, column_map=upload.column_map, units=upload.units,
-                               **density, **loader_options(upload.key, machine))
+                               unit_overrides=upload.unit_overrides, **density, **loader_options(upload.key, machine))
 
 
 def read_set(uploads):

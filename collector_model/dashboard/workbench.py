@@ -38,7 +38,7 @@ from collector_model.inputs.datasets import (
     read_csv_text,
 )
 from collector_model.inputs.spec import MachineSpec
-from collector_model.inputs.units import column_units, header_unit
+from collector_model.inputs.units import column_units, header_unit, quantity_of, unit_from_header
 from collector_model.model import engine
 from collector_model.parameters import parameters
 
@@ -110,6 +110,10 @@ class Workbench:
         None when ``datasets`` is the uploads' set.
     warnings : tuple of dict
         Tripped unit cross-checks of the data (:func:`~collector_model.identify.unit_checks.unit_warnings`).
+    suspects : tuple of dict
+        Cross-checks of the staged uploads that suspect a unit the user has not settled: ``{"key": table,
+        "column", "unit": suspected, "read": unit read, "message"}``. They hold the uploads staged (``pending``)
+        until :func:`settle_unit` reads the column in one of the two units.
     """
 
     datasets: Datasets
@@ -123,6 +127,7 @@ class Workbench:
     uploads_in_use: dict = field(default_factory=dict)
     pending: str | None = None
     warnings: tuple = ()
+    suspects: tuple = ()
 
     @property
     def identified(self):
@@ -171,7 +176,7 @@ def active_overrides(calibration):
 def _rebuild(wb, uploads):
     """Read ``uploads`` against their machine and calibrate them (raises InputError); the new state in use."""
     new = build(staging.read_set(uploads), wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
-    return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None)
+    return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None, suspects=())
 
 
 def stage(wb, uploads):
@@ -184,14 +189,56 @@ def stage(wb, uploads):
     naming the one file whose numbers are inconsistent and the one it was checked against.
     """
     try:
+        suspects = unit_suspects(staging.read_set(uploads), uploads)
+        if suspects:  # a unit explains the data better than the header's: the user settles it first
+            return replace(wb, uploads=uploads, pending=suspects[0]["message"], suspects=suspects)
         return _rebuild(wb, uploads)
     except InputError as exc:
-        return replace(wb, uploads=uploads, pending=str(exc))
+        return replace(wb, uploads=uploads, pending=str(exc), suspects=())
+
+
+def unit_suspects(datasets, uploads):
+    """The unit cross-checks of ``datasets`` that suspect another unit for a column of an upload not yet settled."""
+    field = uploads.get("field")
+    if field is None or field.frame is not None:
+        return ()
+    name = datasets.sources.get("field", field.name)
+    return tuple({"key": "field", "column": w["column"], "unit": w["unit"], "read": w["read"],
+                  "message": f"file '{name}', column '{w['column']}': {w['message']}"}
+                 for w in unit_warnings(datasets) if w.get("unit") and w["column"] not in field.unit_overrides)
+
+
+def settle_unit(wb, key, column, unit):
+    """Read ``column`` of the staged upload ``key`` in ``unit``, whatever its header says, and stage the set again.
+
+    The choice is recorded with the upload (:attr:`staging.Upload.unit_overrides`); :func:`unsettle_unit`
+    takes it back. Raises InputError for a unit the column does not have.
+    """
+    upload = wb.uploads.get(key)
+    if upload is None:
+        raise InputError(f"no {key} upload to read {column} of", column=column, expected="an uploaded table")
+    if unit not in column_units(column):
+        raise InputError(f"unknown unit '{unit}'", file=upload.name, column=column,
+                         expected=f"one of {', '.join(column_units(column))}")
+    return stage(wb, {**wb.uploads, key: replace(upload, unit_overrides={**upload.unit_overrides, column: unit})})
+
+
+def quantity_words(column):
+    """A canonical column's quantity in words, without its unit (``pump_pressure_bar`` -> ``pump pressure``)."""
+    stem = unit_from_header(column, quantity_of(column))[0] if quantity_of(column) else column
+    return stem.replace("_", " ")
+
+
+def unsettle_unit(wb, key, column):
+    """Undo :func:`settle_unit`: the column is read by its header again (and suspected again where it was)."""
+    upload = wb.uploads[key]
+    overrides = {k: v for k, v in upload.unit_overrides.items() if k != column}
+    return stage(wb, {**wb.uploads, key: replace(upload, unit_overrides=overrides)})
 
 
 def discard_pending(wb):
     """Drop the uploads that are not in use (back to the uploads of the data in use)."""
-    return replace(wb, uploads=wb.uploads_in_use, pending=None)
+    return replace(wb, uploads=wb.uploads_in_use, pending=None, suspects=())
 
 
 @dataclass(frozen=True)
@@ -438,6 +485,7 @@ __all__ = [
     "engine_table",
     "initial_workbench",
     "parameter_table",
+    "quantity_words",
     "parameter_value",
     "preview_upload",
     "provenance_table",
@@ -446,4 +494,7 @@ __all__ = [
     "restore_default",
     "set_options",
     "set_overrides",
+    "settle_unit",
+    "unit_suspects",
+    "unsettle_unit",
 ]

@@ -4,8 +4,9 @@ Each check compares a field-table quantity, after unit conversion, with what ano
 machine says it must be: pump flow with displacement x speed, hydraulic power with the stationary
 tests at the same engine speed, fuel with the no-load line, travel speed with the full-displacement
 speed, and the implied efficiencies with (0, 1). A tripped check is a warning
-``{"column": ..., "message": ...}`` naming the column and, where one unit explains the discrepancy,
-that unit ("pump_pressure_bar looks like MPa").
+``{"column": ..., "message": ..., "unit": ..., "read": ...}`` naming the column and, where one unit explains
+the discrepancy, that unit ("pump_pressure_bar looks like MPa"; ``unit`` None where none does) and the unit it
+was read in.
 """
 
 from __future__ import annotations
@@ -67,7 +68,7 @@ def _warning(frame, column, ratio, what):
     unit, _f = _read_unit(frame, column)
     guess = likely_unit(frame, column, ratio)
     head = f"{column} looks like {guess}" if guess else f"{column} may be in the wrong unit"
-    return {"column": column, "message": f"{head} (read as {unit}): {what}"}
+    return {"column": column, "message": f"{head} (read as {unit}): {what}", "unit": guess, "read": unit}
 
 
 def _outside(value, band):
@@ -146,7 +147,7 @@ def _efficiency_checks(field):
     bad = ~((eta > 0) & (eta < 1))
     if bad.any():
         rows = ", ".join(str(i + 1) for i in np.flatnonzero(bad)[:10])
-        out.append({"column": "engine_power_kw",
+        out.append({"column": "engine_power_kw", "unit": None, "read": "kW",
                     "message": f"engine_power_kw is below the hydraulic plus driving power it delivers (implied "
                                f"efficiency {np.max(eta):.3g}, outside (0, 1)) at row(s) {rows}: a power, pressure, flow, "
                                "torque or speed column in the wrong unit?"})
@@ -167,7 +168,9 @@ def unit_warnings(datasets):
     Returns
     -------
     list of dict
-        ``{"column": canonical column, "message": text}``, one per tripped check (empty when all pass).
+        ``{"column": canonical column, "message": text, "unit": suspected unit or None, "read": unit read}``,
+        one per tripped check (empty when all pass). A column the user settled the unit of
+        (``attrs["reading"]``) keeps its warning but suspects no other unit.
     """
     field, src = datasets.field, datasets.sources
     flow = _flow_check(field, datasets.machine)
@@ -175,9 +178,11 @@ def unit_warnings(datasets):
               # a wrong flow already explains a wrong hydraulic power
               None if flow else _compared(_hydraulic_power_check(field, datasets.hydraulic), src, "hydraulic"),
               _compared(_fuel_check(field, datasets.no_load), src, "no_load"),
-              _travel_speed_check(field, datasets.machine),
-              *_efficiency_checks(field)]
-    return [c for c in checks if c]
+              travel := _travel_speed_check(field, datasets.machine),
+              # a wrong travel speed already explains the implied efficiencies
+              *(() if travel else _efficiency_checks(field))]
+    reading = field.attrs.get("reading", {})
+    return [{**c, "unit": None} if (reading.get(c["column"]) or {}).get("settled") else c for c in checks if c]
 
 
 def _compared(warning, sources, other):

@@ -320,7 +320,7 @@ def _row_numbers(mask):
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None, unit_overrides=None):
     """Read and validate a CSV of the given dataset type.
 
     Parameters
@@ -342,6 +342,9 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     upper_bounds : dict, optional
         ``{canonical: highest plausible value}`` replacing the schema's, e.g. a machine's sensor ranges
         (see :func:`loader_options`).
+    unit_overrides : dict, optional
+        ``{canonical: unit label}`` the user settled against the header (MPa under ``pump_pressure_bar``):
+        these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them.
 
     Returns
     -------
@@ -384,9 +387,11 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
             out[col.name] = raw.astype("string").fillna("").str.strip().to_numpy(dtype=object)
             reading[col.name] = {"header": mapping[col.name], "unit": None, "factor": None}
             continue
-        unit = reading_unit(col.name, mapping[col.name], (units or {}).get(col.name), name)
+        overridden = col.name in (unit_overrides or {})
+        chosen = unit_overrides[col.name] if overridden else (units or {}).get(col.name)
+        unit = reading_unit(col.name, mapping[col.name], chosen, name, override=overridden)
         scale = conversion_factor(col.name, unit, fuel_density_kg_per_l, name)
-        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale}
+        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden}
         values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
         blank = raw.isna().to_numpy()
         text = np.isnan(values) & ~blank

@@ -168,8 +168,11 @@ def header_unit(column, header):
     return unit_from_header(header, q)[1] if q else None
 
 
-def reading_unit(column, header, chosen=None, name=None):
+def reading_unit(column, header, chosen=None, name=None, override=False):
     """The unit a column is read in: the chosen one, else the header's, else the canonical unit.
+
+    With ``override`` the chosen unit replaces the one written in the header (the user settled that the
+    header is wrong, e.g. MPa values under ``pump_pressure_bar``).
 
     Parameters
     ----------
@@ -194,7 +197,7 @@ def reading_unit(column, header, chosen=None, name=None):
     if chosen not in units:
         raise InputError(f"unknown unit '{chosen}'", file=name, column=column,
                          expected=f"one of {', '.join(units) or 'no unit (text)'}")
-    if written is not None and written != chosen:
+    if written is not None and written != chosen and not override:
         raise InputError(f"the header '{header}' says {written} but {chosen} was chosen for {column}", file=name,
                          column=column, expected=f"the unit {written} written in the header, or a header without a unit")
     return chosen

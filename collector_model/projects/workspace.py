@@ -38,6 +38,8 @@ class Upload:
     column_map: dict = field(default_factory=dict)
     units: dict = field(default_factory=dict)
     fuel_density_kg_per_l: float | None = None
+    #: ``{column: unit}`` the user settled against the header after a unit cross-check (read as written here)
+    unit_overrides: dict = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -118,7 +120,8 @@ def to_document(ws):
     for key, up in ws.uploads.items():
         if str(sources.get(key, "")) == up.name:  # still the table in use
             uploads[key] = {"name": up.name, "upload_digest": _put(up.data, blobs), "column_map": dict(up.column_map),
-                            "units": dict(up.units), "fuel_density_kg_per_l": up.fuel_density_kg_per_l}
+                            "units": dict(up.units), "fuel_density_kg_per_l": up.fuel_density_kg_per_l,
+                            "unit_overrides": dict(up.unit_overrides)}
     log = ws.log_summary if ws.log_summary and ws.log_summary.get("source") == sources.get("field") else None
     doc = {
         "format": FORMAT,
@@ -152,7 +155,8 @@ def _staged_uploads(frames, sources, machine_doc, blobs, uploads):
         if sources[key].startswith(DEFAULT_SOURCE):
             continue
         up = uploads.get(key)
-        staged[key] = (staging.Upload(key, up.name, up.data, dict(up.column_map), dict(up.units), up.fuel_density_kg_per_l)
+        staged[key] = (staging.Upload(key, up.name, up.data, dict(up.column_map), dict(up.units), up.fuel_density_kg_per_l,
+                                      unit_overrides=dict(up.unit_overrides))
                        if up is not None else staging.Upload(key, sources[key], frame=frames[key]))
     return staged
 
@@ -184,7 +188,8 @@ def from_document(doc, blobs):
         scenarios = tuple(load_scenario(text if text.endswith("\n") else text + "\n", name=f"scenario {i + 1}")
                           for i, text in enumerate(doc["scenarios"])) or (Scenario(),)
         uploads = {key: Upload(key, u["name"], _blob(blobs, u["upload_digest"], f"{key} upload"), dict(u["column_map"]),
-                               dict(u["units"]), u["fuel_density_kg_per_l"]) for key, u in doc["uploads"].items()}
+                               dict(u["units"]), u["fuel_density_kg_per_l"], dict(u.get("unit_overrides") or {}))
+                   for key, u in doc["uploads"].items()}
         segments = doc.get("duty_segments")
         segments = None if segments is None else pd.read_csv(io.StringIO(segments))
         staged = _staged_uploads(frames, sources, machine_doc, blobs, uploads)
