@@ -238,7 +238,6 @@ def log_cases():
     ]
 
 
-<<<<<<< HEAD
 # ---------------------------------------------------------------------------------------------------------------
 # Column formats: Parquet, Feather and MDF4 files crafted or mistyped, refused before any conversion
 # ---------------------------------------------------------------------------------------------------------------
@@ -390,7 +389,6 @@ def column_format_cases():
                             compression="zstd"),
              r"file 'bomb_field\.parquet': .*its cells as text take about 2\d\d MiB, more than the 191 MiB"),
     ]
-=======
 # --- Archives, caches and options ------------------------------------------------------------------------------
 # Requests the command line refuses in one line with exit status 2 (no traceback, no internal error), grouped by
 # class. {tmp} is a directory that ``make(tmp)`` has filled with what the case needs; {log} a small valid raw log.
@@ -498,4 +496,3 @@ OPTION_REQUESTS = [
 ]
 
 REQUESTS = ARCHIVE_REQUESTS + CACHE_REQUESTS + OPTION_REQUESTS
->>>>>>> issue22archive

@@ -320,7 +320,7 @@ def _row_numbers(mask):
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None, unit_overrides=None):
     """Read and validate a CSV of the given dataset type.
 
     Parameters
@@ -342,6 +342,9 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     upper_bounds : dict, optional
         ``{canonical: highest plausible value}`` replacing the schema's, e.g. a machine's sensor ranges
         (see :func:`loader_options`).
+    unit_overrides : dict, optional
+        ``{canonical: unit label}`` the user settled against the header (MPa under ``pump_pressure_bar``):
+        these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them.
 
     Returns
     -------
@@ -384,9 +387,11 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
             out[col.name] = raw.astype("string").fillna("").str.strip().to_numpy(dtype=object)
             reading[col.name] = {"header": mapping[col.name], "unit": None, "factor": None}
             continue
-        unit = reading_unit(col.name, mapping[col.name], (units or {}).get(col.name), name)
+        overridden = col.name in (unit_overrides or {})
+        chosen = unit_overrides[col.name] if overridden else (units or {}).get(col.name)
+        unit = reading_unit(col.name, mapping[col.name], chosen, name, override=overridden)
         scale = conversion_factor(col.name, unit, fuel_density_kg_per_l, name)
-        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale}
+        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden}
         values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
         blank = raw.isna().to_numpy()
         text = np.isnan(values) & ~blank
@@ -549,31 +554,63 @@ class Datasets:
         return [Path(str(s)).name for s in self.sources.values() if s and not str(s).startswith(DEFAULT_SOURCE)]
 
     def blamed(self, exc):
-        """``exc``, raised on these tables together, naming the file(s) the user gave rather than a default table.
+        """``exc``, raised on these tables together, naming the one file whose numbers are inconsistent.
 
-        A table given with the study's other tables can make one of those fail (hydraulic tests of a low
-        efficiency leave the study's field table no power for the drive): the message then names the given
-        file and says which default table failed where. An error naming a given file, or raised on the
-        defaults alone, is returned as it is.
+        With the study's machine, a table the user gave is the one in question: a given table can make one
+        of the study's other tables fail (hydraulic tests of a low efficiency leave the study's field table
+        no power for the drive), and the message then names the given file and says which default table
+        failed where. With another machine, the study's tables still in use are the ones in question: a check
+        of a given table against one of them names that default table (``file``), still in use, and the given
+        one it was checked against (``against``). An error naming a given file checked against another given
+        one (or nothing), or raised on the defaults alone, is returned as it is.
         """
         given = self.given_sources()
-        named = str(exc.file or "")
-        if not given or (exc.file and not named.startswith(DEFAULT_SOURCE)):
+        named, against = str(exc.file or ""), exc.against_files
+        defaults = [a for a in against if str(a).startswith(DEFAULT_SOURCE)]
+        if not given or (exc.file and not named.startswith(DEFAULT_SOURCE) and not defaults):
             return exc
         if not exc.file:
-            return type(exc)(exc.message, file=" and ".join(given), column=exc.column, row=exc.row, expected=exc.expected)
-        key = next((k for k, s in self.sources.items() if str(s) == named), None)
-        title = DATASET_TYPES[key].title.lower() if key in DATASET_TYPES else "machine specification"
+            return type(exc)(exc.message, file=" and ".join(given), column=exc.column, row=exc.row, expected=exc.expected,
+                             against=exc.against)
         where = f" at {', '.join(exc.location)}" if exc.location else ""
-        return type(exc)(f"with it, the study's default {named.removeprefix(DEFAULT_SOURCE).strip()} ({title}) fails"
-                         f"{where}: {exc.message}", file=" and ".join(given), expected=exc.expected)
+        if self.machine == study_machine():
+            if not named.startswith(DEFAULT_SOURCE):  # a given table checked against a default one: its own problem
+                return exc
+            mine = [Path(str(a)).name for a in against if not str(a).startswith(DEFAULT_SOURCE)]
+            return type(exc)(f"with it, the study's default {self._described(named)} fails{where}: {exc.message}",
+                             file=" and ".join(mine or given), expected=exc.expected)
+        upload = "upload this machine's"
+        if named.startswith(DEFAULT_SOURCE):
+            return type(exc)(f"the study's {self._described(named)} is still in use with this machine ({upload}): "
+                             f"{exc.message}", file=named, column=exc.column, row=exc.row,
+                             against=exc.against or self.sources.get("machine"), expected=exc.expected)
+        others = "".join(f" (the study's {self._described(d)} too)" for d in defaults[1:])
+        return type(exc)(f"the study's {self._described(defaults[0])} is still in use with this machine ({upload})"
+                         f"{others}: {exc.message} (at {', '.join(exc.location) or 'the values'} of {named})",
+                         file=defaults[0], against=named, expected=exc.expected)
+
+    def _title(self, source):
+        """Lower-case title of the table (or machine specification) a source names."""
+        key = next((k for k, s in self.sources.items() if str(s) == str(source)), None)
+        if key not in DATASET_TYPES:
+            return "machine specification"
+        title = DATASET_TYPES[key].title
+        return title if title[:2].isupper() else title[0].lower() + title[1:]
+
+    def _described(self, source):
+        """``data/field_tests.csv (field condition summaries)`` for a default source."""
+        return f"{str(source).removeprefix(DEFAULT_SOURCE).strip()} ({self._title(source)})"
+
+    def borrowed_keys(self):
+        """Keys of the study's default tables in use with another machine (empty for the study's)."""
+        if self.machine == study_machine():
+            return []
+        return [key for key in DATASET_TYPES if str(self.sources.get(key, DEFAULT_SOURCE)).startswith(DEFAULT_SOURCE)]
 
     def borrowed_tables(self):
         """Titles of the study's default tables in use with another machine (lower case; empty for the study's)."""
-        if self.machine == study_machine():
-            return []
-        return [t.title if t.title[:2].isupper() else t.title[0].lower() + t.title[1:] for key, t in DATASET_TYPES.items()
-                if str(self.sources.get(key, DEFAULT_SOURCE)).startswith(DEFAULT_SOURCE)]
+        titles = (DATASET_TYPES[key].title for key in self.borrowed_keys())
+        return [t if t[:2].isupper() else t[0].lower() + t[1:] for t in titles]
 
 
 def default_datasets():
