@@ -24,7 +24,7 @@ from collector_model.inputs.datasets import default_datasets
 from collector_model.inputs.embedded import DATA_DIR
 from collector_model.inputs.spec import MACHINE_SPEC_FILE
 from collector_model.metrics import fit_metrics, undefined_to_null
-from collector_model.model import engine
+from collector_model.model import driving, engine
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 from collector_model.studies import analysis, ranges
 from collector_model.studies.hst_tail import DRIVING_ONLY_SPEEDS_M_PER_S
@@ -34,7 +34,7 @@ TEST_FIELDS_FILE = "test_fields.csv"
 TABLE6_FILE = "hydraulic_tests.csv"
 VERDICTS = ("holds", "differs", "cannot be recomputed")
 CLAIM_COLUMNS = ("key", "section", "statement", "published", "computed", "tolerance", "unit", "verdict", "reason")
-_GRAVITY_M_PER_S2 = 9.81
+_GRAVITY_M_PER_S2 = 9.81  # the article's g in Table 5 (0.228 x 3320 kg x 9.81 x 0.0955 m = 709 N m)
 
 
 @dataclass(frozen=True)
@@ -257,9 +257,9 @@ def _computed(ds, report, machine, test_fields, table6):
         "table4.fields": int(len(test_fields)),
         "table4.soil_moisture": _span(test_fields["soil_moisture_pct"]),
         "table5.static_mass": float(machine["collector"]["curb_mass_kg"] + 150),
-        "table5.coulomb_torque": float(machine["driving_unit"]["coulomb_friction_coefficient"]
-                                       * machine["collector"]["static_mass_kg"] * _GRAVITY_M_PER_S2
-                                       * machine["driving_unit"]["rear_wheel_radius_mm"] / 1000),
+        "table5.coulomb_torque": float(driving.sprocket_torque(
+            machine["driving_unit"]["coulomb_friction_coefficient"], machine["collector"]["static_mass_kg"],
+            machine["driving_unit"]["rear_wheel_radius_mm"], _GRAVITY_M_PER_S2)),
         "table5.hydraulic_efficiency": float(cal.hydraulic_efficiency),
         "table6.tests": int(len(h)),
         "table6.efficiency_range": _span(ratio),
