@@ -403,7 +403,7 @@ class Request:
     make: object = None
 
 
-def _small_log(tmp):
+def _write_small_log(tmp):
     from collector_model import fieldlogs
 
     fieldlogs.write_log_csv(fieldlogs.synthetic_log(seed=3, n_conditions=2, sampling_rate_hz=20.0).log, tmp / "log.csv")
@@ -472,13 +472,13 @@ OPTION_REQUESTS = [
     Request("options", "--memory-limit lots", ("logs", "summarize", "{tmp}", "--memory-limit", "lots"),
             r"'lots' is not a size"),
     Request("options", "--scheduler garbage", ("logs", "summarize", "{log}", "--scheduler", "garbage"),
-            r"--scheduler 'garbage' is not a scheduler address", _small_log),
+            r"--scheduler 'garbage' is not a scheduler address", _write_small_log),
     Request("options", "--scheduler ucx://", ("logs", "summarize", "{log}", "--scheduler", "ucx://127.0.0.1:8786"),
-            r"ucx:// is not supported here", _small_log),
+            r"ucx:// is not supported here", _write_small_log),
     Request("options", "--scheduler tls://", ("logs", "summarize", "{log}", "--scheduler", "tls://127.0.0.1:8786"),
-            r"tls:// is not supported here", _small_log),
+            r"tls:// is not supported here", _write_small_log),
     Request("options", "--scheduler port out of range", ("logs", "summarize", "{log}", "--scheduler", "tcp://127.0.0.1:99999"),
-            r"the port is not between 1 and 65535", _small_log),
+            r"the port is not between 1 and 65535", _write_small_log),
     Request("options", "optimise-design grid past the budget",
             ("optimise-design", *_VARY, "--engine-speed", "1700:2600:0.0002"),
             r"the design search needs .* points, more than the budget .*--engine-speed"),
@@ -488,7 +488,7 @@ OPTION_REQUESTS = [
     Request("options", "calibrate --out /dev/full", ("calibrate", "--out", "/dev/full"),
             r"file '/dev/full': cannot write it \(No space left on device\); nothing was written"),
     Request("options", "logs summarize --out /dev/full", ("logs", "summarize", "{log}", "--threads", "--out", "/dev/full"),
-            r"file '/dev/full': cannot write it \(No space left on device\)", _small_log),
+            r"file '/dev/full': cannot write it \(No space left on device\)", _write_small_log),
     Request("options", "optimise-design --out /dev/full", ("optimise-design", *_VARY, "--out", "/dev/full"),
             r"file '/dev/full': cannot write it \(No space left on device\)"),
     Request("options", "calibrate --out into a directory nothing can be created in", ("calibrate", "--out", "/sys/c.json"),

@@ -99,3 +99,77 @@ def test_nothing_in_the_package_imports_the_pages():
     for path in SOURCES:
         bad = [line for module, line, _ in _imports(path) if module.split(".")[0] in ("pages", "app")]
         assert not bad, f"{path.relative_to(ROOT)}:{bad[0]} imports the Streamlit pages"
+
+
+def _module_name(path):
+    parts = path.relative_to(ROOT).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+#: Every module of the package and the pages, by dotted name.
+MODULES = {_module_name(p): p for p in [*SOURCES, ROOT / "app.py", *sorted((ROOT / "pages").glob("*.py"))]}
+
+
+def _resolved_imports(path):
+    """Dotted names of the project's modules a file imports, relative and lazy imports included.
+
+    ``from package import name`` counts as importing the module ``package.name`` where that is a module, and
+    the package itself otherwise. Importing a submodule is not counted as importing its parent packages:
+    Python runs a package's ``__init__`` first, but a partly initialised parent is not a cycle of the code.
+    """
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            candidates = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join([*anchor, *([base] if base else [])])
+            candidates = [f"{base}.{alias.name}" if f"{base}.{alias.name}" in MODULES else base for alias in node.names]
+        else:
+            continue
+        yield from (c for c in candidates if c in MODULES and c != name)
+
+
+def import_graph():
+    """``{module: set of the project's modules it imports}`` over the package, app.py and the pages."""
+    return {name: set(_resolved_imports(path)) for name, path in MODULES.items()}
+
+
+def find_cycle(graph):
+    """One import cycle of ``graph`` as a list of module names (first repeated last), or None."""
+    import graphlib
+
+    try:
+        graphlib.TopologicalSorter(graph).prepare()
+    except graphlib.CycleError as error:
+        return list(reversed(error.args[1]))
+    return None
+
+
+def test_no_import_cycles():
+    cycle = find_cycle(import_graph())
+    assert cycle is None, ("import cycle: " + " -> ".join(cycle)
+                           + "; move what both need into a module that imports neither")
+
+
+def test_cycle_finder_sees_an_added_cycle():
+    graph = import_graph()
+    graph["collector_model.model.engine"].add("collector_model.cli.main")  # cli.main reaches model.engine
+    cycle = find_cycle(graph)
+    assert cycle is not None and "collector_model.model.engine" in cycle and "collector_model.cli.main" in cycle
+
+
+def test_relative_and_lazy_imports_are_edges(tmp_path):
+    # a module of the package written with a relative import inside a function: resolved like an absolute one
+    package = ROOT / "collector_model" / "model"
+    source = package / "_cycle_probe.py"
+    try:
+        source.write_text("def f():\n    from .engine import fuel_rate\n    from ..cli import main\n", encoding="utf-8")
+        MODULES["collector_model.model._cycle_probe"] = source
+        assert set(_resolved_imports(source)) == {"collector_model.model.engine", "collector_model.cli.main"}
+    finally:
+        MODULES.pop("collector_model.model._cycle_probe", None)
+        source.unlink(missing_ok=True)
