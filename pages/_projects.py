@@ -98,6 +98,17 @@ def _extras():
     return st.session_state.setdefault(EXTRAS_KEY, {"uploads": {}, "log_summary": None, "duty_segments": None})
 
 
+def persist_staged(wb, staged, record):
+    """Save ``wb`` with ``record``, and the staged uploads it has put in use (the hook of ``set_workbench``)."""
+    in_use = {k: up for k, up in staged.items() if getattr(wb.uploads_in_use.get(k), "data", None) == up.data}
+    if in_use:
+        extras = _extras()
+        extras["uploads"] = {**extras["uploads"], **in_use}
+    persist(**record)
+
+
+S.persist_hook = persist_staged
+
 def workspace():
     extras = _extras()
     return Workspace(S.get_workbench(), tuple(st.session_state.get(SCENARIOS_KEY, (Scenario(),))), dict(extras["uploads"]),

@@ -89,6 +89,10 @@ def get_workbench() -> workbench.Workbench:
 
 
 STAGED_RECORDS_KEY = "staged_upload_records"
+#: ``persist_hook(wb, staged, record)`` saves a new state in the session's project; pages._projects, which
+#: imports this module, sets it (a callback keeps the two modules out of an import cycle). app.py imports
+#: pages._projects before any page runs.
+persist_hook = None
 
 
 def set_workbench(wb, save=True, **record):
@@ -104,14 +108,8 @@ def set_workbench(wb, save=True, **record):
         if record.get("upload") is not None:
             staged[record["upload"].key] = record["upload"]
         return
-    if save:
-        from pages import _projects  # imports this module
-
-        in_use = {k: up for k, up in staged.items() if getattr(wb.uploads_in_use.get(k), "data", None) == up.data}
-        if in_use:
-            extras = _projects._extras()
-            extras["uploads"] = {**extras["uploads"], **in_use}
-        _projects.persist(**record)
+    if save and persist_hook is not None:
+        persist_hook(wb, staged, record)
     staged.clear()
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from collector_model.cli import options
+from collector_model.cli import common, options
 from collector_model.files import write_file
 from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
 from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
@@ -17,21 +17,20 @@ from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR, OperatingLim
 
 
 def cmd_optimise_design(args):
-    from collector_model.cli import main as cli
 
-    ds = cli._datasets(args)
-    cal = cli._calibration(args, ds)
-    base = cli._scenario(args)
+    ds = common.datasets_from_args(args)
+    cal = common.calibration_from_args(args, ds)
+    base = common.scenario_from_args(args)
     profile = read_work_profile(args.profile)
     min_flow = default_min_flow_l_per_min(ds.field) if args.min_flow_l_per_min is None else args.min_flow_l_per_min
-    search, step = cli._search(args, cal)
+    search, step = common.search_from_args(args, cal)
     problem = DesignProblem(base, tuple(parse_vary(v) for v in args.vary), profile, cal,
                             OperatingLimits(min_flow, args.max_load_factor), search, step, args.pump)
     result = optimise_design(problem, seed=args.seed)
     if args.out:
         write_file(args.out, result.to_toml(Path(str(args.profile)).name))
     if args.json:
-        cli._print_json(result.to_dict())
+        common.print_json(result.to_dict())
         return 0
     print("best: " + ", ".join(f"{k} = {v:.4g}" for k, v in result.values.items()))
     baseline = (f"baseline {result.baseline.fuel_l_per_ha:.3f} L/ha; saving {result.saving_l_per_ha:.3f} L/ha "
@@ -50,7 +49,6 @@ def cmd_optimise_design(args):
 
 def add_design_parser(subparsers):
     """Add ``optimise-design`` to an argparse sub-parser set (the main command line's)."""
-    from collector_model.cli import main as cli
 
     p = subparsers.add_parser(
         "optimise-design", help="scenario values minimising fuel per hectare over a work profile, under limits",
@@ -58,8 +56,8 @@ def add_design_parser(subparsers):
                     "hectare over a work profile. At each profile speed the operating point is the lowest-fuel one "
                     "meeting the limits: pump flow at least the minimum, load factor (relief events included) at most "
                     "the margin, no stall risk, the speed reachable.")
-    cli._add_dataset_options(p)
-    cli._add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     p.add_argument("--vary", action="append", required=True, metavar="KEY=LO:HI",
                    help="a decision variable and its bounds, e.g. driving.max_travel_speed_m_per_s=0.6:1.4 (repeatable)")
     p.add_argument("--profile", default=str(EXAMPLE_PROFILE), metavar="PROFILE.csv",
@@ -70,7 +68,7 @@ def add_design_parser(subparsers):
                    help="working system's minimum flow [L/min] (default: the lowest pump flow of the field tests)")
     p.add_argument("--max-load-factor", type=float, default=DEFAULT_MAX_LOAD_FACTOR, metavar="M",
                    help=f"largest load factor, relief events included [-] (default {DEFAULT_MAX_LOAD_FACTOR})")
-    cli._add_search_option(p)
+    common.add_search_option(p)
     p.add_argument("--seed", type=options.seed, default=0, help="seed of the search (default 0)")
     p.add_argument("--out", metavar="BEST.toml", help="write the best design as a scenario file")
     p.add_argument("--json", action="store_true", help="print the result as JSON")

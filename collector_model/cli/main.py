@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from collector_model.budget import check_budget
-from collector_model.cli import options
+from collector_model.cli import common, options
 from collector_model.cli.design import (
     add_design_parser,
     add_limit_options,
@@ -21,10 +19,7 @@ from collector_model.cli.design import (
 )
 from collector_model.cli.logs import add_logs_parser
 from collector_model.cli.projects import (
-    add_project_option,
     add_projects_parser,
-    project_calibration,
-    project_workspace,
     save_calibration,
 )
 from collector_model.cli.report import add_report_parser
@@ -34,21 +29,16 @@ from collector_model.cli.transients import add_transient_parsers
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.files import check_regular_file, write_file
-from collector_model.identify.calibration import Calibration, calibrate
+from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
-from collector_model.identify.machine import full_load_flags, machine_mismatch
 from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
-from collector_model.identify.unit_checks import unit_warnings
 from collector_model.identify.validation import QUANTITIES, validate
 from collector_model.inputs import datasets
 from collector_model.inputs.scenarios import load_scenario
-from collector_model.inputs.spec import MachineSpec
-from collector_model.metrics import undefined_to_null
 from collector_model.model import governor
 from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
 from collector_model.model.fieldwork import field_economics
-from collector_model.model.simulation import Scenario
-from collector_model.studies import analysis, ranges
+from collector_model.studies import analysis
 from collector_model.studies import comparison as studies
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
 from collector_model.studies.envelope import calibrated_envelope, mark_extrapolated
@@ -62,123 +52,16 @@ PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "loa
                   "hydraulic_share", "load_reserve_kw", "relief_engine_power_kw"]
 
 
-def _datasets(args, cal=None):
-    """The default datasets (or ``--project``'s) with the machine and any tables given on the command line put in their place.
-
-    Without ``--machine`` the machine is that of the calibration ``cal`` when it carries one. Tables
-    are read against the machine (sprocket, sensor ranges). Without a calibration, the study's tables
-    still in use with another machine and ratings the full-load curve contradicts are reported on
-    standard error.
-    """
-    opened = project_workspace(args)
-    ds = opened[1].workbench.datasets if opened else datasets.default_datasets()
-    if getattr(args, "machine", None):
-        ds = ds.with_table("machine", MachineSpec.from_toml(args.machine), str(args.machine))
-        mismatch = machine_mismatch(cal, ds.machine)
-        if mismatch:
-            print(f"warning: {mismatch}", file=sys.stderr)
-    elif cal is not None and cal.machine is not None and cal.machine != ds.machine:
-        ds = ds.with_table("machine", cal.machine, f"machine of {Path(args.calibration).name}")
-    for key in datasets.DATASET_TYPES:
-        path = getattr(args, key, None)
-        if path:
-            ds = ds.with_table(key, datasets.LOADERS[key](path, **datasets.loader_options(key, ds.machine)), str(path))
-    if cal is not None:  # only the field table is read against a calibration: its provenance tells the rest
-        return ds
-    for flag in full_load_flags(ds.machine, ds.full_load):
-        print(f"warning: {flag}", file=sys.stderr)
-    borrowed = ds.borrowed_tables()
-    if borrowed:
-        print(f"warning: the machine specification is not the study's, but the study's {', '.join(borrowed)} "
-              "are in use (give this machine's with --field, --hydraulic, --no-load, --engine-full-load, "
-              "--hst-reference)", file=sys.stderr)
-    return ds
-
-
-def _calibration(args, ds=None):
-    """The calibration file given, ``--project``'s, or the calibration of the datasets (``ds``, or the arguments')."""
-    if getattr(args, "calibration", None):
-        return Calibration.load(args.calibration)
-    if project_calibration(args) is not None:
-        return project_calibration(args)
-    return calibrate(ds if ds is not None else _datasets(args)).calibration
-
-
-def _calibration_and_datasets(args):
-    """``(calibration, datasets)``: the file's (datasets read against its machine), ``--project``'s, or the datasets'."""
-    if getattr(args, "calibration", None):
-        cal = Calibration.load(args.calibration)
-        return cal, _datasets(args, cal)
-    ds = _datasets(args)
-    stored = project_calibration(args)
-    return (stored if stored is not None else calibrate(ds).calibration), ds
-
-
-def _scenario(args):
-    """The scenario file (or the baseline) with any command-line overrides applied."""
-    base = load_scenario(args.scenario) if getattr(args, "scenario", None) else Scenario()
-    changes = {"driving_only": True} if getattr(args, "driving_only", False) else {}
-    for name in ("pump_flow_scale", "pump_pressure_bar", "sprocket_torque_nm"):
-        if getattr(args, name, None) is not None:
-            changes[name] = getattr(args, name)
-    return replace(base, **changes)
-
-
-def _droop(args):
-    """Governor droop of the hydraulic tests, with their engine power as calibration uses it (from fuel if absent)."""
-    return governor.fit_droop_to_tests(calibrate(_datasets(args)).hydraulic_tests)
-
-
-def _search(args, cal):
-    """``((start, stop), step)`` of the engine speeds searched [rpm]: ``--engine-speed`` or the machine's range."""
-    if args.engine_speed is None:
-        return ranges.search_range(cal)[0], 1.0
-    speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
-    return (float(speeds[0]), float(speeds[-1])), float(speeds[1] - speeds[0]) if speeds.size > 1 else 1.0
-
-
-def _emit(frame_or_text, out):
-    text = frame_or_text if isinstance(frame_or_text, str) else neutralise_formulas(frame_or_text).to_csv(index=False)
-    if out:
-        write_file(out, text)
-    else:
-        sys.stdout.write(text)
-
-
-def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(type(value).__name__)
-
-
-def _print_json(doc):
-    print(json.dumps(undefined_to_null(doc), indent=2, default=_json_default, allow_nan=False))
-
-
-def _fmt(value, spec=".3f"):
-    return "n/a" if not np.isfinite(value) else format(value, spec)
-
-
-def _warnings(args, ds):
-    """Unit cross-checks of the datasets, printed to stderr; with ``--strict`` a tripped check is an error."""
-    found = unit_warnings(ds)
-    for w in found:
-        print(f"warning: {w['message']}", file=sys.stderr)
-    if found and getattr(args, "strict", False):
-        print(f"error: {len(found)} unit warning(s) and --strict", file=sys.stderr)
-    return found
-
-
 def cmd_calibrate(args):
     if not (args.out or args.project):
         raise InputError("calibrate needs --out calibration.json or --project NAME_OR_ID", expected="either or both")
-    ds = _datasets(args)
-    found = _warnings(args, ds)
+    ds = common.datasets_from_args(args)
+    found = common.print_unit_warnings(args, ds)
     report = calibrate(ds, willans_source=args.willans_source, hydraulic_engine_power=args.hydraulic_engine_power)
     cal = report.calibration
     if found and args.strict:
         if args.json:
-            _print_json({"out": None, "warnings": found})
+            common.print_json({"out": None, "warnings": found})
         return 2
     if args.project:
         save_calibration(args, ds)
@@ -187,14 +70,14 @@ def cmd_calibrate(args):
     for flag in report.willans_flags:
         print(f"warning: {flag}", file=sys.stderr)
     if args.json:
-        _print_json({"out": str(args.out or args.project), "hydraulic_efficiency": cal.hydraulic_efficiency,
+        common.print_json({"out": str(args.out or args.project), "hydraulic_efficiency": cal.hydraulic_efficiency,
                      "hst_correction_factor": cal.hst.correction_factor,
                      "pump_volumetric_efficiency": cal.pump_volumetric_efficiency,
                      "pump_pressure_bar": cal.pump_pressure_bar, "sprocket_torque_nm": cal.sprocket_torque_nm,
                      "provenance": dict(cal.provenance), "warnings": found})
         return 0
     print(f"eta_h = {cal.hydraulic_efficiency:.4f} (sd {cal.hydraulic_efficiency_std:.4f}), "
-          f"HST factor = {cal.hst.correction_factor:.4f} (R2 {_fmt(cal.hst_fit_r2)}), "
+          f"HST factor = {cal.hst.correction_factor:.4f} (R2 {common.fmt(cal.hst_fit_r2)}), "
           f"pump eta_v = {cal.pump_volumetric_efficiency:.4f}, p = {cal.pump_pressure_bar:.1f} bar, "
           f"T = {cal.sprocket_torque_nm:.1f} N m -> {args.out or args.project}")
     return 0
@@ -213,9 +96,9 @@ def _plain(metrics):
 
 
 def cmd_validate(args):
-    cal, ds = _calibration_and_datasets(args)
-    found = _warnings(args, ds)
-    scenario = _scenario(args)
+    cal, ds = common.calibration_and_datasets(args)
+    found = common.print_unit_warnings(args, ds)
+    scenario = common.scenario_from_args(args)
     result = validate(cal, ds.field, scenario, load=args.load)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
     doc = {**_plain(result.metrics), "warnings": found}
@@ -260,7 +143,7 @@ def cmd_validate(args):
                  bands.to_string(index=False, float_format=lambda v: f"{v:.4g}"), "",
                  params.to_string(index=False, float_format=lambda v: f"{v:.5g}")]
     if args.json:
-        _print_json(doc)
+        common.print_json(doc)
     else:
         print("\n".join(text))
     if args.pairs:
@@ -277,24 +160,24 @@ def map_png_figure(result, quantity, scenario, optimal, sources, calibration, re
     from collector_model.dashboard import reporting
 
     key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == quantity)
-    _attr, label, unit, _scale, _fmt = plots.MAP_QUANTITIES[key]
+    _attr, label, unit, _scale, common.fmt = plots.MAP_QUANTITIES[key]
     fig = plots.single_map_figure(result, key, f"{label} [{unit}], scenario {scenario.name}", optimal)
     return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from).caption)
 
 
 def cmd_map(args):
-    ds = None if getattr(args, "calibration", None) else _datasets(args)  # a calibration file needs no tables
-    cal = _calibration(args, ds)
-    scenario = _scenario(args)
+    ds = None if getattr(args, "calibration", None) else common.datasets_from_args(args)  # a calibration file needs no tables
+    cal = common.calibration_from_args(args, ds)
+    scenario = common.scenario_from_args(args)
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     ratios = analysis.parse_range(args.displacement, "--displacement") / 100.0
     check_budget("the map", "--engine-speed / --displacement" + (" or --monte-carlo" if args.monte_carlo else ""),
                  speeds.size * ratios.size, args.monte_carlo or 1)
     if args.set_speed:
-        result = governor.simulate_at_set_speed(speeds[:, None], ratios[None, :], cal, _droop(args), scenario)
+        result = governor.simulate_at_set_speed(speeds[:, None], ratios[None, :], cal, common.droop_from_args(args), scenario)
     else:
         result = analysis.simulate_map(speeds, ratios, cal, scenario)
-    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(_datasets(args).field, cal), scenario, cal)
+    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
     columns = [*MAP_COLUMNS, "extrapolated"]
     if args.set_speed:
         frame.insert(0, "set_engine_speed_rpm", np.repeat(speeds, ratios.size))
@@ -304,17 +187,17 @@ def cmd_map(args):
         columns += ["load_reserve_kw", "relief_engine_power_kw", "stall_risk", "field_capacity_ha_per_h",
                     "fuel_l_per_ha", "co2_kg_per_ha", *(["cost_per_ha"] if "cost_per_ha" in frame else [])]
     if args.monte_carlo:
-        mc = monte_carlo_calibration(_datasets(args), cal, args.monte_carlo, args.seed)
+        mc = monte_carlo_calibration(common.datasets_from_args(args), cal, args.monte_carlo, args.seed)
         if mc.left_out:
             print(f"note: Monte Carlo {mc.left_out_text()}", file=sys.stderr)
         for pct, band in fuel_map_band(mc, result.engine_speed_rpm, result.displacement_ratio, scenario).items():
             frame[f"fuel_rate_p{pct}_kg_per_h"] = band.ravel()
             columns.append(f"fuel_rate_p{pct}_kg_per_h")
-    _emit(frame[columns], args.out)
+    common.emit(frame[columns], args.out)
     if args.png:
         from collector_model import export
 
-        limits = None if scenario.driving_only else min_flow_limits(args, _datasets(args, cal))
+        limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
                                                                          (float(speeds[0]), float(speeds[-1])),
                                                                          limits=limits)
@@ -325,24 +208,24 @@ def cmd_map(args):
 
 
 def cmd_optimum(args):
-    cal = _calibration(args)
-    scenario = _scenario(args)
+    cal = common.calibration_from_args(args)
+    scenario = common.scenario_from_args(args)
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    search, step = _search(args, cal)
+    search, step = common.search_from_args(args, cal)
     if args.set_speed:
-        table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
+        table = analysis.fuel_optimal_set_speed(travel, cal, common.droop_from_args(args), scenario, search, step)
     else:
-        limits = None if scenario.driving_only else min_flow_limits(args, _datasets(args, cal))
+        limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits)
-    table = mark_extrapolated(table, calibrated_envelope(_datasets(args).field, cal), scenario, cal)
+    table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
         table = field_economics(table, scenario, cal)
     if args.json:
-        _print_json(json.loads(table.to_json(orient="records")))
+        common.print_json(json.loads(table.to_json(orient="records")))
     else:
-        _emit(table, args.out)
+        common.emit(table, args.out)
     if not table["feasible"].all():
         bad = ", ".join(f"{v:g}" for v in table.loc[~table["feasible"], "travel_speed_m_per_s"])
         print(f"warning: no feasible operating point for travel speed(s) {bad} m/s", file=sys.stderr)
@@ -350,10 +233,10 @@ def cmd_optimum(args):
 
 
 def cmd_compare(args):
-    cal = _calibration(args)
+    cal = common.calibration_from_args(args)
     scenarios = [load_scenario(p) for p in args.scenarios]
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
-    table = studies.compare_scenarios(scenarios, travel, cal, *_search(args, cal), limits_from_args(args),
+    table = studies.compare_scenarios(scenarios, travel, cal, *common.search_from_args(args, cal), limits_from_args(args),
                                       engine_speed_rpm=args.at_engine_speed)
     for note in dict.fromkeys(n for n in table["note"] if n):
         print(f"note: {note}", file=sys.stderr)
@@ -362,15 +245,15 @@ def cmd_compare(args):
               "(at_search_limit): widen --engine-speed or compare --at-engine-speed", file=sys.stderr)
     table.insert(3, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.json:
-        _print_json(json.loads(table.to_json(orient="records")))
+        common.print_json(json.loads(table.to_json(orient="records")))
     else:
-        _emit(table, args.out)
+        common.emit(table, args.out)
     return 0
 
 
 def cmd_duty_cycle(args):
-    cal = _calibration(args)
-    scenario = _scenario(args)
+    cal = common.calibration_from_args(args)
+    scenario = common.scenario_from_args(args)
     if (args.segments is None) == (args.log is None):
         raise InputError("give either a segments CSV or --log LOG.csv", expected="exactly one of the two")
     if args.log:
@@ -389,7 +272,7 @@ def cmd_duty_cycle(args):
            "measured_fuel_kg": result.measured_fuel_kg, "fuel_error_pct": result.fuel_error_pct,
            "infeasible_time_s": result.infeasible_time_s}
     if args.json:
-        _print_json(doc)
+        common.print_json(doc)
     else:
         if args.out:
             write_file(args.out, neutralise_formulas(result.samples).to_csv(index=False))
@@ -400,57 +283,18 @@ def cmd_duty_cycle(args):
 
 
 def cmd_regression(args):
-    cal = _calibration(args)
+    cal = common.calibration_from_args(args)
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     ratios = analysis.parse_range(args.displacement, "--displacement") / 100.0
-    summary = analysis.map_regression_summary(analysis.simulate_map(speeds, ratios, cal, _scenario(args)))
+    summary = analysis.map_regression_summary(analysis.simulate_map(speeds, ratios, cal, common.scenario_from_args(args)))
     if args.json:
         to_records = lambda df: json.loads(df.to_json(orient="records"))  # noqa: E731
-        _print_json({"coefficients": to_records(summary.coefficients), "models": to_records(summary.models)})
+        common.print_json({"coefficients": to_records(summary.coefficients), "models": to_records(summary.models)})
     else:
         print(summary.models.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
         print()
         print(summary.coefficients.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     return 0
-
-
-def _add_dataset_options(p):
-    g = p.add_argument_group("datasets (default: the embedded study dataset)")
-    g.add_argument("--field", metavar="F.csv", help="field condition summaries")
-    g.add_argument("--hydraulic", metavar="H.csv", help="hydraulic-only stationary tests")
-    g.add_argument("--no-load", dest="no_load", metavar="N.csv", help="no-load fuel samples")
-    g.add_argument("--engine-full-load", dest="full_load", metavar="E.csv", help="engine full-load curve with BSFC")
-    g.add_argument("--hst-reference", dest="hst_reference", metavar="R.csv", help="HST reference efficiency curve")
-    g.add_argument("--machine", metavar="M.toml",
-                   help="machine specification (layout of data/machine_spec.toml: pump, pulley, HST, sprocket, engine)")
-    add_project_option(g)
-
-
-def _add_scenario_options(p):
-    p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
-    p.add_argument("--scenario", metavar="S.toml", help="scenario file changing the baseline (see README)")
-    p.add_argument("--driving-only", action="store_true", help="hydraulic working system off")
-    p.add_argument("--pump-flow-scale", type=float, metavar="S", help="scale the pump flow [-]")
-    p.add_argument("--pump-pressure-bar", type=float, metavar="P", help="representative pump pressure [bar]")
-    p.add_argument("--sprocket-torque-nm", type=float, metavar="T", help="representative sprocket torque [N m]")
-
-
-def _add_search_option(p):
-    p.add_argument("--engine-speed", metavar="START:STOP:STEP",
-                   help="engine speeds searched [rpm] (default: the machine's maximum-torque speed to its rated speed, "
-                        "[engine] max_torque_speed_rpm and rated_speed_rpm of the specification (maximum-torque speed "
-                        "of the full-load curve where the specification has none), step 1)")
-
-
-def _add_strict_option(p):
-    p.add_argument("--strict", action="store_true",
-                   help="a unit warning (a cross-check a wrong unit trips, e.g. pressure in MPa read as bar) is an "
-                        "error: exit status 2")
-
-
-def _add_monte_carlo_options(p, text="Monte Carlo bands over N draws (sensor accuracy and fit uncertainty)"):
-    p.add_argument("--monte-carlo", type=int, metavar="N", help=text)
-    p.add_argument("--seed", type=options.seed, default=0, help="random seed of the Monte Carlo draws (default 0)")
 
 
 def build_parser():
@@ -459,19 +303,19 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     p = sub.add_parser("calibrate", help="identify the model parameters and save them as JSON")
-    _add_dataset_options(p)
+    common.add_dataset_options(p)
     p.add_argument("--willans-source", choices=["auto", "samples", "engine-curves"], default="auto",
                    help="fit the Willans line to field samples or build it from engine curves (default: auto)")
     p.add_argument("--hydraulic-engine-power", choices=["given", "fuel"], default="given",
                    help="engine power of hydraulic tests: their column, or from fuel with the Willans line")
     p.add_argument("--out", metavar="calibration.json", help="write the calibration here (needed without --project)")
     p.add_argument("--json", action="store_true", help="print the identified parameters and the warnings as JSON")
-    _add_strict_option(p)
+    common.add_strict_option(p)
     p.set_defaults(func=cmd_calibrate)
 
     p = sub.add_parser("validate", help="simulated vs measured power and fuel of the field conditions")
-    _add_dataset_options(p)
-    _add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     p.add_argument("--json", action="store_true", help="print metrics as JSON")
     p.add_argument("--pairs", metavar="pairs.csv", help="also write the measured/simulated pairs")
     p.add_argument("--baseline", choices=["asabe"], help="also compare fuel with the ASABE D497.7 general model")
@@ -479,13 +323,13 @@ def build_parser():
     p.add_argument("--load", choices=["representative", "measured"], default="representative",
                    help="each condition at the representative pressure and torque (default, as the article) or at its "
                         "measured ones (then both sets of metrics are shown)")
-    _add_monte_carlo_options(p)
-    _add_strict_option(p)
+    common.add_monte_carlo_options(p)
+    common.add_strict_option(p)
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("map", help="simulate a grid of engine speed x HST displacement (long-format CSV)")
-    _add_dataset_options(p)
-    _add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     p.add_argument("--engine-speed", required=True, metavar="START:STOP:STEP", help="engine speeds [rpm]")
     p.add_argument("--displacement", required=True, metavar="START:STOP:STEP", help="HST displacement [%%]")
     p.add_argument("--out", metavar="map.csv", help="write the CSV here (default: standard output)")
@@ -494,15 +338,15 @@ def build_parser():
     p.add_argument("--set-speed", action="store_true",
                    help="read --engine-speed as governor lever setting; actual speed drops with load (droop fitted "
                         "from the hydraulic tests)")
-    _add_monte_carlo_options(p, "add 5/50/95 %% fuel-rate bands over N draws")
+    common.add_monte_carlo_options(p, "add 5/50/95 %% fuel-rate bands over N draws")
     add_min_flow_option(p)
     p.set_defaults(func=cmd_map)
 
     p = sub.add_parser("optimum", help="fuel-optimal engine speed and displacement per travel speed")
-    _add_dataset_options(p)
-    _add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    _add_search_option(p)
+    common.add_search_option(p)
     p.add_argument("--out", metavar="optimum.csv")
     p.add_argument("--json", action="store_true")
     p.add_argument("--set-speed", action="store_true", help="search governor lever settings instead of actual speeds")
@@ -510,11 +354,11 @@ def build_parser():
     p.set_defaults(func=cmd_optimum)
 
     p = sub.add_parser("compare", help="fuel-optimal operation and fuel per hectare of scenarios, savings vs the first")
-    _add_dataset_options(p)
+    common.add_dataset_options(p)
     p.add_argument("scenarios", nargs="+", metavar="S.toml", help="scenario files; the first is the reference")
     p.add_argument("--calibration", metavar="C.json", help="calibration file (default: calibrate the datasets)")
     p.add_argument("--travel-speed", required=True, metavar="START:STOP:STEP", help="travel speeds [m/s]")
-    _add_search_option(p)
+    common.add_search_option(p)
     p.add_argument("--at-engine-speed", type=float, metavar="N",
                    help="compare every scenario at this engine speed [rpm] instead of at each one's optimum")
     add_limit_options(p)
@@ -523,8 +367,8 @@ def build_parser():
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("duty-cycle", help="fuel over a sequence of operating segments or along a raw field log")
-    _add_dataset_options(p)
-    _add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     p.add_argument("segments", nargs="?", metavar="SEGMENTS.csv",
                    help="columns engine_speed_rpm, travel_speed_m_per_s, duration_s [, pump_pressure_bar]")
     p.add_argument("--log", metavar="LOG.csv", help="a raw field log instead (see `logs summarize --help`)")
@@ -537,8 +381,8 @@ def build_parser():
     p.set_defaults(func=cmd_duty_cycle)
 
     p = sub.add_parser("regression", help="multiple regression of a map on engine speed and travel speed")
-    _add_dataset_options(p)
-    _add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     p.add_argument("--engine-speed", required=True, metavar="START:STOP:STEP", help="engine speeds [rpm]")
     p.add_argument("--displacement", required=True, metavar="START:STOP:STEP", help="HST displacement [%%]")
     p.add_argument("--json", action="store_true")

@@ -6,6 +6,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from collector_model.cli import common
 from collector_model.cli.projects import _read, project_workspace
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES, read_csv_text
@@ -66,11 +67,9 @@ def cmd_report(args):
 
 def add_report_parser(sub):
     """Add ``report`` to the main command line's sub-parsers."""
-    from collector_model.cli import main as cli
-
     p = sub.add_parser("report", help="one self-contained HTML report (and PDF) of the machine, data, calibration, "
                                       "validation, maps, optima, scenarios and provenance")
-    cli._add_dataset_options(p)
+    common.add_dataset_options(p)
     p.add_argument("--calibration", metavar="C.json", help="calibration file to report (default: identified from the data)")
     p.add_argument("--scenario", action="append", metavar="S.toml",
                    help="a scenario to compare (repeatable; after the project's scenarios)")

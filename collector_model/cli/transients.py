@@ -10,6 +10,8 @@ from pathlib import Path
 
 import numpy as np
 
+from collector_model.cli import common
+from collector_model.cli.projects import project_calibration
 from collector_model.dashboard.transient_workbench import (
     DEFAULT_EVENTS,
     droop_of,
@@ -28,14 +30,12 @@ from collector_model.studies.engine_sizing import SizingLimits
 
 
 def _setup(args):
-    from collector_model.cli import main as cli
-
-    ds = cli._datasets(args)
+    ds = common.datasets_from_args(args)
     report = calibrate(ds)  # its hydraulic tests give the droop
-    given = getattr(args, "calibration", None) or cli.project_calibration(args) is not None
-    cal = cli._calibration(args, ds) if given else report.calibration
+    given = getattr(args, "calibration", None) or project_calibration(args) is not None
+    cal = common.calibration_from_args(args, ds) if given else report.calibration
     dyn = dynamics_for(cal, args.inertia_kg_m2, args.governor_lag_s, args.min_stable_speed_rpm)
-    return cli, cal, droop_of(report), cli._scenario(args), dyn
+    return cal, droop_of(report), common.scenario_from_args(args), dyn
 
 
 def _png(fig, path):
@@ -45,7 +45,7 @@ def _png(fig, path):
 
 
 def cmd_transient(args):
-    cli, cal, droop, scenario, dyn = _setup(args)
+    cal, droop, scenario, dyn = _setup(args)
     events = tuple(parse_event(e) for e in args.event) if args.event else events_from_table(DEFAULT_EVENTS)
     result, response, table = transient_run(cal, droop, args.lever_rpm, args.travel_speed, events, args.duration_s,
                                             args.step_s, scenario, dyn)
@@ -59,7 +59,7 @@ def cmd_transient(args):
         doc["stall_map"] = smap.to_frame().replace({np.inf: None}).to_dict("records")
         doc["fuel_optimal_margin_s"] = [None if not np.isfinite(v) else float(v) for v in smap.optimal_margin_s()]
     if args.out:
-        cli._emit(result.run(), args.out)
+        common.emit(result.run(), args.out)
     if args.png:
         from collector_model.plots.transients import stall_map_figure, transient_figure
 
@@ -67,35 +67,35 @@ def cmd_transient(args):
         if smap is not None:
             _png(stall_map_figure(smap), Path(args.png).with_name(Path(args.png).stem + "_stall_map.png"))
     if args.json:
-        cli._print_json(doc)
+        common.print_json(doc)
         return 0
     r = doc["response"]
     print(f"{result.method}; lever {args.lever_rpm:g} rpm, {args.travel_speed:g} m/s")
-    print(f"sag {r['sag_rpm']:.1f} rpm, recovery {cli._fmt(r['recovery_time_s'], '.2f')} s, full rack "
+    print(f"sag {r['sag_rpm']:.1f} rpm, recovery {common.fmt(r['recovery_time_s'], '.2f')} s, full rack "
           f"{r['time_at_full_rack_s']:.2f} s, extra fuel {r['extra_fuel_g']:.2f} g, "
           f"{'STALLED at ' + format(r['stall_time_s'], '.2f') + ' s' if r['stalled'] else 'no stall'}")
     for a in result.assumptions:
         print(f"assumed: {a}")
     if smap is not None:
-        cli._emit(smap.to_frame(), None)
+        common.emit(smap.to_frame(), None)
     return 0
 
 
 def cmd_size_engine(args):
-    cli, cal, droop, scenario, dyn = _setup(args)
+    cal, droop, scenario, dyn = _setup(args)
     profile = read_work_profile(args.profile)
     limits = SizingLimits(args.min_torque_reserve, args.min_stall_margin_s, args.max_sag_rpm)
     files = [parse_engine_files(e) for e in args.engine or []]
     result = engine_sizing(cal, droop, profile, [float(v) for v in args.displacement_cc or []], files,
                            not args.no_calibrated, scenario, limits, args.step_s, args.max_jam_s, args.jam_s)
     if args.out:
-        cli._emit(result.table, args.out)
+        common.emit(result.table, args.out)
     if args.png:
         from collector_model.plots.transients import sizing_figure
 
         _png(sizing_figure(result), args.png)
     if args.json:
-        cli._print_json({"smallest": result.smallest, "assumptions": list(result.assumptions),
+        common.print_json({"smallest": result.smallest, "assumptions": list(result.assumptions),
                          "table": result.table.replace({np.inf: None}).to_dict("records")})
         return 0
     print(result.table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
@@ -116,13 +116,12 @@ def _add_dynamics_options(p):
 
 def add_transient_parsers(subparsers):
     """Add ``transient`` and ``size-engine`` to the main command line's sub-parsers."""
-    from collector_model.cli import main as cli
 
     p = subparsers.add_parser("transient", help="engine speed, rack, torques and fuel in time under events; stall map",
                               description="Integrate the dynamic model (crankshaft inertia, droop governor with a lag, "
                                           "pump and HST loads) at a lever setting and travel speed under events.")
-    cli._add_dataset_options(p)
-    cli._add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     _add_dynamics_options(p)
     p.add_argument("--lever-rpm", type=float, required=True, metavar="N", help="governor lever setting [rpm]")
     p.add_argument("--travel-speed", type=float, required=True, metavar="V", help="travel speed at rest [m/s]")
@@ -145,8 +144,8 @@ def add_transient_parsers(subparsers):
                               description="Evaluate the calibrated engine, engines scaled from it by displacement "
                                           "(normalised Willans line) and engines from files over a work profile and "
                                           "a stone jam; name the smallest meeting the limits.")
-    cli._add_dataset_options(p)
-    cli._add_scenario_options(p)
+    common.add_dataset_options(p)
+    common.add_scenario_options(p)
     _add_dynamics_options(p)
     p.add_argument("--displacement-cc", action="append", metavar="CC", help="an engine scaled to CC cm3 (repeatable)")
     p.add_argument("--engine", action="append", metavar="FULL.csv:NOLOAD.csv[:CC]",
