@@ -30,8 +30,20 @@ except InputError as exc:
 scenario = T.scenario_by_name(st.selectbox("Scenario", [s.name for s in T.scenarios()], key="tr_scenario"))
 
 with st.expander("Engine dynamics"):
+    uploaded = st.file_uploader("Identify inertia and governor lag from a raw log with pressure spikes (stone jams)",
+                                type=["csv", "txt"], key="tr_log")
+    if uploaded is not None and st.button("Fit from the log", key="tr_fit_go"):
+        try:
+            st.session_state["tr_fit"] = TW.fit_dynamics_from_log(cal, wb.report, S.upload_bytes(uploaded, "log"),
+                                                                  uploaded.name)
+        except InputError as exc:
+            S.show_error(exc)
+    fit = st.session_state.get("tr_fit")
+    if fit is not None:
+        st.caption(f"Identified from {len(fit.windows)} spikes: inertia {fit.rotating_inertia_kg_m2:.4g} kg m2, "
+                   f"governor lag {fit.governor_time_constant_s:.3g} s (speed residual {fit.rms_rpm:.1f} rpm rms).")
     d1, d2, d3 = st.columns(3)
-    base = TW.dynamics_for(cal)
+    base = TW.dynamics_for(cal) if fit is None else fit.dynamics(cal)
     inertia = d1.number_input("Rotating inertia [kg m2]", min_value=0.001, max_value=100.0,
                               value=float(base.rotating_inertia_kg_m2), format="%.4f", key="tr_inertia")
     lag = d2.number_input("Governor time constant [s]", min_value=0.001, max_value=5.0,

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from collector_model.errors import InputError
+from collector_model.fieldlogs import read_log
 from collector_model.fieldlogs.synthetic import EXAMPLE_LOGS, synthetic_log
 from collector_model.fieldlogs.transient_fit import fit_engine_dynamics, pressure_spikes
 from collector_model.inputs.spec import DATA_DIR
@@ -26,7 +27,7 @@ def test_spikes_found_where_the_jams_were(log):
 
 
 def test_inertia_and_lag_recovered_within_ten_percent(cal, log):
-    fit = fit_engine_dynamics(log.log, cal, DROOP)
+    fit = fit_engine_dynamics(read_log(log.to_csv(), name="synthetic.csv").data, cal, DROOP)  # through the CSV
     assert fit.rotating_inertia_kg_m2 == pytest.approx(TRUE.rotating_inertia_kg_m2, rel=0.10)
     assert fit.governor_time_constant_s == pytest.approx(TRUE.governor_time_constant_s, rel=0.10)
     assert fit.rms_rpm < 3 * 4.0  # about the photodetector's jitter
@@ -50,3 +51,10 @@ def test_a_log_without_spikes_or_channels_is_refused(cal, log):
         fit_engine_dynamics(quiet, cal, DROOP)
     with pytest.raises(InputError, match="lacks"):
         fit_engine_dynamics(log.log.drop(columns="pump_pressure_bar"), cal, DROOP)
+
+
+def test_page_action_fits_with_the_calibrations_droop(cal, report, log):
+    from collector_model.dashboard.transient_workbench import fit_dynamics_from_log
+
+    with pytest.raises(InputError):
+        fit_dynamics_from_log(cal, report, b"time_s,engine_speed_rpm\n0,2000\n0.01,2000\n", "short.csv")

@@ -188,3 +188,13 @@ def page_defaults(calibration):
             "levers": f"{idle:g}:{hi:g}:{max(10.0, round((hi - idle) / 14, -1)):g}",
             "travel_speeds": f"{v.min():g}:{v.max():g}:{max(0.01, round((v.max() - v.min()) / 6, 2)):g}",
             "displacements": sizes}
+
+
+def fit_dynamics_from_log(calibration, report, source, name=None):
+    """Rotating inertia and governor lag identified from a raw log's pressure spikes
+    (:func:`~collector_model.fieldlogs.transient_fit.fit_engine_dynamics`); ``source`` as :func:`read_log` takes."""
+    from collector_model.fieldlogs import read_log
+    from collector_model.fieldlogs.transient_fit import fit_engine_dynamics
+
+    log = read_log(source, name=name)
+    return fit_engine_dynamics(log.data, calibration, droop_of(report))
