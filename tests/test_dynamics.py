@@ -188,3 +188,16 @@ def test_relief_below_working_pressure_is_refused(cal, droop):
     with pytest.raises(InputError, match="relief"):
         powertrain(cal, droop, Scenario(pump_pressure_bar=200.0, relief_pressure_bar=150.0))
     assert math.isfinite(powertrain(cal, droop, Scenario(driving_only=True)).relief_pressure_bar)
+
+
+@pytest.mark.parametrize("scenario", [{"pump": "variable", "variable_flow_l_per_min": 20.0}, {"driving_only": True}],
+                         ids=["variable pump", "driving only"])
+def test_other_pumps_settle_on_the_steady_model_too(cal, droop, scenario):
+    from collector_model.model.simulation import Scenario
+    sc = Scenario(**scenario)
+    sets, x = np.array([2000.0, 2500.0]), 0.4
+    steady = governor.simulate_at_set_speed(sets, x, cal, droop, sc)
+    res = simulate_transient(powertrain(cal, droop, sc), LoadProgram(sets, x), 8.0, 0.02, record_step_s=1.0,
+                             engine_speed_rpm=steady.engine_speed_rpm - 100.0, rack=0.9)
+    np.testing.assert_allclose(res.engine_speed_rpm[-1], steady.engine_speed_rpm, rtol=1e-6)
+    np.testing.assert_allclose(res.fuel_rate_kg_per_h[-1], steady.fuel_rate_kg_per_h, rtol=1e-6)

@@ -71,3 +71,9 @@ def test_sizing_ranks_engines_and_finds_the_smallest_meeting_the_limits(cal, rep
         size_engines(cal, droop, [], profile)
     with pytest.raises(InputError):
         SizingLimits(max_sag_rpm=-1.0)
+
+
+def test_scaling_needs_the_engines_displacement_and_stroke(cal):
+    from dataclasses import replace
+    with pytest.raises(InputError, match="displacement and stroke"):
+        scaled_candidates(replace(cal, machine=replace(cal.machine, stroke_mm=None)), [1000.0])

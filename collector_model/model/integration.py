@@ -186,7 +186,7 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         over = _input_terms(train, *program.inputs_over(times))
 
         def at(j, c, over=over):
-            return tuple(v[3 * j + c] for v in over)
+            return tuple(None if v is None else v[3 * j + c] for v in over)
 
         if k0 == 0:
             record(at(0, 0))
