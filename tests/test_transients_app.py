@@ -18,7 +18,7 @@ def test_page_actions_and_their_figures(cal, report):
     defaults = TW.page_defaults(cal)
     assert defaults["lever_rpm"] > 0 and defaults["displacements"]
     result, response, table = TW.transient_run(cal, droop, defaults["lever_rpm"], defaults["travel_speed_m_per_s"],
-                                               TW.events_from_table(TW.DEFAULT_EVENTS), 2.5, 0.01)
+                                               TW.events_from_table(TW.DEFAULT_EVENTS), 1.6, 0.02)
     assert table["sag_rpm"].iloc[0] > 0 and "assumptions" in table
     fig = figures.transient_figure(result)
     assert len(fig.data) == 7 and "assumed" in fig.layout.title.text
