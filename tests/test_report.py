@@ -74,12 +74,12 @@ def reported(tmp_path_factory):
 
 def _cells(text, caption):
     """Rows (lists of cell texts) of the table with ``caption`` in a report's HTML."""
-    body = text.split(f"<caption>{caption}</caption>", 1)[1].split("</tbody>", 1)[0]
+    body = text.split(f"<caption>{caption}</caption>", 1)[1].split("</tbody>", 1)[0].replace("<wbr>", "")
     return [re.findall(r"<td[^>]*>(.*?)</td>", row) for row in re.findall(r"<tr>(.*?)</tr>", body, flags=re.S)][1:]
 
 
 def test_the_project_report_is_one_self_contained_page(reported):
-    text = reported[0].read_text(encoding="utf-8")
+    text = reported[0].read_text(encoding="utf-8").replace("<wbr>", "")  # line-break opportunities in table cells
     assert re.findall(r'<section id="(\w+)"', text) == EXPECTED
     assert text.count("<script>") == 1 + text.count('class="plotly-graph-div"')  # plotly.js once, then one per figure
     assert not re.search(r"<(script|link|img|iframe)[^>]+(src|href)=", text)  # nothing loaded from anywhere
@@ -137,11 +137,13 @@ def test_the_pdf_has_the_same_sections(reported):
     pypdf = pytest.importorskip("pypdf")
     reader = pypdf.PdfReader(reported[1])
     [title, headings] = reader.outline  # the PDF's bookmarks: the report's title, its sections below
-    assert title.title == HOSTILE_NAME and [h.title for h in headings] == [SECTIONS[k] for k in EXPECTED]
+    # (a bookmark drops the space where its heading wraps)
+    assert title.title.replace(" ", "") == HOSTILE_NAME.replace(" ", "")
+    assert [h.title for h in headings] == [SECTIONS[k] for k in EXPECTED]
     first = reader.get_destination_page_number(headings[EXPECTED.index("validation")])
     text = " ".join(reader.pages[i].extract_text() for i in (first, first + 1))
     assert "Validation on 36 field conditions" in text  # the figure's own title: drawn before printing
-    assert HOSTILE_NAME in reader.pages[0].extract_text() and len(reader.pages) > 5
+    assert HOSTILE_NAME in " ".join(reader.pages[0].extract_text().split()) and len(reader.pages) > 5
 
 
 def test_the_report_of_another_machine_names_what_it_borrowed_and_its_own_ranges(reported, tmp_path, monkeypatch,
@@ -156,7 +158,7 @@ def test_the_report_of_another_machine_names_what_it_borrowed_and_its_own_ranges
             "--claims", str(claims), "--monte-carlo", "0", "--out", str(out), "--pdf"]
     assert main(args) == 2
     assert "error: Printing the report to PDF" in capsys.readouterr().err
-    text = html.unescape(re.sub(r"<[^>]+>", " ", out.read_text(encoding="utf-8")))
+    text = html.unescape(re.sub(r"<[^>]+>", " ", out.read_text(encoding="utf-8").replace("<wbr>", "")))
     assert "Reproduction of the article" not in text and "article_r2" not in text  # the study's targets are not its
     assert "The article's published targets are left out" in text
     assert "Borrowed from the study: the study's HST reference efficiency curve, not this machine's" in text

@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import jinja2
-from markupsafe import Markup
+from markupsafe import Markup, escape
 
 from collector_model import plots
 from collector_model.report.content import Figure, Items, Table, Text
@@ -15,6 +15,15 @@ FIGURE_WIDTH_PX = 900
 _KINDS = {Text: "text", Items: "items", Table: "table", Figure: "figure"}
 _ENV = jinja2.Environment(loader=jinja2.FileSystemLoader(Path(__file__).with_name("templates")), autoescape=True,
                           undefined=jinja2.StrictUndefined, trim_blocks=True, lstrip_blocks=True)
+
+
+def breakable(text):
+    """``text`` escaped, with a line-break opportunity after each ``_`` and ``/`` (long column and file names in
+    narrow cells: a printed table that does not fit would shrink the whole page)."""
+    return escape(text).replace("_", Markup("_<wbr>")).replace("/", Markup("/<wbr>"))
+
+
+_ENV.filters["breakable"] = breakable
 
 
 def _script():

@@ -236,7 +236,9 @@ def named_speeds_section(wb, bundle, speeds):
 
 def scenarios_section(wb, scenarios, speeds):
     cal = wb.calibration
-    blocks = [table(SW.scenario_table(scenarios, cal), "Scenarios (values left at the calibration follow it)")]
+    listed = SW.scenario_table(scenarios, cal)  # one column per scenario: a row each is too wide for a page
+    listed = pd.DataFrame([[key, *listed[key]] for key in listed.columns[1:]], columns=["key", *listed["scenario"]])
+    blocks = [table(listed, "Scenarios (values left at the calibration follow it)")]
     try:
         lo, hi = AW.slider_ranges(cal).travel_chart
         travel = sorted({*SW.travel_speeds(lo, hi, max(round((hi - lo) / 12, 3), 0.005)), *speeds})
