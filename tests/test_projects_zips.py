@@ -36,13 +36,16 @@ def base():
     return workbench.initial_workbench()
 
 
-@pytest.fixture
-def exported(store, base):
-    """A project saved three times (three calibrations in its history), as a zip."""
+@pytest.fixture(scope="module")
+def exported(base, tmp_path_factory):
+    """A project saved three times (three calibrations in its history), as a zip (made in a database of its own)."""
+    store = Store(f"sqlite:///{tmp_path_factory.mktemp('source') / 'source.sqlite'}")
     opened = session.create(store, "p", Workspace(base))
     for value in (0.75, 0.72):
         opened = session.save(store, opened, Workspace(workbench.set_overrides(base, {"hydraulic_efficiency": value})))
-    return archive.export_zip(store.load(opened.id), store.history(opened.id))
+    data = archive.export_zip(store.load(opened.id), store.history(opened.id))
+    store.engine.dispose()
+    return data
 
 
 def members(data):
@@ -84,11 +87,10 @@ def test_history_is_in_order_after_import_and_a_zip_makes_one_project(store, exp
     assert [h.version for h in store.history(new.id)] == [1, 2, 3, 4]
     with pytest.raises(AlreadyImported, match=f"imported before as project 'p' \\(id {new.id}, now version 4\\)"):
         archive.import_zip(store, exported)
-    assert len(store.list()) == 2
     state, blobs = store.load(new.id).state, store.load(new.id).blobs
     with pytest.raises(AlreadyImported):  # two imports of one zip racing: the database's unique index decides
         store.create("race", state, blobs, import_digest=digest(exported))
-    assert len(store.list()) == 2
+    assert [p.id for p in store.list()] == [new.id]
 
 
 def test_upload_keys_and_member_names_are_checked_on_import(store, exported):
@@ -101,7 +103,7 @@ def test_upload_keys_and_member_names_are_checked_on_import(store, exported):
     refused(store, repack(exported, bad_key), "project.json", "unknown key '../../../../outside/x'")
     for name in ("../evil.txt", "/etc/evil", "tables\\evil.csv", "a/./b", "C:/evil"):
         refused(store, repack(exported, extra=[(name, b"x")]), f"file '{name}'", "climbs out")
-    assert store.list()[0].name == "p" and len(store.list()) == 1
+    assert store.list() == []
 
 
 def test_export_sanitises_member_names_whatever_is_stored(store, base):
@@ -128,6 +130,8 @@ def test_caps_count_members_and_hold_the_manifest_before_reading(store, exported
 
     monkeypatch.setattr(archive, "MAX_MANIFEST_BYTES", 1000)
     refused(store, exported, "manifest.json", "unpacks to", "at most 1,000 bytes")
+    monkeypatch.setattr(archive, "MAX_ZIP_BYTES", 1000)
+    refused(store, exported, "the zip has", "at most 1,000 bytes")
 
 
 def _damaged(data, path, at):
@@ -144,6 +148,9 @@ def _damaged(data, path, at):
     ("manifest files not a map", ("manifest.json", "'files'")),
     ("manifest blobs not a map", ("manifest.json", "'blobs'")),
     ("manifest not JSON", ("manifest.json", "not JSON")),
+    ("manifest name not a text", ("manifest.json", "'name'")),
+    ("manifest of another format version", ("manifest.json", "format version 99")),
+    ("directory damaged", ("damaged",)),
     ("history version 1e400", ("history.json", "entry 1")),
     ("history not a list", ("history.json", "not a list")),
     ("project.json nested too deep", ("project.json", "not JSON")),
@@ -161,6 +168,11 @@ def test_malformed_zips_are_one_line_errors_naming_the_member(store, exported, c
         "manifest files not a map": lambda: repack(exported, manifest_change=lambda m: m.update(files=[1])),
         "manifest blobs not a map": lambda: repack(exported, manifest_change=lambda m: m.update(blobs={"a": 1})),
         "manifest not JSON": lambda: _with_manifest(exported, b"{not json"),
+        "manifest name not a text": lambda: repack(exported, manifest_change=lambda m: m.update(name=[1])),
+        "manifest of another format version": lambda: repack(exported, manifest_change=lambda m: m.update(
+            format_version=99)),
+        "directory damaged": lambda: exported[:exported.rindex(b"PK\x05\x06") + 16] + b"\xff\xff\xff\x7f"
+        + exported[exported.rindex(b"PK\x05\x06") + 20:],
         "history version 1e400": lambda: repack(exported, history_version),
         "history not a list": lambda: repack(exported, lambda f: f.update({"history.json": b'{"a": 1}'})),
         "project.json nested too deep": lambda: repack(exported, lambda f: f.update({"project.json": b"[" * 100_000})),
@@ -169,7 +181,7 @@ def test_malformed_zips_are_one_line_errors_naming_the_member(store, exported, c
         "not a zip": lambda: b"PK\x03\x04 a text file named .zip" * 3,
     }[case]()
     refused(store, data, *words)
-    assert len(store.list()) == 1  # the exported project only
+    assert store.list() == []
 
 
 def _with_manifest(data, manifest):
