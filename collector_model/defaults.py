@@ -27,8 +27,10 @@ MAX_HYDRAULIC_PRESSURE_BAR = 400.0
 #: specification that gives none.
 RELIEF_PRESSURE_BAR = 220.0
 WORKING_WIDTH_M = 1.24
-#: Flow of a variable pump in a scenario [L/min] when neither the scenario nor the machine gives one.
-VARIABLE_PUMP_FLOW_L_PER_MIN = 18.0
+#: Flow of a variable pump in a scenario as a share of the machine's fixed pump at its reference engine speed [-],
+#: when neither the scenario nor the machine specification gives one (the study: 20 of 25.3 L/min, above the 17.6
+#: its fields ran at).
+VARIABLE_PUMP_FLOW_SHARE = 0.8
 
 #: The study's field conditions (Tables 4 and 6), from which synthetic logs draw theirs: engine lever settings
 #: [rpm], travel-speed bands [m/s] (each condition 0.02-0.08 m/s above its band), pump pressures [bar] and total
@@ -37,3 +39,13 @@ STUDY_LEVER_SPEEDS_RPM = (2000.0, 2300.0, 2600.0)
 STUDY_TRAVEL_SPEED_BANDS_M_PER_S = (0.1, 0.2, 0.3)
 STUDY_PUMP_PRESSURE_RANGE_BAR = (140.0, 152.0)
 STUDY_SPROCKET_TORQUE_RANGE_NM = (641.0, 788.0)
+
+#: Rotating inertia reflected to the crankshaft per litre of engine displacement [kg m2/L] and, without a
+#: displacement, for the whole machine [kg m2]: ASSUMPTIONS of the dynamic model (typical of small industrial
+#: diesels with flywheel, gear pump and HST pump; about 0.2 kg m2 for the study's 1.65 L engine), used until
+#: an inertia is specified or identified from engine-speed responses in raw logs.
+ROTATING_INERTIA_KG_M2_PER_L = 0.12
+ROTATING_INERTIA_KG_M2 = 0.2
+#: First-order lag of a mechanical governor's fuel rack [s]: an ASSUMPTION of the dynamic model (flyweights and
+#: injection pump rack), used until specified or identified from raw logs.
+GOVERNOR_TIME_CONSTANT_S = 0.1

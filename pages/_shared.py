@@ -14,6 +14,7 @@ import streamlit as st
 from collector_model import export, plots
 from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting, staging, workbench
+from collector_model.dashboard import reproduction_workbench as RW
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
@@ -87,14 +88,31 @@ def get_workbench() -> workbench.Workbench:
     return st.session_state[STATE_KEY]
 
 
+STAGED_RECORDS_KEY = "staged_upload_records"
+
+
 def set_workbench(wb, save=True, **record):
     """Put a new state in use and, with ``save``, save it in the session's project (``record``: the upload or
-    log summary it came from, see :func:`pages._projects.persist`)."""
+    log summary it came from, see :func:`pages._projects.persist`).
+
+    A state with staged uploads not in use yet (``wb.pending``) is not saved: its upload is kept aside and
+    recorded with the version saved once the staged set is consistent with its machine.
+    """
     st.session_state[STATE_KEY] = wb
+    staged = st.session_state.setdefault(STAGED_RECORDS_KEY, {})
+    if wb.pending:
+        if record.get("upload") is not None:
+            staged[record["upload"].key] = record["upload"]
+        return
     if save:
         from pages import _projects  # imports this module
 
+        in_use = {k: up for k, up in staged.items() if getattr(wb.uploads_in_use.get(k), "data", None) == up.data}
+        if in_use:
+            extras = _projects._extras()
+            extras["uploads"] = {**extras["uploads"], **in_use}
         _projects.persist(**record)
+    staged.clear()
 
 
 def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged.", **record):
@@ -118,6 +136,31 @@ def upload_bytes(uploaded, slot):
     (:func:`~collector_model.dashboard.staging.check_upload_size`; raises InputError before reading otherwise)."""
     staging.check_upload_size(slot, uploaded.name, uploaded.size)
     return uploaded.getvalue()
+
+
+#: The MIME type of an uploader's first extension. Listed beside the extensions (the browser then offers files of
+#: either), it also makes Streamlit's server hand over a file of another name, which it would otherwise refuse with
+#: an exception box before the page runs, so that :func:`file_uploader` refuses it with a message instead.
+UPLOAD_MIME_TYPES = {"csv": "text/csv", "toml": "application/toml", "json": "application/json"}
+
+
+def file_uploader(label, type, **kwargs):
+    """``st.file_uploader`` for files ending in one of ``type`` (extensions, no dot), the browser filtering on them.
+
+    A file of another name (sent without the browser's filter) is not read: one message names it and the
+    extensions expected, and the uploader returns as if it had not been given (the data in use are kept).
+    """
+    got = st.file_uploader(label, type=[*type, UPLOAD_MIME_TYPES[type[0]]], **kwargs)
+    files = got if isinstance(got, list) else [] if got is None else [got]
+    endings = tuple(f".{t}" for t in type)
+    wrong = [f for f in files if not f.name.lower().endswith(endings)]
+    shown = ", ".join(endings[:-1]) + (" or " if len(endings) > 1 else "") + endings[-1]
+    for f in wrong:
+        show_error(InputError(f"not read: this field takes files ending in {shown}; the data in use are unchanged",
+                              file=f.name))
+    if isinstance(got, list):
+        return [f for f in got if f not in wrong]
+    return None if wrong else got
 
 
 def show_error(error):
@@ -151,7 +194,7 @@ def data_warnings():
     """Unit cross-checks the data in use trips, each naming its column (on the pages that use the data)."""
     box = st.container()  # always there, as for show_flash
     for w in get_workbench().warnings:
-        box.warning(w["message"].replace(w["column"], f"`{w['column']}`", 1), icon=":material/straighten:")
+        box.warning(safe(w["message"]).replace(safe(w["column"]), f"`{w['column']}`", 1), icon=":material/straighten:")
 
 
 def sidebar_status():
@@ -163,6 +206,10 @@ def sidebar_status():
             source = str(wb.datasets.sources.get(key, ""))
             tag = " (reconstructed)" if "reconstructed" in source.lower() else ""
             st.caption(f"**{dtype.title}**{tag}: {safe(source.removeprefix('default: '))}")
+        st.caption(f"**Machine specification**: {safe(str(wb.datasets.sources.get('machine', '')).removeprefix('default: '))}")
+        staged = [up.name for key, up in wb.uploads.items() if wb.uploads_in_use.get(key) is not up]
+        if wb.pending and staged:
+            st.caption(f"**Staged, not in use yet**: {safe(', '.join(staged))}")
         st.subheader("Calibration")
         if wb.restored_from:
             st.caption(f"restored from file {safe(wb.restored_from)}")
@@ -239,7 +286,7 @@ def csv_button(df, file_name, key, label="Download CSV"):
     data = (lambda: export.csv_bytes(df())) if callable(df) else export.csv_bytes(df)
     prov = provenance()
     st.download_button(label, data=data, file_name=export.safe_filename(prov.file_name(file_name)), mime="text/csv",
-                       key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {prov.caption}")
+                       key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {safe(prov.caption)}")
 
 
 def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
@@ -254,23 +301,31 @@ def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
 
 
 @st.cache_data(show_spinner=False, max_entries=32)
-def cached_validation(cal_json, token, _field):
-    """Validation of a calibration (JSON) on the field table identified by ``token``."""
-    return AW.validation_result(Calibration.from_json(cal_json), _field)
+def cached_validation(cal_json, token, _field, load="representative"):
+    """Validation of a calibration (JSON) on the field table identified by ``token``, each condition ``load``-ed."""
+    return AW.validation_result(Calibration.from_json(cal_json), _field, load)
+
+
+@st.cache_data(show_spinner=False, max_entries=16)
+def cached_load_comparison(cal_json, token, _field):
+    """Metrics with the representative and with the measured load of the field table identified by ``token``."""
+    return RW.load_comparison(Calibration.from_json(cal_json), _field)
 
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                pump_pressure_bar, sprocket_torque_nm, envelope=None):
+                pump_pressure_bar, sprocket_torque_nm, envelope=None, min_flow_l_per_min=0.0):
     """Both maps and their optimal curves for a calibration (JSON) and grid parameters."""
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
-                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
+                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
+                                   float(min_flow_l_per_min))
     return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None):
+                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None,
+                      min_flow_l_per_min=0.0):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                         pump_pressure_bar, sprocket_torque_nm, envelope)
+                         pump_pressure_bar, sprocket_torque_nm, envelope, min_flow_l_per_min)
     return plots.map_figure(bundle, quantity, style, shared_scale)

@@ -34,7 +34,7 @@ def restore_default(key):
     try:
         S.set_workbench(workbench.restore_default(S.get_workbench(), key))
     except InputError as exc:
-        S.flash(f"Default table not restored: {exc}", "error")
+        S.flash(f"Default table not restored: {S.safe(exc)}", "error")
     else:
         S.flash(f"Default {DATASET_TYPES[key].title.lower()} restored and the model recalibrated.")
 
@@ -53,7 +53,7 @@ def show_report(report):
 
 
 def upload_section(key, dtype):
-    uploaded = st.file_uploader(f"Upload {dtype.title.lower()} (CSV or Parquet)", type=["csv", "txt", "tsv", "parquet"],
+    uploaded = S.file_uploader(f"Upload {dtype.title.lower()} (CSV or Parquet)", type=["csv", "txt", "tsv", "parquet"],
                                 key=f"upload_{key}", help="One header row, one row per record (a Parquet table: one "
                                 "column per quantity, as `logs summarize` writes). Use the template for the layout.")
     if uploaded is None:
@@ -116,7 +116,7 @@ def upload_section(key, dtype):
             kept = new.calibration.overridden
             if not new.pending:
                 S.flash(f"{S.safe(name)} is now the {dtype.title.lower()}; the model was recalibrated"
-                        + (f" (manual overrides kept: {', '.join(kept)})." if kept else "."))
+                        + (f" (manual overrides kept: {S.safe(', '.join(kept))})." if kept else "."))
             st.rerun()
     attempt = st.session_state[attempt_key]
     if attempt["error"]:
@@ -161,6 +161,9 @@ def machine_form(wb):
 def machine_section(wb):
     source = str(wb.datasets.sources.get("machine", ""))
     st.markdown(f"**In use:** {S.safe(source)}")
+    staged = wb.uploads.get("machine")
+    if staged is not None and wb.uploads_in_use.get("machine") is not staged:
+        st.markdown(f"**Staged, not in use yet:** {S.safe(staged.name)} (see above)")
     st.caption("The constants the model takes from the machine: pump displacement and pulley, HST travel speed at "
                "full displacement, sprocket, engine rating. A file in the layout of `data/machine_spec.toml` "
                "(other keys are ignored) replaces them and recalibrates.")
@@ -175,7 +178,7 @@ def machine_section(wb):
         S.table(workbench.machine_table(wb.datasets.machine), "machine_in_use.csv", "machine_table")
     with st.expander("Edit the specification"):
         machine_form(wb)
-    uploaded = st.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
+    uploaded = S.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
     # the uploader keeps its file over reruns: each upload (not each name, an edited file may keep its name) once
     if uploaded is None or st.session_state.get(MACHINE_APPLIED_KEY) == uploaded.file_id:
         return
@@ -193,23 +196,53 @@ def machine_section(wb):
 
     S.apply_action(apply,
                    "Reading the specification and recalibrating the model...",
-                   f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
+                   lambda new: f"{S.safe(uploaded.name)} is staged, not in use yet: see above." if new.pending
+                   else f"{S.safe(uploaded.name)} is now the machine specification; the model was recalibrated.",
                    unchanged, upload=Upload("machine", uploaded.name, data))
+
+
+def settle(key, column, unit, undo=False):
+    """Read a column of a staged upload in ``unit`` whatever its header says (or, with ``undo``, by its header)."""
+    try:
+        wb = S.get_workbench()
+        new = workbench.unsettle_unit(wb, key, column) if undo else workbench.settle_unit(wb, key, column, unit)
+    except InputError as exc:
+        S.flash(f"Unit not changed: {S.safe(exc)}", "error")
+        return
+    up = new.uploads[key]
+    S.set_workbench(new, upload=Upload(key, up.name, up.data, dict(up.column_map), dict(up.units),
+                                       up.fuel_density_kg_per_l, dict(up.unit_overrides)))
+    S.flash(f"{column} of {S.safe(up.name)} " + ("is read by its header again." if undo else f"is read in {unit}.")
+            + (" The uploads are still staged: see above." if new.pending else " The model was recalibrated."))
 
 
 wb = S.get_workbench()
 notes = st.container()  # always there, so that a note coming or going never moves the uploaders (see S.show_flash)
-if wb.pending:
+for i, suspect in enumerate(wb.suspects):
+    notes.warning(S.safe(f"A unit to settle before the upload is used: {suspect['message']}"), icon=":material/straighten:")
+    quantity = workbench.quantity_words(suspect["column"])
+    c1, c2, _ = notes.columns([1, 1, 2])
+    c1.button(f"Read {quantity} as {suspect['unit']}", key=f"settle_{i}_{suspect['column']}", type="primary",
+              on_click=settle, args=(suspect["key"], suspect["column"], suspect["unit"]))
+    c2.button(f"Keep {suspect['read']}", key=f"keep_{i}_{suspect['column']}", on_click=settle,
+              args=(suspect["key"], suspect["column"], suspect["read"]))
+for key, up in wb.uploads.items():
+    for column, unit in getattr(up, "unit_overrides", {}).items():
+        u1, u2 = notes.columns([3, 1])
+        u1.caption(S.safe(f"{column} of {up.name} is read in {unit} by your choice (its header is set aside)."))
+        u2.button("Undo", key=f"unsettle_{key}_{column}", icon=":material/undo:", on_click=settle,
+                  args=(key, column, unit, True))
+if wb.pending and not wb.suspects:
     notes.error(S.safe(f"Staged uploads not in use yet: {wb.pending}"))
     notes.caption("The data and calibration in use are unchanged. Upload the rest of this machine's files (or correct "
                "the one named); the model is recalibrated as soon as the set is consistent.")
     if notes.button("Discard the staged uploads", key="discard_staged", icon=":material/undo:"):
-        S.set_workbench(workbench.discard_pending(wb))
+        S.set_workbench(workbench.discard_pending(wb), save=False)
         st.rerun()
 borrowed = wb.datasets.borrowed_tables()
 if borrowed:
     notes.warning("The machine specification is not the study's, but these tables are still the study's defaults: "
-               + ", ".join(borrowed) + ". Upload this machine's to replace them.", icon=":material/warning:")
+               + S.safe(", ".join(borrowed)) + ". Upload this machine's to replace them.", icon=":material/warning:")
 tabs = st.tabs([*(t.title for t in DATASET_TYPES.values()), "Machine specification"])
 with tabs[-1]:
     machine_section(wb)

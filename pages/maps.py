@@ -4,6 +4,7 @@ import streamlit as st
 
 from collector_model import plots
 from collector_model.dashboard import analysis_workbench as AW
+from collector_model.dashboard import design_workbench as DW
 from collector_model.dashboard import reporting as R
 from collector_model.dashboard import validation_workbench as VW
 from collector_model.errors import InputError
@@ -51,12 +52,16 @@ speed_range, second_range, optimal_range, resolution = T.range_form(
     travel_help="Up to the HST's full displacement at the maximum engine speed.")
 
 with st.expander("Operating conditions"):
-    o1, o2 = st.columns(2)
+    o1, o2, o3 = st.columns(3)
     pressure = S.scenario_number(o1, "pump_pressure_bar", float(cal.pump_pressure_bar), key="map_pressure",
                                  help="Calibration value: field mean")
     torque = o2.number_input("Total sprocket torque [N m]", min_value=0.0, max_value=5000.0,
                              value=float(cal.sprocket_torque_nm), step=10.0, key="map_torque",
                              help="Calibration value: field mean")
+    min_flow = o3.number_input("Minimum conveyor flow [L/min]", min_value=0.0, max_value=200.0,
+                               value=float(DW.default_min_flow(wb.datasets)), step=0.5, format="%.2f", key="map_min_flow",
+                               help="Full-system optima keep at least this pump flow (default: the lowest of the field "
+                                    "tests in use; 0 for none). Lever-setting maps do not apply it.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -68,8 +73,9 @@ try:
     with st.spinner("Simulating the maps..."):
         if droop is None:
             envelope = AW.field_envelope(wb)
-            bundle = S.cached_maps(*args, envelope=envelope)
-            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope)
+            bundle = S.cached_maps(*args, envelope=envelope, min_flow_l_per_min=float(min_flow))
+            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope,
+                                      min_flow_l_per_min=float(min_flow))
         else:
             set_args = (args[0], VW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)
@@ -112,6 +118,12 @@ with right:
         S.table(named, "fuel_optimal_operation_at_named_speeds.csv", "optimal_named")
     if st.toggle("Full table", key="map_full_optimal", help="Every travel speed of the map's optimum curve."):
         S.table(AW.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
+
+st.subheader("Fuel-optimal operation across the plausible HST tails")
+st.caption("Above 80 % displacement the HST curve is not measured: the default tail is identified from the article's "
+           "driving-only optima at 80-82 %. The band spans every tail that meets that statement, so where it is wide "
+           "the optimum depends on the unmeasured part of the curve (Efficiencies page).")
+T.tail_band_section(wb, "map_tail_band")
 
 st.subheader("Regression summary")
 st.caption("Multiple linear regression of engine power, fuel rate and SFC on engine speed and travel speed over "

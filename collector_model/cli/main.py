@@ -12,7 +12,13 @@ import pandas as pd
 
 from collector_model.budget import check_budget
 from collector_model.cli import options
-from collector_model.cli.design import add_design_parser, add_limit_options, limits_from_args
+from collector_model.cli.design import (
+    add_design_parser,
+    add_limit_options,
+    add_min_flow_option,
+    limits_from_args,
+    min_flow_limits,
+)
 from collector_model.cli.logs import add_logs_parser
 from collector_model.cli.projects import (
     add_project_option,
@@ -21,8 +27,13 @@ from collector_model.cli.projects import (
     project_workspace,
     save_calibration,
 )
+from collector_model.cli.report import add_report_parser
+from collector_model.cli.reproduce import add_reproduce_parser
+from collector_model.cli.terminal import filtered_output
+from collector_model.cli.transients import add_transient_parsers
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
+from collector_model.files import check_regular_file, write_file
 from collector_model.identify.calibration import Calibration, calibrate
 from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
 from collector_model.identify.machine import full_load_flags, machine_mismatch
@@ -129,7 +140,7 @@ def _search(args, cal):
 def _emit(frame_or_text, out):
     text = frame_or_text if isinstance(frame_or_text, str) else neutralise_formulas(frame_or_text).to_csv(index=False)
     if out:
-        Path(out).write_text(text, encoding="utf-8")
+        write_file(out, text)
     else:
         sys.stdout.write(text)
 
@@ -172,7 +183,7 @@ def cmd_calibrate(args):
     if args.project:
         save_calibration(args, ds)
     if args.out:
-        Path(args.out).write_text(cal.to_json(), encoding="utf-8")
+        write_file(args.out, cal.to_json())
     for flag in report.willans_flags:
         print(f"warning: {flag}", file=sys.stderr)
     if args.json:
@@ -205,10 +216,16 @@ def cmd_validate(args):
     cal, ds = _calibration_and_datasets(args)
     found = _warnings(args, ds)
     scenario = _scenario(args)
-    result = validate(cal, ds.field, scenario)
+    result = validate(cal, ds.field, scenario, load=args.load)
     labels = {k: label for k, (_col, label) in QUANTITIES.items()}
     doc = {**_plain(result.metrics), "warnings": found}
     text = [_metrics_table(result.metrics, labels)]
+    if args.load == "measured":
+        representative = validate(cal, ds.field, scenario).metrics
+        doc.update(load="measured", representative_load=_plain(representative))
+        text = ["Each condition at its measured pump pressure and sprocket torque", *text, "",
+                "Every condition at the representative pressure and torque (the article's validation)",
+                _metrics_table(representative, labels)]
     if args.baseline == "asabe":
         spec = cal.machine or ds.machine
         _table, base = studies.asabe_baseline(cal, ds.field, spec.rated_power_kw, spec.rated_speed_rpm,
@@ -217,7 +234,7 @@ def cmd_validate(args):
         text += ["", "Fuel rate: calibrated Willans line vs ASABE D497.7 (same simulated engine power)",
                  _metrics_table(base), *("  " + e for e in ASABE_EQUATIONS), f"  source: {ASABE_SOURCE}"]
     if args.cross_validate:
-        per_field, pooled, _pairs = cross_validate_by_field(ds, scenario)
+        per_field, pooled, _pairs = cross_validate_by_field(ds, scenario, load=args.load)
         rebuilt = rebuilds_hst_reference(ds)
         doc["cross_validation"] = {"in_sample": _plain(result.metrics), "pooled": _plain(pooled),
                                    "hst_reference_rebuilt_per_fold": rebuilt, "per_field": json.loads(
@@ -247,7 +264,7 @@ def cmd_validate(args):
     else:
         print("\n".join(text))
     if args.pairs:
-        neutralise_formulas(result.pairs).to_csv(args.pairs, index=False)
+        write_file(args.pairs, neutralise_formulas(result.pairs).to_csv(index=False))
     return 2 if found and args.strict else 0
 
 
@@ -297,11 +314,13 @@ def cmd_map(args):
     if args.png:
         from collector_model import export
 
+        limits = None if scenario.driving_only else min_flow_limits(args, _datasets(args, cal))
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
-                                                                         (float(speeds[0]), float(speeds[-1])))
+                                                                         (float(speeds[0]), float(speeds[-1])),
+                                                                         limits=limits)
         fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
                              getattr(args, "calibration", None))
-        Path(args.png).write_bytes(export.figure_png_bytes(fig))
+        write_file(args.png, export.figure_png_bytes(fig))
     return 0
 
 
@@ -313,7 +332,8 @@ def cmd_optimum(args):
     if args.set_speed:
         table = analysis.fuel_optimal_set_speed(travel, cal, _droop(args), scenario, search, step)
     else:
-        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step)
+        limits = None if scenario.driving_only else min_flow_limits(args, _datasets(args, cal))
+        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits)
     table = mark_extrapolated(table, calibrated_envelope(_datasets(args).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
@@ -356,8 +376,9 @@ def cmd_duty_cycle(args):
     if args.log:
         from collector_model import fieldlogs
 
+        check_regular_file(args.log)  # a FIFO or a device would block the reader, or never end
         filtered = fieldlogs.filter_log(fieldlogs.read_log(args.log), fuel_density_kg_per_l=scenario.fuel_density_kg_per_l)
-        result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s)
+        result = evaluate_log_duty_cycle(filtered, cal, scenario, args.step_s, args.load)
         shown = ["time_s", "engine_speed_rpm", "travel_speed_m_per_s", "fuel_rate_kg_per_h", "measured_fuel_rate_kg_per_h",
                  "feasible"]
     else:
@@ -371,7 +392,7 @@ def cmd_duty_cycle(args):
         _print_json(doc)
     else:
         if args.out:
-            neutralise_formulas(result.samples).to_csv(args.out, index=False)
+            write_file(args.out, neutralise_formulas(result.samples).to_csv(index=False))
         else:
             print(result.samples[shown].to_string(index=False, max_rows=40, float_format=lambda v: f"{v:.4g}"))
         print(", ".join(f"{k} = {v:.4g}" for k, v in doc.items() if v is not None))
@@ -455,6 +476,9 @@ def build_parser():
     p.add_argument("--pairs", metavar="pairs.csv", help="also write the measured/simulated pairs")
     p.add_argument("--baseline", choices=["asabe"], help="also compare fuel with the ASABE D497.7 general model")
     p.add_argument("--cross-validate", choices=["field"], help="leave-one-field-out cross-validation")
+    p.add_argument("--load", choices=["representative", "measured"], default="representative",
+                   help="each condition at the representative pressure and torque (default, as the article) or at its "
+                        "measured ones (then both sets of metrics are shown)")
     _add_monte_carlo_options(p)
     _add_strict_option(p)
     p.set_defaults(func=cmd_validate)
@@ -471,6 +495,7 @@ def build_parser():
                    help="read --engine-speed as governor lever setting; actual speed drops with load (droop fitted "
                         "from the hydraulic tests)")
     _add_monte_carlo_options(p, "add 5/50/95 %% fuel-rate bands over N draws")
+    add_min_flow_option(p)
     p.set_defaults(func=cmd_map)
 
     p = sub.add_parser("optimum", help="fuel-optimal engine speed and displacement per travel speed")
@@ -481,6 +506,7 @@ def build_parser():
     p.add_argument("--out", metavar="optimum.csv")
     p.add_argument("--json", action="store_true")
     p.add_argument("--set-speed", action="store_true", help="search governor lever settings instead of actual speeds")
+    add_min_flow_option(p)
     p.set_defaults(func=cmd_optimum)
 
     p = sub.add_parser("compare", help="fuel-optimal operation and fuel per hectare of scenarios, savings vs the first")
@@ -505,6 +531,9 @@ def build_parser():
     p.add_argument("--step-s", type=float, default=1.0, metavar="S", help="averaging step along a log [s] (default 1)")
     p.add_argument("--out", metavar="samples.csv", help="write every segment or step here")
     p.add_argument("--json", action="store_true")
+    p.add_argument("--load", choices=["measured", "representative"], default="measured",
+                   help="along a log: its own pump pressure and sprocket torque where it has them (default), or the "
+                        "calibration's representative ones")
     p.set_defaults(func=cmd_duty_cycle)
 
     p = sub.add_parser("regression", help="multiple regression of a map on engine speed and travel speed")
@@ -518,6 +547,9 @@ def build_parser():
     add_design_parser(sub)
     add_logs_parser(sub)
     add_projects_parser(sub)
+    add_reproduce_parser(sub)
+    add_transient_parsers(sub)
+    add_report_parser(sub)
     return parser
 
 
@@ -539,6 +571,11 @@ def refusal(exc):
 
 
 def main(argv=None):
+    with filtered_output():  # names from users are printed, never obeyed by the terminal
+        return _main(argv)
+
+
+def _main(argv):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

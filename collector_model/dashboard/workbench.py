@@ -38,7 +38,7 @@ from collector_model.inputs.datasets import (
     read_csv_text,
 )
 from collector_model.inputs.spec import MachineSpec
-from collector_model.inputs.units import column_units, header_unit
+from collector_model.inputs.units import column_units, header_unit, quantity_of, unit_from_header
 from collector_model.model import engine
 from collector_model.parameters import parameters
 
@@ -110,6 +110,10 @@ class Workbench:
         None when ``datasets`` is the uploads' set.
     warnings : tuple of dict
         Tripped unit cross-checks of the data (:func:`~collector_model.identify.unit_checks.unit_warnings`).
+    suspects : tuple of dict
+        Cross-checks of the staged uploads that suspect a unit the user has not settled: ``{"key": table,
+        "column", "unit": suspected, "read": unit read, "message"}``. They hold the uploads staged (``pending``)
+        until :func:`settle_unit` reads the column in one of the two units.
     """
 
     datasets: Datasets
@@ -123,6 +127,7 @@ class Workbench:
     uploads_in_use: dict = field(default_factory=dict)
     pending: str | None = None
     warnings: tuple = ()
+    suspects: tuple = ()
 
     @property
     def identified(self):
@@ -155,7 +160,7 @@ def initial_workbench():
 
 
 def parameter_value(calibration, name):
-    """Current value of an overridable parameter (see :data:`~collector_model.identify.calibration.OVERRIDABLE`)."""
+    """Current value of an overridable parameter (see :data:`~collector_model.identify.plausibility.OVERRIDABLE`)."""
     if name == "hst_correction_factor":
         return float(calibration.hst.correction_factor)
     if name.startswith("no_load_"):
@@ -171,32 +176,69 @@ def active_overrides(calibration):
 def _rebuild(wb, uploads):
     """Read ``uploads`` against their machine and calibrate them (raises InputError); the new state in use."""
     new = build(staging.read_set(uploads), wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
-    return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None)
+    return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None, suspects=())
 
 
-def stage(wb, uploads, newest=None):
+def stage(wb, uploads):
     """Read the whole set of ``uploads`` against its machine and recalibrate once it is consistent.
 
     Returns the new Workbench in use, or, when the set cannot be read or calibrated yet (for
     example the machine specification came before this machine's tables), ``wb`` with the uploads
-    kept and :attr:`Workbench.pending` saying why: the data in use stay as they were. The reason
-    names the ``newest`` upload's own problem when it has one with the data in use.
+    kept and :attr:`Workbench.pending` saying why: the data in use stay as they were. The reason is
+    the staged set's own, read against the staged machine (never against the machine still in use),
+    naming the one file whose numbers are inconsistent and the one it was checked against.
     """
     try:
+        suspects = unit_suspects(staging.read_set(uploads), uploads)
+        if suspects:  # a unit explains the data better than the header's: the user settles it first
+            return replace(wb, uploads=uploads, pending=suspects[0]["message"], suspects=suspects)
         return _rebuild(wb, uploads)
     except InputError as exc:
-        reason = exc
-    if newest is not None and {**wb.uploads_in_use, newest: uploads[newest]} != uploads:
-        try:
-            _rebuild(wb, {**wb.uploads_in_use, newest: uploads[newest]})
-        except InputError as exc:
-            reason = exc
-    return replace(wb, uploads=uploads, pending=str(reason))
+        return replace(wb, uploads=uploads, pending=str(exc), suspects=())
+
+
+def unit_suspects(datasets, uploads):
+    """The unit cross-checks of ``datasets`` that suspect another unit for a column of an upload not yet settled."""
+    field = uploads.get("field")
+    if field is None or field.frame is not None:
+        return ()
+    name = datasets.sources.get("field", field.name)
+    return tuple({"key": "field", "column": w["column"], "unit": w["unit"], "read": w["read"],
+                  "message": f"file '{name}', column '{w['column']}': {w['message']}"}
+                 for w in unit_warnings(datasets) if w.get("unit") and w["column"] not in field.unit_overrides)
+
+
+def settle_unit(wb, key, column, unit):
+    """Read ``column`` of the staged upload ``key`` in ``unit``, whatever its header says, and stage the set again.
+
+    The choice is recorded with the upload (:attr:`staging.Upload.unit_overrides`); :func:`unsettle_unit`
+    takes it back. Raises InputError for a unit the column does not have.
+    """
+    upload = wb.uploads.get(key)
+    if upload is None:
+        raise InputError(f"no {key} upload to read {column} of", column=column, expected="an uploaded table")
+    if unit not in column_units(column):
+        raise InputError(f"unknown unit '{unit}'", file=upload.name, column=column,
+                         expected=f"one of {', '.join(column_units(column))}")
+    return stage(wb, {**wb.uploads, key: replace(upload, unit_overrides={**upload.unit_overrides, column: unit})})
+
+
+def quantity_words(column):
+    """A canonical column's quantity in words, without its unit (``pump_pressure_bar`` -> ``pump pressure``)."""
+    stem = unit_from_header(column, quantity_of(column))[0] if quantity_of(column) else column
+    return stem.replace("_", " ")
+
+
+def unsettle_unit(wb, key, column):
+    """Undo :func:`settle_unit`: the column is read by its header again (and suspected again where it was)."""
+    upload = wb.uploads[key]
+    overrides = {k: v for k, v in upload.unit_overrides.items() if k != column}
+    return stage(wb, {**wb.uploads, key: replace(upload, unit_overrides=overrides)})
 
 
 def discard_pending(wb):
     """Drop the uploads that are not in use (back to the uploads of the data in use)."""
-    return replace(wb, uploads=wb.uploads_in_use, pending=None)
+    return replace(wb, uploads=wb.uploads_in_use, pending=None, suspects=())
 
 
 @dataclass(frozen=True)
@@ -256,7 +298,7 @@ def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_
         raise InputError(f"unknown dataset type '{key}'", expected=f"one of {', '.join(LOADERS)}")
     upload = staging.Upload(key, name, bytes(data), dict(column_map or {}), dict(units or {}), fuel_density_kg_per_l)
     staging.read_upload(upload, staging.read_machine(wb.uploads))
-    return stage(wb, {**wb.uploads, key: upload}, key)
+    return stage(wb, {**wb.uploads, key: upload})
 
 
 def apply_machine_spec(wb, data, name):
@@ -265,7 +307,7 @@ def apply_machine_spec(wb, data, name):
     Raises InputError when the specification cannot be read, leaving ``wb`` as it was.
     """
     MachineSpec.from_toml(bytes(data), name)
-    return stage(wb, {**wb.uploads, "machine": staging.Upload("machine", name, bytes(data))}, "machine")
+    return stage(wb, {**wb.uploads, "machine": staging.Upload("machine", name, bytes(data))})
 
 
 def apply_table(wb, key, frame, source):
@@ -443,6 +485,7 @@ __all__ = [
     "engine_table",
     "initial_workbench",
     "parameter_table",
+    "quantity_words",
     "parameter_value",
     "preview_upload",
     "provenance_table",
@@ -451,4 +494,7 @@ __all__ = [
     "restore_default",
     "set_options",
     "set_overrides",
+    "settle_unit",
+    "unit_suspects",
+    "unsettle_unit",
 ]

@@ -24,6 +24,7 @@ from collector_model.plots.common import (
     panel_colour_axes,
     plotly_config,
 )
+from collector_model.plots.embed import figure_div, plotly_script
 from collector_model.plots.engine import (
     full_load_figure,
     hst_figure,
@@ -56,6 +57,7 @@ from collector_model.plots.studies import (
     scenario_difference_figure,
     scenario_pair_figure,
 )
+from collector_model.plots.tails import tail_band_figure
 from collector_model.plots.validation import (
     asabe_figure,
     crossval_figure,
@@ -64,6 +66,7 @@ from collector_model.plots.validation import (
 )
 
 __all__ = [
+    "tail_band_figure",
     "DIVERGING_SCALE",
     "EXPORT_SCALE",
     "FIELD_COLOURS",
@@ -93,6 +96,7 @@ __all__ = [
     "droop_figure",
     "duty_cycle_figure",
     "export_name",
+    "figure_div",
     "fuel_band_figure",
     "full_load_figure",
     "hst_figure",
@@ -107,10 +111,12 @@ __all__ = [
     "padded",
     "panel_colour_axes",
     "plotly_config",
+    "plotly_script",
     "scenario_comparison_figure",
     "scenario_difference_figure",
     "scenario_pair_figure",
     "single_map_figure",
+    "tail_band_figure",
     "validation_figure",
     "willans_family_figure",
     "willans_slope_figure",
