@@ -177,6 +177,7 @@ def persist(upload=None, log_summary=None, duty_segments=None):
         S.flash(f"The change is in use here but was not saved: {S.safe(exc)}", "error")
         return
     st.session_state[PROJECT_KEY] = saved
+    st.session_state.pop(PENDING_KEY, None)  # a change saved since: the question is answered
     st.query_params["project"] = saved.id
     if saved.merged:
         _merged(saved)

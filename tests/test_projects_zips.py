@@ -214,7 +214,7 @@ def test_a_table_staged_before_its_machine_exports_its_upload(base):
     doc, _ = to_document(ws)
     assert doc["uploads"]["field"] == {"name": "measured.csv", "upload_digest": digest(data),
                                        "column_map": {"fuel": "fuel_rate_kg_per_h"}, "units": {"fuel": "kg/h"},
-                                       "fuel_density_kg_per_l": 0.84}
+                                       "fuel_density_kg_per_l": 0.84, "unit_overrides": {}}
 
 
 def test_the_command_line_refuses_pipes_and_devices_before_reading(tmp_path, monkeypatch, capsys, exported):
