@@ -171,6 +171,15 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     assert not pooled.empty
     chart_text = " ".join(str(c.proto) for c in at.get("plotly_chart"))
     assert "Leave-one-field-out" in chart_text and "ASABE D497.7" in chart_text
+    # both loads side by side, and the article claim by claim
+    assert "Reproduction of the article" in headers
+    loads = frame_with(at, "r2_measured")
+    assert (loads["mape_measured_pct"] < loads["mape_representative_pct"]).all()
+    claims = frame_with(at, "verdict")
+    assert len(claims) >= 25 and set(claims["verdict"]) <= {"holds", "differs", "cannot be recomputed"}
+    at.radio(key="validation_load").set_value("measured").run()
+    assert not at.exception
+    assert any("MAPE" in m.label and m.value.startswith("0.15") for m in at.metric)  # driving power, measured torque
 
 
 def test_validation_page_names_a_refused_fold():

@@ -110,20 +110,6 @@ def test_cli_reproduce(capsys):
     assert "fig9.fuel_vs_total_power" in out and "holds" in out
 
 
-def test_validation_page_shows_both_loads_and_the_reproduction():
-    from test_app import new_app, open_page
-
-    at = open_page(new_app(), "validation")
-    tables = {tuple(d.value.columns)[:2]: d.value for d in at.dataframe}
-    loads = next(t for t in tables.values() if "r2_measured" in t.columns)
-    assert (loads["mape_measured_pct"] < loads["mape_representative_pct"]).all()
-    claims = next(t for t in tables.values() if "verdict" in t.columns)
-    assert len(claims) >= 25 and set(claims["verdict"]) <= set(VERDICTS)
-    at.radio(key="validation_load").set_value("measured").run()
-    assert not at.exception
-    assert any("MAPE" in m.label and m.value.startswith("0.15") for m in at.metric)  # driving power, measured torque
-
-
 def test_dashboard_load_comparison_and_tail_figure(cal, ds):
     from collector_model import plots
     from collector_model.dashboard import reproduction_workbench as RW
