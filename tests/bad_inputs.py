@@ -242,7 +242,7 @@ def log_cases():
 # Column formats: Parquet, Feather and MDF4 files crafted or mistyped, refused before any conversion
 # ---------------------------------------------------------------------------------------------------------------
 
-def _small_log():
+def column_log():
     from collector_model import fieldlogs
 
     return fieldlogs.synthetic_log(seed=4, n_conditions=2, sampling_rate_hz=20.0, field="A").log
@@ -311,7 +311,7 @@ def column_format_cases():
     import pandas as pd
     import pyarrow as pa
 
-    log = _small_log()
+    log = column_log()
     n = len(log)
     t = log["time_s"].to_numpy()
     field = pd.read_csv(io.StringIO(FIELD))

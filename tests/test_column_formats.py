@@ -12,7 +12,7 @@ import pyarrow as pa
 import pyarrow.feather  # noqa: F401 - pa.feather
 import pyarrow.parquet as pq
 import pytest
-from bad_inputs import _arrow, _small_log, column_format_cases
+from bad_inputs import _arrow, column_format_cases, column_log
 
 from collector_model import fieldlogs
 from collector_model.errors import InputError
@@ -44,7 +44,7 @@ def test_column_files_are_refused_in_one_line_printing_nothing(case, tmp_path, c
 
 
 def test_the_same_logs_untouched_are_read(tmp_path, capfd):
-    log = _small_log()
+    log = column_log()
     path = tmp_path / "fine.parquet"
     pq.write_table(_arrow(log), path)
     got = fieldlogs.read_log(read_log_table(path), name=path.name)
@@ -54,7 +54,7 @@ def test_the_same_logs_untouched_are_read(tmp_path, capfd):
 
 def test_columns_not_matched_are_never_decoded_and_say_so(tmp_path):
     """A list bomb in a column no channel uses: a few KB on disk, 80 MB decoded, never read."""
-    log = _small_log()
+    log = column_log()
     n, per_row = len(log), 5000
     lists = pa.ListArray.from_arrays(pa.array(np.arange(n + 1, dtype=np.int32) * per_row), pa.array(np.zeros(n * per_row)))
     path = tmp_path / "lists.parquet"
@@ -71,7 +71,7 @@ def test_columns_not_matched_are_never_decoded_and_say_so(tmp_path):
 def test_a_long_label_repeated_is_held_once(tmp_path):
     """A string bomb as a log: one 1 MB label over every row stays one label (the field-table loader, which
     writes every cell out, refuses the same: see the corpus)."""
-    log = _small_log()
+    log = column_log()
     n = len(log)
     label = pa.DictionaryArray.from_arrays(pa.array(np.zeros(n, np.int32)), pa.array(["z" * 1_000_000]))
     path = tmp_path / "labels.parquet"
@@ -97,7 +97,7 @@ def test_run_length_encoded_rows_are_refused_from_the_metadata_before_reading(tm
 
 
 def test_feather_version_1_is_checked_and_read(tmp_path):
-    log = _small_log()
+    log = column_log()
     path = tmp_path / "old.feather"
     with pytest.warns(DeprecationWarning):
         pa.feather.write_feather(_arrow(log), path, version=1)
@@ -120,9 +120,9 @@ def test_a_reader_that_crashes_refuses_its_file_and_the_next_is_read(tmp_path):
     with pytest.raises(InputError, match=r"file 'bad\.feather': the reader stopped abnormally on this file"):
         run_isolated(_die, name="bad.feather")
     path = tmp_path / "fine.feather"
-    pa.feather.write_feather(_arrow(_small_log()), path)
+    pa.feather.write_feather(_arrow(column_log()), path)
     frame = read_log_table_isolated(str(path))  # in a new child
-    assert len(frame) == len(_small_log())
+    assert len(frame) == len(column_log())
 
 
 def test_an_archive_in_this_process_survives_crafted_files_with_one_line_each(tmp_path):
@@ -131,7 +131,7 @@ def test_an_archive_in_this_process_survives_crafted_files_with_one_line_each(tm
     by_name = {c.filename: c.content for c in CASES}
     for name in ("offsets.feather", "garbage.mf4", "cut.mf4"):
         (tmp_path / name).write_bytes(by_name[name])
-    pq.write_table(_arrow(_small_log()), tmp_path / "good.parquet")
+    pq.write_table(_arrow(column_log()), tmp_path / "good.parquet")
     run = subprocess.run([sys.executable, "-m", "collector_model", "logs", "summarize", str(tmp_path), "--threads",
                           "--out", str(tmp_path / "out.csv")], capture_output=True, text=True, cwd=ROOT, timeout=300)
     lines = run.stderr.strip().splitlines()
