@@ -18,7 +18,7 @@ from collector_model import fieldlogs
 from collector_model.errors import InputError
 from collector_model.fieldlogs.formats import MEMORY_PER_BYTE, memory_needed_bytes, read_log_table
 from collector_model.fieldlogs.isolation import read_log_table_isolated, run_isolated
-from collector_model.inputs.arrow_tables import column_kind, parquet_decoded_bytes, read_parquet
+from collector_model.inputs.arrow_tables import column_kind, read_parquet
 from collector_model.inputs.datasets import LOADERS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,18 +53,16 @@ def test_the_same_logs_untouched_are_read(tmp_path, capfd):
 
 
 def test_columns_not_matched_are_never_decoded_and_say_so(tmp_path):
-    """A list bomb in a column no channel uses: a few KB on disk, 80 MB decoded, never read."""
+    """A list bomb in a column no channel uses: a few KB on disk, 94 MB decoded, never read."""
     log = column_log()
     n, per_row = len(log), 5000
     lists = pa.ListArray.from_arrays(pa.array(np.arange(n + 1, dtype=np.int32) * per_row), pa.array(np.zeros(n * per_row)))
     path = tmp_path / "lists.parquet"
     pq.write_table(_arrow(log).append_column("blob", lists), path, compression="zstd")
     assert path.stat().st_size < 2e6
-    every = parquet_decoded_bytes(pq.ParquetFile(path))
-    assert every >= n * per_row * 8  # the estimate counts nested data
     used = memory_needed_bytes(path)
-    assert used / MEMORY_PER_BYTE < every / 50 and used >= MEMORY_PER_BYTE * n * 8 * 13  # the 13 columns read
-    frame = read_log_table(path, limit_bytes=every // 50)
+    assert MEMORY_PER_BYTE * n * 16 * 13 <= used < MEMORY_PER_BYTE * 2e6  # the 13 columns read, not the lists
+    frame = read_log_table(path, limit_bytes=used // MEMORY_PER_BYTE)
     assert "blob" not in frame.columns and frame.attrs["notes"] == ["ignored column(s), not read: blob"]
 
 
@@ -85,12 +83,12 @@ def test_a_long_label_repeated_is_held_once(tmp_path):
 
 
 def test_run_length_encoded_rows_are_refused_from_the_metadata_before_reading(tmp_path):
-    """200,000 rows of a constant: a few KB on disk, 3.2 MB of values decoded (6.4 MB with offsets, validity)."""
+    """200,000 rows of a constant: a few KB on disk, 3.2 MB of values decoded (6.4 MB counted with validity)."""
     table = pa.table({"time_s": np.zeros(200_000), "engine_speed_rpm": np.full(200_000, 2000.0)})
     path = tmp_path / "rows.parquet"
     pq.write_table(table, path, row_group_size=50_000)
     assert path.stat().st_size < 50_000
-    with pytest.raises(InputError, match=r"file 'rows\.parquet': its columns decoded take about 9 MiB, more than "
+    with pytest.raises(InputError, match=r"file 'rows\.parquet': its columns decoded take about \d MiB, more than "
                                          r"the 1 MiB this read may use"):
         read_parquet(str(path), "rows.parquet", limit=2**20)
     assert read_parquet(str(path), "rows.parquet", limit=10 * 2**20).num_rows == 200_000

@@ -83,30 +83,20 @@ def check_budget_bytes(n_bytes, limit, name, what="its columns decoded", instead
 def parquet_decoded_bytes(parquet_file, columns=None):
     """Memory the ``columns`` (indices; default all) of a Parquet file take decoded, from its metadata [bytes].
 
-    Each column chunk counts its values as decoded (its number of values, nested lists' elements
-    included, times the width of its type: a run-length encoded column of a billion zeros is a few
-    bytes on disk and 8 GB decoded) or its uncompressed size when more (text: the bytes of its
-    values or dictionary), plus :data:`ROW_OVERHEAD_BYTES` per value and per row (offsets,
-    validity, dictionary indices).
+    Each row group counts its uncompressed size (values, dictionaries, levels: text included) and,
+    for each leaf column read, 8 bytes of value and :data:`ROW_OVERHEAD_BYTES` per row (a run-length
+    encoded column of a billion zeros is a few bytes on disk and 8 GB decoded). Nested columns are
+    never decoded (refused where read, left unread elsewhere). Only row-group fields are used:
+    pyarrow aborts the process (an uncaught C++ exception) when a column chunk's metadata with a
+    crafted level histogram is opened from Python, while its reader refuses such a chunk.
     """
     meta = parquet_file.metadata
-    wanted = set(range(meta.num_columns) if columns is None else leaf_columns(parquet_file, columns))
+    leaves = meta.num_columns if columns is None else len(leaf_columns(parquet_file, columns))
     total = 0
     for g in range(meta.num_row_groups):
         group = meta.row_group(g)
-        for c in wanted:
-            chunk = group.column(c)
-            values = max(int(chunk.num_values), 0)
-            width = _WIDTHS.get(chunk.physical_type, 0)
-            if chunk.physical_type == "FIXED_LEN_BYTE_ARRAY":
-                width = max(int(parquet_file.schema.column(c).length or 0), 1)
-            total += max(int(chunk.total_uncompressed_size), 0, values * width) + ROW_OVERHEAD_BYTES * (
-                values + max(int(group.num_rows), 0))
+        total += max(int(group.total_byte_size), 0) + (8 + ROW_OVERHEAD_BYTES) * leaves * max(int(group.num_rows), 0)
     return total
-
-
-#: Bytes of one decoded value of a Parquet physical type (text: its offsets only, the bytes come on top).
-_WIDTHS = {"BOOLEAN": 1, "INT32": 4, "FLOAT": 4, "INT64": 8, "DOUBLE": 8, "INT96": 12, "BYTE_ARRAY": 8}
 
 
 def leaf_columns(parquet_file, fields):
