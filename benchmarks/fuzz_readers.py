@@ -20,7 +20,15 @@ Findings are copied to ``--keep`` (default ``fuzz-findings/``) with their reason
 replayed: ``python benchmarks/fuzz_readers.py --replay FILE``.
 
 Run: ``nice -n 10 python benchmarks/fuzz_readers.py [--cases 10000] [--per-child 500] [--jobs 2] [--seed 1]``.
-Last run (10,000 cases, seed 1): see the commit that last changed this line.
+Results (2-core machine under load from other jobs, about 0.03 s per case, 10,000 cases in 37 min):
+
+* seed 1, first 250 cases: 4 tracebacks, fixed since: a schema's pandas metadata that is not UTF-8 or
+  not JSON raised from ``to_pandas`` although told to ignore it (the metadata is now dropped unread);
+  asammdf printed block dumps on standard output and logged errors on a bad MDF4 file (dropped now).
+* seed 1, 10,000 cases: feather 768 ok / 2982 refused, mf4 121 / 1129, parquet 429 / 4570; no
+  traceback, no hang, 1 crash, fixed since: SIGABRT opening the metadata of a column chunk whose level
+  histogram was edited (pyarrow's Python accessor lets the C++ exception escape; the size estimate
+  now uses row-group fields only, and the reader refuses the chunk).
 """
 
 from __future__ import annotations
