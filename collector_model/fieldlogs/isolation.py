@@ -42,14 +42,18 @@ def in_caller_process():
         return True
 
 
+def _context():
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["collector_model.fieldlogs.formats"])
+    return context
+
+
 def _pool(broken=None):
     with _LOCK:
         if _POOL and _POOL[0] is broken:
             _POOL.pop().shutdown(wait=False, cancel_futures=True)
         if not _POOL:
-            context = multiprocessing.get_context("forkserver")
-            context.set_forkserver_preload(["collector_model.fieldlogs.formats"])
-            _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=context))
+            _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=_context()))
         return _POOL[0]
 
 
@@ -57,14 +61,22 @@ def run_isolated(func, *args, name):
     """``func(*args)`` in the reader child process (started at the first call, kept for the next); a child
     that dies (a signal, an abort) refuses the file ``name`` instead of taking this process with it.
 
+    When the shared child dies, every file it had in hand is read again, each in a child of its own: the
+    one that crashes it again is refused, the others are read (files in flight at the same time from
+    other worker threads are not blamed).
+
     ``func`` and its arguments and result must pickle; an exception it raises is raised here.
     """
     pool = _pool()
-    for _attempt in range(2):  # a pool broken by another file read at the same time is replaced and tried again
+    try:
+        return pool.submit(func, *args).result()
+    except BrokenProcessPool:
+        _pool(broken=pool)
+    with ProcessPoolExecutor(max_workers=1, mp_context=_context()) as own:
         try:
-            return pool.submit(func, *args).result()
+            return own.submit(func, *args).result()
         except BrokenProcessPool:
-            pool = _pool(broken=pool)
+            pass
     raise InputError("the reader stopped abnormally on this file (a crash of the Parquet, Feather or MDF4 decoder); "
                      "the file is damaged or crafted", file=Path(str(name)).name,
                      expected="a file written by a data logger or by pyarrow / asammdf")
