@@ -114,13 +114,18 @@ def _die():
     os.kill(os.getpid(), signal.SIGSEGV)
 
 
-def test_a_reader_that_crashes_refuses_its_file_and_the_next_is_read(tmp_path):
-    with pytest.raises(InputError, match=r"file 'bad\.feather': the reader stopped abnormally on this file"):
-        run_isolated(_die, name="bad.feather")
+def test_a_reader_that_crashes_refuses_its_file_and_a_file_read_at_the_same_time_is_read(tmp_path):
+    """A real SIGSEGV in the reader child, while another worker thread reads a good file through it."""
+    from concurrent.futures import ThreadPoolExecutor
+
     path = tmp_path / "fine.feather"
     pa.feather.write_feather(_arrow(column_log()), path)
-    frame = read_log_table_isolated(str(path))  # in a new child
-    assert len(frame) == len(column_log())
+    with ThreadPoolExecutor(2) as threads:
+        crash = threads.submit(run_isolated, _die, name="bad.feather")
+        good = threads.submit(read_log_table_isolated, str(path))
+        with pytest.raises(InputError, match=r"file 'bad\.feather': the reader stopped abnormally on this file"):
+            crash.result()
+        assert len(good.result()) == len(column_log())
 
 
 def test_an_archive_in_this_process_survives_crafted_files_with_one_line_each(tmp_path):
