@@ -29,6 +29,13 @@ Results (2-core machine under load from other jobs, about 0.03 s per case, 10,00
   traceback, no hang, 1 crash, fixed since: SIGABRT opening the metadata of a column chunk whose level
   histogram was edited (pyarrow's Python accessor lets the C++ exception escape; the size estimate
   now uses row-group fields only, and the reader refuses the chunk).
+* seed 2, 10,000 cases, with those fixes (9.5 min, 0.008 s median per case): feather 775 ok / 2975
+  refused, mf4 129 / 1116, parquet 432 / 4568; no traceback, no hang; 5 crashes, all SIGSEGV in
+  asammdf's C extraction of a text channel's variable-length samples (``_get_scalar``,
+  ``_determine_max_vlsd_sample_size``) on corrupted offsets: not fixed in the reader (the checks
+  would be a second MDF4 parser); an archive run reads MDF4 files in an isolated child
+  (:mod:`collector_model.fieldlogs.isolation`), where each of these is refused in one line and the
+  other files are read.
 """
 
 from __future__ import annotations
