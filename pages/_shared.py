@@ -120,12 +120,10 @@ def upload_bytes(uploaded, slot):
     return uploaded.getvalue()
 
 
-#: A MIME type per extension the uploaders take. Listed beside the extensions, it also lets Streamlit's server hand
-#: over a file of another name (which it would otherwise refuse with an exception box before a page runs), so that
-#: :func:`file_uploader` can refuse it with a message.
-UPLOAD_MIME_TYPES = {"csv": "text/csv", "tsv": "text/tab-separated-values", "txt": "text/plain",
-                     "parquet": "application/vnd.apache.parquet", "toml": "application/toml",
-                     "json": "application/json", "zip": "application/zip"}
+#: The MIME type of an uploader's first extension. Listed beside the extensions (the browser then offers files of
+#: either), it also makes Streamlit's server hand over a file of another name, which it would otherwise refuse with
+#: an exception box before the page runs, so that :func:`file_uploader` refuses it with a message instead.
+UPLOAD_MIME_TYPES = {"csv": "text/csv", "toml": "application/toml", "json": "application/json"}
 
 
 def file_uploader(label, type, **kwargs):
@@ -134,7 +132,7 @@ def file_uploader(label, type, **kwargs):
     A file of another name (sent without the browser's filter) is not read: one message names it and the
     extensions expected, and the uploader returns as if it had not been given (the data in use are kept).
     """
-    got = st.file_uploader(label, type=[*type, *(UPLOAD_MIME_TYPES[t] for t in type)], **kwargs)
+    got = st.file_uploader(label, type=[*type, UPLOAD_MIME_TYPES[type[0]]], **kwargs)
     files = got if isinstance(got, list) else [] if got is None else [got]
     endings = tuple(f".{t}" for t in type)
     wrong = [f for f in files if not f.name.lower().endswith(endings)]

@@ -417,6 +417,24 @@ def test_hostile_file_names_and_headers_are_shown_as_text(page):
     captions = page.locator(".js-plotly-plot .gtitle").all_text_contents()
     assert any(HOSTILE_NAME_PLAIN in c for c in captions), captions
     assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
+
+    # A scenario named so in a TOML upload: its download button and the message saying it was added are text.
+    open_page(page, "Scenarios")
+    page.locator(".st-key-upload_scenario input[type=file]").set_input_files(
+        files=[{"name": "s.toml", "mimeType": "application/toml", "buffer": f'name = "{HOSTILE_NAME_PLAIN}"\n'.encode()}])
+    page.get_by_test_id("stAlertContentSuccess").filter(has_text="added from s.toml").wait_for()
+    wait_idle(page)
+    assert page.get_by_test_id("stDownloadButton").filter(has_text=HOSTILE_NAME_PLAIN).count() == 1
+    assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
+
+    # A project named so: the sidebar and the message saying it was created show the name as text.
+    sidebar.get_by_text("Manage projects").click()
+    sidebar.locator(".st-key-project_new_name input").fill(HOSTILE_NAME_PLAIN)
+    sidebar.locator(".st-key-project_create button").click()
+    page.get_by_test_id("stAlertContentSuccess").filter(has_text="created on the embedded dataset").wait_for()
+    wait_idle(page)
+    assert HOSTILE_NAME_PLAIN in shown_text(sidebar)
+    assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
     assert dialogs == []
 
 

@@ -242,3 +242,18 @@ def test_the_check_finds_a_raw_scenario_name():
     checker.modules, checker.reviewed, checker.used, checker.problems = _imported_modules(checker.tree), {}, set(), []
     checker.constants = _constant_names(checker.tree)
     assert [p.split(":")[1] for p in checker.check()] == ["3", "4", "5", "6"]
+
+
+#: Pages that call ``st.file_uploader`` themselves: the wrapper, and (not moved yet) the project zip import, where a
+#: file of another type still meets Streamlit's own refusal.
+OWN_UPLOADERS = {"_shared.py", "_projects.py"}
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
+def test_uploads_go_through_the_wrapper_that_names_a_file_of_another_type(path):
+    calls = [n.lineno for n in ast.walk(ast.parse(path.read_text(encoding="utf-8")))
+             if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute) and n.func.attr == "file_uploader"
+             and isinstance(n.func.value, ast.Name) and n.func.value.id == "st"]
+    assert path.name in OWN_UPLOADERS or not calls, (
+        f"{path.name}:{calls[0]} calls st.file_uploader: use S.file_uploader (a file of another type sent past the "
+        "browser's filter then gets a message, not an exception box)")
