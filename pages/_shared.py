@@ -14,6 +14,7 @@ import streamlit as st
 from collector_model import export, plots
 from collector_model.dashboard import analysis_workbench as AW
 from collector_model.dashboard import reporting, staging, workbench
+from collector_model.dashboard import reproduction_workbench as RW
 from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
@@ -87,14 +88,31 @@ def get_workbench() -> workbench.Workbench:
     return st.session_state[STATE_KEY]
 
 
+STAGED_RECORDS_KEY = "staged_upload_records"
+
+
 def set_workbench(wb, save=True, **record):
     """Put a new state in use and, with ``save``, save it in the session's project (``record``: the upload or
-    log summary it came from, see :func:`pages._projects.persist`)."""
+    log summary it came from, see :func:`pages._projects.persist`).
+
+    A state with staged uploads not in use yet (``wb.pending``) is not saved: its upload is kept aside and
+    recorded with the version saved once the staged set is consistent with its machine.
+    """
     st.session_state[STATE_KEY] = wb
+    staged = st.session_state.setdefault(STAGED_RECORDS_KEY, {})
+    if wb.pending:
+        if record.get("upload") is not None:
+            staged[record["upload"].key] = record["upload"]
+        return
     if save:
         from pages import _projects  # imports this module
 
+        in_use = {k: up for k, up in staged.items() if getattr(wb.uploads_in_use.get(k), "data", None) == up.data}
+        if in_use:
+            extras = _projects._extras()
+            extras["uploads"] = {**extras["uploads"], **in_use}
         _projects.persist(**record)
+    staged.clear()
 
 
 def apply_action(action, working, success, unchanged="The data and calibration in use are unchanged.", **record):
@@ -188,6 +206,10 @@ def sidebar_status():
             source = str(wb.datasets.sources.get(key, ""))
             tag = " (reconstructed)" if "reconstructed" in source.lower() else ""
             st.caption(f"**{dtype.title}**{tag}: {safe(source.removeprefix('default: '))}")
+        st.caption(f"**Machine specification**: {safe(str(wb.datasets.sources.get('machine', '')).removeprefix('default: '))}")
+        staged = [up.name for key, up in wb.uploads.items() if wb.uploads_in_use.get(key) is not up]
+        if wb.pending and staged:
+            st.caption(f"**Staged, not in use yet**: {safe(', '.join(staged))}")
         st.subheader("Calibration")
         if wb.restored_from:
             st.caption(f"restored from file {safe(wb.restored_from)}")
@@ -279,23 +301,31 @@ def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
 
 
 @st.cache_data(show_spinner=False, max_entries=32)
-def cached_validation(cal_json, token, _field):
-    """Validation of a calibration (JSON) on the field table identified by ``token``."""
-    return AW.validation_result(Calibration.from_json(cal_json), _field)
+def cached_validation(cal_json, token, _field, load="representative"):
+    """Validation of a calibration (JSON) on the field table identified by ``token``, each condition ``load``-ed."""
+    return AW.validation_result(Calibration.from_json(cal_json), _field, load)
+
+
+@st.cache_data(show_spinner=False, max_entries=16)
+def cached_load_comparison(cal_json, token, _field):
+    """Metrics with the representative and with the measured load of the field table identified by ``token``."""
+    return RW.load_comparison(Calibration.from_json(cal_json), _field)
 
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                pump_pressure_bar, sprocket_torque_nm, envelope=None):
+                pump_pressure_bar, sprocket_torque_nm, envelope=None, min_flow_l_per_min=0.0):
     """Both maps and their optimal curves for a calibration (JSON) and grid parameters."""
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
-                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
+                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
+                                   float(min_flow_l_per_min))
     return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None):
+                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None,
+                      min_flow_l_per_min=0.0):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                         pump_pressure_bar, sprocket_torque_nm, envelope)
+                         pump_pressure_bar, sprocket_torque_nm, envelope, min_flow_l_per_min)
     return plots.map_figure(bundle, quantity, style, shared_scale)

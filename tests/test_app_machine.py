@@ -1,6 +1,7 @@
 """Another machine through the dashboard: staged uploads in either order give the same calibration, and every page
 renders on it with its own ranges (AppTest, the SYNTHETIC second example machine)."""
 
+import re
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,7 @@ ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "data" / "examples" / "second_machine"
 TABLES = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
           "full_load": "engine_full_load.csv", "hst_reference": "hst_reference_efficiency.csv"}
-PAGES = ["data", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "calibration"]
+PAGES = ["data", "engine", "efficiencies", "validation", "maps", "scenarios", "design", "duty_cycle", "calibration"]
 
 
 def open_page(at, page):
@@ -37,8 +38,19 @@ def load_in_order(order):
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
     at.run()
     open_page(at, "data")
-    states = [upload(at, key) for key in order]
-    return at, states
+    states, versions = [], []
+    for key in order:
+        states.append(upload(at, key))
+        project = at.session_state["project"] if "project" in at.session_state else None
+        versions.append(None if project is None else project.version)
+    return at, states, versions
+
+
+def blamed_file(pending):
+    """The file a staging message names first (``file '...'``) and the one it was checked against."""
+    named = re.match(r"file '([^']*)'", pending)
+    against = re.search(r"checked against '([^']*)'", pending)
+    return named and named.group(1), against and against.group(1)
 
 
 @pytest.fixture(scope="module")
@@ -47,11 +59,27 @@ def machine_last():
 
 
 def test_both_orders_give_the_same_calibration(machine_last):
-    _at, states = machine_last
-    _at2, first = load_in_order(["machine", *TABLES])
+    _at, states, versions = machine_last
+    at2, first, first_versions = load_in_order(["machine", *TABLES])
     # machine first: the study's field flows with this pump are refused and wait, the data in use stay the study's
     assert first[0].pending and "volumetric efficiency" in first[0].pending
     assert first[0].datasets.machine.rated_power_kw == 25.4
+    # each message names the one file at fault, the study's table still in use, and the file it was checked against
+    assert blamed_file(first[0].pending) == ("default: data/field_tests.csv", "machine_spec.toml")
+    assert blamed_file(first[1].pending)[0] == "default: data/hydraulic_tests.csv"
+    assert "field_tests.csv" in blamed_file(first[1].pending)[1]
+    assert blamed_file(first[2].pending)[0] == "default: data/no_load_fuel_reconstructed.csv"
+    # tables first: this machine's field flows against the study's pump, still the machine in use
+    for wb in states[:-1]:
+        assert blamed_file(wb.pending) == ("field_tests.csv", "default: data/machine_spec.toml"), wb.pending
+    # nothing is saved as a version while staged; the consistent set is saved once, with every upload
+    assert versions[:-1] == [None] * (len(versions) - 1) and versions[-1] == 1
+    assert first_versions[:3] == [None] * 3 and first_versions[-1] is not None
+    extras = at2.session_state["project_extras"]["uploads"]
+    assert set(extras) >= {"machine", "field", "hydraulic", "no_load", "full_load"}
+    # the sidebar says what is staged and what is in use, as the machine tab does
+    sidebar = " ".join(c.value for c in _at.sidebar.caption)
+    assert "Machine specification**: machine_spec.toml" in sidebar
     a, b = states[-1], first[-1]
     assert not a.pending and not b.pending
     assert a.calibration == b.calibration and a.token == b.token
@@ -64,12 +92,20 @@ def test_both_orders_give_the_same_calibration(machine_last):
 
 @pytest.mark.parametrize("page", PAGES)
 def test_every_page_renders_on_the_machine_with_its_ranges(machine_last, page):
-    at, _states = machine_last
+    at, _states, _versions = machine_last
     open_page(at, page)
     assert not at.error, [e.value for e in at.error]
     if page == "maps":
         speed = at.slider(key="map_speed_range")
         assert (speed.min, speed.max) == (1100.0, 3000.0) and tuple(speed.value) == (1900.0, 2800.0)
+        # the conveyors' minimum flow is this machine's lowest field flow
+        assert at.number_input(key="map_min_flow").value == pytest.approx(38.29)
+    if page == "design":  # bounds around this machine's 1.2 m/s and above its 38.3 L/min working flow
+        lo, hi = (at.number_input(key=f"design_{b}_driving.max_travel_speed_m_per_s").value for b in ("lo", "hi"))
+        assert lo < 1.2 < hi and hi == pytest.approx(1.56)
+        assert at.number_input(key="design_lo_hydraulics.flow_scale").value * 49.4 > 38.0
+    shown = [*(m.value for m in at.metric), *(m.value for m in at.markdown), *(c.value for c in at.caption)]
+    assert not [t for t in shown if re.search(r"\bnan\b", str(t), re.IGNORECASE)], "no NaN shown"
     if page == "validation":
         assert at.number_input(key="asabe_rated_power").value == 36.0
 

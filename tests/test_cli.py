@@ -23,7 +23,7 @@ from collector_model.cli.main import PNG_QUANTITIES, build_parser, main
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
 SCENARIOS = TESTS / "data" / "scenarios"
-COMMANDS = ["calibrate", "validate", "map", "optimum", "compare", "duty-cycle", "regression", "optimise-design"]
+COMMANDS = ["calibrate", "validate", "map", "optimum", "compare", "duty-cycle", "regression", "optimise-design", "report"]
 QUANTITY_KEYS = ["hydraulic_power", "driving_power", "engine_power", "fuel_rate"]
 METRIC_KEYS = ["n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]
 PUBLISHED_R2 = {"hydraulic_power": 0.935, "driving_power": 0.981, "engine_power": 0.961, "fuel_rate": 0.975}
@@ -325,7 +325,8 @@ def test_optimum_json(capsys):
 
 
 def test_optimum_is_the_lowest_fuel_point_of_the_map(capsys):
-    rows = run_json(capsys, "optimum", "--travel-speed", "0.3:0.3:0.1", "--engine-speed", "1700:2600:100", "--json")
+    rows = run_json(capsys, "optimum", "--travel-speed", "0.3:0.3:0.1", "--engine-speed", "1700:2600:100", "--json",
+                    "--min-flow-l-per-min", "0")
     best = rows[0]
     # the same travel speed at every other engine speed of the search burns more
     for n in range(1700, 2601, 100):

@@ -12,6 +12,7 @@ from pathlib import Path
 import tomli_w
 
 from collector_model.errors import InputError, is_finite_number
+from collector_model.files import read_regular_bytes
 from collector_model.inputs.documents import parse_toml
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters
@@ -87,7 +88,7 @@ def load_scenario(source, name=None):
     else:
         name = name or Path(source).name
         try:
-            raw = Path(source).read_bytes()
+            raw = read_regular_bytes(source, name)
         except OSError as exc:
             raise InputError(f"cannot read the file: {exc.strerror or exc}", file=name) from None
     name = name or "scenario.toml"
@@ -105,9 +106,5 @@ def scenario_to_toml(scenario):
     tables["hydraulics"]["enabled"] = not scenario.driving_only
     doc.update(tables)
     return tomli_w.dumps(doc)
-
-
-def save_scenario(scenario, path):
-    Path(path).write_text(scenario_to_toml(scenario), encoding="utf-8")
 
 

@@ -31,9 +31,10 @@ from scipy.stats import qmc
 
 from collector_model.errors import InfeasibleRequestError, InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, scenario_to_toml
-from collector_model.model.fieldwork import field_capacity
+from collector_model.model.driving import max_travel_speed
+from collector_model.model.fieldwork import field_capacity, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
-from collector_model.studies.analysis import check_engine_speed_range
+from collector_model.studies.analysis import check_engine_speed_range, check_search_budget
 from collector_model.studies.limits import CONSTRAINTS, OperatingLimits, limit_violations, peak_load_factor
 
 #: Added to the objective of an infeasible design, so that any feasible design ranks before it [L/ha].
@@ -185,6 +186,10 @@ class DesignProblem:
             raise InputError(f"a decision variable is given twice: {', '.join(keys)}", expected="each key once")
         object.__setattr__(self, "engine_speed_range_rpm", check_engine_speed_range(  # the range searched, resolved
             self.engine_speed_range_rpm, self.engine_speed_step_rpm, self.calibration))
+        # every design simulates each profile speed at each engine speed at once: held to the budget of `optimum`
+        check_search_budget(self.profile.travel_speed_m_per_s, self.engine_speed_range_rpm, self.engine_speed_step_rpm,
+                            "the design search", "the work profile's rows (--profile) or the engine speed range and "
+                                                 "step (--engine-speed)")
         pump = self.pump or self.base.pump
         for v in self.variables:
             if v.field == "variable_flow_l_per_min" and pump != "variable":
@@ -256,7 +261,8 @@ class DesignProblem:
         w = self.profile.time_share
         capacity = field_capacity(self.profile.travel_speed_m_per_s, scenario.working_width_m, scenario.field_efficiency)
         fuel_l_per_h = float(np.sum(w * fuel_kg_per_h)) / scenario.fuel_density_kg_per_l
-        return fuel_l_per_h, fuel_l_per_h / float(np.sum(w * capacity)), capacity
+        per_ha = float(fuel_per_hectare(np.sum(w * fuel_kg_per_h), np.sum(w * capacity), scenario.fuel_density_kg_per_l))
+        return fuel_l_per_h, per_ha, capacity
 
     def objective(self, values):
         """Fuel per hectare over the profile [L/ha]; an infeasible design ranks after every feasible one."""
@@ -288,7 +294,7 @@ class DesignProblem:
             "pump_flow_l_per_min": pick(sim.pump_flow_l_per_min), "engine_power_kw": pick(sim.engine_power_kw),
             "fuel_rate_kg_per_h": fuel, "load_factor": pick(sim.load_factor), "peak_load_factor": pick(peak_load_factor(sim)),
             "field_capacity_ha_per_h": capacity,
-            "fuel_l_per_ha": fuel / (scenario.fuel_density_kg_per_l * capacity),
+            "fuel_l_per_ha": fuel_per_hectare(fuel, capacity, scenario.fuel_density_kg_per_l),
             "feasible": ok, "failing_constraint": a["failing"], "limited_by": limited_by})
         failing = {name: self.profile.travel_speed_m_per_s[a["failing"] == name].tolist()
                    for name in CONSTRAINTS if (a["failing"] == name).any()}
@@ -304,8 +310,8 @@ class DesignProblem:
         binding = []
         top = float(self.profile.travel_speed_m_per_s.max())
         sc = evaluation.scenario
-        v_max = scenario_value(sc, "max_travel_speed_m_per_s", self.calibration)
-        reach = v_max * self.engine_speed_range_rpm[1] / self.calibration.reference_engine_speed_rpm
+        cal = self.calibration
+        reach = max_travel_speed(self.engine_speed_range_rpm[1], sc.max_travel_speed(cal), cal.reference_engine_speed_rpm)
         if top >= reach * (1 - BINDING_TOLERANCE):
             binding.append("reachable")
         qmin = self.limits.min_flow_l_per_min
@@ -349,11 +355,16 @@ class DesignResult:
 
     @property
     def saving_l_per_ha(self):
+        """Fuel saved against the baseline [L/ha]; None when the baseline breaks the limits (nothing to compare)."""
+        if not self.baseline.feasible:
+            return None
         return self.baseline.fuel_l_per_ha - self.best.fuel_l_per_ha
 
     @property
     def saving_pct(self):
-        return 100 * self.saving_l_per_ha / self.baseline.fuel_l_per_ha
+        """[%] of the baseline's fuel; None when the baseline breaks the limits."""
+        saving = self.saving_l_per_ha
+        return None if saving is None else 100 * saving / self.baseline.fuel_l_per_ha
 
     def summary(self):
         """Best against baseline: fuel L/h and L/ha, CO2/ha, cost/ha (one row each)."""
@@ -368,9 +379,12 @@ class DesignResult:
     def to_toml(self, profile_name=""):
         """The best design as a scenario file, with what it achieves and how ``compare`` reproduces it in comments."""
         lim = self.problem.limits
+        baseline = (f"(baseline {self.baseline.fuel_l_per_ha:.3f} L/ha, saving {self.saving_pct:.2f} %)"
+                    if self.baseline.feasible else "(the baseline breaks the limits, no saving to state: "
+                    + self.baseline.failure_text().replace("\n", " ") + ")")
         header = [
             f"# optimise-design: {self.best.fuel_l_per_ha:.3f} L/ha over the work profile {profile_name}".rstrip(),
-            f"# (baseline {self.baseline.fuel_l_per_ha:.3f} L/ha, saving {self.saving_pct:.2f} %), with operating points",
+            f"# {baseline}, with operating points",
             f"# limited to pump flow >= {lim.min_flow_l_per_min:g} L/min and load factor <= {lim.max_load_factor:g}:",
             f"# `compare` reproduces it with --min-flow-l-per-min {lim.min_flow_l_per_min:g} "
             f"--max-load-factor {lim.max_load_factor:g}.",
@@ -381,7 +395,8 @@ class DesignResult:
         """The JSON document of ``optimise-design --json``."""
         return {"best": self.values, "feasible": self.best.feasible, "fuel_l_per_ha": self.best.fuel_l_per_ha,
                 "fuel_l_per_h": self.best.fuel_l_per_h, "co2_kg_per_ha": self.best.co2_kg_per_ha,
-                "cost_per_ha": self.best.cost_per_ha, "baseline_fuel_l_per_ha": self.baseline.fuel_l_per_ha,
+                "cost_per_ha": self.best.cost_per_ha,
+                "baseline_fuel_l_per_ha": self.baseline.fuel_l_per_ha if self.baseline.feasible else None,
                 "baseline_feasible": self.baseline.feasible, "baseline_failing": self.baseline.failure_text() or None,
                 "saving_l_per_ha": self.saving_l_per_ha, "saving_pct": self.saving_pct,
                 "binding_constraints": self.binding_constraints,
