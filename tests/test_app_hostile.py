@@ -219,8 +219,9 @@ def test_every_page_shows_hostile_names_as_text(tmp_path, monkeypatch):
     assert state(at).token == before.token and state(at).calibration == before.calibration
 
     seen, problems = set(), []
-    for page in ("data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "design",
-                 "calibration"):
+    pages = sorted(p.stem for p in (ROOT / "pages").glob("*.py") if not p.name.startswith("_"))
+    assert {"data", "logs", "scenarios", "design", "calibration"} <= set(pages)
+    for page in ["data", *(p for p in pages if p != "data")]:  # every page file, the Data page first (open already)
         if page != "data":
             open_page(at, page)
         if page == "logs":

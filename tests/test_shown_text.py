@@ -57,7 +57,8 @@ REVIEWED = {
         "w['column']": "the canonical column a unit cross-check names (shown as code)",
         "label": "a scenario field's label from its metadata",
     },
-    "_projects.py": {"opened.version": "a version number"},
+    "_projects.py": {"opened.version": "a version number", "saved.version": "a version number",
+                     "exc.newer.info.version": "a version number", "info.id": "a project id (generated hexadecimal)"},
     "_studies.py": {
         "prefix": "the Monte Carlo run's own progress text, with numbers",
         "message": "the Monte Carlo run's own progress text",
@@ -65,7 +66,8 @@ REVIEWED = {
         "limits.search_reason": "the slider bounds' own explanation",
     },
     "calibration.py": {"wb.willans_source": "see _shared.py", "wb.hydraulic_engine_power": "see _shared.py",
-                       "source": "a choice of the Willans source radio", "hyd": "a choice of the radio beside it"},
+                       "source": "a choice of the Willans source radio", "hyd": "a choice of the radio beside it",
+                       "pdf_problem": "the PDF export's own install hint"},
     "data.py": {
         "dtype.title": "a dataset type's title",
         "col.name": "a column of the table's specification",
@@ -76,12 +78,16 @@ REVIEWED = {
         "help_text": "a machine constant's metadata",
         "report.rows_read": "a number", "report.rows_kept": "a number", "preview.raw.shape[1]": "a number",
         "t.title": "a dataset type's title",
+        "column": "a canonical column whose unit is settled", "unit": "a unit label of the unit tables",
+        "quantity": "the words of a canonical column", "suspect['unit']": "a unit label of the unit tables",
+        "suspect['read']": "a unit label of the unit tables",
     },
     "design.py": {
         "key": "a decision variable of the design's choices",
         "result.baseline.failure_text()": "the limits the baseline breaks, with numbers",
         "result.binding_constraints": "names of the design's constraints",
         "DW.example_profile_table()": "data_editor's data (a table, not a label)",
+        "DW.saving_delta(result)": "a saving in numbers",
     },
     "duty_cycle.py": {"P.duty_segments(DEFAULT_SEGMENTS)": "data_editor's data (a table, not a label)"},
     "efficiencies.py": {"label": "a calibration parameter's label", "unit": "its unit",
@@ -93,6 +99,7 @@ REVIEWED = {
         "line": "the example logs' description", "k": "a result the logs cannot give (the program's key)",
     },
     "scenarios.py": {"label": "a scenario field's label", "help_text": "a scenario field's metadata, with numbers"},
+    "transients.py": {"k": "an event kind of the page's own list", "v": "its description"},
     "validation.py": {"row.quantity": "a validated quantity's name", "infeasible": "a number"},
 }
 
