@@ -201,7 +201,7 @@ def test_every_page_shows_hostile_names_as_text(tmp_path, monkeypatch):
     machine = HOSTILE_NAMES["MACHINE"] + ".toml"  # after the table: the study's machine, so the table stays in use
     ws = replace(ws, workbench=workbench.apply_machine_spec(ws.workbench, SPEC.encode(), machine),
                  uploads={**ws.uploads, "machine": Upload("machine", machine, SPEC.encode())},
-                 scenarios=(Scenario(), Scenario(name=HOSTILE_NAMES["SCENARIO"], sprocket_torque_nm=900.0)))
+                 scenarios=(Scenario(name=HOSTILE_NAMES["SCENARIO"], sprocket_torque_nm=900.0), Scenario()))
     project = session.create(Store(url), HOSTILE_NAMES["PROJECT"], ws)
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=TIMEOUT)
     at.query_params["project"] = project.id
@@ -228,13 +228,18 @@ def test_every_page_shows_hostile_names_as_text(tmp_path, monkeypatch):
             at.radio(key="logs_source").set_value("upload").run()
             at.file_uploader(key="logs_upload").set_value([(HOSTILE_NAMES["LOG"] + ".csv", log.encode(), "text/csv")])
             at.run()
+        if page == "scenarios":  # the first scenario is the one edited: add it anew, and see the message
+            [add] = [b for b in at.button if b.label == "Add as a new scenario"]
+            add.click().run()
+            assert any("added" in s.value and "EVIL-SCENARIO" in s.value for s in at.success), [s.value for s in at.success]
         assert not at.exception, (page, [e.value for e in at.exception])
         for field_name, text in page_texts(at):
             things = set(re.findall(r"EVIL-([A-Z]+)", text))
-            seen |= {(page, t) for t in things}
+            seen |= {(page, t, field_name) for t in things}
             if things and markup_left(text):
                 problems.append((page, field_name, text[:160], markup_left(text)))
     assert not problems, "\n".join(map(str, problems))
-    assert {"PROJECT", "FILE", "MACHINE", "SCENARIO", "LOG"} <= {t for _, t in seen}, sorted(seen)
-    assert ("scenarios", "SCENARIO") in seen
+    assert {"PROJECT", "FILE", "MACHINE", "SCENARIO", "LOG"} <= {t for _, t, _ in seen}, sorted(seen)
+    # the scenario's download button, Save changes to / Remove buttons and messages; a file's in the CSV help texts
+    assert {("scenarios", "SCENARIO", "label"), ("scenarios", "SCENARIO", "body"), ("maps", "FILE", "help")} <= seen
 
