@@ -226,8 +226,11 @@ def test_every_page_shows_hostile_names_as_text(tmp_path, monkeypatch):
             open_page(at, page)
         if page == "logs":
             at.radio(key="logs_source").set_value("upload").run()
-            at.file_uploader(key="logs_upload").set_value([(HOSTILE_NAMES["LOG"] + ".csv", log.encode(), "text/csv")])
+            at.file_uploader(key="logs_upload").set_value([(HOSTILE_NAMES["LOG"] + ".csv", log.encode(), "text/csv"),
+                                                           ("run.exe", log.encode(), "application/octet-stream")])
             at.run()
+            assert any(e.value.startswith("file 'run.exe': not read") for e in at.error), [e.value for e in at.error]
+            assert any("EVIL-LOG" in x.label for x in at.expander)  # the other log is read
         if page == "scenarios":  # the first scenario is the one edited: add it anew, and see the message
             [add] = [b for b in at.button if b.label == "Add as a new scenario"]
             add.click().run()
