@@ -30,7 +30,7 @@ except InputError as exc:
 scenario = T.scenario_by_name(st.selectbox("Scenario", [s.name for s in T.scenarios()], key="tr_scenario"))
 
 with st.expander("Engine dynamics"):
-    uploaded = st.file_uploader("Identify inertia and governor lag from a raw log with pressure spikes (stone jams)",
+    uploaded = S.file_uploader("Identify inertia and governor lag from a raw log with pressure spikes (stone jams)",
                                 type=["csv", "txt"], key="tr_log")
     if uploaded is not None and st.button("Fit from the log", key="tr_fit_go"):
         try:
