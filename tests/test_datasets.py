@@ -39,7 +39,7 @@ def test_default_datasets_load(ds):
     assert len(ds.hydraulic) == 9
     assert len(ds.no_load) == 21
     assert len(ds.full_load) == 11
-    assert len(ds.hst_reference) == 21
+    assert len(ds.hst_reference) == 25  # 0-1 in steps of 0.05, with the identified tail at 0.825-0.975
     assert sorted(ds.field["field"].unique()) == ["A", "B", "C", "D"]
     for key, frame in [("field", ds.field), ("hydraulic", ds.hydraulic)]:
         assert ds.sources[key] == f"default: data/{datasets.DATASET_TYPES[key].default_file}"
