@@ -121,7 +121,18 @@ def hst_tail_efficiency(displacement_ratio, knee_efficiency, peak_efficiency, dr
 
 
 def with_hst_tail(curve, drop_at_full, shape):
-    """The HST curve up to ``FALL_RATIO`` with :func:`hst_tail_efficiency` at :data:`RECONSTRUCTION_RATIOS` above."""
+    """The HST curve up to ``FALL_RATIO`` with :func:`hst_tail_efficiency` at :data:`RECONSTRUCTION_RATIOS` above.
+
+    Parameters
+    ----------
+    curve : HstEfficiencyCurve
+        Curve whose reference points up to ``FALL_RATIO`` are kept, with its correction factor; its reference
+        efficiency at ``FALL_RATIO`` is the tail's knee and its highest tabulated one the peak [-].
+    drop_at_full : float
+        Fall from ``FALL_RATIO`` to full displacement [share of the peak].
+    shape : float
+        Exponent of the fall [-]: 1 a straight fall, below 1 steepest just above 80 %, above 1 steepest near 100 %.
+    """
     x = np.asarray(curve.displacement_ratio, dtype=float)
     e = np.asarray(curve.reference_efficiency, dtype=float)
     tail_x = RECONSTRUCTION_RATIOS[RECONSTRUCTION_RATIOS > FALL_RATIO]

@@ -115,6 +115,16 @@ def with_measured_load(calibration, field_tests, scenario=None):
     in place of its representative ones (arrays, one value per row of ``field_tests``).
 
     A scenario that sets the pressure or the torque itself contradicts the measured load and is refused.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        Calibration whose ``pump_pressure_bar`` and ``sprocket_torque_nm`` are replaced.
+    field_tests : pandas.DataFrame
+        Field condition summaries (:func:`~collector_model.inputs.datasets.load_field_tests`) with a positive
+        ``pump_pressure_bar`` [bar] and ``sprocket_torque_nm`` [N m] in every row.
+    scenario : Scenario, optional
+        Scenario the calibration is simulated under; it must leave pump pressure and sprocket torque unset.
     """
     sc = scenario or Scenario()
     set_by_scenario = [k for k in ("pump_pressure_bar", "sprocket_torque_nm") if getattr(sc, k) is not None]

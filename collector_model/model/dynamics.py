@@ -153,7 +153,20 @@ class Powertrain:
 
 
 def powertrain(calibration, droop, scenario=None, dynamics=None):
-    """The :class:`Powertrain` of a calibrated machine under a scenario (defaults as :func:`simulate`)."""
+    """The :class:`Powertrain` of a calibrated machine under a scenario (defaults as :func:`simulate`).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        Calibrated machine: Willans line, full-load curve, HST curve, pump and drive constants.
+    droop : GovernorDroop
+        Fitted governor droop (:func:`~collector_model.model.governor.fit_governor_droop`).
+    scenario : Scenario, optional
+        Design scenario overriding calibration values; default ``Scenario()``, completed from the machine
+        specification.
+    dynamics : EngineDynamics, optional
+        Dynamic constants; default :func:`engine_dynamics` of the calibration.
+    """
     from collector_model.model.simulation import Scenario
 
     cal = calibration
@@ -264,6 +277,13 @@ def full_load_torque(engine_speed_rpm, full_load):
 
     The curve's own PCHIP interpolant (:meth:`FullLoadCurve.torque`), its cubic pieces evaluated here directly:
     the integrators call this four times a step, where scipy's per-call overhead would dominate.
+
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    full_load : FullLoadCurve
+        Manufacturer full-load curve.
     """
     x_inner, x, width, c0, c1, c2, c3 = _torque_pieces(full_load)
     n = np.asarray(engine_speed_rpm, dtype=float)
@@ -372,12 +392,34 @@ def hst_input_torque(sprocket_torque_nm, displacement_ratio, engine_speed_rpm, t
 
 
 def hst_efficiency(displacement_ratio, train):
-    """Installed HST efficiency ``eta_d(x)`` [-], the curve held at its ends."""
+    """Installed HST efficiency ``eta_d(x)`` [-], the curve held at its ends.
+
+    Parameters
+    ----------
+    displacement_ratio : array_like
+        HST displacement [-], clipped to the curve's range.
+    train : Powertrain
+        Power train whose HST curve is evaluated.
+    """
     return train.hst(np.clip(displacement_ratio, train.hst.displacement_ratio[0], train.hst.displacement_ratio[-1]))
 
 
 def load_torque(pump_pressure_bar, sprocket_torque_nm, displacement_ratio, engine_speed_rpm, train):
-    """``(pump torque, HST input torque)`` at the crankshaft [N m] (:func:`pump_torque`, :func:`hst_input_torque`)."""
+    """``(pump torque, HST input torque)`` at the crankshaft [N m] (:func:`pump_torque`, :func:`hst_input_torque`).
+
+    Parameters
+    ----------
+    pump_pressure_bar : array_like
+        Pressure the conveyors ask for [bar]; the relief valve caps it.
+    sprocket_torque_nm : array_like
+        Total sprocket torque [N m].
+    displacement_ratio : array_like
+        HST displacement [-].
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    train : Powertrain
+        Resolved power train.
+    """
     return (pump_torque(pump_pressure_bar, engine_speed_rpm, train),
             hst_input_torque(sprocket_torque_nm, displacement_ratio, engine_speed_rpm, train))
 
@@ -388,6 +430,21 @@ def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque
 
     Fixed-point iteration over the whole array (it contracts: ``k dP_load/dN`` is about 0.1); the
     dynamic model's rest point, whatever the rack.
+
+    Parameters
+    ----------
+    set_engine_speed_rpm : array_like
+        Lever setting, as no-load engine speed [rpm].
+    pump_pressure_bar : array_like
+        Pressure the conveyors ask for [bar]; the relief valve caps it.
+    sprocket_torque_nm : array_like
+        Total sprocket torque [N m].
+    displacement_ratio : array_like
+        HST displacement [-].
+    train : Powertrain
+        Resolved power train.
+    iterations : int, default 60
+        Most fixed-point iterations; the iteration stops earlier once the speed changes by 1e-12 of itself or less.
     """
     n_set = np.asarray(set_engine_speed_rpm, dtype=float)
     k = droop_slope(n_set, train.droop)
@@ -404,12 +461,35 @@ def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque
 
 
 def steady_rack(engine_speed_rpm, load_torque_nm, full_load):
-    """Rack holding engine speed against a load torque, ``T_load / T_full(N)`` [-] (above 1: overloaded)."""
+    """Rack holding engine speed against a load torque, ``T_load / T_full(N)`` [-] (above 1: overloaded).
+
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    load_torque_nm : array_like
+        Load torques reflected to the crankshaft [N m].
+    full_load : FullLoadCurve
+        Manufacturer full-load curve (:func:`full_load_torque`).
+    """
     return np.asarray(load_torque_nm, dtype=float) / full_load_torque(engine_speed_rpm, full_load)
 
 
 def check_positive_step(step_s, duration_s):
-    """Refuse a time step or duration that is not a positive finite number, or a step longer than the run."""
+    """Refuse a time step or duration that is not a positive finite number, or a step longer than the run.
+
+    Parameters
+    ----------
+    step_s : float
+        Time step [s].
+    duration_s : float
+        Duration of the run [s].
+
+    Returns
+    -------
+    int
+        Number of steps covering the run, ``ceil(duration_s / step_s)``.
+    """
     for name, v in (("step_s", step_s), ("duration_s", duration_s)):
         if not (is_finite_number(v) and v > 0):
             raise InputError(f"{name} = {v!r}", column=name, expected="a positive number of seconds")

@@ -111,7 +111,21 @@ def _rates(train, terms, n, r):
 
 def rates(train, program, t, n, r):
     """Right-hand side at time ``t`` [s] of a resolved program: ``(dN/dt [rpm/s], dr/dt [1/s], P_e [kW],
-    P_load [kW], fuel [kg/h], T_e, T_pump, T_hst [N m])`` at engine speed ``n`` [rpm] and rack ``r`` [-]."""
+    P_load [kW], fuel [kg/h], T_e, T_pump, T_hst [N m])`` at engine speed ``n`` [rpm] and rack ``r`` [-].
+
+    Parameters
+    ----------
+    train : Powertrain
+        Resolved power train.
+    program : LoadProgram
+        Load program, already :meth:`~LoadProgram.resolved` against ``train``.
+    t : float
+        Time [s].
+    n : array_like
+        Engine speed [rpm], of the runs' shape.
+    r : array_like
+        Fuel rack [-], of the runs' shape.
+    """
     return _rates(train, _input_terms(train, *program.inputs(t)), n, r)
 
 
@@ -119,6 +133,18 @@ def initial_state(train, program, engine_speed_rpm=None, rack=None):
     """Engine speed [rpm] and rack [-] at rest on the droop under the inputs at 0 s (or as given).
 
     The rack is capped at 1: a run that starts overloaded decelerates from its first step.
+
+    Parameters
+    ----------
+    train : Powertrain
+        Resolved power train.
+    program : LoadProgram
+        Load program, already :meth:`~LoadProgram.resolved` against ``train``; its shape is the runs' shape.
+    engine_speed_rpm : array_like, optional
+        Initial engine speed [rpm], broadcast to the runs' shape; default
+        :func:`~collector_model.model.dynamics.steady_engine_speed` under the inputs at 0 s.
+    rack : array_like, optional
+        Initial fuel rack [-], broadcast to the runs' shape; default the rack holding that speed against the loads.
     """
     n_set, x, p, tq = program.inputs(0.0)
     shape = program.shape
@@ -151,8 +177,10 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         Integration step [s]; events should start and end on its grid (they are then integrated exactly as steps).
     record_step_s : float, optional
         Interval of the recorded samples [s], a multiple of ``step_s`` (default: every step).
-    engine_speed_rpm, rack : array_like, optional
-        Initial state; default at rest on the droop under the inputs at 0 s.
+    engine_speed_rpm : array_like, optional
+        Initial engine speed [rpm]; default at rest on the droop under the inputs at 0 s.
+    rack : array_like, optional
+        Initial fuel rack [-]; default the rack holding that speed against the loads at 0 s.
 
     Returns
     -------
@@ -225,7 +253,25 @@ def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=
                            engine_speed_rpm=None, rack=None, method="RK45"):
     """Integrate one run with :func:`scipy.integrate.solve_ivp`, piece by piece between the events' breakpoints.
 
-    Parameters as :func:`simulate_transient`; the program must describe one run (shape ``()``).
+    Parameters
+    ----------
+    train : Powertrain
+        Resolved power train (:func:`~collector_model.model.dynamics.powertrain`).
+    program : LoadProgram
+        One run: its arrays are scalars (shape ``()``).
+    duration_s : float
+        Duration of the run [s].
+    record_step_s : float, default 10 ms
+        Interval of the recorded samples [s], at most ``duration_s``.
+    rtol, atol : float, default 1e-10
+        Relative [-] and absolute tolerances of :func:`scipy.integrate.solve_ivp`, the absolute one in each state's
+        unit (engine speed [rpm], rack [-], energies [kJ], fuel [kg]).
+    engine_speed_rpm : float, optional
+        Initial engine speed [rpm]; default at rest on the droop under the inputs at 0 s.
+    rack : float, optional
+        Initial fuel rack [-]; default the rack holding that speed against the loads at 0 s.
+    method : str, default "RK45"
+        Integration method of :func:`scipy.integrate.solve_ivp` (``"RK45"``, ``"DOP853"``, ``"Radau"``, ...).
 
     Returns
     -------

@@ -51,7 +51,15 @@ def brake_mean_effective_pressure(torque_nm, displacement_cc):
 
 
 def torque_from_mean_effective_pressure(p_me_bar, displacement_cc):
-    """Torque of a four-stroke engine at a brake mean effective pressure, ``p_me V_d / (4 pi)`` [N m]."""
+    """Torque of a four-stroke engine at a brake mean effective pressure, ``p_me V_d / (4 pi)`` [N m].
+
+    Parameters
+    ----------
+    p_me_bar : array_like
+        Brake mean effective pressure [bar].
+    displacement_cc : float
+        Engine displacement [cm3].
+    """
     return np.asarray(p_me_bar, dtype=float) * 1e5 * displacement_cc * 1e-6 / (4.0 * np.pi)
 
 
@@ -83,7 +91,19 @@ def fuel_mean_effective_pressure(fuel_rate_kg_per_h, engine_speed_rpm, displacem
 
 def fuel_rate_from_mean_effective_pressure(p_mf_bar, engine_speed_rpm, displacement_cc,
                                            lower_heating_value_mj_per_kg=engine.DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG):
-    """Fuel rate [kg/h] at a fuel mean effective pressure [bar], inverse of :func:`fuel_mean_effective_pressure`."""
+    """Fuel rate [kg/h] at a fuel mean effective pressure [bar], inverse of :func:`fuel_mean_effective_pressure`.
+
+    Parameters
+    ----------
+    p_mf_bar : array_like
+        Fuel mean effective pressure [bar].
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    displacement_cc : float
+        Engine displacement [cm3].
+    lower_heating_value_mj_per_kg : float
+        Lower heating value of the fuel [MJ/kg]; default diesel's.
+    """
     per_cycle_j = np.asarray(p_mf_bar, dtype=float) * 1e5 * displacement_cc * 1e-6
     return per_cycle_j * np.asarray(engine_speed_rpm, dtype=float) / 120.0 * 3600.0 / (lower_heating_value_mj_per_kg * 1e6)
 

@@ -189,7 +189,14 @@ class Scenario:
 
 
 def fixed_pump_flow_at_reference(calibration):
-    """Flow of the calibration's fixed pump at its reference engine speed [L/min] (the mean over draws)."""
+    """Flow of the calibration's fixed pump at its reference engine speed [L/min] (the mean over draws).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        Calibration giving the reference engine speed and the pump's displacement, speed ratio and volumetric
+        efficiency (floats, or arrays of Monte Carlo draws).
+    """
     return float(np.mean(hydraulics.pump_flow(calibration.reference_engine_speed_rpm,
                                               calibration.pump_displacement_cc_per_rev, calibration.pump_speed_ratio,
                                               calibration.pump_volumetric_efficiency)))
