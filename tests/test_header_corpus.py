@@ -19,7 +19,9 @@ CANONICAL = {
 DIESEL = datasets.DEFAULT_FUEL_DENSITY_KG_PER_L
 FACTORS = {"rpm": 1.0, "rad/s": 60 / (2 * np.pi), "Hz": 60.0, "m/s": 1.0, "km/h": 1 / 3.6, "mph": 0.44704,
            "bar": 1.0, "MPa": 10.0, "kPa": 0.01, "psi": 0.0689475729, "L/min": 1.0, "L/h": 1 / 60, "L/s": 60.0,
-           "N m": 1.0, "kN m": 1000.0, "kg/h": 1.0, "g/s": 3.6, "fuel L/h": DIESEL, "fuel L/min": 60 * DIESEL}
+           "N m": 1.0, "kN m": 1000.0, "kg/h": 1.0, "g/s": 3.6, "fuel L/h": DIESEL, "fuel L/min": 60 * DIESEL,
+           "m/min": 1 / 60, "m3/h": 1000 / 60, "gal/min": 3.785411784, "lbf ft": 0.45359237 * 9.80665 * 0.3048,
+           "g/h": 1e-3, "g/min": 0.06, "fuel mL/min": 0.06 * DIESEL}
 
 E, V, P, Q, T, F = ("engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "pump_flow_l_per_min",
                     "sprocket_torque_nm", "fuel_rate_kg_per_h")
@@ -69,6 +71,50 @@ CORPUS = [
       "Fuel [L/min]"], ["rpm", "km/h", "bar", "L/min", "kN m", "fuel L/min"]),
     (["Eng speed rpm", "Ground speed mph", "Hydraulic pressure psi", "Hydraulic flow L/min", "Total torque Nm",
       "Fuel flow L/h"], ["rpm", "mph", "psi", "L/min", "N m", "fuel L/h"]),
+    # recognised by the quantity's words and a unit, beyond the synonym list
+    (["Engine speed [rpm]", "Travel speed [m/s]", "Pump pressure [bar]", "Pump flow [L/min]",
+      "Total sprocket torque (N·m)", "Fuel rate [kg/h]"], ["rpm", "m/s", "bar", "L/min", "N m", "kg/h"]),
+    (["CH1 Engine speed (rpm)", "CH2 Ground velocity (km/h)", "CH3 Pump pressure (bar)", "CH4 Pump flow (l/min)",
+      "CH5 Sprocket torque sum (N·m)", "CH6 Fuel consumption rate (l/h)"],
+     ["rpm", "km/h", "bar", "L/min", "N m", "fuel L/h"]),
+    (["DAQ.EngineSpeed [U/min]", "DAQ.GroundSpeed [km/h]", "DAQ.PumpPressure [MPa]", "DAQ.PumpFlow [l/min]",
+      "DAQ.TorqueSum [N·m]", "DAQ.FuelRate [l/h]"], ["rpm", "km/h", "MPa", "L/min", "N m", "fuel L/h"]),
+    (["engine speed_rpm", "travel speed_kmh", "pump pressure_bar", "pump flow_lpm", "sprocket torque_nm",
+      "fuel rate_kgph"], ["rpm", "km/h", "bar", "L/min", "N m", "kg/h"]),
+    (["Mot.Drehzahl (U/min)", "Fahrgeschwindigkeit speed (km/h)", "Pumpendruck pressure (bar)",
+      "Volumenstrom flow (l/min)", "Kettenrad torque (N·m)", "Kraftstoff fuel (l/h)"],
+     ["rpm", "km/h", "bar", "L/min", "N m", "fuel L/h"]),
+    (["Engine Speed (RPM)", "Vehicle Velocity (KM/H)", "Hydraulic Pressure (BAR)", "Hydraulic Flow (LPM)",
+      "Drive Torque (NM)", "Fuel Flow (LPH)"], ["rpm", "km/h", "bar", "L/min", "N m", "fuel L/h"]),
+    (["engine.speed.rpm", "travel.speed.mps", "pump.pressure.kpa", "pump.flow.lpm", "sprocket.torque.nm",
+      "fuel.rate.kgph"], ["rpm", "m/s", "kPa", "L/min", "N m", "kg/h"]),
+    (["Log1: engine speed [1/min]", "Log1: travel speed [m/s]", "Log1: pump pressure [bar]", "Log1: pump flow [L/min]",
+      "Log1: track torque total [Nm]", "Log1: fuel consumption [L/h]"],
+     ["rpm", "m/s", "bar", "L/min", "N m", "fuel L/h"]),
+    (["Engine shaft speed (rad/s)", "Machine speed (m/s)", "Gear pump pressure (MPa)", "Gear pump flow (L/s)",
+      "Sprocket torque, both sides (kN·m)", "Fuel mass rate (g/s)"], ["rad/s", "m/s", "MPa", "L/s", "kN m", "g/s"]),
+    (["nMot_rpm", "vGPS_kmh", "pHyd_bar", "qHyd_lpm", "MKette_torque_Nm", "Fuel_lph"],
+     ["rpm", "km/h", "bar", "L/min", "N m", "fuel L/h"]),
+    (["ENGINE SPEED (RPM)", "TRAVEL SPEED (MPH)", "PUMP PRESSURE (PSI)", "PUMP FLOW (L/MIN)", "SPROCKET TORQUE (LBF FT)",
+      "FUEL RATE (KG/H)"], ["rpm", "mph", "psi", "L/min", "lbf ft", "kg/h"]),
+    (["Engine speed / rpm", "Travel speed / km/h", "Working pressure / bar", "Conveyor flow / L/min",
+      "Total torque L+R / N·m", "Fuel / L/h"], ["rpm", "km/h", "bar", "L/min", "N m", "fuel L/h"]),
+    (["rpm engine", "km/h travel speed", "bar pump pressure", "L/min pump flow", "N m sprocket torque",
+      "kg/h fuel"], ["rpm", "km/h", "bar", "L/min", "N m", "kg/h"]),
+    (["Engine speed, U/min", "Travel speed, m/min", "Pump pressure, kPa", "Pump flow, l/h", "Sprocket torque, kNm",
+      "Fuel, g/h"], ["rpm", "m/min", "kPa", "L/h", "kN m", "g/h"]),
+    (["engine_speed (rpm)", "gps_velocity (m/s)", "pressure_pump (bar)", "flow_pump (l/min)", "torque_sprockets (N·m)",
+      "fuel_consumption (kg/h)"], ["rpm", "m/s", "bar", "L/min", "N m", "kg/h"]),
+    (["Engine Speed [r/min]", "Forward Velocity [m/s]", "Pump Outlet Pressure [MPa]", "Pump Outlet Flow [m3/h]",
+      "Combined Sprocket Torque [N m]", "Fuel Flow Rate [mL/min]"], ["rpm", "m/s", "MPa", "m3/h", "N m", "fuel mL/min"]),
+    (["ECU engine speed (rpm)", "GNSS ground speed (km/h)", "Main pump pressure (bar)", "Main pump flow (L/min)",
+      "Sprocket torque total (Nm)", "Fuel meter rate (L/h)"], ["rpm", "km/h", "bar", "L/min", "N m", "fuel L/h"]),
+    (["Engine_Speed_RPM", "Speed_Over_Ground_KPH", "Pump_Press_PSI", "Pump_Flow_GPM", "Sprocket_Torque_FTLB",
+      "Fuel_Rate_LPH"], ["rpm", "km/h", "psi", "gal/min", "lbf ft", "fuel L/h"]),
+    (["engine speed (revs/min)", "travel speed (mph)", "pump pressure (psig)", "pump flow (US gpm)",
+      "sprocket torque (lb ft)", "fuel (g/min)"], ["rpm", "mph", "psi", "gal/min", "lbf ft", "g/min"]),
+    (["[1] Engine speed - rpm", "[2] Travel speed - km/h", "[3] Pressure P1 - bar", "[4] Flow Q1 - l/min",
+      "[5] Torque T1+T2 - Nm", "[6] Fuel - l/h"], ["rpm", "km/h", "bar", "L/min", "N m", "fuel L/h"]),
 ]
 
 
@@ -78,7 +124,7 @@ def _table(headers, units, delimiter=","):
 
 
 def test_the_corpus_is_large_enough():
-    assert len(CORPUS) >= 20 and len({tuple(h) for h, _u in CORPUS}) == len(CORPUS)
+    assert len(CORPUS) >= 40 and len({tuple(h) for h, _u in CORPUS}) == len(CORPUS)  # 42 logger header sets
 
 
 @pytest.mark.parametrize("headers,units", CORPUS, ids=[h[0] for h, _u in CORPUS])
@@ -102,3 +148,16 @@ def test_raw_log_headers_share_the_synonyms(headers, units):
     log = fieldlogs.read_log(pd.DataFrame(cols).to_csv(index=False).encode(), name="corpus_log.csv")
     for column in (E, V, P, Q):
         assert_allclose(log.data[column], CANONICAL[column][0], rtol=1e-9)
+
+
+def test_words_and_a_unit_recognise_a_header_no_synonym_spells():
+    field = datasets.DATASET_TYPES["field"]
+    headers = ["Engine speed [rpm]", "Travel speed (km/h)", "Pump pressure (bar)", "Fuel flow (L/h)", "Flow (L/min)",
+               "Total sprocket torque (N·m)", "Sprocket speed (rpm)", "Oil temperature (C)"]
+    found = datasets.match_columns(headers, field)
+    assert found["sprocket_torque_nm"] == "Total sprocket torque (N·m)" and found["pump_flow_l_per_min"] == "Flow (L/min)"
+    assert found["engine_speed_rpm"] == "Engine speed [rpm]" and found["sprocket_speed_rpm"] == "Sprocket speed (rpm)"
+    # a header naming another column's quantity, or a unit alone, is not taken
+    assert set(datasets.match_by_quantity(["Fuel flow (L/min)"], field)) == {"fuel_rate_kg_per_h"}
+    assert datasets.match_by_quantity(["Oil temperature (bar)"], field) == {}
+    assert datasets.match_by_quantity(["Pressure A (bar)", "Pressure B (bar)"], field) == {}, "two candidates: asked"

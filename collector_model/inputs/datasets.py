@@ -22,7 +22,7 @@ import pandas as pd
 
 from collector_model import defaults as D
 from collector_model.errors import InputError
-from collector_model.inputs.columns import match_headers, normalise_header
+from collector_model.inputs.columns import header_key, match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec, study_machine
 from collector_model.inputs.text import (
     NULL_VALUES,
@@ -37,11 +37,13 @@ from collector_model.inputs.text import (
     source_name,
 )
 from collector_model.inputs.units import (
+    QUANTITY_WORDS,
     column_units,
     conversion_factor,
     quantity_of,
     reading_unit,
     unit_aliases,
+    unit_from_header,
 )
 
 #: Density of diesel fuel [kg/L] used to convert volumetric fuel rates unless the user gives one.
@@ -312,7 +314,64 @@ def match_columns(headers, dataset_type):
     headers = list(headers)
     units = {c.name: unit_aliases(quantity_of(c.name)) for c in dataset_type.columns if c.numeric}
     found = match_headers(headers, {c.name: (c.name, *c.synonyms) for c in dataset_type.columns}, units=units)
+    found.update(match_by_quantity(headers, dataset_type, {i for i, _unit in found.values()}, set(found)))
     return {c: headers[i] for c, (i, _unit) in found.items()}
+
+
+def _stem_words(column):
+    q = quantity_of(column)
+    return set((unit_from_header(column, q)[0] if q else header_key(column)).split("_"))
+
+
+def _split_any_end(header, quantity):
+    """``(stem, unit)`` of a header with a unit of ``quantity`` (at its end or its start), camel case split into
+    words (``EngineSpeed``)."""
+    return unit_from_header(re.sub(r"(?<=[a-z])(?=[A-Z])", "_", str(header)), quantity)
+
+
+def match_by_quantity(headers, dataset_type, taken=(), found=()):
+    """Columns no spelling matched, recognised by a unit of their quantity and the quantity's words.
+
+    A header matches a column when it ends in a unit of the column's quantity (``Total sprocket torque
+    (N·m)``), names the quantity (a word of the column's name or of :data:`~collector_model.inputs.units.QUANTITY_WORDS`),
+    holds the words that tell the column from the table's others of that quantity (``engine`` against
+    ``sprocket`` for rpm) and no leading word of another column (``Fuel flow`` is no pump flow). Only a column
+    with exactly one such free header is matched.
+
+    Returns
+    -------
+    dict
+        ``{column: (header position, unit label)}``.
+    """
+    taken, out = set(taken), {}
+    numeric = [c.name for c in dataset_type.columns if c.numeric and quantity_of(c.name) not in (None, "ratio")]
+    leading = {c.name: header_key(c.name).split("_")[0] for c in dataset_type.columns}
+    for column in numeric:
+        if column in found:
+            continue
+        q = quantity_of(column)
+        own = _stem_words(column)
+        rivals = [_stem_words(c) for c in numeric if c != column and quantity_of(c) == q]
+        distinct = own - set().union(*rivals) if rivals else set()
+        foreign = {w for c, w in leading.items() if c != column and w not in own}
+        hits = []
+        required = next(c.required for c in dataset_type.columns if c.name == column)
+        alone = required and not any(c.required for c in dataset_type.columns if c.name != column and c.numeric
+                                     and quantity_of(c.name) == q)
+        for i, header in enumerate(headers):
+            stem, unit = _split_any_end(header, q)
+            words = set(stem.split("_"))
+            if i in taken or unit is None or not words & (own | QUANTITY_WORDS.get(q, set())) or words & foreign:
+                continue
+            # the words telling it from its rivals (engine against sprocket speed), or, without them, the only
+            # required column of its quantity
+            if (distinct and not words & distinct and not alone) or any(words & (r - own) for r in rivals):
+                continue
+            hits.append((i, unit))
+        if len(hits) == 1:
+            out[column] = hits[0]
+            taken.add(hits[0][0])
+    return out
 
 
 def _row_numbers(mask):

@@ -59,7 +59,8 @@ QUANTITIES = {
                                Unit("rad/s", 60.0 / (2.0 * np.pi), ("rad_s", "rad_per_s")),
                                Unit("Hz", 60.0, ("hz", "rps", "rev_s", "1_s"))),
     "torque": _units(Unit("N m", 1.0, ("nm", "n_m", "newton_metre", "newton_meter")),
-                     Unit("kN m", 1000.0, ("knm", "kn_m")), Unit("lbf ft", _LB_FT_NM, ("lbf_ft", "ft_lbf", "lb_ft", "ft_lb"))),
+                     Unit("kN m", 1000.0, ("knm", "kn_m")),
+                     Unit("lbf ft", _LB_FT_NM, ("lbf_ft", "ft_lbf", "lb_ft", "ft_lb", "ftlb", "lbft"))),
     "pressure": _units(Unit("bar", 1.0, ("bar",)), Unit("MPa", 10.0, ("mpa",)), Unit("kPa", 0.01, ("kpa",)),
                        Unit("Pa", 1e-5, ("pa",)), Unit("psi", _PSI_BAR, ("psi", "psig"))),
     "volume_flow": _units(Unit("L/min", 1.0, ("l_per_min", "lpm", "lmin", "l_m")), Unit("L/h", 1.0 / 60.0, ("l_per_h", "lph")),
@@ -83,6 +84,18 @@ QUANTITIES = {
 }
 
 
+#: Words a header may name a quantity by besides its column's own (``Motor revolutions (U/min)``); header keys.
+QUANTITY_WORDS = {
+    "rotational_speed": {"speed", "revolutions", "revs", "rev", "rpm", "n", "motor", "mot", "drehzahl"},
+    "travel_speed": {"speed", "velocity", "v", "gps", "ground"},
+    "pressure": {"pressure", "p"},
+    "volume_flow": {"flow", "q", "rate"},
+    "torque": {"torque", "moment", "t"},
+    "fuel_mass_rate": {"fuel", "consumption"},
+    "power": {"power"},
+}
+
+
 def unit_aliases(quantity):
     """``{header spelling: unit label}`` of a quantity's units (``{}`` for None)."""
     if quantity is None:
@@ -91,14 +104,18 @@ def unit_aliases(quantity):
 
 
 def _split_unit(key, aliases):
-    """``(stem, label)`` of the longest alias ending ``key`` after an underscore (or equal to it)."""
+    """``(stem, label)`` of the longest alias ending ``key`` after an underscore (or equal to it), else of the
+    longest starting it before one (``km_h_travel_speed``)."""
     best = None
     for alias, label in aliases.items():
         if (key == alias or key.endswith("_" + alias)) and (best is None or len(alias) > len(best[0])):
             best = (alias, label)
-    if best is None:
-        return key, None
-    return key[:-len(best[0])].rstrip("_"), best[1]
+    if best is not None:
+        return key[:-len(best[0])].rstrip("_"), best[1]
+    for alias, label in aliases.items():
+        if key.startswith(alias + "_") and (best is None or len(alias) > len(best[0])):
+            best = (alias, label)
+    return (key, None) if best is None else (key[len(best[0]) + 1:], best[1])
 
 
 def unit_from_header(header, quantity=None):
