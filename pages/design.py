@@ -120,7 +120,7 @@ m1, m2, m3, m4 = st.columns(4)
 m1.metric("Fuel per hectare [L/ha]", f"{result.best.fuel_l_per_ha:.3f}", delta=DW.saving_delta(result),
           delta_color="inverse")
 m2.metric("Baseline [L/ha]", f"{result.baseline.fuel_l_per_ha:.3f}" if result.baseline.feasible else "breaks the limits")
-m3.metric("Fuel while collecting [L/h]", f"{result.best.fuel_l_per_h:.3f}")
+m3.metric("Fuel, collecting [L/h]", f"{result.best.fuel_l_per_h:.3f}")
 m4.metric("CO2 [kg/ha]", f"{result.best.co2_kg_per_ha:.2f}")
 if not result.baseline.feasible:
     st.warning("The baseline breaks the limits: " + result.baseline.failure_text())

@@ -51,7 +51,7 @@ c1, c2, c3, c4 = st.columns(4)
 c1.metric("Fuel [kg]", f"{result.simulated_fuel_kg:.3f}")
 c2.metric("Fuel [L]", f"{result.simulated_fuel_kg / scenario.fuel_density_kg_per_l:.3f}")
 c3.metric("Distance [m]", f"{result.distance_m:.1f}")
-c4.metric("Time at infeasible points [s]", f"{result.infeasible_time_s:.0f}",
+c4.metric("Infeasible time [s]", f"{result.infeasible_time_s:.0f}",
           help="Over full load or outside the model's ranges; their fuel is still counted at the model's value.")
 if result.infeasible_time_s:
     st.warning(f"{result.infeasible_time_s:.0f} s of the cycle are at infeasible operating points "

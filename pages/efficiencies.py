@@ -39,21 +39,30 @@ st.header("Hydrostatic transmission (HST)")
 c1, c2, c3 = st.columns(3)
 c1.metric("Correction factor [-]" + (" (overridden)" if "hst_correction_factor" in cal.overridden else ""),
           f"{cal.hst.correction_factor:.4f}")
-c2.metric("R² of scaled curve [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
+c2.metric("Scaled curve R² [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
 c3.metric("RMSE [-]", workbench.number_text(cal.hst_fit_rmse, ".4f"))
 S.show_figure(plots.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
-st.caption("The embedded reference curve is reconstructed, not the manufacturer's: a cubic fitted to these same field "
-           "points and divided by the article's published correction factor, so the factor identified here reads that "
-           "input back and the scaled curve is in-sample for driving, engine and fuel validation. Cross-validation "
-           "by field rebuilds the curve from the training fields only (Validation page).")
+study_curve = "reconstructed" in str(wb.datasets.sources.get("hst_reference", "")).lower()
+if study_curve:
+    st.caption("The embedded reference curve is reconstructed, not the manufacturer's: a cubic fitted to the study's "
+               "field points and divided by the article's published correction factor, so the factor identified on "
+               "the study's data reads that input back and the scaled curve is in-sample for driving, engine and fuel "
+               "validation. Cross-validation by field rebuilds the curve from the training fields only (Validation page).")
+else:
+    st.caption(f"Reference curve: {S.safe(wb.datasets.sources.get('hst_reference', ''))}; the correction factor scales "
+               "it to the field points by least squares.")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
 
+low, high = workbench.hst_field_span_pct(report)
 st.subheader("Above 80 % displacement: an assumption")
-st.caption("The field data cover 12-54 % displacement. Up to 80 % the reference curve follows the article "
-           "(section 3.3: peak at 70 %, about 2.5 % less at 80 %); above 80 % its shape is assumed, and it decides "
-           "where the driving-only optimum lies. The article reports driving-only optima at about 80-82 % "
-           "displacement, which needs a fall steep enough above 80 %. The scenario key "
-           "[driving] hst_tail_drop_pct_per_10pct sets it for a study.")
+st.caption(f"The field data cover {low:.0f}-{high:.0f} % displacement; above that the reference curve is not "
+           "checked against them. "
+           + ("Up to 80 % the reference curve follows the article (section 3.3: peak at 70 %, about 2.5 % less at "
+              "80 %); above 80 % its shape is assumed, and it decides where the driving-only optimum lies. The article "
+              "reports driving-only optima at about 80-82 % displacement, which needs a fall steep enough above 80 %. "
+              if study_curve else "Above 80 % the fall of the curve is an assumption that decides where the "
+              "driving-only optimum lies. ")
+           + "The scenario key [driving] hst_tail_drop_pct_per_10pct sets it for a study.")
 tail = st.number_input("HST efficiency fall above 80 % [% of the peak per 10 % displacement]", min_value=0.0,
                        max_value=40.0, value=2.5, step=0.5, key="hst_tail_drop")
 try:

@@ -29,7 +29,7 @@ else:
                f"{eff.min():.3f}-{eff.max():.3f}).", icon=":material/check_circle:")
 
 c1, c2, c3, c4, c5 = st.columns(5)
-c1.metric("Willans source", w.source or "n/a")
+c1.metric("Willans from", workbench.willans_source_words(w), help=w.source or None)
 c2.metric("Fuel fit R²", workbench.number_text(w.fit_r2, ".4f"))
 c3.metric("Fuel fit RMS [kg/h]", workbench.number_text(w.fit_rms_kg_per_h, ".4f"))
 # Intercept and slope of Q_a(N) = a + b N/1000 apart: one metric holding the whole line is cut off.

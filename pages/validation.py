@@ -43,9 +43,11 @@ if mismatch:
     st.warning(mismatch[0].upper() + mismatch[1:] + ".", icon=":material/warning:")
 cols = st.columns(len(metrics))
 for col, row in zip(cols, metrics.itertuples(), strict=True):
-    col.metric(f"{row.quantity}: R²", f"{row.r2:.3f}", help=f"article: R² {row.article_r2:.3f}" if study else None)
-    col.metric(f"{row.quantity}: MAPE", f"{row.mape_pct:.2f} %",
-               help=f"article: MAPE {row.article_mape_pct:.2f} %" if study else None)
+    name = row.quantity.split(" [")[0]  # the unit would cut the label off at the default width
+    col.metric(f"{name}: R²", f"{row.r2:.3f}", help=f"{row.quantity}" + (f"; article: R² {row.article_r2:.3f}" if study
+                                                                             else ""))
+    col.metric(f"{name}: MAPE", f"{row.mape_pct:.2f} %",
+               help=f"{row.quantity}" + (f"; article: MAPE {row.article_mape_pct:.2f} %" if study else ""))
 
 infeasible = int((~result.pairs["feasible"]).sum())
 if infeasible:

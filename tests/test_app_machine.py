@@ -104,6 +104,13 @@ def test_every_page_renders_on_the_machine_with_its_ranges(machine_last, page):
         lo, hi = (at.number_input(key=f"design_{b}_driving.max_travel_speed_m_per_s").value for b in ("lo", "hi"))
         assert lo < 1.2 < hi and hi == pytest.approx(1.56)
         assert at.number_input(key="design_lo_hydraulics.flow_scale").value * 49.4 > 38.0
+    if page == "efficiencies":  # this machine's own curve and field span, not the study's reconstruction
+        text = " ".join(c.value for c in at.caption)
+        assert "reconstructed" not in text and "12-54 %" not in text and "hst_reference_efficiency.csv" in text
+    if page == "engine":
+        assert [m.value for m in at.metric][0] in ("samples", "full load")
+    # labels short enough for their column at the default width (a metric label or value is cut past ~20 characters)
+    assert all(len(m.label) <= 24 and len(str(m.value)) <= 20 for m in at.metric), [(m.label, m.value) for m in at.metric]
     shown = [*(m.value for m in at.metric), *(m.value for m in at.markdown), *(c.value for c in at.caption)]
     assert not [t for t in shown if re.search(r"\bnan\b", str(t), re.IGNORECASE)], "no NaN shown"
     if page == "validation":

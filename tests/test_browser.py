@@ -215,8 +215,9 @@ def expected_metrics(data, name):
     result = AW.validation_result(Calibration.from_json(wb.calibration_json), wb.datasets.field)
     expected = {}
     for row in AW.metrics_table(result).itertuples():
-        expected[f"{row.quantity}: R²"] = f"{row.r2:.3f}"
-        expected[f"{row.quantity}: MAPE"] = f"{row.mape_pct:.2f} %"
+        name = row.quantity.split(" [")[0]  # the page leaves the unit to the help text
+        expected[f"{name}: R²"] = f"{row.r2:.3f}"
+        expected[f"{name}: MAPE"] = f"{row.mape_pct:.2f} %"
     return expected
 
 

@@ -433,6 +433,21 @@ def calibration_summary(cal):
     return pd.DataFrame([{"quantity": q, "value": float(v), "unit": u} for q, v, u in rows])
 
 
+#: Short words for a Willans line's source, readable in a metric at the default width.
+WILLANS_SOURCE_WORDS = {"samples": "samples", "full-load curve": "full load"}
+
+
+def willans_source_words(willans):
+    """A Willans line's source in one or two words (``full load`` for the full-load curve), "n/a" without one."""
+    return WILLANS_SOURCE_WORDS.get(willans.source, willans.source or "n/a")
+
+
+def hst_field_span_pct(report):
+    """Lowest and highest HST displacement of the field points the correction factor was fitted on [%]."""
+    x = 100.0 * np.asarray(report.hst_points["displacement_ratio"], dtype=float)
+    return float(np.nanmin(x)), float(np.nanmax(x))
+
+
 def number_text(value, spec):
     """``value`` formatted by ``spec``, or "n/a" where it is undefined (NaN)."""
     return "n/a" if not math.isfinite(value) else format(value, spec)
