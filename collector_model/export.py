@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import os
 import re
 import shutil
@@ -177,13 +178,25 @@ def neutralise_formulas(df):
     return out
 
 
-def csv_bytes(df, index=False):
+def csv_bytes(df, index=False, metadata=None):
     """UTF-8 CSV of a DataFrame with spreadsheet formula injection neutralised (see :func:`neutralise_formulas`).
 
     Rows end in CRLF (RFC 4180), so cells holding a carriage return or a newline are quoted.
+
+    ``metadata`` (``{key: value}``, e.g. provenance) is written first as ``# key: value`` lines, which
+    ``pandas.read_csv(f, comment="#")`` and spreadsheets' "comment" import option skip; text cells are then
+    quoted, so that a ``#`` inside one is data, not a comment.
     """
-    frame = df.reset_index() if index else df
-    return neutralise_formulas(frame).to_csv(index=False, lineterminator="\r\n").encode("utf-8")
+    frame = neutralise_formulas(df.reset_index() if index else df)
+    if not metadata:
+        return frame.to_csv(index=False, lineterminator="\r\n").encode("utf-8")
+    lines = "".join(f"# {_one_line(k)}: {_one_line(v)}\r\n" for k, v in metadata.items())
+    return (lines + frame.to_csv(index=False, lineterminator="\r\n", quoting=csv.QUOTE_NONNUMERIC)).encode("utf-8")
+
+
+def _one_line(text):
+    """Text on one line (a newline would end a comment line and start a data row)."""
+    return re.sub(r"[\r\n]+", " ", str(text)).strip()
 
 
 def safe_filename(text, default="download", max_length=120):

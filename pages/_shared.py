@@ -254,11 +254,12 @@ def show_figure(fig, key):
 def csv_button(df, file_name, key, label="Download CSV"):
     """Download a table as CSV (formula injection neutralised); ``df`` may be a callable for large tables.
 
-    The file keeps a plain one-line header; its name carries the calibration digest and the date
-    (the datasets are named in the sidebar and in every figure's caption).
+    The file starts with its provenance as ``# key: value`` lines (read back with ``pandas.read_csv(f,
+    comment="#")``); its name carries the calibration digest and the date too.
     """
-    data = (lambda: export.csv_bytes(df())) if callable(df) else export.csv_bytes(df)
     prov = provenance()
+    meta = prov.metadata()
+    data = (lambda: export.csv_bytes(df(), metadata=meta)) if callable(df) else export.csv_bytes(df, metadata=meta)
     st.download_button(label, data=data, file_name=export.safe_filename(prov.file_name(file_name)), mime="text/csv",
                        key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {prov.caption}")
 

@@ -299,8 +299,8 @@ def test_upload_validate_and_download_map(page, tmp_path):
     open_page(page, "Maps")
     name, data = download(page, "csv_map_grid", "Download map grid, both systems (CSV)")
     assert name.endswith(".csv")
-    grid = pd.read_csv(io.BytesIO(data))
-    assert MAP_COLUMNS <= set(grid.columns), sorted(MAP_COLUMNS - set(grid.columns))
+    grid = pd.read_csv(io.BytesIO(data), comment="#")  # provenance lines first
+    assert data.startswith(b"# data: ") and MAP_COLUMNS <= set(grid.columns), sorted(MAP_COLUMNS - set(grid.columns))
     resolution = int(re.search(r"(\d+)x\1", name).group(1))
     assert len(grid) == 2 * resolution**2
     assert set(grid["system"]) == {"full system", "driving only"}

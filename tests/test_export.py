@@ -104,3 +104,20 @@ def test_png_export_renders_high_resolution(monkeypatch):
     width, height = int.from_bytes(png[16:20], "big"), int.from_bytes(png[20:24], "big")
     assert (width, height) == (800, 600)
     assert os.environ["BROWSER_PATH"] == export.find_browser()
+
+
+def test_csv_export_carries_its_provenance_and_reads_back_without_editing():
+    from collector_model.dashboard import reporting
+
+    df = pd.DataFrame({"field": ["F#1", "=cmd", "plain"], "engine_speed_rpm": [1800.0, 2300.0, 2600.0],
+                       "feasible": [True, False, True]})
+    meta = reporting.Provenance("Field condition summaries: my #2 file.csv\nsecond line", "1a2b3c4d5e6f", "2026-12-20")
+    data = export.csv_bytes(df, metadata=meta.metadata())
+    lines = data.decode().splitlines()
+    assert lines[0] == "# data: Field condition summaries: my #2 file.csv second line"
+    assert lines[1] == "# calibration: 1a2b3c4d5e6f" and lines[2] == "# date: 2026-12-20"
+    back = pd.read_csv(io.BytesIO(data), comment="#")
+    assert back["field"].tolist() == ["F#1", "'=cmd", "plain"]  # a '#' in a cell is data; formulas neutralised
+    assert back["engine_speed_rpm"].tolist() == [1800.0, 2300.0, 2600.0] and back["feasible"].tolist() == [True, False, True]
+    meta_back = dict(line[2:].split(": ", 1) for line in lines if line.startswith("# "))
+    assert meta_back["calibration"] == "1a2b3c4d5e6f" and meta_back["date"] == "2026-12-20"

@@ -294,3 +294,23 @@ def test_caption_is_added_as_text_not_markup(wb, maps):
     assert "&lt;b&gt;my&lt;/b&gt; file · calibration abc" in out.layout.title.text
     assert out.layout.height == fig.layout.height + 24 and fig.layout.title.text in out.layout.title.text
     assert plots.captioned(fig, "").layout.title.text == fig.layout.title.text
+
+
+def test_a_long_provenance_caption_wraps_whole_instead_of_being_cut():
+    import plotly.graph_objects as go
+
+    from collector_model.dashboard import reporting
+
+    sources = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
+               "full_load": "engine_full_load.csv", "hst_reference": "hst_reference_efficiency.csv",
+               "machine": "machine_spec.toml"}
+    cal = workbench.initial_workbench().calibration
+    caption = reporting.provenance(sources, cal).caption
+    assert len(caption) > 200
+    out = plots.captioned(go.Figure(layout={"title": {"text": "Map"}, "height": 500}), caption)
+    lines = plots.common.caption_lines(caption)
+    assert len(lines) >= 3 and all(len(line) <= plots.common.CAPTION_LINE_CHARS for line in lines)
+    assert " ".join(lines) == caption  # nothing cut: the digest and the date are there
+    title = out.layout.title.text
+    assert title.count("<br>") == len(lines) and reporting.calibration_digest(cal) in title
+    assert out.layout.height == 500 + 16 * len(lines) + 8

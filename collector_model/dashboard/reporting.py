@@ -67,6 +67,11 @@ class Provenance:
         """One line for a figure caption or a page."""
         return f"Data: {self.datasets} · calibration {self.calibration} · {self.date}"
 
+    def metadata(self):
+        """``{key: value}`` lines a CSV export carries before its header (see :func:`collector_model.export.csv_bytes`)."""
+        return {"data": self.datasets, "calibration": self.calibration, "date": self.date,
+                "read with": "pandas.read_csv(file, comment='#')"}
+
     def file_name(self, name):
         """``name`` with the calibration digest and the date before its extension (``map_cal-1a2b.._2026-01-31.csv``)."""
         path = PurePath(str(name))

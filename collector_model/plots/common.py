@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import html
+import textwrap
 
 import numpy as np
 import plotly.graph_objects as go
@@ -241,13 +242,25 @@ def reserve_margins(fig, left=70, top=None, columns=2):
     return fig
 
 
+#: Longest caption line [characters]: about what an 11 px line spans across a figure of default width.
+CAPTION_LINE_CHARS = 90
+
+
+def caption_lines(caption, width=CAPTION_LINE_CHARS):
+    """A caption wrapped into lines of at most ``width`` characters (whole words; a longer word on its own line)."""
+    return textwrap.wrap(str(caption), width, break_long_words=False, break_on_hyphens=False) or [""]
+
+
 def captioned(fig, caption):
-    """A copy of ``fig`` with ``caption`` (provenance: data, calibration, date) as a small line under its title."""
+    """A copy of ``fig`` with ``caption`` (provenance: data, calibration, date) in small lines under its title,
+    wrapped (:func:`caption_lines`) so that none of it is cut off; the figure grows by the lines it adds."""
     out = go.Figure(fig)
     if not caption:
         return out
     title = out.layout.title.text or ""
-    text = html.escape(str(caption), quote=False)  # dataset names are user text: never markup
-    out.update_layout(title_text=f"{title}<br><span style='font-size:11px;color:#555'>{text}</span>",
-                      margin={"t": (out.layout.margin.t or 70) + 24}, height=(out.layout.height or 520) + 24)
+    lines = [html.escape(line, quote=False) for line in caption_lines(caption)]  # dataset names are user text
+    extra = 16 * len(lines) + 8
+    out.update_layout(title_text=title + "".join(f"<br><span style='font-size:11px;color:#555'>{line}</span>"
+                                                 for line in lines),
+                      margin={"t": (out.layout.margin.t or 70) + extra}, height=(out.layout.height or 520) + extra)
     return out
