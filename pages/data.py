@@ -92,14 +92,22 @@ def upload_section(key, dtype):
         for i, (canonical, labels, written) in enumerate(choices):
             with ucols[i % 4]:
                 # a header's unit is part of the key, so that remapping to another header presets its unit
-                units[canonical] = st.selectbox(canonical, list(labels), index=labels.index(written) if written else 0,
+                options, index = workbench.unit_choice_options(canonical, mapping.get(canonical), labels)
+                units[canonical] = st.selectbox(canonical, options, index=index,
                                                 key=f"unit_{key}_{canonical}_{written or ''}_{uploaded.file_id}",
-                                                help=f"unit written in the header: {written}" if written else None)
+                                                help=f"unit written in the header: {written}" if written else
+                                                "the header does not say: choose" if index == 0 and len(options)
+                                                > len(labels) else None)
         if any(workbench.is_volumetric(c, u) for c, u in units.items()):
             density = st.number_input("Fuel density [kg/L]", min_value=0.5, max_value=1.2,
                                       value=DEFAULT_FUEL_DENSITY_KG_PER_L, step=0.005, format="%.3f",
                                       key=f"density_{key}_{uploaded.file_id}")
 
+    open_units = [c for c, u in units.items() if u == workbench.UNIT_TO_CHOOSE]
+    if open_units:
+        st.info(S.safe(f"The header does not say the unit of {', '.join(open_units)} (by mass or volume, per minute or "
+                       "per hour): choose it above under Units in the file. Nothing is read until then."))
+        return
     signature = (uploaded.file_id, tuple(sorted(mapping.items())), tuple(sorted(units.items())), float(density))
     attempt = st.session_state.get(attempt_key)
     if attempt is None or attempt["signature"] != signature:

@@ -106,3 +106,20 @@ def test_report_of_an_unchanged_table_changes_nothing():
     assert (report.columns["header"] == report.columns["column"]).all() and (report.columns["factor"] == 1.0).all()
     assert source_kind("mean of x.csv", overridden=True) == "override"
     assert source_kind("reference data/hst_reference_efficiency_reconstructed.csv") == "reconstructed"
+
+
+def test_an_ambiguous_fuel_header_is_asked_never_assumed(canonical_upload):
+    rows = canonical_rows().drop(columns=["sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw", "engine_power_kw"])
+    rows["fuel_rate_kg_per_h"] = rows["fuel_rate_kg_per_h"] / 0.835  # litres per hour under a header without a unit
+    data = rows.rename(columns={"fuel_rate_kg_per_h": "Fuel consumption"}).to_csv(index=False).encode()
+    at = upload(data_page(), data, "consumption.csv")
+    token = W.initial_workbench().token
+    assert at.session_state["workbench"].token == token, "nothing read while the unit is open"
+    assert any("does not say the unit of fuel_rate_kg_per_h" in i.value for i in at.info), [i.value for i in at.info]
+    unit = {s.label: s for s in at.selectbox}["fuel_rate_kg_per_h"]
+    assert unit.value == W.UNIT_TO_CHOOSE
+    unit.set_value("L/h").run()
+    wb = at.session_state["workbench"]
+    assert wb.datasets.sources["field"] == "consumption.csv"
+    assert wb.datasets.field["fuel_rate_kg_per_h"].to_numpy() == pytest.approx(
+        canonical_upload.datasets.field["fuel_rate_kg_per_h"].to_numpy(), rel=1e-9)

@@ -27,6 +27,7 @@ from collector_model.identify.calibration import (
     with_overrides,
 )
 from collector_model.identify.unit_checks import unit_warnings
+from collector_model.inputs.columns import header_key
 from collector_model.inputs.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
@@ -270,9 +271,36 @@ def unit_options(key, mapping):
     for col in DATASET_TYPES[key].columns:
         labels = tuple(column_units(col.name))
         written = header_unit(col.name, mapping.get(col.name) or "") if col.numeric else None
-        if len(labels) > 1 and (col.name in UNIT_CHOICES or written is not None):
+        if len(labels) > 1 and (col.name in UNIT_CHOICES or written is not None
+                                or unit_to_ask(col.name, mapping.get(col.name))):
             out.append((col.name, labels, written))
     return out
+
+
+#: Columns whose unit a header without one leaves open (fuel by mass or volume, a flow per minute or per hour):
+#: the Data page asks for it instead of assuming the canonical unit.
+AMBIGUOUS_UNIT_COLUMNS = ("fuel_rate_kg_per_h", "pump_flow_l_per_min")
+
+
+def unit_to_ask(column, header):
+    """Whether the Data page must ask for ``column``'s unit: an ambiguous quantity (:data:`AMBIGUOUS_UNIT_COLUMNS`)
+    under a header that writes no unit and is not the canonical name (``Fuel consumption``, ``Flow``)."""
+    if column not in AMBIGUOUS_UNIT_COLUMNS or not header:
+        return False
+    return header_unit(column, header) is None and header_key(header) != header_key(column)
+
+
+def unit_choice_options(column, header, labels):
+    """``(options, index)`` of a unit selectbox: a header that leaves the unit open starts at "(choose)"."""
+    labels = list(labels)
+    written = header_unit(column, header or "")
+    if unit_to_ask(column, header):
+        return [UNIT_TO_CHOOSE, *labels], 0
+    return labels, labels.index(written) if written in labels else 0
+
+
+#: The first option of a unit left open (nothing is read until the user picks a unit).
+UNIT_TO_CHOOSE = "(choose: not in the header)"
 
 
 def is_volumetric(column, unit):
@@ -501,6 +529,8 @@ __all__ = [
     "initial_workbench",
     "parameter_table",
     "quantity_words",
+    "unit_choice_options",
+    "unit_to_ask",
     "parameter_value",
     "preview_upload",
     "provenance_table",
