@@ -47,3 +47,31 @@ def test_km_per_h_under_an_m_per_s_header_is_named_as_a_travel_speed_in_km_per_h
     warnings = unit_warnings(ds.with_table("field", field, "kmh.csv"))
     assert [(w["column"], w["unit"], w["read"]) for w in warnings] == [("travel_speed_m_per_s", "km/h", "m/s")]
     assert "engine_power_kw" not in warnings[0]["message"]
+
+
+def test_unit_settling_helpers_refuse_what_cannot_be_read(cal):
+    import pytest
+
+    from collector_model.dashboard import design_workbench as DW
+    from collector_model.dashboard import workbench as W
+
+    wb = W.initial_workbench()
+    with pytest.raises(InputError, match="no field upload"):
+        W.settle_unit(wb, "field", "pump_pressure_bar", "MPa")
+    staged = W.apply_upload(wb, "field", (EXAMPLE.parent.parent / "field_tests.csv").read_bytes(), "f.csv")
+    with pytest.raises(InputError, match="unknown unit 'furlong'"):
+        W.settle_unit(staged, "field", "pump_pressure_bar", "furlong")
+    assert W.quantity_words("pump_pressure_bar") == "pump pressure" and W.quantity_words("field") == "field"
+    # a fuel or flow header without a unit is asked; a canonical or unit-bearing one is not
+    assert W.unit_to_ask("fuel_rate_kg_per_h", "Fuel consumption") and W.unit_to_ask("pump_flow_l_per_min", "Flow")
+    assert not W.unit_to_ask("fuel_rate_kg_per_h", "fuel_rate_kg_per_h") and not W.unit_to_ask("fuel_rate_kg_per_h", "Fuel (L/h)")
+    assert not W.unit_to_ask("pump_pressure_bar", "Pressure") and not W.unit_to_ask("fuel_rate_kg_per_h", "")
+    options, index = W.unit_choice_options("fuel_rate_kg_per_h", "Fuel consumption", ("kg/h", "L/h"))
+    assert options[index] == W.UNIT_TO_CHOOSE
+    assert W.unit_choice_options("fuel_rate_kg_per_h", "Fuel (L/h)", ("kg/h", "L/h")) == (["kg/h", "L/h"], 1)
+    assert W.willans_source_words(cal.willans) in ("samples", "full load")
+    low, high = W.hst_field_span_pct(W.initial_workbench().report)
+    assert 10 < low < 15 and 50 < high < 56  # the study's fields: 12-54 % displacement
+    # a working flow above the fixed pump's own: the variable-flow bounds start at it and still span a range
+    lo, hi = DW.default_bounds("hydraulics.flow_l_per_min", cal, 30.0)
+    assert lo == 30.0 < hi
