@@ -75,3 +75,24 @@ def test_unit_settling_helpers_refuse_what_cannot_be_read(cal):
     # a working flow above the fixed pump's own: the variable-flow bounds start at it and still span a range
     lo, hi = DW.default_bounds("hydraulics.flow_l_per_min", cal, 30.0)
     assert lo == 30.0 < hi
+
+
+def test_a_unit_chosen_against_the_header_is_reported_and_undone():
+    import pandas as pd
+
+    from collector_model.dashboard import workbench as W
+    from collector_model.dashboard.upload_report import upload_report
+
+    f = pd.read_csv(EXAMPLE.parent.parent / "field_tests.csv").drop(
+        columns=["sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw", "engine_power_kw"])
+    f["pump_pressure_bar"] /= 10  # MPa under the bar header
+    wb0 = W.initial_workbench()
+    held = W.apply_upload(wb0, "field", f.to_csv(index=False).encode(), "p.csv")
+    assert held.pending and held.suspects[0]["unit"] == "MPa" and held.token == wb0.token
+    settled = W.settle_unit(held, "field", "pump_pressure_bar", "MPa")
+    report = upload_report(wb0, settled, "field").columns.set_index("column")
+    assert report.loc["pump_pressure_bar", "unit"] == "MPa (chosen against the header)"
+    assert report.loc["pump_pressure_bar", "factor"] == 10.0
+    assert settled.calibration.pump_pressure_bar == wb0.calibration.pump_pressure_bar
+    back = W.unsettle_unit(settled, "field", "pump_pressure_bar")
+    assert back.suspects and back.uploads["field"].unit_overrides == {}

@@ -18,7 +18,7 @@ class UploadReport:
     ----------
     columns : pandas.DataFrame
         ``header, column, unit, factor``: which header became which canonical column, the unit it was
-        read in and the factor to the canonical unit (1 for none).
+        read in (marked where the user chose it against the header) and the factor to the canonical unit (1 for none).
     rows_read, rows_kept : int
         Data rows of the file, and rows in use.
     dropped : tuple of str
@@ -70,7 +70,8 @@ def upload_report(before, after, key):
     """
     frame = getattr(after.datasets, key)
     reading = frame.attrs.get("reading", {})
-    columns = pd.DataFrame([{"header": r["header"], "column": c, "unit": r["unit"] or "(text)",
+    columns = pd.DataFrame([{"header": r["header"], "column": c,
+                             "unit": (r["unit"] or "(text)") + (" (chosen against the header)" if r.get("settled") else ""),
                              "factor": 1.0 if r["factor"] is None else float(r["factor"])}
                             for c, r in reading.items()], columns=["header", "column", "unit", "factor"])
     rows_read = int(frame.attrs.get("rows_read", len(frame)))
