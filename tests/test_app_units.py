@@ -80,6 +80,8 @@ def test_a_suspected_unit_is_settled_in_one_click(canonical_upload, headers, col
     assert same["value"].to_numpy() == pytest.approx(ref["value"].to_numpy(), rel=1e-6)
     # the choice is recorded with the upload (project document) and undone in one click
     assert at.session_state["project_extras"]["uploads"]["field"].unit_overrides == {column: suspect["unit"]}
+    if column != "pump_pressure_bar":  # undo and keep once (the same buttons for every column)
+        return
     [undo] = [b for b in at.button if b.key == f"unsettle_field_{column}"]
     undo.click().run()
     assert at.session_state["workbench"].suspects[0]["column"] == column

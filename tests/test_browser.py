@@ -316,7 +316,7 @@ def test_upload_validate_and_download_map(page, tmp_path):
 
 
 def test_logger_export_units_read_and_mpa_as_bar_warned(page, tmp_path):
-    """The logger export through the real uploader: units from the headers, the report, and a wrong unit warned."""
+    """The logger export through the real uploader: units from the headers, the report, and a suspected unit settled."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from logger_table import logger_export
 
@@ -326,9 +326,13 @@ def test_logger_export_units_read_and_mpa_as_bar_warned(page, tmp_path):
     bare = tmp_path / "logger_pressure_without_unit.csv"
     bare.write_bytes(logger_export(pressure="Pressure"))
     uploader.set_input_files(bare)
+    # held staged with the evidence until the engineer settles the unit in one click
+    page.get_by_test_id("stAlertContentWarning").filter(has_text="pump_pressure_bar looks like MPa").first.wait_for()
+    wait_idle(page)
+    page.get_by_role("button", name="Read pump pressure as MPa").click()
     page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{bare.name} is in use").wait_for()
     wait_idle(page)
-    page.get_by_test_id("stAlertContentWarning").filter(has_text="pump_pressure_bar looks like MPa").first.wait_for()
+    assert page.get_by_text("is read in MPa by your choice").count() >= 1
 
     good = tmp_path / "logger.csv"
     good.write_bytes(logger_export())
