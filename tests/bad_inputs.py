@@ -236,3 +236,263 @@ def log_cases():
         Case("log: DEL far into the file", "log", "del_log.csv",
              join([header, *rows[:-3], "\x7f" + rows[-3], *rows[-2:]]), rf"column 'time_s', row {len(rows) - 2}: .*U\+007F"),
     ]
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# Column formats: Parquet, Feather and MDF4 files crafted or mistyped, refused before any conversion
+# ---------------------------------------------------------------------------------------------------------------
+
+def _small_log():
+    from collector_model import fieldlogs
+
+    return fieldlogs.synthetic_log(seed=4, n_conditions=2, sampling_rate_hz=20.0, field="A").log
+
+
+def _arrow(frame, **replace):
+    """The log as an Arrow table, columns of ``replace`` swapped for the arrays given."""
+    import pyarrow as pa
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    for column, array in replace.items():
+        table = table.set_column(table.schema.get_field_index(column), column, array)
+    return table
+
+
+def _parquet_bytes(table, **options):
+    import pyarrow.parquet as pq
+
+    buf = io.BytesIO()
+    pq.write_table(table, buf, **options)
+    return buf.getvalue()
+
+
+def _feather_bytes(table):
+    import pyarrow.feather as feather
+
+    buf = io.BytesIO()
+    feather.write_feather(table, buf, compression="uncompressed")
+    return buf.getvalue()
+
+
+def crafted_feather_offsets(frame):
+    """A Feather log whose label column's string offsets point past its data (all but the last, which the
+    cheap checks look at): pyarrow's conversion of it reads outside the buffer."""
+    import numpy as np
+    import pyarrow as pa
+
+    n = len(frame)
+    data = bytearray(_feather_bytes(_arrow(frame.drop(columns=["label"])).append_column("label", pa.array(["L"] * n))))
+    offsets = np.arange(n + 1, dtype=np.int32)
+    at = data.find(offsets.tobytes())
+    offsets[1:-1] = 2**30 + 7 * np.arange(1, n)
+    data[at:at + offsets.nbytes] = offsets.tobytes()
+    return bytes(data)
+
+
+def _mdf_bytes(frame):
+    import tempfile
+    from pathlib import Path
+
+    from asammdf import MDF, Signal
+
+    t = frame["time_s"].to_numpy()
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(frame["engine_speed_rpm"].to_numpy(), t, name="Engine speed", unit="rpm")])
+    with tempfile.TemporaryDirectory() as tmp:
+        mdf.save(Path(tmp) / "x.mf4", overwrite=True)
+        mdf.close()
+        return (Path(tmp) / "x.mf4").read_bytes()
+
+
+def column_format_cases():
+    """Crafted and mistyped column files: name, dataset (``log`` read as the archive reads it, ``field``
+    through the field-table loader), file name, bytes, message."""
+    import numpy as np
+    import pandas as pd
+    import pyarrow as pa
+
+    log = _small_log()
+    n = len(log)
+    t = log["time_s"].to_numpy()
+    field = pd.read_csv(io.StringIO(FIELD))
+    epoch = pd.Timestamp("2024-06-01T08:00:00") + pd.to_timedelta(t, unit="s")
+    kind = r"column '{}': the column holds {} \({}\), not numbers"
+    text = log["field"].astype(str).to_numpy()
+    csv_log = lambda change: change(log.copy()).to_csv(index=False).encode()  # noqa: E731
+    mdf = _mdf_bytes(log)
+    return [
+        Case("Feather string offsets past the buffer", "log", "offsets.feather", crafted_feather_offsets(log),
+             r"file 'offsets\.feather': the file cannot be read as Feather: invalid data .*offset"),
+        Case("Parquet time stamps as fuel", "log", "stamps.parquet",
+             _parquet_bytes(_arrow(log, fuel_supply_l_per_min=pa.array(epoch))),
+             kind.format("fuel_supply_l_per_min", "time stamps", r"timestamp\[ns\]")),
+        Case("Parquet booleans as pressure", "log", "flags.parquet",
+             _parquet_bytes(_arrow(log, pump_pressure_bar=pa.array(log["pump_pressure_bar"].to_numpy() > 100))),
+             kind.format("pump_pressure_bar", "booleans", "bool")),
+        Case("Feather booleans as pressure", "log", "flags.feather",
+             _feather_bytes(_arrow(log, pump_pressure_bar=pa.array(log["pump_pressure_bar"].to_numpy() > 100))),
+             kind.format("pump_pressure_bar", "booleans", "bool")),
+        Case("Parquet durations as time", "log", "durations.parquet",
+             _parquet_bytes(_arrow(log, time_s=pa.array((t * 1e6).astype("timedelta64[us]")))),
+             r"column 'time_s': the column holds durations \(duration\[us\]\), not numbers or time stamps"),
+        Case("Parquet dictionary of text as engine speed", "log", "dict.parquet",
+             _parquet_bytes(_arrow(log, engine_speed_rpm=pa.array(text).dictionary_encode())),
+             kind.format("engine_speed_rpm", "text", r"dictionary<values=string, indices=int32, ordered=0>")),
+        Case("Parquet struct as engine speed", "log", "struct.parquet",
+             _parquet_bytes(_arrow(log, engine_speed_rpm=pa.StructArray.from_arrays(
+                 [pa.array(log["engine_speed_rpm"].to_numpy())], ["v"]))),
+             kind.format("engine_speed_rpm", r"nested values \(struct, list or map\)", r"struct<v: double>")),
+        Case("Parquet list as travel speed", "log", "list.parquet",
+             _parquet_bytes(_arrow(log, travel_speed_m_per_s=pa.array([[1.0, 2.0]] * n))),
+             kind.format("travel_speed_m_per_s", r"nested values \(struct, list or map\)", r"list<[^)]*>")),
+        Case("Parquet map as pump flow", "log", "map.parquet",
+             _parquet_bytes(_arrow(log, pump_flow_l_per_min=pa.array([[("a", 1.0)]] * n, pa.map_(pa.string(),
+                                                                                                 pa.float64())))),
+             kind.format("pump_flow_l_per_min", r"nested values \(struct, list or map\)", r"map<.*>")),
+        Case("Parquet uint64 maxima as engine speed", "log", "u64.parquet",
+             _parquet_bytes(_arrow(log, engine_speed_rpm=pa.array(np.full(n, np.iinfo(np.uint64).max, np.uint64)))),
+             r"column 'engine_speed_rpm', rows 1, 2, .*: value 1\.84467e\+19 rpm in column 'engine_speed_rpm' is "
+             r"beyond the physical range"),
+        Case("CSV log, uint64 maxima as engine speed", "log", "u64_log.csv",
+             csv_log(lambda f: f.assign(engine_speed_rpm=np.full(n, 18446744073709551615.0))),
+             r"column 'engine_speed_rpm', rows 1, 2, .*: value 1\.84467e\+19 rpm .*beyond the physical range"),
+        Case("CSV log, epoch seconds as fuel supply", "log", "epoch_log.csv",
+             csv_log(lambda f: f.assign(fuel_supply_l_per_min=epoch.astype("int64") / 1e9)),
+             r"column 'fuel_supply_l_per_min', rows 1, 2, .*: value 1\.71723e\+09 L/min .*beyond the physical range"),
+        Case("CSV log, one spike past the range", "log", "spike_log.csv",
+             csv_log(lambda f: f.assign(pump_pressure_bar=np.where(np.arange(n) == 41, 1e6,
+                                                                   f["pump_pressure_bar"]))),
+             r"column 'pump_pressure_bar', row 42: value 1e\+06 bar .*beyond the physical range .*from -100 to 2000"),
+        Case("Parquet garbage after the magic", "field", "junk.parquet", b"PAR1" + bytes(range(256)) * 4 + b"PAR1",
+             r"file 'junk\.parquet': the file cannot be read as Parquet"),
+        Case("Feather garbage", "log", "junk.feather", b"ARROW1\x00\x00" + bytes(range(256)) * 4,
+             r"file 'junk\.feather': the file cannot be read as Feather"),
+        Case("MF4 garbage", "log", "garbage.mf4", b"garbage\n" * 64,
+             r"file 'garbage\.mf4': the file cannot be read as MDF4: it does not start with the MDF identifier"),
+        Case("MF4 truncated", "log", "cut.mf4", mdf[:len(mdf) // 2], r"file 'cut\.mf4': the file cannot be read as MDF4"),
+        Case("MF4 identifier only", "log", "head.mf4", mdf[:64], r"file 'head\.mf4': the file cannot be read as MDF4"),
+        Case("Parquet field table, booleans as pressure", "field", "flags_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(field.assign(pump_pressure_bar=field["pump_pressure_bar"] > 150),
+                                                 preserve_index=False)),
+             kind.format("pump_pressure_bar", "booleans", "bool") + " or text"),
+        Case("Parquet field table, a time stamp column", "field", "stamps_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(field.assign(recorded=pd.Timestamp("2024-06-01")),
+                                                 preserve_index=False)),
+             r"column 'recorded': the column holds time stamps"),
+        Case("Parquet field table, a list column", "field", "list_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(field, preserve_index=False).append_column(
+                 "extra", pa.array([[0.0] * 3] * len(field)))), r"column 'extra': the column holds nested values"),
+        Case("Parquet field table, one long label repeated (string bomb)", "field", "bomb_field.parquet",
+             _parquet_bytes(pa.Table.from_pandas(pd.concat([field] * 10, ignore_index=True), preserve_index=False)
+                            .set_column(0, "field", pa.DictionaryArray.from_arrays(
+                                pa.array(np.zeros(10 * len(field), np.int32)), pa.array(["y" * 800_000]))),
+                            compression="zstd"),
+             r"file 'bomb_field\.parquet': .*its cells as text take about 2\d\d MiB, more than the 191 MiB"),
+    ]
+# --- Archives, caches and options ------------------------------------------------------------------------------
+# Requests the command line refuses in one line with exit status 2 (no traceback, no internal error), grouped by
+# class. {tmp} is a directory that ``make(tmp)`` has filled with what the case needs; {log} a small valid raw log.
+
+
+@dataclass(frozen=True)
+class Request:
+    group: str
+    name: str
+    argv: tuple
+    message: str
+    make: object = None
+
+
+def _write_small_log(tmp):
+    from collector_model import fieldlogs
+
+    fieldlogs.write_log_csv(fieldlogs.synthetic_log(seed=3, n_conditions=2, sampling_rate_hz=20.0).log, tmp / "log.csv")
+
+
+def _fifo(name):
+    def make(tmp):
+        import os
+
+        os.mkfifo(tmp / name)
+    return make
+
+
+def _link_to_dev_zero(name):
+    def make(tmp):
+        (tmp / name).symlink_to("/dev/zero")
+    return make
+
+
+def _profile(rows):
+    def make(tmp):
+        (tmp / "profile.csv").write_text("travel_speed_m_per_s,time_share\n" + "".join(f"{v},{w}\n" for v, w in rows))
+    return make
+
+
+_FIFO = r"the path is a FIFO \(named pipe\), not a regular file; it is not read"
+_DEVICE = r"the path is a character device, not a regular file; it is not read"
+_VARY = ("--vary", "driving.max_travel_speed_m_per_s=0.6:1.4")
+
+ARCHIVE_REQUESTS = [
+    Request("archives", "fifo in an archive directory", ("logs", "summarize", "{tmp}", "--threads"),
+            r"^error: \S+pipe\.csv: file '\S+pipe\.csv': " + _FIFO, _fifo("pipe.csv")),
+    Request("archives", "symlink to /dev/zero in an archive directory", ("logs", "summarize", "{tmp}", "--threads"),
+            r"^error: \S+zero\.mf4: file '\S+zero\.mf4': " + _DEVICE, _link_to_dev_zero("zero.mf4")),
+    Request("archives", "fifo matched by a glob", ("logs", "summarize", "{tmp}/**/*.csv", "--threads"),
+            r"pipe\.csv': " + _FIFO, _fifo("pipe.csv")),
+    Request("archives", "fifo as --field", ("validate", "--field", "{tmp}/pipe.csv"), r"file 'pipe\.csv': " + _FIFO,
+            _fifo("pipe.csv")),
+    Request("archives", "fifo as --machine", ("validate", "--machine", "{tmp}/pipe.toml"),
+            r"file 'pipe\.toml': " + _FIFO, _fifo("pipe.toml")),
+    Request("archives", "fifo as --scenario", ("optimum", "--scenario", "{tmp}/pipe.toml", "--travel-speed", "0.5:0.5:1"),
+            r"file 'pipe\.toml': " + _FIFO, _fifo("pipe.toml")),
+    Request("archives", "fifo as --calibration",
+            ("optimum", "--calibration", "{tmp}/pipe.json", "--travel-speed", "0.5:0.5:1"),
+            r"file 'pipe\.json': " + _FIFO, _fifo("pipe.json")),
+    Request("archives", "fifo as duty-cycle --log", ("duty-cycle", "--log", "{tmp}/pipe.csv"), _FIFO, _fifo("pipe.csv")),
+    Request("archives", "/dev/zero as a work profile", ("optimise-design", *_VARY, "--profile", "/dev/zero"),
+            r"file 'zero': " + _DEVICE),
+]
+
+CACHE_REQUESTS = [
+    Request("caches", "unknown --verify", ("logs", "summarize", "{tmp}", "--verify", "sometimes"),
+            r"argument --verify: invalid choice: 'sometimes'"),
+]
+
+OPTION_REQUESTS = [
+    Request("options", "--workers 0", ("logs", "summarize", "{tmp}", "--workers", "0"), r"argument --workers: 0 is less than 1"),
+    Request("options", "--workers -2", ("logs", "summarize", "{tmp}", "--workers", "-2"),
+            r"argument --workers: -2 is less than 1"),
+    Request("options", "--memory-limit 1B", ("logs", "summarize", "{tmp}", "--memory-limit", "1B"),
+            r"argument --memory-limit: '1B' is 1 bytes, less than a worker needs to run"),
+    Request("options", "--memory-limit 0", ("logs", "summarize", "{tmp}", "--memory-limit", "0"),
+            r"'0' is 0 bytes, less than a worker needs to run"),
+    Request("options", "--memory-limit -4GB", ("logs", "summarize", "{tmp}", "--memory-limit=-4GB"),
+            r"argument --memory-limit: '-4GB'"),
+    Request("options", "--memory-limit lots", ("logs", "summarize", "{tmp}", "--memory-limit", "lots"),
+            r"'lots' is not a size"),
+    Request("options", "--scheduler garbage", ("logs", "summarize", "{log}", "--scheduler", "garbage"),
+            r"--scheduler 'garbage' is not a scheduler address", _write_small_log),
+    Request("options", "--scheduler ucx://", ("logs", "summarize", "{log}", "--scheduler", "ucx://127.0.0.1:8786"),
+            r"ucx:// is not supported here", _write_small_log),
+    Request("options", "--scheduler tls://", ("logs", "summarize", "{log}", "--scheduler", "tls://127.0.0.1:8786"),
+            r"tls:// is not supported here", _write_small_log),
+    Request("options", "--scheduler port out of range", ("logs", "summarize", "{log}", "--scheduler", "tcp://127.0.0.1:99999"),
+            r"the port is not between 1 and 65535", _write_small_log),
+    Request("options", "optimise-design grid past the budget",
+            ("optimise-design", *_VARY, "--engine-speed", "1700:2600:0.0002"),
+            r"the design search needs .* points, more than the budget .*--engine-speed"),
+    Request("options", "work-profile shares of 1e308", ("optimise-design", *_VARY, "--profile", "{tmp}/profile.csv"),
+            r"file 'profile\.csv', column 'time_share', rows 1, 3: the time_share values add up beyond the largest",
+            _profile([(0.5, 1e308), (0.8, 1), (1.0, 1e308)])),
+    Request("options", "calibrate --out /dev/full", ("calibrate", "--out", "/dev/full"),
+            r"file '/dev/full': cannot write it \(No space left on device\); nothing was written"),
+    Request("options", "logs summarize --out /dev/full", ("logs", "summarize", "{log}", "--threads", "--out", "/dev/full"),
+            r"file '/dev/full': cannot write it \(No space left on device\)", _write_small_log),
+    Request("options", "optimise-design --out /dev/full", ("optimise-design", *_VARY, "--out", "/dev/full"),
+            r"file '/dev/full': cannot write it \(No space left on device\)"),
+    Request("options", "calibrate --out into a directory nothing can be created in", ("calibrate", "--out", "/sys/c.json"),
+            r"file '/sys/c\.json': cannot write it \(Permission denied\); nothing was written"),
+]
+
+REQUESTS = ARCHIVE_REQUESTS + CACHE_REQUESTS + OPTION_REQUESTS

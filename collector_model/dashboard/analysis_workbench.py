@@ -24,9 +24,9 @@ from collector_model.studies.limits import OperatingLimits
 # ---------------------------------------------------------------------------------------------
 
 
-def validation_result(cal, field_tests):
+def validation_result(cal, field_tests, load="representative"):
     """:func:`~collector_model.identify.validation.validate` of the calibration on the field table."""
-    return validation.validate(cal, field_tests)
+    return validation.validate(cal, field_tests, load=load)
 
 
 def is_study_machine(machine):

@@ -11,7 +11,8 @@ import numpy as np
 import pandas as pd
 
 from collector_model.errors import ImplausibleCalibrationError, InputError, is_finite_number
-from collector_model.identify.plausibility import check_calibration
+from collector_model.files import read_regular_bytes, write_file
+from collector_model.identify.plausibility import OVERRIDABLE, check_calibration
 from collector_model.identify.steps import FIELD_COLUMNS, HYDRAULIC_COLUMNS, identify, measured_columns
 from collector_model.inputs.datasets import Datasets, default_datasets
 from collector_model.inputs.documents import parse_json
@@ -106,7 +107,7 @@ class Calibration(UndefinedEqual):
 
     def save(self, path):
         """Write the calibration to a JSON file."""
-        Path(path).write_text(self.to_json(), encoding="utf-8")
+        write_file(path, self.to_json())
 
     @classmethod
     def from_json(cls, text, name="calibration.json"):
@@ -117,7 +118,7 @@ class Calibration(UndefinedEqual):
     def load(cls, path):
         """Read a calibration JSON file."""
         try:
-            text = Path(path).read_text(encoding="utf-8")
+            text = read_regular_bytes(path, Path(path).name).decode("utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise InputError(f"cannot read the file: {exc}", file=Path(path).name) from None
         return cls.from_json(text, Path(path).name)
@@ -188,13 +189,6 @@ class Calibration(UndefinedEqual):
         return check_calibration(cls(**values), name)
 
 
-#: Parameters a user may set by hand (top-level numbers, plus the HST correction factor).
-OVERRIDABLE = (
-    "hydraulic_efficiency", "hst_correction_factor", "pump_volumetric_efficiency", "pump_pressure_bar",
-    "sprocket_torque_nm", "max_travel_speed_m_per_s", "no_load_intercept_kg_per_h", "no_load_slope_kg_per_h_per_krpm",
-)
-
-
 def with_overrides(calibration, **values):
     """A copy of ``calibration`` with parameters set by hand, marked as overridden.
 
@@ -247,7 +241,16 @@ class CalibrationReport:
 
 
 def willans_flags(willans, speeds_rpm, lower_heating_value_mj_per_kg=engine.DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG):
-    """Plain-language warnings where the Willans slope is implausible over ``speeds_rpm`` [rpm]."""
+    """Plain-language warnings where the Willans slope is implausible over ``speeds_rpm`` [rpm].
+
+    Parameters
+    ----------
+    willans : WillansLine
+    speeds_rpm : array_like
+        Engine speeds at which the slope is checked [rpm].
+    lower_heating_value_mj_per_kg : float, default 42.7
+        Fuel lower heating value [MJ/kg], for the implied marginal efficiency.
+    """
     b = engine.willans_slope(speeds_rpm, willans)
     bad = engine.implausible_willans_slope(b)
     if not np.any(bad):

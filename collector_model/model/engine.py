@@ -214,6 +214,15 @@ def full_load_power(engine_speed_rpm, curve, extrapolate=False):
 def full_load_fuel_rate(engine_speed_rpm, curve, extrapolate=False):
     """Fuel rate at full load, ``BSFC_full * P_full / 1000`` [kg/h].
 
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    curve : FullLoadCurve
+        Full-load power and BSFC against engine speed.
+    extrapolate : bool, default False
+        Extend the curve beyond its speeds (NaN there otherwise).
+
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
@@ -233,6 +242,8 @@ def willans_slope_from_full_load(engine_speed_rpm, curve, no_load_line, extrapol
         Full-load torque and BSFC.
     no_load_line : NoLoadFuelLine
         Installed no-load fuel line.
+    extrapolate : bool, default False
+        Extend the full-load curve beyond its speeds (NaN there otherwise).
 
     References
     ----------
@@ -271,6 +282,13 @@ class WillansLine(UndefinedEqual):
 
 def willans_slope(engine_speed_rpm, line):
     """Willans slope ``B(N)`` [kg/kWh] at engine speed [rpm].
+
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Engine speed [rpm].
+    line : WillansLine
+        Its ``slope_coeffs_kg_per_kwh`` are a polynomial in engine speed [krpm].
 
     References
     ----------
@@ -319,15 +337,23 @@ def engine_power_from_fuel(engine_speed_rpm, fuel_rate_kg_per_h, line):
     return (np.asarray(fuel_rate_kg_per_h, dtype=float) - q_a) / willans_slope(engine_speed_rpm, line)
 
 
-def load_factor(engine_speed_rpm, engine_power_kw, curve, extrapolate=False):
+def load_factor(engine_power_kw, full_load_power_kw):
     """Engine load factor ``P_e / P_full(N)`` [-]; above 1 the operating point is infeasible.
+
+    Parameters
+    ----------
+    engine_power_kw : array_like
+        Net engine power [kW].
+    full_load_power_kw : array_like
+        Full-load power at the same engine speed [kW] (:func:`full_load_power`; NaN outside the curve's
+        speed range, which the load factor keeps).
 
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
        Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; section 3.2.1. See docs/model.md.
     """
-    return np.asarray(engine_power_kw, dtype=float) / full_load_power(engine_speed_rpm, curve, extrapolate)
+    return np.asarray(engine_power_kw, dtype=float) / full_load_power_kw
 
 
 def indicated_efficiency(willans_slope_kg_per_kwh, lower_heating_value_mj_per_kg=DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG):
@@ -344,7 +370,15 @@ def indicated_efficiency(willans_slope_kg_per_kwh, lower_heating_value_mj_per_kg
 
 
 def implausible_willans_slope(willans_slope_kg_per_kwh, band=PLAUSIBLE_WILLANS_SLOPE_KG_PER_KWH):
-    """True where a Willans slope [kg/kWh] lies outside the plausible band (default 0.17-0.32)."""
+    """True where a Willans slope [kg/kWh] lies outside the plausible band (default 0.17-0.32).
+
+    Parameters
+    ----------
+    willans_slope_kg_per_kwh : array_like
+        Willans slope [kg/kWh].
+    band : (float, float), default :data:`PLAUSIBLE_WILLANS_SLOPE_KG_PER_KWH`
+        Plausible slopes [kg/kWh].
+    """
     b = np.asarray(willans_slope_kg_per_kwh, dtype=float)
     return ~((b >= band[0]) & (b <= band[1]))
 
