@@ -74,7 +74,7 @@ def test_cli_lists_warnings_and_strict_fails(tmp_path, capsys):
     out, err = capsys.readouterr()
     doc = json.loads(out)
     assert doc["warnings"] == [{"column": "pump_pressure_bar", "message": doc["warnings"][0]["message"], "unit": "MPa",
-                                "read": "bar"}]
+                                "read": "bar", "against": "default: data/hydraulic_tests.csv"}]
     assert "pump_pressure_bar looks like MPa" in doc["warnings"][0]["message"] and "looks like MPa" in err
     assert main(["validate", "--field", str(path), "--json", "--strict"]) == 2
     capsys.readouterr()

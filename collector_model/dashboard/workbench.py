@@ -204,9 +204,18 @@ def unit_suspects(datasets, uploads):
     if field is None or field.frame is not None:
         return ()
     name = datasets.sources.get("field", field.name)
-    return tuple({"key": "field", "column": w["column"], "unit": w["unit"], "read": w["read"],
-                  "message": f"file '{name}', column '{w['column']}': {w['message']}"}
-                 for w in unit_warnings(datasets) if w.get("unit") and w["column"] not in field.unit_overrides)
+    suspects = []
+    for w in unit_warnings(datasets):
+        if not w.get("unit") or w["column"] in field.unit_overrides:
+            continue
+        against = w.get("against", "")
+        # checked against the study's machine: the file may be of another machine, whose specification settles it
+        hint = (" (the study's machine specification is in use: if the file is of another machine, upload its "
+                "specification instead)") if against.startswith("default:") and "machine" not in uploads else ""
+        suspects.append({"key": "field", "column": w["column"], "unit": w["unit"], "read": w["read"],
+                         "message": f"file '{name}', column '{w['column']}': {w['message']}"
+                                    + (f", checked against '{against}'" if against else "") + hint})
+    return tuple(suspects)
 
 
 def settle_unit(wb, key, column, unit):

@@ -174,15 +174,21 @@ def unit_warnings(datasets):
     """
     field, src = datasets.field, datasets.sources
     flow = _flow_check(field, datasets.machine)
-    checks = [flow,
+    checks = [_against(flow, src, "machine"),
               # a wrong flow already explains a wrong hydraulic power
-              None if flow else _compared(_hydraulic_power_check(field, datasets.hydraulic), src, "hydraulic"),
-              _compared(_fuel_check(field, datasets.no_load), src, "no_load"),
-              travel := _travel_speed_check(field, datasets.machine),
+              None if flow else _against(_compared(_hydraulic_power_check(field, datasets.hydraulic), src, "hydraulic"),
+                                         src, "hydraulic"),
+              _against(_compared(_fuel_check(field, datasets.no_load), src, "no_load"), src, "no_load"),
+              _against(travel := _travel_speed_check(field, datasets.machine), src, "machine"),
               # a wrong travel speed already explains the implied efficiencies
               *(() if travel else _efficiency_checks(field))]
     reading = field.attrs.get("reading", {})
     return [{**c, "unit": None} if (reading.get(c["column"]) or {}).get("settled") else c for c in checks if c]
+
+
+def _against(warning, sources, other):
+    """The warning with ``against``: the source of the table (or machine specification) it was checked against."""
+    return None if warning is None else {**warning, "against": str(sources.get(other, other))}
 
 
 def _compared(warning, sources, other):
