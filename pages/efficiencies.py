@@ -40,22 +40,32 @@ st.header("Hydrostatic transmission (HST)")
 c1, c2, c3 = st.columns(3)
 c1.metric("Correction factor [-]" + (" (overridden)" if "hst_correction_factor" in cal.overridden else ""),
           f"{cal.hst.correction_factor:.4f}")
-c2.metric("R² of scaled curve [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
+c2.metric("Scaled curve R² [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
 c3.metric("RMSE [-]", workbench.number_text(cal.hst_fit_rmse, ".4f"))
 S.show_figure(plots.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst")
-st.caption("The embedded reference curve is reconstructed, not the manufacturer's: a cubic fitted to these same field "
-           "points and divided by the article's published correction factor, so the factor identified here reads that "
-           "input back and the scaled curve is in-sample for driving, engine and fuel validation. Cross-validation "
-           "by field rebuilds the curve from the training fields only (Validation page).")
+study_curve = "reconstructed" in str(wb.datasets.sources.get("hst_reference", "")).lower()
+if study_curve:
+    st.caption("The embedded reference curve is reconstructed, not the manufacturer's: a cubic fitted to the study's "
+               "field points and divided by the article's published correction factor, so the factor identified on "
+               "the study's data reads that input back and the scaled curve is in-sample for driving, engine and fuel "
+               "validation. Cross-validation by field rebuilds the curve from the training fields only (Validation page).")
+else:
+    st.caption(f"Reference curve: {S.safe(wb.datasets.sources.get('hst_reference', ''))}; the correction factor scales "
+               "it to the field points by least squares.")
 S.table(report.hst_points, "hst_field_points.csv", "hst")
 
-st.subheader("Above 80 % displacement: identified from the published driving-only optima")
-st.caption("The field data cover 12-54 % displacement. Up to 80 % the reference curve follows the article "
-           "(section 3.3: peak at 70 %, about 2.5 % less at 80 %). Above 80 % nothing is measured; the default tail is "
-           "the gentlest that puts the driving-only optima at the article's 80-82 % displacement wherever the "
-           "engine-speed search can reach it (docs/model.md). The band below spans every tail of the identification "
-           "that meets that statement. The scenario key [driving] hst_tail_drop_pct_per_10pct replaces the tail by "
-           "another straight fall for a study; the table gives the driving-only optimum for several.")
+low, high = workbench.hst_field_span_pct(report)
+st.subheader("Above 80 % displacement: identified from the published driving-only optima" if study_curve
+             else "Above 80 % displacement: an assumption")
+st.caption(f"The field data cover {low:.0f}-{high:.0f} % displacement. "
+           + ("Up to 80 % the reference curve follows the article (section 3.3: peak at 70 %, about 2.5 % less at "
+              "80 %). Above 80 % nothing is measured; the default tail is the gentlest that puts the driving-only "
+              "optima at the article's 80-82 % displacement wherever the engine-speed search can reach it "
+              "(docs/model.md). The band below spans every tail of the identification that meets that statement. "
+              if study_curve else "Above that the reference curve is not checked against them, and above 80 % the "
+              "fall of the curve is an assumption that decides where the driving-only optimum lies. ")
+           + "The scenario key [driving] hst_tail_drop_pct_per_10pct replaces the tail by another straight fall for a "
+             "study; the table gives the driving-only optimum for several.")
 T.tail_band_section(wb, "hst_tail_band")
 tail = st.number_input("HST efficiency fall above 80 % [% of the peak per 10 % displacement]", min_value=0.0,
                        max_value=40.0, value=RW.DEFAULT_TAIL_PCT_PER_10PCT, step=0.5, key="hst_tail_drop")

@@ -215,8 +215,9 @@ def expected_metrics(data, name):
     result = AW.validation_result(Calibration.from_json(wb.calibration_json), wb.datasets.field)
     expected = {}
     for row in AW.metrics_table(result).itertuples():
-        expected[f"{row.quantity}: R²"] = f"{row.r2:.3f}"
-        expected[f"{row.quantity}: MAPE"] = f"{row.mape_pct:.2f} %"
+        name = row.quantity.split(" [")[0]  # the page leaves the unit to the help text
+        expected[f"{name}: R²"] = f"{row.r2:.3f}"
+        expected[f"{name}: MAPE"] = f"{row.mape_pct:.2f} %"
     return expected
 
 
@@ -298,8 +299,8 @@ def test_upload_validate_and_download_map(page, tmp_path):
     open_page(page, "Maps")
     name, data = download(page, "csv_map_grid", "Download map grid, both systems (CSV)")
     assert name.endswith(".csv")
-    grid = pd.read_csv(io.BytesIO(data))
-    assert MAP_COLUMNS <= set(grid.columns), sorted(MAP_COLUMNS - set(grid.columns))
+    grid = pd.read_csv(io.BytesIO(data), comment="#")  # provenance lines first
+    assert data.startswith(b"# data: ") and MAP_COLUMNS <= set(grid.columns), sorted(MAP_COLUMNS - set(grid.columns))
     resolution = int(re.search(r"(\d+)x\1", name).group(1))
     assert len(grid) == 2 * resolution**2
     assert set(grid["system"]) == {"full system", "driving only"}
@@ -315,7 +316,7 @@ def test_upload_validate_and_download_map(page, tmp_path):
 
 
 def test_logger_export_units_read_and_mpa_as_bar_warned(page, tmp_path):
-    """The logger export through the real uploader: units from the headers, the report, and a wrong unit warned."""
+    """The logger export through the real uploader: units from the headers, the report, and a suspected unit settled."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from logger_table import logger_export
 
@@ -325,9 +326,13 @@ def test_logger_export_units_read_and_mpa_as_bar_warned(page, tmp_path):
     bare = tmp_path / "logger_pressure_without_unit.csv"
     bare.write_bytes(logger_export(pressure="Pressure"))
     uploader.set_input_files(bare)
+    # held staged with the evidence until the engineer settles the unit in one click
+    page.get_by_test_id("stAlertContentWarning").filter(has_text="pump_pressure_bar looks like MPa").first.wait_for()
+    wait_idle(page)
+    page.get_by_role("button", name="Read pump pressure as MPa").click()
     page.get_by_test_id("stAlertContentSuccess").filter(has_text=f"{bare.name} is in use").wait_for()
     wait_idle(page)
-    page.get_by_test_id("stAlertContentWarning").filter(has_text="pump_pressure_bar looks like MPa").first.wait_for()
+    assert page.get_by_text("is read in MPa by your choice").count() >= 1
 
     good = tmp_path / "logger.csv"
     good.write_bytes(logger_export())

@@ -27,6 +27,7 @@ from collector_model.identify.calibration import (
     with_overrides,
 )
 from collector_model.identify.unit_checks import unit_warnings
+from collector_model.inputs.columns import header_key
 from collector_model.inputs.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
@@ -203,9 +204,18 @@ def unit_suspects(datasets, uploads):
     if field is None or field.frame is not None:
         return ()
     name = datasets.sources.get("field", field.name)
-    return tuple({"key": "field", "column": w["column"], "unit": w["unit"], "read": w["read"],
-                  "message": f"file '{name}', column '{w['column']}': {w['message']}"}
-                 for w in unit_warnings(datasets) if w.get("unit") and w["column"] not in field.unit_overrides)
+    suspects = []
+    for w in unit_warnings(datasets):
+        if not w.get("unit") or w["column"] in field.unit_overrides:
+            continue
+        against = w.get("against", "")
+        # checked against the study's machine: the file may be of another machine, whose specification settles it
+        hint = (" (the study's machine specification is in use: if the file is of another machine, upload its "
+                "specification instead)") if against.startswith("default:") and "machine" not in uploads else ""
+        suspects.append({"key": "field", "column": w["column"], "unit": w["unit"], "read": w["read"],
+                         "message": f"file '{name}', column '{w['column']}': {w['message']}"
+                                    + (f", checked against '{against}'" if against else "") + hint})
+    return tuple(suspects)
 
 
 def settle_unit(wb, key, column, unit):
@@ -270,9 +280,36 @@ def unit_options(key, mapping):
     for col in DATASET_TYPES[key].columns:
         labels = tuple(column_units(col.name))
         written = header_unit(col.name, mapping.get(col.name) or "") if col.numeric else None
-        if len(labels) > 1 and (col.name in UNIT_CHOICES or written is not None):
+        if len(labels) > 1 and (col.name in UNIT_CHOICES or written is not None
+                                or unit_to_ask(col.name, mapping.get(col.name))):
             out.append((col.name, labels, written))
     return out
+
+
+#: Columns whose unit a header without one leaves open (fuel by mass or volume, a flow per minute or per hour):
+#: the Data page asks for it instead of assuming the canonical unit.
+AMBIGUOUS_UNIT_COLUMNS = ("fuel_rate_kg_per_h", "pump_flow_l_per_min")
+
+
+def unit_to_ask(column, header):
+    """Whether the Data page must ask for ``column``'s unit: an ambiguous quantity (:data:`AMBIGUOUS_UNIT_COLUMNS`)
+    under a header that writes no unit and is not the canonical name (``Fuel consumption``, ``Flow``)."""
+    if column not in AMBIGUOUS_UNIT_COLUMNS or not header:
+        return False
+    return header_unit(column, header) is None and header_key(header) != header_key(column)
+
+
+def unit_choice_options(column, header, labels):
+    """``(options, index)`` of a unit selectbox: a header that leaves the unit open starts at "(choose)"."""
+    labels = list(labels)
+    written = header_unit(column, header or "")
+    if unit_to_ask(column, header):
+        return [UNIT_TO_CHOOSE, *labels], 0
+    return labels, labels.index(written) if written in labels else 0
+
+
+#: The first option of a unit left open (nothing is read until the user picks a unit).
+UNIT_TO_CHOOSE = "(choose: not in the header)"
 
 
 def is_volumetric(column, unit):
@@ -433,6 +470,21 @@ def calibration_summary(cal):
     return pd.DataFrame([{"quantity": q, "value": float(v), "unit": u} for q, v, u in rows])
 
 
+#: Short words for a Willans line's source, readable in a metric at the default width.
+WILLANS_SOURCE_WORDS = {"samples": "samples", "full-load curve": "full load"}
+
+
+def willans_source_words(willans):
+    """A Willans line's source in one or two words (``full load`` for the full-load curve), "n/a" without one."""
+    return WILLANS_SOURCE_WORDS.get(willans.source, willans.source or "n/a")
+
+
+def hst_field_span_pct(report):
+    """Lowest and highest HST displacement of the field points the correction factor was fitted on [%]."""
+    x = 100.0 * np.asarray(report.hst_points["displacement_ratio"], dtype=float)
+    return float(np.nanmin(x)), float(np.nanmax(x))
+
+
 def number_text(value, spec):
     """``value`` formatted by ``spec``, or "n/a" where it is undefined (NaN)."""
     return "n/a" if not math.isfinite(value) else format(value, spec)
@@ -486,6 +538,8 @@ __all__ = [
     "initial_workbench",
     "parameter_table",
     "quantity_words",
+    "unit_choice_options",
+    "unit_to_ask",
     "parameter_value",
     "preview_upload",
     "provenance_table",
