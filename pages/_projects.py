@@ -37,7 +37,7 @@ SCENARIOS_KEY = "study_scenarios"
 IMPORT_KEY = "project_imports_done"
 PENDING_KEY = "project_pending_change"
 #: Session keys kept when another project is opened (every other key belongs to the project on screen).
-KEEP_KEYS = {ACCESS_KEY, S.FLASH_KEY, IMPORT_KEY}
+KEEP_KEYS = {ACCESS_KEY, S.FLASH_KEY, IMPORT_KEY, S.SHOWN_KEY}
 #: Store failures a save reports instead of raising (the work in the session is kept).
 STORE_ERRORS = (SQLAlchemyError, OSError, InputError)
 
@@ -119,6 +119,9 @@ def _show(opened, ws):
     """Put a project's workspace on screen (widget state of the previous one dropped)."""
     for key in [k for k in st.session_state if k not in KEEP_KEYS]:
         del st.session_state[key]
+    # The browser keeps a widget's value for as long as its key lives: widgets keyed on the count of workspaces
+    # shown start again from the values of the one shown now.
+    st.session_state[S.SHOWN_KEY] = st.session_state.get(S.SHOWN_KEY, 0) + 1
     S.set_workbench(ws.workbench, save=False)
     st.session_state[SCENARIOS_KEY] = tuple(ws.scenarios)
     st.session_state[EXTRAS_KEY] = {"uploads": dict(ws.uploads), "log_summary": ws.log_summary,

@@ -24,6 +24,9 @@ from collector_model.model.simulation import Scenario
 from collector_model.safe_text import markdown_text as safe
 
 STATE_KEY = "workbench"
+#: How many workspaces this session has put on screen (pages._projects counts them); part of the key of every
+#: widget that shows a stored value, so that a widget the browser still holds never shows an older one.
+SHOWN_KEY = "workspaces_shown"
 FLASH_KEY = "flash_messages"
 APP_PATH = Path(__file__).resolve().parent.parent / "app.py"
 _ROUTER = threading.local()  # each session's script runs in its own thread
@@ -81,6 +84,11 @@ def ensure_state():
     """Put the default datasets and their calibration into the session on first use."""
     if STATE_KEY not in st.session_state:
         st.session_state[STATE_KEY] = _default_workbench()
+
+
+def shown_generation():
+    """The count of workspaces put on screen so far (:data:`SHOWN_KEY`), for widget keys."""
+    return st.session_state.get(SHOWN_KEY, 0)
 
 
 def get_workbench() -> workbench.Workbench:

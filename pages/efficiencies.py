@@ -92,7 +92,7 @@ with st.form("overrides"):
         with cols[i % 4]:
             values[name] = st.number_input(f"{label} [{unit}]{marker}", min_value=0.0, max_value=upper,
                                            value=workbench.parameter_value(cal, name), format="%.6g",
-                                           key=f"override_{name}_{version}", help=name)
+                                           key=f"override_{name}_{S.shown_generation()}_{version}", help=name)
     submitted = st.form_submit_button("Apply overrides", type="primary")
 if submitted:
     try:

@@ -1,4 +1,5 @@
-"""Projects end to end in headless Chromium: an upload survives a reload, and a server restart, by the project's link.
+"""Projects end to end in headless Chromium: an upload survives a reload, and a server restart, by the project's link;
+two tabs on one project both keep their changes.
 
 The server runs on its own SQLite file; the browser opens a page by its own URL (``/data``),
 uploads a field table through the real file uploader, reloads, then the server is stopped and
@@ -14,7 +15,7 @@ import pandas as pd
 import pytest
 import test_browser as B
 
-from collector_model.projects import Store
+from collector_model.projects import Store, session
 
 pytestmark = pytest.mark.browser
 sync_api, browser = B.sync_api, B.browser  # the browser test's fixtures: Debian's Chromium, skipped without it
@@ -84,3 +85,42 @@ def test_upload_survives_reload_and_server_restart(browser, tmp_path):
         context.close()
     finally:
         B.stop(proc)
+
+
+def set_override(tab, name, value):
+    """Type a value into the Efficiencies page's override form and apply it."""
+    box = tab.locator(f"[class*='st-key-override_{name}_'] input")
+    box.fill(str(value))
+    box.press("Tab")
+    tab.get_by_role("button", name="Apply overrides").click()
+
+
+def test_two_tabs_on_one_project_keep_both_changes(browser, tmp_path):
+    """Tab A overrides eta_h; tab B, opened on the same version, then overrides eta_v: B's save is merged on
+    top of A's, B's form shows A's eta_h, and both are stored."""
+    db = f"sqlite:///{tmp_path / 'projects.sqlite'}"
+    project_id = session.create(Store(db), "shared", session.workspace_from_files()).id
+    proc, url = B.start_server(tmp_path / "server.log", B.free_port(), {"COLLECTOR_DB_URL": db})
+    try:
+        tabs = []
+        for _ in range(2):  # one after the other: both open version 1
+            tabs.append(new_tab(browser, f"{url}/efficiencies?project={project_id}"))
+            tabs[-1][0].set_default_timeout(3 * B.ELEMENT_TIMEOUT_MS)  # the page's first run computes every figure
+            tabs[-1][1].locator("[class*='st-key-override_hydraulic_efficiency_'] input").wait_for()
+            B.wait_idle(tabs[-1][1])
+        (_, a), (_, b) = tabs
+        set_override(a, "hydraulic_efficiency", 0.76)
+        a.get_by_text("Overrides applied: hydraulic_efficiency").wait_for()
+        set_override(b, "pump_volumetric_efficiency", 0.9)
+        b.get_by_text("Saved as version 3, together with what was saved elsewhere").wait_for()
+        B.wait_idle(b)
+        assert float(b.locator("[class*='st-key-override_hydraulic_efficiency_'] input").input_value()) == 0.76
+        assert b.get_by_test_id("stException").count() == 0
+        for context, _ in tabs:
+            context.close()
+    finally:
+        B.stop(proc)
+    _, ws = session.open_project(Store(db), project_id)
+    cal = ws.workbench.calibration
+    assert (cal.hydraulic_efficiency, cal.pump_volumetric_efficiency) == (0.76, 0.9)
+    assert set(cal.overridden) == {"hydraulic_efficiency", "pump_volumetric_efficiency"}

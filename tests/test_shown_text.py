@@ -100,7 +100,9 @@ REVIEWED = {
     },
     "scenarios.py": {"label": "a scenario field's label", "help_text": "a scenario field's metadata, with numbers"},
     "transients.py": {"k": "an event kind of the page's own list", "v": "its description"},
-    "validation.py": {"row.quantity": "a validated quantity's name", "infeasible": "a number"},
+    "validation.py": {"row.quantity": "a validated quantity's name", "name": "a validated quantity's name",
+                      "infeasible": "a number"},
+    "engine.py": {"w.source or None": "the Willans line's route (samples or engine-curves, validated on restore)"},
 }
 
 
