@@ -102,7 +102,7 @@ REVIEWED = {
     "transients.py": {"k": "an event kind of the page's own list", "v": "its description"},
     "validation.py": {"row.quantity": "a validated quantity's name", "name": "a validated quantity's name",
                       "infeasible": "a number"},
-    "engine.py": {"w.source or None": "the Willans line's route (samples or engine-curves, validated on restore)"},
+    "engine.py": {"w.source": "the Willans line's route (samples or engine-curves, validated on restore)"},
 }
 
 
