@@ -184,6 +184,23 @@ def test_an_unknown_postgresql_user_or_database_is_named():
     assert "pw0rd" not in str(err.value) and "\n" not in str(err.value)
 
 
+@pytest.mark.skipif(not os.environ.get("COLLECTOR_TEST_POSTGRES_PASSWORD_ROLE"),
+                    reason="COLLECTOR_TEST_POSTGRES_PASSWORD_ROLE (a role the server asks a password of) is not set "
+                           "(.ci/run sets it)")
+def test_a_wrong_postgresql_password_is_named_without_the_password():
+    role = os.environ["COLLECTOR_TEST_POSTGRES_PASSWORD_ROLE"]
+    admin = sa.create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        if not connection.execute(sa.text("SELECT 1 FROM pg_roles WHERE rolname = :r"), {"r": role}).first():
+            connection.execute(sa.text(f'CREATE ROLE "{role}" LOGIN PASSWORD \'right-pw0rd\''))
+    admin.dispose()
+    url = sa.engine.make_url(POSTGRES_URL).set(username=role, password="wr0ng-pw0rd")
+    with pytest.raises(DatabaseError, match="refused the user name or password") as err:
+        Store(url.render_as_string(hide_password=False))
+    text = str(err.value)
+    assert "wr0ng-pw0rd" not in text and "\n" not in text and "COLLECTOR_DB_URL" in text
+
+
 def test_concurrent_first_migrations_run_one_after_the_other(url):
     errors, revisions = [], []
 
