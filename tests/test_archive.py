@@ -217,6 +217,17 @@ def test_archive_status_groups_and_windows_match_the_single_file_reader(season, 
         ["M1", "F1", "2024-06-01", 1, 2], ["M1", "F1", "2024-06-02", 1, 2], ["M2", "F2", "2024-06-01", 1, 2]]
 
 
+def test_a_result_that_never_comes_refuses_its_file_after_the_deadline(tmp_path, client, cal):
+    # A deadline shorter than any summary: the run does not wait for ever, it refuses the files still out and
+    # ends with what it has; the worker stays usable for the next run.
+    write_csv(_log(5, "F5"), tmp_path / "slow.csv")
+    late = fieldlogs.summarize_archive([tmp_path], client=client, calibration=cal, result_timeout_s=1e-4)
+    assert list(late.files["status"]) == ["refused"] and late.refused == 1
+    assert "no result within 0.0001 s of the last one" in late.files["reason"].iloc[0]
+    again = fieldlogs.summarize_archive([tmp_path], client=client, calibration=cal)
+    assert list(again.files["status"]) == ["ok"]
+
+
 def test_machine_and_date_columns_of_a_log_group_its_windows(tmp_path, client, cal):
     frame = _log(4, "F3")
     frame["Machine ID"] = "K7"

@@ -306,7 +306,13 @@ def _from_cache(rec, path):
     return {**rec, "path": str(path), "status": "unchanged" if rec["status"] == "ok" else rec["status"]}
 
 
-def run_archive(plan, client=None, progress=None):
+#: Longest wait for the next result of an archive run [s]: a worker that stays connected but stops answering
+#: (a hung reader, a frozen host) would hold the run forever, as dask's heartbeats only notice dead workers.
+#: One file of the largest size a worker's memory admits is summarised in well under a minute.
+RESULT_TIMEOUT_S = 600.0
+
+
+def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOUT_S):
     """Summarise the files of a plan still to do, one dask task each, and combine everything.
 
     Parameters
@@ -317,12 +323,15 @@ def run_archive(plan, client=None, progress=None):
     progress : callable, optional
         ``progress(record, done, total, refused)`` after each file (and once at the start with
         ``record`` None).
+    result_timeout_s : float, default :data:`RESULT_TIMEOUT_S`
+        Longest wait for the next file's result [s]; when none comes, the files still running are refused
+        as unanswered and the run ends with what it has.
 
     Returns
     -------
     ArchiveSummary
     """
-    from distributed import as_completed
+    from distributed import wait
 
     records = plan.records
     refused = lambda: sum(r["status"] == "refused" for r in records.values())  # noqa: E731
@@ -331,40 +340,57 @@ def run_archive(plan, client=None, progress=None):
     if plan.todo:
         if client is None:
             raise InputError("logs to summarise but no dask client", expected="a client from archive_client()")
-        job = client.scatter(plan.job, broadcast=True)
+        job = client.scatter(plan.job, broadcast=True, hash=False)  # its own key: a cancelled run never takes it from the next
         futures = {client.submit(summarize_archive_file, plan.files[i], job, i in plan.mismatched, pure=False): i
                    for i in plan.todo}
-        running = as_completed(futures)
-        for future in running:
-            i = futures[future]
+        pending = set(futures)
+        while pending:
             try:
-                rec = future.result()
-            except Exception as exc:  # noqa: BLE001 - a lost worker refuses its file, the archive goes on
-                why = "the worker summarising it died (most likely out of memory)" if "Killed" in type(exc).__name__ \
-                    else f"the worker failed: {type(exc).__name__}: {exc}"
-                rec = _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
-            if rec["status"] == "cached":
-                cached, problem = plan.cache.load(rec["entry"]) if plan.cache else (None, None)
-                if cached is None:  # found by its digest, but the entry does not match it: summarised again
-                    plan.mismatched[i] = problem or "it vanished during the run"
-                    again = client.submit(summarize_archive_file, plan.files[i], job, True, pure=False)
-                    futures[again] = i
-                    running.add(again)
-                    future.release()
-                    continue
-                rec = _from_cache(cached, plan.files[i])
-            elif plan.cache and rec.get("cacheable"):
-                plan.cache.store(rec)
-            if i in plan.mismatched and rec["status"] == "ok":
-                rec = {**rec, "status": "recomputed",
-                       "reason": f"recomputed: cache entry did not match ({plan.mismatched[i]})"}
-            if plan.cache and rec.get("digest") and i in plan.stats:
-                plan.cache.remember(plan.files[i], plan.stats[i], rec["digest"])
-            records[i] = rec
-            future.release()
-            if progress:
-                progress(rec, len(records), len(plan.files), refused())
+                done, pending = wait(pending, timeout=result_timeout_s, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                for future in pending:
+                    i = futures[future]
+                    why = (f"no result within {result_timeout_s:g} s of the last one: the worker summarising it "
+                           "stopped answering")
+                    records[i] = _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
+                    future.cancel()
+                    if progress:
+                        progress(records[i], len(records), len(plan.files), refused())
+                break
+            for future in done:
+                again = _record_result(plan, futures, future, job, client, records)
+                if again is not None:
+                    futures[again] = futures[future]
+                    pending.add(again)
+                elif progress:
+                    progress(records[futures[future]], len(records), len(plan.files), refused())
+                future.release()
     return _combine(plan, records)
+
+
+def _record_result(plan, futures, future, job, client, records):
+    """Put a finished task's record in ``records``; a cache entry found not to match is submitted again (returned)."""
+    i = futures[future]
+    try:
+        rec = future.result()
+    except Exception as exc:  # noqa: BLE001 - a lost worker refuses its file, the archive goes on
+        why = "the worker summarising it died (most likely out of memory)" if "Killed" in type(exc).__name__ \
+            else f"the worker failed: {type(exc).__name__}: {exc}"
+        rec = _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
+    if rec["status"] == "cached":
+        cached, problem = plan.cache.load(rec["entry"]) if plan.cache else (None, None)
+        if cached is None:  # found by its digest, but the entry does not match it: summarised again
+            plan.mismatched[i] = problem or "it vanished during the run"
+            return client.submit(summarize_archive_file, plan.files[i], job, True, pure=False)
+        rec = _from_cache(cached, plan.files[i])
+    elif plan.cache and rec.get("cacheable"):
+        plan.cache.store(rec)
+    if i in plan.mismatched and rec["status"] == "ok":
+        rec = {**rec, "status": "recomputed", "reason": f"recomputed: cache entry did not match ({plan.mismatched[i]})"}
+    if plan.cache and rec.get("digest") and i in plan.stats:
+        plan.cache.remember(plan.files[i], plan.stats[i], rec["digest"])
+    records[i] = rec
+    return None
 
 
 def _combine(plan, records):
@@ -396,7 +422,7 @@ def _combine(plan, records):
 
 def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, column_map=None, units=None,
                       settings=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None,
-                      progress=None, verify="stat"):
+                      progress=None, verify="stat", result_timeout_s=RESULT_TIMEOUT_S):
     """Summarise an archive of raw logs on dask: one task per file, bad files refused, results cached.
 
     Parameters
@@ -416,6 +442,8 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
     verify : {"stat", "content"}, default "stat"
         How a log in the cache is recognised as unchanged: by the size and modification time
         recorded with its digest, or by reading it again and comparing its digest.
+    result_timeout_s : float, default :data:`RESULT_TIMEOUT_S`
+        See :func:`run_archive` [s].
 
     Returns
     -------
@@ -425,6 +453,6 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
                         settings=settings, fuel_density_kg_per_l=fuel_density_kg_per_l, calibration=calibration,
                         field=field, verify=verify)
     if client is not None or not plan.todo:
-        return run_archive(plan, client, progress)
+        return run_archive(plan, client, progress, result_timeout_s)
     with archive_client(tasks=len(plan.todo), size_bytes=plan.todo_bytes) as local:
-        return run_archive(plan, local, progress)
+        return run_archive(plan, local, progress, result_timeout_s)
