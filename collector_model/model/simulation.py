@@ -189,7 +189,14 @@ class Scenario:
 
 
 def fixed_pump_flow_at_reference(calibration):
-    """Flow of the calibration's fixed pump at its reference engine speed [L/min] (the mean over draws)."""
+    """Flow of the calibration's fixed pump at its reference engine speed [L/min] (the mean over draws).
+
+    Parameters
+    ----------
+    calibration : Calibration
+        Its pump displacement [cm3/rev], pump speed ratio [-], volumetric efficiency [-] and reference engine
+        speed [rpm] are used.
+    """
     return float(np.mean(hydraulics.pump_flow(calibration.reference_engine_speed_rpm,
                                               calibration.pump_displacement_cc_per_rev, calibration.pump_speed_ratio,
                                               calibration.pump_volumetric_efficiency)))
