@@ -194,8 +194,8 @@ def fixed_pump_flow_at_reference(calibration):
     Parameters
     ----------
     calibration : Calibration
-        Calibration giving the reference engine speed and the pump's displacement, speed ratio and volumetric
-        efficiency (floats, or arrays of Monte Carlo draws).
+        Its pump displacement [cm3/rev], pump speed ratio [-], volumetric efficiency [-] and reference engine
+        speed [rpm] are used.
     """
     return float(np.mean(hydraulics.pump_flow(calibration.reference_engine_speed_rpm,
                                               calibration.pump_displacement_cc_per_rev, calibration.pump_speed_ratio,
