@@ -46,6 +46,12 @@ def button(at, label):
     return match
 
 
+def override_box(at, name):
+    """The Efficiencies page's override input of parameter ``name`` (its key carries form and workspace counts)."""
+    [box] = [n for n in at.number_input if n.key.startswith(f"override_{name}_")]
+    return box
+
+
 def validation_metrics(at):
     """The metric values the Validation page shows, by label."""
     open_page(at, "validation")
@@ -118,7 +124,7 @@ def test_valid_upload_recalibrates_and_changes_validation():
                                               "fields_ab.csv")
     expected = validate(calibrate(subset_ds).calibration, subset_ds.field).metrics
     for label, value in after.items():
-        quantity = label.split(" [")[0].lower().replace(" ", "_")
+        quantity = label.rsplit(": ", 1)[0].split(" [")[0].lower().replace(" ", "_")
         metric = expected[quantity]["r2" if label.endswith("R²") else "mape_pct"]
         assert value == (f"{metric:.3f}" if label.endswith("R²") else f"{metric:.2f} %"), label
     assert after != before
@@ -211,7 +217,7 @@ def test_restore_default_dataset():
 def test_override_is_marked_and_reset():
     at = open_page(new_app(), "efficiencies")
     identified = state(at).calibration
-    at.number_input(key="override_hydraulic_efficiency_0").set_value(0.70)
+    override_box(at, "hydraulic_efficiency").set_value(0.70)
     button(at, "Apply overrides").click().run()
     assert not at.exception
     cal = state(at).calibration
@@ -224,7 +230,7 @@ def test_override_is_marked_and_reset():
 def test_impossible_override_is_refused():
     at = open_page(new_app(), "efficiencies")
     before = state(at).calibration
-    at.number_input(key="override_pump_pressure_bar_0").set_value(0.0)
+    override_box(at, "pump_pressure_bar").set_value(0.0)
     button(at, "Apply overrides").click().run()
     assert any("pump_pressure_bar" in e.value for e in at.error)
     assert state(at).calibration == before
@@ -232,7 +238,7 @@ def test_impossible_override_is_refused():
 
 def test_calibration_download_upload_round_trip(downloads):
     at = open_page(new_app(), "efficiencies")
-    at.number_input(key="override_sprocket_torque_nm_0").set_value(800.0)
+    override_box(at, "sprocket_torque_nm").set_value(800.0)
     button(at, "Apply overrides").click().run()
     saved = state(at).calibration
     open_page(at, "calibration")
