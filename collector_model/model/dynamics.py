@@ -300,6 +300,46 @@ def _torque_pieces(full_load):
     return (x[1:-1].copy(), x[:-1].copy(), np.diff(x), *(np.ascontiguousarray(row) for row in c))
 
 
+@functools.lru_cache(maxsize=64)
+def _torque_table(full_load):
+    """The pieces of :func:`full_load_torque` for a fast kernel, by cell of a uniform speed grid whose nodes include
+    every break point, so that a speed's piece is found by integer arithmetic rather than a search: rows
+    ``(x, c0, c1, c2, c3)``, the first one (below the curve) and the last (above it) constant at the end torques,
+    with the cells per rpm and the row offset of 0 rpm; None where no grid of at most 4096 cells has every break
+    point as a node."""
+    x_inner, x, width, *c = _torque_pieces(full_load)
+    rows, span = np.column_stack([x, *c]), np.append(x, x[-1] + width[-1]) - x[0]
+    for m in range(1, 65):
+        q = span * m / np.min(width)
+        cells = int(round(q[-1]))
+        if cells <= 4096 and np.allclose(q, np.round(q), rtol=0.0, atol=1e-9):
+            mid = x[0] + (np.arange(cells) + 0.5) * span[-1] / cells
+            ends = full_load_torque(np.array([x[0], x[0] + span[-1]]), full_load)
+            held = [[x[0], 0.0, 0.0, 0.0, ends[0]]], [[x[0], 0.0, 0.0, 0.0, ends[1]]]
+            table = np.concatenate([held[0], rows[np.searchsorted(x_inner, mid, side="right")], held[1]])
+            per_rpm = cells / span[-1]
+            return table, per_rpm, 1.0 - x[0] * per_rpm
+    return None
+
+
+def _full_load_torque_fast(engine_speed_rpm, table):
+    """:func:`full_load_torque` of a 1-D array by a :func:`_torque_table`: the same pieces and formula, fewer calls.
+
+    Speeds beyond the curve fall in the constant end rows (``take`` clips their row index)."""
+    rows, per_rpm, offset = table
+    i = np.multiply(engine_speed_rpm, per_rpm)
+    i += offset
+    c = rows.take(i.astype(np.intp), axis=0, mode="clip")
+    dx = np.subtract(engine_speed_rpm, c[:, 0], out=i)
+    t = c[:, 1] * dx
+    t += c[:, 2]
+    t *= dx
+    t += c[:, 3]
+    t *= dx
+    t += c[:, 4]
+    return t
+
+
 def rack_rate(rack_demand, rack, governor_time_constant_s):
     """First-order lag of the fuel rack, ``dr/dt = (r_demand - r) / tau`` [1/s].
 

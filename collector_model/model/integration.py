@@ -8,6 +8,7 @@ the lowest stable speed; from then on it stays where it stalled (engine off, loa
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -27,6 +28,8 @@ RECORDED = ("engine_speed_rpm", "rack", "engine_torque_nm", "pump_torque_nm", "h
 #: Stage times of the fixed-step scheme within a step, as fractions of it: the first and last are moved inside the
 #: step by a hair so that inputs jumping on the step grid (events) are seen on the step they belong to.
 _STAGE_FRACTIONS = (1e-9, 0.5, 0.5, 1.0 - 1e-9)
+#: Weights of the four stages' rates in a step of the fixed-step scheme.
+_RK4_WEIGHTS = np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6])
 
 
 @dataclass(frozen=True, eq=False)
@@ -189,64 +192,144 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     program, n_steps = _check(train, program, duration_s, step_s, "the transient runs", "the runs, duration or step")
     h = duration_s / n_steps
     every = 1 if record_step_s is None else max(1, int(round(record_step_s / h)))
-    n, r = initial_state(train, program, engine_speed_rpm, rack)
-    shape = n.shape
-    energy = [np.zeros(shape) for _ in range(3)]  # engine [kJ], load [kJ], fuel [kg]
-    stalled = np.zeros(shape, dtype=bool)
-    stall_time = np.full(shape, np.nan)
-    n_min = train.dynamics.min_stable_speed_rpm
+    n0, r0 = initial_state(train, program, engine_speed_rpm, rack)
+    shape, size = n0.shape, n0.size
+    flat = lambda v: np.broadcast_to(np.asarray(v, dtype=float), shape).reshape(size)  # noqa: E731
+    d = train.dynamics
+    inv_jr, inv_tau, n_min = 1.0 / (flat(d.rotating_inertia_kg_m2) * dyn.RAD_PER_S_PER_RPM), \
+        1.0 / flat(d.governor_time_constant_s), flat(d.min_stable_speed_rpm)
+    table = dyn._torque_table(train.full_load)
+    torque = functools.partial(dyn.full_load_torque, full_load=train.full_load) if table is None else \
+        functools.partial(dyn._full_load_torque_fast, table=table)
+    y = np.stack([flat(n0), flat(r0)])  # the state, rows engine speed [rpm] and rack [-]
+    energy = np.zeros((3, size))  # engine [kJ], load [kJ], fuel [kg]
+    stalled = np.zeros(size, dtype=bool)
+    stall_time = np.full(size, np.nan)
     records = {q: [] for q in RECORDED}
 
-    def record(terms):
-        alg = _rates(train, terms, n, r)
-        running = ~stalled
-        values = (n, r, alg[5] * running, alg[6] * running, alg[7] * running, alg[4] * running, *energy)
+    def record(terms, ys, energies, off):
+        # in the runs' own shape, which per-run dynamic constants broadcast against
+        full = lambda v: None if v is None else v.reshape(-1, *shape)  # noqa: E731
+        n, r, running = full(ys[:, 0]), full(ys[:, 1]), full(~off)
+        alg = _rates(train, tuple(full(v) for v in terms), n, r)
+        values = (n, r, alg[5] * running, alg[6] * running, alg[7] * running, alg[4] * running,
+                  *(full(e) for e in np.moveaxis(energies, 1, 0)))
         for q, v in zip(RECORDED, values, strict=True):
-            records[q].append(np.array(v, dtype=float))
+            records[q].append(np.broadcast_to(v, n.shape))
 
-    # The inputs' own terms (HST curve, droop at the lever) are evaluated for a chunk of steps at once, over
-    # time and runs together; only the terms of the state are evaluated step by step.
+    def finish(m, over, t_fixed, rec, any_stalled):
+        """Energies and fuel of a chunk of steps, and its records."""
+        nonlocal energy
+        t_l = t_loads[:m] if t_fixed is None else t_fixed.reshape(m, 3, size)[:, [0, 1, 1, 2]]
+        increments = _stage_energies(train, ys[:m, :, 0], ys[:m, :, 1], p_full[:m], t_l,
+                                     live[:m] if any_stalled else None, h, energy)
+        energy = increments[-1].copy()
+        if rec:
+            js = np.array([r[0] for r in rec])
+            record(tuple(None if v is None else v[3 * js + 2] for v in over), np.stack([r[1] for r in rec]),
+                   increments[js], np.stack([r[2] for r in rec]))
+
+    # The inputs' own terms (HST curve, droop at the lever, speed-independent load torques) are evaluated for a chunk
+    # of steps at once, over time and runs together; the step loop evaluates only the state's terms, and keeps each
+    # stage's state so that powers and fuel, which do not feed back, are evaluated after it over the whole chunk.
+    chunk = max(1, min(n_steps, 2 ** 16 // size))  # a chunk's stage arrays stay in the cache
+    ys, p_full, live = np.empty((chunk, 4, 2, size)), np.empty((chunk, 4, size)), np.ones((chunk, size), dtype=bool)
+    t_loads = np.empty((chunk, 4, size)) if train.pump == "variable" else None
+    ks, acc = np.empty((4, 2, size)), np.empty((2, size))  # each stage's rates, their weighted sum
+    stage_steps = tuple((a * h, 3 * j + stage) for j in range(chunk)
+                        for a, stage in zip((0.0, 0.5, 0.5, 1.0), (0, 1, 1, 2), strict=True))
     any_stalled = False
-    chunk = max(1, min(n_steps, int(2e6 // max(1, 3 * math.prod(shape)))))
     for k0 in range(0, n_steps, chunk):
-        ks = np.arange(k0, min(k0 + chunk, n_steps))
-        times = ((ks[:, None] + np.array([_STAGE_FRACTIONS[0], 0.5, _STAGE_FRACTIONS[3]])) * h).ravel()
-        over = _input_terms(train, *program.inputs_over(times))
-
-        def at(j, c, over=over):
-            return tuple(None if v is None else v[3 * j + c] for v in over)
-
+        m = min(chunk, n_steps - k0)
+        times = ((np.arange(k0, k0 + m)[:, None] + np.array([_STAGE_FRACTIONS[0], 0.5, _STAGE_FRACTIONS[3]])) * h)
+        # each term at the shape it varies over (a run's constant is not repeated over time), then seen as rows
+        terms = _input_terms(train, *program.inputs(times.reshape((-1,) + (1,) * len(shape))))
+        t_fixed = None if terms[3] is None else terms[3] + terms[4]
+        over, (t_fixed,) = ([None if v is None else np.broadcast_to(v, (3 * m, *shape)).reshape(3 * m, size)
+                             for v in vs] for vs in (terms, (t_fixed,)))
+        n_set, k_droop, p, _, t_hst = over
         if k0 == 0:
-            record(at(0, 0))
-        for j, k in enumerate(ks):
-            running = ~stalled if any_stalled else True
-            acc = [0.0] * 5
-            kn = kr = 0.0
-            for i, stage in enumerate((0, 1, 1, 2)):
-                a = (0.0, 0.5, 0.5, 1.0)[i]
-                dn, dr, p_e, p_l, fuel = _rates(train, at(j, stage), n + a * h * kn, r + a * h * kr)[:5]
-                if any_stalled:
-                    dn, dr, p_e, p_l, fuel = (v * running for v in (dn, dr, p_e, p_l, fuel))
-                kn, kr = dn, dr
-                w = (1 / 6, 1 / 3, 1 / 3, 1 / 6)[i]
-                for m, v in enumerate((dn, dr, p_e, p_l, fuel / 3600.0)):
-                    acc[m] = acc[m] + w * v
-            n_new = n + h * acc[0]
-            r = r + h * acc[1]
-            for m in range(3):
-                energy[m] = energy[m] + h * acc[2 + m]
-            newly = (n_new < n_min) & ~stalled
-            if newly.any():
-                stall_time[newly] = k * h + h * (n[newly] - n_min) / (n[newly] - n_new[newly])
+            record(tuple(None if v is None else v[:1] for v in over), y[None].copy(), energy[None],
+                   stalled[None].copy())
+        rec = []
+        live[:m] = True
+        for j in range(m):
+            running = ~stalled if any_stalled else None
+            y_j, p_j = ys[j], p_full[j]
+            for i in range(4):
+                y_s, (ah, row) = y_j[i], stage_steps[4 * j + i]
+                if i == 0:
+                    y_s[...] = y
+                else:
+                    np.multiply(ks[i - 1], ah, out=y_s)
+                    y_s += y
+                if t_fixed is None:
+                    t_load = dyn.pump_torque(p[row], y_s[0], train) + t_hst[row]
+                    t_loads[j, i] = t_load
+                else:
+                    t_load = t_fixed[row]
+                _stage_rates(y_s, torque, t_load, n_set[row], k_droop[row], inv_jr, inv_tau, ks[i], p_j[i])
+                if running is not None:
+                    ks[i] *= running
+            np.add(ks[1], ks[2], out=acc)  # the RK4 sum (k1 + 2 k2 + 2 k3 + k4) / 6
+            acc *= 2.0
+            acc += ks[0]
+            acc += ks[3]
+            acc *= h / 6.0
+            y += acc
+            below = y[0] < n_min
+            if any_stalled or below.any():
+                if running is not None:
+                    live[j] = running
+                newly = below & ~stalled
+                n_old = ys[j, 0, 0]  # speed at the step's start
+                drop = n_old[newly] - y[0][newly]
+                stall_time[newly] = (k0 + j) * h + h * (n_old[newly] - n_min[newly]) / drop
                 stalled |= newly
                 any_stalled = True
-            n = n_new
-            if (k + 1) % every == 0 or k + 1 == n_steps:
-                record(at(j, 2))
-    times = np.minimum(np.arange(len(records["rack"])) * every * h, duration_s)
-    return TransientResult(times, *(np.stack(records[q]) for q in RECORDED), stalled, stall_time,
+            if (k0 + j + 1) % every == 0 or k0 + j + 1 == n_steps:
+                rec.append((j, y.copy(), stalled.copy()))
+        finish(m, over, t_fixed, rec, any_stalled)
+    times = np.minimum(np.arange(sum(len(v) for v in records["rack"])) * every * h, duration_s)
+    out = (np.concatenate(records[q]).reshape(-1, *shape) for q in RECORDED)
+    return TransientResult(times, *out, stalled.reshape(shape), stall_time.reshape(shape),
                            train.dynamics.rotating_inertia_kg_m2, f"fixed-step RK4, h = {h:g} s",
                            train.dynamics.assumptions)
+
+
+def _stage_energies(train, n, r, p_full, t_load, live, h, energy):
+    """Engine energy [kJ], load energy [kJ] and fuel [kg] after each step, shaped ``(steps, 3, runs)``, from the
+    state ``n``, ``r``, the full-load power and the load torque at each stage (shaped ``(steps, 4, runs)``), the
+    runs still running at each step (None: all) and the energies before."""
+    p_e = r * p_full  # = shaft_power(T_e, N), the rack's share of full-load power
+    increments = np.empty((n.shape[0], 3, n.shape[-1]))
+    for q, v in enumerate((p_e, dyn.shaft_power(t_load, n), engine.fuel_rate(n, p_e, train.willans) / 3600.0)):
+        if live is not None:
+            v *= live[:, None]
+        np.einsum("msn,s->mn", v, _RK4_WEIGHTS * h, out=increments[:, q])
+    increments[0] += energy
+    return np.cumsum(increments, axis=0, out=increments)
+
+
+def _stage_rates(y, torque, t_load, n_set, k_droop, inv_jr, inv_tau, out, p_full):
+    """``(dN/dt, dr/dt)`` of :func:`_rates` into ``out`` and full-load power into ``p_full`` at the state ``y`` (rows
+    engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop. ``torque`` is the
+    full-load torque [N m] of a speed, ``inv_jr`` and ``inv_tau`` the reciprocals of inertia (in rpm) and time
+    constant, ``k_droop`` the droop slope, at least 1e-12."""
+    n, r, dn, dr = y[0], y[1], out[0], out[1]
+    t_full = torque(n)
+    np.multiply(r, t_full, out=dn)  # engine torque from the rack
+    dn -= t_load
+    dn *= inv_jr  # crankshaft acceleration
+    np.multiply(t_full, n, out=p_full)
+    p_full *= dyn.RAD_PER_S_PER_RPM / 1000.0  # shaft power
+    np.multiply(p_full, k_droop, out=t_full)
+    np.subtract(n_set, n, out=dr)
+    dr /= t_full
+    np.maximum(dr, 0.0, out=dr)
+    np.minimum(dr, 1.0, out=dr)  # governor rack demand
+    dr -= r
+    dr *= inv_tau  # rack rate
 
 
 def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=1e-10, atol=1e-10,

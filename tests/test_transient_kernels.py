@@ -1,0 +1,66 @@
+"""The step loop's fused kernels compute the same formulas as the model's public functions."""
+
+import functools
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from collector_model.model import dynamics as dyn
+from collector_model.model import governor
+from collector_model.model.engine import FullLoadCurve
+from collector_model.model.integration import _input_terms, _stage_rates, rates, simulate_transient, simulate_transient_ivp
+from collector_model.model.transient_inputs import Event, LoadProgram
+
+#: Break points with no common grid of a few thousand cells: the kernel searches the pieces instead.
+IRREGULAR = FullLoadCurve((1000.0, 1234.567, 1777.77, 2350.1, 2800.0), (92.0, 99.0, 105.0, 101.0, 93.0),
+                          (260.0, 245.0, 235.0, 240.0, 255.0))
+
+
+@pytest.fixture(scope="module")
+def train(cal, report):
+    return dyn.powertrain(cal, governor.fit_droop_to_tests(report.hydraulic_tests))
+
+
+def _speeds(curve):
+    nodes = np.asarray(curve.engine_speed_rpm)
+    # beyond both ends, every break point and its neighbouring floats, and a dense sweep
+    return np.concatenate([np.linspace(-500.0, 5000.0, 20001), nodes, np.nextafter(nodes, 0.0),
+                           np.nextafter(nodes, np.inf)])
+
+
+def test_fast_full_load_torque_equals_the_curve(cal):
+    table = dyn._torque_table(cal.full_load)
+    assert table is not None  # the study's curve lies on a 100 rpm grid
+    n = _speeds(cal.full_load)
+    np.testing.assert_allclose(dyn._full_load_torque_fast(n, table), dyn.full_load_torque(n, cal.full_load),
+                               rtol=1e-12, atol=0.0)
+    assert dyn._torque_table(IRREGULAR) is None
+
+
+def test_stage_rates_equal_the_rates(train):
+    rng = np.random.default_rng(3)
+    n = rng.uniform(900.0, 3000.0, 500)
+    r = rng.uniform(0.0, 1.0, 500)
+    prog = LoadProgram(rng.uniform(1800.0, 2600.0, 500), 0.3, events=(Event("jam", 0.0, 1.0),)).resolved(train)
+    n_set, k, _, t_pump, t_hst = _input_terms(train, *prog.inputs(0.5))
+    out, p_full = np.empty((2, 500)), np.empty(500)
+    d = train.dynamics
+    _stage_rates(np.stack([n, r]), functools.partial(dyn._full_load_torque_fast,
+                                                         table=dyn._torque_table(train.full_load)),
+                 t_pump + t_hst, n_set, k, 1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM),
+                 1.0 / d.governor_time_constant_s, out, p_full)
+    dn, dr, p_e = rates(train, prog, 0.5, n, r)[:3]
+    np.testing.assert_allclose(out[0], dn, rtol=1e-12, atol=1e-12 * np.max(np.abs(dn)))
+    np.testing.assert_allclose(out[1], dr, rtol=1e-12, atol=1e-12 * np.max(np.abs(dr)))
+    np.testing.assert_allclose(r * p_full, p_e, rtol=1e-12, atol=0.0)
+
+
+def test_a_curve_off_any_grid_integrates_like_solve_ivp(cal, report):
+    train = dyn.powertrain(replace(cal, full_load=IRREGULAR), governor.fit_droop_to_tests(report.hydraulic_tests))
+    events = (Event("jam", 0.3, 0.4),)
+    fixed = simulate_transient(train, LoadProgram(np.array([2100.0, 2500.0]), 0.3, events=events), 1.5, 0.002,
+                               record_step_s=0.02)
+    ivp = simulate_transient_ivp(train, LoadProgram(2500.0, 0.3, events=events), 1.5, 0.02, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(fixed.engine_speed_rpm[:, 1], ivp.engine_speed_rpm, atol=2e-3)
+    np.testing.assert_allclose(fixed.fuel_kg[:, 1], ivp.fuel_kg, rtol=1e-6)
