@@ -232,7 +232,7 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     # The inputs' own terms (HST curve, droop at the lever, speed-independent load torques) are evaluated for a chunk
     # of steps at once, over time and runs together; the step loop evaluates only the state's terms, and keeps each
     # stage's state so that powers and fuel, which do not feed back, are evaluated after it over the whole chunk.
-    chunk = max(1, min(n_steps, 2 ** 16 // size))  # a chunk's stage arrays stay in the cache
+    chunk = max(1, min(n_steps, 2 ** 13 // size))  # a chunk's stage arrays (and their temporaries) stay in the cache
     ys, p_full, live = np.empty((chunk, 4, 2, size)), np.empty((chunk, 4, size)), np.ones((chunk, size), dtype=bool)
     t_loads = np.empty((chunk, 4, size)) if train.pump == "variable" else None
     ks, acc = np.empty((4, 2, size)), np.empty((2, size))  # each stage's rates, their weighted sum
