@@ -265,8 +265,14 @@ def keep_duty_segments(edited, default):
 # ---------------------------------------------------------------------------------------------
 
 
+def _pick_key():
+    # Keyed on the workspaces shown: the browser keeps the last choice under the old key, and read again
+    # after a project was opened otherwise (an import, a merge) it would switch the session back.
+    return f"project_pick_{S.shown_generation()}"
+
+
 def _on_pick():
-    picked = st.session_state.get("project_pick")
+    picked = st.session_state.get(_pick_key())
     if picked and (current() is None or picked != current().id):
         _open(picked)
 
@@ -390,7 +396,7 @@ def project_sidebar():
             if items:
                 ids = list(labels)
                 st.selectbox("Open a project", ids, index=ids.index(opened.id) if opened and opened.id in labels else None,
-                             format_func=labels.get, key="project_pick", on_change=_on_pick,
+                             format_func=labels.get, key=_pick_key(), on_change=_on_pick,
                              placeholder="Choose a project")
         _pending_conflict()
         with st.expander("Manage projects"):

@@ -174,8 +174,9 @@ def test_create_rename_duplicate_delete_in_the_sidebar(db):
 def test_the_project_list_opens_projects_and_can_be_switched_off(db, monkeypatch):
     other = session.create(db, "other", session.workspace_from_files())
     at = new_app()
-    assert [s.key for s in at.sidebar.selectbox] == ["project_pick"]
-    at.sidebar.selectbox(key="project_pick").set_value(other.id).run()
+    [pick] = at.sidebar.selectbox
+    assert pick.key.startswith("project_pick_")
+    pick.set_value(other.id).run()
     assert opened(at).id == other.id and at.query_params["project"] == other.id
     monkeypatch.setenv("COLLECTOR_PROJECT_LIST", "off")
     assert [s.key for s in new_app().sidebar.selectbox] == []

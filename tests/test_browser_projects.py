@@ -8,6 +8,7 @@ started again and a fresh browser context opens the link the address bar showed.
 
 from __future__ import annotations
 
+import ast
 import re
 from urllib.parse import parse_qs, urlparse
 
@@ -15,7 +16,15 @@ import pandas as pd
 import pytest
 import test_browser as B
 
-from collector_model.projects import Store, session
+from collector_model.projects import Store, archive, session
+
+
+def app_page_titles():
+    """The titles of app.py's pages in workflow order (its KNOWN_PAGES literal, read without running it)."""
+    tree = ast.parse((B.ROOT / "app.py").read_text(encoding="utf-8"))
+    [node] = [n for n in tree.body if isinstance(n, ast.AnnAssign | ast.Assign)
+              and getattr(n.targets[0] if isinstance(n, ast.Assign) else n.target, "id", None) == "KNOWN_PAGES"]
+    return [title for title, _icon in ast.literal_eval(node.value).values()]
 
 pytestmark = pytest.mark.browser
 sync_api, browser = B.sync_api, B.browser  # the browser test's fixtures: Debian's Chromium, skipped without it
@@ -124,3 +133,32 @@ def test_two_tabs_on_one_project_keep_both_changes(browser, tmp_path):
     cal = ws.workbench.calibration
     assert (cal.hydraulic_efficiency, cal.pump_volumetric_efficiency) == (0.76, 0.9)
     assert set(cal.overridden) == {"hydraulic_efficiency", "pump_volumetric_efficiency"}
+
+
+def test_a_sidebar_import_then_every_page_leaves_one_new_project_and_the_session_on_it(browser, tmp_path):
+    """The zip import runs once however many reruns and page switches follow, and the session stays on the
+    project it made (the page links of the earlier address included)."""
+    db = f"sqlite:///{tmp_path / 'projects.sqlite'}"
+    store = Store(db)
+    earlier = session.create(store, "earlier", session.workspace_from_files())
+    source = session.create(store, "to move", session.workspace_from_files())
+    zipped = tmp_path / "moved.zip"
+    zipped.write_bytes(archive.export_zip(store.load(source.id), store.history(source.id)))
+    titles = app_page_titles()
+    proc, url = B.start_server(tmp_path / "server.log", B.free_port(), {"COLLECTOR_DB_URL": db})
+    try:
+        context, tab = new_tab(browser, f"{url}/?project={earlier.id}")  # the Data page's address
+        tab.locator("h1", has_text="Data").wait_for()
+        B.wait_idle(tab)
+        tab.locator(".st-key-project_import input[type=file]").set_input_files(zipped)
+        tab.get_by_text("Imported as a new project: 'to move'").first.wait_for()
+        [imported] = [p.id for p in Store(db).list() if p.id not in (earlier.id, source.id)]
+        B.wait_idle(tab)
+        tab.wait_for_url(re.compile(rf"[?&]project={re.escape(imported)}"))
+        for title in titles:
+            B.open_page(tab, title)
+            assert parse_qs(urlparse(tab.url).query)["project"] == [imported], f"{title}: the session left the import"
+        context.close()
+    finally:
+        B.stop(proc)
+    assert len(Store(db).list()) == 3
