@@ -341,7 +341,7 @@ def _import():
     """One import per uploaded zip: the file uploader keeps its file across reruns and page switches, so the
     import is keyed on the upload and remembered for the session (and a zip imported before, by anyone, is
     not imported again: its project is opened)."""
-    uploaded = st.file_uploader("Import a project zip", type=["zip"], key="project_import")
+    uploaded = S.file_uploader("Import a project zip", ["zip"], key="project_import")
     if uploaded is None:
         return
     done = st.session_state.setdefault(IMPORT_KEY, {})

@@ -147,7 +147,7 @@ def upload_bytes(uploaded, slot):
 #: The MIME type of an uploader's first extension. Listed beside the extensions (the browser then offers files of
 #: either), it also makes Streamlit's server hand over a file of another name, which it would otherwise refuse with
 #: an exception box before the page runs, so that :func:`file_uploader` refuses it with a message instead.
-UPLOAD_MIME_TYPES = {"csv": "text/csv", "toml": "application/toml", "json": "application/json"}
+UPLOAD_MIME_TYPES = {"csv": "text/csv", "toml": "application/toml", "json": "application/json", "zip": "application/zip"}
 
 
 def file_uploader(label, type, **kwargs):

@@ -33,8 +33,9 @@ def test_bad_file_shows_error_and_keeps_data(data_page, case):
 
 
 @pytest.mark.parametrize("case", CALIBRATION_CASES, ids=lambda c: c.name)
-def test_unidentifiable_data_shows_error_and_keeps_data(data_page, case):
-    at = data_page
+def test_unidentifiable_data_shows_error_and_keeps_data(case):
+    # a fresh session each: an upload the calibration refuses stays staged, and would be read with the next
+    at = open_page(new_app(), "data")
     before = state(at)
     errors = upload(at, f"upload_{case.dataset}", case.filename, case.content)
     assert any(re.search(case.message, e) for e in errors), errors

@@ -253,9 +253,8 @@ def test_the_check_finds_a_raw_scenario_name():
     assert [p.split(":")[1] for p in checker.check()] == ["3", "4", "5", "6"]
 
 
-#: Pages that call ``st.file_uploader`` themselves: the wrapper, and (not moved yet) the project zip import, where a
-#: file of another type still meets Streamlit's own refusal.
-OWN_UPLOADERS = {"_shared.py", "_projects.py"}
+#: Pages that call ``st.file_uploader`` themselves: the wrapper only.
+OWN_UPLOADERS = {"_shared.py"}
 
 
 @pytest.mark.parametrize("path", SOURCES, ids=lambda p: p.name)
