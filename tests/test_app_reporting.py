@@ -24,14 +24,17 @@ def test_figures_carry_data_calibration_and_date(downloads):  # noqa: F811
         assert f"calibration {digest(at)}" in text and today in text and "embedded default dataset" in text
 
 
-def test_csv_downloads_have_provenance_in_the_name_and_a_plain_header(downloads):  # noqa: F811
+def test_csv_downloads_have_provenance_in_the_name_and_above_a_plain_header(downloads):  # noqa: F811
     at = open_page(new_app(), "engine")
     stem = f"_cal-{digest(at)}_{dt.date.today().isoformat()}.csv"
     for name in ("no_load_fuel_samples", "engine_full_load_curve", "engine_model_table"):
         assert f"{name}{stem}" in downloads, sorted(k for k in downloads if k)
     data = downloads[f"engine_model_table{stem}"]
-    header = bytes(data).decode("utf-8").splitlines()[0]
-    assert header.startswith("engine_speed_rpm,") and "cal-" not in header
+    lines = bytes(data).decode("utf-8").splitlines()
+    provenance = [line for line in lines if line.startswith("# ")]
+    header = next(line for line in lines if not line.startswith("#"))
+    assert header.replace('"', "").startswith("engine_speed_rpm,") and "cal-" not in header
+    assert any(digest(at) in line for line in provenance), provenance  # the provenance block above the header
     assert any(digest(at) in c.value for c in at.sidebar.caption)
 
 

@@ -160,7 +160,7 @@ def map_png_figure(result, quantity, scenario, optimal, sources, calibration, re
     from collector_model.dashboard import reporting
 
     key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == quantity)
-    _attr, label, unit, _scale, common.fmt = plots.MAP_QUANTITIES[key]
+    _attr, label, unit, _scale, _fmt = plots.MAP_QUANTITIES[key]
     fig = plots.single_map_figure(result, key, f"{label} [{unit}], scenario {scenario.name}", optimal)
     return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from).caption)
 
