@@ -420,7 +420,8 @@ def test_hostile_file_names_and_headers_are_shown_as_text(page):
     open_page(page, "Validation")
     page.locator(".js-plotly-plot").first.wait_for()
     captions = page.locator(".js-plotly-plot .gtitle").all_text_contents()
-    assert any(HOSTILE_NAME_PLAIN in c for c in captions), captions
+    # captions wrap onto lines (SVG tspans, whose text runs together where a space broke the line)
+    assert any("".join(HOSTILE_NAME_PLAIN.split()) in "".join(c.split()) for c in captions), captions
     assert page.evaluate(MARKUP_FROM_USER_TEXT) == []
 
     # A scenario named so in a TOML upload: its download button and the message saying it was added are text.
