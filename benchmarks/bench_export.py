@@ -12,8 +12,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from collector_model import export, plots  # noqa: E402
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reporting, workbench  # noqa: E402
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import reporting  # noqa: E402
+from collector_model.workbench import state as workbench
 
 TARGET_S = 0.5
 

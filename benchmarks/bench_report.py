@@ -22,9 +22,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from bad_inputs import million_row_field_csv  # noqa: E402
 
-from collector_model.dashboard import workbench  # noqa: E402
 from collector_model.model.simulation import Scenario  # noqa: E402
 from collector_model.report import build_report, render_html  # noqa: E402
+from collector_model.workbench import state as workbench  # noqa: E402
 
 
 def median_time(fn, repeats):

@@ -21,13 +21,13 @@ from datetime import UTC, datetime
 import streamlit as st
 from sqlalchemy.exc import SQLAlchemyError
 
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.export import safe_filename
 from collector_model.model.simulation import Scenario
-from collector_model.projects import ConflictError, Upload, Workspace, archive, open_store, session
+from collector_model.projects import ConflictError, Upload, Workspace, open_store, project_zip, session
 from collector_model.projects.store import AlreadyImported
 from collector_model.projects.workspace import log_summary_record
+from collector_model.workbench import state as workbench
 from pages import _shared as S
 
 PROJECT_KEY = "project"
@@ -311,7 +311,7 @@ def _manage(opened):
             _open(copy.id)
             S.flash(f"Duplicated: '{S.safe(copy.name)}' is open.")
             st.rerun()
-    st.download_button("Export as zip", data=lambda: archive.export_zip(store().load(opened.id), store().history(opened.id)),
+    st.download_button("Export as zip", data=lambda: project_zip.export_zip(store().load(opened.id), store().history(opened.id)),
                        file_name=(safe_filename(opened.info.name) or "project") + ".zip", mime="application/zip",
                        key="project_export", on_click="ignore", icon=":material/archive:",
                        help="Tables, uploads, machine, calibration JSON, scenario TOMLs, history and a manifest")
@@ -348,7 +348,7 @@ def _import():
     if uploaded.file_id not in done:
         try:
             data = S.upload_bytes(uploaded, "project")
-            info = archive.import_zip(store(), data, uploaded.name)
+            info = project_zip.import_zip(store(), data, uploaded.name)
         except AlreadyImported as exc:
             done[uploaded.file_id] = None
             if current() is None or current().id != exc.earlier.id:

@@ -12,16 +12,17 @@ from pathlib import Path
 import streamlit as st
 
 from collector_model import export, plots
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reporting, staging, workbench
-from collector_model.dashboard import reproduction_workbench as RW
-from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.identify.machine import machine_mismatch
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.model.simulation import Scenario
 from collector_model.safe_text import markdown_text as safe
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import reporting, staging
+from collector_model.workbench import reproduction_workbench as RW
+from collector_model.workbench import state as workbench
+from collector_model.workbench import study_workbench as SW
 
 STATE_KEY = "workbench"
 #: How many workspaces this session has put on screen (pages._projects counts them); part of the key of every
@@ -139,7 +140,7 @@ def apply_action(action, working, success, unchanged="The data and calibration i
 
 def upload_bytes(uploaded, slot):
     """The bytes of a file uploaded into ``slot``, once the size the browser reported is within the slot's budget
-    (:func:`~collector_model.dashboard.staging.check_upload_size`; raises InputError before reading otherwise)."""
+    (:func:`~collector_model.workbench.staging.check_upload_size`; raises InputError before reading otherwise)."""
     staging.check_upload_size(slot, uploaded.name, uploaded.size)
     return uploaded.getvalue()
 

@@ -10,14 +10,14 @@ from __future__ import annotations
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reproduction_workbench as RW
-from collector_model.dashboard import study_workbench as SW
-from collector_model.dashboard import validation_workbench as VW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import reproduction_workbench as RW
+from collector_model.workbench import study_workbench as SW
+from collector_model.workbench import validation_workbench as VW
 from pages import _shared as S
 
 SCENARIOS_KEY = "study_scenarios"
@@ -226,7 +226,7 @@ def range_form(prefix, axis, limits, travel_bounds, travel_default, speed_word="
     axis : str
         Second axis, a key of ``MAP_AXES``.
     limits : SliderRanges
-        From :func:`collector_model.dashboard.analysis_workbench.slider_ranges`.
+        From :func:`collector_model.workbench.analysis_workbench.slider_ranges`.
     travel_bounds, travel_default : tuple of float
         Bounds and default of the travel speed range [m/s].
     speed_word : str

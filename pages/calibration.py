@@ -5,9 +5,9 @@ import functools
 import streamlit as st
 
 from collector_model import export, report
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.machine import machine_mismatch
+from collector_model.workbench import state as workbench
 from pages import _projects as P
 from pages import _shared as S
 from pages import _studies as T

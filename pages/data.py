@@ -3,10 +3,10 @@
 import pandas as pd
 import streamlit as st
 
-from collector_model.dashboard import workbench
-from collector_model.dashboard.upload_report import upload_report
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_FUEL_DENSITY_KG_PER_L, template_csv
+from collector_model.workbench import state as workbench
+from collector_model.workbench.upload_report import upload_report
 from pages import _shared as S
 from pages._projects import Upload
 

@@ -2,11 +2,11 @@
 
 import streamlit as st
 
-from collector_model.dashboard import design_workbench as DW
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
-from collector_model.plots import design as design_figures
+from collector_model.plots import design_figures
 from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR
+from collector_model.workbench import design_workbench as DW
 from pages import _shared as S
 from pages import _studies as T
 

@@ -3,8 +3,8 @@
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import duty_workbench as DW
 from collector_model.errors import InputError
+from collector_model.workbench import duty_workbench as DW
 from pages import _projects as P
 from pages import _shared as S
 from pages import _studies as T

@@ -3,10 +3,10 @@
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import reproduction_workbench as RW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify import OVERRIDABLE
+from collector_model.workbench import reproduction_workbench as RW
+from collector_model.workbench import state as workbench
 from pages import _shared as S
 from pages import _studies as T
 

@@ -3,7 +3,7 @@
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import workbench
+from collector_model.workbench import state as workbench
 from pages import _shared as S
 
 S.page_header(

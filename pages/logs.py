@@ -5,9 +5,9 @@ import contextlib
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import log_workbench as LW
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
+from collector_model.workbench import log_workbench as LW
 from pages import _shared as S
 from pages._projects import log_summary_record
 

@@ -3,12 +3,12 @@
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import design_workbench as DW
-from collector_model.dashboard import reporting as R
-from collector_model.dashboard import validation_workbench as VW
 from collector_model.errors import InputError
 from collector_model.studies.comparison import asabe_fuel_map
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import design_workbench as DW
+from collector_model.workbench import reporting as R
+from collector_model.workbench import validation_workbench as VW
 from pages import _shared as S
 from pages import _studies as T
 

@@ -3,10 +3,10 @@
 import streamlit as st
 
 from collector_model import plots
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reporting as R
-from collector_model.dashboard import study_workbench as SW
 from collector_model.errors import InputError
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import reporting as R
+from collector_model.workbench import study_workbench as SW
 from pages import _shared as S
 from pages import _studies as T
 

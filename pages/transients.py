@@ -2,12 +2,12 @@
 
 import streamlit as st
 
-from collector_model.dashboard import transient_workbench as TW
 from collector_model.errors import InputError
 from collector_model.inputs.work_profile import read_work_profile
-from collector_model.plots import transients as figures
+from collector_model.plots import transient_figures as figures
 from collector_model.studies.analysis import parse_range
 from collector_model.studies.engine_sizing import SizingLimits
+from collector_model.workbench import transient_workbench as TW
 from pages import _shared as S
 from pages import _studies as T
 

@@ -227,8 +227,8 @@ def test_regression_of_a_constant_response_is_undefined_not_significant():
 
 
 def test_curve_on_a_map_does_not_zig_zag_between_near_equal_minima():
-    from collector_model.dashboard import study_workbench as SW
-    from collector_model.dashboard import workbench
+    from collector_model.workbench import state as workbench
+    from collector_model.workbench import study_workbench as SW
 
     cal = workbench.initial_workbench().calibration
     # with a gentle HST tail (2.5 % of the peak per 10 % above 80 %) the fuel is flattest near the peak

@@ -188,10 +188,10 @@ def test_every_page_shows_hostile_names_as_text(tmp_path, monkeypatch):
     from streamlit.testing.v1 import AppTest
     from test_app import ROOT, TIMEOUT
 
-    from collector_model.dashboard import workbench
     from collector_model.model.simulation import Scenario
     from collector_model.projects import Store, session
     from collector_model.projects.workspace import Upload
+    from collector_model.workbench import state as workbench
 
     url = f"sqlite:///{tmp_path / 'hostile.sqlite'}"
     monkeypatch.setenv("COLLECTOR_DB_URL", url)

@@ -9,7 +9,7 @@ import pytest
 from test_app import button, new_app, open_page, state
 
 from collector_model import fieldlogs
-from collector_model.dashboard import log_workbench
+from collector_model.workbench import log_workbench
 
 LOG_CONDITIONS = 2
 SUMMARY_COLUMNS = set(fieldlogs.SUMMARY_COLUMNS)

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
+from collector_model.workbench import state as workbench
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "data" / "examples" / "second_machine"

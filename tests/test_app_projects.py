@@ -9,7 +9,7 @@ import pandas as pd
 import pytest
 from streamlit.testing.v1 import AppTest
 
-from collector_model.projects import Store, archive, session
+from collector_model.projects import Store, project_zip, session
 from pages import _projects as pages_projects
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -198,7 +198,7 @@ def test_a_sidebar_import_runs_once_and_the_session_stays_on_it(db):
     address: still one import, and the session stays on the project it made."""
     earlier = session.create(db, "earlier", session.workspace_from_files())
     source = session.create(db, "to move", session.workspace_from_files())
-    data = archive.export_zip(db.load(source.id), db.history(source.id))
+    data = project_zip.export_zip(db.load(source.id), db.history(source.id))
     at = new_app(project=earlier.id)
     at.file_uploader(key="project_import").set_value(("moved.zip", data, "application/zip")).run()
     [imported] = [p for p in db.list() if p.id not in (earlier.id, source.id)]

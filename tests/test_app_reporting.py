@@ -9,7 +9,7 @@ import datetime as dt
 import pandas as pd
 from test_app import downloads, new_app, open_page, state  # noqa: F401  (downloads is a fixture)
 
-from collector_model.dashboard import reporting
+from collector_model.workbench import reporting
 
 
 def digest(at):

@@ -8,8 +8,8 @@ import pytest
 from logger_table import canonical_rows, logger_export
 from streamlit.testing.v1 import AppTest
 
-from collector_model.dashboard import workbench as W
-from collector_model.dashboard.upload_report import source_kind, upload_report
+from collector_model.workbench import state as W
+from collector_model.workbench.upload_report import source_kind, upload_report
 
 ROOT = Path(__file__).resolve().parent.parent
 

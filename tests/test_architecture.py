@@ -17,7 +17,7 @@ LAYERS = [
     {"inputs"},
     {"identify"},
     {"fieldlogs", "studies"},
-    {"plots", "dashboard"},
+    {"plots", "workbench"},
     {"projects", "report"},
     {"cli"},
 ]

@@ -25,9 +25,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import state as workbench
 
 pytestmark = pytest.mark.browser
 

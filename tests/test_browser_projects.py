@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 import test_browser as B
 
-from collector_model.projects import Store, archive, session
+from collector_model.projects import Store, project_zip, session
 
 
 def app_page_titles():
@@ -143,7 +143,7 @@ def test_a_sidebar_import_then_every_page_leaves_one_new_project_and_the_session
     earlier = session.create(store, "earlier", session.workspace_from_files())
     source = session.create(store, "to move", session.workspace_from_files())
     zipped = tmp_path / "moved.zip"
-    zipped.write_bytes(archive.export_zip(store.load(source.id), store.history(source.id)))
+    zipped.write_bytes(project_zip.export_zip(store.load(source.id), store.history(source.id)))
     titles = app_page_titles()
     proc, url = B.start_server(tmp_path / "server.log", B.free_port(), {"COLLECTOR_DB_URL": db})
     try:

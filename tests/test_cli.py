@@ -522,11 +522,11 @@ def test_csv_outputs_neutralise_formula_cells(tmp_path, capsys):
 
 def test_map_png_figure_has_a_readable_title_and_provenance():
     from collector_model.cli.main import map_png_figure
-    from collector_model.dashboard import reporting
     from collector_model.identify.calibration import calibrate
     from collector_model.inputs import datasets
     from collector_model.model.simulation import Scenario
     from collector_model.studies import analysis
+    from collector_model.workbench import reporting
 
     ds = datasets.default_datasets()
     cal = calibrate(ds).calibration

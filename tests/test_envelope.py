@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 from collector_model.cli.main import main
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import workbench as W
 from collector_model.plots import map_figure
 from collector_model.studies.envelope import Envelope, calibrated_envelope, extrapolated
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import state as W
 
 
 @pytest.fixture(scope="module")

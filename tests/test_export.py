@@ -107,7 +107,7 @@ def test_png_export_renders_high_resolution(monkeypatch):
 
 
 def test_csv_export_carries_its_provenance_and_reads_back_without_editing():
-    from collector_model.dashboard import reporting
+    from collector_model.workbench import reporting
 
     df = pd.DataFrame({"field": ["F#1", "=cmd", "plain"], "engine_speed_rpm": [1800.0, 2300.0, 2600.0],
                        "feasible": [True, False, True]})

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from collector_model import plots
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify import validation
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import state as workbench
 
 
 @pytest.fixture(scope="module")
@@ -237,11 +237,11 @@ def test_hydraulic_and_hst_figures_show_identified_values(wb):
 
 
 def test_figures_do_not_import_streamlit():
-    import collector_model.dashboard.workbench
     import collector_model.export
     import collector_model.plots
+    import collector_model.workbench.state
 
-    for module in (collector_model.plots, collector_model.export, collector_model.dashboard.workbench):
+    for module in (collector_model.plots, collector_model.export, collector_model.workbench.state):
         assert "streamlit" not in open(module.__file__).read()
 
 
@@ -299,7 +299,7 @@ def test_caption_is_added_as_text_not_markup(wb, maps):
 def test_a_long_provenance_caption_wraps_whole_instead_of_being_cut():
     import plotly.graph_objects as go
 
-    from collector_model.dashboard import reporting
+    from collector_model.workbench import reporting
 
     sources = {"field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv", "no_load": "no_load_fuel.csv",
                "full_load": "engine_full_load.csv", "hst_reference": "hst_reference_efficiency.csv",

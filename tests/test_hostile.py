@@ -190,7 +190,7 @@ def test_user_text_in_figures_is_plain_text(cal, ds):
     import pandas as pd
 
     from collector_model import plots
-    from collector_model.dashboard import analysis_workbench as AW
+    from collector_model.workbench import analysis_workbench as AW
 
     field = ds.field.assign(field=HOSTILE_LABEL)
     figures = [plots.validation_figure(AW.validation_result(cal, field))]

@@ -9,7 +9,6 @@ import pandas as pd
 import pytest
 from test_app import new_app, open_page
 
-from collector_model.dashboard import workbench as W
 from collector_model.identify import reconstruction as R
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.inputs.spec import DATA_DIR
@@ -17,6 +16,7 @@ from collector_model.model.driving import hst_curve_with_tail
 from collector_model.model.simulation import Scenario
 from collector_model.studies import hst_tail as H
 from collector_model.studies.analysis import fuel_optimal_operation, hst_tail_sensitivity
+from collector_model.workbench import state as W
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "model.md"
 

@@ -58,7 +58,7 @@ def test_installed_wheel_validates_like_the_checkout(tmp_path):
                     "--disable-pip-version-check", "--no-index", str(ROOT)], check=True, cwd=tmp_path)
     run = lambda *args, cwd: subprocess.run([*args], check=True, cwd=cwd, capture_output=True, text=True).stdout  # noqa: E731
     where = json.loads(run(str(python), "-c", "import json, collector_model.inputs.spec as s, "
-                           "collector_model.dashboard.study_workbench as w; "
+                           "collector_model.workbench.study_workbench as w; "
                            "print(json.dumps([str(s.DATA_DIR), sorted(p.name for p in w.EXAMPLE_SCENARIOS_DIR.glob('*.toml'))]))",
                            cwd=tmp_path))
     data_dir = Path(where[0])

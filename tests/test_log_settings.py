@@ -7,10 +7,10 @@ from dataclasses import fields
 
 import pytest
 
-from collector_model.dashboard import log_workbench as LW
 from collector_model.errors import InputError
 from collector_model.fieldlogs import LogSettings
 from collector_model.fieldlogs.settings import STAGES
+from collector_model.workbench import log_workbench as LW
 
 NUMERIC = [f for f in fields(LogSettings) if "choices" not in f.metadata]
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from collector_model import fieldlogs, plots
-from collector_model.dashboard import log_workbench as LW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
+from collector_model.workbench import log_workbench as LW
+from collector_model.workbench import state as workbench
 
 
 @pytest.fixture(scope="module")

@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from collector_model import fieldlogs
-from collector_model.cli.logs import add_logs_parser
+from collector_model.cli.log_commands import add_logs_parser
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.validation import validate

@@ -5,12 +5,12 @@ from pathlib import Path
 
 import pytest
 
-from collector_model.dashboard.study_workbench import SCENARIO_NUMBERS, SCENARIO_WIDGETS
 from collector_model.errors import InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, load_scenario, scenario_key_reference
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import Parameter, parameters
+from collector_model.workbench.study_workbench import SCENARIO_NUMBERS, SCENARIO_WIDGETS
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 

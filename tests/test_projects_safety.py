@@ -20,7 +20,6 @@ import pytest
 import sqlalchemy as sa
 import test_projects_store as T
 
-from collector_model.dashboard import workbench
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
 from collector_model.projects import ConflictError, DatabaseError, Store, Workspace, session
@@ -28,6 +27,7 @@ from collector_model.projects.merge import merge_documents
 from collector_model.projects.models import blobs, calibration_history, projects
 from collector_model.projects.store import current_revision, digest, head_revision, referenced_digests
 from collector_model.projects.workspace import to_document
+from collector_model.workbench import state as workbench
 
 POSTGRES_URL = T.POSTGRES_URL
 url, store, base = T.url, T.store, T.base  # the storage tests' fixtures: SQLite, and PostgreSQL when given

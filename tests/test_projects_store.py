@@ -19,15 +19,15 @@ import pandas as pd
 import pytest
 import sqlalchemy as sa
 
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.model.simulation import Scenario
-from collector_model.projects import ConflictError, ProjectNotFound, Store, Upload, Workspace, archive, session
+from collector_model.projects import ConflictError, ProjectNotFound, Store, Upload, Workspace, project_zip, session
 from collector_model.projects import store as store_module
 from collector_model.projects.models import blobs, calibration_history, projects
 from collector_model.projects.store import current_revision, digest, head_revision, migrate
 from collector_model.projects.workspace import to_document
+from collector_model.workbench import state as workbench
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 POSTGRES_URL = os.environ.get("COLLECTOR_TEST_POSTGRES_URL", "").strip()
@@ -297,7 +297,7 @@ def test_export_and_import_round_trip(store, base):
     ws = uploaded_workspace(base)
     opened = session.create(store, "to move", replace(ws, workbench=workbench.set_overrides(
         ws.workbench, {"hydraulic_efficiency": 0.71})))
-    data = archive.export_zip(store.load(opened.id), store.history(opened.id))
+    data = project_zip.export_zip(store.load(opened.id), store.history(opened.id))
     with zipfile.ZipFile(io.BytesIO(data)) as z:
         names = set(z.namelist())
         manifest = json.loads(z.read("manifest.json"))
@@ -310,7 +310,7 @@ def test_export_and_import_round_trip(store, base):
             assert entry == {"sha256": digest(content), "size": len(content)}
         assert load_scenario(z.read("scenarios/02_scenario_low_pressure.toml")).pump_pressure_bar == 120.0
     assert manifest["software"]["database_schema"] == "0003" and manifest["name"] == "to move"
-    new = archive.import_zip(store, data)
+    new = project_zip.import_zip(store, data)
     assert new.id != opened.id and new.name == "to move"
     _, back = session.open_project(store, new.id)
     assert back.workbench.calibration_json == store.load(opened.id).state["calibration"]["json"]
@@ -337,16 +337,16 @@ def _one_digit_changed(content):
 
 def test_import_refuses_changed_or_foreign_zips(store, base):
     opened = session.create(store, "p", Workspace(base))
-    data = archive.export_zip(store.load(opened.id), store.history(opened.id))
+    data = project_zip.export_zip(store.load(opened.id), store.history(opened.id))
     with pytest.raises(InputError, match=r"tables/field\.csv.*SHA-256 differs"):
-        archive.import_zip(store, _rewrite(data, "tables/field.csv", _one_digit_changed))
+        project_zip.import_zip(store, _rewrite(data, "tables/field.csv", _one_digit_changed))
     with pytest.raises(InputError, match=r"tables/field\.csv.*size"):
-        archive.import_zip(store, _rewrite(data, "tables/field.csv", lambda b: b + b"1,2,3\n"))
+        project_zip.import_zip(store, _rewrite(data, "tables/field.csv", lambda b: b + b"1,2,3\n"))
     with pytest.raises(InputError, match="not a zip"):
-        archive.import_zip(store, b"PK not really")
+        project_zip.import_zip(store, b"PK not really")
     bare = io.BytesIO()
     with zipfile.ZipFile(bare, "w") as z:
         z.writestr("project.json", "{}")
     with pytest.raises(InputError, match="no manifest"):
-        archive.import_zip(store, bare.getvalue())
+        project_zip.import_zip(store, bare.getvalue())
     assert [p.id for p in store.list()] == [opened.id]

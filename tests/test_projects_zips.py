@@ -17,11 +17,12 @@ import pytest
 from test_projects_store import modified_field
 
 from collector_model.cli.main import main
-from collector_model.dashboard import staging, workbench
 from collector_model.errors import InputError
-from collector_model.projects import AlreadyImported, Store, Workspace, archive, session
+from collector_model.projects import AlreadyImported, Store, Workspace, project_zip, session
 from collector_model.projects.store import digest
 from collector_model.projects.workspace import to_document
+from collector_model.workbench import staging
+from collector_model.workbench import state as workbench
 
 
 @pytest.fixture
@@ -43,7 +44,7 @@ def exported(base, tmp_path_factory):
     opened = session.create(store, "p", Workspace(base))
     for value in (0.75, 0.72):
         opened = session.save(store, opened, Workspace(workbench.set_overrides(base, {"hydraulic_efficiency": value})))
-    data = archive.export_zip(store.load(opened.id), store.history(opened.id))
+    data = project_zip.export_zip(store.load(opened.id), store.history(opened.id))
     store.engine.dispose()
     return data
 
@@ -72,21 +73,21 @@ def repack(data, change=None, manifest_change=None, extra=()):
 
 def refused(store, data, *words):
     with pytest.raises(InputError) as err:
-        archive.import_zip(store, data)
+        project_zip.import_zip(store, data)
     text = str(err.value)
     assert all(w in text for w in words) and "\n" not in text, text
     return text
 
 
 def test_history_is_in_order_after_import_and_a_zip_makes_one_project(store, exported):
-    new = archive.import_zip(store, exported)
+    new = project_zip.import_zip(store, exported)
     assert new.version == 3 and [h.version for h in store.history(new.id)] == [1, 2, 3]
     opened, ws = session.open_project(store, new.id)
     session.save(store, opened, replace(ws, workbench=workbench.set_overrides(ws.workbench,
                                                                               {"hydraulic_efficiency": 0.7})))
     assert [h.version for h in store.history(new.id)] == [1, 2, 3, 4]
     with pytest.raises(AlreadyImported, match=f"imported before as project 'p' \\(id {new.id}, now version 4\\)"):
-        archive.import_zip(store, exported)
+        project_zip.import_zip(store, exported)
     state, blobs = store.load(new.id).state, store.load(new.id).blobs
     with pytest.raises(AlreadyImported):  # two imports of one zip racing: the database's unique index decides
         store.create("race", state, blobs, import_digest=digest(exported))
@@ -112,15 +113,15 @@ def test_export_sanitises_member_names_whatever_is_stored(store, base):
     doc, blobs = to_document(replace(ws, uploads={"field": session.Upload("field", "measured.csv", data)}))
     doc["uploads"]["../../../../outside/x"] = {**doc["uploads"]["field"], "name": "..\\..\\evil/../x.csv"}
     info = store.create("odd", doc, blobs)  # as a hand-edited database could hold it
-    names = zipfile.ZipFile(io.BytesIO(archive.export_zip(store.load(info.id)))).namelist()
+    names = zipfile.ZipFile(io.BytesIO(project_zip.export_zip(store.load(info.id)))).namelist()
     for name in names:
-        archive.check_member_name(name)
+        project_zip.check_member_name(name)
     assert "uploads/outside_x/evil_._x.csv" in names and "uploads/field/measured.csv" in names
 
 
 @pytest.mark.filterwarnings("ignore:Duplicate name")
 def test_caps_count_members_and_hold_the_manifest_before_reading(store, exported, monkeypatch):
-    monkeypatch.setattr(archive, "MAX_MEMBERS", 40)
+    monkeypatch.setattr(project_zip, "MAX_MEMBERS", 40)
     many = repack(exported, extra=[("same.txt", b"")] * 41)
     refused(store, many, "declares", "at most 40")
     end = many.rindex(b"PK\x05\x06")  # the end record understating the entries: still counted one by one
@@ -128,9 +129,9 @@ def test_caps_count_members_and_hold_the_manifest_before_reading(store, exported
     refused(store, lied, "holds", "members", "at most 40")
     refused(store, repack(exported, extra=[("same.txt", b"a"), ("same.txt", b"b")]), "same.txt", "two members")
 
-    monkeypatch.setattr(archive, "MAX_MANIFEST_BYTES", 1000)
+    monkeypatch.setattr(project_zip, "MAX_MANIFEST_BYTES", 1000)
     refused(store, exported, "manifest.json", "unpacks to", "at most 1,000 bytes")
-    monkeypatch.setattr(archive, "MAX_ZIP_BYTES", 1000)
+    monkeypatch.setattr(project_zip, "MAX_ZIP_BYTES", 1000)
     refused(store, exported, "the zip has", "at most 1,000 bytes")
 
 

@@ -9,17 +9,17 @@ import numpy as np
 import pytest
 
 from collector_model.cli.main import main
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import design_workbench as DW
-from collector_model.dashboard import reporting as R
-from collector_model.dashboard import study_workbench as SW
-from collector_model.dashboard.staging import Upload, read_set
 from collector_model.identify.calibration import calibrate
 from collector_model.inputs.work_profile import read_work_profile
 from collector_model.model.hydraulics import pump_flow
 from collector_model.model.simulation import Scenario, simulate
 from collector_model.studies.design import DesignProblem, design_variable
 from collector_model.studies.limits import OperatingLimits
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import design_workbench as DW
+from collector_model.workbench import reporting as R
+from collector_model.workbench import study_workbench as SW
+from collector_model.workbench.staging import Upload, read_set
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "data" / "examples" / "second_machine"
 FILES = {"machine": "machine_spec.toml", "field": "field_tests.csv", "hydraulic": "hydraulic_tests.csv",

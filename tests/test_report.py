@@ -19,9 +19,6 @@ import test_browser as B
 from markupsafe import escape
 
 from collector_model.cli.main import main
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import design_workbench as DW
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model.simulation import Scenario
@@ -29,6 +26,9 @@ from collector_model.projects import Store, default_url, session
 from collector_model.report import SECTIONS, PdfUnavailable, html_to_pdf
 from collector_model.report import sections as RS
 from collector_model.report.content import MAX_FIGURE_POINTS, table, thinned
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import design_workbench as DW
+from collector_model.workbench import state as workbench
 
 sync_api, browser = B.sync_api, B.browser  # Debian's Chromium through Playwright, skipped without it
 

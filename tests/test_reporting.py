@@ -8,11 +8,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reporting as R
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.studies import analysis
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import reporting as R
+from collector_model.workbench import state as workbench
 
 
 @pytest.fixture(scope="module")

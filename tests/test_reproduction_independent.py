@@ -18,7 +18,6 @@ from numpy.testing import assert_allclose
 from scipy.interpolate import PchipInterpolator
 
 from collector_model.cli.main import main
-from collector_model.dashboard.validation_workbench import cross_validation_study
 from collector_model.identify.calibration import calibrate, with_overrides
 from collector_model.identify.crossval import cross_validate_by_field, training_datasets
 from collector_model.identify.reconstruction import reconstruct_hst_reference
@@ -27,6 +26,7 @@ from collector_model.identify.validation import validate
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.model import governor
 from collector_model.studies.comparison import asabe_baseline
+from collector_model.workbench.validation_workbench import cross_validation_study
 
 TIGHT = 1e-9  # a 1 % parameter error moves every compared number by 1e-3 or more
 

@@ -112,8 +112,8 @@ def test_cli_reproduce(capsys):
 
 def test_dashboard_load_comparison_and_tail_figure(cal, ds):
     from collector_model import plots
-    from collector_model.dashboard import reproduction_workbench as RW
     from collector_model.studies import hst_tail
+    from collector_model.workbench import reproduction_workbench as RW
 
     table, note = RW.load_comparison(cal, ds.field)
     assert note == "" and list(table["quantity"])[0].startswith("Hydraulic")

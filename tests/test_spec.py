@@ -5,10 +5,10 @@ from dataclasses import replace
 import pytest
 
 from collector_model.cli import main as cli
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.inputs.spec import DATA_DIR, MachineSpec
+from collector_model.workbench import state as workbench
 
 
 def test_default_file_is_the_study_machine():

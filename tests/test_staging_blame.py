@@ -2,9 +2,9 @@
 
 from pathlib import Path
 
-from collector_model.dashboard.staging import Upload, read_set
 from collector_model.errors import InputError
 from collector_model.inputs import datasets
+from collector_model.workbench.staging import Upload, read_set
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "data" / "examples" / "second_machine"
 
@@ -52,8 +52,8 @@ def test_km_per_h_under_an_m_per_s_header_is_named_as_a_travel_speed_in_km_per_h
 def test_unit_settling_helpers_refuse_what_cannot_be_read(cal):
     import pytest
 
-    from collector_model.dashboard import design_workbench as DW
-    from collector_model.dashboard import workbench as W
+    from collector_model.workbench import design_workbench as DW
+    from collector_model.workbench import state as W
 
     wb = W.initial_workbench()
     with pytest.raises(InputError, match="no field upload"):
@@ -80,8 +80,8 @@ def test_unit_settling_helpers_refuse_what_cannot_be_read(cal):
 def test_a_unit_chosen_against_the_header_is_reported_and_undone():
     import pandas as pd
 
-    from collector_model.dashboard import workbench as W
-    from collector_model.dashboard.upload_report import upload_report
+    from collector_model.workbench import state as W
+    from collector_model.workbench.upload_report import upload_report
 
     f = pd.read_csv(EXAMPLE.parent.parent / "field_tests.csv").drop(
         columns=["sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw", "engine_power_kw"])

@@ -54,7 +54,7 @@ def test_a_log_without_spikes_or_channels_is_refused(cal, log):
 
 
 def test_page_action_fits_with_the_calibrations_droop(cal, report, log):
-    from collector_model.dashboard.transient_workbench import fit_dynamics_from_log
+    from collector_model.workbench.transient_workbench import fit_dynamics_from_log
 
     with pytest.raises(InputError):
         fit_dynamics_from_log(cal, report, b"time_s,engine_speed_rpm\n0,2000\n0.01,2000\n", "short.csv")

@@ -6,10 +6,10 @@ import pandas as pd
 import pytest
 
 from collector_model.cli.main import main
-from collector_model.dashboard import transient_workbench as TW
 from collector_model.errors import InputError
 from collector_model.inputs.work_profile import read_work_profile
-from collector_model.plots import transients as figures
+from collector_model.plots import transient_figures as figures
+from collector_model.workbench import transient_workbench as TW
 
 
 def test_page_actions_and_their_figures(cal, report):

@@ -12,9 +12,9 @@ from test_app_hardening import upload
 
 from collector_model.budget import MAX_PARSE_BYTES
 from collector_model.cli.main import build_parser
-from collector_model.dashboard.staging import UPLOAD_SLOTS, check_upload_size, max_upload_mb
 from collector_model.errors import InputError
 from collector_model.inputs.documents import MAX_DOCUMENT_BYTES
+from collector_model.workbench.staging import UPLOAD_SLOTS, check_upload_size, max_upload_mb
 
 ROOT = Path(__file__).resolve().parent.parent
 PAGE_SLOTS = {"field", "hydraulic", "no_load", "full_load", "hst_reference", "machine", "calibration", "scenario",

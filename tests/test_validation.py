@@ -7,12 +7,12 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy import stats as _stats
 
-from collector_model.dashboard import workbench as _W
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.metrics import fit_metrics
 from collector_model.model.simulation import simulate_at_travel_speed
 from collector_model.plots import validation_figure
+from collector_model.workbench import state as _W
 
 MEASURED = np.array([1.0, 2.0, 3.0, 4.0])
 SIMULATED = np.array([1.1, 1.9, 3.2, 3.8])

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from collector_model.cli import options
-from collector_model.cli.projects import add_project_option, project_calibration, project_workspace
+from collector_model.cli.project_commands import add_project_option, project_calibration, project_workspace
 from collector_model.export import neutralise_formulas
 from collector_model.files import write_file
 from collector_model.identify.calibration import Calibration, calibrate

@@ -10,22 +10,22 @@ import pandas as pd
 
 from collector_model.budget import check_budget
 from collector_model.cli import common, options
-from collector_model.cli.design import (
+from collector_model.cli.design_commands import (
     add_design_parser,
     add_limit_options,
     add_min_flow_option,
     limits_from_args,
     min_flow_limits,
 )
-from collector_model.cli.logs import add_logs_parser
-from collector_model.cli.projects import (
+from collector_model.cli.log_commands import add_logs_parser
+from collector_model.cli.project_commands import (
     add_projects_parser,
     save_calibration,
 )
-from collector_model.cli.report import add_report_parser
-from collector_model.cli.reproduce import add_reproduce_parser
+from collector_model.cli.report_commands import add_report_parser
+from collector_model.cli.reproduce_commands import add_reproduce_parser
 from collector_model.cli.terminal import filtered_output
-from collector_model.cli.transients import add_transient_parsers
+from collector_model.cli.transient_commands import add_transient_parsers
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.files import check_regular_file, write_file
@@ -157,7 +157,7 @@ def map_png_figure(result, quantity, scenario, optimal, sources, calibration, re
     ``quantity`` is a :data:`PNG_QUANTITIES` attribute; ``sources`` the datasets' sources.
     """
     from collector_model import plots
-    from collector_model.dashboard import reporting
+    from collector_model.workbench import reporting
 
     key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == quantity)
     _attr, label, unit, _scale, _fmt = plots.MAP_QUANTITIES[key]

@@ -3,7 +3,7 @@
 Each field declares its label, unit, help, lower bound and processing stage once, in its
 ``dataclasses.field(metadata=...)``; :meth:`LogSettings.__post_init__` validates against those
 bounds, the dashboard builds its setting widgets from them
-(:data:`collector_model.dashboard.log_workbench.SETTING_FIELDS`) and the class docstring's
+(:data:`collector_model.workbench.log_workbench.SETTING_FIELDS`) and the class docstring's
 attribute list is written from them.
 """
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from collector_model.errors import InputError
-from collector_model.inputs.plausibility import check_between, check_bounded, check_positive, check_sprocket
 from collector_model.inputs.spec import MachineSpec
+from collector_model.inputs.spec_plausibility import check_between, check_bounded, check_positive, check_sprocket
 from collector_model.model import engine
 from collector_model.model.simulation import Scenario
 from collector_model.parameters import parameters

@@ -13,7 +13,7 @@ from collector_model.errors import InputError, is_finite_number
 from collector_model.files import read_regular_bytes
 from collector_model.inputs.documents import parse_toml
 from collector_model.inputs.embedded import DATA_DIR
-from collector_model.inputs.plausibility import check_machine
+from collector_model.inputs.spec_plausibility import check_machine
 from collector_model.parameters import parameter, parameters
 
 #: The study's machine, in ``DATA_DIR``.

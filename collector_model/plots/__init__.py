@@ -1,6 +1,15 @@
 """Plotly figures of the workbench built from model results, split by topic; every public name is exported here."""
 
-from collector_model.plots.common import (
+from collector_model.plots.embed import figure_div, plotly_script
+from collector_model.plots.engine_figures import (
+    full_load_figure,
+    hst_figure,
+    hydraulic_tests_figure,
+    no_load_figure,
+    willans_family_figure,
+    willans_slope_figure,
+)
+from collector_model.plots.figure_style import (
     DIVERGING_SCALE,
     EXPORT_SCALE,
     FIELD_COLOURS,
@@ -24,16 +33,7 @@ from collector_model.plots.common import (
     panel_colour_axes,
     plotly_config,
 )
-from collector_model.plots.embed import figure_div, plotly_script
-from collector_model.plots.engine import (
-    full_load_figure,
-    hst_figure,
-    hydraulic_tests_figure,
-    no_load_figure,
-    willans_family_figure,
-    willans_slope_figure,
-)
-from collector_model.plots.logs import (
+from collector_model.plots.log_figures import (
     LOG_PANELS,
     MAX_WINDOW_LABELS,
     REMOVED_WINDOW_COLOUR,
@@ -43,22 +43,22 @@ from collector_model.plots.logs import (
     log_channels_figure,
     log_duty_cycle_figure,
 )
-from collector_model.plots.maps import (
+from collector_model.plots.map_figures import (
     asabe_map_figure,
     fuel_band_figure,
     map_figure,
     optimal_operation_figure,
     single_map_figure,
 )
-from collector_model.plots.studies import (
+from collector_model.plots.study_figures import (
     droop_figure,
     duty_cycle_figure,
     scenario_comparison_figure,
     scenario_difference_figure,
     scenario_pair_figure,
 )
-from collector_model.plots.tails import tail_band_figure
-from collector_model.plots.validation import (
+from collector_model.plots.tail_figures import tail_band_figure
+from collector_model.plots.validation_figures import (
     asabe_figure,
     crossval_figure,
     monte_carlo_figure,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import plotly.io as pio
 import plotly.offline
 
-from collector_model.plots.common import plotly_config
+from collector_model.plots.figure_style import plotly_config
 
 
 def plotly_script():

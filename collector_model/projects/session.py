@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from collector_model.dashboard import workbench
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.projects.merge import merge_documents
 from collector_model.projects.store import ConflictError, ProjectInfo
 from collector_model.projects.workspace import Upload, Workspace, describe_change, from_document, to_document
+from collector_model.workbench import state as workbench
 
 #: Saves tried on top of newer versions before giving up (each retry follows another session's save).
 MERGE_ATTEMPTS = 20

@@ -15,7 +15,6 @@ from dataclasses import dataclass, field, replace
 
 import pandas as pd
 
-from collector_model.dashboard import staging, workbench
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_SOURCE, LOADERS, Datasets
@@ -23,6 +22,8 @@ from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model.simulation import Scenario
 from collector_model.projects.store import digest
+from collector_model.workbench import staging
+from collector_model.workbench import state as workbench
 
 #: Version of the document layout (stored in every document, checked when read).
 FORMAT = 1

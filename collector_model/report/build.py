@@ -6,11 +6,11 @@ import datetime as dt
 
 import numpy as np
 
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import reporting
 from collector_model.model.simulation import Scenario
 from collector_model.report import sections as S
 from collector_model.report.content import Report
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import reporting
 
 #: Map resolution of a report (points per axis): enough to read the optimum curves, a few hundred kB of figure.
 REPORT_MAP_RESOLUTION = 51
@@ -24,7 +24,7 @@ def build_report(wb, scenarios=(), design=None, claims=None, title=None, travel_
 
     Parameters
     ----------
-    wb : collector_model.dashboard.workbench.Workbench
+    wb : collector_model.workbench.state.Workbench
         Data, calibration options and the calibration in use.
     scenarios : sequence of Scenario
         Compared in the report (the baseline alone when empty).

@@ -13,11 +13,6 @@ from pathlib import Path, PurePath
 import pandas as pd
 
 from collector_model import plots
-from collector_model.dashboard import analysis_workbench as AW
-from collector_model.dashboard import design_workbench as DW
-from collector_model.dashboard import reporting, staging, workbench
-from collector_model.dashboard import study_workbench as SW
-from collector_model.dashboard import validation_workbench as VW
 from collector_model.errors import InputError
 from collector_model.identify.machine import machine_mismatch
 from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_SOURCE
@@ -26,6 +21,12 @@ from collector_model.model.driving import HST_TAIL_START_RATIO
 from collector_model.report.content import Figure, Items, Section, Text, cell, shown_note, table, thinned
 from collector_model.studies import analysis, ranges
 from collector_model.studies.envelope import calibrated_envelope
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import design_workbench as DW
+from collector_model.workbench import reporting, staging
+from collector_model.workbench import state as workbench
+from collector_model.workbench import study_workbench as SW
+from collector_model.workbench import validation_workbench as VW
 
 #: Values (field rows x draws) up to which the report runs its Monte Carlo bands; a larger table is left to
 #: ``validate --monte-carlo`` and the Validation page, so a report stays a matter of seconds.
@@ -207,7 +208,7 @@ def curves_section(wb):
 
 
 def maps_section(wb, resolution):
-    """The maps section and its :class:`~collector_model.dashboard.analysis_workbench.MapBundle`."""
+    """The maps section and its :class:`~collector_model.workbench.analysis_workbench.MapBundle`."""
     bundle = AW.compute_maps(wb.calibration, AW.MapRequest(resolution=int(resolution)), AW.field_envelope(wb))
     req = bundle.request
     (lo, hi), reason = ranges.search_range(wb.calibration)

@@ -7,7 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from collector_model.cli import common
-from collector_model.cli.projects import _read, project_workspace
+from collector_model.cli.project_commands import _read, project_workspace
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES, read_csv_text
 from collector_model.inputs.scenarios import load_scenario
@@ -15,8 +15,8 @@ from collector_model.inputs.scenarios import load_scenario
 
 def report_workspace(args):
     """``(workspace, project name or None)``: ``--project``'s or the defaults', with the files given read as uploads."""
-    from collector_model.dashboard import workbench
     from collector_model.projects import session
+    from collector_model.workbench import state as workbench
 
     tables = {key: (Path(getattr(args, key)).name, _read(getattr(args, key))) for key in DATASET_TYPES
               if getattr(args, key, None)}
@@ -43,7 +43,7 @@ def report_workspace(args):
 
 def cmd_report(args):
     from collector_model import report
-    from collector_model.dashboard import reporting
+    from collector_model.workbench import reporting
 
     ws, name = report_workspace(args)
     scenarios = (*ws.scenarios, *(load_scenario(p) for p in args.scenario or ()))

@@ -16,7 +16,6 @@ from dataclasses import MISSING, dataclass, field, fields, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.dashboard import staging
 from collector_model.errors import InputError
 from collector_model.identify.calibration import (
     OVERRIDABLE,
@@ -42,6 +41,7 @@ from collector_model.inputs.spec import MachineSpec
 from collector_model.inputs.units import column_units, header_unit, quantity_of, unit_from_header
 from collector_model.model import engine
 from collector_model.parameters import parameters
+from collector_model.workbench import staging
 
 #: Choices of :func:`~collector_model.identify.calibration.calibrate` offered to the user.
 WILLANS_SOURCES = {

@@ -6,7 +6,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from collector_model.plots.common import _finish, add_optimal_curve
+from collector_model.plots.figure_style import _finish, add_optimal_curve
 from collector_model.safe_text import plotly_text
 
 

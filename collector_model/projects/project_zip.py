@@ -20,13 +20,13 @@ import zlib
 from datetime import UTC, datetime
 from importlib import metadata
 
-from collector_model.dashboard.study_workbench import scenario_file_name
 from collector_model.errors import InputError
 from collector_model.export import safe_filename
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.projects.store import MAX_BLOB_BYTES, AlreadyImported, HistoryEntry, digest, head_revision
 from collector_model.projects.workspace import from_document
+from collector_model.workbench.study_workbench import scenario_file_name
 
 ARCHIVE_FORMAT = "collector-workbench-project"
 ARCHIVE_VERSION = 1

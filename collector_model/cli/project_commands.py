@@ -17,7 +17,7 @@ from pathlib import Path
 from collector_model.errors import InputError
 from collector_model.files import read_regular_bytes, write_file
 from collector_model.inputs.datasets import DATASET_TYPES
-from collector_model.projects import Upload, archive, session
+from collector_model.projects import Upload, project_zip, session
 from collector_model.projects.store import AlreadyImported, default_url, open_store
 
 #: ``projects create`` option -> dataset key.
@@ -66,7 +66,7 @@ def project_calibration(args):
 def save_calibration(args, ds):
     """``calibrate --project``: recalibrate the project on ``ds`` with the options given, as the dashboard's
     Recalibrate does (manual overrides kept), and save it as the project's next version."""
-    from collector_model.dashboard import workbench
+    from collector_model.workbench import state as workbench
 
     current, ws = project_workspace(args)
     wb = workbench.build(ds, args.willans_source, args.hydraulic_engine_power,
@@ -142,14 +142,14 @@ def cmd_show(args):
 def cmd_export(args):
     store = open_store()
     info = store.find(args.project)
-    write_file(args.out, archive.export_zip(store.load(info.id), store.history(info.id)))
+    write_file(args.out, project_zip.export_zip(store.load(info.id), store.history(info.id)))
     print(f"{info.name} ({info.id}, version {info.version}) -> {args.out}")
     return 0
 
 
 def cmd_import(args):
     try:
-        info = archive.import_zip(open_store(), _read(args.zip, archive.MAX_ZIP_BYTES), Path(args.zip).name, args.name)
+        info = project_zip.import_zip(open_store(), _read(args.zip, project_zip.MAX_ZIP_BYTES), Path(args.zip).name, args.name)
     except AlreadyImported as exc:  # importing is idempotent: the project the zip made before
         print(f"note: {exc}", file=sys.stderr)
         info = exc.earlier

@@ -9,7 +9,7 @@ from plotly.subplots import make_subplots
 
 from collector_model.errors import InputError
 from collector_model.model import engine
-from collector_model.plots.common import (
+from collector_model.plots.figure_style import (
     FIELD_COLOURS,
     _field_colours,
     _finish,

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import pandas as pd
 
-from collector_model.dashboard.workbench import parameter_table
+from collector_model.workbench.state import parameter_table
 
 
 @dataclass(frozen=True)
@@ -64,7 +64,7 @@ def upload_report(before, after, key):
 
     Parameters
     ----------
-    before, after : collector_model.dashboard.workbench.Workbench
+    before, after : collector_model.workbench.state.Workbench
     key : str
         Dataset type uploaded (``field``, ``hydraulic`` ...).
     """

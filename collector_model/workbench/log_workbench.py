@@ -19,10 +19,10 @@ import numpy as np
 import pandas as pd
 
 from collector_model import fieldlogs
-from collector_model.dashboard import workbench
 from collector_model.inputs.datasets import LOADERS
 from collector_model.inputs.spec import DATA_DIR
 from collector_model.studies.duty_cycle import evaluate_log_duty_cycle
+from collector_model.workbench import state as workbench
 
 #: Marks the shipped example logs everywhere they are shown: they are made by the model, not measured.
 SYNTHETIC = "SYNTHETIC"

@@ -9,7 +9,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.dashboard.workbench import ARTICLE_TARGETS
 from collector_model.errors import InputError
 from collector_model.identify import validation
 from collector_model.inputs.spec import study_machine
@@ -18,6 +17,7 @@ from collector_model.studies import analysis, ranges
 from collector_model.studies.analysis import MAP_AXES
 from collector_model.studies.envelope import Envelope, calibrated_envelope, extrapolated, mark_extrapolated, scenario_loads
 from collector_model.studies.limits import OperatingLimits
+from collector_model.workbench.state import ARTICLE_TARGETS
 
 # ---------------------------------------------------------------------------------------------
 # Analyses behind the pages

@@ -12,13 +12,6 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
-from collector_model.dashboard.analysis_workbench import (
-    MapBundle,
-    regression_or_none,
-)
-from collector_model.dashboard.workbench import (
-    slope_coefficient_unit,
-)
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.crossval import cross_validate_by_field
@@ -28,6 +21,13 @@ from collector_model.model import governor
 from collector_model.model.simulation import Scenario
 from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline
+from collector_model.workbench.analysis_workbench import (
+    MapBundle,
+    regression_or_none,
+)
+from collector_model.workbench.state import (
+    slope_coefficient_unit,
+)
 
 # ---------------------------------------------------------------------------------------------
 # Validation studies: ASABE baseline, cross-validation, Monte Carlo
@@ -192,7 +192,7 @@ def droop_table(droop):
 
 @dataclass(frozen=True)
 class SetSpeedMapBundle(MapBundle):
-    """A :class:`~collector_model.dashboard.analysis_workbench.MapBundle` over lever settings: rows are set engine speeds.
+    """A :class:`~collector_model.workbench.analysis_workbench.MapBundle` over lever settings: rows are set engine speeds.
 
     The results hold the actual (drooped) engine speeds; ``optimal_*`` gain ``set_engine_speed_rpm``.
     """

@@ -11,14 +11,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.dashboard.study_workbench import (
-    SCENARIO_NUMBERS,
-    add_scenario,
-    baseline_value,
-    scenario_from_values,
-    shown_value,
-    unique_name,
-)
 from collector_model.errors import InputError
 from collector_model.inputs.scenarios import SCENARIO_KEYS, load_scenario, scenario_to_toml
 from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
@@ -27,6 +19,14 @@ from collector_model.model.simulation import fixed_pump_flow_at_reference
 from collector_model.studies.design import DesignProblem, design_variable, optimise_design, sensitivity_lines, sensitivity_map
 from collector_model.studies.limits import OperatingLimits
 from collector_model.studies.ranges import search_range
+from collector_model.workbench.study_workbench import (
+    SCENARIO_NUMBERS,
+    add_scenario,
+    baseline_value,
+    scenario_from_values,
+    shown_value,
+    unique_name,
+)
 
 #: Relative bounds of the decision variables the page offers first, as factors of the machine's value (the
 #: article's design questions); the limits can raise the lower bound (:func:`default_bounds`).

@@ -7,7 +7,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from collector_model.errors import InputError
-from collector_model.plots.common import (
+from collector_model.plots.figure_style import (
     FIELD_COLOURS,
     MAP_QUANTITIES,
     SCENARIO_COLOURS,
@@ -19,7 +19,7 @@ from collector_model.plots.common import (
     padded,
     panel_colour_axes,
 )
-from collector_model.plots.maps import _add_map_panel, _add_stall_overlay
+from collector_model.plots.map_figures import _add_map_panel, _add_stall_overlay
 from collector_model.safe_text import plotly_text
 from collector_model.studies.analysis import MAP_AXES
 from collector_model.studies.comparison import saving_text
@@ -31,7 +31,7 @@ def scenario_pair_figure(maps, quantity="fuel_rate", style="heatmap", show_stall
     Parameters
     ----------
     maps : ScenarioMaps
-        From :func:`collector_model.dashboard.study_workbench.compute_scenario_maps`.
+        From :func:`collector_model.workbench.study_workbench.compute_scenario_maps`.
     quantity : str
         Key of :data:`MAP_QUANTITIES`.
     style : {"heatmap", "contour"}
@@ -109,7 +109,7 @@ def scenario_comparison_figure(table):
     Parameters
     ----------
     table : pandas.DataFrame
-        From :func:`collector_model.dashboard.study_workbench.comparison_table`.
+        From :func:`collector_model.workbench.study_workbench.comparison_table`.
     """
     names = list(dict.fromkeys(table["scenario"]))
     fig = make_subplots(rows=2, cols=1, shared_xaxes=True, vertical_spacing=0.08, row_heights=[0.62, 0.38])
@@ -191,7 +191,7 @@ def duty_cycle_figure(result):
     Parameters
     ----------
     result : DutyCycleResult
-        From :func:`collector_model.dashboard.duty_workbench.evaluate_segment_table` (segments with ``start_s``).
+        From :func:`collector_model.workbench.duty_workbench.evaluate_segment_table` (segments with ``start_s``).
     """
     s = result.samples
     start = s["start_s"].to_numpy(float)

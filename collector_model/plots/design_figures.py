@@ -6,7 +6,7 @@ import numpy as np
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from collector_model.plots.common import SCENARIO_COLOURS, _finish
+from collector_model.plots.figure_style import SCENARIO_COLOURS, _finish
 
 BEST_MARKER = {"symbol": "star", "size": 16, "color": "#d62728", "line": {"color": "black", "width": 1}}
 BASELINE_COLOUR, BEST_COLOUR, INFEASIBLE_COLOUR = SCENARIO_COLOURS[0], SCENARIO_COLOURS[1], "#8c8c8c"

@@ -8,7 +8,7 @@ from plotly.subplots import make_subplots
 
 from collector_model.errors import InputError
 from collector_model.model.simulation import REASON_LABELS
-from collector_model.plots.common import (
+from collector_model.plots.figure_style import (
     FIELD_COLOURS,
     INFEASIBLE_COLOURS,
     MAP_QUANTITIES,
@@ -143,7 +143,7 @@ def map_figure(bundle, quantity="fuel_rate", style="heatmap", shared_scale=False
     Parameters
     ----------
     bundle : MapBundle
-        From :func:`collector_model.dashboard.analysis_workbench.compute_maps`.
+        From :func:`collector_model.workbench.analysis_workbench.compute_maps`.
     quantity : str
         Key of :data:`MAP_QUANTITIES`.
     style : {"heatmap", "contour"}
@@ -248,7 +248,7 @@ def asabe_map_figure(bundle, asabe_fuel_kg_per_h):
     Parameters
     ----------
     bundle : MapBundle
-        From :func:`collector_model.dashboard.analysis_workbench.compute_maps`.
+        From :func:`collector_model.workbench.analysis_workbench.compute_maps`.
     asabe_fuel_kg_per_h : ndarray
         :func:`collector_model.studies.comparison.asabe_fuel_map` of ``bundle.full`` [kg/h].
     """
@@ -289,7 +289,7 @@ def fuel_band_figure(bundle, band):
     bundle : MapBundle
         The map the band was computed on (its full system).
     band : dict
-        From :func:`collector_model.dashboard.validation_workbench.fuel_band`.
+        From :func:`collector_model.workbench.validation_workbench.fuel_band`.
     """
     axis = bundle.request.axis
     res = bundle.full

@@ -104,7 +104,7 @@ def min_flow_limits(args, datasets):
     The study's field tests in use with another machine (read against a calibration's machine) give no default:
     a note on standard error says so.
     """
-    from collector_model.dashboard.design_workbench import default_min_flow
+    from collector_model.workbench.design_workbench import default_min_flow
 
     flow = args.min_flow_l_per_min
     if flow is None:

@@ -1,6 +1,6 @@
 """Command line of the dynamic model: ``python -m collector_model transient --help`` and ``... size-engine --help``.
 
-The commands call the same actions as the Transients page (:mod:`collector_model.dashboard.transient_workbench`),
+The commands call the same actions as the Transients page (:mod:`collector_model.workbench.transient_workbench`),
 so their tables match the page's for the same inputs. InputError propagates to the main command line.
 """
 
@@ -11,8 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from collector_model.cli import common
-from collector_model.cli.projects import project_calibration
-from collector_model.dashboard.transient_workbench import (
+from collector_model.cli.project_commands import project_calibration
+from collector_model.identify.calibration import calibrate
+from collector_model.inputs.work_profile import EXAMPLE_PROFILE, read_work_profile
+from collector_model.studies.analysis import parse_range
+from collector_model.studies.engine_sizing import SizingLimits
+from collector_model.workbench.transient_workbench import (
     DEFAULT_EVENTS,
     droop_of,
     dynamics_for,
@@ -23,10 +27,6 @@ from collector_model.dashboard.transient_workbench import (
     transient_run,
     transient_stall_map,
 )
-from collector_model.identify.calibration import calibrate
-from collector_model.inputs.work_profile import EXAMPLE_PROFILE, read_work_profile
-from collector_model.studies.analysis import parse_range
-from collector_model.studies.engine_sizing import SizingLimits
 
 
 def _setup(args):
@@ -61,7 +61,7 @@ def cmd_transient(args):
     if args.out:
         common.emit(result.run(), args.out)
     if args.png:
-        from collector_model.plots.transients import stall_map_figure, transient_figure
+        from collector_model.plots.transient_figures import stall_map_figure, transient_figure
 
         _png(transient_figure(result), args.png)
         if smap is not None:
@@ -91,7 +91,7 @@ def cmd_size_engine(args):
     if args.out:
         common.emit(result.table, args.out)
     if args.png:
-        from collector_model.plots.transients import sizing_figure
+        from collector_model.plots.transient_figures import sizing_figure
 
         _png(sizing_figure(result), args.png)
     if args.json:

@@ -1,8 +1,8 @@
 """Actions and tables behind the dashboard's design-study sections, free of any user-interface library.
 
 Scenarios: editing, files, side-by-side maps, comparison with relief events (the validation studies
-are in :mod:`~collector_model.dashboard.validation_workbench`, duty cycles in
-:mod:`~collector_model.dashboard.duty_workbench`). Every function takes plain values or the core's
+are in :mod:`~collector_model.workbench.validation_workbench`, duty cycles in
+:mod:`~collector_model.workbench.duty_workbench`). Every function takes plain values or the core's
 objects and returns tables, results or raises :class:`~collector_model.errors.InputError`; nothing
 here keeps state.
 """
@@ -15,9 +15,6 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
-from collector_model.dashboard.analysis_workbench import (
-    MapRequest,
-)
 from collector_model.errors import InputError
 from collector_model.inputs.scenarios import load_scenario, scenario_key_reference, scenario_to_toml
 from collector_model.inputs.spec import DATA_DIR
@@ -25,6 +22,9 @@ from collector_model.model.simulation import MACHINE_FIELDS, Scenario, simulate,
 from collector_model.parameters import parameters
 from collector_model.studies import analysis
 from collector_model.studies.comparison import compare_scenarios
+from collector_model.workbench.analysis_workbench import (
+    MapRequest,
+)
 
 EXAMPLE_SCENARIOS_DIR = DATA_DIR / "scenarios"
 

@@ -7,7 +7,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from collector_model.fieldlogs import decimation_indices, moving_average, window_name, window_samples
-from collector_model.plots.common import (
+from collector_model.plots.figure_style import (
     FIELD_COLOURS,
     _finish,
     reserve_margins,

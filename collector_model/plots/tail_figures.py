@@ -5,7 +5,7 @@ from __future__ import annotations
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from collector_model.plots.common import SCENARIO_COLOURS, _finish
+from collector_model.plots.figure_style import SCENARIO_COLOURS, _finish
 
 _SYSTEM_COLOURS = {"full system": SCENARIO_COLOURS[0], "driving only": SCENARIO_COLOURS[1]}
 
@@ -24,7 +24,7 @@ def tail_band_figure(band, tails=None):
     band : pandas.DataFrame
         :func:`~collector_model.studies.hst_tail.optimum_band`.
     tails : pandas.DataFrame, optional
-        The tails spanned (:func:`~collector_model.dashboard.reproduction_workbench.tail_band`), named in the title.
+        The tails spanned (:func:`~collector_model.workbench.reproduction_workbench.tail_band`), named in the title.
     """
     fig = make_subplots(rows=1, cols=2, horizontal_spacing=0.1,
                         subplot_titles=("Optimum HST displacement [%]", "Optimum engine speed [rpm]"))

@@ -7,7 +7,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from collector_model.identify.validation import QUANTITIES
-from collector_model.plots.common import (
+from collector_model.plots.figure_style import (
     FIELD_COLOURS,
     _field_colours,
     _finish,
@@ -103,7 +103,7 @@ def asabe_figure(table, metrics):
     Parameters
     ----------
     table, metrics : pandas.DataFrame
-        From :func:`collector_model.dashboard.validation_workbench.asabe_study`.
+        From :func:`collector_model.workbench.validation_workbench.asabe_study`.
     """
     meas = table["measured_fuel_rate_kg_per_h"].to_numpy(float)
     series = (("calibrated Willans line", "calibrated_fuel_rate_kg_per_h", FIELD_COLOURS[0], "circle"),
@@ -170,9 +170,9 @@ def monte_carlo_figure(parameters, metrics, n_draws=None):
     Parameters
     ----------
     parameters : pandas.DataFrame
-        From :func:`collector_model.dashboard.validation_workbench.monte_carlo_parameter_table`.
+        From :func:`collector_model.workbench.validation_workbench.monte_carlo_parameter_table`.
     metrics : pandas.DataFrame
-        From :func:`collector_model.dashboard.validation_workbench.monte_carlo_metric_table`.
+        From :func:`collector_model.workbench.validation_workbench.monte_carlo_metric_table`.
     n_draws : int, optional
         Shown in the title.
     """

@@ -114,7 +114,7 @@ def provenance(sources, calibration, restored_from=None, today=None):
 
 
 def workbench_provenance(wb, today=None):
-    """:func:`provenance` of a :class:`~collector_model.dashboard.workbench.Workbench`."""
+    """:func:`provenance` of a :class:`~collector_model.workbench.state.Workbench`."""
     return provenance(wb.datasets.sources, wb.calibration, wb.restored_from, today)
 
 
@@ -143,7 +143,7 @@ def display_frame(df, na_rep="n/a", fmt="{:.4g}"):
 def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
     """Fuel-optimal operation of the full system and the driving unit alone at the travel speeds named [m/s].
 
-    ``request`` is the :class:`~collector_model.dashboard.analysis_workbench.MapRequest` of the map shown (its
+    ``request`` is the :class:`~collector_model.workbench.analysis_workbench.MapRequest` of the map shown (its
     pressure, torque, minimum conveyor flow and engine speeds searched); with a governor ``droop`` the speeds searched are
     lever settings (:func:`~collector_model.studies.analysis.fuel_optimal_set_speed`).
     """
@@ -168,7 +168,7 @@ def answer_table(comparison, travel_speed_m_per_s):
     Parameters
     ----------
     comparison : pandas.DataFrame
-        From :func:`~collector_model.dashboard.study_workbench.comparison_table` at (at least) these speeds.
+        From :func:`~collector_model.workbench.study_workbench.comparison_table` at (at least) these speeds.
     travel_speed_m_per_s : array_like
         [m/s]
     """
