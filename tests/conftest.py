@@ -19,6 +19,26 @@ if not os.environ.get("COLLECTOR_DB_URL"):
     os.environ["COLLECTOR_DB_URL"] = f"sqlite:///{tempfile.mkdtemp(prefix='collector-test-db-')}/projects.sqlite"
 
 
+def _worker_postgres_database():
+    """Give each parallel worker (pytest -n) its own PostgreSQL database: the storage tests empty theirs."""
+    url, worker = os.environ.get("COLLECTOR_TEST_POSTGRES_URL", "").strip(), os.environ.get("PYTEST_XDIST_WORKER")
+    if not url or not worker:
+        return
+    import sqlalchemy as sa
+
+    base = sa.engine.make_url(url)
+    name = f"{base.database}_{worker}"
+    admin = sa.create_engine(base, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        if not connection.execute(sa.text("SELECT 1 FROM pg_database WHERE datname = :n"), {"n": name}).first():
+            connection.execute(sa.text(f'CREATE DATABASE "{name}"'))
+    admin.dispose()
+    os.environ["COLLECTOR_TEST_POSTGRES_URL"] = base.set(database=name).render_as_string(hide_password=False)
+
+
+_worker_postgres_database()
+
+
 @pytest.fixture(scope="session")
 def ds():
     """The embedded default datasets (:func:`~collector_model.inputs.datasets.default_datasets`)."""

@@ -191,8 +191,9 @@ def test_a_wrong_postgresql_password_is_named_without_the_password():
     role = os.environ["COLLECTOR_TEST_POSTGRES_PASSWORD_ROLE"]
     admin = sa.create_engine(POSTGRES_URL, isolation_level="AUTOCOMMIT")
     with admin.connect() as connection:
-        if not connection.execute(sa.text("SELECT 1 FROM pg_roles WHERE rolname = :r"), {"r": role}).first():
-            connection.execute(sa.text(f'CREATE ROLE "{role}" LOGIN PASSWORD \'right-pw0rd\''))
+        # Parallel workers may both create it: a role that exists already is the same role.
+        connection.execute(sa.text(f"DO $$ BEGIN CREATE ROLE \"{role}\" LOGIN PASSWORD 'right-pw0rd'; "
+                                   "EXCEPTION WHEN duplicate_object OR unique_violation THEN NULL; END $$"))
     admin.dispose()
     url = sa.engine.make_url(POSTGRES_URL).set(username=role, password="wr0ng-pw0rd")
     with pytest.raises(DatabaseError, match="refused the user name or password") as err:
