@@ -68,5 +68,5 @@ tail = identify_default_tail(calibrate(default_datasets()).calibration)
 if (tail.drop_at_full, tail.shape) != (DEFAULT_TAIL_DROP, DEFAULT_TAIL_SHAPE):
     raise SystemExit(f"the identified tail is {tail.drop_at_full:g}, shape {tail.shape:g}: set DEFAULT_TAIL_DROP and "
                      "DEFAULT_TAIL_SHAPE in collector_model/identify/reconstruction.py and run again")
-print("Willans rms", line.fit_rms_kg_per_h, "eta_h", eta_h, "HST peak", reference["efficiency"].max(),
+print("Willans rms", line.rmse, "eta_h", eta_h, "HST peak", reference["efficiency"].max(),
       "tail", tail.drop_at_full, tail.shape)

@@ -30,8 +30,8 @@ else:
 
 c1, c2, c3, c4, c5 = st.columns(5)
 c1.metric("Willans from", workbench.willans_source_words(w), help=w.source or None)
-c2.metric("Fuel fit R²", workbench.number_text(w.fit_r2, ".4f"))
-c3.metric("Fuel fit RMS [kg/h]", workbench.number_text(w.fit_rms_kg_per_h, ".4f"))
+c2.metric("Fuel fit R²", workbench.number_text(w.r2, ".4f"))
+c3.metric("Fuel fit RMS [kg/h]", workbench.number_text(w.rmse, ".4f"))
 # Intercept and slope of Q_a(N) = a + b N/1000 apart: one metric holding the whole line is cut off.
 c4.metric("Q_a intercept a [kg/h]", f"{w.no_load.intercept_kg_per_h:.3f}", help="Q_a(N) = a + b N/1000")
 c5.metric("Q_a slope b [kg/h/krpm]", f"{w.no_load.slope_kg_per_h_per_krpm:.3f}", help="Q_a(N) = a + b N/1000")

@@ -51,7 +51,7 @@ def test_awkward_but_valid_files_are_taken(case):
 
 
 @pytest.mark.parametrize("spoil,pattern", [  # each spoils the default calibration's JSON text
-    (lambda good: good.replace('"schema_version": 2', '"schema_version": 7'), r"schema version 7 is newer"),
+    (lambda good: good.replace('"schema_version": 3', '"schema_version": 7'), r"schema version 7 is newer"),
     (lambda good: good[:200], r"not valid JSON"),
     (lambda good: json.dumps({**json.loads(good), "hydraulic_efficiency": [0.7]}),
      r"'hydraulic_efficiency' must be a finite number"),

@@ -1,6 +1,7 @@
 """Tests of collector_model.identify.calibration: identification round trips, routes, overrides, JSON persistence."""
 
 import json
+import math
 from dataclasses import fields, replace
 
 import numpy as np
@@ -233,6 +234,29 @@ def test_save_and_load(cal, tmp_path):
     assert json.loads(path.read_text())["schema_version"] == calibration.SCHEMA_VERSION
     with pytest.raises(InputError, match="file 'absent.json': cannot read the file"):
         Calibration.load(tmp_path / "absent.json")
+
+
+def as_schema_2(doc):
+    """A calibration document as files of schema version 2 hold it: the Willans fit statistics as ``fit_r2`` and
+    ``fit_rms_kg_per_h``, no sample count, no rmse of the no-load line."""
+    w = dict(doc["willans"])
+    w["fit_r2"], w["fit_rms_kg_per_h"] = w.pop("r2"), w.pop("rmse")
+    del w["n"]
+    w["no_load"] = {k: v for k, v in w["no_load"].items() if k != "rmse"}
+    return {**doc, "willans": w, "schema_version": 2}
+
+
+def test_a_schema_2_file_loads_and_is_saved_again_in_the_current_form(cal):
+    old = json.loads(json.dumps(as_schema_2(json.loads(cal.to_json()))))
+    back = Calibration.from_dict(old)
+    assert back.willans.r2 == cal.willans.r2 and back.willans.rmse == cal.willans.rmse
+    assert back.willans.n == 0 and math.isnan(back.willans.no_load.rmse)  # not in the old file
+    assert back == replace(cal, willans=replace(cal.willans, n=0, no_load=replace(cal.willans.no_load, rmse=math.nan)))
+    assert Calibration.from_json(back.to_json()) == back and back.schema_version == calibration.SCHEMA_VERSION
+    with pytest.raises(InputError, match="malformed calibration"):  # a schema-2 file must use its own names
+        Calibration.from_dict({**old, "willans": json.loads(cal.to_json())["willans"]})
+    with pytest.raises(InputError, match="willans.n is not a sample count"):
+        Calibration.from_dict({**json.loads(cal.to_json()), "willans": {**json.loads(cal.to_json())["willans"], "n": -1}})
 
 
 def test_future_schema_version_rejected(cal):

@@ -130,7 +130,7 @@ def test_calibrate_then_validate_with_calibration_gives_same_metrics(capsys, tmp
     assert rc == 0, err
     assert out.startswith("eta_h = 0.7194") and out.rstrip().endswith(f"-> {path}")
     saved = json.loads(path.read_text(encoding="utf-8"))
-    assert saved["schema_version"] == 2 and saved["machine"]["sprocket_pitch_diameter_mm"] == 191.0
+    assert saved["schema_version"] == 3 and saved["machine"]["sprocket_pitch_diameter_mm"] == 191.0
     assert saved["hydraulic_efficiency"] == pytest.approx(0.719, abs=0.0005)
     assert saved["hst"]["correction_factor"] == pytest.approx(0.923, abs=0.0005)
     assert run_json(capsys, "validate", "--calibration", path, "--json") == run_json(capsys, "validate", "--json")

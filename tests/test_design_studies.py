@@ -685,7 +685,7 @@ def test_droop_fit_recovers_synthetic_parameters():
     d = governor.fit_governor_droop(s, n, p)
     assert d.k0_rpm_per_kw == pytest.approx(K0, rel=1e-9)
     assert d.k1_rpm_per_kw_per_krpm == pytest.approx(K1, rel=1e-9)
-    assert d.rms_rpm < 1e-9
+    assert d.rmse < 1e-9
     assert d.n == 20 and d.set_speed_range_rpm == (1800.0, 2600.0)
     # 60 - 12 x 2.0 = 36 rpm/kW at 2000 rpm; outside the fitted settings the nearest setting's slope
     assert_allclose(governor.droop_slope([2000.0, 1000.0, 3000.0], d), [36.0, 60 - 12 * 1.8, 60 - 12 * 2.6], rtol=1e-9)

@@ -33,7 +33,7 @@ def flat(cal):
     """The calibration with a flat full-load curve and a constant droop (hand-checkable)."""
     curve = FullLoadCurve((500.0, 3000.0), (FLAT_TORQUE_NM, FLAT_TORQUE_NM), (330.0, 330.0))
     flat_cal = replace(cal, full_load=curve)
-    droop = GovernorDroop(12.0, 0.0, (1000.0, 3000.0), 0.0, 0)
+    droop = GovernorDroop(12.0, 0.0, (1000.0, 3000.0))
     return powertrain(flat_cal, droop, dynamics=EngineDynamics(0.2, 0.1, 1000.0))
 
 

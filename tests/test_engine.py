@@ -96,6 +96,7 @@ def test_fit_no_load_fuel_line_r2_by_hand():
     assert fit.intercept_kg_per_h == pytest.approx(1.0)
     assert fit.slope_kg_per_h_per_krpm == pytest.approx(0.5)
     assert fit.r2 == pytest.approx(0.25)
+    assert fit.rmse == pytest.approx(np.sqrt(1.5 / 3))  # kg/h
 
 
 def test_fit_no_load_fuel_line_needs_two_speeds():
@@ -110,8 +111,8 @@ def test_fit_willans_line_round_trip():
     assert fit.no_load.intercept_kg_per_h == pytest.approx(A0, abs=1e-9)
     assert fit.no_load.slope_kg_per_h_per_krpm == pytest.approx(A1, abs=1e-9)
     assert_allclose(fit.slope_coeffs_kg_per_kwh, B_COEFFS, atol=1e-9)
-    assert fit.fit_rms_kg_per_h < 1e-10
-    assert fit.fit_r2 == pytest.approx(1.0)
+    assert fit.rmse < 1e-10
+    assert fit.r2 == pytest.approx(1.0)
     assert fit.source == "samples"
     # fit -> model -> data
     assert_allclose(engine.fuel_rate(n, p, fit), fuel, rtol=1e-12)
@@ -124,8 +125,8 @@ def test_fit_willans_line_rms_of_known_noise():
     fit = engine.fit_willans_line(n, p, fuel + noise)
     # the residual rms of a 5-parameter fit is close to (slightly below) the noise sd
     expected = math.sqrt(np.sum(noise**2) / n.size)
-    assert fit.fit_rms_kg_per_h <= expected
-    assert fit.fit_rms_kg_per_h == pytest.approx(expected, rel=0.05)
+    assert fit.rmse <= expected
+    assert fit.rmse == pytest.approx(expected, rel=0.05)
 
 
 def test_fit_willans_line_needs_speed_spread():
@@ -199,7 +200,7 @@ def test_fit_willans_line_from_full_load_recovers_quadratic_slope():
     curve = engine.FullLoadCurve.from_table(speeds, 1000 * fuel_full / p_full, torque_nm=torque)
     line = engine.fit_willans_line_from_full_load(curve, engine.NoLoadFuelLine(A0, A1))
     assert_allclose(line.slope_coeffs_kg_per_kwh, B_COEFFS, atol=1e-10)
-    assert line.fit_rms_kg_per_h < 1e-10
+    assert line.rmse < 1e-10 and line.r2 == pytest.approx(1.0) and line.n == speeds.size
     assert line.source == "full-load curve"
     assert line.no_load == engine.NoLoadFuelLine(A0, A1)
 

@@ -81,7 +81,7 @@ def _changed(**keys):
 
 
 @pytest.mark.parametrize("spoil,pattern", [
-    (lambda good: good.replace('"schema_version": 2', '"schema_version": 99'),
+    (lambda good: good.replace('"schema_version": 3', '"schema_version": 99'),
      r"schema version 99 is newer than this tool reads"),
     (lambda good: good[: len(good) // 2], r"not valid JSON"),
     (lambda good: "", r"not valid JSON"),

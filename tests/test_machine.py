@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
+from test_calibration import as_schema_2
 
 from collector_model.cli.main import main
 from collector_model.errors import InputError
@@ -67,7 +68,7 @@ def test_calibration_carries_its_machine_and_data_digest(default_cal, tmp_path):
     # a version-1 file (no machine, no digest) still loads
     doc = json.loads(default_cal.to_json())
     del doc["machine"], doc["data_digest"]
-    old = Calibration.from_dict({**doc, "schema_version": 1})
+    old = Calibration.from_dict({**as_schema_2(doc), "schema_version": 1})
     assert old.machine is None and old.hydraulic_efficiency == default_cal.hydraulic_efficiency
     assert machine_mismatch(old, STUDY) is None and machine_mismatch(default_cal, STUDY) is None
     text = machine_mismatch(default_cal, replace(STUDY, sprocket_pitch_diameter_mm=220.0))

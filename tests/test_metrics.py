@@ -53,9 +53,9 @@ def test_undefined_is_null_in_json():
 
 def test_calibration_with_undefined_fits_round_trips_through_json(cal):
     odd = replace(cal, hst_fit_r2=float("nan"),
-                  willans=replace(cal.willans, fit_r2=float("nan"), no_load=replace(cal.willans.no_load, r2=float("nan"))))
+                  willans=replace(cal.willans, r2=float("nan"), no_load=replace(cal.willans.no_load, r2=float("nan"))))
     doc = json.loads(odd.to_json())
-    assert doc["hst_fit_r2"] is None and doc["willans"]["fit_r2"] is None and doc["willans"]["no_load"]["r2"] is None
+    assert doc["hst_fit_r2"] is None and doc["willans"]["r2"] is None and doc["willans"]["no_load"]["r2"] is None
     back = Calibration.from_json(odd.to_json())
     assert math.isnan(back.hst_fit_r2) and math.isnan(back.willans.no_load.r2)
     assert back == odd and hash(back.willans) == hash(odd.willans)

@@ -93,8 +93,8 @@ def test_representative_torque_is_the_field_mean_709_nm(reports, field_csv):
 
 def test_willans_fit_rms_is_the_table_rounding(reports):
     w = reports["samples"].calibration.willans
-    assert w.fit_rms_kg_per_h == pytest.approx(0.0125, abs=0.001)
-    assert w.fit_r2 > 0.999
+    assert w.rmse == pytest.approx(0.0125, abs=0.001)
+    assert w.r2 > 0.999
 
 
 def test_volumetric_efficiency_close_to_0p99(reports):

@@ -210,7 +210,9 @@ def test_readme_governor_droop_figures(tables):
     k0, k1 = np.linalg.solve(x.T @ x, x.T @ (s - n))
     rms = math.sqrt(np.mean((s - n - x @ [k0, k1]) ** 2))
     droop = governor.fit_governor_droop(s, n, p)
-    assert (droop.k0_rpm_per_kw, droop.k1_rpm_per_kw_per_krpm, droop.rms_rpm) == pytest.approx((k0, k1, rms), rel=1e-9)
+    drop = s - n
+    assert droop.r2 == pytest.approx(1 - np.sum((drop - x @ [k0, k1]) ** 2) / np.sum((drop - drop.mean()) ** 2))
+    assert (droop.k0_rpm_per_kw, droop.k1_rpm_per_kw_per_krpm, droop.rmse) == pytest.approx((k0, k1, rms), rel=1e-9)
     # README: k = 22 rpm/kW at 2000 rpm, 0.2 rpm/kW at 2600 rpm, rms 20 rpm
     assert round(k0 + 2.0 * k1) == 22 and round(k0 + 2.6 * k1, 1) == 0.2 and round(rms) == 20
     assert governor.droop_slope(2000.0, droop) == pytest.approx(k0 + 2.0 * k1, rel=1e-9)

@@ -36,13 +36,15 @@ def tables(ds, draws=None):
 def every_value(steps):
     """Every number the steps identify, flattened per name (fit statistics included)."""
     w, h, s = steps.willans.value, steps.hydraulic_efficiency.value, steps.hst.value
+    v = steps.pump_volumetric_efficiency.value
     values = {"a0": w.no_load.intercept_kg_per_h, "a1": w.no_load.slope_kg_per_h_per_krpm,
-              **{f"b{i}": b for i, b in enumerate(w.slope_coeffs_kg_per_kwh)}, "willans_rms": w.fit_rms_kg_per_h,
-              "willans_r2": w.fit_r2, "no_load_r2": w.no_load.r2, "eta_v": steps.pump_volumetric_efficiency.value,
-              "eta_h": h.mean, "eta_h_std": h.std, "eta_h_per_test": h.per_test, "hst_factor": s.correction_factor,
+              **{f"b{i}": b for i, b in enumerate(w.slope_coeffs_kg_per_kwh)}, "willans_rms": w.rmse,
+              "willans_r2": w.r2, "no_load_r2": w.no_load.r2, "eta_v": v.volumetric_efficiency, "eta_v_r2": v.r2,
+              "eta_v_rmse": v.rmse, "eta_h": h.mean, "eta_h_std": h.std, "eta_h_r2": h.r2, "eta_h_rmse": h.rmse,
+              "eta_h_per_test": h.per_test, "hst_factor": s.correction_factor,
               "hst_r2": s.r2, "hst_rmse": s.rmse, "hst_residuals": s.residuals, "pressure": steps.pump_pressure_bar.value,
               "torque": steps.sprocket_torque_nm.value, **steps.hst.data}
-    return {k: np.asarray(v, dtype=float) for k, v in values.items()}
+    return {k: np.asarray(x, dtype=float) for k, x in values.items()}
 
 
 @pytest.mark.parametrize("options", [
@@ -128,4 +130,4 @@ def test_batched_willans_fit_recovers_each_draws_line():
         assert fit.no_load.intercept_kg_per_h[d, 0] == pytest.approx(a0, rel=1e-10)
         assert fit.no_load.slope_kg_per_h_per_krpm[d, 0] == pytest.approx(a1, rel=1e-10)
         assert [c[d, 0] for c in fit.slope_coeffs_kg_per_kwh] == pytest.approx(list(b), rel=1e-10)
-    assert_allclose(fit.fit_r2, [1.0, 1.0], rtol=1e-12)
+    assert_allclose(fit.r2, [1.0, 1.0], rtol=1e-12)

@@ -12,7 +12,7 @@ from collector_model.model.dynamics import EngineDynamics
 from collector_model.model.governor import GovernorDroop
 
 TRUE = EngineDynamics(0.3, 0.15, 900.0)
-DROOP = GovernorDroop(12.0, 0.0, (0.0, 1e5), 0.0, 0)  # the synthetic log's governor
+DROOP = GovernorDroop(12.0, 0.0, (0.0, 1e5))  # the synthetic log's governor
 
 
 @pytest.fixture(scope="module")

@@ -369,7 +369,7 @@ def _dynamic_run(cal, cond, t, n_set, x, pressure, torque, t_on, settle_s, droop
     jam = np.zeros(t.size, dtype=bool)
     for s0, d in zip(start.ravel(), duration.ravel(), strict=True):
         jam |= (t >= s0) & (t < s0 + d)
-    train = powertrain(cal, GovernorDroop(float(droop_rpm_per_kw), 0.0, (0.0, 1e5), 0.0, 0), dynamics=dynamics)
+    train = powertrain(cal, GovernorDroop(float(droop_rpm_per_kw), 0.0, (0.0, 1e5)), dynamics=dynamics)
     pressure = np.where(jam, train.relief_pressure_bar, pressure)
     series = LoggedSeries(t, pump_pressure_bar=pressure, sprocket_torque_nm=torque, displacement_ratio=x,
                           set_engine_speed_rpm=n_set)

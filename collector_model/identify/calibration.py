@@ -20,9 +20,22 @@ from collector_model.inputs.spec import MachineSpec
 from collector_model.metrics import UndefinedEqual, undefined_to_null
 from collector_model.model import driving, engine
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 #: Keys added by schema version 2: a version-1 file without them loads with no machine and no digest.
 _SINCE_VERSION_2 = {"machine", "data_digest"}
+
+
+def _willans_from_dict(w, version):
+    """The Willans line of a calibration document; files before schema version 3 named its fit statistics
+    ``fit_r2`` and ``fit_rms_kg_per_h``, kept no sample count and no rmse of the no-load line."""
+    undefined = lambda v: math.nan if v is None else v  # noqa: E731  (null in JSON is NaN in Python)
+    r2, rmse = (w["fit_r2"], w["fit_rms_kg_per_h"]) if version < 3 else (w["r2"], w["rmse"])
+    n = w.get("n", 0) if version < 3 else w["n"]
+    if not isinstance(n, int) or isinstance(n, bool) or n < 0:
+        raise TypeError("willans.n is not a sample count")
+    no_load = {**w["no_load"], "r2": undefined(w["no_load"].get("r2")), "rmse": undefined(w["no_load"].get("rmse"))}
+    return engine.WillansLine(engine.NoLoadFuelLine(**no_load), tuple(w["slope_coeffs_kg_per_kwh"]), undefined(r2),
+                              undefined(rmse), n, w["source"])
 
 
 @dataclass(frozen=True, eq=False)
@@ -145,11 +158,9 @@ class Calibration(UndefinedEqual):
                 file=name, expected="a calibration saved by this tool")
         undefined = lambda v: math.nan if v is None else v  # noqa: E731  (null in JSON is NaN in Python)
         try:
-            w = doc["willans"]
             values = dict(doc, hst_fit_r2=undefined(doc["hst_fit_r2"]), hst_fit_rmse=undefined(doc["hst_fit_rmse"]))
-            values["willans"] = engine.WillansLine(
-                engine.NoLoadFuelLine(**{**w["no_load"], "r2": undefined(w["no_load"].get("r2"))}),
-                tuple(w["slope_coeffs_kg_per_kwh"]), undefined(w["fit_rms_kg_per_h"]), undefined(w["fit_r2"]), w["source"])
+            values["willans"] = _willans_from_dict(doc["willans"], version)
+            values["schema_version"] = SCHEMA_VERSION  # read in the current form, so saved again in it
             values["full_load"] = engine.FullLoadCurve(**{k: tuple(v) for k, v in doc["full_load"].items()})
             h = doc["hst"]
             values["hst"] = driving.HstEfficiencyCurve(tuple(h["displacement_ratio"]), tuple(h["reference_efficiency"]),
@@ -172,9 +183,10 @@ class Calibration(UndefinedEqual):
         numbers = {f.name: values[f.name] for f in fields(cls) if f.type.startswith("float")}
         numbers.update({"willans.no_load.intercept_kg_per_h": w.no_load.intercept_kg_per_h,
                         "willans.no_load.slope_kg_per_h_per_krpm": w.no_load.slope_kg_per_h_per_krpm,
-                        "hst.correction_factor": hst.correction_factor, "willans.fit_rms_kg_per_h": w.fit_rms_kg_per_h,
-                        "willans.fit_r2": w.fit_r2, "willans.no_load.r2": w.no_load.r2})
-        optional = {"hst_fit_r2", "hst_fit_rmse", "willans.fit_rms_kg_per_h", "willans.fit_r2", "willans.no_load.r2"}
+                        "hst.correction_factor": hst.correction_factor, "willans.rmse": w.rmse, "willans.r2": w.r2,
+                        "willans.no_load.r2": w.no_load.r2, "willans.no_load.rmse": w.no_load.rmse})
+        optional = {"hst_fit_r2", "hst_fit_rmse", "willans.rmse", "willans.r2", "willans.no_load.r2",
+                    "willans.no_load.rmse"}
         for key, v in numbers.items():
             if key in optional and isinstance(v, float) and math.isnan(v):
                 continue
@@ -367,7 +379,7 @@ def _report(steps, ds, spec, full_load, reference):
     cal = Calibration(
         willans=willans, full_load=full_load, hst=hst,
         pump_displacement_cc_per_rev=spec.pump_displacement_cc_per_rev, pump_speed_ratio=spec.pump_speed_ratio,
-        pump_volumetric_efficiency=steps.pump_volumetric_efficiency.value, hydraulic_efficiency=eta_h.mean,
+        pump_volumetric_efficiency=steps.pump_volumetric_efficiency.value.volumetric_efficiency, hydraulic_efficiency=eta_h.mean,
         hydraulic_efficiency_std=eta_h.std, pump_pressure_bar=steps.pump_pressure_bar.value,
         sprocket_torque_nm=steps.sprocket_torque_nm.value,
         max_travel_speed_m_per_s=spec.max_travel_speed_m_per_s, reference_engine_speed_rpm=spec.reference_engine_speed_rpm,

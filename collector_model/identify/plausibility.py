@@ -109,11 +109,10 @@ def check_calibration(cal, name=None):
     check_between([cal.hydraulic_efficiency_std], 0, 1, "hydraulic_efficiency_std", name, "-", low_inclusive=True)
     check_between([cal.lower_heating_value_mj_per_kg], *LOWER_HEATING_VALUE_RANGE_MJ_PER_KG,
              "lower_heating_value_mj_per_kg", name, "MJ/kg")
-    for key in ("hst_fit_r2", "willans.fit_r2"):
-        r2 = cal.hst_fit_r2 if key == "hst_fit_r2" else cal.willans.fit_r2
+    for key, r2 in (("hst_fit_r2", cal.hst_fit_r2), ("willans.r2", cal.willans.r2)):
         if r2 is not None and not np.isnan(r2):  # undefined (no spread to explain)
             check_between([r2], -np.inf, 1, key, name, "-")
-    for key, v in (("hst_fit_rmse", cal.hst_fit_rmse), ("willans.fit_rms_kg_per_h", cal.willans.fit_rms_kg_per_h)):
+    for key, v in (("hst_fit_rmse", cal.hst_fit_rmse), ("willans.rmse", cal.willans.rmse)):
         if v is not None and not np.isnan(v):
             check_between([v], 0, np.inf, key, name, "", low_inclusive=True)
 

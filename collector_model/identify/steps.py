@@ -109,6 +109,8 @@ def identify_willans_line(field, no_load, full_load, use_samples, slope_degree, 
 def identify_volumetric_efficiency(field, machine, sources, check=True):
     """Pump volumetric efficiency [-]: field flows against displacement x pump speed, through the origin.
 
+    The value is a :class:`~collector_model.model.hydraulics.VolumetricEfficiencyFit`.
+
     Parameters
     ----------
     field : dict
@@ -120,14 +122,18 @@ def identify_volumetric_efficiency(field, machine, sources, check=True):
     check : bool
         Refuse an impossible efficiency (Monte Carlo draws are checked as a batch instead).
     """
-    try:
-        eta_v = hydraulics.fit_volumetric_efficiency(field["engine_speed_rpm"], field["pump_flow_l_per_min"],
-                                                     machine.pump_displacement_cc_per_rev, machine.pump_speed_ratio, check)
-    except InputError as exc:  # the field's flows and the machine's pump disagree: name both
-        raise InputError(f"{exc.message} with the pump of the machine specification ({machine.pump_displacement_cc_per_rev:g} "
-                         f"cm3/rev at {machine.pump_speed_ratio:g} x engine speed)", file=sources.get("field"),
-                         column=exc.column, expected=exc.expected, against=sources.get("machine")) from None
-    return Identified(eta_v, f"least squares on pump flows of {sources.get('field')}")
+    fit = hydraulics.fit_volumetric_efficiency(field["engine_speed_rpm"], field["pump_flow_l_per_min"],
+                                               machine.pump_displacement_cc_per_rev, machine.pump_speed_ratio)
+    if check and np.any(hydraulics.implausible_volumetric_efficiency(fit.volumetric_efficiency)):
+        # the field's flows and the machine's pump disagree: name both
+        lo, _ = hydraulics.PLAUSIBLE_VOLUMETRIC_EFFICIENCY
+        raise InputError(
+            f"measured pump flows imply a volumetric efficiency of {np.min(fit.volumetric_efficiency):.3f} with the "
+            f"pump of the machine specification ({machine.pump_displacement_cc_per_rev:g} cm3/rev at "
+            f"{machine.pump_speed_ratio:g} x engine speed)", file=sources.get("field"), column="pump_flow_l_per_min",
+            expected=f"{lo} to 1 (flows near displacement x pump speed); check the pump displacement, the pulley ratio "
+                     "(pump speed / engine speed) and the flow units", against=sources.get("machine"))
+    return Identified(fit, f"least squares on pump flows of {sources.get('field')}")
 
 
 def identify_hydraulic_efficiency(hydraulic, willans, engine_power_source, sources, check=True):
@@ -155,8 +161,16 @@ def identify_hydraulic_efficiency(hydraulic, willans, engine_power_source, sourc
     else:
         raise InputError("hydraulic tests need a fuel rate column to compute engine power",
                          file=sources.get("hydraulic"), column="fuel_rate_kg_per_h")
-    fit = hydraulics.fit_hydraulic_efficiency(hydraulic["hydraulic_power_kw"], p_e,
-                                              sources.get("hydraulic", "hydraulic tests"), check)
+    fit = hydraulics.fit_hydraulic_efficiency(hydraulic["hydraulic_power_kw"], p_e)
+    impossible = np.atleast_1d(hydraulics.impossible_hydraulic_efficiency(fit.per_test))
+    bad = np.flatnonzero(impossible.reshape(-1, impossible.shape[-1]).any(axis=0))
+    if check and bad.size:
+        values = ", ".join(f"{v:.3f}" for v in np.asarray(fit.per_test)[impossible][:5])
+        raise InputError(
+            f"hydraulic efficiency P_h / P_e is impossible ({values}); the engine power is too low for the "
+            "hydraulic power measured: check the engine power column or the Willans line used to compute it",
+            file=sources.get("hydraulic", "hydraulic tests"), column="engine_power_kw", row=(bad + 1).tolist(),
+            expected="0 < P_h / P_e <= 1")
     return Identified(fit, f"mean P_h / P_e of {sources.get('hydraulic')} ({how})", {"engine_power_used_kw": p_e})
 
 

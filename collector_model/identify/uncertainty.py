@@ -219,7 +219,7 @@ def monte_carlo_calibration(datasets, calibration, n_draws=500, seed=0, sensors=
                      hydraulic_engine_power, len(cal.willans.slope_coeffs_kg_per_kwh) - 1, check=False)
     willans = steps.willans.value
     columns = (willans.no_load.intercept_kg_per_h, willans.no_load.slope_kg_per_h_per_krpm,
-               *willans.slope_coeffs_kg_per_kwh, steps.pump_volumetric_efficiency.value,
+               *willans.slope_coeffs_kg_per_kwh, steps.pump_volumetric_efficiency.value.volumetric_efficiency,
                steps.hydraulic_efficiency.value.mean, steps.hst.value.correction_factor, steps.pump_pressure_bar.value,
                steps.sprocket_torque_nm.value)
     params = pd.DataFrame({name: np.ravel(v) for name, v in zip(parameter_names(cal), columns, strict=True)})

@@ -29,17 +29,29 @@ class RegressionLine:
 
     Attributes
     ----------
-    slope, intercept : float
+    slope : float
+        [-]
+    intercept : float
+        [unit of the quantity]
     residual_std : float
-        Standard error of the regression, in the quantity's unit.
+        Standard error of the regression (``n - 2`` degrees of freedom) [unit of the quantity].
+    r2 : float
+        Coefficient of determination of the line on the measured values [-]; NaN without spread.
+    rmse : float
+        Root-mean-square residual (``n`` degrees of freedom) [unit of the quantity].
     n : int
-    x_mean, sxx : float
-        Mean and sum of squared deviations of the simulated values.
+        Number of pairs.
+    x_mean : float
+        Mean of the simulated values [unit of the quantity].
+    sxx : float
+        Sum of squared deviations of the simulated values [unit of the quantity squared].
     """
 
     slope: float
     intercept: float
     residual_std: float
+    r2: float
+    rmse: float
     n: int
     x_mean: float
     sxx: float
@@ -68,13 +80,18 @@ def fit_regression_line(simulated, measured):
         Simulated values [unit of the quantity].
     measured : array_like
         Measured values, same unit and shape.
+
+    Returns
+    -------
+    RegressionLine
     """
     x, y = np.asarray(simulated, float), np.asarray(measured, float)
     res = stats.linregress(x, y)
-    resid = y - (res.intercept + res.slope * x)
-    s = float(np.sqrt(np.sum(resid**2) / (x.size - 2)))
-    return RegressionLine(float(res.slope), float(res.intercept), s, int(x.size), float(x.mean()),
-                          float(np.sum((x - x.mean()) ** 2)))
+    fit = res.intercept + res.slope * x
+    s = float(np.sqrt(np.sum((y - fit) ** 2) / (x.size - 2)))
+    metrics = fit_metrics(y, fit)
+    return RegressionLine(float(res.slope), float(res.intercept), s, metrics["r2_cod"], metrics["rmse"], int(x.size),
+                          float(x.mean()), float(np.sum((x - x.mean()) ** 2)))
 
 
 @dataclass(frozen=True)

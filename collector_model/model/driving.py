@@ -237,13 +237,16 @@ class HstCorrectionFit:
     r2 : float
         Coefficient of determination of the scaled curve on the field points [-]; NaN without spread.
     rmse : float
-        Root-mean-square residual [-].
+        Root-mean-square efficiency residual [-].
+    n : int
+        Number of field points fitted.
     """
 
     correction_factor: float
     residuals: tuple
     r2: float
     rmse: float
+    n: int
 
 
 def fit_hst_correction_factor(displacement_ratio, field_efficiency, reference_curve):
@@ -278,7 +281,8 @@ def fit_hst_correction_factor(displacement_ratio, field_efficiency, reference_cu
     scaled = s * ref
     metrics = fit_metrics(y, scaled)
     resid = y - scaled
-    return HstCorrectionFit(s, tuple(resid.tolist()) if resid.ndim == 1 else resid, metrics["r2_cod"], metrics["rmse"])
+    return HstCorrectionFit(s, tuple(resid.tolist()) if resid.ndim == 1 else resid, metrics["r2_cod"], metrics["rmse"],
+                           int(y.shape[-1]))
 
 
 #: Displacement above which the reference curve is the reconstruction's assumption, not a published constraint

@@ -60,12 +60,15 @@ class NoLoadFuelLine(UndefinedEqual):
         Coefficient of determination of the fit [-] (NaN when not fitted on no-load samples).
     n : int
         Number of samples fitted.
+    rmse : float
+        Root-mean-square fuel residual of the fit [kg/h] (NaN when not fitted).
     """
 
     intercept_kg_per_h: float
     slope_kg_per_h_per_krpm: float
     r2: float = math.nan
     n: int = 0
+    rmse: float = math.nan
 
 
 def no_load_fuel_rate(engine_speed_rpm, line):
@@ -111,7 +114,8 @@ def fit_no_load_fuel_line(engine_speed_rpm, fuel_rate_kg_per_h):
     q = q.ravel() if q.ndim < 2 else q
     _require_spread(engine_speed_rpm, "the no-load fuel line", 2)
     intercept, slope = polynomial_fit(n, q, 1)
-    return NoLoadFuelLine(intercept, slope, fit_metrics(q, intercept + slope * n)["r2_cod"], int(n.size))
+    metrics = fit_metrics(q, intercept + slope * n)
+    return NoLoadFuelLine(intercept, slope, metrics["r2_cod"], int(n.size), metrics["rmse"])
 
 
 @dataclass(frozen=True)
@@ -265,18 +269,21 @@ class WillansLine(UndefinedEqual):
         Installed no-load fuel rate ``Q_a(N)``.
     slope_coeffs_kg_per_kwh : tuple of float
         Ascending polynomial coefficients of ``B`` in ``N / 1000 rpm`` [kg/kWh].
-    fit_rms_kg_per_h : float
-        Root-mean-square fuel residual of the fit [kg/h] (NaN when not fitted).
-    fit_r2 : float
+    r2 : float
         Coefficient of determination of the fuel fit [-] (NaN when not fitted on fuel samples).
+    rmse : float
+        Root-mean-square fuel residual of the fit [kg/h] (NaN when not fitted).
+    n : int
+        Number of samples fitted (fuel samples, or the full-load curve's speeds; 0 when not fitted).
     source : str
         How it was identified (``"samples"`` or ``"full-load curve"``).
     """
 
     no_load: NoLoadFuelLine
     slope_coeffs_kg_per_kwh: tuple
-    fit_rms_kg_per_h: float = math.nan
-    fit_r2: float = math.nan
+    r2: float = math.nan
+    rmse: float = math.nan
+    n: int = 0
     source: str = ""
 
 
@@ -425,8 +432,8 @@ def fit_willans_line(engine_speed_rpm, engine_power_kw, fuel_rate_kg_per_h, slop
     fit = design @ coef if design.ndim == 2 else np.einsum("...nk,...k->...n", design, coef)
     metrics = fit_metrics(q, fit)
     a0, a1, *b = (fitted(coef[..., i:i + 1]) for i in range(n_params))
-    return WillansLine(NoLoadFuelLine(a0, a1, math.nan, int(n.shape[-1])), tuple(b), metrics["rmse"],
-                       metrics["r2_cod"], "samples")
+    return WillansLine(NoLoadFuelLine(a0, a1, math.nan, int(n.shape[-1])), tuple(b), metrics["r2_cod"], metrics["rmse"],
+                       int(n.shape[-1]), "samples")
 
 
 def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
@@ -445,7 +452,8 @@ def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
     Returns
     -------
     WillansLine
-        Floats, or slope coefficients shaped ``(..., 1)`` for draws.
+        Floats, or slope coefficients shaped ``(..., 1)`` for draws; ``r2`` and ``rmse`` [kg/h] of the
+        full-load fuel rates the fitted slope gives back.
 
     References
     ----------
@@ -456,6 +464,7 @@ def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
     b = willans_slope_from_full_load(speeds, curve, no_load_line)
     degree = min(slope_degree, speeds.size - 1)
     coef = polynomial_fit(_krpm(speeds), b, degree)
-    resid = b - _polyval(coef, _krpm(speeds))
-    rms = np.sqrt(np.mean((resid * full_load_power(speeds, curve)) ** 2, axis=-1))
-    return WillansLine(no_load_line, coef, float(rms) if rms.ndim == 0 else rms, math.nan, "full-load curve")
+    # the fitted values are the full-load fuel rates the polynomial slope gives back
+    q_a, p_full = no_load_fuel_rate(speeds, no_load_line), full_load_power(speeds, curve)
+    metrics = fit_metrics(q_a + b * p_full, q_a + _polyval(coef, _krpm(speeds)) * p_full)
+    return WillansLine(no_load_line, coef, metrics["r2_cod"], metrics["rmse"], int(speeds.size), "full-load curve")

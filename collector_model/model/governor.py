@@ -9,11 +9,13 @@ is the no-load lever setting.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from collector_model.errors import InputError
+from collector_model.metrics import fit_metrics
 from collector_model.model.simulation import simulate, simulate_at_travel_speed
 
 
@@ -23,19 +25,27 @@ class GovernorDroop:
 
     Attributes
     ----------
-    k0_rpm_per_kw, k1_rpm_per_kw_per_krpm : float
+    k0_rpm_per_kw : float
+        Droop at a 0 rpm setting [rpm/kW].
+    k1_rpm_per_kw_per_krpm : float
+        Change of the droop per 1000 rpm of setting [rpm/kW per 1000 rpm].
     set_speed_range_rpm : (float, float)
         Lever settings the fit covers [rpm].
-    rms_rpm : float
-        Residual rms of the actual speed [rpm].
+    r2 : float
+        Coefficient of determination of the fitted speed drops ``N_set - N`` on the measured ones [-] (NaN
+        when not fitted).
+    rmse : float
+        Root-mean-square residual of the actual speed [rpm] (NaN when not fitted).
     n : int
+        Number of samples fitted (0 when not fitted).
     """
 
     k0_rpm_per_kw: float
     k1_rpm_per_kw_per_krpm: float
     set_speed_range_rpm: tuple
-    rms_rpm: float
-    n: int
+    r2: float = math.nan
+    rmse: float = math.nan
+    n: int = 0
 
 
 def fit_droop_to_tests(hydraulic_tests):
@@ -77,6 +87,10 @@ def droop_slope(set_engine_speed_rpm, droop):
 def fit_governor_droop(set_engine_speed_rpm, engine_speed_rpm, engine_power_kw):
     """Fit the droop characteristic to samples.
 
+    Returns
+    -------
+    GovernorDroop
+
     Parameters
     ----------
     set_engine_speed_rpm : array_like
@@ -95,8 +109,9 @@ def fit_governor_droop(set_engine_speed_rpm, engine_speed_rpm, engine_power_kw):
                          column="set_engine_speed_rpm", expected="samples at two or more lever settings")
     design = np.column_stack([p, p * s / 1000])
     coef, *_ = np.linalg.lstsq(design, s - n, rcond=None)
-    rms = float(np.sqrt(np.mean((s - n - design @ coef) ** 2)))
-    return GovernorDroop(float(coef[0]), float(coef[1]), (float(s.min()), float(s.max())), rms, int(s.size))
+    metrics = fit_metrics(s - n, design @ coef)
+    return GovernorDroop(float(coef[0]), float(coef[1]), (float(s.min()), float(s.max())), metrics["r2_cod"],
+                         metrics["rmse"], int(s.size))
 
 
 def _at_set_speed(simulate_fn, set_engine_speed_rpm, second_axis, calibration, droop, scenario, iterations):

@@ -181,7 +181,7 @@ def droop_figure(hydraulic_tests, droop):
                                                "N = %{y:.0f} rpm<extra></extra>"))
     fig.update_xaxes(title_text="Engine power [kW]", rangemode="tozero")
     fig.update_yaxes(title_text="Actual engine speed [rpm]")
-    return _finish(fig, f"Governor droop N = N_set - P_e (k0 + k1 N_set/1000), rms {droop.rms_rpm:.0f} rpm "
+    return _finish(fig, f"Governor droop N = N_set - P_e (k0 + k1 N_set/1000), rms {droop.rmse:.0f} rpm "
                         f"({droop.n} hydraulic tests)", "governor_droop", height=480)
 
 

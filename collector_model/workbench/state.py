@@ -450,8 +450,8 @@ def calibration_summary(cal):
         ("No-load slope", w.no_load.slope_kg_per_h_per_krpm, "kg/h per 1000 rpm"),
         *[(f"Willans slope coefficient b{i} (N in 1000 rpm)", c, slope_coefficient_unit(i))
           for i, c in enumerate(w.slope_coeffs_kg_per_kwh)],
-        ("Willans fit RMS", w.fit_rms_kg_per_h, "kg/h"),
-        ("Willans fit R2", w.fit_r2, "-"),
+        ("Willans fit RMS", w.rmse, "kg/h"),
+        ("Willans fit R2", w.r2, "-"),
         ("Hydraulic efficiency eta_h", cal.hydraulic_efficiency, "-"),
         ("Hydraulic efficiency spread (std)", cal.hydraulic_efficiency_std, "-"),
         ("Pump volumetric efficiency eta_v", cal.pump_volumetric_efficiency, "-"),

@@ -167,12 +167,13 @@ def fit_droop(report):
 
 def droop_key(droop):
     """The droop's parameters as a plain tuple (cache key); :func:`droop_from_key` rebuilds it."""
-    return (droop.k0_rpm_per_kw, droop.k1_rpm_per_kw_per_krpm, tuple(droop.set_speed_range_rpm), droop.rms_rpm, droop.n)
+    return (droop.k0_rpm_per_kw, droop.k1_rpm_per_kw_per_krpm, tuple(droop.set_speed_range_rpm), droop.r2, droop.rmse,
+            droop.n)
 
 
 def droop_from_key(key):
-    k0, k1, rng, rms, n = key
-    return governor.GovernorDroop(float(k0), float(k1), (float(rng[0]), float(rng[1])), float(rms), int(n))
+    k0, k1, rng, r2, rmse, n = key
+    return governor.GovernorDroop(float(k0), float(k1), (float(rng[0]), float(rng[1])), float(r2), float(rmse), int(n))
 
 
 def droop_table(droop):
@@ -185,7 +186,8 @@ def droop_table(droop):
          "unit": "rpm/kW"},
         {"quantity": f"droop at the highest fitted setting ({hi:.0f} rpm)", "value": float(governor.droop_slope(hi, droop)),
          "unit": "rpm/kW"},
-        {"quantity": "residual rms of the actual speed", "value": droop.rms_rpm, "unit": "rpm"},
+        {"quantity": "residual rms of the actual speed", "value": droop.rmse, "unit": "rpm"},
+        {"quantity": "R2 of the speed drops", "value": droop.r2, "unit": "-"},
         {"quantity": "samples", "value": float(droop.n), "unit": "-"},
     ])
 
