@@ -1,4 +1,5 @@
-"""The project's one error type for bad input."""
+"""The errors a user can act on: bad input (:class:`InputError`) and a stored project that refuses a request
+(:class:`ProjectError`)."""
 
 from __future__ import annotations
 
@@ -73,6 +74,29 @@ def is_finite_number(value):
         return bool(np.isfinite(float(value)))
     except OverflowError:  # an integer beyond the float range (TOML and JSON allow 10**400)
         return False
+
+
+class ProjectError(Exception):
+    """A request on a stored project that the store's state refuses, though the input is well formed: no project
+    with that id, a save from a version older than the stored one, a zip imported before, a database that
+    cannot be reached.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong, in words a user can act on.
+    expected : str, optional
+        What would succeed.
+    """
+
+    def __init__(self, message, *, expected=None):
+        self.message = message
+        self.expected = expected
+        super().__init__(message + (f" (expected {expected})" if expected else ""))
+
+
+#: Errors whose message is shown to the user as one line (exit status 2 on the command line), never a traceback.
+USER_ERRORS = (InputError, ProjectError)
 
 
 class InfeasibleRequestError(InputError):

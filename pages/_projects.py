@@ -21,7 +21,7 @@ from datetime import UTC, datetime
 import streamlit as st
 from sqlalchemy.exc import SQLAlchemyError
 
-from collector_model.errors import InputError
+from collector_model.errors import USER_ERRORS
 from collector_model.export import safe_filename
 from collector_model.model.simulation import Scenario
 from collector_model.projects import ConflictError, Upload, Workspace, open_store, project_zip, session
@@ -39,7 +39,7 @@ PENDING_KEY = "project_pending_change"
 #: Session keys kept when another project is opened (every other key belongs to the project on screen).
 KEEP_KEYS = {ACCESS_KEY, S.FLASH_KEY, IMPORT_KEY, S.SHOWN_KEY}
 #: Store failures a save reports instead of raising (the work in the session is kept).
-STORE_ERRORS = (SQLAlchemyError, OSError, InputError)
+STORE_ERRORS = (SQLAlchemyError, OSError, *USER_ERRORS)
 
 __all__ = ["Upload", "log_summary_record", "persist", "project_sidebar", "require_password", "sync_with_url"]
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import streamlit as st
 
 from collector_model import export, plots
-from collector_model.errors import InputError
+from collector_model.errors import USER_ERRORS, InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.identify.machine import machine_mismatch
 from collector_model.inputs.datasets import DATASET_TYPES
@@ -53,7 +53,7 @@ def error_boundary(where):
     try:
         yield
     except Exception as exc:  # the dashboard's boundary: a message, never a traceback
-        detail = str(exc) if isinstance(exc, InputError) else f"{type(exc).__name__}: {exc}"
+        detail = str(exc) if isinstance(exc, USER_ERRORS) else f"{type(exc).__name__}: {exc}"
         st.error(safe(f"The {where} could not be shown: {detail}"))
         if st.button("Reset to the default data and calibration", key=f"reset_after_error_{where}",
                      icon=":material/restart_alt:"):
@@ -129,7 +129,7 @@ def apply_action(action, working, success, unchanged="The data and calibration i
     try:
         with st.spinner(working):
             new = action()
-    except InputError as exc:
+    except USER_ERRORS as exc:
         show_error(exc)
         st.caption(unchanged)
         return

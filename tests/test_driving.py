@@ -11,7 +11,8 @@ from numpy.testing import assert_allclose
 
 from collector_model.errors import InputError
 from collector_model.inputs.spec import DATA_DIR
-from collector_model.model import driving
+from collector_model.model import driving, engine
+from collector_model.model.shaft import shaft_power, shaft_torque
 
 
 @pytest.fixture(scope="module")
@@ -153,3 +154,12 @@ def test_fit_hst_correction_factor_names_points_outside_curve():
     short = driving.HstEfficiencyCurve((0.1, 0.5), (0.4, 0.8))
     with pytest.raises(InputError, match=r"rows 1, 3: field displacement ratio lies outside the HST reference curve"):
         driving.fit_hst_correction_factor([0.05, 0.3, 0.7], [0.3, 0.5, 0.7], short)
+
+
+def test_every_shaft_power_is_the_one_conversion():
+    # 100 N m at 3000 rpm: 2 pi 3000 / 60 rad/s x 100 N m = 31.416 kW, whichever shaft
+    assert shaft_power(100.0, 3000.0) == pytest.approx(2 * math.pi * 3000 / 60 * 100 / 1000)
+    assert driving.driving_power(100.0, 3000.0) == shaft_power(100.0, 3000.0)
+    assert shaft_torque(shaft_power(100.0, 3000.0), 3000.0) == pytest.approx(100.0)
+    curve = engine.FullLoadCurve.from_table([1000.0, 3000.0], [250.0, 260.0], power_kw=[10.0, 31.416])
+    assert engine.full_load_power(3000.0, curve) == pytest.approx(31.416)

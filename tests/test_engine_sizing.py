@@ -11,7 +11,6 @@ from collector_model.model import engine, governor
 from collector_model.model.scaling import (
     brake_mean_effective_pressure,
     fuel_mean_effective_pressure,
-    mean_piston_speed,
     scaled_engine,
 )
 from collector_model.studies.engine_sizing import (
@@ -26,7 +25,6 @@ from collector_model.studies.engine_sizing import (
 def test_mean_effective_pressures_by_hand():
     # 105 N m from 1.647 L: 4 pi 105 / 1.647e-3 m3 = 8.01 bar
     assert brake_mean_effective_pressure(105.0, 1647.0) == pytest.approx(4 * np.pi * 105 / 1.647e-3 / 1e5)
-    assert mean_piston_speed(2600.0, 92.4) == pytest.approx(2 * 0.0924 * 2600 / 60)
     # 1 kg/h at 1200 rpm (10 cycles/s) from 1 L: 42.7 MJ/kg / 3600 / 10 per cycle over 1e-3 m3
     assert fuel_mean_effective_pressure(1.0, 1200.0, 1000.0) == pytest.approx(42.7e6 / 3600 / 10 / 1e-3 / 1e5)
 

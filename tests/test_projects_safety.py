@@ -25,7 +25,7 @@ from collector_model.model.simulation import Scenario
 from collector_model.projects import ConflictError, DatabaseError, Store, Workspace, session
 from collector_model.projects.merge import merge_documents
 from collector_model.projects.models import blobs, calibration_history, projects
-from collector_model.projects.store import current_revision, digest, head_revision, referenced_digests
+from collector_model.projects.store import digest, head_revision, referenced_digests
 from collector_model.projects.workspace import to_document
 from collector_model.workbench import state as workbench
 
@@ -207,7 +207,7 @@ def test_concurrent_first_migrations_run_one_after_the_other(url):
     def open_fresh():
         try:
             s = Store(url)
-            revisions.append(current_revision(s.engine))
+            revisions.append(T.current_revision(s.engine))
             s.engine.dispose()
         except Exception as exc:  # noqa: BLE001 (collected and asserted below)
             errors.append(exc)

@@ -19,13 +19,14 @@ import pandas as pd
 import pytest
 import sqlalchemy as sa
 
-from collector_model.errors import InputError
+from collector_model.cli.main import refusal
+from collector_model.errors import InputError, ProjectError
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.model.simulation import Scenario
 from collector_model.projects import ConflictError, ProjectNotFound, Store, Upload, Workspace, project_zip, session
 from collector_model.projects import store as store_module
 from collector_model.projects.models import blobs, calibration_history, projects
-from collector_model.projects.store import current_revision, digest, head_revision, migrate
+from collector_model.projects.store import digest, head_revision, migrate
 from collector_model.projects.workspace import to_document
 from collector_model.workbench import state as workbench
 
@@ -33,6 +34,14 @@ DATA = Path(__file__).resolve().parent.parent / "data"
 POSTGRES_URL = os.environ.get("COLLECTOR_TEST_POSTGRES_URL", "").strip()
 BACKENDS = ["sqlite", pytest.param("postgresql", marks=pytest.mark.skipif(
     not POSTGRES_URL, reason="COLLECTOR_TEST_POSTGRES_URL is not set (.ci/run sets it)"))]
+
+
+def current_revision(engine):
+    """The Alembic revision the database is at."""
+    from alembic.runtime.migration import MigrationContext
+
+    with engine.connect() as connection:
+        return MigrationContext.configure(connection).get_current_revision()
 
 
 def _empty_database(url):
@@ -270,10 +279,14 @@ def test_rename_duplicate_delete(store, base):
     store.delete(opened.id)
     assert counts(store, opened.id) == {"projects": 0, "blobs": 0, "calibration_history": 0}
     assert store.find("renamed study (copy)").id == copy.id  # the copy is independent
-    with pytest.raises(ProjectNotFound):
+    with pytest.raises(ProjectNotFound) as missing:
         store.load(opened.id)
+    # a project that is not there is not bad input, but the command line and pages still show it as one line
+    assert isinstance(missing.value, ProjectError) and not isinstance(missing.value, InputError)
+    assert refusal(missing.value) == f"no project has the id '{opened.id}' (expected the id of a stored project)"
     with pytest.raises(InputError, match="needs a name"):
         store.rename(copy.id, "   ")
+    assert issubclass(ConflictError, ProjectError) and not issubclass(ConflictError, InputError)
 
 
 def test_find_by_name_or_id(store, base):

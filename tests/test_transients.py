@@ -68,8 +68,6 @@ def test_stall_map_with_the_fuel_optimal_levers(cal, droop):
     assert np.all(np.diff(np.where(np.isinf(col), 99, col)) >= 0)  # more lever, more margin
     margin = m.optimal_margin_s()
     assert margin.shape == (3,) and np.isnan(margin[2])
-    stalls = m.stalls([0.1, 10.0])
-    assert stalls.shape == (6, 3, 2) and not stalls[-1, 1, 1]
     assert len(m.to_frame()) == 18
     assert any("governor_time_constant_s" in a for a in m.assumptions)
     with pytest.raises(InputError):

@@ -26,7 +26,7 @@ from collector_model.cli.report_commands import add_report_parser
 from collector_model.cli.reproduce_commands import add_reproduce_parser
 from collector_model.cli.terminal import filtered_output
 from collector_model.cli.transient_commands import add_transient_parsers
-from collector_model.errors import InputError
+from collector_model.errors import USER_ERRORS, InputError
 from collector_model.export import neutralise_formulas
 from collector_model.files import check_regular_file, write_file
 from collector_model.identify.calibration import calibrate
@@ -400,10 +400,11 @@ def build_parser():
 def refusal(exc):
     """The one-line message of a refused request, or None for an exception that is a defect of the tool.
 
-    Input errors, files that cannot be read or written (a directory, no permission, a missing folder),
-    inputs nested too deeply and requests too large for memory are the user's to fix (exit status 2).
+    Input errors, refusals of the project store, files that cannot be read or written (a directory, no
+    permission, a missing folder), inputs nested too deeply and requests too large for memory are the user's to
+    fix (exit status 2).
     """
-    if isinstance(exc, InputError):
+    if isinstance(exc, USER_ERRORS):
         return str(exc)
     if isinstance(exc, OSError) and exc.filename is not None:
         return f"file '{exc.filename}': cannot read or write it ({exc.strerror or type(exc).__name__})"

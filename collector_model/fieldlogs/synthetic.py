@@ -353,9 +353,10 @@ def _dynamic_run(cal, cond, t, n_set, x, pressure, torque, t_on, settle_s, droop
                  seed):
     """Engine speed [rpm] and power [kW] from the dynamic model replaying the log's inputs, with stone jams at
     relief pressure in each condition's steady part; returns ``(speed, power, pressure, jams)``."""
-    from collector_model.model.dynamics import powertrain, shaft_power
+    from collector_model.model.dynamics import powertrain
     from collector_model.model.governor import GovernorDroop
     from collector_model.model.integration import replay_series
+    from collector_model.model.shaft import shaft_power
     from collector_model.model.transient_inputs import LoggedSeries
 
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 2]))

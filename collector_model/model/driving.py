@@ -11,6 +11,7 @@ from scipy.interpolate import PchipInterpolator
 from collector_model.errors import InputError
 from collector_model.metrics import fit_metrics
 from collector_model.model.fitting import fitted
+from collector_model.model.shaft import shaft_power
 
 STANDARD_GRAVITY_M_PER_S2 = 9.80665
 
@@ -146,7 +147,7 @@ def driving_power(sprocket_torque_nm, sprocket_speed_rpm):
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
        Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (2). See docs/model.md.
     """
-    return 2 * np.pi * np.asarray(sprocket_torque_nm, dtype=float) * np.asarray(sprocket_speed_rpm, dtype=float) / 60000.0
+    return shaft_power(sprocket_torque_nm, sprocket_speed_rpm)
 
 
 def field_hst_efficiency(driving_power_kw, engine_power_kw, hydraulic_power_kw, hydraulic_efficiency):

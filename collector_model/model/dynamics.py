@@ -23,9 +23,8 @@ from collector_model import defaults as D
 from collector_model.errors import InputError, is_finite_number
 from collector_model.model import driving, hydraulics
 from collector_model.model.governor import droop_slope
+from collector_model.model.shaft import RAD_PER_S_PER_RPM, shaft_power, shaft_torque
 
-#: [rad/s] per [rpm].
-RAD_PER_S_PER_RPM = 2 * np.pi / 60.0
 
 @dataclass(frozen=True)
 class EngineDynamics:
@@ -187,32 +186,6 @@ def powertrain(calibration, droop, scenario=None, dynamics=None):
         pick(sc.sprocket_torque_nm, cal.sprocket_torque_nm),
         pick(sc.max_travel_speed_m_per_s, cal.max_travel_speed_m_per_s), cal.reference_engine_speed_rpm,
         cal.sprocket_pitch_diameter_mm, {"scenario": sc.name})
-
-
-def shaft_torque(power_kw, engine_speed_rpm):
-    """Torque of a power on a shaft turning at engine speed, ``60000 P / (2 pi N)`` [N m].
-
-    Parameters
-    ----------
-    power_kw : array_like
-        [kW]
-    engine_speed_rpm : array_like
-        [rpm]
-    """
-    return 1000.0 * np.asarray(power_kw, dtype=float) / (RAD_PER_S_PER_RPM * np.asarray(engine_speed_rpm, dtype=float))
-
-
-def shaft_power(torque_nm, engine_speed_rpm):
-    """Power of a torque on a shaft turning at engine speed, ``2 pi N T / 60000`` [kW].
-
-    Parameters
-    ----------
-    torque_nm : array_like
-        [N m]
-    engine_speed_rpm : array_like
-        [rpm]
-    """
-    return np.asarray(torque_nm, dtype=float) * RAD_PER_S_PER_RPM * np.asarray(engine_speed_rpm, dtype=float) / 1000.0
 
 
 def crankshaft_acceleration(engine_torque_nm, load_torque_nm, rotating_inertia_kg_m2):

@@ -17,6 +17,7 @@ from scipy.interpolate import PchipInterpolator
 from collector_model.errors import InputError
 from collector_model.metrics import UndefinedEqual, fit_metrics
 from collector_model.model.fitting import fitted, least_squares, polynomial_fit
+from collector_model.model.shaft import shaft_power, shaft_torque
 
 #: Lower heating value of diesel fuel [MJ/kg] used for the implied efficiency of a Willans slope.
 DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG = 42.7
@@ -166,7 +167,7 @@ class FullLoadCurve:
             if power_kw is None:
                 raise InputError("full-load curve needs a torque or a power column",
                                  expected="torque_nm or power_kw")
-            torque_nm = np.asarray(power_kw, dtype=float) * 60000.0 / (2 * np.pi * n)
+            torque_nm = shaft_torque(power_kw, n)
         as_tuple = lambda a: tuple(float(v) for v in np.asarray(a, dtype=float))  # noqa: E731
         return cls(as_tuple(n), as_tuple(torque_nm), as_tuple(bsfc_g_per_kwh))
 
@@ -212,7 +213,7 @@ def full_load_power(engine_speed_rpm, curve, extrapolate=False):
     extrapolate : bool, default False
         Extend the curve beyond its table; otherwise NaN there.
     """
-    return 2 * np.pi * curve.torque(engine_speed_rpm, extrapolate) * np.asarray(engine_speed_rpm) / 60000.0
+    return shaft_power(curve.torque(engine_speed_rpm, extrapolate), engine_speed_rpm)
 
 
 def full_load_fuel_rate(engine_speed_rpm, curve, extrapolate=False):

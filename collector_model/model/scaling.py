@@ -16,23 +16,6 @@ from collector_model.model import engine
 from collector_model.model.fitting import polynomial_fit
 
 
-def mean_piston_speed(engine_speed_rpm, stroke_mm):
-    """Mean piston speed ``c_m = 2 S N / 60`` [m/s].
-
-    Parameters
-    ----------
-    engine_speed_rpm : array_like
-        [rpm]
-    stroke_mm : float
-        [mm]
-
-    References
-    ----------
-    .. [1] Heywood, J. B. Internal Combustion Engine Fundamentals; McGraw-Hill, 1988; section 2.2.
-    """
-    return 2.0 * stroke_mm / 1000.0 * np.asarray(engine_speed_rpm, dtype=float) / 60.0
-
-
 def brake_mean_effective_pressure(torque_nm, displacement_cc):
     """Brake mean effective pressure of a four-stroke engine, ``p_me = 4 pi T / V_d`` [bar].
 

@@ -225,9 +225,3 @@ class LoadProgram:
             else:
                 x = x + w * (e.value - x)
         return n_set, x, p, tq
-
-    def inputs_over(self, times):
-        """:meth:`inputs` at an array of times [s], each value shaped ``(len(times), *runs)`` (broadcast)."""
-        shape = self.shape
-        t = np.asarray(times, dtype=float).reshape((-1,) + (1,) * len(shape))
-        return tuple(np.broadcast_to(v, (t.shape[0], *shape)) for v in self.inputs(t))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from collector_model.errors import InputError
 from collector_model.inputs.datasets import DATASET_TYPES
@@ -124,13 +124,4 @@ def workspace_from_files(tables=None, machine=None):
     return Workspace(wb, uploads=uploads)
 
 
-def with_workbench(ws, wb, upload=None, log_summary=None):
-    """``ws`` with a new workbench, and the upload or log summary that made it."""
-    uploads = dict(ws.uploads)
-    if upload is not None:
-        uploads[upload.key] = upload
-    return replace(ws, workbench=wb, uploads=uploads, log_summary=log_summary or ws.log_summary)
-
-
-__all__ = ["MergeConflict", "OpenProject", "create", "open_project", "save", "save_document", "with_workbench",
-           "workspace_from_files"]
+__all__ = ["MergeConflict", "OpenProject", "create", "open_project", "save", "save_document", "workspace_from_files"]

@@ -25,7 +25,7 @@ from alembic.config import Config
 from alembic.script import ScriptDirectory
 from filelock import FileLock
 
-from collector_model.errors import InputError
+from collector_model.errors import InputError, ProjectError
 from collector_model.projects.models import NAME_LENGTH, blobs, calibration_history, projects
 
 ENV_URL = "COLLECTOR_DB_URL"
@@ -34,11 +34,11 @@ MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
 MAX_BLOB_BYTES = 200 * 1024 * 1024
 
 
-class ProjectNotFound(InputError):
+class ProjectNotFound(ProjectError):
     """No project has this id (or name)."""
 
 
-class ConflictError(InputError):
+class ConflictError(ProjectError):
     """A save started from an older version than the one stored: another session saved in between.
 
     ``current`` is the :class:`ProjectInfo` of the newer stored version.
@@ -52,7 +52,7 @@ class ConflictError(InputError):
                          f"{expected_version}; {detail}")
 
 
-class AlreadyImported(InputError):
+class AlreadyImported(ProjectError):
     """The zip was imported before: ``earlier`` is the :class:`ProjectInfo` of the project it made."""
 
     def __init__(self, earlier):
@@ -62,7 +62,7 @@ class AlreadyImported(InputError):
                          "with Duplicate (`projects duplicate`)")
 
 
-class DatabaseError(InputError):
+class DatabaseError(ProjectError):
     """The project database cannot be opened or reached (one line: what is wrong and how to fix it)."""
 
 
@@ -263,13 +263,6 @@ def migrate(engine, revision="head"):
             connection.execute(sa.text("SELECT pg_advisory_xact_lock(:key)"), {"key": MIGRATION_LOCK_KEY})
         cfg.attributes["connection"] = connection
         command.upgrade(cfg, revision)
-
-
-def current_revision(engine):
-    from alembic.runtime.migration import MigrationContext
-
-    with engine.connect() as connection:
-        return MigrationContext.configure(connection).get_current_revision()
 
 
 def _info(row):

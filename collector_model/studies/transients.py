@@ -179,10 +179,6 @@ class StallMap:
     optimal: pd.DataFrame
     assumptions: tuple = ()
 
-    def stalls(self, jam_duration_s):
-        """Whether a jam of each duration [s] stalls each lever setting at each travel speed, shape ``(n, m, k)``."""
-        return np.asarray(jam_duration_s, dtype=float)[None, None, :] >= self.longest_jam_s[..., None]
-
     def optimal_margin_s(self):
         """Longest jam survived at the fuel-optimal lever of each travel speed [s] (nearest map row)."""
         lever = self.optimal["set_engine_speed_rpm"].to_numpy(dtype=float)

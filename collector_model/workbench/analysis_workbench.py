@@ -191,8 +191,6 @@ class SliderRanges:
         (at the reference speed), rounded to 0.01 m/s.
     scenario_travel_top : float
         Top of travel-speed sliders for scenarios, which may change the final ratio: half again ``travel_span``.
-    travel_search : (float, float)
-        Default travel speeds of an optimum search: a ninth of the reference-speed top speed to all of it.
     travel_chart : (float, float)
         Default travel speeds of per-hectare charts: two ninths of that top speed to all of it.
     speed_reason, search_reason : str
@@ -208,11 +206,6 @@ class SliderRanges:
     @property
     def scenario_travel_top(self):
         return max(round(self.travel_span[1] * 1.5, 2), 0.1)
-
-    @property
-    def travel_search(self):
-        top = self.travel_default[1]
-        return max(round(top / 9, 2), 0.01), top
 
     @property
     def travel_chart(self):
