@@ -166,6 +166,58 @@ def test_a_saved_workspace_opens_the_same(store, base):
     assert back.scenarios[1].pump_pressure_bar == 120.0
 
 
+SECOND = DATA / "examples" / "second_machine"
+
+
+def non_default_workspace(base):
+    """A workspace with nothing at its default: another machine; the field fuel in L/h under a header of the user's
+    (density 0.84) and its pressure in MPa settled against a bar header; the hydraulic tests' fuel in L/h (density
+    0.83) and no engine power, so the fuel route computes it; the Willans line from the engine curves; a manual
+    override; scenarios, duty segments and a log summary."""
+    wb = workbench.apply_machine_spec(base, (SECOND / "machine_spec.toml").read_bytes(), "machine_spec.toml")
+    field = pd.read_csv(SECOND / "field_tests.csv")
+    field["Fuel"] = field.pop("fuel_rate_kg_per_h") / 0.84
+    field["pump_pressure_bar"] = field["pump_pressure_bar"] / 10
+    wb = workbench.apply_upload(wb, "field", field.to_csv(index=False).encode(), "field in L per h.csv",
+                                column_map={"fuel_rate_kg_per_h": "Fuel"}, units={"fuel_rate_kg_per_h": "L/h"},
+                                fuel_density_kg_per_l=0.84)
+    hydraulic = pd.read_csv(SECOND / "hydraulic_tests.csv")
+    hydraulic["fuel_l_per_h"] = hydraulic.pop("fuel_rate_kg_per_h") / 0.83
+    wb = workbench.apply_upload(wb, "hydraulic", hydraulic.to_csv(index=False).encode(), "hydraulic.csv",
+                                column_map={"fuel_rate_kg_per_h": "fuel_l_per_h"}, fuel_density_kg_per_l=0.83)
+    for key, name in (("no_load", "no_load_fuel.csv"), ("full_load", "engine_full_load.csv"),
+                      ("hst_reference", "hst_reference_efficiency.csv")):
+        wb = workbench.apply_upload(wb, key, (SECOND / name).read_bytes(), name)
+    wb = workbench.settle_unit(wb, "field", "pump_pressure_bar", "MPa")
+    wb = workbench.set_options(wb, "engine-curves", "fuel")
+    wb = workbench.set_overrides(wb, {"sprocket_torque_nm": wb.calibration.sprocket_torque_nm * 1.05})
+    assert wb.pending is None and set(wb.uploads_in_use) == {"machine", *workbench.DATASET_TYPES}
+    segments = pd.DataFrame({"segment": ["collecting", "turn"], "engine_speed_rpm": [2300.0, 2000.0],
+                             "travel_speed_m_per_s": [0.3, 0.1], "duration_s": [300.0, 30.0]})
+    log = {"source": "field in L per h.csv", "logs": [{"name": "day1.mf4", "sha256": "cd" * 32, "synthetic": False}],
+           "settings": {"min_duration_s": 8.0}, "fuel_density_kg_per_l": 0.84, "windows_left_out": ["1:2"]}
+    scenarios = (Scenario(name="wet soil", sprocket_torque_scale=1.3, fuel_density_kg_per_l=0.82),
+                 Scenario(name="driving only", driving_only=True, pump_pressure_bar=120.0))
+    return Workspace(wb, scenarios, dict(wb.uploads_in_use), log, segments)
+
+
+def test_the_whole_workspace_document_survives_save_and_reopen(store, base):
+    ws = non_default_workspace(base)
+    doc, blobs = to_document(ws)
+    assert doc["options"] == {"willans_source": "engine-curves", "hydraulic_engine_power": "fuel"}
+    assert doc["uploads"]["field"]["fuel_density_kg_per_l"] == 0.84
+    assert doc["uploads"]["hydraulic"]["fuel_density_kg_per_l"] == 0.83
+    assert doc["uploads"]["field"]["unit_overrides"] == {"pump_pressure_bar": "MPa"}
+    opened = session.create(store, "everything set", ws)
+    _, back = session.open_project(store, opened.id)
+    again, again_blobs = to_document(back)
+    assert again == doc  # every part: tables, machine, uploads with their readings, options, calibration, ...
+    assert set(again_blobs) == set(blobs)
+    assert back.workbench.hydraulic_engine_power == "fuel" and back.workbench.willans_source == "engine-curves"
+    assert back.workbench.token == ws.workbench.token and back.workbench.calibration == ws.workbench.calibration
+    assert session.save(store, opened, back).unchanged  # reopened, nothing to save
+
+
 def test_ids_are_unguessable_and_distinct(store, base):
     ids = {session.create(store, f"p{i}", Workspace(base)).id for i in range(5)}
     assert len(ids) == 5

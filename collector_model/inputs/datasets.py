@@ -505,7 +505,7 @@ def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=None, **kwarg
         df["hydraulic_power_kw"] = hydraulic_power(df["pump_pressure_bar"], df["pump_flow_l_per_min"])
     if "driving_power_kw" not in df:
         df["driving_power_kw"] = driving_power(df["sprocket_torque_nm"], df["sprocket_speed_rpm"])
-    return df
+    return _in_schema_order(df, FIELD_TESTS)
 
 
 def load_hydraulic_tests(source, name=None, **kwargs):
@@ -518,7 +518,18 @@ def load_hydraulic_tests(source, name=None, **kwargs):
             raise InputError("pump pressure is given without pump flow", file=df.attrs["source"],
                              column="pump_flow_l_per_min", expected="hydraulic_power_kw, or pressure and flow")
         df["hydraulic_power_kw"] = hydraulic_power(df["pump_pressure_bar"], df["pump_flow_l_per_min"])
-    return df
+    return _in_schema_order(df, HYDRAULIC_TESTS)
+
+
+def _in_schema_order(df, dataset_type):
+    """``df`` with its columns in the schema's order, derived ones included: the same table whether a column was
+    read or derived, so that a stored table read back has the digest it was saved with."""
+    order = [c.name for c in dataset_type.columns if c.name in df]
+    if order == list(df.columns):
+        return df
+    out = df[order]
+    out.attrs = dict(df.attrs)
+    return out
 
 
 def _increasing(df, column, name):
