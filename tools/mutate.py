@@ -34,7 +34,7 @@ Result of the last run (all killed)::
     gap-guard-zero            fieldlogs/filters.py    killed
     window-std-ddof0          fieldlogs/summary.py    killed
     hydraulic-power-60        model/hydraulics.py     killed
-    driving-power-no-2pi      model/driving.py        killed
+    shaft-power-no-2pi        model/shaft.py          killed
     volumetric-eff-dropped    model/hydraulics.py     killed
     willans-sign              model/engine.py         killed
     fuel-density-litre        fieldlogs/filters.py    killed
@@ -109,8 +109,8 @@ MUTANTS = (
     Mutant("hydraulic-power-60", "model/hydraulics.py",
            "np.asarray(pump_flow_l_per_min, dtype=float) / 600.0", "np.asarray(pump_flow_l_per_min, dtype=float) / 60.0",
            ("tests/test_hydraulics.py",)),
-    Mutant("driving-power-no-2pi", "model/driving.py", "return 2 * np.pi * np.asarray(sprocket_torque_nm",
-           "return np.asarray(sprocket_torque_nm", ("tests/test_driving.py",)),
+    Mutant("shaft-power-no-2pi", "model/shaft.py", "return np.asarray(torque_nm, dtype=float) * RAD_PER_S_PER_RPM *",
+           "return np.asarray(torque_nm, dtype=float) / 60.0 *", ("tests/test_driving.py",)),
     Mutant("volumetric-eff-dropped", "model/hydraulics.py",
            "return volumetric_efficiency * theoretical_pump_flow(", "return 1.0 * theoretical_pump_flow(",
            ("tests/test_hydraulics.py",)),
