@@ -29,6 +29,7 @@ from collector_model.projects.models import blobs, calibration_history, projects
 from collector_model.projects.store import digest, head_revision, migrate
 from collector_model.projects.workspace import to_document
 from collector_model.workbench import state as workbench
+from collector_model.workbench.staging import Upload as Staged
 
 DATA = Path(__file__).resolve().parent.parent / "data"
 POSTGRES_URL = os.environ.get("COLLECTOR_TEST_POSTGRES_URL", "").strip()
@@ -174,22 +175,22 @@ def non_default_workspace(base):
     (density 0.84) and its pressure in MPa settled against a bar header; the hydraulic tests' fuel in L/h (density
     0.83) and no engine power, so the fuel route computes it; the Willans line from the engine curves; a manual
     override; scenarios, duty segments and a log summary."""
-    wb = workbench.apply_machine_spec(base, (SECOND / "machine_spec.toml").read_bytes(), "machine_spec.toml")
     field = pd.read_csv(SECOND / "field_tests.csv")
     field["Fuel"] = field.pop("fuel_rate_kg_per_h") / 0.84
     field["pump_pressure_bar"] = field["pump_pressure_bar"] / 10
-    wb = workbench.apply_upload(wb, "field", field.to_csv(index=False).encode(), "field in L per h.csv",
-                                column_map={"fuel_rate_kg_per_h": "Fuel"}, units={"fuel_rate_kg_per_h": "L/h"},
-                                fuel_density_kg_per_l=0.84)
     hydraulic = pd.read_csv(SECOND / "hydraulic_tests.csv")
     hydraulic["fuel_l_per_h"] = hydraulic.pop("fuel_rate_kg_per_h") / 0.83
-    wb = workbench.apply_upload(wb, "hydraulic", hydraulic.to_csv(index=False).encode(), "hydraulic.csv",
-                                column_map={"fuel_rate_kg_per_h": "fuel_l_per_h"}, fuel_density_kg_per_l=0.83)
-    for key, name in (("no_load", "no_load_fuel.csv"), ("full_load", "engine_full_load.csv"),
-                      ("hst_reference", "hst_reference_efficiency.csv")):
-        wb = workbench.apply_upload(wb, key, (SECOND / name).read_bytes(), name)
-    wb = workbench.settle_unit(wb, "field", "pump_pressure_bar", "MPa")
-    wb = workbench.set_options(wb, "engine-curves", "fuel")
+    uploads = {
+        "machine": Staged("machine", "machine_spec.toml", (SECOND / "machine_spec.toml").read_bytes()),
+        "field": Staged("field", "field in L per h.csv", field.to_csv(index=False).encode(), {"fuel_rate_kg_per_h": "Fuel"},
+                        {"fuel_rate_kg_per_h": "L/h"}, 0.84, unit_overrides={"pump_pressure_bar": "MPa"}),
+        "hydraulic": Staged("hydraulic", "hydraulic.csv", hydraulic.to_csv(index=False).encode(),
+                            {"fuel_rate_kg_per_h": "fuel_l_per_h"}, fuel_density_kg_per_l=0.83),
+        **{key: Staged(key, name, (SECOND / name).read_bytes()) for key, name in (
+            ("no_load", "no_load_fuel.csv"), ("full_load", "engine_full_load.csv"),
+            ("hst_reference", "hst_reference_efficiency.csv"))}}
+    # the whole set staged at once, with the options it is calibrated with: one calibration
+    wb = workbench.stage(replace(base, willans_source="engine-curves", hydraulic_engine_power="fuel"), uploads)
     wb = workbench.set_overrides(wb, {"sprocket_torque_nm": wb.calibration.sprocket_torque_nm * 1.05})
     assert wb.pending is None and set(wb.uploads_in_use) == {"machine", *workbench.DATASET_TYPES}
     segments = pd.DataFrame({"segment": ["collecting", "turn"], "engine_speed_rpm": [2300.0, 2000.0],
