@@ -41,7 +41,7 @@ with st.expander("Engine dynamics"):
     fit = st.session_state.get("tr_fit")
     if fit is not None:
         st.caption(f"Identified from {len(fit.windows)} spikes: inertia {fit.rotating_inertia_kg_m2:.4g} kg m2, "
-                   f"governor lag {fit.governor_time_constant_s:.3g} s (speed residual {fit.rms_rpm:.1f} rpm rms).")
+                   f"governor lag {fit.governor_time_constant_s:.3g} s (speed residual {fit.rmse:.1f} rpm rms).")
     d1, d2, d3 = st.columns(3)
     base = TW.dynamics_for(cal) if fit is None else fit.dynamics(cal)
     inertia = d1.number_input("Rotating inertia [kg m2]", min_value=0.001, max_value=100.0,

@@ -30,7 +30,8 @@ def test_inertia_and_lag_recovered_within_ten_percent(cal, log):
     fit = fit_engine_dynamics(read_log(log.to_csv(), name="synthetic.csv").data, cal, DROOP)  # through the CSV
     assert fit.rotating_inertia_kg_m2 == pytest.approx(TRUE.rotating_inertia_kg_m2, rel=0.10)
     assert fit.governor_time_constant_s == pytest.approx(TRUE.governor_time_constant_s, rel=0.10)
-    assert fit.rms_rpm < 3 * 4.0  # about the photodetector's jitter
+    assert fit.rmse < 3 * 4.0  # about the photodetector's jitter
+    assert 0 < fit.r2 <= 1 and fit.n > 0
     d = fit.dynamics(cal)
     assert d.rotating_inertia_kg_m2 == fit.rotating_inertia_kg_m2
     assert not any(a.startswith(("rotating_inertia", "governor_time")) for a in d.assumptions)

@@ -16,6 +16,7 @@ import pandas as pd
 from scipy.optimize import least_squares
 
 from collector_model.errors import InputError
+from collector_model.metrics import fit_metrics
 from collector_model.model import driving
 from collector_model.model import dynamics as dyn
 from collector_model.model.integration import simulate_transient
@@ -36,16 +37,24 @@ class DynamicsFit:
     Attributes
     ----------
     rotating_inertia_kg_m2 : float
+        [kg m2]
     governor_time_constant_s : float
-    rms_rpm : float
-        Residual rms of the engine speed over the windows [rpm].
+        [s]
+    r2 : float
+        Coefficient of determination of the replayed engine speeds on the measured ones over the windows [-].
+    rmse : float
+        Root-mean-square residual of the engine speed over the windows [rpm].
+    n : int
+        Number of speed samples fitted.
     windows : pandas.DataFrame
         One row per spike used: ``start_s``, ``end_s``, ``set_engine_speed_rpm``, ``sag_rpm`` (measured).
     """
 
     rotating_inertia_kg_m2: float
     governor_time_constant_s: float
-    rms_rpm: float
+    r2: float
+    rmse: float
+    n: int
     windows: pd.DataFrame
 
     def dynamics(self, calibration):
@@ -160,4 +169,6 @@ def fit_engine_dynamics(log, calibration, droop, initial=(0.2, 0.1), max_windows
     inertia, tau = (float(v) for v in np.exp(sol.x))
     windows = pd.DataFrame({"start_s": [w[2] for w in wins], "end_s": [w[3] for w in wins],
                             "set_engine_speed_rpm": n_set, "sag_rpm": n0 - speed[pre:].min(axis=0)})
-    return DynamicsFit(inertia, tau, float(np.sqrt(np.mean(sol.fun ** 2))), windows)
+    measured = speed[pre // 2:].ravel()  # the samples the residuals are taken at, in their order
+    metrics = fit_metrics(measured, measured + sol.fun)
+    return DynamicsFit(inertia, tau, metrics["r2_cod"], metrics["rmse"], int(measured.size), windows)
