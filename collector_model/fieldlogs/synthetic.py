@@ -353,9 +353,10 @@ def _dynamic_run(cal, cond, t, n_set, x, pressure, torque, t_on, settle_s, droop
                  seed):
     """Engine speed [rpm] and power [kW] from the dynamic model replaying the log's inputs, with stone jams at
     relief pressure in each condition's steady part; returns ``(speed, power, pressure, jams)``."""
-    from collector_model.model.dynamics import powertrain, shaft_power
+    from collector_model.model.dynamics import powertrain
     from collector_model.model.governor import GovernorDroop
     from collector_model.model.integration import replay_series
+    from collector_model.model.shaft import shaft_power
     from collector_model.model.transient_inputs import LoggedSeries
 
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 2]))
@@ -369,7 +370,7 @@ def _dynamic_run(cal, cond, t, n_set, x, pressure, torque, t_on, settle_s, droop
     jam = np.zeros(t.size, dtype=bool)
     for s0, d in zip(start.ravel(), duration.ravel(), strict=True):
         jam |= (t >= s0) & (t < s0 + d)
-    train = powertrain(cal, GovernorDroop(float(droop_rpm_per_kw), 0.0, (0.0, 1e5), 0.0, 0), dynamics=dynamics)
+    train = powertrain(cal, GovernorDroop(float(droop_rpm_per_kw), 0.0, (0.0, 1e5)), dynamics=dynamics)
     pressure = np.where(jam, train.relief_pressure_bar, pressure)
     series = LoggedSeries(t, pump_pressure_bar=pressure, sprocket_torque_nm=torque, displacement_ratio=x,
                           set_engine_speed_rpm=n_set)

@@ -11,6 +11,7 @@ from scipy.interpolate import PchipInterpolator
 from collector_model.errors import InputError
 from collector_model.metrics import fit_metrics
 from collector_model.model.fitting import fitted
+from collector_model.model.shaft import shaft_power
 
 STANDARD_GRAVITY_M_PER_S2 = 9.80665
 
@@ -146,7 +147,7 @@ def driving_power(sprocket_torque_nm, sprocket_speed_rpm):
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
        Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (2). See docs/model.md.
     """
-    return 2 * np.pi * np.asarray(sprocket_torque_nm, dtype=float) * np.asarray(sprocket_speed_rpm, dtype=float) / 60000.0
+    return shaft_power(sprocket_torque_nm, sprocket_speed_rpm)
 
 
 def field_hst_efficiency(driving_power_kw, engine_power_kw, hydraulic_power_kw, hydraulic_efficiency):
@@ -237,13 +238,16 @@ class HstCorrectionFit:
     r2 : float
         Coefficient of determination of the scaled curve on the field points [-]; NaN without spread.
     rmse : float
-        Root-mean-square residual [-].
+        Root-mean-square efficiency residual [-].
+    n : int
+        Number of field points fitted.
     """
 
     correction_factor: float
     residuals: tuple
     r2: float
     rmse: float
+    n: int
 
 
 def fit_hst_correction_factor(displacement_ratio, field_efficiency, reference_curve):
@@ -278,7 +282,8 @@ def fit_hst_correction_factor(displacement_ratio, field_efficiency, reference_cu
     scaled = s * ref
     metrics = fit_metrics(y, scaled)
     resid = y - scaled
-    return HstCorrectionFit(s, tuple(resid.tolist()) if resid.ndim == 1 else resid, metrics["r2_cod"], metrics["rmse"])
+    return HstCorrectionFit(s, tuple(resid.tolist()) if resid.ndim == 1 else resid, metrics["r2_cod"], metrics["rmse"],
+                           int(y.shape[-1]))
 
 
 #: Displacement above which the reference curve is the reconstruction's assumption, not a published constraint

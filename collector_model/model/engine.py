@@ -17,6 +17,7 @@ from scipy.interpolate import PchipInterpolator
 from collector_model.errors import InputError
 from collector_model.metrics import UndefinedEqual, fit_metrics
 from collector_model.model.fitting import fitted, least_squares, polynomial_fit
+from collector_model.model.shaft import shaft_power, shaft_torque
 
 #: Lower heating value of diesel fuel [MJ/kg] used for the implied efficiency of a Willans slope.
 DIESEL_LOWER_HEATING_VALUE_MJ_PER_KG = 42.7
@@ -60,12 +61,15 @@ class NoLoadFuelLine(UndefinedEqual):
         Coefficient of determination of the fit [-] (NaN when not fitted on no-load samples).
     n : int
         Number of samples fitted.
+    rmse : float
+        Root-mean-square fuel residual of the fit [kg/h] (NaN when not fitted).
     """
 
     intercept_kg_per_h: float
     slope_kg_per_h_per_krpm: float
     r2: float = math.nan
     n: int = 0
+    rmse: float = math.nan
 
 
 def no_load_fuel_rate(engine_speed_rpm, line):
@@ -111,7 +115,8 @@ def fit_no_load_fuel_line(engine_speed_rpm, fuel_rate_kg_per_h):
     q = q.ravel() if q.ndim < 2 else q
     _require_spread(engine_speed_rpm, "the no-load fuel line", 2)
     intercept, slope = polynomial_fit(n, q, 1)
-    return NoLoadFuelLine(intercept, slope, fit_metrics(q, intercept + slope * n)["r2_cod"], int(n.size))
+    metrics = fit_metrics(q, intercept + slope * n)
+    return NoLoadFuelLine(intercept, slope, metrics["r2_cod"], int(n.size), metrics["rmse"])
 
 
 @dataclass(frozen=True)
@@ -162,7 +167,7 @@ class FullLoadCurve:
             if power_kw is None:
                 raise InputError("full-load curve needs a torque or a power column",
                                  expected="torque_nm or power_kw")
-            torque_nm = np.asarray(power_kw, dtype=float) * 60000.0 / (2 * np.pi * n)
+            torque_nm = shaft_torque(power_kw, n)
         as_tuple = lambda a: tuple(float(v) for v in np.asarray(a, dtype=float))  # noqa: E731
         return cls(as_tuple(n), as_tuple(torque_nm), as_tuple(bsfc_g_per_kwh))
 
@@ -208,7 +213,7 @@ def full_load_power(engine_speed_rpm, curve, extrapolate=False):
     extrapolate : bool, default False
         Extend the curve beyond its table; otherwise NaN there.
     """
-    return 2 * np.pi * curve.torque(engine_speed_rpm, extrapolate) * np.asarray(engine_speed_rpm) / 60000.0
+    return shaft_power(curve.torque(engine_speed_rpm, extrapolate), engine_speed_rpm)
 
 
 def full_load_fuel_rate(engine_speed_rpm, curve, extrapolate=False):
@@ -265,18 +270,21 @@ class WillansLine(UndefinedEqual):
         Installed no-load fuel rate ``Q_a(N)``.
     slope_coeffs_kg_per_kwh : tuple of float
         Ascending polynomial coefficients of ``B`` in ``N / 1000 rpm`` [kg/kWh].
-    fit_rms_kg_per_h : float
-        Root-mean-square fuel residual of the fit [kg/h] (NaN when not fitted).
-    fit_r2 : float
+    r2 : float
         Coefficient of determination of the fuel fit [-] (NaN when not fitted on fuel samples).
+    rmse : float
+        Root-mean-square fuel residual of the fit [kg/h] (NaN when not fitted).
+    n : int
+        Number of samples fitted (fuel samples, or the full-load curve's speeds; 0 when not fitted).
     source : str
         How it was identified (``"samples"`` or ``"full-load curve"``).
     """
 
     no_load: NoLoadFuelLine
     slope_coeffs_kg_per_kwh: tuple
-    fit_rms_kg_per_h: float = math.nan
-    fit_r2: float = math.nan
+    r2: float = math.nan
+    rmse: float = math.nan
+    n: int = 0
     source: str = ""
 
 
@@ -425,8 +433,8 @@ def fit_willans_line(engine_speed_rpm, engine_power_kw, fuel_rate_kg_per_h, slop
     fit = design @ coef if design.ndim == 2 else np.einsum("...nk,...k->...n", design, coef)
     metrics = fit_metrics(q, fit)
     a0, a1, *b = (fitted(coef[..., i:i + 1]) for i in range(n_params))
-    return WillansLine(NoLoadFuelLine(a0, a1, math.nan, int(n.shape[-1])), tuple(b), metrics["rmse"],
-                       metrics["r2_cod"], "samples")
+    return WillansLine(NoLoadFuelLine(a0, a1, math.nan, int(n.shape[-1])), tuple(b), metrics["r2_cod"], metrics["rmse"],
+                       int(n.shape[-1]), "samples")
 
 
 def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
@@ -445,7 +453,8 @@ def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
     Returns
     -------
     WillansLine
-        Floats, or slope coefficients shaped ``(..., 1)`` for draws.
+        Floats, or slope coefficients shaped ``(..., 1)`` for draws; ``r2`` and ``rmse`` [kg/h] of the
+        full-load fuel rates the fitted slope gives back.
 
     References
     ----------
@@ -456,6 +465,7 @@ def fit_willans_line_from_full_load(curve, no_load_line, slope_degree=2):
     b = willans_slope_from_full_load(speeds, curve, no_load_line)
     degree = min(slope_degree, speeds.size - 1)
     coef = polynomial_fit(_krpm(speeds), b, degree)
-    resid = b - _polyval(coef, _krpm(speeds))
-    rms = np.sqrt(np.mean((resid * full_load_power(speeds, curve)) ** 2, axis=-1))
-    return WillansLine(no_load_line, coef, float(rms) if rms.ndim == 0 else rms, math.nan, "full-load curve")
+    # the fitted values are the full-load fuel rates the polynomial slope gives back
+    q_a, p_full = no_load_fuel_rate(speeds, no_load_line), full_load_power(speeds, curve)
+    metrics = fit_metrics(q_a + b * p_full, q_a + _polyval(coef, _krpm(speeds)) * p_full)
+    return WillansLine(no_load_line, coef, metrics["r2_cod"], metrics["rmse"], int(speeds.size), "full-load curve")
