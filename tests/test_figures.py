@@ -308,8 +308,8 @@ def test_a_long_provenance_caption_wraps_whole_instead_of_being_cut():
     caption = reporting.provenance(sources, cal).caption
     assert len(caption) > 200
     out = plots.captioned(go.Figure(layout={"title": {"text": "Map"}, "height": 500}), caption)
-    lines = plots.common.caption_lines(caption)
-    assert len(lines) >= 3 and all(len(line) <= plots.common.CAPTION_LINE_CHARS for line in lines)
+    lines = plots.figure_style.caption_lines(caption)
+    assert len(lines) >= 3 and all(len(line) <= plots.figure_style.CAPTION_LINE_CHARS for line in lines)
     assert " ".join(lines) == caption  # nothing cut: the digest and the date are there
     title = out.layout.title.text
     assert title.count("<br>") == len(lines) and reporting.calibration_digest(cal) in title
