@@ -72,22 +72,19 @@ def downloads(monkeypatch):
     return seen
 
 
-@pytest.mark.parametrize("page", PAGES)
-def test_every_page_renders_on_default_data(page):
-    at = open_page(new_app(), page)
-    assert [t.value for t in at.title] == [page.title()]
-    assert [h.value for h in at.sidebar.subheader] == ["Data in use", "Calibration", "Project"], "routed through app.py"
-    assert not at.error
-    assert at.download_button, "every page offers downloads"
-
-
-def test_navigation_routes_every_page_file():
+def test_every_page_renders_on_default_data_through_the_router():
+    """Every page file, one after another in one session as a user clicks through them."""
     files = sorted(p.stem for p in (ROOT / "pages").glob("*.py") if not p.name.startswith("_"))
     assert set(PAGES) <= set(files)
     at = new_app()
     for page in files:
         open_page(at, page)
         assert at.title, page
+        assert [h.value for h in at.sidebar.subheader] == ["Data in use", "Calibration", "Project"], page
+        assert not at.error, (page, [e.value for e in at.error])
+        if page in PAGES:
+            assert [t.value for t in at.title] == [page.title()]
+            assert at.download_button, f"the {page} page offers downloads"
 
 
 def test_figure_pages_offer_png_download_per_figure():
