@@ -15,6 +15,7 @@ import numpy as np
 
 from collector_model.cli import options
 from collector_model.cli.project_commands import add_project_option, project_calibration, project_workspace
+from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.files import write_file
 from collector_model.identify.calibration import Calibration, calibrate
@@ -46,10 +47,21 @@ def datasets_from_args(args, cal=None):
             print(f"warning: {mismatch}", file=sys.stderr)
     elif cal is not None and cal.machine is not None and cal.machine != ds.machine:
         ds = ds.with_table("machine", cal.machine, f"machine of {Path(args.calibration).name}")
+    settings, settled = unit_settings(args), set()
     for key in datasets.DATASET_TYPES:
         path = getattr(args, key, None)
         if path:
-            ds = ds.with_table(key, datasets.LOADERS[key](path, **datasets.loader_options(key, ds.machine)), str(path))
+            mine = [(table, column, unit) for table, column, unit in settings if table in (None, key)]
+            frame = datasets.LOADERS[key](path, unit_overrides={column: unit for _table, column, unit in mine},
+                                          ask_units=UNIT_OPTION, **datasets.loader_options(key, ds.machine))
+            settled |= {s for s in mine if frame.attrs["reading"].get(s[1], {}).get("settled")}
+            ds = ds.with_table(key, frame, str(path))
+    unused = [s for s in settings if s not in settled]
+    if unused:
+        table, column, unit = unused[0]
+        raise InputError(f"--unit {table + '.' if table else ''}{column}={unit}: no table given on the command line "
+                         f"has the column {column}", expected="a canonical column (fuel_rate_kg_per_h, pump_pressure_bar "
+                         "...) of a table given with --field, --hydraulic or --no-load")
     if cal is not None:  # only the field table is read against a calibration: its provenance tells the rest
         return ds
     for flag in full_load_flags(ds.machine, ds.full_load):
@@ -60,6 +72,20 @@ def datasets_from_args(args, cal=None):
               "are in use (give this machine's with --field, --hydraulic, --no-load, --engine-full-load, "
               "--hst-reference)", file=sys.stderr)
     return ds
+
+
+#: How a command settles the unit of a column whose header leaves it open (``load_dataset``'s ``ask_units``).
+UNIT_OPTION = "--unit {column}=UNIT"
+
+
+def unit_settings(args):
+    """``--unit`` settings as ``[(table key or None, column, unit)]``; a table that is not one is refused."""
+    settings = list(getattr(args, "unit", None) or [])
+    for table, column, unit in settings:
+        if table is not None and table not in datasets.DATASET_TYPES:
+            raise InputError(f"--unit {table}.{column}={unit}: '{table}' is not a table",
+                             expected=f"one of {', '.join(datasets.DATASET_TYPES)} before the column, or none")
+    return settings
 
 
 def calibration_from_args(args, ds=None):
@@ -145,6 +171,12 @@ def add_dataset_options(p):
     g.add_argument("--hst-reference", dest="hst_reference", metavar="R.csv", help="HST reference efficiency curve")
     g.add_argument("--machine", metavar="M.toml",
                    help="machine specification (layout of data/machine_spec.toml: pump, pulley, HST, sprocket, engine)")
+    g.add_argument("--unit", action="append", type=options.unit_setting, metavar="[TABLE.]COLUMN=UNIT",
+                   help="read COLUMN of the tables given (of TABLE only: field, hydraulic, no_load) in UNIT, whatever "
+                        "its header says, e.g. fuel_rate_kg_per_h=L/h for a 'Fuel consumption' header or "
+                        f"pump_pressure_bar=MPa for MPa under a bar header (a fuel volume at "
+                        f"{datasets.DEFAULT_FUEL_DENSITY_KG_PER_L:g} kg/L); repeatable. A fuel or flow header without "
+                        "a unit is refused until this settles it")
     add_project_option(g)
 
 

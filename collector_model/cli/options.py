@@ -58,6 +58,16 @@ def positive_int(text):
     return value
 
 
+def unit_setting(text):
+    """``[TABLE.]COLUMN=UNIT`` of ``--unit``: ``(table key or None, column, unit)``; the table, column and unit are
+    checked when the tables are read (:func:`collector_model.cli.common.datasets_from_args`)."""
+    target, equals, unit = str(text).partition("=")
+    table, _dot, column = target.rpartition(".")
+    if not equals or not column.strip() or not unit.strip():
+        raise argparse.ArgumentTypeError(f"{text!r:.60} is not COLUMN=UNIT (for example fuel_rate_kg_per_h=L/h)")
+    return table.strip() or None, column.strip(), unit.strip()
+
+
 def memory_limit(text):
     """A worker memory limit: ``auto`` or a size such as ``4GB`` of at least what a worker runs in."""
     from collector_model.errors import InputError

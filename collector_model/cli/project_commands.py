@@ -16,7 +16,7 @@ from pathlib import Path
 
 from collector_model.errors import InputError
 from collector_model.files import read_regular_bytes, write_file
-from collector_model.inputs.datasets import DATASET_TYPES
+from collector_model.inputs.datasets import DATASET_TYPES, settled_units
 from collector_model.projects import Upload, project_zip, session
 from collector_model.projects.store import AlreadyImported, default_url, open_store
 
@@ -71,7 +71,8 @@ def save_calibration(args, ds):
     current, ws = project_workspace(args)
     wb = workbench.build(ds, args.willans_source, args.hydraulic_engine_power,
                          workbench.active_overrides(ws.workbench.calibration))
-    uploads = {key: Upload(key, ds.sources[key], _read(getattr(args, key)))
+    uploads = {key: Upload(key, ds.sources[key], _read(getattr(args, key)),
+                           unit_overrides=settled_units(getattr(ds, key)))  # --unit, as the Data page records it
                for key in DATASET_TYPES if getattr(args, key, None)}
     # the options and the calibration are what the command sets: changed elsewhere meanwhile, they conflict
     saved = session.save(open_store(), current, replace(ws, workbench=wb, uploads={**ws.uploads, **uploads}),

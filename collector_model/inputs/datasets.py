@@ -40,6 +40,7 @@ from collector_model.inputs.units import (
     QUANTITY_WORDS,
     column_units,
     conversion_factor,
+    header_unit,
     quantity_of,
     reading_unit,
     unit_aliases,
@@ -52,6 +53,19 @@ DEFAULT_FUEL_DENSITY_KG_PER_L = D.FUEL_DENSITY_KG_PER_L
 #: Columns whose unit the Data page offers to choose, with their unit labels (canonical first). Every
 #: column with a unit in its name accepts every unit of its quantity (:func:`~collector_model.inputs.units.column_units`).
 UNIT_CHOICES = {c: tuple(column_units(c)) for c in ("fuel_rate_kg_per_h", "pump_pressure_bar", "travel_speed_m_per_s")}
+
+#: Columns whose unit a header without one leaves open (fuel by mass or volume, a flow per minute or per hour):
+#: the Data page and the command line ask for it instead of assuming the canonical unit.
+AMBIGUOUS_UNIT_COLUMNS = ("fuel_rate_kg_per_h", "pump_flow_l_per_min")
+
+
+def unit_to_ask(column, header):
+    """Whether ``column``'s unit must be asked: an ambiguous quantity (:data:`AMBIGUOUS_UNIT_COLUMNS`) under a
+    header that writes no unit and is not the canonical name (``Fuel consumption``, ``Flow``)."""
+    if column not in AMBIGUOUS_UNIT_COLUMNS or not header:
+        return False
+    return header_unit(column, header) is None and header_key(header) != header_key(column)
+
 
 
 @dataclass(frozen=True)
@@ -379,7 +393,8 @@ def _row_numbers(mask):
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None, unit_overrides=None):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None, unit_overrides=None,
+                 ask_units=None):
     """Read and validate a CSV of the given dataset type.
 
     Parameters
@@ -404,6 +419,10 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     unit_overrides : dict, optional
         ``{canonical: unit label}`` the user settled against the header (MPa under ``pump_pressure_bar``):
         these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them.
+    ask_units : str, optional
+        How the user settles a unit (``"--unit {column}=UNIT"``, formatted with the column): when given, a column
+        whose header leaves its unit open (:func:`unit_to_ask`) and that neither ``units`` nor ``unit_overrides``
+        gives is refused, before any value is read, instead of read in the canonical unit.
 
     Returns
     -------
@@ -448,6 +467,10 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
             continue
         overridden = col.name in (unit_overrides or {})
         chosen = unit_overrides[col.name] if overridden else (units or {}).get(col.name)
+        if ask_units and chosen in (None, "") and unit_to_ask(col.name, mapping[col.name]):
+            raise InputError(f"the header '{mapping[col.name]}' does not say its unit (by mass or volume, per minute "
+                             "or per hour)", file=name, column=col.name,
+                             expected=f"{ask_units.format(column=col.name)} with UNIT one of {', '.join(col.units)}")
         unit = reading_unit(col.name, mapping[col.name], chosen, name, override=overridden)
         scale = conversion_factor(col.name, unit, fuel_density_kg_per_l, name)
         reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden}
@@ -480,6 +503,11 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     result.attrs["reading"] = reading
     result.attrs["rows_read"] = len(frame)
     return result
+
+
+def settled_units(frame):
+    """``{column: unit}`` a table read by :func:`load_dataset` took against its header (its ``unit_overrides``)."""
+    return {c: r["unit"] for c, r in frame.attrs.get("reading", {}).items() if r.get("settled")}
 
 
 def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=None, **kwargs):

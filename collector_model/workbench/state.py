@@ -26,7 +26,6 @@ from collector_model.identify.calibration import (
     with_overrides,
 )
 from collector_model.identify.unit_checks import unit_warnings
-from collector_model.inputs.columns import header_key
 from collector_model.inputs.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
@@ -36,6 +35,7 @@ from collector_model.inputs.datasets import (
     default_datasets,
     match_columns,
     read_csv_text,
+    unit_to_ask,
 )
 from collector_model.inputs.spec import MachineSpec
 from collector_model.inputs.units import column_units, header_unit, quantity_of, unit_from_header
@@ -284,19 +284,6 @@ def unit_options(key, mapping):
                                 or unit_to_ask(col.name, mapping.get(col.name))):
             out.append((col.name, labels, written))
     return out
-
-
-#: Columns whose unit a header without one leaves open (fuel by mass or volume, a flow per minute or per hour):
-#: the Data page asks for it instead of assuming the canonical unit.
-AMBIGUOUS_UNIT_COLUMNS = ("fuel_rate_kg_per_h", "pump_flow_l_per_min")
-
-
-def unit_to_ask(column, header):
-    """Whether the Data page must ask for ``column``'s unit: an ambiguous quantity (:data:`AMBIGUOUS_UNIT_COLUMNS`)
-    under a header that writes no unit and is not the canonical name (``Fuel consumption``, ``Flow``)."""
-    if column not in AMBIGUOUS_UNIT_COLUMNS or not header:
-        return False
-    return header_unit(column, header) is None and header_key(header) != header_key(column)
 
 
 def unit_choice_options(column, header, labels):
