@@ -135,19 +135,20 @@ def cached_cross_validation(token, willans_source, hydraulic_engine_power, _data
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
-                          optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm):
+                          optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, min_flow_l_per_min=0.0):
     """Both maps over lever settings (governor droop ``droop_key``)."""
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
-                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
+                                   tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
+                                   float(min_flow_l_per_min))
     return VW.compute_set_speed_maps(Calibration.from_json(cal_json), request, VW.droop_from_key(droop_key))
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_set_speed_map_figure(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
                                 optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, quantity, style,
-                                shared_scale=False):
+                                shared_scale=False, min_flow_l_per_min=0.0):
     bundle = cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
-                                   optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm)
+                                   optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, min_flow_l_per_min)
     return plots.map_figure(bundle, quantity, style, shared_scale)
 
 

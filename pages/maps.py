@@ -61,7 +61,7 @@ with st.expander("Operating conditions"):
     min_flow = o3.number_input("Minimum conveyor flow [L/min]", min_value=0.0, max_value=200.0,
                                value=float(DW.default_min_flow(wb.datasets)), step=0.5, format="%.2f", key="map_min_flow",
                                help="Full-system optima keep at least this pump flow (default: the lowest of the field "
-                                    "tests in use; 0 for none). Lever-setting maps do not apply it.")
+                                    "tests in use; 0 for none), at the actual engine speed on lever-setting maps too.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -78,8 +78,9 @@ try:
                                       min_flow_l_per_min=float(min_flow))
         else:
             set_args = (args[0], VW.droop_key(droop), *args[1:])
-            bundle = T.cached_set_speed_maps(*set_args)
-            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
+            bundle = T.cached_set_speed_maps(*set_args, min_flow_l_per_min=float(min_flow))
+            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale),
+                                                min_flow_l_per_min=float(min_flow))
 except InputError as exc:
     S.show_error(exc)
     st.stop()

@@ -253,6 +253,10 @@ def test_maps_lever_setting_toggle_renders():
     assert any("Governor droop" in t for t in chart_text)
     optimum = frame_with(at, "set_engine_speed_rpm")
     assert (optimum["engine_speed_rpm"] <= optimum["set_engine_speed_rpm"] + 1e-9).all(), "droop: actual <= lever"
+    cal, min_flow = at.session_state["workbench"].calibration, at.number_input(key="map_min_flow").value
+    full = optimum[optimum["system"] == "full system"]  # the fixed pump's flow at the actual speed: the minimum kept
+    flow = full["engine_speed_rpm"] * cal.pump_displacement_cc_per_rev * cal.pump_speed_ratio * cal.pump_volumetric_efficiency
+    assert min_flow > 0 and len(full) and (flow / 1000 >= min_flow * (1 - 1e-9)).all()
     at.radio(key="map_axis").set_value("travel_speed").run()
     assert not at.exception and not at.error
 

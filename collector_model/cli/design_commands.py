@@ -95,7 +95,7 @@ def add_min_flow_option(p):
     """``--min-flow-l-per-min`` of ``map`` and ``optimum``: the conveyors' minimum flow, by default the field data's."""
     p.add_argument("--min-flow-l-per-min", type=float, metavar="F",
                    help="optima keep at least this pump flow [L/min] (default: the lowest pump flow of the field "
-                        "tests; 0 for none; not applied with --set-speed)")
+                        "tests; 0 for none; with --set-speed at the actual, drooped engine speed)")
 
 
 def min_flow_limits(args, datasets):

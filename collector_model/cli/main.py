@@ -212,10 +212,10 @@ def cmd_optimum(args):
     scenario = common.scenario_from_args(args)
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     search, step = common.search_from_args(args, cal)
+    limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
     if args.set_speed:
-        table = analysis.fuel_optimal_set_speed(travel, cal, common.droop_from_args(args), scenario, search, step)
+        table = analysis.fuel_optimal_set_speed(travel, cal, common.droop_from_args(args), scenario, search, step, limits)
     else:
-        limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits)
     table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]

@@ -104,19 +104,21 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
 
 
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
-                           set_speed_range_rpm=None, set_speed_step_rpm=1.0):
+                           set_speed_range_rpm=None, set_speed_step_rpm=1.0, limits=None):
     """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
 
     Parameters as :func:`fuel_optimal_operation` plus the governor ``droop``
     (:class:`~collector_model.model.governor.GovernorDroop`), with lever settings [rpm] in place of actual
-    engine speeds; the result gains ``set_engine_speed_rpm``.
+    engine speeds; the result gains ``set_engine_speed_rpm``. ``limits`` (OperatingLimits, e.g. the conveyors'
+    minimum flow) hold at the actual, drooped speed, as there.
     """
     lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
     check_search_budget(v, (lo, hi), set_speed_step_rpm)
     settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
-    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings})
+    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings},
+                         allowed=None if limits is None else allowed_points(sim, limits))
 
 
 def map_travel_speeds(result, n_points=101):

@@ -155,7 +155,7 @@ def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
                                                   limits=limits)
         else:
             opt = analysis.fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, sc,
-                                                  request.optimal_speed_range_rpm)
+                                                  request.optimal_speed_range_rpm, limits=limits)
         parts.append(opt.assign(system=system))
     table = pd.concat(parts, ignore_index=True)
     table.insert(2, "displacement_pct", 100.0 * table.pop("displacement_ratio"))

@@ -202,7 +202,8 @@ class SetSpeedMapBundle(MapBundle):
 
 
 def compute_set_speed_maps(calibration, request, droop):
-    """Both maps of a :class:`MapRequest` with its engine speeds read as lever settings (governor droop)."""
+    """Both maps of a :class:`MapRequest` with its engine speeds read as lever settings (governor droop); the
+    full system's optima keep the request's minimum conveyor flow, as :func:`compute_maps`' do."""
     request = request.resolved(calibration)
     s, second = request.axes()
     base, drive = request.scenarios()
@@ -213,9 +214,10 @@ def compute_set_speed_maps(calibration, request, droop):
                                                                          droop, sc)
     full, driving = sim(base), sim(drive)
     travel = analysis.map_travel_speeds(full)
-    opt = lambda sc: analysis.fuel_optimal_set_speed(travel, calibration, droop, sc, request.optimal_speed_range_rpm)  # noqa: E731
+    opt = lambda sc, limits=None: analysis.fuel_optimal_set_speed(travel, calibration, droop, sc,  # noqa: E731
+                                                                  request.optimal_speed_range_rpm, limits=limits)
     reg = regression_or_none
-    return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), reg(full), reg(driving),
+    return SetSpeedMapBundle(request, full, driving, opt(base, request.limits()), opt(drive), reg(full), reg(driving),
                              set_engine_speed_rpm=s, droop=droop)
 
 
