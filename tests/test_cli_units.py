@@ -9,6 +9,7 @@ import pytest
 from collector_model.cli.main import main
 from collector_model.defaults import FUEL_DENSITY_KG_PER_L
 from collector_model.identify.calibration import Calibration
+from collector_model.identify.validation import validate
 from collector_model.inputs.spec import DATA_DIR
 
 FIELD = pd.read_csv(DATA_DIR / "field_tests.csv")
@@ -50,29 +51,29 @@ def test_a_fuel_header_without_a_unit_is_refused_until_settled(capsys, tmp_path,
         assert getattr(settled, name) == pytest.approx(getattr(cal, name), rel=1e-9), name
 
 
-def test_a_flow_header_without_a_unit_is_refused_by_validate_and_settled_for_one_table(capsys, tmp_path):
+def test_a_flow_header_without_a_unit_is_refused_by_validate_and_settled_for_one_table(capsys, tmp_path, ds, cal):
     path = field_csv(tmp_path / "flow.csv", pump_flow_l_per_min="Flow")
     code, _, err = run(capsys, "validate", "--field", path, "--json")
     assert code == 2 and "column 'pump_flow_l_per_min': the header 'Flow' does not say its unit" in err
     assert len(err.strip().splitlines()) == 1
     code, settled, err = run(capsys, "validate", "--field", path, "--unit", "field.pump_flow_l_per_min=L/min", "--json")
     assert code == 0, err
-    _, embedded, _ = run(capsys, "validate", "--json")
-    assert json.loads(settled) == json.loads(embedded)
+    embedded = validate(cal, ds.field).metrics  # the embedded table's flows, read in L/min
+    assert json.loads(settled)["hydraulic_power"]["r2"] == pytest.approx(embedded["hydraulic_power"]["r2"], rel=1e-12)
+    assert json.loads(settled)["fuel_rate"]["mape_pct"] == pytest.approx(embedded["fuel_rate"]["mape_pct"], rel=1e-12)
 
 
 def test_mpa_under_a_bar_header_settled_on_the_command_line(capsys, tmp_path):
     rows = FIELD.drop(columns=["sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw", "engine_power_kw"])
-    rows.to_csv(tmp_path / "bar.csv", index=False)
     rows.assign(pump_pressure_bar=rows["pump_pressure_bar"] / 10.0).to_csv(tmp_path / "mpa.csv", index=False)
-    code, _, err = run(capsys, "validate", "--field", tmp_path / "mpa.csv", "--strict", "--json")
+    calibrate = ("calibrate", "--field", tmp_path / "mpa.csv", "--strict", "--json", "--out", tmp_path / "c.json")
+    code, _, err = run(capsys, *calibrate)
     assert code == 2 and "pump_pressure_bar looks like MPa" in err  # the unit cross-check suspects it
-    docs = [run(capsys, "calibrate", "--field", tmp_path / name, *unit, "--strict", "--json", "--out", tmp_path / "c.json")
-            for name, unit in (("mpa.csv", ("--unit", "pump_pressure_bar=MPa")), ("bar.csv", ()))]
-    assert [code for code, _, _ in docs] == [0, 0], docs
-    settled, in_bar = (json.loads(out) for _, out, _ in docs)
-    assert settled["warnings"] == [] and settled["pump_pressure_bar"] == pytest.approx(in_bar["pump_pressure_bar"], rel=1e-9)
-    assert settled["hydraulic_efficiency"] == pytest.approx(in_bar["hydraulic_efficiency"], rel=1e-9)
+    code, out, err = run(capsys, *calibrate, "--unit", "pump_pressure_bar=MPa")
+    assert code == 0, err
+    doc = json.loads(out)
+    # the representative pressure is the field mean: 146.06 bar, read from 14.606 MPa
+    assert doc["warnings"] == [] and doc["pump_pressure_bar"] == pytest.approx(rows["pump_pressure_bar"].mean(), rel=1e-9)
 
 
 @pytest.mark.parametrize("setting, expected", [

@@ -151,10 +151,11 @@ def cmd_validate(args):
     return 2 if found and args.strict else 0
 
 
-def map_png_figure(result, quantity, scenario, optimal, sources, calibration, restored_from=None):
+def map_png_figure(result, quantity, scenario, optimal, sources, calibration, restored_from=None, unit_choices=None):
     """The figure ``map --png`` writes: the quantity's name and unit in the title, provenance in the caption.
 
-    ``quantity`` is a :data:`PNG_QUANTITIES` attribute; ``sources`` the datasets' sources.
+    ``quantity`` is a :data:`PNG_QUANTITIES` attribute; ``sources`` the datasets' sources and ``unit_choices``
+    the units read against their headers (``Datasets.unit_choices``).
     """
     from collector_model import plots
     from collector_model.workbench import reporting
@@ -162,7 +163,7 @@ def map_png_figure(result, quantity, scenario, optimal, sources, calibration, re
     key = next(k for k, spec in plots.MAP_QUANTITIES.items() if spec[0] == quantity)
     _attr, label, unit, _scale, _fmt = plots.MAP_QUANTITIES[key]
     fig = plots.single_map_figure(result, key, f"{label} [{unit}], scenario {scenario.name}", optimal)
-    return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from).caption)
+    return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from, unit_choices=unit_choices).caption)
 
 
 def cmd_map(args):
@@ -202,7 +203,7 @@ def cmd_map(args):
                                                                          (float(speeds[0]), float(speeds[-1])),
                                                                          limits=limits)
         fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
-                             getattr(args, "calibration", None))
+                             getattr(args, "calibration", None), None if ds is None else ds.unit_choices())
         write_file(args.png, export.figure_png_bytes(fig))
     return 0
 

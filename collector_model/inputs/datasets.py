@@ -688,6 +688,11 @@ class Datasets:
         """``data/field_tests.csv (field condition summaries)`` for a default source."""
         return f"{str(source).removeprefix(DEFAULT_SOURCE).strip()} ({self._title(source)})"
 
+    def unit_choices(self):
+        """``{table key: {column: unit}}`` of the tables read in a unit against their header (:func:`settled_units`:
+        the Data page's unit choices, the command line's ``--unit``)."""
+        return {key: chosen for key in DATASET_TYPES if (chosen := settled_units(getattr(self, key)))}
+
     def borrowed_keys(self):
         """Keys of the study's default tables in use with another machine (empty for the study's)."""
         if self.machine == study_machine():

@@ -56,6 +56,6 @@ def build_report(wb, scenarios=(), design=None, claims=None, title=None, travel_
         parts.append(S.reproduction_section(claims))
     parts += [S.warnings_section(wb, result, bundle, speeds), S.provenance_section(wb, now)]
     machine = "the study's machine" if study else f"machine {wb.datasets.sources.get('machine', '')}"
-    subtitle = (f"{machine} · data: {reporting.dataset_names(wb.datasets.sources)} · calibration "
+    subtitle = (f"{machine} · data: {reporting.dataset_names(wb.datasets.sources, wb.datasets.unit_choices())} · calibration "
                 f"{reporting.calibration_digest(wb.calibration)} · {now.date().isoformat()}")
     return Report(str(title) if title else "Crop collector power and fuel report", subtitle, tuple(parts))

@@ -78,21 +78,28 @@ class Provenance:
         return f"{path.stem}_cal-{self.calibration}_{self.date}{path.suffix}"
 
 
-def dataset_names(sources):
+def dataset_names(sources, unit_choices=None):
     """The datasets named by their file, ``"embedded defaults"`` for those left at the default.
 
     No sources at all (a calibration read from a file, without its tables) reads ``"tables not given"``.
+    ``unit_choices`` (:meth:`~collector_model.inputs.datasets.Datasets.unit_choices`) follow their file's name:
+    ``field.csv (pump_pressure_bar read as MPa)``.
     """
     if not sources:
         return "tables not given"
     changed = [f"{DATASET_TYPES[k].title if k in DATASET_TYPES else 'Machine specification'}: {PurePath(str(s)).name}"
-               for k, s in sources.items() if not str(s).startswith("default:")]
+               + _units_read(k, unit_choices) for k, s in sources.items() if not str(s).startswith("default:")]
     if not changed:
         return "embedded default dataset"
     return "; ".join(changed) + ("; defaults otherwise" if len(changed) < len(sources) else "")
 
 
-def provenance(sources, calibration, restored_from=None, today=None):
+def _units_read(key, unit_choices):
+    chosen = (unit_choices or {}).get(key)
+    return f" ({', '.join(f'{column} read as {unit}' for column, unit in chosen.items())})" if chosen else ""
+
+
+def provenance(sources, calibration, restored_from=None, today=None, unit_choices=None):
     """:class:`Provenance` of results computed from datasets with ``sources`` and ``calibration``.
 
     Parameters
@@ -104,18 +111,20 @@ def provenance(sources, calibration, restored_from=None, today=None):
         File name the calibration was restored from.
     today : datetime.date, optional
         The date written (today when omitted).
+    unit_choices : dict, optional
+        Units the user chose against the tables' headers (see :func:`dataset_names`).
     """
     digest = calibration_digest(calibration)
     if restored_from:
         digest = f"{digest} (from {PurePath(str(restored_from)).name})"
     if calibration.overridden:
         digest += " (overridden by hand)"
-    return Provenance(dataset_names(sources), digest, (today or dt.date.today()).isoformat())
+    return Provenance(dataset_names(sources, unit_choices), digest, (today or dt.date.today()).isoformat())
 
 
 def workbench_provenance(wb, today=None):
     """:func:`provenance` of a :class:`~collector_model.workbench.state.Workbench`."""
-    return provenance(wb.datasets.sources, wb.calibration, wb.restored_from, today)
+    return provenance(wb.datasets.sources, wb.calibration, wb.restored_from, today, wb.datasets.unit_choices())
 
 
 # ---------------------------------------------------------------------------------------------
