@@ -13,8 +13,9 @@ from collector_model.identify.calibration import calibrate
 from collector_model.inputs.work_profile import read_work_profile
 from collector_model.model.hydraulics import pump_flow
 from collector_model.model.simulation import Scenario, simulate
+from collector_model.studies import analysis
 from collector_model.studies.design import DesignProblem, design_variable
-from collector_model.studies.limits import OperatingLimits
+from collector_model.studies.limits import OperatingLimits, allowed_points
 from collector_model.workbench import analysis_workbench as AW
 from collector_model.workbench import design_workbench as DW
 from collector_model.workbench import reporting as R
@@ -132,3 +133,17 @@ def test_optimum_command_keeps_the_field_flow_by_default(second, tmp_path, capsy
     # a calibration of this machine with the study's field tests: no minimum flow, and a note says why
     assert main(args[:-2]) == 0
     assert "no minimum conveyor flow" in capsys.readouterr().err
+
+
+def test_the_minimum_flow_alone_leaves_the_machines_top_speed_reachable(second):
+    ds, cal = second
+    request = AW.MapRequest(resolution=11, min_flow_l_per_min=DW.default_min_flow(ds))
+    held = analysis.fuel_optimal_operation([1.0, 1.2], cal, None, limits=request.limits())
+    free = analysis.fuel_optimal_operation([1.0, 1.2], cal)
+    # 1.2 m/s is full displacement at the rated 2800 rpm, 19 cm3/rev x 2800 rpm x eta_v = 49.4 L/min > 38.3 L/min; a
+    # relief event there would stall the engine, a risk the design optimiser's limits refuse but the flow alone does not
+    assert held["feasible"].all() and held["engine_speed_rpm"].tolist() == free["engine_speed_rpm"].tolist()
+    assert held["engine_speed_rpm"].iloc[1] == pytest.approx(2800.0)
+    sim = simulate(2800.0, 1.0, cal)
+    assert bool(sim.stall_risk) and allowed_points(sim, request.limits())
+    assert not allowed_points(sim, OperatingLimits(DW.default_min_flow(ds)))  # relief events counted: refused

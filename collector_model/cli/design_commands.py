@@ -112,5 +112,5 @@ def min_flow_limits(args, datasets):
         if flow == 0:
             print("note: no field tests of this machine, so no minimum conveyor flow (give --field or "
                   "--min-flow-l-per-min)", file=sys.stderr)
-    limits = OperatingLimits(flow)
+    limits = OperatingLimits(flow, relief_events=False)  # the flow alone, as the Maps page's
     return limits if limits.min_flow_l_per_min > 0 else None

@@ -31,10 +31,15 @@ class OperatingLimits:
     max_load_factor : float
         Largest engine power over full-load power [-], during relief events too (the engine power a relief
         event demands counts, not only the time-averaged one).
+    relief_events : bool
+        Whether relief events count: a point at stall risk is refused and the load factor is the one at relief
+        pressure (the design optimiser's limits). False: the working pressure's alone (the conveyors' minimum flow
+        of maps and optima, which the machine's own top speed may need a relief-event reserve to meet).
     """
 
     min_flow_l_per_min: float = 0.0
     max_load_factor: float = 1.0
+    relief_events: bool = True
 
     def __post_init__(self):
         if not (is_finite_number(self.min_flow_l_per_min) and 0 <= self.min_flow_l_per_min <= 200):
@@ -59,8 +64,9 @@ def limit_violations(sim, limits):
     return {
         "reachable": ~np.asarray(sim.feasible),
         "min_working_flow": np.asarray(sim.pump_flow_l_per_min) < limits.min_flow_l_per_min * (1 - 1e-12),
-        "no_stall_risk": np.asarray(sim.stall_risk),
-        "max_load_factor": peak_load_factor(sim) > limits.max_load_factor,
+        "no_stall_risk": np.asarray(sim.stall_risk) & limits.relief_events,
+        "max_load_factor": (peak_load_factor(sim) if limits.relief_events
+                            else engine.load_factor(sim.engine_power_kw, sim.full_load_power_kw)) > limits.max_load_factor,
     }
 
 

@@ -89,8 +89,8 @@ class MapRequest:
                 np.linspace(*self.second_range, int(self.resolution)))
 
     def limits(self):
-        """OperatingLimits of the full-system optima (None without a minimum flow)."""
-        return OperatingLimits(self.min_flow_l_per_min) if self.min_flow_l_per_min > 0 else None
+        """OperatingLimits of the full-system optima: the minimum flow alone (None without one)."""
+        return OperatingLimits(self.min_flow_l_per_min, relief_events=False) if self.min_flow_l_per_min > 0 else None
 
     def scenarios(self):
         """The full-system scenario at the request's pressure and torque, and the same driving only."""
