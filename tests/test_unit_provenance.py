@@ -14,6 +14,7 @@ from collector_model import export, plots
 from collector_model.cli import common
 from collector_model.cli.main import build_parser, map_png_figure
 from collector_model.model.simulation import Scenario
+from collector_model.report.sections import machine_section
 from collector_model.studies import analysis
 from collector_model.workbench import reporting as R
 from collector_model.workbench import state as W
@@ -49,6 +50,10 @@ def test_a_settled_unit_is_in_the_caption_and_the_csv_provenance(settled):
     back = pd.read_csv(io.BytesIO(data), comment="#")
     assert back["engine_speed_rpm"].tolist() == [2000.0]
     assert "read as" not in R.workbench_provenance(W.initial_workbench()).caption  # the embedded tables: no choice
+    # the report's table of the columns as read marks it too
+    section = machine_section(settled)
+    cells = " ".join(" ".join(row) for block in section.blocks if hasattr(block, "rows") for row in block.rows)
+    assert "pump_pressure_bar [MPa, chosen against the header]" in cells
 
 
 def test_the_command_lines_map_png_names_the_unit_settled(cal, tmp_path):

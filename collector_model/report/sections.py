@@ -90,7 +90,9 @@ def machine_section(wb):
             read = _reading(wb, key)
             factors = {c: 1.0 if r.get("factor") is None else float(r["factor"]) for c, r in read.items()}
             columns.append({
-                "file": name, "columns [unit as read]": ", ".join(f"{c} [{r.get('unit') or 'text'}]" for c, r in read.items()),
+                "file": name, "columns [unit as read]": ", ".join(
+                    f"{c} [{r.get('unit') or 'text'}{', chosen against the header' if r.get('settled') else ''}]"
+                    for c, r in read.items()),
                 "headers renamed": "; ".join(f"{r.get('header')} -> {c}" for c, r in read.items()
                                              if r.get("header") != c) or "none",
                 "converted": "; ".join(f"{c} x {factors[c]:.6g} (from {r.get('unit')})" for c, r in read.items()
