@@ -87,3 +87,25 @@ def test_a_bad_unit_setting_is_one_line(capsys, tmp_path, setting, expected):
     code, _, err = run(capsys, "validate", "--field", path, "--unit", "fuel_rate_kg_per_h=L/h", "--unit", setting)
     assert code == 2 and expected in err, err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_project_asks_the_unit_and_keeps_the_one_settled(capsys, tmp_path, monkeypatch, ds, cal):
+    from collector_model.projects import Store, session
+
+    url = f"sqlite:///{tmp_path / 'units.sqlite'}"
+    monkeypatch.setenv("COLLECTOR_DB_URL", url)
+    path = field_csv(tmp_path / "consumption.csv", fuel_rate_kg_per_h="Fuel consumption")
+    code, _, err = run(capsys, "projects", "create", "Field 2026", "--field", path)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "column 'fuel_rate_kg_per_h': the header 'Fuel consumption' does not say its unit" in err
+    assert "calibrate --project 'Field 2026' --field FILE --unit fuel_rate_kg_per_h=UNIT" in err
+    assert run(capsys, "projects", "create", "Field 2026")[0] == 0
+    code, _, err = run(capsys, "calibrate", "--project", "Field 2026", "--field", path, "--unit", "fuel_rate_kg_per_h=L/h")
+    assert code == 0, err
+    store = Store(url)
+    _opened, ws = session.open_project(store, store.find("Field 2026").id)
+    assert ws.uploads["field"].unit_overrides == {"fuel_rate_kg_per_h": "L/h"}  # as the Data page records
+    # read again from the project, the litres per hour are the embedded table's kilograms
+    fuel = ws.workbench.datasets.field["fuel_rate_kg_per_h"].to_numpy()
+    assert fuel == pytest.approx(ds.field["fuel_rate_kg_per_h"].to_numpy(), rel=1e-12)
+    assert ws.workbench.calibration.hydraulic_efficiency == pytest.approx(cal.hydraulic_efficiency, rel=1e-9)

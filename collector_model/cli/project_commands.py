@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import json
 import os
+import shlex
 import stat
 import sys
 from dataclasses import replace
@@ -16,13 +17,22 @@ from pathlib import Path
 
 from collector_model.errors import InputError
 from collector_model.files import read_regular_bytes, write_file
-from collector_model.inputs.datasets import DATASET_TYPES, settled_units
+from collector_model.inputs.datasets import (
+    DATASET_TYPES,
+    check_unit_given,
+    match_columns,
+    read_csv_text,
+    settled_units,
+)
 from collector_model.projects import Upload, project_zip, session
 from collector_model.projects.store import AlreadyImported, default_url, open_store
 
 #: ``projects create`` option -> dataset key.
 TABLE_OPTIONS = {"field": "field", "hydraulic": "hydraulic", "no_load": "no_load", "full_load": "full_load",
                  "hst": "hst_reference"}
+#: Dataset key -> the studies' option naming its table (``--no-load``).
+TABLE_OPTION_NAMES = {"field": "field", "hydraulic": "hydraulic", "no_load": "no-load", "full_load": "engine-full-load",
+                      "hst_reference": "hst-reference"}
 
 
 def _read(path, max_bytes=None):
@@ -97,6 +107,10 @@ def _info_doc(info):
 def cmd_create(args):
     tables = {key: (Path(getattr(args, opt)).name, _read(getattr(args, opt)))
               for opt, key in TABLE_OPTIONS.items() if getattr(args, opt)}
+    for key, (name, data) in tables.items():  # a unit the header leaves open is asked, never assumed
+        for column, header in match_columns(read_csv_text(data, name)[0].columns, DATASET_TYPES[key]).items():
+            check_unit_given(column, header, name, f"the project created without the table, then `calibrate --project "
+                             f"{shlex.quote(args.name)} --{TABLE_OPTION_NAMES[key]} FILE --unit {{column}}=UNIT`")
     machine = (Path(args.machine).name, _read(args.machine)) if args.machine else None
     opened = session.create(open_store(), args.name, session.workspace_from_files(tables, machine))
     print(opened.id)

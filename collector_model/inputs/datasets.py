@@ -388,6 +388,15 @@ def match_by_quantity(headers, dataset_type, taken=(), found=()):
     return out
 
 
+def check_unit_given(column, header, name, ask_units):
+    """Refuse ``column`` read from a ``header`` that leaves its unit open (:func:`unit_to_ask`): InputError naming
+    the file and column, ``ask_units`` (``{column}`` in it replaced by the column) saying how to settle it."""
+    if unit_to_ask(column, header):
+        raise InputError(f"the header '{header}' does not say its unit (by mass or volume, per minute or per hour)",
+                         file=name, column=column,
+                         expected=f"{ask_units.replace('{column}', column)} with UNIT one of {', '.join(column_units(column))}")
+
+
 def _row_numbers(mask):
     return (np.flatnonzero(np.asarray(mask)) + 1).tolist()
 
@@ -420,7 +429,7 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         ``{canonical: unit label}`` the user settled against the header (MPa under ``pump_pressure_bar``):
         these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them.
     ask_units : str, optional
-        How the user settles a unit (``"--unit {column}=UNIT"``, formatted with the column): when given, a column
+        How the user settles a unit (``"--unit {column}=UNIT"``, ``{column}`` replaced by the column): when given, a column
         whose header leaves its unit open (:func:`unit_to_ask`) and that neither ``units`` nor ``unit_overrides``
         gives is refused, before any value is read, instead of read in the canonical unit.
 
@@ -467,10 +476,8 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
             continue
         overridden = col.name in (unit_overrides or {})
         chosen = unit_overrides[col.name] if overridden else (units or {}).get(col.name)
-        if ask_units and chosen in (None, "") and unit_to_ask(col.name, mapping[col.name]):
-            raise InputError(f"the header '{mapping[col.name]}' does not say its unit (by mass or volume, per minute "
-                             "or per hour)", file=name, column=col.name,
-                             expected=f"{ask_units.format(column=col.name)} with UNIT one of {', '.join(col.units)}")
+        if ask_units and chosen in (None, ""):
+            check_unit_given(col.name, mapping[col.name], name, ask_units)
         unit = reading_unit(col.name, mapping[col.name], chosen, name, override=overridden)
         scale = conversion_factor(col.name, unit, fuel_density_kg_per_l, name)
         reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden}
