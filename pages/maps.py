@@ -109,7 +109,7 @@ with left:
     S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
 with right:
     st.subheader("Fuel-optimal operation")
-    speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S),
+    speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(limits.named_travel_speeds),
                                 key="map_answer_speeds", help="Comma-separated; the optimum is searched at each.")
     try:
         named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text), droop)

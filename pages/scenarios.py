@@ -211,7 +211,7 @@ st.caption("Per travel speed, each scenario's fuel-optimal engine speed and disp
 chosen = st.multiselect("Scenarios (the first is the reference)", offered, default=list(dict.fromkeys([*names, name_b])),
                         key=f"compare_{version}", help="The scenario list, then the example scenarios not in it.")
 answer_text = st.text_input("Fuel per hectare at travel speeds [m/s]",
-                            R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S), key="compare_answer_speeds",
+                            R.format_travel_speeds(limits.named_travel_speeds), key="compare_answer_speeds",
                             help="Comma-separated travel speeds: the answer table lists each scenario at each.")
 k1, k2, k3 = st.columns(3)
 with k1:

@@ -147,3 +147,9 @@ def test_the_minimum_flow_alone_leaves_the_machines_top_speed_reachable(second):
     sim = simulate(2800.0, 1.0, cal)
     assert bool(sim.stall_risk) and allowed_points(sim, request.limits())
     assert not allowed_points(sim, OperatingLimits(DW.default_min_flow(ds)))  # relief events counted: refused
+
+
+def test_named_travel_speeds_are_relative_to_the_machine(second, cal):
+    # 2/9 to 6/9 of the top speed at the reference engine speed: 1.2 m/s here, 0.9 m/s on the study's machine
+    assert AW.slider_ranges(second[1]).named_travel_speeds == (0.27, 0.4, 0.53, 0.67, 0.8)
+    assert AW.slider_ranges(cal).named_travel_speeds == R.STUDY_TRAVEL_SPEEDS_M_PER_S

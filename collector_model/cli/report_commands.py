@@ -73,8 +73,9 @@ def add_report_parser(sub):
     p.add_argument("--calibration", metavar="C.json", help="calibration file to report (default: identified from the data)")
     p.add_argument("--scenario", action="append", metavar="S.toml",
                    help="a scenario to compare (repeatable; after the project's scenarios)")
-    p.add_argument("--travel-speeds", metavar="V1,V2,...", help="named travel speeds of the optimum tables [m/s] "
-                                                                "(default 0.2, 0.3, 0.4, 0.5, 0.6)")
+    p.add_argument("--travel-speeds", metavar="V1,V2,...",
+                   help="named travel speeds of the optimum tables [m/s] (default: 2/9 to 6/9 of the machine's top "
+                        "speed at its reference engine speed, 0.2, 0.3, 0.4, 0.5, 0.6 on the study's)")
     p.add_argument("--monte-carlo", type=int, default=200, metavar="N",
                    help="draws of the parameters' uncertainty bands (default 200; 0 for none)")
     p.add_argument("--claims", metavar="CLAIMS.csv",

@@ -36,7 +36,7 @@ def build_report(wb, scenarios=(), design=None, claims=None, title=None, travel_
     title : str, optional
         The project's name (text: escaped when rendered).
     travel_speeds : array_like, optional
-        Named travel speeds [m/s] of the optimum tables (the study's 0.2-0.6 m/s by default).
+        Named travel speeds [m/s] of the optimum tables (default: the machine's ``SliderRanges.named_travel_speeds``).
     resolution : int
         Map points per axis.
     monte_carlo_draws : int
@@ -45,7 +45,8 @@ def build_report(wb, scenarios=(), design=None, claims=None, title=None, travel_
         The date written (now, UTC, when omitted).
     """
     now = now or dt.datetime.now(dt.UTC)
-    speeds = np.asarray(reporting.STUDY_TRAVEL_SPEEDS_M_PER_S if travel_speeds is None else travel_speeds, dtype=float)
+    named = AW.slider_ranges(wb.calibration).named_travel_speeds  # the study's 0.2-0.6 m/s on its machine
+    speeds = np.asarray(named if travel_speeds is None else travel_speeds, dtype=float)
     scenarios = tuple(scenarios) or (Scenario(),)
     study = AW.is_study_machine(wb.datasets.machine)
     validation, result = S.validation_section(wb)

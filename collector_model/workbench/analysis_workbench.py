@@ -195,6 +195,8 @@ class SliderRanges:
         Default travel speeds of an optimum search: a ninth of the reference-speed top speed to all of it.
     travel_chart : (float, float)
         Default travel speeds of per-hectare charts: two ninths of that top speed to all of it.
+    named_travel_speeds : tuple of float
+        Default travel speeds of the tables at named speeds: two to six ninths of that top speed.
     speed_reason, search_reason : str
     """
 
@@ -213,6 +215,12 @@ class SliderRanges:
     def travel_search(self):
         top = self.travel_default[1]
         return max(round(top / 9, 2), 0.01), top
+
+    @property
+    def named_travel_speeds(self):
+        """Default travel speeds of the tables at named speeds: 2/9 to 6/9 of the top speed at the reference speed
+        in five steps, rounded to 0.01 m/s (the study's 0.2 to 0.6 m/s on its machine's 0.9 m/s) [m/s]."""
+        return tuple(round(self.travel_default[1] * k / 9, 2) for k in range(2, 7))
 
     @property
     def travel_chart(self):
