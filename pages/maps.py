@@ -121,9 +121,14 @@ with right:
         S.table(AW.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
 st.subheader("Fuel-optimal operation across the plausible HST tails")
-st.caption("Above 80 % displacement the HST curve is not measured: the default tail is identified from the article's "
-           "driving-only optima at 80-82 %. The band spans every tail that meets that statement, so where it is wide "
-           "the optimum depends on the unmeasured part of the curve (Efficiencies page).")
+if "reconstructed" in str(wb.datasets.sources.get("hst_reference", "")).lower():  # the study's curve, as Efficiencies
+    st.caption("Above 80 % displacement the HST curve is not measured: the default tail is identified from the "
+               "article's driving-only optima at 80-82 %. The band spans every tail that meets that statement, so where "
+               "it is wide the optimum depends on the unmeasured part of the curve (Efficiencies page).")
+else:
+    st.caption("Above 80 % displacement the fall of the HST curve is an assumption: the band spans the tails the "
+               "study's driving-only optima allow, so where it is wide the optimum depends on that part of the curve "
+               "(Efficiencies page).")
 T.tail_band_section(wb, "map_tail_band")
 
 st.subheader("Regression summary")

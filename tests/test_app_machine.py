@@ -101,6 +101,7 @@ def test_every_page_renders_on_the_machine_with_its_ranges(machine_last, page):
         # the conveyors' minimum flow is this machine's lowest field flow
         assert at.number_input(key="map_min_flow").value == pytest.approx(38.29)
         assert at.text_input(key="map_answer_speeds").value == "0.27, 0.4, 0.53, 0.67, 0.8"  # not the study's 0.2-0.6
+        assert not [c.value for c in at.caption if "article's driving-only optima" in c.value]  # the study's curve only
     if page == "design":  # bounds around this machine's 1.2 m/s and above its 38.3 L/min working flow
         lo, hi = (at.number_input(key=f"design_{b}_driving.max_travel_speed_m_per_s").value for b in ("lo", "hi"))
         assert lo < 1.2 < hi and hi == pytest.approx(1.56)

@@ -67,7 +67,6 @@ def unit_to_ask(column, header):
     return header_unit(column, header) is None and header_key(header) != header_key(column)
 
 
-
 @dataclass(frozen=True)
 class Column:
     """One column of a dataset type or one channel of a raw log.
@@ -431,7 +430,7 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     ask_units : str, optional
         How the user settles a unit (``"--unit {column}=UNIT"``, ``{column}`` replaced by the column): when given, a column
         whose header leaves its unit open (:func:`unit_to_ask`) and that neither ``units`` nor ``unit_overrides``
-        gives is refused, before any value is read, instead of read in the canonical unit.
+        gives is refused before its values are read, instead of read in the canonical unit.
 
     Returns
     -------
