@@ -56,6 +56,12 @@ def test_a_settled_unit_is_in_the_caption_and_the_csv_provenance(settled):
     assert "pump_pressure_bar [MPa, chosen against the header]" in cells
 
 
+def test_a_unit_chosen_where_the_header_says_none_is_in_the_provenance():
+    data = logger_export().replace(b"Fuel (L/h)", b"Fuel consumption")  # the Data page asked, the user chose L/h
+    wb = W.apply_upload(W.initial_workbench(), "field", data, "consumption.csv", units={"fuel_rate_kg_per_h": "L/h"})
+    assert "consumption.csv (fuel_rate_kg_per_h read as L/h)" in R.workbench_provenance(wb).caption
+
+
 def test_the_command_lines_map_png_names_the_unit_settled(cal, tmp_path):
     path = tmp_path / "consumption.csv"
     path.write_bytes(logger_export().replace(b"Fuel (L/h)", b"Fuel consumption"))

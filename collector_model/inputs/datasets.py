@@ -426,7 +426,8 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         (see :func:`loader_options`).
     unit_overrides : dict, optional
         ``{canonical: unit label}`` the user settled against the header (MPa under ``pump_pressure_bar``):
-        these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them.
+        these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them (``settled``),
+        and a unit given where the header leaves it open (``asked``).
     ask_units : str, optional
         How the user settles a unit (``"--unit {column}=UNIT"``, ``{column}`` replaced by the column): when given, a column
         whose header leaves its unit open (:func:`unit_to_ask`) and that neither ``units`` nor ``unit_overrides``
@@ -479,7 +480,8 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
             check_unit_given(col.name, mapping[col.name], name, ask_units)
         unit = reading_unit(col.name, mapping[col.name], chosen, name, override=overridden)
         scale = conversion_factor(col.name, unit, fuel_density_kg_per_l, name)
-        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden}
+        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden,
+                             "asked": chosen not in (None, "") and unit_to_ask(col.name, mapping[col.name])}
         values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
         blank = raw.isna().to_numpy()
         text = np.isnan(values) & ~blank
@@ -512,8 +514,9 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
 
 
 def settled_units(frame):
-    """``{column: unit}`` a table read by :func:`load_dataset` took against its header (its ``unit_overrides``)."""
-    return {c: r["unit"] for c, r in frame.attrs.get("reading", {}).items() if r.get("settled")}
+    """``{column: unit}`` the user chose for a table read by :func:`load_dataset`: against its header (its
+    ``unit_overrides``) or where the header says none (:func:`unit_to_ask`)."""
+    return {c: r["unit"] for c, r in frame.attrs.get("reading", {}).items() if r.get("settled") or r.get("asked")}
 
 
 def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=None, **kwargs):
