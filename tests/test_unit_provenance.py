@@ -18,6 +18,7 @@ from collector_model.report.sections import machine_section
 from collector_model.studies import analysis
 from collector_model.workbench import reporting as R
 from collector_model.workbench import state as W
+from collector_model.workbench.staging import Upload, read_set
 
 NOTE = "pump_pressure_bar read as MPa"
 
@@ -56,10 +57,11 @@ def test_a_settled_unit_is_in_the_caption_and_the_csv_provenance(settled):
     assert "pump_pressure_bar [MPa, chosen against the header]" in cells
 
 
-def test_a_unit_chosen_where_the_header_says_none_is_in_the_provenance():
+def test_a_unit_chosen_where_the_header_says_none_is_in_the_provenance(cal):
     data = logger_export().replace(b"Fuel (L/h)", b"Fuel consumption")  # the Data page asked, the user chose L/h
-    wb = W.apply_upload(W.initial_workbench(), "field", data, "consumption.csv", units={"fuel_rate_kg_per_h": "L/h"})
-    assert "consumption.csv (fuel_rate_kg_per_h read as L/h)" in R.workbench_provenance(wb).caption
+    ds = read_set({"field": Upload("field", "consumption.csv", data, units={"fuel_rate_kg_per_h": "L/h"})})
+    prov = R.provenance(ds.sources, cal, unit_choices=ds.unit_choices())
+    assert "consumption.csv (fuel_rate_kg_per_h read as L/h)" in prov.caption
 
 
 def test_the_command_lines_map_png_names_the_unit_settled(cal, tmp_path):

@@ -38,6 +38,7 @@ def datasets_from_args(args, cal=None):
     still in use with another machine and ratings the full-load curve contradicts are reported on
     standard error.
     """
+    settings, settled = unit_settings(args), set()
     opened = project_workspace(args)
     ds = opened[1].workbench.datasets if opened else datasets.default_datasets()
     if getattr(args, "machine", None):
@@ -47,7 +48,6 @@ def datasets_from_args(args, cal=None):
             print(f"warning: {mismatch}", file=sys.stderr)
     elif cal is not None and cal.machine is not None and cal.machine != ds.machine:
         ds = ds.with_table("machine", cal.machine, f"machine of {Path(args.calibration).name}")
-    settings, settled = unit_settings(args), set()
     for key in datasets.DATASET_TYPES:
         path = getattr(args, key, None)
         if path:
