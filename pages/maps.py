@@ -61,7 +61,7 @@ with st.expander("Operating conditions"):
     min_flow = o3.number_input("Minimum conveyor flow [L/min]", min_value=0.0, max_value=200.0,
                                value=float(DW.default_min_flow(wb.datasets)), step=0.5, format="%.2f", key="map_min_flow",
                                help="Full-system optima keep at least this pump flow (default: the lowest of the field "
-                                    "tests in use; 0 for none). Lever-setting maps do not apply it.")
+                                    "tests in use; 0 for none), at the actual engine speed on lever-setting maps too.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -78,8 +78,9 @@ try:
                                       min_flow_l_per_min=float(min_flow))
         else:
             set_args = (args[0], VW.droop_key(droop), *args[1:])
-            bundle = T.cached_set_speed_maps(*set_args)
-            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
+            bundle = T.cached_set_speed_maps(*set_args, min_flow_l_per_min=float(min_flow))
+            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale),
+                                                min_flow_l_per_min=float(min_flow))
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -108,7 +109,7 @@ with left:
     S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
 with right:
     st.subheader("Fuel-optimal operation")
-    speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S),
+    speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(limits.named_travel_speeds),
                                 key="map_answer_speeds", help="Comma-separated; the optimum is searched at each.")
     try:
         named = R.optimal_at_speeds(cal, bundle.request, R.parse_travel_speeds(speeds_text), droop)
@@ -120,9 +121,14 @@ with right:
         S.table(AW.optimal_table(bundle), "fuel_optimal_operation.csv", "optimal", height=420)
 
 st.subheader("Fuel-optimal operation across the plausible HST tails")
-st.caption("Above 80 % displacement the HST curve is not measured: the default tail is identified from the article's "
-           "driving-only optima at 80-82 %. The band spans every tail that meets that statement, so where it is wide "
-           "the optimum depends on the unmeasured part of the curve (Efficiencies page).")
+if "reconstructed" in str(wb.datasets.sources.get("hst_reference", "")).lower():  # the study's curve, as Efficiencies
+    st.caption("Above 80 % displacement the HST curve is not measured: the default tail is identified from the "
+               "article's driving-only optima at 80-82 %. The band spans every tail that meets that statement, so where "
+               "it is wide the optimum depends on the unmeasured part of the curve (Efficiencies page).")
+else:
+    st.caption("Above 80 % displacement the fall of the HST curve is an assumption: the band spans the tails the "
+               "study's driving-only optima allow, so where it is wide the optimum depends on that part of the curve "
+               "(Efficiencies page).")
 T.tail_band_section(wb, "map_tail_band")
 
 st.subheader("Regression summary")

@@ -95,7 +95,7 @@ def add_min_flow_option(p):
     """``--min-flow-l-per-min`` of ``map`` and ``optimum``: the conveyors' minimum flow, by default the field data's."""
     p.add_argument("--min-flow-l-per-min", type=float, metavar="F",
                    help="optima keep at least this pump flow [L/min] (default: the lowest pump flow of the field "
-                        "tests; 0 for none; not applied with --set-speed)")
+                        "tests; 0 for none; with --set-speed at the actual, drooped engine speed)")
 
 
 def min_flow_limits(args, datasets):
@@ -112,5 +112,5 @@ def min_flow_limits(args, datasets):
         if flow == 0:
             print("note: no field tests of this machine, so no minimum conveyor flow (give --field or "
                   "--min-flow-l-per-min)", file=sys.stderr)
-    limits = OperatingLimits(flow)
+    limits = OperatingLimits(flow, relief_events=False)  # the flow alone, as the Maps page's
     return limits if limits.min_flow_l_per_min > 0 else None

@@ -40,6 +40,7 @@ from collector_model.inputs.units import (
     QUANTITY_WORDS,
     column_units,
     conversion_factor,
+    header_unit,
     quantity_of,
     reading_unit,
     unit_aliases,
@@ -52,6 +53,18 @@ DEFAULT_FUEL_DENSITY_KG_PER_L = D.FUEL_DENSITY_KG_PER_L
 #: Columns whose unit the Data page offers to choose, with their unit labels (canonical first). Every
 #: column with a unit in its name accepts every unit of its quantity (:func:`~collector_model.inputs.units.column_units`).
 UNIT_CHOICES = {c: tuple(column_units(c)) for c in ("fuel_rate_kg_per_h", "pump_pressure_bar", "travel_speed_m_per_s")}
+
+#: Columns whose unit a header without one leaves open (fuel by mass or volume, a flow per minute or per hour):
+#: the Data page and the command line ask for it instead of assuming the canonical unit.
+AMBIGUOUS_UNIT_COLUMNS = ("fuel_rate_kg_per_h", "pump_flow_l_per_min")
+
+
+def unit_to_ask(column, header):
+    """Whether ``column``'s unit must be asked: an ambiguous quantity (:data:`AMBIGUOUS_UNIT_COLUMNS`) under a
+    header that writes no unit and is not the canonical name (``Fuel consumption``, ``Flow``)."""
+    if column not in AMBIGUOUS_UNIT_COLUMNS or not header:
+        return False
+    return header_unit(column, header) is None and header_key(header) != header_key(column)
 
 
 @dataclass(frozen=True)
@@ -374,12 +387,22 @@ def match_by_quantity(headers, dataset_type, taken=(), found=()):
     return out
 
 
+def check_unit_given(column, header, name, ask_units):
+    """Refuse ``column`` read from a ``header`` that leaves its unit open (:func:`unit_to_ask`): InputError naming
+    the file and column, ``ask_units`` (``{column}`` in it replaced by the column) saying how to settle it."""
+    if unit_to_ask(column, header):
+        raise InputError(f"the header '{header}' does not say its unit (by mass or volume, per minute or per hour)",
+                         file=name, column=column,
+                         expected=f"{ask_units.replace('{column}', column)} with UNIT one of {', '.join(column_units(column))}")
+
+
 def _row_numbers(mask):
     return (np.flatnonzero(np.asarray(mask)) + 1).tolist()
 
 
 def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None, unit_overrides=None):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, upper_bounds=None, unit_overrides=None,
+                 ask_units=None):
     """Read and validate a CSV of the given dataset type.
 
     Parameters
@@ -403,7 +426,12 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
         (see :func:`loader_options`).
     unit_overrides : dict, optional
         ``{canonical: unit label}`` the user settled against the header (MPa under ``pump_pressure_bar``):
-        these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them.
+        these replace ``units`` and the unit written in the header; ``attrs["reading"]`` marks them (``settled``),
+        and a unit given where the header leaves it open (``asked``).
+    ask_units : str, optional
+        How the user settles a unit (``"--unit {column}=UNIT"``, ``{column}`` replaced by the column): when given, a column
+        whose header leaves its unit open (:func:`unit_to_ask`) and that neither ``units`` nor ``unit_overrides``
+        gives is refused before its values are read, instead of read in the canonical unit.
 
     Returns
     -------
@@ -448,9 +476,12 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
             continue
         overridden = col.name in (unit_overrides or {})
         chosen = unit_overrides[col.name] if overridden else (units or {}).get(col.name)
+        if ask_units and chosen in (None, ""):
+            check_unit_given(col.name, mapping[col.name], name, ask_units)
         unit = reading_unit(col.name, mapping[col.name], chosen, name, override=overridden)
         scale = conversion_factor(col.name, unit, fuel_density_kg_per_l, name)
-        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden}
+        reading[col.name] = {"header": mapping[col.name], "unit": unit, "factor": scale, "settled": overridden,
+                             "asked": chosen not in (None, "") and unit_to_ask(col.name, mapping[col.name])}
         values = pd.to_numeric(raw, errors="coerce").to_numpy(dtype=float)
         blank = raw.isna().to_numpy()
         text = np.isnan(values) & ~blank
@@ -480,6 +511,12 @@ def load_dataset(source, dataset_type, name=None, column_map=None, units=None,
     result.attrs["reading"] = reading
     result.attrs["rows_read"] = len(frame)
     return result
+
+
+def settled_units(frame):
+    """``{column: unit}`` the user chose for a table read by :func:`load_dataset`: against its header (its
+    ``unit_overrides``) or where the header says none (:func:`unit_to_ask`)."""
+    return {c: r["unit"] for c, r in frame.attrs.get("reading", {}).items() if r.get("settled") or r.get("asked")}
 
 
 def load_field_tests(source, name=None, sprocket_pitch_diameter_mm=None, **kwargs):
@@ -670,6 +707,11 @@ class Datasets:
     def _described(self, source):
         """``data/field_tests.csv (field condition summaries)`` for a default source."""
         return f"{str(source).removeprefix(DEFAULT_SOURCE).strip()} ({self._title(source)})"
+
+    def unit_choices(self):
+        """``{table key: {column: unit}}`` of the tables read in a unit against their header (:func:`settled_units`:
+        the Data page's unit choices, the command line's ``--unit``)."""
+        return {key: chosen for key in DATASET_TYPES if (chosen := settled_units(getattr(self, key)))}
 
     def borrowed_keys(self):
         """Keys of the study's default tables in use with another machine (empty for the study's)."""

@@ -89,8 +89,8 @@ class MapRequest:
                 np.linspace(*self.second_range, int(self.resolution)))
 
     def limits(self):
-        """OperatingLimits of the full-system optima (None without a minimum flow)."""
-        return OperatingLimits(self.min_flow_l_per_min) if self.min_flow_l_per_min > 0 else None
+        """OperatingLimits of the full-system optima: the minimum flow alone (None without one)."""
+        return OperatingLimits(self.min_flow_l_per_min, relief_events=False) if self.min_flow_l_per_min > 0 else None
 
     def scenarios(self):
         """The full-system scenario at the request's pressure and torque, and the same driving only."""
@@ -193,6 +193,8 @@ class SliderRanges:
         Top of travel-speed sliders for scenarios, which may change the final ratio: half again ``travel_span``.
     travel_chart : (float, float)
         Default travel speeds of per-hectare charts: two ninths of that top speed to all of it.
+    named_travel_speeds : tuple of float
+        Default travel speeds of the tables at named speeds: two to six ninths of that top speed.
     speed_reason, search_reason : str
     """
 
@@ -206,6 +208,12 @@ class SliderRanges:
     @property
     def scenario_travel_top(self):
         return max(round(self.travel_span[1] * 1.5, 2), 0.1)
+
+    @property
+    def named_travel_speeds(self):
+        """Default travel speeds of the tables at named speeds: 2/9 to 6/9 of the top speed at the reference speed
+        in five steps, rounded to 0.01 m/s (the study's 0.2 to 0.6 m/s on its machine's 0.9 m/s) [m/s]."""
+        return tuple(round(self.travel_default[1] * k / 9, 2) for k in range(2, 7))
 
     @property
     def travel_chart(self):
