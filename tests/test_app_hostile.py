@@ -33,36 +33,37 @@ def rendered_markup(at, containing=""):
     return found
 
 
-@pytest.mark.parametrize("name,change,key", IMPOSSIBLE_CALIBRATIONS[:8], ids=[c[0] for c in IMPOSSIBLE_CALIBRATIONS[:8]])
-def test_impossible_calibration_restore_keeps_the_calibration_and_the_sidebar(name, change, key):
+def test_impossible_calibration_restores_keep_the_calibration_and_the_sidebar():
+    """Each refused in turn in one session: the calibration in use survives every one of them."""
     at = open_page(new_app(), "calibration")
     before = state(at)
-    errors = upload(at, "upload_calibration", "bad.json", calibration_text(change).encode(), "application/json")
-    assert any(key in e and "file 'bad.json'" in e for e in errors), errors
-    assert state(at).calibration == before.calibration and state(at).restored_from is None
-    assert [c for c in at.sidebar.caption if "identified from the data" in c.value]
+    for i, (name, change, key) in enumerate(IMPOSSIBLE_CALIBRATIONS[:8]):
+        errors = upload(at, "upload_calibration", f"bad{i}.json", calibration_text(change).encode(), "application/json")
+        assert any(key in e and f"file 'bad{i}.json'" in e for e in errors), (name, errors)
+        assert state(at).calibration == before.calibration and state(at).restored_from is None, name
+        assert [c for c in at.sidebar.caption if "identified from the data" in c.value], name
     open_page(at, "maps")  # other pages keep working with the calibration in use
     assert not at.error
 
 
-@pytest.mark.parametrize("name,replacement,key", IMPOSSIBLE_MACHINES[:5], ids=[c[0] for c in IMPOSSIBLE_MACHINES[:5]])
-def test_impossible_machine_upload_is_refused(name, replacement, key):
+def test_impossible_machine_uploads_are_refused():
     at = open_page(new_app(), "data")
     before = state(at)
-    errors = upload(at, "upload_machine", "m.toml", machine_text(replacement).encode(), "application/toml")
-    assert any(key in e for e in errors), errors
-    assert state(at).datasets.machine == before.datasets.machine
+    for i, (name, replacement, key) in enumerate(IMPOSSIBLE_MACHINES[:5]):
+        errors = upload(at, "upload_machine", f"m{i}.toml", machine_text(replacement).encode(), "application/toml")
+        assert any(key in e for e in errors), (name, errors)
+        assert state(at).datasets.machine == before.datasets.machine, name
 
 
-@pytest.mark.parametrize("hostile", HOSTILE_STRINGS[:6])
-def test_hostile_file_name_and_header_are_shown_as_text(hostile):
+def test_hostile_file_names_and_headers_are_shown_as_text():
     at = open_page(new_app(), "data")
     header, *rows = FIELD.strip().splitlines()
-    bad_header = header.replace("engine_speed_rpm", hostile.replace(",", " ").replace("\n", " "), 1)
-    name = hostile.replace("\n", " ").replace("/", "_") + ".csv"
-    errors = upload(at, "upload_field", name, ("\n".join([bad_header, *rows]) + "\n").encode())
-    assert errors, "a field table without an engine speed column is refused"
-    assert rendered_markup(at) == [], [e.value for e in at.error]
+    for hostile in HOSTILE_STRINGS[:6]:
+        bad_header = header.replace("engine_speed_rpm", hostile.replace(",", " ").replace("\n", " "), 1)
+        name = hostile.replace("\n", " ").replace("/", "_") + ".csv"
+        errors = upload(at, "upload_field", name, ("\n".join([bad_header, *rows]) + "\n").encode())
+        assert errors, ("a field table without an engine speed column is refused", hostile)
+        assert rendered_markup(at) == [], (hostile, [e.value for e in at.error])
 
 
 def test_hostile_sources_in_the_sidebar_are_text():
@@ -115,15 +116,15 @@ def test_an_upload_that_fails_with_the_default_tables_is_the_one_named():
 
 
 @pytest.mark.parametrize(("page", "key"), [("maps", "map_answer_speeds"), ("scenarios", "compare_answer_speeds")])
-@pytest.mark.parametrize("hostile", HOSTILE_STRINGS[:3])
-def test_hostile_text_typed_into_a_travel_speed_list_is_shown_as_text(page, key, hostile):
+def test_hostile_text_typed_into_a_travel_speed_list_is_shown_as_text(page, key):
     at = open_page(new_app(), page)
     if key not in [t.key for t in at.text_input]:
         pytest.skip(f"no {key} on the {page} page")
-    at.text_input(key=key).set_value("0.2, " + hostile.replace(",", " ")).run()
-    assert not at.exception
-    assert [e.value for e in at.error if "travel speeds" in e.value], "refused"
-    assert rendered_markup(at, containing="travel speeds") == [], [e.value for e in at.error]
+    for hostile in HOSTILE_STRINGS[:3]:
+        at.text_input(key=key).set_value("0.2, " + hostile.replace(",", " ")).run()
+        assert not at.exception
+        assert [e.value for e in at.error if "travel speeds" in e.value], ("refused", hostile)
+        assert rendered_markup(at, containing="travel speeds") == [], (hostile, [e.value for e in at.error])
 
 
 # ---------------------------------------------------------------------------------------------
