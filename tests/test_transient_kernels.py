@@ -1,6 +1,5 @@
 """The step loop's fused kernels compute the same formulas as the model's public functions."""
 
-import functools
 from dataclasses import replace
 
 import numpy as np
@@ -9,7 +8,14 @@ import pytest
 from collector_model.model import dynamics as dyn
 from collector_model.model import governor
 from collector_model.model.engine import FullLoadCurve
-from collector_model.model.integration import _input_terms, _stage_rates, rates, simulate_transient, simulate_transient_ivp
+from collector_model.model.integration import (
+    _input_terms,
+    _stage_rates,
+    _torque_kernel,
+    rates,
+    simulate_transient,
+    simulate_transient_ivp,
+)
 from collector_model.model.transient_inputs import Event, LoadProgram
 
 #: Break points with no common grid of a few thousand cells: the kernel searches the pieces instead.
@@ -44,16 +50,22 @@ def test_stage_rates_equal_the_rates(train):
     r = rng.uniform(0.0, 1.0, 500)
     prog = LoadProgram(rng.uniform(1800.0, 2600.0, 500), 0.3, events=(Event("jam", 0.0, 1.0),)).resolved(train)
     n_set, k, _, t_pump, t_hst = _input_terms(train, *prog.inputs(0.5))
-    out, p_full = np.empty((2, 500)), np.empty(500)
+    out, t_full = np.empty((2, 500)), np.empty(500)
     d = train.dynamics
-    _stage_rates(np.stack([n, r]), functools.partial(dyn._full_load_torque_fast,
-                                                         table=dyn._torque_table(train.full_load)),
-                 t_pump + t_hst, n_set, k, 1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM),
-                 1.0 / d.governor_time_constant_s, out, p_full)
+    _stage_rates(np.stack([n, r]), _torque_kernel(train.full_load, 500), t_pump + t_hst, n_set,
+                 k * dyn.RAD_PER_S_PER_RPM / 1000.0, 1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM),
+                 1.0 / d.governor_time_constant_s, out, t_full, np.empty(500))
     dn, dr, p_e = rates(train, prog, 0.5, n, r)[:3]
     np.testing.assert_allclose(out[0], dn, rtol=1e-12, atol=1e-12 * np.max(np.abs(dn)))
     np.testing.assert_allclose(out[1], dr, rtol=1e-12, atol=1e-12 * np.max(np.abs(dr)))
-    np.testing.assert_allclose(r * p_full, p_e, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(r * dyn.shaft_power(t_full, n), p_e, rtol=1e-12, atol=0.0)
+
+
+def test_the_torque_kernel_without_a_table_uses_the_curve():
+    n = np.linspace(900.0, 2900.0, 300)
+    out = np.empty(300)
+    _torque_kernel(IRREGULAR, 300)(n, out)
+    np.testing.assert_array_equal(out, dyn.full_load_torque(n, IRREGULAR))
 
 
 def test_a_curve_off_any_grid_integrates_like_solve_ivp(cal, report):

@@ -303,10 +303,10 @@ def _torque_pieces(full_load):
 @functools.lru_cache(maxsize=64)
 def _torque_table(full_load):
     """The pieces of :func:`full_load_torque` for a fast kernel, by cell of a uniform speed grid whose nodes include
-    every break point, so that a speed's piece is found by integer arithmetic rather than a search: rows
-    ``(x, c0, c1, c2, c3)``, the first one (below the curve) and the last (above it) constant at the end torques,
-    with the cells per rpm and the row offset of 0 rpm; None where no grid of at most 4096 cells has every break
-    point as a node."""
+    every break point, so that a speed's piece is found by integer arithmetic rather than a search: columns
+    ``(x, c0, c1, c2, c3)`` (one contiguous row per coefficient), the first one (below the curve) and the last
+    (above it) constant at the end torques, with the cells per rpm and the column offset of 0 rpm; None where no
+    grid of at most 4096 cells has every break point as a node."""
     x_inner, x, width, *c = _torque_pieces(full_load)
     rows, span = np.column_stack([x, *c]), np.append(x, x[-1] + width[-1]) - x[0]
     for m in range(1, 65):
@@ -318,25 +318,29 @@ def _torque_table(full_load):
             held = [[x[0], 0.0, 0.0, 0.0, ends[0]]], [[x[0], 0.0, 0.0, 0.0, ends[1]]]
             table = np.concatenate([held[0], rows[np.searchsorted(x_inner, mid, side="right")], held[1]])
             per_rpm = cells / span[-1]
-            return table, per_rpm, 1.0 - x[0] * per_rpm
+            return np.ascontiguousarray(table.T), per_rpm, 1.0 - x[0] * per_rpm
     return None
 
 
-def _full_load_torque_fast(engine_speed_rpm, table):
-    """:func:`full_load_torque` of a 1-D array by a :func:`_torque_table`: the same pieces and formula, fewer calls.
+def _full_load_torque_fast(engine_speed_rpm, table, out=None, work=None):
+    """:func:`full_load_torque` of a 1-D array by a :func:`_torque_table`: the same pieces and formula, fewer calls,
+    into ``out`` if given, with ``work`` (a float array of the speeds' shape, an ``intp`` one and a float one of
+    shape ``(5, *speeds)``) as scratch.
 
-    Speeds beyond the curve fall in the constant end rows (``take`` clips their row index)."""
+    Speeds beyond the curve fall in the constant end columns (``take`` clips their index)."""
     rows, per_rpm, offset = table
-    i = np.multiply(engine_speed_rpm, per_rpm)
-    i += offset
-    c = rows.take(i.astype(np.intp), axis=0, mode="clip")
-    dx = np.subtract(engine_speed_rpm, c[:, 0], out=i)
-    t = c[:, 1] * dx
-    t += c[:, 2]
+    n = np.asarray(engine_speed_rpm, dtype=float)
+    f, i, c = work or (np.empty(n.shape), np.empty(n.shape, dtype=np.intp), np.empty((rows.shape[0], *n.shape)))
+    np.multiply(n, per_rpm, out=f)
+    np.add(f, offset, out=i, casting="unsafe")  # truncated to the cell's column
+    rows.take(i, axis=1, out=c, mode="clip")
+    dx = np.subtract(n, c[0], out=f)
+    t = np.multiply(c[1], dx, out=out)
+    t += c[2]
     t *= dx
-    t += c[:, 3]
+    t += c[3]
     t *= dx
-    t += c[:, 4]
+    t += c[4]
     return t
 
 

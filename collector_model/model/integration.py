@@ -8,7 +8,6 @@ the lowest stable speed; from then on it stays where it stalled (engine off, loa
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -122,8 +121,9 @@ def rates(train, program, t, n, r):
         Resolved power train.
     program : LoadProgram
         Load program, already :meth:`~LoadProgram.resolved` against ``train``.
-    t : float
-        Time [s].
+    t : float or ndarray
+        Time [s]; or times shaped ``(m,) + (1,) * ndim`` for runs of ``ndim`` axes, ``n`` and ``r`` then shaped
+        ``(m, *runs)`` (:meth:`~LoadProgram.inputs`).
     n : array_like
         Engine speed [rpm], of the runs' shape.
     r : array_like
@@ -198,10 +198,8 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     d = train.dynamics
     inv_jr, inv_tau, n_min = 1.0 / (flat(d.rotating_inertia_kg_m2) * dyn.RAD_PER_S_PER_RPM), \
         1.0 / flat(d.governor_time_constant_s), flat(d.min_stable_speed_rpm)
-    table = dyn._torque_table(train.full_load)
-    torque = functools.partial(dyn.full_load_torque, full_load=train.full_load) if table is None else \
-        functools.partial(dyn._full_load_torque_fast, table=table)
-    y = np.stack([flat(n0), flat(r0)])  # the state, rows engine speed [rpm] and rack [-]
+    n_min_top = float(n_min.max())
+    torque = _torque_kernel(train.full_load, size)
     energy = np.zeros((3, size))  # engine [kJ], load [kJ], fuel [kg]
     stalled = np.zeros(size, dtype=bool)
     stall_time = np.full(size, np.nan)
@@ -221,21 +219,26 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         """Energies and fuel of a chunk of steps, and its records."""
         nonlocal energy
         t_l = t_loads[:m] if t_fixed is None else t_fixed.reshape(m, 3, size)[:, [0, 1, 1, 2]]
-        increments = _stage_energies(train, ys[:m, :, 0], ys[:m, :, 1], p_full[:m], t_l,
+        increments = _stage_energies(train, ys[:m, :, 0], ys[:m, :, 1], t_full[:m], t_l,
                                      live[:m] if any_stalled else None, h, energy)
         energy = increments[-1].copy()
         if rec:
             js = np.array([r[0] for r in rec])
-            record(tuple(None if v is None else v[3 * js + 2] for v in over), np.stack([r[1] for r in rec]),
-                   increments[js], np.stack([r[2] for r in rec]))
+            record(tuple(None if v is None else v[3 * js + 2] for v in over), ys[js + 1, 0], increments[js],
+                   np.stack([r[1] for r in rec]))
 
     # The inputs' own terms (HST curve, droop at the lever, speed-independent load torques) are evaluated for a chunk
     # of steps at once, over time and runs together; the step loop evaluates only the state's terms, and keeps each
-    # stage's state so that powers and fuel, which do not feed back, are evaluated after it over the whole chunk.
+    # stage's state and full-load torque so that powers and fuel, which do not feed back, are evaluated after it over
+    # the whole chunk. Row j + 1, stage 0 of the stage states is the state after step j (the next step's start).
     chunk = max(1, min(n_steps, 2 ** 13 // size))  # a chunk's stage arrays (and their temporaries) stay in the cache
-    ys, p_full, live = np.empty((chunk, 4, 2, size)), np.empty((chunk, 4, size)), np.ones((chunk, size), dtype=bool)
+    ys, t_full = np.empty((chunk + 1, 4, 2, size)), np.empty((chunk, 4, size))
+    live = np.ones((chunk, size), dtype=bool)
     t_loads = np.empty((chunk, 4, size)) if train.pump == "variable" else None
-    ks, acc = np.empty((4, 2, size)), np.empty((2, size))  # each stage's rates, their weighted sum
+    ks, acc, scratch = np.empty((4, 2, size)), np.empty(2 * size), np.empty(size)
+    ks_rows = ks.reshape(4, 2 * size)
+    weights = _RK4_WEIGHTS * h
+    ys[0, 0] = np.stack([flat(n0), flat(r0)])
     stage_steps = tuple((a * h, 3 * j + stage) for j in range(chunk)
                         for a, stage in zip((0.0, 0.5, 0.5, 1.0), (0, 1, 1, 2), strict=True))
     any_stalled = False
@@ -248,19 +251,18 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         over, (t_fixed,) = ([None if v is None else np.broadcast_to(v, (3 * m, *shape)).reshape(3 * m, size)
                              for v in vs] for vs in (terms, (t_fixed,)))
         n_set, k_droop, p, _, t_hst = over
+        k_power = k_droop * (dyn.RAD_PER_S_PER_RPM / 1000.0)  # droop slope times full-load power per N m and rpm
         if k0 == 0:
-            record(tuple(None if v is None else v[:1] for v in over), y[None].copy(), energy[None],
+            record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0].copy(), energy[None],
                    stalled[None].copy())
         rec = []
         live[:m] = True
         for j in range(m):
             running = ~stalled if any_stalled else None
-            y_j, p_j = ys[j], p_full[j]
+            y_j, y, t_j = ys[j], ys[j, 0], t_full[j]
             for i in range(4):
                 y_s, (ah, row) = y_j[i], stage_steps[4 * j + i]
-                if i == 0:
-                    y_s[...] = y
-                else:
+                if i:
                     np.multiply(ks[i - 1], ah, out=y_s)
                     y_s += y
                 if t_fixed is None:
@@ -268,28 +270,27 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                     t_loads[j, i] = t_load
                 else:
                     t_load = t_fixed[row]
-                _stage_rates(y_s, torque, t_load, n_set[row], k_droop[row], inv_jr, inv_tau, ks[i], p_j[i])
+                _stage_rates(y_s, torque, t_load, n_set[row], k_power[row], inv_jr, inv_tau, ks[i], t_j[i],
+                             scratch)
                 if running is not None:
                     ks[i] *= running
-            np.add(ks[1], ks[2], out=acc)  # the RK4 sum (k1 + 2 k2 + 2 k3 + k4) / 6
-            acc *= 2.0
-            acc += ks[0]
-            acc += ks[3]
-            acc *= h / 6.0
-            y += acc
-            below = y[0] < n_min
-            if any_stalled or below.any():
+            np.matmul(weights, ks_rows, out=acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
+            y_next = ys[j + 1, 0]
+            np.add(y, acc.reshape(2, size), out=y_next)
+            if any_stalled or y_next[0].min() < n_min_top:
+                below = y_next[0] < n_min
                 if running is not None:
                     live[j] = running
                 newly = below & ~stalled
-                n_old = ys[j, 0, 0]  # speed at the step's start
-                drop = n_old[newly] - y[0][newly]
+                n_old = y[0]  # speed at the step's start
+                drop = n_old[newly] - y_next[0][newly]
                 stall_time[newly] = (k0 + j) * h + h * (n_old[newly] - n_min[newly]) / drop
                 stalled |= newly
                 any_stalled = True
             if (k0 + j + 1) % every == 0 or k0 + j + 1 == n_steps:
-                rec.append((j, y.copy(), stalled.copy()))
+                rec.append((j, stalled.copy()))
         finish(m, over, t_fixed, rec, any_stalled)
+        ys[0, 0] = ys[m, 0]
     times = np.minimum(np.arange(sum(len(v) for v in records["rack"])) * every * h, duration_s)
     out = (np.concatenate(records[q]).reshape(-1, *shape) for q in RECORDED)
     return TransientResult(times, *out, stalled.reshape(shape), stall_time.reshape(shape),
@@ -297,11 +298,22 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                            train.dynamics.assumptions)
 
 
-def _stage_energies(train, n, r, p_full, t_load, live, h, energy):
+def _torque_kernel(full_load, size):
+    """Full-load torque [N m] of ``size`` speeds into a given array, by :func:`~collector_model.model.dynamics.
+    _full_load_torque_fast` with scratch of its own where the curve has a table, else by the curve itself."""
+    table = dyn._torque_table(full_load)
+    if table is None:
+        return lambda n, out: np.copyto(out, dyn.full_load_torque(n, full_load))
+    work = (np.empty(size), np.empty(size, dtype=np.intp), np.empty((table[0].shape[0], size)))
+    return lambda n, out: dyn._full_load_torque_fast(n, table, out, work)
+
+
+def _stage_energies(train, n, r, t_full, t_load, live, h, energy):
     """Engine energy [kJ], load energy [kJ] and fuel [kg] after each step, shaped ``(steps, 3, runs)``, from the
-    state ``n``, ``r``, the full-load power and the load torque at each stage (shaped ``(steps, 4, runs)``), the
+    state ``n``, ``r``, the full-load torque and the load torque at each stage (shaped ``(steps, 4, runs)``), the
     runs still running at each step (None: all) and the energies before."""
-    p_e = r * p_full  # = shaft_power(T_e, N), the rack's share of full-load power
+    p_e = dyn.shaft_power(t_full, n)
+    p_e *= r  # = shaft_power(T_e, N), the rack's share of full-load power
     increments = np.empty((n.shape[0], 3, n.shape[-1]))
     for q, v in enumerate((p_e, dyn.shaft_power(t_load, n), engine.fuel_rate(n, p_e, train.willans) / 3600.0)):
         if live is not None:
@@ -311,21 +323,21 @@ def _stage_energies(train, n, r, p_full, t_load, live, h, energy):
     return np.cumsum(increments, axis=0, out=increments)
 
 
-def _stage_rates(y, torque, t_load, n_set, k_droop, inv_jr, inv_tau, out, p_full):
-    """``(dN/dt, dr/dt)`` of :func:`_rates` into ``out`` and full-load power into ``p_full`` at the state ``y`` (rows
-    engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop. ``torque`` is the
-    full-load torque [N m] of a speed, ``inv_jr`` and ``inv_tau`` the reciprocals of inertia (in rpm) and time
-    constant, ``k_droop`` the droop slope, at least 1e-12."""
+def _stage_rates(y, torque, t_load, n_set, k_power, inv_jr, inv_tau, out, t_full, scratch):
+    """``(dN/dt, dr/dt)`` of :func:`_rates` into ``out`` and full-load torque into ``t_full`` at the state ``y`` (rows
+    engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop. ``torque(n, out)`` writes
+    the full-load torque [N m] of a speed, ``inv_jr`` and ``inv_tau`` are the reciprocals of inertia (in rpm) and
+    time constant, ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000`` (full-load power per N m and
+    rpm), ``scratch`` an array of a row's shape."""
     n, r, dn, dr = y[0], y[1], out[0], out[1]
-    t_full = torque(n)
+    torque(n, t_full)
     np.multiply(r, t_full, out=dn)  # engine torque from the rack
     dn -= t_load
     dn *= inv_jr  # crankshaft acceleration
-    np.multiply(t_full, n, out=p_full)
-    p_full *= dyn.RAD_PER_S_PER_RPM / 1000.0  # shaft power
-    np.multiply(p_full, k_droop, out=t_full)
+    np.multiply(t_full, n, out=scratch)
+    scratch *= k_power  # droop slope times full-load power
     np.subtract(n_set, n, out=dr)
-    dr /= t_full
+    dr /= scratch
     np.maximum(dr, 0.0, out=dr)
     np.minimum(dr, 1.0, out=dr)  # governor rack demand
     dr -= r
@@ -399,9 +411,9 @@ def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=
     n, r = out[:, 0], out[:, 1]
     # algebraic quantities as the fixed-step scheme records them: left limits (at 0 s the right limit)
     t_alg = np.where(t_rec > 0, t_rec - 1e-9 * record_step_s, 1e-9 * record_step_s)
-    alg = [rates(train, program, t, n_i, r_i) for t, n_i, r_i in zip(t_alg, n, r, strict=True)]
+    alg = rates(train, program, t_alg, n, r)  # all samples at once: the inputs take an array of times
     off = stalled & (t_rec > stall_time)
-    pick = lambda j: np.where(off, 0.0, np.array([float(v[j]) for v in alg]))  # noqa: E731
+    pick = lambda j: np.where(off, 0.0, np.broadcast_to(alg[j], t_rec.shape))  # noqa: E731
     return TransientResult(t_rec, n, r, pick(5), pick(6), pick(7), pick(4), out[:, 2], out[:, 3], out[:, 4],
                            np.array(stalled), np.array(stall_time), train.dynamics.rotating_inertia_kg_m2,
                            f"solve_ivp {method}, rtol {rtol:g}", train.dynamics.assumptions)
