@@ -6,10 +6,12 @@ import numpy as np
 import pytest
 
 from collector_model.model import dynamics as dyn
-from collector_model.model import governor
+from collector_model.model import engine, governor
 from collector_model.model.engine import FullLoadCurve
 from collector_model.model.integration import (
+    _RK4_WEIGHTS,
     _input_terms,
+    _stage_energies,
     _stage_rates,
     _torque_kernel,
     rates,
@@ -59,6 +61,21 @@ def test_stage_rates_equal_the_rates(train):
     np.testing.assert_allclose(out[0], dn, rtol=1e-12, atol=1e-12 * np.max(np.abs(dn)))
     np.testing.assert_allclose(out[1], dr, rtol=1e-12, atol=1e-12 * np.max(np.abs(dr)))
     np.testing.assert_allclose(r * dyn.shaft_power(t_full, n), p_e, rtol=1e-12, atol=0.0)
+
+
+def test_stage_energies_are_the_rk4_sums_of_the_rates_powers_and_fuel(train):
+    rng = np.random.default_rng(4)
+    n, r = rng.uniform(900.0, 3000.0, (3, 4, 50)), rng.uniform(0.0, 1.0, (3, 4, 50))
+    t_full, t_load = dyn.full_load_torque(n, train.full_load), rng.uniform(0.0, 300.0, (3, 4, 50))
+    live = np.ones((3, 50), dtype=bool)
+    live[1:, :10] = False
+    before = rng.uniform(0.0, 1.0, (3, 50))
+    work = (*np.empty((4, 5, 4, 50)), np.empty((5, 3, 50)))
+    got = _stage_energies(train, n, r, t_full, t_load, live, 0.01, before, work)
+    p_e = r * dyn.shaft_power(t_full, n)
+    rates = np.stack([p_e, dyn.shaft_power(t_load, n), engine.fuel_rate(n, p_e, train.willans) / 3600.0], axis=1)
+    steps = np.einsum("mqsn,s->mqn", rates * live[:, None, None, :], _RK4_WEIGHTS * 0.01)
+    np.testing.assert_allclose(got, before + np.cumsum(steps, axis=0), rtol=1e-13)
 
 
 def test_the_torque_kernel_without_a_table_uses_the_curve():

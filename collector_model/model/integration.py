@@ -29,6 +29,8 @@ RECORDED = ("engine_speed_rpm", "rack", "engine_torque_nm", "pump_torque_nm", "h
 _STAGE_FRACTIONS = (1e-9, 0.5, 0.5, 1.0 - 1e-9)
 #: Weights of the four stages' rates in a step of the fixed-step scheme.
 _RK4_WEIGHTS = np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6])
+#: Steps x runs of a chunk of the fixed-step scheme (its input terms and energies are evaluated a chunk at a time).
+_CHUNK_POINTS = 2 ** 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -218,9 +220,10 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     def finish(m, over, t_fixed, rec, any_stalled):
         """Energies and fuel of a chunk of steps, and its records."""
         nonlocal energy
-        t_l = t_loads[:m] if t_fixed is None else t_fixed.reshape(m, 3, size)[:, [0, 1, 1, 2]]
+        t_l = t_loads[:m] if t_fixed is None else \
+            np.take(t_fixed.reshape(m, 3, size), [0, 1, 1, 2], axis=1, out=t_loads[:m])
         increments = _stage_energies(train, ys[:m, :, 0], ys[:m, :, 1], t_full[:m], t_l,
-                                     live[:m] if any_stalled else None, h, energy)
+                                     live[:m] if any_stalled else None, h, energy, work)
         energy = increments[-1].copy()
         if rec:
             js = np.array([r[0] for r in rec])
@@ -231,10 +234,11 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     # of steps at once, over time and runs together; the step loop evaluates only the state's terms, and keeps each
     # stage's state and full-load torque so that powers and fuel, which do not feed back, are evaluated after it over
     # the whole chunk. Row j + 1, stage 0 of the stage states is the state after step j (the next step's start).
-    chunk = max(1, min(n_steps, 2 ** 13 // size))  # a chunk's stage arrays (and their temporaries) stay in the cache
+    chunk = max(1, min(n_steps, _CHUNK_POINTS // size))
     ys, t_full = np.empty((chunk + 1, 4, 2, size)), np.empty((chunk, 4, size))
     live = np.ones((chunk, size), dtype=bool)
-    t_loads = np.empty((chunk, 4, size)) if train.pump == "variable" else None
+    t_loads = np.empty((chunk, 4, size))
+    work = (*np.empty((4, chunk, 4, size)), np.empty((chunk, 3, size)))
     ks, acc, scratch = np.empty((4, 2, size)), np.empty(2 * size), np.empty(size)
     ks_rows = ks.reshape(4, 2 * size)
     weights = _RK4_WEIGHTS * h
@@ -308,14 +312,32 @@ def _torque_kernel(full_load, size):
     return lambda n, out: dyn._full_load_torque_fast(n, table, out, work)
 
 
-def _stage_energies(train, n, r, t_full, t_load, live, h, energy):
+def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     """Engine energy [kJ], load energy [kJ] and fuel [kg] after each step, shaped ``(steps, 3, runs)``, from the
     state ``n``, ``r``, the full-load torque and the load torque at each stage (shaped ``(steps, 4, runs)``), the
-    runs still running at each step (None: all) and the energies before."""
-    p_e = dyn.shaft_power(t_full, n)
+    runs still running at each step (None: all) and the energies before.
+
+    The formulas of :func:`_rates` (shaft power, :func:`~collector_model.model.engine.fuel_rate`) in the same
+    order with fewer calls, into ``work``: four arrays of at least the stages' shape and one of at least
+    ``(steps, 3, runs)`` (temporaries the size of a chunk cost more to allocate than to fill)."""
+    m = n.shape[0]
+    w, p_e, krpm, fuel, increments = (a[:m] for a in work)
+    np.multiply(n, dyn.RAD_PER_S_PER_RPM / 1000.0, out=w)  # shaft power per N m at each speed [kW/(N m)]
+    np.multiply(t_full, w, out=p_e)
     p_e *= r  # = shaft_power(T_e, N), the rack's share of full-load power
-    increments = np.empty((n.shape[0], 3, n.shape[-1]))
-    for q, v in enumerate((p_e, dyn.shaft_power(t_load, n), engine.fuel_rate(n, p_e, train.willans) / 3600.0)):
+    np.multiply(t_load, w, out=w)  # load power [kW]
+    line = train.willans
+    np.divide(n, 1000.0, out=krpm)
+    fuel.fill(line.slope_coeffs_kg_per_kwh[-1])  # the Willans slope B(N), Horner as engine.willans_slope
+    for c in line.slope_coeffs_kg_per_kwh[-2::-1]:
+        fuel *= krpm
+        fuel += c
+    fuel *= p_e
+    krpm *= line.no_load.slope_kg_per_h_per_krpm  # the no-load fuel rate Q_a(N)
+    krpm += line.no_load.intercept_kg_per_h
+    fuel += krpm
+    fuel /= 3600.0  # [kg/s]
+    for q, v in enumerate((p_e, w, fuel)):
         if live is not None:
             v *= live[:, None]
         np.einsum("msn,s->mn", v, _RK4_WEIGHTS * h, out=increments[:, q])
