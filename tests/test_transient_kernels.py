@@ -13,6 +13,7 @@ from collector_model.model.integration import (
     _input_terms,
     _stage_energies,
     _stage_rates,
+    _stage_scratch,
     _torque_kernel,
     rates,
     simulate_transient,
@@ -54,9 +55,9 @@ def test_stage_rates_equal_the_rates(train):
     n_set, k, _, t_pump, t_hst = _input_terms(train, *prog.inputs(0.5))
     out, t_full = np.empty((2, 500)), np.empty(500)
     d = train.dynamics
+    scale = np.array([[1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM)], [1.0 / d.governor_time_constant_s]])
     _stage_rates(np.stack([n, r]), _torque_kernel(train.full_load, 500), t_pump + t_hst, n_set,
-                 k * dyn.RAD_PER_S_PER_RPM / 1000.0, 1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM),
-                 1.0 / d.governor_time_constant_s, out, t_full, np.empty(500))
+                 k * dyn.RAD_PER_S_PER_RPM / 1000.0, scale, out, t_full, _stage_scratch(500))
     dn, dr, p_e = rates(train, prog, 0.5, n, r)[:3]
     np.testing.assert_allclose(out[0], dn, rtol=1e-12, atol=1e-12 * np.max(np.abs(dn)))
     np.testing.assert_allclose(out[1], dr, rtol=1e-12, atol=1e-12 * np.max(np.abs(dr)))

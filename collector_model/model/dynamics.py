@@ -324,23 +324,26 @@ def _torque_table(full_load):
 
 def _full_load_torque_fast(engine_speed_rpm, table, out=None, work=None):
     """:func:`full_load_torque` of a 1-D array by a :func:`_torque_table`: the same pieces and formula, fewer calls,
-    into ``out`` if given, with ``work`` (a float array of the speeds' shape, an ``intp`` one and a float one of
-    shape ``(5, *speeds)``) as scratch.
+    into ``out`` if given, with ``work`` as scratch: float and ``intp`` arrays of the speeds' shape, a float one of
+    shape ``(5, *speeds)``, and the table's cells per rpm and offset as arrays of the speeds' shape (a Python
+    number costs a numpy call as much as its arithmetic).
 
     Speeds beyond the curve fall in the constant end columns (``take`` clips their index)."""
     rows, per_rpm, offset = table
     n = np.asarray(engine_speed_rpm, dtype=float)
-    f, i, c = work or (np.empty(n.shape), np.empty(n.shape, dtype=np.intp), np.empty((rows.shape[0], *n.shape)))
-    np.multiply(n, per_rpm, out=f)
-    np.add(f, offset, out=i, casting="unsafe")  # truncated to the cell's column
+    f, i, c, per_rpm, offset = work or (np.empty(n.shape), np.empty(n.shape, dtype=np.intp),
+                                        np.empty((rows.shape[0], *n.shape)), per_rpm, offset)
+    np.multiply(n, per_rpm, f)
+    np.add(f, offset, i, casting="unsafe")  # truncated to the cell's column
     rows.take(i, axis=1, out=c, mode="clip")
-    dx = np.subtract(n, c[0], out=f)
-    t = np.multiply(c[1], dx, out=out)
-    t += c[2]
-    t *= dx
-    t += c[3]
-    t *= dx
-    t += c[4]
+    x, c0, c1, c2, c3 = c
+    dx = np.subtract(n, x, f)
+    t = np.multiply(c0, dx, out)
+    np.add(t, c1, t)
+    np.multiply(t, dx, t)
+    np.add(t, c2, t)
+    np.multiply(t, dx, t)
+    np.add(t, c3, t)
     return t
 
 

@@ -233,18 +233,13 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     # The inputs' own terms (HST curve, droop at the lever, speed-independent load torques) are evaluated for a chunk
     # of steps at once, over time and runs together; the step loop evaluates only the state's terms, and keeps each
     # stage's state and full-load torque so that powers and fuel, which do not feed back, are evaluated after it over
-    # the whole chunk. Row j + 1, stage 0 of the stage states is the state after step j (the next step's start).
+    # the whole chunk.
     chunk = max(1, min(n_steps, _CHUNK_POINTS // size))
-    ys, t_full = np.empty((chunk + 1, 4, 2, size)), np.empty((chunk, 4, size))
+    stepper = _Stepper(chunk, size, h, torque, inv_jr, inv_tau, None if train.pump != "variable" else train)
+    ys, t_full, t_loads = stepper.ys, stepper.t_full, stepper.t_loads
     live = np.ones((chunk, size), dtype=bool)
-    t_loads = np.empty((chunk, 4, size))
     work = (*np.empty((4, chunk, 4, size)), np.empty((chunk, 3, size)))
-    ks, acc, scratch = np.empty((4, 2, size)), np.empty(2 * size), np.empty(size)
-    ks_rows = ks.reshape(4, 2 * size)
-    weights = _RK4_WEIGHTS * h
     ys[0, 0] = np.stack([flat(n0), flat(r0)])
-    stage_steps = tuple((a * h, 3 * j + stage) for j in range(chunk)
-                        for a, stage in zip((0.0, 0.5, 0.5, 1.0), (0, 1, 1, 2), strict=True))
     any_stalled = False
     for k0 in range(0, n_steps, chunk):
         m = min(chunk, n_steps - k0)
@@ -254,8 +249,7 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         t_fixed = None if terms[3] is None else terms[3] + terms[4]
         over, (t_fixed,) = ([None if v is None else np.broadcast_to(v, (3 * m, *shape)).reshape(3 * m, size)
                              for v in vs] for vs in (terms, (t_fixed,)))
-        n_set, k_droop, p, _, t_hst = over
-        k_power = k_droop * (dyn.RAD_PER_S_PER_RPM / 1000.0)  # droop slope times full-load power per N m and rpm
+        stepper.load_rows(m, over, t_fixed)
         if k0 == 0:
             record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0].copy(), energy[None],
                    stalled[None].copy())
@@ -263,24 +257,8 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         live[:m] = True
         for j in range(m):
             running = ~stalled if any_stalled else None
-            y_j, y, t_j = ys[j], ys[j, 0], t_full[j]
-            for i in range(4):
-                y_s, (ah, row) = y_j[i], stage_steps[4 * j + i]
-                if i:
-                    np.multiply(ks[i - 1], ah, out=y_s)
-                    y_s += y
-                if t_fixed is None:
-                    t_load = dyn.pump_torque(p[row], y_s[0], train) + t_hst[row]
-                    t_loads[j, i] = t_load
-                else:
-                    t_load = t_fixed[row]
-                _stage_rates(y_s, torque, t_load, n_set[row], k_power[row], inv_jr, inv_tau, ks[i], t_j[i],
-                             scratch)
-                if running is not None:
-                    ks[i] *= running
-            np.matmul(weights, ks_rows, out=acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
-            y_next = ys[j + 1, 0]
-            np.add(y, acc.reshape(2, size), out=y_next)
+            stepper.step(j, running)
+            y, y_next = ys[j, 0], ys[j + 1, 0]
             if any_stalled or y_next[0].min() < n_min_top:
                 below = y_next[0] < n_min
                 if running is not None:
@@ -308,7 +286,8 @@ def _torque_kernel(full_load, size):
     table = dyn._torque_table(full_load)
     if table is None:
         return lambda n, out: np.copyto(out, dyn.full_load_torque(n, full_load))
-    work = (np.empty(size), np.empty(size, dtype=np.intp), np.empty((table[0].shape[0], size)))
+    work = (np.empty(size), np.empty(size, dtype=np.intp), np.empty((table[0].shape[0], size)),
+            np.full(size, table[1]), np.full(size, table[2]))
     return lambda n, out: dyn._full_load_torque_fast(n, table, out, work)
 
 
@@ -345,25 +324,81 @@ def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     return np.cumsum(increments, axis=0, out=increments)
 
 
-def _stage_rates(y, torque, t_load, n_set, k_power, inv_jr, inv_tau, out, t_full, scratch):
-    """``(dN/dt, dr/dt)`` of :func:`_rates` into ``out`` and full-load torque into ``t_full`` at the state ``y`` (rows
-    engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop. ``torque(n, out)`` writes
-    the full-load torque [N m] of a speed, ``inv_jr`` and ``inv_tau`` are the reciprocals of inertia (in rpm) and
-    time constant, ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000`` (full-load power per N m and
-    rpm), ``scratch`` an array of a row's shape."""
+class _Stepper:
+    """The fixed-step scheme's steps within a chunk, in arrays allocated once with their row views made once: at a
+    thousand runs a numpy call costs more than its arithmetic, and making a view or converting a Python number
+    costs as much as a call.
+
+    ``ys[j, i]`` is the state (rows engine speed [rpm], rack [-]) at stage ``i`` of step ``j``; ``ys[j + 1, 0]``
+    the state after step ``j``. Each stage's rates are kept already times the step fraction of the next stage,
+    ``a k`` (``a`` = h/2, h/2, h), so that a stage's state is one addition; the RK4 sum weighs them accordingly.
+    """
+
+    def __init__(self, chunk, size, h, torque, inv_jr, inv_tau, variable_pump_train=None):
+        self.ys, self.t_full = np.empty((chunk + 1, 4, 2, size)), np.empty((chunk, 4, size))
+        self.t_loads = np.empty((chunk, 4, size))
+        self.rows = np.empty((3, 3 * chunk, size))  # lever [rpm], droop times power per torque, load torque [N m]
+        self.ks, self.acc = np.empty((4, 2, size)), np.empty(2 * size)
+        self.ks_rows = self.ks.reshape(4, 2 * size)
+        fractions = np.array([0.5, 0.5, 1.0, 1.0]) * h  # the next stage's step fraction; the last one's is h
+        self.weights = _RK4_WEIGHTS * h / fractions
+        self.scales = [np.stack([inv_jr * f, inv_tau * f]) for f in fractions]
+        self.torque, self.train, self.scratch = torque, variable_pump_train, _stage_scratch(size)
+        self.views = [[(self.ys[j, i], self.ys[j, 0], self.t_full[j, i], 3 * j + (0, 1, 1, 2)[i]) for i in range(4)]
+                      for j in range(chunk)]
+        self.row_views = [tuple(v[r] for v in self.rows) for r in range(3 * chunk)]
+        self.p = self.t_hst = None
+
+    def load_rows(self, m, over, t_fixed):
+        """The input terms of a chunk of ``m`` steps (rows of :func:`_input_terms`, three per step)."""
+        n_set, k_droop, self.p, _, self.t_hst = over
+        np.copyto(self.rows[0, :3 * m], n_set)
+        np.multiply(k_droop, dyn.RAD_PER_S_PER_RPM / 1000.0, out=self.rows[1, :3 * m])
+        if t_fixed is not None:
+            np.copyto(self.rows[2, :3 * m], t_fixed)
+
+    def step(self, j, running=None):
+        """Step ``j`` of the chunk; ``running``: runs still running (the others' rates are zero), None: all."""
+        ks = self.ks
+        for i, (y_s, y, t_full, row) in enumerate(self.views[j]):
+            if i:
+                np.add(y, ks[i - 1], y_s)
+            n_set, k_power, t_load = self.row_views[row]
+            if self.train is not None:  # a variable pump's torque follows the speed
+                np.add(dyn.pump_torque(self.p[row], y_s[0], self.train), self.t_hst[row], t_load)
+                self.t_loads[j, i] = t_load
+            _stage_rates(y_s, self.torque, t_load, n_set, k_power, self.scales[i], ks[i], t_full, self.scratch)
+            if running is not None:
+                np.multiply(ks[i], running, ks[i])
+        np.matmul(self.weights, self.ks_rows, out=self.acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
+        np.add(self.ys[j, 0], self.acc.reshape(ks.shape[1:]), self.ys[j + 1, 0])
+
+
+def _stage_scratch(size):
+    """Scratch of :func:`_stage_rates` for ``size`` runs: a float row, and rows of zeros and ones."""
+    return np.empty(size), np.zeros(size), np.ones(size)
+
+
+def _stage_rates(y, torque, t_load, n_set, k_power, scale, out, t_full, scratch):
+    """``(dN/dt, dr/dt)`` of :func:`_rates`, times ``scale``, into ``out`` and full-load torque into ``t_full`` at
+    the state ``y`` (rows engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop.
+    ``torque(n, out)`` writes the full-load torque [N m] of a speed, ``scale`` the reciprocals of inertia (in rpm)
+    and time constant (times a step fraction), ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000``
+    (full-load power per N m and rpm), ``scratch`` from :func:`_stage_scratch`."""
     n, r, dn, dr = y[0], y[1], out[0], out[1]
+    s, zero, one = scratch
     torque(n, t_full)
-    np.multiply(r, t_full, out=dn)  # engine torque from the rack
-    dn -= t_load
-    dn *= inv_jr  # crankshaft acceleration
-    np.multiply(t_full, n, out=scratch)
-    scratch *= k_power  # droop slope times full-load power
-    np.subtract(n_set, n, out=dr)
-    dr /= scratch
-    np.maximum(dr, 0.0, out=dr)
-    np.minimum(dr, 1.0, out=dr)  # governor rack demand
-    dr -= r
-    dr *= inv_tau  # rack rate
+    np.multiply(r, t_full, dn)  # engine torque from the rack
+    np.subtract(dn, t_load, dn)
+    np.multiply(dn, scale[0], dn)  # crankshaft acceleration
+    np.multiply(t_full, n, s)
+    np.multiply(s, k_power, s)  # droop slope times full-load power
+    np.subtract(n_set, n, dr)
+    np.divide(dr, s, dr)
+    np.maximum(dr, zero, out=dr)
+    np.minimum(dr, one, out=dr)  # governor rack demand
+    np.subtract(dr, r, dr)
+    np.multiply(dr, scale[1], dr)  # rack rate
 
 
 def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=1e-10, atol=1e-10,
