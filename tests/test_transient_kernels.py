@@ -56,8 +56,9 @@ def test_stage_rates_equal_the_rates(train):
     out, t_full = np.empty((2, 500)), np.empty(500)
     d = train.dynamics
     scale = np.array([[1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM)], [1.0 / d.governor_time_constant_s]])
-    _stage_rates(np.stack([n, r]), _torque_kernel(train.full_load, 500), t_pump + t_hst, n_set,
-                 k * dyn.RAD_PER_S_PER_RPM / 1000.0, scale, out, t_full, _stage_scratch(500))
+    rows = np.stack([t_pump + t_hst, n, r])  # load torque, then the state
+    _stage_rates(rows[1:], rows[::2], _torque_kernel(train.full_load, 500), n_set, k * dyn.RAD_PER_S_PER_RPM / 1000.0,
+                 scale, out, t_full, _stage_scratch(500))
     dn, dr, p_e = rates(train, prog, 0.5, n, r)[:3]
     np.testing.assert_allclose(out[0], dn, rtol=1e-12, atol=1e-12 * np.max(np.abs(dn)))
     np.testing.assert_allclose(out[1], dr, rtol=1e-12, atol=1e-12 * np.max(np.abs(dr)))

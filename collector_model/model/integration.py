@@ -220,14 +220,12 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     def finish(m, over, t_fixed, rec, any_stalled):
         """Energies and fuel of a chunk of steps, and its records."""
         nonlocal energy
-        t_l = t_loads[:m] if t_fixed is None else \
-            np.take(t_fixed.reshape(m, 3, size), [0, 1, 1, 2], axis=1, out=t_loads[:m])
-        increments = _stage_energies(train, ys[:m, :, 0], ys[:m, :, 1], t_full[:m], t_l,
+        increments = _stage_energies(train, ys[:m, :, 1], ys[:m, :, 2], t_full[:m], ys[:m, :, 0],
                                      live[:m] if any_stalled else None, h, energy, work)
         energy = increments[-1].copy()
         if rec:
             js = np.array([r[0] for r in rec])
-            record(tuple(None if v is None else v[3 * js + 2] for v in over), ys[js + 1, 0], increments[js],
+            record(tuple(None if v is None else v[3 * js + 2] for v in over), ys[js + 1, 0, 1:], increments[js],
                    np.stack([r[1] for r in rec]))
 
     # The inputs' own terms (HST curve, droop at the lever, speed-independent load torques) are evaluated for a chunk
@@ -236,10 +234,10 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     # the whole chunk.
     chunk = max(1, min(n_steps, _CHUNK_POINTS // size))
     stepper = _Stepper(chunk, size, h, torque, inv_jr, inv_tau, None if train.pump != "variable" else train)
-    ys, t_full, t_loads = stepper.ys, stepper.t_full, stepper.t_loads
+    ys, t_full = stepper.ys, stepper.t_full
     live = np.ones((chunk, size), dtype=bool)
     work = (*np.empty((4, chunk, 4, size)), np.empty((chunk, 3, size)))
-    ys[0, 0] = np.stack([flat(n0), flat(r0)])
+    ys[0, 0, 1:] = np.stack([flat(n0), flat(r0)])
     any_stalled = False
     for k0 in range(0, n_steps, chunk):
         m = min(chunk, n_steps - k0)
@@ -251,14 +249,14 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                              for v in vs] for vs in (terms, (t_fixed,)))
         stepper.load_rows(m, over, t_fixed)
         if k0 == 0:
-            record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0].copy(), energy[None],
+            record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0, 1:].copy(), energy[None],
                    stalled[None].copy())
         rec = []
         live[:m] = True
         for j in range(m):
             running = ~stalled if any_stalled else None
             stepper.step(j, running)
-            y, y_next = ys[j, 0], ys[j + 1, 0]
+            y, y_next = ys[j, 0, 1:], ys[j + 1, 0, 1:]
             if any_stalled or y_next[0].min() < n_min_top:
                 below = y_next[0] < n_min
                 if running is not None:
@@ -272,7 +270,7 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
             if (k0 + j + 1) % every == 0 or k0 + j + 1 == n_steps:
                 rec.append((j, stalled.copy()))
         finish(m, over, t_fixed, rec, any_stalled)
-        ys[0, 0] = ys[m, 0]
+        ys[0, 0, 1:] = ys[m, 0, 1:]
     times = np.minimum(np.arange(sum(len(v) for v in records["rack"])) * every * h, duration_s)
     out = (np.concatenate(records[q]).reshape(-1, *shape) for q in RECORDED)
     return TransientResult(times, *out, stalled.reshape(shape), stall_time.reshape(shape),
@@ -329,23 +327,25 @@ class _Stepper:
     thousand runs a numpy call costs more than its arithmetic, and making a view or converting a Python number
     costs as much as a call.
 
-    ``ys[j, i]`` is the state (rows engine speed [rpm], rack [-]) at stage ``i`` of step ``j``; ``ys[j + 1, 0]``
-    the state after step ``j``. Each stage's rates are kept already times the step fraction of the next stage,
-    ``a k`` (``a`` = h/2, h/2, h), so that a stage's state is one addition; the RK4 sum weighs them accordingly.
+    ``ys[j, i]`` holds, at stage ``i`` of step ``j``, the load torque [N m] and the state (engine speed [rpm], rack
+    [-]), in rows in that order, so that the state's rows and the rows (load torque, rack) that the rates subtract
+    are both views; ``ys[j + 1, 0, 1:]`` is the state after step ``j``. Each stage's rates are kept already times the
+    step fraction of the next stage, ``a k`` (``a`` = h/2, h/2, h), so that a stage's state is one addition; the
+    RK4 sum weighs them accordingly.
     """
 
     def __init__(self, chunk, size, h, torque, inv_jr, inv_tau, variable_pump_train=None):
-        self.ys, self.t_full = np.empty((chunk + 1, 4, 2, size)), np.empty((chunk, 4, size))
-        self.t_loads = np.empty((chunk, 4, size))
-        self.rows = np.empty((3, 3 * chunk, size))  # lever [rpm], droop times power per torque, load torque [N m]
+        self.ys, self.t_full = np.empty((chunk + 1, 4, 3, size)), np.empty((chunk, 4, size))
+        self.rows = np.empty((2, 3 * chunk, size))  # lever [rpm], droop slope times full-load power per torque
         self.ks, self.acc = np.empty((4, 2, size)), np.empty(2 * size)
         self.ks_rows = self.ks.reshape(4, 2 * size)
         fractions = np.array([0.5, 0.5, 1.0, 1.0]) * h  # the next stage's step fraction; the last one's is h
         self.weights = _RK4_WEIGHTS * h / fractions
         self.scales = [np.stack([inv_jr * f, inv_tau * f]) for f in fractions]
         self.torque, self.train, self.scratch = torque, variable_pump_train, _stage_scratch(size)
-        self.views = [[(self.ys[j, i], self.ys[j, 0], self.t_full[j, i], 3 * j + (0, 1, 1, 2)[i]) for i in range(4)]
-                      for j in range(chunk)]
+        ys = self.ys
+        self.views = [[(ys[j, i, 1:], ys[j, i, ::2], ys[j, 0, 1:], self.t_full[j, i], 3 * j + (0, 1, 1, 2)[i])
+                       for i in range(4)] for j in range(chunk)]
         self.row_views = [tuple(v[r] for v in self.rows) for r in range(3 * chunk)]
         self.p = self.t_hst = None
 
@@ -355,23 +355,24 @@ class _Stepper:
         np.copyto(self.rows[0, :3 * m], n_set)
         np.multiply(k_droop, dyn.RAD_PER_S_PER_RPM / 1000.0, out=self.rows[1, :3 * m])
         if t_fixed is not None:
-            np.copyto(self.rows[2, :3 * m], t_fixed)
+            by_step = t_fixed.reshape(m, 3, -1)
+            for i, row in enumerate((0, 1, 1, 2)):
+                self.ys[:m, i, 0] = by_step[:, row]
 
     def step(self, j, running=None):
         """Step ``j`` of the chunk; ``running``: runs still running (the others' rates are zero), None: all."""
         ks = self.ks
-        for i, (y_s, y, t_full, row) in enumerate(self.views[j]):
+        for i, (y_s, subtracted, y, t_full, row) in enumerate(self.views[j]):
             if i:
                 np.add(y, ks[i - 1], y_s)
-            n_set, k_power, t_load = self.row_views[row]
+            n_set, k_power = self.row_views[row]
             if self.train is not None:  # a variable pump's torque follows the speed
-                np.add(dyn.pump_torque(self.p[row], y_s[0], self.train), self.t_hst[row], t_load)
-                self.t_loads[j, i] = t_load
-            _stage_rates(y_s, self.torque, t_load, n_set, k_power, self.scales[i], ks[i], t_full, self.scratch)
+                np.add(dyn.pump_torque(self.p[row], y_s[0], self.train), self.t_hst[row], subtracted[0])
+            _stage_rates(y_s, subtracted, self.torque, n_set, k_power, self.scales[i], ks[i], t_full, self.scratch)
             if running is not None:
                 np.multiply(ks[i], running, ks[i])
         np.matmul(self.weights, self.ks_rows, out=self.acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
-        np.add(self.ys[j, 0], self.acc.reshape(ks.shape[1:]), self.ys[j + 1, 0])
+        np.add(self.views[j][0][2], self.acc.reshape(ks.shape[1:]), self.ys[j + 1, 0, 1:])
 
 
 def _stage_scratch(size):
@@ -379,26 +380,25 @@ def _stage_scratch(size):
     return np.empty(size), np.zeros(size), np.ones(size)
 
 
-def _stage_rates(y, torque, t_load, n_set, k_power, scale, out, t_full, scratch):
+def _stage_rates(y, subtracted, torque, n_set, k_power, scale, out, t_full, scratch):
     """``(dN/dt, dr/dt)`` of :func:`_rates`, times ``scale``, into ``out`` and full-load torque into ``t_full`` at
     the state ``y`` (rows engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop.
-    ``torque(n, out)`` writes the full-load torque [N m] of a speed, ``scale`` the reciprocals of inertia (in rpm)
-    and time constant (times a step fraction), ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000``
-    (full-load power per N m and rpm), ``scratch`` from :func:`_stage_scratch`."""
+    ``subtracted`` holds the rows load torque [N m] and rack [-], ``torque(n, out)`` writes the full-load torque
+    [N m] of a speed, ``scale`` the reciprocals of inertia (in rpm) and time constant (times a step fraction),
+    ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000`` (full-load power per N m and rpm),
+    ``scratch`` from :func:`_stage_scratch`."""
     n, r, dn, dr = y[0], y[1], out[0], out[1]
     s, zero, one = scratch
     torque(n, t_full)
     np.multiply(r, t_full, dn)  # engine torque from the rack
-    np.subtract(dn, t_load, dn)
-    np.multiply(dn, scale[0], dn)  # crankshaft acceleration
     np.multiply(t_full, n, s)
     np.multiply(s, k_power, s)  # droop slope times full-load power
     np.subtract(n_set, n, dr)
     np.divide(dr, s, dr)
     np.maximum(dr, zero, out=dr)
     np.minimum(dr, one, out=dr)  # governor rack demand
-    np.subtract(dr, r, dr)
-    np.multiply(dr, scale[1], dr)  # rack rate
+    np.subtract(out, subtracted, out)  # torque balance; rack demand less rack
+    np.multiply(out, scale, out)  # crankshaft acceleration, rack rate
 
 
 def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=1e-10, atol=1e-10,
