@@ -317,9 +317,11 @@ def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     for q, v in enumerate((p_e, w, fuel)):
         if live is not None:
             v *= live[:, None]
-        np.einsum("msn,s->mn", v, _RK4_WEIGHTS * h, out=increments[:, q])
+        np.matmul(_RK4_WEIGHTS * h, v, out=increments[:, q])
     increments[0] += energy
-    return np.cumsum(increments, axis=0, out=increments)
+    for j in range(1, m):  # the running sum over steps (numpy's cumsum over a leading axis is far slower)
+        np.add(increments[j - 1], increments[j], out=increments[j])
+    return increments
 
 
 class _Stepper:
