@@ -334,7 +334,8 @@ def _full_load_torque_fast(engine_speed_rpm, table, out=None, work=None):
     f, i, c, per_rpm, offset = work or (np.empty(n.shape), np.empty(n.shape, dtype=np.intp),
                                         np.empty((rows.shape[0], *n.shape)), per_rpm, offset)
     np.multiply(n, per_rpm, f)
-    np.add(f, offset, i, casting="unsafe")  # truncated to the cell's column
+    np.add(f, offset, f)
+    np.copyto(i, f, casting="unsafe")  # truncated to the cell's column (faster than adding into integers)
     rows.take(i, axis=1, out=c, mode="clip")
     x, c0, c1, c2, c3 = c
     dx = np.subtract(n, x, f)
