@@ -23,6 +23,7 @@ from collector_model.workbench import reporting, staging
 from collector_model.workbench import reproduction_workbench as RW
 from collector_model.workbench import state as workbench
 from collector_model.workbench import study_workbench as SW
+from collector_model.workbench import validation_workbench as VW
 
 STATE_KEY = "workbench"
 #: How many workspaces this session has put on screen (pages._projects counts them); part of the key of every
@@ -322,18 +323,22 @@ def cached_load_comparison(cal_json, token, _field):
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                pump_pressure_bar, sprocket_torque_nm, envelope=None, min_flow_l_per_min=0.0):
-    """Both maps and their optimal curves for a calibration (JSON) and grid parameters."""
+                pump_pressure_bar, sprocket_torque_nm, envelope=None, min_flow_l_per_min=0.0, min_stall_margin_s=0.0,
+                droop_key=None):
+    """Both maps and their optimal curves for a calibration (JSON) and grid parameters (a stall margin with the
+    governor droop's :func:`~collector_model.workbench.validation_workbench.droop_key`)."""
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
-                                   float(min_flow_l_per_min))
-    return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
+                                   float(min_flow_l_per_min), float(min_stall_margin_s))
+    droop = None if droop_key is None else VW.droop_from_key(droop_key)
+    return AW.compute_maps(Calibration.from_json(cal_json), request, envelope, droop)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)
 def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
                       pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None,
-                      min_flow_l_per_min=0.0):
+                      min_flow_l_per_min=0.0, min_stall_margin_s=0.0, droop_key=None):
     bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                         pump_pressure_bar, sprocket_torque_nm, envelope, min_flow_l_per_min)
+                         pump_pressure_bar, sprocket_torque_nm, envelope, min_flow_l_per_min, min_stall_margin_s,
+                         droop_key)
     return plots.map_figure(bundle, quantity, style, shared_scale)

@@ -62,6 +62,11 @@ with st.expander("Operating conditions"):
                                value=float(DW.default_min_flow(wb.datasets)), step=0.5, format="%.2f", key="map_min_flow",
                                help="Full-system optima keep at least this pump flow (default: the lowest of the field "
                                     "tests in use; 0 for none). Lever-setting maps do not apply it.")
+    stall_margin = o1.number_input("Minimum stall margin [s]", min_value=0.0, max_value=10.0, value=0.0, step=0.1,
+                                   key="map_stall_margin",
+                                   help="Full-system optima survive a stone jam (pump at relief) this long without "
+                                        "stalling, by the dynamic model with the governor droop fitted to the "
+                                        "hydraulic tests (0 for none). Lever-setting maps do not apply it.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -72,10 +77,10 @@ args = (wb.calibration_json, axis, tuple(speed_range), tuple(second_range), int(
 try:
     with st.spinner("Simulating the maps..."):
         if droop is None:
-            envelope = AW.field_envelope(wb)
-            bundle = S.cached_maps(*args, envelope=envelope, min_flow_l_per_min=float(min_flow))
+            envelope, margin = AW.field_envelope(wb), VW.stall_margin_options(wb, stall_margin)
+            bundle = S.cached_maps(*args, envelope=envelope, min_flow_l_per_min=float(min_flow), **margin)
             fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope,
-                                      min_flow_l_per_min=float(min_flow))
+                                      min_flow_l_per_min=float(min_flow), **margin)
         else:
             set_args = (args[0], VW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)

@@ -7,6 +7,7 @@ propagates to the main command line, which prints it as one line (exit code 2).
 from __future__ import annotations
 
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from collector_model.cli import common, options
@@ -114,3 +115,19 @@ def min_flow_limits(args, datasets):
                   "--min-flow-l-per-min)", file=sys.stderr)
     limits = OperatingLimits(flow)
     return limits if limits.min_flow_l_per_min > 0 else None
+
+
+def add_stall_margin_option(p):
+    """``--min-stall-margin-s`` of ``map`` and ``optimum``: the shortest stone jam every optimum survives."""
+    p.add_argument("--min-stall-margin-s", type=float, default=0.0, metavar="S",
+                   help="optima survive a stone jam (pump at relief) this long without stalling [s], by the dynamic "
+                        "model with the governor droop of the hydraulic tests (default 0: none; not applied with "
+                        "--set-speed or --driving-only)")
+
+
+def with_stall_margin(limits, args):
+    """``(limits, droop)``: ``limits`` with :func:`add_stall_margin_option`'s margin (through the OperatingLimits
+    validator) and the governor droop its jam runs need; ``limits`` unchanged and no droop without a margin."""
+    if not args.min_stall_margin_s:
+        return limits, None
+    return replace(limits or OperatingLimits(), min_stall_margin_s=args.min_stall_margin_s), common.droop_from_args(args)

@@ -14,8 +14,10 @@ from collector_model.cli.design_commands import (
     add_design_parser,
     add_limit_options,
     add_min_flow_option,
+    add_stall_margin_option,
     limits_from_args,
     min_flow_limits,
+    with_stall_margin,
 )
 from collector_model.cli.log_commands import add_logs_parser
 from collector_model.cli.project_commands import (
@@ -215,8 +217,9 @@ def cmd_optimum(args):
     if args.set_speed:
         table = analysis.fuel_optimal_set_speed(travel, cal, common.droop_from_args(args), scenario, search, step)
     else:
-        limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
-        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits)
+        limits, droop = (None, None) if scenario.driving_only else \
+            with_stall_margin(min_flow_limits(args, common.datasets_from_args(args, cal)), args)
+        table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits, droop=droop)
     table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
@@ -351,6 +354,7 @@ def build_parser():
     p.add_argument("--json", action="store_true")
     p.add_argument("--set-speed", action="store_true", help="search governor lever settings instead of actual speeds")
     add_min_flow_option(p)
+    add_stall_margin_option(p)
     p.set_defaults(func=cmd_optimum)
 
     p = sub.add_parser("compare", help="fuel-optimal operation and fuel per hectare of scenarios, savings vs the first")

@@ -74,6 +74,34 @@ def droop_slope(set_engine_speed_rpm, droop):
     return np.maximum(droop.k0_rpm_per_kw + droop.k1_rpm_per_kw_per_krpm * s / 1000, 0.0)
 
 
+def set_speed_for_engine_speed(engine_speed_rpm, engine_power_kw, droop, iterations=60):
+    """Lever setting [rpm] at which the governor holds an engine speed under an engine power: the ``N_set`` of
+    ``N = N_set - k(N_set) P_e``.
+
+    Bisection over the whole array between ``N`` and ``N + max(k) P_e``, where a root lies (the droop lowers the
+    speed by between 0 and ``max(k) P_e``); a fixed-point iteration would not contract where ``k1 P_e / 1000``
+    reaches 1.
+
+    Parameters
+    ----------
+    engine_speed_rpm : array_like
+        Actual engine speed [rpm].
+    engine_power_kw : array_like
+        Engine power [kW].
+    droop : GovernorDroop
+    iterations : int, default 60
+        Halvings of the bracket.
+    """
+    n, p = np.broadcast_arrays(np.asarray(engine_speed_rpm, dtype=float), np.asarray(engine_power_kw, dtype=float))
+    k_max = float(np.max(droop_slope(np.array(droop.set_speed_range_rpm), droop)))  # k is linear between clips
+    lo, hi = n + k_max * np.minimum(p, 0.0), n + k_max * np.maximum(p, 0.0)
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        below = mid - droop_slope(mid, droop) * p < n
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return 0.5 * (lo + hi)
+
+
 def fit_governor_droop(set_engine_speed_rpm, engine_speed_rpm, engine_power_kw):
     """Fit the droop characteristic to samples.
 

@@ -15,6 +15,7 @@ from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies import ranges
 from collector_model.studies.limits import allowed_points
+from collector_model.studies.stall_limit import stall_safe_allowed
 
 #: Relative fuel margin within which the curve drawn on a map takes the lowest engine speed [-]. The fuel rate
 #: along a travel speed is very flat in engine speed (a variable pump's power does not depend on it), and the
@@ -65,7 +66,7 @@ def simulate_travel_speed_map(engine_speed_rpm, travel_speed_m_per_s, calibratio
 
 
 def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, engine_speed_range_rpm=None,
-                           engine_speed_step_rpm=1.0, limits=None, tie_tolerance=0.0):
+                           engine_speed_step_rpm=1.0, limits=None, tie_tolerance=0.0, droop=None, dynamics=None):
     """Engine speed and displacement minimising fuel rate at each travel speed.
 
     Every engine speed of the range (at ``engine_speed_step_rpm``) is simulated at once; for each
@@ -84,10 +85,15 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     engine_speed_step_rpm : float, default 1
         Resolution of the search [rpm].
     limits : OperatingLimits, optional
-        Only points meeting these limits (minimum flow, load margin, no stall risk) are candidates.
+        Only points meeting these limits (minimum flow, load margin, no stall risk, stall margin) are candidates.
     tie_tolerance : float, default 0
         Take the lowest engine speed whose fuel rate is within this fraction of the minimum [-]
         (0: the exact minimum; see :data:`CURVE_TIE_TOLERANCE`).
+    droop : GovernorDroop, optional
+        The governor's droop; needed by a stall margin in ``limits``
+        (:func:`~collector_model.studies.stall_limit.stall_safe_allowed`).
+    dynamics : EngineDynamics, optional
+        Dynamic constants of the stall margin's jam runs (default: the calibration's).
 
     Returns
     -------
@@ -100,7 +106,11 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     check_search_budget(v, (lo, hi), engine_speed_step_rpm)
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
-    return optimum_table(sim, v, allowed=None if limits is None else allowed_points(sim, limits), tie_tolerance=tie_tolerance)
+    allowed = None if limits is None else allowed_points(sim, limits)
+    if limits is not None and limits.min_stall_margin_s > 0:
+        allowed = stall_safe_allowed(sim, v, allowed, limits.min_stall_margin_s, calibration, droop, scenario, dynamics,
+                                     tie_tolerance)
+    return optimum_table(sim, v, allowed=allowed, tie_tolerance=tie_tolerance)
 
 
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
@@ -131,15 +141,16 @@ def map_travel_speeds(result, n_points=101):
     return np.linspace(max(float(np.nanmin(v)), v_max / 200.0), v_max, n_points)
 
 
-def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=None, n_points=101, limits=None):
+def map_optimal_curve(result, calibration, scenario=None, engine_speed_range_rpm=None, n_points=101, limits=None,
+                      droop=None):
     """Fuel-optimal operation at the :func:`map_travel_speeds` of a simulated map, near-ties to the lowest speed.
 
     Uses :data:`CURVE_TIE_TOLERANCE`, so the curve drawn on a map does not jump between local minima
     of a nearly flat fuel rate; :func:`fuel_optimal_operation` alone gives the exact minimum. ``limits``
-    (OperatingLimits, e.g. the conveyors' minimum flow) as there.
+    (OperatingLimits, e.g. the conveyors' minimum flow or a stall margin) and ``droop`` as there.
     """
     return fuel_optimal_operation(map_travel_speeds(result, n_points), calibration, scenario, engine_speed_range_rpm,
-                                  limits=limits, tie_tolerance=CURVE_TIE_TOLERANCE)
+                                  limits=limits, tie_tolerance=CURVE_TIE_TOLERANCE, droop=droop)
 
 
 def check_engine_speed_range(engine_speed_range_rpm, engine_speed_step_rpm, calibration):

@@ -11,12 +11,14 @@ from collector_model.model import engine
 
 #: Default largest load factor of the design optimiser [-]: a reserve for slopes, crop surges and relief events.
 DEFAULT_MAX_LOAD_FACTOR = 0.85
+#: Longest stall margin a search may ask for [s]: each candidate it checks is a jam run of that length.
+MAX_STALL_MARGIN_S = 10.0
 #: Constraint names, in the order a failing profile speed is diagnosed, with what each requires.
 CONSTRAINTS = {
     "reachable": "the travel speed is reachable within full load, full displacement and the engine-speed range",
     "min_working_flow": "pump flow at least the working system's minimum",
-    "no_stall_risk": "a relief event would not demand more than full-load power",
-    "max_load_factor": "load factor, relief events included, at most the margin",
+    "no_stall_risk": "a relief event would not demand more than full-load power (unless a stall margin is asked for)",
+    "max_load_factor": "load factor, relief events included (unless a stall margin is asked for), at most the margin",
 }
 
 
@@ -31,10 +33,17 @@ class OperatingLimits:
     max_load_factor : float
         Largest engine power over full-load power [-], during relief events too (the engine power a relief
         event demands counts, not only the time-averaged one).
+    min_stall_margin_s : float
+        Shortest stone jam every operating point must survive [s] (the dynamic model's longest jam survived;
+        :mod:`~collector_model.studies.stall_limit`); 0 for none. It takes the place of the steady
+        ``no_stall_risk`` (relief power within full-load power at the working speed) and of the relief events in
+        ``max_load_factor``, which ask a held jam to be carried at that speed where the governor lets the speed
+        sag and may ride a jam out.
     """
 
     min_flow_l_per_min: float = 0.0
     max_load_factor: float = 1.0
+    min_stall_margin_s: float = 0.0
 
     def __post_init__(self):
         if not (is_finite_number(self.min_flow_l_per_min) and 0 <= self.min_flow_l_per_min <= 200):
@@ -43,6 +52,9 @@ class OperatingLimits:
         if not (is_finite_number(self.max_load_factor) and 0 < self.max_load_factor <= 1):
             raise InputError(f"load-factor margin {self.max_load_factor!r}", column="max_load_factor",
                              expected="a number above 0 and at most 1")
+        if not (is_finite_number(self.min_stall_margin_s) and 0 <= self.min_stall_margin_s <= MAX_STALL_MARGIN_S):
+            raise InputError(f"minimum stall margin {self.min_stall_margin_s!r} s", column="min_stall_margin_s",
+                             expected=f"a number from 0 to {MAX_STALL_MARGIN_S:g} s")
 
 
 def peak_load_factor(sim):
@@ -56,11 +68,13 @@ def limit_violations(sim, limits):
     ``reachable`` is the simulation's own feasibility; the others are tested everywhere (read them
     where ``reachable`` holds).
     """
+    steady_relief = limits.min_stall_margin_s == 0  # else the dynamic model judges relief events (a stall margin)
+    load = peak_load_factor(sim) if steady_relief else engine.load_factor(sim.engine_power_kw, sim.full_load_power_kw)
     return {
         "reachable": ~np.asarray(sim.feasible),
         "min_working_flow": np.asarray(sim.pump_flow_l_per_min) < limits.min_flow_l_per_min * (1 - 1e-12),
-        "no_stall_risk": np.asarray(sim.stall_risk),
-        "max_load_factor": peak_load_factor(sim) > limits.max_load_factor,
+        "no_stall_risk": np.asarray(sim.stall_risk) & steady_relief,
+        "max_load_factor": load > limits.max_load_factor,
     }
 
 

@@ -16,15 +16,13 @@ import pandas as pd
 from collector_model.errors import InputError, is_finite_number
 from collector_model.model.dynamics import powertrain
 from collector_model.model.integration import simulate_transient
-from collector_model.model.transient_inputs import Event, LoadProgram
 from collector_model.studies.analysis import fuel_optimal_set_speed
+from collector_model.studies.stall_limit import JAM_START_S, SETTLE_S, jam_program, survives_jam
 
 #: Engine speed within this distance of its final value counts as recovered [rpm].
 RECOVERY_BAND_RPM = 10.0
 #: The rack at or above this counts as full [-].
 FULL_RACK = 1.0 - 1e-6
-#: Time before a map's jam starts, at rest [s].
-JAM_START_S = 0.2
 #: Columns of :meth:`EventResponse.to_frame`.
 RESPONSE_COLUMNS = ("sag_rpm", "recovery_time_s", "time_at_full_rack_s", "extra_fuel_g", "stalled", "stall_time_s")
 
@@ -96,15 +94,8 @@ def event_response(result, event_start_s, band_rpm=RECOVERY_BAND_RPM):
     return EventResponse(sag, recovery, full, extra, result.stalled, result.stall_time_s, result.assumptions)
 
 
-def jam_program(set_engine_speed_rpm, travel_speed_m_per_s, duration_s=np.inf, start_s=JAM_START_S):
-    """A stone jam at a lever setting [rpm] and travel speed [m/s]: relief pressure from ``start_s`` for
-    ``duration_s`` [s] (``inf``: held). The HST displacement gives the travel speed at rest before the jam."""
-    return LoadProgram(set_engine_speed_rpm, 0.5, events=(Event("travel_speed", 0.0, value=travel_speed_m_per_s),
-                                                          Event("jam", start_s, duration_s)))
-
-
 def longest_jam_survived(train, set_engine_speed_rpm, travel_speed_m_per_s, max_jam_s=5.0, step_s=0.005,
-                         settle_s=2.0, tolerance_s=0.01):
+                         settle_s=SETTLE_S, tolerance_s=0.01):
     """The longest stone jam [s] each operating point survives; ``inf`` where a jam of ``max_jam_s`` does not stall.
 
     A held jam's stall time bounds it; bisection over jam durations (all points at once) narrows it to
@@ -140,11 +131,9 @@ def longest_jam_survived(train, set_engine_speed_rpm, travel_speed_m_per_s, max_
         top = np.where(bounded, hi, 0.0)
         for _ in range(int(np.ceil(np.log2(max(float(top.max()), tolerance_s) / tolerance_s)))):
             trial = np.where(bounded, 0.5 * (lo + top), step_s)
-            runs = simulate_transient(train, jam_program(set_engine_speed_rpm, travel_speed_m_per_s, trial),
-                                      JAM_START_S + float(trial.max()) + settle_s, step_s,
-                                      record_step_s=JAM_START_S + max_jam_s + settle_s)
-            lo = np.where(bounded & ~runs.stalled, trial, lo)
-            top = np.where(bounded & runs.stalled, trial, top)
+            ok = survives_jam(train, set_engine_speed_rpm, travel_speed_m_per_s, trial, step_s, settle_s)
+            lo = np.where(bounded & ok, trial, lo)
+            top = np.where(bounded & ~ok, trial, top)
     survived = np.where(np.isinf(hi), np.inf, lo)
     return np.where(reachable, survived, np.nan)
 

@@ -54,7 +54,9 @@ class MapRequest:
     ``second_range`` is in percent of displacement for ``axis="displacement"`` and in m/s for
     ``axis="travel_speed"``. Engine-speed ranges left None are the calibration's maximum-torque to
     rated speed (:meth:`resolved`), the band the machine works in. ``min_flow_l_per_min``: the conveyors'
-    minimum flow [L/min] every full-system optimum meets (0: none; the driving unit alone has no conveyors).
+    minimum flow [L/min] every full-system optimum meets (0: none; the driving unit alone has no conveyors);
+    ``min_stall_margin_s``: the shortest stone jam [s] every full-system optimum survives (0: none; it needs the
+    governor's droop, :func:`compute_maps`).
     """
 
     axis: str = "displacement"
@@ -65,9 +67,10 @@ class MapRequest:
     pump_pressure_bar: float | None = None
     sprocket_torque_nm: float | None = None
     min_flow_l_per_min: float = 0.0
+    min_stall_margin_s: float = 0.0
 
     def __post_init__(self):
-        OperatingLimits(self.min_flow_l_per_min)  # refuses a bad minimum flow, naming it
+        self.limits()  # refuses a bad minimum flow or stall margin, naming it
         if self.axis not in MAP_AXES:
             raise InputError(f"unknown map axis '{self.axis}'", expected=f"one of {', '.join(MAP_AXES)}")
         a, b = self.second_range
@@ -89,8 +92,9 @@ class MapRequest:
                 np.linspace(*self.second_range, int(self.resolution)))
 
     def limits(self):
-        """OperatingLimits of the full-system optima (None without a minimum flow)."""
-        return OperatingLimits(self.min_flow_l_per_min) if self.min_flow_l_per_min > 0 else None
+        """OperatingLimits of the full-system optima (None without a minimum flow or stall margin)."""
+        limits = OperatingLimits(self.min_flow_l_per_min, min_stall_margin_s=self.min_stall_margin_s)
+        return limits if limits != OperatingLimits() else None
 
     def scenarios(self):
         """The full-system scenario at the request's pressure and torque, and the same driving only."""
@@ -141,10 +145,11 @@ def field_envelope(wb):
     return (env.engine_speed_rpm, env.displacement_ratio, env.pump_pressure_bar, env.sprocket_torque_nm)
 
 
-def compute_maps(cal, request, envelope=None):
+def compute_maps(cal, request, envelope=None, droop=None):
     """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves.
 
     ``envelope``: :func:`field_envelope` tuples; the grid points and optima outside it are then marked.
+    ``droop``: the governor's droop, which a stall margin needs.
     """
     request = request.resolved(cal)
     n, second = request.axes()
@@ -156,7 +161,7 @@ def compute_maps(cal, request, envelope=None):
         full = analysis.simulate_travel_speed_map(n, second, cal, base)
         driving = analysis.simulate_travel_speed_map(n, second, cal, drive)
     opt = lambda sc, limits=None: analysis.map_optimal_curve(full, cal, sc, request.optimal_speed_range_rpm,  # noqa: E731
-                                                             limits=limits)
+                                                             limits=limits, droop=droop)
     optimal_full, optimal_driving = opt(base, request.limits()), opt(drive)
     masks = (None, None)
     if envelope is not None:

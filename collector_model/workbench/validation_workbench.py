@@ -175,6 +175,14 @@ def droop_from_key(key):
     return governor.GovernorDroop(float(k0), float(k1), (float(rng[0]), float(rng[1])), float(rms), int(n))
 
 
+def stall_margin_options(wb, min_stall_margin_s):
+    """Keyword arguments of the Maps page's cached maps for a minimum stall margin [s]: the margin and the governor
+    droop its jam runs need (:func:`droop_key`); none for no margin. Raises InputError when no droop can be fitted."""
+    if not min_stall_margin_s:
+        return {}
+    return {"min_stall_margin_s": float(min_stall_margin_s), "droop_key": droop_key(fit_droop(wb.report))}
+
+
 def droop_table(droop):
     """The fitted droop, one row per number, with units."""
     lo, hi = droop.set_speed_range_rpm
