@@ -329,9 +329,9 @@ def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution
     governor droop's :func:`~collector_model.workbench.validation_workbench.droop_key`)."""
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
-                                   float(min_flow_l_per_min), float(min_stall_margin_s))
-    droop = None if droop_key is None else VW.droop_from_key(droop_key)
-    return AW.compute_maps(Calibration.from_json(cal_json), request, envelope, droop)
+                                   float(min_flow_l_per_min), float(min_stall_margin_s),
+                                   None if droop_key is None else VW.droop_from_key(droop_key))
+    return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
 
 @st.cache_data(show_spinner=False, max_entries=24)

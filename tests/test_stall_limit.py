@@ -14,7 +14,9 @@ from collector_model.studies.analysis import fuel_optimal_operation
 from collector_model.studies.limits import OperatingLimits
 from collector_model.studies.stall_limit import stall_safe_fuel, survives_jam
 from collector_model.studies.transients import longest_jam_survived
+from collector_model.workbench import validation_workbench as VW
 from collector_model.workbench.analysis_workbench import MapRequest, compute_maps
+from collector_model.workbench.state import initial_workbench
 
 HEAVY = Scenario(sprocket_torque_nm=2000.0)  # a soil that loads the drive enough for jams to stall at low speeds
 SPEEDS = np.arange(1400.0, 2001.0, 100.0)
@@ -59,8 +61,8 @@ def test_the_command_line_optimum_takes_the_margin(capsys, expected):
 def test_the_maps_optima_all_survive_the_margin(cal, droop):
     grid = ("travel_speed", (1400.0, 2000.0), (0.38, 0.42), 3, (1600.0, 1800.0))
     free = compute_maps(cal, MapRequest(*grid, sprocket_torque_nm=2000.0)).optimal_full
-    limited = compute_maps(cal, MapRequest(*grid, sprocket_torque_nm=2000.0, min_stall_margin_s=MARGIN),
-                           droop=droop).optimal_full
+    limited = compute_maps(cal, MapRequest(*grid, sprocket_torque_nm=2000.0, min_stall_margin_s=MARGIN,
+                                           droop=droop)).optimal_full
     ok = limited["feasible"].to_numpy()
     assert ok.any() and (limited["engine_speed_rpm"][ok] >= free["engine_speed_rpm"][ok]).all()
     assert (limited["engine_speed_rpm"][ok] > free["engine_speed_rpm"][ok]).any()
@@ -110,3 +112,10 @@ def test_a_bad_stall_margin_is_refused_by_name(margin):
 def test_a_stall_margin_without_a_droop_is_refused(cal):
     with pytest.raises(InputError, match="droop"):
         fuel_optimal_operation(TRAVEL, cal, HEAVY, (1400.0, 2000.0), 100.0, OperatingLimits(min_stall_margin_s=MARGIN))
+
+
+def test_the_maps_page_options_carry_the_margin_and_the_droop():
+    wb = initial_workbench()
+    assert VW.stall_margin_options(wb, 0.0) == {}
+    assert VW.stall_margin_options(wb, 1.0) == {"min_stall_margin_s": 1.0,
+                                                "droop_key": VW.droop_key(VW.fit_droop(wb.report))}

@@ -55,8 +55,8 @@ class MapRequest:
     ``axis="travel_speed"``. Engine-speed ranges left None are the calibration's maximum-torque to
     rated speed (:meth:`resolved`), the band the machine works in. ``min_flow_l_per_min``: the conveyors'
     minimum flow [L/min] every full-system optimum meets (0: none; the driving unit alone has no conveyors);
-    ``min_stall_margin_s``: the shortest stone jam [s] every full-system optimum survives (0: none; it needs the
-    governor's droop, :func:`compute_maps`).
+    ``min_stall_margin_s``: the shortest stone jam [s] every full-system optimum survives (0: none), by jam runs of
+    the dynamic model with the governor ``droop`` (a :class:`~collector_model.model.governor.GovernorDroop`).
     """
 
     axis: str = "displacement"
@@ -68,6 +68,7 @@ class MapRequest:
     sprocket_torque_nm: float | None = None
     min_flow_l_per_min: float = 0.0
     min_stall_margin_s: float = 0.0
+    droop: object = None
 
     def __post_init__(self):
         self.limits()  # refuses a bad minimum flow or stall margin, naming it
@@ -145,11 +146,10 @@ def field_envelope(wb):
     return (env.engine_speed_rpm, env.displacement_ratio, env.pump_pressure_bar, env.sprocket_torque_nm)
 
 
-def compute_maps(cal, request, envelope=None, droop=None):
+def compute_maps(cal, request, envelope=None):
     """Simulate both maps of a :class:`MapRequest` and their fuel-optimal operating curves.
 
     ``envelope``: :func:`field_envelope` tuples; the grid points and optima outside it are then marked.
-    ``droop``: the governor's droop, which a stall margin needs.
     """
     request = request.resolved(cal)
     n, second = request.axes()
@@ -161,7 +161,7 @@ def compute_maps(cal, request, envelope=None, droop=None):
         full = analysis.simulate_travel_speed_map(n, second, cal, base)
         driving = analysis.simulate_travel_speed_map(n, second, cal, drive)
     opt = lambda sc, limits=None: analysis.map_optimal_curve(full, cal, sc, request.optimal_speed_range_rpm,  # noqa: E731
-                                                             limits=limits, droop=droop)
+                                                             limits=limits, droop=request.droop)
     optimal_full, optimal_driving = opt(base, request.limits()), opt(drive)
     masks = (None, None)
     if envelope is not None:

@@ -144,15 +144,15 @@ def optimal_at_speeds(calibration, request, travel_speed_m_per_s, droop=None):
     """Fuel-optimal operation of the full system and the driving unit alone at the travel speeds named [m/s].
 
     ``request`` is the :class:`~collector_model.workbench.analysis_workbench.MapRequest` of the map shown (its
-    pressure, torque, minimum conveyor flow and engine speeds searched); with a governor ``droop`` the speeds searched are
-    lever settings (:func:`~collector_model.studies.analysis.fuel_optimal_set_speed`).
+    pressure, torque, minimum conveyor flow, stall margin and engine speeds searched); with a governor ``droop`` the
+    speeds searched are lever settings (:func:`~collector_model.studies.analysis.fuel_optimal_set_speed`).
     """
     parts = []
     for system, sc, limits in zip(("full system", "driving only"), request.scenarios(), (request.limits(), None),
                                   strict=True):
         if droop is None:
             opt = analysis.fuel_optimal_operation(travel_speed_m_per_s, calibration, sc, request.optimal_speed_range_rpm,
-                                                  limits=limits)
+                                                  limits=limits, droop=request.droop)
         else:
             opt = analysis.fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, sc,
                                                   request.optimal_speed_range_rpm)
