@@ -181,6 +181,9 @@ class DesignProblem:
     def __post_init__(self):
         if not self.variables:
             raise InputError("no decision variable", expected="at least one --vary KEY=LO:HI")
+        if self.limits.min_stall_margin_s > 0:  # each design's evaluation would need jam runs of the dynamic model
+            raise InputError("the design optimiser takes no stall margin", column="min_stall_margin_s",
+                             expected="0 (check a design's stall margin with optimum --min-stall-margin-s)")
         keys = [v.key for v in self.variables]
         if len(set(keys)) < len(keys):
             raise InputError(f"a decision variable is given twice: {', '.join(keys)}", expected="each key once")
