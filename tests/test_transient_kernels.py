@@ -1,15 +1,24 @@
 """The step loop's fused kernels compute the same formulas as the model's public functions."""
 
-import functools
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from collector_model.model import dynamics as dyn
-from collector_model.model import governor
+from collector_model.model import engine, governor
 from collector_model.model.engine import FullLoadCurve
-from collector_model.model.integration import _input_terms, _stage_rates, rates, simulate_transient, simulate_transient_ivp
+from collector_model.model.integration import (
+    _RK4_WEIGHTS,
+    _input_terms,
+    _stage_energies,
+    _stage_rates,
+    _stage_scratch,
+    _torque_kernel,
+    rates,
+    simulate_transient,
+    simulate_transient_ivp,
+)
 from collector_model.model.transient_inputs import Event, LoadProgram
 
 #: Break points with no common grid of a few thousand cells: the kernel searches the pieces instead.
@@ -44,16 +53,38 @@ def test_stage_rates_equal_the_rates(train):
     r = rng.uniform(0.0, 1.0, 500)
     prog = LoadProgram(rng.uniform(1800.0, 2600.0, 500), 0.3, events=(Event("jam", 0.0, 1.0),)).resolved(train)
     n_set, k, _, t_pump, t_hst = _input_terms(train, *prog.inputs(0.5))
-    out, p_full = np.empty((2, 500)), np.empty(500)
+    out, t_full = np.empty((2, 500)), np.empty(500)
     d = train.dynamics
-    _stage_rates(np.stack([n, r]), functools.partial(dyn._full_load_torque_fast,
-                                                         table=dyn._torque_table(train.full_load)),
-                 t_pump + t_hst, n_set, k, 1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM),
-                 1.0 / d.governor_time_constant_s, out, p_full)
+    scale = np.array([[1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM)], [1.0 / d.governor_time_constant_s]])
+    rows = np.stack([t_pump + t_hst, n, r])  # load torque, then the state
+    _stage_rates(rows[1:], rows[::2], _torque_kernel(train.full_load, 500), n_set, k * dyn.RAD_PER_S_PER_RPM / 1000.0,
+                 scale, out, t_full, _stage_scratch(500))
     dn, dr, p_e = rates(train, prog, 0.5, n, r)[:3]
     np.testing.assert_allclose(out[0], dn, rtol=1e-12, atol=1e-12 * np.max(np.abs(dn)))
     np.testing.assert_allclose(out[1], dr, rtol=1e-12, atol=1e-12 * np.max(np.abs(dr)))
-    np.testing.assert_allclose(r * p_full, p_e, rtol=1e-12, atol=0.0)
+    np.testing.assert_allclose(r * dyn.shaft_power(t_full, n), p_e, rtol=1e-12, atol=0.0)
+
+
+def test_stage_energies_are_the_rk4_sums_of_the_rates_powers_and_fuel(train):
+    rng = np.random.default_rng(4)
+    n, r = rng.uniform(900.0, 3000.0, (3, 4, 50)), rng.uniform(0.0, 1.0, (3, 4, 50))
+    t_full, t_load = dyn.full_load_torque(n, train.full_load), rng.uniform(0.0, 300.0, (3, 4, 50))
+    live = np.ones((3, 50), dtype=bool)
+    live[1:, :10] = False
+    before = rng.uniform(0.0, 1.0, (3, 50))
+    work = (*np.empty((4, 5, 4, 50)), np.empty((5, 3, 50)))
+    got = _stage_energies(train, n, r, t_full, t_load, live, 0.01, before, work)
+    p_e = r * dyn.shaft_power(t_full, n)
+    rates = np.stack([p_e, dyn.shaft_power(t_load, n), engine.fuel_rate(n, p_e, train.willans) / 3600.0], axis=1)
+    steps = np.einsum("mqsn,s->mqn", rates * live[:, None, None, :], _RK4_WEIGHTS * 0.01)
+    np.testing.assert_allclose(got, before + np.cumsum(steps, axis=0), rtol=1e-13)
+
+
+def test_the_torque_kernel_without_a_table_uses_the_curve():
+    n = np.linspace(900.0, 2900.0, 300)
+    out = np.empty(300)
+    _torque_kernel(IRREGULAR, 300)(n, out)
+    np.testing.assert_array_equal(out, dyn.full_load_torque(n, IRREGULAR))
 
 
 def test_a_curve_off_any_grid_integrates_like_solve_ivp(cal, report):

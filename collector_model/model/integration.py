@@ -8,7 +8,6 @@ the lowest stable speed; from then on it stays where it stalled (engine off, loa
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import dataclass
 
@@ -30,6 +29,8 @@ RECORDED = ("engine_speed_rpm", "rack", "engine_torque_nm", "pump_torque_nm", "h
 _STAGE_FRACTIONS = (1e-9, 0.5, 0.5, 1.0 - 1e-9)
 #: Weights of the four stages' rates in a step of the fixed-step scheme.
 _RK4_WEIGHTS = np.array([1 / 6, 1 / 3, 1 / 3, 1 / 6])
+#: Steps x runs of a chunk of the fixed-step scheme (its input terms and energies are evaluated a chunk at a time).
+_CHUNK_POINTS = 2 ** 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,8 +123,9 @@ def rates(train, program, t, n, r):
         Resolved power train.
     program : LoadProgram
         Load program, already :meth:`~LoadProgram.resolved` against ``train``.
-    t : float
-        Time [s].
+    t : float or ndarray
+        Time [s]; or times shaped ``(m,) + (1,) * ndim`` for runs of ``ndim`` axes, ``n`` and ``r`` then shaped
+        ``(m, *runs)`` (:meth:`~LoadProgram.inputs`).
     n : array_like
         Engine speed [rpm], of the runs' shape.
     r : array_like
@@ -198,10 +200,8 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     d = train.dynamics
     inv_jr, inv_tau, n_min = 1.0 / (flat(d.rotating_inertia_kg_m2) * dyn.RAD_PER_S_PER_RPM), \
         1.0 / flat(d.governor_time_constant_s), flat(d.min_stable_speed_rpm)
-    table = dyn._torque_table(train.full_load)
-    torque = functools.partial(dyn.full_load_torque, full_load=train.full_load) if table is None else \
-        functools.partial(dyn._full_load_torque_fast, table=table)
-    y = np.stack([flat(n0), flat(r0)])  # the state, rows engine speed [rpm] and rack [-]
+    n_min_top = float(n_min.max())
+    torque = _torque_kernel(train.full_load, size)
     energy = np.zeros((3, size))  # engine [kJ], load [kJ], fuel [kg]
     stalled = np.zeros(size, dtype=bool)
     stall_time = np.full(size, np.nan)
@@ -220,24 +220,24 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     def finish(m, over, t_fixed, rec, any_stalled):
         """Energies and fuel of a chunk of steps, and its records."""
         nonlocal energy
-        t_l = t_loads[:m] if t_fixed is None else t_fixed.reshape(m, 3, size)[:, [0, 1, 1, 2]]
-        increments = _stage_energies(train, ys[:m, :, 0], ys[:m, :, 1], p_full[:m], t_l,
-                                     live[:m] if any_stalled else None, h, energy)
+        increments = _stage_energies(train, ys[:m, :, 1], ys[:m, :, 2], t_full[:m], ys[:m, :, 0],
+                                     live[:m] if any_stalled else None, h, energy, work)
         energy = increments[-1].copy()
         if rec:
             js = np.array([r[0] for r in rec])
-            record(tuple(None if v is None else v[3 * js + 2] for v in over), np.stack([r[1] for r in rec]),
-                   increments[js], np.stack([r[2] for r in rec]))
+            record(tuple(None if v is None else v[3 * js + 2] for v in over), ys[js + 1, 0, 1:], increments[js],
+                   np.stack([r[1] for r in rec]))
 
     # The inputs' own terms (HST curve, droop at the lever, speed-independent load torques) are evaluated for a chunk
     # of steps at once, over time and runs together; the step loop evaluates only the state's terms, and keeps each
-    # stage's state so that powers and fuel, which do not feed back, are evaluated after it over the whole chunk.
-    chunk = max(1, min(n_steps, 2 ** 13 // size))  # a chunk's stage arrays (and their temporaries) stay in the cache
-    ys, p_full, live = np.empty((chunk, 4, 2, size)), np.empty((chunk, 4, size)), np.ones((chunk, size), dtype=bool)
-    t_loads = np.empty((chunk, 4, size)) if train.pump == "variable" else None
-    ks, acc = np.empty((4, 2, size)), np.empty((2, size))  # each stage's rates, their weighted sum
-    stage_steps = tuple((a * h, 3 * j + stage) for j in range(chunk)
-                        for a, stage in zip((0.0, 0.5, 0.5, 1.0), (0, 1, 1, 2), strict=True))
+    # stage's state and full-load torque so that powers and fuel, which do not feed back, are evaluated after it over
+    # the whole chunk.
+    chunk = max(1, min(n_steps, _CHUNK_POINTS // size))
+    stepper = _Stepper(chunk, size, h, torque, inv_jr, inv_tau, None if train.pump != "variable" else train)
+    ys, t_full = stepper.ys, stepper.t_full
+    live = np.ones((chunk, size), dtype=bool)
+    work = (*np.empty((4, chunk, 4, size)), np.empty((chunk, 3, size)))
+    ys[0, 0, 1:] = np.stack([flat(n0), flat(r0)])
     any_stalled = False
     for k0 in range(0, n_steps, chunk):
         m = min(chunk, n_steps - k0)
@@ -247,49 +247,30 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         t_fixed = None if terms[3] is None else terms[3] + terms[4]
         over, (t_fixed,) = ([None if v is None else np.broadcast_to(v, (3 * m, *shape)).reshape(3 * m, size)
                              for v in vs] for vs in (terms, (t_fixed,)))
-        n_set, k_droop, p, _, t_hst = over
+        stepper.load_rows(m, over, t_fixed)
         if k0 == 0:
-            record(tuple(None if v is None else v[:1] for v in over), y[None].copy(), energy[None],
+            record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0, 1:].copy(), energy[None],
                    stalled[None].copy())
         rec = []
         live[:m] = True
         for j in range(m):
             running = ~stalled if any_stalled else None
-            y_j, p_j = ys[j], p_full[j]
-            for i in range(4):
-                y_s, (ah, row) = y_j[i], stage_steps[4 * j + i]
-                if i == 0:
-                    y_s[...] = y
-                else:
-                    np.multiply(ks[i - 1], ah, out=y_s)
-                    y_s += y
-                if t_fixed is None:
-                    t_load = dyn.pump_torque(p[row], y_s[0], train) + t_hst[row]
-                    t_loads[j, i] = t_load
-                else:
-                    t_load = t_fixed[row]
-                _stage_rates(y_s, torque, t_load, n_set[row], k_droop[row], inv_jr, inv_tau, ks[i], p_j[i])
-                if running is not None:
-                    ks[i] *= running
-            np.add(ks[1], ks[2], out=acc)  # the RK4 sum (k1 + 2 k2 + 2 k3 + k4) / 6
-            acc *= 2.0
-            acc += ks[0]
-            acc += ks[3]
-            acc *= h / 6.0
-            y += acc
-            below = y[0] < n_min
-            if any_stalled or below.any():
+            stepper.step(j, running)
+            y, y_next = ys[j, 0, 1:], ys[j + 1, 0, 1:]
+            if any_stalled or y_next[0].min() < n_min_top:
+                below = y_next[0] < n_min
                 if running is not None:
                     live[j] = running
                 newly = below & ~stalled
-                n_old = ys[j, 0, 0]  # speed at the step's start
-                drop = n_old[newly] - y[0][newly]
+                n_old = y[0]  # speed at the step's start
+                drop = n_old[newly] - y_next[0][newly]
                 stall_time[newly] = (k0 + j) * h + h * (n_old[newly] - n_min[newly]) / drop
                 stalled |= newly
                 any_stalled = True
             if (k0 + j + 1) % every == 0 or k0 + j + 1 == n_steps:
-                rec.append((j, y.copy(), stalled.copy()))
+                rec.append((j, stalled.copy()))
         finish(m, over, t_fixed, rec, any_stalled)
+        ys[0, 0, 1:] = ys[m, 0, 1:]
     times = np.minimum(np.arange(sum(len(v) for v in records["rack"])) * every * h, duration_s)
     out = (np.concatenate(records[q]).reshape(-1, *shape) for q in RECORDED)
     return TransientResult(times, *out, stalled.reshape(shape), stall_time.reshape(shape),
@@ -297,39 +278,129 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                            train.dynamics.assumptions)
 
 
-def _stage_energies(train, n, r, p_full, t_load, live, h, energy):
+def _torque_kernel(full_load, size):
+    """Full-load torque [N m] of ``size`` speeds into a given array, by :func:`~collector_model.model.dynamics.
+    _full_load_torque_fast` with scratch of its own where the curve has a table, else by the curve itself."""
+    table = dyn._torque_table(full_load)
+    if table is None:
+        return lambda n, out: np.copyto(out, dyn.full_load_torque(n, full_load))
+    work = (np.empty(size), np.empty(size, dtype=np.intp), np.empty((table[0].shape[0], size)),
+            np.full(size, table[1]), np.full(size, table[2]))
+    return lambda n, out: dyn._full_load_torque_fast(n, table, out, work)
+
+
+def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     """Engine energy [kJ], load energy [kJ] and fuel [kg] after each step, shaped ``(steps, 3, runs)``, from the
-    state ``n``, ``r``, the full-load power and the load torque at each stage (shaped ``(steps, 4, runs)``), the
-    runs still running at each step (None: all) and the energies before."""
-    p_e = r * p_full  # = shaft_power(T_e, N), the rack's share of full-load power
-    increments = np.empty((n.shape[0], 3, n.shape[-1]))
-    for q, v in enumerate((p_e, dyn.shaft_power(t_load, n), engine.fuel_rate(n, p_e, train.willans) / 3600.0)):
+    state ``n``, ``r``, the full-load torque and the load torque at each stage (shaped ``(steps, 4, runs)``), the
+    runs still running at each step (None: all) and the energies before.
+
+    The formulas of :func:`_rates` (shaft power, :func:`~collector_model.model.engine.fuel_rate`) in the same
+    order with fewer calls, into ``work``: four arrays of at least the stages' shape and one of at least
+    ``(steps, 3, runs)`` (temporaries the size of a chunk cost more to allocate than to fill)."""
+    m = n.shape[0]
+    w, p_e, krpm, fuel, increments = (a[:m] for a in work)
+    np.multiply(n, dyn.RAD_PER_S_PER_RPM / 1000.0, out=w)  # shaft power per N m at each speed [kW/(N m)]
+    np.multiply(t_full, w, out=p_e)
+    p_e *= r  # = shaft_power(T_e, N), the rack's share of full-load power
+    np.multiply(t_load, w, out=w)  # load power [kW]
+    line = train.willans
+    np.divide(n, 1000.0, out=krpm)
+    fuel.fill(line.slope_coeffs_kg_per_kwh[-1])  # the Willans slope B(N), Horner as engine.willans_slope
+    for c in line.slope_coeffs_kg_per_kwh[-2::-1]:
+        fuel *= krpm
+        fuel += c
+    fuel *= p_e
+    krpm *= line.no_load.slope_kg_per_h_per_krpm  # the no-load fuel rate Q_a(N)
+    krpm += line.no_load.intercept_kg_per_h
+    fuel += krpm
+    fuel /= 3600.0  # [kg/s]
+    for q, v in enumerate((p_e, w, fuel)):
         if live is not None:
             v *= live[:, None]
-        np.einsum("msn,s->mn", v, _RK4_WEIGHTS * h, out=increments[:, q])
+        np.matmul(_RK4_WEIGHTS * h, v, out=increments[:, q])
     increments[0] += energy
-    return np.cumsum(increments, axis=0, out=increments)
+    for j in range(1, m):  # the running sum over steps (numpy's cumsum over a leading axis is far slower)
+        np.add(increments[j - 1], increments[j], out=increments[j])
+    return increments
 
 
-def _stage_rates(y, torque, t_load, n_set, k_droop, inv_jr, inv_tau, out, p_full):
-    """``(dN/dt, dr/dt)`` of :func:`_rates` into ``out`` and full-load power into ``p_full`` at the state ``y`` (rows
-    engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop. ``torque`` is the
-    full-load torque [N m] of a speed, ``inv_jr`` and ``inv_tau`` the reciprocals of inertia (in rpm) and time
-    constant, ``k_droop`` the droop slope, at least 1e-12."""
+class _Stepper:
+    """The fixed-step scheme's steps within a chunk, in arrays allocated once with their row views made once: at a
+    thousand runs a numpy call costs more than its arithmetic, and making a view or converting a Python number
+    costs as much as a call.
+
+    ``ys[j, i]`` holds, at stage ``i`` of step ``j``, the load torque [N m] and the state (engine speed [rpm], rack
+    [-]), in rows in that order, so that the state's rows and the rows (load torque, rack) that the rates subtract
+    are both views; ``ys[j + 1, 0, 1:]`` is the state after step ``j``. Each stage's rates are kept already times the
+    step fraction of the next stage, ``a k`` (``a`` = h/2, h/2, h), so that a stage's state is one addition; the
+    RK4 sum weighs them accordingly.
+    """
+
+    def __init__(self, chunk, size, h, torque, inv_jr, inv_tau, variable_pump_train=None):
+        self.ys, self.t_full = np.empty((chunk + 1, 4, 3, size)), np.empty((chunk, 4, size))
+        self.rows = np.empty((2, 3 * chunk, size))  # lever [rpm], droop slope times full-load power per torque
+        self.ks, self.acc = np.empty((4, 2, size)), np.empty(2 * size)
+        self.ks_rows = self.ks.reshape(4, 2 * size)
+        fractions = np.array([0.5, 0.5, 1.0, 1.0]) * h  # the next stage's step fraction; the last one's is h
+        self.weights = _RK4_WEIGHTS * h / fractions
+        self.scales = [np.stack([inv_jr * f, inv_tau * f]) for f in fractions]
+        self.torque, self.train, self.scratch = torque, variable_pump_train, _stage_scratch(size)
+        ys = self.ys
+        self.views = [[(ys[j, i, 1:], ys[j, i, ::2], ys[j, 0, 1:], self.t_full[j, i], 3 * j + (0, 1, 1, 2)[i])
+                       for i in range(4)] for j in range(chunk)]
+        self.row_views = [tuple(v[r] for v in self.rows) for r in range(3 * chunk)]
+        self.p = self.t_hst = None
+
+    def load_rows(self, m, over, t_fixed):
+        """The input terms of a chunk of ``m`` steps (rows of :func:`_input_terms`, three per step)."""
+        n_set, k_droop, self.p, _, self.t_hst = over
+        np.copyto(self.rows[0, :3 * m], n_set)
+        np.multiply(k_droop, dyn.RAD_PER_S_PER_RPM / 1000.0, out=self.rows[1, :3 * m])
+        if t_fixed is not None:
+            by_step = t_fixed.reshape(m, 3, -1)
+            for i, row in enumerate((0, 1, 1, 2)):
+                self.ys[:m, i, 0] = by_step[:, row]
+
+    def step(self, j, running=None):
+        """Step ``j`` of the chunk; ``running``: runs still running (the others' rates are zero), None: all."""
+        ks = self.ks
+        for i, (y_s, subtracted, y, t_full, row) in enumerate(self.views[j]):
+            if i:
+                np.add(y, ks[i - 1], y_s)
+            n_set, k_power = self.row_views[row]
+            if self.train is not None:  # a variable pump's torque follows the speed
+                np.add(dyn.pump_torque(self.p[row], y_s[0], self.train), self.t_hst[row], subtracted[0])
+            _stage_rates(y_s, subtracted, self.torque, n_set, k_power, self.scales[i], ks[i], t_full, self.scratch)
+            if running is not None:
+                np.multiply(ks[i], running, ks[i])
+        np.matmul(self.weights, self.ks_rows, out=self.acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
+        np.add(self.views[j][0][2], self.acc.reshape(ks.shape[1:]), self.ys[j + 1, 0, 1:])
+
+
+def _stage_scratch(size):
+    """Scratch of :func:`_stage_rates` for ``size`` runs: a float row, and rows of zeros and ones."""
+    return np.empty(size), np.zeros(size), np.ones(size)
+
+
+def _stage_rates(y, subtracted, torque, n_set, k_power, scale, out, t_full, scratch):
+    """``(dN/dt, dr/dt)`` of :func:`_rates`, times ``scale``, into ``out`` and full-load torque into ``t_full`` at
+    the state ``y`` (rows engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop.
+    ``subtracted`` holds the rows load torque [N m] and rack [-], ``torque(n, out)`` writes the full-load torque
+    [N m] of a speed, ``scale`` the reciprocals of inertia (in rpm) and time constant (times a step fraction),
+    ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000`` (full-load power per N m and rpm),
+    ``scratch`` from :func:`_stage_scratch`."""
     n, r, dn, dr = y[0], y[1], out[0], out[1]
-    t_full = torque(n)
-    np.multiply(r, t_full, out=dn)  # engine torque from the rack
-    dn -= t_load
-    dn *= inv_jr  # crankshaft acceleration
-    np.multiply(t_full, n, out=p_full)
-    p_full *= dyn.RAD_PER_S_PER_RPM / 1000.0  # shaft power
-    np.multiply(p_full, k_droop, out=t_full)
-    np.subtract(n_set, n, out=dr)
-    dr /= t_full
-    np.maximum(dr, 0.0, out=dr)
-    np.minimum(dr, 1.0, out=dr)  # governor rack demand
-    dr -= r
-    dr *= inv_tau  # rack rate
+    s, zero, one = scratch
+    torque(n, t_full)
+    np.multiply(r, t_full, dn)  # engine torque from the rack
+    np.multiply(t_full, n, s)
+    np.multiply(s, k_power, s)  # droop slope times full-load power
+    np.subtract(n_set, n, dr)
+    np.divide(dr, s, dr)
+    np.maximum(dr, zero, out=dr)
+    np.minimum(dr, one, out=dr)  # governor rack demand
+    np.subtract(out, subtracted, out)  # torque balance; rack demand less rack
+    np.multiply(out, scale, out)  # crankshaft acceleration, rack rate
 
 
 def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=1e-10, atol=1e-10,
@@ -399,9 +470,9 @@ def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=
     n, r = out[:, 0], out[:, 1]
     # algebraic quantities as the fixed-step scheme records them: left limits (at 0 s the right limit)
     t_alg = np.where(t_rec > 0, t_rec - 1e-9 * record_step_s, 1e-9 * record_step_s)
-    alg = [rates(train, program, t, n_i, r_i) for t, n_i, r_i in zip(t_alg, n, r, strict=True)]
+    alg = rates(train, program, t_alg, n, r)  # all samples at once: the inputs take an array of times
     off = stalled & (t_rec > stall_time)
-    pick = lambda j: np.where(off, 0.0, np.array([float(v[j]) for v in alg]))  # noqa: E731
+    pick = lambda j: np.where(off, 0.0, np.broadcast_to(alg[j], t_rec.shape))  # noqa: E731
     return TransientResult(t_rec, n, r, pick(5), pick(6), pick(7), pick(4), out[:, 2], out[:, 3], out[:, 4],
                            np.array(stalled), np.array(stall_time), train.dynamics.rotating_inertia_kg_m2,
                            f"solve_ivp {method}, rtol {rtol:g}", train.dynamics.assumptions)
