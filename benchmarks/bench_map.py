@@ -2,7 +2,8 @@
 
 Run with ``PYTHONPATH=. python benchmarks/bench_map.py``. Prints the median time of
 ``collector_model.studies.analysis.simulate_map`` on 1001 x 1001 and 201 x 201 grids, of ``calibrate()`` on
-the embedded default dataset, and two plain Python baselines of the same model (``math`` only, built
+the embedded default dataset (from its files, against reading the same files with ``pandas.read_csv`` and
+fitting the tables already read, measured in the same run), and two plain Python baselines of the same model (``math`` only, built
 from the calibration's parameters), each checked against the vectorised result first:
 
 * the naive scalar loop, every quantity evaluated afresh at each point (both interpolated curves
@@ -10,7 +11,7 @@ from the calibration's parameters), each checked against the vectorised result f
 * the best plain-Python loop, with the terms that depend on one axis only computed once per row or
   column (``hoisted_map``), over the whole grid: the fair baseline.
 
-Targets: 1001 x 1001 map <= 30 ms, >= 300 x faster per point than the naive scalar loop, calibrate <= 50 ms.
+Targets: 1001 x 1001 map <= 30 ms, >= 300 x faster per point than the naive scalar loop, calibrate from files <= 20 ms.
 """
 
 from __future__ import annotations
@@ -27,14 +28,18 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
 
 from collector_model.identify.calibration import calibrate  # noqa: E402
+from collector_model.inputs import columns, datasets, units  # noqa: E402
+from collector_model.inputs.datasets import DATASET_TYPES, default_datasets  # noqa: E402
+from collector_model.inputs.spec import DATA_DIR  # noqa: E402
 from collector_model.model import simulation  # noqa: E402
 from collector_model.studies.analysis import simulate_map  # noqa: E402
 
 MAP_TARGET_S = 0.030
 SPEED_RATIO_TARGET = 300.0
-CALIBRATE_TARGET_S = 0.050
+CALIBRATE_TARGET_S = 0.020
 
 
 class ScalarPchip:
@@ -240,9 +245,35 @@ def check_agreement(model, result, rows, cols, speeds, ratios):
     return worst
 
 
+def clear_header_caches():
+    """Forget every memoised header key, unit and quantity, as a fresh process starts."""
+    for module in (columns, units, datasets):
+        for value in vars(module).values():
+            if hasattr(value, "cache_clear"):
+                value.cache_clear()
+
+
+def calibrate_from_files():
+    """``calibrate()`` from the embedded files against its baseline: the same files read by pandas and the tables
+    already read fitted (what calibration from files cannot go below)."""
+    paths = [DATA_DIR / t.default_file for t in DATASET_TYPES.values()]
+    tables = default_datasets()
+    read_median, _ = median_time(lambda: [pd.read_csv(p) for p in paths], 31)
+    fit_median, _ = median_time(lambda: calibrate(tables), 31)
+    cal_median, cal_min = median_time(calibrate, 31)
+    cold_median, _ = median_time(lambda: (clear_header_caches(), calibrate()), 11)
+    floor = read_median + fit_median
+    print(f"calibrate() from the embedded files median {cal_median * 1e3:7.2f} ms  (min {cal_min * 1e3:.2f})  "
+          f"target <= {CALIBRATE_TARGET_S * 1e3:.0f} ms  {'PASS' if cal_median <= CALIBRATE_TARGET_S else 'FAIL'}")
+    print(f"  baseline: pandas.read_csv of the {len(paths)} files {read_median * 1e3:.2f} ms + fit of the tables read "
+          f"{fit_median * 1e3:.2f} ms = {floor * 1e3:.2f} ms; ratio {cal_median / floor:.2f} x")
+    print(f"  header caches cleared before each call (a fresh process) median {cold_median * 1e3:.2f} ms  "
+          f"ratio {cold_median / floor:.2f} x the baseline")
+
+
 def main(sample_size=20_000):
     print(f"numpy {np.__version__}, Python {sys.version.split()[0]}")
-    cal_median, cal_min = median_time(calibrate, 31)
+    calibrate_from_files()
     cal = calibrate().calibration
 
     speeds = np.linspace(1700.0, 2700.0, 1001)
@@ -295,8 +326,6 @@ def main(sample_size=20_000):
     ratio, ratio_all = core_per_point / vec_per_point, scalar_per_point / all_per_point
     hoisted_per_point = hoisted_median / points
     verdict = lambda ok: "PASS" if ok else "FAIL"  # noqa: E731
-    print(f"calibrate() default dataset     median {cal_median * 1e3:8.2f} ms  (min {cal_min * 1e3:.2f})  "
-          f"target <= {CALIBRATE_TARGET_S * 1e3:.0f} ms  {verdict(cal_median <= CALIBRATE_TARGET_S)}")
     print(f"simulate_map 201 x 201          median {small_median * 1e3:8.2f} ms  (min {small_min * 1e3:.2f})  "
           f"{small_median / small_speeds.size / small_ratios.size * 1e9:.1f} ns/point")
     print("simulate_map 1001 x 1001, fuel rate and feasibility (what a map shows)")
@@ -318,4 +347,7 @@ def main(sample_size=20_000):
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:] == ["--calibrate"]:
+        calibrate_from_files()
+    else:
+        main()

@@ -12,7 +12,7 @@ from collector_model.errors import InputError
 from collector_model.inputs import datasets
 from collector_model.inputs.columns import header_key, match_headers
 from collector_model.inputs.text import NULL_VALUES, decode_text, sniff_format, utf8_bytes
-from collector_model.inputs.units import QUANTITIES, column_units, quantity_of, unit_from_header
+from collector_model.inputs.units import QUANTITIES, column_units, quantity_of, unit_aliases, unit_from_header
 
 # Factors to the canonical unit, written out by hand (independent of the table under test).
 EXPECTED_FACTORS = {
@@ -134,6 +134,21 @@ def test_unit_from_header(header, expected):
 def test_unit_from_header_restricted_to_a_quantity():
     assert unit_from_header("Speed (m/s)", "rotational_speed") == ("speed_m_s", None)
     assert unit_from_header("Speed (m/s)", "travel_speed") == ("speed", "m/s")
+
+
+def test_memoised_matching_keeps_the_callers_headers_and_its_tables():
+    # headers are matched on their text, but the caller's own header objects come back
+    headers = pd.Index(["Engine speed (rpm)", 7, "Fuel rate (kg/h)"])
+    assert header_key(7) == "7" and quantity_of(7) is None
+    first = datasets.match_columns(headers, datasets.NO_LOAD_FUEL)
+    again = datasets.match_columns(list(headers), datasets.NO_LOAD_FUEL)
+    assert first == again == {"engine_speed_rpm": "Engine speed (rpm)", "fuel_rate_kg_per_h": "Fuel rate (kg/h)"}
+    first.clear()  # a caller's change of the answer is not kept
+    assert datasets.match_columns(headers, datasets.NO_LOAD_FUEL) == again
+    aliases = unit_aliases("pressure")
+    with pytest.raises(TypeError):
+        aliases["foo"] = "bar"  # shared by every reader: read-only
+    assert aliases["mpa"] == "MPa" and not unit_aliases(None)
 
 
 def test_one_matcher_for_tables_and_logs():

@@ -3,18 +3,31 @@
 from __future__ import annotations
 
 import re
+from functools import lru_cache
+
+#: Distinct header texts whose keys are kept: every file matches its headers against every dataset type's
+#: spellings, and header matching was most of the time of reading a small table.
+KEY_CACHE_SIZE = 8192
+
+_NOT_KEY = re.compile(r"[^0-9a-z]+")
+_PER = re.compile(r"(?<=_)per_")
 
 
 def normalise_header(text):
     """Lower-case a header and reduce units and punctuation to underscores ("Fuel rate (kg/h)" -> "fuel_rate_kg_h")."""
     text = str(text).replace("\ufeff", "").strip().lower()
     text = text.replace("/", "_").replace("%", "pct")
-    return re.sub(r"[^0-9a-z]+", "_", text).strip("_")
+    return _NOT_KEY.sub("_", text).strip("_")
 
 
 def header_key(text):
     """:func:`normalise_header` with ``_per_`` read as ``/``, so ``fuel_rate_kg_per_h`` and ``Fuel rate (kg/h)`` compare equal."""
-    return re.sub(r"(?<=_)per_", "", normalise_header(text))
+    return _header_key(str(text))
+
+
+@lru_cache(maxsize=KEY_CACHE_SIZE)
+def _header_key(text):
+    return _PER.sub("", normalise_header(text))
 
 
 def match_headers(headers, spellings, *, units=None, taken=()):

@@ -22,7 +22,7 @@ import pandas as pd
 
 from collector_model import defaults as D
 from collector_model.errors import InputError
-from collector_model.inputs.columns import header_key, match_headers, normalise_header
+from collector_model.inputs.columns import KEY_CACHE_SIZE, header_key, match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec, study_machine
 from collector_model.inputs.text import (
     NULL_VALUES,
@@ -312,21 +312,37 @@ def match_columns(headers, dataset_type):
     (``Pressure (MPa)``, ``Torque L+R (Nm)``). Returns ``{canonical: header}`` for the columns found.
     """
     headers = list(headers)
+    return {c: headers[i] for c, i in _matched_positions(tuple(map(str, headers)), dataset_type)}
+
+
+@functools.lru_cache(maxsize=256)
+def _matched_positions(headers, dataset_type):
+    """``((canonical, header position), ...)`` of :func:`match_columns`: kept, since every table read is matched
+    against every dataset type (:func:`looks_like`) and a dashboard reruns on the same headers."""
     units = {c.name: unit_aliases(quantity_of(c.name)) for c in dataset_type.columns if c.numeric}
     found = match_headers(headers, {c.name: (c.name, *c.synonyms) for c in dataset_type.columns}, units=units)
     found.update(match_by_quantity(headers, dataset_type, {i for i, _unit in found.values()}, set(found)))
-    return {c: headers[i] for c, (i, _unit) in found.items()}
+    return tuple((c, i) for c, (i, _unit) in found.items())
 
 
+@functools.lru_cache(maxsize=KEY_CACHE_SIZE)
 def _stem_words(column):
     q = quantity_of(column)
-    return set((unit_from_header(column, q)[0] if q else header_key(column)).split("_"))
+    return frozenset((unit_from_header(column, q)[0] if q else header_key(column)).split("_"))
+
+
+_CAMEL = re.compile(r"(?<=[a-z])(?=[A-Z])")
 
 
 def _split_any_end(header, quantity):
     """``(stem, unit)`` of a header with a unit of ``quantity`` (at its end or its start), camel case split into
     words (``EngineSpeed``)."""
-    return unit_from_header(re.sub(r"(?<=[a-z])(?=[A-Z])", "_", str(header)), quantity)
+    return _split_header_text(str(header), quantity)
+
+
+@functools.lru_cache(maxsize=KEY_CACHE_SIZE)
+def _split_header_text(header, quantity):
+    return unit_from_header(_CAMEL.sub("_", header), quantity)
 
 
 def match_by_quantity(headers, dataset_type, taken=(), found=()):

@@ -10,12 +10,14 @@ from its name, and :func:`unit_from_header` reads a unit written at the end of a
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache, lru_cache
+from types import MappingProxyType
 
 import numpy as np
 
 from collector_model import defaults as D
 from collector_model.errors import InputError
-from collector_model.inputs.columns import header_key
+from collector_model.inputs.columns import KEY_CACHE_SIZE, header_key
 
 
 @dataclass(frozen=True)
@@ -96,11 +98,23 @@ QUANTITY_WORDS = {
 }
 
 
+@cache
 def unit_aliases(quantity):
-    """``{header spelling: unit label}`` of a quantity's units (``{}`` for None)."""
+    """``{header spelling: unit label}`` of a quantity's units (empty for None), read-only: it is built once."""
     if quantity is None:
-        return {}
-    return {key: u.label for u in QUANTITIES[quantity].values() for a in (u.label, *u.aliases) if (key := header_key(a))}
+        return MappingProxyType({})
+    return MappingProxyType({key: u.label for u in QUANTITIES[quantity].values()
+                             for a in (u.label, *u.aliases) if (key := header_key(a))})
+
+
+@lru_cache(maxsize=1)
+def _all_unit_aliases():
+    """:func:`unit_aliases` of every quantity, the first quantity's label where two share a spelling."""
+    aliases = {}
+    for q in QUANTITIES:
+        for alias, label in unit_aliases(q).items():
+            aliases.setdefault(alias, label)
+    return MappingProxyType(aliases)
 
 
 def _split_unit(key, aliases):
@@ -134,18 +148,21 @@ def unit_from_header(header, quantity=None):
         The header key without the unit (``"pressure"``) and the unit label (``"MPa"``), or the
         whole key and None when no unit is recognised.
     """
-    if quantity is not None:
-        return _split_unit(header_key(header), unit_aliases(quantity))
-    aliases = {}
-    for q in QUANTITIES:
-        for alias, label in unit_aliases(q).items():
-            aliases.setdefault(alias, label)
-    return _split_unit(header_key(header), aliases)
+    return _unit_from_key(header_key(header), quantity)
+
+
+@lru_cache(maxsize=KEY_CACHE_SIZE)
+def _unit_from_key(key, quantity):
+    return _split_unit(key, _all_unit_aliases() if quantity is None else unit_aliases(quantity))
 
 
 def quantity_of(column):
     """Quantity of a canonical column from the unit in its name (``"pump_pressure_bar"`` -> ``"pressure"``), or None."""
-    key = header_key(column)
+    return _quantity_of_key(header_key(column))
+
+
+@lru_cache(maxsize=KEY_CACHE_SIZE)
+def _quantity_of_key(key):
     best = None
     for q, table in QUANTITIES.items():
         canonical = next(iter(table.values()))
