@@ -12,11 +12,11 @@ from pathlib import Path
 from collector_model.cli import common, options
 from collector_model.files import write_file
 from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
-from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
 from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR, OperatingLimits
 
 
 def cmd_optimise_design(args):
+    from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
 
     ds = common.datasets_from_args(args)
     cal = common.calibration_from_args(args, ds)

@@ -14,7 +14,6 @@ import json
 import sys
 from pathlib import Path
 
-from collector_model import fieldlogs
 from collector_model.cli import options
 from collector_model.cli.terminal import unfiltered
 from collector_model.errors import InputError
@@ -36,7 +35,9 @@ def _pairs(items, option):
 
 
 def _settings(args):
-    return fieldlogs.LogSettings(
+    from collector_model.fieldlogs import LogSettings
+
+    return LogSettings(
         time_order="sort" if args.sort_time else "strict",
         on_gap="reject" if args.reject_gaps else "split",
         expected_sampling_rate_hz=args.expected_rate_hz,
@@ -81,6 +82,8 @@ def _records(frame):
 
 def cmd_logs_summarize(args):
     """Summarise logs, directories and globs on dask into one window table and a per-file status table."""
+    from collector_model import fieldlogs
+
     calibration = None
     if args.calibration:
         from collector_model.identify.calibration import Calibration
@@ -144,6 +147,8 @@ def cmd_logs_summarize(args):
 
 def cmd_logs_synth(args):
     """Write the two SYNTHETIC example logs and their ground truth."""
+    from collector_model import fieldlogs
+
     written = fieldlogs.write_example_logs(args.out, seed=args.seed)
     for path in written:
         print(path)
@@ -185,7 +190,7 @@ def add_logs_parser(subparsers):
     s.add_argument("--cache", metavar="DIR", help="keep every log's result here; a rerun summarises only new or changed "
                                                  "logs and an interrupted run loses only the logs in flight (an entry "
                                                  "that does not match its digests is recomputed, and the status says so)")
-    s.add_argument("--verify", choices=fieldlogs.VERIFY_MODES, default="stat",
+    s.add_argument("--verify", type=options.verify_mode, default="stat",
                    help="how a log in the cache is known to be unchanged: 'stat' trusts the size and modification "
                         "time recorded with its SHA-256 digest; 'content' reads every log again and compares the "
                         "digest, so a log edited in place with its size and time kept is recomputed")

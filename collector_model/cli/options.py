@@ -68,3 +68,13 @@ def memory_limit(text):
     except InputError as exc:
         raise argparse.ArgumentTypeError(str(exc).removeprefix("--memory-limit ")) from None
     return text
+
+
+def verify_mode(text):
+    """How a cached log is known to be unchanged: one of :data:`collector_model.fieldlogs.archive.VERIFY_MODES`
+    (checked here, so that building the parser does not import the log readers)."""
+    from collector_model.fieldlogs.archive import VERIFY_MODES
+
+    if text not in VERIFY_MODES:
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r:.40} (choose from {', '.join(map(repr, VERIFY_MODES))})")
+    return text

@@ -1,7 +1,8 @@
 """Command line of stored projects: ``python -m collector_model projects ...`` and ``--project`` on the studies.
 
 The database is the dashboard's (``COLLECTOR_DB_URL``, else the SQLite file in the user's data
-directory), so a project made here opens in the dashboard by its id and the other way round.
+directory), so a project made here opens in the dashboard by its id and the other way round. The database stack
+(SQLAlchemy, Alembic) is imported by the commands that open the store, not by every command that offers ``--project``.
 """
 
 from __future__ import annotations
@@ -17,8 +18,6 @@ from pathlib import Path
 from collector_model.errors import InputError
 from collector_model.files import read_regular_bytes, write_file
 from collector_model.inputs.datasets import DATASET_TYPES
-from collector_model.projects import Upload, project_zip, session
-from collector_model.projects.store import AlreadyImported, default_url, open_store
 
 #: ``projects create`` option -> dataset key.
 TABLE_OPTIONS = {"field": "field", "hydraulic": "hydraulic", "no_load": "no_load", "full_load": "full_load",
@@ -39,8 +38,17 @@ def _read(path, max_bytes=None):
         raise InputError(f"cannot read the file ({exc.strerror})", file=str(path), expected="a readable file") from None
 
 
+def open_store(url=None):
+    """The projects' store (:func:`collector_model.projects.store.open_store`), imported when a command needs it."""
+    from collector_model.projects.store import open_store
+
+    return open_store(url)
+
+
 @functools.lru_cache(maxsize=4)
 def _opened(url, name_or_id):
+    from collector_model.projects import session
+
     store = open_store(url)
     return session.open_project(store, store.find(name_or_id).id)
 
@@ -48,7 +56,11 @@ def _opened(url, name_or_id):
 def project_workspace(args):
     """``(OpenProject, Workspace)`` of ``--project``, or None without it (read once per command)."""
     name = getattr(args, "project", None)
-    return _opened(default_url(), name) if name else None
+    if not name:
+        return None
+    from collector_model.projects.store import default_url
+
+    return _opened(default_url(), name)
 
 
 def tables_given(args):
@@ -66,6 +78,7 @@ def project_calibration(args):
 def save_calibration(args, ds):
     """``calibrate --project``: recalibrate the project on ``ds`` with the options given, as the dashboard's
     Recalibrate does (manual overrides kept), and save it as the project's next version."""
+    from collector_model.projects import Upload, session
     from collector_model.workbench import state as workbench
 
     current, ws = project_workspace(args)
@@ -94,6 +107,8 @@ def _info_doc(info):
 
 
 def cmd_create(args):
+    from collector_model.projects import session
+
     tables = {key: (Path(getattr(args, opt)).name, _read(getattr(args, opt)))
               for opt, key in TABLE_OPTIONS.items() if getattr(args, opt)}
     machine = (Path(args.machine).name, _read(args.machine)) if args.machine else None
@@ -114,6 +129,8 @@ def cmd_list(args):
 
 
 def cmd_show(args):
+    from collector_model.projects import session
+
     store = open_store()
     current, ws = session.open_project(store, store.find(args.project).id)
     wb, history = ws.workbench, store.history(current.id)
@@ -140,6 +157,8 @@ def cmd_show(args):
 
 
 def cmd_export(args):
+    from collector_model.projects import project_zip
+
     store = open_store()
     info = store.find(args.project)
     write_file(args.out, project_zip.export_zip(store.load(info.id), store.history(info.id)))
@@ -148,6 +167,9 @@ def cmd_export(args):
 
 
 def cmd_import(args):
+    from collector_model.projects import project_zip
+    from collector_model.projects.store import AlreadyImported
+
     try:
         info = project_zip.import_zip(open_store(), _read(args.zip, project_zip.MAX_ZIP_BYTES), Path(args.zip).name, args.name)
     except AlreadyImported as exc:  # importing is idempotent: the project the zip made before

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import json
 
-from collector_model.studies.reproduction import reproduce
-
 
 def cmd_reproduce(args):
+    from collector_model.studies.reproduction import reproduce
+
     report = reproduce()
     if args.json:
         print(json.dumps(report.to_dict(), indent=2, allow_nan=False))

@@ -1,7 +1,8 @@
 """Command line of the dynamic model: ``python -m collector_model transient --help`` and ``... size-engine --help``.
 
 The commands call the same actions as the Transients page (:mod:`collector_model.workbench.transient_workbench`),
-so their tables match the page's for the same inputs. InputError propagates to the main command line.
+so their tables match the page's for the same inputs (imported by the commands, not by building the parser).
+InputError propagates to the main command line.
 """
 
 from __future__ import annotations
@@ -16,20 +17,11 @@ from collector_model.identify.calibration import calibrate
 from collector_model.inputs.work_profile import EXAMPLE_PROFILE, read_work_profile
 from collector_model.studies.analysis import parse_range
 from collector_model.studies.engine_sizing import SizingLimits
-from collector_model.workbench.transient_workbench import (
-    DEFAULT_EVENTS,
-    droop_of,
-    dynamics_for,
-    engine_sizing,
-    events_from_table,
-    parse_engine_files,
-    parse_event,
-    transient_run,
-    transient_stall_map,
-)
 
 
 def _setup(args):
+    from collector_model.workbench.transient_workbench import droop_of, dynamics_for
+
     ds = common.datasets_from_args(args)
     report = calibrate(ds)  # its hydraulic tests give the droop
     given = getattr(args, "calibration", None) or project_calibration(args) is not None
@@ -45,6 +37,14 @@ def _png(fig, path):
 
 
 def cmd_transient(args):
+    from collector_model.workbench.transient_workbench import (
+        DEFAULT_EVENTS,
+        events_from_table,
+        parse_event,
+        transient_run,
+        transient_stall_map,
+    )
+
     cal, droop, scenario, dyn = _setup(args)
     events = tuple(parse_event(e) for e in args.event) if args.event else events_from_table(DEFAULT_EVENTS)
     result, response, table = transient_run(cal, droop, args.lever_rpm, args.travel_speed, events, args.duration_s,
@@ -82,6 +82,8 @@ def cmd_transient(args):
 
 
 def cmd_size_engine(args):
+    from collector_model.workbench.transient_workbench import engine_sizing, parse_engine_files
+
     cal, droop, scenario, dyn = _setup(args)
     profile = read_work_profile(args.profile)
     limits = SizingLimits(args.min_torque_reserve, args.min_stall_margin_s, args.max_sag_rpm)

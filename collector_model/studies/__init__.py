@@ -1,5 +1,7 @@
 """Analyses on the calibrated model: maps, fuel-optimal operation, regression, scenario comparison, duty cycles."""
 
+import importlib
+
 from collector_model.studies.analysis import (
     MAP_AXES,
     MAP_PREDICTORS,
@@ -20,21 +22,6 @@ from collector_model.studies.comparison import (
     asabe_baseline,
     asabe_fuel_map,
     compare_scenarios,
-)
-from collector_model.studies.design import (
-    BINDING_TOLERANCE,
-    NOT_VARIABLES,
-    PENALTY_L_PER_HA,
-    DesignEvaluation,
-    DesignProblem,
-    DesignResult,
-    DesignVariable,
-    design_variable,
-    optimise_design,
-    parse_vary,
-    scenario_value,
-    sensitivity_lines,
-    sensitivity_map,
 )
 from collector_model.studies.duty_cycle import (
     SEGMENT_COLUMNS,
@@ -74,6 +61,20 @@ from collector_model.studies.transients import (
     stall_map,
     stall_margin,
 )
+
+#: Names of the design optimiser, imported when first used: a command that optimises no design does not load it.
+_DESIGN = frozenset({
+    "BINDING_TOLERANCE", "NOT_VARIABLES", "PENALTY_L_PER_HA", "DesignEvaluation", "DesignProblem", "DesignResult",
+    "DesignVariable", "design_variable", "optimise_design", "parse_vary", "scenario_value", "sensitivity_lines",
+    "sensitivity_map",
+})
+
+
+def __getattr__(name):
+    if name in _DESIGN:
+        return getattr(importlib.import_module("collector_model.studies.design"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "Claim",

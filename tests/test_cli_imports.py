@@ -1,0 +1,30 @@
+"""Each command imports what it uses: ``validate`` runs without the database stack, the log readers or the design
+optimiser (their imports were most of its start-up time)."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+#: Imported by commands that store projects, read raw logs, optimise designs or build figures; never by validate.
+NOT_FOR_VALIDATE = ("sqlalchemy", "alembic", "dask", "distributed", "plotly", "collector_model.projects",
+                    "collector_model.fieldlogs", "collector_model.studies.design", "collector_model.workbench",
+                    "collector_model.plots", "collector_model.report")
+
+
+def imported_by(*argv):
+    """Every module a real ``python -m collector_model ...`` imported (``-X importtime`` lists each once)."""
+    env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "collector_model", *argv], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return {m.group(1) for m in re.finditer(r"^import time:\s+\d+ \|\s+\d+ \|\s*(\S+)$", done.stderr, re.M)}, done.stdout
+
+
+def test_validate_imports_no_database_logs_or_design():
+    modules, out = imported_by("validate")
+    assert "R2" in out and "collector_model.identify.validation" in modules  # it ran, and the listing is read
+    loaded = sorted(m for m in modules if m.startswith(NOT_FOR_VALIDATE))
+    assert not loaded, f"validate imported {loaded}"
