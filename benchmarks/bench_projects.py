@@ -4,7 +4,9 @@ On a field table of N rows uploaded as the dashboard does, against the upload it
 recalibrated) measured in the same run, in a temporary SQLite file: the first save (every table and
 the upload stored), a save after a manual override (the tables are stored already: only the
 document and the history are written) and opening the project again (every table read and checked
-as an upload, recalibrated). Medians of a few repeats.
+as an upload, recalibrated). Medians of a few repeats. The table does not repeat (each cell of the study's
+rows moved by a random fraction of a per cent, written with every digit), so that no format is flattered by
+compressing repeated rows. Target: the first save at most 0.2 x the upload.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_projects.py [--rows N] [--repeats N]``
 """
@@ -21,12 +23,28 @@ from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
-from bad_inputs import million_row_field_csv  # noqa: E402
+import numpy as np  # noqa: E402
 
+from collector_model.inputs.datasets import DATASET_TYPES  # noqa: E402
+from collector_model.inputs.spec import DATA_DIR  # noqa: E402
 from collector_model.projects import Store, Upload, Workspace, session  # noqa: E402
 from collector_model.workbench import state as workbench  # noqa: E402
+
+SAVE_TARGET = 0.2
+
+
+def non_repeating_field_csv(n_rows, seed=0):
+    """A valid field CSV of ``n_rows`` distinct rows: the study's rows, every number moved by up to +/-0.5 % (6 digits)."""
+    import pandas as pd
+
+    study = pd.read_csv(DATA_DIR / DATASET_TYPES["field"].default_file)
+    rows = study.iloc[np.arange(n_rows) % len(study)].reset_index(drop=True)
+    rng = np.random.default_rng(seed)
+    for column in rows.columns:
+        if column in rows.select_dtypes("number").columns:
+            rows[column] = rows[column] * (1.0 + rng.uniform(-0.005, 0.005, n_rows))
+    return rows.to_csv(index=False, float_format="%.6g").encode("utf-8")  # as loggers and spreadsheets write
 
 
 def median_time(fn, repeats):
@@ -44,7 +62,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     print(f"machine: {os.cpu_count()} CPU(s); field table of {args.rows:,} rows")
-    data = million_row_field_csv(args.rows)
+    data = non_repeating_field_csv(args.rows)
     base = workbench.initial_workbench()
     t_upload, wb = median_time(lambda: workbench.apply_upload(base, "field", data, "big.csv"), args.repeats)
     ws = Workspace(wb, uploads={"field": Upload("field", "big.csv", data)})
@@ -61,9 +79,12 @@ def main(argv=None):
         t_save, _ = median_time(save_override, args.repeats)
         t_open, _ = median_time(lambda: session.open_project(store, opened.id), args.repeats)
         store.engine.dispose()
+    print(f"upload: {len(data) / 1e6:.1f} MB of CSV, {len(np.unique(data.splitlines()))-1:,} distinct rows")
     for label, t in (("upload (baseline)", t_upload), ("first save", t_create), ("save after an override", t_save),
                      ("open again", t_open)):
-        print(f"{label:24s} {t:8.3f} s   {t / t_upload:6.3f} x the upload")
+        target = f"  target <= {SAVE_TARGET} x: {'met' if t <= SAVE_TARGET * t_upload else 'NOT met'}" \
+            if label == "first save" else ""
+        print(f"{label:24s} {t:8.3f} s   {t / t_upload:6.3f} x the upload{target}")
 
 
 if __name__ == "__main__":

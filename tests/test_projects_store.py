@@ -301,7 +301,7 @@ def test_export_and_import_round_trip(store, base):
     with zipfile.ZipFile(io.BytesIO(data)) as z:
         names = set(z.namelist())
         manifest = json.loads(z.read("manifest.json"))
-        assert {"tables/field.csv", "uploads/field/measured.csv", "machine_spec.toml", "calibration.json",
+        assert {"tables/field.parquet", "uploads/field/measured.csv", "machine_spec.toml", "calibration.json",
                 "scenarios/01_scenario_baseline.toml", "scenarios/02_scenario_low_pressure.toml",
                 "history.json", "project.json"} <= names
         assert z.read("uploads/field/measured.csv") == modified_field()
@@ -338,10 +338,10 @@ def _one_digit_changed(content):
 def test_import_refuses_changed_or_foreign_zips(store, base):
     opened = session.create(store, "p", Workspace(base))
     data = project_zip.export_zip(store.load(opened.id), store.history(opened.id))
-    with pytest.raises(InputError, match=r"tables/field\.csv.*SHA-256 differs"):
-        project_zip.import_zip(store, _rewrite(data, "tables/field.csv", _one_digit_changed))
-    with pytest.raises(InputError, match=r"tables/field\.csv.*size"):
-        project_zip.import_zip(store, _rewrite(data, "tables/field.csv", lambda b: b + b"1,2,3\n"))
+    with pytest.raises(InputError, match=r"tables/field\.parquet.*SHA-256 differs"):
+        project_zip.import_zip(store, _rewrite(data, "tables/field.parquet", _one_digit_changed))
+    with pytest.raises(InputError, match=r"tables/field\.parquet.*size"):
+        project_zip.import_zip(store, _rewrite(data, "tables/field.parquet", lambda b: b + b"1,2,3\n"))
     with pytest.raises(InputError, match="not a zip"):
         project_zip.import_zip(store, b"PK not really")
     bare = io.BytesIO()

@@ -155,8 +155,8 @@ def _damaged(data, path, at):
     ("history version 1e400", ("history.json", "entry 1")),
     ("history not a list", ("history.json", "not a list")),
     ("project.json nested too deep", ("project.json", "not JSON")),
-    ("damaged deflate", ("tables/field.csv", "damaged")),
-    ("CRC failure", ("tables/field.csv", "damaged")),
+    ("damaged deflate", ("tables/field.parquet", "damaged")),
+    ("CRC failure", ("tables/field.parquet", "damaged")),
     ("not a zip", ("not a zip",)),
 ])
 def test_malformed_zips_are_one_line_errors_naming_the_member(store, exported, case, words):
@@ -177,8 +177,8 @@ def test_malformed_zips_are_one_line_errors_naming_the_member(store, exported, c
         "history version 1e400": lambda: repack(exported, history_version),
         "history not a list": lambda: repack(exported, lambda f: f.update({"history.json": b'{"a": 1}'})),
         "project.json nested too deep": lambda: repack(exported, lambda f: f.update({"project.json": b"[" * 100_000})),
-        "damaged deflate": lambda: _damaged(exported, "tables/field.csv", 0.3),
-        "CRC failure": lambda: _damaged(_stored(exported), "tables/field.csv", 0.5),
+        "damaged deflate": lambda: _damaged(exported, "tables/field.parquet", 0.3),
+        "CRC failure": lambda: _damaged(_stored(exported), "tables/field.parquet", 0.5),
         "not a zip": lambda: b"PK\x03\x04 a text file named .zip" * 3,
     }[case]()
     refused(store, data, *words)

@@ -1,8 +1,8 @@
 """A project as one zip file (the backup and the way to move a project between databases).
 
-The zip holds the tables (parsed CSV and the files as uploaded), the machine specification, the
-calibration JSON, one TOML per scenario, the log summary settings, the calibration history, the
-workspace document and ``manifest.json`` with the software versions and the SHA-256 and size of
+The zip holds the tables (parsed, as Parquet, or CSV in a project saved before Parquet; and the files as
+uploaded), the machine specification, the calibration JSON, one TOML per scenario, the log summary settings,
+the calibration history, the workspace document and ``manifest.json`` with the software versions and the SHA-256 and size of
 every file. Import checks the manifest, every digest and every size before it reads anything,
 and reads only the files the manifest names (never extracted to disk). Every member's name is
 checked (no absolute paths, ``..`` or backslashes) and its size held to a cap before it is read.
@@ -25,7 +25,7 @@ from collector_model.export import safe_filename
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.projects.store import MAX_BLOB_BYTES, AlreadyImported, HistoryEntry, digest, head_revision
-from collector_model.projects.workspace import from_document
+from collector_model.projects.workspace import from_document, table_digest
 from collector_model.workbench.study_workbench import scenario_file_name
 
 ARCHIVE_FORMAT = "collector-workbench-project"
@@ -69,8 +69,8 @@ def export_zip(stored, history=()):
             by_digest.setdefault(key, path)
 
     for key in DATASET_TYPES:
-        d = state["tables"][key]["csv_digest"]
-        add(f"tables/{key}.csv", stored.blobs[d], d)
+        kind, d = table_digest(state["tables"][key])
+        add(f"tables/{key}.{'csv' if kind == 'csv_digest' else 'parquet'}", stored.blobs[d], d)
     for key, up in state["uploads"].items():
         d = up["upload_digest"]
         add(f"uploads/{safe_filename(key, 'upload')}/{safe_filename(up['name'], 'upload')}", stored.blobs[d], d)

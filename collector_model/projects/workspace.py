@@ -1,6 +1,6 @@
 """A project's workspace as plain data: a JSON document plus the bytes it refers to by SHA-256 digest.
 
-The document holds the five input tables and the machine specification (parsed, and the bytes as
+The document holds the five input tables and the machine specification (parsed, as Parquet, and the bytes as
 uploaded with their column mapping and units), the calibration options, the calibration in use
 (JSON, exact), the scenarios (TOML), the duty-cycle segments and the settings of the log summary
 in use (raw logs only by digest). Reading it back checks every table like an upload, so a stored
@@ -25,8 +25,10 @@ from collector_model.projects.store import digest
 from collector_model.workbench import staging
 from collector_model.workbench import state as workbench
 
-#: Version of the document layout (stored in every document, checked when read).
-FORMAT = 1
+#: Version of the document layout (stored in every document, checked when read): 2 stores tables as Parquet
+#: (``parquet_digest``); documents of version 1 (tables as CSV, ``csv_digest``) are read as well.
+FORMAT = 2
+READ_FORMATS = (1, 2)
 
 
 @dataclass(frozen=True)
@@ -82,29 +84,63 @@ def _put(data, blobs):
     return key
 
 
-#: ``id(table) -> (weak reference, digest)``: a table's CSV is written (seconds for a million rows) once per
-#: table object, not at every save; the workbench shares unchanged tables between its states.
+#: ``id(table) -> (weak reference, digest, document key, stored bytes or None)``: a table's bytes are written once
+#: per table object, not at every save (the workbench shares unchanged tables between its states); a table read
+#: from a project keeps the bytes it was read from, which another version of pyarrow might not write alike.
 _TABLE_DIGESTS = {}
 
 
+def _parquet_bytes(frame):
+    """A parsed table's cells as Parquet (float64 kept exactly; no pandas metadata: what is read back is the cells,
+    checked like an upload). Only text columns are dictionary-encoded: measured numbers rarely repeat, and trying
+    to encode them took three quarters of the time of writing a 300,000-row table."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, preserve_index=False).replace_schema_metadata(None)
+    text = [f.name for f in table.schema if pa.types.is_string(f.type) or pa.types.is_large_string(f.type)]
+    out = pa.BufferOutputStream()
+    pq.write_table(table, out, use_dictionary=text, compression="snappy")
+    return out.getvalue().to_pybytes()
+
+
+#: How a stored table's bytes are written, by the document key naming their digest. Tables are stored as Parquet
+#: (a tenth of the time of CSV and exact); a table read from a CSV blob of an older document stays that blob.
+TABLE_WRITERS = {
+    "parquet_digest": _parquet_bytes,
+    "csv_digest": lambda frame: frame.to_csv(index=False).encode("utf-8"),
+}
+
+
 def _put_table(frame, blobs):
-    """The digest of a table's CSV; ``blobs`` gets a function writing the bytes, called only if they are not stored."""
-    render = lambda: frame.to_csv(index=False).encode("utf-8")  # noqa: E731
+    """``(document key, digest)`` of a table's bytes; ``blobs`` gets a function writing them, called only if they
+    are not stored."""
     hit = _TABLE_DIGESTS.get(id(frame))
     if hit is not None and hit[0]() is frame:
-        key = hit[1]
-    else:
-        data = render()
-        key = _remember(frame, digest(data))
-        render = lambda: data  # noqa: E731
-    blobs[key] = render
-    return key
+        _ref, key, kind, data = hit
+        blobs[key] = data if data is not None else lambda: TABLE_WRITERS[kind](frame)
+        return kind, key
+    data = _parquet_bytes(frame)
+    key = _remember(frame, digest(data), "parquet_digest")
+    blobs[key] = data
+    return "parquet_digest", key
 
 
-def _remember(frame, key):
+def _remember(frame, key, kind, data=None):
     ident = id(frame)
-    _TABLE_DIGESTS[ident] = (weakref.ref(frame, lambda _ref: _TABLE_DIGESTS.pop(ident, None)), key)
+    _TABLE_DIGESTS[ident] = (weakref.ref(frame, lambda _ref: _TABLE_DIGESTS.pop(ident, None)), key, kind, data)
     return key
+
+
+def _table_entry(source, frame, blobs):
+    kind, key = _put_table(frame, blobs)
+    return {"source": source, kind: key}
+
+
+def table_digest(entry):
+    """``(document key, digest)`` of a stored table: Parquet, or CSV in a document written before Parquet."""
+    kind = next((k for k in TABLE_WRITERS if k in entry), "parquet_digest")
+    return kind, entry[kind]
 
 
 def _upload_in_use(ws, key, source):
@@ -123,9 +159,7 @@ def to_document(ws):
     """
     wb, blobs = ws.workbench, {}
     sources = wb.datasets.sources
-    tables = {key: {"source": str(sources.get(key, "")),
-                    "csv_digest": _put_table(getattr(wb.datasets, key), blobs)}
-              for key in DATASET_TYPES}
+    tables = {key: _table_entry(str(sources.get(key, "")), getattr(wb.datasets, key), blobs) for key in DATASET_TYPES}
     uploads = {}
     for key in (*DATASET_TYPES, "machine"):
         up = _upload_in_use(ws, key, str(sources.get(key, "")))
@@ -174,9 +208,9 @@ def _staged_uploads(frames, sources, machine_doc, blobs, uploads):
 
 def from_document(doc, blobs):
     """The :class:`Workspace` of a document and its bytes; raises InputError naming the part that is unusable."""
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+    if not isinstance(doc, dict) or doc.get("format") not in READ_FORMATS:
         raise InputError(f"unknown project document format {doc.get('format') if isinstance(doc, dict) else doc!r}",
-                         expected=f"format {FORMAT}")
+                         expected=f"format {' or '.join(map(str, READ_FORMATS))}")
     try:
         machine_doc = doc["machine"]
         machine = MachineSpec.from_toml(_blob(blobs, machine_doc["toml_digest"], "machine specification"),
@@ -185,10 +219,11 @@ def from_document(doc, blobs):
         frames, sources = {}, {"machine": machine_doc["source"]}
         for key in DATASET_TYPES:
             entry = doc["tables"][key]
-            data = _blob(blobs, entry["csv_digest"], f"{key} table")
+            kind, stored = table_digest(entry)
+            data = _blob(blobs, stored, f"{key} table")  # Parquet or CSV: read and checked as an upload either way
             frames[key] = LOADERS[key](data, name=entry["source"] or f"{key}.csv", **(extra if key == "field" else {}))
             frames[key].attrs["source"] = entry["source"]
-            _remember(frames[key], entry["csv_digest"])  # the stored CSV is this table: not written again
+            _remember(frames[key], stored, kind, data)  # the stored bytes are this table: not written again
             sources[key] = entry["source"]
         options = doc["options"]
         wb = workbench.build(Datasets(**frames, sources=sources, machine=machine), options["willans_source"],
@@ -239,4 +274,5 @@ def describe_change(old, new):
     return "; ".join(parts) or "no change"
 
 
-__all__ = ["FORMAT", "Upload", "Workspace", "describe_change", "from_document", "log_summary_record", "to_document"]
+__all__ = ["FORMAT", "READ_FORMATS", "Upload", "Workspace", "describe_change", "from_document", "log_summary_record",
+           "table_digest", "to_document"]
