@@ -1,11 +1,17 @@
 """Each command imports what it uses: ``validate`` runs without the database stack, the log readers or the design
-optimiser (their imports were most of its start-up time)."""
+optimiser (their imports were most of its start-up time), and a rerun of ``logs summarize`` that takes every log
+from the cache starts no dask cluster."""
 
 import os
 import re
 import subprocess
 import sys
 from pathlib import Path
+
+import pandas as pd
+
+from collector_model import fieldlogs
+from collector_model.cli.main import main
 
 REPO = Path(__file__).resolve().parents[1]
 #: Imported by commands that store projects, read raw logs, optimise designs or build figures; never by validate.
@@ -28,3 +34,15 @@ def test_validate_imports_no_database_logs_or_design():
     assert "R2" in out and "collector_model.identify.validation" in modules  # it ran, and the listing is read
     loaded = sorted(m for m in modules if m.startswith(NOT_FOR_VALIDATE))
     assert not loaded, f"validate imported {loaded}"
+
+
+def test_a_rerun_from_the_cache_starts_no_cluster(tmp_path):
+    log, cache, status = tmp_path / "day1.csv", tmp_path / "cache", tmp_path / "status.csv"
+    log.write_bytes(fieldlogs.write_log_csv(fieldlogs.synthetic_log(3, 2, sampling_rate_hz=50.0, field="A").log))
+    argv = ["logs", "summarize", str(log), "--cache", str(cache), "--status", str(status), "--out", str(tmp_path / "s.csv")]
+    assert main(argv) == 0
+    assert pd.read_csv(status)["status"].tolist() == ["ok"]
+    modules, _ = imported_by(*argv)
+    assert pd.read_csv(status)["status"].tolist() == ["unchanged"]
+    started = sorted(m for m in modules if m.startswith(("distributed", "dask")))
+    assert not started, f"the rerun imported {started[:5]}"

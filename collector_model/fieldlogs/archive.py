@@ -331,8 +331,6 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
     -------
     ArchiveSummary
     """
-    from distributed import wait
-
     records = plan.records
     refused = lambda: sum(r["status"] == "refused" for r in records.values())  # noqa: E731
     if progress:
@@ -340,6 +338,8 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
     if plan.todo:
         if client is None:
             raise InputError("logs to summarise but no dask client", expected="a client from archive_client()")
+        from distributed import wait  # a run with nothing to do (all from the cache) imports no dask
+
         job = client.scatter(plan.job, broadcast=True, hash=False)  # its own key: a cancelled run never takes it from the next
         futures = {client.submit(summarize_archive_file, plan.files[i], job, i in plan.mismatched, pure=False): i
                    for i in plan.todo}

@@ -16,9 +16,12 @@ import os
 
 from collector_model.errors import InputError
 
-#: Below this much log to summarise the local workers are threads of the calling process: starting
-#: worker processes (about 1-3 s each, importing numpy, pandas, scipy) would cost more than it saves [bytes].
-PROCESS_MIN_BYTES = 64 * 2**20
+#: Below this much log to summarise the local workers are threads of the calling process: starting a LocalCluster
+#: of worker processes (about 5 s for two on a 2-core machine, each importing numpy, pandas and scipy) costs more
+#: than the second core saves. A one-hour 300 Hz log is about 80 MB of CSV and 2.3 s of one core's work, so two
+#: workers gain about 1.1 s per hour of log against about 5 s of start: they pay off from about 5 hours of log;
+#: ``benchmarks/bench_archive.py`` measures both, cluster start included, and prints where they break even [bytes].
+PROCESS_MIN_BYTES = 480 * 2**20
 #: Longest wait for a running scheduler to answer, connection included [s].
 SCHEDULER_TIMEOUT_S = 10.0
 #: Least memory a worker can run in (a Python process with numpy, pandas and scipy) [bytes].

@@ -9,7 +9,6 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pyarrow.csv as pacsv
-from scipy import signal
 
 from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.defaults import (
@@ -246,6 +245,8 @@ def synthetic_log(seed=0, n_conditions=6, *, sampling_rate_hz=300.0, calibration
     x = x_frac * x_f[seg]
     p_ff = load * ph_in[seg] + x_frac * pd_in[seg]
     target = n_set - droop_rpm_per_kw * p_ff
+    from scipy import signal  # here: reading and summarising logs never needs it (a third of their import time)
+
     zeta, wn = 0.45, 1.5
     b, a = signal.bilinear([wn**2], [1.0, 2 * zeta * wn, wn**2], fs)
     n_true = signal.lfilter(b, a, target - target[0]) + target[0]
