@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from collector_model import fieldlogs
 from collector_model.cli.main import main
@@ -46,3 +47,12 @@ def test_a_rerun_from_the_cache_starts_no_cluster(tmp_path):
     assert pd.read_csv(status)["status"].tolist() == ["unchanged"]
     started = sorted(m for m in modules if m.startswith(("distributed", "dask")))
     assert not started, f"the rerun imported {started[:5]}"
+
+
+def test_the_design_names_of_studies_are_there_when_asked_for():
+    from collector_model import studies
+    from collector_model.studies import design
+
+    assert studies.optimise_design is design.optimise_design and "DesignProblem" in studies.__all__
+    with pytest.raises(AttributeError, match="no attribute 'optimise'"):
+        studies.optimise  # noqa: B018

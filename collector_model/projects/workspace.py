@@ -104,12 +104,8 @@ def _parquet_bytes(frame):
     return out.getvalue().to_pybytes()
 
 
-#: How a stored table's bytes are written, by the document key naming their digest. Tables are stored as Parquet
-#: (a tenth of the time of CSV and exact); a table read from a CSV blob of an older document stays that blob.
-TABLE_WRITERS = {
-    "parquet_digest": _parquet_bytes,
-    "csv_digest": lambda frame: frame.to_csv(index=False).encode("utf-8"),
-}
+#: Document keys of a stored table's digest: Parquet, or CSV in a document written before tables were Parquet.
+TABLE_KEYS = ("parquet_digest", "csv_digest")
 
 
 def _put_table(frame, blobs):
@@ -118,7 +114,7 @@ def _put_table(frame, blobs):
     hit = _TABLE_DIGESTS.get(id(frame))
     if hit is not None and hit[0]() is frame:
         _ref, key, kind, data = hit
-        blobs[key] = data if data is not None else lambda: TABLE_WRITERS[kind](frame)
+        blobs[key] = data if data is not None else lambda: _parquet_bytes(frame)
         return kind, key
     data = _parquet_bytes(frame)
     key = _remember(frame, digest(data), "parquet_digest")
@@ -139,7 +135,7 @@ def _table_entry(source, frame, blobs):
 
 def table_digest(entry):
     """``(document key, digest)`` of a stored table: Parquet, or CSV in a document written before Parquet."""
-    kind = next((k for k in TABLE_WRITERS if k in entry), "parquet_digest")
+    kind = next((k for k in TABLE_KEYS if k in entry), TABLE_KEYS[0])
     return kind, entry[kind]
 
 

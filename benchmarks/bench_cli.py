@@ -1,0 +1,68 @@
+"""Wall time of ``python -m collector_model validate`` as the engineer waits for it (plain script; asserts nothing).
+
+Each figure is a fresh interpreter, start to exit, median of a few repeats, against two baselines run in the same
+loop (so that a busy machine slows all three alike):
+
+* the floor: an interpreter importing only the libraries validate computes with (numpy, pandas, scipy's
+  interpolate, optimize and stats) and doing nothing else;
+* every command's modules imported first (the projects database stack, the log readers, the design optimiser,
+  the dynamic model's actions), then the same validate: what each command paid before commands imported only
+  what they use.
+
+Target: validate at most 1.5 s on an idle 2-core machine.
+
+Run: ``PYTHONPATH=. python benchmarks/bench_cli.py [--repeats N]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+TARGET_S = 1.5
+
+RUNS = {
+    "floor (numpy, pandas, scipy imported)": ["-c", "import numpy, pandas, scipy.interpolate, scipy.optimize, scipy.stats"],
+    "validate": ["-m", "collector_model", "validate"],
+    "validate, every command's modules imported first": [
+        "-c", "import sys, collector_model.projects, collector_model.fieldlogs, collector_model.studies.design, "
+              "collector_model.workbench.transient_workbench; from collector_model.cli.main import main; "
+              "sys.exit(main(['validate']))"],
+}
+
+
+def wall(args):
+    env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(done.stderr[-2000:])
+    return time.perf_counter() - t0
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    print(f"machine: {os.cpu_count()} CPU(s); load average {os.getloadavg()[0]:.1f} at start")
+    times = {label: [] for label in RUNS}
+    for _ in range(args.repeats):  # interleaved: a change of load falls on every figure
+        for label, run in RUNS.items():
+            times[label].append(wall(run))
+    med = {label: statistics.median(t) for label, t in times.items()}
+    floor, validate, eager = med.values()
+    for label, t in med.items():
+        print(f"{label:50s} median {t:6.2f} s  ({', '.join(f'{v:.2f}' for v in times[label])})")
+    print(f"validate: {validate / floor:.2f} x the floor, {validate / eager:.2f} x with every command's modules "
+          f"({eager - validate:.2f} s saved); target <= {TARGET_S:g} s idle: "
+          f"{'met' if validate <= TARGET_S else 'NOT met'} here (load average {os.getloadavg()[0]:.1f} now)")
+
+
+if __name__ == "__main__":
+    main()
