@@ -6,7 +6,7 @@ with a different number of trailing blank lines, so every file has its own diges
 1. from the command line (``python -m collector_model logs summarize``, wall time of the whole command:
    start-up, imports, the cluster's start and the run): the default choice against ``--workers 1`` (in
    process, the baseline), medians of a few repeats; the default should never be slower;
-2. through the API, clock started before the cluster: in process (1 worker thread) and on a LocalCluster of
+2. through the API, clock started before the cluster: in process (no cluster) and on a LocalCluster of
    2 worker processes; the cluster's start alone; from these, the size of log above which the 2-process
    cluster pays off, against the threshold in use (:data:`collector_model.fieldlogs.cluster.PROCESS_MIN_BYTES`);
 3. the rerun from the cache with nothing changed, from the command line (target 1 s), against the first run.
@@ -64,10 +64,14 @@ def median_of(fn, repeats):
 
 
 def api_run(root, cal, **client_options):
-    """Wall time of the cluster's start and the run [s]."""
+    """Wall time of the cluster's start and the run [s]; in this process without a cluster when no options."""
     t0 = time.perf_counter()
-    with fieldlogs.archive_client(**client_options) as client:
-        result = fieldlogs.summarize_archive([root], client=client, calibration=cal)
+    if client_options:
+        with fieldlogs.archive_client(**client_options) as client:
+            result = fieldlogs.summarize_archive([root], client=client, calibration=cal)
+    else:
+        plan = fieldlogs.plan_archive([root], calibration=cal)
+        result = fieldlogs.run_archive(plan)
     assert (result.files["status"] == "ok").all(), result.files
     return time.perf_counter() - t0
 
@@ -101,7 +105,7 @@ def main(argv=None):
               f"({', '.join(f'{r:.2f}' for r in defaults)}): {default / one:.2f} x the baseline "
               f"(target <= 1: {'met' if default <= one * 1.05 else 'NOT met'}, 5 % noise allowed)")
 
-        t_in, _ = median_of(lambda: api_run(root, cal, workers=1), args.repeats)
+        t_in, _ = median_of(lambda: api_run(root, cal), args.repeats)
         t_2p, runs_2p = median_of(lambda: api_run(root, cal, workers=2, tasks=args.logs), args.repeats)
         start, _ = median_of(lambda: cluster_start(2), args.repeats)
         print(f"API, cluster start in the clock: in process {t_in:.2f} s; LocalCluster of 2 worker processes "

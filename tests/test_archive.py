@@ -407,3 +407,28 @@ def test_cli_runs_on_a_dask_scheduler_and_worker_started_apart(season, tmp_path,
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+
+
+def test_a_small_archive_is_summarised_in_this_process_within_its_memory_limit(tmp_path, cal):
+    from dataclasses import replace
+
+    from collector_model.fieldlogs.cluster import PROCESS_MIN_BYTES
+
+    log = tmp_path / "logs" / "day.csv"
+    write_csv(_log(7, "F1"), log)
+    need = fieldlogs.memory_needed_bytes(log)
+    assert not fieldlogs.needs_cluster(tasks=1, size_bytes=log.stat().st_size)
+    assert not fieldlogs.needs_cluster(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES - 1)
+    assert fieldlogs.needs_cluster(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES)
+    assert fieldlogs.needs_cluster(threads=True) and fieldlogs.needs_cluster(scheduler="tcp://127.0.0.1:1")
+    small = fieldlogs.run_archive(fieldlogs.plan_archive([log], calibration=cal), memory_limit=need // 2)
+    assert list(small.files["status"]) == ["refused"] and "memory limit" in small.files["reason"].iloc[0]
+    done = fieldlogs.run_archive(fieldlogs.plan_archive([log], calibration=cal), memory_limit=need * 2)
+    single = fieldlogs.summarize_log(fieldlogs.read_log(log), calibration=cal).table
+    assert list(done.files["status"]) == ["ok"]
+    pd.testing.assert_frame_equal(done.table[NUMERIC].reset_index(drop=True), single[NUMERIC].reset_index(drop=True))
+    # a failure of the tool on one file refuses that file, as a failed dask task does, and the run goes on
+    plan = fieldlogs.plan_archive([log], calibration=cal)
+    plan.job = replace(plan.job, settings="not settings")
+    broken = fieldlogs.run_archive(plan)
+    assert list(broken.files["status"]) == ["refused"] and "the summary failed" in broken.files["reason"].iloc[0]

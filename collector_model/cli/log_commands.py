@@ -98,13 +98,13 @@ def cmd_logs_summarize(args):
         calibration=calibration, field=args.field, verify=args.verify)
     progress, close = _progress_bar(args.progress or sys.stderr.isatty())
     try:
-        if plan.todo:
-            with fieldlogs.archive_client(workers=args.workers, scheduler=args.scheduler, threads=args.threads,
-                                          memory_limit=args.memory_limit, tasks=len(plan.todo),
-                                          size_bytes=plan.todo_bytes) as client:
+        where = {"workers": args.workers, "scheduler": args.scheduler, "threads": args.threads,
+                 "tasks": len(plan.todo), "size_bytes": plan.todo_bytes}
+        if plan.todo and fieldlogs.needs_cluster(**where):
+            with fieldlogs.archive_client(memory_limit=args.memory_limit, **where) as client:
                 result = fieldlogs.run_archive(plan, client, progress)
-        else:
-            result = fieldlogs.run_archive(plan, None, progress)
+        else:  # all from the cache, or too little to pay for a cluster's start: in this process
+            result = fieldlogs.run_archive(plan, None, progress, memory_limit=args.memory_limit)
     except KeyboardInterrupt:
         close()
         print("interrupted: the logs finished so far are in the cache" if args.cache else "interrupted", file=sys.stderr)

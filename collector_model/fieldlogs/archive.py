@@ -34,7 +34,7 @@ import pandas as pd
 from collector_model.errors import InputError
 from collector_model.fieldlogs.cache import CACHE_VERSION, ArchiveCache, cache_entry, file_digest
 from collector_model.fieldlogs.channels import SUMMARY_COLUMNS
-from collector_model.fieldlogs.cluster import archive_client
+from collector_model.fieldlogs.cluster import archive_client, in_process_memory_limit, needs_cluster
 from collector_model.fieldlogs.discovery import PathTemplate, discover_logs
 from collector_model.fieldlogs.formats import (
     GROUP_COLUMNS,
@@ -131,7 +131,7 @@ def _refused(path, reason, cacheable, **extra):
     return {"path": str(path), "status": "refused", "reason": reason, "cacheable": cacheable, **extra}
 
 
-def summarize_archive_file(path, job, recompute=False):
+def summarize_archive_file(path, job, recompute=False, memory_limit=None):
     """Summarise one log of an archive (the task each worker runs); never raises for a bad file.
 
     Parameters
@@ -141,6 +141,8 @@ def summarize_archive_file(path, job, recompute=False):
     job : ArchiveJob
     recompute : bool, default False
         Summarise it even when its entry is in ``job.cached`` (the entry did not match its digests).
+    memory_limit : int, optional
+        Memory the task may use [bytes]; default the dask worker's share (none outside a worker).
 
     Returns
     -------
@@ -163,7 +165,7 @@ def summarize_archive_file(path, job, recompute=False):
     base = {"path": str(path), "format": fmt, "digest": digest, "entry": cache_entry(digest, path)}
     if base["entry"] in job.cached and not recompute:
         return {**base, "status": "cached", "seconds": time.perf_counter() - t0}
-    limit = _task_memory_limit()
+    limit = _task_memory_limit() if memory_limit is None else memory_limit
     need = memory_needed_bytes(path, job.column_map, job.units)
     if limit is not None and need > limit:
         reason = (f"file '{Path(path).name}': summarising it needs about {need / 2**20:,.0f} MiB, more than the "
@@ -312,20 +314,24 @@ def _from_cache(rec, path):
 RESULT_TIMEOUT_S = 600.0
 
 
-def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOUT_S):
-    """Summarise the files of a plan still to do, one dask task each, and combine everything.
+def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOUT_S, memory_limit="auto"):
+    """Summarise the files of a plan still to do, one dask task each (or one after the other in this process
+    without a client), and combine everything.
 
     Parameters
     ----------
     plan : ArchivePlan
     client : distributed.Client, optional
-        Needed when the plan has files to do.
+        The cluster to run on; without one the files are summarised in this process (no deadline applies then:
+        :func:`~collector_model.fieldlogs.cluster.needs_cluster` says when that is the better choice).
     progress : callable, optional
         ``progress(record, done, total, refused)`` after each file (and once at the start with
         ``record`` None).
     result_timeout_s : float, default :data:`RESULT_TIMEOUT_S`
         Longest wait for the next file's result [s]; when none comes, the files still running are refused
         as unanswered and the run ends with what it has.
+    memory_limit : str or int, default "auto"
+        Memory one file summarised in this process may use (``"4GB"``; ``"auto"``: the machine's memory).
 
     Returns
     -------
@@ -335,9 +341,14 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
     refused = lambda: sum(r["status"] == "refused" for r in records.values())  # noqa: E731
     if progress:
         progress(None, len(records), len(plan.files), refused())
-    if plan.todo:
-        if client is None:
-            raise InputError("logs to summarise but no dask client", expected="a client from archive_client()")
+    if plan.todo and client is None:
+        limit = in_process_memory_limit(memory_limit)
+        for i in plan.todo:
+            if _settle(plan, i, _in_process(plan, i, i in plan.mismatched, limit), records):
+                _settle(plan, i, _in_process(plan, i, True, limit), records)  # its cache entry did not match
+            if progress:
+                progress(records[i], len(records), len(plan.files), refused())
+    elif plan.todo:
         from distributed import wait  # a run with nothing to do (all from the cache) imports no dask
 
         job = client.scatter(plan.job, broadcast=True, hash=False)  # its own key: a cancelled run never takes it from the next
@@ -368,6 +379,15 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
     return _combine(plan, records)
 
 
+def _in_process(plan, i, recompute, limit):
+    """File ``i`` summarised in this process; a failure of the tool refuses the file, as a failed task does."""
+    try:
+        return summarize_archive_file(plan.files[i], plan.job, recompute, limit)
+    except Exception as exc:  # noqa: BLE001 - one file's failure never stops the archive
+        why = f"the summary failed: {type(exc).__name__}: {exc}"
+        return _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
+
+
 def _record_result(plan, futures, future, job, client, records):
     """Put a finished task's record in ``records``; a cache entry found not to match is submitted again (returned)."""
     i = futures[future]
@@ -377,11 +397,18 @@ def _record_result(plan, futures, future, job, client, records):
         why = "the worker summarising it died (most likely out of memory)" if "Killed" in type(exc).__name__ \
             else f"the worker failed: {type(exc).__name__}: {exc}"
         rec = _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
+    if _settle(plan, i, rec, records):
+        return client.submit(summarize_archive_file, plan.files[i], job, True, pure=False)
+    return None
+
+
+def _settle(plan, i, rec, records):
+    """Put file ``i``'s record in ``records`` (and the cache); True when it must be summarised again instead."""
     if rec["status"] == "cached":
         cached, problem = plan.cache.load(rec["entry"]) if plan.cache else (None, None)
         if cached is None:  # found by its digest, but the entry does not match it: summarised again
             plan.mismatched[i] = problem or "it vanished during the run"
-            return client.submit(summarize_archive_file, plan.files[i], job, True, pure=False)
+            return True
         rec = _from_cache(cached, plan.files[i])
     elif plan.cache and rec.get("cacheable"):
         plan.cache.store(rec)
@@ -390,7 +417,7 @@ def _record_result(plan, futures, future, job, client, records):
     if plan.cache and rec.get("digest") and i in plan.stats:
         plan.cache.remember(plan.files[i], plan.stats[i], rec["digest"])
     records[i] = rec
-    return None
+    return False
 
 
 def _combine(plan, records):
@@ -452,7 +479,7 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
     plan = plan_archive(inputs, cache=cache, group_by_path=group_by_path, column_map=column_map, units=units,
                         settings=settings, fuel_density_kg_per_l=fuel_density_kg_per_l, calibration=calibration,
                         field=field, verify=verify)
-    if client is not None or not plan.todo:
+    if client is not None or not needs_cluster(tasks=len(plan.todo), size_bytes=plan.todo_bytes):
         return run_archive(plan, client, progress, result_timeout_s)
     with archive_client(tasks=len(plan.todo), size_bytes=plan.todo_bytes) as local:
         return run_archive(plan, local, progress, result_timeout_s)

@@ -16,11 +16,12 @@ import os
 
 from collector_model.errors import InputError
 
-#: Below this much log to summarise the local workers are threads of the calling process: starting a LocalCluster
-#: of worker processes (about 5 s for two on a 2-core machine, each importing numpy, pandas and scipy) costs more
-#: than the second core saves. A one-hour 300 Hz log is about 80 MB of CSV and 2.3 s of one core's work, so two
-#: workers gain about 1.1 s per hour of log against about 5 s of start: they pay off from about 5 hours of log;
-#: ``benchmarks/bench_archive.py`` measures both, cluster start included, and prints where they break even [bytes].
+#: Below this much log to summarise no cluster is started and the logs are summarised in the calling process,
+#: one after the other (:func:`needs_cluster`): starting a LocalCluster of worker processes (about 5 s for two on
+#: a 2-core machine, each importing numpy, pandas and scipy) costs more than the second core saves. A one-hour
+#: 300 Hz log is about 80 MB of CSV and 2.3 s of one core's work, so two workers gain about 1.1 s per hour of log
+#: against about 5 s of start: they pay off from about 5 hours of log; ``benchmarks/bench_archive.py`` measures
+#: both, cluster start included, and prints where they break even [bytes].
 PROCESS_MIN_BYTES = 480 * 2**20
 #: Longest wait for a running scheduler to answer, connection included [s].
 SCHEDULER_TIMEOUT_S = 10.0
@@ -117,6 +118,35 @@ def memory_limit_bytes(memory_limit, minimum=MIN_MEMORY_LIMIT):
     return value
 
 
+def _local_workers(workers, tasks):
+    """Workers of a local cluster: ``workers`` (default the machine's cores), never more than ``tasks``."""
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
+        raise InputError(f"--workers {workers}", expected="a whole number of workers, at least 1")
+    n = int(workers or os.cpu_count() or 1)
+    return max(1, min(n, tasks)) if tasks is not None else n
+
+
+def needs_cluster(workers=None, scheduler=None, threads=False, tasks=None, size_bytes=None):
+    """Whether an archive is summarised on a dask cluster (:func:`archive_client`), else in this process.
+
+    A running cluster given by address, thread workers asked for, or more than one local worker with at least
+    :data:`PROCESS_MIN_BYTES` of logs to do (``size_bytes`` [bytes]; unknown counts as enough) need one. Below
+    that, worker processes cost more to start than they save, and even a cluster of threads costs its start
+    (dask imported, a scheduler started): the logs are summarised one after the other in this process.
+    """
+    if scheduler or threads:
+        return True
+    return _local_workers(workers, tasks) > 1 and (size_bytes is None or size_bytes >= PROCESS_MIN_BYTES)
+
+
+def in_process_memory_limit(memory_limit="auto"):
+    """Memory one log summarised in this process may use [bytes]: ``memory_limit`` (``"4GB"``, a number), or for
+    ``"auto"`` the machine's physical memory (as a LocalCluster of one worker would allow)."""
+    if memory_limit not in ("auto", None):
+        return memory_limit_bytes(memory_limit, minimum=1)
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
 @contextlib.contextmanager
 def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None, size_bytes=None,
                    timeout=None):
@@ -155,10 +185,7 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
             check_workers_have_package(client)
             yield client
         return
-    if workers is not None and (isinstance(workers, bool) or int(workers) != workers or workers < 1):
-        raise InputError(f"--workers {workers}", expected="a whole number of workers, at least 1")
-    n = int(workers or os.cpu_count() or 1)
-    n = max(1, min(n, tasks)) if tasks is not None else n
+    n = _local_workers(workers, tasks)
     import dask
 
     memory_limit = memory_limit_bytes(memory_limit, minimum=1)  # the command line holds to MIN_MEMORY_LIMIT
