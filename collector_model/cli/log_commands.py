@@ -14,7 +14,6 @@ import json
 import sys
 from pathlib import Path
 
-from collector_model import fieldlogs
 from collector_model.cli import options
 from collector_model.cli.terminal import unfiltered
 from collector_model.errors import InputError
@@ -36,7 +35,9 @@ def _pairs(items, option):
 
 
 def _settings(args):
-    return fieldlogs.LogSettings(
+    from collector_model.fieldlogs import LogSettings
+
+    return LogSettings(
         time_order="sort" if args.sort_time else "strict",
         on_gap="reject" if args.reject_gaps else "split",
         expected_sampling_rate_hz=args.expected_rate_hz,
@@ -81,6 +82,8 @@ def _records(frame):
 
 def cmd_logs_summarize(args):
     """Summarise logs, directories and globs on dask into one window table and a per-file status table."""
+    from collector_model import fieldlogs
+
     calibration = None
     if args.calibration:
         from collector_model.identify.calibration import Calibration
@@ -95,13 +98,13 @@ def cmd_logs_summarize(args):
         calibration=calibration, field=args.field, verify=args.verify)
     progress, close = _progress_bar(args.progress or sys.stderr.isatty())
     try:
-        if plan.todo:
-            with fieldlogs.archive_client(workers=args.workers, scheduler=args.scheduler, threads=args.threads,
-                                          memory_limit=args.memory_limit, tasks=len(plan.todo),
-                                          size_bytes=plan.todo_bytes) as client:
+        where = {"workers": args.workers, "scheduler": args.scheduler, "threads": args.threads,
+                 "tasks": len(plan.todo), "size_bytes": plan.todo_bytes}
+        if plan.todo and fieldlogs.needs_cluster(**where):
+            with fieldlogs.archive_client(memory_limit=args.memory_limit, **where) as client:
                 result = fieldlogs.run_archive(plan, client, progress)
-        else:
-            result = fieldlogs.run_archive(plan, None, progress)
+        else:  # all from the cache, or too little to pay for a cluster's start: in this process
+            result = fieldlogs.run_archive(plan, None, progress, memory_limit=args.memory_limit)
     except KeyboardInterrupt:
         close()
         print("interrupted: the logs finished so far are in the cache" if args.cache else "interrupted", file=sys.stderr)
@@ -144,6 +147,8 @@ def cmd_logs_summarize(args):
 
 def cmd_logs_synth(args):
     """Write the two SYNTHETIC example logs and their ground truth."""
+    from collector_model import fieldlogs
+
     written = fieldlogs.write_example_logs(args.out, seed=args.seed)
     for path in written:
         print(path)
@@ -185,7 +190,7 @@ def add_logs_parser(subparsers):
     s.add_argument("--cache", metavar="DIR", help="keep every log's result here; a rerun summarises only new or changed "
                                                  "logs and an interrupted run loses only the logs in flight (an entry "
                                                  "that does not match its digests is recomputed, and the status says so)")
-    s.add_argument("--verify", choices=fieldlogs.VERIFY_MODES, default="stat",
+    s.add_argument("--verify", type=options.verify_mode, default="stat",
                    help="how a log in the cache is known to be unchanged: 'stat' trusts the size and modification "
                         "time recorded with its SHA-256 digest; 'content' reads every log again and compares the "
                         "digest, so a log edited in place with its size and time kept is recomputed")

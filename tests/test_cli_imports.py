@@ -1,0 +1,58 @@
+"""Each command imports what it uses: ``validate`` runs without the database stack, the log readers or the design
+optimiser (their imports were most of its start-up time), and a rerun of ``logs summarize`` that takes every log
+from the cache starts no dask cluster."""
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from collector_model import fieldlogs
+from collector_model.cli.main import main
+
+REPO = Path(__file__).resolve().parents[1]
+#: Imported by commands that store projects, read raw logs, optimise designs or build figures; never by validate.
+NOT_FOR_VALIDATE = ("sqlalchemy", "alembic", "dask", "distributed", "plotly", "collector_model.projects",
+                    "collector_model.fieldlogs", "collector_model.studies.design", "collector_model.workbench",
+                    "collector_model.plots", "collector_model.report")
+
+
+def imported_by(*argv):
+    """Every module a real ``python -m collector_model ...`` imported (``-X importtime`` lists each once)."""
+    env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "collector_model", *argv], cwd=REPO, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return {m.group(1) for m in re.finditer(r"^import time:\s+\d+ \|\s+\d+ \|\s*(\S+)$", done.stderr, re.M)}, done.stdout
+
+
+def test_validate_imports_no_database_logs_or_design():
+    modules, out = imported_by("validate")
+    assert "R2" in out and "collector_model.identify.validation" in modules  # it ran, and the listing is read
+    loaded = sorted(m for m in modules if m.startswith(NOT_FOR_VALIDATE))
+    assert not loaded, f"validate imported {loaded}"
+
+
+def test_a_rerun_from_the_cache_starts_no_cluster(tmp_path):
+    log, cache, status = tmp_path / "day1.csv", tmp_path / "cache", tmp_path / "status.csv"
+    log.write_bytes(fieldlogs.write_log_csv(fieldlogs.synthetic_log(3, 2, sampling_rate_hz=50.0, field="A").log))
+    argv = ["logs", "summarize", str(log), "--cache", str(cache), "--status", str(status), "--out", str(tmp_path / "s.csv")]
+    assert main(argv) == 0
+    assert pd.read_csv(status)["status"].tolist() == ["ok"]
+    modules, _ = imported_by(*argv)
+    assert pd.read_csv(status)["status"].tolist() == ["unchanged"]
+    started = sorted(m for m in modules if m.startswith(("distributed", "dask")))
+    assert not started, f"the rerun imported {started[:5]}"
+
+
+def test_the_design_names_of_studies_are_there_when_asked_for():
+    from collector_model import studies
+    from collector_model.studies import design
+
+    assert studies.optimise_design is design.optimise_design and "DesignProblem" in studies.__all__
+    with pytest.raises(AttributeError, match="no attribute 'optimise'"):
+        studies.optimise  # noqa: B018
