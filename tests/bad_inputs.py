@@ -304,6 +304,57 @@ def _mdf_bytes(frame):
         return (Path(tmp) / "x.mf4").read_bytes()
 
 
+def _mdf_text_bytes(frame):
+    """An MDF4 log with a variable-length text channel ``field`` (as loggers write labels), and where its
+    records and samples lie: ``(bytes, first record, record size, offset of the text offset in a record,
+    first sample)`` [bytes]."""
+    import re
+    import tempfile
+    from pathlib import Path
+
+    import numpy as np
+    from asammdf import MDF, Signal
+
+    t = frame["time_s"].to_numpy()
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(frame["engine_speed_rpm"].to_numpy(), t, name="Engine speed", unit="rpm"),
+                Signal(np.array([s.encode() for s in frame["field"].astype(str)]), t, name="field", encoding="utf-8")])
+    with tempfile.TemporaryDirectory() as tmp:
+        mdf.save(Path(tmp) / "x.mf4", overwrite=True)
+        mdf.close()
+        data = (Path(tmp) / "x.mf4").read_bytes()
+    (records,), (samples,) = ([m.start() + 24 for m in re.finditer(tag, data)] for tag in (b"##DT", b"##SD"))
+    return data, records, 24, 16, samples  # records: time (f8), engine speed (f8), offset of the text (u8)
+
+
+def crafted_mdf_cases():
+    """MDF4 logs whose text channel points outside its own bytes: asammdf's C extraction trusts the offsets
+    and lengths and reads or copies past its buffer (SIGSEGV, or a heap corrupted and an abort later), so
+    these are read in a child process by the tests. Each is refused naming the file and the channel."""
+    import struct
+
+    data, records, size, at, samples = _mdf_text_bytes(column_log())
+
+    def patched(*edits):
+        out = bytearray(data)
+        for where, value in edits:
+            out[where:where + len(value)] = value
+        return bytes(out)
+
+    message = (r"file '{}', column 'field': the samples of the text channel do not lie inside its signal data "
+               r"\(the file is damaged or crafted\)")
+    record = lambda k: records + k * size + at  # noqa: E731 - where record k keeps its sample's offset
+    first = struct.unpack_from("<Q", data, record(0))[0]
+    return [
+        Case("MF4 text offset wrapping to before the signal data", "log", "wrap.mf4",
+             patched((record(7), struct.pack("<Q", 2**64 - 2**40))), message.format(r"wrap\.mf4")),
+        Case("MF4 text sample length with its top bit set", "log", "long.mf4",
+             patched((samples + first, struct.pack("<I", 0x8000_0010))), message.format(r"long\.mf4")),
+        Case("MF4 text offset below the first sample's", "log", "back.mf4",
+             patched((record(0), data[record(100):record(100) + 8])), message.format(r"back\.mf4")),
+    ]
+
+
 def column_format_cases():
     """Crafted and mistyped column files: name, dataset (``log`` read as the archive reads it, ``field``
     through the field-table loader), file name, bytes, message."""

@@ -1,7 +1,9 @@
 """Parquet, Feather and MDF4 files from outside: crafted or mistyped ones refused before any conversion, in one
 line, with nothing else printed; their memory estimated from what they will hold; a reader crash isolated."""
 
+import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -12,7 +14,7 @@ import pyarrow as pa
 import pyarrow.feather  # noqa: F401 - pa.feather
 import pyarrow.parquet as pq
 import pytest
-from bad_inputs import _arrow, column_format_cases, column_log
+from bad_inputs import _arrow, column_format_cases, column_log, crafted_mdf_cases
 
 from collector_model import fieldlogs
 from collector_model.errors import InputError
@@ -143,3 +145,53 @@ def test_an_archive_in_this_process_survives_crafted_files_with_one_line_each(tm
     assert sorted(Path(e.split(": ")[1]).name for e in errors) == ["cut.mf4", "garbage.mf4", "offsets.feather"]
     assert all(line.startswith(("error: ", "note: ")) or "steady window(s) from 4 log(s) (1 ok" in line
                for line in lines), run.stderr
+
+
+_READ_EACH = """
+import json, sys
+from collector_model import fieldlogs
+from collector_model.errors import InputError
+from collector_model.fieldlogs.formats import read_log_table
+for path in sys.argv[1:]:
+    try:
+        fieldlogs.read_log(read_log_table(path), name=path)
+        print(json.dumps([path, "read"]), flush=True)
+    except InputError as exc:
+        print(json.dumps([path, str(exc)]), flush=True)
+"""
+
+
+def test_crafted_mdf_text_channels_are_refused_before_asammdf_extracts_them(tmp_path):
+    """Read in a child process, as the reader is (no isolation): a reader that lets asammdf extract these
+    text channels dies of SIGSEGV on the first two, and the test fails instead of pytest."""
+    cases = crafted_mdf_cases()
+    for case in cases:
+        (tmp_path / case.filename).write_bytes(case.content)
+    run = subprocess.run([sys.executable, "-c", _READ_EACH, *(str(tmp_path / c.filename) for c in cases)],
+                         capture_output=True, text=True, cwd=ROOT, timeout=120)
+    died = f"signal {signal.Signals(-run.returncode).name}" if run.returncode < 0 else f"exit {run.returncode}"
+    got = {Path(path).name: reason for path, reason in map(json.loads, run.stdout.splitlines())}
+    assert run.returncode == 0, f"the reader died ({died}) after {sorted(got)}: {run.stderr[-500:]}"
+    assert run.stderr == ""
+    for case in cases:
+        assert re.search(case.message, got[case.filename]) and "\n" not in got[case.filename], case.name
+
+
+def test_mdf_reads_the_channels_used_holding_a_slower_text_channel(tmp_path):
+    """A label recorded once a second in its own group is held over the 10 Hz rows; a channel no log
+    channel uses is never extracted and is named."""
+    from asammdf import MDF, Signal
+
+    t = np.arange(50) / 10.0
+    mdf = MDF(version="4.10")
+    mdf.append([Signal(np.full(50, 2000.0), t, name="Engine speed", unit="rpm"),
+                Signal(np.arange(50) % 2, t, name="Wiper state", unit="")])
+    mdf.append([Signal(np.array([b"A", b"A", b"B", b"B", b"C"]), t[::10] + 0.05, name="field", encoding="utf-8")])
+    path = tmp_path / "slow.mf4"
+    mdf.save(path, overwrite=True)
+    mdf.close()
+    frame = read_log_table(path)
+    assert list(frame.columns) == ["time_s", "Engine speed [rpm]", "field"]
+    assert frame.attrs["notes"] == ["ignored column(s), not read: Wiper state"]
+    # before its first sample (0.05 s) the first label; at 2.0 s still the label of 1.05 s, from 2.1 s on B
+    assert list(frame["field"][[0, 1, 20, 21, 49]]) == ["A", "A", "A", "B", "C"]

@@ -69,18 +69,19 @@ def _headers(schema):
             for f in schema]
 
 
-def _log_columns(column_map, units, name):
+def _log_columns(column_map, units, name, headers=_headers):
     """``columns(schema)`` for :func:`~collector_model.inputs.arrow_tables.read_parquet`: the channels
-    matched and the group columns, each with the kinds it may hold; other columns are never decoded."""
+    matched and the group columns, each with the kinds it may hold; other columns are never decoded.
+    ``headers(schema)`` gives the header of each column (by default of each Arrow field)."""
     def columns(schema):
-        headers = _headers(schema)
-        mapping = match_log_columns(headers, column_map, units, name, require=False)[0]
+        labels = headers(schema)
+        mapping = match_log_columns(labels, column_map, units, name, require=False)[0]
         out = {}
         for canonical, i in mapping.items():
             ch = LOG_CHANNELS[canonical]
             out[i] = ("text", "number") if not ch.numeric else \
                 ("number", "time stamp") if canonical == "time_s" else ("number",)
-        for i, h in enumerate(headers):
+        for i, h in enumerate(labels):
             if i not in out and any(normalise_header(h) in names for names in GROUP_COLUMNS.values()):
                 out[i] = ("text", "number", "time stamp", "date")
         return out
@@ -155,7 +156,7 @@ def read_log_table(path, column_map=None, units=None, limit_bytes=None):
     if fmt == "csv":
         raise InputError("a CSV log is read by read_log directly", file=name, expected="a Parquet, Feather or MDF4 file")
     if fmt == "mdf":
-        frame = mdf_frame(path, name)
+        frame = mdf_frame(path, name, wanted=_log_columns(column_map, units, name, headers=list))
     else:
         frame = _read_arrow(path, fmt, name, column_map, units, limit_bytes)
     check_text_cells(frame, name)
