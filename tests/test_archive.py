@@ -296,13 +296,46 @@ def test_a_log_larger_than_the_task_memory_limit_is_refused_and_not_cached(tmp_p
     assert list(again.files["status"]) == ["ok"]
 
 
+def _heartbeat_fails_after_close(dask_worker):
+    """Log, once this worker has closed, what its heartbeat logs when the scheduler's comm closes under it
+    (distributed.worker.Worker.heartbeat): the race dask's shutdown loses in about one run in ten."""
+    import logging
+
+    from distributed.comm.core import CommClosedError
+
+    async def after_close():
+        await dask_worker.finished()
+        try:
+            raise CommClosedError("in <TCP (closed) ConnectionPool.heartbeat_worker>: Stream is closed")
+        except OSError:
+            logging.getLogger("distributed.worker").exception("Failed to communicate with scheduler during heartbeat.")
+
+    dask_worker.loop.add_callback(after_close)
+
+
 @pytest.mark.slow
 def test_archive_client_starts_worker_processes_and_closes_them(season, cal, capfd):
-    with fieldlogs.archive_client(workers=2, tasks=5) as c:
-        pids = set(c.run(os.getpid).values())
-        assert len(pids) == 2 and os.getpid() not in pids
-        result = fieldlogs.summarize_archive([season / "M1"], client=c, calibration=cal)
-        assert list(result.files["status"]) == ["ok", "ok"]
+    """Worker processes started and closed, printing nothing even when their shutdown loses its race: here made
+    certain, the scheduler closed before the client and the workers, each of which then logs the heartbeat's
+    CommClosedError traceback after it has closed (dask quiets a worker's logs only until it has closed: the
+    traceback, and INFO lines on the streams the scheduler closed, were printed)."""
+    import dask
+
+    quick = None
+    try:
+        with fieldlogs.archive_client(workers=2, tasks=5) as c:
+            pids = set(c.run(os.getpid).values())
+            assert len(pids) == 2 and os.getpid() not in pids
+            result = fieldlogs.summarize_archive([season / "M1"], client=c, calibration=cal)
+            assert list(result.files["status"]) == ["ok", "ok"]
+            assert len(c.run(_heartbeat_fails_after_close)) == 2
+            c.cluster.sync(c.cluster.scheduler.close)
+            time.sleep(0.5)  # the workers' answers to the closed streams
+            # the cluster's close then asks the closed scheduler for its workers: given up in 1 s, not dask's 30
+            quick = dask.config.set({"distributed.comm.timeouts.connect": "1s"})
+    finally:
+        if quick is not None:
+            quick.__exit__(None, None, None)
     with fieldlogs.archive_client(workers=2, tasks=1) as c:  # one file: one worker, in this process
         assert set(c.run(os.getpid).values()) == {os.getpid()}
     for pid in pids:
@@ -310,8 +343,8 @@ def test_archive_client_starts_worker_processes_and_closes_them(season, cal, cap
             for _ in range(50):
                 os.kill(pid, 0)
                 time.sleep(0.1)
-    err = capfd.readouterr().err  # the workers' shutdown logged a CommClosedError traceback in about one run in ten
-    assert "Traceback" not in err and "CommClosedError" not in err, err
+    out, err = capfd.readouterr()
+    assert err == "" and out == "", err
 
 
 def test_cli_archive_summary_feeds_calibrate_and_validate(season, tmp_path, capsys):

@@ -165,10 +165,21 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
     config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
               "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {}
     where = {} if in_process else {"host": "127.0.0.1"}  # in-process workers talk in memory, not over TCP
-    # The scheduler closes before its workers, whose last heartbeat then logs a CommClosedError traceback at
-    # ERROR level (about one run in ten); a real failure of a task reaches the caller as its file's refusal.
-    with dask.config.set(config), LocalCluster(n_workers=n, threads_per_worker=1, processes=not in_process,
-                                               memory_limit=memory_limit, dashboard_address="127.0.0.1:0",
-                                               silence_logs=logging.CRITICAL, **where) as cluster, \
-            Client(cluster) as client:
-        yield client
+    # What dask logs is quieted while the cluster runs (in its worker processes by QuietWorkerLogs), and a comm
+    # lost while closing, once the work is done, is no error of the run: shutdown prints nothing.
+    with dask.config.set(config):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=not in_process, memory_limit=memory_limit,
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL, **where)
+        client = None
+        try:
+            client = Client(cluster)
+            if not in_process:
+                from collector_model.fieldlogs.worker_logs import QuietWorkerLogs
+
+                client.register_plugin(QuietWorkerLogs())
+            yield client
+        finally:
+            for part in (client, cluster):
+                with contextlib.suppress(OSError):  # CommClosedError and TimeoutError are OSErrors
+                    if part is not None:
+                        part.close()
