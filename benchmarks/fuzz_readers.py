@@ -31,11 +31,15 @@ Results (2-core machine under load from other jobs, about 0.03 s per case, 10,00
   now uses row-group fields only, and the reader refuses the chunk).
 * seed 2, 10,000 cases, with those fixes (9.5 min, 0.008 s median per case): feather 775 ok / 2975
   refused, mf4 129 / 1116, parquet 432 / 4568; no traceback, no hang; 5 crashes, all SIGSEGV in
-  asammdf's C extraction of a text channel's variable-length samples (``_get_scalar``,
-  ``_determine_max_vlsd_sample_size``) on corrupted offsets: not fixed in the reader (the checks
-  would be a second MDF4 parser); an archive run reads MDF4 files in an isolated child
-  (:mod:`collector_model.fieldlogs.isolation`), where each of these is refused in one line and the
-  other files are read.
+  asammdf's C extraction of a text channel's variable-length samples (``extract``,
+  ``get_vlsd_max_sample_size``), which trusts the offsets and lengths the file records: an offset
+  that wraps the buffer pointer, a sample length with its top bit set (read as a negative size,
+  then copied), fixed since: the MDF4 reader extracts only the channels the log uses and cuts text
+  samples itself from offsets and lengths checked against the signal data
+  (:mod:`collector_model.fieldlogs.mdf`; the crafted cases are in ``tests/bad_inputs.py``).
+* seed 2, 10,000 cases, with that fix (6.2 min, 0.007 s median per case): feather 775 ok / 2975
+  refused, mf4 127 / 1123, parquet 433 / 4567; no traceback, no crash, no hang. The MDF4 cases
+  alone (1,250 per seed) of seeds 3, 4 and 5: none either (seeds 3 and 4 had 5 and 4 crashes before).
 """
 
 from __future__ import annotations

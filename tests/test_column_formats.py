@@ -195,3 +195,8 @@ def test_mdf_reads_the_channels_used_holding_a_slower_text_channel(tmp_path):
     assert frame.attrs["notes"] == ["ignored column(s), not read: Wiper state"]
     # before its first sample (0.05 s) the first label; at 2.0 s still the label of 1.05 s, from 2.1 s on B
     assert list(frame["field"][[0, 1, 20, 21, 49]]) == ["A", "A", "A", "B", "C"]
+    labels_only = MDF(version="4.10")
+    labels_only.append([Signal(np.array([b"A", b"B"]), t[:2], name="field", encoding="utf-8")])
+    labels_only.save(path, overwrite=True)
+    labels_only.close()
+    assert read_log_table(path).to_dict("list") == {"time_s": [0.0, 0.1], "field": ["A", "B"]}
