@@ -327,31 +327,40 @@ def _mdf_text_bytes(frame):
     return data, records, 24, 16, samples  # records: time (f8), engine speed (f8), offset of the text (u8)
 
 
+_TEXT_OUTSIDE = (r"file '{}', column 'field': the samples of the text channel do not lie inside its signal data "
+                 r"\(the file is damaged or crafted\)")
+
+
+def _mdf_text_patched(*edits):
+    """The MDF4 log of :func:`_mdf_text_bytes` with ``(where, bytes)`` edits; ``where`` is a function of the
+    layout ``(first record, record size, offset of the text offset in a record, first sample, the bytes)``."""
+    data, *layout = _mdf_text_bytes(column_log())
+    out = bytearray(data)
+    for where, value in edits:
+        at = where(*layout, data)
+        out[at:at + len(value)] = value
+    return bytes(out)
+
+
+def _text_offset_of(k):
+    """Where record k keeps the offset of its text sample."""
+    return lambda records, size, at, samples, data: records + k * size + at
+
+
 def crafted_mdf_cases():
     """MDF4 logs whose text channel points outside its own bytes: asammdf's C extraction trusts the offsets
     and lengths and reads or copies past its buffer (SIGSEGV, or a heap corrupted and an abort later), so
     these are read in a child process by the tests. Each is refused naming the file and the channel."""
     import struct
 
-    data, records, size, at, samples = _mdf_text_bytes(column_log())
+    def first_sample(records, size, at, samples, data):
+        return samples + struct.unpack_from("<Q", data, _text_offset_of(0)(records, size, at, samples, data))[0]
 
-    def patched(*edits):
-        out = bytearray(data)
-        for where, value in edits:
-            out[where:where + len(value)] = value
-        return bytes(out)
-
-    message = (r"file '{}', column 'field': the samples of the text channel do not lie inside its signal data "
-               r"\(the file is damaged or crafted\)")
-    record = lambda k: records + k * size + at  # noqa: E731 - where record k keeps its sample's offset
-    first = struct.unpack_from("<Q", data, record(0))[0]
     return [
         Case("MF4 text offset wrapping to before the signal data", "log", "wrap.mf4",
-             patched((record(7), struct.pack("<Q", 2**64 - 2**40))), message.format(r"wrap\.mf4")),
+             _mdf_text_patched((_text_offset_of(7), struct.pack("<Q", 2**64 - 2**40))), _TEXT_OUTSIDE.format(r"wrap\.mf4")),
         Case("MF4 text sample length with its top bit set", "log", "long.mf4",
-             patched((samples + first, struct.pack("<I", 0x8000_0010))), message.format(r"long\.mf4")),
-        Case("MF4 text offset below the first sample's", "log", "back.mf4",
-             patched((record(0), data[record(100):record(100) + 8])), message.format(r"back\.mf4")),
+             _mdf_text_patched((first_sample, struct.pack("<I", 0x8000_0010))), _TEXT_OUTSIDE.format(r"long\.mf4")),
     ]
 
 
@@ -422,6 +431,8 @@ def column_format_cases():
              r"file 'garbage\.mf4': the file cannot be read as MDF4: it does not start with the MDF identifier"),
         Case("MF4 truncated", "log", "cut.mf4", mdf[:len(mdf) // 2], r"file 'cut\.mf4': the file cannot be read as MDF4"),
         Case("MF4 identifier only", "log", "head.mf4", mdf[:64], r"file 'head\.mf4': the file cannot be read as MDF4"),
+        Case("MF4 text offset below the first sample's", "log", "back.mf4",  # asammdf refuses it too: no crash
+             _mdf_text_patched((_text_offset_of(0), (100 * 5).to_bytes(8, "little"))), _TEXT_OUTSIDE.format(r"back\.mf4")),
         Case("Parquet field table, booleans as pressure", "field", "flags_field.parquet",
              _parquet_bytes(pa.Table.from_pandas(field.assign(pump_pressure_bar=field["pump_pressure_bar"] > 150),
                                                  preserve_index=False)),
