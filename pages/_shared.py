@@ -261,39 +261,73 @@ def _png_from_json(fig_json, scale):
     return export.figure_png_bytes(json.loads(fig_json), scale=scale)
 
 
-def png_button(fig, key):
-    """Server-side "Download PNG" (kaleido); the install hint in its place when no browser is available."""
+def png_button(fig, key, full=None):
+    """Server-side "Download PNG" (kaleido) of ``fig``, or of the figure ``full()`` builds on click (at full
+    resolution, where ``fig`` is thinned for display); the install hint in its place when no browser is available."""
     problem = export.png_export_problem()
     if problem:
         st.info(f"Download PNG is unavailable on this server. {problem}", icon=":material/image_not_supported:")
         return
     name = export.safe_filename(plots.export_name(fig)) + ".png"
-    st.download_button("Download PNG", data=lambda: _png_from_json(fig.to_json(), export.PNG_SCALE), file_name=name,
+    full = full or (lambda: fig)
+    st.download_button("Download PNG", data=lambda: _png_from_json(full().to_json(), export.PNG_SCALE), file_name=name,
                        mime="image/png", key=f"png_{key}", on_click="ignore", icon=":material/image:",
                        help=f"High-resolution PNG ({export.PNG_SCALE}x) rendered on the server, captioned with "
                             "the data, the calibration and the date")
 
 
-def show_figure(fig, key):
+KEPT_FIGURES_KEY = "kept_figures"
+
+
+def figure_inputs(*values):
+    """What a figure of the data and calibration in use depends on, with ``values`` (plain values: widget settings),
+    for :func:`show_figure`'s ``inputs``."""
+    wb = get_workbench()
+    return (wb.token, wb.calibration_json, wb.willans_source, wb.hydraulic_engine_power, *values)
+
+
+def show_figure(fig, key, inputs=None):
     """A figure captioned with its provenance, with modebar PNG export and a server-side PNG download button.
 
-    The caption is part of the figure, so a PNG saved either way says where it came from.
+    The caption is part of the figure (added in place, :func:`~collector_model.plots.add_caption`), so a PNG saved
+    either way says where it came from. ``fig`` is a figure the page owns, or a function building one: that figure
+    is kept in the session, built again only when ``inputs`` (plain values it depends on, such as
+    :func:`figure_inputs`) or the caption change, its heat maps thinned to what the screen shows
+    (:func:`~collector_model.plots.thinned`); the PNG download builds it again at full resolution, on click.
     """
-    fig = plots.captioned(fig, provenance().caption)
+    caption = provenance().caption
+    if callable(fig):
+        build = fig
+        kept = st.session_state.setdefault(KEPT_FIGURES_KEY, {})
+        token = (inputs, caption)
+        if key not in kept or kept[key][0] != token:
+            kept[key] = (token, plots.thinned(plots.add_caption(build(), caption)))
+        fig, full = kept[key][1], (lambda: plots.add_caption(build(), caption))
+    else:
+        fig, full = plots.add_caption(fig, caption), None
     st.plotly_chart(fig, config=plots.plotly_config(fig), key=f"fig_{key}", width="stretch")
-    png_button(fig, key)
+    png_button(fig, key, full)
+
+
+def csv_bytes_on_click(df, metadata):
+    """A callable rendering ``df`` (a table, or a callable returning one) as CSV with ``metadata`` when called.
+
+    Download buttons take it as their data: the CSV is rendered when the user clicks, not on every run of
+    the page (a 300,000-row table takes seconds). It captures plain values only, since Streamlit calls it
+    outside the page's run.
+    """
+    return lambda: export.csv_bytes(df() if callable(df) else df, metadata=metadata)
 
 
 def csv_button(df, file_name, key, label="Download CSV"):
-    """Download a table as CSV (formula injection neutralised); ``df`` may be a callable for large tables.
+    """Download a table as CSV (formula injection neutralised), rendered on click; ``df`` may be a callable.
 
     The file starts with its provenance as ``# key: value`` lines (read back with ``pandas.read_csv(f,
     comment="#")``); its name carries the calibration digest and the date too.
     """
     prov = provenance()
-    meta = prov.metadata()
-    data = (lambda: export.csv_bytes(df(), metadata=meta)) if callable(df) else export.csv_bytes(df, metadata=meta)
-    st.download_button(label, data=data, file_name=export.safe_filename(prov.file_name(file_name)), mime="text/csv",
+    st.download_button(label, data=csv_bytes_on_click(df, prov.metadata()),
+                       file_name=export.safe_filename(prov.file_name(file_name)), mime="text/csv",
                        key=f"csv_{key}", on_click="ignore", icon=":material/download:", help=f"CSV: {safe(prov.caption)}")
 
 
@@ -328,12 +362,3 @@ def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
                                    float(min_flow_l_per_min))
     return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
-
-
-@st.cache_data(show_spinner=False, max_entries=24)
-def cached_map_figure(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                      pump_pressure_bar, sprocket_torque_nm, quantity, style, shared_scale=False, envelope=None,
-                      min_flow_l_per_min=0.0):
-    bundle = cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
-                         pump_pressure_bar, sprocket_torque_nm, envelope, min_flow_l_per_min)
-    return plots.map_figure(bundle, quantity, style, shared_scale)

@@ -90,7 +90,7 @@ def tail_band_section(wb, key):
     except InputError as exc:
         S.show_error(exc)
         return
-    S.show_figure(plots.tail_band_figure(band, tails), key)
+    S.show_figure(lambda: plots.tail_band_figure(band, tails), key, S.figure_inputs())
     with st.expander(f"The {len(tails)} tails spanned, and the band as a table"):
         S.table(tails, "hst_tails_plausible.csv", f"{key}_tails")
         S.table(band, "hst_tail_optimum_band.csv", f"{key}_band")
@@ -112,15 +112,6 @@ def cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, s
                                     SW.scenario_from_key(key_b), request)
 
 
-@st.cache_data(show_spinner=False, max_entries=16)
-def cached_scenario_figures(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
-                            optimal_speed_range_rpm, quantity, style, show_stall, shared_scale=False):
-    maps = cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
-                                optimal_speed_range_rpm)
-    return (plots.scenario_pair_figure(maps, quantity, style, show_stall, shared_scale),
-            plots.scenario_difference_figure(maps, quantity, show_stall))
-
-
 @st.cache_data(show_spinner=False, max_entries=8)
 def cached_asabe(cal_json, token, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l, _field):
     """ASABE baseline of a calibration (JSON) on the field table identified by ``token``."""
@@ -140,15 +131,6 @@ def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, sec
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm)
     return VW.compute_set_speed_maps(Calibration.from_json(cal_json), request, VW.droop_from_key(droop_key))
-
-
-@st.cache_data(show_spinner=False, max_entries=24)
-def cached_set_speed_map_figure(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
-                                optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, quantity, style,
-                                shared_scale=False):
-    bundle = cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
-                                   optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm)
-    return plots.map_figure(bundle, quantity, style, shared_scale)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -55,7 +55,7 @@ if recalibrate:
 st.header("Save and restore")
 d1, d2 = st.columns(2)
 with d1:
-    st.download_button("Download calibration (JSON)", data=wb.calibration_json, file_name="collector_calibration.json",
+    st.download_button("Download calibration (JSON)", data=lambda: wb.calibration_json, file_name="collector_calibration.json",
                        mime="application/json", key="download_calibration", on_click="ignore", type="primary",
                        icon=":material/download:")
     if st.button("Back to the calibration identified from the data", disabled=not (wb.restored_from or cal.overridden),

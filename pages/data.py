@@ -1,5 +1,7 @@
 """Data: upload, map, convert and validate the five input tables; templates and defaults."""
 
+import functools
+
 import pandas as pd
 import streamlit as st
 
@@ -52,17 +54,35 @@ def show_report(report):
             st.warning(S.safe(text), icon=":material/swap_horiz:")
 
 
+PREVIEWS_KEY = "upload_previews"
+
+
+def read_preview(uploaded, key):
+    """``(bytes, preview)`` of the file in the uploader of table ``key``, read once per file: the uploader keeps it
+    over the page's reruns, and a large table takes seconds to parse (raises InputError, once per file too)."""
+    previews = st.session_state.setdefault(PREVIEWS_KEY, {})
+    if previews.get(key, (None,))[0] != uploaded.file_id:
+        try:
+            data = S.upload_bytes(uploaded, key)
+            previews[key] = (uploaded.file_id, data, workbench.preview_upload(data, uploaded.name, key))
+        except InputError as exc:
+            previews[key] = (uploaded.file_id, exc)
+    if isinstance(previews[key][1], InputError):
+        raise previews[key][1]
+    return previews[key][1:]
+
+
 def upload_section(key, dtype):
     uploaded = S.file_uploader(f"Upload {dtype.title.lower()} (CSV or Parquet)", type=["csv", "txt", "tsv", "parquet"],
                                 key=f"upload_{key}", help="One header row, one row per record (a Parquet table: one "
                                 "column per quantity, as `logs summarize` writes). Use the template for the layout.")
     if uploaded is None:
+        st.session_state.get(PREVIEWS_KEY, {}).pop(key, None)
         return
     name = uploaded.name
     attempt_key = f"attempt_{key}"
     try:
-        data = S.upload_bytes(uploaded, key)
-        preview = workbench.preview_upload(data, name, key)
+        data, preview = read_preview(uploaded, key)
     except InputError as exc:
         S.show_error(exc)
         st.caption("The data and calibration in use are unchanged.")
@@ -114,7 +134,7 @@ def upload_section(key, dtype):
         try:
             with st.spinner("Validating the file and recalibrating the model..."):
                 new = workbench.apply_upload(S.get_workbench(), key, data, name, column_map=mapping, units=units,
-                                             fuel_density_kg_per_l=density)
+                                             fuel_density_kg_per_l=density, cells=preview.cells)
         except InputError as exc:
             st.session_state[attempt_key] = {"signature": signature, "error": str(exc)}
         else:
@@ -177,7 +197,7 @@ def machine_section(wb):
                "(other keys are ignored) replaces them and recalibrates.")
     left, right = st.columns([3, 1])
     with right:
-        st.download_button("Machine specification (TOML)", data=wb.datasets.machine.to_toml(),
+        st.download_button("Machine specification (TOML)", data=wb.datasets.machine.to_toml,
                            file_name="machine_spec.toml", mime="application/toml", key="machine_download",
                            on_click="ignore", icon=":material/download:")
         st.button("Restore default machine", key="restore_machine", on_click=restore_default, args=("machine",),
@@ -264,8 +284,8 @@ for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
                          "not measured. Upload measurements to replace it.", icon=":material/warning:")
         left, right = st.columns([3, 1])
         with right:
-            st.download_button("CSV template", data=template_csv(key), file_name=f"template_{key}.csv", mime="text/csv",
-                               key=f"template_{key}", on_click="ignore", icon=":material/download:")
+            st.download_button("CSV template", data=functools.partial(template_csv, key), file_name=f"template_{key}.csv",
+                               mime="text/csv", key=f"template_{key}", on_click="ignore", icon=":material/download:")
             st.button("Restore default dataset", key=f"restore_{key}", on_click=restore_default, args=(key,),
                       disabled=source.startswith("default:"), icon=":material/restore:")
         with left:

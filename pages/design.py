@@ -1,5 +1,7 @@
 """Design: the scenario values that minimise fuel per hectare over a work profile, under operating limits."""
 
+import functools
+
 import streamlit as st
 
 from collector_model.errors import InputError
@@ -128,8 +130,9 @@ st.caption("Binding: " + (", ".join(result.binding_constraints) or "none"))
 S.table(DW.best_values_table(result), "design_best_values.csv", "design_values")
 S.table(result.summary(), "design_summary.csv", "design_summary", na_rep="n/a")
 d1, d2 = st.columns(2)
-d1.download_button("Download the best design (TOML)", data=result.to_toml(profile.source), file_name="best_design.toml",
-                   mime="application/toml", key="design_toml", on_click="ignore", icon=":material/download:")
+d1.download_button("Download the best design (TOML)", data=functools.partial(result.to_toml, profile.source),
+                   file_name="best_design.toml", mime="application/toml", key="design_toml", on_click="ignore",
+                   icon=":material/download:")
 if d2.button("Add the best design to the scenarios", key="design_add", icon=":material/library_add:"):
     T.set_scenarios(DW.add_best_design(T.scenarios(), result))
     S.flash(f"'{S.safe(T.scenarios()[-1].name)}' added to the scenarios.")

@@ -39,17 +39,19 @@ st.caption(f"Willans line: {S.safe(cal.provenance.get('willans', 'n/a'))}")
 
 left, right = st.columns(2)
 with left:
-    S.show_figure(plots.no_load_figure(ds.no_load, cal, ds.sources.get("no_load", "")), "no_load")
+    S.show_figure(lambda: plots.no_load_figure(ds.no_load, cal, ds.sources.get("no_load", "")), "no_load",
+                  S.figure_inputs())
     S.csv_button(ds.no_load, "no_load_fuel_samples.csv", "no_load", "Download no-load samples (CSV)")
 with right:
-    S.show_figure(plots.full_load_figure(cal, source=ds.sources.get("full_load", "")), "full_load")
+    S.show_figure(lambda: plots.full_load_figure(cal, source=ds.sources.get("full_load", "")), "full_load",
+                  S.figure_inputs())
     S.csv_button(ds.full_load, "engine_full_load_curve.csv", "full_load", "Download full-load table (CSV)")
 
 left, right = st.columns(2)
 with left:
-    S.show_figure(plots.willans_slope_figure(cal), "willans_slope")
+    S.show_figure(lambda: plots.willans_slope_figure(cal), "willans_slope", S.figure_inputs())
 with right:
-    S.show_figure(plots.willans_family_figure(cal, field=ds.field), "willans_family")
+    S.show_figure(lambda: plots.willans_family_figure(cal, field=ds.field), "willans_family", S.figure_inputs())
 
 st.subheader("Engine model at the full-load table speeds")
 S.table(workbench.engine_table(cal), "engine_model_table.csv", "engine_table")

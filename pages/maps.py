@@ -74,12 +74,11 @@ try:
         if droop is None:
             envelope = AW.field_envelope(wb)
             bundle = S.cached_maps(*args, envelope=envelope, min_flow_l_per_min=float(min_flow))
-            fig = S.cached_map_figure(*args, quantity, style, bool(shared_scale), envelope=envelope,
-                                      min_flow_l_per_min=float(min_flow))
+            map_inputs = (args, envelope, float(min_flow))
         else:
             set_args = (args[0], VW.droop_key(droop), *args[1:])
             bundle = T.cached_set_speed_maps(*set_args)
-            fig = T.cached_set_speed_map_figure(*set_args, quantity, style, bool(shared_scale))
+            map_inputs = set_args
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -91,11 +90,12 @@ if droop is not None:
                    "The map's rows are lever settings; hover values and the grid CSV hold the actual speeds too.")
         d1, d2 = st.columns([3, 2])
         with d1:
-            S.show_figure(plots.droop_figure(wb.report.hydraulic_tests, droop), "droop")
+            S.show_figure(lambda: plots.droop_figure(wb.report.hydraulic_tests, droop), "droop", S.figure_inputs())
         with d2:
             S.table(VW.droop_table(droop), "governor_droop.csv", "droop")
 
-S.show_figure(fig, "map")
+S.show_figure(lambda: plots.map_figure(bundle, quantity, style, bool(shared_scale)), "map",
+              (map_inputs, quantity, style, bool(shared_scale)))
 if droop is None:
     S.csv_button(lambda: AW.map_table(bundle), f"map_grid_{axis}_{resolution}x{resolution}.csv", "map_grid",
                  "Download map grid, both systems (CSV)")
@@ -105,7 +105,7 @@ else:
 
 left, right = st.columns([3, 2])
 with left:
-    S.show_figure(plots.optimal_operation_figure(bundle), "optimal")
+    S.show_figure(lambda: plots.optimal_operation_figure(bundle), "optimal", map_inputs)
 with right:
     st.subheader("Fuel-optimal operation")
     speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(R.STUDY_TRAVEL_SPEEDS_M_PER_S),
@@ -128,13 +128,15 @@ T.tail_band_section(wb, "map_tail_band")
 st.subheader("Regression summary")
 st.caption("Multiple linear regression of engine power, fuel rate and SFC on engine speed and travel speed over "
            "the feasible points of each map (article section 3.3).")
-coefficients, models = AW.regression_tables(bundle)
-if models.empty:
-    st.info("Too few feasible points for a regression.")
-else:
-    S.table(models, "map_regression_models.csv", "reg_models")
-    S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients", na_rep="n/a")
-    st.caption("n/a: not defined (an intercept has no standardised beta).")
+# computed only when shown: it takes twice the time of the maps themselves
+if st.toggle("Show the regression summary", key="map_regression"):
+    coefficients, models = AW.regression_tables(bundle)
+    if models.empty:
+        st.info("Too few feasible points for a regression.")
+    else:
+        S.table(models, "map_regression_models.csv", "reg_models")
+        S.table(coefficients, "map_regression_coefficients.csv", "reg_coefficients", na_rep="n/a")
+        st.caption("n/a: not defined (an intercept has no standardised beta).")
 
 st.subheader("ASABE D497.7 baseline")
 st.caption("The agricultural standard's general fuel model given the same engine power at every point of the "
@@ -146,8 +148,8 @@ rated_power = a1.number_input("Rated power [kW]", min_value=0.1, value=float(mac
 rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=float(machine.rated_speed_rpm),
                               step=10.0, key="map_asabe_rated_speed")
 density = S.scenario_number(a3, "fuel_density_kg_per_l", key="map_asabe_density", help="Converts the standard's L/h to kg/h")
-asabe_fuel = asabe_fuel_map(bundle.full, float(rated_power), float(rated_speed), float(density))
-S.show_figure(plots.asabe_map_figure(bundle, asabe_fuel), "asabe_map")
+asabe = (float(rated_power), float(rated_speed), float(density))
+S.show_figure(lambda: plots.asabe_map_figure(bundle, asabe_fuel_map(bundle.full, *asabe)), "asabe_map", (map_inputs, asabe))
 
 st.subheader("Uncertainty of the fuel map (Monte Carlo)")
 st.caption("The fuel rate of the full-system map over Monte Carlo draws of the calibration (sensor accuracy and fit "
@@ -171,7 +173,7 @@ else:
     band_mc = T.stored_monte_carlo(wb, band_request)
     if band_mc is not None and band_mc.left_out:
         st.info(S.safe(f"Monte Carlo: {band_mc.left_out_text()}."))
-    S.show_figure(plots.fuel_band_figure(bundle, band), "fuel_band")
+    S.show_figure(lambda: plots.fuel_band_figure(bundle, band), "fuel_band", (map_inputs, key))
     S.table(VW.band_summary(band), "fuel_band_summary.csv", "band_summary")
     S.csv_button(lambda: VW.fuel_band_table(bundle.full, band, getattr(bundle, "set_engine_speed_rpm", None)),
                  f"fuel_band_{axis}_{resolution}x{resolution}.csv", "band_grid", "Download the band at every point (CSV)")

@@ -1,5 +1,7 @@
 """Scenarios: named changes to the baseline machine, side-by-side maps with relief events, comparison per hectare."""
 
+import functools
+
 import streamlit as st
 
 from collector_model import plots
@@ -45,7 +47,7 @@ st.markdown("**Download a scenario as TOML**")
 cols = st.columns(min(len(items), 4))
 for i, sc in enumerate(items):
     with cols[i % len(cols)]:
-        st.download_button(S.safe(sc.name), data=SW.scenario_key(sc), file_name=SW.scenario_file_name(sc),
+        st.download_button(S.safe(sc.name), data=functools.partial(SW.scenario_key, sc), file_name=SW.scenario_file_name(sc),
                            mime="application/toml", key=f"toml_{version}_{i}", on_click="ignore",
                            icon=":material/download:", help="Scenario TOML file (README, Design studies)")
 
@@ -184,12 +186,13 @@ else:
     try:
         with st.spinner("Simulating both scenarios..."):
             maps = T.cached_scenario_maps(*args)
-            pair_fig, diff_fig = T.cached_scenario_figures(*args, quantity, style, bool(show_stall), bool(shared_scale))
+            options = (quantity, style, bool(show_stall), bool(shared_scale))
+            S.show_figure(lambda: plots.scenario_pair_figure(maps, *options), "scenario_pair", (args, options))
+            S.show_figure(lambda: plots.scenario_difference_figure(maps, quantity, bool(show_stall)),
+                          "scenario_difference", (args, options))
     except InputError as exc:
         S.show_error(exc)
     else:
-        S.show_figure(pair_fig, "scenario_pair")
-        S.show_figure(diff_fig, "scenario_difference")
         st.subheader("Relief events")
         st.caption("Share of the feasible map points where a relief event would overload the engine, the smallest "
                    "load reserve along the fuel-optimal curve [kW] and how many of its travel speeds carry a stall risk.")
@@ -251,7 +254,8 @@ else:
         S.table(R.answer_table(answer, named), "scenario_fuel_per_hectare.csv", "answer")
         if "cost_per_ha" not in comparison and any(T.scenario_by_name(n).fuel_price_per_l > 0 for n in chosen):
             st.caption("No cost per hectare: not every scenario compared has a fuel price.")
-        S.show_figure(plots.scenario_comparison_figure(comparison), "scenario_comparison")
+        S.show_figure(lambda: plots.scenario_comparison_figure(comparison), "scenario_comparison",
+                      (wb.calibration_json, keys, tuple(search), float(n_step), fixed_speed, v_lo, v_hi, v_step))
         on_limit = comparison[comparison["at_search_limit"]]
         if len(on_limit):
             st.warning(f"{len(on_limit)} of {len(comparison)} points lie on a limit of the search (an end of the engine "

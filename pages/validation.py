@@ -57,7 +57,7 @@ infeasible = int((~result.pairs["feasible"]).sum())
 if infeasible:
     st.warning(f"{infeasible} field condition(s) are infeasible for the model (see the `feasible` column).")
 
-S.show_figure(plots.validation_figure(result), "validation")
+S.show_figure(lambda: plots.validation_figure(result), "validation", S.figure_inputs(load))
 
 st.subheader("Metrics")
 st.caption("n, R² (squared correlation) and R² as coefficient of determination, MAPE [%], RMSE and bias "
@@ -113,7 +113,8 @@ try:
 except InputError as exc:
     S.show_error(exc)
 else:
-    S.show_figure(plots.asabe_figure(asabe_table, asabe_metrics), "asabe")
+    S.show_figure(lambda: plots.asabe_figure(asabe_table, asabe_metrics), "asabe",
+                  S.figure_inputs(float(rated_power), float(rated_speed), float(density)))
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
                "determination, MAPE [%], RMSE and bias (predicted - measured) [kg/h].")
     S.table(asabe_metrics, "asabe_baseline_metrics.csv", "asabe_metrics")
@@ -137,7 +138,8 @@ else:
     for held_out, reason in VW.refused_folds(cv_fields).items():
         st.warning(S.safe(f"The fold holding out field {held_out} predicts nothing and is left out of the pooled "
                           f"metrics: {reason}"))
-    S.show_figure(plots.crossval_figure(cv_pairs, cv_pooled), "crossval")
+    S.show_figure(lambda: plots.crossval_figure(cv_pairs, cv_pooled), "crossval",
+                  S.figure_inputs(wb.willans_source, wb.hydraulic_engine_power, load))
     st.subheader("Pooled over the held-out fields")
     S.table(cv_pooled, "cross_validation_pooled.csv", "cv_pooled")
     st.subheader("Per held-out field")
@@ -168,7 +170,8 @@ else:
         st.info(S.safe(f"Monte Carlo: {mc.left_out_text()}."))
     mc_params = VW.monte_carlo_parameter_table(mc)
     mc_metrics = VW.monte_carlo_metric_table(mc, wb.datasets.field)
-    S.show_figure(plots.monte_carlo_figure(mc_params, mc_metrics, mc.n_draws), "monte_carlo")
+    S.show_figure(lambda: plots.monte_carlo_figure(mc_params, mc_metrics, mc.n_draws), "monte_carlo",
+                  S.figure_inputs(mc_request))
     st.subheader("Validation metrics")
     st.caption("Deterministic R², MAPE [%] and RMSE (in `unit`) beside their 5, 50 and 95 % values over the draws.")
     S.table(mc_metrics, "monte_carlo_metric_bands.csv", "mc_metrics")

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from streamlit.runtime.media_file_manager import MediaFileManager
 from streamlit.runtime.memory_media_file_storage import MemoryMediaFileStorage
 from streamlit.testing.v1 import AppTest
 
@@ -58,17 +59,45 @@ def validation_metrics(at):
     return {m.label: m.value for m in at.metric}
 
 
+class Downloads(dict):
+    """Bytes of the download buttons of app runs, by file name. A button whose data is a callable (rendered on
+    click) is rendered when its name is looked up, through Streamlit's own deferred-file path, as a click renders it."""
+
+    def __init__(self):
+        super().__init__()
+        self.deferred = {}  # file name -> (media file manager, file id) of the latest run
+
+    def __getitem__(self, name):
+        if name in self.deferred:
+            manager, file_id = self.deferred.pop(name)
+            manager.execute_deferred(file_id)  # stores the bytes, which load_and_get_id records
+        return super().__getitem__(name)
+
+    def __contains__(self, name):
+        return name in self.deferred or super().__contains__(name)
+
+    def __iter__(self):
+        return iter(dict.fromkeys([*super().__iter__(), *self.deferred]))
+
+
 @pytest.fixture
 def downloads(monkeypatch):
-    """Bytes handed to download buttons during app runs, by file name."""
-    seen = {}
+    """Bytes handed to download buttons during app runs, by file name (see :class:`Downloads`)."""
+    seen = Downloads()
     original = MemoryMediaFileStorage.load_and_get_id
+    original_deferred = MediaFileManager.add_deferred
 
     def record(self, path_or_data, mimetype, kind, filename=None):
-        seen[filename] = path_or_data
+        dict.__setitem__(seen, filename, path_or_data)
         return original(self, path_or_data, mimetype, kind, filename)
 
+    def record_deferred(self, data_callable, mimetype, coordinates, file_name=None, **kwargs):
+        file_id = original_deferred(self, data_callable, mimetype, coordinates, file_name=file_name, **kwargs)
+        seen.deferred[file_name] = (self, file_id)
+        return file_id
+
     monkeypatch.setattr(MemoryMediaFileStorage, "load_and_get_id", record)
+    monkeypatch.setattr(MediaFileManager, "add_deferred", record_deferred)
     return seen
 
 

@@ -76,6 +76,8 @@ def test_maps_page_reports_the_optimum_at_named_speeds():
 
 def test_regression_table_shows_n_a_where_a_term_has_no_standardised_beta():
     at = open_page(new_app(), "maps")
+    assert not [d for d in at.dataframe if "standardised_beta" in d.value.columns], "computed only when shown"
+    at.toggle(key="map_regression").set_value(True).run()
     [shown] = [d.value for d in at.dataframe if "standardised_beta" in d.value.columns]
     intercepts = shown["term"] == "intercept"
     assert intercepts.any() and (shown.loc[intercepts, "standardised_beta"] == "n/a").all()

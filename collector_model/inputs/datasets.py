@@ -25,11 +25,12 @@ from collector_model.errors import InputError
 from collector_model.inputs.columns import header_key, match_headers, normalise_header
 from collector_model.inputs.spec import DATA_DIR, MACHINE_SPEC_FILE, MachineSpec, study_machine
 from collector_model.inputs.text import (
+    MAX_HEADER_CHARS,
     NULL_VALUES,
     PARQUET_MAGIC,
     checked_header,
     comma_decimal_cells,
-    decode_text,
+    decoded,
     first_line,
     parquet_as_csv,
     sniff_format,
@@ -261,17 +262,38 @@ def _complete(dtype, found):
     return set(_required(dtype)) <= found and all(any(g in found for g in group) for group in dtype.one_of)
 
 
+@dataclass(frozen=True, eq=False)
+class CsvCells:
+    """A file's cells as :func:`read_csv_text` read them, given in its place wherever a table is read (``source``
+    of :func:`load_dataset` and the loaders): another column mapping, unit or machine then validates the same
+    cells again without parsing the file again.
+
+    Attributes
+    ----------
+    frame : pandas.DataFrame
+        The cells (numeric columns already numbers), never changed by a reader.
+    name : str
+        File name used in messages.
+    """
+
+    frame: pd.DataFrame
+    name: str
+
+
 def read_csv_text(source, name=None):
     """Read a CSV (or Parquet, :func:`~collector_model.inputs.text.parquet_as_csv`) file, path, bytes or file object
-    into a DataFrame of raw cells.
+    into a DataFrame of raw cells (:class:`CsvCells` are returned as they are, in a shallow copy).
 
     Returns the frame (numeric columns already numbers) and its header names as written.
     """
+    if isinstance(source, CsvCells):
+        return source.frame.copy(deep=False), source_name(source, name or source.name)
     name = source_name(source, name)
     data = source_bytes(source)
     if data[:4] == PARQUET_MAGIC:
         data = parquet_as_csv(data, name)
-    text = decode_text(data, name)
+    text, data = decoded(data, name)
+    text = text[:2 * MAX_HEADER_CHARS]  # all that the sniffing and the header need: the parser reads the bytes
     delimiter, decimal = sniff_format(text)
     header = checked_header(first_line(text), delimiter, name)  # the line pandas takes: blank lines are skipped
     seen, dupes = set(), []
@@ -284,7 +306,7 @@ def read_csv_text(source, name=None):
         raise InputError(f"duplicated column name(s) in the header: {', '.join(dupes)}", file=name,
                          expected="each column named once")
     try:
-        frame = pd.read_csv(io.StringIO(text), sep=delimiter, decimal=decimal, skipinitialspace=True,
+        frame = pd.read_csv(io.BytesIO(data), encoding="utf-8", sep=delimiter, decimal=decimal, skipinitialspace=True,
                             na_values=list(NULL_VALUES), keep_default_na=False,
                             low_memory=False)
     except pd.errors.EmptyDataError:
@@ -672,9 +694,15 @@ class Datasets:
         return [t if t[:2].isupper() else t[0].lower() + t[1:] for t in titles]
 
 
+@functools.lru_cache(maxsize=1)
+def _default_tables():
+    # read once per process: every staged set of uploads starts from them (two readings per upload)
+    return {key: LOADERS[key](DATA_DIR / t.default_file) for key, t in DATASET_TYPES.items()}
+
+
 def default_datasets():
     """The embedded default dataset: the study's machine (see data/README.md for what is published)."""
-    tables = {key: LOADERS[key](DATA_DIR / t.default_file) for key, t in DATASET_TYPES.items()}
+    tables = {key: frame.copy() for key, frame in _default_tables().items()}  # a caller may change its own
     sources = {k: f"{DEFAULT_SOURCE} data/{t.default_file}" for k, t in DATASET_TYPES.items()}
     return Datasets(**tables, sources={**sources, "machine": f"{DEFAULT_SOURCE} data/{MACHINE_SPEC_FILE}"},
                     machine=MachineSpec.from_toml(DATA_DIR / MACHINE_SPEC_FILE))

@@ -75,6 +75,15 @@ def parquet_as_csv(data, name):
 
 def decode_text(data, name):
     """Decode CSV bytes: UTF-8 (with or without BOM), UTF-16 with BOM, else Latin-1; refuse empty files and binaries."""
+    return decoded(data, name)[0]
+
+
+def decoded(data, name):
+    """``(text, UTF-8 bytes)`` of CSV bytes, checked as :func:`decode_text` checks them.
+
+    The UTF-8 bytes (no byte-order mark; the file's own bytes when it is UTF-8, so no copy) are what a parser
+    reads: a text parsed through ``io.StringIO`` is held once more, four bytes a character.
+    """
     if not data.strip():
         raise InputError("the file is empty", file=name, expected="a CSV file with a header row and data rows")
     if data[:4] == b"PK\x03\x04" or data[:8] == b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1":
@@ -104,8 +113,9 @@ def decode_text(data, name):
     if nul >= 0:
         raise InputError(f"the file holds a NUL character (text offset {nul})", file=name,
                          expected="a CSV text file without NUL characters")
-    check_characters(text.encode("utf-8") if utf8 is None else utf8, name)
-    return text
+    utf8 = text.encode("utf-8") if utf8 is None else utf8
+    check_characters(utf8, name)
+    return text, utf8
 
 
 #: Bytes that may be part of a forbidden character in UTF-8: C0 controls but tab, LF and CR; DEL; the lead

@@ -15,6 +15,7 @@ from collector_model.plots.figure_style import (
     FIELD_COLOURS,
     INFEASIBLE_COLOURS,
     LEGEND_BELOW,
+    MAP_DISPLAY_POINTS,
     MAP_QUANTITIES,
     OPTIMAL_COLOUR,
     OPTIMAL_OUTLINE,
@@ -23,6 +24,7 @@ from collector_model.plots.figure_style import (
     SFC_COLOUR_PERCENTILE,
     STALL_COLOUR,
     TEMPLATE,
+    add_caption,
     add_optimal_curve,
     captioned,
     coloraxis_name,
@@ -32,6 +34,7 @@ from collector_model.plots.figure_style import (
     padded,
     panel_colour_axes,
     plotly_config,
+    thinned,
 )
 from collector_model.plots.log_figures import (
     LOG_PANELS,
@@ -67,11 +70,13 @@ from collector_model.plots.validation_figures import (
 
 __all__ = [
     "tail_band_figure",
+    "thinned",
     "DIVERGING_SCALE",
     "EXPORT_SCALE",
     "FIELD_COLOURS",
     "INFEASIBLE_COLOURS",
     "LEGEND_BELOW",
+    "MAP_DISPLAY_POINTS",
     "LOG_PANELS",
     "MAP_QUANTITIES",
     "MAX_WINDOW_LABELS",
@@ -85,6 +90,7 @@ __all__ = [
     "STALL_COLOUR",
     "TEMPLATE",
     "WINDOW_COLOUR",
+    "add_caption",
     "add_optimal_curve",
     "asabe_figure",
     "asabe_map_figure",

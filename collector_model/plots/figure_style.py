@@ -7,11 +7,18 @@ import textwrap
 
 import numpy as np
 import plotly.graph_objects as go
+import plotly.io as pio
 from plotly.colors import qualitative
 
 #: Resolution multiplier of exported PNGs (modebar and server side).
 EXPORT_SCALE = 3
 TEMPLATE = "plotly_white"
+# Every figure is born with the template (resolved once, unvalidated, as plotly does for its default), instead of
+# being born with plotly's and given this one in a deep copy afterwards: a fifth of building a map figure.
+pio.templates.default = TEMPLATE
+#: Most points per axis of a map panel sent to the browser: a panel of a two-panel map spans about 550 px of a wide
+#: screen, so 151 cells are 3-4 px each, finer than a pointer picks. Finer maps are thinned for display only.
+MAP_DISPLAY_POINTS = 151
 FIELD_COLOURS = qualitative.Plotly
 #: Percentile of the feasible SFC values where the map colour scale stops.
 SFC_COLOUR_PERCENTILE = 95.0
@@ -50,7 +57,7 @@ def plotly_config(fig, scale=EXPORT_SCALE):
 
 
 def _finish(fig, title, name, height=520, legend=None, **layout):
-    fig.update_layout(title={"text": title, "x": 0.01, "xanchor": "left"}, template=TEMPLATE, height=height,
+    fig.update_layout(title={"text": title, "x": 0.01, "xanchor": "left"}, height=height,
                       margin={"l": 70, "r": 30, "t": 70, "b": 20}, meta={"export_name": name},
                       legend=legend or LEGEND_BELOW,
                       **layout)
@@ -252,15 +259,56 @@ def caption_lines(caption, width=CAPTION_LINE_CHARS):
 
 
 def captioned(fig, caption):
-    """A copy of ``fig`` with ``caption`` (provenance: data, calibration, date) in small lines under its title,
-    wrapped (:func:`caption_lines`) so that none of it is cut off; the figure grows by the lines it adds."""
-    out = go.Figure(fig)
-    if not caption:
-        return out
-    title = out.layout.title.text or ""
-    lines = [html.escape(line, quote=False) for line in caption_lines(caption)]  # dataset names are user text
-    extra = 16 * len(lines) + 8
-    out.update_layout(title_text=title + "".join(f"<br><span style='font-size:11px;color:#555'>{line}</span>"
-                                                 for line in lines),
-                      margin={"t": (out.layout.margin.t or 70) + extra}, height=(out.layout.height or 520) + extra)
-    return out
+    """A copy of ``fig`` with ``caption`` (see :func:`add_caption`)."""
+    return add_caption(go.Figure(fig), caption)
+
+
+def add_caption(fig, caption):
+    """``fig`` with ``caption`` (provenance: data, calibration, date) in small lines under its title, wrapped
+    (:func:`caption_lines`) so that none of it is cut off; the figure grows by the lines it adds.
+
+    The figure is changed in place (no copy: a copy of a map figure takes as long as building it) and returned.
+    Captioned again, its caption is replaced: the title, margin and height without it are kept in
+    ``layout.meta["uncaptioned"]``.
+    """
+    meta = dict(fig.layout.meta) if isinstance(fig.layout.meta, dict) else {}
+    if not caption and "uncaptioned" not in meta:
+        return fig
+    bare = meta.get("uncaptioned") or {"title": fig.layout.title.text or "", "top": fig.layout.margin.t or 70,
+                                       "height": fig.layout.height or 520}
+    if meta.get("caption") == caption and "uncaptioned" in meta:
+        return fig
+    lines = [html.escape(line, quote=False) for line in caption_lines(caption)] if caption else []  # user text
+    extra = 16 * len(lines) + 8 if lines else 0
+    fig.update_layout(title_text=bare["title"] + "".join(f"<br><span style='font-size:11px;color:#555'>{line}</span>"
+                                                         for line in lines),
+                      margin={"t": bare["top"] + extra}, height=bare["height"] + extra,
+                      meta={**meta, "caption": caption, "uncaptioned": bare})
+    return fig
+
+
+def _evenly(n, most):
+    """At most ``most`` of ``n`` indices, evenly spaced, first and last kept."""
+    return np.unique(np.round(np.linspace(0, n - 1, most)).astype(int)) if n > most else np.arange(n)
+
+
+def thinned(fig, max_points=MAP_DISPLAY_POINTS):
+    """``fig`` with each heat map and contour finer than ``max_points`` along an axis thinned to that many rows or
+    columns (evenly, the edges kept; its x, y and hover data with it), in place: for display only, since a browser
+    draws no more cells than the screen has, and every point costs sending and drawing. Exports use the figure
+    as built."""
+    for trace in fig.data:
+        z = None if trace.type not in ("heatmap", "contour") or trace.z is None else np.asarray(trace.z)
+        if z is None or z.ndim != 2 or max(z.shape) <= max_points:
+            continue
+        rows, cols = _evenly(z.shape[0], max_points), _evenly(z.shape[1], max_points)
+        update = {"z": z[np.ix_(rows, cols)]}
+        for axis, keep, size in (("x", cols, z.shape[1]), ("y", rows, z.shape[0])):
+            values = getattr(trace, axis)
+            if values is not None and len(values) == size:
+                update[axis] = np.asarray(values)[keep]
+        custom = None if trace.customdata is None else np.asarray(trace.customdata)
+        if custom is not None and custom.shape[:2] == z.shape:
+            update["customdata"] = custom[np.ix_(rows, cols)]
+        trace.update(update)
+    return fig

@@ -109,8 +109,6 @@ class MapBundle:
         Grids of shape ``(resolution, resolution)`` (engine speed x second axis).
     optimal_full, optimal_driving : pandas.DataFrame
         :func:`~collector_model.studies.analysis.fuel_optimal_operation` over the travel speeds of the map.
-    regression_full, regression_driving : RegressionSummary or None
-        :func:`~collector_model.studies.analysis.map_regression_summary` (None when too few feasible points).
     extrapolated_full, extrapolated_driving : ndarray of bool or None
         Grid points outside the envelope the field data calibrated (None: no envelope given); the optimum
         tables then carry an ``extrapolated`` column too.
@@ -121,8 +119,6 @@ class MapBundle:
     driving_only: object
     optimal_full: pd.DataFrame
     optimal_driving: pd.DataFrame
-    regression_full: object
-    regression_driving: object
     extrapolated_full: object = None
     extrapolated_driving: object = None
 
@@ -165,8 +161,7 @@ def compute_maps(cal, request, envelope=None):
                       for r, sc in ((full, base), (driving, drive)))
         optimal_full, optimal_driving = (mark_extrapolated(o, env, sc, cal)
                                          for o, sc in ((optimal_full, base), (optimal_driving, drive)))
-    return MapBundle(request, full, driving, optimal_full, optimal_driving, regression_or_none(full),
-                     regression_or_none(driving), *masks)
+    return MapBundle(request, full, driving, optimal_full, optimal_driving, *masks)
 
 
 def map_table(bundle):
@@ -231,9 +226,11 @@ def slider_ranges(cal):
 
 
 def regression_tables(bundle):
-    """Coefficient and model tables of both maps' regression summaries, with a ``system`` column."""
+    """Coefficient and model tables of both maps' regression summaries (:func:`regression_or_none`, computed here,
+    only where they are shown: they take twice the time of the maps), with a ``system`` column."""
     coef, models = [], []
-    for system, reg in (("full system", bundle.regression_full), ("driving only", bundle.regression_driving)):
+    for system, result in (("full system", bundle.full), ("driving only", bundle.driving_only)):
+        reg = regression_or_none(result)
         if reg is None:
             continue
         coef.append(reg.coefficients.assign(system=system))

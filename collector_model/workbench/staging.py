@@ -10,12 +10,12 @@ same data whatever the order they came in.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import pandas as pd
 
 from collector_model.budget import MAX_PARSE_BYTES, check_parse_size
-from collector_model.inputs.datasets import DATASET_TYPES, LOADERS, default_datasets, loader_options
+from collector_model.inputs.datasets import DATASET_TYPES, LOADERS, CsvCells, default_datasets, loader_options, read_csv_text
 from collector_model.inputs.documents import DOCUMENT_SIZE_HINT, MAX_DOCUMENT_BYTES
 from collector_model.inputs.spec import MachineSpec, study_machine
 
@@ -70,6 +70,9 @@ class Upload:
     unit_overrides : dict
         ``{column: unit label}`` the user settled against the header after a unit cross-check
         (see :func:`~collector_model.inputs.datasets.load_dataset`).
+    cells : CsvCells or None
+        ``data`` parsed (:class:`~collector_model.inputs.datasets.CsvCells`): each reading against a machine, a
+        mapping or a unit validates these cells instead of parsing the file again.
     """
 
     key: str
@@ -80,6 +83,7 @@ class Upload:
     fuel_density_kg_per_l: float | None = None
     frame: pd.DataFrame | None = None
     unit_overrides: dict = field(default_factory=dict)
+    cells: CsvCells | None = None
 
 
 def read_machine(uploads):
@@ -93,8 +97,17 @@ def read_upload(upload, machine):
     if upload.frame is not None:
         return upload.frame
     density = {} if upload.fuel_density_kg_per_l is None else {"fuel_density_kg_per_l": upload.fuel_density_kg_per_l}
-    return LOADERS[upload.key](upload.data, name=upload.name, column_map=upload.column_map, units=upload.units,
+    source = upload.data if upload.cells is None else upload.cells
+    return LOADERS[upload.key](source, name=upload.name, column_map=upload.column_map, units=upload.units,
                                unit_overrides=upload.unit_overrides, **density, **loader_options(upload.key, machine))
+
+
+def with_cells(uploads):
+    """``{key: Upload}`` with every table given as bytes parsed (:attr:`Upload.cells`), each file once for all the
+    readings that follow (raises InputError naming a file that cannot be parsed)."""
+    return {key: replace(up, cells=CsvCells(*read_csv_text(up.data, up.name)))
+            if key in LOADERS and up.data is not None and up.frame is None and up.cells is None else up
+            for key, up in uploads.items()}
 
 
 def read_set(uploads):

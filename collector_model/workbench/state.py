@@ -32,6 +32,7 @@ from collector_model.inputs.datasets import (
     DEFAULT_FUEL_DENSITY_KG_PER_L,
     LOADERS,
     UNIT_CHOICES,
+    CsvCells,
     Datasets,
     default_datasets,
     match_columns,
@@ -190,6 +191,7 @@ def stage(wb, uploads):
     naming the one file whose numbers are inconsistent and the one it was checked against.
     """
     try:
+        uploads = staging.with_cells(uploads)  # read twice below, parsed once
         suspects = unit_suspects(staging.read_set(uploads), uploads)
         if suspects:  # a unit explains the data better than the header's: the user settles it first
             return replace(wb, uploads=uploads, pending=suspects[0]["message"], suspects=suspects)
@@ -269,6 +271,11 @@ class UploadPreview:
     name: str
     mapping: dict
 
+    @property
+    def cells(self):
+        """The cells as :class:`~collector_model.inputs.datasets.CsvCells`, for :func:`apply_upload`."""
+        return CsvCells(self.raw, self.name)
+
 
 def unit_options(key, mapping):
     """Unit choices the Data page offers for a mapping: ``[(canonical, unit labels, unit in the header or None)]``.
@@ -325,15 +332,20 @@ def preview_upload(data, name, key):
     return UploadPreview(raw, name, match_columns(raw.columns, dtype))
 
 
-def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L):
+def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L,
+                 cells=None):
     """Stage an uploaded CSV (bytes) as table ``key`` and recalibrate once the set is consistent (:func:`stage`).
 
     Manual overrides in force are kept. Raises InputError (naming file, column and row) when the
-    file cannot be read against the machine of the uploads, leaving ``wb`` as it was.
+    file cannot be read against the machine of the uploads, leaving ``wb`` as it was. ``cells``: the file's
+    cells as :func:`preview_upload` read them (:attr:`UploadPreview.cells`); the file is parsed here otherwise,
+    once, whatever the readings that follow (:attr:`staging.Upload.cells`).
     """
     if key not in LOADERS:
         raise InputError(f"unknown dataset type '{key}'", expected=f"one of {', '.join(LOADERS)}")
-    upload = staging.Upload(key, name, bytes(data), dict(column_map or {}), dict(units or {}), fuel_density_kg_per_l)
+    upload = staging.Upload(key, name, bytes(data), dict(column_map or {}), dict(units or {}), fuel_density_kg_per_l,
+                            cells=cells)
+    [upload] = staging.with_cells({key: upload}).values()
     staging.read_upload(upload, staging.read_machine(wb.uploads))
     return stage(wb, {**wb.uploads, key: upload})
 

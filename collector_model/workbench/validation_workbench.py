@@ -23,7 +23,6 @@ from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline
 from collector_model.workbench.analysis_workbench import (
     MapBundle,
-    regression_or_none,
 )
 from collector_model.workbench.state import (
     slope_coefficient_unit,
@@ -214,9 +213,7 @@ def compute_set_speed_maps(calibration, request, droop):
     full, driving = sim(base), sim(drive)
     travel = analysis.map_travel_speeds(full)
     opt = lambda sc: analysis.fuel_optimal_set_speed(travel, calibration, droop, sc, request.optimal_speed_range_rpm)  # noqa: E731
-    reg = regression_or_none
-    return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), reg(full), reg(driving),
-                             set_engine_speed_rpm=s, droop=droop)
+    return SetSpeedMapBundle(request, full, driving, opt(base), opt(drive), set_engine_speed_rpm=s, droop=droop)
 
 
 def set_speed_map_table(bundle):
