@@ -1,14 +1,17 @@
-"""Page-switch and widget-change latency of the dashboard in a real browser (target: every page idle within 1 s).
+"""Page-switch and widget-change latency of the dashboard in a real browser (targets: page switch 0.6 s, fresh map 0.7 s).
 
 Run: ``PYTHONPATH=. python benchmarks/bench_browser.py``. Starts ``streamlit run app.py`` on a free local port and
 drives Debian's ``/usr/bin/chromium`` through Playwright. A page switch is a click on the sidebar's
 link; it is timed until the page is idle again: the script run has ended and every plotly chart
-has drawn. Each page is visited twice (the first visit fills the caches, the second is what a user
-switching back sees), the medians of the second visits are reported with the slowest page named,
-and a widget change on the Maps and Scenarios pages is timed the same way. The baseline of the
-ratios is the Data page, which draws no chart.
+has drawn. Each page is visited once to fill the caches, then ``REPEATS`` times more (what a user switching
+back sees); the medians of those are reported with the slowest page named (target 0.6 s). On Maps, a change
+of the sprocket torque (a value not used before, so the maps are simulated afresh; target 0.7 s) is timed the
+same way, and so are toggles that reuse the cached maps on Maps and Scenarios. The baseline of the ratios is
+the Data page, which draws no chart; with ``--against CHECKOUT`` (another checkout of the repository, e.g. a
+worktree of an earlier commit) the same is measured on that code in the same run, and each line says the ratio.
 """
 
+import argparse
 import os
 import re
 import signal
@@ -23,9 +26,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "docs"))
 from take_screenshots import ARGS, PAGES, start_server  # noqa: E402  (the same server and browser set-up)
 
-#: Widgets changed to time a rerun: page -> label of a toggle on it.
+#: Widgets changed to time a rerun that reuses the cached maps: page -> label of a toggle on it.
 TOGGLES = {"maps": "Shared colour scale", "scenarios": "Shared colour scale"}
-TARGET_S = 1.0
+TARGET_S = 0.6
+FRESH_MAP_TARGET_S = 0.7
 REPEATS = 3
 
 #: True once the script run is over and every plotly chart has its drawing layer.
@@ -63,8 +67,21 @@ def toggle(page, label):
     return wait_idle(page, started)
 
 
-def main():
-    server, port = start_server()
+def fresh_map(page, torque):
+    """Seconds from entering a sprocket torque on Maps until idle: the maps of that torque are simulated afresh."""
+    box = page.get_by_label("Total sprocket torque [N m]")
+    if not box.is_visible():
+        page.get_by_text("Operating conditions", exact=True).click()
+    box.fill(f"{torque:g}")
+    started = time.perf_counter()
+    box.press("Enter")
+    return wait_idle(page, started)
+
+
+def measure(root, repeats):
+    """Median seconds of the warm page switches, first visits, cached-map toggles and a fresh map of the app in
+    the checkout ``root``."""
+    server, port = start_server(root)
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=ARGS)
@@ -73,28 +90,46 @@ def main():
             wait_idle(page, time.perf_counter())
             first = {name: switch(page, name) for name in PAGES[1:] + PAGES[:1]}
             warm = {name: [] for name in PAGES}
-            for _ in range(REPEATS):
+            for _ in range(repeats):
                 for name in PAGES[1:] + PAGES[:1]:
                     warm[name].append(switch(page, name))
             widget = {}
             for name, label in TOGGLES.items():
                 switch(page, name)
-                widget[name] = statistics.median(toggle(page, label) for _ in range(2 * REPEATS))
+                widget[name] = statistics.median(toggle(page, label) for _ in range(2 * repeats))
+            switch(page, "maps")
+            fresh = statistics.median(fresh_map(page, 600.0 + 10.0 * i) for i in range(2 * repeats))
             browser.close()
     finally:
         os.killpg(server.pid, signal.SIGTERM)
-    medians = {name: statistics.median(t) for name, t in warm.items()}
+    return {name: statistics.median(t) for name, t in warm.items()}, first, widget, fresh
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=REPEATS)
+    ap.add_argument("--against", type=Path, help="another checkout measured the same way, as a baseline of this run")
+    args = ap.parse_args(argv)
+    medians, first, widget, fresh = measure(ROOT, args.repeats)
+    old = measure(args.against.resolve(), args.repeats) if args.against else None
+    versus = lambda new, before: f"  {new / before:4.2f} x {args.against}" if old else ""  # noqa: E731
     base = medians["data"]
-    print(f"Page switch until idle (sidebar click -> run over and charts drawn), median of {REPEATS}; "
+    print(f"Page switch until idle (sidebar click -> run over and charts drawn), median of {args.repeats}; "
           f"first visit in brackets; ratio to the Data page ({base:.2f} s):")
     for name in PAGES:
-        flag = "" if medians[name] < TARGET_S else f"  over {TARGET_S:.0f} s"
-        print(f"  {name:<13} {medians[name]:5.2f} s  (first {first[name]:5.2f} s)  {medians[name] / base:4.1f} x{flag}")
+        flag = "" if medians[name] < TARGET_S else f"  over {TARGET_S:.1f} s"
+        print(f"  {name:<13} {medians[name]:5.2f} s  (first {first[name]:5.2f} s)  {medians[name] / base:4.1f} x{flag}"
+              + (versus(medians[name], old[0][name]) + f" ({old[0][name]:.2f} s)" if old else ""))
     slowest = max(medians, key=medians.get)
-    print(f"Slowest page: {slowest}, {medians[slowest]:.2f} s  target < {TARGET_S:.0f} s  "
+    print(f"Slowest page: {slowest}, {medians[slowest]:.2f} s  target < {TARGET_S:.1f} s  "
           f"{'PASS' if medians[slowest] < TARGET_S else 'FAIL'}")
     for name, t in widget.items():
-        print(f"Widget change on {name} ({TOGGLES[name]!r}) until idle: median {t:.2f} s  {t / base:4.1f} x")
+        print(f"Widget change on {name} ({TOGGLES[name]!r}, cached maps) until idle: median {t:.2f} s  "
+              f"{t / base:4.1f} x" + (versus(t, old[2][name]) if old else ""))
+    print(f"Fresh-map change on maps (sprocket torque not used before) until idle: median {fresh:.2f} s  "
+          f"{fresh / base:4.1f} x the Data page, {fresh / widget['maps']:4.1f} x the cached-map toggle  "
+          f"target < {FRESH_MAP_TARGET_S:.1f} s  {'PASS' if fresh < FRESH_MAP_TARGET_S else 'FAIL'}"
+          + (versus(fresh, old[3]) + f" ({old[3]:.2f} s)" if old else ""))
 
 
 if __name__ == "__main__":

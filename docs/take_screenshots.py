@@ -33,13 +33,14 @@ ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--
         "--disable-component-update", "--disable-sync"]
 
 
-def start_server():
-    """``streamlit run app.py`` on a free local port, once healthy: ``(process, port)``; stop it by its group."""
+def start_server(root=ROOT):
+    """``streamlit run app.py`` of the checkout ``root`` on a free local port, once healthy: ``(process, port)``;
+    stop it by its group."""
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     server = subprocess.Popen([sys.executable, "-m", "streamlit", "run", "app.py", "--server.headless", "true",
-                               "--server.port", str(port), "--server.address", "127.0.0.1"], cwd=ROOT,
+                               "--server.port", str(port), "--server.address", "127.0.0.1"], cwd=root,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     for _ in range(240):
         try:

@@ -286,25 +286,35 @@ def figure_inputs(*values):
     return (wb.token, wb.calibration_json, wb.willans_source, wb.hydraulic_engine_power, *values)
 
 
+def kept_figure(build, key, inputs):
+    """The figure ``build()`` makes, captioned (:func:`~collector_model.plots.add_caption`) and with its heat maps
+    thinned to what the screen shows (:func:`~collector_model.plots.thinned`), kept in the session under ``key``:
+    built again only when ``inputs`` (plain values it depends on, such as :func:`figure_inputs`) or the caption
+    change."""
+    caption = provenance().caption
+    kept = st.session_state.setdefault(KEPT_FIGURES_KEY, {})
+    token = (inputs, caption)
+    if key not in kept or kept[key][0] != token:
+        kept[key] = (token, plots.thinned(plots.add_caption(build(), caption)))
+    return kept[key][1]
+
+
 def show_figure(fig, key, inputs=None):
     """A figure captioned with its provenance, with modebar PNG export and a server-side PNG download button.
 
     The caption is part of the figure (added in place, :func:`~collector_model.plots.add_caption`), so a PNG saved
-    either way says where it came from. ``fig`` is a figure the page owns, or a function building one: that figure
-    is kept in the session, built again only when ``inputs`` (plain values it depends on, such as
-    :func:`figure_inputs`) or the caption change, its heat maps thinned to what the screen shows
-    (:func:`~collector_model.plots.thinned`); the PNG download builds it again at full resolution, on click.
+    either way says where it came from. ``fig`` is a figure the page owns, or a function building one, kept
+    (:func:`kept_figure` with ``inputs``); the PNG download of a figure thinned for display builds it again at
+    full resolution, on click.
     """
     caption = provenance().caption
+    full = None
     if callable(fig):
-        build = fig
-        kept = st.session_state.setdefault(KEPT_FIGURES_KEY, {})
-        token = (inputs, caption)
-        if key not in kept or kept[key][0] != token:
-            kept[key] = (token, plots.thinned(plots.add_caption(build(), caption)))
-        fig, full = kept[key][1], (lambda: plots.add_caption(build(), caption))
+        build, fig = fig, kept_figure(fig, key, inputs)
+        if (fig.layout.meta or {}).get("thinned"):
+            full = lambda: plots.add_caption(build(), caption)  # noqa: E731
     else:
-        fig, full = plots.add_caption(fig, caption), None
+        plots.add_caption(fig, caption)
     st.plotly_chart(fig, config=plots.plotly_config(fig), key=f"fig_{key}", width="stretch")
     png_button(fig, key, full)
 

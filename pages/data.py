@@ -13,6 +13,8 @@ from pages import _shared as S
 from pages._projects import Upload
 
 NOT_IN_FILE = "(not in the file)"
+#: Rows of a table in use shown on the page: each run sends them to the browser (300,000 rows take a second).
+SHOWN_ROWS = 1000
 
 S.page_header(
     "Data",
@@ -291,6 +293,9 @@ for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
         with left:
             with st.expander("Expected columns"):
                 st.table(schema_frame(dtype).set_index("column"))  # a static table wraps long synonym lists
-        S.table(getattr(wb.datasets, key), f"{key}_in_use.csv", f"current_{key}", label="Download table in use (CSV)",
-                height=260)
+        in_use = getattr(wb.datasets, key)
+        st.dataframe(in_use.head(SHOWN_ROWS), hide_index=True, height=260)
+        if len(in_use) > SHOWN_ROWS:
+            st.caption(f"The first {SHOWN_ROWS:,} of {len(in_use):,} rows; the CSV below holds them all.")
+        S.csv_button(in_use, f"{key}_in_use.csv", f"current_{key}", label="Download table in use (CSV)")
         upload_section(key, dtype)

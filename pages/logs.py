@@ -106,10 +106,11 @@ def cached_summary(key, window_items, cal_json, _data, _calibration):
         return LW.Outcome(error=str(exc))
 
 
-@st.cache_data(show_spinner=False, max_entries=16)
-def cached_log_figure(key, window_items, removed, max_points, synthetic, cal_json, _data, _calibration):
-    filtered = cached_filtered(*key, _data=_data)
-    windows = cached_summary(key, window_items, cal_json, _data=_data, _calibration=_calibration).value.windows[0]
+def log_figure(key, window_items, removed, max_points, synthetic, cal_json, data, calibration):
+    """The channels figure of a log (kept by S.show_figure, not in st.cache_data: unpickled, a figure is
+    validated again on every run)."""
+    filtered = cached_filtered(*key, _data=data)
+    windows = cached_summary(key, window_items, cal_json, _data=data, _calibration=calibration).value.windows[0]
     return plots.log_channels_figure(filtered.value, windows, removed=removed, max_points=max_points,
                                        synthetic=synthetic)
 
@@ -294,9 +295,10 @@ S.table(windows, "log_windows.csv", "log_windows", label="Download windows (CSV)
 
 with figure_box:
     file, key, _summary = loaded[plot_index]
-    with transient():
-        fig = cached_log_figure(key, window_items, LW.windows_of(removed, plot_index), int(max_points), file.synthetic,
-                                wb.calibration_json, _data=file.data, _calibration=wb.calibration)
+    inputs = (key, window_items, LW.windows_of(removed, plot_index), int(max_points), file.synthetic,
+              wb.calibration_json)
+    with transient():  # its progress bars go once the figure is built
+        fig = S.kept_figure(lambda: log_figure(*inputs, file.data, wb.calibration), "log_channels", inputs)
     S.show_figure(fig, "log_channels")
 
 st.subheader("Summary")

@@ -68,12 +68,15 @@ def test_the_data_page_renders_no_csv_until_a_download_is_clicked(monkeypatch, p
     real = export.csv_bytes
     monkeypatch.setattr(export, "csv_bytes", lambda *a, **k: rendered.append(1) or real(*a, **k))
     at = open_page(new_app(), "data")
-    data = (HEADER + "\n" + "\n".join(ROWS * 2) + "\n").encode()
-    at.file_uploader(key="upload_field").set_value(("double.csv", data, "text/csv"))
+    data = (HEADER + "\n" + "\n".join(ROWS * 60) + "\n").encode()
+    at.file_uploader(key="upload_field").set_value(("long.csv", data, "text/csv"))
     at.run()
     at.run()  # the uploader keeps its file: a rerun reads nothing again
-    assert not at.exception and not at.error and state(at).datasets.sources["field"] == "double.csv"
+    assert not at.exception and not at.error and state(at).datasets.sources["field"] == "long.csv"
     assert parses.count(len(data)) == 1 and rendered == []
+    n = len(state(at).datasets.field)
+    assert n == 60 * len(ROWS) > 1000 and max(len(d.value) for d in at.dataframe) == 1000  # the page shows a part
+    assert any(f"The first 1,000 of {n:,} rows" in c.value for c in at.caption)
     tables = [b.proto for b in at.get("download_button") if b.proto.label == "Download table in use (CSV)"]
     assert len(tables) == 5 and all(b.deferred_file_id and not b.url for b in tables)  # rendered on click
 

@@ -296,7 +296,8 @@ def thinned(fig, max_points=MAP_DISPLAY_POINTS):
     """``fig`` with each heat map and contour finer than ``max_points`` along an axis thinned to that many rows or
     columns (evenly, the edges kept; its x, y and hover data with it), in place: for display only, since a browser
     draws no more cells than the screen has, and every point costs sending and drawing. Exports use the figure
-    as built."""
+    as built. A figure thinned says so in ``layout.meta["thinned"]``."""
+    thinned_any = False
     for trace in fig.data:
         z = None if trace.type not in ("heatmap", "contour") or trace.z is None else np.asarray(trace.z)
         if z is None or z.ndim != 2 or max(z.shape) <= max_points:
@@ -311,4 +312,7 @@ def thinned(fig, max_points=MAP_DISPLAY_POINTS):
         if custom is not None and custom.shape[:2] == z.shape:
             update["customdata"] = custom[np.ix_(rows, cols)]
         trace.update(update)
+        thinned_any = True
+    if thinned_any:
+        fig.update_layout(meta={**(fig.layout.meta or {}), "thinned": max_points})
     return fig

@@ -110,14 +110,16 @@ def with_cells(uploads):
             for key, up in uploads.items()}
 
 
-def read_set(uploads):
-    """The study's datasets with every upload of ``{key: Upload}`` read against the uploads' machine."""
+def read_set(uploads, read=None):
+    """The study's datasets with every upload of ``{key: Upload}`` read against the uploads' machine (``read``:
+    ``{key: table}`` of uploads already read against it, used as they are)."""
+    read = read or {}
     ds = default_datasets()
     machine = read_machine(uploads)
     if "machine" in uploads:
         ds = ds.with_table("machine", machine, uploads["machine"].name)
     for key in DATASET_TYPES:
         if key in uploads:
-            frame = read_upload(uploads[key], machine)
+            frame = read[key] if key in read else read_upload(uploads[key], machine)
             ds = ds.with_table(key, frame, frame.attrs.get("source", uploads[key].name))
     return ds

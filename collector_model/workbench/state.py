@@ -175,27 +175,31 @@ def active_overrides(calibration):
     return {k: parameter_value(calibration, k) for k in calibration.overridden if k in OVERRIDABLE}
 
 
-def _rebuild(wb, uploads):
-    """Read ``uploads`` against their machine and calibrate them (raises InputError); the new state in use."""
-    new = build(staging.read_set(uploads), wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
+def _rebuild(wb, uploads, datasets=None):
+    """Read ``uploads`` against their machine (unless ``datasets`` is that reading) and calibrate them (raises
+    InputError); the new state in use."""
+    datasets = staging.read_set(uploads) if datasets is None else datasets
+    new = build(datasets, wb.willans_source, wb.hydraulic_engine_power, active_overrides(wb.calibration))
     return replace(new, uploads=uploads, uploads_in_use=uploads, pending=None, suspects=())
 
 
-def stage(wb, uploads):
+def stage(wb, uploads, read=None):
     """Read the whole set of ``uploads`` against its machine and recalibrate once it is consistent.
 
     Returns the new Workbench in use, or, when the set cannot be read or calibrated yet (for
     example the machine specification came before this machine's tables), ``wb`` with the uploads
     kept and :attr:`Workbench.pending` saying why: the data in use stay as they were. The reason is
     the staged set's own, read against the staged machine (never against the machine still in use),
-    naming the one file whose numbers are inconsistent and the one it was checked against.
+    naming the one file whose numbers are inconsistent and the one it was checked against. ``read``: tables of
+    ``uploads`` already read against that machine (see :func:`staging.read_set`).
     """
     try:
-        uploads = staging.with_cells(uploads)  # read twice below, parsed once
-        suspects = unit_suspects(staging.read_set(uploads), uploads)
+        uploads = staging.with_cells(uploads)
+        datasets = staging.read_set(uploads, read)
+        suspects = unit_suspects(datasets, uploads)
         if suspects:  # a unit explains the data better than the header's: the user settles it first
             return replace(wb, uploads=uploads, pending=suspects[0]["message"], suspects=suspects)
-        return _rebuild(wb, uploads)
+        return _rebuild(wb, uploads, datasets)
     except InputError as exc:
         return replace(wb, uploads=uploads, pending=str(exc), suspects=())
 
@@ -346,8 +350,8 @@ def apply_upload(wb, key, data, name, column_map=None, units=None, fuel_density_
     upload = staging.Upload(key, name, bytes(data), dict(column_map or {}), dict(units or {}), fuel_density_kg_per_l,
                             cells=cells)
     [upload] = staging.with_cells({key: upload}).values()
-    staging.read_upload(upload, staging.read_machine(wb.uploads))
-    return stage(wb, {**wb.uploads, key: upload})
+    frame = staging.read_upload(upload, staging.read_machine(wb.uploads))  # a bad file is refused, not staged
+    return stage(wb, {**wb.uploads, key: upload}, read={key: frame})
 
 
 def apply_machine_spec(wb, data, name):
