@@ -69,7 +69,7 @@ def toggle(page, label):
 
 def fresh_map(page, torque):
     """Seconds from entering a sprocket torque on Maps until idle: the maps of that torque are simulated afresh."""
-    box = page.get_by_label("Total sprocket torque [N m]")
+    box = page.get_by_label("Total sprocket torque [N m]", exact=True)
     if not box.is_visible():
         page.get_by_text("Operating conditions", exact=True).click()
     box.fill(f"{torque:g}")
