@@ -23,7 +23,6 @@ from collector_model.studies import analysis
 from collector_model.studies.comparison import asabe_baseline
 from collector_model.workbench.analysis_workbench import (
     MapBundle,
-    regression_or_none,
 )
 from collector_model.workbench.state import (
     slope_coefficient_unit,
@@ -226,8 +225,7 @@ def compute_set_speed_maps(calibration, request, droop):
     travel = analysis.map_travel_speeds(full)
     opt = lambda sc, limits=None: analysis.fuel_optimal_set_speed(travel, calibration, droop, sc,  # noqa: E731
                                                                   request.optimal_speed_range_rpm, limits=limits)
-    reg = regression_or_none
-    return SetSpeedMapBundle(request, full, driving, opt(base, request.limits()), opt(drive), reg(full), reg(driving),
+    return SetSpeedMapBundle(request, full, driving, opt(base, request.limits()), opt(drive),
                              set_engine_speed_rpm=s, droop=droop)
 
 
