@@ -8,7 +8,9 @@ import pytest
 from numpy.testing import assert_allclose
 
 from collector_model import fieldlogs
+from collector_model.errors import InputError
 from collector_model.inputs import datasets
+from collector_model.inputs.units import quantity_of, unit_from_header
 
 # Two field conditions in canonical units.
 CANONICAL = {
@@ -145,9 +147,26 @@ def test_raw_log_headers_share_the_synonyms(headers, units):
     cols = {"Time (s)": np.arange(n) * 0.1}
     for header, column, unit in zip(headers[:4], (E, V, P, Q), units[:4], strict=True):
         cols[header] = np.full(n, CANONICAL[column][0] / FACTORS[unit])
-    log = fieldlogs.read_log(pd.DataFrame(cols).to_csv(index=False).encode(), name="corpus_log.csv")
+    data = pd.DataFrame(cols).to_csv(index=False).encode()
+    # a flow header that writes no unit is asked, never assumed (the Logs page's unit choice, --unit)
+    asked = unit_from_header(headers[3], quantity_of(Q))[1] is None and headers[3] != Q
+    if asked:
+        with pytest.raises(InputError, match=rf"column '{Q}': the header '{headers[3]}' does not say its unit"):
+            fieldlogs.read_log(data, name="corpus_log.csv")
+    log = fieldlogs.read_log(data, name="corpus_log.csv", units={Q: units[3]} if asked else None)
     for column in (E, V, P, Q):
         assert_allclose(log.data[column], CANONICAL[column][0], rtol=1e-9)
+
+
+def test_raw_log_fuel_lines_without_a_unit_are_asked():
+    n = 40
+    cols = {"Time (s)": np.arange(n) * 0.1, "Engine speed": np.full(n, 2000.0), "Fuel in": np.full(n, 12.0),
+            "Fuel return (L/h)": np.full(n, 6.0)}
+    data = pd.DataFrame(cols).to_csv(index=False).encode()
+    with pytest.raises(InputError, match="column 'fuel_supply_l_per_min': the header 'Fuel in' does not say its unit"):
+        fieldlogs.read_log(data, name="log.csv")
+    log = fieldlogs.read_log(data, name="log.csv", units={"fuel_supply_l_per_min": "L/h"})
+    assert_allclose(log.data["fuel_supply_l_per_min"], 12.0 / 60) and log.units["fuel_supply_l_per_min"] == "L/h"
 
 
 def test_words_and_a_unit_recognise_a_header_no_synonym_spells():

@@ -75,7 +75,7 @@ def _log_columns(column_map, units, name, headers=_headers):
     ``headers(schema)`` gives the header of each column (by default of each Arrow field)."""
     def columns(schema):
         labels = headers(schema)
-        mapping = match_log_columns(labels, column_map, units, name, require=False)[0]
+        mapping = match_log_columns(labels, column_map, units, name, require=False, ask_units=False)[0]
         out = {}
         for canonical, i in mapping.items():
             ch = LOG_CHANNELS[canonical]

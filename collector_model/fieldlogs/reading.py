@@ -156,7 +156,11 @@ def read_log_header(source, name=None):
     return header
 
 
-def match_log_columns(headers, column_map=None, units=None, name=None, require=True):
+#: Log channels whose unit the header must say or the user choose (volume flows, logged per minute or per hour).
+ASK_UNIT_CHANNELS = ("pump_flow_l_per_min", "fuel_supply_l_per_min", "fuel_return_l_per_min")
+
+
+def match_log_columns(headers, column_map=None, units=None, name=None, require=True, ask_units=True):
     """Map canonical log channels to header positions, with the unit of each.
 
     Parameters
@@ -174,6 +178,9 @@ def match_log_columns(headers, column_map=None, units=None, name=None, require=T
     require : bool, default True
         Raise when no time or engine speed column is matched; False returns what was matched
         (for a mapping a user completes by hand).
+    ask_units : bool, default True
+        Raise when a channel of :data:`ASK_UNIT_CHANNELS` is matched under a header that writes no unit and is
+        not the canonical name, unless ``units`` gives it; False leaves its unit None (a mapping to complete).
 
     Returns
     -------
@@ -220,8 +227,18 @@ def match_log_columns(headers, column_map=None, units=None, name=None, require=T
             found_units.pop(canonical, None)
             continue
         if found_units.get(canonical) is None:
+            unsaid = norm[i] != normalise_header(canonical) and unit_from_header(headers[i], quantity_of(canonical))[1] is None
+            if canonical in ASK_UNIT_CHANNELS and unsaid:
+                if ask_units:  # asked, never assumed
+                    raise InputError(f"the header '{headers[i]}' does not say its unit (per minute or per hour)",
+                                     file=name, column=canonical,
+                                     expected=f"a unit in the header (for example '{headers[i]} (L/min)') or the unit "
+                                              f"chosen for {canonical} (the Logs page's unit; --unit {canonical}=UNIT "
+                                              f"on the command line), UNIT one of {', '.join(ch.units)}")
+                found_units[canonical] = None
+                continue
             found_units[canonical] = ch.unit
-            if norm[i] != normalise_header(canonical):
+            if unsaid:
                 notes.append(f"column '{headers[i]}' read as {canonical}; no unit in its header, {ch.unit} assumed")
         elif found_units[canonical] != ch.unit:
             notes.append(f"column '{headers[i]}' read as {canonical}, converted from {found_units[canonical]}")

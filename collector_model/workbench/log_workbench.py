@@ -75,7 +75,7 @@ def header(file):
 
 def auto_mapping(headers):
     """Automatic ``{canonical: header}`` and ``{canonical: unit}`` of a log's headers (required ones may be absent)."""
-    mapping, units, _notes = fieldlogs.match_log_columns(list(headers), require=False)
+    mapping, units, _notes = fieldlogs.match_log_columns(list(headers), require=False, ask_units=False)
     return {c: headers[i] for c, i in mapping.items()}, {c: units.get(c) for c in mapping}
 
 
