@@ -209,6 +209,9 @@ def test_the_whole_workspace_document_survives_save_and_reopen(store, base):
     assert doc["uploads"]["field"]["fuel_density_kg_per_l"] == 0.84
     assert doc["uploads"]["hydraulic"]["fuel_density_kg_per_l"] == 0.83
     assert doc["uploads"]["field"]["unit_overrides"] == {"pump_pressure_bar": "MPa"}
+    # every table is read from its upload: stored as a reference to it (its reading included), never a second time
+    assert all(doc["tables"][k]["upload"] == doc["uploads"][k] for k in workbench.DATASET_TYPES)
+    assert len(blobs) == len(doc["uploads"]) + 1  # the uploads and the machine specification as written by the tool
     opened = session.create(store, "everything set", ws)
     _, back = session.open_project(store, opened.id)
     again, again_blobs = to_document(back)
@@ -367,10 +370,13 @@ def test_export_and_import_round_trip(store, base):
     with zipfile.ZipFile(io.BytesIO(data)) as z:
         names = set(z.namelist())
         manifest = json.loads(z.read("manifest.json"))
-        assert {"tables/field.parquet", "uploads/field/measured.csv", "machine_spec.toml", "calibration.json",
+        assert {"tables/hydraulic.parquet", "uploads/field/measured.csv", "machine_spec.toml", "calibration.json",
                 "scenarios/01_scenario_baseline.toml", "scenarios/02_scenario_low_pressure.toml",
                 "history.json", "project.json"} <= names
         assert z.read("uploads/field/measured.csv") == modified_field()
+        # the field table is read from its upload: the zip holds those bytes once, not a second table of them
+        assert not any(n.startswith("tables/field") for n in names)
+        assert manifest["blobs"][digest(modified_field())] == "uploads/field/measured.csv"
         for path, entry in manifest["files"].items():
             content = z.read(path)
             assert entry == {"sha256": digest(content), "size": len(content)}
@@ -380,6 +386,7 @@ def test_export_and_import_round_trip(store, base):
     assert new.id != opened.id and new.name == "to move"
     _, back = session.open_project(store, new.id)
     assert back.workbench.calibration_json == store.load(opened.id).state["calibration"]["json"]
+    assert back.workbench.token == ws.workbench.token
     assert len(store.history(new.id)) == len(store.history(opened.id))
 
 

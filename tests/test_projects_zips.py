@@ -158,6 +158,7 @@ def _damaged(data, path, at):
     ("damaged deflate", ("tables/field.parquet", "damaged")),
     ("CRC failure", ("tables/field.parquet", "damaged")),
     ("not a zip", ("not a zip",)),
+    ("manifest blob naming other bytes", ("calibration.json", "does not match")),
 ])
 def test_malformed_zips_are_one_line_errors_naming_the_member(store, exported, case, words):
     def history_version(files):
@@ -180,6 +181,8 @@ def test_malformed_zips_are_one_line_errors_naming_the_member(store, exported, c
         "damaged deflate": lambda: _damaged(exported, "tables/field.parquet", 0.3),
         "CRC failure": lambda: _damaged(_stored(exported), "tables/field.parquet", 0.5),
         "not a zip": lambda: b"PK\x03\x04 a text file named .zip" * 3,
+        "manifest blob naming other bytes": lambda: repack(exported, manifest_change=lambda m: m["blobs"].update(
+            {k: "calibration.json" for k, v in m["blobs"].items() if v == "machine_spec.toml"})),
     }[case]()
     refused(store, data, *words)
     assert store.list() == []

@@ -24,7 +24,7 @@ from collector_model.errors import InputError
 from collector_model.export import safe_filename
 from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.inputs.scenarios import load_scenario
-from collector_model.projects.store import MAX_BLOB_BYTES, AlreadyImported, HistoryEntry, digest, head_revision
+from collector_model.projects.store import MAX_BLOB_BYTES, AlreadyImported, Blobs, HistoryEntry, digest, head_revision
 from collector_model.projects.workspace import from_document, table_digest
 from collector_model.workbench.study_workbench import scenario_file_name
 
@@ -68,12 +68,13 @@ def export_zip(stored, history=()):
         if key:
             by_digest.setdefault(key, path)
 
-    for key in DATASET_TYPES:
-        kind, d = table_digest(state["tables"][key])
-        add(f"tables/{key}.{'csv' if kind == 'csv_digest' else 'parquet'}", stored.blobs[d], d)
     for key, up in state["uploads"].items():
         d = up["upload_digest"]
         add(f"uploads/{safe_filename(key, 'upload')}/{safe_filename(up['name'], 'upload')}", stored.blobs[d], d)
+    for key in DATASET_TYPES:
+        kind, d = table_digest(state["tables"][key])
+        if d not in by_digest:  # a table read from an upload of the zip is not in it twice
+            add(f"tables/{key}.{'parquet' if kind == 'parquet_digest' else 'csv'}", stored.blobs[d], d)
     d = state["machine"]["toml_digest"]
     add("machine_spec.toml", stored.blobs[d], d)
     add("calibration.json", state["calibration"]["json"])
@@ -234,11 +235,11 @@ def read_zip(data, name="project.zip"):
         _fail("the manifest lists no project.json", name)
     state = _read_json(contents["project.json"], "project.json")
     _check_uploads(state)
-    blobs = {}
+    blobs = Blobs()
     for key, path in manifest["blobs"].items():
-        if path not in contents or digest(contents[path]) != key:
+        if path not in contents or manifest["files"][path]["sha256"] != key:  # the member's bytes were hashed above
             _fail("a file the project refers to is missing or does not match", path)
-        blobs[key] = contents[path]
+        blobs.put_hashed(key, contents[path])
     history = _history(contents)
     from_document(state, blobs)  # every table checked like an upload before anything is stored
     version = manifest.get("project_version")

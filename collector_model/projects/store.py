@@ -121,6 +121,30 @@ def digest(data):
     return hashlib.sha256(bytes(data)).hexdigest()
 
 
+class Blobs(dict):
+    """``{digest: bytes or a function returning them}`` whose digests in :attr:`hashed` the caller computed from
+    those very bytes (:meth:`put_hashed`): the store writes them without hashing them again. Every other value
+    (bytes read from a database, a file or a zip, or set with ``blobs[key] = ...``) is checked against its digest."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.hashed = set()
+
+    def __setitem__(self, key, value):
+        self.hashed.discard(key)
+        super().__setitem__(key, value)
+
+    def update(self, *args, **kwargs):
+        other = dict(*args, **kwargs)
+        self.hashed.difference_update(other)
+        super().update(other)
+
+    def put_hashed(self, key, data):
+        """Keep ``data`` (bytes) under ``key``, its SHA-256 as computed from them."""
+        super().__setitem__(key, data)
+        self.hashed.add(key)
+
+
 def _now():
     return datetime.now(UTC)
 
@@ -367,7 +391,7 @@ class Store:
             value = bytes(data[key]() if callable(data[key]) else data[key])
             if len(value) > MAX_BLOB_BYTES:
                 raise InputError(f"a stored file has {len(value):,} bytes", expected=f"at most {MAX_BLOB_BYTES:,} bytes")
-            if digest(value) != key:
+            if not (isinstance(data, Blobs) and key in data.hashed) and digest(value) != key:
                 raise InputError("a stored file does not match its digest", expected="bytes with the SHA-256 given")
             c.execute(sa.insert(blobs).values(project_id=project_id, digest=key, size=len(value), data=value))
         stale = stored - wanted

@@ -1,7 +1,8 @@
 """A project's workspace as plain data: a JSON document plus the bytes it refers to by SHA-256 digest.
 
 The document holds the five input tables and the machine specification (parsed, as Parquet, and the bytes as
-uploaded with their column mapping and units), the calibration options, the calibration in use
+uploaded with their column mapping and units; a table read from an upload is stored as a reference to the upload's
+bytes and how they were read), the calibration options, the calibration in use
 (JSON, exact), the scenarios (TOML), the duty-cycle segments and the settings of the log summary
 in use (raw logs only by digest). Reading it back checks every table like an upload, so a stored
 or imported project is data, never trusted code.
@@ -17,18 +18,19 @@ import pandas as pd
 
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
-from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_SOURCE, LOADERS, Datasets
+from collector_model.inputs.datasets import DATASET_TYPES, DEFAULT_SOURCE, LOADERS, Datasets, loader_options
 from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
 from collector_model.inputs.spec import MachineSpec
 from collector_model.model.simulation import Scenario
-from collector_model.projects.store import digest
+from collector_model.projects.store import Blobs, digest
 from collector_model.workbench import staging
 from collector_model.workbench import state as workbench
 
-#: Version of the document layout (stored in every document, checked when read): 2 stores tables as Parquet
-#: (``parquet_digest``); documents of version 1 (tables as CSV, ``csv_digest``) are read as well.
-FORMAT = 2
-READ_FORMATS = (1, 2)
+#: Version of the document layout (stored in every document, checked when read): 3 stores a table read from an
+#: upload as the upload's digest and reading (``upload``), any other as Parquet (``parquet_digest``); documents of
+#: version 2 (every table as Parquet) and 1 (tables as CSV, ``csv_digest``) are read as well.
+FORMAT = 3
+READ_FORMATS = (1, 2, 3)
 
 
 @dataclass(frozen=True)
@@ -80,8 +82,32 @@ def log_summary_record(source, files, settings, fuel_density_kg_per_l, windows_l
 
 def _put(data, blobs):
     key = digest(data)
-    blobs[key] = bytes(data)
+    blobs.put_hashed(key, bytes(data))
     return key
+
+
+#: ``id(bytes) -> (weak reference to the upload holding them, digest)``: an upload's bytes are hashed once, not at
+#: every save (uploads are frozen: while the upload lives, its bytes are the ones hashed).
+_UPLOAD_DIGESTS = {}
+
+
+def _put_upload(up, blobs):
+    """The digest of an upload's bytes (hashed once per upload), kept in ``blobs``."""
+    hit = _UPLOAD_DIGESTS.get(id(up.data))
+    if hit is not None and hit[0]() is not None and hit[0]().data is up.data:
+        blobs.put_hashed(hit[1], up.data)
+        return hit[1]
+    key = _put(up.data, blobs)
+    ident = id(up.data)
+    _UPLOAD_DIGESTS[ident] = (weakref.ref(up, lambda _ref: _UPLOAD_DIGESTS.pop(ident, None)), key)
+    return key
+
+
+def _upload_record(up, blobs):
+    """An upload as the document keeps it: its name, the digest of its bytes and how they were read."""
+    return {"name": up.name, "upload_digest": _put_upload(up, blobs), "column_map": dict(up.column_map),
+            "units": dict(up.units), "fuel_density_kg_per_l": up.fuel_density_kg_per_l,
+            "unit_overrides": dict(up.unit_overrides)}
 
 
 #: ``id(table) -> (weak reference, digest, document key, stored bytes or None)``: a table's bytes are written once
@@ -118,7 +144,7 @@ def _put_table(frame, blobs):
         return kind, key
     data = _parquet_bytes(frame)
     key = _remember(frame, digest(data), "parquet_digest")
-    blobs[key] = data
+    blobs.put_hashed(key, data)
     return "parquet_digest", key
 
 
@@ -128,13 +154,20 @@ def _remember(frame, key, kind, data=None):
     return key
 
 
-def _table_entry(source, frame, blobs):
-    kind, key = _put_table(frame, blobs)
-    return {"source": source, kind: key}
+def _table_entry(key, source, frame, machine, blobs):
+    """A table as the document keeps it: the upload it was read from against this machine, else its cells."""
+    reading = staging.reading_of(frame)
+    if reading is not None and reading[0].key == key and reading[1] == loader_options(key, machine):
+        return {"source": source, "upload": _upload_record(reading[0], blobs)}  # read again from it, never stored twice
+    kind, digest_ = _put_table(frame, blobs)
+    return {"source": source, kind: digest_}
 
 
 def table_digest(entry):
-    """``(document key, digest)`` of a stored table: Parquet, or CSV in a document written before Parquet."""
+    """``(document key, digest)`` of a stored table: the upload it is read from (``upload_digest``), Parquet, or CSV
+    in a document written before Parquet."""
+    if "upload" in entry:
+        return "upload_digest", entry["upload"]["upload_digest"]
     kind = next((k for k in TABLE_KEYS if k in entry), TABLE_KEYS[0])
     return kind, entry[kind]
 
@@ -153,16 +186,15 @@ def to_document(ws):
 
     Uploads and log summaries no longer in use are left out.
     """
-    wb, blobs = ws.workbench, {}
+    wb, blobs = ws.workbench, Blobs()
     sources = wb.datasets.sources
-    tables = {key: _table_entry(str(sources.get(key, "")), getattr(wb.datasets, key), blobs) for key in DATASET_TYPES}
+    tables = {key: _table_entry(key, str(sources.get(key, "")), getattr(wb.datasets, key), wb.datasets.machine, blobs)
+              for key in DATASET_TYPES}
     uploads = {}
     for key in (*DATASET_TYPES, "machine"):
         up = _upload_in_use(ws, key, str(sources.get(key, "")))
         if up is not None:
-            uploads[key] = {"name": up.name, "upload_digest": _put(up.data, blobs), "column_map": dict(up.column_map),
-                            "units": dict(up.units), "fuel_density_kg_per_l": up.fuel_density_kg_per_l,
-                            "unit_overrides": dict(up.unit_overrides)}
+            uploads[key] = _upload_record(up, blobs)
     log = ws.log_summary if ws.log_summary and ws.log_summary.get("source") == sources.get("field") else None
     doc = {
         "format": FORMAT,
@@ -202,6 +234,11 @@ def _staged_uploads(frames, sources, machine_doc, blobs, uploads):
     return staged
 
 
+def _staged_upload(key, record, data):
+    return staging.Upload(key, record["name"], data, dict(record["column_map"]), dict(record["units"]),
+                          record["fuel_density_kg_per_l"], unit_overrides=dict(record.get("unit_overrides") or {}))
+
+
 def from_document(doc, blobs):
     """The :class:`Workspace` of a document and its bytes; raises InputError naming the part that is unusable."""
     if not isinstance(doc, dict) or doc.get("format") not in READ_FORMATS:
@@ -216,10 +253,13 @@ def from_document(doc, blobs):
         for key in DATASET_TYPES:
             entry = doc["tables"][key]
             kind, stored = table_digest(entry)
-            data = _blob(blobs, stored, f"{key} table")  # Parquet or CSV: read and checked as an upload either way
-            frames[key] = LOADERS[key](data, name=entry["source"] or f"{key}.csv", **(extra if key == "field" else {}))
+            data = _blob(blobs, stored, f"{key} table")  # the upload, Parquet or CSV: read and checked as an upload
+            if kind == "upload_digest":
+                frames[key] = staging.read_upload(_staged_upload(key, entry["upload"], data), machine)
+            else:
+                frames[key] = LOADERS[key](data, name=entry["source"] or f"{key}.csv", **(extra if key == "field" else {}))
+                _remember(frames[key], stored, kind, data)  # the stored bytes are this table: not written again
             frames[key].attrs["source"] = entry["source"]
-            _remember(frames[key], stored, kind, data)  # the stored bytes are this table: not written again
             sources[key] = entry["source"]
         options = doc["options"]
         wb = workbench.build(Datasets(**frames, sources=sources, machine=machine), options["willans_source"],

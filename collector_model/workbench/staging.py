@@ -10,6 +10,7 @@ same data whatever the order they came in.
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, replace
 
 import pandas as pd
@@ -92,14 +93,31 @@ def read_machine(uploads):
     return study_machine() if up is None else MachineSpec.from_toml(up.data, up.name)
 
 
+#: ``id(table) -> (weak reference, upload, loader options)`` of the tables :func:`read_upload` read from bytes: a
+#: project then stores a reference to the upload instead of the table (the same reading gives the same table).
+_READINGS = {}
+
+
 def read_upload(upload, machine):
     """An uploaded table read against ``machine`` (raises InputError naming the file)."""
     if upload.frame is not None:
         return upload.frame
     density = {} if upload.fuel_density_kg_per_l is None else {"fuel_density_kg_per_l": upload.fuel_density_kg_per_l}
     source = upload.data if upload.cells is None else upload.cells
-    return LOADERS[upload.key](source, name=upload.name, column_map=upload.column_map, units=upload.units,
-                               unit_overrides=upload.unit_overrides, **density, **loader_options(upload.key, machine))
+    options = loader_options(upload.key, machine)
+    frame = LOADERS[upload.key](source, name=upload.name, column_map=upload.column_map, units=upload.units,
+                                unit_overrides=upload.unit_overrides, **density, **options)
+    ident = id(frame)
+    read = replace(upload, cells=None)  # the bytes and how they were read; the parsed cells are not kept for it
+    _READINGS[ident] = (weakref.ref(frame, lambda _ref: _READINGS.pop(ident, None)), read, options)
+    return frame
+
+
+def reading_of(frame):
+    """``(upload, loader options)`` that :func:`read_upload` read ``frame`` with, or None for a table not read
+    from an upload's bytes."""
+    hit = _READINGS.get(id(frame))
+    return hit[1:] if hit is not None and hit[0]() is frame else None
 
 
 def with_cells(uploads):
