@@ -2,9 +2,11 @@
 
 On a field table of N rows uploaded as the dashboard does, against the upload itself (read, checked,
 recalibrated) measured in the same run, in a temporary SQLite file: the first save (every table and
-the upload stored), a save after a manual override (the tables are stored already: only the
-document and the history are written) and opening the project again (every table read and checked
-as an upload, recalibrated). Medians of a few repeats. The table does not repeat (each cell of the study's
+the upload stored; each repeat a fresh upload of a fresh copy of the bytes, saved as a new project, so that
+nothing of it was hashed or written before), a save after a manual override (the tables are stored already:
+only the document and the history are written) and opening the project again (every table read and checked
+as an upload, recalibrated). Medians of a few repeats; the load average is printed before and after.
+The table does not repeat (each cell of the study's
 rows moved by a random fraction of a per cent, written with every digit), so that no format is flattered by
 compressing repeated rows. Target: the first save at most 0.2 x the upload.
 
@@ -62,13 +64,22 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
     print(f"machine: {os.cpu_count()} CPU(s); field table of {args.rows:,} rows")
+    print("load average (1, 5, 15 min) before: " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
     data = non_repeating_field_csv(args.rows)
     base = workbench.initial_workbench()
-    t_upload, wb = median_time(lambda: workbench.apply_upload(base, "field", data, "big.csv"), args.repeats)
-    ws = Workspace(wb, uploads={"field": Upload("field", "big.csv", data)})
     with tempfile.TemporaryDirectory() as folder:
         store = Store(f"sqlite:///{folder}/bench.sqlite")
-        t_create, opened = median_time(lambda: session.create(store, "bench", ws), args.repeats)
+        uploads, creates = [], []
+        for r in range(args.repeats):  # upload and first save of the same fresh bytes, one after the other
+            fresh = bytes(bytearray(data))
+            t0 = time.perf_counter()
+            wb = workbench.apply_upload(base, "field", fresh, "big.csv")
+            uploads.append(time.perf_counter() - t0)
+            ws = Workspace(wb, uploads={"field": Upload("field", "big.csv", fresh)})
+            t0 = time.perf_counter()
+            opened = session.create(store, f"bench {r}", ws)
+            creates.append(time.perf_counter() - t0)
+        t_upload, t_create = statistics.median(uploads), statistics.median(creates)
         values = iter(0.70 + 0.001 * i for i in range(10 * args.repeats))
 
         def save_override():
@@ -85,6 +96,7 @@ def main(argv=None):
         target = f"  target <= {SAVE_TARGET} x: {'met' if t <= SAVE_TARGET * t_upload else 'NOT met'}" \
             if label == "first save" else ""
         print(f"{label:24s} {t:8.3f} s   {t / t_upload:6.3f} x the upload{target}")
+    print("load average (1, 5, 15 min) after: " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
 
 
 if __name__ == "__main__":
