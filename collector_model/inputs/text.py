@@ -56,7 +56,8 @@ def parquet_as_csv(data, name):
     (:func:`~collector_model.inputs.arrow_tables.read_parquet`): every column holds numbers or text
     (booleans, time stamps, durations and nested columns are refused naming the column), every row
     group is validated, and the decoded size, then the size of its text cells written out one per
-    row, are held to the parsing budget; floats are written with repr precision, so no value changes.
+    row, are held to the parsing budget; floats are written with the fewest digits that read back as the same
+    number (Arrow's CSV writer: eight times faster than pandas' ``to_csv``), so no value changes.
 
     Parameters
     ----------
@@ -65,12 +66,16 @@ def parquet_as_csv(data, name):
     name : str
         File name used in messages.
     """
+    import pyarrow as pa
+    import pyarrow.csv as pa_csv
+
     from collector_model.inputs.arrow_tables import check_budget_bytes, expanded_text_bytes, read_parquet
 
     table = read_parquet(io.BytesIO(data), name, allowed=("number", "text"), limit=MAX_PARSE_BYTES)
     check_budget_bytes(table.nbytes + expanded_text_bytes(table), MAX_PARSE_BYTES, name, "its cells as text", "")
-    frame = table.replace_schema_metadata(None).to_pandas(ignore_metadata=True)  # metadata parsed even if ignored
-    return frame.to_csv(index=False).encode("utf-8")
+    out = pa.BufferOutputStream()
+    pa_csv.write_csv(table.replace_schema_metadata(None), out)
+    return out.getvalue().to_pybytes()
 
 
 def decode_text(data, name):
@@ -106,7 +111,7 @@ def decoded(data, name):
             except UnicodeDecodeError:
                 text = data.decode("latin-1")
     sample = text[:65536]
-    control = sum(ch < " " and ch not in "\r\n\t" for ch in sample)
+    control = len(_C0_CONTROL.findall(sample))  # a regular expression: a loop over 65,536 characters took 30 ms a file
     if "\x00" in sample or control > max(8, len(sample) / 100):  # a few are refused below, naming where they are
         raise InputError("the file is binary, not text", file=name, expected="a CSV text file")
     nul = text.find("\x00")
@@ -207,6 +212,8 @@ def check_text_cells(frame, name):
                              row=row + 1, expected=expected)
 
 
+#: C0 control characters other than tab, line feed and carriage return.
+_C0_CONTROL = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f]")
 #: A multi-byte UTF-8 sequence: in a file that is not valid UTF-8, a sign of mixed encodings.
 _UTF8_SEQUENCE = re.compile(rb"[\xc2-\xdf][\x80-\xbf]|[\xe0-\xef][\x80-\xbf]{2}|[\xf0-\xf4][\x80-\xbf]{3}")
 #: Limits of a header, checked before any data row is read: line length, columns, characters per name.
