@@ -136,6 +136,13 @@ def test_merge_of_documents_part_by_part():
     assert merged == {"a": 2} and [(c.path, c.theirs, c.mine) for c in conflicts] == [(("a",), 2, 3)]
     assert merge_documents({"a": 1}, {"a": 2}, {"a": 3}, keep_mine=True)[0] == {"a": 3}
     assert merge_documents({"a": 1}, {}, {"a": 1})[0] == {}  # removed on one side
+    # a table is one file read one way: two sides reading it differently conflict, never mix their readings
+    read = {"name": "f.csv", "upload_digest": "ab" * 32, "column_map": {}, "units": {}}
+    table = {"tables": {"field": {"source": "f.csv", "upload": read}}}
+    theirs = {"tables": {"field": {"source": "f.csv", "upload": {**read, "units": {"fuel_rate_kg_per_h": "L/h"}}}}}
+    mine = {"tables": {"field": {"source": "f.csv", "upload": {**read, "column_map": {"engine_speed_rpm": "rpm"}}}}}
+    merged, conflicts = merge_documents(table, theirs, mine)
+    assert merged == theirs and [c.path for c in conflicts] == [("tables", "field")]
 
 
 # ---------------------------------------------------------------------------------------------

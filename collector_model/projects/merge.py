@@ -18,6 +18,9 @@ from collector_model.identify.calibration import OVERRIDABLE, Calibration
 
 #: Paths of lists merged as sets (additions and removals of both sides kept).
 SET_LISTS = {("calibration", "json", "overridden")}
+#: Parts taken whole from one side: a table is one file read one way (its digest, or an upload's digest with the
+#: column map, units and density it was read with), never a mix of two readings.
+WHOLE_PARTS = ("tables",)
 _MISSING = object()
 
 
@@ -80,7 +83,7 @@ def _merge(base, theirs, mine, path, conflicts, keep_mine):
         return theirs
     if theirs == base:
         return mine
-    if all(isinstance(v, dict) for v in (base, theirs, mine)):
+    if all(isinstance(v, dict) for v in (base, theirs, mine)) and not (len(path) == 2 and path[0] in WHOLE_PARTS):
         out = {}
         for key in [*theirs, *(k for k in mine if k not in theirs)]:
             value = _merge(base.get(key, _MISSING), theirs.get(key, _MISSING), mine.get(key, _MISSING),
