@@ -7,6 +7,7 @@ export and import.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -114,6 +115,22 @@ def test_migrations_from_an_empty_database(url):
     assert current_revision(store.engine) == head_revision() == "0003"
     assert {"projects", "blobs", "calibration_history"} <= set(sa.inspect(store.engine).get_table_names())
     store.engine.dispose()
+
+
+def test_a_new_sqlite_file_has_the_largest_pages_and_an_existing_one_keeps_its_own(tmp_path, base):
+    import sqlite3
+
+    with contextlib.closing(sqlite3.connect(tmp_path / "older.sqlite")) as con:  # made by another program
+        con.execute("CREATE TABLE notes (text TEXT)")
+        default_pages = con.execute("PRAGMA page_size").fetchone()[0]
+    for name, pages in (("new.sqlite", store_module.SQLITE_PAGE_BYTES), ("older.sqlite", default_pages)):
+        store = Store(f"sqlite:///{tmp_path / name}")
+        with store.engine.connect() as c:
+            assert c.execute(sa.text("PRAGMA page_size")).scalar() == pages
+        _, back = session.open_project(store, session.create(store, "p", uploaded_workspace(base)).id)
+        assert back.uploads["field"].data == modified_field()
+        store.engine.dispose()
+    assert default_pages < store_module.SQLITE_PAGE_BYTES
 
 
 def test_migration_from_the_previous_schema_keeps_projects(url, base):

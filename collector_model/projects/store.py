@@ -32,6 +32,8 @@ ENV_URL = "COLLECTOR_DB_URL"
 MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
 #: Largest single stored file [bytes]: above the dashboard's largest upload (200 MB, dashboard.staging.UPLOAD_SLOTS).
 MAX_BLOB_BYTES = 200 * 1024 * 1024
+#: Page size of a new SQLite project database [bytes] (SQLite's largest).
+SQLITE_PAGE_BYTES = 65536
 
 
 class ProjectNotFound(ProjectError):
@@ -250,6 +252,9 @@ def _engine(url):
             cursor = dbapi_connection.cursor()
             cursor.execute("PRAGMA foreign_keys=ON")
             cursor.execute("PRAGMA busy_timeout=10000")
+            # a new file gets the largest pages: a stored upload of many MB is a chain of pages, and writing it in
+            # 4 KiB pages (the default) took four times as long (no effect on an existing file)
+            cursor.execute(f"PRAGMA page_size={SQLITE_PAGE_BYTES}")
             cursor.close()
     return engine
 
