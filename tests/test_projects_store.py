@@ -7,6 +7,7 @@ export and import.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -116,6 +117,22 @@ def test_migrations_from_an_empty_database(url):
     store.engine.dispose()
 
 
+def test_a_new_sqlite_file_has_the_largest_pages_and_an_existing_one_keeps_its_own(tmp_path, base):
+    import sqlite3
+
+    with contextlib.closing(sqlite3.connect(tmp_path / "older.sqlite")) as con:  # made by another program
+        con.execute("CREATE TABLE notes (text TEXT)")
+        default_pages = con.execute("PRAGMA page_size").fetchone()[0]
+    for name, pages in (("new.sqlite", store_module.SQLITE_PAGE_BYTES), ("older.sqlite", default_pages)):
+        store = Store(f"sqlite:///{tmp_path / name}")
+        with store.engine.connect() as c:
+            assert c.execute(sa.text("PRAGMA page_size")).scalar() == pages
+        _, back = session.open_project(store, session.create(store, "p", uploaded_workspace(base)).id)
+        assert back.uploads["field"].data == modified_field()
+        store.engine.dispose()
+    assert default_pages < store_module.SQLITE_PAGE_BYTES
+
+
 def test_migration_from_the_previous_schema_keeps_projects(url, base):
     """A database at revision 0001 (no history table) with a project in it, upgraded to the newest schema."""
     engine = store_module._engine(url)
@@ -209,6 +226,9 @@ def test_the_whole_workspace_document_survives_save_and_reopen(store, base):
     assert doc["uploads"]["field"]["fuel_density_kg_per_l"] == 0.84
     assert doc["uploads"]["hydraulic"]["fuel_density_kg_per_l"] == 0.83
     assert doc["uploads"]["field"]["unit_overrides"] == {"pump_pressure_bar": "MPa"}
+    # every table is read from its upload: stored as a reference to it (its reading included), never a second time
+    assert all(doc["tables"][k]["upload"] == doc["uploads"][k] for k in workbench.DATASET_TYPES)
+    assert len(blobs) == len(doc["uploads"]) + 1  # the uploads and the machine specification as written by the tool
     opened = session.create(store, "everything set", ws)
     _, back = session.open_project(store, opened.id)
     again, again_blobs = to_document(back)
@@ -367,10 +387,13 @@ def test_export_and_import_round_trip(store, base):
     with zipfile.ZipFile(io.BytesIO(data)) as z:
         names = set(z.namelist())
         manifest = json.loads(z.read("manifest.json"))
-        assert {"tables/field.parquet", "uploads/field/measured.csv", "machine_spec.toml", "calibration.json",
+        assert {"tables/hydraulic.parquet", "uploads/field/measured.csv", "machine_spec.toml", "calibration.json",
                 "scenarios/01_scenario_baseline.toml", "scenarios/02_scenario_low_pressure.toml",
                 "history.json", "project.json"} <= names
         assert z.read("uploads/field/measured.csv") == modified_field()
+        # the field table is read from its upload: the zip holds those bytes once, not a second table of them
+        assert not any(n.startswith("tables/field") for n in names)
+        assert manifest["blobs"][digest(modified_field())] == "uploads/field/measured.csv"
         for path, entry in manifest["files"].items():
             content = z.read(path)
             assert entry == {"sha256": digest(content), "size": len(content)}
@@ -380,6 +403,7 @@ def test_export_and_import_round_trip(store, base):
     assert new.id != opened.id and new.name == "to move"
     _, back = session.open_project(store, new.id)
     assert back.workbench.calibration_json == store.load(opened.id).state["calibration"]["json"]
+    assert back.workbench.token == ws.workbench.token
     assert len(store.history(new.id)) == len(store.history(opened.id))
 
 

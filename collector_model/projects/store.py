@@ -32,6 +32,8 @@ ENV_URL = "COLLECTOR_DB_URL"
 MIGRATIONS_DIR = Path(__file__).resolve().parent / "migrations"
 #: Largest single stored file [bytes]: above the dashboard's largest upload (200 MB, dashboard.staging.UPLOAD_SLOTS).
 MAX_BLOB_BYTES = 200 * 1024 * 1024
+#: Page size of a new SQLite project database [bytes] (SQLite's largest).
+SQLITE_PAGE_BYTES = 65536
 
 
 class ProjectNotFound(ProjectError):
@@ -119,6 +121,30 @@ def new_id():
 def digest(data):
     """SHA-256 of bytes as hex text (how the workspace document refers to stored bytes)."""
     return hashlib.sha256(bytes(data)).hexdigest()
+
+
+class Blobs(dict):
+    """``{digest: bytes or a function returning them}`` whose digests in :attr:`hashed` the caller computed from
+    those very bytes (:meth:`put_hashed`): the store writes them without hashing them again. Every other value
+    (bytes read from a database, a file or a zip, or set with ``blobs[key] = ...``) is checked against its digest."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.hashed = set()
+
+    def __setitem__(self, key, value):
+        self.hashed.discard(key)
+        super().__setitem__(key, value)
+
+    def update(self, *args, **kwargs):
+        other = dict(*args, **kwargs)
+        self.hashed.difference_update(other)
+        super().update(other)
+
+    def put_hashed(self, key, data):
+        """Keep ``data`` (bytes) under ``key``, its SHA-256 as computed from them."""
+        super().__setitem__(key, data)
+        self.hashed.add(key)
 
 
 def _now():
@@ -226,6 +252,9 @@ def _engine(url):
             cursor = dbapi_connection.cursor()
             cursor.execute("PRAGMA foreign_keys=ON")
             cursor.execute("PRAGMA busy_timeout=10000")
+            # a new file gets the largest pages: a stored upload of many MB is a chain of pages, and writing it in
+            # 4 KiB pages (the default) took four times as long (no effect on an existing file)
+            cursor.execute(f"PRAGMA page_size={SQLITE_PAGE_BYTES}")
             cursor.close()
     return engine
 
@@ -367,7 +396,7 @@ class Store:
             value = bytes(data[key]() if callable(data[key]) else data[key])
             if len(value) > MAX_BLOB_BYTES:
                 raise InputError(f"a stored file has {len(value):,} bytes", expected=f"at most {MAX_BLOB_BYTES:,} bytes")
-            if digest(value) != key:
+            if not (isinstance(data, Blobs) and key in data.hashed) and digest(value) != key:
                 raise InputError("a stored file does not match its digest", expected="bytes with the SHA-256 given")
             c.execute(sa.insert(blobs).values(project_id=project_id, digest=key, size=len(value), data=value))
         stale = stored - wanted
