@@ -243,20 +243,36 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         m = min(chunk, n_steps - k0)
         times = ((np.arange(k0, k0 + m)[:, None] + np.array([_STAGE_FRACTIONS[0], 0.5, _STAGE_FRACTIONS[3]])) * h)
         # each term at the shape it varies over (a run's constant is not repeated over time), then seen as rows
-        terms = _input_terms(train, *program.inputs(times.reshape((-1,) + (1,) * len(shape))))
+        inputs = program.inputs(times.reshape((-1,) + (1,) * len(shape)))
+        new_row, first = _distinct_rows(inputs, len(shape), 3 * m)
+        terms = _input_terms(train, *(_rows(v, first, len(shape)) for v in inputs))
         t_fixed = None if terms[3] is None else terms[3] + terms[4]
-        over, (t_fixed,) = ([None if v is None else np.broadcast_to(v, (3 * m, *shape)).reshape(3 * m, size)
+        group = np.cumsum(new_row) - 1  # each row's distinct row
+        over, (t_fixed,) = ([None if v is None else np.broadcast_to(_rows(v, group, len(shape)),
+                                                                     (3 * m, *shape)).reshape(3 * m, size)
                              for v in vs] for vs in (terms, (t_fixed,)))
+        # a step may repeat the one before when its inputs are those of the step before (see below)
+        by_step = new_row.reshape(m, 3)
+        repeatable = np.zeros(m, dtype=bool)
+        repeatable[1:] = ~(by_step[1:].any(axis=1) | by_step[:-1, 1:].any(axis=1))
         stepper.load_rows(m, over, t_fixed)
         if k0 == 0:
             record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0, 1:].copy(), energy[None],
                    stalled[None].copy())
         rec = []
         live[:m] = True
+        still = False  # whether the last step left every run's state as it was (bit for bit)
         for j in range(m):
             running = ~stalled if any_stalled else None
-            stepper.step(j, running)
             y, y_next = ys[j, 0, 1:], ys[j + 1, 0, 1:]
+            if still and repeatable[j]:
+                # the same state under the same inputs: the step repeats the one before to the bit
+                ys[j] = ys[j - 1]
+                t_full[j] = t_full[j - 1]
+                y_next[...] = y
+            else:
+                stepper.step(j, running)
+            still = j + 1 < m and repeatable[j + 1] and not (y_next != y).any()
             if any_stalled or y_next[0].min() < n_min_top:
                 below = y_next[0] < n_min
                 if running is not None:
@@ -267,6 +283,7 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                 stall_time[newly] = (k0 + j) * h + h * (n_old[newly] - n_min[newly]) / drop
                 stalled |= newly
                 any_stalled = True
+                still = still and not newly.any()  # a run stopping changes the next step's rates
             if (k0 + j + 1) % every == 0 or k0 + j + 1 == n_steps:
                 rec.append((j, stalled.copy()))
         finish(m, over, t_fixed, rec, any_stalled)
@@ -276,6 +293,23 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     return TransientResult(times, *out, stalled.reshape(shape), stall_time.reshape(shape),
                            train.dynamics.rotating_inertia_kg_m2, f"fixed-step RK4, h = {h:g} s",
                            train.dynamics.assumptions)
+
+
+def _distinct_rows(inputs, ndim, rows):
+    """Which of the ``rows`` rows (times) of the inputs (arrays shaped ``(rows, *runs)``, or without the time axis,
+    or with one row) differ from the row before, and the indices of those rows: their terms are evaluated once
+    (between events the inputs hold)."""
+    timed = [v for v in inputs if np.ndim(v) == ndim + 1 and np.shape(v)[0] > 1]
+    new = np.zeros(rows, dtype=bool)
+    new[0] = True
+    for v in timed:
+        new[1:] |= (v[1:] != v[:-1]).reshape(rows - 1, -1).any(axis=1)
+    return new, np.flatnonzero(new)
+
+
+def _rows(v, index, ndim):
+    """Rows ``index`` of an input or term with a time axis (one more than the runs' ``ndim``), else ``v``."""
+    return v[index] if np.ndim(v) == ndim + 1 and np.shape(v)[0] > 1 else v
 
 
 def _torque_kernel(full_load, size):
