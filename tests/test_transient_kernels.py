@@ -12,8 +12,7 @@ from collector_model.model.integration import (
     _RK4_WEIGHTS,
     _input_terms,
     _stage_energies,
-    _stage_rates,
-    _stage_scratch,
+    _Stepper,
     _torque_kernel,
     rates,
     simulate_transient,
@@ -47,22 +46,34 @@ def test_fast_full_load_torque_equals_the_curve(cal):
     assert dyn._torque_table(IRREGULAR) is None
 
 
-def test_stage_rates_equal_the_rates(train):
+def test_a_step_of_the_stepper_is_an_rk4_step_of_the_rates(train):
     rng = np.random.default_rng(3)
-    n = rng.uniform(900.0, 3000.0, 500)
-    r = rng.uniform(0.0, 1.0, 500)
-    prog = LoadProgram(rng.uniform(1800.0, 2600.0, 500), 0.3, events=(Event("jam", 0.0, 1.0),)).resolved(train)
+    size, h = 500, 1e-3
+    n = rng.uniform(900.0, 3000.0, size)
+    r = rng.uniform(0.0, 1.0, size)
+    prog = LoadProgram(rng.uniform(1800.0, 2600.0, size), 0.3, events=(Event("jam", 0.0, 1.0),)).resolved(train)
     n_set, k, _, t_pump, t_hst = _input_terms(train, *prog.inputs(0.5))
-    out, t_full = np.empty((2, 500)), np.empty(500)
     d = train.dynamics
-    scale = np.array([[1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM)], [1.0 / d.governor_time_constant_s]])
-    rows = np.stack([t_pump + t_hst, n, r])  # load torque, then the state
-    _stage_rates(rows[1:], rows[::2], _torque_kernel(train.full_load, 500), n_set, k * dyn.RAD_PER_S_PER_RPM / 1000.0,
-                 scale, out, t_full, _stage_scratch(500))
-    dn, dr, p_e = rates(train, prog, 0.5, n, r)[:3]
-    np.testing.assert_allclose(out[0], dn, rtol=1e-12, atol=1e-12 * np.max(np.abs(dn)))
-    np.testing.assert_allclose(out[1], dr, rtol=1e-12, atol=1e-12 * np.max(np.abs(dr)))
-    np.testing.assert_allclose(r * dyn.shaft_power(t_full, n), p_e, rtol=1e-12, atol=0.0)
+    stepper = _Stepper(1, size, h, _torque_kernel(train.full_load, size),
+                       np.full(size, 1.0 / (d.rotating_inertia_kg_m2 * dyn.RAD_PER_S_PER_RPM)),
+                       np.full(size, 1.0 / d.governor_time_constant_s))
+    stepper.load_rows(1, (np.broadcast_to(n_set, (3, size)), np.broadcast_to(k, (3, size)), None, None, None),
+                      np.broadcast_to(t_pump + t_hst, (3, size)))
+    stepper.ys[0, 0, 1:] = n, r
+    stepper.step(0)
+    # the classical RK4 step by the public right-hand side, with the full-load torque at each stage
+    ks, stage, t_full = [], (n, r), []
+    for a in (0.5, 0.5, 1.0, None):
+        dn, dr = rates(train, prog, 0.5, *stage)[:2]
+        t_full.append(dyn.full_load_torque(stage[0], train.full_load))
+        ks.append((dn, dr))
+        if a is not None:
+            stage = (n + a * h * dn, r + a * h * dr)
+    w = _RK4_WEIGHTS * h
+    expected = [y + sum(wi * kk[q] for wi, kk in zip(w, ks, strict=True)) for q, y in enumerate((n, r))]
+    np.testing.assert_allclose(stepper.ys[1, 0, 1], expected[0], rtol=1e-12)
+    np.testing.assert_allclose(stepper.ys[1, 0, 2], expected[1], rtol=1e-12, atol=1e-13)
+    np.testing.assert_allclose(stepper.t_full[0], np.array(t_full), rtol=1e-12)
 
 
 def test_stage_energies_are_the_rk4_sums_of_the_rates_powers_and_fuel(train):

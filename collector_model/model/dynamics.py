@@ -277,9 +277,10 @@ def _torque_pieces(full_load):
 def _torque_table(full_load):
     """The pieces of :func:`full_load_torque` for a fast kernel, by cell of a uniform speed grid whose nodes include
     every break point, so that a speed's piece is found by integer arithmetic rather than a search: columns
-    ``(x, c0, c1, c2, c3)`` (one contiguous row per coefficient), the first one (below the curve) and the last
-    (above it) constant at the end torques, with the cells per rpm and the column offset of 0 rpm; None where no
-    grid of at most 4096 cells has every break point as a node."""
+    ``(x, c0, c1, c2, c3)`` (one contiguous row per coefficient), the first ones (below the curve) and the last
+    (above it) constant at the end torques, with the cells per rpm and the column offset of 0 rpm (0 where the grid
+    reaches down to 0 rpm in whole cells: the constant columns then fill it, and the offset costs no addition);
+    None where no grid of at most 4096 cells has every break point as a node."""
     x_inner, x, width, *c = _torque_pieces(full_load)
     rows, span = np.column_stack([x, *c]), np.append(x, x[-1] + width[-1]) - x[0]
     for m in range(1, 65):
@@ -289,36 +290,49 @@ def _torque_table(full_load):
             mid = x[0] + (np.arange(cells) + 0.5) * span[-1] / cells
             ends = full_load_torque(np.array([x[0], x[0] + span[-1]]), full_load)
             held = [[x[0], 0.0, 0.0, 0.0, ends[0]]], [[x[0], 0.0, 0.0, 0.0, ends[1]]]
-            table = np.concatenate([held[0], rows[np.searchsorted(x_inner, mid, side="right")], held[1]])
             per_rpm = cells / span[-1]
-            return np.ascontiguousarray(table.T), per_rpm, 1.0 - x[0] * per_rpm
+            offset = 1.0 - x[0] * per_rpm
+            # a whole number of cells below: trunc(f) + k = trunc(f + k) exactly for the integer k <= 0
+            below = int(-offset) if offset <= 0.0 and offset == round(offset) and -offset <= 4096 else 0
+            table = np.concatenate([held[0] * (below + 1), rows[np.searchsorted(x_inner, mid, side="right")],
+                                    held[1]])
+            return np.ascontiguousarray(table.T), per_rpm, offset + below
     return None
 
 
-def _full_load_torque_fast(engine_speed_rpm, table, out=None, work=None):
-    """:func:`full_load_torque` of a 1-D array by a :func:`_torque_table`: the same pieces and formula, fewer calls,
-    into ``out`` if given, with ``work`` as scratch: float and ``intp`` arrays of the speeds' shape, a float one of
-    shape ``(5, *speeds)``, and the table's cells per rpm and offset as arrays of the speeds' shape (a Python
-    number costs a numpy call as much as its arithmetic).
+def _full_load_torque_kernel(table, size):
+    """:func:`full_load_torque` of ``size`` speeds by a :func:`_torque_table`, as a function ``torque(n, out)``
+    writing into ``out``: the same pieces and formula in fewer numpy calls, with scratch of its own (at a thousand
+    speeds a call costs more than its arithmetic, and so does converting a Python number).
 
     Speeds beyond the curve fall in the constant end columns (``take`` clips their index)."""
     rows, per_rpm, offset = table
-    n = np.asarray(engine_speed_rpm, dtype=float)
-    f, i, c, per_rpm, offset = work or (np.empty(n.shape), np.empty(n.shape, dtype=np.intp),
-                                        np.empty((rows.shape[0], *n.shape)), per_rpm, offset)
-    np.multiply(n, per_rpm, f)
-    np.add(f, offset, f)
-    np.copyto(i, f, casting="unsafe")  # truncated to the cell's column (faster than adding into integers)
-    rows.take(i, axis=1, out=c, mode="clip")
+    f, i, c = np.empty(size), np.empty(size, dtype=np.intp), np.empty((rows.shape[0], size))
+    per_rpm, offset = np.full(size, per_rpm), np.full(size, offset) if offset else None
     x, c0, c1, c2, c3 = c
-    dx = np.subtract(n, x, f)
-    t = np.multiply(c0, dx, out)
-    np.add(t, c1, t)
-    np.multiply(t, dx, t)
-    np.add(t, c2, t)
-    np.multiply(t, dx, t)
-    np.add(t, c3, t)
-    return t
+    mul, add, take = np.multiply, np.add, rows.take
+
+    def torque(n, out):
+        mul(n, per_rpm, f)
+        if offset is not None:
+            add(f, offset, f)
+        np.copyto(i, f, casting="unsafe")  # truncated to the cell's column (faster than adding into integers)
+        take(i, 1, c, "clip")
+        dx = np.subtract(n, x, f)
+        mul(c0, dx, out)
+        add(out, c1, out)
+        mul(out, dx, out)
+        add(out, c2, out)
+        mul(out, dx, out)
+        add(out, c3, out)
+        return out
+    return torque
+
+
+def _full_load_torque_fast(engine_speed_rpm, table):
+    """:func:`full_load_torque` by a :func:`_torque_table` (:func:`_full_load_torque_kernel`), any shape."""
+    n = np.asarray(engine_speed_rpm, dtype=float)
+    return _full_load_torque_kernel(table, n.size)(n.ravel(), np.empty(n.size)).reshape(n.shape)
 
 
 def rack_rate(rack_demand, rack, governor_time_constant_s):

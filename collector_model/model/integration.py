@@ -313,14 +313,12 @@ def _rows(v, index, ndim):
 
 
 def _torque_kernel(full_load, size):
-    """Full-load torque [N m] of ``size`` speeds into a given array, by :func:`~collector_model.model.dynamics.
-    _full_load_torque_fast` with scratch of its own where the curve has a table, else by the curve itself."""
+    """Full-load torque [N m] of ``size`` speeds into a given array, ``torque(n, out)``: by
+    :func:`~collector_model.model.dynamics._full_load_torque_kernel` where the curve has a table, else by the curve."""
     table = dyn._torque_table(full_load)
     if table is None:
         return lambda n, out: np.copyto(out, dyn.full_load_torque(n, full_load))
-    work = (np.empty(size), np.empty(size, dtype=np.intp), np.empty((table[0].shape[0], size)),
-            np.full(size, table[1]), np.full(size, table[2]))
-    return lambda n, out: dyn._full_load_torque_fast(n, table, out, work)
+    return dyn._full_load_torque_kernel(table, size)
 
 
 def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
@@ -377,12 +375,17 @@ class _Stepper:
         self.ks_rows = self.ks.reshape(4, 2 * size)
         fractions = np.array([0.5, 0.5, 1.0, 1.0]) * h  # the next stage's step fraction; the last one's is h
         self.weights = _RK4_WEIGHTS * h / fractions
-        self.scales = [np.stack([inv_jr * f, inv_tau * f]) for f in fractions]
-        self.torque, self.train, self.scratch = torque, variable_pump_train, _stage_scratch(size)
-        ys = self.ys
-        self.views = [[(ys[j, i, 1:], ys[j, i, ::2], ys[j, 0, 1:], self.t_full[j, i], 3 * j + (0, 1, 1, 2)[i])
-                       for i in range(4)] for j in range(chunk)]
-        self.row_views = [tuple(v[r] for v in self.rows) for r in range(3 * chunk)]
+        scales = [np.stack([inv_jr * f, inv_tau * f]) for f in fractions]
+        self.torque, self.train = torque, variable_pump_train
+        self.scratch = np.empty(size), np.zeros(size), np.ones(size)
+        ys, ks = self.ys, self.ks
+        # per stage: the step's state, the previous stage's rates, the stage's state (and its speed, and its rows in
+        # the order rack, speed), the rows (load torque, rack) the rates subtract, full-load torque, the input rows,
+        # the scale, the rates and the input row's index
+        self.views = [[(ys[j, 0, 1:], ks[i - 1] if i else None, ys[j, i, 1:], ys[j, i, 1], ys[j, i, 2:0:-1],
+                        ys[j, i, ::2], self.t_full[j, i], self.rows[0, row], self.rows[1, row], scales[i], ks[i],
+                        ks[i, 1], row)
+                       for i, row in enumerate(3 * j + np.array((0, 1, 1, 2)))] for j in range(chunk)]
         self.p = self.t_hst = None
 
     def load_rows(self, m, over, t_fixed):
@@ -396,45 +399,32 @@ class _Stepper:
                 self.ys[:m, i, 0] = by_step[:, row]
 
     def step(self, j, running=None):
-        """Step ``j`` of the chunk; ``running``: runs still running (the others' rates are zero), None: all."""
-        ks = self.ks
-        for i, (y_s, subtracted, y, t_full, row) in enumerate(self.views[j]):
-            if i:
-                np.add(y, ks[i - 1], y_s)
-            n_set, k_power = self.row_views[row]
-            if self.train is not None:  # a variable pump's torque follows the speed
-                np.add(dyn.pump_torque(self.p[row], y_s[0], self.train), self.t_hst[row], subtracted[0])
-            _stage_rates(y_s, subtracted, self.torque, n_set, k_power, self.scales[i], ks[i], t_full, self.scratch)
+        """Step ``j`` of the chunk; ``running``: runs still running (the others' rates are zero), None: all.
+
+        Each stage evaluates ``(dN/dt, dr/dt)`` of :func:`_rates` (times the step fraction), the same formulas in
+        as few numpy calls as it takes, with the full-load torque kept: the rows (rack, speed) times full-load
+        torque give the engine torque and, times the droop slope, the rack demand's denominator in one call."""
+        torque, train = self.torque, self.train
+        s, zero, one = self.scratch
+        mul, sub = np.multiply, np.subtract
+        for y, prev, y_s, n, rn, subtracted, t_full, n_set, k_power, scale, out, dr, row in self.views[j]:
+            if prev is not None:
+                np.add(y, prev, y_s)
+            if train is not None:  # a variable pump's torque follows the speed
+                np.add(dyn.pump_torque(self.p[row], n, train), self.t_hst[row], subtracted[0])
+            torque(n, t_full)
+            mul(rn, t_full, out)  # engine torque from the rack; full-load torque times speed
+            mul(dr, k_power, dr)  # droop slope times full-load power
+            sub(n_set, n, s)
+            np.divide(s, dr, dr)
+            np.maximum(dr, zero, out=dr)
+            np.minimum(dr, one, out=dr)  # governor rack demand
+            sub(out, subtracted, out)  # torque balance; rack demand less rack
+            mul(out, scale, out)  # crankshaft acceleration, rack rate
             if running is not None:
-                np.multiply(ks[i], running, ks[i])
+                mul(out, running, out)
         np.matmul(self.weights, self.ks_rows, out=self.acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
-        np.add(self.views[j][0][2], self.acc.reshape(ks.shape[1:]), self.ys[j + 1, 0, 1:])
-
-
-def _stage_scratch(size):
-    """Scratch of :func:`_stage_rates` for ``size`` runs: a float row, and rows of zeros and ones."""
-    return np.empty(size), np.zeros(size), np.ones(size)
-
-
-def _stage_rates(y, subtracted, torque, n_set, k_power, scale, out, t_full, scratch):
-    """``(dN/dt, dr/dt)`` of :func:`_rates`, times ``scale``, into ``out`` and full-load torque into ``t_full`` at
-    the state ``y`` (rows engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop.
-    ``subtracted`` holds the rows load torque [N m] and rack [-], ``torque(n, out)`` writes the full-load torque
-    [N m] of a speed, ``scale`` the reciprocals of inertia (in rpm) and time constant (times a step fraction),
-    ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000`` (full-load power per N m and rpm),
-    ``scratch`` from :func:`_stage_scratch`."""
-    n, r, dn, dr = y[0], y[1], out[0], out[1]
-    s, zero, one = scratch
-    torque(n, t_full)
-    np.multiply(r, t_full, dn)  # engine torque from the rack
-    np.multiply(t_full, n, s)
-    np.multiply(s, k_power, s)  # droop slope times full-load power
-    np.subtract(n_set, n, dr)
-    np.divide(dr, s, dr)
-    np.maximum(dr, zero, out=dr)
-    np.minimum(dr, one, out=dr)  # governor rack demand
-    np.subtract(out, subtracted, out)  # torque balance; rack demand less rack
-    np.multiply(out, scale, out)  # crankshaft acceleration, rack rate
+        np.add(self.views[j][0][0], self.acc.reshape(self.ks.shape[1:]), self.ys[j + 1, 0, 1:])
 
 
 def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=1e-10, atol=1e-10,
