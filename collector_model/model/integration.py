@@ -239,23 +239,28 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     work = (*np.empty((4, chunk, 4, size)), np.empty((chunk, 3, size)))
     ys[0, 0, 1:] = np.stack([flat(n0), flat(r0)])
     any_stalled = False
+    held = None  # the chunk's distinct inputs
     for k0 in range(0, n_steps, chunk):
         m = min(chunk, n_steps - k0)
         times = ((np.arange(k0, k0 + m)[:, None] + np.array([_STAGE_FRACTIONS[0], 0.5, _STAGE_FRACTIONS[3]])) * h)
         # each term at the shape it varies over (a run's constant is not repeated over time), then seen as rows
         inputs = program.inputs(times.reshape((-1,) + (1,) * len(shape)))
         new_row, first = _distinct_rows(inputs, len(shape), 3 * m)
-        terms = _input_terms(train, *(_rows(v, first, len(shape)) for v in inputs))
-        t_fixed = None if terms[3] is None else terms[3] + terms[4]
-        group = np.cumsum(new_row) - 1  # each row's distinct row
-        over, (t_fixed,) = ([None if v is None else np.broadcast_to(_rows(v, group, len(shape)),
-                                                                     (3 * m, *shape)).reshape(3 * m, size)
-                             for v in vs] for vs in (terms, (t_fixed,)))
-        # a step may repeat the one before when its inputs are those of the step before (see below)
-        by_step = new_row.reshape(m, 3)
-        repeatable = np.zeros(m, dtype=bool)
-        repeatable[1:] = ~(by_step[1:].any(axis=1) | by_step[:-1, 1:].any(axis=1))
-        stepper.load_rows(m, over, t_fixed)
+        distinct = [m, new_row, *(_rows(v, first, len(shape)) for v in inputs)]
+        # the input terms and rows of the chunk before hold if its inputs were these (between events, most chunks)
+        if held is None or not all(np.array_equal(a, b) for a, b in zip(distinct, held, strict=True)):
+            held = distinct
+            terms = _input_terms(train, *distinct[2:])
+            t_fixed = None if terms[3] is None else terms[3] + terms[4]
+            group = np.cumsum(new_row) - 1  # each row's distinct row
+            over, (t_fixed,) = ([None if v is None else np.broadcast_to(_rows(v, group, len(shape)),
+                                                                         (3 * m, *shape)).reshape(3 * m, size)
+                                 for v in vs] for vs in (terms, (t_fixed,)))
+            # a step may repeat the one before when its inputs are those of the step before (see below)
+            by_step = new_row.reshape(m, 3)
+            repeatable = np.zeros(m, dtype=bool)
+            repeatable[1:] = ~(by_step[1:].any(axis=1) | by_step[:-1, 1:].any(axis=1))
+            stepper.load_rows(m, over, t_fixed)
         if k0 == 0:
             record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0, 1:].copy(), energy[None],
                    stalled[None].copy())
@@ -326,26 +331,31 @@ def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     state ``n``, ``r``, the full-load torque and the load torque at each stage (shaped ``(steps, 4, runs)``), the
     runs still running at each step (None: all) and the energies before.
 
-    The formulas of :func:`_rates` (shaft power, :func:`~collector_model.model.engine.fuel_rate`) in the same
-    order with fewer calls, into ``work``: four arrays of at least the stages' shape and one of at least
+    The formulas of :func:`_rates` (shaft power, :func:`~collector_model.model.engine.fuel_rate`) with fewer calls
+    (equal to rounding), into ``work``: four arrays of at least the stages' shape and one of at least
     ``(steps, 3, runs)`` (temporaries the size of a chunk cost more to allocate than to fill)."""
     m = n.shape[0]
-    w, p_e, krpm, fuel, increments = (a[:m] for a in work)
+    w, p_e, q_a, fuel, increments = (a[:m] for a in work)
     np.multiply(n, dyn.RAD_PER_S_PER_RPM / 1000.0, out=w)  # shaft power per N m at each speed [kW/(N m)]
     np.multiply(t_full, w, out=p_e)
     p_e *= r  # = shaft_power(T_e, N), the rack's share of full-load power
     np.multiply(t_load, w, out=w)  # load power [kW]
-    line = train.willans
-    np.divide(n, 1000.0, out=krpm)
-    fuel.fill(line.slope_coeffs_kg_per_kwh[-1])  # the Willans slope B(N), Horner as engine.willans_slope
-    for c in line.slope_coeffs_kg_per_kwh[-2::-1]:
-        fuel *= krpm
-        fuel += c
+    # engine.fuel_rate in kg/s, its polynomials in rpm rather than krpm (their coefficients scaled once, not the
+    # speeds at every stage): the Willans slope B(N) by Horner times P_e, plus the no-load rate Q_a(N)
+    line, per_s = train.willans, 1.0 / 3600.0
+    coeffs = [c * 1e-3 ** k * per_s for k, c in enumerate(line.slope_coeffs_kg_per_kwh)]
+    if len(coeffs) == 1:
+        fuel.fill(coeffs[0])
+    else:
+        np.multiply(n, coeffs[-1], out=fuel)
+        fuel += coeffs[-2]
+        for c in coeffs[-3::-1]:
+            fuel *= n
+            fuel += c
     fuel *= p_e
-    krpm *= line.no_load.slope_kg_per_h_per_krpm  # the no-load fuel rate Q_a(N)
-    krpm += line.no_load.intercept_kg_per_h
-    fuel += krpm
-    fuel /= 3600.0  # [kg/s]
+    np.multiply(n, line.no_load.slope_kg_per_h_per_krpm * 1e-3 * per_s, out=q_a)
+    q_a += line.no_load.intercept_kg_per_h * per_s
+    fuel += q_a
     for q, v in enumerate((p_e, w, fuel)):
         if live is not None:
             v *= live[:, None]
