@@ -339,23 +339,24 @@ def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     np.multiply(n, dyn.RAD_PER_S_PER_RPM / 1000.0, out=w)  # shaft power per N m at each speed [kW/(N m)]
     np.multiply(t_full, w, out=p_e)
     p_e *= r  # = shaft_power(T_e, N), the rack's share of full-load power
-    np.multiply(t_load, w, out=w)  # load power [kW]
-    # engine.fuel_rate in kg/s, its polynomials in rpm rather than krpm (their coefficients scaled once, not the
-    # speeds at every stage): the Willans slope B(N) by Horner times P_e, plus the no-load rate Q_a(N)
-    line, per_s = train.willans, 1.0 / 3600.0
-    coeffs = [c * 1e-3 ** k * per_s for k, c in enumerate(line.slope_coeffs_kg_per_kwh)]
+    # engine.fuel_rate in kg/s, its polynomials in w rather than krpm (their coefficients scaled once, not the speeds
+    # at every stage, and a contiguous array read rather than the state's strided rows): the Willans slope B(N) by
+    # Horner times P_e, plus the no-load rate Q_a(N)
+    line, per_s, krpm_per_w = train.willans, 1.0 / 3600.0, 1.0 / dyn.RAD_PER_S_PER_RPM
+    coeffs = [c * krpm_per_w ** k * per_s for k, c in enumerate(line.slope_coeffs_kg_per_kwh)]
     if len(coeffs) == 1:
         fuel.fill(coeffs[0])
     else:
-        np.multiply(n, coeffs[-1], out=fuel)
+        np.multiply(w, coeffs[-1], out=fuel)
         fuel += coeffs[-2]
         for c in coeffs[-3::-1]:
-            fuel *= n
+            fuel *= w
             fuel += c
     fuel *= p_e
-    np.multiply(n, line.no_load.slope_kg_per_h_per_krpm * 1e-3 * per_s, out=q_a)
+    np.multiply(w, line.no_load.slope_kg_per_h_per_krpm * krpm_per_w * per_s, out=q_a)
     q_a += line.no_load.intercept_kg_per_h * per_s
     fuel += q_a
+    np.multiply(t_load, w, out=w)  # load power [kW]
     for q, v in enumerate((p_e, w, fuel)):
         if live is not None:
             v *= live[:, None]
