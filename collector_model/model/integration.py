@@ -234,7 +234,8 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     # the whole chunk.
     chunk = max(1, min(n_steps, _CHUNK_POINTS // size))
     stepper = _Stepper(chunk, size, h, torque, inv_jr, inv_tau, None if train.pump != "variable" else train)
-    ys, t_full = stepper.ys, stepper.t_full
+    ys, t_full, states = stepper.ys, stepper.t_full, stepper.states
+    changed, any_of, lowest = np.empty((2, size), dtype=bool), np.logical_or.reduce, np.minimum.reduce
     live = np.ones((chunk, size), dtype=bool)
     work = (*np.empty((4, chunk, 4, size)), np.empty((chunk, 3, size)))
     ys[0, 0, 1:] = np.stack([flat(n0), flat(r0)])
@@ -260,6 +261,7 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
             by_step = new_row.reshape(m, 3)
             repeatable = np.zeros(m, dtype=bool)
             repeatable[1:] = ~(by_step[1:].any(axis=1) | by_step[:-1, 1:].any(axis=1))
+            repeatable = repeatable.tolist() + [False]
             stepper.load_rows(m, over, t_fixed)
         if k0 == 0:
             record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0, 1:].copy(), energy[None],
@@ -269,7 +271,7 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         still = False  # whether the last step left every run's state as it was (bit for bit)
         for j in range(m):
             running = ~stalled if any_stalled else None
-            y, y_next = ys[j, 0, 1:], ys[j + 1, 0, 1:]
+            y, y_next = states[j]
             if still and repeatable[j]:
                 # the same state under the same inputs: the step repeats the one before to the bit
                 ys[j] = ys[j - 1]
@@ -277,8 +279,8 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                 y_next[...] = y
             else:
                 stepper.step(j, running)
-            still = j + 1 < m and repeatable[j + 1] and not (y_next != y).any()
-            if any_stalled or y_next[0].min() < n_min_top:
+            still = repeatable[j + 1] and not any_of(np.not_equal(y_next, y, changed), None)
+            if any_stalled or lowest(y_next[0]) < n_min_top:
                 below = y_next[0] < n_min
                 if running is not None:
                     live[j] = running
@@ -397,6 +399,8 @@ class _Stepper:
                         ys[j, i, ::2], self.t_full[j, i], self.rows[0, row], self.rows[1, row], scales[i], ks[i],
                         ks[i, 1], row)
                        for i, row in enumerate(3 * j + np.array((0, 1, 1, 2)))] for j in range(chunk)]
+        self.states = [(ys[j, 0, 1:], ys[j + 1, 0, 1:]) for j in range(chunk)]  # each step's state and the next
+        self.acc_rows = self.acc.reshape(2, size)
         self.p = self.t_hst = None
 
     def load_rows(self, m, over, t_fixed):
@@ -435,7 +439,8 @@ class _Stepper:
             if running is not None:
                 mul(out, running, out)
         np.matmul(self.weights, self.ks_rows, out=self.acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
-        np.add(self.views[j][0][0], self.acc.reshape(self.ks.shape[1:]), self.ys[j + 1, 0, 1:])
+        y, y_next = self.states[j]
+        np.add(y, self.acc_rows, y_next)
 
 
 def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=1e-10, atol=1e-10,
