@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from collector_model.model import dynamics as dyn
-from collector_model.model import engine, governor
+from collector_model.model import engine, governor, integration
 from collector_model.model.engine import FullLoadCurve
 from collector_model.model.integration import (
     _RK4_WEIGHTS,
@@ -106,3 +106,34 @@ def test_a_curve_off_any_grid_integrates_like_solve_ivp(cal, report):
     ivp = simulate_transient_ivp(train, LoadProgram(2500.0, 0.3, events=events), 1.5, 0.02, rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(fixed.engine_speed_rpm[:, 1], ivp.engine_speed_rpm, atol=2e-3)
     np.testing.assert_allclose(fixed.fuel_kg[:, 1], ivp.fuel_kg, rtol=1e-6)
+
+
+def test_the_runs_are_the_classical_rk4_of_the_rates_step_by_step(train, monkeypatch):
+    # small chunks, so that chunks whose inputs repeat the chunk before are integrated too; the runs settle to the
+    # bit before the jam, so that steps repeating the step before are too
+    monkeypatch.setattr(integration, "_CHUNK_POINTS", 8 * 100)
+    levers, h, n_steps = np.linspace(1800.0, 2600.0, 8), 1e-3, 1000
+    prog = LoadProgram(levers, 0.3, events=(Event("jam", 0.6, 0.2),))
+    got = simulate_transient(train, prog, n_steps * h, h)
+    resolved = prog.resolved(train)
+    n, r = got.engine_speed_rpm[0].copy(), got.rack[0].copy()
+    energies = np.zeros((3, levers.size))
+    speeds, racks, sums = [n], [r], [energies]
+    for k in range(n_steps):
+        ks, stage = [], (n, r)
+        for a, f in zip((0.5, 0.5, 1.0, None), (1e-9, 0.5, 0.5, 1.0 - 1e-9), strict=True):
+            dn, dr, p_e, p_load, fuel = rates(train, resolved, (k + f) * h, *stage)[:5]
+            ks.append(np.stack([dn, dr, p_e, p_load, fuel / 3600.0]))
+            if a is not None:
+                stage = (n + a * h * dn, r + a * h * dr)
+        step = np.tensordot(_RK4_WEIGHTS * h, np.stack(ks), axes=1)
+        n, r, energies = n + step[0], r + step[1], energies + step[2:]
+        speeds.append(n)
+        racks.append(r)
+        sums.append(energies)
+    assert not got.stalled.any()
+    np.testing.assert_allclose(got.engine_speed_rpm, np.array(speeds), rtol=1e-12)
+    np.testing.assert_allclose(got.rack, np.array(racks), rtol=1e-12, atol=1e-13)
+    sums = np.array(sums)
+    for q, name in enumerate(("engine_energy_kj", "load_energy_kj", "fuel_kg")):
+        np.testing.assert_allclose(getattr(got, name), sums[:, q], rtol=1e-12, atol=1e-15)
