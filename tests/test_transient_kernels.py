@@ -137,3 +137,14 @@ def test_the_runs_are_the_classical_rk4_of_the_rates_step_by_step(train, monkeyp
     sums = np.array(sums)
     for q, name in enumerate(("engine_energy_kj", "load_energy_kj", "fuel_kg")):
         np.testing.assert_allclose(getattr(got, name), sums[:, q], rtol=1e-12, atol=1e-15)
+
+
+def test_a_table_off_whole_cells_below_keeps_its_offset():
+    # break points on a 100 rpm grid that does not reach 0 rpm in whole cells: the index needs its offset
+    curve = FullLoadCurve((1050.0, 1450.0, 1850.0, 2250.0, 2650.0), (92.0, 99.0, 105.0, 101.0, 93.0),
+                          (260.0, 245.0, 235.0, 240.0, 255.0))
+    table = dyn._torque_table(curve)
+    assert table is not None and table[2] != 0.0
+    n = _speeds(curve)
+    np.testing.assert_allclose(dyn._full_load_torque_fast(n, table), dyn.full_load_torque(n, curve), rtol=1e-12,
+                               atol=0.0)

@@ -346,14 +346,10 @@ def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     # Horner times P_e, plus the no-load rate Q_a(N)
     line, per_s, krpm_per_w = train.willans, 1.0 / 3600.0, 1.0 / dyn.RAD_PER_S_PER_RPM
     coeffs = [c * krpm_per_w ** k * per_s for k, c in enumerate(line.slope_coeffs_kg_per_kwh)]
-    if len(coeffs) == 1:
-        fuel.fill(coeffs[0])
-    else:
-        np.multiply(w, coeffs[-1], out=fuel)
-        fuel += coeffs[-2]
-        for c in coeffs[-3::-1]:
-            fuel *= w
-            fuel += c
+    fuel.fill(coeffs[-1])
+    for c in coeffs[-2::-1]:
+        fuel *= w
+        fuel += c
     fuel *= p_e
     np.multiply(w, line.no_load.slope_kg_per_h_per_krpm * krpm_per_w * per_s, out=q_a)
     q_a += line.no_load.intercept_kg_per_h * per_s
