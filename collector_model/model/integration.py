@@ -205,7 +205,9 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     energy = np.zeros((3, size))  # engine [kJ], load [kJ], fuel [kg]
     stalled = np.zeros(size, dtype=bool)
     stall_time = np.full(size, np.nan)
-    records = {q: [] for q in RECORDED}
+    n_rec = 1 + n_steps // every + (n_steps % every > 0)  # 0 s, every ``every`` steps and the last step
+    records = {q: np.empty((n_rec, *shape)) for q in RECORDED}  # filled in place, row by row
+    filled = 0
 
     def record(terms, ys, energies, off):
         # in the runs' own shape, which per-run dynamic constants broadcast against
@@ -214,8 +216,10 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         alg = _rates(train, tuple(full(v) for v in terms), n, r)
         values = (n, r, alg[5] * running, alg[6] * running, alg[7] * running, alg[4] * running,
                   *(full(e) for e in np.moveaxis(energies, 1, 0)))
+        nonlocal filled
         for q, v in zip(RECORDED, values, strict=True):
-            records[q].append(np.broadcast_to(v, n.shape))
+            records[q][filled:filled + n.shape[0]] = v
+        filled += n.shape[0]
 
     def finish(m, over, t_fixed, rec, any_stalled):
         """Energies and fuel of a chunk of steps, and its records."""
@@ -295,8 +299,8 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                 rec.append((j, stalled.copy()))
         finish(m, over, t_fixed, rec, any_stalled)
         ys[0, 0, 1:] = ys[m, 0, 1:]
-    times = np.minimum(np.arange(sum(len(v) for v in records["rack"])) * every * h, duration_s)
-    out = (np.concatenate(records[q]).reshape(-1, *shape) for q in RECORDED)
+    times = np.minimum(np.arange(n_rec) * every * h, duration_s)
+    out = (records[q] for q in RECORDED)
     return TransientResult(times, *out, stalled.reshape(shape), stall_time.reshape(shape),
                            train.dynamics.rotating_inertia_kg_m2, f"fixed-step RK4, h = {h:g} s",
                            train.dynamics.assumptions)
