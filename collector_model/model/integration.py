@@ -205,7 +205,9 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     energy = np.zeros((3, size))  # engine [kJ], load [kJ], fuel [kg]
     stalled = np.zeros(size, dtype=bool)
     stall_time = np.full(size, np.nan)
-    records = {q: [] for q in RECORDED}
+    n_rec = 1 + n_steps // every + (n_steps % every > 0)  # 0 s, every ``every`` steps and the last step
+    records = {q: np.empty((n_rec, *shape)) for q in RECORDED}  # filled in place, row by row
+    filled = 0
 
     def record(terms, ys, energies, off):
         # in the runs' own shape, which per-run dynamic constants broadcast against
@@ -214,8 +216,10 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
         alg = _rates(train, tuple(full(v) for v in terms), n, r)
         values = (n, r, alg[5] * running, alg[6] * running, alg[7] * running, alg[4] * running,
                   *(full(e) for e in np.moveaxis(energies, 1, 0)))
+        nonlocal filled
         for q, v in zip(RECORDED, values, strict=True):
-            records[q].append(np.broadcast_to(v, n.shape))
+            records[q][filled:filled + n.shape[0]] = v
+        filled += n.shape[0]
 
     def finish(m, over, t_fixed, rec, any_stalled):
         """Energies and fuel of a chunk of steps, and its records."""
@@ -234,30 +238,53 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
     # the whole chunk.
     chunk = max(1, min(n_steps, _CHUNK_POINTS // size))
     stepper = _Stepper(chunk, size, h, torque, inv_jr, inv_tau, None if train.pump != "variable" else train)
-    ys, t_full = stepper.ys, stepper.t_full
+    ys, t_full, states = stepper.ys, stepper.t_full, stepper.states
+    changed, any_of, lowest = np.empty((2, size), dtype=bool), np.logical_or.reduce, np.minimum.reduce
     live = np.ones((chunk, size), dtype=bool)
     work = (*np.empty((4, chunk, 4, size)), np.empty((chunk, 3, size)))
     ys[0, 0, 1:] = np.stack([flat(n0), flat(r0)])
     any_stalled = False
+    held = None  # the chunk's distinct inputs
     for k0 in range(0, n_steps, chunk):
         m = min(chunk, n_steps - k0)
         times = ((np.arange(k0, k0 + m)[:, None] + np.array([_STAGE_FRACTIONS[0], 0.5, _STAGE_FRACTIONS[3]])) * h)
         # each term at the shape it varies over (a run's constant is not repeated over time), then seen as rows
-        terms = _input_terms(train, *program.inputs(times.reshape((-1,) + (1,) * len(shape))))
-        t_fixed = None if terms[3] is None else terms[3] + terms[4]
-        over, (t_fixed,) = ([None if v is None else np.broadcast_to(v, (3 * m, *shape)).reshape(3 * m, size)
-                             for v in vs] for vs in (terms, (t_fixed,)))
-        stepper.load_rows(m, over, t_fixed)
+        inputs = program.inputs(times.reshape((-1,) + (1,) * len(shape)))
+        new_row, first = _distinct_rows(inputs, len(shape), 3 * m)
+        distinct = [m, new_row, *(_rows(v, first, len(shape)) for v in inputs)]
+        # the input terms and rows of the chunk before hold if its inputs were these (between events, most chunks)
+        if held is None or not all(np.array_equal(a, b) for a, b in zip(distinct, held, strict=True)):
+            held = distinct
+            terms = _input_terms(train, *distinct[2:])
+            t_fixed = None if terms[3] is None else terms[3] + terms[4]
+            group = np.cumsum(new_row) - 1  # each row's distinct row
+            over, (t_fixed,) = ([None if v is None else np.broadcast_to(_rows(v, group, len(shape)),
+                                                                         (3 * m, *shape)).reshape(3 * m, size)
+                                 for v in vs] for vs in (terms, (t_fixed,)))
+            # a step may repeat the one before when its inputs are those of the step before (see below)
+            by_step = new_row.reshape(m, 3)
+            repeatable = np.zeros(m, dtype=bool)
+            repeatable[1:] = ~(by_step[1:].any(axis=1) | by_step[:-1, 1:].any(axis=1))
+            repeatable = repeatable.tolist() + [False]
+            stepper.load_rows(m, over, t_fixed)
         if k0 == 0:
             record(tuple(None if v is None else v[:1] for v in over), ys[:1, 0, 1:].copy(), energy[None],
                    stalled[None].copy())
         rec = []
         live[:m] = True
+        still = False  # whether the last step left every run's state as it was (bit for bit)
         for j in range(m):
             running = ~stalled if any_stalled else None
-            stepper.step(j, running)
-            y, y_next = ys[j, 0, 1:], ys[j + 1, 0, 1:]
-            if any_stalled or y_next[0].min() < n_min_top:
+            y, y_next = states[j]
+            if still and repeatable[j]:
+                # the same state under the same inputs: the step repeats the one before to the bit
+                ys[j] = ys[j - 1]
+                t_full[j] = t_full[j - 1]
+                y_next[...] = y
+            else:
+                stepper.step(j, running)
+            still = repeatable[j + 1] and not any_of(np.not_equal(y_next, y, changed), None)
+            if any_stalled or lowest(y_next[0]) < n_min_top:
                 below = y_next[0] < n_min
                 if running is not None:
                     live[j] = running
@@ -267,26 +294,42 @@ def simulate_transient(train, program, duration_s, step_s=1e-3, record_step_s=No
                 stall_time[newly] = (k0 + j) * h + h * (n_old[newly] - n_min[newly]) / drop
                 stalled |= newly
                 any_stalled = True
+                still = still and not newly.any()  # a run stopping changes the next step's rates
             if (k0 + j + 1) % every == 0 or k0 + j + 1 == n_steps:
                 rec.append((j, stalled.copy()))
         finish(m, over, t_fixed, rec, any_stalled)
         ys[0, 0, 1:] = ys[m, 0, 1:]
-    times = np.minimum(np.arange(sum(len(v) for v in records["rack"])) * every * h, duration_s)
-    out = (np.concatenate(records[q]).reshape(-1, *shape) for q in RECORDED)
+    times = np.minimum(np.arange(n_rec) * every * h, duration_s)
+    out = (records[q] for q in RECORDED)
     return TransientResult(times, *out, stalled.reshape(shape), stall_time.reshape(shape),
                            train.dynamics.rotating_inertia_kg_m2, f"fixed-step RK4, h = {h:g} s",
                            train.dynamics.assumptions)
 
 
+def _distinct_rows(inputs, ndim, rows):
+    """Which of the ``rows`` rows (times) of the inputs (arrays shaped ``(rows, *runs)``, or without the time axis,
+    or with one row) differ from the row before, and the indices of those rows: their terms are evaluated once
+    (between events the inputs hold)."""
+    timed = [v for v in inputs if np.ndim(v) == ndim + 1 and np.shape(v)[0] > 1]
+    new = np.zeros(rows, dtype=bool)
+    new[0] = True
+    for v in timed:
+        new[1:] |= (v[1:] != v[:-1]).reshape(rows - 1, -1).any(axis=1)
+    return new, np.flatnonzero(new)
+
+
+def _rows(v, index, ndim):
+    """Rows ``index`` of an input or term with a time axis (one more than the runs' ``ndim``), else ``v``."""
+    return v[index] if np.ndim(v) == ndim + 1 and np.shape(v)[0] > 1 else v
+
+
 def _torque_kernel(full_load, size):
-    """Full-load torque [N m] of ``size`` speeds into a given array, by :func:`~collector_model.model.dynamics.
-    _full_load_torque_fast` with scratch of its own where the curve has a table, else by the curve itself."""
+    """Full-load torque [N m] of ``size`` speeds into a given array, ``torque(n, out)``: by
+    :func:`~collector_model.model.dynamics._full_load_torque_kernel` where the curve has a table, else by the curve."""
     table = dyn._torque_table(full_load)
     if table is None:
         return lambda n, out: np.copyto(out, dyn.full_load_torque(n, full_load))
-    work = (np.empty(size), np.empty(size, dtype=np.intp), np.empty((table[0].shape[0], size)),
-            np.full(size, table[1]), np.full(size, table[2]))
-    return lambda n, out: dyn._full_load_torque_fast(n, table, out, work)
+    return dyn._full_load_torque_kernel(table, size)
 
 
 def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
@@ -294,26 +337,28 @@ def _stage_energies(train, n, r, t_full, t_load, live, h, energy, work):
     state ``n``, ``r``, the full-load torque and the load torque at each stage (shaped ``(steps, 4, runs)``), the
     runs still running at each step (None: all) and the energies before.
 
-    The formulas of :func:`_rates` (shaft power, :func:`~collector_model.model.engine.fuel_rate`) in the same
-    order with fewer calls, into ``work``: four arrays of at least the stages' shape and one of at least
+    The formulas of :func:`_rates` (shaft power, :func:`~collector_model.model.engine.fuel_rate`) with fewer calls
+    (equal to rounding), into ``work``: four arrays of at least the stages' shape and one of at least
     ``(steps, 3, runs)`` (temporaries the size of a chunk cost more to allocate than to fill)."""
     m = n.shape[0]
-    w, p_e, krpm, fuel, increments = (a[:m] for a in work)
+    w, p_e, q_a, fuel, increments = (a[:m] for a in work)
     np.multiply(n, dyn.RAD_PER_S_PER_RPM / 1000.0, out=w)  # shaft power per N m at each speed [kW/(N m)]
     np.multiply(t_full, w, out=p_e)
     p_e *= r  # = shaft_power(T_e, N), the rack's share of full-load power
-    np.multiply(t_load, w, out=w)  # load power [kW]
-    line = train.willans
-    np.divide(n, 1000.0, out=krpm)
-    fuel.fill(line.slope_coeffs_kg_per_kwh[-1])  # the Willans slope B(N), Horner as engine.willans_slope
-    for c in line.slope_coeffs_kg_per_kwh[-2::-1]:
-        fuel *= krpm
+    # engine.fuel_rate in kg/s, its polynomials in w rather than krpm (their coefficients scaled once, not the speeds
+    # at every stage, and a contiguous array read rather than the state's strided rows): the Willans slope B(N) by
+    # Horner times P_e, plus the no-load rate Q_a(N)
+    line, per_s, krpm_per_w = train.willans, 1.0 / 3600.0, 1.0 / dyn.RAD_PER_S_PER_RPM
+    coeffs = [c * krpm_per_w ** k * per_s for k, c in enumerate(line.slope_coeffs_kg_per_kwh)]
+    fuel.fill(coeffs[-1])
+    for c in coeffs[-2::-1]:
+        fuel *= w
         fuel += c
     fuel *= p_e
-    krpm *= line.no_load.slope_kg_per_h_per_krpm  # the no-load fuel rate Q_a(N)
-    krpm += line.no_load.intercept_kg_per_h
-    fuel += krpm
-    fuel /= 3600.0  # [kg/s]
+    np.multiply(w, line.no_load.slope_kg_per_h_per_krpm * krpm_per_w * per_s, out=q_a)
+    q_a += line.no_load.intercept_kg_per_h * per_s
+    fuel += q_a
+    np.multiply(t_load, w, out=w)  # load power [kW]
     for q, v in enumerate((p_e, w, fuel)):
         if live is not None:
             v *= live[:, None]
@@ -343,12 +388,19 @@ class _Stepper:
         self.ks_rows = self.ks.reshape(4, 2 * size)
         fractions = np.array([0.5, 0.5, 1.0, 1.0]) * h  # the next stage's step fraction; the last one's is h
         self.weights = _RK4_WEIGHTS * h / fractions
-        self.scales = [np.stack([inv_jr * f, inv_tau * f]) for f in fractions]
-        self.torque, self.train, self.scratch = torque, variable_pump_train, _stage_scratch(size)
-        ys = self.ys
-        self.views = [[(ys[j, i, 1:], ys[j, i, ::2], ys[j, 0, 1:], self.t_full[j, i], 3 * j + (0, 1, 1, 2)[i])
-                       for i in range(4)] for j in range(chunk)]
-        self.row_views = [tuple(v[r] for v in self.rows) for r in range(3 * chunk)]
+        scales = [np.stack([inv_jr * f, inv_tau * f]) for f in fractions]
+        self.torque, self.train = torque, variable_pump_train
+        self.scratch = np.empty(size), np.zeros(size), np.ones(size)
+        ys, ks = self.ys, self.ks
+        # per stage: the step's state, the previous stage's rates, the stage's state (and its speed, and its rows in
+        # the order rack, speed), the rows (load torque, rack) the rates subtract, full-load torque, the input rows,
+        # the scale, the rates and the input row's index
+        self.views = [[(ys[j, 0, 1:], ks[i - 1] if i else None, ys[j, i, 1:], ys[j, i, 1], ys[j, i, 2:0:-1],
+                        ys[j, i, ::2], self.t_full[j, i], self.rows[0, row], self.rows[1, row], scales[i], ks[i],
+                        ks[i, 1], row)
+                       for i, row in enumerate(3 * j + np.array((0, 1, 1, 2)))] for j in range(chunk)]
+        self.states = [(ys[j, 0, 1:], ys[j + 1, 0, 1:]) for j in range(chunk)]  # each step's state and the next
+        self.acc_rows = self.acc.reshape(2, size)
         self.p = self.t_hst = None
 
     def load_rows(self, m, over, t_fixed):
@@ -362,45 +414,33 @@ class _Stepper:
                 self.ys[:m, i, 0] = by_step[:, row]
 
     def step(self, j, running=None):
-        """Step ``j`` of the chunk; ``running``: runs still running (the others' rates are zero), None: all."""
-        ks = self.ks
-        for i, (y_s, subtracted, y, t_full, row) in enumerate(self.views[j]):
-            if i:
-                np.add(y, ks[i - 1], y_s)
-            n_set, k_power = self.row_views[row]
-            if self.train is not None:  # a variable pump's torque follows the speed
-                np.add(dyn.pump_torque(self.p[row], y_s[0], self.train), self.t_hst[row], subtracted[0])
-            _stage_rates(y_s, subtracted, self.torque, n_set, k_power, self.scales[i], ks[i], t_full, self.scratch)
+        """Step ``j`` of the chunk; ``running``: runs still running (the others' rates are zero), None: all.
+
+        Each stage evaluates ``(dN/dt, dr/dt)`` of :func:`_rates` (times the step fraction), the same formulas in
+        as few numpy calls as it takes, with the full-load torque kept: the rows (rack, speed) times full-load
+        torque give the engine torque and, times the droop slope, the rack demand's denominator in one call."""
+        torque, train = self.torque, self.train
+        s, zero, one = self.scratch
+        mul, sub = np.multiply, np.subtract
+        for y, prev, y_s, n, rn, subtracted, t_full, n_set, k_power, scale, out, dr, row in self.views[j]:
+            if prev is not None:
+                np.add(y, prev, y_s)
+            if train is not None:  # a variable pump's torque follows the speed
+                np.add(dyn.pump_torque(self.p[row], n, train), self.t_hst[row], subtracted[0])
+            torque(n, t_full)
+            mul(rn, t_full, out)  # engine torque from the rack; full-load torque times speed
+            mul(dr, k_power, dr)  # droop slope times full-load power
+            sub(n_set, n, s)
+            np.divide(s, dr, dr)
+            np.maximum(dr, zero, out=dr)
+            np.minimum(dr, one, out=dr)  # governor rack demand
+            sub(out, subtracted, out)  # torque balance; rack demand less rack
+            mul(out, scale, out)  # crankshaft acceleration, rack rate
             if running is not None:
-                np.multiply(ks[i], running, ks[i])
+                mul(out, running, out)
         np.matmul(self.weights, self.ks_rows, out=self.acc)  # the RK4 sum h (k1 + 2 k2 + 2 k3 + k4) / 6
-        np.add(self.views[j][0][2], self.acc.reshape(ks.shape[1:]), self.ys[j + 1, 0, 1:])
-
-
-def _stage_scratch(size):
-    """Scratch of :func:`_stage_rates` for ``size`` runs: a float row, and rows of zeros and ones."""
-    return np.empty(size), np.zeros(size), np.ones(size)
-
-
-def _stage_rates(y, subtracted, torque, n_set, k_power, scale, out, t_full, scratch):
-    """``(dN/dt, dr/dt)`` of :func:`_rates`, times ``scale``, into ``out`` and full-load torque into ``t_full`` at
-    the state ``y`` (rows engine speed [rpm], rack [-]): the same formulas with fewer calls, for the step loop.
-    ``subtracted`` holds the rows load torque [N m] and rack [-], ``torque(n, out)`` writes the full-load torque
-    [N m] of a speed, ``scale`` the reciprocals of inertia (in rpm) and time constant (times a step fraction),
-    ``k_power`` the droop slope (at least 1e-12) times ``2 pi / 60000`` (full-load power per N m and rpm),
-    ``scratch`` from :func:`_stage_scratch`."""
-    n, r, dn, dr = y[0], y[1], out[0], out[1]
-    s, zero, one = scratch
-    torque(n, t_full)
-    np.multiply(r, t_full, dn)  # engine torque from the rack
-    np.multiply(t_full, n, s)
-    np.multiply(s, k_power, s)  # droop slope times full-load power
-    np.subtract(n_set, n, dr)
-    np.divide(dr, s, dr)
-    np.maximum(dr, zero, out=dr)
-    np.minimum(dr, one, out=dr)  # governor rack demand
-    np.subtract(out, subtracted, out)  # torque balance; rack demand less rack
-    np.multiply(out, scale, out)  # crankshaft acceleration, rack rate
+        y, y_next = self.states[j]
+        np.add(y, self.acc_rows, y_next)
 
 
 def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=1e-10, atol=1e-10,
