@@ -300,14 +300,20 @@ def kept_figure(build, key, inputs):
     return kept[key][1]
 
 
-def show_figure(fig, key, inputs=None):
+def show_figure(fig, key, inputs=None, on_demand=None):
     """A figure captioned with its provenance, with modebar PNG export and a server-side PNG download button.
 
     The caption is part of the figure (added in place, :func:`~collector_model.plots.add_caption`), so a PNG saved
     either way says where it came from. ``fig`` is a figure the page owns, or a function building one, kept
     (:func:`kept_figure` with ``inputs``); the PNG download of a figure thinned for display builds it again at
-    full resolution, on click.
+    full resolution, on click. With ``on_demand`` (a label), the figure is drawn only while an expander of that
+    label is open (:func:`on_demand_box`).
     """
+    if on_demand is not None:
+        with on_demand_box(on_demand, key) as box:
+            if box.open:
+                show_figure(fig, key, inputs)
+        return
     caption = provenance().caption
     full = None
     if callable(fig):
@@ -318,6 +324,18 @@ def show_figure(fig, key, inputs=None):
         plots.add_caption(fig, caption)
     st.plotly_chart(fig, config=plots.plotly_config(fig), key=f"fig_{key}", width="stretch")
     png_button(fig, key, full)
+
+
+def on_demand_box(label, key):
+    """A collapsed expander whose content the page draws only while it is open (its ``open``; opening it reruns the
+    page): for secondary figures, each of which costs the browser a few tenths of a second on every page switch.
+    Its state is ``st.session_state[on_demand_key(key)]``."""
+    return st.expander(label, key=on_demand_key(key), on_change="rerun", icon=":material/insert_chart:")
+
+
+def on_demand_key(key):
+    """The session-state key of the :func:`on_demand_box` of the figure ``key`` (True while it is open)."""
+    return f"open_fig_{key}"
 
 
 def csv_bytes_on_click(df, metadata):

@@ -90,7 +90,8 @@ def tail_band_section(wb, key):
     except InputError as exc:
         S.show_error(exc)
         return
-    S.show_figure(lambda: plots.tail_band_figure(band, tails), key, S.figure_inputs())
+    S.show_figure(lambda: plots.tail_band_figure(band, tails), key, S.figure_inputs(),
+                  on_demand="Figure: the optimum band across the tails")
     with st.expander(f"The {len(tails)} tails spanned, and the band as a table"):
         S.table(tails, "hst_tails_plausible.csv", f"{key}_tails")
         S.table(band, "hst_tail_optimum_band.csv", f"{key}_band")

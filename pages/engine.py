@@ -49,7 +49,8 @@ with right:
 
 left, right = st.columns(2)
 with left:
-    S.show_figure(lambda: plots.willans_slope_figure(cal), "willans_slope", S.figure_inputs())
+    S.show_figure(lambda: plots.willans_slope_figure(cal), "willans_slope", S.figure_inputs(),
+                  on_demand="Figure: Willans slope and implied efficiency over engine speed")
 with right:
     S.show_figure(lambda: plots.willans_family_figure(cal, field=ds.field), "willans_family", S.figure_inputs())
 

@@ -349,6 +349,8 @@ else:
     if res.infeasible_time_s:
         st.warning(f"{res.infeasible_time_s:.0f} s of the log are at points the model finds infeasible; their fuel is "
                    "integrated at the model's value.")
-    S.show_figure(plots.log_duty_cycle_figure(res, file.name, file.synthetic), "log_duty_cycle")
+    S.show_figure(lambda: plots.log_duty_cycle_figure(res, file.name, file.synthetic), "log_duty_cycle",
+                  (key, file.name, file.synthetic, wb.calibration_json, float(step_s)),
+                  on_demand="Figure: power and fuel along the log")
     S.table(LW.duty_cycle_totals(res), "log_duty_cycle_totals.csv", "log_duty_totals", label="Download totals (CSV)")
     S.csv_button(lambda: res.samples, "log_duty_cycle_samples.csv", "log_duty_samples", label="Download samples (CSV)")

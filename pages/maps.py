@@ -159,7 +159,8 @@ rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=f
                               step=10.0, key="map_asabe_rated_speed")
 density = S.scenario_number(a3, "fuel_density_kg_per_l", key="map_asabe_density", help="Converts the standard's L/h to kg/h")
 asabe = (float(rated_power), float(rated_speed), float(density))
-S.show_figure(lambda: plots.asabe_map_figure(bundle, asabe_fuel_map(bundle.full, *asabe)), "asabe_map", (map_inputs, asabe))
+S.show_figure(lambda: plots.asabe_map_figure(bundle, asabe_fuel_map(bundle.full, *asabe)), "asabe_map", (map_inputs, asabe),
+              on_demand="Map: ASABE fuel rate and calibrated minus ASABE")
 
 st.subheader("Uncertainty of the fuel map (Monte Carlo)")
 st.caption("The fuel rate of the full-system map over Monte Carlo draws of the calibration (sensor accuracy and fit "

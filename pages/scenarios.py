@@ -189,7 +189,7 @@ else:
             options = (quantity, style, bool(show_stall), bool(shared_scale))
             S.show_figure(lambda: plots.scenario_pair_figure(maps, *options), "scenario_pair", (args, options))
             S.show_figure(lambda: plots.scenario_difference_figure(maps, quantity, bool(show_stall)),
-                          "scenario_difference", (args, options))
+                          "scenario_difference", (args, options), on_demand="Map: difference B - A")
     except InputError as exc:
         S.show_error(exc)
     else:

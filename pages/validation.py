@@ -114,7 +114,8 @@ except InputError as exc:
     S.show_error(exc)
 else:
     S.show_figure(lambda: plots.asabe_figure(asabe_table, asabe_metrics), "asabe",
-                  S.figure_inputs(float(rated_power), float(rated_speed), float(density)))
+                  S.figure_inputs(float(rated_power), float(rated_speed), float(density)),
+                  on_demand="Figure: measured fuel against the ASABE and the calibrated model")
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
                "determination, MAPE [%], RMSE and bias (predicted - measured) [kg/h].")
     S.table(asabe_metrics, "asabe_baseline_metrics.csv", "asabe_metrics")
@@ -139,7 +140,8 @@ else:
         st.warning(S.safe(f"The fold holding out field {held_out} predicts nothing and is left out of the pooled "
                           f"metrics: {reason}"))
     S.show_figure(lambda: plots.crossval_figure(cv_pairs, cv_pooled), "crossval",
-                  S.figure_inputs(wb.willans_source, wb.hydraulic_engine_power, load))
+                  S.figure_inputs(wb.willans_source, wb.hydraulic_engine_power, load),
+                  on_demand="Figure: held-out predictions against measured")
     st.subheader("Pooled over the held-out fields")
     S.table(cv_pooled, "cross_validation_pooled.csv", "cv_pooled")
     st.subheader("Per held-out field")

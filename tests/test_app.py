@@ -38,6 +38,15 @@ def open_page(at, page):
     return at
 
 
+def open_figures(at, *keys):
+    """Open the expanders of the figures ``keys`` drawn on demand (``pages._shared.on_demand_box``) and rerun."""
+    for key in keys:
+        at.session_state[f"open_fig_{key}"] = True
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at
+
+
 def state(at):
     return at.session_state["workbench"]
 
@@ -118,7 +127,8 @@ def test_every_page_renders_on_default_data_through_the_router():
 
 def test_figure_pages_offer_png_download_per_figure():
     at = open_page(new_app(), "engine")
-    charts = at.get("plotly_chart")
+    assert len(at.get("plotly_chart")) == 3, "the Willans slope figure is drawn on demand"
+    charts = open_figures(at, "willans_slope").get("plotly_chart")
     assert len(charts) == 4
     assert sum(b.label == "Download PNG" for b in at.download_button) == len(charts)
 

@@ -6,7 +6,7 @@ import io
 
 import pandas as pd
 import pytest
-from test_app import button, new_app, open_page, state
+from test_app import button, new_app, open_figures, open_page, state
 
 from collector_model import fieldlogs
 from collector_model.workbench import log_workbench
@@ -60,7 +60,8 @@ def test_page_renders_on_the_synthetic_example_logs():
     assert not at.error
     assert any("SYNTHETIC" in w.value for w in at.warning), "example logs are labelled SYNTHETIC"
     assert len(summary_table(at)) == 9  # 3 + 6 conditions
-    charts = [str(c.proto) for c in at.get("plotly_chart")]
+    assert len(at.get("plotly_chart")) == 1, "the duty cycle figure is drawn on demand"
+    charts = [str(c.proto) for c in open_figures(at, "log_duty_cycle").get("plotly_chart")]
     assert len(charts) == 2
     assert "SYNTHETIC log" in charts[0] and "W1" in charts[0] and "Net fuel" in charts[0]
     assert "Spikes removed" not in charts[0], "the first example log has no injected spikes: none flagged"

@@ -8,7 +8,7 @@ import re
 
 import pandas as pd
 import pytest
-from test_app import downloads, new_app, open_page  # noqa: F401  (downloads is a fixture)
+from test_app import downloads, new_app, open_figures, open_page  # noqa: F401  (downloads is a fixture)
 
 from collector_model.inputs.scenarios import load_scenario, scenario_to_toml
 from collector_model.model.simulation import Scenario
@@ -47,6 +47,9 @@ def test_scenarios_page_shows_maps_difference_relief_and_comparison():
     at = open_page(new_app(), "scenarios")
     chart_text = [str(c.proto) for c in at.get("plotly_chart")]
     assert any("scenario A beside scenario B" in t for t in chart_text)
+    assert not any("Difference Fuel rate" in t for t in chart_text), "the difference is drawn on demand"
+    assert any(e.label == "Map: difference B - A" for e in at.expander)
+    chart_text = [str(c.proto) for c in open_figures(at, "scenario_difference").get("plotly_chart")]
     assert any("Difference Fuel rate" in t for t in chart_text)
     assert any("Fuel per hectare at the fuel-optimal operating point" in t for t in chart_text)
     relief = frame_with(at, "feasible_points_with_stall_risk_pct")
@@ -169,7 +172,7 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     per_field = frame_with(at, "held_out_field", "quantity")
     assert len(per_field) == 4 * per_field["held_out_field"].nunique()
     assert not pooled.empty
-    chart_text = " ".join(str(c.proto) for c in at.get("plotly_chart"))
+    chart_text = " ".join(str(c.proto) for c in open_figures(at, "asabe", "crossval").get("plotly_chart"))
     assert "Leave-one-field-out" in chart_text and "ASABE D497.7" in chart_text
     # both loads side by side, and the article claim by claim
     assert "Reproduction of the article" in headers
@@ -305,7 +308,7 @@ def test_duty_cycle_uses_a_session_scenario():
 
 
 def test_maps_page_shows_the_asabe_baseline():
-    at = open_page(new_app(), "maps")
+    at = open_figures(open_page(new_app(), "maps"), "asabe_map")
     charts = [str(c.proto) for c in at.get("plotly_chart")]
     assert any("ASABE D497.7 fuel rate" in c and "Calibrated minus ASABE" in c for c in charts)
     at.number_input(key="map_asabe_rated_power").set_value(30.0).run()
