@@ -58,10 +58,49 @@ def plotly_config(fig, scale=EXPORT_SCALE):
 
 def _finish(fig, title, name, height=520, legend=None, **layout):
     fig.update_layout(title={"text": title, "x": 0.01, "xanchor": "left"}, height=height,
-                      margin={"l": 70, "r": 30, "t": 70, "b": 20}, meta={"export_name": name},
-                      legend=legend or LEGEND_BELOW,
-                      **layout)
+                      margin={"l": 90, "r": _right_margin(fig), "t": 70,
+                              "b": _bottom_margin(fig) if legend is None else 20},
+                      meta={"export_name": name}, legend=legend or LEGEND_BELOW, **layout)
     return fig
+
+
+#: Width [px] the legend below a figure is assumed to wrap in (a figure in half a wide page), the width of a
+#: legend entry's symbol and gap [px] and of a character of its 12 px text [px].
+LEGEND_WRAP_PX = 450
+LEGEND_SYMBOL_PX = 45
+LEGEND_CHAR_PX = 7.0
+
+
+def _legend_rows(fig):
+    """Rows the legend below ``fig`` takes, its entries wrapped in :data:`LEGEND_WRAP_PX` (0 without a legend)."""
+    entries = [str(t.name or "") for t in fig.data if t.showlegend is not False and t.name]
+    if len(entries) < 2 and not any(t.showlegend for t in fig.data):
+        return 0
+    rows, used = 1, 0.0
+    for name in entries:
+        width = LEGEND_SYMBOL_PX + LEGEND_CHAR_PX * len(name)
+        if used and used + width > LEGEND_WRAP_PX:
+            rows, used = rows + 1, 0.0
+        used += width
+    return rows
+
+
+def _bottom_margin(fig):
+    """Bottom margin [px] for the bottom axis and the legend below. Plotly widens a margin that its axes, colour
+    bars or legend do not fit in and then draws the whole figure again, which doubles the time a browser takes
+    to draw it; reserved up front, the margins hold (they are widened still where an estimate falls short)."""
+    rows = _legend_rows(fig)
+    return BOTTOM_AXIS_PX + 8 + 30 * rows if rows else BOTTOM_AXIS_PX
+
+
+def _right_margin(fig):
+    """Right margin [px]: room for a colour bar or a right-hand axis (see :func:`_bottom_margin`)."""
+    layout = fig.layout.to_plotly_json()
+    bars = any(k.startswith("coloraxis") and v.get("showscale", True) for k, v in layout.items()) or any(
+        getattr(t, "showscale", None) or (t.type in ("heatmap", "contour") and t.showscale is None and not t.coloraxis)
+        for t in fig.data)
+    right_axis = any(k.startswith("yaxis") and v.get("side") == "right" for k, v in layout.items())
+    return 110 if bars else 70 if right_axis else 30
 
 
 def _reconstructed(source):
