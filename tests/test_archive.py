@@ -450,9 +450,11 @@ def test_a_small_archive_is_summarised_in_this_process_within_its_memory_limit(t
     log = tmp_path / "logs" / "day.csv"
     write_csv(_log(7, "F1"), log)
     need = fieldlogs.memory_needed_bytes(log)
-    assert not fieldlogs.needs_cluster(tasks=1, size_bytes=log.stat().st_size)
-    assert not fieldlogs.needs_cluster(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES - 1)
-    assert fieldlogs.needs_cluster(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES)
+    assert fieldlogs.local_processes(tasks=1, size_bytes=log.stat().st_size) == 1
+    assert fieldlogs.local_processes(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES - 1) == 1
+    assert fieldlogs.local_processes(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES) == 2
+    assert fieldlogs.local_processes(workers=3, tasks=2) == 2  # never more workers than files
+    assert not fieldlogs.needs_cluster(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES)  # forked here, no cluster
     assert fieldlogs.needs_cluster(threads=True) and fieldlogs.needs_cluster(scheduler="tcp://127.0.0.1:1")
     small = fieldlogs.run_archive(fieldlogs.plan_archive([log], calibration=cal), memory_limit=need // 2)
     assert list(small.files["status"]) == ["refused"] and "memory limit" in small.files["reason"].iloc[0]

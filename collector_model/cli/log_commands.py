@@ -103,8 +103,9 @@ def cmd_logs_summarize(args):
         if plan.todo and fieldlogs.needs_cluster(**where):
             with fieldlogs.archive_client(memory_limit=args.memory_limit, **where) as client:
                 result = fieldlogs.run_archive(plan, client, progress)
-        else:  # all from the cache, or too little to pay for a cluster's start: in this process
-            result = fieldlogs.run_archive(plan, None, progress, memory_limit=args.memory_limit)
+        else:  # worker processes forked here, or this process alone (all from the cache, or too little to do)
+            workers = fieldlogs.local_processes(args.workers, len(plan.todo), plan.todo_bytes) if plan.todo else 1
+            result = fieldlogs.run_archive(plan, None, progress, memory_limit=args.memory_limit, workers=workers)
     except KeyboardInterrupt:
         close()
         print("interrupted: the logs finished so far are in the cache" if args.cache else "interrupted", file=sys.stderr)

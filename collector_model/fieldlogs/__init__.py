@@ -36,7 +36,7 @@ from collector_model.fieldlogs.channels import (
     SUMMARY_COLUMNS,
     result_availability,
 )
-from collector_model.fieldlogs.cluster import archive_client, needs_cluster
+from collector_model.fieldlogs.cluster import archive_client, local_processes, needs_cluster
 from collector_model.fieldlogs.filters import (
     FilteredLog,
     decimation_indices,
@@ -84,5 +84,5 @@ __all__ += [
     "LOG_FORMATS", "STATUS_COLUMNS", "VERIFY_MODES", "ArchiveCache", "ArchiveJob", "ArchivePlan", "ArchiveSummary",
     "PathTemplate",
     "archive_client", "discover_logs", "file_digest", "log_format", "memory_needed_bytes", "plan_archive",
-    "needs_cluster", "read_log_table", "run_archive", "summarize_archive", "summarize_archive_file",
+    "local_processes", "needs_cluster", "read_log_table", "run_archive", "summarize_archive", "summarize_archive_file",
 ]

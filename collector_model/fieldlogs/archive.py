@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,7 +35,7 @@ import pandas as pd
 from collector_model.errors import InputError
 from collector_model.fieldlogs.cache import CACHE_VERSION, ArchiveCache, cache_entry, file_digest
 from collector_model.fieldlogs.channels import SUMMARY_COLUMNS
-from collector_model.fieldlogs.cluster import archive_client, in_process_memory_limit, needs_cluster
+from collector_model.fieldlogs.cluster import in_process_memory_limit, local_processes
 from collector_model.fieldlogs.discovery import PathTemplate, discover_logs
 from collector_model.fieldlogs.formats import (
     GROUP_COLUMNS,
@@ -99,11 +100,13 @@ class ArchiveJob:
 
 def _task_memory_limit():
     """Memory a task may use on this worker [bytes]: its limit shared by its threads; None without a limit."""
-    try:
-        from distributed import get_worker
+    if "distributed" not in sys.modules:  # no dask worker runs here
+        return None
+    from distributed import get_worker
 
+    try:
         worker = get_worker()
-    except (ImportError, ValueError):
+    except ValueError:
         return None
     limit = worker.memory_manager.memory_limit
     return limit / max(worker.state.nthreads, 1) if limit else None
@@ -314,16 +317,18 @@ def _from_cache(rec, path):
 RESULT_TIMEOUT_S = 600.0
 
 
-def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOUT_S, memory_limit="auto"):
-    """Summarise the files of a plan still to do, one dask task each (or one after the other in this process
-    without a client), and combine everything.
+def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOUT_S, memory_limit="auto", workers=1):
+    """Summarise the files of a plan still to do, one dask task each, on worker processes of this machine, or one
+    after the other in this process, and combine everything.
 
     Parameters
     ----------
     plan : ArchivePlan
     client : distributed.Client, optional
-        The cluster to run on; without one the files are summarised in this process (no deadline applies then:
-        :func:`~collector_model.fieldlogs.cluster.needs_cluster` says when that is the better choice).
+        The cluster to run on; without one the files are summarised on ``workers`` processes forked here
+        (:class:`~collector_model.fieldlogs.local_pool.LocalPool`), or in this process for one worker
+        (no deadline applies then: :func:`~collector_model.fieldlogs.cluster.local_processes` says when that is the
+        better choice).
     progress : callable, optional
         ``progress(record, done, total, refused)`` after each file (and once at the start with
         ``record`` None).
@@ -331,7 +336,10 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
         Longest wait for the next file's result [s]; when none comes, the files still running are refused
         as unanswered and the run ends with what it has.
     memory_limit : str or int, default "auto"
-        Memory one file summarised in this process may use (``"4GB"``; ``"auto"``: the machine's memory).
+        Memory one file summarised without a client may use, per worker (``"4GB"``; ``"auto"``: the machine's
+        memory shared by the workers).
+    workers : int, default 1
+        Worker processes without a client [-]; never more than the files to do.
 
     Returns
     -------
@@ -341,13 +349,26 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
     refused = lambda: sum(r["status"] == "refused" for r in records.values())  # noqa: E731
     if progress:
         progress(None, len(records), len(plan.files), refused())
-    if plan.todo and client is None:
+    workers = max(1, min(int(workers), len(plan.todo)))
+    if plan.todo and client is None and workers == 1:
         limit = in_process_memory_limit(memory_limit)
         for i in plan.todo:
-            if _settle(plan, i, _in_process(plan, i, i in plan.mismatched, limit), records):
-                _settle(plan, i, _in_process(plan, i, True, limit), records)  # its cache entry did not match
+            if _settle(plan, i, summarize_archive_file_safely(plan.files[i], plan.job, i in plan.mismatched, limit),
+                       records):  # its cache entry did not match: summarised again
+                _settle(plan, i, summarize_archive_file_safely(plan.files[i], plan.job, True, limit), records)
             if progress:
                 progress(records[i], len(records), len(plan.files), refused())
+    elif plan.todo and client is None:
+        from collector_model.fieldlogs.local_pool import LocalPool
+
+        with LocalPool(plan.job, workers, in_process_memory_limit(memory_limit, workers)) as pool:
+            for i in plan.todo:
+                pool.submit(i, plan.files[i], i in plan.mismatched)
+            for i, rec in pool.results(result_timeout_s):
+                if _settle(plan, i, rec, records):
+                    pool.submit(i, plan.files[i], True)
+                elif progress:
+                    progress(records[i], len(records), len(plan.files), refused())
     elif plan.todo:
         from distributed import wait  # a run with nothing to do (all from the cache) imports no dask
 
@@ -379,13 +400,13 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
     return _combine(plan, records)
 
 
-def _in_process(plan, i, recompute, limit):
-    """File ``i`` summarised in this process; a failure of the tool refuses the file, as a failed task does."""
+def summarize_archive_file_safely(path, job, recompute=False, memory_limit=None):
+    """:func:`summarize_archive_file` where a failure of the tool refuses the file, as a failed task does."""
     try:
-        return summarize_archive_file(plan.files[i], plan.job, recompute, limit)
+        return summarize_archive_file(path, job, recompute, memory_limit)
     except Exception as exc:  # noqa: BLE001 - one file's failure never stops the archive
         why = f"the summary failed: {type(exc).__name__}: {exc}"
-        return _refused(plan.files[i], str(InputError(why, file=plan.files[i])), False)
+        return _refused(path, str(InputError(why, file=path)), False)
 
 
 def _record_result(plan, futures, future, job, client, records):
@@ -457,7 +478,8 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
     inputs : sequence of str or pathlib.Path
         Files, directories (recursive) and glob patterns (:func:`discover_logs`).
     client : distributed.Client, optional
-        Cluster to run on; a LocalCluster of :func:`archive_client` when omitted.
+        Cluster to run on; when omitted, worker processes of this machine (one per core, from
+        :data:`~collector_model.fieldlogs.cluster.PROCESS_MIN_BYTES` of logs to do), else this process.
     cache : str or pathlib.Path, optional
         Cache directory (:class:`ArchiveCache`); never searched for logs.
     group_by_path : str, optional
@@ -479,7 +501,5 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
     plan = plan_archive(inputs, cache=cache, group_by_path=group_by_path, column_map=column_map, units=units,
                         settings=settings, fuel_density_kg_per_l=fuel_density_kg_per_l, calibration=calibration,
                         field=field, verify=verify)
-    if client is not None or not needs_cluster(tasks=len(plan.todo), size_bytes=plan.todo_bytes):
-        return run_archive(plan, client, progress, result_timeout_s)
-    with archive_client(tasks=len(plan.todo), size_bytes=plan.todo_bytes) as local:
-        return run_archive(plan, local, progress, result_timeout_s)
+    return run_archive(plan, client, progress, result_timeout_s,
+                       workers=1 if client else local_processes(tasks=len(plan.todo), size_bytes=plan.todo_bytes))

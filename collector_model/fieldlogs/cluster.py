@@ -127,24 +127,31 @@ def _local_workers(workers, tasks):
 
 
 def needs_cluster(workers=None, scheduler=None, threads=False, tasks=None, size_bytes=None):
-    """Whether an archive is summarised on a dask cluster (:func:`archive_client`), else in this process.
+    """Whether an archive is summarised on a dask cluster (:func:`archive_client`): a running cluster given by address,
+    or thread workers asked for. Else it runs on :func:`local_processes` processes of this machine, forked without a
+    cluster (``workers``, ``tasks`` and ``size_bytes`` are those of :func:`local_processes`, checked here too)."""
+    _local_workers(workers, tasks)
+    return bool(scheduler or threads)
 
-    A running cluster given by address, thread workers asked for, or more than one local worker with at least
-    :data:`PROCESS_MIN_BYTES` of logs to do (``size_bytes`` [bytes]; unknown counts as enough) need one. Below
-    that, worker processes cost more to start than they save, and even a cluster of threads costs its start
-    (dask imported, a scheduler started): the logs are summarised one after the other in this process.
+
+def local_processes(workers=None, tasks=None, size_bytes=None):
+    """Worker processes an archive summarised on this machine without a cluster runs on; 1 is this process.
+
+    ``workers`` (default the machine's cores), never more than ``tasks``, once there are at least
+    :data:`PROCESS_MIN_BYTES` of logs to do (``size_bytes`` [bytes]; unknown counts as enough). Below that, forking
+    workers costs more than the second core saves: the logs are summarised one after the other in this process.
     """
-    if scheduler or threads:
-        return True
-    return _local_workers(workers, tasks) > 1 and (size_bytes is None or size_bytes >= PROCESS_MIN_BYTES)
+    n = _local_workers(workers, tasks)
+    return n if size_bytes is None or size_bytes >= PROCESS_MIN_BYTES else 1
 
 
-def in_process_memory_limit(memory_limit="auto"):
-    """Memory one log summarised in this process may use [bytes]: ``memory_limit`` (``"4GB"``, a number), or for
-    ``"auto"`` the machine's physical memory (as a LocalCluster of one worker would allow)."""
+def in_process_memory_limit(memory_limit="auto", workers=1):
+    """Memory one log summarised in a process of this machine may use [bytes]: ``memory_limit`` (``"4GB"``, a
+    number, per worker), or for ``"auto"`` the machine's physical memory shared by ``workers`` (as a LocalCluster
+    would allow)."""
     if memory_limit not in ("auto", None):
         return memory_limit_bytes(memory_limit, minimum=1)
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // max(int(workers), 1)
 
 
 @contextlib.contextmanager
@@ -193,7 +200,10 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
     in_process = threads or n == 1 or (size_bytes is not None and size_bytes < PROCESS_MIN_BYTES)
     # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
     config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
-              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {}
+              "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {
+        # dask's worker environment (glibc's trim threshold at 64 KiB: every large array a fresh mmap, +40 % per log
+        # measured; one Arrow thread) made two worker processes no faster than this one: the workers inherit ours.
+        "distributed.nanny.pre-spawn-environ": {}}
     where = {} if in_process else {"host": "127.0.0.1"}  # in-process workers talk in memory, not over TCP
     # What dask logs is quieted while the cluster runs (in its worker processes by QuietWorkerLogs), and a comm
     # lost while closing, once the work is done, is no error of the run: shutdown prints nothing.

@@ -19,6 +19,7 @@ dashboard's). CSV logs are read by the project's own checked code in the worker 
 from __future__ import annotations
 
 import multiprocessing
+import sys
 import threading
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -29,23 +30,47 @@ from collector_model.fieldlogs.formats import MEMORY_PER_BYTE, read_log_table
 
 _LOCK = threading.Lock()
 _POOL = []
+_DISPOSABLE = []
+
+#: What the fork server imports before it forks (its children start with it imported): everything a log's summary
+#: runs, the calibration it is sent with included, for the archive's worker processes
+#: (:mod:`collector_model.fieldlogs.local_pool`) as for the readers here.
+PRELOAD = ["collector_model.fieldlogs.archive", "collector_model.identify.calibration"]
+
+
+def in_disposable_process():
+    """Declare this process a worker whose death refuses only its file (its column readers then run in it)."""
+    _DISPOSABLE.append(True)
 
 
 def in_caller_process():
     """True when this code runs in the process that asked for the work: no dask worker, or an in-process
-    one (its address is ``inproc://``)."""
+    one (its address is ``inproc://``), and not a worker process of :mod:`~collector_model.fieldlogs.local_pool`."""
+    if _DISPOSABLE:
+        return False
+    if "distributed" not in sys.modules:  # no dask worker can run here: not worth a second of importing dask
+        return True
     try:
         from distributed import get_worker
 
         return get_worker().address.startswith("inproc://")
-    except (ImportError, ValueError):
+    except ValueError:
         return True
 
 
-def _context():
+def forkserver_context():
+    """The forkserver context of this process, its server importing :data:`PRELOAD`."""
     context = multiprocessing.get_context("forkserver")
-    context.set_forkserver_preload(["collector_model.fieldlogs.formats"])
+    context.set_forkserver_preload(PRELOAD)
     return context
+
+
+def start_forkserver():
+    """Start the fork server now (its imports then run beside whatever this process does next); returns at once."""
+    forkserver_context()
+    from multiprocessing import forkserver
+
+    forkserver.ensure_running()
 
 
 def _pool(broken=None):
@@ -53,7 +78,7 @@ def _pool(broken=None):
         if _POOL and _POOL[0] is broken:
             _POOL.pop().shutdown(wait=False, cancel_futures=True)
         if not _POOL:
-            _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=_context()))
+            _POOL.append(ProcessPoolExecutor(max_workers=1, mp_context=forkserver_context()))
         return _POOL[0]
 
 
@@ -72,7 +97,7 @@ def run_isolated(func, *args, name):
         return pool.submit(func, *args).result()
     except BrokenProcessPool:
         _pool(broken=pool)
-    with ProcessPoolExecutor(max_workers=1, mp_context=_context()) as own:
+    with ProcessPoolExecutor(max_workers=1, mp_context=forkserver_context()) as own:
         try:
             return own.submit(func, *args).result()
         except BrokenProcessPool:
