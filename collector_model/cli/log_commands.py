@@ -16,10 +16,10 @@ from pathlib import Path
 
 from collector_model.cli import options
 from collector_model.cli.terminal import unfiltered
+from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.files import write_file
-from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 
 
 def _pairs(items, option):
@@ -95,7 +95,8 @@ def cmd_logs_summarize(args):
     plan = fieldlogs.plan_archive(
         args.logs, cache=args.cache, group_by_path=args.group_by_path, column_map=_pairs(args.map, "--map"),
         units=_pairs(args.unit, "--unit"), settings=_settings(args), fuel_density_kg_per_l=args.fuel_density_kg_per_l,
-        calibration=calibration, field=args.field, verify=args.verify)
+        calibration=calibration, field=args.field, verify=args.verify,
+        workers=False if args.scheduler or args.threads else args.workers)
     progress, close = _progress_bar(args.progress or sys.stderr.isatty())
     try:
         where = {"workers": args.workers, "scheduler": args.scheduler, "threads": args.threads,

@@ -10,6 +10,7 @@ import pandas as pd
 
 from collector_model.budget import check_budget
 from collector_model.cli import common, options
+from collector_model.cli.boundary import refusal, run  # noqa: F401 - refusal: named here before boundary.py
 from collector_model.cli.design_commands import (
     add_design_parser,
     add_limit_options,
@@ -28,7 +29,7 @@ from collector_model.cli.report_commands import add_report_parser
 from collector_model.cli.reproduce_commands import add_reproduce_parser
 from collector_model.cli.terminal import filtered_output
 from collector_model.cli.transient_commands import add_transient_parsers
-from collector_model.errors import USER_ERRORS, InputError
+from collector_model.errors import InputError
 from collector_model.export import neutralise_formulas
 from collector_model.files import check_regular_file, write_file
 from collector_model.identify.calibration import calibrate
@@ -402,44 +403,9 @@ def build_parser():
     return parser
 
 
-def refusal(exc):
-    """The one-line message of a refused request, or None for an exception that is a defect of the tool.
-
-    Input errors, refusals of the project store, files that cannot be read or written (a directory, no
-    permission, a missing folder), inputs nested too deeply and requests too large for memory are the user's to
-    fix (exit status 2).
-    """
-    if isinstance(exc, USER_ERRORS):
-        return str(exc)
-    if isinstance(exc, OSError) and exc.filename is not None:
-        return f"file '{exc.filename}': cannot read or write it ({exc.strerror or type(exc).__name__})"
-    if isinstance(exc, RecursionError):
-        return "the input is nested too deeply to read"
-    if isinstance(exc, MemoryError):
-        return "the request needs more memory than this machine has; ask for fewer points, draws or steps"
-    return None
-
-
 def main(argv=None):
     with filtered_output():  # names from users are printed, never obeyed by the terminal
-        return _main(argv)
-
-
-def _main(argv):
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except BrokenPipeError:
-        return 0
-    except Exception as exc:  # the boundary: one line and an exit status, never a traceback
-        message = refusal(exc)
-        if message is not None:
-            print(f"error: {message}", file=sys.stderr)
-            return 2
-        print(f"error: internal error ({type(exc).__name__}: {str(exc)[:300]}); please report it with the command "
-              "that caused it", file=sys.stderr)
-        return 1
+        return run(build_parser(), argv)
 
 
 if __name__ == "__main__":

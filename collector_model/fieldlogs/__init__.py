@@ -15,60 +15,66 @@ Modules: :mod:`.channels` (channel definitions, synonyms, units, result availabi
 merging) and :mod:`.synthetic` (SYNTHETIC logs and the shipped examples).
 """
 
-from collector_model.fieldlogs.archive import (
-    STATUS_COLUMNS,
-    VERIFY_MODES,
-    ArchiveJob,
-    ArchivePlan,
-    ArchiveSummary,
-    PathTemplate,
-    discover_logs,
-    plan_archive,
-    run_archive,
-    summarize_archive,
-    summarize_archive_file,
-)
-from collector_model.fieldlogs.cache import ArchiveCache, file_digest
-from collector_model.fieldlogs.channels import (
-    FIELD_REQUIRED,
-    LOG_CHANNELS,
-    REQUIRED_CHANNELS,
-    SUMMARY_COLUMNS,
-    result_availability,
-)
-from collector_model.fieldlogs.cluster import archive_client, local_processes, needs_cluster
-from collector_model.fieldlogs.filters import (
-    FilteredLog,
-    decimation_indices,
-    filter_log,
-    fuel_mass_rate,
-    hampel_filter,
-    hampel_filter_reference,
-    moving_average,
-    rolling_median,
-    window_samples,
-)
-from collector_model.fieldlogs.formats import LOG_FORMATS, log_format, memory_needed_bytes, read_log_table
-from collector_model.fieldlogs.reading import FieldLog, match_log_columns, read_log, read_log_header
-from collector_model.fieldlogs.settings import LogSettings
-from collector_model.fieldlogs.summary import (
-    LogSummary,
-    merge_summaries,
-    summarize_log,
-    summarize_logs,
-    summarize_windows,
-    summary_from_windows,
-)
-from collector_model.fieldlogs.synthetic import (
-    EXAMPLE_LOGS,
-    SYNTHETIC_NOISE,
-    SyntheticLog,
-    synthetic_conditions,
-    synthetic_log,
-    write_example_logs,
-    write_log_csv,
-)
-from collector_model.fieldlogs.windows import find_steady_windows, window_name
+import importlib
+
+#: Where each public name lives: imported at its first use, so finding an archive's logs and answering a rerun
+#: from the cache import neither the readers (pyarrow) nor the summary (the model, scipy).
+_HOMES = {
+    "STATUS_COLUMNS": "archive",
+    "VERIFY_MODES": "archive",
+    "ArchiveJob": "archive",
+    "ArchivePlan": "archive",
+    "ArchiveSummary": "archive",
+    "PathTemplate": "discovery",
+    "discover_logs": "discovery",
+    "plan_archive": "archive",
+    "run_archive": "archive",
+    "summarize_archive": "archive",
+    "summarize_archive_file": "archive",
+    "ArchiveCache": "cache",
+    "file_digest": "cache",
+    "FIELD_REQUIRED": "channels",
+    "LOG_CHANNELS": "channels",
+    "REQUIRED_CHANNELS": "channels",
+    "SUMMARY_COLUMNS": "layout",
+    "result_availability": "channels",
+    "archive_client": "cluster",
+    "local_processes": "cluster",
+    "needs_cluster": "cluster",
+    "FilteredLog": "filters",
+    "decimation_indices": "filters",
+    "filter_log": "filters",
+    "fuel_mass_rate": "filters",
+    "hampel_filter": "filters",
+    "hampel_filter_reference": "filters",
+    "moving_average": "filters",
+    "rolling_median": "filters",
+    "window_samples": "filters",
+    "LOG_FORMATS": "layout",
+    "log_format": "formats",
+    "memory_needed_bytes": "formats",
+    "read_log_table": "formats",
+    "FieldLog": "reading",
+    "match_log_columns": "reading",
+    "read_log": "reading",
+    "read_log_header": "reading",
+    "LogSettings": "settings",
+    "LogSummary": "summary",
+    "merge_summaries": "summary",
+    "summarize_log": "summary",
+    "summarize_logs": "summary",
+    "summarize_windows": "summary",
+    "summary_from_windows": "summary",
+    "EXAMPLE_LOGS": "synthetic",
+    "SYNTHETIC_NOISE": "synthetic",
+    "SyntheticLog": "synthetic",
+    "synthetic_conditions": "synthetic",
+    "synthetic_log": "synthetic",
+    "write_example_logs": "synthetic",
+    "write_log_csv": "synthetic",
+    "find_steady_windows": "windows",
+    "window_name": "windows",
+}
 
 __all__ = [
     "EXAMPLE_LOGS", "FIELD_REQUIRED", "LOG_CHANNELS", "REQUIRED_CHANNELS", "SUMMARY_COLUMNS", "SYNTHETIC_NOISE",
@@ -86,3 +92,16 @@ __all__ += [
     "archive_client", "discover_logs", "file_digest", "log_format", "memory_needed_bytes", "plan_archive",
     "local_processes", "needs_cluster", "read_log_table", "run_archive", "summarize_archive", "summarize_archive_file",
 ]
+
+
+def __getattr__(name):
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *_HOMES})

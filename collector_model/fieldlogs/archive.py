@@ -32,24 +32,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model.data_dir import embedded_data_digest
+from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.errors import InputError
 from collector_model.fieldlogs.cache import CACHE_VERSION, ArchiveCache, cache_entry, file_digest
-from collector_model.fieldlogs.channels import SUMMARY_COLUMNS
 from collector_model.fieldlogs.cluster import in_process_memory_limit, local_processes
 from collector_model.fieldlogs.discovery import PathTemplate, discover_logs
-from collector_model.fieldlogs.formats import (
-    GROUP_COLUMNS,
-    log_format,
-    memory_needed_bytes,
-    read_csv_text_column,
-)
-from collector_model.fieldlogs.isolation import read_log_table_isolated
-from collector_model.fieldlogs.reading import read_log, read_log_header
+from collector_model.fieldlogs.layout import SUMMARY_COLUMNS
 from collector_model.fieldlogs.settings import LogSettings
-from collector_model.fieldlogs.summary import summarize_log
 from collector_model.files import check_regular_file
-from collector_model.inputs.columns import normalise_header
-from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
+
+# The readers and the summary (pyarrow, the model, scipy) are imported by the functions that read a log, so that a
+# rerun answered from the cache imports neither.
 
 #: How a cached log is recognised as unchanged: its size and modification time, or its bytes' digest.
 VERIFY_MODES = ("stat", "content")
@@ -80,6 +74,9 @@ class ArchiveJob:
         Field label of every row, instead of the log's.
     cached : frozenset of str
         Cache entries already stored (:func:`cache_entry`); a log whose entry is here is not summarised.
+    calibration_key : str, optional
+        What names the calibration in :meth:`key` instead of its document: for the default calibration, the
+        digest of the data it is fitted to (so a rerun from the cache need not fit it).
     """
 
     settings: LogSettings = field(default_factory=LogSettings)
@@ -89,12 +86,14 @@ class ArchiveJob:
     calibration: object = None
     field: str | None = None
     cached: frozenset = frozenset()
+    calibration_key: str | None = None
 
     def key(self):
         """Digest of every setting that changes a log's result (the cache's second key)."""
+        calibration = self.calibration_key or (None if self.calibration is None else self.calibration.to_json())
         doc = {"version": CACHE_VERSION, "settings": dataclasses.asdict(self.settings),
                "column_map": self.column_map, "units": self.units, "fuel_density": self.fuel_density_kg_per_l,
-               "calibration": None if self.calibration is None else self.calibration.to_json(), "field": self.field}
+               "calibration": calibration, "field": self.field}
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -114,6 +113,10 @@ def _task_memory_limit():
 
 def _column_groups(path, fmt, frame, log, windows):
     """``{group: values per window}`` from columns named machine/date, read at each window's first row."""
+    from collector_model.fieldlogs.formats import GROUP_COLUMNS, read_csv_text_column
+    from collector_model.fieldlogs.reading import read_log_header
+    from collector_model.inputs.columns import normalise_header
+
     headers = list(frame.columns) if frame is not None else read_log_header(path)
     used = set(log.mapping.values())
     out = {}
@@ -156,6 +159,11 @@ def summarize_archive_file(path, job, recompute=False, memory_limit=None):
         entry is in ``job.cached``. Always ``digest`` (when readable), ``entry``, ``format``,
         ``seconds`` and ``cacheable`` (False for refusals that depend on the worker, not the file).
     """
+    from collector_model.fieldlogs.formats import log_format, memory_needed_bytes
+    from collector_model.fieldlogs.isolation import read_log_table_isolated
+    from collector_model.fieldlogs.reading import read_log
+    from collector_model.fieldlogs.summary import summarize_log
+
     t0 = time.perf_counter()
     try:
         fmt = log_format(path)
@@ -258,24 +266,27 @@ class ArchiveSummary:
 
 
 def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, units=None, settings=None,
-                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None, verify="stat"):
+                 fuel_density_kg_per_l=DEFAULT_FUEL_DENSITY_KG_PER_L, calibration=None, field=None, verify="stat",
+                 workers=False):
     """Find the logs, match their paths to the template and take what the cache already holds.
 
     Parameters are those of :func:`summarize_archive`. ``todo`` of the plan lists the indices of
     the files still to summarise. A path that is not a regular file (a FIFO, a device, also behind
-    a symlink) is refused here by name and never opened.
+    a symlink) is refused here by name and never opened. ``workers`` [-] is what the run will be given
+    (as for :func:`~collector_model.fieldlogs.cluster.local_processes`, None one per core), or False for a run
+    on a cluster: when the files to do are enough for worker processes of this machine, their fork server is
+    started before the default calibration is fitted, so that its imports run meanwhile.
     """
     if verify not in VERIFY_MODES:
         raise InputError(f"--verify {verify!r}", expected=" or ".join(VERIFY_MODES))
     found = discover_logs(inputs, exclude=[cache] if cache else (), roots=True)
     files = [path for path, _root in found]
-    if calibration is None:  # identified once here rather than once per worker
-        from collector_model.identify.calibration import default_calibration
-
-        calibration = default_calibration()
     template = PathTemplate(group_by_path) if group_by_path else None
+    # The default calibration is named in the cache's key by the data it is fitted to, and fitted only when a log
+    # is to be summarised (once here rather than once per worker).
+    default = None if calibration is not None else f"default calibration of the data {embedded_data_digest()}"
     job = ArchiveJob(settings or LogSettings(), dict(column_map or {}), dict(units or {}), float(fuel_density_kg_per_l),
-                     calibration, field)
+                     calibration, field, calibration_key=default)
     store = ArchiveCache(cache, job.key()) if cache else None
     plan = ArchivePlan(files, [], job, store, {}, {}, [])
     entries = store.entries() if store else frozenset()
@@ -303,6 +314,14 @@ def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, uni
             if problem:
                 plan.mismatched[i] = problem
         plan.todo.append(i)
+    if workers is not False and plan.todo and local_processes(workers, len(plan.todo), plan.todo_bytes) > 1:
+        from collector_model.fieldlogs.isolation import start_forkserver
+
+        start_forkserver()
+    if plan.todo and job.calibration is None:
+        from collector_model.identify.calibration import default_calibration
+
+        job = dataclasses.replace(job, calibration=default_calibration())
     plan.job = dataclasses.replace(job, cached=entries)
     return plan
 
@@ -500,6 +519,6 @@ def summarize_archive(inputs, *, client=None, cache=None, group_by_path=None, co
     """
     plan = plan_archive(inputs, cache=cache, group_by_path=group_by_path, column_map=column_map, units=units,
                         settings=settings, fuel_density_kg_per_l=fuel_density_kg_per_l, calibration=calibration,
-                        field=field, verify=verify)
+                        field=field, verify=verify, workers=False if client else None)
     return run_archive(plan, client, progress, result_timeout_s,
                        workers=1 if client else local_processes(tasks=len(plan.todo), size_bytes=plan.todo_bytes))

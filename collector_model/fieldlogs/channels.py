@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from collector_model.fieldlogs.layout import SUMMARY_COLUMNS  # noqa: F401 - its home before layout.py
 from collector_model.inputs.datasets import ENGINE_SPEED_NAMES, FLOW_NAMES, PRESSURE_NAMES, TRAVEL_SPEED_NAMES, Column
 
 # Physical range of a raw sample [canonical unit], (low, high, inclusive): wider than any sensor of a machine of
@@ -50,10 +51,6 @@ LOG_CHANNELS = {c.name: c for c in (
 #: Channels a log must have.
 REQUIRED_CHANNELS = tuple(c for c, ch in LOG_CHANNELS.items() if ch.required)
 
-#: Columns of a log summary shared with the field-test dataset, in its order.
-SUMMARY_COLUMNS = ("field", "engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "pump_flow_l_per_min",
-                   "sprocket_torque_nm", "sprocket_speed_rpm", "hydraulic_power_kw", "driving_power_kw",
-                   "fuel_rate_kg_per_h", "engine_power_kw")
 
 #: Summary columns the field-test dataset requires (calibration and validation need them all).
 FIELD_REQUIRED = ("engine_speed_rpm", "travel_speed_m_per_s", "pump_pressure_bar", "pump_flow_l_per_min",

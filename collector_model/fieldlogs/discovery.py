@@ -16,7 +16,7 @@ import re
 from pathlib import Path
 
 from collector_model.errors import InputError
-from collector_model.fieldlogs.formats import LOG_FORMATS
+from collector_model.fieldlogs.layout import LOG_FORMATS
 
 #: Stands for a ``**`` component in a compiled pattern.
 ANY_DEPTH = None
@@ -130,7 +130,7 @@ def discover_logs(inputs, exclude=(), roots=False):
     inputs : sequence of str or pathlib.Path
         Files are taken as given (a missing, unknown or not regular file is refused later, with its
         reason); directories give every entry under them whose name ends in a log format
-        (:data:`~collector_model.fieldlogs.formats.LOG_FORMATS`), hidden ones excepted;
+        (:data:`~collector_model.fieldlogs.layout.LOG_FORMATS`), hidden ones excepted;
         patterns give the matching log files. Symlinked directories are followed, each once.
     exclude : sequence of path
         Directories never searched (the cache directory).

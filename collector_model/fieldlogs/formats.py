@@ -24,15 +24,12 @@ import pyarrow.parquet as pq
 
 from collector_model.errors import InputError
 from collector_model.fieldlogs.channels import LOG_CHANNELS
+from collector_model.fieldlogs.layout import LOG_FORMATS
 from collector_model.fieldlogs.mdf import header_with_unit, mdf_frame
 from collector_model.fieldlogs.reading import match_log_columns
 from collector_model.inputs.arrow_tables import parquet_decoded_bytes, read_feather, read_parquet
 from collector_model.inputs.columns import normalise_header
 from collector_model.inputs.text import check_text_cells, decode_text, sniff_format
-
-#: File name endings of the log formats read, and the format each means.
-LOG_FORMATS = {".csv": "csv", ".txt": "csv", ".tsv": "csv", ".parquet": "parquet", ".pq": "parquet",
-               ".feather": "feather", ".arrow": "feather", ".mf4": "mdf", ".mdf": "mdf"}
 
 #: Peak memory of summarising a log, per byte of its table in memory (CSV text, or the decoded
 #: columns of a binary log); measured 4.4 on a 1-hour 300 Hz log, rounded up [-].

@@ -35,7 +35,8 @@ _DISPOSABLE = []
 #: What the fork server imports before it forks (its children start with it imported): everything a log's summary
 #: runs, the calibration it is sent with included, for the archive's worker processes
 #: (:mod:`collector_model.fieldlogs.local_pool`) as for the readers here.
-PRELOAD = ["collector_model.fieldlogs.archive", "collector_model.identify.calibration"]
+PRELOAD = ["collector_model.fieldlogs.archive", "collector_model.fieldlogs.formats", "collector_model.fieldlogs.summary",
+           "collector_model.identify.calibration"]
 
 
 def in_disposable_process():
