@@ -16,13 +16,15 @@ import os
 
 from collector_model.errors import InputError
 
-#: Below this much log to summarise no cluster is started and the logs are summarised in the calling process,
-#: one after the other (:func:`needs_cluster`): starting a LocalCluster of worker processes (about 5 s for two on
-#: a 2-core machine, each importing numpy, pandas and scipy) costs more than the second core saves. A one-hour
-#: 300 Hz log is about 80 MB of CSV and 2.3 s of one core's work, so two workers gain about 1.1 s per hour of log
-#: against about 5 s of start: they pay off from about 5 hours of log; ``benchmarks/bench_archive.py`` measures
-#: both, cluster start included, and prints where they break even [bytes].
-PROCESS_MIN_BYTES = 480 * 2**20
+#: Below this much log to summarise the logs are summarised in the calling process, one after the other
+#: (:func:`local_processes`); from it, on one worker process per core forked from the fork server
+#: (:mod:`collector_model.fieldlogs.local_pool`). A one-hour 300 Hz log is about 80 MB of CSV and 1.1 s of one
+#: core's work, so a second worker wins about 0.55 s per hour of log against the fork server's start (its
+#: imports of numpy, pandas, pyarrow and scipy: 1.2-1.7 s on an idle 2-core machine, partly while the calibration is
+#: fitted): they break even at about 2.5 hours of log; the threshold is 3 hours, so that the default is never
+#: slower than this process. ``benchmarks/bench_archive.py`` measures both, every start included, and prints
+#: where they break even [bytes].
+PROCESS_MIN_BYTES = 240 * 2**20
 #: Longest wait for a running scheduler to answer, connection included [s].
 SCHEDULER_TIMEOUT_S = 10.0
 #: Least memory a worker can run in (a Python process with numpy, pandas and scipy) [bytes].
