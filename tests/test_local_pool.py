@@ -17,6 +17,7 @@ import pytest
 
 from collector_model import fieldlogs
 from collector_model.fieldlogs import isolation
+from collector_model.fieldlogs.archive import summarize_archive_file_safely
 from collector_model.fieldlogs.local_pool import LocalPool
 from collector_model.identify.calibration import default_calibration
 
@@ -60,7 +61,7 @@ def test_worker_processes_give_the_run_in_this_process_and_its_refusals(logs, ca
 def test_a_worker_that_dies_refuses_its_file_and_a_new_one_takes_the_next(logs, cal):
     plan = fieldlogs.plan_archive([logs / "M1", logs / "M2"], calibration=cal)
     good = [f for f in plan.files if f.endswith("day.csv")]
-    with LocalPool(plan.job, 1, 2**30) as pool:
+    with LocalPool(summarize_archive_file_safely, plan.job, 1, 2**30) as pool:
         for i, path in enumerate(good):
             pool.submit(i, path)
 

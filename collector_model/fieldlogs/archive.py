@@ -380,7 +380,8 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
     elif plan.todo and client is None:
         from collector_model.fieldlogs.local_pool import LocalPool
 
-        with LocalPool(plan.job, workers, in_process_memory_limit(memory_limit, workers)) as pool:
+        with LocalPool(summarize_archive_file_safely, plan.job, workers,
+                       in_process_memory_limit(memory_limit, workers)) as pool:
             for i in plan.todo:
                 pool.submit(i, plan.files[i], i in plan.mismatched)
             for i, rec in pool.results(result_timeout_s):

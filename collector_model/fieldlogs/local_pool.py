@@ -24,17 +24,15 @@ from collector_model.errors import InputError
 from collector_model.fieldlogs import isolation
 
 
-def _serve(conn, job, memory_limit, arrow_threads):
-    """A worker: summarise the files sent, one at a time, until None comes."""
+def _serve(conn, summarize, job, memory_limit, arrow_threads):
+    """A worker: ``summarize(path, job, recompute, memory_limit)`` of the files sent, one at a time, until None."""
     import pyarrow
-
-    from collector_model.fieldlogs.archive import summarize_archive_file_safely
 
     isolation.in_disposable_process()  # a reader that crashes takes only this worker: no child of its own
     pyarrow.set_cpu_count(arrow_threads)
     while (task := conn.recv()) is not None:
         path, recompute = task
-        conn.send(summarize_archive_file_safely(path, job, recompute, memory_limit))
+        conn.send(summarize(path, job, recompute, memory_limit))
 
 
 def _stopped(path, exitcode):
@@ -49,6 +47,9 @@ class LocalPool:
 
     Parameters
     ----------
+    summarize : callable
+        ``summarize(path, job, recompute, memory_limit)`` -> the file's record, never raising
+        (:func:`~collector_model.fieldlogs.archive.summarize_archive_file_safely`); a module's function.
     job : ArchiveJob
         Sent to each worker once, when it is forked.
     workers : int
@@ -57,8 +58,8 @@ class LocalPool:
         Memory one file may use in a worker [bytes] (its estimate above it refuses the file).
     """
 
-    def __init__(self, job, workers, memory_limit):
-        self.job, self.workers, self.memory_limit = job, int(workers), int(memory_limit)
+    def __init__(self, summarize, job, workers, memory_limit):
+        self.summarize, self.job, self.workers, self.memory_limit = summarize, job, int(workers), int(memory_limit)
         self.arrow_threads = max(1, (os.cpu_count() or 1) // self.workers)
         self.context = isolation.forkserver_context()
         self.queue = deque()
@@ -77,8 +78,8 @@ class LocalPool:
 
     def _fork(self):
         parent, child = self.context.Pipe()
-        process = self.context.Process(target=_serve, args=(child, self.job, self.memory_limit, self.arrow_threads),
-                                       daemon=True, name="collector-model-archive-worker")
+        args = (child, self.summarize, self.job, self.memory_limit, self.arrow_threads)
+        process = self.context.Process(target=_serve, args=args, daemon=True, name="collector-model-archive-worker")
         process.start()
         child.close()
         return parent, process
