@@ -18,13 +18,13 @@ from collector_model.errors import InputError
 
 #: Below this much log to summarise the logs are summarised in the calling process, one after the other
 #: (:func:`local_processes`); from it, on one worker process per core forked from the fork server
-#: (:mod:`collector_model.fieldlogs.local_pool`). A one-hour 300 Hz log is about 80 MB of CSV and 1.1 s of one
-#: core's work, so a second worker wins about 0.55 s per hour of log against the fork server's start (its
-#: imports of numpy, pandas, pyarrow and scipy: 1.2-1.7 s on an idle 2-core machine, partly while the calibration is
-#: fitted): they break even at about 2.5 hours of log; the threshold is 3 hours, so that the default is never
-#: slower than this process. ``benchmarks/bench_archive.py`` measures both, every start included, and prints
-#: where they break even [bytes].
-PROCESS_MIN_BYTES = 240 * 2**20
+#: (:mod:`collector_model.fieldlogs.local_pool`). A one-hour 300 Hz log is about 80 MB of CSV and 1.1-1.6 s of one
+#: core's work (a forked worker's first log costs more: its heap is new), against the fork server's start (its
+#: imports of numpy, pandas, pyarrow and scipy: 1.2-1.8 s on a 2-core machine, partly while the calibration is
+#: fitted). ``benchmarks/bench_archive.py`` measures both, every start included, and prints where they break even:
+#: 309 MB (3.8 one-hour logs) in the one run where they did, on a shared machine; the threshold is above it, so
+#: that the default is never slower than this process [bytes].
+PROCESS_MIN_BYTES = 320 * 2**20
 #: Longest wait for a running scheduler to answer, connection included [s].
 SCHEDULER_TIMEOUT_S = 10.0
 #: Least memory a worker can run in (a Python process with numpy, pandas and scipy) [bytes].
