@@ -22,8 +22,8 @@ from collector_model.errors import InputError
 #: core's work (a forked worker's first log costs more: its heap is new), against the fork server's start (its
 #: imports of numpy, pandas, pyarrow and scipy: 1.2-1.8 s on a 2-core machine, partly while the calibration is
 #: fitted). ``benchmarks/bench_archive.py`` measures both, every start included, and prints where they break even:
-#: 309 MB (3.8 one-hour logs) in the one run where they did, on a shared machine; the threshold is above it, so
-#: that the default is never slower than this process [bytes].
+#: 201 MB (2.5 one-hour logs) at load 2.7 and 309 MB (3.8) at load 6.5 on a shared machine, never at load 3.4; the
+#: threshold is above both, so that the default is never slower than this process [bytes].
 PROCESS_MIN_BYTES = 320 * 2**20
 #: Longest wait for a running scheduler to answer, connection included [s].
 SCHEDULER_TIMEOUT_S = 10.0
