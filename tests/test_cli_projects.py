@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import re
 import sys
@@ -102,11 +103,21 @@ def test_bad_files_are_refused_without_a_project(db, tmp_path, capsys):
     assert Store(db).list() == []
 
 
-def _calibrate_in_child(argv, out_path, start):
-    """Run one ``calibrate --project`` in a forked process once ``start`` opens; its output goes to ``out_path``."""
+def _calibrate_in_child(argv, out_path, start, opened):
+    """Run one ``calibrate --project`` in a forked process once ``start`` opens; its output goes to ``out_path``.
+
+    Its save waits at ``opened`` until every run has opened the project: all start from the same stored version,
+    so the runs overlap however fast a calibration is (a race left to timing may not happen at all)."""
     from collector_model.projects import store as store_module
 
     store_module._STORES.clear()  # the parent's connections are not the child's
+    save = session.save
+
+    def save_once_all_opened(*args, **kwargs):
+        opened.wait(timeout=120)
+        return save(*args, **kwargs)
+
+    session.save = save_once_all_opened
     os.read(start, 1)
     with open(out_path, "w") as out:
         os.dup2(out.fileno(), 1)
@@ -128,6 +139,7 @@ def test_concurrent_calibrations_of_one_project_never_lose_an_update(url, monkey
         {"field": ("measured.csv", field_csv.read_bytes())})).id
     runs = [(source, "given") for source in ("samples", "engine-curves", "auto") * 2]
     start_r, start_w = os.pipe()
+    opened = multiprocessing.get_context("fork").Barrier(len(runs))
     children = []
     for i, (source, power) in enumerate(runs):
         out_path = tmp_path / f"run{i}.txt"
@@ -136,7 +148,7 @@ def test_concurrent_calibrations_of_one_project_never_lose_an_update(url, monkey
         if pid == 0:
             code = 1
             try:
-                code = _calibrate_in_child(argv, out_path, start_r)
+                code = _calibrate_in_child(argv, out_path, start_r, opened)
             finally:
                 os._exit(code)
         children.append((pid, out_path, source, power))
