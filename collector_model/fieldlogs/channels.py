@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from collector_model.fieldlogs.layout import SUMMARY_COLUMNS  # noqa: F401 - its home before layout.py
-from collector_model.inputs.datasets import ENGINE_SPEED_NAMES, FLOW_NAMES, PRESSURE_NAMES, TRAVEL_SPEED_NAMES, Column
+from collector_model.inputs.dataset_types import ENGINE_SPEED_NAMES, FLOW_NAMES, PRESSURE_NAMES, TRAVEL_SPEED_NAMES, Column
 
 # Physical range of a raw sample [canonical unit], (low, high, inclusive): wider than any sensor of a machine of
 # this class reads, with room for noise about zero. A sample beyond is no reading: a time stamp, a flag or an

@@ -5,19 +5,21 @@ from collector_model.inputs.columns import (
     match_headers,
     normalise_header,
 )
-from collector_model.inputs.datasets import (
+from collector_model.inputs.dataset_types import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
     FIELD_TESTS,
     FULL_LOAD_CURVE,
     HST_REFERENCE,
     HYDRAULIC_TESTS,
-    LOADERS,
     NO_LOAD_FUEL,
     UNIT_CHOICES,
     Column,
-    Datasets,
     DatasetType,
+)
+from collector_model.inputs.datasets import (
+    LOADERS,
+    Datasets,
     default_datasets,
     load_dataset,
     load_field_tests,

@@ -26,11 +26,11 @@ from collector_model.identify.calibration import (
     with_overrides,
 )
 from collector_model.identify.unit_checks import unit_warnings
+from collector_model.inputs.dataset_types import UNIT_CHOICES
 from collector_model.inputs.datasets import (
     DATASET_TYPES,
     DEFAULT_FUEL_DENSITY_KG_PER_L,
     LOADERS,
-    UNIT_CHOICES,
     CsvCells,
     Datasets,
     default_datasets,
@@ -284,7 +284,7 @@ class UploadPreview:
 def unit_options(key, mapping):
     """Unit choices the Data page offers for a mapping: ``[(canonical, unit labels, unit in the header or None)]``.
 
-    Every column of :data:`~collector_model.inputs.datasets.UNIT_CHOICES`, and every mapped column whose
+    Every column of :data:`~collector_model.inputs.dataset_types.UNIT_CHOICES`, and every mapped column whose
     header names a unit (``Pressure (MPa)``), so that the choice starts at the header's unit.
     """
     out = []
