@@ -101,44 +101,31 @@ def test_a_table_not_read_from_an_upload_is_stored_as_parquet(uploaded):
     assert to_document(back)[0] == doc
 
 
-def test_a_project_saved_with_parquet_tables_opens_saves_and_moves(store, uploaded):
-    doc, blobs = format_2(uploaded)
-    info = store.create("saved before upload references", doc, blobs)
+@pytest.mark.parametrize("written, member, digest_key", [("parquet", "tables/field.parquet", "parquet_digest"),
+                                                          ("csv", "tables/field.csv", "csv_digest")])
+def test_a_project_saved_with_stored_tables_opens_saves_and_moves(store, uploaded, written, member, digest_key):
+    """Documents of format 2 (Parquet tables) and 1 (CSV tables), written before tables referred to uploads."""
+    doc, blobs = (format_2 if written == "parquet" else old_format)(uploaded)
+    info = store.create(f"saved with {written} tables", doc, blobs)
     opened, ws = session.open_project(store, info.id)
     assert_same_tables(ws.workbench, uploaded.workbench)
     assert ws.workbench.calibration_json == uploaded.workbench.calibration_json
-    # a save changing no table keeps the Parquet blobs they were read from: no table written again, none "changed"
+    # a save changing no table keeps the blobs they were read from: no table written again, none "changed"
     saved = session.save(store, opened, replace(ws, workbench=workbench.set_overrides(
         ws.workbench, {"hydraulic_efficiency": 0.71})))
     state = store.load(saved.id).state
-    assert state["format"] == 3 and state["tables"] == doc["tables"]
+    assert state["format"] == 3 and all(digest_key in state["tables"][k] for k in DATASET_TYPES)
+    if written == "parquet":
+        assert state["tables"] == doc["tables"]
     assert "table" not in store.history(saved.id)[-1].change
+    # its zip names the tables in the format they were stored in, and imports as a new project with the same tables
     data = project_zip.export_zip(store.load(saved.id), store.history(saved.id))
-    assert "tables/field.parquet" in zipfile.ZipFile(io.BytesIO(data)).namelist()
+    assert member in zipfile.ZipFile(io.BytesIO(data)).namelist()
     _, moved = session.open_project(store, project_zip.import_zip(store, data, project_name="moved").id)
     assert_same_tables(moved.workbench, uploaded.workbench)
-
-
-def test_a_project_saved_with_csv_tables_opens_saves_and_moves(store, uploaded):
-    doc, blobs = old_format(uploaded)
-    info = store.create("saved before Parquet", doc, blobs)
-    opened, ws = session.open_project(store, info.id)
-    assert_same_tables(ws.workbench, uploaded.workbench)
-    assert ws.workbench.calibration_json == uploaded.workbench.calibration_json
-    # a save changing no table keeps the CSV blobs they were read from: no table is written again, none "changed"
-    saved = session.save(store, opened, replace(ws, workbench=workbench.set_overrides(
-        ws.workbench, {"hydraulic_efficiency": 0.71})))
-    state = store.load(saved.id).state
-    assert state["format"] == 3 and all("csv_digest" in state["tables"][k] for k in DATASET_TYPES)
-    assert "table" not in store.history(saved.id)[-1].change
-    # its zip names the CSV tables as CSV, and imports as a new project with the same tables
-    data = project_zip.export_zip(store.load(saved.id), store.history(saved.id))
-    assert "tables/field.csv" in zipfile.ZipFile(io.BytesIO(data)).namelist()
-    _, moved = session.open_project(store, project_zip.import_zip(store, data, project_name="moved").id)
-    assert_same_tables(moved.workbench, uploaded.workbench)
-    # a copy in a new project writes the CSV blob it was read from again, under the same digest
-    again = session.create(store, "copy", ws)
-    assert store.load(again.id).state["tables"]["field"] == doc["tables"]["field"]
+    if written == "csv":  # a copy in a new project writes the CSV blob it was read from again, under the same digest
+        again = session.create(store, "copy", ws)
+        assert store.load(again.id).state["tables"]["field"] == doc["tables"]["field"]
 
 
 def test_a_document_of_an_unknown_format_is_refused(uploaded):
