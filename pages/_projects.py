@@ -361,7 +361,7 @@ def _import():
         else:
             done[uploaded.file_id] = None
             _open(info.id)
-            S.flash(f"Imported as a new project: '{S.safe(info.name)}' (id {info.id}).")
+            S.flash(S.safe(f"Imported as a new project: '{info.name}' (id {info.id})."))
             st.rerun()
     if done[uploaded.file_id]:
         st.error(S.safe(done[uploaded.file_id]))

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import html
+import re
 import socket
 from pathlib import Path
 
 import pandas as pd
 import pytest
+from markdown_it import MarkdownIt
 from streamlit.testing.v1 import AppTest
 
 from collector_model.projects import Store, project_zip, session
+from collector_model.projects import store as store_module
 from pages import _projects as pages_projects
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,6 +27,9 @@ def db(tmp_path, monkeypatch):
     monkeypatch.setenv("COLLECTOR_DB_URL", url)
     monkeypatch.delenv("COLLECTOR_PROJECT_LIST", raising=False)
     return Store(url)
+
+
+MARKDOWN = MarkdownIt("commonmark")
 
 
 def new_app(project=None, secrets=None):
@@ -60,7 +67,9 @@ def opened(at):
 
 
 def messages(at):
-    return [m.value for kind in (at.error, at.info, at.success, at.warning) for m in kind]
+    """The messages as the user reads them: rendered as Markdown, as the browser does, tags left out."""
+    return [html.unescape(re.sub(r"<[^>]*>", "", MARKDOWN.render(m.value))).strip()
+            for kind in (at.error, at.info, at.success, at.warning) for m in kind]
 
 
 def test_looking_around_saves_nothing(db):
@@ -158,7 +167,7 @@ def test_create_rename_duplicate_delete_in_the_sidebar(db):
     button(at.sidebar, "Create").click().run()
     [info] = db.list()
     assert info.name == "Onion *2026* [x](y)" and opened(at).id == info.id
-    assert any(r"'Onion \*2026\* \[x\](y)' created" in m for m in messages(at)), "a name is shown as typed"
+    assert any("'Onion *2026* [x](y)' created" in m for m in messages(at)), "a name is shown as typed"
     at.sidebar.text_input(key="project_name").set_value("Onion trials").run()
     button(at.sidebar, "Rename").click().run()
     assert db.info(info.id).name == "Onion trials"
@@ -193,9 +202,12 @@ def test_shared_password_is_asked_when_set(db):
     assert [h.value for h in at.sidebar.subheader][:2] == ["Data in use", "Calibration"]
 
 
-def test_a_sidebar_import_runs_once_and_the_session_stays_on_it(db):
+def test_a_sidebar_import_runs_once_and_the_session_stays_on_it(db, monkeypatch):
     """The file uploader keeps the zip across reruns and page switches, and a page link may carry an earlier
-    address: still one import, and the session stays on the project it made."""
+    address: still one import, and the session stays on the project it made. Its id has underscores where
+    Markdown would read emphasis (about one random id in 25 has), and the messages show it as it is."""
+    ids = iter(["earlier-id", "source-id", "_moved__id_"])
+    monkeypatch.setattr(store_module, "new_id", lambda: next(ids))
     earlier = session.create(db, "earlier", session.workspace_from_files())
     source = session.create(db, "to move", session.workspace_from_files())
     data = project_zip.export_zip(db.load(source.id), db.history(source.id))
