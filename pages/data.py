@@ -177,8 +177,8 @@ def machine_form(wb):
         for i, (name, label, lo, hi, required, help_text) in enumerate(workbench.machine_fields()):
             value = getattr(current, name)
             values[name] = cols[i % 3].number_input(label + ("" if required else " (optional)"), min_value=lo,
-                                                    max_value=hi, value=value, format="%.4g", key=f"machine_{name}",
-                                                    help=help_text)
+                                                    max_value=hi, value=value, format="%.4g", help=help_text,
+                                                    key=f"machine_{name}_{S.shown_generation()}")
         submitted = st.form_submit_button("Use this specification", type="primary", icon=":material/check:")
     if submitted:
         S.apply_action(lambda: workbench.apply_machine_values(S.get_workbench(), values),

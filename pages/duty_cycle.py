@@ -26,7 +26,8 @@ scenario = T.scenario_by_name(name)
 st.subheader("Segments")
 DEFAULT_SEGMENTS = DW.default_segments(wb.calibration)
 edited = st.data_editor(
-    P.duty_segments(DEFAULT_SEGMENTS), num_rows="dynamic", hide_index=True, key="duty_segments", width="stretch",
+    P.duty_segments(DEFAULT_SEGMENTS), num_rows="dynamic", hide_index=True, key=f"duty_segments_{S.shown_generation()}",
+    width="stretch",
     column_config={
         "segment": st.column_config.TextColumn("segment", help="A label for the segment (optional)"),
         "engine_speed_rpm": st.column_config.NumberColumn("engine_speed_rpm [rpm]", min_value=0.0, format="%.0f",

@@ -24,12 +24,15 @@ VERSION_KEY = "scenario_form_version"
 ATTEMPT_KEY = "scenario_upload_attempt"
 wb = S.get_workbench()
 cal = wb.calibration
-version = st.session_state.setdefault(VERSION_KEY, 0)
+edits = st.session_state.setdefault(VERSION_KEY, 0)
+# Widget keys carry the count of workspaces shown too: the browser keeps a widget's value under its key, so
+# after a merge or an import the editors start again from the scenarios now in use.
+version = f"{S.shown_generation()}_{edits}"
 
 
 def changed(items, message):
     T.set_scenarios(items)
-    st.session_state[VERSION_KEY] = version + 1
+    st.session_state[VERSION_KEY] = edits + 1
     S.flash(message)
     st.rerun()
 

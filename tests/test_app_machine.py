@@ -123,7 +123,7 @@ def test_spec_edit_form_stages_the_machine():
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
     at.run()
     open_page(at, "data")
-    at.number_input(key="machine_sprocket_pitch_diameter_mm").set_value(200.0)
+    at.number_input(key="machine_sprocket_pitch_diameter_mm_0").set_value(200.0)
     [submit] = [b for b in at.button if b.label == "Use this specification"]
     submit.click().run()
     assert not at.exception, [e.value for e in at.exception]

@@ -77,9 +77,9 @@ def test_adding_a_scenario_changes_the_comparison_table():
     at = open_page(new_app(), "scenarios")
     at.toggle(key="compare_full_table").set_value(True).run()
     before = frame_with(at, "saving_pct")
-    at.text_input(key="sc_name_0_0").set_value("smaller pump")
-    at.number_input(key="sc_pump_flow_scale_0_0").set_value(0.8)
-    at.button(key="sc_add_0").click().run()
+    at.text_input(key="sc_name_0_0_0").set_value("smaller pump")
+    at.number_input(key="sc_pump_flow_scale_0_0_0").set_value(0.8)
+    at.button(key="sc_add_0_0").click().run()
     assert not at.exception and not at.error, texts(at.error)
     assert [s.name for s in scenario_list(at)] == ["baseline", "smaller pump"]
     assert scenario_list(at)[1].pump_flow_scale == 0.8
@@ -101,20 +101,20 @@ def test_scenario_edit_remove_and_impossible_value():
     at.button(key="add_examples").click().run()
     names = [s.name for s in scenario_list(at)]
     assert names[0] == "baseline" and "variable pump, 80 % flow" in names
-    at.selectbox(key="scenario_target_1").set_value(names.index("heavy soil, stones")).run()
-    at.number_input(key=f"sc_sprocket_torque_nm_1_{names.index('heavy soil, stones')}").set_value(900.0)
-    at.button(key="sc_save_1").click().run()
+    at.selectbox(key="scenario_target_0_1").set_value(names.index("heavy soil, stones")).run()
+    at.number_input(key=f"sc_sprocket_torque_nm_0_1_{names.index('heavy soil, stones')}").set_value(900.0)
+    at.button(key="sc_save_0_1").click().run()
     assert not at.error, texts(at.error)
     assert next(s for s in scenario_list(at) if s.name == "heavy soil, stones").sprocket_torque_nm == 900.0
     # a relief valve set below the working pressure is refused with the field named; the list is kept
     before = scenario_list(at)
-    at.number_input(key="sc_relief_pressure_bar_2_0").set_value(100.0)
-    at.button(key="sc_add_2").click().run()
+    at.number_input(key="sc_relief_pressure_bar_0_2_0").set_value(100.0)
+    at.button(key="sc_add_0_2").click().run()
     assert any("relief_pressure_bar" in e.value for e in at.error), texts(at.error)
     assert scenario_list(at) == before
-    at.selectbox(key="scenario_target_2").set_value(len(before) - 1)
+    at.selectbox(key="scenario_target_0_2").set_value(len(before) - 1)
     at.run()
-    at.button(key="sc_remove_2").click().run()
+    at.button(key="sc_remove_0_2").click().run()
     assert [s.name for s in scenario_list(at)] == [s.name for s in before[:-1]]
 
 

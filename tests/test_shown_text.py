@@ -58,7 +58,7 @@ REVIEWED = {
         "label": "a scenario field's label from its metadata",
     },
     "_projects.py": {"opened.version": "a version number", "saved.version": "a version number",
-                     "exc.newer.info.version": "a version number", "info.id": "a project id (generated hexadecimal)"},
+                     "exc.newer.info.version": "a version number"},
     "_studies.py": {
         "prefix": "the Monte Carlo run's own progress text, with numbers",
         "message": "the Monte Carlo run's own progress text",
