@@ -59,3 +59,16 @@ def test_page_action_fits_with_the_calibrations_droop(cal, report, log):
 
     with pytest.raises(InputError):
         fit_dynamics_from_log(cal, report, b"time_s,engine_speed_rpm\n0,2000\n0.01,2000\n", "short.csv")
+
+
+def test_page_action_reads_only_the_fitted_channels(cal, report, log):
+    # a flow or fuel header without its unit is asked where it is used (Logs page), not where it is not read
+    from collector_model.workbench.transient_workbench import fit_dynamics_from_log
+
+    raw = log.to_csv()
+    head, rest = raw.split(b"\n", 1)
+    unsaid = head.replace(b"pump_flow_l_per_min", b"Flow").replace(b"fuel_supply_l_per_min", b"Fuel in") + b"\n" + rest
+    with pytest.raises(InputError, match="does not say its unit"):
+        read_log(unsaid, name="unsaid.csv")
+    fit = fit_dynamics_from_log(cal, report, unsaid, "unsaid.csv")
+    assert fit.rotating_inertia_kg_m2 == fit_dynamics_from_log(cal, report, raw, "plain.csv").rotating_inertia_kg_m2

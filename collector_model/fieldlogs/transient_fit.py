@@ -28,6 +28,9 @@ SPIKE_RISE_BAR = 25.0
 SPIKE_MIN_S = 0.05
 #: Window replayed around each spike: before its start and after its end [s].
 WINDOW_BEFORE_S, WINDOW_AFTER_S = 0.5, 1.5
+#: The log channels the dynamics are fitted from (a log's other channels are not read for the fit).
+FITTED_CHANNELS = ("time_s", "engine_speed_rpm", "pump_pressure_bar", "sprocket_torque_left_nm",
+                   "sprocket_torque_right_nm", "travel_speed_m_per_s")
 
 
 @dataclass(frozen=True, eq=False)
@@ -109,9 +112,7 @@ def fit_engine_dynamics(log, calibration, droop, initial=(0.2, 0.1), max_windows
     -------
     DynamicsFit
     """
-    need = ("time_s", "engine_speed_rpm", "pump_pressure_bar", "sprocket_torque_left_nm", "sprocket_torque_right_nm",
-            "travel_speed_m_per_s")
-    missing = [c for c in need if c not in log]
+    missing = [c for c in FITTED_CHANNELS if c not in log]
     if missing:
         raise InputError("the log lacks channels the dynamics are fitted from", column=", ".join(missing),
                          expected="engine speed, pump pressure, both sprocket torques and travel speed")

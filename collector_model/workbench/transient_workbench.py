@@ -193,8 +193,9 @@ def page_defaults(calibration):
 def fit_dynamics_from_log(calibration, report, source, name=None):
     """Rotating inertia and governor lag identified from a raw log's pressure spikes
     (:func:`~collector_model.fieldlogs.transient_fit.fit_engine_dynamics`); ``source`` as :func:`read_log` takes."""
-    from collector_model.fieldlogs import read_log
-    from collector_model.fieldlogs.transient_fit import fit_engine_dynamics
+    from collector_model.fieldlogs import LOG_CHANNELS, read_log
+    from collector_model.fieldlogs.transient_fit import FITTED_CHANNELS, fit_engine_dynamics
 
-    log = read_log(source, name=name)
+    # Only the channels the fit uses are read: a fuel or flow header that leaves its unit open is not asked here.
+    log = read_log(source, name=name, column_map={c: None for c in LOG_CHANNELS if c not in FITTED_CHANNELS})
     return fit_engine_dynamics(log.data, calibration, droop_of(report))
