@@ -150,3 +150,24 @@ def test_bytes_hashed_by_the_document_are_not_hashed_again_and_any_other_is_chec
     assert store.list() == []
     assert session.open_project(store, store.create("intact", doc, blobs).id)[1].workbench.token == \
         uploaded.workbench.token
+
+
+def test_a_stored_table_is_checked_against_the_machines_sensor_ranges_as_an_upload_is(uploaded):
+    # A stored Parquet table beyond the machine's pressure sensor (a crafted zip, or a document from elsewhere)
+    # is refused on opening as the same table uploaded against that machine is.
+    doc, blobs = format_2(uploaded)
+    field = uploaded.workbench.datasets.field
+    top = float(field["pump_pressure_bar"].max())
+    machine = replace(uploaded.workbench.datasets.machine, pressure_sensor_max_bar=top - 1.0)
+    toml = machine.to_toml().encode("utf-8")
+    blobs[digest(toml)] = toml
+    doc = {**doc, "machine": {**doc["machine"], "toml_digest": digest(toml)}}
+    with pytest.raises(InputError, match="pump_pressure_bar") as stored:
+        from_document(doc, blobs)
+    data = _parquet_bytes(field)
+    wb = workbench.apply_machine_spec(workbench.initial_workbench(), toml, "machine.toml")
+    with pytest.raises(InputError, match="pump_pressure_bar") as uploaded_again:
+        workbench.apply_upload(wb, "field", data, "measured.parquet")
+    assert "file 'measured.csv', column 'pump_pressure_bar'" in str(stored.value)
+    assert f"value {top:g} is outside" in str(stored.value)
+    assert str(uploaded_again.value).replace("measured.parquet", "measured.csv") == str(stored.value)

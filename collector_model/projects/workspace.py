@@ -248,7 +248,6 @@ def from_document(doc, blobs):
         machine_doc = doc["machine"]
         machine = MachineSpec.from_toml(_blob(blobs, machine_doc["toml_digest"], "machine specification"),
                                         machine_doc["source"] or "machine_spec.toml")
-        extra = {"sprocket_pitch_diameter_mm": machine.sprocket_pitch_diameter_mm}
         frames, sources = {}, {"machine": machine_doc["source"]}
         for key in DATASET_TYPES:
             entry = doc["tables"][key]
@@ -257,7 +256,7 @@ def from_document(doc, blobs):
             if kind == "upload_digest":
                 frames[key] = staging.read_upload(_staged_upload(key, entry["upload"], data), machine)
             else:
-                frames[key] = LOADERS[key](data, name=entry["source"] or f"{key}.csv", **(extra if key == "field" else {}))
+                frames[key] = LOADERS[key](data, name=entry["source"] or f"{key}.csv", **loader_options(key, machine))
                 _remember(frames[key], stored, kind, data)  # the stored bytes are this table: not written again
             frames[key].attrs["source"] = entry["source"]
             sources[key] = entry["source"]
