@@ -127,11 +127,12 @@ def cached_cross_validation(token, willans_source, hydraulic_engine_power, _data
 
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
-                          optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, min_flow_l_per_min=0.0):
-    """Both maps over lever settings (governor droop ``droop_key``)."""
+                          optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, min_flow_l_per_min=0.0,
+                          min_stall_margin_s=0.0):
+    """Both maps over lever settings (governor droop ``droop_key``), their optima surviving a stall margin [s]."""
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
                                    tuple(optimal_speed_range_rpm), pump_pressure_bar, sprocket_torque_nm,
-                                   float(min_flow_l_per_min))
+                                   float(min_flow_l_per_min), float(min_stall_margin_s))
     return VW.compute_set_speed_maps(Calibration.from_json(cal_json), request, VW.droop_from_key(droop_key))
 
 

@@ -9,6 +9,7 @@ from collector_model.identify.calibration import Calibration
 from collector_model.plots import design_figures
 from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR
 from collector_model.workbench import design_workbench as DW
+from collector_model.workbench import validation_workbench as VW
 from pages import _shared as S
 from pages import _studies as T
 
@@ -84,6 +85,11 @@ min_flow = l1.number_input("Minimum working flow [L/min]", min_value=0.0, max_va
 margin = l2.number_input("Largest load factor, relief events included [-]", min_value=0.05, max_value=1.0,
                          value=DEFAULT_MAX_LOAD_FACTOR, step=0.01, format="%.2f", key="design_margin")
 seed = l3.number_input("Seed [-]", min_value=0, max_value=2**31 - 1, value=0, step=1, key="design_seed")
+stall_margin = l1.number_input("Minimum stall margin [s]", min_value=0.0, max_value=10.0, value=0.0, step=0.1,
+                               key="design_stall_margin",
+                               help="Every operating point survives a stone jam (pump at relief) this long without "
+                                    "stalling, by jam runs of the dynamic model with the governor droop fitted to the "
+                                    "hydraulic tests, for every design searched (0 for none: slower when set).")
 
 st.subheader("Bounds")
 st.caption("Proposed around the machine's own values, within the minimum working flow and reaching the profile's "
@@ -99,7 +105,8 @@ for key in keys:
 if st.button("Optimise", type="primary", icon=":material/auto_fix_high:", key="design_run"):
     try:
         base = DW.with_working_conditions(scenario, cal, pump_pressure_bar=pressure, sprocket_torque_nm=torque)
-        st.session_state[RESULT_KEY] = DW.design_request(base, variables, profile, min_flow, margin, pump, seed)
+        st.session_state[RESULT_KEY] = DW.design_request(base, variables, profile, min_flow, margin, pump, seed,
+                                                         **VW.stall_margin_options(wb, stall_margin))
     except InputError as exc:
         S.show_error(exc)
         st.session_state.pop(RESULT_KEY, None)
@@ -127,6 +134,8 @@ m4.metric("CO2 [kg/ha]", f"{result.best.co2_kg_per_ha:.2f}")
 if not result.baseline.feasible:
     st.warning("The baseline breaks the limits: " + result.baseline.failure_text())
 st.caption("Binding: " + (", ".join(result.binding_constraints) or "none"))
+if result.stall_margin_text():
+    st.info(result.stall_margin_text() + ".")
 S.table(DW.best_values_table(result), "design_best_values.csv", "design_values")
 S.table(result.summary(), "design_summary.csv", "design_summary", na_rep="n/a")
 d1, d2 = st.columns(2)

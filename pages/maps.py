@@ -66,7 +66,7 @@ with st.expander("Operating conditions"):
                                    key="map_stall_margin",
                                    help="Full-system optima survive a stone jam (pump at relief) this long without "
                                         "stalling, by the dynamic model with the governor droop fitted to the "
-                                        "hydraulic tests (0 for none). Lever-setting maps do not apply it.")
+                                        "hydraulic tests (0 for none), on lever-setting maps at each lever setting.")
 
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
@@ -82,8 +82,9 @@ try:
             map_inputs = (args, envelope, float(min_flow), tuple(sorted(margin.items())))
         else:
             set_args = (args[0], VW.droop_key(droop), *args[1:])
-            bundle = T.cached_set_speed_maps(*set_args, min_flow_l_per_min=float(min_flow))
-            map_inputs = (set_args, float(min_flow))
+            bundle = T.cached_set_speed_maps(*set_args, min_flow_l_per_min=float(min_flow),
+                                             min_stall_margin_s=float(stall_margin))
+            map_inputs = (set_args, float(min_flow), float(stall_margin))
 except InputError as exc:
     S.show_error(exc)
     st.stop()

@@ -123,8 +123,8 @@ def test_flow_variable_needs_a_variable_pump(cal, profile):
         DesignProblem(Scenario(pump="variable"), (parse_vary("hydraulics.flow_scale=0.6:1"),), profile, cal)
 
 
-def test_a_stall_margin_is_refused_by_the_design_optimiser(cal, profile):
-    with pytest.raises(InputError, match="no stall margin"):
+def test_a_stall_margin_without_a_droop_is_refused_by_the_design_optimiser(cal, profile):
+    with pytest.raises(InputError, match="stall margin needs the governor's droop"):
         DesignProblem(Scenario(), (parse_vary("hydraulics.flow_scale=0.6:1"),), profile, cal,
                       OperatingLimits(min_stall_margin_s=1.0))
 

@@ -25,8 +25,9 @@ def cmd_optimise_design(args):
     profile = read_work_profile(args.profile)
     min_flow = default_min_flow_l_per_min(ds.field) if args.min_flow_l_per_min is None else args.min_flow_l_per_min
     search, step = common.search_from_args(args, cal)
-    problem = DesignProblem(base, tuple(parse_vary(v) for v in args.vary), profile, cal,
-                            OperatingLimits(min_flow, args.max_load_factor), search, step, args.pump)
+    limits, droop = with_stall_margin(OperatingLimits(min_flow, args.max_load_factor), args)
+    problem = DesignProblem(base, tuple(parse_vary(v) for v in args.vary), profile, cal, limits, search, step, args.pump,
+                            droop)
     result = optimise_design(problem, seed=args.seed)
     if args.out:
         write_file(args.out, result.to_toml(Path(str(args.profile)).name))
@@ -40,6 +41,8 @@ def cmd_optimise_design(args):
     print(f"fuel {result.best.fuel_l_per_ha:.3f} L/ha ({result.best.fuel_l_per_h:.3f} L/h, "
           f"{result.best.co2_kg_per_ha:.2f} kg CO2/ha); {baseline}")
     print("binding: " + (", ".join(result.binding_constraints) or "none"))
+    if result.stall_margin_text():
+        print(result.stall_margin_text())
     for note in profile.notes:
         print(f"note: {note}")
     shown = ["travel_speed_m_per_s", "time_share", "engine_speed_rpm", "displacement_pct", "pump_flow_l_per_min",
@@ -70,6 +73,7 @@ def add_design_parser(subparsers):
     p.add_argument("--max-load-factor", type=float, default=DEFAULT_MAX_LOAD_FACTOR, metavar="M",
                    help=f"largest load factor, relief events included [-] (default {DEFAULT_MAX_LOAD_FACTOR})")
     common.add_search_option(p)
+    add_stall_margin_option(p, "every design's fuel-optimal operating points")
     p.add_argument("--seed", type=options.seed, default=0, help="seed of the search (default 0)")
     p.add_argument("--out", metavar="BEST.toml", help="write the best design as a scenario file")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -117,12 +121,13 @@ def min_flow_limits(args, datasets):
     return limits if limits.min_flow_l_per_min > 0 else None
 
 
-def add_stall_margin_option(p):
-    """``--min-stall-margin-s`` of ``map`` and ``optimum``: the shortest stone jam every optimum survives."""
+def add_stall_margin_option(p, what="optima"):
+    """``--min-stall-margin-s`` of ``map``, ``optimum`` and ``optimise-design``: the shortest stone jam every
+    fuel-optimal operating point survives (``what`` names them in the help)."""
     p.add_argument("--min-stall-margin-s", type=float, default=0.0, metavar="S",
-                   help="optima survive a stone jam (pump at relief) this long without stalling [s], by the dynamic "
+                   help=f"{what} survive a stone jam (pump at relief) this long without stalling [s], by the dynamic "
                         "model with the governor droop of the hydraulic tests (default 0: none; not applied with "
-                        "--set-speed or --driving-only)")
+                        "--driving-only)")
 
 
 def with_stall_margin(limits, args):

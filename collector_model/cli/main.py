@@ -202,9 +202,10 @@ def cmd_map(args):
         from collector_model import export
 
         limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
+        limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
         optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
                                                                          (float(speeds[0]), float(speeds[-1])),
-                                                                         limits=limits)
+                                                                         limits=limits, droop=droop)
         fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
                              getattr(args, "calibration", None), None if ds is None else ds.unit_choices())
         write_file(args.png, export.figure_png_bytes(fig))
@@ -217,10 +218,11 @@ def cmd_optimum(args):
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     search, step = common.search_from_args(args, cal)
     limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
+    limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
     if args.set_speed:
-        table = analysis.fuel_optimal_set_speed(travel, cal, common.droop_from_args(args), scenario, search, step, limits)
+        table = analysis.fuel_optimal_set_speed(travel, cal, droop or common.droop_from_args(args), scenario, search,
+                                                step, limits)
     else:
-        limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits, droop=droop)
     table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
@@ -345,6 +347,7 @@ def build_parser():
                         "from the hydraulic tests)")
     common.add_monte_carlo_options(p, "add 5/50/95 %% fuel-rate bands over N draws")
     add_min_flow_option(p)
+    add_stall_margin_option(p, "the --png optimum curve's points (it draws none with --set-speed)")
     p.set_defaults(func=cmd_map)
 
     p = sub.add_parser("optimum", help="fuel-optimal engine speed and displacement per travel speed")

@@ -15,7 +15,7 @@ from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies import ranges
 from collector_model.studies.limits import allowed_points
-from collector_model.studies.stall_limit import stall_safe_allowed
+from collector_model.studies.stall_limit import check_jam_budget, stall_safe_allowed
 
 #: Relative fuel margin within which the curve drawn on a map takes the lowest engine speed [-]. The fuel rate
 #: along a travel speed is very flat in engine speed (a variable pump's power does not depend on it), and the
@@ -106,29 +106,43 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
     check_search_budget(v, (lo, hi), engine_speed_step_rpm)
     speeds = np.arange(lo, hi + 1e-9, engine_speed_step_rpm)
     sim = simulate_at_travel_speed(speeds[None, :], v[:, None], calibration, scenario)
-    allowed = None if limits is None else allowed_points(sim, limits)
-    if limits is not None and limits.min_stall_margin_s > 0:
-        allowed = stall_safe_allowed(sim, v, allowed, limits.min_stall_margin_s, calibration, droop, scenario, dynamics,
-                                     tie_tolerance)
+    allowed = limited_points(sim, v, limits, calibration, droop, scenario, dynamics, tie_tolerance)
     return optimum_table(sim, v, allowed=allowed, tie_tolerance=tie_tolerance)
 
 
+def limited_points(sim, travel_speed_m_per_s, limits, calibration, droop=None, scenario=None, dynamics=None,
+                   tie_tolerance=0.0, set_engine_speed_rpm=None):
+    """The candidates of a (travel speed x engine speed) search that meet ``limits`` (None: no limits, None back),
+    a stall margin among them by :func:`~collector_model.studies.stall_limit.stall_safe_allowed` (its jam runs held
+    to the budget first); ``set_engine_speed_rpm``: the lever settings of a search over them [rpm]."""
+    if limits is None:
+        return None
+    allowed = allowed_points(sim, limits)
+    if limits.min_stall_margin_s > 0:
+        check_jam_budget(allowed.size, limits.min_stall_margin_s, "the optimum search",
+                         "the travel speeds, the engine speed range and step or the stall margin")
+        allowed = stall_safe_allowed(sim, travel_speed_m_per_s, allowed, limits.min_stall_margin_s, calibration, droop,
+                                     scenario, dynamics, tie_tolerance, set_engine_speed_rpm)
+    return allowed
+
+
 def fuel_optimal_set_speed(travel_speed_m_per_s, calibration, droop, scenario=None,
-                           set_speed_range_rpm=None, set_speed_step_rpm=1.0, limits=None):
+                           set_speed_range_rpm=None, set_speed_step_rpm=1.0, limits=None, dynamics=None):
     """Lever setting (and the actual speed it gives) that minimises fuel at each travel speed.
 
     Parameters as :func:`fuel_optimal_operation` plus the governor ``droop``
     (:class:`~collector_model.model.governor.GovernorDroop`), with lever settings [rpm] in place of actual
     engine speeds; the result gains ``set_engine_speed_rpm``. ``limits`` (OperatingLimits, e.g. the conveyors'
-    minimum flow) hold at the actual, drooped speed, as there.
+    minimum flow) hold at the actual, drooped speed, as there; a stall margin among them is a jam run at each
+    candidate's own lever setting (``dynamics`` as there).
     """
     lo, hi = check_engine_speed_range(set_speed_range_rpm, set_speed_step_rpm, calibration)
     v = np.atleast_1d(np.asarray(travel_speed_m_per_s, dtype=float))
     check_search_budget(v, (lo, hi), set_speed_step_rpm)
     settings = np.arange(lo, hi + 1e-9, set_speed_step_rpm)[None, :]
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, v[:, None], calibration, droop, scenario)
-    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings},
-                         allowed=None if limits is None else allowed_points(sim, limits))
+    allowed = limited_points(sim, v, limits, calibration, droop, scenario, dynamics, set_engine_speed_rpm=settings)
+    return optimum_table(sim, v, extra={"set_engine_speed_rpm": settings}, allowed=allowed)
 
 
 def map_travel_speeds(result, n_points=101):

@@ -13,7 +13,9 @@ is total fuel over total area::
 with ``w_i`` the time shares, ``F_i`` the fuel rates [kg/h] and ``C_i`` the field capacities [ha/h].
 A design is feasible when every profile speed has an operating point meeting every limit; an
 infeasible design names the limit that fails first (order of
-:data:`~collector_model.studies.limits.CONSTRAINTS`) and at which speeds.
+:data:`~collector_model.studies.limits.CONSTRAINTS`) and at which speeds. A stall margin in the limits is judged
+by jam runs of the dynamic model at each design's candidates, cheapest first, all profile speeds at once
+(:func:`~collector_model.studies.stall_limit.stall_safe_allowed`, as the optimum search does).
 
 The search is :func:`scipy.optimize.differential_evolution` over the unit box of the variables
 (Latin hypercube start seeded, the baseline's values among the first members when inside the
@@ -36,6 +38,7 @@ from collector_model.model.fieldwork import field_capacity, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies.analysis import check_engine_speed_range, check_search_budget
 from collector_model.studies.limits import CONSTRAINTS, OperatingLimits, limit_violations, peak_load_factor
+from collector_model.studies.stall_limit import check_jam_budget, stall_safe_allowed
 
 #: Added to the objective of an infeasible design, so that any feasible design ranks before it [L/ha].
 PENALTY_L_PER_HA = 1e3
@@ -120,7 +123,8 @@ class DesignEvaluation:
         ``pump_flow_l_per_min``, ``engine_power_kw``, ``fuel_rate_kg_per_h``, ``load_factor``,
         ``peak_load_factor`` with relief events), ``field_capacity_ha_per_h``, ``fuel_l_per_ha``,
         ``feasible``, ``failing_constraint`` (where infeasible) and ``limited_by`` (the limit that moved the
-        point away from the lowest-fuel point within full load, where one did).
+        point away from the lowest-fuel point within full load, where one did); with a stall margin,
+        ``moved_by_stall_margin`` (the cheapest point meeting the steady limits stalled in the jam).
     fuel_l_per_h, fuel_l_per_ha, co2_kg_per_ha : float
         Over the profile (NaN when infeasible); L/h while collecting.
     cost_per_ha : float or None
@@ -167,6 +171,10 @@ class DesignProblem:
     engine_speed_step_rpm : float
     pump : {"fixed", "variable"} or None
         Pump of the designs (None: the base scenario's).
+    droop : GovernorDroop or None
+        The governor's droop, which the jam runs of a stall margin in ``limits`` need.
+    dynamics : EngineDynamics or None
+        Dynamic constants of those jam runs (default: the calibration's).
     """
 
     base: Scenario
@@ -177,13 +185,15 @@ class DesignProblem:
     engine_speed_range_rpm: tuple | None = None
     engine_speed_step_rpm: float = 1.0
     pump: str | None = None
+    droop: object = None
+    dynamics: object = None
 
     def __post_init__(self):
         if not self.variables:
             raise InputError("no decision variable", expected="at least one --vary KEY=LO:HI")
-        if self.limits.min_stall_margin_s > 0:  # each design's evaluation would need jam runs of the dynamic model
-            raise InputError("the design optimiser takes no stall margin", column="min_stall_margin_s",
-                             expected="0 (check a design's stall margin with optimum --min-stall-margin-s)")
+        if self.limits.min_stall_margin_s > 0 and self.droop is None:
+            raise InputError("a stall margin needs the governor's droop", column="min_stall_margin_s",
+                             expected="hydraulic tests with lever settings to fit the droop to, or no stall margin")
         keys = [v.key for v in self.variables]
         if len(set(keys)) < len(keys):
             raise InputError(f"a decision variable is given twice: {', '.join(keys)}", expected="each key once")
@@ -193,6 +203,10 @@ class DesignProblem:
         check_search_budget(self.profile.travel_speed_m_per_s, self.engine_speed_range_rpm, self.engine_speed_step_rpm,
                             "the design search", "the work profile's rows (--profile) or the engine speed range and "
                                                  "step (--engine-speed)")
+        if self.limits.min_stall_margin_s > 0:  # at worst every candidate of a design is a jam run
+            check_jam_budget(self.profile.travel_speed_m_per_s.size * self.speeds_rpm.size,
+                             self.limits.min_stall_margin_s, "the design search",
+                             "the work profile's rows, the engine speed range and step or the stall margin")
         pump = self.pump or self.base.pump
         for v in self.variables:
             if v.field == "variable_flow_l_per_min" and pump != "variable":
@@ -242,6 +256,14 @@ class DesignProblem:
             candidates = candidates & ~bad
             failing[(failing == "") & ~candidates.any(axis=1)] = name
         fuel = np.asarray(sim.fuel_rate_kg_per_h)
+        steady_best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
+        safe = candidates
+        if self.limits.min_stall_margin_s > 0:
+            safe = stall_safe_allowed(sim, v, candidates, self.limits.min_stall_margin_s, self.calibration, self.droop,
+                                      scenario, self.dynamics)
+        fails["min_stall_margin"] = candidates & ~safe  # the candidates whose jam runs stalled
+        failing[(failing == "") & ~safe.any(axis=1)] = "min_stall_margin"
+        candidates = safe
         best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
         free = np.argmin(np.where(~fails["reachable"], fuel, np.inf), axis=1)
         ok = failing == ""
@@ -256,7 +278,7 @@ class DesignProblem:
             miss = np.where(np.isfinite(miss), miss, 10.0).min(axis=1) + 1e-3
             violation = float(np.sum(self.profile.time_share * np.where(ok, 0.0, miss)))
         return {"sim": sim, "rows": rows, "best": best, "free": free, "ok": ok, "failing": failing, "fails": fails,
-                "violation": violation,
+                "violation": violation, "margin_moved": ok & (best != steady_best),
                 "fuel": fuel[rows, best]}
 
     def _totals(self, scenario, fuel_kg_per_h):
@@ -270,7 +292,7 @@ class DesignProblem:
     def objective(self, values):
         """Fuel per hectare over the profile [L/ha]; an infeasible design ranks after every feasible one."""
         fuel, _failing, violation = self.fuel_per_hectare(values)
-        return PENALTY_L_PER_HA * (1.0 + violation) if np.isnan(fuel) else fuel
+        return penalised(fuel, violation)
 
     def fuel_per_hectare(self, values):
         """``(fuel_l_per_ha, failing limits, violation)`` of the design with ``values``; NaN fuel when infeasible."""
@@ -299,6 +321,8 @@ class DesignProblem:
             "field_capacity_ha_per_h": capacity,
             "fuel_l_per_ha": fuel_per_hectare(fuel, capacity, scenario.fuel_density_kg_per_l),
             "feasible": ok, "failing_constraint": a["failing"], "limited_by": limited_by})
+        if self.limits.min_stall_margin_s > 0:  # where the jam runs took a dearer point than the steady limits allow
+            schedule["moved_by_stall_margin"] = a["margin_moved"]
         failing = {name: self.profile.travel_speed_m_per_s[a["failing"] == name].tolist()
                    for name in CONSTRAINTS if (a["failing"] == name).any()}
         if failing:
@@ -320,11 +344,16 @@ class DesignProblem:
         qmin = self.limits.min_flow_l_per_min
         if qmin > 0 and s["pump_flow_l_per_min"].min() <= qmin * (1 + BINDING_TOLERANCE):
             binding.append("min_working_flow")
-        # Relief pressure is at least the working pressure: the peak load factor is the relief event's.
-        if s["peak_load_factor"].max() >= 1 - BINDING_TOLERANCE:
+        # Relief pressure is at least the working pressure: the peak load factor is the relief event's. With a stall
+        # margin the jam runs judge relief events instead (limits.limit_violations).
+        margin = self.limits.min_stall_margin_s > 0
+        load = s["load_factor" if margin else "peak_load_factor"].max()
+        if not margin and load >= 1 - BINDING_TOLERANCE:
             binding.append("no_stall_risk")
-        if s["peak_load_factor"].max() >= self.limits.max_load_factor * (1 - BINDING_TOLERANCE):
+        if load >= self.limits.max_load_factor * (1 - BINDING_TOLERANCE):
             binding.append("max_load_factor")
+        if margin and s["moved_by_stall_margin"].any():
+            binding.append("min_stall_margin")
         for var in self.variables:
             value, span = getattr(sc, var.field), var.high - var.low
             if value <= var.low + 1e-3 * span:
@@ -347,6 +376,8 @@ class DesignResult:
     binding_constraints : list of str
     n_evaluations : int
         Designs evaluated by the search.
+    n_failed_stall_margin : int
+        Of those, the designs a stall margin made infeasible (some profile speed without a point surviving the jam).
     """
 
     problem: DesignProblem
@@ -355,6 +386,19 @@ class DesignResult:
     baseline: DesignEvaluation
     binding_constraints: list
     n_evaluations: int
+    n_failed_stall_margin: int = 0
+
+    def stall_margin_text(self):
+        """What the stall margin required and which designs failed it; empty without a margin."""
+        margin = self.problem.limits.min_stall_margin_s
+        if not margin > 0:
+            return ""
+        failed = [f"{label} at {', '.join(f'{v:g}' for v in e.failing['min_stall_margin'])} m/s"
+                  for label, e in (("the baseline", self.baseline), ("the best design", self.best))
+                  if "min_stall_margin" in e.failing]
+        return (f"Stall margin {margin:g} s required: every operating point survives a stone jam of {margin:g} s "
+                f"(dynamic model); {self.n_failed_stall_margin} of {self.n_evaluations} designs searched failed it"
+                + (f"; so does {'; '.join(failed)}" if failed else ""))
 
     @property
     def saving_l_per_ha(self):
@@ -376,7 +420,8 @@ class DesignResult:
             rows.append({"design": label, "scenario": e.scenario.name, "feasible": e.feasible,
                          "fuel_l_per_h": e.fuel_l_per_h, "fuel_l_per_ha": e.fuel_l_per_ha,
                          "co2_kg_per_ha": e.co2_kg_per_ha, "cost_per_ha": e.cost_per_ha,
-                         "failing_constraints": e.failure_text()})
+                         "failing_constraints": e.failure_text(),
+                         "min_stall_margin_s": self.problem.limits.min_stall_margin_s})
         return pd.DataFrame(rows)
 
     def to_toml(self, profile_name=""):
@@ -392,6 +437,12 @@ class DesignResult:
             f"# `compare` reproduces it with --min-flow-l-per-min {lim.min_flow_l_per_min:g} "
             f"--max-load-factor {lim.max_load_factor:g}.",
         ]
+        if lim.min_stall_margin_s > 0:  # compare takes no stall margin: say so rather than claim it reproduces the points
+            header[-2:] = [f"# limited to pump flow >= {lim.min_flow_l_per_min:g} L/min, load factor <= "
+                           f"{lim.max_load_factor:g} and a stall margin of {lim.min_stall_margin_s:g} s (every "
+                           "operating point survives a stone jam that long);",
+                           f"# `optimum --min-stall-margin-s {lim.min_stall_margin_s:g}` checks a point's margin "
+                           "(`compare` takes none)."]
         return "\n".join(header) + "\n" + scenario_to_toml(self.best.scenario)
 
     def to_dict(self):
@@ -404,7 +455,11 @@ class DesignResult:
                 "saving_l_per_ha": self.saving_l_per_ha, "saving_pct": self.saving_pct,
                 "binding_constraints": self.binding_constraints,
                 "limits": {"min_flow_l_per_min": self.problem.limits.min_flow_l_per_min,
-                           "max_load_factor": self.problem.limits.max_load_factor},
+                           "max_load_factor": self.problem.limits.max_load_factor,
+                           "min_stall_margin_s": self.problem.limits.min_stall_margin_s},
+                "stall_margin": self.stall_margin_text() or None,
+                "baseline_failing_stall_margin": "min_stall_margin" in self.baseline.failing,
+                "n_failed_stall_margin": self.n_failed_stall_margin,
                 "schedule": self.best.schedule.drop(columns=["feasible", "failing_constraint"]).to_dict("records"),
                 "n_evaluations": self.n_evaluations}
 
@@ -431,12 +486,15 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
     """
     lo = np.array([v.low for v in problem.variables])
     span = np.array([v.high - v.low for v in problem.variables])
-    cache = {}
+    cache, failed_margin = {}, set()
 
     def f(u):
         key = tuple(np.round(np.clip(u, 0.0, 1.0), 12))
         if key not in cache:
-            cache[key] = problem.objective(lo + span * np.asarray(key))
+            fuel, failing, violation = problem.fuel_per_hectare(lo + span * np.asarray(key))
+            cache[key] = penalised(fuel, violation)
+            if "min_stall_margin" in failing:
+                failed_margin.add(key)
         return cache[key]
 
     k = len(problem.variables)
@@ -455,10 +513,17 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
     best = problem.evaluate(problem.scenario_at(values))
     if not best.feasible:
         raise InfeasibleRequestError(f"no design within the bounds meets the limits; the closest: {best.failure_text()}",
-                                     expected="wider bounds, a lower minimum flow or a higher load-factor margin")
+                                     expected="wider bounds, a lower minimum flow, a higher load-factor margin or a "
+                                              "shorter stall margin")
     baseline = problem.evaluate(problem.base)
     return DesignResult(problem, {v.key: float(x) for v, x in zip(problem.variables, values, strict=True)}, best, baseline,
-                        problem.binding_constraints(best), len(cache))
+                        problem.binding_constraints(best), len(cache), len(failed_margin))
+
+
+def penalised(fuel_l_per_ha, violation):
+    """The search's objective [L/ha]: the fuel, or for an infeasible design (NaN fuel) a penalty above every feasible
+    one that grows with its ``violation`` [-]."""
+    return PENALTY_L_PER_HA * (1.0 + violation) if np.isnan(fuel_l_per_ha) else fuel_l_per_ha
 
 
 def _simplex(u, step=0.05):

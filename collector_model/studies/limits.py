@@ -19,6 +19,7 @@ CONSTRAINTS = {
     "min_working_flow": "pump flow at least the working system's minimum",
     "no_stall_risk": "a relief event would not demand more than full-load power (unless a stall margin is asked for)",
     "max_load_factor": "load factor, relief events included (unless a stall margin is asked for), at most the margin",
+    "min_stall_margin": "the operating point survives a stone jam of the stall margin without stalling (dynamic model)",
 }
 
 
@@ -68,7 +69,8 @@ def peak_load_factor(sim):
 
 
 def limit_violations(sim, limits):
-    """Boolean arrays of the simulation's shape: where each limit of :data:`CONSTRAINTS` fails.
+    """Boolean arrays of the simulation's shape: where each steady limit of :data:`CONSTRAINTS` fails (all but
+    ``min_stall_margin``, which jam runs judge: :func:`~collector_model.studies.stall_limit.stall_safe_allowed`).
 
     ``reachable`` is the simulation's own feasibility; the others are tested everywhere (read them
     where ``reachable`` holds).

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from collector_model.budget import check_budget
 from collector_model.errors import InputError
 from collector_model.model import governor
 from collector_model.model.dynamics import powertrain
@@ -54,6 +55,14 @@ def survives_jam(train, set_engine_speed_rpm, travel_speed_m_per_s, jam_s, step_
     return ~runs.stalled
 
 
+def check_jam_budget(n_candidates, min_stall_margin_s, what, option):
+    """Refuse a search whose jam runs could exceed the budget before it allocates: at worst every one of its
+    ``n_candidates`` is a jam run of :data:`JAM_STEP_S` steps over the margin [s] and :data:`SETTLE_S` after it
+    (:func:`~collector_model.budget.check_budget`; ``what`` and ``option`` name the search and what sets its size)."""
+    steps = np.ceil((JAM_START_S + float(min_stall_margin_s) + SETTLE_S) / JAM_STEP_S)
+    return check_budget(f"{what}'s stone-jam runs", option, points=n_candidates, steps=steps)
+
+
 def stall_safe_fuel(fuel, survives, tie_tolerance=0.0):
     """The fuel of a search's candidates with the points that fail ``survives`` taken out (``inf``).
 
@@ -89,7 +98,7 @@ def stall_safe_fuel(fuel, survives, tie_tolerance=0.0):
 
 
 def stall_safe_allowed(sim, travel_speed_m_per_s, allowed, min_stall_margin_s, calibration, droop, scenario=None,
-                       dynamics=None, tie_tolerance=0.0):
+                       dynamics=None, tie_tolerance=0.0, set_engine_speed_rpm=None):
     """``allowed`` of a (travel speed x engine speed) search narrowed to the points that survive a jam of
     ``min_stall_margin_s`` [s], as far as the optimum needs (:func:`stall_safe_fuel`).
 
@@ -110,6 +119,9 @@ def stall_safe_allowed(sim, travel_speed_m_per_s, allowed, min_stall_margin_s, c
     dynamics : EngineDynamics, optional
     tie_tolerance : float
         [-]
+    set_engine_speed_rpm : ndarray, optional
+        The lever setting of each candidate [rpm] where the search is over lever settings; by default the lever
+        that holds the candidate's engine speed under its power on the droop.
     """
     if droop is None:
         raise InputError("a stall margin needs the governor's droop", column="min_stall_margin_s",
@@ -118,9 +130,10 @@ def stall_safe_allowed(sim, travel_speed_m_per_s, allowed, min_stall_margin_s, c
     v = np.asarray(travel_speed_m_per_s, dtype=float)
     n = np.broadcast_to(sim.engine_speed_rpm, allowed.shape)
     power = np.broadcast_to(sim.engine_power_kw, allowed.shape)
+    levers = None if set_engine_speed_rpm is None else np.broadcast_to(set_engine_speed_rpm, allowed.shape)
 
     def survives(r, c):
-        lever = governor.set_speed_for_engine_speed(n[r, c], power[r, c], droop)
+        lever = governor.set_speed_for_engine_speed(n[r, c], power[r, c], droop) if levers is None else levers[r, c]
         with np.errstate(invalid="ignore", divide="ignore"):
             return survives_jam(train, lever, v[r], min_stall_margin_s)
 

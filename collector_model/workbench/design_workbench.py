@@ -27,6 +27,7 @@ from collector_model.workbench.study_workbench import (
     shown_value,
     unique_name,
 )
+from collector_model.workbench.validation_workbench import droop_from_key
 
 #: Relative bounds of the decision variables the page offers first, as factors of the machine's value (the
 #: article's design questions); the limits can raise the lower bound (:func:`default_bounds`).
@@ -115,6 +116,11 @@ class DesignRequest:
     pump : str or None
         Pump of the designs (None: the scenario's).
     seed : int
+    min_stall_margin_s : float
+        Shortest stone jam every operating point survives [s] (0: none).
+    droop_key : tuple or None
+        The governor droop its jam runs need
+        (:func:`~collector_model.workbench.validation_workbench.stall_margin_options`).
     """
 
     scenario_toml: str
@@ -124,16 +130,26 @@ class DesignRequest:
     max_load_factor: float
     pump: str | None = None
     seed: int = 0
+    min_stall_margin_s: float = 0.0
+    droop_key: tuple | None = None
+
+    def limits(self):
+        """The request's OperatingLimits (through their validator)."""
+        return OperatingLimits(self.min_flow_l_per_min, self.max_load_factor, min_stall_margin_s=self.min_stall_margin_s)
 
 
-def design_request(scenario, variables, profile, min_flow_l_per_min, max_load_factor, pump=None, seed=0):
-    """A DesignRequest from the page's values (``variables``: key -> (low, high)); InputError for a bad one."""
+def design_request(scenario, variables, profile, min_flow_l_per_min, max_load_factor, pump=None, seed=0,
+                   min_stall_margin_s=0.0, droop_key=None):
+    """A DesignRequest from the page's values (``variables``: key -> (low, high); a stall margin with its droop as
+    :func:`~collector_model.workbench.validation_workbench.stall_margin_options` gives them); InputError for a bad one."""
     chosen = tuple((k, float(lo), float(hi)) for k, (lo, hi) in variables.items())
     for key, lo, hi in chosen:
         design_variable(key, lo, hi)
     rows = tuple(zip(profile.travel_speed_m_per_s.tolist(), profile.time_share.tolist(), strict=True))
-    return DesignRequest(scenario_to_toml(scenario), chosen, rows, float(min_flow_l_per_min), float(max_load_factor),
-                         pump, int(seed))
+    request = DesignRequest(scenario_to_toml(scenario), chosen, rows, float(min_flow_l_per_min), float(max_load_factor),
+                            pump, int(seed), float(min_stall_margin_s), droop_key)
+    request.limits()  # refuses a bad limit now, naming it, not when the search starts
+    return request
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,7 +178,8 @@ def run_design(calibration, request, line_points=31, map_points=21):
     profile = work_profile(pd.DataFrame({"travel_speed_m_per_s": speeds, "time_share": shares}), "work profile table")
     problem = DesignProblem(load_scenario(request.scenario_toml, "base scenario"),
                             tuple(design_variable(*v) for v in request.variables), profile, calibration,
-                            OperatingLimits(request.min_flow_l_per_min, request.max_load_factor), pump=request.pump)
+                            request.limits(), pump=request.pump,
+                            droop=None if request.droop_key is None else droop_from_key(request.droop_key))
     result = optimise_design(problem, seed=request.seed)
     smap = sensitivity_map(result, n_points=map_points) if len(problem.variables) >= 2 else None
     return DesignBundle(result, sensitivity_lines(result, line_points), smap)

@@ -176,8 +176,9 @@ def droop_from_key(key):
 
 
 def stall_margin_options(wb, min_stall_margin_s):
-    """Keyword arguments of the Maps page's cached maps for a minimum stall margin [s]: the margin and the governor
-    droop its jam runs need (:func:`droop_key`); none for no margin. Raises InputError when no droop can be fitted."""
+    """Keyword arguments of the Maps page's cached maps and the Design page's request for a minimum stall margin [s]:
+    the margin and the governor droop its jam runs need (:func:`droop_key`); none for no margin. Raises InputError
+    when no droop can be fitted."""
     if not min_stall_margin_s:
         return {}
     return {"min_stall_margin_s": float(min_stall_margin_s), "droop_key": droop_key(fit_droop(wb.report))}
@@ -212,7 +213,8 @@ class SetSpeedMapBundle(MapBundle):
 
 def compute_set_speed_maps(calibration, request, droop):
     """Both maps of a :class:`MapRequest` with its engine speeds read as lever settings (governor droop); the
-    full system's optima keep the request's minimum conveyor flow, as :func:`compute_maps`' do."""
+    full system's optima keep the request's minimum conveyor flow and stall margin, as :func:`compute_maps`' do (the
+    jam runs at each candidate's lever setting)."""
     request = request.resolved(calibration)
     s, second = request.axes()
     base, drive = request.scenarios()
