@@ -19,7 +19,8 @@ from collector_model.inputs.scenarios import load_scenario
 from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
 from collector_model.model.simulation import Scenario, simulate
 from collector_model.studies.comparison import compare_scenarios
-from collector_model.studies.design import DesignProblem, optimise_design, parse_vary, sensitivity_lines, sensitivity_map
+from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
+from collector_model.studies.design_sensitivity import sensitivity_lines, sensitivity_map
 from collector_model.studies.limits import OperatingLimits
 
 WIDTH_M, FIELD_EFFICIENCY, DENSITY = 1.24, 0.75, 0.835  # Scenario defaults

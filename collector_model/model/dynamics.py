@@ -188,6 +188,38 @@ def powertrain(calibration, droop, scenario=None, dynamics=None):
         cal.sprocket_pitch_diameter_mm, {"scenario": sc.name})
 
 
+#: Powertrain fields that are numbers, which :func:`stacked_powertrain` may hold per run.
+NUMERIC_FIELDS = ("pump_displacement_cc_per_rev", "pump_speed_ratio", "volumetric_efficiency", "variable_flow_l_per_min",
+                  "hydraulic_efficiency", "relief_pressure_bar", "pump_pressure_bar", "sprocket_torque_nm",
+                  "max_travel_speed_m_per_s", "reference_engine_speed_rpm", "sprocket_pitch_diameter_mm")
+
+
+def stacked_powertrain(trains, index):
+    """One :class:`Powertrain` for runs of several power trains: run ``i`` is ``trains[index[i]]``'s.
+
+    The numbers that differ become arrays of ``index``'s shape (the runs'), so one integration serves many designs;
+    the curves, droop, dynamics and pump kind must be the same objects in every train (a ValueError names the one
+    that is not: integrate those trains apart).
+
+    Parameters
+    ----------
+    trains : sequence of Powertrain
+    index : array_like of int
+        The train of each run.
+    """
+    first = trains[0]
+    for name in ("willans", "full_load", "hst", "droop", "dynamics", "pump"):
+        if any(getattr(t, name) is not getattr(first, name) and getattr(t, name) != getattr(first, name) for t in trains):
+            raise ValueError(f"the power trains differ in {name}: they cannot be integrated as one")
+    index = np.asarray(index, dtype=np.intp)
+    changes = {}
+    for name in NUMERIC_FIELDS:
+        values = np.array([float(getattr(t, name)) for t in trains])
+        if (values != values[0]).any():
+            changes[name] = values[index]
+    return replace(first, names={"scenario": "stacked"}, **changes) if changes else first
+
+
 def crankshaft_acceleration(engine_torque_nm, load_torque_nm, rotating_inertia_kg_m2):
     """Engine-speed rate from the torque balance ``J dw/dt = T_e - T_load``, as ``dN/dt`` [rpm/s].
 

@@ -47,7 +47,7 @@ def design_sensitivity_figure(lines, result):
     Parameters
     ----------
     lines : pandas.DataFrame
-        From :func:`collector_model.studies.design.sensitivity_lines`.
+        From :func:`collector_model.studies.design_sensitivity.sensitivity_lines`.
     result : DesignResult
     """
     keys = list(result.values)
@@ -91,7 +91,7 @@ def design_map_figure(sensitivity_map, result):
     Parameters
     ----------
     sensitivity_map : tuple
-        From :func:`collector_model.studies.design.sensitivity_map`.
+        From :func:`collector_model.studies.design_sensitivity.sensitivity_map`.
     result : DesignResult
     """
     key_a, key_b, va, vb, z = sensitivity_map

@@ -65,14 +65,16 @@ from collector_model.studies.transients import (
 #: Names of the design optimiser, imported when first used: a command that optimises no design does not load it.
 _DESIGN = frozenset({
     "BINDING_TOLERANCE", "NOT_VARIABLES", "PENALTY_L_PER_HA", "DesignEvaluation", "DesignProblem", "DesignResult",
-    "DesignVariable", "design_variable", "optimise_design", "parse_vary", "scenario_value", "sensitivity_lines",
-    "sensitivity_map",
+    "DesignVariable", "design_variable", "optimise_design", "parse_vary", "scenario_value",
 })
+_SENSITIVITY = frozenset({"sensitivity_lines", "sensitivity_map"})
 
 
 def __getattr__(name):
     if name in _DESIGN:
         return getattr(importlib.import_module("collector_model.studies.design"), name)
+    if name in _SENSITIVITY:
+        return getattr(importlib.import_module("collector_model.studies.design_sensitivity"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

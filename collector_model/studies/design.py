@@ -25,6 +25,7 @@ bounds, infeasible designs penalised by how far they miss), then a bounded Nelde
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -44,6 +45,8 @@ from collector_model.studies.stall_limit import check_jam_budget, stall_safe_all
 PENALTY_L_PER_HA = 1e3
 #: A limit binds when the schedule comes within this share of it (the engine-speed grid is 1 rpm) [-].
 BINDING_TOLERANCE = 0.005
+#: Designs evaluated together (their jam runs in one integration; their simulations held at once) [-].
+DESIGN_BATCH = 32
 #: Scenario fields that cannot be decision variables (not numbers, or not a design choice).
 NOT_VARIABLES = ("name", "pump", "driving_only")
 
@@ -245,26 +248,43 @@ class DesignProblem:
 
     def _arrays(self, scenario):
         """Operating point per profile speed and the limits' state, numpy only (the optimiser's inner loop)."""
+        return self._arrays_many([scenario])[0]
+
+    def _arrays_many(self, scenarios):
+        """:meth:`_arrays` of several designs, their jam runs (of a stall margin) integrated together."""
+        v = self.profile.travel_speed_m_per_s
+        steady = [self._steady(sc) for sc in scenarios]
+        safe = [a["candidates"] for a in steady]
+        if self.limits.min_stall_margin_s > 0:
+            shape = safe[0].shape
+            stack = lambda q: np.stack([np.broadcast_to(getattr(a["sim"], q), shape) for a in steady])  # noqa: E731
+            sims = SimpleNamespace(**{q: stack(q) for q in ("engine_speed_rpm", "engine_power_kw", "fuel_rate_kg_per_h")})
+            safe = stall_safe_allowed(sims, v, np.stack(safe), self.limits.min_stall_margin_s, self.calibration,
+                                      self.droop, list(scenarios), self.dynamics)
+        return [self._with_margin(a, ok) for a, ok in zip(steady, safe, strict=True)]
+
+    def _steady(self, scenario):
+        """The steady limits of one design: its simulation, their failures and the candidates meeting them all."""
         v = self.profile.travel_speed_m_per_s
         sim = simulate_at_travel_speed(self.speeds_rpm[None, :], v[:, None], self.calibration, scenario)
         fails = limit_violations(sim, self.limits)
-        rows = np.arange(v.size)
         # Diagnose each speed by intersecting the limits in order: the first that leaves no point fails.
         candidates = np.ones(sim.engine_power_kw.shape, bool)
         failing = np.full(v.size, "", dtype=object)
         for name, bad in fails.items():
             candidates = candidates & ~bad
             failing[(failing == "") & ~candidates.any(axis=1)] = name
+        return {"sim": sim, "fails": fails, "candidates": candidates, "failing": failing}
+
+    def _with_margin(self, a, safe):
+        """The operating points of a design's :meth:`_steady` state among the candidates ``safe`` that survive the jam."""
+        sim, fails, candidates, failing = a["sim"], a["fails"], a["candidates"], a["failing"]
+        rows = np.arange(failing.size)
         fuel = np.asarray(sim.fuel_rate_kg_per_h)
         steady_best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
-        safe = candidates
-        if self.limits.min_stall_margin_s > 0:
-            safe = stall_safe_allowed(sim, v, candidates, self.limits.min_stall_margin_s, self.calibration, self.droop,
-                                      scenario, self.dynamics)
         fails["min_stall_margin"] = candidates & ~safe  # the candidates whose jam runs stalled
         failing[(failing == "") & ~safe.any(axis=1)] = "min_stall_margin"
-        candidates = safe
-        best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
+        best = np.argmin(np.where(safe, fuel, np.inf), axis=1)
         free = np.argmin(np.where(~fails["reachable"], fuel, np.inf), axis=1)
         ok = failing == ""
         violation = 0.0
@@ -296,11 +316,20 @@ class DesignProblem:
 
     def fuel_per_hectare(self, values):
         """``(fuel_l_per_ha, failing limits, violation)`` of the design with ``values``; NaN fuel when infeasible."""
-        scenario = self.scenario_at(values)
-        a = self._arrays(scenario)
-        if not a["ok"].all():
-            return np.nan, [n for n in CONSTRAINTS if (a["failing"] == n).any()], a["violation"]
-        return self._totals(scenario, a["fuel"])[1], [], 0.0
+        return self.fuel_per_hectare_many([values])[0]
+
+    def fuel_per_hectare_many(self, values):
+        """:meth:`fuel_per_hectare` of several designs (a sequence of ``values``), :data:`DESIGN_BATCH` at a time: the
+        jam runs of a stall margin are integrated together, which costs little more than one design's."""
+        out = []
+        for i in range(0, len(values), DESIGN_BATCH):
+            scenarios = [self.scenario_at(x) for x in values[i:i + DESIGN_BATCH]]
+            for sc, a in zip(scenarios, self._arrays_many(scenarios), strict=True):
+                if not a["ok"].all():
+                    out.append((np.nan, [n for n in CONSTRAINTS if (a["failing"] == n).any()], a["violation"]))
+                else:
+                    out.append((self._totals(sc, a["fuel"])[1], [], 0.0))
+        return out
 
     def evaluate(self, scenario):
         """A :class:`DesignEvaluation` of a scenario over the profile."""
@@ -488,21 +517,30 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
     span = np.array([v.high - v.low for v in problem.variables])
     cache, failed_margin = {}, set()
 
-    def f(u):
-        key = tuple(np.round(np.clip(u, 0.0, 1.0), 12))
-        if key not in cache:
-            fuel, failing, violation = problem.fuel_per_hectare(lo + span * np.asarray(key))
+    def f_many(us):
+        """The objective of the designs in the columns of ``us`` (unit box), each design evaluated once."""
+        keys = [tuple(np.round(np.clip(u, 0.0, 1.0), 12)) for u in np.asarray(us, dtype=float).T]
+        new = [key for key in dict.fromkeys(keys) if key not in cache]
+        for key, (fuel, failing, violation) in zip(new, problem.fuel_per_hectare_many(
+                [lo + span * np.asarray(key) for key in new]), strict=True):
             cache[key] = penalised(fuel, violation)
             if "min_stall_margin" in failing:
                 failed_margin.add(key)
-        return cache[key]
+        return np.array([cache[key] for key in keys])
+
+    def f(u):
+        return float(f_many(np.asarray(u, dtype=float)[:, None])[0])
 
     k = len(problem.variables)
     init = qmc.LatinHypercube(d=k, seed=seed).random(max(popsize * k, 5))
     base_u = (problem.base_values() - lo) / span
     if np.all((base_u >= 0) & (base_u <= 1)):
         init[0] = base_u
-    de = differential_evolution(f, [(0.0, 1.0)] * k, init=init, seed=seed, maxiter=maxiter, tol=1e-8, polish=False)
+    # With a stall margin a generation is evaluated at once, its jam runs integrated together (so the population is
+    # updated once a generation); without one, design by design as the evolution goes.
+    together = problem.limits.min_stall_margin_s > 0
+    de = differential_evolution(f_many if together else f, [(0.0, 1.0)] * k, init=init, seed=seed, maxiter=maxiter,
+                                tol=1e-8, polish=False, vectorized=together, updating="deferred" if together else "immediate")
     u = de.x
     if de.fun < PENALTY_L_PER_HA:
         polish = minimize(f, u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
@@ -534,52 +572,3 @@ def _simplex(u, step=0.05):
         p[i] = p[i] + step if p[i] + step <= 1 else p[i] - step
         points.append(p)
     return np.array(points)
-
-
-def sensitivity_lines(result, n_points=41):
-    """Fuel per hectare against each variable over its bounds, the others at the best design.
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``variable``, ``value``, ``fuel_l_per_ha`` (NaN where infeasible), ``feasible``, ``failing_constraint``.
-    """
-    p = result.problem
-    best = np.array([result.values[v.key] for v in p.variables])
-    rows = []
-    for i, var in enumerate(p.variables):
-        for x in np.linspace(var.low, var.high, n_points):
-            values = best.copy()
-            values[i] = x
-            fuel, failing, _ = p.fuel_per_hectare(values)
-            rows.append({"variable": var.key, "value": x, "fuel_l_per_ha": fuel, "feasible": not failing,
-                         "failing_constraint": ", ".join(failing)})
-    return pd.DataFrame(rows)
-
-
-def sensitivity_map(result, keys=None, n_points=21):
-    """Fuel per hectare over two variables (the first two unless ``keys`` names them), the others at the best.
-
-    Returns
-    -------
-    (str, str, ndarray, ndarray, ndarray)
-        The two keys, their values (``n_points`` each) and fuel per hectare of shape
-        ``(n_points, n_points)`` indexed ``[second, first]`` (NaN where infeasible).
-    """
-    p = result.problem
-    by_key = {v.key: i for i, v in enumerate(p.variables)}
-    keys = tuple(keys or [v.key for v in p.variables[:2]])
-    if len(keys) != 2 or any(k not in by_key for k in keys) or keys[0] == keys[1]:
-        raise InputError(f"a sensitivity map needs two different decision variables, got {', '.join(keys) or 'none'}",
-                         expected="two of " + ", ".join(by_key))
-    (ia, ib) = (by_key[k] for k in keys)
-    va = np.linspace(p.variables[ia].low, p.variables[ia].high, n_points)
-    vb = np.linspace(p.variables[ib].low, p.variables[ib].high, n_points)
-    best = np.array([result.values[v.key] for v in p.variables])
-    z = np.full((n_points, n_points), np.nan)
-    for j, b in enumerate(vb):
-        for i, a in enumerate(va):
-            values = best.copy()
-            values[ia], values[ib] = a, b
-            z[j, i] = p.fuel_per_hectare(values)[0]
-    return keys[0], keys[1], va, vb, z

@@ -12,10 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from collector_model.budget import check_budget
+from collector_model.budget import MAX_VALUES, check_budget
 from collector_model.errors import InputError
 from collector_model.model import governor
-from collector_model.model.dynamics import powertrain
+from collector_model.model.dynamics import powertrain, stacked_powertrain
 from collector_model.model.integration import simulate_transient
 from collector_model.model.transient_inputs import Event, LoadProgram
 
@@ -102,20 +102,25 @@ def stall_safe_allowed(sim, travel_speed_m_per_s, allowed, min_stall_margin_s, c
     """``allowed`` of a (travel speed x engine speed) search narrowed to the points that survive a jam of
     ``min_stall_margin_s`` [s], as far as the optimum needs (:func:`stall_safe_fuel`).
 
+    Several designs' searches are narrowed at once when ``scenario`` is a sequence: one design per leading index of
+    the arrays, whose jam runs are integrated together (:func:`~collector_model.model.dynamics.stacked_powertrain`).
+
     Parameters
     ----------
     sim : SimulationResult
-        Shape ``(n_travel, n_speed)``, at actual engine speeds.
+        Shape ``(n_travel, n_speed)`` (or ``(n_designs, n_travel, n_speed)``), at actual engine speeds; its
+        ``engine_speed_rpm``, ``engine_power_kw`` and ``fuel_rate_kg_per_h`` are read.
     travel_speed_m_per_s : ndarray, shape (n_travel,)
         [m/s]
     allowed : ndarray of bool
-        Candidates before the stall margin.
+        Candidates before the stall margin, of the search's shape.
     min_stall_margin_s : float
         Shortest jam every candidate must survive [s].
     calibration : Calibration
     droop : GovernorDroop
         The governor's droop (the dynamic model needs it; :func:`~collector_model.model.governor.fit_droop_to_tests`).
-    scenario : Scenario, optional
+    scenario : Scenario or sequence of Scenario, optional
+        The design, or one per design.
     dynamics : EngineDynamics, optional
     tie_tolerance : float
         [-]
@@ -126,16 +131,46 @@ def stall_safe_allowed(sim, travel_speed_m_per_s, allowed, min_stall_margin_s, c
     if droop is None:
         raise InputError("a stall margin needs the governor's droop", column="min_stall_margin_s",
                          expected="hydraulic tests with lever settings to fit the droop to, or no stall margin")
-    train = powertrain(calibration, droop, scenario, dynamics)
+    many = isinstance(scenario, (list, tuple))
+    trains = [powertrain(calibration, droop, sc, dynamics) for sc in (scenario if many else [scenario])]
+    shape = np.shape(allowed)
+    rows, cols = int(np.prod(shape[:-1])), shape[-1]
+    flat = lambda a: np.broadcast_to(a, shape).reshape(rows, cols)  # noqa: E731  (designs x travel speeds as rows)
     v = np.asarray(travel_speed_m_per_s, dtype=float)
-    n = np.broadcast_to(sim.engine_speed_rpm, allowed.shape)
-    power = np.broadcast_to(sim.engine_power_kw, allowed.shape)
-    levers = None if set_engine_speed_rpm is None else np.broadcast_to(set_engine_speed_rpm, allowed.shape)
+    n, power = flat(sim.engine_speed_rpm), flat(sim.engine_power_kw)
+    levers = None if set_engine_speed_rpm is None else flat(set_engine_speed_rpm)
 
     def survives(r, c):
         lever = governor.set_speed_for_engine_speed(n[r, c], power[r, c], droop) if levers is None else levers[r, c]
         with np.errstate(invalid="ignore", divide="ignore"):
-            return survives_jam(train, lever, v[r], min_stall_margin_s)
+            return jam_survival(trains, r // v.size, lever, v[r % v.size], min_stall_margin_s)
 
-    fuel = np.where(allowed, sim.fuel_rate_kg_per_h, np.inf)
-    return np.isfinite(stall_safe_fuel(fuel, survives, tie_tolerance))
+    fuel = np.where(flat(allowed), flat(sim.fuel_rate_kg_per_h), np.inf)
+    return np.isfinite(stall_safe_fuel(fuel, survives, tie_tolerance)).reshape(shape)
+
+
+def jam_survival(trains, design, set_engine_speed_rpm, travel_speed_m_per_s, jam_s):
+    """:func:`survives_jam` of runs of several power trains (run ``i`` of ``trains[design[i]]``), integrated together
+    where the trains differ only in numbers, in calls that each keep within the budget of values.
+
+    Parameters
+    ----------
+    trains : sequence of Powertrain
+    design : ndarray of int, shape (runs,)
+    set_engine_speed_rpm, travel_speed_m_per_s : ndarray, shape (runs,)
+        [rpm], [m/s]
+    jam_s : float
+        [s]
+    """
+    ok = np.empty(np.shape(design), dtype=bool)
+    try:
+        stacked_powertrain(trains, design[:1])
+        groups = [(np.arange(design.size), lambda part: stacked_powertrain(trains, design[part]))]
+    except ValueError:  # trains that differ in a curve (an HST tail): integrated apart
+        groups = [(np.flatnonzero(design == d), lambda part, t=trains[d]: t) for d in np.unique(design)]
+    per_call = max(1, int(MAX_VALUES // np.ceil((JAM_START_S + jam_s + SETTLE_S) / JAM_STEP_S)))
+    for group, train in groups:
+        for i in range(0, group.size, per_call):
+            part = group[i:i + per_call]
+            ok[part] = survives_jam(train(part), set_engine_speed_rpm[part], travel_speed_m_per_s[part], jam_s)
+    return ok

@@ -16,7 +16,8 @@ from collector_model.inputs.scenarios import SCENARIO_KEYS, load_scenario, scena
 from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
 from collector_model.model.hydraulics import pump_flow
 from collector_model.model.simulation import fixed_pump_flow_at_reference
-from collector_model.studies.design import DesignProblem, design_variable, optimise_design, sensitivity_lines, sensitivity_map
+from collector_model.studies.design import DesignProblem, design_variable, optimise_design
+from collector_model.studies.design_sensitivity import sensitivity_lines, sensitivity_map
 from collector_model.studies.limits import OperatingLimits
 from collector_model.studies.ranges import search_range
 from collector_model.workbench.study_workbench import (
