@@ -15,7 +15,7 @@ from collector_model.model import governor
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies import ranges
 from collector_model.studies.limits import allowed_points
-from collector_model.studies.stall_limit import check_jam_budget, stall_safe_allowed
+from collector_model.studies.stall_limit import stall_safe_allowed
 
 #: Relative fuel margin within which the curve drawn on a map takes the lowest engine speed [-]. The fuel rate
 #: along a travel speed is very flat in engine speed (a variable pump's power does not depend on it), and the
@@ -113,14 +113,13 @@ def fuel_optimal_operation(travel_speed_m_per_s, calibration, scenario=None, eng
 def limited_points(sim, travel_speed_m_per_s, limits, calibration, droop=None, scenario=None, dynamics=None,
                    tie_tolerance=0.0, set_engine_speed_rpm=None):
     """The candidates of a (travel speed x engine speed) search that meet ``limits`` (None: no limits, None back),
-    a stall margin among them by :func:`~collector_model.studies.stall_limit.stall_safe_allowed` (its jam runs held
-    to the budget first); ``set_engine_speed_rpm``: the lever settings of a search over them [rpm]."""
+    a stall margin among them by :func:`~collector_model.studies.stall_limit.stall_safe_allowed` (its jam runs
+    integrated in calls within the budget of values); ``set_engine_speed_rpm``: the lever settings of a search over
+    them [rpm]."""
     if limits is None:
         return None
     allowed = allowed_points(sim, limits)
     if limits.min_stall_margin_s > 0:
-        check_jam_budget(allowed.size, limits.min_stall_margin_s, "the optimum search",
-                         "the travel speeds, the engine speed range and step or the stall margin")
         allowed = stall_safe_allowed(sim, travel_speed_m_per_s, allowed, limits.min_stall_margin_s, calibration, droop,
                                      scenario, dynamics, tie_tolerance, set_engine_speed_rpm)
     return allowed
