@@ -14,12 +14,13 @@ from collector_model.cli.main import main
 from collector_model.errors import InputError
 from collector_model.inputs.work_profile import work_profile
 from collector_model.model import governor
-from collector_model.model.dynamics import powertrain
+from collector_model.model.dynamics import powertrain, stacked_powertrain
+from collector_model.model.integration import simulate_transient
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_set_speed
 from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
 from collector_model.studies.limits import OperatingLimits, allowed_points
-from collector_model.studies.stall_limit import survives_jam
+from collector_model.studies.stall_limit import jam_program, jam_survival, survives_jam
 from collector_model.studies.transients import longest_jam_survived
 
 HEAVY = Scenario(sprocket_torque_nm=2000.0)  # a soil heavy enough for a 1.2 s jam to stall the engine at low speeds
@@ -126,3 +127,31 @@ def test_optimum_set_speed_on_the_command_line_applies_the_margin(capsys, cal, d
     limited = json.loads(capsys.readouterr().out)[0]["set_engine_speed_rpm"]
     table = fuel_optimal_set_speed(0.4, cal, droop, HEAVY, (1500.0, 2100.0), 100.0, LIMITS)
     assert limited == table["set_engine_speed_rpm"].item() > free
+
+
+@pytest.mark.parametrize("pump", ["fixed", "variable"])
+def test_jam_runs_of_several_designs_integrated_together_are_each_design_s_own(cal, droop, pump):
+    designs = [Scenario(pump=pump, sprocket_torque_nm=t, relief_pressure_bar=r, pump_flow_scale=f,
+                        max_travel_speed_m_per_s=m, variable_flow_l_per_min=q)
+               for t, r, f, m, q in ((2000.0, 220.0, 1.0, 0.9, 20.0), (1500.0, 180.0, 0.8, 1.1, 15.0),
+                                     (2200.0, 200.0, 1.1, 0.7, 25.0))]
+    trains = [powertrain(cal, droop, sc) for sc in designs]
+    lever, v = np.array([2100.0, 2300.0, 2500.0, 2200.0, 2000.0, 2400.0]), np.array([0.3, 0.4, 0.5, 0.35, 0.25, 0.45])
+    design = np.array([0, 1, 2, 2, 1, 0])
+    together = simulate_transient(stacked_powertrain(trains, design), jam_program(lever, v, 1.0), 3.2, 0.005,
+                                  record_step_s=0.1)
+    for i, d in enumerate(design):
+        alone = simulate_transient(trains[d], jam_program(lever[i], v[i], 1.0), 3.2, 0.005, record_step_s=0.1)
+        np.testing.assert_allclose(together.engine_speed_rpm[:, i], alone.engine_speed_rpm, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(together.fuel_kg[:, i], alone.fuel_kg, rtol=1e-9, atol=1e-12)
+        assert together.stalled[i] == alone.stalled
+
+
+def test_designs_that_differ_in_a_curve_are_integrated_apart(cal, droop):
+    trains = [powertrain(cal, droop, Scenario(sprocket_torque_nm=2000.0, hst_tail_drop_pct_per_10pct=tail))
+              for tail in (0.0, 20.0)]
+    with pytest.raises(ValueError, match="differ in hst"):
+        stacked_powertrain(trains, [0, 1])
+    lever, v, design = np.array([1750.0, 2400.0, 1750.0]), np.array([0.5, 0.5, 0.5]), np.array([0, 1, 1])
+    expected = [survives_jam(trains[d], lever[i], v[i], MARGIN) for i, d in enumerate(design)]
+    np.testing.assert_array_equal(jam_survival(trains, design, lever, v, MARGIN), expected)
