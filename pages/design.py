@@ -135,7 +135,7 @@ if not result.baseline.feasible:
     st.warning("The baseline breaks the limits: " + result.baseline.failure_text())
 st.caption("Binding: " + (", ".join(result.binding_constraints) or "none"))
 if result.stall_margin_text():
-    st.info(result.stall_margin_text() + ".")
+    st.info(S.safe(result.stall_margin_text() + "."))
 S.table(DW.best_values_table(result), "design_best_values.csv", "design_values")
 S.table(result.summary(), "design_summary.csv", "design_summary", na_rep="n/a")
 d1, d2 = st.columns(2)
