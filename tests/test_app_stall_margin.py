@@ -24,13 +24,12 @@ TRAVEL = 0.5  # [m/s]
 
 
 def test_the_maps_lever_setting_optimum_survives_the_margin_and_matches_the_command_line(capsys):
-    at = open_page(new_app(), "maps")
-    at.select_slider(key="map_resolution").set_value(21)
-    at.toggle(key="map_set_speed").set_value(True)
-    next(b for b in at.button if b.label == "Apply ranges").click()
-    at.number_input(key="map_torque").set_value(TORQUE)
-    at.number_input(key="map_stall_margin").set_value(MARGIN)
-    at.text_input(key="map_answer_speeds").set_value(f"{TRAVEL}").run()
+    at = new_app()
+    # the widgets' values before the page first draws its maps (a coarse grid: the optimum searches are the subject)
+    for key, value in (("map_resolution", 21), ("map_set_speed", True), ("map_torque", TORQUE),
+                       ("map_stall_margin", MARGIN), ("map_answer_speeds", f"{TRAVEL}")):
+        at.session_state[key] = value
+    open_page(at, "maps")
     assert not at.exception and not at.error, [e.proto for e in at.error]
     table = frame_with(at, "set_engine_speed_rpm")
     lever = table.loc[table["system"] == "full system", "set_engine_speed_rpm"].item()
