@@ -29,6 +29,7 @@ SPEEDS = (1400.0, 1900.0)  # engine speeds searched [rpm]: at 0.5 m/s only 1900 
 STEP = 50.0
 LIMITS = OperatingLimits(0.0, 1.0, min_stall_margin_s=MARGIN)
 RELIEF = "hydraulics.relief_pressure_bar=150:220"  # a lower relief setting makes a jam lighter
+BISECTION_S = 0.05  # [s]: how far a longest jam bisected among other runs may fall short of one a point survives
 
 
 @pytest.fixture(scope="module")
@@ -155,3 +156,26 @@ def test_designs_that_differ_in_a_curve_are_integrated_apart(cal, droop):
     lever, v, design = np.array([1750.0, 2400.0, 1750.0]), np.array([0.5, 0.5, 0.5]), np.array([0, 1, 1])
     expected = [survives_jam(trains[d], lever[i], v[i], MARGIN) for i, d in enumerate(design)]
     np.testing.assert_array_equal(jam_survival(trains, design, lever, v, MARGIN), expected)
+
+
+def test_the_optimum_map_png_draws_survives_the_margin(cal, droop):
+    from collector_model.cli.main import build_parser, map_png_optimum
+    from collector_model.studies.analysis import simulate_map
+
+    speeds = np.arange(1400.0, 2001.0, 50.0)
+    result = simulate_map(speeds, np.linspace(0.0, 1.0, 11), cal, HEAVY)
+    argv = ["map", "--engine-speed", "1400:2000:50", "--displacement", "0:100:10", "--sprocket-torque-nm", "2000",
+            "--min-flow-l-per-min", "0"]
+    curves = [map_png_optimum(build_parser().parse_args(a), result, cal, HEAVY, speeds)
+              for a in (argv, [*argv, "--min-stall-margin-s", str(MARGIN)])]
+    ok = [c["feasible"].to_numpy() for c in curves]
+    survived = []
+    for curve, feasible in zip(curves, ok, strict=True):  # by hand: the bisected longest jam at each drawn point
+        c = curve[feasible]
+        sim = simulate_at_travel_speed(c["engine_speed_rpm"].to_numpy(), c["travel_speed_m_per_s"].to_numpy(), cal, HEAVY)
+        lever = governor.set_speed_for_engine_speed(sim.engine_speed_rpm, sim.engine_power_kw, droop)
+        survived.append(longest_jam_survived(powertrain(cal, droop, HEAVY), lever, sim.travel_speed_m_per_s,
+                                             max_jam_s=3.0))
+    assert (survived[0] < MARGIN - 0.1).any(), "without the margin the drawn optimum stalls somewhere in the jam"
+    # with it the curve follows the edge of the jams survived, within what a bisection among other runs resolves
+    assert ok[1].any() and (survived[1] >= MARGIN - BISECTION_S).all()

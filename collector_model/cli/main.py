@@ -169,6 +169,15 @@ def map_png_figure(result, quantity, scenario, optimal, sources, calibration, re
     return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from, unit_choices=unit_choices).caption)
 
 
+def map_png_optimum(args, result, calibration, scenario, speeds):
+    """The optimum curve ``map --png`` draws on a map ``result`` over engine speeds ``speeds`` [rpm]: the map's fuel
+    optimum with the conveyors' minimum flow and the stall margin of ``args`` (neither for the driving unit alone)."""
+    limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, calibration))
+    limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
+    return analysis.map_optimal_curve(result, calibration, scenario, (float(speeds[0]), float(speeds[-1])),
+                                      limits=limits, droop=droop)
+
+
 def cmd_map(args):
     ds = None if getattr(args, "calibration", None) else common.datasets_from_args(args)  # a calibration file needs no tables
     cal = common.calibration_from_args(args, ds)
@@ -201,11 +210,7 @@ def cmd_map(args):
     if args.png:
         from collector_model import export
 
-        limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
-        limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
-        optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
-                                                                         (float(speeds[0]), float(speeds[-1])),
-                                                                         limits=limits, droop=droop)
+        optimal = None if args.set_speed else map_png_optimum(args, result, cal, scenario, speeds)
         fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
                              getattr(args, "calibration", None), None if ds is None else ds.unit_choices())
         write_file(args.png, export.figure_png_bytes(fig))
