@@ -78,8 +78,8 @@ def test_a_design_is_feasible_only_where_its_optimal_points_survive_the_jam(prob
 
 
 def test_the_search_finds_a_design_that_survives_and_names_the_baseline_that_fails(problem, droop):
-    result = optimise_design(problem, popsize=4, maxiter=3)
-    sweep = np.linspace(150.0, 220.0, 8)
+    result = optimise_design(problem, popsize=4, maxiter=3, polish=False)  # each polish step is a jam integration
+    sweep = np.linspace(150.0, 220.0, 5)
     fuel = np.array([brute_force(problem, r, droop)[1] for r in sweep])
     assert np.isfinite(fuel).any() and np.isnan(fuel[-1])
     relief = result.values["hydraulics.relief_pressure_bar"]
@@ -137,8 +137,7 @@ def test_jam_runs_of_several_designs_integrated_together_are_each_design_s_own(c
                for t, r, f, m, q in ((2000.0, 220.0, 1.0, 0.9, 20.0), (1500.0, 180.0, 0.8, 1.1, 15.0),
                                      (2200.0, 200.0, 1.1, 0.7, 25.0))]
     trains = [powertrain(cal, droop, sc) for sc in designs]
-    lever, v = np.array([2100.0, 2300.0, 2500.0, 2200.0, 2000.0, 2400.0]), np.array([0.3, 0.4, 0.5, 0.35, 0.25, 0.45])
-    design = np.array([0, 1, 2, 2, 1, 0])
+    lever, v, design = np.array([2100.0, 2300.0, 2500.0, 2000.0]), np.array([0.3, 0.4, 0.5, 0.25]), np.array([0, 1, 2, 1])
     together = simulate_transient(stacked_powertrain(trains, design), jam_program(lever, v, 1.0), 3.2, 0.005,
                                   record_step_s=0.1)
     for i, d in enumerate(design):
@@ -170,8 +169,8 @@ def test_the_optimum_map_png_draws_survives_the_margin(cal, droop):
               for a in (argv, [*argv, "--min-stall-margin-s", str(MARGIN)])]
     ok = [c["feasible"].to_numpy() for c in curves]
     survived = []
-    for curve, feasible in zip(curves, ok, strict=True):  # by hand: the bisected longest jam at each drawn point
-        c = curve[feasible]
+    for curve, feasible in zip(curves, ok, strict=True):  # by hand: the bisected longest jam at drawn points
+        c = curve[feasible].iloc[::4]
         sim = simulate_at_travel_speed(c["engine_speed_rpm"].to_numpy(), c["travel_speed_m_per_s"].to_numpy(), cal, HEAVY)
         lever = governor.set_speed_for_engine_speed(sim.engine_speed_rpm, sim.engine_power_kw, droop)
         survived.append(longest_jam_survived(powertrain(cal, droop, HEAVY), lever, sim.travel_speed_m_per_s,

@@ -493,7 +493,7 @@ class DesignResult:
                 "n_evaluations": self.n_evaluations}
 
 
-def optimise_design(problem, seed=0, popsize=10, maxiter=40):
+def optimise_design(problem, seed=0, popsize=10, maxiter=40, polish=True):
     """Search the variables' bounds for the design of lowest fuel per hectare meeting every limit.
 
     Parameters
@@ -503,6 +503,9 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
         Seed of the start population and of the evolution (the same seed gives the same result).
     popsize, maxiter : int
         Population per variable and generations of the differential evolution.
+    polish : bool, default True
+        Refine the evolution's best by a bounded Nelder-Mead search (one design at a time: with a stall margin each
+        of its steps is an integration of jam runs).
 
     Returns
     -------
@@ -542,7 +545,7 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
     de = differential_evolution(f_many if together else f, [(0.0, 1.0)] * k, init=init, seed=seed, maxiter=maxiter,
                                 tol=1e-8, polish=False, vectorized=together, updating="deferred" if together else "immediate")
     u = de.x
-    if de.fun < PENALTY_L_PER_HA:
+    if polish and de.fun < PENALTY_L_PER_HA:
         polish = minimize(f, u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
                           options={"xatol": 1e-5, "fatol": 1e-9, "maxfev": 150 * k, "initial_simplex": _simplex(u)})
         if polish.fun < f(u):
