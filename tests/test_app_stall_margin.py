@@ -43,7 +43,7 @@ def test_the_maps_lever_setting_optimum_survives_the_margin_and_matches_the_comm
     min_flow = OperatingLimits(at.number_input(key="map_min_flow").value, relief_events=False)
     free = fuel_optimal_set_speed(TRAVEL, wb.calibration, droop, heavy, limits=min_flow)["set_engine_speed_rpm"].item()
     train = powertrain(wb.calibration, droop, heavy)
-    longest = longest_jam_survived(train, np.array([free, lever]), TRAVEL, max_jam_s=3.0)
+    longest = longest_jam_survived(train, np.array([free, lever]), TRAVEL, max_jam_s=1.5)
     assert longest[0] < MARGIN <= longest[1] and lever > free
 
 
@@ -75,5 +75,5 @@ def test_the_design_page_names_the_baseline_that_fails_the_margin_and_searches_d
                        Scenario(sprocket_torque_nm=TORQUE, relief_pressure_bar=relief))
     lever = governor.set_speed_for_engine_speed(best["engine_speed_rpm"].to_numpy(), best["engine_power_kw"].to_numpy(),
                                                 train.droop)
-    longest = longest_jam_survived(train, lever, best["travel_speed_m_per_s"].to_numpy(), max_jam_s=3.0)
+    longest = longest_jam_survived(train, lever, best["travel_speed_m_per_s"].to_numpy(), max_jam_s=1.5)
     assert (longest >= MARGIN - 0.05).all(), "within the bisection's resolution among other runs"

@@ -112,7 +112,7 @@ def test_a_lever_setting_optimum_moves_off_the_settings_that_stall(cal, droop):
     limited = fuel_optimal_set_speed(0.4, cal, droop, HEAVY, (1500.0, 2100.0), 100.0, LIMITS)
     # by hand: the longest jam survived at each lever setting, bisected, and the cheapest setting that survives 1 s
     sim = governor.simulate_at_set_speed_and_travel_speed(settings, 0.4, cal, droop, HEAVY)
-    longest = longest_jam_survived(powertrain(cal, droop, HEAVY), settings, 0.4, max_jam_s=3.0)
+    longest = longest_jam_survived(powertrain(cal, droop, HEAVY), settings, 0.4, max_jam_s=1.5)
     fuel = np.where(sim.feasible, sim.fuel_rate_kg_per_h, np.inf)
     expected = settings[np.argmin(np.where(longest >= MARGIN, fuel, np.inf))]
     assert longest[np.argmin(fuel)] < MARGIN, "the fuel-optimal lever setting stalls in the jam"
@@ -174,7 +174,7 @@ def test_the_optimum_map_png_draws_survives_the_margin(cal, droop):
         sim = simulate_at_travel_speed(c["engine_speed_rpm"].to_numpy(), c["travel_speed_m_per_s"].to_numpy(), cal, HEAVY)
         lever = governor.set_speed_for_engine_speed(sim.engine_speed_rpm, sim.engine_power_kw, droop)
         survived.append(longest_jam_survived(powertrain(cal, droop, HEAVY), lever, sim.travel_speed_m_per_s,
-                                             max_jam_s=3.0))
+                                             max_jam_s=1.5))
     assert (survived[0] < MARGIN - 0.1).any(), "without the margin the drawn optimum stalls somewhere in the jam"
     # with it the curve follows the edge of the jams survived, within what a bisection among other runs resolves
     assert ok[1].any() and (survived[1] >= MARGIN - BISECTION_S).all()
