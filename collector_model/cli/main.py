@@ -169,6 +169,15 @@ def map_png_figure(result, quantity, scenario, optimal, sources, calibration, re
     return plots.captioned(fig, reporting.provenance(sources, calibration, restored_from, unit_choices=unit_choices).caption)
 
 
+def map_png_optimum(args, result, calibration, scenario, speeds):
+    """The optimum curve ``map --png`` draws on a map ``result`` over engine speeds ``speeds`` [rpm]: the map's fuel
+    optimum with the conveyors' minimum flow and the stall margin of ``args`` (neither for the driving unit alone)."""
+    limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, calibration))
+    limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
+    return analysis.map_optimal_curve(result, calibration, scenario, (float(speeds[0]), float(speeds[-1])),
+                                      limits=limits, droop=droop)
+
+
 def cmd_map(args):
     ds = None if getattr(args, "calibration", None) else common.datasets_from_args(args)  # a calibration file needs no tables
     cal = common.calibration_from_args(args, ds)
@@ -201,10 +210,7 @@ def cmd_map(args):
     if args.png:
         from collector_model import export
 
-        limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
-        optimal = None if args.set_speed else analysis.map_optimal_curve(result, cal, scenario,
-                                                                         (float(speeds[0]), float(speeds[-1])),
-                                                                         limits=limits)
+        optimal = None if args.set_speed else map_png_optimum(args, result, cal, scenario, speeds)
         fig = map_png_figure(result, args.quantity, scenario, optimal, {} if ds is None else ds.sources, cal,
                              getattr(args, "calibration", None), None if ds is None else ds.unit_choices())
         write_file(args.png, export.figure_png_bytes(fig))
@@ -217,10 +223,11 @@ def cmd_optimum(args):
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     search, step = common.search_from_args(args, cal)
     limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
+    limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
     if args.set_speed:
-        table = analysis.fuel_optimal_set_speed(travel, cal, common.droop_from_args(args), scenario, search, step, limits)
+        table = analysis.fuel_optimal_set_speed(travel, cal, droop or common.droop_from_args(args), scenario, search,
+                                                step, limits)
     else:
-        limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits, droop=droop)
     table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
@@ -345,6 +352,7 @@ def build_parser():
                         "from the hydraulic tests)")
     common.add_monte_carlo_options(p, "add 5/50/95 %% fuel-rate bands over N draws")
     add_min_flow_option(p)
+    add_stall_margin_option(p, "the --png optimum curve's points (it draws none with --set-speed)")
     p.set_defaults(func=cmd_map)
 
     p = sub.add_parser("optimum", help="fuel-optimal engine speed and displacement per travel speed")

@@ -13,7 +13,9 @@ is total fuel over total area::
 with ``w_i`` the time shares, ``F_i`` the fuel rates [kg/h] and ``C_i`` the field capacities [ha/h].
 A design is feasible when every profile speed has an operating point meeting every limit; an
 infeasible design names the limit that fails first (order of
-:data:`~collector_model.studies.limits.CONSTRAINTS`) and at which speeds.
+:data:`~collector_model.studies.limits.CONSTRAINTS`) and at which speeds. A stall margin in the limits is judged
+by jam runs of the dynamic model at each design's candidates, cheapest first, all profile speeds at once
+(:func:`~collector_model.studies.stall_limit.stall_safe_allowed`, as the optimum search does).
 
 The search is :func:`scipy.optimize.differential_evolution` over the unit box of the variables
 (Latin hypercube start seeded, the baseline's values among the first members when inside the
@@ -23,6 +25,7 @@ bounds, infeasible designs penalised by how far they miss), then a bounded Nelde
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -36,11 +39,14 @@ from collector_model.model.fieldwork import field_capacity, fuel_per_hectare
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 from collector_model.studies.analysis import check_engine_speed_range, check_search_budget
 from collector_model.studies.limits import CONSTRAINTS, OperatingLimits, limit_violations, peak_load_factor
+from collector_model.studies.stall_limit import check_jam_budget, stall_safe_allowed
 
 #: Added to the objective of an infeasible design, so that any feasible design ranks before it [L/ha].
 PENALTY_L_PER_HA = 1e3
 #: A limit binds when the schedule comes within this share of it (the engine-speed grid is 1 rpm) [-].
 BINDING_TOLERANCE = 0.005
+#: Designs evaluated together (their jam runs in one integration; their simulations held at once) [-].
+DESIGN_BATCH = 32
 #: Scenario fields that cannot be decision variables (not numbers, or not a design choice).
 NOT_VARIABLES = ("name", "pump", "driving_only")
 
@@ -120,7 +126,8 @@ class DesignEvaluation:
         ``pump_flow_l_per_min``, ``engine_power_kw``, ``fuel_rate_kg_per_h``, ``load_factor``,
         ``peak_load_factor`` with relief events), ``field_capacity_ha_per_h``, ``fuel_l_per_ha``,
         ``feasible``, ``failing_constraint`` (where infeasible) and ``limited_by`` (the limit that moved the
-        point away from the lowest-fuel point within full load, where one did).
+        point away from the lowest-fuel point within full load, where one did); with a stall margin,
+        ``moved_by_stall_margin`` (the cheapest point meeting the steady limits stalled in the jam).
     fuel_l_per_h, fuel_l_per_ha, co2_kg_per_ha : float
         Over the profile (NaN when infeasible); L/h while collecting.
     cost_per_ha : float or None
@@ -167,6 +174,10 @@ class DesignProblem:
     engine_speed_step_rpm : float
     pump : {"fixed", "variable"} or None
         Pump of the designs (None: the base scenario's).
+    droop : GovernorDroop or None
+        The governor's droop, which the jam runs of a stall margin in ``limits`` need.
+    dynamics : EngineDynamics or None
+        Dynamic constants of those jam runs (default: the calibration's).
     """
 
     base: Scenario
@@ -177,13 +188,15 @@ class DesignProblem:
     engine_speed_range_rpm: tuple | None = None
     engine_speed_step_rpm: float = 1.0
     pump: str | None = None
+    droop: object = None
+    dynamics: object = None
 
     def __post_init__(self):
         if not self.variables:
             raise InputError("no decision variable", expected="at least one --vary KEY=LO:HI")
-        if self.limits.min_stall_margin_s > 0:  # each design's evaluation would need jam runs of the dynamic model
-            raise InputError("the design optimiser takes no stall margin", column="min_stall_margin_s",
-                             expected="0 (check a design's stall margin with optimum --min-stall-margin-s)")
+        if self.limits.min_stall_margin_s > 0 and self.droop is None:
+            raise InputError("a stall margin needs the governor's droop", column="min_stall_margin_s",
+                             expected="hydraulic tests with lever settings to fit the droop to, or no stall margin")
         keys = [v.key for v in self.variables]
         if len(set(keys)) < len(keys):
             raise InputError(f"a decision variable is given twice: {', '.join(keys)}", expected="each key once")
@@ -193,6 +206,10 @@ class DesignProblem:
         check_search_budget(self.profile.travel_speed_m_per_s, self.engine_speed_range_rpm, self.engine_speed_step_rpm,
                             "the design search", "the work profile's rows (--profile) or the engine speed range and "
                                                  "step (--engine-speed)")
+        if self.limits.min_stall_margin_s > 0:  # at worst every candidate of a design is a jam run
+            check_jam_budget(self.profile.travel_speed_m_per_s.size * self.speeds_rpm.size,
+                             self.limits.min_stall_margin_s, "the design search",
+                             "the work profile's rows, the engine speed range and step or the stall margin")
         pump = self.pump or self.base.pump
         for v in self.variables:
             if v.field == "variable_flow_l_per_min" and pump != "variable":
@@ -231,18 +248,43 @@ class DesignProblem:
 
     def _arrays(self, scenario):
         """Operating point per profile speed and the limits' state, numpy only (the optimiser's inner loop)."""
+        return self._arrays_many([scenario])[0]
+
+    def _arrays_many(self, scenarios):
+        """:meth:`_arrays` of several designs, their jam runs (of a stall margin) integrated together."""
+        v = self.profile.travel_speed_m_per_s
+        steady = [self._steady(sc) for sc in scenarios]
+        safe = [a["candidates"] for a in steady]
+        if self.limits.min_stall_margin_s > 0:
+            shape = safe[0].shape
+            stack = lambda q: np.stack([np.broadcast_to(getattr(a["sim"], q), shape) for a in steady])  # noqa: E731
+            sims = SimpleNamespace(**{q: stack(q) for q in ("engine_speed_rpm", "engine_power_kw", "fuel_rate_kg_per_h")})
+            safe = stall_safe_allowed(sims, v, np.stack(safe), self.limits.min_stall_margin_s, self.calibration,
+                                      self.droop, list(scenarios), self.dynamics)
+        return [self._with_margin(a, ok) for a, ok in zip(steady, safe, strict=True)]
+
+    def _steady(self, scenario):
+        """The steady limits of one design: its simulation, their failures and the candidates meeting them all."""
         v = self.profile.travel_speed_m_per_s
         sim = simulate_at_travel_speed(self.speeds_rpm[None, :], v[:, None], self.calibration, scenario)
         fails = limit_violations(sim, self.limits)
-        rows = np.arange(v.size)
         # Diagnose each speed by intersecting the limits in order: the first that leaves no point fails.
         candidates = np.ones(sim.engine_power_kw.shape, bool)
         failing = np.full(v.size, "", dtype=object)
         for name, bad in fails.items():
             candidates = candidates & ~bad
             failing[(failing == "") & ~candidates.any(axis=1)] = name
+        return {"sim": sim, "fails": fails, "candidates": candidates, "failing": failing}
+
+    def _with_margin(self, a, safe):
+        """The operating points of a design's :meth:`_steady` state among the candidates ``safe`` that survive the jam."""
+        sim, fails, candidates, failing = a["sim"], a["fails"], a["candidates"], a["failing"]
+        rows = np.arange(failing.size)
         fuel = np.asarray(sim.fuel_rate_kg_per_h)
-        best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
+        steady_best = np.argmin(np.where(candidates, fuel, np.inf), axis=1)
+        fails["min_stall_margin"] = candidates & ~safe  # the candidates whose jam runs stalled
+        failing[(failing == "") & ~safe.any(axis=1)] = "min_stall_margin"
+        best = np.argmin(np.where(safe, fuel, np.inf), axis=1)
         free = np.argmin(np.where(~fails["reachable"], fuel, np.inf), axis=1)
         ok = failing == ""
         violation = 0.0
@@ -256,7 +298,7 @@ class DesignProblem:
             miss = np.where(np.isfinite(miss), miss, 10.0).min(axis=1) + 1e-3
             violation = float(np.sum(self.profile.time_share * np.where(ok, 0.0, miss)))
         return {"sim": sim, "rows": rows, "best": best, "free": free, "ok": ok, "failing": failing, "fails": fails,
-                "violation": violation,
+                "violation": violation, "margin_moved": ok & (best != steady_best),
                 "fuel": fuel[rows, best]}
 
     def _totals(self, scenario, fuel_kg_per_h):
@@ -270,15 +312,24 @@ class DesignProblem:
     def objective(self, values):
         """Fuel per hectare over the profile [L/ha]; an infeasible design ranks after every feasible one."""
         fuel, _failing, violation = self.fuel_per_hectare(values)
-        return PENALTY_L_PER_HA * (1.0 + violation) if np.isnan(fuel) else fuel
+        return penalised(fuel, violation)
 
     def fuel_per_hectare(self, values):
         """``(fuel_l_per_ha, failing limits, violation)`` of the design with ``values``; NaN fuel when infeasible."""
-        scenario = self.scenario_at(values)
-        a = self._arrays(scenario)
-        if not a["ok"].all():
-            return np.nan, [n for n in CONSTRAINTS if (a["failing"] == n).any()], a["violation"]
-        return self._totals(scenario, a["fuel"])[1], [], 0.0
+        return self.fuel_per_hectare_many([values])[0]
+
+    def fuel_per_hectare_many(self, values):
+        """:meth:`fuel_per_hectare` of several designs (a sequence of ``values``), :data:`DESIGN_BATCH` at a time: the
+        jam runs of a stall margin are integrated together, which costs little more than one design's."""
+        out = []
+        for i in range(0, len(values), DESIGN_BATCH):
+            scenarios = [self.scenario_at(x) for x in values[i:i + DESIGN_BATCH]]
+            for sc, a in zip(scenarios, self._arrays_many(scenarios), strict=True):
+                if not a["ok"].all():
+                    out.append((np.nan, [n for n in CONSTRAINTS if (a["failing"] == n).any()], a["violation"]))
+                else:
+                    out.append((self._totals(sc, a["fuel"])[1], [], 0.0))
+        return out
 
     def evaluate(self, scenario):
         """A :class:`DesignEvaluation` of a scenario over the profile."""
@@ -299,6 +350,8 @@ class DesignProblem:
             "field_capacity_ha_per_h": capacity,
             "fuel_l_per_ha": fuel_per_hectare(fuel, capacity, scenario.fuel_density_kg_per_l),
             "feasible": ok, "failing_constraint": a["failing"], "limited_by": limited_by})
+        if self.limits.min_stall_margin_s > 0:  # where the jam runs took a dearer point than the steady limits allow
+            schedule["moved_by_stall_margin"] = a["margin_moved"]
         failing = {name: self.profile.travel_speed_m_per_s[a["failing"] == name].tolist()
                    for name in CONSTRAINTS if (a["failing"] == name).any()}
         if failing:
@@ -320,11 +373,16 @@ class DesignProblem:
         qmin = self.limits.min_flow_l_per_min
         if qmin > 0 and s["pump_flow_l_per_min"].min() <= qmin * (1 + BINDING_TOLERANCE):
             binding.append("min_working_flow")
-        # Relief pressure is at least the working pressure: the peak load factor is the relief event's.
-        if s["peak_load_factor"].max() >= 1 - BINDING_TOLERANCE:
+        # Relief pressure is at least the working pressure: the peak load factor is the relief event's. With a stall
+        # margin the jam runs judge relief events instead (limits.limit_violations).
+        margin = self.limits.min_stall_margin_s > 0
+        load = s["load_factor" if margin else "peak_load_factor"].max()
+        if not margin and load >= 1 - BINDING_TOLERANCE:
             binding.append("no_stall_risk")
-        if s["peak_load_factor"].max() >= self.limits.max_load_factor * (1 - BINDING_TOLERANCE):
+        if load >= self.limits.max_load_factor * (1 - BINDING_TOLERANCE):
             binding.append("max_load_factor")
+        if margin and s["moved_by_stall_margin"].any():
+            binding.append("min_stall_margin")
         for var in self.variables:
             value, span = getattr(sc, var.field), var.high - var.low
             if value <= var.low + 1e-3 * span:
@@ -347,6 +405,8 @@ class DesignResult:
     binding_constraints : list of str
     n_evaluations : int
         Designs evaluated by the search.
+    n_failed_stall_margin : int
+        Of those, the designs a stall margin made infeasible (some profile speed without a point surviving the jam).
     """
 
     problem: DesignProblem
@@ -355,6 +415,19 @@ class DesignResult:
     baseline: DesignEvaluation
     binding_constraints: list
     n_evaluations: int
+    n_failed_stall_margin: int = 0
+
+    def stall_margin_text(self):
+        """What the stall margin required and which designs failed it; empty without a margin."""
+        margin = self.problem.limits.min_stall_margin_s
+        if not margin > 0:
+            return ""
+        failed = [f"{label} at {', '.join(f'{v:g}' for v in e.failing['min_stall_margin'])} m/s"
+                  for label, e in (("the baseline", self.baseline), ("the best design", self.best))
+                  if "min_stall_margin" in e.failing]
+        return (f"Stall margin {margin:g} s required: every operating point survives a stone jam of {margin:g} s "
+                f"(dynamic model); {self.n_failed_stall_margin} of {self.n_evaluations} designs searched failed it"
+                + (f"; so does {'; '.join(failed)}" if failed else ""))
 
     @property
     def saving_l_per_ha(self):
@@ -376,7 +449,8 @@ class DesignResult:
             rows.append({"design": label, "scenario": e.scenario.name, "feasible": e.feasible,
                          "fuel_l_per_h": e.fuel_l_per_h, "fuel_l_per_ha": e.fuel_l_per_ha,
                          "co2_kg_per_ha": e.co2_kg_per_ha, "cost_per_ha": e.cost_per_ha,
-                         "failing_constraints": e.failure_text()})
+                         "failing_constraints": e.failure_text(),
+                         "min_stall_margin_s": self.problem.limits.min_stall_margin_s})
         return pd.DataFrame(rows)
 
     def to_toml(self, profile_name=""):
@@ -392,6 +466,12 @@ class DesignResult:
             f"# `compare` reproduces it with --min-flow-l-per-min {lim.min_flow_l_per_min:g} "
             f"--max-load-factor {lim.max_load_factor:g}.",
         ]
+        if lim.min_stall_margin_s > 0:  # compare takes no stall margin: say so rather than claim it reproduces the points
+            header[-2:] = [f"# limited to pump flow >= {lim.min_flow_l_per_min:g} L/min, load factor <= "
+                           f"{lim.max_load_factor:g} and a stall margin of {lim.min_stall_margin_s:g} s (every "
+                           "operating point survives a stone jam that long);",
+                           f"# `optimum --min-stall-margin-s {lim.min_stall_margin_s:g}` checks a point's margin "
+                           "(`compare` takes none)."]
         return "\n".join(header) + "\n" + scenario_to_toml(self.best.scenario)
 
     def to_dict(self):
@@ -404,12 +484,16 @@ class DesignResult:
                 "saving_l_per_ha": self.saving_l_per_ha, "saving_pct": self.saving_pct,
                 "binding_constraints": self.binding_constraints,
                 "limits": {"min_flow_l_per_min": self.problem.limits.min_flow_l_per_min,
-                           "max_load_factor": self.problem.limits.max_load_factor},
+                           "max_load_factor": self.problem.limits.max_load_factor,
+                           "min_stall_margin_s": self.problem.limits.min_stall_margin_s},
+                "stall_margin": self.stall_margin_text() or None,
+                "baseline_failing_stall_margin": "min_stall_margin" in self.baseline.failing,
+                "n_failed_stall_margin": self.n_failed_stall_margin,
                 "schedule": self.best.schedule.drop(columns=["feasible", "failing_constraint"]).to_dict("records"),
                 "n_evaluations": self.n_evaluations}
 
 
-def optimise_design(problem, seed=0, popsize=10, maxiter=40):
+def optimise_design(problem, seed=0, popsize=10, maxiter=40, polish=True):
     """Search the variables' bounds for the design of lowest fuel per hectare meeting every limit.
 
     Parameters
@@ -419,6 +503,9 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
         Seed of the start population and of the evolution (the same seed gives the same result).
     popsize, maxiter : int
         Population per variable and generations of the differential evolution.
+    polish : bool, default True
+        Refine the evolution's best by a bounded Nelder-Mead search (one design at a time: with a stall margin each
+        of its steps is an integration of jam runs).
 
     Returns
     -------
@@ -431,22 +518,34 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
     """
     lo = np.array([v.low for v in problem.variables])
     span = np.array([v.high - v.low for v in problem.variables])
-    cache = {}
+    cache, failed_margin = {}, set()
+
+    def f_many(us):
+        """The objective of the designs in the columns of ``us`` (unit box), each design evaluated once."""
+        keys = [tuple(np.round(np.clip(u, 0.0, 1.0), 12)) for u in np.asarray(us, dtype=float).T]
+        new = [key for key in dict.fromkeys(keys) if key not in cache]
+        for key, (fuel, failing, violation) in zip(new, problem.fuel_per_hectare_many(
+                [lo + span * np.asarray(key) for key in new]), strict=True):
+            cache[key] = penalised(fuel, violation)
+            if "min_stall_margin" in failing:
+                failed_margin.add(key)
+        return np.array([cache[key] for key in keys])
 
     def f(u):
-        key = tuple(np.round(np.clip(u, 0.0, 1.0), 12))
-        if key not in cache:
-            cache[key] = problem.objective(lo + span * np.asarray(key))
-        return cache[key]
+        return float(f_many(np.asarray(u, dtype=float)[:, None])[0])
 
     k = len(problem.variables)
     init = qmc.LatinHypercube(d=k, seed=seed).random(max(popsize * k, 5))
     base_u = (problem.base_values() - lo) / span
     if np.all((base_u >= 0) & (base_u <= 1)):
         init[0] = base_u
-    de = differential_evolution(f, [(0.0, 1.0)] * k, init=init, seed=seed, maxiter=maxiter, tol=1e-8, polish=False)
+    # With a stall margin a generation is evaluated at once, its jam runs integrated together (so the population is
+    # updated once a generation); without one, design by design as the evolution goes.
+    together = problem.limits.min_stall_margin_s > 0
+    de = differential_evolution(f_many if together else f, [(0.0, 1.0)] * k, init=init, seed=seed, maxiter=maxiter,
+                                tol=1e-8, polish=False, vectorized=together, updating="deferred" if together else "immediate")
     u = de.x
-    if de.fun < PENALTY_L_PER_HA:
+    if polish and de.fun < PENALTY_L_PER_HA:
         polish = minimize(f, u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
                           options={"xatol": 1e-5, "fatol": 1e-9, "maxfev": 150 * k, "initial_simplex": _simplex(u)})
         if polish.fun < f(u):
@@ -455,10 +554,17 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40):
     best = problem.evaluate(problem.scenario_at(values))
     if not best.feasible:
         raise InfeasibleRequestError(f"no design within the bounds meets the limits; the closest: {best.failure_text()}",
-                                     expected="wider bounds, a lower minimum flow or a higher load-factor margin")
+                                     expected="wider bounds, a lower minimum flow, a higher load-factor margin or a "
+                                              "shorter stall margin")
     baseline = problem.evaluate(problem.base)
     return DesignResult(problem, {v.key: float(x) for v, x in zip(problem.variables, values, strict=True)}, best, baseline,
-                        problem.binding_constraints(best), len(cache))
+                        problem.binding_constraints(best), len(cache), len(failed_margin))
+
+
+def penalised(fuel_l_per_ha, violation):
+    """The search's objective [L/ha]: the fuel, or for an infeasible design (NaN fuel) a penalty above every feasible
+    one that grows with its ``violation`` [-]."""
+    return PENALTY_L_PER_HA * (1.0 + violation) if np.isnan(fuel_l_per_ha) else fuel_l_per_ha
 
 
 def _simplex(u, step=0.05):
@@ -469,52 +575,3 @@ def _simplex(u, step=0.05):
         p[i] = p[i] + step if p[i] + step <= 1 else p[i] - step
         points.append(p)
     return np.array(points)
-
-
-def sensitivity_lines(result, n_points=41):
-    """Fuel per hectare against each variable over its bounds, the others at the best design.
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``variable``, ``value``, ``fuel_l_per_ha`` (NaN where infeasible), ``feasible``, ``failing_constraint``.
-    """
-    p = result.problem
-    best = np.array([result.values[v.key] for v in p.variables])
-    rows = []
-    for i, var in enumerate(p.variables):
-        for x in np.linspace(var.low, var.high, n_points):
-            values = best.copy()
-            values[i] = x
-            fuel, failing, _ = p.fuel_per_hectare(values)
-            rows.append({"variable": var.key, "value": x, "fuel_l_per_ha": fuel, "feasible": not failing,
-                         "failing_constraint": ", ".join(failing)})
-    return pd.DataFrame(rows)
-
-
-def sensitivity_map(result, keys=None, n_points=21):
-    """Fuel per hectare over two variables (the first two unless ``keys`` names them), the others at the best.
-
-    Returns
-    -------
-    (str, str, ndarray, ndarray, ndarray)
-        The two keys, their values (``n_points`` each) and fuel per hectare of shape
-        ``(n_points, n_points)`` indexed ``[second, first]`` (NaN where infeasible).
-    """
-    p = result.problem
-    by_key = {v.key: i for i, v in enumerate(p.variables)}
-    keys = tuple(keys or [v.key for v in p.variables[:2]])
-    if len(keys) != 2 or any(k not in by_key for k in keys) or keys[0] == keys[1]:
-        raise InputError(f"a sensitivity map needs two different decision variables, got {', '.join(keys) or 'none'}",
-                         expected="two of " + ", ".join(by_key))
-    (ia, ib) = (by_key[k] for k in keys)
-    va = np.linspace(p.variables[ia].low, p.variables[ia].high, n_points)
-    vb = np.linspace(p.variables[ib].low, p.variables[ib].high, n_points)
-    best = np.array([result.values[v.key] for v in p.variables])
-    z = np.full((n_points, n_points), np.nan)
-    for j, b in enumerate(vb):
-        for i, a in enumerate(va):
-            values = best.copy()
-            values[ia], values[ib] = a, b
-            z[j, i] = p.fuel_per_hectare(values)[0]
-    return keys[0], keys[1], va, vb, z
