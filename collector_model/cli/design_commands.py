@@ -73,7 +73,7 @@ def add_design_parser(subparsers):
     p.add_argument("--max-load-factor", type=float, default=DEFAULT_MAX_LOAD_FACTOR, metavar="M",
                    help=f"largest load factor, relief events included [-] (default {DEFAULT_MAX_LOAD_FACTOR})")
     common.add_search_option(p)
-    add_stall_margin_option(p, "every design's fuel-optimal operating points")
+    add_stall_margin_option(p, "every design's fuel-optimal operating points", "")
     p.add_argument("--seed", type=options.seed, default=0, help="seed of the search (default 0)")
     p.add_argument("--out", metavar="BEST.toml", help="write the best design as a scenario file")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -121,13 +121,12 @@ def min_flow_limits(args, datasets):
     return limits if limits.min_flow_l_per_min > 0 else None
 
 
-def add_stall_margin_option(p, what="optima"):
+def add_stall_margin_option(p, what="optima", unless="; not applied with --driving-only"):
     """``--min-stall-margin-s`` of ``map``, ``optimum`` and ``optimise-design``: the shortest stone jam every
-    fuel-optimal operating point survives (``what`` names them in the help)."""
+    fuel-optimal operating point survives (``what`` names them in the help, ``unless`` where it does not apply)."""
     p.add_argument("--min-stall-margin-s", type=float, default=0.0, metavar="S",
                    help=f"{what} survive a stone jam (pump at relief) this long without stalling [s], by the dynamic "
-                        "model with the governor droop of the hydraulic tests (default 0: none; not applied with "
-                        "--driving-only)")
+                        f"model with the governor droop of the hydraulic tests (default 0: none{unless})")
 
 
 def with_stall_margin(limits, args):
