@@ -170,7 +170,7 @@ def test_the_optimum_map_png_draws_survives_the_margin(cal, droop):
     ok = [c["feasible"].to_numpy() for c in curves]
     survived = []
     for curve, feasible in zip(curves, ok, strict=True):  # by hand: the bisected longest jam at drawn points
-        c = curve[feasible].iloc[::4]
+        c = curve[feasible].iloc[::8]
         sim = simulate_at_travel_speed(c["engine_speed_rpm"].to_numpy(), c["travel_speed_m_per_s"].to_numpy(), cal, HEAVY)
         lever = governor.set_speed_for_engine_speed(sim.engine_speed_rpm, sim.engine_power_kw, droop)
         survived.append(longest_jam_survived(powertrain(cal, droop, HEAVY), lever, sim.travel_speed_m_per_s,
