@@ -18,7 +18,8 @@ import pandas as pd
 import pytest
 from numpy.testing import assert_allclose
 
-from collector_model.cli.main import PNG_QUANTITIES, build_parser, main
+from collector_model.cli.main import build_parser, main
+from collector_model.cli.study_commands import PNG_QUANTITIES
 
 TESTS = Path(__file__).resolve().parent
 REPO = TESTS.parent
@@ -521,7 +522,7 @@ def test_csv_outputs_neutralise_formula_cells(tmp_path, capsys):
 
 
 def test_map_png_figure_has_a_readable_title_and_provenance():
-    from collector_model.cli.main import map_png_figure
+    from collector_model.cli.study_commands import map_png_figure
     from collector_model.identify.calibration import calibrate
     from collector_model.inputs import datasets
     from collector_model.model.simulation import Scenario

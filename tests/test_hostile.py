@@ -19,6 +19,7 @@ from markdown_it import MarkdownIt
 
 from collector_model.budget import MAX_VALUES, check_budget
 from collector_model.cli import main as cli
+from collector_model.cli import study_commands
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration, with_overrides
 from collector_model.inputs.spec import MachineSpec
@@ -123,7 +124,7 @@ def test_help_is_still_the_full_help(capsys):
 def test_an_unexpected_exception_is_one_line_and_exit_1(monkeypatch, capsys):
     def broken(args):
         raise KeyError("a defect")
-    monkeypatch.setattr(cli, "cmd_optimum", broken)
+    monkeypatch.setattr(study_commands, "cmd_optimum", broken)
     status, err = run_cli(["optimum", "--travel-speed", "0.5:0.5:1"], capsys)
     assert status == 1 and len(err) == 1 and err[0].startswith("error: internal error (KeyError"), err
 

@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from collector_model import fieldlogs
-from collector_model.cli.log_commands import add_logs_parser
+from collector_model.cli.log_commands import add_logs
 from collector_model.errors import InputError
 from collector_model.identify.calibration import calibrate
 from collector_model.identify.validation import validate
@@ -585,7 +585,7 @@ def test_shipped_example_logs_are_synthetic_small_and_summarise_to_their_truth(f
 
 def _parser():
     parser = argparse.ArgumentParser(prog="test")
-    add_logs_parser(parser.add_subparsers(dest="command", required=True))
+    add_logs(parser.add_subparsers(dest="command", required=True).add_parser("logs"))
     return parser
 
 

@@ -20,7 +20,7 @@ import pandas as pd
 import pytest
 import sqlalchemy as sa
 
-from collector_model.cli.main import refusal
+from collector_model.cli.boundary import refusal
 from collector_model.errors import InputError, ProjectError
 from collector_model.inputs.scenarios import load_scenario
 from collector_model.model.simulation import Scenario

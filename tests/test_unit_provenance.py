@@ -12,7 +12,8 @@ from logger_table import logger_export
 
 from collector_model import export, plots
 from collector_model.cli import common
-from collector_model.cli.main import build_parser, map_png_figure
+from collector_model.cli.main import build_parser
+from collector_model.cli.study_commands import map_png_figure
 from collector_model.model.simulation import Scenario
 from collector_model.report.sections import machine_section
 from collector_model.studies import analysis

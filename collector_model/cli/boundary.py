@@ -1,7 +1,7 @@
 """The command line's boundary: a refused request is one line and exit status 2, never a traceback.
 
-A module of its own so that a command run through a parser of its own (:mod:`collector_model.cli.log_main`)
-has the same boundary without importing the whole command line.
+A module of its own, importing no command's module: :mod:`collector_model.cli.main` imports a command's module only
+when that command runs.
 """
 
 from __future__ import annotations

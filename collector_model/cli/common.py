@@ -1,7 +1,7 @@
 """What the commands share: the datasets, calibration and scenario their options name, and how they print.
 
 Every command module imports these from here (never from :mod:`collector_model.cli.main`, which imports the
-command modules to build the parser).
+command modules to build their parsers).
 """
 
 from __future__ import annotations
@@ -27,7 +27,6 @@ from collector_model.inputs.spec import MachineSpec
 from collector_model.metrics import undefined_to_null
 from collector_model.model import governor
 from collector_model.model.simulation import Scenario
-from collector_model.studies import analysis, ranges
 
 
 def datasets_from_args(args, cal=None):
@@ -124,6 +123,8 @@ def droop_from_args(args):
 
 def search_from_args(args, cal):
     """``((start, stop), step)`` of the engine speeds searched [rpm]: ``--engine-speed`` or the machine's range."""
+    from collector_model.studies import analysis, ranges  # the studies: imported by the commands that search
+
     if args.engine_speed is None:
         return ranges.search_range(cal)[0], 1.0
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")

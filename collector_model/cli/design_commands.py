@@ -1,13 +1,11 @@
 """Command line of the design optimiser: ``python -m collector_model optimise-design --help``.
 
-:func:`add_design_parser` adds the command to the main parser's sub-parsers. InputError
+:func:`add_optimise_design` adds the command's options to its parser. InputError
 propagates to the main command line, which prints it as one line (exit code 2).
 """
 
 from __future__ import annotations
 
-import sys
-from dataclasses import replace
 from pathlib import Path
 
 from collector_model.cli import common, options
@@ -48,15 +46,12 @@ def cmd_optimise_design(args):
     return 0
 
 
-def add_design_parser(subparsers):
-    """Add ``optimise-design`` to an argparse sub-parser set (the main command line's)."""
-
-    p = subparsers.add_parser(
-        "optimise-design", help="scenario values minimising fuel per hectare over a work profile, under limits",
-        description="Search the bounds of the decision variables (scenario keys) for the design of lowest fuel per "
-                    "hectare over a work profile. At each profile speed the operating point is the lowest-fuel one "
-                    "meeting the limits: pump flow at least the minimum, load factor (relief events included) at most "
-                    "the margin, no stall risk, the speed reachable.")
+def add_optimise_design(p):
+    """Add the options and handler of ``optimise-design`` to its parser (the main command line's)."""
+    p.description = ("Search the bounds of the decision variables (scenario keys) for the design of lowest fuel per "
+                     "hectare over a work profile. At each profile speed the operating point is the lowest-fuel one "
+                     "meeting the limits: pump flow at least the minimum, load factor (relief events included) at most "
+                     "the margin, no stall risk, the speed reachable.")
     common.add_dataset_options(p)
     common.add_scenario_options(p)
     p.add_argument("--vary", action="append", required=True, metavar="KEY=LO:HI",
@@ -74,60 +69,3 @@ def add_design_parser(subparsers):
     p.add_argument("--out", metavar="BEST.toml", help="write the best design as a scenario file")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_optimise_design)
-    return p
-
-
-def add_limit_options(p):
-    """``--min-flow-l-per-min`` and ``--max-load-factor`` for commands that pick fuel-optimal points."""
-    p.add_argument("--min-flow-l-per-min", type=float, metavar="F",
-                   help="only operating points with at least this pump flow [L/min]")
-    p.add_argument("--max-load-factor", type=float, metavar="M",
-                   help="only operating points with load factor, relief events included, at most M [-] (and no stall risk)")
-
-
-def limits_from_args(args):
-    """OperatingLimits of :func:`add_limit_options`, or None when neither is given (plain fuel optimum)."""
-    if args.min_flow_l_per_min is None and args.max_load_factor is None:
-        return None
-    return OperatingLimits(args.min_flow_l_per_min or 0.0, 1.0 if args.max_load_factor is None else args.max_load_factor)
-
-
-def add_min_flow_option(p):
-    """``--min-flow-l-per-min`` of ``map`` and ``optimum``: the conveyors' minimum flow, by default the field data's."""
-    p.add_argument("--min-flow-l-per-min", type=float, metavar="F",
-                   help="optima keep at least this pump flow [L/min] (default: the lowest pump flow of the field "
-                        "tests; 0 for none; with --set-speed at the actual, drooped engine speed)")
-
-
-def min_flow_limits(args, datasets):
-    """OperatingLimits of :func:`add_min_flow_option` (without it, the field tests' lowest flow), or None for none.
-
-    The study's field tests in use with another machine (read against a calibration's machine) give no default:
-    a note on standard error says so.
-    """
-    from collector_model.workbench.design_workbench import default_min_flow
-
-    flow = args.min_flow_l_per_min
-    if flow is None:
-        flow = default_min_flow(datasets)
-        if flow == 0:
-            print("note: no field tests of this machine, so no minimum conveyor flow (give --field or "
-                  "--min-flow-l-per-min)", file=sys.stderr)
-    limits = OperatingLimits(flow, relief_events=False)  # the flow alone, as the Maps page's
-    return limits if limits.min_flow_l_per_min > 0 else None
-
-
-def add_stall_margin_option(p):
-    """``--min-stall-margin-s`` of ``map`` and ``optimum``: the shortest stone jam every optimum survives."""
-    p.add_argument("--min-stall-margin-s", type=float, default=0.0, metavar="S",
-                   help="optima survive a stone jam (pump at relief) this long without stalling [s], by the dynamic "
-                        "model with the governor droop of the hydraulic tests (default 0: none; not applied with "
-                        "--set-speed or --driving-only)")
-
-
-def with_stall_margin(limits, args):
-    """``(limits, droop)``: ``limits`` with :func:`add_stall_margin_option`'s margin (through the OperatingLimits
-    validator) and the governor droop its jam runs need; ``limits`` unchanged and no droop without a margin."""
-    if not args.min_stall_margin_s:
-        return limits, None
-    return replace(limits or OperatingLimits(), min_stall_margin_s=args.min_stall_margin_s), common.droop_from_args(args)

@@ -1,6 +1,6 @@
 """Command line for raw field logs: ``python -m collector_model logs {summarize,synth} --help``.
 
-:func:`add_logs_parser` adds the ``logs`` command to the main parser's sub-parsers; each handler
+:func:`add_logs` adds the ``logs`` command's sub-commands to its parser; each handler
 is stored as ``func`` and returns an exit code. A bad log given to ``summarize`` is refused
 (one ``error:`` line, exit code 2) while the others are summarised; a bad request raises
 :class:`~collector_model.errors.InputError`, which the main command line prints as one line
@@ -157,24 +157,14 @@ def cmd_logs_synth(args):
     return 0
 
 
-def add_logs_parser(subparsers):
-    """Add the ``logs`` command (sub-commands ``summarize`` and ``synth``) to an argparse sub-parser set.
+def add_logs(p):
+    """Add the sub-commands ``summarize`` and ``synth`` of ``logs`` to its parser (the main command line's).
 
-    Parameters
-    ----------
-    subparsers : argparse._SubParsersAction
-        From ``parser.add_subparsers()`` of the main command line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The ``logs`` parser. Handlers are set as ``func`` and return an int exit code.
+    Handlers are set as ``func`` and return an int exit code.
     """
-    p = subparsers.add_parser(
-        "logs", help="raw 300 Hz field logs: steady-window summaries, synthetic examples",
-        description="Raw field logs (CSV, Parquet, Feather or MDF4: time and channels). 'summarize' finds the "
-                    "steady windows of each log and writes one row per window in the field-test layout; 'synth' "
-                    "writes SYNTHETIC example logs.")
+    p.description = ("Raw field logs (CSV, Parquet, Feather or MDF4: time and channels). 'summarize' finds the "
+                     "steady windows of each log and writes one row per window in the field-test layout; 'synth' "
+                     "writes SYNTHETIC example logs.")
     sub = p.add_subparsers(dest="logs_command", required=True, metavar="{summarize,synth}")
 
     s = sub.add_parser(
@@ -243,4 +233,3 @@ def add_logs_parser(subparsers):
     y.add_argument("--out", required=True, metavar="DIR", help="directory to write to (created when missing)")
     y.add_argument("--seed", type=options.seed, default=0, metavar="N", help="random seed (files use N and N+1)")
     y.set_defaults(func=cmd_logs_synth)
-    return p

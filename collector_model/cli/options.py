@@ -23,9 +23,31 @@ class Parser(argparse.ArgumentParser):
 
 class CommandParser(Parser):
     """The parser of a command: it refuses options it does not know itself, so the message points at its help
-    (argparse hands them up to the top-level parser, whose help does not list them)."""
+    (argparse hands them up to the top-level parser, whose help does not list them).
+
+    ``build(parser)``, when given, adds the command's options and handler the first time the command is parsed or
+    its help is shown: the command line lists every command without importing any command's module.
+    """
+
+    def __init__(self, *args, build=None, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._build = build
+
+    def built(self):
+        """This parser with its command's options added (once)."""
+        build, self._build = self._build, None
+        if build is not None:
+            build(self)
+        return self
+
+    def format_help(self):
+        return super(CommandParser, self.built()).format_help()
+
+    def format_usage(self):
+        return super(CommandParser, self.built()).format_usage()
 
     def parse_known_args(self, args=None, namespace=None):
+        self.built()
         namespace, extras = super().parse_known_args(args, namespace)
         if extras:
             self.error(f"unrecognized arguments: {' '.join(extras)}")

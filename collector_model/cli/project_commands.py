@@ -226,8 +226,8 @@ def add_project_option(parser):
                         help="use a stored project's tables and calibration (tables given here replace its tables)")
 
 
-def add_projects_parser(sub):
-    p = sub.add_parser("projects", help="stored projects (the dashboard's database): create, list, export, import...")
+def add_projects(p):
+    """Add the actions of ``projects`` (create, list, show, ...) to its parser (the main command line's)."""
     psub = p.add_subparsers(dest="projects_command", required=True, metavar="ACTION")
 
     c = psub.add_parser("create", help="a new project from the defaults and the files given; prints its id")

@@ -65,10 +65,8 @@ def cmd_report(args):
     return 0
 
 
-def add_report_parser(sub):
-    """Add ``report`` to the main command line's sub-parsers."""
-    p = sub.add_parser("report", help="one self-contained HTML report (and PDF) of the machine, data, calibration, "
-                                      "validation, maps, optima, scenarios and provenance")
+def add_report(p):
+    """Add the options and handler of ``report`` to its parser (the main command line's)."""
     common.add_dataset_options(p)
     p.add_argument("--calibration", metavar="C.json", help="calibration file to report (default: identified from the data)")
     p.add_argument("--scenario", action="append", metavar="S.toml",
@@ -86,4 +84,3 @@ def add_report_parser(sub):
     p.add_argument("--pdf", nargs="?", const="", metavar="report.pdf",
                    help="also print it to PDF with headless Chromium (default name: --out with .pdf)")
     p.set_defaults(func=cmd_report)
-    return p

@@ -32,8 +32,8 @@ def _cell(value):
     return "" if value is None else f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
-def add_reproduce_parser(sub):
-    p = sub.add_parser("reproduce", help="the article's published numbers and statements against the tool's (study data)")
+def add_reproduce(p):
+    """Add the options and handler of ``reproduce`` to its parser (the main command line's)."""
     out = p.add_mutually_exclusive_group()
     out.add_argument("--json", action="store_true", help="print the claims as JSON")
     out.add_argument("--markdown", action="store_true", help="print the report as Markdown (docs/reproduction.md)")

@@ -116,12 +116,10 @@ def _add_dynamics_options(p):
                    "(default: the specification's, else the idle speed)")
 
 
-def add_transient_parsers(subparsers):
-    """Add ``transient`` and ``size-engine`` to the main command line's sub-parsers."""
-
-    p = subparsers.add_parser("transient", help="engine speed, rack, torques and fuel in time under events; stall map",
-                              description="Integrate the dynamic model (crankshaft inertia, droop governor with a lag, "
-                                          "pump and HST loads) at a lever setting and travel speed under events.")
+def add_transient(p):
+    """Add the options and handler of ``transient`` to its parser (the main command line's)."""
+    p.description = ("Integrate the dynamic model (crankshaft inertia, droop governor with a lag, pump and HST loads) "
+                     "at a lever setting and travel speed under events.")
     common.add_dataset_options(p)
     common.add_scenario_options(p)
     _add_dynamics_options(p)
@@ -142,10 +140,12 @@ def add_transient_parsers(subparsers):
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_transient)
 
-    p = subparsers.add_parser("size-engine", help="rank engines by fuel per hectare, torque reserve, stall margin, sag",
-                              description="Evaluate the calibrated engine, engines scaled from it by displacement "
-                                          "(normalised Willans line) and engines from files over a work profile and "
-                                          "a stone jam; name the smallest meeting the limits.")
+
+def add_size_engine(p):
+    """Add the options and handler of ``size-engine`` to its parser (the main command line's)."""
+    p.description = ("Evaluate the calibrated engine, engines scaled from it by displacement (normalised Willans line) "
+                     "and engines from files over a work profile and a stone jam; name the smallest meeting the "
+                     "limits.")
     common.add_dataset_options(p)
     common.add_scenario_options(p)
     _add_dynamics_options(p)
