@@ -74,6 +74,27 @@ def test_band_at_the_mean_is_the_textbook_formula():
     assert b["mean_upper"] - b["fit"] == pytest.approx(t * s * math.sqrt(1 / 4 + 1.5**2 / S_SS))
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_regression_line_and_bands_are_scipy_stats_to_1e_12(seed):
+    # computed with numpy and scipy.special (validate imports no scipy.stats); scipy.stats is the reference
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 200))
+    x = rng.uniform(-5, 50, n) * 10.0 ** rng.integers(-2, 3)
+    y = 0.9 * x + rng.normal(0, x.std() / 10, n) + 3.0
+    line, ref = validation.fit_regression_line(x, y), _stats.linregress(x, y)
+    assert_allclose([line.slope, line.intercept], [ref.slope, ref.intercept], rtol=1e-12, atol=1e-12 * abs(y).max())
+    at = np.linspace(x.min(), x.max(), 7)
+    t = _stats.t.ppf(0.975, n - 2)
+    fit = ref.intercept + ref.slope * at
+    half = t * line.residual_std * np.sqrt(1 + 1 / n + (at - x.mean()) ** 2 / np.sum((x - x.mean()) ** 2))
+    assert_allclose(line.bands(at)["prediction_upper"], fit + half, rtol=1e-12)
+
+
+def test_regression_line_of_constant_simulated_values_is_refused():
+    with pytest.raises(InputError, match="simulated values that differ"):
+        validation.fit_regression_line([2.0, 2.0, 2.0], [1.0, 2.0, 3.0])
+
+
 def test_confidence_band_narrower_than_prediction_band(cal, field):
     res = validation.validate(cal, field)
     for key, line in res.lines.items():

@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from scipy import special
 
 from collector_model.errors import InputError
 from collector_model.identify.steps import field_engine_power
@@ -63,7 +63,7 @@ class RegressionLine:
         prediction_upper``.
         """
         x = np.asarray(simulated, dtype=float)
-        t = stats.t.ppf(0.5 + level / 2, self.n - 2)
+        t = special.stdtrit(self.n - 2, 0.5 + level / 2)  # Student's t quantile, as scipy.stats.t.ppf computes it
         fit = self.intercept + self.slope * x
         se_mean = self.residual_std * np.sqrt(1 / self.n + (x - self.x_mean) ** 2 / self.sxx)
         se_pred = self.residual_std * np.sqrt(1 + 1 / self.n + (x - self.x_mean) ** 2 / self.sxx)
@@ -72,7 +72,7 @@ class RegressionLine:
 
 
 def fit_regression_line(simulated, measured):
-    """Regress measured on simulated (scipy.stats.linregress).
+    """Regress measured on simulated: ordinary least squares, as scipy.stats.linregress computes it.
 
     Parameters
     ----------
@@ -86,11 +86,15 @@ def fit_regression_line(simulated, measured):
     RegressionLine
     """
     x, y = np.asarray(simulated, float), np.asarray(measured, float)
-    res = stats.linregress(x, y)
-    fit = res.intercept + res.slope * x
+    if x.size == 0 or np.ptp(x) == 0:
+        raise InputError("a regression line needs simulated values that differ", expected="two or more distinct values")
+    sxx_mean, sxy_mean, _syx, _syy = np.cov(x, y, bias=True).flat  # mean squared deviations and cross-deviations
+    slope = sxy_mean / sxx_mean
+    intercept = y.mean() - slope * x.mean()
+    fit = intercept + slope * x
     s = float(np.sqrt(np.sum((y - fit) ** 2) / (x.size - 2)))
     metrics = fit_metrics(y, fit)
-    return RegressionLine(float(res.slope), float(res.intercept), s, metrics["r2_cod"], metrics["rmse"], int(x.size),
+    return RegressionLine(float(slope), float(intercept), s, metrics["r2_cod"], metrics["rmse"], int(x.size),
                           float(x.mean()), float(np.sum((x - x.mean()) ** 2)))
 
 

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.integrate import solve_ivp
 
 from collector_model.budget import check_budget
 from collector_model.errors import InputError
@@ -472,6 +471,7 @@ def simulate_transient_ivp(train, program, duration_s, record_step_s=1e-2, rtol=
     TransientResult
         Recorded every ``record_step_s``.
     """
+    from scipy.integrate import solve_ivp  # here: importing the model (every command does) needs no scipy.integrate
     program, _ = _check(train, program, duration_s, record_step_s, "the transient run", "the duration or step")
     if program.shape != ():
         raise InputError(f"solve_ivp integrates one run at a time, not {program.shape}", expected="scalar inputs")
