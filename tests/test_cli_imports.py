@@ -1,6 +1,7 @@
-"""Each command imports what it uses: ``validate`` runs without the database stack, the log readers or the design
-optimiser (their imports were most of its start-up time), and a rerun of ``logs summarize`` that takes every log
-from the cache starts no dask cluster."""
+"""Each command imports what it uses: the parser lists the commands without importing any command's module,
+``validate`` runs without the database stack, the log readers, the design optimiser, plotly, streamlit or
+scipy.stats (their imports were most of its start-up time), and a rerun of ``logs summarize`` that takes every log
+from the cache imports no scipy and starts no dask cluster."""
 
 import os
 import re
@@ -15,10 +16,19 @@ from collector_model import fieldlogs
 from collector_model.cli.main import main
 
 REPO = Path(__file__).resolve().parents[1]
-#: Imported by commands that store projects, read raw logs, optimise designs or build figures; never by validate.
-NOT_FOR_VALIDATE = ("sqlalchemy", "alembic", "dask", "distributed", "plotly", "collector_model.projects",
-                    "collector_model.fieldlogs", "collector_model.studies.design", "collector_model.workbench",
-                    "collector_model.plots", "collector_model.report")
+#: Imported by commands that store projects, read raw logs, optimise designs, run studies or build figures (and by
+#: the dashboard); never by validate, whose regression line and t quantile need numpy and scipy.special alone.
+NOT_FOR_VALIDATE = ("sqlalchemy", "alembic", "dask", "distributed", "plotly", "streamlit", "scipy.stats",
+                    "scipy.integrate", "collector_model.projects", "collector_model.fieldlogs", "collector_model.studies",
+                    "collector_model.workbench", "collector_model.plots", "collector_model.report",
+                    "collector_model.cli.design_commands", "collector_model.cli.log_commands",
+                    "collector_model.cli.transient_commands", "collector_model.cli.report_commands")
+#: The commands' modules and the science under them: listing the commands (``--help``) imports none of them.
+COMMAND_MODULES = ("pandas", "scipy", "collector_model.cli.common", "collector_model.cli.study_commands",
+                   "collector_model.cli.design_commands", "collector_model.cli.log_commands",
+                   "collector_model.cli.project_commands", "collector_model.cli.reproduce_commands",
+                   "collector_model.cli.transient_commands", "collector_model.cli.report_commands",
+                   "collector_model.inputs", "collector_model.model", "collector_model.identify")
 
 
 def imported_by(*argv):
@@ -37,6 +47,13 @@ def test_validate_imports_no_database_logs_or_design():
     assert not loaded, f"validate imported {loaded}"
 
 
+def test_listing_the_commands_imports_no_command_module():
+    modules, out = imported_by("--help")
+    assert "optimise-design" in out and "collector_model.cli.main" in modules
+    loaded = sorted(m for m in modules if m.startswith(COMMAND_MODULES))
+    assert not loaded, f"--help imported {loaded}"
+
+
 def test_a_rerun_from_the_cache_starts_no_cluster(tmp_path):
     log, cache, status = tmp_path / "day1.csv", tmp_path / "cache", tmp_path / "status.csv"
     log.write_bytes(fieldlogs.write_log_csv(fieldlogs.synthetic_log(3, 2, sampling_rate_hz=50.0, field="A").log))
@@ -45,7 +62,7 @@ def test_a_rerun_from_the_cache_starts_no_cluster(tmp_path):
     assert pd.read_csv(status)["status"].tolist() == ["ok"]
     modules, _ = imported_by(*argv)
     assert pd.read_csv(status)["status"].tolist() == ["unchanged"]
-    started = sorted(m for m in modules if m.startswith(("distributed", "dask")))
+    started = sorted(m for m in modules if m.startswith(("distributed", "dask", "scipy", "collector_model.cli.common")))
     assert not started, f"the rerun imported {started[:5]}"
 
 
