@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -603,9 +604,15 @@ def test_every_logs_command_has_help(argv, capsys):
 
 
 def test_cli_synth_then_summarize_to_csv_and_json(tmp_path, capsys):
+    names = [e[0] for e in fieldlogs.EXAMPLE_LOGS] + ["example_log_truth_synthetic.csv"]
+    for name in names:  # earlier files, each with a second name: replaced whole (a new file), never written into
+        (tmp_path / name).write_text("earlier\n")
+        os.link(tmp_path / name, tmp_path / f"kept_{name}")
     assert _run(["logs", "synth", "--out", str(tmp_path), "--seed", "3"]) == 0
     written = capsys.readouterr().out.split()
-    assert [Path(p).name for p in written] == [e[0] for e in fieldlogs.EXAMPLE_LOGS] + ["example_log_truth_synthetic.csv"]
+    assert [Path(p).name for p in written] == names
+    assert all((tmp_path / f"kept_{name}").read_text() == "earlier\n" for name in names)
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporary file left
     logs_in = [str(tmp_path / e[0]) for e in fieldlogs.EXAMPLE_LOGS]
     out = tmp_path / "summary.csv"
     assert _run(["logs", "summarize", *logs_in, "--out", str(out), "--fuel-density-kg-per-l", "0.84"]) == 0
@@ -632,6 +639,16 @@ def test_cli_refuses_a_bad_log_in_one_line_and_bad_options_raise(tmp_path, capsy
     assert main(["logs", "summarize", str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.csv" in err[0] and "no time column" in err[0]
+
+
+def test_a_log_csv_is_written_whole_through_a_temporary_file(tmp_path):
+    log, path = fieldlogs.synthetic_log(seed=1, n_conditions=2, sampling_rate_hz=50.0).log, tmp_path / "log.csv"
+    path.write_text("earlier\n")
+    os.link(path, tmp_path / "second_name.csv")
+    assert fieldlogs.write_log_csv(log, path) is None
+    assert path.read_bytes() == fieldlogs.write_log_csv(log) and (tmp_path / "second_name.csv").read_text() == "earlier\n"
+    with pytest.raises(InputError, match="missing"):  # a folder that is not there: refused, naming the file
+        fieldlogs.write_log_csv(log, tmp_path / "missing" / "log.csv")
 
 
 def _small_log_lines():

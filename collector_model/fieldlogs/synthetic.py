@@ -20,6 +20,7 @@ from collector_model.defaults import (
     STUDY_TRAVEL_SPEED_BANDS_M_PER_S,
 )
 from collector_model.fieldlogs.summary import _default_calibration
+from collector_model.files import write_file
 from collector_model.model import engine
 
 #: Noise of the synthetic sensors (1 standard deviation), from article Table 3 and data/machine_spec.toml.
@@ -49,7 +50,8 @@ def write_log_csv(frame, path=None):
     frame : pandas.DataFrame
         Canonical log columns.
     path : str or Path, optional
-        Destination; the CSV bytes are returned when omitted.
+        Destination, written whole or not at all (:func:`~collector_model.files.write_file`); the CSV bytes are
+        returned when omitted.
     """
     cols = {}
     for c in frame.columns:
@@ -67,7 +69,7 @@ def write_log_csv(frame, path=None):
     data = header + sink.getvalue().to_pybytes()
     if path is None:
         return data
-    Path(path).write_bytes(data)
+    write_file(path, data)
     return None
 
 
@@ -412,6 +414,6 @@ def write_example_logs(out_dir, seed=0, calibration=None):
         written.append(out / file_name)
         truths.append(syn.truth.assign(source=file_name))
     truth_path = out / "example_log_truth_synthetic.csv"
-    pd.concat(truths, ignore_index=True).to_csv(truth_path, index=False, float_format="%.6g")
+    write_file(truth_path, pd.concat(truths, ignore_index=True).to_csv(index=False, float_format="%.6g"))
     written.append(truth_path)
     return written
