@@ -3,6 +3,8 @@
 import json
 import math
 
+import numpy as np
+import pandas as pd
 import pytest
 
 from collector_model.cli.main import main
@@ -71,6 +73,25 @@ def test_cli_second_machine_gives_both_sets(capsys):
     assert main([str(a) for a in args]) == 0
     out = capsys.readouterr().out
     assert "measured pump pressure" in out and "representative pressure" in out
+
+
+def test_cli_asabe_baseline_honours_the_measured_load(ds, tmp_path, capsys):
+    # ASABE D497.7 takes engine speed and power alone: it is given the engine power the validation shown simulated
+    pairs = tmp_path / "pairs.csv"
+    assert main(["validate", "--load", "measured", "--baseline", "asabe", "--json", "--pairs", str(pairs)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    base = doc["asabe_baseline"]
+    assert base["calibrated"] == doc["fuel_rate"] != doc["representative_load"]["fuel_rate"]
+    p = pd.read_csv(pairs)
+    n, power = p["engine_speed_rpm"].to_numpy(), p["simulated_engine_power_kw"].to_numpy()
+    rated_kw, rated_rpm = ds.machine.rated_power_kw, ds.machine.rated_speed_rpm
+    x = power / rated_kw  # docs/model.md: Q = (0.22 X + 0.096) P_rated [1 - (N / N_rated - 1)(0.45 X - 0.877)] [L/h]
+    asabe_l_per_h = (0.22 * x + 0.096) * rated_kw * (1 - (n / rated_rpm - 1) * (0.45 * x - 0.877))
+    asabe_kg_per_h = asabe_l_per_h * Scenario().fuel_density_kg_per_l
+    measured = p["measured_fuel_rate_kg_per_h"].to_numpy()
+    assert base["asabe"]["mape_pct"] == pytest.approx(100 * np.mean(np.abs(asabe_kg_per_h - measured) / measured), rel=1e-9)
+    assert main(["validate", "--load", "measured", "--baseline", "asabe"]) == 0
+    assert "same simulated engine power, each condition at its measured pressure and torque" in capsys.readouterr().out
 
 
 @pytest.fixture(scope="module")

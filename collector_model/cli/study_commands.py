@@ -101,9 +101,10 @@ def cmd_validate(args):
 
         spec = cal.machine or ds.machine
         _table, base = asabe_baseline(cal, ds.field, spec.rated_power_kw, spec.rated_speed_rpm,
-                                      scenario.fuel_density_kg_per_l, scenario)
+                                      scenario.fuel_density_kg_per_l, scenario, load=args.load)
         doc["asabe_baseline"] = _plain(base)
-        text += ["", "Fuel rate: calibrated Willans line vs ASABE D497.7 (same simulated engine power)",
+        at = ", each condition at its measured pressure and torque" if args.load == "measured" else ""
+        text += ["", f"Fuel rate: calibrated Willans line vs ASABE D497.7 (same simulated engine power{at})",
                  _metrics_table(base), *("  " + e for e in ASABE_EQUATIONS), f"  source: {ASABE_SOURCE}"]
     if args.cross_validate:
         per_field, pooled, _pairs = cross_validate_by_field(ds, scenario, load=args.load)

@@ -163,6 +163,15 @@ def with_measured_load(calibration, field_tests, scenario=None):
     return replace(calibration, **values)
 
 
+def calibration_under_load(calibration, field_tests, scenario=None, load="representative"):
+    """The calibration that loads each field condition as ``load`` says: as it is (``"representative"``: one
+    pressure and torque for every condition) or :func:`with_measured_load` (``"measured"``). Any other ``load`` is
+    refused."""
+    if load not in LOADS:
+        raise InputError(f"unknown load '{load}'", expected=" or ".join(LOADS))
+    return with_measured_load(calibration, field_tests, scenario) if load == "measured" else calibration
+
+
 def validate(calibration, field_tests, scenario=None, load="representative"):
     """Simulate each field condition at its measured engine and travel speed and compare.
 
@@ -184,9 +193,7 @@ def validate(calibration, field_tests, scenario=None, load="representative"):
     if len(f) < 3:
         raise InputError(f"validation needs at least 3 field conditions, got {len(f)}",
                          file=f.attrs.get("source"), expected="3 or more rows")
-    if load not in LOADS:
-        raise InputError(f"unknown load '{load}'", expected=" or ".join(LOADS))
-    cal = with_measured_load(calibration, f, scenario) if load == "measured" else calibration
+    cal = calibration_under_load(calibration, f, scenario, load)
     sim = simulate_at_travel_speed(f["engine_speed_rpm"].to_numpy(float), f["travel_speed_m_per_s"].to_numpy(float),
                                    cal, scenario or Scenario())
     measured = {

@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from collector_model import defaults as D
+from collector_model.identify.validation import calibration_under_load
 from collector_model.metrics import fit_metrics
 from collector_model.model.asabe import asabe_fuel_rate
 from collector_model.model.fieldwork import field_economics
@@ -110,11 +111,13 @@ def flow_notes(optimum, scenario, calibration):
 
 
 def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L,
-                   scenario=None):
+                   scenario=None, load="representative"):
     """Fuel of each field condition by ASABE D497.7 and by the calibrated Willans line, against measured.
 
     Both models get the same simulated engine power at the measured engine speed, so the
-    difference is the fuel model alone.
+    difference is the fuel model alone. ``load`` is validation's
+    (:func:`~collector_model.identify.validation.calibration_under_load`): that engine power is simulated at the
+    representative pump pressure and sprocket torque (default, as the study) or at each condition's measured ones.
 
     Returns
     -------
@@ -129,7 +132,7 @@ def asabe_baseline(calibration, field_tests, rated_power_kw, rated_speed_rpm, fu
     """
     f = field_tests
     sim = simulate_at_travel_speed(f["engine_speed_rpm"].to_numpy(float), f["travel_speed_m_per_s"].to_numpy(float),
-                                   calibration, scenario)
+                                   calibration_under_load(calibration, f, scenario, load), scenario)
     asabe = asabe_fuel_rate(sim.engine_speed_rpm, sim.engine_power_kw, rated_power_kw, rated_speed_rpm,
                             fuel_density_kg_per_l)
     measured = f["fuel_rate_kg_per_h"].to_numpy(float)
