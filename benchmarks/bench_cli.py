@@ -3,8 +3,8 @@
 Each figure is a fresh interpreter, start to exit, median of a few repeats, against two baselines run in the same
 loop (so that a busy machine slows all three alike):
 
-* the floor: an interpreter importing only the libraries validate computes with (numpy, pandas, scipy's
-  interpolate, optimize and stats) and doing nothing else;
+* the floor: an interpreter importing only the libraries validate computes with (numpy, pandas and scipy's
+  interpolate, which brings scipy.special, the regression line's t quantile, with it) and doing nothing else;
 * every command's modules imported first (the projects database stack, the log readers, the design optimiser,
   the dynamic model's actions), then the same validate: what each command paid before commands imported only
   what they use.
@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parent.parent
 TARGET_S = 1.5
 
 RUNS = {
-    "floor (numpy, pandas, scipy imported)": ["-c", "import numpy, pandas, scipy.interpolate, scipy.optimize, scipy.stats"],
+    "floor (numpy, pandas, scipy imported)": ["-c", "import numpy, pandas, scipy.interpolate, scipy.special"],
     "validate": ["-m", "collector_model", "validate"],
     "validate, every command's modules imported first": [
         "-c", "import sys, collector_model.projects, collector_model.fieldlogs, collector_model.studies.design, "
