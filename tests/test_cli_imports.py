@@ -73,3 +73,12 @@ def test_the_design_names_of_studies_are_there_when_asked_for():
     assert studies.optimise_design is design.optimise_design and "DesignProblem" in studies.__all__
     with pytest.raises(AttributeError, match="no attribute 'optimise'"):
         studies.optimise  # noqa: B018
+
+
+def test_a_command_parser_adds_its_options_when_its_usage_or_help_is_asked_for():
+    from collector_model.cli.main import build_parser
+
+    commands = next(a for a in build_parser()._actions if a.dest == "command")
+    assert "--markdown" in commands.choices["reproduce"].format_usage()
+    assert "--baseline" in commands.choices["validate"].format_help()
+    assert commands.choices["validate"].parse_args(["--load", "measured"]).load == "measured"  # built once, parses
