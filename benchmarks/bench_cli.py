@@ -9,7 +9,8 @@ loop (so that a busy machine slows all three alike):
   the dynamic model's actions), then the same validate: what each command paid before commands imported only
   what they use.
 
-Target: validate at most 1.5 s on an idle 2-core machine.
+Target: validate at most 1.5 s on an idle 2-core machine. The processor time each run used is printed beside its
+wall time: on a loaded machine it is close to what the run would take on an idle one.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_cli.py [--repeats N]``
 """
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -38,12 +40,16 @@ RUNS = {
 
 
 def wall(args):
+    """``(wall, cpu)`` seconds of one run: start to exit, and the processor time it used (user + system)."""
     env = {**os.environ, "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     done = subprocess.run([sys.executable, *args], cwd=REPO, env=env, capture_output=True, text=True)
+    t = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise RuntimeError(done.stderr[-2000:])
-    return time.perf_counter() - t0
+    return t, after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
 
 
 def main(argv=None):
@@ -51,14 +57,17 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args(argv)
     print(f"machine: {os.cpu_count()} CPU(s); load average {os.getloadavg()[0]:.1f} at start")
-    times = {label: [] for label in RUNS}
+    times, cpu = {label: [] for label in RUNS}, {label: [] for label in RUNS}
     for _ in range(args.repeats):  # interleaved: a change of load falls on every figure
         for label, run in RUNS.items():
-            times[label].append(wall(run))
+            t, c = wall(run)
+            times[label].append(t)
+            cpu[label].append(c)
     med = {label: statistics.median(t) for label, t in times.items()}
     floor, validate, eager = med.values()
     for label, t in med.items():
-        print(f"{label:50s} median {t:6.2f} s  ({', '.join(f'{v:.2f}' for v in times[label])})")
+        print(f"{label:50s} median {t:6.2f} s  ({', '.join(f'{v:.2f}' for v in times[label])}); "
+              f"processor time median {statistics.median(cpu[label]):.2f} s")
     print(f"validate: {validate / floor:.2f} x the floor, {validate / eager:.2f} x with every command's modules "
           f"({eager - validate:.2f} s saved); target <= {TARGET_S:g} s idle: "
           f"{'met' if validate <= TARGET_S else 'NOT met'} here (load average {os.getloadavg()[0]:.1f} now)")
