@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from scipy import special
 
 from collector_model.errors import InputError
 from collector_model.identify.steps import field_engine_power
@@ -63,7 +63,7 @@ class RegressionLine:
         prediction_upper``.
         """
         x = np.asarray(simulated, dtype=float)
-        t = stats.t.ppf(0.5 + level / 2, self.n - 2)
+        t = special.stdtrit(self.n - 2, 0.5 + level / 2)  # Student's t quantile, as scipy.stats.t.ppf computes it
         fit = self.intercept + self.slope * x
         se_mean = self.residual_std * np.sqrt(1 / self.n + (x - self.x_mean) ** 2 / self.sxx)
         se_pred = self.residual_std * np.sqrt(1 + 1 / self.n + (x - self.x_mean) ** 2 / self.sxx)
@@ -72,7 +72,7 @@ class RegressionLine:
 
 
 def fit_regression_line(simulated, measured):
-    """Regress measured on simulated (scipy.stats.linregress).
+    """Regress measured on simulated: ordinary least squares, as scipy.stats.linregress computes it.
 
     Parameters
     ----------
@@ -86,11 +86,15 @@ def fit_regression_line(simulated, measured):
     RegressionLine
     """
     x, y = np.asarray(simulated, float), np.asarray(measured, float)
-    res = stats.linregress(x, y)
-    fit = res.intercept + res.slope * x
+    if x.size == 0 or np.ptp(x) == 0:
+        raise InputError("a regression line needs simulated values that differ", expected="two or more distinct values")
+    sxx_mean, sxy_mean, _syx, _syy = np.cov(x, y, bias=True).flat  # mean squared deviations and cross-deviations
+    slope = sxy_mean / sxx_mean
+    intercept = y.mean() - slope * x.mean()
+    fit = intercept + slope * x
     s = float(np.sqrt(np.sum((y - fit) ** 2) / (x.size - 2)))
     metrics = fit_metrics(y, fit)
-    return RegressionLine(float(res.slope), float(res.intercept), s, metrics["r2_cod"], metrics["rmse"], int(x.size),
+    return RegressionLine(float(slope), float(intercept), s, metrics["r2_cod"], metrics["rmse"], int(x.size),
                           float(x.mean()), float(np.sum((x - x.mean()) ** 2)))
 
 
@@ -159,6 +163,15 @@ def with_measured_load(calibration, field_tests, scenario=None):
     return replace(calibration, **values)
 
 
+def calibration_under_load(calibration, field_tests, scenario=None, load="representative"):
+    """The calibration that loads each field condition as ``load`` says: as it is (``"representative"``: one
+    pressure and torque for every condition) or :func:`with_measured_load` (``"measured"``). Any other ``load`` is
+    refused."""
+    if load not in LOADS:
+        raise InputError(f"unknown load '{load}'", expected=" or ".join(LOADS))
+    return with_measured_load(calibration, field_tests, scenario) if load == "measured" else calibration
+
+
 def validate(calibration, field_tests, scenario=None, load="representative"):
     """Simulate each field condition at its measured engine and travel speed and compare.
 
@@ -180,9 +193,7 @@ def validate(calibration, field_tests, scenario=None, load="representative"):
     if len(f) < 3:
         raise InputError(f"validation needs at least 3 field conditions, got {len(f)}",
                          file=f.attrs.get("source"), expected="3 or more rows")
-    if load not in LOADS:
-        raise InputError(f"unknown load '{load}'", expected=" or ".join(LOADS))
-    cal = with_measured_load(calibration, f, scenario) if load == "measured" else calibration
+    cal = calibration_under_load(calibration, f, scenario, load)
     sim = simulate_at_travel_speed(f["engine_speed_rpm"].to_numpy(float), f["travel_speed_m_per_s"].to_numpy(float),
                                    cal, scenario or Scenario())
     measured = {
