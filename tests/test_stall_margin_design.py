@@ -158,7 +158,8 @@ def test_designs_that_differ_in_a_curve_are_integrated_apart(cal, droop):
 
 
 def test_the_optimum_map_png_draws_survives_the_margin(cal, droop):
-    from collector_model.cli.main import build_parser, map_png_optimum
+    from collector_model.cli.main import build_parser
+    from collector_model.cli.study_commands import map_png_optimum
     from collector_model.studies.analysis import simulate_map
 
     speeds = np.arange(1400.0, 2001.0, 50.0)
