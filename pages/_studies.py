@@ -114,9 +114,10 @@ def cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, s
 
 
 @st.cache_data(show_spinner=False, max_entries=8)
-def cached_asabe(cal_json, token, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l, _field):
-    """ASABE baseline of a calibration (JSON) on the field table identified by ``token``."""
-    return VW.asabe_study(Calibration.from_json(cal_json), _field, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l)
+def cached_asabe(cal_json, token, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l, _field, load="representative"):
+    """ASABE baseline of a calibration (JSON) on the field table identified by ``token``, at validation's ``load``."""
+    return VW.asabe_study(Calibration.from_json(cal_json), _field, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l,
+                          load)
 
 
 @st.cache_data(show_spinner=False, max_entries=8)

@@ -93,8 +93,8 @@ S.table(claims, "reproduction_of_the_article.csv", "reproduction")
 # ---------------------------------------------------------------------------------------------
 st.header("ASABE D497.7 baseline")
 st.caption("The standard's general tractor fuel model, given the same simulated engine power as the calibrated "
-           "Willans line, so the difference is the fuel model alone. The standard is written for a tractor's rated "
-           "PTO power; the collector's rated engine power stands in for it.")
+           "Willans line (at the load chosen above), so the difference is the fuel model alone. The standard is "
+           "written for a tractor's rated PTO power; the collector's rated engine power stands in for it.")
 st.code("\n".join(ASABE_EQUATIONS), language=None)
 st.caption(f"Source: {ASABE_SOURCE}")
 machine = wb.calibration.machine or wb.datasets.machine  # the calibration's machine when it carries one
@@ -109,12 +109,12 @@ density = S.scenario_number(a3, "fuel_density_kg_per_l", key="asabe_density", he
 try:
     with st.spinner("Computing the ASABE baseline..."):
         asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, float(rated_power), float(rated_speed),
-                                                    float(density), wb.datasets.field)
+                                                    float(density), wb.datasets.field, load)
 except InputError as exc:
     S.show_error(exc)
 else:
     S.show_figure(lambda: plots.asabe_figure(asabe_table, asabe_metrics), "asabe",
-                  S.figure_inputs(float(rated_power), float(rated_speed), float(density)),
+                  S.figure_inputs(float(rated_power), float(rated_speed), float(density), load),
                   on_demand="Figure: measured fuel against the ASABE and the calibrated model")
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
                "determination, MAPE [%], RMSE and bias (predicted - measured) [kg/h].")

@@ -168,6 +168,7 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     assert any("ASABE D497.7 (2011)" in c.value for c in at.caption)
     asabe = frame_with(at, "fuel_model").set_index("fuel_model")
     assert asabe.loc["ASABE D497.7 general model", "mape_pct"] > 5 * asabe.loc["calibrated Willans line", "mape_pct"]
+    assert asabe.loc["calibrated Willans line", "mape_pct"] == pytest.approx(1.355, abs=6e-3)  # as the validation's
     pooled = frame_with(at, "r2_cod", "unit", without=("held_out_field", "fuel_model"))
     per_field = frame_with(at, "held_out_field", "quantity")
     assert len(per_field) == 4 * per_field["held_out_field"].nunique()
@@ -183,6 +184,8 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     at.radio(key="validation_load").set_value("measured").run()
     assert not at.exception
     assert any("MAPE" in m.label and m.value.startswith("0.15") for m in at.metric)  # driving power, measured torque
+    asabe = frame_with(at, "fuel_model").set_index("fuel_model")  # given the engine power simulated at that load
+    assert asabe.loc["calibrated Willans line", "mape_pct"] == pytest.approx(1.205, abs=6e-3)
 
 
 def test_validation_page_names_a_refused_fold():

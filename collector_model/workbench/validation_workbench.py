@@ -41,8 +41,10 @@ PARAMETER_UNITS = {
 METRIC_COLUMNS = ["n", "r2", "r2_cod", "mape_pct", "rmse", "bias"]
 
 
-def asabe_study(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L):
-    """Fuel by ASABE D497.7 and by the calibrated Willans line against measured, per condition and as metrics.
+def asabe_study(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l=D.FUEL_DENSITY_KG_PER_L,
+                load="representative"):
+    """Fuel by ASABE D497.7 and by the calibrated Willans line against measured, per condition and as metrics;
+    the engine power both are given is simulated at ``load`` ("representative" or "measured", as validation's).
 
     Returns ``(conditions, metrics)``; ``metrics`` has one row per fuel model (RMSE and bias in kg/h).
     """
@@ -51,7 +53,7 @@ def asabe_study(calibration, field_tests, rated_power_kw, rated_speed_rpm, fuel_
         if not (isinstance(v, (int, float)) and np.isfinite(v) and v > 0):
             raise InputError(f"ASABE baseline: {label} = {v!r}", expected="a positive number")
     table, metrics = asabe_baseline(calibration, field_tests, float(rated_power_kw), float(rated_speed_rpm),
-                                    float(fuel_density_kg_per_l))
+                                    float(fuel_density_kg_per_l), load=load)
     measured = table["measured_fuel_rate_kg_per_h"]
     with np.errstate(divide="ignore", invalid="ignore"):
         table["calibrated_error_pct"] = 100 * (table["calibrated_fuel_rate_kg_per_h"] - measured) / measured
