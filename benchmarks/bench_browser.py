@@ -9,6 +9,7 @@ of the sprocket torque (a value not used before, so the maps are simulated afres
 same way, and so are toggles that reuse the cached maps on Maps and Scenarios. The baseline of the ratios is
 the Data page, which draws no chart; with ``--against CHECKOUT`` (another checkout of the repository, e.g. a
 worktree of an earlier commit) the same is measured on that code in the same run, and each line says the ratio.
+``--pages maps scenarios`` times only those pages (and the Data page, the baseline and the page the app opens on).
 """
 
 import argparse
@@ -78,9 +79,9 @@ def fresh_map(page, torque):
     return wait_idle(page, started)
 
 
-def measure(root, repeats):
+def measure(root, repeats, pages=PAGES):
     """Median seconds of the warm page switches, first visits, cached-map toggles and a fresh map of the app in
-    the checkout ``root``."""
+    the checkout ``root``, on ``pages`` (the Data page first)."""
     server, port = start_server(root)
     try:
         with sync_playwright() as p:
@@ -88,17 +89,20 @@ def measure(root, repeats):
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             page.goto(f"http://127.0.0.1:{port}/")  # the Data page is the default
             wait_idle(page, time.perf_counter())
-            first = {name: switch(page, name) for name in PAGES[1:] + PAGES[:1]}
-            warm = {name: [] for name in PAGES}
+            first = {name: switch(page, name) for name in pages[1:] + pages[:1]}
+            warm = {name: [] for name in pages}
             for _ in range(repeats):
-                for name in PAGES[1:] + PAGES[:1]:
+                for name in pages[1:] + pages[:1]:
                     warm[name].append(switch(page, name))
             widget = {}
             for name, label in TOGGLES.items():
-                switch(page, name)
-                widget[name] = statistics.median(toggle(page, label) for _ in range(2 * repeats))
-            switch(page, "maps")
-            fresh = statistics.median(fresh_map(page, 600.0 + 10.0 * i) for i in range(2 * repeats))
+                if name in pages:
+                    switch(page, name)
+                    widget[name] = statistics.median(toggle(page, label) for _ in range(2 * repeats))
+            fresh = None
+            if "maps" in pages:
+                switch(page, "maps")
+                fresh = statistics.median(fresh_map(page, 600.0 + 10.0 * i) for i in range(2 * repeats))
             browser.close()
     finally:
         os.killpg(server.pid, signal.SIGTERM)
@@ -109,14 +113,17 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=REPEATS)
     ap.add_argument("--against", type=Path, help="another checkout measured the same way, as a baseline of this run")
+    ap.add_argument("--pages", nargs="+", choices=PAGES, metavar="PAGE",
+                    help=f"time only these pages (and the Data page): any of {', '.join(PAGES)}")
     args = ap.parse_args(argv)
-    medians, first, widget, fresh = measure(ROOT, args.repeats)
-    old = measure(args.against.resolve(), args.repeats) if args.against else None
+    pages = PAGES if not args.pages else ["data", *[p for p in PAGES[1:] if p in args.pages]]
+    medians, first, widget, fresh = measure(ROOT, args.repeats, pages)
+    old = measure(args.against.resolve(), args.repeats, pages) if args.against else None
     versus = lambda new, before: f"  {new / before:4.2f} x {args.against}" if old else ""  # noqa: E731
     base = medians["data"]
     print(f"Page switch until idle (sidebar click -> run over and charts drawn), median of {args.repeats}; "
           f"first visit in brackets; ratio to the Data page ({base:.2f} s):")
-    for name in PAGES:
+    for name in pages:
         flag = "" if medians[name] < TARGET_S else f"  over {TARGET_S:.1f} s"
         print(f"  {name:<13} {medians[name]:5.2f} s  (first {first[name]:5.2f} s)  {medians[name] / base:4.1f} x{flag}"
               + (versus(medians[name], old[0][name]) + f" ({old[0][name]:.2f} s)" if old else ""))
@@ -126,6 +133,8 @@ def main(argv=None):
     for name, t in widget.items():
         print(f"Widget change on {name} ({TOGGLES[name]!r}, cached maps) until idle: median {t:.2f} s  "
               f"{t / base:4.1f} x" + (versus(t, old[2][name]) if old else ""))
+    if fresh is None:
+        return
     print(f"Fresh-map change on maps (sprocket torque not used before) until idle: median {fresh:.2f} s  "
           f"{fresh / base:4.1f} x the Data page, {fresh / widget['maps']:4.1f} x the cached-map toggle  "
           f"target < {FRESH_MAP_TARGET_S:.1f} s  {'PASS' if fresh < FRESH_MAP_TARGET_S else 'FAIL'}"
