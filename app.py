@@ -9,7 +9,7 @@ from pathlib import Path
 import streamlit as st
 
 from pages._projects import project_sidebar, require_password, sync_with_url
-from pages._shared import ensure_state, error_boundary, routed, sidebar_status
+from pages._shared import ensure_state, error_boundary, preload_chart_bundle, routed, sidebar_status
 
 # A local favicon: a material-icon one would be fetched from a font server, which offline sites cannot reach.
 FAVICON = Path(__file__).resolve().parent / ".streamlit" / "favicon.png"
@@ -52,5 +52,7 @@ with st.sidebar, error_boundary("sidebar"):
     sidebar_status()
 with st.sidebar, error_boundary("projects"):
     project_sidebar()
+with st.sidebar:
+    preload_chart_bundle()
 with routed(), error_boundary("page"):
     navigation.run()

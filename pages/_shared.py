@@ -338,6 +338,28 @@ def on_demand_key(key):
     return f"open_fig_{key}"
 
 
+#: The chunk of Streamlit's frontend that draws plotly charts: 4.7 MB of JavaScript the browser fetches, compiles and
+#: runs the first time a page shows a chart (its name carries the hash of the installed Streamlit's build).
+CHART_BUNDLE = next(iter(sorted((Path(st.__file__).parent / "static" / "static" / "js").glob("PlotlyChart.*.js"))), None)
+#: Imports the chunk once per browser tab when the page is idle, from the folder of Streamlit's own entry script (so the
+#: module is the very one the first chart imports: the browser loads a module of one address once).
+PRELOAD_JS = """<script>
+if (!window.chartBundlePreloaded) {
+  window.chartBundlePreloaded = true;
+  const entry = document.querySelector('script[src*="/static/js/index."]');
+  const load = () => import(new URL("%s", entry.src).href).catch(() => {});
+  if (entry) (window.requestIdleCallback || setTimeout)(load, {timeout: 4000});
+}
+</script>"""
+
+
+def preload_chart_bundle():
+    """Have the browser load the charts' code while the page it shows is idle, so that the first page with a chart
+    (the Engine page from the Data page) does not wait seconds for it."""
+    if CHART_BUNDLE is not None:
+        st.html(PRELOAD_JS % CHART_BUNDLE.name, unsafe_allow_javascript=True)
+
+
 def csv_bytes_on_click(df, metadata):
     """A callable rendering ``df`` (a table, or a callable returning one) as CSV with ``metadata`` when called.
 
