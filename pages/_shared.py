@@ -326,11 +326,12 @@ def show_figure(fig, key, inputs=None, on_demand=None):
     png_button(fig, key, full)
 
 
-def on_demand_box(label, key):
+def on_demand_box(label, key, icon=":material/insert_chart:"):
     """A collapsed expander whose content the page draws only while it is open (its ``open``; opening it reruns the
-    page): for secondary figures, each of which costs the browser a few tenths of a second on every page switch.
+    page): for secondary figures, each of which costs the browser a few tenths of a second on every page switch,
+    and for tables of analyses that take long to compute.
     Its state is ``st.session_state[on_demand_key(key)]``."""
-    return st.expander(label, key=on_demand_key(key), on_change="rerun", icon=":material/insert_chart:")
+    return st.expander(label, key=on_demand_key(key), on_change="rerun", icon=icon)
 
 
 def on_demand_key(key):

@@ -83,18 +83,25 @@ def cached_tail_band(cal_json, travel):
 
 
 def tail_band_section(wb, key):
-    """The band of fuel-optimal operation across the plausible HST tails: figure, and its tables in an expander."""
-    try:
+    """The band of fuel-optimal operation across the plausible HST tails: its figure, and its tables, each in an
+    expander whose content is computed and drawn only while it is open (the band takes seconds to optimise)."""
+
+    def band():
         with st.spinner("Optimising across the plausible HST tails..."):
-            band, tails = cached_tail_band(wb.calibration_json, RW.TAIL_BAND_SPEEDS_M_PER_S)
+            return cached_tail_band(wb.calibration_json, RW.TAIL_BAND_SPEEDS_M_PER_S)
+
+    try:
+        S.show_figure(lambda: plots.tail_band_figure(*band()), key, S.figure_inputs(),
+                      on_demand="Figure: the optimum band across the tails")
+        with S.on_demand_box("The tails spanned, and the band as a table", f"{key}_tables",
+                             icon=":material/table_view:") as box:
+            if box.open:
+                shown, tails = band()
+                st.caption(f"{len(tails)} tails span the band.")
+                S.table(tails, "hst_tails_plausible.csv", f"{key}_tails")
+                S.table(shown, "hst_tail_optimum_band.csv", f"{key}_band")
     except InputError as exc:
         S.show_error(exc)
-        return
-    S.show_figure(lambda: plots.tail_band_figure(band, tails), key, S.figure_inputs(),
-                  on_demand="Figure: the optimum band across the tails")
-    with st.expander(f"The {len(tails)} tails spanned, and the band as a table"):
-        S.table(tails, "hst_tails_plausible.csv", f"{key}_tails")
-        S.table(band, "hst_tail_optimum_band.csv", f"{key}_band")
 
 
 @st.cache_data(show_spinner=False, max_entries=8)

@@ -1,12 +1,15 @@
-"""What keeps the pages with charts quick in the browser: the charts' code loaded ahead while the first page is idle."""
+"""What keeps the pages with charts quick: the charts' code loaded ahead while the first page is idle, secondary
+analyses computed only once they are opened."""
 
 from __future__ import annotations
 
 import re
 
-from test_app import new_app
+from test_app import new_app, open_figures, open_page
 
+from collector_model.workbench import reproduction_workbench as RW
 from pages import _shared as S
+from pages import _studies as T
 
 
 def test_the_chart_code_preloaded_is_the_chunk_the_frontend_imports_for_a_chart():
@@ -22,3 +25,21 @@ def test_every_run_has_the_browser_load_the_chart_code_while_idle():
     bodies = [e.proto.body for e in at.get("html") if e.proto.unsafe_allow_javascript]
     assert len(bodies) == 1 and f'"{S.CHART_BUNDLE.name}"' in bodies[0]
     assert "requestIdleCallback" in bodies[0] and "window.chartBundlePreloaded" in bodies[0]
+
+
+def test_the_tail_band_is_optimised_only_once_its_figure_or_its_tables_are_opened(monkeypatch):
+    calls = []
+    real = RW.tail_band
+    monkeypatch.setattr(RW, "tail_band", lambda *a, **k: calls.append(1) or real(*a, **k))
+    T.cached_tail_band.clear()
+    at = open_page(new_app(), "maps")
+    charts, tables = len(at.get("plotly_chart")), len(at.dataframe)
+    assert calls == []
+    open_figures(at, "map_tail_band")
+    assert calls == [1] and len(at.get("plotly_chart")) == charts + 1
+    assert '"export_name":"hst_tail_band"' in at.get("plotly_chart")[-1].proto.spec.replace(" ", "")
+    open_figures(at, "map_tail_band_tables")
+    assert calls == [1]  # the band optimised once, kept for both
+    assert len(at.dataframe) == tables + 2
+    tails = at.dataframe[-2].value  # the tails' table, then the band's
+    assert f"{len(tails)} tails span the band." in [c.value for c in at.caption] and len(tails) > 1
