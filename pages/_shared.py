@@ -361,6 +361,21 @@ def preload_chart_bundle():
         st.html(PRELOAD_JS % CHART_BUNDLE.name, unsafe_allow_javascript=True)
 
 
+_WARM_UP_LOCK = threading.Lock()
+_WARM_UP_STARTED = []
+
+
+def warm_up_figures():
+    """Once per server process, build a small figure of every kind in a background thread
+    (:func:`~collector_model.plots.warm_up`): called after the first run of a page, while the browser draws it, so that
+    the first page with a figure does not wait for plotly's set-up."""
+    with _WARM_UP_LOCK:
+        if _WARM_UP_STARTED:
+            return
+        _WARM_UP_STARTED.append(threading.Thread(target=plots.warm_up, name="figure-warm-up", daemon=True))
+    _WARM_UP_STARTED[0].start()
+
+
 def csv_bytes_on_click(df, metadata):
     """A callable rendering ``df`` (a table, or a callable returning one) as CSV with ``metadata`` when called.
 

@@ -7,6 +7,7 @@ import re
 
 from test_app import new_app, open_figures, open_page
 
+from collector_model import plots
 from collector_model.workbench import reproduction_workbench as RW
 from pages import _shared as S
 from pages import _studies as T
@@ -20,11 +21,16 @@ def test_the_chart_code_preloaded_is_the_chunk_the_frontend_imports_for_a_chart(
     assert re.search(r"import\(`\./" + re.escape(chunk.name) + "`\\)", entry)
 
 
-def test_every_run_has_the_browser_load_the_chart_code_while_idle():
+def test_every_run_has_the_browser_load_the_chart_code_while_idle_and_the_server_warms_its_figures_up_once():
     at = new_app()  # the Data page, which shows no chart
     bodies = [e.proto.body for e in at.get("html") if e.proto.unsafe_allow_javascript]
     assert len(bodies) == 1 and f'"{S.CHART_BUNDLE.name}"' in bodies[0]
     assert "requestIdleCallback" in bodies[0] and "window.chartBundlePreloaded" in bodies[0]
+    at.run()
+    assert len(S._WARM_UP_STARTED) == 1  # one background thread a process, whatever the runs
+    thread = S._WARM_UP_STARTED[0]
+    thread.join(timeout=60)
+    assert thread.name == "figure-warm-up" and not thread.is_alive()
 
 
 def test_the_tail_band_is_optimised_only_once_its_figure_or_its_tables_are_opened(monkeypatch):
@@ -43,3 +49,10 @@ def test_the_tail_band_is_optimised_only_once_its_figure_or_its_tables_are_opene
     assert len(at.dataframe) == tables + 2
     tails = at.dataframe[-2].value  # the tails' table, then the band's
     assert f"{len(tails)} tails span the band." in [c.value for c in at.caption] and len(tails) > 1
+
+
+def test_the_warm_up_figure_has_each_kind_of_trace_the_maps_draw_and_serialises():
+    fig = plots.warm_up()
+    assert [t.type for t in fig.data] == ["heatmap", "contour", "scatter"]
+    assert fig.layout.coloraxis.colorbar and fig.layout.coloraxis2.colorbar  # one colour axis per panel
+    assert '"export_name":"warm_up"' in fig.to_json()

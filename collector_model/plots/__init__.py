@@ -35,6 +35,7 @@ from collector_model.plots.figure_style import (
     panel_colour_axes,
     plotly_config,
     thinned,
+    warm_up,
 )
 from collector_model.plots.log_figures import (
     LOG_PANELS,
@@ -124,6 +125,7 @@ __all__ = [
     "single_map_figure",
     "tail_band_figure",
     "validation_figure",
+    "warm_up",
     "willans_family_figure",
     "willans_slope_figure",
 ]

@@ -355,3 +355,25 @@ def thinned(fig, max_points=MAP_DISPLAY_POINTS):
     if thinned_any:
         fig.update_layout(meta={**(fig.layout.meta or {}), "thinned": max_points})
     return fig
+
+
+def warm_up():
+    """A small figure of each kind of trace the pages draw, built from numpy arrays and pandas columns alike.
+
+    The first figure a process builds from a pandas column also imports the parts of plotly and narwhals (its reader
+    of data frames) that it needs, which takes several times as long as building the figure; a server builds this one
+    while idle, so that no page waits for it. Returns the figure.
+    """
+    import pandas as pd  # noqa: PLC0415  (only the warm-up needs a pandas column)
+    from plotly.subplots import make_subplots  # noqa: PLC0415
+
+    column = pd.Series([0.0, 1.0])
+    grid = np.zeros((2, 2), dtype=np.float32)
+    fig = make_subplots(rows=1, cols=2, subplot_titles=("", ""))
+    fig.add_trace(go.Heatmap(z=grid, x=column, y=column, coloraxis="coloraxis"), row=1, col=1)
+    fig.add_trace(go.Contour(z=grid, x=column, y=column, showscale=False, contours={"showlabels": True}), row=1, col=2)
+    fig.add_trace(go.Scatter(x=column, y=column, customdata=np.stack([column, column], axis=-1), mode="lines+markers"),
+                  row=1, col=1)
+    fig.add_annotation(x=0.0, y=0.0, text="", showarrow=False, row=1, col=1)
+    panel_colour_axes(fig, [column.to_numpy()] * 2, None, "")
+    return _finish(fig, "", "warm_up")
