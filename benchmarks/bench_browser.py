@@ -126,7 +126,7 @@ def main(argv=None):
     for name in pages:
         flag = "" if medians[name] < TARGET_S else f"  over {TARGET_S:.1f} s"
         print(f"  {name:<13} {medians[name]:5.2f} s  (first {first[name]:5.2f} s)  {medians[name] / base:4.1f} x{flag}"
-              + (versus(medians[name], old[0][name]) + f" ({old[0][name]:.2f} s)" if old else ""))
+              + (versus(medians[name], old[0][name]) + f" ({old[0][name]:.2f} s, first {old[1][name]:.2f} s)" if old else ""))
     slowest = max(medians, key=medians.get)
     print(f"Slowest page: {slowest}, {medians[slowest]:.2f} s  target < {TARGET_S:.1f} s  "
           f"{'PASS' if medians[slowest] < TARGET_S else 'FAIL'}")
