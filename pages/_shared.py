@@ -349,7 +349,8 @@ if (!window.chartBundlePreloaded) {
   window.chartBundlePreloaded = true;
   const entry = document.querySelector('script[src*="/static/js/index."]');
   const load = () => import(new URL("%s", entry.src).href).catch(() => {});
-  if (entry) (window.requestIdleCallback || setTimeout)(load, {timeout: 4000});
+  if (entry && window.requestIdleCallback) requestIdleCallback(load, {timeout: 4000});
+  else if (entry) setTimeout(load, 2000);
 }
 </script>"""
 
