@@ -326,16 +326,55 @@ def show_figure(fig, key, inputs=None, on_demand=None):
     png_button(fig, key, full)
 
 
-def on_demand_box(label, key):
+def on_demand_box(label, key, icon=":material/insert_chart:"):
     """A collapsed expander whose content the page draws only while it is open (its ``open``; opening it reruns the
-    page): for secondary figures, each of which costs the browser a few tenths of a second on every page switch.
+    page): for secondary figures, each of which costs the browser a few tenths of a second on every page switch,
+    and for tables of analyses that take long to compute.
     Its state is ``st.session_state[on_demand_key(key)]``."""
-    return st.expander(label, key=on_demand_key(key), on_change="rerun", icon=":material/insert_chart:")
+    return st.expander(label, key=on_demand_key(key), on_change="rerun", icon=icon)
 
 
 def on_demand_key(key):
     """The session-state key of the :func:`on_demand_box` of the figure ``key`` (True while it is open)."""
     return f"open_fig_{key}"
+
+
+#: The chunk of Streamlit's frontend that draws plotly charts: 4.7 MB of JavaScript the browser fetches, compiles and
+#: runs the first time a page shows a chart (its name carries the hash of the installed Streamlit's build).
+CHART_BUNDLE = next(iter(sorted((Path(st.__file__).parent / "static" / "static" / "js").glob("PlotlyChart.*.js"))), None)
+#: Imports the chunk once per browser tab when the page is idle, from the folder of Streamlit's own entry script (so the
+#: module is the very one the first chart imports: the browser loads a module of one address once).
+PRELOAD_JS = """<script>
+if (!window.chartBundlePreloaded) {
+  window.chartBundlePreloaded = true;
+  const entry = document.querySelector('script[src*="/static/js/index."]');
+  const load = () => import(new URL("%s", entry.src).href).catch(() => {});
+  if (entry && window.requestIdleCallback) requestIdleCallback(load, {timeout: 4000});
+  else if (entry) setTimeout(load, 2000);
+}
+</script>"""
+
+
+def preload_chart_bundle():
+    """Have the browser load the charts' code while the page it shows is idle, so that the first page with a chart
+    (the Engine page from the Data page) does not wait seconds for it."""
+    if CHART_BUNDLE is not None:
+        st.html(PRELOAD_JS % CHART_BUNDLE.name, unsafe_allow_javascript=True)
+
+
+_WARM_UP_LOCK = threading.Lock()
+_WARM_UP_STARTED = []
+
+
+def warm_up_figures():
+    """Once per server process, build a small figure of every kind in a background thread
+    (:func:`~collector_model.plots.warm_up`): called after the first run of a page, while the browser draws it, so that
+    the first page with a figure does not wait for plotly's set-up."""
+    with _WARM_UP_LOCK:
+        if _WARM_UP_STARTED:
+            return
+        _WARM_UP_STARTED.append(threading.Thread(target=plots.warm_up, name="figure-warm-up", daemon=True))
+    _WARM_UP_STARTED[0].start()
 
 
 def csv_bytes_on_click(df, metadata):
