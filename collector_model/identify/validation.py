@@ -166,7 +166,23 @@ def with_measured_load(calibration, field_tests, scenario=None):
 def calibration_under_load(calibration, field_tests, scenario=None, load="representative"):
     """The calibration that loads each field condition as ``load`` says: as it is (``"representative"``: one
     pressure and torque for every condition) or :func:`with_measured_load` (``"measured"``). Any other ``load`` is
-    refused."""
+    refused.
+
+    Parameters
+    ----------
+    calibration : Calibration
+        The calibration whose representative pump pressure [bar] and sprocket torque [N m] load every condition.
+    field_tests : pandas.DataFrame
+        Field condition summaries with measured ``pump_pressure_bar`` [bar] and ``sprocket_torque_nm`` [N m].
+    scenario : Scenario, optional
+        Scenario of the simulation (default: the calibrated machine).
+    load : str
+        ``"representative"`` or ``"measured"`` [-].
+
+    Returns
+    -------
+    Calibration
+    """
     if load not in LOADS:
         raise InputError(f"unknown load '{load}'", expected=" or ".join(LOADS))
     return with_measured_load(calibration, field_tests, scenario) if load == "measured" else calibration
