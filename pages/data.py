@@ -206,8 +206,10 @@ def machine_section(wb):
                   disabled=source.startswith("default:"), icon=":material/restore:")
     with left:
         S.table(workbench.machine_table(wb.datasets.machine), "machine_in_use.csv", "machine_table")
-    with st.expander("Edit the specification"):
-        machine_form(wb)
+    # drawn only while open: its inputs cost the browser on every visit of the page (see S.on_demand_box)
+    with st.expander("Edit the specification", key="open_machine_form", on_change="rerun") as box:
+        if box.open:
+            machine_form(wb)
     uploaded = S.file_uploader("Upload a machine specification (TOML)", type=["toml", "txt"], key="upload_machine")
     # the uploader keeps its file over reruns: each upload (not each name, an edited file may keep its name) once
     if uploaded is None or st.session_state.get(MACHINE_APPLIED_KEY) == uploaded.file_id:
@@ -291,8 +293,9 @@ for tab, (key, dtype) in zip(tabs[:-1], DATASET_TYPES.items(), strict=True):
             st.button("Restore default dataset", key=f"restore_{key}", on_click=restore_default, args=(key,),
                       disabled=source.startswith("default:"), icon=":material/restore:")
         with left:
-            with st.expander("Expected columns"):
-                st.table(schema_frame(dtype).set_index("column"))  # a static table wraps long synonym lists
+            with st.expander("Expected columns", key=f"open_schema_{key}", on_change="rerun") as box:
+                if box.open:  # drawn only while open, as the specification's form
+                    st.table(schema_frame(dtype).set_index("column"))  # a static table wraps long synonym lists
         in_use = getattr(wb.datasets, key)
         st.dataframe(in_use.head(SHOWN_ROWS), hide_index=True, height=260)
         if len(in_use) > SHOWN_ROWS:

@@ -123,6 +123,9 @@ def test_spec_edit_form_stages_the_machine():
     at = AppTest.from_file(str(ROOT / "app.py"), default_timeout=90)
     at.run()
     open_page(at, "data")
+    assert not [n for n in at.number_input if n.key.startswith("machine_")]  # drawn only while its expander is open
+    at.session_state["open_machine_form"] = True
+    at.run()
     at.number_input(key="machine_sprocket_pitch_diameter_mm_0").set_value(200.0)
     [submit] = [b for b in at.button if b.label == "Use this specification"]
     submit.click().run()

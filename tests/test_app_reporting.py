@@ -9,6 +9,7 @@ import datetime as dt
 import pandas as pd
 from test_app import downloads, new_app, open_page, state  # noqa: F401  (downloads is a fixture)
 
+from collector_model.inputs.datasets import DATASET_TYPES
 from collector_model.workbench import reporting
 
 
@@ -57,7 +58,12 @@ def test_engine_metrics_are_short_enough_to_read():
 
 def test_expected_columns_show_every_synonym_in_full():
     at = open_page(new_app(), "data")
+    assert not at.table  # drawn only while their expanders are open
+    for key in DATASET_TYPES:
+        at.session_state[f"open_schema_{key}"] = True
+    at.run()
     tables = [t.value for t in at.table]
+    assert len(tables) == len(DATASET_TYPES)
     assert tables and all("also matched" in t.columns for t in tables)
     assert any(t["also matched"].str.len().max() > 40 for t in tables)  # long lists are shown, not cut
 
