@@ -14,6 +14,7 @@ from pages._projects import log_summary_record
 NOT_IN_FILE = "(not in the file)"
 AS_HEADER = "as in the header"
 MAPPING_KEY = "logs_column_choices"  # per log: the column and unit chosen for each channel
+SETTINGS_KEY = "logs_settings_applied"  # the detection settings and fuel density last applied
 SOURCES = {"examples": f"{LW.SYNTHETIC} example logs (shipped)", "upload": "Upload raw logs"}
 
 S.page_header(
@@ -132,10 +133,18 @@ def cached_duty_cycle(key, cal_json, step_s, _data, _calibration):
 
 
 def settings_form():
-    """Every LogSettings field and the fuel density, applied together; returns (settings values, density)."""
-    defaults = LW.default_settings()
+    """Every LogSettings field and the fuel density, applied together; returns (settings values, density).
+
+    The form is drawn only while its expander is open (its inputs slow down every page switch); the values applied
+    are kept in the session and used while it is closed.
+    """
+    defaults = {**LW.default_settings(), "density": DEFAULT_FUEL_DENSITY_KG_PER_L}
+    kept = st.session_state.setdefault(SETTINGS_KEY, defaults)
     values = {}
-    with st.expander("Detection settings (filters, thresholds, tolerances)"):
+    with st.expander("Detection settings (filters, thresholds, tolerances)", key="logset_open",
+                     on_change="rerun") as box:
+        if not box.open:
+            return {k: v for k, v in kept.items() if k != "density"}, kept["density"]
         with st.form("log_settings"):
             cols = st.columns(len(LW.SETTING_GROUPS))
             for col, (group, title) in zip(cols, LW.SETTING_GROUPS.items(), strict=True):
@@ -145,18 +154,19 @@ def settings_form():
                         for name, choices in LW.SETTING_CHOICES.items():
                             options = list(choices)
                             values[name] = st.radio(LW.SETTING_LABELS[name], options,
-                                                    index=options.index(defaults[name]), format_func=choices.get,
+                                                    index=options.index(kept[name]), format_func=choices.get,
                                                     key=f"logset_{name}")
                     for f in LW.SETTING_FIELDS:
                         if f.group == group:
                             values[f.name] = st.number_input(f"{f.label} [{f.unit}]", min_value=f.min_value,
-                                                             value=defaults[f.name], step=f.step, format=f.fmt,
+                                                             value=kept[f.name], step=f.step, format=f.fmt,
                                                              key=f"logset_{f.name}", help=f.help)
                     if group == "filter":
                         density = st.number_input("Fuel density [kg/L]", min_value=0.501, max_value=1.199,
-                                                  value=DEFAULT_FUEL_DENSITY_KG_PER_L, step=0.005, format="%.3f",
+                                                  value=kept["density"], step=0.005, format="%.3f",
                                                   key="logset_density", help="Net fuel [L/min] to fuel rate [kg/h].")
             st.form_submit_button("Apply settings", icon=":material/tune:")
+    st.session_state[SETTINGS_KEY] = {**values, "density": density}
     return values, density
 
 

@@ -65,8 +65,11 @@ st.caption("n, R² (squared correlation) and R² as coefficient of determination
            "R² and MAPE beside them for the study's machine.")
 S.table(metrics, "validation_metrics.csv", "metrics")
 
-with st.expander(f"Measured and simulated pairs ({len(result.pairs)} field conditions)"):
-    S.table(result.pairs, "validation_pairs.csv", "pairs", label="Download pairs (CSV)")
+# The tables in expanders are drawn only while open: each costs the browser on every visit of the page.
+with st.expander(f"Measured and simulated pairs ({len(result.pairs)} field conditions)", key="open_pairs",
+                 on_change="rerun") as box:
+    if box.open:
+        S.table(result.pairs, "validation_pairs.csv", "pairs", label="Download pairs (CSV)")
 
 st.subheader("Representative and measured load side by side")
 st.caption("R² and MAPE [%] with every condition at the representative pressure and torque (the article's "
@@ -119,8 +122,9 @@ else:
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
                "determination, MAPE [%], RMSE and bias (predicted - measured) [kg/h].")
     S.table(asabe_metrics, "asabe_baseline_metrics.csv", "asabe_metrics")
-    with st.expander("Per field condition"):
-        S.table(asabe_table, "asabe_baseline_conditions.csv", "asabe_conditions")
+    with st.expander("Per field condition", key="open_asabe_conditions", on_change="rerun") as box:
+        if box.open:
+            S.table(asabe_table, "asabe_baseline_conditions.csv", "asabe_conditions")
 
 # ---------------------------------------------------------------------------------------------
 st.header("Leave-one-field-out cross-validation")
@@ -146,8 +150,9 @@ else:
     S.table(cv_pooled, "cross_validation_pooled.csv", "cv_pooled")
     st.subheader("Per held-out field")
     S.table(cv_fields, "cross_validation_per_field.csv", "cv_fields")
-    with st.expander("Held-out pairs"):
-        S.table(cv_pairs, "cross_validation_pairs.csv", "cv_pairs")
+    with st.expander("Held-out pairs", key="open_cv_pairs", on_change="rerun") as box:
+        if box.open:
+            S.table(cv_pairs, "cross_validation_pairs.csv", "cv_pairs")
 
 # ---------------------------------------------------------------------------------------------
 st.header("Monte Carlo uncertainty")

@@ -72,6 +72,8 @@ def test_formula_cells_are_neutralised_in_downloads(downloads):  # noqa: F811
     at = open_page(new_app(), "data")
     assert not upload(at, "upload_field", "inject.csv", ("\n".join([header, *rows]) + "\n").encode())
     open_page(at, "validation")
+    at.session_state["open_pairs"] = True  # the pairs are drawn only while their expander is open
+    at.run()
     pairs = [downloads[k] for k in downloads if k and k.endswith(".csv") and "pair" in k]
     assert pairs, sorted(k for k in downloads if k)
     text = pairs[-1].decode() if isinstance(pairs[-1], bytes) else pairs[-1]

@@ -31,6 +31,14 @@ def upload(at, *files):
     return at
 
 
+def settings(at, is_open=True):
+    """Open (or close) the expander of the detection settings, whose form is drawn only while it is open."""
+    at.session_state["logset_open"] = is_open
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at
+
+
 def frames(at):
     return [d.value for d in at.dataframe]
 
@@ -178,7 +186,8 @@ def test_unsorted_log_loads_once_sorting_is_chosen(synthetic):
     syn, _data = synthetic
     at = upload(open_page(new_app(), "logs"), ("unsorted.csv", unsorted(syn.log)))
     assert errors(at)
-    at.radio(key="logset_time_order").set_value("sort")
+    assert not [n for n in at.number_input if n.key.startswith("logset_")]  # the form is drawn only while open
+    settings(at).radio(key="logset_time_order").set_value("sort")
     button(at, "Apply settings").click().run()
     assert not errors(at), errors(at)
     assert len(summary_table(at)) == LOG_CONDITIONS
@@ -203,12 +212,16 @@ def test_removing_a_window_changes_the_summary():
 
 def test_thresholds_change_the_windows(synthetic):
     _syn, data = synthetic
-    at = upload(open_page(new_app(), "logs"), ("small_log.csv", data))
+    at = settings(upload(open_page(new_app(), "logs"), ("small_log.csv", data)))
     at.number_input(key="logset_min_duration_s").set_value(200.0)
     button(at, "Apply settings").click().run()
     assert not at.exception and not errors(at)
     assert summary_table(at).empty
+    settings(at, is_open=False)  # the settings applied stay in force while the form is not drawn
+    assert summary_table(at).empty and not [n for n in at.number_input if n.key.startswith("logset_")]
     assert button(at, "Use this summary as the field dataset").disabled
+    settings(at)
+    assert at.number_input(key="logset_min_duration_s").value == 200.0  # drawn again with the values applied
     at.number_input(key="logset_min_duration_s").set_value(20.0)
     at.number_input(key="logset_hampel_n_sigmas").set_value(2.0)
     button(at, "Apply settings").click().run()
