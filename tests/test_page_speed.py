@@ -128,3 +128,19 @@ def test_fine_heat_maps_are_thinned_for_display_edges_and_hover_kept():
     assert (bx[0], bx[-1], by[0], by[-1]) == (1000.0, 3000.0, 0.0, 100.0)
     np.testing.assert_allclose(bz, np.add.outer(by, bx))  # each kept cell is still at its own x and y
     np.testing.assert_allclose(np.asarray(big.customdata)[..., 1], -bz)
+
+
+def test_tables_in_collapsed_expanders_are_drawn_only_while_open():
+    at = open_page(new_app(), "validation")
+    shown = len(at.dataframe)
+    pairs = state(at).datasets.field
+    for key in ("open_pairs", "open_asabe_conditions", "open_cv_pairs"):
+        at.session_state[key] = True
+    at.run()
+    assert not at.exception and len(at.dataframe) == shown + 3
+    assert any(len(d.value) == len(pairs) and "feasible" in d.value.columns for d in at.dataframe)  # the pairs
+    open_page(at, "efficiencies")
+    shown = len(at.dataframe)
+    at.session_state["open_fig_hst_tail_band_tables"] = True
+    at.run()
+    assert len(at.dataframe) == shown + 2
