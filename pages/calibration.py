@@ -111,5 +111,6 @@ st.subheader("All scalars")
 S.table(workbench.calibration_summary(cal), "calibration_summary.csv", "summary")
 st.subheader("Provenance")
 S.table(workbench.provenance_table(cal), "calibration_provenance.csv", "provenance")
-with st.expander("Calibration JSON"):
-    st.code(wb.calibration_json, language="json")
+with st.expander("Calibration JSON", key="open_calibration_json", on_change="rerun") as box:
+    if box.open:  # drawn only while open: the browser highlights the whole text on every visit otherwise
+        st.code(wb.calibration_json, language="json")

@@ -144,3 +144,12 @@ def test_tables_in_collapsed_expanders_are_drawn_only_while_open():
     at.session_state["open_fig_hst_tail_band_tables"] = True
     at.run()
     assert len(at.dataframe) == shown + 2
+
+
+def test_the_calibration_json_is_drawn_only_while_its_expander_is_open():
+    at = open_page(new_app(), "calibration")
+    assert not at.code
+    at.session_state["open_calibration_json"] = True
+    at.run()
+    [code] = at.code
+    assert code.value == state(at).calibration_json
