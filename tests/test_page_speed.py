@@ -130,7 +130,7 @@ def test_fine_heat_maps_are_thinned_for_display_edges_and_hover_kept():
     np.testing.assert_allclose(np.asarray(big.customdata)[..., 1], -bz)
 
 
-def test_tables_in_collapsed_expanders_are_drawn_only_while_open():
+def test_what_collapsed_expanders_hold_is_drawn_only_while_open():
     at = open_page(new_app(), "validation")
     shown = len(at.dataframe)
     pairs = state(at).datasets.field
@@ -144,10 +144,7 @@ def test_tables_in_collapsed_expanders_are_drawn_only_while_open():
     at.session_state["open_fig_hst_tail_band_tables"] = True
     at.run()
     assert len(at.dataframe) == shown + 2
-
-
-def test_the_calibration_json_is_drawn_only_while_its_expander_is_open():
-    at = open_page(new_app(), "calibration")
+    open_page(at, "calibration")
     assert not at.code
     at.session_state["open_calibration_json"] = True
     at.run()
