@@ -22,7 +22,8 @@ from playwright.sync_api import sync_playwright
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "docs" / "screenshots"
-PAGES = ["data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "design", "transients", "calibration"]
+PAGES = ["data", "logs", "engine", "efficiencies", "validation", "maps", "scenarios", "duty_cycle", "design", "transients",
+         "calibration"]
 #: Pages photographed after a button press (label), once its run has ended.
 PRESS = {"design": "Optimise"}
 WIDTH = 1400
