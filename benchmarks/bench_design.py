@@ -5,10 +5,9 @@ default limits. Baselines measured in the same run: one design evaluated over th
 (the optimiser's inner step), against the same profile evaluated one travel speed at a time.
 """
 
-import statistics
-import time
 
 import numpy as np
+from timing import median_time  # noqa: E402  (benchmarks/timing.py)
 
 from collector_model.identify.calibration import calibrate
 from collector_model.inputs import datasets
@@ -25,14 +24,6 @@ CASES = {
     3: ["driving.max_travel_speed_m_per_s=0.4:1.4", "hydraulics.flow_scale=0.6:1.2", "driving.sprocket_torque_nm=600:800"],
 }
 
-
-def median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
+from timing import median_time  # noqa: E402  (benchmarks/timing.py)
 
 from collector_model.inputs.datasets import DATASET_TYPES  # noqa: E402
 from collector_model.inputs.spec import DATA_DIR  # noqa: E402
@@ -48,14 +49,6 @@ def non_repeating_field_csv(n_rows, seed=0):
             rows[column] = rows[column] * (1.0 + rng.uniform(-0.005, 0.005, n_rows))
     return rows.to_csv(index=False, float_format="%.6g").encode("utf-8")  # as loggers and spreadsheets write
 
-
-def median_time(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main(argv=None):

@@ -12,28 +12,18 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 
 from bad_inputs import million_row_field_csv  # noqa: E402
+from timing import median_time  # noqa: E402  (benchmarks/timing.py)
 
 from collector_model.model.simulation import Scenario  # noqa: E402
 from collector_model.report import build_report, render_html  # noqa: E402
 from collector_model.workbench import state as workbench  # noqa: E402
-
-
-def median_time(fn, repeats):
-    times, out = [], None
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def main(argv=None):

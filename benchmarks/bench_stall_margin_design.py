@@ -5,8 +5,8 @@ Run: ``PYTHONPATH=. python benchmarks/bench_stall_margin_design.py``. Medians of
 with a heavy soil (1500 N m) and a 1 s margin; the baselines are measured in the same run.
 """
 
-import statistics
-import time
+
+from timing import median_time  # noqa: E402  (benchmarks/timing.py)
 
 from collector_model.identify.calibration import calibrate
 from collector_model.inputs import datasets
@@ -20,14 +20,6 @@ MARGIN_S = 1.0
 VARY = "hydraulics.flow_scale=0.7:1.2"
 POPULATION = 10  # designs of one generation (the optimiser's population with one variable)
 
-
-def median_time(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 if __name__ == "__main__":
