@@ -1,16 +1,20 @@
 """Benchmark of log archives as the engineer waits for them (plain script; prints figures, asserts nothing).
 
 N SYNTHETIC one-hour logs at 300 Hz (1 080 000 rows x 11 channels each, about 80 MB of CSV; copies of one log
-with a different number of trailing blank lines, so every file has its own digest but the same work):
+with a different number of trailing blank lines, so every file has its own digest but the same work). Every
+measurement is repeated, the repeats of the variants compared taken in turn (so that a burst of load on the
+machine hits them alike), and medians are compared:
 
 1. from the command line (``python -m collector_model logs summarize``, wall time of the whole command:
-   start-up, imports, the workers' start and the run): the default choice and ``--workers 2`` against
-   ``--workers 1`` (in process, the baseline), medians of a few repeats; the default should never be slower;
+   start-up, imports, the workers' start, the run and the exit): the default choice and ``--workers 2`` against
+   ``--workers 1`` (in process, the baseline); the default should never be slower;
 2. through the API, each run in a fresh Python process with the package imported and the clock started before
-   the run (so every start is in it, none left warm by an earlier repeat): in process, on 2 worker processes
-   forked from the fork server (the local choice) and on a LocalCluster of 2 worker processes; the start of
-   the fork server alone; from these, the size of log above which 2 workers pay off, against the threshold
-   in use (:data:`collector_model.fieldlogs.cluster.PROCESS_MIN_BYTES`);
+   the run (so every start is in it, none left warm by an earlier repeat): in process (the baseline), on 2
+   worker processes forked from that process (the command line's way, target 1.6 x from 4 h of log), on 2
+   forked from the fork server (the way of a process with threads, such as the dashboard's server, which
+   the run imitates with a thread), on a LocalCluster of 2 worker processes; the start of a forked worker and
+   of the fork server alone; the same runs on half the logs, and from both sizes where 2 workers break even,
+   against the threshold in use (:data:`collector_model.fieldlogs.cluster.PROCESS_MIN_BYTES`);
 3. the rerun from the cache with nothing changed, from the command line (target 1 s), against the first run.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_archive.py [--logs N] [--repeats N]``
@@ -60,23 +64,30 @@ def cli_wall(*argv):
     return wall
 
 
-def median_of(fn, repeats):
-    runs = [fn() for _ in range(repeats)]
-    return statistics.median(runs), runs
+def interleaved(variants, repeats):
+    """``{name: (median, runs)}`` of ``{name: fn}``, the repeats of the variants taken in turn [s]."""
+    runs = {name: [] for name in variants}
+    for _ in range(repeats):
+        for name, fn in variants.items():
+            runs[name].append(fn())
+    return {name: (statistics.median(r), r) for name, r in runs.items()}
 
 
 _API_RUN = """
-import sys, time
+import sys, threading, time
 from collector_model import fieldlogs
 from collector_model.identify.calibration import default_calibration
 if __name__ == "__main__":
     how, root = sys.argv[1], sys.argv[2]
     cal = default_calibration()
+    if how in ("2fs", "start"):  # a process with a thread besides the main one (the dashboard's server): fork server
+        stop = threading.Event()
+        threading.Thread(target=stop.wait, daemon=True).start()
     t0 = time.perf_counter()
-    if how == "start":  # the fork server's start and a first worker forked from it
+    if how in ("start", "fork"):  # a worker's start alone: forked here, or from the fork server started first
         from collector_model.fieldlogs import isolation
         from concurrent.futures import ProcessPoolExecutor
-        with ProcessPoolExecutor(1, mp_context=isolation.forkserver_context()) as pool:
+        with ProcessPoolExecutor(1, mp_context=isolation.worker_context()) as pool:
             pool.submit(int).result()
         print(time.perf_counter() - t0)
         sys.exit()
@@ -84,7 +95,7 @@ if __name__ == "__main__":
         with fieldlogs.archive_client(workers=2) as client:
             result = fieldlogs.summarize_archive([root], client=client, calibration=cal)
     else:
-        result = fieldlogs.run_archive(fieldlogs.plan_archive([root], calibration=cal), workers=int(how))
+        result = fieldlogs.run_archive(fieldlogs.plan_archive([root], calibration=cal), workers=int(how[0]))
     assert (result.files["status"] == "ok").all(), result.files
     print(time.perf_counter() - t0)
 """
@@ -92,7 +103,9 @@ if __name__ == "__main__":
 
 def api_run(root, how):
     """Wall time of an API run in a fresh process, every start in the clock [s]: ``how`` "1" (in process), "2"
-    (2 forked worker processes), "cluster" (a LocalCluster of 2 worker processes) or "start" (the fork server)."""
+    (2 worker processes forked from it), "2fs" (2 from the fork server, the process having a second thread),
+    "cluster" (a LocalCluster of 2 worker processes), "fork" or "start" (a worker's start alone: forked, or from
+    the fork server)."""
     with tempfile.NamedTemporaryFile("w", suffix=".py", delete=False) as fh:
         fh.write(_API_RUN)
     try:
@@ -109,9 +122,20 @@ def _runs(runs):
     return ", ".join(f"{r:.2f}" for r in runs)
 
 
+def break_even(one, two, n_small, n_large, size):
+    """Size of log [bytes] from which 2 workers are faster than 1, from straight lines through the runs on
+    ``n_small`` and ``n_large`` logs of ``size`` bytes each (``one``, ``two``: their seconds at both sizes); 0 when
+    the 2 workers' line is below from 0 bytes, None when it never is."""
+    (a1, b1), (a2, b2) = ((t[0] - (t[1] - t[0]) / (n_large - n_small) * n_small,
+                           (t[1] - t[0]) / ((n_large - n_small) * size)) for t in (one, two))
+    if b1 <= b2:
+        return None
+    return max((a2 - a1) / (b1 - b2), 0.0)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--logs", type=int, default=4, help="one-hour logs in the archive")
+    ap.add_argument("--logs", type=int, default=4, help="one-hour logs in the archive (even, at least 4)")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each measurement (median reported)")
     args = ap.parse_args(argv)
     cal = default_calibration()
@@ -123,37 +147,46 @@ def main(argv=None):
         print(f"archive: {args.logs} logs of {hours:.2f} h ({size / 1e6:.0f} MB CSV each), {total / 1e6:.0f} MB; "
               f"worker processes from {PROCESS_MIN_BYTES / 1e6:.0f} MB of log to do")
 
-        cli = lambda *opts: median_of(lambda: cli_wall("logs", "summarize", root, "--out", out, *opts),  # noqa: E731
-                                      args.repeats)
-        one, ones = cli("--workers", "1")
-        two, twos = cli("--workers", "2")
-        default, defaults = cli()
+        cli = lambda *opts: lambda: cli_wall("logs", "summarize", root, "--out", out, *opts)  # noqa: E731
+        m = interleaved({"1": cli("--workers", "1"), "2": cli("--workers", "2"), "default": cli()}, args.repeats)
+        (one, ones), (two, twos), (default, defaults) = m["1"], m["2"], m["default"]
         print(f"command line, wall time: --workers 1 (in process, baseline) {one:.2f} s ({_runs(ones)}); "
               f"--workers 2 {two:.2f} s ({_runs(twos)}): {one / two:.2f} x faster; default choice {default:.2f} s "
               f"({_runs(defaults)}): {one / default:.2f} x faster (target: never slower, "
-              f"{'met' if default <= one * 1.05 else 'NOT met'}, 5 % noise allowed)")
+              f"{'met' if default <= one * 1.05 else 'NOT met'}, 5 % noise allowed); load average "
+              f"{os.getloadavg()[0]:.1f}")
 
-        t_in, runs_in = median_of(lambda: api_run(root, "1"), args.repeats)
-        t_2p, runs_2p = median_of(lambda: api_run(root, "2"), args.repeats)
-        t_lc, runs_lc = median_of(lambda: api_run(root, "cluster"), args.repeats)
-        start, starts = median_of(lambda: api_run(root, "start"), args.repeats)
-        print(f"API, fresh process, every start in the clock: in process {t_in:.2f} s ({_runs(runs_in)}); "
-              f"2 forked worker processes {t_2p:.2f} s ({_runs(runs_2p)}), {t_in / t_2p:.2f} x faster "
-              f"(target 1.6 x from 4 h of log); LocalCluster of 2 worker processes {t_lc:.2f} s ({_runs(runs_lc)}), "
-              f"{t_in / t_lc:.2f} x; the fork server's start alone {start:.2f} s ({_runs(starts)})")
-        per_byte_in, per_byte_2p = t_in / total, max(t_2p - start, 1e-9) / total
-        if per_byte_2p < per_byte_in:
-            even = start / (per_byte_in - per_byte_2p)
-            print(f"  2 forked workers pay off from about {even / 1e6:.0f} MB of log ({even / size:.1f} one-hour "
-                  f"logs) here; threshold in use {PROCESS_MIN_BYTES / 1e6:.0f} MB")
-        else:
-            print(f"  2 forked workers never paid off here (their run, start aside, no faster than in process); "
-                  f"threshold in use {PROCESS_MIN_BYTES / 1e6:.0f} MB")
+        half = root / "M1"  # every other log
+        kinds = ("1", "2", "2fs", "cluster")
+        variants = {(how, n): (lambda how=how, where=where: api_run(where, how))
+                    for n, where in ((args.logs, root), (args.logs // 2, half)) for how in kinds if n == args.logs
+                    or how != "cluster"}
+        variants.update({(how, 0): (lambda how=how: api_run(root, how)) for how in ("fork", "start")})
+        m = interleaved(variants, args.repeats)
+        t = {key: med for key, (med, _runs_) in m.items()}
+        r = {key: _runs(runs) for key, (_med, runs) in m.items()}
+        n, h = args.logs, args.logs // 2
+        print(f"API, fresh process, every start in the clock, {n} logs: in process (baseline) {t['1', n]:.2f} s "
+              f"({r['1', n]}); 2 worker processes forked from it {t['2', n]:.2f} s ({r['2', n]}), "
+              f"{t['1', n] / t['2', n]:.2f} x faster (target 1.6 x from 4 h of log: "
+              f"{'met' if t['1', n] / t['2', n] >= 1.6 else 'NOT met'}); 2 from the fork server (a process with "
+              f"threads) {t['2fs', n]:.2f} s ({r['2fs', n]}), {t['1', n] / t['2fs', n]:.2f} x; LocalCluster of 2 "
+              f"worker processes {t['cluster', n]:.2f} s ({r['cluster', n]}), {t['1', n] / t['cluster', n]:.2f} x")
+        print(f"  {h} logs: in process {t['1', h]:.2f} s ({r['1', h]}); 2 forked {t['2', h]:.2f} s ({r['2', h]}), "
+              f"{t['1', h] / t['2', h]:.2f} x; 2 from the fork server {t['2fs', h]:.2f} s ({r['2fs', h]}), "
+              f"{t['1', h] / t['2fs', h]:.2f} x")
+        print(f"  a worker's start alone: forked {t['fork', 0]:.3f} s ({r['fork', 0]}); from the fork server, its "
+              f"start included, {t['start', 0]:.2f} s ({r['start', 0]})")
+        for label, how in (("forked from this process", "2"), ("from the fork server", "2fs")):
+            even = break_even((t["1", h], t["1", n]), (t[how, h], t[how, n]), h, n, size)
+            where = ("never, from the two sizes measured" if even is None else
+                     f"from about {even / 1e6:.0f} MB of log ({even / size:.1f} one-hour logs)")
+            print(f"  2 workers {label} pay off {where}; threshold in use {PROCESS_MIN_BYTES / 1e6:.0f} MB")
 
         cache = Path(tmp, "cache")
         first = cli_wall("logs", "summarize", root, "--out", out, "--cache", cache)
-        rerun, reruns = median_of(lambda: cli_wall("logs", "summarize", root, "--out", out, "--cache", cache),
-                                  args.repeats)
+        rerun, reruns = interleaved({"rerun": lambda: cli_wall("logs", "summarize", root, "--out", out, "--cache",
+                                                               cache)}, args.repeats)["rerun"]
         print(f"with --cache, command line: first run {first:.2f} s; rerun with nothing changed {rerun:.2f} s "
               f"({_runs(reruns)}; {first / rerun:.0f} x faster; target <= {RERUN_TARGET_S:g} s: "
               f"{'met' if rerun <= RERUN_TARGET_S else 'NOT met'}; no cluster is started)")

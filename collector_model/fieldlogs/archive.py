@@ -315,9 +315,10 @@ def plan_archive(inputs, *, cache=None, group_by_path=None, column_map=None, uni
                 plan.mismatched[i] = problem
         plan.todo.append(i)
     if workers is not False and plan.todo and local_processes(workers, len(plan.todo), plan.todo_bytes) > 1:
-        from collector_model.fieldlogs.isolation import start_forkserver
+        from collector_model.fieldlogs import isolation
 
-        start_forkserver()
+        if not isolation.fork_is_safe():  # else the workers are forks of this process, which needs no server
+            isolation.start_forkserver()
     if plan.todo and job.calibration is None:
         from collector_model.identify.calibration import default_calibration
 
@@ -370,19 +371,22 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
         progress(None, len(records), len(plan.files), refused())
     workers = max(1, min(int(workers), len(plan.todo)))
     if plan.todo and client is None and workers == 1:
+        from collector_model.fieldlogs.heap import kept_heap
+
         limit = in_process_memory_limit(memory_limit)
-        for i in plan.todo:
-            if _settle(plan, i, summarize_archive_file_safely(plan.files[i], plan.job, i in plan.mismatched, limit),
-                       records):  # its cache entry did not match: summarised again
-                _settle(plan, i, summarize_archive_file_safely(plan.files[i], plan.job, True, limit), records)
-            if progress:
-                progress(records[i], len(records), len(plan.files), refused())
+        with kept_heap():
+            for i in plan.todo:
+                if _settle(plan, i, summarize_archive_file_safely(plan.files[i], plan.job, i in plan.mismatched,
+                                                                  limit), records):  # its cache entry did not match
+                    _settle(plan, i, summarize_archive_file_safely(plan.files[i], plan.job, True, limit), records)
+                if progress:
+                    progress(records[i], len(records), len(plan.files), refused())
     elif plan.todo and client is None:
         from collector_model.fieldlogs.local_pool import LocalPool
 
         with LocalPool(summarize_archive_file_safely, plan.job, workers,
                        in_process_memory_limit(memory_limit, workers)) as pool:
-            for i in plan.todo:
+            for i in _largest_first(plan):  # the last file to start is a small one: no worker idles long at the end
                 pool.submit(i, plan.files[i], i in plan.mismatched)
             for i, rec in pool.results(result_timeout_s):
                 if _settle(plan, i, rec, records):
@@ -418,6 +422,11 @@ def run_archive(plan, client=None, progress=None, result_timeout_s=RESULT_TIMEOU
                     progress(records[futures[future]], len(records), len(plan.files), refused())
                 future.release()
     return _combine(plan, records)
+
+
+def _largest_first(plan):
+    """Indices of the files to do, the largest first (a file whose size is unknown last), ties in file order."""
+    return sorted(plan.todo, key=lambda i: -plan.stats[i].st_size if i in plan.stats else 1)
 
 
 def summarize_archive_file_safely(path, job, recompute=False, memory_limit=None):

@@ -18,6 +18,7 @@ dashboard's). CSV logs are read by the project's own checked code in the worker 
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import sys
 import threading
@@ -64,6 +65,28 @@ def forkserver_context():
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(PRELOAD)
     return context
+
+
+def fork_is_safe():
+    """Whether this process may fork workers of itself: on Linux, with no thread of Python but the main one.
+
+    A process whose other threads run Python (the dashboard's server, a dask client, a thread pool) may be
+    forked while one of them holds a lock, which the child then waits for forever. The native threads numpy's
+    BLAS and pyarrow start are fork-aware (both stop or recreate their pools at a fork). The command line has
+    no other thread.
+    """
+    return sys.platform.startswith("linux") and threading.active_count() == 1
+
+
+def worker_context():
+    """Where archive worker processes come from: forks of this process, which has imported :data:`PRELOAD` (a fork
+    costs milliseconds, against a fork server's 1-2 s of importing the package again), when :func:`fork_is_safe`;
+    else the fork server (:func:`forkserver_context`)."""
+    if not fork_is_safe():
+        return forkserver_context()
+    for module in PRELOAD:
+        importlib.import_module(module)
+    return multiprocessing.get_context("fork")
 
 
 def start_forkserver():

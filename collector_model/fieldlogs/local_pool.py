@@ -1,11 +1,15 @@
-"""Archives summarised in parallel on this machine: worker processes forked from a fork server.
+"""Archives summarised in parallel on this machine: worker processes forked from this one, or from a fork server.
 
 A LocalCluster costs its start on every run (a scheduler, a nanny and a worker per process, each
 worker importing numpy, pandas, pyarrow and scipy: 1.7-5 s for two on a 2-core machine) and runs
 its workers with glibc's trim threshold at 64 KiB (every large array a fresh ``mmap``: +40 % per
-log measured) and one thread per Arrow pool. Here the workers are forked from the fork server that
-also isolates the column readers (:mod:`collector_model.fieldlogs.isolation`): it imports the
-package once, in the background while this process plans the run, and each fork starts warm.
+log measured) and one thread per Arrow pool. Here, when this process may fork itself (no thread of
+Python but the main one, as on the command line: :func:`~collector_model.fieldlogs.isolation.fork_is_safe`),
+the workers are forks of it, the package already imported: milliseconds each. Elsewhere (the dashboard's
+server has threads) they are forked from the fork server that also isolates the column readers
+(:mod:`collector_model.fieldlogs.isolation`), which imports the package once (1.2-1.9 s), started in the
+background while this process plans the run. Each worker keeps its heap from one log to the next
+(:mod:`collector_model.fieldlogs.heap`).
 
 Each worker holds one file at a time, so what a worker's death means is known: a crash of a
 column reader (or the kernel's out-of-memory kill) refuses that file in one line and a new worker
@@ -21,7 +25,7 @@ from collections import deque
 from multiprocessing.connection import wait
 
 from collector_model.errors import InputError
-from collector_model.fieldlogs import isolation
+from collector_model.fieldlogs import heap, isolation
 
 
 def _serve(conn, summarize, job, memory_limit, arrow_threads):
@@ -29,6 +33,7 @@ def _serve(conn, summarize, job, memory_limit, arrow_threads):
     import pyarrow
 
     isolation.in_disposable_process()  # a reader that crashes takes only this worker: no child of its own
+    heap.keep_heap()
     pyarrow.set_cpu_count(arrow_threads)
     while (task := conn.recv()) is not None:
         path, recompute = task
@@ -51,7 +56,7 @@ class LocalPool:
         ``summarize(path, job, recompute, memory_limit)`` -> the file's record, never raising
         (:func:`~collector_model.fieldlogs.archive.summarize_archive_file_safely`); a module's function.
     job : ArchiveJob
-        Sent to each worker once, when it is forked.
+        Given to each worker once, when it is forked.
     workers : int
         Worker processes [-].
     memory_limit : int
@@ -61,7 +66,7 @@ class LocalPool:
     def __init__(self, summarize, job, workers, memory_limit):
         self.summarize, self.job, self.workers, self.memory_limit = summarize, job, int(workers), int(memory_limit)
         self.arrow_threads = max(1, (os.cpu_count() or 1) // self.workers)
-        self.context = isolation.forkserver_context()
+        self.context = isolation.worker_context()
         self.queue = deque()
         self.busy = {}  # connection -> (process, key, path)
         self.idle = []  # (connection, process)
