@@ -1,23 +1,30 @@
-"""Archives on worker processes of this machine forked from the fork server (no cluster).
+"""Archives on worker processes of this machine, forked from the process itself or from the fork server (no cluster).
 
 Real processes: the logs are small SYNTHETIC logs, the expected summaries those of the same run in
-this process; a worker is killed by a real SIGKILL while it holds a file.
+this process; a worker is killed by a real SIGKILL while it holds a file, or dies of a real SIGSEGV.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import platform
+import resource
 import signal
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
+import numpy as np
 import pandas as pd
+import pyarrow
 import pytest
 
 from collector_model import fieldlogs
-from collector_model.fieldlogs import isolation
-from collector_model.fieldlogs.archive import summarize_archive_file_safely
+from collector_model.fieldlogs import heap, isolation
+from collector_model.fieldlogs.archive import _largest_first, summarize_archive_file_safely
 from collector_model.fieldlogs.local_pool import LocalPool
 from collector_model.identify.calibration import default_calibration
 
@@ -90,3 +97,78 @@ def test_a_result_that_never_comes_refuses_the_files_in_hand_and_stops_the_worke
     assert len(refused) >= 1 and set(late.files["status"]) <= {"ok", "refused"}
     assert all("no result within 0.0001 s of the last one: the worker" in r for r in refused["reason"])
     assert not [p for p in multiprocessing.active_children() if p.name == "collector-model-archive-worker"]
+
+
+def _parent_of_worker(path, job, recompute, memory_limit):
+    return {"path": path, "status": "ok", "parent": os.getppid()}
+
+
+def test_a_process_with_other_threads_gets_its_workers_from_the_fork_server(logs):
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not isolation.fork_is_safe()
+        with LocalPool(_parent_of_worker, None, 1, 2**30) as pool:
+            pool.submit(0, "a.csv")
+            (_key, record), = pool.results(120)
+    finally:
+        stop.set()
+        other.join()
+    assert record["parent"] != os.getpid()  # a child of the fork server, never a fork of this threaded process
+
+
+_FORKED = """
+import os, signal, sys
+import pyarrow
+from collector_model.fieldlogs.local_pool import LocalPool
+
+def summarize(path, job, recompute, memory_limit):
+    if path.endswith("crash.mf4"):
+        os.kill(os.getpid(), signal.SIGSEGV)  # what a crash of a column reader does to its worker
+    return {"path": path, "status": "ok", "parent": os.getppid(), "heap": pyarrow.default_memory_pool().backend_name}
+
+with LocalPool(summarize, None, 2, 2**30) as pool:
+    for i, path in enumerate(["a.csv", "crash.mf4", "b.csv"]):
+        pool.submit(i, path)
+    out = dict(pool.results(120))
+print(os.getpid(), sys.modules["collector_model.fieldlogs.local_pool"].isolation.fork_is_safe())
+for i in sorted(out):
+    print(out[i]["status"], out[i].get("parent"), out[i].get("heap"), out[i].get("reason", ""))
+"""
+
+
+def test_a_process_without_other_threads_forks_its_workers_and_a_crash_refuses_only_its_file():
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
+    done = subprocess.run([sys.executable, "-c", _FORKED], capture_output=True, text=True, env=env, timeout=120)
+    assert done.returncode == 0, done.stderr
+    head, *rows = done.stdout.splitlines()
+    pid, safe = head.split()
+    assert safe == "True"
+    system = "system" if platform.libc_ver()[0] == "glibc" else None  # Arrow allocating from the kept heap
+    assert rows[0] == f"ok {pid} {system or rows[0].split()[2]} " and rows[2] == rows[0]  # forks of the process itself
+    assert rows[1] == ("refused None None file 'crash.mf4': the process summarising it stopped abnormally (SIGSEGV): "
+                       "a crash of the Parquet, Feather or MDF4 decoder on a damaged or crafted file, or the system out "
+                       "of memory (expected a file written by a data logger or by pyarrow / asammdf)")
+
+
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the heap is glibc's")
+def test_a_kept_heap_serves_the_next_log_from_memory_freed_by_the_last_and_arrow_allocates_from_it():
+    before = pyarrow.default_memory_pool().backend_name
+    faults = []
+    with heap.kept_heap():
+        assert pyarrow.default_memory_pool().backend_name == "system"
+        for _log in range(2):
+            at = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            held = [np.ones(3 * 2**20) for _ in range(3)]  # 24 MiB each, as a long log's columns: 72 MiB
+            faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - at)
+            del held  # more than glibc would keep (it trims from 64 MiB at most): handed back and faulted in again
+    assert faults[1] < 0.1 * faults[0]  # the second log found its memory already there
+    assert pyarrow.default_memory_pool().backend_name == before
+
+
+def test_files_go_to_the_workers_largest_first(tmp_path, cal):
+    for name, size in (("a.csv", 10), ("b.csv", 30), ("c.csv", 20), ("d.csv", 30)):
+        (tmp_path / name).write_bytes(b"x" * size)
+    plan = fieldlogs.plan_archive([tmp_path], calibration=cal)
+    assert [Path(plan.files[i]).name for i in _largest_first(plan)] == ["b.csv", "d.csv", "c.csv", "a.csv"]
