@@ -13,8 +13,9 @@ machine hits them alike), and medians are compared:
    worker processes forked from that process (the command line's way, target 1.6 x from 4 h of log), on 2
    forked from the fork server (the way of a process with threads, such as the dashboard's server, which
    the run imitates with a thread), on a LocalCluster of 2 worker processes; the start of a forked worker and
-   of the fork server alone; the same runs on half the logs, and from both sizes where 2 workers break even,
-   against the threshold in use (:data:`collector_model.fieldlogs.cluster.PROCESS_MIN_BYTES`);
+   of the fork server alone; the same runs on 2 logs of 6 minutes, and from both sizes where 2 workers break
+   even, against the thresholds in use (:data:`collector_model.fieldlogs.cluster.PROCESS_MIN_BYTES` for workers
+   forked from the calling process, ``SERVER_PROCESS_MIN_BYTES`` from the fork server);
 3. the rerun from the cache with nothing changed, from the command line (target 1 s), against the first run.
 
 Run: ``PYTHONPATH=. python benchmarks/bench_archive.py [--logs N] [--repeats N]``
@@ -35,21 +36,22 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from collector_model import fieldlogs  # noqa: E402
-from collector_model.fieldlogs.cluster import PROCESS_MIN_BYTES  # noqa: E402
+from collector_model.fieldlogs.cluster import PROCESS_MIN_BYTES, SERVER_PROCESS_MIN_BYTES  # noqa: E402
 from collector_model.identify.calibration import default_calibration  # noqa: E402
 
 ROWS = 1_080_000  # 1 h at 300 Hz
+SMALL_ROWS = 108_000  # 6 min at 300 Hz: the small archive (2 logs) beside the large one, for the break-even
 RERUN_TARGET_S = 1.0
 
 
-def _write_archive(directory, n, cal):
+def _write_archive(directory, n, cal, rows=ROWS):
     syn = fieldlogs.synthetic_log(2024, 80, sampling_rate_hz=300.0, calibration=cal, field="bench")
-    data = fieldlogs.write_log_csv(syn.log.iloc[:ROWS].reset_index(drop=True))
+    data = fieldlogs.write_log_csv(syn.log.iloc[:rows].reset_index(drop=True))
     for k in range(n):
         path = Path(directory, f"M{k % 2 + 1}", f"2024-06-{k + 1:02d}", "log.csv")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_bytes(data + b"\n" * k)
-    return len(data), ROWS / 300.0 / 3600.0
+    return len(data), rows / 300.0 / 3600.0
 
 
 def cli_wall(*argv):
@@ -122,12 +124,12 @@ def _runs(runs):
     return ", ".join(f"{r:.2f}" for r in runs)
 
 
-def break_even(one, two, n_small, n_large, size):
+def break_even(one, two, small_bytes, large_bytes):
     """Size of log [bytes] from which 2 workers are faster than 1, from straight lines through the runs on
-    ``n_small`` and ``n_large`` logs of ``size`` bytes each (``one``, ``two``: their seconds at both sizes); 0 when
-    the 2 workers' line is below from 0 bytes, None when it never is."""
-    (a1, b1), (a2, b2) = ((t[0] - (t[1] - t[0]) / (n_large - n_small) * n_small,
-                           (t[1] - t[0]) / ((n_large - n_small) * size)) for t in (one, two))
+    ``small_bytes`` and ``large_bytes`` of log (``one``, ``two``: their seconds at both sizes); 0 when the 2 workers'
+    line is below from 0 bytes, None when it never is."""
+    (a1, b1), (a2, b2) = ((t[0] - (t[1] - t[0]) / (large_bytes - small_bytes) * small_bytes,
+                           (t[1] - t[0]) / (large_bytes - small_bytes)) for t in (one, two))
     if b1 <= b2:
         return None
     return max((a2 - a1) / (b1 - b2), 0.0)
@@ -135,7 +137,7 @@ def break_even(one, two, n_small, n_large, size):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--logs", type=int, default=4, help="one-hour logs in the archive (even, at least 4)")
+    ap.add_argument("--logs", type=int, default=4, help="one-hour logs in the archive")
     ap.add_argument("--repeats", type=int, default=3, help="repeats of each measurement (median reported)")
     args = ap.parse_args(argv)
     cal = default_calibration()
@@ -145,7 +147,8 @@ def main(argv=None):
         size, hours = _write_archive(root, args.logs, cal)
         total = size * args.logs
         print(f"archive: {args.logs} logs of {hours:.2f} h ({size / 1e6:.0f} MB CSV each), {total / 1e6:.0f} MB; "
-              f"worker processes from {PROCESS_MIN_BYTES / 1e6:.0f} MB of log to do")
+              f"worker processes from {PROCESS_MIN_BYTES / 1e6:.0f} MB of log to do ({SERVER_PROCESS_MIN_BYTES / 1e6:.0f} MB "
+              "from the fork server)")
 
         cli = lambda *opts: lambda: cli_wall("logs", "summarize", root, "--out", out, *opts)  # noqa: E731
         m = interleaved({"1": cli("--workers", "1"), "2": cli("--workers", "2"), "default": cli()}, args.repeats)
@@ -156,32 +159,35 @@ def main(argv=None):
               f"{'met' if default <= one * 1.05 else 'NOT met'}, 5 % noise allowed); load average "
               f"{os.getloadavg()[0]:.1f}")
 
-        half = root / "M1"  # every other log
+        small = Path(tmp, "small")
+        small_size, _h = _write_archive(small, 2, cal, SMALL_ROWS)
         kinds = ("1", "2", "2fs", "cluster")
         variants = {(how, n): (lambda how=how, where=where: api_run(where, how))
-                    for n, where in ((args.logs, root), (args.logs // 2, half)) for how in kinds if n == args.logs
+                    for n, where in ((args.logs, root), (2, small)) for how in kinds if n == args.logs
                     or how != "cluster"}
         variants.update({(how, 0): (lambda how=how: api_run(root, how)) for how in ("fork", "start")})
         m = interleaved(variants, args.repeats)
         t = {key: med for key, (med, _runs_) in m.items()}
         r = {key: _runs(runs) for key, (_med, runs) in m.items()}
-        n, h = args.logs, args.logs // 2
+        n = args.logs
         print(f"API, fresh process, every start in the clock, {n} logs: in process (baseline) {t['1', n]:.2f} s "
               f"({r['1', n]}); 2 worker processes forked from it {t['2', n]:.2f} s ({r['2', n]}), "
               f"{t['1', n] / t['2', n]:.2f} x faster (target 1.6 x from 4 h of log: "
               f"{'met' if t['1', n] / t['2', n] >= 1.6 else 'NOT met'}); 2 from the fork server (a process with "
               f"threads) {t['2fs', n]:.2f} s ({r['2fs', n]}), {t['1', n] / t['2fs', n]:.2f} x; LocalCluster of 2 "
-              f"worker processes {t['cluster', n]:.2f} s ({r['cluster', n]}), {t['1', n] / t['cluster', n]:.2f} x")
-        print(f"  {h} logs: in process {t['1', h]:.2f} s ({r['1', h]}); 2 forked {t['2', h]:.2f} s ({r['2', h]}), "
-              f"{t['1', h] / t['2', h]:.2f} x; 2 from the fork server {t['2fs', h]:.2f} s ({r['2fs', h]}), "
-              f"{t['1', h] / t['2fs', h]:.2f} x")
+              f"worker processes {t['cluster', n]:.2f} s ({r['cluster', n]}), {t['1', n] / t['cluster', n]:.2f} x; "
+              f"load average {os.getloadavg()[0]:.1f}")
+        print(f"  2 logs of {SMALL_ROWS / 300 / 60:g} min ({2 * small_size / 1e6:.0f} MB): in process {t['1', 2]:.2f} s "
+              f"({r['1', 2]}); 2 forked {t['2', 2]:.2f} s ({r['2', 2]}), {t['1', 2] / t['2', 2]:.2f} x; 2 from the "
+              f"fork server {t['2fs', 2]:.2f} s ({r['2fs', 2]}), {t['1', 2] / t['2fs', 2]:.2f} x")
         print(f"  a worker's start alone: forked {t['fork', 0]:.3f} s ({r['fork', 0]}); from the fork server, its "
               f"start included, {t['start', 0]:.2f} s ({r['start', 0]})")
-        for label, how in (("forked from this process", "2"), ("from the fork server", "2fs")):
-            even = break_even((t["1", h], t["1", n]), (t[how, h], t[how, n]), h, n, size)
+        for label, how, least in (("forked from this process", "2", PROCESS_MIN_BYTES),
+                                  ("from the fork server", "2fs", SERVER_PROCESS_MIN_BYTES)):
+            even = break_even((t["1", 2], t["1", n]), (t[how, 2], t[how, n]), 2 * small_size, n * size)
             where = ("never, from the two sizes measured" if even is None else
-                     f"from about {even / 1e6:.0f} MB of log ({even / size:.1f} one-hour logs)")
-            print(f"  2 workers {label} pay off {where}; threshold in use {PROCESS_MIN_BYTES / 1e6:.0f} MB")
+                     f"from about {even / 1e6:.0f} MB of log ({even / size:.2f} one-hour logs)")
+            print(f"  2 workers {label} pay off {where}; threshold in use {least / 1e6:.0f} MB")
 
         cache = Path(tmp, "cache")
         first = cli_wall("logs", "summarize", root, "--out", out, "--cache", cache)

@@ -1,3 +1,4 @@
+import gc
 import sys
 
 if sys.argv[1:2] == ["logs"]:  # the logs commands without the rest of the command line's imports
@@ -5,4 +6,8 @@ if sys.argv[1:2] == ["logs"]:  # the logs commands without the rest of the comma
 else:
     from collector_model.cli.main import main
 
-sys.exit(main())
+status = main()
+# Everything still alive lives until the process ends: its exit need not search it for garbage cycles (0.3 s of
+# CPU with pandas, pyarrow and scipy imported).
+gc.freeze()
+sys.exit(status)

@@ -448,14 +448,18 @@ def test_cli_runs_on_a_dask_scheduler_and_worker_started_apart(season, tmp_path,
 def test_a_small_archive_is_summarised_in_this_process_within_its_memory_limit(tmp_path, cal):
     from dataclasses import replace
 
-    from collector_model.fieldlogs.cluster import PROCESS_MIN_BYTES
+    from collector_model.fieldlogs.cluster import PROCESS_MIN_BYTES, SERVER_PROCESS_MIN_BYTES
 
     log = tmp_path / "logs" / "day.csv"
     write_csv(_log(7, "F1"), log)
     need = fieldlogs.memory_needed_bytes(log)
     assert fieldlogs.local_processes(tasks=1, size_bytes=log.stat().st_size) == 1
-    assert fieldlogs.local_processes(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES - 1) == 1
-    assert fieldlogs.local_processes(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES) == 2
+    for forked, least in ((True, PROCESS_MIN_BYTES), (False, SERVER_PROCESS_MIN_BYTES)):  # from here, or the server
+        assert fieldlogs.local_processes(workers=2, tasks=2, size_bytes=least - 1, forked=forked) == 1
+        assert fieldlogs.local_processes(workers=2, tasks=2, size_bytes=least, forked=forked) == 2
+    assert PROCESS_MIN_BYTES < SERVER_PROCESS_MIN_BYTES
+    assert fieldlogs.local_processes(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES) == (
+        2 if fieldlogs.isolation.fork_is_safe() else 1)  # by default: forked when this process has no other thread
     assert fieldlogs.local_processes(workers=3, tasks=2) == 2  # never more workers than files
     assert not fieldlogs.needs_cluster(workers=2, tasks=2, size_bytes=PROCESS_MIN_BYTES)  # forked here, no cluster
     assert fieldlogs.needs_cluster(threads=True) and fieldlogs.needs_cluster(scheduler="tcp://127.0.0.1:1")

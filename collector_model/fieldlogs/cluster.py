@@ -17,14 +17,16 @@ import os
 from collector_model.errors import InputError
 
 #: Below this much log to summarise the logs are summarised in the calling process, one after the other
-#: (:func:`local_processes`); from it, on one worker process per core forked from the fork server
-#: (:mod:`collector_model.fieldlogs.local_pool`). A one-hour 300 Hz log is about 80 MB of CSV and 1.1-1.6 s of one
-#: core's work (a forked worker's first log costs more: its heap is new), against the fork server's start (its
-#: imports of numpy, pandas, pyarrow and scipy: 1.2-1.8 s on a 2-core machine, partly while the calibration is
-#: fitted). ``benchmarks/bench_archive.py`` measures both, every start included, and prints where they break even:
-#: 201 MB (2.5 one-hour logs) at load 2.7 and 309 MB (3.8) at load 6.5 on a shared machine, never at load 3.4; the
-#: threshold is above both, so that the default is never slower than this process [bytes].
-PROCESS_MIN_BYTES = 320 * 2**20
+#: (:func:`local_processes`); from it, on one worker process per core forked from the calling process, when it may fork
+#: itself (:func:`~collector_model.fieldlogs.isolation.fork_is_safe`: the command line). A fork costs milliseconds;
+#: what 2 workers have to win back is the first log of each (its heap new: 0.3-0.5 s more than the next ones, the
+#: calling process paying it once). A one-hour 300 Hz log is about 80 MB of CSV and 0.9-1.3 s of one core's work.
+#: ``benchmarks/bench_archive.py`` measures in process and 2 workers, every start included, at 2 sizes and prints
+#: where they break even; see the README's archive section for the figures [bytes].
+PROCESS_MIN_BYTES = 48 * 2**20
+#: The same for worker processes from the fork server (a calling process with threads, such as the dashboard's
+#: server), whose start imports the package (1.2-1.9 s on a 2-core machine), and for a LocalCluster's [bytes].
+SERVER_PROCESS_MIN_BYTES = 320 * 2**20
 #: Longest wait for a running scheduler to answer, connection included [s].
 SCHEDULER_TIMEOUT_S = 10.0
 #: Least memory a worker can run in (a Python process with numpy, pandas and scipy) [bytes].
@@ -136,15 +138,23 @@ def needs_cluster(workers=None, scheduler=None, threads=False, tasks=None, size_
     return bool(scheduler or threads)
 
 
-def local_processes(workers=None, tasks=None, size_bytes=None):
+def local_processes(workers=None, tasks=None, size_bytes=None, forked=None):
     """Worker processes an archive summarised on this machine without a cluster runs on; 1 is this process.
 
     ``workers`` (default the machine's cores), never more than ``tasks``, once there are at least
-    :data:`PROCESS_MIN_BYTES` of logs to do (``size_bytes`` [bytes]; unknown counts as enough). Below that, forking
-    workers costs more than the second core saves: the logs are summarised one after the other in this process.
+    :data:`PROCESS_MIN_BYTES` of logs to do (``size_bytes`` [bytes]; unknown counts as enough), or
+    :data:`SERVER_PROCESS_MIN_BYTES` when the workers come from the fork server (``forked`` False; by default
+    whether this process may fork itself). Below that, starting workers costs more than the second core saves: the
+    logs are summarised one after the other in this process.
     """
     n = _local_workers(workers, tasks)
-    return n if size_bytes is None or size_bytes >= PROCESS_MIN_BYTES else 1
+    if size_bytes is None:
+        return n
+    if forked is None:
+        from collector_model.fieldlogs.isolation import fork_is_safe
+
+        forked = fork_is_safe()
+    return n if size_bytes >= (PROCESS_MIN_BYTES if forked else SERVER_PROCESS_MIN_BYTES) else 1
 
 
 def in_process_memory_limit(memory_limit="auto", workers=1):
@@ -178,7 +188,7 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
     tasks : int, optional
         Number of files to do, to start no more workers than needed.
     size_bytes : int, optional
-        Size of the files to do [bytes]; below :data:`PROCESS_MIN_BYTES` the workers are threads.
+        Size of the files to do [bytes]; below :data:`SERVER_PROCESS_MIN_BYTES` the workers are threads.
     timeout : float, optional
         Longest wait for a running scheduler [s] (default :data:`SCHEDULER_TIMEOUT_S`).
     """
@@ -199,7 +209,7 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
 
     memory_limit = memory_limit_bytes(memory_limit, minimum=1)  # the command line holds to MIN_MEMORY_LIMIT
 
-    in_process = threads or n == 1 or (size_bytes is not None and size_bytes < PROCESS_MIN_BYTES)
+    in_process = threads or n == 1 or (size_bytes is not None and size_bytes < SERVER_PROCESS_MIN_BYTES)
     # An in-process worker measures this whole process: its memory monitor must not pause or kill it.
     config = {"distributed.worker.memory.pause": False, "distributed.worker.memory.terminate": False,
               "distributed.worker.memory.target": False, "distributed.worker.memory.spill": False} if in_process else {

@@ -19,6 +19,7 @@ worker that sends nothing within the deadline has its files refused as unanswere
 
 from __future__ import annotations
 
+import gc
 import os
 import signal
 from collections import deque
@@ -85,7 +86,13 @@ class LocalPool:
         parent, child = self.context.Pipe()
         args = (child, self.summarize, self.job, self.memory_limit, self.arrow_threads)
         process = self.context.Process(target=_serve, args=args, daemon=True, name="collector-model-archive-worker")
-        process.start()
+        # A fork shares this process's objects until written: frozen, the worker's garbage collections leave them
+        # alone instead of copying every page that holds one (this process collects them again at once).
+        gc.freeze()
+        try:
+            process.start()
+        finally:
+            gc.unfreeze()
         child.close()
         return parent, process
 
