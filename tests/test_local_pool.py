@@ -172,3 +172,16 @@ def test_files_go_to_the_workers_largest_first(tmp_path, cal):
         (tmp_path / name).write_bytes(b"x" * size)
     plan = fieldlogs.plan_archive([tmp_path], calibration=cal)
     assert [Path(plan.files[i]).name for i in _largest_first(plan)] == ["b.csv", "d.csv", "c.csv", "a.csv"]
+
+
+def test_the_command_lines_progress_bar_starts_no_thread_so_the_workers_are_still_forks_of_the_command():
+    from collector_model.cli.log_commands import _progress_bar
+
+    before = threading.active_count()
+    report, close = _progress_bar(True)
+    report(None, 0, 2, 0)
+    report({"status": "ok"}, 1, 2, 0)
+    try:
+        assert threading.active_count() == before
+    finally:
+        close()

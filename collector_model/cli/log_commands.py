@@ -53,6 +53,9 @@ def _progress_bar(enabled):
         return None, lambda: None
     from tqdm import tqdm
 
+    # No monitor thread: a command with a thread besides its main one may not fork its archive workers from itself
+    # (they would come from the fork server instead, 1-2 s later); the bar is refreshed after each log anyway.
+    tqdm.monitor_interval = 0
     bars = []
 
     def report(record, done, total, refused):
