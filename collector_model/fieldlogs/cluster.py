@@ -18,12 +18,15 @@ from collector_model.errors import InputError
 
 #: Below this much log to summarise the logs are summarised in the calling process, one after the other
 #: (:func:`local_processes`); from it, on one worker process per core forked from the calling process, when it may fork
-#: itself (:func:`~collector_model.fieldlogs.isolation.fork_is_safe`: the command line). A fork costs milliseconds;
-#: what 2 workers have to win back is the first log of each (its heap new: 0.3-0.5 s more than the next ones, the
-#: calling process paying it once). A one-hour 300 Hz log is about 80 MB of CSV and 0.9-1.3 s of one core's work.
-#: ``benchmarks/bench_archive.py`` measures in process and 2 workers, every start included, at 2 sizes and prints
-#: where they break even; see the README's archive section for the figures [bytes].
-PROCESS_MIN_BYTES = 48 * 2**20
+#: itself (:func:`~collector_model.fieldlogs.isolation.fork_is_safe`: the command line). A fork costs 0.07-0.13 s
+#: with its first answer; what 2 workers also have to win back is the first log of each (its heap new: about 15 %
+#: more CPU than the next ones, the calling process paying it once), and in process the CSV reader already runs on
+#: both cores. A one-hour 300 Hz log is about 80 MB of CSV and 0.9-1.0 s of CPU in process.
+#: ``benchmarks/bench_archive.py`` measures in process and 2 workers, every start included, on 2 logs of 6 min and
+#: on 4 of an hour and prints where they break even; on a shared 2-core machine its wall times were too noisy to say
+#: (603 MB at load 2.6-5.7), while the CPU time of each process put 2 forked workers ahead from 2 logs of 10 min
+#: (26 MB) and level at 2 of 3 min (8 MB). The threshold is 2.5 x the smallest size they won at [bytes].
+PROCESS_MIN_BYTES = 64 * 2**20
 #: The same for worker processes from the fork server (a calling process with threads, such as the dashboard's
 #: server), whose start imports the package (1.2-1.9 s on a 2-core machine), and for a LocalCluster's [bytes].
 SERVER_PROCESS_MIN_BYTES = 320 * 2**20
