@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import json
+import logging
 import runpy
 import threading
 from pathlib import Path
@@ -32,6 +33,7 @@ SHOWN_KEY = "workspaces_shown"
 FLASH_KEY = "flash_messages"
 APP_PATH = Path(__file__).resolve().parent.parent / "app.py"
 _ROUTER = threading.local()  # each session's script runs in its own thread
+_LOG = logging.getLogger(__name__)
 
 
 @contextlib.contextmanager
@@ -367,14 +369,28 @@ _WARM_UP_STARTED = []
 
 
 def warm_up_figures():
-    """Once per server process, build a small figure of every kind in a background thread
-    (:func:`~collector_model.plots.warm_up`): called after the first run of a page, while the browser draws it, so that
-    the first page with a figure does not wait for plotly's set-up."""
+    """Once per server process, in a background thread (:func:`warm_up`): called after the first run of a page, while
+    the browser draws it, so that the first page with a figure does not wait for plotly's set-up, nor the first visit
+    of a page for the analyses of the default workspace."""
     with _WARM_UP_LOCK:
         if _WARM_UP_STARTED:
             return
-        _WARM_UP_STARTED.append(threading.Thread(target=plots.warm_up, name="figure-warm-up", daemon=True))
+        _WARM_UP_STARTED.append(threading.Thread(target=warm_up, name="server-warm-up", daemon=True))
     _WARM_UP_STARTED[0].start()
+
+
+def warm_up():
+    """Build a small figure of every kind (:func:`~collector_model.plots.warm_up`), then fill the caches of the
+    default workspace's first visits (:func:`pages._studies.warm_up_first_visits`). A failure is logged at debug level
+    and ends the warm-up: the page then computes what is missing when it is visited, as without one."""
+    from pages import _studies  # noqa: PLC0415  (it imports this module)
+
+    for step in (plots.warm_up, _studies.warm_up_first_visits):
+        try:
+            step()
+        except Exception:  # the warm-up only saves time; it never stops a page
+            _LOG.debug("Warm-up stopped at %s", step.__name__, exc_info=True)
+            return
 
 
 def csv_bytes_on_click(df, metadata):

@@ -133,6 +133,22 @@ def cached_cross_validation(token, willans_source, hydraulic_engine_power, _data
     return VW.cross_validation_study(_datasets, willans_source, hydraulic_engine_power, load)
 
 
+def warm_up_first_visits():
+    """Fill the caches that the first visits of the Efficiencies and Validation pages compute on the default
+    workspace, by the very calls those pages make with their widgets' initial values (the same function and arguments,
+    so each page finds its entry). Runs outside any script run: every function it calls draws nothing."""
+    wb = S._default_workbench()
+    machine = wb.calibration.machine or wb.datasets.machine
+    load = next(iter(VW.LOAD_OPTIONS))  # the Validation page's first choice
+    cached_hst_tail_sensitivity(wb.calibration_json, float(RW.DEFAULT_TAIL_PCT_PER_10PCT))
+    S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field, load)
+    S.cached_load_comparison(wb.calibration_json, wb.token, wb.datasets.field)
+    cached_reproduction()
+    cached_asabe(wb.calibration_json, wb.token, float(machine.rated_power_kw), float(machine.rated_speed_rpm),
+                 float(Scenario().fuel_density_kg_per_l), wb.datasets.field, load)
+    cached_cross_validation(wb.token, wb.willans_source, wb.hydraulic_engine_power, wb.datasets, load)
+
+
 @st.cache_data(show_spinner=False, max_entries=12)
 def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
                           optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, min_flow_l_per_min=0.0,

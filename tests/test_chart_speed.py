@@ -30,7 +30,7 @@ def test_every_run_has_the_browser_load_the_chart_code_while_idle_and_the_server
     assert len(S._WARM_UP_STARTED) == 1  # one background thread a process, whatever the runs
     thread = S._WARM_UP_STARTED[0]
     thread.join(timeout=60)
-    assert thread.name == "figure-warm-up" and not thread.is_alive()
+    assert thread.name == "server-warm-up" and not thread.is_alive()
 
 
 def test_the_tail_band_is_optimised_only_once_its_figure_or_its_tables_are_opened(monkeypatch):

@@ -1,0 +1,84 @@
+"""The server's warm-up fills the caches the default workspace's first visits compute: each page then finds its
+analyses computed, by the very calls it makes, and shows exactly what it shows without a warm-up."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+from test_app import new_app, open_page
+
+from collector_model import plots
+from collector_model.studies import analysis
+from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import reproduction_workbench as RW
+from collector_model.workbench import validation_workbench as VW
+from pages import _shared as S
+from pages import _studies as T
+
+#: The analyses behind the first visits of Efficiencies and Validation: (module, function name).
+ANALYSES = [(analysis, "hst_tail_sensitivity"), (AW, "validation_result"), (RW, "load_comparison"),
+            (RW, "reproduction_frame"), (VW, "asabe_study"), (VW, "cross_validation_study")]
+CACHES = [T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comparison, T.cached_reproduction,
+          T.cached_asabe, T.cached_cross_validation]
+
+
+@pytest.fixture
+def computed(monkeypatch):
+    """How often each analysis ran (a spy: the real function runs), on emptied caches, with the process's own
+    warm-up over (it starts with the first app run of the process and would fill them too)."""
+    S.warm_up_figures()
+    S._WARM_UP_STARTED[0].join(timeout=120)
+    for cache in CACHES:
+        cache.clear()
+    counts = {}
+    for module, name in ANALYSES:
+        real = getattr(module, name)
+
+        def spy(*args, _real=real, _name=name, **kwargs):
+            counts[_name] = counts.get(_name, 0) + 1
+            return _real(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, spy)
+    return counts
+
+
+def shown(at):
+    """Everything the page shows as data: its tables, metrics, texts and charts."""
+    return ([d.value for d in at.dataframe], [(m.label, m.value) for m in at.metric], [t.value for t in at.text],
+            [c.proto.spec for c in at.get("plotly_chart")])
+
+
+def first_visits():
+    at = new_app()
+    return [shown(open_page(at, page)) for page in ("efficiencies", "validation")]
+
+
+def test_after_the_warm_up_the_first_visits_compute_nothing_and_show_the_same(computed):
+    cold = first_visits()
+    every_once = {name: 1 for _, name in ANALYSES}
+    assert computed == every_once  # the pages compute each on empty caches
+    for cache in CACHES:
+        cache.clear()
+    computed.clear()
+    T.warm_up_first_visits()
+    assert computed == every_once
+    warm = first_visits()
+    assert computed == every_once  # every call of the pages was a cache hit
+    for (tables_c, *rest_c), (tables_w, *rest_w) in zip(cold, warm, strict=True):
+        assert len(tables_c) == len(tables_w) > 0
+        for c, w in zip(tables_c, tables_w, strict=True):
+            assert c.equals(w)
+        assert rest_c == rest_w
+
+
+def test_a_failing_warm_up_step_is_logged_at_debug_level_and_ends_the_warm_up(computed, monkeypatch, caplog):
+    def broken():
+        raise RuntimeError("no plotly")
+
+    monkeypatch.setattr(plots, "warm_up", broken)
+    with caplog.at_level(logging.DEBUG, logger=S.__name__):
+        S.warm_up()  # returns: nothing raised
+    [record] = caplog.records
+    assert record.levelno == logging.DEBUG and "broken" in record.getMessage() and "no plotly" in record.exc_text
+    assert computed == {}  # the steps after it do not run
