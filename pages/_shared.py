@@ -60,7 +60,7 @@ def error_boundary(where):
         st.error(safe(f"The {where} could not be shown: {detail}"))
         if st.button("Reset to the default data and calibration", key=f"reset_after_error_{where}",
                      icon=":material/restart_alt:"):
-            st.session_state[STATE_KEY] = _default_workbench()
+            st.session_state[STATE_KEY] = default_workbench()
             flash("The default data and calibration are in use.")
             st.rerun()
 
@@ -80,14 +80,15 @@ def require_router():
 
 
 @st.cache_data(show_spinner=False)
-def _default_workbench():
+def default_workbench():
+    """The embedded datasets and their calibration, computed once per server process (shared by every session)."""
     return workbench.initial_workbench()
 
 
 def ensure_state():
     """Put the default datasets and their calibration into the session on first use."""
     if STATE_KEY not in st.session_state:
-        st.session_state[STATE_KEY] = _default_workbench()
+        st.session_state[STATE_KEY] = default_workbench()
 
 
 def shown_generation():

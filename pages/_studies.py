@@ -137,7 +137,7 @@ def warm_up_first_visits():
     """Fill the caches that the first visits of the Efficiencies and Validation pages compute on the default
     workspace, by the very calls those pages make with their widgets' initial values (the same function and arguments,
     so each page finds its entry). Runs outside any script run: every function it calls draws nothing."""
-    wb = S._default_workbench()
+    wb = S.default_workbench()
     machine = wb.calibration.machine or wb.datasets.machine
     load = next(iter(VW.LOAD_OPTIONS))  # the Validation page's first choice
     cached_hst_tail_sensitivity(wb.calibration_json, float(RW.DEFAULT_TAIL_PCT_PER_10PCT))
