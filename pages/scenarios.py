@@ -74,8 +74,9 @@ with u1:
         if attempt["error"]:
             S.show_error(attempt["error"])
             st.caption("The scenario list is unchanged.")
-    with st.expander("Keys of a scenario file"):
-        S.table(SW.scenario_key_table(), "scenario_file_keys.csv", "scenario_keys")
+    with S.on_demand_box("Keys of a scenario file", "scenario_keys", icon=":material/table_view:") as box:
+        if box.open:  # a static table the browser would otherwise draw on every visit
+            S.table(SW.scenario_key_table(), "scenario_file_keys.csv", "scenario_keys")
 with u2:
     st.write("")
     if st.button("Add the example scenarios (data/scenarios)", icon=":material/library_add:", key="add_examples"):

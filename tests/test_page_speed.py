@@ -150,3 +150,8 @@ def test_what_collapsed_expanders_hold_is_drawn_only_while_open():
     at.run()
     [code] = at.code
     assert code.value == state(at).calibration_json
+    open_page(at, "scenarios")
+    shown = len(at.dataframe)
+    at.session_state["open_fig_scenario_keys"] = True
+    at.run()
+    assert len(at.dataframe) == shown + 1 and any("key" in d.value.columns for d in at.dataframe)
