@@ -2,12 +2,14 @@
 
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from collector_model.cli.main import main
 from collector_model.errors import InputError
 from collector_model.inputs.work_profile import read_work_profile
+from collector_model.model.simulation import Scenario
 from collector_model.plots import transient_figures as figures
 from collector_model.workbench import transient_workbench as TW
 
@@ -57,6 +59,25 @@ def test_size_engine_command_json_and_csv(cal, report, tmp_path, capsys):
                                                                       rel=1e-12, nan_ok=True)
     fig = figures.sizing_figure(direct)
     assert len(fig.data[0].x) == 1 and "Engine sizing" in fig.layout.title.text
+
+
+def test_stall_map_command_json_matches_the_page_action(cal, report, capsys):
+    # the Transients page computes its stall map through transient_stall_map with the same droop and defaults
+    code = main(["transient", "--lever-rpm", "1500", "--travel-speed", "0.3", "--sprocket-torque-nm", "2000",
+                 "--duration-s", "1", "--step-s", "0.02", "--stall-map", "--lever-range", "1400:2600:600",
+                 "--travel-range", "0.2:0.4:0.2", "--max-jam-s", "3", "--map-step-s", "0.02", "--json"])
+    assert code == 0
+    doc = json.loads(capsys.readouterr().out)
+    page = TW.transient_stall_map(cal, TW.droop_of(report), [1400.0, 2000.0, 2600.0], [0.2, 0.4],
+                                  Scenario(sprocket_torque_nm=2000.0), max_jam_s=3.0, step_s=0.02)
+    cli_jams = [r["longest_jam_s"] if r["reachable"] else np.nan for r in doc["stall_map"]]
+    cli_jams = [np.inf if j is None else j for j in cli_jams]  # JSON has no infinity: null where no jam tried stalls
+    # 1400 rpm: stalls at 0.2 m/s, 0.4 m/s out of reach; 2000 rpm survives at 0.2 and stalls at 0.4; 2600 never stalls
+    np.testing.assert_array_equal(np.isfinite(cli_jams), [True, False, False, True, False, False])
+    assert np.isnan(cli_jams[1]) and np.isinf(cli_jams[2])
+    np.testing.assert_allclose(cli_jams, page.to_frame()["longest_jam_s"], rtol=1e-12)
+    np.testing.assert_allclose([np.inf if m is None else m for m in doc["fuel_optimal_margin_s"]],
+                               page.optimal_margin_s(), rtol=1e-12)
 
 
 @pytest.mark.parametrize("bad", [

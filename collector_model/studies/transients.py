@@ -175,11 +175,12 @@ class StallMap:
         return np.where(np.isfinite(lever), self.longest_jam_s[rows, np.arange(self.travel_speed_m_per_s.size)], np.nan)
 
     def to_frame(self):
-        """Long format, one row per lever setting and travel speed."""
+        """Long format, one row per lever setting and travel speed; ``reachable`` False where the travel speed is out of
+        reach at that lever setting (no jam run: ``longest_jam_s`` NaN, as against ``inf`` for no stall)."""
         n, v = np.meshgrid(self.set_engine_speed_rpm, self.travel_speed_m_per_s, indexing="ij")
+        jam = self.longest_jam_s.ravel()
         return pd.DataFrame({"set_engine_speed_rpm": n.ravel(), "travel_speed_m_per_s": v.ravel(),
-                             "longest_jam_s": self.longest_jam_s.ravel(),
-                             "stalls_within_max_jam": np.isfinite(self.longest_jam_s.ravel())})
+                             "longest_jam_s": jam, "stalls_within_max_jam": np.isfinite(jam), "reachable": ~np.isnan(jam)})
 
 
 def stall_map(calibration, droop, set_engine_speed_rpm, travel_speed_m_per_s, scenario=None, dynamics=None,
