@@ -369,24 +369,23 @@ _WARM_UP_LOCK = threading.Lock()
 _WARM_UP_STARTED = []
 
 
-def warm_up_figures():
-    """Once per server process, in a background thread (:func:`warm_up`): called after the first run of a page, while
-    the browser draws it, so that the first page with a figure does not wait for plotly's set-up, nor the first visit
-    of a page for the analyses of the default workspace."""
+def warm_up_figures(*steps):
+    """Once per server process, in a background thread (:func:`warm_up` of ``steps``): called after the first run of a
+    page, while the browser draws it, so that the first page with a figure does not wait for plotly's set-up, nor the
+    first visit of a page for the analyses of the default workspace."""
     with _WARM_UP_LOCK:
         if _WARM_UP_STARTED:
             return
-        _WARM_UP_STARTED.append(threading.Thread(target=warm_up, name="server-warm-up", daemon=True))
+        _WARM_UP_STARTED.append(threading.Thread(target=warm_up, args=steps, name="server-warm-up", daemon=True))
     _WARM_UP_STARTED[0].start()
 
 
-def warm_up():
-    """Build a small figure of every kind (:func:`~collector_model.plots.warm_up`), then fill the caches of the
-    default workspace's first visits (:func:`pages._studies.warm_up_first_visits`). A failure is logged at debug level
-    and ends the warm-up: the page then computes what is missing when it is visited, as without one."""
-    from pages import _studies  # noqa: PLC0415  (it imports this module)
-
-    for step in (plots.warm_up, _studies.warm_up_first_visits):
+def warm_up(*steps):
+    """Build a small figure of every kind (:func:`~collector_model.plots.warm_up`), then run ``steps`` (app.py gives
+    :func:`pages._studies.warm_up_first_visits`, which fills the caches of the default workspace's first visits). A
+    failure is logged at debug level and ends the warm-up: the page then computes what is missing when it is visited,
+    as without one."""
+    for step in (plots.warm_up, *steps):
         try:
             step()
         except Exception:  # the warm-up only saves time; it never stops a page

@@ -27,7 +27,7 @@ CACHES = [T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comp
 def computed(monkeypatch):
     """How often each analysis ran (a spy: the real function runs), on emptied caches, with the process's own
     warm-up over (it starts with the first app run of the process and would fill them too)."""
-    S.warm_up_figures()
+    S.warm_up_figures(T.warm_up_first_visits)
     S._WARM_UP_STARTED[0].join(timeout=120)
     for cache in CACHES:
         cache.clear()
@@ -78,7 +78,7 @@ def test_a_failing_warm_up_step_is_logged_at_debug_level_and_ends_the_warm_up(co
 
     monkeypatch.setattr(plots, "warm_up", broken)
     with caplog.at_level(logging.DEBUG, logger=S.__name__):
-        S.warm_up()  # returns: nothing raised
+        S.warm_up(T.warm_up_first_visits)  # returns: nothing raised
     [record] = caplog.records
     assert record.levelno == logging.DEBUG and "broken" in record.getMessage() and "no plotly" in record.exc_text
     assert computed == {}  # the steps after it do not run
