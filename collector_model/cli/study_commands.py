@@ -398,11 +398,16 @@ def add_validate(p):
     p.set_defaults(func=cmd_validate)
 
 
-def add_map(p):
+def add_grid_options(p):
+    """The data, the scenario and the engine speed x displacement grid of ``map`` and ``regression``."""
     common.add_dataset_options(p)
     common.add_scenario_options(p)
     p.add_argument("--engine-speed", required=True, metavar="START:STOP:STEP", help="engine speeds [rpm]")
     p.add_argument("--displacement", required=True, metavar="START:STOP:STEP", help="HST displacement [%%]")
+
+
+def add_map(p):
+    add_grid_options(p)
     p.add_argument("--out", metavar="map.csv", help="write the CSV here (default: standard output)")
     p.add_argument("--png", metavar="map.png", help="also write a PNG of one quantity")
     p.add_argument("--quantity", default="fuel_rate_kg_per_h", choices=PNG_QUANTITIES, help="quantity for --png")
@@ -458,9 +463,6 @@ def add_duty_cycle(p):
 
 
 def add_regression(p):
-    common.add_dataset_options(p)
-    common.add_scenario_options(p)
-    p.add_argument("--engine-speed", required=True, metavar="START:STOP:STEP", help="engine speeds [rpm]")
-    p.add_argument("--displacement", required=True, metavar="START:STOP:STEP", help="HST displacement [%%]")
+    add_grid_options(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_regression)
