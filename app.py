@@ -9,7 +9,7 @@ from pathlib import Path
 import streamlit as st
 
 from pages._projects import project_sidebar, require_password, sync_with_url
-from pages._shared import ensure_state, error_boundary, preload_chart_bundle, routed, sidebar_status, warm_up_figures
+from pages._shared import ensure_state, error_boundary, preload_chart_bundle, routed, sidebar_status, start_warm_up
 from pages._studies import warm_up_first_visits
 
 # A local favicon: a material-icon one would be fetched from a font server, which offline sites cannot reach.
@@ -57,4 +57,4 @@ with st.sidebar:
     preload_chart_bundle()
 with routed(), error_boundary("page"):
     navigation.run()
-warm_up_figures(warm_up_first_visits)
+start_warm_up(warm_up_first_visits)

@@ -369,7 +369,7 @@ _WARM_UP_LOCK = threading.Lock()
 _WARM_UP_STARTED = []
 
 
-def warm_up_figures(*steps):
+def start_warm_up(*steps):
     """Once per server process, in a background thread (:func:`warm_up` of ``steps``): called after the first run of a
     page, while the browser draws it, so that the first page with a figure does not wait for plotly's set-up, nor the
     first visit of a page for the analyses of the default workspace."""

@@ -27,7 +27,7 @@ CACHES = [T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comp
 def computed(monkeypatch):
     """How often each analysis ran (a spy: the real function runs), on emptied caches, with the process's own
     warm-up over (it starts with the first app run of the process and would fill them too)."""
-    S.warm_up_figures(T.warm_up_first_visits)
+    S.start_warm_up(T.warm_up_first_visits)
     S._WARM_UP_STARTED[0].join(timeout=120)
     for cache in CACHES:
         cache.clear()
