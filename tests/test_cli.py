@@ -539,3 +539,21 @@ def test_map_png_figure_has_a_readable_title_and_provenance():
     assert f"calibration {reporting.calibration_digest(cal)}" in title and "embedded default dataset" in title
     from_file = map_png_figure(result, "sfc_g_per_kwh", Scenario(), None, {}, cal, "saved/cal.json")
     assert "tables not given" in from_file.layout.title.text and "(from cal.json)" in from_file.layout.title.text
+
+
+def test_a_command_reads_its_files_and_calibrates_once(monkeypatch, tmp_path, capsys):
+    # optimum with a stall margin asks for the datasets and their calibration from several places (the minimum flow,
+    # the droop of the jam runs, the envelope): the field file is read once per calibration it is read against
+    from collector_model.cli import common
+    from collector_model.inputs import datasets
+
+    field = tmp_path / "field.csv"
+    field.write_bytes((Path(__file__).resolve().parent.parent / "data" / "field_tests.csv").read_bytes())
+    reads, calibrations = [], []
+    real_load, real_calibrate = datasets.LOADERS["field"], common.calibrate
+    monkeypatch.setitem(datasets.LOADERS, "field", lambda src, *a, **k: reads.append(src) or real_load(src, *a, **k))
+    monkeypatch.setattr(common, "calibrate", lambda *a, **k: calibrations.append(1) or real_calibrate(*a, **k))
+    assert main(["optimum", "--field", str(field), "--travel-speed", "0.3:0.4:0.1", "--min-stall-margin-s", "0.5",
+                 "--json"]) == 0
+    assert len(json.loads(capsys.readouterr().out)) == 2
+    assert calibrations == [1] and [str(r) for r in reads].count(str(field)) == 2  # without and with its machine

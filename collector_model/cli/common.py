@@ -29,14 +29,35 @@ from collector_model.model import governor
 from collector_model.model.simulation import Scenario
 
 
+def _once(args, what, key, compute):
+    """``compute()`` once per command run and ``key`` (compared by identity): the commands ask for the datasets and
+    their calibration from several places, and reading the files again would repeat their I/O and warnings."""
+    memo = vars(args).setdefault(f"_{what}_once", [])
+    for known, value in memo:
+        if known is key:
+            return value
+    value = compute()
+    memo.append((key, value))  # holds ``key``, so its identity is not reused
+    return value
+
+
 def datasets_from_args(args, cal=None):
     """The default datasets (or ``--project``'s) with the machine and any tables given on the command line put in their place.
 
     Without ``--machine`` the machine is that of the calibration ``cal`` when it carries one. Tables
     are read against the machine (sprocket, sensor ranges). Without a calibration, the study's tables
     still in use with another machine and ratings the full-load curve contradicts are reported on
-    standard error.
+    standard error. Read once per command run and calibration.
     """
+    return _once(args, "datasets", cal, lambda: _read_datasets(args, cal))
+
+
+def calibrated(args, ds):
+    """The calibration report of the datasets ``ds``, identified once per command run."""
+    return _once(args, "report", ds, lambda: calibrate(ds))
+
+
+def _read_datasets(args, cal):
     settings, settled = unit_settings(args), set()
     opened = project_workspace(args)
     ds = opened[1].workbench.datasets if opened else datasets.default_datasets()
@@ -93,7 +114,7 @@ def calibration_from_args(args, ds=None):
         return Calibration.load(args.calibration)
     if project_calibration(args) is not None:
         return project_calibration(args)
-    return calibrate(ds if ds is not None else datasets_from_args(args)).calibration
+    return calibrated(args, ds if ds is not None else datasets_from_args(args)).calibration
 
 
 def calibration_and_datasets(args):
@@ -103,7 +124,7 @@ def calibration_and_datasets(args):
         return cal, datasets_from_args(args, cal)
     ds = datasets_from_args(args)
     stored = project_calibration(args)
-    return (stored if stored is not None else calibrate(ds).calibration), ds
+    return (stored if stored is not None else calibrated(args, ds).calibration), ds
 
 
 def scenario_from_args(args):
@@ -118,7 +139,7 @@ def scenario_from_args(args):
 
 def droop_from_args(args):
     """Governor droop of the hydraulic tests, with their engine power as calibration uses it (from fuel if absent)."""
-    return governor.fit_droop_to_tests(calibrate(datasets_from_args(args)).hydraulic_tests)
+    return governor.fit_droop_to_tests(calibrated(args, datasets_from_args(args)).hydraulic_tests)
 
 
 def search_from_args(args, cal):
