@@ -24,6 +24,9 @@ COPY .streamlit ./.streamlit
 COPY collector_model ./collector_model
 COPY pages ./pages
 COPY data ./data
+# PYTHONDONTWRITEBYTECODE keeps a running container from writing them, so the modules are compiled here: else
+# every command and every server start compiles them from source again (0.15-0.2 s of each validate).
+RUN python -m compileall -q collector_model pages
 
 RUN useradd --create-home --uid 10001 workbench && mkdir -p /data && chown -R workbench /app /data
 USER workbench

@@ -76,3 +76,15 @@ def test_installed_wheel_validates_like_the_checkout(tmp_path):
     made = subprocess.run([str(python), "-m", "collector_model", "projects", "create", "installed"], check=True,
                           cwd=tmp_path, capture_output=True, text=True, env=db).stdout.strip()
     assert len(made) == 24 and (tmp_path / "projects.sqlite").is_file()
+
+
+def test_docker_image_compiles_the_python_it_copies():
+    """The image sets PYTHONDONTWRITEBYTECODE, so a container never writes compiled modules: the package and the
+    pages' helper modules are compiled at build time, after they are copied (else each command and each server
+    start compiles them again)."""
+    lines = [line.split() for line in (ROOT / "Dockerfile").read_text(encoding="utf-8").splitlines()]
+    assert ["ENV", "PYTHONDONTWRITEBYTECODE=1"] in [w[:2] for w in lines]
+    copies = {w[1]: i for i, w in enumerate(lines) if w[:1] == ["COPY"]}
+    compiled = [i for i, w in enumerate(lines) if w[:4] == ["RUN", "python", "-m", "compileall"]]
+    assert len(compiled) == 1 and compiled[0] > max(copies.values())
+    assert {"collector_model", "pages"} <= set(copies) & set(lines[compiled[0]])
