@@ -47,6 +47,15 @@ def test_validate_imports_no_database_logs_or_design():
     assert not loaded, f"validate imported {loaded}"
 
 
+def test_regression_summary_imports_no_scipy_stats():
+    """The map commands' regression summary takes its p-values from scipy.special, as scipy.stats computes them
+    (tests/test_analysis.py checks them against scipy.stats.linregress), without scipy.stats' import."""
+    modules, out = imported_by("regression", "--engine-speed", "1700:2600:300", "--displacement", "0.2:1:0.4")
+    assert "collector_model.studies.analysis" in modules and "p_F" in out
+    loaded = sorted(m for m in modules if m.startswith(("scipy.stats", "sqlalchemy", "plotly", "collector_model.fieldlogs")))
+    assert not loaded, f"regression imported {loaded}"
+
+
 def test_listing_the_commands_imports_no_command_module():
     modules, out = imported_by("--help")
     assert "optimise-design" in out and "collector_model.cli.main" in modules

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from scipy import special
 
 from collector_model.budget import check_budget
 from collector_model.errors import InfeasibleRequestError, InputError
@@ -305,7 +305,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
         with np.errstate(divide="ignore", invalid="ignore"):
             t = beta / se
             std_beta = np.r_[np.nan, beta[1:] * X.std(axis=0, ddof=1) / y.std(ddof=1)]
-        p = 2 * stats.t.sf(np.abs(t), dof)
+        p = 2 * special.stdtr(dof, -np.abs(t))  # two-sided, as scipy.stats.t.sf computes it (without its import)
         r2 = fit_metrics(y, design @ beta)["r2_cod"]
         # a constant response has r2 = NaN: its F is undefined, not infinite
         f_stat = (r2 / (k - 1)) / ((1 - r2) / dof) if r2 < 1 else (np.inf if r2 >= 1 else np.nan)
@@ -318,7 +318,7 @@ def map_regression_summary(result, responses=MAP_RESPONSES, predictors=MAP_PREDI
             coef_rows.append({"response": resp, "term": term, **row, "estimable": term_estimable})
         model_rows.append({"response": resp, "n": n, "r": np.sqrt(max(r2, 0)), "r2": r2,
                            "adjusted_r2": 1 - (1 - r2) * (n - 1) / dof, "F": f_stat,
-                           "p_F": stats.f.sf(f_stat, k - 1, dof)})
+                           "p_F": special.fdtrc(k - 1, dof, f_stat)})  # as scipy.stats.f.sf
     return RegressionSummary(pd.DataFrame(coef_rows), pd.DataFrame(model_rows))
 
 
