@@ -121,12 +121,14 @@ def test_a_process_with_other_threads_gets_its_workers_from_the_fork_server(logs
 _FORKED = """
 import os, signal, sys
 import pyarrow
+from numpy._core.multiarray import _get_madvise_hugepage
 from collector_model.fieldlogs.local_pool import LocalPool
 
 def summarize(path, job, recompute, memory_limit):
     if path.endswith("crash.mf4"):
         os.kill(os.getpid(), signal.SIGSEGV)  # what a crash of a column reader does to its worker
-    return {"path": path, "status": "ok", "parent": os.getppid(), "heap": pyarrow.default_memory_pool().backend_name}
+    return {"path": path, "status": "ok", "parent": os.getppid(), "heap": pyarrow.default_memory_pool().backend_name,
+            "threads": pyarrow.cpu_count(), "hugepages": _get_madvise_hugepage()}
 
 with LocalPool(summarize, None, 2, 2**30) as pool:
     for i, path in enumerate(["a.csv", "crash.mf4", "b.csv"]):
@@ -134,7 +136,8 @@ with LocalPool(summarize, None, 2, 2**30) as pool:
     out = dict(pool.results(120))
 print(os.getpid(), sys.modules["collector_model.fieldlogs.local_pool"].isolation.fork_is_safe())
 for i in sorted(out):
-    print(out[i]["status"], out[i].get("parent"), out[i].get("heap"), out[i].get("reason", ""))
+    print(out[i]["status"], out[i].get("parent"), out[i].get("heap"), out[i].get("threads"), out[i].get("hugepages"),
+          out[i].get("reason", ""))
 """
 
 
@@ -146,8 +149,9 @@ def test_a_process_without_other_threads_forks_its_workers_and_a_crash_refuses_o
     pid, safe = head.split()
     assert safe == "True"
     system = "system" if platform.libc_ver()[0] == "glibc" else None  # Arrow allocating from the kept heap
-    assert rows[0] == f"ok {pid} {system or rows[0].split()[2]} " and rows[2] == rows[0]  # forks of the process itself
-    assert rows[1] == ("refused None None file 'crash.mf4': the process summarising it stopped abnormally (SIGSEGV): "
+    # forks of the process itself, one Arrow thread each (2 workers share the cores), numpy asking for no huge pages
+    assert rows[0] == f"ok {pid} {system or rows[0].split()[2]} {max(1, os.cpu_count() // 2)} False " and rows[2] == rows[0]
+    assert rows[1] == ("refused None None None None file 'crash.mf4': the process summarising it stopped abnormally (SIGSEGV): "
                        "a crash of the Parquet, Feather or MDF4 decoder on a damaged or crafted file, or the system out "
                        "of memory (expected a file written by a data logger or by pyarrow / asammdf)")
 
@@ -155,9 +159,11 @@ def test_a_process_without_other_threads_forks_its_workers_and_a_crash_refuses_o
 @pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the heap is glibc's")
 def test_a_kept_heap_serves_the_next_log_from_memory_freed_by_the_last_and_arrow_allocates_from_it():
     before = pyarrow.default_memory_pool().backend_name
+    hugepages = heap.numpy_hugepages(True)
     faults = []
     with heap.kept_heap():
         assert pyarrow.default_memory_pool().backend_name == "system"
+        assert heap.numpy_hugepages(False) is False  # numpy asks for no huge pages while logs are summarised
         for _log in range(2):
             at = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
             held = [np.ones(3 * 2**20) for _ in range(3)]  # 24 MiB each, as a long log's columns: 72 MiB
@@ -165,6 +171,7 @@ def test_a_kept_heap_serves_the_next_log_from_memory_freed_by_the_last_and_arrow
             del held  # more than glibc would keep (it trims from 64 MiB at most): handed back and faulted in again
     assert faults[1] < 0.1 * faults[0]  # the second log found its memory already there
     assert pyarrow.default_memory_pool().backend_name == before
+    assert heap.numpy_hugepages(hugepages) is True  # the setting before the run, back
 
 
 def test_files_go_to_the_workers_largest_first(tmp_path, cal):

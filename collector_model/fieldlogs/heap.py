@@ -7,6 +7,12 @@ from it. So every log faults its memory in again, zeroed by the kernel: about 70
 system time per log measured, against 20,000 and under 0.1 s with the heap kept and Arrow allocating from it
 (the first log of a process still faults its memory in once). :func:`kept_heap` keeps it for a run and hands it
 back at the end. Elsewhere than glibc the heap is left alone.
+
+While logs are summarised numpy asks for no transparent huge pages: it advises them for every array of 4 MiB or
+more, and where the kernel grants them only on such advice (``madvise``, Debian's default) each is compacted and
+zeroed when first touched, 2 MiB at a time. That made the first log of a process take 0.3-0.4 s more system time
+(0.8 s against 0.45 s measured), and the first log is paid by every worker; the logs after it, served from the
+kept heap, ran no faster with them.
 """
 
 from __future__ import annotations
@@ -31,14 +37,25 @@ def _libc():
     return ctypes.CDLL(None) if platform.libc_ver()[0] == "glibc" else None
 
 
+def numpy_hugepages(enabled):
+    """Whether numpy advises transparent huge pages for its large arrays from now on; returns the setting before
+    (None, and nothing changed, for a numpy without the setting)."""
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:
+        return None
+    return bool(_set_madvise_hugepage(bool(enabled)))
+
+
 def keep_heap():
-    """Keep the heap of this process from now on, and Arrow's buffers in it; returns Arrow's allocator before.
+    """Keep the heap of this process from now on, and Arrow's buffers in it, numpy asking for no huge pages; returns
+    Arrow's allocator and numpy's huge page setting before.
 
     For a process that only summarises logs (an archive's worker); :func:`kept_heap` for one run of any process.
     """
     import pyarrow
 
-    before = pyarrow.default_memory_pool()
+    before = pyarrow.default_memory_pool(), numpy_hugepages(False)
     libc = _libc()
     if libc is not None and libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) \
             and libc.mallopt(_M_TRIM_THRESHOLD, KEPT_TRIM_BYTES):
@@ -48,15 +65,17 @@ def keep_heap():
 
 @contextlib.contextmanager
 def kept_heap():
-    """The heap kept while the block runs; afterwards Arrow's allocator is the one before and the memory the heap
-    holds free is handed back (``malloc_trim``)."""
+    """The heap kept while the block runs; afterwards Arrow's allocator and numpy's huge page setting are those before
+    and the memory the heap holds free is handed back (``malloc_trim``)."""
     import pyarrow
 
-    before = keep_heap()
+    pool, hugepages = keep_heap()
     try:
         yield
     finally:
-        pyarrow.set_memory_pool(before)
+        pyarrow.set_memory_pool(pool)
+        if hugepages is not None:
+            numpy_hugepages(hugepages)
         libc = _libc()
         if libc is not None:
             libc.mallopt(_M_TRIM_THRESHOLD, TRIM_AFTER_BYTES)
