@@ -1,7 +1,7 @@
 """Each command imports what it uses: the parser lists the commands without importing any command's module,
 ``validate`` runs without the database stack, the log readers, the design optimiser, plotly, streamlit or
 scipy.stats (their imports were most of its start-up time), and a rerun of ``logs summarize`` that takes every log
-from the cache imports no scipy and starts no dask cluster."""
+from the cache imports no scipy and no asyncio and starts no dask cluster."""
 
 import os
 import re
@@ -62,7 +62,8 @@ def test_a_rerun_from_the_cache_starts_no_cluster(tmp_path):
     assert pd.read_csv(status)["status"].tolist() == ["ok"]
     modules, _ = imported_by(*argv)
     assert pd.read_csv(status)["status"].tolist() == ["unchanged"]
-    started = sorted(m for m in modules if m.startswith(("distributed", "dask", "scipy", "collector_model.cli.common")))
+    started = sorted(m for m in modules if m.startswith(("distributed", "dask", "scipy", "asyncio",
+                                                         "collector_model.cli.common")))
     assert not started, f"the rerun imported {started[:5]}"
 
 

@@ -7,8 +7,6 @@ they can import this package (the commonest mistake with a real cluster).
 
 from __future__ import annotations
 
-import asyncio
-import concurrent.futures
 import contextlib
 import importlib.util
 import logging
@@ -56,6 +54,8 @@ def _scheduler_address(scheduler):
 
 
 async def _identity(address, timeout):
+    import asyncio
+
     from distributed.core import rpc
 
     async def ask():
@@ -74,6 +74,9 @@ def check_scheduler(scheduler, timeout=None):
         For an address that is not one, a peer that does not answer in time or is not a dask
         scheduler, and a scheduler without workers.
     """
+    import asyncio  # here: an archive on this machine's processes needs no event loop (0.05-0.1 s of imports)
+    import concurrent.futures
+
     address = _scheduler_address(scheduler)
     timeout = SCHEDULER_TIMEOUT_S if timeout is None else float(timeout)
     try:
