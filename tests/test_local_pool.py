@@ -103,6 +103,18 @@ def _parent_of_worker(path, job, recompute, memory_limit):
     return {"path": path, "status": "ok", "parent": os.getppid()}
 
 
+def test_a_pool_done_leaves_its_idle_workers_to_exit_by_themselves():
+    with LocalPool(_parent_of_worker, None, 2, 2**30) as pool:
+        for i in range(2):
+            pool.submit(i, f"{i}.csv")
+        out = dict(pool.results(120))
+        workers = [process for _conn, process in pool.idle]
+    assert sorted(out) == [0, 1] and len(workers) == 2
+    for process in workers:  # told to stop, not killed: each ends its loop and exits by itself
+        process.join(60)
+        assert process.exitcode == 0
+
+
 def test_a_process_with_other_threads_gets_its_workers_from_the_fork_server(logs):
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)

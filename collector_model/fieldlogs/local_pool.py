@@ -75,8 +75,8 @@ class LocalPool:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
-        self.close()
+    def __exit__(self, exc_type, *exc):
+        self.close(wait=exc_type is not None)
 
     def submit(self, key, path, recompute=False):
         """Queue a file; its record comes back from :meth:`results` with ``key``."""
@@ -136,8 +136,13 @@ class LocalPool:
                 self.idle.append((conn, process))
                 yield key, record
 
-    def close(self):
-        """Stop every worker (those in hand killed: the results are no longer wanted)."""
+    def close(self, wait=True):
+        """Stop every worker (those in hand killed: the results are no longer wanted).
+
+        With ``wait`` False the idle workers are told to stop and left to exit on their own: handing a one-hour
+        log's heap back to the system takes each 0.05-0.1 s, which the caller need not wait for (multiprocessing
+        reaps them at its next start of a process, or at exit).
+        """
         for conn, process in self.idle:
             try:
                 conn.send(None)
@@ -145,10 +150,11 @@ class LocalPool:
                 process.kill()
         for process, _key, _path in self.busy.values():
             process.kill()
-        for conn, process in [*self.idle, *((c, p) for c, (p, _k, _p) in self.busy.items())]:
+        for _conn, process in [*(self.idle if wait else ()), *((c, p) for c, (p, _k, _p) in self.busy.items())]:
             process.join(5)
             if process.is_alive():
                 process.kill()
                 process.join()
+        for conn in [*(c for c, _p in self.idle), *self.busy]:
             conn.close()
         self.idle, self.busy = [], {}
