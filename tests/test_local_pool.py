@@ -186,6 +186,15 @@ def test_a_kept_heap_serves_the_next_log_from_memory_freed_by_the_last_and_arrow
     assert heap.numpy_hugepages(hugepages) is True  # the setting before the run, back
 
 
+def test_a_numpy_without_the_huge_page_setting_is_left_alone(monkeypatch):
+    from numpy._core import multiarray
+
+    monkeypatch.delattr(multiarray, "_set_madvise_hugepage")
+    assert heap.numpy_hugepages(False) is None
+    with heap.kept_heap():
+        pass
+
+
 def test_files_go_to_the_workers_largest_first(tmp_path, cal):
     for name, size in (("a.csv", 10), ("b.csv", 30), ("c.csv", 20), ("d.csv", 30)):
         (tmp_path / name).write_bytes(b"x" * size)
