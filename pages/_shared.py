@@ -286,20 +286,38 @@ KEPT_FIGURES_KEY = "kept_figures"
 def figure_inputs(*values):
     """What a figure of the data and calibration in use depends on, with ``values`` (plain values: widget settings),
     for :func:`show_figure`'s ``inputs``."""
-    wb = get_workbench()
+    return workbench_figure_inputs(get_workbench(), *values)
+
+
+def workbench_figure_inputs(wb, *values):
+    """:func:`figure_inputs` of the workbench ``wb`` (the warm-up's, outside any session)."""
     return (wb.token, wb.calibration_json, wb.willans_source, wb.hydraulic_engine_power, *values)
+
+
+#: Figures the server's warm-up built for the default workspace's first visits, by ``(key, inputs, caption)``:
+#: every session showing that figure with those inputs and caption starts from it (a figure is never changed once
+#: kept, so sessions can share it).
+_WARMED_FIGURES = {}
+
+
+def warm_figure(build, key, inputs, wb):
+    """Build the figure :func:`kept_figure` keeps under ``key`` for ``inputs`` in a session of the workbench ``wb``
+    (captioned and thinned the same way), for every session's first visit (the warm-up's, outside any session)."""
+    caption = reporting.workbench_provenance(wb).caption
+    _WARMED_FIGURES[(key, inputs, caption)] = plots.thinned(plots.add_caption(build(), caption))
 
 
 def kept_figure(build, key, inputs):
     """The figure ``build()`` makes, captioned (:func:`~collector_model.plots.add_caption`) and with its heat maps
     thinned to what the screen shows (:func:`~collector_model.plots.thinned`), kept in the session under ``key``:
     built again only when ``inputs`` (plain values it depends on, such as :func:`figure_inputs`) or the caption
-    change."""
+    change, and not at all when the server's warm-up built it (:func:`warm_figure`)."""
     caption = provenance().caption
     kept = st.session_state.setdefault(KEPT_FIGURES_KEY, {})
     token = (inputs, caption)
     if key not in kept or kept[key][0] != token:
-        kept[key] = (token, plots.thinned(plots.add_caption(build(), caption)))
+        warmed = _WARMED_FIGURES.get((key, *token))
+        kept[key] = (token, warmed if warmed is not None else plots.thinned(plots.add_caption(build(), caption)))
     return kept[key][1]
 
 

@@ -2,8 +2,8 @@
 
 import streamlit as st
 
-from collector_model import plots
 from collector_model.workbench import state as workbench
+from pages import _engine_figures as E
 from pages import _shared as S
 
 S.page_header(
@@ -37,22 +37,20 @@ c4.metric("Q_a intercept a [kg/h]", f"{w.no_load.intercept_kg_per_h:.3f}", help=
 c5.metric("Q_a slope b [kg/h/krpm]", f"{w.no_load.slope_kg_per_h_per_krpm:.3f}", help="Q_a(N) = a + b N/1000")
 st.caption(f"Willans line: {S.safe(cal.provenance.get('willans', 'n/a'))}")
 
+figures = E.figures(wb)
 left, right = st.columns(2)
 with left:
-    S.show_figure(lambda: plots.no_load_figure(ds.no_load, cal, ds.sources.get("no_load", "")), "no_load",
-                  S.figure_inputs())
+    S.show_figure(figures["no_load"], "no_load", S.figure_inputs())
     S.csv_button(ds.no_load, "no_load_fuel_samples.csv", "no_load", "Download no-load samples (CSV)")
 with right:
-    S.show_figure(lambda: plots.full_load_figure(cal, source=ds.sources.get("full_load", "")), "full_load",
-                  S.figure_inputs())
+    S.show_figure(figures["full_load"], "full_load", S.figure_inputs())
     S.csv_button(ds.full_load, "engine_full_load_curve.csv", "full_load", "Download full-load table (CSV)")
 
 left, right = st.columns(2)
 with left:
-    S.show_figure(lambda: plots.willans_slope_figure(cal), "willans_slope", S.figure_inputs(),
-                  on_demand="Figure: Willans slope and implied efficiency over engine speed")
+    S.show_figure(figures["willans_slope"], "willans_slope", S.figure_inputs(), on_demand=E.ON_DEMAND["willans_slope"])
 with right:
-    S.show_figure(lambda: plots.willans_family_figure(cal, field=ds.field), "willans_family", S.figure_inputs())
+    S.show_figure(figures["willans_family"], "willans_family", S.figure_inputs())
 
 st.subheader("Engine model at the full-load table speeds")
 S.table(workbench.engine_table(cal), "engine_model_table.csv", "engine_table")
