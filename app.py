@@ -8,7 +8,7 @@ from pathlib import Path
 
 import streamlit as st
 
-from pages import _engine_figures
+from pages import _engine_figures, _log_steps
 from pages._projects import project_sidebar, require_password, sync_with_url
 from pages._shared import ensure_state, error_boundary, preload_chart_bundle, routed, sidebar_status, start_warm_up
 from pages._studies import warm_up_first_visits
@@ -58,4 +58,5 @@ with st.sidebar:
     preload_chart_bundle()
 with routed(), error_boundary("page"):
     navigation.run()
-start_warm_up(_engine_figures.warm_up_first_visit, warm_up_first_visits)
+# the first visits in the sidebar's order: the pages a user is likely to open first are warmed first
+start_warm_up(_log_steps.warm_up_first_visit, _engine_figures.warm_up_first_visit, warm_up_first_visits)

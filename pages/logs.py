@@ -6,13 +6,12 @@ import streamlit as st
 
 from collector_model import plots
 from collector_model.errors import InputError
-from collector_model.inputs.datasets import DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.workbench import log_workbench as LW
+from pages import _log_steps as L
 from pages import _shared as S
+from pages._log_steps import AS_HEADER, NOT_IN_FILE
 from pages._projects import log_summary_record
 
-NOT_IN_FILE = "(not in the file)"
-AS_HEADER = "as in the header"
 MAPPING_KEY = "logs_column_choices"  # per log: the column and unit chosen for each channel
 SETTINGS_KEY = "logs_settings_applied"  # the detection settings and fuel density last applied
 SOURCES = {"examples": f"{LW.SYNTHETIC} example logs (shipped)", "upload": "Upload raw logs"}
@@ -43,91 +42,6 @@ def transient():
 
 
 # ---------------------------------------------------------------------------------------------
-# Cached steps (keyed on the file digest and plain values; the bytes and objects are not hashed)
-# ---------------------------------------------------------------------------------------------
-
-
-#: Memory bound of each cache holding whole logs (pickled; a 1 M-sample log is about 0.1 GB read, 0.2 GB filtered).
-BIG_CACHE = "2GiB"
-
-
-@st.cache_data(show_spinner=False, max_entries=8, max_size=BIG_CACHE)
-def cached_read(digest, name, column_map, units, read_items, _data):
-    """Parse and check one log (the slow step), with a progress bar driven by the reader."""
-    bar = st.progress(0.0, f"Reading {S.safe(name)}")
-
-    def progress(fraction, message):
-        bar.progress(min(max(float(fraction), 0.0), 1.0), S.safe(message))
-
-    try:
-        log = LW.read(LW.LogFile(name, _data, digest), dict(column_map), dict(units),
-                      LW.settings_from_values(dict(read_items)), progress)
-    except InputError as exc:
-        return LW.Outcome(error=str(exc))
-    bar.progress(1.0, f"Read {S.safe(name)}: {len(log.data)} samples")
-    return LW.Outcome(log)
-
-
-@st.cache_data(show_spinner=False, max_entries=8, max_size=BIG_CACHE)
-def cached_filtered(digest, name, column_map, units, read_items, filter_items, density, pitch, _data):
-    """Read (cached) and filter one log."""
-    read = cached_read(digest, name, column_map, units, read_items, _data)
-    if read.error:
-        return read
-    bar = st.progress(0.5, f"Filtering {S.safe(name)}: moving averages and Hampel filter")
-    try:
-        result = LW.filtered(read.value, LW.settings_from_values(dict(read_items + filter_items)), density, pitch)
-    except InputError as exc:
-        return LW.Outcome(error=str(exc))
-    bar.progress(1.0, f"Filtered {S.safe(name)}")
-    return LW.Outcome(result)
-
-
-# The steps below take the file bytes unhashed and reach the processed log through cached_filtered
-# only when they miss: a rerun with nothing changed unpickles small results, never the signals.
-
-
-@st.cache_data(show_spinner=False, max_entries=32)
-def cached_info(key, _data):
-    """Samples, sampling rate, duration and spikes of one processed log (or why it was refused)."""
-    filtered = cached_filtered(*key, _data=_data)
-    return filtered if filtered.error else LW.Outcome(LW.log_info(filtered.value))
-
-
-@st.cache_data(show_spinner=False, max_entries=32)
-def cached_summary(key, window_items, cal_json, _data, _calibration):
-    """Steady windows of one processed log and their summary (no signals kept)."""
-    filtered = cached_filtered(*key, _data=_data)
-    if filtered.error:
-        return filtered
-    settings = LW.settings_from_values(dict(key[4] + key[5] + window_items))
-    try:
-        return LW.Outcome(LW.log_summary(filtered.value, settings, _calibration))
-    except InputError as exc:
-        return LW.Outcome(error=str(exc))
-
-
-def log_figure(key, window_items, removed, max_points, synthetic, cal_json, data, calibration):
-    """The channels figure of a log (kept by S.show_figure, not in st.cache_data: unpickled, a figure is
-    validated again on every run)."""
-    filtered = cached_filtered(*key, _data=data)
-    windows = cached_summary(key, window_items, cal_json, _data=data, _calibration=calibration).value.windows[0]
-    return plots.log_channels_figure(filtered.value, windows, removed=removed, max_points=max_points,
-                                       synthetic=synthetic)
-
-
-@st.cache_data(show_spinner=False, max_entries=16)
-def cached_duty_cycle(key, cal_json, step_s, _data, _calibration):
-    filtered = cached_filtered(*key, _data=_data)
-    if filtered.error:
-        return filtered
-    try:
-        return LW.Outcome(LW.duty_cycle(filtered.value, _calibration, step_s))
-    except InputError as exc:
-        return LW.Outcome(error=str(exc))
-
-
-# ---------------------------------------------------------------------------------------------
 # Widgets
 # ---------------------------------------------------------------------------------------------
 
@@ -138,8 +52,7 @@ def settings_form():
     The form is drawn only while its expander is open (its inputs slow down every page switch); the values applied
     are kept in the session and used while it is closed.
     """
-    defaults = {**LW.default_settings(), "density": DEFAULT_FUEL_DENSITY_KG_PER_L}
-    kept = st.session_state.setdefault(SETTINGS_KEY, defaults)
+    kept = st.session_state.setdefault(SETTINGS_KEY, L.default_settings())
     values = {}
     with st.expander("Detection settings (filters, thresholds, tolerances)", key="logset_open",
                      on_change="rerun") as box:
@@ -207,7 +120,7 @@ def column_mapping(i, file):
     missing = [c for c, (_d, required, _u) in channels.items() if required and c not in auto_map]
     tag = f"{i}_{file.digest[:12]}"
     kept = st.session_state.setdefault(MAPPING_KEY, {})
-    chosen = kept.get(tag) or {c: auto_map.get(c, NOT_IN_FILE) for c in channels}
+    chosen = kept.get(tag) or L.automatic_choices(headers)
     title = f"Columns of {S.safe(file.name)}" + (": required columns not found, choose them here" if missing else
                                             " (matched automatically; correct them here)")
     with st.expander(title, expanded=bool(missing), key=f"logmap_open_{tag}", on_change="rerun") as box:
@@ -215,10 +128,7 @@ def column_mapping(i, file):
             chosen = kept[tag] = mapping_widgets(tag, [NOT_IN_FILE, *headers], channels, chosen)
             found = ", ".join(f"{c}: {u}" for c, u in auto_units.items() if u)
             st.caption(f"Units found in the headers: {S.safe(found or 'none')}. Columns left out are not read.")
-    column_map = {c: "" if chosen[c] == NOT_IN_FILE else chosen[c] for c in channels}
-    units = {c: chosen[f"{c} unit"] for c in channels
-             if column_map[c] and chosen.get(f"{c} unit", AS_HEADER) != AS_HEADER}
-    return column_map, units
+    return L.mapping_of(chosen)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -254,7 +164,6 @@ try:
 except InputError as exc:
     S.show_error(f"Settings not applied: {exc}")
     st.stop()
-read_items, filter_items = LW.settings_items(settings, "read"), LW.settings_items(settings, "filter")
 window_items = LW.settings_items(settings, "windows")
 pitch = float(wb.calibration.sprocket_pitch_diameter_mm)
 
@@ -266,12 +175,11 @@ for i, file in enumerate(files):
         outcomes.append(None)
         continue
     column_map, units = mapping
-    key = (file.digest, file.name, tuple(sorted(column_map.items())), tuple(sorted(units.items())), read_items,
-           filter_items, float(density), pitch)
+    key = L.log_key(file, column_map, units, settings, density, pitch)
     with transient():
-        info = cached_info(key, _data=file.data)
-        summary = info if info.error else cached_summary(key, window_items, wb.calibration_json, _data=file.data,
-                                                         _calibration=wb.calibration)
+        info = L.cached_info(key, _data=file.data)
+        summary = info if info.error else L.cached_summary(key, window_items, wb.calibration_json, _data=file.data,
+                                                           _calibration=wb.calibration)
     outcomes.append(info)
     if summary.error:
         S.show_error(summary.error)
@@ -290,7 +198,7 @@ summaries = [s for *_, s in loaded]
 st.subheader("Signals")
 left, right = st.columns([3, 1])
 plot_index = left.selectbox("Log to plot", range(len(loaded)), format_func=lambda k: names[k], key="logs_plot")
-max_points = right.select_slider("Points per trace", [1000, 2000, 4000, 8000, 16000], value=2000, key="logs_points",
+max_points = right.select_slider("Points per trace", L.POINTS_CHOICES, value=L.DEFAULT_POINTS, key="logs_points",
                                  help="Every trace is min/max-decimated to this many points for display; the "
                                       "analysis always uses every sample.")
 figure_box = st.container()
@@ -305,10 +213,10 @@ S.table(windows, "log_windows.csv", "log_windows", label="Download windows (CSV)
 
 with figure_box:
     file, key, _summary = loaded[plot_index]
-    inputs = (key, window_items, LW.windows_of(removed, plot_index), int(max_points), file.synthetic,
-              wb.calibration_json)
+    inputs = L.figure_inputs(key, window_items, LW.windows_of(removed, plot_index), max_points, file.synthetic,
+                             wb.calibration_json)
     with transient():  # its progress bars go once the figure is built
-        fig = S.kept_figure(lambda: log_figure(*inputs, file.data, wb.calibration), "log_channels", inputs)
+        fig = S.kept_figure(lambda: L.log_figure(inputs, file.data, wb.calibration), "log_channels", inputs)
     S.show_figure(fig, "log_channels")
 
 st.subheader("Summary")
@@ -342,11 +250,11 @@ st.caption("The model (calibration in use) evaluated along the log at block mean
            "the whole log and compared with the logged net fuel.")
 left, right = st.columns([3, 1])
 duty_index = left.selectbox("Log", range(len(loaded)), format_func=lambda k: names[k], key="logs_duty_log")
-step_s = right.number_input("Averaging step [s]", min_value=0.05, max_value=600.0, value=1.0, step=0.5, format="%.2f",
-                            key="logs_duty_step")
+step_s = right.number_input("Averaging step [s]", min_value=0.05, max_value=600.0, value=L.DEFAULT_STEP_S, step=0.5,
+                            format="%.2f", key="logs_duty_step")
 file, key, _summary = loaded[duty_index]
 with transient():
-    duty = cached_duty_cycle(key, wb.calibration_json, float(step_s), _data=file.data, _calibration=wb.calibration)
+    duty = L.cached_duty_cycle(key, wb.calibration_json, float(step_s), _data=file.data, _calibration=wb.calibration)
 if duty.error:
     S.show_error(duty.error)
 else:
