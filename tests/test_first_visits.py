@@ -11,23 +11,33 @@ from test_app import new_app, open_page
 from collector_model import plots
 from collector_model.studies import analysis
 from collector_model.workbench import analysis_workbench as AW
+from collector_model.workbench import log_workbench as LW
 from collector_model.workbench import reproduction_workbench as RW
 from collector_model.workbench import validation_workbench as VW
+from pages import _engine_figures as E
+from pages import _log_steps as L
 from pages import _shared as S
 from pages import _studies as T
 
-#: The analyses behind the first visits of Efficiencies and Validation: (module, function name).
-ANALYSES = [(analysis, "hst_tail_sensitivity"), (AW, "validation_result"), (RW, "load_comparison"),
-            (RW, "reproduction_frame"), (VW, "asabe_study"), (VW, "cross_validation_study")]
-CACHES = [T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comparison, T.cached_reproduction,
-          T.cached_asabe, T.cached_cross_validation]
+#: The analyses and figures behind the first visits of Logs, Engine, Efficiencies and Validation: (module, function
+#: name) and how often each runs on empty caches (the Logs page reads, filters and summarises both example logs).
+ANALYSES = {(LW, "read"): 2, (LW, "filtered"): 2, (LW, "log_summary"): 2, (LW, "duty_cycle"): 1,
+            (plots, "log_channels_figure"): 1, (plots, "no_load_figure"): 1, (plots, "full_load_figure"): 1,
+            (plots, "willans_family_figure"): 1,
+            (analysis, "hst_tail_sensitivity"): 1, (AW, "validation_result"): 1, (RW, "load_comparison"): 1,
+            (RW, "reproduction_frame"): 1, (VW, "asabe_study"): 1, (VW, "cross_validation_study"): 1}
+CACHES = [L.cached_read, L.cached_filtered, L.cached_info, L.cached_summary, L.cached_duty_cycle,
+          T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comparison, T.cached_reproduction,
+          T.cached_asabe, T.cached_cross_validation, S._WARMED_FIGURES]
+#: The warm-up's steps after plotly's set-up, as app.py gives them.
+STEPS = (L.warm_up_first_visit, E.warm_up_first_visit, T.warm_up_first_visits)
 
 
 @pytest.fixture
 def computed(monkeypatch):
     """How often each analysis ran (a spy: the real function runs), on emptied caches, with the process's own
     warm-up over (it starts with the first app run of the process and would fill them too)."""
-    S.start_warm_up(T.warm_up_first_visits)
+    S.start_warm_up(*STEPS)
     S._WARM_UP_STARTED[0].join(timeout=120)
     for cache in CACHES:
         cache.clear()
@@ -51,20 +61,21 @@ def shown(at):
 
 def first_visits():
     at = new_app()
-    return [shown(open_page(at, page)) for page in ("efficiencies", "validation")]
+    return [shown(open_page(at, page)) for page in ("logs", "engine", "efficiencies", "validation")]
 
 
 def test_after_the_warm_up_the_first_visits_compute_nothing_and_show_the_same(computed):
     cold = first_visits()
-    every_once = {name: 1 for _, name in ANALYSES}
-    assert computed == every_once  # the pages compute each on empty caches
+    each = {name: n for (_, name), n in ANALYSES.items()}
+    assert computed == each  # the pages compute each on empty caches
     for cache in CACHES:
         cache.clear()
     computed.clear()
-    T.warm_up_first_visits()
-    assert computed == every_once
+    for step in STEPS:
+        step()
+    assert computed == each
     warm = first_visits()
-    assert computed == every_once  # every call of the pages was a cache hit
+    assert computed == each  # every call of the pages was a cache hit, every figure built by the warm-up
     for (tables_c, *rest_c), (tables_w, *rest_w) in zip(cold, warm, strict=True):
         assert len(tables_c) == len(tables_w) > 0
         for c, w in zip(tables_c, tables_w, strict=True):
@@ -78,7 +89,8 @@ def test_a_failing_warm_up_step_is_logged_at_debug_level_and_ends_the_warm_up(co
 
     monkeypatch.setattr(plots, "warm_up", broken)
     with caplog.at_level(logging.DEBUG, logger=S.__name__):
-        S.warm_up(T.warm_up_first_visits)  # returns: nothing raised
+        S.warm_up(*STEPS)  # returns: nothing raised
     [record] = caplog.records
     assert record.levelno == logging.DEBUG and "broken" in record.getMessage() and "no plotly" in record.exc_text
     assert computed == {}  # the steps after it do not run
+
