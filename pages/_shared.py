@@ -36,14 +36,24 @@ _ROUTER = threading.local()  # each session's script runs in its own thread
 _LOG = logging.getLogger(__name__)
 
 
+#: Page runs in progress in this process (every session's), and the condition the warm-up waits on between steps.
+_PAGE_RUNS = threading.Condition()
+_RUNNING = []
+
+
 @contextlib.contextmanager
 def routed():
-    """Mark the page run that ``app.py`` starts through ``st.navigation``."""
+    """Mark the page run that ``app.py`` starts through ``st.navigation`` (counted while it runs: :func:`warm_up`)."""
     _ROUTER.active = True
+    with _PAGE_RUNS:
+        _RUNNING.append(threading.get_ident())
     try:
         yield
     finally:
         _ROUTER.active = False
+        with _PAGE_RUNS:
+            _RUNNING.remove(threading.get_ident())
+            _PAGE_RUNS.notify_all()
 
 
 @contextlib.contextmanager
@@ -402,8 +412,10 @@ def warm_up(*steps):
     """Build a small figure of every kind (:func:`~collector_model.plots.warm_up`), then run ``steps`` (app.py gives
     :func:`pages._studies.warm_up_first_visits`, which fills the caches of the default workspace's first visits). A
     failure is logged at debug level and ends the warm-up: the page then computes what is missing when it is visited,
-    as without one."""
+    as without one. Each step waits until no page runs (a step in the server's one interpreter would slow it down)."""
     for step in (plots.warm_up, *steps):
+        with _PAGE_RUNS:
+            _PAGE_RUNS.wait_for(lambda: not _RUNNING)
         try:
             step()
         except Exception:  # the warm-up only saves time; it never stops a page

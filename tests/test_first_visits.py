@@ -4,6 +4,7 @@ analyses computed, by the very calls it makes, and shows exactly what it shows w
 from __future__ import annotations
 
 import logging
+import threading
 
 import pytest
 from test_app import new_app, open_page
@@ -94,3 +95,12 @@ def test_a_failing_warm_up_step_is_logged_at_debug_level_and_ends_the_warm_up(co
     assert record.levelno == logging.DEBUG and "broken" in record.getMessage() and "no plotly" in record.exc_text
     assert computed == {}  # the steps after it do not run
 
+
+def test_the_warm_up_waits_while_a_page_runs():
+    ran = threading.Event()
+    with S.routed():  # a page run in progress, as app.py marks it
+        warm_up = threading.Thread(target=S.warm_up, args=(ran.set,))
+        warm_up.start()
+        assert not ran.wait(timeout=0.3)
+    warm_up.join(timeout=60)
+    assert ran.is_set()
