@@ -58,5 +58,6 @@ with st.sidebar:
     preload_chart_bundle()
 with routed(), error_boundary("page"):
     navigation.run()
-# the first visits in the sidebar's order: the pages a user is likely to open first are warmed first
-start_warm_up(_log_steps.warm_up_first_visit, _engine_figures.warm_up_first_visit, warm_up_first_visits)
+# the Engine page's figures first (a few tenths of a second, ready by the time a user reaches it from Logs), then the
+# Logs page's example logs (longer), Efficiencies and Validation
+start_warm_up(_engine_figures.warm_up_first_visit, _log_steps.warm_up_first_visit, warm_up_first_visits)

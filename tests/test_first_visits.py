@@ -31,7 +31,7 @@ CACHES = [L.cached_read, L.cached_filtered, L.cached_info, L.cached_summary, L.c
           T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comparison, T.cached_reproduction,
           T.cached_asabe, T.cached_cross_validation, S._WARMED_FIGURES]
 #: The warm-up's steps after plotly's set-up, as app.py gives them.
-STEPS = (L.warm_up_first_visit, E.warm_up_first_visit, T.warm_up_first_visits)
+STEPS = (E.warm_up_first_visit, L.warm_up_first_visit, T.warm_up_first_visits)
 
 
 @pytest.fixture
