@@ -358,11 +358,49 @@ if (!window.chartBundlePreloaded) {
 </script>"""
 
 
+#: Streamlit's chart first draws each figure at plotly's automatic width, hidden (``visibility: hidden`` while its
+#: width is not yet measured), then again at the measured width: every chart cost the browser two full draws per
+#: visit. This script has plotly draw an empty figure of the same height in place of the hidden draw (keeping the
+#: figure as the chart's state), so the one draw is at the measured width; should no width follow, the figure is
+#: drawn after all.
+ONE_DRAW_JS = """<script>
+if (!window.chartDrawnOnce) {
+  window.chartDrawnOnce = true;
+  const hidden = (gd, fig) => gd && !gd._fullLayout && fig && fig.layout && fig.layout.width === undefined
+    && Array.isArray(fig.data) && fig.data.length > 0 && gd.closest && gd.closest('[data-testid="stPlotlyChart"]');
+  const patch = (P) => {
+    if (!P || !P.react || P.drawnOnce) return P;
+    const react = P.react;
+    P.react = function (gd, fig) {
+      if (!hidden(gd, fig)) {
+        if (gd) gd.pendingDraw = null;
+        return react.apply(this, arguments);
+      }
+      const pending = setTimeout(() => {
+        if (gd.pendingDraw === pending && gd.isConnected) { gd.pendingDraw = null; react.call(P, gd, fig); }
+      }, %d);
+      gd.pendingDraw = pending;
+      const empty = {height: fig.layout.height, xaxis: {visible: false}, yaxis: {visible: false}};
+      return Promise.resolve(react.call(P, gd, {data: [], layout: empty, config: {displayModeBar: false}}))
+        .then(() => { gd.data = fig.data; gd.layout = fig.layout; return gd; });
+    };
+    P.drawnOnce = true;
+    return P;
+  };
+  let plotly = patch(window.Plotly);
+  Object.defineProperty(window, "Plotly", {configurable: true, get: () => plotly, set: (p) => { plotly = patch(p); }});
+}
+</script>"""
+#: How long a hidden chart waits for its measured width before it is drawn anyway [ms].
+HIDDEN_DRAW_FALLBACK_MS = 1500
+
+
 def preload_chart_bundle():
     """Have the browser load the charts' code while the page it shows is idle, so that the first page with a chart
-    (the Engine page from the Data page) does not wait seconds for it."""
+    (the Engine page from the Data page) does not wait seconds for it, and draw each chart once a visit
+    (:data:`ONE_DRAW_JS`)."""
     if CHART_BUNDLE is not None:
-        st.html(PRELOAD_JS % CHART_BUNDLE.name, unsafe_allow_javascript=True)
+        st.html(ONE_DRAW_JS % HIDDEN_DRAW_FALLBACK_MS + PRELOAD_JS % CHART_BUNDLE.name, unsafe_allow_javascript=True)
 
 
 _WARM_UP_LOCK = threading.Lock()
