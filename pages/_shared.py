@@ -380,8 +380,9 @@ if (!window.chartDrawnOnce) {
         if (gd.pendingDraw === pending && gd.isConnected) { gd.pendingDraw = null; react.call(P, gd, fig); }
       }, %d);
       gd.pendingDraw = pending;
+      // the figure's own config: plotly draws a figure twice when the config changes
       const empty = {height: fig.layout.height, xaxis: {visible: false}, yaxis: {visible: false}};
-      return Promise.resolve(react.call(P, gd, {data: [], layout: empty, config: {displayModeBar: false}}))
+      return Promise.resolve(react.call(P, gd, {data: [], layout: empty, config: fig.config}))
         .then(() => { gd.data = fig.data; gd.layout = fig.layout; return gd; });
     };
     P.drawnOnce = true;

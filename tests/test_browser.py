@@ -452,3 +452,39 @@ def test_logs_channel_figure_is_laid_out_once(page):
     reserved, drawn = chart.locator(".js-plotly-plot").evaluate(
         "gd => [gd._fullLayout.margin, gd._fullLayout._size].map(m => [m.l, m.r, m.t, m.b].map(Math.round))")
     assert drawn == reserved
+
+
+
+#: Counts, per chart, the images its heat maps were drawn into (each full draw of a figure sets them afresh; an
+#: attribute filter would miss them: plotly sets ``xlink:href``, of a namespace).
+COUNT_HEATMAP_DRAWS_JS = """
+window.heatmapDraws = new Map();
+new MutationObserver(records => records.forEach(r => {
+  const gd = r.attributeName === 'href' && r.target.closest && r.target.closest('.hm') && r.target.closest('.js-plotly-plot');
+  if (gd) window.heatmapDraws.set(gd, (window.heatmapDraws.get(gd) || 0) + 1);
+})).observe(document, {subtree: true, attributes: true});
+"""
+
+
+def test_each_chart_is_drawn_once_a_visit(browser, server):
+    """Streamlit draws a chart hidden at plotly's automatic width before the width it measured; the app has plotly
+    draw an empty figure instead, so on a return to the Maps page every heat map is drawn once, and no late draw
+    follows."""
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    try:
+        page = context.new_page()
+        page.add_init_script(COUNT_HEATMAP_DRAWS_JS)
+        page.goto(f"{server.rstrip('/')}/maps", wait_until="domcontentloaded")
+        page.locator(".hm image").first.wait_for(timeout=60_000)
+        wait_idle(page)
+        open_page(page, "Data")
+        page.evaluate("() => window.heatmapDraws.clear()")
+        open_page(page, "Maps")
+        chart = page.get_by_test_id("stPlotlyChart").first
+        chart.locator(".hm image").first.wait_for()
+        time.sleep(2.0)  # past the wait of a chart whose width never came (1.5 s), which would draw it a second time
+        heatmaps, draws = chart.locator(".js-plotly-plot").evaluate(
+            "gd => [gd.querySelectorAll('.hm image').length, window.heatmapDraws.get(gd)]")
+    finally:
+        context.close()
+    assert heatmaps >= 2 and draws == heatmaps
