@@ -26,6 +26,10 @@ def test_every_run_has_the_browser_load_the_chart_code_while_idle_and_the_server
     bodies = [e.proto.body for e in at.get("html") if e.proto.unsafe_allow_javascript]
     assert len(bodies) == 1 and f'"{S.CHART_BUNDLE.name}"' in bodies[0]
     assert "requestIdleCallback" in bodies[0] and "window.chartBundlePreloaded" in bodies[0]
+    # and draws each chart once (tests/test_browser.py counts the draws): its hidden first draw replaced, the chart's
+    # config kept, and the figure drawn after all should no measured width follow
+    assert "window.chartDrawnOnce" in bodies[0] and "config: fig.config" in bodies[0]
+    assert f"}}, {S.HIDDEN_DRAW_FALLBACK_MS});" in bodies[0]
     at.run()
     assert len(S._WARM_UP_STARTED) == 1  # one background thread a process, whatever the runs
     thread = S._WARM_UP_STARTED[0]
