@@ -3,7 +3,8 @@
 Run: ``PYTHONPATH=. python benchmarks/bench_browser.py``. Starts ``streamlit run app.py`` on a free local port and
 drives Debian's ``/usr/bin/chromium`` through Playwright. A page switch is a click on the sidebar's
 link; it is timed until the page is idle again: the script run has ended and every plotly chart
-has drawn. Each page is visited once to fill the caches, then ``REPEATS`` times more (what a user switching
+shows its figure drawn at its width (not the hidden draw Streamlit makes first).
+Each page is visited once to fill the caches, then ``REPEATS`` times more (what a user switching
 back sees); the medians of those are reported with the slowest page named (target 0.6 s). On Maps, a change
 of the sprocket torque (a value not used before, so the maps are simulated afresh; target 0.7 s) is timed the
 same way, and so are toggles that reuse the cached maps on Maps and Scenarios. The baseline of the ratios is
@@ -33,13 +34,19 @@ TARGET_S = 0.6
 FRESH_MAP_TARGET_S = 0.7
 REPEATS = 3
 
-#: True once the script run is over and every plotly chart has its drawing layer.
+#: True once the script run is over and every plotly chart shows its figure drawn at the width the page gave it:
+#: a drawing layer alone is not enough, since Streamlit draws a chart hidden before it knows its width (and the app
+#: draws an empty figure there), then again.
 IDLE_JS = """() => {
   const app = document.querySelector('[data-test-script-state]');
   if (!app || app.getAttribute('data-test-script-state') !== 'notRunning') return false;
   if (document.querySelector('[data-testid="stStatusWidget"]')) return false;
   const charts = [...document.querySelectorAll('[data-testid="stPlotlyChart"]')];
-  return charts.every(c => c.querySelector('.main-svg'));
+  return charts.every(c => {
+    const gd = c.querySelector('.js-plotly-plot');
+    return gd && c.querySelector('.main-svg') && getComputedStyle(gd).visibility !== 'hidden' && gd._fullLayout
+      && gd.layout && gd._fullLayout.width === gd.layout.width && (gd._fullData || []).length === (gd.data || []).length;
+  });
 }"""
 
 
