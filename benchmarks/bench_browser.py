@@ -10,6 +10,8 @@ of the sprocket torque (a value not used before, so the maps are simulated afres
 same way, and so are toggles that reuse the cached maps on Maps and Scenarios. The baseline of the ratios is
 the Data page, which draws no chart; with ``--against CHECKOUT`` (another checkout of the repository, e.g. a
 worktree of an earlier commit) the same is measured on that code in the same run, and each line says the ratio.
+``--settle S`` leaves the landing page S seconds before the first click, as a user reading it would (by default the
+first click comes as soon as it is idle, while the server's warm-up of the first visits is still running).
 ``--pages maps scenarios`` times only those pages (and the Data page, the baseline and the page the app opens on).
 """
 
@@ -86,9 +88,9 @@ def fresh_map(page, torque):
     return wait_idle(page, started)
 
 
-def measure(root, repeats, pages=PAGES):
+def measure(root, repeats, pages=PAGES, settle_s=0.0):
     """Median seconds of the warm page switches, first visits, cached-map toggles and a fresh map of the app in
-    the checkout ``root``, on ``pages`` (the Data page first)."""
+    the checkout ``root``, on ``pages`` (the Data page first, left ``settle_s`` after it is idle)."""
     server, port = start_server(root)
     try:
         with sync_playwright() as p:
@@ -96,6 +98,7 @@ def measure(root, repeats, pages=PAGES):
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             page.goto(f"http://127.0.0.1:{port}/")  # the Data page is the default
             wait_idle(page, time.perf_counter())
+            page.wait_for_timeout(1000 * settle_s)  # a user reading the page they landed on
             first = {name: switch(page, name) for name in pages[1:] + pages[:1]}
             warm = {name: [] for name in pages}
             for _ in range(repeats):
@@ -122,10 +125,13 @@ def main(argv=None):
     ap.add_argument("--against", type=Path, help="another checkout measured the same way, as a baseline of this run")
     ap.add_argument("--pages", nargs="+", choices=PAGES, metavar="PAGE",
                     help=f"time only these pages (and the Data page): any of {', '.join(PAGES)}")
+    ap.add_argument("--settle", type=float, default=0.0, metavar="S",
+                    help="seconds on the landing page before the first click (a user reading it; default 0: a "
+                         "click as soon as it is idle, before the server's warm-up is done)")
     args = ap.parse_args(argv)
     pages = PAGES if not args.pages else ["data", *[p for p in PAGES[1:] if p in args.pages]]
-    medians, first, widget, fresh = measure(ROOT, args.repeats, pages)
-    old = measure(args.against.resolve(), args.repeats, pages) if args.against else None
+    medians, first, widget, fresh = measure(ROOT, args.repeats, pages, args.settle)
+    old = measure(args.against.resolve(), args.repeats, pages, args.settle) if args.against else None
     versus = lambda new, before: f"  {new / before:4.2f} x {args.against}" if old else ""  # noqa: E731
     base = medians["data"]
     print(f"Page switch until idle (sidebar click -> run over and charts drawn), median of {args.repeats}; "
