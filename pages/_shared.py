@@ -255,9 +255,16 @@ def scenario_number(container, name, value=None, **kwargs):
     """A number input for a Scenario field: label, bounds, step and format from its metadata and widget format;
     ``value`` defaults to the baseline scenario's."""
     label, lo, hi, step, fmt, _help = SW.SCENARIO_NUMBERS[name]
-    value = getattr(Scenario(), name) if value is None else value
-    return container.number_input(label, min_value=lo, max_value=hi, value=min(max(float(value), lo), hi), step=step,
+    return container.number_input(label, min_value=lo, max_value=hi, value=scenario_value(name, value), step=step,
                                   format=fmt, **kwargs)
+
+
+def scenario_value(name, value=None):
+    """The initial value of :func:`scenario_number` ``name``: ``value`` (default: the baseline scenario's) within the
+    field's bounds."""
+    _label, lo, hi, *_ = SW.SCENARIO_NUMBERS[name]
+    value = getattr(Scenario(), name) if value is None else value
+    return min(max(float(value), lo), hi)
 
 
 # ---------------------------------------------------------------------------------------------

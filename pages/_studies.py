@@ -220,6 +220,16 @@ def monte_carlo_form(form_key, default_draws=500, submit_label="Run Monte Carlo"
     return VW.MonteCarloRequest(int(draws), int(seed)), run
 
 
+#: Initial resolution of :func:`range_form` [points per axis].
+DEFAULT_RESOLUTION = 101
+
+
+def range_defaults(axis, limits, travel_default):
+    """Initial ``(speed range, second-axis range, optimum search range)`` of :func:`range_form` (the server's warm-up
+    computes a first visit's maps with them)."""
+    return limits.search, (0.0, 100.0) if axis == "displacement" else travel_default, limits.search
+
+
 def range_form(prefix, axis, limits, travel_bounds, travel_default, speed_word="Engine speed", resolutions=None,
                travel_help=None):
     """Range sliders of a map (and its resolution) in a form, applied together by its button.
@@ -241,28 +251,30 @@ def range_form(prefix, axis, limits, travel_bounds, travel_default, speed_word="
     speed_word : str
         "Engine speed", or "Lever setting" for maps over governor settings.
     resolutions : sequence of int, optional
-        Points per axis offered; the default is 101.
+        Points per axis offered; the default is :data:`DEFAULT_RESOLUTION`.
     travel_help : str, optional
         Tooltip of the travel speed range.
     """
-    (n_lo, n_hi), search = limits.speed_span, limits.search
+    n_lo, n_hi = limits.speed_span
+    speed_default, second_default, optimal_default = range_defaults(axis, limits, travel_default)
     with st.form(f"{prefix}_ranges", border=False):
         cols = st.columns(4 if resolutions else 3)
-        speed_range = cols[0].slider(f"{speed_word} range [rpm]", n_lo, n_hi, search, step=10.0,
+        speed_range = cols[0].slider(f"{speed_word} range [rpm]", n_lo, n_hi, speed_default, step=10.0,
                                      key=f"{prefix}_speed_range",
                                      help=f"Bounds: {limits.speed_reason}. Default: {limits.search_reason}.")
         if axis == "displacement":
-            second_range = cols[1].slider("HST displacement range [%]", 0.0, 100.0, (0.0, 100.0), step=1.0,
+            second_range = cols[1].slider("HST displacement range [%]", 0.0, 100.0, second_default, step=1.0,
                                           key=f"{prefix}_disp_range")
         else:
-            second_range = cols[1].slider("Travel speed range [m/s]", *travel_bounds, travel_default, step=0.01,
+            second_range = cols[1].slider("Travel speed range [m/s]", *travel_bounds, second_default, step=0.01,
                                           key=f"{prefix}_travel_range", help=travel_help)
-        optimal_range = cols[2].slider("Optimum search [rpm]", n_lo, n_hi, search, step=10.0, key=f"{prefix}_optimal_range",
+        optimal_range = cols[2].slider("Optimum search [rpm]", n_lo, n_hi, optimal_default, step=10.0,
+                                       key=f"{prefix}_optimal_range",
                                        help=f"{speed_word}s searched for the fuel-optimal operation. "
                                             f"Default: {limits.search_reason}.")
         resolution = None
         if resolutions:
-            resolution = cols[3].select_slider("Resolution [points per axis]", resolutions, value=101,
+            resolution = cols[3].select_slider("Resolution [points per axis]", resolutions, value=DEFAULT_RESOLUTION,
                                                key=f"{prefix}_resolution")
         st.form_submit_button("Apply ranges", icon=":material/tune:",
                               help="Sliders (mouse or arrow keys) take effect together when applied.")

@@ -9,6 +9,7 @@ from collector_model.workbench import analysis_workbench as AW
 from collector_model.workbench import design_workbench as DW
 from collector_model.workbench import reporting as R
 from collector_model.workbench import validation_workbench as VW
+from pages import _maps_figures as M
 from pages import _shared as S
 from pages import _studies as T
 
@@ -42,13 +43,13 @@ if set_speed:
         st.warning(f"No governor droop: {S.safe(exc)}. The maps use the actual engine speed.")
 speed_word = "Lever setting" if droop is not None else "Engine speed"
 with c2:
-    style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="map_style")
+    style = st.radio("Style", M.STYLES, horizontal=True, key="map_style")
     shared_scale = st.toggle("Shared colour scale", key="map_shared_scale",
                              help="Off: each panel spans its own values (more contrast). On: equal colours mean "
                                   "equal values across the panels.")
 
 speed_range, second_range, optimal_range, resolution = T.range_form(
-    "map", axis, limits, limits.travel_span, limits.travel_default, speed_word, [21, 51, 101, 151, 201, 251, 301],
+    "map", axis, limits, limits.travel_span, limits.travel_default, speed_word, M.RESOLUTIONS,
     travel_help="Up to the HST's full displacement at the maximum engine speed.")
 
 with st.expander("Operating conditions"):
@@ -72,19 +73,10 @@ if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
     st.stop()
 
-args = (wb.calibration_json, axis, tuple(speed_range), tuple(second_range), int(resolution), tuple(optimal_range),
-        float(pressure), float(torque))
+args = M.map_args(wb, axis, speed_range, second_range, resolution, optimal_range, pressure, torque)
 try:
     with st.spinner("Simulating the maps..."):
-        if droop is None:
-            envelope, margin = AW.field_envelope(wb), VW.stall_margin_options(wb, stall_margin)
-            bundle = S.cached_maps(*args, envelope=envelope, min_flow_l_per_min=float(min_flow), **margin)
-            map_inputs = (args, envelope, float(min_flow), tuple(sorted(margin.items())))
-        else:
-            set_args = (args[0], VW.droop_key(droop), *args[1:])
-            bundle = T.cached_set_speed_maps(*set_args, min_flow_l_per_min=float(min_flow),
-                                             min_stall_margin_s=float(stall_margin))
-            map_inputs = (set_args, float(min_flow), float(stall_margin))
+        bundle, map_inputs = M.maps(wb, args, min_flow, stall_margin, droop)
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -100,8 +92,8 @@ if droop is not None:
         with d2:
             S.table(VW.droop_table(droop), "governor_droop.csv", "droop")
 
-S.show_figure(lambda: plots.map_figure(bundle, quantity, style, bool(shared_scale)), "map",
-              (map_inputs, quantity, style, bool(shared_scale)))
+build, inputs = M.map_figure(bundle, map_inputs, quantity, style, shared_scale)
+S.show_figure(build, "map", inputs)
 if droop is None:
     S.csv_button(lambda: AW.map_table(bundle), f"map_grid_{axis}_{resolution}x{resolution}.csv", "map_grid",
                  "Download map grid, both systems (CSV)")
@@ -111,7 +103,8 @@ else:
 
 left, right = st.columns([3, 2])
 with left:
-    S.show_figure(lambda: plots.optimal_operation_figure(bundle), "optimal", map_inputs)
+    build, inputs = M.optimal_figure(bundle, map_inputs)
+    S.show_figure(build, "optimal", inputs)
 with right:
     st.subheader("Fuel-optimal operation")
     speeds_text = st.text_input("At travel speeds [m/s]", R.format_travel_speeds(limits.named_travel_speeds),

@@ -16,6 +16,7 @@ from collector_model import export, plots
 from collector_model.inputs.datasets import CsvCells, load_field_tests, read_csv_text
 from collector_model.studies import analysis
 from collector_model.workbench import state as workbench
+from pages import _shared as S
 
 
 @pytest.fixture
@@ -92,6 +93,10 @@ def test_a_download_rendered_on_click_holds_the_bytes_rendered_before():
 
 
 def test_maps_figures_are_built_once_per_input_and_regressions_only_when_shown(monkeypatch):
+    # the server's warm-up builds the first visit's map too (in the background): over, and its figures forgotten
+    S.start_warm_up()
+    S._WARM_UP_STARTED[0].join(timeout=120)
+    S._WARMED_FIGURES.clear()
     built, regressions = [], []
     real_map, real_regression = plots.map_figure, analysis.map_regression_summary
     monkeypatch.setattr(plots, "map_figure", lambda *a, **k: built.append(a[1:]) or real_map(*a, **k))
