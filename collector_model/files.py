@@ -74,10 +74,11 @@ def open_regular(path, name=None):
         yield fh
 
 
-def read_regular_bytes(path, name=None):
-    """The bytes of a regular file; a FIFO, socket or device is refused by name (InputError), never read."""
+def read_regular_bytes(path, name=None, limit=None):
+    """The bytes of a regular file (its first ``limit`` bytes, if given); a FIFO, socket or device is refused by name
+    (InputError), never read."""
     with open_regular(path, name) as fh:
-        return fh.read()
+        return fh.read(-1 if limit is None else int(limit))
 
 
 def write_file(path, data, encoding="utf-8"):

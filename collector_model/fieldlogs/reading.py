@@ -49,7 +49,6 @@ from collector_model.errors import InputError
 from collector_model.fieldlogs.arrow_columns import text_encoding, to_categorical, to_numpy
 from collector_model.fieldlogs.channels import LOG_CHANNELS, REQUIRED_CHANNELS, result_availability
 from collector_model.fieldlogs.settings import LogSettings
-from collector_model.files import open_regular
 from collector_model.inputs.columns import match_headers, normalise_header
 from collector_model.inputs.text import (
     NULL_VALUES,
@@ -150,23 +149,14 @@ def _header(data, name):
 HEADER_READ_BYTES = 2 << 20
 
 
-def _file_start(path, size):
-    try:
-        with open_regular(path, Path(str(path)).name) as fh:
-            return fh.read(size)
-    except OSError as exc:
-        raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(path)).name) from None
-
-
 def read_log_header(source, name=None):
-    """Header cells of a log (path, bytes or file object) as written, without reading the data rows (of a path, the
-    first :data:`HEADER_READ_BYTES`: an archive's one-hour log is 80 MB).
+    """Header cells of a log (path, bytes or file object) as written, without reading the data rows (only its first
+    :data:`HEADER_READ_BYTES`: an archive's one-hour log is 80 MB).
 
     Raises InputError for an empty, binary or Excel file or one without a header row.
     """
     name = source_name(source, name)
-    data = _file_start(source, HEADER_READ_BYTES) if isinstance(source, (str, Path)) else source_bytes(source)
-    header = _header(utf8_bytes(data, limit=1 << 20), name)[0]
+    header = _header(utf8_bytes(source_bytes(source, HEADER_READ_BYTES), limit=1 << 20), name)[0]
     if not any(header):
         raise InputError("the file has no header row", file=name, row=0, expected="a header row naming the columns")
     return header

@@ -31,15 +31,16 @@ def source_name(source, name=None):
     return Path(str(getattr(source, "name", "") or "upload")).name
 
 
-def source_bytes(source):
-    """Bytes of a path, bytes-like object or file object (text file objects are encoded as UTF-8)."""
+def source_bytes(source, limit=None):
+    """Bytes of a path, bytes-like object or file object (text file objects are encoded as UTF-8), or only the first
+    ``limit`` of them [bytes] (of a text file object, characters)."""
     if isinstance(source, (bytes, bytearray, memoryview)):
-        return bytes(source)
+        return bytes(source if limit is None else source[:limit])
     if hasattr(source, "read"):
-        data = source.read()
+        data = source.read(-1 if limit is None else limit)
         return data.encode("utf-8") if isinstance(data, str) else bytes(data)
     try:
-        return read_regular_bytes(source, Path(str(source)).name)
+        return read_regular_bytes(source, Path(str(source)).name, limit)
     except OSError as exc:
         raise InputError(f"cannot read the file: {exc.strerror or exc}", file=Path(str(source)).name) from None
 
