@@ -96,6 +96,10 @@ def test_a_result_that_never_comes_refuses_the_files_in_hand_and_stops_the_worke
     refused = late.files[late.files["status"] == "refused"]
     assert len(refused) >= 1 and set(late.files["status"]) <= {"ok", "refused"}
     assert all("no result within 0.0001 s of the last one: the worker" in r for r in refused["reason"])
+    # the workers in hand are killed; one already idle was told to stop and exits by itself (not waited for)
+    for process in multiprocessing.active_children():
+        if process.name == "collector-model-archive-worker":
+            process.join(60)
     assert not [p for p in multiprocessing.active_children() if p.name == "collector-model-archive-worker"]
 
 
