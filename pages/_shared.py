@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import gc
 import json
 import logging
 import runpy
@@ -458,15 +459,35 @@ def warm_up(*steps):
     """Build a small figure of every kind (:func:`~collector_model.plots.warm_up`), then run ``steps`` (app.py gives
     :func:`pages._studies.warm_up_first_visits`, which fills the caches of the default workspace's first visits). A
     failure is logged at debug level and ends the warm-up: the page then computes what is missing when it is visited,
-    as without one. Each step waits until no page runs (a step in the server's one interpreter would slow it down)."""
+    as without one. Each step waits until no page runs (a step in the server's one interpreter would slow it down),
+    and what it leaves alive is then frozen (:func:`freeze_survivors`)."""
     for step in (plots.warm_up, *steps):
-        with _PAGE_RUNS:
-            _PAGE_RUNS.wait_for(lambda: not _RUNNING)
+        _wait_for_no_page_run()
         try:
             step()
         except Exception:  # the warm-up only saves time; it never stops a page
             _LOG.debug("Warm-up stopped at %s", step.__name__, exc_info=True)
             return
+        _wait_for_no_page_run()
+        freeze_survivors()
+
+
+def _wait_for_no_page_run():
+    with _PAGE_RUNS:
+        _PAGE_RUNS.wait_for(lambda: not _RUNNING)
+
+
+def freeze_survivors():
+    """Collect the garbage, then hide every object still alive from the garbage collector (:func:`gc.freeze`).
+
+    Streamlit collects garbage after every run of a page (``runner.postScriptGC``), holding the interpreter while it
+    walks every object alive: the libraries' modules, and the warm-up's figures and caches, about 170,000 objects and
+    0.15-0.26 s on this server, during which the browser gets nothing. Those objects live as long as the server, so
+    they need not be walked again; a run's collection then walks what was made since. An object frozen is still freed
+    when its last reference goes; only a reference cycle among frozen objects would outlive its use (the caches and
+    sessions alive at the warm-up, once)."""
+    gc.collect()
+    gc.freeze()
 
 
 def csv_bytes_on_click(df, metadata):

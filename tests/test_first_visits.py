@@ -3,8 +3,10 @@ analyses computed, by the very calls it makes, and shows exactly what it shows w
 
 from __future__ import annotations
 
+import gc
 import logging
 import threading
+import weakref
 
 import pytest
 from test_app import new_app, open_page
@@ -107,3 +109,27 @@ def test_the_warm_up_waits_while_a_page_runs():
         assert not ran.wait(timeout=0.3)
     warm_up.join(timeout=60)
     assert ran.is_set()
+
+
+class _Node:
+    pass
+
+
+def test_what_the_warm_up_leaves_alive_is_frozen_and_its_garbage_collected_first():
+    """Streamlit's collection after each page run then walks only what was made since (not the warm-up's figures)."""
+    kept, dropped = [], []
+
+    def step():
+        cycle = _Node()
+        cycle.itself = cycle  # garbage only a collection frees
+        dropped.append(weakref.ref(cycle))
+        kept.append(_Node())
+
+    try:
+        S.warm_up(step)
+        assert dropped[0]() is None  # collected before the freeze, not kept for ever
+        assert not any(o is kept[0] for o in gc.get_objects())  # frozen: no collection walks it
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()
+    assert any(o is kept[0] for o in gc.get_objects())
