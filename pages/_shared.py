@@ -523,7 +523,7 @@ def table(df, file_name, key, label="Download CSV", na_rep=None, **kwargs):
 # ---------------------------------------------------------------------------------------------
 
 
-@st.cache_data(show_spinner=False, max_entries=32)
+@st.cache_data(show_spinner="Simulating the field conditions...", max_entries=32)
 def cached_validation(cal_json, token, _field, load="representative"):
     """Validation of a calibration (JSON) on the field table identified by ``token``, each condition ``load``-ed."""
     return AW.validation_result(Calibration.from_json(cal_json), _field, load)
@@ -535,7 +535,7 @@ def cached_load_comparison(cal_json, token, _field):
     return RW.load_comparison(Calibration.from_json(cal_json), _field)
 
 
-@st.cache_data(show_spinner=False, max_entries=12)
+@st.cache_data(show_spinner="Simulating the maps...", max_entries=12)
 def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution, optimal_speed_range_rpm,
                 pump_pressure_bar, sprocket_torque_nm, envelope=None, min_flow_l_per_min=0.0, min_stall_margin_s=0.0,
                 droop_key=None):

@@ -61,7 +61,7 @@ def pair_names():
 # ---------------------------------------------------------------------------------------------
 
 
-@st.cache_data(show_spinner=False, max_entries=16)
+@st.cache_data(show_spinner="Finding the fuel-optimal points...", max_entries=16)
 def cached_comparison(cal_json, scenario_keys, travel, engine_speed_range_rpm, engine_speed_step_rpm,
                       engine_speed_rpm=None):
     """Comparison table of scenarios (TOML texts) at the travel speeds ``travel`` (a tuple) [m/s]."""
@@ -76,7 +76,7 @@ def cached_reproduction():
     return RW.reproduction_frame()
 
 
-@st.cache_data(show_spinner=False, max_entries=4)
+@st.cache_data(show_spinner="Optimising across the plausible HST tails...", max_entries=4)
 def cached_tail_band(cal_json, travel):
     """Fuel-optimal operation across the plausible HST tails at the travel speeds ``travel`` (a tuple) [m/s]."""
     return RW.tail_band(Calibration.from_json(cal_json), list(travel))
@@ -87,8 +87,7 @@ def tail_band_section(wb, key):
     expander whose content is computed and drawn only while it is open (the band takes seconds to optimise)."""
 
     def band():
-        with st.spinner("Optimising across the plausible HST tails..."):
-            return cached_tail_band(wb.calibration_json, RW.TAIL_BAND_SPEEDS_M_PER_S)
+        return cached_tail_band(wb.calibration_json, RW.TAIL_BAND_SPEEDS_M_PER_S)
 
     try:
         S.show_figure(lambda: plots.tail_band_figure(*band()), key, S.figure_inputs(),
@@ -111,7 +110,7 @@ def cached_hst_tail_sensitivity(cal_json, drop_pct_per_10pct):
     return analysis.hst_tail_sensitivity(Calibration.from_json(cal_json), [0.2, 0.4, 0.6, 0.8], drops)
 
 
-@st.cache_data(show_spinner=False, max_entries=8)
+@st.cache_data(show_spinner="Simulating both scenarios...", max_entries=8)
 def cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, second_range, resolution,
                          optimal_speed_range_rpm):
     request = AW.MapRequest(axis, tuple(engine_speed_range_rpm), tuple(second_range), int(resolution),
@@ -120,14 +119,14 @@ def cached_scenario_maps(cal_json, key_a, key_b, axis, engine_speed_range_rpm, s
                                     SW.scenario_from_key(key_b), request)
 
 
-@st.cache_data(show_spinner=False, max_entries=8)
+@st.cache_data(show_spinner="Computing the ASABE baseline...", max_entries=8)
 def cached_asabe(cal_json, token, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l, _field, load="representative"):
     """ASABE baseline of a calibration (JSON) on the field table identified by ``token``, at validation's ``load``."""
     return VW.asabe_study(Calibration.from_json(cal_json), _field, rated_power_kw, rated_speed_rpm, fuel_density_kg_per_l,
                           load)
 
 
-@st.cache_data(show_spinner=False, max_entries=8)
+@st.cache_data(show_spinner="Calibrating once per held-out field...", max_entries=8)
 def cached_cross_validation(token, willans_source, hydraulic_engine_power, _datasets, load="representative"):
     """Leave-one-field-out cross-validation of the tables identified by ``token``."""
     return VW.cross_validation_study(_datasets, willans_source, hydraulic_engine_power, load)
@@ -149,7 +148,7 @@ def warm_up_first_visits():
     cached_cross_validation(wb.token, wb.willans_source, wb.hydraulic_engine_power, wb.datasets, load)
 
 
-@st.cache_data(show_spinner=False, max_entries=12)
+@st.cache_data(show_spinner="Simulating the maps...", max_entries=12)
 def cached_set_speed_maps(cal_json, droop_key, axis, engine_speed_range_rpm, second_range, resolution,
                           optimal_speed_range_rpm, pump_pressure_bar, sprocket_torque_nm, min_flow_l_per_min=0.0,
                           min_stall_margin_s=0.0):

@@ -75,8 +75,7 @@ if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
 
 args = M.map_args(wb, axis, speed_range, second_range, resolution, optimal_range, pressure, torque)
 try:
-    with st.spinner("Simulating the maps..."):
-        bundle, map_inputs = M.maps(wb, args, min_flow, stall_margin, droop)
+    bundle, map_inputs = M.maps(wb, args, min_flow, stall_margin, droop)
 except InputError as exc:
     S.show_error(exc)
     st.stop()

@@ -188,12 +188,11 @@ else:
     args = (wb.calibration_json, SW.scenario_key(sa), SW.scenario_key(sb), axis, tuple(speed_range), tuple(second_range),
             int(resolution), tuple(optimal_range))
     try:
-        with st.spinner("Simulating both scenarios..."):
-            maps = T.cached_scenario_maps(*args)
-            options = (quantity, style, bool(show_stall), bool(shared_scale))
-            S.show_figure(lambda: plots.scenario_pair_figure(maps, *options), "scenario_pair", (args, options))
-            S.show_figure(lambda: plots.scenario_difference_figure(maps, quantity, bool(show_stall)),
-                          "scenario_difference", (args, options), on_demand="Map: difference B - A")
+        maps = T.cached_scenario_maps(*args)
+        options = (quantity, style, bool(show_stall), bool(shared_scale))
+        S.show_figure(lambda: plots.scenario_pair_figure(maps, *options), "scenario_pair", (args, options))
+        S.show_figure(lambda: plots.scenario_difference_figure(maps, quantity, bool(show_stall)),
+                      "scenario_difference", (args, options), on_demand="Map: difference B - A")
     except InputError as exc:
         S.show_error(exc)
     else:
@@ -246,11 +245,10 @@ else:
     keys = tuple(SW.scenario_key(T.scenario_by_name(n)) for n in chosen)
     try:
         named = tuple(float(v) for v in R.parse_travel_speeds(answer_text))
-        with st.spinner("Finding the fuel-optimal points..."):
-            answer = T.cached_comparison(wb.calibration_json, keys, named, tuple(search), float(n_step), fixed_speed)
-            comparison = T.cached_comparison(wb.calibration_json, keys,
-                                             tuple(float(v) for v in SW.travel_speeds(v_lo, v_hi, v_step)),
-                                             tuple(search), float(n_step), fixed_speed)
+        answer = T.cached_comparison(wb.calibration_json, keys, named, tuple(search), float(n_step), fixed_speed)
+        comparison = T.cached_comparison(wb.calibration_json, keys,
+                                         tuple(float(v) for v in SW.travel_speeds(v_lo, v_hi, v_step)),
+                                         tuple(search), float(n_step), fixed_speed)
     except InputError as exc:
         S.show_error(exc)
     else:

@@ -27,8 +27,7 @@ load = st.radio("Load of each field condition", VW.LOAD_OPTIONS, format_func=VW.
                 "torque; the measured load uses each condition's own, which separates the model's error from that "
                 "simplification. Both sets of metrics are compared below the figure.")
 try:
-    with st.spinner("Simulating the field conditions..."):
-        result = S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field, load)
+    result = S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field, load)
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -110,9 +109,8 @@ rated_speed = a2.number_input("Rated engine speed N_rated [rpm]", min_value=100.
                               help=f"Machine specification: {machine.rated_speed_rpm:g} rpm")
 density = S.scenario_number(a3, "fuel_density_kg_per_l", key="asabe_density", help="Converts the standard's L/h to kg/h")
 try:
-    with st.spinner("Computing the ASABE baseline..."):
-        asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, float(rated_power), float(rated_speed),
-                                                    float(density), wb.datasets.field, load)
+    asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, float(rated_power), float(rated_speed),
+                                                float(density), wb.datasets.field, load)
 except InputError as exc:
     S.show_error(exc)
 else:
@@ -134,9 +132,8 @@ st.caption("For each field, the model is calibrated on the other fields (with th
            "RMSE and bias are in the unit of the `unit` column. A reconstructed HST reference curve is rebuilt "
            "from the training fields of each fold, so the held-out field shapes nothing it is predicted with.")
 try:
-    with st.spinner("Calibrating once per held-out field..."):
-        cv_fields, cv_pooled, cv_pairs = T.cached_cross_validation(wb.token, wb.willans_source,
-                                                                   wb.hydraulic_engine_power, wb.datasets, load)
+    cv_fields, cv_pooled, cv_pairs = T.cached_cross_validation(wb.token, wb.willans_source,
+                                                               wb.hydraulic_engine_power, wb.datasets, load)
 except InputError as exc:
     st.info(f"Cross-validation is not available on these data: {S.safe(exc)}")
 else:

@@ -160,3 +160,21 @@ def test_what_collapsed_expanders_hold_is_drawn_only_while_open():
     at.session_state["open_fig_scenario_keys"] = True
     at.run()
     assert len(at.dataframe) == shown + 1 and any("key" in d.value.columns for d in at.dataframe)
+
+
+@pytest.mark.parametrize("page", ["maps", "validation", "scenarios"])
+def test_a_rerun_on_cached_analyses_starts_no_spinner(monkeypatch, page):
+    """A spinner starts a timer thread on every run (50-100 ms on a busy server): the caches show theirs on a miss."""
+    import streamlit.elements.spinner as spinner_module
+
+    started = []
+
+    class CountedTimer(spinner_module.threading.Timer):
+        def start(self):
+            started.append(self)
+            super().start()
+
+    at = open_page(new_app(), page)
+    monkeypatch.setattr(spinner_module.threading, "Timer", CountedTimer)
+    at.run()
+    assert not at.exception and started == []
