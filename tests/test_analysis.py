@@ -240,3 +240,18 @@ def test_curve_on_a_map_does_not_zig_zag_between_near_equal_minima():
     assert (np.diff(curve["engine_speed_rpm"]) >= 0).all() and (np.diff(curve["displacement_ratio"]) >= -1e-3).all()
     excess = curve["fuel_rate_kg_per_h"] / exact["fuel_rate_kg_per_h"] - 1
     assert (excess >= 0).all() and (excess <= analysis.CURVE_TIE_TOLERANCE + 1e-12).all()
+
+
+def test_example_scenarios_are_read_once_per_version_of_their_files(tmp_path, monkeypatch):
+    import os
+
+    from collector_model.workbench import study_workbench as SW
+
+    monkeypatch.setattr(SW, "EXAMPLE_SCENARIOS_DIR", tmp_path)
+    path = tmp_path / "soil.toml"
+    path.write_text('name = "soil"\n[driving]\nsprocket_torque_scale = 1.2\n')
+    first = SW.example_scenarios()
+    assert SW.example_scenarios() is first and first[0].sprocket_torque_scale == 1.2
+    path.write_text('name = "soil"\n[driving]\nsprocket_torque_scale = 1.3\n')
+    os.utime(path, ns=(path.stat().st_atime_ns, path.stat().st_mtime_ns + 1_000_000))
+    assert SW.example_scenarios()[0].sprocket_torque_scale == 1.3  # the file changed: read again

@@ -219,6 +219,18 @@ def test_json_round_trip_is_exact(cal):
         assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
 
 
+def test_json_is_written_once_per_calibration_and_never_pickled(cal):
+    import pickle
+
+    text = cal.to_json()
+    assert cal.to_json() is text  # a page run asks for it a dozen times
+    assert text.encode() not in pickle.dumps(cal)  # the fields only
+    back = pickle.loads(pickle.dumps(cal))
+    assert back == cal and back.to_json() == text
+    changed = replace(cal, reference_engine_speed_rpm=cal.reference_engine_speed_rpm + 1)
+    assert changed.to_json() != text  # a new calibration, a new text
+
+
 def test_json_round_trip_of_overridden_engine_curve_calibration(cal):
     c = with_overrides(calibrate(willans_source="engine-curves").calibration, sprocket_torque_nm=800.0)
     back = Calibration.from_json(c.to_json())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -116,7 +117,17 @@ class Calibration(UndefinedEqual):
 
     def to_json(self):
         """JSON text; floats are written with repr precision, so loading restores them exactly; NaN as null."""
+        return self._json
+
+    @functools.cached_property
+    def _json(self):
+        # written once per calibration (it is frozen): a dashboard run asks for it a dozen times, as a cache key
         return json.dumps(undefined_to_null(self.to_dict()), indent=2, allow_nan=False)
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("_json", None)  # a pickle holds the fields only
+        return state
 
     def save(self, path):
         """Write the calibration to a JSON file."""

@@ -9,6 +9,7 @@ here keeps state.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 
@@ -171,7 +172,13 @@ def scenario_from_upload(data, file_name, scenarios, calibration):
 def example_scenarios():
     """The example scenario files shipped in ``data/scenarios`` (baseline first)."""
     paths = sorted(EXAMPLE_SCENARIOS_DIR.glob("*.toml"), key=lambda p: (p.stem != "baseline", p.stem))
-    return tuple(load_scenario(p) for p in paths)
+    return _loaded_scenarios(tuple((p, p.stat().st_mtime_ns) for p in paths))
+
+
+@functools.lru_cache(maxsize=4)
+def _loaded_scenarios(stamped_paths):
+    # read once per version of the files (a page asks for them several times per run); scenarios are frozen
+    return tuple(load_scenario(p) for p, _ in stamped_paths)
 
 
 def scenario_file_name(scenario):
