@@ -92,3 +92,38 @@ def test_a_command_parser_adds_its_options_when_its_usage_or_help_is_asked_for()
     assert "--markdown" in commands.choices["reproduce"].format_usage()
     assert "--baseline" in commands.choices["validate"].format_help()
     assert commands.choices["validate"].parse_args(["--load", "measured"]).load == "measured"  # built once, parses
+
+
+#: The tables' readers, the model and the workspace under them: listing, renaming, copying or deleting stored
+#: projects touches the database alone.
+NOT_FOR_THE_STORE = ("pandas", "scipy", "pyarrow", "plotly", "dask", "collector_model.inputs", "collector_model.model",
+                     "collector_model.identify", "collector_model.workbench", "collector_model.studies",
+                     "collector_model.projects.workspace", "collector_model.projects.session")
+
+
+@pytest.mark.parametrize("action", [["list", "--help"], ["list", "--json"], ["rename", "Field A", "Field B"],
+                                    ["duplicate", "Field A", "--name", "Field C"], ["delete", "Field A", "--yes"]])
+def test_store_actions_import_neither_the_tables_nor_the_model(action, tmp_path, monkeypatch):
+    from collector_model.projects import Store, session
+
+    url = f"sqlite:///{tmp_path / 'projects.sqlite'}"
+    monkeypatch.setenv("COLLECTOR_DB_URL", url)
+    store = Store(url)
+    made = session.create(store, "Field A", session.workspace_from_files({}, None)).id
+    modules, out = imported_by("projects", *action)
+    names = {i.name for i in store.list()}
+    done = {"list": made in out if "--json" in action else "--json" in out, "rename": names == {"Field B"},
+            "duplicate": names == {"Field A", "Field C"}, "delete": not names}
+    assert done[action[0]] and ("sqlalchemy" in modules) != ("--help" in action)  # it ran, and the listing is read
+    loaded = sorted(m for m in modules if m.startswith(NOT_FOR_THE_STORE))
+    assert not loaded, f"projects {action[0]} imported {loaded[:5]}"
+
+
+def test_optimum_imports_no_design_optimiser():
+    """Its default minimum flow comes from the Design page's actions, which import the optimiser (scipy.stats) only
+    when they run it."""
+    modules, out = imported_by("optimum", "--travel-speed", "0.3:0.3:0.1", "--json")
+    assert "collector_model.studies.analysis" in modules and '"fuel_rate_kg_per_h"' in out
+    loaded = sorted(m for m in modules if m.startswith(("collector_model.studies.design", "scipy.stats", "sqlalchemy",
+                                                        "plotly", "collector_model.fieldlogs")))
+    assert not loaded, f"optimum imported {loaded}"

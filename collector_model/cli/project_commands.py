@@ -2,7 +2,9 @@
 
 The database is the dashboard's (``COLLECTOR_DB_URL``, else the SQLite file in the user's data
 directory), so a project made here opens in the dashboard by its id and the other way round. The database stack
-(SQLAlchemy, Alembic) is imported by the commands that open the store, not by every command that offers ``--project``.
+(SQLAlchemy, Alembic) is imported by the commands that open the store, not by every command that offers ``--project``;
+the tables' readers (pandas, the model, scipy) by the commands that read tables or a project's workspace, not by
+``projects list``, ``rename``, ``duplicate`` or ``delete``.
 """
 
 from __future__ import annotations
@@ -18,13 +20,6 @@ from pathlib import Path
 
 from collector_model.errors import InputError
 from collector_model.files import read_regular_bytes, write_file
-from collector_model.inputs.datasets import (
-    DATASET_TYPES,
-    check_unit_given,
-    match_columns,
-    read_csv_text,
-    settled_units,
-)
 
 #: ``projects create`` option -> dataset key.
 TABLE_OPTIONS = {"field": "field", "hydraulic": "hydraulic", "no_load": "no_load", "full_load": "full_load",
@@ -74,6 +69,8 @@ def project_workspace(args):
 
 
 def tables_given(args):
+    from collector_model.inputs.datasets import DATASET_TYPES
+
     return any(getattr(args, key, None) for key in (*DATASET_TYPES, "machine"))
 
 
@@ -88,6 +85,7 @@ def project_calibration(args):
 def save_calibration(args, ds):
     """``calibrate --project``: recalibrate the project on ``ds`` with the options given, as the dashboard's
     Recalibrate does (manual overrides kept), and save it as the project's next version."""
+    from collector_model.inputs.datasets import DATASET_TYPES, settled_units
     from collector_model.projects import Upload, session
     from collector_model.workbench import state as workbench
 
@@ -118,6 +116,7 @@ def _info_doc(info):
 
 
 def cmd_create(args):
+    from collector_model.inputs.datasets import DATASET_TYPES, check_unit_given, match_columns, read_csv_text
     from collector_model.projects import session
 
     tables = {key: (Path(getattr(args, opt)).name, _read(getattr(args, opt)))
@@ -226,16 +225,24 @@ def add_project_option(parser):
                         help="use a stored project's tables and calibration (tables given here replace its tables)")
 
 
-def add_projects(p):
-    """Add the actions of ``projects`` (create, list, show, ...) to its parser (the main command line's)."""
-    psub = p.add_subparsers(dest="projects_command", required=True, metavar="ACTION")
+def _add_create(c):
+    """The options of ``projects create``, added when it is parsed: their help names the tables' types, whose
+    module reads tables (pandas, the model, scipy)."""
+    from collector_model.inputs.datasets import DATASET_TYPES
 
-    c = psub.add_parser("create", help="a new project from the defaults and the files given; prints its id")
     c.add_argument("name")
     for opt, key in TABLE_OPTIONS.items():
         c.add_argument(f"--{opt.replace('_', '-')}", dest=opt, metavar="F.csv", help=DATASET_TYPES[key].title.lower())
     c.add_argument("--machine", metavar="M.toml", help="machine specification (layout of data/machine_spec.toml)")
     c.set_defaults(func=cmd_create)
+
+
+def add_projects(p):
+    """Add the actions of ``projects`` (create, list, show, ...) to its parser (the main command line's)."""
+    psub = p.add_subparsers(dest="projects_command", required=True, metavar="ACTION")
+
+    psub.add_parser("create", help="a new project from the defaults and the files given; prints its id",
+                    build=_add_create)
 
     c = psub.add_parser("list", help="every project, the most recently saved first")
     c.add_argument("--json", action="store_true")

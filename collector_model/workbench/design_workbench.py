@@ -2,6 +2,8 @@
 
 Decision variables offered with default bounds, the work profile as an editable table, the
 optimisation with its sensitivity lines and map, and the tables and files the page downloads.
+The design optimiser (scipy.optimize's searches, scipy.stats' sampling) is imported by the actions that run it:
+``optimum`` and the Maps page take their default minimum flow from here without it.
 """
 
 from __future__ import annotations
@@ -16,8 +18,6 @@ from collector_model.inputs.scenarios import SCENARIO_KEYS, load_scenario, scena
 from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile, work_profile
 from collector_model.model.hydraulics import pump_flow
 from collector_model.model.simulation import fixed_pump_flow_at_reference
-from collector_model.studies.design import DesignProblem, design_variable, optimise_design
-from collector_model.studies.design_sensitivity import sensitivity_lines, sensitivity_map
 from collector_model.studies.limits import OperatingLimits
 from collector_model.studies.ranges import search_range
 from collector_model.workbench.study_workbench import (
@@ -143,6 +143,8 @@ def design_request(scenario, variables, profile, min_flow_l_per_min, max_load_fa
                    min_stall_margin_s=0.0, droop_key=None):
     """A DesignRequest from the page's values (``variables``: key -> (low, high); a stall margin with its droop as
     :func:`~collector_model.workbench.validation_workbench.stall_margin_options` gives them); InputError for a bad one."""
+    from collector_model.studies.design import design_variable  # the optimiser (scipy.stats): where it is used
+
     chosen = tuple((k, float(lo), float(hi)) for k, (lo, hi) in variables.items())
     for key, lo, hi in chosen:
         design_variable(key, lo, hi)
@@ -173,6 +175,9 @@ class DesignBundle:
 
 def run_design(calibration, request, line_points=31, map_points=21):
     """Optimise the request's design and compute its sensitivity; InputError when it cannot be solved."""
+    from collector_model.studies.design import DesignProblem, design_variable, optimise_design
+    from collector_model.studies.design_sensitivity import sensitivity_lines, sensitivity_map
+
     if not request.variables:
         raise InputError("choose at least one decision variable", expected="one or more scenario keys with bounds")
     speeds, shares = zip(*request.profile, strict=True) if request.profile else ((), ())
