@@ -336,6 +336,24 @@ def test_optimum_is_the_lowest_fuel_point_of_the_map(capsys):
         assert m["fuel_rate_kg_per_h"][0] >= best["fuel_rate_kg_per_h"] - 1e-8
 
 
+def test_optimum_reads_each_file_once(tmp_path, capsys):
+    """The minimum flow, the calibration and the envelope take the same tables: each file given is opened once,
+    with or without a calibration file (of the same machine), and the optimum is the embedded data's."""
+    field, machine, cal = tmp_path / "field.csv", tmp_path / "machine.toml", tmp_path / "cal.json"
+    field.write_bytes((REPO / "data" / "field_tests.csv").read_bytes())
+    machine.write_bytes((REPO / "data" / "machine_spec.toml").read_bytes())
+    given = ["--field", field, "--machine", machine]
+    assert run(capsys, "calibrate", *given, "--out", cal)[0] == 0
+    watched, opened = {str(field), str(machine)}, []
+    sys.addaudithook(lambda event, args: event == "open" and str(args[0]) in watched and opened.append(Path(args[0]).name))
+    args = ["optimum", "--travel-speed", "0.2:0.4:0.2", "--json"]
+    expected = run_json(capsys, *args)
+    for calibration in ([], ["--calibration", cal]):
+        opened.clear()
+        assert run_json(capsys, *args, *given, *calibration) == expected
+        assert sorted(opened) == ["field.csv", "machine.toml"], calibration
+
+
 def test_optimum_unreachable_speed_warns(capsys):
     rc, out, err = run(capsys, "optimum", "--travel-speed", "2.0:2.0:0.1", "--json")
     assert rc == 0
@@ -543,7 +561,8 @@ def test_map_png_figure_has_a_readable_title_and_provenance():
 
 def test_a_command_reads_its_files_and_calibrates_once(monkeypatch, tmp_path, capsys):
     # optimum with a stall margin asks for the datasets and their calibration from several places (the minimum flow,
-    # the droop of the jam runs, the envelope): the field file is read once per calibration it is read against
+    # the droop of the jam runs, the envelope): the field file is read once, the calibration of its machine taking
+    # the tables already read
     from collector_model.cli import common
     from collector_model.inputs import datasets
 
@@ -556,4 +575,4 @@ def test_a_command_reads_its_files_and_calibrates_once(monkeypatch, tmp_path, ca
     assert main(["optimum", "--field", str(field), "--travel-speed", "0.3:0.4:0.1", "--min-stall-margin-s", "0.5",
                  "--json"]) == 0
     assert len(json.loads(capsys.readouterr().out)) == 2
-    assert calibrations == [1] and [str(r) for r in reads].count(str(field)) == 2  # without and with its machine
+    assert calibrations == [1] and [str(r) for r in reads].count(str(field)) == 1

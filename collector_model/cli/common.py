@@ -47,7 +47,8 @@ def datasets_from_args(args, cal=None):
     Without ``--machine`` the machine is that of the calibration ``cal`` when it carries one. Tables
     are read against the machine (sprocket, sensor ranges). Without a calibration, the study's tables
     still in use with another machine and ratings the full-load curve contradicts are reported on
-    standard error. Read once per command run and calibration.
+    standard error. Each file is read once per command run: the machine file once, the tables once per machine
+    they are read against (a calibration of the same machine takes the tables already read).
     """
     return _once(args, "datasets", cal, lambda: _read_datasets(args, cal))
 
@@ -57,17 +58,45 @@ def calibrated(args, ds):
     return _once(args, "report", ds, lambda: calibrate(ds))
 
 
-def _read_datasets(args, cal):
-    settings, settled = unit_settings(args), set()
+def _base_datasets(args):
+    """``--project``'s datasets or the defaults, with ``--machine``'s specification in place (read once)."""
     opened = project_workspace(args)
     ds = opened[1].workbench.datasets if opened else datasets.default_datasets()
     if getattr(args, "machine", None):
         ds = ds.with_table("machine", MachineSpec.from_toml(args.machine), str(args.machine))
+    return ds
+
+
+def _read_datasets(args, cal):
+    settings = unit_settings(args)  # a bad --unit is refused before any file is read
+    ds = _once(args, "base", None, lambda: _base_datasets(args))
+    if getattr(args, "machine", None):
         mismatch = machine_mismatch(cal, ds.machine)
         if mismatch:
             print(f"warning: {mismatch}", file=sys.stderr)
     elif cal is not None and cal.machine is not None and cal.machine != ds.machine:
         ds = ds.with_table("machine", cal.machine, f"machine of {Path(args.calibration).name}")
+    memo = vars(args).setdefault("_tables_once", [])  # (machine, datasets with the tables read against it)
+    read = next((tables for machine, tables in memo if machine == ds.machine), None)
+    if read is None:
+        read = _read_tables(args, ds, settings)
+        memo.append((ds.machine, read))
+    if cal is not None:  # only the field table is read against a calibration: its provenance tells the rest
+        return read
+    for flag in full_load_flags(read.machine, read.full_load):
+        print(f"warning: {flag}", file=sys.stderr)
+    borrowed = read.borrowed_tables()
+    if borrowed:
+        print(f"warning: the machine specification is not the study's, but the study's {', '.join(borrowed)} "
+              "are in use (give this machine's with --field, --hydraulic, --no-load, --engine-full-load, "
+              "--hst-reference)", file=sys.stderr)
+    return read
+
+
+def _read_tables(args, ds, settings):
+    """``ds`` with the tables given on the command line read against its machine and the ``--unit`` ``settings``
+    (:func:`unit_settings`) applied to them."""
+    settled = set()
     for key in datasets.DATASET_TYPES:
         path = getattr(args, key, None)
         if path:
@@ -82,15 +111,6 @@ def _read_datasets(args, cal):
         raise InputError(f"--unit {table + '.' if table else ''}{column}={unit}: no table given on the command line "
                          f"has the column {column}", expected="a canonical column (fuel_rate_kg_per_h, pump_pressure_bar "
                          "...) of a table given with --field, --hydraulic or --no-load")
-    if cal is not None:  # only the field table is read against a calibration: its provenance tells the rest
-        return ds
-    for flag in full_load_flags(ds.machine, ds.full_load):
-        print(f"warning: {flag}", file=sys.stderr)
-    borrowed = ds.borrowed_tables()
-    if borrowed:
-        print(f"warning: the machine specification is not the study's, but the study's {', '.join(borrowed)} "
-              "are in use (give this machine's with --field, --hydraulic, --no-load, --engine-full-load, "
-              "--hst-reference)", file=sys.stderr)
     return ds
 
 
