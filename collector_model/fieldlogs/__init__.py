@@ -9,7 +9,8 @@ dataset (:data:`collector_model.inputs.datasets.FIELD_TESTS`), ready for
 :func:`~collector_model.identify.calibration.calibrate` and :func:`~collector_model.identify.validation.validate`.
 
 Modules: :mod:`.channels` (channel definitions, synonyms, units, result availability),
-:mod:`.settings` (:class:`LogSettings`), :mod:`.reading` (:func:`read_log`, log format, time base),
+:mod:`.settings` (:class:`LogSettings`), :mod:`.reading` (:func:`read_log`, log format, time base) and
+:mod:`.csv_engine` (its pyarrow CSV parser),
 :mod:`.filters` (moving average, Hampel filter, net fuel, :func:`filter_log`, display decimation),
 :mod:`.windows` (:func:`find_steady_windows`), :mod:`.summary` (window means, :class:`LogSummary`,
 merging) and :mod:`.synthetic` (SYNTHETIC logs and the shipped examples).
