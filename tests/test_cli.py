@@ -563,15 +563,15 @@ def test_a_command_reads_its_files_and_calibrates_once(monkeypatch, tmp_path, ca
     # optimum with a stall margin asks for the datasets and their calibration from several places (the minimum flow,
     # the droop of the jam runs, the envelope): the field file is read once, the calibration of its machine taking
     # the tables already read
-    from collector_model.cli import common
+    from collector_model.identify import calibration
     from collector_model.inputs import datasets
 
     field = tmp_path / "field.csv"
     field.write_bytes((Path(__file__).resolve().parent.parent / "data" / "field_tests.csv").read_bytes())
     reads, calibrations = [], []
-    real_load, real_calibrate = datasets.LOADERS["field"], common.calibrate
+    real_load, real_calibrate = datasets.LOADERS["field"], calibration.calibrate
     monkeypatch.setitem(datasets.LOADERS, "field", lambda src, *a, **k: reads.append(src) or real_load(src, *a, **k))
-    monkeypatch.setattr(common, "calibrate", lambda *a, **k: calibrations.append(1) or real_calibrate(*a, **k))
+    monkeypatch.setattr(calibration, "calibrate", lambda *a, **k: calibrations.append(1) or real_calibrate(*a, **k))
     assert main(["optimum", "--field", str(field), "--travel-speed", "0.3:0.4:0.1", "--min-stall-margin-s", "0.5",
                  "--json"]) == 0
     assert len(json.loads(capsys.readouterr().out)) == 2

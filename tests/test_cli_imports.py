@@ -127,3 +127,13 @@ def test_optimum_imports_no_design_optimiser():
     loaded = sorted(m for m in modules if m.startswith(("collector_model.studies.design", "scipy.stats", "sqlalchemy",
                                                         "plotly", "collector_model.fieldlogs")))
     assert not loaded, f"optimum imported {loaded}"
+
+
+@pytest.mark.parametrize("command", ["calibrate", "validate", "map", "optimum", "compare", "duty-cycle", "regression",
+                                     "report"])
+def test_a_study_commands_help_imports_neither_the_tables_nor_the_model(command):
+    """Its options are added from the command's module, which imports the science where its handler runs it."""
+    modules, out = imported_by(command, "--help")
+    assert f"python -m collector_model {command}" in out and "--field" in out and "collector_model.cli.common" in modules
+    loaded = sorted(m for m in modules if m.startswith(NOT_FOR_THE_STORE))
+    assert not loaded, f"{command} --help imported {loaded[:5]}"

@@ -1,7 +1,8 @@
 """What the commands share: the datasets, calibration and scenario their options name, and how they print.
 
 Every command module imports these from here (never from :mod:`collector_model.cli.main`, which imports the
-command modules to build their parsers).
+command modules to build their parsers). The tables' readers, the identification and the model (pandas, scipy) are
+imported by the functions that use them, so that building a command's parser (its ``--help``) imports none of them.
 """
 
 from __future__ import annotations
@@ -15,18 +16,10 @@ import numpy as np
 
 from collector_model.cli import options
 from collector_model.cli.project_commands import add_project_option, project_calibration, project_workspace
+from collector_model.defaults import FUEL_DENSITY_KG_PER_L
 from collector_model.errors import InputError
-from collector_model.export import neutralise_formulas
 from collector_model.files import write_file
-from collector_model.identify.calibration import Calibration, calibrate
-from collector_model.identify.machine import full_load_flags, machine_mismatch
-from collector_model.identify.unit_checks import unit_warnings
-from collector_model.inputs import datasets
-from collector_model.inputs.scenarios import load_scenario
-from collector_model.inputs.spec import MachineSpec
 from collector_model.metrics import undefined_to_null
-from collector_model.model import governor
-from collector_model.model.simulation import Scenario
 
 
 def _once(args, what, key, compute):
@@ -55,11 +48,16 @@ def datasets_from_args(args, cal=None):
 
 def calibrated(args, ds):
     """The calibration report of the datasets ``ds``, identified once per command run."""
+    from collector_model.identify.calibration import calibrate
+
     return _once(args, "report", ds, lambda: calibrate(ds))
 
 
 def _base_datasets(args):
     """``--project``'s datasets or the defaults, with ``--machine``'s specification in place (read once)."""
+    from collector_model.inputs import datasets
+    from collector_model.inputs.spec import MachineSpec
+
     opened = project_workspace(args)
     ds = opened[1].workbench.datasets if opened else datasets.default_datasets()
     if getattr(args, "machine", None):
@@ -68,6 +66,8 @@ def _base_datasets(args):
 
 
 def _read_datasets(args, cal):
+    from collector_model.identify.machine import full_load_flags, machine_mismatch
+
     settings = unit_settings(args)  # a bad --unit is refused before any file is read
     ds = _once(args, "base", None, lambda: _base_datasets(args))
     if getattr(args, "machine", None):
@@ -96,6 +96,8 @@ def _read_datasets(args, cal):
 def _read_tables(args, ds, settings):
     """``ds`` with the tables given on the command line read against its machine and the ``--unit`` ``settings``
     (:func:`unit_settings`) applied to them."""
+    from collector_model.inputs import datasets
+
     settled = set()
     for key in datasets.DATASET_TYPES:
         path = getattr(args, key, None)
@@ -120,6 +122,8 @@ UNIT_OPTION = "--unit {column}=UNIT"
 
 def unit_settings(args):
     """``--unit`` settings as ``[(table key or None, column, unit)]``; a table that is not one is refused."""
+    from collector_model.inputs import datasets
+
     settings = list(getattr(args, "unit", None) or [])
     for table, column, unit in settings:
         if table is not None and table not in datasets.DATASET_TYPES:
@@ -130,6 +134,8 @@ def unit_settings(args):
 
 def calibration_from_args(args, ds=None):
     """The calibration file given, ``--project``'s, or the calibration of the datasets (``ds``, or the arguments')."""
+    from collector_model.identify.calibration import Calibration
+
     if getattr(args, "calibration", None):
         return Calibration.load(args.calibration)
     if project_calibration(args) is not None:
@@ -139,6 +145,8 @@ def calibration_from_args(args, ds=None):
 
 def calibration_and_datasets(args):
     """``(calibration, datasets)``: the file's (datasets read against its machine), ``--project``'s, or the datasets'."""
+    from collector_model.identify.calibration import Calibration
+
     if getattr(args, "calibration", None):
         cal = Calibration.load(args.calibration)
         return cal, datasets_from_args(args, cal)
@@ -149,6 +157,9 @@ def calibration_and_datasets(args):
 
 def scenario_from_args(args):
     """The scenario file (or the baseline) with any command-line overrides applied."""
+    from collector_model.inputs.scenarios import load_scenario
+    from collector_model.model.simulation import Scenario
+
     base = load_scenario(args.scenario) if getattr(args, "scenario", None) else Scenario()
     changes = {"driving_only": True} if getattr(args, "driving_only", False) else {}
     for name in ("pump_flow_scale", "pump_pressure_bar", "sprocket_torque_nm"):
@@ -159,6 +170,8 @@ def scenario_from_args(args):
 
 def droop_from_args(args):
     """Governor droop of the hydraulic tests, with their engine power as calibration uses it (from fuel if absent)."""
+    from collector_model.model import governor
+
     return governor.fit_droop_to_tests(calibrated(args, datasets_from_args(args)).hydraulic_tests)
 
 
@@ -173,6 +186,8 @@ def search_from_args(args, cal):
 
 
 def emit(frame_or_text, out):
+    from collector_model.export import neutralise_formulas  # pandas: a table is emitted by then
+
     text = frame_or_text if isinstance(frame_or_text, str) else neutralise_formulas(frame_or_text).to_csv(index=False)
     if out:
         write_file(out, text)
@@ -196,6 +211,8 @@ def fmt(value, spec=".3f"):
 
 def print_unit_warnings(args, ds):
     """Unit cross-checks of the datasets, printed to stderr; with ``--strict`` a tripped check is an error."""
+    from collector_model.identify.unit_checks import unit_warnings
+
     found = unit_warnings(ds)
     for w in found:
         print(f"warning: {w['message']}", file=sys.stderr)
@@ -217,7 +234,7 @@ def add_dataset_options(p):
                    help="read COLUMN of the tables given (of TABLE only: field, hydraulic, no_load) in UNIT, whatever "
                         "its header says, e.g. fuel_rate_kg_per_h=L/h for a 'Fuel consumption' header or "
                         f"pump_pressure_bar=MPa for MPa under a bar header (a fuel volume at "
-                        f"{datasets.DEFAULT_FUEL_DENSITY_KG_PER_L:g} kg/L); repeatable. A fuel or flow header without "
+                        f"{FUEL_DENSITY_KG_PER_L:g} kg/L); repeatable. A fuel or flow header without "
                         "a unit is refused until this settles it")
     add_project_option(g)
 

@@ -1,4 +1,7 @@
-"""Command line of the report: ``python -m collector_model report --out report.html [--pdf] ...``."""
+"""Command line of the report: ``python -m collector_model report --out report.html [--pdf] ...``.
+
+The report and the tables' readers are imported by the handler: ``report --help`` imports neither.
+"""
 
 from __future__ import annotations
 
@@ -9,12 +12,11 @@ from pathlib import Path
 from collector_model.cli import common
 from collector_model.cli.project_commands import _read, project_workspace
 from collector_model.errors import InputError
-from collector_model.inputs.datasets import DATASET_TYPES, read_csv_text
-from collector_model.inputs.scenarios import load_scenario
 
 
 def report_workspace(args):
     """``(workspace, project name or None)``: ``--project``'s or the defaults', with the files given read as uploads."""
+    from collector_model.inputs.datasets import DATASET_TYPES
     from collector_model.projects import session
     from collector_model.workbench import state as workbench
 
@@ -43,6 +45,8 @@ def report_workspace(args):
 
 def cmd_report(args):
     from collector_model import report
+    from collector_model.inputs.datasets import read_csv_text
+    from collector_model.inputs.scenarios import load_scenario
     from collector_model.workbench import reporting
 
     ws, name = report_workspace(args)

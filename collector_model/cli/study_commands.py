@@ -2,7 +2,8 @@
 
 Each ``add_<command>`` adds a command's options and handler to its parser (:mod:`collector_model.cli.main` calls it
 when the command is parsed). The studies (maps, optima, comparisons, duty cycles) are imported by the handlers that
-run them, so that ``calibrate`` and ``validate`` import the calibration and the validation alone.
+run them, so that ``calibrate`` and ``validate`` import the calibration and the validation alone, and the
+identification, the model and pandas too, so that a command's ``--help`` imports none of them.
 """
 
 from __future__ import annotations
@@ -12,23 +13,12 @@ import sys
 from dataclasses import replace
 
 import numpy as np
-import pandas as pd
 
 from collector_model.budget import check_budget
 from collector_model.cli import common
 from collector_model.cli.project_commands import save_calibration
 from collector_model.errors import InputError
-from collector_model.export import neutralise_formulas
 from collector_model.files import check_regular_file, write_file
-from collector_model.identify.calibration import calibrate
-from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
-from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
-from collector_model.identify.validation import QUANTITIES, validate
-from collector_model.inputs import datasets
-from collector_model.inputs.scenarios import load_scenario
-from collector_model.model import governor
-from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
-from collector_model.model.fieldwork import field_economics
 
 MAP_COLUMNS = ["engine_speed_rpm", "displacement_pct", "travel_speed_m_per_s", "pump_flow_l_per_min", "hydraulic_power_kw",
                "driving_power_kw", "engine_power_kw", "fuel_rate_kg_per_h", "sfc_g_per_kwh", "load_factor", "feasible"]
@@ -40,6 +30,8 @@ PNG_QUANTITIES = ["fuel_rate_kg_per_h", "engine_power_kw", "sfc_g_per_kwh", "loa
 
 
 def cmd_calibrate(args):
+    from collector_model.identify.calibration import calibrate
+
     if not (args.out or args.project):
         raise InputError("calibrate needs --out calibration.json or --project NAME_OR_ID", expected="either or both")
     ds = common.datasets_from_args(args)
@@ -71,6 +63,8 @@ def cmd_calibrate(args):
 
 
 def _metrics_table(metrics, label_of=None):
+    import pandas as pd
+
     rows = [{"quantity": (label_of or {}).get(k, k), **{m: v[m] for m in ("n", "r2", "r2_cod", "mape_pct", "rmse", "bias")}}
             for k, v in metrics.items()]
     table = pd.DataFrame(rows)
@@ -83,6 +77,12 @@ def _plain(metrics):
 
 
 def cmd_validate(args):
+    from collector_model.export import neutralise_formulas
+    from collector_model.identify.crossval import cross_validate_by_field, rebuilds_hst_reference
+    from collector_model.identify.uncertainty import monte_carlo_calibration
+    from collector_model.identify.validation import QUANTITIES, validate
+    from collector_model.model.asabe import ASABE_EQUATIONS, ASABE_SOURCE
+
     cal, ds = common.calibration_and_datasets(args)
     found = common.print_unit_warnings(args, ds)
     scenario = common.scenario_from_args(args)
@@ -157,6 +157,9 @@ def map_png_figure(result, quantity, scenario, optimal, sources, calibration, re
 
 
 def cmd_map(args):
+    from collector_model.identify.uncertainty import fuel_map_band, monte_carlo_calibration
+    from collector_model.model import governor
+    from collector_model.model.fieldwork import field_economics
     from collector_model.studies import analysis
     from collector_model.studies.envelope import calibrated_envelope, mark_extrapolated
 
@@ -210,6 +213,7 @@ def map_png_optimum(args, result, calibration, scenario, speeds):
 
 
 def cmd_optimum(args):
+    from collector_model.model.fieldwork import field_economics
     from collector_model.studies import analysis
     from collector_model.studies.envelope import calibrated_envelope, mark_extrapolated
 
@@ -240,6 +244,7 @@ def cmd_optimum(args):
 
 
 def cmd_compare(args):
+    from collector_model.inputs.scenarios import load_scenario
     from collector_model.studies import analysis, comparison
 
     cal = common.calibration_from_args(args)
@@ -261,6 +266,8 @@ def cmd_compare(args):
 
 
 def cmd_duty_cycle(args):
+    from collector_model.export import neutralise_formulas
+    from collector_model.inputs import datasets
     from collector_model.studies.duty_cycle import evaluate_log_duty_cycle, evaluate_segments
 
     cal = common.calibration_from_args(args)
