@@ -43,6 +43,7 @@ IDLE_JS = """() => {
   const app = document.querySelector('[data-test-script-state]');
   if (!app || app.getAttribute('data-test-script-state') !== 'notRunning') return false;
   if (document.querySelector('[data-testid="stStatusWidget"]')) return false;
+  if (document.querySelector('[data-stale="true"]')) return false;  // left from the page before
   const charts = [...document.querySelectorAll('[data-testid="stPlotlyChart"]')];
   return charts.every(c => {
     const gd = c.querySelector('.js-plotly-plot');
@@ -52,12 +53,24 @@ IDLE_JS = """() => {
 }"""
 
 
+#: Arms a record of the next script run: any change of the app's run state after it (a run of a few tens of
+#: milliseconds can start and end between two polls, so polling for "running" would miss it and wait in vain).
+ARM_JS = """() => {
+  window.__runSeen = false;
+  if (!window.__runObserver) {
+    window.__runObserver = new MutationObserver(() => { window.__runSeen = true; });
+    window.__runObserver.observe(document.querySelector('[data-test-script-state]'),
+                                 {attributes: true, attributeFilter: ['data-test-script-state']});
+  }
+}"""
+
+
 def wait_idle(page, started):
-    """Seconds from ``started`` until the page is idle (the run must start first: wait for it briefly)."""
+    """Seconds from ``started`` until the page is idle, once a run armed by :data:`ARM_JS` has started (if none is
+    seen within 3 s, the page is taken as it is)."""
     try:
-        page.wait_for_function("() => document.querySelector('[data-test-script-state]')"
-                               "?.getAttribute('data-test-script-state') !== 'notRunning'", timeout=3_000, polling=10)
-    except Exception:  # noqa: BLE001 - a run faster than the poll already ended: idle is checked next
+        page.wait_for_function("() => window.__runSeen", timeout=3_000, polling=10)
+    except Exception:  # noqa: BLE001 - no run started: idle is checked next
         pass
     page.wait_for_function(IDLE_JS, timeout=180_000, polling=20)
     return time.perf_counter() - started
@@ -66,12 +79,14 @@ def wait_idle(page, started):
 def switch(page, name):
     label = name.replace("_", " ").capitalize()
     link = page.locator('[data-testid="stSidebarNavLink"]', has_text=re.compile(f"{label}$")).first
+    page.evaluate(ARM_JS)
     started = time.perf_counter()
     link.click()
     return wait_idle(page, started)
 
 
 def toggle(page, label):
+    page.evaluate(ARM_JS)
     started = time.perf_counter()
     page.get_by_text(label, exact=True).click()
     return wait_idle(page, started)
@@ -83,6 +98,7 @@ def fresh_map(page, torque):
     if not box.is_visible():
         page.get_by_text("Operating conditions", exact=True).click()
     box.fill(f"{torque:g}")
+    page.evaluate(ARM_JS)
     started = time.perf_counter()
     box.press("Enter")
     return wait_idle(page, started)
@@ -97,6 +113,8 @@ def measure(root, repeats, pages=PAGES, settle_s=0.0):
             browser = p.chromium.launch(executable_path="/usr/bin/chromium", headless=True, args=ARGS)
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
             page.goto(f"http://127.0.0.1:{port}/")  # the Data page is the default
+            page.locator("h1").first.wait_for(timeout=180_000)  # its first run has started
+            page.evaluate("() => { window.__runSeen = true; }")
             wait_idle(page, time.perf_counter())
             page.wait_for_timeout(1000 * settle_s)  # a user reading the page they landed on
             first = {name: switch(page, name) for name in pages[1:] + pages[:1]}
