@@ -89,65 +89,70 @@ with u2:
         st.info("The example scenarios are in the list already.")
 
 # ---------------------------------------------------------------------------------------------
-st.header("Build or edit a scenario")
-target = st.selectbox("Scenario to start from", list(range(len(items))), format_func=lambda i: items[i].name,
-                      key=f"scenario_target_{version}",
-                      help="Change its values, then save them to it or add them as a new scenario under a new name.")
-base = items[target]
-
-
-def shown(name):
-    return float(SW.shown_value(base, name, cal))
-
-
-def number(name):
+def number(name, base, key_suffix):
+    """The number input of scenario field ``name``, starting from scenario ``base``'s value."""
     label, lo, hi, step, fmt, extra = SW.SCENARIO_NUMBERS[name]
     ref = SW.baseline_value(name, cal)
     source = "calibrated" if name in SW.CALIBRATED_FIELDS else "machine" if name in SW.MACHINE_FIELDS else "baseline"
     help_text = f"{source}: {ref:.6g}" + (f". {extra}" if extra else "")
-    return st.number_input(label, min_value=float(lo), max_value=float(hi), value=min(max(shown(name), lo), hi),
-                           step=float(step), format=fmt, key=f"sc_{name}_{version}_{target}", help=help_text)
+    shown = float(SW.shown_value(base, name, cal))
+    return st.number_input(label, min_value=float(lo), max_value=float(hi), value=min(max(shown, lo), hi),
+                           step=float(step), format=fmt, key=f"sc_{name}_{key_suffix}", help=help_text)
 
 
-with st.form(f"scenario_form_{version}_{target}"):
-    values = {"name": st.text_input("Name", value=base.name,
-                                    key=f"sc_name_{version}_{target}", max_chars=80)}
-    h, d, f = st.columns(3)
-    with h:
-        st.markdown("**Hydraulic working system**")
-        values["hydraulics_enabled"] = st.checkbox("Hydraulics on (off: driving unit only)", value=not base.driving_only,
-                                                   key=f"sc_enabled_{version}_{target}")
-        values["pump"] = st.radio("Pump", list(SW.PUMPS), index=list(SW.PUMPS).index(base.pump), format_func=SW.PUMPS.get,
-                                  key=f"sc_pump_{version}_{target}")
-        for name in ("pump_flow_scale", "variable_flow_l_per_min", "pump_pressure_bar", "hydraulic_efficiency",
-                     "relief_time_fraction", "relief_pressure_bar"):
-            values[name] = number(name)
-    with d:
-        st.markdown("**Driving unit**")
-        for name in ("sprocket_torque_nm", "sprocket_torque_scale", "max_travel_speed_m_per_s", "max_travel_speed_scale"):
-            values[name] = number(name)
-    with f:
-        st.markdown("**Field work**")
-        for name in ("working_width_m", "field_efficiency", "fuel_density_kg_per_l", "co2_kg_per_l", "fuel_price_per_l"):
-            values[name] = number(name)
-    b1, b2 = st.columns(2)
-    save = b1.form_submit_button(f"Save changes to '{S.safe(base.name)}'", icon=":material/save:", key=f"sc_save_{version}")
-    add = b2.form_submit_button("Add as a new scenario", type="primary", icon=":material/add:", key=f"sc_add_{version}")
+def scenario_editor():
+    """Choose a scenario, change its values in a form, save them to it or add them as a new one; or remove it."""
+    target = st.selectbox("Scenario to start from", list(range(len(items))), format_func=lambda i: items[i].name,
+                          key=f"scenario_target_{version}",
+                          help="Change its values, then save them to it or add them as a new scenario under a new name.")
+    base = items[target]
+    suffix = f"{version}_{target}"
+    with st.form(f"scenario_form_{suffix}"):
+        values = {"name": st.text_input("Name", value=base.name, key=f"sc_name_{suffix}", max_chars=80)}
+        h, d, f = st.columns(3)
+        with h:
+            st.markdown("**Hydraulic working system**")
+            values["hydraulics_enabled"] = st.checkbox("Hydraulics on (off: driving unit only)", value=not base.driving_only,
+                                                       key=f"sc_enabled_{suffix}")
+            values["pump"] = st.radio("Pump", list(SW.PUMPS), index=list(SW.PUMPS).index(base.pump), format_func=SW.PUMPS.get,
+                                      key=f"sc_pump_{suffix}")
+            for name in ("pump_flow_scale", "variable_flow_l_per_min", "pump_pressure_bar", "hydraulic_efficiency",
+                         "relief_time_fraction", "relief_pressure_bar"):
+                values[name] = number(name, base, suffix)
+        with d:
+            st.markdown("**Driving unit**")
+            for name in ("sprocket_torque_nm", "sprocket_torque_scale", "max_travel_speed_m_per_s", "max_travel_speed_scale"):
+                values[name] = number(name, base, suffix)
+        with f:
+            st.markdown("**Field work**")
+            for name in ("working_width_m", "field_efficiency", "fuel_density_kg_per_l", "co2_kg_per_l", "fuel_price_per_l"):
+                values[name] = number(name, base, suffix)
+        b1, b2 = st.columns(2)
+        save = b1.form_submit_button(f"Save changes to '{S.safe(base.name)}'", icon=":material/save:", key=f"sc_save_{version}")
+        add = b2.form_submit_button("Add as a new scenario", type="primary", icon=":material/add:", key=f"sc_add_{version}")
 
-if save or add:
-    try:
-        sc = SW.scenario_from_values(values, cal)
-        if add:  # a new scenario under the name of an existing one gets a number
-            sc = SW.with_unique_name(sc, T.scenarios())
-        new = SW.add_scenario(T.scenarios(), sc) if add else SW.update_scenario(T.scenarios(), target, sc)
-    except InputError as exc:
-        S.show_error(exc)
-        st.caption("The scenario list is unchanged.")
-    else:
-        changed(new, f"Scenario '{S.safe(sc.name)}' {'added' if add else 'saved'}.")
+    if save or add:
+        try:
+            sc = SW.scenario_from_values(values, cal)
+            if add:  # a new scenario under the name of an existing one gets a number
+                sc = SW.with_unique_name(sc, T.scenarios())
+            new = SW.add_scenario(T.scenarios(), sc) if add else SW.update_scenario(T.scenarios(), target, sc)
+        except InputError as exc:
+            S.show_error(exc)
+            st.caption("The scenario list is unchanged.")
+        else:
+            changed(new, f"Scenario '{S.safe(sc.name)}' {'added' if add else 'saved'}.")
 
-if st.button(f"Remove '{S.safe(base.name)}'", disabled=len(items) <= 1, icon=":material/delete:", key=f"sc_remove_{version}"):
-    changed(SW.remove_scenario(T.scenarios(), target), f"Scenario '{S.safe(base.name)}' removed.")
+    if st.button(f"Remove '{S.safe(base.name)}'", disabled=len(items) <= 1, icon=":material/delete:", key=f"sc_remove_{version}"):
+        changed(SW.remove_scenario(T.scenarios(), target), f"Scenario '{S.safe(base.name)}' removed.")
+
+
+st.header("Build or edit a scenario")
+# drawn while its box is open: the form's twenty inputs cost the browser more than the rest of the page together
+with S.on_demand_box("Values of a scenario: change them, then save them or add them as a new scenario",
+                     "scenario_editor", icon=":material/edit:") as editor:
+    if editor.open:
+        scenario_editor()
 
 # ---------------------------------------------------------------------------------------------
 st.header("Two scenarios, map against map")

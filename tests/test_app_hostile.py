@@ -233,6 +233,8 @@ def test_every_page_shows_hostile_names_as_text(tmp_path, monkeypatch):
             assert any(e.value.startswith("file 'run.exe': not read") for e in at.error), [e.value for e in at.error]
             assert any("EVIL-LOG" in x.label for x in at.expander)  # the other log is read
         if page == "scenarios":  # the first scenario is the one edited: add it anew, and see the message
+            at.session_state["open_fig_scenario_editor"] = True
+            at.run()
             [add] = [b for b in at.button if b.label == "Add as a new scenario"]
             add.click().run()
             assert any("added" in s.value and "EVIL-SCENARIO" in s.value for s in at.success), [s.value for s in at.success]

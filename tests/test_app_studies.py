@@ -73,8 +73,16 @@ def test_scenarios_page_shows_maps_difference_relief_and_comparison():
     assert {"fuel_l_per_ha", "co2_kg_per_ha", "load_reserve_kw", "stall_risk"} <= set(table.columns)
 
 
-def test_adding_a_scenario_changes_the_comparison_table():
+def test_the_scenario_editor_is_drawn_only_while_its_box_is_open():
     at = open_page(new_app(), "scenarios")
+    editor_inputs = lambda: [w for w in at.number_input if w.key.startswith("sc_")]  # noqa: E731
+    assert not [b for b in at.button if b.label == "Add as a new scenario"] and not editor_inputs()
+    open_figures(at, "scenario_editor")
+    assert [b for b in at.button if b.label == "Add as a new scenario"] and len(editor_inputs()) == 15
+
+
+def test_adding_a_scenario_changes_the_comparison_table():
+    at = open_figures(open_page(new_app(), "scenarios"), "scenario_editor")
     at.toggle(key="compare_full_table").set_value(True).run()
     before = frame_with(at, "saving_pct")
     at.text_input(key="sc_name_0_0_0").set_value("smaller pump")
@@ -97,7 +105,7 @@ def test_adding_a_scenario_changes_the_comparison_table():
 
 
 def test_scenario_edit_remove_and_impossible_value():
-    at = open_page(new_app(), "scenarios")
+    at = open_figures(open_page(new_app(), "scenarios"), "scenario_editor")
     at.button(key="add_examples").click().run()
     names = [s.name for s in scenario_list(at)]
     assert names[0] == "baseline" and "variable pump, 80 % flow" in names
