@@ -59,8 +59,9 @@ ARM_JS = """() => {
   window.__runSeen = false;
   if (!window.__runObserver) {
     window.__runObserver = new MutationObserver(() => { window.__runSeen = true; });
-    window.__runObserver.observe(document.querySelector('[data-test-script-state]'),
-                                 {attributes: true, attributeFilter: ['data-test-script-state']});
+    // the whole document: the element holding the state may be replaced between runs
+    window.__runObserver.observe(document.body, {attributes: true, subtree: true,
+                                                 attributeFilter: ['data-test-script-state']});
   }
 }"""
 
