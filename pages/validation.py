@@ -97,7 +97,8 @@ st.header("ASABE D497.7 baseline")
 st.caption("The standard's general tractor fuel model, given the same simulated engine power as the calibrated "
            "Willans line (at the load chosen above), so the difference is the fuel model alone. The standard is "
            "written for a tractor's rated PTO power; the collector's rated engine power stands in for it.")
-st.code("\n".join(ASABE_EQUATIONS), language=None)
+# preformatted text, not st.code: the code element loads the browser's 1.5 MB syntax highlighter on a first visit
+st.text("\n".join(ASABE_EQUATIONS))
 st.caption(f"Source: {ASABE_SOURCE}")
 machine = wb.calibration.machine or wb.datasets.machine  # the calibration's machine when it carries one
 a1, a2, a3 = st.columns(3)

@@ -172,7 +172,7 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     at = open_page(new_app(), "validation")
     headers = texts(at.header)
     assert {"ASABE D497.7 baseline", "Leave-one-field-out cross-validation", "Monte Carlo uncertainty"} <= set(headers)
-    assert any("0.22 X + 0.096" in c.value for c in at.code)
+    assert any("0.22 X + 0.096" in t.value for t in at.text) and not at.code  # no syntax highlighter to load
     assert any("ASABE D497.7 (2011)" in c.value for c in at.caption)
     asabe = frame_with(at, "fuel_model").set_index("fuel_model")
     assert asabe.loc["ASABE D497.7 general model", "mape_pct"] > 5 * asabe.loc["calibrated Willans line", "mape_pct"]
