@@ -8,7 +8,7 @@ from pathlib import Path
 
 import streamlit as st
 
-from pages import _engine_figures, _log_steps, _maps_figures
+from pages import _engine_figures, _log_steps, _maps_figures, _scenario_figures
 from pages._projects import project_sidebar, require_password, sync_with_url
 from pages._shared import ensure_state, error_boundary, preload_chart_bundle, routed, sidebar_status, start_warm_up
 from pages._studies import warm_up_first_visits
@@ -60,6 +60,6 @@ with routed(), error_boundary("page"):
     navigation.run()
 # the Engine page's figures first (a few tenths of a second, ready by the time a user reaches it from Logs), then the
 # Maps page's maps and figures (a Maps visit is often early), the Logs page's example logs (longer), Efficiencies and
-# Validation
+# Validation, then Scenarios (its two maps and its comparisons, the longest)
 start_warm_up(_engine_figures.warm_up_first_visit, _maps_figures.warm_up_first_visit, _log_steps.warm_up_first_visit,
-              warm_up_first_visits)
+              warm_up_first_visits, _scenario_figures.warm_up_first_visit)

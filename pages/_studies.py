@@ -32,9 +32,13 @@ KEEP_RUNS = 4
 # ---------------------------------------------------------------------------------------------
 
 
+#: The scenario list a session starts with.
+FIRST_SCENARIOS = (Scenario(),)
+
+
 def scenarios():
     """The session's named scenarios (a tuple; the baseline until the user adds more)."""
-    return st.session_state.setdefault(SCENARIOS_KEY, (Scenario(),))
+    return st.session_state.setdefault(SCENARIOS_KEY, FIRST_SCENARIOS)
 
 
 def set_scenarios(items):
@@ -46,14 +50,12 @@ def set_scenarios(items):
 
 def scenario_by_name(name):
     """The session's scenario of that name, else the example scenario of that name, else the first."""
-    return next((s for s in (*scenarios(), *SW.example_scenarios()) if s.name == name), scenarios()[0])
+    return SW.scenario_by_name(scenarios(), name)
 
 
 def pair_names():
-    """Names offered for a map-against-map pair: the session's scenarios, then the examples not among them
-    (so that the default pair compares two different machines even before the user adds one)."""
-    names = SW.scenario_names(scenarios())
-    return names + [s.name for s in SW.example_scenarios() if s.name not in names]
+    """Names offered for a map-against-map pair (:func:`SW.pair_names` of the session's scenarios)."""
+    return SW.pair_names(scenarios())
 
 
 # ---------------------------------------------------------------------------------------------

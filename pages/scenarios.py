@@ -9,6 +9,7 @@ from collector_model.errors import InputError
 from collector_model.workbench import analysis_workbench as AW
 from collector_model.workbench import reporting as R
 from collector_model.workbench import study_workbench as SW
+from pages import _scenario_figures as F
 from pages import _shared as S
 from pages import _studies as T
 
@@ -170,16 +171,18 @@ labels = {k: f"{v[1]} [{v[2]}]" for k, v in plots.MAP_QUANTITIES.items()}
 m1, m2, m3 = st.columns([2, 2, 1])
 with m1:
     offered = T.pair_names()
-    name_a = st.selectbox("Scenario A", offered, index=0, key=f"pair_a_{version}")
-    name_b = st.selectbox("Scenario B", offered, index=min(1, len(offered) - 1), key=f"pair_b_{version}",
+    first_a, first_b = F.first_pair(offered)
+    name_a = st.selectbox("Scenario A", offered, index=offered.index(first_a), key=f"pair_a_{version}")
+    name_b = st.selectbox("Scenario B", offered, index=offered.index(first_b), key=f"pair_b_{version}",
                           help="The scenario list, then the example scenarios (data/scenarios) not in it.")
     quantity = st.selectbox("Quantity", list(labels), format_func=labels.get, key="pair_quantity")
 with m2:
     axis = st.radio("Second axis", list(AW.MAP_AXES), format_func=AW.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
 with m3:
-    resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=101, key="pair_resolution")
-    style = st.radio("Style", ["heatmap", "contour"], horizontal=True, key="pair_style")
+    resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=T.DEFAULT_RESOLUTION,
+                                  key="pair_resolution")
+    style = st.radio("Style", F.STYLES, horizontal=True, key="pair_style")
     show_stall = st.toggle("Show stall risk", value=True, key="pair_stall",
                            help="Operating points where a relief event would stall the engine (red, dashed, shaded).")
     shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
@@ -189,15 +192,13 @@ speed_range, second_range, optimal_range, _ = T.range_form("pair", axis, limits,
 if speed_range[0] >= speed_range[1] or second_range[0] >= second_range[1]:
     st.error("Each range needs a start below its end.")
 else:
-    sa, sb = T.scenario_by_name(name_a), T.scenario_by_name(name_b)
-    args = (wb.calibration_json, SW.scenario_key(sa), SW.scenario_key(sb), axis, tuple(speed_range), tuple(second_range),
-            int(resolution), tuple(optimal_range))
     try:
-        maps = T.cached_scenario_maps(*args)
-        options = (quantity, style, bool(show_stall), bool(shared_scale))
-        S.show_figure(lambda: plots.scenario_pair_figure(maps, *options), "scenario_pair", (args, options))
+        maps, args = F.pair_maps(wb, T.scenario_by_name(name_a), T.scenario_by_name(name_b), axis, speed_range,
+                                 second_range, resolution, optimal_range)
+        build, inputs = F.pair_figure(maps, args, quantity, style, show_stall, shared_scale)
+        S.show_figure(build, "scenario_pair", inputs)
         S.show_figure(lambda: plots.scenario_difference_figure(maps, quantity, bool(show_stall)),
-                      "scenario_difference", (args, options), on_demand="Map: difference B - A")
+                      "scenario_difference", inputs, on_demand="Map: difference B - A")
     except InputError as exc:
         S.show_error(exc)
     else:
@@ -230,12 +231,12 @@ with k1:
                            key="compare_travel", help="Default: from about 0.2 of the HST's top speed at the reference "
                            "engine speed (below it the fuel per hectare climbs steeply and dwarfs the rest) to that speed.")
 with k2:
-    v_step = st.number_input("Travel speed step [m/s]", min_value=0.01, max_value=1.0, value=0.05, step=0.01,
+    v_step = st.number_input("Travel speed step [m/s]", min_value=0.01, max_value=1.0, value=F.TRAVEL_STEP_M_PER_S, step=0.01,
                              format="%.2f", key="compare_step")
 with k3:
     search = st.slider("Engine speeds searched [rpm]", n_lo, n_hi, search_default, step=10.0,
                        key="compare_search")
-    n_step = st.select_slider("Search step [rpm]", [1.0, 2.0, 5.0, 10.0], value=1.0, key="compare_search_step")
+    n_step = st.select_slider("Search step [rpm]", F.SEARCH_STEPS_RPM, value=F.SEARCH_STEPS_RPM[0], key="compare_search_step")
 at_speed = st.radio("Compare", ["at each scenario's optimum", "at a chosen engine speed"], horizontal=True,
                     key="compare_mode")
 fixed_speed = None
@@ -250,10 +251,8 @@ else:
     keys = tuple(SW.scenario_key(T.scenario_by_name(n)) for n in chosen)
     try:
         named = tuple(float(v) for v in R.parse_travel_speeds(answer_text))
-        answer = T.cached_comparison(wb.calibration_json, keys, named, tuple(search), float(n_step), fixed_speed)
-        comparison = T.cached_comparison(wb.calibration_json, keys,
-                                         tuple(float(v) for v in SW.travel_speeds(v_lo, v_hi, v_step)),
-                                         tuple(search), float(n_step), fixed_speed)
+        answer, comparison, build, inputs = F.comparisons(wb, keys, named, search, n_step, fixed_speed, (v_lo, v_hi),
+                                                          v_step)
     except InputError as exc:
         S.show_error(exc)
     else:
@@ -261,8 +260,7 @@ else:
         S.table(R.answer_table(answer, named), "scenario_fuel_per_hectare.csv", "answer")
         if "cost_per_ha" not in comparison and any(T.scenario_by_name(n).fuel_price_per_l > 0 for n in chosen):
             st.caption("No cost per hectare: not every scenario compared has a fuel price.")
-        S.show_figure(lambda: plots.scenario_comparison_figure(comparison), "scenario_comparison",
-                      (wb.calibration_json, keys, tuple(search), float(n_step), fixed_speed, v_lo, v_hi, v_step))
+        S.show_figure(build, "scenario_comparison", inputs)
         on_limit = comparison[comparison["at_search_limit"]]
         if len(on_limit):
             st.warning(f"{len(on_limit)} of {len(comparison)} points lie on a limit of the search (an end of the engine "

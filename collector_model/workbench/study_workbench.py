@@ -117,6 +117,18 @@ def scenario_names(scenarios):
     return [s.name for s in scenarios]
 
 
+def scenario_by_name(scenarios, name):
+    """The scenario of that name in ``scenarios``, else the example scenario of that name, else the first."""
+    return next((s for s in (*scenarios, *example_scenarios()) if s.name == name), scenarios[0])
+
+
+def pair_names(scenarios):
+    """Names offered for a map-against-map pair: ``scenarios``, then the examples not among them (so that the default
+    pair compares two different machines even before the user adds one)."""
+    names = scenario_names(scenarios)
+    return names + [s.name for s in example_scenarios() if s.name not in names]
+
+
 def unique_name(name, names):
     """``name``, or ``name (2)``, ``name (3)``... when taken."""
     if name not in names:
