@@ -44,6 +44,9 @@ IDLE_JS = """() => {
   if (!app || app.getAttribute('data-test-script-state') !== 'notRunning') return false;
   if (document.querySelector('[data-testid="stStatusWidget"]')) return false;
   if (document.querySelector('[data-stale="true"]')) return false;  // left from the page before
+  // every chart the app keyed (S.show_figure's "fig_<key>"), even one whose code is still loading and shows nothing
+  const keyed = [...document.querySelectorAll('[class*="st-key-fig_"]')];
+  if (keyed.some(k => !k.querySelector('[data-testid="stPlotlyChart"]'))) return false;
   const charts = [...document.querySelectorAll('[data-testid="stPlotlyChart"]')];
   return charts.every(c => {
     const gd = c.querySelector('.js-plotly-plot');
