@@ -56,41 +56,49 @@ IDLE_JS = """() => {
 }"""
 
 
-#: Arms a record of the next script run: any change of the app's run state after it (a run of a few tens of
-#: milliseconds can start and end between two polls, so polling for "running" would miss it and wait in vain).
-ARM_JS = """() => {
+#: Arms a record of the next script run: a change of the app's run state, a chart drawn again, or (for a page
+#: switch) the title of the page expected. A run of a few tens of milliseconds can start and end between two polls,
+#: and can even leave the run state unchanged in the page (its two updates drawn as one), so polling for "running"
+#: alone would miss it and wait in vain.
+ARM_JS = """(title) => {
   window.__runSeen = false;
+  window.__expectTitle = title;
   if (!window.__runObserver) {
     window.__runObserver = new MutationObserver(() => { window.__runSeen = true; });
     // the whole document: the element holding the state may be replaced between runs
     window.__runObserver.observe(document.body, {attributes: true, subtree: true,
                                                  attributeFilter: ['data-test-script-state']});
   }
+  document.querySelectorAll('.js-plotly-plot').forEach(gd => {
+    if (!gd.armedForRuns && gd.on) { gd.armedForRuns = true; gd.on('plotly_afterplot', () => { window.__runSeen = true; }); }
+  });
 }"""
+SEEN_JS = """() => window.__runSeen || (!!window.__expectTitle
+  && [...document.querySelectorAll('h1')].some(h => h.textContent.trim() === window.__expectTitle))"""
 
 
 def wait_idle(page, started):
-    """Seconds from ``started`` until the page is idle, once a run armed by :data:`ARM_JS` has started (if none is
+    """Seconds from ``started`` until the page is idle, once a run armed by :data:`ARM_JS` has been seen (if none is
     seen within 3 s, the page is taken as it is)."""
     try:
-        page.wait_for_function("() => window.__runSeen", timeout=3_000, polling=10)
-    except Exception:  # noqa: BLE001 - no run started: idle is checked next
+        page.wait_for_function(SEEN_JS, timeout=3_000, polling=10)
+    except Exception:  # noqa: BLE001 - no run seen: idle is checked next
         pass
     page.wait_for_function(IDLE_JS, timeout=180_000, polling=20)
     return time.perf_counter() - started
 
 
 def switch(page, name):
-    label = name.replace("_", " ").capitalize()
+    label = name.replace("_", " ").capitalize()  # the page's title too
     link = page.locator('[data-testid="stSidebarNavLink"]', has_text=re.compile(f"{label}$")).first
-    page.evaluate(ARM_JS)
+    page.evaluate(ARM_JS, label)
     started = time.perf_counter()
     link.click()
     return wait_idle(page, started)
 
 
 def toggle(page, label):
-    page.evaluate(ARM_JS)
+    page.evaluate(ARM_JS, None)
     started = time.perf_counter()
     page.get_by_text(label, exact=True).click()
     return wait_idle(page, started)
@@ -102,7 +110,7 @@ def fresh_map(page, torque):
     if not box.is_visible():
         page.get_by_text("Operating conditions", exact=True).click()
     box.fill(f"{torque:g}")
-    page.evaluate(ARM_JS)
+    page.evaluate(ARM_JS, None)
     started = time.perf_counter()
     box.press("Enter")
     return wait_idle(page, started)
