@@ -10,9 +10,9 @@ from collector_model.workbench import reporting as R
 from collector_model.workbench import study_workbench as SW
 from pages import _shared as S
 from pages import _studies as T
+from pages._maps_figures import STYLES  # the Maps page's map styles, its initial one first
 
-#: The page's initial map style, travel speed step of the comparison chart [m/s] and engine speed search step [rpm].
-STYLES = ["heatmap", "contour"]
+#: The page's initial travel speed step of the comparison chart [m/s] and engine speed search steps offered [rpm].
 TRAVEL_STEP_M_PER_S = 0.05
 SEARCH_STEPS_RPM = [1.0, 2.0, 5.0, 10.0]
 
