@@ -345,13 +345,17 @@ def test_optimum_reads_each_file_once(tmp_path, capsys):
     given = ["--field", field, "--machine", machine]
     assert run(capsys, "calibrate", *given, "--out", cal)[0] == 0
     watched, opened = {str(field), str(machine)}, []
+    # an audit hook cannot be removed: emptied after the test, it matches nothing in the tests after it
     sys.addaudithook(lambda event, args: event == "open" and str(args[0]) in watched and opened.append(Path(args[0]).name))
     args = ["optimum", "--travel-speed", "0.2:0.4:0.2", "--json"]
-    expected = run_json(capsys, *args)
-    for calibration in ([], ["--calibration", cal]):
-        opened.clear()
-        assert run_json(capsys, *args, *given, *calibration) == expected
-        assert sorted(opened) == ["field.csv", "machine.toml"], calibration
+    try:
+        expected = run_json(capsys, *args)
+        for calibration in ([], ["--calibration", cal]):
+            opened.clear()
+            assert run_json(capsys, *args, *given, *calibration) == expected
+            assert sorted(opened) == ["field.csv", "machine.toml"], calibration
+    finally:
+        watched.clear()
 
 
 def test_optimum_unreachable_speed_warns(capsys):
