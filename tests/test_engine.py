@@ -80,6 +80,31 @@ def test_fuel_rate_broadcasts(line):
             assert engine.fuel_rate(float(n), float(p), line) == grid[i, j]
 
 
+def test_fuel_rate_overwriting_the_power_gives_the_same_values_in_it(line):
+    speeds = np.array([1700.0, 2100.0, 2600.0])[:, None]
+    powers = np.broadcast_to(np.array([0.0, 5.0, 12.5, 25.0]), (3, 4)).copy()
+    expected = engine.fuel_rate(speeds, powers, line)
+    fuel = engine.fuel_rate(speeds, powers, line, overwrite_power=True)
+    assert fuel is powers
+    assert np.array_equal(fuel, expected)  # the same two roundings, bit for bit
+    assert fuel[0, 1] == pytest.approx(A0 + A1 * 1.7 + 5.0 * (B_COEFFS[0] + B_COEFFS[1] * 1.7 + B_COEFFS[2] * 1.7**2))
+
+
+@pytest.mark.parametrize("powers", [
+    np.array([0.0, 5.0, 12.5, 25.0]),  # smaller than the result (3 x 4)
+    np.broadcast_to(np.array([0.0, 5.0, 12.5, 25.0]), (3, 4)),  # read-only
+    np.broadcast_to(np.array([0, 5, 12, 25]), (3, 4)).copy(),  # integers
+    [[0.0, 5.0, 12.5, 25.0]] * 3,  # not an array
+], ids=["smaller", "read-only", "integer", "list"])
+def test_fuel_rate_leaves_a_power_it_cannot_hold_the_result_in_unchanged(line, powers):
+    speeds = np.array([1700.0, 2100.0, 2600.0])[:, None]
+    before = np.array(powers, copy=True)
+    fuel = engine.fuel_rate(speeds, powers, line, overwrite_power=True)
+    assert fuel.shape == (3, 4) and fuel.dtype == np.float64
+    assert np.array_equal(fuel, engine.fuel_rate(speeds, before, line))
+    assert np.array_equal(np.asarray(powers), before)
+
+
 def test_fit_no_load_fuel_line_recovers_exact_line():
     n = np.array([1000.0, 1500.0, 2000.0, 2800.0])
     q = 0.3 + 0.5 * n / 1000

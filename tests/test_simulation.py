@@ -1,13 +1,14 @@
 """Tests of collector_model.model.simulation: power balance, fuel, feasibility, scenarios, broadcasting."""
 
 import math
+import tracemalloc
 
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
 from collector_model.errors import InputError
-from collector_model.model import simulation
+from collector_model.model import engine, simulation
 from collector_model.model.simulation import Scenario, simulate, simulate_at_travel_speed
 
 
@@ -74,6 +75,28 @@ def test_fuel_is_the_willans_line(cal, grid):
     n, _, r = grid
     # fuel = Q_a(N) + B(N) P_e, coefficients applied by hand
     assert_allclose(r.fuel_rate_kg_per_h, willans_by_hand(cal, n, r.engine_power_kw), rtol=1e-13)
+
+
+def test_engine_power_read_after_the_map_is_the_one_its_fuel_came_from(cal, grid):
+    n, _, r = grid
+    # simulate writes the fuel over the engine power; reading the power computes it again from the same terms
+    assert np.array_equal(r.fuel_rate_kg_per_h, engine.fuel_rate(n, r.engine_power_kw, cal.willans))
+    assert not r.engine_power_kw.flags.writeable and not r.fuel_rate_kg_per_h.flags.writeable
+
+
+def test_a_map_of_fuel_and_feasibility_holds_one_grid_of_floats(cal):
+    n, x = np.linspace(1700, 2700, 301)[:, None], np.linspace(0, 1, 301)[None, :]
+    simulate(n, x, cal)  # interpolators built, caches filled
+    tracemalloc.start()  # numpy reports its arrays' memory to tracemalloc
+    try:
+        r = simulate(n, x, cal)
+        r.fuel_rate_kg_per_h, r.feasible  # noqa: B018
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    # the fuel rate (8 bytes a point), the reason code and the feasibility mask (1 byte each), terms of one axis
+    assert peak < 11 * n.size * x.size
+    assert np.all(r.feasible)
 
 
 def test_sfc_is_fuel_over_power(grid):

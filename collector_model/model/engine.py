@@ -306,7 +306,7 @@ def willans_slope(engine_speed_rpm, line):
     return _polyval(line.slope_coeffs_kg_per_kwh, _krpm(engine_speed_rpm))
 
 
-def fuel_rate(engine_speed_rpm, engine_power_kw, line):
+def fuel_rate(engine_speed_rpm, engine_power_kw, line, overwrite_power=False):
     """Fuel rate from the Willans line, ``Q_a(N) + B(N) P_e`` [kg/h].
 
     Parameters
@@ -316,13 +316,23 @@ def fuel_rate(engine_speed_rpm, engine_power_kw, line):
     engine_power_kw : array_like
         Net installed engine power [kW].
     line : WillansLine
+    overwrite_power : bool, default False
+        Write the fuel rate into ``engine_power_kw`` (whose values are then lost) where it is a writable float
+        array of the result's shape, instead of allocating a new array (a large map then needs one array, not two).
 
     References
     ----------
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
        Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (3). See docs/model.md.
     """
-    return no_load_fuel_rate(engine_speed_rpm, line.no_load) + willans_slope(engine_speed_rpm, line) * engine_power_kw
+    q_a, slope = no_load_fuel_rate(engine_speed_rpm, line.no_load), willans_slope(engine_speed_rpm, line)
+    p = engine_power_kw
+    if overwrite_power and isinstance(p, np.ndarray) and p.flags.writeable and p.dtype == np.float64 \
+            and np.broadcast_shapes(p.shape, np.shape(q_a), np.shape(slope)) == p.shape:
+        p *= slope  # the same two roundings as below
+        p += q_a
+        return p
+    return q_a + slope * p
 
 
 def engine_power_from_fuel(engine_speed_rpm, fuel_rate_kg_per_h, line):

@@ -225,9 +225,9 @@ QUANTITIES = (
 class SimulationResult:
     """Every simulated quantity, all arrays of the broadcast shape of the inputs (read-only).
 
-    Engine power, fuel rate and the reason code are computed by :func:`simulate`;
-    the other quantities are derived from them when first read, so a large map pays only for
-    what is used.
+    Fuel rate and the reason code are computed by :func:`simulate`; the other quantities, engine power
+    among them, are derived from them and from terms of one input axis each when first read, so a large
+    map pays only for what is used.
 
     Attributes
     ----------
@@ -248,14 +248,13 @@ class SimulationResult:
         One of the codes in :data:`REASON_LABELS`.
     """
 
-    engine_power_kw: np.ndarray
     fuel_rate_kg_per_h: np.ndarray
     infeasible_reason: np.ndarray
     # Terms of one input axis each, broadcast on reading.
     terms: dict = field(repr=False, compare=False)
 
     def _full(self, a):
-        return np.broadcast_to(a, self.engine_power_kw.shape)
+        return np.broadcast_to(a, self.fuel_rate_kg_per_h.shape)
 
     engine_speed_rpm = property(lambda self: self._full(self.terms["n"]))
     displacement_ratio = property(lambda self: self._full(self.terms["x"]))
@@ -264,6 +263,11 @@ class SimulationResult:
     hydraulic_input_power_kw = property(lambda self: self._full(self.terms["p_h_in"]))
     full_load_power_kw = property(lambda self: self._full(self.terms["p_full"]))
     hst_efficiency = property(lambda self: self._full(self.terms["eta_d"]))
+
+    @cached_property
+    def engine_power_kw(self):
+        # simulate wrote the fuel rate over it (a map holds one grid of floats); the same terms give it again
+        return self._full(engine_power(self.terms))
 
     @cached_property
     def travel_speed_m_per_s(self):
@@ -332,6 +336,25 @@ def _add_in_place(a, b):
     return a + b
 
 
+def engine_power(terms):
+    """Engine power [kW] from a simulation's terms: article Eq. 4, read as P_e = P_h / eta_h + P_d / eta_d
+    (docs/model.md), the driving term written ``P_d(x = 1) * (x / eta_d)`` (driving power is linear in
+    displacement at a given speed), so that only the sum has the grid's shape.
+
+    Parameters
+    ----------
+    terms : dict
+        ``p_d_full``: driving power at full displacement [kW]; ``x_per_eta``: displacement ratio over HST
+        efficiency [-]; ``p_h_in``: hydraulic input power [kW] (:attr:`SimulationResult.terms`).
+
+    References
+    ----------
+    .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
+       Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eq. (4). See docs/model.md.
+    """
+    return _add_in_place(terms["p_d_full"] * terms["x_per_eta"], terms["p_h_in"])
+
+
 def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     """Simulate the collector at engine speeds [rpm] and HST displacement ratios [-].
 
@@ -394,28 +417,33 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     p_h = hydraulics.hydraulic_power(mean_pressure, q)
     p_h_in = p_h / eta_h
 
-    # article Eq. 4, read as P_e = P_h / eta_h + P_d / eta_d (docs/model.md)
-    p_e = _add_in_place(p_d_full * x_per_eta, p_h_in)
-    fuel = engine.fuel_rate(n, p_e, cal.willans)
     p_full = engine.full_load_power(n, cal.full_load)
-
-    shape = np.broadcast_shapes(n.shape, x.shape, np.shape(p_e), np.shape(fuel), np.shape(p_full))
-    p_e, fuel = (np.broadcast_to(a, shape) for a in (p_e, fuel))
-    # The over-full-load mask read as int8 is already the reason code (0 feasible, 1 over full load): one
-    # pass over the grid. Codes set later take precedence; copyto broadcasts a mask of one axis over the grid.
-    over = np.asarray(p_e > p_full)
-    reason = over.view(np.int8) if over.shape == shape else np.broadcast_to(over, shape).astype(np.int8)
-    # No output power (cannot be over full load too). The drive term is >= 0 wherever the displacement is in
-    # range, so where the hydraulic term alone exceeds the threshold the full-grid test is not needed.
-    if not np.all(np.asarray(p_h_in) > MIN_OUTPUT_POWER_KW):
-        np.copyto(reason, NO_OUTPUT_POWER, where=p_e <= MIN_OUTPUT_POWER_KW)
-    lo, hi = max(0.0, cal.hst.displacement_ratio[0]), min(1.0, cal.hst.displacement_ratio[-1])
-    np.copyto(reason, OUTSIDE_DISPLACEMENT_RANGE, where=~((x >= lo) & (x <= hi)))  # NaN displacement too
-    np.copyto(reason, OUTSIDE_SPEED_RANGE, where=~cal.full_load.in_range(n))
     terms = {"n": n, "x": x, "q": q, "p_h": p_h, "p_h_in": p_h_in, "p_full": p_full, "eta_d": eta_d, "v_full": v_full,
              "n_d_full": n_d_full, "p_d_full": p_d_full, "x_per_eta": x_per_eta,
              "p_relief_in": hydraulics.hydraulic_power(sc.relief_pressure_bar, q) / eta_h}
-    return SimulationResult(p_e, fuel, reason, terms)
+    p_e = engine_power(terms)
+    over = np.asarray(p_e > p_full)
+    # No output power (cannot be over full load too). The drive term is >= 0 wherever the displacement is in
+    # range, so where the hydraulic term alone exceeds the threshold the full-grid test is not needed.
+    no_output = None if np.all(np.asarray(p_h_in) > MIN_OUTPUT_POWER_KW) else p_e <= MIN_OUTPUT_POWER_KW
+    # The fuel rate is written over the engine power, so a map allocates one grid of floats, not two
+    # (SimulationResult.engine_power_kw computes it again from the terms when it is read).
+    fuel = engine.fuel_rate(n, p_e, cal.willans, overwrite_power=True)
+
+    shape = np.broadcast_shapes(n.shape, x.shape, over.shape, np.shape(fuel))
+    fuel = np.broadcast_to(fuel, shape)
+    # The over-full-load mask read as int8 is already the reason code (0 feasible, 1 over full load): one
+    # pass over the grid. Codes set later take precedence; copyto broadcasts a mask of one axis over the grid,
+    # a pass over all of it even where the mask holds nothing to set.
+    reason = over.view(np.int8) if over.shape == shape else np.broadcast_to(over, shape).astype(np.int8)
+    if no_output is not None:
+        np.copyto(reason, NO_OUTPUT_POWER, where=no_output)
+    lo, hi = max(0.0, cal.hst.displacement_ratio[0]), min(1.0, cal.hst.displacement_ratio[-1])
+    for code, outside in ((OUTSIDE_DISPLACEMENT_RANGE, ~((x >= lo) & (x <= hi))),  # NaN displacement too
+                          (OUTSIDE_SPEED_RANGE, ~cal.full_load.in_range(n))):
+        if np.any(outside):
+            np.copyto(reason, code, where=outside)
+    return SimulationResult(fuel, reason, terms)
 
 
 def simulate_at_travel_speed(engine_speed_rpm, travel_speed_m_per_s, calibration, scenario=None):
