@@ -11,6 +11,7 @@ import pandas as pd
 from collector_model import defaults as D
 from collector_model.errors import InputError
 from collector_model.model import driving, engine, hydraulics
+from collector_model.model.row_loops import row_loop_property, row_loops
 from collector_model.parameters import check_bounds, parameter
 
 #: Longest scenario name [characters]: it is shown in tables, legends and file names.
@@ -253,8 +254,13 @@ class SimulationResult:
     # Terms of one input axis each, broadcast on reading.
     terms: dict = field(repr=False, compare=False)
 
+    @property
+    def shape(self):
+        """Broadcast shape of the inputs: every quantity's."""
+        return self.fuel_rate_kg_per_h.shape
+
     def _full(self, a):
-        return np.broadcast_to(a, self.fuel_rate_kg_per_h.shape)
+        return np.broadcast_to(a, self.shape)
 
     engine_speed_rpm = property(lambda self: self._full(self.terms["n"]))
     displacement_ratio = property(lambda self: self._full(self.terms["x"]))
@@ -264,54 +270,54 @@ class SimulationResult:
     full_load_power_kw = property(lambda self: self._full(self.terms["p_full"]))
     hst_efficiency = property(lambda self: self._full(self.terms["eta_d"]))
 
-    @cached_property
+    @row_loop_property
     def engine_power_kw(self):
         # simulate wrote the fuel rate over it (a map holds one grid of floats); the same terms give it again
         return self._full(engine_power(self.terms))
 
-    @cached_property
+    @row_loop_property
     def travel_speed_m_per_s(self):
         return self._full(self.terms["v_full"] * self.terms["x"])
 
-    @cached_property
+    @row_loop_property
     def sprocket_speed_rpm(self):
         return self._full(self.terms["n_d_full"] * self.terms["x"])
 
-    @cached_property
+    @row_loop_property
     def driving_power_kw(self):
         return self._full(self.terms["p_d_full"] * self.terms["x"])
 
-    @cached_property
+    @row_loop_property
     def driving_input_power_kw(self):
         return self._full(self.terms["p_d_full"] * self.terms["x_per_eta"])
 
-    @cached_property
+    @row_loop_property
     def sfc_g_per_kwh(self):
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             sfc = np.asarray(1000.0 * self.fuel_rate_kg_per_h / self.engine_power_kw)
         np.copyto(sfc, np.nan, where=self.infeasible_reason == NO_OUTPUT_POWER)  # undefined without output power
         return sfc
 
-    @cached_property
+    @row_loop_property
     def hydraulic_share(self):
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             share = np.asarray(self.hydraulic_input_power_kw / self.engine_power_kw)
         np.copyto(share, np.nan, where=self.infeasible_reason == NO_OUTPUT_POWER)
         return share
 
-    @cached_property
+    @row_loop_property
     def load_factor(self):
         return engine.load_factor(self.engine_power_kw, self.full_load_power_kw)
 
-    @cached_property
+    @row_loop_property
     def load_reserve_kw(self):
         return self.full_load_power_kw - self.engine_power_kw
 
-    @cached_property
+    @row_loop_property
     def relief_engine_power_kw(self):
         return self._full(self.terms["p_relief_in"] + self.driving_input_power_kw)
 
-    @cached_property
+    @row_loop_property
     def stall_risk(self):
         return self.relief_engine_power_kw > self.full_load_power_kw
 
@@ -381,14 +387,19 @@ def simulate(engine_speed_rpm, displacement_ratio, calibration, scenario=None):
     .. [1] Min et al., "Simulation of Engine Power Requirement and Fuel Consumption in a Self-Propelled Crop
        Collector", Actuators 2026, 15(1), 8, doi:10.3390/act15010008; Eqs. (1)-(5), section 3.2.1. See docs/model.md.
     """
-    cal = calibration
+    n = np.asarray(engine_speed_rpm, dtype=float)
+    x = np.asarray(displacement_ratio, dtype=float)
+    with row_loops(np.broadcast_shapes(n.shape, x.shape)):
+        return _simulate(n, x, calibration, scenario)
+
+
+def _simulate(n, x, cal, scenario):
+    """:func:`simulate` at engine speeds ``n`` [rpm] and displacement ratios ``x`` [-] (float arrays)."""
     sc = (scenario or Scenario()).for_machine(cal)
     # Terms of engine speed alone (pump flow, Willans coefficients, full-load curve, travel speed at full
     # displacement) and of displacement alone (HST curve) are evaluated on their own axis and broadcast
     # only where they meet: a 1001 x 1001 map evaluates each curve on 1001 points and allocates only
     # the few full-grid arrays it needs. Driving power is linear in displacement at a given speed.
-    n = np.asarray(engine_speed_rpm, dtype=float)
-    x = np.asarray(displacement_ratio, dtype=float)
     pressure = cal.pump_pressure_bar if sc.pump_pressure_bar is None else sc.pump_pressure_bar
     torque = sc.sprocket_torque(cal)
     v_max = sc.max_travel_speed(cal)
