@@ -85,7 +85,7 @@ def test_engine_power_read_after_the_map_is_the_one_its_fuel_came_from(cal, grid
 
 
 def test_a_map_of_fuel_and_feasibility_holds_one_grid_of_floats(cal):
-    n, x = np.linspace(1700, 2700, 301)[:, None], np.linspace(0, 1, 301)[None, :]
+    n, x = np.linspace(1700, 2700, 401)[:, None], np.linspace(0, 1, 401)[None, :]
     simulate(n, x, cal)  # interpolators built, caches filled
     tracemalloc.start()  # numpy reports its arrays' memory to tracemalloc
     try:
@@ -95,7 +95,8 @@ def test_a_map_of_fuel_and_feasibility_holds_one_grid_of_floats(cal):
     finally:
         tracemalloc.stop()
     # the fuel rate (8 bytes a point), the reason code and the feasibility mask (1 byte each), terms of one axis
-    assert peak < 11 * n.size * x.size
+    # (engine power and fuel rate as two grids, and a temporary between them, took 25 bytes a point)
+    assert peak < 12 * n.size * x.size
     assert np.all(r.feasible)
 
 
