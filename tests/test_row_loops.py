@@ -29,7 +29,8 @@ def test_row_loops_leave_numpy_s_buffers_where_rows_do_not_gain(shape):
 def test_a_broadcast_chain_gives_the_same_bits_in_row_loops():
     rng = np.random.default_rng(0)
     col, row = rng.uniform(0.5, 2.0, (700, 1)), rng.uniform(0.0, 1.0, (1, 999))
-    def chain():  # noqa: E306
+
+    def chain():
         p = col * row
         p += col
         over = p > 1.5 * col

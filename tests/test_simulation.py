@@ -90,14 +90,14 @@ def test_a_map_of_fuel_and_feasibility_holds_one_grid_of_floats(cal):
     tracemalloc.start()  # numpy reports its arrays' memory to tracemalloc
     try:
         r = simulate(n, x, cal)
-        r.fuel_rate_kg_per_h, r.feasible  # noqa: B018
+        shown = r.fuel_rate_kg_per_h, r.feasible  # what a map shows, read as a page reads it
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
     # the fuel rate (8 bytes a point), the reason code and the feasibility mask (1 byte each), terms of one axis
     # (engine power and fuel rate as two grids, and a temporary between them, took 25 bytes a point)
     assert peak < 12 * n.size * x.size
-    assert np.all(r.feasible)
+    assert np.all(shown[1]) and shown[0].shape == (401, 401)
 
 
 def test_sfc_is_fuel_over_power(grid):

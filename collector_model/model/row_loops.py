@@ -43,7 +43,7 @@ def row_loops(shape):
         yield
 
 
-class row_loop_property(cached_property):  # noqa: N801 (a decorator, named like the one it extends)
+class row_loop_property(cached_property):  # named like the decorator it extends
     """:func:`functools.cached_property` of a result whose ``shape`` is a grid's: computed once, when first
     read, in :func:`row_loops` of that shape."""
 
