@@ -270,6 +270,19 @@ def test_hampel_matches_the_naive_pandas_reference_exactly():
         np.testing.assert_array_equal(fieldlogs.hampel_filter(x, w), fieldlogs.hampel_filter_reference(x, w))
 
 
+def test_rolling_mad_is_the_same_whatever_its_blocks():
+    from collector_model.fieldlogs.filters import _rolling_mad
+
+    rng = np.random.default_rng(6)
+    x = rng.normal(0, 1, 3000)
+    h = 15
+    med = fieldlogs.rolling_median(x, 2 * h + 1)
+    padded = np.concatenate((np.full(h, np.nan), x, np.full(h, np.nan)))
+    naive = np.array([np.nanmedian(np.abs(padded[i:i + 2 * h + 1] - med[i])) for i in range(x.size)])
+    for block_bytes in (1, 8 * 31 * 100, 1 << 20):  # 64 windows a block (the least), 100, all in one
+        np.testing.assert_array_equal(_rolling_mad(x, med, h, block_bytes), naive)
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=80),
        st.integers(0, 10), st.floats(0.5, 5.0))

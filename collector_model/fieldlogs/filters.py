@@ -123,17 +123,26 @@ def rolling_median(values, window_samples=None, *, window_s=None, sampling_rate_
     return out
 
 
-def _rolling_mad(x, med, h, chunk=1 << 15):
+#: Deviations of the rolling MAD held at a time [bytes]: a block of windows that stays in a core's cache (a block of
+#: 32,768 windows was 24 MB for 0.3 s at 300 Hz, and its partition a second copy: 35 % more time measured, and two
+#: worker processes summarising logs side by side competed for the memory bus).
+MAD_BLOCK_BYTES = 1 << 20
+
+
+def _rolling_mad(x, med, h, block_bytes=MAD_BLOCK_BYTES):
     """Exact ``median_j |x_j - med_i|`` over each sample's centred window (truncated at the ends)."""
     n = x.size
     mad = np.empty(n)
     w = 2 * h + 1
     if n >= w:
         view = sliding_window_view(x, w)  # row k is the window centred at k + h
+        chunk = max(64, block_bytes // (8 * w))
         for start in range(0, view.shape[0], chunk):  # loop over blocks of windows, not samples
             rows = view[start:start + chunk]
-            dev = np.abs(rows - med[start + h:start + h + rows.shape[0], None])
-            mad[start + h:start + h + rows.shape[0]] = np.partition(dev, h, axis=1)[:, h]
+            dev = np.subtract(rows, med[start + h:start + h + rows.shape[0], None])
+            np.abs(dev, out=dev)
+            dev.partition(h, axis=1)  # in place: the block is its own scratch
+            mad[start + h:start + h + rows.shape[0]] = dev[:, h]
     edges = _edge_indices(n, h)
     mad[edges] = np.nanmedian(np.abs(_edge_windows(x, h, edges) - med[edges, None]), axis=1)
     return mad
