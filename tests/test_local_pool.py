@@ -190,6 +190,18 @@ def test_a_kept_heap_serves_the_next_log_from_memory_freed_by_the_last_and_arrow
     assert heap.numpy_hugepages(hugepages) is True  # the setting before the run, back
 
 
+@pytest.mark.skipif(platform.libc_ver()[0] != "glibc", reason="the heap is glibc's")
+def test_a_kept_heap_keeps_blocks_above_the_largest_mmap_threshold_too():
+    faults = []
+    with heap.kept_heap():
+        for _log in range(2):
+            at = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+            block = np.ones(6 * 2**20)  # 48 MiB, above glibc's largest mmap threshold (as a one-hour log's bytes)
+            faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - at)
+            del block
+    assert faults[0] > 10_000 and faults[1] < 0.1 * faults[0]  # the second found the memory the first freed
+
+
 def test_a_numpy_without_the_huge_page_setting_is_left_alone(monkeypatch):
     from numpy._core import multiarray
 

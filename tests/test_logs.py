@@ -685,3 +685,25 @@ def test_log_with_a_cell_in_another_encoding_far_down_is_refused_where_it_is():
     with pytest.raises(InputError, match=rf"file 'x.csv', column 'label', row {row}: the file mixes text encodings: its "
                                          r"first lines are UTF-8 but byte 3 of this cell \(0xe9\) is not"):
         fieldlogs.read_log(b"\n".join(lines), name="x.csv")
+
+
+def test_a_float_column_filled_piece_by_piece_grows_past_its_estimate_and_keeps_no_spare_room():
+    import pyarrow as pa
+
+    from collector_model.fieldlogs.arrow_columns import FloatColumn
+
+    column = FloatColumn(2)
+    for start in range(0, 10, 3):
+        column.append(pa.chunked_array([pa.array(np.arange(start, min(start + 3, 10), dtype=float))]))
+    values, was_datetime = column.result()
+    np.testing.assert_array_equal(values, np.arange(10.0))
+    assert not was_datetime
+    roomy = FloatColumn(100)
+    roomy.append(pa.array([1.5, None]))
+    values, _ = roomy.result()
+    np.testing.assert_array_equal(values, [1.5, np.nan])
+    assert values.base is None and values.size == 2  # an estimate far too large is not kept behind the values
+    times = FloatColumn(1)
+    times.append(pa.array([0, 2_500_000_000], type=pa.timestamp("ns")))
+    values, was_datetime = times.result()
+    assert was_datetime and values.tolist() == [0.0, 2.5]

@@ -24,15 +24,41 @@ def text_encoding(head):
     return "utf-8"
 
 
-def to_numpy(chunks):
-    """Float array of a column read piece by piece; (values, was_datetime)."""
-    arrays = [a for chunk in chunks for a in chunk.chunks]
-    is_time = bool(arrays) and pa.types.is_timestamp(arrays[0].type)
-    if is_time:
-        arrays = [a.cast(pa.int64()) for a in arrays]
-    parts = [a.to_numpy(zero_copy_only=False) for a in arrays]
-    values = np.concatenate(parts).astype(float, copy=False) if parts else np.zeros(0)
-    return (values * 1e-9 if is_time else values), is_time
+class FloatColumn:
+    """A numeric column filled as the CSV is parsed, piece by piece, into one float array.
+
+    Each piece's Arrow buffers are copied while they are fresh in the cache and freed with their piece: the values
+    are copied once, and a one-hour log never holds all its columns twice (as Arrow chunks and as arrays: about 100
+    MB more memory for a log of 80 MB, which a fresh process faults in). ``capacity`` [rows] is an estimate; the
+    array grows when a piece goes beyond it.
+    """
+
+    def __init__(self, capacity):
+        self.values = np.empty(max(int(capacity), 0))
+        self.size = 0
+        self.is_time = None
+
+    def append(self, column):
+        """Add the values of a pyarrow (chunked) array: float, or time stamps (seconds, as nanoseconds x 1e-9)."""
+        for a in (column.chunks if isinstance(column, pa.ChunkedArray) else [column]):
+            if self.is_time is None:
+                self.is_time = pa.types.is_timestamp(a.type)
+            if self.is_time:
+                a = a.cast(pa.int64())
+            end = self.size + len(a)
+            if end > self.values.size:
+                grown = np.empty(max(end, 2 * self.values.size))
+                grown[:self.size] = self.values[:self.size]
+                self.values = grown
+            self.values[self.size:end] = a.to_numpy(zero_copy_only=False)
+            self.size = end
+
+    def result(self):
+        """(values, was_datetime): the float array of the column, and whether it was read as date-times."""
+        values = self.values[:self.size] if self.size * 1.25 >= self.values.size else self.values[:self.size].copy()
+        if self.is_time:
+            values *= 1e-9
+        return values, bool(self.is_time)
 
 
 def _decode_cell(b, encoding, piece, entry, offset, name, column):

@@ -16,6 +16,7 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from collector_model.errors import InputError
+from collector_model.fieldlogs.arrow_columns import FloatColumn
 from collector_model.fieldlogs.channels import LOG_CHANNELS
 from collector_model.inputs.text import (
     NULL_VALUES,
@@ -77,7 +78,9 @@ def _bad_lines(chunk, delimiter, expected_cells):
 def read_csv_columns(data, start, header, mapping, delimiter, decimal, name, progress):
     """Parse the data rows from byte ``start`` with the pyarrow CSV engine in pieces (``progress`` after each).
 
-    Returns ``({canonical: [pyarrow chunks]}, number of rows, pyarrow type the time column was read as)``.
+    Returns ``({canonical: column}, number of rows, pyarrow type the time column was read as)``, a numeric column as
+    ``(float values, was_datetime)`` (:class:`~collector_model.fieldlogs.arrow_columns.FloatColumn`), a text column as
+    its list of pyarrow chunks.
     """
     names = [f"c{i}" for i in range(len(header))]
     selected = {canonical: names[i] for canonical, i in mapping.items()}
@@ -89,7 +92,7 @@ def read_csv_columns(data, start, header, mapping, delimiter, decimal, name, pro
     time_type = pa.float64()
     piece_bytes = max(8 << 20, (len(data) - start) // 50)
     pieces = _pieces(data, start, piece_bytes)
-    columns = {c: [] for c in selected}
+    columns = {**{c: [] for c in text}, **{c: FloatColumn(0) for c in numeric}}
     row0 = 0
     total = max(len(data) - start, 1)
     for k, (a, b) in enumerate(pieces):
@@ -114,12 +117,17 @@ def read_csv_columns(data, start, header, mapping, delimiter, decimal, name, pro
                     continue
                 _raise_parse_error(exc, chunk, row0, header, names, selected, delimiter, decimal, name, read, parse,
                                    null_values, time_type)
+        if k == 0:  # rows of the whole file estimated from the first piece's
+            rows = int(table.num_rows * (len(data) - start) / max(b - a, 1) * 1.05) + 64
+            columns.update({c: FloatColumn(rows) for c in numeric})  # an array each, grown if it falls short
         for c, n in selected.items():
             columns[c].append(table.column(n))
         row0 += table.num_rows
+        del table  # before the next piece is parsed: the Arrow memory of one piece at a time
         if progress:
             progress((b - start) / total, f"reading {name}: {(b - start) / 1e6:.0f} of {total / 1e6:.0f} MB")
-    return columns, row0, time_type
+    out = {c: columns[c].result() if c in numeric else columns[c] for c in selected}
+    return out, row0, time_type
 
 
 def _looks_like_datetimes(chunk, read, parse, time_name):

@@ -8,6 +8,12 @@ system time per log measured, against 20,000 and under 0.1 s with the heap kept 
 (the first log of a process still faults its memory in once). :func:`kept_heap` keeps it for a run and hands it
 back at the end. Elsewhere than glibc the heap is left alone.
 
+Nothing is given its own ``mmap`` while the heap is kept, not even a block above the largest threshold glibc allows
+(32 MiB on 64 bits), such as the 80 MB of a one-hour log's bytes: such a block, freed, would be handed back at once,
+and the first log of a process then faulted in the memory of its filtered signals afresh instead of reusing it
+(86,000 page faults for the first log against 67,000 measured; 0.25 s of system time against 0.18). Every process
+summarising logs pays its first log, each archive worker too.
+
 While logs are summarised numpy asks for no transparent huge pages: it advises them for every array of 4 MiB or
 more, and where the kernel grants them only on such advice (``madvise``, Debian's default) each is compacted and
 zeroed when first touched, 2 MiB at a time. That made the first log of a process take 0.3-0.4 s more system time
@@ -23,6 +29,9 @@ import platform
 
 _M_TRIM_THRESHOLD = -1
 _M_MMAP_THRESHOLD = -3
+_M_MMAP_MAX = -4
+#: glibc's default of ``M_MMAP_MAX``: the most blocks it gives their own ``mmap``.
+DEFAULT_MMAP_MAX = 65536
 
 #: Arrays up to this size come from the heap [bytes] (glibc's largest ``M_MMAP_THRESHOLD`` on 64 bits; its own
 #: dynamic threshold would rise to the size of the largest array freed, up to this).
@@ -58,7 +67,7 @@ def keep_heap():
     before = pyarrow.default_memory_pool(), numpy_hugepages(False)
     libc = _libc()
     if libc is not None and libc.mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES) \
-            and libc.mallopt(_M_TRIM_THRESHOLD, KEPT_TRIM_BYTES):
+            and libc.mallopt(_M_TRIM_THRESHOLD, KEPT_TRIM_BYTES) and libc.mallopt(_M_MMAP_MAX, 0):
         pyarrow.set_memory_pool(pyarrow.system_memory_pool())  # the same kept heap
     return before
 
@@ -78,5 +87,6 @@ def kept_heap():
             numpy_hugepages(hugepages)
         libc = _libc()
         if libc is not None:
+            libc.mallopt(_M_MMAP_MAX, DEFAULT_MMAP_MAX)
             libc.mallopt(_M_TRIM_THRESHOLD, TRIM_AFTER_BYTES)
             libc.malloc_trim(0)

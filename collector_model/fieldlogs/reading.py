@@ -46,7 +46,7 @@ import pandas as pd
 
 from collector_model.budget import MAX_SAMPLING_RATE_HZ
 from collector_model.errors import InputError
-from collector_model.fieldlogs.arrow_columns import text_encoding, to_categorical, to_numpy
+from collector_model.fieldlogs.arrow_columns import text_encoding, to_categorical
 from collector_model.fieldlogs.channels import LOG_CHANNELS, REQUIRED_CHANNELS, result_availability
 from collector_model.fieldlogs.csv_engine import csv_header, read_csv_columns
 from collector_model.fieldlogs.settings import LogSettings
@@ -277,11 +277,11 @@ def read_log(source, *, name=None, column_map=None, units=None, settings=None, p
     if n_rows == 0:
         raise InputError("the file has a header but no data rows", file=name, expected="data rows below the header")
     out = {}
-    for canonical, chunks in columns.items():
+    for canonical, column in columns.items():
         if LOG_CHANNELS[canonical].numeric:
-            out[canonical] = to_numpy(chunks)
+            out[canonical] = column
         else:
-            out[canonical] = to_categorical(chunks, encoding, name, header[mapping[canonical]])
+            out[canonical] = to_categorical(column, encoding, name, header[mapping[canonical]])
     return _finish_log(out, header, mapping, found_units, notes, name, s)
 
 
