@@ -76,11 +76,19 @@ def moving_average(values, window_samples=None, *, window_s=None, sampling_rate_
     if h == 0 or n == 0:
         return x.copy()
     offset = float(np.mean(x))
-    c = np.concatenate(([0.0], np.cumsum(x - offset)))
-    i = np.arange(n)
+    c = np.empty(n + 1)
+    c[0] = 0.0
+    np.cumsum(x - offset, out=c[1:])
+    out = np.empty(n)
+    w = 2 * h + 1
+    if n >= w:  # whole windows by slices: no index arrays (a one-hour log's are 8 MB each)
+        np.divide(c[w:] - c[:n + 1 - w], w, out=out[h:n - h])
+    i = _edge_indices(n, h)  # the windows truncated at the ends
     lo = np.maximum(i - h, 0)
     hi = np.minimum(i + h + 1, n)
-    return (c[hi] - c[lo]) / (hi - lo) + offset
+    out[i] = (c[hi] - c[lo]) / (hi - lo)
+    out += offset
+    return out
 
 
 def _edge_windows(x, h, idx):
