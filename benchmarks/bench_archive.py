@@ -12,7 +12,10 @@ machine hits them alike), and medians are compared:
    the run (so every start is in it, none left warm by an earlier repeat): in process (the baseline), on 2
    worker processes forked from that process (the command line's way, target 1.6 x from 4 h of log), on 2
    forked from the fork server (the way of a process with threads, such as the dashboard's server, which
-   the run imitates with a thread), on a LocalCluster of 2 worker processes; the start of a forked worker and
+   the run imitates with a thread), on a LocalCluster of 2 worker processes; the CPU time of the runs in process and
+   on 2 forked workers (all their processes), and from it the most 2 workers could gain with both cores busy all
+   the time (where the ratio is lost: the in-process run's second CSV reader thread, or the work costing more CPU
+   on two cores at once); the start of a forked worker and
    of the fork server alone; the same runs on 2 logs of 6 minutes, and from both sizes where 2 workers break
    even, against the thresholds in use (:data:`collector_model.fieldlogs.cluster.PROCESS_MIN_BYTES` for workers
    forked from the calling process, ``SERVER_PROCESS_MIN_BYTES`` from the fork server);
@@ -85,6 +88,8 @@ if __name__ == "__main__":
     if how in ("2fs", "start"):  # a process with a thread besides the main one (the dashboard's server): fork server
         stop = threading.Event()
         threading.Thread(target=stop.wait, daemon=True).start()
+    import resource
+    cpu0 = sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)))
     t0 = time.perf_counter()
     if how in ("start", "fork"):  # a worker's start alone: forked here, or from the fork server started first
         from collector_model.fieldlogs import isolation
@@ -98,8 +103,16 @@ if __name__ == "__main__":
             result = fieldlogs.summarize_archive([root], client=client, calibration=cal)
     else:
         result = fieldlogs.run_archive(fieldlogs.plan_archive([root], calibration=cal), workers=int(how[0]))
+    wall = time.perf_counter() - t0
     assert (result.files["status"] == "ok").all(), result.files
-    print(time.perf_counter() - t0)
+    if how in ("1", "2"):  # CPU of the run, this process and its workers (reaped after the clock)
+        import multiprocessing, resource
+        for child in multiprocessing.active_children():
+            child.join()
+        cpu = sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF,
+                                                                            resource.RUSAGE_CHILDREN)))
+        print("cpu", cpu - cpu0)
+    print(wall)
 """
 
 
@@ -117,7 +130,14 @@ def api_run(root, how):
         os.unlink(fh.name)
     if done.returncode != 0:
         raise RuntimeError(done.stderr[-2000:])
-    return float(done.stdout.split()[-1])
+    words = done.stdout.split()
+    if "cpu" in words:
+        CPU.setdefault((how, str(root)), []).append(float(words[words.index("cpu") + 1]))
+    return float(words[-1])
+
+
+#: ``{(how, root): [CPU time of each run, all its processes]}`` of the API runs "1" and "2" [s].
+CPU = {}
 
 
 def _runs(runs):
@@ -177,6 +197,12 @@ def main(argv=None):
               f"threads) {t['2fs', n]:.2f} s ({r['2fs', n]}), {t['1', n] / t['2fs', n]:.2f} x; LocalCluster of 2 "
               f"worker processes {t['cluster', n]:.2f} s ({r['cluster', n]}), {t['1', n] / t['cluster', n]:.2f} x; "
               f"load average {os.getloadavg()[0]:.1f}")
+        one_cpu, two_cpu = (statistics.median(CPU[how, str(root)]) for how in ("1", "2"))
+        print(f"  CPU time of those runs, all their processes: in process {one_cpu:.2f} s ({one_cpu / t['1', n]:.2f} "
+              f"cores busy on average over its wall time; above 1 by the CSV reader's second thread), 2 workers "
+              f"{two_cpu:.2f} s ({two_cpu / one_cpu:.2f} x the CPU in process: both cores busy at once, each worker's "
+              f"first log, the forks); with both cores busy all the time 2 workers could be at most "
+              f"{2 * t['1', n] / two_cpu:.2f} x faster than in process")
         print(f"  2 logs of {SMALL_ROWS / 300 / 60:g} min ({2 * small_size / 1e6:.0f} MB): in process {t['1', 2]:.2f} s "
               f"({r['1', 2]}); 2 forked {t['2', 2]:.2f} s ({r['2', 2]}), {t['1', 2] / t['2', 2]:.2f} x; 2 from the "
               f"fork server {t['2fs', 2]:.2f} s ({r['2fs', 2]}), {t['1', 2] / t['2fs', 2]:.2f} x")
