@@ -17,9 +17,12 @@ from collector_model.errors import InputError
 #: Below this much log to summarise the logs are summarised in the calling process, one after the other
 #: (:func:`local_processes`); from it, on one worker process per core forked from the calling process, when it may fork
 #: itself (:func:`~collector_model.fieldlogs.isolation.fork_is_safe`: the command line). A fork costs 0.07-0.13 s
-#: with its first answer; what 2 workers also have to win back is the first log of each (its heap new: about 15 %
-#: more CPU than the next ones, the calling process paying it once), and in process the CSV reader already runs on
-#: both cores. A one-hour 300 Hz log is about 80 MB of CSV and 0.9-1.0 s of CPU in process.
+#: with its first answer; what 2 workers also have to win back is the first log of each (its heap new: about 68,000
+#: page faults and 10-15 % more CPU than the next ones, the calling process paying it once), and in process the CSV
+#: reader already runs on both cores: pyarrow's parse is about 0.5 of the 1.37 s of CPU of a one-hour log in process
+#: (measured on a loaded machine's slow phase), so the 2 workers' speed-up is at most 2 - 0.37 = 1.63 x where that
+#: parse would run twice as fast on two threads, and less where the two workers' work costs more CPU on both cores at
+#: once than on one. A one-hour 300 Hz log is about 80 MB of CSV.
 #: ``benchmarks/bench_archive.py`` measures in process and 2 workers, every start included, on 2 logs of 6 min and
 #: on 4 of an hour and prints where they break even; on a shared 2-core machine its wall times were too noisy to say
 #: (603 MB at load 2.6-5.7), while the CPU time of each process put 2 forked workers ahead from 2 logs of 10 min
