@@ -270,6 +270,19 @@ def test_hampel_matches_the_naive_pandas_reference_exactly():
         np.testing.assert_array_equal(fieldlogs.hampel_filter(x, w), fieldlogs.hampel_filter_reference(x, w))
 
 
+def test_rolling_mad_is_the_same_whatever_its_blocks():
+    from collector_model.fieldlogs.filters import _rolling_mad
+
+    rng = np.random.default_rng(6)
+    x = rng.normal(0, 1, 3000)
+    h = 15
+    med = fieldlogs.rolling_median(x, 2 * h + 1)
+    padded = np.concatenate((np.full(h, np.nan), x, np.full(h, np.nan)))
+    naive = np.array([np.nanmedian(np.abs(padded[i:i + 2 * h + 1] - med[i])) for i in range(x.size)])
+    for block_bytes in (1, 8 * 31 * 100, 1 << 20):  # 64 windows a block (the least), 100, all in one
+        np.testing.assert_array_equal(_rolling_mad(x, med, h, block_bytes), naive)
+
+
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-1e3, 1e3, allow_nan=False), min_size=1, max_size=80),
        st.integers(0, 10), st.floats(0.5, 5.0))
@@ -672,3 +685,25 @@ def test_log_with_a_cell_in_another_encoding_far_down_is_refused_where_it_is():
     with pytest.raises(InputError, match=rf"file 'x.csv', column 'label', row {row}: the file mixes text encodings: its "
                                          r"first lines are UTF-8 but byte 3 of this cell \(0xe9\) is not"):
         fieldlogs.read_log(b"\n".join(lines), name="x.csv")
+
+
+def test_a_float_column_filled_piece_by_piece_grows_past_its_estimate_and_keeps_no_spare_room():
+    import pyarrow as pa
+
+    from collector_model.fieldlogs.arrow_columns import FloatColumn
+
+    column = FloatColumn(2)
+    for start in range(0, 10, 3):
+        column.append(pa.chunked_array([pa.array(np.arange(start, min(start + 3, 10), dtype=float))]))
+    values, was_datetime = column.result()
+    np.testing.assert_array_equal(values, np.arange(10.0))
+    assert not was_datetime
+    roomy = FloatColumn(100)
+    roomy.append(pa.array([1.5, None]))
+    values, _ = roomy.result()
+    np.testing.assert_array_equal(values, [1.5, np.nan])
+    assert values.base is None and values.size == 2  # an estimate far too large is not kept behind the values
+    times = FloatColumn(1)
+    times.append(pa.array([0, 2_500_000_000], type=pa.timestamp("ns")))
+    values, was_datetime = times.result()
+    assert was_datetime and values.tolist() == [0.0, 2.5]
