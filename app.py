@@ -50,12 +50,12 @@ require_password()
 sync_with_url()
 ensure_state()
 navigation = st.navigation(discover_pages())
+with st.sidebar:  # first, so that the browser has it (and starts on the charts' code) as early as possible
+    preload_chart_bundle()
 with st.sidebar, error_boundary("sidebar"):
     sidebar_status()
 with st.sidebar, error_boundary("projects"):
     project_sidebar()
-with st.sidebar:
-    preload_chart_bundle()
 with routed(), error_boundary("page"):
     navigation.run()
 # the Engine page's figures first (a few tenths of a second, ready by the time a user reaches it from Logs), then the

@@ -381,15 +381,38 @@ def on_demand_key(key):
 #: The chunk of Streamlit's frontend that draws plotly charts: 4.7 MB of JavaScript the browser fetches, compiles and
 #: runs the first time a page shows a chart (its name carries the hash of the installed Streamlit's build).
 CHART_BUNDLE = next(iter(sorted((Path(st.__file__).parent / "static" / "static" / "js").glob("PlotlyChart.*.js"))), None)
-#: Imports the chunk once per browser tab when the page is idle, from the folder of Streamlit's own entry script (so the
-#: module is the very one the first chart imports: the browser loads a module of one address once).
+#: Imports the chunk once per browser tab as soon as the script arrives (app.py puts it first in the sidebar), from the
+#: folder of Streamlit's own entry script (so the module is the very one the first chart imports: the browser loads a
+#: module of one address once): on the page the user lands on, the browser fetches and runs it while the server still
+#: computes that page. (Waiting for the browser's next idle moment, which a page still drawing puts off by seconds,
+#: left it to the first chart after a quick click.) Then, when idle, plotly draws a small figure off screen and
+#: removes it: its first draw compiles plotly's drawing code, time the session's first chart no longer waits for
+#: (skipped once a page shows a chart or runs). No ``<`` before a letter or ``/`` in a script: the browser's sanitizer
+#: of ``st.html`` (DOMPurify) drops a script holding one, whole.
 PRELOAD_JS = """<script>
 if (!window.chartBundlePreloaded) {
   window.chartBundlePreloaded = true;
   const entry = document.querySelector('script[src*="/static/js/index."]');
-  const load = () => import(new URL("%s", entry.src).href).catch(() => {});
-  if (entry && window.requestIdleCallback) requestIdleCallback(load, {timeout: 4000});
-  else if (entry) setTimeout(load, 2000);
+  const idle = (f) => window.requestIdleCallback ? requestIdleCallback(f) : setTimeout(f, 200);
+  const over = () => !!document.querySelector('[data-test-script-state="notRunning"]');
+  const warm = () => {
+    const P = window.Plotly;
+    if (!P || !P.newPlot || !over() || document.querySelector('[data-testid="stPlotlyChart"], .js-plotly-plot')) return;
+    const gd = document.createElement('div');
+    gd.style.cssText = 'position:fixed;left:-10000px;top:0;width:480px;height:360px';
+    document.body.appendChild(gd);
+    const x = [0, 1, 2, 3], y = [1, 3, 2, 4];
+    const data = [{x, y, type: 'scatter', mode: 'lines', name: 'a', hovertemplate: 'x = %%{x}'},
+                  {x, y, type: 'scatter', mode: 'markers', name: 'b', xaxis: 'x2', yaxis: 'y2'}];
+    const layout = {width: 480, height: 360, legend: {orientation: 'h'}, xaxis: {anchor: 'y', matches: 'x2'},
+      yaxis: {domain: [0.55, 1], title: {text: 'a'}}, xaxis2: {anchor: 'y2'}, yaxis2: {domain: [0, 0.45]},
+      shapes: [{type: 'rect', xref: 'x', yref: 'paper', x0: 1, x1: 2, y0: 0, y1: 1, layer: 'below', line: {width: 0}}],
+      annotations: [{x: 1.5, y: 1, xref: 'x', yref: 'paper', text: 'w', showarrow: false}]};
+    Promise.resolve().then(() => P.newPlot(gd, data, layout, {displaylogo: false})).catch(() => {})
+      .finally(() => { try { P.purge(gd); } catch (e) {} gd.remove(); window.chartCodeWarmed = true; });
+  };
+  const load = () => import(new URL("%s", entry.src).href).then(() => idle(warm)).catch(() => {});
+  if (entry) setTimeout(load, 0);
 }
 </script>"""
 
@@ -433,9 +456,9 @@ HIDDEN_DRAW_FALLBACK_MS = 1500
 
 
 def preload_chart_bundle():
-    """Have the browser load the charts' code while the page it shows is idle, so that the first page with a chart
-    (the Engine page from the Data page) does not wait seconds for it, and draw each chart once a visit
-    (:data:`ONE_DRAW_JS`)."""
+    """Have the browser load the charts' code once the page it shows is drawn and compile plotly's drawing code
+    (:data:`PRELOAD_JS`), so that the first page with a chart (the Logs page from the Data page) does not wait seconds
+    for it, and draw each chart once a visit (:data:`ONE_DRAW_JS`)."""
     if CHART_BUNDLE is not None:
         st.html(ONE_DRAW_JS % HIDDEN_DRAW_FALLBACK_MS + PRELOAD_JS % CHART_BUNDLE.name, unsafe_allow_javascript=True)
 

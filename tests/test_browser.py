@@ -455,6 +455,14 @@ def test_logs_channel_figure_is_laid_out_once(page):
 
 
 
+def test_the_landing_page_loads_the_charts_code_and_leaves_no_chart(page):
+    """The Data page shows no chart; the script the app sends first in the sidebar (``S.PRELOAD_JS``) has the browser
+    import plotly's chunk there all the same, and plotly draw its small figure off screen once, then remove it."""
+    page.wait_for_function("() => window.Plotly && window.chartCodeWarmed === true", timeout=ELEMENT_TIMEOUT_MS)
+    wait_idle(page)
+    assert page.evaluate("() => document.querySelectorAll('.js-plotly-plot, [data-testid=\"stPlotlyChart\"]').length") == 0
+
+
 #: Counts, per chart, the images its heat maps were drawn into (each full draw of a figure sets them afresh; an
 #: attribute filter would miss them: plotly sets ``xlink:href``, of a namespace).
 COUNT_HEATMAP_DRAWS_JS = """

@@ -21,11 +21,16 @@ def test_the_chart_code_preloaded_is_the_chunk_the_frontend_imports_for_a_chart(
     assert re.search(r"import\(`\./" + re.escape(chunk.name) + "`\\)", entry)
 
 
-def test_every_run_has_the_browser_load_the_chart_code_while_idle_and_the_server_warms_its_figures_up_once():
+def test_every_run_sends_first_the_script_loading_the_chart_code_and_the_server_warms_its_figures_up_once():
     at = new_app()  # the Data page, which shows no chart
     bodies = [e.proto.body for e in at.get("html") if e.proto.unsafe_allow_javascript]
     assert len(bodies) == 1 and f'"{S.CHART_BUNDLE.name}"' in bodies[0]
-    assert "requestIdleCallback" in bodies[0] and "window.chartBundlePreloaded" in bodies[0]
+    assert "window.chartBundlePreloaded" in bodies[0] and "requestIdleCallback" in bodies[0]  # the small draw, idle
+    # the first element of the sidebar: the browser starts on the charts' code while the server computes the page
+    assert at.sidebar.children[0].type == "html" and at.sidebar.children[0].proto.body == bodies[0]
+    # the sanitizer of st.html drops a script whose text holds "<" before a letter or "/" (as in "<extra>"), whole
+    scripts = re.findall(r"<script>(.*?)</script>", bodies[0], flags=re.S)
+    assert len(scripts) == 2 and not any(re.search(r"<[/\w]", script) for script in scripts)
     # and draws each chart once (tests/test_browser.py counts the draws): its hidden first draw replaced, the chart's
     # config kept, and the figure drawn after all should no measured width follow
     assert "window.chartDrawnOnce" in bodies[0] and "config: fig.config" in bodies[0]
@@ -60,3 +65,4 @@ def test_the_warm_up_figure_has_each_kind_of_trace_the_maps_draw_and_serialises(
     assert [t.type for t in fig.data] == ["heatmap", "contour", "scatter"]
     assert fig.layout.coloraxis.colorbar and fig.layout.coloraxis2.colorbar  # one colour axis per panel
     assert '"export_name":"warm_up"' in fig.to_json()
+
