@@ -141,9 +141,9 @@ def cached_duty_cycle(key, cal_json, step_s, _data, _calibration, _progress=True
 
 def warm_up_first_visit():
     """Fill the caches that the Logs page's first visit computes on the default workspace (the example logs, the
-    default settings and columns, the first log plotted and its duty cycle), by the very calls the page makes with
-    its widgets' initial values, and build its channels figure (:func:`pages._shared.warm_figure`). Runs outside
-    any script run: nothing is drawn."""
+    default settings and columns, the first log plotted), by the very calls the page makes with its widgets' initial
+    values, and build its channels figure (:func:`pages._shared.warm_figure`). The duty cycle along a log is computed
+    once its box is opened (a few tens of milliseconds). Runs outside any script run: nothing is drawn."""
     wb = S.default_workbench()
     values = default_settings()
     density = values.pop("density")
@@ -161,5 +161,3 @@ def warm_up_first_visit():
     file, key = loaded[0]
     inputs = figure_inputs(key, window_items, (), DEFAULT_POINTS, file.synthetic, wb.calibration_json)
     S.warm_figure(lambda: log_figure(inputs, file.data, wb.calibration, progress=False), "log_channels", inputs, wb)
-    cached_duty_cycle(key, wb.calibration_json, DEFAULT_STEP_S, _data=file.data, _calibration=wb.calibration,
-                      _progress=False)

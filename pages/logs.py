@@ -131,6 +131,38 @@ def column_mapping(i, file):
     return L.mapping_of(chosen)
 
 
+def duty_cycle_section(loaded, names, wb):
+    """The model evaluated along one of the ``loaded`` logs: fuel totals against the logged fuel, the power and fuel
+    figure, the totals table and the samples' download."""
+    st.caption("The model (calibration in use) evaluated along the log at block means of engine speed, travel speed "
+               "and the logged pump pressure (sprocket torque: the calibration's representative value), fuel "
+               "integrated over the whole log and compared with the logged net fuel.")
+    left, right = st.columns([3, 1])
+    duty_index = left.selectbox("Log", range(len(loaded)), format_func=lambda k: names[k], key="logs_duty_log")
+    step_s = right.number_input("Averaging step [s]", min_value=0.05, max_value=600.0, value=L.DEFAULT_STEP_S,
+                                step=0.5, format="%.2f", key="logs_duty_step")
+    file, key, _summary = loaded[duty_index]
+    with transient():
+        duty = L.cached_duty_cycle(key, wb.calibration_json, float(step_s), _data=file.data,
+                                   _calibration=wb.calibration)
+    if duty.error:
+        S.show_error(duty.error)
+        return
+    res = duty.value
+    cols = st.columns(4)
+    cols[0].metric("Simulated fuel", f"{res.simulated_fuel_kg:.4f} kg")
+    cols[1].metric("Logged fuel", "n/a" if res.measured_fuel_kg is None else f"{res.measured_fuel_kg:.4f} kg")
+    cols[2].metric("Simulated - logged", "n/a" if res.fuel_error_pct is None else f"{res.fuel_error_pct:+.2f} %")
+    cols[3].metric("Duration", f"{res.duration_s:.0f} s", help=f"distance {res.distance_m:.0f} m")
+    if res.infeasible_time_s:
+        st.warning(f"{res.infeasible_time_s:.0f} s of the log are at points the model finds infeasible; their fuel "
+                   "is integrated at the model's value.")
+    S.show_figure(lambda: plots.log_duty_cycle_figure(res, file.name, file.synthetic), "log_duty_cycle",
+                  (key, file.name, file.synthetic, wb.calibration_json, float(step_s)))
+    S.table(LW.duty_cycle_totals(res), "log_duty_cycle_totals.csv", "log_duty_totals", label="Download totals (CSV)")
+    S.csv_button(lambda: res.samples, "log_duty_cycle_samples.csv", "log_duty_samples", label="Download samples (CSV)")
+
+
 # ---------------------------------------------------------------------------------------------
 # Page
 # ---------------------------------------------------------------------------------------------
@@ -245,30 +277,8 @@ if st.button("Use this summary as the field dataset", type="primary", icon=":mat
                                                   LW.settings_items(settings), density, removed))
 
 st.subheader("Duty cycle along a log")
-st.caption("The model (calibration in use) evaluated along the log at block means of engine speed, travel speed and "
-           "the logged pump pressure (sprocket torque: the calibration's representative value), fuel integrated over "
-           "the whole log and compared with the logged net fuel.")
-left, right = st.columns([3, 1])
-duty_index = left.selectbox("Log", range(len(loaded)), format_func=lambda k: names[k], key="logs_duty_log")
-step_s = right.number_input("Averaging step [s]", min_value=0.05, max_value=600.0, value=L.DEFAULT_STEP_S, step=0.5,
-                            format="%.2f", key="logs_duty_step")
-file, key, _summary = loaded[duty_index]
-with transient():
-    duty = L.cached_duty_cycle(key, wb.calibration_json, float(step_s), _data=file.data, _calibration=wb.calibration)
-if duty.error:
-    S.show_error(duty.error)
-else:
-    res = duty.value
-    cols = st.columns(4)
-    cols[0].metric("Simulated fuel", f"{res.simulated_fuel_kg:.4f} kg")
-    cols[1].metric("Logged fuel", "n/a" if res.measured_fuel_kg is None else f"{res.measured_fuel_kg:.4f} kg")
-    cols[2].metric("Simulated - logged", "n/a" if res.fuel_error_pct is None else f"{res.fuel_error_pct:+.2f} %")
-    cols[3].metric("Duration", f"{res.duration_s:.0f} s", help=f"distance {res.distance_m:.0f} m")
-    if res.infeasible_time_s:
-        st.warning(f"{res.infeasible_time_s:.0f} s of the log are at points the model finds infeasible; their fuel is "
-                   "integrated at the model's value.")
-    S.show_figure(lambda: plots.log_duty_cycle_figure(res, file.name, file.synthetic), "log_duty_cycle",
-                  (key, file.name, file.synthetic, wb.calibration_json, float(step_s)),
-                  on_demand="Figure: power and fuel along the log")
-    S.table(LW.duty_cycle_totals(res), "log_duty_cycle_totals.csv", "log_duty_totals", label="Download totals (CSV)")
-    S.csv_button(lambda: res.samples, "log_duty_cycle_samples.csv", "log_duty_samples", label="Download samples (CSV)")
+# drawn only while open (its inputs, metrics, table and figure cost the browser on every visit; see S.on_demand_box)
+with S.on_demand_box("Simulated against logged fuel along a log: totals, figure and samples", "log_duty_cycle",
+                     icon=":material/timeline:") as duty_box:
+    if duty_box.open:
+        duty_cycle_section(loaded, names, wb)

@@ -68,7 +68,8 @@ def test_page_renders_on_the_synthetic_example_logs():
     assert not at.error
     assert any("SYNTHETIC" in w.value for w in at.warning), "example logs are labelled SYNTHETIC"
     assert len(summary_table(at)) == 9  # 3 + 6 conditions
-    assert len(at.get("plotly_chart")) == 1, "the duty cycle figure is drawn on demand"
+    assert len(at.get("plotly_chart")) == 1 and not at.metric, "the duty cycle along a log is drawn on demand"
+    assert "Averaging step [s]" not in [n.label for n in at.number_input]
     charts = [str(c.proto) for c in open_figures(at, "log_duty_cycle").get("plotly_chart")]
     assert len(charts) == 2
     assert "SYNTHETIC log" in charts[0] and "W1" in charts[0] and "Net fuel" in charts[0]
@@ -265,18 +266,34 @@ def test_column_mapping_and_units_can_be_corrected(synthetic):
 def test_example_logs_draw_no_column_selectboxes_until_asked():
     """Their columns are matched automatically: the expanders start closed and draw nothing inside."""
     at = open_page(new_app(), "logs")
-    assert len(at.main.expander) >= 3 and [s.label for s in at.main.selectbox] == ["Log to plot", "Log"]
+    assert len(at.main.expander) >= 3 and [s.label for s in at.main.selectbox] == ["Log to plot"]
 
 
 def test_duty_cycle_step_and_downloads(synthetic):
     _syn, data = synthetic
-    at = upload(open_page(new_app(), "logs"), ("small_log.csv", data))
+    at = open_figures(upload(open_page(new_app(), "logs"), ("small_log.csv", data)), "log_duty_cycle")
     at.number_input(key="logs_duty_step").set_value(5.0).run()
     assert not at.exception and not errors(at)
     totals = [f for f in frames(at) if list(f.columns) == ["quantity", "value", "unit"]]
     assert totals and set(totals[0]["quantity"]) >= {"Simulated fuel", "Logged fuel"}
     names = {b.label for b in at.download_button}
     assert {"Download samples (CSV)", "Download summary (CSV)", "Download windows (CSV)"} <= names
+
+
+def test_the_duty_cycle_along_a_log_is_computed_once_its_box_is_opened(synthetic, monkeypatch):
+    """The page arrives with its box closed: nothing of the duty cycle computed nor drawn until it is opened."""
+    from pages import _log_steps
+
+    calls = []
+    real = log_workbench.duty_cycle
+    monkeypatch.setattr(log_workbench, "duty_cycle", lambda *a, **k: calls.append(1) or real(*a, **k))
+    _log_steps.cached_duty_cycle.clear()
+    _syn, data = synthetic
+    at = upload(open_page(new_app(), "logs"), ("small_log.csv", data))
+    assert calls == [] and not at.metric and "Log" not in [s.label for s in at.selectbox]
+    open_figures(at, "log_duty_cycle")
+    assert calls == [1] and {m.label for m in at.metric} >= {"Simulated fuel", "Logged fuel"}
+    assert len(at.get("plotly_chart")) == 2  # the channels and the power and fuel along the log
 
 
 def test_summary_csv_round_trips_through_the_data_page_loader(synthetic):

@@ -28,7 +28,7 @@ from pages import _studies as T
 #: The analyses and figures behind the first visits of Logs, Engine, Maps, Efficiencies, Validation and Scenarios:
 #: (module, function name) and how often each runs on empty caches (the Logs page reads, filters and summarises both
 #: example logs; Scenarios compares at the named travel speeds and along its chart).
-ANALYSES = {(LW, "read"): 2, (LW, "filtered"): 2, (LW, "log_summary"): 2, (LW, "duty_cycle"): 1,
+ANALYSES = {(LW, "read"): 2, (LW, "filtered"): 2, (LW, "log_summary"): 2,
             (plots, "log_channels_figure"): 1, (plots, "no_load_figure"): 1, (plots, "full_load_figure"): 1,
             (plots, "willans_family_figure"): 1,
             (AW, "compute_maps"): 1, (plots, "map_figure"): 1, (plots, "optimal_operation_figure"): 1,
