@@ -66,3 +66,22 @@ def test_the_warm_up_figure_has_each_kind_of_trace_the_maps_draw_and_serialises(
     assert fig.layout.coloraxis.colorbar and fig.layout.coloraxis2.colorbar  # one colour axis per panel
     assert '"export_name":"warm_up"' in fig.to_json()
 
+
+def test_no_page_relies_on_magic_which_is_off_so_that_a_first_run_skips_its_rewrite():
+    """Streamlit's "magic" writes a bare expression of a page; off (.streamlit/config.toml), a page's source is not
+    rewritten before its first run. No page holds an expression statement other than a call, a yield or a docstring."""
+    import ast
+    import tomllib
+    from pathlib import Path
+
+    root = Path(S.__file__).resolve().parent.parent
+    assert tomllib.loads((root / ".streamlit" / "config.toml").read_text())["runner"]["magicEnabled"] is False
+    bare = []
+    for path in [root / "app.py", *sorted((root / "pages").glob("*.py"))]:
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        docstrings = {id(node.body[0]) for node in ast.walk(tree)
+                      if isinstance(node, ast.Module | ast.FunctionDef | ast.AsyncFunctionDef | ast.ClassDef)
+                      and node.body and isinstance(node.body[0], ast.Expr)}
+        bare += [f"{path.name}:{node.lineno}" for node in ast.walk(tree) if isinstance(node, ast.Expr)
+                 and id(node) not in docstrings and not isinstance(node.value, ast.Call | ast.Await | ast.Yield)]
+    assert len(bare) == 0, bare
