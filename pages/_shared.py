@@ -381,14 +381,14 @@ def on_demand_key(key):
 #: The chunk of Streamlit's frontend that draws plotly charts: 4.7 MB of JavaScript the browser fetches, compiles and
 #: runs the first time a page shows a chart (its name carries the hash of the installed Streamlit's build).
 CHART_BUNDLE = next(iter(sorted((Path(st.__file__).parent / "static" / "static" / "js").glob("PlotlyChart.*.js"))), None)
-#: Imports the chunk once per browser tab as soon as the script arrives (app.py puts it first in the sidebar), from the
-#: folder of Streamlit's own entry script (so the module is the very one the first chart imports: the browser loads a
-#: module of one address once): on the page the user lands on, the browser fetches and runs it while the server still
-#: computes that page. (Waiting for the browser's next idle moment, which a page still drawing puts off by seconds,
-#: left it to the first chart after a quick click.) Then, when idle, plotly draws a small figure off screen and
-#: removes it: its first draw compiles plotly's drawing code, time the session's first chart no longer waits for
-#: (skipped once a page shows a chart or runs). No ``<`` before a letter or ``/`` in a script: the browser's sanitizer
-#: of ``st.html`` (DOMPurify) drops a script holding one, whole.
+#: Imports the chunk once per browser tab as soon as the run of the page showing it is over and its content painted
+#: (app.py sends it first in the sidebar, so that the browser has it early), from the folder of Streamlit's own entry
+#: script (so the module is the very one the first chart imports: the browser loads a module of one address once).
+#: (Waiting for the browser's next idle moment, which a page still drawing puts off by seconds, left it to the first
+#: chart after a quick click.) Then, when idle, plotly draws a small figure off screen and removes it: its first draw
+#: compiles plotly's drawing code, time the session's first chart no longer waits for (skipped once a page shows a
+#: chart or runs). No ``<`` before a letter or ``/`` in a script: the browser's sanitizer of ``st.html``
+#: (DOMPurify) drops a script holding one, whole.
 PRELOAD_JS = """<script>
 if (!window.chartBundlePreloaded) {
   window.chartBundlePreloaded = true;
@@ -412,7 +412,13 @@ if (!window.chartBundlePreloaded) {
       .finally(() => { try { P.purge(gd); } catch (e) {} gd.remove(); window.chartCodeWarmed = true; });
   };
   const load = () => import(new URL("%s", entry.src).href).then(() => idle(warm)).catch(() => {});
-  if (entry) setTimeout(load, 0);
+  // once the run of the page is over and its content painted, which the import would hold up otherwise
+  const soon = () => requestAnimationFrame(() => setTimeout(load, 100));
+  if (entry && over()) soon();
+  else if (entry) {
+    const watch = new MutationObserver(() => { if (over()) { watch.disconnect(); soon(); } });
+    watch.observe(document.body, {attributes: true, subtree: true, attributeFilter: ['data-test-script-state']});
+  }
 }
 </script>"""
 
