@@ -457,6 +457,10 @@ if (!window.chartDrawnOnce) {
   Object.defineProperty(window, "Plotly", {configurable: true, get: () => plotly, set: (p) => { plotly = patch(p); }});
 }
 </script>"""
+#: The element holding the scripts takes no room (its gap would push the sidebar's content down).
+HIDE_SCRIPTS_CSS = """<style>
+[data-testid="stElementContainer"]:has([data-testid="stHtml"] script) { display: none; }
+</style>"""
 #: How long a hidden chart waits for its measured width before it is drawn anyway [ms].
 HIDDEN_DRAW_FALLBACK_MS = 1500
 
@@ -466,7 +470,8 @@ def preload_chart_bundle():
     (:data:`PRELOAD_JS`), so that the first page with a chart (the Logs page from the Data page) does not wait seconds
     for it, and draw each chart once a visit (:data:`ONE_DRAW_JS`)."""
     if CHART_BUNDLE is not None:
-        st.html(ONE_DRAW_JS % HIDDEN_DRAW_FALLBACK_MS + PRELOAD_JS % CHART_BUNDLE.name, unsafe_allow_javascript=True)
+        st.html(ONE_DRAW_JS % HIDDEN_DRAW_FALLBACK_MS + PRELOAD_JS % CHART_BUNDLE.name + HIDE_SCRIPTS_CSS,
+                unsafe_allow_javascript=True)
 
 
 _WARM_UP_LOCK = threading.Lock()

@@ -461,6 +461,9 @@ def test_the_landing_page_loads_the_charts_code_and_leaves_no_chart(page):
     page.wait_for_function("() => window.Plotly && window.chartCodeWarmed === true", timeout=ELEMENT_TIMEOUT_MS)
     wait_idle(page)
     assert page.evaluate("() => document.querySelectorAll('.js-plotly-plot, [data-testid=\"stPlotlyChart\"]').length") == 0
+    # and the element holding the scripts, first in the sidebar, takes no room there
+    assert page.evaluate("""() => getComputedStyle(document.querySelector('[data-testid="stSidebarUserContent"]')
+        .querySelector('[data-testid="stHtml"]').closest('[data-testid="stElementContainer"]')).display""") == "none"
 
 
 #: Counts, per chart, the images its heat maps were drawn into (each full draw of a figure sets them afresh; an
