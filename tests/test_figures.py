@@ -128,8 +128,18 @@ def test_map_masks_infeasible_points_and_labels_them(maps):
 
 def test_map_has_iso_lines_and_optimal_curve(maps):
     fig = plots.map_figure(maps["displacement"], "sfc")
-    iso = [t for t in fig.data if t.type == "contour" and t.name == "Iso travel speed [m/s]"]
-    assert len(iso) == 2
+    iso = [t for t in fig.data if t.name == "Iso travel speed [m/s]"]
+    assert len(iso) == 2 and all(t.type == "scatter" and t.mode == "lines" for t in iso)  # lines, not contour traces
+    # each point of an iso line lies at the travel speed of its level: interpolated on the map's own grid
+    bundle = maps["displacement"]
+    speed, disp = bundle.full.engine_speed_rpm[:, 0], 100.0 * bundle.full.displacement_ratio[0, :]
+    from scipy.interpolate import RegularGridInterpolator
+    travel = RegularGridInterpolator((speed, disp), bundle.full.travel_speed_m_per_s)
+    ok = np.isfinite(np.asarray(iso[0].x, dtype=float))
+    points = np.column_stack([np.asarray(iso[0].x, dtype=float)[ok], np.asarray(iso[0].y, dtype=float)[ok]])
+    assert travel(points) == pytest.approx(np.asarray(iso[0].customdata, dtype=float)[ok], abs=2e-3)
+    labels = [t for t in fig.data if t.name == "Iso travel speed [m/s] (labels)"]
+    assert len(labels) == 2 and len(labels[0].text) == len(set(np.asarray(iso[0].customdata)[ok]))
     optimal = [t for t in fig.data if t.name == "Fuel-optimal operation"]
     assert len(optimal) == 2 and len(optimal[0].x) > 10
     assert [t.showlegend for t in optimal] == [True, False]  # one legend entry for both panels
@@ -314,3 +324,22 @@ def test_a_long_provenance_caption_wraps_whole_instead_of_being_cut():
     title = out.layout.title.text
     assert title.count("<br>") == len(lines) and reporting.calibration_digest(cal) in title
     assert out.layout.height == 500 + 16 * len(lines) + 8
+
+
+def test_level_lines_follow_their_level_leave_room_for_labels_and_skip_undefined_points():
+    x, y = np.linspace(0.0, 1.0, 21), np.linspace(0.0, 2.0, 41)
+    z = np.add.outer(y, x)  # z = x + y: each level's line is x + y = level
+    z[y > 1.5, :] = np.nan
+    xs, ys, at, labels = plots.level_lines(x, y, z, [0.5, 1.0, 2.2])
+    drawn = np.isfinite(xs)
+    assert xs[drawn] + ys[drawn] == pytest.approx(at[drawn])
+    assert sorted({lv for *_, lv in labels}) == [0.5, 1.0, 2.2]
+    assert np.all(ys[drawn] <= 1.5 + 1e-9)  # no line through undefined points
+    for lx, ly, level in labels:  # a label on its line, halfway along it, with a gap around it
+        assert lx + ly == pytest.approx(level)
+        mine = drawn & (at == level)
+        gap = np.hypot(xs[mine] - lx, (ys[mine] - ly) / 2.0).min()
+        assert plots.LABEL_GAP - 1e-12 <= gap < 3 * plots.LABEL_GAP  # the grid spacing beyond the gap at most
+    line = at == 1.0
+    assert abs(xs[line & drawn].min() - 0.0) < 1e-9 and abs(xs[line & drawn].max() - 1.0) < 1e-9  # corner to corner
+    assert plots.level_lines(x, y, z, [10.0])[3] == []

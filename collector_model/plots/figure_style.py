@@ -5,6 +5,7 @@ from __future__ import annotations
 import html
 import textwrap
 
+import contourpy
 import numpy as np
 import plotly.graph_objects as go
 import plotly.io as pio
@@ -140,6 +141,81 @@ def _axes(result, axis):
     if axis == "displacement":
         return n, 100.0 * np.asarray(result.displacement_ratio)[0, :]
     return n, np.asarray(result.travel_speed_m_per_s)[0, :]
+
+
+
+#: Room left for a label either side of it along its line, in shares of the axes (:func:`level_lines`).
+LABEL_GAP = 0.025
+
+
+def level_lines(x, y, z, levels):
+    """The lines along which ``z`` crosses each of ``levels``, computed here instead of by a plotly contour trace:
+    a browser draws a contour trace of a 101 x 101 map in about as long as the rest of its panel, most of it
+    placing the labels. Returns ``(xs, ys, at, label_points)``: every line's points one after another, a NaN
+    between two lines (one scatter trace draws them all), the level of each point, and per line the
+    ``(x, y, level)`` of the point halfway along it (its label).
+
+    Parameters
+    ----------
+    x, y : array_like
+        The grid's coordinates, increasing: ``len(x)`` columns and ``len(y)`` rows.
+    z : array_like
+        Values of shape ``(len(y), len(x))``; NaN where undefined (no line crosses it).
+    levels : sequence of float
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    spans = np.array([np.ptp(x) or 1.0, np.ptp(y) or 1.0])
+    lines = contourpy.contour_generator(x, y, np.asarray(z, dtype=float), line_type=contourpy.LineType.Separate)
+    xs, ys, at, labels = [], [], [], []
+    for level in levels:
+        for points in lines.lines(float(level)):
+            step = np.hypot(*(np.diff(points, axis=0) / spans).T)  # length in shares of the axes, not in units
+            along = np.concatenate([[0.0], np.cumsum(step)])
+            middle = along[-1] / 2
+            half = points[int(np.searchsorted(along, middle))]
+            labels.append((float(half[0]), float(half[1]), float(level)))
+            if along[-1] > 4 * LABEL_GAP:  # the line leaves room for its label, as plotly's contours do
+                gap = np.abs(along - middle) < LABEL_GAP
+                points = np.concatenate([points[along < middle][~gap[along < middle]], [[np.nan, np.nan]],
+                                         points[along >= middle][~gap[along >= middle]]])
+            xs += [points[:, 0], [np.nan]]
+            ys += [points[:, 1], [np.nan]]
+            at += [np.full(len(points) + 1, float(level))]
+    if not xs:
+        return np.array([]), np.array([]), np.array([]), []
+    return np.concatenate(xs)[:-1], np.concatenate(ys)[:-1], np.concatenate(at)[:-1], labels
+
+
+
+def add_level_lines(fig, x, y, z, levels, name, colour, width=1, dash=None, hover=None, label_format=None,
+                    legendgroup=None, showlegend=False, row=None, col=None):
+    """Draw :func:`level_lines` of ``z`` as one scatter trace of lines (hover: ``hover`` with ``%{customdata}``
+    the level, or none) and, with ``label_format``, one of the levels' labels; returns whether any line was drawn.
+
+    Parameters
+    ----------
+    x, y, z, levels
+        As :func:`level_lines`.
+    name, colour, width, dash
+        The lines' legend name, colour, width [px] and plotly dash style.
+    label_format : str, optional
+        Format of the labels' levels (``format(level, label_format)``); no labels when omitted.
+    """
+    xs, ys, at, labels = level_lines(x, y, z, levels)
+    if not labels:
+        return False
+    where = {"row": row, "col": col} if row is not None else {}
+    fig.add_trace(go.Scatter(x=xs, y=ys, mode="lines", line={"color": colour, "width": width, "dash": dash},
+                             name=name, legendgroup=legendgroup, showlegend=showlegend,
+                             customdata=at if hover else None, hoverinfo=None if hover else "skip",
+                             hovertemplate=hover + "<extra></extra>" if hover else None), **where)
+    if label_format:
+        lx, ly, lv = np.array(labels).T
+        fig.add_trace(go.Scatter(x=lx, y=ly, mode="text", text=[format(v, label_format) for v in lv],
+                                 textfont={"color": colour, "size": 10, "shadow": "0px 0px 2px black"},
+                                 hoverinfo="skip", legendgroup=legendgroup, showlegend=False,
+                                 name=f"{name} (labels)"), **where)
+    return True
 
 
 

@@ -17,6 +17,7 @@ from collector_model.plots.figure_style import (
     _axes,
     _finish,
     _nice_step,
+    add_level_lines,
     add_optimal_curve,
     coloraxis_name,
     colour_axis,
@@ -74,20 +75,17 @@ def _add_map_panel(fig, result, optimal, quantity, axis, col, shown, style="heat
                                font={"color": "white", "size": 11}, bgcolor="rgba(60,60,60,0.6)", row=1, col=col)
     if axis == "displacement":
         iso = np.asarray(result.travel_speed_m_per_s, dtype=float).T
-        iso_name, iso_hover = "Iso travel speed [m/s]", "V = %{z:.2f} m/s"
+        iso_name, iso_hover = "Iso travel speed [m/s]", "V = %{customdata:.2f} m/s"
     else:
         iso = 100.0 * np.asarray(result.displacement_ratio, dtype=float).T
         iso = np.where(iso <= 100.0, iso, np.nan)
-        iso_name, iso_hover = "Iso HST displacement [%]", "x = %{z:.0f} %"
+        iso_name, iso_hover = "Iso HST displacement [%]", "x = %{customdata:.0f} %"
     finite = iso[np.isfinite(iso)]
     if finite.size:
         step = _nice_step(float(finite.max() - finite.min()))
-        fig.add_trace(go.Contour(
-            z=iso.astype(np.float32), x=x, y=y, showscale=False, contours_coloring="lines",
-            contours={"showlabels": True, "start": step, "end": float(finite.max()), "size": step,
-                      "labelfont": {"color": "white", "size": 10}},
-            line={"color": "white", "width": 1}, colorscale=[[0, "white"], [1, "white"]], name=iso_name,
-            legendgroup="iso", showlegend=first("iso"), hovertemplate=iso_hover + "<extra></extra>"), row=1, col=col)
+        levels = step * np.arange(1, np.floor(float(finite.max()) / step + 1e-9) + 1)
+        add_level_lines(fig, x, y, iso, levels, iso_name, "white", hover=iso_hover, label_format=".3g",
+                        legendgroup="iso", showlegend=first("iso"), row=1, col=col)
     if optimal is not None and bool(optimal["feasible"].any()):
         ok = optimal[optimal["feasible"]]
         oy = 100.0 * ok["displacement_ratio"] if axis == "displacement" else ok["travel_speed_m_per_s"]
@@ -233,11 +231,8 @@ def _add_stall_overlay(fig, result, axis, col, shown, set_speed=None):
         name="Relief event would overload the engine (stall risk)", legendgroup="stall", showlegend=first,
         hovertemplate="stall risk: at relief pressure the engine needs %{customdata[0]:.2f} kW<br>"
                       "of %{customdata[1]:.2f} kW full load<extra></extra>"), row=1, col=col)
-    fig.add_trace(go.Contour(
-        z=risk.T.astype(np.float32), x=x, y=y, showscale=False, contours={"start": 0.5, "end": 0.5, "size": 1,
-                                                                            "coloring": "lines"},
-        line={"color": STALL_COLOUR, "width": 2, "dash": "dash"}, colorscale=[[0, STALL_COLOUR], [1, STALL_COLOUR]],
-        hoverinfo="skip", legendgroup="stall", showlegend=False), row=1, col=col)
+    add_level_lines(fig, x, y, risk.T, [0.5], "Relief event would overload the engine (outline)", STALL_COLOUR,
+                    width=2, dash="dash", legendgroup="stall", row=1, col=col)
     return True
 
 

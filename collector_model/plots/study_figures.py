@@ -14,6 +14,7 @@ from collector_model.plots.figure_style import (
     STALL_COLOUR,
     _axes,
     _finish,
+    add_level_lines,
     add_optimal_curve,
     coloraxis_name,
     padded,
@@ -90,11 +91,8 @@ def scenario_difference_figure(maps, quantity="fuel_rate", show_stall=True):
             risk = np.asarray(res.feasible) & np.asarray(res.stall_risk)
             if not risk.any():
                 continue
-            fig.add_trace(go.Contour(
-                z=risk.T.astype(np.float32), x=x, y=y, showscale=False, hoverinfo="skip",
-                contours={"start": 0.5, "end": 0.5, "size": 1, "coloring": "lines"},
-                line={"color": STALL_COLOUR, "width": 2, "dash": dash}, colorscale=[[0, STALL_COLOUR], [1, STALL_COLOUR]],
-                name=f"Stall risk at relief pressure: {plotly_text(sc.name)}", showlegend=True))
+            add_level_lines(fig, x, y, risk.T, [0.5], f"Stall risk at relief pressure: {plotly_text(sc.name)}",
+                            STALL_COLOUR, width=2, dash=dash, showlegend=True)
     fig.update_xaxes(title_text="Engine speed [rpm]", range=padded(x))
     fig.update_yaxes(title_text=ylabel, range=padded(y))
     title = (f"Difference {qlabel} [{unit}]: B ({plotly_text(sb.name)}) - A ({plotly_text(sa.name)}); "
