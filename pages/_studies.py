@@ -233,7 +233,8 @@ def range_defaults(axis, limits, travel_default):
 
 def range_form(prefix, axis, limits, travel_bounds, travel_default, speed_word="Engine speed", resolutions=None,
                travel_help=None):
-    """Range sliders of a map (and its resolution) in a form, applied together by its button.
+    """Range sliders of a map (and its resolution) in a form, applied together by its button, in a popover whose
+    label says the ranges in use.
 
     A page rerun for every arrow-key step on a slider would drop the steps pressed while the maps
     recompute; in a form the sliders take effect together when applied. Returns ``(speed range,
@@ -258,7 +259,18 @@ def range_form(prefix, axis, limits, travel_bounds, travel_default, speed_word="
     """
     n_lo, n_hi = limits.speed_span
     speed_default, second_default, optimal_default = range_defaults(axis, limits, travel_default)
-    with st.form(f"{prefix}_ranges", border=False):
+    second_key = f"{prefix}_disp_range" if axis == "displacement" else f"{prefix}_travel_range"
+    shown = [st.session_state.get(k, default) for k, default in ((f"{prefix}_speed_range", speed_default),
+                                                                  (second_key, second_default),
+                                                                  (f"{prefix}_optimal_range", optimal_default))]
+    second_unit = "%" if axis == "displacement" else "m/s"
+    label = (f"Ranges: {shown[0][0]:g}-{shown[0][1]:g} rpm, {shown[1][0]:g}-{shown[1][1]:g} {second_unit}, optimum "
+             f"searched {shown[2][0]:g}-{shown[2][1]:g} rpm"
+             + (f", {st.session_state.get(f'{prefix}_resolution', DEFAULT_RESOLUTION)} points per axis"
+                if resolutions else ""))
+    # in a popover: the browser draws its sliders only once it is opened (they cost it more than a map's panel on
+    # every visit of the page); the script runs them on every run, so their values are kept
+    with st.popover(label, icon=":material/tune:"), st.form(f"{prefix}_ranges", border=False):
         cols = st.columns(4 if resolutions else 3)
         speed_range = cols[0].slider(f"{speed_word} range [rpm]", n_lo, n_hi, speed_default, step=10.0,
                                      key=f"{prefix}_speed_range",

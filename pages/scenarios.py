@@ -225,7 +225,16 @@ chosen = st.multiselect("Scenarios (the first is the reference)", offered, defau
 answer_text = st.text_input("Fuel per hectare at travel speeds [m/s]",
                             R.format_travel_speeds(limits.named_travel_speeds), key="compare_answer_speeds",
                             help="Comma-separated travel speeds: the answer table lists each scenario at each.")
-k1, k2, k3 = st.columns(3)
+shown = {k: st.session_state.get(k, d) for k, d in (("compare_travel", limits.travel_chart),
+                                                     ("compare_step", F.TRAVEL_STEP_M_PER_S),
+                                                     ("compare_search", search_default),
+                                                     ("compare_search_step", F.SEARCH_STEPS_RPM[0]))}
+# in a popover, as the maps' ranges (pages._studies.range_form): drawn by the browser once opened
+settings = st.popover(f"Chart and search: travel speeds {shown['compare_travel'][0]:g}-{shown['compare_travel'][1]:g} m/s "
+                      f"in steps of {shown['compare_step']:g} m/s, engine speeds {shown['compare_search'][0]:g}-"
+                      f"{shown['compare_search'][1]:g} rpm in steps of {shown['compare_search_step']:g} rpm",
+                      icon=":material/tune:")
+k1, k2, k3 = settings.columns(3)
 with k1:
     v_lo, v_hi = st.slider("Travel speeds of the chart [m/s]", 0.01, v_top, limits.travel_chart, step=0.01,
                            key="compare_travel", help="Default: from about 0.2 of the HST's top speed at the reference "

@@ -64,6 +64,7 @@ REVIEWED = {
         "message": "the Monte Carlo run's own progress text",
         "limits.speed_reason": "the slider bounds' own explanation",
         "limits.search_reason": "the slider bounds' own explanation",
+        "label": "the map's ranges in use: numbers and units",
     },
     "calibration.py": {"wb.willans_source": "see _shared.py", "wb.hydraulic_engine_power": "see _shared.py",
                        "source": "a choice of the Willans source radio", "hyd": "a choice of the radio beside it",
