@@ -43,9 +43,14 @@ names = SW.scenario_names(items)
 
 # ---------------------------------------------------------------------------------------------
 st.header("Scenario list")
-S.table(SW.scenario_table(items, cal), "scenarios.csv", "scenario_list", label="Download scenario list (CSV)")
-st.caption("Columns carry their units in their names ([-] for ratios and shares); `as_calibrated` lists the values "
-           "that follow the calibration.")
+# the table behind a box, as the editor below: a table costs the browser on every visit (the names are on the
+# download buttons)
+with S.on_demand_box(f"Values of each scenario ({len(items)} scenario{'s' if len(items) > 1 else ''})", "scenario_list",
+                     icon=":material/table_view:") as box:
+    if box.open:
+        S.table(SW.scenario_table(items, cal), "scenarios.csv", "scenario_list", label="Download scenario list (CSV)")
+        st.caption("Columns carry their units in their names ([-] for ratios and shares); `as_calibrated` lists the "
+                   "values that follow the calibration.")
 
 st.markdown("**Download a scenario as TOML**")
 cols = st.columns(min(len(items), 4))

@@ -90,7 +90,11 @@ st.caption("Every number and statement of the article's method, data and validat
            "python -m collector_model reproduce).")
 claims, counts = T.cached_reproduction()
 st.text(", ".join(f"{n} {verdict}" for verdict, n in counts.items()) + f" ({len(claims)} claims).")
-S.table(claims, "reproduction_of_the_article.csv", "reproduction")
+# the claims one by one behind a box, as the tables below: each table costs the browser on every visit of the page
+with S.on_demand_box("Every claim: published value, the tool's value, tolerance and verdict", "reproduction",
+                     icon=":material/table_view:") as box:
+    if box.open:
+        S.table(claims, "reproduction_of_the_article.csv", "reproduction")
 
 # ---------------------------------------------------------------------------------------------
 st.header("ASABE D497.7 baseline")
@@ -146,8 +150,9 @@ else:
                   on_demand="Figure: held-out predictions against measured")
     st.subheader("Pooled over the held-out fields")
     S.table(cv_pooled, "cross_validation_pooled.csv", "cv_pooled")
-    st.subheader("Per held-out field")
-    S.table(cv_fields, "cross_validation_per_field.csv", "cv_fields")
+    with S.on_demand_box("Per held-out field", "cv_fields", icon=":material/table_view:") as box:
+        if box.open:
+            S.table(cv_fields, "cross_validation_per_field.csv", "cv_fields")
     with st.expander("Held-out pairs", key="open_cv_pairs", on_change="rerun") as box:
         if box.open:
             S.table(cv_pairs, "cross_validation_pairs.csv", "cv_pairs")

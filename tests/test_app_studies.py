@@ -178,6 +178,8 @@ def test_validation_page_has_asabe_crossval_and_monte_carlo_sections():
     assert asabe.loc["ASABE D497.7 general model", "mape_pct"] > 5 * asabe.loc["calibrated Willans line", "mape_pct"]
     assert asabe.loc["calibrated Willans line", "mape_pct"] == pytest.approx(1.355, abs=6e-3)  # as the validation's
     pooled = frame_with(at, "r2_cod", "unit", without=("held_out_field", "fuel_model"))
+    assert not [d for d in at.dataframe if {"held_out_field", "verdict"} & set(d.value.columns)], "drawn on demand"
+    open_figures(at, "cv_fields", "reproduction")
     per_field = frame_with(at, "held_out_field", "quantity")
     assert len(per_field) == 4 * per_field["held_out_field"].nunique()
     assert not pooled.empty
@@ -208,7 +210,7 @@ def test_validation_page_names_a_refused_fold():
     [warning] = [w.value for w in at.warning if "left out of the pooled" in w.value]
     assert warning.startswith("The fold holding out field D predicts nothing and is left out of the pooled metrics: "
                               "file 'b_high.csv without D', column 'willans.no_load': the calibration identified")
-    per_field = frame_with(at, "held_out_field", "quantity")
+    per_field = frame_with(open_figures(at, "cv_fields"), "held_out_field", "quantity")
     assert (per_field["calibration_refused"] != "").groupby(per_field["held_out_field"]).all().to_dict() == {
         "A": False, "B": False, "C": False, "D": True}
 

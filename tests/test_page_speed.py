@@ -139,10 +139,11 @@ def test_what_collapsed_expanders_hold_is_drawn_only_while_open():
     at = open_page(new_app(), "validation")
     shown = len(at.dataframe)
     pairs = state(at).datasets.field
-    for key in ("open_pairs", "open_asabe_conditions", "open_cv_pairs"):
+    for key in ("open_pairs", "open_asabe_conditions", "open_cv_pairs", "open_fig_reproduction", "open_fig_cv_fields"):
         at.session_state[key] = True
     at.run()
-    assert not at.exception and len(at.dataframe) == shown + 3
+    assert not at.exception and len(at.dataframe) == shown + 5
+    assert any("verdict" in d.value.columns for d in at.dataframe)  # the claims
     assert any(len(d.value) == len(pairs) and "feasible" in d.value.columns for d in at.dataframe)  # the pairs
     open_page(at, "efficiencies")
     shown = len(at.dataframe)
@@ -160,6 +161,9 @@ def test_what_collapsed_expanders_hold_is_drawn_only_while_open():
     at.session_state["open_fig_scenario_keys"] = True
     at.run()
     assert len(at.dataframe) == shown + 1 and any("key" in d.value.columns for d in at.dataframe)
+    at.session_state["open_fig_scenario_list"] = True
+    at.run()
+    assert len(at.dataframe) == shown + 2 and any("as_calibrated" in d.value.columns for d in at.dataframe)
 
 
 @pytest.mark.parametrize("page", ["maps", "validation", "scenarios"])
