@@ -101,8 +101,13 @@ def test_validation_figure_has_band_lines_and_metrics(wb):
     fig = plots.validation_figure(result)
     metric_notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert len(metric_notes) == 4 and all("MAPE" in t and "RMSE" in t for t in metric_notes)
-    assert sum(t.fill == "toself" for t in fig.data) == 8  # confidence and prediction band per panel
-    assert sum(t.name == "1:1 line" for t in fig.data) == 4
+    bands = [s for s in fig.layout.shapes if s.type == "path"]  # confidence and prediction band per panel (shapes)
+    assert len(bands) == 8 and [s.showlegend for s in bands].count(True) == 2
+    assert sum(s.name == "1:1 line" for s in fig.layout.shapes) == 4
+    # the prediction band encloses the confidence band: compare their upper edges at the first x
+    upper = [float(s.path[1:].split("L")[0].split(",")[1]) for s in bands[:2]]
+    line = next(t for t in fig.data if t.name == "Regression line")
+    assert upper[0] > upper[1] > float(line.y[0])
     assert sum(t.name == "Regression line" for t in fig.data) == 4
     fields = sorted(set(wb.datasets.field["field"]))
     legend = [t.name for t in fig.data if t.showlegend is not False and (t.name or "").startswith("Field ")]
@@ -270,7 +275,7 @@ def test_validation_figure_with_a_constant_quantity(wb):
     fig = plots.validation_figure(result)
     notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert sum("no regression line" in t for t in notes) == len(validation.QUANTITIES) - len(result.lines)
-    assert sum(t.fill == "toself" for t in fig.data) == 2 * len(result.lines)  # two bands per fitted panel
+    assert sum(s.type == "path" for s in fig.layout.shapes) == 2 * len(result.lines)  # two bands per fitted panel
 
 
 def test_full_load_power_axis_has_round_ticks(wb):

@@ -75,8 +75,10 @@ LEGEND_CHAR_PX = 7.0
 def _legend_rows(fig):
     """Rows the legend below ``fig`` takes, its entries wrapped in :data:`LEGEND_WRAP_PX` (0 without a legend)."""
     entries = [str(t.name or "") for t in fig.data if t.showlegend is not False and t.name]
-    if len(entries) < 2 and not any(t.showlegend for t in fig.data):
+    shapes = [str(s.name or "") for s in fig.layout.shapes if s.showlegend]  # shapes only when asked to
+    if len(entries) < 2 and not any(t.showlegend for t in fig.data) and not shapes:
         return 0
+    entries += shapes
     rows, used = 1, 0.0
     for name in entries:
         width = LEGEND_SYMBOL_PX + LEGEND_CHAR_PX * len(name)

@@ -221,8 +221,8 @@ def _add_stall_overlay(fig, result, axis, col, shown, set_speed=None):
     x, y = _axes(result, axis)
     if set_speed is not None:
         x = np.asarray(set_speed, dtype=float)
-    cd = np.dstack([np.asarray(result.relief_engine_power_kw, dtype=float).T,
-                    np.asarray(result.full_load_power_kw * np.ones_like(result.engine_power_kw), dtype=float).T])
+    cd = np.dstack([np.asarray(result.relief_engine_power_kw, dtype=np.float32).T,  # hover only: float32 halves it
+                    np.asarray(result.full_load_power_kw * np.ones_like(result.engine_power_kw), dtype=np.float32).T])
     first = "stall" not in shown
     shown.add("stall")
     fig.add_trace(go.Heatmap(

@@ -34,12 +34,19 @@ def _measured_vs_simulated_panels(fig, pairs, x_word, x_suffix=""):
         lo, hi = float(np.nanmin(both)), float(np.nanmax(both))
         pad = 0.06 * (hi - lo or 1.0)
         lo, hi = lo - pad, hi + pad
-        fig.add_trace(go.Scatter(x=[lo, hi], y=[lo, hi], mode="lines", line={"color": "black", "dash": "dot"},
-                                 name="1:1 line", legendgroup="one", showlegend=i == 0, hoverinfo="skip"), row=row, col=col)
+        # a shape, not a trace: a browser draws a shape in a fraction of a trace's time (four panels, sixteen traces)
+        fig.add_shape(type="line", x0=lo, y0=lo, x1=hi, y1=hi, line={"color": "black", "dash": "dot"}, layer="between",
+                      name="1:1 line", legendgroup="one", showlegend=i == 0, row=row, col=col)
         name = label.split(" [")[0].lower()
         fig.update_xaxes(title_text=f"{x_word} {name}{x_suffix} [{unit}]", range=[lo, hi], row=row, col=col)
         fig.update_yaxes(title_text=f"Measured {name} [{unit}]", range=[lo, hi], row=row, col=col)
         yield i, key, unit, meas, sim, (lo, hi), row, col
+
+
+def band_path(x, lower, upper):
+    """SVG path (plotly shape ``path``, data coordinates) of the band between ``lower`` and ``upper`` along ``x``."""
+    points = zip(np.r_[x, x[::-1]], np.r_[upper, lower[::-1]], strict=True)
+    return "M" + "L".join(f"{px:.8g},{py:.8g}" for px, py in points) + "Z"
 
 
 def validation_figure(result, level=0.95):
@@ -61,16 +68,16 @@ def validation_figure(result, level=0.95):
         line = result.lines.get(key)
         if line is not None:
             bands = line.bands(xs, level)
-            fig.add_trace(go.Scatter(x=np.r_[xs, xs[::-1]],
-                                     y=np.r_[bands["prediction_upper"], bands["prediction_lower"][::-1]],
-                                     fill="toself", fillcolor="rgba(31,119,180,0.07)",
-                                     line={"width": 1, "dash": "dot", "color": "rgba(31,119,180,0.5)"},
-                                     name=f"{level:.0%} prediction band (a new measurement)", legendgroup="prediction",
-                                     showlegend="band" not in shown, hoverinfo="skip"), row=row, col=col)
-            fig.add_trace(go.Scatter(x=np.r_[xs, xs[::-1]], y=np.r_[bands["mean_upper"], bands["mean_lower"][::-1]],
-                                     fill="toself", fillcolor="rgba(31,119,180,0.18)", line={"width": 0},
-                                     name=f"{level:.0%} confidence band of the fit (mean)", legendgroup="band",
-                                     showlegend="band" not in shown, hoverinfo="skip"), row=row, col=col)
+            # bands as filled shapes, as the 1:1 line
+            fig.add_shape(type="path", path=band_path(xs, bands["prediction_lower"], bands["prediction_upper"]),
+                          fillcolor="rgba(31,119,180,0.07)", layer="between",
+                          line={"width": 1, "dash": "dot", "color": "rgba(31,119,180,0.5)"},
+                          name=f"{level:.0%} prediction band (a new measurement)", legendgroup="prediction",
+                          showlegend="band" not in shown, row=row, col=col)
+            fig.add_shape(type="path", path=band_path(xs, bands["mean_lower"], bands["mean_upper"]),
+                          fillcolor="rgba(31,119,180,0.18)", line={"width": 0}, layer="between",
+                          name=f"{level:.0%} confidence band of the fit (mean)", legendgroup="band",
+                          showlegend="band" not in shown, row=row, col=col)
             fig.add_trace(go.Scatter(x=xs, y=bands["fit"], mode="lines", line={"color": "rgb(31,119,180)"},
                                      name="Regression line", legendgroup="reg", showlegend="band" not in shown,
                                      hovertemplate=f"measured = {m['intercept']:.3f} + {m['slope']:.3f} × simulated"
