@@ -184,11 +184,10 @@ with m1:
 with m2:
     axis = st.radio("Second axis", list(AW.MAP_AXES), format_func=AW.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
-with m3:
     drawn = (st.session_state.get("pair_style", F.STYLES[0]), st.session_state.get("pair_resolution", T.DEFAULT_RESOLUTION),
              "shown" if st.session_state.get("pair_stall", True) else "hidden")
     # in a popover, as the ranges below: the browser draws a slider and its neighbours once opened, not every visit
-    with st.popover(f"Display: {drawn[0]}, {drawn[1]} points per axis, stall risk {drawn[2]}",
+    with st.popover(f"Display: {drawn[0]}, {drawn[1]} x {drawn[1]}, stall risk {drawn[2]}",
                     icon=":material/palette:"):
         resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=T.DEFAULT_RESOLUTION,
                                       key="pair_resolution")
@@ -196,6 +195,7 @@ with m3:
         show_stall = st.toggle("Show stall risk", value=True, key="pair_stall",
                                help="Operating points where a relief event would stall the engine (red, dashed, "
                                     "shaded).")
+with m3:
     shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
                              help="Off: each map spans its own values. On: equal colours mean equal values.")
 speed_range, second_range, optimal_range, _ = T.range_form("pair", axis, limits, (0.0, v_top), limits.travel_span)
