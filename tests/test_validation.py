@@ -175,5 +175,6 @@ def test_pairs_carry_confidence_and_prediction_bands_by_hand():
 
 def test_validation_figure_labels_both_bands():
     wb = _W.initial_workbench()
-    names = {t.name for t in validation_figure(validation.validate(wb.calibration, wb.datasets.field)).data}
+    fig = validation_figure(validation.validate(wb.calibration, wb.datasets.field))
+    names = {s.name for s in fig.layout.shapes if s.showlegend}  # the bands are shapes, in the legend by name
     assert "95% confidence band of the fit (mean)" in names and "95% prediction band (a new measurement)" in names
