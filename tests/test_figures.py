@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from plotly.subplots import make_subplots
 
 from collector_model import plots
 from collector_model.errors import InputError
@@ -348,3 +349,7 @@ def test_level_lines_follow_their_level_leave_room_for_labels_and_skip_undefined
     line = at == 1.0
     assert abs(xs[line & drawn].min() - 0.0) < 1e-9 and abs(xs[line & drawn].max() - 1.0) < 1e-9  # corner to corner
     assert plots.level_lines(x, y, z, [10.0])[3] == []
+    fig = make_subplots(rows=1, cols=1)
+    assert not plots.add_level_lines(fig, x, y, z, [10.0], "none", "red") and not fig.data  # no level crossed: no trace
+    assert plots.add_level_lines(fig, x, y, z, [0.5, 1.0], "iso", "red", label_format=".1f", row=1, col=1)
+    assert [t.mode for t in fig.data] == ["lines", "text"] and list(fig.data[1].text) == ["0.5", "1.0"]
