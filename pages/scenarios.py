@@ -43,9 +43,14 @@ names = SW.scenario_names(items)
 
 # ---------------------------------------------------------------------------------------------
 st.header("Scenario list")
-S.table(SW.scenario_table(items, cal), "scenarios.csv", "scenario_list", label="Download scenario list (CSV)")
-st.caption("Columns carry their units in their names ([-] for ratios and shares); `as_calibrated` lists the values "
-           "that follow the calibration.")
+# the table behind a box, as the editor below: a table costs the browser on every visit (the names are on the
+# download buttons)
+with S.on_demand_box(f"Values of each scenario ({len(items)} scenario{'s' if len(items) > 1 else ''})", "scenario_list",
+                     icon=":material/table_view:") as box:
+    if box.open:
+        S.table(SW.scenario_table(items, cal), "scenarios.csv", "scenario_list", label="Download scenario list (CSV)")
+        st.caption("Columns carry their units in their names ([-] for ratios and shares); `as_calibrated` lists the "
+                   "values that follow the calibration.")
 
 st.markdown("**Download a scenario as TOML**")
 cols = st.columns(min(len(items), 4))
@@ -179,12 +184,18 @@ with m1:
 with m2:
     axis = st.radio("Second axis", list(AW.MAP_AXES), format_func=AW.MAP_AXES.get, horizontal=True,
                     key="pair_axis")
+    drawn = (st.session_state.get("pair_style", F.STYLES[0]), st.session_state.get("pair_resolution", T.DEFAULT_RESOLUTION),
+             "shown" if st.session_state.get("pair_stall", True) else "hidden")
+    # in a popover, as the ranges below: the browser draws a slider and its neighbours once opened, not every visit
+    with st.popover(f"Display: {drawn[0]}, {drawn[1]} x {drawn[1]}, stall risk {drawn[2]}",
+                    icon=":material/palette:"):
+        resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=T.DEFAULT_RESOLUTION,
+                                      key="pair_resolution")
+        style = st.radio("Style", F.STYLES, horizontal=True, key="pair_style")
+        show_stall = st.toggle("Show stall risk", value=True, key="pair_stall",
+                               help="Operating points where a relief event would stall the engine (red, dashed, "
+                                    "shaded).")
 with m3:
-    resolution = st.select_slider("Resolution [points per axis]", [21, 51, 101, 151], value=T.DEFAULT_RESOLUTION,
-                                  key="pair_resolution")
-    style = st.radio("Style", F.STYLES, horizontal=True, key="pair_style")
-    show_stall = st.toggle("Show stall risk", value=True, key="pair_stall",
-                           help="Operating points where a relief event would stall the engine (red, dashed, shaded).")
     shared_scale = st.toggle("Shared colour scale", key="pair_shared_scale",
                              help="Off: each map spans its own values. On: equal colours mean equal values.")
 speed_range, second_range, optimal_range, _ = T.range_form("pair", axis, limits, (0.0, v_top), limits.travel_span)
@@ -225,7 +236,16 @@ chosen = st.multiselect("Scenarios (the first is the reference)", offered, defau
 answer_text = st.text_input("Fuel per hectare at travel speeds [m/s]",
                             R.format_travel_speeds(limits.named_travel_speeds), key="compare_answer_speeds",
                             help="Comma-separated travel speeds: the answer table lists each scenario at each.")
-k1, k2, k3 = st.columns(3)
+shown = {k: st.session_state.get(k, d) for k, d in (("compare_travel", limits.travel_chart),
+                                                     ("compare_step", F.TRAVEL_STEP_M_PER_S),
+                                                     ("compare_search", search_default),
+                                                     ("compare_search_step", F.SEARCH_STEPS_RPM[0]))}
+# in a popover, as the maps' ranges (pages._studies.range_form): drawn by the browser once opened
+settings = st.popover(f"Chart and search: travel speeds {shown['compare_travel'][0]:g}-{shown['compare_travel'][1]:g} m/s "
+                      f"in steps of {shown['compare_step']:g} m/s, engine speeds {shown['compare_search'][0]:g}-"
+                      f"{shown['compare_search'][1]:g} rpm in steps of {shown['compare_search_step']:g} rpm",
+                      icon=":material/tune:")
+k1, k2, k3 = settings.columns(3)
 with k1:
     v_lo, v_hi = st.slider("Travel speeds of the chart [m/s]", 0.01, v_top, limits.travel_chart, step=0.01,
                            key="compare_travel", help="Default: from about 0.2 of the HST's top speed at the reference "

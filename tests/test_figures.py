@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from plotly.subplots import make_subplots
 
 from collector_model import plots
 from collector_model.errors import InputError
@@ -101,8 +102,13 @@ def test_validation_figure_has_band_lines_and_metrics(wb):
     fig = plots.validation_figure(result)
     metric_notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert len(metric_notes) == 4 and all("MAPE" in t and "RMSE" in t for t in metric_notes)
-    assert sum(t.fill == "toself" for t in fig.data) == 8  # confidence and prediction band per panel
-    assert sum(t.name == "1:1 line" for t in fig.data) == 4
+    bands = [s for s in fig.layout.shapes if s.type == "path"]  # confidence and prediction band per panel (shapes)
+    assert len(bands) == 8 and [s.showlegend for s in bands].count(True) == 2
+    assert sum(s.name == "1:1 line" for s in fig.layout.shapes) == 4
+    # the prediction band encloses the confidence band: compare their upper edges at the first x
+    upper = [float(s.path[1:].split("L")[0].split(",")[1]) for s in bands[:2]]
+    line = next(t for t in fig.data if t.name == "Regression line")
+    assert upper[0] > upper[1] > float(line.y[0])
     assert sum(t.name == "Regression line" for t in fig.data) == 4
     fields = sorted(set(wb.datasets.field["field"]))
     legend = [t.name for t in fig.data if t.showlegend is not False and (t.name or "").startswith("Field ")]
@@ -128,8 +134,18 @@ def test_map_masks_infeasible_points_and_labels_them(maps):
 
 def test_map_has_iso_lines_and_optimal_curve(maps):
     fig = plots.map_figure(maps["displacement"], "sfc")
-    iso = [t for t in fig.data if t.type == "contour" and t.name == "Iso travel speed [m/s]"]
-    assert len(iso) == 2
+    iso = [t for t in fig.data if t.name == "Iso travel speed [m/s]"]
+    assert len(iso) == 2 and all(t.type == "scatter" and t.mode == "lines" for t in iso)  # lines, not contour traces
+    # each point of an iso line lies at the travel speed of its level: interpolated on the map's own grid
+    bundle = maps["displacement"]
+    speed, disp = bundle.full.engine_speed_rpm[:, 0], 100.0 * bundle.full.displacement_ratio[0, :]
+    from scipy.interpolate import RegularGridInterpolator
+    travel = RegularGridInterpolator((speed, disp), bundle.full.travel_speed_m_per_s)
+    ok = np.isfinite(np.asarray(iso[0].x, dtype=float))
+    points = np.column_stack([np.asarray(iso[0].x, dtype=float)[ok], np.asarray(iso[0].y, dtype=float)[ok]])
+    assert travel(points) == pytest.approx(np.asarray(iso[0].customdata, dtype=float)[ok], abs=2e-3)
+    labels = [t for t in fig.data if t.name == "Iso travel speed [m/s] (labels)"]
+    assert len(labels) == 2 and len(labels[0].text) == len(set(np.asarray(iso[0].customdata)[ok]))
     optimal = [t for t in fig.data if t.name == "Fuel-optimal operation"]
     assert len(optimal) == 2 and len(optimal[0].x) > 10
     assert [t.showlegend for t in optimal] == [True, False]  # one legend entry for both panels
@@ -260,7 +276,7 @@ def test_validation_figure_with_a_constant_quantity(wb):
     fig = plots.validation_figure(result)
     notes = [a.text for a in fig.layout.annotations if a.text.startswith("R² =")]
     assert sum("no regression line" in t for t in notes) == len(validation.QUANTITIES) - len(result.lines)
-    assert sum(t.fill == "toself" for t in fig.data) == 2 * len(result.lines)  # two bands per fitted panel
+    assert sum(s.type == "path" for s in fig.layout.shapes) == 2 * len(result.lines)  # two bands per fitted panel
 
 
 def test_full_load_power_axis_has_round_ticks(wb):
@@ -314,3 +330,26 @@ def test_a_long_provenance_caption_wraps_whole_instead_of_being_cut():
     title = out.layout.title.text
     assert title.count("<br>") == len(lines) and reporting.calibration_digest(cal) in title
     assert out.layout.height == 500 + 16 * len(lines) + 8
+
+
+def test_level_lines_follow_their_level_leave_room_for_labels_and_skip_undefined_points():
+    x, y = np.linspace(0.0, 1.0, 21), np.linspace(0.0, 2.0, 41)
+    z = np.add.outer(y, x)  # z = x + y: each level's line is x + y = level
+    z[y > 1.5, :] = np.nan
+    xs, ys, at, labels = plots.level_lines(x, y, z, [0.5, 1.0, 2.2])
+    drawn = np.isfinite(xs)
+    assert xs[drawn] + ys[drawn] == pytest.approx(at[drawn])
+    assert sorted({lv for *_, lv in labels}) == [0.5, 1.0, 2.2]
+    assert np.all(ys[drawn] <= 1.5 + 1e-9)  # no line through undefined points
+    for lx, ly, level in labels:  # a label on its line, halfway along it, with a gap around it
+        assert lx + ly == pytest.approx(level)
+        mine = drawn & (at == level)
+        gap = np.hypot(xs[mine] - lx, (ys[mine] - ly) / 2.0).min()
+        assert plots.LABEL_GAP - 1e-12 <= gap < 3 * plots.LABEL_GAP  # the grid spacing beyond the gap at most
+    line = at == 1.0
+    assert abs(xs[line & drawn].min() - 0.0) < 1e-9 and abs(xs[line & drawn].max() - 1.0) < 1e-9  # corner to corner
+    assert plots.level_lines(x, y, z, [10.0])[3] == []
+    fig = make_subplots(rows=1, cols=1)
+    assert not plots.add_level_lines(fig, x, y, z, [10.0], "none", "red") and not fig.data  # no level crossed: no trace
+    assert plots.add_level_lines(fig, x, y, z, [0.5, 1.0], "iso", "red", label_format=".1f", row=1, col=1)
+    assert [t.mode for t in fig.data] == ["lines", "text"] and list(fig.data[1].text) == ["0.5", "1.0"]
