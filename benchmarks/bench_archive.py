@@ -89,7 +89,11 @@ if __name__ == "__main__":
         stop = threading.Event()
         threading.Thread(target=stop.wait, daemon=True).start()
     import resource
-    cpu0 = sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)))
+
+    def cpu_seconds():  # this process and its children reaped
+        return sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF,
+                                                                             resource.RUSAGE_CHILDREN)))
+    cpu0 = cpu_seconds()
     t0 = time.perf_counter()
     if how in ("start", "fork"):  # a worker's start alone: forked here, or from the fork server started first
         from collector_model.fieldlogs import isolation
@@ -106,12 +110,10 @@ if __name__ == "__main__":
     wall = time.perf_counter() - t0
     assert (result.files["status"] == "ok").all(), result.files
     if how in ("1", "2"):  # CPU of the run, this process and its workers (reaped after the clock)
-        import multiprocessing, resource
+        import multiprocessing
         for child in multiprocessing.active_children():
             child.join()
-        cpu = sum(r.ru_utime + r.ru_stime for r in map(resource.getrusage, (resource.RUSAGE_SELF,
-                                                                            resource.RUSAGE_CHILDREN)))
-        print("cpu", cpu - cpu0)
+        print("cpu", cpu_seconds() - cpu0)
     print(wall)
 """
 

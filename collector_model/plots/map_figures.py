@@ -222,7 +222,7 @@ def _add_stall_overlay(fig, result, axis, col, shown, set_speed=None):
     if set_speed is not None:
         x = np.asarray(set_speed, dtype=float)
     cd = np.dstack([np.asarray(result.relief_engine_power_kw, dtype=np.float32).T,  # hover only: float32 halves it
-                    np.asarray(result.full_load_power_kw * np.ones_like(result.engine_power_kw), dtype=np.float32).T])
+                    np.asarray(result.full_load_power_kw, dtype=np.float32).T])  # both already of the map's shape
     first = "stall" not in shown
     shown.add("stall")
     fig.add_trace(go.Heatmap(

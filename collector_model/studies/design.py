@@ -269,7 +269,7 @@ class DesignProblem:
         sim = simulate_at_travel_speed(self.speeds_rpm[None, :], v[:, None], self.calibration, scenario)
         fails = limit_violations(sim, self.limits)
         # Diagnose each speed by intersecting the limits in order: the first that leaves no point fails.
-        candidates = np.ones(sim.engine_power_kw.shape, bool)
+        candidates = np.ones(sim.shape, bool)
         failing = np.full(v.size, "", dtype=object)
         for name, bad in fails.items():
             candidates = candidates & ~bad
