@@ -8,14 +8,18 @@ from pathlib import Path
 
 import streamlit as st
 
-from pages import _engine_figures, _log_steps, _maps_figures, _scenario_figures
-from pages._projects import project_sidebar, require_password, sync_with_url
-from pages._shared import ensure_state, error_boundary, preload_chart_bundle, routed, sidebar_status, start_warm_up
-from pages._studies import warm_up_first_visits
+from pages._chart_scripts import preload_chart_bundle
 
 # A local favicon: a material-icon one would be fetched from a font server, which offline sites cannot reach.
 FAVICON = Path(__file__).resolve().parent / ".streamlit" / "favicon.png"
 st.set_page_config(page_title="Crop collector model workbench", page_icon=str(FAVICON), layout="wide")
+with st.sidebar:  # before the imports below (1.3 s of the first run), which the browser spends on the charts' code
+    preload_chart_bundle()
+
+from pages import _engine_figures, _log_steps, _maps_figures, _scenario_figures  # noqa: E402  (see above)
+from pages._projects import project_sidebar, require_password, sync_with_url  # noqa: E402
+from pages._shared import ensure_state, error_boundary, routed, sidebar_status, start_warm_up  # noqa: E402
+from pages._studies import warm_up_first_visits  # noqa: E402
 
 PAGES_DIR = Path(__file__).resolve().parent / "pages"
 #: Workflow order, title and icon of the known pages (by file stem).
@@ -50,8 +54,6 @@ require_password()
 sync_with_url()
 ensure_state()
 navigation = st.navigation(discover_pages())
-with st.sidebar:  # first, so that the browser has it (and starts on the charts' code) as early as possible
-    preload_chart_bundle()
 with st.sidebar, error_boundary("sidebar"):
     sidebar_status()
 with st.sidebar, error_boundary("projects"):

@@ -456,8 +456,9 @@ def test_logs_channel_figure_is_laid_out_once(page):
 
 
 def test_the_landing_page_loads_the_charts_code_and_leaves_no_chart(page):
-    """The Data page shows no chart; the script the app sends first in the sidebar (``S.PRELOAD_JS``) has the browser
-    import plotly's chunk there all the same, and plotly draw its small figure off screen once, then remove it."""
+    """The Data page shows no chart; the script the app sends first in the sidebar
+    (``pages._chart_scripts.PRELOAD_JS``) has the browser import plotly's chunk there all the same, and plotly draw
+    its small figure off screen once, then remove it."""
     page.wait_for_function("() => window.Plotly && window.chartCodeWarmed === true", timeout=ELEMENT_TIMEOUT_MS)
     wait_idle(page)
     assert page.evaluate("() => document.querySelectorAll('.js-plotly-plot, [data-testid=\"stPlotlyChart\"]').length") == 0

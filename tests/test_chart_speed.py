@@ -3,28 +3,49 @@ analyses computed only once they are opened."""
 
 from __future__ import annotations
 
+import ast
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 from test_app import new_app, open_figures, open_page
 
 from collector_model import plots
 from collector_model.workbench import reproduction_workbench as RW
+from pages import _chart_scripts as C
 from pages import _shared as S
 from pages import _studies as T
 
 
 def test_the_chart_code_preloaded_is_the_chunk_the_frontend_imports_for_a_chart():
-    chunk = S.CHART_BUNDLE
+    chunk = C.CHART_BUNDLE
     assert chunk is not None and chunk.stat().st_size > 1_000_000  # the whole of plotly.js
     entry = next(chunk.parent.glob("index.*.js")).read_text(encoding="utf-8")
     # Streamlit's entry script imports the chunk lazily, by the same name relative to its own folder
     assert re.search(r"import\(`\./" + re.escape(chunk.name) + "`\\)", entry)
 
 
+def test_the_entry_script_sends_the_chart_code_before_it_imports_the_model():
+    """The browser loads the charts' code during the first run's imports of the model and the pages' helpers."""
+    root = Path(__file__).resolve().parent.parent
+    body = ast.parse((root / "app.py").read_text(encoding="utf-8")).body
+    line = lambda test: next(n.lineno for n in body if test(n))  # noqa: E731
+    sent = line(lambda n: isinstance(n, ast.With) and "preload_chart_bundle" in ast.unparse(n))
+    heavy = line(lambda n: isinstance(n, ast.ImportFrom) and n.module and n.module.startswith("pages")
+                 and n.module != "pages._chart_scripts")
+    assert sent < heavy
+    # and the module of the scripts imports nothing but Streamlit
+    added = subprocess.run([sys.executable, "-c", "import sys, streamlit; before = set(sys.modules); "
+                            "import pages._chart_scripts; print(sorted(set(sys.modules) - before))"],
+                           cwd=root, capture_output=True, text=True, check=True)
+    assert added.stdout.strip() == "['pages', 'pages._chart_scripts']"
+
+
 def test_every_run_sends_first_the_script_loading_the_chart_code_and_the_server_warms_its_figures_up_once():
     at = new_app()  # the Data page, which shows no chart
     bodies = [e.proto.body for e in at.get("html") if e.proto.unsafe_allow_javascript]
-    assert len(bodies) == 1 and f'"{S.CHART_BUNDLE.name}"' in bodies[0]
+    assert len(bodies) == 1 and f'"{C.CHART_BUNDLE.name}"' in bodies[0]
     assert "window.chartBundlePreloaded" in bodies[0] and "requestIdleCallback" in bodies[0]  # the small draw, idle
     # the first element of the sidebar: the browser starts on the charts' code while the server computes the page
     assert at.sidebar.children[0].type == "html" and at.sidebar.children[0].proto.body == bodies[0]
@@ -34,7 +55,7 @@ def test_every_run_sends_first_the_script_loading_the_chart_code_and_the_server_
     # and draws each chart once (tests/test_browser.py counts the draws): its hidden first draw replaced, the chart's
     # config kept, and the figure drawn after all should no measured width follow
     assert "window.chartDrawnOnce" in bodies[0] and "config: fig.config" in bodies[0]
-    assert f"}}, {S.HIDDEN_DRAW_FALLBACK_MS});" in bodies[0]
+    assert f"}}, {C.HIDDEN_DRAW_FALLBACK_MS});" in bodies[0]
     at.run()
     assert len(S._WARM_UP_STARTED) == 1  # one background thread a process, whatever the runs
     thread = S._WARM_UP_STARTED[0]
