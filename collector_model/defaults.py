@@ -2,7 +2,8 @@
 
 Source: Min et al., Actuators 2026, 15(1), 8 (see data/README.md). The study's machine itself is
 ``data/machine_spec.toml``; this module holds the few of its numbers that act as defaults elsewhere,
-each named once so that no study literal is scattered through the code.
+each named once so that no study literal is scattered through the code. It also names the tool's own default
+limits of the design optimiser and the engine sizing, which the science and the command line's help both show.
 """
 
 #: Engine speeds searched for the fuel-optimal operating point [rpm]: the study engine's maximum-torque
@@ -49,3 +50,11 @@ ROTATING_INERTIA_KG_M2 = 0.2
 #: First-order lag of a mechanical governor's fuel rack [s]: an ASSUMPTION of the dynamic model (flyweights and
 #: injection pump rack), used until specified or identified from raw logs.
 GOVERNOR_TIME_CONSTANT_S = 0.1
+
+#: Default largest load factor of the design optimiser [-]: a reserve for slopes, crop surges and relief events.
+MAX_LOAD_FACTOR = 0.85
+#: Default limits of the engine sizing: the smallest torque reserve ``1 - load factor`` over the work profile [-],
+#: the shortest longest-jam-survived over it [s] and the largest speed sag of the sizing jam [rpm].
+SIZING_MIN_TORQUE_RESERVE = 0.15
+SIZING_MIN_STALL_MARGIN_S = 1.0
+SIZING_MAX_SAG_RPM = 300.0

@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import pandas as pd
 
+from collector_model import defaults as D
 from collector_model.errors import InputError, is_finite_number
 from collector_model.inputs.datasets import load_full_load_curve, load_no_load_fuel
 from collector_model.model import engine
@@ -70,9 +71,9 @@ class SizingLimits:
         Largest speed sag of the sizing jam [rpm].
     """
 
-    min_torque_reserve: float = 0.15
-    min_stall_margin_s: float = 1.0
-    max_sag_rpm: float = 300.0
+    min_torque_reserve: float = D.SIZING_MIN_TORQUE_RESERVE
+    min_stall_margin_s: float = D.SIZING_MIN_STALL_MARGIN_S
+    max_sag_rpm: float = D.SIZING_MAX_SAG_RPM
 
     def __post_init__(self):
         for name in ("min_torque_reserve", "min_stall_margin_s", "max_sag_rpm"):

@@ -6,11 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from collector_model import defaults as D
 from collector_model.errors import InputError, is_finite_number
 from collector_model.model import engine
 
-#: Default largest load factor of the design optimiser [-]: a reserve for slopes, crop surges and relief events.
-DEFAULT_MAX_LOAD_FACTOR = 0.85
+#: Default largest load factor of the design optimiser [-] (:data:`collector_model.defaults.MAX_LOAD_FACTOR`).
+DEFAULT_MAX_LOAD_FACTOR = D.MAX_LOAD_FACTOR
 #: Longest stall margin a search may ask for [s]: each candidate it checks is a jam run of that length.
 MAX_STALL_MARGIN_S = 10.0
 #: Constraint names, in the order a failing profile speed is diagnosed, with what each requires.
