@@ -23,6 +23,10 @@ def embedded_data_dir():
     return Path(__file__).resolve().parents[1] / "data"
 
 
+#: The embedded example work profile: the default profile of the design optimiser and the engine sizing.
+EXAMPLE_PROFILE = embedded_data_dir() / "work_profile_example.csv"
+
+
 def embedded_data_digest():
     """SHA-256 (hex) of the embedded dataset's tables and constants (every CSV and TOML file of its folder, by name
     and bytes): what the default calibration is fitted to, known without fitting it."""

@@ -1,7 +1,9 @@
 """Command line of the design optimiser: ``python -m collector_model optimise-design --help``.
 
-:func:`add_optimise_design` adds the command's options to its parser. InputError
-propagates to the main command line, which prints it as one line (exit code 2).
+:func:`add_optimise_design` adds the command's options to its parser; their defaults come from the light
+:mod:`collector_model.defaults` and :mod:`collector_model.data_dir`, and the handler imports the science, so that
+the command's ``--help`` imports neither the tables' readers nor the model. InputError propagates to the main
+command line, which prints it as one line (exit code 2).
 """
 
 from __future__ import annotations
@@ -10,13 +12,15 @@ from pathlib import Path
 
 from collector_model.cli import common, options
 from collector_model.cli.study_commands import add_stall_margin_option, with_stall_margin
+from collector_model.data_dir import EXAMPLE_PROFILE
+from collector_model.defaults import MAX_LOAD_FACTOR as DEFAULT_MAX_LOAD_FACTOR
 from collector_model.files import write_file
-from collector_model.inputs.work_profile import EXAMPLE_PROFILE, default_min_flow_l_per_min, read_work_profile
-from collector_model.studies.limits import DEFAULT_MAX_LOAD_FACTOR, OperatingLimits
 
 
 def cmd_optimise_design(args):
+    from collector_model.inputs.work_profile import default_min_flow_l_per_min, read_work_profile
     from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
+    from collector_model.studies.limits import OperatingLimits
 
     ds = common.datasets_from_args(args)
     cal = common.calibration_from_args(args, ds)

@@ -1,8 +1,9 @@
 """Command line of the dynamic model: ``python -m collector_model transient --help`` and ``... size-engine --help``.
 
 The commands call the same actions as the Transients page (:mod:`collector_model.workbench.transient_workbench`),
-so their tables match the page's for the same inputs (imported by the commands, not by building the parser).
-InputError propagates to the main command line.
+so their tables match the page's for the same inputs (imported by the commands, not by building the parser, as
+are the tables' readers, the identification and the studies: the options' defaults come from the light
+:mod:`collector_model.defaults` and :mod:`collector_model.data_dir`). InputError propagates to the main command line.
 """
 
 from __future__ import annotations
@@ -11,15 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
+from collector_model import defaults as D
 from collector_model.cli import common
 from collector_model.cli.project_commands import project_calibration
-from collector_model.identify.calibration import calibrate
-from collector_model.inputs.work_profile import EXAMPLE_PROFILE, read_work_profile
-from collector_model.studies.analysis import parse_range
-from collector_model.studies.engine_sizing import SizingLimits
+from collector_model.data_dir import EXAMPLE_PROFILE
 
 
 def _setup(args):
+    from collector_model.identify.calibration import calibrate
     from collector_model.workbench.transient_workbench import droop_of, dynamics_for
 
     ds = common.datasets_from_args(args)
@@ -37,6 +37,7 @@ def _png(fig, path):
 
 
 def cmd_transient(args):
+    from collector_model.studies.analysis import parse_range
     from collector_model.workbench.transient_workbench import (
         DEFAULT_EVENTS,
         events_from_table,
@@ -82,6 +83,8 @@ def cmd_transient(args):
 
 
 def cmd_size_engine(args):
+    from collector_model.inputs.work_profile import read_work_profile
+    from collector_model.studies.engine_sizing import SizingLimits
     from collector_model.workbench.transient_workbench import engine_sizing, parse_engine_files
 
     cal, droop, scenario, dyn = _setup(args)
@@ -154,9 +157,9 @@ def add_size_engine(p):
                    help="an engine from its full-load curve and no-load fuel files (repeatable)")
     p.add_argument("--no-calibrated", action="store_true", help="leave the calibrated engine out")
     p.add_argument("--profile", default=str(EXAMPLE_PROFILE), metavar="PROFILE.csv", help="work profile")
-    p.add_argument("--min-torque-reserve", type=float, default=SizingLimits.min_torque_reserve, metavar="R")
-    p.add_argument("--min-stall-margin-s", type=float, default=SizingLimits.min_stall_margin_s, metavar="S")
-    p.add_argument("--max-sag-rpm", type=float, default=SizingLimits.max_sag_rpm, metavar="N")
+    p.add_argument("--min-torque-reserve", type=float, default=D.SIZING_MIN_TORQUE_RESERVE, metavar="R")
+    p.add_argument("--min-stall-margin-s", type=float, default=D.SIZING_MIN_STALL_MARGIN_S, metavar="S")
+    p.add_argument("--max-sag-rpm", type=float, default=D.SIZING_MAX_SAG_RPM, metavar="N")
     p.add_argument("--jam-s", type=float, default=0.5, metavar="S", help="jam of the sag [s] (default 0.5)")
     p.add_argument("--max-jam-s", type=float, default=5.0, metavar="S", help="longest jam tried [s] (default 5)")
     p.add_argument("--step-s", type=float, default=5e-3, metavar="H", help="integration step [s] (default 0.005)")

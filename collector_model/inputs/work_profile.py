@@ -14,11 +14,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from collector_model.data_dir import EXAMPLE_PROFILE
 from collector_model.errors import InputError
 from collector_model.inputs import datasets
-from collector_model.inputs.spec import DATA_DIR
 
-EXAMPLE_PROFILE = DATA_DIR / "work_profile_example.csv"
 PROFILE_COLUMNS = ("travel_speed_m_per_s", "time_share")
 
 
