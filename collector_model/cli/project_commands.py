@@ -226,9 +226,9 @@ def add_project_option(parser):
 
 
 def _add_create(c):
-    """The options of ``projects create``, added when it is parsed: their help names the tables' types, whose
-    module reads tables (pandas, the model, scipy)."""
-    from collector_model.inputs.datasets import DATASET_TYPES
+    """The options of ``projects create``, added when it is parsed: their help names the tables' types (their
+    module imports numpy and the units alone; the tables' readers, pandas and the model are the handler's)."""
+    from collector_model.inputs.dataset_types import DATASET_TYPES
 
     c.add_argument("name")
     for opt, key in TABLE_OPTIONS.items():

@@ -1,139 +1,43 @@
-"""Reading inputs: text decoding and sniffing, column matching, units, field and test tables, machine spec, scenario TOML."""
+"""Reading inputs: text decoding and sniffing, column matching, units, field and test tables, machine spec, scenario TOML.
 
-from collector_model.inputs.columns import (
-    header_key,
-    match_headers,
-    normalise_header,
-)
-from collector_model.inputs.dataset_types import (
-    DATASET_TYPES,
-    DEFAULT_FUEL_DENSITY_KG_PER_L,
-    FIELD_TESTS,
-    FULL_LOAD_CURVE,
-    HST_REFERENCE,
-    HYDRAULIC_TESTS,
-    NO_LOAD_FUEL,
-    UNIT_CHOICES,
-    Column,
-    DatasetType,
-)
-from collector_model.inputs.datasets import (
-    LOADERS,
-    Datasets,
-    default_datasets,
-    load_dataset,
-    load_field_tests,
-    load_full_load_curve,
-    load_hst_reference_curve,
-    load_hydraulic_tests,
-    load_no_load_fuel,
-    loader_options,
-    match_columns,
-    read_csv_text,
-    template_csv,
-)
-from collector_model.inputs.embedded import (
-    DATA_DIR,
-    embedded_data_dir,
-)
-from collector_model.inputs.scenarios import (
-    SCENARIO_KEYS,
-    load_scenario,
-    scenario_from_dict,
-    scenario_key_reference,
-    scenario_to_toml,
-)
-from collector_model.inputs.spec import (
-    MACHINE_SPEC_FILE,
-    MachineSpec,
-    study_machine,
-)
-from collector_model.inputs.text import (
-    NULL_VALUES,
-    decode_text,
-    header_cells,
-    sniff_format,
-    source_bytes,
-    source_name,
-    utf8_bytes,
-)
-from collector_model.inputs.units import (
-    QUANTITIES,
-    Unit,
-    check_fuel_density,
-    column_units,
-    conversion_factor,
-    header_unit,
-    quantity_of,
-    reading_unit,
-    unit_aliases,
-    unit_from_header,
-)
-from collector_model.inputs.work_profile import (
-    EXAMPLE_PROFILE,
-    PROFILE_COLUMNS,
-    WorkProfile,
-    default_min_flow_l_per_min,
-    read_work_profile,
-    work_profile,
-)
+The public names are imported from their modules when first used (PEP 562): importing one module of the package
+(the tables' types, the embedded data) runs neither the tables' readers (pandas) nor the model under them.
+"""
 
-__all__ = [
-    "Column",
-    "DATASET_TYPES",
-    "DATA_DIR",
-    "DEFAULT_FUEL_DENSITY_KG_PER_L",
-    "DatasetType",
-    "Datasets",
-    "EXAMPLE_PROFILE",
-    "FIELD_TESTS",
-    "FULL_LOAD_CURVE",
-    "HST_REFERENCE",
-    "HYDRAULIC_TESTS",
-    "LOADERS",
-    "MACHINE_SPEC_FILE",
-    "MachineSpec",
-    "NO_LOAD_FUEL",
-    "NULL_VALUES",
-    "PROFILE_COLUMNS",
-    "QUANTITIES",
-    "SCENARIO_KEYS",
-    "UNIT_CHOICES",
-    "Unit",
-    "WorkProfile",
-    "check_fuel_density",
-    "column_units",
-    "decode_text",
-    "default_datasets",
-    "default_min_flow_l_per_min",
-    "embedded_data_dir",
-    "conversion_factor", "header_unit", "reading_unit",
-    "header_cells",
-    "header_key",
-    "load_dataset",
-    "loader_options",
-    "load_field_tests",
-    "load_full_load_curve",
-    "load_hst_reference_curve",
-    "load_hydraulic_tests",
-    "load_no_load_fuel",
-    "load_scenario",
-    "match_columns",
-    "match_headers",
-    "normalise_header",
-    "quantity_of",
-    "read_csv_text",
-    "read_work_profile",
-    "scenario_from_dict",
-    "scenario_key_reference",
-    "scenario_to_toml",
-    "sniff_format",
-    "source_bytes",
-    "source_name",
-    "study_machine",
-    "template_csv",
-    "unit_aliases",
-    "unit_from_header",
-    "utf8_bytes",
-    "work_profile",
-]
+import importlib
+
+#: Module of the package -> the public names it holds (not ``work_profile()``, which shares its module's name: a
+#: package attribute would be the function or the module depending on what was imported first).
+_NAMES = {
+    "columns": ("header_key", "match_headers", "normalise_header"),
+    "dataset_types": ("DATASET_TYPES", "DEFAULT_FUEL_DENSITY_KG_PER_L", "FIELD_TESTS", "FULL_LOAD_CURVE",
+                      "HST_REFERENCE", "HYDRAULIC_TESTS", "NO_LOAD_FUEL", "UNIT_CHOICES", "Column", "DatasetType"),
+    "datasets": ("LOADERS", "Datasets", "default_datasets", "load_dataset", "load_field_tests",
+                 "load_full_load_curve", "load_hst_reference_curve", "load_hydraulic_tests", "load_no_load_fuel",
+                 "loader_options", "match_columns", "read_csv_text", "template_csv"),
+    "embedded": ("DATA_DIR", "embedded_data_dir"),
+    "scenarios": ("SCENARIO_KEYS", "load_scenario", "scenario_from_dict", "scenario_key_reference",
+                  "scenario_to_toml"),
+    "spec": ("MACHINE_SPEC_FILE", "MachineSpec", "study_machine"),
+    "text": ("NULL_VALUES", "decode_text", "header_cells", "sniff_format", "source_bytes", "source_name",
+             "utf8_bytes"),
+    "units": ("QUANTITIES", "Unit", "check_fuel_density", "column_units", "conversion_factor", "header_unit",
+              "quantity_of", "reading_unit", "unit_aliases", "unit_from_header"),
+    "work_profile": ("EXAMPLE_PROFILE", "PROFILE_COLUMNS", "WorkProfile", "default_min_flow_l_per_min",
+                     "read_work_profile"),
+}
+_MODULE_OF = {name: module for module, names in _NAMES.items() for name in names}
+
+__all__ = sorted(_MODULE_OF)
+
+
+def __getattr__(name):
+    if name not in _MODULE_OF:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{_MODULE_OF[name]}"), name)
+    globals()[name] = value  # found once: later lookups skip __getattr__
+    return value
+
+
+def __dir__():
+    return sorted({*globals(), *__all__})
