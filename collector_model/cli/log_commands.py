@@ -18,7 +18,6 @@ from collector_model.cli import options
 from collector_model.cli.terminal import unfiltered
 from collector_model.defaults import FUEL_DENSITY_KG_PER_L as DEFAULT_FUEL_DENSITY_KG_PER_L
 from collector_model.errors import InputError
-from collector_model.export import neutralise_formulas
 from collector_model.files import write_file
 
 
@@ -71,6 +70,8 @@ def _progress_bar(enabled):
 
 def _write_table(table, path):
     """The combined summary as Parquet (``.parquet``/``.pq``) or CSV (any other ending), written whole or not at all."""
+    from collector_model.export import neutralise_formulas  # pandas: a table is written by then
+
     if Path(path).suffix.lower() in (".parquet", ".pq"):
         out = table.copy()
         out.attrs = {}
@@ -86,6 +87,7 @@ def _records(frame):
 def cmd_logs_summarize(args):
     """Summarise logs, directories and globs on dask into one window table and a per-file status table."""
     from collector_model import fieldlogs
+    from collector_model.export import neutralise_formulas  # pandas: when logs are summarised, not for --help
 
     calibration = None
     if args.calibration:
