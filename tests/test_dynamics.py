@@ -130,6 +130,24 @@ def test_travel_speed_event_reaches_that_speed_at_rest(train):
     assert float(res.engine_speed_rpm[-1] * n) == pytest.approx(0.4, rel=1e-6)
 
 
+def test_a_travel_speed_event_resolves_to_the_fixed_point_of_droop_and_eq5_and_stops_there(train, monkeypatch):
+    """The displacement of a travel-speed event is where the steady speed on the droop, at that displacement, gives
+    the speed (Eq. 5); the iteration stops once it holds to 1e-12, in far fewer than its 40 steps."""
+    from collector_model.model import dynamics, transient_inputs
+
+    calls = []
+    steady = transient_inputs.steady_engine_speed
+    monkeypatch.setattr(transient_inputs, "steady_engine_speed", lambda *a, **k: calls.append(1) or steady(*a, **k))
+    v = np.array([[0.2], [0.45], [0.7]])
+    n_set = np.array([1900.0, 2300.0, 2600.0])
+    x = LoadProgram(n_set, 0.3, events=(Event("travel_speed", 0.1, value=v),)).resolved(train).events[0].value
+    n = np.clip(dynamics.steady_engine_speed(n_set, train.pump_pressure_bar, train.sprocket_torque_nm,
+                                             np.minimum(x, 1.0), train), 1.0, n_set)
+    np.testing.assert_allclose(x * train.max_travel_speed_m_per_s * n / train.reference_engine_speed_rpm,
+                               np.broadcast_to(v, x.shape), rtol=1e-11)
+    assert x.shape == (3, 3) and 4 <= len(calls) <= 15
+
+
 def test_logged_series_replays_like_its_base_values(train):
     t = np.arange(0, 2.0001, 0.01)
     series = LoggedSeries(t, pump_pressure_bar=np.full(t.size, 180.0), sprocket_torque_nm=np.full((t.size, 2), 900.0))

@@ -172,12 +172,17 @@ class LoadProgram:
             if e.kind == "travel_speed":
                 # the displacement at which the machine, at rest on the droop, travels at the new speed
                 # (beyond full displacement the load is taken at full displacement: the speed is out of reach)
+                # (a contraction: 1e-12 of itself in about ten steps, where the iteration stops)
                 x = np.full(np.broadcast_shapes(np.shape(e.value), np.shape(self.set_engine_speed_rpm)), 0.5)
                 for _ in range(40):
                     n = steady_engine_speed(self.set_engine_speed_rpm, p, tq, np.minimum(x, 1.0), train, iterations=20)
                     n = np.clip(n, 1.0, self.set_engine_speed_rpm)
-                    x = displacement_ratio_from_travel_speed(e.value, n, train.max_travel_speed_m_per_s,
-                                                             train.reference_engine_speed_rpm)
+                    x_new = displacement_ratio_from_travel_speed(e.value, n, train.max_travel_speed_m_per_s,
+                                                                 train.reference_engine_speed_rpm)
+                    done = np.all(np.abs(x_new - x) <= 1e-12 * np.abs(x_new))
+                    x = x_new
+                    if done:
+                        break
                 e = Event("displacement", e.start_s, e.duration_s, x, e.ramp_s)
             events.append(e)
         return LoadProgram(np.asarray(self.set_engine_speed_rpm, dtype=float),
