@@ -18,7 +18,7 @@ from collector_model.model.dynamics import powertrain, stacked_powertrain
 from collector_model.model.integration import simulate_transient
 from collector_model.model.simulation import Scenario, simulate_at_travel_speed
 from collector_model.studies.analysis import fuel_optimal_set_speed
-from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
+from collector_model.studies.design import DesignProblem, compass_search, optimise_design, parse_vary
 from collector_model.studies.limits import OperatingLimits, allowed_points
 from collector_model.studies.stall_limit import jam_program, jam_survival, survives_jam
 from collector_model.studies.transients import longest_jam_survived
@@ -91,6 +91,28 @@ def test_the_search_finds_a_design_that_survives_and_names_the_baseline_that_fai
     doc = result.to_dict()
     assert doc["limits"]["min_stall_margin_s"] == MARGIN and doc["baseline_failing_stall_margin"]
     assert "stall margin of 1.2 s" in result.to_toml()
+
+
+def test_with_a_margin_the_polish_polls_designs_together_and_never_loses_to_the_evolution(problem, droop):
+    rough = optimise_design(problem, popsize=4, maxiter=3, polish=False)
+    polished = optimise_design(problem, popsize=4, maxiter=3)
+    assert polished.best.feasible and polished.best.fuel_l_per_ha <= rough.best.fuel_l_per_ha
+    relief = polished.values["hydraulics.relief_pressure_bar"]
+    assert polished.best.fuel_l_per_ha == pytest.approx(brute_force(problem, relief, droop)[1], rel=1e-12)
+    assert polished.n_evaluations > rough.n_evaluations  # the polish polled designs of its own
+
+
+def test_compass_search_finds_a_bowl_s_bottom_and_a_bound_polling_every_axis_both_ways_at_once():
+    calls = []
+
+    def f_many(us):  # designs in the columns
+        calls.append(us.shape)
+        return np.sum((us - np.array([[0.3], [1.4]])) ** 2, axis=0)
+
+    u = compass_search(f_many, np.array([0.5, 0.5]), f_many(np.array([[0.5], [0.5]]))[0])
+    np.testing.assert_allclose(u, [0.3, 1.0], atol=1e-5)  # the second coordinate held at its bound
+    assert set(calls[1:]) == {(2, 4)}  # every poll: both axes, both ways, in one call
+    assert compass_search(f_many, np.array([0.3, 1.0]), 0.0).tolist() == [0.3, 1.0]  # nothing improves on it
 
 
 def test_the_design_search_holds_its_jam_runs_to_the_budget(problem):

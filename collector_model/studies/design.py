@@ -19,7 +19,8 @@ by jam runs of the dynamic model at each design's candidates, cheapest first, al
 
 The search is :func:`scipy.optimize.differential_evolution` over the unit box of the variables
 (Latin hypercube start seeded, the baseline's values among the first members when inside the
-bounds, infeasible designs penalised by how far they miss), then a bounded Nelder-Mead polish.
+bounds, infeasible designs penalised by how far they miss), then a bounded Nelder-Mead polish (with a stall
+margin a compass search, which polls designs together).
 """
 
 from __future__ import annotations
@@ -504,8 +505,9 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40, polish=True):
     popsize, maxiter : int
         Population per variable and generations of the differential evolution.
     polish : bool, default True
-        Refine the evolution's best by a bounded Nelder-Mead search (one design at a time: with a stall margin each
-        of its steps is an integration of jam runs).
+        Refine the evolution's best by a bounded Nelder-Mead search; with a stall margin, where each evaluation is
+        an integration of jam runs, by a compass search (:func:`compass_search`), whose poll designs are
+        integrated together.
 
     Returns
     -------
@@ -545,7 +547,9 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40, polish=True):
     de = differential_evolution(f_many if together else f, [(0.0, 1.0)] * k, init=init, seed=seed, maxiter=maxiter,
                                 tol=1e-8, polish=False, vectorized=together, updating="deferred" if together else "immediate")
     u = de.x
-    if polish and de.fun < PENALTY_L_PER_HA:
+    if polish and de.fun < PENALTY_L_PER_HA and together:
+        u = compass_search(f_many, u, de.fun, maxfev=150 * k)
+    elif polish and de.fun < PENALTY_L_PER_HA:
         polish = minimize(f, u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
                           options={"xatol": 1e-5, "fatol": 1e-9, "maxfev": 150 * k, "initial_simplex": _simplex(u)})
         if polish.fun < f(u):
@@ -565,6 +569,25 @@ def penalised(fuel_l_per_ha, violation):
     """The search's objective [L/ha]: the fuel, or for an infeasible design (NaN fuel) a penalty above every feasible
     one that grows with its ``violation`` [-]."""
     return PENALTY_L_PER_HA * (1.0 + violation) if np.isnan(fuel_l_per_ha) else fuel_l_per_ha
+
+
+def compass_search(f_many, u, f_u, step=0.05, xatol=1e-5, maxfev=150):
+    """Bounded compass search in the unit box from ``u`` (objective ``f_u``): poll ``u`` plus and minus ``step``
+    along each axis, all ``2 k`` designs in one call of ``f_many`` (the columns of its argument); move to the best
+    poll design if it improves, else halve the step, until the step is below ``xatol`` or ``maxfev`` designs
+    were polled. Returns the best design found (``u`` itself if none improves)."""
+    axes = np.vstack([np.eye(u.size), -np.eye(u.size)])
+    polled = 0
+    while step >= xatol and polled < maxfev:
+        polls = np.clip(u + step * axes, 0.0, 1.0)
+        values = f_many(polls.T)
+        polled += len(polls)
+        best = int(np.argmin(values))
+        if values[best] < f_u:
+            u, f_u = polls[best], values[best]
+        else:
+            step /= 2
+    return u
 
 
 def _simplex(u, step=0.05):
