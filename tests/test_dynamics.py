@@ -146,6 +146,10 @@ def test_a_travel_speed_event_resolves_to_the_fixed_point_of_droop_and_eq5_and_s
     np.testing.assert_allclose(x * train.max_travel_speed_m_per_s * n / train.reference_engine_speed_rpm,
                                np.broadcast_to(v, x.shape), rtol=1e-11)
     assert x.shape == (3, 3) and 4 <= len(calls) <= 15
+    # a rest point found from a first guess nearby is the one found from the lever setting
+    near = dynamics.steady_engine_speed(n_set, train.pump_pressure_bar, train.sprocket_torque_nm, np.minimum(x, 1.0),
+                                        train, start_rpm=0.97 * n)
+    np.testing.assert_allclose(near, n, rtol=1e-11)
 
 
 def test_logged_series_replays_like_its_base_values(train):

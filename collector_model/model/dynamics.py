@@ -492,7 +492,7 @@ def load_torque(pump_pressure_bar, sprocket_torque_nm, displacement_ratio, engin
 
 
 def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque_nm, displacement_ratio, train,
-                        iterations=60):
+                        iterations=60, start_rpm=None):
     """Engine speed [rpm] where the governor's droop meets the loads, ``N = N_set - k(N_set) P_load(N)``.
 
     Fixed-point iteration over the whole array (it contracts: ``k dP_load/dN`` is about 0.1); the
@@ -512,11 +512,15 @@ def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque
         Resolved power train.
     iterations : int, default 60
         Most fixed-point iterations; the iteration stops earlier once the speed changes by 1e-12 of itself or less.
+    start_rpm : array_like, optional
+        First guess [rpm] (a nearby rest point, such as the last one of an iteration around this one); default the
+        lever setting.
     """
     n_set = np.asarray(set_engine_speed_rpm, dtype=float)
     k = droop_slope(n_set, train.droop)
-    n = n_set + 0 * (np.asarray(pump_pressure_bar, dtype=float) + np.asarray(sprocket_torque_nm, dtype=float)
-                     + np.asarray(displacement_ratio, dtype=float))
+    n = (n_set if start_rpm is None else np.asarray(start_rpm, dtype=float)) + 0 * (
+        n_set + np.asarray(pump_pressure_bar, dtype=float) + np.asarray(sprocket_torque_nm, dtype=float)
+        + np.asarray(displacement_ratio, dtype=float))
     for _ in range(iterations):
         t_p, t_h = load_torque(pump_pressure_bar, sprocket_torque_nm, displacement_ratio, n, train)
         n_new = n_set - k * shaft_power(t_p + t_h, n)

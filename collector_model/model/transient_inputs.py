@@ -174,8 +174,10 @@ class LoadProgram:
                 # (beyond full displacement the load is taken at full displacement: the speed is out of reach)
                 # (a contraction: 1e-12 of itself in about ten steps, where the iteration stops)
                 x = np.full(np.broadcast_shapes(np.shape(e.value), np.shape(self.set_engine_speed_rpm)), 0.5)
-                for _ in range(40):
-                    n = steady_engine_speed(self.set_engine_speed_rpm, p, tq, np.minimum(x, 1.0), train, iterations=20)
+                n = None
+                for _ in range(40):  # each rest point found from the last one, a few steps away
+                    n = steady_engine_speed(self.set_engine_speed_rpm, p, tq, np.minimum(x, 1.0), train, iterations=20,
+                                            start_rpm=n)
                     n = np.clip(n, 1.0, self.set_engine_speed_rpm)
                     x_new = displacement_ratio_from_travel_speed(e.value, n, train.max_travel_speed_m_per_s,
                                                                  train.reference_engine_speed_rpm)
