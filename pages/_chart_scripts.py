@@ -4,6 +4,7 @@ Imports nothing but Streamlit, so that the entry script sends them before it imp
 helpers (about 1.3 s of the first run), time in which the browser, waiting for the page, loads the charts' code.
 """
 
+import json
 from pathlib import Path
 
 import streamlit as st
@@ -11,10 +12,18 @@ import streamlit as st
 #: The chunk of Streamlit's frontend that draws plotly charts: 4.7 MB of JavaScript the browser fetches, compiles and
 #: runs the first time a page shows a chart (its name carries the hash of the installed Streamlit's build).
 CHART_BUNDLE = next(iter(sorted((Path(st.__file__).parent / "static" / "static" / "js").glob("PlotlyChart.*.js"))), None)
+#: Streamlit's chunks of the other elements the pages show (widgets, metrics, tables, progress bars): each is
+#: fetched and compiled the first time a page shows one, as the charts' is; names without the build's hash.
+ELEMENT_NAMES = ("Selectbox", "Multiselect", "Slider", "Radio", "NumberInput", "Metric", "TextInput", "Checkbox",
+                 "ButtonGroup", "Progress", "ProgressBar", "Text", "DataFrame", "FileUploader", "DownloadButton",
+                 "BaseButton", "Button", "Toast", "Spinner", "Html")
+ELEMENT_CHUNKS = [p.name for name in ELEMENT_NAMES
+                  for p in sorted((Path(st.__file__).parent / "static" / "static" / "js").glob(f"{name}.*.js"))[:1]]
 #: Imports the chunk once per browser tab as soon as the browser has this script, from the folder of Streamlit's own
 #: entry script (so the module is the very one the first chart imports: the browser loads a module of one address
 #: once). app.py sends it before its own imports, while the browser has nothing else to do: started after the first
-#: page was drawn instead, the import held up the first click by a second. Then, once the page's run is over and the
+#: page was drawn instead, the import held up the first click by a second. The chunks of the other elements follow
+#: (:data:`ELEMENT_CHUNKS`; a first visit of the Logs page 0.85-0.88 x). Then, once the page's run is over and the
 #: browser idle, plotly draws a small figure off screen and removes it: its first draw compiles plotly's drawing
 #: code, time the session's first chart no longer waits for (skipped once a page shows a chart or runs). No ``<``
 #: before a letter or ``/`` in a script: the browser's sanitizer of ``st.html`` (DOMPurify) drops a script holding
@@ -46,7 +55,8 @@ if (!window.chartBundlePreloaded) {
     const watch = new MutationObserver(() => { if (over()) { watch.disconnect(); f(); } });
     watch.observe(document.body, {attributes: true, subtree: true, attributeFilter: ['data-test-script-state']});
   };
-  if (entry) import(new URL("%s", entry.src).href).then(() => whenOver(() => idle(warm))).catch(() => {});
+  const more = () => Promise.all(%s.map((c) => import(new URL(c, entry.src).href).catch(() => {})));
+  if (entry) import(new URL("%s", entry.src).href).then(more).then(() => whenOver(() => idle(warm))).catch(() => {});
 }
 </script>"""
 
@@ -94,9 +104,9 @@ HIDDEN_DRAW_FALLBACK_MS = 1500
 
 
 def preload_chart_bundle():
-    """Have the browser load the charts' code at once and compile plotly's drawing code when idle
-    (:data:`PRELOAD_JS`), so that the first page with a chart (the Logs page from the Data page) does not wait seconds
-    for it, and draw each chart once a visit (:data:`ONE_DRAW_JS`)."""
+    """Have the browser load the charts' and the other elements' code at once and compile plotly's drawing code when
+    idle (:data:`PRELOAD_JS`), so that the first page with a chart (the Logs page from the Data page) does not wait
+    seconds for it, and draw each chart once a visit (:data:`ONE_DRAW_JS`)."""
     if CHART_BUNDLE is not None:
-        st.html(ONE_DRAW_JS % HIDDEN_DRAW_FALLBACK_MS + PRELOAD_JS % CHART_BUNDLE.name + HIDE_SCRIPTS_CSS,
-                unsafe_allow_javascript=True)
+        preload = PRELOAD_JS % (json.dumps(ELEMENT_CHUNKS), CHART_BUNDLE.name)
+        st.html(ONE_DRAW_JS % HIDDEN_DRAW_FALLBACK_MS + preload + HIDE_SCRIPTS_CSS, unsafe_allow_javascript=True)

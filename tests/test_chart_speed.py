@@ -46,6 +46,9 @@ def test_every_run_sends_first_the_script_loading_the_chart_code_and_the_server_
     at = new_app()  # the Data page, which shows no chart
     bodies = [e.proto.body for e in at.get("html") if e.proto.unsafe_allow_javascript]
     assert len(bodies) == 1 and f'"{C.CHART_BUNDLE.name}"' in bodies[0]
+    # and the chunks of the other elements the pages show, each a file of the installed Streamlit's build
+    assert len(C.ELEMENT_CHUNKS) == len(C.ELEMENT_NAMES) and all(f'"{c}"' in bodies[0] for c in C.ELEMENT_CHUNKS)
+    assert all((C.CHART_BUNDLE.parent / c).is_file() for c in C.ELEMENT_CHUNKS)
     assert "window.chartBundlePreloaded" in bodies[0] and "requestIdleCallback" in bodies[0]  # the small draw, idle
     # the first element of the sidebar: the browser starts on the charts' code while the server computes the page
     assert at.sidebar.children[0].type == "html" and at.sidebar.children[0].proto.body == bodies[0]
