@@ -36,14 +36,16 @@ TARGET_S = 0.6
 FRESH_MAP_TARGET_S = 0.7
 REPEATS = 3
 
-#: True once the script run is over and every plotly chart shows its figure drawn at the width the page gave it:
-#: a drawing layer alone is not enough, since Streamlit draws a chart hidden before it knows its width (and the app
-#: draws an empty figure there), then again.
+#: True once the script run is over, no element waits for its code and every plotly chart shows its figure drawn at
+#: the width the page gave it: a drawing layer alone is not enough, since Streamlit draws a chart hidden before it
+#: knows its width (and the app draws an empty figure there), then again.
 IDLE_JS = """() => {
   const app = document.querySelector('[data-test-script-state]');
   if (!app || app.getAttribute('data-test-script-state') !== 'notRunning') return false;
   if (document.querySelector('[data-testid="stStatusWidget"]')) return false;
   if (document.querySelector('[data-stale="true"]')) return false;  // left from the page before
+  // an element whose code is still loading (the landing page's tables, while their chunk arrives)
+  if (document.querySelector('[data-testid="stSkeleton"]')) return false;
   // every chart the app keyed (S.show_figure's "fig_<key>"), even one whose code is still loading and shows nothing
   const keyed = [...document.querySelectorAll('[class*="st-key-fig_"]')];
   if (keyed.some(k => !k.querySelector('[data-testid="stPlotlyChart"]'))) return false;
