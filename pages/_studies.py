@@ -128,6 +128,25 @@ def cached_asabe(cal_json, token, rated_power_kw, rated_speed_rpm, fuel_density_
                           load)
 
 
+def asabe_inputs(prefix, machine):
+    """The ASABE baseline's rated power [kW], rated engine speed [rpm] and fuel density [kg/L] (the machine's and
+    the baseline scenario's by default): the same inputs and bounds on every page, in a popover whose label says the
+    values in use (the browser draws its inputs only once it is opened; the script runs them, so they hold)."""
+    keys = (f"{prefix}_rated_power", f"{prefix}_rated_speed", f"{prefix}_density")
+    defaults = (float(machine.rated_power_kw), float(machine.rated_speed_rpm), S.scenario_value("fuel_density_kg_per_l"))
+    power, speed, density = (st.session_state.get(k, d) for k, d in zip(keys, defaults, strict=True))
+    with st.popover(f"Baseline inputs: rated {power:g} kW at {speed:g} rpm, fuel {density:g} kg/L", icon=":material/tune:"):
+        a1, a2, a3 = st.columns(3)
+        rated_power = a1.number_input("Rated power P_rated [kW]", min_value=0.1, max_value=500.0, value=defaults[0],
+                                      step=0.1, key=keys[0], help="Stands in for the standard's rated PTO power. "
+                                      f"Machine specification: {machine.rated_power_kw:g} kW")
+        rated_speed = a2.number_input("Rated engine speed N_rated [rpm]", min_value=100.0, max_value=6000.0,
+                                      value=defaults[1], step=10.0, key=keys[1],
+                                      help=f"Machine specification: {machine.rated_speed_rpm:g} rpm")
+        density = S.scenario_number(a3, "fuel_density_kg_per_l", key=keys[2], help="Converts the standard's L/h to kg/h")
+    return float(rated_power), float(rated_speed), float(density)
+
+
 @st.cache_data(show_spinner="Calibrating once per held-out field...", max_entries=8)
 def cached_cross_validation(token, willans_source, hydraulic_engine_power, _datasets, load="representative"):
     """Leave-one-field-out cross-validation of the tables identified by ``token``."""

@@ -144,14 +144,7 @@ if st.toggle("Show the regression summary", key="map_regression"):
 st.subheader("ASABE D497.7 baseline")
 st.caption("The agricultural standard's general fuel model given the same engine power at every point of the "
            "full-system map, beside the calibrated Willans line (equations and source on the Validation page).")
-a1, a2, a3 = st.columns(3)
-machine = cal.machine or wb.datasets.machine  # the calibration's machine when it carries one
-rated_power = a1.number_input("Rated power [kW]", min_value=0.1, value=float(machine.rated_power_kw), step=0.1,
-                              key="map_asabe_rated_power", help="Stands in for the standard's rated PTO power")
-rated_speed = a2.number_input("Rated engine speed [rpm]", min_value=1.0, value=float(machine.rated_speed_rpm),
-                              step=10.0, key="map_asabe_rated_speed")
-density = S.scenario_number(a3, "fuel_density_kg_per_l", key="map_asabe_density", help="Converts the standard's L/h to kg/h")
-asabe = (float(rated_power), float(rated_speed), float(density))
+asabe = T.asabe_inputs("map_asabe", cal.machine or wb.datasets.machine)  # the calibration's machine when it has one
 S.show_figure(lambda: plots.asabe_map_figure(bundle, asabe_fuel_map(bundle.full, *asabe)), "asabe_map", (map_inputs, asabe),
               on_demand="Map: ASABE fuel rate and calibrated minus ASABE")
 

@@ -104,23 +104,16 @@ st.caption("The standard's general tractor fuel model, given the same simulated 
 # preformatted text, not st.code: the code element loads the browser's 1.5 MB syntax highlighter on a first visit
 st.text("\n".join(ASABE_EQUATIONS))
 st.caption(f"Source: {ASABE_SOURCE}")
-machine = wb.calibration.machine or wb.datasets.machine  # the calibration's machine when it carries one
-a1, a2, a3 = st.columns(3)
-rated_power = a1.number_input("Rated power P_rated [kW]", min_value=0.1, max_value=500.0,
-                              value=float(machine.rated_power_kw), step=0.1, key="asabe_rated_power",
-                              help=f"Machine specification: {machine.rated_power_kw:g} kW")
-rated_speed = a2.number_input("Rated engine speed N_rated [rpm]", min_value=100.0, max_value=6000.0,
-                              value=float(machine.rated_speed_rpm), step=10.0, key="asabe_rated_speed",
-                              help=f"Machine specification: {machine.rated_speed_rpm:g} rpm")
-density = S.scenario_number(a3, "fuel_density_kg_per_l", key="asabe_density", help="Converts the standard's L/h to kg/h")
+# the calibration's machine when it carries one
+rated_power, rated_speed, density = T.asabe_inputs("asabe", wb.calibration.machine or wb.datasets.machine)
 try:
-    asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, float(rated_power), float(rated_speed),
-                                                float(density), wb.datasets.field, load)
+    asabe_table, asabe_metrics = T.cached_asabe(wb.calibration_json, wb.token, rated_power, rated_speed, density,
+                                                wb.datasets.field, load)
 except InputError as exc:
     S.show_error(exc)
 else:
     S.show_figure(lambda: plots.asabe_figure(asabe_table, asabe_metrics), "asabe",
-                  S.figure_inputs(float(rated_power), float(rated_speed), float(density), load),
+                  S.figure_inputs(rated_power, rated_speed, density, load),
                   on_demand="Figure: measured fuel against the ASABE and the calibrated model")
     st.caption("Metrics of measured fuel against each model: R² (squared correlation), R² as coefficient of "
                "determination, MAPE [%], RMSE and bias (predicted - measured) [kg/h].")

@@ -328,6 +328,22 @@ def test_maps_page_shows_the_asabe_baseline():
     assert not at.exception and not at.error
 
 
+def test_the_asabe_inputs_are_the_same_on_both_pages_in_a_popover_that_says_them():
+    at = new_app()
+    seen = {}
+    for page, prefix in (("validation", "asabe"), ("maps", "map_asabe")):
+        at = open_page(at, page)
+        inputs = [at.number_input(key=f"{prefix}_{name}") for name in ("rated_power", "rated_speed", "density")]
+        seen[page] = [(i.label, i.min, i.max, i.step) for i in inputs]
+        labels = [p.proto.popover.label for p in at.get("popover") if p.proto.popover.label.startswith("Baseline inputs")]
+        power, speed, density = (i.value for i in inputs)
+        assert labels == [f"Baseline inputs: rated {power:g} kW at {speed:g} rpm, fuel {density:g} kg/L"]
+        inputs[0].set_value(31.5).run()
+        assert [p.proto.popover.label for p in at.get("popover") if p.proto.popover.label.startswith("Baseline inputs")] == [
+            f"Baseline inputs: rated 31.5 kW at {speed:g} rpm, fuel {density:g} kg/L"]
+    assert seen["validation"] == seen["maps"]  # one set of inputs and bounds, whatever the page
+
+
 def test_pair_range_sliders_apply_together_on_the_button():
     at = open_page(new_app(), "scenarios")
     at.select_slider(key="pair_resolution").set_value(21).run()
