@@ -9,16 +9,24 @@ from pathlib import Path
 
 import streamlit as st
 
+#: The folder of the installed Streamlit's frontend chunks.
+STATIC_JS = Path(st.__file__).parent / "static" / "static" / "js"
+
+
+def chunk(name):
+    """The frontend chunk ``name`` (its file name carries the hash of the installed Streamlit's build), or None."""
+    return next(iter(sorted(STATIC_JS.glob(f"{name}.*.js"))), None)
+
+
 #: The chunk of Streamlit's frontend that draws plotly charts: 4.7 MB of JavaScript the browser fetches, compiles and
-#: runs the first time a page shows a chart (its name carries the hash of the installed Streamlit's build).
-CHART_BUNDLE = next(iter(sorted((Path(st.__file__).parent / "static" / "static" / "js").glob("PlotlyChart.*.js"))), None)
+#: runs the first time a page shows a chart.
+CHART_BUNDLE = chunk("PlotlyChart")
 #: Streamlit's chunks of the other elements the pages show (widgets, metrics, tables, progress bars): each is
 #: fetched and compiled the first time a page shows one, as the charts' is; names without the build's hash.
 ELEMENT_NAMES = ("Selectbox", "Multiselect", "Slider", "Radio", "NumberInput", "Metric", "TextInput", "Checkbox",
                  "ButtonGroup", "Progress", "ProgressBar", "Text", "DataFrame", "FileUploader", "DownloadButton",
                  "BaseButton", "Button", "Toast", "Spinner", "Html")
-ELEMENT_CHUNKS = [p.name for name in ELEMENT_NAMES
-                  for p in sorted((Path(st.__file__).parent / "static" / "static" / "js").glob(f"{name}.*.js"))[:1]]
+ELEMENT_CHUNKS = [found.name for found in map(chunk, ELEMENT_NAMES) if found is not None]
 #: Imports the chunk once per browser tab as soon as the browser has this script, from the folder of Streamlit's own
 #: entry script (so the module is the very one the first chart imports: the browser loads a module of one address
 #: once). app.py sends it before its own imports, while the browser has nothing else to do: started after the first

@@ -40,7 +40,6 @@ MAP_QUANTITIES = {
 }
 
 
-
 def export_name(fig, default="figure"):
     """File name stem stored in a figure (``layout.meta["export_name"]``)."""
     meta = fig.layout.meta
@@ -124,10 +123,8 @@ def _speed_grid(cal, n=200):
     return np.linspace(lo, hi, n)
 
 
-
 def _num(value, fmt):
     return "n/a" if value is None or not np.isfinite(value) else format(value, fmt)
-
 
 
 def _nice_step(span, count=8):
@@ -143,7 +140,6 @@ def _axes(result, axis):
     if axis == "displacement":
         return n, 100.0 * np.asarray(result.displacement_ratio)[0, :]
     return n, np.asarray(result.travel_speed_m_per_s)[0, :]
-
 
 
 #: Room left for a label either side of it along its line, in shares of the axes (:func:`level_lines`).
@@ -188,7 +184,6 @@ def level_lines(x, y, z, levels):
     return np.concatenate(xs)[:-1], np.concatenate(ys)[:-1], np.concatenate(at)[:-1], labels
 
 
-
 def add_level_lines(fig, x, y, z, levels, name, colour, width=1, dash=None, hover=None, label_format=None,
                     legendgroup=None, showlegend=False, row=None, col=None):
     """Draw :func:`level_lines` of ``z`` as one scatter trace of lines (hover: ``hover`` with ``%{customdata}``
@@ -220,10 +215,8 @@ def add_level_lines(fig, x, y, z, levels, name, colour, width=1, dash=None, hove
     return True
 
 
-
 STALL_COLOUR = "#d62728"
 SCENARIO_COLOURS = qualitative.D3
-
 
 
 def _colour_range(values, quantity):

@@ -550,10 +550,10 @@ def optimise_design(problem, seed=0, popsize=10, maxiter=40, polish=True):
     if polish and de.fun < PENALTY_L_PER_HA and together:
         u = compass_search(f_many, u, de.fun, maxfev=150 * k)
     elif polish and de.fun < PENALTY_L_PER_HA:
-        polish = minimize(f, u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
-                          options={"xatol": 1e-5, "fatol": 1e-9, "maxfev": 150 * k, "initial_simplex": _simplex(u)})
-        if polish.fun < f(u):
-            u = polish.x
+        refined = minimize(f, u, method="Nelder-Mead", bounds=[(0.0, 1.0)] * k,
+                           options={"xatol": 1e-5, "fatol": 1e-9, "maxfev": 150 * k, "initial_simplex": _simplex(u)})
+        if refined.fun < de.fun:  # de.fun is f(u)
+            u = refined.x
     values = lo + span * np.clip(u, 0, 1)
     best = problem.evaluate(problem.scenario_at(values))
     if not best.feasible:
