@@ -184,18 +184,20 @@ def main(argv=None):
         small = Path(tmp, "small")
         small_size, _h = _write_archive(small, 2, cal, SMALL_ROWS)
         kinds = ("1", "2", "2fs", "cluster")
+        # the small archive keyed "s", not by its count of logs: with --logs 2 the two archives would share keys
         variants = {(how, n): (lambda how=how, where=where: api_run(where, how))
-                    for n, where in ((args.logs, root), (2, small)) for how in kinds if n == args.logs
+                    for n, where in ((args.logs, root), ("s", small)) for how in kinds if n == args.logs
                     or how != "cluster"}
         variants.update({(how, 0): (lambda how=how: api_run(root, how)) for how in ("fork", "start")})
         m = interleaved(variants, args.repeats)
         t = {key: med for key, (med, _runs_) in m.items()}
         r = {key: _runs(runs) for key, (_med, runs) in m.items()}
         n = args.logs
+        verdict = ("not set below 4 h" if n * hours < 4 else "met" if t["1", n] / t["2", n] >= 1.6 else "NOT met")
         print(f"API, fresh process, every start in the clock, {n} logs: in process (baseline) {t['1', n]:.2f} s "
               f"({r['1', n]}); 2 worker processes forked from it {t['2', n]:.2f} s ({r['2', n]}), "
               f"{t['1', n] / t['2', n]:.2f} x faster (target 1.6 x from 4 h of log: "
-              f"{'met' if t['1', n] / t['2', n] >= 1.6 else 'NOT met'}); 2 from the fork server (a process with "
+              f"{verdict}); 2 from the fork server (a process with "
               f"threads) {t['2fs', n]:.2f} s ({r['2fs', n]}), {t['1', n] / t['2fs', n]:.2f} x; LocalCluster of 2 "
               f"worker processes {t['cluster', n]:.2f} s ({r['cluster', n]}), {t['1', n] / t['cluster', n]:.2f} x; "
               f"load average {os.getloadavg()[0]:.1f}")
@@ -205,14 +207,14 @@ def main(argv=None):
               f"{two_cpu:.2f} s ({two_cpu / one_cpu:.2f} x the CPU in process: both cores busy at once, each worker's "
               f"first log, the forks); with both cores busy all the time 2 workers could be at most "
               f"{2 * t['1', n] / two_cpu:.2f} x faster than in process")
-        print(f"  2 logs of {SMALL_ROWS / 300 / 60:g} min ({2 * small_size / 1e6:.0f} MB): in process {t['1', 2]:.2f} s "
-              f"({r['1', 2]}); 2 forked {t['2', 2]:.2f} s ({r['2', 2]}), {t['1', 2] / t['2', 2]:.2f} x; 2 from the "
-              f"fork server {t['2fs', 2]:.2f} s ({r['2fs', 2]}), {t['1', 2] / t['2fs', 2]:.2f} x")
+        print(f"  2 logs of {SMALL_ROWS / 300 / 60:g} min ({2 * small_size / 1e6:.0f} MB): in process {t['1', 's']:.2f} s "
+              f"({r['1', 's']}); 2 forked {t['2', 's']:.2f} s ({r['2', 's']}), {t['1', 's'] / t['2', 's']:.2f} x; 2 from the "
+              f"fork server {t['2fs', 's']:.2f} s ({r['2fs', 's']}), {t['1', 's'] / t['2fs', 's']:.2f} x")
         print(f"  a worker's start alone: forked {t['fork', 0]:.3f} s ({r['fork', 0]}); from the fork server, its "
               f"start included, {t['start', 0]:.2f} s ({r['start', 0]})")
         for label, how, least in (("forked from this process", "2", PROCESS_MIN_BYTES),
                                   ("from the fork server", "2fs", SERVER_PROCESS_MIN_BYTES)):
-            even = break_even((t["1", 2], t["1", n]), (t[how, 2], t[how, n]), 2 * small_size, n * size)
+            even = break_even((t["1", "s"], t["1", n]), (t[how, "s"], t[how, n]), 2 * small_size, n * size)
             where = ("never, from the two sizes measured" if even is None else
                      f"from about {even / 1e6:.0f} MB of log ({even / size:.2f} one-hour logs)")
             print(f"  2 workers {label} pay off {where}; threshold in use {least / 1e6:.0f} MB")
