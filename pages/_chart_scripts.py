@@ -30,21 +30,26 @@ ELEMENT_CHUNKS = [found.name for found in map(chunk, ELEMENT_NAMES) if found is 
 #: Imports the chunk once per browser tab as soon as the browser has this script, from the folder of Streamlit's own
 #: entry script (so the module is the very one the first chart imports: the browser loads a module of one address
 #: once). app.py sends it before its own imports, while the browser has nothing else to do: started after the first
-#: page was drawn instead, the import held up the first click by a second. The chunks of the other elements follow
-#: (:data:`ELEMENT_CHUNKS`; a first visit of the Logs page 0.85-0.88 x). Then, once the page's run is over and the
-#: browser idle, plotly draws a small figure off screen and removes it: its first draw compiles plotly's drawing
-#: code, time the session's first chart no longer waits for (skipped once a page shows a chart or runs). No ``<``
-#: before a letter or ``/`` in a script: the browser's sanitizer of ``st.html`` (DOMPurify) drops a script holding
-#: one, whole.
+#: page was drawn instead, the import held up the first click by a second. The chunks of the other elements are
+#: imported beside it (:data:`ELEMENT_CHUNKS`; a first visit of the Logs page 0.85-0.88 x). Then plotly draws a small
+#: figure off screen and removes it: its first draw compiles plotly's drawing code, time the session's first chart no
+#: longer waits for (skipped once a page shows a chart). It draws at once while the first run still waits for the
+#: server (its imports), else once the page's run is over and the browser idle: after the page was drawn, the draw
+#: came just when a first click did and held it up (a first visit of the Logs page right after landing 0.88 x). No
+#: ``<`` before a letter or ``/`` in a script: the browser's sanitizer of ``st.html`` (DOMPurify) drops a script
+#: holding one, whole.
 PRELOAD_JS = """<script>
 if (!window.chartBundlePreloaded) {
   window.chartBundlePreloaded = true;
   const entry = document.querySelector('script[src*="/static/js/index."]');
   const idle = (f) => window.requestIdleCallback ? requestIdleCallback(f) : setTimeout(f, 200);
   const over = () => !!document.querySelector('[data-test-script-state="notRunning"]');
+  // the first run still waiting for the server, none of the page drawn yet: the browser has time too
+  const waiting = () => !document.querySelector('[data-testid="stMain"] [data-testid="stElementContainer"]');
   const warm = () => {
     const P = window.Plotly;
-    if (!P || !P.newPlot || !over() || document.querySelector('[data-testid="stPlotlyChart"], .js-plotly-plot')) return;
+    if (!P || !P.newPlot || !(over() || waiting())) return;
+    if (document.querySelector('[data-testid="stPlotlyChart"], .js-plotly-plot')) return;
     const gd = document.createElement('div');
     gd.style.cssText = 'position:fixed;left:-10000px;top:0;width:480px;height:360px';
     document.body.appendChild(gd);
@@ -64,7 +69,10 @@ if (!window.chartBundlePreloaded) {
     watch.observe(document.body, {attributes: true, subtree: true, attributeFilter: ['data-test-script-state']});
   };
   const more = () => Promise.all(%s.map((c) => import(new URL(c, entry.src).href).catch(() => {})));
-  if (entry) import(new URL("%s", entry.src).href).then(more).then(() => whenOver(() => idle(warm))).catch(() => {});
+  if (entry) {
+    import(new URL("%s", entry.src).href).then(() => (waiting() ? warm() : whenOver(() => idle(warm)))).catch(() => {});
+    more();
+  }
 }
 </script>"""
 
