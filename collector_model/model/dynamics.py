@@ -491,6 +491,21 @@ def load_torque(pump_pressure_bar, sprocket_torque_nm, displacement_ratio, engin
             hst_input_torque(sprocket_torque_nm, displacement_ratio, engine_speed_rpm, train))
 
 
+#: Relative change at which the model's fixed-point iterations stop [-] (rest points of the droop, travel-speed events).
+FIXED_POINT_RTOL = 1e-12
+
+
+def fixed_point_settled(new, old):
+    """Whether every element of a fixed-point iteration changed by at most :data:`FIXED_POINT_RTOL` of itself.
+
+    Parameters
+    ----------
+    new, old : numpy.ndarray
+        The iterate after a step and before it [the iterate's unit].
+    """
+    return bool(np.all(np.abs(new - old) <= FIXED_POINT_RTOL * np.abs(new)))
+
+
 def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque_nm, displacement_ratio, train,
                         iterations=60, start_rpm=None):
     """Engine speed [rpm] where the governor's droop meets the loads, ``N = N_set - k(N_set) P_load(N)``.
@@ -511,7 +526,7 @@ def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque
     train : Powertrain
         Resolved power train.
     iterations : int, default 60
-        Most fixed-point iterations; the iteration stops earlier once the speed changes by 1e-12 of itself or less.
+        Most fixed-point iterations; the iteration stops earlier once the speed settles (:func:`fixed_point_settled`).
     start_rpm : array_like, optional
         First guess [rpm] (a nearby rest point, such as the last one of an iteration around this one); default the
         lever setting.
@@ -524,7 +539,7 @@ def steady_engine_speed(set_engine_speed_rpm, pump_pressure_bar, sprocket_torque
     for _ in range(iterations):
         t_p, t_h = load_torque(pump_pressure_bar, sprocket_torque_nm, displacement_ratio, n, train)
         n_new = n_set - k * shaft_power(t_p + t_h, n)
-        done = np.all(np.abs(n_new - n) <= 1e-12 * np.abs(n_new))
+        done = fixed_point_settled(n_new, n)
         n = n_new
         if done:
             break

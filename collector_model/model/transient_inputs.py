@@ -13,7 +13,7 @@ import numpy as np
 
 from collector_model.errors import InputError, is_finite_number
 from collector_model.model.driving import displacement_ratio_from_travel_speed
-from collector_model.model.dynamics import steady_engine_speed
+from collector_model.model.dynamics import fixed_point_settled, steady_engine_speed
 
 #: Event kinds and what ``value`` means for each.
 EVENT_KINDS = {
@@ -172,7 +172,7 @@ class LoadProgram:
             if e.kind == "travel_speed":
                 # the displacement at which the machine, at rest on the droop, travels at the new speed
                 # (beyond full displacement the load is taken at full displacement: the speed is out of reach)
-                # (a contraction: 1e-12 of itself in about ten steps, where the iteration stops)
+                # (a contraction: settled in about ten steps, where the iteration stops)
                 x = np.full(np.broadcast_shapes(np.shape(e.value), np.shape(self.set_engine_speed_rpm)), 0.5)
                 n = None
                 for _ in range(40):  # each rest point found from the last one, a few steps away
@@ -181,7 +181,7 @@ class LoadProgram:
                     n = np.clip(n, 1.0, self.set_engine_speed_rpm)
                     x_new = displacement_ratio_from_travel_speed(e.value, n, train.max_travel_speed_m_per_s,
                                                                  train.reference_engine_speed_rpm)
-                    done = np.all(np.abs(x_new - x) <= 1e-12 * np.abs(x_new))
+                    done = fixed_point_settled(x_new, x)
                     x = x_new
                     if done:
                         break
