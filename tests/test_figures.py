@@ -353,3 +353,17 @@ def test_level_lines_follow_their_level_leave_room_for_labels_and_skip_undefined
     assert not plots.add_level_lines(fig, x, y, z, [10.0], "none", "red") and not fig.data  # no level crossed: no trace
     assert plots.add_level_lines(fig, x, y, z, [0.5, 1.0], "iso", "red", label_format=".1f", row=1, col=1)
     assert [t.mode for t in fig.data] == ["lines", "text"] and list(fig.data[1].text) == ["0.5", "1.0"]
+
+
+def test_level_lines_without_labels_are_drawn_whole():
+    """An outline (a level drawn without labels, as the stall-risk outlines) keeps no gap for a label it never gets:
+    each line is one run of points, the same points as the labelled line's less the gap's removal."""
+    x, y = np.linspace(-1.0, 1.0, 81), np.linspace(-1.0, 1.0, 81)
+    z = np.hypot.outer(y, x)  # circles: the level 0.5 is one closed line, long enough for a label
+    gapped = plots.level_lines(x, y, z, [0.5])[0]
+    whole = plots.level_lines(x, y, z, [0.5], label_gaps=False)[0]
+    assert np.isnan(gapped).sum() == 1 and not np.isnan(whole).any()
+    assert len(whole) > len(gapped)
+    fig = make_subplots(rows=1, cols=1)
+    assert plots.add_level_lines(fig, x, y, z, [0.5], "outline", "red")
+    assert [t.mode for t in fig.data] == ["lines"] and not np.isnan(np.asarray(fig.data[0].x, dtype=float)).any()

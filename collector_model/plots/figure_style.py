@@ -146,7 +146,7 @@ def _axes(result, axis):
 LABEL_GAP = 0.025
 
 
-def level_lines(x, y, z, levels):
+def level_lines(x, y, z, levels, label_gaps=True):
     """The lines along which ``z`` crosses each of ``levels``, computed here instead of by a plotly contour trace:
     a browser draws a contour trace of a 101 x 101 map in about as long as the rest of its panel, most of it
     placing the labels. Returns ``(xs, ys, at, label_points)``: every line's points one after another, a NaN
@@ -160,6 +160,9 @@ def level_lines(x, y, z, levels):
     z : array_like
         Values of shape ``(len(y), len(x))``; NaN where undefined (no line crosses it).
     levels : sequence of float
+    label_gaps : bool, default True
+        Leave a gap halfway along each line long enough for its label; False for lines drawn without labels
+        (an outline), which stay whole.
     """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     spans = np.array([np.ptp(x) or 1.0, np.ptp(y) or 1.0])
@@ -172,7 +175,7 @@ def level_lines(x, y, z, levels):
             middle = along[-1] / 2
             half = points[int(np.searchsorted(along, middle))]
             labels.append((float(half[0]), float(half[1]), float(level)))
-            if along[-1] > 4 * LABEL_GAP:  # the line leaves room for its label, as plotly's contours do
+            if label_gaps and along[-1] > 4 * LABEL_GAP:  # the line leaves room for its label, as plotly's contours do
                 gap = np.abs(along - middle) < LABEL_GAP
                 points = np.concatenate([points[along < middle][~gap[along < middle]], [[np.nan, np.nan]],
                                          points[along >= middle][~gap[along >= middle]]])
@@ -198,7 +201,7 @@ def add_level_lines(fig, x, y, z, levels, name, colour, width=1, dash=None, hove
     label_format : str, optional
         Format of the labels' levels (``format(level, label_format)``); no labels when omitted.
     """
-    xs, ys, at, labels = level_lines(x, y, z, levels)
+    xs, ys, at, labels = level_lines(x, y, z, levels, label_gaps=bool(label_format))
     if not labels:
         return False
     where = {"row": row, "col": col} if row is not None else {}
