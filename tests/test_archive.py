@@ -314,6 +314,35 @@ def _heartbeat_fails_after_close(dask_worker):
     dask_worker.loop.add_callback(after_close)
 
 
+def test_an_in_process_cluster_prints_nothing_while_it_lives_and_closes(capfd):
+    """dask's own loggers in this process are quiet for the life of an in-process cluster, its close included: an
+    in-process stream closed under a message in flight logged ``Batched Comm Closed`` with its traceback at INFO,
+    now and then, after the command's output. Their levels are restored afterwards."""
+    import logging
+
+    import distributed  # noqa: F401  (its import sets its loggers' levels: those are the levels to keep)
+
+    from collector_model.fieldlogs.cluster import quiet_dask_logs
+
+    batched = logging.getLogger("distributed.batched")
+    before = (logging.getLogger("distributed").level, batched.level)
+    with fieldlogs.archive_client(threads=True, workers=2) as client:
+        assert client.run(os.getpid)  # a working cluster
+        # dask's own silencing (of its handlers) ends inside the cluster's close: the loggers' levels hold to the end
+        assert batched.getEffectiveLevel() == logging.CRITICAL
+        try:
+            raise OSError("in-process comm closed")
+        except OSError:
+            batched.info("Batched Comm Closed <InProc (closed)>", exc_info=True)
+        logging.getLogger("distributed.made_later").error("a logger made while the cluster runs")
+    assert (logging.getLogger("distributed").level, batched.level) == before
+    out, err = capfd.readouterr()
+    assert "Batched Comm Closed" not in out + err and "made while the cluster runs" not in out + err, err
+    with quiet_dask_logs():  # with no cluster at all, which silences nothing itself
+        batched.error("Batched Comm Closed <InProc (closed)>")
+    assert "Batched Comm Closed" not in "".join(capfd.readouterr())
+
+
 @pytest.mark.slow
 def test_archive_client_starts_worker_processes_and_closes_them(season, cal, capfd):
     """Worker processes started and closed, printing nothing even when their shutdown loses its race: here made

@@ -176,6 +176,27 @@ def in_process_memory_limit(memory_limit="auto", workers=1):
 
 
 @contextlib.contextmanager
+def quiet_dask_logs():
+    """dask's loggers of this process at CRITICAL while the block runs, their levels restored after.
+
+    LocalCluster's ``silence_logs`` quiets this process while the cluster starts, not while it closes: a stream
+    closed under a message in flight (an in-process cluster's ``Batched Comm Closed``) printed its traceback on
+    standard error after the run's own output, now and then. A task's failure reaches the caller as its file's
+    refusal, not through these logs.
+    """
+    names = ["distributed", *(n for n in list(logging.root.manager.loggerDict) if n.startswith("distributed."))]
+    loggers = [logging.getLogger(name) for name in names]  # loggers made later inherit the first one's level
+    levels = [logger.level for logger in loggers]
+    for logger in loggers:
+        logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        for logger, level in zip(loggers, levels, strict=True):
+            logger.setLevel(level)
+
+
+@contextlib.contextmanager
 def archive_client(workers=None, scheduler=None, threads=False, memory_limit="auto", tasks=None, size_bytes=None,
                    timeout=None):
     """A dask client: an existing cluster by address, else a LocalCluster closed on exit.
@@ -228,7 +249,7 @@ def archive_client(workers=None, scheduler=None, threads=False, memory_limit="au
     where = {} if in_process else {"host": "127.0.0.1"}  # in-process workers talk in memory, not over TCP
     # What dask logs is quieted while the cluster runs (in its worker processes by QuietWorkerLogs), and a comm
     # lost while closing, once the work is done, is no error of the run: shutdown prints nothing.
-    with dask.config.set(config):
+    with dask.config.set(config), quiet_dask_logs():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=not in_process, memory_limit=memory_limit,
                                dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL, **where)
         client = None
