@@ -57,6 +57,26 @@ def test_ranges_and_feasibility_follow_the_machine(calibration, tmp_path, capsys
     assert own["fuel_rate"]["mape_pct"] < 3.0 and own["fuel_rate"]["r2"] > 0.9
 
 
+def test_a_calibration_file_reads_the_tables_against_its_own_machine(calibration, tmp_path, capsys):
+    """The Monte Carlo band of ``map`` recalibrates the tables given; with a calibration of this machine they are read
+    against its machine (its sprocket, its ranges), as if ``--machine`` were given too. They were read against the
+    study's machine, which moved the band by up to 0.4 kg/h."""
+    import pandas as pd
+
+    path = tmp_path / "c.json"
+    calibration.save(path)
+    tables = FILES[2:]  # every table of this machine, its specification left to the calibration
+    grid = ["--engine-speed", "1900:2800:300", "--displacement", "0:100:50", "--monte-carlo", "20", "--seed", "3"]
+    bands = []
+    for extra in ([], FILES[:2]):
+        out = tmp_path / f"map{len(bands)}.csv"
+        assert main(["map", "--calibration", str(path), *tables, *extra, *grid, "--out", str(out)]) == 0
+        bands.append(pd.read_csv(out))
+    capsys.readouterr()
+    columns = ["fuel_rate_p5_kg_per_h", "fuel_rate_p50_kg_per_h", "fuel_rate_p95_kg_per_h", "extrapolated"]
+    pd.testing.assert_frame_equal(bands[0][columns], bands[1][columns])
+
+
 def test_study_data_with_this_machine_is_flagged(capsys, tmp_path):
     rc = main(["calibrate", "--machine", str(EXAMPLE / "machine_spec.toml"), "--field", str(EXAMPLE / "field_tests.csv"),
                "--hydraulic", str(EXAMPLE / "hydraulic_tests.csv"), "--out", str(tmp_path / "c.json")])

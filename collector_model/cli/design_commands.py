@@ -22,8 +22,7 @@ def cmd_optimise_design(args):
     from collector_model.studies.design import DesignProblem, optimise_design, parse_vary
     from collector_model.studies.limits import OperatingLimits
 
-    ds = common.datasets_from_args(args)
-    cal = common.calibration_from_args(args, ds)
+    cal, ds = common.calibration_and_datasets(args)  # a calibration file's tables read against its machine
     base = common.scenario_from_args(args)
     profile = read_work_profile(args.profile)
     min_flow = default_min_flow_l_per_min(ds.field) if args.min_flow_l_per_min is None else args.min_flow_l_per_min

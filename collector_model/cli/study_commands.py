@@ -174,7 +174,8 @@ def cmd_map(args):
         result = governor.simulate_at_set_speed(speeds[:, None], ratios[None, :], cal, common.droop_from_args(args), scenario)
     else:
         result = analysis.simulate_map(speeds, ratios, cal, scenario)
-    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
+    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(common.datasets_from_args(args, cal).field, cal),
+                              scenario, cal)
     columns = [*MAP_COLUMNS, "extrapolated"]
     if args.set_speed:
         frame.insert(0, "set_engine_speed_rpm", np.repeat(speeds, ratios.size))
@@ -184,7 +185,7 @@ def cmd_map(args):
         columns += ["load_reserve_kw", "relief_engine_power_kw", "stall_risk", "field_capacity_ha_per_h",
                     "fuel_l_per_ha", "co2_kg_per_ha", *(["cost_per_ha"] if "cost_per_ha" in frame else [])]
     if args.monte_carlo:
-        mc = monte_carlo_calibration(common.datasets_from_args(args), cal, args.monte_carlo, args.seed)
+        mc = monte_carlo_calibration(common.datasets_from_args(args, cal), cal, args.monte_carlo, args.seed)
         if mc.left_out:
             print(f"note: Monte Carlo {mc.left_out_text()}", file=sys.stderr)
         for pct, band in fuel_map_band(mc, result.engine_speed_rpm, result.displacement_ratio, scenario).items():
@@ -228,7 +229,7 @@ def cmd_optimum(args):
                                                 step, limits)
     else:
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits, droop=droop)
-    table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args).field, cal), scenario, cal)
+    table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args, cal).field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
