@@ -163,8 +163,8 @@ def cmd_map(args):
     from collector_model.studies import analysis
     from collector_model.studies.envelope import calibrated_envelope, mark_extrapolated
 
-    ds = None if getattr(args, "calibration", None) else common.datasets_from_args(args)  # a calibration file needs no tables
-    cal = common.calibration_from_args(args, ds)
+    cal, tables = common.calibration_and_datasets(args)  # a calibration file's tables read against its machine
+    ds = None if getattr(args, "calibration", None) else tables  # the figure's sources: none beside a calibration file
     scenario = common.scenario_from_args(args)
     speeds = analysis.parse_range(args.engine_speed, "--engine-speed")
     ratios = analysis.parse_range(args.displacement, "--displacement") / 100.0
@@ -174,8 +174,7 @@ def cmd_map(args):
         result = governor.simulate_at_set_speed(speeds[:, None], ratios[None, :], cal, common.droop_from_args(args), scenario)
     else:
         result = analysis.simulate_map(speeds, ratios, cal, scenario)
-    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(common.datasets_from_args(args, cal).field, cal),
-                              scenario, cal)
+    frame = mark_extrapolated(result.to_frame(), calibrated_envelope(tables.field, cal), scenario, cal)
     columns = [*MAP_COLUMNS, "extrapolated"]
     if args.set_speed:
         frame.insert(0, "set_engine_speed_rpm", np.repeat(speeds, ratios.size))
@@ -185,7 +184,7 @@ def cmd_map(args):
         columns += ["load_reserve_kw", "relief_engine_power_kw", "stall_risk", "field_capacity_ha_per_h",
                     "fuel_l_per_ha", "co2_kg_per_ha", *(["cost_per_ha"] if "cost_per_ha" in frame else [])]
     if args.monte_carlo:
-        mc = monte_carlo_calibration(common.datasets_from_args(args, cal), cal, args.monte_carlo, args.seed)
+        mc = monte_carlo_calibration(tables, cal, args.monte_carlo, args.seed)
         if mc.left_out:
             print(f"note: Monte Carlo {mc.left_out_text()}", file=sys.stderr)
         for pct, band in fuel_map_band(mc, result.engine_speed_rpm, result.displacement_ratio, scenario).items():
@@ -218,18 +217,18 @@ def cmd_optimum(args):
     from collector_model.studies import analysis
     from collector_model.studies.envelope import calibrated_envelope, mark_extrapolated
 
-    cal = common.calibration_from_args(args)
+    cal, tables = common.calibration_and_datasets(args)
     scenario = common.scenario_from_args(args)
     travel = analysis.parse_range(args.travel_speed, "--travel-speed")
     search, step = common.search_from_args(args, cal)
-    limits = None if scenario.driving_only else min_flow_limits(args, common.datasets_from_args(args, cal))
+    limits = None if scenario.driving_only else min_flow_limits(args, tables)
     limits, droop = (None, None) if scenario.driving_only else with_stall_margin(limits, args)
     if args.set_speed:
         table = analysis.fuel_optimal_set_speed(travel, cal, droop or common.droop_from_args(args), scenario, search,
                                                 step, limits)
     else:
         table = analysis.fuel_optimal_operation(travel, cal, scenario, search, step, limits, droop=droop)
-    table = mark_extrapolated(table, calibrated_envelope(common.datasets_from_args(args, cal).field, cal), scenario, cal)
+    table = mark_extrapolated(table, calibrated_envelope(tables.field, cal), scenario, cal)
     table["extrapolated"] &= table["feasible"]
     table.insert(2, "displacement_pct", 100 * table.pop("displacement_ratio"))
     if args.scenario:
