@@ -88,3 +88,30 @@ def test_study_data_with_this_machine_is_flagged(capsys, tmp_path):
     assert "checked against 'field_tests.csv'" in err_names
     assert "the study's no-load fuel samples, engine full-load curve, HST reference efficiency curve are in use" in err
     assert "rated power 36 kW at 2800 rpm, but the full-load curve gives" in err
+
+
+def test_the_governor_droop_is_fitted_to_the_tables_read_against_the_calibrations_machine(calibration, tmp_path,
+                                                                                              capsys):
+    """``transient`` and ``map --set-speed`` fit the governor droop to the hydraulic tests given beside a calibration
+    file. They read the tables against the study's machine, whose pump refused this machine's flows (a volumetric
+    efficiency of 1.8), so both failed unless ``--machine`` was given too; now both match the run with it."""
+    import io
+
+    import pandas as pd
+
+    path = tmp_path / "c.json"
+    calibration.save(path)
+    tables = FILES[2:]
+    runs = {"transient": ["--lever-rpm", "2500", "--travel-speed", "0.8", "--duration-s", "3", "--json"],
+            "map": ["--set-speed", "--engine-speed", "2200:2800:300", "--displacement", "50:100:50"]}
+    for command, options in runs.items():
+        outs = []
+        for extra in ([], FILES[:2]):
+            capsys.readouterr()
+            assert main([command, "--calibration", str(path), *tables, *extra, *options]) == 0, command
+            outs.append(capsys.readouterr().out)
+        assert outs[0] == outs[1], command
+    # the drooped speed under load is below the lever setting, by this machine's droop
+    assert main(["map", "--calibration", str(path), *tables, *runs["map"]]) == 0
+    frame = pd.read_csv(io.StringIO(capsys.readouterr().out))
+    assert (frame["engine_speed_rpm"] < frame["set_engine_speed_rpm"]).all()

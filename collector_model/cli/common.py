@@ -132,12 +132,19 @@ def unit_settings(args):
     return settings
 
 
-def calibration_from_args(args, ds=None):
-    """The calibration file given, ``--project``'s, or the calibration of the datasets (``ds``, or the arguments')."""
+def calibration_file(args):
+    """The calibration of ``--calibration``, read once per command run, or None without one."""
     from collector_model.identify.calibration import Calibration
 
-    if getattr(args, "calibration", None):
-        return Calibration.load(args.calibration)
+    if not getattr(args, "calibration", None):
+        return None
+    return _once(args, "calibration_file", None, lambda: Calibration.load(args.calibration))
+
+
+def calibration_from_args(args, ds=None):
+    """The calibration file given, ``--project``'s, or the calibration of the datasets (``ds``, or the arguments')."""
+    if calibration_file(args) is not None:
+        return calibration_file(args)
     if project_calibration(args) is not None:
         return project_calibration(args)
     return calibrated(args, ds if ds is not None else datasets_from_args(args)).calibration
@@ -145,10 +152,8 @@ def calibration_from_args(args, ds=None):
 
 def calibration_and_datasets(args):
     """``(calibration, datasets)``: the file's (datasets read against its machine), ``--project``'s, or the datasets'."""
-    from collector_model.identify.calibration import Calibration
-
-    if getattr(args, "calibration", None):
-        cal = Calibration.load(args.calibration)
+    cal = calibration_file(args)
+    if cal is not None:
         return cal, datasets_from_args(args, cal)
     ds = datasets_from_args(args)
     stored = project_calibration(args)
@@ -169,10 +174,11 @@ def scenario_from_args(args):
 
 
 def droop_from_args(args):
-    """Governor droop of the hydraulic tests, with their engine power as calibration uses it (from fuel if absent)."""
+    """Governor droop of the hydraulic tests, with their engine power as calibration uses it (from fuel if absent):
+    the tables read against a calibration file's machine (:func:`calibration_and_datasets`), as the calibration's."""
     from collector_model.model import governor
 
-    return governor.fit_droop_to_tests(calibrated(args, datasets_from_args(args)).hydraulic_tests)
+    return governor.fit_droop_to_tests(calibrated(args, calibration_and_datasets(args)[1]).hydraulic_tests)
 
 
 def search_from_args(args, cal):

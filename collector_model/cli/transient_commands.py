@@ -14,20 +14,15 @@ import numpy as np
 
 from collector_model import defaults as D
 from collector_model.cli import common
-from collector_model.cli.project_commands import project_calibration
 from collector_model.data_dir import EXAMPLE_PROFILE
 
 
 def _setup(args):
-    from collector_model.identify.calibration import calibrate
-    from collector_model.workbench.transient_workbench import droop_of, dynamics_for
+    from collector_model.workbench.transient_workbench import dynamics_for
 
-    ds = common.datasets_from_args(args)
-    report = calibrate(ds)  # its hydraulic tests give the droop
-    given = getattr(args, "calibration", None) or project_calibration(args) is not None
-    cal = common.calibration_from_args(args, ds) if given else report.calibration
+    cal, _tables = common.calibration_and_datasets(args)  # a calibration file's tables read against its machine
     dyn = dynamics_for(cal, args.inertia_kg_m2, args.governor_lag_s, args.min_stable_speed_rpm)
-    return cal, droop_of(report), common.scenario_from_args(args), dyn
+    return cal, common.droop_from_args(args), common.scenario_from_args(args), dyn
 
 
 def _png(fig, path):
