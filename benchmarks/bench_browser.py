@@ -3,7 +3,9 @@
 Run: ``PYTHONPATH=. python benchmarks/bench_browser.py``. Starts ``streamlit run app.py`` on a free local port and
 drives Debian's ``/usr/bin/chromium`` through Playwright. A page switch is a click on the sidebar's
 link; it is timed until the page is idle again: the script run has ended and every plotly chart
-shows its figure drawn at its width (not the hidden draw Streamlit makes first).
+shows its figure drawn at its width (not the hidden draw Streamlit makes first). The time runs in the page's own
+clock from the press (the mouse button or the key going down) to the first animation frame at which the page is idle:
+what the harness spends before the press (finding the link, waiting for it to be still) and after it is printed apart.
 Each page is visited once to fill the caches, then ``REPEATS`` times more (what a user switching
 back sees); the medians of those are reported with the slowest page named (target 0.6 s). On Maps, a change
 of the sprocket torque (a value not used before, so the maps are simulated afresh; target 0.7 s) is timed the
@@ -65,6 +67,13 @@ IDLE_JS = """() => {
 ARM_JS = """(title) => {
   window.__runSeen = false;
   window.__expectTitle = title;
+  window.__inputAt = null;
+  if (!window.__inputWatched) {  // the press itself, in the page's clock: the wait starts there
+    window.__inputWatched = true;
+    const pressed = () => { if (window.__inputAt === null) window.__inputAt = performance.now(); };
+    document.addEventListener('mousedown', pressed, true);
+    document.addEventListener('keydown', pressed, true);
+  }
   if (!window.__runObserver) {
     window.__runObserver = new MutationObserver(() => { window.__runSeen = true; });
     // the whole document: the element holding the state may be replaced between runs
@@ -79,15 +88,32 @@ SEEN_JS = """() => window.__runSeen || (!!window.__expectTitle
   && [...document.querySelectorAll('h1')].some(h => h.textContent.trim() === window.__expectTitle))"""
 
 
+#: :data:`IDLE_JS`, checked at every animation frame, noting in the page's clock when it first holds.
+IDLE_AT_JS = f"""() => {{
+  if (!({IDLE_JS})()) return false;
+  window.__idleAt = performance.now();
+  return true;
+}}"""
+#: Seconds the harness spent before the press (locating the element, waiting for it to be still) and after the idle
+#: frame (the browser's round trips): in no figure, printed beside them.
+HARNESS_LAG_S = []
+
+
 def wait_idle(page, started):
-    """Seconds from ``started`` until the page is idle, once a run armed by :data:`ARM_JS` has been seen (if none is
-    seen within 3 s, the page is taken as it is)."""
+    """Seconds from the press armed by :data:`ARM_JS` (or, without one, from ``started``, a ``time.perf_counter()``)
+    until the page is idle, both in the page's clock; once a run has been seen (if none is seen within 3 s, the
+    page is taken as it is)."""
     try:
         page.wait_for_function(SEEN_JS, timeout=3_000, polling=10)
     except Exception:  # noqa: BLE001 - no run seen: idle is checked next
         pass
-    page.wait_for_function(IDLE_JS, timeout=180_000, polling=20)
-    return time.perf_counter() - started
+    page.wait_for_function(IDLE_AT_JS, timeout=180_000, polling="raf")
+    called = time.perf_counter() - started
+    waited = page.evaluate("() => window.__inputAt == null ? null : (window.__idleAt - window.__inputAt) / 1000")
+    if waited is None:
+        return called
+    HARNESS_LAG_S.append(called - waited)
+    return waited
 
 
 def switch(page, name):
@@ -173,6 +199,8 @@ def main(argv=None):
         print(f"  {name:<13} {medians[name]:5.2f} s  (first {first[name]:5.2f} s)  {medians[name] / base:4.1f} x{flag}"
               + (versus(medians[name], old[0][name]) + f" ({old[0][name]:.2f} s, first {old[1][name]:.2f} s)" if old else ""))
     slowest = max(medians, key=medians.get)
+    print(f"  (timed from the press; the harness took a further {statistics.median(HARNESS_LAG_S):.3f} s median, "
+          f"{max(HARNESS_LAG_S):.3f} s at most, before the press and after the idle frame, in no figure)")
     print(f"Slowest page: {slowest}, {medians[slowest]:.2f} s  target < {TARGET_S:.1f} s  "
           f"{'PASS' if medians[slowest] < TARGET_S else 'FAIL'}")
     for name, t in widget.items():
