@@ -8,6 +8,7 @@ from collector_model.plots import transient_figures as figures
 from collector_model.studies.analysis import parse_range
 from collector_model.studies.engine_sizing import SizingLimits
 from collector_model.workbench import transient_workbench as TW
+from collector_model.workbench import validation_workbench as VW
 from pages import _shared as S
 from pages import _studies as T
 
@@ -73,7 +74,8 @@ events_table = st.data_editor(TW.DEFAULT_EVENTS, num_rows="dynamic", hide_index=
                                                                                       required=True)})
 try:
     events = TW.events_from_table(events_table)
-    result, response, table = TW.transient_run(cal, droop, lever, travel, events, duration, step, scenario, dynamics)
+    run_inputs = (lever, travel, events, duration, step, scenario, dynamics)
+    result, response, table = S.cached_transient_run(wb.calibration_json, VW.droop_key(droop), *run_inputs)
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -84,9 +86,9 @@ m2.metric("Recovery [s]", "stalled" if row["stalled"] else f"{row['recovery_time
 m3.metric("Time at full rack [s]", f"{row['time_at_full_rack_s']:.2f}")
 m4.metric("Extra fuel [g]", "-" if row["stalled"] else f"{row['extra_fuel_g']:.2f}")
 m5.metric("Stall", f"at {row['stall_time_s']:.2f} s" if row["stalled"] else "no")
-S.show_figure(figures.transient_figure(result), "transient_run")
+S.show_figure(lambda: figures.transient_figure(result), "transient_run", S.figure_inputs(*run_inputs))
 S.table(table, "transient_response.csv", "tr_response")
-S.csv_button(result.run(), "transient_run.csv", "tr_run", "Download the run over time (CSV)")
+S.csv_button(result.run, "transient_run.csv", "tr_run", "Download the run over time (CSV)")
 
 # ---------------------------------------------------------------------------------------------
 st.header("Stall map")
