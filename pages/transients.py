@@ -86,7 +86,8 @@ m2.metric("Recovery [s]", "stalled" if row["stalled"] else f"{row['recovery_time
 m3.metric("Time at full rack [s]", f"{row['time_at_full_rack_s']:.2f}")
 m4.metric("Extra fuel [g]", "-" if row["stalled"] else f"{row['extra_fuel_g']:.2f}")
 m5.metric("Stall", f"at {row['stall_time_s']:.2f} s" if row["stalled"] else "no")
-S.show_figure(lambda: figures.transient_figure(result), "transient_run", S.figure_inputs(*run_inputs))
+figure_inputs = S.figure_inputs(lever, travel, TW.events_key(events), duration, step, scenario, dynamics)
+S.show_figure(lambda: figures.transient_figure(result), "transient_run", figure_inputs)
 S.table(table, "transient_response.csv", "tr_response")
 S.csv_button(result.run, "transient_run.csv", "tr_run", "Download the run over time (CSV)")
 

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
+from test_app import new_app, open_page
 
 from collector_model.cli.main import main
 from collector_model.errors import InputError
@@ -118,3 +119,24 @@ def test_transient_command_text_stall_map_and_csv(tmp_path, capsys):
     assert "longest_jam_s" in text
     run = pd.read_csv(out)
     assert {"time_s", "engine_speed_rpm", "rack", "load_torque_nm"} <= set(run.columns)
+
+
+def test_the_page_keeps_its_run_and_figure_across_page_switches(cal, report):
+    """Back on Transients with nothing changed, the run and its figure are those of the last visit (kept, not
+    integrated and built again); a new lever setting integrates a new run, whose sag is the action's own."""
+    at = open_page(new_app(), "transients")
+    kept = at.session_state["kept_figures"]["transient_run"][1]
+    sag = [m.value for m in at.metric if m.label == "Speed sag [rpm]"]
+    open_page(open_page(at, "data"), "transients")
+    assert at.session_state["kept_figures"]["transient_run"][1] is kept
+    assert [m.value for m in at.metric if m.label == "Speed sag [rpm]"] == sag
+    [lever] = [n for n in at.number_input if n.key == "tr_lever"]
+    lever.set_value(lever.value + 200.0).run()
+    assert not at.exception
+    assert at.session_state["kept_figures"]["transient_run"][1] is not kept
+    events = TW.events_from_table(TW.DEFAULT_EVENTS)
+    _result, _response, table = TW.transient_run(cal, TW.droop_of(report), lever.value,
+                                                 TW.page_defaults(cal)["travel_speed_m_per_s"], events, 5.0, 0.005,
+                                                 Scenario(), TW.dynamics_for(cal))
+    shown = [m.value for m in at.metric if m.label == "Speed sag [rpm]"]
+    assert shown == [f"{table['sag_rpm'].iloc[0]:.0f}"]

@@ -38,6 +38,13 @@ def droop_of(report):
     return governor.fit_droop_to_tests(report.hydraulic_tests)
 
 
+def events_key(events):
+    """``events`` as plain values (kind, start [s], duration [s], value, ramp [s]), equal for equal events: an
+    Event compares by identity (its fields may be arrays), a figure's inputs by value."""
+    return tuple((e.kind, np.asarray(e.start_s).tolist(), np.asarray(e.duration_s).tolist(),
+                  np.asarray(e.value).tolist(), float(e.ramp_s)) for e in events)
+
+
 def events_from_table(frame, name="events"):
     """Events from an editor table (:data:`EVENT_COLUMNS`; empty duration: held), refusing a bad row by number."""
     if frame is None or len(frame) == 0:
