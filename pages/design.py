@@ -147,13 +147,14 @@ if d2.button("Add the best design to the scenarios", key="design_add", icon=":ma
     S.flash(f"'{S.safe(T.scenarios()[-1].name)}' added to the scenarios.")
     st.rerun()
 
+inputs = S.figure_inputs(request)  # the figures are kept for the request, not built again on every run
 st.subheader("Schedule per travel speed")
-S.show_figure(design_figures.design_schedule_figure(result), "design_schedule")
+S.show_figure(lambda: design_figures.design_schedule_figure(result), "design_schedule", inputs)
 S.table(DW.schedule_table(result), "design_schedule.csv", "design_schedule")
 
 st.subheader("Sensitivity")
-S.show_figure(design_figures.design_sensitivity_figure(bundle.lines, result), "design_sensitivity")
+S.show_figure(lambda: design_figures.design_sensitivity_figure(bundle.lines, result), "design_sensitivity", inputs)
 S.csv_button(bundle.lines, "design_sensitivity.csv", "design_lines", "Download sensitivity lines (CSV)")
 if bundle.map is not None:
-    S.show_figure(design_figures.design_map_figure(bundle.map, result), "design_map")
+    S.show_figure(lambda: design_figures.design_map_figure(bundle.map, result), "design_map", inputs)
     S.csv_button(DW.map_table(bundle.map), "design_map.csv", "design_map", "Download sensitivity map (CSV)")

@@ -46,6 +46,16 @@ def test_design_page_shows_best_design_schedule_and_sensitivity(solved):
     assert (schedule.loc[schedule["design"] == "best design", "peak_load_factor"] <= 0.85).all()
 
 
+def test_design_figures_are_kept_across_page_switches(solved):
+    """Back on Design with the same request, its three figures are those of the last visit, not built again."""
+    at = solved
+    keys = ("design_schedule", "design_sensitivity", "design_map")
+    kept = {key: at.session_state["kept_figures"][key][1] for key in keys}
+    open_page(open_page(at, "data"), "design")
+    assert len(at.get("plotly_chart")) == 3
+    assert all(at.session_state["kept_figures"][key][1] is fig for key, fig in kept.items())
+
+
 def test_design_page_downloads_a_scenario_file_and_adds_it(solved, downloads):  # noqa: F811
     at = solved
     at.run(timeout=SOLVE_TIMEOUT)
