@@ -58,7 +58,7 @@ if result.infeasible_time_s:
     st.warning(f"{result.infeasible_time_s:.0f} s of the cycle are at infeasible operating points "
                "(see `feasible` and `infeasible_reason` below); read their fuel with care.")
 
-S.show_figure(plots.duty_cycle_figure(result), "duty_cycle")
+S.show_figure(lambda: plots.duty_cycle_figure(result), "duty_cycle", S.figure_inputs(edited.to_json(), scenario))
 
 st.subheader("Totals")
 S.table(DW.duty_cycle_summary(result, cal, scenario), "duty_cycle_totals.csv", "duty_totals")

@@ -102,11 +102,13 @@ if st.button("Compute the stall map", key="tr_map_go"):
         st.session_state["tr_map"] = TW.transient_stall_map(cal, droop, parse_range(levers_text, "lever settings"),
                                                             parse_range(speeds_text, "travel speeds"), scenario,
                                                             dynamics, max_jam)
+        # what the map was computed from: its figure is kept for them, not built again on every run
+        st.session_state["tr_map_inputs"] = S.figure_inputs(levers_text, speeds_text, max_jam, scenario, dynamics)
     except InputError as exc:
         S.show_error(exc)
 if st.session_state.get("tr_map") is not None:
     smap = st.session_state["tr_map"]
-    S.show_figure(figures.stall_map_figure(smap), "stall_map")
+    S.show_figure(lambda: figures.stall_map_figure(smap), "stall_map", st.session_state["tr_map_inputs"])
     S.table(smap.to_frame(), "stall_map.csv", "tr_map_table", na_rep="out of reach")
 
 # ---------------------------------------------------------------------------------------------
@@ -121,11 +123,12 @@ if st.button("Size the engine", key="tr_size_go"):
         sizes = TW.parse_displacements(displacements_text)
         st.session_state["tr_sizing"] = TW.engine_sizing(cal, droop, read_work_profile(), sizes, (), True, scenario,
                                                          SizingLimits(reserve, margin, sag))
+        st.session_state["tr_sizing_inputs"] = S.figure_inputs(sizes, reserve, margin, sag, scenario)
     except InputError as exc:
         S.show_error(exc)
 if st.session_state.get("tr_sizing") is not None:
     sizing = st.session_state["tr_sizing"]
     st.caption("Engines marked scaled are scaled from the calibrated one by displacement (normalised Willans line), "
                "not measured. Work profile: the example profile in data/.")
-    S.show_figure(figures.sizing_figure(sizing), "engine_sizing")
+    S.show_figure(lambda: figures.sizing_figure(sizing), "engine_sizing", st.session_state["tr_sizing_inputs"])
     S.table(sizing.table, "engine_sizing.csv", "tr_sizing_table")

@@ -140,3 +140,22 @@ def test_the_page_keeps_its_run_and_figure_across_page_switches(cal, report):
                                                  Scenario(), TW.dynamics_for(cal))
     shown = [m.value for m in at.metric if m.label == "Speed sag [rpm]"]
     assert shown == [f"{table['sag_rpm'].iloc[0]:.0f}"]
+
+
+def test_the_stall_map_and_duty_cycle_figures_are_kept_across_page_switches():
+    """A stall map computed on Transients and the Duty cycle figure are kept for what they were made from: a switch
+    back shows the same figures, not ones built again."""
+    at = open_page(new_app(), "transients")
+    at.text_input(key="tr_map_levers").set_value("1400:2600:1200")
+    at.text_input(key="tr_map_speeds").set_value("0.2:0.2:0.1")
+    at.number_input(key="tr_max_jam").set_value(0.5)
+    at.button(key="tr_map_go").click().run()
+    assert not at.exception and not at.error, [e.value for e in at.error]
+    assert at.session_state["tr_map"].longest_jam_s.shape == (2, 1)
+    stall = at.session_state["kept_figures"]["stall_map"][1]
+    open_page(at, "duty_cycle")
+    duty = at.session_state["kept_figures"]["duty_cycle"][1]
+    open_page(open_page(at, "data"), "transients")
+    assert at.session_state["kept_figures"]["stall_map"][1] is stall
+    open_page(at, "duty_cycle")
+    assert at.session_state["kept_figures"]["duty_cycle"][1] is duty
