@@ -115,3 +115,15 @@ def test_the_governor_droop_is_fitted_to_the_tables_read_against_the_calibration
     assert main(["map", "--calibration", str(path), *tables, *runs["map"]]) == 0
     frame = pd.read_csv(io.StringIO(capsys.readouterr().out))
     assert (frame["engine_speed_rpm"] < frame["set_engine_speed_rpm"]).all()
+
+
+def test_the_report_reads_the_tables_against_the_calibrations_machine(calibration, tmp_path, capsys):
+    """``report --calibration`` with this machine's tables and no ``--machine``: the tables are read against the
+    calibration's machine, as the other commands read them. They were read against the study's machine, which
+    refused the field table (its travel speeds looked like mph with the study's 191 mm sprocket)."""
+    path, out = tmp_path / "c.json", tmp_path / "r.html"
+    calibration.save(path)
+    assert main(["report", "--calibration", str(path), *FILES[2:], "--monte-carlo", "0", "--out", str(out)]) == 0
+    capsys.readouterr()
+    text = out.read_text(encoding="utf-8")
+    assert "Machine specification: machine of c.json." in text
