@@ -153,15 +153,34 @@ def cached_cross_validation(token, willans_source, hydraulic_engine_power, _data
     return VW.cross_validation_study(_datasets, willans_source, hydraulic_engine_power, load)
 
 
+def efficiency_figures(wb):
+    """``{key: build}`` of the Efficiencies page's hydraulic and HST figures of the workbench ``wb`` (``build()`` makes
+    the figure; each depends on the data and calibration only: :func:`pages._shared.figure_inputs`)."""
+    cal, report = wb.calibration, wb.report
+    return {"hydraulic": lambda: plots.hydraulic_tests_figure(report.hydraulic_tests, cal.hydraulic_efficiency,
+                                                              cal.hydraulic_efficiency_std),
+            "hst": lambda: plots.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", ""))}
+
+
+def validation_figure(result):
+    """The build of the Validation page's "validation" figure of a validation ``result`` (its inputs: the data and
+    calibration with the load choice, :func:`pages._shared.figure_inputs`)."""
+    return lambda: plots.validation_figure(result)
+
+
 def warm_up_first_visits():
     """Fill the caches that the first visits of the Efficiencies and Validation pages compute on the default
     workspace, by the very calls those pages make with their widgets' initial values (the same function and arguments,
-    so each page finds its entry). Runs outside any script run: every function it calls draws nothing."""
+    so each page finds its entry), and build the figures those visits draw (:func:`pages._shared.warm_figure`). Runs
+    outside any script run: every function it calls draws nothing."""
     wb = S.default_workbench()
     machine = wb.calibration.machine or wb.datasets.machine
     load = next(iter(VW.LOAD_OPTIONS))  # the Validation page's first choice
     cached_hst_tail_sensitivity(wb.calibration_json, float(RW.DEFAULT_TAIL_PCT_PER_10PCT))
-    S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field, load)
+    for key, build in efficiency_figures(wb).items():
+        S.warm_figure(build, key, S.workbench_figure_inputs(wb), wb)
+    result = S.cached_validation(wb.calibration_json, wb.token, wb.datasets.field, load)
+    S.warm_figure(validation_figure(result), "validation", S.workbench_figure_inputs(wb, load), wb)
     S.cached_load_comparison(wb.calibration_json, wb.token, wb.datasets.field)
     cached_reproduction()
     cached_asabe(wb.calibration_json, wb.token, float(machine.rated_power_kw), float(machine.rated_speed_rpm),

@@ -2,7 +2,6 @@
 
 import streamlit as st
 
-from collector_model import plots
 from collector_model.errors import InputError
 from collector_model.identify import OVERRIDABLE
 from collector_model.workbench import reproduction_workbench as RW
@@ -32,8 +31,8 @@ c1.metric("Mean eta_h [-]" + (" (overridden)" if "hydraulic_efficiency" in cal.o
 c2.metric("Spread (1 std) [-]", f"{cal.hydraulic_efficiency_std:.4f}")
 c3.metric("Tests", len(report.hydraulic_tests))
 st.caption(f"eta_h: {S.safe(cal.provenance.get('hydraulic_efficiency', 'n/a'))}")
-S.show_figure(lambda: plots.hydraulic_tests_figure(report.hydraulic_tests, cal.hydraulic_efficiency,
-                                                     cal.hydraulic_efficiency_std), "hydraulic", S.figure_inputs())
+figures = T.efficiency_figures(wb)
+S.show_figure(figures["hydraulic"], "hydraulic", S.figure_inputs())
 S.table(report.hydraulic_tests, "hydraulic_tests_efficiency.csv", "hydraulic")
 
 st.header("Hydrostatic transmission (HST)")
@@ -42,8 +41,7 @@ c1.metric("Correction factor [-]" + (" (overridden)" if "hst_correction_factor" 
           f"{cal.hst.correction_factor:.4f}")
 c2.metric("Scaled curve R² [-]", workbench.number_text(cal.hst_fit_r2, ".3f"))
 c3.metric("RMSE [-]", workbench.number_text(cal.hst_fit_rmse, ".4f"))
-S.show_figure(lambda: plots.hst_figure(report.hst_points, cal, wb.datasets.sources.get("hst_reference", "")), "hst",
-              S.figure_inputs())
+S.show_figure(figures["hst"], "hst", S.figure_inputs())
 study_curve = "reconstructed" in str(wb.datasets.sources.get("hst_reference", "")).lower()
 if study_curve:
     st.caption("The embedded reference curve is reconstructed, not the manufacturer's: a cubic fitted to the study's "

@@ -56,7 +56,7 @@ infeasible = int((~result.pairs["feasible"]).sum())
 if infeasible:
     st.warning(f"{infeasible} field condition(s) are infeasible for the model (see the `feasible` column).")
 
-S.show_figure(lambda: plots.validation_figure(result), "validation", S.figure_inputs(load))
+S.show_figure(T.validation_figure(result), "validation", S.figure_inputs(load))
 
 st.subheader("Metrics")
 st.caption("n, R² (squared correlation) and R² as coefficient of determination, MAPE [%], RMSE and bias "
