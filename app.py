@@ -19,7 +19,7 @@ with st.sidebar:  # before the imports below (1.3 s of the first run), which the
 from pages import _engine_figures, _log_steps, _maps_figures, _scenario_figures  # noqa: E402  (see above)
 from pages._projects import project_sidebar, require_password, sync_with_url  # noqa: E402
 from pages._shared import ensure_state, error_boundary, routed, sidebar_status, start_warm_up  # noqa: E402
-from pages._studies import warm_up_first_visits  # noqa: E402
+from pages._studies import warm_up_first_visits, warm_up_transients_first_visit  # noqa: E402
 
 PAGES_DIR = Path(__file__).resolve().parent / "pages"
 #: Workflow order, title and icon of the known pages (by file stem).
@@ -62,6 +62,6 @@ with routed(), error_boundary("page"):
     navigation.run()
 # the Engine page's figures first (a few tenths of a second, ready by the time a user reaches it from Logs), then the
 # Maps page's maps and figures (a Maps visit is often early), the Logs page's example logs (longer), Efficiencies and
-# Validation, then Scenarios (its two maps and its comparisons, the longest)
+# Validation, then Scenarios (its two maps and its comparisons, the longest), then the Transients page's run
 start_warm_up(_engine_figures.warm_up_first_visit, _maps_figures.warm_up_first_visit, _log_steps.warm_up_first_visit,
-              warm_up_first_visits, _scenario_figures.warm_up_first_visit)
+              warm_up_first_visits, _scenario_figures.warm_up_first_visit, warm_up_transients_first_visit)

@@ -13,10 +13,12 @@ from collector_model import plots
 from collector_model.errors import InputError
 from collector_model.identify.calibration import Calibration
 from collector_model.model.simulation import Scenario
+from collector_model.plots import transient_figures
 from collector_model.studies import analysis
 from collector_model.workbench import analysis_workbench as AW
 from collector_model.workbench import reproduction_workbench as RW
 from collector_model.workbench import study_workbench as SW
+from collector_model.workbench import transient_workbench as TW
 from collector_model.workbench import validation_workbench as VW
 from pages import _shared as S
 
@@ -186,6 +188,31 @@ def warm_up_first_visits():
     cached_asabe(wb.calibration_json, wb.token, float(machine.rated_power_kw), float(machine.rated_speed_rpm),
                  float(Scenario().fuel_density_kg_per_l), wb.datasets.field, load)
     cached_cross_validation(wb.token, wb.willans_source, wb.hydraulic_engine_power, wb.datasets, load)
+
+
+def transient_run(wb, droop, lever_rpm, travel_speed_m_per_s, events, duration_s, step_s, scenario, dynamics):
+    """``(run, build, inputs)`` of the Transients page's run on the workbench ``wb`` with the governor ``droop``: the
+    cached :func:`~collector_model.workbench.transient_workbench.transient_run` (lever [rpm], travel speed [m/s],
+    events, duration [s], step [s], scenario, engine dynamics), and the build and inputs of its figure."""
+    run = S.cached_transient_run(wb.calibration_json, VW.droop_key(droop), lever_rpm, travel_speed_m_per_s, events,
+                                 duration_s, step_s, scenario, dynamics)
+    inputs = S.workbench_figure_inputs(wb, lever_rpm, travel_speed_m_per_s, TW.events_key(events), duration_s, step_s,
+                                       scenario, dynamics)
+    return run, (lambda: transient_figures.transient_figure(run[0])), inputs
+
+
+def warm_up_transients_first_visit():
+    """Integrate the run of the Transients page's first visit on the default workspace, with its widgets' initial
+    values, and build its figure, for every session (:func:`pages._shared.warm_figure`). Runs outside any script
+    run."""
+    wb = S.default_workbench()
+    cal = wb.calibration
+    defaults = TW.page_defaults(cal)
+    _run, build, inputs = transient_run(wb, TW.droop_of(wb.report), defaults["lever_rpm"],
+                                        defaults["travel_speed_m_per_s"], TW.events_from_table(TW.DEFAULT_EVENTS),
+                                        defaults["duration_s"], defaults["step_s"], FIRST_SCENARIOS[0],
+                                        TW.dynamics_for(cal))
+    S.warm_figure(build, "transient_run", inputs, wb)
 
 
 @st.cache_data(show_spinner="Simulating the maps...", max_entries=12)

@@ -8,7 +8,6 @@ from collector_model.plots import transient_figures as figures
 from collector_model.studies.analysis import parse_range
 from collector_model.studies.engine_sizing import SizingLimits
 from collector_model.workbench import transient_workbench as TW
-from collector_model.workbench import validation_workbench as VW
 from pages import _shared as S
 from pages import _studies as T
 
@@ -64,9 +63,10 @@ lever = c1.number_input("Lever setting [rpm]", min_value=500.0, max_value=5000.0
                         key="tr_lever")
 travel = c2.number_input("Travel speed [m/s]", min_value=0.01, max_value=5.0, value=defaults["travel_speed_m_per_s"],
                          step=0.05, key="tr_travel")
-duration = c3.number_input("Duration [s]", min_value=0.5, max_value=TW.MAX_DURATION_S, value=5.0, key="tr_duration")
-step = c4.number_input("Step [s]", min_value=TW.STEP_RANGE_S[0], max_value=TW.STEP_RANGE_S[1], value=0.005,
-                       format="%.4f", key="tr_step")
+duration = c3.number_input("Duration [s]", min_value=0.5, max_value=TW.MAX_DURATION_S, value=defaults["duration_s"],
+                           key="tr_duration")
+step = c4.number_input("Step [s]", min_value=TW.STEP_RANGE_S[0], max_value=TW.STEP_RANGE_S[1],
+                       value=defaults["step_s"], format="%.4f", key="tr_step")
 st.caption("Events: " + "; ".join(f"{k}: {v}" for k, v in TW.EVENT_KINDS.items())
            + ". Empty duration: the change is kept.")
 events_table = st.data_editor(TW.DEFAULT_EVENTS, num_rows="dynamic", hide_index=True, key="tr_events", width="stretch",
@@ -74,8 +74,8 @@ events_table = st.data_editor(TW.DEFAULT_EVENTS, num_rows="dynamic", hide_index=
                                                                                       required=True)})
 try:
     events = TW.events_from_table(events_table)
-    run_inputs = (lever, travel, events, duration, step, scenario, dynamics)
-    result, response, table = S.cached_transient_run(wb.calibration_json, VW.droop_key(droop), *run_inputs)
+    (result, response, table), build, figure_inputs = T.transient_run(wb, droop, lever, travel, events, duration,
+                                                                      step, scenario, dynamics)
 except InputError as exc:
     S.show_error(exc)
     st.stop()
@@ -86,8 +86,7 @@ m2.metric("Recovery [s]", "stalled" if row["stalled"] else f"{row['recovery_time
 m3.metric("Time at full rack [s]", f"{row['time_at_full_rack_s']:.2f}")
 m4.metric("Extra fuel [g]", "-" if row["stalled"] else f"{row['extra_fuel_g']:.2f}")
 m5.metric("Stall", f"at {row['stall_time_s']:.2f} s" if row["stalled"] else "no")
-figure_inputs = S.figure_inputs(lever, travel, TW.events_key(events), duration, step, scenario, dynamics)
-S.show_figure(lambda: figures.transient_figure(result), "transient_run", figure_inputs)
+S.show_figure(build, "transient_run", figure_inputs)
 S.table(table, "transient_response.csv", "tr_response")
 S.csv_button(result.run, "transient_run.csv", "tr_run", "Download the run over time (CSV)")
 

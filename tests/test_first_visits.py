@@ -12,11 +12,13 @@ import pytest
 from test_app import new_app, open_page
 
 from collector_model import plots
+from collector_model.plots import transient_figures
 from collector_model.studies import analysis
 from collector_model.workbench import analysis_workbench as AW
 from collector_model.workbench import log_workbench as LW
 from collector_model.workbench import reproduction_workbench as RW
 from collector_model.workbench import study_workbench as SW
+from collector_model.workbench import transient_workbench as TW
 from collector_model.workbench import validation_workbench as VW
 from pages import _engine_figures as E
 from pages import _log_steps as L
@@ -25,7 +27,8 @@ from pages import _scenario_figures as F
 from pages import _shared as S
 from pages import _studies as T
 
-#: The analyses and figures behind the first visits of Logs, Engine, Maps, Efficiencies, Validation and Scenarios:
+#: The analyses and figures behind the first visits of Logs, Engine, Maps, Efficiencies, Validation, Scenarios and
+#: Transients:
 #: (module, function name) and how often each runs on empty caches (the Logs page reads, filters and summarises both
 #: example logs; Scenarios compares at the named travel speeds and along its chart).
 ANALYSES = {(LW, "read"): 2, (LW, "filtered"): 2, (LW, "log_summary"): 2,
@@ -36,14 +39,14 @@ ANALYSES = {(LW, "read"): 2, (LW, "filtered"): 2, (LW, "log_summary"): 2,
             (AW, "validation_result"): 1, (plots, "validation_figure"): 1, (RW, "load_comparison"): 1,
             (RW, "reproduction_frame"): 1, (VW, "asabe_study"): 1, (VW, "cross_validation_study"): 1,
             (SW, "compute_scenario_maps"): 1, (SW, "comparison_table"): 2, (plots, "scenario_pair_figure"): 1,
-            (plots, "scenario_comparison_figure"): 1}
+            (plots, "scenario_comparison_figure"): 1, (TW, "transient_run"): 1, (transient_figures, "transient_figure"): 1}
 CACHES = [L.cached_read, L.cached_filtered, L.cached_info, L.cached_summary, L.cached_duty_cycle,
           T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comparison, T.cached_reproduction,
           T.cached_asabe, T.cached_cross_validation, S.cached_maps, T.cached_scenario_maps, T.cached_comparison,
-          S._WARMED_FIGURES]
+          S.cached_transient_run, S._WARMED_FIGURES]
 #: The warm-up's steps after plotly's set-up, as app.py gives them.
 STEPS = (E.warm_up_first_visit, M.warm_up_first_visit, L.warm_up_first_visit, T.warm_up_first_visits,
-         F.warm_up_first_visit)
+         F.warm_up_first_visit, T.warm_up_transients_first_visit)
 
 
 @pytest.fixture
@@ -74,7 +77,8 @@ def shown(at):
 
 def first_visits():
     at = new_app()
-    return [shown(open_page(at, page)) for page in ("logs", "engine", "maps", "efficiencies", "validation", "scenarios")]
+    return [shown(open_page(at, page))
+            for page in ("logs", "engine", "maps", "efficiencies", "validation", "scenarios", "transients")]
 
 
 def test_after_the_warm_up_the_first_visits_compute_nothing_and_show_the_same(computed):

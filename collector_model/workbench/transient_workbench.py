@@ -179,8 +179,9 @@ def parse_displacements(text):
 
 def page_defaults(calibration):
     """Values the Transients page starts at: lever at the top of the search range [rpm], the example profile's
-    time-weighted travel speed [m/s], the map's levers (START:STOP:STEP from idle to rated speed [rpm]) and travel
-    speeds (the profile's span [m/s]) and scaled displacements around the calibrated engine's [cm3]."""
+    time-weighted travel speed [m/s], the run's duration and step [s], the map's levers (START:STOP:STEP from idle
+    to rated speed [rpm]) and travel speeds (the profile's span [m/s]) and scaled displacements around the calibrated
+    engine's [cm3]."""
     from collector_model.inputs.work_profile import read_work_profile
     from collector_model.studies.ranges import map_range, search_range
 
@@ -191,7 +192,7 @@ def page_defaults(calibration):
     travel = float(np.round(np.sum(v * profile.time_share), 2))
     cc = getattr(calibration.machine, "displacement_cc", None)
     sizes = ", ".join(f"{f * cc:.0f}" for f in (0.55, 0.7, 0.85, 1.2)) if cc else ""
-    return {"lever_rpm": float(hi), "travel_speed_m_per_s": travel,
+    return {"lever_rpm": float(hi), "travel_speed_m_per_s": travel, "duration_s": 5.0, "step_s": 0.005,
             "levers": f"{idle:g}:{hi:g}:{max(10.0, round((hi - idle) / 14, -1)):g}",
             "travel_speeds": f"{v.min():g}:{v.max():g}:{max(0.01, round((v.max() - v.min()) / 6, 2)):g}",
             "displacements": sizes}
