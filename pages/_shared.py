@@ -25,7 +25,6 @@ from collector_model.workbench import reporting, staging
 from collector_model.workbench import reproduction_workbench as RW
 from collector_model.workbench import state as workbench
 from collector_model.workbench import study_workbench as SW
-from collector_model.workbench import transient_workbench as TW
 from collector_model.workbench import validation_workbench as VW
 
 STATE_KEY = "workbench"
@@ -487,12 +486,3 @@ def cached_maps(cal_json, axis, engine_speed_range_rpm, second_range, resolution
                                    None if droop_key is None else VW.droop_from_key(droop_key))
     return AW.compute_maps(Calibration.from_json(cal_json), request, envelope)
 
-
-@st.cache_data(show_spinner="Integrating the run...", max_entries=16)
-def cached_transient_run(cal_json, droop_key, lever_rpm, travel_speed_m_per_s, events, duration_s, step_s, scenario,
-                         dynamics):
-    """:func:`~collector_model.workbench.transient_workbench.transient_run` of a calibration (JSON) and the governor
-    droop of :func:`~collector_model.workbench.validation_workbench.droop_key`: a visit with the same inputs (every
-    page switch back to Transients) reuses it instead of integrating again."""
-    return TW.transient_run(Calibration.from_json(cal_json), VW.droop_from_key(droop_key), lever_rpm,
-                            travel_speed_m_per_s, events, duration_s, step_s, scenario, dynamics)

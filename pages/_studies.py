@@ -190,12 +190,22 @@ def warm_up_first_visits():
     cached_cross_validation(wb.token, wb.willans_source, wb.hydraulic_engine_power, wb.datasets, load)
 
 
+@st.cache_data(show_spinner="Integrating the run...", max_entries=16)
+def cached_transient_run(cal_json, droop_key, lever_rpm, travel_speed_m_per_s, events, duration_s, step_s, scenario,
+                         dynamics):
+    """:func:`~collector_model.workbench.transient_workbench.transient_run` of a calibration (JSON) and the governor
+    droop of :func:`~collector_model.workbench.validation_workbench.droop_key`: a visit with the same inputs (every
+    page switch back to Transients) reuses it instead of integrating again."""
+    return TW.transient_run(Calibration.from_json(cal_json), VW.droop_from_key(droop_key), lever_rpm,
+                            travel_speed_m_per_s, events, duration_s, step_s, scenario, dynamics)
+
+
 def transient_run(wb, droop, lever_rpm, travel_speed_m_per_s, events, duration_s, step_s, scenario, dynamics):
     """``(run, build, inputs)`` of the Transients page's run on the workbench ``wb`` with the governor ``droop``: the
     cached :func:`~collector_model.workbench.transient_workbench.transient_run` (lever [rpm], travel speed [m/s],
     events, duration [s], step [s], scenario, engine dynamics), and the build and inputs of its figure."""
-    run = S.cached_transient_run(wb.calibration_json, VW.droop_key(droop), lever_rpm, travel_speed_m_per_s, events,
-                                 duration_s, step_s, scenario, dynamics)
+    run = cached_transient_run(wb.calibration_json, VW.droop_key(droop), lever_rpm, travel_speed_m_per_s, events,
+                               duration_s, step_s, scenario, dynamics)
     inputs = S.workbench_figure_inputs(wb, lever_rpm, travel_speed_m_per_s, TW.events_key(events), duration_s, step_s,
                                        scenario, dynamics)
     return run, (lambda: transient_figures.transient_figure(run[0])), inputs

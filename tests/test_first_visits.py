@@ -43,7 +43,7 @@ ANALYSES = {(LW, "read"): 2, (LW, "filtered"): 2, (LW, "log_summary"): 2,
 CACHES = [L.cached_read, L.cached_filtered, L.cached_info, L.cached_summary, L.cached_duty_cycle,
           T.cached_hst_tail_sensitivity, S.cached_validation, S.cached_load_comparison, T.cached_reproduction,
           T.cached_asabe, T.cached_cross_validation, S.cached_maps, T.cached_scenario_maps, T.cached_comparison,
-          S.cached_transient_run, S._WARMED_FIGURES]
+          T.cached_transient_run, S._WARMED_FIGURES]
 #: The warm-up's steps after plotly's set-up, as app.py gives them.
 STEPS = (E.warm_up_first_visit, M.warm_up_first_visit, L.warm_up_first_visit, T.warm_up_first_visits,
          F.warm_up_first_visit, T.warm_up_transients_first_visit)

@@ -18,7 +18,8 @@ def report_workspace(args):
     """``(workspace, project name or None)``: ``--project``'s or the defaults', with the files given read as uploads
     against ``--machine``, or else against the machine of the ``--calibration`` file (as the other commands read
     them)."""
-    from collector_model.inputs.datasets import DATASET_TYPES, default_datasets
+    from collector_model.inputs.datasets import DATASET_TYPES
+    from collector_model.inputs.spec import MachineSpec
     from collector_model.projects import session
     from collector_model.workbench import state as workbench
 
@@ -27,7 +28,7 @@ def report_workspace(args):
     machine = (Path(args.machine).name, _read(args.machine)) if args.machine else None
     opened = project_workspace(args)
     cal = common.calibration_file(args)
-    in_use = opened[1].workbench.datasets.machine if opened else default_datasets().machine
+    in_use = opened[1].workbench.datasets.machine if opened else MachineSpec.from_toml()  # the study's
     if machine is None and cal is not None and cal.machine is not None and cal.machine != in_use:
         machine = (f"machine of {Path(args.calibration).name}", cal.machine.to_toml().encode())
     if opened is None:
